@@ -1,0 +1,76 @@
+"""One exception hierarchy for the whole toolkit.
+
+Every error raised on bad input derives from :class:`PPMError` and names the
+offending value and what is allowed, so a caller can catch the family or a
+specific case.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "PPMError",
+    "ParameterError",
+    "InputShapeError",
+    "NonFiniteInputError",
+    "ActuatorRangeError",
+    "UnreachablePointError",
+    "AssemblyError",
+    "DescriptionError",
+    "ValidationError",
+    "UnvalidatedModelError",
+    "UnstableGainsError",
+    "TrajectoryError",
+    "OptionalDependencyError",
+]
+
+
+class PPMError(Exception):
+    """Base class of every error raised by ppm_pin."""
+
+
+class ParameterError(PPMError, ValueError):
+    """A physical parameter is outside its allowed range."""
+
+
+class InputShapeError(PPMError, ValueError):
+    """An array argument has the wrong shape."""
+
+
+class NonFiniteInputError(PPMError, ValueError):
+    """An array argument holds NaN or infinity."""
+
+
+class ActuatorRangeError(PPMError, ValueError):
+    """Actuator positions outside the ranges of Table I (or the given ones)."""
+
+
+class UnreachablePointError(PPMError, ValueError):
+    """A Cartesian point the end-effector cannot reach."""
+
+
+class AssemblyError(PPMError, RuntimeError):
+    """The loop-closure equations have no solution at the requested state."""
+
+
+class DescriptionError(PPMError, ValueError):
+    """A robot description (URDF or loop element) is malformed or inconsistent."""
+
+
+class ValidationError(PPMError, RuntimeError):
+    """A model failed validation against the reference."""
+
+
+class UnvalidatedModelError(PPMError, RuntimeError):
+    """A model that has not passed validation was handed to the controller."""
+
+
+class UnstableGainsError(PPMError, ValueError):
+    """Controller gains whose closed loop (eq. (19)) is not stable."""
+
+
+class TrajectoryError(PPMError, ValueError):
+    """A motion that cannot be executed (e.g. it leaves the actuator ranges)."""
+
+
+class OptionalDependencyError(PPMError, ImportError):
+    """An optional package needed by this feature is not installed."""
