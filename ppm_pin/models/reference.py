@@ -39,6 +39,8 @@ class ReferenceModel(ClosedChainModel):
         >>> C = ref.bias([0.0795, 0.1395], [0.1, -0.2])  # [N]
     """
 
+    name = "pinocchio-reference"
+
     def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
         self.params = Parameters.paper() if params is None else params
         self.check_range = check_range

@@ -1,0 +1,86 @@
+"""Rest-to-rest 5th-order polynomial motion profiles in joint space (Section V).
+
+The end-effector move from ``start_xy`` to ``goal_xy`` is mapped to the
+actuators with the inverse kinematics of eq. (2); each actuator then follows
+
+.. math:: q(t) = q_0 + (q_1 - q_0)\\,(10\\tau^3 - 15\\tau^4 + 6\\tau^5),\\qquad \\tau = t/T,
+
+with zero velocity and acceleration at both ends. Before ``t = 0`` the
+profile holds ``q0``, after ``t = T`` it holds ``q1``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import ActuatorRangeError, PPMError, TrajectoryError, UnreachablePointError
+from ..experiment import PAPER_EXPERIMENT
+from ..kinematics import check_actuator_range, inverse_kinematics
+from ..parameters import Parameters
+
+__all__ = ["JointTrajectory", "quintic_move", "paper_move"]
+
+
+@dataclasses.dataclass(frozen=True)
+class JointTrajectory:
+    """A quintic rest-to-rest profile from ``q0`` to ``q1`` [m] in ``duration`` [s]."""
+
+    q0: np.ndarray
+    q1: np.ndarray
+    duration: float
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.duration) and self.duration > 0.0):
+            raise TrajectoryError(f"duration must be a finite number > 0 s, got {self.duration!r}")
+        object.__setattr__(self, "q0", np.asarray(self.q0, dtype=float).reshape(2))
+        object.__setattr__(self, "q1", np.asarray(self.q1, dtype=float).reshape(2))
+
+    def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired ``(q, qd, qdd)`` at times ``t`` [s]; each of shape ``t.shape + (2,)``."""
+        t = np.asarray(t, dtype=float)
+        T = self.duration
+        tau = np.clip(t / T, 0.0, 1.0)[..., None]
+        moving = ((t >= 0.0) & (t <= T))[..., None]
+        s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+        ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
+        dq = self.q1 - self.q0
+        return self.q0 + dq * s, np.where(moving, dq * ds, 0.0), np.where(moving, dq * dds, 0.0)
+
+    @property
+    def peak_velocity(self) -> np.ndarray:
+        """Peak actuator speeds [m/s] (15/8 of the mean speed)."""
+        return 1.875 * np.abs(self.q1 - self.q0) / self.duration
+
+    @property
+    def peak_acceleration(self) -> np.ndarray:
+        """Peak actuator accelerations [m/s^2] (10/sqrt(3) |dq| / T^2)."""
+        return 10.0 / np.sqrt(3.0) * np.abs(self.q1 - self.q0) / self.duration**2
+
+
+def quintic_move(start_xy, goal_xy, duration: float, params: Parameters | None = None) -> JointTrajectory:
+    """The joint-space quintic profile of an end-effector move (eq. (2) at both ends).
+
+    Raises :class:`TrajectoryError` when an endpoint is unreachable or outside
+    the actuator ranges (the straight joint-space path between two points in
+    the box stays in the box, so the endpoints decide).
+    """
+    p = Parameters.paper() if params is None else params
+    try:
+        q0 = inverse_kinematics(np.asarray(start_xy, dtype=float), p, check_range=False)
+        q1 = inverse_kinematics(np.asarray(goal_xy, dtype=float), p, check_range=False)
+        check_actuator_range(q0, p, name=f"start {tuple(np.asarray(start_xy).tolist())} m -> q0")
+        check_actuator_range(q1, p, name=f"goal {tuple(np.asarray(goal_xy).tolist())} m -> q1")
+    except (ActuatorRangeError, UnreachablePointError) as exc:
+        raise TrajectoryError(f"the move cannot be executed: {exc}") from exc
+    except PPMError:
+        raise
+    return JointTrajectory(q0, q1, duration)
+
+
+def paper_move(params: Parameters | None = None) -> JointTrajectory:
+    """Section V: G from (109.5, 73.246) mm to (117, 74.372) mm in 70 ms."""
+    e = PAPER_EXPERIMENT
+    return quintic_move(e.start_xy, e.goal_xy, e.duration, params)

@@ -1,0 +1,114 @@
+"""The common interface of every dynamics model in actuated coordinates.
+
+Any object with these four methods (and ``name``/``params``) can be validated
+by the harness and drive the controller; :class:`ClosedFormModel` provides
+the batching, input checks and the two dynamics directions for closed forms
+that only supply ``M(q)`` and ``C(q, qd)``.
+
+Conventions for this robot: ``q = [d1, d3]`` [m], ``qd`` [m/s], ``qdd``
+[m/s^2], ``F = [F1, F3]`` [N], both forces along +X, and
+
+.. math:: F = M(q)\\,\\ddot q + C(q, \\dot q) \\qquad \\text{(eq. (3))}.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .._arrays import as_state_array, broadcast_states
+from ..kinematics import check_actuator_range
+from ..parameters import Parameters
+
+__all__ = ["DynamicsModel", "ClosedFormModel"]
+
+
+@runtime_checkable
+class DynamicsModel(Protocol):
+    """What the harness and the controller need from a model.
+
+    Each method takes one state (shape ``(2,)``) or a batch with leading
+    dimensions (``(..., 2)``) and returns matching leading dimensions.
+    """
+
+    name: str
+    params: Parameters
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """``M(q)``, shape ``(..., 2, 2)`` [kg]."""
+
+    def bias(self, q, qd) -> np.ndarray:
+        """``C(q, qd)``, shape ``(..., 2)`` [N]."""
+
+    def forward_dynamics(self, q, qd, F) -> np.ndarray:
+        """``qdd = M^{-1}(F - C)``, shape ``(..., 2)`` [m/s^2]."""
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """``F = M qdd + C``, shape ``(..., 2)`` [N]."""
+
+
+class ClosedFormModel:
+    """Base class of closed-form models: subclasses implement two array kernels.
+
+    ``_mass_matrix_kernel(d1, d3)`` returns the four entries
+    ``(M11, M12, M21, M22)`` and ``_bias_kernel(d1, d3, d1dot, d3dot)`` the
+    two entries ``(C1, C2)``; each argument is a 1-D float array of states.
+    The base class checks inputs (shape, finiteness, actuator ranges),
+    broadcasts batches and derives forward and inverse dynamics.
+    """
+
+    name: str = "closed-form"
+
+    def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
+        self.params = Parameters.paper() if params is None else params
+        self.check_range = check_range
+
+    # Subclasses override these two.
+    def _mass_matrix_kernel(self, d1, d3):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _bias_kernel(self, d1, d3, d1dot, d3dot):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _inputs(self, arrays, names):
+        arrays = [as_state_array(a, n) for a, n in zip(arrays, names)]
+        if self.check_range:
+            check_actuator_range(arrays[0], self.params, name=names[0])
+        arrays = broadcast_states(*arrays, names=tuple(names))
+        lead = arrays[0].shape[:-1]
+        return lead, [np.ascontiguousarray(a.reshape(-1, 2)) for a in arrays]
+
+    def _M(self, q):
+        m11, m12, m21, m22 = (np.broadcast_to(x, q.shape[:1]) for x in self._mass_matrix_kernel(q[:, 0], q[:, 1]))
+        return np.stack([np.stack([m11, m12], -1), np.stack([m21, m22], -1)], -2)
+
+    def _C(self, q, qd):
+        c1, c2 = (np.broadcast_to(x, q.shape[:1]) for x in self._bias_kernel(q[:, 0], q[:, 1], qd[:, 0], qd[:, 1]))
+        return np.stack([c1, c2], -1)
+
+    def mass_matrix(self, q) -> np.ndarray:
+        lead, (q,) = self._inputs((q,), ("q",))
+        return self._M(q).reshape(lead + (2, 2))
+
+    def bias(self, q, qd) -> np.ndarray:
+        lead, (q, qd) = self._inputs((q, qd), ("q", "qd"))
+        return self._C(q, qd).reshape(lead + (2,))
+
+    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+        """``(M, C)`` in one call."""
+        lead, (q, qd) = self._inputs((q, qd), ("q", "qd"))
+        return self._M(q).reshape(lead + (2, 2)), self._C(q, qd).reshape(lead + (2,))
+
+    def forward_dynamics(self, q, qd, F) -> np.ndarray:
+        lead, (q, qd, F) = self._inputs((q, qd, F), ("q", "qd", "F"))
+        M, C = self._M(q), self._C(q, qd)
+        return np.linalg.solve(M, (F - C)[..., None])[..., 0].reshape(lead + (2,))
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        lead, (q, qd, qdd) = self._inputs((q, qd, qdd), ("q", "qd", "qdd"))
+        M, C = self._M(q), self._C(q, qd)
+        return (np.einsum("nij,nj->ni", M, qdd) + C).reshape(lead + (2,))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r})"

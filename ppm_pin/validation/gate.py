@@ -1,0 +1,69 @@
+"""The gate between validation and control: only an approved model drives the controller.
+
+An :class:`ModelApproval` is made either from a passing validation report
+(:func:`approve`) or by an explicit, logged :func:`override` that every report
+shows. The controller accepts nothing else.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from typing import Any
+
+from ..errors import UnvalidatedModelError
+
+__all__ = ["ModelApproval", "approve", "override"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelApproval:
+    """A model cleared to drive the controller, with how it was cleared.
+
+    Attributes:
+        model: The model (common interface of :mod:`ppm_pin.models.interface`).
+        report: The validation report it passed (``None`` for an override).
+        overridden: True when the model was let through without passing.
+        reason: Why it was overridden (empty when it passed).
+    """
+
+    model: Any
+    report: Any = None
+    overridden: bool = False
+    reason: str = ""
+
+    @property
+    def label(self) -> str:
+        """Short text for reports: the model name and how it was cleared."""
+        name = getattr(self.model, "name", type(self.model).__name__)
+        return f"{name} (OVERRIDE: {self.reason})" if self.overridden else f"{name} (validated)"
+
+
+def approve(model: Any, report: Any) -> ModelApproval:
+    """Approve ``model`` on a validation ``report`` that passed and was made for this model.
+
+    The report must have a boolean ``passed`` and the validated ``model``
+    (identity is checked). Raises :class:`UnvalidatedModelError` otherwise.
+    """
+    if report is None or not hasattr(report, "passed"):
+        raise UnvalidatedModelError(f"approve() needs a validation report, got {report!r}")
+    if getattr(report, "model", None) is not model:
+        raise UnvalidatedModelError(
+            f"the report validates {getattr(report, 'model', None)!r}, not the model {model!r}"
+        )
+    if not report.passed:
+        raise UnvalidatedModelError(
+            f"model {getattr(model, 'name', model)!r} failed validation; use override(model, reason) "
+            "to run it anyway (every report will flag it)"
+        )
+    return ModelApproval(model=model, report=report)
+
+
+def override(model: Any, reason: str) -> ModelApproval:
+    """Let an unvalidated (or failed) model drive the controller, logged and flagged."""
+    if not isinstance(reason, str) or not reason.strip():
+        raise UnvalidatedModelError("override() needs a non-empty reason, shown in every report")
+    log.warning("controller model %r used WITHOUT passing validation: %s", getattr(model, "name", model), reason)
+    return ModelApproval(model=model, overridden=True, reason=reason.strip())
