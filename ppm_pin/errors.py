@@ -21,6 +21,7 @@ __all__ = [
     "UnstableGainsError",
     "TrajectoryError",
     "OptionalDependencyError",
+    "ViewerError",
 ]
 
 
@@ -74,3 +75,7 @@ class TrajectoryError(PPMError, ValueError):
 
 class OptionalDependencyError(PPMError, ImportError):
     """An optional package needed by this feature is not installed."""
+
+
+class ViewerError(PPMError, RuntimeError):
+    """The meshcat viewer could not start its server or talk to it."""
