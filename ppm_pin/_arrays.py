@@ -26,7 +26,7 @@ def as_state_array(value, name: str, size: int = 2) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise NonFiniteInputError(
-            f"{name} must be finite, got {arr[tuple(bad)]!r} at index {tuple(int(i) for i in bad)}"
+            f"{name} must be finite, got {float(arr[tuple(bad)])!r} at index {tuple(int(i) for i in bad)}"
         )
     return arr
 

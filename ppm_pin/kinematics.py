@@ -49,7 +49,7 @@ def check_actuator_range(q, params: Parameters | None = None, name: str = "q") -
         idx = np.argwhere(~np.asarray(inside).reshape(-1))[0][0]
         bad = q.reshape(-1, 2)[idx]
         raise ActuatorRangeError(
-            f"{name} = [{bad[0]!r}, {bad[1]!r}] m (state {idx}) is outside the actuator ranges "
+            f"{name} = [{float(bad[0])!r}, {float(bad[1])!r}] m (state {idx}) is outside the actuator ranges "
             f"d1 in [{p.d1_min}, {p.d1_max}] m, d3 in [{p.d3_min}, {p.d3_max}] m"
         )
     return q
@@ -62,7 +62,7 @@ def _half_span(q: np.ndarray, p: Parameters) -> tuple[np.ndarray, np.ndarray]:
     if np.any(u <= 0.0) or np.any(arg <= 0.0):
         bad = q.reshape(-1, 2)[np.argmax(((u <= 0) | (arg <= 0)).reshape(-1))]
         raise AssemblyError(
-            f"q = [{bad[0]!r}, {bad[1]!r}] m cannot assemble: need 0 < d3 - d1 < 2 l = {2 * p.l!r} m"
+            f"q = [{float(bad[0])!r}, {float(bad[1])!r}] m cannot assemble: need 0 < d3 - d1 < 2 l = {2 * p.l!r} m"
         )
     return u, np.sqrt(arg)
 
@@ -102,7 +102,7 @@ def inverse_kinematics(xy, params: Parameters | None = None, check_range: bool =
     if np.any(bad):
         pt = xy.reshape(-1, 2)[np.argmax(bad.reshape(-1))]
         raise UnreachablePointError(
-            f"point [{pt[0]!r}, {pt[1]!r}] m is unreachable: need dy < y < dy + l, "
+            f"point [{float(pt[0])!r}, {float(pt[1])!r}] m is unreachable: need dy < y < dy + l, "
             f"i.e. y in ({p.dy!r}, {p.dy + p.l!r}) m"
         )
     half = np.sqrt(p.l**2 - height**2)

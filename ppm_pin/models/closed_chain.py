@@ -92,6 +92,12 @@ class ClosedChainModel:
         self.actuated_joints = tuple(actuated_joints)
         self._setup_actuation()
         self._setup_closures()
+        if not self.closures and len(self._pas_v):
+            passive = [n for n in self.model.names[1:] if n not in self.actuated_joints]
+            raise DescriptionError(
+                f"without loop closures every joint must be actuated; passive joints {passive} "
+                "would be undetermined"
+            )
         self.data = self.model.createData()
         self.q_reference = pin.neutral(self.model) if q_reference is None else np.array(q_reference, float)
         if self.q_reference.shape != (self.model.nq,):
@@ -99,6 +105,9 @@ class ClosedChainModel:
                 f"q_reference must have shape ({self.model.nq},), got {self.q_reference.shape}"
             )
         self._prox = pin.ProximalSettings(*_PROXIMAL)
+        self._zero_v = np.zeros(self.model.nv)
+        self._S_open = np.zeros((self.model.nv, self.na))
+        self._S_open[self._act_v, np.arange(self.na)] = 1.0
         if self.constraint_models:
             pin.initConstraintDynamics(self.model, self.data, self.constraint_models, self.constraint_datas)
 
@@ -206,89 +215,130 @@ class ClosedChainModel:
                 q[iq], q[iq + 1] = np.cos(qa[i]), np.sin(qa[i])
 
     def _closure_terms(self, q: np.ndarray, v: np.ndarray | None = None):
-        """Residual phi (3k,), Jacobian J (3k, nv) and, with v, drift gamma = Jdot v (3k,)."""
+        """Residual phi (3k,), Jacobian J (3k, nv) and, with v, drift gamma = Jdot v (3k,).
+
+        Point positions, Jacobians (world aligned) and classical accelerations at
+        zero joint acceleration come from Pinocchio frames added for each closure.
+        """
         model, data = self.model, self.data
-        k = len(self._closure_frames)
         if v is None:
             pin.forwardKinematics(model, data, q)
         else:
-            pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.computeJointJacobians(model, data, q)
+            pin.forwardKinematics(model, data, q, v, self._zero_v)
+        pin.computeJointJacobians(model, data)
         pin.updateFramePlacements(model, data)
-        phi = np.empty(3 * k)
-        J = np.empty((3 * k, model.nv))
-        gamma = np.empty(3 * k) if v is not None else None
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for i, (f1, f2) in enumerate(self._closure_frames):
-            rows = slice(3 * i, 3 * i + 3)
-            phi[rows] = data.oMf[f1].translation - data.oMf[f2].translation
-            J[rows] = (
-                pin.getFrameJacobian(model, data, f1, world)[:3]
-                - pin.getFrameJacobian(model, data, f2, world)[:3]
-            )
-            if v is not None:
-                gamma[rows] = (
-                    pin.getFrameClassicalAcceleration(model, data, f1, world).linear
-                    - pin.getFrameClassicalAcceleration(model, data, f2, world).linear
-                )
-        return phi, J, gamma
+        oMf = data.oMf
+        phi = np.concatenate([oMf[f1].translation - oMf[f2].translation for f1, f2 in self._closure_frames])
+        J = np.vstack(
+            [
+                pin.getFrameJacobian(model, data, f1, world)[:3] - pin.getFrameJacobian(model, data, f2, world)[:3]
+                for f1, f2 in self._closure_frames
+            ]
+        )
+        if v is None:
+            return phi, J, None
+        return phi, J, self._drift()
+
+    def _drift(self) -> np.ndarray:
+        """gamma = Jdot v from the classical accelerations in ``self.data`` (FK with a = 0 done)."""
+        model, data = self.model, self.data
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        return np.concatenate(
+            [
+                pin.getFrameClassicalAcceleration(model, data, f1, world).linear
+                - pin.getFrameClassicalAcceleration(model, data, f2, world).linear
+                for f1, f2 in self._closure_frames
+            ]
+        )
 
     def _passive_pinv(self, J: np.ndarray, where: str) -> np.ndarray:
+        """``J_p^+`` (n_p, 3k), the least-squares inverse on the passive columns.
+
+        The closures of a planar chain hold structurally zero rows (out of
+        plane), so J_p is tall and rank deficient by rows only: the normal
+        equations are exact here and much cheaper than an SVD. Raises
+        :class:`AssemblyError` when J_p loses column rank (1-norm condition
+        number of ``J_p^T J_p`` above ``1 / _RANK_RTOL^2``).
+        """
         Jp = J[:, self._pas_v]
-        if Jp.shape[1] == 0:
-            return np.zeros((0, J.shape[0]))
-        U, sv, Vt = np.linalg.svd(Jp, full_matrices=False)
-        rank = int(np.sum(sv > _RANK_RTOL * max(sv[0], 1.0)))
-        if rank < Jp.shape[1]:
+        A = Jp.T @ Jp
+        try:
+            A_inv = np.linalg.inv(A)
+            cond = np.abs(A).sum(axis=0).max() * np.abs(A_inv).sum(axis=0).max()
+            ok = bool(np.isfinite(cond) and cond < _RANK_RTOL**-2)
+        except np.linalg.LinAlgError:
+            ok = False
+        if not ok:
+            sv = np.linalg.svd(Jp, compute_uv=False)
+            rank = int(np.sum(sv > _RANK_RTOL * max(sv[0], 1.0))) if sv.size else 0
             raise AssemblyError(
                 f"{where}: the closures do not determine the passive joints "
                 f"(rank {rank} < {Jp.shape[1]} passive DoF): singular configuration or "
                 "too few closures for the chosen actuated joints"
             )
-        return (Vt[:rank].T / sv[:rank]) @ U[:, :rank].T
+        return A_inv @ Jp.T
 
-    def _assemble_one(self, qa: np.ndarray) -> np.ndarray:
+    def initial_guess(self, qa: np.ndarray) -> np.ndarray:
+        """Newton starting point for assembly: ``q_reference`` with the actuated joints set.
+
+        Subclasses that know their mechanism may return a better guess (it only
+        selects the assembly branch and saves iterations; the closure is always
+        solved and checked here).
+        """
         q = self.q_reference.copy()
         self._set_actuated(q, qa)
+        return q
+
+    def _assemble_with_jacobian(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        q = self.initial_guess(qa)
         if not self.closures:
-            return q
+            return q, None
         dv = np.zeros(self.model.nv)
         for _ in range(_MAX_NEWTON_STEPS):
             phi, J, _ = self._closure_terms(q)
             if np.linalg.norm(phi) < ASSEMBLY_TOLERANCE:
-                return q
+                return q, J
             dv[self._pas_v] = -self._passive_pinv(J, f"assemble(q_a={qa.tolist()})") @ phi
             q = pin.integrate(self.model, q, dv)
-        phi, _, _ = self._closure_terms(q)
+        phi, J, _ = self._closure_terms(q)
         if np.linalg.norm(phi) < 10 * ASSEMBLY_TOLERANCE:
-            return q
+            return q, J
         raise AssemblyError(
             f"assemble(q_a={qa.tolist()}): closure did not converge (residual {np.linalg.norm(phi):.3e} m "
             f"after {_MAX_NEWTON_STEPS} Newton steps); the loop cannot close at this q_a"
         )
 
-    def _projection(self, q: np.ndarray, qd: np.ndarray | None):
-        """S (nv, na), full v and s (nv,) with drift; s only when qd is given."""
-        nv = self.model.nv
-        S = np.zeros((nv, self.na))
-        S[self._act_v, np.arange(self.na)] = 1.0
-        if not self.closures:
-            v = None if qd is None else S @ qd
-            return S, v, (None if qd is None else np.zeros(nv))
-        _, J, _ = self._closure_terms(q)
-        Jp_pinv = self._passive_pinv(J, "velocity map")
+    def _assemble_one(self, qa: np.ndarray) -> np.ndarray:
+        return self._assemble_with_jacobian(qa)[0]
+
+    def _state_one(self, qa: np.ndarray, qd: np.ndarray | None):
+        """Assembled q, S (nv, na) and, with qd, full v and s (nv,), the drift part of vdot."""
+        q, J = self._assemble_with_jacobian(qa)
+        if J is None:
+            return q, self._S_open, (None if qd is None else self._S_open @ qd), (
+                None if qd is None else self._zero_v
+            )
+        S = self._S_open.copy()
+        Jp_pinv = self._passive_pinv(J, f"velocity map at q_a={qa.tolist()}")
         S[self._pas_v] = -Jp_pinv @ J[:, self._act_v]
         if qd is None:
-            return S, None, None
+            return q, S, None, None
         v = S @ qd
-        _, _, gamma = self._closure_terms(q, v)
-        s = np.zeros(nv)
-        s[self._pas_v] = -Jp_pinv @ gamma
-        return S, v, s
+        pin.forwardKinematics(self.model, self.data, q, v, self._zero_v)
+        s = np.zeros(self.model.nv)
+        s[self._pas_v] = -Jp_pinv @ self._drift()
+        return q, S, v, s
 
     # ------------------------------------------------------------- batching
+    def _check_inputs(self, arrays: list[np.ndarray], names: tuple[str, ...]) -> None:
+        """Hook for subclasses: extra checks on the (already finite, well-shaped) inputs."""
+
     def _map(self, fn, arrays, names, out_shape):
-        arrays = tuple(as_state_array(a, n, self.na) for a, n in zip(arrays, names))
+        arrays = [as_state_array(a, n, self.na) for a, n in zip(arrays, names)]
+        self._check_inputs(arrays, names)
+        if all(a.ndim == 1 for a in arrays):  # one state: no batching overhead
+            return np.asarray(fn(*arrays), dtype=float).reshape(out_shape)
         arrays = broadcast_states(*arrays, names=names)
         lead = arrays[0].shape[:-1]
         flat = [a.reshape(-1, self.na) for a in arrays]
@@ -310,23 +360,20 @@ class ClosedChainModel:
         """Consistent full ``(q, v)`` for one actuated state."""
         qa = as_state_array(q_a, "q_a", self.na)
         qda = as_state_array(qd_a, "qd_a", self.na)
-        q = self._assemble_one(qa)
-        _, v, _ = self._projection(q, qda)
+        q, _, v, _ = self._state_one(qa, qda)
         return q, v
 
     def velocity_map(self, q_a) -> np.ndarray:
         """S(q) of ``v = S qd_a``, shape ``(..., nv, na)``."""
 
         def one(qa):
-            return self._projection(self._assemble_one(qa), None)[0]
+            return self._state_one(qa, None)[1]
 
         return self._map(one, (q_a,), ("q_a",), (self.model.nv, self.na))
 
     def _reduced_one(self, qa, qda):
-        q = self._assemble_one(qa)
-        S, v, s = self._projection(q, qda)
-        M = pin.crba(self.model, self.data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        q, S, v, s = self._state_one(qa, qda)
+        M = pin.crba(self.model, self.data, q)  # the Python binding returns it symmetrised
         h = pin.nonLinearEffects(self.model, self.data, q, v)
         return S.T @ M @ S, S.T @ (M @ s + h)
 
@@ -334,11 +381,8 @@ class ClosedChainModel:
         """Reduced mass matrix ``M_a = S^T M S`` [kg or kg m^2], shape ``(..., na, na)``."""
 
         def one(qa):
-            q = self._assemble_one(qa)
-            S, _, _ = self._projection(q, None)
-            M = pin.crba(self.model, self.data, q)
-            M = np.triu(M) + np.triu(M, 1).T
-            return S.T @ M @ S
+            q, S, _, _ = self._state_one(qa, None)
+            return S.T @ pin.crba(self.model, self.data, q) @ S
 
         return self._map(one, (q_a,), ("q_a",), (self.na, self.na))
 
@@ -362,9 +406,8 @@ class ClosedChainModel:
         tau[self._act_v] = F
         return tau
 
-    def _constrained_one(self, qa, qda, F):
-        q, v = self._assemble_one(qa), None
-        _, v, _ = self._projection(q, qda)
+    def _constrained_one(self, qa, qda, F, with_residual=False):
+        q, _, v, _ = self._state_one(qa, qda)
         tau = self._tau(F)
         if not self.closures:
             ddq = pin.aba(self.model, self.data, q, v, tau)
@@ -372,7 +415,10 @@ class ClosedChainModel:
         ddq = pin.constraintDynamics(
             self.model, self.data, q, v, tau, self.constraint_models, self.constraint_datas, self._prox
         )
+        ddq = ddq.copy()
         lam = np.array(self.data.lambda_c).copy()
+        if not with_residual:
+            return ddq, lam, np.nan
         _, J, gamma = self._closure_terms(q, v)
         return ddq, lam, float(np.linalg.norm(J @ ddq + gamma))
 
@@ -390,7 +436,7 @@ class ClosedChainModel:
         nv, nl = self.model.nv, 3 * len(self.closures)
 
         def one(qa, qda, f):
-            ddq, lam, res = self._constrained_one(qa, qda, f)
+            ddq, lam, res = self._constrained_one(qa, qda, f, with_residual=True)
             return np.concatenate([ddq, lam, [res]])
 
         packed = self._map(one, (q_a, qd_a, F), ("q_a", "qd_a", "F"), (nv + nl + 1,))
@@ -410,8 +456,7 @@ class ClosedChainModel:
         """Actuator forces ``F = S^T rnea(q, v, S qdd_a + s)`` that produce the motion."""
 
         def one(qa, qda, qdda):
-            q = self._assemble_one(qa)
-            S, v, s = self._projection(q, qda)
+            q, S, v, s = self._state_one(qa, qda)
             return S.T @ pin.rnea(self.model, self.data, q, v, S @ qdda + s)
 
         return self._map(one, (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"), (self.na,))
@@ -447,8 +492,7 @@ class ClosedChainModel:
         """Kinetic energy [J] of the whole tree at consistent states."""
 
         def one(qa, qda):
-            q = self._assemble_one(qa)
-            _, v, _ = self._projection(q, qda)
+            q, _, v, _ = self._state_one(qa, qda)
             return [pin.computeKineticEnergy(self.model, self.data, q, v)]
 
         return self._map(one, (q_a, qd_a), ("q_a", "qd_a"), (1,))[..., 0]

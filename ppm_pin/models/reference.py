@@ -12,10 +12,15 @@ It is the truth every closed-form model is validated against.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+import pinocchio as pin
+
+from ..description.loops import read_loop_closures
 from ..description.urdf import ACTUATED_JOINTS, urdf_string
-from ..kinematics import check_actuator_range, link_angle
+from ..kinematics import RANGE_TOLERANCE, check_actuator_range
 from ..parameters import Parameters
 from .closed_chain import ClosedChainModel
 
@@ -45,37 +50,41 @@ class ReferenceModel(ClosedChainModel):
         self.params = Parameters.paper() if params is None else params
         self.check_range = check_range
         xml = urdf_string(self.params)
-        from ..description.loops import read_loop_closures
-        import pinocchio as pin
 
         mid = np.array(
             [0.5 * (self.params.d1_min + self.params.d1_max), 0.5 * (self.params.d3_min + self.params.d3_max)]
         )
-        super().__init__(
-            pin.buildModelFromXML(xml), read_loop_closures(xml), ACTUATED_JOINTS, q_reference=None
-        )
-        self.q_reference = self._branch_guess(mid)
-
-    def _branch_guess(self, q_a: np.ndarray) -> np.ndarray:
-        """A tree configuration on the wanted branch (apex above the rails), not yet closed."""
-        theta = float(link_angle(q_a, self.params))
-        q = np.zeros(self.model.nq)
-        values = {
-            "slider1": q_a[0],
-            "slider3": q_a[1],
-            "hinge2": theta,
-            "hinge4": np.pi - theta,
-            "platform_x": 0.5 * (q_a[0] + q_a[1]),
-            "platform_y": self.params.l * np.sin(theta),
+        model = pin.buildModelFromXML(xml)
+        self._guess_index = {
+            name: model.joints[model.getJointId(name)].idx_q
+            for name in ("slider1", "slider3", "hinge2", "hinge4", "platform_x", "platform_y")
         }
-        for name, value in values.items():
-            q[self.model.joints[self.model.getJointId(name)].idx_q] = value
+        super().__init__(model, read_loop_closures(xml), ACTUATED_JOINTS, q_reference=None)
+        self.q_reference = self.initial_guess(mid)
+        self._lower = np.array(self.params.actuator_lower) - RANGE_TOLERANCE
+        self._upper = np.array(self.params.actuator_upper) + RANGE_TOLERANCE
+
+    def initial_guess(self, qa: np.ndarray) -> np.ndarray:
+        """The branch with the apex above the rails (``hinge2 = theta2``, ``hinge4 = pi - theta2``).
+
+        Taken from eq. (1) geometry; it only seeds Newton, which then solves
+        and checks the closure with Pinocchio's frames.
+        """
+        d1, d3 = float(qa[0]), float(qa[1])
+        ratio = min(max(0.5 * (d3 - d1) / self.params.l, -1.0), 1.0)
+        theta = math.acos(ratio)
+        q = self.q_reference.copy() if hasattr(self, "q_reference") else np.zeros(self.model.nq)
+        i = self._guess_index
+        q[i["slider1"]], q[i["slider3"]] = d1, d3
+        q[i["hinge2"]], q[i["hinge4"]] = theta, math.pi - theta
+        q[i["platform_x"]] = 0.5 * (d1 + d3)
+        q[i["platform_y"]] = self.params.l * math.sin(theta)
         return q
 
-    def _map(self, fn, arrays, names, out_shape):
-        if self.check_range:
-            check_actuator_range(arrays[0], self.params, name=names[0])
-        return super()._map(fn, arrays, names, out_shape)
+    def _check_inputs(self, arrays, names) -> None:
+        q = arrays[0]
+        if self.check_range and not (np.all(q >= self._lower) and np.all(q <= self._upper)):
+            check_actuator_range(q, self.params, name=names[0])  # raises with the details
 
     def end_effector(self, q) -> np.ndarray:
         """Position of G [m], ``(..., 2)``, from the Pinocchio frame of the assembled tree."""

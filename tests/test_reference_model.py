@@ -1,0 +1,167 @@
+"""The Pinocchio reference model: closure, reduced dynamics, both directions, bad input."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ppm_pin import ReferenceModel
+from ppm_pin.errors import ActuatorRangeError, AssemblyError, InputShapeError, NonFiniteInputError
+
+from . import independent_model
+from .states import box_corners_and_centre, box_states
+
+CLOSURE_ATOL = 1e-12  # [m]
+DYNAMICS_RTOL = 1e-10
+INDEPENDENT_RTOL = 1e-12
+FD_STEP = 1e-6  # [m] central differences of M_p
+CHRISTOFFEL_RTOL = 1e-7  # truncation ~ step^2, round-off ~ eps / step
+FORCE_SCALE = 5.0  # [N]
+
+
+@pytest.fixture(scope="module")
+def states(params):
+    q, qd = box_states(60, seed=11, params=params)
+    q = np.vstack([q, box_corners_and_centre(params)])
+    qd = np.vstack([qd, np.full((5, 2), 0.4) * [1, -1]])
+    return q, qd
+
+
+def _rel(a, b):
+    return np.max(np.abs(a - b)) / np.max(np.abs(b))
+
+
+def test_assembled_states_close_the_loops(ref, states):
+    full = ref.assemble(states[0])
+    assert full.shape == (len(states[0]), ref.model.nq)
+    assert np.max(ref.closure_residual(full)) < CLOSURE_ATOL
+
+
+def test_assembled_velocities_close_the_loops(ref, states):
+    for qa, qda in zip(*states):
+        q, v = ref.full_state(qa, qda)
+        _, J, _ = ref._closure_terms(q)
+        assert np.linalg.norm(J @ v) < 1e-13
+
+
+def test_mass_matrix_symmetric_positive_definite_over_the_box(ref, params):
+    d1 = np.linspace(params.d1_min, params.d1_max, 9)
+    d3 = np.linspace(params.d3_min, params.d3_max, 9)
+    grid = np.stack(np.meshgrid(d1, d3, indexing="ij"), -1).reshape(-1, 2)
+    M = ref.mass_matrix(grid)
+    np.testing.assert_allclose(M, np.swapaxes(M, -1, -2), rtol=0, atol=1e-15)
+    assert np.all(np.linalg.eigvalsh(M) > 0.5)  # [kg]: the sliders alone weigh 0.7 kg
+
+
+def test_full_tree_mass_matrix_from_crba_is_symmetric(ref, states):
+    q = ref.assemble(states[0][0])
+    M = pin.crba(ref.model, ref.data, q)
+    np.testing.assert_array_equal(M, M.T)
+
+
+def test_matches_an_independent_derivation(ref, params, states):
+    q, qd = states
+    M, C = ref.dynamics(q, qd)
+    assert _rel(M, independent_model.mass_matrix(q, params)) < INDEPENDENT_RTOL
+    assert _rel(C, independent_model.bias(q, qd, params)) < INDEPENDENT_RTOL
+
+
+def test_constraint_dynamics_equals_reduced_model(ref, states):
+    q, qd = states
+    rng = np.random.default_rng(12)
+    F = rng.uniform(-FORCE_SCALE, FORCE_SCALE, size=q.shape)
+    M, C = ref.dynamics(q, qd)
+    qdd_reduced = np.linalg.solve(M, (F - C)[..., None])[..., 0]
+    qdd = ref.forward_dynamics(q, qd, F)
+    assert _rel(qdd, qdd_reduced) < DYNAMICS_RTOL
+
+
+def test_velocity_terms_are_christoffel_symbols_of_the_mass_matrix(ref, params):
+    q, qd = box_states(15, seed=13, params=params, margin=2 * FD_STEP)
+    C = ref.bias(q, qd)
+    dM = np.empty(q.shape + (2,))  # dM[n, i, j, k] = d M_ij / d q_k
+    dM = np.empty((len(q), 2, 2, 2))
+    for k in range(2):
+        e = np.zeros(2)
+        e[k] = FD_STEP
+        dM[..., k] = (ref.mass_matrix(q + e) - ref.mass_matrix(q - e)) / (2 * FD_STEP)
+    christoffel = np.einsum("nijk,nj,nk->ni", dM, qd, qd) - 0.5 * np.einsum("njki,nj,nk->ni", dM, qd, qd)
+    np.testing.assert_allclose(C, christoffel, rtol=CHRISTOFFEL_RTOL, atol=CHRISTOFFEL_RTOL * np.abs(C).max())
+
+
+def test_velocity_terms_are_quadratic_and_nonzero(ref, params):
+    q, qd = box_states(5, seed=14, params=params)
+    C = ref.bias(q, qd)
+    assert np.all(np.abs(C) > 0)
+    np.testing.assert_allclose(ref.bias(q, 2 * qd), 4 * C, rtol=1e-12)
+    np.testing.assert_allclose(ref.bias(q, 0 * qd), 0, atol=1e-18)
+
+
+def test_kinetic_energy_is_the_reduced_quadratic_form(ref, states):
+    q, qd = states
+    M = ref.mass_matrix(q)
+    T = 0.5 * np.einsum("ni,nij,nj->n", qd, M, qd)
+    np.testing.assert_allclose(ref.kinetic_energy(q, qd), T, rtol=1e-13)
+
+
+def test_inverse_then_forward_dynamics_round_trips(ref, params):
+    q, qd = box_states(30, seed=15, params=params)
+    qdd = np.random.default_rng(16).uniform(-20, 20, size=q.shape)
+    F = ref.inverse_dynamics(q, qd, qdd)
+    np.testing.assert_allclose(ref.forward_dynamics(q, qd, F), qdd, rtol=DYNAMICS_RTOL, atol=1e-9)
+
+
+def test_constraint_forces_balance_the_tree_equations(ref, params):
+    q, qd = box_states(10, seed=17, params=params)
+    F = np.random.default_rng(18).uniform(-FORCE_SCALE, FORCE_SCALE, size=q.shape)
+    sol = ref.solve_constrained(q, qd, F)
+    assert sol.constraint_forces.shape == (10, 6)
+    assert np.max(sol.acceleration_residual) < 1e-10
+    for n in range(len(q)):
+        # M a + h = tau + J_c^T lambda, with Pinocchio's own constraint Jacobian (LOCAL frames).
+        qf, v = ref.full_state(q[n], qd[n])
+        tau = ref._tau(F[n])
+        pin.initConstraintDynamics(ref.model, ref.data, ref.constraint_models, ref.constraint_datas)
+        pin.constraintDynamics(ref.model, ref.data, qf, v, tau, ref.constraint_models, ref.constraint_datas, ref._prox)
+        Jc = pin.getConstraintsJacobian(ref.model, ref.data, ref.constraint_models, ref.constraint_datas)
+        lhs = pin.crba(ref.model, ref.data, qf) @ sol.ddq[n] + pin.nonLinearEffects(ref.model, ref.data, qf, v)
+        np.testing.assert_allclose(lhs, tau + Jc.T @ sol.constraint_forces[n], atol=1e-10)
+
+
+def test_one_state_and_batches_agree(ref, states):
+    q, qd = states
+    M = ref.mass_matrix(q)
+    assert ref.mass_matrix(q[3]).shape == (2, 2)
+    np.testing.assert_array_equal(ref.mass_matrix(q[3]), M[3])
+    grid = ref.bias(q[:6].reshape(2, 3, 2), qd[:6].reshape(2, 3, 2))
+    assert grid.shape == (2, 3, 2)
+    np.testing.assert_allclose(grid.reshape(6, 2), ref.bias(q[:6], qd[:6]), rtol=1e-15)
+    # One configuration broadcast against many velocities.
+    assert ref.bias(q[0], qd[:4]).shape == (4, 2)
+
+
+def test_out_of_range_actuators_raise(ref):
+    with pytest.raises(ActuatorRangeError, match=r"q_a = \[0.05, 0.1395\] m .* outside the actuator ranges"):
+        ref.mass_matrix([0.05, 0.1395])
+    with pytest.raises(ActuatorRangeError):
+        ref.forward_dynamics([[0.0795, 0.1395], [0.0795, 0.2]], [0, 0], [0, 0])
+
+
+def test_unassemblable_state_raises_without_range_check(params):
+    loose = ReferenceModel(params, check_range=False)
+    with pytest.raises(AssemblyError):
+        loose.assemble([0.01, 0.2])  # d3 - d1 > 2 l: the links cannot reach
+
+
+@pytest.mark.parametrize(
+    "call, error",
+    [
+        (lambda r: r.mass_matrix([0.08]), InputShapeError),
+        (lambda r: r.bias([0.08, 0.14], [0.1, 0.2, 0.3]), InputShapeError),
+        (lambda r: r.bias([0.08, 0.14], [np.nan, 0.0]), NonFiniteInputError),
+        (lambda r: r.forward_dynamics([0.08, 0.14], [0.0, 0.0], [np.inf, 0.0]), NonFiniteInputError),
+        (lambda r: r.inverse_dynamics(np.zeros((3, 2)) + [0.08, 0.14], np.zeros((4, 2)), np.zeros((3, 2))), InputShapeError),
+    ],
+)
+def test_bad_input_raises(ref, call, error):
+    with pytest.raises(error):
+        call(ref)
