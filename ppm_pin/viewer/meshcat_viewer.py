@@ -1,0 +1,552 @@
+"""Meshcat view of the closed chain, on Pinocchio's ``MeshcatVisualizer``.
+
+The URDF's visual geometry (rail grey, sliders blue, links orange, platform
+green, G red) is loaded by :class:`pinocchio.visualize.MeshcatVisualizer` on
+the :class:`~ppm_pin.ReferenceModel`'s tree and posed at the configuration that
+closes both loops for the actuated ``q = [d1, d3]`` [m]. Added to it:
+
+* the **loop-closure points** as a bullseye: the platform point P of both
+  closures (white halo), the tip of link 2 (purple disc) and the tip of link 4
+  (yellow dot), thin discs in the plane. They are geometry objects fixed to the links and the platform,
+  posed by Pinocchio's kinematics like the rest, so a concentric bullseye *is*
+  a closed loop, and an open loop would show the dots apart. They are lifted
+  along +Z (normal to the plane of motion) above the platform to stay visible;
+* the **reachable workspace** of G (optional): the image under eq. (1) of the
+  boundary of the actuator box ``[d1_min, d1_max] x [d3_min, d3_max]``. Eq. (1)
+  is one-to-one with a nonzero Jacobian determinant on the box (``d1 < d3``),
+  so the image of the box's boundary is the boundary of the reachable set;
+* a small **base-frame triad** at the origin O of Fig. 1 (X red, Y green);
+* for an animation, **G's path** as a red polyline.
+
+Animations use :class:`meshcat.animation.Animation`, so they are part of the
+scene and of the self-contained HTML of :meth:`MechanismViewer.static_html`.
+
+By default the viewer starts its own meshcat server listening on 127.0.0.1
+only (first free ports from 7000 for the web page, 6000 for ZMQ) and stops it
+in :meth:`MechanismViewer.close`.
+
+The whole scene is shifted so that the middle of the mechanism's range sits at
+the viewer's origin: meshcat 0.3.2's orbit controls always look at the origin
+and cannot be re-targeted from Python. Positions read in the viewer are
+therefore offset by :attr:`MechanismViewer.scene_offset`; the base triad marks
+the true origin.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import subprocess
+import sys
+import tempfile
+import weakref
+from pathlib import Path
+
+import numpy as np
+
+from .._arrays import as_state_array
+from ..errors import InputShapeError, OptionalDependencyError, TrajectoryError, ViewerError
+from ..kinematics import forward_kinematics
+from ..parameters import Parameters
+
+__all__ = [
+    "MechanismViewer",
+    "show",
+    "export_html",
+    "workspace_outline",
+    "DEFAULT_TIME_SCALE",
+    "DEFAULT_FPS",
+    "COLOURS",
+]
+
+DEFAULT_TIME_SCALE = 20.0
+"""Slow-motion factor of animations: the paper's 70 ms move plays in 1.4 s."""
+DEFAULT_FPS = 30
+"""Animation frames per second of playback."""
+SCENE_ROOT = "ppm"
+"""Meshcat path (under ``/meshcat``) holding everything this viewer draws."""
+
+COLOURS = {
+    "platform": (0.15, 0.70, 0.30, 0.55),  # translucent, so the link tips under it show
+    "apex_halo": (1.0, 1.0, 1.0, 0.75),
+    "link2_tip": (0.45, 0.10, 0.60, 1.0),
+    "link4_tip": (1.0, 0.85, 0.10, 1.0),
+    "workspace": (0.10, 0.45, 0.20, 1.0),
+    "g_path": (0.80, 0.00, 0.00, 1.0),
+    "background_top": (0.97, 0.97, 0.97),
+    "background_bottom": (0.82, 0.84, 0.86),
+}
+"""RGBA colours (0..1) the viewer adds to or overrides in the URDF's."""
+
+# Heights above the plane of motion [m]: the URDF puts the platform top at
+# 0.010 and G's sphere at 0.012 +- 0.003; markers and overlays go above both.
+# The markers are thin discs, nearly at one height, so no parallax separates them.
+_MARKER_THICKNESS = 0.0003
+_HALO = (0.0026, 0.0160)  # (radius, z)
+_TIP_MARKERS = ((0.0017, 0.0164), (0.0009, 0.0168))  # link 2 tip, link 4 tip
+_OVERLAY_Z = 0.0156  # workspace outline and G's path
+_TRIAD_LENGTH = 0.015
+_CAMERA_TILT = 1e-3  # a plan view; exactly vertical would make the orbit controls' up axis degenerate
+_CAMERA_FOV_DEG = 75.0  # meshcat's default perspective camera
+_ASSUMED_ASPECT = 4.0 / 3.0
+_SERVER_STOP_TIMEOUT = 5.0  # [s]
+_ZMQ_TIMEOUT_MS = 60_000
+
+
+def _require_meshcat():
+    try:
+        import meshcat  # noqa: F401
+        from pinocchio.visualize import MeshcatVisualizer  # noqa: F401
+    except ImportError as exc:  # pragma: no cover - meshcat is a dependency
+        raise OptionalDependencyError(
+            "the viewer needs meshcat (pip install 'meshcat>=0.3.2')"
+        ) from exc
+
+
+def _hex(rgb) -> int:
+    r, g, b = (int(round(255 * c)) for c in rgb[:3])
+    return (r << 16) + (g << 8) + b
+
+
+def workspace_outline(params: Parameters | None = None, points_per_edge: int = 50) -> np.ndarray:
+    """Boundary of G's reachable set over the actuator box, as a closed polygon [m].
+
+    The four edges of ``[d1_min, d1_max] x [d3_min, d3_max]`` are mapped
+    through eq. (1); the map is one-to-one on the box, so their image is the
+    boundary of the workspace.
+
+    Returns:
+        Array of shape ``(4 * points_per_edge, 2)`` of ``[x, y]`` of G, in order
+        around the boundary (the last point connects back to the first).
+    """
+    p = Parameters.paper() if params is None else params
+    if points_per_edge < 2:
+        raise InputShapeError(f"points_per_edge must be >= 2, got {points_per_edge!r}")
+    s = np.linspace(0.0, 1.0, points_per_edge, endpoint=False)
+    lo1, hi1, lo3, hi3 = p.d1_min, p.d1_max, p.d3_min, p.d3_max
+    corners = np.array([[lo1, lo3], [hi1, lo3], [hi1, hi3], [lo1, hi3]])
+    edges = [a + s[:, None] * (b - a) for a, b in zip(corners, np.roll(corners, -1, axis=0))]
+    return forward_kinematics(np.concatenate(edges), p)
+
+
+class _ServerProcess:
+    """A loopback-only meshcat server subprocess (see :mod:`._server`)."""
+
+    def __init__(self) -> None:
+        self._stderr = tempfile.TemporaryFile()
+        cmd = [sys.executable, "-u", "-m", "ppm_pin.viewer._server", "--parent-pid", str(os.getpid())]
+        # Own session: a Ctrl-C in the terminal reaches the viewer, which then stops the server.
+        self.proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=self._stderr, stdin=subprocess.DEVNULL, start_new_session=True
+        )
+        try:
+            self.zmq_url = self._read_value("zmq_url")
+            self.web_url = self._read_value("web_url")
+        except BaseException:
+            self.stop()
+            raise
+
+    def _read_value(self, key: str) -> str:
+        line = self.proc.stdout.readline().decode("utf-8", "replace").strip()
+        if not line.startswith(f"{key}="):
+            self.proc.poll()
+            self._stderr.seek(0)
+            err = self._stderr.read().decode("utf-8", "replace").strip()
+            raise ViewerError(
+                f"the meshcat server did not start (expected '{key}=...', got {line!r}; "
+                f"exit code {self.proc.returncode}); its stderr:\n{err}"
+            )
+        return line.split("=", 1)[1]
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def stop(self) -> None:
+        _stop_process(self.proc, self._stderr)
+
+
+def _stop_process(proc: subprocess.Popen, stderr_file) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(_SERVER_STOP_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    if proc.stdout is not None:
+        proc.stdout.close()
+    stderr_file.close()
+
+
+def _release(window, server: _ServerProcess | None) -> None:
+    # Called by close() or, at the latest, by the weakref finalizer at exit.
+    with contextlib.suppress(Exception):
+        window.zmq_socket.close(linger=0)
+    if server is not None:
+        server.stop()
+
+
+class MechanismViewer:
+    """The manipulator in a meshcat scene, posed at actuated configurations.
+
+    Args:
+        params: Physical parameters (default :meth:`Parameters.paper`).
+        viewer: An existing ``meshcat.Visualizer`` to draw into (it is not
+            closed by :meth:`close`). Default: start a loopback-only server.
+        workspace: Draw the outline of G's reachable workspace.
+        q: Actuated configuration ``[d1, d3]`` [m] shown first (default: the
+            middle of the actuator box).
+
+    Use it as a context manager, or call :meth:`close`, to stop the server.
+
+    Example:
+        >>> from ppm_pin.viewer import MechanismViewer
+        >>> with MechanismViewer() as view:             # doctest: +SKIP
+        ...     view.display([0.0795, 0.1395])
+        ...     view.animate_trajectory(paper_move())
+        ...     view.export_html("scene.html")
+    """
+
+    def __init__(
+        self,
+        params: Parameters | None = None,
+        *,
+        viewer=None,
+        workspace: bool = True,
+        q=None,
+    ) -> None:
+        _require_meshcat()
+        import meshcat
+        import zmq
+
+        from ..models import ReferenceModel
+
+        self.params = Parameters.paper() if params is None else params
+        self.reference = ReferenceModel(self.params)
+        self._server: _ServerProcess | None = None
+        if viewer is None:
+            self._server = _ServerProcess()
+            # meshcat prints the URL itself; the caller decides what to print.
+            with contextlib.redirect_stdout(io.StringIO()):
+                viewer = meshcat.Visualizer(zmq_url=self._server.zmq_url)
+            viewer.window.zmq_socket.setsockopt(zmq.RCVTIMEO, _ZMQ_TIMEOUT_MS)
+        self.viewer = viewer
+        self._finalizer = weakref.finalize(self, _release, viewer.window, self._server)
+        try:
+            self._visualizer = self._build_visualizer()
+            self._setup_scene(workspace)
+            mid = [0.5 * (self.params.d1_min + self.params.d1_max), 0.5 * (self.params.d3_min + self.params.d3_max)]
+            self.display(mid if q is None else q)
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------ set-up
+    def _build_visualizer(self):
+        import coal
+        import pinocchio as pin
+        from pinocchio.visualize import MeshcatVisualizer
+
+        from ..description import urdf_string
+
+        model = self.reference.model
+        visual = pin.buildGeomFromUrdfString(model, urdf_string(self.params), pin.GeometryType.VISUAL)
+        for obj in visual.geometryObjects:
+            if obj.name.startswith("platform"):
+                obj.meshColor = np.array(COLOURS["platform"])
+        # The closure points, attached to the links' and the platform's joints:
+        # a dot per link tip (sizes and colours alternate) and one halo per platform point.
+        markers, halos = [], {}
+        for i, closure in enumerate(self.reference.closures):
+            radius, z = _TIP_MARKERS[i % len(_TIP_MARKERS)]
+            colour = COLOURS[("link2_tip", "link4_tip")[i % 2]]
+            markers.append((f"{closure.name}/tip", closure.parent_link, closure.parent_xyz, radius, z, colour))
+            halos.setdefault((closure.child_link, closure.child_xyz), f"{closure.name}/apex")
+        for (link, xyz), name in halos.items():
+            markers.append((name, link, xyz, *_HALO, COLOURS["apex_halo"]))
+        for name, link, xyz, radius, z, colour in markers:
+            frame_id = model.getFrameId(link)
+            frame = model.frames[frame_id]
+            placement = frame.placement * pin.SE3(np.eye(3), np.asarray(xyz) + [0.0, 0.0, z])
+            marker = pin.GeometryObject(
+                f"{name}_marker", frame.parentJoint, frame_id, placement, coal.Cylinder(radius, _MARKER_THICKNESS)
+            )
+            marker.meshColor = np.array(colour)
+            visual.addGeometryObject(marker)
+        self.visual_model = visual
+        viz = MeshcatVisualizer(model, None, visual)
+        viz.initViewer(viewer=self.viewer)
+        viz.loadViewerModel(rootNodeName=SCENE_ROOT)
+        return viz
+
+    def _setup_scene(self, workspace: bool) -> None:
+        import meshcat.geometry as mg
+
+        p = self.params
+        vis = self.viewer
+        outline = workspace_outline(p)
+        # Frame the rail and the workspace; centre them at the viewer's origin.
+        rail_half = 0.5 * (p.d3_max - p.d1_min) + 0.03
+        x_mid = 0.5 * (p.d1_min + p.d3_max)
+        y_lo, y_hi = -0.01, float(outline[:, 1].max()) + 0.01
+        self.scene_offset = np.array([x_mid, 0.5 * (y_lo + y_hi), 0.0])
+        T = np.eye(4)
+        T[:3, 3] = -self.scene_offset
+        vis[SCENE_ROOT].set_transform(T)
+        half_tan = np.tan(np.radians(0.5 * _CAMERA_FOV_DEG))
+        distance = 1.1 * max(0.5 * (y_hi - y_lo) / half_tan, rail_half / (half_tan * _ASSUMED_ASPECT))
+        self.set_camera([0.0, -_CAMERA_TILT * distance, distance])
+
+        vis["/Background"].set_property("top_color", list(COLOURS["background_top"]))
+        vis["/Background"].set_property("bottom_color", list(COLOURS["background_bottom"]))
+        vis["/Grid"].set_property("visible", False)
+        vis["/Axes"].set_property("visible", False)
+        vis[f"{SCENE_ROOT}/base_frame"].set_object(mg.triad(_TRIAD_LENGTH))
+        if workspace:
+            pts = np.column_stack([outline, np.full(len(outline), _OVERLAY_Z)])
+            vis[f"{SCENE_ROOT}/workspace"].set_object(
+                mg.LineLoop(
+                    mg.PointsGeometry(pts.T.astype(np.float32)),
+                    mg.LineBasicMaterial(color=_hex(COLOURS["workspace"])),
+                )
+            )
+
+    def set_camera(self, offset) -> None:
+        """Put the camera at ``offset`` [m] (world X, Y, Z) from the scene centre, looking at it."""
+        o = np.asarray(offset, dtype=float).reshape(3)
+        # The camera node is rotated +90 deg about X (three.js is Y-up): world (x, y, z) = local (x, z, -y).
+        self.viewer["/Cameras/default/rotated/<object>"].set_property("position", [o[0], o[2], -o[1]])
+
+    # ---------------------------------------------------------- queries
+    @property
+    def url(self) -> str:
+        """Web address of the viewer (``http://127.0.0.1:<port>/static/`` for its own server)."""
+        return self.viewer.url()
+
+    @property
+    def server_pid(self) -> int | None:
+        """Process id of the meshcat server this viewer started, or None."""
+        return None if self._server is None else self._server.pid
+
+    # ---------------------------------------------------------- drawing
+    def display(self, q) -> np.ndarray:
+        """Pose the mechanism at actuated ``q = [d1, d3]`` [m]; returns the full tree configuration.
+
+        Raises :class:`~ppm_pin.errors.ActuatorRangeError` outside the actuator
+        ranges and :class:`~ppm_pin.errors.AssemblyError` if the loops cannot close.
+        """
+        q = as_state_array(q, "q")
+        if q.shape != (2,):
+            raise InputShapeError(f"display takes one configuration of shape (2,), got shape {q.shape}")
+        full = self.reference.assemble(q)
+        self._visualizer.display(full)
+        self.q = q
+        return full
+
+    def _placements(self, full: np.ndarray) -> list[tuple[str, np.ndarray]]:
+        import pinocchio as pin
+
+        viz = self._visualizer
+        pin.forwardKinematics(viz.model, viz.data, full)
+        pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
+        out = []
+        for gid, obj in enumerate(viz.visual_model.geometryObjects):
+            T = viz.visual_data.oMg[gid].homogeneous.copy()
+            T[:3, :3] = T[:3, :3] @ np.diag(obj.meshScale)
+            out.append((viz.getViewerNodeName(obj, pin.GeometryType.VISUAL), T))
+        return out
+
+    def animate(
+        self,
+        times,
+        q,
+        *,
+        time_scale: float = DEFAULT_TIME_SCALE,
+        fps: int = DEFAULT_FPS,
+        repetitions: int = 1,
+        play: bool = True,
+    ) -> int:
+        """Animate a sampled motion ``q(t)`` and draw G's path.
+
+        Args:
+            times: Sample times [s], shape ``(N,)``, increasing.
+            q: Actuated positions ``[d1, d3]`` [m] at ``times``, shape ``(N, 2)``;
+                linearly interpolated between samples.
+            time_scale: Playback is this many times slower than real time.
+            fps: Animation frames per second of playback.
+            repetitions: How many times the clip plays.
+            play: Start playing at once (otherwise use the viewer's controls).
+
+        Returns:
+            The number of animation frames.
+        """
+        t = np.asarray(times, dtype=float)
+        q = as_state_array(q, "q")
+        if t.ndim != 1 or q.shape != t.shape + (2,) or len(t) < 2:
+            raise InputShapeError(
+                f"need times (N,) and q (N, 2) with N >= 2, got shapes {t.shape} and {q.shape}"
+            )
+        if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0.0)):
+            raise TrajectoryError("times must be finite and strictly increasing")
+        frames = self._frame_times(t[0], t[-1], time_scale, fps)
+        q_frames = np.column_stack([np.interp(frames, t, q[:, i]) for i in range(2)])
+        return self._animate(frames, q_frames, q, fps, repetitions, play)
+
+    def animate_trajectory(
+        self,
+        trajectory,
+        *,
+        time_scale: float = DEFAULT_TIME_SCALE,
+        fps: int = DEFAULT_FPS,
+        repetitions: int = 1,
+        play: bool = True,
+    ) -> int:
+        """Animate a trajectory with ``.duration`` [s] and ``.sample(t) -> (q, qd, qdd)``
+        (e.g. :func:`ppm_pin.control.paper_move`) from ``t = 0`` to its duration."""
+        frames = self._frame_times(0.0, float(trajectory.duration), time_scale, fps)
+        q_frames = np.asarray(trajectory.sample(frames)[0], dtype=float)
+        return self._animate(frames, q_frames, q_frames, fps, repetitions, play)
+
+    @staticmethod
+    def _frame_times(t0: float, t1: float, time_scale: float, fps: int) -> np.ndarray:
+        if not (np.isfinite(time_scale) and time_scale > 0.0):
+            raise TrajectoryError(f"time_scale must be a finite number > 0, got {time_scale!r}")
+        if int(fps) != fps or fps < 1:
+            raise TrajectoryError(f"fps must be a positive integer, got {fps!r}")
+        n = max(2, int(np.ceil((t1 - t0) * time_scale * fps)) + 1)
+        return np.linspace(t0, t1, n)
+
+    def _animate(self, frames, q_frames, q_path, fps, repetitions, play) -> int:
+        import meshcat.animation
+        import meshcat.geometry as mg
+
+        fulls = self.reference.assemble(q_frames)  # checks ranges and closure first
+        G = self.reference.end_effector(q_path)
+        pts = np.column_stack([G, np.full(len(G), _OVERLAY_Z)])
+        self.viewer[f"{SCENE_ROOT}/g_path"].set_object(
+            mg.Line(mg.PointsGeometry(pts.T.astype(np.float32)), mg.LineBasicMaterial(color=_hex(COLOURS["g_path"])))
+        )
+        anim = meshcat.animation.Animation(default_framerate=int(fps))
+        for k, full in enumerate(fulls):
+            with anim.at_frame(self.viewer, k) as frame:
+                for node, T in self._placements(full):
+                    frame[node].set_transform(T)
+        self._visualizer.display(fulls[0])
+        self.viewer.set_animation(anim, play=play, repetitions=int(repetitions))
+        return len(fulls)
+
+    # ---------------------------------------------------------- output
+    def static_html(self) -> str:
+        """The scene (and animation) as one self-contained HTML page that works offline."""
+        return self.viewer.static_html()
+
+    def export_html(self, path) -> Path:
+        """Write :meth:`static_html` to ``path`` and return the path."""
+        path = Path(path)
+        path.write_text(self.static_html(), encoding="utf-8")
+        return path
+
+    def open(self) -> None:
+        """Open the viewer's URL in the default web browser."""
+        import webbrowser
+
+        webbrowser.open(self.url, new=2)
+
+    def close(self) -> None:
+        """Stop the meshcat server this viewer started (no-op for a borrowed viewer or twice)."""
+        self._finalizer()
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive
+
+    def __enter__(self) -> "MechanismViewer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "closed" if self.closed else self.url
+        return f"<MechanismViewer {state}>"
+
+
+def _apply_motion(view: MechanismViewer, motion, **options) -> None:
+    if motion is None:
+        return
+    if hasattr(motion, "sample") and hasattr(motion, "duration"):
+        view.animate_trajectory(motion, **options)
+    else:
+        try:
+            times, q = motion
+        except (TypeError, ValueError) as exc:
+            raise InputShapeError(
+                "motion must be a trajectory (with .sample and .duration) or a pair (times, q)"
+            ) from exc
+        view.animate(times, q, **options)
+
+
+def show(
+    q=None,
+    *,
+    motion=None,
+    params: Parameters | None = None,
+    workspace: bool = True,
+    open_browser: bool = False,
+    **animation_options,
+) -> MechanismViewer:
+    """Start a viewer showing the mechanism at ``q`` [m] and, optionally, animating ``motion``.
+
+    For scripts and notebooks; what ``ppm-pin view`` does. The caller owns the
+    returned viewer and stops its server with ``close()`` (or ``with show() as view:``).
+
+    Args:
+        q: Actuated configuration ``[d1, d3]`` [m]; default: the paper's start
+            point (Section V) through eq. (2).
+        motion: A trajectory (``.sample``, ``.duration``) or a pair
+            ``(times [s], q [m])`` to animate, or None.
+        params: Physical parameters (default Table I).
+        workspace: Draw G's reachable workspace.
+        open_browser: Open the URL in the default browser.
+        **animation_options: ``time_scale``, ``fps``, ``repetitions``, ``play``
+            of :meth:`MechanismViewer.animate`.
+    """
+    view = MechanismViewer(params, workspace=workspace, q=_default_q(q, params))
+    try:
+        _apply_motion(view, motion, **animation_options)
+        if open_browser:
+            view.open()
+    except BaseException:
+        view.close()
+        raise
+    return view
+
+
+def export_html(
+    path,
+    q=None,
+    *,
+    motion=None,
+    params: Parameters | None = None,
+    workspace: bool = True,
+    **animation_options,
+) -> Path:
+    """Write a self-contained, offline HTML file of the scene (and animation); returns the path.
+
+    Same arguments as :func:`show`; a temporary loopback server is started to
+    build the page and stopped before returning.
+    """
+    with show(q, motion=motion, params=params, workspace=workspace, **animation_options) as view:
+        return view.export_html(path)
+
+
+def _default_q(q, params: Parameters | None):
+    if q is not None:
+        return q
+    from ..experiment import PAPER_EXPERIMENT
+    from ..kinematics import inverse_kinematics
+
+    return inverse_kinematics(np.asarray(PAPER_EXPERIMENT.start_xy), params)
+
