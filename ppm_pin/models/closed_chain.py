@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import lapack as _lapack
 
 from .._arrays import as_state_array, broadcast_states
 from ..description.loops import LoopClosure, read_actuated_joints, read_loop_closures
@@ -222,20 +223,24 @@ class ClosedChainModel:
         """
         model, data = self.model, self.data
         if v is None:
-            pin.forwardKinematics(model, data, q)
+            pin.computeJointJacobians(model, data, q)  # runs the forward kinematics itself
         else:
             pin.forwardKinematics(model, data, q, v, self._zero_v)
-        pin.computeJointJacobians(model, data)
+            pin.computeJointJacobians(model, data)
         pin.updateFramePlacements(model, data)
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         oMf = data.oMf
-        phi = np.concatenate([oMf[f1].translation - oMf[f2].translation for f1, f2 in self._closure_frames])
-        J = np.vstack(
-            [
-                pin.getFrameJacobian(model, data, f1, world)[:3] - pin.getFrameJacobian(model, data, f2, world)[:3]
-                for f1, f2 in self._closure_frames
-            ]
-        )
+        k = len(self._closure_frames)
+        phi = np.empty(3 * k)
+        J = np.empty((3 * k, model.nv))
+        for i, (f1, f2) in enumerate(self._closure_frames):
+            rows = slice(3 * i, 3 * i + 3)
+            np.subtract(
+                pin.getFrameJacobian(model, data, f1, world)[:3],
+                pin.getFrameJacobian(model, data, f2, world)[:3],
+                out=J[rows],
+            )
+            np.subtract(oMf[f1].translation, oMf[f2].translation, out=phi[rows])
         if v is None:
             return phi, J, None
         return phi, J, self._drift()
@@ -252,32 +257,33 @@ class ClosedChainModel:
             ]
         )
 
-    def _passive_pinv(self, J: np.ndarray, where: str) -> np.ndarray:
-        """``J_p^+`` (n_p, 3k), the least-squares inverse on the passive columns.
+    def _passive_factor(self, J: np.ndarray, where: str):
+        """Cholesky factor of ``J_p^T J_p`` and ``J_p^T``, for least-squares solves on the passive columns.
 
         The closures of a planar chain hold structurally zero rows (out of
         plane), so J_p is tall and rank deficient by rows only: the normal
-        equations are exact here and much cheaper than an SVD. Raises
-        :class:`AssemblyError` when J_p loses column rank (1-norm condition
-        number of ``J_p^T J_p`` above ``1 / _RANK_RTOL^2``).
+        equations are exact here and far cheaper than an SVD. Raises
+        :class:`AssemblyError` when J_p loses column rank (a Cholesky pivot
+        below ``_RANK_RTOL^2`` of the largest).
         """
-        Jp = J[:, self._pas_v]
-        A = Jp.T @ Jp
-        try:
-            A_inv = np.linalg.inv(A)
-            cond = np.abs(A).sum(axis=0).max() * np.abs(A_inv).sum(axis=0).max()
-            ok = bool(np.isfinite(cond) and cond < _RANK_RTOL**-2)
-        except np.linalg.LinAlgError:
-            ok = False
-        if not ok:
-            sv = np.linalg.svd(Jp, compute_uv=False)
+        JpT = J[:, self._pas_v].T
+        factor, info = _lapack.dpotrf(JpT @ JpT.T)
+        pivots = np.diag(factor) ** 2
+        if info != 0 or pivots.min() <= _RANK_RTOL**2 * max(pivots.max(), 1.0):
+            sv = np.linalg.svd(JpT, compute_uv=False)
             rank = int(np.sum(sv > _RANK_RTOL * max(sv[0], 1.0))) if sv.size else 0
             raise AssemblyError(
                 f"{where}: the closures do not determine the passive joints "
-                f"(rank {rank} < {Jp.shape[1]} passive DoF): singular configuration or "
+                f"(rank {rank} < {JpT.shape[0]} passive DoF): singular configuration or "
                 "too few closures for the chosen actuated joints"
             )
-        return A_inv @ Jp.T
+        return factor, JpT
+
+    @staticmethod
+    def _passive_solve(factored, rhs: np.ndarray) -> np.ndarray:
+        """``J_p^+ rhs`` from :meth:`_passive_factor`."""
+        factor, JpT = factored
+        return _lapack.dpotrs(factor, JpT @ rhs)[0]
 
     def initial_guess(self, qa: np.ndarray) -> np.ndarray:
         """Newton starting point for assembly: ``q_reference`` with the actuated joints set.
@@ -299,7 +305,8 @@ class ClosedChainModel:
             phi, J, _ = self._closure_terms(q)
             if np.linalg.norm(phi) < ASSEMBLY_TOLERANCE:
                 return q, J
-            dv[self._pas_v] = -self._passive_pinv(J, f"assemble(q_a={qa.tolist()})") @ phi
+            factored = self._passive_factor(J, f"assemble(q_a={qa.tolist()})")
+            dv[self._pas_v] = -self._passive_solve(factored, phi)
             q = pin.integrate(self.model, q, dv)
         phi, J, _ = self._closure_terms(q)
         if np.linalg.norm(phi) < 10 * ASSEMBLY_TOLERANCE:
@@ -320,14 +327,14 @@ class ClosedChainModel:
                 None if qd is None else self._zero_v
             )
         S = self._S_open.copy()
-        Jp_pinv = self._passive_pinv(J, f"velocity map at q_a={qa.tolist()}")
-        S[self._pas_v] = -Jp_pinv @ J[:, self._act_v]
+        factored = self._passive_factor(J, f"velocity map at q_a={qa.tolist()}")
+        S[self._pas_v] = -self._passive_solve(factored, J[:, self._act_v])
         if qd is None:
             return q, S, None, None
         v = S @ qd
         pin.forwardKinematics(self.model, self.data, q, v, self._zero_v)
         s = np.zeros(self.model.nv)
-        s[self._pas_v] = -Jp_pinv @ self._drift()
+        s[self._pas_v] = -self._passive_solve(factored, self._drift())
         return q, S, v, s
 
     # ------------------------------------------------------------- batching
@@ -392,6 +399,11 @@ class ClosedChainModel:
 
     def dynamics(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
         """``(M_a, C_a)`` in one pass, shapes ``(..., na, na)`` and ``(..., na)``."""
+        qa = as_state_array(q_a, "q_a", self.na)
+        qda = as_state_array(qd_a, "qd_a", self.na)
+        if qa.ndim == 1 and qda.ndim == 1:
+            self._check_inputs([qa, qda], ("q_a", "qd_a"))
+            return self._reduced_one(qa, qda)
         packed = self._map(
             lambda qa, qda: np.concatenate([x.ravel() for x in self._reduced_one(qa, qda)]),
             (q_a, qd_a),
