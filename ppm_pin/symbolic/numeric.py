@@ -1,0 +1,249 @@
+"""Fast numerics of the symbolic models behind the common model interface.
+
+Each model's six entries (``M11 M12 M21 M22 C1 C2``) are rewritten exactly into
+the form of :mod:`ppm_pin.symbolic._forms` (``A(c, v) + B(c, v) z^n`` with
+``c = cos(theta2)``, ``z = 1/sin^2(theta2)``, ``v = d3dot - d1dot``), the
+parameters substituted, common subexpressions eliminated, and the result
+printed once as Python source for numpy (vectorised) and for the ``math``
+module (one state). Compiled kernels are cached per ``(model, Parameters)``.
+
+Public constructors: :func:`paper_model` (eqs. (8)-(14) as printed, printed
+row signs included) and :func:`derived_model` (Lagrange, forces along +X).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Callable
+
+import numpy as np
+import sympy as sp
+from sympy.printing.numpy import NumPyPrinter
+from sympy.printing.pycode import PythonCodePrinter
+
+from ..kinematics import RANGE_TOLERANCE
+from ..models.interface import ClosedFormModel
+from ..parameters import Parameters
+from . import _forms
+from .paper import ENTRIES, MASS_ENTRIES, paper_entry
+from .symbols import d1, d1dot, d3, d3dot, substitute_parameters
+
+__all__ = ["SymbolicModel", "PaperModel", "DerivedModel", "paper_model", "derived_model", "model_entries"]
+
+_BIAS = ("C1", "C2")
+
+
+def model_entries(kind: str) -> dict[str, sp.Expr]:
+    """The six symbolic entries of ``kind`` (``"paper"`` or ``"derived"``), in q, qd and parameters."""
+    if kind == "paper":
+        return {e: paper_entry(e) for e in ENTRIES}
+    if kind == "derived":
+        from .derived import derived_entry
+
+        return {e: derived_entry(e) for e in ENTRIES}
+    raise ValueError(f"unknown model kind {kind!r}; expected 'paper' or 'derived'")
+
+
+@functools.lru_cache(maxsize=None)
+def _symbolic_form(kind: str) -> _forms.EvaluationForm:
+    return _forms.evaluation_form(model_entries(kind))
+
+
+def _kernel_source(name: str, args, prelude, outputs: dict[str, sp.Expr], printer) -> str:
+    """Python source of ``name(args) -> tuple(outputs)`` with CSE."""
+    needed = set().union(*(e.free_symbols for e in outputs.values()))
+    lines = [f"def {name}({', '.join(str(a) for a in args)}):"]
+    for sym, expr in prelude:
+        if sym in needed or any(sym in e.free_symbols for _, e in prelude):
+            lines.append(f"    {sym} = {printer.doprint(expr)}")
+    reps, reduced = sp.cse(list(outputs.values()), symbols=sp.numbered_symbols("x"), optimizations="basic")
+    for sym, expr in reps:
+        lines.append(f"    {sym} = {printer.doprint(expr)}")
+    lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)},)")
+    return "\n".join(lines)
+
+
+class _MathPrinter(PythonCodePrinter):
+    """``math``-module printer that writes x**2 as x*x (faster for floats)."""
+
+    def _print_Pow(self, expr, rational=False):
+        if expr.exp == 2:
+            b = self.parenthesize(expr.base, 1000)
+            return f"{b}*{b}"
+        return super()._print_Pow(expr, rational=rational)
+
+
+@dataclasses.dataclass(frozen=True)
+class Kernels:
+    """Compiled evaluation functions of one model at one set of parameters.
+
+    Attributes:
+        mass: ``(d1, d3) -> (M11, M12, M21, M22)`` over numpy arrays.
+        bias: ``(d1, d3, d1dot, d3dot) -> (C1, C2)`` over numpy arrays.
+        both: ``(d1, d3, d1dot, d3dot) -> (M11, M12, M21, M22, C1, C2)`` over numpy arrays.
+        fast: as ``both`` for Python floats (``math`` module), unchecked.
+        source: The generated source (for inspection).
+    """
+
+    mass: Callable
+    bias: Callable
+    both: Callable
+    fast: Callable
+    source: str
+
+
+def _prelude(params: Parameters):
+    """The prelude with the parameters substituted; c = u * (1/2l) keeps one multiply."""
+    out = []
+    for sym, expr in _forms.PRELUDE:
+        if sym is _forms.c_sym:
+            expr = sp.Mul(_forms.u_sym, sp.Float(1.0 / (2.0 * params.l), 17), evaluate=False)
+        out.append((sym, substitute_parameters(expr, params)))
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _kernels(kind: str, params: Parameters) -> Kernels:
+    form = _symbolic_form(kind)
+    exprs = {e: substitute_parameters(x, params) for e, x in form.exprs.items()}
+    prelude = _prelude(params)
+    args = (d1, d3, d1dot, d3dot)
+    npp = NumPyPrinter({"fully_qualified_modules": False, "allow_unknown_functions": False})
+    mp = _MathPrinter({"fully_qualified_modules": False})
+    src = "\n\n".join(
+        [
+            _kernel_source("mass", args[:2], prelude, {e: exprs[e] for e in MASS_ENTRIES}, npp),
+            _kernel_source("bias", args, prelude, {e: exprs[e] for e in _BIAS}, npp),
+            _kernel_source("both", args, prelude, exprs, npp),
+        ]
+    )
+    fast_src = _kernel_source("fast", args, prelude, exprs, mp)
+    ns_np: dict = {"numpy": np, **{k: getattr(np, k) for k in ("sqrt", "arccos", "sin", "cos")}}
+    ns_math: dict = {"math": math, "sqrt": math.sqrt, "acos": math.acos, "sin": math.sin, "cos": math.cos}
+    exec(compile(src, f"<ppm_pin.symbolic {kind} numpy kernels>", "exec"), ns_np)
+    exec(compile(fast_src, f"<ppm_pin.symbolic {kind} math kernel>", "exec"), ns_math)
+    return Kernels(ns_np["mass"], ns_np["bias"], ns_np["both"], ns_math["fast"], src + "\n\n" + fast_src)
+
+
+class SymbolicModel(ClosedFormModel):
+    """A closed-form model compiled from sympy expressions (common interface).
+
+    Args:
+        params: Physical parameters (default :meth:`Parameters.paper`, Table I).
+        check_range: Raise :class:`~ppm_pin.errors.ActuatorRangeError` outside the actuator
+            ranges (default True).
+
+    Every method takes one state ``(2,)`` or batches ``(..., 2)``; inputs are checked
+    (shape, finiteness, range) and raise the project's errors.
+    """
+
+    kind: str = ""
+
+    def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
+        super().__init__(params, check_range)
+        self._k = _kernels(self.kind, self.params)
+        self._lo = np.array(self.params.actuator_lower) - RANGE_TOLERANCE
+        self._hi = np.array(self.params.actuator_upper) + RANGE_TOLERANCE
+
+    # ClosedFormModel kernels
+    def _mass_matrix_kernel(self, d1, d3):
+        return self._k.mass(d1, d3)
+
+    def _bias_kernel(self, d1, d3, d1dot, d3dot):
+        return self._k.bias(d1, d3, d1dot, d3dot)
+
+    def _M(self, q):
+        n = q.shape[0]
+        out = np.empty((n, 4))
+        for i, x in enumerate(self._k.mass(q[:, 0], q[:, 1])):
+            out[:, i] = x
+        return out.reshape(n, 2, 2)
+
+    def _C(self, q, qd):
+        n = q.shape[0]
+        out = np.empty((n, 2))
+        for i, x in enumerate(self._k.bias(q[:, 0], q[:, 1], qd[:, 0], qd[:, 1])):
+            out[:, i] = x
+        return out
+
+    def _screen(self, q: np.ndarray, qd: np.ndarray) -> bool:
+        """Cheap check that lets a clean batch skip the detailed input checks.
+
+        min/max propagate NaN, so a batch inside the box is also finite; a batch that
+        fails the screen goes through the detailed checks, which raise the precise error.
+        """
+        if q.ndim != 2 or q.shape != qd.shape or q.shape[1] != 2 or q.shape[0] == 0:
+            return False
+        if self.check_range:
+            if not (np.all(q.min(axis=0) >= self._lo) and np.all(q.max(axis=0) <= self._hi)):
+                return False
+        elif not np.isfinite(q.sum()):
+            return False
+        return bool(np.isfinite(qd.sum()))
+
+    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+        """``(M, C)`` in one call, shapes ``(..., 2, 2)`` [kg] and ``(..., 2)`` [N]."""
+        qa = np.asarray(q, dtype=float) if not isinstance(q, np.ndarray) or q.dtype != float else q
+        qda = np.asarray(qd, dtype=float) if not isinstance(qd, np.ndarray) or qd.dtype != float else qd
+        if not self._screen(qa, qda):
+            return super().dynamics(q, qd)
+        n = qa.shape[0]
+        vals = self._k.both(qa[:, 0], qa[:, 1], qda[:, 0], qda[:, 1])
+        M = np.empty((n, 4))
+        C = np.empty((n, 2))
+        for i in range(4):
+            M[:, i] = vals[i]
+        C[:, 0] = vals[4]
+        C[:, 1] = vals[5]
+        return M.reshape(n, 2, 2), C
+
+    def fast_dynamics(self, d1: float, d3: float, d1dot: float, d3dot: float) -> tuple[float, ...]:
+        """``(M11, M12, M21, M22, C1, C2)`` at one state, as Python floats. **Unchecked.**
+
+        The lean path for a control loop in Python: no shape, finiteness or range checks
+        (an out-of-range state gives a wrong number or a math error, not a
+        :class:`~ppm_pin.errors.PPMError`). Use :meth:`dynamics` unless you checked the state.
+        """
+        return self._k.fast(d1, d3, d1dot, d3dot)
+
+    @property
+    def generated_source(self) -> str:
+        """The Python source of the compiled kernels (for inspection)."""
+        return self._k.source
+
+    def entries(self) -> dict[str, sp.Expr]:
+        """The six symbolic entries, parameters left as symbols."""
+        return model_entries(self.kind)
+
+
+class PaperModel(SymbolicModel):
+    """Eqs. (3), (6)-(14) exactly as printed, including the printed second-row signs.
+
+    ``inverse_dynamics`` returns what eq. (3) gives with the printed ``M`` and ``C``;
+    nothing is flipped (see :mod:`ppm_pin.symbolic.paper` on the F3 convention).
+    """
+
+    name = "paper-printed"
+    kind = "paper"
+
+
+class DerivedModel(SymbolicModel):
+    """The Lagrangian model of :mod:`ppm_pin.symbolic.derived`, forces along +X."""
+
+    name = "derived"
+    kind = "derived"
+
+
+def paper_model(params: Parameters | None = None, check_range: bool = True) -> PaperModel:
+    """The paper's printed model (eqs. (6)-(14)) behind the common interface."""
+    return PaperModel(params, check_range)
+
+
+def derived_model(params: Parameters | None = None, check_range: bool = True) -> DerivedModel:
+    """The model derived from the geometry by Lagrange, behind the common interface.
+
+    The first call derives and simplifies (about 2-3 s); later calls are cached.
+    """
+    return DerivedModel(params, check_range)
