@@ -13,17 +13,20 @@ def as_state_array(value, name: str, size: int = 2) -> np.ndarray:
     Raises :class:`InputShapeError` when the last axis is not ``size`` and
     :class:`NonFiniteInputError` when any entry is NaN or infinite.
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputShapeError(
-            f"{name} must be a numeric array of shape (..., {size}), got {value!r}"
-        ) from exc
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        arr = value  # the common case, kept cheap: this runs on every dynamics call
+    else:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputShapeError(
+                f"{name} must be a numeric array of shape (..., {size}), got {value!r}"
+            ) from exc
     if arr.ndim == 0 or arr.shape[-1] != size:
         raise InputShapeError(
             f"{name} must have shape ({size},) or (N, {size}), got shape {arr.shape}"
         )
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise NonFiniteInputError(
             f"{name} must be finite, got {float(arr[tuple(bad)])!r} at index {tuple(int(i) for i in bad)}"

@@ -319,8 +319,11 @@ class ClosedChainModel:
     def _assemble_one(self, qa: np.ndarray) -> np.ndarray:
         return self._assemble_with_jacobian(qa)[0]
 
-    def _state_one(self, qa: np.ndarray, qd: np.ndarray | None):
-        """Assembled q, S (nv, na) and, with qd, full v and s (nv,), the drift part of vdot."""
+    def _state_one(self, qa: np.ndarray, qd: np.ndarray | None, with_drift: bool = True):
+        """Assembled q, S (nv, na) and, with qd, full v and s (nv,), the drift part of vdot.
+
+        ``with_drift=False`` skips s (returned as None) where only v is needed.
+        """
         q, J = self._assemble_with_jacobian(qa)
         if J is None:
             return q, self._S_open, (None if qd is None else self._S_open @ qd), (
@@ -332,6 +335,8 @@ class ClosedChainModel:
         if qd is None:
             return q, S, None, None
         v = S @ qd
+        if not with_drift:
+            return q, S, v, None
         pin.forwardKinematics(self.model, self.data, q, v, self._zero_v)
         s = np.zeros(self.model.nv)
         s[self._pas_v] = -self._passive_solve(factored, self._drift())
@@ -419,7 +424,7 @@ class ClosedChainModel:
         return tau
 
     def _constrained_one(self, qa, qda, F, with_residual=False):
-        q, _, v, _ = self._state_one(qa, qda)
+        q, _, v, _ = self._state_one(qa, qda, with_drift=False)
         tau = self._tau(F)
         if not self.closures:
             ddq = pin.aba(self.model, self.data, q, v, tau)

@@ -83,7 +83,7 @@ class ReferenceModel(ClosedChainModel):
 
     def _check_inputs(self, arrays, names) -> None:
         q = arrays[0]
-        if self.check_range and not (np.all(q >= self._lower) and np.all(q <= self._upper)):
+        if self.check_range and not ((q >= self._lower).all() and (q <= self._upper).all()):
             check_actuator_range(q, self.params, name=names[0])  # raises with the details
 
     def end_effector(self, q) -> np.ndarray:
