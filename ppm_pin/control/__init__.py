@@ -1,5 +1,43 @@
-"""Control and simulation: trajectories, the PID computed-torque law of eq. (18), the plant."""
+"""Control and simulation: trajectories, the PID computed-torque law of eq. (18), the plant, metrics.
 
+- :mod:`.trajectory`: quintic rest-to-rest profiles (Section V).
+- :mod:`.gains`: PID gains from (zeta, wn) and the stability of eq. (19).
+- :mod:`.sensing`: the 0.2 um/count encoders.
+- :mod:`.controller`: the discrete eq. (18) controller (2 kHz, saturation, anti-windup).
+- :mod:`.plant`: forward dynamics with friction / disturbance; RK4.
+- :mod:`.simulation`: the sampled closed loop, batched over runs.
+- :mod:`.metrics`: settling time, end-point accuracy, peak force and power (Tables II, III).
+- :mod:`.scenarios`: switchable non-idealities and presets.
+- :mod:`.study`: the simulated experiment over controller models, effects and gains.
+"""
+
+from .controller import ComputedTorqueController, ControlStep, OpenLoopForces
+from .gains import PIDGains
+from .metrics import ExperimentMetrics, end_point_accuracy, experiment_metrics, settling_time
+from .plant import Friction, Plant, StepDisturbance
+from .scenarios import PRESETS, NonIdealities
+from .sensing import Encoder
+from .simulation import SimulationResult, simulate
 from .trajectory import JointTrajectory, paper_move, quintic_move
 
-__all__ = ["JointTrajectory", "paper_move", "quintic_move"]
+__all__ = [
+    "JointTrajectory",
+    "paper_move",
+    "quintic_move",
+    "PIDGains",
+    "Encoder",
+    "ComputedTorqueController",
+    "ControlStep",
+    "OpenLoopForces",
+    "Plant",
+    "Friction",
+    "StepDisturbance",
+    "simulate",
+    "SimulationResult",
+    "settling_time",
+    "end_point_accuracy",
+    "experiment_metrics",
+    "ExperimentMetrics",
+    "NonIdealities",
+    "PRESETS",
+]

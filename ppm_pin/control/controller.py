@@ -1,0 +1,267 @@
+"""The PID computed-torque controller of eq. (18), as run on the paper's 2 kHz DSP.
+
+.. math::
+
+    F = M(q)\\left[\\ddot q^d + K_p e + K_i \\int e\\,dt + K_d \\dot e\\right] + C(q, \\dot q),
+    \\qquad e = q^d - q \\qquad \\text{(eq. (18))}
+
+with ``M`` and ``C`` from the controller's model evaluated at the measured
+state. The model must come through the validation gate
+(:class:`~ppm_pin.validation.gate.ModelApproval`); anything else raises
+:class:`~ppm_pin.errors.UnvalidatedModelError`.
+
+Implementation choices (the paper states only eq. (18) and the 2 kHz rate):
+
+* **Error derivative**: backward difference of the sampled error
+  ``(e_k - e_{k-1}) / T`` through a first-order low-pass filter (exact
+  discretisation, cutoff :data:`DEFAULT_DERIVATIVE_CUTOFF`). Differentiating
+  the *error* rather than the measured position keeps the filter lag off the
+  large desired velocity (at 0.27 m/s peak a 0.9 ms lag on ``qd`` would read
+  as a 0.01 m/s error); only the small error signal is delayed. The velocity
+  in ``C(q, qd)`` is reconstructed as ``qd^d - edot_hat``.
+* **Saturation**: each actuator force is clipped to +-``force_limit``.
+* **Anti-windup**: conditional integration: an axis whose force is saturated
+  stops integrating while its error would push further into saturation.
+* The integral is the forward-Euler sum ``z_{k+1} = z_k + T e_k``.
+
+Every array here has a leading run dimension: ``(n_runs, 2)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import ParameterError, UnvalidatedModelError
+from ..experiment import PAPER_EXPERIMENT
+from ..validation.gate import ModelApproval
+from .gains import PIDGains
+
+__all__ = [
+    "ComputedTorqueController",
+    "ControlStep",
+    "OpenLoopForces",
+    "DEFAULT_DERIVATIVE_CUTOFF",
+    "DEFAULT_FORCE_LIMIT",
+    "ASSUMED_FORCE_CONSTANT",
+    "FEEDFORWARD_MODES",
+]
+
+FEEDFORWARD_MODES = ("period-mean", "sample")
+"""How the desired acceleration enters eq. (18) at a sample (see :meth:`ComputedTorqueController.desired`)."""
+
+ASSUMED_FORCE_CONSTANT = 10.0
+"""Motor force constant [N/A] assumed for the default force limit only.
+
+The paper gives the peak current (3 A, Table III) but no force constant; 10 N/A
+is typical of small ironless linear servomotors. It is not used to report
+currents: pass a force constant explicitly for that."""
+
+DEFAULT_FORCE_LIMIT = 3.0 * ASSUMED_FORCE_CONSTANT
+"""Default actuator force limit [N]: 3 A peak (Table III) x :data:`ASSUMED_FORCE_CONSTANT`.
+
+The paper's move needs about 10 N peak (0.78 kg x 11.8 m/s^2), so the limit
+only acts on large errors, which is where anti-windup matters."""
+
+DEFAULT_DERIVATIVE_CUTOFF = 2.0 * math.pi * 250.0
+"""Default cutoff [rad/s] of the error-derivative low-pass filter: 250 Hz.
+
+Five times the default loop frequency (50 Hz, 11 deg phase lag there) and a
+quarter of the 1 kHz Nyquist frequency; it divides the encoder-differencing
+noise (one 0.2 um count over 0.5 ms is 0.4 mm/s) by about 2.3 at 2 kHz."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlStep:
+    """What the controller computed at one sample, each ``(n_runs, 2)``.
+
+    Attributes:
+        force: Applied (saturated) forces F [N].
+        demand: Forces of eq. (18) before saturation [N].
+        error: Position error ``e = q^d - q_meas`` [m].
+        error_rate: Filtered estimate of ``de/dt`` [m/s].
+        integral: Integral of the error ``z`` used in this step [m s].
+    """
+
+    force: np.ndarray
+    demand: np.ndarray
+    error: np.ndarray
+    error_rate: np.ndarray
+    integral: np.ndarray
+
+
+def _as_runs(value, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ParameterError(f"{name} must have shape (n_runs, 2), got {arr.shape}")
+    return arr
+
+
+class ComputedTorqueController:
+    """Discrete PID computed-torque control, eq. (18).
+
+    Args:
+        approval: The model cleared by the validation gate
+            (:func:`~ppm_pin.validation.gate.approve` or ``override``).
+        gains: PID gains (default :meth:`PIDGains.from_damping` defaults).
+        rate: Sampling frequency [Hz] (2 kHz in the paper).
+        force_limit: Actuator force saturation [N] (> 0, or ``inf`` for none).
+        derivative_cutoff: Cutoff [rad/s] of the error-derivative filter, or
+            ``None`` for the raw backward difference.
+        anti_windup: Use conditional integration when saturated (default True).
+        feedforward: ``"period-mean"`` (default) or ``"sample"``: how the
+            desired acceleration is taken from the profile (see :meth:`desired`).
+
+    Raises:
+        UnvalidatedModelError: ``approval`` is not a ``ModelApproval``.
+    """
+
+    def __init__(
+        self,
+        approval: ModelApproval,
+        gains: PIDGains | None = None,
+        rate: float = PAPER_EXPERIMENT.control_rate,
+        force_limit: float = DEFAULT_FORCE_LIMIT,
+        derivative_cutoff: float | None = DEFAULT_DERIVATIVE_CUTOFF,
+        anti_windup: bool = True,
+        feedforward: str = "period-mean",
+    ) -> None:
+        if not isinstance(approval, ModelApproval):
+            raise UnvalidatedModelError(
+                f"the controller needs a ModelApproval from ppm_pin.validation (approve(model, report) "
+                f"or override(model, reason)), got {type(approval).__name__}: {approval!r}"
+            )
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise ParameterError(f"control rate must be a finite number > 0 Hz, got {rate!r}")
+        if not (force_limit > 0.0):
+            raise ParameterError(f"force_limit must be > 0 N (or inf), got {force_limit!r}")
+        if derivative_cutoff is not None and not (math.isfinite(derivative_cutoff) and derivative_cutoff > 0.0):
+            raise ParameterError(f"derivative_cutoff must be None or a finite number > 0 rad/s, got {derivative_cutoff!r}")
+        if feedforward not in FEEDFORWARD_MODES:
+            raise ParameterError(f"feedforward must be one of {FEEDFORWARD_MODES}, got {feedforward!r}")
+        self.approval = approval
+        self.feedforward = feedforward
+        self.model = approval.model
+        self.gains = PIDGains.from_damping() if gains is None else gains
+        self.rate = float(rate)
+        self.period = 1.0 / self.rate
+        self.force_limit = float(force_limit)
+        self.derivative_cutoff = derivative_cutoff
+        self.anti_windup = bool(anti_windup)
+        self._alpha = 1.0 if derivative_cutoff is None else 1.0 - math.exp(-derivative_cutoff * self.period)
+        self._z = self._e_prev = self._w = None
+
+    @property
+    def label(self) -> str:
+        """The model label of the gate (flags overrides)."""
+        return self.approval.label
+
+    def reset(self) -> None:
+        """Forget the integral and filter states (the next update starts afresh)."""
+        self._z = self._e_prev = self._w = None
+
+    # ----------------------------------------------------------------- law
+    def _model_terms(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        dynamics = getattr(self.model, "dynamics", None)
+        if dynamics is not None:
+            return dynamics(q, qd)
+        return self.model.mass_matrix(q), self.model.bias(q, qd)
+
+    def law(self, q, qd, e, edot, z, qdd_d) -> np.ndarray:
+        """Eq. (18) before saturation [N], all inputs ``(n_runs, 2)``."""
+        g = self.gains
+        u = qdd_d + g.kp * e + g.ki * z + g.kd * edot
+        M, C = self._model_terms(q, qd)
+        return np.einsum("nij,nj->ni", M, u) + C
+
+    def _saturate(self, demand: np.ndarray) -> np.ndarray:
+        return np.clip(demand, -self.force_limit, self.force_limit)
+
+    def integrate_mask(self, demand: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """Conditional integration: False where saturated and ``e`` pushes further out."""
+        if not self.anti_windup:
+            return np.ones(demand.shape, dtype=bool)
+        saturated = np.abs(demand) > self.force_limit
+        return ~(saturated & (np.sign(e) == np.sign(demand)))
+
+    # -------------------------------------------------------------- discrete
+    def desired(self, t: float, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired ``(q, qd, qdd_ff)`` used at sample time ``t`` [s].
+
+        With ``feedforward="period-mean"`` the acceleration is the mean over the
+        coming hold period, ``(qd^d(t + T) - qd^d(t)) / T``: the constant that
+        makes the held acceleration reach the desired velocity exactly at the
+        next sample. Sampling ``qdd^d(t)`` instead (``"sample"``) acts half a
+        period late, which at the paper's jerk (1.7e3 m/s^3) leaves several um
+        of tracking error.
+        """
+        q_d, qd_d, qdd_d = trajectory.sample(t)
+        if self.feedforward == "period-mean":
+            _, qd_next, _ = trajectory.sample(t + self.period)
+            qdd_d = (qd_next - qd_d) / self.period
+        return q_d, qd_d, qdd_d
+
+    def update(self, t: float, q_meas, trajectory) -> ControlStep:
+        """One 2 kHz sample: encoder readings in, forces out.
+
+        Args:
+            t: Sample time [s].
+            q_meas: Encoder readings ``(n_runs, 2)`` [m].
+            trajectory: The pre-computed desired motion (``sample(t) -> (q, qd, qdd)``).
+        """
+        q_meas = _as_runs(q_meas, "q_meas")
+        n = q_meas.shape[0]
+        q_d, qd_d, qdd_d = (np.broadcast_to(a, (n, 2)) for a in self.desired(t, trajectory))
+        e = q_d - q_meas
+        if self._e_prev is None or self._e_prev.shape != e.shape:
+            self._z = np.zeros_like(e)
+            self._e_prev = e.copy()
+            self._w = np.zeros_like(e)
+        raw_rate = (e - self._e_prev) / self.period
+        self._w = self._w + self._alpha * (raw_rate - self._w)
+        z = self._z
+        demand = self.law(q_meas, qd_d - self._w, e, self._w, z, qdd_d)
+        force = self._saturate(demand)
+        self._z = z + self.period * e * self.integrate_mask(demand, e)
+        self._e_prev = e
+        return ControlStep(force=force, demand=demand, error=e, error_rate=self._w.copy(), integral=z)
+
+    # ------------------------------------------------------------ continuous
+    def continuous_force(self, t: float, q, qd, z, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. (18) in continuous time with exact state feedback (the idealisation of eq. (19)).
+
+        Returns the saturated force [N], the force before saturation [N] and
+        ``dz/dt`` (the error, zeroed where anti-windup holds the integral).
+        """
+        q_d, qd_d, qdd_d = trajectory.sample(t)
+        e = q_d - q
+        demand = self.law(q, qd, e, qd_d - qd, z, qdd_d)
+        return self._saturate(demand), demand, e * self.integrate_mask(demand, e)
+
+
+class OpenLoopForces:
+    """A 'controller' that applies prescribed forces ``force(t) -> (2,)`` [N] (open loop).
+
+    Useful to check the plant (e.g. work-energy balance) with the same
+    simulation loop. Holds each sample's force over the period (zero-order hold).
+    """
+
+    label = "open loop"
+
+    def __init__(self, force, rate: float = PAPER_EXPERIMENT.control_rate) -> None:
+        self.force = force
+        self.rate = float(rate)
+        self.period = 1.0 / self.rate
+
+    def reset(self) -> None:
+        """Nothing to forget (stateless)."""
+
+    def update(self, t: float, q_meas, trajectory) -> ControlStep:
+        """Forces ``force(t)`` for every run; the error is reported against ``trajectory``."""
+        q_meas = _as_runs(q_meas, "q_meas")
+        F = np.broadcast_to(np.asarray(self.force(t), dtype=float), q_meas.shape).copy()
+        zero = np.zeros_like(q_meas)
+        q_d, _, _ = trajectory.sample(t)
+        return ControlStep(force=F, demand=F, error=q_d - q_meas, error_rate=zero, integral=zero)

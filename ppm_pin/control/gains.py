@@ -1,0 +1,175 @@
+"""PID gains of the computed-torque loop and their stability checks (Section III, eq. (19)).
+
+With a perfect model the computed-torque law of eq. (18) leaves, per axis, the
+linear error dynamics (with ``z = \\int e\\,dt``)
+
+.. math:: \\dddot z + K_d \\ddot z + K_p \\dot z + K_i z = 0,
+          \\qquad \\Delta_c(s) = s^3 + K_d s^2 + K_p s + K_i \\qquad \\text{(eq. (19))}.
+
+Routh-Hurwitz: all roots in the open left half-plane iff ``Kd > 0``,
+``Ki > 0`` and ``Ki < Kd Kp`` (the paper's bound). The paper designs the gains
+from a damping ratio and a natural frequency, ``Kp = wn^2``, ``Kd = 2 zeta wn``,
+``Ki < Kd Kp``, and gives no numbers; the defaults here are chosen and
+justified in :data:`DEFAULT_WN`, :data:`DEFAULT_ZETA`, :data:`DEFAULT_KI_RATIO`.
+
+Because the controller runs at 2 kHz, :func:`discrete_error_matrix` also
+builds the exact sampled-data error dynamics (zero-order hold, filtered
+backward-difference derivative, forward-Euler integral) so the spectral
+radius of the loop actually implemented can be checked as well.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import UnstableGainsError
+
+__all__ = [
+    "PIDGains",
+    "DEFAULT_WN",
+    "DEFAULT_ZETA",
+    "DEFAULT_KI_RATIO",
+    "discrete_error_matrix",
+    "discrete_spectral_radius",
+]
+
+DEFAULT_WN = 2.0 * math.pi * 50.0
+"""Default natural frequency [rad/s]: 50 Hz, 1/40 of the 2 kHz sampling rate.
+
+``wn T = 0.157`` keeps the sampled loop close to its continuous design (the
+spectral radius of the sampled loop, :func:`discrete_spectral_radius`, is
+within 1 % of ``exp(max Re(s) T)``) while the slowest closed-loop pole
+(-0.31 wn = -97 1/s, time constant 10 ms) is fast enough for settling well
+inside the paper's ~35 ms."""
+
+DEFAULT_ZETA = 1.0
+"""Default damping ratio [-] of the ``s^2 + 2 zeta wn s + wn^2`` design (critical)."""
+
+DEFAULT_KI_RATIO = 0.1
+"""Default ``Ki / (Kd Kp)`` [-]: ten times inside the Routh-Hurwitz bound ``Ki < Kd Kp``.
+
+With ``zeta = 1`` this puts the poles at ``-1.38 wn`` and a well damped pair
+``(-0.31 +- 0.22 j) wn`` (damping 0.81), so the integral action removes a
+steady force error (friction, mismatch) without overshoot-prone slow poles."""
+
+
+def _axis_array(value, name: str) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (2,)).copy()
+    if not np.all(np.isfinite(arr)):
+        raise UnstableGainsError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+@dataclasses.dataclass(frozen=True)
+class PIDGains:
+    """Diagonal gains ``Kp`` [1/s^2], ``Ki`` [1/s^3], ``Kd`` [1/s] of eq. (17), one per axis (d1, d3).
+
+    Construction checks the closed loop of eq. (19) per axis and raises
+    :class:`~ppm_pin.errors.UnstableGainsError` naming the gains and the
+    violated Routh-Hurwitz condition.
+    """
+
+    kp: np.ndarray
+    ki: np.ndarray
+    kd: np.ndarray
+
+    def __post_init__(self) -> None:
+        kp, ki, kd = (_axis_array(getattr(self, n), n) for n in ("kp", "ki", "kd"))
+        object.__setattr__(self, "kp", kp)
+        object.__setattr__(self, "ki", ki)
+        object.__setattr__(self, "kd", kd)
+        for axis in range(2):
+            p, i, d = kp[axis], ki[axis], kd[axis]
+            where = f"axis {axis + 1} (Kp={p!r} 1/s^2, Ki={i!r} 1/s^3, Kd={d!r} 1/s)"
+            if not d > 0.0:
+                raise UnstableGainsError(f"eq. (19) unstable on {where}: Routh-Hurwitz needs Kd > 0")
+            if not i > 0.0:
+                raise UnstableGainsError(f"eq. (19) not asymptotically stable on {where}: needs Ki > 0")
+            if not i < d * p:
+                raise UnstableGainsError(
+                    f"eq. (19) unstable on {where}: Routh-Hurwitz needs Ki < Kd Kp = {d * p!r} 1/s^3"
+                )
+
+    @classmethod
+    def from_damping(
+        cls,
+        zeta: float = DEFAULT_ZETA,
+        wn: float = DEFAULT_WN,
+        ki_ratio: float = DEFAULT_KI_RATIO,
+    ) -> "PIDGains":
+        """The paper's design: ``Kp = wn^2``, ``Kd = 2 zeta wn``, ``Ki = ki_ratio Kd Kp``.
+
+        Args:
+            zeta: Damping ratio [-] (> 0).
+            wn: Natural frequency [rad/s] (> 0); scalar or one per axis.
+            ki_ratio: ``Ki / (Kd Kp)`` [-]; must lie in (0, 1) for stability.
+        """
+        wn_arr = np.broadcast_to(np.asarray(wn, dtype=float), (2,))
+        zeta_arr = np.broadcast_to(np.asarray(zeta, dtype=float), (2,))
+        if np.any(~np.isfinite(wn_arr)) or np.any(wn_arr <= 0.0):
+            raise UnstableGainsError(f"wn must be finite and > 0 rad/s, got {np.asarray(wn).tolist()}")
+        if np.any(~np.isfinite(zeta_arr)) or np.any(zeta_arr <= 0.0):
+            raise UnstableGainsError(f"zeta must be finite and > 0, got {np.asarray(zeta).tolist()}")
+        if not (math.isfinite(ki_ratio) and 0.0 < ki_ratio < 1.0):
+            raise UnstableGainsError(
+                f"ki_ratio = Ki/(Kd Kp) must lie in (0, 1) (Routh-Hurwitz, eq. (19)), got {ki_ratio!r}"
+            )
+        kp = wn_arr**2
+        kd = 2.0 * zeta_arr * wn_arr
+        return cls(kp=kp, ki=ki_ratio * kd * kp, kd=kd)
+
+    def closed_loop_poles(self) -> np.ndarray:
+        """Roots of eq. (19) per axis [1/s], shape ``(2, 3)`` (complex)."""
+        return np.array([np.roots([1.0, self.kd[a], self.kp[a], self.ki[a]]) for a in range(2)])
+
+    def slowest_decay_rate(self) -> float:
+        """``-max Re(s)`` over both axes [1/s]: the slowest error mode's decay rate."""
+        return float(-np.max(self.closed_loop_poles().real))
+
+    def to_dict(self) -> dict:
+        """Plain-number form for reports."""
+        return {"kp": self.kp.tolist(), "ki": self.ki.tolist(), "kd": self.kd.tolist()}
+
+
+def discrete_error_matrix(gains: PIDGains, period: float, velocity_cutoff: float | None, axis: int = 0) -> np.ndarray:
+    """Sampled-data error dynamics of one axis as implemented by the controller.
+
+    State ``x_k = [e, edot, z, e_{k-1}, w]`` with ``w`` the filtered error
+    derivative. At each sample ``w_k = w_{k-1} + a ((e_k - e_{k-1})/T - w_{k-1})``
+    (``a = 1 - exp(-wc T)``; ``a = 1`` without filter), the held acceleration
+    correction is ``v_k = Kp e_k + Ki z_k + Kd w_k`` and, with a perfect model,
+    the error obeys ``eddot = -v_k`` over ``[t_k, t_k + T)`` (zero-order hold);
+    ``z_{k+1} = z_k + T e_k``.
+
+    Args:
+        gains: The PID gains.
+        period: Control period T [s].
+        velocity_cutoff: Low-pass cutoff wc [rad/s] of the derivative filter, or None for none.
+        axis: 0 (d1) or 1 (d3).
+
+    Returns:
+        ``A`` (5, 5) with ``x_{k+1} = A x_k``.
+    """
+    T = float(period)
+    a = 1.0 if velocity_cutoff is None else 1.0 - math.exp(-float(velocity_cutoff) * T)
+    kp, ki, kd = gains.kp[axis], gains.ki[axis], gains.kd[axis]
+    w_new = np.array([a / T, 0.0, 0.0, -a / T, 1.0 - a])
+    v = np.array([kp, 0.0, ki, 0.0, 0.0]) + kd * w_new
+    A = np.zeros((5, 5))
+    A[0] = np.array([1.0, T, 0.0, 0.0, 0.0]) - 0.5 * T * T * v
+    A[1] = np.array([0.0, 1.0, 0.0, 0.0, 0.0]) - T * v
+    A[2] = [T, 0.0, 1.0, 0.0, 0.0]
+    A[3] = [1.0, 0.0, 0.0, 0.0, 0.0]
+    A[4] = w_new
+    return A
+
+
+def discrete_spectral_radius(gains: PIDGains, period: float, velocity_cutoff: float | None) -> float:
+    """Largest ``|eigenvalue|`` of :func:`discrete_error_matrix` over both axes (< 1: stable)."""
+    return max(
+        float(np.max(np.abs(np.linalg.eigvals(discrete_error_matrix(gains, period, velocity_cutoff, a)))))
+        for a in range(2)
+    )

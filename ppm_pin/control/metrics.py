@@ -1,0 +1,238 @@
+"""Performance measures as the paper defines them (Section V, Tables II and III).
+
+Pure functions on arrays. Signals are sampled at times ``t`` (K,) [s] along
+the last-but-one or last axis as documented; leading axes are runs.
+
+* **Settling time** (Table II, Figs. 13-14): time from the end of the motion
+  profile (70 ms) until the end-effector error enters the +-10 um band and
+  stays in it.
+* **End-point accuracy** (Table II): the steady-state error, here the largest
+  ``|error|`` over a final window after the move.
+* **Moving mass, peak force, peak mechanical power** (Table III).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..experiment import PAPER_EXPERIMENT
+from ..kinematics import forward_kinematics, jacobian
+from ..parameters import Parameters
+
+__all__ = [
+    "end_effector_path",
+    "settling_time",
+    "end_point_accuracy",
+    "peak_force",
+    "peak_power",
+    "apparent_mass",
+    "ExperimentMetrics",
+    "experiment_metrics",
+    "DEFAULT_ACCURACY_WINDOW",
+]
+
+DEFAULT_ACCURACY_WINDOW = 20e-3
+"""Length [s] of the final window over which the steady-state (end-point) error is taken."""
+
+
+def end_effector_path(q, params: Parameters | None = None) -> np.ndarray:
+    """G = (x, y) [m] of actuator positions ``q`` (..., 2) through eq. (1)."""
+    return forward_kinematics(q, params)
+
+
+def _check_time(t, signal, name="error"):
+    t = np.asarray(t, dtype=float)
+    signal = np.asarray(signal, dtype=float)
+    if t.ndim != 1 or signal.shape[-1] != t.shape[0]:
+        raise ParameterError(f"{name} must have the time axis last, matching t {t.shape}; got {signal.shape}")
+    if t.shape[0] < 2 or np.any(np.diff(t) <= 0.0):
+        raise ParameterError("t must hold at least two strictly increasing times [s]")
+    return t, signal
+
+
+def settling_time(t, error, t_start: float = PAPER_EXPERIMENT.duration, band: float = PAPER_EXPERIMENT.accuracy_band):
+    """Time [s] after ``t_start`` from which ``|error| <= band`` holds to the end of the record.
+
+    Args:
+        t: Sample times (K,) [s].
+        error: Error signal(s) [m], time on the last axis (..., K).
+        t_start: Start of the settling interval [s] (end of the motion profile).
+        band: Half-width of the accuracy band [m] (10 um).
+
+    Returns:
+        Settling time(s) [s], shape ``error.shape[:-1]``: 0 when the error is
+        inside the band at ``t_start`` and stays there; ``inf`` when it is
+        outside at the last sample (not settled within the record). The
+        entry into the band is located by linear interpolation between the
+        last sample outside and the first sample inside it.
+    """
+    t, error = _check_time(t, error)
+    if not (band > 0.0 and math.isfinite(band)):
+        raise ParameterError(f"band must be a finite number > 0 m, got {band!r}")
+    if not t[0] <= t_start < t[-1]:
+        raise ParameterError(f"t_start = {t_start!r} s must lie in the record [{t[0]!r}, {t[-1]!r}) s")
+    i0 = int(np.searchsorted(t, t_start, side="left"))
+    ts = np.concatenate([[t_start], t[i0:]]) if t[i0] > t_start else t[i0:]
+    e = np.abs(error[..., i0:])
+    if t[i0] > t_start:  # value at t_start by interpolation
+        w = (t_start - t[i0 - 1]) / (t[i0] - t[i0 - 1])
+        e0 = np.abs((1 - w) * error[..., i0 - 1] + w * error[..., i0])
+        e = np.concatenate([e0[..., None], e], axis=-1)
+    outside = e > band
+    flat_out = outside.reshape(-1, outside.shape[-1])
+    flat_e = e.reshape(-1, e.shape[-1])
+    result = np.empty(flat_out.shape[0])
+    for n, (out, mag) in enumerate(zip(flat_out, flat_e)):
+        if not out.any():
+            result[n] = 0.0
+        elif out[-1]:
+            result[n] = math.inf
+        else:
+            j = int(np.flatnonzero(out)[-1])  # last sample outside; j + 1 is inside
+            frac = (mag[j] - band) / (mag[j] - mag[j + 1])
+            result[n] = ts[j] + frac * (ts[j + 1] - ts[j]) - t_start
+    return result.reshape(outside.shape[:-1]) if outside.ndim > 1 else float(result[0])
+
+
+def end_point_accuracy(t, error, window: float = DEFAULT_ACCURACY_WINDOW):
+    """Steady-state error [m]: ``max |error|`` over the last ``window`` seconds of the record.
+
+    Args:
+        t: Sample times (K,) [s].
+        error: Error signal(s) [m], time on the last axis (..., K).
+        window: Length of the final window [s] (> 0, within the record).
+    """
+    t, error = _check_time(t, error)
+    if not (0.0 < window <= t[-1] - t[0]):
+        raise ParameterError(f"window must lie in (0, {t[-1] - t[0]!r}] s, got {window!r}")
+    mask = t >= t[-1] - window - 1e-12
+    out = np.max(np.abs(error[..., mask]), axis=-1)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def peak_force(F) -> np.ndarray:
+    """``max |F_i|`` over time [N] per actuator; ``F`` (..., K, 2) -> (..., 2)."""
+    return np.max(np.abs(np.asarray(F, dtype=float)), axis=-2)
+
+
+def peak_power(F, qd) -> np.ndarray:
+    """Peak mechanical power ``max |F_i qd_i|`` [W] per actuator; (..., K, 2) -> (..., 2)."""
+    return np.max(np.abs(np.asarray(F, dtype=float) * np.asarray(qd, dtype=float)), axis=-2)
+
+
+def apparent_mass(model, q, params: Parameters | None = None) -> np.ndarray:
+    """Cartesian inertia at G, ``Lambda = J^{-T} M J^{-1}`` [kg] of eq. (1)'s Jacobian; (..., 2, 2).
+
+    Its diagonal is the mass felt pushing G along X and along Y: the
+    simulation's counterpart of Table III's "moving mass in X / Y".
+    """
+    p = model.params if params is None else params
+    M = model.mass_matrix(q)
+    Jinv = np.linalg.inv(jacobian(q, p))
+    return np.swapaxes(Jinv, -1, -2) @ M @ Jinv
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentMetrics:
+    """Table II / III quantities of one simulated run (SI units).
+
+    Attributes:
+        settling_time: ``(x, y)`` [s] (``inf`` = not settled in the record).
+        accuracy: End-point (steady-state) error ``(x, y)`` [m].
+        max_tracking_error: Largest ``|G - G_d|`` during the whole record ``(x, y)`` [m].
+        max_joint_error: Largest ``|q^d - q|`` ``(d1, d3)`` [m].
+        peak_force: ``(F1, F3)`` [N].
+        peak_power: ``(P1, P3)`` [W].
+        peak_current: ``(I1, I3)`` [A] or None when no force constant is given.
+        moving_mass: Total moving mass [kg].
+        apparent_mass: Cartesian mass at G at the goal ``(x, y)`` [kg].
+        max_closure_gap: Largest loop-closure gap of the plant [m] (None without closures).
+    """
+
+    settling_time: tuple[float, float]
+    accuracy: tuple[float, float]
+    max_tracking_error: tuple[float, float]
+    max_joint_error: tuple[float, float]
+    peak_force: tuple[float, float]
+    peak_power: tuple[float, float]
+    peak_current: tuple[float, float] | None
+    moving_mass: float
+    apparent_mass: tuple[float, float]
+    max_closure_gap: float | None
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict in the paper's units (ms, um, N, W, A, kg); inf becomes None."""
+
+        def ms(v):
+            return [None if math.isinf(x) else 1e3 * x for x in v]
+
+        return {
+            "settling_time_ms": ms(self.settling_time),
+            "accuracy_um": [1e6 * x for x in self.accuracy],
+            "max_tracking_error_um": [1e6 * x for x in self.max_tracking_error],
+            "max_joint_error_um": [1e6 * x for x in self.max_joint_error],
+            "peak_force_N": list(self.peak_force),
+            "peak_power_W": list(self.peak_power),
+            "peak_current_A": None if self.peak_current is None else list(self.peak_current),
+            "moving_mass_kg": self.moving_mass,
+            "apparent_mass_kg": list(self.apparent_mass),
+            "max_closure_gap_m": self.max_closure_gap,
+        }
+
+
+def experiment_metrics(
+    result,
+    params: Parameters,
+    mass_model=None,
+    t_settle_start: float | None = None,
+    band: float = PAPER_EXPERIMENT.accuracy_band,
+    accuracy_window: float = DEFAULT_ACCURACY_WINDOW,
+    force_constant: float | None = None,
+    run: int = 0,
+) -> ExperimentMetrics:
+    """Table II / III metrics of run ``run`` of a :class:`~ppm_pin.control.simulation.SimulationResult`.
+
+    Args:
+        result: The simulation.
+        params: The plant's parameters (kinematics of G, moving mass).
+        mass_model: Model for the apparent mass at the goal (default: none -> NaN).
+        t_settle_start: Start of the settling interval [s] (default: end of the profile).
+        band: Accuracy band [m].
+        accuracy_window: Final window of the steady-state error [s].
+        force_constant: Motor force constant [N/A] to convert forces to currents (None: no currents).
+        run: Which run of a batch.
+    """
+    t0 = result.trajectory.duration if t_settle_start is None else t_settle_start
+    G = end_effector_path(result.q[run], params)
+    G_d = end_effector_path(result.q_des, params)
+    err = (G - G_d).T  # (2, K)
+    ts = settling_time(result.t, err, t0, band)
+    acc = end_point_accuracy(result.t, err, accuracy_window)
+    pf = peak_force(result.force_applied[run])
+    pp = peak_power(result.force_applied[run], result.qd[run])
+    if force_constant is not None and not (force_constant > 0.0):
+        raise ParameterError(f"force_constant must be > 0 N/A, got {force_constant!r}")
+    current = None if force_constant is None else tuple(float(x) for x in pf / force_constant)
+    if mass_model is None:
+        lam = (math.nan, math.nan)
+    else:
+        L = apparent_mass(mass_model, result.trajectory.q1, params)
+        lam = (float(L[0, 0]), float(L[1, 1]))
+    gap = None if result.closure_gap is None else float(np.max(result.closure_gap[run]))
+    joint_err = np.max(np.abs(result.q_des - result.q[run]), axis=0)
+    return ExperimentMetrics(
+        settling_time=tuple(float(x) for x in ts),
+        accuracy=tuple(float(x) for x in acc),
+        max_tracking_error=tuple(float(x) for x in np.max(np.abs(err), axis=-1)),
+        max_joint_error=tuple(float(x) for x in joint_err),
+        peak_force=tuple(float(x) for x in pf),
+        peak_power=tuple(float(x) for x in pp),
+        peak_current=current,
+        moving_mass=params.moving_mass,
+        apparent_mass=lam,
+        max_closure_gap=gap,
+    )

@@ -1,0 +1,98 @@
+"""Switchable non-idealities of the simulated experiment, and named presets.
+
+The paper reports none of these quantities except the encoder resolution;
+the preset magnitudes are assumptions, chosen as plausible for a small
+direct-drive stage so that their effect on settling can be compared:
+
+* **quantisation**: the 0.2 um/count encoders of Section IV (on by default).
+* **noise**: Gaussian read noise before quantisation, 0.1 um (half a count).
+* **friction**: Coulomb 1 N + viscous 2 N s/m on each slider (linear
+  guides of ~1 kg carriages: about 10 % of the 10 N peak force).
+* **mismatch**: all plant masses and inertias +10 % (or -10 %) against the
+  controller's model (unmodelled payload, cables, bearing carriages).
+* **disturbance**: a constant 0.5 N drag on both sliders (cable chain).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ..experiment import PAPER_EXPERIMENT
+from ..parameters import Parameters
+from .plant import Friction, Plant, StepDisturbance, scaled_inertia
+from .sensing import Encoder
+
+__all__ = ["NonIdealities", "PRESETS", "DEFAULT_FRICTION", "DEFAULT_DISTURBANCE", "DEFAULT_NOISE_STD"]
+
+DEFAULT_FRICTION = Friction(coulomb=1.0, viscous=2.0)
+"""Assumed slider friction: 1 N Coulomb, 2 N s/m viscous, per slider."""
+
+DEFAULT_DISTURBANCE = StepDisturbance(force=(0.5, 0.5), start=0.0)
+"""Assumed constant 0.5 N drag force along +X on both sliders, from t = 0."""
+
+DEFAULT_NOISE_STD = 0.1e-6
+"""Assumed encoder read noise [m] (standard deviation, before quantisation)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class NonIdealities:
+    """Which non-idealities the simulated experiment includes.
+
+    Attributes:
+        quantisation: Quantise the encoders at 0.2 um/count.
+        noise_std: Encoder read-noise standard deviation [m].
+        friction: Slider friction in the plant, or None.
+        mass_scale: Plant masses and inertias times this factor (1 = matched model).
+        disturbance: Force disturbance on the sliders, or None.
+    """
+
+    quantisation: bool = True
+    noise_std: float = 0.0
+    friction: Friction | None = None
+    mass_scale: float = 1.0
+    disturbance: StepDisturbance | None = None
+
+    def encoder(self) -> Encoder:
+        """The encoder model of these settings."""
+        return Encoder(
+            resolution=PAPER_EXPERIMENT.encoder_resolution if self.quantisation else None,
+            noise_std=self.noise_std,
+        )
+
+    def plant_params(self, params: Parameters) -> Parameters:
+        """The plant's parameters (mismatched when ``mass_scale != 1``)."""
+        return params if self.mass_scale == 1.0 else scaled_inertia(params, self.mass_scale)
+
+    def plant(self, model, label: str | None = None) -> Plant:
+        """A :class:`Plant` of ``model`` (already built with :meth:`plant_params`) with these effects."""
+        return Plant(model, friction=self.friction, disturbance=self.disturbance, label=label)
+
+    def describe(self) -> str:
+        """One line for reports."""
+        parts = []
+        parts.append("0.2 um encoder" if self.quantisation else "exact encoder")
+        if self.noise_std:
+            parts.append(f"read noise {self.noise_std * 1e6:g} um")
+        if self.friction is not None:
+            fc, b = self.friction.coulomb, self.friction.viscous
+            parts.append(f"friction {fc[0]:g} N + {b[0]:g} N s/m")
+        if self.mass_scale != 1.0:
+            parts.append(f"plant masses x{self.mass_scale:g}")
+        if self.disturbance is not None:
+            parts.append(f"drag {self.disturbance.force.tolist()} N")
+        return ", ".join(parts)
+
+
+PRESETS: dict[str, NonIdealities] = {
+    "ideal": NonIdealities(quantisation=False),
+    "quantisation": NonIdealities(),
+    "noise": NonIdealities(noise_std=DEFAULT_NOISE_STD),
+    "friction": NonIdealities(friction=DEFAULT_FRICTION),
+    "mass+10%": NonIdealities(mass_scale=1.1),
+    "mass-10%": NonIdealities(mass_scale=0.9),
+    "disturbance": NonIdealities(disturbance=DEFAULT_DISTURBANCE),
+    "all": NonIdealities(
+        noise_std=DEFAULT_NOISE_STD, friction=DEFAULT_FRICTION, mass_scale=1.1, disturbance=DEFAULT_DISTURBANCE
+    ),
+}
+"""Named settings for the study; each but ``ideal`` includes the 0.2 um quantisation."""

@@ -1,0 +1,230 @@
+"""Closed-loop simulation: sampled controller, zero-order hold, RK4 plant.
+
+Timing (Section V): the controller samples the encoders every ``T = 1/rate``
+(0.5 ms at 2 kHz), computes the forces of eq. (18) and holds them over the
+period (zero-order hold); the plant is integrated with classical RK4 at
+``plant_rate`` (default 20 kHz, 10 steps per period). Every array carries a
+leading run dimension ``n_runs`` so a batch of runs (different initial
+offsets, noise draws, plants) advances together: a closed-form plant does so
+vectorised, the Pinocchio plant loops over runs inside each call.
+
+``continuous=True`` evaluates the control law at every RK4 stage with exact
+state feedback and integrates the error integral with the plant: the
+idealised continuous-time loop that eq. (19) describes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from ..errors import ParameterError
+from .plant import Plant, rk4_step
+from .sensing import PAPER_ENCODER, Encoder
+from .trajectory import JointTrajectory
+
+__all__ = ["simulate", "SimulationResult", "DEFAULT_PLANT_RATE"]
+
+DEFAULT_PLANT_RATE = 20_000.0
+"""Plant integration rate [Hz]: 10 RK4 steps per 2 kHz control period."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulationResult:
+    """A closed-loop run (or a batch of runs).
+
+    Plant-rate records (every ``record_stride`` RK4 steps), ``(n_runs, K, 2)``:
+    ``t`` (K,) [s], ``q`` [m], ``qd`` [m/s], ``force_applied`` [N] (the held
+    force at each record), ``q_des``/``qd_des`` (K, 2).
+
+    Control-rate records, ``(n_runs, N, 2)``: ``t_control`` (N,) [s],
+    ``q_meas`` [m], ``force`` (applied) and ``demand`` (before saturation) [N],
+    ``error`` [m], ``error_rate`` [m/s], ``integral`` [m s].
+
+    ``closure_gap`` (n_runs, N) [m] is the plant's largest loop-closure gap at
+    each sample (None for a plant without closures).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    force_applied: np.ndarray
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    t_control: np.ndarray
+    q_meas: np.ndarray
+    force: np.ndarray
+    demand: np.ndarray
+    error: np.ndarray
+    error_rate: np.ndarray
+    integral: np.ndarray
+    closure_gap: np.ndarray | None
+    trajectory: JointTrajectory
+    controller_label: str
+    plant_label: str
+    control_rate: float
+    plant_rate: float
+    continuous: bool
+
+    @property
+    def n_runs(self) -> int:
+        return self.q.shape[0]
+
+    @property
+    def saturated_fraction(self) -> np.ndarray:
+        """Fraction of samples with a saturated actuator, per run and axis, ``(n_runs, 2)``."""
+        return np.mean(np.abs(self.demand) > np.abs(self.force) + 1e-12, axis=1)
+
+    def max_closure_gap(self) -> float | None:
+        """Largest closure gap over all runs and samples [m] (None without closures)."""
+        return None if self.closure_gap is None else float(np.max(self.closure_gap))
+
+
+def _runs(value, n_runs: int, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    try:
+        return np.broadcast_to(arr, (n_runs, 2)).copy()
+    except ValueError as exc:
+        raise ParameterError(f"{name} must broadcast to (n_runs, 2) = ({n_runs}, 2), got {arr.shape}") from exc
+
+
+def simulate(
+    trajectory: JointTrajectory,
+    controller,
+    plant: Plant,
+    *,
+    horizon: float,
+    plant_rate: float = DEFAULT_PLANT_RATE,
+    encoder: Encoder = PAPER_ENCODER,
+    n_runs: int = 1,
+    q0=None,
+    qd0=None,
+    seed: int | None = 0,
+    record_stride: int | None = None,
+    continuous: bool = False,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationResult:
+    """Run the closed loop from ``t = 0`` to ``horizon``.
+
+    Args:
+        trajectory: The desired joint motion (e.g. :func:`paper_move`).
+        controller: A :class:`ComputedTorqueController` (or anything with
+            ``rate``, ``period``, ``label``, ``reset()`` and
+            ``update(t, q_meas, trajectory) -> ControlStep``).
+        plant: The simulated manipulator.
+        horizon: Simulated time [s] (a whole number of control periods is used).
+        plant_rate: RK4 rate [Hz]; must be a whole multiple (>= 10x) of the control rate.
+        encoder: Position sensing (quantisation, noise).
+        n_runs: Number of runs advanced together.
+        q0, qd0: Initial actuated state(s) [m], [m/s], ``(2,)`` or ``(n_runs, 2)``
+            (default: at rest on the trajectory start).
+        seed: Seed of the measurement-noise generator.
+        record_stride: Record the plant state every this many RK4 steps
+            (default: once per control period).
+        continuous: Continuous-time control law with exact state feedback
+            (see module docstring); the encoder is then not used.
+        progress: Called with the completed fraction in [0, 1] now and then.
+
+    Returns:
+        :class:`SimulationResult`.
+    """
+    T = controller.period
+    ratio = plant_rate / controller.rate
+    substeps = int(round(ratio))
+    if substeps < 10 or abs(ratio - substeps) > 1e-9:
+        raise ParameterError(
+            f"plant_rate must be a whole multiple >= 10 of the control rate {controller.rate!r} Hz, got {plant_rate!r} Hz"
+        )
+    if not (math.isfinite(horizon) and horizon > 0.0):
+        raise ParameterError(f"horizon must be a finite number > 0 s, got {horizon!r}")
+    if not (isinstance(n_runs, int) and n_runs >= 1):
+        raise ParameterError(f"n_runs must be an integer >= 1, got {n_runs!r}")
+    stride = substeps if record_stride is None else int(record_stride)
+    if stride < 1 or substeps % stride:
+        raise ParameterError(f"record_stride must divide the {substeps} RK4 steps per period, got {record_stride!r}")
+    if continuous and not hasattr(controller, "continuous_force"):
+        raise ParameterError(f"continuous=True needs a controller with continuous_force(), got {controller!r}")
+
+    h = T / substeps
+    n_periods = int(math.ceil(horizon / T - 1e-9))
+    per_period = substeps // stride
+    n_rec = n_periods * per_period + 1
+    rng = np.random.default_rng(seed)
+
+    q_start, _, _ = trajectory.sample(0.0)
+    q = _runs(q_start if q0 is None else q0, n_runs, "q0")
+    qd = _runs(0.0 if qd0 is None else qd0, n_runs, "qd0")
+    z = np.zeros((n_runs, 2))
+
+    t_rec = np.arange(n_rec) * h * stride
+    q_rec = np.empty((n_runs, n_rec, 2))
+    qd_rec = np.empty_like(q_rec)
+    f_rec = np.empty_like(q_rec)
+    t_ctl = np.arange(n_periods) * T
+    ctl = {k: np.empty((n_runs, n_periods, 2)) for k in ("q_meas", "force", "demand", "error", "error_rate", "integral")}
+    gaps = np.empty((n_runs, n_periods)) if plant.has_closure else None
+
+    controller.reset()
+    q_rec[:, 0], qd_rec[:, 0] = q, qd
+
+    def held(F):
+        def f(t, x):
+            return (x[1], plant.acceleration(t, x[0], x[1], F))
+
+        return f
+
+    def closed_loop(t, x):
+        qt, qdt, zt = x
+        F, _, zdot = controller.continuous_force(t, qt, qdt, zt, trajectory)
+        return (qdt, plant.acceleration(t, qt, qdt, F), zdot)
+
+    report_every = max(1, n_periods // 20)
+    for k in range(n_periods):
+        t_k = k * T
+        if continuous:
+            q_d, qd_d, _ = trajectory.sample(t_k)
+            F, demand, _ = controller.continuous_force(t_k, q, qd, z, trajectory)
+            step_vals = dict(q_meas=q, force=F, demand=demand, error=q_d - q, error_rate=qd_d - qd, integral=z)
+        else:
+            q_meas = encoder.measure(q, rng)
+            step = controller.update(t_k, q_meas, trajectory)
+            F = step.force
+            step_vals = dict(
+                q_meas=q_meas, force=F, demand=step.demand, error=step.error,
+                error_rate=step.error_rate, integral=step.integral,
+            )
+        for name, value in step_vals.items():
+            ctl[name][:, k] = value
+        if gaps is not None:
+            gaps[:, k] = plant.closure_gap(q)
+
+        f = held(F)
+        for j in range(substeps):
+            t = t_k + j * h
+            if continuous:
+                q, qd, z = rk4_step(closed_loop, t, (q, qd, z), h)
+            else:
+                q, qd = rk4_step(f, t, (q, qd), h)
+            if (j + 1) % stride == 0:
+                r = k * per_period + (j + 1) // stride
+                q_rec[:, r], qd_rec[:, r] = q, qd
+                # the force held over the step that ends at this record
+                f_rec[:, r] = F
+        if k == 0:
+            f_rec[:, 0] = F
+        if progress is not None and (k + 1) % report_every == 0:
+            progress((k + 1) / n_periods)
+
+    q_des, qd_des, _ = trajectory.sample(t_rec)
+    label = getattr(controller, "label", type(controller).__name__)
+    if continuous:
+        label = f"{label}, continuous-time ideal"
+    return SimulationResult(
+        t=t_rec, q=q_rec, qd=qd_rec, force_applied=f_rec, q_des=q_des, qd_des=qd_des,
+        t_control=t_ctl, closure_gap=gaps, trajectory=trajectory, controller_label=label,
+        plant_label=plant.label, control_rate=controller.rate, plant_rate=float(plant_rate),
+        continuous=bool(continuous), **ctl,
+    )
