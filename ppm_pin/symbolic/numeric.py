@@ -33,6 +33,7 @@ from .symbols import d1, d1dot, d3, d3dot, substitute_parameters
 __all__ = ["SymbolicModel", "PaperModel", "DerivedModel", "paper_model", "derived_model", "model_entries"]
 
 _BIAS = ("C1", "C2")
+_BLOCK = 4096  # states per block: temporaries stay in cache (measured faster than whole arrays)
 
 
 def model_entries(kind: str) -> dict[str, sp.Expr]:
@@ -51,13 +52,13 @@ def _symbolic_form(kind: str) -> _forms.EvaluationForm:
     return _forms.evaluation_form(model_entries(kind))
 
 
-def _kernel_source(name: str, args, prelude, outputs: dict[str, sp.Expr], printer) -> str:
-    """Python source of ``name(args) -> tuple(outputs)`` with CSE."""
+def _kernel_source(name: str, args, prelude: dict, outputs: dict[str, sp.Expr], printer) -> str:
+    """Python source of ``name(args) -> tuple(outputs)`` with CSE, after the prelude lines it needs."""
     needed = set().union(*(e.free_symbols for e in outputs.values()))
+    if needed & {_forms.c_sym, _forms.z_sym}:
+        needed |= {_forms.u_sym, _forms.c_sym}
     lines = [f"def {name}({', '.join(str(a) for a in args)}):"]
-    for sym, expr in prelude:
-        if sym in needed or any(sym in e.free_symbols for _, e in prelude):
-            lines.append(f"    {sym} = {printer.doprint(expr)}")
+    lines += [f"    {line}" for sym, line in prelude.items() if sym in needed]
     reps, reduced = sp.cse(list(outputs.values()), symbols=sp.numbered_symbols("x"), optimizations="basic")
     for sym, expr in reps:
         lines.append(f"    {sym} = {printer.doprint(expr)}")
@@ -94,14 +95,15 @@ class Kernels:
     source: str
 
 
-def _prelude(params: Parameters):
-    """The prelude with the parameters substituted; c = u * (1/2l) keeps one multiply."""
-    out = []
-    for sym, expr in _forms.PRELUDE:
-        if sym is _forms.c_sym:
-            expr = sp.Mul(_forms.u_sym, sp.Float(1.0 / (2.0 * params.l), 17), evaluate=False)
-        out.append((sym, substitute_parameters(expr, params)))
-    return out
+def _prelude(params: Parameters) -> dict:
+    """Source lines of :data:`_forms.PRELUDE` with the parameters substituted, written for speed."""
+    k = repr(1.0 / (2.0 * params.l))
+    return {
+        _forms.u_sym: "u = d3 - d1",
+        _forms.c_sym: f"c = u * {k}",
+        _forms.z_sym: "z = 1.0 / (1.0 - c * c)",
+        _forms.v_sym: "v = d3dot - d1dot",
+    }
 
 
 @functools.lru_cache(maxsize=32)
@@ -154,50 +156,68 @@ class SymbolicModel(ClosedFormModel):
     def _bias_kernel(self, d1, d3, d1dot, d3dot):
         return self._k.bias(d1, d3, d1dot, d3dot)
 
+    def _screen(self, arrays) -> bool:
+        """Cheap check that lets a clean batch skip the detailed input checks.
+
+        True only for float arrays of one shape ``(N, 2)`` whose positions lie in the
+        actuator box (min/max propagate NaN, so such positions are also finite) and
+        whose other arrays have a finite sum. A batch that fails goes through the
+        detailed checks of :class:`ClosedFormModel`, which raise the precise error
+        (or accept it, e.g. a sum that overflowed).
+        """
+        q = arrays[0]
+        for a in arrays:
+            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.ndim != 2 or a.shape != q.shape:
+                return False
+        if q.shape[1] != 2 or q.shape[0] == 0:
+            return False
+        d1, d3 = q[:, 0], q[:, 1]
+        if self.check_range:
+            lo, hi = self._lo, self._hi
+            if not (d1.min() >= lo[0] and d1.max() <= hi[0] and d3.min() >= lo[1] and d3.max() <= hi[1]):
+                return False
+        elif not math.isfinite(q.sum()):
+            return False
+        return all(math.isfinite(a.sum()) for a in arrays[1:])
+
+    def _inputs(self, arrays, names):
+        if self._screen(arrays):
+            return arrays[0].shape[:1], list(arrays)
+        return super()._inputs(arrays, names)
+
+    def _blocks(self, n: int):
+        for start in range(0, n, _BLOCK):
+            yield slice(start, min(start + _BLOCK, n))
+
     def _M(self, q):
         n = q.shape[0]
         out = np.empty((n, 4))
-        for i, x in enumerate(self._k.mass(q[:, 0], q[:, 1])):
-            out[:, i] = x
+        for b in self._blocks(n):
+            for i, x in enumerate(self._k.mass(q[b, 0], q[b, 1])):
+                out[b, i] = x
         return out.reshape(n, 2, 2)
 
     def _C(self, q, qd):
         n = q.shape[0]
         out = np.empty((n, 2))
-        for i, x in enumerate(self._k.bias(q[:, 0], q[:, 1], qd[:, 0], qd[:, 1])):
-            out[:, i] = x
+        for b in self._blocks(n):
+            for i, x in enumerate(self._k.bias(q[b, 0], q[b, 1], qd[b, 0], qd[b, 1])):
+                out[b, i] = x
         return out
-
-    def _screen(self, q: np.ndarray, qd: np.ndarray) -> bool:
-        """Cheap check that lets a clean batch skip the detailed input checks.
-
-        min/max propagate NaN, so a batch inside the box is also finite; a batch that
-        fails the screen goes through the detailed checks, which raise the precise error.
-        """
-        if q.ndim != 2 or q.shape != qd.shape or q.shape[1] != 2 or q.shape[0] == 0:
-            return False
-        if self.check_range:
-            if not (np.all(q.min(axis=0) >= self._lo) and np.all(q.max(axis=0) <= self._hi)):
-                return False
-        elif not np.isfinite(q.sum()):
-            return False
-        return bool(np.isfinite(qd.sum()))
 
     def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
         """``(M, C)`` in one call, shapes ``(..., 2, 2)`` [kg] and ``(..., 2)`` [N]."""
-        qa = np.asarray(q, dtype=float) if not isinstance(q, np.ndarray) or q.dtype != float else q
-        qda = np.asarray(qd, dtype=float) if not isinstance(qd, np.ndarray) or qd.dtype != float else qd
-        if not self._screen(qa, qda):
-            return super().dynamics(q, qd)
-        n = qa.shape[0]
-        vals = self._k.both(qa[:, 0], qa[:, 1], qda[:, 0], qda[:, 1])
+        lead, (q, qd) = self._inputs((q, qd), ("q", "qd"))
+        n = q.shape[0]
         M = np.empty((n, 4))
         C = np.empty((n, 2))
-        for i in range(4):
-            M[:, i] = vals[i]
-        C[:, 0] = vals[4]
-        C[:, 1] = vals[5]
-        return M.reshape(n, 2, 2), C
+        for b in self._blocks(n):
+            vals = self._k.both(q[b, 0], q[b, 1], qd[b, 0], qd[b, 1])
+            for i in range(4):
+                M[b, i] = vals[i]
+            C[b, 0] = vals[4]
+            C[b, 1] = vals[5]
+        return M.reshape(lead + (2, 2)), C.reshape(lead + (2,))
 
     def fast_dynamics(self, d1: float, d3: float, d1dot: float, d3dot: float) -> tuple[float, ...]:
         """``(M11, M12, M21, M22, C1, C2)`` at one state, as Python floats. **Unchecked.**

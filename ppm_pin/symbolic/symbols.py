@@ -49,6 +49,7 @@ __all__ = [
     "LATEX_NAMES",
     "parameter_values",
     "substitute_parameters",
+    "dimension_of",
 ]
 
 # Actuated coordinates (eq. (5)) [m] and rates [m/s].
@@ -143,3 +144,45 @@ def substitute_parameters(expr, params: Parameters | None = None):
     """
     values = {s: sp.Float(v, 17) for s, v in parameter_values(params).items()}
     return sp.sympify(expr).xreplace(values)
+
+
+def dimension_of(expr) -> units.Dimension:
+    """Physical dimension of ``expr`` from :data:`SYMBOL_DIMENSIONS`.
+
+    Raises:
+        ValueError: An ``Add`` whose terms have different dimensions, a function
+            (``sin``, ``acos``, ...) of a dimensioned argument, or a symbol without a
+            known dimension.
+    """
+    from sympy.physics.units.systems.si import dimsys_SI
+
+    def dim(e):
+        if e.is_Number or e.is_NumberSymbol:
+            return units.Dimension(1)
+        if e.is_Symbol:
+            if e not in SYMBOL_DIMENSIONS:
+                raise ValueError(f"no dimension known for symbol {e}")
+            return SYMBOL_DIMENSIONS[e]
+        if e.is_Mul:
+            out = units.Dimension(1)
+            for a in e.args:
+                out = out * dim(a)
+            return out
+        if e.is_Pow:
+            if dim(e.exp) != units.Dimension(1) and not dimsys_SI.is_dimensionless(dim(e.exp)):
+                raise ValueError(f"dimensioned exponent in {e}")
+            return dim(e.base) ** e.exp
+        if e.is_Add:
+            dims = [dim(a) for a in e.args]
+            for d in dims[1:]:
+                if not dimsys_SI.equivalent_dims(d, dims[0]):
+                    raise ValueError(f"terms of {e} have different dimensions: {dims}")
+            return dims[0]
+        if isinstance(e, sp.Function):
+            for a in e.args:
+                if not dimsys_SI.is_dimensionless(dim(a)):
+                    raise ValueError(f"{e.func.__name__} of a dimensioned argument in {e}")
+            return units.Dimension(1)
+        raise ValueError(f"cannot find the dimension of {e!r}")
+
+    return dim(sp.sympify(expr))
