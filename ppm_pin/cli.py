@@ -51,6 +51,59 @@ def _urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    import signal
+    import time
+
+    from .errors import ActuatorRangeError
+    from .parameters import Parameters
+    from .viewer import export_html, show
+
+    params = Parameters.paper()
+    q = None if args.q is None else np.array(args.q, dtype=float) * 1e-3  # --q is in mm
+    motion = None
+    if args.simulate:
+        motion = _simulated_motion(params)
+    elif args.animate:
+        from .control import paper_move
+
+        motion = paper_move(params)
+    options = dict(time_scale=args.time_scale, fps=args.fps) if motion is not None else {}
+    if motion is not None:
+        options["repetitions"] = args.repeat
+    try:
+        if args.export:
+            path = export_html(args.export, q, motion=motion, params=params, workspace=args.workspace, **options)
+            print(f"wrote {path} (self-contained; open it in a browser, no server needed)")
+            return 0
+        view = show(q, motion=motion, params=params, workspace=args.workspace, **options)
+    except ActuatorRangeError as exc:
+        raise ActuatorRangeError(f"{exc} (note: --q takes D1 D3 in mm)") from exc
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        print(f"meshcat viewer: {view.url}", flush=True)
+        print("press Ctrl-C to stop", flush=True)
+        if args.open:
+            view.open()
+        while True:
+            time.sleep(3600.0)
+    except KeyboardInterrupt:
+        print("stopping the viewer", flush=True)
+    finally:
+        view.close()
+        signal.signal(signal.SIGTERM, previous)
+    return 0
+
+
+def _simulated_motion(params):
+    """(times [s], q [m]) of a closed-loop run of the paper's move, for ``view --simulate``."""
+    raise NotImplementedError
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     """The ``ppm-pin`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="ppm-pin", description=__doc__.splitlines()[0])
@@ -64,6 +117,35 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("urdf", help="write the URDF (with loop closures) for Table I")
     p.add_argument("--output", "-o", default=None, help="output path (default: urdf/ppm.urdf)")
     p.set_defaults(handler=_urdf)
+
+    p = sub.add_parser(
+        "view",
+        help="show the mechanism in meshcat (local server on 127.0.0.1), animate moves, export HTML",
+        description="Show the mechanism in a meshcat viewer served on 127.0.0.1 until Ctrl-C, "
+        "or write a self-contained HTML file with --export.",
+    )
+    motion = p.add_mutually_exclusive_group()
+    motion.add_argument(
+        "--q",
+        nargs=2,
+        type=float,
+        default=None,
+        metavar=("D1", "D3"),
+        help="actuator positions [mm] (default: the experiment's start point through eq. (2))",
+    )
+    motion.add_argument("--animate", action="store_true", help="animate the paper's 70 ms move (Section V)")
+    motion.add_argument(
+        "--simulate", action="store_true", help="animate a closed-loop simulation of the paper's move"
+    )
+    p.add_argument("--time-scale", type=float, default=20.0, help="slow-motion factor (default 20)")
+    p.add_argument("--fps", type=int, default=30, help="animation frames per second (default 30)")
+    p.add_argument("--repeat", type=int, default=100, help="how many times the animation plays (default 100)")
+    p.add_argument(
+        "--no-workspace", dest="workspace", action="store_false", help="do not draw G's reachable workspace"
+    )
+    p.add_argument("--export", metavar="PATH", default=None, help="write a self-contained HTML file and exit")
+    p.add_argument("--open", action="store_true", help="open the viewer in the default web browser")
+    p.set_defaults(handler=_view)
     return parser
 
 

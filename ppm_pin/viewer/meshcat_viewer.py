@@ -135,7 +135,9 @@ class _ServerProcess:
 
     def __init__(self) -> None:
         self._stderr = tempfile.TemporaryFile()
-        cmd = [sys.executable, "-u", "-m", "ppm_pin.viewer._server", "--parent-pid", str(os.getpid())]
+        # Run as a script, not ``-m ppm_pin...``: importing the package would load Pinocchio for nothing.
+        script = Path(__file__).with_name("_server.py")
+        cmd = [sys.executable, "-u", str(script), "--parent-pid", str(os.getpid())]
         # Own session: a Ctrl-C in the terminal reaches the viewer, which then stops the server.
         self.proc = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=self._stderr, stdin=subprocess.DEVNULL, start_new_session=True
@@ -225,6 +227,9 @@ class MechanismViewer:
 
         self.params = Parameters.paper() if params is None else params
         self.reference = ReferenceModel(self.params)
+        mid = [0.5 * (self.params.d1_min + self.params.d1_max), 0.5 * (self.params.d3_min + self.params.d3_max)]
+        q = np.array(mid if q is None else q, dtype=float)
+        self.reference.assemble(q)  # bad input fails here, before a server is started
         self._server: _ServerProcess | None = None
         if viewer is None:
             self._server = _ServerProcess()
@@ -237,8 +242,7 @@ class MechanismViewer:
         try:
             self._visualizer = self._build_visualizer()
             self._setup_scene(workspace)
-            mid = [0.5 * (self.params.d1_min + self.params.d1_max), 0.5 * (self.params.d3_min + self.params.d3_max)]
-            self.display(mid if q is None else q)
+            self.display(q)
         except BaseException:
             self.close()
             raise
@@ -297,6 +301,8 @@ class MechanismViewer:
         vis[SCENE_ROOT].set_transform(T)
         half_tan = np.tan(np.radians(0.5 * _CAMERA_FOV_DEG))
         distance = 1.1 * max(0.5 * (y_hi - y_lo) / half_tan, rail_half / (half_tan * _ASSUMED_ASPECT))
+        self.camera_distance = float(distance)
+        """Height of the camera above the plane of motion [m] (vertical field of view 75 deg)."""
         self.set_camera([0.0, -_CAMERA_TILT * distance, distance])
 
         vis["/Background"].set_property("top_color", list(COLOURS["background_top"]))
@@ -345,17 +351,23 @@ class MechanismViewer:
         self.q = q
         return full
 
-    def _placements(self, full: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    def placements(self, full: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """World placements (4x4, base frame, before :attr:`scene_offset`) of every drawn geometry.
+
+        Keys are the meshcat paths under ``/meshcat`` (e.g. ``ppm/visuals/link2_0``);
+        ``full`` is a tree configuration (default: the one on display).
+        """
         import pinocchio as pin
 
         viz = self._visualizer
-        pin.forwardKinematics(viz.model, viz.data, full)
+        if full is not None:
+            pin.forwardKinematics(viz.model, viz.data, np.asarray(full, dtype=float))
         pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
-        out = []
+        out = {}
         for gid, obj in enumerate(viz.visual_model.geometryObjects):
             T = viz.visual_data.oMg[gid].homogeneous.copy()
             T[:3, :3] = T[:3, :3] @ np.diag(obj.meshScale)
-            out.append((viz.getViewerNodeName(obj, pin.GeometryType.VISUAL), T))
+            out[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)] = T
         return out
 
     def animate(
@@ -415,7 +427,8 @@ class MechanismViewer:
             raise TrajectoryError(f"time_scale must be a finite number > 0, got {time_scale!r}")
         if int(fps) != fps or fps < 1:
             raise TrajectoryError(f"fps must be a positive integer, got {fps!r}")
-        n = max(2, int(np.ceil((t1 - t0) * time_scale * fps)) + 1)
+        # One frame per 1/fps of playback, both ends included (1e-9 absorbs round-off in the product).
+        n = max(2, int(np.ceil((t1 - t0) * time_scale * fps - 1e-9)) + 1)
         return np.linspace(t0, t1, n)
 
     def _animate(self, frames, q_frames, q_path, fps, repetitions, play) -> int:
@@ -431,7 +444,7 @@ class MechanismViewer:
         anim = meshcat.animation.Animation(default_framerate=int(fps))
         for k, full in enumerate(fulls):
             with anim.at_frame(self.viewer, k) as frame:
-                for node, T in self._placements(full):
+                for node, T in self.placements(full).items():
                     frame[node].set_transform(T)
         self._visualizer.display(fulls[0])
         self.viewer.set_animation(anim, play=play, repetitions=int(repetitions))
