@@ -1,0 +1,95 @@
+"""The generated C (derived model, eq. (18)) compiled with the system compiler agrees with Python."""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import ppm_pin
+from ppm_pin.symbolic import derived_model
+from ppm_pin.symbolic.codegen import C_PARAMETER_ORDER, parameter_array, write_c_sources
+
+C_RTOL = 1e-12  # generated C vs the Python numerics (issue 3)
+CC = shutil.which("cc")
+pytestmark = pytest.mark.skipif(CC is None, reason="no system C compiler (cc)")
+
+_D = ctypes.POINTER(ctypes.c_double)
+
+
+def _ptr(a: np.ndarray):
+    assert a.dtype == np.float64 and a.flags.c_contiguous
+    return a.ctypes.data_as(_D)
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ppm_c")
+    paths = write_c_sources(out)
+    source = [p for p in paths if p.suffix == ".c"][0]
+    so = out / "libppm_dynamics.so"
+    subprocess.run(
+        [CC, "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC", "-o", str(so), str(source), "-lm"],
+        check=True,
+        capture_output=True,
+    )
+    lib = ctypes.CDLL(str(so))
+    for name in ("ppm_mass_matrix", "ppm_bias", "ppm_dynamics", "ppm_computed_torque"):
+        getattr(lib, name).restype = ctypes.c_int
+    lib.ppm_dynamics_batch.restype = ctypes.c_long
+    lib.ppm_dynamics_batch.argtypes = [_D, ctypes.c_long, _D, _D, _D, _D]
+    lib.ppm_computed_torque_batch.restype = ctypes.c_long
+    lib.ppm_computed_torque_batch.argtypes = [_D, ctypes.c_long] + [_D] * 10
+    return lib
+
+
+def _states(n, seed, params):
+    rng = np.random.default_rng(seed)
+    q = np.column_stack(
+        [rng.uniform(params.d1_min, params.d1_max, n), rng.uniform(params.d3_min, params.d3_max, n)]
+    )
+    return q, rng.uniform(-0.5, 0.5, (n, 2)), rng
+
+
+@pytest.mark.parametrize(
+    "params", [ppm_pin.Parameters.paper(), ppm_pin.Parameters.paper().replace(l=0.08, r2=0.03, mp=0.3, I4=2e-4)]
+)
+def test_generated_c_matches_python(lib, params):
+    q, qd, rng = _states(200, seed=404, params=params)
+    p = np.array(parameter_array(params))
+    assert len(p) == len(C_PARAMETER_ORDER)
+    M_py, C_py = derived_model(params).dynamics(q, qd)
+
+    M, C = np.empty((200, 4)), np.empty((200, 2))
+    assert lib.ppm_dynamics_batch(_ptr(p), 200, _ptr(q), _ptr(qd), _ptr(M), _ptr(C)) == 0
+    assert_allclose(M.reshape(200, 2, 2), M_py, rtol=C_RTOL)
+    assert_allclose(C, C_py, rtol=C_RTOL)
+
+    m1, c1 = np.empty(4), np.empty(2)
+    assert lib.ppm_mass_matrix(_ptr(p), _ptr(q[7].copy()), _ptr(m1)) == 0
+    assert lib.ppm_bias(_ptr(p), _ptr(q[7].copy()), _ptr(qd[7].copy()), _ptr(c1)) == 0
+    assert_allclose(m1, M_py[7].reshape(4), rtol=C_RTOL)
+    assert_allclose(c1, C_py[7], rtol=C_RTOL)
+
+    # Eq. (18): F = M (qdd_d + Kp e + Ki int e + Kd edot) + C, diagonal gains.
+    qdd_d, e, e_int, e_dot = (rng.normal(scale=s, size=(200, 2)) for s in (5.0, 1e-4, 1e-6, 1e-2))
+    kp, ki, kd = np.array([4e5, 3e5]), np.array([2e7, 1e7]), np.array([1.2e3, 1.0e3])
+    F = np.empty((200, 2))
+    args = [_ptr(a) for a in (q, qd, qdd_d, e, e_int, e_dot, kp, ki, kd, F)]
+    assert lib.ppm_computed_torque_batch(_ptr(p), 200, *args) == 0
+    w = qdd_d + kp * e + ki * e_int + kd * e_dot
+    assert_allclose(F, np.einsum("nij,nj->ni", M_py, w) + C_py, rtol=C_RTOL, atol=1e-12 * np.abs(F).max())
+
+
+def test_generated_c_rejects_states_that_cannot_assemble(lib):
+    p = np.array(parameter_array())
+    q = np.array([[0.08, 0.14], [0.14, 0.08], [0.0, 0.2], [np.nan, 0.14]])
+    qd = np.zeros((4, 2))
+    M, C = np.empty((4, 4)), np.empty((4, 2))
+    assert lib.ppm_dynamics_batch(_ptr(p), 4, _ptr(q), _ptr(qd), _ptr(M), _ptr(C)) == 3
+    assert np.all(np.isfinite(M[0])) and np.all(np.isnan(M[1:])) and np.all(np.isnan(C[1:]))
+    assert lib.ppm_mass_matrix(_ptr(p), _ptr(q[1].copy()), _ptr(np.empty(4))) == -1
