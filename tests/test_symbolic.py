@@ -259,3 +259,34 @@ def test_models_have_interface_names():
     assert derived_model().name == "derived"
     assert isinstance(derived_model(), ppm_pin.models.DynamicsModel)
     assert math.isfinite(derived_model().fast_dynamics(0.08, 0.14, 0.1, -0.2)[4])
+
+
+@pytest.mark.parametrize("make", [paper_model, derived_model])
+def test_single_state_path_equals_batch_path(make):
+    model = make()
+    q, qd = random_states(3, seed=41)
+    qdd = np.array([[3.0, -2.0], [0.5, 7.0], [-4.0, 1.0]])
+    for k in range(3):
+        for as_list in (False, True):
+            a, b, c = (x[k].tolist() if as_list else x[k] for x in (q, qd, qdd))
+            assert_allclose(model.mass_matrix(a), model.mass_matrix(q)[k], rtol=1e-15)
+            assert_allclose(model.bias(a, b), model.bias(q, qd)[k], rtol=1e-15)
+            F = model.inverse_dynamics(a, b, c)
+            assert_allclose(F, model.inverse_dynamics(q, qd, qdd)[k], rtol=1e-14)
+            assert_allclose(model.forward_dynamics(a, b, F), qdd[k], rtol=1e-12)
+            assert_allclose(model.forward_dynamics(q, qd, model.inverse_dynamics(q, qd, qdd))[k], qdd[k], rtol=1e-12)
+
+
+@pytest.mark.parametrize("make", [paper_model, derived_model])
+def test_single_state_bad_inputs_raise(make):
+    model = make()
+    with pytest.raises(NonFiniteInputError):
+        model.dynamics([0.08, 0.14], [np.nan, 0.0])
+    with pytest.raises(NonFiniteInputError):
+        model.mass_matrix(np.array([np.nan, 0.14]))
+    with pytest.raises(ActuatorRangeError):
+        model.inverse_dynamics([0.05, 0.14], [0.0, 0.0], [1.0, 1.0])
+    with pytest.raises(InputShapeError):
+        model.bias([0.08, 0.14], [0.0])
+    unchecked = make(check_range=False)
+    assert np.all(np.isfinite(unchecked.mass_matrix([0.05, 0.14])))

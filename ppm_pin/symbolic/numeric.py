@@ -33,7 +33,7 @@ from .symbols import d1, d1dot, d3, d3dot, substitute_parameters
 __all__ = ["SymbolicModel", "PaperModel", "DerivedModel", "paper_model", "derived_model", "model_entries"]
 
 _BIAS = ("C1", "C2")
-_BLOCK = 4096  # states per block: temporaries stay in cache (measured faster than whole arrays)
+_BLOCK = 8192  # states per block: temporaries stay in cache (16 ns vs 32 ns per state whole-array, measured)
 
 
 def model_entries(kind: str) -> dict[str, sp.Expr]:
@@ -205,8 +205,72 @@ class SymbolicModel(ClosedFormModel):
                 out[b, i] = x
         return out
 
+    def _one_state(self, *vectors):
+        """Python floats ``[d1, d3, ...]`` for one clean state given as length-2 vectors, else None.
+
+        A single state skips numpy's per-call overhead (about 30 us for the array checks
+        and kernels); anything unusual (batches, NaN, out of range, odd types) returns None
+        and takes the checked array path, which raises the precise error.
+        """
+        out = []
+        for v in vectors:
+            if isinstance(v, np.ndarray):
+                if v.shape != (2,) or v.dtype.kind not in "fi":
+                    return None
+                a, b = v.tolist()
+            elif isinstance(v, (list, tuple)) and len(v) == 2 and all(type(x) in (float, int) for x in v):
+                a, b = v
+            else:
+                return None
+            out += [float(a), float(b)]
+        d1, d3 = out[0], out[1]
+        if self.check_range:
+            lo, hi = self._lo, self._hi
+            if not (lo[0] <= d1 <= hi[0] and lo[1] <= d3 <= hi[1]):
+                return None
+        elif not (math.isfinite(d1) and math.isfinite(d3)):
+            return None
+        if not all(math.isfinite(x) for x in out[2:]):
+            return None
+        return out
+
+    def mass_matrix(self, q) -> np.ndarray:
+        one = self._one_state(q)
+        if one is not None:
+            m11, m12, m21, m22, _, _ = self._k.fast(one[0], one[1], 0.0, 0.0)
+            return np.array(((m11, m12), (m21, m22)))
+        return super().mass_matrix(q)
+
+    def bias(self, q, qd) -> np.ndarray:
+        one = self._one_state(q, qd)
+        if one is not None:
+            return np.array(self._k.fast(*one)[4:])
+        return super().bias(q, qd)
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        one = self._one_state(q, qd, qdd)
+        if one is not None:
+            m11, m12, m21, m22, c1, c2 = self._k.fast(*one[:4])
+            a1, a3 = one[4], one[5]
+            return np.array((m11 * a1 + m12 * a3 + c1, m21 * a1 + m22 * a3 + c2))
+        return super().inverse_dynamics(q, qd, qdd)
+
+    def forward_dynamics(self, q, qd, F) -> np.ndarray:
+        one = self._one_state(q, qd, F)
+        if one is not None:
+            m11, m12, m21, m22, c1, c2 = self._k.fast(*one[:4])
+            r1, r3 = one[4] - c1, one[5] - c2
+            det = m11 * m22 - m12 * m21
+            if det != 0.0:
+                return np.array(((m22 * r1 - m12 * r3) / det, (m11 * r3 - m21 * r1) / det))
+        return super().forward_dynamics(q, qd, F)
+
     def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
         """``(M, C)`` in one call, shapes ``(..., 2, 2)`` [kg] and ``(..., 2)`` [N]."""
+        one = self._one_state(q, qd)
+        if one is not None:
+            m11, m12, m21, m22, c1, c2 = self._k.fast(*one)
+            return np.array(((m11, m12), (m21, m22))), np.array((c1, c2))
         lead, (q, qd) = self._inputs((q, qd), ("q", "qd"))
         n = q.shape[0]
         M = np.empty((n, 4))
