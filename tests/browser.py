@@ -58,6 +58,7 @@ def screenshot(
     *,
     size: tuple[int, int] = SCREEN_SIZE,
     delay_ms: int | None = None,
+    offline: bool = False,
     timeout: float = 60.0,
 ) -> Path:
     """Load ``url`` in headless Chromium and save a PNG of the window to ``out_png``.
@@ -66,8 +67,10 @@ def screenshot(
         url: ``file://`` or ``http://127.0.0.1`` address.
         out_png: Where to write the screenshot.
         size: Window size [px].
-        delay_ms: If given, wait this long after load before the capture
-            (``--timeout``), e.g. for a live viewer to receive its scene.
+        delay_ms: If given, let the page run this long (virtual time) before
+            the capture, e.g. for a live viewer to receive its scene.
+        offline: Block every network request (no DNS, a dead proxy), to
+            show that a page needs nothing but itself.
         timeout: Hard limit [s] for the browser run.
     """
     exe = find_chromium()
@@ -84,6 +87,8 @@ def screenshot(
             f"--window-size={size[0]},{size[1]}",
             f"--screenshot={out_png}",
         ]
+        if offline:
+            cmd += ["--proxy-server=http://127.0.0.1:9", "--host-resolver-rules=MAP * ~NOTFOUND"]
         if delay_ms is not None:
             cmd.append(f"--virtual-time-budget={int(delay_ms)}")
         cmd.append(url)

@@ -227,3 +227,17 @@ def test_export_html_function_matches_the_default_start_point(tmp_path, params):
     G = next(np.asarray(m) for p, m in transforms.items() if p.endswith("end_effector_0"))
     # meshcat matrices are column-major: the translation is elements 12..14.
     np.testing.assert_allclose(G[12:14], PAPER_EXPERIMENT.start_xy, atol=FLOAT32_ATOL)
+
+
+@pytest.mark.slow
+def test_cli_simulate_animates_a_closed_loop_run_that_ends_at_the_goal(tmp_path):
+    out = tmp_path / "simulated.html"
+    assert main(["view", "--simulate", "--time-scale", "2", "--export", str(out)]) == 0
+    commands = scene_commands(out.read_text(encoding="utf-8"))
+    assert sum(c["type"] == "set_animation" for c in commands) == 1
+    (path,) = [c for c in commands if c["type"] == "set_object" and c["path"].endswith("g_path")]
+    xyz = np.frombuffer(path["object"]["geometries"][0]["data"]["attributes"]["position"]["array"].data, np.float32)
+    xy = xyz.reshape(-1, 3)[:, :2]
+    # The simulated G starts at rest on the start point and settles within the paper's +-10 um band.
+    np.testing.assert_allclose(xy[0], PAPER_EXPERIMENT.start_xy, atol=PAPER_EXPERIMENT.accuracy_band)
+    np.testing.assert_allclose(xy[-1], PAPER_EXPERIMENT.goal_xy, atol=PAPER_EXPERIMENT.accuracy_band)

@@ -58,6 +58,7 @@ __all__ = [
     "DEFAULT_TIME_SCALE",
     "DEFAULT_FPS",
     "COLOURS",
+    "CAMERA_FOV_DEG",
 ]
 
 DEFAULT_TIME_SCALE = 20.0
@@ -88,7 +89,9 @@ _TIP_MARKERS = ((0.0017, 0.0164), (0.0009, 0.0168))  # link 2 tip, link 4 tip
 _OVERLAY_Z = 0.0156  # workspace outline and G's path
 _TRIAD_LENGTH = 0.015
 _CAMERA_TILT = 1e-3  # a plan view; exactly vertical would make the orbit controls' up axis degenerate
-_CAMERA_FOV_DEG = 75.0  # meshcat's default perspective camera
+CAMERA_FOV_DEG = 30.0
+"""Vertical field of view of the camera [deg] (meshcat's default is 75): a narrow lens
+from farther away keeps the plan view close to orthographic."""
 _ASSUMED_ASPECT = 4.0 / 3.0
 _SERVER_STOP_TIMEOUT = 5.0  # [s]
 _ZMQ_TIMEOUT_MS = 60_000
@@ -299,10 +302,12 @@ class MechanismViewer:
         T = np.eye(4)
         T[:3, 3] = -self.scene_offset
         vis[SCENE_ROOT].set_transform(T)
-        half_tan = np.tan(np.radians(0.5 * _CAMERA_FOV_DEG))
+        half_tan = np.tan(np.radians(0.5 * CAMERA_FOV_DEG))
         distance = 1.1 * max(0.5 * (y_hi - y_lo) / half_tan, rail_half / (half_tan * _ASSUMED_ASPECT))
         self.camera_distance = float(distance)
-        """Height of the camera above the plane of motion [m] (vertical field of view 75 deg)."""
+        """Height of the camera above the plane of motion [m] (vertical field of view :data:`CAMERA_FOV_DEG`)."""
+        # render() updates the projection every frame, so setting the property is enough.
+        vis["/Cameras/default/rotated/<object>"].set_property("fov", CAMERA_FOV_DEG)
         self.set_camera([0.0, -_CAMERA_TILT * distance, distance])
 
         vis["/Background"].set_property("top_color", list(COLOURS["background_top"]))
