@@ -1,5 +1,35 @@
-"""Validation of closed-form models against the Pinocchio reference, and the gate to the controller."""
+"""Validation of closed-form models against the Pinocchio reference, and the gate to the controller.
 
+:func:`validate` compares any model of the common interface with the
+reference over the actuator box and, when they disagree, says why in the
+model's own terms (:class:`Finding`); :func:`approve` turns a passing
+:class:`ValidationReport` into the :class:`ModelApproval` the controller needs.
+"""
+
+from .findings import FINDING_KINDS, Finding, Magnitude
 from .gate import ModelApproval, approve, override
+from .harness import DEFAULT_TOLERANCE, VERIFY_TOL, validate
+from .report import CorrectedModel, ValidationReport
+from .sampling import SampleSpec, sample_states
+from .terms import ModelTerm, TermModel, TermSet, derived_term_set, paper_term_set
 
-__all__ = ["ModelApproval", "approve", "override"]
+__all__ = [
+    "validate",
+    "ValidationReport",
+    "CorrectedModel",
+    "Finding",
+    "Magnitude",
+    "FINDING_KINDS",
+    "SampleSpec",
+    "sample_states",
+    "ModelTerm",
+    "TermSet",
+    "TermModel",
+    "paper_term_set",
+    "derived_term_set",
+    "DEFAULT_TOLERANCE",
+    "VERIFY_TOL",
+    "ModelApproval",
+    "approve",
+    "override",
+]

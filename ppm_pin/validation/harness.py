@@ -1,0 +1,493 @@
+"""The comparison harness: :func:`validate` a model against the Pinocchio reference and diagnose it.
+
+Steps (all vectorised except the reference, which is evaluated once per
+``(params, sample)`` and cached in memory):
+
+1. sample states over the actuator box (:mod:`~ppm_pin.validation.sampling`);
+2. evaluate the reference and the candidate (``M``, ``C``);
+3. detect a row convention (a force along -X, swapped rows) and undo it
+   (:mod:`~ppm_pin.validation.conventions`);
+4. per-entry errors and the effect on accelerations (:mod:`~ppm_pin.validation.statistics`);
+5. if asked (default), diagnosis: dimensional analysis of every printed term,
+   attribution of each failing entry's residual to printed terms
+   (:mod:`~ppm_pin.validation.attribution`), and a corrected model verified
+   against the reference.
+
+Example:
+    >>> from ppm_pin.validation import validate, approve
+    >>> from ppm_pin.validation.terms import TermModel, derived_term_set
+    >>> model = TermModel(derived_term_set())
+    >>> report = validate(model, n_states=500)
+    >>> report.passed, report.findings
+    (True, ())
+    >>> approval = approve(model, report)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from ..errors import ParameterError, ValidationError
+from ..parameters import Parameters
+from .attribution import EntryAttribution, Edit, attribute_entry, build_fit_set, fit_black_box
+from .conventions import IDENTITY, RowConvention, detect_convention
+from .dimensions import ENTRY_DIMENSIONS, DimensionIssue, dimension_of, format_dimension, to_dim
+from .findings import FINDING_KINDS, Finding, Magnitude
+from .library import AttributionLibrary, default_library
+from .reference_data import reference_data
+from .report import CorrectedModel, ValidationReport
+from .sampling import DEFAULT_N_STATES, DEFAULT_QD_MAX, DEFAULT_QDD_MAX, SampleSpec
+from .statistics import (
+    ENTRIES,
+    ENTRY_UNITS,
+    entry_statistics,
+    entry_values,
+    motion_statistics,
+    solve_accelerations,
+    with_entries,
+)
+from .terms import ModelTerm, TermModel, TermSet, term_set_of
+
+__all__ = ["validate", "DEFAULT_TOLERANCE", "VERIFY_TOL", "TERMS_SUM_TOL"]
+
+DEFAULT_TOLERANCE = 1e-8
+"""Default relative tolerance per entry (the derived closed form agrees with Pinocchio to ~1e-15)."""
+VERIFY_TOL = 1e-10
+"""A corrected model is *verified* when every entry matches the reference to this relative error."""
+TERMS_SUM_TOL = 1e-12
+"""A model's terms are used for diagnosis only if they sum to its outputs to this relative error."""
+
+
+def _model_values(model, q, qd):
+    if hasattr(model, "dynamics"):
+        M, C = model.dynamics(q, qd)
+    else:
+        M, C = model.mass_matrix(q), model.bias(q, qd)
+    M, C = np.asarray(M, dtype=float), np.asarray(C, dtype=float)
+    if M.shape != (q.shape[0], 2, 2) or C.shape != (q.shape[0], 2):
+        raise ValidationError(
+            f"model {getattr(model, 'name', model)!r} returned M of shape {M.shape} and C of shape {C.shape} "
+            f"for {q.shape[0]} states; expected ({q.shape[0]}, 2, 2) and ({q.shape[0]}, 2)"
+        )
+    return M, C
+
+
+def validate(
+    model: Any,
+    params: Parameters | None = None,
+    n_states: int = DEFAULT_N_STATES,
+    tol: float = DEFAULT_TOLERANCE,
+    seed: int = 0,
+    *,
+    qd_max: float = DEFAULT_QD_MAX,
+    qdd_max: float = DEFAULT_QDD_MAX,
+    grid: int | None = None,
+    diagnose: bool = True,
+    terms: TermSet | None = None,
+    library: AttributionLibrary | None = None,
+    reference: Any = None,
+    reference_factory: Any = None,
+    n_parameter_sets: int = 24,
+    n_fit_states: int = 48,
+) -> ValidationReport:
+    """Validate ``model`` against the reference over the actuator box; diagnose any disagreement.
+
+    Args:
+        model: Any model of the common interface (``mass_matrix(q)``, ``bias(q, qd)``,
+            batched over ``(N, 2)``); ``dynamics(q, qd)`` is used when present.
+        params: Parameters of the validation (default ``model.params``, else Table I).
+        n_states: States sampled (grid + random); see :class:`SampleSpec`.
+        tol: Relative tolerance per entry, against the RMS of the reference entry.
+        seed: Seed of the sample (and of the perturbed parameter sets).
+        qd_max: Largest actuator speed sampled [m/s].
+        qdd_max: Largest typical acceleration [m/s^2] (effect on motion).
+        grid: Grid points per axis (default: a quarter of the states on the grid).
+        diagnose: Run the diagnosis (dimensions, attribution, corrected model).
+        terms: The model's additive terms (default: ``model.terms``, or the paper's terms
+            for the models of :mod:`ppm_pin.symbolic`); without terms a model is a black box
+            and only the shape of its error can be reported.
+        library: Term shapes and variants to attribute errors to (default
+            :func:`~ppm_pin.validation.library.default_library`).
+        reference: The truth (default the Pinocchio :class:`~ppm_pin.ReferenceModel`).
+        reference_factory: ``params -> reference model`` for the perturbed parameter sets
+            (default the Pinocchio reference; ``None`` with a custom ``reference`` means
+            attribution at the nominal parameters only).
+        n_parameter_sets: Perturbed parameter sets used by the attribution.
+        n_fit_states: States per parameter set used by the attribution.
+
+    Returns:
+        A :class:`ValidationReport`; ``approve(model, report)`` accepts it when ``report.passed``.
+
+    Raises:
+        ParameterError: a bad ``tol``, ``n_states``, ``qd_max`` or ``qdd_max``.
+        ValidationError: a model whose outputs have the wrong shape.
+    """
+    t_start = time.perf_counter()
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+        raise ParameterError(f"tol must be a finite number > 0, got {tol!r}")
+    p = params if params is not None else getattr(model, "params", None) or Parameters.paper()
+    spec = SampleSpec(n_states=n_states, grid=grid, qd_max=qd_max, qdd_max=qdd_max, seed=seed)
+    data = reference_data(p, spec, reference)
+    sample = data.sample
+    t0 = time.perf_counter()
+    M_c, C_c = _model_values(model, sample.q, sample.qd)
+    t_cand = time.perf_counter() - t0
+
+    ref = entry_values(data.M, data.C)
+    raw = entry_values(M_c, C_c)
+    scales = {e: float(np.sqrt(np.mean(ref[e] ** 2))) or 1.0 for e in ENTRIES}
+    convention, conv_evidence = detect_convention(ref, raw, scales)
+    cand = convention.apply(raw)
+    entries = entry_statistics(ref, cand, sample.q, sample.qd, tol, raw=raw)
+    M_cc, C_cc = with_entries(cand)
+    motion = motion_statistics(data.M, data.C, M_cc, C_cc, sample.q, sample.qdd)
+    raw_motion = motion if convention.is_identity else motion_statistics(data.M, data.C, M_c, C_c, sample.q, sample.qdd)
+    passed = convention.is_identity and all(s.passed for s in entries.values())
+
+    findings: list[Finding] = []
+    notes: list[str] = []
+    corrected = None
+    attributions: dict[str, EntryAttribution] = {}
+    t1 = time.perf_counter()
+    if diagnose:
+        diag = _Diagnosis(
+            model, p, spec, sample, data, ref, raw, cand, scales, convention, conv_evidence, entries,
+            terms, library, reference, reference_factory, n_parameter_sets, n_fit_states, seed, qd_max,
+        )
+        findings, corrected, attributions, notes = diag.run()
+    t_diag = time.perf_counter() - t1
+    return ValidationReport(
+        model=model,
+        model_name=str(getattr(model, "name", type(model).__name__)),
+        params=p,
+        tolerance=float(tol),
+        passed=bool(passed),
+        spec=spec,
+        sample=sample,
+        reference_name=data.name,
+        convention=convention,
+        convention_evidence=conv_evidence,
+        entries=entries,
+        motion=motion,
+        raw_motion=raw_motion,
+        findings=tuple(sorted(findings, key=_finding_order)),
+        corrected=corrected,
+        attributions=attributions,
+        reference_values=ref,
+        candidate_values=cand,
+        timing={
+            "reference": data.seconds,
+            "candidate": t_cand,
+            "diagnosis": t_diag,
+            "total": time.perf_counter() - t_start,
+        },
+        notes=tuple(notes),
+    )
+
+
+def _finding_order(f: Finding):
+    eq = f.equation or ""
+    num = float(eq) if eq.replace(".", "", 1).isdigit() else math.inf
+    return (FINDING_KINDS.index(f.kind) if f.kind == "convention" else 1, num, f.entry or "", f.term_index or 0)
+
+
+@dataclasses.dataclass
+class _Diagnosis:
+    model: Any
+    params: Parameters
+    spec: SampleSpec
+    sample: Any
+    data: Any
+    ref: dict
+    raw: dict
+    cand: dict
+    scales: dict
+    convention: RowConvention
+    conv_evidence: dict
+    entries: dict
+    terms: TermSet | None
+    library: AttributionLibrary | None
+    reference: Any
+    reference_factory: Any
+    n_parameter_sets: int
+    n_fit_states: int
+    seed: int
+    qd_max: float
+
+    def run(self):
+        findings: list[Finding] = []
+        notes: list[str] = []
+        if not self.convention.is_identity:
+            findings.append(self._convention_finding())
+        terms = self.terms if self.terms is not None else term_set_of(self.model)
+        if terms is not None and not self._terms_sum_to_model(terms, notes):
+            terms = None
+        library = self.library
+        failing = [e for e in ENTRIES if not self.entries[e].passed]
+        if library is None and (terms is not None or failing):
+            library = default_library()
+        attributions: dict[str, EntryAttribution] = {}
+        corrected = None
+        wrong_units = self._dimension_problems(terms, library) if terms is not None else {}
+        edits: list[Edit] = []
+        if terms is not None and failing:
+            fit = build_fit_set(
+                self.params,
+                self.n_parameter_sets if (self.reference is None or self.reference_factory) else 0,
+                self.n_fit_states,
+                self.seed,
+                self.qd_max,
+                self.reference_factory,
+            )
+            self._fit = fit
+            for e in failing:
+                att = attribute_entry(e, terms, self.convention, fit, library)
+                attributions[e] = att
+                if att.explained:
+                    edits += att.edits
+                else:
+                    findings.append(self._unexplained(e, att))
+            if edits and all(a.explained for a in attributions.values()):
+                corrected = self._corrected(terms, edits, library, fit)
+            findings += [self._edit_finding(ed, attributions, terms, library, wrong_units, corrected) for ed in edits]
+        elif failing:
+            for e in failing:
+                findings.append(self._black_box(e, library))
+        # Dimension problems the data did not already account for.
+        edited = {(ed.entry, ed.term.index) for ed in edits if ed.term is not None}
+        for (entry, index), (t, text) in wrong_units.items():
+            if (entry, index) not in edited:
+                findings.append(Finding("dimension", entry, t.equation if t else None, t.text if t else None,
+                                        None if t is None else t.index, text))
+        return findings, corrected, attributions, notes
+
+    # -- pieces -----------------------------------------------------------------------------------
+    def _terms_sum_to_model(self, terms: TermSet, notes: list[str]) -> bool:
+        s = self.sample
+        sums = terms.entry_sums(s.q, s.qd, self.params)
+        worst = max(float(np.max(np.abs(sums[e] - self.raw[e]))) / self.scales[e] for e in ENTRIES)
+        if not np.isfinite(worst) or worst > TERMS_SUM_TOL:
+            notes.append(
+                f"the terms '{terms.name}' do not sum to the model's outputs (max rel difference {worst:.2e}); "
+                "the model is treated as a black box"
+            )
+            return False
+        return True
+
+    def _dimension_problems(self, terms: TermSet, library: AttributionLibrary) -> dict:
+        dims = library.symbol_dimensions
+        out = {}
+        for e in ENTRIES:
+            want = ENTRY_DIMENSIONS[e]
+            for t in terms.terms[e]:
+                try:
+                    have = dimension_of(t.expr, dims)
+                except DimensionIssue as exc:
+                    out[(e, t.index)] = (t, f"{t.where} ({e}): {exc}; every term of {e} must be "
+                                            f"{format_dimension(want)}")
+                    continue
+                if have != want:
+                    out[(e, t.index)] = (
+                        t,
+                        f"{t.where} ({e}) `{t.text}` has units {format_dimension(have)}; every term of {e} "
+                        f"must be {format_dimension(want)}",
+                    )
+        for sym, expr in terms.auxiliary.items():
+            label = terms.auxiliary_equations.get(sym, "definition")
+            if sym not in dims:
+                continue
+            want = to_dim(dims[sym])
+            try:
+                have = dimension_of(expr, dims)
+            except DimensionIssue as exc:
+                out[(f"aux:{sym}", -1)] = (None, f"definition of {sym} (eq. ({label})): {exc}")
+                continue
+            if have != want:
+                out[(f"aux:{sym}", -1)] = (
+                    None,
+                    f"definition of {sym} (eq. ({label})) has units {format_dimension(have)}, "
+                    f"but {sym} is used as {format_dimension(want)}",
+                )
+        return out
+
+    def _convention_finding(self) -> Finding:
+        ev = self.conv_evidence
+        before = ", ".join(f"{x:.3g}" for x in ev["rows_rms_rel_before"])
+        after = ", ".join(f"{x:.3g}" for x in ev["rows_rms_rel_after"])
+        sym = ev["mass_matrix_symmetry_defect"]
+        anti = ev["mass_matrix_antisymmetry_defect"]
+        text = (
+            f"{self.convention.label()}: RMS relative error of the two rows of eq. (3) goes from [{before}] "
+            f"as given to [{after}] after undoing it. The model's mass matrix has "
+            f"max |M12 - M21| = {sym:.3g} and max |M12 + M21| = {anti:.3g} of the M12 scale "
+            "(a mass matrix with both forces along +X is symmetric). This is a convention, not an error: "
+            "errors below are measured after undoing it, and the model must be converted before it "
+            "drives a controller that applies F along +X."
+        )
+        raw_motion = motion_statistics(self.data.M, self.data.C, *with_entries(self.raw), self.sample.q, self.sample.qdd)
+        conv_motion = motion_statistics(self.data.M, self.data.C, *with_entries(self.cand), self.sample.q, self.sample.qdd)
+        mag = Magnitude(
+            max_abs=raw_motion.force_max_abs,
+            unit="N",
+            max_rel=raw_motion.force_max_rel,
+            qdd_max_abs=raw_motion.qdd_max_abs,
+            force_max_abs=raw_motion.force_max_abs,
+        )
+        return Finding(
+            "convention", None, None, None, None, text, mag,
+            correction=f"multiply the model's rows by {list(self.convention.signs)} in the order "
+                       f"{[i + 1 for i in self.convention.order]}",
+            verified=True,
+            details={
+                **self.convention.to_dict(),
+                **ev,
+                "force_error_as_given_N": raw_motion.force_max_abs,
+                "force_error_after_N": conv_motion.force_max_abs,
+            },
+        )
+
+    def _delta(self, edit: Edit, terms: TermSet, library: AttributionLibrary, q, qd, params) -> np.ndarray:
+        new = edit.new
+        if edit.uses_library_auxiliaries and library.auxiliary:
+            new = new.xreplace(dict(library.auxiliary))
+        vals = terms.evaluate([new] + ([edit.old] if edit.old is not None else []), q, qd, params)
+        return vals[:, 0] - (vals[:, 1] if edit.old is not None else 0.0)
+
+    def _ours(self, printed_entry: str) -> tuple[str, int]:
+        for e in ENTRIES:
+            src, s = self.convention.source(e)
+            if src == printed_entry:
+                return e, s
+        raise ValidationError(f"no entry comes from {printed_entry}")  # pragma: no cover
+
+    def _magnitude(self, our: str, delta: np.ndarray) -> Magnitude:
+        s = self.sample
+        values = dict(self.cand)
+        F = np.einsum("nij,nj->ni", self.data.M, s.qdd) + self.data.C
+        M0, C0 = with_entries(values)
+        values[our] = values[our] + delta
+        M1, C1 = with_entries(values)
+        dq = np.linalg.norm(solve_accelerations(M1, C1, F) - solve_accelerations(M0, C0, F), axis=-1)
+        dF = np.linalg.norm(np.einsum("nij,nj->ni", M1 - M0, s.qdd) + (C1 - C0), axis=-1)
+        m = float(np.max(np.abs(delta)))
+        return Magnitude(m, ENTRY_UNITS[our], m / self.scales[our], float(np.nanmax(dq)), float(np.max(dF)))
+
+    def _edit_finding(self, edit: Edit, atts, terms, library, wrong_units, corrected) -> Finding:
+        our, sign = self._ours(edit.entry)
+        s = self.sample
+        delta = sign * self._delta(edit, terms, library, s.q, s.qd, self.params)
+        mag = self._magnitude(our, delta)
+        residual = self.ref[our] - self.cand[our]
+        before = float(np.max(np.abs(residual))) / self.scales[our]
+        alone = float(np.max(np.abs(residual - delta))) / self.scales[our]
+        att = atts[our]
+        t = edit.term
+        new_text = "drop the term" if edit.new == 0 else sp.sstr(edit.new)
+        n_sets = len(self._fit.params)
+        if edit.kind == "missing-term":
+            what = f"missing term `{sp.sstr(edit.new)}` ({edit.label})"
+        else:
+            what = f"{t.where} `{t.text}`: {edit.label}, fitted coefficient change {edit.coefficient:+.10g}"
+        evidence = (
+            f"{what}. Least-squares attribution of the {our} residual over the workspace and {n_sets} "
+            f"parameter sets: max residual {att.residual_before:.3e} -> {att.residual_after:.1e} of the "
+            f"entry scale with the {len(att.edits)} edit(s) of this entry; on the validation sample this "
+            f"edit alone takes the max error from {before:.3e} to {alone:.3e}."
+        )
+        if t is not None and (edit.entry, t.index) in wrong_units:
+            evidence = wrong_units[(edit.entry, t.index)][1] + ". " + evidence
+        verified = corrected is not None and corrected.verified
+        return Finding(
+            kind=edit.kind,
+            entry=edit.entry,
+            equation=t.equation if t is not None else (terms.terms[edit.entry][0].equation
+                                                       if terms.terms[edit.entry] else None),
+            term=None if t is None else t.text,
+            term_index=None if t is None else t.index,
+            evidence=evidence,
+            magnitude=mag,
+            correction=new_text,
+            verified=verified,
+            details={
+                "label": edit.label,
+                "coefficient": edit.coefficient,
+                "stage": att.stage,
+                "entry_residual_before": att.residual_before,
+                "entry_residual_after": att.residual_after,
+                "sample_error_before": before,
+                "sample_error_with_this_edit_alone": alone,
+                "our_entry": our,
+            },
+        )
+
+    def _unexplained(self, e: str, att: EntryAttribution) -> Finding:
+        st = self.entries[e]
+        src, _ = self.convention.source(e)
+        return Finding(
+            "unexplained", src, None, None, None,
+            f"no combination of the printed terms' coefficients, dimension repairs, library shapes, factor "
+            f"variants and split terms ({att.n_columns[1]} independent of {att.n_columns[0]} columns) "
+            f"reproduces the {e} residual (max {att.residual_before:.3e} of the entry scale)",
+            Magnitude(st.max_abs, st.unit, st.max_rel),
+        )
+
+    def _black_box(self, e: str, library: AttributionLibrary) -> Finding:
+        st = self.entries[e]
+        s = self.sample
+        n = min(len(s), 2000)
+        resid = (self.ref[e] - self.cand[e])[:n]
+        from ..symbolic.symbols import STATE_SYMBOLS
+
+        fitted, after = fit_black_box(e, resid, s.q[:n], s.qd[:n], self.params, library, STATE_SYMBOLS, self.scales[e])
+        if after <= 1e-9 and fitted:
+            shapes = "; ".join(f"{c:+.6g} x ({shape})" for shape, c in fitted)
+            text = (f"the model gives no terms; at the validation parameters its {e} error is fitted exactly "
+                    f"(max residual {after:.1e} of scale) by library shapes: {shapes}. Shapes that differ only "
+                    "in parameters (e.g. all constants) cannot be told apart without terms.")
+        else:
+            text = (f"the model gives no terms; its {e} error (max {st.max_rel:.3e} of scale) is not fitted "
+                    f"by the library shapes (residual {after:.3e} of scale)")
+        return Finding("residual" if after <= 1e-9 and fitted else "unexplained", e, None, None, None, text,
+                       Magnitude(st.max_abs, st.unit, st.max_rel), details={"shapes": fitted})
+
+    def _corrected(self, terms: TermSet, edits: list[Edit], library: AttributionLibrary, fit) -> CorrectedModel:
+        new_terms = {e: list(ts) for e, ts in terms.terms.items()}
+        for ed in edits:
+            ts = new_terms[ed.entry]
+            new = ed.new
+            if ed.uses_library_auxiliaries and library.auxiliary and any(
+                terms.auxiliary.get(s) != library.auxiliary.get(s) for s in new.free_symbols if s in library.auxiliary
+            ):
+                new = new.xreplace(dict(library.auxiliary))
+            if ed.term is None:
+                eq = ts[0].equation if ts else "added"
+                ts.append(ModelTerm(ed.entry, eq, len(ts), new, f"added by the validation harness ({ed.label})"))
+            else:
+                i = next(k for k, t in enumerate(ts) if t is ed.term)
+                ts[i] = dataclasses.replace(ed.term, expr=new, description=f"corrected: {ed.label}")
+        printed = terms.replace_terms(
+            {e: [t for t in ts if t.expr != 0] for e, ts in new_terms.items()}, name=f"{terms.name} (corrected)"
+        )
+        ours = {}
+        for e in ENTRIES:
+            src, s = self.convention.source(e)
+            ours[e] = [ModelTerm(e, t.equation, t.index, s * t.expr, t.description) for t in printed.terms[src]]
+        model = TermModel(printed.replace_terms(ours), self.params, name=f"{terms.name} (corrected)")
+        smp = self.sample
+        vals = entry_values(*model.dynamics(smp.q, smp.qd))
+        err = max(float(np.max(np.abs(vals[e] - self.ref[e]))) / self.scales[e] for e in ENTRIES)
+        err_p = 0.0
+        for p, q, qd, r in zip(fit.params[1:], fit.q[1:], fit.qd[1:], fit.ref[1:]):
+            sums = model.terms.entry_sums(q, qd, p)
+            for e in ENTRIES:
+                sc = float(np.sqrt(np.mean(r[e] ** 2))) or 1.0
+                err_p = max(err_p, float(np.max(np.abs(sums[e] - r[e]))) / sc)
+        ok = bool(err <= VERIFY_TOL and err_p <= VERIFY_TOL)
+        return CorrectedModel(model, printed, err, err_p, VERIFY_TOL, ok)
+

@@ -1,0 +1,211 @@
+"""Error statistics of a candidate's ``M`` and ``C`` against the reference, entry by entry.
+
+Relative errors are taken against a **scale per entry**: the RMS of the
+reference entry over the sample,
+
+.. math:: \\mathrm{scale}_e = \\sqrt{\\tfrac1N \\textstyle\\sum_n e_{\\mathrm{ref}}(x_n)^2},
+
+not against the pointwise value, because ``M12``, ``M21`` and ``C`` cross or
+touch zero inside the box (a pointwise ratio would blow up there and mean
+nothing). An entry passes when ``max_n |e_cand - e_ref| <= tol * scale_e``.
+
+The effect on motion is measured with the sample's typical accelerations
+``qdd_ref``: the reference forces ``F = M_ref qdd_ref + C_ref`` are applied to
+the candidate (``qdd_cand = M_cand^{-1} (F - C_cand)``), and the force a
+computed-torque law built on the candidate would command for ``qdd_ref`` is
+compared with ``F``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = [
+    "ENTRIES",
+    "MASS_ENTRIES",
+    "BIAS_ENTRIES",
+    "ENTRY_UNITS",
+    "ENTRY_ROWS",
+    "EntryStats",
+    "MotionStats",
+    "entry_values",
+    "with_entries",
+    "entry_statistics",
+    "motion_statistics",
+    "solve_accelerations",
+]
+
+MASS_ENTRIES = ("M11", "M12", "M21", "M22")
+BIAS_ENTRIES = ("C1", "C2")
+ENTRIES = MASS_ENTRIES + BIAS_ENTRIES
+ENTRY_UNITS = {"M11": "kg", "M12": "kg", "M21": "kg", "M22": "kg", "C1": "N", "C2": "N"}
+ENTRY_ROWS = {"M11": 0, "M12": 0, "M21": 1, "M22": 1, "C1": 0, "C2": 1}
+"""Row of eq. (3) (0: the F1 equation, 1: the F3 equation) each entry belongs to."""
+_INDEX = {"M11": (0, 0), "M12": (0, 1), "M21": (1, 0), "M22": (1, 1)}
+
+
+def entry_values(M: np.ndarray, C: np.ndarray) -> dict[str, np.ndarray]:
+    """``{entry: values (N,)}`` from ``M`` (N, 2, 2) and ``C`` (N, 2)."""
+    out = {e: M[:, i, j] for e, (i, j) in _INDEX.items()}
+    out["C1"], out["C2"] = C[:, 0], C[:, 1]
+    return out
+
+
+def with_entries(values: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`entry_values`: ``(M (N, 2, 2), C (N, 2))``."""
+    n = np.shape(values["C1"])[0]
+    M = np.empty((n, 2, 2))
+    for e, (i, j) in _INDEX.items():
+        M[:, i, j] = values[e]
+    return M, np.stack([values["C1"], values["C2"]], axis=-1)
+
+
+@dataclasses.dataclass(frozen=True)
+class EntryStats:
+    """Error of one entry over the sample.
+
+    Attributes:
+        entry: ``"M11"`` ... ``"C2"``.
+        unit: ``"kg"`` or ``"N"``.
+        scale: RMS of the reference entry over the sample [unit] (the relative-error scale).
+        max_abs: Largest ``|cand - ref|`` [unit].
+        rms_abs: RMS of ``cand - ref`` [unit].
+        max_rel: ``max_abs / scale``.
+        rms_rel: ``rms_abs / scale``.
+        worst_q: State ``[d1, d3]`` [m] of the largest error.
+        worst_qd: Its velocity [m/s].
+        tolerance: Relative tolerance the entry was judged against.
+        passed: ``max_rel <= tolerance``.
+        raw_max_rel: ``max_rel`` before any row convention was applied (equal to
+            ``max_rel`` when none was).
+    """
+
+    entry: str
+    unit: str
+    scale: float
+    max_abs: float
+    rms_abs: float
+    max_rel: float
+    rms_rel: float
+    worst_q: tuple[float, float]
+    worst_qd: tuple[float, float]
+    tolerance: float
+    passed: bool
+    raw_max_rel: float
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["worst_q"], d["worst_qd"] = list(self.worst_q), list(self.worst_qd)
+        return d
+
+
+def _scale(ref: np.ndarray) -> float:
+    s = float(np.sqrt(np.mean(ref**2)))
+    # An entry identically zero over the sample: judge absolute errors in its unit.
+    return s if s > 0.0 else 1.0
+
+
+def entry_statistics(
+    ref: dict[str, np.ndarray],
+    cand: dict[str, np.ndarray],
+    q: np.ndarray,
+    qd: np.ndarray,
+    tol: float,
+    raw: dict[str, np.ndarray] | None = None,
+) -> dict[str, EntryStats]:
+    """Per-entry error statistics of ``cand`` against ``ref`` (both ``{entry: (N,)}``)."""
+    out = {}
+    for e in ENTRIES:
+        err = np.asarray(cand[e], dtype=float) - ref[e]
+        scale = _scale(ref[e])
+        bad = ~np.isfinite(err)
+        abs_err = np.where(bad, np.inf, np.abs(err))
+        k = int(np.argmax(abs_err))
+        max_abs = float(abs_err[k])
+        rms = float(np.sqrt(np.mean(np.where(bad, np.inf, err) ** 2)))
+        raw_max = max_abs if raw is None else float(np.max(np.abs(np.asarray(raw[e]) - ref[e])))
+        out[e] = EntryStats(
+            entry=e,
+            unit=ENTRY_UNITS[e],
+            scale=scale,
+            max_abs=max_abs,
+            rms_abs=rms,
+            max_rel=max_abs / scale,
+            rms_rel=rms / scale,
+            worst_q=(float(q[k, 0]), float(q[k, 1])),
+            worst_qd=(float(qd[k, 0]), float(qd[k, 1])),
+            tolerance=float(tol),
+            passed=bool(max_abs <= tol * scale),
+            raw_max_rel=raw_max / scale,
+        )
+    return out
+
+
+def solve_accelerations(M: np.ndarray, C: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``qdd = M^{-1} (F - C)`` for stacks of 2x2 ``M`` (NaN where ``M`` is singular)."""
+    det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
+    b = F - C
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x0 = (M[:, 1, 1] * b[:, 0] - M[:, 0, 1] * b[:, 1]) / det
+        x1 = (M[:, 0, 0] * b[:, 1] - M[:, 1, 0] * b[:, 0]) / det
+    out = np.stack([x0, x1], axis=-1)
+    out[det == 0.0] = np.nan
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class MotionStats:
+    """What the candidate's error does to accelerations and computed-torque forces.
+
+    Attributes:
+        qdd_max_abs: Largest ``|qdd_cand - qdd_ref|`` (2-norm per state) [m/s^2] under the
+            reference forces of the typical accelerations.
+        qdd_rms_abs: Its RMS [m/s^2].
+        qdd_max_rel: ``qdd_max_abs`` over the RMS of ``|qdd_ref|``.
+        qdd_worst_q: State ``[d1, d3]`` [m] of the largest acceleration error.
+        force_max_abs: Largest ``|M_cand qdd_ref + C_cand - F|`` (2-norm) [N]: the force error of a
+            computed-torque law built on the candidate.
+        force_rms_abs: Its RMS [N].
+        force_max_rel: ``force_max_abs`` over the RMS of ``|F|``.
+    """
+
+    qdd_max_abs: float
+    qdd_rms_abs: float
+    qdd_max_rel: float
+    qdd_worst_q: tuple[float, float]
+    force_max_abs: float
+    force_rms_abs: float
+    force_max_rel: float
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["qdd_worst_q"] = list(self.qdd_worst_q)
+        return d
+
+
+def _norms(x: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(x, axis=-1)
+    return np.where(np.isfinite(n), n, np.inf)
+
+
+def motion_statistics(
+    M_ref: np.ndarray, C_ref: np.ndarray, M_cand: np.ndarray, C_cand: np.ndarray, q: np.ndarray, qdd: np.ndarray
+) -> MotionStats:
+    """Acceleration and force errors of the candidate at the typical accelerations ``qdd``."""
+    F = np.einsum("nij,nj->ni", M_ref, qdd) + C_ref
+    dq = _norms(solve_accelerations(M_cand, C_cand, F) - qdd)
+    dF = _norms(np.einsum("nij,nj->ni", M_cand, qdd) + C_cand - F)
+    k = int(np.argmax(dq))
+    qdd_scale = float(np.sqrt(np.mean(np.sum(qdd**2, axis=-1)))) or 1.0
+    F_scale = float(np.sqrt(np.mean(np.sum(F**2, axis=-1)))) or 1.0
+    return MotionStats(
+        qdd_max_abs=float(dq[k]),
+        qdd_rms_abs=float(np.sqrt(np.mean(dq**2))),
+        qdd_max_rel=float(dq[k]) / qdd_scale,
+        qdd_worst_q=(float(q[k, 0]), float(q[k, 1])),
+        force_max_abs=float(np.max(dF)),
+        force_rms_abs=float(np.sqrt(np.mean(dF**2))),
+        force_max_rel=float(np.max(dF)) / F_scale,
+    )

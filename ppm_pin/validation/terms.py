@@ -1,0 +1,260 @@
+"""Models given as additive sympy terms: evaluation over states and parameter sets, and :class:`TermModel`.
+
+The harness attributes errors to *terms*, so it needs a model's entries as
+sums of named terms (``M11 = m1 + m2 - m2 r2^2/l + ...``, eq. (8)) that it can
+evaluate at any state **and any parameter set**. A :class:`TermSet` holds them:
+per entry a tuple of :class:`ModelTerm` (equation label, position, sympy
+expression, words), plus the definitions of auxiliary symbols (``theta2``,
+``h1`` of eq. (13), ``h2`` of eq. (14)) substituted before evaluation.
+
+Symbols are resolved by name: the four state symbols (``d1, d3, d1dot,
+d3dot`` by default) take the states, any symbol named like a
+:class:`~ppm_pin.Parameters` field takes that parameter's value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from ..errors import ValidationError
+from ..models.interface import ClosedFormModel
+from ..parameters import Parameters
+from .statistics import ENTRIES
+
+__all__ = [
+    "ModelTerm",
+    "TermSet",
+    "TermModel",
+    "evaluate_expressions",
+    "paper_term_set",
+    "derived_term_set",
+    "term_set_of",
+    "PARAMETER_NAMES",
+]
+
+PARAMETER_NAMES = tuple(f.name for f in dataclasses.fields(Parameters))
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelTerm:
+    """One additive term of an entry.
+
+    Attributes:
+        entry: ``"M11"`` ... ``"C2"``.
+        equation: Equation label (``"8"`` for the paper's eq. (8)).
+        index: 0-based position of the term in its printed sum.
+        expr: The term (sympy), possibly in auxiliary symbols.
+        description: What the term is, in words.
+    """
+
+    entry: str
+    equation: str
+    index: int
+    expr: sp.Expr
+    description: str = ""
+
+    @classmethod
+    def from_term(cls, term: Any) -> "ModelTerm":
+        """From any object with ``entry, equation, index, expr`` (e.g. :class:`ppm_pin.symbolic.paper.Term`)."""
+        return cls(
+            entry=str(term.entry),
+            equation=str(term.equation),
+            index=int(term.index),
+            expr=sp.sympify(term.expr),
+            description=str(getattr(term, "description", "")),
+        )
+
+    @property
+    def where(self) -> str:
+        """``"eq. (8), term 3"`` (1-based, as a reader counts)."""
+        eq = f"eq. ({self.equation})" if self.equation[:1].isdigit() else self.equation
+        return f"{eq}, term {self.index + 1}"
+
+    @property
+    def text(self) -> str:
+        """The expression as plain text (sympy's string form)."""
+        return sp.sstr(self.expr)
+
+
+@dataclasses.dataclass(frozen=True)
+class TermSet:
+    """A model as additive terms per entry.
+
+    Attributes:
+        terms: ``{entry: tuple[ModelTerm, ...]}`` for every entry of ``ENTRIES``.
+        auxiliary: ``{symbol: definition}`` substituted (repeatedly) before evaluation.
+        auxiliary_equations: ``{symbol: equation label}`` of the definitions (for diagnosis).
+        state_symbols: The symbols of ``(d1, d3, d1dot, d3dot)``.
+        name: What the terms are (e.g. ``"paper-printed"``).
+    """
+
+    terms: Mapping[str, tuple[ModelTerm, ...]]
+    auxiliary: Mapping[sp.Symbol, sp.Expr]
+    auxiliary_equations: Mapping[sp.Symbol, str]
+    state_symbols: tuple[sp.Symbol, sp.Symbol, sp.Symbol, sp.Symbol]
+    name: str = "terms"
+
+    @classmethod
+    def from_terms(
+        cls,
+        terms: Mapping[str, Sequence[Any]],
+        auxiliary: Mapping[sp.Symbol, Any] | None = None,
+        state_symbols: Sequence[sp.Symbol] | None = None,
+        name: str = "terms",
+    ) -> "TermSet":
+        """Build from ``{entry: [term, ...]}`` of any term objects.
+
+        ``auxiliary`` values may be expressions or ``(equation label, expression)``
+        pairs (the form of :data:`ppm_pin.symbolic.paper.AUXILIARY`).
+        """
+        missing = [e for e in ENTRIES if e not in terms]
+        if missing:
+            raise ValidationError(f"a term set needs every entry {ENTRIES}; missing {missing}")
+        defs, labels = {}, {}
+        for s, v in (auxiliary or {}).items():
+            if isinstance(v, tuple):
+                labels[s], defs[s] = str(v[0]), sp.sympify(v[1])
+            else:
+                defs[s] = sp.sympify(v)
+        if state_symbols is None:
+            from ..symbolic.symbols import STATE_SYMBOLS
+
+            state_symbols = STATE_SYMBOLS
+        return cls(
+            terms={e: tuple(ModelTerm.from_term(t) for t in terms[e]) for e in ENTRIES},
+            auxiliary=defs,
+            auxiliary_equations=labels,
+            state_symbols=tuple(state_symbols),
+            name=name,
+        )
+
+    def replace_terms(self, terms: Mapping[str, Sequence[ModelTerm]], name: str | None = None) -> "TermSet":
+        """The same auxiliaries and symbols with other terms."""
+        return dataclasses.replace(
+            self, terms={e: tuple(terms[e]) for e in ENTRIES}, name=self.name if name is None else name
+        )
+
+    def expand_auxiliaries(self, expr: sp.Expr) -> sp.Expr:
+        """``expr`` with every auxiliary symbol replaced by its definition (recursively)."""
+        for _ in range(8):
+            if not (expr.free_symbols & set(self.auxiliary)):
+                return expr
+            expr = expr.xreplace(dict(self.auxiliary))
+        raise ValidationError(f"auxiliary definitions are circular: {dict(self.auxiliary)}")
+
+    def evaluate(self, exprs: Sequence[sp.Expr], q: np.ndarray, qd: np.ndarray, params: Parameters) -> np.ndarray:
+        """Columns ``(N, len(exprs))`` of the expressions at the states, for ``params``."""
+        full = tuple(self.expand_auxiliaries(sp.sympify(e)) for e in exprs)
+        return evaluate_expressions(full, self.state_symbols, q, qd, params)
+
+    def entry_columns(self, entry: str, q, qd, params: Parameters) -> np.ndarray:
+        """Each term of ``entry`` evaluated, ``(N, n_terms)``."""
+        return self.evaluate([t.expr for t in self.terms[entry]], q, qd, params)
+
+    def entry_sums(self, q, qd, params: Parameters) -> dict[str, np.ndarray]:
+        """``{entry: sum of its terms (N,)}``."""
+        return {e: self.entry_columns(e, q, qd, params).sum(axis=1) for e in ENTRIES}
+
+
+@functools.lru_cache(maxsize=4096)
+def _compiled(expr: sp.Expr, state: tuple):
+    names = {s.name for s in state}
+    free = expr.free_symbols
+    unknown = sorted(s.name for s in free if s.name not in names and s.name not in PARAMETER_NAMES)
+    if unknown:
+        raise ValidationError(
+            f"term {expr} has symbols {unknown} that are neither states {sorted(names)} nor "
+            f"parameters {list(PARAMETER_NAMES)}"
+        )
+    params = tuple(sorted((s for s in free if s.name in PARAMETER_NAMES), key=lambda s: s.name))
+    fn = sp.lambdify(state + params, expr, modules="numpy")
+    return fn, tuple(s.name for s in params)
+
+
+def evaluate_expressions(exprs, state_symbols, q, qd, params: Parameters) -> np.ndarray:
+    """Evaluate sympy expressions (no auxiliaries left) at states ``q, qd`` (N, 2): ``(N, len(exprs))``."""
+    q = np.asarray(q, dtype=float).reshape(-1, 2)
+    qd = np.asarray(qd, dtype=float).reshape(-1, 2)
+    n = q.shape[0]
+    out = np.empty((n, len(exprs)))
+    args = (q[:, 0], q[:, 1], qd[:, 0], qd[:, 1])
+    for k, e in enumerate(exprs):
+        fn, pnames = _compiled(e, tuple(state_symbols))
+        with np.errstate(all="ignore"):
+            out[:, k] = np.broadcast_to(np.asarray(fn(*args, *(getattr(params, p) for p in pnames)), float), (n,))
+    return out
+
+
+class TermModel(ClosedFormModel):
+    """A closed-form model whose entries are the sums of a :class:`TermSet` (common interface).
+
+    Args:
+        term_set: The terms, in this toolkit's convention (F along +X).
+        params: Physical parameters (default Table I).
+        name: Model name (default the term set's).
+        check_range: Reject states outside the actuator box (default True).
+    """
+
+    def __init__(self, term_set: TermSet, params: Parameters | None = None, name: str | None = None,
+                 check_range: bool = True) -> None:
+        super().__init__(params, check_range)
+        self.terms = term_set
+        self.name = term_set.name if name is None else name
+
+    def _sums(self, d1, d3, d1dot, d3dot, entries):
+        q = np.stack([d1, d3], -1)
+        qd = np.stack([d1dot, d3dot], -1)
+        return [self.terms.entry_columns(e, q, qd, self.params).sum(axis=1) for e in entries]
+
+    def _mass_matrix_kernel(self, d1, d3):
+        z = np.zeros_like(d1)
+        return tuple(self._sums(d1, d3, z, z, ("M11", "M12", "M21", "M22")))
+
+    def _bias_kernel(self, d1, d3, d1dot, d3dot):
+        return tuple(self._sums(d1, d3, d1dot, d3dot, ("C1", "C2")))
+
+
+def paper_term_set() -> TermSet:
+    """The paper's printed terms, eqs. (8)-(14), from :mod:`ppm_pin.symbolic.paper`."""
+    from ..symbolic.paper import AUXILIARY, paper_terms
+
+    return TermSet.from_terms(paper_terms(), AUXILIARY, name="paper-printed")
+
+
+def derived_term_set() -> TermSet:
+    """The derived (Lagrange) model in the paper's layout, from :mod:`ppm_pin.symbolic.derived`."""
+    from ..symbolic.derived import derived_terms
+    from ..symbolic.paper import AUXILIARY
+
+    return TermSet.from_terms(derived_terms(), AUXILIARY, name="derived")
+
+
+def term_set_of(model: Any) -> TermSet | None:
+    """The terms of ``model`` if it exposes them (``model.terms``), else for the paper's known models.
+
+    The paper-printed and derived models of :mod:`ppm_pin.symbolic` are recognised
+    by module and name. Returns ``None`` for a model given only as numbers (a black box).
+    """
+    terms = getattr(model, "terms", None)
+    if isinstance(terms, TermSet):
+        return terms
+    if callable(terms):
+        terms = terms()
+    if isinstance(terms, Mapping):
+        aux = getattr(model, "auxiliary", None)
+        if aux is None:
+            from ..symbolic.paper import AUXILIARY as aux
+        return TermSet.from_terms(terms, aux, name=getattr(model, "name", "terms"))
+    if type(model).__module__.startswith("ppm_pin.symbolic"):
+        name = getattr(model, "name", "")
+        if name == "paper-printed":
+            return paper_term_set()
+        if name == "derived":
+            return derived_term_set()
+    return None
