@@ -26,7 +26,7 @@ from ppm_pin.cli import main
 from ppm_pin.control import paper_move
 from ppm_pin.errors import ActuatorRangeError, InputShapeError, TrajectoryError
 from ppm_pin.experiment import PAPER_EXPERIMENT
-from ppm_pin.viewer import MechanismViewer, export_html, workspace_outline
+from ppm_pin.viewer import MechanismViewer, export_html, show, workspace_outline
 
 from .states import box_corners_and_centre, box_states
 
@@ -179,6 +179,34 @@ def test_server_listens_on_loopback_only_and_stops_on_close(params):
     assert v.closed and "closed" in repr(v)
     assert _wait_gone(pid)
     assert not _port_open(url)
+
+
+def test_a_borrowed_meshcat_visualizer_is_left_open(params):
+    import meshcat
+
+    from ppm_pin.viewer.meshcat_viewer import _ServerProcess
+
+    server = _ServerProcess()
+    try:
+        vis = meshcat.Visualizer(zmq_url=server.zmq_url)
+        with MechanismViewer(params, viewer=vis) as view:
+            assert view.server_pid is None and view.url == vis.url()
+        vis["after_close"].set_property("visible", True)  # still talks to its server
+        vis.window.zmq_socket.close(linger=0)
+    finally:
+        server.stop()
+    assert _wait_gone(server.pid)
+
+
+def test_show_animates_sampled_motion_and_returns_a_running_viewer(params):
+    t = np.linspace(0.0, 0.07, 15)
+    q = paper_move(params).sample(t)[0]
+    with show(motion=(t, q), params=params, time_scale=2.0) as view:
+        assert _port_open(view.url)
+        np.testing.assert_allclose(view.q, q[0])  # the first frame stays on display
+    assert not _port_open(view.url)
+    with pytest.raises(InputShapeError, match="motion"):
+        show(motion="not a motion", params=params)
 
 
 _ORPHAN_SCRIPT = """

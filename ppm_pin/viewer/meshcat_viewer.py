@@ -5,12 +5,13 @@ green, G red) is loaded by :class:`pinocchio.visualize.MeshcatVisualizer` on
 the :class:`~ppm_pin.ReferenceModel`'s tree and posed at the configuration that
 closes both loops for the actuated ``q = [d1, d3]`` [m]. Added to it:
 
-* the **loop-closure points** as a bullseye: the platform point P of both
-  closures (white halo), the tip of link 2 (purple disc) and the tip of link 4
-  (yellow dot), thin discs in the plane. They are geometry objects fixed to the links and the platform,
-  posed by Pinocchio's kinematics like the rest, so a concentric bullseye *is*
-  a closed loop, and an open loop would show the dots apart. They are lifted
-  along +Z (normal to the plane of motion) above the platform to stay visible;
+* the **loop-closure points** as a bullseye of thin discs: the platform
+  point P of both closures (white halo), the tip of link 2 (purple disc) and
+  the tip of link 4 (yellow dot). They are geometry objects fixed to the links
+  and the platform, posed by Pinocchio's kinematics like the rest, so a
+  concentric bullseye *is* a closed loop, and an open loop would show the dots
+  apart. They are lifted along +Z (normal to the plane of motion) above the
+  platform to stay visible;
 * the **reachable workspace** of G (optional): the image under eq. (1) of the
   boundary of the actuator box ``[d1_min, d1_max] x [d3_min, d3_max]``. Eq. (1)
   is one-to-one with a nonzero Jacobian determinant on the box (``d1 < d3``),
@@ -186,11 +187,20 @@ def _stop_process(proc: subprocess.Popen, stderr_file) -> None:
 
 
 def _release(window, server: _ServerProcess | None) -> None:
-    # Called by close() or, at the latest, by the weakref finalizer at exit.
-    with contextlib.suppress(Exception):
-        window.zmq_socket.close(linger=0)
+    # Called by close() or, at the latest, by the weakref finalizer at exit;
+    # only what the viewer created itself (a borrowed window is left open).
+    if window is not None:
+        with contextlib.suppress(Exception):
+            window.zmq_socket.close(linger=0)
     if server is not None:
         server.stop()
+
+
+def _single_configuration(q) -> np.ndarray:
+    q = as_state_array(q, "q")
+    if q.shape != (2,):
+        raise InputShapeError(f"expected one configuration [d1, d3] of shape (2,), got shape {q.shape}")
+    return q
 
 
 class MechanismViewer:
@@ -231,17 +241,23 @@ class MechanismViewer:
         self.params = Parameters.paper() if params is None else params
         self.reference = ReferenceModel(self.params)
         mid = [0.5 * (self.params.d1_min + self.params.d1_max), 0.5 * (self.params.d3_min + self.params.d3_max)]
-        q = np.array(mid if q is None else q, dtype=float)
+        q = _single_configuration(mid if q is None else q)
         self.reference.assemble(q)  # bad input fails here, before a server is started
         self._server: _ServerProcess | None = None
+        owned_window = None
         if viewer is None:
-            self._server = _ServerProcess()
-            # meshcat prints the URL itself; the caller decides what to print.
-            with contextlib.redirect_stdout(io.StringIO()):
-                viewer = meshcat.Visualizer(zmq_url=self._server.zmq_url)
-            viewer.window.zmq_socket.setsockopt(zmq.RCVTIMEO, _ZMQ_TIMEOUT_MS)
+            server = _ServerProcess()
+            try:
+                # meshcat prints the URL itself; the caller decides what to print.
+                with contextlib.redirect_stdout(io.StringIO()):
+                    viewer = meshcat.Visualizer(zmq_url=server.zmq_url)
+                viewer.window.zmq_socket.setsockopt(zmq.RCVTIMEO, _ZMQ_TIMEOUT_MS)
+            except BaseException:
+                server.stop()
+                raise
+            self._server, owned_window = server, viewer.window
         self.viewer = viewer
-        self._finalizer = weakref.finalize(self, _release, viewer.window, self._server)
+        self._finalizer = weakref.finalize(self, _release, owned_window, self._server)
         try:
             self._visualizer = self._build_visualizer()
             self._setup_scene(workspace)
@@ -348,13 +364,16 @@ class MechanismViewer:
         Raises :class:`~ppm_pin.errors.ActuatorRangeError` outside the actuator
         ranges and :class:`~ppm_pin.errors.AssemblyError` if the loops cannot close.
         """
-        q = as_state_array(q, "q")
-        if q.shape != (2,):
-            raise InputShapeError(f"display takes one configuration of shape (2,), got shape {q.shape}")
+        q = _single_configuration(q)
         full = self.reference.assemble(q)
+        self._show(q, full)
+        return full
+
+    def _show(self, q: np.ndarray, full: np.ndarray) -> None:
         self._visualizer.display(full)
         self.q = q
-        return full
+        """Actuated configuration on display [m] (the first frame after an animation)."""
+        self._full = full
 
     def placements(self, full: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """World placements (4x4, base frame, before :attr:`scene_offset`) of every drawn geometry.
@@ -365,8 +384,8 @@ class MechanismViewer:
         import pinocchio as pin
 
         viz = self._visualizer
-        if full is not None:
-            pin.forwardKinematics(viz.model, viz.data, np.asarray(full, dtype=float))
+        full = self._full if full is None else np.asarray(full, dtype=float)
+        pin.forwardKinematics(viz.model, viz.data, full)
         pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
         out = {}
         for gid, obj in enumerate(viz.visual_model.geometryObjects):
@@ -451,7 +470,7 @@ class MechanismViewer:
             with anim.at_frame(self.viewer, k) as frame:
                 for node, T in self.placements(full).items():
                     frame[node].set_transform(T)
-        self._visualizer.display(fulls[0])
+        self._show(q_frames[0], fulls[0])
         self.viewer.set_animation(anim, play=play, repetitions=int(repetitions))
         return len(fulls)
 
