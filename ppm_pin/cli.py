@@ -126,6 +126,29 @@ def _simulated_motion(params):
     return result.t, result.q[0]
 
 
+def _symbolic(args: argparse.Namespace) -> int:
+    from .symbolic import render
+
+    kinds = ("paper", "derived") if args.model == "both" else (args.model,)
+    for kind in kinds:
+        if args.latex:
+            print(f"% {kind} model")
+            for entry, latex in render.latex_model(kind).items():
+                print(f"{entry} = {latex}")
+            if kind == "paper":
+                for name, latex in render.latex_auxiliaries().items():
+                    print(f"{name} = {latex}")
+            print()
+        else:
+            print(render.pretty_model(kind))
+    if args.emit_c:
+        from .symbolic.codegen import write_c_sources
+
+        for path in write_c_sources(args.emit_c):
+            print(f"wrote {path}")
+    return 0
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     """The ``ppm-pin`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="ppm-pin", description=__doc__.splitlines()[0])
@@ -168,6 +191,18 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--export", metavar="PATH", default=None, help="write a self-contained HTML file and exit")
     p.add_argument("--open", action="store_true", help="open the viewer in the default web browser")
     p.set_defaults(handler=_view)
+
+    p = sub.add_parser(
+        "symbolic", help="print the paper's printed model and the derived model; optionally emit C"
+    )
+    p.add_argument(
+        "--model", choices=("paper", "derived", "both"), default="both", help="which model (default both)"
+    )
+    p.add_argument("--latex", action="store_true", help="print LaTeX instead of pretty text")
+    p.add_argument(
+        "--emit-c", metavar="DIR", default=None, help="write the C sources (derived model, eq. (18)) into DIR"
+    )
+    p.set_defaults(handler=_symbolic)
     return parser
 
 
