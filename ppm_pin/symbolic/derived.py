@@ -39,7 +39,7 @@ import functools
 
 import sympy as sp
 
-from .paper import AUXILIARY, BIAS_ENTRIES, ENTRIES, MASS_ENTRIES, Term, _latex
+from .paper import AUXILIARY, ENTRIES, MASS_ENTRIES, Term, _latex
 from .symbols import I2, I4, d1, d1dot, d3, d3dot, h1, h2, l, m1, m2, m3, m4, mp, r2, r4, theta2
 
 __all__ = [
@@ -244,4 +244,3 @@ def derived_entry_in_auxiliaries(entry: str) -> sp.Expr:
     return sp.Add(*(t.expr for t in _derived_layout()[entry]))
 
 
-_ = (BIAS_ENTRIES,)  # re-exported names used by siblings

@@ -205,7 +205,9 @@ AUXILIARY: dict[sp.Symbol, tuple[str, sp.Expr]] = {
 
 
 def _latex(expr: sp.Expr) -> str:
-    return sp.latex(expr, symbol_names=LATEX_NAMES)
+    # -(a + b)/c prints as "- \frac{a + b}{c}", as the paper writes it, not "\frac{- a - b}{c}".
+    plain, factored = (sp.latex(e, symbol_names=LATEX_NAMES) for e in (expr, sp.factor_terms(expr)))
+    return factored if factored.count("-") < plain.count("-") else plain
 
 
 @functools.lru_cache(maxsize=None)
