@@ -82,7 +82,7 @@ class PIDGains:
         object.__setattr__(self, "ki", ki)
         object.__setattr__(self, "kd", kd)
         for axis in range(2):
-            p, i, d = kp[axis], ki[axis], kd[axis]
+            p, i, d = float(kp[axis]), float(ki[axis]), float(kd[axis])
             where = f"axis {axis + 1} (Kp={p!r} 1/s^2, Ki={i!r} 1/s^3, Kd={d!r} 1/s)"
             if not d > 0.0:
                 raise UnstableGainsError(f"eq. (19) unstable on {where}: Routh-Hurwitz needs Kd > 0")

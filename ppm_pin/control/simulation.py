@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, PPMError
 from .plant import Plant, rk4_step
 from .sensing import PAPER_ENCODER, Encoder
 from .trajectory import JointTrajectory
@@ -68,6 +68,12 @@ class SimulationResult:
     control_rate: float
     plant_rate: float
     continuous: bool
+    failure: str = ""
+
+    @property
+    def completed(self) -> bool:
+        """False when the run stopped early (see ``failure``)."""
+        return self.failure == ""
 
     @property
     def n_runs(self) -> int:
@@ -105,6 +111,7 @@ def simulate(
     seed: int | None = 0,
     record_stride: int | None = None,
     continuous: bool = False,
+    on_error: str = "raise",
     progress: Callable[[float], None] | None = None,
 ) -> SimulationResult:
     """Run the closed loop from ``t = 0`` to ``horizon``.
@@ -125,7 +132,12 @@ def simulate(
         record_stride: Record the plant state every this many RK4 steps
             (default: once per control period).
         continuous: Continuous-time control law with exact state feedback
-            (see module docstring); the encoder is then not used.
+            (see module docstring); the encoder is then not used. The
+            recorded ``force_applied`` is then the force at the last sample.
+        on_error: ``"raise"`` (default) or ``"truncate"``: when the plant or
+            the controller raises a :class:`~ppm_pin.errors.PPMError` (e.g. the
+            sliders leave the actuator box), return the record up to the last
+            complete period with ``failure`` set.
         progress: Called with the completed fraction in [0, 1] now and then.
 
     Returns:
@@ -145,6 +157,8 @@ def simulate(
     stride = substeps if record_stride is None else int(record_stride)
     if stride < 1 or substeps % stride:
         raise ParameterError(f"record_stride must divide the {substeps} RK4 steps per period, got {record_stride!r}")
+    if on_error not in ("raise", "truncate"):
+        raise ParameterError(f"on_error must be 'raise' or 'truncate', got {on_error!r}")
     if continuous and not hasattr(controller, "continuous_force"):
         raise ParameterError(f"continuous=True needs a controller with continuous_force(), got {controller!r}")
 
@@ -162,7 +176,7 @@ def simulate(
     t_rec = np.arange(n_rec) * h * stride
     q_rec = np.empty((n_runs, n_rec, 2))
     qd_rec = np.empty_like(q_rec)
-    f_rec = np.empty_like(q_rec)
+    f_rec = np.zeros_like(q_rec)
     t_ctl = np.arange(n_periods) * T
     ctl = {k: np.empty((n_runs, n_periods, 2)) for k in ("q_meas", "force", "demand", "error", "error_rate", "integral")}
     gaps = np.empty((n_runs, n_periods)) if plant.has_closure else None
@@ -182,41 +196,55 @@ def simulate(
         return (qdt, plant.acceleration(t, qt, qdt, F), zdot)
 
     report_every = max(1, n_periods // 20)
-    for k in range(n_periods):
-        t_k = k * T
-        if continuous:
-            q_d, qd_d, _ = trajectory.sample(t_k)
-            F, demand, _ = controller.continuous_force(t_k, q, qd, z, trajectory)
-            step_vals = dict(q_meas=q, force=F, demand=demand, error=q_d - q, error_rate=qd_d - qd, integral=z)
-        else:
-            q_meas = encoder.measure(q, rng)
-            step = controller.update(t_k, q_meas, trajectory)
-            F = step.force
-            step_vals = dict(
-                q_meas=q_meas, force=F, demand=step.demand, error=step.error,
-                error_rate=step.error_rate, integral=step.integral,
-            )
-        for name, value in step_vals.items():
-            ctl[name][:, k] = value
-        if gaps is not None:
-            gaps[:, k] = plant.closure_gap(q)
-
-        f = held(F)
-        for j in range(substeps):
-            t = t_k + j * h
+    failure = ""
+    completed = 0
+    try:
+        for k in range(n_periods):
+            t_k = k * T
             if continuous:
-                q, qd, z = rk4_step(closed_loop, t, (q, qd, z), h)
+                q_d, qd_d, _ = trajectory.sample(t_k)
+                F, demand, _ = controller.continuous_force(t_k, q, qd, z, trajectory)
+                step_vals = dict(q_meas=q, force=F, demand=demand, error=q_d - q, error_rate=qd_d - qd, integral=z)
             else:
-                q, qd = rk4_step(f, t, (q, qd), h)
-            if (j + 1) % stride == 0:
-                r = k * per_period + (j + 1) // stride
-                q_rec[:, r], qd_rec[:, r] = q, qd
-                # the force held over the step that ends at this record
-                f_rec[:, r] = F
-        if k == 0:
-            f_rec[:, 0] = F
-        if progress is not None and (k + 1) % report_every == 0:
-            progress((k + 1) / n_periods)
+                q_meas = encoder.measure(q, rng)
+                step = controller.update(t_k, q_meas, trajectory)
+                F = step.force
+                step_vals = dict(
+                    q_meas=q_meas, force=F, demand=step.demand, error=step.error,
+                    error_rate=step.error_rate, integral=step.integral,
+                )
+            for name, value in step_vals.items():
+                ctl[name][:, k] = value
+            if gaps is not None:
+                gaps[:, k] = plant.closure_gap(q)
+
+            f = held(F)
+            for j in range(substeps):
+                t = t_k + j * h
+                if continuous:
+                    q, qd, z = rk4_step(closed_loop, t, (q, qd, z), h)
+                else:
+                    q, qd = rk4_step(f, t, (q, qd), h)
+                if (j + 1) % stride == 0:
+                    r = k * per_period + (j + 1) // stride
+                    q_rec[:, r], qd_rec[:, r] = q, qd
+                    # the force held over the step that ends at this record
+                    f_rec[:, r] = F
+            if k == 0:
+                f_rec[:, 0] = F
+            if progress is not None and (k + 1) % report_every == 0:
+                progress((k + 1) / n_periods)
+            completed = k + 1
+    except PPMError as exc:
+        if on_error == "raise":
+            raise
+        failure = f"stopped at t = {completed * T:.4f} s: {type(exc).__name__}: {exc}"
+    if completed < n_periods:
+        n_keep = completed * per_period + 1
+        t_rec, q_rec, qd_rec, f_rec = t_rec[:n_keep], q_rec[:, :n_keep], qd_rec[:, :n_keep], f_rec[:, :n_keep]
+        t_ctl = t_ctl[:completed]
+        ctl = {k: v[:, :completed] for k, v in ctl.items()}
+        gaps = None if gaps is None else gaps[:, :completed]
 
     q_des, qd_des, _ = trajectory.sample(t_rec)
     label = getattr(controller, "label", type(controller).__name__)
@@ -226,5 +254,5 @@ def simulate(
         t=t_rec, q=q_rec, qd=qd_rec, force_applied=f_rec, q_des=q_des, qd_des=qd_des,
         t_control=t_ctl, closure_gap=gaps, trajectory=trajectory, controller_label=label,
         plant_label=plant.label, control_rate=controller.rate, plant_rate=float(plant_rate),
-        continuous=bool(continuous), **ctl,
+        continuous=bool(continuous), failure=failure, **ctl,
     )

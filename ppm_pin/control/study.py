@@ -22,7 +22,6 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 
-from ..errors import PPMError
 from ..models.reference import ReferenceModel
 from ..parameters import Parameters
 from ..validation.gate import ModelApproval
@@ -64,7 +63,7 @@ class CaseResult:
         model_label: The controller model and how it was cleared (flags overrides).
         effects: Name of the non-ideality preset.
         wn_hz: Natural frequency of the gains [Hz].
-        result: The simulation (None when it failed).
+        result: The simulation (truncated at the failure when it failed).
         metrics: Table II / III metrics (None when it failed).
         failure: Why the run stopped (empty when it completed).
     """
@@ -100,7 +99,11 @@ def run_case(
     plant_cache: dict | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> CaseResult:
-    """Simulate one case on the Pinocchio plant; a run that fails (e.g. leaves the actuator box) is recorded, not raised."""
+    """Simulate one case on the Pinocchio plant.
+
+    A run that fails (e.g. the sliders leave the actuator box) is kept up to
+    the failure, with ``failure`` set and no metrics, rather than raised.
+    """
     p = Parameters.paper() if params is None else params
     trajectory = paper_move(p) if trajectory is None else trajectory
     ni = PRESETS[effects] if isinstance(effects, str) else effects
@@ -113,14 +116,13 @@ def run_case(
         cache[plant_params] = ReferenceModel(plant_params)
     plant_model = cache[plant_params]
     controller = ComputedTorqueController(approval, gains=gains, force_limit=force_limit)
-    try:
-        result = simulate(
-            trajectory, controller, ni.plant(plant_model, label="Pinocchio closed chain"),
-            horizon=horizon, plant_rate=plant_rate, encoder=ni.encoder(), seed=seed,
-            record_stride=record_stride, progress=progress,
-        )
-    except PPMError as exc:
-        return CaseResult(group, approval.label, name, ni.describe(), wn_hz, None, None, f"{type(exc).__name__}: {exc}")
+    result = simulate(
+        trajectory, controller, ni.plant(plant_model, label="Pinocchio closed chain"),
+        horizon=horizon, plant_rate=plant_rate, encoder=ni.encoder(), seed=seed,
+        record_stride=record_stride, on_error="truncate", progress=progress,
+    )
+    if not result.completed:
+        return CaseResult(group, approval.label, name, ni.describe(), wn_hz, result, None, result.failure)
     metrics = experiment_metrics(result, plant_params, mass_model=plant_model, force_constant=force_constant)
     return CaseResult(group, approval.label, name, ni.describe(), wn_hz, result, metrics)
 
