@@ -7,6 +7,7 @@ Tests call :func:`main` with an argument list.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 import numpy as np
@@ -149,6 +150,27 @@ def _symbolic(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .benchmarking import BenchConfig, run_benchmarks, to_json, to_markdown
+
+    base = BenchConfig.tiny() if args.quick else BenchConfig()
+    changes = {k: v for k, v in (("n_states", args.n_states), ("n_vectorised", args.n_vectorised),
+                                 ("n_harness", args.n_harness), ("rounds", args.rounds),
+                                 ("heavy_rounds", args.heavy_rounds)) if v is not None}
+    config = dataclasses.replace(base, mujoco=not args.no_mujoco, **changes)
+    result = run_benchmarks(config, progress=lambda text: print(text, file=sys.stderr, flush=True))
+    table = to_markdown(result)
+    print(table)
+    for path, text in ((args.markdown, table), (args.json, to_json(result) + "\n")):
+        if path:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text(text, encoding="utf-8")
+            print(f"wrote {path}", file=sys.stderr)
+    return 0 if result.all_checks_passed else 1
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     """The ``ppm-pin`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="ppm-pin", description=__doc__.splitlines()[0])
@@ -203,6 +225,24 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "--emit-c", metavar="DIR", default=None, help="write the C sources (derived model, eq. (18)) into DIR"
     )
     p.set_defaults(handler=_symbolic)
+
+    p = sub.add_parser(
+        "bench",
+        help="benchmark dynamics queries, validation and simulation against pin.constraintDynamics (and MuJoCo)",
+        description="Check, then time side by side in one run: pin.constraintDynamics (the anchor), the "
+        "Pinocchio reference model, the derived closed form (Python, vectorised, generated C), the "
+        "validation harness, the paper-protocol closed loop, MuJoCo mj_forward. Exit code 1 if a check fails.",
+    )
+    p.add_argument("--quick", action="store_true", help="tiny sizes (seconds; for a smoke test)")
+    p.add_argument("--n-states", type=int, default=None, help="states of the per-call rows (default 200)")
+    p.add_argument("--n-vectorised", type=int, default=None, help="states of the batched rows (default 1e5)")
+    p.add_argument("--n-harness", type=int, default=None, help="states of the harness rows (default 1e5)")
+    p.add_argument("--rounds", type=int, default=None, help="timing rounds (default 7)")
+    p.add_argument("--heavy-rounds", type=int, default=None, help="rounds of simulations and harness (default 3)")
+    p.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo rows")
+    p.add_argument("--markdown", metavar="PATH", default=None, help="also write the Markdown table to PATH")
+    p.add_argument("--json", metavar="PATH", default=None, help="also write the JSON result to PATH")
+    p.set_defaults(handler=_bench)
     return parser
 
 

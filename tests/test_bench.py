@@ -1,0 +1,131 @@
+"""The benchmark runner on a tiny configuration: every row checked, a wrong result never timed.
+
+No timed assertions: times are reported, not tested.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ppm_pin.benchmarking import (
+    ANCHOR,
+    BenchConfig,
+    Case,
+    Check,
+    Prepared,
+    Unavailable,
+    default_cases,
+    run_benchmarks,
+    to_json,
+    to_markdown,
+)
+from ppm_pin.cli import main
+
+EXPECTED_ROWS = {
+    ANCHOR,
+    "reference_mass_matrix_bias",
+    "reference_dynamics",
+    "reference_forward_dynamics",
+    "reference_inverse_dynamics",
+    "derived_fast_one_state",
+    "derived_checked_one_state",
+    "derived_vectorised",
+    "derived_forward_vectorised",
+    "c_one_call",
+    "c_batched",
+    "harness_cold",
+    "harness_warm",
+    "simulation_pinocchio",
+    "simulation_closed_form",
+    "mujoco_default",
+    "mujoco_stiffest",
+}
+MUJOCO_ROWS = {"mujoco_default", "mujoco_stiffest"}
+
+
+@pytest.fixture(scope="module")
+def tiny_result():
+    return run_benchmarks(BenchConfig.tiny())
+
+
+def test_every_issue_row_is_present():
+    assert {c.key for c in default_cases()} == EXPECTED_ROWS
+
+
+def test_tiny_run_checks_every_row(tiny_result):
+    for row in tiny_result.rows:
+        if row.key in MUJOCO_ROWS and row.status == "not available":
+            pytest.importorskip("mujoco", minversion="3.7.0")  # only acceptable without mujoco
+        assert row.status == "ok", f"{row.key}: {row.status}: {row.reason}"
+        assert row.check.passed and row.check.error <= row.check.tolerance
+        assert row.timing.rounds >= 1 and row.timing.median_ns > 0 and row.timing.min_ns <= row.timing.median_ns
+    assert tiny_result.all_checks_passed
+
+
+def test_ratios_are_against_the_anchor(tiny_result):
+    anchor = tiny_result.row(ANCHOR)
+    assert anchor.ratio == pytest.approx(1.0)
+    for row in tiny_result.rows:
+        if row.ok:
+            assert row.ratio == pytest.approx(row.per_evaluation_ns / anchor.timing.median_ns)
+
+
+def test_simulation_rows_report_real_time_factor(tiny_result):
+    for key in ("simulation_pinocchio", "simulation_closed_form"):
+        row = tiny_result.row(key)
+        assert row.extra["simulated_s"] == pytest.approx(BenchConfig.tiny().horizon)
+        assert row.extra["real_time_factor"] == pytest.approx(row.extra["simulated_s"] / (row.timing.median_ns * 1e-9))
+
+
+def test_reports_render(tiny_result):
+    md = to_markdown(tiny_result)
+    for row in tiny_result.rows:
+        assert row.label in md
+    assert "constraintDynamics" in md and tiny_result.machine["cpu"] in md
+    data = json.loads(to_json(tiny_result))
+    assert {r["key"] for r in data["rows"]} == EXPECTED_ROWS
+    assert data["machine"]["usable_cores"] >= 1 and data["machine"]["versions"]["pin"]
+
+
+def _case(key, check_error, calls):
+    def prepare(ctx):
+        return Prepared(lambda: calls.append(key), 1, 1, Check("fake", check_error, 1e-9))
+
+    return Case(key, key, "call", prepare)
+
+
+def test_failed_check_is_not_timed():
+    calls: list[str] = []
+
+    def unavailable(ctx):
+        raise Unavailable("component not there")
+
+    def broken(ctx):
+        raise RuntimeError("boom")
+
+    cases = [_case(ANCHOR, 0.0, calls), _case("wrong", 1e-3, calls), _case("nan", np.nan, calls),
+             Case("missing", "missing", "call", unavailable), Case("broken", "broken", "call", broken)]
+    result = run_benchmarks(BenchConfig.tiny(), cases=cases)
+    assert result.row("wrong").status == "check failed" and result.row("wrong").timing is None
+    assert result.row("nan").status == "check failed"
+    assert result.row("missing").status == "not available" and "not there" in result.row("missing").reason
+    assert result.row("broken").status == "error" and "boom" in result.row("broken").reason
+    assert set(calls) == {ANCHOR}  # only the passing case ran
+    assert not result.all_checks_passed
+
+
+def test_cli_bench_writes_files(tmp_path, capsys, monkeypatch):
+    import ppm_pin.benchmarking.runner as runner_module
+
+    # The CLI path on the two cheapest rows (the full tiny run is covered above).
+    cheap = [c for c in default_cases() if c.key in (ANCHOR, "derived_fast_one_state")]
+    monkeypatch.setattr(runner_module, "default_cases", lambda: cheap)
+    md, js = tmp_path / "b.md", tmp_path / "b.json"
+    assert main(["bench", "--quick", "--no-mujoco", "--markdown", str(md), "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    assert "pin.constraintDynamics" in out
+    assert md.read_text().startswith("| # | benchmark")
+    assert json.loads(js.read_text())["all_checks_passed"] is True
