@@ -46,6 +46,7 @@ def _states(n: int, seed: int, params):
 
 def _best(fn, repeat: int, number: int) -> float:
     """Best mean time of one call [s] over ``repeat`` rounds of ``number`` calls."""
+    fn()  # warm-up: caches, allocator
     best = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -64,6 +65,7 @@ def _compile_c(tmp: Path):
     subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(so), str(src), "-lm"], check=True)
     lib = ctypes.CDLL(str(so))
     D = ctypes.POINTER(ctypes.c_double)
+    lib.ppm_coefficients.argtypes = [D, D]
     lib.ppm_dynamics_batch.restype = ctypes.c_long
     lib.ppm_dynamics_batch.argtypes = [D, ctypes.c_long, D, D, D, D]
     return lib, D
@@ -98,7 +100,7 @@ def run(n: int = 100_000, repeat: int = 7, n_reference: int = 200, seed: int = 0
         )
         k = model._k.both
         d1, d3, d1d, d3d = (np.ascontiguousarray(x) for x in (q[:, 0], q[:, 1], qd[:, 0], qd[:, 1]))
-        per_state[f"{model.name} bare numpy kernel"] = _best(lambda k=k: k(d1, d3, d1d, d3d), repeat, 10) / n
+        per_state[f"{model.name} bare numpy kernel (whole arrays)"] = _best(lambda k=k: k(d1, d3, d1d, d3d), repeat, 10) / n
         per_state[f"{model.name} fast_dynamics (one state, unchecked)"] = _best(
             lambda m=model: m.fast_dynamics(*one), repeat, 20_000
         )
@@ -109,9 +111,10 @@ def run(n: int = 100_000, repeat: int = 7, n_reference: int = 200, seed: int = 0
         compiled = _compile_c(Path(tmp))
         if compiled is not None:
             lib, D = compiled
-            p = np.array(parameter_array(params))
+            k = np.empty(64)  # more than PPM_N_COEFFS
+            lib.ppm_coefficients(np.array(parameter_array(params)).ctypes.data_as(D), k.ctypes.data_as(D))
             M, C = np.empty((n, 4)), np.empty((n, 2))
-            args = [a.ctypes.data_as(D) for a in (p, q, qd, M, C)]
+            args = [a.ctypes.data_as(D) for a in (k, q, qd, M, C)]
             assert lib.ppm_dynamics_batch(args[0], n, *args[1:]) == 0
             if not np.allclose(M.reshape(n, 2, 2), derived.mass_matrix(q), rtol=1e-12):
                 raise SystemExit("generated C disagrees with Python")

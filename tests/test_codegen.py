@@ -12,13 +12,14 @@ from numpy.testing import assert_allclose
 
 import ppm_pin
 from ppm_pin.symbolic import derived_model
-from ppm_pin.symbolic.codegen import C_PARAMETER_ORDER, parameter_array, write_c_sources
+from ppm_pin.symbolic.codegen import HEADER_NAME, C_PARAMETER_ORDER, c_sources, parameter_array, write_c_sources
 
 C_RTOL = 1e-12  # generated C vs the Python numerics (issue 3)
 CC = shutil.which("cc")
 pytestmark = pytest.mark.skipif(CC is None, reason="no system C compiler (cc)")
 
 _D = ctypes.POINTER(ctypes.c_double)
+N_COEFFS = int(c_sources()[HEADER_NAME].split("#define PPM_N_COEFFS ")[1].split()[0])
 
 
 def _ptr(a: np.ndarray):
@@ -40,11 +41,23 @@ def lib(tmp_path_factory):
     lib = ctypes.CDLL(str(so))
     for name in ("ppm_mass_matrix", "ppm_bias", "ppm_dynamics", "ppm_computed_torque"):
         getattr(lib, name).restype = ctypes.c_int
+    lib.ppm_coefficients.restype = None
+    lib.ppm_coefficients.argtypes = [_D, _D]
     lib.ppm_dynamics_batch.restype = ctypes.c_long
     lib.ppm_dynamics_batch.argtypes = [_D, ctypes.c_long, _D, _D, _D, _D]
     lib.ppm_computed_torque_batch.restype = ctypes.c_long
     lib.ppm_computed_torque_batch.argtypes = [_D, ctypes.c_long] + [_D] * 10
     return lib
+
+
+def _coefficients(lib, params=None):
+    """The run-time coefficient array k from the parameter array p (ppm_coefficients)."""
+    p = np.array(parameter_array(params))
+    assert len(p) == len(C_PARAMETER_ORDER)
+    k = np.full(N_COEFFS, np.nan)
+    lib.ppm_coefficients(_ptr(p), _ptr(k))
+    assert np.all(np.isfinite(k))
+    return k
 
 
 def _states(n, seed, params):
@@ -60,8 +73,7 @@ def _states(n, seed, params):
 )
 def test_generated_c_matches_python(lib, params):
     q, qd, rng = _states(200, seed=404, params=params)
-    p = np.array(parameter_array(params))
-    assert len(p) == len(C_PARAMETER_ORDER)
+    p = _coefficients(lib, params)
     M_py, C_py = derived_model(params).dynamics(q, qd)
 
     M, C = np.empty((200, 4)), np.empty((200, 2))
@@ -86,7 +98,7 @@ def test_generated_c_matches_python(lib, params):
 
 
 def test_generated_c_rejects_states_that_cannot_assemble(lib):
-    p = np.array(parameter_array())
+    p = _coefficients(lib)
     q = np.array([[0.08, 0.14], [0.14, 0.08], [0.0, 0.2], [np.nan, 0.14]])
     qd = np.zeros((4, 2))
     M, C = np.empty((4, 4)), np.empty((4, 2))

@@ -10,28 +10,32 @@ law of eq. (18),
 
 with diagonal gains (``kp``, ``ki``, ``kd`` hold the diagonals).
 
-**Parameters are passed at run time**, as an array ``p[PPM_N_PARAMS]`` in the
-order of :data:`C_PARAMETER_ORDER` (:func:`parameter_array` builds it), so one
-compiled library serves any :class:`~ppm_pin.Parameters`; the header also
-defines ``PPM_DEFAULT_PARAMS``, the array of the parameters given to
+**Parameters are passed at run time**, not baked in: an array
+``p[PPM_N_PARAMS]`` in the order of :data:`C_PARAMETER_ORDER`
+(:func:`parameter_array` builds it) is turned once into the coefficient array
+``k[PPM_N_COEFFS]`` by ``ppm_coefficients(p, k)``; the per-state functions
+take ``k``, so one compiled library serves any :class:`~ppm_pin.Parameters`
+and the control loop does no parameter arithmetic. The header also defines
+``PPM_DEFAULT_PARAMS``, the ``p`` of the parameters given to
 :func:`write_c_sources` (Table I by default).
 
-Functions (all return 0 on success, -1 when a state cannot assemble, i.e. not
-``0 < d3 - d1 < 2 l``, or is not finite; batched forms return the number of
-such states and write NaN for them):
+Functions (``int`` ones return 0 on success, -1 when a state cannot assemble,
+i.e. not ``0 < d3 - d1 < 2 l``, or is not finite; batched forms loop in C,
+return the number of such states and write NaN for them):
 
 .. code-block:: c
 
-    int ppm_mass_matrix(const double *p, const double q[2], double M[4]);       /* row-major */
-    int ppm_bias(const double *p, const double q[2], const double qd[2], double C[2]);
-    int ppm_dynamics(const double *p, const double q[2], const double qd[2], double M[4], double C[2]);
-    int ppm_computed_torque(const double *p, const double q[2], const double qd[2],
+    void ppm_coefficients(const double *p, double k[PPM_N_COEFFS]);
+    int ppm_mass_matrix(const double *k, const double q[2], double M[4]);       /* row-major */
+    int ppm_bias(const double *k, const double q[2], const double qd[2], double C[2]);
+    int ppm_dynamics(const double *k, const double q[2], const double qd[2], double M[4], double C[2]);
+    int ppm_computed_torque(const double *k, const double q[2], const double qd[2],
                             const double qdd_d[2], const double e[2], const double e_int[2],
                             const double e_dot[2], const double kp[2], const double ki[2],
                             const double kd[2], double F[2]);
-    long ppm_dynamics_batch(const double *p, long n, const double *q, const double *qd,
-                            double *M, double *C);                                 /* q: n x 2 ... */
-    long ppm_computed_torque_batch(const double *p, long n, const double *q, const double *qd,
+    long ppm_dynamics_batch(const double *k, long n, const double *q, const double *qd,
+                            double *M, double *C);                     /* q, qd: n x 2; M: n x 4 */
+    long ppm_computed_torque_batch(const double *k, long n, const double *q, const double *qd,
                                    const double *qdd_d, const double *e, const double *e_int,
                                    const double *e_dot, const double kp[2], const double ki[2],
                                    const double kd[2], double *F);
@@ -49,7 +53,7 @@ import sympy as sp
 from ..parameters import Parameters
 from . import _forms
 from .numeric import _symbolic_form
-from .symbols import I2, I4, d1, d1dot, d3, d3dot, l, m1, m2, m3, m4, mp, r2, r4
+from .symbols import I2, I4, l, m1, m2, m3, m4, mp, r2, r4
 
 __all__ = ["C_PARAMETER_ORDER", "parameter_array", "c_sources", "write_c_sources", "HEADER_NAME", "SOURCE_NAME"]
 
@@ -70,48 +74,65 @@ def _ccode(expr) -> str:
     return sp.ccode(expr, standard="C99")
 
 
-def _block(assignments: dict[str, sp.Expr], indent: str = "    ") -> list[str]:
+def _block(assignments: dict[str, sp.Expr], indent: str = "    ", prefix: str = "t") -> list[str]:
     """CSE'd C statements assigning each output lvalue."""
-    reps, reduced = sp.cse(list(assignments.values()), symbols=sp.numbered_symbols("t"), optimizations="basic")
+    reps, reduced = sp.cse(list(assignments.values()), symbols=sp.numbered_symbols(prefix), optimizations="basic")
     lines = [f"{indent}const double {s} = {_ccode(e)};" for s, e in reps]
     lines += [f"{indent}{lhs} = {_ccode(e)};" for lhs, e in zip(assignments, reduced)]
     return lines
 
 
-_UNPACK = [
-    "    " + "; ".join(f"const double {s} = p[{i}]" for i, s in enumerate(C_PARAMETER_ORDER[:5])) + ";",
-    "    " + "; ".join(f"const double {s} = p[{i + 5}]" for i, s in enumerate(C_PARAMETER_ORDER[5:])) + ";",
+def _split_coefficients(entries: dict[str, sp.Expr]) -> tuple[list[sp.Expr], dict[str, sp.Expr]]:
+    """Split each entry, a polynomial in (c, z, v), into parameter-only coefficients k[i] and a state part.
+
+    Returns the coefficient expressions (k[0] = 1/(2 l) is the scale of c) and the
+    entries written with symbols ``k[i]``.
+    """
+    state = (_forms.c_sym, _forms.z_sym, _forms.v_sym)
+    coeffs: list[sp.Expr] = [1 / (2 * l)]
+    index: dict[sp.Expr, int] = {}
+    out = {}
+    for name, expr in entries.items():
+        poly = sp.Poly(sp.expand(expr), *state)
+        terms = []
+        for monom, coeff in poly.terms():
+            coeff = sp.factor(coeff)
+            key, sign = coeff, 1
+            if coeff not in index and -coeff in index:  # share k[i] between +a and -a
+                key, sign = -coeff, -1
+            if key not in index:
+                index[key] = len(coeffs)
+                coeffs.append(key)
+            k = sp.Symbol(f"k[{index[key]}]")
+            terms.append(sign * k * sp.Mul(*(s**e for s, e in zip(state, monom))))
+        out[name] = sp.Add(*terms)
+    return coeffs, out
+
+
+_PRELUDE_C = {
+    False: [
+        "    const double u = q[1] - q[0];",
+        "    const double c = u * k[0];  /* cos(theta2) */",
+        "    if (!(c > 0.0 && c < 1.0)) return -1;  /* cannot assemble (or NaN) */",
+        "    const double z = 1.0 / (1.0 - c * c);  /* 1 / sin^2(theta2) */",
+    ],
+}
+_PRELUDE_C[True] = _PRELUDE_C[False] + [
+    "    const double v = qd[1] - qd[0];",
+    "    if (!isfinite(v)) return -1;",
 ]
-
-
-def _prelude(with_velocity: bool) -> list[str]:
-    lines = ["    const double d1 = q[0], d3 = q[1];"]
-    if with_velocity:
-        lines.append("    const double d1dot = qd[0], d3dot = qd[1];")
-    lines += [
-        "    if (!(isfinite(d1) && isfinite(d3) && d3 - d1 > 0.0 && d3 - d1 < 2.0 * l)) return -1;",
-    ]
-    if with_velocity:
-        lines.append("    if (!(isfinite(d1dot) && isfinite(d3dot))) return -1;")
-    for sym, expr in _forms.PRELUDE:
-        if sym is _forms.v_sym and not with_velocity:
-            continue
-        lines.append(f"    const double {sym} = {_ccode(expr)};")
-    return lines
-
-
-def _unused_ok(lines: list[str]) -> list[str]:
-    # Parameters a function does not need are cast to void to keep -Wall quiet.
-    return lines + ["    " + " ".join(f"(void){s};" for s in C_PARAMETER_ORDER) + " (void)d1; (void)d3;"]
 
 
 @functools.lru_cache(maxsize=4)
 def c_sources(params: Parameters | None = None) -> dict[str, str]:
     """``{file name: text}`` of the C header and source (derived model, eq. (18))."""
     p = Parameters.paper() if params is None else params
-    form = _symbolic_form("derived").exprs
-    M = [form[e] for e in ("M11", "M12", "M21", "M22")]
-    C = [form[e] for e in ("C1", "C2")]
+    form = _symbolic_form("derived")
+    if not all(form.rational.values()):  # pragma: no cover - the derived model is rational in c
+        raise RuntimeError("the derived model did not reduce to the A + B z^n form")
+    coeffs, entries = _split_coefficients(form.exprs)
+    M = [entries[e] for e in ("M11", "M12", "M21", "M22")]
+    C = [entries[e] for e in ("C1", "C2")]
     # Eq. (18): F = M (qdd_d + Kp e + Ki int e + Kd edot) + C, diagonal gains.
     w = [
         sp.Symbol(f"qdd_d[{i}]") + sp.Symbol(f"kp[{i}]") * sp.Symbol(f"e[{i}]")
@@ -121,15 +142,25 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
     F = [M[0] * w[0] + M[1] * w[1] + C[0], M[2] * w[0] + M[3] * w[1] + C[1]]
 
     def function(signature: str, outputs: dict[str, sp.Expr], with_velocity: bool) -> str:
-        body = _UNPACK + _prelude(with_velocity)
-        body = _unused_ok(body)
-        body += _block(outputs) + ["    return 0;"]
+        body = _PRELUDE_C[with_velocity] + _block(outputs) + ["    return 0;"]
         return signature + " {\n" + "\n".join(body) + "\n}\n"
 
+    unpack = "\n".join(f"    const double {s} = p[{i}];" for i, s in enumerate(C_PARAMETER_ORDER))
+    coefficient_fn = (
+        "void ppm_coefficients(const double *p, double k[PPM_N_COEFFS]) {\n"
+        + unpack
+        + "\n    "
+        + " ".join(f"(void){s};" for s in C_PARAMETER_ORDER)
+        + "\n"
+        + "\n".join(_block({f"k[{i}]": e for i, e in enumerate(coeffs)}, prefix="a"))
+        + "\n}\n"
+    )
     default = ", ".join(repr(x) for x in parameter_array(p))
+    n_coeffs = len(coeffs)
     header = f"""/* Generated by ppm_pin.symbolic.codegen: derived model of the Cheung & Hung (2005) manipulator.
  * F = M(q) qdd + C(q, qd) (eq. (3)), q = [d1, d3] [m], F = [F1, F3] [N] along +X; eq. (18) force law.
- * Parameters at run time: p[PPM_N_PARAMS] = {{{", ".join(C_PARAMETER_ORDER)}}} (SI units).
+ * Parameters at run time: p[PPM_N_PARAMS] = {{{", ".join(C_PARAMETER_ORDER)}}} (SI units), turned once
+ * into coefficients by ppm_coefficients(p, k); every other function takes k.
  * Return 0 on success, -1 for a state that cannot assemble (need 0 < d3 - d1 < 2 l) or is not finite.
  * Actuator ranges are not checked here. Do not edit: regenerate with `ppm-pin symbolic --emit-c DIR`.
  */
@@ -137,17 +168,19 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
 #define PPM_DYNAMICS_H
 
 #define PPM_N_PARAMS {len(C_PARAMETER_ORDER)}
+#define PPM_N_COEFFS {n_coeffs}
 /* The parameters this file was generated with, in the order above. */
 #define PPM_DEFAULT_PARAMS {{{default}}}
 
-int ppm_mass_matrix(const double *p, const double q[2], double M[4]);
-int ppm_bias(const double *p, const double q[2], const double qd[2], double C[2]);
-int ppm_dynamics(const double *p, const double q[2], const double qd[2], double M[4], double C[2]);
-int ppm_computed_torque(const double *p, const double q[2], const double qd[2], const double qdd_d[2],
+void ppm_coefficients(const double *p, double k[PPM_N_COEFFS]);
+int ppm_mass_matrix(const double *k, const double q[2], double M[4]);
+int ppm_bias(const double *k, const double q[2], const double qd[2], double C[2]);
+int ppm_dynamics(const double *k, const double q[2], const double qd[2], double M[4], double C[2]);
+int ppm_computed_torque(const double *k, const double q[2], const double qd[2], const double qdd_d[2],
                         const double e[2], const double e_int[2], const double e_dot[2],
                         const double kp[2], const double ki[2], const double kd[2], double F[2]);
-long ppm_dynamics_batch(const double *p, long n, const double *q, const double *qd, double *M, double *C);
-long ppm_computed_torque_batch(const double *p, long n, const double *q, const double *qd,
+long ppm_dynamics_batch(const double *k, long n, const double *q, const double *qd, double *M, double *C);
+long ppm_computed_torque_batch(const double *k, long n, const double *q, const double *qd,
                                const double *qdd_d, const double *e, const double *e_int,
                                const double *e_dot, const double kp[2], const double ki[2],
                                const double kd[2], double *F);
@@ -157,49 +190,49 @@ long ppm_computed_torque_batch(const double *p, long n, const double *q, const d
     parts = [
         f"/* Generated by ppm_pin.symbolic.codegen (sympy C99 printer, CSE). Do not edit. */\n"
         f'#include <math.h>\n#include "{HEADER_NAME}"\n',
+        coefficient_fn,
         function(
-            "int ppm_mass_matrix(const double *p, const double q[2], double M[4])",
+            "int ppm_mass_matrix(const double *k, const double q[2], double M[4])",
             {f"M[{i}]": x for i, x in enumerate(M)},
             False,
         ),
         function(
-            "int ppm_bias(const double *p, const double q[2], const double qd[2], double C[2])",
+            "int ppm_bias(const double *k, const double q[2], const double qd[2], double C[2])",
             {f"C[{i}]": x for i, x in enumerate(C)},
             True,
         ),
         function(
-            "int ppm_dynamics(const double *p, const double q[2], const double qd[2], double M[4], double C[2])",
+            "int ppm_dynamics(const double *k, const double q[2], const double qd[2], double M[4], double C[2])",
             {**{f"M[{i}]": x for i, x in enumerate(M)}, **{f"C[{i}]": x for i, x in enumerate(C)}},
             True,
         ),
         function(
-            "int ppm_computed_torque(const double *p, const double q[2], const double qd[2], "
+            "int ppm_computed_torque(const double *k, const double q[2], const double qd[2], "
             "const double qdd_d[2],\n                        const double e[2], const double e_int[2], "
             "const double e_dot[2],\n                        const double kp[2], const double ki[2], "
             "const double kd[2], double F[2])",
             {f"F[{i}]": x for i, x in enumerate(F)},
             True,
         ),
-        """long ppm_dynamics_batch(const double *p, long n, const double *q, const double *qd, double *M, double *C) {
+        """long ppm_dynamics_batch(const double *k, long n, const double *q, const double *qd, double *M, double *C) {
     long failed = 0;
-    for (long k = 0; k < n; ++k) {
-        if (ppm_dynamics(p, q + 2 * k, qd + 2 * k, M + 4 * k, C + 2 * k) != 0) {
-            for (int i = 0; i < 4; ++i) M[4 * k + i] = NAN;
-            C[2 * k] = C[2 * k + 1] = NAN;
+    for (long j = 0; j < n; ++j) {
+        if (ppm_dynamics(k, q + 2 * j, qd + 2 * j, M + 4 * j, C + 2 * j) != 0) {
+            for (int i = 0; i < 4; ++i) M[4 * j + i] = NAN;
+            C[2 * j] = C[2 * j + 1] = NAN;
             ++failed;
         }
     }
     return failed;
 }
 """,
-        """long ppm_computed_torque_batch(const double *p, long n, const double *q, const double *qd,
+        """long ppm_computed_torque_batch(const double *k, long n, const double *q, const double *qd,
                                const double *qdd_d, const double *e, const double *e_int,
                                const double *e_dot, const double kp[2], const double ki[2],
                                const double kd[2], double *F) {
     long failed = 0;
-    for (long k = 0; k < n; ++k) {
-        const long j = 2 * k;
-        if (ppm_computed_torque(p, q + j, qd + j, qdd_d + j, e + j, e_int + j, e_dot + j, kp, ki, kd, F + j) != 0) {
+    for (long j = 0; j < 2 * n; j += 2) {
+        if (ppm_computed_torque(k, q + j, qd + j, qdd_d + j, e + j, e_int + j, e_dot + j, kp, ki, kd, F + j) != 0) {
             F[j] = F[j + 1] = NAN;
             ++failed;
         }
