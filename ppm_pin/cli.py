@@ -69,7 +69,7 @@ def _view(args: argparse.Namespace) -> int:
         from .control import paper_move
 
         motion = paper_move(params)
-    options = dict(time_scale=args.time_scale, fps=args.fps) if motion is not None else {}
+    options = {"time_scale": args.time_scale, "fps": args.fps} if motion is not None else {}
     if motion is not None:
         options["repetitions"] = args.repeat
     try:
@@ -171,6 +171,40 @@ def _bench(args: argparse.Namespace) -> int:
     return 0 if result.all_checks_passed else 1
 
 
+def _validate(args: argparse.Namespace) -> int:
+    from .parameters import Parameters
+    from .reports.validation_report import format_findings, format_table, write_validation_report
+    from .validation import validate
+
+    params = Parameters.paper()
+    if args.model == "reference":
+        from .models import ReferenceModel
+
+        model = ReferenceModel(params)
+    elif args.model == "corrected":
+        from .symbolic import paper_model
+
+        paper = validate(paper_model(params), n_states=args.states, tol=args.tol, seed=args.seed, qd_max=args.qd_max)
+        if paper.corrected is None:
+            print("the harness identified no corrected paper model", file=sys.stderr)
+            return 1
+        model = paper.corrected.model
+    else:
+        from .symbolic import derived_model, paper_model
+
+        model = (paper_model if args.model == "paper" else derived_model)(params)
+    report = validate(model, n_states=args.states, tol=args.tol, seed=args.seed, qd_max=args.qd_max)
+    print(format_table(report))
+    findings = format_findings(report)
+    if findings:
+        print("findings:")
+        print(findings)
+    if args.output:
+        for kind, path in write_validation_report(report, args.output).items():
+            print(f"wrote {kind}: {path}")
+    return 0 if report.passed else 1
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     """The ``ppm-pin`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="ppm-pin", description=__doc__.splitlines()[0])
@@ -243,6 +277,23 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", metavar="PATH", default=None, help="also write the Markdown table to PATH")
     p.add_argument("--json", metavar="PATH", default=None, help="also write the JSON result to PATH")
     p.set_defaults(handler=_bench)
+
+    p = sub.add_parser(
+        "validate",
+        help="validate a closed-form model against the Pinocchio reference; diagnose and report",
+        description="Compare a model's M and C with the Pinocchio reference over the actuator box, say "
+        "what differs in the paper's terms (convention, dimensions, terms, corrections) and write "
+        "Markdown, PNG and JSON reports with --output. Exit code 1 when the model fails.",
+    )
+    p.add_argument("--model", choices=("paper", "derived", "reference", "corrected"), default="paper",
+                   help="paper-printed eqs. (8)-(14), the derived model, the reference itself, or the "
+                   "harness's corrected paper model (default paper)")
+    p.add_argument("--states", type=int, default=4096, help="states sampled (default 4096)")
+    p.add_argument("--tol", type=float, default=1e-8, help="relative tolerance per entry (default 1e-8)")
+    p.add_argument("--seed", type=int, default=0, help="sample seed (default 0)")
+    p.add_argument("--qd-max", type=float, default=0.5, help="largest actuator speed sampled [m/s] (default 0.5)")
+    p.add_argument("--output", "-o", metavar="DIR", default=None, help="write Markdown, PNG and JSON into DIR")
+    p.set_defaults(handler=_validate)
     return parser
 
 

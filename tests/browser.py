@@ -75,7 +75,9 @@ def screenshot(
     """
     exe = find_chromium()
     if exe is None:
-        raise FileNotFoundError("no Chromium found (tried $PPM_PIN_CHROMIUM and " + ", ".join(CANDIDATES) + ")")
+        raise FileNotFoundError(
+            "no Chromium found (tried $PPM_PIN_CHROMIUM and " + ", ".join(CANDIDATES) + ")"
+        )
     out_png = Path(out_png).resolve()
     out_png.unlink(missing_ok=True)
     with tempfile.TemporaryDirectory(prefix="ppm_pin_chromium_") as tmp:

@@ -8,7 +8,6 @@ meshcat commands to check the animation it carries.
 from __future__ import annotations
 
 import base64
-import os
 import re
 import socket
 import subprocess
@@ -150,9 +149,13 @@ def test_static_html_carries_the_animation_of_the_paper_move(view, params):
         assert np.all(np.diff(x) >= 0.0)  # both actuators move +X in this move
     # G's path is drawn through the move, from start to goal.
     (path,) = [c for c in commands if c["type"] == "set_object" and c["path"].endswith("g_path")]
-    xyz = np.frombuffer(path["object"]["geometries"][0]["data"]["attributes"]["position"]["array"].data, np.float32)
+    xyz = np.frombuffer(
+        path["object"]["geometries"][0]["data"]["attributes"]["position"]["array"].data, np.float32
+    )
     xy = xyz.reshape(-1, 3)[:, :2]
-    np.testing.assert_allclose(xy[[0, -1]], [PAPER_EXPERIMENT.start_xy, PAPER_EXPERIMENT.goal_xy], atol=FLOAT32_ATOL * 10)
+    np.testing.assert_allclose(
+        xy[[0, -1]], [PAPER_EXPERIMENT.start_xy, PAPER_EXPERIMENT.goal_xy], atol=FLOAT32_ATOL * 10
+    )
 
 
 def test_animate_samples_validated(view):
@@ -264,7 +267,9 @@ def test_cli_simulate_animates_a_closed_loop_run_that_ends_at_the_goal(tmp_path)
     commands = scene_commands(out.read_text(encoding="utf-8"))
     assert sum(c["type"] == "set_animation" for c in commands) == 1
     (path,) = [c for c in commands if c["type"] == "set_object" and c["path"].endswith("g_path")]
-    xyz = np.frombuffer(path["object"]["geometries"][0]["data"]["attributes"]["position"]["array"].data, np.float32)
+    xyz = np.frombuffer(
+        path["object"]["geometries"][0]["data"]["attributes"]["position"]["array"].data, np.float32
+    )
     xy = xyz.reshape(-1, 3)[:, :2]
     # The simulated G starts at rest on the start point and settles within the paper's +-10 um band.
     np.testing.assert_allclose(xy[0], PAPER_EXPERIMENT.start_xy, atol=PAPER_EXPERIMENT.accuracy_band)

@@ -16,11 +16,11 @@ import os
 import selectors
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
 import urllib.parse
-import socket
 
 import numpy as np
 import pytest
@@ -92,6 +92,15 @@ def exported(params, tmp_path_factory):
     return {"left": left, "right": right, "blank": blank, "camera_distance": distance}
 
 
+@pytest.fixture(scope="module")
+def exported_shots(exported, shoot):
+    """Screenshots of the three static pages, with every network request blocked."""
+    return {
+        name: shoot(exported[name].as_uri(), f"export_{name}", offline=True)
+        for name in ("left", "right", "blank")
+    }
+
+
 def counts(rgb: np.ndarray) -> dict[str, int]:
     return {
         name: int(colour_mask(rgb, colour, COLOUR_TOLERANCE).sum())
@@ -133,18 +142,15 @@ def test_the_background_is_not_mistaken_for_the_mechanism():
     assert colour_mask(shaded, LINK_ORANGE, COLOUR_TOLERANCE).all()
 
 
-def test_exported_page_draws_the_mechanism_offline(exported, shoot):
-    rgb = shoot(exported["left"].as_uri(), "export_left", offline=True)
-    assert_mechanism_drawn(rgb)
-    blank = shoot(exported["blank"].as_uri(), "export_blank", offline=True)
-    assert max(counts(blank).values()) <= BLANK_MAX_PIXELS, counts(blank)
+def test_exported_page_draws_the_mechanism_offline(exported_shots):
+    assert_mechanism_drawn(exported_shots["left"])
+    blank = counts(exported_shots["blank"])
+    assert max(blank.values()) <= BLANK_MAX_PIXELS, blank
 
 
-def test_exported_page_follows_q(exported, shoot):
-    left = shoot(exported["left"].as_uri(), "export_left_again", offline=True)
-    right = shoot(exported["right"].as_uri(), "export_right", offline=True)
-    assert_mechanism_drawn(right)
-    assert_moved_right(left, right, exported["camera_distance"])
+def test_exported_page_follows_q(exported, exported_shots):
+    assert_mechanism_drawn(exported_shots["right"])
+    assert_moved_right(exported_shots["left"], exported_shots["right"], exported["camera_distance"])
 
 
 def test_exported_animation_from_the_cli_renders(shoot, tmp_path):

@@ -103,9 +103,7 @@ def _require_meshcat():
         import meshcat  # noqa: F401
         from pinocchio.visualize import MeshcatVisualizer  # noqa: F401
     except ImportError as exc:  # pragma: no cover - meshcat is a dependency
-        raise OptionalDependencyError(
-            "the viewer needs meshcat (pip install 'meshcat>=0.3.2')"
-        ) from exc
+        raise OptionalDependencyError("the viewer needs meshcat (pip install 'meshcat>=0.3.2')") from exc
 
 
 def _hex(rgb) -> int:
@@ -240,7 +238,10 @@ class MechanismViewer:
 
         self.params = Parameters.paper() if params is None else params
         self.reference = ReferenceModel(self.params)
-        mid = [0.5 * (self.params.d1_min + self.params.d1_max), 0.5 * (self.params.d3_min + self.params.d3_max)]
+        mid = [
+            0.5 * (self.params.d1_min + self.params.d1_max),
+            0.5 * (self.params.d3_min + self.params.d3_max),
+        ]
         q = _single_configuration(mid if q is None else q)
         self.reference.assemble(q)  # bad input fails here, before a server is started
         self._server: _ServerProcess | None = None
@@ -285,7 +286,9 @@ class MechanismViewer:
         for i, closure in enumerate(self.reference.closures):
             radius, z = _TIP_MARKERS[i % len(_TIP_MARKERS)]
             colour = COLOURS[("link2_tip", "link4_tip")[i % 2]]
-            markers.append((f"{closure.name}/tip", closure.parent_link, closure.parent_xyz, radius, z, colour))
+            markers.append(
+                (f"{closure.name}/tip", closure.parent_link, closure.parent_xyz, radius, z, colour)
+            )
             halos.setdefault((closure.child_link, closure.child_xyz), f"{closure.name}/apex")
         for (link, xyz), name in halos.items():
             markers.append((name, link, xyz, *_HALO, COLOURS["apex_halo"]))
@@ -294,7 +297,11 @@ class MechanismViewer:
             frame = model.frames[frame_id]
             placement = frame.placement * pin.SE3(np.eye(3), np.asarray(xyz) + [0.0, 0.0, z])
             marker = pin.GeometryObject(
-                f"{name}_marker", frame.parentJoint, frame_id, placement, coal.Cylinder(radius, _MARKER_THICKNESS)
+                f"{name}_marker",
+                frame.parentJoint,
+                frame_id,
+                placement,
+                coal.Cylinder(radius, _MARKER_THICKNESS),
             )
             marker.meshColor = np.array(colour)
             visual.addGeometryObject(marker)
@@ -463,7 +470,10 @@ class MechanismViewer:
         G = self.reference.end_effector(q_path)
         pts = np.column_stack([G, np.full(len(G), _OVERLAY_Z)])
         self.viewer[f"{SCENE_ROOT}/g_path"].set_object(
-            mg.Line(mg.PointsGeometry(pts.T.astype(np.float32)), mg.LineBasicMaterial(color=_hex(COLOURS["g_path"])))
+            mg.Line(
+                mg.PointsGeometry(pts.T.astype(np.float32)),
+                mg.LineBasicMaterial(color=_hex(COLOURS["g_path"])),
+            )
         )
         anim = meshcat.animation.Animation(default_framerate=int(fps))
         for k, full in enumerate(fulls):
@@ -499,7 +509,7 @@ class MechanismViewer:
     def closed(self) -> bool:
         return not self._finalizer.alive
 
-    def __enter__(self) -> "MechanismViewer":
+    def __enter__(self) -> MechanismViewer:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -586,4 +596,3 @@ def _default_q(q, params: Parameters | None):
     from ..kinematics import inverse_kinematics
 
     return inverse_kinematics(np.asarray(PAPER_EXPERIMENT.start_xy), params)
-
