@@ -12,7 +12,7 @@ from sympy.physics.units import mass
 from sympy.physics.units.systems.si import dimsys_SI
 
 import ppm_pin
-from ppm_pin.errors import ActuatorRangeError, InputShapeError, NonFiniteInputError
+from ppm_pin.errors import ActuatorRangeError, AssemblyError, InputShapeError, NonFiniteInputError
 from ppm_pin.symbolic import (
     AUXILIARY,
     ENTRIES,
@@ -290,3 +290,11 @@ def test_single_state_bad_inputs_raise(make):
         model.bias([0.08, 0.14], [0.0])
     unchecked = make(check_range=False)
     assert np.all(np.isfinite(unchecked.mass_matrix([0.05, 0.14])))
+    assert unchecked.dynamics(np.array([[0.05, 0.14], [0.08, 0.17]]), np.zeros((2, 2)))[0].shape == (2, 2, 2)
+    for q in ([0.14, 0.08], [0.0, 0.2], np.array([[0.08, 0.14], [0.08, 0.08 + 2 * PARAMS.l]])):
+        with pytest.raises(AssemblyError, match="cannot assemble"):
+            unchecked.mass_matrix(q)
+        with pytest.raises(AssemblyError):
+            unchecked.dynamics(q, np.zeros_like(q))
+    with pytest.raises(NonFiniteInputError):
+        unchecked.mass_matrix([np.nan, 0.14])

@@ -23,6 +23,7 @@ import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
+from ..errors import AssemblyError
 from ..kinematics import RANGE_TOLERANCE
 from ..models.interface import ClosedFormModel
 from ..parameters import Parameters
@@ -182,8 +183,24 @@ class SymbolicModel(ClosedFormModel):
 
     def _inputs(self, arrays, names):
         if self._screen(arrays):
-            return arrays[0].shape[:1], list(arrays)
-        return super()._inputs(arrays, names)
+            lead, arrays = arrays[0].shape[:1], list(arrays)
+        else:
+            lead, arrays = super()._inputs(arrays, names)
+        if not self.check_range:  # inside the box the loop always closes (Parameters checks it)
+            self._check_assembly(arrays[0], names[0])
+        return lead, arrays
+
+    def _check_assembly(self, q: np.ndarray, name: str = "q") -> None:
+        """Raise :class:`AssemblyError` unless 0 < d3 - d1 < 2 l for every state."""
+        u = q[..., 1] - q[..., 0]
+        bad = ~((u > 0.0) & (u < 2.0 * self.params.l))
+        if np.any(bad):
+            i = int(np.argmax(bad.reshape(-1)))
+            d = q.reshape(-1, 2)[i]
+            raise AssemblyError(
+                f"{name} = [{d[0]!r}, {d[1]!r}] m (state {i}) cannot assemble: "
+                f"need 0 < d3 - d1 < 2 l = {2.0 * self.params.l!r} m"
+            )
 
     def _blocks(self, n: int):
         for start in range(0, n, _BLOCK):
@@ -228,7 +245,7 @@ class SymbolicModel(ClosedFormModel):
             lo, hi = self._lo, self._hi
             if not (lo[0] <= d1 <= hi[0] and lo[1] <= d3 <= hi[1]):
                 return None
-        elif not (math.isfinite(d1) and math.isfinite(d3)):
+        elif not 0.0 < d3 - d1 < 2.0 * self.params.l:  # also False for NaN
             return None
         if not all(math.isfinite(x) for x in out[2:]):
             return None

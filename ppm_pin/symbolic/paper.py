@@ -52,9 +52,9 @@ second row has the pattern of the first row multiplied by -1 in most terms:
 diagonal), ``M21 = -M12`` (eq. (10)) where a Lagrangian mass matrix is
 symmetric, and ``C2 = C1`` (eq. (12)). Read literally, the second equation
 looks like that of an F3 taken along -X (or the second row negated), but the
-pattern is not exact (e.g. the ``m_p/4`` terms of (8) and (11) have the same
-sign before and after such a flip, ``-m_2 r_2^2/l_2`` in (8) has no
-counterpart in (11)). This module states the printed equations only; which
+print is not a clean mirror of the first row either: (8) ends in ``-m_p/4``
+and (11) in ``+m_p/4``; (8) has ``-m_2 r_2^2/l_2`` where (11) has
+``+m_4 r_4/l_2``. This module states the printed equations only; which
 reading holds, and what else differs, is measured by the comparison harness.
 The numerical model :func:`ppm_pin.symbolic.paper_model` therefore evaluates
 eq. (3) with the printed rows exactly, with F along whatever direction the
