@@ -205,6 +205,117 @@ def _validate(args: argparse.Namespace) -> int:
     return 0 if report.passed else 1
 
 
+def _experiment_progress(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    import math
+
+    from .control.gains import PIDGains
+    from .control.plant import Friction, StepDisturbance
+    from .control.scenarios import PRESETS
+    from .control.study import controller_models, run_case
+    from .control.trajectory import paper_move, quintic_move
+    from .parameters import Parameters
+    from .reports.experiment_report import write_experiment_report
+
+    params = Parameters.paper()
+    cleared = controller_models(
+        [args.model], params, on_failure="override" if args.override else "raise", reason=args.override or "",
+        progress=_experiment_progress,
+    )[0]
+    effects = PRESETS[args.effects]
+    changes = {}
+    if args.exact_encoder:
+        changes["quantisation"] = False
+    if args.noise_um is not None:
+        changes["noise_std"] = args.noise_um * 1e-6
+    if args.friction is not None:
+        changes["friction"] = Friction(coulomb=args.friction[0], viscous=args.friction[1])
+    if args.mass_scale is not None:
+        changes["mass_scale"] = args.mass_scale
+    if args.disturbance is not None:
+        changes["disturbance"] = StepDisturbance(force=tuple(args.disturbance))
+    effects_arg = dataclasses.replace(effects, **changes) if changes else args.effects
+    if args.start is None and args.goal is None and args.duration_ms is None:
+        trajectory = paper_move(params)
+    else:
+        from .experiment import PAPER_EXPERIMENT as E
+
+        start = np.array(args.start) * 1e-3 if args.start else np.array(E.start_xy)
+        goal = np.array(args.goal) * 1e-3 if args.goal else np.array(E.goal_xy)
+        duration = args.duration_ms * 1e-3 if args.duration_ms else E.duration
+        trajectory = quintic_move(start, goal, duration, params)
+    gains = PIDGains.from_damping(zeta=args.zeta, wn=2 * math.pi * args.wn_hz, ki_ratio=args.ki_ratio)
+    horizon = args.horizon_ms * 1e-3
+    _experiment_progress(f"simulating {horizon * 1e3:g} ms with {cleared.approval.label}")
+    case = run_case(
+        cleared.approval, effects_arg, trajectory=trajectory, params=params, gains=gains, horizon=horizon,
+        force_limit=args.force_limit, force_constant=args.force_constant,
+        progress=lambda f: print(f"  {100 * f:3.0f} %", file=sys.stderr, end="\r", flush=True),
+    )
+    print(file=sys.stderr)
+    print(f"controller model: {case.model_label}")
+    print(f"non-idealities:   {case.effects_description}")
+    if not case.ok:
+        print(f"run failed: {case.failure}")
+    else:
+        for key, value in case.metrics.to_dict().items():
+            print(f"  {key:<24s} {value}")
+    if args.output:
+        paths = write_experiment_report(
+            [case], args.output, params=params, gains=gains,
+            validations=[(cleared.approval.label, cleared.report)],
+            settings={"command": "ppm-pin simulate", "horizon_ms": args.horizon_ms},
+        )
+        print(f"wrote {paths['markdown']} and {paths['json']}")
+    return 0 if case.ok else 1
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    import time
+
+    from .control.controller import DEFAULT_DERIVATIVE_CUTOFF, DEFAULT_FORCE_LIMIT
+    from .control.simulation import DEFAULT_PLANT_RATE
+    from .control.study import controller_models, paper_study
+    from .parameters import Parameters
+    from .reports.experiment_report import write_experiment_report
+
+    t0 = time.perf_counter()
+    params = Parameters.paper()
+    _experiment_progress("1/3 validation of the controller models (harness)")
+    cleared = controller_models(args.models, params, n_states=args.validation_states, progress=_experiment_progress)
+    for c in cleared:
+        _experiment_progress(f"  {c.approval.label}")
+    _experiment_progress("2/3 the paper's experiment (Section V) on the Pinocchio plant")
+    cases = paper_study(
+        [c.approval for c in cleared], params=params, effects=args.effects, wn_hz=args.wn_hz,
+        horizon=args.horizon_ms * 1e-3, force_constant=args.force_constant, progress=_experiment_progress,
+    )
+    _experiment_progress("3/3 writing the report")
+    settings = {
+        "control rate": "2000 Hz (zero-order hold)",
+        "plant": f"Pinocchio closed chain, RK4 at {DEFAULT_PLANT_RATE:g} Hz",
+        "error-derivative filter cutoff": f"{DEFAULT_DERIVATIVE_CUTOFF / (2 * np.pi):g} Hz",
+        "derivative_cutoff_rad_s": DEFAULT_DERIVATIVE_CUTOFF,
+        "force limit": f"{DEFAULT_FORCE_LIMIT:g} N per actuator (conditional-integration anti-windup)",
+        "record": f"{args.horizon_ms:g} ms",
+    }
+    paths = write_experiment_report(
+        cases, args.output, params=params,
+        validations=[(c.approval.label, c.report) for c in cleared], settings=settings,
+    )
+    print(f"wrote {paths['markdown']}")
+    print(f"wrote {paths['json']}")
+    print(f"wrote {len(paths) - 2} figures into {paths['markdown'].parent / 'figures'}")
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    failed = [c for c in cases if not c.ok]
+    if failed:
+        print(f"{len(failed)} case(s) stopped early (reported): " + ", ".join(f"{c.model_short} [{c.effects}]" for c in failed))
+    return 0
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     """The ``ppm-pin`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="ppm-pin", description=__doc__.splitlines()[0])
@@ -294,6 +405,59 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--qd-max", type=float, default=0.5, help="largest actuator speed sampled [m/s] (default 0.5)")
     p.add_argument("--output", "-o", metavar="DIR", default=None, help="write Markdown, PNG and JSON into DIR")
     p.set_defaults(handler=_validate)
+
+    from .control.scenarios import PRESETS
+    from .control.study import MODEL_CHOICES, STUDY_EFFECTS, STUDY_WN_HZ
+
+    p = sub.add_parser(
+        "simulate",
+        help="one closed-loop run of eq. (18) on the Pinocchio plant (gains, model, non-idealities)",
+        description="Simulate the PID computed-torque loop (2 kHz, 0.2 um encoders) on the Pinocchio "
+        "closed-chain plant and print Table II / III metrics; --output writes figures, Markdown and JSON.",
+    )
+    p.add_argument("--model", choices=MODEL_CHOICES, default="derived", help="controller model (default derived)")
+    p.add_argument("--override", metavar="REASON", default=None,
+                   help="run a model that fails validation anyway (the reason is shown in every report)")
+    p.add_argument("--wn-hz", type=float, default=50.0, help="natural frequency wn [Hz] (default 50)")
+    p.add_argument("--zeta", type=float, default=1.0, help="damping ratio (default 1)")
+    p.add_argument("--ki-ratio", type=float, default=0.1, help="Ki / (Kd Kp), in (0, 1) (default 0.1)")
+    p.add_argument("--effects", choices=tuple(PRESETS), default="quantisation",
+                   help="non-ideality preset (default quantisation: the 0.2 um encoders)")
+    p.add_argument("--exact-encoder", action="store_true", help="no quantisation")
+    p.add_argument("--noise-um", type=float, default=None, help="encoder read noise, std [um]")
+    p.add_argument("--friction", nargs=2, type=float, default=None, metavar=("FC", "B"),
+                   help="Coulomb [N] and viscous [N s/m] friction per slider")
+    p.add_argument("--mass-scale", type=float, default=None, help="plant masses and inertias x this factor")
+    p.add_argument("--disturbance", nargs=2, type=float, default=None, metavar=("F1", "F3"),
+                   help="constant force on the sliders [N]")
+    p.add_argument("--force-limit", type=float, default=30.0, help="actuator force limit [N] (default 30)")
+    p.add_argument("--force-constant", type=float, default=None, help="motor force constant [N/A] for currents")
+    p.add_argument("--start", nargs=2, type=float, default=None, metavar=("X", "Y"), help="start of G [mm]")
+    p.add_argument("--goal", nargs=2, type=float, default=None, metavar=("X", "Y"), help="goal of G [mm]")
+    p.add_argument("--duration-ms", type=float, default=None, help="move duration [ms] (default 70)")
+    p.add_argument("--horizon-ms", type=float, default=200.0, help="simulated time [ms] (default 200)")
+    p.add_argument("--output", "-o", metavar="DIR", default=None, help="write figures, Markdown and JSON into DIR")
+    p.set_defaults(handler=_simulate)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="the main job: validate the models, run the paper's experiment, write the report",
+        description="Validate the controller models with the harness, simulate the paper's Section V "
+        "experiment with each (and the non-idealities and gains study), then write report.md, "
+        "report.json and Figs. 6-14 into --output.",
+    )
+    p.add_argument("--output", "-o", metavar="DIR", default="experiment_report",
+                   help="report folder (default ./experiment_report)")
+    p.add_argument("--models", nargs="+", choices=MODEL_CHOICES, default=list(MODEL_CHOICES),
+                   help="controller models, the first drives the sweeps (default: all)")
+    p.add_argument("--effects", nargs="*", choices=tuple(PRESETS), default=list(STUDY_EFFECTS),
+                   help="non-idealities of the sweeps")
+    p.add_argument("--wn-hz", nargs="*", type=float, default=list(STUDY_WN_HZ),
+                   help="extra natural frequencies [Hz] of the gain sweep (default 20 30)")
+    p.add_argument("--horizon-ms", type=float, default=200.0, help="simulated time per case [ms] (default 200)")
+    p.add_argument("--validation-states", type=int, default=None, help="states per validation (default: harness default)")
+    p.add_argument("--force-constant", type=float, default=None, help="motor force constant [N/A] for currents")
+    p.set_defaults(handler=_reproduce)
     return parser
 
 

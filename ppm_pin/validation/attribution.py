@@ -27,6 +27,7 @@ explanation is either exact (to :data:`EXPLAIN_TOL`) or not claimed.
 from __future__ import annotations
 
 import dataclasses
+import types
 from collections.abc import Callable, Sequence
 from fractions import Fraction
 
@@ -254,20 +255,29 @@ def _columns(entry: str, src: str, sign: int, terms: TermSet, library: Attributi
     return [c for c in cols if c.kind == "term" or _dims_ok(c.expr, entry, library)]
 
 
+def _stacked(fit: FitSet):
+    """All fit rows at once: states and, per row, the parameter values of its set."""
+    q = np.concatenate(fit.q)
+    qd = np.concatenate(fit.qd)
+    names = ("l", "r2", "r4", "dy", "m1", "m2", "m3", "m4", "mp", "I2", "I4",
+             "d1_min", "d1_max", "d3_min", "d3_max")
+    rows = types.SimpleNamespace(**{
+        n: np.concatenate([np.full(x.shape[0], getattr(p, n)) for p, x in zip(fit.params, fit.q)]) for n in names
+    })
+    return q, qd, rows
+
+
 def _evaluate(cols: Sequence[_Column], terms: TermSet, library: AttributionLibrary, fit: FitSet,
-              sign: int, scales: Sequence[float]) -> np.ndarray:
-    blocks = []
-    for p, q, qd, scale in zip(fit.params, fit.q, fit.qd, scales):
-        block = np.empty((q.shape[0], len(cols)))
-        for k, c in enumerate(cols):
-            if c.trusted_aux:
-                expr = c.expr.xreplace(dict(library.auxiliary)) if library.auxiliary else c.expr
-                expr = terms.expand_auxiliaries(expr)
-                block[:, k] = evaluate_expressions((expr,), terms.state_symbols, q, qd, p)[:, 0]
-            else:
-                block[:, k] = terms.evaluate((c.expr,), q, qd, p)[:, 0]
-        blocks.append(sign * block / scale)
-    return np.concatenate(blocks)
+              sign: int, row_scale: np.ndarray) -> np.ndarray:
+    q, qd, rows = _stacked(fit)
+    exprs = []
+    for c in cols:
+        expr = c.expr
+        if c.trusted_aux and library.auxiliary:
+            expr = expr.xreplace(dict(library.auxiliary))
+        exprs.append(terms.expand_auxiliaries(expr))
+    A = evaluate_expressions(tuple(exprs), terms.state_symbols, q, qd, rows)
+    return sign * A / row_scale[:, None]
 
 
 def _independent(A: np.ndarray) -> list[int]:
@@ -343,15 +353,14 @@ def attribute_entry(
     """Fit the residual of our ``entry`` by edits of the candidate's printed terms (see module doc)."""
     src, sign = convention.source(entry)
     scales = [float(np.sqrt(np.mean(r[entry] ** 2))) or 1.0 for r in fit.ref]
-    ref = np.concatenate([r[entry] / s for r, s in zip(fit.ref, scales)])
-    cand = np.concatenate([
-        sign * terms.entry_columns(src, q, qd, p).sum(axis=1) / s
-        for p, q, qd, s in zip(fit.params, fit.q, fit.qd, scales)
-    ])
+    row_scale = np.concatenate([np.full(q.shape[0], s) for q, s in zip(fit.q, scales)])
+    ref = np.concatenate([r[entry] for r in fit.ref]) / row_scale
+    q_all, qd_all, rows = _stacked(fit)
+    cand = sign * terms.entry_columns(src, q_all, qd_all, rows).sum(axis=1) / row_scale
     r = ref - cand
     before = float(np.max(np.abs(r)))
     all_cols = _columns(entry, src, sign, terms, library)
-    A_all = _evaluate(all_cols, terms, library, fit, sign, scales)
+    A_all = _evaluate(all_cols, terms, library, fit, sign, row_scale)
     # Rows of the held-out parameter sets only check a fit: an explanation that merely interpolates
     # (more state-independent columns than parameter sets) fails there.
     sizes = [q.shape[0] for q in fit.q]

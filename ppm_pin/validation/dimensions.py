@@ -11,6 +11,7 @@ must be dimensionless.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping
 
 import sympy as sp
@@ -33,6 +34,7 @@ Dim = tuple[tuple[str, sp.Rational], ...]
 """A dimension: sorted ``((base name, exponent), ...)`` without zero exponents; ``()`` is dimensionless."""
 
 
+@functools.lru_cache(maxsize=256)
 def to_dim(dimension: units.Dimension) -> Dim:
     """A ``sympy.physics.units`` dimension as a :data:`Dim`."""
     deps = dimsys_SI.get_dimensional_dependencies(dimension)

@@ -133,7 +133,9 @@ def validate(
         raise ParameterError(f"tol must be a finite number > 0, got {tol!r}")
     p = params if params is not None else getattr(model, "params", None) or Parameters.paper()
     spec = SampleSpec(n_states=n_states, grid=grid, qd_max=qd_max, qdd_max=qdd_max, seed=seed)
+    t0 = time.perf_counter()
     data = reference_data(p, spec, reference)
+    t_ref = time.perf_counter() - t0
     sample = data.sample
     t0 = time.perf_counter()
     M_c, C_c = _model_values(model, sample.q, sample.qd)
@@ -182,7 +184,8 @@ def validate(
         reference_values=ref,
         candidate_values=cand,
         timing={
-            "reference": data.seconds,
+            "reference": t_ref,
+            "reference_first_evaluation": data.seconds,
             "candidate": t_cand,
             "diagnosis": t_diag,
             "total": time.perf_counter() - t_start,

@@ -22,7 +22,7 @@ from .sampling import SampleSpec, StateSample, sample_states
 
 __all__ = ["ReferenceData", "reference_data", "reference_model", "clear_reference_cache", "CACHE_SIZE"]
 
-CACHE_SIZE = 16
+CACHE_SIZE = 64
 """Number of (params, sample, reference) evaluations kept in memory (least recently used dropped)."""
 
 

@@ -142,24 +142,31 @@ class TermSet:
 
     def expand_auxiliaries(self, expr: sp.Expr) -> sp.Expr:
         """``expr`` with every auxiliary symbol replaced by its definition (recursively)."""
-        for _ in range(8):
-            if not (expr.free_symbols & set(self.auxiliary)):
-                return expr
-            expr = expr.xreplace(dict(self.auxiliary))
-        raise ValidationError(f"auxiliary definitions are circular: {dict(self.auxiliary)}")
+        return _expand(expr, tuple(self.auxiliary.items()))
 
-    def evaluate(self, exprs: Sequence[sp.Expr], q: np.ndarray, qd: np.ndarray, params: Parameters) -> np.ndarray:
-        """Columns ``(N, len(exprs))`` of the expressions at the states, for ``params``."""
+    def evaluate(self, exprs: Sequence[sp.Expr], q: np.ndarray, qd: np.ndarray, params) -> np.ndarray:
+        """Columns ``(N, len(exprs))`` of the expressions at the states, for ``params``
+        (a :class:`~ppm_pin.Parameters` or per-state parameter arrays, see :func:`evaluate_expressions`)."""
         full = tuple(self.expand_auxiliaries(sp.sympify(e)) for e in exprs)
         return evaluate_expressions(full, self.state_symbols, q, qd, params)
 
-    def entry_columns(self, entry: str, q, qd, params: Parameters) -> np.ndarray:
+    def entry_columns(self, entry: str, q, qd, params) -> np.ndarray:
         """Each term of ``entry`` evaluated, ``(N, n_terms)``."""
         return self.evaluate([t.expr for t in self.terms[entry]], q, qd, params)
 
-    def entry_sums(self, q, qd, params: Parameters) -> dict[str, np.ndarray]:
+    def entry_sums(self, q, qd, params) -> dict[str, np.ndarray]:
         """``{entry: sum of its terms (N,)}``."""
         return {e: self.entry_columns(e, q, qd, params).sum(axis=1) for e in ENTRIES}
+
+
+@functools.lru_cache(maxsize=8192)
+def _expand(expr: sp.Expr, aux: tuple) -> sp.Expr:
+    defs = dict(aux)
+    for _ in range(8):
+        if not (expr.free_symbols & set(defs)):
+            return expr
+        expr = expr.xreplace(defs)
+    raise ValidationError(f"auxiliary definitions are circular: {defs}")
 
 
 @functools.lru_cache(maxsize=4096)
@@ -177,8 +184,12 @@ def _compiled(expr: sp.Expr, state: tuple):
     return fn, tuple(s.name for s in params)
 
 
-def evaluate_expressions(exprs, state_symbols, q, qd, params: Parameters) -> np.ndarray:
-    """Evaluate sympy expressions (no auxiliaries left) at states ``q, qd`` (N, 2): ``(N, len(exprs))``."""
+def evaluate_expressions(exprs, state_symbols, q, qd, params) -> np.ndarray:
+    """Evaluate sympy expressions (no auxiliaries left) at states ``q, qd`` (N, 2): ``(N, len(exprs))``.
+
+    ``params`` is a :class:`~ppm_pin.Parameters`, or any object whose attributes of the
+    same names are arrays of shape ``(N,)`` (a parameter set per state).
+    """
     q = np.asarray(q, dtype=float).reshape(-1, 2)
     qd = np.asarray(qd, dtype=float).reshape(-1, 2)
     n = q.shape[0]

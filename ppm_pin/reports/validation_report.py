@@ -1,0 +1,269 @@
+"""Writers of a :class:`~ppm_pin.validation.ValidationReport`: terminal table, Markdown + PNG, JSON.
+
+``write_validation_report(report, out_dir)`` writes, for a model named ``<name>``
+(slugified):
+
+- ``validation_<name>.md``: verdict, per-entry table, convention, effect on
+  accelerations, findings with evidence and corrections, the corrected model;
+- ``validation_<name>_errors.png``: ``log10 |error|`` of each entry over the
+  ``(d1, d3)`` grid of the sample (after undoing any row convention);
+- ``validation_<name>_accel.png``: the acceleration error over the grid;
+- ``validation_<name>.json``: :meth:`ValidationReport.to_dict` (schema in the README).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..validation.statistics import ENTRIES, solve_accelerations, with_entries
+
+__all__ = ["format_table", "format_findings", "write_validation_report", "write_json", "write_markdown", "slug"]
+
+_ERROR_FLOOR = 1e-18  # |error| drawn at this value where it is exactly zero (log scale)
+
+
+def slug(name: str) -> str:
+    """File-name-safe form of a model name."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-").lower() or "model"
+
+
+def _row(cells, widths):
+    return "  ".join(str(c).rjust(w) if i else str(c).ljust(w) for i, (c, w) in enumerate(zip(cells, widths)))
+
+
+def format_table(report) -> str:
+    """The per-entry table and verdict as plain text for a terminal."""
+    head = ("entry", "unit", "scale", "max |err|", "RMS err", "max rel", "RMS rel", "worst d1, d3 [mm]", "pass")
+    rows = []
+    for e in ENTRIES:
+        s = report.entries[e]
+        rows.append((
+            e, s.unit, f"{s.scale:.4g}", f"{s.max_abs:.3e}", f"{s.rms_abs:.3e}", f"{s.max_rel:.3e}",
+            f"{s.rms_rel:.3e}", f"{s.worst_q[0] * 1e3:.2f}, {s.worst_q[1] * 1e3:.2f}", "yes" if s.passed else "NO",
+        ))
+    widths = [max(len(str(r[i])) for r in rows + [head]) for i in range(len(head))]
+    lines = [
+        f"validation of {report.model_name!r} against {report.reference_name} "
+        f"({len(report.sample)} states: {report.sample.n_grid} on a grid, |qd| <= {report.spec.qd_max} m/s; "
+        f"tolerance {report.tolerance:.1e} of each entry's RMS)",
+        _row(head, widths),
+        _row(["-" * w for w in widths], widths),
+    ]
+    lines += [_row(r, widths) for r in rows]
+    m = report.motion
+    lines.append(
+        f"accelerations under the reference forces (|qdd| <= {report.spec.qdd_max} m/s^2): max error "
+        f"{m.qdd_max_abs:.3e} m/s^2 ({m.qdd_max_rel:.2e} rel); computed-torque force error max {m.force_max_abs:.3e} N"
+    )
+    if not report.convention.is_identity:
+        r = report.raw_motion
+        lines.append(f"convention: {report.convention.label()}; errors above are after undoing it "
+                     f"(as given: force error max {r.force_max_abs:.3e} N, acceleration error {r.qdd_max_abs:.3e} m/s^2)")
+    lines.append(f"verdict: {'PASSED' if report.passed else 'FAILED'}"
+                 f" (reference {report.timing.get('reference', float('nan')):.2f} s, total "
+                 f"{report.timing.get('total', float('nan')):.2f} s)")
+    return "\n".join(lines)
+
+
+def format_findings(report) -> str:
+    """Findings as numbered plain-text lines (empty string when there are none)."""
+    lines = []
+    for i, f in enumerate(report.findings, 1):
+        lines.append(f"{i}. {f.summary()}")
+        if f.magnitude is not None:
+            mg = f.magnitude
+            lines.append(f"   magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} of scale); "
+                         f"accelerations {mg.qdd_max_abs:.3e} m/s^2, force {mg.force_max_abs:.3e} N")
+    if report.corrected is not None:
+        c = report.corrected
+        lines.append(f"corrected model {'VERIFIED' if c.verified else 'NOT verified'}: max rel error "
+                     f"{c.max_rel_error:.2e} (Table I), {c.max_rel_error_perturbed:.2e} (perturbed parameters), "
+                     f"tolerance {c.tolerance:.0e}")
+    for n in report.notes:
+        lines.append(f"note: {n}")
+    return "\n".join(lines)
+
+
+def write_json(report, path) -> Path:
+    """Write :meth:`ValidationReport.to_dict` as JSON."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report.to_dict(), indent=2, allow_nan=False) + "\n")
+    return path
+
+
+def _grid(report, values: np.ndarray) -> np.ndarray:
+    g1, g3 = report.sample.grid_d1.size, report.sample.grid_d3.size
+    return values[: g1 * g3].reshape(g1, g3)
+
+
+def _log_norm(err: np.ndarray):
+    """Log colour scale spanning at most 6 decades below the largest error (a constant error stays one colour)."""
+    from matplotlib.colors import LogNorm
+
+    finite = err[np.isfinite(err)]
+    top = max(float(finite.max()) if finite.size else _ERROR_FLOOR, _ERROR_FLOOR)
+    low = max(float(finite.min()) if finite.size else _ERROR_FLOOR, top * 1e-6, _ERROR_FLOOR)
+    if low >= top / 1.5:  # (nearly) constant: a narrow band around it
+        low = top / 1.5
+    return LogNorm(vmin=low, vmax=top * 1.0001)
+
+
+def _plot_errors(report, path: Path) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = report.sample
+    if s.n_grid == 0:
+        return None
+    extent = [s.grid_d3[0] * 1e3, s.grid_d3[-1] * 1e3, s.grid_d1[0] * 1e3, s.grid_d1[-1] * 1e3]
+    fig, axes = plt.subplots(2, 3, figsize=(13, 8), constrained_layout=True)
+    for ax, e in zip(axes.ravel(), ENTRIES):
+        err = _grid(report, np.abs(report.candidate_values[e] - report.reference_values[e]))
+        unit = report.entries[e].unit
+        im = ax.imshow(np.maximum(err, _ERROR_FLOOR), origin="lower", extent=extent, aspect="equal",
+                       cmap="magma", norm=_log_norm(err))
+        ax.set_title(f"{e}: max {report.entries[e].max_abs:.2e} {unit}")
+        ax.set_xlabel("d3 [mm]")
+        ax.set_ylabel("d1 [mm]")
+        fig.colorbar(im, ax=ax, label=f"|error| [{unit}]")
+    qd = report.spec.grid_velocity
+    fig.suptitle(f"{report.model_name} vs {report.reference_name}: |error| over the actuator box "
+                 f"(grid velocity qd = [{qd[0]}, {qd[1]}] m/s)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _plot_accelerations(report, path: Path) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = report.sample
+    if s.n_grid == 0:
+        return None
+    M_r, C_r = with_entries(report.reference_values)
+    M_c, C_c = with_entries(report.candidate_values)
+    F = np.einsum("nij,nj->ni", M_r, s.qdd) + C_r
+    err = np.linalg.norm(solve_accelerations(M_c, C_c, F) - s.qdd, axis=-1)
+    extent = [s.grid_d3[0] * 1e3, s.grid_d3[-1] * 1e3, s.grid_d1[0] * 1e3, s.grid_d1[-1] * 1e3]
+    fig, ax = plt.subplots(figsize=(6, 4.8), constrained_layout=True)
+    err = _grid(report, err)
+    im = ax.imshow(np.maximum(err, _ERROR_FLOOR), origin="lower", extent=extent, aspect="equal",
+                   cmap="viridis", norm=_log_norm(err))
+    ax.set_xlabel("d3 [mm]")
+    ax.set_ylabel("d1 [mm]")
+    ax.set_title(f"{report.model_name}: acceleration error under the reference forces")
+    fig.colorbar(im, ax=ax, label="|qdd_model - qdd_ref| [m/s^2]")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _md_escape(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def write_markdown(report, out_dir, approval: Any = None, plots: dict | None = None) -> Path:
+    """Write the Markdown report (plots are linked when given as ``{"errors": path, "accel": path}``)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    name = slug(report.model_name)
+    path = out / f"validation_{name}.md"
+    lines = [f"# Validation of `{report.model_name}`", ""]
+    if approval is not None and getattr(approval, "overridden", False):
+        lines += [f"> **OVERRIDE**: this model drives the controller without passing validation: "
+                  f"{approval.reason}", ""]
+    verdict = "PASSED" if report.passed else "FAILED"
+    lines += [
+        f"**{verdict}** against `{report.reference_name}` over {len(report.sample)} states "
+        f"({report.sample.n_grid} on a {report.spec.grid_side} x {report.spec.grid_side} grid of the actuator box at "
+        f"qd = {list(report.spec.grid_velocity)} m/s, the rest random with |qd_i| <= {report.spec.qd_max} m/s; seed "
+        f"{report.spec.seed}). Tolerance: {report.tolerance:.1e} of each entry's scale (the RMS of the reference "
+        "entry over the sample).",
+        "",
+        "| entry | unit | scale | max abs error | RMS abs error | max rel | RMS rel | worst state d1, d3 [mm] | "
+        "worst qd [m/s] | pass |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | --- | --- | --- |",
+    ]
+    for e in ENTRIES:
+        s = report.entries[e]
+        lines.append(
+            f"| {e} | {s.unit} | {s.scale:.4g} | {s.max_abs:.3e} | {s.rms_abs:.3e} | {s.max_rel:.3e} | {s.rms_rel:.3e} "
+            f"| {s.worst_q[0] * 1e3:.2f}, {s.worst_q[1] * 1e3:.2f} | {s.worst_qd[0]:.3f}, {s.worst_qd[1]:.3f} "
+            f"| {'yes' if s.passed else '**no**'} |"
+        )
+    m = report.motion
+    lines += [
+        "",
+        f"Effect on motion (typical accelerations |qdd_i| <= {report.spec.qdd_max} m/s^2, reference forces applied "
+        f"to the model): acceleration error max {m.qdd_max_abs:.3e} m/s^2 (RMS {m.qdd_rms_abs:.3e}, "
+        f"{m.qdd_max_rel:.2e} of the RMS acceleration); computed-torque force error max {m.force_max_abs:.3e} N "
+        f"(RMS {m.force_rms_abs:.3e}).",
+        "",
+        f"Row convention: {report.convention.label()}.",
+        "",
+    ]
+    if plots:
+        for key, title in (("errors", "Error of each entry over the actuator box"),
+                           ("accel", "Acceleration error over the actuator box")):
+            if plots.get(key):
+                lines += [f"![{title}]({Path(plots[key]).name})", ""]
+    lines += ["## Findings", ""]
+    if not report.findings:
+        lines += ["None: the model agrees with the reference within the tolerance.", ""]
+    for i, f in enumerate(report.findings, 1):
+        lines.append(f"{i}. **{f.kind}** ({f.where})" + (f": `{f.term}`" if f.term else ""))
+        lines.append(f"   - evidence: {_md_escape(f.evidence)}")
+        if f.magnitude is not None:
+            mg = f.magnitude
+            lines.append(f"   - magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} of the entry scale); "
+                         f"accelerations {mg.qdd_max_abs:.3e} m/s^2; force {mg.force_max_abs:.3e} N")
+        if f.correction:
+            lines.append(f"   - correction: `{f.correction}`" + (" (verified)" if f.verified else " (not verified)"))
+    if report.corrected is not None:
+        c = report.corrected
+        lines += [
+            "",
+            "## Corrected model",
+            "",
+            f"{'Verified' if c.verified else 'NOT verified'}: max relative error {c.max_rel_error:.2e} over the "
+            f"validation sample and {c.max_rel_error_perturbed:.2e} over the perturbed parameter sets "
+            f"(tolerance {c.tolerance:.0e}). Corrected terms, in the model's own convention and layout:",
+            "",
+        ]
+        for e, ts in c.printed_terms.terms.items():
+            lines.append(f"- {e} = " + " + ".join(f"`{t.text}`" for t in ts))
+    if report.notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in report.notes]
+    t = report.timing
+    lines += ["", f"Timing: reference {t.get('reference', 0):.3f} s (first evaluation "
+                  f"{t.get('reference_first_evaluation', t.get('reference', 0)):.3f} s), model "
+                  f"{t.get('candidate', 0):.4f} s, diagnosis {t.get('diagnosis', 0):.3f} s.", ""]
+    path.write_text("\n".join(lines))
+    return path
+
+
+def write_validation_report(report, out_dir, approval: Any = None) -> dict[str, Path]:
+    """Write Markdown, PNG plots and JSON for ``report`` into ``out_dir``; returns the paths by kind."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    name = slug(report.model_name)
+    plots = {
+        "errors": _plot_errors(report, out / f"validation_{name}_errors.png"),
+        "accel": _plot_accelerations(report, out / f"validation_{name}_accel.png"),
+    }
+    paths = {k: v for k, v in plots.items() if v is not None}
+    paths["markdown"] = write_markdown(report, out, approval=approval, plots=plots)
+    paths["json"] = write_json(report, out / f"validation_{name}.json")
+    return paths
+
