@@ -22,6 +22,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 
+from ..errors import ParameterError, UnvalidatedModelError
 from ..models.reference import ReferenceModel
 from ..parameters import Parameters
 from ..validation.gate import ModelApproval
@@ -33,6 +34,9 @@ from .simulation import DEFAULT_PLANT_RATE, SimulationResult, simulate
 from .trajectory import JointTrajectory, paper_move
 
 __all__ = [
+    "ClearedModel",
+    "controller_models",
+    "MODEL_CHOICES",
     "CaseResult",
     "run_case",
     "paper_study",
@@ -54,13 +58,118 @@ STUDY_WN_HZ = (20.0, 30.0)
 """Lower loop frequencies [Hz] of the gain sweep (the default is 50 Hz)."""
 
 
+MODEL_CHOICES = ("derived", "reference", "paper-corrected", "paper-convention", "paper-printed")
+"""Controller models the study can use (see :func:`controller_models`)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ClearedModel:
+    """A controller model with its validation and its pass through the gate.
+
+    Attributes:
+        key: One of :data:`MODEL_CHOICES`.
+        approval: What the controller gets (``approve`` when validation passed, else an override).
+        report: The validation report (None when not validated).
+    """
+
+    key: str
+    approval: ModelApproval
+    report: object | None
+
+
+def controller_models(
+    keys: Sequence[str] = MODEL_CHOICES,
+    params: Parameters | None = None,
+    *,
+    n_states: int | None = None,
+    on_failure: str = "override",
+    reason: str = "",
+    progress: Callable[[str], None] | None = None,
+) -> list[ClearedModel]:
+    """Build, validate (harness) and clear the requested controller models, in order.
+
+    - ``derived``: the Lagrangian closed form of :mod:`ppm_pin.symbolic`;
+    - ``reference``: the Pinocchio reference itself (the plant's own model);
+    - ``paper-corrected``: the harness's corrected version of the printed model;
+    - ``paper-convention``: eqs. (8)-(14) as printed, with only the detected row
+      convention undone (its term errors stay; overridden);
+    - ``paper-printed``: eqs. (8)-(14) exactly as printed (overridden).
+
+    A model that passes is cleared with :func:`~ppm_pin.validation.approve`;
+    one that fails goes through :func:`~ppm_pin.validation.override` with the
+    validation verdict (and ``reason``) as the reason, so every report flags
+    it, or raises :class:`~ppm_pin.errors.UnvalidatedModelError` when
+    ``on_failure="raise"``.
+    """
+    from ..symbolic import derived_model, paper_model
+    from ..validation import approve, override, validate
+    from .convention_model import ConventionAdapted
+
+    p = Parameters.paper() if params is None else params
+    unknown = [k for k in keys if k not in MODEL_CHOICES]
+    if unknown:
+        raise ParameterError(f"unknown controller model(s) {unknown}; choose from {MODEL_CHOICES}")
+    if on_failure not in ("override", "raise"):
+        raise ParameterError(f"on_failure must be 'override' or 'raise', got {on_failure!r}")
+    kw = {} if n_states is None else {"n_states": n_states}
+    say = progress or (lambda _text: None)
+    paper_report = None
+
+    def printed_report():
+        nonlocal paper_report
+        if paper_report is None:
+            say("validating the paper's printed model (eqs. (8)-(14))")
+            paper_report = validate(paper_model(p), p, **kw)
+        return paper_report
+
+    def clear(key, model, report, why_override):
+        if report.passed:
+            return ClearedModel(key, approve(model, report), report)
+        if on_failure == "raise":
+            raise UnvalidatedModelError(
+                f"controller model {key!r} failed validation ({why_override}); "
+                "give a reason to override the gate (e.g. --override REASON)"
+            )
+        text = why_override if not reason else f"{why_override}; {reason}"
+        return ClearedModel(key, override(model, text), report)
+
+    out = []
+    for key in keys:
+        if key == "derived":
+            say("validating the derived model")
+            m = derived_model(p)
+            out.append(clear(key, m, validate(m, p, **kw), "derived model FAILED validation"))
+        elif key == "reference":
+            say("validating the Pinocchio reference as a controller model")
+            m = ReferenceModel(p)
+            out.append(clear(key, m, validate(m, p, diagnose=False, **kw), "reference FAILED validation"))
+        elif key == "paper-printed":
+            r = printed_report()
+            out.append(clear(key, r.model, r, f"eqs. (8)-(14) as printed; failed validation ({r.convention.label()})"))
+        elif key == "paper-convention":
+            r = printed_report()
+            m = ConventionAdapted(r.model, r.convention, name="paper-printed, convention undone")
+            say("validating the printed model with its convention undone")
+            r2 = validate(m, p, diagnose=False, **kw)
+            out.append(clear(key, m, r2, "printed terms in our convention; failed validation (term errors)"))
+        elif key == "paper-corrected":
+            r = printed_report()
+            if r.corrected is None:
+                raise ParameterError("the harness found no corrected version of the printed model")
+            m = r.corrected.model
+            say("validating the corrected printed model")
+            out.append(clear(key, m, validate(m, p, diagnose=False, **kw), "corrected model FAILED validation"))
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class CaseResult:
     """One simulated case.
 
     Attributes:
         group: Which comparison it belongs to (``models``, ``effects``, ``gains``).
-        model_label: The controller model and how it was cleared (flags overrides).
+        model_label: The controller model and how it was cleared (flags overrides, with the reason).
+        model_short: The model name and ``validated`` or ``OVERRIDE``, for table headers.
         effects: Name of the non-ideality preset.
         wn_hz: Natural frequency of the gains [Hz].
         result: The simulation (truncated at the failure when it failed).
@@ -70,6 +179,7 @@ class CaseResult:
 
     group: str
     model_label: str
+    model_short: str
     effects: str
     effects_description: str
     wn_hz: float
@@ -121,10 +231,11 @@ def run_case(
         horizon=horizon, plant_rate=plant_rate, encoder=ni.encoder(), seed=seed,
         record_stride=record_stride, on_error="truncate", progress=progress,
     )
+    short = f"{getattr(approval.model, 'name', 'model')} ({'OVERRIDE' if approval.overridden else 'validated'})"
     if not result.completed:
-        return CaseResult(group, approval.label, name, ni.describe(), wn_hz, result, None, result.failure)
+        return CaseResult(group, approval.label, short, name, ni.describe(), wn_hz, result, None, result.failure)
     metrics = experiment_metrics(result, plant_params, mass_model=plant_model, force_constant=force_constant)
-    return CaseResult(group, approval.label, name, ni.describe(), wn_hz, result, metrics)
+    return CaseResult(group, approval.label, short, name, ni.describe(), wn_hz, result, metrics)
 
 
 def paper_study(

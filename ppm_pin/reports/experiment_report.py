@@ -144,7 +144,7 @@ def _models_figure(cases: Sequence[CaseResult], params: Parameters, folder: Path
         err = end_effector_path(r.q[0], params) - end_effector_path(r.q_des, params)
         for i, a in enumerate(axs):
             tag = "" if c.ok else " (FAILED)"
-            a.plot(r.t * _MS, err[:, i] * _UM, label=f"{c.model_label} [{c.effects}]{tag}", lw=1)
+            a.plot(r.t * _MS, err[:, i] * _UM, label=f"{c.model_short} [{c.effects}]{tag}", lw=1)
     band = PAPER_EXPERIMENT.accuracy_band * _UM
     for i, a in enumerate(axs):
         a.axhspan(-band, band, color="g", alpha=0.1)
@@ -207,7 +207,7 @@ def findings(cases: Sequence[CaseResult]) -> dict:
     out: dict = {"models": []}
     protocol = [c for c in models if c.effects == "quantisation"]
     for c in models:
-        entry = {"model": c.model_label, "effects": c.effects, "ok": c.ok, "failure": c.failure}
+        entry = {"model": c.model_short, "effects": c.effects, "ok": c.ok, "failure": c.failure}
         if c.ok:
             m = c.metrics
             entry.update(
@@ -220,17 +220,17 @@ def findings(cases: Sequence[CaseResult]) -> dict:
     if protocol and protocol[0].ok:
         ref = protocol[0].metrics
         out["protocol_meets_band"] = max(ref.accuracy) <= band
-        out["protocol_model"] = protocol[0].model_label
+        out["protocol_model"] = protocol[0].model_short
         ratios = []
         for c in protocol[1:]:
             if c.ok:
                 ratios.append({
-                    "model": c.model_label,
+                    "model": c.model_short,
                     "tracking_error_ratio": max(c.metrics.max_tracking_error) / max(ref.max_tracking_error),
                     "settling_time": max(c.metrics.settling_time),
                 })
             else:
-                ratios.append({"model": c.model_label, "failure": c.failure})
+                ratios.append({"model": c.model_short, "failure": c.failure})
         out["degradation_vs_first_model"] = ratios
     table = summarize_effects(cases)
     dominant = {}
@@ -245,7 +245,7 @@ def findings(cases: Sequence[CaseResult]) -> dict:
 
 # ---------------------------------------------------------------- writing
 def _metrics_json(c: CaseResult) -> dict:
-    d = {"group": c.group, "model": c.model_label, "effects": c.effects, "effects_description": c.effects_description,
+    d = {"group": c.group, "model": c.model_short, "model_label": c.model_label, "effects": c.effects, "effects_description": c.effects_description,
          "wn_hz": c.wn_hz, "failure": c.failure or None}
     if c.metrics is not None:
         d["metrics"] = c.metrics.to_dict()
@@ -268,21 +268,15 @@ def _json_safe(x):
 
 
 def _validation_lines(validations: Sequence[tuple[str, object]]) -> list[str]:
-    lines = ["| controller model | validation | detail |", "| --- | --- | --- |"]
+    lines = ["| controller model, as cleared by the gate | harness verdict | row convention |", "| --- | --- | --- |"]
     for label, report in validations:
         if report is None:
-            lines.append(f"| {label} | not validated | override |")
+            lines.append(f"| {label} | not validated | - |")
             continue
-        passed = getattr(report, "passed", None)
-        detail = ""
-        for attr in ("summary", "convention"):
-            v = getattr(report, attr, None)
-            if callable(v):
-                v = v()
-            if v is not None:
-                v = v.label() if hasattr(v, "label") and callable(v.label) else v
-                detail += f"{attr}: {str(v).splitlines()[0] if str(v) else ''}; "
-        lines.append(f"| {label} | {'passed' if passed else 'FAILED'} | {detail.rstrip('; ') or '-'} |")
+        summary = report.summary() if callable(getattr(report, "summary", None)) else str(getattr(report, "passed", ""))
+        conv = getattr(report, "convention", None)
+        conv_text = conv.label() if conv is not None and callable(getattr(conv, "label", None)) else "-"
+        lines.append(f"| {label} | {summary.splitlines()[0]} | {conv_text} |")
     return lines
 
 
@@ -314,6 +308,8 @@ def write_experiment_report(
     settings = dict(settings or {})
     models = cases_by(cases, "models")
     protocol = next((c for c in models if c.ok and c.effects == "quantisation"), None)
+    if protocol is None:
+        protocol = next((c for c in models if c.ok), None)
     figures: dict[str, Path] = {}
     if protocol is not None:
         figures.update(protocol_figures(protocol, p, fig_dir))
@@ -355,9 +351,10 @@ def write_experiment_report(
 
     # Table II
     md += ["", "## Table II: settling time and end-point accuracy", ""]
-    cols = [c for c in models if c.effects == "quantisation"] + [c for c in models if c.effects == "all"]
+    rank = {"quantisation": 0, "all": 1}
+    cols = sorted(models, key=lambda c: rank.get(c.effects, 2))  # stable: model order within each
     header = "| | XY motion stage (paper) | planar manipulator (paper) | " + " | ".join(
-        f"sim: {c.model_label} [{c.effects}]" for c in cols) + " |"
+        f"sim: {c.model_short} [{c.effects}]" for c in cols) + " |"
     md += [header, "|" + " --- |" * (3 + len(cols))]
     rows = (("Settling time in X-direction (ms)", "settling_time_x_ms", lambda m: _fmt(m.settling_time[0], _MS, 1)),
             ("Settling time in Y-direction (ms)", "settling_time_y_ms", lambda m: _fmt(m.settling_time[1], _MS, 1)),
@@ -438,7 +435,7 @@ def write_experiment_report(
 
     md += ["", "## Figures 6-14 (protocol case)", ""]
     if protocol is not None:
-        md.append(f"Controller model: {protocol.model_label}; {protocol.effects_description}.")
+        md.append(f"Controller model: {protocol.model_short}; {protocol.effects_description}.")
         md.append("")
         for name, path in figures.items():
             if name.startswith("fig"):

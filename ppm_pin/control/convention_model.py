@@ -1,0 +1,62 @@
+"""A model re-expressed in this toolkit's row convention of eq. (3) (forces along +X, rows [F1, F3]).
+
+The harness (:mod:`ppm_pin.validation.conventions`) detects when a model's
+rows are signed or ordered differently, e.g. the paper's printed model with
+F3 along -X. To *drive* the controller such a model must be turned into our
+convention: ``row_ours[i] = signs[i] * row_model[order[i]]`` for ``M`` and
+``C`` together. Only the convention changes; any other error of the model
+stays, which is the point of running it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["ConventionAdapted"]
+
+
+class ConventionAdapted:
+    """``model`` seen through a row convention (anything with ``signs`` and ``order``, e.g. ``RowConvention``).
+
+    Implements the common model interface (``mass_matrix``, ``bias``,
+    ``dynamics``, ``forward_dynamics``, ``inverse_dynamics``), batched like
+    the wrapped model.
+    """
+
+    def __init__(self, model, convention, name: str | None = None) -> None:
+        self.model = model
+        self.convention = convention
+        self.params = model.params
+        self._signs = np.asarray(convention.signs, dtype=float)
+        self._order = np.asarray(convention.order, dtype=int)
+        self.name = name or f"{model.name} (convention undone)"
+
+    def _rows(self, x: np.ndarray, axis: int) -> np.ndarray:
+        x = np.take(np.asarray(x, dtype=float), self._order, axis=axis)
+        shape = [1] * x.ndim
+        shape[axis] = 2
+        return x * self._signs.reshape(shape)
+
+    def mass_matrix(self, q) -> np.ndarray:
+        return self._rows(self.model.mass_matrix(q), -2)
+
+    def bias(self, q, qd) -> np.ndarray:
+        return self._rows(self.model.bias(q, qd), -1)
+
+    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+        if hasattr(self.model, "dynamics"):
+            M, C = self.model.dynamics(q, qd)
+        else:
+            M, C = self.model.mass_matrix(q), self.model.bias(q, qd)
+        return self._rows(M, -2), self._rows(C, -1)
+
+    def forward_dynamics(self, q, qd, F) -> np.ndarray:
+        M, C = self.dynamics(q, qd)
+        return np.linalg.solve(M, (np.asarray(F, dtype=float) - C)[..., None])[..., 0]
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        M, C = self.dynamics(q, qd)
+        return np.einsum("...ij,...j->...i", M, np.asarray(qdd, dtype=float)) + C
+
+    def __repr__(self) -> str:
+        return f"ConventionAdapted({self.model!r}, signs={tuple(self._signs.astype(int))}, order={tuple(self._order)})"
