@@ -83,7 +83,9 @@ def run(n: int = 100_000, repeat: int = 7, n_reference: int = 200, seed: int = 0
     M_ref, C_ref = ref.dynamics(qr, qdr)
     M_d, C_d = derived.dynamics(qr, qdr)
     err_M = float(np.max(np.abs(M_d - M_ref) / np.abs(M_ref)))
-    err_C = float(np.max(np.abs(C_d - C_ref) / np.abs(C_ref)))
+    # Relative to the batch's largest |C|: where d1dot ~ d3dot, C cancels and the reference's
+    # round-off (~1e-17 N) dominates an elementwise ratio.
+    err_C = float(np.max(np.abs(C_d - C_ref)) / np.max(np.abs(C_ref)))
     if not (err_M < REFERENCE_RTOL and err_C < REFERENCE_RTOL):
         raise SystemExit(f"derived model disagrees with Pinocchio: rel. err. M {err_M:.2e}, C {err_C:.2e}")
     one = tuple(float(x) for x in (*q[0], *qd[0]))
@@ -142,7 +144,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     r = run(n=args.n, repeat=args.repeat)
     a = r["agreement_with_pinocchio"]
-    print(f"derived vs Pinocchio: max relative error M {a['M_rel']:.2e}, C {a['C_rel']:.2e}")
+    print(
+        f"derived vs Pinocchio: max relative error M {a['M_rel']:.2e} (elementwise), "
+        f"C {a['C_rel']:.2e} (relative to max |C|)"
+    )
     print(f"{'case':<52s} {'ns/state':>12s} {'x faster than Pinocchio':>24s}")
     for k, v in r["per_state_ns"].items():
         print(f"{k:<52s} {v:12.1f} {r['speedup_vs_pinocchio'][k]:24.0f}")

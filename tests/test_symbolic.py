@@ -49,11 +49,28 @@ def reference():
 
 
 def test_derived_equals_reference(reference):
-    q, qd = random_states(40, seed=20261213)
+    q, qd = random_states(500, seed=20261213)
     M_ref, C_ref = reference.dynamics(q, qd)
     M, C = derived_model().dynamics(q, qd)
     assert_allclose(M, M_ref, rtol=REFERENCE_RTOL, atol=0)
-    assert_allclose(C, C_ref, rtol=REFERENCE_RTOL, atol=0)
+    # C relative to the batch's largest |C|: where d1dot ~ d3dot the bias cancels to ~1e-8 N and
+    # the reference's own round-off (~1e-17 N, see the next test) is above 1e-10 of it elementwise.
+    assert_allclose(C, C_ref, rtol=REFERENCE_RTOL, atol=REFERENCE_RTOL * np.abs(C_ref).max())
+
+
+def test_derived_bias_exact_where_it_nearly_cancels(reference):
+    """Near d1dot = d3dot, C -> 0: the closed form stays exact, the reference keeps ~1e-17 N round-off."""
+    q = np.array([[0.0939, 0.1263], [0.0600, 0.1590], [0.0990, 0.1200]])
+    qd = np.array([[0.4148, 0.4139], [-0.3, -0.3001], [0.25, 0.2500001]])
+    C = derived_model().bias(q, qd)
+    values = {s: sp.Float(v, 30) for s, v in S.parameter_values(PARAMS).items()}
+    exact = [
+        float(derived_entry("C1").xreplace(values).evalf(30, subs={S.d1: a, S.d3: b, S.d1dot: c, S.d3dot: d}))
+        for (a, b), (c, d) in zip(q, qd)
+    ]
+    assert_allclose(C[:, 0], exact, rtol=1e-13)
+    assert_allclose(C[:, 1], -C[:, 0], rtol=0)
+    assert_allclose(reference.bias(q, qd), C, rtol=0, atol=1e-15)
 
 
 def test_derived_dynamics_directions_match_reference(reference):
