@@ -212,6 +212,15 @@ def test_show_animates_sampled_motion_and_returns_a_running_viewer(params):
         show(motion="not a motion", params=params)
 
 
+def test_open_browser_hands_the_url_to_webbrowser(params, monkeypatch):
+    import webbrowser
+
+    opened = []
+    monkeypatch.setattr(webbrowser, "open", lambda url, new=0: opened.append(url) or True)
+    with show(params=params, open_browser=True, workspace=False) as view:
+        assert opened == [view.url]
+
+
 _ORPHAN_SCRIPT = """
 import sys, time
 from ppm_pin.viewer.meshcat_viewer import _ServerProcess
