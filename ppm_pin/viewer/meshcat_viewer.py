@@ -41,6 +41,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import warnings
 import weakref
 from pathlib import Path
 
@@ -100,8 +101,11 @@ _ZMQ_TIMEOUT_MS = 60_000
 
 def _require_meshcat():
     try:
-        import meshcat  # noqa: F401
-        from pinocchio.visualize import MeshcatVisualizer  # noqa: F401
+        with warnings.catch_warnings():
+            # meshcat 0.3.2 imports zmq.eventloop.ioloop, deprecated since pyzmq 17: not ours to fix.
+            warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated", DeprecationWarning)
+            import meshcat  # noqa: F401
+            from pinocchio.visualize import MeshcatVisualizer  # noqa: F401
     except ImportError as exc:  # pragma: no cover - meshcat is a dependency
         raise OptionalDependencyError("the viewer needs meshcat (pip install 'meshcat>=0.3.2')") from exc
 
