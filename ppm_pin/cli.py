@@ -79,6 +79,8 @@ def _view(args: argparse.Namespace) -> int:
             return 0
         view = show(q, motion=motion, params=params, workspace=args.workspace, **options)
     except ActuatorRangeError as exc:
+        if args.q is None:
+            raise
         raise ActuatorRangeError(f"{exc} (note: --q takes D1 D3 in mm)") from exc
 
     def stop(signum, frame):
