@@ -91,7 +91,8 @@ def run(n: int = 100_000, repeat: int = 7, n_reference: int = 200, seed: int = 0
     one = tuple(float(x) for x in (*q[0], *qd[0]))
     for model in (derived, paper):
         M, C = model.dynamics(q[:1], qd[:1])
-        if not np.allclose(model.fast_dynamics(*one), np.concatenate([M.reshape(4), C.reshape(2)]), rtol=1e-14):
+        batch = np.concatenate([M.reshape(4), C.reshape(2)])
+        if not np.allclose(model.fast_dynamics(*one), batch, rtol=1e-14):
             raise SystemExit(f"{model.name}: fast path disagrees with the vectorised path")
 
     results: dict = {"n": n, "agreement_with_pinocchio": {"M_rel": err_M, "C_rel": err_C}}
@@ -102,7 +103,9 @@ def run(n: int = 100_000, repeat: int = 7, n_reference: int = 200, seed: int = 0
         )
         k = model._k.both
         d1, d3, d1d, d3d = (np.ascontiguousarray(x) for x in (q[:, 0], q[:, 1], qd[:, 0], qd[:, 1]))
-        per_state[f"{model.name} bare numpy kernel (whole arrays)"] = _best(lambda k=k: k(d1, d3, d1d, d3d), repeat, 10) / n
+        per_state[f"{model.name} bare numpy kernel (whole arrays)"] = (
+            _best(lambda k=k: k(d1, d3, d1d, d3d), repeat, 10) / n
+        )
         per_state[f"{model.name} fast_dynamics (one state, unchecked)"] = _best(
             lambda m=model: m.fast_dynamics(*one), repeat, 20_000
         )
@@ -130,7 +133,8 @@ def run(n: int = 100_000, repeat: int = 7, n_reference: int = 200, seed: int = 0
     results["targets"] = {
         "vectorised_ns": VECTOR_TARGET_NS,
         "single_state_ns": SINGLE_TARGET_NS,
-        "derived_vectorised_ok": results["per_state_ns"]["derived dynamics (checked, vectorised)"] < VECTOR_TARGET_NS,
+        "derived_vectorised_ok": results["per_state_ns"]["derived dynamics (checked, vectorised)"]
+        < VECTOR_TARGET_NS,
         "derived_single_ok": results["per_state_ns"]["derived fast_dynamics (one state, unchecked)"]
         < SINGLE_TARGET_NS,
     }
@@ -153,7 +157,8 @@ def main(argv=None) -> int:
         print(f"{k:<52s} {v:12.1f} {r['speedup_vs_pinocchio'][k]:24.0f}")
     t = r["targets"]
     print(
-        f"targets: vectorised < {t['vectorised_ns']:.0f} ns/state: {'met' if t['derived_vectorised_ok'] else 'MISSED'};"
+        f"targets: vectorised < {t['vectorised_ns']:.0f} ns/state: "
+        f"{'met' if t['derived_vectorised_ok'] else 'MISSED'};"
         f" single state < {t['single_state_ns']:.0f} ns: {'met' if t['derived_single_ok'] else 'MISSED'}"
     )
     return 0

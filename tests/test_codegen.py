@@ -12,7 +12,15 @@ from numpy.testing import assert_allclose
 
 import ppm_pin
 from ppm_pin.symbolic import derived_model
-from ppm_pin.symbolic.codegen import HEADER_NAME, C_PARAMETER_ORDER, c_sources, parameter_array, write_c_sources
+from ppm_pin.symbolic.codegen import (
+    C_PARAMETER_ORDER,
+    HEADER_NAME,
+    c_sources,
+    parameter_array,
+    write_c_sources,
+)
+
+from .states import box_states
 
 C_RTOL = 1e-12  # generated C vs the Python numerics (issue 3)
 CC = shutil.which("cc")
@@ -34,7 +42,8 @@ def lib(tmp_path_factory):
     source = [p for p in paths if p.suffix == ".c"][0]
     so = out / "libppm_dynamics.so"
     subprocess.run(
-        [CC, "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC", "-o", str(so), str(source), "-lm"],
+        [CC, "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC"]
+        + ["-o", str(so), str(source), "-lm"],
         check=True,
         capture_output=True,
     )
@@ -60,19 +69,13 @@ def _coefficients(lib, params=None):
     return k
 
 
-def _states(n, seed, params):
-    rng = np.random.default_rng(seed)
-    q = np.column_stack(
-        [rng.uniform(params.d1_min, params.d1_max, n), rng.uniform(params.d3_min, params.d3_max, n)]
-    )
-    return q, rng.uniform(-0.5, 0.5, (n, 2)), rng
-
-
 @pytest.mark.parametrize(
-    "params", [ppm_pin.Parameters.paper(), ppm_pin.Parameters.paper().replace(l=0.08, r2=0.03, mp=0.3, I4=2e-4)]
+    "params",
+    [ppm_pin.Parameters.paper(), ppm_pin.Parameters.paper().replace(l=0.08, r2=0.03, mp=0.3, I4=2e-4)],
 )
 def test_generated_c_matches_python(lib, params):
-    q, qd, rng = _states(200, seed=404, params=params)
+    q, qd = box_states(200, seed=404, params=params)
+    rng = np.random.default_rng(405)
     p = _coefficients(lib, params)
     M_py, C_py = derived_model(params).dynamics(q, qd)
 

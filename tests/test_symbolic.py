@@ -23,33 +23,30 @@ from ppm_pin.symbolic import (
     paper_terms,
 )
 from ppm_pin.symbolic import symbols as S
-from ppm_pin.symbolic.derived import derived_dynamics, derived_entry, derived_entry_in_auxiliaries, derived_terms
+from ppm_pin.symbolic.derived import (
+    derived_dynamics,
+    derived_entry,
+    derived_entry_in_auxiliaries,
+    derived_terms,
+)
+
+from .states import box_corners_and_centre, box_states
 
 REFERENCE_RTOL = 1e-10  # derived model vs Pinocchio (issue 3)
 SELF_RTOL = 1e-12  # compiled numerics vs their own sympy expressions evaluated at 30 digits
-MAX_SPEED = 0.5  # [m/s], velocity range of the random states
 PARAMS = ppm_pin.Parameters.paper()
 
 
-def random_states(n: int, seed: int, params=PARAMS):
-    rng = np.random.default_rng(seed)
-    q = np.column_stack(
-        [rng.uniform(params.d1_min, params.d1_max, n), rng.uniform(params.d3_min, params.d3_max, n)]
-    )
-    qd = rng.uniform(-MAX_SPEED, MAX_SPEED, (n, 2))
-    return q, qd
-
-
 @pytest.fixture(scope="module")
-def reference():
-    return ppm_pin.ReferenceModel(PARAMS)
+def reference(ref):
+    return ref  # the session's ReferenceModel (conftest)
 
 
 # --- derived model against Pinocchio -------------------------------------------------------------
 
 
 def test_derived_equals_reference(reference):
-    q, qd = random_states(500, seed=20261213)
+    q, qd = box_states(500, seed=20261213)
     M_ref, C_ref = reference.dynamics(q, qd)
     M, C = derived_model().dynamics(q, qd)
     assert_allclose(M, M_ref, rtol=REFERENCE_RTOL, atol=0)
@@ -74,7 +71,7 @@ def test_derived_bias_exact_where_it_nearly_cancels(reference):
 
 
 def test_derived_dynamics_directions_match_reference(reference):
-    q, qd = random_states(10, seed=7)
+    q, qd = box_states(10, seed=7)
     rng = np.random.default_rng(8)
     qdd = rng.uniform(-20, 20, (10, 2))
     model = derived_model()
@@ -86,7 +83,7 @@ def test_derived_dynamics_directions_match_reference(reference):
 def test_derived_equals_reference_other_parameters():
     params = PARAMS.replace(r2=0.030, r4=0.055, m2=0.2, mp=0.5, I2=1e-4, l=0.075)
     ref = ppm_pin.ReferenceModel(params)
-    q, qd = random_states(10, seed=99, params=params)
+    q, qd = box_states(10, seed=99, params=params)
     M_ref, C_ref = ref.dynamics(q, qd)
     M, C = derived_model(params).dynamics(q, qd)
     assert_allclose(M, M_ref, rtol=REFERENCE_RTOL, atol=0)
@@ -96,17 +93,14 @@ def test_derived_equals_reference_other_parameters():
 def test_derived_mass_matrix_symmetric_positive_definite():
     M_sym, _ = derived_dynamics()
     assert sp.simplify(M_sym[0, 1] - M_sym[1, 0]) == 0
-    q, _ = random_states(2000, seed=3)
-    corners = np.array(
-        [[d1, d3] for d1 in (PARAMS.d1_min, PARAMS.d1_max) for d3 in (PARAMS.d3_min, PARAMS.d3_max)]
-    )
-    M = derived_model().mass_matrix(np.vstack([q, corners]))
+    q, _ = box_states(2000, seed=3)
+    M = derived_model().mass_matrix(np.vstack([q, box_corners_and_centre(PARAMS)]))
     assert_allclose(M, np.swapaxes(M, -1, -2), rtol=0, atol=0)
     assert np.all(np.linalg.eigvalsh(M) > 0)
 
 
 def test_kinetic_energy_matches_reference(reference):
-    q, qd = random_states(5, seed=11)
+    q, qd = box_states(5, seed=11)
     M = derived_model().mass_matrix(q)
     T = 0.5 * np.einsum("ni,nij,nj->n", qd, M, qd)
     assert_allclose(T, reference.kinetic_energy(q, qd), rtol=REFERENCE_RTOL)
@@ -134,7 +128,7 @@ def _printed_by_hand(q, qd, p=PARAMS):
 
 
 def test_paper_model_matches_independent_transcription():
-    q, qd = random_states(50, seed=5)
+    q, qd = box_states(50, seed=5)
     M, C = paper_model().dynamics(q, qd)
     M_hand, C_hand = _printed_by_hand(q, qd)
     assert_allclose(M, M_hand, rtol=1e-12)
@@ -142,11 +136,11 @@ def test_paper_model_matches_independent_transcription():
 
 
 def test_paper_model_numerics_equal_its_sympy_expressions():
-    q, qd = random_states(6, seed=6)
+    q, qd = box_states(6, seed=6)
     values = {s: sp.Float(v, 30) for s, v in S.parameter_values(PARAMS).items()}
     exprs = {e: paper_entry(e).xreplace(values) for e in ENTRIES}
     M, C = paper_model().dynamics(q, qd)
-    got = {"M11": M[:, 0, 0], "M12": M[:, 0, 1], "M21": M[:, 1, 0], "M22": M[:, 1, 1], "C1": C[:, 0], "C2": C[:, 1]}
+    got = dict(zip(ENTRIES, np.concatenate([M.reshape(-1, 4), C], axis=1).T))
     for e in ENTRIES:
         want = [
             float(exprs[e].evalf(30, subs={S.d1: a, S.d3: b, S.d1dot: c, S.d3dot: d}))
@@ -156,7 +150,7 @@ def test_paper_model_numerics_equal_its_sympy_expressions():
 
 
 def test_evaluate_terms_columns_are_the_printed_terms():
-    q, qd = random_states(4, seed=12)
+    q, qd = box_states(4, seed=12)
     cols = evaluate_terms(q, qd)
     values = {s: sp.Float(v, 30) for s, v in S.parameter_values(PARAMS).items()}
     for entry, terms in paper_terms().items():
@@ -204,7 +198,7 @@ def test_every_symbol_has_a_dimension():
 
 
 def test_derived_layout_sums_to_derived_entries():
-    q, qd = random_states(5, seed=13)
+    q, qd = box_states(5, seed=13)
     values = {s: sp.Float(v, 30) for s, v in S.parameter_values(PARAMS).items()}
     for entry in ENTRIES:
         layout = derived_entry_in_auxiliaries(entry).xreplace({s: e for s, (_, e) in AUXILIARY.items()})
@@ -228,7 +222,7 @@ def test_derived_terms_are_dimensionally_consistent():
 @pytest.mark.parametrize("make", [paper_model, derived_model])
 def test_batch_shapes_and_single_state(make):
     model = make()
-    q, qd = random_states(12, seed=21)
+    q, qd = box_states(12, seed=21)
     M, C = model.dynamics(q.reshape(3, 4, 2), qd.reshape(3, 4, 2))
     assert M.shape == (3, 4, 2, 2) and C.shape == (3, 4, 2)
     M1, C1 = model.dynamics(q[5], qd[5])
@@ -246,7 +240,7 @@ def test_batch_shapes_and_single_state(make):
 @pytest.mark.parametrize("make", [paper_model, derived_model])
 def test_bad_inputs_raise_project_errors(make):
     model = make()
-    q, qd = random_states(3, seed=31)
+    q, qd = box_states(3, seed=31)
     with pytest.raises(InputShapeError):
         model.mass_matrix([0.08, 0.14, 0.1])
     with pytest.raises(InputShapeError):
@@ -281,7 +275,7 @@ def test_models_have_interface_names():
 @pytest.mark.parametrize("make", [paper_model, derived_model])
 def test_single_state_path_equals_batch_path(make):
     model = make()
-    q, qd = random_states(3, seed=41)
+    q, qd = box_states(3, seed=41)
     qdd = np.array([[3.0, -2.0], [0.5, 7.0], [-4.0, 1.0]])
     for k in range(3):
         for as_list in (False, True):
@@ -291,7 +285,8 @@ def test_single_state_path_equals_batch_path(make):
             F = model.inverse_dynamics(a, b, c)
             assert_allclose(F, model.inverse_dynamics(q, qd, qdd)[k], rtol=1e-14)
             assert_allclose(model.forward_dynamics(a, b, F), qdd[k], rtol=1e-12)
-            assert_allclose(model.forward_dynamics(q, qd, model.inverse_dynamics(q, qd, qdd))[k], qdd[k], rtol=1e-12)
+            F_batch = model.inverse_dynamics(q, qd, qdd)
+            assert_allclose(model.forward_dynamics(q, qd, F_batch)[k], qdd[k], rtol=1e-12)
 
 
 @pytest.mark.parametrize("make", [paper_model, derived_model])

@@ -23,7 +23,8 @@ coordinates eliminated explicitly through the closure),
 
 which gives :math:`F = M(q)\\ddot q + C(q, \\dot q)` with
 :math:`M = \\partial^2 T/\\partial\\dot q^2` and
-:math:`C_i = \\sum_j \\frac{\\partial^2 T}{\\partial\\dot q_i\\partial q_j}\\dot q_j - \\frac{\\partial T}{\\partial q_i}`.
+:math:`C_i = \\sum_j \\frac{\\partial^2 T}{\\partial\\dot q_i\\partial q_j}\\dot q_j
+- \\frac{\\partial T}{\\partial q_i}`.
 ``F = [F1, F3]`` are the actuator forces on sliders 1 and 3, **both along +X**
 (the generalised forces of ``d1`` and ``d3``).
 
@@ -195,7 +196,8 @@ def _fit(f: sp.Expr, names: tuple[str, ...], basis) -> dict[str, sp.Expr]:
     else:  # names = ("one", x): the derivative in c isolates x's coefficient
         a = sp.cancel(sp.diff(f, _c) / sp.diff(g[1], _c))
         coeffs = [sp.cancel(f - a * g[1]), a]
-    if any(c.free_symbols & state for c in coeffs) or sp.cancel(f - sum(a * b for a, b in zip(coeffs, g))) != 0:
+    residual = sp.cancel(f - sum(a * b for a, b in zip(coeffs, g)))
+    if any(c.free_symbols & state for c in coeffs) or residual != 0:
         raise ArithmeticError(f"derived coefficient {f} does not fit the paper's layout {names}")
     return {n: sp.factor(a) for n, a in zip(names, coeffs)}
 

@@ -159,7 +159,7 @@ _PRINTED: dict[str, tuple[str, list[tuple[sp.Expr, str]]]] = {
         "9",
         [
             ((m4 * r4 + m2 * r2) / (2 * _l2), "link coupling: (m4 r4 + m2 r2) / (2 l2)"),
-            (-_J / (4 * _l2**2 * _s**2), "link rotation: -(m4 r4^2 + I4 + m2 r2^2 + I2) / (4 l2^2 s^2 theta2)"),
+            (-_J / (4 * _l2**2 * _s**2), "link rotation: -(m4 r4^2 + I4 + m2 r2^2 + I2) / (4 l2^2 s^2)"),
             (mp * h2 * _c / (2 * _s), "platform: +mp h2 c theta2 / (2 s theta2)"),
             (-mp / 4, "platform: -mp / 4"),
         ],
@@ -170,7 +170,7 @@ _PRINTED: dict[str, tuple[str, list[tuple[sp.Expr, str]]]] = {
             (-m3, "slider 3 mass: -m3"),
             (-m4, "link 4 mass: -m4"),
             (m4 * r4 / _l2, "+m4 r4 / l2"),
-            (-_J / (4 * _l2**2 * _s**2), "link rotation: -(m4 r4^2 + I4 + m2 r2^2 + I2) / (4 l2^2 s^2 theta2)"),
+            (-_J / (4 * _l2**2 * _s**2), "link rotation: -(m4 r4^2 + I4 + m2 r2^2 + I2) / (4 l2^2 s^2)"),
             (mp * h2 * _c / (2 * _s), "platform: +mp h2 c theta2 / (2 s theta2)"),
             (mp / 4, "platform: +mp / 4"),
         ],
@@ -180,7 +180,7 @@ _PRINTED: dict[str, tuple[str, list[tuple[sp.Expr, str]]]] = {
         [
             (
                 -_J * _c * (d1dot - d3dot) ** 2 / (8 * _l2**3 * _s**4),
-                "link rotation: -(m4 r4^2 + I4 + m2 r2^2 + I2) c theta2 (d1dot - d3dot)^2 / (8 l2^3 s^4 theta2)",
+                "link rotation: -(m4 r4^2 + I4 + m2 r2^2 + I2) c (d1dot - d3dot)^2 / (8 l2^3 s^4)",
             ),
             (mp * h1 * _c / (2 * _s), "platform: +mp h1 c theta2 / (2 s theta2)"),
         ],

@@ -15,9 +15,12 @@ from .symbols import LATEX_NAMES
 __all__ = ["MODEL_KINDS", "model_terms", "latex_model", "latex_auxiliaries", "pretty_model", "markdown_block"]
 
 MODEL_KINDS = ("paper", "derived")
-_TITLES = {"paper": "Printed model, eqs. (8)-(12) (as printed)", "derived": "Derived model (Lagrange, F along +X)"}
+_TITLES = {
+    "paper": "Printed model, eqs. (8)-(12) (as printed)",
+    "derived": "Derived model (Lagrange, F along +X)",
+}
 _EQUATION = {"M11": "(8)", "M12": "(9)", "M21": "(10)", "M22": "(11)", "C1": "(12)", "C2": "(12)"}
-_LATEX_ENTRY = {"M11": "M_{11}", "M12": "M_{12}", "M21": "M_{21}", "M22": "M_{22}", "C1": "C_{1}", "C2": "C_{2}"}
+_LATEX_ENTRY = {e: f"{e[0]}_{{{e[1:]}}}" for e in ("M11", "M12", "M21", "M22", "C1", "C2")}
 
 
 def model_terms(kind: str) -> dict[str, list[Term]]:
