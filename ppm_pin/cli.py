@@ -106,25 +106,24 @@ def _simulated_motion(params):
     """(times [s], q [m]) of a closed-loop run of the paper's move, for ``view --simulate``.
 
     The eq. (18) controller at 2 kHz with 0.2 um encoders on the Pinocchio
-    plant (:func:`ppm_pin.control.study.run_case`, preset ``quantisation``).
-    Its model is the reference itself, cleared by an explicit override.
+    plant (:func:`ppm_pin.control.study.run_case`, preset ``quantisation``),
+    its model the derived closed form cleared by the validation gate.
     """
     from .control.study import run_case
     from .errors import TrajectoryError
-    from .models import ReferenceModel
-    from .validation import override
+    from .symbolic import derived_model
+    from .validation import approve, validate
 
-    approval = override(
-        ReferenceModel(params), "ppm-pin view --simulate: the Pinocchio reference as its own controller model"
-    )
-    case = run_case(approval, "quantisation", params=params)
+    print("validating the controller model, then simulating the paper's move (about 5-10 s) ...", flush=True)
+    model = derived_model(params)
+    case = run_case(approve(model, validate(model)), "quantisation", params=params)
     if not case.ok:
         raise TrajectoryError(f"the simulated run failed: {case.failure}")
     result = case.result
     error = np.max(np.abs(result.q[0] - result.q_des))  # q_des: (K, 2), shared by the runs
     print(
-        f"simulated {result.t[-1] * 1e3:.0f} ms of the eq. (18) loop on the Pinocchio plant; "
-        f"largest tracking error {error * 1e6:.2f} um"
+        f"simulated {result.t[-1] * 1e3:.0f} ms of the eq. (18) loop ({case.model_label}) on the "
+        f"Pinocchio plant; largest tracking error {error * 1e6:.2f} um"
     )
     return result.t, result.q[0]
 
