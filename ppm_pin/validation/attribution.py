@@ -18,15 +18,19 @@ reference is re-evaluated for a few seeded, perturbed parameter sets
 Columns are taken in order of preference and a column in the span of those
 before it is dropped (Gram-Schmidt), so the basis is linearly independent and
 the least-squares solution unique: the fit prefers editing a printed term to
-adding a library term. Stages add the edit families one at a time and stop at
-the first that reproduces the residual; coefficients are then rounded to
-simple fractions and the fit is re-checked with the rounded values, so an
-explanation is either exact (to :data:`EXPLAIN_TOL`) or not claimed.
+adding a library term. The search is for the *fewest* edit groups (a
+printed term with its variants, or one library shape): every combination of
+up to :data:`MAX_GROUPS` groups, fewest first, printed terms before library
+shapes; beyond that, whole edit families in several orders
+(:data:`FAMILY_ORDERS`), keeping the explanation with the fewest edits. Coefficients are rounded to simple fractions and the fit is re-checked
+with the rounded values, on the fitted parameter sets and on held-out ones,
+so an explanation is either exact (to :data:`EXPLAIN_TOL`) or not claimed.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import types
 from collections.abc import Callable, Sequence
 from fractions import Fraction
@@ -63,6 +67,12 @@ DEPENDENCE_TOL = 1e-7
 MAX_DENOMINATOR = 24
 """Fitted coefficients are rounded to fractions with at most this denominator (then re-checked)."""
 _ROUND_TOL = 1e-6
+MAX_GROUPS = 3
+"""Explanations with up to this many edit groups are searched exhaustively (fewest first)."""
+FAMILY_ORDERS = ((1,), (1, 3), (1, 2), (1, 3, 2), (1, 4), (1, 3, 4), (1, 2, 4), (1, 3, 2, 4))
+"""Edit families tried (1: printed terms and dimension repairs, 2: library shapes, 3: factor and
+mirror variants, 4: split terms), each order giving a basis; the exact explanation with the fewest
+edits wins (the first such on a tie), so a family never hides a simpler explanation in another."""
 HOLDOUT_FRACTION = 3
 """One parameter set in this many is held out of the fit and only used to check it."""
 
@@ -232,12 +242,13 @@ def _columns(entry: str, src: str, sign: int, terms: TermSet, library: Attributi
     for t in own:
         if not _dims_ok(t.expr, entry, library):
             cols += [_Column("repair", e, t, lab, 1) for e, lab in _repairs(t, entry, library)]
-    for expr, origin in library.shapes.get(entry, ()):
-        cols.append(_Column("library", sign * expr, None, f"library: {origin}", 2, trusted_aux=True))
+    # A shape the model itself prints elsewhere is the likelier missing term, so it comes first.
     for e in ENTRIES:
         for t in terms.terms[e]:
             if _dims_ok(t.expr, entry, library):
                 cols.append(_Column("library", t.expr, None, f"printed in {t.where} ({e})", 2))
+    for expr, origin in library.shapes.get(entry, ()):
+        cols.append(_Column("library", sign * expr, None, f"library: {origin}", 2, trusted_aux=True))
     for t in own:
         if not _dims_ok(t.expr, entry, library):
             continue
@@ -282,20 +293,65 @@ def _evaluate(cols: Sequence[_Column], terms: TermSet, library: AttributionLibra
 
 def _independent(A: np.ndarray) -> list[int]:
     """Indices of columns kept, in order, dropping any in the span of those before it."""
-    keep, Q = [], np.zeros((A.shape[0], 0))
+    return _gram_schmidt(A)[0]
+
+
+def _gram_schmidt(A: np.ndarray):
+    """Kept column indices, orthonormal ``Q`` and upper-triangular ``R`` with ``A[:, keep] / norms = Q R``."""
+    keep, qs, rs, norms = [], [], [], []
+    n_rows = A.shape[0]
+    Q = np.zeros((n_rows, 0))
     for k in range(A.shape[1]):
         v = A[:, k]
         n = np.linalg.norm(v)
         if not np.isfinite(n) or n == 0.0:
             continue
         v = v / n
-        for _ in range(2):
-            v = v - Q @ (Q.T @ v)
+        coeff = np.zeros(Q.shape[1])
+        for _ in range(2):  # twice is enough (Kahan-Parlett)
+            c = Q.T @ v
+            v = v - Q @ c
+            coeff += c
         w = np.linalg.norm(v)
         if w > DEPENDENCE_TOL:
             keep.append(k)
+            norms.append(n)
+            rs.append(np.append(coeff, w))
             Q = np.column_stack([Q, v / w])
-    return keep
+    R = np.zeros((len(keep), len(keep)))
+    for j, col in enumerate(rs):
+        R[: j + 1, j] = col
+    return keep, Q, R, np.array(norms)
+
+
+def _least_squares(A: np.ndarray, r: np.ndarray):
+    """``keep, x`` minimising ``|A[:, keep] x - r|`` over an independent subset of columns (no LAPACK SVD)."""
+    keep, Q, R, norms = _gram_schmidt(A)
+    if not keep:
+        return keep, np.zeros(0)
+    y = np.linalg.solve(R, Q.T @ r) if len(keep) > 1 else (Q.T @ r) / R[0, 0]
+    return keep, y / norms
+
+
+def _groups(cols: list[_Column], A: np.ndarray) -> list[list[int]]:
+    """Edit groups: each printed term with its repairs/variants/parts, then each distinct library shape."""
+    by_term: dict[int, list[int]] = {}
+    library: list[int] = []
+    for k, c in enumerate(cols):
+        if c.term is not None:
+            by_term.setdefault(id(c.term), []).append(k)
+        else:
+            library.append(k)
+    norms = np.linalg.norm(A, axis=0)
+    distinct: list[int] = []
+    for k in library:
+        if not np.isfinite(norms[k]) or norms[k] == 0.0:
+            continue
+        v = A[:, k] / norms[k]
+        # The same shape printed in several entries (or in the trusted model) is one group.
+        if all(abs(abs(float(v @ (A[:, j] / norms[j]))) - 1.0) > 1e-12 for j in distinct):
+            distinct.append(k)
+    return list(by_term.values()) + [[k] for k in distinct]
 
 
 def _round(x: float) -> sp.Expr:
@@ -320,7 +376,7 @@ def _edits(src: str, cols: list[_Column], coef: dict[int, sp.Expr], terms: TermS
         extras = [j for j in by_term.get(id(t), []) if coef.get(j, 0) != 0]
         if delta == 0 and not extras:
             continue
-        new = sp.expand((1 + delta) * t.expr) if delta != -1 else sp.S.Zero
+        new = (1 + delta) * t.expr if delta != -1 else sp.S.Zero
         new = new + sum((coef[j] * cols[j].expr for j in extras), sp.S.Zero)
         new = sp.factor_terms(new)
         wrong_units = not _dims_ok(t.expr, entry, library)
@@ -367,26 +423,51 @@ def attribute_entry(
     n_hold = len(sizes) // HOLDOUT_FRACTION if len(sizes) >= 2 * HOLDOUT_FRACTION else 0
     split = int(np.sum(sizes[: len(sizes) - n_hold]))
     last = (len(all_cols), 0)
-    for stage in (1, 2, 3, 4):
-        idx = [k for k, c in enumerate(all_cols) if c.stage <= stage]
+
+    def fit(idx):
         A = A_all[:, idx]
-        keep = _independent(A[:split])
-        last = (len(idx), len(keep))
-        x, *_ = np.linalg.lstsq(A[:split, keep], r[:split], rcond=None)
+        keep, x = _least_squares(A[:split], r[:split])
         if not np.all(np.isfinite(x)):
-            continue
+            return None
         rounded = [_round(v) for v in x]
-        xr = np.array([float(v) for v in rounded])
-        after = float(np.max(np.abs(r - A[:, keep] @ xr)))
+        after = float(np.max(np.abs(r - A[:, keep] @ np.array([float(v) for v in rounded]))))
         if after > EXPLAIN_TOL:
             after_raw = float(np.max(np.abs(r - A[:, keep] @ x)))
             if after_raw > EXPLAIN_TOL:
-                continue
+                return None
             rounded, after = [sp.Float(v, 15) for v in x], after_raw
         cols = [all_cols[k] for k in idx]
         coef = {keep[i]: v for i, v in enumerate(rounded) if v != 0}
-        edits = _edits(src, cols, coef, terms, entry, library)
-        return EntryAttribution(entry, src, True, stage, before, after, tuple(edits), last)
+        # Simplicity on a tie: fewer variant/library coefficients, then fewer coefficients.
+        score = (sum(1 for j in coef if cols[j].kind != "term"), len(coef))
+        return _edits(src, cols, coef, terms, entry, library), after, (len(idx), len(keep)), score
+
+    # 1) The fewest edit groups (a printed term with its variants, or one library shape) that explain
+    #    the residual exactly; the simplest such (ties: printed terms before library shapes).
+    groups = _groups(all_cols, A_all[:split])
+    for k in range(1, MAX_GROUPS + 1):
+        best = None
+        for combo in itertools.combinations(range(len(groups)), k):
+            idx = [j for g in combo for j in groups[g]]
+            found = fit(idx)
+            if found is not None and (best is None or found[3] < best[0][3]):
+                best = (found, idx)
+        if best is not None:
+            (edits, after, last, _), idx = best
+            stage = max(all_cols[j].stage for j in idx)
+            return EntryAttribution(entry, src, True, stage, before, after, tuple(edits), last)
+    # 2) More edits than that: whole families at once, in several orders; the fewest edits wins.
+    best = None
+    for order in FAMILY_ORDERS:
+        idx = [k for fam in order for k, c in enumerate(all_cols) if c.stage == fam]
+        found = fit(idx)
+        if found is None:
+            continue
+        edits, after, last, _ = found
+        if best is None or len(edits) < len(best.edits):
+            best = EntryAttribution(entry, src, True, max(order), before, after, tuple(edits), last)
+    if best is not None:
+        return best
     return EntryAttribution(entry, src, False, 0, before, before, (), last)
 
 
@@ -419,8 +500,7 @@ def fit_black_box(
         return [], float(np.max(np.abs(residual))) / scale
     A = evaluate_expressions(tuple(exprs), state_symbols, q, qd, params) / scale
     r = residual / scale
-    keep = _independent(A)
-    x, *_ = np.linalg.lstsq(A[:, keep], r, rcond=None)
+    keep, x = _least_squares(A, r)
     after = float(np.max(np.abs(r - A[:, keep] @ x)))
     fitted = [(sp.sstr(shapes[k]), float(v)) for k, v in zip(keep, x) if abs(v) > 1e-9]
     return fitted, after

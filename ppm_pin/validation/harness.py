@@ -289,6 +289,8 @@ class _Diagnosis:
         for e in ENTRIES:
             want = ENTRY_DIMENSIONS[e]
             for t in terms.terms[e]:
+                if t.expr == 0:  # an empty term has any dimension
+                    continue
                 try:
                     have = dimension_of(t.expr, dims)
                 except DimensionIssue as exc:
@@ -450,9 +452,10 @@ class _Diagnosis:
         fitted, after = fit_black_box(e, resid, s.q[:n], s.qd[:n], self.params, library, STATE_SYMBOLS, self.scales[e])
         if after <= 1e-9 and fitted:
             shapes = "; ".join(f"{c:+.6g} x ({shape})" for shape, c in fitted)
-            text = (f"the model gives no terms; at the validation parameters its {e} error is fitted exactly "
-                    f"(max residual {after:.1e} of scale) by library shapes: {shapes}. Shapes that differ only "
-                    "in parameters (e.g. all constants) cannot be told apart without terms.")
+            text = (f"the model gives no terms; at the validation parameters reference minus model in {e} is "
+                    f"fitted exactly (max residual {after:.1e} of scale) by library shapes: {shapes}. Shapes that "
+                    "differ only in parameters (e.g. all constants) cannot be told apart without terms, so this "
+                    "names the shape of the error, not a printed term.")
         else:
             text = (f"the model gives no terms; its {e} error (max {st.max_rel:.3e} of scale) is not fitted "
                     f"by the library shapes (residual {after:.3e} of scale)")

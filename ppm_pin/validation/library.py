@@ -9,9 +9,11 @@ tries, in order of preference (a simpler explanation is tried first):
    units are wrong, the **dimension repairs** ``term * L^k`` for each length
    symbol ``L`` (``l, r2, r4, dy``) and the power ``k`` that fixes the units
    (this is where ``r -> r^2`` and ``x l`` / ``/ l`` typos are found);
-2. missing terms from a **library of shapes**: every term of a trusted model of
-   the same mechanism (the derived Lagrange model, :mod:`ppm_pin.symbolic.derived`)
-   and every term the candidate prints in any entry, each with a free coefficient;
+2. missing terms from a **library of shapes**: every term the candidate prints
+   in any entry (first: a shape the model prints elsewhere is the likelier
+   omission), then every term of a trusted model of the same mechanism (the
+   derived Lagrange model, :mod:`ppm_pin.symbolic.derived`), each with a free
+   coefficient;
 3. **factor variants** of each printed term: times a dimensionless factor
    (``r2/l``, ``l/r2``, ``r4/l``, ``l/r4``, ``cos theta2``, ``1/cos theta2``,
    ``sin^2 theta2``, ``1/sin^2 theta2``) and its **mirror** (subscripts 2 <-> 4,
