@@ -7,7 +7,8 @@ Pinocchio reference plant. :func:`run_case` runs one; :func:`paper_study`
 runs the three comparisons the report shows:
 
 1. **models**: every controller model on the paper's protocol (0.2 um
-   encoders), and again with all non-idealities on;
+   encoders), and again with all non-idealities on; **models-soft**: the
+   protocol again at the lower natural frequencies of the gain sweep;
 2. **non-idealities**: each effect alone with the first model, default gains;
 3. **gains**: the same effects at lower natural frequencies, where the loop
    is soft enough for them to show in the settling time.
@@ -167,7 +168,7 @@ class CaseResult:
     """One simulated case.
 
     Attributes:
-        group: Which comparison it belongs to (``models``, ``effects``, ``gains``).
+        group: Which comparison it belongs to (``models``, ``models-soft``, ``effects``, ``gains``).
         model_label: The controller model and how it was cleared (flags overrides, with the reason).
         model_short: The model name and ``validated`` or ``OVERRIDE``, for table headers.
         effects: Name of the non-ideality preset.
@@ -267,6 +268,10 @@ def paper_study(
     for a in approvals:
         plan.append(("models", a, "quantisation", default))
         plan.append(("models", a, "all", default))
+    for f in wn_hz:  # softer loops, where model errors are less hidden by feedback
+        g = PIDGains.from_damping(wn=2.0 * math.pi * f)
+        for a in approvals:
+            plan.append(("models-soft", a, "quantisation", g))
     for e in effects:
         plan.append(("effects", approvals[0], e, default))
     for f in wn_hz:

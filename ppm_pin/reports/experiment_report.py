@@ -200,6 +200,41 @@ def _effects_figure(cases: Sequence[CaseResult], folder: Path) -> Path | None:
 
 
 # ---------------------------------------------------------------- analysis
+def _ms(x: float) -> str:
+    return "not settled" if math.isinf(x) else f"{x * _MS:.1f} ms"
+
+
+def _findings_lines(facts: dict) -> list[str]:
+    band_um = PAPER_EXPERIMENT.accuracy_band * _UM
+    lines = ["## Findings", ""]
+    if "protocol_accuracy" in facts:
+        verdict = "meets" if facts["protocol_meets_band"] else "does NOT meet"
+        lines.append(
+            f"- **End-point accuracy**: the simulated protocol with {facts['protocol_model']} {verdict} the "
+            f"+-{band_um:g} um requirement: {_fmt(facts['protocol_accuracy'], _UM, 3)} um (paper: 1.82 / 2.73 um)."
+        )
+        lines.append(
+            f"- **Settling time**: {_ms(facts['protocol_settling_time'])} in simulation against 34.4 / "
+            "36.8 ms measured: with 0.2 um encoders and a validated model the error of G never leaves the band "
+            "at wn = 50 Hz. The paper's settling times are not explained by the dynamics model; they need effects "
+            "of the real stage (see the non-ideality study) or softer gains."
+        )
+    for d in facts.get("degradation_vs_first_model", []):
+        if "failure" in d:
+            lines.append(f"- **{d['model']}** at wn = {d['wn_hz']:g} Hz cannot run the move: {d['failure'].split(': q_a')[0]}.")
+        else:
+            lines.append(
+                f"- **{d['model']}** at wn = {d['wn_hz']:g} Hz: tracking error x{d['tracking_error_ratio']:.3g}, settling "
+                f"{_ms(d['settling_time'])} (validated model: {_ms(d['reference_settling_time'])})."
+            )
+    for wn, d in facts.get("dominant_effect_by_wn_hz", {}).items():
+        lines.append(
+            f"- **Dominant non-ideality at wn = {wn} Hz: {d['effect']}** (settling {_ms(d['settling_time'])}, "
+            f"accuracy {_fmt(d['accuracy'], _UM, 3)} um); ranking: {', '.join(d['ranking'])}."
+        )
+    return lines + [""]
+
+
 def findings(cases: Sequence[CaseResult]) -> dict:
     """The answers the report states, computed from the cases (SI units)."""
     band = PAPER_EXPERIMENT.accuracy_band
@@ -218,27 +253,35 @@ def findings(cases: Sequence[CaseResult]) -> dict:
             )
         out["models"].append(entry)
     if protocol and protocol[0].ok:
-        ref = protocol[0].metrics
-        out["protocol_meets_band"] = max(ref.accuracy) <= band
+        out["protocol_meets_band"] = max(protocol[0].metrics.accuracy) <= band
         out["protocol_model"] = protocol[0].model_short
-        ratios = []
-        for c in protocol[1:]:
+        out["protocol_accuracy"] = max(protocol[0].metrics.accuracy)
+        out["protocol_settling_time"] = max(protocol[0].metrics.settling_time)
+    ratios = []
+    groups = [c for c in models if c.effects == "quantisation"] + cases_by(cases, "models-soft")
+    for wn in dict.fromkeys(c.wn_hz for c in groups):
+        row = [c for c in groups if c.wn_hz == wn]
+        if not row or not row[0].ok:
+            continue
+        ref = row[0].metrics
+        for c in row[1:]:
             if c.ok:
                 ratios.append({
-                    "model": c.model_short,
+                    "model": c.model_short, "wn_hz": wn,
                     "tracking_error_ratio": max(c.metrics.max_tracking_error) / max(ref.max_tracking_error),
                     "settling_time": max(c.metrics.settling_time),
+                    "reference_settling_time": max(ref.settling_time),
                 })
             else:
-                ratios.append({"model": c.model_short, "failure": c.failure})
-        out["degradation_vs_first_model"] = ratios
+                ratios.append({"model": c.model_short, "wn_hz": wn, "failure": c.failure})
+    out["degradation_vs_first_model"] = ratios
     table = summarize_effects(cases)
     dominant = {}
     for wn in sorted({k[0] for k in table}):
         rows = {e: v for (w, e), v in table.items() if w == wn and e != "all"}
         if rows:
-            worst = max(rows, key=lambda e: (rows[e]["settling_time"], rows[e]["accuracy"]))
-            dominant[f"{wn:g}"] = {"effect": worst, **rows[worst]}
+            ranked = sorted(rows, key=lambda e: (rows[e]["settling_time"], rows[e]["accuracy"]), reverse=True)
+            dominant[f"{wn:g}"] = {"effect": ranked[0], **rows[ranked[0]], "ranking": ranked}
     out["dominant_effect_by_wn_hz"] = dominant
     return out
 
@@ -328,6 +371,7 @@ def write_experiment_report(
         "accuracy +-10 um. The plant is the Pinocchio closed-chain reference model (RK4, zero-order hold on "
         "the forces, passive joints re-assembled from the actuated coordinates at every evaluation).",
         "",
+        *_findings_lines(facts),
         "## Setup",
         "",
         f"- gains: Kp = {gains.kp[0]:.6g} 1/s^2, Kd = {gains.kd[0]:.6g} 1/s, Ki = {gains.ki[0]:.6g} 1/s^3 "
@@ -342,6 +386,8 @@ def write_experiment_report(
         f"{discrete_spectral_radius(gains, period, cutoff):.4f} (< 1: stable)"
     )
     for k, v in settings.items():
+        if k == "derivative_cutoff_rad_s":
+            continue
         md.append(f"- {k}: {v}")
     if protocol is not None and protocol.metrics.max_closure_gap is not None:
         gap = max(c.metrics.max_closure_gap for c in cases if c.ok and c.metrics.max_closure_gap is not None)
@@ -351,8 +397,8 @@ def write_experiment_report(
 
     # Table II
     md += ["", "## Table II: settling time and end-point accuracy", ""]
-    rank = {"quantisation": 0, "all": 1}
-    cols = sorted(models, key=lambda c: rank.get(c.effects, 2))  # stable: model order within each
+    first = models[0].model_short if models else None
+    cols = [c for c in models if c.model_short == first]  # the first model: protocol, then all effects
     header = "| | XY motion stage (paper) | planar manipulator (paper) | " + " | ".join(
         f"sim: {c.model_short} [{c.effects}]" for c in cols) + " |"
     md += [header, "|" + " --- |" * (3 + len(cols))]
@@ -390,20 +436,28 @@ def write_experiment_report(
            "(`--force-constant`). The paper's 20 W is a rated motor power, the simulation's is the peak "
            "mechanical power |F qd| of the move.", ""]
 
-    # model comparison text
+    # model comparison
     md += ["## The paper's printed model against the derived model", ""]
-    for e in facts["models"]:
-        if e["ok"]:
-            md.append(f"- {e['model']} [{e['effects']}]: max tracking error {_fmt(e['max_tracking_error'], _UM, 3)} um, "
-                      f"settling {_fmt(e['settling_time'], _MS, 1)} ms, end-point accuracy {_fmt(e['accuracy'], _UM, 3)} um "
-                      f"({'within' if e['meets_band'] else 'OUTSIDE'} +-10 um)")
+    md += ["Each controller model on the same plant; wn = 50 Hz unless stated. A model that failed the "
+           "harness runs only through an explicit override, flagged here.", ""]
+    md += ["| controller model | effects | wn (Hz) | max tracking error X / Y (um) | settling X / Y (ms) | "
+           "end-point accuracy X / Y (um) | run |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for c in models + cases_by(cases, "models-soft"):
+        if c.ok:
+            m = c.metrics
+            md.append(f"| {c.model_short} | {c.effects} | {c.wn_hz:g} | {_fmt(m.max_tracking_error[0], _UM, 3)} / "
+                      f"{_fmt(m.max_tracking_error[1], _UM, 3)} | {_fmt(m.settling_time[0], _MS, 1)} / "
+                      f"{_fmt(m.settling_time[1], _MS, 1)} | {_fmt(m.accuracy[0], _UM, 3)} / {_fmt(m.accuracy[1], _UM, 3)} | ok |")
         else:
-            md.append(f"- {e['model']} [{e['effects']}]: run failed: {e['failure']}")
+            md.append(f"| {c.model_short} | {c.effects} | {c.wn_hz:g} | - | - | - | {c.failure.split(': q_a')[0]} |")
+    md.append("")
     for d in facts.get("degradation_vs_first_model", []):
         if "failure" in d:
-            md.append(f"- {d['model']} cannot run the protocol ({d['failure']})")
+            md.append(f"- {d['model']} (wn = {d['wn_hz']:g} Hz) cannot run the protocol: {d['failure']}")
         else:
-            md.append(f"- {d['model']}: tracking error x{d['tracking_error_ratio']:.3g} of {facts['protocol_model']}")
+            md.append(f"- {d['model']} (wn = {d['wn_hz']:g} Hz): largest tracking error x{d['tracking_error_ratio']:.3g} "
+                      f"that of {facts['protocol_model']}, settling {_ms(d['settling_time'])} "
+                      f"(against {_ms(d['reference_settling_time'])})")
     if "models_cartesian_errors" in figures:
         md += ["", "![models](figures/models_cartesian_errors.png)"]
 
@@ -428,7 +482,7 @@ def write_experiment_report(
         md.append(f"| {e} | {desc.get(e, '')} | " + " | ".join(cells) + " |")
     md.append("")
     for wn, d in facts["dominant_effect_by_wn_hz"].items():
-        md.append(f"- at wn = {wn} Hz the dominant effect is **{d['effect']}** (settling {_fmt(d['settling_time'], _MS, 1)} ms, "
+        md.append(f"- at wn = {wn} Hz the dominant effect is **{d['effect']}** (settling {_ms(d['settling_time'])}, "
                   f"accuracy {_fmt(d['accuracy'], _UM, 3)} um)")
     if "effects_settling" in figures:
         md += ["", "![effects](figures/effects_settling.png)"]

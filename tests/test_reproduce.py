@@ -1,0 +1,69 @@
+"""`ppm-pin reproduce` and `ppm-pin simulate` end to end, on a reduced study (short record, two models)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ppm_pin.cli import main
+
+QUICK = ["--models", "derived", "paper-printed", "--effects", "--wn-hz",
+         "--horizon-ms", "95", "--validation-states", "256"]
+BAND_UM = 10.0
+
+pytestmark = pytest.mark.slow  # ~10 s: builds the derived model, validates, simulates four cases
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    assert main(["reproduce", "--output", str(out), *QUICK]) == 0
+    return out
+
+
+def test_report_files_and_figures(quick_report):
+    md = (quick_report / "report.md").read_text()
+    for heading in ("Table II", "Table III", "printed model", "non-idealities", "Figures 6-14"):
+        assert heading in md
+    figures = sorted(p.name for p in (quick_report / "figures").glob("*.png"))
+    for n in range(6, 15):
+        assert any(name.startswith(f"fig{n:02d}") for name in figures), (n, figures)
+    for name in figures:
+        assert f"figures/{name}" in md
+
+
+def test_json_holds_the_protocol_result(quick_report):
+    data = json.loads((quick_report / "report.json").read_text())
+    assert data["paper"]["table_II"]["Planar manipulator"]["settling_time_x_ms"] == 34.4
+    cases = {(c["group"], c["model"], c["effects"]): c for c in data["cases"]}
+    protocol = cases[("models", "derived (validated)", "quantisation")]
+    assert max(protocol["metrics"]["accuracy_um"]) < BAND_UM
+    assert protocol["metrics"]["max_closure_gap_m"] < 1e-9
+    printed = cases[("models", "paper-printed (OVERRIDE)", "quantisation")]
+    assert printed["failure"] or max(printed["metrics"]["max_tracking_error_um"]) > max(
+        protocol["metrics"]["max_tracking_error_um"]
+    )
+    assert data["findings"]["protocol_meets_band"] is True
+    assert [v["passed"] for v in data["validation"]] == [True, False]
+
+
+def test_override_is_visible_in_the_report(quick_report):
+    md = (quick_report / "report.md").read_text()
+    assert "OVERRIDE: eqs. (8)-(14) as printed" in md
+
+
+def test_simulate_refuses_a_failing_model_without_override(capsys):
+    assert main(["simulate", "--model", "paper-printed", "--horizon-ms", "10"]) == 2
+    assert "override" in capsys.readouterr().err.lower()
+
+
+def test_simulate_writes_a_single_case_report(tmp_path, capsys):
+    code = main(["simulate", "--model", "derived", "--horizon-ms", "90", "--friction", "1", "2",
+                 "--output", str(tmp_path)])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "friction 1 N + 2 N s/m" in text
+    data = json.loads((tmp_path / "report.json").read_text())
+    assert data["cases"][0]["effects"] == "custom"
+    assert (tmp_path / "figures" / "fig13_settling_x.png").is_file()
