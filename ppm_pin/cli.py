@@ -317,6 +317,50 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress_bar(label: str):
+    """A stderr progress bar ``label [#####.....] 45% 4500/10000, 12 s, ETA 15 s`` (no dependency)."""
+    import time
+
+    start = time.perf_counter()
+
+    def show(done: int, total: int) -> None:
+        elapsed = time.perf_counter() - start
+        frac = done / total if total else 1.0
+        eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        end = "\n" if done >= total else ""
+        print(f"\r{label} [{bar}] {100 * frac:5.1f}% {done}/{total}, {elapsed:.0f} s, ETA {eta:.0f} s",
+              end=end, file=sys.stderr, flush=True)
+
+    return show
+
+
+def _montecarlo(args: argparse.Namespace) -> int:
+    from .control.montecarlo import MonteCarloSpec, run_montecarlo, validate_runs
+    from .control.sensing import IDEAL_ENCODER, PAPER_ENCODER
+    from .reports.montecarlo_report import montecarlo_markdown, write_montecarlo_report
+    from .symbolic import derived_model
+    from .validation import approve, validate
+
+    spec = MonteCarloSpec(
+        n_runs=args.runs, spread=args.spread, wn_hz=tuple(args.wn_hz), zeta=tuple(args.zeta), seed=args.seed,
+        horizon=args.horizon, chunk=args.chunk, encoder=IDEAL_ENCODER if args.exact_encoders else PAPER_ENCODER,
+    )
+    model = derived_model()
+    approval = approve(model, validate(model))
+    result = run_montecarlo(approval, spec, progress=_progress_bar("closed-loop runs"))
+    if args.validate_runs > 0:
+        picks = np.random.default_rng(spec.seed + 1).choice(spec.n_runs, min(args.validate_runs, spec.n_runs),
+                                                            replace=False)
+        print(f"re-simulating runs {sorted(picks.tolist())} on the Pinocchio plant ...", file=sys.stderr)
+        result = result.with_validation(validate_runs(approval, result, sorted(picks.tolist())))
+    paths = write_montecarlo_report(result, args.output_dir)
+    print(montecarlo_markdown(result, figure=None))
+    for path in paths.values():
+        print(f"wrote {path}")
+    return 0
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     """The ``ppm-pin`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="ppm-pin", description=__doc__.splitlines()[0])
@@ -389,6 +433,28 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", metavar="PATH", default=None, help="also write the Markdown table to PATH")
     p.add_argument("--json", metavar="PATH", default=None, help="also write the JSON result to PATH")
     p.set_defaults(handler=_bench)
+
+    p = sub.add_parser(
+        "montecarlo",
+        help="batched closed-loop runs of the paper's move over plant-parameter and gain uncertainty",
+        description="Simulate many runs of the paper's move at once (vectorised closed-form plant, one "
+        "parameter set and one set of gains per run), re-simulate a sample on the Pinocchio plant, and write "
+        "the distribution of settling time and end-point accuracy (PNG, JSON, Markdown).",
+    )
+    p.add_argument("--runs", type=int, default=10_000, help="number of runs (default 10000)")
+    p.add_argument("--spread", type=float, default=0.1, help="relative parameter spread, +-U (default 0.1)")
+    p.add_argument("--wn-hz", nargs=2, type=float, default=[10.0, 50.0], metavar=("LO", "HI"),
+                   help="range of the loop natural frequency [Hz] (default 10 50)")
+    p.add_argument("--zeta", nargs=2, type=float, default=[0.8, 1.2], metavar=("LO", "HI"),
+                   help="range of the damping ratio (default 0.8 1.2)")
+    p.add_argument("--horizon", type=float, default=0.2, help="simulated time per run [s] (default 0.2)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    p.add_argument("--chunk", type=int, default=2500, help="runs advanced together (default 2500)")
+    p.add_argument("--exact-encoders", action="store_true", help="no 0.2 um quantisation")
+    p.add_argument("--validate-runs", type=int, default=3,
+                   help="runs re-simulated on the Pinocchio plant for comparison (default 3)")
+    p.add_argument("--output-dir", "-o", default="montecarlo", help="output folder (default ./montecarlo)")
+    p.set_defaults(handler=_montecarlo)
 
     p = sub.add_parser(
         "validate",

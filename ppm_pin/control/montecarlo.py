@@ -1,0 +1,506 @@
+"""Batched Monte-Carlo of the paper's move over parameter uncertainty and gains.
+
+Each run is the closed loop of Section V (eq. (18) at 2 kHz on the nominal,
+validated derived model; 0.2 um encoders; RK4 plant at 20 kHz, as in
+:func:`~ppm_pin.control.simulation.simulate`) with its own **plant**
+parameters and its own **gains**:
+
+- every mass, link inertia and COM offset of the plant (``m1 m2 m3 m4 mp I2
+  I4 r2 r4``) is the Table I value times ``1 + U(-spread, spread)``, seeded;
+  the link length ``l`` and ``dy`` (the kinematics the controller and the
+  encoders rely on) stay nominal;
+- the gains follow the paper's design ``Kp = wn^2, Kd = 2 zeta wn,
+  Ki = ki_ratio Kd Kp`` with ``wn`` and ``zeta`` drawn uniformly per run.
+
+The runs advance together: the plant is :class:`PerturbedPlantModel`, the
+derived closed form evaluated with one parameter set per run (exact: its
+entries are polynomials in ``c = cos(theta2)``, ``z = 1/sin^2(theta2)`` and
+``v = d3dot - d1dot`` whose coefficients depend on the parameters only, so the
+coefficients are computed once per run and each RK4 stage costs a few
+vectorised flops); the controller is :class:`~ppm_pin.control.controller.
+ComputedTorqueController` with per-run gains (:class:`RunGains`).
+:func:`validate_runs` re-simulates a sample of runs one by one on the
+Pinocchio plant (:class:`~ppm_pin.ReferenceModel` of each run's parameters)
+and reports how far the batched runs are from them.
+
+Outputs per run (Table II's quantities, of the end-effector G through eq. (1)):
+settling time from the end of the profile into the +-10 um band and the
+end-point accuracy over the last 20 ms, in X and Y.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ..errors import AssemblyError, InputShapeError, ParameterError, UnstableGainsError
+from ..experiment import PAPER_EXPERIMENT
+from ..parameters import Parameters
+from .controller import DEFAULT_FORCE_LIMIT, ComputedTorqueController
+from .gains import DEFAULT_KI_RATIO, DEFAULT_WN, DEFAULT_ZETA, PIDGains
+from .metrics import DEFAULT_ACCURACY_WINDOW, end_effector_path, end_point_accuracy, settling_time
+from .plant import Plant
+from .sensing import PAPER_ENCODER, Encoder
+from .simulation import DEFAULT_PLANT_RATE, SimulationResult, simulate
+from .trajectory import JointTrajectory, paper_move
+
+__all__ = [
+    "PERTURBED_PARAMETERS",
+    "MonteCarloSpec",
+    "RunGains",
+    "PerturbedPlantModel",
+    "MonteCarloResult",
+    "RunComparison",
+    "sample_runs",
+    "run_montecarlo",
+    "validate_runs",
+    "run_parameters",
+    "DEFAULT_HORIZON",
+    "DEFAULT_CHUNK",
+]
+
+PERTURBED_PARAMETERS = ("m1", "m2", "m3", "m4", "mp", "I2", "I4", "r2", "r4")
+"""Plant parameters perturbed per run (masses, link inertias, COM offsets)."""
+
+DEFAULT_HORIZON = 0.2
+"""Simulated time per run [s]: the 70 ms move and 130 ms of settling (as the study)."""
+
+DEFAULT_CHUNK = 2500
+"""Runs advanced together per :func:`simulate` call (memory: ~60 kB of records per run)."""
+
+_ENTRIES = ("M11", "M12", "M21", "M22", "C1", "C2")
+
+
+@dataclasses.dataclass(frozen=True)
+class MonteCarloSpec:
+    """What to draw and how to simulate.
+
+    Attributes:
+        n_runs: Number of runs (>= 1).
+        spread: Relative half-width of the uniform parameter perturbation (0.1 = +-10 %), in [0, 0.5].
+        wn_hz: ``(low, high)`` natural frequency of the gains [Hz], drawn uniformly per run.
+        zeta: ``(low, high)`` damping ratio [-], drawn uniformly per run.
+        ki_ratio: ``Ki / (Kd Kp)`` [-], in (0, 1) (Routh-Hurwitz of eq. (19)).
+        seed: Seed of ``numpy.random.default_rng``.
+        horizon: Simulated time per run [s].
+        plant_rate: RK4 rate [Hz].
+        force_limit: Actuator saturation [N].
+        encoder: Position sensing (default: the paper's 0.2 um encoders, no noise).
+        chunk: Runs per batched :func:`simulate` call.
+    """
+
+    n_runs: int = 10_000
+    spread: float = 0.10
+    wn_hz: tuple[float, float] = (10.0, 50.0)
+    zeta: tuple[float, float] = (0.8, 1.2)
+    ki_ratio: float = DEFAULT_KI_RATIO
+    seed: int = 0
+    horizon: float = DEFAULT_HORIZON
+    plant_rate: float = DEFAULT_PLANT_RATE
+    force_limit: float = DEFAULT_FORCE_LIMIT
+    encoder: Encoder = PAPER_ENCODER
+    chunk: int = DEFAULT_CHUNK
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_runs, bool) or not isinstance(self.n_runs, (int, np.integer)) or self.n_runs < 1:
+            raise ParameterError(f"n_runs must be an integer >= 1, got {self.n_runs!r}")
+        if not (math.isfinite(self.spread) and 0.0 <= self.spread <= 0.5):
+            raise ParameterError(f"spread must lie in [0, 0.5] (relative), got {self.spread!r}")
+        for name, lo_min in (("wn_hz", 0.0), ("zeta", 0.0)):
+            lo, hi = (float(x) for x in getattr(self, name))
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo_min < lo <= hi):
+                raise ParameterError(f"{name} must be (low, high) with 0 < low <= high, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, (lo, hi))
+        if not (0.0 < self.ki_ratio < 1.0):
+            raise UnstableGainsError(f"ki_ratio = Ki/(Kd Kp) must lie in (0, 1) (eq. (19)), got {self.ki_ratio!r}")
+        if not (math.isfinite(self.horizon) and self.horizon > PAPER_EXPERIMENT.duration + DEFAULT_ACCURACY_WINDOW):
+            raise ParameterError(
+                f"horizon must exceed the move plus the accuracy window "
+                f"({PAPER_EXPERIMENT.duration + DEFAULT_ACCURACY_WINDOW!r} s), got {self.horizon!r}"
+            )
+        if isinstance(self.chunk, bool) or not isinstance(self.chunk, (int, np.integer)) or self.chunk < 1:
+            raise ParameterError(f"chunk must be an integer >= 1, got {self.chunk!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RunGains:
+    """Per-run diagonal PID gains of eq. (17), each ``(n_runs, 2)``: ``Kp`` [1/s^2], ``Ki`` [1/s^3], ``Kd`` [1/s].
+
+    Duck-types :class:`~ppm_pin.control.gains.PIDGains` for
+    :class:`~ppm_pin.control.controller.ComputedTorqueController`, whose law
+    broadcasts the gains against the ``(n_runs, 2)`` errors. Construction
+    checks Routh-Hurwitz of eq. (19) for every run and axis.
+    """
+
+    kp: np.ndarray
+    ki: np.ndarray
+    kd: np.ndarray
+
+    def __post_init__(self) -> None:
+        arrays = [np.asarray(getattr(self, n), dtype=float) for n in ("kp", "ki", "kd")]
+        if any(a.ndim != 2 or a.shape[1] != 2 or a.shape != arrays[0].shape for a in arrays):
+            raise InputShapeError(f"gains must all have shape (n_runs, 2), got {[a.shape for a in arrays]}")
+        kp, ki, kd = arrays
+        bad = ~(np.isfinite(kp) & np.isfinite(ki) & np.isfinite(kd) & (kd > 0) & (ki > 0) & (ki < kd * kp))
+        if np.any(bad):
+            run, axis = (int(i) for i in np.argwhere(bad)[0])
+            raise UnstableGainsError(
+                f"run {run}, axis {axis}: Kp = {kp[run, axis]!r}, Ki = {ki[run, axis]!r}, Kd = {kd[run, axis]!r} "
+                "violate Kd > 0, Ki > 0, Ki < Kd Kp (Routh-Hurwitz of eq. (19))"
+            )
+        for name, a in zip(("kp", "ki", "kd"), arrays):
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    @classmethod
+    def from_damping(cls, zeta, wn, ki_ratio: float = DEFAULT_KI_RATIO) -> "RunGains":
+        """The paper's design per run: ``zeta`` [-] and ``wn`` [rad/s] of shape ``(n_runs,)``, both axes alike."""
+        zeta = np.asarray(zeta, dtype=float)[:, None] * np.ones(2)
+        wn = np.asarray(wn, dtype=float)[:, None] * np.ones(2)
+        kp = wn**2
+        kd = 2.0 * zeta * wn
+        return cls(kp=kp, ki=ki_ratio * kd * kp, kd=kd)
+
+    def __len__(self) -> int:
+        return self.kp.shape[0]
+
+    def take(self, runs) -> "RunGains":
+        """The gains of a subset (slice or index array) of runs."""
+        return RunGains(self.kp[runs], self.ki[runs], self.kd[runs])
+
+    def run(self, i: int) -> PIDGains:
+        """Run ``i``'s gains as :class:`PIDGains` (for a single-run simulation)."""
+        return PIDGains(kp=self.kp[i].copy(), ki=self.ki[i].copy(), kd=self.kd[i].copy())
+
+
+@functools.lru_cache(maxsize=None)
+def _polynomial_form():
+    """Derived entries as ``sum_k a_k(params) c^i z^j v^m``: (monomials, coefficient functions per entry).
+
+    Built from the exact evaluation form the symbolic package compiles
+    (:mod:`ppm_pin.symbolic._forms`, with ``c``, ``z``, ``v`` as there).
+    """
+    import sympy as sp
+
+    from ..symbolic import _forms
+    from ..symbolic import symbols as S
+    from ..symbolic.numeric import _symbolic_form
+
+    form = _symbolic_form("derived")
+    if not all(form.rational[e] for e in _ENTRIES):
+        raise ArithmeticError("the derived model's entries are not all polynomial in (c, z, v)")
+    gens = (_forms.c_sym, _forms.z_sym, _forms.v_sym)
+    params = tuple(getattr(S, name) for name in ("l",) + PERTURBED_PARAMETERS)
+    monomials: list[tuple[int, int, int]] = []
+    coefficients: dict[str, list[tuple[int, Callable]]] = {}
+    for entry in _ENTRIES:
+        poly = sp.Poly(sp.expand(form.exprs[entry]), *gens)
+        terms = []
+        for exps, coeff in poly.terms():
+            if coeff.free_symbols - set(params):
+                raise ArithmeticError(f"{entry}: coefficient {coeff} depends on more than the parameters")
+            if exps not in monomials:
+                monomials.append(exps)
+            terms.append((monomials.index(exps), sp.lambdify(params, coeff, modules="numpy")))
+        coefficients[entry] = terms
+    return tuple(monomials), coefficients
+
+
+def run_parameters(params: Parameters, factors: np.ndarray) -> list[Parameters]:
+    """One :class:`Parameters` per run: ``params`` with :data:`PERTURBED_PARAMETERS` times ``factors`` (n, 9)."""
+    factors = np.asarray(factors, dtype=float)
+    return [
+        params.replace(**{n: getattr(params, n) * float(f) for n, f in zip(PERTURBED_PARAMETERS, row)})
+        for row in factors
+    ]
+
+
+class PerturbedPlantModel:
+    """The derived closed form with one parameter set per run, vectorised over runs.
+
+    Args:
+        params: Nominal parameters (``l``, ``dy`` and the actuator ranges are shared by all runs).
+        factors: ``(n_runs, 9)`` multipliers of :data:`PERTURBED_PARAMETERS`.
+
+    :meth:`forward_dynamics` takes ``(n_runs, 2)`` states, run ``i`` with
+    parameter set ``i``. Each set is validated (:class:`Parameters` rules) on
+    construction. A state that cannot assemble (not ``0 < d3 - d1 < 2 l``)
+    raises :class:`~ppm_pin.errors.AssemblyError`.
+    """
+
+    name = "derived, per-run parameters"
+
+    def __init__(self, params: Parameters, factors) -> None:
+        factors = np.asarray(factors, dtype=float)
+        if factors.ndim != 2 or factors.shape[1] != len(PERTURBED_PARAMETERS):
+            raise InputShapeError(
+                f"factors must have shape (n_runs, {len(PERTURBED_PARAMETERS)}) for {PERTURBED_PARAMETERS}, "
+                f"got {factors.shape}"
+            )
+        self.params = params
+        self.factors = factors
+        self.run_params = run_parameters(params, factors)  # validates every set
+        values = {n: np.array([getattr(p, n) for p in self.run_params]) for n in PERTURBED_PARAMETERS}
+        args = (np.full(len(factors), params.l),) + tuple(values[n] for n in PERTURBED_PARAMETERS)
+        monomials, coefficients = _polynomial_form()
+        self._monomials = monomials
+        n = len(factors)
+        # coef[e][k]: per-run coefficient of monomial k in entry e (zero where absent)
+        self._coef = np.zeros((len(_ENTRIES), len(monomials), n))
+        for e, entry in enumerate(_ENTRIES):
+            for k, fn in coefficients[entry]:
+                self._coef[e, k] = np.broadcast_to(fn(*args), (n,))
+        self._inv_2l = 1.0 / (2.0 * params.l)
+
+    @property
+    def n_runs(self) -> int:
+        return self.factors.shape[0]
+
+    def _entries(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        if q.shape != (self.n_runs, 2) or qd.shape != q.shape:
+            raise InputShapeError(f"q and qd must have shape ({self.n_runs}, 2), got {q.shape} and {qd.shape}")
+        c = (q[:, 1] - q[:, 0]) * self._inv_2l
+        if not np.all((c > 0.0) & (c < 1.0)):
+            run = int(np.argmax(~((c > 0.0) & (c < 1.0))))
+            raise AssemblyError(
+                f"run {run}: q = {q[run].tolist()} m cannot assemble: need 0 < d3 - d1 < 2 l = {2 * self.params.l!r} m"
+            )
+        z = 1.0 / (1.0 - c * c)
+        v = qd[:, 1] - qd[:, 0]
+        basis = {"c": c, "z": z, "v": v}
+        mono = np.empty((len(self._monomials), self.n_runs))
+        for k, (i, j, m) in enumerate(self._monomials):
+            value = np.ones(self.n_runs)
+            for base, power in zip("czv", (i, j, m)):
+                if power:
+                    value = value * basis[base] ** power
+            mono[k] = value
+        return np.einsum("ekn,kn->en", self._coef, mono)
+
+    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+        """``(M, C)`` per run, shapes ``(n_runs, 2, 2)`` [kg] and ``(n_runs, 2)`` [N]."""
+        E = self._entries(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        return E[:4].T.reshape(-1, 2, 2), E[4:].T
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """``M(q)`` per run [kg], ``(n_runs, 2, 2)``."""
+        return self.dynamics(q, np.zeros_like(np.asarray(q, dtype=float)))[0]
+
+    def bias(self, q, qd) -> np.ndarray:
+        """``C(q, qd)`` per run [N], ``(n_runs, 2)``."""
+        return self.dynamics(q, qd)[1]
+
+    def forward_dynamics(self, q, qd, F) -> np.ndarray:
+        """``qdd = M^{-1} (F - C)`` per run [m/s^2] (explicit 2x2 inverse), ``(n_runs, 2)``."""
+        m11, m12, m21, m22, c1, c2 = self._entries(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        F = np.asarray(F, dtype=float)
+        r1, r2 = F[:, 0] - c1, F[:, 1] - c2
+        det = m11 * m22 - m12 * m21
+        return np.stack([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det], axis=-1)
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """``F = M qdd + C`` per run [N], ``(n_runs, 2)``."""
+        M, C = self.dynamics(q, qd)
+        return np.einsum("nij,nj->ni", M, np.asarray(qdd, dtype=float)) + C
+
+
+def sample_runs(spec: MonteCarloSpec) -> tuple[np.ndarray, RunGains, np.ndarray, np.ndarray]:
+    """Seeded draws: ``(factors (n, 9), gains, wn [rad/s] (n,), zeta (n,))``."""
+    rng = np.random.default_rng(spec.seed)
+    n = spec.n_runs
+    factors = 1.0 + rng.uniform(-spec.spread, spec.spread, size=(n, len(PERTURBED_PARAMETERS)))
+    wn = 2.0 * math.pi * rng.uniform(*spec.wn_hz, size=n)
+    zeta = rng.uniform(*spec.zeta, size=n)
+    return factors, RunGains.from_damping(zeta, wn, spec.ki_ratio), wn, zeta
+
+
+@dataclasses.dataclass(frozen=True)
+class RunComparison:
+    """One run simulated batched (closed-form plant) and alone on the Pinocchio plant.
+
+    Attributes:
+        run: Index of the run.
+        max_q_difference: ``max |q_batch - q_pinocchio|`` over the record [m].
+        settling_time_batch, settling_time_pinocchio: ``(x, y)`` [s].
+        accuracy_batch, accuracy_pinocchio: ``(x, y)`` [m].
+    """
+
+    run: int
+    max_q_difference: float
+    settling_time_batch: tuple[float, float]
+    settling_time_pinocchio: tuple[float, float]
+    accuracy_batch: tuple[float, float]
+    accuracy_pinocchio: tuple[float, float]
+
+
+@dataclasses.dataclass(frozen=True)
+class MonteCarloResult:
+    """Per-run inputs and outcomes of :func:`run_montecarlo`.
+
+    Attributes:
+        spec: What was run.
+        factors: ``(n, 9)`` multipliers of :data:`PERTURBED_PARAMETERS`.
+        wn: Natural frequency per run [rad/s]; ``zeta``: damping ratio per run [-].
+        settling_time: ``(n, 2)`` settling time of G in X and Y [s] (``inf`` = not settled).
+        accuracy: ``(n, 2)`` end-point accuracy of G in X and Y [m].
+        max_tracking_error: ``(n, 2)`` largest ``|G - G_d|`` over the record [m].
+        peak_force: ``(n, 2)`` largest ``|F1|``, ``|F3|`` [N].
+        seconds: Wall time of the simulations [s] (drawing and metrics included).
+        controller_label: The controller model and how it was cleared.
+        validation: Batched runs compared with Pinocchio-plant runs (:func:`validate_runs`).
+    """
+
+    spec: MonteCarloSpec
+    factors: np.ndarray
+    wn: np.ndarray
+    zeta: np.ndarray
+    settling_time: np.ndarray
+    accuracy: np.ndarray
+    max_tracking_error: np.ndarray
+    peak_force: np.ndarray
+    seconds: float
+    controller_label: str
+    validation: tuple[RunComparison, ...] = ()
+
+    @property
+    def n_runs(self) -> int:
+        return self.factors.shape[0]
+
+    def with_validation(self, comparisons: Sequence[RunComparison]) -> "MonteCarloResult":
+        return dataclasses.replace(self, validation=tuple(comparisons))
+
+    def summary(self) -> dict:
+        """Percentiles (paper units: ms, um), the fraction settled and inside the band, timing."""
+        band = PAPER_EXPERIMENT.accuracy_band
+
+        def pct(x, scale):
+            finite = x[np.isfinite(x)]
+            if finite.size == 0:
+                return None
+            p = np.percentile(finite, [0, 5, 50, 95, 100]) * scale
+            return dict(zip(("min", "p5", "median", "p95", "max"), (float(v) for v in p)))
+
+        out = {"n_runs": self.n_runs, "seconds": self.seconds, "runs_per_second": self.n_runs / self.seconds}
+        for a, axis in enumerate("xy"):
+            out[f"settling_time_{axis}_ms"] = pct(self.settling_time[:, a], 1e3)
+            out[f"accuracy_{axis}_um"] = pct(self.accuracy[:, a], 1e6)
+            out[f"settled_fraction_{axis}"] = float(np.mean(np.isfinite(self.settling_time[:, a])))
+            out[f"within_band_fraction_{axis}"] = float(np.mean(self.accuracy[:, a] <= band))
+        out["peak_force_N"] = pct(self.peak_force.max(axis=1), 1.0)
+        return out
+
+
+def _chunk_metrics(result: SimulationResult, params: Parameters, t_start: float):
+    G = end_effector_path(result.q, params)  # (n, K, 2)
+    G_d = end_effector_path(result.q_des, params)  # (K, 2)
+    err = np.moveaxis(G - G_d, -1, -2)  # (n, 2, K)
+    ts = np.asarray(settling_time(result.t, err, t_start)).reshape(-1, 2)
+    acc = np.asarray(end_point_accuracy(result.t, err)).reshape(-1, 2)
+    track = np.max(np.abs(err), axis=-1)
+    force = np.max(np.abs(result.force_applied), axis=1)
+    return ts, acc, track, force
+
+
+def _simulate_chunk(spec, trajectory, approval, params, factors, gains, progress):
+    plant = Plant(PerturbedPlantModel(params, factors), label="derived closed form, per-run parameters")
+    controller = ComputedTorqueController(approval, gains=gains, force_limit=spec.force_limit)
+    return simulate(
+        trajectory, controller, plant, horizon=spec.horizon, plant_rate=spec.plant_rate, encoder=spec.encoder,
+        n_runs=len(factors), seed=spec.seed, progress=progress,
+    )
+
+
+def run_montecarlo(
+    approval,
+    spec: MonteCarloSpec | None = None,
+    params: Parameters | None = None,
+    trajectory: JointTrajectory | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> MonteCarloResult:
+    """Simulate ``spec.n_runs`` perturbed runs of the paper's move, ``spec.chunk`` at a time.
+
+    Args:
+        approval: The controller model cleared by the validation gate
+            (:func:`~ppm_pin.validation.approve`); the nominal derived model is the natural choice.
+        spec: Draws and simulation settings (default :class:`MonteCarloSpec`).
+        params: Nominal parameters (default Table I).
+        trajectory: The move (default :func:`paper_move`).
+        progress: Called with ``(runs done, n_runs)`` now and then.
+    """
+    spec = MonteCarloSpec() if spec is None else spec
+    p = Parameters.paper() if params is None else params
+    trajectory = paper_move(p) if trajectory is None else trajectory
+    t0 = time.perf_counter()
+    factors, gains, wn, zeta = sample_runs(spec)
+    n = spec.n_runs
+    out = {k: np.empty((n, 2)) for k in ("ts", "acc", "track", "force")}
+    label = ""
+    for start in range(0, n, spec.chunk):
+        stop = min(n, start + spec.chunk)
+        report = None
+        if progress is not None:
+            def report(fraction, start=start, stop=stop):
+                progress(start + int(round(fraction * (stop - start))), n)
+        result = _simulate_chunk(spec, trajectory, approval, p, factors[start:stop], gains.take(slice(start, stop)),
+                                 report)
+        label = result.controller_label
+        for key, value in zip(("ts", "acc", "track", "force"), _chunk_metrics(result, p, trajectory.duration)):
+            out[key][start:stop] = value
+        del result
+        if progress is not None:
+            progress(stop, n)
+    return MonteCarloResult(
+        spec=spec, factors=factors, wn=wn, zeta=zeta, settling_time=out["ts"], accuracy=out["acc"],
+        max_tracking_error=out["track"], peak_force=out["force"], seconds=time.perf_counter() - t0,
+        controller_label=label,
+    )
+
+
+def validate_runs(
+    approval,
+    result: MonteCarloResult,
+    runs: Sequence[int],
+    params: Parameters | None = None,
+    trajectory: JointTrajectory | None = None,
+) -> list[RunComparison]:
+    """Re-simulate ``runs`` alone, batched and on the Pinocchio plant of each run's parameters; compare.
+
+    The batched run is simulated again here (as a batch of the selected runs)
+    so its full record can be compared sample by sample with the Pinocchio run.
+    """
+    from ..models.reference import ReferenceModel
+
+    spec = result.spec
+    p = Parameters.paper() if params is None else params
+    trajectory = paper_move(p) if trajectory is None else trajectory
+    runs = [int(i) for i in runs]
+    idx = np.array(runs, dtype=int)
+    gains = _gains_of(result).take(idx)
+    batch = _simulate_chunk(spec, trajectory, approval, p, result.factors[idx], gains, None)
+    ts_b, acc_b, _, _ = _chunk_metrics(batch, p, trajectory.duration)
+    comparisons = []
+    for j, (i, run_params) in enumerate(zip(runs, run_parameters(p, result.factors[idx]))):
+        controller = ComputedTorqueController(approval, gains=gains.run(j), force_limit=spec.force_limit)
+        single = simulate(
+            trajectory, controller, Plant(ReferenceModel(run_params), label="Pinocchio closed chain"),
+            horizon=spec.horizon, plant_rate=spec.plant_rate, encoder=spec.encoder, seed=spec.seed,
+        )
+        ts_p, acc_p, _, _ = _chunk_metrics(single, p, trajectory.duration)
+        comparisons.append(RunComparison(
+            run=i,
+            max_q_difference=float(np.max(np.abs(batch.q[j] - single.q[0]))),
+            settling_time_batch=tuple(float(x) for x in ts_b[j]),
+            settling_time_pinocchio=tuple(float(x) for x in ts_p[0]),
+            accuracy_batch=tuple(float(x) for x in acc_b[j]),
+            accuracy_pinocchio=tuple(float(x) for x in acc_p[0]),
+        ))
+    return comparisons
+
+
+def _gains_of(result: MonteCarloResult) -> RunGains:
+    return RunGains.from_damping(result.zeta, result.wn, result.spec.ki_ratio)
