@@ -65,7 +65,6 @@ def _compile_c(tmp: Path):
     subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(so), str(src), "-lm"], check=True)
     lib = ctypes.CDLL(str(so))
     D = ctypes.POINTER(ctypes.c_double)
-    lib.ppm_coefficients.argtypes = [D, D]
     lib.ppm_dynamics_batch.restype = ctypes.c_long
     lib.ppm_dynamics_batch.argtypes = [D, ctypes.c_long, D, D, D, D]
     return lib, D
@@ -116,10 +115,9 @@ def run(n: int = 100_000, repeat: int = 7, n_reference: int = 200, seed: int = 0
         compiled = _compile_c(Path(tmp))
         if compiled is not None:
             lib, D = compiled
-            k = np.empty(64)  # more than PPM_N_COEFFS
-            lib.ppm_coefficients(np.array(parameter_array(params)).ctypes.data_as(D), k.ctypes.data_as(D))
+            p = np.array(parameter_array(params))
             M, C = np.empty((n, 4)), np.empty((n, 2))
-            args = [a.ctypes.data_as(D) for a in (k, q, qd, M, C)]
+            args = [a.ctypes.data_as(D) for a in (p, q, qd, M, C)]
             assert lib.ppm_dynamics_batch(args[0], n, *args[1:]) == 0
             if not np.allclose(M.reshape(n, 2, 2), derived.mass_matrix(q), rtol=1e-12):
                 raise SystemExit("generated C disagrees with Python")

@@ -50,6 +50,7 @@ def lib(tmp_path_factory):
     lib = ctypes.CDLL(str(so))
     for name in ("ppm_mass_matrix", "ppm_bias", "ppm_dynamics", "ppm_computed_torque"):
         getattr(lib, name).restype = ctypes.c_int
+        getattr(lib, name + "_k").restype = ctypes.c_int
     lib.ppm_coefficients.restype = None
     lib.ppm_coefficients.argtypes = [_D, _D]
     lib.ppm_dynamics_batch.restype = ctypes.c_long
@@ -74,34 +75,50 @@ def _coefficients(lib, params=None):
     [ppm_pin.Parameters.paper(), ppm_pin.Parameters.paper().replace(l=0.08, r2=0.03, mp=0.3, I4=2e-4)],
 )
 def test_generated_c_matches_python(lib, params):
-    q, qd = box_states(200, seed=404, params=params)
+    n = 200
+    q, qd = box_states(n, seed=404, params=params)
     rng = np.random.default_rng(405)
-    p = _coefficients(lib, params)
+    p = np.array(parameter_array(params))
+    assert len(p) == len(C_PARAMETER_ORDER)
+    k = _coefficients(lib, params)
     M_py, C_py = derived_model(params).dynamics(q, qd)
 
-    M, C = np.empty((200, 4)), np.empty((200, 2))
-    assert lib.ppm_dynamics_batch(_ptr(p), 200, _ptr(q), _ptr(qd), _ptr(M), _ptr(C)) == 0
-    assert_allclose(M.reshape(200, 2, 2), M_py, rtol=C_RTOL)
+    M, C = np.empty((n, 4)), np.empty((n, 2))
+    assert lib.ppm_dynamics_batch(_ptr(p), n, _ptr(q), _ptr(qd), _ptr(M), _ptr(C)) == 0
+    assert_allclose(M.reshape(n, 2, 2), M_py, rtol=C_RTOL)
     assert_allclose(C, C_py, rtol=C_RTOL)
 
-    m1, c1 = np.empty(4), np.empty(2)
-    assert lib.ppm_mass_matrix(_ptr(p), _ptr(q[7].copy()), _ptr(m1)) == 0
-    assert lib.ppm_bias(_ptr(p), _ptr(q[7].copy()), _ptr(qd[7].copy()), _ptr(c1)) == 0
-    assert_allclose(m1, M_py[7].reshape(4), rtol=C_RTOL)
-    assert_allclose(c1, C_py[7], rtol=C_RTOL)
+    for i in (0, 7, n - 1):  # single-state functions, with p and with precomputed k
+        qi, qdi = q[i].copy(), qd[i].copy()
+        for suffix, first in (("", p), ("_k", k)):
+            m1, c1, m2, c2 = np.empty(4), np.empty(2), np.empty(4), np.empty(2)
+            assert getattr(lib, "ppm_mass_matrix" + suffix)(_ptr(first), _ptr(qi), _ptr(m1)) == 0
+            assert getattr(lib, "ppm_bias" + suffix)(_ptr(first), _ptr(qi), _ptr(qdi), _ptr(c1)) == 0
+            dynamics = getattr(lib, "ppm_dynamics" + suffix)
+            assert dynamics(_ptr(first), _ptr(qi), _ptr(qdi), _ptr(m2), _ptr(c2)) == 0
+            for got in (m1, m2):
+                assert_allclose(got, M_py[i].reshape(4), rtol=C_RTOL)
+            for got in (c1, c2):
+                assert_allclose(got, C_py[i], rtol=C_RTOL)
 
     # Eq. (18): F = M (qdd_d + Kp e + Ki int e + Kd edot) + C, diagonal gains.
-    qdd_d, e, e_int, e_dot = (rng.normal(scale=s, size=(200, 2)) for s in (5.0, 1e-4, 1e-6, 1e-2))
+    qdd_d, e, e_int, e_dot = (rng.normal(scale=s, size=(n, 2)) for s in (5.0, 1e-4, 1e-6, 1e-2))
     kp, ki, kd = np.array([4e5, 3e5]), np.array([2e7, 1e7]), np.array([1.2e3, 1.0e3])
-    F = np.empty((200, 2))
-    args = [_ptr(a) for a in (q, qd, qdd_d, e, e_int, e_dot, kp, ki, kd, F)]
-    assert lib.ppm_computed_torque_batch(_ptr(p), 200, *args) == 0
     w = qdd_d + kp * e + ki * e_int + kd * e_dot
-    assert_allclose(F, np.einsum("nij,nj->ni", M_py, w) + C_py, rtol=C_RTOL, atol=1e-12 * np.abs(F).max())
+    F_py = np.einsum("nij,nj->ni", M_py, w) + C_py
+    F = np.empty((n, 2))
+    args = [_ptr(a) for a in (q, qd, qdd_d, e, e_int, e_dot, kp, ki, kd, F)]
+    assert lib.ppm_computed_torque_batch(_ptr(p), n, *args) == 0
+    assert_allclose(F, F_py, rtol=C_RTOL, atol=1e-12 * np.abs(F_py).max())
+    F1 = np.empty(2)
+    inputs = [_ptr(a[5].copy()) for a in (q, qd, qdd_d, e, e_int, e_dot)] + [_ptr(a) for a in (kp, ki, kd)]
+    for fn, first in ((lib.ppm_computed_torque, p), (lib.ppm_computed_torque_k, k)):
+        assert fn(_ptr(first), *inputs, _ptr(F1)) == 0
+        assert_allclose(F1, F_py[5], rtol=C_RTOL, atol=1e-12 * np.abs(F_py).max())
 
 
 def test_generated_c_rejects_states_that_cannot_assemble(lib):
-    p = _coefficients(lib)
+    p = np.array(parameter_array())
     q = np.array([[0.08, 0.14], [0.14, 0.08], [0.0, 0.2], [np.nan, 0.14]])
     qd = np.zeros((4, 2))
     M, C = np.empty((4, 4)), np.empty((4, 2))

@@ -12,12 +12,13 @@ with diagonal gains (``kp``, ``ki``, ``kd`` hold the diagonals).
 
 **Parameters are passed at run time**, not baked in: an array
 ``p[PPM_N_PARAMS]`` in the order of :data:`C_PARAMETER_ORDER`
-(:func:`parameter_array` builds it) is turned once into the coefficient array
-``k[PPM_N_COEFFS]`` by ``ppm_coefficients(p, k)``; the per-state functions
-take ``k``, so one compiled library serves any :class:`~ppm_pin.Parameters`
-and the control loop does no parameter arithmetic. The header also defines
-``PPM_DEFAULT_PARAMS``, the ``p`` of the parameters given to
-:func:`write_c_sources` (Table I by default).
+(:func:`parameter_array` builds it), so one compiled library serves any
+:class:`~ppm_pin.Parameters`. Each function ``ppm_X(p, ...)`` has a twin
+``ppm_X_k(k, ...)`` taking the coefficients ``k[PPM_N_COEFFS]`` that
+``ppm_coefficients(p, k)`` computes once, for a control loop that should do
+no parameter arithmetic per call; the batched forms compute ``k`` once
+themselves. The header also defines ``PPM_DEFAULT_PARAMS``, the ``p`` of the
+parameters given to :func:`write_c_sources` (Table I by default).
 
 Functions (``int`` ones return 0 on success, -1 when a state cannot assemble,
 i.e. not ``0 < d3 - d1 < 2 l``, or is not finite; batched forms loop in C,
@@ -26,16 +27,17 @@ return the number of such states and write NaN for them):
 .. code-block:: c
 
     void ppm_coefficients(const double *p, double k[PPM_N_COEFFS]);
-    int ppm_mass_matrix(const double *k, const double q[2], double M[4]);       /* row-major */
-    int ppm_bias(const double *k, const double q[2], const double qd[2], double C[2]);
-    int ppm_dynamics(const double *k, const double q[2], const double qd[2], double M[4], double C[2]);
-    int ppm_computed_torque(const double *k, const double q[2], const double qd[2],
+    int ppm_mass_matrix(const double *p, const double q[2], double M[4]);       /* row-major */
+    int ppm_bias(const double *p, const double q[2], const double qd[2], double C[2]);
+    int ppm_dynamics(const double *p, const double q[2], const double qd[2], double M[4], double C[2]);
+    int ppm_computed_torque(const double *p, const double q[2], const double qd[2],
                             const double qdd_d[2], const double e[2], const double e_int[2],
                             const double e_dot[2], const double kp[2], const double ki[2],
                             const double kd[2], double F[2]);
-    long ppm_dynamics_batch(const double *k, long n, const double *q, const double *qd,
+    /* ... and ppm_mass_matrix_k, ppm_bias_k, ppm_dynamics_k, ppm_computed_torque_k (first argument k) */
+    long ppm_dynamics_batch(const double *p, long n, const double *q, const double *qd,
                             double *M, double *C);                     /* q, qd: n x 2; M: n x 4 */
-    long ppm_computed_torque_batch(const double *k, long n, const double *q, const double *qd,
+    long ppm_computed_torque_batch(const double *p, long n, const double *q, const double *qd,
                                    const double *qdd_d, const double *e, const double *e_int,
                                    const double *e_dot, const double kp[2], const double ki[2],
                                    const double kd[2], double *F);
@@ -150,9 +152,42 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
     ]
     F = [M[0] * w[0] + M[1] * w[1] + C[0], M[2] * w[0] + M[3] * w[1] + C[1]]
 
-    def function(signature: str, outputs: dict[str, sp.Expr], with_velocity: bool) -> str:
-        body = _PRELUDE_C[with_velocity] + _block(outputs) + ["    return 0;"]
-        return signature + " {\n" + "\n".join(body) + "\n}\n"
+    # (name, argument declarations after the first, argument names, outputs, uses qd)
+    functions = [
+        ("ppm_mass_matrix", "const double q[2], double M[4]", "q, M", {f"M[{i}]": x for i, x in enumerate(M)},
+         False),
+        ("ppm_bias", "const double q[2], const double qd[2], double C[2]", "q, qd, C",
+         {f"C[{i}]": x for i, x in enumerate(C)}, True),
+        ("ppm_dynamics", "const double q[2], const double qd[2], double M[4], double C[2]", "q, qd, M, C",
+         {**{f"M[{i}]": x for i, x in enumerate(M)}, **{f"C[{i}]": x for i, x in enumerate(C)}}, True),
+        ("ppm_computed_torque",
+         "const double q[2], const double qd[2], const double qdd_d[2], const double e[2], "
+         "const double e_int[2], const double e_dot[2], const double kp[2], const double ki[2], "
+         "const double kd[2], double F[2]",
+         "q, qd, qdd_d, e, e_int, e_dot, kp, ki, kd, F", {f"F[{i}]": x for i, x in enumerate(F)}, True),
+    ]
+    batches = [
+        ("ppm_dynamics_batch", "long n, const double *q, const double *qd, double *M, double *C"),
+        ("ppm_computed_torque_batch",
+         "long n, const double *q, const double *qd, const double *qdd_d, const double *e, "
+         "const double *e_int, const double *e_dot, const double kp[2], const double ki[2], "
+         "const double kd[2], double *F"),
+    ]
+
+    def wrap(text: str, indent: int) -> str:
+        """Break a C argument list after commas at about 100 columns."""
+        out, line = [], ""
+        for piece in text.split(", "):
+            if line and len(line) + len(piece) + indent > 100:
+                out.append(line + ",")
+                line = piece
+            else:
+                line = f"{line}, {piece}" if line else piece
+        return ("\n" + " " * indent).join(out + [line])
+
+    def declaration(name: str, first: str, args: str, ret: str) -> str:
+        head = f"{ret} {name}("
+        return head + wrap(f"{first}, {args}", len(head)) + ")"
 
     unpack = "\n".join(f"    const double {s} = p[{i}];" for i, s in enumerate(C_PARAMETER_ORDER))
     coefficient_fn = (
@@ -164,72 +199,28 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
         + "\n".join(_block({f"k[{i}]": e for i, e in enumerate(coeffs)}, prefix="a"))
         + "\n}\n"
     )
-    default = ", ".join(repr(x) for x in parameter_array(p))
-    n_coeffs = len(coeffs)
-    header = f"""/* Generated by ppm_pin.symbolic.codegen: derived model of the Cheung & Hung (2005)
- * planar parallel manipulator.
- * F = M(q) qdd + C(q, qd) (eq. (3)), q = [d1, d3] [m], F = [F1, F3] [N] along +X; eq. (18) force law.
- * Parameters at run time: p[PPM_N_PARAMS] = {{{", ".join(C_PARAMETER_ORDER)}}} (SI units), turned once
- * into coefficients by ppm_coefficients(p, k); every other function takes k.
- * Return 0 on success, -1 for a state that cannot assemble (need 0 < d3 - d1 < 2 l) or is not finite.
- * Actuator ranges are not checked here. Do not edit: regenerate with `ppm-pin symbolic --emit-c DIR`.
- */
-#ifndef PPM_DYNAMICS_H
-#define PPM_DYNAMICS_H
-
-#define PPM_N_PARAMS {len(C_PARAMETER_ORDER)}
-#define PPM_N_COEFFS {n_coeffs}
-/* The parameters this file was generated with, in the order above. */
-#define PPM_DEFAULT_PARAMS {{{default}}}
-
-void ppm_coefficients(const double *p, double k[PPM_N_COEFFS]);
-int ppm_mass_matrix(const double *k, const double q[2], double M[4]);
-int ppm_bias(const double *k, const double q[2], const double qd[2], double C[2]);
-int ppm_dynamics(const double *k, const double q[2], const double qd[2], double M[4], double C[2]);
-int ppm_computed_torque(const double *k, const double q[2], const double qd[2], const double qdd_d[2],
-                        const double e[2], const double e_int[2], const double e_dot[2],
-                        const double kp[2], const double ki[2], const double kd[2], double F[2]);
-long ppm_dynamics_batch(const double *k, long n, const double *q, const double *qd, double *M, double *C);
-long ppm_computed_torque_batch(const double *k, long n, const double *q, const double *qd,
-                               const double *qdd_d, const double *e, const double *e_int,
-                               const double *e_dot, const double kp[2], const double ki[2],
-                               const double kd[2], double *F);
-
-#endif /* PPM_DYNAMICS_H */
-"""
-    parts = [
-        f"/* Generated by ppm_pin.symbolic.codegen (sympy C99 printer, CSE). Do not edit. */\n"
-        f'#include <math.h>\n#include "{HEADER_NAME}"\n',
-        coefficient_fn,
-        function(
-            "int ppm_mass_matrix(const double *k, const double q[2], double M[4])",
-            {f"M[{i}]": x for i, x in enumerate(M)},
-            False,
-        ),
-        function(
-            "int ppm_bias(const double *k, const double q[2], const double qd[2], double C[2])",
-            {f"C[{i}]": x for i, x in enumerate(C)},
-            True,
-        ),
-        function(
-            "int ppm_dynamics(const double *k, const double q[2], const double qd[2], "
-            "double M[4], double C[2])",
-            {**{f"M[{i}]": x for i, x in enumerate(M)}, **{f"C[{i}]": x for i, x in enumerate(C)}},
-            True,
-        ),
-        function(
-            "int ppm_computed_torque(const double *k, const double q[2], const double qd[2], "
-            "const double qdd_d[2],\n                        const double e[2], const double e_int[2], "
-            "const double e_dot[2],\n                        const double kp[2], const double ki[2], "
-            "const double kd[2], double F[2])",
-            {f"F[{i}]": x for i, x in enumerate(F)},
-            True,
-        ),
-        """long ppm_dynamics_batch(const double *k, long n, const double *q, const double *qd,
-                        double *M, double *C) {
+    prototypes = ["void ppm_coefficients(const double *p, double k[PPM_N_COEFFS]);"]
+    bodies = [coefficient_fn]
+    for name, args, names, outputs, with_velocity in functions:
+        sig_k = declaration(f"{name}_k", "const double *k", args, "int")
+        sig_p = declaration(name, "const double *p", args, "int")
+        prototypes += [sig_k + ";", sig_p + ";"]
+        body = _PRELUDE_C[with_velocity] + _block(outputs) + ["    return 0;"]
+        bodies.append(sig_k + " {\n" + "\n".join(body) + "\n}\n")
+        bodies.append(
+            sig_p + " {\n    double k[PPM_N_COEFFS];\n    ppm_coefficients(p, k);\n"
+            f"    return {name}_k(k, {names});\n}}\n"
+        )
+    for name, args in batches:
+        prototypes.append(declaration(name, "const double *p", args, "long") + ";")
+    bodies.append(
+        declaration("ppm_dynamics_batch", "const double *p", batches[0][1], "long")
+        + """ {
+    double k[PPM_N_COEFFS];
+    ppm_coefficients(p, k);
     long failed = 0;
     for (long j = 0; j < n; ++j) {
-        if (ppm_dynamics(k, q + 2 * j, qd + 2 * j, M + 4 * j, C + 2 * j) != 0) {
+        if (ppm_dynamics_k(k, q + 2 * j, qd + 2 * j, M + 4 * j, C + 2 * j) != 0) {
             for (int i = 0; i < 4; ++i) M[4 * j + i] = NAN;
             C[2 * j] = C[2 * j + 1] = NAN;
             ++failed;
@@ -237,22 +228,51 @@ long ppm_computed_torque_batch(const double *k, long n, const double *q, const d
     }
     return failed;
 }
-""",
-        """long ppm_computed_torque_batch(const double *k, long n, const double *q, const double *qd,
-                               const double *qdd_d, const double *e, const double *e_int,
-                               const double *e_dot, const double kp[2], const double ki[2],
-                               const double kd[2], double *F) {
+"""
+    )
+    bodies.append(
+        declaration("ppm_computed_torque_batch", "const double *p", batches[1][1], "long")
+        + """ {
+    double k[PPM_N_COEFFS];
+    ppm_coefficients(p, k);
     long failed = 0;
     for (long j = 0; j < 2 * n; j += 2) {
-        if (ppm_computed_torque(k, q + j, qd + j, qdd_d + j, e + j, e_int + j, e_dot + j,
-                                kp, ki, kd, F + j) != 0) {
+        if (ppm_computed_torque_k(k, q + j, qd + j, qdd_d + j, e + j, e_int + j, e_dot + j,
+                                  kp, ki, kd, F + j) != 0) {
             F[j] = F[j + 1] = NAN;
             ++failed;
         }
     }
     return failed;
 }
-""",
+"""
+    )
+    default = ", ".join(repr(x) for x in parameter_array(p))
+    header = f"""/* Generated by ppm_pin.symbolic.codegen: derived model of the Cheung & Hung (2005)
+ * planar parallel manipulator.
+ * F = M(q) qdd + C(q, qd) (eq. (3)), q = [d1, d3] [m], F = [F1, F3] [N] along +X; eq. (18) force law.
+ * Parameters at run time: p[PPM_N_PARAMS] = {{{", ".join(C_PARAMETER_ORDER)}}} (SI units).
+ * Each ppm_X(p, ...) has a ppm_X_k(k, ...) twin taking the coefficients k = ppm_coefficients(p)
+ * computed once (no parameter arithmetic per call); the batched forms compute k once themselves.
+ * Return 0 on success, -1 for a state that cannot assemble (need 0 < d3 - d1 < 2 l) or is not finite.
+ * Actuator ranges are not checked here. Do not edit: regenerate with `ppm-pin symbolic --emit-c DIR`.
+ */
+#ifndef PPM_DYNAMICS_H
+#define PPM_DYNAMICS_H
+
+#define PPM_N_PARAMS {len(C_PARAMETER_ORDER)}
+#define PPM_N_COEFFS {len(coeffs)}
+/* The parameters this file was generated with, in the order above. */
+#define PPM_DEFAULT_PARAMS {{{default}}}
+
+{chr(10).join(prototypes)}
+
+#endif /* PPM_DYNAMICS_H */
+"""
+    parts = [
+        f"/* Generated by ppm_pin.symbolic.codegen (sympy C99 printer, CSE). Do not edit. */\n"
+        f'#include <math.h>\n#include "{HEADER_NAME}"\n',
+        *bodies,
     ]
     return {HEADER_NAME: header, SOURCE_NAME: "\n".join(parts)}
 
