@@ -94,3 +94,11 @@ def add_term(terms: TermSet, entry: str, expr: sp.Expr, name: str = "extra") -> 
     eq = new[entry][0].equation
     new[entry].append(ModelTerm(entry, eq, len(new[entry]), sp.sympify(expr), "injected extra term"))
     return terms.replace_terms(new, name=name)
+
+
+def parse(text: str) -> sp.Expr:
+    """A correction printed by the harness, read back in the project's symbols (with their assumptions)."""
+    from ppm_pin.symbolic import symbols as S
+
+    names = {s.name: s for s in S.STATE_SYMBOLS + S.PARAMETER_SYMBOLS + S.AUXILIARY_SYMBOLS}
+    return sp.sympify(text, locals=names)

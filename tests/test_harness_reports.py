@@ -1,0 +1,75 @@
+"""Reports of the harness: terminal table, Markdown with PNG plots, JSON (schema), the CLI, the gate."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ppm_pin.cli import main
+from ppm_pin.reports.validation_report import format_findings, format_table, write_validation_report
+from ppm_pin.symbolic import derived_model, paper_model
+from ppm_pin.validation import FINDING_KINDS, override, validate
+from ppm_pin.validation.report import SCHEMA
+from ppm_pin.validation.statistics import ENTRIES
+
+N_STATES = 300
+
+
+@pytest.fixture(scope="module")
+def paper_report():
+    return validate(paper_model(), n_states=N_STATES)
+
+
+def test_terminal_table_lists_every_entry_and_verdict(paper_report):
+    table = format_table(paper_report)
+    for e in ENTRIES:
+        assert f"\n{e} " in table
+    assert "verdict: FAILED" in table
+    assert "F3 defined along -X" in table
+    findings = format_findings(paper_report)
+    assert findings.count("\n") >= len(paper_report.findings)
+    assert "corrected model VERIFIED" in findings
+
+
+def test_markdown_png_json_written(paper_report, tmp_path):
+    approval = override(paper_report.model, "test of the override banner")
+    paths = write_validation_report(paper_report, tmp_path, approval=approval)
+    assert set(paths) == {"errors", "accel", "markdown", "json"}
+    for key in ("errors", "accel"):
+        assert paths[key].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = paths["markdown"].read_text()
+    assert "**OVERRIDE**" in md and "test of the override banner" in md
+    assert "## Findings" in md and "## Corrected model" in md
+    assert paths["errors"].name in md
+    data = json.loads(paths["json"].read_text())
+    assert data["schema"] == SCHEMA
+    assert data["passed"] is False
+    assert set(data["entries"]) == set(ENTRIES)
+    assert {"max_abs", "rms_abs", "max_rel", "rms_rel", "scale", "worst_q", "worst_qd", "passed"} <= set(
+        data["entries"]["M11"]
+    )
+    assert data["convention"]["signs"] == [1, -1]
+    assert [f["kind"] for f in data["findings"]] == [f.kind for f in paper_report.findings]
+    assert all(f["kind"] in FINDING_KINDS for f in data["findings"])
+    assert data["corrected_model"]["verified"] is True
+    assert data["sample"]["n_states"] == N_STATES
+
+
+def test_passing_report_json_has_no_findings(tmp_path):
+    report = validate(derived_model(), n_states=N_STATES)
+    data = report.to_dict()
+    assert data["passed"] is True and data["findings"] == [] and data["corrected_model"] is None
+    json.dumps(data, allow_nan=False)
+
+
+def test_cli_validate_exit_codes_and_files(tmp_path, capsys):
+    assert main(["validate", "--model", "derived", "--states", str(N_STATES)]) == 0
+    assert "verdict: PASSED" in capsys.readouterr().out
+    code = main(["validate", "--model", "paper", "--states", str(N_STATES), "--output", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "[dimension] eq. (8), M11, term 3" in out
+    assert (tmp_path / "validation_paper-printed.json").is_file()
+    assert main(["validate", "--model", "corrected", "--states", str(N_STATES)]) == 0
+    assert main(["validate", "--states", "0"]) == 2  # a typed error, reported by the CLI
