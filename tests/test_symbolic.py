@@ -310,3 +310,19 @@ def test_single_state_bad_inputs_raise(make):
             unchecked.dynamics(q, np.zeros_like(q))
     with pytest.raises(NonFiniteInputError):
         unchecked.mass_matrix([np.nan, 0.14])
+
+
+def test_evaluation_form_rewrites_exactly_or_keeps_the_entry():
+    from ppm_pin.symbolic import _forms
+    from ppm_pin.symbolic.paper import AUXILIARY as AUX
+
+    root = sp.sqrt(S.l**2 - (S.d3 - S.d1) ** 2 / 4)
+    form = _forms.evaluation_form({"odd": root, "even": AUX[S.h2][1] ** 2 * S.mp})
+    assert not form.rational["odd"] and form.exprs["odd"] == root
+    assert form.rational["even"] and form.exprs["even"].free_symbols <= {_forms.c_sym, _forms.z_sym, S.mp, S.l}
+    values = {S.l: 0.07, S.mp: 0.034}
+    for a, b in [(0.06, 0.12), (0.099, 0.1595)]:
+        c = (b - a) / (2 * 0.07)
+        got = float(form.exprs["even"].subs(values).subs({_forms.c_sym: c, _forms.z_sym: 1 / (1 - c * c)}))
+        want = float((AUX[S.h2][1] ** 2 * S.mp).subs(values).subs({S.d1: a, S.d3: b}))
+        assert got == pytest.approx(want, rel=1e-14)

@@ -165,10 +165,18 @@ def _basis():
     }
 
 
-_MASS_BASIS = {m1: ("one",), m3: ("one",), m2: ("one", "rot"), m4: ("one", "rot"), I2: ("rot",),
-               I4: ("rot",), mp: ("one", "plat")}
-_BIAS_BASIS = {m1: (), m3: (), m2: ("rot_c",), m4: ("rot_c",), I2: ("rot_c",), I4: ("rot_c",),
-               mp: ("plat_c",)}
+# Which of the paper's functions each parameter's coefficient may use (sliders: constants only; links:
+# constants and the rotation term; platform: constants and the h1/h2 terms).
+_MASS_BASIS = {
+    m1: ("one",),
+    m3: ("one",),
+    m2: ("one", "rot"),
+    m4: ("one", "rot"),
+    I2: ("rot",),
+    I4: ("rot",),
+    mp: ("one", "plat"),
+}
+_BIAS_BASIS = {m1: (), m3: (), m2: ("rot_c",), m4: ("rot_c",), I2: ("rot_c",), I4: ("rot_c",), mp: ("plat_c",)}
 _DESCRIPTION = {
     "one": "constant",
     "rot": "link rotation, 1 / (4 l^2 s^2 theta2)",
