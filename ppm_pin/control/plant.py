@@ -23,6 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..errors import ParameterError
+from ..models.interface import ClosedFormModel
 from ..parameters import Parameters
 
 __all__ = ["Plant", "Friction", "StepDisturbance", "scaled_inertia", "rk4_step"]
@@ -124,6 +125,7 @@ class Plant:
         self.friction = friction
         self.disturbance = disturbance
         self.label = label or getattr(model, "name", type(model).__name__)
+        self._closed_form = isinstance(model, ClosedFormModel)
 
     @property
     def params(self) -> Parameters:
@@ -139,8 +141,23 @@ class Plant:
         return total
 
     def acceleration(self, t: float, q: np.ndarray, qd: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """``qdd`` [m/s^2] at ``(n_runs, 2)`` states under actuator forces ``F`` [N]."""
-        return self.model.forward_dynamics(q, qd, self.generalized_force(t, qd, F))
+        """``qdd`` [m/s^2] at ``(n_runs, 2)`` states under actuator forces ``F`` [N].
+
+        A closed-form model is solved here in closed form (2x2 Cramer's rule
+        on its ``M``, ``C``; batched ``numpy.linalg.solve`` costs ~40x the
+        model itself); any other model (the Pinocchio reference) through its
+        own ``forward_dynamics``.
+        """
+        F_total = self.generalized_force(t, qd, F)
+        if not self._closed_form:
+            return self.model.forward_dynamics(q, qd, F_total)
+        M, C = self.model.dynamics(q, qd)
+        r = F_total - C
+        det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
+        qdd = np.empty_like(r)
+        qdd[..., 0] = (M[..., 1, 1] * r[..., 0] - M[..., 0, 1] * r[..., 1]) / det
+        qdd[..., 1] = (M[..., 0, 0] * r[..., 1] - M[..., 1, 0] * r[..., 0]) / det
+        return qdd
 
     @property
     def has_closure(self) -> bool:

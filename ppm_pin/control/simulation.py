@@ -112,6 +112,7 @@ def simulate(
     record_stride: int | None = None,
     continuous: bool = False,
     on_error: str = "raise",
+    record: str = "all",
     progress: Callable[[float], None] | None = None,
 ) -> SimulationResult:
     """Run the closed loop from ``t = 0`` to ``horizon``.
@@ -134,6 +135,10 @@ def simulate(
         continuous: Continuous-time control law with exact state feedback
             (see module docstring); the encoder is then not used. The
             recorded ``force_applied`` is then the force at the last sample.
+        record: ``"all"`` (default) or ``"state"``: with ``"state"`` the
+            control-rate arrays (``q_meas``, ``force``, ``demand``, ``error``,
+            ``error_rate``, ``integral``) and closure gaps are not kept (they
+            are empty), which divides the memory of a large batch by three.
         on_error: ``"raise"`` (default) or ``"truncate"``: when the plant or
             the controller raises a :class:`~ppm_pin.errors.PPMError` (e.g. the
             sliders leave the actuator box), return the record up to the last
@@ -157,6 +162,8 @@ def simulate(
     stride = substeps if record_stride is None else int(record_stride)
     if stride < 1 or substeps % stride:
         raise ParameterError(f"record_stride must divide the {substeps} RK4 steps per period, got {record_stride!r}")
+    if record not in ("all", "state"):
+        raise ParameterError(f"record must be 'all' or 'state', got {record!r}")
     if on_error not in ("raise", "truncate"):
         raise ParameterError(f"on_error must be 'raise' or 'truncate', got {on_error!r}")
     if continuous and not hasattr(controller, "continuous_force"):
@@ -177,9 +184,11 @@ def simulate(
     q_rec = np.empty((n_runs, n_rec, 2))
     qd_rec = np.empty_like(q_rec)
     f_rec = np.zeros_like(q_rec)
-    t_ctl = np.arange(n_periods) * T
-    ctl = {k: np.empty((n_runs, n_periods, 2)) for k in ("q_meas", "force", "demand", "error", "error_rate", "integral")}
-    gaps = np.empty((n_runs, n_periods)) if plant.has_closure else None
+    keep = record == "all"
+    n_ctl = n_periods if keep else 0
+    t_ctl = np.arange(n_ctl) * T
+    ctl = {k: np.empty((n_runs, n_ctl, 2)) for k in ("q_meas", "force", "demand", "error", "error_rate", "integral")}
+    gaps = np.empty((n_runs, n_periods)) if plant.has_closure and keep else None
 
     controller.reset()
     q_rec[:, 0], qd_rec[:, 0] = q, qd
@@ -213,8 +222,9 @@ def simulate(
                     q_meas=q_meas, force=F, demand=step.demand, error=step.error,
                     error_rate=step.error_rate, integral=step.integral,
                 )
-            for name, value in step_vals.items():
-                ctl[name][:, k] = value
+            if keep:
+                for name, value in step_vals.items():
+                    ctl[name][:, k] = value
             if gaps is not None:
                 gaps[:, k] = plant.closure_gap(q)
 
@@ -243,7 +253,7 @@ def simulate(
         n_keep = completed * per_period + 1
         t_rec, q_rec, qd_rec, f_rec = t_rec[:n_keep], q_rec[:, :n_keep], qd_rec[:, :n_keep], f_rec[:, :n_keep]
         t_ctl = t_ctl[:completed]
-        ctl = {k: v[:, :completed] for k, v in ctl.items()}
+        ctl = {k: v[:, : min(completed, v.shape[1])] for k, v in ctl.items()}
         gaps = None if gaps is None else gaps[:, :completed]
 
     q_des, qd_des, _ = trajectory.sample(t_rec)
