@@ -354,7 +354,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
                                                             replace=False)
         print(f"re-simulating runs {sorted(picks.tolist())} on the Pinocchio plant ...", file=sys.stderr)
         result = result.with_validation(validate_runs(approval, result, sorted(picks.tolist())))
-    paths = write_montecarlo_report(result, args.output_dir)
+    paths = write_montecarlo_report(result, args.output_dir, include_runs=not args.no_per_run_json)
     print(montecarlo_markdown(result, figure=None))
     for path in paths.values():
         print(f"wrote {path}")
@@ -454,6 +454,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--validate-runs", type=int, default=3,
                    help="runs re-simulated on the Pinocchio plant for comparison (default 3)")
     p.add_argument("--output-dir", "-o", default="montecarlo", help="output folder (default ./montecarlo)")
+    p.add_argument("--no-per-run-json", action="store_true", help="leave the per-run arrays out of the JSON")
     p.set_defaults(handler=_montecarlo)
 
     p = sub.add_parser(

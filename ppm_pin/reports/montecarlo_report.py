@@ -174,13 +174,16 @@ def montecarlo_markdown(result: MonteCarloResult, figure: str | None = "montecar
     return "\n".join(lines) + "\n"
 
 
-def write_montecarlo_report(result: MonteCarloResult, folder) -> dict[str, Path]:
-    """Write ``montecarlo.png``, ``montecarlo.json`` and ``montecarlo.md`` into ``folder``."""
+def write_montecarlo_report(result: MonteCarloResult, folder, include_runs: bool = True) -> dict[str, Path]:
+    """Write ``montecarlo.png``, ``montecarlo.json`` and ``montecarlo.md`` into ``folder``.
+
+    ``include_runs=False`` leaves the per-run arrays out of the JSON (about 200 bytes per run).
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     png = montecarlo_figure(result, folder / "montecarlo.png")
     js = folder / "montecarlo.json"
-    js.write_text(json.dumps(montecarlo_dict(result), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    js.write_text(json.dumps(montecarlo_dict(result, include_runs), indent=1, allow_nan=False) + "\n", encoding="utf-8")
     md = folder / "montecarlo.md"
     md.write_text("# Monte-Carlo robustness study\n\n" + montecarlo_markdown(result), encoding="utf-8")
     return {"figure": png, "json": js, "markdown": md}
