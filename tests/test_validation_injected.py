@@ -3,11 +3,13 @@ of them and nothing else; a correct model gets no findings; conventions are conv
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 import sympy as sp
 
 from ppm_pin.errors import UnvalidatedModelError
-from ppm_pin.symbolic.symbols import I2, I4, d1dot, d3dot, l, m2, m3, m4, r2, r4, theta2
+from ppm_pin.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m2, m3, m4, r2, r4, theta2
 from ppm_pin.validation import approve, validate
 
 from .validation_models import (
@@ -129,3 +131,18 @@ def test_black_box_model_gets_the_shape_of_its_error_only():
     assert report.failed_entries == ("M11",)
     assert report.corrected is None
     assert report.findings[0].magnitude.max_abs == pytest.approx(0.01, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "definition, kind",
+    [(sp.acos((d3 - d1) / l), "form"), (sp.acos((d3 - d1) / 2), "dimension")],
+    ids=["missing-factor-2", "missing-length"],
+)
+def test_wrong_auxiliary_definition_is_named_not_its_terms(definition, kind):
+    base = correct_terms()
+    wrong = dataclasses.replace(base, auxiliary={theta2: definition}, auxiliary_equations={theta2: "theta"})
+    report = validate(term_model(wrong), n_states=N_STATES)
+    (finding,) = report.findings
+    assert finding.kind == kind and finding.equation == "theta" and finding.entry is None
+    assert finding.correction == f"theta2 = {sp.sstr(base.auxiliary[theta2])}"
+    assert finding.verified and report.corrected.verified

@@ -240,6 +240,8 @@ class _Diagnosis:
         wrong_units = self._dimension_problems(terms, library) if terms is not None else {}
         edits: list[Edit] = []
         if terms is not None and failing:
+            aux_findings, terms = self._check_auxiliaries(terms, library, wrong_units)
+            findings += aux_findings
             fit = build_fit_set(
                 self.params,
                 self.n_parameter_sets if (self.reference is None or self.reference_factory) else 0,
@@ -256,19 +258,57 @@ class _Diagnosis:
                     edits += att.edits
                 else:
                     findings.append(self._unexplained(e, att))
-            if edits and all(a.explained for a in attributions.values()):
+            if (edits or aux_findings) and all(a.explained for a in attributions.values()):
                 corrected = self._corrected(terms, edits, library, fit)
+                findings = [dataclasses.replace(f, verified=corrected.verified) if f in aux_findings else f
+                            for f in findings]
             findings += [self._edit_finding(ed, attributions, terms, library, wrong_units, corrected) for ed in edits]
         elif failing:
             for e in failing:
                 findings.append(self._black_box(e, library))
         # Dimension problems the data did not already account for.
         edited = {(ed.entry, ed.term.index) for ed in edits if ed.term is not None}
+        aux_found = {f.details.get("symbol") for f in findings if f.details.get("symbol")}
         for (entry, index), (t, text) in wrong_units.items():
-            if (entry, index) not in edited:
-                findings.append(Finding("dimension", entry, t.equation if t else None, t.text if t else None,
-                                        None if t is None else t.index, text))
+            if entry.startswith("aux:"):
+                sym = entry[4:]
+                if sym not in aux_found:
+                    label = next((v for k, v in terms.auxiliary_equations.items() if str(k) == sym), None)
+                    expr = next(v for k, v in terms.auxiliary.items() if str(k) == sym)
+                    findings.append(Finding("dimension", None, label, f"{sym} = {sp.sstr(expr)}", None, text,
+                                            details={"symbol": sym}))
+            elif (entry, index) not in edited:
+                findings.append(Finding("dimension", entry, t.equation, t.text, t.index, text))
         return findings, corrected, attributions, notes
+
+    def _check_auxiliaries(self, terms: TermSet, library: AttributionLibrary, wrong_units: dict):
+        """Auxiliary definitions that differ from the library's: findings, and the terms with them fixed."""
+        findings = []
+        fixed = dict(terms.auxiliary)
+        s = self.sample
+        trusted = TermSet(terms.terms, dict(library.auxiliary), {}, terms.state_symbols, "library")
+        for sym, expr in terms.auxiliary.items():
+            if sym not in library.auxiliary or sp.simplify(expr - library.auxiliary[sym]) == 0:
+                continue
+            mine = terms.evaluate([sym], s.q, s.qd, self.params)[:, 0]
+            theirs = trusted.evaluate([sym], s.q, s.qd, self.params)[:, 0]
+            scale = float(np.sqrt(np.mean(theirs**2))) or 1.0
+            diff = float(np.max(np.abs(mine - theirs))) / scale
+            if np.isfinite(diff) and diff <= TERMS_SUM_TOL:
+                continue
+            fixed[sym] = library.auxiliary[sym]
+            label = terms.auxiliary_equations.get(sym)
+            units = wrong_units.get((f"aux:{sym}", -1))
+            text = (f"the definition {sym} = {sp.sstr(expr)} differs from the library's "
+                    f"{sym} = {sp.sstr(library.auxiliary[sym])} by up to {diff:.3e} of its RMS over the sample"
+                    + (f"; {units[1]}" if units else "")
+                    + ". Terms are attributed with the library's definition.")
+            findings.append(Finding("dimension" if units else "form", None, label, f"{sym} = {sp.sstr(expr)}", None,
+                                    text, correction=f"{sym} = {sp.sstr(library.auxiliary[sym])}",
+                                    details={"symbol": str(sym), "max_rel_difference": diff}))
+        if not findings:
+            return [], terms
+        return findings, dataclasses.replace(terms, auxiliary=fixed)
 
     # -- pieces -----------------------------------------------------------------------------------
     def _terms_sum_to_model(self, terms: TermSet, notes: list[str]) -> bool:
