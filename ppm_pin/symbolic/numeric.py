@@ -34,6 +34,7 @@ from .symbols import d1, d1dot, d3, d3dot, substitute_parameters
 __all__ = ["SymbolicModel", "PaperModel", "DerivedModel", "paper_model", "derived_model", "model_entries"]
 
 _BIAS = ("C1", "C2")
+_PLAIN = (float, int)  # element types the single-state path accepts (bool and numpy scalars fall back)
 _BLOCK = 8192  # states per block: temporaries stay in cache (16 ns vs 32 ns per state whole-array, measured)
 
 
@@ -147,8 +148,9 @@ class SymbolicModel(ClosedFormModel):
     def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
         super().__init__(params, check_range)
         self._k = _kernels(self.kind, self.params)
-        self._lo = np.array(self.params.actuator_lower) - RANGE_TOLERANCE
-        self._hi = np.array(self.params.actuator_upper) + RANGE_TOLERANCE
+        # Python floats: compared with Python floats on the single-state path (numpy scalars are slower).
+        self._lo = tuple(x - RANGE_TOLERANCE for x in self.params.actuator_lower)
+        self._hi = tuple(x + RANGE_TOLERANCE for x in self.params.actuator_upper)
 
     # ClosedFormModel kernels
     def _mass_matrix_kernel(self, d1, d3):
@@ -231,24 +233,27 @@ class SymbolicModel(ClosedFormModel):
         """
         out = []
         for v in vectors:
-            if isinstance(v, np.ndarray):
-                if v.shape != (2,) or v.dtype.kind not in "fi":
+            if type(v) is np.ndarray:
+                if v.shape != (2,):
                     return None
                 a, b = v.tolist()
-            elif isinstance(v, (list, tuple)) and len(v) == 2 and all(type(x) in (float, int) for x in v):
+            elif type(v) in (list, tuple) and len(v) == 2:
                 a, b = v
             else:
                 return None
-            out += [float(a), float(b)]
+            if not (type(a) in _PLAIN and type(b) in _PLAIN):
+                return None
+            out += (float(a), float(b))
         d1, d3 = out[0], out[1]
         if self.check_range:
             lo, hi = self._lo, self._hi
-            if not (lo[0] <= d1 <= hi[0] and lo[1] <= d3 <= hi[1]):
+            if not (lo[0] <= d1 <= hi[0] and lo[1] <= d3 <= hi[1]):  # also False for NaN
                 return None
-        elif not 0.0 < d3 - d1 < 2.0 * self.params.l:  # also False for NaN
+        elif not 0.0 < d3 - d1 < 2.0 * self.params.l:
             return None
-        if not all(math.isfinite(x) for x in out[2:]):
-            return None
+        for x in out[2:]:
+            if x - x != 0.0:  # NaN or infinite
+                return None
         return out
 
     def mass_matrix(self, q) -> np.ndarray:
