@@ -40,6 +40,7 @@ EXPECTED_ROWS = {
     "harness_warm",
     "simulation_pinocchio",
     "simulation_closed_form",
+    "simulation_direct_prototype",
     "mujoco_default",
     "mujoco_stiffest",
 }
@@ -74,7 +75,7 @@ def test_ratios_are_against_the_anchor(tiny_result):
 
 
 def test_simulation_rows_report_real_time_factor(tiny_result):
-    for key in ("simulation_pinocchio", "simulation_closed_form"):
+    for key in ("simulation_pinocchio", "simulation_closed_form", "simulation_direct_prototype"):
         row = tiny_result.row(key)
         assert row.extra["simulated_s"] == pytest.approx(BenchConfig.tiny().horizon)
         assert row.extra["real_time_factor"] == pytest.approx(row.extra["simulated_s"] / (row.timing.median_ns * 1e-9))

@@ -505,6 +505,57 @@ def _harness(ctx: BenchContext, cold: bool) -> Prepared:
     return Prepared(run, 1, n, check, {"n_states": n})
 
 
+class DirectConstraintDynamics:
+    """Prototype plant (benchmark only): ``pin.constraintDynamics`` on the reference model's Pinocchio
+    model with the full state assembled in closed form from eq. (1)'s geometry instead of by Newton.
+
+    It measures what the Pinocchio plant could cost if the reference model assembled this
+    mechanism analytically (a proposal for :mod:`ppm_pin.models.closed_chain`, not library API):
+    ``theta2 = acos((d3 - d1)/2l)``, hinge4 = pi - theta2, apex ``((d1 + d3)/2, l sin theta2)``
+    and their exact rates. Checked against ``ReferenceModel.forward_dynamics`` before use.
+    """
+
+    name = "pinocchio constraintDynamics, closed-form assembly (prototype)"
+
+    def __init__(self, reference) -> None:
+        import pinocchio as pin
+
+        self._pin = pin
+        self.reference = reference
+        self.params = reference.params
+        m = reference.model
+        self._idx = [m.joints[m.getJointId(n)].idx_q for n in
+                     ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")]
+        self._vdx = [m.joints[m.getJointId(n)].idx_v for n in
+                     ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")]
+        self._act = reference._act_v
+        self._q = np.zeros(m.nq)
+        self._v = np.zeros(m.nv)
+        self._tau = np.zeros(m.nv)
+
+    def _one(self, d1, d3, v1, v3, f1, f3):
+        l = self.params.l
+        theta = math.acos(0.5 * (d3 - d1) / l)
+        s, c = math.sin(theta), math.cos(theta)
+        w = -(v3 - v1) / (2.0 * l * s)
+        q, v, tau = self._q, self._v, self._tau
+        i, j = self._idx, self._vdx
+        q[i[0]], q[i[1]], q[i[2]], q[i[3]], q[i[4]], q[i[5]] = d1, theta, d3, math.pi - theta, 0.5 * (d1 + d3), l * s
+        v[j[0]], v[j[1]], v[j[2]], v[j[3]], v[j[4]], v[j[5]] = v1, w, v3, -w, 0.5 * (v1 + v3), l * c * w
+        tau[self._act[0]], tau[self._act[1]] = f1, f3
+        ref = self.reference
+        ddq = self._pin.constraintDynamics(ref.model, ref.data, q, v, tau, ref.constraint_models,
+                                           ref.constraint_datas, ref._prox)
+        return ddq[self._act[0]], ddq[self._act[1]]
+
+    def forward_dynamics(self, q, qd, F) -> np.ndarray:
+        q, qd, F = (np.asarray(a, dtype=float).reshape(-1, 2) for a in (q, qd, F))
+        out = np.empty(q.shape)
+        for k in range(q.shape[0]):
+            out[k] = self._one(q[k, 0], q[k, 1], qd[k, 0], qd[k, 1], F[k, 0], F[k, 1])
+        return out
+
+
 # --------------------------------------------------------------------------- simulations
 def _paper_simulation(ctx: BenchContext, plant_kind: str):
     """(runner, result) of the paper protocol with the Pinocchio or the closed-form plant."""
@@ -513,7 +564,11 @@ def _paper_simulation(ctx: BenchContext, plant_kind: str):
 
     trajectory = paper_move(ctx.params)
     controller = ComputedTorqueController(ctx.approval())
-    plant_model = ctx.reference if plant_kind == "pinocchio" else ctx.derived()
+    plant_model = {
+        "pinocchio": lambda: ctx.reference,
+        "closed_form": ctx.derived,
+        "direct": lambda: DirectConstraintDynamics(ctx.reference),
+    }[plant_kind]()
     plant = Plant(plant_model)
     horizon = ctx.config.horizon
 
@@ -544,6 +599,20 @@ def _simulation_closed_form(ctx: BenchContext) -> Prepared:
     _, truth = _paper_simulation(ctx, "pinocchio")
     err = float(np.max(np.abs(result.q - truth.q)))
     check = Check("max |q - q_pinocchio_plant| over the run [m]", err, PLANT_AGREEMENT_ATOL)
+    extra = {"simulated_s": float(result.t[-1]), "plant_rate_hz": result.plant_rate,
+             "control_rate_hz": result.control_rate}
+    return Prepared(run, 1, _stage_evaluations(result), check, extra)
+
+
+def _simulation_direct(ctx: BenchContext) -> Prepared:
+    s = ctx.states
+    proto = DirectConstraintDynamics(ctx.reference)
+    err_fd = _rel(proto.forward_dynamics(s.q, s.qd, s.F), ctx.qdd_ref)
+    run, result = _paper_simulation(ctx, "direct")
+    _, truth = _paper_simulation(ctx, "pinocchio")
+    err = max(float(np.max(np.abs(result.q - truth.q))), err_fd * PLANT_AGREEMENT_ATOL / REFERENCE_RTOL)
+    check = Check(f"max |q - q_pinocchio_plant| over the run [m]; forward dynamics vs the reduced route "
+                  f"(relative, scaled {REFERENCE_RTOL:g} -> {PLANT_AGREEMENT_ATOL:g})", err, PLANT_AGREEMENT_ATOL)
     extra = {"simulated_s": float(result.t[-1]), "plant_rate_hz": result.plant_rate,
              "control_rate_hz": result.control_rate}
     return Prepared(run, 1, _stage_evaluations(result), check, extra)
@@ -620,6 +689,8 @@ def default_cases() -> list[Case]:
              heavy=True, target=Target(1e9, "< 1 s wall (0.2 s at 20 kHz)")),
         Case("simulation_closed_form", "paper protocol closed loop, closed-form plant", "run",
              _simulation_closed_form, heavy=True),
+        Case("simulation_direct_prototype", "paper protocol closed loop, Pinocchio constraintDynamics plant "
+             "with closed-form assembly (prototype)", "run", _simulation_direct, heavy=True),
         Case("mujoco_default", "MuJoCo mj_forward, default solref/solimp", "call",
              lambda ctx: _mujoco(ctx, stiffest=False)),
         Case("mujoco_stiffest", "MuJoCo mj_forward, stiffest solref/solimp", "call",
