@@ -4,7 +4,9 @@ Checks first (derived model vs ``ReferenceModel`` to 1e-10 relative, fast path
 vs vectorised path), then times:
 
 - vectorised ``dynamics(q, qd)`` (M and C, input checks included) of the derived
-  and the printed models over ``n`` states, and the bare generated numpy kernel;
+  and the printed models over ``n`` states, and the bare generated numpy kernel on
+  whole arrays (no blocks; its time swings 8-25 ns with the allocator's state, one
+  reason ``dynamics`` works in cache-sized blocks);
 - the unchecked single-state ``fast_dynamics`` (``math`` module);
 - the generated C (batched) when a C compiler is present;
 - ``ReferenceModel.dynamics`` per state over a smaller batch.
@@ -96,12 +98,14 @@ def run(n: int = 100_000, repeat: int = 7, n_reference: int = 200, seed: int = 0
 
     results: dict = {"n": n, "agreement_with_pinocchio": {"M_rel": err_M, "C_rel": err_C}}
     per_state = {}
+    d1, d3, d1d, d3d = (np.ascontiguousarray(x) for x in (q[:, 0], q[:, 1], qd[:, 0], qd[:, 1]))
+    for model in (derived, paper):  # discarded round: whichever whole-array kernel runs first pays
+        _best(lambda k=model._k.both: k(d1, d3, d1d, d3d), 2, 10)  # ~2x for the allocator's warm-up
     for model in (derived, paper):
         per_state[f"{model.name} dynamics (checked, vectorised)"] = (
             _best(lambda m=model: m.dynamics(q, qd), repeat, 10) / n
         )
         k = model._k.both
-        d1, d3, d1d, d3d = (np.ascontiguousarray(x) for x in (q[:, 0], q[:, 1], qd[:, 0], qd[:, 1]))
         per_state[f"{model.name} bare numpy kernel (whole arrays)"] = (
             _best(lambda k=k: k(d1, d3, d1d, d3d), repeat, 10) / n
         )
