@@ -219,14 +219,23 @@ def _findings_lines(facts: dict) -> list[str]:
             "at wn = 50 Hz. The paper's settling times are not explained by the dynamics model; they need effects "
             "of the real stage (see the non-ideality study) or softer gains."
         )
+    by_model: dict[str, list[dict]] = {}
     for d in facts.get("degradation_vs_first_model", []):
-        if "failure" in d:
-            lines.append(f"- **{d['model']}** at wn = {d['wn_hz']:g} Hz cannot run the move: {d['failure'].split(': q_a')[0]}.")
-        else:
-            lines.append(
-                f"- **{d['model']}** at wn = {d['wn_hz']:g} Hz: tracking error x{d['tracking_error_ratio']:.3g}, settling "
-                f"{_ms(d['settling_time'])} (validated model: {_ms(d['reference_settling_time'])})."
-            )
+        by_model.setdefault(d["model"], []).append(d)
+    for model, rows in by_model.items():
+        failed = [d for d in rows if "failure" in d]
+        ran = [d for d in rows if "failure" not in d]
+        if failed:
+            when = ", ".join(f"{d['failure'].split(':')[0].replace('stopped at ', '')} at wn = {d['wn_hz']:g} Hz"
+                             for d in failed)
+            lines.append(f"- **{model}** cannot run the move: the sliders leave the actuator box ({when}).")
+        if ran and all(abs(d["tracking_error_ratio"] - 1.0) < 1e-3 for d in ran):
+            lines.append(f"- **{model}** tracks exactly as {facts['protocol_model']} (within 0.1 %) at every wn.")
+        elif ran:
+            parts = "; ".join(
+                f"wn = {d['wn_hz']:g} Hz: tracking error x{d['tracking_error_ratio']:.3g}, settling {_ms(d['settling_time'])} "
+                f"(validated: {_ms(d['reference_settling_time'])})" for d in ran)
+            lines.append(f"- **{model}** against {facts['protocol_model']}: {parts}.")
     for wn, d in facts.get("dominant_effect_by_wn_hz", {}).items():
         lines.append(
             f"- **Dominant non-ideality at wn = {wn} Hz: {d['effect']}** (settling {_ms(d['settling_time'])}, "
@@ -480,7 +489,10 @@ def write_experiment_report(
             else:
                 cells.append(f"{_fmt(v['settling_time'], _MS, 1)} / {_fmt(v['accuracy'], _UM, 3)}")
         md.append(f"| {e} | {desc.get(e, '')} | " + " | ".join(cells) + " |")
-    md.append("")
+    md += ["", "Friction is modelled as Coulomb + viscous with a tanh regularisation at 0.1 mm/s. After the "
+           "move the sliders creep at 0.01-0.2 mm/s, the regularised band, so the friction rows at soft gains "
+           "depend on that choice (true stiction would make them worse, a smoother model better). "
+           "The preset magnitudes are assumptions (the paper reports none).", ""]
     for wn, d in facts["dominant_effect_by_wn_hz"].items():
         md.append(f"- at wn = {wn} Hz the dominant effect is **{d['effect']}** (settling {_ms(d['settling_time'])}, "
                   f"accuracy {_fmt(d['accuracy'], _UM, 3)} um)")
