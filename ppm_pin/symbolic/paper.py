@@ -200,8 +200,8 @@ AUXILIARY: dict[sp.Symbol, tuple[str, sp.Expr]] = {
 """Auxiliary quantities as printed: symbol -> (equation label, expression in d1, d3, d1dot, d3dot, l).
 
 ``theta2 = theta4 = acos((d3 - d1) / 2l)`` is the unnumbered equation after (5), printed
-``cos^{-1}((d_3 - d_1)/2l)`` and read as ``(d3 - d1) / (2 l)`` (half the slider span over the
-link length, the only reading with ``|argument| <= 1`` on the actuator box);
+``cos^{-1}((d_3 - d_1)/2l)`` and read as ``(d3 - d1) / (2 l)``: half the slider span over the
+link length, as the geometry of Fig. 1 and eq. (1) require;
 ``h1`` is eq. (13) and ``h2`` eq. (14).
 """
 
