@@ -7,7 +7,7 @@ import pytest
 import sympy as sp
 
 from ppm_pin.errors import ParameterError
-from ppm_pin.symbolic.symbols import SYMBOL_DIMENSIONS, I2, d1dot, l, m2, mp, r2, theta2
+from ppm_pin.symbolic.symbols import I2, SYMBOL_DIMENSIONS, d1dot, l, m2, mp, r2, theta2
 from ppm_pin.validation import SampleSpec, sample_states
 from ppm_pin.validation.conventions import RowConvention, detect_convention
 from ppm_pin.validation.dimensions import FORCE, MASS, DimensionIssue, dimension_of, format_dimension
@@ -35,8 +35,15 @@ def test_sample_covers_the_box_with_grid_first(params):
 
 
 @pytest.mark.parametrize(
-    "kwargs", [{"n_states": 0}, {"n_states": 10, "grid": 4}, {"qd_max": -1.0}, {"qdd_max": float("nan")},
-               {"grid": -1}, {"n_states": 2.5}],
+    "kwargs",
+    [
+        {"n_states": 0},
+        {"n_states": 10, "grid": 4},
+        {"qd_max": -1.0},
+        {"qdd_max": float("nan")},
+        {"grid": -1},
+        {"n_states": 2.5},
+    ],
 )
 def test_bad_sample_specs_raise(kwargs):
     with pytest.raises(ParameterError):

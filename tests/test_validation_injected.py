@@ -50,11 +50,14 @@ def test_correct_model_passes_with_no_findings():
 
 def test_three_injected_errors_are_found_and_nothing_else():
     base = correct_terms()
-    wrong = inject(base, {
-        ("M12", 0): -(m2 * r2 + m4 * r4) / (2 * l),  # sign flip
-        ("C1", 0): -_K * _C * (d3dot - d1dot) ** 2 / (4 * l**3 * _S**4),  # missing factor 1/2 (8 -> 4)
-        ("M22", 2): -m4 * r4**2 / l,  # dimensionally wrong (kg m)
-    })
+    wrong = inject(
+        base,
+        {
+            ("M12", 0): -(m2 * r2 + m4 * r4) / (2 * l),  # sign flip
+            ("C1", 0): -_K * _C * (d3dot - d1dot) ** 2 / (4 * l**3 * _S**4),  # missing factor 1/2 (8 -> 4)
+            ("M22", 2): -m4 * r4**2 / l,  # dimensionally wrong (kg m)
+        },
+    )
     model = term_model(wrong)
     report = validate(model, n_states=N_STATES)
     assert not report.passed

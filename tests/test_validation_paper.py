@@ -1,4 +1,4 @@
-"""The harness on the paper's printed eqs. (8)-(14): every discrepancy named, none claimed where they agree."""
+"""The harness on the paper's printed eqs. (8)-(14): every discrepancy named, none where they agree."""
 
 from __future__ import annotations
 

@@ -34,8 +34,10 @@ AUXILIARY = {theta2: ("theta", sp.acos((d3 - d1) / (2 * l)))}
 
 def correct_terms() -> TermSet:
     """The correct model as terms (equation labels ``A1``..``A6``)."""
-    terms = {e: [ModelTerm(e, _EQUATIONS[e], i, x, "hand-written") for i, x in enumerate(xs)]
-             for e, xs in _TERMS.items()}
+    terms = {
+        e: [ModelTerm(e, _EQUATIONS[e], i, x, "hand-written") for i, x in enumerate(xs)]
+        for e, xs in _TERMS.items()
+    }
     return TermSet.from_terms(terms, AUXILIARY, name="hand-written")
 
 
@@ -51,16 +53,22 @@ def inject(terms: TermSet, changes: dict[tuple[str, int], sp.Expr], name: str = 
 def negate_row(terms: TermSet, row: int) -> TermSet:
     """The same model with row ``row`` (0 or 1) of eq. (3) multiplied by -1 (force along -X)."""
     entries = (("M11", "M12", "C1"), ("M21", "M22", "C2"))[row]
-    new = {e: [ModelTerm(t.entry, t.equation, t.index, -t.expr, t.description) for t in ts] if e in entries
-           else list(ts) for e, ts in terms.terms.items()}
+    new = {
+        e: [ModelTerm(t.entry, t.equation, t.index, -t.expr, t.description) for t in ts]
+        if e in entries
+        else list(ts)
+        for e, ts in terms.terms.items()
+    }
     return terms.replace_terms(new, name=f"row {row + 1} negated")
 
 
 def swap_rows(terms: TermSet) -> TermSet:
     """The same model with the two rows of eq. (3) swapped."""
     swap = {"M11": "M21", "M12": "M22", "M21": "M11", "M22": "M12", "C1": "C2", "C2": "C1"}
-    new = {e: [ModelTerm(e, t.equation, t.index, t.expr, t.description) for t in terms.terms[swap[e]]]
-           for e in terms.terms}
+    new = {
+        e: [ModelTerm(e, t.equation, t.index, t.expr, t.description) for t in terms.terms[swap[e]]]
+        for e in terms.terms
+    }
     return terms.replace_terms(new, name="rows swapped")
 
 

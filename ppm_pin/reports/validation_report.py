@@ -22,7 +22,14 @@ import numpy as np
 
 from ..validation.statistics import ENTRIES, solve_accelerations, with_entries
 
-__all__ = ["format_table", "format_findings", "write_validation_report", "write_json", "write_markdown", "slug"]
+__all__ = [
+    "format_table",
+    "format_findings",
+    "write_validation_report",
+    "write_json",
+    "write_markdown",
+    "slug",
+]
 
 _ERROR_FLOOR = 1e-18  # |error| drawn at this value where it is exactly zero (log scale)
 
@@ -38,14 +45,33 @@ def _row(cells, widths):
 
 def format_table(report) -> str:
     """The per-entry table and verdict as plain text for a terminal."""
-    head = ("entry", "unit", "scale", "max |err|", "RMS err", "max rel", "RMS rel", "worst d1, d3 [mm]", "pass")
+    head = (
+        "entry",
+        "unit",
+        "scale",
+        "max |err|",
+        "RMS err",
+        "max rel",
+        "RMS rel",
+        "worst d1, d3 [mm]",
+        "pass",
+    )
     rows = []
     for e in ENTRIES:
         s = report.entries[e]
-        rows.append((
-            e, s.unit, f"{s.scale:.4g}", f"{s.max_abs:.3e}", f"{s.rms_abs:.3e}", f"{s.max_rel:.3e}",
-            f"{s.rms_rel:.3e}", f"{s.worst_q[0] * 1e3:.2f}, {s.worst_q[1] * 1e3:.2f}", "yes" if s.passed else "NO",
-        ))
+        rows.append(
+            (
+                e,
+                s.unit,
+                f"{s.scale:.4g}",
+                f"{s.max_abs:.3e}",
+                f"{s.rms_abs:.3e}",
+                f"{s.max_rel:.3e}",
+                f"{s.rms_rel:.3e}",
+                f"{s.worst_q[0] * 1e3:.2f}, {s.worst_q[1] * 1e3:.2f}",
+                "yes" if s.passed else "NO",
+            )
+        )
     widths = [max(len(str(r[i])) for r in rows + [head]) for i in range(len(head))]
     lines = [
         f"validation of {report.model_name!r} against {report.reference_name} "
@@ -58,15 +84,21 @@ def format_table(report) -> str:
     m = report.motion
     lines.append(
         f"accelerations under the reference forces (|qdd| <= {report.spec.qdd_max} m/s^2): max error "
-        f"{m.qdd_max_abs:.3e} m/s^2 ({m.qdd_max_rel:.2e} rel); computed-torque force error max {m.force_max_abs:.3e} N"
+        f"{m.qdd_max_abs:.3e} m/s^2 ({m.qdd_max_rel:.2e} rel); computed-torque force error max "
+        f"{m.force_max_abs:.3e} N"
     )
     if not report.convention.is_identity:
         r = report.raw_motion
-        lines.append(f"convention: {report.convention.label()}; errors above are after undoing it "
-                     f"(as given: force error max {r.force_max_abs:.3e} N, acceleration error {r.qdd_max_abs:.3e} m/s^2)")
-    lines.append(f"verdict: {'PASSED' if report.passed else 'FAILED'}"
-                 f" (reference {report.timing.get('reference', float('nan')):.2f} s, total "
-                 f"{report.timing.get('total', float('nan')):.2f} s)")
+        lines.append(
+            f"convention: {report.convention.label()}; errors above are after undoing it "
+            f"(as given: force error max {r.force_max_abs:.3e} N, "
+            f"acceleration error {r.qdd_max_abs:.3e} m/s^2)"
+        )
+    lines.append(
+        f"verdict: {'PASSED' if report.passed else 'FAILED'}"
+        f" (reference {report.timing.get('reference', float('nan')):.2f} s, total "
+        f"{report.timing.get('total', float('nan')):.2f} s)"
+    )
     return "\n".join(lines)
 
 
@@ -77,13 +109,17 @@ def format_findings(report) -> str:
         lines.append(f"{i}. {f.summary()}")
         if f.magnitude is not None:
             mg = f.magnitude
-            lines.append(f"   magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} of scale); "
-                         f"accelerations {mg.qdd_max_abs:.3e} m/s^2, force {mg.force_max_abs:.3e} N")
+            lines.append(
+                f"   magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} of scale); "
+                f"accelerations {mg.qdd_max_abs:.3e} m/s^2, force {mg.force_max_abs:.3e} N"
+            )
     if report.corrected is not None:
         c = report.corrected
-        lines.append(f"corrected model {'VERIFIED' if c.verified else 'NOT verified'}: max rel error "
-                     f"{c.max_rel_error:.2e} (Table I), {c.max_rel_error_perturbed:.2e} (perturbed parameters), "
-                     f"tolerance {c.tolerance:.0e}")
+        lines.append(
+            f"corrected model {'VERIFIED' if c.verified else 'NOT verified'}: max rel error "
+            f"{c.max_rel_error:.2e} (Table I), {c.max_rel_error_perturbed:.2e} (perturbed parameters), "
+            f"tolerance {c.tolerance:.0e}"
+        )
     for n in report.notes:
         lines.append(f"note: {n}")
     return "\n".join(lines)
@@ -103,7 +139,7 @@ def _grid(report, values: np.ndarray) -> np.ndarray:
 
 
 def _log_norm(err: np.ndarray):
-    """Log colour scale spanning at most 6 decades below the largest error (a constant error stays one colour)."""
+    """Log colour scale, at most 6 decades below the largest error (a constant error stays one colour)."""
     from matplotlib.colors import LogNorm
 
     finite = err[np.isfinite(err)]
@@ -128,15 +164,23 @@ def _plot_errors(report, path: Path) -> Path | None:
     for ax, e in zip(axes.ravel(), ENTRIES):
         err = _grid(report, np.abs(report.candidate_values[e] - report.reference_values[e]))
         unit = report.entries[e].unit
-        im = ax.imshow(np.maximum(err, _ERROR_FLOOR), origin="lower", extent=extent, aspect="equal",
-                       cmap="magma", norm=_log_norm(err))
+        im = ax.imshow(
+            np.maximum(err, _ERROR_FLOOR),
+            origin="lower",
+            extent=extent,
+            aspect="equal",
+            cmap="magma",
+            norm=_log_norm(err),
+        )
         ax.set_title(f"{e}: max {report.entries[e].max_abs:.2e} {unit}")
         ax.set_xlabel("d3 [mm]")
         ax.set_ylabel("d1 [mm]")
         fig.colorbar(im, ax=ax, label=f"|error| [{unit}]")
     qd = report.spec.grid_velocity
-    fig.suptitle(f"{report.model_name} vs {report.reference_name}: |error| over the actuator box "
-                 f"(grid velocity qd = [{qd[0]}, {qd[1]}] m/s)")
+    fig.suptitle(
+        f"{report.model_name} vs {report.reference_name}: |error| over the actuator box "
+        f"(grid velocity qd = [{qd[0]}, {qd[1]}] m/s)"
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -158,8 +202,14 @@ def _plot_accelerations(report, path: Path) -> Path | None:
     extent = [s.grid_d3[0] * 1e3, s.grid_d3[-1] * 1e3, s.grid_d1[0] * 1e3, s.grid_d1[-1] * 1e3]
     fig, ax = plt.subplots(figsize=(6, 4.8), constrained_layout=True)
     err = _grid(report, err)
-    im = ax.imshow(np.maximum(err, _ERROR_FLOOR), origin="lower", extent=extent, aspect="equal",
-                   cmap="viridis", norm=_log_norm(err))
+    im = ax.imshow(
+        np.maximum(err, _ERROR_FLOOR),
+        origin="lower",
+        extent=extent,
+        aspect="equal",
+        cmap="viridis",
+        norm=_log_norm(err),
+    )
     ax.set_xlabel("d3 [mm]")
     ax.set_ylabel("d1 [mm]")
     ax.set_title(f"{report.model_name}: acceleration error under the reference forces")
@@ -181,41 +231,46 @@ def write_markdown(report, out_dir, approval: Any = None, plots: dict | None = N
     path = out / f"validation_{name}.md"
     lines = [f"# Validation of `{report.model_name}`", ""]
     if approval is not None and getattr(approval, "overridden", False):
-        lines += [f"> **OVERRIDE**: this model drives the controller without passing validation: "
-                  f"{approval.reason}", ""]
+        lines += [
+            f"> **OVERRIDE**: this model drives the controller without passing validation: {approval.reason}",
+            "",
+        ]
     verdict = "PASSED" if report.passed else "FAILED"
+    spec, g = report.spec, report.spec.grid_side
     lines += [
         f"**{verdict}** against `{report.reference_name}` over {len(report.sample)} states "
-        f"({report.sample.n_grid} on a {report.spec.grid_side} x {report.spec.grid_side} grid of the actuator box at "
-        f"qd = {list(report.spec.grid_velocity)} m/s, the rest random with |qd_i| <= {report.spec.qd_max} m/s; seed "
-        f"{report.spec.seed}). Tolerance: {report.tolerance:.1e} of each entry's scale (the RMS of the reference "
-        "entry over the sample).",
+        f"({report.sample.n_grid} on a {g} x {g} grid of the actuator box at qd = {list(spec.grid_velocity)} "
+        f"m/s, the rest random with |qd_i| <= {spec.qd_max} m/s; seed {spec.seed}). Tolerance: "
+        f"{report.tolerance:.1e} of each entry's scale (the RMS of the reference entry over the sample).",
         "",
-        "| entry | unit | scale | max abs error | RMS abs error | max rel | RMS rel | worst state d1, d3 [mm] | "
-        "worst qd [m/s] | pass |",
+        "| entry | unit | scale | max abs error | RMS abs error | max rel | RMS rel "
+        "| worst state d1, d3 [mm] | worst qd [m/s] | pass |",
         "| --- | --- | ---: | ---: | ---: | ---: | ---: | --- | --- | --- |",
     ]
     for e in ENTRIES:
         s = report.entries[e]
+        (q1, q3), (v1, v3) = s.worst_q, s.worst_qd
+        worst = f"{q1 * 1e3:.2f}, {q3 * 1e3:.2f} | {v1:.3f}, {v3:.3f}"
         lines.append(
-            f"| {e} | {s.unit} | {s.scale:.4g} | {s.max_abs:.3e} | {s.rms_abs:.3e} | {s.max_rel:.3e} | {s.rms_rel:.3e} "
-            f"| {s.worst_q[0] * 1e3:.2f}, {s.worst_q[1] * 1e3:.2f} | {s.worst_qd[0]:.3f}, {s.worst_qd[1]:.3f} "
-            f"| {'yes' if s.passed else '**no**'} |"
+            f"| {e} | {s.unit} | {s.scale:.4g} | {s.max_abs:.3e} | {s.rms_abs:.3e} | {s.max_rel:.3e} "
+            f"| {s.rms_rel:.3e} | {worst} | {'yes' if s.passed else '**no**'} |"
         )
     m = report.motion
     lines += [
         "",
-        f"Effect on motion (typical accelerations |qdd_i| <= {report.spec.qdd_max} m/s^2, reference forces applied "
-        f"to the model): acceleration error max {m.qdd_max_abs:.3e} m/s^2 (RMS {m.qdd_rms_abs:.3e}, "
-        f"{m.qdd_max_rel:.2e} of the RMS acceleration); computed-torque force error max {m.force_max_abs:.3e} N "
-        f"(RMS {m.force_rms_abs:.3e}).",
+        f"Effect on motion (typical accelerations |qdd_i| <= {spec.qdd_max} m/s^2, reference forces "
+        f"applied to the model): acceleration error max {m.qdd_max_abs:.3e} m/s^2 (RMS {m.qdd_rms_abs:.3e}, "
+        f"{m.qdd_max_rel:.2e} of the RMS acceleration); computed-torque force error max "
+        f"{m.force_max_abs:.3e} N (RMS {m.force_rms_abs:.3e}).",
         "",
         f"Row convention: {report.convention.label()}.",
         "",
     ]
     if plots:
-        for key, title in (("errors", "Error of each entry over the actuator box"),
-                           ("accel", "Acceleration error over the actuator box")):
+        for key, title in (
+            ("errors", "Error of each entry over the actuator box"),
+            ("accel", "Acceleration error over the actuator box"),
+        ):
             if plots.get(key):
                 lines += [f"![{title}]({Path(plots[key]).name})", ""]
     lines += ["## Findings", ""]
@@ -226,17 +281,22 @@ def write_markdown(report, out_dir, approval: Any = None, plots: dict | None = N
         lines.append(f"   - evidence: {_md_escape(f.evidence)}")
         if f.magnitude is not None:
             mg = f.magnitude
-            lines.append(f"   - magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} of the entry scale); "
-                         f"accelerations {mg.qdd_max_abs:.3e} m/s^2; force {mg.force_max_abs:.3e} N")
+            lines.append(
+                f"   - magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} of the entry scale); "
+                f"accelerations {mg.qdd_max_abs:.3e} m/s^2; force {mg.force_max_abs:.3e} N"
+            )
         if f.correction:
-            lines.append(f"   - correction: `{f.correction}`" + (" (verified)" if f.verified else " (not verified)"))
+            lines.append(
+                f"   - correction: `{f.correction}`" + (" (verified)" if f.verified else " (not verified)")
+            )
     if report.corrected is not None:
         c = report.corrected
         lines += [
             "",
             "## Corrected model",
             "",
-            f"{'Verified' if c.verified else 'NOT verified'}: max relative error {c.max_rel_error:.2e} over the "
+            f"{'Verified' if c.verified else 'NOT verified'}: max relative error {c.max_rel_error:.2e} "
+            "over the "
             f"validation sample and {c.max_rel_error_perturbed:.2e} over the perturbed parameter sets "
             f"(tolerance {c.tolerance:.0e}). Corrected terms, in the model's own convention and layout:",
             "",
@@ -246,9 +306,13 @@ def write_markdown(report, out_dir, approval: Any = None, plots: dict | None = N
     if report.notes:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in report.notes]
     t = report.timing
-    lines += ["", f"Timing: reference {t.get('reference', 0):.3f} s (first evaluation "
-                  f"{t.get('reference_first_evaluation', t.get('reference', 0)):.3f} s), model "
-                  f"{t.get('candidate', 0):.4f} s, diagnosis {t.get('diagnosis', 0):.3f} s.", ""]
+    lines += [
+        "",
+        f"Timing: reference {t.get('reference', 0):.3f} s (first evaluation "
+        f"{t.get('reference_first_evaluation', t.get('reference', 0)):.3f} s), model "
+        f"{t.get('candidate', 0):.4f} s, diagnosis {t.get('diagnosis', 0):.3f} s.",
+        "",
+    ]
     path.write_text("\n".join(lines))
     return path
 
@@ -266,4 +330,3 @@ def write_validation_report(report, out_dir, approval: Any = None) -> dict[str, 
     paths["markdown"] = write_markdown(report, out, approval=approval, plots=plots)
     paths["json"] = write_json(report, out / f"validation_{name}.json")
     return paths
-

@@ -22,7 +22,8 @@ adding a library term. The search is for the *fewest* edit groups (a
 printed term with its variants, or one library shape): every combination of
 up to :data:`MAX_GROUPS` groups, fewest first, printed terms before library
 shapes; beyond that, whole edit families in several orders
-(:data:`FAMILY_ORDERS`), keeping the explanation with the fewest edits. Coefficients are rounded to simple fractions and the fit is re-checked
+(:data:`FAMILY_ORDERS`), keeping the explanation with the fewest edits.
+Coefficients are rounded to simple fractions and the fit is re-checked
 with the rounded values, on the fitted parameter sets and on held-out ones,
 so an explanation is either exact (to :data:`EXPLAIN_TOL`) or not claimed.
 """
@@ -139,8 +140,16 @@ def build_fit_set(
         M, C = data.M, data.C
         qs.append(data.sample.q)
         qds.append(data.sample.qd)
-        refs.append({"M11": M[:, 0, 0], "M12": M[:, 0, 1], "M21": M[:, 1, 0], "M22": M[:, 1, 1],
-                     "C1": C[:, 0], "C2": C[:, 1]})
+        refs.append(
+            {
+                "M11": M[:, 0, 0],
+                "M12": M[:, 0, 1],
+                "M21": M[:, 1, 0],
+                "M22": M[:, 1, 1],
+                "C1": C[:, 0],
+                "C2": C[:, 1],
+            }
+        )
     return FitSet(tuple(sets), tuple(qs), tuple(qds), tuple(refs))
 
 
@@ -222,8 +231,10 @@ def _repairs(t: ModelTerm, entry: str, library: AttributionLibrary) -> list[tupl
     k = want.get("length", 0) - have.get("length", 0)
     if other or k == 0:
         return []
-    return [(t.expr * L**k, f"dimension repair: times {L}^{k}" if k != 1 else f"dimension repair: times {L}")
-            for L in library.length_symbols]
+    return [
+        (t.expr * L**k, f"dimension repair: times {L}^{k}" if k != 1 else f"dimension repair: times {L}")
+        for L in library.length_symbols
+    ]
 
 
 def _pieces(expr: sp.Expr, library: AttributionLibrary) -> list[sp.Expr]:
@@ -261,8 +272,10 @@ def _columns(entry: str, src: str, sign: int, terms: TermSet, library: Attributi
     for t in own:
         cols += [_Column("piece", p, t, "part of a grouped term", 4) for p in _pieces(t.expr, library)]
     for expr, origin in library.shapes.get(entry, ()):
-        cols += [_Column("library", sign * p, None, f"library: part of {origin}", 4, trusted_aux=True)
-                 for p in _pieces(expr, library)]
+        cols += [
+            _Column("library", sign * p, None, f"library: part of {origin}", 4, trusted_aux=True)
+            for p in _pieces(expr, library)
+        ]
     return [c for c in cols if c.kind == "term" or _dims_ok(c.expr, entry, library)]
 
 
@@ -270,16 +283,40 @@ def _stacked(fit: FitSet):
     """All fit rows at once: states and, per row, the parameter values of its set."""
     q = np.concatenate(fit.q)
     qd = np.concatenate(fit.qd)
-    names = ("l", "r2", "r4", "dy", "m1", "m2", "m3", "m4", "mp", "I2", "I4",
-             "d1_min", "d1_max", "d3_min", "d3_max")
-    rows = types.SimpleNamespace(**{
-        n: np.concatenate([np.full(x.shape[0], getattr(p, n)) for p, x in zip(fit.params, fit.q)]) for n in names
-    })
+    names = (
+        "l",
+        "r2",
+        "r4",
+        "dy",
+        "m1",
+        "m2",
+        "m3",
+        "m4",
+        "mp",
+        "I2",
+        "I4",
+        "d1_min",
+        "d1_max",
+        "d3_min",
+        "d3_max",
+    )
+    rows = types.SimpleNamespace(
+        **{
+            n: np.concatenate([np.full(x.shape[0], getattr(p, n)) for p, x in zip(fit.params, fit.q)])
+            for n in names
+        }
+    )
     return q, qd, rows
 
 
-def _evaluate(cols: Sequence[_Column], terms: TermSet, library: AttributionLibrary, fit: FitSet,
-              sign: int, row_scale: np.ndarray) -> np.ndarray:
+def _evaluate(
+    cols: Sequence[_Column],
+    terms: TermSet,
+    library: AttributionLibrary,
+    fit: FitSet,
+    sign: int,
+    row_scale: np.ndarray,
+) -> np.ndarray:
     q, qd, rows = _stacked(fit)
     exprs = []
     for c in cols:
@@ -298,7 +335,7 @@ def _independent(A: np.ndarray) -> list[int]:
 
 def _gram_schmidt(A: np.ndarray):
     """Kept column indices, orthonormal ``Q`` and upper-triangular ``R`` with ``A[:, keep] / norms = Q R``."""
-    keep, qs, rs, norms = [], [], [], []
+    keep, rs, norms = [], [], []
     n_rows = A.shape[0]
     Q = np.zeros((n_rows, 0))
     for k in range(A.shape[1]):
@@ -361,8 +398,14 @@ def _round(x: float) -> sp.Expr:
     return sp.Float(x, 12)
 
 
-def _edits(src: str, cols: list[_Column], coef: dict[int, sp.Expr], terms: TermSet,
-           entry: str, library: AttributionLibrary) -> list[Edit]:
+def _edits(
+    src: str,
+    cols: list[_Column],
+    coef: dict[int, sp.Expr],
+    terms: TermSet,
+    entry: str,
+    library: AttributionLibrary,
+) -> list[Edit]:
     edits: list[Edit] = []
     by_term: dict[int, list[int]] = {}
     for k, c in enumerate(cols):
@@ -394,8 +437,18 @@ def _edits(src: str, cols: list[_Column], coef: dict[int, sp.Expr], terms: TermS
         edits.append(Edit(src, kind, t, t.expr, new, float(delta), label))
     for k, c in enumerate(cols):
         if c.term is None and coef.get(k, 0) != 0:
-            edits.append(Edit(src, "missing-term", None, None, sp.factor_terms(coef[k] * c.expr),
-                              float(coef[k]), c.label, uses_library_auxiliaries=c.trusted_aux))
+            edits.append(
+                Edit(
+                    src,
+                    "missing-term",
+                    None,
+                    None,
+                    sp.factor_terms(coef[k] * c.expr),
+                    float(coef[k]),
+                    c.label,
+                    uses_library_auxiliaries=c.trusted_aux,
+                )
+            )
     return edits
 
 

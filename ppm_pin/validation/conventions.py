@@ -74,13 +74,20 @@ class RowConvention:
         return "; ".join(parts)
 
     def to_dict(self) -> dict:
-        return {"signs": list(self.signs), "order": list(self.order), "identity": self.is_identity,
-                "label": self.label()}
+        return {
+            "signs": list(self.signs),
+            "order": list(self.order),
+            "identity": self.is_identity,
+            "label": self.label(),
+        }
 
 
 IDENTITY = RowConvention()
-_ALL = tuple(RowConvention(signs, order) for order in ((0, 1), (1, 0))
-             for signs in itertools.product((1, -1), repeat=2))
+_ALL = tuple(
+    RowConvention(signs, order)
+    for order in ((0, 1), (1, 0))
+    for signs in itertools.product((1, -1), repeat=2)
+)
 
 
 def _row_costs(ref, cand, conv: RowConvention, scales) -> np.ndarray:

@@ -38,7 +38,9 @@ Dim = tuple[tuple[str, sp.Rational], ...]
 def to_dim(dimension: units.Dimension) -> Dim:
     """A ``sympy.physics.units`` dimension as a :data:`Dim`."""
     deps = dimsys_SI.get_dimensional_dependencies(dimension)
-    return tuple(sorted((str(k.name if hasattr(k, "name") else k), sp.Rational(v)) for k, v in deps.items() if v != 0))
+    return tuple(
+        sorted((str(k.name if hasattr(k, "name") else k), sp.Rational(v)) for k, v in deps.items() if v != 0)
+    )
 
 
 MASS = to_dim(units.mass)
@@ -47,8 +49,15 @@ FORCE = to_dim(units.mass * units.length / units.time**2)
 ENTRY_DIMENSIONS = {"M11": MASS, "M12": MASS, "M21": MASS, "M22": MASS, "C1": FORCE, "C2": FORCE}
 """Dimension every additive term of each entry must have (prismatic actuators: kg and N)."""
 
-_UNIT_NAMES = {"mass": "kg", "length": "m", "time": "s", "current": "A", "temperature": "K",
-               "amount_of_substance": "mol", "luminous_intensity": "cd"}
+_UNIT_NAMES = {
+    "mass": "kg",
+    "length": "m",
+    "time": "s",
+    "current": "A",
+    "temperature": "K",
+    "amount_of_substance": "mol",
+    "luminous_intensity": "cd",
+}
 
 
 def format_dimension(dim: Dim) -> str:
@@ -135,7 +144,9 @@ def dimension_of(expr: sp.Expr, dimensions: Mapping[sp.Symbol, units.Dimension])
             for a in e.args:
                 d = walk(a)
                 if d:
-                    raise DimensionIssue(str(e), f"{e.func.__name__} of an argument of dimension {format_dimension(d)}")
+                    raise DimensionIssue(
+                        str(e), f"{e.func.__name__} of an argument of dimension {format_dimension(d)}"
+                    )
             return ()
         raise DimensionIssue(str(e), f"cannot assign a dimension to {type(e).__name__}")
 

@@ -35,8 +35,8 @@ import sympy as sp
 
 from ..errors import ParameterError, ValidationError
 from ..parameters import Parameters
-from .attribution import EntryAttribution, Edit, attribute_entry, build_fit_set, fit_black_box
-from .conventions import IDENTITY, RowConvention, detect_convention
+from .attribution import EXPLAIN_TOL, Edit, EntryAttribution, attribute_entry, build_fit_set, fit_black_box
+from .conventions import RowConvention, detect_convention
 from .dimensions import ENTRY_DIMENSIONS, DimensionIssue, dimension_of, format_dimension, to_dim
 from .findings import FINDING_KINDS, Finding, Magnitude
 from .library import AttributionLibrary, default_library
@@ -149,7 +149,11 @@ def validate(
     entries = entry_statistics(ref, cand, sample.q, sample.qd, tol, raw=raw)
     M_cc, C_cc = with_entries(cand)
     motion = motion_statistics(data.M, data.C, M_cc, C_cc, sample.q, sample.qdd)
-    raw_motion = motion if convention.is_identity else motion_statistics(data.M, data.C, M_c, C_c, sample.q, sample.qdd)
+    raw_motion = (
+        motion
+        if convention.is_identity
+        else motion_statistics(data.M, data.C, M_c, C_c, sample.q, sample.qdd)
+    )
     passed = convention.is_identity and all(s.passed for s in entries.values())
 
     findings: list[Finding] = []
@@ -159,8 +163,26 @@ def validate(
     t1 = time.perf_counter()
     if diagnose:
         diag = _Diagnosis(
-            model, p, spec, sample, data, ref, raw, cand, scales, convention, conv_evidence, entries,
-            terms, library, reference, reference_factory, n_parameter_sets, n_fit_states, seed, qd_max,
+            model,
+            p,
+            spec,
+            sample,
+            data,
+            ref,
+            raw,
+            cand,
+            scales,
+            convention,
+            conv_evidence,
+            entries,
+            terms,
+            library,
+            reference,
+            reference_factory,
+            n_parameter_sets,
+            n_fit_states,
+            seed,
+            qd_max,
         )
         findings, corrected, attributions, notes = diag.run()
     t_diag = time.perf_counter() - t1
@@ -197,7 +219,12 @@ def validate(
 def _finding_order(f: Finding):
     eq = f.equation or ""
     num = float(eq) if eq.replace(".", "", 1).isdigit() else math.inf
-    return (FINDING_KINDS.index(f.kind) if f.kind == "convention" else 1, num, f.entry or "", f.term_index or 0)
+    return (
+        FINDING_KINDS.index(f.kind) if f.kind == "convention" else 1,
+        num,
+        f.entry or "",
+        f.term_index or 0,
+    )
 
 
 @dataclasses.dataclass
@@ -256,13 +283,24 @@ class _Diagnosis:
                 attributions[e] = att
                 if att.explained:
                     edits += att.edits
+                    if not att.edits and not aux_findings:
+                        rel = self.entries[e].max_rel
+                        notes.append(
+                            f"{e} fails the tolerance ({rel:.2e} of its scale) but matches the reference "
+                            f"to {EXPLAIN_TOL:.0e} with no edit: below what the attribution resolves; "
+                            "the tolerance may be tighter than the numerics"
+                        )
                 else:
                     findings.append(self._unexplained(e, att))
             if (edits or aux_findings) and all(a.explained for a in attributions.values()):
                 corrected = self._corrected(terms, edits, library, fit)
-                findings = [dataclasses.replace(f, verified=corrected.verified) if f in aux_findings else f
-                            for f in findings]
-            findings += [self._edit_finding(ed, attributions, terms, library, wrong_units, corrected) for ed in edits]
+                findings = [
+                    dataclasses.replace(f, verified=corrected.verified) if f in aux_findings else f
+                    for f in findings
+                ]
+            findings += [
+                self._edit_finding(ed, attributions, terms, library, wrong_units, corrected) for ed in edits
+            ]
         elif failing:
             for e in failing:
                 findings.append(self._black_box(e, library))
@@ -275,8 +313,17 @@ class _Diagnosis:
                 if sym not in aux_found:
                     label = next((v for k, v in terms.auxiliary_equations.items() if str(k) == sym), None)
                     expr = next(v for k, v in terms.auxiliary.items() if str(k) == sym)
-                    findings.append(Finding("dimension", None, label, f"{sym} = {sp.sstr(expr)}", None, text,
-                                            details={"symbol": sym}))
+                    findings.append(
+                        Finding(
+                            "dimension",
+                            None,
+                            label,
+                            f"{sym} = {sp.sstr(expr)}",
+                            None,
+                            text,
+                            details={"symbol": sym},
+                        )
+                    )
             elif (entry, index) not in edited:
                 findings.append(Finding("dimension", entry, t.equation, t.text, t.index, text))
         return findings, corrected, attributions, notes
@@ -299,13 +346,24 @@ class _Diagnosis:
             fixed[sym] = library.auxiliary[sym]
             label = terms.auxiliary_equations.get(sym)
             units = wrong_units.get((f"aux:{sym}", -1))
-            text = (f"the definition {sym} = {sp.sstr(expr)} differs from the library's "
-                    f"{sym} = {sp.sstr(library.auxiliary[sym])} by up to {diff:.3e} of its RMS over the sample"
-                    + (f"; {units[1]}" if units else "")
-                    + ". Terms are attributed with the library's definition.")
-            findings.append(Finding("dimension" if units else "form", None, label, f"{sym} = {sp.sstr(expr)}", None,
-                                    text, correction=f"{sym} = {sp.sstr(library.auxiliary[sym])}",
-                                    details={"symbol": str(sym), "max_rel_difference": diff}))
+            text = (
+                f"the definition {sym} = {sp.sstr(expr)} differs from the library's "
+                f"{sym} = {sp.sstr(library.auxiliary[sym])} by up to {diff:.3e} of its RMS over the sample"
+                + (f"; {units[1]}" if units else "")
+                + ". Terms are attributed with the library's definition."
+            )
+            findings.append(
+                Finding(
+                    "dimension" if units else "form",
+                    None,
+                    label,
+                    f"{sym} = {sp.sstr(expr)}",
+                    None,
+                    text,
+                    correction=f"{sym} = {sp.sstr(library.auxiliary[sym])}",
+                    details={"symbol": str(sym), "max_rel_difference": diff},
+                )
+            )
         if not findings:
             return [], terms
         return findings, dataclasses.replace(terms, auxiliary=fixed)
@@ -317,7 +375,8 @@ class _Diagnosis:
         worst = max(float(np.max(np.abs(sums[e] - self.raw[e]))) / self.scales[e] for e in ENTRIES)
         if not np.isfinite(worst) or worst > TERMS_SUM_TOL:
             notes.append(
-                f"the terms '{terms.name}' do not sum to the model's outputs (max rel difference {worst:.2e}); "
+                f"the terms '{terms.name}' do not sum to the model's outputs "
+                f"(max rel difference {worst:.2e}); "
                 "the model is treated as a black box"
             )
             return False
@@ -334,8 +393,10 @@ class _Diagnosis:
                 try:
                     have = dimension_of(t.expr, dims)
                 except DimensionIssue as exc:
-                    out[(e, t.index)] = (t, f"{t.where} ({e}): {exc}; every term of {e} must be "
-                                            f"{format_dimension(want)}")
+                    out[(e, t.index)] = (
+                        t,
+                        f"{t.where} ({e}): {exc}; every term of {e} must be {format_dimension(want)}",
+                    )
                     continue
                 if have != want:
                     out[(e, t.index)] = (
@@ -375,8 +436,12 @@ class _Diagnosis:
             "errors below are measured after undoing it, and the model must be converted before it "
             "drives a controller that applies F along +X."
         )
-        raw_motion = motion_statistics(self.data.M, self.data.C, *with_entries(self.raw), self.sample.q, self.sample.qdd)
-        conv_motion = motion_statistics(self.data.M, self.data.C, *with_entries(self.cand), self.sample.q, self.sample.qdd)
+        raw_motion = motion_statistics(
+            self.data.M, self.data.C, *with_entries(self.raw), self.sample.q, self.sample.qdd
+        )
+        conv_motion = motion_statistics(
+            self.data.M, self.data.C, *with_entries(self.cand), self.sample.q, self.sample.qdd
+        )
         mag = Magnitude(
             max_abs=raw_motion.force_max_abs,
             unit="N",
@@ -385,9 +450,15 @@ class _Diagnosis:
             force_max_abs=raw_motion.force_max_abs,
         )
         return Finding(
-            "convention", None, None, None, None, text, mag,
+            "convention",
+            None,
+            None,
+            None,
+            None,
+            text,
+            mag,
             correction=f"multiply the model's rows by {list(self.convention.signs)} in the order "
-                       f"{[i + 1 for i in self.convention.order]}",
+            f"{[i + 1 for i in self.convention.order]}",
             verified=True,
             details={
                 **self.convention.to_dict(),
@@ -451,8 +522,9 @@ class _Diagnosis:
         return Finding(
             kind=edit.kind,
             entry=edit.entry,
-            equation=t.equation if t is not None else (terms.terms[edit.entry][0].equation
-                                                       if terms.terms[edit.entry] else None),
+            equation=t.equation
+            if t is not None
+            else (terms.terms[edit.entry][0].equation if terms.terms[edit.entry] else None),
             term=None if t is None else t.text,
             term_index=None if t is None else t.index,
             evidence=evidence,
@@ -475,7 +547,11 @@ class _Diagnosis:
         st = self.entries[e]
         src, _ = self.convention.source(e)
         return Finding(
-            "unexplained", src, None, None, None,
+            "unexplained",
+            src,
+            None,
+            None,
+            None,
             f"no combination of the printed terms' coefficients, dimension repairs, library shapes, factor "
             f"variants and split terms ({att.n_columns[1]} independent of {att.n_columns[0]} columns) "
             f"reproduces the {e} residual (max {att.residual_before:.3e} of the entry scale)",
@@ -489,41 +565,69 @@ class _Diagnosis:
         resid = (self.ref[e] - self.cand[e])[:n]
         from ..symbolic.symbols import STATE_SYMBOLS
 
-        fitted, after = fit_black_box(e, resid, s.q[:n], s.qd[:n], self.params, library, STATE_SYMBOLS, self.scales[e])
+        fitted, after = fit_black_box(
+            e, resid, s.q[:n], s.qd[:n], self.params, library, STATE_SYMBOLS, self.scales[e]
+        )
         if after <= 1e-9 and fitted:
             shapes = "; ".join(f"{c:+.6g} x ({shape})" for shape, c in fitted)
-            text = (f"the model gives no terms; at the validation parameters reference minus model in {e} is "
-                    f"fitted exactly (max residual {after:.1e} of scale) by library shapes: {shapes}. Shapes that "
-                    "differ only in parameters (e.g. all constants) cannot be told apart without terms, so this "
-                    "names the shape of the error, not a printed term.")
+            text = (
+                f"the model gives no terms; at the validation parameters reference minus model in {e} is "
+                f"fitted exactly (max residual {after:.1e} of scale) by library shapes: {shapes}. "
+                "Shapes that "
+                "differ only in parameters (e.g. all constants) cannot be told apart without terms, so this "
+                "names the shape of the error, not a printed term."
+            )
         else:
-            text = (f"the model gives no terms; its {e} error (max {st.max_rel:.3e} of scale) is not fitted "
-                    f"by the library shapes (residual {after:.3e} of scale)")
-        return Finding("residual" if after <= 1e-9 and fitted else "unexplained", e, None, None, None, text,
-                       Magnitude(st.max_abs, st.unit, st.max_rel), details={"shapes": fitted})
+            text = (
+                f"the model gives no terms; its {e} error (max {st.max_rel:.3e} of scale) is not fitted "
+                f"by the library shapes (residual {after:.3e} of scale)"
+            )
+        return Finding(
+            "residual" if after <= 1e-9 and fitted else "unexplained",
+            e,
+            None,
+            None,
+            None,
+            text,
+            Magnitude(st.max_abs, st.unit, st.max_rel),
+            details={"shapes": fitted},
+        )
 
-    def _corrected(self, terms: TermSet, edits: list[Edit], library: AttributionLibrary, fit) -> CorrectedModel:
+    def _corrected(
+        self, terms: TermSet, edits: list[Edit], library: AttributionLibrary, fit
+    ) -> CorrectedModel:
         new_terms = {e: list(ts) for e, ts in terms.terms.items()}
         for ed in edits:
             ts = new_terms[ed.entry]
             new = ed.new
-            if ed.uses_library_auxiliaries and library.auxiliary and any(
-                terms.auxiliary.get(s) != library.auxiliary.get(s) for s in new.free_symbols if s in library.auxiliary
+            if (
+                ed.uses_library_auxiliaries
+                and library.auxiliary
+                and any(
+                    terms.auxiliary.get(s) != library.auxiliary.get(s)
+                    for s in new.free_symbols
+                    if s in library.auxiliary
+                )
             ):
                 new = new.xreplace(dict(library.auxiliary))
             if ed.term is None:
                 eq = ts[0].equation if ts else "added"
-                ts.append(ModelTerm(ed.entry, eq, len(ts), new, f"added by the validation harness ({ed.label})"))
+                ts.append(
+                    ModelTerm(ed.entry, eq, len(ts), new, f"added by the validation harness ({ed.label})")
+                )
             else:
                 i = next(k for k, t in enumerate(ts) if t is ed.term)
                 ts[i] = dataclasses.replace(ed.term, expr=new, description=f"corrected: {ed.label}")
         printed = terms.replace_terms(
-            {e: [t for t in ts if t.expr != 0] for e, ts in new_terms.items()}, name=f"{terms.name} (corrected)"
+            {e: [t for t in ts if t.expr != 0] for e, ts in new_terms.items()},
+            name=f"{terms.name} (corrected)",
         )
         ours = {}
         for e in ENTRIES:
             src, s = self.convention.source(e)
-            ours[e] = [ModelTerm(e, t.equation, t.index, s * t.expr, t.description) for t in printed.terms[src]]
+            ours[e] = [
+                ModelTerm(e, t.equation, t.index, s * t.expr, t.description) for t in printed.terms[src]
+            ]
         model = TermModel(printed.replace_terms(ours), self.params, name=f"{terms.name} (corrected)")
         smp = self.sample
         vals = entry_values(*model.dynamics(smp.q, smp.qd))
@@ -536,4 +640,3 @@ class _Diagnosis:
                 err_p = max(err_p, float(np.max(np.abs(sums[e] - r[e]))) / sc)
         ok = bool(err <= VERIFY_TOL and err_p <= VERIFY_TOL)
         return CorrectedModel(model, printed, err, err_p, VERIFY_TOL, ok)
-

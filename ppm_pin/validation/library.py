@@ -76,7 +76,9 @@ def default_library(trusted: TermSet | None = None) -> AttributionLibrary:
     from .terms import derived_term_set
 
     trusted = derived_term_set() if trusted is None else trusted
-    shapes = {e: tuple((t.expr, f"{trusted.name} model, {t.where}") for t in trusted.terms[e]) for e in ENTRIES}
+    shapes = {
+        e: tuple((t.expr, f"{trusted.name} model, {t.where}") for t in trusted.terms[e]) for e in ENTRIES
+    }
     s, c = sp.sin(S.theta2), sp.cos(S.theta2)
     factors = (
         (S.r2 / S.l, "times r2/l"),

@@ -90,7 +90,9 @@ def reference_data(
     seconds = time.perf_counter() - t0
     for a in (M, C):
         a.setflags(write=False)
-    data = ReferenceData(sample=sample, M=M, C=C, seconds=seconds, name=getattr(ref, "name", type(ref).__name__))
+    data = ReferenceData(
+        sample=sample, M=M, C=C, seconds=seconds, name=getattr(ref, "name", type(ref).__name__)
+    )
     _CACHE[key] = data
     while len(_CACHE) > CACHE_SIZE:
         _CACHE.popitem(last=False)

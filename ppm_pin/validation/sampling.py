@@ -37,7 +37,7 @@ __all__ = [
 DEFAULT_N_STATES = 4096
 """Default sample size: ~0.2-0.6 s of reference evaluation (55-150 us per state)."""
 DEFAULT_QD_MAX = 0.5
-"""Largest actuator speed sampled [m/s] (a fast move of the paper's size: 7.5 mm in 70 ms peaks near 0.2 m/s)."""
+"""Largest actuator speed sampled [m/s] (the paper's 7.5 mm move in 70 ms peaks near 0.2 m/s)."""
 DEFAULT_QDD_MAX = 10.0
 """Largest typical actuator acceleration [m/s^2] (the paper's quintic move peaks near 9 m/s^2)."""
 
@@ -64,7 +64,11 @@ class SampleSpec:
     grid_qd: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        if isinstance(self.n_states, bool) or not isinstance(self.n_states, (int, np.integer)) or self.n_states < 1:
+        if (
+            isinstance(self.n_states, bool)
+            or not isinstance(self.n_states, (int, np.integer))
+            or self.n_states < 1
+        ):
             raise ParameterError(f"n_states must be an integer >= 1, got {self.n_states!r}")
         object.__setattr__(self, "n_states", int(self.n_states))
         grid = self.grid_side

@@ -191,7 +191,12 @@ def _norms(x: np.ndarray) -> np.ndarray:
 
 
 def motion_statistics(
-    M_ref: np.ndarray, C_ref: np.ndarray, M_cand: np.ndarray, C_cand: np.ndarray, q: np.ndarray, qdd: np.ndarray
+    M_ref: np.ndarray,
+    C_ref: np.ndarray,
+    M_cand: np.ndarray,
+    C_cand: np.ndarray,
+    q: np.ndarray,
+    qdd: np.ndarray,
 ) -> MotionStats:
     """Acceleration and force errors of the candidate at the typical accelerations ``qdd``."""
     F = np.einsum("nij,nj->ni", M_ref, qdd) + C_ref

@@ -61,7 +61,7 @@ class ModelTerm:
 
     @classmethod
     def from_term(cls, term: Any) -> "ModelTerm":
-        """From any object with ``entry, equation, index, expr`` (e.g. :class:`ppm_pin.symbolic.paper.Term`)."""
+        """From any object with ``entry, equation, index, expr`` (e.g. a ``ppm_pin.symbolic.paper.Term``)."""
         return cls(
             entry=str(term.entry),
             equation=str(term.equation),
@@ -198,7 +198,9 @@ def evaluate_expressions(exprs, state_symbols, q, qd, params) -> np.ndarray:
     for k, e in enumerate(exprs):
         fn, pnames = _compiled(e, tuple(state_symbols))
         with np.errstate(all="ignore"):
-            out[:, k] = np.broadcast_to(np.asarray(fn(*args, *(getattr(params, p) for p in pnames)), float), (n,))
+            out[:, k] = np.broadcast_to(
+                np.asarray(fn(*args, *(getattr(params, p) for p in pnames)), float), (n,)
+            )
     return out
 
 
@@ -212,8 +214,13 @@ class TermModel(ClosedFormModel):
         check_range: Reject states outside the actuator box (default True).
     """
 
-    def __init__(self, term_set: TermSet, params: Parameters | None = None, name: str | None = None,
-                 check_range: bool = True) -> None:
+    def __init__(
+        self,
+        term_set: TermSet,
+        params: Parameters | None = None,
+        name: str | None = None,
+        check_range: bool = True,
+    ) -> None:
         super().__init__(params, check_range)
         self.terms = term_set
         self.name = term_set.name if name is None else name
