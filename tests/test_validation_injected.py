@@ -149,3 +149,15 @@ def test_wrong_auxiliary_definition_is_named_not_its_terms(definition, kind):
     assert finding.kind == kind and finding.equation == "theta" and finding.entry is None
     assert finding.correction == f"theta2 = {sp.sstr(base.auxiliary[theta2])}"
     assert finding.verified and report.corrected.verified
+
+
+def test_any_reference_with_a_factory_gives_the_same_diagnosis():
+    from ppm_pin.symbolic import derived_model
+
+    wrong = inject(correct_terms(), {("M22", 2): -m4 * r4**2 / l})
+    report = validate(
+        term_model(wrong), n_states=N_STATES, reference=derived_model(), reference_factory=derived_model
+    )
+    assert report.reference_name == "derived"
+    assert _keys(report) == {("dimension", "M22", 2)}
+    assert report.corrected.verified and report.notes == ()

@@ -9,6 +9,7 @@ model's own terms (:class:`Finding`); :func:`approve` turns a passing
 from .findings import FINDING_KINDS, Finding, Magnitude
 from .gate import ModelApproval, approve, override
 from .harness import DEFAULT_TOLERANCE, VERIFY_TOL, validate
+from .library import AttributionLibrary, default_library
 from .report import CorrectedModel, ValidationReport
 from .sampling import SampleSpec, sample_states
 from .terms import ModelTerm, TermModel, TermSet, derived_term_set, paper_term_set
@@ -27,6 +28,8 @@ __all__ = [
     "TermModel",
     "paper_term_set",
     "derived_term_set",
+    "AttributionLibrary",
+    "default_library",
     "DEFAULT_TOLERANCE",
     "VERIFY_TOL",
     "ModelApproval",

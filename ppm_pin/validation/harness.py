@@ -249,6 +249,7 @@ class _Diagnosis:
     n_fit_states: int
     seed: int
     qd_max: float
+    _fit: Any = None
 
     def run(self):
         findings: list[Finding] = []
@@ -269,14 +270,16 @@ class _Diagnosis:
         if terms is not None and failing:
             aux_findings, terms = self._check_auxiliaries(terms, library, wrong_units)
             findings += aux_findings
-            fit = build_fit_set(
-                self.params,
-                self.n_parameter_sets if (self.reference is None or self.reference_factory) else 0,
-                self.n_fit_states,
-                self.seed,
-                self.qd_max,
-                self.reference_factory,
-            )
+            factory = self.reference_factory
+            n_sets = self.n_parameter_sets
+            if self.reference is not None and factory is None:
+                # A custom truth without a way to re-parametrise it: fit at the nominal parameters only.
+                factory, n_sets = (lambda _p: self.reference), 0
+                notes.append(
+                    "attribution at the nominal parameters only (a custom reference without "
+                    "reference_factory): terms that are constant over the workspace cannot be told apart"
+                )
+            fit = build_fit_set(self.params, n_sets, self.n_fit_states, self.seed, self.qd_max, factory)
             self._fit = fit
             for e in failing:
                 att = attribute_entry(e, terms, self.convention, fit, library)
@@ -638,5 +641,7 @@ class _Diagnosis:
             for e in ENTRIES:
                 sc = float(np.sqrt(np.mean(r[e] ** 2))) or 1.0
                 err_p = max(err_p, float(np.max(np.abs(sums[e] - r[e]))) / sc)
-        ok = bool(err <= VERIFY_TOL and err_p <= VERIFY_TOL)
+        if len(fit.params) == 1:
+            err_p = float("nan")  # no perturbed parameter sets to check on
+        ok = bool(err <= VERIFY_TOL and (err_p <= VERIFY_TOL or len(fit.params) == 1))
         return CorrectedModel(model, printed, err, err_p, VERIFY_TOL, ok)

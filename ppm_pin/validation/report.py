@@ -50,9 +50,10 @@ class CorrectedModel:
             (e.g. eqs. (8)-(12) as they should have been printed).
         max_rel_error: Largest entry error over the validation sample, relative to each
             entry's scale (Table I parameters).
-        max_rel_error_perturbed: The same over the perturbed parameter sets of the fit.
+        max_rel_error_perturbed: The same over the perturbed parameter sets of the fit (NaN
+            when there were none, e.g. a custom reference without a factory).
         tolerance: The verification tolerance.
-        verified: Both errors are within ``tolerance``.
+        verified: Both errors are within ``tolerance`` (the first alone without perturbed sets).
     """
 
     model: Any
