@@ -120,3 +120,20 @@ def test_dimensions_of_printed_terms():
         dimension_of(sp.sin(l), SYMBOL_DIMENSIONS)
     with pytest.raises(DimensionIssue, match="no dimension"):
         dimension_of(sp.Symbol("zeta"), SYMBOL_DIMENSIONS)
+
+
+def test_without_diagnosis_only_numbers_are_reported():
+    from ppm_pin.symbolic import paper_model
+    from ppm_pin.validation import validate
+
+    report = validate(paper_model(), n_states=200, diagnose=False)
+    assert not report.passed and report.findings == () and report.corrected is None
+    assert report.failed_entries == ("M11", "M12", "M21", "M22")
+    assert not report.convention.is_identity  # detected all the same
+
+
+def test_bad_tolerance_raises():
+    from ppm_pin.validation import validate
+
+    with pytest.raises(ParameterError, match="tol"):
+        validate(term_model(correct_terms()), n_states=50, tol=0.0)

@@ -282,7 +282,7 @@ def write_markdown(report, out_dir, approval: Any = None, plots: dict | None = N
         if f.magnitude is not None:
             mg = f.magnitude
             lines.append(
-                f"   - magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} of the entry scale); "
+                f"   - magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} relative); "
                 f"accelerations {mg.qdd_max_abs:.3e} m/s^2; force {mg.force_max_abs:.3e} N"
             )
         if f.correction:
