@@ -40,13 +40,13 @@ from ..validation.gate import ModelApproval
 from .gains import PIDGains
 
 __all__ = [
+    "ASSUMED_FORCE_CONSTANT",
+    "DEFAULT_DERIVATIVE_CUTOFF",
+    "DEFAULT_FORCE_LIMIT",
+    "FEEDFORWARD_MODES",
     "ComputedTorqueController",
     "ControlStep",
     "OpenLoopForces",
-    "DEFAULT_DERIVATIVE_CUTOFF",
-    "DEFAULT_FORCE_LIMIT",
-    "ASSUMED_FORCE_CONSTANT",
-    "FEEDFORWARD_MODES",
 ]
 
 FEEDFORWARD_MODES = ("period-mean", "sample")

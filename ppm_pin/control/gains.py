@@ -28,10 +28,10 @@ import numpy as np
 from ..errors import UnstableGainsError
 
 __all__ = [
-    "PIDGains",
+    "DEFAULT_KI_RATIO",
     "DEFAULT_WN",
     "DEFAULT_ZETA",
-    "DEFAULT_KI_RATIO",
+    "PIDGains",
     "discrete_error_matrix",
     "discrete_spectral_radius",
 ]
@@ -99,7 +99,7 @@ class PIDGains:
         zeta: float = DEFAULT_ZETA,
         wn: float = DEFAULT_WN,
         ki_ratio: float = DEFAULT_KI_RATIO,
-    ) -> "PIDGains":
+    ) -> PIDGains:
         """The paper's design: ``Kp = wn^2``, ``Kd = 2 zeta wn``, ``Ki = ki_ratio Kd Kp``.
 
         Args:

@@ -24,15 +24,15 @@ from ..kinematics import forward_kinematics, jacobian
 from ..parameters import Parameters
 
 __all__ = [
+    "DEFAULT_ACCURACY_WINDOW",
+    "ExperimentMetrics",
+    "apparent_mass",
     "end_effector_path",
-    "settling_time",
     "end_point_accuracy",
+    "experiment_metrics",
     "peak_force",
     "peak_power",
-    "apparent_mass",
-    "ExperimentMetrics",
-    "experiment_metrics",
-    "DEFAULT_ACCURACY_WINDOW",
+    "settling_time",
 ]
 
 DEFAULT_ACCURACY_WINDOW = 20e-3

@@ -26,7 +26,7 @@ from ..errors import ParameterError
 from ..models.interface import ClosedFormModel
 from ..parameters import Parameters
 
-__all__ = ["Plant", "Friction", "StepDisturbance", "scaled_inertia", "rk4_step"]
+__all__ = ["Friction", "Plant", "StepDisturbance", "rk4_step", "scaled_inertia"]
 
 
 def _pair(value, name: str, nonnegative: bool = True) -> np.ndarray:

@@ -22,7 +22,7 @@ from ..parameters import Parameters
 from .plant import Friction, Plant, StepDisturbance, scaled_inertia
 from .sensing import Encoder
 
-__all__ = ["NonIdealities", "PRESETS", "DEFAULT_FRICTION", "DEFAULT_DISTURBANCE", "DEFAULT_NOISE_STD"]
+__all__ = ["DEFAULT_DISTURBANCE", "DEFAULT_FRICTION", "DEFAULT_NOISE_STD", "PRESETS", "NonIdealities"]
 
 DEFAULT_FRICTION = Friction(coulomb=1.0, viscous=2.0)
 """Assumed slider friction: 1 N Coulomb, 2 N s/m viscous, per slider."""

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..experiment import PAPER_EXPERIMENT
 
-__all__ = ["Encoder", "PAPER_ENCODER", "IDEAL_ENCODER"]
+__all__ = ["IDEAL_ENCODER", "PAPER_ENCODER", "Encoder"]
 
 
 @dataclasses.dataclass(frozen=True)

@@ -26,7 +26,7 @@ from .plant import Plant, rk4_step
 from .sensing import PAPER_ENCODER, Encoder
 from .trajectory import JointTrajectory
 
-__all__ = ["simulate", "SimulationResult", "DEFAULT_PLANT_RATE"]
+__all__ = ["DEFAULT_PLANT_RATE", "SimulationResult", "simulate"]
 
 DEFAULT_PLANT_RATE = 20_000.0
 """Plant integration rate [Hz]: 10 RK4 steps per 2 kHz control period."""
@@ -150,7 +150,7 @@ def simulate(
     """
     T = controller.period
     ratio = plant_rate / controller.rate
-    substeps = int(round(ratio))
+    substeps = round(ratio)
     if substeps < 10 or abs(ratio - substeps) > 1e-9:
         raise ParameterError(
             f"plant_rate must be a whole multiple >= 10 of the control rate {controller.rate!r} Hz, got {plant_rate!r} Hz"
@@ -170,7 +170,7 @@ def simulate(
         raise ParameterError(f"continuous=True needs a controller with continuous_force(), got {controller!r}")
 
     h = T / substeps
-    n_periods = int(math.ceil(horizon / T - 1e-9))
+    n_periods = math.ceil(horizon / T - 1e-9)
     per_period = substeps // stride
     n_rec = n_periods * per_period + 1
     rng = np.random.default_rng(seed)
@@ -213,15 +213,15 @@ def simulate(
             if continuous:
                 q_d, qd_d, _ = trajectory.sample(t_k)
                 F, demand, _ = controller.continuous_force(t_k, q, qd, z, trajectory)
-                step_vals = dict(q_meas=q, force=F, demand=demand, error=q_d - q, error_rate=qd_d - qd, integral=z)
+                step_vals = {"q_meas": q, "force": F, "demand": demand, "error": q_d - q, "error_rate": qd_d - qd, "integral": z}
             else:
                 q_meas = encoder.measure(q, rng)
                 step = controller.update(t_k, q_meas, trajectory)
                 F = step.force
-                step_vals = dict(
-                    q_meas=q_meas, force=F, demand=step.demand, error=step.error,
-                    error_rate=step.error_rate, integral=step.integral,
-                )
+                step_vals = {
+                    "q_meas": q_meas, "force": F, "demand": step.demand, "error": step.error,
+                    "error_rate": step.error_rate, "integral": step.integral,
+                }
             if keep:
                 for name, value in step_vals.items():
                     ctl[name][:, k] = value

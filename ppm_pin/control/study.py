@@ -35,18 +35,18 @@ from .simulation import DEFAULT_PLANT_RATE, SimulationResult, simulate
 from .trajectory import JointTrajectory, paper_move
 
 __all__ = [
-    "ClearedModel",
-    "controller_models",
-    "MODEL_CHOICES",
-    "CaseResult",
-    "run_case",
-    "paper_study",
-    "cases_by",
-    "summarize_effects",
-    "default_wn_hz",
     "DEFAULT_HORIZON",
+    "MODEL_CHOICES",
     "STUDY_EFFECTS",
     "STUDY_WN_HZ",
+    "CaseResult",
+    "ClearedModel",
+    "cases_by",
+    "controller_models",
+    "default_wn_hz",
+    "paper_study",
+    "run_case",
+    "summarize_effects",
 ]
 
 DEFAULT_HORIZON = 0.2

@@ -27,7 +27,7 @@ from ..control.study import CaseResult, cases_by, summarize_effects
 from ..experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
 from ..parameters import Parameters
 
-__all__ = ["write_experiment_report", "protocol_figures", "findings"]
+__all__ = ["findings", "protocol_figures", "write_experiment_report"]
 
 _MS, _MM, _UM = 1e3, 1e3, 1e6
 
@@ -375,18 +375,18 @@ def write_experiment_report(
 
     md: list[str] = ["# Simulated experiment of Cheung & Hung (2005), Section V", ""]
     md += [
-        "The paper's protocol: G from (109.5, 73.246) mm to (117, 74.372) mm along 5th-order joint profiles "
+        ("The paper's protocol: G from (109.5, 73.246) mm to (117, 74.372) mm along 5th-order joint profiles "
         "in 70 ms, PID computed-torque control (eq. (18)) at 2 kHz, 0.2 um/count encoders, required end-point "
         "accuracy +-10 um. The plant is the Pinocchio closed-chain reference model (RK4, zero-order hold on "
-        "the forces, passive joints re-assembled from the actuated coordinates at every evaluation).",
+        "the forces, passive joints re-assembled from the actuated coordinates at every evaluation)."),
         "",
         *_findings_lines(facts),
         "## Setup",
         "",
-        f"- gains: Kp = {gains.kp[0]:.6g} 1/s^2, Kd = {gains.kd[0]:.6g} 1/s, Ki = {gains.ki[0]:.6g} 1/s^3 "
+        (f"- gains: Kp = {gains.kp[0]:.6g} 1/s^2, Kd = {gains.kd[0]:.6g} 1/s, Ki = {gains.ki[0]:.6g} 1/s^3 "
         f"(wn = {math.sqrt(gains.kp[0]) / (2 * math.pi):.3g} Hz, zeta = {gains.kd[0] / (2 * math.sqrt(gains.kp[0])):.3g}, "
         f"Ki/(Kd Kp) = {gains.ki[0] / (gains.kd[0] * gains.kp[0]):.3g}); eq. (19) poles "
-        f"{', '.join(f'{z.real:.1f}{z.imag:+.1f}j' for z in gains.closed_loop_poles()[0])} 1/s",
+        f"{', '.join(f'{z.real:.1f}{z.imag:+.1f}j' for z in gains.closed_loop_poles()[0])} 1/s"),
     ]
     period = 1.0 / PAPER_EXPERIMENT.control_rate
     cutoff = settings.get("derivative_cutoff_rad_s")
@@ -421,9 +421,9 @@ def write_experiment_report(
         paper = [str(TABLE_II[s][key]) if key else "-" for s in ("XY motion stage", "Planar manipulator")]
         sims = [fn(c.metrics) if c.ok else "failed" for c in cols]
         md.append(f"| {title} | " + " | ".join(paper + sims) + " |")
-    md += ["", "Settling time: from the end of the profile (70 ms) until the error of G enters and stays in "
+    md += ["", ("Settling time: from the end of the profile (70 ms) until the error of G enters and stays in "
            "+-10 um; 0 means it never left the band. End-point accuracy: largest |error| over the last 20 ms "
-           "of the 200 ms record.", ""]
+           "of the 200 ms record."), ""]
 
     # Table III
     md += ["## Table III: moving mass and actuator effort", ""]
@@ -439,18 +439,18 @@ def write_experiment_report(
         paper = [str(TABLE_III[s][key]) if key else "-" for s in ("XY motion stage", "Planar manipulator")]
         sims = [fn(c.metrics) if c.ok else "failed" for c in cols]
         md.append(f"| {title} | " + " | ".join(paper + sims) + " |")
-    md += ["", "'at G': the Cartesian inertia J^-T M J^-1 at the goal (the mass felt pushing G along X or Y); "
+    md += ["", ("'at G': the Cartesian inertia J^-T M J^-1 at the goal (the mass felt pushing G along X or Y); "
            "'total': m1 + m2 + m3 + m4 + mp of Table I. The paper's 0.97 kg is not reproduced by either from "
            "Table I. The paper gives no motor force constant, so currents are shown only when one is given "
            "(`--force-constant`). The paper's 20 W is a rated motor power, the simulation's is the peak "
-           "mechanical power |F qd| of the move.", ""]
+           "mechanical power |F qd| of the move."), ""]
 
     # model comparison
     md += ["## The paper's printed model against the derived model", ""]
-    md += ["Each controller model on the same plant; wn = 50 Hz unless stated. A model that failed the "
-           "harness runs only through an explicit override, flagged here.", ""]
-    md += ["| controller model | effects | wn (Hz) | max tracking error X / Y (um) | settling X / Y (ms) | "
-           "end-point accuracy X / Y (um) | run |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    md += [("Each controller model on the same plant; wn = 50 Hz unless stated. A model that failed the "
+           "harness runs only through an explicit override, flagged here."), ""]
+    md += [("| controller model | effects | wn (Hz) | max tracking error X / Y (um) | settling X / Y (ms) | "
+           "end-point accuracy X / Y (um) | run |"), "| --- | --- | --- | --- | --- | --- | --- |"]
     for c in models + cases_by(cases, "models-soft"):
         if c.ok:
             m = c.metrics
@@ -489,10 +489,10 @@ def write_experiment_report(
             else:
                 cells.append(f"{_fmt(v['settling_time'], _MS, 1)} / {_fmt(v['accuracy'], _UM, 3)}")
         md.append(f"| {e} | {desc.get(e, '')} | " + " | ".join(cells) + " |")
-    md += ["", "Friction is modelled as Coulomb + viscous with a tanh regularisation at 0.1 mm/s. After the "
+    md += ["", ("Friction is modelled as Coulomb + viscous with a tanh regularisation at 0.1 mm/s. After the "
            "move the sliders creep at 0.01-0.2 mm/s, the regularised band, so the friction rows at soft gains "
            "depend on that choice (true stiction would make them worse, a smoother model better). "
-           "The preset magnitudes are assumptions (the paper reports none).", ""]
+           "The preset magnitudes are assumptions (the paper reports none)."), ""]
     for wn, d in facts["dominant_effect_by_wn_hz"].items():
         md.append(f"- at wn = {wn} Hz the dominant effect is **{d['effect']}** (settling {_ms(d['settling_time'])}, "
                   f"accuracy {_fmt(d['accuracy'], _UM, 3)} um)")
