@@ -163,12 +163,12 @@ def _bench(args: argparse.Namespace) -> int:
     config = dataclasses.replace(base, mujoco=not args.no_mujoco, **changes)
     result = run_benchmarks(config, progress=lambda text: print(text, file=sys.stderr, flush=True))
     table = to_markdown(result)
-    print(table)
     for path, text in ((args.markdown, table), (args.json, to_json(result) + "\n")):
-        if path:
+        if path:  # files first: a closed stdout pipe must not lose them
             Path(path).parent.mkdir(parents=True, exist_ok=True)
             Path(path).write_text(text, encoding="utf-8")
             print(f"wrote {path}", file=sys.stderr)
+    print(table)
     return 0 if result.all_checks_passed else 1
 
 

@@ -82,6 +82,8 @@ class BenchConfig:
         n_vectorised: States of the vectorised and batched rows.
         n_harness: States the validation harness runs over.
         rounds: Timing rounds of the per-call and vectorised rows.
+        batch_calls: Back-to-back calls per round of the vectorised and batched rows (the first
+            call after other rows runs on a cold cache; a workload calls them back to back).
         heavy_rounds: Timing rounds of the simulations and the harness.
         horizon: Simulated time of the paper protocol [s] (0.2 s: the move plus settling).
         seed: Seed of the states.
@@ -94,6 +96,7 @@ class BenchConfig:
     n_vectorised: int = 100_000
     n_harness: int = 100_000
     rounds: int = 7
+    batch_calls: int = 10
     heavy_rounds: int = 3
     horizon: float = 0.2
     seed: int = 0
@@ -104,7 +107,8 @@ class BenchConfig:
     @classmethod
     def tiny(cls) -> "BenchConfig":
         """A configuration that runs every row in a couple of seconds (for tests)."""
-        return cls(n_states=8, n_vectorised=256, n_harness=256, rounds=2, heavy_rounds=1, horizon=0.01)
+        return cls(n_states=8, n_vectorised=256, n_harness=256, rounds=2, batch_calls=2, heavy_rounds=1,
+                   horizon=0.01)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -393,8 +397,13 @@ def _derived_vectorised(ctx: BenchContext) -> Prepared:
     err = _mc_error(ctx, M[:k], C[:k]) if np.all(np.isfinite(M)) and np.all(np.isfinite(C)) else math.inf
     check = Check(f"M, C vs Pinocchio on the first {k} states, all {len(s.q_big)} finite (relative)",
                   err, REFERENCE_RTOL)
-    n = s.q_big.shape[0]
-    return Prepared(lambda: model.dynamics(s.q_big, s.qd_big), n, n, check)
+    n, k = s.q_big.shape[0], ctx.config.batch_calls
+
+    def run():
+        for _ in range(k):
+            model.dynamics(s.q_big, s.qd_big)
+
+    return Prepared(run, k * n, k * n, check)
 
 
 def _derived_forward_vectorised(ctx: BenchContext) -> Prepared:
@@ -403,8 +412,13 @@ def _derived_forward_vectorised(ctx: BenchContext) -> Prepared:
     k = s.q.shape[0]
     check = Check(f"qdd vs Pinocchio on the first {k} states (relative)", _rel(qdd[:k], ctx.qdd_ref),
                   REFERENCE_RTOL)
-    n = s.q_big.shape[0]
-    return Prepared(lambda: model.forward_dynamics(s.q_big, s.qd_big, s.F_big), n, n, check)
+    n, k = s.q_big.shape[0], ctx.config.batch_calls
+
+    def run():
+        for _ in range(k):
+            model.forward_dynamics(s.q_big, s.qd_big, s.F_big)
+
+    return Prepared(run, k * n, k * n, check)
 
 
 # --------------------------------------------------------------------------- generated C
@@ -477,11 +491,13 @@ def _c_batched(ctx: BenchContext) -> Prepared:
                   f"{REFERENCE_RTOL:g}) and vs Pinocchio on the first {k} (relative)", err, REFERENCE_RTOL)
     keep = (q, qd, M, C, p)
     fn = lib.ppm_dynamics_batch
+    calls = ctx.config.batch_calls
 
     def run(keep=keep):
-        fn(*args)
+        for _ in range(calls):
+            fn(*args)
 
-    return Prepared(run, n, n, check)
+    return Prepared(run, calls * n, calls * n, check)
 
 
 # --------------------------------------------------------------------------- harness

@@ -79,7 +79,8 @@ def to_markdown(result: BenchResult) -> str:
     )
     config = (
         f"Configuration: {c.n_states} seeded states (seed {c.seed}, |qd| <= {c.qd_max} m/s, |F| <= {c.force_max} N) "
-        f"for the per-call rows, {c.n_vectorised} for the vectorised and batched rows, {c.n_harness} for the "
+        f"for the per-call rows, {c.n_vectorised} for the vectorised and batched rows ({c.batch_calls} back-to-back "
+        f"calls per round), {c.n_harness} for the "
         f"harness; {c.rounds} interleaved timing rounds ({c.heavy_rounds} for simulations and the harness); "
         f"simulation horizon {c.horizon} s. Ratios divide the median time per dynamics evaluation by the "
         "median time of one `pin.constraintDynamics` call measured in the same run; a simulation's "
