@@ -113,24 +113,52 @@ def protocol_figures(case: CaseResult, params: Parameters, folder: Path) -> dict
     ax.legend(fontsize=8)
     save(fig, "fig12_cartesian_errors", "Fig. 12: end-effector error in X and Y")
 
-    goal = end_effector_path(r.trajectory.q1, params)
     for fig_no, i, name in ((13, 0, "X"), (14, 1, "Y")):
         fig, ax = plt.subplots(figsize=(6, 3.4))
-        window = r.t >= r.trajectory.duration - 10e-3
-        ax.plot(t[window], G[window, i] * _MM, label="simulated")
-        ax.axhspan((goal[i] - band) * _MM, (goal[i] + band) * _MM, color="g", alpha=0.15, label="goal +-10 um")
-        ax.axvline(T_end, color="k", ls=":", lw=1.0, label="end of profile (70 ms)")
-        ts = case.metrics.settling_time[i]
-        if math.isfinite(ts):
-            ax.axvline(T_end + ts * _MS, color="k", lw=1.0, label=f"settled (+{ts * _MS:.1f} ms)")
-        lo = min(G[window, i].min(), goal[i] - 3 * band)
-        hi = max(G[window, i].max(), goal[i] + 3 * band)
-        ax.set_ylim(lo * _MM, hi * _MM)
-        ax.ticklabel_format(axis="y", useOffset=False)
-        ax.set(xlabel="time [ms]", ylabel=f"{name} [mm]")
-        ax.legend(fontsize=8)
+        _settling_axes(ax, case, params, i)
         save(fig, f"fig{fig_no}_settling_{name.lower()}", f"Fig. {fig_no}: {name} position over the settling interval")
     return out
+
+
+def _settling_axes(ax, case: CaseResult, params: Parameters, i: int) -> None:
+    """Figs. 13-14 style: G's coordinate ``i`` from 10 ms before the end of the profile, the band, both lines."""
+    r = case.result
+    t = r.t * _MS
+    T_end = r.trajectory.duration * _MS
+    band = PAPER_EXPERIMENT.accuracy_band
+    G = end_effector_path(r.q[0], params)
+    goal = end_effector_path(r.trajectory.q1, params)
+    window = r.t >= r.trajectory.duration - 10e-3
+    ax.plot(t[window], G[window, i] * _MM, label="simulated")
+    ax.axhspan((goal[i] - band) * _MM, (goal[i] + band) * _MM, color="g", alpha=0.15, label="goal +-10 um")
+    ax.axvline(T_end, color="k", ls=":", lw=1.0, label="end of profile (70 ms)")
+    ts = case.metrics.settling_time[i]
+    if math.isfinite(ts):
+        ax.axvline(T_end + ts * _MS, color="k", lw=1.0, label=f"settled (+{ts * _MS:.1f} ms)")
+    after = r.t >= r.trajectory.duration
+    half = max(3 * band, 1.2 * float(np.max(np.abs(G[after, i] - goal[i]))))
+    ax.set_ylim((goal[i] - half) * _MM, (goal[i] + half) * _MM)
+    ax.ticklabel_format(axis="y", useOffset=False)
+    ax.set(xlabel="time [ms]", ylabel=f"{'XY'[i]} [mm]")
+    ax.legend(fontsize=7)
+
+
+def _slowest_settling_figure(cases: Sequence[CaseResult], params: Parameters, folder: Path) -> tuple[Path, CaseResult] | None:
+    """Figs. 13-14 of the case with the longest finite settling time (the study's most telling window)."""
+    plt = _plt()
+    finite = [c for c in cases if c.ok and math.isfinite(max(c.metrics.settling_time)) and max(c.metrics.settling_time) > 0]
+    if not finite:
+        return None
+    case = max(finite, key=lambda c: max(c.metrics.settling_time))
+    fig, axs = plt.subplots(1, 2, figsize=(10, 3.6))
+    for i, ax in enumerate(axs):
+        _settling_axes(ax, case, params, i)
+    fig.suptitle(f"Slowest settling in the study: {case.model_short}, {case.effects}, wn = {case.wn_hz:g} Hz", fontsize=10)
+    fig.tight_layout()
+    path = folder / "slowest_settling.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path, case
 
 
 def _models_figure(cases: Sequence[CaseResult], params: Parameters, folder: Path) -> Path | None:
@@ -371,6 +399,9 @@ def write_experiment_report(
     f = _effects_figure(cases, fig_dir)
     if f is not None:
         figures["effects_settling"] = f
+    slowest = _slowest_settling_figure(cases, p, fig_dir)
+    if slowest is not None:
+        figures["slowest_settling"] = slowest[0]
     facts = findings(cases)
 
     md: list[str] = ["# Simulated experiment of Cheung & Hung (2005), Section V", ""]
@@ -498,6 +529,12 @@ def write_experiment_report(
                   f"accuracy {_fmt(d['accuracy'], _UM, 3)} um)")
     if "effects_settling" in figures:
         md += ["", "![effects](figures/effects_settling.png)"]
+    if slowest is not None:
+        c = slowest[1]
+        md += ["", (f"Settling windows (as Figs. 13-14) of the slowest case that settles: {c.model_short}, "
+               f"{c.effects_description}, wn = {c.wn_hz:g} Hz "
+               f"(X {_ms(c.metrics.settling_time[0])}, Y {_ms(c.metrics.settling_time[1])})."), "",
+               "![slowest](figures/slowest_settling.png)"]
 
     md += ["", "## Figures 6-14 (protocol case)", ""]
     if protocol is not None:
