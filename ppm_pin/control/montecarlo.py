@@ -71,7 +71,7 @@ DEFAULT_HORIZON = 0.2
 """Simulated time per run [s]: the 70 ms move and 130 ms of settling (as the study)."""
 
 DEFAULT_CHUNK = 2500
-"""Runs advanced together per :func:`simulate` call (memory: ~60 kB of records per run)."""
+"""Runs advanced together per :func:`simulate` call (memory: ~20 kB of state records per run)."""
 
 _ENTRIES = ("M11", "M12", "M21", "M22", "C1", "C2")
 
@@ -411,7 +411,7 @@ def _simulate_chunk(spec, trajectory, approval, params, factors, gains, progress
     controller = ComputedTorqueController(approval, gains=gains, force_limit=spec.force_limit)
     return simulate(
         trajectory, controller, plant, horizon=spec.horizon, plant_rate=spec.plant_rate, encoder=spec.encoder,
-        n_runs=len(factors), seed=spec.seed, progress=progress,
+        n_runs=len(factors), seed=spec.seed, progress=progress, record="state",
     )
 
 
@@ -488,7 +488,7 @@ def validate_runs(
         controller = ComputedTorqueController(approval, gains=gains.run(j), force_limit=spec.force_limit)
         single = simulate(
             trajectory, controller, Plant(ReferenceModel(run_params), label="Pinocchio closed chain"),
-            horizon=spec.horizon, plant_rate=spec.plant_rate, encoder=spec.encoder, seed=spec.seed,
+            horizon=spec.horizon, plant_rate=spec.plant_rate, encoder=spec.encoder, seed=spec.seed, record="state",
         )
         ts_p, acc_p, _, _ = _chunk_metrics(single, p, trajectory.duration)
         comparisons.append(RunComparison(
