@@ -23,6 +23,8 @@ from ppm_pin.benchmarking import (
     to_markdown,
 )
 from ppm_pin.cli import main
+from ppm_pin.errors import OptionalDependencyError
+from ppm_pin.models.mujoco_model import import_mujoco
 
 EXPECTED_ROWS = {
     ANCHOR,
@@ -56,10 +58,19 @@ def test_every_issue_row_is_present():
     assert {c.key for c in default_cases()} == EXPECTED_ROWS
 
 
+def _mujoco_available() -> bool:
+    try:
+        import_mujoco()
+    except OptionalDependencyError:
+        return False
+    return True
+
+
 def test_tiny_run_checks_every_row(tiny_result):
     for row in tiny_result.rows:
-        if row.key in MUJOCO_ROWS and row.status == "not available":
-            pytest.importorskip("mujoco", minversion="3.7.0")  # only acceptable without mujoco
+        if row.key in MUJOCO_ROWS and not _mujoco_available():
+            assert row.status == "not available" and "pip install 'ppm_pin[mujoco]'" in row.reason
+            continue
         assert row.status == "ok", f"{row.key}: {row.status}: {row.reason}"
         assert row.check.passed and row.check.error <= row.check.tolerance
         assert row.timing.rounds >= 1 and row.timing.median_ns > 0 and row.timing.min_ns <= row.timing.median_ns
@@ -116,6 +127,17 @@ def test_failed_check_is_not_timed():
     assert result.row("broken").status == "error" and "boom" in result.row("broken").reason
     assert set(calls) == {ANCHOR}  # only the passing case ran
     assert not result.all_checks_passed
+
+
+def test_mujoco_rows_say_how_to_install_when_missing(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # as in CI, which installs .[test] only
+    cases = [c for c in default_cases() if c.key in MUJOCO_ROWS]
+    result = run_benchmarks(BenchConfig.tiny(), cases=cases)
+    for row in result.rows:
+        assert row.status == "not available" and "pip install 'ppm_pin[mujoco]'" in row.reason
+    assert result.all_checks_passed  # a missing optional peer is not a failure
 
 
 def test_cli_bench_writes_files(tmp_path, capsys, monkeypatch):
