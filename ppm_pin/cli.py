@@ -162,6 +162,15 @@ def _bench(args: argparse.Namespace) -> int:
                                  ("heavy_rounds", args.heavy_rounds)) if v is not None}
     config = dataclasses.replace(base, mujoco=not args.no_mujoco, **changes)
     result = run_benchmarks(config, progress=lambda text: print(text, file=sys.stderr, flush=True))
+    if args.closed_form_detail:
+        from .benchmarking import Unavailable
+        from .benchmarking.external import closed_form_detail
+
+        print("running benchmarks/bench_closed_form.py ...", file=sys.stderr, flush=True)
+        try:
+            result.extra["closed_form_detail"] = closed_form_detail(config.n_vectorised, config.rounds)
+        except Unavailable as exc:
+            print(f"closed-form detail not available: {exc}", file=sys.stderr)
     table = to_markdown(result)
     for path, text in ((args.markdown, table), (args.json, to_json(result) + "\n")):
         if path:  # files first: a closed stdout pipe must not lose them
@@ -430,6 +439,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--rounds", type=int, default=None, help="timing rounds (default 7)")
     p.add_argument("--heavy-rounds", type=int, default=None, help="rounds of simulations and harness (default 3)")
     p.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo rows")
+    p.add_argument("--closed-form-detail", action="store_true",
+                   help="also run benchmarks/bench_closed_form.py (bare kernels, printed model) and report it")
     p.add_argument("--markdown", metavar="PATH", default=None, help="also write the Markdown table to PATH")
     p.add_argument("--json", metavar="PATH", default=None, help="also write the JSON result to PATH")
     p.set_defaults(handler=_bench)

@@ -152,3 +152,17 @@ def test_cli_bench_writes_files(tmp_path, capsys, monkeypatch):
     assert "pin.constraintDynamics" in out
     assert md.read_text().startswith("| # | benchmark")
     assert json.loads(js.read_text())["all_checks_passed"] is True
+
+
+def test_closed_form_detail_is_reported(tiny_result):
+    from ppm_pin.benchmarking.external import closed_form_detail
+
+    detail = closed_form_detail(n=512, repeat=1)
+    assert detail["per_state_ns"] and all(v > 0 for v in detail["per_state_ns"].values())
+    tiny_result.extra["closed_form_detail"] = detail
+    try:
+        md = to_markdown(tiny_result)
+        assert "Closed-form detail" in md and "derived fast_dynamics" in md
+        assert json.loads(to_json(tiny_result))["closed_form_detail"]["n"] == 512
+    finally:
+        del tiny_result.extra["closed_form_detail"]

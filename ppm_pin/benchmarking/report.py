@@ -87,7 +87,16 @@ def to_markdown(result: BenchResult) -> str:
         "evaluations are its RK4 stages (4 per 20 kHz step)."
     )
     status = "All checks passed." if result.all_checks_passed else "**Some checks FAILED or rows raised errors.**"
-    return "\n".join(lines) + "\n\n" + machine + "\n\n" + config + "\n\n" + status + "\n"
+    text = "\n".join(lines) + "\n\n" + machine + "\n\n" + config + "\n\n" + status + "\n"
+    detail = result.extra.get("closed_form_detail")
+    if detail:
+        text += (
+            "\nClosed-form detail (`benchmarks/bench_closed_form.py`, its own protocol: best of its rounds, "
+            f"{detail['n']} states):\n\n| case | per state | x faster than ReferenceModel.dynamics |\n| --- | --- | --- |\n"
+        )
+        for name, ns in detail["per_state_ns"].items():
+            text += f"| {name} | {format_time(ns)} | {detail['speedup_vs_pinocchio'][name]:.3g} |\n"
+    return text
 
 
 def to_json(result: BenchResult) -> str:

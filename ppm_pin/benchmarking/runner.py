@@ -88,6 +88,8 @@ class BenchResult:
     config: BenchConfig
     machine: dict
     machine_after: dict
+    extra: dict = dataclasses.field(default_factory=dict)
+    """Other sections, e.g. ``closed_form_detail`` from :mod:`~ppm_pin.benchmarking.external`."""
 
     @property
     def all_checks_passed(self) -> bool:
@@ -108,6 +110,7 @@ class BenchResult:
             "anchor": ANCHOR,
             "rows": [r.to_dict() for r in self.rows],
             "all_checks_passed": self.all_checks_passed,
+            **self.extra,
         }
 
 
