@@ -18,7 +18,9 @@ Rows (keys in brackets):
 - the generated C through ctypes: one call per state and batched [``c_*``];
 - the validation harness over ``n_harness`` states [``harness_*``];
 - the paper's protocol in closed loop (0.2 s, 2 kHz control, 20 kHz RK4)
-  with the Pinocchio plant and with the closed-form plant [``simulation_*``];
+  with the Pinocchio plant, with the closed-form plant, and with a prototype
+  plant (:class:`DirectConstraintDynamics`: ``pin.constraintDynamics`` with the
+  state assembled in closed form) [``simulation_*``];
 - MuJoCo ``mj_forward`` at default and stiffest constraint settings [``mujoco_*``].
 """
 
@@ -46,6 +48,7 @@ __all__ = [
     "Case",
     "Target",
     "Unavailable",
+    "DirectConstraintDynamics",
     "default_cases",
     "ANCHOR",
     "REFERENCE_RTOL",
