@@ -11,8 +11,8 @@ calls per state; the README's Benchmarks section quotes the result.
 from __future__ import annotations
 
 import argparse
-import cProfile
 import collections
+import cProfile
 import io
 import pstats
 import time
@@ -88,7 +88,9 @@ def main(argv=None) -> int:
     stats.print_stats(args.top)
     total = sum(v[2] for v in stats.stats.values())  # tottime summed: the profiled wall time
     calls_per_state = {
-        f"{k[2]}": v[1] / args.states for k, v in stats.stats.items() if "pinocchio" in str(k[0]) or k[0] == "~"
+        f"{k[2]}": v[1] / args.states
+        for k, v in stats.stats.items()
+        if "pinocchio" in str(k[0]) or k[0] == "~"
     }
     print(f"profiled {args.states} states: {1e6 * total / args.states:.1f} us per state under cProfile")
     print("built-in / extension calls per state (count):")
@@ -97,8 +99,10 @@ def main(argv=None) -> int:
             print(f"  {count:5.1f}  {name}")
     print(out.getvalue())
     total, inside, table = pinocchio_share(ref, pairs)
-    print(f"without the profiler: {total:.1f} us per state; inside Pinocchio calls (timed one by one, "
-          f"binding included): {inside:.1f} us ({100 * inside / total:.0f} %)")
+    print(
+        f"without the profiler: {total:.1f} us per state; inside Pinocchio calls (timed one by one, "
+        f"binding included): {inside:.1f} us ({100 * inside / total:.0f} %)"
+    )
     for name, (calls, us) in sorted(table.items(), key=lambda kv: -kv[1][1]):
         print(f"  {calls:4.1f} x {name:<32s} {us:6.2f} us per state")
     return 0

@@ -73,7 +73,9 @@ def test_tiny_run_checks_every_row(tiny_result):
             continue
         assert row.status == "ok", f"{row.key}: {row.status}: {row.reason}"
         assert row.check.passed and row.check.error <= row.check.tolerance
-        assert row.timing.rounds >= 1 and row.timing.median_ns > 0 and row.timing.min_ns <= row.timing.median_ns
+        assert (
+            row.timing.rounds >= 1 and row.timing.median_ns > 0 and row.timing.min_ns <= row.timing.median_ns
+        )
     assert tiny_result.all_checks_passed
 
 
@@ -89,7 +91,9 @@ def test_simulation_rows_report_real_time_factor(tiny_result):
     for key in ("simulation_pinocchio", "simulation_closed_form", "simulation_direct_prototype"):
         row = tiny_result.row(key)
         assert row.extra["simulated_s"] == pytest.approx(BenchConfig.tiny().horizon)
-        assert row.extra["real_time_factor"] == pytest.approx(row.extra["simulated_s"] / (row.timing.median_ns * 1e-9))
+        assert row.extra["real_time_factor"] == pytest.approx(
+            row.extra["simulated_s"] / (row.timing.median_ns * 1e-9)
+        )
 
 
 def test_reports_render(tiny_result):
@@ -118,8 +122,13 @@ def test_failed_check_is_not_timed():
     def broken(ctx):
         raise RuntimeError("boom")
 
-    cases = [_case(ANCHOR, 0.0, calls), _case("wrong", 1e-3, calls), _case("nan", np.nan, calls),
-             Case("missing", "missing", "call", unavailable), Case("broken", "broken", "call", broken)]
+    cases = [
+        _case(ANCHOR, 0.0, calls),
+        _case("wrong", 1e-3, calls),
+        _case("nan", np.nan, calls),
+        Case("missing", "missing", "call", unavailable),
+        Case("broken", "broken", "call", broken),
+    ]
     result = run_benchmarks(BenchConfig.tiny(), cases=cases)
     assert result.row("wrong").status == "check failed" and result.row("wrong").timing is None
     assert result.row("nan").status == "check failed"

@@ -73,8 +73,9 @@ def test_each_run_matches_pinocchio_at_its_own_parameters():
 
 
 def test_batched_runs_agree_with_single_pinocchio_runs(approval):
-    spec = MonteCarloSpec(n_runs=5, horizon=SHORT_HORIZON, wn_hz=(10.0, 30.0), seed=2, encoder=IDEAL_ENCODER,
-                          chunk=2)
+    spec = MonteCarloSpec(
+        n_runs=5, horizon=SHORT_HORIZON, wn_hz=(10.0, 30.0), seed=2, encoder=IDEAL_ENCODER, chunk=2
+    )
     result = run_montecarlo(approval, spec)
     runs = [1, 4]  # in two different chunks
     comparisons = validate_runs(approval, result, runs)
@@ -125,8 +126,19 @@ def test_bad_inputs_raise():
 
 def test_cli_montecarlo_writes_the_report(tmp_path, capsys):
     out = tmp_path / "mc"
-    code = main(["montecarlo", "--runs", "4", "--horizon", str(SHORT_HORIZON), "--validate-runs", "0",
-                 "--output-dir", str(out)])
+    code = main(
+        [
+            "montecarlo",
+            "--runs",
+            "4",
+            "--horizon",
+            str(SHORT_HORIZON),
+            "--validate-runs",
+            "0",
+            "--output-dir",
+            str(out),
+        ]
+    )
     assert code == 0
     data = json.loads((out / "montecarlo.json").read_text())
     assert data["summary"]["n_runs"] == 4 and len(data["runs"]["accuracy_um"]) == 4

@@ -66,8 +66,10 @@ def test_mjcf_bodies_carry_the_parameters(mujoco):
     p = ppm_pin.Parameters.paper().replace(m2=0.11, r4=0.045, I2=8e-5)
     mj = mujoco_model.MujocoModel(p)
     m = mj.model
-    body = {name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name) for name in
-            ("slider_1", "link2", "slider_3", "link4", "platform")}
+    body = {
+        name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+        for name in ("slider_1", "link2", "slider_3", "link4", "platform")
+    }
     assert_allclose([m.body_mass[body[b]] for b in body], [p.m1, p.m2, p.m3, p.m4, p.mp], rtol=1e-15)
     assert_allclose(m.body_ipos[body["link2"]], [p.r2, 0, 0], atol=1e-15)
     assert_allclose(m.body_ipos[body["link4"]], [p.r4, 0, 0], atol=1e-15)

@@ -110,8 +110,9 @@ class BenchConfig:
     @classmethod
     def tiny(cls) -> "BenchConfig":
         """A configuration that runs every row in a couple of seconds (for tests)."""
-        return cls(n_states=8, n_vectorised=256, n_harness=256, rounds=2, batch_calls=2, heavy_rounds=1,
-                   horizon=0.01)
+        return cls(
+            n_states=8, n_vectorised=256, n_harness=256, rounds=2, batch_calls=2, heavy_rounds=1, horizon=0.01
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,8 +201,14 @@ class BenchStates:
         qd = rng.uniform(-config.qd_max, config.qd_max, size=(n, 2))
         F = rng.uniform(-config.force_max, config.force_max, size=(n, 2))
         k = config.n_states
-        return cls(q[:k], qd[:k], F[:k], q[: config.n_vectorised], qd[: config.n_vectorised],
-                   F[: config.n_vectorised])
+        return cls(
+            q[:k],
+            qd[:k],
+            F[:k],
+            q[: config.n_vectorised],
+            qd[: config.n_vectorised],
+            F[: config.n_vectorised],
+        )
 
 
 class BenchContext:
@@ -290,9 +297,14 @@ def _constraint_dynamics(ctx: BenchContext) -> Prepared:
         tau[act] = F
         taus.append(tau)
     jobs = [(q, v, tau) for (q, v), tau in zip(full, taus)]
-    qdd = np.array([pin.constraintDynamics(model, data, q, v, tau, cms, cds, prox)[act] for q, v, tau in jobs])
-    check = Check("actuated accelerations vs M^-1 (F - C) of the reduced route (relative)",
-                  _rel(qdd, ctx.qdd_ref), REFERENCE_RTOL)
+    qdd = np.array(
+        [pin.constraintDynamics(model, data, q, v, tau, cms, cds, prox)[act] for q, v, tau in jobs]
+    )
+    check = Check(
+        "actuated accelerations vs M^-1 (F - C) of the reduced route (relative)",
+        _rel(qdd, ctx.qdd_ref),
+        REFERENCE_RTOL,
+    )
 
     def run():
         for q, v, tau in jobs:
@@ -307,7 +319,9 @@ def _reference_mass_bias(ctx: BenchContext) -> Prepared:
     pairs = list(zip(s.q, s.qd))
     M = np.array([ref.mass_matrix(q) for q, _ in pairs])
     C = np.array([ref.bias(q, qd) for q, qd in pairs])
-    check = Check("M, C vs the derived closed form (relative)", _mc_error_against(derived, s, M, C), REFERENCE_RTOL)
+    check = Check(
+        "M, C vs the derived closed form (relative)", _mc_error_against(derived, s, M, C), REFERENCE_RTOL
+    )
 
     def run():
         for q, qd in pairs:
@@ -327,8 +341,11 @@ def _reference_dynamics(ctx: BenchContext) -> Prepared:
     pairs = list(zip(s.q, s.qd))
     out = [ref.dynamics(q, qd) for q, qd in pairs]
     M, C = np.array([o[0] for o in out]), np.array([o[1] for o in out])
-    check = Check("M, C vs the derived closed form (relative)", _mc_error_against(ctx.derived(), s, M, C),
-                  REFERENCE_RTOL)
+    check = Check(
+        "M, C vs the derived closed form (relative)",
+        _mc_error_against(ctx.derived(), s, M, C),
+        REFERENCE_RTOL,
+    )
 
     def run():
         for q, qd in pairs:
@@ -341,7 +358,9 @@ def _reference_forward(ctx: BenchContext) -> Prepared:
     ref, s = ctx.reference, ctx.states
     jobs = list(zip(s.q, s.qd, s.F))
     qdd = np.array([ref.forward_dynamics(*j) for j in jobs])
-    check = Check("qdd vs M^-1 (F - C) of the reduced route (relative)", _rel(qdd, ctx.qdd_ref), REFERENCE_RTOL)
+    check = Check(
+        "qdd vs M^-1 (F - C) of the reduced route (relative)", _rel(qdd, ctx.qdd_ref), REFERENCE_RTOL
+    )
 
     def run():
         for j in jobs:
@@ -369,8 +388,11 @@ def _derived_fast_one(ctx: BenchContext) -> Prepared:
     fast = model.fast_dynamics
     rows = [tuple(float(x) for x in (*q, *qd)) for q, qd in zip(s.q, s.qd)]
     vals = np.array([fast(*r) for r in rows])
-    check = Check("fast_dynamics M, C vs Pinocchio (relative)",
-                  _mc_error(ctx, vals[:, :4].reshape(-1, 2, 2), vals[:, 4:]), REFERENCE_RTOL)
+    check = Check(
+        "fast_dynamics M, C vs Pinocchio (relative)",
+        _mc_error(ctx, vals[:, :4].reshape(-1, 2, 2), vals[:, 4:]),
+        REFERENCE_RTOL,
+    )
 
     def run():
         for r in rows:
@@ -383,8 +405,11 @@ def _derived_checked_one(ctx: BenchContext) -> Prepared:
     model, s = ctx.derived(), ctx.states
     pairs = list(zip(s.q, s.qd))
     out = [model.dynamics(q, qd) for q, qd in pairs]
-    check = Check("dynamics M, C vs Pinocchio (relative)",
-                  _mc_error(ctx, np.array([o[0] for o in out]), np.array([o[1] for o in out])), REFERENCE_RTOL)
+    check = Check(
+        "dynamics M, C vs Pinocchio (relative)",
+        _mc_error(ctx, np.array([o[0] for o in out]), np.array([o[1] for o in out])),
+        REFERENCE_RTOL,
+    )
 
     def run():
         for q, qd in pairs:
@@ -398,8 +423,11 @@ def _derived_vectorised(ctx: BenchContext) -> Prepared:
     M, C = model.dynamics(s.q_big, s.qd_big)
     k = s.q.shape[0]
     err = _mc_error(ctx, M[:k], C[:k]) if np.all(np.isfinite(M)) and np.all(np.isfinite(C)) else math.inf
-    check = Check(f"M, C vs Pinocchio on the first {k} states, all {len(s.q_big)} finite (relative)",
-                  err, REFERENCE_RTOL)
+    check = Check(
+        f"M, C vs Pinocchio on the first {k} states, all {len(s.q_big)} finite (relative)",
+        err,
+        REFERENCE_RTOL,
+    )
     n, k = s.q_big.shape[0], ctx.config.batch_calls
 
     def run():
@@ -413,8 +441,9 @@ def _derived_forward_vectorised(ctx: BenchContext) -> Prepared:
     model, s = ctx.derived(), ctx.states
     qdd = model.forward_dynamics(s.q_big, s.qd_big, s.F_big)
     k = s.q.shape[0]
-    check = Check(f"qdd vs Pinocchio on the first {k} states (relative)", _rel(qdd[:k], ctx.qdd_ref),
-                  REFERENCE_RTOL)
+    check = Check(
+        f"qdd vs Pinocchio on the first {k} states (relative)", _rel(qdd[:k], ctx.qdd_ref), REFERENCE_RTOL
+    )
     n, k = s.q_big.shape[0], ctx.config.batch_calls
 
     def run():
@@ -436,8 +465,9 @@ def _c_library(ctx: BenchContext):
             raise Unavailable("no C compiler (cc) on PATH")
         src = [p for p in write_c_sources(ctx.tmpdir / "c") if p.suffix == ".c"][0]
         so = ctx.tmpdir / "c" / "libppm_dynamics.so"
-        proc = subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(so), str(src), "-lm"],
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            [cc, "-O2", "-shared", "-fPIC", "-o", str(so), str(src), "-lm"], capture_output=True, text=True
+        )
         if proc.returncode != 0:
             raise Unavailable(f"compiling the generated C failed: {proc.stderr.strip()[:300]}")
         lib = ctypes.CDLL(str(so))
@@ -465,7 +495,9 @@ def _c_one(ctx: BenchContext) -> Prepared:
     fn = lib.ppm_dynamics
     pp = _addr(p)
     # Pointers to each state's rows, computed once: the timed loop is one ctypes call per state.
-    jobs = [(pp, _addr(q) + 16 * k, _addr(qd) + 16 * k, _addr(M) + 32 * k, _addr(C) + 16 * k) for k in range(n)]
+    jobs = [
+        (pp, _addr(q) + 16 * k, _addr(qd) + 16 * k, _addr(M) + 32 * k, _addr(C) + 16 * k) for k in range(n)
+    ]
     codes = [fn(*j) for j in jobs]
     err = _mc_error(ctx, M.reshape(n, 2, 2), C) if not any(codes) else math.inf
     check = Check("ppm_dynamics M, C vs Pinocchio (relative)", err, REFERENCE_RTOL)
@@ -490,8 +522,12 @@ def _c_batched(ctx: BenchContext) -> Prepared:
     err = max(_rel(M.reshape(n, 2, 2), M_py), _rel(C, C_py)) if failed == 0 else math.inf
     k = s.q.shape[0]
     err = max(err / C_RTOL * REFERENCE_RTOL, _mc_error(ctx, M[:k].reshape(k, 2, 2), C[:k]))
-    check = Check(f"ppm_dynamics_batch vs the numpy kernels on all {n} states (scaled by {C_RTOL:g} -> "
-                  f"{REFERENCE_RTOL:g}) and vs Pinocchio on the first {k} (relative)", err, REFERENCE_RTOL)
+    check = Check(
+        f"ppm_dynamics_batch vs the numpy kernels on all {n} states (scaled by {C_RTOL:g} -> "
+        f"{REFERENCE_RTOL:g}) and vs Pinocchio on the first {k} (relative)",
+        err,
+        REFERENCE_RTOL,
+    )
     keep = (q, qd, M, C, p)
     fn = lib.ppm_dynamics_batch
     calls = ctx.config.batch_calls
@@ -509,12 +545,17 @@ def _harness(ctx: BenchContext, cold: bool) -> Prepared:
         from ..validation import validate
         from ..validation.reference_data import clear_reference_cache
     except ImportError as exc:
-        raise Unavailable(f"the validation harness ppm_pin.validation.validate has not landed ({exc})") from exc
+        raise Unavailable(
+            f"the validation harness ppm_pin.validation.validate has not landed ({exc})"
+        ) from exc
     model = ctx.derived()
     n, seed = ctx.config.n_harness, ctx.config.seed
     report = validate(model, n_states=n, seed=seed)
-    check = Check(f"the derived model passes validation over {n} states (1 = failed)",
-                  0.0 if report.passed else 1.0, 0.0)
+    check = Check(
+        f"the derived model passes validation over {n} states (1 = failed)",
+        0.0 if report.passed else 1.0,
+        0.0,
+    )
 
     def run():
         if cold:  # the reference (Pinocchio, a Python loop over states) is evaluated again
@@ -543,10 +584,14 @@ class DirectConstraintDynamics:
         self.reference = reference
         self.params = reference.params
         m = reference.model
-        self._idx = [m.joints[m.getJointId(n)].idx_q for n in
-                     ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")]
-        self._vdx = [m.joints[m.getJointId(n)].idx_v for n in
-                     ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")]
+        self._idx = [
+            m.joints[m.getJointId(n)].idx_q
+            for n in ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")
+        ]
+        self._vdx = [
+            m.joints[m.getJointId(n)].idx_v
+            for n in ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")
+        ]
         self._act = reference._act_v
         self._q = np.zeros(m.nq)
         self._v = np.zeros(m.nv)
@@ -559,12 +604,20 @@ class DirectConstraintDynamics:
         w = -(v3 - v1) / (2.0 * l * s)
         q, v, tau = self._q, self._v, self._tau
         i, j = self._idx, self._vdx
-        q[i[0]], q[i[1]], q[i[2]], q[i[3]], q[i[4]], q[i[5]] = d1, theta, d3, math.pi - theta, 0.5 * (d1 + d3), l * s
+        q[i[0]], q[i[1]], q[i[2]], q[i[3]], q[i[4]], q[i[5]] = (
+            d1,
+            theta,
+            d3,
+            math.pi - theta,
+            0.5 * (d1 + d3),
+            l * s,
+        )
         v[j[0]], v[j[1]], v[j[2]], v[j[3]], v[j[4]], v[j[5]] = v1, w, v3, -w, 0.5 * (v1 + v3), l * c * w
         tau[self._act[0]], tau[self._act[1]] = f1, f3
         ref = self.reference
-        ddq = self._pin.constraintDynamics(ref.model, ref.data, q, v, tau, ref.constraint_models,
-                                           ref.constraint_datas, ref._prox)
+        ddq = self._pin.constraintDynamics(
+            ref.model, ref.data, q, v, tau, ref.constraint_models, ref.constraint_datas, ref._prox
+        )
         return ddq[self._act[0]], ddq[self._act[1]]
 
     def forward_dynamics(self, q, qd, F) -> np.ndarray:
@@ -606,10 +659,17 @@ def _stage_evaluations(result) -> int:
 def _simulation_pinocchio(ctx: BenchContext) -> Prepared:
     run, result = _paper_simulation(ctx, "pinocchio")
     gap = result.max_closure_gap()
-    check = Check("largest loop-closure gap of the plant over the run [m]", math.inf if gap is None else gap,
-                  CLOSURE_ATOL)
+    check = Check(
+        "largest loop-closure gap of the plant over the run [m]",
+        math.inf if gap is None else gap,
+        CLOSURE_ATOL,
+    )
     simulated = float(result.t[-1])
-    extra = {"simulated_s": simulated, "plant_rate_hz": result.plant_rate, "control_rate_hz": result.control_rate}
+    extra = {
+        "simulated_s": simulated,
+        "plant_rate_hz": result.plant_rate,
+        "control_rate_hz": result.control_rate,
+    }
     return Prepared(run, 1, _stage_evaluations(result), check, extra)
 
 
@@ -618,8 +678,11 @@ def _simulation_closed_form(ctx: BenchContext) -> Prepared:
     _, truth = _paper_simulation(ctx, "pinocchio")
     err = float(np.max(np.abs(result.q - truth.q)))
     check = Check("max |q - q_pinocchio_plant| over the run [m]", err, PLANT_AGREEMENT_ATOL)
-    extra = {"simulated_s": float(result.t[-1]), "plant_rate_hz": result.plant_rate,
-             "control_rate_hz": result.control_rate}
+    extra = {
+        "simulated_s": float(result.t[-1]),
+        "plant_rate_hz": result.plant_rate,
+        "control_rate_hz": result.control_rate,
+    }
     return Prepared(run, 1, _stage_evaluations(result), check, extra)
 
 
@@ -630,10 +693,17 @@ def _simulation_direct(ctx: BenchContext) -> Prepared:
     run, result = _paper_simulation(ctx, "direct")
     _, truth = _paper_simulation(ctx, "pinocchio")
     err = max(float(np.max(np.abs(result.q - truth.q))), err_fd * PLANT_AGREEMENT_ATOL / REFERENCE_RTOL)
-    check = Check(f"max |q - q_pinocchio_plant| over the run [m]; forward dynamics vs the reduced route "
-                  f"(relative, scaled {REFERENCE_RTOL:g} -> {PLANT_AGREEMENT_ATOL:g})", err, PLANT_AGREEMENT_ATOL)
-    extra = {"simulated_s": float(result.t[-1]), "plant_rate_hz": result.plant_rate,
-             "control_rate_hz": result.control_rate}
+    check = Check(
+        f"max |q - q_pinocchio_plant| over the run [m]; forward dynamics vs the reduced route "
+        f"(relative, scaled {REFERENCE_RTOL:g} -> {PLANT_AGREEMENT_ATOL:g})",
+        err,
+        PLANT_AGREEMENT_ATOL,
+    )
+    extra = {
+        "simulated_s": float(result.t[-1]),
+        "plant_rate_hz": result.plant_rate,
+        "control_rate_hz": result.control_rate,
+    }
     return Prepared(run, 1, _stage_evaluations(result), check, extra)
 
 
@@ -652,8 +722,12 @@ def _mujoco(ctx: BenchContext, stiffest: bool) -> Prepared:
     qdd = mj_model.forward_dynamics(s.q, s.qd, s.F)
     rel = _rows_rel(qdd, ctx.qdd_ref)
     tol = MUJOCO_STIFFEST_RTOL if stiffest else MUJOCO_DEFAULT_RTOL
-    check = Check("slider accelerations vs the exact closed chain, max over states of |a - a_ref| / |a_ref| "
-                  "(soft constraints)", float(np.max(rel)), tol)
+    check = Check(
+        "slider accelerations vs the exact closed chain, max over states of |a - a_ref| / |a_ref| "
+        "(soft constraints)",
+        float(np.max(rel)),
+        tol,
+    )
     m, d = mj_model.model, mj_model.data
     jobs = []
     for q, qd, F in zip(s.q, s.qd, s.F):
@@ -684,34 +758,96 @@ def default_cases() -> list[Case]:
     """Every row of the issue, anchor first."""
     return [
         Case(ANCHOR, "pin.constraintDynamics, closed chain (anchor)", "call", _constraint_dynamics),
-        Case("reference_mass_matrix_bias", "ReferenceModel mass_matrix + bias (two calls)", "state",
-             _reference_mass_bias),
-        Case("reference_dynamics", "ReferenceModel dynamics (M and C, one pass)", "state", _reference_dynamics,
-             target=Target(15_000.0, "< 15 us per state (M + C)")),
+        Case(
+            "reference_mass_matrix_bias",
+            "ReferenceModel mass_matrix + bias (two calls)",
+            "state",
+            _reference_mass_bias,
+        ),
+        Case(
+            "reference_dynamics",
+            "ReferenceModel dynamics (M and C, one pass)",
+            "state",
+            _reference_dynamics,
+            target=Target(15_000.0, "< 15 us per state (M + C)"),
+        ),
         Case("reference_forward_dynamics", "ReferenceModel forward_dynamics", "state", _reference_forward),
         Case("reference_inverse_dynamics", "ReferenceModel inverse_dynamics", "state", _reference_inverse),
-        Case("derived_fast_one_state", "derived closed form, one state from Python (fast_dynamics)", "state",
-             _derived_fast_one, target=Target(2_000.0, "< 2 us per state")),
-        Case("derived_checked_one_state", "derived closed form, one state, checked dynamics()", "state",
-             _derived_checked_one),
-        Case("derived_vectorised", "derived closed form, vectorised dynamics()", "state", _derived_vectorised,
-             target=Target(20.0, "< 20 ns per state")),
-        Case("derived_forward_vectorised", "derived closed form, vectorised forward_dynamics()", "state",
-             _derived_forward_vectorised),
+        Case(
+            "derived_fast_one_state",
+            "derived closed form, one state from Python (fast_dynamics)",
+            "state",
+            _derived_fast_one,
+            target=Target(2_000.0, "< 2 us per state"),
+        ),
+        Case(
+            "derived_checked_one_state",
+            "derived closed form, one state, checked dynamics()",
+            "state",
+            _derived_checked_one,
+        ),
+        Case(
+            "derived_vectorised",
+            "derived closed form, vectorised dynamics()",
+            "state",
+            _derived_vectorised,
+            target=Target(20.0, "< 20 ns per state"),
+        ),
+        Case(
+            "derived_forward_vectorised",
+            "derived closed form, vectorised forward_dynamics()",
+            "state",
+            _derived_forward_vectorised,
+        ),
         Case("c_one_call", "generated C via ctypes, one call per state", "state", _c_one),
         Case("c_batched", "generated C via ctypes, batched", "state", _c_batched),
-        Case("harness_cold", "validation harness, reference evaluated (cold cache)", "run",
-             lambda ctx: _harness(ctx, cold=True), heavy=True),
-        Case("harness_warm", "validation harness, reference cached (warm)", "run",
-             lambda ctx: _harness(ctx, cold=False), heavy=True),
-        Case("simulation_pinocchio", "paper protocol closed loop, Pinocchio plant", "run", _simulation_pinocchio,
-             heavy=True, target=Target(1e9, "< 1 s wall (0.2 s at 20 kHz)")),
-        Case("simulation_closed_form", "paper protocol closed loop, closed-form plant", "run",
-             _simulation_closed_form, heavy=True),
-        Case("simulation_direct_prototype", "paper protocol closed loop, Pinocchio constraintDynamics plant "
-             "with closed-form assembly (prototype)", "run", _simulation_direct, heavy=True),
-        Case("mujoco_default", "MuJoCo mj_forward, default solref/solimp", "call",
-             lambda ctx: _mujoco(ctx, stiffest=False)),
-        Case("mujoco_stiffest", "MuJoCo mj_forward, stiffest solref/solimp", "call",
-             lambda ctx: _mujoco(ctx, stiffest=True)),
+        Case(
+            "harness_cold",
+            "validation harness, reference evaluated (cold cache)",
+            "run",
+            lambda ctx: _harness(ctx, cold=True),
+            heavy=True,
+        ),
+        Case(
+            "harness_warm",
+            "validation harness, reference cached (warm)",
+            "run",
+            lambda ctx: _harness(ctx, cold=False),
+            heavy=True,
+        ),
+        Case(
+            "simulation_pinocchio",
+            "paper protocol closed loop, Pinocchio plant",
+            "run",
+            _simulation_pinocchio,
+            heavy=True,
+            target=Target(1e9, "< 1 s wall (0.2 s at 20 kHz)"),
+        ),
+        Case(
+            "simulation_closed_form",
+            "paper protocol closed loop, closed-form plant",
+            "run",
+            _simulation_closed_form,
+            heavy=True,
+        ),
+        Case(
+            "simulation_direct_prototype",
+            "paper protocol closed loop, Pinocchio constraintDynamics plant "
+            "with closed-form assembly (prototype)",
+            "run",
+            _simulation_direct,
+            heavy=True,
+        ),
+        Case(
+            "mujoco_default",
+            "MuJoCo mj_forward, default solref/solimp",
+            "call",
+            lambda ctx: _mujoco(ctx, stiffest=False),
+        ),
+        Case(
+            "mujoco_stiffest",
+            "MuJoCo mj_forward, stiffest solref/solimp",
+            "call",
+            lambda ctx: _mujoco(ctx, stiffest=True),
+        ),
     ]

@@ -46,8 +46,10 @@ def _note(r: RowResult) -> str:
     if "real_time_factor" in e:
         return f"{e['simulated_s']:g} s simulated, real-time factor {e['real_time_factor']:.3g}"
     if "acceleration_rel_error_median" in e:
-        return (f"accel. error vs reference: median {e['acceleration_rel_error_median']:.1e}, "
-                f"max {e['acceleration_rel_error_max']:.1e} (MuJoCo {e['mujoco_version']})")
+        return (
+            f"accel. error vs reference: median {e['acceleration_rel_error_median']:.1e}, "
+            f"max {e['acceleration_rel_error_max']:.1e} (MuJoCo {e['mujoco_version']})"
+        )
     if "n_states" in e:
         return f"{e['n_states']} states"
     return ""
@@ -86,7 +88,9 @@ def to_markdown(result: BenchResult) -> str:
         "median time of one `pin.constraintDynamics` call measured in the same run; a simulation's "
         "evaluations are its RK4 stages (4 per 20 kHz step)."
     )
-    status = "All checks passed." if result.all_checks_passed else "**Some checks FAILED or rows raised errors.**"
+    status = (
+        "All checks passed." if result.all_checks_passed else "**Some checks FAILED or rows raised errors.**"
+    )
     text = "\n".join(lines) + "\n\n" + machine + "\n\n" + config + "\n\n" + status + "\n"
     detail = result.extra.get("closed_form_detail")
     if detail:

@@ -59,13 +59,17 @@ class RowResult:
             "unit": self.unit,
             "status": self.status,
             "reason": self.reason,
-            "check": None if self.check is None else {
+            "check": None
+            if self.check is None
+            else {
                 "description": self.check.description,
                 "error": self.check.error if math.isfinite(self.check.error) else None,
                 "tolerance": self.check.tolerance,
                 "passed": self.check.passed,
             },
-            "time_per_unit_ns": None if self.timing is None else {
+            "time_per_unit_ns": None
+            if self.timing is None
+            else {
                 "median": self.timing.median_ns,
                 "min": self.timing.min_ns,
                 "rounds": self.timing.rounds,
@@ -162,8 +166,10 @@ def _prepare_all(ctx, cases, say):
                 prepared[case.key] = prep
             else:
                 row.status = "check failed"
-                row.reason = (f"{prep.check.description}: {prep.check.error:.3g} > {prep.check.tolerance:.3g}; "
-                              "not timed")
+                row.reason = (
+                    f"{prep.check.description}: {prep.check.error:.3g} > {prep.check.tolerance:.3g}; "
+                    "not timed"
+                )
         rows[case.key] = row
     return rows, prepared
 

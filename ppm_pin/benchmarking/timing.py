@@ -72,7 +72,10 @@ def _git_commit() -> str | None:
     root = Path(__file__).resolve().parents[2]
     try:
         out = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
         )
     except (OSError, subprocess.SubprocessError):
         return None
@@ -98,8 +101,14 @@ def machine_info() -> dict:
         "python": sys.version.split()[0],
         "versions": {
             name: _version(dist)
-            for name, dist in (("numpy", "numpy"), ("scipy", "scipy"), ("pin", "pin"), ("mujoco", "mujoco"),
-                               ("sympy", "sympy"), ("ppm_pin", "ppm_pin"))
+            for name, dist in (
+                ("numpy", "numpy"),
+                ("scipy", "scipy"),
+                ("pin", "pin"),
+                ("mujoco", "mujoco"),
+                ("sympy", "sympy"),
+                ("ppm_pin", "ppm_pin"),
+            )
         },
         "git_commit": _git_commit(),
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

@@ -42,7 +42,7 @@ from ..errors import AssemblyError, InputShapeError, ParameterError, UnstableGai
 from ..experiment import PAPER_EXPERIMENT
 from ..parameters import Parameters
 from .controller import DEFAULT_FORCE_LIMIT, ComputedTorqueController
-from .gains import DEFAULT_KI_RATIO, DEFAULT_WN, DEFAULT_ZETA, PIDGains
+from .gains import DEFAULT_KI_RATIO, PIDGains
 from .metrics import DEFAULT_ACCURACY_WINDOW, end_effector_path, end_point_accuracy, settling_time
 from .plant import Plant
 from .sensing import PAPER_ENCODER, Encoder
@@ -114,11 +114,17 @@ class MonteCarloSpec:
         for name, lo_min in (("wn_hz", 0.0), ("zeta", 0.0)):
             lo, hi = (float(x) for x in getattr(self, name))
             if not (math.isfinite(lo) and math.isfinite(hi) and lo_min < lo <= hi):
-                raise ParameterError(f"{name} must be (low, high) with 0 < low <= high, got {getattr(self, name)!r}")
+                raise ParameterError(
+                    f"{name} must be (low, high) with 0 < low <= high, got {getattr(self, name)!r}"
+                )
             object.__setattr__(self, name, (lo, hi))
         if not (0.0 < self.ki_ratio < 1.0):
-            raise UnstableGainsError(f"ki_ratio = Ki/(Kd Kp) must lie in (0, 1) (eq. (19)), got {self.ki_ratio!r}")
-        if not (math.isfinite(self.horizon) and self.horizon > PAPER_EXPERIMENT.duration + DEFAULT_ACCURACY_WINDOW):
+            raise UnstableGainsError(
+                f"ki_ratio = Ki/(Kd Kp) must lie in (0, 1) (eq. (19)), got {self.ki_ratio!r}"
+            )
+        if not (
+            math.isfinite(self.horizon) and self.horizon > PAPER_EXPERIMENT.duration + DEFAULT_ACCURACY_WINDOW
+        ):
             raise ParameterError(
                 f"horizon must exceed the move plus the accuracy window "
                 f"({PAPER_EXPERIMENT.duration + DEFAULT_ACCURACY_WINDOW!r} s), got {self.horizon!r}"
@@ -263,7 +269,9 @@ class PerturbedPlantModel:
 
     def _entries(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         if q.shape != (self.n_runs, 2) or qd.shape != q.shape:
-            raise InputShapeError(f"q and qd must have shape ({self.n_runs}, 2), got {q.shape} and {qd.shape}")
+            raise InputShapeError(
+                f"q and qd must have shape ({self.n_runs}, 2), got {q.shape} and {qd.shape}"
+            )
         c = (q[:, 1] - q[:, 0]) * self._inv_2l
         if not np.all((c > 0.0) & (c < 1.0)):
             run = int(np.argmax(~((c > 0.0) & (c < 1.0))))
@@ -410,8 +418,16 @@ def _simulate_chunk(spec, trajectory, approval, params, factors, gains, progress
     plant = Plant(PerturbedPlantModel(params, factors), label="derived closed form, per-run parameters")
     controller = ComputedTorqueController(approval, gains=gains, force_limit=spec.force_limit)
     return simulate(
-        trajectory, controller, plant, horizon=spec.horizon, plant_rate=spec.plant_rate, encoder=spec.encoder,
-        n_runs=len(factors), seed=spec.seed, progress=progress, record="state",
+        trajectory,
+        controller,
+        plant,
+        horizon=spec.horizon,
+        plant_rate=spec.plant_rate,
+        encoder=spec.encoder,
+        n_runs=len(factors),
+        seed=spec.seed,
+        progress=progress,
+        record="state",
     )
 
 
@@ -444,19 +460,31 @@ def run_montecarlo(
         stop = min(n, start + spec.chunk)
         report = None
         if progress is not None:
+
             def report(fraction, start=start, stop=stop):
                 progress(start + int(round(fraction * (stop - start))), n)
-        result = _simulate_chunk(spec, trajectory, approval, p, factors[start:stop], gains.take(slice(start, stop)),
-                                 report)
+
+        result = _simulate_chunk(
+            spec, trajectory, approval, p, factors[start:stop], gains.take(slice(start, stop)), report
+        )
         label = result.controller_label
-        for key, value in zip(("ts", "acc", "track", "force"), _chunk_metrics(result, p, trajectory.duration)):
+        for key, value in zip(
+            ("ts", "acc", "track", "force"), _chunk_metrics(result, p, trajectory.duration)
+        ):
             out[key][start:stop] = value
         del result
         if progress is not None:
             progress(stop, n)
     return MonteCarloResult(
-        spec=spec, factors=factors, wn=wn, zeta=zeta, settling_time=out["ts"], accuracy=out["acc"],
-        max_tracking_error=out["track"], peak_force=out["force"], seconds=time.perf_counter() - t0,
+        spec=spec,
+        factors=factors,
+        wn=wn,
+        zeta=zeta,
+        settling_time=out["ts"],
+        accuracy=out["acc"],
+        max_tracking_error=out["track"],
+        peak_force=out["force"],
+        seconds=time.perf_counter() - t0,
         controller_label=label,
     )
 
@@ -487,18 +515,26 @@ def validate_runs(
     for j, (i, run_params) in enumerate(zip(runs, run_parameters(p, result.factors[idx]))):
         controller = ComputedTorqueController(approval, gains=gains.run(j), force_limit=spec.force_limit)
         single = simulate(
-            trajectory, controller, Plant(ReferenceModel(run_params), label="Pinocchio closed chain"),
-            horizon=spec.horizon, plant_rate=spec.plant_rate, encoder=spec.encoder, seed=spec.seed, record="state",
+            trajectory,
+            controller,
+            Plant(ReferenceModel(run_params), label="Pinocchio closed chain"),
+            horizon=spec.horizon,
+            plant_rate=spec.plant_rate,
+            encoder=spec.encoder,
+            seed=spec.seed,
+            record="state",
         )
         ts_p, acc_p, _, _ = _chunk_metrics(single, p, trajectory.duration)
-        comparisons.append(RunComparison(
-            run=i,
-            max_q_difference=float(np.max(np.abs(batch.q[j] - single.q[0]))),
-            settling_time_batch=tuple(float(x) for x in ts_b[j]),
-            settling_time_pinocchio=tuple(float(x) for x in ts_p[0]),
-            accuracy_batch=tuple(float(x) for x in acc_b[j]),
-            accuracy_pinocchio=tuple(float(x) for x in acc_p[0]),
-        ))
+        comparisons.append(
+            RunComparison(
+                run=i,
+                max_q_difference=float(np.max(np.abs(batch.q[j] - single.q[0]))),
+                settling_time_batch=tuple(float(x) for x in ts_b[j]),
+                settling_time_pinocchio=tuple(float(x) for x in ts_p[0]),
+                accuracy_batch=tuple(float(x) for x in acc_b[j]),
+                accuracy_pinocchio=tuple(float(x) for x in acc_p[0]),
+            )
+        )
     return comparisons
 
 

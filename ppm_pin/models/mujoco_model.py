@@ -175,7 +175,8 @@ def mjcf_string(
     <geom contype="0" conaffinity="0" density="0"/>
   </default>
   <worldbody>{slider("slider_1", "slider1", p.m1, link("link2", "hinge2", p.m2, p.r2, p.I2))}{
-        slider("slider_3", "slider3", p.m3, link("link4", "hinge4", p.m4, p.r4, p.I4))}
+        slider("slider_3", "slider3", p.m3, link("link4", "hinge4", p.m4, p.r4, p.I4))
+    }
       <body name="platform" pos="{_vec((ref["platform_x"], ref["platform_y"], 0))}">
         <joint name="platform_x" type="slide" axis="1 0 0" ref="{ref["platform_x"]!r}"/>
         <joint name="platform_y" type="slide" axis="0 1 0" ref="{ref["platform_y"]!r}"/>

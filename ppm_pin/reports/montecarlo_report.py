@@ -44,8 +44,12 @@ def montecarlo_figure(result: MonteCarloResult, path: Path) -> Path:
         finite = ts[np.isfinite(ts)]
         ax = axes[a, 0]
         ax.hist(finite, bins=60, color="tab:blue")
-        ax.axvline(TABLE_II["Planar manipulator"][f"settling_time_{axis.lower()}_ms"], color="k", ls="--",
-                   label="paper, Table II")
+        ax.axvline(
+            TABLE_II["Planar manipulator"][f"settling_time_{axis.lower()}_ms"],
+            color="k",
+            ls="--",
+            label="paper, Table II",
+        )
         ax.set_xlabel(f"settling time in {axis} [ms] (after the 70 ms move)")
         ax.set_ylabel("runs")
         ax.set_yscale("log")
@@ -54,8 +58,12 @@ def montecarlo_figure(result: MonteCarloResult, path: Path) -> Path:
         ax.legend()
         ax = axes[a, 1]
         ax.hist(result.accuracy[:, a] * 1e6, bins=60, color="tab:orange")
-        ax.axvline(TABLE_II["Planar manipulator"][f"accuracy_{axis.lower()}_um"], color="k", ls="--",
-                   label="paper, Table II")
+        ax.axvline(
+            TABLE_II["Planar manipulator"][f"accuracy_{axis.lower()}_um"],
+            color="k",
+            ls="--",
+            label="paper, Table II",
+        )
         ax.set_xlabel(f"end-point accuracy in {axis} [um] (max |error|, last 20 ms)")
         ax.set_ylabel("runs")
         ax.set_yscale("log")
@@ -88,10 +96,19 @@ def montecarlo_dict(result: MonteCarloResult, include_runs: bool = True) -> dict
     s = result.spec
     out = {
         "spec": {
-            "n_runs": s.n_runs, "spread": s.spread, "perturbed_parameters": list(PERTURBED_PARAMETERS),
-            "wn_hz": list(s.wn_hz), "zeta": list(s.zeta), "ki_ratio": s.ki_ratio, "seed": s.seed,
-            "horizon_s": s.horizon, "plant_rate_hz": s.plant_rate, "force_limit_N": s.force_limit,
-            "encoder_resolution_m": s.encoder.resolution, "encoder_noise_m": s.encoder.noise_std, "chunk": s.chunk,
+            "n_runs": s.n_runs,
+            "spread": s.spread,
+            "perturbed_parameters": list(PERTURBED_PARAMETERS),
+            "wn_hz": list(s.wn_hz),
+            "zeta": list(s.zeta),
+            "ki_ratio": s.ki_ratio,
+            "seed": s.seed,
+            "horizon_s": s.horizon,
+            "plant_rate_hz": s.plant_rate,
+            "force_limit_N": s.force_limit,
+            "encoder_resolution_m": s.encoder.resolution,
+            "encoder_noise_m": s.encoder.noise_std,
+            "chunk": s.chunk,
         },
         "controller": result.controller_label,
         "summary": result.summary(),
@@ -99,10 +116,14 @@ def montecarlo_dict(result: MonteCarloResult, include_runs: bool = True) -> dict
             {
                 "run": c.run,
                 "max_q_difference_m": c.max_q_difference,
-                "settling_time_ms": {"batched": _finite([1e3 * x for x in c.settling_time_batch]),
-                                     "pinocchio": _finite([1e3 * x for x in c.settling_time_pinocchio])},
-                "accuracy_um": {"batched": [1e6 * x for x in c.accuracy_batch],
-                                "pinocchio": [1e6 * x for x in c.accuracy_pinocchio]},
+                "settling_time_ms": {
+                    "batched": _finite([1e3 * x for x in c.settling_time_batch]),
+                    "pinocchio": _finite([1e3 * x for x in c.settling_time_pinocchio]),
+                },
+                "accuracy_um": {
+                    "batched": [1e6 * x for x in c.accuracy_batch],
+                    "pinocchio": [1e6 * x for x in c.accuracy_pinocchio],
+                },
             }
             for c in result.validation
         ],
@@ -123,7 +144,13 @@ def montecarlo_dict(result: MonteCarloResult, include_runs: bool = True) -> dict
 def _row(name, d, digits=2):
     if d is None:
         return f"| {name} | - | - | - | - | - |"
-    return "| " + name + " | " + " | ".join(f"{d[k]:.{digits}f}" for k in ("min", "p5", "median", "p95", "max")) + " |"
+    return (
+        "| "
+        + name
+        + " | "
+        + " | ".join(f"{d[k]:.{digits}f}" for k in ("min", "p5", "median", "p95", "max"))
+        + " |"
+    )
 
 
 def montecarlo_markdown(result: MonteCarloResult, figure: str | None = "montecarlo.png") -> str:
@@ -161,14 +188,17 @@ def montecarlo_markdown(result: MonteCarloResult, figure: str | None = "montecar
             "| --- | --- | --- | --- | --- | --- |",
         ]
         for c in result.validation:
+
             def ms(v):
                 return "/".join("inf" if not math.isfinite(x) else f"{1e3 * x:.3f}" for x in v)
 
             def um(v):
                 return "/".join(f"{1e6 * x:.4f}" for x in v)
 
-            lines.append(f"| {c.run} | {c.max_q_difference:.2e} | {ms(c.settling_time_batch)} | "
-                         f"{ms(c.settling_time_pinocchio)} | {um(c.accuracy_batch)} | {um(c.accuracy_pinocchio)} |")
+            lines.append(
+                f"| {c.run} | {c.max_q_difference:.2e} | {ms(c.settling_time_batch)} | "
+                f"{ms(c.settling_time_pinocchio)} | {um(c.accuracy_batch)} | {um(c.accuracy_pinocchio)} |"
+            )
     if figure:
         lines += ["", f"![Monte-Carlo distributions]({figure})"]
     return "\n".join(lines) + "\n"
@@ -183,7 +213,9 @@ def write_montecarlo_report(result: MonteCarloResult, folder, include_runs: bool
     folder.mkdir(parents=True, exist_ok=True)
     png = montecarlo_figure(result, folder / "montecarlo.png")
     js = folder / "montecarlo.json"
-    js.write_text(json.dumps(montecarlo_dict(result, include_runs), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    js.write_text(
+        json.dumps(montecarlo_dict(result, include_runs), indent=1, allow_nan=False) + "\n", encoding="utf-8"
+    )
     md = folder / "montecarlo.md"
     md.write_text("# Monte-Carlo robustness study\n\n" + montecarlo_markdown(result), encoding="utf-8")
     return {"figure": png, "json": js, "markdown": md}
