@@ -79,3 +79,7 @@ class OptionalDependencyError(PPMError, ImportError):
 
 class ViewerError(PPMError, RuntimeError):
     """The meshcat viewer could not start its server or talk to it."""
+
+
+class ModelEvaluationError(PPMError, ArithmeticError):
+    """A model cannot be evaluated at a state (e.g. a singular mass matrix)."""

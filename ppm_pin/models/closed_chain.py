@@ -268,8 +268,8 @@ class ClosedChainModel:
         """
         JpT = J[:, self._pas_v].T
         factor, info = _lapack.dpotrf(JpT @ JpT.T)
-        pivots = np.diag(factor) ** 2
-        if info != 0 or pivots.min() <= _RANK_RTOL**2 * max(pivots.max(), 1.0):
+        pivots = factor.diagonal().tolist()
+        if info != 0 or min(pivots) ** 2 <= _RANK_RTOL**2 * max(max(pivots) ** 2, 1.0):
             sv = np.linalg.svd(JpT, compute_uv=False)
             rank = int(np.sum(sv > _RANK_RTOL * max(sv[0], 1.0))) if sv.size else 0
             raise AssemblyError(
@@ -303,7 +303,7 @@ class ClosedChainModel:
         dv = np.zeros(self.model.nv)
         for _ in range(_MAX_NEWTON_STEPS):
             phi, J, _ = self._closure_terms(q)
-            if np.linalg.norm(phi) < ASSEMBLY_TOLERANCE:
+            if phi @ phi < ASSEMBLY_TOLERANCE**2:
                 return q, J
             factored = self._passive_factor(J, f"assemble(q_a={qa.tolist()})")
             dv[self._pas_v] = -self._passive_solve(factored, phi)
@@ -351,6 +351,8 @@ class ClosedChainModel:
         self._check_inputs(arrays, names)
         if all(a.ndim == 1 for a in arrays):  # one state: no batching overhead
             return np.asarray(fn(*arrays), dtype=float).reshape(out_shape)
+        if all(a.shape == (1, self.na) for a in arrays):  # a batch of one (e.g. one simulated run)
+            return np.asarray(fn(*(a[0] for a in arrays)), dtype=float).reshape((1,) + out_shape)
         arrays = broadcast_states(*arrays, names=names)
         lead = arrays[0].shape[:-1]
         flat = [a.reshape(-1, self.na) for a in arrays]

@@ -18,6 +18,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .._arrays import as_state_array, broadcast_states
+from ..errors import ModelEvaluationError
 from ..kinematics import check_actuator_range
 from ..parameters import Parameters
 
@@ -103,7 +104,19 @@ class ClosedFormModel:
     def forward_dynamics(self, q, qd, F) -> np.ndarray:
         lead, (q, qd, F) = self._inputs((q, qd, F), ("q", "qd", "F"))
         M, C = self._M(q), self._C(q, qd)
-        return np.linalg.solve(M, (F - C)[..., None])[..., 0].reshape(lead + (2,))
+        r = F - C
+        # 2x2 Cramer's rule: batched numpy.linalg.solve costs ~40x the model itself.
+        det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
+        if not np.all(np.isfinite(det) & (det != 0.0)):
+            bad = int(np.argmax(~(np.isfinite(det) & (det != 0.0))))
+            raise ModelEvaluationError(
+                f"{self.name}: M(q) is singular at q = {q[bad].tolist()} (det = {float(det[bad])!r}); "
+                "forward dynamics is undefined there"
+            )
+        qdd = np.empty_like(r)
+        qdd[:, 0] = (M[:, 1, 1] * r[:, 0] - M[:, 0, 1] * r[:, 1]) / det
+        qdd[:, 1] = (M[:, 0, 0] * r[:, 1] - M[:, 1, 0] * r[:, 0]) / det
+        return qdd.reshape(lead + (2,))
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         lead, (q, qd, qdd) = self._inputs((q, qd, qdd), ("q", "qd", "qdd"))
