@@ -175,3 +175,15 @@ def test_closed_form_detail_is_reported(tiny_result):
         assert json.loads(to_json(tiny_result))["closed_form_detail"]["n"] == 512
     finally:
         del tiny_result.extra["closed_form_detail"]
+
+
+def test_committed_baseline_has_every_row_checked():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "benchmarks"
+    data = json.loads((root / "baseline.json").read_text())
+    assert {r["key"] for r in data["rows"]} == EXPECTED_ROWS
+    assert data["all_checks_passed"] and all(r["status"] == "ok" for r in data["rows"])
+    assert data["machine"]["cpu"] and data["machine"]["load_average_1_5_15min"] is not None
+    md = (root / "baseline.md").read_text()
+    assert all(r["label"] in md for r in data["rows"])
