@@ -47,7 +47,7 @@ def test_sample_covers_the_box_with_grid_first(params):
 )
 def test_bad_sample_specs_raise(kwargs):
     with pytest.raises(ParameterError):
-        SampleSpec(**kwargs).grid_side
+        _ = SampleSpec(**kwargs).grid_side
 
 
 def test_reference_is_evaluated_once_per_sample(params):

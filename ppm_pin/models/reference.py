@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 import pinocchio as pin
 
 from ..description.loops import read_loop_closures

@@ -73,9 +73,9 @@ from .._arrays import as_state_array, broadcast_states
 from ..kinematics import check_actuator_range
 from ..parameters import Parameters
 from .symbols import (
-    LATEX_NAMES,
     I2,
     I4,
+    LATEX_NAMES,
     d1,
     d1dot,
     d3,
