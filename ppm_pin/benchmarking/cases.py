@@ -155,10 +155,15 @@ class Prepared:
 
 @dataclasses.dataclass(frozen=True)
 class Target:
-    """A speed target of the issue: the row's time per ``unit`` must stay below ``limit_ns``."""
+    """A speed target of the issue: the row's time per ``unit`` must stay below ``limit_ns``.
+
+    ``limited_by`` says what bounds the row (measured with ``benchmarks/profile_reference.py``
+    and this table); the report shows it when the target is missed.
+    """
 
     limit_ns: float
     text: str
+    limited_by: str = ""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -769,7 +774,12 @@ def default_cases() -> list[Case]:
             "ReferenceModel dynamics (M and C, one pass)",
             "state",
             _reference_dynamics,
-            target=Target(15_000.0, "< 15 us per state (M + C)"),
+            target=Target(
+                15_000.0,
+                "< 15 us per state (M + C)",
+                "13 Pinocchio calls per state (~9 us quiet, binding included) plus ~40 small numpy/scipy "
+                "operations around them (assembly check, velocity map, Cholesky solves): see README",
+            ),
         ),
         Case("reference_forward_dynamics", "ReferenceModel forward_dynamics", "state", _reference_forward),
         Case("reference_inverse_dynamics", "ReferenceModel inverse_dynamics", "state", _reference_inverse),
@@ -778,7 +788,7 @@ def default_cases() -> list[Case]:
             "derived closed form, one state from Python (fast_dynamics)",
             "state",
             _derived_fast_one,
-            target=Target(2_000.0, "< 2 us per state"),
+            target=Target(2_000.0, "< 2 us per state", "Python call overhead of the math-module kernel"),
         ),
         Case(
             "derived_checked_one_state",
@@ -791,7 +801,11 @@ def default_cases() -> list[Case]:
             "derived closed form, vectorised dynamics()",
             "state",
             _derived_vectorised,
-            target=Target(20.0, "< 20 ns per state"),
+            target=Target(
+                20.0,
+                "< 20 ns per state",
+                "numpy passes over the temporaries; close to the limit, so load from other jobs decides",
+            ),
         ),
         Case(
             "derived_forward_vectorised",
@@ -821,7 +835,12 @@ def default_cases() -> list[Case]:
             "run",
             _simulation_pinocchio,
             heavy=True,
-            target=Target(1e9, "< 1 s wall (0.2 s at 20 kHz)"),
+            target=Target(
+                1e9,
+                "< 1 s wall (0.2 s at 20 kHz)",
+                "16 000 ReferenceModel.forward_dynamics calls (Newton check and velocity map around "
+                "constraintDynamics); see the prototype row",
+            ),
         ),
         Case(
             "simulation_closed_form",

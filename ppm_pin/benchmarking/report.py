@@ -43,16 +43,19 @@ def _target(r: RowResult) -> str:
 
 def _note(r: RowResult) -> str:
     e = r.extra
+    parts = []
     if "real_time_factor" in e:
-        return f"{e['simulated_s']:g} s simulated, real-time factor {e['real_time_factor']:.3g}"
+        parts.append(f"{e['simulated_s']:g} s simulated, real-time factor {e['real_time_factor']:.3g}")
     if "acceleration_rel_error_median" in e:
-        return (
+        parts.append(
             f"accel. error vs reference: median {e['acceleration_rel_error_median']:.1e}, "
             f"max {e['acceleration_rel_error_max']:.1e} (MuJoCo {e['mujoco_version']})"
         )
     if "n_states" in e:
-        return f"{e['n_states']} states"
-    return ""
+        parts.append(f"{e['n_states']} states")
+    if "limited_by" in e:
+        parts.append(f"limited by: {e['limited_by']}")
+    return "; ".join(parts)
 
 
 def to_markdown(result: BenchResult) -> str:

@@ -215,6 +215,8 @@ def _ratios_and_targets(cases, rows):
             row.ratio = row.per_evaluation_ns / base
         if case.target is not None:
             row.target_met = row.timing.median_ns < case.target.limit_ns
+            if not row.target_met and case.target.limited_by:
+                row.extra["limited_by"] = case.target.limited_by
         if "simulated_s" in row.extra:
             row.extra["real_time_factor"] = row.extra["simulated_s"] / (row.timing.median_ns * 1e-9)
     # keep the case order
