@@ -346,19 +346,25 @@ def _progress_bar(label: str):
 
 def _montecarlo(args: argparse.Namespace) -> int:
     from .control.montecarlo import MonteCarloSpec, run_montecarlo, validate_runs
-    from .control.sensing import IDEAL_ENCODER, PAPER_ENCODER
+    from .control.sensing import Encoder
+    from .experiment import PAPER_EXPERIMENT
     from .reports.montecarlo_report import montecarlo_markdown, write_montecarlo_report
     from .symbolic import derived_model
     from .validation import approve, validate
 
     spec = MonteCarloSpec(
         n_runs=args.runs, spread=args.spread, wn_hz=tuple(args.wn_hz), zeta=tuple(args.zeta), seed=args.seed,
-        horizon=args.horizon, chunk=args.chunk, encoder=IDEAL_ENCODER if args.exact_encoders else PAPER_ENCODER,
+        horizon=args.horizon, chunk=args.chunk,
+        encoder=Encoder(resolution=None if args.exact_encoders else PAPER_EXPERIMENT.encoder_resolution,
+                        noise_std=args.noise_um * 1e-6),
     )
     model = derived_model()
     approval = approve(model, validate(model))
     result = run_montecarlo(approval, spec, progress=_progress_bar("closed-loop runs"))
-    if args.validate_runs > 0:
+    if args.validate_runs > 0 and args.noise_um > 0:
+        print("--noise-um: no re-simulation on the Pinocchio plant (a batch and a single run draw different "
+              "noise)", file=sys.stderr)
+    elif args.validate_runs > 0:
         picks = np.random.default_rng(spec.seed + 1).choice(spec.n_runs, min(args.validate_runs, spec.n_runs),
                                                             replace=False)
         print(f"re-simulating runs {sorted(picks.tolist())} on the Pinocchio plant ...", file=sys.stderr)
@@ -462,6 +468,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     p.add_argument("--chunk", type=int, default=2500, help="runs advanced together (default 2500)")
     p.add_argument("--exact-encoders", action="store_true", help="no 0.2 um quantisation")
+    p.add_argument("--noise-um", type=float, default=0.0, help="encoder read noise, std [um] (default 0)")
     p.add_argument("--validate-runs", type=int, default=3,
                    help="runs re-simulated on the Pinocchio plant for comparison (default 3)")
     p.add_argument("--output-dir", "-o", default="montecarlo", help="output folder (default ./montecarlo)")

@@ -110,6 +110,16 @@ def test_draws_are_seeded_and_within_the_spread():
     assert_allclose(g1.kd[:, 1], 2 * z1 * wn1)
 
 
+def test_encoder_noise_runs_but_cannot_be_compared_with_single_runs(approval):
+    from ppm_pin.control.sensing import Encoder
+
+    spec = MonteCarloSpec(n_runs=3, horizon=SHORT_HORIZON, encoder=Encoder(noise_std=0.1e-6), chunk=2)
+    result = run_montecarlo(approval, spec)
+    assert np.all(np.isfinite(result.accuracy))
+    with pytest.raises(ParameterError, match="noise-free"):
+        validate_runs(approval, result, [0])
+
+
 def test_bad_inputs_raise():
     with pytest.raises(ParameterError, match="spread"):
         MonteCarloSpec(spread=0.9)

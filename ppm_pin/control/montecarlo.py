@@ -90,7 +90,8 @@ class MonteCarloSpec:
         horizon: Simulated time per run [s].
         plant_rate: RK4 rate [Hz].
         force_limit: Actuator saturation [N].
-        encoder: Position sensing (default: the paper's 0.2 um encoders, no noise).
+        encoder: Position sensing (default: the paper's 0.2 um encoders, no noise; with read noise each
+            chunk draws from its own generator, and :func:`validate_runs` is not possible).
         chunk: Runs per batched :func:`simulate` call.
     """
 
@@ -414,7 +415,7 @@ def _chunk_metrics(result: SimulationResult, params: Parameters, t_start: float)
     return ts, acc, track, force
 
 
-def _simulate_chunk(spec, trajectory, approval, params, factors, gains, progress):
+def _simulate_chunk(spec, trajectory, approval, params, factors, gains, progress, seed):
     plant = Plant(PerturbedPlantModel(params, factors), label="derived closed form, per-run parameters")
     controller = ComputedTorqueController(approval, gains=gains, force_limit=spec.force_limit)
     return simulate(
@@ -425,7 +426,7 @@ def _simulate_chunk(spec, trajectory, approval, params, factors, gains, progress
         plant_rate=spec.plant_rate,
         encoder=spec.encoder,
         n_runs=len(factors),
-        seed=spec.seed,
+        seed=seed,
         progress=progress,
         record="state",
     )
@@ -465,7 +466,16 @@ def run_montecarlo(
                 progress(start + int(round(fraction * (stop - start))), n)
 
         result = _simulate_chunk(
-            spec, trajectory, approval, p, factors[start:stop], gains.take(slice(start, stop)), report
+            spec,
+            trajectory,
+            approval,
+            p,
+            factors[start:stop],
+            gains.take(slice(start, stop)),
+            report,
+            seed=spec.seed
+            + 1
+            + start // spec.chunk,  # encoder-noise draws of each chunk (if any) independent
         )
         label = result.controller_label
         for key, value in zip(
@@ -504,12 +514,17 @@ def validate_runs(
     from ..models.reference import ReferenceModel
 
     spec = result.spec
+    if spec.encoder.noise_std > 0.0:
+        raise ParameterError(
+            "validate_runs needs noise-free encoders (a batch and a single run draw different noise); "
+            f"the Monte-Carlo used noise_std = {spec.encoder.noise_std!r} m"
+        )
     p = Parameters.paper() if params is None else params
     trajectory = paper_move(p) if trajectory is None else trajectory
     runs = [int(i) for i in runs]
     idx = np.array(runs, dtype=int)
     gains = _gains_of(result).take(idx)
-    batch = _simulate_chunk(spec, trajectory, approval, p, result.factors[idx], gains, None)
+    batch = _simulate_chunk(spec, trajectory, approval, p, result.factors[idx], gains, None, seed=spec.seed)
     ts_b, acc_b, _, _ = _chunk_metrics(batch, p, trajectory.duration)
     comparisons = []
     for j, (i, run_params) in enumerate(zip(runs, run_parameters(p, result.factors[idx]))):

@@ -159,7 +159,8 @@ def montecarlo_markdown(result: MonteCarloResult, figure: str | None = "montecar
     lines = [
         f"**{result.n_runs} runs** of the paper's move in **{sm['seconds']:.1f} s** "
         f"({sm['runs_per_second']:.0f} runs/s; {s.horizon:g} s each, RK4 at {s.plant_rate / 1e3:g} kHz, "
-        f"eq. (18) at 2 kHz, {'0.2 um encoders' if s.encoder.resolution else 'exact encoders'}). "
+        f"eq. (18) at 2 kHz, {'0.2 um encoders' if s.encoder.resolution else 'exact encoders'}"
+        f"{f', read noise {s.encoder.noise_std * 1e6:g} um' if s.encoder.noise_std else ''}). "
         f"Plant {', '.join(PERTURBED_PARAMETERS)} each x (1 + U(-{s.spread:g}, {s.spread:g})); gains "
         f"wn ~ U({s.wn_hz[0]:g}, {s.wn_hz[1]:g}) Hz, zeta ~ U({s.zeta[0]:g}, {s.zeta[1]:g}), "
         f"Ki = {s.ki_ratio:g} Kd Kp; seed {s.seed}. Controller: {result.controller_label}.",
