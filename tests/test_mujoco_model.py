@@ -129,3 +129,13 @@ def test_out_of_range_state_raises(mujoco):
     mj = mujoco_model.MujocoModel()
     with pytest.raises(ActuatorRangeError):
         mj.forward_dynamics([0.01, 0.13], [0, 0], [0, 0])
+
+
+def test_written_mjcf_loads(mujoco, tmp_path):
+    path = mujoco_model.write_mjcf(tmp_path / "ppm.xml", solimp=mujoco_model.STIFFEST_SOLIMP)
+    m = mujoco.MjModel.from_xml_path(str(path))
+    assert m.njnt == len(mujoco_model.JOINT_NAMES) and m.neq == 2
+    assert [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(m.njnt)] == list(
+        mujoco_model.JOINT_NAMES
+    )
+    assert_allclose(m.eq_solimp[0], mujoco_model.STIFFEST_SOLIMP)

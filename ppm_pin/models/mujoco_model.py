@@ -34,6 +34,7 @@ MuJoCo before 3.7.0 leaves the ``Jdot v`` term of ``connect`` constraints out
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -45,6 +46,7 @@ from ..parameters import Parameters
 __all__ = [
     "MujocoModel",
     "mjcf_string",
+    "write_mjcf",
     "import_mujoco",
     "MIN_MUJOCO_VERSION",
     "MAX_IMPEDANCE",
@@ -191,6 +193,16 @@ def mjcf_string(
   </equality>
 </mujoco>
 """
+
+
+def write_mjcf(path, params: Parameters | None = None, **options) -> Path:
+    """Write :func:`mjcf_string` (``options``: ``solref``, ``solimp``, ``timestep``) to ``path``; return it.
+
+    Needs no MuJoCo: the file is plain XML (load it with ``mujoco.MjModel.from_xml_path``).
+    """
+    path = Path(path)
+    path.write_text(mjcf_string(params, **options), encoding="utf-8")
+    return path
 
 
 class MujocoModel:
