@@ -30,6 +30,7 @@ EXPECTED_ROWS = {
     ANCHOR,
     "reference_mass_matrix_bias",
     "reference_dynamics",
+    "reference_direct_prototype",
     "reference_forward_dynamics",
     "reference_inverse_dynamics",
     "derived_fast_one_state",

@@ -49,6 +49,7 @@ __all__ = [
     "Target",
     "Unavailable",
     "DirectConstraintDynamics",
+    "DirectReducedDynamics",
     "default_cases",
     "ANCHOR",
     "REFERENCE_RTOL",
@@ -633,6 +634,77 @@ class DirectConstraintDynamics:
         return out
 
 
+class DirectReducedDynamics:
+    """Prototype (benchmark only): ``M_a = S^T M S``, ``C_a = S^T (M s + h)`` with ``S`` and ``s`` in
+    closed form, so that Pinocchio is called twice per state (``crba``, ``nonLinearEffects``).
+
+    With ``u = d3 - d1``, ``theta = acos(u / 2l)``, ``s_t = sin theta``, ``c_t = cos theta``:
+    ``dtheta/dq = [1, -1] / (2 l s_t)``, ``hinge4 = pi - theta``, apex ``x = (d1 + d3)/2``,
+    ``y = l s_t``; the drift (acceleration at ``qdd = 0``) is
+    ``theta_dd0 = -u_dot^2 c_t / (4 l^2 s_t^3)`` and ``y_dd0 = l (c_t theta_dd0 - s_t theta_dot^2)``.
+    It measures what proposal (1) of the README buys for ``ReferenceModel.dynamics``.
+    """
+
+    def __init__(self, reference) -> None:
+        import pinocchio as pin
+
+        self._pin = pin
+        self.model, self.data = reference.model, reference.data
+        names = ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")
+        self._iq = [self.model.joints[self.model.getJointId(n)].idx_q for n in names]
+        self._iv = [self.model.joints[self.model.getJointId(n)].idx_v for n in names]
+        self._l = reference.params.l
+        self._q = np.empty(self.model.nq)
+        self._S = np.zeros((self.model.nv, 2))
+        self._drift = np.zeros(self.model.nv)
+
+    def dynamics(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
+        """``(M_a, C_a)`` at one state ``(2,)``, ``(2,)``."""
+        l, iq, iv, S, drift, q = self._l, self._iq, self._iv, self._S, self._drift, self._q
+        d1, d3 = float(q_a[0]), float(q_a[1])
+        udot = float(qd_a[1]) - float(qd_a[0])
+        theta = math.acos(0.5 * (d3 - d1) / l)
+        st, ct = math.sin(theta), math.cos(theta)
+        k = 1.0 / (2.0 * l * st)  # dtheta/dd1 = k, dtheta/dd3 = -k
+        w = -udot * k
+        theta_dd0 = -udot * udot * ct / (4.0 * l * l * st**3)
+        q[iq[0]], q[iq[1]], q[iq[2]], q[iq[3]], q[iq[4]], q[iq[5]] = (
+            d1,
+            theta,
+            d3,
+            math.pi - theta,
+            0.5 * (d1 + d3),
+            l * st,
+        )
+        S[iv[0]] = (1.0, 0.0)
+        S[iv[1]] = (k, -k)
+        S[iv[2]] = (0.0, 1.0)
+        S[iv[3]] = (-k, k)
+        S[iv[4]] = (0.5, 0.5)
+        S[iv[5]] = (l * ct * k, -l * ct * k)
+        drift[iv[1]], drift[iv[3]] = theta_dd0, -theta_dd0
+        drift[iv[5]] = l * (ct * theta_dd0 - st * w * w)
+        M = self._pin.crba(self.model, self.data, q)
+        h = self._pin.nonLinearEffects(self.model, self.data, q, S @ qd_a)
+        MS = M @ S
+        return S.T @ MS, S.T @ (M @ drift + h)
+
+
+def _reference_direct(ctx: BenchContext) -> Prepared:
+    s = ctx.states
+    proto = DirectReducedDynamics(ctx.reference)
+    pairs = list(zip(s.q, s.qd))
+    out = [proto.dynamics(q, qd) for q, qd in pairs]
+    M, C = np.array([o[0] for o in out]), np.array([o[1] for o in out])
+    check = Check("M, C vs ReferenceModel.dynamics (relative)", _mc_error(ctx, M, C), REFERENCE_RTOL)
+
+    def run():
+        for q, qd in pairs:
+            proto.dynamics(q, qd)
+
+    return Prepared(run, len(pairs), len(pairs), check)
+
+
 # --------------------------------------------------------------------------- simulations
 def _paper_simulation(ctx: BenchContext, plant_kind: str):
     """(runner, result) of the paper protocol with the Pinocchio or the closed-form plant."""
@@ -780,6 +852,12 @@ def default_cases() -> list[Case]:
                 "13 Pinocchio calls per state (~9 us quiet, binding included) plus ~40 small numpy/scipy "
                 "operations around them (assembly check, velocity map, Cholesky solves): see README",
             ),
+        ),
+        Case(
+            "reference_direct_prototype",
+            "Pinocchio crba + nonLinearEffects, closed-form velocity map (prototype)",
+            "state",
+            _reference_direct,
         ),
         Case("reference_forward_dynamics", "ReferenceModel forward_dynamics", "state", _reference_forward),
         Case("reference_inverse_dynamics", "ReferenceModel inverse_dynamics", "state", _reference_inverse),
