@@ -43,6 +43,7 @@ BLANK_MAX_PIXELS = 20  # the same camera and background with nothing drawn
 MIN_CHANGED_FRACTION = 0.02  # share of pixels that must change between two configurations
 SHIFT_RTOL = 0.05  # centroid shift vs the pinhole projection; box side faces in perspective gave ~2 %
 LIVE_DELAY_MS = 1000  # let the live page receive its scene over the WebSocket
+LIVE_RETRY_DELAYS_MS = (LIVE_DELAY_MS, 3 * LIVE_DELAY_MS, 8 * LIVE_DELAY_MS)  # a loaded machine is slower
 CLI_START_TIMEOUT = 60.0  # [s]
 
 SHIFT = 0.030  # [m] along +X, same span d3 - d1: a pure translation of the mechanism
@@ -118,6 +119,23 @@ def expected_shift_px(rgb: np.ndarray, camera_distance: float) -> float:
     return focal_px * SHIFT / (camera_distance - LINK_TOP_Z)
 
 
+def is_drawn(rgb: np.ndarray) -> bool:
+    c = counts(rgb)
+    return c["orange"] >= MIN_COLOUR_PIXELS and c["blue"] >= MIN_COLOUR_PIXELS and c["red"] >= MIN_MARKER_PIXELS
+
+
+def shoot_live(shoot, url: str, name: str) -> np.ndarray:
+    """Screenshot a live page, waiting longer while its scene has not arrived over the WebSocket.
+
+    The assertions on the result are unchanged; only the wait adapts to the machine's load.
+    """
+    for delay in LIVE_RETRY_DELAYS_MS:
+        rgb = shoot(url, name, delay_ms=delay)
+        if is_drawn(rgb):
+            break
+    return rgb
+
+
 def assert_mechanism_drawn(rgb: np.ndarray) -> None:
     c = counts(rgb)
     assert c["orange"] >= MIN_COLOUR_PIXELS, c
@@ -163,9 +181,9 @@ def test_live_viewer_on_loopback_draws_and_follows_q(params, shoot):
     with MechanismViewer(params) as view:
         assert view.url.startswith("http://127.0.0.1:")
         view.display(Q_LEFT)
-        left = shoot(view.url, "live_left", delay_ms=LIVE_DELAY_MS)
+        left = shoot_live(shoot, view.url, "live_left")
         view.display(Q_RIGHT)
-        right = shoot(view.url, "live_right", delay_ms=LIVE_DELAY_MS)
+        right = shoot_live(shoot, view.url, "live_right")
         distance = view.camera_distance
     assert_mechanism_drawn(left)
     assert_mechanism_drawn(right)
@@ -207,7 +225,7 @@ def test_cli_view_serves_the_start_point_until_ctrl_c(shoot):
     try:
         url = _read_url(proc)
         assert url.startswith("http://127.0.0.1:")
-        assert_mechanism_drawn(shoot(url, "cli_live_start", delay_ms=LIVE_DELAY_MS))
+        assert_mechanism_drawn(shoot_live(shoot, url, "cli_live_start"))
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
         assert proc.returncode == 0, err
