@@ -283,23 +283,7 @@ def _stacked(fit: FitSet):
     """All fit rows at once: states and, per row, the parameter values of its set."""
     q = np.concatenate(fit.q)
     qd = np.concatenate(fit.qd)
-    names = (
-        "l",
-        "r2",
-        "r4",
-        "dy",
-        "m1",
-        "m2",
-        "m3",
-        "m4",
-        "mp",
-        "I2",
-        "I4",
-        "d1_min",
-        "d1_max",
-        "d3_min",
-        "d3_max",
-    )
+    names = [f.name for f in dataclasses.fields(Parameters)]
     rows = types.SimpleNamespace(
         **{
             n: np.concatenate([np.full(x.shape[0], getattr(p, n)) for p, x in zip(fit.params, fit.q)])
