@@ -178,7 +178,7 @@ def _time_all(config, cases, rows, prepared, say):
     """Round-robin: round r of every case before round r + 1 of any, so load bursts hit all alike."""
     times: dict[str, list[float]] = {k: [] for k in prepared}
     wanted = {c.key: (config.heavy_rounds if c.heavy else config.rounds) for c in cases if c.key in prepared}
-    for key, prep in prepared.items():  # one untimed warm-up round each (caches, lazy imports)
+    for prep in prepared.values():  # one untimed warm-up round each (caches, lazy imports)
         prep.run()
     for r in range(max(wanted.values(), default=0)):
         say(f"timing round {r + 1}/{max(wanted.values())}")
