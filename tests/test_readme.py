@@ -24,3 +24,10 @@ def test_ci_runs_the_readme_test_command_in_a_fresh_venv():
     ci = (ROOT / ".ci" / "run").read_text()
     assert "rm -rf .venv" in ci
     assert _quickstart_commands()[1] in ci.splitlines()
+
+
+def test_library_example_runs():
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Library use", 1)[1].split("\n## ", 1)[0]
+    (code,) = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    exec(compile(code, "README.md: Library use", "exec"), {})
