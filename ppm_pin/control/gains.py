@@ -15,7 +15,11 @@ justified in :data:`DEFAULT_WN`, :data:`DEFAULT_ZETA`, :data:`DEFAULT_KI_RATIO`.
 Because the controller runs at 2 kHz, :func:`discrete_error_matrix` also
 builds the exact sampled-data error dynamics (zero-order hold, filtered
 backward-difference derivative, forward-Euler integral) so the spectral
-radius of the loop actually implemented can be checked as well.
+radius of the loop actually implemented can be checked as well. Eq. (19)
+says nothing about an actuation delay or an actuator lag; the sampled model
+includes both (state augmented with the delayed corrections and the lag),
+and :func:`check_sampled_stability` raises when they destabilise the loop
+(e.g. wn = 100 Hz: stable at 2 kHz without delay, unstable with one sample).
 """
 
 from __future__ import annotations
@@ -24,14 +28,16 @@ import dataclasses
 import math
 
 import numpy as np
+import scipy.linalg
 
-from ..errors import UnstableGainsError
+from ..errors import ParameterError, UnstableGainsError
 
 __all__ = [
     "DEFAULT_KI_RATIO",
     "DEFAULT_WN",
     "DEFAULT_ZETA",
     "PIDGains",
+    "check_sampled_stability",
     "discrete_error_matrix",
     "discrete_spectral_radius",
 ]
@@ -134,42 +140,177 @@ class PIDGains:
         return {"kp": self.kp.tolist(), "ki": self.ki.tolist(), "kd": self.kd.tolist()}
 
 
-def discrete_error_matrix(gains: PIDGains, period: float, velocity_cutoff: float | None, axis: int = 0) -> np.ndarray:
+def _delay_split(delay: float, period: float) -> tuple[int, float]:
+    """``delay = (n + f) T`` -> ``(n, f)`` with ``0 <= f < 1`` (``f`` snapped to 0 or 1 within 1e-9)."""
+    if not (math.isfinite(delay) and delay >= 0.0):
+        raise ParameterError(f"delay must be a finite number >= 0 s, got {delay!r}")
+    ratio = delay / period
+    n = math.floor(ratio + 1e-9)
+    f = ratio - n
+    return n, (0.0 if f < 1e-9 else f)
+
+
+def _hold_map(tau: float, lag: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ``(Phi, Gamma)`` of the error sub-state over ``tau`` [s] under a held correction ``u``.
+
+    Without lag the sub-state is ``s = [e, edot]`` with ``eddot = -u``; with a
+    first-order actuator lag ``tau_a`` it is ``s = [e, edot, a]`` with
+    ``eddot = -a`` and ``tau_a adot = u - a`` (``a`` = the correction the
+    actuator actually delivers). ``s(t + tau) = Phi s(t) + Gamma u``.
+    """
+    if lag is None:
+        return np.array([[1.0, tau], [0.0, 1.0]]), np.array([-0.5 * tau * tau, -tau])
+    Ac = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, -1.0 / lag]])
+    Bc = np.array([0.0, 0.0, 1.0 / lag])
+    big = np.zeros((4, 4))
+    big[:3, :3], big[:3, 3] = Ac * tau, Bc * tau
+    E = scipy.linalg.expm(big)
+    return E[:3, :3], E[:3, 3]
+
+
+def discrete_error_matrix(
+    gains: PIDGains,
+    period: float,
+    velocity_cutoff: float | None,
+    axis: int = 0,
+    *,
+    delay: float = 0.0,
+    actuator_time_constant: float | None = None,
+) -> np.ndarray:
     """Sampled-data error dynamics of one axis as implemented by the controller.
 
     State ``x_k = [e, edot, z, e_{k-1}, w]`` with ``w`` the filtered error
     derivative. At each sample ``w_k = w_{k-1} + a ((e_k - e_{k-1})/T - w_{k-1})``
-    (``a = 1 - exp(-wc T)``; ``a = 1`` without filter), the held acceleration
+    (``a = 1 - exp(-wc T)``; ``a = 1`` without filter), the acceleration
     correction is ``v_k = Kp e_k + Ki z_k + Kd w_k`` and, with a perfect model,
-    the error obeys ``eddot = -v_k`` over ``[t_k, t_k + T)`` (zero-order hold);
+    the error obeys ``eddot = -v`` for the held ``v`` (zero-order hold);
     ``z_{k+1} = z_k + T e_k``.
+
+    **Actuation delay** ``d = (n + f) T`` (``0 <= f < 1``): the correction
+    computed at ``t_k`` acts over ``[t_k + d, t_{k+1} + d)``, so over
+    ``[t_k, t_k + f T)`` the held value is ``v_{k-n-1}`` and over
+    ``[t_k + f T, t_{k+1})`` it is ``v_{k-n}``. The state is augmented with the
+    ``N = n`` (``f = 0``) or ``n + 1`` past corrections
+    ``[v_{k-1}, ..., v_{k-N}]`` (zero before the first sample: the actuator
+    starts at rest). **Actuator lag** ``tau_a``: the delivered correction ``a``
+    follows ``tau_a adot = v_held - a``; ``a`` joins the state after ``w``.
+    Each hold interval is propagated exactly (:func:`_hold_map`).
 
     Args:
         gains: The PID gains.
         period: Control period T [s].
         velocity_cutoff: Low-pass cutoff wc [rad/s] of the derivative filter, or None for none.
         axis: 0 (d1) or 1 (d3).
+        delay: Actuation (computation + transport) delay d [s], >= 0.
+        actuator_time_constant: First-order actuator lag tau_a [s] (> 0), or None / 0 for none.
 
     Returns:
-        ``A`` (5, 5) with ``x_{k+1} = A x_k``.
+        ``A`` (m, m) with ``x_{k+1} = A x_k``; ``m = 5`` without delay or lag,
+        ``5 + (1 if lag) + N`` otherwise, state
+        ``[e, edot, z, e_{k-1}, w, (a), v_{k-1}, ..., v_{k-N}]``.
     """
     T = float(period)
+    lag = None if not actuator_time_constant else float(actuator_time_constant)
+    if lag is not None and not (math.isfinite(lag) and lag > 0.0):
+        raise ParameterError(f"actuator_time_constant must be None or a finite number > 0 s, got {actuator_time_constant!r}")
+    n, f = _delay_split(float(delay), T)
     a = 1.0 if velocity_cutoff is None else 1.0 - math.exp(-float(velocity_cutoff) * T)
     kp, ki, kd = gains.kp[axis], gains.ki[axis], gains.kd[axis]
-    w_new = np.array([a / T, 0.0, 0.0, -a / T, 1.0 - a])
-    v = np.array([kp, 0.0, ki, 0.0, 0.0]) + kd * w_new
-    A = np.zeros((5, 5))
-    A[0] = np.array([1.0, T, 0.0, 0.0, 0.0]) - 0.5 * T * T * v
-    A[1] = np.array([0.0, 1.0, 0.0, 0.0, 0.0]) - T * v
-    A[2] = [T, 0.0, 1.0, 0.0, 0.0]
-    A[3] = [1.0, 0.0, 0.0, 0.0, 0.0]
+    if n == 0 and f == 0.0 and lag is None:
+        # the undelayed loop, in closed form
+        w_new = np.array([a / T, 0.0, 0.0, -a / T, 1.0 - a])
+        v = np.array([kp, 0.0, ki, 0.0, 0.0]) + kd * w_new
+        A = np.zeros((5, 5))
+        A[0] = np.array([1.0, T, 0.0, 0.0, 0.0]) - 0.5 * T * T * v
+        A[1] = np.array([0.0, 1.0, 0.0, 0.0, 0.0]) - T * v
+        A[2] = [T, 0.0, 1.0, 0.0, 0.0]
+        A[3] = [1.0, 0.0, 0.0, 0.0, 0.0]
+        A[4] = w_new
+        return A
+
+    n_s = 2 if lag is None else 3  # error sub-state [e, edot, (a)]
+    n_hist = n + (1 if f > 0.0 else 0)
+    base = 5 + (n_s - 2)  # index of v_{k-1}
+    m = base + n_hist
+    S = np.zeros((n_s, m))  # selects [e, edot, (a)] from x
+    S[0, 0] = S[1, 1] = 1.0
+    if lag is not None:
+        S[2, 5] = 1.0
+    w_new = np.zeros(m)
+    w_new[[0, 3, 4]] = [a / T, -a / T, 1.0 - a]
+    v_now = np.zeros(m)
+    v_now[0], v_now[2] = kp, ki
+    v_now = v_now + kd * w_new
+
+    def past(j: int) -> np.ndarray:
+        """Row selecting v_{k-j} from x (j = 0: computed now)."""
+        if j == 0:
+            return v_now
+        row = np.zeros(m)
+        row[base + j - 1] = 1.0
+        return row
+
+    # hold intervals of period k: (duration, row of the held correction)
+    pieces = [(f * T, past(n + 1)), ((1.0 - f) * T, past(n))] if f > 0.0 else [(T, past(n))]
+    s_rows = S
+    for tau, u_row in pieces:
+        Phi, Gam = _hold_map(tau, lag)
+        s_rows = Phi @ s_rows + np.outer(Gam, u_row)
+    A = np.zeros((m, m))
+    A[:2] = s_rows[:2]
+    A[2, 0], A[2, 2] = T, 1.0
+    A[3, 0] = 1.0
     A[4] = w_new
+    if lag is not None:
+        A[5] = s_rows[2]
+    for j in range(n_hist):  # shift register of past corrections
+        A[base + j] = v_now if j == 0 else past(j)
     return A
 
 
-def discrete_spectral_radius(gains: PIDGains, period: float, velocity_cutoff: float | None) -> float:
+def discrete_spectral_radius(
+    gains: PIDGains,
+    period: float,
+    velocity_cutoff: float | None,
+    *,
+    delay: float = 0.0,
+    actuator_time_constant: float | None = None,
+) -> float:
     """Largest ``|eigenvalue|`` of :func:`discrete_error_matrix` over both axes (< 1: stable)."""
     return max(
-        float(np.max(np.abs(np.linalg.eigvals(discrete_error_matrix(gains, period, velocity_cutoff, a)))))
+        float(np.max(np.abs(np.linalg.eigvals(discrete_error_matrix(
+            gains, period, velocity_cutoff, a, delay=delay, actuator_time_constant=actuator_time_constant)))))
         for a in range(2)
     )
+
+
+def check_sampled_stability(
+    gains: PIDGains,
+    period: float,
+    velocity_cutoff: float | None,
+    *,
+    delay: float = 0.0,
+    actuator_time_constant: float | None = None,
+) -> float:
+    """Spectral radius of the sampled (delayed, lagged) loop; raise if it is not below 1.
+
+    Eq. (19) is a continuous, delay-free loop; a sample of delay or an
+    actuator lag can destabilise gains it accepts. This checks the loop as
+    implemented (:func:`discrete_error_matrix`).
+
+    Returns:
+        The spectral radius (< 1).
+
+    Raises:
+        UnstableGainsError: the sampled loop is unstable, naming the gains, delay and lag.
+    """
+    rho = discrete_spectral_radius(
+        gains, period, velocity_cutoff, delay=delay, actuator_time_constant=actuator_time_constant
+    )
+    if not rho < 1.0:
+        raise UnstableGainsError(
+            f"sampled loop unstable: spectral radius {rho:.6g} >= 1 with Kp={gains.kp.tolist()} 1/s^2, "
+            f"Ki={gains.ki.tolist()} 1/s^3, Kd={gains.kd.tolist()} 1/s, T={period!r} s, "
+            f"delay={delay!r} s, actuator lag={actuator_time_constant!r} s, derivative cutoff={velocity_cutoff!r} rad/s"
+        )
+    return rho

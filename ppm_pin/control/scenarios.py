@@ -11,6 +11,11 @@ direct-drive stage so that their effect on settling can be compared:
 * **mismatch**: all plant masses and inertias +10 % (or -10 %) against the
   controller's model (unmodelled payload, cables, bearing carriages).
 * **disturbance**: a constant 0.5 N drag on both sliders (cable chain).
+* **delay**: the force computed from the encoder sample at ``t_k`` acts
+  from ``t_k + 0.5 ms``, one 2 kHz period (a PC-DSP that reads the encoders,
+  computes eq. (18) and writes the D/A at the next interrupt).
+* **delay+lag**: that delay plus a first-order current-loop / amplifier lag
+  of 0.2 ms (a current-loop bandwidth of ~800 Hz).
 """
 
 from __future__ import annotations
@@ -22,7 +27,15 @@ from ..parameters import Parameters
 from .plant import Friction, Plant, StepDisturbance, scaled_inertia
 from .sensing import Encoder
 
-__all__ = ["DEFAULT_DISTURBANCE", "DEFAULT_FRICTION", "DEFAULT_NOISE_STD", "PRESETS", "NonIdealities"]
+__all__ = [
+    "DEFAULT_ACTUATOR_LAG",
+    "DEFAULT_DELAY",
+    "DEFAULT_DISTURBANCE",
+    "DEFAULT_FRICTION",
+    "DEFAULT_NOISE_STD",
+    "PRESETS",
+    "NonIdealities",
+]
 
 DEFAULT_FRICTION = Friction(coulomb=1.0, viscous=2.0)
 """Assumed slider friction: 1 N Coulomb, 2 N s/m viscous, per slider."""
@@ -32,6 +45,12 @@ DEFAULT_DISTURBANCE = StepDisturbance(force=(0.5, 0.5), start=0.0)
 
 DEFAULT_NOISE_STD = 0.1e-6
 """Assumed encoder read noise [m] (standard deviation, before quantisation)."""
+
+DEFAULT_DELAY = 1.0 / PAPER_EXPERIMENT.control_rate
+"""Assumed actuation delay [s]: one control period, 0.5 ms at 2 kHz."""
+
+DEFAULT_ACTUATOR_LAG = 0.2e-3
+"""Assumed actuator (current loop + amplifier) time constant [s]: 0.2 ms, ~800 Hz bandwidth."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,6 +63,8 @@ class NonIdealities:
         friction: Slider friction in the plant, or None.
         mass_scale: Plant masses and inertias times this factor (1 = matched model).
         disturbance: Force disturbance on the sliders, or None.
+        delay: Actuation delay [s] (a whole multiple of the plant step; 0 = none).
+        actuator_time_constant: First-order actuator lag [s] (0 = none).
     """
 
     quantisation: bool = True
@@ -51,6 +72,8 @@ class NonIdealities:
     friction: Friction | None = None
     mass_scale: float = 1.0
     disturbance: StepDisturbance | None = None
+    delay: float = 0.0
+    actuator_time_constant: float = 0.0
 
     def encoder(self) -> Encoder:
         """The encoder model of these settings."""
@@ -80,6 +103,10 @@ class NonIdealities:
             parts.append(f"plant masses x{self.mass_scale:g}")
         if self.disturbance is not None:
             parts.append(f"drag {self.disturbance.force.tolist()} N")
+        if self.delay:
+            parts.append(f"delay {self.delay * 1e3:g} ms")
+        if self.actuator_time_constant:
+            parts.append(f"actuator lag {self.actuator_time_constant * 1e3:g} ms")
         return ", ".join(parts)
 
 
@@ -91,8 +118,11 @@ PRESETS: dict[str, NonIdealities] = {
     "mass+10%": NonIdealities(mass_scale=1.1),
     "mass-10%": NonIdealities(mass_scale=0.9),
     "disturbance": NonIdealities(disturbance=DEFAULT_DISTURBANCE),
+    "delay": NonIdealities(delay=DEFAULT_DELAY),
+    "delay+lag": NonIdealities(delay=DEFAULT_DELAY, actuator_time_constant=DEFAULT_ACTUATOR_LAG),
     "all": NonIdealities(
-        noise_std=DEFAULT_NOISE_STD, friction=DEFAULT_FRICTION, mass_scale=1.1, disturbance=DEFAULT_DISTURBANCE
+        noise_std=DEFAULT_NOISE_STD, friction=DEFAULT_FRICTION, mass_scale=1.1, disturbance=DEFAULT_DISTURBANCE,
+        delay=DEFAULT_DELAY, actuator_time_constant=DEFAULT_ACTUATOR_LAG,
     ),
 }
 """Named settings for the study; each but ``ideal`` includes the 0.2 um quantisation."""

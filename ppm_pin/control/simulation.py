@@ -11,25 +11,77 @@ vectorised, the Pinocchio plant loops over runs inside each call.
 ``continuous=True`` evaluates the control law at every RK4 stage with exact
 state feedback and integrates the error integral with the plant: the
 idealised continuous-time loop that eq. (19) describes.
+
+Actuation timing of a PC-DSP controller (both off by default):
+
+* **delay** ``d``: the force computed from the encoder sample at ``t_k``
+  reaches the sliders at ``t_k + d`` (computation, D/A, transport). It is
+  implemented exactly at *plant-step* resolution, ``d = n_d h`` with
+  ``h = 1/plant_rate``: a FIFO of the commanded forces hands the plant step
+  ``[m h, (m + 1) h)`` the command held at ``(m - n_d) h``. The plant-step
+  grid (not the control period) is the natural resolution because fractions
+  of a sample are the realistic case (a computation that takes part of the
+  0.5 ms period) and the ZOH force is then still piecewise constant on the
+  RK4 grid, so the integration stays 4th order with no interpolation.
+  Before the first command arrives the actuators deliver 0 N.
+* **actuator lag** ``tau_a``: a first-order current loop / amplifier,
+  ``tau_a dF_a/dt = F_cmd - F_a``, with ``F_a(0) = 0``. Over a plant step the
+  (delayed) command is constant, so ``F_a`` is known in closed form,
+  ``F_a(t) = F_cmd + (F_a(t_j) - F_cmd) exp(-(t - t_j)/tau_a)``; RK4 samples
+  it at its stages (exact input, no extra state to integrate).
+
+:func:`~ppm_pin.control.gains.discrete_error_matrix` models both exactly
+for the linear sampled loop; :func:`simulate` checks that loop's spectral
+radius and warns when it is unstable.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import ParameterError, PPMError
+from ..errors import ParameterError, PPMError, UnstableGainsError
+from .gains import PIDGains, check_sampled_stability
 from .plant import Plant, rk4_step
 from .sensing import PAPER_ENCODER, Encoder
 from .trajectory import JointTrajectory
 
-__all__ = ["DEFAULT_PLANT_RATE", "SimulationResult", "simulate"]
+__all__ = ["DEFAULT_PLANT_RATE", "SimulationResult", "UnstableLoopWarning", "delay_steps", "simulate"]
 
 DEFAULT_PLANT_RATE = 20_000.0
 """Plant integration rate [Hz]: 10 RK4 steps per 2 kHz control period."""
+
+
+class UnstableLoopWarning(RuntimeWarning):
+    """The sampled loop (with its delay and lag) is predicted unstable; the run goes ahead."""
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def delay_steps(delay: float, plant_rate: float) -> int:
+    """The actuation delay as a whole number of plant steps ``n_d = delay * plant_rate``.
+
+    Raises:
+        ParameterError: ``delay`` is negative, not finite or not a whole
+            multiple of the plant step ``1/plant_rate`` (to 1e-6 of a step).
+    """
+    h = 1.0 / plant_rate
+    if not (_is_real(delay) and math.isfinite(delay) and delay >= 0.0):
+        raise ParameterError(f"delay must be a finite number >= 0 s, got {delay!r}")
+    n = round(delay / h)
+    if abs(delay / h - n) > 1e-6:
+        raise ParameterError(
+            f"delay must be a whole multiple of the plant step h = {h * 1e3:g} ms (plant_rate {plant_rate:g} Hz): "
+            f"0, {h * 1e3:g}, {2 * h * 1e3:g}, ... ms; got {delay * 1e3:.9g} ms"
+        )
+    return int(n)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,11 +89,14 @@ class SimulationResult:
     """A closed-loop run (or a batch of runs).
 
     Plant-rate records (every ``record_stride`` RK4 steps), ``(n_runs, K, 2)``:
-    ``t`` (K,) [s], ``q`` [m], ``qd`` [m/s], ``force_applied`` [N] (the held
-    force at each record), ``q_des``/``qd_des`` (K, 2).
+    ``t`` (K,) [s], ``q`` [m], ``qd`` [m/s], ``force_applied`` [N] (the force
+    on the sliders over the step ending at each record: the held command,
+    delayed; with an actuator lag, the lagged force at the record),
+    ``q_des``/``qd_des`` (K, 2).
 
     Control-rate records, ``(n_runs, N, 2)``: ``t_control`` (N,) [s],
-    ``q_meas`` [m], ``force`` (applied) and ``demand`` (before saturation) [N],
+    ``q_meas`` [m], ``force`` (commanded, saturated; it reaches the sliders
+    ``delay`` later) and ``demand`` (before saturation) [N],
     ``error`` [m], ``error_rate`` [m/s], ``integral`` [m s].
 
     ``closure_gap`` (n_runs, N) [m] is the plant's largest loop-closure gap at
@@ -69,6 +124,8 @@ class SimulationResult:
     plant_rate: float
     continuous: bool
     failure: str = ""
+    delay: float = 0.0
+    actuator_time_constant: float = 0.0
 
     @property
     def completed(self) -> bool:
@@ -114,6 +171,8 @@ def simulate(
     on_error: str = "raise",
     record: str = "all",
     progress: Callable[[float], None] | None = None,
+    delay: float = 0.0,
+    actuator_time_constant: float = 0.0,
 ) -> SimulationResult:
     """Run the closed loop from ``t = 0`` to ``horizon``.
 
@@ -144,6 +203,18 @@ def simulate(
             sliders leave the actuator box), return the record up to the last
             complete period with ``failure`` set.
         progress: Called with the completed fraction in [0, 1] now and then.
+        delay: Actuation delay d [s] (default 0): the force computed at
+            ``t_k`` acts from ``t_k + d``; a whole multiple of the plant step
+            ``1/plant_rate`` (e.g. 0, 0.05, ..., 0.5 ms at 20 kHz), else
+            :class:`~ppm_pin.errors.ParameterError`.
+        actuator_time_constant: First-order actuator lag tau_a [s] (default
+            0 = none), integrated exactly over each plant step.
+
+    When the controller has :class:`~ppm_pin.control.gains.PIDGains` (one
+    set for all runs) and a ``derivative_cutoff``, the
+    spectral radius of the sampled loop with this delay and lag
+    (:func:`~ppm_pin.control.gains.check_sampled_stability`) is checked first;
+    an unstable loop issues an :class:`UnstableLoopWarning` and still runs.
 
     Returns:
         :class:`SimulationResult`.
@@ -168,6 +239,23 @@ def simulate(
         raise ParameterError(f"on_error must be 'raise' or 'truncate', got {on_error!r}")
     if continuous and not hasattr(controller, "continuous_force"):
         raise ParameterError(f"continuous=True needs a controller with continuous_force(), got {controller!r}")
+    n_delay = delay_steps(delay, plant_rate)
+    tau_a = actuator_time_constant
+    if not (_is_real(tau_a) and math.isfinite(tau_a) and tau_a >= 0.0):
+        raise ParameterError(f"actuator_time_constant must be a finite number >= 0 s (0 = no lag), got {tau_a!r}")
+    if continuous and (n_delay or tau_a):
+        raise ParameterError(
+            f"continuous=True is the delay-free ideal of eq. (19); got delay={delay!r} s, "
+            f"actuator_time_constant={tau_a!r} s (use the sampled loop)"
+        )
+    if isinstance(getattr(controller, "gains", None), PIDGains) and hasattr(controller, "derivative_cutoff") and not continuous:
+        try:
+            check_sampled_stability(
+                controller.gains, controller.period, controller.derivative_cutoff,
+                delay=n_delay / plant_rate, actuator_time_constant=tau_a or None,
+            )
+        except UnstableGainsError as exc:
+            warnings.warn(str(exc), UnstableLoopWarning, stacklevel=2)
 
     h = T / substeps
     n_periods = math.ceil(horizon / T - 1e-9)
@@ -199,6 +287,21 @@ def simulate(
 
         return f
 
+    def lagged(F_cmd, F_a0, t0):
+        def f(t, x):
+            F = F_cmd + (F_a0 - F_cmd) * math.exp(-(t - t0) / tau_a)
+            return (x[1], plant.acceleration(t, x[0], x[1], F))
+
+        return f
+
+    # FIFO of commanded forces: sample k's command, then the one that acts on plant step m
+    # is commands[(m - n_delay) // substeps] (zero before the first arrives).
+    timed = bool(n_delay or tau_a)
+    commands: deque = deque(maxlen=n_delay // substeps + 2)
+    zero_force = np.zeros((n_runs, 2))
+    F_act = np.zeros((n_runs, 2))  # lagged actuator force
+    decay = math.exp(-h / tau_a) if tau_a else 0.0
+
     def closed_loop(t, x):
         qt, qdt, zt = x
         F, _, zdot = controller.continuous_force(t, qt, qdt, zt, trajectory)
@@ -228,20 +331,33 @@ def simulate(
             if gaps is not None:
                 gaps[:, k] = plant.closure_gap(q)
 
+            if timed:
+                commands.append(F)
             f = held(F)
             for j in range(substeps):
                 t = t_k + j * h
+                F_step = F
                 if continuous:
                     q, qd, z = rk4_step(closed_loop, t, (q, qd, z), h)
-                else:
+                elif not timed:
                     q, qd = rk4_step(f, t, (q, qd), h)
+                else:
+                    source = (k * substeps + j - n_delay) // substeps  # sample whose command acts now
+                    F_cmd = zero_force if source < 0 else commands[source - k - 1]
+                    if tau_a:
+                        q, qd = rk4_step(lagged(F_cmd, F_act, t), t, (q, qd), h)
+                        F_act = F_cmd + (F_act - F_cmd) * decay
+                        F_step = F_act
+                    else:
+                        q, qd = rk4_step(held(F_cmd), t, (q, qd), h)
+                        F_step = F_cmd
                 if (j + 1) % stride == 0:
                     r = k * per_period + (j + 1) // stride
                     q_rec[:, r], qd_rec[:, r] = q, qd
-                    # the force held over the step that ends at this record
-                    f_rec[:, r] = F
+                    # the force on the sliders over the step that ends at this record
+                    f_rec[:, r] = F_step
             if k == 0:
-                f_rec[:, 0] = F
+                f_rec[:, 0] = 0.0 if timed else F
             if progress is not None and (k + 1) % report_every == 0:
                 progress((k + 1) / n_periods)
             completed = k + 1
@@ -264,5 +380,6 @@ def simulate(
         t=t_rec, q=q_rec, qd=qd_rec, force_applied=f_rec, q_des=q_des, qd_des=qd_des,
         t_control=t_ctl, closure_gap=gaps, trajectory=trajectory, controller_label=label,
         plant_label=plant.label, control_rate=controller.rate, plant_rate=float(plant_rate),
-        continuous=bool(continuous), failure=failure, **ctl,
+        continuous=bool(continuous), failure=failure, delay=n_delay / float(plant_rate),
+        actuator_time_constant=float(tau_a), **ctl,
     )

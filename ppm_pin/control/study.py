@@ -52,7 +52,7 @@ __all__ = [
 DEFAULT_HORIZON = 0.2
 """Simulated time [s]: the 70 ms move and 130 ms of settling (the paper's windows end near 110 ms)."""
 
-STUDY_EFFECTS = ("quantisation", "noise", "friction", "mass+10%", "mass-10%", "disturbance", "all")
+STUDY_EFFECTS = ("quantisation", "noise", "friction", "mass+10%", "mass-10%", "disturbance", "delay", "delay+lag", "all")
 """Non-idealities of the sweep, one at a time then together (names of :data:`PRESETS`)."""
 
 STUDY_WN_HZ = (20.0, 30.0)
@@ -231,6 +231,7 @@ def run_case(
         trajectory, controller, ni.plant(plant_model, label="Pinocchio closed chain"),
         horizon=horizon, plant_rate=plant_rate, encoder=ni.encoder(), seed=seed,
         record_stride=record_stride, on_error="truncate", progress=progress,
+        delay=ni.delay, actuator_time_constant=ni.actuator_time_constant,
     )
     short = f"{getattr(approval.model, 'name', 'model')} ({'OVERRIDE' if approval.overridden else 'validated'})"
     if not result.completed:
@@ -301,18 +302,21 @@ def cases_by(cases: Sequence[CaseResult], group: str) -> list[CaseResult]:
 
 
 def summarize_effects(cases: Sequence[CaseResult]) -> Mapping[str, dict]:
-    """Per (wn, effect): the worse-axis settling time [s] and accuracy [m] (``effects`` and ``gains`` groups)."""
+    """Per (wn, effect): the worse-axis settling time [s], accuracy [m] and largest tracking error of G [m]
+    (``effects`` and ``gains`` groups)."""
     table: dict = {}
     for c in cases:
         if c.group not in ("effects", "gains"):
             continue
         key = (round(c.wn_hz, 6), c.effects)
         if c.metrics is None:
-            table[key] = {"settling_time": math.inf, "accuracy": math.inf, "failure": c.failure}
+            table[key] = {"settling_time": math.inf, "accuracy": math.inf, "tracking_error": math.inf,
+                          "failure": c.failure}
         else:
             table[key] = {
                 "settling_time": max(c.metrics.settling_time),
                 "accuracy": max(c.metrics.accuracy),
+                "tracking_error": max(c.metrics.max_tracking_error),
                 "failure": "",
             }
     return table
