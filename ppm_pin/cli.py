@@ -247,6 +247,10 @@ def _simulate(args: argparse.Namespace) -> int:
         changes["mass_scale"] = args.mass_scale
     if args.disturbance is not None:
         changes["disturbance"] = StepDisturbance(force=tuple(args.disturbance))
+    if args.delay_ms is not None:
+        changes["delay"] = args.delay_ms * 1e-3
+    if args.actuator_lag_ms is not None:
+        changes["actuator_time_constant"] = args.actuator_lag_ms * 1e-3
     effects_arg = dataclasses.replace(effects, **changes) if changes else args.effects
     if args.start is None and args.goal is None and args.duration_ms is None:
         trajectory = paper_move(params)
@@ -516,6 +520,10 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--mass-scale", type=float, default=None, help="plant masses and inertias x this factor")
     p.add_argument("--disturbance", nargs=2, type=float, default=None, metavar=("F1", "F3"),
                    help="constant force on the sliders [N]")
+    p.add_argument("--delay-ms", type=float, default=None,
+                   help="actuation delay [ms], a multiple of the 0.05 ms plant step (0.5 = one 2 kHz sample)")
+    p.add_argument("--actuator-lag-ms", type=float, default=None,
+                   help="first-order actuator (current-loop) time constant [ms] (0 = none)")
     p.add_argument("--force-limit", type=float, default=30.0, help="actuator force limit [N] (default 30)")
     p.add_argument("--force-constant", type=float, default=None, help="motor force constant [N/A] for currents")
     p.add_argument("--start", nargs=2, type=float, default=None, metavar=("X", "Y"), help="start of G [mm]")

@@ -67,3 +67,28 @@ def test_simulate_writes_a_single_case_report(tmp_path, capsys):
     data = json.loads((tmp_path / "report.json").read_text())
     assert data["cases"][0]["effects"] == "custom"
     assert (tmp_path / "figures" / "fig13_settling_x.png").is_file()
+
+
+def test_simulate_takes_delay_and_lag(capsys):
+    code = main(["simulate", "--model", "derived", "--horizon-ms", "80", "--delay-ms", "0.5",
+                 "--actuator-lag-ms", "0.2"])
+    assert code == 0
+    assert "delay 0.5 ms, actuator lag 0.2 ms" in capsys.readouterr().out
+
+
+def test_simulate_refuses_a_delay_off_the_plant_step(capsys):
+    assert main(["simulate", "--model", "derived", "--horizon-ms", "10", "--delay-ms", "0.33"]) == 2
+    err = capsys.readouterr().err
+    assert "plant step h = 0.05 ms" in err and "0.33" in err
+
+
+def test_reproduce_reports_the_delay_preset(tmp_path):
+    args = ["reproduce", "--output", str(tmp_path), "--models", "derived", "--effects", "delay", "--wn-hz",
+            "--horizon-ms", "95", "--validation-states", "256"]
+    assert main(args) == 0
+    md = (tmp_path / "report.md").read_text()
+    assert "| delay | 0.2 um encoder, delay 0.5 ms |" in md
+    assert "sampled-loop spectral radius with **delay**" in md
+    data = json.loads((tmp_path / "report.json").read_text())
+    delayed = [c for c in data["cases"] if c["group"] == "effects" and c["effects"] == "delay"]
+    assert len(delayed) == 1 and delayed[0]["failure"] is None

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..control.gains import PIDGains, discrete_spectral_radius
 from ..control.metrics import end_effector_path
+from ..control.scenarios import PRESETS
 from ..control.study import CaseResult, cases_by, summarize_effects
 from ..experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
 from ..parameters import Parameters
@@ -228,6 +229,25 @@ def _effects_figure(cases: Sequence[CaseResult], folder: Path) -> Path | None:
 
 
 # ---------------------------------------------------------------- analysis
+def _timing_lines(effects: Sequence[str], wns: Sequence[float], cutoff: float | None) -> list[str]:
+    """Spectral radius of the sampled loop with each studied delay / lag preset (eq. (19) does not cover them)."""
+    period = 1.0 / PAPER_EXPERIMENT.control_rate
+    lines = []
+    for e in effects:
+        ni = PRESETS.get(e)
+        if ni is None or not (ni.delay or ni.actuator_time_constant):
+            continue
+        radii = []
+        for wn in wns:
+            g = PIDGains.from_damping(wn=2.0 * math.pi * wn)
+            rho = discrete_spectral_radius(g, period, cutoff, delay=ni.delay,
+                                           actuator_time_constant=ni.actuator_time_constant or None)
+            rho0 = discrete_spectral_radius(g, period, cutoff)
+            radii.append(f"{rho:.4f} at {wn:g} Hz (undelayed {rho0:.4f})")
+        lines.append(f"- sampled-loop spectral radius with **{e}** ({ni.describe()}): " + ", ".join(radii))
+    return lines + ([""] if lines else [])
+
+
 def _ms(x: float) -> str:
     return "not settled" if math.isinf(x) else f"{x * _MS:.1f} ms"
 
@@ -506,7 +526,8 @@ def write_experiment_report(
     table = summarize_effects(cases)
     wns = sorted({k[0] for k in table})
     effects = list(dict.fromkeys(k[1] for k in table))
-    md.append("| effect | description | " + " | ".join(f"wn = {w:g} Hz: settling (ms) / accuracy (um)" for w in wns) + " |")
+    md.append("| effect | description | "
+              + " | ".join(f"wn = {w:g} Hz: settling (ms) / accuracy (um) / max error (um)" for w in wns) + " |")
     md.append("|" + " --- |" * (2 + len(wns)))
     desc = {c.effects: c.effects_description for c in cases}
     for e in effects:
@@ -518,12 +539,14 @@ def write_experiment_report(
             elif v["failure"]:
                 cells.append("failed")
             else:
-                cells.append(f"{_fmt(v['settling_time'], _MS, 1)} / {_fmt(v['accuracy'], _UM, 3)}")
+                cells.append(f"{_fmt(v['settling_time'], _MS, 1)} / {_fmt(v['accuracy'], _UM, 3)} / "
+                             f"{_fmt(v['tracking_error'], _UM, 2)}")
         md.append(f"| {e} | {desc.get(e, '')} | " + " | ".join(cells) + " |")
     md += ["", ("Friction is modelled as Coulomb + viscous with a tanh regularisation at 0.1 mm/s. After the "
            "move the sliders creep at 0.01-0.2 mm/s, the regularised band, so the friction rows at soft gains "
            "depend on that choice (true stiction would make them worse, a smoother model better). "
            "The preset magnitudes are assumptions (the paper reports none)."), ""]
+    md += _timing_lines(effects, wns, settings.get("derivative_cutoff_rad_s"))
     for wn, d in facts["dominant_effect_by_wn_hz"].items():
         md.append(f"- at wn = {wn} Hz the dominant effect is **{d['effect']}** (settling {_ms(d['settling_time'])}, "
                   f"accuracy {_fmt(d['accuracy'], _UM, 3)} um)")
