@@ -22,7 +22,14 @@ from ..errors import ModelEvaluationError
 from ..kinematics import check_actuator_range
 from ..parameters import Parameters
 
-__all__ = ["DynamicsModel", "ClosedFormModel"]
+__all__ = ["DynamicsModel", "ClosedFormModel", "MASS_ENTRIES", "BIAS_ENTRIES", "ENTRIES"]
+
+MASS_ENTRIES = ("M11", "M12", "M21", "M22")
+"""Names of the entries of M(q), row-major."""
+BIAS_ENTRIES = ("C1", "C2")
+"""Names of the entries of C(q, qd)."""
+ENTRIES = MASS_ENTRIES + BIAS_ENTRIES
+"""Every entry of a model in actuated coordinates, as the harness reports them."""
 
 
 @runtime_checkable

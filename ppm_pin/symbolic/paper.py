@@ -71,6 +71,7 @@ import sympy as sp
 
 from .._arrays import as_state_array, broadcast_states
 from ..kinematics import check_actuator_range
+from ..models.interface import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
 from ..parameters import Parameters
 from .symbols import (
     I2,
@@ -106,9 +107,6 @@ __all__ = [
     "evaluate_terms",
 ]
 
-MASS_ENTRIES = ("M11", "M12", "M21", "M22")
-BIAS_ENTRIES = ("C1", "C2")
-ENTRIES = MASS_ENTRIES + BIAS_ENTRIES
 
 
 @dataclasses.dataclass(frozen=True)

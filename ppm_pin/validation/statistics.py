@@ -22,6 +22,8 @@ import dataclasses
 
 import numpy as np
 
+from ..models.interface import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
+
 __all__ = [
     "ENTRIES",
     "MASS_ENTRIES",
@@ -37,9 +39,6 @@ __all__ = [
     "solve_accelerations",
 ]
 
-MASS_ENTRIES = ("M11", "M12", "M21", "M22")
-BIAS_ENTRIES = ("C1", "C2")
-ENTRIES = MASS_ENTRIES + BIAS_ENTRIES
 ENTRY_UNITS = {"M11": "kg", "M12": "kg", "M21": "kg", "M22": "kg", "C1": "N", "C2": "N"}
 ENTRY_ROWS = {"M11": 0, "M12": 0, "M21": 1, "M22": 1, "C1": 0, "C2": 1}
 """Row of eq. (3) (0: the F1 equation, 1: the F3 equation) each entry belongs to."""
