@@ -471,11 +471,13 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument("--horizon", type=float, default=0.2, help="simulated time per run [s] (default 0.2)")
     p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     p.add_argument("--chunk", type=int, default=2500, help="runs advanced together (default 2500)")
-    p.add_argument("--exact-encoders", action="store_true", help="no 0.2 um quantisation")
+    p.add_argument("--exact-encoder", "--exact-encoders", dest="exact_encoders", action="store_true",
+                   help="no 0.2 um quantisation")
     p.add_argument("--noise-um", type=float, default=0.0, help="encoder read noise, std [um] (default 0)")
     p.add_argument("--validate-runs", type=int, default=3,
                    help="runs re-simulated on the Pinocchio plant for comparison (default 3)")
-    p.add_argument("--output-dir", "-o", default="montecarlo", help="output folder (default ./montecarlo)")
+    p.add_argument("--output", "--output-dir", "-o", dest="output_dir", default="montecarlo",
+                   help="output folder (default ./montecarlo)")
     p.add_argument("--no-per-run-json", action="store_true", help="leave the per-run arrays out of the JSON")
     p.set_defaults(handler=_montecarlo)
 
