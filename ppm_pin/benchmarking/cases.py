@@ -272,6 +272,17 @@ class BenchContext:
         return self.cached("approval", build)
 
 
+def _per_state(fn, jobs: list) -> tuple[list, object]:
+    """``fn(*job)`` for every job once (results, for the check) and a runner repeating it (for the clock)."""
+    results = [fn(*job) for job in jobs]
+
+    def run():
+        for job in jobs:
+            fn(*job)
+
+    return results, run
+
+
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
     """max |a - b| / max |b| (scale of the reference, so near-zero entries do not blow up)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
@@ -345,46 +356,33 @@ def _mc_error_against(model, s: BenchStates, M, C) -> float:
 def _reference_dynamics(ctx: BenchContext) -> Prepared:
     ref, s = ctx.reference, ctx.states
     pairs = list(zip(s.q, s.qd))
-    out = [ref.dynamics(q, qd) for q, qd in pairs]
+    out, run = _per_state(ref.dynamics, pairs)
     M, C = np.array([o[0] for o in out]), np.array([o[1] for o in out])
     check = Check(
         "M, C vs the derived closed form (relative)",
         _mc_error_against(ctx.derived(), s, M, C),
         REFERENCE_RTOL,
     )
-
-    def run():
-        for q, qd in pairs:
-            ref.dynamics(q, qd)
-
     return Prepared(run, len(pairs), len(pairs), check)
 
 
 def _reference_forward(ctx: BenchContext) -> Prepared:
     ref, s = ctx.reference, ctx.states
     jobs = list(zip(s.q, s.qd, s.F))
-    qdd = np.array([ref.forward_dynamics(*j) for j in jobs])
+    out, run = _per_state(ref.forward_dynamics, jobs)
     check = Check(
-        "qdd vs M^-1 (F - C) of the reduced route (relative)", _rel(qdd, ctx.qdd_ref), REFERENCE_RTOL
+        "qdd vs M^-1 (F - C) of the reduced route (relative)", _rel(np.array(out), ctx.qdd_ref), REFERENCE_RTOL
     )
-
-    def run():
-        for j in jobs:
-            ref.forward_dynamics(*j)
-
     return Prepared(run, len(jobs), len(jobs), check)
 
 
 def _reference_inverse(ctx: BenchContext) -> Prepared:
     ref, s = ctx.reference, ctx.states
     jobs = list(zip(s.q, s.qd, ctx.qdd_ref))
-    F = np.array([ref.inverse_dynamics(*j) for j in jobs])
-    check = Check("F of inverse dynamics at qdd = M^-1 (F - C) vs F (relative)", _rel(F, s.F), REFERENCE_RTOL)
-
-    def run():
-        for j in jobs:
-            ref.inverse_dynamics(*j)
-
+    out, run = _per_state(ref.inverse_dynamics, jobs)
+    check = Check(
+        "F of inverse dynamics at qdd = M^-1 (F - C) vs F (relative)", _rel(np.array(out), s.F), REFERENCE_RTOL
+    )
     return Prepared(run, len(jobs), len(jobs), check)
 
 
@@ -393,34 +391,25 @@ def _derived_fast_one(ctx: BenchContext) -> Prepared:
     model, s = ctx.derived(), ctx.states
     fast = model.fast_dynamics
     rows = [tuple(float(x) for x in (*q, *qd)) for q, qd in zip(s.q, s.qd)]
-    vals = np.array([fast(*r) for r in rows])
+    out, run = _per_state(fast, rows)
+    vals = np.array(out)
     check = Check(
         "fast_dynamics M, C vs Pinocchio (relative)",
         _mc_error(ctx, vals[:, :4].reshape(-1, 2, 2), vals[:, 4:]),
         REFERENCE_RTOL,
     )
-
-    def run():
-        for r in rows:
-            fast(*r)
-
     return Prepared(run, len(rows), len(rows), check)
 
 
 def _derived_checked_one(ctx: BenchContext) -> Prepared:
     model, s = ctx.derived(), ctx.states
     pairs = list(zip(s.q, s.qd))
-    out = [model.dynamics(q, qd) for q, qd in pairs]
+    out, run = _per_state(model.dynamics, pairs)
     check = Check(
         "dynamics M, C vs Pinocchio (relative)",
         _mc_error(ctx, np.array([o[0] for o in out]), np.array([o[1] for o in out])),
         REFERENCE_RTOL,
     )
-
-    def run():
-        for q, qd in pairs:
-            model.dynamics(q, qd)
-
     return Prepared(run, len(pairs), len(pairs), check)
 
 
@@ -694,14 +683,9 @@ def _reference_direct(ctx: BenchContext) -> Prepared:
     s = ctx.states
     proto = DirectReducedDynamics(ctx.reference)
     pairs = list(zip(s.q, s.qd))
-    out = [proto.dynamics(q, qd) for q, qd in pairs]
+    out, run = _per_state(proto.dynamics, pairs)
     M, C = np.array([o[0] for o in out]), np.array([o[1] for o in out])
     check = Check("M, C vs ReferenceModel.dynamics (relative)", _mc_error(ctx, M, C), REFERENCE_RTOL)
-
-    def run():
-        for q, qd in pairs:
-            proto.dynamics(q, qd)
-
     return Prepared(run, len(pairs), len(pairs), check)
 
 
