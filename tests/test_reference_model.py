@@ -146,6 +146,13 @@ def test_out_of_range_actuators_raise(ref):
         ref.forward_dynamics([[0.0795, 0.1395], [0.0795, 0.2]], [0, 0], [0, 0])
 
 
+def test_full_state_checks_its_input(ref):
+    with pytest.raises(ActuatorRangeError):
+        ref.full_state([0.05, 0.1395], [0.0, 0.0])
+    with pytest.raises(InputShapeError, match="full_state takes one state"):
+        ref.full_state([[0.0795, 0.1395]], [0.0, 0.0])
+
+
 def test_unassemblable_state_raises_without_range_check(params):
     loose = ReferenceModel(params, check_range=False)
     with pytest.raises(AssemblyError):

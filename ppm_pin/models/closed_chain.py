@@ -38,7 +38,7 @@ from scipy.linalg import lapack as _lapack
 
 from .._arrays import as_state_array, broadcast_states
 from ..description.loops import LoopClosure, read_actuated_joints, read_loop_closures
-from ..errors import AssemblyError, DescriptionError
+from ..errors import AssemblyError, DescriptionError, InputShapeError
 
 __all__ = ["ClosedChainModel", "ConstraintSolution", "ASSEMBLY_TOLERANCE"]
 
@@ -374,6 +374,11 @@ class ClosedChainModel:
         """Consistent full ``(q, v)`` for one actuated state."""
         qa = as_state_array(q_a, "q_a", self.na)
         qda = as_state_array(qd_a, "qd_a", self.na)
+        if qa.shape != (self.na,) or qda.shape != (self.na,):
+            raise InputShapeError(
+                f"full_state takes one state: q_a and qd_a of shape ({self.na},), got {qa.shape} and {qda.shape}"
+            )
+        self._check_inputs([qa, qda], ("q_a", "qd_a"))
         q, _, v, _ = self._state_one(qa, qda)
         return q, v
 
