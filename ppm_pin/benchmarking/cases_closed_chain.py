@@ -43,7 +43,7 @@ from .core import (
     rel_error,
 )
 
-__all__ = ["LIMITED_BY", "MECHANISMS", "closed_chain_cases"]
+__all__ = ["LIMITED_BY", "MECHANISMS", "closed_chain_cases", "file_cases", "pinocchio_closures"]
 
 MECHANISMS = (
     "ppm",
@@ -82,10 +82,7 @@ def _mechanism(ctx: BenchContext, name: str) -> _Mechanism:
             model, s = ctx.reference, ctx.states
             x, u, F = s.q, s.qd, s.F
         else:
-            from ..description import examples
-            from ..models import ClosedChainModel
-
-            model = ClosedChainModel.from_description(getattr(examples, name)())
+            model = _model_of(ctx, name)
             n = ctx.config.n_states
             rng = np.random.default_rng(ctx.config.seed)
             phase = rng.uniform(0.0, 2.0 * np.pi, model.nu)
@@ -103,6 +100,68 @@ def _mechanism(ctx: BenchContext, name: str) -> _Mechanism:
         return _Mechanism(name, model, x, u, F, full, tau)
 
     return ctx.cached(f"mechanism:{name}", build)
+
+
+def _sources(ctx: BenchContext) -> dict:
+    """Builders of the mechanisms given by the user (``file_cases``), by row name."""
+    return ctx.cached("closed_chain_sources", dict)
+
+
+def _model_of(ctx: BenchContext, name: str):
+    from ..description import examples
+    from ..models import ClosedChainModel
+
+    build = _sources(ctx).get(name)
+    return build() if build is not None else ClosedChainModel.from_description(getattr(examples, name)())
+
+
+def pinocchio_closures(chain) -> tuple[object, object, str] | None:
+    """``pin.RigidConstraintModel``s of ``chain``'s closures, for ``pin.constraintDynamics``, or ``None``.
+
+    Point and weld closures are the model's own (``CONTACT_3D``, ``CONTACT_6D``). An axis
+    closure (a revolute joint closing the loop, 5 equations), which Pinocchio cannot express,
+    becomes two ``CONTACT_3D`` points on its hinge axis, at the closure placement and one length
+    scale ``L`` along the axis ``e`` (the same vector in both placement frames): the same
+    physical constraint, with one redundant row (the proximal solver handles it). ``None``
+    when a joint coupling is present (no Pinocchio constraint expresses it).
+
+    Returns:
+        ``(constraint_models, constraint_datas, description)``.
+    """
+    import pinocchio as pin
+
+    if chain.couplings:
+        return None
+    if chain.closure_set.expressible:
+        return chain.constraint_models, chain.constraint_datas, "pin.constraintDynamics"
+    model = chain.model
+    cms = pin.StdVec_RigidConstraintModel()
+    for c in chain.closures:
+        sides = []
+        for link, xyz, rpy in (
+            (c.parent_link, c.parent_xyz, c.parent_rpy),
+            (c.child_link, c.child_xyz, c.child_rpy),
+        ):
+            frame = model.frames[model.getFrameId(link)]
+            sides.append(
+                (frame.parentJoint, frame.placement * pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz)))
+            )
+        offsets = [np.zeros(3)]
+        contact = pin.ContactType.CONTACT_6D if c.type == "weld" else pin.ContactType.CONTACT_3D
+        if c.type == "axis":
+            offsets.append(chain.length_scale * np.asarray(c.axis, dtype=float))
+        for offset in offsets:
+            (j1, p1), (j2, p2) = sides
+            shift = pin.SE3(np.eye(3), offset)
+            cms.append(
+                pin.RigidConstraintModel(
+                    contact, model, j1, p1 * shift, j2, p2 * shift, pin.ReferenceFrame.LOCAL
+                )
+            )
+    cds = pin.StdVec_RigidConstraintData()
+    for cm in cms:
+        cds.append(cm.createData())
+    return cms, cds, "pin.constraintDynamics with each axis closure as two points on its axis"
 
 
 def _per_state(fn, jobs):
@@ -138,7 +197,23 @@ def _independent_qdd(ctx: BenchContext, mech: _Mechanism) -> tuple[np.ndarray, s
             for (q, v), tau in zip(mech.full, mech.tau)
         ]
         return np.array(qdd), "pin.constraintDynamics"
+    closures = pinocchio_closures(model) if _is_file(ctx, mech.name) else None
+    if closures is not None and len(closures[0]):
+        cms, cds, route = closures
+        m, d = model.model, model.model.createData()
+        pin.initConstraintDynamics(m, d, cms, cds)
+        ind = model.independent_velocity_indices
+        qdd = [
+            pin.constraintDynamics(m, d, q, v, tau, cms, cds, model.proximal_settings)[ind]
+            for (q, v), tau in zip(mech.full, mech.tau)
+        ]
+        return np.array(qdd), route
     raise Unavailable(f"{mech.name}: no route independent of the reduced one")
+
+
+def _is_file(ctx: BenchContext, name: str) -> bool:
+    """Whether ``name`` is a mechanism given by the user (:func:`file_cases`)."""
+    return name in _sources(ctx)
 
 
 def _anchor(ctx: BenchContext, name: str) -> Prepared:
@@ -148,6 +223,14 @@ def _anchor(ctx: BenchContext, name: str) -> Prepared:
     model = mech.model
     m, d = model.model, model.data
     cms, cds, prox = model.constraint_models, model.constraint_datas, model.proximal_settings
+    if _is_file(ctx, name):
+        closures = pinocchio_closures(model)
+        if closures is None:
+            raise Unavailable(f"{name}: joint couplings have no pin.constraintDynamics equivalent")
+        cms, cds, _ = closures
+        d = m.createData()
+        if len(cms):
+            pin.initConstraintDynamics(m, d, cms, cds)
     jobs = [(q, v, tau) for (q, v), tau in zip(mech.full, mech.tau)]
     if len(cms):
 
@@ -174,7 +257,8 @@ def _anchor(ctx: BenchContext, name: str) -> Prepared:
 
 
 def _qdd_check(ctx: BenchContext, mech: _Mechanism, qdd: np.ndarray, what: str) -> Check:
-    if mech.name == "geared_pair":  # no loop: back through the inverse dynamics (rnea)
+    no_route = _is_file(ctx, mech.name) and pinocchio_closures(mech.model) is None
+    if mech.name == "geared_pair" or no_route:  # couplings: back through the inverse dynamics (rnea)
         F = np.array([mech.model.inverse_dynamics(x, u, a) for x, u, a in zip(mech.x, mech.u, qdd)])
         return Check(
             f"{what}: inverse dynamics (rnea) of the accelerations vs F (relative)",
@@ -203,7 +287,11 @@ def _forward(ctx: BenchContext, name: str) -> Prepared:
     mech = _mechanism(ctx, name)
     out, run = _per_state(mech.model.forward_dynamics, list(zip(mech.x, mech.u, mech.F)))
     qdd = np.array(out)
-    if mech.model.uses_constraint_dynamics and mech.name != "geared_pair":
+    if (
+        mech.model.uses_constraint_dynamics
+        and len(mech.model.constraint_models)
+        and mech.name != "geared_pair"
+    ):
         check = Check(
             "forward_dynamics (constraintDynamics route) vs M^-1 (F - C) of the reduced route (relative)",
             rel_error(qdd, _reduced_qdd(mech)),
@@ -305,6 +393,65 @@ def _ratio_target(limit: float, what: str) -> Target:
     return ratio_target(limit, what, LIMITED_BY)
 
 
+def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
+    """The full-state, dynamics, forward, inverse and derivative rows of one mechanism."""
+    k = f"cc_{name}"
+    cases = [
+        Case(
+            f"{k}_full_state",
+            f"{label}: dynamics_from_full_state (M, C)",
+            "state",
+            lambda c, n=name: _full_state(c, n),
+            anchor=anchor,
+            target=_ratio_target(2.0, "constraintDynamics"),
+        ),
+        Case(
+            f"{k}_forward_derivatives",
+            f"{label}: forward_dynamics_derivatives",
+            "state",
+            lambda c, n=name: _derivatives(c, n, True),
+            anchor="reference_forward_dynamics" if name == "ppm" else f"{k}_forward",
+            target=_ratio_target(3.0, "forward_dynamics"),
+        ),
+        Case(
+            f"{k}_inverse_derivatives",
+            f"{label}: inverse_dynamics_derivatives",
+            "state",
+            lambda c, n=name: _derivatives(c, n, False),
+            anchor="reference_inverse_dynamics" if name == "ppm" else f"{k}_inverse",
+            target=_ratio_target(3.0, "inverse_dynamics"),
+        ),
+    ]
+    if name != "ppm":  # the PPM's are the reference_* rows
+        cases += [
+            Case(
+                f"{k}_dynamics",
+                f"{label}: dynamics (M, C), warm-started assembly",
+                "state",
+                lambda c, n=name: _dynamics(c, n),
+                anchor=anchor,
+                target=_ratio_target(3.0, "constraintDynamics"),
+            ),
+            Case(
+                f"{k}_forward",
+                f"{label}: forward_dynamics, warm-started",
+                "state",
+                lambda c, n=name: _forward(c, n),
+                anchor=anchor,
+                target=_ratio_target(2.0, "constraintDynamics"),
+            ),
+            Case(
+                f"{k}_inverse",
+                f"{label}: inverse_dynamics, warm-started",
+                "state",
+                lambda c, n=name: _inverse(c, n),
+                anchor=anchor,
+                target=_ratio_target(2.0, "constraintDynamics"),
+            ),
+        ]
+    return cases
+
+
 def closed_chain_cases() -> list[Case]:
     """The rows of this module, per mechanism, anchor first."""
     cases = [
@@ -318,68 +465,55 @@ def closed_chain_cases() -> list[Case]:
         ),
     ]
     for name in MECHANISMS:
-        anchor = _anchor_key(name)
-        k = f"cc_{name}"
         if name not in ("ppm", "four_bar_axis"):
             cases.append(
                 Case(
-                    f"{k}_anchor",
+                    f"cc_{name}_anchor",
                     f"{name}: bare constraintDynamics (anchor)",
                     "call",
                     lambda c, n=name: _anchor(c, n),
                 )
             )
-        cases += [
-            Case(
-                f"{k}_full_state",
-                f"{name}: dynamics_from_full_state (M, C)",
-                "state",
-                lambda c, n=name: _full_state(c, n),
-                anchor=anchor,
-                target=_ratio_target(2.0, "constraintDynamics"),
-            ),
-            Case(
-                f"{k}_forward_derivatives",
-                f"{name}: forward_dynamics_derivatives",
-                "state",
-                lambda c, n=name: _derivatives(c, n, True),
-                anchor="reference_forward_dynamics" if name == "ppm" else f"{k}_forward",
-                target=_ratio_target(3.0, "forward_dynamics"),
-            ),
-            Case(
-                f"{k}_inverse_derivatives",
-                f"{name}: inverse_dynamics_derivatives",
-                "state",
-                lambda c, n=name: _derivatives(c, n, False),
-                anchor="reference_inverse_dynamics" if name == "ppm" else f"{k}_inverse",
-                target=_ratio_target(3.0, "inverse_dynamics"),
-            ),
-        ]
-        if name != "ppm":  # the PPM's are the reference_* rows
-            cases += [
-                Case(
-                    f"{k}_dynamics",
-                    f"{name}: dynamics (M, C), warm-started assembly",
-                    "state",
-                    lambda c, n=name: _dynamics(c, n),
-                    anchor=anchor,
-                    target=_ratio_target(3.0, "constraintDynamics"),
-                ),
-                Case(
-                    f"{k}_forward",
-                    f"{name}: forward_dynamics, warm-started",
-                    "state",
-                    lambda c, n=name: _forward(c, n),
-                    anchor=anchor,
-                    target=_ratio_target(2.0, "constraintDynamics"),
-                ),
-                Case(
-                    f"{k}_inverse",
-                    f"{name}: inverse_dynamics, warm-started",
-                    "state",
-                    lambda c, n=name: _inverse(c, n),
-                    anchor=anchor,
-                    target=_ratio_target(2.0, "constraintDynamics"),
-                ),
-            ]
+        cases += _mechanism_cases(name, _anchor_key(name), name)
     return cases
+
+
+FILE_ROW_NAME = "file"
+"""Row keys of :func:`file_cases`: ``cc_file_anchor``, ``cc_file_dynamics``, ..."""
+
+
+def file_cases(path, *, model=None, **load_options) -> list[Case]:
+    """The rows of :func:`closed_chain_cases` for the mechanism of a robot file (``ppm-pin bench --model FILE``).
+
+    The file is read with :func:`ppm_pin.load` (``load_options``: ``actuated``, ``floating_base``,
+    ...) when the rows are prepared (or ``model``, the file already loaded, is used); a file that
+    does not load makes every row report the error.
+    The anchor is one bare ``pin.constraintDynamics`` call on the same tree and closures (an axis
+    closure as two points on its axis, :func:`pinocchio_closures`; ``pin.aba`` for a tree
+    without loops); with a joint coupling there is no anchor, and the rows are checked through
+    the inverse dynamics (``rnea``) instead of an independent forward route.
+    """
+    from ..models.loader import load
+
+    name = FILE_ROW_NAME
+    label = str(path)
+    models: dict = {} if model is None else {"model": model}
+
+    def build():
+        if "model" not in models:
+            models["model"] = load(path, **load_options)
+        return models["model"]
+
+    def register(ctx: BenchContext) -> BenchContext:
+        _sources(ctx)[name] = build
+        return ctx
+
+    anchor = Case(
+        f"cc_{name}_anchor",
+        f"{label}: bare constraintDynamics (anchor)",
+        "call",
+        lambda c: _anchor(register(c), name),
+    )
+    rows = _mechanism_cases(name, anchor.key, label)
+    rows = [dataclasses.replace(r, prepare=lambda c, p=r.prepare: p(register(c))) for r in rows]
+    return [anchor, *rows]

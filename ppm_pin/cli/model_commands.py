@@ -495,6 +495,37 @@ def add_bench(p: argparse.ArgumentParser) -> None:
         help="also run the bare closed-form kernels (benchmarks/bench_closed_form.py) and report them",
     )
     p.add_argument("--markdown", metavar="PATH", default=None, help="also write the Markdown table to PATH")
+    p.add_argument(
+        "--model",
+        metavar="FILE",
+        default=None,
+        help="benchmark the closed-chain engine on this robot file instead (URDF+, URDF + robot.yaml, "
+        "onshape URDF, MJCF): its constraintDynamics anchor, dynamics from full states, warm-started "
+        "dynamics, forward and inverse dynamics, derivatives, each checked first (default: the paper's robot)",
+    )
+    p.add_argument(
+        "--actuated", nargs="+", default=None, metavar="JOINT", help="actuated joints of --model FILE"
+    )
+    p.add_argument(
+        "--floating-base",
+        action="store_true",
+        help="--model FILE is a URDF of a floating robot (free-flyer root)",
+    )
+
+
+def _model_file(args: argparse.Namespace, flag: str) -> str | None:
+    """The robot file of ``flag`` (checked to exist), refusing the file options without it."""
+    path = getattr(args, flag.lstrip("-").replace("-", "_"))
+    if path is None:
+        given = [f for f, v in (("--actuated", args.actuated), ("--floating-base", args.floating_base)) if v]
+        if given:
+            raise UsageError(f"{', '.join(given)}: allowed only with {flag} FILE")
+        return None
+    from pathlib import Path
+
+    if not Path(path).exists():
+        raise UsageError(f"{flag} {path}: no such file")
+    return path
 
 
 def run_bench(args: argparse.Namespace) -> int:
@@ -514,8 +545,18 @@ def run_bench(args: argparse.Namespace) -> int:
         )
         if v is not None
     }
+    model_file = _model_file(args, "--model")
+    cases = None
+    if model_file is not None:
+        if args.closed_form_detail:
+            raise UsageError("--closed-form-detail: applies to the paper's robot, not to --model FILE")
+        from ..benchmarking.cases_closed_chain import file_cases
+        from ..models.loader import load
+
+        chain = load(model_file, **_load_options(args))  # a file that does not load is bad input (exit 2)
+        cases = file_cases(model_file, model=chain)
     config = dataclasses.replace(base, mujoco=not args.no_mujoco, seed=args.seed, **changes)
-    result = run_benchmarks(config, progress=log.info)
+    result = run_benchmarks(config, cases=cases, progress=log.info)
     if args.closed_form_detail:
         from ..benchmarking.closed_form_detail import closed_form_detail
         from ..errors import BenchmarkUnavailableError
