@@ -597,12 +597,37 @@ def add_validate(p: argparse.ArgumentParser) -> None:
     choices = _validation_model_choices()
     p.add_argument(
         "--model",
-        type=model_name(choices),
+        type=_model_or_spec(choices),
         default="paper-printed",
         metavar="MODEL",
         help=f"one of {', '.join(choices)}: eqs. (8)-(14) as printed, the derived closed form, the Pinocchio "
         "reference itself, the printed model with only its row convention undone, or the harness's "
-        "corrected printed model (default paper-printed; the older names paper and corrected are accepted)",
+        "corrected printed model (default paper-printed; the older names paper and corrected are accepted); "
+        "or your own model as PATH.py:NAME or MODULE:NAME (an object of the common model interface, or a "
+        "function returning one: docs/byom.md)",
+    )
+    p.add_argument(
+        "--reference",
+        metavar="FILE",
+        default=None,
+        help="compare --model PATH.py:NAME with the reduced dynamics of this closed-chain robot file "
+        "(URDF+, URDF + robot.yaml, onshape URDF, MJCF; two independent coordinates) at states around its "
+        "reference configuration, instead of the paper's robot",
+    )
+    p.add_argument(
+        "--actuated", nargs="+", default=None, metavar="JOINT", help="actuated joints of --reference FILE"
+    )
+    p.add_argument(
+        "--floating-base",
+        action="store_true",
+        help="--reference FILE is a URDF of a floating robot (free-flyer root)",
+    )
+    p.add_argument(
+        "--span",
+        type=real("-", 0.0, strict=True),
+        default=None,
+        help="with --reference: half-width of the sampled box around the file's reference coordinates "
+        "[rad] (a length coordinate: this times the mechanism's length scale [m]; default 0.2)",
     )
     p.add_argument(
         "--n-states",
@@ -622,18 +647,120 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         "--qd-max",
         type=real("m/s", 0.0),
         default=DEFAULT_QD_MAX,
-        help=f"largest actuator speed sampled [m/s] (default {DEFAULT_QD_MAX:g})",
+        help=f"largest actuator speed sampled [m/s] (default {DEFAULT_QD_MAX:g}; with --reference, of each "
+        "independent coordinate in its own unit [rad/s or m/s])",
     )
     p.add_argument(
         "--output", "-o", metavar="DIR", default=None, help="write Markdown, PNG and JSON into DIR"
     )
 
 
+def _model_or_spec(choices):
+    """An argparse type: a built-in model name, or a user's model ``PATH.py:NAME`` / ``MODULE:NAME``."""
+    builtin = model_name(choices)
+
+    def parse(text: str) -> str:
+        from .user_model import is_model_spec
+
+        if text not in choices and is_model_spec(text):
+            return text
+        try:
+            return builtin(text)
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentTypeError(
+                f"{exc}, or PATH.py:NAME / MODULE:NAME of your own model"
+            ) from None
+
+    parse.__name__ = "model"
+    return parse
+
+
+def _validate_against_file(args: argparse.Namespace, json_out) -> int:
+    """``validate --reference FILE --model SPEC``: the user's model against the file's reduced dynamics."""
+    from ..models.loader import load
+    from ..validation import compare
+    from ..validation.sampling import DEFAULT_CHAIN_SPAN, sample_chain_states
+    from .user_model import is_model_spec, load_user_model
+
+    if args.output is not None:
+        raise UsageError(
+            "--output: the report files are written for the paper's robot; with --reference use --json PATH"
+        )
+    if not is_model_spec(args.model):
+        raise UsageError(
+            f"--model {args.model}: the built-in models are the paper's robot's (d1, d3); with --reference "
+            "give your own model as PATH.py:NAME or MODULE:NAME"
+        )
+    reference_file = _model_file(args, "--reference")
+    candidate = load_user_model(args.model)
+    reference = load(reference_file, **_load_options(args))
+    joints = tuple(reference.independent_joints)
+    if reference.nu != 2:
+        raise UsageError(
+            f"--reference {reference_file}: {reference.nu} independent coordinates {list(joints)}; "
+            "the comparison takes a mechanism with two (M and C entries M11..C2)"
+        )
+    declared = getattr(candidate, "coordinates", None)
+    if declared is not None and tuple(declared) != joints:
+        raise UsageError(
+            f"--model {args.model}: its coordinates {list(declared)} do not match the independent coordinates "
+            f"of --reference {reference_file}: {list(joints)} (in that order)"
+        )
+    span = DEFAULT_CHAIN_SPAN if args.span is None else args.span
+    log.info("sampling %d states of %s around its reference coordinates", args.n_states, reference_file)
+    sample = sample_chain_states(reference, args.n_states, span=span, qd_max=args.qd_max, seed=args.seed)
+    if sample.dropped:
+        log.warning(
+            "%d of %d states left out (the loops do not close there, or singular)",
+            sample.dropped,
+            args.n_states,
+        )
+    linear = sample.linear
+    units = ("kg", "N") if all(linear) else ("kg m^2", "N m") if not any(linear) else ("SI", "SI")
+    try:
+        result = compare(candidate, reference, sample.q, sample.qd, sample.qdd, tol=args.tol, units=units)
+    except Exception as exc:
+        from ..errors import PPMError
+
+        if isinstance(exc, PPMError):
+            raise
+        raise UsageError(
+            f"--model {args.model}: evaluating it at states of shape {sample.q.shape} (coordinates "
+            f"{list(joints)}) raised {type(exc).__name__}: {exc}"
+        ) from exc
+    data = {
+        "model": args.model,
+        "reference": reference_file,
+        "coordinates": list(joints),
+        "passed": bool(result.passed),
+        "n_states": len(sample.q),
+        "dropped": sample.dropped,
+        "span": span,
+        "half_width": sample.half_width,
+        "centre": sample.centre,
+        "tol": args.tol,
+        "seed": args.seed,
+        "qd_max": args.qd_max,
+        "summary": result.summary(),
+        "entries": {e: dataclasses.asdict(st) for e, st in result.entries.items()},
+        "motion": None if result.motion is None else dataclasses.asdict(result.motion),
+    }
+    write_json_target(json_out, data)
+    if not emit_json(args, data):
+        print(f"reference: {reference_file}, independent coordinates {', '.join(joints)}")
+        print(f"states: {len(sample.q)} within +-{sample.half_width} of {sample.centre}")
+        print(result.summary())
+    return 0 if result.passed else 1
+
+
 def _model_to_validate(name: str, params, settings: dict):
     """The model ``name`` of :data:`~ppm_pin.control.study.MODEL_CHOICES`, built for validation."""
     from ..symbolic import derived_model, paper_model
     from ..validation import validate
+    from .user_model import is_model_spec, load_user_model
 
+    if name not in _validation_model_choices() and is_model_spec(name):
+        return load_user_model(name)
     if name == "derived":
         return derived_model(params)
     if name == "reference":
@@ -655,8 +782,13 @@ def _model_to_validate(name: str, params, settings: dict):
 
 
 def run_validate(args: argparse.Namespace) -> int:
-    folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     json_out = json_target(args)
+    if args.reference is not None:
+        return _validate_against_file(args, json_out)
+    _model_file(args, "--reference")  # refuses --actuated / --floating-base without it
+    if args.span is not None:
+        raise UsageError("--span: allowed only with --reference FILE")
+    folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     from ..parameters import Parameters
     from ..reports.validation_report import format_findings, format_table, slug, write_validation_report
     from ..validation import validate

@@ -138,6 +138,8 @@ _PROXIMAL = (1e-12, 1e-10, 20)  # accuracy, mu, max_iter: mu = 0 gives NaN on re
 _QUATERNION_ATOL = 1e-6
 _REFERENCE_PROBES = 4  # perturbed closed configurations tried when the reference pose is singular
 _SEED = 20240611
+_SEARCH_AMPLITUDES = (0.1, 0.3, 1.0)  # probe steps of the reference search [rad, or length scales]
+_SEARCH_PROBES_PER_DOF = 2 * len(_SEARCH_AMPLITUDES)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -789,21 +791,25 @@ class ClosedChainModel:
         return self._levenberg_marquardt(q.copy(), cols)
 
     def _analyse(self, q0: np.ndarray, probes: bool = True) -> Mobility:
-        """Mobility at a closed configuration near ``q0`` (generic rank over nearby closed poses)."""
+        """Mobility at a closed configuration near ``q0`` (generic rank over nearby closed poses).
+
+        ``q0`` is closed by damped Newton on every joint but the root (:meth:`_close_all`). If
+        that pose is nonsingular and of the generic rank it is kept (the usual case); else a
+        deterministic search (:meth:`_search_reference`) starts from probes along each tree DoF
+        and keeps the nearest closed nonsingular pose. This covers a start pose that is singular
+        in a way minimisation cannot leave: a straight five-bar or four-bar, whose residual
+        gradient ``K^T phi`` is zero (every joint moves the gap perpendicular to it).
+        """
         model = self.model
         where = "mobility analysis"
+        self._reference_search = "the start pose closed by damped Newton"
         if not self.closure_set.n_rows:
             return self._finish_mobility(q0, 0, np.zeros(0))
         q, r = self._close_all(q0)
-        if r >= 10 * ASSEMBLY_TOLERANCE:
-            raise AssemblyError(
-                f"{where}: the loops cannot close near the reference configuration (residual {r:.3e} m "
-                f"after {_MAX_LM_STEPS} damped Newton steps); check the closure placements"
-            )
-        candidates = [q]
-        rank, sv = numerical_rank(self._weighted(np.arange(model.nv)))
-        ranks = [rank]
-        if probes:
+        closed = r < 10 * ASSEMBLY_TOLERANCE
+        candidates = [q] if closed else []
+        ranks = [numerical_rank(self._weighted(np.arange(model.nv)))[0]] if closed else []
+        if probes and closed:
             rng = np.random.default_rng(_SEED)
             for _ in range(_REFERENCE_PROBES):
                 dv = rng.uniform(-0.05, 0.05, model.nv) * np.where(self._linear_v, self.length_scale, 1.0)
@@ -812,12 +818,91 @@ class ClosedChainModel:
                 if rp < 10 * ASSEMBLY_TOLERANCE:
                     candidates.append(qp)
                     ranks.append(numerical_rank(self._weighted(np.arange(model.nv)))[0])
-        generic = max(ranks)
-        # First candidate (the nearest) with the generic rank.
-        q = candidates[ranks.index(generic)]
+        generic = max(ranks, default=0)
+        if closed and ranks[0] == generic and self._passive_sigma(q, generic) >= SINGULARITY_TOLERANCE:
+            rank, sv = numerical_rank(self._weighted(np.arange(model.nv)))
+            return self._finish_mobility(q, rank, sv)
+        found = self._search_reference(q0, generic) if probes else None
+        if found is None:
+            if not closed:
+                raise AssemblyError(
+                    f"{where}: the loops cannot close near the reference configuration (residual {r:.3e} m "
+                    f"after {_MAX_LM_STEPS} damped Newton steps, nor from {_SEARCH_PROBES_PER_DOF} probes "
+                    "along each joint); check the closure placements, or give q_reference near a closed pose"
+                )
+            q = candidates[ranks.index(generic)]  # singular everywhere tried: _finish_mobility says so
+        else:
+            q = found
         self._closure(q)
         rank, sv = numerical_rank(self._weighted(np.arange(model.nv)))
         return self._finish_mobility(q, rank, sv)
+
+    def _passive_sigma(self, q: np.ndarray, rank: int) -> float:
+        """The ``rank``-th singular value of the scaled closure Jacobian's passive columns at ``q``.
+
+        Zero when the closures do not determine the passive joints to that rank: the test of a
+        nonsingular closed pose used by the reference search (with no idle joint it is exactly the
+        smallest singular value :data:`SINGULARITY_TOLERANCE` bounds)."""
+        if rank == 0:
+            return math.inf
+        self._closure(q)
+        passive = np.array([i for i in self._pas_v if i >= 6 * self._floating], dtype=int)
+        sv = np.linalg.svd(self._weighted(passive), compute_uv=False) if len(passive) else np.zeros(0)
+        return float(sv[rank - 1]) if len(sv) >= rank else 0.0
+
+    def _search_reference(self, q0: np.ndarray, generic: int) -> np.ndarray | None:
+        """The nearest closed, nonsingular configuration to ``q0`` among deterministic probes.
+
+        Probes: ``q0`` moved along one tree DoF (not the root's) by ``+-a`` for each amplitude
+        ``a`` of :data:`_SEARCH_AMPLITUDES` [rad; times the length scale for a length], smallest
+        first, each closed by damped Newton (:meth:`_close_all`). At the first amplitude that
+        gives any closed pose whose passive closure Jacobian has the generic rank (the largest
+        seen, at least ``generic``) with its singular value above :data:`SINGULARITY_TOLERANCE`,
+        the pose nearest to ``q0`` (tangent-space norm, lengths over the length scale) is kept; of
+        poses equally near (mirror images, e.g. a five-bar's apex up or down) the first probe's.
+        Sets ``self._reference_search`` to what was chosen. ``None`` if no probe qualifies.
+        """
+        model = self.model
+        tree = [i for i in range(6 * self._floating, model.nv)]
+        scale = np.where(self._linear_v, self.length_scale, 1.0)
+        tried = closed = 0
+        for amplitude in _SEARCH_AMPLITUDES:
+            found: list[tuple[float, str, np.ndarray, int]] = []
+            for i in tree:
+                for sign in (1.0, -1.0):
+                    dv = np.zeros(model.nv)
+                    dv[i] = sign * amplitude * scale[i]
+                    tried += 1
+                    qp, rp = self._close_all(pin.integrate(model, q0, dv))
+                    if rp >= 10 * ASSEMBLY_TOLERANCE:
+                        continue
+                    closed += 1
+                    rank = numerical_rank(self._weighted(np.arange(model.nv)))[0]
+                    name = (
+                        f"{model.names[self._joint_of_v(i)]}[{i - model.joints[self._joint_of_v(i)].idx_v}]"
+                    )
+                    probe = f"{name} {sign * amplitude:+g}"
+                    found.append(
+                        (float(np.linalg.norm(pin.difference(model, q0, qp) / scale)), probe, qp, rank)
+                    )
+            best = max((f[3] for f in found), default=0)
+            good = [
+                f
+                for f in found
+                if f[3] >= max(best, generic) and self._passive_sigma(f[2], f[3]) >= SINGULARITY_TOLERANCE
+            ]
+            if good:
+                distance, probe, q, _ = min(
+                    good, key=lambda f: round(f[0], 6)
+                )  # ties: first probe (mirror poses)
+                self._reference_search = (
+                    f"the start pose is unclosed or singular; nearest closed nonsingular pose of {len(good)} "
+                    f"found from probes along each joint at {amplitude:g} rad (or {amplitude:g} length scales), "
+                    f"{closed} of {tried} probes closed: from probe {probe}, {distance:.3g} away"
+                )
+                _log.info("reference search: %s", self._reference_search)
+                return q
+        return None
 
     def _finish_mobility(self, q: np.ndarray, rank: int, sv: np.ndarray) -> Mobility:
         model = self.model
@@ -906,6 +991,7 @@ class ClosedChainModel:
         Kd = self._K[:, self._dep_v]
         sign = float(np.sign(np.prod(np.diag(np.linalg.qr(Kd)[1])))) if Kd.size else 1.0
         self.reference_report = (
+            f"{getattr(self, '_reference_search', 'the start pose closed by damped Newton')}; "
             f"closed reference configuration {moved:.3g} (velocity-space norm) from the start pose; "
             f"branch: sign of det of the dependent closure Jacobian's triangular factor {sign:+.0f}, "
             f"smallest scaled singular value {self._exact_sigma(self._dep_v):.3g}"

@@ -22,13 +22,16 @@ import math
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import AssemblyError, ParameterError, SingularConfigurationError, ValidationError
 from ..parameters import Parameters, as_parameters
 
 __all__ = [
+    "ChainSample",
     "SampleSpec",
     "StateSample",
+    "sample_chain_states",
     "sample_states",
+    "DEFAULT_CHAIN_SPAN",
     "DEFAULT_N_STATES",
     "DEFAULT_QD_MAX",
     "DEFAULT_QDD_MAX",
@@ -152,3 +155,99 @@ def sample_states(params: Parameters | None = None, spec: SampleSpec | None = No
     for a in (q, qd, qdd, g1, g3):
         a.setflags(write=False)
     return StateSample(spec=spec, q=q, qd=qd, qdd=qdd, grid_d1=g1, grid_d3=g3)
+
+
+DEFAULT_CHAIN_SPAN = 0.2
+"""Half-width of the box of independent coordinates sampled around a closed chain's reference
+configuration: [rad] for an angle, times the mechanism's length scale [m] for a length."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ChainSample:
+    """States of a closed chain drawn around its reference configuration (:func:`sample_chain_states`).
+
+    Attributes:
+        q: Independent coordinates, ``(N, nx)`` [rad or m].
+        qd: Their velocities, ``(N, nu)`` [rad/s or m/s].
+        qdd: Typical accelerations, ``(N, nu)`` [rad/s^2 or m/s^2].
+        dropped: States drawn but left out: the loop does not close there, or the closed pose
+            is singular (:data:`~ppm_pin.models.closed_chain.SINGULARITY_TOLERANCE`).
+        half_width: Half-width of the box per coordinate [rad or m].
+        centre: The reference coordinates the box is centred on.
+        linear: Per coordinate, whether it is a length [m] (else an angle [rad]).
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    dropped: int
+    half_width: np.ndarray
+    centre: np.ndarray
+    linear: tuple[bool, ...]
+
+
+def sample_chain_states(
+    chain,
+    n_states: int = DEFAULT_N_STATES,
+    *,
+    span: float = DEFAULT_CHAIN_SPAN,
+    qd_max: float = DEFAULT_QD_MAX,
+    qdd_max: float = DEFAULT_QDD_MAX,
+    seed: int = 0,
+) -> ChainSample:
+    """Seeded states of a :class:`~ppm_pin.models.closed_chain.ClosedChainModel` near its reference.
+
+    Positions uniform in ``x_ref +- w`` (``w = span`` [rad] for an angle, ``span * L`` [m] for a
+    length, ``L`` the chain's ``length_scale``), velocities uniform in ``|qd_i| <= qd_max``,
+    accelerations in ``|qdd_i| <= qdd_max`` (per coordinate, in its own unit). A drawn position
+    where the loops do not close or the closed pose is singular is left out (counted in
+    ``dropped``); if more than half are, the box is too large for this mechanism and
+    :class:`~ppm_pin.errors.ValidationError` says so.
+
+    Raises:
+        ParameterError: a bad ``n_states``, ``span``, ``qd_max``, ``qdd_max`` or ``seed``.
+        ValidationError: a floating base (its configuration is not a box), or too many states dropped.
+    """
+    if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)) or n_states < 1:
+        raise ParameterError(f"n_states must be an integer >= 1, got {n_states!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"seed must be an integer >= 0, got {seed!r}")
+    for name, value in (("span", span), ("qd_max", qd_max), ("qdd_max", qdd_max)):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not (math.isfinite(value) and value > 0)
+        ):
+            raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
+    if chain.floating_base is not None:
+        raise ValidationError(
+            f"sampling a box of independent coordinates needs a fixed base; {chain.name!r} floats "
+            f"(root joint {chain.floating_base!r})"
+        )
+    model = chain.model
+    linear = []
+    for name in chain.independent_joints:
+        short = model.joints[model.getJointId(name)].shortname()
+        linear.append("Prismatic" in short or short.startswith("JointModelP"))
+    half = np.where(linear, span * chain.length_scale, span)
+    centre = chain.reference_coordinates()
+    rng = np.random.default_rng(seed)
+    x = centre + rng.uniform(-1.0, 1.0, (n_states, chain.nx)) * half
+    qd = rng.uniform(-qd_max, qd_max, (n_states, chain.nu))
+    qdd = rng.uniform(-qdd_max, qdd_max, (n_states, chain.nu))
+    keep = np.ones(n_states, dtype=bool)
+    for i, xi in enumerate(x):
+        try:
+            chain.velocity_map(xi)
+        except (AssemblyError, SingularConfigurationError):
+            keep[i] = False
+    dropped = int(n_states - keep.sum())
+    if dropped > n_states // 2:
+        raise ValidationError(
+            f"{dropped} of {n_states} states drawn within +-{half.tolist()} of the reference coordinates "
+            f"{centre.tolist()} of {chain.name!r} do not close or are singular; sample a smaller box (span)"
+        )
+    out = [a[keep] for a in (x, qd, qdd)]
+    for a in out:
+        a.setflags(write=False)
+    return ChainSample(out[0], out[1], out[2], dropped, half, centre, tuple(linear))
