@@ -168,3 +168,81 @@ def test_urdf_plus_rolling_coupling_maps_successor_to_predecessor(tmp_path):
     path.write_text(text)
     (c,) = read_description(path).couplings
     assert (c.name, c.joint, c.reference_joint, c.ratio) == ("gear", "hip_b", "hip_a", -0.5)
+
+
+# ------------------------------------------------------------------- a start pose Newton cannot leave
+
+SEARCH_ATOL = 1e-9  # [rad] the same probes and the same damped Newton in every format: round-off apart
+
+
+def _load_fivebar(fmt: str, **kwargs) -> ClosedChainModel:
+    extra = {"actuated": ["hip_a", "hip_b"]} if fmt == "onshape" else {}
+    return ppm_pin.load(FIVEBAR[fmt], **extra, **kwargs)
+
+
+def _both_branches(t1: float, t2: float) -> list[np.ndarray]:
+    """Full q of the five-bar closed at hips (t1, t2), apex on either side of the crank ends."""
+    ea = L1 * np.array([np.cos(t1), np.sin(t1)])
+    eb = np.array([D, 0.0]) + L1 * np.array([np.cos(t2), np.sin(t2)])
+    mid, d = 0.5 * (ea + eb), np.linalg.norm(eb - ea)
+    n = np.array([-(eb - ea)[1], (eb - ea)[0]]) / d
+    out = []
+    for p in (mid + np.sqrt(L2**2 - (0.5 * d) ** 2) * n, mid - np.sqrt(L2**2 - (0.5 * d) ** 2) * n):
+        ka = np.arctan2(*(p - ea)[::-1]) - t1
+        kb = np.arctan2(*(p - eb)[::-1]) - t2
+        out.append(np.array([t1, ka, t2, kb]))
+    return out
+
+
+def _wrapped(a: np.ndarray) -> np.ndarray:
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def test_the_straight_zero_pose_has_a_zero_residual_gradient():
+    """Why minimising the residual cannot leave the files' zero pose: every joint moves the gap sideways."""
+    model = read_description(FIVEBAR["mjcf"]).model
+    chain = ClosedChainModel(model, read_description(FIVEBAR["mjcf"]).closures, ["hip_a", "hip_b"])
+    q0, h = np.zeros(4), 1e-6
+
+    def squared(q):
+        return float(np.sum(np.asarray(chain.closure_residual(q)) ** 2))
+
+    assert squared(q0) == pytest.approx(D**2, rel=1e-12)  # tips 0.1 m apart along x
+    gradient = [(squared(q0 + h * e) - squared(q0 - h * e)) / (2 * h) for e in np.eye(4)]
+    assert np.max(np.abs(gradient)) < 1e-9  # central differences: zero to their round-off
+
+
+@pytest.mark.parametrize("fmt", list(FIVEBAR))
+def test_the_zero_pose_search_finds_a_closed_nonsingular_pose(fmt):
+    chain = _load_fivebar(fmt)  # no q_reference: the file's zero pose, straight and unclosed
+    q = chain.mobility.configuration
+    assert np.max(chain.closure_error(q)) < 1e-12
+    assert "from probe" in chain.reference_report and "nonsingular" in chain.reference_report
+    # the pose is one of the two circle-intersection closures at its hips (independent geometry)
+    t1, t2 = q[0], q[2]
+    assert min(np.max(np.abs(_wrapped(q - b))) for b in _both_branches(t1, t2)) < 1e-9
+    # nonsingular: the dynamics are defined there and in a neighbourhood
+    x = chain.reference_coordinates()
+    M = chain.mass_matrix(x + np.array([0.05, -0.05]))
+    assert np.all(np.linalg.eigvalsh(M) > 0)
+
+
+def test_the_zero_pose_search_picks_the_same_pose_in_every_format():
+    poses = {fmt: _load_fivebar(fmt).mobility.configuration for fmt in FIVEBAR}
+    first = poses.pop("mjcf")
+    for fmt, q in poses.items():
+        np.testing.assert_allclose(_wrapped(q - first), 0.0, atol=SEARCH_ATOL, err_msg=fmt)
+    np.testing.assert_array_equal(_load_fivebar("mjcf").mobility.configuration, first)  # deterministic
+
+
+@pytest.mark.parametrize("fmt", ["mjcf", "urdf+"])
+def test_a_closed_singular_start_pose_moves_to_the_nearest_nonsingular_one(fmt):
+    """Rods collinear (crank ends 0.3 m apart, the apex at full stretch): closed, but K_D is singular."""
+    start = np.array([np.pi, -np.pi, 0.0, np.pi])
+    chain = _load_fivebar(fmt, q_reference=start)
+    assert np.max(chain.closure_error(start)) < 1e-12  # the start is closed ...
+    q = chain.mobility.configuration
+    assert 0.0 < np.linalg.norm(_wrapped(q - start)) < 0.2  # ... and the chosen pose is near it
+    assert np.max(chain.closure_error(q)) < 1e-12
+    assert "from probe" in chain.reference_report
+    chain.mass_matrix(chain.reference_coordinates())  # nonsingular: no SingularConfigurationError

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 
 from .arguments import UsageError, integer, model_name, real
@@ -513,6 +514,19 @@ def add_bench(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _load_file(path: str, args: argparse.Namespace):
+    """``ppm_pin.load(path)`` with ``--actuated`` / ``--floating-base``; a missing actuation says the flag."""
+    from ..errors import DescriptionError
+    from ..models.loader import load
+
+    try:
+        return load(path, **_load_options(args))
+    except DescriptionError as exc:
+        if args.actuated is None and "no actuated joints" in str(exc):
+            raise DescriptionError(f"{exc} (on the command line: --actuated JOINT [JOINT ...])") from exc
+        raise
+
+
 def _model_file(args: argparse.Namespace, flag: str) -> str | None:
     """The robot file of ``flag`` (checked to exist), refusing the file options without it."""
     path = getattr(args, flag.lstrip("-").replace("-", "_"))
@@ -551,9 +565,8 @@ def run_bench(args: argparse.Namespace) -> int:
         if args.closed_form_detail:
             raise UsageError("--closed-form-detail: applies to the paper's robot, not to --model FILE")
         from ..benchmarking.cases_closed_chain import file_cases
-        from ..models.loader import load
 
-        chain = load(model_file, **_load_options(args))  # a file that does not load is bad input (exit 2)
+        chain = _load_file(model_file, args)  # a file that does not load is bad input (exit 2)
         cases = file_cases(model_file, model=chain)
     config = dataclasses.replace(base, mujoco=not args.no_mujoco, seed=args.seed, **changes)
     result = run_benchmarks(config, cases=cases, progress=log.info)
@@ -624,7 +637,7 @@ def add_validate(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--span",
-        type=real("-", 0.0, strict=True),
+        type=real("-", 0.0, strict=True, maximum=math.pi),
         default=None,
         help="with --reference: half-width of the sampled box around the file's reference coordinates "
         "[rad] (a length coordinate: this times the mechanism's length scale [m]; default 0.2)",
@@ -677,7 +690,6 @@ def _model_or_spec(choices):
 
 def _validate_against_file(args: argparse.Namespace, json_out) -> int:
     """``validate --reference FILE --model SPEC``: the user's model against the file's reduced dynamics."""
-    from ..models.loader import load
     from ..validation import compare
     from ..validation.sampling import DEFAULT_CHAIN_SPAN, sample_chain_states
     from .user_model import is_model_spec, load_user_model
@@ -693,7 +705,8 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
         )
     reference_file = _model_file(args, "--reference")
     candidate = load_user_model(args.model)
-    reference = load(reference_file, **_load_options(args))
+    reference = _load_file(reference_file, args)
+    reference.name = f"{reference_file} (ppm_pin.load)"
     joints = tuple(reference.independent_joints)
     if reference.nu != 2:
         raise UsageError(

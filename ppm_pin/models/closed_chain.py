@@ -900,7 +900,7 @@ class ClosedChainModel:
                     f"found from probes along each joint at {amplitude:g} rad (or {amplitude:g} length scales), "
                     f"{closed} of {tried} probes closed: from probe {probe}, {distance:.3g} away"
                 )
-                _log.info("reference search: %s", self._reference_search)
+                _log.debug("reference search: %s", self._reference_search)
                 return q
         return None
 
