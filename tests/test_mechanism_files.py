@@ -24,8 +24,7 @@ import pinocchio as pin
 import pytest
 
 import ppm_pin
-from ppm_pin.description import read_description
-from ppm_pin.errors import DescriptionError, SingularConfigurationError
+from ppm_pin.errors import SingularConfigurationError
 
 from .mechanisms import generate
 
@@ -355,43 +354,3 @@ def test_the_delta_raises_where_its_forearms_fold_onto_each_other(models):
                 model.mass_matrix([t_l + gap, t_r])
         model.reset_warm_start()
         model.mass_matrix(model.reference_coordinates())  # and recovers away from it
-
-
-# ------------------------------------------------------------------ what a format cannot express
-def test_a_mjcf_ball_joint_with_an_idle_spin_is_refused_by_name(tmp_path):
-    """MJCF's ball joint is one 3-DoF joint: the rod's spin inside it cannot be an idle coordinate."""
-    from lxml import etree
-
-    root = etree.fromstring(path_of("ballrod", "mjcf").read_bytes())
-    ball_a = root.find(".//body[@name='ball_a']")
-    rod = ball_a.find(".//body[@name='rod']")
-    rod.set("pos", ball_a.get("pos"))
-    rod.attrib.pop("euler", None)
-    rod.find("joint").attrib.update({"name": "ball", "type": "ball"})
-    rod.find("joint").attrib.pop("axis")
-    ball_a.getparent().replace(ball_a, rod)
-    path = tmp_path / "ballrod_ball.xml"
-    path.write_bytes(etree.tostring(root))
-    with pytest.raises(DescriptionError, match=r"multi-DoF joint\(s\) \['ball'\].*split the ball joint"):
-        ppm_pin.load(path)
-
-
-def test_a_yaml_spherical_joint_with_an_idle_spin_is_refused_by_name(tmp_path):
-    """Gepetto's joint_type SPHERICAL turns one URDF joint into a ball: its spin cannot be idle here."""
-    m = MECHANISMS["ballrod"]
-    bodies = [b for b in m.bodies if b.name not in ("ball_a", "ball_b")]
-    bodies = [
-        generate.dataclasses.replace(b, parent="crank", joint="ball", origin=(0.08, 0, 0), angle=0.0)
-        if b.name == "rod"
-        else b
-        for b in bodies
-    ]
-    spherical = generate.dataclasses.replace(m, bodies=tuple(bodies))
-    urdf, yaml = generate.urdf_yaml(spherical)
-    (tmp_path / "robot.urdf").write_text(urdf)
-    (tmp_path / "robot.yaml").write_text(yaml + "joint_name: ['ball']\njoint_type: ['SPHERICAL']\n")
-    desc = read_description(tmp_path / "robot.urdf")
-    assert [f.name for f in desc.model.frames][0] == "universe"
-    assert desc.model.joints[desc.model.getJointId("ball")].nq == 4
-    with pytest.raises(DescriptionError, match=r"multi-DoF joint\(s\) \['ball'\]"):
-        ppm_pin.load(tmp_path / "robot.urdf")

@@ -107,7 +107,7 @@ from ..description.loops import LoopClosure, read_actuated_joints, read_loop_clo
 from ..description.mechanism import JointCoupling, JointDynamics
 from ..errors import AssemblyError, DescriptionError, InputShapeError, SingularConfigurationError
 from .closures import LINEAR, ClosureSet, joint_scalar
-from .mobility import Mobility, numerical_rank, select_idle
+from .mobility import RANK_RTOL, Mobility, numerical_rank, select_idle
 
 __all__ = [
     "ClosedChainModel",
@@ -140,6 +140,7 @@ _REFERENCE_PROBES = 4  # perturbed closed configurations tried when the referenc
 _SEED = 20240611
 _SEARCH_AMPLITUDES = (0.1, 0.3, 1.0)  # probe steps of the reference search [rad, or length scales]
 _SEARCH_PROBES_PER_DOF = 2 * len(_SEARCH_AMPLITUDES)
+_SPIN_AXIS_TOLERANCE = 1e-6  # |a1 x a2| of a ball's free axis at two closed poses: a constant axis
 
 
 @dataclasses.dataclass(frozen=True)
@@ -173,6 +174,36 @@ def _velocity_is_linear(joint) -> list[bool]:
     if "Prismatic" in name or "Translation" in name:
         return [True] * joint.nv
     return [False] * joint.nv
+
+
+def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.Model, np.ndarray]:
+    """``model`` with ``spin.joint`` a ZYX joint, and the closed configuration of ``spin`` in it."""
+    from .spin_joints import ball_to_zyx, zyx_from_ball
+
+    new = ball_to_zyx(model, spin.joint, spin.axis, spin.rotation)
+    q_old = spin.configuration
+    q_new = np.zeros(new.nq)
+    for j in range(1, new.njoints):
+        a, b = chain_model.joints[j], new.joints[j]
+        if new.names[j] == spin.joint:
+            q_new[b.idx_q : b.idx_q + 3] = zyx_from_ball(
+                q_old[a.idx_q : a.idx_q + 4], spin.axis, spin.rotation
+            )
+        else:
+            q_new[b.idx_q : b.idx_q + b.nq] = q_old[a.idx_q : a.idx_q + a.nq]
+    return new, q_new
+
+
+def _joint_and_coordinate(model: pin.Model, name: str):
+    """The joint of an independent-coordinate name and the coordinate's index in it (``None``: the whole joint).
+
+    ``"ball[2]"`` is coordinate 2 of the vector-space multi-DoF joint ``ball`` (an idle spin,
+    :mod:`ppm_pin.models.spin_joints`); any other name is a joint's own.
+    """
+    if name.endswith("]") and "[" in name and not model.existJointName(name):
+        joint_name, _, index = name[:-1].rpartition("[")
+        return model.joints[model.getJointId(joint_name)], int(index)
+    return model.joints[model.getJointId(name)], None
 
 
 class ClosedChainModel:
@@ -321,17 +352,33 @@ class ClosedChainModel:
                 f"{desc.source or 'the description'} declares no actuated joints; give them with "
                 f"actuated=[...] (joints: {list(desc.model.names)[1:]})"
             )
+        from .spin_joints import IdleSpin, SpinJoint
+
         q0 = q_reference if q_reference is not None else desc.q_reference
-        chain = cls(
-            desc.model,
-            desc.closures,
-            actuated,
-            q_reference=q0,
-            couplings=desc.couplings,
-            joint_dynamics=desc.joint_dynamics,
-        )
-        chain.close_reference()
-        return chain
+        model = desc.model
+        rewritten: list[SpinJoint] = []
+        while True:
+            chain = cls(
+                model,
+                desc.closures,
+                actuated,
+                q_reference=q0,
+                couplings=desc.couplings,
+                joint_dynamics=desc.joint_dynamics,
+            )
+            try:
+                chain.close_reference()
+            except IdleSpin as spin:
+                if spin.joint in [r.name for r in rewritten]:  # pragma: no cover - it is a ZYX joint now
+                    raise
+                model, q0 = _rewrite_spin(chain.model, model, spin)
+                rewritten.append(SpinJoint(spin.joint, spin.axis, spin.rotation))
+                _log.info(
+                    "ball joint %r: idle spin about %s, rewritten as a ZYX joint", spin.joint, spin.axis
+                )
+                continue
+            chain.spin_joints = tuple(rewritten)
+            return chain
 
     def _setup_root(self) -> None:
         model = self.model
@@ -386,7 +433,12 @@ class ClosedChainModel:
         kinds: list[str] = []
         iq: list[int] = []
         for name in joints:
-            joint = model.joints[model.getJointId(name)]
+            joint, k = _joint_and_coordinate(model, name)
+            if k is not None:  # one scalar coordinate of a vector-space multi-DoF joint (nq == nv)
+                ind_v.append(joint.idx_v + k)
+                kinds.append("scalar")
+                iq.append(joint.idx_q + k)
+                continue
             ind_v += range(joint.idx_v, joint.idx_v + joint.nv)
             kinds.append(
                 "free" if name == self.floating_base else ("unbounded" if joint.nq == 2 else "scalar")
@@ -401,12 +453,14 @@ class ClosedChainModel:
         # Scale of a change of x for the warm start: angles as they are, lengths over L.
         scale = []
         for name, kind in zip(joints, kinds):
-            joint = model.joints[model.getJointId(name)]
+            joint, k = _joint_and_coordinate(model, name)
             if kind == "free":
                 scale += [1.0] * 7
             else:
                 scale.append(
-                    1.0 if not _velocity_is_linear(joint)[0] else 1.0 / getattr(self, "length_scale", 1.0)
+                    1.0
+                    if not _velocity_is_linear(joint)[k or 0]
+                    else 1.0 / getattr(self, "length_scale", 1.0)
                 )
         self._x_scale = np.array(scale)
         self._v_scale = np.where(self._linear_v, 1.0 / getattr(self, "length_scale", 1.0), 1.0)
@@ -418,7 +472,8 @@ class ClosedChainModel:
                 k += 7
                 continue
             xi.append(k)
-            vi.append(model.joints[model.getJointId(name)].idx_v)
+            joint, c = _joint_and_coordinate(model, name)
+            vi.append(joint.idx_v + (c or 0))
             k += 1
         self._x_scalar = np.array(xi, dtype=int)
         self._v_scalar = np.array(vi, dtype=int)
@@ -926,22 +981,19 @@ class ClosedChainModel:
             single: list[int] = []
             for i in passive:
                 joint = model.joints[self._joint_of_v(i)]
-                (single if joint.nv == 1 and joint.nq in (1, 2) else multi).append(i)
+                scalar = (joint.nv == 1 and joint.nq in (1, 2)) or joint.nq == joint.nv  # vector-space joints
+                (single if scalar else multi).append(i)
             if multi and numerical_rank(Kt[:, multi])[0] < len(multi):
-                names = sorted({model.names[self._joint_of_v(i)] for i in multi})
-                raise DescriptionError(
-                    f"the closures leave a motion inside the multi-DoF joint(s) {names} free (closure rank "
-                    f"{numerical_rank(Kt[:, multi])[0]} < {len(multi)} of their coordinates): an idle degree of "
-                    "freedom must be a 1-DoF joint here; split the ball joint into three revolute joints"
-                )
+                self._refuse_free_multi(q, Kt, multi)
             n_idle = len(passive) - rank
             idle_cols = select_idle(Kt, multi, single, n_idle)
         else:
             idle_cols = []
         idle = []
         for i in idle_cols:
+            joint = model.joints[self._joint_of_v(i)]
             name = model.names[self._joint_of_v(i)]
-            idle.append(name)
+            idle.append(name if joint.nv == 1 else f"{name}[{i - joint.idx_v}]")
         self._set_independent(idle)
         if m:
             self._closure(q)
@@ -975,6 +1027,72 @@ class ClosedChainModel:
             configuration=q.copy(),
         )
 
+    def _refuse_free_multi(self, q: np.ndarray, Kt: np.ndarray, multi: list[int]) -> None:
+        """The closures leave a motion inside multi-DoF joints free: an idle ball spin, or refused.
+
+        A ball joint (``JointModelSpherical``) whose own columns of the scaled closure Jacobian
+        have a one-dimensional null space ``w`` spins freely about ``a = w / |w|`` (its velocity is
+        the angular velocity in the child frame). If ``a`` is the same at a second closed pose
+        nearby (a rod's own axis is), :class:`~ppm_pin.models.spin_joints.IdleSpin` is raised for
+        :meth:`from_description` to rewrite the joint; any other free motion is refused.
+        """
+        from .spin_joints import IdleSpin
+
+        model = self.model
+        joints = sorted({self._joint_of_v(i) for i in multi})
+        names = [model.names[j] for j in joints]
+        deficit = len(multi) - numerical_rank(Kt[:, multi])[0]
+        spins = []
+        for j in joints:
+            joint = model.joints[j]
+            cols = np.arange(joint.idx_v, joint.idx_v + joint.nv)
+            _, sv, Vt = np.linalg.svd(Kt[:, cols])
+            n_free = joint.nv - int(np.sum(sv > RANK_RTOL * max(sv[0], 1e-300)))
+            if n_free:
+                spins.append((j, n_free, Vt[-1]))
+        fits = (
+            len(spins) == 1
+            and spins[0][1] == 1
+            and deficit == 1
+            and model.joints[spins[0][0]].shortname() == "JointModelSpherical"
+        )
+        if fits:
+            j, _, w = spins[0]
+            axis = w / np.linalg.norm(w)
+            axis = axis if axis[int(np.argmax(np.abs(axis)))] > 0 else -axis
+            # the same axis at a second closed pose: a constant axis of the child body
+            rng = np.random.default_rng(_SEED + 1)
+            dv = rng.uniform(-0.1, 0.1, model.nv) * np.where(self._linear_v, self.length_scale, 1.0)
+            dv[: 6 * self._floating] = 0.0
+            q2, r2 = self._close_all(pin.integrate(model, q, dv))
+            joint = model.joints[j]
+            if r2 < 10 * ASSEMBLY_TOLERANCE:
+                K2 = self._weighted(np.arange(model.nv))[:, joint.idx_v : joint.idx_v + joint.nv]
+                w2 = np.linalg.svd(K2)[2][-1]
+                constant = float(np.linalg.norm(np.cross(axis, w2))) < _SPIN_AXIS_TOLERANCE
+            else:
+                constant = False
+            self._closure(q)
+            if constant:
+                name = model.names[j]
+                quat = q[joint.idx_q : joint.idx_q + 4]
+                rotation = pin.Quaternion(quat).normalized().toRotationMatrix()
+                raise IdleSpin(
+                    f"the closures leave ball joint {name!r} free to spin about its child-frame axis "
+                    f"{np.round(axis, 9).tolist()}: an idle degree of freedom inside a 3-DoF joint; "
+                    "ClosedChainModel.from_description (ppm_pin.load) rewrites it as a ZYX joint whose last "
+                    "angle is that spin (ppm_pin.models.spin_joints)",
+                    name,
+                    axis,
+                    rotation,
+                    q,
+                )
+        raise DescriptionError(
+            f"the closures leave a motion inside the multi-DoF joint(s) {names} free (closure rank "
+            f"{len(multi) - deficit} < {len(multi)} of their coordinates) that is not the spin of one ball "
+            "joint about a constant axis of its child body; split the joint into 1-DoF joints"
+        )
+
     def close_reference(self) -> None:
         """Make the closed, nonsingular configuration of the mobility analysis the reference.
 
@@ -997,6 +1115,10 @@ class ClosedChainModel:
             f"smallest scaled singular value {self._exact_sigma(self._dep_v):.3g}"
         )
         _log.info("%s", self.reference_report)
+
+    spin_joints: tuple = ()
+    """Ball joints rewritten as ZYX joints because their spin is idle: a tuple of
+    :class:`~ppm_pin.models.spin_joints.SpinJoint` (the maps back to the file's ball coordinates)."""
 
     reference_report: str = "reference configuration as given"
     """How the reference configuration was found (set by :meth:`from_description`)."""
