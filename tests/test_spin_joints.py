@@ -5,8 +5,10 @@ replaced by one ball joint (the rod's end is point-closed to the slider, the oth
 Independent routes: ``pin.constraintDynamics`` on the *original* ball-joint tree (quaternion
 coordinates, Pinocchio rigid constraints built from the file's closure) at the same physical
 state as the rewritten ZYX model: kinetic energy, the rod's world angular acceleration and the
-rod end's world acceleration, the slider's and the crank's accelerations. Energy is conserved
-in open-loop simulation (RK4) with the rod spinning.
+rod end's world acceleration, the slider's and the crank's accelerations (the ball is rewritten
+as three revolute joints ``ball_z``, ``ball_y``, ``ball_x``, the last the spin). Energy is
+conserved in open-loop simulation (RK4) with the rod spinning; the analytical derivatives of
+the rewritten model match central differences.
 """
 
 from __future__ import annotations
@@ -93,15 +95,24 @@ def to_original(chain, model, q_new, v_new):
     (spin,) = chain.spin_joints
     q, v = np.zeros(model.nq), np.zeros(model.nv)
     for j in range(1, model.njoints):
-        a, b = model.joints[j], chain.model.joints[j]
+        a = model.joints[j]
         if model.names[j] == spin.name:
-            angles, rates = q_new[b.idx_q : b.idx_q + 3], v_new[b.idx_v : b.idx_v + 3]
+            angles, rates = ball_angles(chain, q_new, v_new)
             q[a.idx_q : a.idx_q + 4] = spin.ball_configuration(angles)
             v[a.idx_v : a.idx_v + 3] = spin.ball_velocity(angles, rates)
         else:
+            b = chain.model.joints[chain.model.getJointId(model.names[j])]
             q[a.idx_q : a.idx_q + a.nq] = q_new[b.idx_q : b.idx_q + b.nq]
             v[a.idx_v : a.idx_v + a.nv] = v_new[b.idx_v : b.idx_v + b.nv]
     return q, v
+
+
+def ball_angles(chain, q_new, v_new):
+    """Angles (z, y, x) [rad] and rates [rad/s] of the three revolute joints replacing the ball."""
+    ids = [chain.model.getJointId(n) for n in chain.spin_joints[0].joints]
+    iq = [chain.model.joints[i].idx_q for i in ids]
+    iv = [chain.model.joints[i].idx_v for i in ids]
+    return q_new[iq], v_new[iv]
 
 
 def states(chain, n=N_STATES, seed=SEED):
@@ -115,9 +126,14 @@ def test_the_ball_spin_is_an_idle_coordinate(case):
     _, chain = case
     mob = chain.mobility
     assert (mob.tree_dof, mob.rank, mob.mobility) == (5, 3, 2)
-    assert mob.actuated_joints == ("crank_joint",) and mob.idle_joints == ("ball[2]",)
+    assert mob.actuated_joints == ("crank_joint",) and mob.idle_joints == ("ball_x",)
+    assert mob.dependent_joints == ("ball_z", "ball_y", "slide")
     assert [s.name for s in chain.spin_joints] == ["ball"]
-    assert chain.model.joints[chain.model.getJointId("ball")].shortname() == "JointModelSphericalZYX"
+    kinds = [
+        chain.model.joints[chain.model.getJointId(n)].shortname() for n in ("ball_z", "ball_y", "ball_x")
+    ]
+    assert kinds == ["JointModelRZ", "JointModelRY", "JointModelRX"]
+    assert not chain.model.existJointName("ball") and chain.model.existFrame("ball")
     # the spin axis is the rod's own axis (x of the rod body: its end is at (0.3, 0, 0))
     np.testing.assert_allclose(np.abs(chain.spin_joints[0].axis), [1.0, 0.0, 0.0], atol=1e-9)
     np.testing.assert_allclose(chain.reference_coordinates()[1], 0.0, atol=1e-12)  # reference at zero angles
@@ -156,8 +172,7 @@ def test_reduced_dynamics_equal_constraint_dynamics_on_the_original_ball_tree(ca
         # F[1] on the spin angle, zero on the other two ZYX angles: the ball torque tau_C with
         # S_C^T tau_C = (0, 0, F[1]), S_C the ZYX joint's angular motion subspace in the child frame C
         (spin,) = chain.spin_joints
-        ball_new = chain.model.joints[chain.model.getJointId("ball")]
-        angles = q_new[ball_new.idx_q : ball_new.idx_q + 3]
+        angles, _ = ball_angles(chain, q_new, v_new)
         S_C = np.column_stack([spin.ball_velocity(angles, e) for e in np.eye(3)])
         ball = model.joints[model.getJointId("ball")].idx_v
         tau[ball : ball + 3] = np.linalg.solve(S_C.T, [0.0, 0.0, F[1]])
@@ -231,22 +246,24 @@ def test_energy_is_conserved_with_the_rod_spinning(case):
 def test_a_ball_tree_built_directly_says_how_to_load_it(tmp_path):
     desc = read_description(ball_mjcf(tmp_path))
     chain = ClosedChainModel(desc.model, desc.closures, ["crank_joint"], q_reference=desc.q_reference)
-    with pytest.raises(IdleSpin, match=r"ball joint 'ball' free to spin .*from_description \(ppm_pin.load\)"):
+    with pytest.raises(
+        IdleSpin, match=r"ball joint 'ball' free to spin .*ppm_pin.load\) rewrites it as three"
+    ):
         _ = chain.mobility
 
 
 def test_near_the_gimbal_singularity_the_model_raises(tmp_path):
-    """The ZYX middle angle at 90 degrees (the rod tilted 90 degrees inside the ball): K_D loses rank.
+    """The middle angle ``ball_y`` at 90 degrees (the rod tilted 90 degrees inside the ball): K_D loses rank.
 
     The crank-rod-slider cannot reach that tilt while closed, so the Jacobian is checked at the
     tilted (unclosed) full state, where the singularity lives in the coordinates alone.
     """
     chain = ppm_pin.load(ball_mjcf(tmp_path))
     q, v = chain.full_state(chain.reference_coordinates(), np.zeros(chain.nu))
-    ball = chain.model.joints[chain.model.getJointId("ball")]
+    middle = chain.model.joints[chain.model.getJointId("ball_y")]
     for tilt, singular in ((0.5, False), (np.pi / 2 - 1e-5, True)):
         qt = q.copy()
-        qt[ball.idx_q + 1] = tilt
+        qt[middle.idx_q] = tilt
         if singular:
             with pytest.raises(SingularConfigurationError, match="singular configuration"):
                 chain.dynamics_from_full_state(qt, v)
@@ -267,3 +284,19 @@ def test_a_free_motion_that_is_not_one_spin_is_still_refused(tmp_path):
         DescriptionError, match=r"\['ball', 'ball_2'\] free .* not the spin of one ball joint"
     ):
         ppm_pin.load(path)
+
+
+def test_the_derivatives_of_the_rewritten_model_match_central_differences(case):
+    _, chain = case
+    x, u, F = (a[0] for a in states(chain, n=1, seed=SEED + 1))
+    dx, du, dF = chain.forward_dynamics_derivatives(x, u, F)
+    h = 1e-6
+    cols = []
+    for block in range(3):
+        for e in np.eye(chain.nu) * h:
+            args = [[x + e, u, F], [x, u + e, F], [x, u, F + e]][block]
+            back = [[x - e, u, F], [x, u - e, F], [x, u, F - e]][block]
+            cols.append((chain.forward_dynamics(*args) - chain.forward_dynamics(*back)) / (2 * h))
+    numeric = np.array(cols).T
+    analytic = np.hstack([dx, du, dF])
+    assert np.max(np.abs(analytic - numeric)) <= 1e-6 * np.max(np.abs(numeric))

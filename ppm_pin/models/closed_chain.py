@@ -177,33 +177,24 @@ def _velocity_is_linear(joint) -> list[bool]:
 
 
 def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.Model, np.ndarray]:
-    """``model`` with ``spin.joint`` a ZYX joint, and the closed configuration of ``spin`` in it."""
-    from .spin_joints import ball_to_zyx, zyx_from_ball
+    """``model`` with ball ``spin.joint`` as three revolute joints, and the closed configuration of ``spin`` in it."""
+    from .spin_joints import ball_to_revolutes, spin_joint_names, zyx_from_ball
 
-    new = ball_to_zyx(model, spin.joint, spin.axis, spin.rotation)
+    new = ball_to_revolutes(model, spin.joint, spin.axis, spin.rotation)
     q_old = spin.configuration
     q_new = np.zeros(new.nq)
-    for j in range(1, new.njoints):
-        a, b = chain_model.joints[j], new.joints[j]
-        if new.names[j] == spin.joint:
+    z_name = spin_joint_names(spin.joint)[0]
+    for j in range(1, chain_model.njoints):
+        a = chain_model.joints[j]
+        if chain_model.names[j] == spin.joint:
+            b = new.joints[new.getJointId(z_name)]  # z, y, x follow each other in q
             q_new[b.idx_q : b.idx_q + 3] = zyx_from_ball(
                 q_old[a.idx_q : a.idx_q + 4], spin.axis, spin.rotation
             )
         else:
+            b = new.joints[new.getJointId(chain_model.names[j])]
             q_new[b.idx_q : b.idx_q + b.nq] = q_old[a.idx_q : a.idx_q + a.nq]
     return new, q_new
-
-
-def _joint_and_coordinate(model: pin.Model, name: str):
-    """The joint of an independent-coordinate name and the coordinate's index in it (``None``: the whole joint).
-
-    ``"ball[2]"`` is coordinate 2 of the vector-space multi-DoF joint ``ball`` (an idle spin,
-    :mod:`ppm_pin.models.spin_joints`); any other name is a joint's own.
-    """
-    if name.endswith("]") and "[" in name and not model.existJointName(name):
-        joint_name, _, index = name[:-1].rpartition("[")
-        return model.joints[model.getJointId(joint_name)], int(index)
-    return model.joints[model.getJointId(name)], None
 
 
 class ClosedChainModel:
@@ -357,6 +348,7 @@ class ClosedChainModel:
         q0 = q_reference if q_reference is not None else desc.q_reference
         model = desc.model
         rewritten: list[SpinJoint] = []
+        dynamics = dict(desc.joint_dynamics)
         while True:
             chain = cls(
                 model,
@@ -364,17 +356,27 @@ class ClosedChainModel:
                 actuated,
                 q_reference=q0,
                 couplings=desc.couplings,
-                joint_dynamics=desc.joint_dynamics,
+                joint_dynamics=dynamics,
             )
             try:
                 chain.close_reference()
             except IdleSpin as spin:
-                if spin.joint in [r.name for r in rewritten]:  # pragma: no cover - it is a ZYX joint now
+                if spin.joint in [r.name for r in rewritten]:  # pragma: no cover - it has no ball left
                     raise
                 model, q0 = _rewrite_spin(chain.model, model, spin)
                 rewritten.append(SpinJoint(spin.joint, spin.axis, spin.rotation))
+                dynamics = {
+                    **{k: v for k, v in dynamics.items() if k != spin.joint},
+                    **(
+                        {n: dynamics[spin.joint] for n in rewritten[-1].joints}
+                        if spin.joint in dynamics
+                        else {}
+                    ),
+                }
                 _log.info(
-                    "ball joint %r: idle spin about %s, rewritten as a ZYX joint", spin.joint, spin.axis
+                    "ball joint %r: idle spin about %s, rewritten as three revolute joints",
+                    spin.joint,
+                    spin.axis,
                 )
                 continue
             chain.spin_joints = tuple(rewritten)
@@ -433,12 +435,7 @@ class ClosedChainModel:
         kinds: list[str] = []
         iq: list[int] = []
         for name in joints:
-            joint, k = _joint_and_coordinate(model, name)
-            if k is not None:  # one scalar coordinate of a vector-space multi-DoF joint (nq == nv)
-                ind_v.append(joint.idx_v + k)
-                kinds.append("scalar")
-                iq.append(joint.idx_q + k)
-                continue
+            joint = model.joints[model.getJointId(name)]
             ind_v += range(joint.idx_v, joint.idx_v + joint.nv)
             kinds.append(
                 "free" if name == self.floating_base else ("unbounded" if joint.nq == 2 else "scalar")
@@ -453,14 +450,12 @@ class ClosedChainModel:
         # Scale of a change of x for the warm start: angles as they are, lengths over L.
         scale = []
         for name, kind in zip(joints, kinds):
-            joint, k = _joint_and_coordinate(model, name)
+            joint = model.joints[model.getJointId(name)]
             if kind == "free":
                 scale += [1.0] * 7
             else:
                 scale.append(
-                    1.0
-                    if not _velocity_is_linear(joint)[k or 0]
-                    else 1.0 / getattr(self, "length_scale", 1.0)
+                    1.0 if not _velocity_is_linear(joint)[0] else 1.0 / getattr(self, "length_scale", 1.0)
                 )
         self._x_scale = np.array(scale)
         self._v_scale = np.where(self._linear_v, 1.0 / getattr(self, "length_scale", 1.0), 1.0)
@@ -472,8 +467,7 @@ class ClosedChainModel:
                 k += 7
                 continue
             xi.append(k)
-            joint, c = _joint_and_coordinate(model, name)
-            vi.append(joint.idx_v + (c or 0))
+            vi.append(model.joints[model.getJointId(name)].idx_v)
             k += 1
         self._x_scalar = np.array(xi, dtype=int)
         self._v_scalar = np.array(vi, dtype=int)
@@ -981,8 +975,7 @@ class ClosedChainModel:
             single: list[int] = []
             for i in passive:
                 joint = model.joints[self._joint_of_v(i)]
-                scalar = (joint.nv == 1 and joint.nq in (1, 2)) or joint.nq == joint.nv  # vector-space joints
-                (single if scalar else multi).append(i)
+                (single if joint.nv == 1 and joint.nq in (1, 2) else multi).append(i)
             if multi and numerical_rank(Kt[:, multi])[0] < len(multi):
                 self._refuse_free_multi(q, Kt, multi)
             n_idle = len(passive) - rank
@@ -991,9 +984,8 @@ class ClosedChainModel:
             idle_cols = []
         idle = []
         for i in idle_cols:
-            joint = model.joints[self._joint_of_v(i)]
             name = model.names[self._joint_of_v(i)]
-            idle.append(name if joint.nv == 1 else f"{name}[{i - joint.idx_v}]")
+            idle.append(name)
         self._set_independent(idle)
         if m:
             self._closure(q)
@@ -1080,8 +1072,8 @@ class ClosedChainModel:
                 raise IdleSpin(
                     f"the closures leave ball joint {name!r} free to spin about its child-frame axis "
                     f"{np.round(axis, 9).tolist()}: an idle degree of freedom inside a 3-DoF joint; "
-                    "ClosedChainModel.from_description (ppm_pin.load) rewrites it as a ZYX joint whose last "
-                    "angle is that spin (ppm_pin.models.spin_joints)",
+                    "ClosedChainModel.from_description (ppm_pin.load) rewrites it as three revolute joints, the last "
+                    "of which is that spin (ppm_pin.models.spin_joints)",
                     name,
                     axis,
                     rotation,
@@ -1117,7 +1109,7 @@ class ClosedChainModel:
         _log.info("%s", self.reference_report)
 
     spin_joints: tuple = ()
-    """Ball joints rewritten as ZYX joints because their spin is idle: a tuple of
+    """Ball joints rewritten as three revolute joints because their spin is idle: a tuple of
     :class:`~ppm_pin.models.spin_joints.SpinJoint` (the maps back to the file's ball coordinates)."""
 
     reference_report: str = "reference configuration as given"
