@@ -19,6 +19,7 @@ __all__ = [
     "AssemblyError",
     "SingularConfigurationError",
     "DescriptionError",
+    "IdleSpinError",
     "ValidationError",
     "UnvalidatedModelError",
     "UnstableGainsError",
@@ -83,6 +84,29 @@ class SingularConfigurationError(PPMError, ArithmeticError):
 
 class DescriptionError(PPMError, ValueError):
     """A robot description (URDF or loop element) is malformed or inconsistent."""
+
+
+class IdleSpinError(DescriptionError):
+    """A ball joint of an open tree spins freely about a constant axis of its child body (an idle DoF).
+
+    Raised by a ``ClosedChainModel`` built directly on such a tree, whose independent
+    coordinates must be scalars; ``ClosedChainModel.from_description`` (and so ``ppm_pin.load``)
+    catches it and rewrites the ball as three revolute joints, the last of which is the spin
+    (``ppm_pin.models.spin_joints``).
+
+    Attributes:
+        joint: Name of the ball joint.
+        axis: Spin axis in the joint's child frame (unit 3-vector).
+        rotation: The ball's rotation (3x3) at the closed configuration the analysis used.
+        configuration: That closed configuration (full tree ``q``).
+    """
+
+    def __init__(self, message: str, joint: str, axis, rotation, configuration) -> None:
+        super().__init__(message)
+        self.joint = joint
+        self.axis = axis
+        self.rotation = rotation
+        self.configuration = configuration
 
 
 class ValidationError(PPMError, RuntimeError):

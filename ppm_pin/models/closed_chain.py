@@ -105,7 +105,13 @@ from scipy.linalg import lapack as _lapack
 from .._arrays import as_state_array, broadcast_states, require_finite_result
 from ..description.loops import LoopClosure, read_actuated_joints, read_loop_closures
 from ..description.mechanism import JointCoupling, JointDynamics
-from ..errors import AssemblyError, DescriptionError, InputShapeError, SingularConfigurationError
+from ..errors import (
+    AssemblyError,
+    DescriptionError,
+    IdleSpinError,
+    InputShapeError,
+    SingularConfigurationError,
+)
 from .closures import LINEAR, ClosureSet, joint_scalar
 from .mobility import RANK_RTOL, Mobility, numerical_rank, select_idle
 
@@ -343,7 +349,7 @@ class ClosedChainModel:
                 f"{desc.source or 'the description'} declares no actuated joints; give them with "
                 f"actuated=[...] (joints: {list(desc.model.names)[1:]})"
             )
-        from .spin_joints import IdleSpin, SpinJoint
+        from .spin_joints import SpinJoint
 
         q0 = q_reference if q_reference is not None else desc.q_reference
         model = desc.model
@@ -360,7 +366,7 @@ class ClosedChainModel:
             )
             try:
                 chain.close_reference()
-            except IdleSpin as spin:
+            except IdleSpinError as spin:
                 if spin.joint in [r.name for r in rewritten]:  # pragma: no cover - it has no ball left
                     raise
                 model, q0 = _rewrite_spin(chain.model, model, spin)
@@ -1025,11 +1031,9 @@ class ClosedChainModel:
         A ball joint (``JointModelSpherical``) whose own columns of the scaled closure Jacobian
         have a one-dimensional null space ``w`` spins freely about ``a = w / |w|`` (its velocity is
         the angular velocity in the child frame). If ``a`` is the same at a second closed pose
-        nearby (a rod's own axis is), :class:`~ppm_pin.models.spin_joints.IdleSpin` is raised for
+        nearby (a rod's own axis is), :class:`~ppm_pin.errors.IdleSpinError` is raised for
         :meth:`from_description` to rewrite the joint; any other free motion is refused.
         """
-        from .spin_joints import IdleSpin
-
         model = self.model
         joints = sorted({self._joint_of_v(i) for i in multi})
         names = [model.names[j] for j in joints]
@@ -1069,7 +1073,7 @@ class ClosedChainModel:
                 name = model.names[j]
                 quat = q[joint.idx_q : joint.idx_q + 4]
                 rotation = pin.Quaternion(quat).normalized().toRotationMatrix()
-                raise IdleSpin(
+                raise IdleSpinError(
                     f"the closures leave ball joint {name!r} free to spin about its child-frame axis "
                     f"{np.round(axis, 9).tolist()}: an idle degree of freedom inside a 3-DoF joint; "
                     "ClosedChainModel.from_description (ppm_pin.load) rewrites it as three revolute joints, the last "
@@ -1077,7 +1081,7 @@ class ClosedChainModel:
                     name,
                     axis,
                     rotation,
-                    q,
+                    q.copy(),
                 )
         raise DescriptionError(
             f"the closures leave a motion inside the multi-DoF joint(s) {names} free (closure rank "

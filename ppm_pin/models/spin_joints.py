@@ -52,7 +52,6 @@ import pinocchio as pin
 from ..errors import DescriptionError
 
 __all__ = [
-    "IdleSpin",
     "SpinJoint",
     "axis_rotation",
     "ball_from_zyx",
@@ -60,28 +59,6 @@ __all__ = [
     "spin_joint_names",
     "zyx_from_ball",
 ]
-
-
-class IdleSpin(DescriptionError):
-    """The mobility analysis found a ball joint whose spin about a constant axis is free.
-
-    Raised by :class:`~ppm_pin.models.closed_chain.ClosedChainModel` built directly on such a
-    tree; :meth:`~ppm_pin.models.closed_chain.ClosedChainModel.from_description` (and so
-    :func:`ppm_pin.load`) catches it and rewrites the joint with :func:`ball_to_revolutes`.
-
-    Attributes:
-        joint: Name of the ball joint.
-        axis: Spin axis in the joint's child frame (unit vector).
-        rotation: The ball's rotation at the closed configuration the analysis used.
-        configuration: That closed configuration (full tree ``q``).
-    """
-
-    def __init__(self, message: str, joint: str, axis: np.ndarray, rotation: np.ndarray, configuration):
-        super().__init__(message)
-        self.joint = joint
-        self.axis = np.asarray(axis, dtype=float)
-        self.rotation = np.asarray(rotation, dtype=float)
-        self.configuration = np.asarray(configuration, dtype=float)
 
 
 def axis_rotation(axis) -> np.ndarray:
