@@ -247,7 +247,7 @@ def test_a_ball_tree_built_directly_says_how_to_load_it(tmp_path):
     desc = read_description(ball_mjcf(tmp_path))
     chain = ClosedChainModel(desc.model, desc.closures, ["crank_joint"], q_reference=desc.q_reference)
     with pytest.raises(
-        IdleSpin, match=r"ball joint 'ball' free to spin .*ppm_pin.load\) rewrites it as three"
+        IdleSpinError, match=r"ball joint 'ball' free to spin .*ppm_pin.load\) rewrites it as three"
     ):
         _ = chain.mobility
 
