@@ -22,7 +22,7 @@ from lxml import etree
 
 import ppm_pin
 from ppm_pin.description import read_description
-from ppm_pin.errors import DescriptionError, SingularConfigurationError
+from ppm_pin.errors import DescriptionError, IdleSpinError, SingularConfigurationError
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.models.closures import ClosureSet
 from ppm_pin.models.spin_joints import ball_from_zyx, zyx_from_ball
