@@ -3,7 +3,7 @@
 ``PATH.py`` is a Python file (imported under a private module name, so it needs no package);
 ``MODULE`` is an importable module (``mypkg.models``). ``NAME`` is an object of the common
 model interface (:mod:`ppm_pin.models.interface`: ``dynamics``, ``mass_matrix``, ``bias``),
-or a function or class that returns one when called without arguments. Importing the file
+or a class or function that gives one when called without arguments. Importing the file
 runs its code: name only files you trust, as with any Python script.
 """
 
@@ -62,8 +62,8 @@ def load_user_model(spec: str, flag: str = "--model"):
         public = sorted(n for n in vars(module) if not n.startswith("_"))
         raise UsageError(f"{flag} {spec}: {source} has no {attr!r}; it defines {public}")
     obj = getattr(module, attr)
-    is_model = all(callable(getattr(obj, n, None)) for n in MODEL_METHODS)
-    if not is_model and callable(obj):
+    is_model = not isinstance(obj, type) and all(callable(getattr(obj, n, None)) for n in MODEL_METHODS)
+    if not is_model and callable(obj):  # a class or a factory function
         try:
             obj = obj()
         except Exception as exc:
