@@ -661,7 +661,7 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         type=real("m/s", 0.0),
         default=DEFAULT_QD_MAX,
         help=f"largest actuator speed sampled [m/s] (default {DEFAULT_QD_MAX:g}; with --reference, of each "
-        "independent coordinate in its own unit [rad/s or m/s])",
+        "independent coordinate, in rad/s for an angle)",
     )
     p.add_argument(
         "--output", "-o", metavar="DIR", default=None, help="write Markdown, PNG and JSON into DIR"
