@@ -105,9 +105,15 @@ from scipy.linalg import lapack as _lapack
 from .._arrays import as_state_array, broadcast_states, require_finite_result
 from ..description.loops import LoopClosure, read_actuated_joints, read_loop_closures
 from ..description.mechanism import JointCoupling, JointDynamics
-from ..errors import AssemblyError, DescriptionError, InputShapeError, SingularConfigurationError
+from ..errors import (
+    AssemblyError,
+    DescriptionError,
+    IdleSpinError,
+    InputShapeError,
+    SingularConfigurationError,
+)
 from .closures import LINEAR, ClosureSet, joint_scalar
-from .mobility import Mobility, numerical_rank, select_idle
+from .mobility import RANK_RTOL, Mobility, numerical_rank, select_idle
 
 __all__ = [
     "ClosedChainModel",
@@ -138,6 +144,9 @@ _PROXIMAL = (1e-12, 1e-10, 20)  # accuracy, mu, max_iter: mu = 0 gives NaN on re
 _QUATERNION_ATOL = 1e-6
 _REFERENCE_PROBES = 4  # perturbed closed configurations tried when the reference pose is singular
 _SEED = 20240611
+_SEARCH_AMPLITUDES = (0.1, 0.3, 1.0)  # probe steps of the reference search [rad, or length scales]
+_SEARCH_PROBES_PER_DOF = 2 * len(_SEARCH_AMPLITUDES)
+_SPIN_AXIS_TOLERANCE = 1e-6  # |a1 x a2| of a ball's free axis at two closed poses: a constant axis
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,6 +180,27 @@ def _velocity_is_linear(joint) -> list[bool]:
     if "Prismatic" in name or "Translation" in name:
         return [True] * joint.nv
     return [False] * joint.nv
+
+
+def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.Model, np.ndarray]:
+    """``model`` with ball ``spin.joint`` as three revolute joints, and the closed configuration of ``spin`` in it."""
+    from .spin_joints import ball_to_revolutes, spin_joint_names, zyx_from_ball
+
+    new = ball_to_revolutes(model, spin.joint, spin.axis, spin.rotation)
+    q_old = spin.configuration
+    q_new = np.zeros(new.nq)
+    z_name = spin_joint_names(spin.joint)[0]
+    for j in range(1, chain_model.njoints):
+        a = chain_model.joints[j]
+        if chain_model.names[j] == spin.joint:
+            b = new.joints[new.getJointId(z_name)]  # z, y, x follow each other in q
+            q_new[b.idx_q : b.idx_q + 3] = zyx_from_ball(
+                q_old[a.idx_q : a.idx_q + 4], spin.axis, spin.rotation
+            )
+        else:
+            b = new.joints[new.getJointId(chain_model.names[j])]
+            q_new[b.idx_q : b.idx_q + b.nq] = q_old[a.idx_q : a.idx_q + a.nq]
+    return new, q_new
 
 
 class ClosedChainModel:
@@ -319,17 +349,44 @@ class ClosedChainModel:
                 f"{desc.source or 'the description'} declares no actuated joints; give them with "
                 f"actuated=[...] (joints: {list(desc.model.names)[1:]})"
             )
+        from .spin_joints import SpinJoint
+
         q0 = q_reference if q_reference is not None else desc.q_reference
-        chain = cls(
-            desc.model,
-            desc.closures,
-            actuated,
-            q_reference=q0,
-            couplings=desc.couplings,
-            joint_dynamics=desc.joint_dynamics,
-        )
-        chain.close_reference()
-        return chain
+        model = desc.model
+        rewritten: list[SpinJoint] = []
+        dynamics = dict(desc.joint_dynamics)
+        while True:
+            chain = cls(
+                model,
+                desc.closures,
+                actuated,
+                q_reference=q0,
+                couplings=desc.couplings,
+                joint_dynamics=dynamics,
+            )
+            try:
+                chain.close_reference()
+            except IdleSpinError as spin:
+                if spin.joint in [r.name for r in rewritten]:  # pragma: no cover - it has no ball left
+                    raise
+                model, q0 = _rewrite_spin(chain.model, model, spin)
+                rewritten.append(SpinJoint(spin.joint, spin.axis, spin.rotation))
+                dynamics = {
+                    **{k: v for k, v in dynamics.items() if k != spin.joint},
+                    **(
+                        {n: dynamics[spin.joint] for n in rewritten[-1].joints}
+                        if spin.joint in dynamics
+                        else {}
+                    ),
+                }
+                _log.info(
+                    "ball joint %r: idle spin about %s, rewritten as three revolute joints",
+                    spin.joint,
+                    spin.axis,
+                )
+                continue
+            chain.spin_joints = tuple(rewritten)
+            return chain
 
     def _setup_root(self) -> None:
         model = self.model
@@ -789,21 +846,25 @@ class ClosedChainModel:
         return self._levenberg_marquardt(q.copy(), cols)
 
     def _analyse(self, q0: np.ndarray, probes: bool = True) -> Mobility:
-        """Mobility at a closed configuration near ``q0`` (generic rank over nearby closed poses)."""
+        """Mobility at a closed configuration near ``q0`` (generic rank over nearby closed poses).
+
+        ``q0`` is closed by damped Newton on every joint but the root (:meth:`_close_all`). If
+        that pose is nonsingular and of the generic rank it is kept (the usual case); else a
+        deterministic search (:meth:`_search_reference`) starts from probes along each tree DoF
+        and keeps the nearest closed nonsingular pose. This covers a start pose that is singular
+        in a way minimisation cannot leave: a straight five-bar or four-bar, whose residual
+        gradient ``K^T phi`` is zero (every joint moves the gap perpendicular to it).
+        """
         model = self.model
         where = "mobility analysis"
+        self._reference_search = "the start pose closed by damped Newton"
         if not self.closure_set.n_rows:
             return self._finish_mobility(q0, 0, np.zeros(0))
         q, r = self._close_all(q0)
-        if r >= 10 * ASSEMBLY_TOLERANCE:
-            raise AssemblyError(
-                f"{where}: the loops cannot close near the reference configuration (residual {r:.3e} m "
-                f"after {_MAX_LM_STEPS} damped Newton steps); check the closure placements"
-            )
-        candidates = [q]
-        rank, sv = numerical_rank(self._weighted(np.arange(model.nv)))
-        ranks = [rank]
-        if probes:
+        closed = r < 10 * ASSEMBLY_TOLERANCE
+        candidates = [q] if closed else []
+        ranks = [numerical_rank(self._weighted(np.arange(model.nv)))[0]] if closed else []
+        if probes and closed:
             rng = np.random.default_rng(_SEED)
             for _ in range(_REFERENCE_PROBES):
                 dv = rng.uniform(-0.05, 0.05, model.nv) * np.where(self._linear_v, self.length_scale, 1.0)
@@ -812,12 +873,91 @@ class ClosedChainModel:
                 if rp < 10 * ASSEMBLY_TOLERANCE:
                     candidates.append(qp)
                     ranks.append(numerical_rank(self._weighted(np.arange(model.nv)))[0])
-        generic = max(ranks)
-        # First candidate (the nearest) with the generic rank.
-        q = candidates[ranks.index(generic)]
+        generic = max(ranks, default=0)
+        if closed and ranks[0] == generic and self._passive_sigma(q, generic) >= SINGULARITY_TOLERANCE:
+            rank, sv = numerical_rank(self._weighted(np.arange(model.nv)))
+            return self._finish_mobility(q, rank, sv)
+        found = self._search_reference(q0, generic) if probes else None
+        if found is None:
+            if not closed:
+                raise AssemblyError(
+                    f"{where}: the loops cannot close near the reference configuration (residual {r:.3e} m "
+                    f"after {_MAX_LM_STEPS} damped Newton steps, nor from {_SEARCH_PROBES_PER_DOF} probes "
+                    "along each joint); check the closure placements, or give q_reference near a closed pose"
+                )
+            q = candidates[ranks.index(generic)]  # singular everywhere tried: _finish_mobility says so
+        else:
+            q = found
         self._closure(q)
         rank, sv = numerical_rank(self._weighted(np.arange(model.nv)))
         return self._finish_mobility(q, rank, sv)
+
+    def _passive_sigma(self, q: np.ndarray, rank: int) -> float:
+        """The ``rank``-th singular value of the scaled closure Jacobian's passive columns at ``q``.
+
+        Zero when the closures do not determine the passive joints to that rank: the test of a
+        nonsingular closed pose used by the reference search (with no idle joint it is exactly the
+        smallest singular value :data:`SINGULARITY_TOLERANCE` bounds)."""
+        if rank == 0:
+            return math.inf
+        self._closure(q)
+        passive = np.array([i for i in self._pas_v if i >= 6 * self._floating], dtype=int)
+        sv = np.linalg.svd(self._weighted(passive), compute_uv=False) if len(passive) else np.zeros(0)
+        return float(sv[rank - 1]) if len(sv) >= rank else 0.0
+
+    def _search_reference(self, q0: np.ndarray, generic: int) -> np.ndarray | None:
+        """The nearest closed, nonsingular configuration to ``q0`` among deterministic probes.
+
+        Probes: ``q0`` moved along one tree DoF (not the root's) by ``+-a`` for each amplitude
+        ``a`` of :data:`_SEARCH_AMPLITUDES` [rad; times the length scale for a length], smallest
+        first, each closed by damped Newton (:meth:`_close_all`). At the first amplitude that
+        gives any closed pose whose passive closure Jacobian has the generic rank (the largest
+        seen, at least ``generic``) with its singular value above :data:`SINGULARITY_TOLERANCE`,
+        the pose nearest to ``q0`` (tangent-space norm, lengths over the length scale) is kept; of
+        poses equally near (mirror images, e.g. a five-bar's apex up or down) the first probe's.
+        Sets ``self._reference_search`` to what was chosen. ``None`` if no probe qualifies.
+        """
+        model = self.model
+        tree = [i for i in range(6 * self._floating, model.nv)]
+        scale = np.where(self._linear_v, self.length_scale, 1.0)
+        tried = closed = 0
+        for amplitude in _SEARCH_AMPLITUDES:
+            found: list[tuple[float, str, np.ndarray, int]] = []
+            for i in tree:
+                for sign in (1.0, -1.0):
+                    dv = np.zeros(model.nv)
+                    dv[i] = sign * amplitude * scale[i]
+                    tried += 1
+                    qp, rp = self._close_all(pin.integrate(model, q0, dv))
+                    if rp >= 10 * ASSEMBLY_TOLERANCE:
+                        continue
+                    closed += 1
+                    rank = numerical_rank(self._weighted(np.arange(model.nv)))[0]
+                    name = (
+                        f"{model.names[self._joint_of_v(i)]}[{i - model.joints[self._joint_of_v(i)].idx_v}]"
+                    )
+                    probe = f"{name} {sign * amplitude:+g}"
+                    found.append(
+                        (float(np.linalg.norm(pin.difference(model, q0, qp) / scale)), probe, qp, rank)
+                    )
+            best = max((f[3] for f in found), default=0)
+            good = [
+                f
+                for f in found
+                if f[3] >= max(best, generic) and self._passive_sigma(f[2], f[3]) >= SINGULARITY_TOLERANCE
+            ]
+            if good:
+                distance, probe, q, _ = min(
+                    good, key=lambda f: round(f[0], 6)
+                )  # ties: first probe (mirror poses)
+                self._reference_search = (
+                    f"the start pose is unclosed or singular; nearest closed nonsingular pose of {len(good)} "
+                    f"found from probes along each joint at {amplitude:g} rad (or {amplitude:g} length scales), "
+                    f"{closed} of {tried} probes closed: from probe {probe}, {distance:.3g} away"
+                )
+                _log.debug("reference search: %s", self._reference_search)
+                return q
+        return None
 
     def _finish_mobility(self, q: np.ndarray, rank: int, sv: np.ndarray) -> Mobility:
         model = self.model
@@ -843,12 +983,7 @@ class ClosedChainModel:
                 joint = model.joints[self._joint_of_v(i)]
                 (single if joint.nv == 1 and joint.nq in (1, 2) else multi).append(i)
             if multi and numerical_rank(Kt[:, multi])[0] < len(multi):
-                names = sorted({model.names[self._joint_of_v(i)] for i in multi})
-                raise DescriptionError(
-                    f"the closures leave a motion inside the multi-DoF joint(s) {names} free (closure rank "
-                    f"{numerical_rank(Kt[:, multi])[0]} < {len(multi)} of their coordinates): an idle degree of "
-                    "freedom must be a 1-DoF joint here; split the ball joint into three revolute joints"
-                )
+                self._refuse_free_multi(q, Kt, multi)
             n_idle = len(passive) - rank
             idle_cols = select_idle(Kt, multi, single, n_idle)
         else:
@@ -890,6 +1025,70 @@ class ClosedChainModel:
             configuration=q.copy(),
         )
 
+    def _refuse_free_multi(self, q: np.ndarray, Kt: np.ndarray, multi: list[int]) -> None:
+        """The closures leave a motion inside multi-DoF joints free: an idle ball spin, or refused.
+
+        A ball joint (``JointModelSpherical``) whose own columns of the scaled closure Jacobian
+        have a one-dimensional null space ``w`` spins freely about ``a = w / |w|`` (its velocity is
+        the angular velocity in the child frame). If ``a`` is the same at a second closed pose
+        nearby (a rod's own axis is), :class:`~ppm_pin.errors.IdleSpinError` is raised for
+        :meth:`from_description` to rewrite the joint; any other free motion is refused.
+        """
+        model = self.model
+        joints = sorted({self._joint_of_v(i) for i in multi})
+        names = [model.names[j] for j in joints]
+        deficit = len(multi) - numerical_rank(Kt[:, multi])[0]
+        spins = []
+        for j in joints:
+            joint = model.joints[j]
+            cols = np.arange(joint.idx_v, joint.idx_v + joint.nv)
+            _, sv, Vt = np.linalg.svd(Kt[:, cols])
+            n_free = joint.nv - int(np.sum(sv > RANK_RTOL * max(sv[0], 1e-300)))
+            if n_free:
+                spins.append((j, n_free, Vt[-1]))
+        fits = (
+            len(spins) == 1
+            and spins[0][1] == 1
+            and deficit == 1
+            and model.joints[spins[0][0]].shortname() == "JointModelSpherical"
+        )
+        if fits:
+            j, _, w = spins[0]
+            axis = w / np.linalg.norm(w)
+            axis = axis if axis[int(np.argmax(np.abs(axis)))] > 0 else -axis
+            # the same axis at a second closed pose: a constant axis of the child body
+            rng = np.random.default_rng(_SEED + 1)
+            dv = rng.uniform(-0.1, 0.1, model.nv) * np.where(self._linear_v, self.length_scale, 1.0)
+            dv[: 6 * self._floating] = 0.0
+            q2, r2 = self._close_all(pin.integrate(model, q, dv))
+            joint = model.joints[j]
+            if r2 < 10 * ASSEMBLY_TOLERANCE:
+                K2 = self._weighted(np.arange(model.nv))[:, joint.idx_v : joint.idx_v + joint.nv]
+                w2 = np.linalg.svd(K2)[2][-1]
+                constant = float(np.linalg.norm(np.cross(axis, w2))) < _SPIN_AXIS_TOLERANCE
+            else:
+                constant = False
+            self._closure(q)
+            if constant:
+                name = model.names[j]
+                quat = q[joint.idx_q : joint.idx_q + 4]
+                rotation = pin.Quaternion(quat).normalized().toRotationMatrix()
+                raise IdleSpinError(
+                    f"the closures leave ball joint {name!r} free to spin about its child-frame axis "
+                    f"{np.round(axis, 9).tolist()}: an idle degree of freedom inside a 3-DoF joint; "
+                    "ClosedChainModel.from_description (ppm_pin.load) rewrites it as three revolute joints, the last "
+                    "of which is that spin (ppm_pin.models.spin_joints)",
+                    name,
+                    axis,
+                    rotation,
+                    q.copy(),
+                )
+        raise DescriptionError(
+            f"the closures leave a motion inside the multi-DoF joint(s) {names} free (closure rank "
+            f"{len(multi) - deficit} < {len(multi)} of their coordinates) that is not the spin of one ball "
+            "joint about a constant axis of its child body; split the joint into 1-DoF joints"
+        )
+
     def close_reference(self) -> None:
         """Make the closed, nonsingular configuration of the mobility analysis the reference.
 
@@ -906,11 +1105,16 @@ class ClosedChainModel:
         Kd = self._K[:, self._dep_v]
         sign = float(np.sign(np.prod(np.diag(np.linalg.qr(Kd)[1])))) if Kd.size else 1.0
         self.reference_report = (
+            f"{getattr(self, '_reference_search', 'the start pose closed by damped Newton')}; "
             f"closed reference configuration {moved:.3g} (velocity-space norm) from the start pose; "
             f"branch: sign of det of the dependent closure Jacobian's triangular factor {sign:+.0f}, "
             f"smallest scaled singular value {self._exact_sigma(self._dep_v):.3g}"
         )
         _log.info("%s", self.reference_report)
+
+    spin_joints: tuple = ()
+    """Ball joints rewritten as three revolute joints because their spin is idle: a tuple of
+    :class:`~ppm_pin.models.spin_joints.SpinJoint` (the maps back to the file's ball coordinates)."""
 
     reference_report: str = "reference configuration as given"
     """How the reference configuration was found (set by :meth:`from_description`)."""
