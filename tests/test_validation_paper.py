@@ -91,3 +91,24 @@ def test_finding_magnitudes_are_physical(paper_report):
     assert f.magnitude.max_abs == pytest.approx(paper_report.params.mp / 2, rel=1e-9)
     assert f.magnitude.unit == "kg"
     assert f.magnitude.qdd_max_abs > 0 and f.magnitude.force_max_abs > 0
+
+
+FIRST_ORDER_MARGIN = 1.5
+"""The first-order acceleration change of a finding, ``-M^{-1}(dM qdd + dC)``, differs from the
+re-evaluated one by ``M1^{-1} dM`` times it (exact identity), so its relative disagreement is at
+most ``max_n |M1^{-1} dM|``; each of the paper's findings changes M by at most ~8 % of its scale.
+Margin 1.5 on that bound."""
+
+
+def test_finding_sensitivity_cross_checked_by_the_derivatives(paper_report):
+    mass = [f for f in paper_report.findings if f.magnitude is not None and f.magnitude.unit == "kg"]
+    assert mass
+    for f in mass:
+        mg = f.magnitude
+        assert mg.qdd_first_order_max_abs == pytest.approx(mg.qdd_max_abs, rel=0.1), f.summary()
+        # second order: the disagreement is bounded by the relative size of the correction
+        assert mg.qdd_first_order_agreement <= FIRST_ORDER_MARGIN * 0.08, f.summary()
+    # the report shows both routes
+    from ppm_pin.reports.validation_report import format_findings
+
+    assert "first order -M^-1 (dM qdd + dC)" in format_findings(paper_report)

@@ -110,6 +110,16 @@ def format_table(report) -> str:
     return "\n".join(lines)
 
 
+def _first_order(mg) -> str:
+    """The derivative cross-check of a finding's acceleration change (empty when not computed)."""
+    if mg.qdd_first_order_max_abs != mg.qdd_first_order_max_abs:  # NaN
+        return ""
+    return (
+        f" (first order -M^-1 (dM qdd + dC): {mg.qdd_first_order_max_abs:.3e} m/s^2, "
+        f"agreement {mg.qdd_first_order_agreement:.1e})"
+    )
+
+
 def format_findings(report) -> str:
     """Findings as numbered plain-text lines (empty string when there are none)."""
     lines = []
@@ -119,7 +129,7 @@ def format_findings(report) -> str:
             mg = f.magnitude
             lines.append(
                 f"   magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} of scale); "
-                f"accelerations {mg.qdd_max_abs:.3e} m/s^2, force {mg.force_max_abs:.3e} N"
+                f"accelerations {mg.qdd_max_abs:.3e} m/s^2{_first_order(mg)}, force {mg.force_max_abs:.3e} N"
             )
     if report.corrected is not None:
         c = report.corrected
@@ -337,7 +347,7 @@ def write_markdown(report, out_dir, approval: Any = None, plots: dict | None = N
             mg = f.magnitude
             lines.append(
                 f"   - magnitude: {mg.max_abs:.4g} {mg.unit} ({mg.max_rel:.2e} relative); "
-                f"accelerations {mg.qdd_max_abs:.3e} m/s^2; force {mg.force_max_abs:.3e} N"
+                f"accelerations {mg.qdd_max_abs:.3e} m/s^2{_first_order(mg)}; force {mg.force_max_abs:.3e} N"
             )
         if f.correction:
             lines.append(

@@ -29,6 +29,7 @@ from .statistics import (
     ENTRIES,
     ENTRY_UNITS,
     entry_values,
+    first_order_accelerations,
     motion_statistics,
     solve_accelerations,
     with_entries,
@@ -348,10 +349,22 @@ class Diagnosis:
         M0, C0 = with_entries(values)
         values[our] = values[our] + delta
         M1, C1 = with_entries(values)
-        dq = np.linalg.norm(solve_accelerations(M1, C1, F) - solve_accelerations(M0, C0, F), axis=-1)
+        exact = solve_accelerations(M1, C1, F) - solve_accelerations(M0, C0, F)  # re-evaluated
+        linear = first_order_accelerations(M0, C0, M1 - M0, C1 - C0, F)  # from the derivatives
+        dq = np.linalg.norm(exact, axis=-1)
+        top = float(np.nanmax(dq))
+        gap = float(np.nanmax(np.linalg.norm(linear - exact, axis=-1)))
         dF = np.linalg.norm(np.einsum("nij,nj->ni", M1 - M0, s.qdd) + (C1 - C0), axis=-1)
         m = float(np.max(np.abs(delta)))
-        return Magnitude(m, ENTRY_UNITS[our], m / self.scales[our], float(np.nanmax(dq)), float(np.max(dF)))
+        return Magnitude(
+            m,
+            ENTRY_UNITS[our],
+            m / self.scales[our],
+            top,
+            float(np.max(dF)),
+            qdd_first_order_max_abs=float(np.nanmax(np.linalg.norm(linear, axis=-1))),
+            qdd_first_order_agreement=gap / top if top > 0.0 else 0.0,
+        )
 
     def _edit_finding(self, edit: Edit, atts, terms, library, wrong_units, corrected) -> Finding:
         our, sign = self._ours(edit.entry)

@@ -42,6 +42,10 @@ class Magnitude:
             reference forces of the typical accelerations [m/s^2] (NaN when not computed).
         force_max_abs: Largest change of the computed-torque force at the typical
             accelerations [N] (NaN when not computed).
+        qdd_first_order_max_abs: The same acceleration change from the derivatives,
+            ``-M^{-1}(dM qdd + dC)`` to first order in the correction [m/s^2] (NaN when not computed).
+        qdd_first_order_agreement: ``max |first order - re-evaluated| / max |re-evaluated|``
+            over the sample [-]: second order in the correction, ``O(|M^{-1} dM|)``.
     """
 
     max_abs: float
@@ -49,6 +53,8 @@ class Magnitude:
     max_rel: float
     qdd_max_abs: float = float("nan")
     force_max_abs: float = float("nan")
+    qdd_first_order_max_abs: float = float("nan")
+    qdd_first_order_agreement: float = float("nan")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

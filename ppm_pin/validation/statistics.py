@@ -25,6 +25,7 @@ import numpy as np
 from ..models.interface import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
 
 __all__ = [
+    "first_order_accelerations",
     "ENTRIES",
     "MASS_ENTRIES",
     "BIAS_ENTRIES",
@@ -59,6 +60,21 @@ def with_entries(values: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]
     for e, (i, j) in _INDEX.items():
         M[:, i, j] = values[e]
     return M, np.stack([values["C1"], values["C2"]], axis=-1)
+
+
+def first_order_accelerations(M: np.ndarray, C: np.ndarray, dM: np.ndarray, dC: np.ndarray, F: np.ndarray):
+    """The change of ``qdd = M^{-1}(F - C)`` under ``M -> M + dM``, ``C -> C + dC``, to first order.
+
+    .. math:: \\delta\\ddot q = -M^{-1}\\,(\\delta M\\,\\ddot q + \\delta C),
+
+    the derivative of the forward dynamics along the entry change (the same map the closed
+    forms' ``forward_dynamics_derivatives`` apply to ``dM/dq``, ``dC/dq``). The exact change is
+    ``-(M + dM)^{-1} (dM qdd + dC)``, so the two differ by a relative ``O(|M^{-1} dM|)``.
+    Shapes ``(N, 2, 2)``, ``(N, 2)``; returns ``(N, 2)`` [m/s^2] (NaN where ``M`` is singular).
+    """
+    qdd = solve_accelerations(M, C, F)
+    r = np.einsum("nij,nj->ni", dM, qdd) + dC
+    return -solve_accelerations(M, np.zeros_like(C), r)
 
 
 @dataclasses.dataclass(frozen=True)
