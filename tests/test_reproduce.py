@@ -36,7 +36,7 @@ def quick_report(tmp_path_factory):
 def test_report_files_and_figures(quick_report):
     assert markdown_problems(quick_report / "report.md") == []
     md = (quick_report / "report.md").read_text()
-    for heading in ("Table II", "Table III", "printed model", "Figures 6-14"):
+    for heading in ("Table II", "Table III", "printed model", "Figures 6-14", "linearised along the move"):
         assert heading in md
     assert "## Which non-idealities" not in md  # no effects were asked for: no empty study section
     figures = sorted(p.name for p in (quick_report / "figures").glob("*.png"))
@@ -58,6 +58,13 @@ def test_json_holds_the_protocol_result(quick_report):
         protocol["metrics"]["max_tracking_error_um"]
     )
     assert data["findings"]["protocol_meets_band"] is True
+    loop = {(c["model"], c["gains"], c["effect"]): c for c in data["linearised_loop"]}
+    derived = loop[("derived (validated)", "wn = 50 Hz, zeta = 1", "ideal")]
+    assert derived["stable"] and derived["rho_max"] < 1.0
+    assert derived["rho_max"] == pytest.approx(derived["lti_rho"], abs=1e-4)
+    # the printed model as printed (F3 along -X) destabilises the loop: what the simulation shows
+    printed_loop = [v for (m, g, e), v in loop.items() if m.startswith("paper-printed") and e == "ideal"]
+    assert printed_loop and not any(c["stable"] for c in printed_loop)
     assert [v["passed"] for v in data["validation"]] == [True, False]
 
 

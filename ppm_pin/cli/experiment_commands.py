@@ -483,6 +483,16 @@ def run_reproduce(args: argparse.Namespace) -> int:
             force_constant=args.force_constant,
             progress=step,
         )
+    from ..control.loop_linearization import LOOP_STUDY_EFFECTS, loop_study, study_gains
+
+    log.info("the sampled loop linearised along the move, every controller model and gain set")
+    loop_cases = loop_study(
+        [c.approval for c in cleared],
+        params=params,
+        gains=study_gains(args.wn_hz),
+        effects=("ideal", *(e for e in args.effects if e in LOOP_STUDY_EFFECTS and e != "ideal")),
+        horizon=args.horizon_ms * 1e-3,
+    )
     log.info("3/3 writing the report")
     settings = {
         "command": args.command_line,
@@ -500,6 +510,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
             params=params,
             validations=[(c.approval.label, c.report) for c in cleared],
             settings=settings,
+            loop_cases=loop_cases,
         )
         if args.identify:
             from ..control.identification import SearchSettings

@@ -447,8 +447,11 @@ class LoopCase:
     """One controller model, gain set and effect of :func:`loop_study`.
 
     Attributes:
-        model: The controller model's gate label.
+        model: The controller model's gate label (flags an override, with the reason).
+        model_short: The model name and ``validated`` or ``OVERRIDE``, for tables.
         gains: Label of the gain set (``"wn = 50 Hz, zeta = 1"``).
+        wn_hz: Natural frequency of the gains [Hz] (``sqrt(Kp) / 2 pi``, axis 1).
+        zeta: Damping ratio of the gains [-] (``Kd / (2 sqrt(Kp))``, axis 1).
         effect: Name in :data:`LOOP_STUDY_EFFECTS`.
         rho_min, rho_max: Range of the spectral radius of ``Phi_k`` along the move [-].
         lti_rho: The perfect-model loop of :func:`~ppm_pin.control.gains.discrete_spectral_radius` [-].
@@ -459,8 +462,27 @@ class LoopCase:
         loop: The linearised loop itself.
     """
 
+    @property
+    def stable(self) -> bool:
+        """Every frozen-time spectral radius along the move below 1.
+
+        For this slowly varying loop that is what decides (the growth of the product shrinks
+        as ``rho^k`` after its transient: see ``final_growth`` over a long enough horizon); a
+        fast-varying loop could be unstable with every frozen radius below 1.
+        """
+        return self.rho_max < 1.0
+
+    def to_dict(self) -> dict:
+        """Plain numbers for reports (the loop matrices left out)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "loop"}
+        d["stable"] = self.stable
+        return d
+
     model: str
+    model_short: str
     gains: str
+    wn_hz: float
+    zeta: float
     effect: str
     rho_min: float
     rho_max: float
@@ -472,17 +494,18 @@ class LoopCase:
     loop: LinearisedLoop
 
 
-def study_gains() -> list[tuple[str, PIDGains]]:
+def study_gains(wn_hz=None) -> list[tuple[str, PIDGains]]:
     """The gain sets the studies run: the default and the soft loops of the experiment study
-    (:data:`~ppm_pin.control.study.STUDY_WN_HZ`), and the corners of the Monte-Carlo draws
-    (:class:`~ppm_pin.control.montecarlo.MonteCarloSpec` ``wn_hz`` x ``zeta``)."""
+    (``wn_hz`` [Hz], default :data:`~ppm_pin.control.study.STUDY_WN_HZ`), and the corners of the
+    Monte-Carlo draws (:class:`~ppm_pin.control.montecarlo.MonteCarloSpec` ``wn_hz`` x ``zeta``)."""
     from .gains import DEFAULT_KI_RATIO, DEFAULT_ZETA
     from .montecarlo import MonteCarloSpec
     from .study import STUDY_WN_HZ
 
     out: list[tuple[str, PIDGains]] = []
     spec = MonteCarloSpec()
-    pairs = [(50.0, DEFAULT_ZETA)] + [(f, DEFAULT_ZETA) for f in STUDY_WN_HZ]
+    soft = STUDY_WN_HZ if wn_hz is None else tuple(float(f) for f in wn_hz)
+    pairs = [(50.0, DEFAULT_ZETA)] + [(f, DEFAULT_ZETA) for f in soft]
     pairs += [(f, z) for f in spec.wn_hz for z in spec.zeta]
     for f, z in dict.fromkeys(pairs):
         out.append(
@@ -550,7 +573,11 @@ def loop_study(
                 out.append(
                     LoopCase(
                         model=approval.label,
+                        model_short=f"{getattr(approval.model, 'name', 'model')} "
+                        f"({'OVERRIDE' if approval.overridden else 'validated'})",
                         gains=label,
+                        wn_hz=float(math.sqrt(g.kp[0]) / (2.0 * math.pi)),
+                        zeta=float(g.kd[0] / (2.0 * math.sqrt(g.kp[0]))),
                         effect=e,
                         rho_min=float(rho.min()),
                         rho_max=float(rho.max()),

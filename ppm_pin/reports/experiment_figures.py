@@ -19,7 +19,14 @@ from ..control.study import CaseResult, summarize_effects
 from ..experiment import PAPER_EXPERIMENT
 from ..parameters import Parameters
 
-__all__ = ["protocol_figures", "slowest_settling_figure", "models_figure", "effects_figure"]
+__all__ = [
+    "effects_figure",
+    "linear_loop_figure",
+    "matching_loop_case",
+    "models_figure",
+    "protocol_figures",
+    "slowest_settling_figure",
+]
 
 _MS, _MM, _UM = 1e3, 1e3, 1e6
 
@@ -221,5 +228,77 @@ def effects_figure(cases: Sequence[CaseResult], folder: Path) -> Path | None:
     fig.suptitle("Which non-idealities dominate settling and accuracy", fontsize=10)
     fig.tight_layout()
     path = folder / "effects_settling.png"
+    fig.savefig(path, dpi=110)
+    return path
+
+
+_LOOP_EFFECT_OF_CASE = {"quantisation": "ideal"}
+"""Study effect -> linear-loop effect: quantisation is not in a linear model, the rest keep their names."""
+
+
+def matching_loop_case(case: CaseResult, loop_cases):
+    """The linearised-loop case of the same controller model, gains (wn, zeta = 1) and effect, or None."""
+    effect = _LOOP_EFFECT_OF_CASE.get(case.effects, case.effects)
+    for lc in loop_cases:
+        if (
+            lc.model == case.model_label
+            and lc.effect == effect
+            and abs(lc.wn_hz - case.wn_hz) < 1e-6
+            and abs(lc.zeta - 1.0) < 1e-9
+        ):
+            return lc
+    return None
+
+
+def linear_loop_figure(loop_cases, cases: Sequence[CaseResult], folder: Path) -> Path | None:
+    """Spectral radius of ``Phi_k`` along the move per effect, and predicted vs simulated joint errors; PNG.
+
+    Left: the first controller model at the default gains, one line per effect, the
+    perfect-model loop of :mod:`ppm_pin.control.gains` dashed. Right: the d1 error the
+    linearised loop predicts beside the simulated one, for the study's cases that have a match.
+    """
+    if not loop_cases:
+        return None
+    first = loop_cases[0]
+    mine = [lc for lc in loop_cases if lc.model == first.model and lc.gains == first.gains]
+    fig = Figure(figsize=(10, 3.8))
+    axs = fig.subplots(1, 2)
+    colour = {e: f"C{i}" for i, e in enumerate(dict.fromkeys(lc.effect for lc in loop_cases))}
+    for lc in mine:
+        c = colour[lc.effect]
+        axs[0].plot(lc.loop.t * _MS, lc.loop.spectral_radius(), lw=1, label=lc.effect, color=c)
+        axs[0].axhline(lc.lti_rho, color=c, ls="--", lw=0.6)
+    axs[0].set(
+        xlabel="time [ms]",
+        ylabel="spectral radius of Phi_k [-]",
+        title=f"{first.gains}, {first.model_short} (dashed: gains.py)",
+    )
+    axs[0].title.set_fontsize(8)
+    axs[0].legend(fontsize=7)
+    drawn = 0
+    for c in cases:
+        if c.result is None or c.group != "effects" or c.effects not in ("mass+10%", "delay", "delay+lag"):
+            continue
+        lc = matching_loop_case(c, loop_cases)
+        if lc is None or not lc.stable:
+            continue
+        pred = lc.loop.predict()
+        axs[1].plot(
+            c.result.t_control * _MS,
+            c.result.error[0, :, 0] * _UM,
+            lw=1.2,
+            label=f"{c.effects}: simulated",
+            color=colour.get(lc.effect),
+        )
+        axs[1].plot(pred.t * _MS, pred.error[:, 0] * _UM, ls=":", lw=1.5, color="k")
+        drawn += 1
+    if drawn:
+        axs[1].plot([], [], ls=":", color="k", label="linearised loop")
+    axs[1].set(xlabel="time [ms]", ylabel="d1 tracking error [um]", title="predicted (dotted) vs simulated")
+    axs[1].title.set_fontsize(8)
+    axs[1].legend(fontsize=7)
+    fig.suptitle("The sampled loop of eq. (18) linearised along the move", fontsize=10)
+    fig.tight_layout()
+    path = folder / "linearised_loop.png"
     fig.savefig(path, dpi=110)
     return path

@@ -31,7 +31,14 @@ from ..control.scenarios import PRESETS
 from ..control.study import DEFAULT_HORIZON, CaseResult, cases_by, summarize_effects
 from ..experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
 from ..parameters import Parameters
-from .experiment_figures import effects_figure, models_figure, protocol_figures, slowest_settling_figure
+from .experiment_figures import (
+    effects_figure,
+    linear_loop_figure,
+    matching_loop_case,
+    models_figure,
+    protocol_figures,
+    slowest_settling_figure,
+)
 
 __all__ = ["write_experiment_report"]
 
@@ -263,6 +270,67 @@ def _effects_lines(cases, table, facts: dict, figures: dict, slowest, settings: 
     return md
 
 
+def _loop_lines(loop_cases, cases, figures: dict) -> list[str]:
+    """The linearised loop along the move (:mod:`ppm_pin.control.loop_linearization`)."""
+    md = ["", "## The sampled loop linearised along the move", ""]
+    md.append(
+        "At every 2 kHz sample the plant is linearised at the desired state (analytical derivatives, exact "
+        "zero-order hold), the controller through its own model's derivatives, with the error-derivative "
+        "filter, integral, delay and lag as simulated: `xi_{k+1} = Phi_k xi_k + Gamma_k w_k + h_k`, "
+        "`w_k = (M - M^) qdd_d + (C - C^)` the model-error forcing. Plant: the derived closed form at the "
+        "effect's plant parameters. rho = spectral radius of `Phi_k` (range along the move) beside the "
+        "perfect-model loop of `gains.py`; growth = largest singular value of `Phi_{k-1}...Phi_0` (state "
+        "scaled to metres of error), its peak over the record; predicted = largest joint error d1 / d3."
+    )
+    effects = list(dict.fromkeys(lc.effect for lc in loop_cases))
+    md += [
+        "",
+        "| controller model | gains | rho along the move (ideal) | gains.py | peak growth | "
+        + " | ".join(f"predicted d1 / d3 [um], {e}" for e in effects)
+        + " |",
+        "|" + " --- |" * (5 + len(effects)),
+    ]
+    rows = {}
+    for lc in loop_cases:
+        rows.setdefault((lc.model_short, lc.gains), {})[lc.effect] = lc
+    for (model, gains), by in rows.items():
+        base = by.get("ideal") or next(iter(by.values()))
+        cells = []
+        for e in effects:
+            lc = by.get(e)
+            if lc is None:
+                cells.append("-")
+            elif not lc.stable:
+                cells.append(f"unstable (rho {lc.rho_max:.3f})")
+            else:
+                cells.append(f"{lc.max_error[0] * _UM:.3g} / {lc.max_error[1] * _UM:.3g}")
+        md.append(
+            f"| {model} | {gains} | {base.rho_min:.5f}-{base.rho_max:.5f} | {base.lti_rho:.5f} | "
+            f"{base.peak_growth:.3g} | " + " | ".join(cells) + " |"
+        )
+    checks = []
+    for c in cases:
+        lc = None if c.result is None else matching_loop_case(c, loop_cases)
+        if lc is None or not lc.stable or c.group not in ("effects", "models"):
+            continue
+        sim = float(abs(c.result.error[0]).max())
+        pred = max(lc.max_error)
+        checks.append(
+            f"- {c.model_short}, {c.effects_description}, wn = {c.wn_hz:g} Hz: predicted {pred * _UM:.3g} um, "
+            f"simulated {sim * _UM:.3g} um"
+        )
+    if checks:
+        md += [
+            "",
+            "Largest joint error, predicted against the study's simulations (Pinocchio plant, 0.2 um "
+            "encoders: the quantisation adds up to ~0.2 um that a linear model does not carry):",
+            "",
+        ] + checks
+    if "linearised_loop" in figures:
+        md += ["", "![linearised loop](figures/linearised_loop.png)"]
+    return md
+
+
 def _move_of(cases, params) -> tuple:
     """(start of G [m], goal of G [m], duration [s]) of the report's move (the first run's trajectory)."""
     from ..kinematics import forward_kinematics
@@ -290,6 +358,7 @@ def write_experiment_report(
     gains: PIDGains | None = None,
     validations: Sequence[tuple[str, object]] = (),
     settings: dict | None = None,
+    loop_cases: Sequence = (),
 ) -> dict[str, Path]:
     """Write ``report.md``, ``report.json`` and ``figures/`` into ``output``; returns the paths.
 
@@ -301,6 +370,8 @@ def write_experiment_report(
         gains: The default gains (for the setup section).
         validations: ``(model label, validation report or None)`` per controller model.
         settings: Extra setup facts for the report (plain values).
+        loop_cases: From :func:`ppm_pin.control.loop_linearization.loop_study` (a section and a
+            figure when given).
     """
     p = Parameters.paper() if params is None else params
     gains = PIDGains.from_damping() if gains is None else gains
@@ -324,6 +395,9 @@ def write_experiment_report(
     slowest = slowest_settling_figure(cases, p, fig_dir)
     if slowest is not None:
         figures["slowest_settling"] = slowest[0]
+    f = linear_loop_figure(loop_cases, cases, fig_dir)
+    if f is not None:
+        figures["linearised_loop"] = f
     facts = findings(cases)
 
     md: list[str] = ["# Simulated experiment of Cheung & Hung (2005), Section V", ""]
@@ -463,6 +537,8 @@ def write_experiment_report(
     table = summarize_effects(cases)
     if table:
         md += _effects_lines(cases, table, facts, figures, slowest, settings)
+    if loop_cases:
+        md += _loop_lines(loop_cases, cases, figures)
     md += ["", "## Figures 6-14 (protocol case)", ""]
     if protocol is not None:
         md.append(f"Controller model: {protocol.model_short}; {protocol.effects_description}.")
@@ -480,6 +556,7 @@ def write_experiment_report(
         "validation": [{"model": lbl, "passed": getattr(rep, "passed", None)} for lbl, rep in validations],
         "cases": [_metrics_json(c) for c in cases],
         "findings": facts,
+        "linearised_loop": [lc.to_dict() for lc in loop_cases],
         "figures": {k: str(v.relative_to(out)) for k, v in figures.items()},
     }
     json_path = out / "report.json"
