@@ -30,6 +30,7 @@ from ..parameters import Parameters
 from . import _forms
 from .cache import disk_cached
 from .derivatives import PARTIALS, partial_exprs
+from .inplace import inplace_source
 from .paper import ENTRIES, MASS_ENTRIES, paper_entry
 from .symbols import d1, d1dot, d3, d3dot, substitute_parameters
 
@@ -49,6 +50,8 @@ _PLAIN = (float, int)  # element types the single-state path accepts (bool and n
 _F8 = np.dtype(
     np.float64
 )  # compared by identity on the single-state path (an equal, other instance falls back)
+_INPLACE_UFUNCS = ("add", "subtract", "multiply", "divide", "negative", "positive", "power")
+_INPLACE_UFUNCS += ("sqrt", "sin", "cos", "arccos", "exp", "log")  # what inplace.py may emit
 _BLOCK = 8192  # states per block: temporaries stay in cache (16 ns vs 32 ns per state whole-array, measured)
 
 
@@ -91,8 +94,8 @@ def _cheap(expr: sp.Expr) -> bool:
     return expr.is_Symbol or expr.is_Number or (expr.is_Mul and len(expr.args) == 2 and expr.args[0] == -1)
 
 
-def _kernel_source(name: str, args, prelude: dict, outputs: dict, printer, stages: tuple = ()) -> str:
-    """Python source of ``name(args) -> tuple(outputs)`` with CSE, after the prelude lines it needs.
+def _kernel_program(prelude_symbols, outputs: dict, stages: tuple = ()):
+    """``(prelude symbols needed, [(symbol, expression)] assignments, [output expressions])``.
 
     ``stages`` (optional, a sequence of ``{symbol: expression}``) are computed first, in order,
     each CSE'd on its own and assigned to its symbols, which later stages and ``outputs`` use
@@ -104,8 +107,8 @@ def _kernel_source(name: str, args, prelude: dict, outputs: dict, printer, stage
     needed = set().union(*(e.free_symbols for e in first.values()))
     if needed & {_forms.c_sym, _forms.z_sym}:
         needed |= {_forms.u_sym, _forms.c_sym}
-    lines = [f"def {name}({', '.join(str(a) for a in args)}):"]
-    lines += [f"    {line}" for sym, line in prelude.items() if sym in needed]
+    prelude = [sym for sym in prelude_symbols if sym in needed]
+    program: list = []
     aliases: dict = {}
     for i, block in enumerate((*stages, outputs)):
         exprs = [sp.sympify(e).xreplace(aliases) for e in block.values()]
@@ -115,17 +118,36 @@ def _kernel_source(name: str, args, prelude: dict, outputs: dict, printer, stage
             if _cheap(expr):
                 aliases[sym] = expr
             else:
-                lines.append(f"    {sym} = {printer.doprint(expr)}")
+                program.append((sym, expr))
         reduced = [e.xreplace(aliases) for e in reduced]
         if block is outputs:
-            lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)},)")
-            break
+            return prelude, program, reduced
         for sym, expr in zip(block, reduced):
             if _cheap(expr):
                 aliases[sym] = expr
             else:
-                lines.append(f"    {sym} = {printer.doprint(expr)}")
+                program.append((sym, expr))
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _kernel_source(name: str, args, prelude: dict, outputs: dict, printer, stages: tuple = ()) -> str:
+    """Python source of ``name(args) -> tuple(outputs)`` with CSE, after the prelude lines it needs
+    (:func:`_kernel_program`)."""
+    needed, program, reduced = _kernel_program(tuple(prelude), outputs, stages)
+    lines = [f"def {name}({', '.join(str(a) for a in args)}):"]
+    lines += [f"    {prelude[sym]}" for sym in prelude if sym in needed]
+    lines += [f"    {sym} = {printer.doprint(expr)}" for sym, expr in program]
+    lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)},)")
     return "\n".join(lines)
+
+
+def _inplace_kernel(
+    name: str, args, prelude_exprs: dict, outputs: dict, stages: tuple = ()
+) -> tuple[str, int]:
+    """:func:`~ppm_pin.symbolic.inplace.inplace_source` of the same program as :func:`_kernel_source`."""
+    needed, program, reduced = _kernel_program(tuple(prelude_exprs), outputs, stages)
+    head = [(sym, prelude_exprs[sym]) for sym in prelude_exprs if sym in needed]
+    return inplace_source(name, args, head + program, reduced)
 
 
 class _MathPrinter(PythonCodePrinter):
@@ -144,6 +166,7 @@ PARTIAL_SYMBOLS = {p: sp.Symbol(p) for p in PARTIALS}
 F1, F3 = sp.symbols("F1 F3", real=True)
 QDD1, QDD3 = sp.symbols("qdd1 qdd3", real=True)
 IDET = sp.Symbol("idet", real=True)  # 1 / det M
+DET = sp.Symbol("det", real=True)  # det M
 
 
 def _matrices():
@@ -186,8 +209,12 @@ def _linear_algebra() -> dict[str, dict[str, sp.Expr]]:
     def flat(name, A):
         return {f"{name}{i}{j}": A[i, j] for i in range(2) for j in range(2)}
 
+    adj = sp.Matrix([[M[1, 1], -M[0, 1]], [-M[1, 0], M[0, 0]]])
+    divided = adj * (sp.Matrix([F1, F3]) - C) / DET
     return {
         "det": {IDET: 1 / (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0])},
+        "det_value": {DET: M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]},
+        "forward_divided": {"qdd1": divided[0], "qdd3": divided[1]},
         "solve": {QDD1: qdd[0], QDD3: qdd[1]},
         "forward": {"qdd1": qdd[0], "qdd3": qdd[1]},
         "forward_derivatives": {**flat("a_q", d_q), **flat("a_qd", d_qd), **flat("a_F", Minv)},
@@ -216,6 +243,10 @@ class Kernels:
         fast, fast_forward_derivatives, fast_inverse_derivatives: as ``both``,
             ``forward_derivatives`` and ``inverse_derivatives`` for Python floats.
         source: The generated source (for inspection).
+        inplace: ``{name: (kernel, n_buffers)}`` for each of :data:`INPLACE_KERNELS`: the same
+            evaluation as the numpy kernel ``name``, written as ``kernel(out, scratch, *columns)``
+            with ``out=`` ufunc calls into the output columns and ``n_buffers`` scratch arrays
+            (:mod:`ppm_pin.symbolic.inplace`).
     """
 
     mass: Callable
@@ -229,6 +260,7 @@ class Kernels:
     fast_forward_derivatives: Callable
     fast_inverse_derivatives: Callable
     source: str
+    inplace: dict = dataclasses.field(default_factory=dict)
 
 
 def _prelude(params: Parameters) -> dict:
@@ -292,6 +324,62 @@ def _kernel_sources(kind: str, params: Parameters) -> tuple[str, str]:
     return src, fast_src
 
 
+INPLACE_KERNELS = (
+    "mass",
+    "bias",
+    "both",
+    "forward",
+    "forward_derivatives",
+    "inverse_derivatives",
+    "partials",
+)
+"""The numpy kernels that also exist in the ``out=`` form of :mod:`ppm_pin.symbolic.inplace`."""
+
+
+@disk_cached
+def _inplace_sources(kind: str, params: Parameters) -> tuple[str, dict]:
+    """Source of the ``out=`` kernels of ``kind`` at ``params`` and each one's scratch-buffer count."""
+    form = _symbolic_form(kind)
+    exprs = {e: substitute_parameters(form.exprs[e], params) for e in ENTRIES}
+    partials = {n: substitute_parameters(x, params) for n, x in _partial_form(kind).items()}
+    entry_stage = {ENTRY_SYMBOLS[e]: exprs[e] for e in ENTRIES}
+    full_stage = {**entry_stage, **{PARTIAL_SYMBOLS[n]: partials[n] for n in PARTIALS}}
+    algebra = _linear_algebra()
+    prelude = {
+        _forms.u_sym: d3 - d1,
+        _forms.c_sym: _forms.u_sym * sp.Float(1.0 / (2.0 * params.l), 17),
+        _forms.z_sym: 1 / (1 - _forms.c_sym**2),
+        _forms.v_sym: d3dot - d1dot,
+    }
+    args = (d1, d3, d1dot, d3dot)
+    fd_args, id_args = args + (F1, F3), args + (QDD1, QDD3)
+    # det M in the form variables when that is cheaper than from the entries (for the derived
+    # model M11 M22 - M12^2 collapses to a z + b: the z^2 terms cancel exactly)
+    det_stage = algebra["det_value"]
+    direct = sp.expand(det_stage[DET].xreplace(entry_stage))
+    if sp.count_ops(direct) < sp.count_ops(det_stage[DET]):
+        det_stage = {DET: direct}
+    plan = {
+        "mass": (args[:2], {e: exprs[e] for e in MASS_ENTRIES}, ()),
+        "bias": (args, {e: exprs[e] for e in _BIAS}, ()),
+        "both": (args, exprs, ()),
+        "forward": (fd_args, algebra["forward_divided"], (entry_stage, det_stage)),
+        "forward_derivatives": (
+            fd_args,
+            algebra["forward_derivatives"],
+            (full_stage, algebra["det"], algebra["solve"]),
+        ),
+        "inverse_derivatives": (id_args, algebra["inverse_derivatives"], (full_stage,)),
+        "partials": (args, partials, ()),
+    }
+    sources, buffers = [], {}
+    for name, (a, outputs, stages) in plan.items():
+        text, n = _inplace_kernel(f"{name}_into", a, prelude, outputs, stages)
+        sources.append(text)
+        buffers[name] = n
+    return "\n\n".join(sources), buffers
+
+
 @functools.lru_cache(maxsize=32)
 def _kernels(kind: str, params: Parameters) -> Kernels:
     src, fast_src = _kernel_sources(kind, params)
@@ -299,6 +387,9 @@ def _kernels(kind: str, params: Parameters) -> Kernels:
     ns_math: dict = {"math": math, "sqrt": math.sqrt, "acos": math.acos, "sin": math.sin, "cos": math.cos}
     exec(compile(src, f"<ppm_pin.symbolic {kind} numpy kernels>", "exec"), ns_np)
     exec(compile(fast_src, f"<ppm_pin.symbolic {kind} math kernels>", "exec"), ns_math)
+    into_src, buffers = _inplace_sources(kind, params)
+    ns_into: dict = {k: getattr(np, k) for k in _INPLACE_UFUNCS}
+    exec(compile(into_src, f"<ppm_pin.symbolic {kind} in-place kernels>", "exec"), ns_into)
     return Kernels(
         mass=ns_np["mass"],
         bias=ns_np["bias"],
@@ -310,7 +401,8 @@ def _kernels(kind: str, params: Parameters) -> Kernels:
         fast=ns_math["fast"],
         fast_forward_derivatives=ns_math["fast_forward_derivatives"],
         fast_inverse_derivatives=ns_math["fast_inverse_derivatives"],
-        source=src + "\n\n" + fast_src,
+        source=src + "\n\n" + fast_src + "\n\n" + into_src,
+        inplace={name: (ns_into[f"{name}_into"], buffers[name]) for name in INPLACE_KERNELS},
     )
 
 
@@ -358,6 +450,9 @@ class SymbolicModel(ClosedFormModel):
         self._hi = tuple(x + RANGE_TOLERANCE for x in self.params.actuator_upper)
         self._box = (*self._lo, *self._hi) if check_range else ()  # the single-state fast check
         self._fast = self._k.fast
+        k = self._k
+        # the out= form of each numpy kernel (the batched path evaluates through it)
+        self._into = {getattr(k, name): k.inplace[name] for name in k.inplace}
 
     # ClosedFormModel kernels
     def _mass_matrix_kernel(self, d1, d3):
@@ -420,12 +515,23 @@ class SymbolicModel(ClosedFormModel):
         """
         n = arrays[0].shape[0]
         out = np.empty((n, n_out))
+        into = self._into.get(kernel)
         with np.errstate(all="ignore"):  # a non-finite result is raised below, with the state
-            for start in range(0, n, _BLOCK):
-                b = slice(start, min(start + _BLOCK, n))
-                cols = [c for a in arrays for c in (a[b, 0], a[b, 1])]
-                for i, x in enumerate(kernel(*cols)):
-                    out[b, i] = x
+            if into is not None:
+                fn, n_buffers = into
+                size = min(n, _BLOCK)
+                scratch = [_empty(size) for _ in range(n_buffers)]
+                for start in range(0, n, _BLOCK):
+                    stop = min(start + _BLOCK, n)
+                    t = scratch if stop - start == size else [x[: stop - start] for x in scratch]
+                    cols = [c for a in arrays for c in (a[start:stop, 0], a[start:stop, 1])]
+                    fn([out[start:stop, i] for i in range(n_out)], t, *cols)
+            else:
+                for start in range(0, n, _BLOCK):
+                    b = slice(start, min(start + _BLOCK, n))
+                    cols = [c for a in arrays for c in (a[b, 0], a[b, 1])]
+                    for i, x in enumerate(kernel(*cols)):
+                        out[b, i] = x
             finite = math.isfinite(out.sum()) or np.isfinite(out).all()
         if not finite:
             self._not_finite(out, arrays, what, names)
