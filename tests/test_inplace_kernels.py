@@ -89,3 +89,21 @@ def test_the_emitter_on_every_operation_it_knows():
     want = np.array([sp.lambdify((a, b, c), e, "numpy")(va, vb, vc) * np.ones(100) for e in full])
     assert_allclose(out, want, rtol=0, atol=1e-14 * np.abs(want).max())  # cancellation near zero
     assert n <= 6  # buffers are recycled
+
+
+def test_single_state_shortcut_falls_back_on_other_shapes():
+    """Shapes that are not (2,) take the checked path and keep their own result shape or error."""
+    from ppm_pin.errors import PPMError
+
+    model = derived_model()
+    q, qd = np.array([0.08, 0.14]), np.array([0.1, -0.2])
+    M, C = model.dynamics(q, qd)
+    Mb, Cb = model.dynamics(q[None, :], qd[None, :])
+    assert Mb.shape == (1, 2, 2) and Cb.shape == (1, 2)
+    assert_allclose(Mb[0], M, rtol=1e-15) and assert_allclose(Cb[0], C, rtol=1e-15)
+    assert model.forward_dynamics(q[None], qd[None], np.ones((1, 2))).shape == (1, 2)
+    for bad in (q[:, None], np.array(0.1), np.array([0.08, np.nan]), np.array([0.5, 0.14])):
+        with pytest.raises(PPMError):
+            model.dynamics(bad, qd)
+    with pytest.raises(PPMError):
+        model.forward_dynamics(q, qd, np.array([np.inf, 0.0]))

@@ -548,32 +548,21 @@ class SymbolicModel(ClosedFormModel):
 
     def _state_pair(self, q, qd):
         """``(d1, d3, d1dot, d3dot)`` for the common single state: two float64 ``(2,)`` arrays inside
-        the actuator box with finite velocities; anything else goes to :meth:`_one_state`."""
-        if (
-            type(q) is _ndarray
-            and type(qd) is _ndarray
-            and q.shape == _ONE
-            and qd.shape == _ONE
-            and q.dtype is _F8
-            and qd.dtype is _F8
-            and self._box
-        ):
+        the actuator box with finite velocities; anything else goes to :meth:`_one_state`.
+
+        No shape test: ``tolist`` of a float64 array other than ``(2,)`` either does not unpack
+        into two values (ValueError) or gives lists, which the range comparison refuses
+        (TypeError); both fall back to the checked path.
+        """
+        if type(q) is _ndarray and type(qd) is _ndarray and q.dtype is _F8 and qd.dtype is _F8 and self._box:
+            lo1, lo3, hi1, hi3 = self._box
             try:
                 d1, d3 = q.tolist()
                 v1, v3 = qd.tolist()
+                if lo1 <= d1 <= hi1 and lo3 <= d3 <= hi3 and math.isfinite(v1 + v3):
+                    return d1, d3, v1, v3
             except (TypeError, ValueError):
                 return None
-            lo1, lo3, hi1, hi3 = self._box
-            if (
-                type(d1) is float
-                and type(d3) is float
-                and type(v1) is float
-                and type(v3) is float
-                and lo1 <= d1 <= hi1
-                and lo3 <= d3 <= hi3
-                and math.isfinite(v1 + v3)
-            ):
-                return d1, d3, v1, v3
         return self._one_state(q, qd)
 
     def _state_triple(self, q, qd, x):
@@ -582,33 +571,20 @@ class SymbolicModel(ClosedFormModel):
             type(q) is _ndarray
             and type(qd) is _ndarray
             and type(x) is _ndarray
-            and q.shape == _ONE
-            and qd.shape == _ONE
-            and x.shape == _ONE
             and q.dtype is _F8
             and qd.dtype is _F8
             and x.dtype is _F8
             and self._box
         ):
+            lo1, lo3, hi1, hi3 = self._box
             try:
                 d1, d3 = q.tolist()
                 v1, v3 = qd.tolist()
                 x1, x3 = x.tolist()
+                if lo1 <= d1 <= hi1 and lo3 <= d3 <= hi3 and math.isfinite(v1 + v3 + x1 + x3):
+                    return d1, d3, v1, v3, x1, x3
             except (TypeError, ValueError):
                 return None
-            lo1, lo3, hi1, hi3 = self._box
-            if (
-                type(d1) is float
-                and type(d3) is float
-                and type(v1) is float
-                and type(v3) is float
-                and type(x1) is float
-                and type(x3) is float
-                and lo1 <= d1 <= hi1
-                and lo3 <= d3 <= hi3
-                and math.isfinite(v1 + v3 + x1 + x3)
-            ):
-                return d1, d3, v1, v3, x1, x3
         return self._one_state(q, qd, x)
 
     def _one_state(self, *vectors):
