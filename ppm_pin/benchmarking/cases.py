@@ -104,7 +104,8 @@ def default_cases() -> list[Case]:
             target=Target(
                 20.0,
                 "< 20 ns per state",
-                "numpy passes over the temporaries; close to the limit, so load from other jobs decides",
+                "16 numpy ufunc passes per block of 8192 states (out= into scratch buffers, no "
+                "temporaries) and the input screen; close to the limit, so load from other jobs decides",
             ),
         ),
         Case(
@@ -112,6 +113,12 @@ def default_cases() -> list[Case]:
             "derived closed form, vectorised forward_dynamics()",
             "state",
             closed_form_cases.derived_forward_vectorised,
+            target=Target(
+                20.0,
+                "< 20 ns per state",
+                "28 numpy ufunc passes per block of 8192 states (out=, no temporaries; M, C and the 2x2 "
+                "solve fused), the input screen and the finiteness check",
+            ),
         ),
         *derivative_cases.derivative_cases(),
         Case("c_one_call", "generated C via ctypes, one call per state", "state", generated_c_cases.c_one),

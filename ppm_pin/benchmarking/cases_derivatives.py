@@ -149,7 +149,8 @@ def derivative_cases() -> list[Case]:
             target=Target(
                 60.0,
                 "< 60 ns per state (3x the 20 ns forward_dynamics target; see its ratio in this run)",
-                "numpy passes over ~45 temporaries per block (M, C, their 16 partials, the 2x2 algebra)",
+                "57 numpy ufunc passes per block of 8192 states (out=, no temporaries: M, C, their 16 "
+                "partials, the 2x2 algebra)",
             ),
         ),
         Case(

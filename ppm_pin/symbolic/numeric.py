@@ -550,11 +550,18 @@ class SymbolicModel(ClosedFormModel):
         """``(d1, d3, d1dot, d3dot)`` for the common single state: two float64 ``(2,)`` arrays inside
         the actuator box with finite velocities; anything else goes to :meth:`_one_state`.
 
-        No shape test: ``tolist`` of a float64 array other than ``(2,)`` either does not unpack
-        into two values (ValueError) or gives lists, which the range comparison refuses
-        (TypeError); both fall back to the checked path.
+        The shape test comes first: a batch must never reach ``tolist`` (it would unpack every
+        state into Python floats).
         """
-        if type(q) is _ndarray and type(qd) is _ndarray and q.dtype is _F8 and qd.dtype is _F8 and self._box:
+        if (
+            type(q) is _ndarray
+            and type(qd) is _ndarray
+            and q.shape == _ONE
+            and qd.shape == _ONE
+            and q.dtype is _F8
+            and qd.dtype is _F8
+            and self._box
+        ):
             lo1, lo3, hi1, hi3 = self._box
             try:
                 d1, d3 = q.tolist()
@@ -571,6 +578,9 @@ class SymbolicModel(ClosedFormModel):
             type(q) is _ndarray
             and type(qd) is _ndarray
             and type(x) is _ndarray
+            and q.shape == _ONE
+            and qd.shape == _ONE
+            and x.shape == _ONE
             and q.dtype is _F8
             and qd.dtype is _F8
             and x.dtype is _F8
