@@ -2,6 +2,9 @@
 
 - :mod:`.trajectory`: quintic rest-to-rest profiles (Section V).
 - :mod:`.gains`: PID gains from (zeta, wn) and the stability of eq. (19).
+- :mod:`.linearization`: the plant linearised about a state, and its zero-order hold.
+- :mod:`.loop_linearization`: the sampled eq. (18) loop linearised along a move (time-varying
+  error dynamics, spectral radius, predicted tracking error).
 - :mod:`.sensing`: the 0.2 um/count encoders.
 - :mod:`.controller`: the discrete eq. (18) controller (2 kHz, saturation, anti-windup).
 - :mod:`.plant`: forward dynamics with friction / disturbance; RK4.
