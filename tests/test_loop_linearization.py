@@ -162,3 +162,10 @@ def test_bad_inputs(params, truth, move):
         loop_study([override(truth, "t")], effects=("friction",))
     with pytest.raises(ParameterError, match="x0"):
         linearised_loop(ctl, truth, move, horizon=0.01).predict(np.full(10, np.nan))
+
+
+def test_sampled_feedforward_and_profile_velocity(params, truth, move):
+    """The controller's other switches: feed-forward sampled at t_k, the profile's velocity in C."""
+    ctl = _controller(params, 1.03, feedforward="sample", velocity_source="profile")
+    sim = _simulated(move, ctl, truth)
+    assert _rel(linearised_loop(ctl, truth, move, horizon=HORIZON).predict().error, sim) < PREDICT_REL
