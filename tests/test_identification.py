@@ -54,6 +54,7 @@ _NEUTRAL = {
     "ki_ratio": 0.1,
     "delay_ms": 0.0,
     "lag_ms": 0.0,
+    "derivative_cutoff_hz": 250.0,
     "mass_scale": 1.0,
     "coulomb_n": 0.0,
     "static_ratio": 1.0,
@@ -111,6 +112,31 @@ def test_search_is_reproducible(recovery, approvals):
     np.testing.assert_array_equal(again.evaluation.settling_ms, result.evaluation.settling_ms)
     other = search(target, space, SearchSettings(**{**vars(result.settings), "seed": 4}), approvals=approvals)
     assert not np.array_equal(other.unit, result.unit)
+
+
+def test_search_does_not_depend_on_the_worker_count(approvals):
+    """Encoder and laser noise drawn per batch from the seed: one process or two forked workers, with
+    several batches per stage, give the same candidates and numbers bit for bit."""
+    space = _space(
+        {"wn_hz": (12.0, 30.0), "derivative_cutoff_hz": (50.0, 1000.0)},
+        encoder_noise_um=0.1,
+        laser_noise_um=0.3,
+    )
+    space = space.replace(derivative_filter=("low-pass", "none"))
+    target = Target(settling_ms=(20.0, 15.0), accuracy_um=(1.82, 2.73), label="synthetic")
+    kw = dict(n_global=8, n_rounds=1, n_elite=1, n_children=4, seed=11, chunk=4)
+    one = search(target, space, SearchSettings(**kw, workers=1), approvals=approvals)
+    two = search(target, space, SearchSettings(**kw, workers=2), approvals=approvals)
+    np.testing.assert_array_equal(two.unit, one.unit)
+    for name in ("settling_ms", "accuracy_um", "peak_force_n"):
+        np.testing.assert_array_equal(getattr(two.evaluation, name), getattr(one.evaluation, name))
+    np.testing.assert_array_equal(two.evaluation.shape.first_entry_ms, one.evaluation.shape.first_entry_ms)
+    np.testing.assert_array_equal(two.loss, one.loss)
+    # the noise is real (another seed changes the numbers) and both filter options ran
+    first = one.evaluation.take(np.arange(4))
+    other = evaluate(first.values, first.choices, space=space, approvals=approvals, seed=12, chunk=4)
+    assert not np.array_equal(other.accuracy_um, first.accuracy_um)
+    assert set(one.evaluation.choices["derivative_filter"]) == {"low-pass", "none"}
 
 
 def test_tradeoff_is_reported_not_identifiable(approvals):

@@ -68,6 +68,8 @@ class BenchConfig:
         qd_max: Largest actuator speed of the states [m/s].
         force_max: Largest actuator force of the states [N].
         mujoco: Include the MuJoCo rows when ``mujoco`` is installed.
+        identification: Run the Table II identification rows when they are among the cases
+            (:func:`~ppm_pin.benchmarking.identification_cases.identification_cases`; minutes).
         judge_targets: Judge the speed targets (met / MISSED). Off for :meth:`tiny`: a few states
             and rounds, a 0.01 s simulation, time start-up and caches, not the rates the targets
             are about, so a quick run reports its targets as not judged.
@@ -84,6 +86,7 @@ class BenchConfig:
     qd_max: float = 0.5
     force_max: float = 10.0
     mujoco: bool = True
+    identification: bool = False
     judge_targets: bool = True
 
     @classmethod
@@ -130,6 +133,8 @@ class Prepared:
         evaluations: Dynamics evaluations in one round (the ratio's denominator).
         check: The check that passed (or failed) before timing.
         extra: Other measured numbers for the report (e.g. simulated time, errors).
+        warm_up: Run one untimed round first (caches, lazy imports); off for rows whose one
+            round takes minutes and has nothing to warm.
     """
 
     run: Callable[[], object]
@@ -137,6 +142,7 @@ class Prepared:
     evaluations: int
     check: Check
     extra: dict = dataclasses.field(default_factory=dict)
+    warm_up: bool = True
 
 
 @dataclasses.dataclass(frozen=True)

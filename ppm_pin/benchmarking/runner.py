@@ -187,7 +187,8 @@ def _time_all(config, cases, rows, prepared, say):
     times: dict[str, list[float]] = {k: [] for k in prepared}
     wanted = {c.key: (config.heavy_rounds if c.heavy else config.rounds) for c in cases if c.key in prepared}
     for prep in prepared.values():  # one untimed warm-up round each (caches, lazy imports)
-        prep.run()
+        if prep.warm_up:
+            prep.run()
     for r in range(max(wanted.values(), default=0)):
         say(f"timing round {r + 1}/{max(wanted.values())}")
         for case in cases:

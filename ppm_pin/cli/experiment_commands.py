@@ -712,6 +712,28 @@ def add_identify(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--replicates", type=integer(1), default=8, help="noise seeds per checked fit (default 8)")
     p.add_argument(
+        "--workers",
+        type=integer(1),
+        default=None,
+        help="processes for the closed-loop batches (default: one per CPU; the numbers do not depend on it)",
+    )
+    p.add_argument(
+        "--shape",
+        choices=("off", "on"),
+        default="off",
+        help="add the Figs. 13-14 shapes of Section V (out of the band at 70 ms, one entry at the settling "
+        "time) to the ranking loss (default off: the report says which fits have them either way)",
+    )
+    p.add_argument(
+        "--approach",
+        nargs=2,
+        metavar=("X", "Y"),
+        choices=("any", "short", "beyond"),
+        default=("any", "any"),
+        help="with --shape on: the side each axis enters the band from (short of the goal, beyond it "
+        "after an overshoot, any; default any any: Section V does not say)",
+    )
+    p.add_argument(
         "--n-states",
         type=integer(1),
         default=DEFAULT_N_STATES,
@@ -719,7 +741,9 @@ def add_identify(p: argparse.ArgumentParser) -> None:
     )
 
 
-def run_identification(settings, output, *, n_checks: int, n_replicates: int, n_states: int, quiet: bool):
+def run_identification(
+    settings, output, *, n_checks: int, n_replicates: int, n_states: int, quiet: bool, target=None
+):
     """Search, check the best fits on the Pinocchio plant, write the report into ``output``.
 
     Returns ``(result, checks, paths)``.
@@ -737,7 +761,13 @@ def run_identification(settings, output, *, n_checks: int, n_replicates: int, n_
         def progress(done: int, total: int) -> None:
             bar.update(done - bar.n)
 
-        result = search(settings=settings, params=params, approvals=approvals, progress=progress)
+        result = search(
+            *(() if target is None else (target,)),
+            settings=settings,
+            params=params,
+            approvals=approvals,
+            progress=progress,
+        )
     fits = result.fits("xy")
     pool = fits if len(fits) else np.arange(len(result.loss))
     why = plausibility(result.evaluation, pool)
@@ -764,11 +794,20 @@ def run_identify(args: argparse.Namespace) -> int:
         n_elite=args.elite,
         n_children=args.children,
         seed=args.seed,
+        workers=args.workers or 0,
     )
+    target = None
+    if args.shape == "on":
+        from ..control.identification import TABLE_II_TARGET, ShapeTarget
+
+        target = dataclasses.replace(TABLE_II_TARGET, shape=ShapeTarget(approach=tuple(args.approach)))
+    elif tuple(args.approach) != ("any", "any"):
+        raise UsageError("--approach needs --shape on")
     with folder.staging() as stage:
         result, checks, paths = run_identification(
             settings,
             stage,
+            target=target,
             n_checks=args.check,
             n_replicates=args.replicates,
             n_states=args.n_states,

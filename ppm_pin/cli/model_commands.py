@@ -491,6 +491,11 @@ def add_bench(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo rows")
     p.add_argument(
+        "--identification",
+        action="store_true",
+        help="also time the Table II identification: one batch and the default search (minutes)",
+    )
+    p.add_argument(
         "--closed-form-detail",
         action="store_true",
         help="also run the bare closed-form kernels (benchmarks/bench_closed_form.py) and report them",
@@ -564,11 +569,20 @@ def run_bench(args: argparse.Namespace) -> int:
     if model_file is not None:
         if args.closed_form_detail:
             raise UsageError("--closed-form-detail: applies to the paper's robot, not to --model FILE")
+        if args.identification:
+            raise UsageError("--identification: applies to the paper's robot, not to --model FILE")
         from ..benchmarking.cases_closed_chain import file_cases
 
         chain = _load_file(model_file, args)  # a file that does not load is bad input (exit 2)
         cases = file_cases(model_file, model=chain)
-    config = dataclasses.replace(base, mujoco=not args.no_mujoco, seed=args.seed, **changes)
+    elif args.identification:
+        from ..benchmarking.cases import default_cases
+        from ..benchmarking.identification_cases import identification_cases
+
+        cases = default_cases() + identification_cases()
+    config = dataclasses.replace(
+        base, mujoco=not args.no_mujoco, identification=args.identification, seed=args.seed, **changes
+    )
     result = run_benchmarks(config, cases=cases, progress=log.info)
     if args.closed_form_detail:
         from ..benchmarking.closed_form_detail import closed_form_detail

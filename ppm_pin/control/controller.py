@@ -144,6 +144,20 @@ def _pick(mask, a, b):
     return np.where(mask, a, b)
 
 
+def _per_run_cutoff(value: np.ndarray) -> np.ndarray:
+    """Per-run derivative cutoffs [rad/s], ``(n_runs,)``, each > 0; ``inf`` = no filter for that run."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ArgumentTypeError(f"derivative_cutoff must hold numbers [rad/s], got {value!r}") from exc
+    if arr.ndim != 1 or arr.size == 0 or np.any(np.isnan(arr)) or np.any(arr <= 0.0):
+        raise ParameterError(
+            "per-run derivative_cutoff must be a 1-D array of cutoffs > 0 rad/s (inf = no filter), "
+            f"got shape {arr.shape}, values {arr.tolist()[:8]}"
+        )
+    return arr
+
+
 def _as_runs(value, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 2:
@@ -177,7 +191,8 @@ class ComputedTorqueController:
         rate: Sampling frequency [Hz] (2 kHz in the paper).
         force_limit: Actuator force saturation [N] (> 0, or ``inf`` for none).
         derivative_cutoff: Cutoff [rad/s] of the error-derivative filter, or
-            ``None`` for the raw backward difference.
+            ``None`` for the raw backward difference; or a ``(n_runs,)`` numpy
+            array, one cutoff per run (``inf``: that run's raw difference).
         anti_windup: Use conditional integration when saturated (default True).
         feedforward: ``"period-mean"`` (default) or ``"sample"``: how the
             desired acceleration is taken from the profile (see :meth:`desired`).
@@ -199,7 +214,7 @@ class ComputedTorqueController:
         gains: PIDGains | RunGains | None = None,
         rate: float = PAPER_EXPERIMENT.control_rate,
         force_limit: float = DEFAULT_FORCE_LIMIT,
-        derivative_cutoff: float | None = DEFAULT_DERIVATIVE_CUTOFF,
+        derivative_cutoff: float | np.ndarray | None = DEFAULT_DERIVATIVE_CUTOFF,
         anti_windup: bool = True,
         feedforward: str = "period-mean",
         derivative_source: str = "error",
@@ -216,7 +231,9 @@ class ComputedTorqueController:
         force_limit = real_scalar(force_limit, "force_limit", "N")
         if not (force_limit > 0.0):
             raise ParameterError(f"force_limit must be > 0 N (or inf), got {force_limit!r}")
-        if derivative_cutoff is not None:
+        if isinstance(derivative_cutoff, np.ndarray):
+            derivative_cutoff = _per_run_cutoff(derivative_cutoff)
+        elif derivative_cutoff is not None:
             derivative_cutoff = real_scalar(derivative_cutoff, "derivative_cutoff", "rad/s")
             if not (math.isfinite(derivative_cutoff) and derivative_cutoff > 0.0):
                 raise ParameterError(
@@ -240,7 +257,14 @@ class ComputedTorqueController:
         self.force_limit = float(force_limit)
         self.derivative_cutoff = derivative_cutoff
         self.anti_windup = bool(anti_windup)
-        self._alpha = 1.0 if derivative_cutoff is None else 1.0 - math.exp(-derivative_cutoff * self.period)
+        # filter gain per sample: 1 = the raw backward difference; (n_runs, 1) for per-run cutoffs
+        self._alpha: float | np.ndarray
+        if derivative_cutoff is None:
+            self._alpha = 1.0
+        elif isinstance(derivative_cutoff, np.ndarray):
+            self._alpha = (1.0 - np.exp(-derivative_cutoff * self.period))[:, None]
+        else:
+            self._alpha = 1.0 - math.exp(-derivative_cutoff * self.period)
         # Integral, previous error and filtered error rate, (n_runs, 2); None until the first update.
         self._z: np.ndarray | None = None
         self._e_prev: np.ndarray | None = None
@@ -317,7 +341,10 @@ class ComputedTorqueController:
             # a position derivative starts at the profile's velocity (at rest: 0)
             w = np.array(_pick(from_error, np.zeros_like(e), qd_d), copy=True)
         raw_rate = (s - s_prev) / self.period
-        w = w + self._alpha * (raw_rate - w)
+        if isinstance(self._alpha, np.ndarray):  # per-run cutoffs; an infinite one is the raw difference
+            w = np.where(self._alpha == 1.0, raw_rate, w + self._alpha * (raw_rate - w))
+        else:
+            w = w + self._alpha * (raw_rate - w)
         self._w = w
         edot = _pick(from_error, w, qd_d - w)
         qd_hat = _pick(from_error, qd_d - w, w)

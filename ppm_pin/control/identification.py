@@ -53,6 +53,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -93,7 +94,13 @@ __all__ = [
     "search",
     "simulate_candidate",
     "check_fits",
+    "default_workers",
+    "latin_hypercube",
     "table_ii_numbers",
+    "APPROACH_SIDES",
+    "BandShape",
+    "FIG_13_14_SHAPE",
+    "ShapeTarget",
 ]
 
 LASER_RECORD_STRIDE = 2
@@ -164,7 +171,7 @@ class Dimension:
 CATEGORICAL: dict[str, tuple[str, ...]] = {
     "feedforward": ("period-mean", "sample"),
     "derivative_source": ("error", "measurement"),
-    "derivative_filter": ("250 Hz", "none"),
+    "derivative_filter": ("low-pass", "none"),
     "velocity_source": ("estimate", "profile"),
     "model": ("derived", "paper-convention"),
 }
@@ -173,7 +180,8 @@ CATEGORICAL: dict[str, tuple[str, ...]] = {
 ``feedforward``: desired acceleration of eq. (18) averaged over the hold or at
 the sample; ``derivative_source``: the derivative term from the error or the
 measured position; ``derivative_filter``: the backward difference through a
-250 Hz low-pass or raw; ``velocity_source``: the velocity in ``C`` from the
+first-order low-pass (its cutoff is the real dimension ``derivative_cutoff_hz``)
+or raw; ``velocity_source``: the velocity in ``C`` from the
 estimate or the profile; ``model``: the validated derived model or the
 printed eqs. (8)-(14) with only their row convention undone."""
 
@@ -266,6 +274,14 @@ _DEFAULT_DIMENSIONS = (
         step=0.05,
     ),
     Dimension("lag_ms", 0.0, 1.0, "ms", "first-order actuator (current loop) time constant"),
+    Dimension(
+        "derivative_cutoff_hz",
+        50.0,
+        1000.0,
+        "Hz",
+        "cutoff of the low-pass on the backward difference (with derivative_filter=low-pass)",
+        log=True,
+    ),
     Dimension("mass_scale", 0.8, 1.3, "-", "plant masses and inertias / the controller model's (Table I)"),
     Dimension("coulomb_n", 0.0, 3.0, "N", "Coulomb friction F_c per slider"),
     Dimension("static_ratio", 1.0, 2.0, "-", "breakaway / Coulomb friction F_s / F_c (Stribeck, 1 mm/s)"),
@@ -281,6 +297,129 @@ DEFAULT_SPACE = SearchSpace(_DEFAULT_DIMENSIONS, dict(CATEGORICAL))
 
 
 # ------------------------------------------------------------------ target
+APPROACH_SIDES = ("any", "short", "beyond")
+"""How G enters the band, per axis: ``short`` of the goal (it has not yet arrived: no overshoot),
+``beyond`` it (it overshot and comes back), or ``any`` (not constrained)."""
+
+_SIDE_CODE = {"short": -1, "beyond": 1}
+
+
+@dataclasses.dataclass(frozen=True)
+class BandShape:
+    """How the laser reading of G enters the +-10 um band after the 70 ms profile, per axis ``(n, 2)``.
+
+    Attributes:
+        first_entry_ms: Time after 70 ms of the first record inside the band [ms] (0: inside at
+            70 ms; inf: never inside). Equal to the settling time when the reading enters once and stays.
+        entries: Number of entries into the band after 70 ms (0 when inside from 70 ms on).
+        approach: Side of the goal of the last reading outside the band, along the axis' move:
+            -1 short of the goal (no overshoot), +1 beyond it (overshoot), 0 never outside.
+    """
+
+    first_entry_ms: np.ndarray
+    entries: np.ndarray
+    approach: np.ndarray
+
+    @staticmethod
+    def of(t: np.ndarray, error: np.ndarray, direction: np.ndarray) -> "BandShape":
+        """From records ``t`` (K,) [s] and errors ``(n, 2, K)`` [m] (reading minus goal reading),
+        ``direction`` ``(2,)`` the sign of the move along X and Y."""
+        band = PAPER_EXPERIMENT.accuracy_band
+        i0 = int(np.searchsorted(t, PAPER_EXPERIMENT.duration - 1e-12))
+        e = error[..., i0:]
+        inside = np.abs(e) <= band
+        tt = (t[i0:] - PAPER_EXPERIMENT.duration) * 1e3
+        any_in = inside.any(axis=-1)
+        first = np.where(any_in, tt[np.argmax(inside, axis=-1)], np.inf)
+        entries = np.sum(inside[..., 1:] & ~inside[..., :-1], axis=-1)
+        outside = ~inside
+        any_out = outside.any(axis=-1)
+        last_out = outside.shape[-1] - 1 - np.argmax(outside[..., ::-1], axis=-1)
+        e_last = np.take_along_axis(e, last_out[..., None], axis=-1)[..., 0]
+        side = np.sign(e_last) * np.asarray(direction)[None, :]
+        return BandShape(first, entries.astype(int), np.where(any_out, side, 0).astype(int))
+
+    def take(self, idx) -> "BandShape":
+        return BandShape(self.first_entry_ms[idx], self.entries[idx], self.approach[idx])
+
+    @staticmethod
+    def concatenate(parts: Sequence["BandShape"]) -> "BandShape":
+        return BandShape(
+            np.concatenate([p.first_entry_ms for p in parts]),
+            np.concatenate([p.entries for p in parts]),
+            np.concatenate([p.approach for p in parts]),
+        )
+
+    @staticmethod
+    def empty(n: int) -> "BandShape":
+        return BandShape(np.full((n, 2), np.inf), np.zeros((n, 2), dtype=int), np.zeros((n, 2), dtype=int))
+
+
+@dataclasses.dataclass(frozen=True)
+class ShapeTarget:
+    """The shapes of Figs. 13-14 as Section V describes them: an optional secondary objective.
+
+    Section V says only that each figure shows the laser reading of G "over an
+    interval covering the end of motion profile (dotted vertical line
+    corresponds to t = 70 ms) and the time when the position accuracy falls
+    within +-10 um (solid vertical line)". Read literally: the reading is
+    outside the band at 70 ms and *falls within* it once, at the settling
+    time (one solid line, no earlier visit to the band). The text does not
+    say from which side G enters (short of the goal or after overshooting
+    it): :attr:`approach` leaves it free unless set.
+
+    :meth:`loss` adds, per axis, ``(settling - first entry)^2`` [ms^2]
+    (zero for a single entry at the settling time; an axis inside the band
+    at 70 ms or leaving it again after a first entry pays the time between)
+    and, where :attr:`approach` names a side and the axis enters from the
+    other, ``side_penalty_ms^2``.
+
+    Attributes:
+        approach: Required side per axis ``(x, y)``, each one of :data:`APPROACH_SIDES`.
+        side_penalty_ms: Penalty of a wrong side, as a settling miss of this many ms.
+    """
+
+    approach: tuple[str, str] = ("any", "any")
+    side_penalty_ms: float = 10.0
+
+    def __post_init__(self) -> None:
+        sides = tuple(self.approach)
+        if len(sides) != 2 or any(a not in APPROACH_SIDES for a in sides):
+            raise ParameterError(f"approach must be two of {APPROACH_SIDES} (X, Y), got {self.approach!r}")
+        object.__setattr__(self, "approach", sides)
+        if not (math.isfinite(self.side_penalty_ms) and self.side_penalty_ms >= 0.0):
+            raise ParameterError(f"side_penalty_ms must be finite and >= 0, got {self.side_penalty_ms!r}")
+
+    def matches(self, settling_ms: np.ndarray, shape: BandShape) -> np.ndarray:
+        """``(n, 2)`` True where an axis has the described shape: outside at 70 ms, one entry into the band
+        at the settling time, from the required side."""
+        ok = np.isfinite(settling_ms) & (shape.entries == 1) & (shape.first_entry_ms > 0.0)
+        for i, side in enumerate(self.approach):
+            if side != "any":
+                ok[:, i] &= shape.approach[:, i] == _SIDE_CODE[side]
+        return ok
+
+    def loss(self, settling_ms: np.ndarray, shape: BandShape) -> np.ndarray:
+        """Secondary loss ``(n,)`` [ms^2] (see the class docstring); an unsettled axis adds nothing here
+        (the primary loss already charges it)."""
+        ts = np.where(np.isfinite(settling_ms), settling_ms, 0.0)
+        first = np.where(np.isfinite(shape.first_entry_ms), shape.first_entry_ms, ts)
+        out = np.sum((ts - np.minimum(first, ts)) ** 2, axis=-1)
+        for i, side in enumerate(self.approach):
+            if side != "any":
+                wrong = shape.approach[:, i] == -_SIDE_CODE[side]
+                out = out + np.where(wrong, self.side_penalty_ms**2, 0.0)
+        return out
+
+    def to_dict(self) -> dict:
+        return {"approach": list(self.approach), "side_penalty_ms": self.side_penalty_ms}
+
+
+FIG_13_14_SHAPE = ShapeTarget()
+"""Figs. 13-14 as the text describes them: out of the band at 70 ms, one entry at the settling time,
+either side."""
+
+
 @dataclasses.dataclass(frozen=True)
 class Target:
     """The four numbers to reproduce and their printed precision.
@@ -298,8 +437,11 @@ class Target:
     settling_precision_ms: float = 0.05
     accuracy_precision_um: float = 0.005
     label: str = "Table II"
+    shape: "ShapeTarget | None" = None
 
     def __post_init__(self) -> None:
+        if self.shape is not None and not isinstance(self.shape, ShapeTarget):
+            raise ParameterError(f"shape must be None or a ShapeTarget, got {self.shape!r}")
         values = (
             *self.settling_ms,
             *self.accuracy_um,
@@ -318,15 +460,26 @@ class Target:
         r_acc = (accuracy_um - np.asarray(self.accuracy_um)) / self.accuracy_precision_um
         return np.concatenate([r_ts, r_acc], axis=-1)
 
-    def loss(self, settling_ms: np.ndarray, accuracy_um: np.ndarray, step_um: float) -> np.ndarray:
-        """Ranking loss ``(n,)``: settling in ms and accuracy in sensor steps, squared and summed."""
+    def loss(
+        self, settling_ms: np.ndarray, accuracy_um: np.ndarray, step_um: float, shape=None
+    ) -> np.ndarray:
+        """Ranking loss ``(n,)``: settling in ms and accuracy in sensor steps, squared and summed.
+
+        With a :attr:`shape` target and the candidates' ``shape`` (:class:`BandShape`), its
+        :meth:`ShapeTarget.loss` is added.
+        """
         ts = np.where(np.isfinite(settling_ms), settling_ms, _UNSETTLED_MS)
         d_ts = ts - np.asarray(self.settling_ms)
         d_acc = (accuracy_um - np.asarray(self.accuracy_um)) / step_um
-        return np.sum(d_ts**2, axis=-1) + np.sum(d_acc**2, axis=-1)
+        out = np.sum(d_ts**2, axis=-1) + np.sum(d_acc**2, axis=-1)
+        if self.shape is not None and shape is not None:
+            out = out + self.shape.loss(settling_ms, shape)
+        return out
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        d["shape"] = None if self.shape is None else self.shape.to_dict()
+        return d
 
 
 _T2 = TABLE_II["Planar manipulator"]
@@ -361,6 +514,7 @@ class Evaluation:
         peak_force_n: ``(n,)`` largest ``|F|`` on the sliders [N].
         saturated: ``(n,)`` True where an actuator reached the force limit.
         failed: ``(n,)`` text of a failure ("" when the run completed).
+        shape: How each axis' laser reading enters the band (:class:`BandShape`).
     """
 
     values: Mapping[str, np.ndarray]
@@ -370,6 +524,7 @@ class Evaluation:
     peak_force_n: np.ndarray
     saturated: np.ndarray
     failed: np.ndarray
+    shape: BandShape
 
     def __len__(self) -> int:
         return self.settling_ms.shape[0]
@@ -389,6 +544,7 @@ class Evaluation:
             self.peak_force_n[idx],
             self.saturated[idx],
             self.failed[idx],
+            self.shape.take(idx),
         )
 
     @staticmethod
@@ -402,6 +558,7 @@ class Evaluation:
             np.concatenate([p.peak_force_n for p in parts]),
             np.concatenate([p.saturated for p in parts]),
             np.concatenate([p.failed for p in parts]),
+            BandShape.concatenate([p.shape for p in parts]),
         )
 
 
@@ -413,6 +570,7 @@ def _full_values(space: SearchSpace, values: Mapping[str, np.ndarray], n: int) -
         "ki_ratio": 0.1,
         "delay_ms": 0.0,
         "lag_ms": 0.0,
+        "derivative_cutoff_hz": DEFAULT_DERIVATIVE_CUTOFF / (2.0 * math.pi),
         "mass_scale": 1.0,
         "coulomb_n": 0.0,
         "static_ratio": 1.0,
@@ -461,10 +619,10 @@ def simulate_candidate(
     record: str = "state",
     record_stride: int = LASER_RECORD_STRIDE,
 ):
-    """Simulate runs sharing a controller model and derivative filter; returns the :class:`SimulationResult`.
+    """Simulate runs sharing a controller model; returns the :class:`SimulationResult`.
 
-    ``choices`` holds each categorical option, as one string or (``feedforward``,
-    ``derivative_source``, ``velocity_source``) one per run.
+    ``choices`` holds each categorical option, as one string or (every one but
+    ``model``) one per run.
 
     ``values`` holds every real dimension per run (``(n,)`` each, paper units).
     ``plant_model`` defaults to :class:`~ppm_pin.symbolic.perturbed.PerturbedPlantModel` (batched, masses
@@ -478,7 +636,9 @@ def simulate_candidate(
         kd=np.repeat((2.0 * values["zeta"] * wn)[:, None], 2, axis=1),
         ki=np.repeat((values["ki_ratio"] * 2.0 * values["zeta"] * wn**3)[:, None], 2, axis=1),
     )
-    cutoff = DEFAULT_DERIVATIVE_CUTOFF if choices["derivative_filter"] != "none" else None
+    # per-run cutoffs [rad/s]; an infinite one is the raw backward difference (derivative_filter=none)
+    unfiltered = np.broadcast_to(np.asarray(choices["derivative_filter"], dtype=object) == "none", (n,))
+    cutoff = np.where(unfiltered, math.inf, 2.0 * math.pi * values["derivative_cutoff_hz"])
     controller = ComputedTorqueController(
         approval,
         gains=gains,
@@ -522,6 +682,11 @@ def table_ii_numbers(
     result, values, params: Parameters, seed: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Settling [ms] ``(n, 2)``, accuracy [um] ``(n, 2)`` of the laser reading, peak force [N] ``(n,)``."""
+    return _outcomes(result, values, params, seed)[:3]
+
+
+def _outcomes(result, values, params: Parameters, seed: int):
+    """:func:`table_ii_numbers` and the :class:`BandShape` of the same laser readings."""
     n = result.q.shape[0]
     G = end_effector_path(result.q, params)
     G_d = end_effector_path(result.q_des, params)
@@ -529,14 +694,16 @@ def table_ii_numbers(
     ts = np.asarray(settling_time(result.t, err, result.trajectory.duration)).reshape(n, 2) * 1e3
     acc = np.asarray(end_point_accuracy(result.t, err)).reshape(n, 2) * 1e6
     peak = np.max(np.abs(result.force_applied), axis=(1, 2))
-    return ts, acc, peak
+    shape = BandShape.of(result.t, err, np.sign(G_d[-1] - G_d[0]))
+    return ts, acc, peak, shape
 
 
 class ControllerApprovals:
     """The controller models of :data:`CATEGORICAL` ``model``, built, validated and cleared once each.
 
     ``approvals(key)`` returns the :class:`~ppm_pin.validation.gate.ModelApproval` of
-    :func:`~ppm_pin.control.study.controller_models` (the printed model through an override).
+    :func:`~ppm_pin.control.study.controller_models` (the printed model through an override);
+    ``known`` holds approvals already made (``key -> ModelApproval``), used as they are.
     """
 
     def __init__(
@@ -544,9 +711,10 @@ class ControllerApprovals:
         params: Parameters,
         progress: Callable[[str], None] | None = None,
         n_states: int | None = None,
+        known: Mapping[str, object] | None = None,
     ) -> None:
         self.params = params
-        self._cache: dict[str, object] = {}
+        self._cache: dict[str, object] = dict(known or {})
         self._progress = progress
         self._n_states = n_states
 
@@ -560,6 +728,48 @@ class ControllerApprovals:
         return self._cache[key]
 
 
+def _simulate_rows(rows: np.ndarray, model_key: str, chunk_seed: int, job: dict) -> dict:
+    """Simulate one batch of candidates ``rows`` (one controller model); a batch that stops early is
+    split in halves until the failing runs are alone (their halves' seeds: ``chunk_seed`` + offset)."""
+    sub = {k: v[rows] for k, v in job["values"].items()}
+    per_run = {k: (job["choices"][k][rows] if k != "model" else model_key) for k in CATEGORICAL}
+    result = simulate_candidate(
+        job["approvals"](model_key),
+        per_run,
+        sub,
+        params=job["params"],
+        trajectory=job["trajectory"],
+        horizon=job["horizon"],
+        seed=chunk_seed,
+    )
+    if not result.completed:
+        if len(rows) == 1:
+            return {"rows": rows, "failed": result.failure}
+        half = len(rows) // 2
+        a = _simulate_rows(rows[:half], model_key, chunk_seed, job)
+        b = _simulate_rows(rows[half:], model_key, chunk_seed + half, job)
+        return {"parts": [a, b]}
+    ts, acc, peak, shape = _outcomes(result, sub, job["params"], chunk_seed + 1)
+    return {"rows": rows, "ts": ts, "acc": acc, "peak": peak, "shape": shape}
+
+
+_POOL_JOB: dict | None = None
+"""The job a forked worker of :func:`evaluate` inherits (models, parameters, candidates)."""
+
+
+def _pool_task(task: tuple[np.ndarray, str, int]) -> dict:
+    assert _POOL_JOB is not None
+    return _simulate_rows(*task, _POOL_JOB)
+
+
+def default_workers() -> int:
+    """Worker processes of :func:`evaluate` by default: the CPUs this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def evaluate(
     values: Mapping[str, np.ndarray],
     choices: Mapping[str, np.ndarray],
@@ -568,58 +778,100 @@ def evaluate(
     params: Parameters | None = None,
     approvals=None,
     seed: int = 0,
-    chunk: int = 1000,
+    chunk: int = 2000,
     horizon: float = 0.2,
     progress: Callable[[int], None] | None = None,
+    workers: int = 1,
 ) -> Evaluation:
-    """Simulate candidates, batched per categorical combination, ``chunk`` runs at a time.
+    """Simulate candidates, batched per controller model, ``chunk`` runs at a time.
+
+    Every other choice (feed-forward, derivative source and filter cutoff, velocity in ``C``) and
+    every real dimension varies per run inside a batch. The batches are independent: with
+    ``workers > 1`` they run in that many forked processes. Batch boundaries and seeds do not
+    depend on ``workers``, so the numbers do not either.
 
     Args:
         values: ``name -> (n,)`` real values [paper units] (missing dimensions take neutral values:
-            no delay, lag, friction, noise or mismatch; 50 Hz, zeta 1, Ki/(Kd Kp) 0.1; ideal laser bandwidth).
+            no delay, lag, friction, noise or mismatch; 50 Hz, zeta 1, Ki/(Kd Kp) 0.1, a 250 Hz
+            derivative filter; ideal laser bandwidth).
         choices: ``name -> (n,)`` categorical options (missing: the toolkit's default).
-        seed: Seeds the encoder and laser noise (each chunk from ``seed`` and its position).
+        seed: Seeds the encoder and laser noise (each batch from ``seed`` and its position).
+        chunk: Largest batch [runs]. A batch's fixed cost (the Python work of its 16 000 RK4
+            stages) is several seconds, so few large batches are cheaper than many small ones.
         progress: Called with the number of runs just finished.
+        workers: Processes (1: this one; forking needs a platform with ``fork``).
     """
+    global _POOL_JOB
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ParameterError(f"workers must be an integer >= 1, got {workers!r}")
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ParameterError(f"chunk must be an integer >= 1, got {chunk!r}")
     p = Parameters.paper() if params is None else params
     n = len(next(iter(values.values())))
     vals = _full_values(space, values, n)
     ch = {k: np.asarray(choices.get(k, np.full(n, CATEGORICAL[k][0])), dtype=object) for k in CATEGORICAL}
     approvals = ControllerApprovals(p) if approvals is None else approvals
-    trajectory = paper_move(p)
+    job = {
+        "values": vals,
+        "choices": ch,
+        "approvals": approvals,
+        "params": p,
+        "trajectory": paper_move(p),
+        "horizon": horizon,
+    }
+    # batches split by the controller model; every other choice varies per run inside a batch
+    tasks = []
+    for g, key in enumerate(sorted(set(ch["model"].tolist()))):
+        rows_all = np.flatnonzero(ch["model"] == key)
+        approvals(key)  # built (and validated) here, once, before any worker forks
+        for start in range(0, len(rows_all), chunk):
+            tasks.append((rows_all[start : start + chunk], key, seed + 7919 * g + start))
     ts = np.full((n, 2), np.inf)
     acc = np.full((n, 2), np.inf)
     peak = np.full(n, np.nan)
     failed = np.full(n, "", dtype=object)
-    # batches split by the choices that change the model or the filter; the others vary per run
-    batch_keys = ("model", "derivative_filter")
-    keys = np.array(["|".join(str(ch[k][i]) for k in batch_keys) for i in range(n)], dtype=object)
-    for g, key in enumerate(sorted(set(keys))):
-        rows_all = np.flatnonzero(keys == key)
-        combo = dict(zip(batch_keys, key.split("|")))
-        for start in range(0, len(rows_all), chunk):
-            rows = rows_all[start : start + chunk]
-            sub = {k: v[rows] for k, v in vals.items()}
-            chunk_seed = seed + 7919 * g + start
-            per_run = {k: (ch[k][rows] if k not in batch_keys else combo[k]) for k in CATEGORICAL}
-            result = simulate_candidate(
-                approvals(combo["model"]),
-                per_run,
-                sub,
-                params=p,
-                trajectory=trajectory,
-                horizon=horizon,
-                seed=chunk_seed,
-            )
-            if not result.completed:
-                failed[rows] = result.failure
-            else:
-                t_s, a_u, pk = table_ii_numbers(result, sub, p, chunk_seed + 1)
-                ts[rows], acc[rows], peak[rows] = t_s, a_u, pk
+    shape = BandShape.empty(n)
+
+    def store(out: dict) -> None:
+        for part in out.get("parts", ()):
+            store(part)
+        if "parts" in out:
+            return
+        rows = out["rows"]
+        if "failed" in out:
+            failed[rows] = out["failed"]
+            return
+        ts[rows], acc[rows], peak[rows] = out["ts"], out["acc"], out["peak"]
+        shape.first_entry_ms[rows] = out["shape"].first_entry_ms
+        shape.entries[rows] = out["shape"].entries
+        shape.approach[rows] = out["shape"].approach
+
+    def size(out: dict) -> int:
+        return sum(size(q) for q in out["parts"]) if "parts" in out else len(out["rows"])
+
+    n_proc = min(int(workers), len(tasks))
+    if n_proc <= 1:
+        for task in tasks:
+            out = _simulate_rows(*task, job)
+            store(out)
             if progress is not None:
-                progress(len(rows))
+                progress(size(out))
+    else:
+        import multiprocessing
+
+        _POOL_JOB = job
+        try:
+            with multiprocessing.get_context("fork").Pool(n_proc) as pool:
+                # largest batches first, so the last ones to finish are short
+                order = sorted(range(len(tasks)), key=lambda i: -len(tasks[i][0]))
+                for out in pool.imap_unordered(_pool_task, [tasks[i] for i in order]):
+                    store(out)
+                    if progress is not None:
+                        progress(size(out))
+        finally:
+            _POOL_JOB = None
     saturated = peak >= DEFAULT_FORCE_LIMIT * (1.0 - 1e-9)
-    return Evaluation(vals, ch, ts, acc, peak, saturated, failed)
+    return Evaluation(vals, ch, ts, acc, peak, saturated, failed, shape)
 
 
 # --------------------------------------------------------------- search
@@ -634,7 +886,9 @@ class SearchSettings:
         n_children: New candidates per elite per round.
         step: Initial refinement step in the unit cube (halved each round).
         seed: Seed of every draw.
-        chunk: Runs per batched simulation.
+        chunk: Largest batch of runs simulated together (see :func:`evaluate`).
+        workers: Processes the batches run in (0: :func:`default_workers`). The numbers do not
+            depend on it: batch boundaries and seeds come from ``seed`` and ``chunk`` only.
     """
 
     n_global: int = 3200
@@ -643,13 +897,20 @@ class SearchSettings:
     n_children: int = 40
     step: float = 0.08
     seed: int = 0
-    chunk: int = 1000
+    chunk: int = 2000
+    workers: int = 0
 
     def __post_init__(self) -> None:
         for name in ("n_global", "n_elite", "n_children", "chunk"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ParameterError(f"{name} must be an integer >= 1, got {v!r}")
+        if (
+            isinstance(self.workers, bool)
+            or not isinstance(self.workers, (int, np.integer))
+            or self.workers < 0
+        ):
+            raise ParameterError(f"workers must be an integer >= 0 (0 = one per CPU), got {self.workers!r}")
         if (
             isinstance(self.n_rounds, bool)
             or not isinstance(self.n_rounds, (int, np.integer))
@@ -707,7 +968,7 @@ class SearchResult:
         return idx[np.argsort(self.loss[idx], kind="stable")[:k]]
 
 
-def _lhs(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
+def latin_hypercube(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
     """Latin hypercube: ``(n, d)`` in [0, 1), one point per stratum in each dimension."""
     u = (rng.random((n, d)) + np.arange(n)[:, None]) / n
     for j in range(d):
@@ -796,10 +1057,11 @@ def search(
             approvals=approvals,
             seed=stage_seed,
             chunk=settings.chunk,
+            workers=settings.workers or default_workers(),
             progress=tick,
         )
 
-    unit = _lhs(settings.n_global, len(free), rng)
+    unit = latin_hypercube(settings.n_global, len(free), rng)
     combo_idx = rng.permutation(np.arange(settings.n_global) % len(combos))
     parts = [run(unit, combo_idx, settings.seed)]
     units, cidx, stages = [unit], [combo_idx], [np.zeros(settings.n_global, dtype=int)]
@@ -808,7 +1070,7 @@ def search(
 
     def current():
         ev = Evaluation.concatenate(parts)
-        loss = target.loss(ev.settling_ms, ev.accuracy_um, step_um)
+        loss = target.loss(ev.settling_ms, ev.accuracy_um, step_um, ev.shape)
         loss = np.where(ev.failed == "", loss, np.inf)
         return ev, loss
 

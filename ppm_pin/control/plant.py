@@ -170,39 +170,54 @@ class StribeckFriction:
 
         ``r`` is every other generalised force on the sliders minus the bias of
         eq. (3), so that ``qdd = M^{-1} (r + F_f)``.
+
+        The holding forces are computed on the runs with a slow slider only
+        (the others slide: one pass of the sliding law), element by element
+        the same arithmetic as over the whole batch.
         """
-        n = qd.shape[0]
-        fs = np.broadcast_to(self.static, (n, 2))
+        f = self.sliding_force(qd)
         slow = np.abs(qd) <= self.stick_velocity
-        f = np.where(slow, 0.0, self.sliding_force(qd))
-        if not np.any(slow):
+        rows = np.flatnonzero(slow[:, 0] | slow[:, 1])
+        if rows.size == 0:
             return f
-        a = -qd / self.stick_time  # wanted acceleration of a held slider
-        m11, m12, m21, m22 = M[:, 0, 0], M[:, 0, 1], M[:, 1, 0], M[:, 1, 1]
+        every = rows.size == qd.shape[0]
+        sub = (lambda x: x) if every else (lambda x: x[rows])
+        slow_s, M_s, r_s = sub(slow), sub(M), sub(r)
+        fs = self.static if self.static.shape == qd.shape else np.broadcast_to(self.static, qd.shape)
+        fs = fs if every else fs[rows]
+        f_s = np.where(slow_s, 0.0, sub(f))
+        a = -sub(qd) / self.stick_time  # wanted acceleration of a held slider
+        m11, m12, m21, m22 = M_s[:, 0, 0], M_s[:, 0, 1], M_s[:, 1, 0], M_s[:, 1, 1]
         det = m11 * m22 - m12 * m21
 
         def hold_one(i: int, f_other: np.ndarray) -> np.ndarray:
             # qdd_i = (M_jj r_i - M_ij r_j) / det = a_i, with r_j = r_j + f_j known
             j = 1 - i
             mjj, mij = (m22, m12) if i == 0 else (m11, m21)
-            ri = (a[:, i] * det + mij * (r[:, j] + f_other)) / mjj
-            return np.clip(ri - r[:, i], -fs[:, i], fs[:, i])
+            ri = (a[:, i] * det + mij * (r_s[:, j] + f_other)) / mjj
+            return np.minimum(np.maximum(ri - r_s[:, i], -fs[:, i]), fs[:, i])  # = np.clip, cheaper
 
-        both = slow[:, 0] & slow[:, 1]
-        if np.any(both):
-            hold = np.einsum("nij,nj->ni", M, a) - r
-            clipped = np.clip(hold, -fs, fs)
+        both = slow_s[:, 0] & slow_s[:, 1]
+        if both.any():
+            hold = np.empty_like(a)
+            hold[:, 0] = m11 * a[:, 0] + m12 * a[:, 1]
+            hold[:, 1] = m21 * a[:, 0] + m22 * a[:, 1]
+            hold -= r_s
+            clipped = np.minimum(np.maximum(hold, -fs), fs)
             # where only one saturates, re-hold the other against the clipped (breakaway) force
             over = np.abs(hold) > fs
             for i in range(2):
                 redo = both & over[:, 1 - i] & ~over[:, i]
-                if np.any(redo):
+                if redo.any():
                     clipped[:, i] = np.where(redo, hold_one(i, clipped[:, 1 - i]), clipped[:, i])
-            f = np.where(both[:, None], clipped, f)
+            f_s = np.where(both[:, None], clipped, f_s)
         for i in range(2):
-            only = slow[:, i] & ~both
-            if np.any(only):
-                f[:, i] = np.where(only, hold_one(i, f[:, 1 - i]), f[:, i])
+            only = slow_s[:, i] & ~both
+            if only.any():
+                f_s[:, i] = np.where(only, hold_one(i, f_s[:, 1 - i]), f_s[:, i])
+        if every:
+            return f_s
+        f[rows] = f_s
         return f
 
 

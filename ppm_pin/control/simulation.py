@@ -342,6 +342,7 @@ def simulate(
     if (
         isinstance(getattr(controller, "gains", None), PIDGains)
         and hasattr(controller, "derivative_cutoff")
+        and np.ndim(controller.derivative_cutoff) == 0  # per-run cutoffs: no single loop to check
         and not continuous
         and not per_run
     ):

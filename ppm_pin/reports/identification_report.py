@@ -20,6 +20,7 @@ import numpy as np
 from .._json import json_safe
 from ..control.identification import (
     CATEGORICAL,
+    FIG_13_14_SHAPE,
     FitCheck,
     Identifiability,
     SearchResult,
@@ -32,6 +33,7 @@ from ..experiment import PAPER_EXPERIMENT
 
 __all__ = [
     "fit_quality_figure",
+    "shape_matches",
     "identification_markdown",
     "reproduce_section",
     "settling_figure",
@@ -113,15 +115,96 @@ def settling_figure(check: FitCheck):
     return fig
 
 
+def _shape_target(result: SearchResult):
+    """The shape the report checks: the search's own, else Section V's reading (either side)."""
+    return result.target.shape or FIG_13_14_SHAPE
+
+
+def shape_matches(result: SearchResult) -> np.ndarray:
+    """``(n, 2)`` True where an axis' laser reading has the Figs. 13-14 shape of the report."""
+    ev = result.evaluation
+    return _shape_target(result).matches(ev.settling_ms, ev.shape) & (ev.failed == "")[:, None]
+
+
+def _axis_shape(ev, i: int, k: int) -> str:
+    sh = ev.shape
+    if not math.isfinite(ev.settling_ms[i, k]):
+        return "not settled"
+    if sh.first_entry_ms[i, k] == 0.0 and sh.entries[i, k] == 0:
+        return "inside at 70 ms"
+    side = {-1: "short", 1: "beyond", 0: "-"}[int(sh.approach[i, k])]
+    return f"{int(sh.entries[i, k])} entr{'y' if sh.entries[i, k] == 1 else 'ies'}, {side}"
+
+
 def _row(result: SearchResult, i: int, why: list[str]) -> str:
     ev = result.evaluation
     vals = ", ".join(f"{d.name}={ev.values[d.name][i]:.3g}" for d in result.space.free)
     cats = ", ".join(f"{k}={ev.choices[k][i]}" for k in CATEGORICAL)
     ts, acc = ev.settling_ms[i], ev.accuracy_um[i]
+    match = shape_matches(result)[i]
+    shape = f"{'yes' if match.all() else 'no'} ({_axis_shape(ev, i, 0)} / {_axis_shape(ev, i, 1)})"
     return (
         f"| {i} | {_num(ts[0], 1)} / {_num(ts[1], 1)} | {acc[0]:.2f} / {acc[1]:.2f} | {result.fit_error[i]:.3g} | "
-        f"{'yes' if not why else 'NO: ' + '; '.join(w.split(':')[0] for w in why)} | {vals} | {cats} |"
+        f"{'yes' if not why else 'NO: ' + '; '.join(w.split(':')[0] for w in why)} | {shape} | {vals} | {cats} |"
     )
+
+
+def _shape_lines(result: SearchResult, groups: dict, facts: dict) -> list[str]:
+    """The Figs. 13-14 section: which fits (and best candidates) also have the shapes Section V describes."""
+    shape = _shape_target(result)
+    match = shape_matches(result)
+    ev = result.evaluation
+    used = result.target.shape is not None
+    lines = [
+        "## Figs. 13-14 shapes",
+        "",
+        "Section V describes each figure as the laser reading of G over an interval covering the end of the "
+        "profile (dotted line, t = 70 ms) and the time the position accuracy falls within +-10 um (solid line). "
+        "Read literally: outside the band at 70 ms, one entry into it, at the settling time. The text does "
+        "not say from which side G enters (short of the goal, or beyond it after an overshoot), nor give the "
+        "figures' amplitudes; the figures themselves are not in the text this toolkit works from.",
+        "",
+        f"Shape required here: one entry after being outside at 70 ms, approach X / Y: "
+        f"{shape.approach[0]} / {shape.approach[1]}. "
+        + (
+            "It was part of the ranking loss of this search (secondary objective, `--shape on`)."
+            if used
+            else "It was not part of the ranking loss (default `--shape off`); it is only checked here."
+        ),
+        "",
+        "| candidates | number | X has the shape | Y has the shape | both |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    facts["shape"] = {"used_in_ranking": used, "target": shape.to_dict(), "counts": {}}
+    rows_sets = dict(groups)
+    rows_sets["best 10"] = result.best(10)
+    for name, rows in rows_sets.items():
+        rows = np.asarray(rows, dtype=int)
+        c = [
+            len(rows),
+            int(np.sum(match[rows, 0])),
+            int(np.sum(match[rows, 1])),
+            int(np.sum(match[rows].all(1))),
+        ]
+        facts["shape"]["counts"][name] = dict(zip(("n", "x", "y", "both"), c))
+        lines.append(f"| {name} | " + " | ".join(str(v) for v in c) + " |")
+    done = (ev.failed == "") & np.all(np.isfinite(ev.settling_ms), axis=1)
+    if np.any(done):
+        sides = {
+            f"{'XY'[k]} {name}": int(
+                np.sum(done & (ev.shape.approach[:, k] == code) & (ev.shape.entries[:, k] >= 1))
+            )
+            for k in range(2)
+            for name, code in (("short", -1), ("beyond", 1))
+        }
+        facts["shape"]["approach_among_settled"] = sides
+        lines += [
+            "",
+            f"Among the {int(np.sum(done))} candidates that settle on both axes, the side of the last entry: "
+            + ", ".join(f"{k} {v}" for k, v in sides.items())
+            + ".",
+        ]
+    return lines + [""]
 
 
 def _ident_lines(title: str, ident: Identifiability) -> list[str]:
@@ -235,8 +318,9 @@ def identification_markdown(
 
     md += ["## Best candidates", ""]
     header = (
-        "| # | settling X / Y (ms) | accuracy X / Y (um) | fit error | plausible | real values | choices |\n"
-        "| --- | --- | --- | --- | --- | --- | --- |"
+        "| # | settling X / Y (ms) | accuracy X / Y (um) | fit error | plausible | Figs. 13-14 shape (X / Y) "
+        "| real values | choices |\n"
+        "| --- | --- | --- | --- | --- | --- | --- | --- |"
     )
     md.append(
         f"Paper: {target.settling_ms[0]} / {target.settling_ms[1]} ms, {target.accuracy_um[0]} / "
@@ -254,6 +338,8 @@ def identification_markdown(
     for i in best_plausible:
         md.append(_row(result, int(i), why_all[i]))
     md.append("")
+
+    md += _shape_lines(result, groups, facts)
 
     md += ["## Identifiability", ""]
     ident_sets = {"all four numbers": fits, "X numbers only": fits_x, "Y numbers only": fits_y}
@@ -403,6 +489,9 @@ def write_identification_report(
             "accuracy_um": ev.accuracy_um,
             "fit_error": result.fit_error,
             "stage": result.stage,
+            "first_entry_ms": ev.shape.first_entry_ms,
+            "band_entries": ev.shape.entries,
+            "approach": ev.shape.approach,
         }
     json_path.write_text(json.dumps(json_safe(data), allow_nan=False))
     paths["markdown"], paths["json"] = md_path, json_path
