@@ -174,3 +174,66 @@ def test_per_run_switches_equal_single_option_runs(model, approval):
         np.testing.assert_allclose(batch.q[i], one.q[0], rtol=0, atol=1e-15)
     with pytest.raises(ParameterError, match="feedforward"):
         ComputedTorqueController(approval, feedforward=np.array(["sample", "late"], dtype=object))
+
+
+def test_per_run_derivative_cutoffs_equal_single_cutoff_runs(model, approval):
+    """One batch with a cutoff per run (inf = raw difference) equals runs with that scalar cutoff."""
+    tr = paper_move()
+    cutoffs = np.array([2 * np.pi * 60.0, np.inf, 2 * np.pi * 900.0])
+    kw = dict(horizon=0.03, encoder=Encoder(noise_std=0.0))
+    batch = simulate(
+        tr,
+        ComputedTorqueController(approval, derivative_cutoff=cutoffs, derivative_source="measurement"),
+        Plant(model),
+        n_runs=3,
+        **kw,
+    )
+    for i, wc in enumerate(cutoffs):
+        one = simulate(
+            tr,
+            ComputedTorqueController(
+                approval,
+                derivative_cutoff=None if np.isinf(wc) else float(wc),
+                derivative_source="measurement",
+            ),
+            Plant(model),
+            **kw,
+        )
+        np.testing.assert_allclose(batch.q[i], one.q[0], rtol=0, atol=1e-15)
+    assert np.max(np.abs(batch.q[0] - batch.q[1])) > 1e-7  # the cutoff matters
+    with pytest.raises(ParameterError, match="derivative_cutoff"):
+        ComputedTorqueController(approval, derivative_cutoff=np.array([100.0, -1.0]))
+
+
+def test_band_shape_counts_entries_and_sides():
+    """Hand-made laser errors: first entry, number of entries and the side of the last exit."""
+    from ppm_pin.control.identification import BandShape, ShapeTarget
+
+    t = np.arange(0.0, 0.2, 1e-4)
+    after = t - 0.07
+    e = np.zeros((3, 2, t.size))
+    e[0, 0] = np.where(after < 0.02, -30e-6, -2e-6)  # short of the goal, one entry at 20 ms
+    e[0, 1] = np.where(after < 0.01, 20e-6, 0.0)  # beyond the goal (overshoot), one entry at 10 ms
+    e[1, 0] = np.where((after > 0.005) & (after < 0.015), 15e-6, 0.0)  # inside at 70 ms, leaves, re-enters
+    e[1, 1] = 0.0  # inside throughout
+    e[2, 0] = np.where(
+        after < 0.01, -20e-6, np.where((after > 0.015) & (after < 0.02), 12e-6, 0.0)
+    )  # 2 entries
+    e[2, 1] = 50e-6  # never settles
+    sh = BandShape.of(t, e, np.array([1.0, 1.0]))
+    np.testing.assert_allclose(sh.first_entry_ms[0], [20.0, 10.0], atol=0.11)
+    np.testing.assert_array_equal(sh.entries, [[1, 1], [1, 0], [2, 0]])
+    np.testing.assert_array_equal(sh.approach, [[-1, 1], [1, 0], [1, 1]])
+    assert sh.first_entry_ms[1, 0] == 0.0 and np.isinf(sh.first_entry_ms[2, 1])
+    settling = np.array([[20.0, 10.0], [15.0, 0.0], [20.0, np.inf]])
+    np.testing.assert_array_equal(
+        ShapeTarget().matches(settling, sh), [[True, True], [False, False], [False, False]]
+    )
+    only_short = ShapeTarget(approach=("short", "short"))
+    np.testing.assert_array_equal(only_short.matches(settling, sh)[0], [True, False])
+    # Y entered from the wrong side; X's first entry is its settling time (to one 0.1 ms record)
+    assert only_short.loss(settling, sh)[0] == pytest.approx(only_short.side_penalty_ms**2, abs=0.1)
+    # X inside at 70 ms, then out and back at 15 ms: the whole 15 ms is owed
+    assert ShapeTarget().loss(settling, sh)[1] == pytest.approx(15.0**2, abs=0.1)
+    with pytest.raises(ParameterError, match="approach"):
+        ShapeTarget(approach=("short", "over"))

@@ -109,11 +109,7 @@ def identification_batch(ctx: BenchContext) -> Prepared:
             values, choices, space=space, params=ctx.params, approvals=approvals, chunk=n, workers=1
         )
 
-    extra = {
-        "runs_per_batch": n,
-        "default_search_runs": d.n_runs,
-        "note": "default search on one process ~ batches x (batch time) scaled by runs; see docs/identification.md",
-    }
+    extra = {"runs_per_batch": n, "default_search_runs": d.n_runs}
     return Prepared(run, n, n * _STAGES_PER_RUN, check, extra)
 
 

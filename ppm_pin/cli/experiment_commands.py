@@ -14,6 +14,7 @@ import dataclasses
 import json
 import math
 import re
+import time
 import warnings
 
 from .arguments import UsageError, integer, model_name, real
@@ -750,12 +751,16 @@ def run_identification(
     """
     import numpy as np
 
-    from ..control.identification import ControllerApprovals, check_fits, plausibility, search
+    from ..control.identification import DEFAULT_SPACE, ControllerApprovals, check_fits, plausibility, search
     from ..parameters import Parameters
     from ..reports.identification_report import write_identification_report
 
     params = Parameters.paper()
     approvals = ControllerApprovals(params, progress=log.info, n_states=n_states)
+    t0 = time.perf_counter()
+    for key in DEFAULT_SPACE.categorical["model"]:  # validated before the search's clock starts
+        approvals(key)
+    log.info("controller models validated in %.0f s", time.perf_counter() - t0)
     with progress_bar("closed-loop runs", settings.n_runs, "run", quiet) as bar:
 
         def progress(done: int, total: int) -> None:
