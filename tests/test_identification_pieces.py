@@ -220,6 +220,8 @@ def test_band_shape_counts_entries_and_sides():
         after < 0.01, -20e-6, np.where((after > 0.015) & (after < 0.02), 12e-6, 0.0)
     )  # 2 entries
     e[2, 1] = 50e-6  # never settles
+    chatter = (after > 0.03) & (after < 0.0303)  # 0.3 ms outside after settling: not an exit
+    e[0, 0] = np.where(chatter, -10.5e-6, e[0, 0])
     sh = BandShape.of(t, e, np.array([1.0, 1.0]))
     np.testing.assert_allclose(sh.first_entry_ms[0], [20.0, 10.0], atol=0.11)
     np.testing.assert_array_equal(sh.entries, [[1, 1], [1, 0], [2, 0]])
@@ -237,3 +239,25 @@ def test_band_shape_counts_entries_and_sides():
     assert ShapeTarget().loss(settling, sh)[1] == pytest.approx(15.0**2, abs=0.1)
     with pytest.raises(ParameterError, match="approach"):
         ShapeTarget(approach=("short", "over"))
+
+
+def test_stiction_force_of_a_batch_equals_each_run_alone():
+    """The holding forces are computed on the slow runs only: a mixed batch equals its runs one by one."""
+    rng = np.random.default_rng(7)
+    n = 64
+    qd = rng.uniform(-3e-4, 3e-4, (n, 2)) * (rng.random((n, 2)) < 0.7)
+    M = rng.uniform(0.3, 1.0, (n, 2, 2))
+    M[:, 0, 1] = M[:, 1, 0] = 0.1 * M[:, 0, 1]
+    r = rng.uniform(-3.0, 3.0, (n, 2))
+    fc = rng.uniform(0.0, 2.0, (n, 2))
+    fr = StribeckFriction(
+        coulomb=fc, static=fc * rng.uniform(1.0, 2.0, (n, 2)), viscous=rng.uniform(0, 5, (n, 2))
+    )
+    batch = fr.force(qd, M, r)
+    slow = np.abs(qd) <= fr.stick_velocity
+    assert (
+        slow.all(axis=1).any() and (slow.any(axis=1) & ~slow.all(axis=1)).any() and (~slow.any(axis=1)).any()
+    )
+    for i in range(n):
+        one = StribeckFriction(coulomb=fr.coulomb[i], static=fr.static[i], viscous=fr.viscous[i])
+        np.testing.assert_array_equal(batch[i], one.force(qd[i : i + 1], M[i : i + 1], r[i : i + 1])[0])

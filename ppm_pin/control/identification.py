@@ -98,6 +98,7 @@ __all__ = [
     "latin_hypercube",
     "table_ii_numbers",
     "APPROACH_SIDES",
+    "BAND_CHATTER_MS",
     "BandShape",
     "FIG_13_14_SHAPE",
     "ShapeTarget",
@@ -304,6 +305,12 @@ APPROACH_SIDES = ("any", "short", "beyond")
 _SIDE_CODE = {"short": -1, "beyond": 1}
 
 
+BAND_CHATTER_MS = 1.0
+"""A reading that leaves the band for less than this [ms] and comes back (laser noise at the band's
+edge) has not left it, for :class:`BandShape`'s count of entries (a figure at the paper's scale
+would not show it)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class BandShape:
     """How the laser reading of G enters the +-10 um band after the 70 ms profile, per axis ``(n, 2)``.
@@ -311,7 +318,8 @@ class BandShape:
     Attributes:
         first_entry_ms: Time after 70 ms of the first record inside the band [ms] (0: inside at
             70 ms; inf: never inside). Equal to the settling time when the reading enters once and stays.
-        entries: Number of entries into the band after 70 ms (0 when inside from 70 ms on).
+        entries: Number of entries into the band after 70 ms (0 when inside from 70 ms on); an exit
+            shorter than :data:`BAND_CHATTER_MS` does not count.
         approach: Side of the goal of the last reading outside the band, along the axis' move:
             -1 short of the goal (no overshoot), +1 beyond it (overshoot), 0 never outside.
     """
@@ -331,7 +339,16 @@ class BandShape:
         tt = (t[i0:] - PAPER_EXPERIMENT.duration) * 1e3
         any_in = inside.any(axis=-1)
         first = np.where(any_in, tt[np.argmax(inside, axis=-1)], np.inf)
-        entries = np.sum(inside[..., 1:] & ~inside[..., :-1], axis=-1)
+        # an exit shorter than BAND_CHATTER_MS between two readings inside (noise dithering at the
+        # band's edge) does not count as leaving the band
+        k = inside.shape[-1]
+        idx = np.arange(k)
+        last_in = np.maximum.accumulate(np.where(inside, idx, -1), axis=-1)
+        next_in = np.flip(np.minimum.accumulate(np.flip(np.where(inside, idx, k), axis=-1), axis=-1), axis=-1)
+        dt_ms = (t[1] - t[0]) * 1e3 if len(t) > 1 else 1.0
+        short_gap = (last_in >= 0) & (next_in < k) & ((next_in - last_in - 1) * dt_ms < BAND_CHATTER_MS)
+        held = inside | short_gap
+        entries = np.sum(held[..., 1:] & ~held[..., :-1], axis=-1)
         outside = ~inside
         any_out = outside.any(axis=-1)
         last_out = outside.shape[-1] - 1 - np.argmax(outside[..., ::-1], axis=-1)
