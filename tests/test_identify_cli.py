@@ -29,7 +29,20 @@ pytestmark = pytest.mark.slow  # validates the controller models (256 states), 1
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("identify")
-    assert main(["identify", "-o", str(out), "--seed", "2", "--n-states", "256", *TINY]) == 0
+    args = [
+        "--seed",
+        "2",
+        "--n-states",
+        "256",
+        "--shape",
+        "on",
+        "--approach",
+        "any",
+        "short",
+        "--workers",
+        "2",
+    ]
+    assert main(["identify", "-o", str(out), *args, *TINY]) == 0
     return out
 
 
@@ -41,6 +54,7 @@ def test_report_files(report):
         "Identifiability",
         "Implausible",
         "Checks of the reported fits",
+        "Figs. 13-14 shapes",
     ):
         assert heading in md
     assert (report / "identification_fit_quality.png").stat().st_size > 1000
@@ -48,6 +62,15 @@ def test_report_files(report):
     assert data["target"]["settling_ms"] == [34.4, 36.8]
     assert len(data["samples"]["fit_error"]) == 8 + 1 * 2 * 2
     assert data["facts"]["checks"][0]["max_q_difference_m"] < 1e-9
+    # the Figs. 13-14 shape was part of the ranking, with Y required to enter short of the goal
+    assert data["facts"]["shape"]["used_in_ranking"] is True
+    assert data["target"]["shape"]["approach"] == ["any", "short"]
+    assert len(data["samples"]["band_entries"]) == len(data["samples"]["fit_error"])
+
+
+def test_approach_needs_the_shape_objective(tmp_path, capsys):
+    assert main(["identify", "-o", str(tmp_path / "x"), "--approach", "short", "any", *TINY]) == 2
+    assert "--shape on" in capsys.readouterr().err
 
 
 def test_existing_report_is_not_overwritten(report, capsys):

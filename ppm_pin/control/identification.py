@@ -17,11 +17,12 @@ hold, RK4 at 20 kHz, 200 ms record) with, per run: gains (``Kp = wn^2``,
 first-order actuator lag, plant masses and inertias times ``mass_scale``
 (:class:`~ppm_pin.symbolic.perturbed.PerturbedPlantModel`), :class:`~ppm_pin.control.plant.StribeckFriction`
 (Coulomb ``F_c``, breakaway ``F_s = static_ratio F_c``, viscous ``b``; no
-creep at rest), encoder read noise before the 0.2 um quantisation; and per
-group (categorical choices): the feed-forward sampling, the derivative source,
-the derivative filter, the velocity in ``C`` and the controller's model
-(validated derived model, or eqs. (8)-(14) as printed with only the row
-convention undone, through an override). The recorded G (eq. (1)) is read by
+creep at rest), encoder read noise before the 0.2 um quantisation, the
+derivative filter's cutoff; the categorical choices: the feed-forward
+sampling, the derivative source, the derivative filter (low-pass or raw
+backward difference) and the velocity in ``C`` per run, and per batch the
+controller's model (validated derived model, or eqs. (8)-(14) as printed
+with only the row convention undone, through an override). The recorded G (eq. (1)) is read by
 a :class:`~ppm_pin.control.sensing.LaserSensor` (0.91 um steps, noise,
 bandwidth, quantiser phase), and the settling time and end-point accuracy
 of :mod:`~ppm_pin.control.metrics` are taken on the reading minus the
@@ -32,13 +33,17 @@ paper's in units of its printed precision (half a unit of the last digit:
 0.05 ms, 0.005 um); a candidate *fits* when all four are within 1. Ranking
 uses a smooth loss: settling differences in ms, accuracy differences in laser
 steps (0.91 um), squared and summed (an unsettled axis counts 130 ms).
+Optionally (:attr:`Target.shape`, a :class:`ShapeTarget`) the shapes of
+Figs. 13-14 as Section V describes them are added as a secondary objective;
+every evaluation records each axis' :class:`BandShape` either way.
 
 **Search** (:func:`search`): a Latin hypercube over the real dimensions, with
 the categorical combinations stratified (each gets the same share), then
 rounds of local refinement around the best candidates (Gaussian steps in the
 unit cube, shrinking; at most a quarter of the refined candidates share a
 categorical combination, so more than one basin is refined). Seeded: the same seed gives the same samples and,
-since encoder noise is drawn from the seed as well, the same numbers.
+since encoder and laser noise are drawn from the seed and each batch's position as well, the same
+numbers, on any number of worker processes (:attr:`SearchSettings.workers`).
 
 **Identifiability** (:func:`identifiability`): among the fits, how many
 distinct explanations there are (categorical combinations and clusters in
