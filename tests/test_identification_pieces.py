@@ -174,3 +174,90 @@ def test_per_run_switches_equal_single_option_runs(model, approval):
         np.testing.assert_allclose(batch.q[i], one.q[0], rtol=0, atol=1e-15)
     with pytest.raises(ParameterError, match="feedforward"):
         ComputedTorqueController(approval, feedforward=np.array(["sample", "late"], dtype=object))
+
+
+def test_per_run_derivative_cutoffs_equal_single_cutoff_runs(model, approval):
+    """One batch with a cutoff per run (inf = raw difference) equals runs with that scalar cutoff."""
+    tr = paper_move()
+    cutoffs = np.array([2 * np.pi * 60.0, np.inf, 2 * np.pi * 900.0])
+    kw = dict(horizon=0.03, encoder=Encoder(noise_std=0.0))
+    batch = simulate(
+        tr,
+        ComputedTorqueController(approval, derivative_cutoff=cutoffs, derivative_source="measurement"),
+        Plant(model),
+        n_runs=3,
+        **kw,
+    )
+    for i, wc in enumerate(cutoffs):
+        one = simulate(
+            tr,
+            ComputedTorqueController(
+                approval,
+                derivative_cutoff=None if np.isinf(wc) else float(wc),
+                derivative_source="measurement",
+            ),
+            Plant(model),
+            **kw,
+        )
+        np.testing.assert_allclose(batch.q[i], one.q[0], rtol=0, atol=1e-15)
+    assert np.max(np.abs(batch.q[0] - batch.q[1])) > 1e-7  # the cutoff matters
+    with pytest.raises(ParameterError, match="derivative_cutoff"):
+        ComputedTorqueController(approval, derivative_cutoff=np.array([100.0, -1.0]))
+
+
+def test_band_shape_counts_entries_and_sides():
+    """Hand-made laser errors: first entry, number of entries and the side of the last exit."""
+    from ppm_pin.control.identification import BandShape, ShapeTarget
+
+    t = np.arange(0.0, 0.2, 1e-4)
+    after = t - 0.07
+    e = np.zeros((3, 2, t.size))
+    e[0, 0] = np.where(after < 0.02, -30e-6, -2e-6)  # short of the goal, one entry at 20 ms
+    e[0, 1] = np.where(after < 0.01, 20e-6, 0.0)  # beyond the goal (overshoot), one entry at 10 ms
+    e[1, 0] = np.where((after > 0.005) & (after < 0.015), 15e-6, 0.0)  # inside at 70 ms, leaves, re-enters
+    e[1, 1] = 0.0  # inside throughout
+    e[2, 0] = np.where(
+        after < 0.01, -20e-6, np.where((after > 0.015) & (after < 0.02), 12e-6, 0.0)
+    )  # 2 entries
+    e[2, 1] = 50e-6  # never settles
+    chatter = (after > 0.03) & (after < 0.0303)  # 0.3 ms outside after settling: not an exit
+    e[0, 0] = np.where(chatter, -10.5e-6, e[0, 0])
+    sh = BandShape.of(t, e, np.array([1.0, 1.0]))
+    np.testing.assert_allclose(sh.first_entry_ms[0], [20.0, 10.0], atol=0.11)
+    np.testing.assert_array_equal(sh.entries, [[1, 1], [1, 0], [2, 0]])
+    np.testing.assert_array_equal(sh.approach, [[-1, 1], [1, 0], [1, 1]])
+    assert sh.first_entry_ms[1, 0] == 0.0 and np.isinf(sh.first_entry_ms[2, 1])
+    settling = np.array([[20.0, 10.0], [15.0, 0.0], [20.0, np.inf]])
+    np.testing.assert_array_equal(
+        ShapeTarget().matches(settling, sh), [[True, True], [False, False], [False, False]]
+    )
+    only_short = ShapeTarget(approach=("short", "short"))
+    np.testing.assert_array_equal(only_short.matches(settling, sh)[0], [True, False])
+    # Y entered from the wrong side; X's first entry is its settling time (to one 0.1 ms record)
+    assert only_short.loss(settling, sh)[0] == pytest.approx(only_short.side_penalty_ms**2, abs=0.1)
+    # X inside at 70 ms, then out and back at 15 ms: the whole 15 ms is owed
+    assert ShapeTarget().loss(settling, sh)[1] == pytest.approx(15.0**2, abs=0.1)
+    with pytest.raises(ParameterError, match="approach"):
+        ShapeTarget(approach=("short", "over"))
+
+
+def test_stiction_force_of_a_batch_equals_each_run_alone():
+    """The holding forces are computed on the slow runs only: a mixed batch equals its runs one by one."""
+    rng = np.random.default_rng(7)
+    n = 64
+    qd = rng.uniform(-3e-4, 3e-4, (n, 2)) * (rng.random((n, 2)) < 0.7)
+    M = rng.uniform(0.3, 1.0, (n, 2, 2))
+    M[:, 0, 1] = M[:, 1, 0] = 0.1 * M[:, 0, 1]
+    r = rng.uniform(-3.0, 3.0, (n, 2))
+    fc = rng.uniform(0.0, 2.0, (n, 2))
+    fr = StribeckFriction(
+        coulomb=fc, static=fc * rng.uniform(1.0, 2.0, (n, 2)), viscous=rng.uniform(0, 5, (n, 2))
+    )
+    batch = fr.force(qd, M, r)
+    slow = np.abs(qd) <= fr.stick_velocity
+    assert (
+        slow.all(axis=1).any() and (slow.any(axis=1) & ~slow.all(axis=1)).any() and (~slow.any(axis=1)).any()
+    )
+    for i in range(n):
+        one = StribeckFriction(coulomb=fr.coulomb[i], static=fr.static[i], viscous=fr.viscous[i])
+        np.testing.assert_array_equal(batch[i], one.force(qd[i : i + 1], M[i : i + 1], r[i : i + 1])[0])
