@@ -18,6 +18,7 @@ and kinematics method refuses the same things the same way:
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -29,6 +30,8 @@ from .errors import (
     ModelEvaluationError,
     NonFiniteInputError,
 )
+
+_sum = np.add.reduce
 
 
 def _index_text(arr: np.ndarray, mask: np.ndarray) -> str:
@@ -104,7 +107,11 @@ def as_state_array(value, name: str, size: int = 2) -> np.ndarray:
     infinite.
     """
     if type(value) is np.ndarray and value.dtype == np.float64:
-        arr = value  # the common case, kept cheap: this runs on every dynamics call
+        # The common case, kept cheap (this runs on every dynamics call): one state of the right
+        # size whose sum is finite holds no NaN or infinity (a sum that overflows takes the full check).
+        if value.ndim == 1 and value.shape[0] == size and math.isfinite(_sum(value)):
+            return value
+        arr = value
     else:
         arr = as_real_array(value, name, f"shape (..., {size})")
     if arr.ndim == 0 or arr.shape[-1] != size:

@@ -147,6 +147,7 @@ _SEED = 20240611
 _SEARCH_AMPLITUDES = (0.1, 0.3, 1.0)  # probe steps of the reference search [rad, or length scales]
 _SEARCH_PROBES_PER_DOF = 2 * len(_SEARCH_AMPLITUDES)
 _SPIN_AXIS_TOLERANCE = 1e-6  # |a1 x a2| of a ball's free axis at two closed poses: a constant axis
+_sum = np.add.reduce  # a finite sum proves every entry finite (one C call; an overflow takes the full check)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -489,7 +490,12 @@ class ClosedChainModel:
         self._Wa = self._row_w[:, None] * self._col_w[dep][None, :]
         self._scaled = not bool(np.all(self._Wa == 1.0))
         self._Pw = -(self._col_w[dep][:, None] * self._row_w[None, :])
-        self._eye_m = np.eye(m)
+        self._eye_m = np.eye(m, order="F")
+        # A = W_r K_D W_c of the dependent solve, filled in place by one product K @ sel_w.
+        self._A = np.zeros((m, nd), order="F")
+        self._sel_w = np.zeros((nv, nd))
+        self._sel_w[dep, np.arange(nd)] = self._col_w[dep]
+        self._row_scaled = not bool(np.all(self._row_w == 1.0))
         self._lwork = (1, 1)
         if m and nd:
             lwork, liwork, _ = _lapack.dgelsd_lwork(m, nd, m)
@@ -499,6 +505,9 @@ class ClosedChainModel:
         self._S_view = self._Ss[:, :nu]
         self._s_view = self._Ss[:, nu]
         self._dv = np.zeros(nv)
+        self._tau_work = np.zeros(nv)  # tree forces of the forward dynamics: F on the u entries, 0 elsewhere
+        self._sel_i = np.zeros((nv, nu))  # K_I = K @ sel_i (one product, no fancy-index copy)
+        self._sel_i[self._ind_v, np.arange(nu)] = 1.0
         self._P_fresh = False
 
     def _setup_joint_dynamics(self, dynamics: Mapping[str, JointDynamics]) -> None:
@@ -618,9 +627,10 @@ class ClosedChainModel:
         if not nd:
             self._P, self._sigma = np.zeros((0, self.closure_set.n_rows)), math.inf
             return
-        A = self._K[:, self._dep_v]
-        if self._scaled:
-            A *= self._Wa
+        A = self._A
+        np.matmul(self._K, self._sel_w, out=A)  # K_D W_c, in place, Fortran order for LAPACK
+        if self._row_scaled:
+            A *= self._row_w[:, None]
         x, sv, rank, info = _lapack.dgelsd(A, self._eye_m, *self._lwork, overwrite_a=1)
         sigma = float(sv[nd - 1])
         if info != 0 or rank < nd or not sigma > 0.0:
@@ -1181,7 +1191,7 @@ class ClosedChainModel:
 
     def _velocity_terms(self, q, u, with_drift, where):
         P = self._dependent_map(where)
-        self._Ss[self._dep_v, : self.nu] = P @ self._K[:, self._ind_v]
+        self._Ss[self._dep_v, : self.nu] = P @ (self._K @ self._sel_i)
         S = self._S_view
         if u is None:
             return q, S, None, None
@@ -1241,7 +1251,7 @@ class ClosedChainModel:
             for i in range(n):
                 out[i] = fn(*(f[i] for f in flat))
             out = out.reshape(lead + out_shape)
-        if not np.isfinite(out).all():
+        if not math.isfinite(_sum(out, axis=None)) and not np.isfinite(out).all():
             self._not_finite(out, arrays, names, len(out_shape))
         return out
 
@@ -1338,7 +1348,9 @@ class ClosedChainModel:
         if qa.ndim == 1 and qda.ndim == 1:
             self._check_inputs([qa, qda], ("q_a", "qd_a"))
             M, C = self._reduced_one(qa, qda)
-            if not (np.isfinite(M).all() and np.isfinite(C).all()):
+            if not math.isfinite(_sum(M, axis=None) + _sum(C)) and not (
+                np.isfinite(M).all() and np.isfinite(C).all()
+            ):
                 self._not_finite(
                     C if np.isfinite(M).all() else M,
                     (qa, qda),
@@ -1429,12 +1441,22 @@ class ClosedChainModel:
         reduced system ``M_u^{-1} (F - C_u)`` (module docstring).
         """
         F = self._forces_arg(F)
-        return self._map(
-            lambda x, u, f: self._constrained_one(x, u, f)[0][self._ind_v],
-            (q_a, qd_a, F),
-            ("q_a", "qd_a", "F"),
-            (self.nu,),
+        return self._map(self._forward_one, (q_a, qd_a, F), ("q_a", "qd_a", "F"), (self.nu,))
+
+    def _forward_one(self, x, u, F):
+        """Independent accelerations at one state (no closure forces, no residual)."""
+        if not (self.closure_set.expressible and self.closure_set.n_rows):
+            return self._constrained_one(x, u, F)[0][self._ind_v]
+        q, _, v, _ = self._state_one(x, u, with_drift=False)
+        tau = self._tau_work
+        tau[self._ind_v] = F
+        tau_p = self._passive_forces(q, v)
+        if tau_p is not None:
+            tau = tau + tau_p
+        ddq = pin.constraintDynamics(
+            self.model, self.data, q, v, tau, self.constraint_models, self.constraint_datas, self._prox
         )
+        return ddq[self._ind_v]
 
     def solve_constrained(self, q_a, qd_a, F) -> ConstraintSolution:
         """Forward dynamics with the full accelerations, closure forces and residual."""

@@ -102,9 +102,35 @@ def _one_dof(model: pin.Model, name: str, what: str) -> tuple[int, int, bool]:
     return joint.idx_v, joint.idx_q, joint.nq == 2
 
 
+def _skew(a: np.ndarray) -> np.ndarray:
+    """``[a]_x`` (3, 3), ``[a]_x b = a x b`` (``np.cross`` costs ~20x more on 3-vectors)."""
+    a0, a1, a2 = a.tolist()
+    return np.array([[0.0, -a2, a1], [a2, 0.0, -a0], [-a1, a0, 0.0]])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two 3-vectors."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _cross_columns(a: np.ndarray, B: np.ndarray) -> np.ndarray:
     """``a x B[:, j]`` for every column of ``B`` (3, n)."""
-    return np.cross(a, B, axisb=0, axisc=0)
+    return _skew(a) @ B
+
+
+def _skew_stack(a: np.ndarray) -> np.ndarray:
+    """``[a_i]_x`` for every row of ``a`` (k, 3): shape (k, 3, 3)."""
+    out = np.zeros((a.shape[0], 9))
+    out[:, _SKEW_SLOTS] = a[:, _SKEW_SOURCE] * _SKEW_SIGN
+    return out.reshape(-1, 3, 3)
+
+
+# [a]_x entries (row-major slots 1, 2, 3, 5, 6, 7) = (-a2, a1, a2, -a0, -a1, a0)
+_SKEW_SLOTS = np.array([1, 2, 3, 5, 6, 7])
+_SKEW_SOURCE = np.array([2, 1, 2, 0, 1, 0])
+_SKEW_SIGN = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
 
 
 def joint_scalar(q: np.ndarray, iq: int, continuous: bool) -> float:
@@ -205,6 +231,13 @@ class ClosureSet:
                 f = 2 * i + end
                 self._G[r : r + width, 6 * f : 6 * f + width] = sign * np.eye(width)
                 self._Gp[r : r + 3, 3 * f : 3 * f + 3] = sign * np.eye(3)
+        # Work arrays the evaluation fills in place, and each frame's rows in them.
+        self._Js = np.zeros((6 * nf, model.nv))
+        self._pos = np.zeros(3 * nf)
+        self._acc = np.zeros(6 * nf)
+        self._slots = [
+            (f, slice(6 * i, 6 * i + 6), slice(3 * i, 3 * i + 3)) for i, f in enumerate(self._sequence)
+        ]
         self._axes = [(2 * i, c) for i, c in enumerate(self.closures) if c.type == "axis"]
         self._welds = [c for c in self.closures if c.type == "weld"]
         self._coupling_rows = slice(self.n_rows - len(self.couplings), self.n_rows)
@@ -216,22 +249,24 @@ class ClosureSet:
         """Fill ``phi`` (n_rows,) and ``K`` (n_rows, nv) at ``q``.
 
         Needs ``data`` after ``computeJointJacobians`` (or ``computeAllTerms``) at ``q``;
-        updates the closure frames' placements itself.
+        updates the closure frames' placements itself (``getFrameJacobian`` does).
         """
-        Js = self._stacked_jacobians(model, data)
-        oMf = data.oMf
         if self.closures:
+            Js, pos, oMf = self._Js, self._pos, data.oMf
+            for f, rows6, rows3 in self._slots:
+                Js[rows6] = pin.getFrameJacobian(model, data, f, _WORLD)
+                pos[rows3] = oMf[f].translation
             np.matmul(self._G, Js, out=K)
-            np.matmul(self._Gp, np.concatenate([oMf[f].translation for f in self._sequence]), out=phi)
-        for c in self._welds:
-            r = c.rows.start
-            phi[r + 3 : r + 6] = pin.log3(oMf[c.frame1].rotation @ oMf[c.frame2].rotation.T)
-        for i, c in self._axes:
-            r = c.rows.start
-            R1 = oMf[c.frame1].rotation
-            C = R1 @ c.basis
-            K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
-            phi[r + 3 : r + 5] = C.T @ np.cross(oMf[c.frame2].rotation @ c.axis, R1 @ c.axis)
+            np.matmul(self._Gp, pos, out=phi)
+            for c in self._welds:
+                r = c.rows.start
+                phi[r + 3 : r + 6] = pin.log3(oMf[c.frame1].rotation @ oMf[c.frame2].rotation.T)
+            for i, c in self._axes:
+                r = c.rows.start
+                R1 = oMf[c.frame1].rotation
+                C = R1 @ c.basis
+                K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
+                phi[r + 3 : r + 5] = C.T @ _cross(oMf[c.frame2].rotation @ c.axis, R1 @ c.axis)
         if self.couplings:
             K[self._coupling_rows] = self._coupling_K
             for cp in self.couplings:
@@ -242,20 +277,21 @@ class ClosureSet:
                 )
 
     def _stacked_jacobians(self, model: pin.Model, data: pin.Data) -> np.ndarray:
-        """World-aligned 6-row Jacobians of every closure frame, stacked: ``(6 n_frames, nv)``."""
-        if not self._sequence:
-            return np.zeros((0, self.nv))
-        return np.concatenate([pin.getFrameJacobian(model, data, f, _WORLD) for f in self._sequence])
+        """World-aligned 6-row Jacobians of every closure frame, stacked in place: ``(6 n_frames, nv)``."""
+        Js = self._Js
+        for f, rows6, _ in self._slots:
+            Js[rows6] = pin.getFrameJacobian(model, data, f, _WORLD)
+        return Js
 
     def jacobian(self, model: pin.Model, data: pin.Data, K: np.ndarray) -> None:
         """Fill ``K`` (n_rows, nv); ``data`` after ``computeJointJacobians`` or ``computeAllTerms``."""
-        Js = self._stacked_jacobians(model, data)
         if self.closures:
+            Js = self._stacked_jacobians(model, data)
             np.matmul(self._G, Js, out=K)
-        for i, c in self._axes:
-            r = c.rows.start
-            C = data.oMf[c.frame1].rotation @ c.basis
-            K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
+            for i, c in self._axes:
+                r = c.rows.start
+                C = data.oMf[c.frame1].rotation @ c.basis
+                K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
         if self.couplings:
             K[self._coupling_rows] = self._coupling_K
 
@@ -268,17 +304,17 @@ class ClosureSet:
         :meth:`jacobian` or :meth:`residual_and_jacobian` (frame placements).
         """
         if self.closures:
-            acc = np.concatenate(
-                [pin.getFrameClassicalAcceleration(model, data, f, _WORLD).vector for f in self._sequence]
-            )
+            acc = self._acc
+            for f, rows6, _ in self._slots:
+                acc[rows6] = pin.getFrameClassicalAcceleration(model, data, f, _WORLD).vector
             np.matmul(self._G, acc, out=k)
-        for i, c in self._axes:
-            r = c.rows.start
-            w1 = pin.getFrameVelocity(model, data, c.frame1, _WORLD).angular
-            w2 = pin.getFrameVelocity(model, data, c.frame2, _WORLD).angular
-            C = data.oMf[c.frame1].rotation @ c.basis
-            alpha = acc[6 * i + 3 : 6 * i + 6] - acc[6 * i + 9 : 6 * i + 12]
-            k[r + 3 : r + 5] = C.T @ (alpha + np.cross(w1 - w2, w1))
+            for i, c in self._axes:
+                r = c.rows.start
+                w1 = pin.getFrameVelocity(model, data, c.frame1, _WORLD).angular
+                w2 = pin.getFrameVelocity(model, data, c.frame2, _WORLD).angular
+                C = data.oMf[c.frame1].rotation @ c.basis
+                alpha = acc[6 * i + 3 : 6 * i + 6] - acc[6 * i + 9 : 6 * i + 12]
+                k[r + 3 : r + 5] = C.T @ (alpha + _cross(w1 - w2, w1))
         if self.couplings:
             k[self._coupling_rows] = 0.0
 
@@ -361,7 +397,7 @@ class ClosureSet:
             acc2 = pin.getFrameAcceleration(model, data, c.frame2, _WORLD).angular
             C = data.oMf[c.frame1].rotation @ c.basis
             w_r = w1 - w2
-            y_a = acc1 - acc2 + np.cross(w_r, w1)
+            y_a = acc1 - acc2 + _cross(w_r, w1)
             wr_q = w1_q - w2_q
             ya_q = al1_q - al2_q + _cross_columns(w_r, w1_q) - _cross_columns(w1, wr_q)
             ya_v = al1_v - al2_v + _cross_columns(w_r, J1) - _cross_columns(w1, J1 - J2)

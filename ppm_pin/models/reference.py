@@ -72,6 +72,7 @@ class ReferenceModel(ClosedChainModel):
         self.q_reference = self.initial_guess(mid)
         self._lower = np.array(self.params.actuator_lower) - RANGE_TOLERANCE
         self._upper = np.array(self.params.actuator_upper) + RANGE_TOLERANCE
+        self._bounds = (tuple(self._lower.tolist()), tuple(self._upper.tolist()))
 
     def initial_guess(self, qa: np.ndarray) -> np.ndarray:
         """The branch with the apex above the rails (``hinge2 = theta2``, ``hinge4 = pi - theta2``).
@@ -91,9 +92,17 @@ class ReferenceModel(ClosedChainModel):
         return q
 
     def _check_inputs(self, arrays, names) -> None:
+        if not self.check_range:
+            return
         q = arrays[0]
-        if self.check_range and not ((q >= self._lower).all() and (q <= self._upper).all()):
-            check_actuator_range(q, self.params, name=names[0])  # raises with the details
+        if q.ndim == 1:  # one state: two float comparisons per actuator, no array temporaries
+            (lo1, lo3), (hi1, hi3) = self._bounds
+            d1, d3 = q.tolist()
+            if lo1 <= d1 <= hi1 and lo3 <= d3 <= hi3:
+                return
+        elif (q >= self._lower).all() and (q <= self._upper).all():
+            return
+        check_actuator_range(q, self.params, name=names[0])  # raises with the details
 
     def end_effector(self, q) -> np.ndarray:
         """Position of G [m], ``(..., 2)``, from the Pinocchio frame of the assembled tree."""
