@@ -506,6 +506,8 @@ class ClosedChainModel:
         self._s_view = self._Ss[:, nu]
         self._dv = np.zeros(nv)
         self._tau_work = np.zeros(nv)  # tree forces of the forward dynamics: F on the u entries, 0 elsewhere
+        self._triu_nv = np.triu(np.ones((nv, nv)))  # masks that symmetrise Pinocchio's upper-triangular M
+        self._striu_nv = np.triu(np.ones((nv, nv)), 1)
         self._sel_i = np.zeros((nv, nu))  # K_I = K @ sel_i (one product, no fancy-index copy)
         self._sel_i[self._ind_v, np.arange(nu)] = 1.0
         self._P_fresh = False
@@ -1501,44 +1503,60 @@ class ClosedChainModel:
         return self._map(one, (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"), (self.nu,))
 
     # ---------------------------------------------------------- derivatives
-    def _inverse_derivatives_one(self, x, u, ud):
-        """``(dF_dx, dF_du, dF_dud)``, each (nu, nu), at one state (module docstring, Derivatives)."""
+    def _inverse_derivatives_one(self, x, u, ud, state=None):
+        """``(dF_dx, dF_du, dF_dud)``, each (nu, nu), at one state (module docstring, Derivatives).
+
+        Pinocchio passes: one ``computeRNEADerivatives`` (which also leaves ``ID`` in
+        ``data.tau``), one ``computeForwardKinematicsDerivatives`` at ``(q, v, a)`` and one per
+        independent coordinate for ``H``; the velocity map's factorisation ``P`` is the one of
+        the assembly. ``state``: ``(q, S, v, s)`` already assembled at ``(x, u)`` (copies, with
+        ``self._P`` still that state's), else assembled here.
+        """
         model, data = self.model, self.data
         nu = self.nu
-        q, S, v, s = self._state_one(x, u, with_drift="kinematics")
-        S, s = S.copy(), s.copy()
-        dep = self._dep_v
-        E = np.zeros((model.nv, self.closure_set.n_rows))
-        if self.closure_set.n_rows:
-            E[dep] = self._P
+        if state is None:
+            q, S, v, s = self._state_one(x, u, with_drift="kinematics")
+            S, s = S.copy(), s.copy()
+        else:
+            q, S, v, s = state
         a = S @ ud + s
-        tau = pin.rnea(model, data, q, v, a).copy()
-        dtau_dq, dtau_dv, Mt = (np.array(t) for t in pin.computeRNEADerivatives(model, data, q, v, a))
-        M = np.triu(Mt) + np.triu(Mt, 1).T
+        dtau_dq, dtau_dv, Mt = pin.computeRNEADerivatives(model, data, q, v, a)
+        tau = data.tau.copy()
+        upper = Mt * self._triu_nv  # Pinocchio fills the upper triangle of M only
+        M = upper + (upper * self._striu_nv).T
         tau_p = self._passive_forces(q, v)
         if tau_p is not None:
+            dtau_dq, dtau_dv = np.array(dtau_dq), np.array(dtau_dv)
             tau -= tau_p
             for iv, _, _, k, d, _ in self._springs:
                 dtau_dq[iv, iv] += k
                 dtau_dv[iv, iv] += d
-        dF_dx = S.T @ (dtau_dq @ S)
-        dF_du = S.T @ (dtau_dv @ S)
+        St = S.T
+        dF_dx = St @ (dtau_dq @ S)
+        dF_du = St @ (dtau_dv @ S)
         if self.closure_set.n_rows:
             cs = self.closure_set
+            dep = self._dep_v
+            P = cast(np.ndarray, self._P)  # _state_one left P fresh
             pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
             Vq, Cq, Cv = cs.acceleration_derivatives(model, data)
-            Vx = E @ (Vq @ S)  # dv/dx
-            Ax = E @ (Cq @ S + Cv @ Vx)  # da/dx at fixed u, u'
-            Au = E @ (Cv @ S)  # da/du
+            # E y = P y on the dependent rows, zero on the independent ones (module docstring).
+            Vx = np.zeros((model.nv, nu))
+            Vx[dep] = P @ (Vq @ S)  # dv/dx
+            Ax = np.zeros((model.nv, nu))
+            Ax[dep] = P @ (Cq @ S + Cv @ Vx)  # da/dx at fixed u, u'
+            Au = np.zeros((model.nv, nu))
+            Au[dep] = P @ (Cv @ S)  # da/du
             # Closure forces of tau = T F + K^T lambda: lambda = (K_D^+)^T tau_D = -P^T tau_D.
-            lam = -(cast(np.ndarray, self._P).T @ tau[dep])  # _state_one left P fresh
+            lam = -(tau[dep] @ P)
             H = np.empty((nu, nu))  # S^T d(K^T lambda)/dq S, row j = lambda^T d(K S_j)/dq S
             for j in range(nu):
-                pin.computeForwardKinematicsDerivatives(model, data, q, S[:, j], self._zero_v)
-                H[j] = lam @ (cs.velocity_derivative(model, data) @ S)
-            dF_dx += S.T @ (dtau_dv @ Vx + M @ Ax) - H
-            dF_du += S.T @ (M @ Au)
-        return dF_dx, dF_du, S.T @ M @ S
+                Sj = S[:, j]
+                pin.computeForwardKinematicsDerivatives(model, data, q, Sj, self._zero_v)
+                H[j] = (lam @ cs.velocity_derivative(model, data, Sj)) @ S
+            dF_dx += St @ (dtau_dv @ Vx + M @ Ax) - H
+            dF_du += St @ (M @ Au)
+        return dF_dx, dF_du, St @ M @ S
 
     def inverse_dynamics_derivatives(self, q_a, qd_a, qdd_a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Analytical derivatives of :meth:`inverse_dynamics`: ``(dF_dq, dF_dqd, dF_dqdd)``, each ``(..., nu, nu)``.
@@ -1570,9 +1588,29 @@ class ClosedChainModel:
         n = self.nu
         nF = self.na if F_full is not F else n
 
+        reuse = self.closure_set.expressible and self.closure_set.n_rows
+
         def one(x, u, f):
-            qdd = self._constrained_one(x, u, f)[0][self._ind_v]
-            dG_dx, dG_du, Mu = self._inverse_derivatives_one(x, u, qdd)
+            if reuse:  # one assembly serves the accelerations and their derivatives
+                q, S, v, s = self._state_one(x, u, with_drift="kinematics")
+                state = (q, S.copy(), v, s.copy())
+                tau = self._tau_work
+                tau[self._ind_v] = f
+                tau_p = self._passive_forces(q, v)
+                ddq = pin.constraintDynamics(
+                    self.model,
+                    self.data,
+                    q,
+                    v,
+                    tau if tau_p is None else tau + tau_p,
+                    self.constraint_models,
+                    self.constraint_datas,
+                    self._prox,
+                )
+                qdd = ddq[self._ind_v]
+            else:
+                qdd, state = self._forward_one(x, u, f), None
+            dG_dx, dG_du, Mu = self._inverse_derivatives_one(x, u, qdd, state)
             factor, info = _lapack.dpotrf(Mu)
             if info != 0:
                 raise SingularConfigurationError(

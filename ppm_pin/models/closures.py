@@ -238,6 +238,8 @@ class ClosureSet:
         self._slots = [
             (f, slice(6 * i, 6 * i + 6), slice(3 * i, 3 * i + 3)) for i, f in enumerate(self._sequence)
         ]
+        self._frame_index = [(f, i) for i, f in enumerate(self._sequence)]
+        self._VDQ, self._ADQ, self._ADV, self._JJ = (np.zeros((nf, 6, model.nv)) for _ in range(4))
         self._axes = [(2 * i, c) for i, c in enumerate(self.closures) if c.type == "axis"]
         self._welds = [c for c in self.closures if c.type == "weld"]
         self._coupling_rows = slice(self.n_rows - len(self.couplings), self.n_rows)
@@ -319,31 +321,34 @@ class ClosureSet:
             k[self._coupling_rows] = 0.0
 
     # ------------------------------------------------------------ derivatives
-    def velocity_derivative(self, model: pin.Model, data: pin.Data) -> np.ndarray:
+    def velocity_derivative(
+        self, model: pin.Model, data: pin.Data, w: np.ndarray | None = None
+    ) -> np.ndarray:
         """``d(K(q) w)/dq`` (n_rows, nv) at fixed ``w``.
 
         ``data`` after ``computeForwardKinematicsDerivatives(q, w, a)`` (any ``a``). Derivatives
         with respect to ``q`` are Pinocchio's: along the tangent ``q (+) dq`` (``pin.integrate``).
+        Passing ``w`` itself saves reading the frames' angular velocities (``J_w w``).
         """
         out = np.zeros((self.n_rows, self.nv))
         if not self.closures:
             return out
-        parts = []
-        for f in self._sequence:
-            v_dq, J = pin.getFrameVelocityDerivatives(model, data, f, _WORLD)
-            w = pin.getFrameVelocity(model, data, f, _WORLD).angular
-            # Pinocchio's world-aligned q-derivative is taken at a fixed point; the frame origin moves.
-            parts.append((np.vstack([v_dq[:3] + _cross_columns(w, J[:3]), v_dq[3:]]), J))
-        np.matmul(self._G, np.concatenate([p[0] for p in parts]), out=out)
+        VDQ, JJ = self._VDQ, self._JJ
+        for f, i in self._frame_index:
+            VDQ[i], JJ[i] = pin.getFrameVelocityDerivatives(model, data, f, _WORLD)
+        if w is None:
+            W = np.array([pin.getFrameVelocity(model, data, f, _WORLD).angular for f in self._sequence])
+        else:
+            W = JJ[:, 3:] @ w
+        # Pinocchio's world-aligned q-derivative is taken at a fixed point; the frame origin moves.
+        Sk_w = _skew_stack(W)
+        VDQ[:, :3] += Sk_w @ JJ[:, :3]
+        np.matmul(self._G, VDQ.reshape(-1, self.nv), out=out)
         for i, c in self._axes:
             r = c.rows.start
-            J1 = parts[i][1][3:]
             C = data.oMf[c.frame1].rotation @ c.basis
-            w_r = (
-                pin.getFrameVelocity(model, data, c.frame1, _WORLD).angular
-                - pin.getFrameVelocity(model, data, c.frame2, _WORLD).angular
-            )
-            out[r + 3 : r + 5] = C.T @ (parts[i][0][3:] - parts[i + 1][0][3:] + _cross_columns(w_r, J1))
+            w_r = W[i] - W[i + 1]
+            out[r + 3 : r + 5] = C.T @ (VDQ[i, 3:] - VDQ[i + 1, 3:] + _cross_columns(w_r, JJ[i, 3:]))
         return out
 
     def acceleration_derivatives(self, model: pin.Model, data: pin.Data) -> tuple[np.ndarray, ...]:
@@ -366,38 +371,33 @@ class ClosureSet:
         Vq, Cq, Cv = np.zeros((m, nv)), np.zeros((m, nv)), np.zeros((m, nv))
         if not self.closures:
             return Vq, Cq, Cv
-        vq, cq, cv, omegas = [], [], [], []
-        for f in self._sequence:
-            v_dq, a_dq, a_dv, J = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
-            vel = pin.getFrameVelocity(model, data, f, _WORLD)
-            w, vl = vel.angular, vel.linear
-            alpha = pin.getFrameAcceleration(model, data, f, _WORLD).angular
-            # Pinocchio's world-aligned q-derivatives are taken at a fixed point; the frame origin
-            # moves with q (dp/dq = J_l), which adds omega x J_l and alpha x J_l to the linear rows.
-            vl_q = v_dq[:3] + _cross_columns(w, J[:3])
-            lin_q = (
-                a_dq[:3]
-                + _cross_columns(alpha, J[:3])
-                + _cross_columns(w, vl_q)
-                - _cross_columns(vl, v_dq[3:])
-            )
-            lin_v = a_dv[:3] + _cross_columns(w, J[:3]) - _cross_columns(vl, J[3:])
-            vq.append(np.vstack([vl_q, v_dq[3:]]))
-            cq.append(np.vstack([lin_q, a_dq[3:]]))
-            cv.append(np.vstack([lin_v, a_dv[3:]]))
-            omegas.append((w, J[3:], v_dq[3:], a_dq[3:], a_dv[3:]))
-        np.matmul(self._G, np.concatenate(vq), out=Vq)
-        np.matmul(self._G, np.concatenate(cq), out=Cq)
-        np.matmul(self._G, np.concatenate(cv), out=Cv)
+        VDQ, ADQ, ADV, JJ = self._VDQ, self._ADQ, self._ADV, self._JJ
+        nf = len(self._sequence)
+        W, VL, AL = np.empty((nf, 3)), np.empty((nf, 3)), np.empty((nf, 3))
+        for f, i in self._frame_index:
+            VDQ[i], ADQ[i], ADV[i], JJ[i] = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
+            vel = pin.getFrameVelocity(model, data, f, _WORLD).vector
+            VL[i], W[i] = vel[:3], vel[3:]
+            AL[i] = pin.getFrameAcceleration(model, data, f, _WORLD).angular
+        # Pinocchio's world-aligned q-derivatives are taken at a fixed point; the frame origin
+        # moves with q (dp/dq = J_l), which adds omega x J_l and alpha x J_l to the linear rows.
+        # All frames at once: stacked (nf, 3, nv) blocks and (nf, 3, 3) cross-product matrices.
+        Sk_w, Sk_vl, Sk_al = _skew_stack(W), _skew_stack(VL), _skew_stack(AL)
+        J_l, J_w = JJ[:, :3], JJ[:, 3:]
+        w_J_l = Sk_w @ J_l
+        VDQ[:, :3] += w_J_l  # d v_l/dq of the moving origin: the linear rows of Vq
+        ADQ[:, :3] += Sk_al @ J_l + Sk_w @ VDQ[:, :3] - Sk_vl @ VDQ[:, 3:]
+        ADV[:, :3] += w_J_l - Sk_vl @ J_w
+        np.matmul(self._G, VDQ.reshape(-1, nv), out=Vq)
+        np.matmul(self._G, ADQ.reshape(-1, nv), out=Cq)
+        np.matmul(self._G, ADV.reshape(-1, nv), out=Cv)
         for i, c in self._axes:
             r = c.rows.start
-            w1, J1, w1_q, al1_q, al1_v = omegas[i]
-            w2, J2, w2_q, al2_q, al2_v = omegas[i + 1]
-            acc1 = pin.getFrameAcceleration(model, data, c.frame1, _WORLD).angular
-            acc2 = pin.getFrameAcceleration(model, data, c.frame2, _WORLD).angular
+            w1, J1, w1_q, al1_q, al1_v = W[i], J_w[i], VDQ[i, 3:], ADQ[i, 3:], ADV[i, 3:]
+            w2, J2, w2_q, al2_q, al2_v = W[i + 1], J_w[i + 1], VDQ[i + 1, 3:], ADQ[i + 1, 3:], ADV[i + 1, 3:]
             C = data.oMf[c.frame1].rotation @ c.basis
             w_r = w1 - w2
-            y_a = acc1 - acc2 + _cross(w_r, w1)
+            y_a = AL[i] - AL[i + 1] + _cross(w_r, w1)
             wr_q = w1_q - w2_q
             ya_q = al1_q - al2_q + _cross_columns(w_r, w1_q) - _cross_columns(w1, wr_q)
             ya_v = al1_v - al2_v + _cross_columns(w_r, J1) - _cross_columns(w1, J1 - J2)
