@@ -1549,11 +1549,7 @@ class ClosedChainModel:
             Au[dep] = P @ (Cv @ S)  # da/du
             # Closure forces of tau = T F + K^T lambda: lambda = (K_D^+)^T tau_D = -P^T tau_D.
             lam = -(tau[dep] @ P)
-            H = np.empty((nu, nu))  # S^T d(K^T lambda)/dq S, row j = lambda^T d(K S_j)/dq S
-            for j in range(nu):
-                Sj = S[:, j]
-                pin.computeForwardKinematicsDerivatives(model, data, q, Sj, self._zero_v)
-                H[j] = (lam @ cs.velocity_derivative(model, data, Sj)) @ S
+            H = cs.force_derivative(model, data, q, lam, S)  # S^T d(K^T lambda)/dq S
             dF_dx += St @ (dtau_dv @ Vx + M @ Ax) - H
             dF_du += St @ (M @ Au)
         return dF_dx, dF_du, St @ M @ S

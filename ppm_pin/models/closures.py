@@ -351,6 +351,41 @@ class ClosureSet:
             out[r + 3 : r + 5] = C.T @ (VDQ[i, 3:] - VDQ[i + 1, 3:] + _cross_columns(w_r, JJ[i, 3:]))
         return out
 
+    def force_derivative(
+        self, model: pin.Model, data: pin.Data, q: np.ndarray, lam: np.ndarray, S: np.ndarray
+    ) -> np.ndarray:
+        """``H`` (n, n) with ``H_jl = lambda^T d(K S_j)/dq S_l``: the closure forces' term of the derivatives.
+
+        One ``computeForwardKinematicsDerivatives(q, S_j, 0)`` pass per column of ``S`` (nv, n)
+        and, per pass, each closure frame's ``getFrameVelocityDerivatives``; everything else
+        (the moving-origin correction of :meth:`velocity_derivative`, the selection of the
+        rows, the contraction with ``lam``) is done once for all columns. Leaves ``data``
+        after the last pass.
+        """
+        n = S.shape[1]
+        if not self.closures or not n:
+            return np.zeros((n, n))
+        nf, nv = len(self._sequence), self.nv
+        VD = np.empty((n, nf, 6, nv))
+        JJ = self._JJ
+        zero = np.zeros(nv)
+        for j in range(n):
+            pin.computeForwardKinematicsDerivatives(model, data, q, S[:, j], zero)
+            for f, i in self._frame_index:
+                VD[j, i], JJ[i] = pin.getFrameVelocityDerivatives(model, data, f, _WORLD)
+        W = np.moveaxis(JJ[:, 3:] @ S, 2, 0)  # (n, nf, 3): frame angular velocities at v = S_j
+        Sk_w = _skew_stack(W.reshape(-1, 3)).reshape(n, nf, 3, 3)
+        VD[:, :, :3] += Sk_w @ JJ[:, :3]  # the frame origins move with q (velocity_derivative)
+        rows = self._G @ VD.reshape(n, 6 * nf, nv)  # (n, m, nv): d(K S_j)/dq
+        for i, c in self._axes:
+            r = c.rows.start
+            C = data.oMf[c.frame1].rotation @ c.basis
+            w_r = W[:, i] - W[:, i + 1]  # (n, 3)
+            rows[:, r + 3 : r + 5] = C.T @ (VD[:, i, 3:] - VD[:, i + 1, 3:] + _skew_stack(w_r) @ JJ[i, 3:])
+        if self.couplings:
+            rows[:, self._coupling_rows] = 0.0
+        return (lam @ rows) @ S
+
     def acceleration_derivatives(self, model: pin.Model, data: pin.Data) -> tuple[np.ndarray, ...]:
         """Derivatives of the closure velocity ``K v`` and acceleration ``c = K a + k``.
 
