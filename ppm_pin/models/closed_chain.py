@@ -147,6 +147,13 @@ _SEED = 20240611
 _SEARCH_AMPLITUDES = (0.1, 0.3, 1.0)  # probe steps of the reference search [rad, or length scales]
 _SEARCH_PROBES_PER_DOF = 2 * len(_SEARCH_AMPLITUDES)
 _SPIN_AXIS_TOLERANCE = 1e-6  # |a1 x a2| of a ball's free axis at two closed poses: a constant axis
+
+
+def _absmax(a: np.ndarray) -> float:
+    """Largest absolute entry (two ufunc calls, no Python-level reduction wrapper)."""
+    return float(np.maximum.reduce(np.abs(a)))
+
+
 _sum = np.add.reduce  # a finite sum proves every entry finite (one C call; an overflow takes the full check)
 
 
@@ -505,6 +512,7 @@ class ClosedChainModel:
         self._S_view = self._Ss[:, :nu]
         self._s_view = self._Ss[:, nu]
         self._dv = np.zeros(nv)
+        self._dv_predict = np.zeros(nv)
         self._tau_work = np.zeros(nv)  # tree forces of the forward dynamics: F on the u entries, 0 elsewhere
         self._triu_nv = np.triu(np.ones((nv, nv)))  # masks that symmetrise Pinocchio's upper-triangular M
         self._striu_nv = np.triu(np.ones((nv, nv)), 1)
@@ -803,17 +811,15 @@ class ClosedChainModel:
         if self.warm_start and self._warm is not None:
             x_prev, q_prev, P_prev, K_prev = self._warm
             dx = x - x_prev
-            if float(np.max(np.abs(dx * self._x_scale))) <= WARM_START_RADIUS:
+            if _absmax(dx * self._x_scale) <= WARM_START_RADIUS:
                 q = q_prev.copy()
                 self._set_x(q, x)
                 if predict and P_prev is not None and len(self._x_scalar):
                     # First-order predictor along the closed set: dq_D = S_D dx = P K_I dx. Near a
                     # singularity S_D is large and the prediction is not trusted.
-                    du = np.zeros(self.model.nv)
-                    du[self._v_scalar] = dx[self._x_scalar]
-                    dv = np.zeros(self.model.nv)
-                    dv[self._dep_v] = P_prev @ (K_prev @ du)
-                    if float(np.max(np.abs(dv * self._v_scale))) <= WARM_START_RADIUS:
+                    dv = self._dv_predict  # zero outside the dependent entries
+                    dv[self._dep_v] = P_prev @ (K_prev[:, self._v_scalar] @ dx[self._x_scalar])
+                    if _absmax(dv * self._v_scale) <= WARM_START_RADIUS:
                         q = self._integrate_q(q, dv)
                         self._predicted = True
                 return q

@@ -373,7 +373,7 @@ class ClosureSet:
             pin.computeForwardKinematicsDerivatives(model, data, q, S[:, j], zero)
             for f, i in self._frame_index:
                 VD[j, i], JJ[i] = pin.getFrameVelocityDerivatives(model, data, f, _WORLD)
-        W = np.moveaxis(JJ[:, 3:] @ S, 2, 0)  # (n, nf, 3): frame angular velocities at v = S_j
+        W = (JJ[:, 3:] @ S).transpose(2, 0, 1)  # (n, nf, 3): frame angular velocities at v = S_j
         Sk_w = _skew_stack(W.reshape(-1, 3)).reshape(n, nf, 3, 3)
         VD[:, :, :3] += Sk_w @ JJ[:, :3]  # the frame origins move with q (velocity_derivative)
         rows = self._G @ VD.reshape(n, 6 * nf, nv)  # (n, m, nv): d(K S_j)/dq
