@@ -1545,7 +1545,7 @@ class ClosedChainModel:
             dep = self._dep_v
             P = cast(np.ndarray, self._P)  # _state_one left P fresh
             pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
-            Vq, Cq, Cv = cs.acceleration_derivatives(model, data)
+            Vq, Cq, Cv = cs.acceleration_derivatives(model, data, v, a)
             # E y = P y on the dependent rows, zero on the independent ones (module docstring).
             Vx = np.zeros((model.nv, nu))
             Vx[dep] = P @ (Vq @ S)  # dv/dx

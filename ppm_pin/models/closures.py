@@ -386,11 +386,17 @@ class ClosureSet:
             rows[:, self._coupling_rows] = 0.0
         return (lam @ rows) @ S
 
-    def acceleration_derivatives(self, model: pin.Model, data: pin.Data) -> tuple[np.ndarray, ...]:
+    def acceleration_derivatives(
+        self, model: pin.Model, data: pin.Data, v: np.ndarray | None = None, a: np.ndarray | None = None
+    ) -> tuple[np.ndarray, ...]:
         """Derivatives of the closure velocity ``K v`` and acceleration ``c = K a + k``.
 
         ``data`` after ``computeForwardKinematicsDerivatives(q, v, a)``. Returns ``(Vq, Cq, Cv)``,
         each (n_rows, nv): ``Vq = d(K v)/dq``, ``Cq = dc/dq``, ``Cv = dc/dv`` (``dc/da = K``).
+        Given ``v`` and ``a`` (those of the pass), the frames' velocities and angular
+        accelerations come from the derivative blocks instead of two more calls per frame:
+        ``(v_l, omega) = J v`` and, the velocity part of ``alpha`` being quadratic in ``v``
+        (so ``d alpha/dv v`` is twice it), ``alpha = J_w a + (d alpha/dv) v / 2``.
 
         Per frame (world-aligned, ``v_l``/``omega`` its origin's velocity, ``a_l``/``alpha`` its
         spatial acceleration, from ``pin.getFrameAccelerationDerivatives``), the classical linear
@@ -408,12 +414,19 @@ class ClosureSet:
             return Vq, Cq, Cv
         VDQ, ADQ, ADV, JJ = self._VDQ, self._ADQ, self._ADV, self._JJ
         nf = len(self._sequence)
-        W, VL, AL = np.empty((nf, 3)), np.empty((nf, 3)), np.empty((nf, 3))
-        for f, i in self._frame_index:
-            VDQ[i], ADQ[i], ADV[i], JJ[i] = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
-            vel = pin.getFrameVelocity(model, data, f, _WORLD).vector
-            VL[i], W[i] = vel[:3], vel[3:]
-            AL[i] = pin.getFrameAcceleration(model, data, f, _WORLD).angular
+        if v is not None and a is not None:
+            for f, i in self._frame_index:
+                VDQ[i], ADQ[i], ADV[i], JJ[i] = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
+            vel = JJ @ v
+            VL, W = vel[:, :3], vel[:, 3:]
+            AL = JJ[:, 3:] @ a + 0.5 * (ADV[:, 3:] @ v)
+        else:
+            W, VL, AL = np.empty((nf, 3)), np.empty((nf, 3)), np.empty((nf, 3))
+            for f, i in self._frame_index:
+                VDQ[i], ADQ[i], ADV[i], JJ[i] = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
+                vel = pin.getFrameVelocity(model, data, f, _WORLD).vector
+                VL[i], W[i] = vel[:3], vel[3:]
+                AL[i] = pin.getFrameAcceleration(model, data, f, _WORLD).angular
         # Pinocchio's world-aligned q-derivatives are taken at a fixed point; the frame origin
         # moves with q (dp/dq = J_l), which adds omega x J_l and alpha x J_l to the linear rows.
         # All frames at once: stacked (nf, 3, nv) blocks and (nf, 3, 3) cross-product matrices.
