@@ -31,7 +31,18 @@ from .errors import (
     NonFiniteInputError,
 )
 
-_sum = np.add.reduce
+_SMALL = 64  # below this many entries a Python sum of the list beats a numpy reduction
+
+
+def sum_is_finite(arr: np.ndarray) -> bool:
+    """True when the sum of ``arr`` is finite, which proves every entry finite (one cheap pass).
+
+    False does not prove an entry non-finite (a sum of large finite values can overflow):
+    callers then run the exact ``np.isfinite`` check.
+    """
+    if arr.size <= _SMALL:
+        return math.isfinite(sum(arr.ravel().tolist()))
+    return math.isfinite(np.add.reduce(arr, axis=None))
 
 
 def _index_text(arr: np.ndarray, mask: np.ndarray) -> str:
@@ -109,7 +120,7 @@ def as_state_array(value, name: str, size: int = 2) -> np.ndarray:
     if type(value) is np.ndarray and value.dtype == np.float64:
         # The common case, kept cheap (this runs on every dynamics call): one state of the right
         # size whose sum is finite holds no NaN or infinity (a sum that overflows takes the full check).
-        if value.ndim == 1 and value.shape[0] == size and math.isfinite(_sum(value)):
+        if value.ndim == 1 and value.shape[0] == size and sum_is_finite(value):
             return value
         arr = value
     else:

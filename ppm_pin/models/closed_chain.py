@@ -102,7 +102,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack as _lapack
 
-from .._arrays import as_state_array, broadcast_states, require_finite_result
+from .._arrays import as_state_array, broadcast_states, require_finite_result, sum_is_finite
 from ..description.loops import LoopClosure, read_actuated_joints, read_loop_closures
 from ..description.mechanism import JointCoupling, JointDynamics
 from ..errors import (
@@ -152,9 +152,6 @@ _SPIN_AXIS_TOLERANCE = 1e-6  # |a1 x a2| of a ball's free axis at two closed pos
 def _absmax(a: np.ndarray) -> float:
     """Largest absolute entry (two ufunc calls, no Python-level reduction wrapper)."""
     return float(np.maximum.reduce(np.abs(a)))
-
-
-_sum = np.add.reduce  # a finite sum proves every entry finite (one C call; an overflow takes the full check)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -1259,7 +1256,7 @@ class ClosedChainModel:
             for i in range(n):
                 out[i] = fn(*(f[i] for f in flat))
             out = out.reshape(lead + out_shape)
-        if not math.isfinite(_sum(out, axis=None)) and not np.isfinite(out).all():
+        if not sum_is_finite(out) and not np.isfinite(out).all():
             self._not_finite(out, arrays, names, len(out_shape))
         return out
 
@@ -1356,7 +1353,7 @@ class ClosedChainModel:
         if qa.ndim == 1 and qda.ndim == 1:
             self._check_inputs([qa, qda], ("q_a", "qd_a"))
             M, C = self._reduced_one(qa, qda)
-            if not math.isfinite(_sum(M, axis=None) + _sum(C)) and not (
+            if not (sum_is_finite(M) and sum_is_finite(C)) and not (
                 np.isfinite(M).all() and np.isfinite(C).all()
             ):
                 self._not_finite(
