@@ -510,6 +510,7 @@ class ClosedChainModel:
         self._s_view = self._Ss[:, nu]
         self._dv = np.zeros(nv)
         self._dv_predict = np.zeros(nv)
+        self._E = np.zeros((nv, m))  # E of the derivatives: rows of P at the dependent coordinates
         self._tau_work = np.zeros(nv)  # tree forces of the forward dynamics: F on the u entries, 0 elsewhere
         self._triu_nv = np.triu(np.ones((nv, nv)))  # masks that symmetrise Pinocchio's upper-triangular M
         self._striu_nv = np.triu(np.ones((nv, nv)), 1)
@@ -1516,7 +1517,6 @@ class ClosedChainModel:
         ``self._P`` still that state's), else assembled here.
         """
         model, data = self.model, self.data
-        nu = self.nu
         if state is None:
             q, S, v, s = self._state_one(x, u, with_drift="kinematics")
             S, s = S.copy(), s.copy()
@@ -1543,13 +1543,11 @@ class ClosedChainModel:
             P = cast(np.ndarray, self._P)  # _state_one left P fresh
             pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
             Vq, Cq, Cv = cs.acceleration_derivatives(model, data, v, a)
-            # E y = P y on the dependent rows, zero on the independent ones (module docstring).
-            Vx = np.zeros((model.nv, nu))
-            Vx[dep] = P @ (Vq @ S)  # dv/dx
-            Ax = np.zeros((model.nv, nu))
-            Ax[dep] = P @ (Cq @ S + Cv @ Vx)  # da/dx at fixed u, u'
-            Au = np.zeros((model.nv, nu))
-            Au[dep] = P @ (Cv @ S)  # da/du
+            E = self._E  # P on the dependent rows, zero on the independent ones (module docstring)
+            E[dep] = P
+            Vx = E @ (Vq @ S)  # dv/dx
+            Ax = E @ (Cq @ S + Cv @ Vx)  # da/dx at fixed u, u'
+            Au = E @ (Cv @ S)  # da/du
             # Closure forces of tau = T F + K^T lambda: lambda = (K_D^+)^T tau_D = -P^T tau_D.
             lam = -(tau[dep] @ P)
             H = cs.force_derivative(model, data, q, lam, S)  # S^T d(K^T lambda)/dq S

@@ -430,7 +430,7 @@ class ClosureSet:
         # Pinocchio's world-aligned q-derivatives are taken at a fixed point; the frame origin
         # moves with q (dp/dq = J_l), which adds omega x J_l and alpha x J_l to the linear rows.
         # All frames at once: stacked (nf, 3, nv) blocks and (nf, 3, 3) cross-product matrices.
-        Sk_w, Sk_vl, Sk_al = _skew_stack(W), _skew_stack(VL), _skew_stack(AL)
+        Sk_w, Sk_vl, Sk_al = _skew_stack(np.concatenate([W, VL, AL])).reshape(3, nf, 3, 3)
         J_l, J_w = JJ[:, :3], JJ[:, 3:]
         w_J_l = Sk_w @ J_l
         VDQ[:, :3] += w_J_l  # d v_l/dq of the moving origin: the linear rows of Vq
