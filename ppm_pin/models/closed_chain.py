@@ -491,8 +491,6 @@ class ClosedChainModel:
         dep = self._dep_v
         nd = len(dep)
         # A~ = W_r K_D W_c and the map of A~^+ back to -K_D^+ (the weighted least-squares solution).
-        self._Wa = self._row_w[:, None] * self._col_w[dep][None, :]
-        self._scaled = not bool(np.all(self._Wa == 1.0))
         self._Pw = -(self._col_w[dep][:, None] * self._row_w[None, :])
         self._eye_m = np.eye(m, order="F")
         # A = W_r K_D W_c of the dependent solve, filled in place by one product K @ sel_w.
