@@ -102,7 +102,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack as _lapack
 
-from .._arrays import as_state_array, broadcast_states, require_finite_result
+from .._arrays import as_state_array, broadcast_states, require_finite_result, sum_is_finite
 from ..description.loops import LoopClosure, read_actuated_joints, read_loop_closures
 from ..description.mechanism import JointCoupling, JointDynamics
 from ..errors import (
@@ -147,6 +147,11 @@ _SEED = 20240611
 _SEARCH_AMPLITUDES = (0.1, 0.3, 1.0)  # probe steps of the reference search [rad, or length scales]
 _SEARCH_PROBES_PER_DOF = 2 * len(_SEARCH_AMPLITUDES)
 _SPIN_AXIS_TOLERANCE = 1e-6  # |a1 x a2| of a ball's free axis at two closed poses: a constant axis
+
+
+def _absmax(a: np.ndarray) -> float:
+    """Largest absolute entry (two ufunc calls, no Python-level reduction wrapper)."""
+    return float(np.maximum.reduce(np.abs(a)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -486,10 +491,13 @@ class ClosedChainModel:
         dep = self._dep_v
         nd = len(dep)
         # A~ = W_r K_D W_c and the map of A~^+ back to -K_D^+ (the weighted least-squares solution).
-        self._Wa = self._row_w[:, None] * self._col_w[dep][None, :]
-        self._scaled = not bool(np.all(self._Wa == 1.0))
         self._Pw = -(self._col_w[dep][:, None] * self._row_w[None, :])
-        self._eye_m = np.eye(m)
+        self._eye_m = np.eye(m, order="F")
+        # A = W_r K_D W_c of the dependent solve, filled in place by one product K @ sel_w.
+        self._A = np.zeros((m, nd), order="F")
+        self._sel_w = np.zeros((nv, nd))
+        self._sel_w[dep, np.arange(nd)] = self._col_w[dep]
+        self._row_scaled = not bool(np.all(self._row_w == 1.0))
         self._lwork = (1, 1)
         if m and nd:
             lwork, liwork, _ = _lapack.dgelsd_lwork(m, nd, m)
@@ -499,6 +507,13 @@ class ClosedChainModel:
         self._S_view = self._Ss[:, :nu]
         self._s_view = self._Ss[:, nu]
         self._dv = np.zeros(nv)
+        self._dv_predict = np.zeros(nv)
+        self._E = np.zeros((nv, m))  # E of the derivatives: rows of P at the dependent coordinates
+        self._tau_work = np.zeros(nv)  # tree forces of the forward dynamics: F on the u entries, 0 elsewhere
+        self._triu_nv = np.triu(np.ones((nv, nv)))  # masks that symmetrise Pinocchio's upper-triangular M
+        self._striu_nv = np.triu(np.ones((nv, nv)), 1)
+        self._sel_i = np.zeros((nv, nu))  # K_I = K @ sel_i (one product, no fancy-index copy)
+        self._sel_i[self._ind_v, np.arange(nu)] = 1.0
         self._P_fresh = False
 
     def _setup_joint_dynamics(self, dynamics: Mapping[str, JointDynamics]) -> None:
@@ -618,9 +633,10 @@ class ClosedChainModel:
         if not nd:
             self._P, self._sigma = np.zeros((0, self.closure_set.n_rows)), math.inf
             return
-        A = self._K[:, self._dep_v]
-        if self._scaled:
-            A *= self._Wa
+        A = self._A
+        np.matmul(self._K, self._sel_w, out=A)  # K_D W_c, in place, Fortran order for LAPACK
+        if self._row_scaled:
+            A *= self._row_w[:, None]
         x, sv, rank, info = _lapack.dgelsd(A, self._eye_m, *self._lwork, overwrite_a=1)
         sigma = float(sv[nd - 1])
         if info != 0 or rank < nd or not sigma > 0.0:
@@ -791,17 +807,15 @@ class ClosedChainModel:
         if self.warm_start and self._warm is not None:
             x_prev, q_prev, P_prev, K_prev = self._warm
             dx = x - x_prev
-            if float(np.max(np.abs(dx * self._x_scale))) <= WARM_START_RADIUS:
+            if _absmax(dx * self._x_scale) <= WARM_START_RADIUS:
                 q = q_prev.copy()
                 self._set_x(q, x)
                 if predict and P_prev is not None and len(self._x_scalar):
                     # First-order predictor along the closed set: dq_D = S_D dx = P K_I dx. Near a
                     # singularity S_D is large and the prediction is not trusted.
-                    du = np.zeros(self.model.nv)
-                    du[self._v_scalar] = dx[self._x_scalar]
-                    dv = np.zeros(self.model.nv)
-                    dv[self._dep_v] = P_prev @ (K_prev @ du)
-                    if float(np.max(np.abs(dv * self._v_scale))) <= WARM_START_RADIUS:
+                    dv = self._dv_predict  # zero outside the dependent entries
+                    dv[self._dep_v] = P_prev @ (K_prev[:, self._v_scalar] @ dx[self._x_scalar])
+                    if _absmax(dv * self._v_scale) <= WARM_START_RADIUS:
                         q = self._integrate_q(q, dv)
                         self._predicted = True
                 return q
@@ -1181,7 +1195,7 @@ class ClosedChainModel:
 
     def _velocity_terms(self, q, u, with_drift, where):
         P = self._dependent_map(where)
-        self._Ss[self._dep_v, : self.nu] = P @ self._K[:, self._ind_v]
+        self._Ss[self._dep_v, : self.nu] = P @ (self._K @ self._sel_i)
         S = self._S_view
         if u is None:
             return q, S, None, None
@@ -1241,7 +1255,7 @@ class ClosedChainModel:
             for i in range(n):
                 out[i] = fn(*(f[i] for f in flat))
             out = out.reshape(lead + out_shape)
-        if not np.isfinite(out).all():
+        if not sum_is_finite(out) and not np.isfinite(out).all():
             self._not_finite(out, arrays, names, len(out_shape))
         return out
 
@@ -1338,7 +1352,9 @@ class ClosedChainModel:
         if qa.ndim == 1 and qda.ndim == 1:
             self._check_inputs([qa, qda], ("q_a", "qd_a"))
             M, C = self._reduced_one(qa, qda)
-            if not (np.isfinite(M).all() and np.isfinite(C).all()):
+            if not (sum_is_finite(M) and sum_is_finite(C)) and not (
+                np.isfinite(M).all() and np.isfinite(C).all()
+            ):
                 self._not_finite(
                     C if np.isfinite(M).all() else M,
                     (qa, qda),
@@ -1429,12 +1445,22 @@ class ClosedChainModel:
         reduced system ``M_u^{-1} (F - C_u)`` (module docstring).
         """
         F = self._forces_arg(F)
-        return self._map(
-            lambda x, u, f: self._constrained_one(x, u, f)[0][self._ind_v],
-            (q_a, qd_a, F),
-            ("q_a", "qd_a", "F"),
-            (self.nu,),
+        return self._map(self._forward_one, (q_a, qd_a, F), ("q_a", "qd_a", "F"), (self.nu,))
+
+    def _forward_one(self, x, u, F):
+        """Independent accelerations at one state (no closure forces, no residual)."""
+        if not (self.closure_set.expressible and self.closure_set.n_rows):
+            return self._constrained_one(x, u, F)[0][self._ind_v]
+        q, _, v, _ = self._state_one(x, u, with_drift=False)
+        tau = self._tau_work
+        tau[self._ind_v] = F
+        tau_p = self._passive_forces(q, v)
+        if tau_p is not None:
+            tau = tau + tau_p
+        ddq = pin.constraintDynamics(
+            self.model, self.data, q, v, tau, self.constraint_models, self.constraint_datas, self._prox
         )
+        return ddq[self._ind_v]
 
     def solve_constrained(self, q_a, qd_a, F) -> ConstraintSolution:
         """Forward dynamics with the full accelerations, closure forces and residual."""
@@ -1479,44 +1505,53 @@ class ClosedChainModel:
         return self._map(one, (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"), (self.nu,))
 
     # ---------------------------------------------------------- derivatives
-    def _inverse_derivatives_one(self, x, u, ud):
-        """``(dF_dx, dF_du, dF_dud)``, each (nu, nu), at one state (module docstring, Derivatives)."""
+    def _inverse_derivatives_one(self, x, u, ud, state=None):
+        """``(dF_dx, dF_du, dF_dud)``, each (nu, nu), at one state (module docstring, Derivatives).
+
+        Pinocchio passes: one ``computeRNEADerivatives`` (which also leaves ``ID`` in
+        ``data.tau``), one ``computeForwardKinematicsDerivatives`` at ``(q, v, a)`` and one per
+        independent coordinate for ``H``; the velocity map's factorisation ``P`` is the one of
+        the assembly. ``state``: ``(q, S, v, s)`` already assembled at ``(x, u)`` (copies, with
+        ``self._P`` still that state's), else assembled here.
+        """
         model, data = self.model, self.data
-        nu = self.nu
-        q, S, v, s = self._state_one(x, u, with_drift="kinematics")
-        S, s = S.copy(), s.copy()
-        dep = self._dep_v
-        E = np.zeros((model.nv, self.closure_set.n_rows))
-        if self.closure_set.n_rows:
-            E[dep] = self._P
+        if state is None:
+            q, S, v, s = self._state_one(x, u, with_drift="kinematics")
+            S, s = S.copy(), s.copy()
+        else:
+            q, S, v, s = state
         a = S @ ud + s
-        tau = pin.rnea(model, data, q, v, a).copy()
-        dtau_dq, dtau_dv, Mt = (np.array(t) for t in pin.computeRNEADerivatives(model, data, q, v, a))
-        M = np.triu(Mt) + np.triu(Mt, 1).T
+        dtau_dq, dtau_dv, Mt = pin.computeRNEADerivatives(model, data, q, v, a)
+        tau = data.tau.copy()
+        upper = Mt * self._triu_nv  # Pinocchio fills the upper triangle of M only
+        M = upper + (upper * self._striu_nv).T
         tau_p = self._passive_forces(q, v)
         if tau_p is not None:
+            dtau_dq, dtau_dv = np.array(dtau_dq), np.array(dtau_dv)
             tau -= tau_p
             for iv, _, _, k, d, _ in self._springs:
                 dtau_dq[iv, iv] += k
                 dtau_dv[iv, iv] += d
-        dF_dx = S.T @ (dtau_dq @ S)
-        dF_du = S.T @ (dtau_dv @ S)
+        St = S.T
+        dF_dx = St @ (dtau_dq @ S)
+        dF_du = St @ (dtau_dv @ S)
         if self.closure_set.n_rows:
             cs = self.closure_set
+            dep = self._dep_v
+            P = cast(np.ndarray, self._P)  # _state_one left P fresh
             pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
-            Vq, Cq, Cv = cs.acceleration_derivatives(model, data)
+            Vq, Cq, Cv = cs.acceleration_derivatives(model, data, v, a)
+            E = self._E  # P on the dependent rows, zero on the independent ones (module docstring)
+            E[dep] = P
             Vx = E @ (Vq @ S)  # dv/dx
             Ax = E @ (Cq @ S + Cv @ Vx)  # da/dx at fixed u, u'
             Au = E @ (Cv @ S)  # da/du
             # Closure forces of tau = T F + K^T lambda: lambda = (K_D^+)^T tau_D = -P^T tau_D.
-            lam = -(cast(np.ndarray, self._P).T @ tau[dep])  # _state_one left P fresh
-            H = np.empty((nu, nu))  # S^T d(K^T lambda)/dq S, row j = lambda^T d(K S_j)/dq S
-            for j in range(nu):
-                pin.computeForwardKinematicsDerivatives(model, data, q, S[:, j], self._zero_v)
-                H[j] = lam @ (cs.velocity_derivative(model, data) @ S)
-            dF_dx += S.T @ (dtau_dv @ Vx + M @ Ax) - H
-            dF_du += S.T @ (M @ Au)
-        return dF_dx, dF_du, S.T @ M @ S
+            lam = -(tau[dep] @ P)
+            H = cs.force_derivative(model, data, q, lam, S)  # S^T d(K^T lambda)/dq S
+            dF_dx += St @ (dtau_dv @ Vx + M @ Ax) - H
+            dF_du += St @ (M @ Au)
+        return dF_dx, dF_du, St @ M @ S
 
     def inverse_dynamics_derivatives(self, q_a, qd_a, qdd_a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Analytical derivatives of :meth:`inverse_dynamics`: ``(dF_dq, dF_dqd, dF_dqdd)``, each ``(..., nu, nu)``.
@@ -1548,9 +1583,29 @@ class ClosedChainModel:
         n = self.nu
         nF = self.na if F_full is not F else n
 
+        reuse = self.closure_set.expressible and self.closure_set.n_rows
+
         def one(x, u, f):
-            qdd = self._constrained_one(x, u, f)[0][self._ind_v]
-            dG_dx, dG_du, Mu = self._inverse_derivatives_one(x, u, qdd)
+            if reuse:  # one assembly serves the accelerations and their derivatives
+                q, S, v, s = self._state_one(x, u, with_drift="kinematics")
+                state = (q, S.copy(), v, s.copy())
+                tau = self._tau_work
+                tau[self._ind_v] = f
+                tau_p = self._passive_forces(q, v)
+                ddq = pin.constraintDynamics(
+                    self.model,
+                    self.data,
+                    q,
+                    v,
+                    tau if tau_p is None else tau + tau_p,
+                    self.constraint_models,
+                    self.constraint_datas,
+                    self._prox,
+                )
+                qdd = ddq[self._ind_v]
+            else:
+                qdd, state = self._forward_one(x, u, f), None
+            dG_dx, dG_du, Mu = self._inverse_derivatives_one(x, u, qdd, state)
             factor, info = _lapack.dpotrf(Mu)
             if info != 0:
                 raise SingularConfigurationError(

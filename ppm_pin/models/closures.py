@@ -102,9 +102,35 @@ def _one_dof(model: pin.Model, name: str, what: str) -> tuple[int, int, bool]:
     return joint.idx_v, joint.idx_q, joint.nq == 2
 
 
+def _skew(a: np.ndarray) -> np.ndarray:
+    """``[a]_x`` (3, 3), ``[a]_x b = a x b`` (``np.cross`` costs ~20x more on 3-vectors)."""
+    a0, a1, a2 = a.tolist()
+    return np.array([[0.0, -a2, a1], [a2, 0.0, -a0], [-a1, a0, 0.0]])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two 3-vectors."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _cross_columns(a: np.ndarray, B: np.ndarray) -> np.ndarray:
     """``a x B[:, j]`` for every column of ``B`` (3, n)."""
-    return np.cross(a, B, axisb=0, axisc=0)
+    return _skew(a) @ B
+
+
+def _skew_stack(a: np.ndarray) -> np.ndarray:
+    """``[a_i]_x`` for every row of ``a`` (k, 3): shape (k, 3, 3)."""
+    out = np.zeros((a.shape[0], 9))
+    out[:, _SKEW_SLOTS] = a[:, _SKEW_SOURCE] * _SKEW_SIGN
+    return out.reshape(-1, 3, 3)
+
+
+# [a]_x entries (row-major slots 1, 2, 3, 5, 6, 7) = (-a2, a1, a2, -a0, -a1, a0)
+_SKEW_SLOTS = np.array([1, 2, 3, 5, 6, 7])
+_SKEW_SOURCE = np.array([2, 1, 2, 0, 1, 0])
+_SKEW_SIGN = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
 
 
 def joint_scalar(q: np.ndarray, iq: int, continuous: bool) -> float:
@@ -205,6 +231,15 @@ class ClosureSet:
                 f = 2 * i + end
                 self._G[r : r + width, 6 * f : 6 * f + width] = sign * np.eye(width)
                 self._Gp[r : r + 3, 3 * f : 3 * f + 3] = sign * np.eye(3)
+        # Work arrays the evaluation fills in place, and each frame's rows in them.
+        self._Js = np.zeros((6 * nf, model.nv))
+        self._pos = np.zeros(3 * nf)
+        self._acc = np.zeros(6 * nf)
+        self._slots = [
+            (f, slice(6 * i, 6 * i + 6), slice(3 * i, 3 * i + 3)) for i, f in enumerate(self._sequence)
+        ]
+        self._frame_index = [(f, i) for i, f in enumerate(self._sequence)]
+        self._VDQ, self._ADQ, self._ADV, self._JJ = (np.zeros((nf, 6, model.nv)) for _ in range(4))
         self._axes = [(2 * i, c) for i, c in enumerate(self.closures) if c.type == "axis"]
         self._welds = [c for c in self.closures if c.type == "weld"]
         self._coupling_rows = slice(self.n_rows - len(self.couplings), self.n_rows)
@@ -216,22 +251,24 @@ class ClosureSet:
         """Fill ``phi`` (n_rows,) and ``K`` (n_rows, nv) at ``q``.
 
         Needs ``data`` after ``computeJointJacobians`` (or ``computeAllTerms``) at ``q``;
-        updates the closure frames' placements itself.
+        updates the closure frames' placements itself (``getFrameJacobian`` does).
         """
-        Js = self._stacked_jacobians(model, data)
-        oMf = data.oMf
         if self.closures:
+            Js, pos, oMf = self._Js, self._pos, data.oMf
+            for f, rows6, rows3 in self._slots:
+                Js[rows6] = pin.getFrameJacobian(model, data, f, _WORLD)
+                pos[rows3] = oMf[f].translation
             np.matmul(self._G, Js, out=K)
-            np.matmul(self._Gp, np.concatenate([oMf[f].translation for f in self._sequence]), out=phi)
-        for c in self._welds:
-            r = c.rows.start
-            phi[r + 3 : r + 6] = pin.log3(oMf[c.frame1].rotation @ oMf[c.frame2].rotation.T)
-        for i, c in self._axes:
-            r = c.rows.start
-            R1 = oMf[c.frame1].rotation
-            C = R1 @ c.basis
-            K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
-            phi[r + 3 : r + 5] = C.T @ np.cross(oMf[c.frame2].rotation @ c.axis, R1 @ c.axis)
+            np.matmul(self._Gp, pos, out=phi)
+            for c in self._welds:
+                r = c.rows.start
+                phi[r + 3 : r + 6] = pin.log3(oMf[c.frame1].rotation @ oMf[c.frame2].rotation.T)
+            for i, c in self._axes:
+                r = c.rows.start
+                R1 = oMf[c.frame1].rotation
+                C = R1 @ c.basis
+                K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
+                phi[r + 3 : r + 5] = C.T @ _cross(oMf[c.frame2].rotation @ c.axis, R1 @ c.axis)
         if self.couplings:
             K[self._coupling_rows] = self._coupling_K
             for cp in self.couplings:
@@ -242,20 +279,21 @@ class ClosureSet:
                 )
 
     def _stacked_jacobians(self, model: pin.Model, data: pin.Data) -> np.ndarray:
-        """World-aligned 6-row Jacobians of every closure frame, stacked: ``(6 n_frames, nv)``."""
-        if not self._sequence:
-            return np.zeros((0, self.nv))
-        return np.concatenate([pin.getFrameJacobian(model, data, f, _WORLD) for f in self._sequence])
+        """World-aligned 6-row Jacobians of every closure frame, stacked in place: ``(6 n_frames, nv)``."""
+        Js = self._Js
+        for f, rows6, _ in self._slots:
+            Js[rows6] = pin.getFrameJacobian(model, data, f, _WORLD)
+        return Js
 
     def jacobian(self, model: pin.Model, data: pin.Data, K: np.ndarray) -> None:
         """Fill ``K`` (n_rows, nv); ``data`` after ``computeJointJacobians`` or ``computeAllTerms``."""
-        Js = self._stacked_jacobians(model, data)
         if self.closures:
+            Js = self._stacked_jacobians(model, data)
             np.matmul(self._G, Js, out=K)
-        for i, c in self._axes:
-            r = c.rows.start
-            C = data.oMf[c.frame1].rotation @ c.basis
-            K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
+            for i, c in self._axes:
+                r = c.rows.start
+                C = data.oMf[c.frame1].rotation @ c.basis
+                K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
         if self.couplings:
             K[self._coupling_rows] = self._coupling_K
 
@@ -268,53 +306,97 @@ class ClosureSet:
         :meth:`jacobian` or :meth:`residual_and_jacobian` (frame placements).
         """
         if self.closures:
-            acc = np.concatenate(
-                [pin.getFrameClassicalAcceleration(model, data, f, _WORLD).vector for f in self._sequence]
-            )
+            acc = self._acc
+            for f, rows6, _ in self._slots:
+                acc[rows6] = pin.getFrameClassicalAcceleration(model, data, f, _WORLD).vector
             np.matmul(self._G, acc, out=k)
-        for i, c in self._axes:
-            r = c.rows.start
-            w1 = pin.getFrameVelocity(model, data, c.frame1, _WORLD).angular
-            w2 = pin.getFrameVelocity(model, data, c.frame2, _WORLD).angular
-            C = data.oMf[c.frame1].rotation @ c.basis
-            alpha = acc[6 * i + 3 : 6 * i + 6] - acc[6 * i + 9 : 6 * i + 12]
-            k[r + 3 : r + 5] = C.T @ (alpha + np.cross(w1 - w2, w1))
+            for i, c in self._axes:
+                r = c.rows.start
+                w1 = pin.getFrameVelocity(model, data, c.frame1, _WORLD).angular
+                w2 = pin.getFrameVelocity(model, data, c.frame2, _WORLD).angular
+                C = data.oMf[c.frame1].rotation @ c.basis
+                alpha = acc[6 * i + 3 : 6 * i + 6] - acc[6 * i + 9 : 6 * i + 12]
+                k[r + 3 : r + 5] = C.T @ (alpha + _cross(w1 - w2, w1))
         if self.couplings:
             k[self._coupling_rows] = 0.0
 
     # ------------------------------------------------------------ derivatives
-    def velocity_derivative(self, model: pin.Model, data: pin.Data) -> np.ndarray:
+    def velocity_derivative(
+        self, model: pin.Model, data: pin.Data, w: np.ndarray | None = None
+    ) -> np.ndarray:
         """``d(K(q) w)/dq`` (n_rows, nv) at fixed ``w``.
 
         ``data`` after ``computeForwardKinematicsDerivatives(q, w, a)`` (any ``a``). Derivatives
         with respect to ``q`` are Pinocchio's: along the tangent ``q (+) dq`` (``pin.integrate``).
+        Passing ``w`` itself saves reading the frames' angular velocities (``J_w w``).
         """
         out = np.zeros((self.n_rows, self.nv))
         if not self.closures:
             return out
-        parts = []
-        for f in self._sequence:
-            v_dq, J = pin.getFrameVelocityDerivatives(model, data, f, _WORLD)
-            w = pin.getFrameVelocity(model, data, f, _WORLD).angular
-            # Pinocchio's world-aligned q-derivative is taken at a fixed point; the frame origin moves.
-            parts.append((np.vstack([v_dq[:3] + _cross_columns(w, J[:3]), v_dq[3:]]), J))
-        np.matmul(self._G, np.concatenate([p[0] for p in parts]), out=out)
+        VDQ, JJ = self._VDQ, self._JJ
+        for f, i in self._frame_index:
+            VDQ[i], JJ[i] = pin.getFrameVelocityDerivatives(model, data, f, _WORLD)
+        if w is None:
+            W = np.array([pin.getFrameVelocity(model, data, f, _WORLD).angular for f in self._sequence])
+        else:
+            W = JJ[:, 3:] @ w
+        # Pinocchio's world-aligned q-derivative is taken at a fixed point; the frame origin moves.
+        Sk_w = _skew_stack(W)
+        VDQ[:, :3] += Sk_w @ JJ[:, :3]
+        np.matmul(self._G, VDQ.reshape(-1, self.nv), out=out)
         for i, c in self._axes:
             r = c.rows.start
-            J1 = parts[i][1][3:]
             C = data.oMf[c.frame1].rotation @ c.basis
-            w_r = (
-                pin.getFrameVelocity(model, data, c.frame1, _WORLD).angular
-                - pin.getFrameVelocity(model, data, c.frame2, _WORLD).angular
-            )
-            out[r + 3 : r + 5] = C.T @ (parts[i][0][3:] - parts[i + 1][0][3:] + _cross_columns(w_r, J1))
+            w_r = W[i] - W[i + 1]
+            out[r + 3 : r + 5] = C.T @ (VDQ[i, 3:] - VDQ[i + 1, 3:] + _cross_columns(w_r, JJ[i, 3:]))
         return out
 
-    def acceleration_derivatives(self, model: pin.Model, data: pin.Data) -> tuple[np.ndarray, ...]:
+    def force_derivative(
+        self, model: pin.Model, data: pin.Data, q: np.ndarray, lam: np.ndarray, S: np.ndarray
+    ) -> np.ndarray:
+        """``H`` (n, n) with ``H_jl = lambda^T d(K S_j)/dq S_l``: the closure forces' term of the derivatives.
+
+        One ``computeForwardKinematicsDerivatives(q, S_j, 0)`` pass per column of ``S`` (nv, n)
+        and, per pass, each closure frame's ``getFrameVelocityDerivatives``; everything else
+        (the moving-origin correction of :meth:`velocity_derivative`, the selection of the
+        rows, the contraction with ``lam``) is done once for all columns. Leaves ``data``
+        after the last pass.
+        """
+        n = S.shape[1]
+        if not self.closures or not n:
+            return np.zeros((n, n))
+        nf, nv = len(self._sequence), self.nv
+        VD = np.empty((n, nf, 6, nv))
+        JJ = self._JJ
+        zero = np.zeros(nv)
+        for j in range(n):
+            pin.computeForwardKinematicsDerivatives(model, data, q, S[:, j], zero)
+            for f, i in self._frame_index:
+                VD[j, i], JJ[i] = pin.getFrameVelocityDerivatives(model, data, f, _WORLD)
+        W = (JJ[:, 3:] @ S).transpose(2, 0, 1)  # (n, nf, 3): frame angular velocities at v = S_j
+        Sk_w = _skew_stack(W.reshape(-1, 3)).reshape(n, nf, 3, 3)
+        VD[:, :, :3] += Sk_w @ JJ[:, :3]  # the frame origins move with q (velocity_derivative)
+        rows = self._G @ VD.reshape(n, 6 * nf, nv)  # (n, m, nv): d(K S_j)/dq
+        for i, c in self._axes:
+            r = c.rows.start
+            C = data.oMf[c.frame1].rotation @ c.basis
+            w_r = W[:, i] - W[:, i + 1]  # (n, 3)
+            rows[:, r + 3 : r + 5] = C.T @ (VD[:, i, 3:] - VD[:, i + 1, 3:] + _skew_stack(w_r) @ JJ[i, 3:])
+        if self.couplings:
+            rows[:, self._coupling_rows] = 0.0
+        return (lam @ rows) @ S
+
+    def acceleration_derivatives(
+        self, model: pin.Model, data: pin.Data, v: np.ndarray | None = None, a: np.ndarray | None = None
+    ) -> tuple[np.ndarray, ...]:
         """Derivatives of the closure velocity ``K v`` and acceleration ``c = K a + k``.
 
         ``data`` after ``computeForwardKinematicsDerivatives(q, v, a)``. Returns ``(Vq, Cq, Cv)``,
         each (n_rows, nv): ``Vq = d(K v)/dq``, ``Cq = dc/dq``, ``Cv = dc/dv`` (``dc/da = K``).
+        Given ``v`` and ``a`` (those of the pass), the frames' velocities and angular
+        accelerations come from the derivative blocks instead of two more calls per frame:
+        ``(v_l, omega) = J v`` and, the velocity part of ``alpha`` being quadratic in ``v``
+        (so ``d alpha/dv v`` is twice it), ``alpha = J_w a + (d alpha/dv) v / 2``.
 
         Per frame (world-aligned, ``v_l``/``omega`` its origin's velocity, ``a_l``/``alpha`` its
         spatial acceleration, from ``pin.getFrameAccelerationDerivatives``), the classical linear
@@ -330,38 +412,40 @@ class ClosureSet:
         Vq, Cq, Cv = np.zeros((m, nv)), np.zeros((m, nv)), np.zeros((m, nv))
         if not self.closures:
             return Vq, Cq, Cv
-        vq, cq, cv, omegas = [], [], [], []
-        for f in self._sequence:
-            v_dq, a_dq, a_dv, J = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
-            vel = pin.getFrameVelocity(model, data, f, _WORLD)
-            w, vl = vel.angular, vel.linear
-            alpha = pin.getFrameAcceleration(model, data, f, _WORLD).angular
-            # Pinocchio's world-aligned q-derivatives are taken at a fixed point; the frame origin
-            # moves with q (dp/dq = J_l), which adds omega x J_l and alpha x J_l to the linear rows.
-            vl_q = v_dq[:3] + _cross_columns(w, J[:3])
-            lin_q = (
-                a_dq[:3]
-                + _cross_columns(alpha, J[:3])
-                + _cross_columns(w, vl_q)
-                - _cross_columns(vl, v_dq[3:])
-            )
-            lin_v = a_dv[:3] + _cross_columns(w, J[:3]) - _cross_columns(vl, J[3:])
-            vq.append(np.vstack([vl_q, v_dq[3:]]))
-            cq.append(np.vstack([lin_q, a_dq[3:]]))
-            cv.append(np.vstack([lin_v, a_dv[3:]]))
-            omegas.append((w, J[3:], v_dq[3:], a_dq[3:], a_dv[3:]))
-        np.matmul(self._G, np.concatenate(vq), out=Vq)
-        np.matmul(self._G, np.concatenate(cq), out=Cq)
-        np.matmul(self._G, np.concatenate(cv), out=Cv)
+        VDQ, ADQ, ADV, JJ = self._VDQ, self._ADQ, self._ADV, self._JJ
+        nf = len(self._sequence)
+        if v is not None and a is not None:
+            for f, i in self._frame_index:
+                VDQ[i], ADQ[i], ADV[i], JJ[i] = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
+            vel = JJ @ v
+            VL, W = vel[:, :3], vel[:, 3:]
+            AL = JJ[:, 3:] @ a + 0.5 * (ADV[:, 3:] @ v)
+        else:
+            W, VL, AL = np.empty((nf, 3)), np.empty((nf, 3)), np.empty((nf, 3))
+            for f, i in self._frame_index:
+                VDQ[i], ADQ[i], ADV[i], JJ[i] = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
+                vel = pin.getFrameVelocity(model, data, f, _WORLD).vector
+                VL[i], W[i] = vel[:3], vel[3:]
+                AL[i] = pin.getFrameAcceleration(model, data, f, _WORLD).angular
+        # Pinocchio's world-aligned q-derivatives are taken at a fixed point; the frame origin
+        # moves with q (dp/dq = J_l), which adds omega x J_l and alpha x J_l to the linear rows.
+        # All frames at once: stacked (nf, 3, nv) blocks and (nf, 3, 3) cross-product matrices.
+        Sk_w, Sk_vl, Sk_al = _skew_stack(np.concatenate([W, VL, AL])).reshape(3, nf, 3, 3)
+        J_l, J_w = JJ[:, :3], JJ[:, 3:]
+        w_J_l = Sk_w @ J_l
+        VDQ[:, :3] += w_J_l  # d v_l/dq of the moving origin: the linear rows of Vq
+        ADQ[:, :3] += Sk_al @ J_l + Sk_w @ VDQ[:, :3] - Sk_vl @ VDQ[:, 3:]
+        ADV[:, :3] += w_J_l - Sk_vl @ J_w
+        np.matmul(self._G, VDQ.reshape(-1, nv), out=Vq)
+        np.matmul(self._G, ADQ.reshape(-1, nv), out=Cq)
+        np.matmul(self._G, ADV.reshape(-1, nv), out=Cv)
         for i, c in self._axes:
             r = c.rows.start
-            w1, J1, w1_q, al1_q, al1_v = omegas[i]
-            w2, J2, w2_q, al2_q, al2_v = omegas[i + 1]
-            acc1 = pin.getFrameAcceleration(model, data, c.frame1, _WORLD).angular
-            acc2 = pin.getFrameAcceleration(model, data, c.frame2, _WORLD).angular
+            w1, J1, w1_q, al1_q, al1_v = W[i], J_w[i], VDQ[i, 3:], ADQ[i, 3:], ADV[i, 3:]
+            w2, J2, w2_q, al2_q, al2_v = W[i + 1], J_w[i + 1], VDQ[i + 1, 3:], ADQ[i + 1, 3:], ADV[i + 1, 3:]
             C = data.oMf[c.frame1].rotation @ c.basis
             w_r = w1 - w2
-            y_a = acc1 - acc2 + np.cross(w_r, w1)
+            y_a = AL[i] - AL[i + 1] + _cross(w_r, w1)
             wr_q = w1_q - w2_q
             ya_q = al1_q - al2_q + _cross_columns(w_r, w1_q) - _cross_columns(w1, wr_q)
             ya_v = al1_v - al2_v + _cross_columns(w_r, J1) - _cross_columns(w1, J1 - J2)
