@@ -11,7 +11,6 @@ ppm_pin.errors`` or the command line's ``--help`` does not load Pinocchio.
 from __future__ import annotations
 
 import importlib
-import importlib.metadata
 
 from .errors import PPMError
 
@@ -38,13 +37,21 @@ _LAZY = {
     "in_workspace": ".kinematics",
 }
 
-try:
-    __version__ = importlib.metadata.version("ppm_pin")
-except importlib.metadata.PackageNotFoundError:  # a source tree that is not installed
-    __version__ = "0+unknown"
+
+def _installed_version() -> str:
+    """The installed distribution's version (read on first use: importlib.metadata is slow to import)."""
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("ppm_pin")
+    except importlib.metadata.PackageNotFoundError:  # a source tree that is not installed
+        return "0+unknown"
 
 
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()[name] = version = _installed_version()
+        return version
     if name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name], __name__), name)
         globals()[name] = value

@@ -31,6 +31,7 @@ __all__ = [
     "DimensionError",
     "SymbolicFormError",
     "BenchmarkUnavailableError",
+    "OutputExistsError",
     "OutputPathError",
 ]
 
@@ -164,3 +165,7 @@ class OutputPathError(PPMError, OSError):
 
     Also an ``OSError``, so code catching file errors keeps working.
     """
+
+
+class OutputExistsError(OutputPathError, FileExistsError):
+    """A file is already where asked and the caller did not ask to overwrite it (``overwrite=True``)."""

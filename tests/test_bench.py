@@ -53,6 +53,8 @@ EXPECTED_ROWS = {
     "mujoco_default",
     "mujoco_stiffest",
 }
+STARTUP_ROWS = {"startup_help", "startup_info", "startup_floor"}
+EXPECTED_ROWS |= STARTUP_ROWS
 EXPECTED_ROWS |= {c.key for c in closed_chain_cases()}
 MUJOCO_ROWS = {"mujoco_default", "mujoco_stiffest"}
 
@@ -203,8 +205,9 @@ def test_committed_baseline_has_every_row_checked():
     root = Path(__file__).resolve().parents[1] / "benchmarks"
     data = json.loads((root / "baseline.json").read_text())
     keys = {r["key"] for r in data["rows"]}
-    # The closed-chain rows join the baseline at its next regeneration on a quiet machine.
-    assert keys <= EXPECTED_ROWS and EXPECTED_ROWS - keys <= {c.key for c in closed_chain_cases()}
+    # The closed-chain and start-up rows join the baseline at its next regeneration on a quiet machine.
+    newer = {c.key for c in closed_chain_cases()} | STARTUP_ROWS
+    assert keys <= EXPECTED_ROWS and EXPECTED_ROWS - keys <= newer
     assert data["all_checks_passed"] and all(r["status"] == "ok" for r in data["rows"])
     assert data["machine"]["cpu"] and data["machine"]["load_average_1_5_15min"] is not None
     md = (root / "baseline.md").read_text()
@@ -232,3 +235,13 @@ def test_a_full_configuration_judges_its_targets():
     row = result.row("derived_fast_one_state")
     assert result.targets_judged and row.target_text and row.target_met in (True, False)
     assert ("met" if row.target_met else "MISSED") in to_markdown(result)
+
+
+def test_startup_row_is_not_timed_when_its_process_fails(monkeypatch):
+    from ppm_pin.benchmarking import startup_cases
+
+    monkeypatch.setitem(startup_cases._COMMANDS, "info", (["-c", "raise SystemExit(3)"], "mass matrix"))
+    assert not startup_cases.startup_case(None, "info").check.passed
+    monkeypatch.setitem(startup_cases._COMMANDS, "info", (["-c", "print('no such words')"], "mass matrix"))
+    assert not startup_cases.startup_case(None, "info").check.passed
+    assert startup_cases.startup_case(None, "help").check.passed

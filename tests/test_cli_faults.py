@@ -387,3 +387,24 @@ def test_ctrl_c_ends_with_130_and_one_line():
     lines = [ln for ln in rest.splitlines() if ln.strip()]
     assert lines[-1] == "ppm-pin simulate: interrupted", rest
     assert "Traceback" not in rest
+
+
+def test_importing_the_cli_and_the_models_loads_no_heavy_module():
+    """Start-up: the CLI imports no numerics, and the model classes not scipy or the format readers.
+
+    scipy.linalg (0.2-0.3 s) is imported at the first factorisation, the YAML/MJCF readers when a
+    file of theirs is read.
+    """
+    code = (
+        "import sys\n"
+        "import ppm_pin.cli\n"
+        "cli = [m for m in ('numpy', 'scipy', 'sympy', 'matplotlib', 'meshcat', 'tqdm') if m in sys.modules]\n"
+        "from ppm_pin.models import ClosedChainModel, ReferenceModel\n"
+        "import ppm_pin.description\n"
+        "late = ('scipy', 'sympy', 'matplotlib', 'meshcat', 'yaml', 'ppm_pin.description.mjcf')\n"
+        "models = [m for m in late if m in sys.modules]\n"
+        "print('CLI', cli, 'MODELS', models)\n"
+    )
+    done = _python(code, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "CLI [] MODELS []" in done.stdout, done.stdout

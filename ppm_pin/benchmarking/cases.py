@@ -19,7 +19,9 @@ Rows (keys in brackets), one module per family:
 - :mod:`.mujoco_cases`: MuJoCo ``mj_forward`` at default and stiffest constraint settings [``mujoco_*``];
 - :mod:`.cases_closed_chain`: the general engine on the PPM and on every engine test mechanism (full
   state, warm-started dynamics, forward, inverse, their derivatives), each with its own
-  ``constraintDynamics`` anchor, and Pinocchio's ``aba`` / ``computeABADerivatives`` [``cc_*``, ``pin_aba*``].
+  ``constraintDynamics`` anchor, and Pinocchio's ``aba`` / ``computeABADerivatives`` [``cc_*``, ``pin_aba*``];
+- :mod:`.startup_cases`: wall time of a fresh ``ppm-pin -h`` and ``ppm-pin info`` process, and of a
+  process importing only numpy, Pinocchio and scipy.linalg (the floor) [``startup_*``].
 
 The data model (:class:`~.core.Case`, :class:`~.core.Check`, ...) is :mod:`.core`.
 """
@@ -34,6 +36,7 @@ from . import (
     mujoco_cases,
     reference_cases,
     simulation_cases,
+    startup_cases,
 )
 from . import cases_derivatives as derivative_cases
 from .core import ANCHOR, Case, Target, ratio_target
@@ -172,4 +175,27 @@ def default_cases() -> list[Case]:
             lambda ctx: mujoco_cases.mujoco(ctx, stiffest=True),
         ),
         *cases_closed_chain.closed_chain_cases(),
+        Case(
+            "startup_help",
+            "start-up: `ppm-pin -h` in a fresh process",
+            "run",
+            lambda ctx: startup_cases.startup_case(ctx, "help"),
+            heavy=True,
+            target=startup_cases.STARTUP_TARGET,
+        ),
+        Case(
+            "startup_info",
+            "start-up: `ppm-pin info` in a fresh process",
+            "run",
+            lambda ctx: startup_cases.startup_case(ctx, "info"),
+            heavy=True,
+            target=startup_cases.STARTUP_TARGET,
+        ),
+        Case(
+            "startup_floor",
+            f"start-up floor: a process that runs `{startup_cases.FLOOR_IMPORTS}`",
+            "run",
+            lambda ctx: startup_cases.startup_case(ctx, "floor"),
+            heavy=True,
+        ),
     ]

@@ -14,6 +14,7 @@ imported inside the command, so ``ppm-pin -h`` and ``--version`` start fast.
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Iterable, Sequence
 
@@ -29,10 +30,17 @@ _EPILOG = (
 )
 
 
-def _version() -> str:
-    from .. import __version__
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, read only when asked for (importlib.metadata is slow)."""
 
-    return __version__
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .. import __version__
+
+        print(f"ppm-pin {__version__}")  # on stdout, as argparse's own version action
+        parser.exit()
 
 
 def get_argument_parser(commands: Iterable[str] | None = None) -> Parser:
@@ -53,7 +61,7 @@ def get_argument_parser(commands: Iterable[str] | None = None) -> Parser:
         epilog=_EPILOG,
         parents=[quiet_verbose],
     )
-    parser.add_argument("--version", action="version", version=f"ppm-pin {_version()}")
+    parser.add_argument("--version", action=_VersionAction, help="show the version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
     for command in COMMANDS:
         build = wanted is None or command.name in wanted

@@ -5,12 +5,14 @@ onshape-to-robot URDFs and MJCF files into one
 :class:`~ppm_pin.description.mechanism.MechanismDescription` (one small
 reader module per format); ``generate_urdf(params)`` writes the
 manipulator of Table I (or any :class:`~ppm_pin.Parameters`) as URDF+.
+
+The names below are imported on first use (PEP 562): the paper's model needs
+the loop reader only, not the format readers (YAML, MJCF) and what they import.
 """
 
-from .loops import LoopClosure, read_actuated_joints, read_loop_closures
-from .mechanism import JointCoupling, JointDynamics, MechanismDescription
-from .reader import FORMATS, detect_format, read_description
-from .urdf import PAPER_URDF, URDF_DIR, build_robot, generate_urdf, urdf_string, write_urdf
+from __future__ import annotations
+
+import importlib
 
 __all__ = [
     "FORMATS",
@@ -29,3 +31,39 @@ __all__ = [
     "urdf_string",
     "write_urdf",
 ]
+
+_HOME = {
+    "LoopClosure": ".loops",
+    "read_actuated_joints": ".loops",
+    "read_loop_closures": ".loops",
+    "JointCoupling": ".mechanism",
+    "JointDynamics": ".mechanism",
+    "MechanismDescription": ".mechanism",
+    "FORMATS": ".reader",
+    "detect_format": ".reader",
+    "read_description": ".reader",
+    "PAPER_URDF": ".urdf",
+    "URDF_DIR": ".urdf",
+    "build_robot": ".urdf",
+    "generate_urdf": ".urdf",
+    "urdf_string": ".urdf",
+    "write_urdf": ".urdf",
+}
+
+
+def __getattr__(name: str):
+    if name in _HOME:
+        value = getattr(importlib.import_module(_HOME[name], __name__), name)
+        globals()[name] = value
+        return value
+    if not name.startswith("_"):  # a submodule, as when this package imported its readers eagerly
+        try:
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

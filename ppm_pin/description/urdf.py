@@ -27,14 +27,13 @@ those of a slender bar (small, and satisfying the triangle inequality).
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 from lxml import etree
 
-from ..errors import ArgumentTypeError, OutputPathError
+from .._files import output_path, write_text_file
 from ..parameters import Parameters, as_parameters
 
 if TYPE_CHECKING:
@@ -257,25 +256,8 @@ def write_urdf(path, params: Parameters | None = None) -> Path:
         OutputPathError: an empty path, a directory, a missing folder, or a file that cannot be written.
     """
     p = as_parameters(params)
-    if isinstance(path, (bytes, bytearray)) or not isinstance(path, (str, os.PathLike)):
-        raise ArgumentTypeError(f"path must be a file path (str or os.PathLike), got {path!r}")
-    if str(path).strip() == "":
-        raise OutputPathError(f"path must name a file, got the empty path {str(path)!r}")
-    target = Path(path)
-    if target.is_dir():
-        raise OutputPathError(
-            f"{str(target)!r} is a directory; give a file path such as {str(target / 'ppm.urdf')!r}"
-        )
-    folder = target.parent
-    if not folder.is_dir():
-        what = "is not a directory" if folder.exists() else "does not exist"
-        raise OutputPathError(f"cannot write {str(target)!r}: its folder {str(folder)!r} {what}")
-    text = urdf_string(p)
-    try:
-        target.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise OutputPathError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from exc
-    return target
+    target = output_path(path, "ppm.urdf")  # checked before the text is generated
+    return write_text_file(target, urdf_string(p), overwrite=True, example="ppm.urdf")
 
 
 def generate_urdf(params: Parameters | None = None) -> str:

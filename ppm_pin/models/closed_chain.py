@@ -100,9 +100,9 @@ from typing import cast
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack as _lapack
 
 from .._arrays import as_state_array, broadcast_states, require_finite_result
+from .._lazy import LazyModule
 from ..description.loops import LoopClosure, read_actuated_joints, read_loop_closures
 from ..description.mechanism import JointCoupling, JointDynamics
 from ..errors import (
@@ -114,6 +114,8 @@ from ..errors import (
 )
 from .closures import LINEAR, ClosureSet, joint_scalar
 from .mobility import RANK_RTOL, Mobility, numerical_rank, select_idle
+
+_lapack = LazyModule("scipy.linalg.lapack")  # imported at the first factorisation, not at start-up
 
 __all__ = [
     "ClosedChainModel",

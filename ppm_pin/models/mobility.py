@@ -26,7 +26,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import scipy.linalg
 
 __all__ = ["Mobility", "RANK_RTOL", "numerical_rank", "select_idle"]
 
@@ -113,6 +112,8 @@ def select_idle(K: np.ndarray, multi: list[int], single: list[int], n_idle: int)
     if multi:
         Q, _ = np.linalg.qr(K[:, multi])
         A = A - Q @ (Q.T @ A)
+    import scipy.linalg  # lazy: 0.2-0.3 s of imports, needed only when a loop has idle joints
+
     _, _, piv = scipy.linalg.qr(A, pivoting=True, mode="economic")
     n_dep = len(single) - n_idle
     return sorted(single[i] for i in piv[n_dep:])

@@ -1,0 +1,57 @@
+"""Rows of the command line's start-up: wall time of a fresh ``python -m ppm_pin`` process.
+
+Each round starts one process and waits for it (interpreter start, imports,
+the command's own work, exit), so the row is what a user waits for at the
+shell. Beside the two commands, the floor row times a process that only
+imports what ``ppm-pin info`` cannot do without (numpy, Pinocchio and
+``scipy.linalg``, whose LAPACK the closed-chain engine factors with), measured
+in the same run, so ``info`` minus the floor is the package's own share.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+from .core import BenchContext, Check, Prepared, Target
+
+__all__ = ["FLOOR_IMPORTS", "STARTUP_LIMIT_NS", "startup_case"]
+
+STARTUP_LIMIT_NS = 0.5e9
+"""The start-up target of ``ppm-pin -h`` and ``ppm-pin info`` [ns] (0.5 s wall)."""
+
+FLOOR_IMPORTS = "import numpy, pinocchio, scipy.linalg"
+"""What the floor row's process runs: the imports ``ppm-pin info`` needs whatever the package does."""
+
+_COMMANDS = {
+    "help": (["-m", "ppm_pin", "-h"], "reproduce"),
+    "info": (["-m", "ppm_pin", "info"], "reduced mass matrix M_p(q) [kg]"),
+    "floor": (["-c", f"{FLOOR_IMPORTS}; print('imported')"], "imported"),
+}
+
+STARTUP_TARGET = Target(
+    STARTUP_LIMIT_NS,
+    "< 0.5 s wall",
+    "interpreter start and the imports of numpy, Pinocchio and scipy.linalg: compare the floor row",
+)
+
+
+def _run(argv: list[str]) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run([sys.executable, *argv], capture_output=True, text=True, env=env, timeout=120)
+
+
+def startup_case(ctx: BenchContext, which: str) -> Prepared:
+    """A fresh process running ``which`` (``help``, ``info`` or ``floor``), checked by its output."""
+    argv, expected = _COMMANDS[which]
+    done = _run(argv)
+    ok = done.returncode == 0 and expected in done.stdout
+    check = Check(
+        f"`python {' '.join(argv)}` exits 0 and prints {expected!r} (1 = it did not)", 0.0 if ok else 1.0, 0.0
+    )
+
+    def run():
+        _run(argv)
+
+    return Prepared(run, 1, 1, check, {"command": f"python {' '.join(argv)}"})
