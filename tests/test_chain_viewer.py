@@ -30,7 +30,7 @@ def _commands(html: str) -> list[dict]:
 @pytest.fixture(scope="module")
 def server():
     meshcat = pytest.importorskip("meshcat")
-    from ppm_pin.viewer.meshcat_viewer import _ServerProcess
+    from ppm_pin.viewer.base import _ServerProcess
 
     proc = _ServerProcess()
     try:

@@ -187,7 +187,7 @@ def test_server_listens_on_loopback_only_and_stops_on_close(params):
 def test_a_borrowed_meshcat_visualizer_is_left_open(params):
     import meshcat
 
-    from ppm_pin.viewer.meshcat_viewer import _ServerProcess
+    from ppm_pin.viewer.base import _ServerProcess
 
     server = _ServerProcess()
     try:
@@ -223,7 +223,7 @@ def test_open_browser_hands_the_url_to_webbrowser(params, monkeypatch):
 
 _ORPHAN_SCRIPT = """
 import sys, time
-from ppm_pin.viewer.meshcat_viewer import _ServerProcess
+from ppm_pin.viewer.base import _ServerProcess
 server = _ServerProcess()
 print(server.pid, server.web_url, flush=True)
 time.sleep(60)
@@ -283,3 +283,92 @@ def test_cli_simulate_animates_a_closed_loop_run_that_ends_at_the_goal(tmp_path)
     # The simulated G starts at rest on the start point and settles within the paper's +-10 um band.
     np.testing.assert_allclose(xy[0], PAPER_EXPERIMENT.start_xy, atol=PAPER_EXPERIMENT.accuracy_band)
     np.testing.assert_allclose(xy[-1], PAPER_EXPERIMENT.goal_xy, atol=PAPER_EXPERIMENT.accuracy_band)
+
+
+# ------------------------------------------------------- server handshake
+def _server_prints_at_start(tmp_path, monkeypatch, code: str) -> None:
+    """Make every Python process started from now on run ``code`` first (a sitecustomize on PYTHONPATH)."""
+    (tmp_path / "sitecustomize.py").write_text(code, encoding="utf-8")
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+
+
+def test_server_output_neither_reaches_stdout_nor_confuses_the_handshake(tmp_path, monkeypatch, capfd):
+    from ppm_pin.viewer.base import _ServerProcess
+
+    noise = "zmq_url=tcp://127.0.0.1:1 web_url=http://127.0.0.1:1/static/ (not the server's)"
+    _server_prints_at_start(
+        tmp_path, monkeypatch, f"import sys\nprint({noise!r})\nprint('x', file=sys.stderr)\n"
+    )
+    server = _ServerProcess()
+    try:
+        assert server.zmq_url.startswith("tcp://127.0.0.1:") and not server.zmq_url.endswith(":1")
+        assert _port_open(server.web_url)
+    finally:
+        server.stop()
+    out, err = capfd.readouterr()
+    assert noise not in out and noise not in err
+
+
+def test_a_server_that_dies_at_start_is_a_viewer_error_with_its_output(tmp_path, monkeypatch):
+    from ppm_pin.errors import ViewerError
+    from ppm_pin.viewer.base import _ServerProcess
+
+    _server_prints_at_start(
+        tmp_path, monkeypatch, "import os\nprint('cannot bind, giving up', flush=True)\nos._exit(3)\n"
+    )
+    with pytest.raises(ViewerError, match=r"(?s)exit code 3.*cannot bind, giving up"):
+        _ServerProcess()
+
+
+def test_the_server_without_a_ready_pipe_reports_on_stdout():
+    from pathlib import Path
+
+    import ppm_pin.viewer.base as base
+
+    script = Path(base.__file__).with_name("_server.py")
+    proc = subprocess.Popen([sys.executable, "-u", str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        import json
+
+        ready = json.loads(proc.stdout.readline())
+        assert _port_open(ready["web_url"]) and ready["zmq_url"].startswith("tcp://127.0.0.1:")
+    finally:
+        proc.terminate()
+        proc.wait(SERVER_GONE_TIMEOUT)
+        proc.stdout.close()
+
+
+# ------------------------------------------------------------ export paths
+def test_export_html_errors_are_typed_and_no_file_is_overwritten_unasked(view, tmp_path):
+    from ppm_pin.errors import ArgumentTypeError, OutputExistsError, OutputPathError
+
+    target = tmp_path / "scene.html"
+    target.write_text("the user's own page", encoding="utf-8")
+    with pytest.raises(OutputExistsError, match="overwrite=True"):
+        view.export_html(target)
+    assert target.read_text(encoding="utf-8") == "the user's own page"
+    assert view.export_html(target, overwrite=True) == target
+    assert "<html" in target.read_text(encoding="utf-8").lower()
+    with pytest.raises(OutputPathError, match="does not exist"):
+        view.export_html(tmp_path / "missing" / "scene.html")
+    with pytest.raises(OutputPathError, match="is a directory"):
+        view.export_html(tmp_path)
+    with pytest.raises(OutputPathError, match="empty"):
+        view.export_html("")
+    with pytest.raises(ArgumentTypeError):
+        view.export_html(3)
+    with pytest.raises(OutputPathError, match="cannot write"):
+        view.export_html("/proc/scene.html")
+
+
+def test_export_html_function_checks_the_path_before_starting_a_server(tmp_path, monkeypatch):
+    from ppm_pin.errors import OutputExistsError
+    from ppm_pin.viewer import base
+
+    started = []
+    monkeypatch.setattr(base, "_ServerProcess", lambda *a, **k: started.append(a) or pytest.fail("started"))
+    target = tmp_path / "scene.html"
+    target.write_text("keep me", encoding="utf-8")
+    with pytest.raises(OutputExistsError):
+        export_html(target)
+    assert started == [] and target.read_text(encoding="utf-8") == "keep me"

@@ -274,7 +274,7 @@ def add_view(p: argparse.ArgumentParser) -> None:
 def _view_file(args: argparse.Namespace, target: OutputFile | None) -> int:
     from ..viewer import view_file
 
-    view = view_file(args.file, **_load_options(args))
+    view = view_file(args.file, host=args.host, port=args.port, **_load_options(args))
     try:
         if target is not None:
             with target.staged() as tmp:

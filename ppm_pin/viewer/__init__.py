@@ -8,9 +8,12 @@ one-call versions used by ``ppm-pin view``.
 
 :class:`ChainViewer` shows any :class:`~ppm_pin.models.closed_chain.ClosedChainModel`
 (a file's visual geometry, or a skeleton) with two markers at every loop
-closure; :func:`view_file` reads a robot file and shows it.
+closure; :func:`view_file` reads a robot file and shows it. Both derive from
+:class:`~ppm_pin.viewer.base.SceneViewer`: one server, start-up, export and
+shutdown for all.
 """
 
+from .base import SceneViewer
 from .chain_viewer import CHAIN_SCENE_ROOT, MARKER_COLOURS, ChainViewer, view_file
 from .meshcat_viewer import (
     COLOURS,
@@ -23,6 +26,7 @@ from .meshcat_viewer import (
 )
 
 __all__ = [
+    "SceneViewer",
     "MechanismViewer",
     "ChainViewer",
     "view_file",

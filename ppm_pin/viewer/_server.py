@@ -5,7 +5,12 @@ ZMQ socket to 127.0.0.1 but serves the web page and the WebSocket on every
 network interface. This module runs the same bridge with the HTTP listener
 restricted to 127.0.0.1, so the scene is visible from this machine only. Like
 meshcat's server it takes the first free ports from 6000 (ZMQ) and 7000 (web)
-upwards and prints ``zmq_url=...`` and ``web_url=...`` on stdout.
+upwards.
+
+It reports where it listens as one JSON line, ``{"zmq_url": ..., "web_url": ...}``,
+written on the file descriptor ``--ready-fd`` (a pipe its parent made), which
+it then closes; without one, on stdout. Its stdout is the parent's log of it,
+so nothing else it or its libraries print can be taken for that line.
 
 ``--host``/``--port`` move the web page and WebSocket elsewhere (e.g. ``0.0.0.0``
 for every interface; the caller warns about that); the ZMQ socket stays on
@@ -18,6 +23,7 @@ whose Python process was killed leaves no server behind.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 
@@ -57,14 +63,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--parent-pid", type=int, default=None, help="stop when this process exits")
     parser.add_argument("--host", default=LOOPBACK, help="address of the web page (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
+    parser.add_argument(
+        "--ready-fd",
+        type=int,
+        default=None,
+        help="file descriptor to write the addresses on (default stdout)",
+    )
     args = parser.parse_args(argv)
 
     import tornado.ioloop
 
     bridge = _bridge_class(args.host)(host=LOOPBACK, port=args.port)
     web_url = bridge.web_url.replace(f"//{LOOPBACK}:", f"//{args.host}:", 1)
-    print(f"zmq_url={bridge.zmq_url}", flush=True)
-    print(f"web_url={web_url}", flush=True)
+    ready = json.dumps({"zmq_url": bridge.zmq_url, "web_url": web_url}) + "\n"
+    if args.ready_fd is None:
+        sys.stdout.write(ready)
+        sys.stdout.flush()
+    else:
+        with os.fdopen(args.ready_fd, "w", encoding="utf-8") as pipe:
+            pipe.write(ready)
 
     if args.parent_pid is not None:
 

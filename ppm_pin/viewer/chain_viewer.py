@@ -22,15 +22,10 @@ shows it with the file's own visual geometry.
 
 from __future__ import annotations
 
-import contextlib
-import io
-import weakref
-from pathlib import Path
-
 import numpy as np
 
 from ..errors import InputShapeError
-from .meshcat_viewer import _ZMQ_TIMEOUT_MS, MechanismViewer, _release, _require_meshcat, _ServerProcess
+from .base import SceneViewer, _check_host_port
 
 __all__ = ["ChainViewer", "view_file", "MARKER_COLOURS", "CHAIN_SCENE_ROOT"]
 
@@ -55,7 +50,7 @@ def _segment_placement(pin, a: np.ndarray, b: np.ndarray):
     return pin.SE3(R, 0.5 * (a + b)), length
 
 
-class ChainViewer:
+class ChainViewer(SceneViewer):
     """A closed-chain model in a meshcat scene, posed at independent coordinates ``x``.
 
     Args:
@@ -65,40 +60,38 @@ class ChainViewer:
         viewer: An existing ``meshcat.Visualizer`` (not closed by :meth:`close`); default: start a
             loopback-only server.
         x: Independent coordinates shown first (default: ``model.reference_coordinates()``).
+        host: Address the web page of the viewer's own server listens on (default ``"127.0.0.1"``;
+            any other is served unauthenticated, with a warning).
+        port: Web port of its own server (default: the first free from 7000).
 
-    Use it as a context manager, or call :meth:`close`, to stop the server.
+    Use it as a context manager, or call :meth:`close`, to stop the server. The
+    lifecycle and outputs (``url``, ``export_html``, ``jupyter_cell``, ``wait``,
+    ``close``) are :class:`~ppm_pin.viewer.base.SceneViewer`'s.
     """
 
-    def __init__(self, model, visual_model=None, *, viewer=None, x=None) -> None:
-        _require_meshcat()
-        import meshcat
-        import zmq
+    _title = "ppm_pin closed chain (self-contained meshcat scene)"
 
-        self.model = model
-        x0 = model.reference_coordinates() if x is None else x
-        full = model.assemble(x0)  # bad input fails here, before a server is started
-        self._server = None
-        owned_window = None
-        if viewer is None:
-            server = _ServerProcess()
-            try:
-                with contextlib.redirect_stdout(io.StringIO()):
-                    viewer = meshcat.Visualizer(zmq_url=server.zmq_url)
-                viewer.window.zmq_socket.setsockopt(zmq.RCVTIMEO, _ZMQ_TIMEOUT_MS)
-            except BaseException:
-                server.stop()
-                raise
-            self._server, owned_window = server, viewer.window
-        self.viewer = viewer
-        self._finalizer = weakref.finalize(self, _release, owned_window, self._server)
-        try:
+    def __init__(
+        self,
+        model,
+        visual_model=None,
+        *,
+        viewer=None,
+        x=None,
+        host: str = "127.0.0.1",
+        port: int | None = None,
+    ) -> None:
+        _check_host_port(host, port)
+        self._init_lifecycle()
+        with self._starting():
+            self.model = model
+            x0 = model.reference_coordinates() if x is None else x
+            full = model.assemble(x0)  # bad input fails here, before a server is started
+            self._connect(viewer, host, port)
             self.skeleton = visual_model is None
             self.visual_model = self._geometry(visual_model, full)
             self._build()
             self._show(np.asarray(x0, dtype=float), full)
-        except BaseException:
-            self.close()
-            raise
 
     # ------------------------------------------------------------ set-up
     def _geometry(self, visual_model, full: np.ndarray):
@@ -224,46 +217,17 @@ class ChainViewer:
             for c, (a, b) in zip(self.model.closures, self.marker_names)
         }
 
-    # ---------------------------------------------------------- output
-    wait = MechanismViewer.wait  # block until Ctrl-C or SIGTERM (the caller then closes the viewer)
 
-    @property
-    def url(self) -> str:
-        return self.viewer.url()
-
-    @property
-    def server_pid(self) -> int | None:
-        return None if self._server is None else self._server.pid
-
-    def static_html(self) -> str:
-        """The scene as one self-contained HTML page that works offline."""
-        return self.viewer.static_html()
-
-    def export_html(self, path) -> Path:
-        """Write :meth:`static_html` to ``path`` and return the path."""
-        path = Path(path)
-        path.write_text(self.static_html(), encoding="utf-8")
-        return path
-
-    def close(self) -> None:
-        """Stop the meshcat server this viewer started (no-op for a borrowed viewer or twice)."""
-        self._finalizer()
-
-    @property
-    def closed(self) -> bool:
-        return not self._finalizer.alive
-
-    def __enter__(self) -> ChainViewer:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __repr__(self) -> str:
-        return f"<ChainViewer {'closed' if self.closed else self.url}>"
-
-
-def view_file(path, *, x=None, viewer=None, skeleton: bool = False, **load_options) -> ChainViewer:
+def view_file(
+    path,
+    *,
+    x=None,
+    viewer=None,
+    skeleton: bool = False,
+    host: str = "127.0.0.1",
+    port: int | None = None,
+    **load_options,
+) -> ChainViewer:
     """Read a robot file, build its closed-chain model and show it (the caller closes the viewer).
 
     Args:
@@ -271,6 +235,8 @@ def view_file(path, *, x=None, viewer=None, skeleton: bool = False, **load_optio
         x: Independent coordinates to show (default: the model's reference).
         viewer: An existing ``meshcat.Visualizer`` to draw into.
         skeleton: Draw the skeleton instead of the file's visual geometry.
+        host: Address of the viewer's web page (see :class:`ChainViewer`).
+        port: Web port of the viewer's own server (see :class:`ChainViewer`).
         **load_options: Passed to :func:`ppm_pin.models.loader.model_from_description` and the reader
             (``actuated``, ``q_reference``, ``format``, ``floating_base``, ...).
     """
@@ -281,4 +247,6 @@ def view_file(path, *, x=None, viewer=None, skeleton: bool = False, **load_optio
     model_options = {k: load_options.pop(k) for k in model_keys if k in load_options}
     desc = read_description(path, **load_options)
     model = model_from_description(desc, **model_options)
-    return ChainViewer(model, None if skeleton else desc.visual_model, viewer=viewer, x=x)
+    return ChainViewer(
+        model, None if skeleton else desc.visual_model, viewer=viewer, x=x, host=host, port=port
+    )

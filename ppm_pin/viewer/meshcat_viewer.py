@@ -53,28 +53,17 @@ the true origin.
 
 from __future__ import annotations
 
-import contextlib
-import html
 import io
-import ipaddress
 import logging
-import os
-import signal
-import socket
-import subprocess
-import sys
-import tempfile
-import threading
-import warnings
-import weakref
 from pathlib import Path
 
 import numpy as np
 
 from .._arrays import as_state_array
-from ..errors import InputShapeError, OptionalDependencyError, TrajectoryError, ViewerError
+from ..errors import InputShapeError, TrajectoryError
 from ..kinematics import forward_kinematics
 from ..parameters import Parameters, as_parameters
+from .base import SceneViewer, _check_host_port, check_export_path
 
 __all__ = [
     "MechanismViewer",
@@ -129,19 +118,6 @@ CAMERA_FOV_DEG = 30.0
 """Vertical field of view of the camera [deg] (meshcat's default is 75): a narrow lens
 from farther away keeps the plan view close to orthographic."""
 _ASSUMED_ASPECT = 4.0 / 3.0
-_SERVER_STOP_TIMEOUT = 5.0  # [s]
-_ZMQ_TIMEOUT_MS = 60_000
-
-
-def _require_meshcat():
-    try:
-        with warnings.catch_warnings():
-            # meshcat 0.3.2 imports zmq.eventloop.ioloop, deprecated since pyzmq 17: not ours to fix.
-            warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated", DeprecationWarning)
-            import meshcat  # noqa: F401
-            from pinocchio.visualize import MeshcatVisualizer  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - meshcat is a dependency
-        raise OptionalDependencyError("the viewer needs meshcat (pip install 'meshcat>=0.3.2')") from exc
 
 
 def _hex(rgb) -> int:
@@ -239,109 +215,6 @@ def legend_image(size_m: tuple[float, float] = _LEGEND_SIZE, px_per_m: float = _
     return buffer.getvalue()
 
 
-def _is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        try:
-            return all(ipaddress.ip_address(a[4][0]).is_loopback for a in socket.getaddrinfo(host, None))
-        except OSError:
-            return False
-
-
-def _check_host_port(host, port) -> None:
-    if not isinstance(host, str) or not host.strip():
-        raise ViewerError(f"host must be a non-empty host name or IP address, got {host!r}")
-    if port is not None and (isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535):
-        raise ViewerError(
-            f"port must be None (first free from 7000) or an integer in [1, 65535], got {port!r}"
-        )
-
-
-@contextlib.contextmanager
-def _sigint_held():
-    """Hold SIGINT for the block (main thread only): yields a list that records whether one came.
-
-    The caller acts on it once its state is consistent; a Ctrl-C can no longer
-    land between starting a server and recording it (which left servers running).
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield []
-        return
-    received: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
-    try:
-        yield received
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-class _ServerProcess:
-    """A loopback-only meshcat server subprocess (see :mod:`._server`)."""
-
-    def __init__(self, host: str = "127.0.0.1", port: int | None = None) -> None:
-        self._stderr = tempfile.TemporaryFile()
-        # Run as a script, not ``-m ppm_pin...``: importing the package would load Pinocchio for nothing.
-        script = Path(__file__).with_name("_server.py")
-        cmd = [sys.executable, "-u", str(script), "--parent-pid", str(os.getpid()), "--host", host]
-        if port is not None:
-            cmd += ["--port", str(port)]
-        # Own session: a Ctrl-C in the terminal reaches the viewer, which then stops the server.
-        self.proc = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=self._stderr, stdin=subprocess.DEVNULL, start_new_session=True
-        )
-        try:
-            self.zmq_url = self._read_value("zmq_url")
-            self.web_url = self._read_value("web_url")
-        except BaseException:
-            self.stop()
-            raise
-
-    def _read_value(self, key: str) -> str:
-        line = self.proc.stdout.readline().decode("utf-8", "replace").strip()
-        if not line.startswith(f"{key}="):
-            self.proc.poll()
-            self._stderr.seek(0)
-            err = self._stderr.read().decode("utf-8", "replace").strip()
-            raise ViewerError(
-                f"the meshcat server did not start (expected '{key}=...', got {line!r}; "
-                f"exit code {self.proc.returncode}); its stderr:\n{err}"
-            )
-        return line.split("=", 1)[1]
-
-    @property
-    def pid(self) -> int:
-        return self.proc.pid
-
-    def stop(self) -> None:
-        _stop_process(self.proc, self._stderr)
-
-
-def _stop_process(proc: subprocess.Popen, stderr_file) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(_SERVER_STOP_TIMEOUT)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    if proc.stdout is not None:
-        proc.stdout.close()
-    stderr_file.close()
-
-
-def _release(window, server: _ServerProcess | None) -> None:
-    # Called by close() or, at the latest, by the weakref finalizer at exit;
-    # only what the viewer created itself (a borrowed window is left open).
-    if window is not None:
-        with contextlib.suppress(Exception):
-            window.zmq_socket.close(linger=0)
-    if server is not None:
-        server.stop()
-
-
 def _single_configuration(q) -> np.ndarray:
     q = as_state_array(q, "q")
     if q.shape != (2,):
@@ -349,7 +222,7 @@ def _single_configuration(q) -> np.ndarray:
     return q
 
 
-class MechanismViewer:
+class MechanismViewer(SceneViewer):
     """The manipulator in a meshcat scene, posed at actuated configurations.
 
     Args:
@@ -366,7 +239,9 @@ class MechanismViewer:
             logged; prefer an SSH tunnel (see the notebooks page of the docs).
         port: Web port of its own server (default: the first free from 7000).
 
-    Use it as a context manager, or call :meth:`close`, to stop the server.
+    Use it as a context manager, or call :meth:`close`, to stop the server. The
+    lifecycle and outputs (``url``, ``export_html``, ``jupyter_cell``, ``wait``,
+    ``close``) are :class:`~ppm_pin.viewer.base.SceneViewer`'s.
 
     Example:
         >>> from ppm_pin.viewer import MechanismViewer
@@ -375,6 +250,8 @@ class MechanismViewer:
         ...     view.animate_trajectory(paper_move())
         ...     view.export_html("scene.html")
     """
+
+    _title = "ppm_pin mechanism (self-contained meshcat scene)"
 
     def __init__(
         self,
@@ -388,24 +265,11 @@ class MechanismViewer:
         port: int | None = None,
     ) -> None:
         _check_host_port(host, port)
-        self._finalizer = weakref.finalize(self, _release, None, None)  # replaced once a server runs
-        with _sigint_held() as interrupted:
-            # Imports too: trimesh (pulled in by pinocchio.visualize) wraps a KeyboardInterrupt raised
-            # mid-import into a broken module instead of letting it through.
-            _require_meshcat()
-            try:
-                self._start(params, viewer, workspace, q, legend, host, port)
-            except BaseException:
-                self.close()
-                raise
-        if interrupted:
-            self.close()
-            raise KeyboardInterrupt
+        self._init_lifecycle()
+        with self._starting():
+            self._start(params, viewer, workspace, q, legend, host, port)
 
     def _start(self, params, viewer, workspace, q, legend, host, port) -> None:
-        import meshcat
-        import zmq
-
         from ..models import ReferenceModel
 
         self.params = as_parameters(params)
@@ -416,32 +280,7 @@ class MechanismViewer:
         ]
         q = _single_configuration(mid if q is None else q)
         self.reference.assemble(q)  # bad input fails here, before a server is started
-        self._server: _ServerProcess | None = None
-        owned_window = None
-        if viewer is None:
-            if not _is_loopback(host):
-                log.warning(
-                    "the viewer serves %s:%s to the network with no authentication: anyone who can reach "
-                    "it sees and can change the scene; an SSH tunnel to 127.0.0.1 is safer",
-                    host,
-                    "auto" if port is None else port,
-                )
-            server = _ServerProcess(host, port)
-            try:
-                # meshcat prints the URL itself; the caller decides what to print.
-                with contextlib.redirect_stdout(io.StringIO()):
-                    viewer = meshcat.Visualizer(zmq_url=server.zmq_url)
-                viewer.window.zmq_socket.setsockopt(zmq.RCVTIMEO, _ZMQ_TIMEOUT_MS)
-            except BaseException:
-                server.stop()
-                raise
-            self._server, owned_window = server, viewer.window
-            self._web_url = server.web_url
-        else:
-            self._web_url = None
-        self.viewer = viewer
-        self._finalizer.detach()
-        self._finalizer = weakref.finalize(self, _release, owned_window, self._server)
+        self._connect(viewer, host, port)
         self._visualizer = self._build_visualizer()
         self._setup_scene(workspace, legend)
         self.display(q)
@@ -543,17 +382,6 @@ class MechanismViewer:
         o = np.asarray(offset, dtype=float).reshape(3)
         # The camera node is rotated +90 deg about X (three.js is Y-up): world (x, y, z) = local (x, z, -y).
         self.viewer["/Cameras/default/rotated/<object>"].set_property("position", [o[0], o[2], -o[1]])
-
-    # ---------------------------------------------------------- queries
-    @property
-    def url(self) -> str:
-        """Web address of the viewer (``http://127.0.0.1:<port>/static/`` for its own server)."""
-        return self._web_url if self._web_url is not None else self.viewer.url()
-
-    @property
-    def server_pid(self) -> int | None:
-        """Process id of the meshcat server this viewer started, or None."""
-        return None if self._server is None else self._server.pid
 
     # ---------------------------------------------------------- drawing
     def display(self, q) -> np.ndarray:
@@ -675,92 +503,6 @@ class MechanismViewer:
         self.viewer.set_animation(anim, play=play, repetitions=int(repetitions))
         return len(fulls)
 
-    # ---------------------------------------------------------- output
-    def static_html(self) -> str:
-        """The scene (and animation) as one self-contained HTML page that works offline."""
-        return self.viewer.static_html()
-
-    def export_html(self, path) -> Path:
-        """Write :meth:`static_html` to ``path`` and return the path."""
-        path = Path(path)
-        path.write_text(self.static_html(), encoding="utf-8")
-        return path
-
-    def jupyter_cell(self, height: int = 480):
-        """The scene as an ``IPython.display.HTML`` cell: the self-contained page inline (``srcdoc``).
-
-        It needs no connection from the browser to this machine's server, so it
-        works on a remote kernel (JupyterHub, a tunnelled notebook); it is a
-        snapshot: call it again after changing the scene.
-        """
-        try:
-            from IPython.display import HTML
-        except ImportError as exc:
-            raise OptionalDependencyError("jupyter_cell() needs IPython (pip install ipython)") from exc
-        return HTML(self._inline_html(height))
-
-    def _inline_html(self, height: int = 480) -> str:
-        if isinstance(height, bool) or not isinstance(height, int) or height < 50:
-            raise ViewerError(f"height must be an integer >= 50 px, got {height!r}")
-        page = html.escape(self.static_html(), quote=True)
-        return (
-            f'<iframe srcdoc="{page}" style="width: 100%; height: {height}px; border: none" '
-            'title="ppm_pin mechanism (self-contained meshcat scene)"></iframe>'
-        )
-
-    def _repr_html_(self) -> str:
-        """Notebook display: the self-contained scene inline (see :meth:`jupyter_cell`)."""
-        return self._inline_html()
-
-    def wait(self) -> None:
-        """Block until Ctrl-C (SIGINT) or SIGTERM, then return (the caller closes the viewer).
-
-        SIGINT is handled even when the process started with it ignored (a
-        job put in the background by a shell script); both handlers are
-        restored on return. Main thread only.
-        """
-        import time
-
-        if threading.current_thread() is not threading.main_thread():
-            raise ViewerError("wait() handles signals and must run in the main thread")
-
-        def stop(signum, frame):
-            raise KeyboardInterrupt
-
-        previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            while True:
-                time.sleep(3600.0)
-        except KeyboardInterrupt:
-            pass
-        finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-
-    def open(self) -> None:
-        """Open the viewer's URL in the default web browser."""
-        import webbrowser
-
-        webbrowser.open(self.url, new=2)
-
-    def close(self) -> None:
-        """Stop the meshcat server this viewer started (no-op for a borrowed viewer or twice)."""
-        self._finalizer()
-
-    @property
-    def closed(self) -> bool:
-        return not self._finalizer.alive
-
-    def __enter__(self) -> MechanismViewer:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __repr__(self) -> str:
-        state = "closed" if self.closed else self.url
-        return f"<MechanismViewer {state}>"
-
 
 def _apply_motion(view: MechanismViewer, motion, **options) -> None:
     if motion is None:
@@ -829,17 +571,22 @@ def export_html(
     params: Parameters | None = None,
     workspace: bool = True,
     legend: bool = True,
+    overwrite: bool = False,
     **animation_options,
 ) -> Path:
     """Write a self-contained, offline HTML file of the scene (and animation); returns the path.
 
-    Same arguments as :func:`show`; a temporary loopback server is started to
+    Same arguments as :func:`show`, and ``overwrite`` as in
+    :meth:`~ppm_pin.viewer.base.SceneViewer.export_html` (default: an existing
+    ``path`` is refused with :class:`~ppm_pin.errors.OutputExistsError`). The
+    path is checked first; then a temporary loopback server is started to
     build the page and stopped before returning.
     """
+    check_export_path(path, overwrite)
     with show(
         q, motion=motion, params=params, workspace=workspace, legend=legend, **animation_options
     ) as view:
-        return view.export_html(path)
+        return view.export_html(path, overwrite=overwrite)
 
 
 def _default_q(q, params: Parameters | None):
