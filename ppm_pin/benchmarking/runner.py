@@ -138,7 +138,8 @@ def run_benchmarks(
         config: Sizes and rounds (default :class:`BenchConfig`).
         cases: Rows to run (default :func:`~ppm_pin.benchmarking.cases.default_cases`).
         params: Physical parameters (default Table I).
-        progress: Called with a short text as the run goes.
+        progress: Called with a short text as the run goes, ``"[i/n] what"`` (step i of n: each
+            case's check, then each timing round).
     """
     config = BenchConfig() if config is None else config
     cases = default_cases() if cases is None else list(cases)
@@ -146,7 +147,7 @@ def run_benchmarks(
     machine = machine_info()
     ctx = BenchContext(config, params)
     try:
-        rows, prepared = _prepare_all(ctx, cases, say)
+        rows, prepared = _prepare_all(ctx, cases, say, config)
         _time_all(config, cases, rows, prepared, say)
     finally:
         ctx.close()
@@ -154,11 +155,18 @@ def run_benchmarks(
     return BenchResult(list(rows.values()), config, machine, machine_info())
 
 
-def _prepare_all(ctx, cases, say):
+def _steps(config, cases) -> int:
+    """Steps of the progress texts: one check per case, the warm-up, then one per timing round."""
+    rounds = max((config.heavy_rounds if c.heavy else config.rounds for c in cases), default=0)
+    return len(cases) + 1 + rounds
+
+
+def _prepare_all(ctx, cases, say, config):
     rows: dict[str, RowResult] = {}
     prepared: dict[str, Prepared] = {}
-    for case in cases:
-        say(f"check  {case.label}")
+    n = _steps(config, cases)
+    for k, case in enumerate(cases):
+        say(f"[{k + 1}/{n}] check {case.label}")
         row = RowResult(case.key, case.label, case.unit, "ok")
         try:
             prep = case.prepare(ctx)
@@ -186,10 +194,12 @@ def _time_all(config, cases, rows, prepared, say):
     """Round-robin: round r of every case before round r + 1 of any, so load bursts hit all alike."""
     times: dict[str, list[float]] = {k: [] for k in prepared}
     wanted = {c.key: (config.heavy_rounds if c.heavy else config.rounds) for c in cases if c.key in prepared}
+    n, done = _steps(config, cases), len(cases)
+    say(f"[{done + 1}/{n}] warm-up round")
     for prep in prepared.values():  # one untimed warm-up round each (caches, lazy imports)
         prep.run()
     for r in range(max(wanted.values(), default=0)):
-        say(f"timing round {r + 1}/{max(wanted.values())}")
+        say(f"[{done + 2 + r}/{n}] timing round {r + 1}/{max(wanted.values())}")
         for case in cases:
             key = case.key
             if key not in prepared or len(times[key]) >= wanted[key]:

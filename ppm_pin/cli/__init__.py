@@ -117,7 +117,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return exc.code if isinstance(exc.code, int) else 0
         args.command_line = command_line(argv)
         verbose = -1 if getattr(args, "quiet", False) else int(getattr(args, "verbose", 0) or 0)
-        with cli_logging(verbose):
+        with cli_logging(verbose, getattr(args, "progress", None)):
             return int(args.handler(args) or 0)
     except KeyboardInterrupt:
         if from_shell:  # the process ends now; a caller's own process keeps its Ctrl-C

@@ -118,7 +118,7 @@ def model_name(choices: Sequence[str]) -> Callable[[str], str]:
 
 
 def logging_parent() -> argparse.ArgumentParser:
-    """``-q/--quiet`` and ``-v/--verbose``, on the top level and on every command."""
+    """``-q/--quiet``, ``-v/--verbose`` and ``--progress/--no-progress``, on the top level and every command."""
     p = argparse.ArgumentParser(add_help=False)
     g = p.add_mutually_exclusive_group()
     g.add_argument(
@@ -134,6 +134,21 @@ def logging_parent() -> argparse.ArgumentParser:
         action="count",
         default=argparse.SUPPRESS,
         help="more detail on stderr (the library's debug log)",
+    )
+    bars = p.add_mutually_exclusive_group()
+    bars.add_argument(
+        "--progress",
+        dest="progress",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="progress bars on stderr even when it is not a terminal (default: only on a terminal)",
+    )
+    bars.add_argument(
+        "--no-progress",
+        dest="progress",
+        action="store_false",
+        default=argparse.SUPPRESS,
+        help="no progress bars",
     )
     return p
 

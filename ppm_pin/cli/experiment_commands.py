@@ -13,13 +13,12 @@ import argparse
 import dataclasses
 import json
 import math
-import re
 import warnings
 
 from .arguments import UsageError, integer, model_name, real
 from .common import emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFolder
-from .terminal import fmt, fraction_callback, progress_bar, table
+from .terminal import fmt, fraction_callback, progress_bar, step_callback, table
 
 # ------------------------------------------------------------------------------------------ simulate
 
@@ -432,9 +431,6 @@ def add_reproduce(p: argparse.ArgumentParser) -> None:
     )
 
 
-_STEP = re.compile(r"^\[(\d+)/(\d+)\]\s*")
-
-
 def run_reproduce(args: argparse.Namespace) -> int:
     import time
 
@@ -464,16 +460,6 @@ def run_reproduce(args: argparse.Namespace) -> int:
         log.info("  %s", c.approval.label)
     log.info("2/3 the paper's experiment (Section V) on the Pinocchio plant")
     with progress_bar("cases", None, "case", is_quiet(args)) as bar:
-
-        def step(text: str) -> None:
-            match = _STEP.match(text)
-            if match:
-                bar.total = int(match.group(2))
-                bar.n = int(match.group(1)) - 1
-            bar.set_postfix_str(_STEP.sub("", text)[:60], refresh=False)
-            bar.refresh()
-            log.debug("%s", text)
-
         cases = paper_study(
             [c.approval for c in cleared],
             params=params,
@@ -481,7 +467,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
             wn_hz=args.wn_hz,
             horizon=args.horizon_ms * 1e-3,
             force_constant=args.force_constant,
-            progress=step,
+            progress=step_callback(bar, log.debug),
         )
     log.info("3/3 writing the report")
     settings = {

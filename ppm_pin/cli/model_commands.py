@@ -16,7 +16,7 @@ import sys
 from .arguments import UsageError, integer, model_name, real
 from .common import emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFile, OutputFolder
-from .terminal import fraction_callback, progress_bar
+from .terminal import fraction_callback, progress_bar, step_callback
 
 INFO_QD = (0.1, -0.1)
 """Actuator speeds [m/s] at which ``ppm-pin info`` evaluates C_p and F (an example state, not a default of the library)."""
@@ -569,7 +569,9 @@ def run_bench(args: argparse.Namespace) -> int:
         chain = _load_file(model_file, args)  # a file that does not load is bad input (exit 2)
         cases = file_cases(model_file, model=chain)
     config = dataclasses.replace(base, mujoco=not args.no_mujoco, seed=args.seed, **changes)
-    result = run_benchmarks(config, cases=cases, progress=log.info)
+    log.info("checking, then timing, every row (%s)", "quick sizes" if args.quick else "full sizes")
+    with progress_bar("bench", None, "step", is_quiet(args)) as bar:
+        result = run_benchmarks(config, cases=cases, progress=step_callback(bar, log.debug))
     if args.closed_form_detail:
         from ..benchmarking.closed_form_detail import closed_form_detail
         from ..errors import BenchmarkUnavailableError
@@ -813,7 +815,8 @@ def run_validate(args: argparse.Namespace) -> int:
     if folder is not None:
         folder.check([f"validation_{name}{s}" for s in (".md", ".json", "_errors.png", "_accel.png")])
     log.info("validating %s over %d states", args.model, args.n_states)
-    report = validate(model, **settings)
+    with progress_bar(f"validating {args.model}", 100, "%", is_quiet(args)) as bar:
+        report = validate(model, **settings, progress=fraction_callback(bar))
     written = {}
     if folder is not None:
         with folder.staging() as stage:

@@ -4,6 +4,13 @@ Results go to stdout (text, or JSON with ``--json``); everything else (what
 is being done, files written, warnings) goes through :mod:`logging` to
 stderr, so ``--quiet``/``--verbose`` set one level for the CLI and the
 library alike and stdout stays clean for a pipe.
+
+**Progress bars** (``tqdm``) are drawn by :func:`progress_bar` only, always on
+stderr: off with ``--quiet``, off when stderr is not a terminal (a log file,
+a pipe, CI) unless ``--progress`` asks for them, off with ``--no-progress``.
+The library reports progress through a callback; :func:`fraction_callback`
+(a fraction done) and :func:`step_callback` (texts ``"[i/n] what"``) turn a
+bar into one.
 """
 
 from __future__ import annotations
@@ -12,13 +19,25 @@ import contextlib
 import json
 import logging
 import math
+import re
 import sys
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 
-__all__ = ["cli_logging", "dump_json", "fmt", "progress_bar", "table"]
+__all__ = [
+    "cli_logging",
+    "dump_json",
+    "fmt",
+    "fraction_callback",
+    "progress_bar",
+    "progress_enabled",
+    "step_callback",
+    "table",
+]
 
 log = logging.getLogger("ppm_pin.cli")
+
+_progress_choice: list[bool | None] = [None]  # None: bars when stderr is a terminal; set by cli_logging
 
 
 class _Formatter(logging.Formatter):
@@ -32,13 +51,17 @@ class _Formatter(logging.Formatter):
 
 
 @contextlib.contextmanager
-def cli_logging(verbosity: int) -> Iterator[None]:
+def cli_logging(verbosity: int, progress: bool | None = None) -> Iterator[None]:
     """Send the ``ppm_pin`` log (and Python warnings, as one line each) to stderr at a level.
 
     ``verbosity``: -1 quiet (warnings and errors), 0 normal (info), >= 1 debug.
+    ``progress``: progress bars on (``--progress``), off (``--no-progress``) or, with None,
+    only when stderr is a terminal; ``--quiet`` turns them off in any case.
     Everything is restored afterwards, so ``main`` can be called again in the
     same process (tests).
     """
+    saved_progress = _progress_choice[0]
+    _progress_choice[0] = False if verbosity < 0 else progress
     level = logging.WARNING if verbosity < 0 else logging.INFO if verbosity == 0 else logging.DEBUG
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(_Formatter())
@@ -58,13 +81,27 @@ def cli_logging(verbosity: int) -> Iterator[None]:
         try:
             yield
         finally:
+            _progress_choice[0] = saved_progress
             logger.removeHandler(handler)
             logger.setLevel(saved[0])
             logger.propagate = saved[1]
 
 
+def progress_enabled(quiet: bool = False) -> bool:
+    """Whether a progress bar is drawn now (see the module docstring)."""
+    if quiet:
+        return False
+    choice = _progress_choice[0]
+    if choice is not None:
+        return choice
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):  # replaced or closed stderr
+        return False
+
+
 def progress_bar(label: str, total: float | None, unit: str = "it", quiet: bool = False):
-    """A ``tqdm`` bar on stderr (none with ``quiet``); ``unit="%"`` for a bar driven by a fraction."""
+    """A ``tqdm`` bar on stderr (drawn when :func:`progress_enabled`); ``unit="%"`` for a fraction."""
     from tqdm import tqdm
 
     percent = {"bar_format": "{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}"} if unit == "%" else {}
@@ -74,7 +111,7 @@ def progress_bar(label: str, total: float | None, unit: str = "it", quiet: bool 
         desc=label,
         unit=unit,
         file=sys.stderr,
-        disable=quiet,
+        disable=not progress_enabled(quiet),
         leave=False,
         dynamic_ncols=True,
         mininterval=0.5,
@@ -88,6 +125,28 @@ def fraction_callback(bar) -> Callable[[float], None]:
         bar.update(max(0.0, 100.0 * float(fraction) - bar.n))
 
     return update
+
+
+_STEP = re.compile(r"^\[(\d+)/(\d+)\]\s*")
+
+
+def step_callback(bar, log_text: Callable[[str], None] | None = None) -> Callable[[str], None]:
+    """A ``progress(text)`` callback for texts ``"[i/n] what"``: step i of n on ``bar``, ``what`` beside it.
+
+    Every text also goes to ``log_text`` (e.g. the debug log), so ``--verbose`` keeps the record.
+    """
+
+    def step(text: str) -> None:
+        match = _STEP.match(text)
+        if match:
+            bar.total = int(match.group(2))
+            bar.n = int(match.group(1)) - 1
+        bar.set_postfix_str(_STEP.sub("", text)[:60], refresh=False)
+        bar.refresh()
+        if log_text is not None:
+            log_text(text)
+
+    return step
 
 
 def fmt(value: float | None, digits: int, none: str = "-") -> str:

@@ -40,6 +40,7 @@ VERIFY_TOL = 1e-10
 """A corrected model is *verified* when every entry matches the reference to this relative error."""
 TERMS_SUM_TOL = 1e-12
 """A model's terms are used for diagnosis only if they sum to its outputs to this relative error."""
+_FIT_SHARE, _ATTRIBUTION_SHARE = 0.3, 0.6  # of a progress bar: the fit set, then the entries' attribution
 
 
 def _with_library_auxiliaries(terms: TermSet, library: AttributionLibrary) -> TermSet:
@@ -78,6 +79,7 @@ class Diagnosis:
         n_fit_states: States per parameter set of the fit.
         seed: Seed of the fit's parameter sets and states.
         qd_max: Largest actuator speed of the fit's states [m/s].
+        progress: Called with the fraction of the diagnosis done, or None.
     """
 
     model: Any
@@ -100,9 +102,11 @@ class Diagnosis:
     n_fit_states: int
     seed: int
     qd_max: float
+    progress: Any = None
     _fit: Any = dataclasses.field(default=None, init=False, repr=False)
 
     def run(self):
+        say = self.progress or (lambda _fraction: None)
         findings: list[Finding] = []
         notes: list[str] = []
         if not self.convention.is_identity:
@@ -137,9 +141,11 @@ class Diagnosis:
                 )
             fit = build_fit_set(self.params, n_sets, self.n_fit_states, self.seed, self.qd_max, factory)
             self._fit = fit
-            for e in failing:
+            say(_FIT_SHARE)
+            for k, e in enumerate(failing):
                 att = attribute_entry(e, terms, self.convention, fit, library)
                 attributions[e] = att
+                say(_FIT_SHARE + _ATTRIBUTION_SHARE * (k + 1) / len(failing))
                 if att.explained:
                     edits += att.edits
                     if not att.edits and not aux_findings:

@@ -54,6 +54,8 @@ from .statistics import (
 
 __all__ = ["validate", "DEFAULT_TOLERANCE"]
 
+_REFERENCE_SHARE = 0.3  # of a progress bar: the reference's evaluation, before the diagnosis
+
 DEFAULT_TOLERANCE = 1e-8
 """Default relative tolerance per entry (the derived closed form agrees with Pinocchio to ~1e-15)."""
 
@@ -86,6 +88,7 @@ def validate(
     reference_factory: Callable[[Parameters], DynamicsModel] | None = None,
     n_parameter_sets: int = 24,
     n_fit_states: int = 48,
+    progress: Callable[[float], None] | None = None,
 ) -> ValidationReport:
     """Validate ``model`` against the reference over the actuator box; diagnose any disagreement.
 
@@ -112,13 +115,15 @@ def validate(
             attribution at the nominal parameters only).
         n_parameter_sets: Perturbed parameter sets used by the attribution.
         n_fit_states: States per parameter set used by the attribution.
+        progress: Called with the fraction done (0 to 1) as the run goes: the reference's
+            evaluation (the first 30 %), then the diagnosis (e.g. a progress bar's update).
 
     Returns:
         A :class:`ValidationReport`; ``approve(model, report)`` accepts it when ``report.passed``.
 
     Raises:
         ArgumentTypeError: a ``model`` or ``reference`` without ``mass_matrix``/``bias``/``dynamics``; a bad
-            ``terms``, ``library``, ``reference_factory``, ``params``, ``seed`` or ``diagnose``.
+            ``terms``, ``library``, ``reference_factory``, ``params``, ``seed``, ``diagnose`` or ``progress``.
         ParameterError: a bad ``tol``, ``n_states``, ``qd_max`` or ``qdd_max``.
         ValidationError: a model whose outputs have the wrong shape.
     """
@@ -142,6 +147,9 @@ def validate(
         raise ArgumentTypeError(
             f"reference_factory must be None or a function params -> reference model, got {reference_factory!r}"
         )
+    if progress is not None and not callable(progress):
+        raise ArgumentTypeError(f"progress must be None or a function of the fraction done, got {progress!r}")
+    say = progress or (lambda _fraction: None)
     if params is not None:
         p = as_parameters(params)
     else:
@@ -149,7 +157,7 @@ def validate(
         p = own if isinstance(own, Parameters) else Parameters.paper()
     spec = SampleSpec(n_states=n_states, grid=grid, qd_max=qd_max, qdd_max=qdd_max, seed=seed)
     t0 = time.perf_counter()
-    data = reference_data(p, spec, reference)
+    data = reference_data(p, spec, reference, progress=lambda f: say(_REFERENCE_SHARE * f))
     t_ref = time.perf_counter() - t0
     sample = data.sample
     t0 = time.perf_counter()
@@ -198,8 +206,10 @@ def validate(
             n_fit_states=n_fit_states,
             seed=seed,
             qd_max=qd_max,
+            progress=lambda f: say(_REFERENCE_SHARE + (1.0 - _REFERENCE_SHARE) * f),
         )
         findings, corrected, attributions, notes = diag.run()
+    say(1.0)
     t_diag = time.perf_counter() - t1
     return ValidationReport(
         model=model,

@@ -13,6 +13,7 @@ import collections
 import dataclasses
 import functools
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -20,7 +21,14 @@ from ..models.interface import DynamicsModel
 from ..parameters import Parameters
 from .sampling import SampleSpec, StateSample, sample_states
 
-__all__ = ["ReferenceData", "reference_data", "reference_model", "clear_reference_cache", "CACHE_SIZE"]
+__all__ = [
+    "ReferenceData",
+    "reference_data",
+    "reference_model",
+    "clear_reference_cache",
+    "CACHE_SIZE",
+    "PROGRESS_CHUNKS",
+]
 
 CACHE_SIZE = 64
 """Number of (params, sample, reference) evaluations kept in memory (least recently used dropped)."""
@@ -45,6 +53,9 @@ class ReferenceData:
     name: str
 
 
+PROGRESS_CHUNKS = 20
+"""Batches the reference is evaluated in when a progress callback is given."""
+
 _CACHE: "collections.OrderedDict[tuple, ReferenceData]" = collections.OrderedDict()
 
 
@@ -62,7 +73,10 @@ def _evaluate(reference: DynamicsModel, q: np.ndarray, qd: np.ndarray) -> tuple[
 
 
 def reference_data(
-    params: Parameters | None = None, spec: SampleSpec | None = None, reference: DynamicsModel | None = None
+    params: Parameters | None = None,
+    spec: SampleSpec | None = None,
+    reference: DynamicsModel | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> ReferenceData:
     """Reference ``(M, C)`` at the states of ``spec`` (cached in memory).
 
@@ -72,6 +86,8 @@ def reference_data(
         reference: The model taken as truth (default the Pinocchio
             :class:`~ppm_pin.ReferenceModel` of ``params``); any object with
             ``mass_matrix`` and ``bias`` (and optionally ``dynamics``).
+        progress: Called with the fraction of the states evaluated; with it the states are
+            evaluated in :data:`PROGRESS_CHUNKS` batches (the same values, one call each).
     """
     p = Parameters.paper() if params is None else params
     spec = SampleSpec() if spec is None else spec
@@ -83,7 +99,15 @@ def reference_data(
         return hit
     sample = sample_states(p, spec)
     t0 = time.perf_counter()
-    M, C = _evaluate(ref, sample.q, sample.qd)
+    if progress is None:
+        M, C = _evaluate(ref, sample.q, sample.qd)
+    else:
+        parts = []
+        chunks = np.array_split(np.arange(len(sample.q)), min(PROGRESS_CHUNKS, len(sample.q)))
+        for k, idx in enumerate(chunks):
+            parts.append(_evaluate(ref, sample.q[idx], sample.qd[idx]))
+            progress((k + 1) / len(chunks))
+        M, C = np.concatenate([m for m, _ in parts]), np.concatenate([c for _, c in parts])
     seconds = time.perf_counter() - t0
     for a in (M, C):
         a.setflags(write=False)
