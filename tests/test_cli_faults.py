@@ -408,3 +408,80 @@ def test_importing_the_cli_and_the_models_loads_no_heavy_module():
     done = _python(code, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "CLI [] MODELS []" in done.stdout, done.stdout
+
+
+def test_verbose_shows_the_debug_log_and_a_traceback_on_error(capsys, monkeypatch):
+    """``-v`` is the library's debug log and, on a typed error, its traceback; the default is one line."""
+    import logging
+
+    from ppm_pin import experiment
+
+    monkeypatch.setattr(experiment, "PAPER_EXPERIMENT", experiment.Experiment(start_xy=(0.11, 0.2)))
+    assert main(["info"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert main(["-v", "info"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.strip().splitlines()[-1].startswith("ppm-pin info: error:")
+    with cli_logging(1):
+        logging.getLogger("ppm_pin.models").debug("a debug line")
+    assert "a debug line" in capsys.readouterr().err
+    with cli_logging(0):
+        logging.getLogger("ppm_pin.models").debug("a debug line")
+    assert capsys.readouterr().err == ""
+
+
+def test_the_simulate_terminal_table_has_labels_units_and_words():
+    """The metrics as a labelled table (X/Y, F1/F3, units, a few digits), 'not settled' in words."""
+    import math
+    import types
+
+    from ppm_pin.cli.experiment_commands import format_case
+
+    metrics = types.SimpleNamespace(
+        settling_time=(0.0344123456, math.inf),
+        accuracy=(0.04003134437824407e-6, 0.01791384170168886e-6),
+        max_tracking_error=(1.5e-6, 2.5e-6),
+        max_joint_error=(1.0e-6, 2.0e-6),
+        peak_force=(3.14159, -2.71828),
+        peak_power=(0.5, 0.25),
+        peak_current=None,
+        moving_mass=1.6320000000000001,
+        apparent_mass=(0.9, 1.1),
+        max_closure_gap=1e-12,
+    )
+    case = types.SimpleNamespace(
+        model_label="derived",
+        effects_description="0.2 um encoders",
+        wn_hz=60.0,
+        ok=True,
+        failure="",
+        metrics=metrics,
+    )
+    plan = {
+        "start": (0.1095, 0.073246),
+        "goal": (0.117, 0.074372),
+        "duration": 0.07,
+        "horizon": 0.2,
+        "zeta": 1.0,
+        "ki_ratio": 0.5,
+        "stable": True,
+        "spectral_radius": 0.98,
+    }
+    text = format_case(case, plan)
+    lines = text.splitlines()
+    assert any(line.split()[:2] == ["G", "X"] for line in lines)
+    assert any(line.split()[:3] == ["actuators", "F1", "(d1)"] for line in lines)
+    settling = next(line for line in lines if line.startswith("settling time [ms]"))
+    assert settling.split()[-3:] == ["34.4", "not", "settled"]
+    assert "end-point accuracy [um]" in text and "0.040" in text and "moving mass (total) [kg]  1.632" in text
+    assert "None" not in text and "1.6320000000000001" not in text and "inf" not in text
+
+
+def test_mujoco_is_part_of_the_test_extra_so_the_peer_tests_run_in_ci():
+    import tomllib
+    from pathlib import Path
+
+    data = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    test_extra = data["project"]["optional-dependencies"]["test"]
+    assert any(r.replace(" ", "").startswith("mujoco>=3.7") for r in test_extra), test_extra

@@ -40,7 +40,8 @@ def user_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("simulate")
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(matplotlib.axes.Axes, "axvline", recording)
-        assert main(["simulate", "--effects", "all", *USER_MOVE, "-o", str(out), "-q"]) == 0
+        command = ["simulate", "--effects", "all", *USER_MOVE, "-o", str(out), "-q"]
+        assert main([*command, "--json", str(out / "run.json")]) == 0
     return out, labels
 
 
@@ -71,3 +72,11 @@ def test_sections_without_data_are_left_out(user_run):
     assert "## Which non-idealities dominate settling time" not in md  # one case: no study
     assert "non-ideality study" not in md
     assert "## The paper's printed model against the derived model" not in md  # one model
+
+
+def test_json_holds_the_same_metrics_as_the_report(user_run):
+    out, _ = user_run
+    run = json.loads((out / "run.json").read_text())
+    report = json.loads((out / "report.json").read_text())
+    assert run["metrics"] == report["cases"][0]["metrics"]
+    assert run["start_G_mm"] == [105.0, 72.0] and run["duration_ms"] == 80.0 and run["completed"] is True

@@ -175,27 +175,5 @@ def default_cases() -> list[Case]:
             lambda ctx: mujoco_cases.mujoco(ctx, stiffest=True),
         ),
         *cases_closed_chain.closed_chain_cases(),
-        Case(
-            "startup_help",
-            "start-up: `ppm-pin -h` in a fresh process",
-            "run",
-            lambda ctx: startup_cases.startup_case(ctx, "help"),
-            heavy=True,
-            target=startup_cases.STARTUP_TARGET,
-        ),
-        Case(
-            "startup_info",
-            "start-up: `ppm-pin info` in a fresh process",
-            "run",
-            lambda ctx: startup_cases.startup_case(ctx, "info"),
-            heavy=True,
-            target=startup_cases.STARTUP_TARGET,
-        ),
-        Case(
-            "startup_floor",
-            f"start-up floor: a process that runs `{startup_cases.FLOOR_IMPORTS}`",
-            "run",
-            lambda ctx: startup_cases.startup_case(ctx, "floor"),
-            heavy=True,
-        ),
+        *startup_cases.startup_cases(),
     ]

@@ -14,9 +14,9 @@ import os
 import subprocess
 import sys
 
-from .core import BenchContext, Check, Prepared, Target
+from .core import BenchContext, Case, Check, Prepared, Target
 
-__all__ = ["FLOOR_IMPORTS", "STARTUP_LIMIT_NS", "startup_case"]
+__all__ = ["FLOOR_IMPORTS", "STARTUP_LIMIT_NS", "startup_case", "startup_cases"]
 
 STARTUP_LIMIT_NS = 0.5e9
 """The start-up target of ``ppm-pin -h`` and ``ppm-pin info`` [ns] (0.5 s wall)."""
@@ -55,3 +55,23 @@ def startup_case(ctx: BenchContext, which: str) -> Prepared:
         _run(argv)
 
     return Prepared(run, 1, 1, check, {"command": f"python {' '.join(argv)}"})
+
+
+def startup_cases() -> list[Case]:
+    """The rows ``startup_help``, ``startup_info`` (with the 0.5 s target) and ``startup_floor``."""
+    labels = {
+        "help": "start-up: `ppm-pin -h` in a fresh process",
+        "info": "start-up: `ppm-pin info` in a fresh process",
+        "floor": f"start-up floor: a process that runs `{FLOOR_IMPORTS}`",
+    }
+    return [
+        Case(
+            f"startup_{which}",
+            label,
+            "run",
+            lambda ctx, which=which: startup_case(ctx, which),
+            heavy=True,
+            target=None if which == "floor" else STARTUP_TARGET,
+        )
+        for which, label in labels.items()
+    ]

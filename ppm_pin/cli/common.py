@@ -8,7 +8,7 @@ import sys
 from .outputs import OutputFile
 from .terminal import dump_json
 
-__all__ = ["emit_json", "is_quiet", "json_target", "log", "write_json_target"]
+__all__ = ["cleared_derived_model", "emit_json", "is_quiet", "json_target", "log", "write_json_target"]
 
 log = logging.getLogger("ppm_pin.cli")
 
@@ -41,3 +41,13 @@ def write_json_target(target: OutputFile | None, data) -> None:
     if target is not None:
         target.write_text(dump_json(data) + "\n")
         log.info("wrote %s", target.path)
+
+
+def cleared_derived_model(params=None):
+    """The derived closed form of ``params`` (default Table I), validated and cleared by the gate."""
+    from ..symbolic import derived_model
+    from ..validation import approve, validate
+
+    log.info("validating the controller model (derived closed form)")
+    model = derived_model(params)
+    return approve(model, validate(model))

@@ -16,9 +16,22 @@ import math
 import warnings
 
 from .arguments import UsageError, integer, model_name, real
-from .common import emit_json, is_quiet, json_target, log, write_json_target
+from .common import cleared_derived_model, emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFolder
-from .terminal import fmt, fraction_callback, progress_bar, step_callback, table
+from .terminal import count_callback, fmt, fraction_callback, progress_bar, step_callback, table
+
+# ------------------------------------------------------------------------------------------ shared
+
+
+def add_force_constant(p: argparse.ArgumentParser) -> None:
+    """``--force-constant`` [N/A] (currents in the metrics when given), as simulate and reproduce take it."""
+    p.add_argument(
+        "--force-constant",
+        type=real("N/A", 0.0, strict=True),
+        default=None,
+        help="motor force constant [N/A] for currents",
+    )
+
 
 # ------------------------------------------------------------------------------------------ simulate
 
@@ -114,12 +127,7 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
         default=DEFAULT_FORCE_LIMIT,
         help=f"actuator force limit [N] (default {DEFAULT_FORCE_LIMIT:g})",
     )
-    p.add_argument(
-        "--force-constant",
-        type=real("N/A", 0.0, strict=True),
-        default=None,
-        help="motor force constant [N/A] for currents",
-    )
+    add_force_constant(p)
     start_mm = " ".join(f"{1e3 * v:g}" for v in E.start_xy)
     goal_mm = " ".join(f"{1e3 * v:g}" for v in E.goal_xy)
     p.add_argument(
@@ -334,8 +342,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     if folder is not None:
         from ..reports.experiment_report import write_experiment_report
 
-        with folder.staging() as stage:
-            paths = write_experiment_report(
+        written = folder.write_with(
+            lambda stage: write_experiment_report(
                 [case],
                 stage,
                 params=params,
@@ -343,8 +351,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 validations=[(cleared.approval.label, cleared.report)],
                 settings={"command": args.command_line, "horizon_ms": args.horizon_ms},
             )
-            folder.commit(stage)
-        written = folder.relocate(stage, paths)
+        )
         log.info("wrote %s and %s (%d figures)", written["markdown"], written["json"], len(written) - 2)
     data = {
         "model": case.model_label,
@@ -416,12 +423,7 @@ def add_reproduce(p: argparse.ArgumentParser) -> None:
         default=DEFAULT_N_STATES,
         help=f"states per validation (default {DEFAULT_N_STATES})",
     )
-    p.add_argument(
-        "--force-constant",
-        type=real("N/A", 0.0, strict=True),
-        default=None,
-        help="motor force constant [N/A] for currents",
-    )
+    add_force_constant(p)
     p.add_argument(
         "--identify",
         type=integer(0),
@@ -479,7 +481,8 @@ def run_reproduce(args: argparse.Namespace) -> int:
         "force limit": f"{DEFAULT_FORCE_LIMIT:g} N per actuator (conditional-integration anti-windup)",
         "record": f"{args.horizon_ms:g} ms",
     }
-    with folder.staging() as stage:
+
+    def write(stage):
         paths = write_experiment_report(
             cases,
             stage,
@@ -502,8 +505,9 @@ def run_reproduce(args: argparse.Namespace) -> int:
             )
             with open(paths["markdown"], "a", encoding="utf-8") as fh:
                 fh.write(reproduce_section(result, checks, "identification/identification.md"))
-        folder.commit(stage)
-    written = folder.relocate(stage, paths)
+        return paths
+
+    written = folder.write_with(write)
     log.info("wrote %s", written["markdown"])
     log.info("wrote %s", written["json"])
     log.info("wrote %d figures into %s", len(written) - 2, written["markdown"].parent / "figures")
@@ -605,8 +609,6 @@ def run_montecarlo(args: argparse.Namespace) -> int:
     from ..control.sensing import Encoder
     from ..experiment import PAPER_EXPERIMENT
     from ..reports.montecarlo_report import montecarlo_dict, montecarlo_markdown, write_montecarlo_report
-    from ..symbolic import derived_model
-    from ..validation import approve, validate
 
     spec = MonteCarloSpec(
         n_runs=args.n_runs,
@@ -621,15 +623,9 @@ def run_montecarlo(args: argparse.Namespace) -> int:
             noise_std=args.noise_um * 1e-6,
         ),
     )
-    log.info("validating the controller model (derived closed form)")
-    model = derived_model()
-    approval = approve(model, validate(model))
+    approval = cleared_derived_model()
     with progress_bar("closed-loop runs", spec.n_runs, "run", is_quiet(args)) as bar:
-
-        def advance(done: int, total: int) -> None:
-            bar.update(done - bar.n)
-
-        result = run(approval, spec, progress=advance)
+        result = run(approval, spec, progress=count_callback(bar))
     if args.validate_runs > 0 and args.noise_um > 0:
         log.warning(
             "--noise-um: no re-simulation on the Pinocchio plant (a batch and a single run draw different noise)"
@@ -640,10 +636,9 @@ def run_montecarlo(args: argparse.Namespace) -> int:
         )
         log.info("re-simulating runs %s on the Pinocchio plant ...", sorted(picks.tolist()))
         result = result.with_validation(validate_runs(approval, result, sorted(picks.tolist())))
-    with folder.staging() as stage:
-        paths = write_montecarlo_report(result, stage, include_runs=not args.no_per_run_json)
-        folder.commit(stage)
-    written = folder.relocate(stage, paths)
+    written = folder.write_with(
+        lambda stage: write_montecarlo_report(result, stage, include_runs=not args.no_per_run_json)
+    )
     for path in written.values():
         log.info("wrote %s", path)
     data = {"files": {k: str(v) for k, v in written.items()}, **montecarlo_dict(result, include_runs=False)}

@@ -14,7 +14,7 @@ import math
 import sys
 
 from .arguments import UsageError, integer, model_name, real
-from .common import emit_json, is_quiet, json_target, log, write_json_target
+from .common import cleared_derived_model, emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFile, OutputFolder
 from .terminal import fraction_callback, progress_bar, step_callback
 
@@ -369,12 +369,8 @@ def _simulated_motion(params, quiet: bool):
 
     from ..control.study import run_case
     from ..errors import TrajectoryError
-    from ..symbolic import derived_model
-    from ..validation import approve, validate
 
-    log.info("validating the controller model (derived closed form)")
-    model = derived_model(params)
-    approval = approve(model, validate(model))
+    approval = cleared_derived_model(params)
     with progress_bar("simulating the paper's move", 100, "%", quiet) as bar:
         case = run_case(approval, "quantisation", params=params, progress=fraction_callback(bar))
     if not case.ok:
@@ -819,10 +815,7 @@ def run_validate(args: argparse.Namespace) -> int:
         report = validate(model, **settings, progress=fraction_callback(bar))
     written = {}
     if folder is not None:
-        with folder.staging() as stage:
-            paths = write_validation_report(report, stage)
-            folder.commit(stage)
-        written = folder.relocate(stage, paths)
+        written = folder.write_with(lambda stage: write_validation_report(report, stage))
         for kind, path in written.items():
             log.info("wrote %s: %s", kind, path)
     data = {

@@ -24,7 +24,7 @@ import logging
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 from .arguments import UsageError
@@ -189,6 +189,17 @@ class OutputFolder:
             json.dump(data, f, indent=1)
             f.write("\n")
         os.replace(tmp, self.manifest_path)
+
+    def write_with(self, writer: Callable[[Path], object]):
+        """Run ``writer(stage)`` on a staging folder, :meth:`commit` what it wrote, return its paths here.
+
+        ``writer`` returns the paths it wrote (a path, or a list or dict of them), as the
+        report writers do; they come back relocated into this folder.
+        """
+        with self.staging() as stage:
+            paths = writer(stage)
+            self.commit(stage)
+        return self.relocate(stage, paths)
 
     def relocate(self, stage: Path, paths):
         """Map paths returned by a writer into ``stage`` to where :meth:`commit` put them."""

@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterator, Sequence
 
 __all__ = [
     "cli_logging",
+    "count_callback",
     "dump_json",
     "fmt",
     "fraction_callback",
@@ -123,6 +124,15 @@ def fraction_callback(bar) -> Callable[[float], None]:
 
     def update(fraction: float) -> None:
         bar.update(max(0.0, 100.0 * float(fraction) - bar.n))
+
+    return update
+
+
+def count_callback(bar) -> Callable[[int, int], None]:
+    """A ``progress(done, total)`` callback that moves ``bar`` (total: the count)."""
+
+    def update(done: int, total: int) -> None:
+        bar.update(done - bar.n)
 
     return update
 
