@@ -479,9 +479,8 @@ def test_the_simulate_terminal_table_has_labels_units_and_words():
 
 
 def test_mujoco_is_part_of_the_test_extra_so_the_peer_tests_run_in_ci():
-    import tomllib
-    from pathlib import Path
+    from importlib.metadata import requires
 
-    data = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
-    test_extra = data["project"]["optional-dependencies"]["test"]
+    # The installed distribution's metadata: the extras as pip resolves them (no TOML parser on 3.10).
+    test_extra = [r for r in requires("ppm_pin") or [] if 'extra == "test"' in r]
     assert any(r.replace(" ", "").startswith("mujoco>=3.7") for r in test_extra), test_extra
