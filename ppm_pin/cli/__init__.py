@@ -26,7 +26,8 @@ __all__ = ["UsageError", "get_argument_parser", "main"]
 _EPILOG = (
     "Units: a flag's value is in SI units (m, s, N, kg) unless its name ends in its unit "
     "(--horizon-ms, --q-mm, --noise-um, --wn-hz). Exit codes: 0 done, 1 the result is a failure, "
-    "2 bad input, 130 interrupted. Files that ppm-pin did not write are never overwritten without --force."
+    "2 bad input, 130 interrupted. Files that ppm-pin did not write are never overwritten without --force. "
+    "Progress bars go to stderr, only when it is a terminal (--progress: always; --no-progress, --quiet: never)."
 )
 
 
