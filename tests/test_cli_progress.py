@@ -89,3 +89,20 @@ def test_benchmark_progress_texts_count_their_steps():
     steps = [tuple(int(x) for x in t[1 : t.index("]")].split("/")) for t in texts]
     assert [i for i, _ in steps] == list(range(1, len(texts) + 1))
     assert {n for _, n in steps} == {len(texts)}
+
+
+def test_step_callback_reads_the_step_counts_and_counts_plain_texts():
+    import types
+
+    from ppm_pin.cli.terminal import step_callback
+
+    shown: list[str] = []
+    bar = types.SimpleNamespace(n=0, total=None, refresh=lambda: None)
+    bar.set_postfix_str = lambda text, refresh=True: shown.append(text)
+    logged: list[str] = []
+    step = step_callback(bar, logged.append)
+    step("[3/7] timing round 1/3")
+    assert (bar.n, bar.total, shown[-1]) == (2, 7, "timing round 1/3")
+    step("validating the derived model")
+    assert bar.n == 3 and shown[-1] == "validating the derived model"
+    assert logged == ["[3/7] timing round 1/3", "validating the derived model"]

@@ -315,13 +315,14 @@ def run_simulate(args: argparse.Namespace) -> int:
 
     params = Parameters.paper()
     plan = _simulate_plan(args, params)
-    cleared = controller_models(
-        [args.model],
-        params,
-        on_failure="override" if args.override else "raise",
-        reason=args.override or "",
-        progress=log.info,
-    )[0]
+    with progress_bar("validating", None, "model", is_quiet(args)) as bar:
+        cleared = controller_models(
+            [args.model],
+            params,
+            on_failure="override" if args.override else "raise",
+            reason=args.override or "",
+            progress=step_callback(bar, log.debug),
+        )[0]
     log.info("simulating %g ms with %s", plan["horizon"] * 1e3, cleared.approval.label)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnstableLoopWarning)  # checked and reported above
@@ -457,7 +458,10 @@ def run_reproduce(args: argparse.Namespace) -> int:
     params = Parameters.paper()
     paper_move(params)
     log.info("1/3 validation of the controller models (harness)")
-    cleared = controller_models(args.models, params, n_states=args.n_states, progress=log.info)
+    with progress_bar("validating", None, "model", is_quiet(args)) as bar:
+        cleared = controller_models(
+            args.models, params, n_states=args.n_states, progress=step_callback(bar, log.debug)
+        )
     for c in cleared:
         log.info("  %s", c.approval.label)
     log.info("2/3 the paper's experiment (Section V) on the Pinocchio plant")

@@ -143,7 +143,8 @@ _STEP = re.compile(r"^\[(\d+)/(\d+)\]\s*")
 def step_callback(bar, log_text: Callable[[str], None] | None = None) -> Callable[[str], None]:
     """A ``progress(text)`` callback for texts ``"[i/n] what"``: step i of n on ``bar``, ``what`` beside it.
 
-    Every text also goes to ``log_text`` (e.g. the debug log), so ``--verbose`` keeps the record.
+    A text without the ``[i/n]`` prefix counts as the next step. Every text also goes to
+    ``log_text`` (e.g. the debug log), so ``--verbose`` keeps the record.
     """
 
     def step(text: str) -> None:
@@ -151,6 +152,8 @@ def step_callback(bar, log_text: Callable[[str], None] | None = None) -> Callabl
         if match:
             bar.total = int(match.group(2))
             bar.n = int(match.group(1)) - 1
+        else:
+            bar.n += 1
         bar.set_postfix_str(_STEP.sub("", text)[:60], refresh=False)
         bar.refresh()
         if log_text is not None:
