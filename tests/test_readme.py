@@ -81,3 +81,13 @@ def test_some_docs_blocks_are_marked_to_run():
 def test_docs_example_runs(code, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "docs example", "exec"), {})
+
+
+def test_the_docs_have_the_tutorial_and_the_notebook_pages_in_their_navigation():
+    """The bring-your-own-model tutorial and the notebook page (remote kernel, SSH tunnel) are in the site."""
+    nav = (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
+    assert "byom.md" in nav and "notebooks.md" in nav
+    notebooks = (ROOT / "docs" / "notebooks.md").read_text(encoding="utf-8")
+    assert "jupyter_cell" in notebooks and "ssh -L" in notebooks
+    byom = (ROOT / "docs" / "byom.md").read_text(encoding="utf-8")
+    assert "validate(" in byom and "TermSet" in byom
