@@ -79,4 +79,5 @@ def test_json_holds_the_same_metrics_as_the_report(user_run):
     run = json.loads((out / "run.json").read_text())
     report = json.loads((out / "report.json").read_text())
     assert run["metrics"] == report["cases"][0]["metrics"]
-    assert run["start_G_mm"] == [105.0, 72.0] and run["duration_ms"] == 80.0 and run["completed"] is True
+    assert run["start_G_mm"] == pytest.approx([105.0, 72.0], rel=1e-12)  # mm -> m -> mm round-off
+    assert run["duration_ms"] == pytest.approx(80.0, rel=1e-12) and run["completed"] is True
