@@ -14,6 +14,7 @@ imported inside the command, so ``ppm-pin -h`` and ``--version`` start fast.
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Iterable, Sequence
 
@@ -25,14 +26,22 @@ __all__ = ["UsageError", "get_argument_parser", "main"]
 _EPILOG = (
     "Units: a flag's value is in SI units (m, s, N, kg) unless its name ends in its unit "
     "(--horizon-ms, --q-mm, --noise-um, --wn-hz). Exit codes: 0 done, 1 the result is a failure, "
-    "2 bad input, 130 interrupted. Files that ppm-pin did not write are never overwritten without --force."
+    "2 bad input, 130 interrupted. Files that ppm-pin did not write are never overwritten without --force. "
+    "Progress bars go to stderr, only when it is a terminal (--progress: always; --no-progress, --quiet: never)."
 )
 
 
-def _version() -> str:
-    from .. import __version__
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, read only when asked for (importlib.metadata is slow)."""
 
-    return __version__
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .. import __version__
+
+        print(f"ppm-pin {__version__}")  # on stdout, as argparse's own version action
+        parser.exit()
 
 
 def get_argument_parser(commands: Iterable[str] | None = None) -> Parser:
@@ -53,7 +62,7 @@ def get_argument_parser(commands: Iterable[str] | None = None) -> Parser:
         epilog=_EPILOG,
         parents=[quiet_verbose],
     )
-    parser.add_argument("--version", action="version", version=f"ppm-pin {_version()}")
+    parser.add_argument("--version", action=_VersionAction, help="show the version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
     for command in COMMANDS:
         build = wanted is None or command.name in wanted
@@ -109,7 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return exc.code if isinstance(exc.code, int) else 0
         args.command_line = command_line(argv)
         verbose = -1 if getattr(args, "quiet", False) else int(getattr(args, "verbose", 0) or 0)
-        with cli_logging(verbose):
+        with cli_logging(verbose, getattr(args, "progress", None)):
             return int(args.handler(args) or 0)
     except KeyboardInterrupt:
         if from_shell:  # the process ends now; a caller's own process keeps its Ctrl-C

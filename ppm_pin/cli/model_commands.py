@@ -14,9 +14,9 @@ import math
 import sys
 
 from .arguments import UsageError, integer, model_name, real
-from .common import emit_json, is_quiet, json_target, log, write_json_target
+from .common import cleared_derived_model, emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFile, OutputFolder
-from .terminal import fraction_callback, progress_bar
+from .terminal import fraction_callback, progress_bar, step_callback
 
 INFO_QD = (0.1, -0.1)
 """Actuator speeds [m/s] at which ``ppm-pin info`` evaluates C_p and F (an example state, not a default of the library)."""
@@ -274,7 +274,7 @@ def add_view(p: argparse.ArgumentParser) -> None:
 def _view_file(args: argparse.Namespace, target: OutputFile | None) -> int:
     from ..viewer import view_file
 
-    view = view_file(args.file, **_load_options(args))
+    view = view_file(args.file, host=args.host, port=args.port, **_load_options(args))
     try:
         if target is not None:
             with target.staged() as tmp:
@@ -369,12 +369,8 @@ def _simulated_motion(params, quiet: bool):
 
     from ..control.study import run_case
     from ..errors import TrajectoryError
-    from ..symbolic import derived_model
-    from ..validation import approve, validate
 
-    log.info("validating the controller model (derived closed form)")
-    model = derived_model(params)
-    approval = approve(model, validate(model))
+    approval = cleared_derived_model(params)
     with progress_bar("simulating the paper's move", 100, "%", quiet) as bar:
         case = run_case(approval, "quantisation", params=params, progress=fraction_callback(bar))
     if not case.ok:
@@ -583,7 +579,9 @@ def run_bench(args: argparse.Namespace) -> int:
     config = dataclasses.replace(
         base, mujoco=not args.no_mujoco, identification=args.identification, seed=args.seed, **changes
     )
-    result = run_benchmarks(config, cases=cases, progress=log.info)
+    log.info("checking, then timing, every row (%s)", "quick sizes" if args.quick else "full sizes")
+    with progress_bar("bench", None, "step", is_quiet(args)) as bar:
+        result = run_benchmarks(config, cases=cases, progress=step_callback(bar, log.debug))
     if args.closed_form_detail:
         from ..benchmarking.closed_form_detail import closed_form_detail
         from ..errors import BenchmarkUnavailableError
@@ -827,13 +825,11 @@ def run_validate(args: argparse.Namespace) -> int:
     if folder is not None:
         folder.check([f"validation_{name}{s}" for s in (".md", ".json", "_errors.png", "_accel.png")])
     log.info("validating %s over %d states", args.model, args.n_states)
-    report = validate(model, **settings)
+    with progress_bar(f"validating {args.model}", 100, "%", is_quiet(args)) as bar:
+        report = validate(model, **settings, progress=fraction_callback(bar))
     written = {}
     if folder is not None:
-        with folder.staging() as stage:
-            paths = write_validation_report(report, stage)
-            folder.commit(stage)
-        written = folder.relocate(stage, paths)
+        written = folder.write_with(lambda stage: write_validation_report(report, stage))
         for kind, path in written.items():
             log.info("wrote %s: %s", kind, path)
     data = {
