@@ -228,6 +228,11 @@ class ClosedChainModel:
     name: str = "closed-chain"
     """Name used in messages and reports (subclasses set their own)."""
 
+    use_kernel = True
+    """Evaluate through the compiled kernel (:mod:`ppm_pin.models.kernel`) when it is available
+    (same numbers as the Python path to rounding; ``PPM_PIN_KERNEL=0`` turns it off for the
+    process). Set False on a class or an instance for the Python path only."""
+
     def __init__(
         self,
         model: pin.Model,
@@ -810,6 +815,8 @@ class ClosedChainModel:
     def _assemble_core(self, x: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
         """Closed tree configuration at ``x``; ``self._K`` holds its closure Jacobian on return."""
         self._ensure_mobility()
+        if self._warm_in_kernel:
+            self._kernel_pull_warm()
         q = self._start(x, q_start)
         if not self.closure_set.n_rows:
             self._closure(q)
@@ -835,6 +842,10 @@ class ClosedChainModel:
     def reset_warm_start(self) -> None:
         """Forget the last assembled state: the next call starts from :meth:`initial_guess`."""
         self._warm = None
+        self._warm_in_kernel = False
+        handle = self.__dict__.get("_kernel")
+        if handle:
+            handle.reset_warm()
 
     # ------------------------------------------------------------ mobility
     def _ensure_mobility(self) -> None:
@@ -1295,6 +1306,8 @@ class ClosedChainModel:
                 raise InputShapeError(
                     f"q_start must be one configuration ({self.model.nq},), got {q_start.shape}"
                 )
+        elif self._kernel_ready():
+            return self._kernel_eval("assemble", (q_a,), ("q_a",))[0]
         return self._map(lambda x: self._assemble_core(x, q_start), (q_a,), ("q_a",), (self.model.nq,))
 
     def full_state(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
@@ -1320,6 +1333,10 @@ class ClosedChainModel:
     def mass_matrix(self, q_a) -> np.ndarray:
         """Reduced mass matrix ``M_u = S^T M S`` [kg, kg m, kg m^2], shape ``(..., nu, nu)``."""
 
+        if self._kernel_ready():
+            qa = as_state_array(q_a, "q_a", self.nx)
+            return self._kernel_eval("dynamics", (qa, np.zeros(qa.shape[:-1] + (self.nu,))), ("q_a", "qd_a"))[0]
+
         def one(x):
             q, S, _, _ = self._state_one(x, None)
             return S.T @ pin.crba(self.model, self.data, q) @ S
@@ -1328,10 +1345,14 @@ class ClosedChainModel:
 
     def bias(self, q_a, qd_a) -> np.ndarray:
         """Reduced velocity, gravity and spring terms ``C_u = S^T (M s + h - tau_p)`` [N, N m], ``(..., nu)``."""
+        if self._kernel_ready():
+            return self._kernel_eval("dynamics", (q_a, qd_a), ("q_a", "qd_a"))[1]
         return self._map(lambda x, u: self._reduced_one(x, u)[1], (q_a, qd_a), ("q_a", "qd_a"), (self.nu,))
 
     def dynamics(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
         """``(M_u, C_u)`` in one pass, shapes ``(..., nu, nu)`` and ``(..., nu)``."""
+        if self._kernel_ready():
+            return self._kernel_eval("dynamics", (q_a, qd_a), ("q_a", "qd_a"))
         self._ensure_mobility()
         qa = as_state_array(q_a, "q_a", self.nx)
         qda = as_state_array(qd_a, "qd_a", self.nu)
@@ -1367,6 +1388,11 @@ class ClosedChainModel:
         v = as_state_array(v, "v", self.model.nv)
         if q.ndim != 1 or v.ndim != 1:
             raise InputShapeError(f"dynamics_from_full_state takes one state, got q{q.shape} and v{v.shape}")
+        handle = self._kernel_ready()
+        if handle:
+            status, M, C = handle.dynamics_full(np.ascontiguousarray(q), np.ascontiguousarray(v))
+            if status == 0 and np.isfinite(M).all() and np.isfinite(C).all():
+                return M, C
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, v)
         if self.closure_set.n_rows:
@@ -1429,6 +1455,8 @@ class ClosedChainModel:
         reduced system ``M_u^{-1} (F - C_u)`` (module docstring).
         """
         F = self._forces_arg(F)
+        if self._kernel_ready():
+            return self._kernel_eval("forward", (q_a, qd_a, F), ("q_a", "qd_a", "F"))[0]
         return self._map(
             lambda x, u, f: self._constrained_one(x, u, f)[0][self._ind_v],
             (q_a, qd_a, F),
@@ -1469,6 +1497,8 @@ class ClosedChainModel:
         The entries on idle joints and the root are the forces those unactuated coordinates
         would need for the motion (zero for a motion they can follow freely).
         """
+        if self._kernel_ready():
+            return self._kernel_eval("inverse", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"))[0]
 
         def one(x, u, ud):
             q, S, v, s = self._state_one(x, u, with_drift="kinematics")
@@ -1625,3 +1655,98 @@ class ClosedChainModel:
             return [V]
 
         return self._map(one, (q_a,), ("q_a",), (1,))[..., 0]
+
+    # ------------------------------------------------------- compiled kernel
+    # Dispatch to ppm_pin.models.kernel: the kernel owns the warm start while it is used
+    # (``_warm_in_kernel``); a state it cannot finish is re-run here on the Python path (which
+    # raises the typed errors), with the warm start handed over both ways.
+    _warm_in_kernel = False
+    _kernel_off = False  # set while a state is re-run on the Python path
+
+    def _kernel_ready(self):
+        """The compiled kernel of this model (created once after the mobility analysis), or None."""
+        if not self.use_kernel or self._kernel_off:
+            return None
+        self._ensure_mobility()
+        cached = self.__dict__.get("_kernel_key")
+        if cached is None or cached[0] is not self._mobility or cached[1] is not self.q_reference:
+            from . import kernel
+
+            handle = kernel.create(self) if kernel.enabled() else None
+            self.__dict__["_kernel"] = handle
+            self.__dict__["_kernel_key"] = (self._mobility, self.q_reference)
+            self._warm_in_kernel = False
+            guess = type(self).initial_guess is not ClosedChainModel.initial_guess
+            self.__dict__["_kernel_guess"] = guess
+        handle = self.__dict__["_kernel"]
+        if handle is not None and not self._warm_in_kernel:
+            handle.set_warm(self._warm)
+            self._warm_in_kernel = True
+        return handle
+
+    def _kernel_pull_warm(self) -> None:
+        handle = self.__dict__.get("_kernel")
+        self._warm = handle.get_warm() if handle is not None else self._warm
+        self._warm_in_kernel = False
+
+    _KERNEL_OPS = {
+        "assemble": ("assemble", lambda self: ((self.model.nq,),)),
+        "dynamics": ("dynamics", lambda self: ((self.nu, self.nu), (self.nu,))),
+        "forward": ("forward", lambda self: ((self.nu,),)),
+        "inverse": ("inverse", lambda self: ((self.nu,),)),
+    }
+
+    def _kernel_eval(self, op: str, arrays, names) -> tuple[np.ndarray, ...]:
+        """Evaluate ``op`` over (batches of) states in the kernel; Python path for states it returns."""
+        handle = self.__dict__["_kernel"]
+        arrays = [as_state_array(a, n, size) for a, n, size in zip(arrays, names, self._sizes(names))]
+        self._check_inputs(arrays, names)
+        if all(a.ndim == 1 for a in arrays):
+            lead: tuple[int, ...] = ()
+            flat = [np.ascontiguousarray(a).reshape(1, -1) for a in arrays]
+        else:
+            states = broadcast_states(*arrays, names=names)
+            lead = states[0].shape[:-1]
+            flat = [np.ascontiguousarray(a.reshape(-1, a.shape[-1])) for a in states]
+        n = flat[0].shape[0]
+        shapes = self._KERNEL_OPS[op][1](self)
+        outs = [np.empty((n,) + s) for s in shapes]
+        guess = None
+        if self.__dict__["_kernel_guess"]:
+            guess = np.array([self.initial_guess(x) for x in flat[0]])
+        call = getattr(handle, op)
+        i = 0
+        while i < n:
+            part = [f[i:] for f in flat]
+            g = None if guess is None else guess[i:]
+            done, status = call(*part, g, *(o[i:] for o in outs))
+            i += done
+            if i < n:  # this state needs the Python path (raises its typed error, or finishes it)
+                _log.debug("%s: kernel status %d at state %d; Python path", self.name, status, i)
+                one = self._kernel_python(op, [f[i] for f in flat])
+                for o, r in zip(outs, one):
+                    o[i] = r
+                i += 1
+        for o in outs:
+            if not np.isfinite(o).all():
+                self._not_finite(o.reshape(lead + o.shape[1:]), arrays, names, o.ndim - 1)
+        return tuple(o.reshape(lead + o.shape[1:]) for o in outs)
+
+    def _kernel_python(self, op: str, state: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+        """One state on the Python path, the warm start handed over from and back to the kernel."""
+        self._kernel_pull_warm()
+        self._kernel_off = True
+        try:
+            if op == "assemble":
+                out: tuple = (self.assemble(state[0]),)
+            elif op == "dynamics":
+                out = self.dynamics(state[0], state[1])
+            elif op == "forward":
+                out = (self.forward_dynamics(*state),)
+            else:
+                out = (self.inverse_dynamics(*state),)
+        finally:
+            self._kernel_off = False
+        self.__dict__["_kernel"].set_warm(self._warm)
+        self._warm_in_kernel = True
+        return out

@@ -45,30 +45,16 @@ from pathlib import Path
 
 import sympy as sp
 
+from .._cache_dir import CACHE_DIR_ENV, CACHE_SWITCH_ENV, cache_dir
+
 __all__ = ["disk_cached", "cache_dir", "source_hash", "clear_memory", "CACHE_DIR_ENV", "CACHE_SWITCH_ENV"]
 
 log = logging.getLogger(__name__)
 
-CACHE_DIR_ENV = "PPM_PIN_CACHE_DIR"
-"""Environment variable naming the cache directory (default: the user cache directory)."""
-CACHE_SWITCH_ENV = "PPM_PIN_CACHE"
-"""Environment variable; ``off`` (or ``0``, ``no``, ``false``) disables the disk cache."""
 _FORMAT = 2
 _KEEP_VERSIONS = 8  # source-hash folders kept (other worktrees / versions); older ones are removed
 _KEEP_FILES = 256  # entries kept per folder (one per parameter set for the kernels); oldest removed
 _PACKAGE = Path(__file__).resolve().parent.parent
-
-
-def cache_dir() -> Path | None:
-    """The cache directory in use, or None when the disk cache is switched off."""
-    if os.environ.get(CACHE_SWITCH_ENV, "").strip().lower() in ("off", "0", "no", "false"):
-        return None
-    override = os.environ.get(CACHE_DIR_ENV)
-    if override:
-        return Path(override)
-    import platformdirs
-
-    return Path(platformdirs.user_cache_dir("ppm_pin"))
 
 
 @functools.lru_cache(maxsize=1)

@@ -1,0 +1,448 @@
+"""Compiled hot path of :class:`~ppm_pin.models.closed_chain.ClosedChainModel` (internal).
+
+The per-state work of the reduced closed-chain dynamics (closure rows, warm-started Newton,
+the dependent solve, ``S``, ``s``, ``M_u``, ``C_u``, forward and inverse dynamics) is a few
+dozen small Pinocchio and linear-algebra calls; from Python each costs ~1-40 us of glue. The
+C++ source beside this file (``closed_chain_kernel.cpp``) does the same computation on
+Pinocchio's own C++ API (the headers and ``libpinocchio_default`` of the installed ``pin``
+wheel; Eigen's headers from ``cmeel-eigen``), batches included, behind a small C ABI called
+through :mod:`ctypes`.
+
+**Build.** On first use the source is compiled with the system C++ compiler (``$CXX``, else
+``c++``/``g++``/``clang++``) into the cache directory of :mod:`ppm_pin._cache_dir`
+(``<cache>/kernel/<key>/closed_chain_kernel.so``), the key a hash of the source, the Pinocchio
+version and prefix, the compiler's version and the flags. That takes about a minute of CPU
+once (Pinocchio's templates are heavy); later processes load the cached file. A cached file is
+used only if a sidecar checksum file matches its bytes and it loads and answers the ABI
+version; else it is rebuilt. No compiler, a failed compile or a failed load make every model
+use the Python path, with one logged warning per process.
+
+**Per model.** :func:`create` packs the tree (joint types, placements, inertias, armature,
+gravity), the closures and couplings (same rows, same weights), the joint springs, the
+independent/dependent index sets and the tolerances of
+:mod:`ppm_pin.models.closed_chain` into one int and one float array; the kernel rebuilds the
+Pinocchio model from them and the handle is checked against the Python model (mass matrix,
+nonlinear effects, closure Jacobian and residual at a seeded state, to 1e-12 relative) before
+it is trusted. A model with a joint type the kernel does not know gets no handle (Python path).
+
+**Switch.** ``PPM_PIN_KERNEL=0`` (or ``off``, ``no``, ``false``) turns the kernel off for the
+process; ``ClosedChainModel.use_kernel = False`` (class or instance) for one model.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..._cache_dir import cache_dir
+
+__all__ = [
+    "KERNEL_SWITCH_ENV",
+    "Status",
+    "enabled",
+    "library",
+    "create",
+    "KernelHandle",
+    "build_library",
+]
+
+_log = logging.getLogger(__name__)
+
+KERNEL_SWITCH_ENV = "PPM_PIN_KERNEL"
+"""Environment variable; ``0`` (or ``off``, ``no``, ``false``) turns the compiled kernel off."""
+
+_SOURCE = Path(__file__).with_name("closed_chain_kernel.cpp")
+_ABI_VERSION = 1
+_DEFINES = [
+    "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+    "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+    "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
+    "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+]
+_FLAGS = ["-O2", "-std=c++17", "-shared", "-fPIC", "-Wno-deprecated-declarations"]
+_COMPILE_SECONDS = 60  # CPU time of one build measured on a 2-core AMD EPYC (see docs/benchmarks.md)
+
+
+class Status:
+    """Per-state status codes of the kernel (``closed_chain_kernel.cpp``)."""
+
+    OK = 0
+    NEWTON_FAILED = 1
+    SINGULAR = 2
+    BAD_INPUT = 3
+    NOT_PD = 4
+    EXCEPTION = 5
+
+
+# Joint types the kernel rebuilds (Pinocchio short names -> the codes of read_spec).
+_JOINT_CODES = {
+    "JointModelRX": 0,
+    "JointModelRY": 1,
+    "JointModelRZ": 2,
+    "JointModelRUBX": 3,
+    "JointModelRUBY": 4,
+    "JointModelRUBZ": 5,
+    "JointModelPX": 6,
+    "JointModelPY": 7,
+    "JointModelPZ": 8,
+    "JointModelRevoluteUnaligned": 9,
+    "JointModelRevoluteUnboundedUnaligned": 10,
+    "JointModelPrismaticUnaligned": 11,
+    "JointModelFreeFlyer": 12,
+    "JointModelSpherical": 13,
+    "JointModelSphericalZYX": 14,
+    "JointModelPlanar": 15,
+    "JointModelTranslation": 16,
+}
+_AXIS_JOINTS = {9, 10, 11}
+_CLOSURE_CODES = {"point": 0, "weld": 1, "axis": 2}
+_CHECK_RTOL = 1e-12
+
+_lock = threading.Lock()
+_state: dict[str, object] = {}  # "lib": the loaded library or None (failed), "warned": bool
+
+
+def enabled() -> bool:
+    """False when ``PPM_PIN_KERNEL`` switches the kernel off."""
+    return os.environ.get(KERNEL_SWITCH_ENV, "").strip().lower() not in ("0", "off", "no", "false")
+
+
+def _prefix() -> Path:
+    """The ``cmeel.prefix`` of the installed ``pin`` wheel (headers, ``libpinocchio_default``)."""
+    here = Path(pin.__file__).resolve()
+    for parent in here.parents:
+        if parent.name == "cmeel.prefix":
+            return parent
+    raise FileNotFoundError(f"no cmeel.prefix above {here}")
+
+
+def _compiler() -> str | None:
+    for name in (os.environ.get("CXX"), "c++", "g++", "clang++"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def _compiler_version(cxx: str) -> str:
+    out = subprocess.run([cxx, "--version"], capture_output=True, text=True, timeout=60)
+    return out.stdout.splitlines()[0] if out.stdout else cxx
+
+
+def _command(cxx: str, prefix: Path, out: Path) -> list[str]:
+    include = prefix / "include"
+    return (
+        [cxx, *_FLAGS, *_DEFINES, f"-I{include}", f"-I{include / 'eigen3'}", str(_SOURCE), "-o", str(out)]
+        + [f"-L{prefix / 'lib'}", "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}"]
+    )
+
+
+def _key(cxx: str, prefix: Path) -> str:
+    h = hashlib.sha256()
+    h.update(_SOURCE.read_bytes())
+    for part in (pin.__version__, str(prefix), _compiler_version(cxx), " ".join(_FLAGS + _DEFINES)):
+        h.update(part.encode())
+    return h.hexdigest()[:24]
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _load(path: Path):
+    lib = ctypes.CDLL(str(path))
+    lib.ppk_abi_version.restype = ctypes.c_int
+    if lib.ppk_abi_version() != _ABI_VERSION:
+        raise OSError(f"{path}: ABI version {lib.ppk_abi_version()} != {_ABI_VERSION}")
+    vp, lp, ip = ctypes.c_void_p, ctypes.c_long, ctypes.c_int
+    lib.ppk_create.restype = vp
+    lib.ppk_create.argtypes = [vp, vp]
+    lib.ppk_destroy.restype = None
+    lib.ppk_destroy.argtypes = [vp]
+    lib.ppk_check.restype = ip
+    lib.ppk_check.argtypes = [vp] * 7
+    lib.ppk_reset_warm.restype = None
+    lib.ppk_reset_warm.argtypes = [vp]
+    lib.ppk_get_warm.restype = ip
+    lib.ppk_get_warm.argtypes = [vp] * 5
+    lib.ppk_set_warm.restype = None
+    lib.ppk_set_warm.argtypes = [vp] * 5
+    lib.ppk_assemble.restype = lp
+    lib.ppk_assemble.argtypes = [vp, lp, vp, vp, vp, vp]
+    lib.ppk_dynamics.restype = lp
+    lib.ppk_dynamics.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp]
+    lib.ppk_dynamics_full.restype = ip
+    lib.ppk_dynamics_full.argtypes = [vp] * 5
+    lib.ppk_forward.restype = lp
+    lib.ppk_forward.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp]
+    lib.ppk_inverse.restype = lp
+    lib.ppk_inverse.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp]
+    return lib
+
+
+def build_library(directory: Path | None = None, *, force: bool = False) -> Path:
+    """Compile the kernel (or find it cached); return the path of the shared library.
+
+    Raises ``OSError``/``subprocess.CalledProcessError``/``FileNotFoundError`` when it cannot be
+    built (no compiler, no headers, a compile error).
+    """
+    cxx = _compiler()
+    if cxx is None:
+        raise FileNotFoundError("no C++ compiler found (set CXX, or install g++ or clang++)")
+    prefix = _prefix()
+    if not (prefix / "include" / "eigen3" / "Eigen").is_dir():
+        raise FileNotFoundError(f"Eigen headers not found in {prefix / 'include' / 'eigen3'} (pip install cmeel-eigen)")
+    base = directory if directory is not None else cache_dir()
+    if base is None:  # disk cache off: build in a temporary folder kept for the process
+        base = Path(tempfile.mkdtemp(prefix="ppm_pin_kernel_"))
+    folder = Path(base) / "kernel" / _key(cxx, prefix)
+    so = folder / "closed_chain_kernel.so"
+    check = folder / "closed_chain_kernel.so.sha256"
+    if not force and so.is_file() and check.is_file():
+        if check.read_text().strip() == _digest(so):
+            return so
+        _log.warning("the cached closed-chain kernel %s does not match its checksum; rebuilding it", so)
+    folder.mkdir(parents=True, exist_ok=True)
+    _log.warning(
+        "compiling the closed-chain kernel (once, ~%d s of CPU) into %s", _COMPILE_SECONDS, folder
+    )
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        out = Path(tmp) / so.name
+        proc = subprocess.run(_command(cxx, prefix, out), capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise subprocess.CalledProcessError(proc.returncode, proc.args, proc.stdout, proc.stderr)
+        digest = _digest(out)
+        os.replace(out, so)  # atomic: another process never loads half a file
+    check.write_text(digest + "\n")
+    _log.info("closed-chain kernel compiled in %.1f s", time.perf_counter() - start)
+    return so
+
+
+def library():
+    """The loaded kernel library, or None (kernel off, or it cannot be built: one warning)."""
+    if not enabled():
+        return None
+    if "lib" in _state:
+        return _state["lib"]
+    with _lock:
+        if "lib" in _state:
+            return _state["lib"]
+        lib = None
+        try:
+            path = build_library()
+            try:
+                lib = _load(path)
+            except OSError:
+                _log.warning("the cached closed-chain kernel %s does not load; rebuilding it", path)
+                lib = _load(build_library(force=True))
+        except (OSError, subprocess.SubprocessError, FileNotFoundError) as exc:
+            detail = getattr(exc, "stderr", "") or str(exc)
+            _log.warning(
+                "the compiled closed-chain kernel is unavailable (%s); using the Python path",
+                detail.strip().splitlines()[-1] if detail.strip() else type(exc).__name__,
+            )
+        _state["lib"] = lib
+        return lib
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+class KernelHandle:
+    """One model's compiled kernel: preallocated buffers and the C calls (single and batched)."""
+
+    def __init__(self, lib, handle: int, nq: int, nv: int, nx: int, nu: int, nd: int, m: int) -> None:
+        self._lib = lib
+        self._h = ctypes.c_void_p(handle)
+        self.nq, self.nv, self.nx, self.nu, self.nd, self.m = nq, nv, nx, nu, nd, m
+        self._status = ctypes.c_int(0)
+        self._status_ref = ctypes.byref(self._status)
+        self._M1 = np.empty((nu, nu))
+        self._C1 = np.empty(nu)
+
+    def __del__(self) -> None:
+        lib, h = getattr(self, "_lib", None), getattr(self, "_h", None)
+        if lib is not None and h is not None and h.value:
+            lib.ppk_destroy(h)
+
+    # warm start -------------------------------------------------------------------------
+    def reset_warm(self) -> None:
+        self._lib.ppk_reset_warm(self._h)
+
+    def get_warm(self):
+        """``(x, q, P or None, K)`` of the kernel's last assembly, or None."""
+        x, q = np.empty(self.nx), np.empty(self.nq)
+        P, K = np.empty((self.nd, self.m)), np.empty((self.m, self.nv))
+        got = self._lib.ppk_get_warm(self._h, _ptr(x), _ptr(q), _ptr(P), _ptr(K))
+        if not got:
+            return None
+        return x, q, (P if got == 1 else None), K
+
+    def set_warm(self, warm) -> None:
+        if warm is None:
+            self.reset_warm()
+            return
+        x, q, P, K = (None if a is None else np.ascontiguousarray(a, dtype=float) for a in warm)
+        self._lib.ppk_set_warm(self._h, _ptr(x), _ptr(q), None if P is None else _ptr(P), _ptr(K))
+
+    # evaluation ---------------------------------------------------------------------------
+    def check(self, q: np.ndarray, v: np.ndarray):
+        M, nle = np.empty((self.nv, self.nv)), np.empty(self.nv)
+        K, phi = np.empty((self.m, self.nv)), np.empty(self.m)
+        st = self._lib.ppk_check(self._h, _ptr(q), _ptr(v), _ptr(M), _ptr(nle), _ptr(K), _ptr(phi))
+        return st, M, nle, K, phi
+
+    def assemble(self, x: np.ndarray, guess, out: np.ndarray) -> tuple[int, int]:
+        n = x.shape[0]
+        done = self._lib.ppk_assemble(
+            self._h, n, _ptr(x), None if guess is None else _ptr(guess), _ptr(out), self._status_ref
+        )
+        return done, self._status.value
+
+    def dynamics(self, x, u, guess, M, C) -> tuple[int, int]:
+        n = x.shape[0]
+        g = None if guess is None else _ptr(guess)
+        done = self._lib.ppk_dynamics(self._h, n, _ptr(x), _ptr(u), g, _ptr(M), _ptr(C), self._status_ref)
+        return done, self._status.value
+
+    def dynamics_full(self, q, v) -> tuple[int, np.ndarray, np.ndarray]:
+        M, C = np.empty((self.nu, self.nu)), np.empty(self.nu)
+        st = self._lib.ppk_dynamics_full(self._h, _ptr(q), _ptr(v), _ptr(M), _ptr(C))
+        return st, M, C
+
+    def forward(self, x, u, F, guess, out) -> tuple[int, int]:
+        n = x.shape[0]
+        g = None if guess is None else _ptr(guess)
+        done = self._lib.ppk_forward(self._h, n, _ptr(x), _ptr(u), _ptr(F), g, _ptr(out), self._status_ref)
+        return done, self._status.value
+
+    def inverse(self, x, u, ud, guess, out) -> tuple[int, int]:
+        n = x.shape[0]
+        g = None if guess is None else _ptr(guess)
+        done = self._lib.ppk_inverse(self._h, n, _ptr(x), _ptr(u), _ptr(ud), g, _ptr(out), self._status_ref)
+        return done, self._status.value
+
+
+def _se3(ints: list[int], reals: list[float], M: pin.SE3) -> None:
+    reals += M.rotation.ravel().tolist() + M.translation.tolist()
+
+
+def create(chain) -> KernelHandle | None:
+    """A checked kernel handle for a :class:`ClosedChainModel` (after its mobility analysis), or None.
+
+    Reads the model's tree, closure set, springs, index sets, weights and tolerances; refuses
+    (None, logged at info level) joint types it does not rebuild; checks the rebuilt model
+    against the Python one before returning it.
+    """
+    lib = library()
+    if lib is None:
+        return None
+    from .. import closed_chain as cc  # the tolerances live there (one home)
+
+    model = chain.model
+    cs = chain.closure_set
+    ints: list[int] = []
+    reals: list[float] = []
+    reals += list(np.asarray(model.gravity.linear, dtype=float))
+    ints.append(model.njoints - 1)
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        code = _JOINT_CODES.get(joint.shortname())
+        if code is None:
+            _log.info("%s: joint type %s is not in the compiled kernel; Python path", chain.name, joint.shortname())
+            return None
+        ints += [code, int(model.parents[j])]
+        _se3(ints, reals, model.jointPlacements[j])
+        axis = np.asarray(joint.extract().axis, dtype=float) if code in _AXIS_JOINTS else np.zeros(3)
+        reals += axis.tolist()
+        inertia = model.inertias[j]
+        reals += [float(inertia.mass)] + np.asarray(inertia.lever).tolist() + np.asarray(inertia.inertia).ravel().tolist()
+    reals += np.asarray(model.armature, dtype=float).tolist()
+    ints += [cs.n_rows, len(cs.closures)]
+    for c in cs.closures:
+        f1, f2 = model.frames[c.frame1], model.frames[c.frame2]
+        ints += [_CLOSURE_CODES[c.type], c.rows.start, int(f1.parentJoint)]
+        _se3(ints, reals, f1.placement)
+        ints.append(int(f2.parentJoint))
+        _se3(ints, reals, f2.placement)
+        reals += (c.axis if c.axis is not None else np.zeros(3)).tolist()
+        reals += (c.basis if c.basis is not None else np.zeros((3, 2))).ravel().tolist()
+    ints.append(len(cs.couplings))
+    for cp in cs.couplings:
+        ints += [cp.row, cp.iv, cp.iq, int(cp.continuous), cp.iv_ref, cp.iq_ref, int(cp.continuous_ref)]
+        reals += [float(cp.ratio), float(cp.offset)]
+    ints.append(len(chain._springs))
+    for iv, iq, cont, k, d, ref in chain._springs:
+        ints += [iv, iq, int(cont)]
+        reals += [float(k), float(d), float(ref)]
+    ints += [chain.nu, *map(int, chain._ind_v), len(chain._dep_v), *map(int, chain._dep_v)]
+    kind_code = {"free": 0, "scalar": 1, "unbounded": 2}
+    ints.append(len(chain._ind_kind))
+    for kind, iq in zip(chain._ind_kind, chain._ind_q):
+        ints += [kind_code[kind], int(iq)]
+    ints += [chain.nx, len(chain._x_scalar)]
+    for xi, vi in zip(chain._x_scalar, chain._v_scalar):
+        ints += [int(xi), int(vi)]
+    prox = chain.proximal_settings
+    ints += [
+        int(chain._vector_space),
+        int(bool(chain.warm_start)),
+        int(cs.expressible),
+        cc._MAX_NEWTON_STEPS,
+        int(prox.max_iter),
+    ]
+    reals += np.asarray(chain._row_w, float).tolist() + np.asarray(chain._col_w, float).tolist()
+    reals += np.asarray(chain._x_scale, float).tolist() + np.asarray(chain._v_scale, float).tolist()
+    reals += np.asarray(chain.q_reference, float).tolist()
+    reals += [cc.ASSEMBLY_TOLERANCE, cc.WARM_START_RADIUS, cc.SINGULARITY_TOLERANCE, cc._QUATERNION_ATOL]
+    reals += [float(prox.absolute_accuracy), float(prox.relative_accuracy), float(prox.mu)]
+    ia = np.array(ints, dtype=np.intc)
+    ra = np.array(reals, dtype=float)
+    raw = lib.ppk_create(_ptr(ia), _ptr(ra))
+    if not raw:
+        _log.warning("%s: the compiled kernel refused the model; Python path", chain.name)
+        return None
+    handle = KernelHandle(lib, raw, model.nq, model.nv, chain.nx, chain.nu, len(chain._dep_v), cs.n_rows)
+    if not _self_check(chain, handle):
+        return None
+    return handle
+
+
+def _self_check(chain, handle: KernelHandle) -> bool:
+    """The rebuilt model equals the Python one at a seeded state (M, nle, K, phi to 1e-12 relative)."""
+    model = chain.model
+    rng = np.random.default_rng(7)
+    q = pin.integrate(model, chain.q_reference, rng.uniform(-0.3, 0.3, model.nv))
+    v = rng.uniform(-1.0, 1.0, model.nv)
+    st, M, nle, K, phi = handle.check(np.ascontiguousarray(q), v)
+    data = model.createData()
+    pin.computeAllTerms(model, data, q, v)
+    M_ref = np.triu(data.M) + np.triu(data.M, 1).T
+    pin.computeJointJacobians(model, data, q)
+    K_ref = np.zeros((chain.closure_set.n_rows, model.nv))
+    phi_ref = np.zeros(chain.closure_set.n_rows)
+    chain.closure_set.residual_and_jacobian(model, data, q, K_ref, phi_ref)
+    pairs = (("M", M, M_ref), ("nle", nle, data.nle), ("K", K, K_ref), ("phi", phi, phi_ref))
+    for name, got, ref in pairs:
+        scale = max(1.0, float(np.max(np.abs(ref)))) if ref.size else 1.0
+        if st != Status.OK or (ref.size and float(np.max(np.abs(got - ref))) > _CHECK_RTOL * scale):
+            _log.warning(
+                "%s: the compiled kernel's %s differs from the Python model's at a check state; Python path",
+                chain.name,
+                name,
+            )
+            return False
+    return True

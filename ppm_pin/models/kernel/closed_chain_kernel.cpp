@@ -1,0 +1,797 @@
+// Compiled hot path of ppm_pin.models.closed_chain.ClosedChainModel on Pinocchio's C++ API.
+//
+// The same mathematics as ppm_pin/models/closures.py (closure residual phi, Jacobian K, drift
+// k = Kdot v; same row order and weighting) and ppm_pin/models/closed_chain.py (warm-started
+// Newton with the same predictor, backtracking and tolerances; the weighted least-squares
+// dependent solve with the exact smallest singular value; the velocity map S, the drift s, the
+// reduced M_u = S^T M S, C_u = S^T (M s + h - tau_p); forward dynamics by constraintDynamics or
+// the reduced Cholesky solve; inverse dynamics by rnea), so that results agree with the Python
+// path to rounding. Everything the kernel does not do (damped Newton after a failed Newton,
+// singular states, bad quaternions, a non-positive-definite reduced mass matrix) returns a status
+// code and the Python path re-runs that one state, raising its typed errors.
+//
+// C ABI only (loaded with ctypes); every function catches all C++ exceptions.
+// Units: SI ([m], [rad], [kg], [N], [N m], [s]).
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/compute-all-terms.hpp>
+#include <pinocchio/algorithm/constrained-dynamics.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/spatial.hpp>
+
+#include <Eigen/Cholesky>
+#include <Eigen/SVD>
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+namespace pin = pinocchio;
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::Vector3d;
+using Eigen::VectorXd;
+typedef Eigen::Matrix<double, 6, Eigen::Dynamic> Matrix6x;
+typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMatrix;
+
+enum Status {
+  OK = 0,
+  NEWTON_FAILED = 1,   // Newton did not close the loops: the Python path tries damped Newton
+  SINGULAR = 2,        // rank lost or sigma < SINGULARITY_TOLERANCE
+  BAD_INPUT = 3,       // e.g. a root quaternion that is not unit: the Python path raises
+  NOT_PD = 4,          // reduced mass matrix not positive definite
+  EXCEPTION = 5,       // a C++ exception (message lost): the Python path re-runs the state
+};
+
+enum ClosureType { POINT = 0, WELD = 1, AXIS = 2 };
+enum IndKind { FREE = 0, SCALAR = 1, UNBOUNDED = 2 };
+
+struct Closure {
+  int type;
+  int start;        // first row
+  int joint1, joint2;
+  pin::SE3 M1, M2;  // frame placements in their parent joints
+  Vector3d axis;    // hinge axis (parent placement frame), axis closures
+  Eigen::Matrix<double, 3, 2> U;  // perpendicular basis (parent placement frame)
+};
+
+struct Coupling {
+  int row, iv, iq, cont, iv_ref, iq_ref, cont_ref;
+  double ratio, offset;
+};
+
+struct Spring {
+  int iv, iq, cont;
+  double k, d, ref;
+};
+
+struct Reader {
+  const int* i;
+  const double* d;
+  int gi() { return *i++; }
+  double gd() { return *d++; }
+  pin::SE3 se3() {
+    Eigen::Matrix3d R;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R(r, c) = gd();
+    Vector3d p;
+    for (int r = 0; r < 3; ++r) p[r] = gd();
+    return pin::SE3(R, p);
+  }
+  Vector3d vec3() {
+    Vector3d v;
+    for (int r = 0; r < 3; ++r) v[r] = gd();
+    return v;
+  }
+};
+
+struct Kernel {
+  pin::Model model;
+  pin::Data* data = nullptr;
+  int nq = 0, nv = 0, m = 0, nu = 0, nx = 0, nd = 0;
+  std::vector<Closure> closures;
+  std::vector<Coupling> couplings;
+  std::vector<Spring> springs;
+  std::vector<int> ind_v, dep_v, ind_kind, ind_q, x_scalar, v_scalar;
+  VectorXd row_w, col_w, x_scale, v_scale, q_reference;
+  bool vector_space = true, warm_start = true, expressible = false;
+  double assembly_tol = 1e-13, warm_radius = 0.2, singular_tol = 1e-3, quat_atol = 1e-6;
+  int max_newton = 30;
+  std::vector<pin::RigidConstraintModel, Eigen::aligned_allocator<pin::RigidConstraintModel>> cms;
+  std::vector<pin::RigidConstraintData, Eigen::aligned_allocator<pin::RigidConstraintData>> cds;
+  pin::ProximalSettings prox;
+
+  // work
+  MatrixXd K, Ss, P, Wa, A, Jf1, Jf2, T, MC;
+  VectorXd phi, kd, dv, du, v, tau, wr;
+  Matrix6x Jj;
+  double sigma = 0.0;
+  bool P_ok = false, P_fresh = false, predicted = false;
+  // warm start
+  bool has_warm = false, warm_P_ok = false;
+  VectorXd warm_x, warm_q;
+  MatrixXd warm_P, warm_K;
+
+  ~Kernel() { delete data; }
+
+  // ------------------------------------------------------------ closure rows
+  // World (LOCAL_WORLD_ALIGNED) placement, 6-row Jacobian (linear rows first) of a frame
+  // (joint, placement), from data after computeJointJacobians / computeAllTerms.
+  void frame_jacobian(int joint, const pin::SE3& M, const pin::SE3& oMf, Matrix6x& J) {
+    Jj.setZero();
+    pin::getJointJacobian(model, *data, (pin::JointIndex)joint, pin::WORLD, Jj);
+    const Vector3d& p = oMf.translation();
+    J = Jj;
+    for (Index c = 0; c < nv; ++c) {
+      Vector3d w = Jj.col(c).tail<3>();
+      J.col(c).head<3>() += w.cross(p);  // v_p = v_O + omega x p
+    }
+    (void)M;
+  }
+
+  // Fill K (and phi when with_phi) at data's configuration (q given for couplings).
+  void closure_rows(const VectorXd& q, bool with_phi) {
+    for (const Closure& c : closures) {
+      pin::SE3 o1 = data->oMi[c.joint1] * c.M1, o2 = data->oMi[c.joint2] * c.M2;
+      Matrix6x J1(6, nv), J2(6, nv);
+      frame_jacobian(c.joint1, c.M1, o1, J1);
+      frame_jacobian(c.joint2, c.M2, o2, J2);
+      const int r = c.start;
+      K.middleRows(r, 3) = J1.topRows<3>() - J2.topRows<3>();
+      if (with_phi) phi.segment<3>(r) = o1.translation() - o2.translation();
+      if (c.type == WELD) {
+        K.middleRows(r + 3, 3) = J1.bottomRows<3>() - J2.bottomRows<3>();
+        if (with_phi) {
+          Eigen::Matrix3d Rr = o1.rotation() * o2.rotation().transpose();
+          phi.segment<3>(r + 3) = pin::log3(Rr);
+        }
+      } else if (c.type == AXIS) {
+        Eigen::Matrix<double, 3, 2> C = o1.rotation() * c.U;
+        K.middleRows(r + 3, 2) = C.transpose() * (J1.bottomRows<3>() - J2.bottomRows<3>());
+        if (with_phi) {
+          Vector3d e1 = o1.rotation() * c.axis, e2 = o2.rotation() * c.axis;
+          phi.segment<2>(r + 3) = C.transpose() * e2.cross(e1);
+        }
+      }
+    }
+    for (const Coupling& cp : couplings) {
+      K.row(cp.row).setZero();
+      K(cp.row, cp.iv) += 1.0;
+      K(cp.row, cp.iv_ref) -= cp.ratio;
+      if (with_phi)
+        phi[cp.row] = joint_scalar(q, cp.iq, cp.cont) - cp.ratio * joint_scalar(q, cp.iq_ref, cp.cont_ref) -
+                      cp.offset;
+    }
+  }
+
+  static double joint_scalar(const VectorXd& q, int iq, int cont) {
+    return cont ? std::atan2(q[iq + 1], q[iq]) : q[iq];
+  }
+
+  // k = Kdot v from data after forwardKinematics(q, v, 0) or computeAllTerms(q, v).
+  void drift() {
+    for (const Closure& c : closures) {
+      Eigen::Matrix<double, 6, 1> a1, a2;
+      Vector3d w1, w2;
+      frame_classical(c.joint1, c.M1, a1, w1);
+      frame_classical(c.joint2, c.M2, a2, w2);
+      const int r = c.start;
+      kd.segment<3>(r) = a1.head<3>() - a2.head<3>();
+      if (c.type == WELD) {
+        kd.segment<3>(r + 3) = a1.tail<3>() - a2.tail<3>();
+      } else if (c.type == AXIS) {
+        pin::SE3 o1 = data->oMi[c.joint1] * c.M1;
+        Eigen::Matrix<double, 3, 2> C = o1.rotation() * c.U;
+        Vector3d alpha = a1.tail<3>() - a2.tail<3>();
+        kd.segment<2>(r + 3) = C.transpose() * (alpha + (w1 - w2).cross(w1));
+      }
+    }
+    for (const Coupling& cp : couplings) kd[cp.row] = 0.0;
+  }
+
+  // Classical acceleration (linear) and angular acceleration of a frame, world-aligned, and its
+  // angular velocity (as pin.getFrameClassicalAcceleration / getFrameVelocity, LOCAL_WORLD_ALIGNED).
+  void frame_classical(int joint, const pin::SE3& M, Eigen::Matrix<double, 6, 1>& acc, Vector3d& w) {
+    pin::SE3 oMf = data->oMi[joint] * M;
+    pin::Motion vf = M.actInv(data->v[joint]);
+    pin::Motion af = M.actInv(data->a[joint]);
+    const Eigen::Matrix3d& R = oMf.rotation();
+    Vector3d vl = R * vf.linear();
+    w = R * vf.angular();
+    acc.head<3>() = R * af.linear() + w.cross(vl);
+    acc.tail<3>() = R * af.angular();
+  }
+
+  // ---------------------------------------------------------------- assembly
+  double closure(const VectorXd& q) {
+    pin::computeJointJacobians(model, *data, q);
+    closure_rows(q, true);
+    P_fresh = false;
+    return phi.cwiseProduct(row_w).norm();
+  }
+
+  // P = -K_D^+ (weighted least squares: K_D^+ = W_c A^+ W_r, A = W_r K_D W_c) and sigma, from one
+  // SVD of A (Eigen JacobiSVD: the exact smallest singular value); P_ok false when A lost rank
+  // (LAPACK dgelsd's rank rule with rcond = eps: singular values <= eps * s_max are zero).
+  void dependent_solve() {
+    P_fresh = true;
+    if (!nd) {
+      P_ok = true;
+      sigma = std::numeric_limits<double>::infinity();
+      return;
+    }
+    for (int j = 0; j < nd; ++j) A.col(j) = K.col(dep_v[j]);
+    A.array() *= Wa.array();
+    Eigen::JacobiSVD<MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const VectorXd& sv = svd.singularValues();
+    sigma = sv.size() >= nd ? sv[nd - 1] : 0.0;
+    const double eps = std::numeric_limits<double>::epsilon();
+    if (!std::isfinite(sigma)) sigma = 0.0;
+    if (sv.size() < nd || !(sigma > eps * sv[0]) || !(sigma > 0.0)) {
+      P_ok = false;
+      return;
+    }
+    // A^+ = V diag(1/sv) U^T; P = -(W_c,D)(A^+)(W_r)
+    P.noalias() = svd.matrixV() * sv.cwiseInverse().asDiagonal() * svd.matrixU().transpose();
+    for (int j = 0; j < nd; ++j) P.row(j) *= -col_w[dep_v[j]];
+    P.array().rowwise() *= row_w.transpose().array();
+    P_ok = true;
+  }
+
+  void integrate(const VectorXd& q, const VectorXd& d, VectorXd& out) {
+    if (vector_space)
+      out = q + d;
+    else
+      out = pin::integrate(model, q, d);
+  }
+
+  bool newton(VectorXd& q) {
+    double r = closure(q);
+    VectorXd trial(nq);
+    for (int it = 0; it < max_newton; ++it) {
+      dependent_solve();
+      if (r < assembly_tol) return true;
+      if (!P_ok) return false;
+      VectorXd step_dep = P * phi;
+      for (int j = 0; j < nd; ++j) dv[dep_v[j]] = step_dep[j];
+      double step = 1.0, r_trial = 0.0;
+      bool accepted = false;
+      for (int b = 0; b < 8; ++b) {
+        integrate(q, step == 1.0 ? dv : VectorXd(step * dv), trial);
+        r_trial = closure(trial);
+        if (r_trial < r || r_trial < assembly_tol) {
+          accepted = true;
+          break;
+        }
+        step *= 0.5;
+      }
+      if (!accepted) {
+        closure(q);
+        return false;
+      }
+      q = trial;
+      r = r_trial;
+    }
+    return r < 10 * assembly_tol;
+  }
+
+  int set_x(VectorXd& q, const double* x) {
+    int k = 0;
+    for (size_t i = 0; i < ind_kind.size(); ++i) {
+      const int iq = ind_q[i];
+      if (ind_kind[i] == FREE) {
+        Eigen::Map<const Eigen::Vector4d> quat(x + k + 3);
+        double norm = quat.norm();
+        if (!(std::abs(norm - 1.0) <= quat_atol)) return BAD_INPUT;
+        for (int r = 0; r < 3; ++r) q[iq + r] = x[k + r];
+        q.segment<4>(iq + 3) = quat / norm;
+        k += 7;
+      } else if (ind_kind[i] == SCALAR) {
+        q[iq] = x[k++];
+      } else {
+        q[iq] = std::cos(x[k]);
+        q[iq + 1] = std::sin(x[k]);
+        ++k;
+      }
+    }
+    return OK;
+  }
+
+  // Newton start (see ClosedChainModel._start); guess: the cold start (nq) or null for
+  // q_reference with x set.
+  int start(const double* x, const double* guess, bool predict, VectorXd& q) {
+    predicted = false;
+    if (warm_start && has_warm) {
+      Eigen::Map<const VectorXd> xv(x, nx);
+      VectorXd dx = xv - warm_x;
+      if ((dx.cwiseProduct(x_scale)).cwiseAbs().maxCoeff() <= warm_radius) {
+        q = warm_q;
+        int st = set_x(q, x);
+        if (st) return st;
+        if (predict && warm_P_ok && !x_scalar.empty()) {
+          du.setZero();
+          for (size_t i = 0; i < x_scalar.size(); ++i) du[v_scalar[i]] = dx[x_scalar[i]];
+          VectorXd pd = warm_P * (warm_K * du);
+          VectorXd d = VectorXd::Zero(nv);
+          for (int j = 0; j < nd; ++j) d[dep_v[j]] = pd[j];
+          if ((d.cwiseProduct(v_scale)).cwiseAbs().maxCoeff() <= warm_radius) {
+            VectorXd q2(nq);
+            integrate(q, d, q2);
+            q = q2;
+            predicted = true;
+          }
+        }
+        return OK;
+      }
+    }
+    if (guess) {  // the model's own initial_guess(x), evaluated in Python (it sets x itself)
+      q = Eigen::Map<const VectorXd>(guess, nq);
+      return OK;
+    }
+    q = q_reference;
+    return set_x(q, x);
+  }
+
+  int assemble(const double* x, const double* guess, VectorXd& q) {
+    int st = start(x, guess, true, q);
+    if (st) return st;
+    if (!m) {
+      closure(q);
+      return OK;
+    }
+    bool ok = newton(q);
+    if (!ok && predicted) {
+      st = start(x, guess, false, q);
+      if (st) return st;
+      ok = newton(q);
+    }
+    if (!ok) return NEWTON_FAILED;
+    if (warm_start) {
+      warm_x = Eigen::Map<const VectorXd>(x, nx);
+      warm_q = q;
+      warm_P_ok = P_fresh && P_ok;
+      if (warm_P_ok) warm_P = P;
+      warm_K = K;
+      has_warm = true;
+    }
+    return OK;
+  }
+
+  // ------------------------------------------------------------ velocity terms
+  int dependent_map() {
+    if (!P_fresh) dependent_solve();
+    if (!P_ok || sigma < singular_tol) return SINGULAR;
+    return OK;
+  }
+
+  void fill_S() {
+    for (int j = 0; j < nd; ++j)
+      for (int i = 0; i < nu; ++i) {
+        double s = 0.0;
+        for (int r = 0; r < m; ++r) s += P(j, r) * K(r, ind_v[i]);
+        Ss(dep_v[j], i) = s;
+      }
+  }
+
+  void fill_s() {
+    VectorXd sd = P * kd;
+    for (int j = 0; j < nd; ++j) Ss(dep_v[j], nu) = sd[j];
+  }
+
+  // mode 0: v only; 1: forwardKinematics(q, v, 0) + drift; 2: computeAllTerms + drift
+  int state(const double* x, const double* u, const double* guess, int mode, VectorXd& q) {
+    int st = assemble(x, guess, q);
+    if (st) return st;
+    if (m) {
+      st = dependent_map();
+      if (st) return st;
+      fill_S();
+    }
+    if (!u) return OK;
+    v = Ss.leftCols(nu) * Eigen::Map<const VectorXd>(u, nu);
+    if (mode == 0) return OK;
+    if (mode == 2)
+      pin::computeAllTerms(model, *data, q, v);
+    else
+      pin::forwardKinematics(model, *data, q, v, VectorXd::Zero(nv));
+    if (m) {
+      drift();
+      fill_s();
+    } else {
+      Ss.col(nu).setZero();
+    }
+    return OK;
+  }
+
+  void passive(const VectorXd& q, const VectorXd& vel, VectorXd& out) {
+    out.setZero();
+    for (const Spring& s : springs)
+      out[s.iv] = -s.k * (joint_scalar(q, s.iq, s.cont) - s.ref) - s.d * vel[s.iv];
+  }
+
+  // (M_u, C_u) with data after computeAllTerms(q, vel) and Ss = [S | s].
+  void reduced(const VectorXd& q, const VectorXd& vel, double* Mu, double* Cu) {
+    MatrixXd& Mt = data->M;
+    Mt.triangularView<Eigen::StrictlyLower>() = Mt.transpose().triangularView<Eigen::StrictlyLower>();
+    T.noalias() = Mt * Ss;
+    T.col(nu) += data->nle;
+    if (!springs.empty()) {
+      VectorXd tp(nv);
+      passive(q, vel, tp);
+      T.col(nu) -= tp;
+    }
+    MC.noalias() = Ss.transpose() * T;
+    Eigen::Map<RowMatrix>(Mu, nu, nu) = MC.topLeftCorner(nu, nu);
+    Eigen::Map<VectorXd>(Cu, nu) = MC.col(nu).head(nu);
+  }
+};
+
+static void read_spec(Kernel& kn, const int* ints, const double* reals) {
+  Reader rd{ints, reals};
+  pin::Model& model = kn.model;
+  Vector3d g = rd.vec3();
+  model.gravity = pin::Motion(g, Vector3d::Zero());
+  const int njoints = rd.gi();  // excluding the universe
+  for (int j = 0; j < njoints; ++j) {
+    const int type = rd.gi();
+    const int parent = rd.gi();
+    pin::SE3 placement = rd.se3();
+    Vector3d axis = rd.vec3();
+    double mass = rd.gd();
+    Vector3d lever = rd.vec3();
+    Eigen::Matrix3d I;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) I(r, c) = rd.gd();
+    pin::JointIndex id = 0;
+    const std::string name = "j" + std::to_string(j + 1);
+    switch (type) {
+      case 0: id = model.addJoint(parent, pin::JointModelRX(), placement, name); break;
+      case 1: id = model.addJoint(parent, pin::JointModelRY(), placement, name); break;
+      case 2: id = model.addJoint(parent, pin::JointModelRZ(), placement, name); break;
+      case 3: id = model.addJoint(parent, pin::JointModelRUBX(), placement, name); break;
+      case 4: id = model.addJoint(parent, pin::JointModelRUBY(), placement, name); break;
+      case 5: id = model.addJoint(parent, pin::JointModelRUBZ(), placement, name); break;
+      case 6: id = model.addJoint(parent, pin::JointModelPX(), placement, name); break;
+      case 7: id = model.addJoint(parent, pin::JointModelPY(), placement, name); break;
+      case 8: id = model.addJoint(parent, pin::JointModelPZ(), placement, name); break;
+      case 9: id = model.addJoint(parent, pin::JointModelRevoluteUnaligned(axis), placement, name); break;
+      case 10:
+        id = model.addJoint(parent, pin::JointModelRevoluteUnboundedUnaligned(axis), placement, name);
+        break;
+      case 11: id = model.addJoint(parent, pin::JointModelPrismaticUnaligned(axis), placement, name); break;
+      case 12: id = model.addJoint(parent, pin::JointModelFreeFlyer(), placement, name); break;
+      case 13: id = model.addJoint(parent, pin::JointModelSpherical(), placement, name); break;
+      case 14: id = model.addJoint(parent, pin::JointModelSphericalZYX(), placement, name); break;
+      case 15: id = model.addJoint(parent, pin::JointModelPlanar(), placement, name); break;
+      case 16: id = model.addJoint(parent, pin::JointModelTranslation(), placement, name); break;
+      default: throw std::runtime_error("unsupported joint type");
+    }
+    model.appendBodyToJoint(id, pin::Inertia(mass, lever, pin::Symmetric3(I)), pin::SE3::Identity());
+  }
+  kn.nq = model.nq;
+  kn.nv = model.nv;
+  for (int i = 0; i < model.nv; ++i) model.armature[i] = rd.gd();
+  kn.data = new pin::Data(model);
+  const int nv = kn.nv;
+  // closures
+  kn.m = rd.gi();
+  const int nc = rd.gi();
+  for (int i = 0; i < nc; ++i) {
+    Closure c;
+    c.type = rd.gi();
+    c.start = rd.gi();
+    c.joint1 = rd.gi();
+    c.M1 = rd.se3();
+    c.joint2 = rd.gi();
+    c.M2 = rd.se3();
+    c.axis = rd.vec3();
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 2; ++k) c.U(r, k) = rd.gd();
+    kn.closures.push_back(c);
+  }
+  const int ncp = rd.gi();
+  for (int i = 0; i < ncp; ++i) {
+    Coupling cp;
+    cp.row = rd.gi();
+    cp.iv = rd.gi();
+    cp.iq = rd.gi();
+    cp.cont = rd.gi();
+    cp.iv_ref = rd.gi();
+    cp.iq_ref = rd.gi();
+    cp.cont_ref = rd.gi();
+    cp.ratio = rd.gd();
+    cp.offset = rd.gd();
+    kn.couplings.push_back(cp);
+  }
+  const int nsp = rd.gi();
+  for (int i = 0; i < nsp; ++i) {
+    Spring s;
+    s.iv = rd.gi();
+    s.iq = rd.gi();
+    s.cont = rd.gi();
+    s.k = rd.gd();
+    s.d = rd.gd();
+    s.ref = rd.gd();
+    kn.springs.push_back(s);
+  }
+  // independent / dependent coordinates
+  kn.nu = rd.gi();
+  for (int i = 0; i < kn.nu; ++i) kn.ind_v.push_back(rd.gi());
+  kn.nd = rd.gi();
+  for (int i = 0; i < kn.nd; ++i) kn.dep_v.push_back(rd.gi());
+  const int nind = rd.gi();
+  for (int i = 0; i < nind; ++i) {
+    kn.ind_kind.push_back(rd.gi());
+    kn.ind_q.push_back(rd.gi());
+  }
+  kn.nx = rd.gi();
+  const int nxs = rd.gi();
+  for (int i = 0; i < nxs; ++i) {
+    kn.x_scalar.push_back(rd.gi());
+    kn.v_scalar.push_back(rd.gi());
+  }
+  kn.vector_space = rd.gi() != 0;
+  kn.warm_start = rd.gi() != 0;
+  kn.expressible = rd.gi() != 0;
+  kn.max_newton = rd.gi();
+  const int prox_iter = rd.gi();
+  kn.row_w.resize(kn.m);
+  for (int i = 0; i < kn.m; ++i) kn.row_w[i] = rd.gd();
+  kn.col_w.resize(nv);
+  for (int i = 0; i < nv; ++i) kn.col_w[i] = rd.gd();
+  kn.x_scale.resize(kn.nx);
+  for (int i = 0; i < kn.nx; ++i) kn.x_scale[i] = rd.gd();
+  kn.v_scale.resize(nv);
+  for (int i = 0; i < nv; ++i) kn.v_scale[i] = rd.gd();
+  kn.q_reference.resize(kn.nq);
+  for (int i = 0; i < kn.nq; ++i) kn.q_reference[i] = rd.gd();
+  kn.assembly_tol = rd.gd();
+  kn.warm_radius = rd.gd();
+  kn.singular_tol = rd.gd();
+  kn.quat_atol = rd.gd();
+  const double prox_abs = rd.gd(), prox_rel = rd.gd(), prox_mu = rd.gd();
+  kn.prox = pin::ProximalSettings(prox_abs, prox_rel, prox_mu, prox_iter);
+  if (kn.expressible) {
+    for (const Closure& c : kn.closures) {
+      kn.cms.push_back(pin::RigidConstraintModel(c.type == POINT ? pin::CONTACT_3D : pin::CONTACT_6D, kn.model,
+                                                 (pin::JointIndex)c.joint1, c.M1, (pin::JointIndex)c.joint2,
+                                                 c.M2, pin::LOCAL));
+      kn.cds.push_back(pin::RigidConstraintData(kn.cms.back()));
+    }
+    if (!kn.cms.empty()) pin::initConstraintDynamics(kn.model, *kn.data, kn.cms, kn.cds);
+  }
+  // work arrays
+  const int m = kn.m, nd = kn.nd, nu = kn.nu;
+  kn.K = MatrixXd::Zero(m, nv);
+  kn.phi = VectorXd::Zero(m);
+  kn.kd = VectorXd::Zero(m);
+  kn.A = MatrixXd::Zero(m, nd);
+  kn.Wa = MatrixXd(m, nd);
+  for (int r = 0; r < m; ++r)
+    for (int j = 0; j < nd; ++j) kn.Wa(r, j) = kn.row_w[r] * kn.col_w[kn.dep_v[j]];
+  kn.P = MatrixXd::Zero(nd, m);
+  kn.Ss = MatrixXd::Zero(nv, nu + 1);
+  for (int i = 0; i < nu; ++i) kn.Ss(kn.ind_v[i], i) = 1.0;
+  kn.dv = VectorXd::Zero(nv);
+  kn.du = VectorXd::Zero(nv);
+  kn.v = VectorXd::Zero(nv);
+  kn.tau = VectorXd::Zero(nv);
+  kn.Jj = Matrix6x::Zero(6, nv);
+}
+
+#define GUARD_BEGIN try {
+#define GUARD_END \
+  }               \
+  catch (...) { return EXCEPTION; }
+
+extern "C" {
+
+int ppk_abi_version() { return 1; }
+
+void* ppk_create(const int* ints, const double* reals) {
+  Kernel* kn = new Kernel();
+  try {
+    read_spec(*kn, ints, reals);
+  } catch (...) {
+    delete kn;
+    return nullptr;
+  }
+  return kn;
+}
+
+void ppk_destroy(void* h) { delete static_cast<Kernel*>(h); }
+
+// Self-check: M (full), nle, K, phi at (q, v).
+int ppk_check(void* h, const double* q, const double* v, double* M, double* nle, double* K, double* phi) {
+  GUARD_BEGIN
+  Kernel& kn = *static_cast<Kernel*>(h);
+  VectorXd qv = Eigen::Map<const VectorXd>(q, kn.nq), vv = Eigen::Map<const VectorXd>(v, kn.nv);
+  pin::computeAllTerms(kn.model, *kn.data, qv, vv);
+  MatrixXd& Mt = kn.data->M;
+  Mt.triangularView<Eigen::StrictlyLower>() = Mt.transpose().triangularView<Eigen::StrictlyLower>();
+  Eigen::Map<RowMatrix>(M, kn.nv, kn.nv) = Mt;
+  Eigen::Map<VectorXd>(nle, kn.nv) = kn.data->nle;
+  pin::computeJointJacobians(kn.model, *kn.data, qv);
+  kn.closure_rows(qv, true);
+  kn.P_fresh = false;
+  Eigen::Map<RowMatrix>(K, kn.m, kn.nv) = kn.K;
+  Eigen::Map<VectorXd>(phi, kn.m) = kn.phi;
+  return OK;
+  GUARD_END
+}
+
+void ppk_reset_warm(void* h) { static_cast<Kernel*>(h)->has_warm = false; }
+
+// Warm state out: returns 0 when there is none, else 1 (P valid) or 2 (P not valid).
+int ppk_get_warm(void* h, double* x, double* q, double* P, double* K) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  if (!kn.has_warm) return 0;
+  Eigen::Map<VectorXd>(x, kn.nx) = kn.warm_x;
+  Eigen::Map<VectorXd>(q, kn.nq) = kn.warm_q;
+  if (kn.warm_P_ok) Eigen::Map<RowMatrix>(P, kn.nd, kn.m) = kn.warm_P;
+  Eigen::Map<RowMatrix>(K, kn.m, kn.nv) = kn.warm_K;
+  return kn.warm_P_ok ? 1 : 2;
+}
+
+void ppk_set_warm(void* h, const double* x, const double* q, const double* P, const double* K) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  kn.warm_x = Eigen::Map<const VectorXd>(x, kn.nx);
+  kn.warm_q = Eigen::Map<const VectorXd>(q, kn.nq);
+  kn.warm_P_ok = P != nullptr;
+  if (P) kn.warm_P = Eigen::Map<const RowMatrix>(P, kn.nd, kn.m);
+  kn.warm_K = Eigen::Map<const RowMatrix>(K, kn.m, kn.nv);
+  kn.has_warm = true;
+}
+
+// Batches: n states, row-major inputs; guesses (n, nq) or null. Returns the number of states done;
+// on a state that needs the Python path, *status holds its code and the loop stops there.
+long ppk_assemble(void* h, long n, const double* x, const double* guess, double* q_out, int* status) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  *status = OK;
+  try {
+    VectorXd q(kn.nq);
+    for (long i = 0; i < n; ++i) {
+      int st = kn.assemble(x + i * kn.nx, guess ? guess + i * kn.nq : nullptr, q);
+      if (st) {
+        *status = st;
+        return i;
+      }
+      Eigen::Map<VectorXd>(q_out + i * kn.nq, kn.nq) = q;
+    }
+  } catch (...) {
+    *status = EXCEPTION;
+    return 0;
+  }
+  return n;
+}
+
+long ppk_dynamics(void* h, long n, const double* x, const double* u, const double* guess, double* M, double* C,
+                  int* status) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  *status = OK;
+  long i = 0;
+  try {
+    VectorXd q(kn.nq);
+    for (; i < n; ++i) {
+      int st = kn.state(x + i * kn.nx, u + i * kn.nu, guess ? guess + i * kn.nq : nullptr, 2, q);
+      if (st) {
+        *status = st;
+        return i;
+      }
+      kn.reduced(q, kn.v, M + i * kn.nu * kn.nu, C + i * kn.nu);
+    }
+  } catch (...) {
+    *status = EXCEPTION;
+  }
+  return i;
+}
+
+int ppk_dynamics_full(void* h, const double* q, const double* v, double* M, double* C) {
+  GUARD_BEGIN
+  Kernel& kn = *static_cast<Kernel*>(h);
+  VectorXd qv = Eigen::Map<const VectorXd>(q, kn.nq);
+  kn.v = Eigen::Map<const VectorXd>(v, kn.nv);
+  pin::computeAllTerms(kn.model, *kn.data, qv, kn.v);
+  if (kn.m) {
+    kn.closure_rows(qv, false);
+    kn.P_fresh = false;
+    int st = kn.dependent_map();
+    if (st) return st;
+    kn.fill_S();
+    kn.drift();
+    kn.fill_s();
+  }
+  kn.reduced(qv, kn.v, M, C);
+  return OK;
+  GUARD_END
+}
+
+long ppk_forward(void* h, long n, const double* x, const double* u, const double* F, const double* guess,
+                 double* qdd, int* status) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  *status = OK;
+  long i = 0;
+  const int nu = kn.nu, nv = kn.nv;
+  try {
+    VectorXd q(kn.nq), tp(nv), ddq(nv);
+    MatrixXd Mu(nu, nu);
+    VectorXd Cu(nu);
+    for (; i < n; ++i) {
+      const double* xi = x + i * kn.nx;
+      const double* ui = u + i * nu;
+      Eigen::Map<const VectorXd> Fi(F + i * nu, nu);
+      const double* gi = guess ? guess + i * kn.nq : nullptr;
+      if (!kn.expressible) {
+        int st = kn.state(xi, ui, gi, 2, q);
+        if (st) {
+          *status = st;
+          return i;
+        }
+        RowMatrix Mr(nu, nu);
+        kn.reduced(q, kn.v, Mr.data(), Cu.data());
+        Mu = Mr;
+        Eigen::LLT<MatrixXd> llt(Mu);
+        if (llt.info() != Eigen::Success) {
+          *status = NOT_PD;
+          return i;
+        }
+        Eigen::Map<VectorXd>(qdd + i * nu, nu) = llt.solve(Fi - Cu);
+        continue;
+      }
+      int st = kn.state(xi, ui, gi, 0, q);
+      if (st) {
+        *status = st;
+        return i;
+      }
+      kn.tau.setZero();
+      for (int j = 0; j < nu; ++j) kn.tau[kn.ind_v[j]] = Fi[j];
+      if (!kn.springs.empty()) {
+        kn.passive(q, kn.v, tp);
+        kn.tau += tp;
+      }
+      if (!kn.m)
+        ddq = pin::aba(kn.model, *kn.data, q, kn.v, kn.tau);
+      else
+        ddq = pin::constraintDynamics(kn.model, *kn.data, q, kn.v, kn.tau, kn.cms, kn.cds, kn.prox);
+      for (int j = 0; j < nu; ++j) qdd[i * nu + j] = ddq[kn.ind_v[j]];
+    }
+  } catch (...) {
+    *status = EXCEPTION;
+  }
+  return i;
+}
+
+long ppk_inverse(void* h, long n, const double* x, const double* u, const double* ud, const double* guess,
+                 double* F, int* status) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  *status = OK;
+  long i = 0;
+  const int nu = kn.nu, nv = kn.nv;
+  try {
+    VectorXd q(kn.nq), tp(nv), a(nv), tau(nv);
+    for (; i < n; ++i) {
+      int st = kn.state(x + i * kn.nx, u + i * nu, guess ? guess + i * kn.nq : nullptr, 1, q);
+      if (st) {
+        *status = st;
+        return i;
+      }
+      a.noalias() = kn.Ss.leftCols(nu) * Eigen::Map<const VectorXd>(ud + i * nu, nu);
+      a += kn.Ss.col(nu);
+      tau = pin::rnea(kn.model, *kn.data, q, kn.v, a);
+      if (!kn.springs.empty()) {
+        kn.passive(q, kn.v, tp);
+        tau -= tp;
+      }
+      Eigen::Map<VectorXd>(F + i * nu, nu) = kn.Ss.leftCols(nu).transpose() * tau;
+    }
+  } catch (...) {
+    *status = EXCEPTION;
+  }
+  return i;
+}
+
+}  // extern "C"

@@ -1,0 +1,207 @@
+"""The compiled closed-chain kernel (ppm_pin.models.kernel) against the Python path.
+
+Same numbers to 1e-12 relative on the paper's manipulator and on every mechanism of
+ppm_pin.description.examples (states across the workspace, nonzero velocities, seeded),
+single states and batches, along a warm-started trajectory; the same typed errors on the
+error paths (the kernel hands those states back to the Python path); the cache (a corrupt
+library is rebuilt); the switches. Skipped where no C++ compiler can build the kernel (the
+Python path is tested by the rest of the suite either way).
+"""
+
+import logging
+
+import numpy as np
+import pytest
+
+from ppm_pin import ReferenceModel
+from ppm_pin.description import examples as em
+from ppm_pin.errors import AssemblyError, InputShapeError, SingularConfigurationError
+from ppm_pin.models import ClosedChainModel
+from ppm_pin.models import kernel as kn
+
+KERNEL_RTOL = 1e-12  # kernel vs Python path: same algorithm, different BLAS/LAPACK rounding
+N_STATES = 8
+
+BUILDERS = {
+    "five_bar": em.five_bar,
+    "four_bar_point": em.four_bar_point,
+    "four_bar_axis": em.four_bar_axis,
+    "four_bar_weld": em.four_bar_weld,
+    "ball_rod": em.ball_rod,
+    "geared_pair": em.geared_pair,
+    "floating_leg": em.floating_leg,
+}
+
+
+@pytest.fixture(scope="session")
+def kernel_lib():
+    """Build (or load the cached) kernel once per test session; skip without a compiler."""
+    if not kn.enabled():
+        pytest.skip("PPM_PIN_KERNEL switches the compiled kernel off")
+    lib = kn.library()
+    if lib is None:
+        pytest.skip("the compiled kernel cannot be built here (no C++ compiler or headers)")
+    return lib
+
+
+def _pair(name):
+    if name == "ppm":
+        fast, slow = ReferenceModel(), ReferenceModel()
+    else:
+        fast = ClosedChainModel.from_description(BUILDERS[name]())
+        slow = ClosedChainModel.from_description(BUILDERS[name]())
+    slow.use_kernel = False
+    return fast, slow
+
+
+@pytest.fixture(scope="module", params=["ppm", *BUILDERS])
+def pair(request, kernel_lib):
+    fast, slow = _pair(request.param)
+    assert fast._kernel_ready() is not None, f"{request.param}: no kernel handle"
+    return request.param, fast, slow
+
+
+def _states(name, model, n, seed, spread=0.15):
+    rng = np.random.default_rng(seed)
+    if name == "ppm":
+        p = model.params
+        x = np.column_stack(
+            [rng.uniform(p.d1_min, p.d1_max, n), rng.uniform(p.d3_min, p.d3_max, n)]
+        )
+        return x, rng.uniform(-0.5, 0.5, (n, 2)), rng.uniform(-20.0, 20.0, (n, 2))
+    x0 = model.reference_coordinates()
+    x = np.array([model.integrate(x0, rng.uniform(-spread, spread, model.nu), 1.0) for _ in range(n)])
+    return x, rng.uniform(-1.0, 1.0, (n, model.nu)), rng.uniform(-1.0, 1.0, (n, model.nu))
+
+
+def _close(a, b, rtol=KERNEL_RTOL):
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape
+    scale = max(float(np.max(np.abs(b))), 1e-300)
+    err = float(np.max(np.abs(a - b))) / scale
+    assert err <= rtol, f"relative difference {err:.3e} > {rtol:g}"
+
+
+def test_batches_equal_python(pair):
+    name, fast, slow = pair
+    x, u, F = _states(name, fast, N_STATES, seed=11)
+    for model in (fast, slow):
+        model.reset_warm_start()
+    _close(fast.assemble(x), slow.assemble(x))
+    M, C = fast.dynamics(x, u)
+    Ms, Cs = slow.dynamics(x, u)
+    _close(M, Ms)
+    _close(C, Cs)
+    _close(fast.mass_matrix(x), Ms)
+    _close(fast.bias(x, u), Cs)
+    qdd = fast.forward_dynamics(x, u, F)
+    _close(qdd, slow.forward_dynamics(x, u, F))
+    _close(fast.inverse_dynamics(x, u, qdd), slow.inverse_dynamics(x, u, qdd))
+    _close(fast.inverse_dynamics(x, u, qdd), F, rtol=1e-9)  # round trip through the kernel alone
+
+
+def test_single_states_equal_python(pair):
+    name, fast, slow = pair
+    x, u, F = _states(name, fast, 3, seed=12)
+    for xi, ui, Fi in zip(x, u, F):
+        M, C = fast.dynamics(xi, ui)
+        assert M.shape == (fast.nu, fast.nu) and C.shape == (fast.nu,)
+        Ms, Cs = slow.dynamics(xi, ui)
+        _close(M, Ms)
+        _close(C, Cs)
+        _close(fast.forward_dynamics(xi, ui, Fi), slow.forward_dynamics(xi, ui, Fi))
+        _close(fast.inverse_dynamics(xi, ui, Fi), slow.inverse_dynamics(xi, ui, Fi))
+        q, v = slow.full_state(xi, ui)
+        Mf, Cf = fast.dynamics_from_full_state(q, v)
+        _close(Mf, Ms)
+        _close(Cf, Cs)
+
+
+def test_warm_started_trajectory_equal_python(pair):
+    """A finely sampled path: the kernel's warm start (predictor, one Newton step) as Python's."""
+    name, fast, slow = pair
+    x, u, F = _states(name, fast, 2, seed=13, spread=0.1)
+    t = np.linspace(0.0, 1.0, 40)[:, None]
+    path = x[0] + t * (x[1] - x[0])
+    if fast.nx != fast.nu:  # floating root: keep the quaternion unit
+        path[:, 3:7] /= np.linalg.norm(path[:, 3:7], axis=1, keepdims=True)
+    for model in (fast, slow):
+        model.reset_warm_start()
+    for xi in path:  # state by state, as a simulator calls it
+        _close(fast.forward_dynamics(xi, u[0], F[0]), slow.forward_dynamics(xi, u[0], F[0]))
+    _close(fast.assemble(path[-1]), slow.assemble(path[-1]))
+
+
+def test_broadcast_and_leading_dims(kernel_lib):
+    fast, slow = _pair("five_bar")
+    x, u, _ = _states("five_bar", fast, 6, seed=14)
+    M, C = fast.dynamics(x.reshape(2, 3, -1), u[0])
+    Ms, Cs = slow.dynamics(x.reshape(2, 3, -1), u[0])
+    assert M.shape == (2, 3, 2, 2) and C.shape == (2, 3, 2)
+    _close(M, Ms)
+    _close(C, Cs)
+
+
+def test_singular_pose_same_error(kernel_lib):
+    """The PPM folded (d3 = d1): the kernel returns the state, Python raises the same error."""
+    fast, slow = (ReferenceModel(check_range=False) for _ in range(2))
+    slow.use_kernel = False
+    q = [0.1, 0.1 + 1e-9]
+    with pytest.raises(SingularConfigurationError) as e_fast:
+        fast.dynamics(q, [0.0, 0.0])
+    with pytest.raises(SingularConfigurationError) as e_slow:
+        slow.dynamics(q, [0.0, 0.0])
+    assert str(e_fast.value) == str(e_slow.value)
+    # A batch with the singular state in the middle raises it too; states before it were fine.
+    good = np.array([[0.08, 0.14], q, [0.09, 0.15]])
+    with pytest.raises(SingularConfigurationError):
+        fast.forward_dynamics(good, np.zeros((3, 2)), np.zeros((3, 2)))
+
+
+def test_unclosable_pose_same_error(kernel_lib):
+    fast, slow = (ReferenceModel(check_range=False) for _ in range(2))
+    slow.use_kernel = False
+    q = [0.0, 1.0]  # rails 1 m apart, links far shorter: the loop cannot close
+    with pytest.raises(AssemblyError) as e_fast:
+        fast.assemble(q)
+    with pytest.raises(AssemblyError) as e_slow:
+        slow.assemble(q)
+    assert str(e_fast.value) == str(e_slow.value)
+
+
+def test_bad_quaternion_same_error(kernel_lib):
+    fast, slow = _pair("floating_leg")
+    x, u, _ = _states("floating_leg", fast, 1, seed=15)
+    x[0, 3:7] *= 1.1
+    with pytest.raises(InputShapeError) as e_fast:
+        fast.dynamics(x[0], u[0])
+    with pytest.raises(InputShapeError) as e_slow:
+        slow.dynamics(x[0], u[0])
+    assert str(e_fast.value) == str(e_slow.value)
+
+
+def test_kernel_switches(kernel_lib, monkeypatch):
+    model = ClosedChainModel.from_description(em.five_bar())
+    model.use_kernel = False
+    assert model._kernel_ready() is None
+    model.use_kernel = True
+    assert model._kernel_ready() is not None
+    monkeypatch.setenv(kn.KERNEL_SWITCH_ENV, "0")
+    assert not kn.enabled() and kn.library() is None
+    fresh = ClosedChainModel.from_description(em.five_bar())
+    assert fresh._kernel_ready() is None
+    x, u, _ = _states("five_bar", fresh, 2, seed=16)
+    M, _ = fresh.dynamics(x, u)  # the Python path
+    _close(M, model.dynamics(x, u)[0])
+
+
+def test_corrupt_library_rebuilt(kernel_lib, tmp_path, caplog):
+    """A cached library whose bytes do not match its checksum is rebuilt, never loaded."""
+    first = kn.build_library(tmp_path)  # compiles into tmp_path (once, ~1 min of CPU)
+    good = first.read_bytes()
+    first.write_bytes(b"\x7fELF garbage")
+    with caplog.at_level(logging.WARNING, logger="ppm_pin.models.kernel"):
+        again = kn.build_library(tmp_path)
+    assert "does not match its checksum" in caplog.text
+    assert again.read_bytes() == good or again.stat().st_size > 1000
+    assert kn._load(again).ppk_abi_version() == 1
