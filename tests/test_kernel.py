@@ -65,9 +65,7 @@ def _states(name, model, n, seed, spread=0.15):
     rng = np.random.default_rng(seed)
     if name == "ppm":
         p = model.params
-        x = np.column_stack(
-            [rng.uniform(p.d1_min, p.d1_max, n), rng.uniform(p.d3_min, p.d3_max, n)]
-        )
+        x = np.column_stack([rng.uniform(p.d1_min, p.d1_max, n), rng.uniform(p.d3_min, p.d3_max, n)])
         return x, rng.uniform(-0.5, 0.5, (n, 2)), rng.uniform(-20.0, 20.0, (n, 2))
     x0 = model.reference_coordinates()
     x = np.array([model.integrate(x0, rng.uniform(-spread, spread, model.nu), 1.0) for _ in range(n)])

@@ -64,6 +64,12 @@ def default_cases() -> list[Case]:
             target=ratio_target(3.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
         ),
         Case(
+            "reference_dynamics_python",
+            "ReferenceModel dynamics (M and C, one pass), Python path (kernel off)",
+            "state",
+            lambda ctx: reference_cases.reference_dynamics(ctx, python=True),
+        ),
+        Case(
             "reference_direct_prototype",
             "Pinocchio crba + nonLinearEffects, closed-form velocity map (prototype)",
             "state",
@@ -77,11 +83,23 @@ def default_cases() -> list[Case]:
             target=ratio_target(2.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
         ),
         Case(
+            "reference_forward_dynamics_python",
+            "ReferenceModel forward_dynamics, Python path (kernel off)",
+            "state",
+            lambda ctx: reference_cases.reference_forward(ctx, python=True),
+        ),
+        Case(
             "reference_inverse_dynamics",
             "ReferenceModel inverse_dynamics",
             "state",
             reference_cases.reference_inverse,
             target=ratio_target(2.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
+        ),
+        Case(
+            "reference_inverse_dynamics_python",
+            "ReferenceModel inverse_dynamics, Python path (kernel off)",
+            "state",
+            lambda ctx: reference_cases.reference_inverse(ctx, python=True),
         ),
         Case(
             "derived_fast_one_state",
@@ -125,6 +143,13 @@ def default_cases() -> list[Case]:
             target=Target(1.5e9, "< 1.5 s per 1e5 states (one process)", "the reference dynamics per state"),
         ),
         Case(
+            "harness_cold_python",
+            "validation harness, reference evaluated (cold cache), Python path",
+            "run",
+            lambda ctx: harness_cases.harness(ctx, cold=True, python=True),
+            heavy=True,
+        ),
+        Case(
             "harness_warm",
             "validation harness, reference cached (warm)",
             "run",
@@ -143,6 +168,13 @@ def default_cases() -> list[Case]:
                 "16 000 ReferenceModel.forward_dynamics calls (assembly check and velocity map around "
                 "constraintDynamics); see the prototype row",
             ),
+        ),
+        Case(
+            "simulation_pinocchio_python",
+            "paper protocol closed loop, Pinocchio plant, Python path",
+            "run",
+            lambda ctx: simulation_cases.simulation_pinocchio(ctx, python=True),
+            heavy=True,
         ),
         Case(
             "simulation_closed_form",

@@ -13,7 +13,9 @@ For every mechanism (the PPM's :class:`~ppm_pin.ReferenceModel`, and ``five_bar`
   run along a closed periodic path (steps of about 3e-3 rad), so assembly is warm-started, as in a
   simulation; the PPM's assembly starts from its exact closed-form guess;
 - ``forward_derivatives``, ``inverse_derivatives``: the analytical derivatives, ratio to the
-  row of the dynamics they differentiate.
+  row of the dynamics they differentiate;
+- ``*_python``: the target rows again on the Python path (``use_kernel = False``); the rows
+  without the suffix measure the default path (the compiled kernel where it is available).
 
 ``pin_aba`` and ``pin_aba_derivatives`` time Pinocchio's own ``aba`` and
 ``computeABADerivatives`` on the PPM tree: the cost ratio of derivatives Pinocchio itself reaches.
@@ -76,7 +78,22 @@ class _Mechanism:
     tau: list
 
 
-def _mechanism(ctx: BenchContext, name: str) -> _Mechanism:
+def _mechanism(ctx: BenchContext, name: str, python: bool = False) -> _Mechanism:
+    if python:  # the same states on a second model on the Python path
+        base = _mechanism(ctx, name)
+
+        def build_python():
+            if name == "ppm":
+                from .reference_cases import python_reference
+
+                model = python_reference(ctx)
+            else:
+                model = _model_of(ctx, name)  # a second instance (an example, or a --model file)
+                model.use_kernel = False
+            return dataclasses.replace(base, model=model)
+
+        return ctx.cached(f"mechanism:{name}:python", build_python)
+
     def build():
         if name == "ppm":
             model, s = ctx.reference, ctx.states
@@ -269,22 +286,22 @@ def _qdd_check(ctx: BenchContext, mech: _Mechanism, qdd: np.ndarray, what: str) 
     return Check(f"{what}: accelerations vs {route} (relative)", rel_error(qdd, ref), REFERENCE_RTOL)
 
 
-def _full_state(ctx: BenchContext, name: str) -> Prepared:
-    mech = _mechanism(ctx, name)
+def _full_state(ctx: BenchContext, name: str, python: bool = False) -> Prepared:
+    mech = _mechanism(ctx, name, python)
     out, run = _per_state(mech.model.dynamics_from_full_state, mech.full)
     qdd = np.array([np.linalg.solve(M, f - C) for (M, C), f in zip(out, mech.F)])
     return Prepared(run, len(out), len(out), _qdd_check(ctx, mech, qdd, "M^-1 (F - C) from full states"))
 
 
-def _dynamics(ctx: BenchContext, name: str) -> Prepared:
-    mech = _mechanism(ctx, name)
+def _dynamics(ctx: BenchContext, name: str, python: bool = False) -> Prepared:
+    mech = _mechanism(ctx, name, python)
     out, run = _per_state(mech.model.dynamics, list(zip(mech.x, mech.u)))
     qdd = np.array([np.linalg.solve(M, f - C) for (M, C), f in zip(out, mech.F)])
     return Prepared(run, len(out), len(out), _qdd_check(ctx, mech, qdd, "M^-1 (F - C)"))
 
 
-def _forward(ctx: BenchContext, name: str) -> Prepared:
-    mech = _mechanism(ctx, name)
+def _forward(ctx: BenchContext, name: str, python: bool = False) -> Prepared:
+    mech = _mechanism(ctx, name, python)
     out, run = _per_state(mech.model.forward_dynamics, list(zip(mech.x, mech.u, mech.F)))
     qdd = np.array(out)
     if (
@@ -302,8 +319,8 @@ def _forward(ctx: BenchContext, name: str) -> Prepared:
     return Prepared(run, len(out), len(out), check)
 
 
-def _inverse(ctx: BenchContext, name: str) -> Prepared:
-    mech = _mechanism(ctx, name)
+def _inverse(ctx: BenchContext, name: str, python: bool = False) -> Prepared:
+    mech = _mechanism(ctx, name, python)
     qdd = _reduced_qdd(mech)
     out, run = _per_state(mech.model.inverse_dynamics, list(zip(mech.x, mech.u, qdd)))
     check = Check(
@@ -406,6 +423,13 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             target=_ratio_target(2.0, "constraintDynamics"),
         ),
         Case(
+            f"{k}_full_state_python",
+            f"{label}: dynamics_from_full_state, Python path",
+            "state",
+            lambda c, n=name: _full_state(c, n, python=True),
+            anchor=anchor,
+        ),
+        Case(
             f"{k}_forward_derivatives",
             f"{label}: forward_dynamics_derivatives",
             "state",
@@ -448,6 +472,16 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
                 anchor=anchor,
                 target=_ratio_target(2.0, "constraintDynamics"),
             ),
+        ]
+        cases += [
+            Case(
+                f"{k}_{row}_python",
+                f"{label}: {row}, warm-started, Python path",
+                "state",
+                lambda c, n=name, f=fn: f(c, n, python=True),
+                anchor=anchor,
+            )
+            for row, fn in (("dynamics", _dynamics), ("forward", _forward), ("inverse", _inverse))
         ]
     return cases
 

@@ -7,7 +7,8 @@ from .core import BenchContext, Check, Prepared, Unavailable
 __all__ = ["harness"]
 
 
-def harness(ctx: BenchContext, cold: bool) -> Prepared:
+def harness(ctx: BenchContext, cold: bool, python: bool = False) -> Prepared:
+    """``validate`` over ``n_harness`` states; ``python`` runs the reference on the Python path."""
     try:
         from ..validation import validate
         from ..validation.reference_data import clear_reference_cache
@@ -27,6 +28,15 @@ def harness(ctx: BenchContext, cold: bool) -> Prepared:
     def run():
         if cold:  # the reference (Pinocchio, a Python loop over states) is evaluated again
             clear_reference_cache()
-        validate(model, n_states=n, seed=seed)
+        if not python:
+            validate(model, n_states=n, seed=seed)
+            return
+        from ..models.closed_chain import ClosedChainModel
+
+        ClosedChainModel.use_kernel = False  # the harness builds its own ReferenceModel
+        try:
+            validate(model, n_states=n, seed=seed)
+        finally:
+            ClosedChainModel.use_kernel = True
 
     return Prepared(run, 1, n, check, {"n_states": n})

@@ -5,6 +5,10 @@
 - ``ReferenceModel``: ``mass_matrix`` + ``bias``, ``dynamics`` (one pass), ``forward_dynamics``,
   ``inverse_dynamics``, each checked against the derived closed form or the reduced route;
 - the prototype :class:`~ppm_pin.models.prototypes.DirectReducedDynamics` (closed-form velocity map).
+
+The ``ReferenceModel`` rows measure its default path (the compiled kernel of
+:mod:`ppm_pin.models.kernel` where it is available); the ``*_python`` rows the same queries on
+the Python path (``use_kernel = False``), so the fallback's cost stays visible.
 """
 
 from __future__ import annotations
@@ -21,7 +25,25 @@ __all__ = [
     "reference_forward",
     "reference_inverse",
     "reference_direct",
+    "python_reference",
 ]
+
+
+def python_reference(ctx: BenchContext):
+    """A second ``ReferenceModel`` of the same parameters, on the Python path (kernel off)."""
+
+    def build():
+        from ..models.reference import ReferenceModel
+
+        model = ReferenceModel(ctx.params)
+        model.use_kernel = False
+        return model
+
+    return ctx.cached("reference_python", build)
+
+
+def _ref(ctx: BenchContext, python: bool):
+    return python_reference(ctx) if python else ctx.reference
 
 
 def constraint_dynamics(ctx: BenchContext) -> Prepared:
@@ -77,8 +99,8 @@ def _mc_error_against(model, s: BenchStates, M, C) -> float:
     return max(rel_error(M, M_d), rel_error(C, C_d))
 
 
-def reference_dynamics(ctx: BenchContext) -> Prepared:
-    ref, s = ctx.reference, ctx.states
+def reference_dynamics(ctx: BenchContext, python: bool = False) -> Prepared:
+    ref, s = _ref(ctx, python), ctx.states
     pairs = list(zip(s.q, s.qd))
     out, run = per_state(ref.dynamics, pairs)
     M, C = np.array([o[0] for o in out]), np.array([o[1] for o in out])
@@ -90,8 +112,8 @@ def reference_dynamics(ctx: BenchContext) -> Prepared:
     return Prepared(run, len(pairs), len(pairs), check)
 
 
-def reference_forward(ctx: BenchContext) -> Prepared:
-    ref, s = ctx.reference, ctx.states
+def reference_forward(ctx: BenchContext, python: bool = False) -> Prepared:
+    ref, s = _ref(ctx, python), ctx.states
     jobs = list(zip(s.q, s.qd, s.F))
     out, run = per_state(ref.forward_dynamics, jobs)
     check = Check(
@@ -102,8 +124,8 @@ def reference_forward(ctx: BenchContext) -> Prepared:
     return Prepared(run, len(jobs), len(jobs), check)
 
 
-def reference_inverse(ctx: BenchContext) -> Prepared:
-    ref, s = ctx.reference, ctx.states
+def reference_inverse(ctx: BenchContext, python: bool = False) -> Prepared:
+    ref, s = _ref(ctx, python), ctx.states
     jobs = list(zip(s.q, s.qd, ctx.qdd_ref))
     out, run = per_state(ref.inverse_dynamics, jobs)
     check = Check(

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..models.prototypes import DirectConstraintDynamics
 from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, rel_error
+from .reference_cases import python_reference
 
 PLANT_AGREEMENT_ATOL = 1e-9
 """Largest |q| difference [m] between the closed-form-plant and Pinocchio-plant closed loops."""
@@ -37,6 +38,7 @@ def _paper_simulation(ctx: BenchContext, plant_kind: str):
     controller = ComputedTorqueController(ctx.approval())
     plant_model = {
         "pinocchio": lambda: ctx.reference,
+        "pinocchio_python": lambda: python_reference(ctx),
         "closed_form": ctx.derived,
         "direct": lambda: DirectConstraintDynamics(ctx.reference),
     }[plant_kind]()
@@ -55,8 +57,9 @@ def _stage_evaluations(result) -> int:
     return 4 * steps * result.n_runs
 
 
-def simulation_pinocchio(ctx: BenchContext) -> Prepared:
-    run, result = _paper_simulation(ctx, "pinocchio")
+def simulation_pinocchio(ctx: BenchContext, python: bool = False) -> Prepared:
+    """The Pinocchio plant on its default path (the compiled kernel), or on the Python path."""
+    run, result = _paper_simulation(ctx, "pinocchio_python" if python else "pinocchio")
     gap = result.max_closure_gap()
     check = Check(
         "largest loop-closure gap of the plant over the run [m]",

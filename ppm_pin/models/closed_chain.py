@@ -1335,7 +1335,9 @@ class ClosedChainModel:
 
         if self._kernel_ready():
             qa = as_state_array(q_a, "q_a", self.nx)
-            return self._kernel_eval("dynamics", (qa, np.zeros(qa.shape[:-1] + (self.nu,))), ("q_a", "qd_a"))[0]
+            return self._kernel_eval("dynamics", (qa, np.zeros(qa.shape[:-1] + (self.nu,))), ("q_a", "qd_a"))[
+                0
+            ]
 
         def one(x):
             q, S, _, _ = self._state_one(x, None)

@@ -142,10 +142,16 @@ def _compiler_version(cxx: str) -> str:
 
 def _command(cxx: str, prefix: Path, out: Path) -> list[str]:
     include = prefix / "include"
-    return (
-        [cxx, *_FLAGS, *_DEFINES, f"-I{include}", f"-I{include / 'eigen3'}", str(_SOURCE), "-o", str(out)]
-        + [f"-L{prefix / 'lib'}", "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}"]
-    )
+    return [
+        cxx,
+        *_FLAGS,
+        *_DEFINES,
+        f"-I{include}",
+        f"-I{include / 'eigen3'}",
+        str(_SOURCE),
+        "-o",
+        str(out),
+    ] + [f"-L{prefix / 'lib'}", "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}"]
 
 
 def _key(cxx: str, prefix: Path) -> str:
@@ -202,7 +208,9 @@ def build_library(directory: Path | None = None, *, force: bool = False) -> Path
         raise FileNotFoundError("no C++ compiler found (set CXX, or install g++ or clang++)")
     prefix = _prefix()
     if not (prefix / "include" / "eigen3" / "Eigen").is_dir():
-        raise FileNotFoundError(f"Eigen headers not found in {prefix / 'include' / 'eigen3'} (pip install cmeel-eigen)")
+        raise FileNotFoundError(
+            f"Eigen headers not found in {prefix / 'include' / 'eigen3'} (pip install cmeel-eigen)"
+        )
     base = directory if directory is not None else cache_dir()
     if base is None:  # disk cache off: build in a temporary folder kept for the process
         base = Path(tempfile.mkdtemp(prefix="ppm_pin_kernel_"))
@@ -214,9 +222,7 @@ def build_library(directory: Path | None = None, *, force: bool = False) -> Path
             return so
         _log.warning("the cached closed-chain kernel %s does not match its checksum; rebuilding it", so)
     folder.mkdir(parents=True, exist_ok=True)
-    _log.warning(
-        "compiling the closed-chain kernel (once, ~%d s of CPU) into %s", _COMPILE_SECONDS, folder
-    )
+    _log.warning("compiling the closed-chain kernel (once, ~%d s of CPU) into %s", _COMPILE_SECONDS, folder)
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         out = Path(tmp) / so.name
@@ -362,14 +368,20 @@ def create(chain) -> KernelHandle | None:
         joint = model.joints[j]
         code = _JOINT_CODES.get(joint.shortname())
         if code is None:
-            _log.info("%s: joint type %s is not in the compiled kernel; Python path", chain.name, joint.shortname())
+            _log.info(
+                "%s: joint type %s is not in the compiled kernel; Python path", chain.name, joint.shortname()
+            )
             return None
         ints += [code, int(model.parents[j])]
         _se3(ints, reals, model.jointPlacements[j])
         axis = np.asarray(joint.extract().axis, dtype=float) if code in _AXIS_JOINTS else np.zeros(3)
         reals += axis.tolist()
         inertia = model.inertias[j]
-        reals += [float(inertia.mass)] + np.asarray(inertia.lever).tolist() + np.asarray(inertia.inertia).ravel().tolist()
+        reals += (
+            [float(inertia.mass)]
+            + np.asarray(inertia.lever).tolist()
+            + np.asarray(inertia.inertia).ravel().tolist()
+        )
     reals += np.asarray(model.armature, dtype=float).tolist()
     ints += [cs.n_rows, len(cs.closures)]
     for c in cs.closures:
