@@ -18,7 +18,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "ppm_pin"
 
 STAGES: tuple[tuple[str, ...], ...] = (
-    ("_arrays", "_json", "errors"),  # shared internals and the error hierarchy
+    ("_arrays", "_json", "_cache_dir", "errors"),  # shared internals and the error hierarchy
     ("parameters", "experiment"),  # Table I, the experiment of Section V and Tables II, III
     ("kinematics", "description"),  # eq. (1)-(2); URDF + loop closures
     ("models", "symbolic"),  # Pinocchio reference and other models; closed forms
@@ -30,7 +30,7 @@ STAGES: tuple[tuple[str, ...], ...] = (
 """Stages of the data flow, earliest first; each entry is a top-level module or subpackage of ppm_pin."""
 
 STAGE_OF = {name: i for i, names in enumerate(STAGES) for name in names}
-SHARED_PRIVATE = {"_arrays", "_json"}
+SHARED_PRIVATE = {"_arrays", "_json", "_cache_dir"}
 
 
 def _modules() -> list[Path]:

@@ -9,6 +9,7 @@ Python path is tested by the rest of the suite either way).
 """
 
 import logging
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -193,13 +194,52 @@ def test_kernel_switches(kernel_lib, monkeypatch):
     _close(M, model.dynamics(x, u)[0])
 
 
-def test_corrupt_library_rebuilt(kernel_lib, tmp_path, caplog):
-    """A cached library whose bytes do not match its checksum is rebuilt, never loaded."""
-    first = kn.build_library(tmp_path)  # compiles into tmp_path (once, ~1 min of CPU)
-    good = first.read_bytes()
+def test_corrupt_library_rebuilt(kernel_lib, tmp_path, caplog, monkeypatch):
+    """A cached library whose bytes do not match its checksum is rebuilt, never loaded.
+
+    The compiler is replaced by a copy of the session's library (the build logic is under
+    test here, not the compiler: the session fixture compiled the real one).
+    """
+    good = Path(kernel_lib._name).read_bytes()
+    compiled = []
+
+    def fake_compile(command):
+        out = Path(command[command.index("-o") + 1])
+        out.write_bytes(good)
+        compiled.append(out)
+
+    monkeypatch.setattr(kn, "_compile", fake_compile)
+    first = kn.build_library(tmp_path)
+    assert len(compiled) == 1 and first.read_bytes() == good
+    assert kn.build_library(tmp_path) == first and len(compiled) == 1  # cached: not rebuilt
     first.write_bytes(b"\x7fELF garbage")
     with caplog.at_level(logging.WARNING, logger="ppm_pin.models.kernel"):
         again = kn.build_library(tmp_path)
     assert "does not match its checksum" in caplog.text
-    assert again.read_bytes() == good or again.stat().st_size > 1000
-    assert kn._load(again).ppk_abi_version() == 1
+    assert len(compiled) == 2 and again.read_bytes() == good
+    assert kn._load(again).ppk_abi_version() == kn._ABI_VERSION
+
+
+def test_no_compiler_falls_back(kernel_lib, monkeypatch, caplog):
+    """Without a compiler: one warning, the Python path, the same numbers."""
+    monkeypatch.setattr(kn, "_state", {})
+    monkeypatch.setattr(kn, "_compiler", lambda: None)
+    with caplog.at_level(logging.WARNING, logger="ppm_pin.models.kernel"):
+        assert kn.library() is None
+        assert kn.library() is None
+    assert caplog.text.count("unavailable") == 1
+    model = ClosedChainModel.from_description(em.five_bar())
+    assert model._kernel_ready() is None
+    x, u, _ = _states("five_bar", model, 2, seed=17)
+    M, _ = model.dynamics(x, u)
+    assert np.isfinite(M).all()
+
+
+def test_vectorised_initial_guesses_equal_the_scalar_one():
+    ref = ReferenceModel()
+    rng = np.random.default_rng(18)
+    p = ref.params
+    x = np.column_stack([rng.uniform(p.d1_min, p.d1_max, 50), rng.uniform(p.d3_min, p.d3_max, 50)])
+    np.testing.assert_allclose(
+        ref.initial_guesses(x), np.array([ref.initial_guess(xi) for xi in x]), rtol=0, atol=1e-15
+    )

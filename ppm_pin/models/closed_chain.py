@@ -1392,8 +1392,8 @@ class ClosedChainModel:
             raise InputShapeError(f"dynamics_from_full_state takes one state, got q{q.shape} and v{v.shape}")
         handle = self._kernel_ready()
         if handle:
-            status, M, C = handle.dynamics_full(np.ascontiguousarray(q), np.ascontiguousarray(v))
-            if status == 0 and np.isfinite(M).all() and np.isfinite(C).all():
+            status, (M, C) = handle.one("full", (q, v), None)
+            if status == 0:
                 return M, C
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, v)
@@ -1699,9 +1699,26 @@ class ClosedChainModel:
     }
 
     def _kernel_eval(self, op: str, arrays, names) -> tuple[np.ndarray, ...]:
-        """Evaluate ``op`` over (batches of) states in the kernel; Python path for states it returns."""
+        """Evaluate ``op`` over (batches of) states in the kernel; Python path for states it returns.
+
+        One state given as 1-D float64 arrays of the right sizes takes the short route (buffers
+        of the handle; the kernel checks finiteness, a non-finite input goes to the Python path,
+        which raises). Anything else goes through :func:`as_state_array` and broadcasting as
+        :meth:`_map` does.
+        """
         handle = self.__dict__["_kernel"]
-        arrays = [as_state_array(a, n, size) for a, n, size in zip(arrays, names, self._sizes(names))]
+        sizes = self._sizes(names)
+        if all(
+            type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (k,) for a, k in zip(arrays, sizes)
+        ):
+            self._check_inputs(list(arrays), names)
+            guess = self.initial_guess(arrays[0]) if self.__dict__["_kernel_guess"] else None
+            status, outs = handle.one(op, arrays, guess)
+            if status == 0:
+                return outs
+            if status != 6:  # NOT_FINITE: the outputs are written; raise below as _map does
+                return self._kernel_python(op, list(arrays))
+        arrays = [as_state_array(a, n, size) for a, n, size in zip(arrays, names, sizes)]
         self._check_inputs(arrays, names)
         if all(a.ndim == 1 for a in arrays):
             lead: tuple[int, ...] = ()
@@ -1713,26 +1730,33 @@ class ClosedChainModel:
         n = flat[0].shape[0]
         shapes = self._KERNEL_OPS[op][1](self)
         outs = [np.empty((n,) + s) for s in shapes]
-        guess = None
-        if self.__dict__["_kernel_guess"]:
-            guess = np.array([self.initial_guess(x) for x in flat[0]])
+        guess = self.initial_guesses(flat[0]) if self.__dict__["_kernel_guess"] else None
         call = getattr(handle, op)
         i = 0
+        not_finite = False
         while i < n:
             part = [f[i:] for f in flat]
             g = None if guess is None else guess[i:]
             done, status = call(*part, g, *(o[i:] for o in outs))
             i += done
-            if i < n:  # this state needs the Python path (raises its typed error, or finishes it)
+            if i < n and status == 6:  # written, not finite: raised below with the batch's context
+                not_finite = True
+                i += 1
+            elif i < n:  # this state needs the Python path (raises its typed error, or finishes it)
                 _log.debug("%s: kernel status %d at state %d; Python path", self.name, status, i)
                 one = self._kernel_python(op, [f[i] for f in flat])
                 for o, r in zip(outs, one):
                     o[i] = r
                 i += 1
-        for o in outs:
-            if not np.isfinite(o).all():
-                self._not_finite(o.reshape(lead + o.shape[1:]), arrays, names, o.ndim - 1)
+        if not_finite:
+            for o in outs:
+                if not np.isfinite(o).all():
+                    self._not_finite(o.reshape(lead + o.shape[1:]), arrays, names, o.ndim - 1)
         return tuple(o.reshape(lead + o.shape[1:]) for o in outs)
+
+    def initial_guesses(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`initial_guess` of every row of ``x`` (n, nx): (n, nq); subclasses may vectorise it."""
+        return np.array([self.initial_guess(xi) for xi in x])
 
     def _kernel_python(self, op: str, state: list[np.ndarray]) -> tuple[np.ndarray, ...]:
         """One state on the Python path, the warm start handed over from and back to the kernel."""

@@ -90,6 +90,18 @@ class ReferenceModel(ClosedChainModel):
         q[i["platform_y"]] = self.params.l * math.sin(theta)
         return q
 
+    def initial_guesses(self, qa: np.ndarray) -> np.ndarray:
+        """:meth:`initial_guess` of every row of ``qa`` (n, 2), vectorised (the same numbers)."""
+        d1, d3 = qa[:, 0], qa[:, 1]
+        theta = np.arccos(np.clip(0.5 * (d3 - d1) / self.params.l, -1.0, 1.0))
+        q = np.tile(self.q_reference, (len(qa), 1))
+        i = self._guess_index
+        q[:, i["slider1"]], q[:, i["slider3"]] = d1, d3
+        q[:, i["hinge2"]], q[:, i["hinge4"]] = theta, np.pi - theta
+        q[:, i["platform_x"]] = 0.5 * (d1 + d3)
+        q[:, i["platform_y"]] = self.params.l * np.sin(theta)
+        return q
+
     def _check_inputs(self, arrays, names) -> None:
         q = arrays[0]
         if self.check_range and not ((q >= self._lower).all() and (q <= self._upper).all()):

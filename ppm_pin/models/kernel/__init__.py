@@ -63,7 +63,7 @@ KERNEL_SWITCH_ENV = "PPM_PIN_KERNEL"
 """Environment variable; ``0`` (or ``off``, ``no``, ``false``) turns the compiled kernel off."""
 
 _SOURCE = Path(__file__).with_name("closed_chain_kernel.cpp")
-_ABI_VERSION = 1
+_ABI_VERSION = 2
 _DEFINES = [
     "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
     "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -71,8 +71,7 @@ _DEFINES = [
     "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
     "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
 ]
-_FLAGS = ["-O2", "-std=c++17", "-shared", "-fPIC", "-Wno-deprecated-declarations"]
-_COMPILE_SECONDS = 60  # CPU time of one build measured on a 2-core AMD EPYC (see docs/benchmarks.md)
+_FLAGS = ["-O2", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-Wno-deprecated-declarations"]
 
 
 class Status:
@@ -84,6 +83,7 @@ class Status:
     BAD_INPUT = 3
     NOT_PD = 4
     EXCEPTION = 5
+    NOT_FINITE = 6
 
 
 # Joint types the kernel rebuilds (Pinocchio short names -> the codes of read_spec).
@@ -197,6 +197,12 @@ def _load(path: Path):
     return lib
 
 
+def _compile(command: list[str]) -> None:
+    proc = subprocess.run(command, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise subprocess.CalledProcessError(proc.returncode, proc.args, proc.stdout, proc.stderr)
+
+
 def build_library(directory: Path | None = None, *, force: bool = False) -> Path:
     """Compile the kernel (or find it cached); return the path of the shared library.
 
@@ -222,13 +228,11 @@ def build_library(directory: Path | None = None, *, force: bool = False) -> Path
             return so
         _log.warning("the cached closed-chain kernel %s does not match its checksum; rebuilding it", so)
     folder.mkdir(parents=True, exist_ok=True)
-    _log.warning("compiling the closed-chain kernel (once, ~%d s of CPU) into %s", _COMPILE_SECONDS, folder)
+    _log.warning("compiling the closed-chain kernel (once, ~3 min of CPU) into %s", folder)
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         out = Path(tmp) / so.name
-        proc = subprocess.run(_command(cxx, prefix, out), capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise subprocess.CalledProcessError(proc.returncode, proc.args, proc.stdout, proc.stderr)
+        _compile(_command(cxx, prefix, out))
         digest = _digest(out)
         os.replace(out, so)  # atomic: another process never loads half a file
     check.write_text(digest + "\n")
@@ -276,13 +280,48 @@ class KernelHandle:
         self.nq, self.nv, self.nx, self.nu, self.nd, self.m = nq, nv, nx, nu, nd, m
         self._status = ctypes.c_int(0)
         self._status_ref = ctypes.byref(self._status)
-        self._M1 = np.empty((nu, nu))
-        self._C1 = np.empty(nu)
+        # One-state buffers with their addresses computed once (ndarray.ctypes.data costs ~1 us).
+        sizes = {
+            "assemble": ((nx,), ((nq,),)),
+            "dynamics": ((nx, nu), ((nu, nu), (nu,))),
+            "forward": ((nx, nu, nu), ((nu,),)),
+            "inverse": ((nx, nu, nu), ((nu,),)),
+            "full": ((nq, nv), ((nu, nu), (nu,))),
+        }
+        self._one: dict[str, tuple] = {}
+        for op, (ins, outs) in sizes.items():
+            bi = [np.empty(k) for k in ins]
+            bo = [np.empty(k) for k in outs]
+            self._one[op] = (bi, [_ptr(b) for b in bi], bo, [_ptr(b) for b in bo])
+        self._guess = np.empty(nq)
+        self._guess_addr = _ptr(self._guess)
+        self._fn = {
+            "assemble": lib.ppk_assemble,
+            "dynamics": lib.ppk_dynamics,
+            "forward": lib.ppk_forward,
+            "inverse": lib.ppk_inverse,
+        }
 
     def __del__(self) -> None:
         lib, h = getattr(self, "_lib", None), getattr(self, "_h", None)
         if lib is not None and h is not None and h.value:
             lib.ppk_destroy(h)
+
+    def one(self, op: str, arrays, guess) -> tuple[int, tuple[np.ndarray, ...]]:
+        """One state of ``op`` ("assemble", "dynamics", "forward", "inverse", "full"): (status, outputs)."""
+        bi, ai, bo, ao = self._one[op]
+        for b, a in zip(bi, arrays):
+            b[:] = a
+        if op == "full":
+            status = self._lib.ppk_dynamics_full(self._h, *ai, *ao)
+        else:
+            g = None
+            if guess is not None:
+                self._guess[:] = guess
+                g = self._guess_addr
+            done = self._fn[op](self._h, 1, *ai, g, *ao, self._status_ref)
+            status = 0 if done == 1 else self._status.value
+        return status, tuple(o.copy() for o in bo)
 
     # warm start -------------------------------------------------------------------------
     def reset_warm(self) -> None:

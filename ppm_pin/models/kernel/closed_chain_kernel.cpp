@@ -45,7 +45,14 @@ enum Status {
   BAD_INPUT = 3,       // e.g. a root quaternion that is not unit: the Python path raises
   NOT_PD = 4,          // reduced mass matrix not positive definite
   EXCEPTION = 5,       // a C++ exception (message lost): the Python path re-runs the state
+  NOT_FINITE = 6,      // the outputs of this state are written but not finite (Python raises)
 };
+
+static bool finite(const double* a, long n) {
+  for (long i = 0; i < n; ++i)
+    if (!std::isfinite(a[i])) return false;
+  return true;
+}
 
 enum ClosureType { POINT = 0, WELD = 1, AXIS = 2 };
 enum IndKind { FREE = 0, SCALAR = 1, UNBOUNDED = 2 };
@@ -106,7 +113,8 @@ struct Kernel {
   pin::ProximalSettings prox;
 
   // work
-  MatrixXd K, Ss, P, Wa, A, Jf1, Jf2, T, MC;
+  MatrixXd K, Ss, P, Wa, A, T, MC;
+  Matrix6x J1, J2;
   VectorXd phi, kd, dv, du, v, tau, wr;
   Matrix6x Jj;
   double sigma = 0.0;
@@ -137,7 +145,6 @@ struct Kernel {
   void closure_rows(const VectorXd& q, bool with_phi) {
     for (const Closure& c : closures) {
       pin::SE3 o1 = data->oMi[c.joint1] * c.M1, o2 = data->oMi[c.joint2] * c.M2;
-      Matrix6x J1(6, nv), J2(6, nv);
       frame_jacobian(c.joint1, c.M1, o1, J1);
       frame_jacobian(c.joint2, c.M2, o2, J2);
       const int r = c.start;
@@ -581,6 +588,8 @@ static void read_spec(Kernel& kn, const int* ints, const double* reals) {
   kn.v = VectorXd::Zero(nv);
   kn.tau = VectorXd::Zero(nv);
   kn.Jj = Matrix6x::Zero(6, nv);
+  kn.J1 = Matrix6x::Zero(6, nv);
+  kn.J2 = Matrix6x::Zero(6, nv);
 }
 
 #define GUARD_BEGIN try {
@@ -590,7 +599,7 @@ static void read_spec(Kernel& kn, const int* ints, const double* reals) {
 
 extern "C" {
 
-int ppk_abi_version() { return 1; }
+int ppk_abi_version() { return 2; }
 
 void* ppk_create(const int* ints, const double* reals) {
   Kernel* kn = new Kernel();
@@ -655,12 +664,20 @@ long ppk_assemble(void* h, long n, const double* x, const double* guess, double*
   try {
     VectorXd q(kn.nq);
     for (long i = 0; i < n; ++i) {
+      if (!finite(x + i * kn.nx, kn.nx)) {
+        *status = BAD_INPUT;
+        return i;
+      }
       int st = kn.assemble(x + i * kn.nx, guess ? guess + i * kn.nq : nullptr, q);
       if (st) {
         *status = st;
         return i;
       }
       Eigen::Map<VectorXd>(q_out + i * kn.nq, kn.nq) = q;
+      if (!finite(q_out + i * kn.nq, kn.nq)) {
+        *status = NOT_FINITE;
+        return i;
+      }
     }
   } catch (...) {
     *status = EXCEPTION;
@@ -677,12 +694,20 @@ long ppk_dynamics(void* h, long n, const double* x, const double* u, const doubl
   try {
     VectorXd q(kn.nq);
     for (; i < n; ++i) {
+      if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * kn.nu, kn.nu)) {
+        *status = BAD_INPUT;
+        return i;
+      }
       int st = kn.state(x + i * kn.nx, u + i * kn.nu, guess ? guess + i * kn.nq : nullptr, 2, q);
       if (st) {
         *status = st;
         return i;
       }
       kn.reduced(q, kn.v, M + i * kn.nu * kn.nu, C + i * kn.nu);
+      if (!finite(M + i * kn.nu * kn.nu, kn.nu * kn.nu) || !finite(C + i * kn.nu, kn.nu)) {
+        *status = NOT_FINITE;
+        return i;
+      }
     }
   } catch (...) {
     *status = EXCEPTION;
@@ -706,6 +731,7 @@ int ppk_dynamics_full(void* h, const double* q, const double* v, double* M, doub
     kn.fill_s();
   }
   kn.reduced(qv, kn.v, M, C);
+  if (!finite(M, kn.nu * kn.nu) || !finite(C, kn.nu)) return NOT_FINITE;
   return OK;
   GUARD_END
 }
@@ -725,6 +751,10 @@ long ppk_forward(void* h, long n, const double* x, const double* u, const double
       const double* ui = u + i * nu;
       Eigen::Map<const VectorXd> Fi(F + i * nu, nu);
       const double* gi = guess ? guess + i * kn.nq : nullptr;
+      if (!finite(xi, kn.nx) || !finite(ui, nu) || !finite(F + i * nu, nu)) {
+        *status = BAD_INPUT;
+        return i;
+      }
       if (!kn.expressible) {
         int st = kn.state(xi, ui, gi, 2, q);
         if (st) {
@@ -740,6 +770,10 @@ long ppk_forward(void* h, long n, const double* x, const double* u, const double
           return i;
         }
         Eigen::Map<VectorXd>(qdd + i * nu, nu) = llt.solve(Fi - Cu);
+        if (!finite(qdd + i * nu, nu)) {
+          *status = NOT_FINITE;
+          return i;
+        }
         continue;
       }
       int st = kn.state(xi, ui, gi, 0, q);
@@ -758,6 +792,10 @@ long ppk_forward(void* h, long n, const double* x, const double* u, const double
       else
         ddq = pin::constraintDynamics(kn.model, *kn.data, q, kn.v, kn.tau, kn.cms, kn.cds, kn.prox);
       for (int j = 0; j < nu; ++j) qdd[i * nu + j] = ddq[kn.ind_v[j]];
+      if (!finite(qdd + i * nu, nu)) {
+        *status = NOT_FINITE;
+        return i;
+      }
     }
   } catch (...) {
     *status = EXCEPTION;
@@ -774,6 +812,10 @@ long ppk_inverse(void* h, long n, const double* x, const double* u, const double
   try {
     VectorXd q(kn.nq), tp(nv), a(nv), tau(nv);
     for (; i < n; ++i) {
+      if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu) || !finite(ud + i * nu, nu)) {
+        *status = BAD_INPUT;
+        return i;
+      }
       int st = kn.state(x + i * kn.nx, u + i * nu, guess ? guess + i * kn.nq : nullptr, 1, q);
       if (st) {
         *status = st;
@@ -787,6 +829,10 @@ long ppk_inverse(void* h, long n, const double* x, const double* u, const double
         tau -= tp;
       }
       Eigen::Map<VectorXd>(F + i * nu, nu) = kn.Ss.leftCols(nu).transpose() * tau;
+      if (!finite(F + i * nu, nu)) {
+        *status = NOT_FINITE;
+        return i;
+      }
     }
   } catch (...) {
     *status = EXCEPTION;
