@@ -12,6 +12,7 @@ import logging
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from ppm_pin import ReferenceModel
@@ -73,12 +74,26 @@ def _states(name, model, n, seed, spread=0.15):
     return x, rng.uniform(-1.0, 1.0, (n, model.nu)), rng.uniform(-1.0, 1.0, (n, model.nu))
 
 
-def _close(a, b, rtol=KERNEL_RTOL):
+def _close(a, b, rtol=KERNEL_RTOL, scale=0.0):
+    """max |a - b| <= rtol * max(max |b|, scale)."""
     a, b = np.asarray(a), np.asarray(b)
     assert a.shape == b.shape
-    scale = max(float(np.max(np.abs(b))), 1e-300)
+    scale = max(float(np.max(np.abs(b))), scale, 1e-300)
     err = float(np.max(np.abs(a - b))) / scale
     assert err <= rtol, f"relative difference {err:.3e} > {rtol:g}"
+
+
+def _bias_scale(model, x, u):
+    """Size of the terms that make up C_u (gravity on the tree joints, M_u u^2): C_u itself can be
+    far smaller by cancellation (gravity normal to a planar motion), rounding is relative to these."""
+    x, u = np.atleast_2d(x), np.atleast_2d(u)
+    scale = 0.0
+    for xi, ui in zip(x, u):
+        q, _ = model.full_state(xi, ui)
+        g = pin.computeGeneralizedGravity(model.model, model.model.createData(), q)
+        M = model.mass_matrix(xi)
+        scale = max(scale, float(np.max(np.abs(g))), float(np.max(np.abs(M)) * np.max(ui**2)))
+    return scale
 
 
 def test_batches_equal_python(pair):
@@ -90,9 +105,10 @@ def test_batches_equal_python(pair):
     M, C = fast.dynamics(x, u)
     Ms, Cs = slow.dynamics(x, u)
     _close(M, Ms)
-    _close(C, Cs)
+    c_scale = _bias_scale(slow, x, u)
+    _close(C, Cs, scale=c_scale)
     _close(fast.mass_matrix(x), Ms)
-    _close(fast.bias(x, u), Cs)
+    _close(fast.bias(x, u), Cs, scale=c_scale)
     qdd = fast.forward_dynamics(x, u, F)
     _close(qdd, slow.forward_dynamics(x, u, F))
     _close(fast.inverse_dynamics(x, u, qdd), slow.inverse_dynamics(x, u, qdd))
@@ -106,14 +122,15 @@ def test_single_states_equal_python(pair):
         M, C = fast.dynamics(xi, ui)
         assert M.shape == (fast.nu, fast.nu) and C.shape == (fast.nu,)
         Ms, Cs = slow.dynamics(xi, ui)
+        c_scale = _bias_scale(slow, xi, ui)
         _close(M, Ms)
-        _close(C, Cs)
+        _close(C, Cs, scale=c_scale)
         _close(fast.forward_dynamics(xi, ui, Fi), slow.forward_dynamics(xi, ui, Fi))
         _close(fast.inverse_dynamics(xi, ui, Fi), slow.inverse_dynamics(xi, ui, Fi))
         q, v = slow.full_state(xi, ui)
         Mf, Cf = fast.dynamics_from_full_state(q, v)
         _close(Mf, Ms)
-        _close(Cf, Cs)
+        _close(Cf, Cs, scale=c_scale)
 
 
 def test_warm_started_trajectory_equal_python(pair):
@@ -138,7 +155,7 @@ def test_broadcast_and_leading_dims(kernel_lib):
     Ms, Cs = slow.dynamics(x.reshape(2, 3, -1), u[0])
     assert M.shape == (2, 3, 2, 2) and C.shape == (2, 3, 2)
     _close(M, Ms)
-    _close(C, Cs)
+    _close(C, Cs, scale=_bias_scale(slow, x, np.tile(u[0], (6, 1))))
 
 
 def test_singular_pose_same_error(kernel_lib):
