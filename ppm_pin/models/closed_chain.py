@@ -1674,7 +1674,8 @@ class ClosedChainModel:
         if cached is None or cached[0] is not self._mobility or cached[1] is not self.q_reference:
             from . import kernel
 
-            handle = kernel.create(self) if kernel.enabled() else None
+            spec = self.kernel_spec() if kernel.enabled() and kernel.library() is not None else None
+            handle = kernel.create(self, *spec) if spec is not None else None
             self.__dict__["_kernel"] = handle
             self.__dict__["_kernel_key"] = (self._mobility, self.q_reference)
             self._warm_in_kernel = False
@@ -1776,3 +1777,70 @@ class ClosedChainModel:
         self.__dict__["_kernel"].set_warm(self._warm)
         self._warm_in_kernel = True
         return out
+
+    def kernel_spec(self) -> tuple[list[int], list[float]] | None:
+        """This model packed for the compiled kernel (:mod:`ppm_pin.models.kernel`), or None.
+
+        Two flat lists (ints, floats) in the order the kernel's ``read_spec`` reads them: the tree
+        (joint types, parents, placements, axes, inertias, armature, gravity), the closure rows
+        (type, first row, both frames' parent joints and placements, hinge axis and basis), the
+        couplings, springs and dampers, the independent/dependent index sets, the row and column
+        weights, warm-start scales, ``q_reference`` and this module's tolerances. None when a
+        joint type is not in the kernel.
+        """
+        from . import kernel
+
+        self._ensure_mobility()
+        model, cs = self.model, self.closure_set
+        ints: list[int] = [model.njoints - 1]
+        reals: list[float] = list(np.asarray(model.gravity.linear, dtype=float))
+
+        def se3(M: pin.SE3) -> None:
+            reals.extend(M.rotation.ravel().tolist() + M.translation.tolist())
+
+        for j in range(1, model.njoints):
+            joint = model.joints[j]
+            code = kernel.joint_code(joint)
+            if code is None:
+                _log.info("%s: joint type %s is not in the compiled kernel", self.name, joint.shortname())
+                return None
+            ints += [code, int(model.parents[j])]
+            se3(model.jointPlacements[j])
+            reals.extend(kernel.joint_axis(joint).tolist())
+            inertia = model.inertias[j]
+            reals.append(float(inertia.mass))
+            reals.extend(np.asarray(inertia.lever).tolist() + np.asarray(inertia.inertia).ravel().tolist())
+        reals.extend(np.asarray(model.armature, dtype=float).tolist())
+        ints += [cs.n_rows, len(cs.closures)]
+        for c in cs.closures:
+            f1, f2 = model.frames[c.frame1], model.frames[c.frame2]
+            ints += [kernel.CLOSURE_CODES[c.type], c.rows.start, int(f1.parentJoint)]
+            se3(f1.placement)
+            ints.append(int(f2.parentJoint))
+            se3(f2.placement)
+            reals.extend((c.axis if c.axis is not None else np.zeros(3)).tolist())
+            reals.extend((c.basis if c.basis is not None else np.zeros((3, 2))).ravel().tolist())
+        ints.append(len(cs.couplings))
+        for cp in cs.couplings:
+            ints += [cp.row, cp.iv, cp.iq, int(cp.continuous), cp.iv_ref, cp.iq_ref, int(cp.continuous_ref)]
+            reals += [float(cp.ratio), float(cp.offset)]
+        ints.append(len(self._springs))
+        for iv, iq, cont, k, d, ref in self._springs:
+            ints += [iv, iq, int(cont)]
+            reals += [float(k), float(d), float(ref)]
+        ints += [self.nu, *map(int, self._ind_v), len(self._dep_v), *map(int, self._dep_v)]
+        kind_code = {"free": 0, "scalar": 1, "unbounded": 2}
+        ints.append(len(self._ind_kind))
+        for kind, iq in zip(self._ind_kind, self._ind_q):
+            ints += [kind_code[kind], int(iq)]
+        ints += [self.nx, len(self._x_scalar)]
+        for xi, vi in zip(self._x_scalar, self._v_scalar):
+            ints += [int(xi), int(vi)]
+        prox = self._prox
+        ints += [int(self._vector_space), int(bool(self.warm_start)), int(cs.expressible)]
+        ints += [_MAX_NEWTON_STEPS, int(prox.max_iter)]
+        for arr in (self._row_w, self._col_w, self._x_scale, self._v_scale, self.q_reference):
+            reals.extend(np.asarray(arr, dtype=float).tolist())
+        reals += [ASSEMBLY_TOLERANCE, WARM_START_RADIUS, SINGULARITY_TOLERANCE, _QUATERNION_ATOL]
+        reals += [float(prox.absolute_accuracy), float(prox.relative_accuracy), float(prox.mu)]
+        return ints, reals

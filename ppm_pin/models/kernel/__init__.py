@@ -288,19 +288,27 @@ class KernelHandle:
             "inverse": ((nx, nu, nu), ((nu,),)),
             "full": ((nq, nv), ((nu, nu), (nu,))),
         }
-        self._one: dict[str, tuple] = {}
-        for op, (ins, outs) in sizes.items():
-            bi = [np.empty(k) for k in ins]
-            bo = [np.empty(k) for k in outs]
-            self._one[op] = (bi, [_ptr(b) for b in bi], bo, [_ptr(b) for b in bo])
         self._guess = np.empty(nq)
-        self._guess_addr = _ptr(self._guess)
-        self._fn = {
+        fns = {
             "assemble": lib.ppk_assemble,
             "dynamics": lib.ppk_dynamics,
             "forward": lib.ppk_forward,
             "inverse": lib.ppk_inverse,
         }
+        one = ctypes.c_long(1)
+        # op -> (input buffers, output buffers, C function, args without guess, args with guess)
+        self._one: dict[str, tuple] = {}
+        for op, (ins, outs) in sizes.items():
+            bi = [np.empty(k) for k in ins]
+            bo = [np.empty(k) for k in outs]
+            pi, po = [_ptr(b) for b in bi], [_ptr(b) for b in bo]
+            if op == "full":
+                args = (self._h, *pi, *po)
+                self._one[op] = (bi, bo, lib.ppk_dynamics_full, args, args)
+            else:
+                plain = (self._h, one, *pi, None, *po, self._status_ref)
+                guessed = (self._h, one, *pi, _ptr(self._guess), *po, self._status_ref)
+                self._one[op] = (bi, bo, fns[op], plain, guessed)
 
     def __del__(self) -> None:
         lib, h = getattr(self, "_lib", None), getattr(self, "_h", None)
@@ -309,19 +317,20 @@ class KernelHandle:
 
     def one(self, op: str, arrays, guess) -> tuple[int, tuple[np.ndarray, ...]]:
         """One state of ``op`` ("assemble", "dynamics", "forward", "inverse", "full"): (status, outputs)."""
-        bi, ai, bo, ao = self._one[op]
+        bi, bo, fn, plain, guessed = self._one[op]
         for b, a in zip(bi, arrays):
             b[:] = a
+        if guess is not None:
+            self._guess[:] = guess
+            plain = guessed
+        done = fn(*plain)
         if op == "full":
-            status = self._lib.ppk_dynamics_full(self._h, *ai, *ao)
+            status = done
         else:
-            g = None
-            if guess is not None:
-                self._guess[:] = guess
-                g = self._guess_addr
-            done = self._fn[op](self._h, 1, *ai, g, *ao, self._status_ref)
             status = 0 if done == 1 else self._status.value
-        return status, tuple(o.copy() for o in bo)
+        if len(bo) == 1:
+            return status, (bo[0].copy(),)
+        return status, (bo[0].copy(), bo[1].copy())
 
     # warm start -------------------------------------------------------------------------
     def reset_warm(self) -> None:
@@ -381,92 +390,40 @@ class KernelHandle:
         return done, self._status.value
 
 
-def _se3(ints: list[int], reals: list[float], M: pin.SE3) -> None:
-    reals += M.rotation.ravel().tolist() + M.translation.tolist()
+def joint_code(joint) -> int | None:
+    """The kernel's code of a Pinocchio joint model (None: a type the kernel does not rebuild)."""
+    return _JOINT_CODES.get(joint.shortname())
 
 
-def create(chain) -> KernelHandle | None:
-    """A checked kernel handle for a :class:`ClosedChainModel` (after its mobility analysis), or None.
+def joint_axis(joint) -> np.ndarray:
+    """The axis of an unaligned revolute/prismatic joint (zeros for the other types)."""
+    code = joint_code(joint)
+    return np.asarray(joint.extract().axis, dtype=float) if code in _AXIS_JOINTS else np.zeros(3)
 
-    Reads the model's tree, closure set, springs, index sets, weights and tolerances; refuses
-    (None, logged at info level) joint types it does not rebuild; checks the rebuilt model
-    against the Python one before returning it.
+
+CLOSURE_CODES = dict(_CLOSURE_CODES)
+"""Closure type -> the kernel's code."""
+
+
+def create(chain, ints: list[int], reals: list[float]) -> KernelHandle | None:
+    """A checked kernel handle for a :class:`ClosedChainModel` from its packed description, or None.
+
+    ``ints``/``reals`` are what :meth:`ClosedChainModel.kernel_spec` packs (tree, closures,
+    couplings, springs, index sets, weights, tolerances, in the order ``read_spec`` reads them);
+    the rebuilt model is checked against the Python one before the handle is returned.
     """
     lib = library()
     if lib is None:
         return None
-    from .. import closed_chain as cc  # the tolerances live there (one home)
-
-    model = chain.model
-    cs = chain.closure_set
-    ints: list[int] = []
-    reals: list[float] = []
-    reals += list(np.asarray(model.gravity.linear, dtype=float))
-    ints.append(model.njoints - 1)
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        code = _JOINT_CODES.get(joint.shortname())
-        if code is None:
-            _log.info(
-                "%s: joint type %s is not in the compiled kernel; Python path", chain.name, joint.shortname()
-            )
-            return None
-        ints += [code, int(model.parents[j])]
-        _se3(ints, reals, model.jointPlacements[j])
-        axis = np.asarray(joint.extract().axis, dtype=float) if code in _AXIS_JOINTS else np.zeros(3)
-        reals += axis.tolist()
-        inertia = model.inertias[j]
-        reals += (
-            [float(inertia.mass)]
-            + np.asarray(inertia.lever).tolist()
-            + np.asarray(inertia.inertia).ravel().tolist()
-        )
-    reals += np.asarray(model.armature, dtype=float).tolist()
-    ints += [cs.n_rows, len(cs.closures)]
-    for c in cs.closures:
-        f1, f2 = model.frames[c.frame1], model.frames[c.frame2]
-        ints += [_CLOSURE_CODES[c.type], c.rows.start, int(f1.parentJoint)]
-        _se3(ints, reals, f1.placement)
-        ints.append(int(f2.parentJoint))
-        _se3(ints, reals, f2.placement)
-        reals += (c.axis if c.axis is not None else np.zeros(3)).tolist()
-        reals += (c.basis if c.basis is not None else np.zeros((3, 2))).ravel().tolist()
-    ints.append(len(cs.couplings))
-    for cp in cs.couplings:
-        ints += [cp.row, cp.iv, cp.iq, int(cp.continuous), cp.iv_ref, cp.iq_ref, int(cp.continuous_ref)]
-        reals += [float(cp.ratio), float(cp.offset)]
-    ints.append(len(chain._springs))
-    for iv, iq, cont, k, d, ref in chain._springs:
-        ints += [iv, iq, int(cont)]
-        reals += [float(k), float(d), float(ref)]
-    ints += [chain.nu, *map(int, chain._ind_v), len(chain._dep_v), *map(int, chain._dep_v)]
-    kind_code = {"free": 0, "scalar": 1, "unbounded": 2}
-    ints.append(len(chain._ind_kind))
-    for kind, iq in zip(chain._ind_kind, chain._ind_q):
-        ints += [kind_code[kind], int(iq)]
-    ints += [chain.nx, len(chain._x_scalar)]
-    for xi, vi in zip(chain._x_scalar, chain._v_scalar):
-        ints += [int(xi), int(vi)]
-    prox = chain.proximal_settings
-    ints += [
-        int(chain._vector_space),
-        int(bool(chain.warm_start)),
-        int(cs.expressible),
-        cc._MAX_NEWTON_STEPS,
-        int(prox.max_iter),
-    ]
-    reals += np.asarray(chain._row_w, float).tolist() + np.asarray(chain._col_w, float).tolist()
-    reals += np.asarray(chain._x_scale, float).tolist() + np.asarray(chain._v_scale, float).tolist()
-    reals += np.asarray(chain.q_reference, float).tolist()
-    reals += [cc.ASSEMBLY_TOLERANCE, cc.WARM_START_RADIUS, cc.SINGULARITY_TOLERANCE, cc._QUATERNION_ATOL]
-    reals += [float(prox.absolute_accuracy), float(prox.relative_accuracy), float(prox.mu)]
     ia = np.array(ints, dtype=np.intc)
     ra = np.array(reals, dtype=float)
     raw = lib.ppk_create(_ptr(ia), _ptr(ra))
     if not raw:
         _log.warning("%s: the compiled kernel refused the model; Python path", chain.name)
         return None
-    handle = KernelHandle(lib, raw, model.nq, model.nv, chain.nx, chain.nu, len(chain._dep_v), cs.n_rows)
+    model = chain.model
+    nd = model.nv - chain.nu if chain.closure_set.n_rows else 0
+    handle = KernelHandle(lib, raw, model.nq, model.nv, chain.nx, chain.nu, nd, chain.closure_set.n_rows)
     if not _self_check(chain, handle):
         return None
     return handle
