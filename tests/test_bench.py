@@ -34,6 +34,9 @@ EXPECTED_ROWS = {
     "reference_direct_prototype",
     "reference_forward_dynamics",
     "reference_inverse_dynamics",
+    "reference_dynamics_python",
+    "reference_forward_dynamics_python",
+    "reference_inverse_dynamics_python",
     "derived_fast_one_state",
     "derived_checked_one_state",
     "derived_vectorised",
@@ -46,8 +49,10 @@ EXPECTED_ROWS = {
     "c_one_call",
     "c_batched",
     "harness_cold",
+    "harness_cold_python",
     "harness_warm",
     "simulation_pinocchio",
+    "simulation_pinocchio_python",
     "simulation_closed_form",
     "simulation_direct_prototype",
     "mujoco_default",
@@ -203,8 +208,12 @@ def test_committed_baseline_has_every_row_checked():
     root = Path(__file__).resolve().parents[1] / "benchmarks"
     data = json.loads((root / "baseline.json").read_text())
     keys = {r["key"] for r in data["rows"]}
-    # The closed-chain rows join the baseline at its next regeneration on a quiet machine.
-    assert keys <= EXPECTED_ROWS and EXPECTED_ROWS - keys <= {c.key for c in closed_chain_cases()}
+    # The closed-chain rows and the Python-path rows join the baseline at its next regeneration
+    # on a quiet machine.
+    python_path = {k for k in EXPECTED_ROWS if k.endswith("_python")}
+    assert (
+        keys <= EXPECTED_ROWS and EXPECTED_ROWS - keys <= {c.key for c in closed_chain_cases()} | python_path
+    )
     assert data["all_checks_passed"] and all(r["status"] == "ok" for r in data["rows"])
     assert data["machine"]["cpu"] and data["machine"]["load_average_1_5_15min"] is not None
     md = (root / "baseline.md").read_text()

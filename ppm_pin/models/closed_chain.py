@@ -1354,7 +1354,8 @@ class ClosedChainModel:
     def dynamics(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
         """``(M_u, C_u)`` in one pass, shapes ``(..., nu, nu)`` and ``(..., nu)``."""
         if self._kernel_ready():
-            return self._kernel_eval("dynamics", (q_a, qd_a), ("q_a", "qd_a"))
+            M, C = self._kernel_eval("dynamics", (q_a, qd_a), ("q_a", "qd_a"))
+            return M, C
         self._ensure_mobility()
         qa = as_state_array(q_a, "q_a", self.nx)
         qda = as_state_array(qd_a, "qd_a", self.nu)

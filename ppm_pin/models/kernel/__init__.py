@@ -349,7 +349,8 @@ class KernelHandle:
         if warm is None:
             self.reset_warm()
             return
-        x, q, P, K = (None if a is None else np.ascontiguousarray(a, dtype=float) for a in warm)
+        x, q, K = (np.ascontiguousarray(warm[i], dtype=float) for i in (0, 1, 3))
+        P = None if warm[2] is None else np.ascontiguousarray(warm[2], dtype=float)
         self._lib.ppk_set_warm(self._h, _ptr(x), _ptr(q), None if P is None else _ptr(P), _ptr(K))
 
     # evaluation ---------------------------------------------------------------------------
