@@ -260,3 +260,23 @@ def test_vectorised_initial_guesses_equal_the_scalar_one():
     np.testing.assert_allclose(
         ref.initial_guesses(x), np.array([ref.initial_guess(xi) for xi in x]), rtol=0, atol=1e-15
     )
+
+
+def test_full_state_bad_input_same_error(kernel_lib):
+    from ppm_pin.errors import NonFiniteInputError
+
+    fast, slow = _pair("five_bar")
+    x, u, _ = _states("five_bar", fast, 1, seed=20)
+    q, v = slow.full_state(x[0], u[0])
+    v[1] = np.nan
+    errors = []
+    for model in (fast, slow):
+        with pytest.raises(NonFiniteInputError) as err:
+            model.dynamics_from_full_state(q, v)
+        errors.append(str(err.value))
+    assert errors[0] == errors[1]
+    for model in (fast, slow):  # the single-state short route of the other queries too
+        with pytest.raises(NonFiniteInputError) as err:
+            model.forward_dynamics(x[0], np.array([np.inf, 0.0]), u[0])
+        errors.append(str(err.value))
+    assert errors[2] == errors[3]

@@ -203,6 +203,14 @@ def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.M
     return new, q_new
 
 
+def _finite_vector(a, n: int) -> bool:
+    """``a`` is a finite 1-D float64 array of size ``n`` (the kernel's short route; ~0.5 us, where
+    ``np.isfinite(a).all()`` costs ~2 us on a small array). False sends it to the full checks."""
+    return (
+        type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (n,) and math.isfinite(sum(a.tolist()))
+    )
+
+
 class ClosedChainModel:
     """Pinocchio open tree + loop closures and couplings, reduced to independent coordinates.
 
@@ -1386,16 +1394,16 @@ class ClosedChainModel:
         ``q`` must close the loops and ``v`` satisfy ``K v = 0`` (e.g. from :meth:`full_state`
         or a simulator of the full tree); only ``v``'s independent entries enter.
         """
+        handle = self._kernel_ready()
+        if handle and _finite_vector(q, self.model.nq) and _finite_vector(v, self.model.nv):
+            status, (M, C) = handle.one("full", (q, v), None)
+            if status == 0:
+                return M, C
         self._ensure_mobility()
         q = as_state_array(q, "q", self.model.nq)
         v = as_state_array(v, "v", self.model.nv)
         if q.ndim != 1 or v.ndim != 1:
             raise InputShapeError(f"dynamics_from_full_state takes one state, got q{q.shape} and v{v.shape}")
-        handle = self._kernel_ready()
-        if handle:
-            status, (M, C) = handle.one("full", (q, v), None)
-            if status == 0:
-                return M, C
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, v)
         if self.closure_set.n_rows:
