@@ -280,3 +280,10 @@ def test_full_state_bad_input_same_error(kernel_lib):
             model.forward_dynamics(x[0], np.array([np.inf, 0.0]), u[0])
         errors.append(str(err.value))
     assert errors[2] == errors[3]
+
+
+def test_cache_off_means_no_build(kernel_lib, monkeypatch):
+    """With the disk cache switched off the kernel is not compiled (it would be, in every process)."""
+    monkeypatch.setenv("PPM_PIN_CACHE", "off")
+    with pytest.raises(FileNotFoundError, match="switched off"):
+        kn.build_library()

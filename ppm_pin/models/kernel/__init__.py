@@ -10,7 +10,8 @@ through :mod:`ctypes`.
 
 **Build.** On first use the source is compiled with the system C++ compiler (``$CXX``, else
 ``c++``/``g++``/``clang++``) into the cache directory of :mod:`ppm_pin._cache_dir`
-(``<cache>/kernel/<key>/closed_chain_kernel.so``), the key a hash of the source, the Pinocchio
+(``<cache>/kernel/<key>/closed_chain_kernel.so``; with the disk cache switched off the kernel
+is not built), the key a hash of the source, the Pinocchio
 version and prefix, the compiler's version and the flags. That takes about a minute of CPU
 once (Pinocchio's templates are heavy); later processes load the cached file. A cached file is
 used only if a sidecar checksum file matches its bytes and it loads and answers the ABI
@@ -218,8 +219,8 @@ def build_library(directory: Path | None = None, *, force: bool = False) -> Path
             f"Eigen headers not found in {prefix / 'include' / 'eigen3'} (pip install cmeel-eigen)"
         )
     base = directory if directory is not None else cache_dir()
-    if base is None:  # disk cache off: build in a temporary folder kept for the process
-        base = Path(tempfile.mkdtemp(prefix="ppm_pin_kernel_"))
+    if base is None:  # a build per process would cost minutes each time
+        raise FileNotFoundError("the disk cache is switched off (PPM_PIN_CACHE), so the kernel is not built")
     folder = Path(base) / "kernel" / _key(cxx, prefix)
     so = folder / "closed_chain_kernel.so"
     check = folder / "closed_chain_kernel.so.sha256"
