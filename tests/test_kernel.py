@@ -287,3 +287,13 @@ def test_cache_off_means_no_build(kernel_lib, monkeypatch):
     monkeypatch.setenv("PPM_PIN_CACHE", "off")
     with pytest.raises(FileNotFoundError, match="switched off"):
         kn.build_library()
+
+
+def test_batch_of_one_equal_python(pair):
+    name, fast, slow = pair
+    x, u, F = _states(name, fast, 1, seed=21)
+    a = fast.forward_dynamics(x, u, F)
+    assert a.shape == (1, fast.nu)
+    _close(a, slow.forward_dynamics(x, u, F))
+    M, C = fast.dynamics(x, u)
+    assert M.shape == (1, fast.nu, fast.nu) and C.shape == (1, fast.nu)
