@@ -1718,16 +1718,20 @@ class ClosedChainModel:
         """
         handle = self.__dict__["_kernel"]
         sizes = self._sizes(names)
-        if all(
-            type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (k,) for a, k in zip(arrays, sizes)
-        ):
+        ndim = arrays[0].ndim if type(arrays[0]) is np.ndarray else -1
+        if ndim in (1, 2) and all(
+            type(a) is np.ndarray and a.dtype == np.float64 and a.shape == ((k,) if ndim == 1 else (1, k))
+            for a, k in zip(arrays, sizes)
+        ):  # one state, or a batch of one (a simulated run): the short route
+            one = list(arrays) if ndim == 1 else [a[0] for a in arrays]
             self._check_inputs(list(arrays), names)
-            guess = self.initial_guess(arrays[0]) if self.__dict__["_kernel_guess"] else None
-            status, outs = handle.one(op, arrays, guess)
+            guess = self.initial_guess(one[0]) if self.__dict__["_kernel_guess"] else None
+            status, outs = handle.one(op, one, guess)
+            if status != 0 and status != 6:  # NOT_FINITE (6): written; raised below as _map does
+                outs = self._kernel_python(op, one)
+                status = 0
             if status == 0:
-                return outs
-            if status != 6:  # NOT_FINITE: the outputs are written; raise below as _map does
-                return self._kernel_python(op, list(arrays))
+                return outs if ndim == 1 else tuple(o[None] for o in outs)
         arrays = [as_state_array(a, n, size) for a, n, size in zip(arrays, names, sizes)]
         self._check_inputs(arrays, names)
         if all(a.ndim == 1 for a in arrays):
