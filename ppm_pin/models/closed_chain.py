@@ -1758,8 +1758,8 @@ class ClosedChainModel:
                 i += 1
             elif i < n:  # this state needs the Python path (raises its typed error, or finishes it)
                 _log.debug("%s: kernel status %d at state %d; Python path", self.name, status, i)
-                one = self._kernel_python(op, [f[i] for f in flat])
-                for o, r in zip(outs, one):
+                redone = self._kernel_python(op, [f[i] for f in flat])
+                for o, r in zip(outs, redone):
                     o[i] = r
                 i += 1
         if not_finite:
