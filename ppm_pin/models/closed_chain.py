@@ -210,6 +210,14 @@ def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.M
     return new, q_new
 
 
+def _finite_vector(a, n: int) -> bool:
+    """``a`` is a finite 1-D float64 array of size ``n`` (the kernel's short route; ~0.5 us, where
+    ``np.isfinite(a).all()`` costs ~2 us on a small array). False sends it to the full checks."""
+    return (
+        type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (n,) and math.isfinite(sum(a.tolist()))
+    )
+
+
 class ClosedChainModel:
     """Pinocchio open tree + loop closures and couplings, reduced to independent coordinates.
 
@@ -234,6 +242,11 @@ class ClosedChainModel:
 
     name: str = "closed-chain"
     """Name used in messages and reports (subclasses set their own)."""
+
+    use_kernel = True
+    """Evaluate through the compiled kernel (:mod:`ppm_pin.models.kernel`) when it is available
+    (same numbers as the Python path to rounding; ``PPM_PIN_KERNEL=0`` turns it off for the
+    process). Set False on a class or an instance for the Python path only."""
 
     def __init__(
         self,
@@ -826,6 +839,8 @@ class ClosedChainModel:
     def _assemble_core(self, x: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
         """Closed tree configuration at ``x``; ``self._K`` holds its closure Jacobian on return."""
         self._ensure_mobility()
+        if self._warm_in_kernel:
+            self._kernel_pull_warm()
         q = self._start(x, q_start)
         if not self.closure_set.n_rows:
             self._closure(q)
@@ -851,6 +866,10 @@ class ClosedChainModel:
     def reset_warm_start(self) -> None:
         """Forget the last assembled state: the next call starts from :meth:`initial_guess`."""
         self._warm = None
+        self._warm_in_kernel = False
+        handle = self.__dict__.get("_kernel")
+        if handle:
+            handle.reset_warm()
 
     # ------------------------------------------------------------ mobility
     def _ensure_mobility(self) -> None:
@@ -1311,6 +1330,8 @@ class ClosedChainModel:
                 raise InputShapeError(
                     f"q_start must be one configuration ({self.model.nq},), got {q_start.shape}"
                 )
+        elif self._kernel_ready():
+            return self._kernel_eval("assemble", (q_a,), ("q_a",))[0]
         return self._map(lambda x: self._assemble_core(x, q_start), (q_a,), ("q_a",), (self.model.nq,))
 
     def full_state(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
@@ -1336,6 +1357,12 @@ class ClosedChainModel:
     def mass_matrix(self, q_a) -> np.ndarray:
         """Reduced mass matrix ``M_u = S^T M S`` [kg, kg m, kg m^2], shape ``(..., nu, nu)``."""
 
+        if self._kernel_ready():
+            qa = as_state_array(q_a, "q_a", self.nx)
+            return self._kernel_eval("dynamics", (qa, np.zeros(qa.shape[:-1] + (self.nu,))), ("q_a", "qd_a"))[
+                0
+            ]
+
         def one(x):
             q, S, _, _ = self._state_one(x, None)
             return S.T @ pin.crba(self.model, self.data, q) @ S
@@ -1344,10 +1371,15 @@ class ClosedChainModel:
 
     def bias(self, q_a, qd_a) -> np.ndarray:
         """Reduced velocity, gravity and spring terms ``C_u = S^T (M s + h - tau_p)`` [N, N m], ``(..., nu)``."""
+        if self._kernel_ready():
+            return self._kernel_eval("dynamics", (q_a, qd_a), ("q_a", "qd_a"))[1]
         return self._map(lambda x, u: self._reduced_one(x, u)[1], (q_a, qd_a), ("q_a", "qd_a"), (self.nu,))
 
     def dynamics(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
         """``(M_u, C_u)`` in one pass, shapes ``(..., nu, nu)`` and ``(..., nu)``."""
+        if self._kernel_ready():
+            M, C = self._kernel_eval("dynamics", (q_a, qd_a), ("q_a", "qd_a"))
+            return M, C
         self._ensure_mobility()
         qa = as_state_array(q_a, "q_a", self.nx)
         qda = as_state_array(qd_a, "qd_a", self.nu)
@@ -1380,6 +1412,11 @@ class ClosedChainModel:
         ``q`` must close the loops and ``v`` satisfy ``K v = 0`` (e.g. from :meth:`full_state`
         or a simulator of the full tree); only ``v``'s independent entries enter.
         """
+        handle = self._kernel_ready()
+        if handle and _finite_vector(q, self.model.nq) and _finite_vector(v, self.model.nv):
+            status, (M, C) = handle.one("full", (q, v), None)
+            if status == 0:
+                return M, C
         self._ensure_mobility()
         q = as_state_array(q, "q", self.model.nq)
         v = as_state_array(v, "v", self.model.nv)
@@ -1447,6 +1484,8 @@ class ClosedChainModel:
         reduced system ``M_u^{-1} (F - C_u)`` (module docstring).
         """
         F = self._forces_arg(F)
+        if self._kernel_ready():
+            return self._kernel_eval("forward", (q_a, qd_a, F), ("q_a", "qd_a", "F"))[0]
         return self._map(self._forward_one, (q_a, qd_a, F), ("q_a", "qd_a", "F"), (self.nu,))
 
     def _forward_one(self, x, u, F):
@@ -1497,6 +1536,8 @@ class ClosedChainModel:
         The entries on idle joints and the root are the forces those unactuated coordinates
         would need for the motion (zero for a motion they can follow freely).
         """
+        if self._kernel_ready():
+            return self._kernel_eval("inverse", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"))[0]
 
         def one(x, u, ud):
             q, S, v, s = self._state_one(x, u, with_drift="kinematics")
@@ -1682,3 +1723,194 @@ class ClosedChainModel:
             return [V]
 
         return self._map(one, (q_a,), ("q_a",), (1,))[..., 0]
+
+    # ------------------------------------------------------- compiled kernel
+    # Dispatch to ppm_pin.models.kernel: the kernel owns the warm start while it is used
+    # (``_warm_in_kernel``); a state it cannot finish is re-run here on the Python path (which
+    # raises the typed errors), with the warm start handed over both ways.
+    _warm_in_kernel = False
+    _kernel_off = False  # set while a state is re-run on the Python path
+
+    def _kernel_ready(self):
+        """The compiled kernel of this model (created once after the mobility analysis), or None."""
+        if not self.use_kernel or self._kernel_off:
+            return None
+        self._ensure_mobility()
+        cached = self.__dict__.get("_kernel_key")
+        if cached is None or cached[0] is not self._mobility or cached[1] is not self.q_reference:
+            from . import kernel
+
+            spec = self.kernel_spec() if kernel.enabled() and kernel.library() is not None else None
+            handle = kernel.create(self, *spec) if spec is not None else None
+            self.__dict__["_kernel"] = handle
+            self.__dict__["_kernel_key"] = (self._mobility, self.q_reference)
+            self._warm_in_kernel = False
+            guess = type(self).initial_guess is not ClosedChainModel.initial_guess
+            self.__dict__["_kernel_guess"] = guess
+        handle = self.__dict__["_kernel"]
+        if handle is not None and not self._warm_in_kernel:
+            handle.set_warm(self._warm)
+            self._warm_in_kernel = True
+        return handle
+
+    def _kernel_pull_warm(self) -> None:
+        handle = self.__dict__.get("_kernel")
+        self._warm = handle.get_warm() if handle is not None else self._warm
+        self._warm_in_kernel = False
+
+    _KERNEL_OPS = {
+        "assemble": ("assemble", lambda self: ((self.model.nq,),)),
+        "dynamics": ("dynamics", lambda self: ((self.nu, self.nu), (self.nu,))),
+        "forward": ("forward", lambda self: ((self.nu,),)),
+        "inverse": ("inverse", lambda self: ((self.nu,),)),
+    }
+
+    def _kernel_eval(self, op: str, arrays, names) -> tuple[np.ndarray, ...]:
+        """Evaluate ``op`` over (batches of) states in the kernel; Python path for states it returns.
+
+        One state given as 1-D float64 arrays of the right sizes takes the short route (buffers
+        of the handle; the kernel checks finiteness, a non-finite input goes to the Python path,
+        which raises). Anything else goes through :func:`as_state_array` and broadcasting as
+        :meth:`_map` does.
+        """
+        handle = self.__dict__["_kernel"]
+        sizes = self._sizes(names)
+        ndim = arrays[0].ndim if type(arrays[0]) is np.ndarray else -1
+        if ndim in (1, 2) and all(
+            type(a) is np.ndarray and a.dtype == np.float64 and a.shape == ((k,) if ndim == 1 else (1, k))
+            for a, k in zip(arrays, sizes)
+        ):  # one state, or a batch of one (a simulated run): the short route
+            one = list(arrays) if ndim == 1 else [a[0] for a in arrays]
+            self._check_inputs(list(arrays), names)
+            guess = self.initial_guess(one[0]) if self.__dict__["_kernel_guess"] else None
+            status, outs = handle.one(op, one, guess)
+            if status != 0 and status != 6:  # NOT_FINITE (6): written; raised below as _map does
+                outs = self._kernel_python(op, one)
+                status = 0
+            if status == 0:
+                return outs if ndim == 1 else tuple(o[None] for o in outs)
+        arrays = [as_state_array(a, n, size) for a, n, size in zip(arrays, names, sizes)]
+        self._check_inputs(arrays, names)
+        if all(a.ndim == 1 for a in arrays):
+            lead: tuple[int, ...] = ()
+            flat = [np.ascontiguousarray(a).reshape(1, -1) for a in arrays]
+        else:
+            states = broadcast_states(*arrays, names=names)
+            lead = states[0].shape[:-1]
+            flat = [np.ascontiguousarray(a.reshape(-1, a.shape[-1])) for a in states]
+        n = flat[0].shape[0]
+        shapes = self._KERNEL_OPS[op][1](self)
+        outs = [np.empty((n,) + s) for s in shapes]
+        guess = self.initial_guesses(flat[0]) if self.__dict__["_kernel_guess"] else None
+        call = getattr(handle, op)
+        i = 0
+        not_finite = False
+        while i < n:
+            part = [f[i:] for f in flat]
+            g = None if guess is None else guess[i:]
+            done, status = call(*part, g, *(o[i:] for o in outs))
+            i += done
+            if i < n and status == 6:  # written, not finite: raised below with the batch's context
+                not_finite = True
+                i += 1
+            elif i < n:  # this state needs the Python path (raises its typed error, or finishes it)
+                _log.debug("%s: kernel status %d at state %d; Python path", self.name, status, i)
+                redone = self._kernel_python(op, [f[i] for f in flat])
+                for o, r in zip(outs, redone):
+                    o[i] = r
+                i += 1
+        if not_finite:
+            for o in outs:
+                if not np.isfinite(o).all():
+                    self._not_finite(o.reshape(lead + o.shape[1:]), arrays, names, o.ndim - 1)
+        return tuple(o.reshape(lead + o.shape[1:]) for o in outs)
+
+    def initial_guesses(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`initial_guess` of every row of ``x`` (n, nx): (n, nq); subclasses may vectorise it."""
+        return np.array([self.initial_guess(xi) for xi in x])
+
+    def _kernel_python(self, op: str, state: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+        """One state on the Python path, the warm start handed over from and back to the kernel."""
+        self._kernel_pull_warm()
+        self._kernel_off = True
+        try:
+            if op == "assemble":
+                out: tuple = (self.assemble(state[0]),)
+            elif op == "dynamics":
+                out = self.dynamics(state[0], state[1])
+            elif op == "forward":
+                out = (self.forward_dynamics(*state),)
+            else:
+                out = (self.inverse_dynamics(*state),)
+        finally:
+            self._kernel_off = False
+        self.__dict__["_kernel"].set_warm(self._warm)
+        self._warm_in_kernel = True
+        return out
+
+    def kernel_spec(self) -> tuple[list[int], list[float]] | None:
+        """This model packed for the compiled kernel (:mod:`ppm_pin.models.kernel`), or None.
+
+        Two flat lists (ints, floats) in the order the kernel's ``read_spec`` reads them: the tree
+        (joint types, parents, placements, axes, inertias, armature, gravity), the closure rows
+        (type, first row, both frames' parent joints and placements, hinge axis and basis), the
+        couplings, springs and dampers, the independent/dependent index sets, the row and column
+        weights, warm-start scales, ``q_reference`` and this module's tolerances. None when a
+        joint type is not in the kernel.
+        """
+        from . import kernel
+
+        self._ensure_mobility()
+        model, cs = self.model, self.closure_set
+        ints: list[int] = [model.njoints - 1]
+        reals: list[float] = list(np.asarray(model.gravity.linear, dtype=float))
+
+        def se3(M: pin.SE3) -> None:
+            reals.extend(M.rotation.ravel().tolist() + M.translation.tolist())
+
+        for j in range(1, model.njoints):
+            joint = model.joints[j]
+            code = kernel.joint_code(joint)
+            if code is None:
+                _log.info("%s: joint type %s is not in the compiled kernel", self.name, joint.shortname())
+                return None
+            ints += [code, int(model.parents[j])]
+            se3(model.jointPlacements[j])
+            reals.extend(kernel.joint_axis(joint).tolist())
+            inertia = model.inertias[j]
+            reals.append(float(inertia.mass))
+            reals.extend(np.asarray(inertia.lever).tolist() + np.asarray(inertia.inertia).ravel().tolist())
+        reals.extend(np.asarray(model.armature, dtype=float).tolist())
+        ints += [cs.n_rows, len(cs.closures)]
+        for c in cs.closures:
+            f1, f2 = model.frames[c.frame1], model.frames[c.frame2]
+            ints += [kernel.CLOSURE_CODES[c.type], c.rows.start, int(f1.parentJoint)]
+            se3(f1.placement)
+            ints.append(int(f2.parentJoint))
+            se3(f2.placement)
+            reals.extend((c.axis if c.axis is not None else np.zeros(3)).tolist())
+            reals.extend((c.basis if c.basis is not None else np.zeros((3, 2))).ravel().tolist())
+        ints.append(len(cs.couplings))
+        for cp in cs.couplings:
+            ints += [cp.row, cp.iv, cp.iq, int(cp.continuous), cp.iv_ref, cp.iq_ref, int(cp.continuous_ref)]
+            reals += [float(cp.ratio), float(cp.offset)]
+        ints.append(len(self._springs))
+        for iv, iq, cont, k, d, ref in self._springs:
+            ints += [iv, iq, int(cont)]
+            reals += [float(k), float(d), float(ref)]
+        ints += [self.nu, *map(int, self._ind_v), len(self._dep_v), *map(int, self._dep_v)]
+        kind_code = {"free": 0, "scalar": 1, "unbounded": 2}
+        ints.append(len(self._ind_kind))
+        for kind, iq in zip(self._ind_kind, self._ind_q):
+            ints += [kind_code[kind], int(iq)]
+        ints += [self.nx, len(self._x_scalar)]
+        for xi, vi in zip(self._x_scalar, self._v_scalar):
+            ints += [int(xi), int(vi)]
+        prox = self._prox
+        ints += [int(self._vector_space), int(bool(self.warm_start)), int(cs.expressible)]
+        ints += [_MAX_NEWTON_STEPS, int(prox.max_iter)]
+        for arr in (self._row_w, self._col_w, self._x_scale, self._v_scale, self.q_reference):
+            reals.extend(np.asarray(arr, dtype=float).tolist())
+        reals += [ASSEMBLY_TOLERANCE, WARM_START_RADIUS, SINGULARITY_TOLERANCE, _QUATERNION_ATOL]
+        reals += [float(prox.absolute_accuracy), float(prox.relative_accuracy), float(prox.mu)]
+        return ints, reals
