@@ -3,9 +3,10 @@
 Each round starts one process and waits for it (interpreter start, imports,
 the command's own work, exit), so the row is what a user waits for at the
 shell. Beside the two commands, the floor row times a process that only
-imports what ``ppm-pin info`` cannot do without (numpy, Pinocchio and
-``scipy.linalg``, whose LAPACK the closed-chain engine factors with), measured
-in the same run, so ``info`` minus the floor is the package's own share.
+imports what ``ppm-pin info`` cannot do without (numpy and Pinocchio; with the
+compiled kernel the closed-chain engine needs no scipy for ``info``: its Python
+path imports ``scipy.linalg`` at its first factorisation), measured in the same
+run, so ``info`` minus the floor is the package's own share.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ __all__ = ["FLOOR_IMPORTS", "STARTUP_LIMIT_NS", "startup_case", "startup_cases"]
 STARTUP_LIMIT_NS = 0.5e9
 """The start-up target of ``ppm-pin -h`` and ``ppm-pin info`` [ns] (0.5 s wall)."""
 
-FLOOR_IMPORTS = "import numpy, pinocchio, scipy.linalg"
+FLOOR_IMPORTS = "import numpy, pinocchio"
 """What the floor row's process runs: the imports ``ppm-pin info`` needs whatever the package does."""
 
 _COMMANDS = {
@@ -33,7 +34,7 @@ _COMMANDS = {
 STARTUP_TARGET = Target(
     STARTUP_LIMIT_NS,
     "< 0.5 s wall",
-    "interpreter start and the imports of numpy, Pinocchio and scipy.linalg: compare the floor row",
+    "interpreter start and the imports of numpy and Pinocchio: compare the floor row",
 )
 
 

@@ -513,10 +513,7 @@ class ClosedChainModel:
         self._sel_w = np.zeros((nv, nd))
         self._sel_w[dep, np.arange(nd)] = self._col_w[dep]
         self._row_scaled = not bool(np.all(self._row_w == 1.0))
-        self._lwork = (1, 1)
-        if m and nd:
-            lwork, liwork, _ = _lapack.dgelsd_lwork(m, nd, m)
-            self._lwork = (int(lwork), int(liwork))
+        self._lwork: tuple[int, int] | None = None  # dgelsd's work sizes, at the first solve (scipy is lazy)
         self._Ss = np.zeros((nv, nu + 1))  # [S | s]: identity rows at u, S_D and s_D filled per state
         self._Ss[self._ind_v, np.arange(nu)] = 1.0
         self._S_view = self._Ss[:, :nu]
@@ -652,6 +649,9 @@ class ClosedChainModel:
         np.matmul(self._K, self._sel_w, out=A)  # K_D W_c, in place, Fortran order for LAPACK
         if self._row_scaled:
             A *= self._row_w[:, None]
+        if self._lwork is None:
+            lwork, liwork, _ = _lapack.dgelsd_lwork(*A.shape, A.shape[0])
+            self._lwork = (int(lwork), int(liwork))
         x, sv, rank, info = _lapack.dgelsd(A, self._eye_m, *self._lwork, overwrite_a=1)
         sigma = float(sv[nd - 1])
         if info != 0 or rank < nd or not sigma > 0.0:
@@ -1134,9 +1134,7 @@ class ClosedChainModel:
         mob = self.mobility
         self.q_reference = mob.configuration.copy()
         moved = float(np.linalg.norm(pin.difference(self.model, start, self.q_reference)))
-        self._closure(self.q_reference)
-        self._dependent_solve()
-        assert self._P is not None
+        self._closure(self.q_reference)  # nonsingular: _finish_mobility raised otherwise
         Kd = self._K[:, self._dep_v]
         sign = float(np.sign(np.prod(np.diag(np.linalg.qr(Kd)[1])))) if Kd.size else 1.0
         self.reference_report = (

@@ -12,7 +12,7 @@ through :mod:`ctypes`.
 ``c++``/``g++``/``clang++``) into the cache directory of :mod:`ppm_pin._cache_dir`
 (``<cache>/kernel/<key>/closed_chain_kernel.so``; with the disk cache switched off the kernel
 is not built), the key a hash of the source, the Pinocchio
-version and prefix, the compiler's version and the flags. That takes about a minute of CPU
+version and prefix, the compiler's version and the flags. That takes about 3 min of CPU
 once (Pinocchio's templates are heavy); later processes load the cached file. A cached file is
 used only if a sidecar checksum file matches its bytes and it loads and answers the ABI
 version; else it is rebuilt. No compiler, a failed compile or a failed load make every model
