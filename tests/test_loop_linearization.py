@@ -158,6 +158,9 @@ def test_bad_inputs(params, truth, move):
     per_run = RunGains.from_damping(np.array([1.0, 0.9]), np.array([300.0, 310.0]))
     with pytest.raises(ParameterError, match="PIDGains"):
         linearised_loop(_controller(params, 1.0, gains=per_run), truth, move, horizon=HORIZON)
+    per_run_cutoff = _controller(params, 1.0, derivative_cutoff=np.array([1500.0, np.inf]))
+    with pytest.raises(ParameterError, match="per-run cutoff"):
+        linearised_loop(per_run_cutoff, truth, move, horizon=HORIZON)
     with pytest.raises(ParameterError, match="effects"):
         loop_study([override(truth, "t")], effects=("friction",))
     with pytest.raises(ParameterError, match="x0"):

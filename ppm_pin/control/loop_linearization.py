@@ -164,6 +164,11 @@ class LinearisedLoop:
         )
 
 
+def _pair(values: np.ndarray) -> tuple[float, float]:
+    """The two per-axis values (X, Y) as floats."""
+    return float(values[0]), float(values[1])
+
+
 def _plant_model(plant):
     if isinstance(plant, Plant):
         if plant.friction is not None or plant.disturbance is not None:
@@ -233,7 +238,7 @@ def _residuals(model, q, qd, F, period: float, steps: int) -> np.ndarray:
     def f(_t, x):
         return x[1], model.forward_dynamics(x[0], x[1], F)
 
-    x = (q, qd)
+    x: tuple[np.ndarray, ...] = (q, qd)
     h = period / steps
     for _ in range(steps):
         x = rk4_step(f, 0.0, x, h)
@@ -300,6 +305,13 @@ def linearised_loop(
         raise ParameterError(
             f"plant_rate must be a whole multiple of the control rate, got {plant_rate!r} Hz"
         )
+    cutoff = controller.derivative_cutoff
+    if cutoff is not None and np.ndim(cutoff) != 0:
+        raise ParameterError(
+            "the linearised loop takes one controller (a scalar derivative_cutoff), got a per-run "
+            f"cutoff of shape {np.shape(cutoff)}; linearise each run's controller on its own"
+        )
+    cutoff = None if cutoff is None or math.isinf(float(cutoff)) else float(cutoff)
     lag = None if not actuator_time_constant else float(actuator_time_constant)
     if lag is not None and not (math.isfinite(lag) and lag > 0.0):
         raise ParameterError(f"actuator_time_constant must be None or > 0 s, got {actuator_time_constant!r}")
@@ -308,7 +320,8 @@ def linearised_loop(
     t = np.arange(n_samples + 1) * T
 
     # nominal quantities at every sample (one extra for Fbar_{k+1})
-    qd_s, vd_s, ad_s = (np.array(x, dtype=float) for x in controller.desired(t, trajectory))
+    # desired() is vectorised over sample times (its annotation names the one-sample case)
+    qd_s, vd_s, ad_s = (np.array(x, dtype=float) for x in controller.desired(t, trajectory))  # type: ignore[arg-type]
     key = (t.size, T, controller.feedforward, id(trajectory), method)
     cache = {} if _cache is None else _cache
     truth_key, hat_key = ("plant", id(truth), steps) + key, ("controller", id(controller.model)) + key
@@ -339,17 +352,16 @@ def linearised_loop(
     m = len(names)
     n_y = 4 if lag is None else 6  # plant sub-state [dq, dqd, (a)]
     I2 = np.eye(2)
-    S = {key: np.zeros((2, m)) for key in ("dq", "dqd", "z", "ep", "sp", "a")}
-    for key, col in (("dq", 0), ("dqd", 2), ("z", 4), ("ep", 6), ("sp", 8), ("a", 10)):
-        if col + 2 <= m and (key != "a" or lag is not None):
-            S[key][:, col : col + 2] = I2
+    S = {part: np.zeros((2, m)) for part in ("dq", "dqd", "z", "ep", "sp", "a")}
+    for part, col in (("dq", 0), ("dqd", 2), ("z", 4), ("ep", 6), ("sp", 8), ("a", 10)):
+        if col + 2 <= m and (part != "a" or lag is not None):
+            S[part][:, col : col + 2] = I2
 
     def hist(j: int) -> np.ndarray:
         sel = np.zeros((2, m))
         sel[:, base + 2 * (j - 1) : base + 2 * j] = I2
         return sel
 
-    cutoff = controller.derivative_cutoff
     alpha = 1.0 if cutoff is None else 1.0 - math.exp(-cutoff * T)  # the controller's filter, exact
     kp, ki, kd = np.diag(gains.kp), np.diag(gains.ki), np.diag(gains.kd)
     e_row = -S["dq"]
@@ -419,9 +431,7 @@ def linearised_loop(
     force = 1.0 / (np.diag(M_hat[0]) * wn**2)
     scale = np.concatenate([np.ones(2), 1.0 / wn, wn, np.ones(2), 1.0 / wn])
     scale = np.concatenate([scale] + ([force] if lag is not None else []) + [force] * n_hist)
-    rho_lti = discrete_spectral_radius(
-        gains, T, controller.derivative_cutoff, delay=float(delay), actuator_time_constant=lag
-    )
+    rho_lti = discrete_spectral_radius(gains, T, cutoff, delay=float(delay), actuator_time_constant=lag)
     return LinearisedLoop(
         t=t[:-1],
         phi=phi,
@@ -584,10 +594,8 @@ def loop_study(
                         lti_rho=loop.lti_spectral_radius,
                         peak_growth=float(growth.max()),
                         final_growth=float(growth[-1]),
-                        max_error=tuple(float(x) for x in np.abs(pred.error).max(axis=0)),
-                        max_error_from_model=tuple(
-                            float(x) for x in np.abs(pred.from_model_error).max(axis=0)
-                        ),
+                        max_error=_pair(np.abs(pred.error).max(axis=0)),
+                        max_error_from_model=_pair(np.abs(pred.from_model_error).max(axis=0)),
                         loop=loop,
                     )
                 )

@@ -50,7 +50,7 @@ _PLAIN = (float, int)  # element types the single-state path accepts (bool and n
 _F8 = np.dtype(
     np.float64
 )  # compared by identity on the single-state path (an equal, other instance falls back)
-_INPLACE_UFUNCS = ("add", "subtract", "multiply", "divide", "negative", "positive", "power")
+_INPLACE_UFUNCS: tuple[str, ...] = ("add", "subtract", "multiply", "divide", "negative", "positive", "power")
 _INPLACE_UFUNCS += ("sqrt", "sin", "cos", "arccos", "exp", "log")  # what inplace.py may emit
 _BLOCK = 8192  # states per block: temporaries stay in cache (16 ns vs 32 ns per state whole-array, measured)
 
