@@ -175,8 +175,9 @@ def default_cases() -> list[Case]:
             target=Target(
                 0.3e9,
                 "< 0.3 s wall (0.2 s at 20 kHz)",
-                "16 000 ReferenceModel.forward_dynamics calls (assembly check and velocity map around "
-                "constraintDynamics); see the prototype row",
+                "16 000 single ReferenceModel.forward_dynamics calls (~5-6x constraintDynamics each through "
+                "the kernel) and the simulation loop's own Python per RK4 stage: the closed-form plant row, "
+                "with a model 10x cheaper per call, is no faster",
             ),
         ),
         Case(

@@ -62,8 +62,13 @@ DERIVATIVE_FD_RTOL = 1e-6
 _FD_STATES = 2
 _PATH_AMPLITUDE = 0.1  # [rad] or [m/L] per tangent coordinate of the periodic path
 LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
-    "Python: ~25-40 small numpy/LAPACK/Pinocchio-binding calls per state at ~0.1-0.2x one "
-    "constraintDynamics call each (docs/benchmarks.md: where the time goes)"
+    "one call from Python: the kernel's C++ work (Newton, constraintDynamics: ~2x) plus the checks, "
+    "buffers and initial guess around it; a batch is 1.2-2.8x per state (docs/benchmarks.md: where the "
+    "time goes)"
+)
+DERIVATIVES_LIMITED_BY = (
+    "the derivatives run on the Python path (Pinocchio derivative calls and ~0.5 ms of glue per state) "
+    "while the dynamics they are compared with run in the compiled kernel"
 )
 
 
@@ -435,7 +440,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             "state",
             lambda c, n=name: _derivatives(c, n, True),
             anchor="reference_forward_dynamics" if name == "ppm" else f"{k}_forward",
-            target=_ratio_target(3.0, "forward_dynamics"),
+            target=ratio_target(3.0, "forward_dynamics", DERIVATIVES_LIMITED_BY),
         ),
         Case(
             f"{k}_inverse_derivatives",
@@ -443,7 +448,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             "state",
             lambda c, n=name: _derivatives(c, n, False),
             anchor="reference_inverse_dynamics" if name == "ppm" else f"{k}_inverse",
-            target=_ratio_target(3.0, "inverse_dynamics"),
+            target=ratio_target(3.0, "inverse_dynamics", DERIVATIVES_LIMITED_BY),
         ),
     ]
     if name != "ppm":  # the PPM's are the reference_* rows
