@@ -27,15 +27,7 @@ MUJOCO_RTOL = 1e-9
 CHRISTOFFEL_RTOL = 1e-6
 N_STATES = 6
 
-BUILDERS = {
-    "five_bar": em.five_bar,
-    "four_bar_point": em.four_bar_point,
-    "four_bar_axis": em.four_bar_axis,
-    "four_bar_weld": em.four_bar_weld,
-    "ball_rod": em.ball_rod,
-    "geared_pair": em.geared_pair,
-    "floating_leg": em.floating_leg,
-}
+BUILDERS = em.EXAMPLES
 
 
 @pytest.fixture(scope="module")

@@ -17,22 +17,14 @@ import pytest
 
 from ppm_pin import ReferenceModel
 from ppm_pin.description import examples as em
-from ppm_pin.errors import AssemblyError, InputShapeError, SingularConfigurationError
+from ppm_pin.errors import AssemblyError, InputShapeError, ParameterError, SingularConfigurationError
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.models import kernel as kn
 
 KERNEL_RTOL = 1e-12  # kernel vs Python path: same algorithm, different BLAS/LAPACK rounding
 N_STATES = 8
 
-BUILDERS = {
-    "five_bar": em.five_bar,
-    "four_bar_point": em.four_bar_point,
-    "four_bar_axis": em.four_bar_axis,
-    "four_bar_weld": em.four_bar_weld,
-    "ball_rod": em.ball_rod,
-    "geared_pair": em.geared_pair,
-    "floating_leg": em.floating_leg,
-}
+BUILDERS = em.EXAMPLES
 
 
 @pytest.fixture(scope="session")
@@ -209,6 +201,19 @@ def test_kernel_switches(kernel_lib, monkeypatch):
     x, u, _ = _states("five_bar", fresh, 2, seed=16)
     M, _ = fresh.dynamics(x, u)  # the Python path
     _close(M, model.dynamics(x, u)[0])
+
+
+@pytest.mark.parametrize("value", ["1", "on", "Yes", " TRUE ", ""])
+def test_kernel_switch_on_values(monkeypatch, value):
+    monkeypatch.setenv(kn.KERNEL_SWITCH_ENV, value)
+    assert kn.enabled()
+
+
+@pytest.mark.parametrize("value", ["maybe", "2", "of"])
+def test_kernel_switch_unknown_value_is_refused_by_name(monkeypatch, value):
+    monkeypatch.setenv(kn.KERNEL_SWITCH_ENV, value)
+    with pytest.raises(ParameterError, match=rf"PPM_PIN_KERNEL='{value}'.*'off'"):
+        kn.enabled()
 
 
 def test_corrupt_library_rebuilt(kernel_lib, tmp_path, caplog, monkeypatch):

@@ -134,7 +134,7 @@ def _model_of(ctx: BenchContext, name: str):
     from ..models import ClosedChainModel
 
     build = _sources(ctx).get(name)
-    return build() if build is not None else ClosedChainModel.from_description(getattr(examples, name)())
+    return build() if build is not None else ClosedChainModel.from_description(examples.EXAMPLES[name]())
 
 
 def pinocchio_closures(chain) -> tuple[object, object, str] | None:
@@ -452,31 +452,21 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
         ),
     ]
     if name != "ppm":  # the PPM's are the reference_* rows
+        warm = (  # key, label, row function, target ratio to constraintDynamics
+            ("dynamics", "dynamics (M, C), warm-started assembly", _dynamics, 3.0),
+            ("forward", "forward_dynamics, warm-started", _forward, 2.0),
+            ("inverse", "inverse_dynamics, warm-started", _inverse, 2.0),
+        )
         cases += [
             Case(
-                f"{k}_dynamics",
-                f"{label}: dynamics (M, C), warm-started assembly",
+                f"{k}_{row}",
+                f"{label}: {text}",
                 "state",
-                lambda c, n=name: _dynamics(c, n),
+                lambda c, n=name, f=fn: f(c, n),
                 anchor=anchor,
-                target=_ratio_target(3.0, "constraintDynamics"),
-            ),
-            Case(
-                f"{k}_forward",
-                f"{label}: forward_dynamics, warm-started",
-                "state",
-                lambda c, n=name: _forward(c, n),
-                anchor=anchor,
-                target=_ratio_target(2.0, "constraintDynamics"),
-            ),
-            Case(
-                f"{k}_inverse",
-                f"{label}: inverse_dynamics, warm-started",
-                "state",
-                lambda c, n=name: _inverse(c, n),
-                anchor=anchor,
-                target=_ratio_target(2.0, "constraintDynamics"),
-            ),
+                target=_ratio_target(limit, "constraintDynamics"),
+            )
+            for row, text, fn, limit in warm
         ]
         cases += [
             Case(
@@ -486,7 +476,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
                 lambda c, n=name, f=fn: f(c, n, python=True),
                 anchor=anchor,
             )
-            for row, fn in (("dynamics", _dynamics), ("forward", _forward), ("inverse", _inverse))
+            for row, _, fn, _ in warm
         ]
     return cases
 

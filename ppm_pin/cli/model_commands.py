@@ -40,10 +40,20 @@ def add_file_arguments(p: argparse.ArgumentParser, what: str) -> None:
         metavar="FILE",
         help=f"a robot file (URDF+, URDF + robot.yaml, onshape URDF, MJCF): {what}",
     )
-    p.add_argument("--actuated", nargs="+", default=None, metavar="JOINT", help="actuated joints of FILE")
+    add_load_options(p, "FILE")
+
+
+def add_load_options(p: argparse.ArgumentParser, of: str) -> None:
+    """``--actuated`` and ``--floating-base``: the options of ``ppm_pin.load`` for the robot file ``of``."""
+    p.add_argument("--actuated", nargs="+", default=None, metavar="JOINT", help=f"actuated joints of {of}")
     p.add_argument(
-        "--floating-base", action="store_true", help="FILE is a URDF of a floating robot (free-flyer root)"
+        "--floating-base", action="store_true", help=f"{of} is a URDF of a floating robot (free-flyer root)"
     )
+
+
+def _given_load_options(args: argparse.Namespace) -> list[str]:
+    """The ``ppm_pin.load`` options given on the command line (refused without a robot file)."""
+    return [f for f, v in (("--actuated", args.actuated), ("--floating-base", args.floating_base)) if v]
 
 
 def _load_options(args: argparse.Namespace) -> dict:
@@ -59,7 +69,7 @@ def _load_options(args: argparse.Namespace) -> dict:
 def _refuse_file_options(args: argparse.Namespace, paper_only: dict) -> None:
     """Options of the paper's robot refused with a FILE, and FILE options refused without one."""
     if args.file is None:
-        given = [f for f, v in (("--actuated", args.actuated), ("--floating-base", args.floating_base)) if v]
+        given = _given_load_options(args)
         if given:
             raise UsageError(f"{', '.join(given)}: allowed only with a FILE")
         return
@@ -505,14 +515,7 @@ def add_bench(p: argparse.ArgumentParser) -> None:
         "onshape URDF, MJCF): its constraintDynamics anchor, dynamics from full states, warm-started "
         "dynamics, forward and inverse dynamics, derivatives, each checked first (default: the paper's robot)",
     )
-    p.add_argument(
-        "--actuated", nargs="+", default=None, metavar="JOINT", help="actuated joints of --model FILE"
-    )
-    p.add_argument(
-        "--floating-base",
-        action="store_true",
-        help="--model FILE is a URDF of a floating robot (free-flyer root)",
-    )
+    add_load_options(p, "--model FILE")
 
 
 def _load_file(path: str, args: argparse.Namespace):
@@ -532,7 +535,7 @@ def _model_file(args: argparse.Namespace, flag: str) -> str | None:
     """The robot file of ``flag`` (checked to exist), refusing the file options without it."""
     path = getattr(args, flag.lstrip("-").replace("-", "_"))
     if path is None:
-        given = [f for f, v in (("--actuated", args.actuated), ("--floating-base", args.floating_base)) if v]
+        given = _given_load_options(args)
         if given:
             raise UsageError(f"{', '.join(given)}: allowed only with {flag} FILE")
         return None
@@ -639,14 +642,7 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         "(URDF+, URDF + robot.yaml, onshape URDF, MJCF; two independent coordinates) at states around its "
         "reference configuration, instead of the paper's robot",
     )
-    p.add_argument(
-        "--actuated", nargs="+", default=None, metavar="JOINT", help="actuated joints of --reference FILE"
-    )
-    p.add_argument(
-        "--floating-base",
-        action="store_true",
-        help="--reference FILE is a URDF of a floating robot (free-flyer root)",
-    )
+    add_load_options(p, "--reference FILE")
     p.add_argument(
         "--span",
         type=real("-", 0.0, strict=True, maximum=math.pi),

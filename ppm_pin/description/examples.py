@@ -20,6 +20,8 @@ All are in the x-z plane or spatial, gravity along -z (Pinocchio's default), SI 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pinocchio as pin
 
@@ -35,6 +37,7 @@ __all__ = [
     "geared_pair",
     "floating_leg",
     "urdf",
+    "EXAMPLES",
 ]
 
 L_CRANK, L_COUPLER, L_ROCKER, L_GROUND = 0.10, 0.25, 0.20, 0.22  # [m]
@@ -217,3 +220,15 @@ def floating_leg() -> MechanismDescription:
     for joint, value in (("hip", 1.2), ("knee", -0.6), ("crank_joint", 0.3), ("rod_joint", 0.9)):
         q0[model.joints[names.index(joint)].idx_q] = value
     return MechanismDescription(model, (closure,), actuated_joints=("hip", "crank_joint"), q_reference=q0)
+
+
+EXAMPLES: dict[str, Callable[[], MechanismDescription]] = {
+    "five_bar": five_bar,
+    "four_bar_point": four_bar_point,
+    "four_bar_axis": four_bar_axis,
+    "four_bar_weld": four_bar_weld,
+    "ball_rod": ball_rod,
+    "geared_pair": geared_pair,
+    "floating_leg": floating_leg,
+}
+"""Every example mechanism by name (the tests and the closed-chain benchmark rows use this one list)."""

@@ -47,6 +47,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..._cache_dir import cache_dir
+from ...errors import ParameterError
 
 __all__ = [
     "KERNEL_SWITCH_ENV",
@@ -115,9 +116,21 @@ _lock = threading.Lock()
 _state: dict[str, object] = {}  # "lib": the loaded library or None (failed), "warned": bool
 
 
+_SWITCH_OFF = ("0", "off", "no", "false")
+_SWITCH_ON = ("", "1", "on", "yes", "true")
+
+
 def enabled() -> bool:
-    """False when ``PPM_PIN_KERNEL`` switches the kernel off."""
-    return os.environ.get(KERNEL_SWITCH_ENV, "").strip().lower() not in ("0", "off", "no", "false")
+    """False when ``PPM_PIN_KERNEL`` switches the kernel off; a value that is neither raises."""
+    value = os.environ.get(KERNEL_SWITCH_ENV, "").strip().lower()
+    if value in _SWITCH_OFF:
+        return False
+    if value not in _SWITCH_ON:
+        raise ParameterError(
+            f"{KERNEL_SWITCH_ENV}={os.environ[KERNEL_SWITCH_ENV]!r}: use one of {_SWITCH_OFF} to turn the "
+            f"compiled kernel off, or one of {_SWITCH_ON[1:]} (or leave it unset) to use it"
+        )
+    return True
 
 
 def _prefix() -> Path:
