@@ -170,6 +170,9 @@ def test_out_of_range_actuators_raise(ref):
         ref.mass_matrix([0.05, 0.1395])
     with pytest.raises(ActuatorRangeError):
         ref.forward_dynamics([[0.0795, 0.1395], [0.0795, 0.2]], [0, 0], [0, 0])
+    for bad in ([[0.05, 0.1395]], [[0.0795, 0.2]]):  # a batch of one, as the plant passes it
+        with pytest.raises(ActuatorRangeError, match="outside the actuator ranges"):
+            ref.forward_dynamics(np.array(bad), np.zeros((1, 2)), np.zeros((1, 2)))
 
 
 def test_full_state_checks_its_input(ref):

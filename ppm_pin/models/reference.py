@@ -107,9 +107,9 @@ class ReferenceModel(ClosedChainModel):
         if not self.check_range:
             return
         q = arrays[0]
-        if q.ndim == 1:  # one state: two float comparisons per actuator, no array temporaries
+        if q.size == 2:  # one state, or a batch of one (the plant): float comparisons, no temporaries
             (lo1, lo3), (hi1, hi3) = self._bounds
-            d1, d3 = q.tolist()
+            d1, d3 = q.reshape(2).tolist()
             if lo1 <= d1 <= hi1 and lo3 <= d3 <= hi3:
                 return
         elif (q >= self._lower).all() and (q <= self._upper).all():
