@@ -1602,6 +1602,9 @@ class ClosedChainModel:
         one per scalar joint). ``dF_dqdd`` is the reduced mass matrix ``M_u``. Method: module
         docstring, *Derivatives*.
         """
+        if self._kernel_ready():
+            names = ("q_a", "qd_a", "qdd_a")
+            return cast(tuple, self._kernel_eval("inverse_derivatives", (q_a, qd_a, qdd_a), names))
         n = self.nu
 
         def one(x, u, ud):
@@ -1623,6 +1626,9 @@ class ClosedChainModel:
         F_full = self._forces_arg(F)
         n = self.nu
         nF = self.na if F_full is not F else n
+        if self._kernel_ready():
+            dx, du, dF = self._kernel_eval("forward_derivatives", (q_a, qd_a, F_full), ("q_a", "qd_a", "F"))
+            return dx, du, (dF[..., self._actuated_in_u()] if nF != n else dF)
 
         reuse = self.closure_set.expressible and self.closure_set.n_rows
 
@@ -1761,6 +1767,8 @@ class ClosedChainModel:
         "dynamics": ("dynamics", lambda self: ((self.nu, self.nu), (self.nu,))),
         "forward": ("forward", lambda self: ((self.nu,),)),
         "inverse": ("inverse", lambda self: ((self.nu,),)),
+        "forward_derivatives": ("forward_derivatives", lambda self: ((self.nu, self.nu),) * 3),
+        "inverse_derivatives": ("inverse_derivatives", lambda self: ((self.nu, self.nu),) * 3),
     }
 
     def _kernel_eval(self, op: str, arrays, names) -> tuple[np.ndarray, ...]:
@@ -1838,8 +1846,12 @@ class ClosedChainModel:
                 out = self.dynamics(state[0], state[1])
             elif op == "forward":
                 out = (self.forward_dynamics(*state),)
-            else:
+            elif op == "inverse":
                 out = (self.inverse_dynamics(*state),)
+            elif op == "forward_derivatives":
+                out = self.forward_dynamics_derivatives(*state)
+            else:
+                out = self.inverse_dynamics_derivatives(*state)
         finally:
             self._kernel_off = False
         self.__dict__["_kernel"].set_warm(self._warm)

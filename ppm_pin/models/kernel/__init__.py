@@ -65,7 +65,7 @@ KERNEL_SWITCH_ENV = "PPM_PIN_KERNEL"
 """Environment variable; ``0`` (or ``off``, ``no``, ``false``) turns the compiled kernel off."""
 
 _SOURCE = Path(__file__).with_name("closed_chain_kernel.cpp")
-_ABI_VERSION = 2
+_ABI_VERSION = 4
 _DEFINES = [
     "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
     "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -208,6 +208,10 @@ def _load(path: Path):
     lib.ppk_forward.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp]
     lib.ppk_inverse.restype = lp
     lib.ppk_inverse.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp]
+    for name in ("ppk_forward_derivatives", "ppk_inverse_derivatives"):
+        fn = getattr(lib, name)
+        fn.restype = lp
+        fn.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp, vp, vp]
     return lib
 
 
@@ -301,6 +305,8 @@ class KernelHandle:
             "forward": ((nx, nu, nu), ((nu,),)),
             "inverse": ((nx, nu, nu), ((nu,),)),
             "full": ((nq, nv), ((nu, nu), (nu,))),
+            "forward_derivatives": ((nx, nu, nu), ((nu, nu),) * 3),
+            "inverse_derivatives": ((nx, nu, nu), ((nu, nu),) * 3),
         }
         self._guess = np.empty(nq)
         fns = {
@@ -308,6 +314,8 @@ class KernelHandle:
             "dynamics": lib.ppk_dynamics,
             "forward": lib.ppk_forward,
             "inverse": lib.ppk_inverse,
+            "forward_derivatives": lib.ppk_forward_derivatives,
+            "inverse_derivatives": lib.ppk_inverse_derivatives,
         }
         one = ctypes.c_long(1)
         # op -> (input buffers, output buffers, C function, args without guess, args with guess)
@@ -330,7 +338,8 @@ class KernelHandle:
             lib.ppk_destroy(h)
 
     def one(self, op: str, arrays, guess) -> tuple[int, tuple[np.ndarray, ...]]:
-        """One state of ``op`` ("assemble", "dynamics", "forward", "inverse", "full"): (status, outputs)."""
+        """One state of ``op`` (a key of the buffers: "assemble", "dynamics", "forward", "inverse", "full",
+        "forward_derivatives", "inverse_derivatives"): (status, outputs)."""
         bi, bo, fn, plain, guessed = self._one[op]
         for b, a in zip(bi, arrays):
             b[:] = a
@@ -344,7 +353,7 @@ class KernelHandle:
             status = 0 if done == 1 else self._status.value
         if len(bo) == 1:
             return status, (bo[0].copy(),)
-        return status, (bo[0].copy(), bo[1].copy())
+        return status, tuple(b.copy() for b in bo)
 
     # warm start -------------------------------------------------------------------------
     def reset_warm(self) -> None:
@@ -402,6 +411,25 @@ class KernelHandle:
         n = x.shape[0]
         g = None if guess is None else _ptr(guess)
         done = self._lib.ppk_inverse(self._h, n, _ptr(x), _ptr(u), _ptr(ud), g, _ptr(out), self._status_ref)
+        return done, self._status.value
+
+
+    def forward_derivatives(self, x, u, F, guess, dx, du, dF) -> tuple[int, int]:
+        """``(du'/dx, du'/du, du'/dF)`` of n states into the (n, nu, nu) arrays ``dx``, ``du``, ``dF``."""
+        n = x.shape[0]
+        g = None if guess is None else _ptr(guess)
+        done = self._lib.ppk_forward_derivatives(
+            self._h, n, _ptr(x), _ptr(u), _ptr(F), g, _ptr(dx), _ptr(du), _ptr(dF), self._status_ref
+        )
+        return done, self._status.value
+
+    def inverse_derivatives(self, x, u, ud, guess, dx, du, dud) -> tuple[int, int]:
+        """``(dF/dx, dF/du, dF/du')`` of n states into the (n, nu, nu) arrays ``dx``, ``du``, ``dud``."""
+        n = x.shape[0]
+        g = None if guess is None else _ptr(guess)
+        done = self._lib.ppk_inverse_derivatives(
+            self._h, n, _ptr(x), _ptr(u), _ptr(ud), g, _ptr(dx), _ptr(du), _ptr(dud), self._status_ref
+        )
         return done, self._status.value
 
 

@@ -17,9 +17,12 @@
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
+#include <pinocchio/algorithm/frames-derivatives.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics-derivatives.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/spatial.hpp>
 
@@ -435,6 +438,244 @@ struct Kernel {
     Eigen::Map<RowMatrix>(Mu, nu, nu) = MC.topLeftCorner(nu, nu);
     Eigen::Map<VectorXd>(Cu, nu) = MC.col(nu).head(nu);
   }
+
+  // ------------------------------------------------------------- derivatives
+  // Derivatives of the reduced inverse and forward dynamics in the independent coordinates: the
+  // same mathematics, passes and conventions as ClosedChainModel._inverse_derivatives_one,
+  // ClosureSet.acceleration_derivatives and ClosureSet.force_derivative (closed_chain.py module
+  // docstring, *Derivatives*). Configuration derivatives are along the tangent of x (a
+  // free-flyer root's 6 in its LOCAL frame, as Pinocchio's q-derivatives).
+  std::vector<Matrix6x> dVq, dAq, dAv, dJ;  // per closure frame (2 per closure, parent side first)
+  std::vector<Vector3d> fVL, fW, fAL;       // frame origin velocity, angular velocity, angular acc.
+  MatrixXd dVqc, dCqc, dCvc;                // closure velocity/acceleration derivatives (m, nv)
+  MatrixXd dMf, dtq, dtv, dVx, dAx, dAu, dH, dFx, dFu, dMu, dX, dRhs, dSS;
+  VectorXd d_a, d_tau, d_lam, d_zero, d_h, d_tp;
+  bool deriv_sized = false;
+
+  static Eigen::Matrix3d skew(const Vector3d& a) {
+    Eigen::Matrix3d S;
+    S << 0.0, -a[2], a[1], a[2], 0.0, -a[0], -a[1], a[0], 0.0;
+    return S;
+  }
+
+  void derivative_work() {
+    if (deriv_sized) return;
+    const size_t nf = 2 * closures.size();
+    dVq.assign(nf, Matrix6x::Zero(6, nv));
+    dAq.assign(nf, Matrix6x::Zero(6, nv));
+    dAv.assign(nf, Matrix6x::Zero(6, nv));
+    dJ.assign(nf, Matrix6x::Zero(6, nv));
+    fVL.assign(nf, Vector3d::Zero());
+    fW.assign(nf, Vector3d::Zero());
+    fAL.assign(nf, Vector3d::Zero());
+    dVqc = MatrixXd::Zero(m, nv);
+    dCqc = MatrixXd::Zero(m, nv);
+    dCvc = MatrixXd::Zero(m, nv);
+    dMf = MatrixXd::Zero(nv, nv);
+    dVx = MatrixXd::Zero(nv, nu);
+    dAx = MatrixXd::Zero(nv, nu);
+    dAu = MatrixXd::Zero(nv, nu);
+    dH = MatrixXd::Zero(nu, nu);
+    dX = MatrixXd::Zero(nu, 3 * nu);
+    dRhs = MatrixXd::Zero(nu, 3 * nu);
+    d_a = VectorXd::Zero(nv);
+    d_tau = VectorXd::Zero(nv);
+    d_lam = VectorXd::Zero(m);
+    d_zero = VectorXd::Zero(nv);
+    d_h = VectorXd::Zero(nv);
+    d_tp = VectorXd::Zero(nv);
+    deriv_sized = true;
+  }
+
+  int frame_joint(size_t f) const { return f % 2 ? closures[f / 2].joint2 : closures[f / 2].joint1; }
+  const pin::SE3& frame_placement(size_t f) const { return f % 2 ? closures[f / 2].M2 : closures[f / 2].M1; }
+
+  // (Vq, Cq, Cv) = d(K v)/dq, d(K a + k)/dq, d(K a + k)/dv, each (m, nv), with data after
+  // computeForwardKinematicsDerivatives(q, vel, acc) (ClosureSet.acceleration_derivatives with v
+  // and a given: frame velocities J v, angular accelerations J_w a + (d alpha/dv) v / 2).
+  void acceleration_derivatives(const VectorXd& vel, const VectorXd& acc) {
+    dVqc.setZero();
+    dCqc.setZero();
+    dCvc.setZero();
+    for (size_t f = 0; f < dJ.size(); ++f) {
+      dVq[f].setZero();
+      dAq[f].setZero();
+      dAv[f].setZero();
+      dJ[f].setZero();
+      pin::getFrameAccelerationDerivatives(model, *data, (pin::JointIndex)frame_joint(f), frame_placement(f),
+                                           pin::LOCAL_WORLD_ALIGNED, dVq[f], dAq[f], dAv[f], dJ[f]);
+      Eigen::Matrix<double, 6, 1> vf = dJ[f] * vel;
+      fVL[f] = vf.head<3>();
+      fW[f] = vf.tail<3>();
+      fAL[f] = dJ[f].bottomRows<3>() * acc + 0.5 * (dAv[f].bottomRows<3>() * vel);
+      // Pinocchio's world-aligned q-derivatives are at a fixed point; the frame origin moves
+      // with q (dp/dq = J_l): omega x J_l and alpha x J_l on the linear rows.
+      const Eigen::Matrix3d Sw = skew(fW[f]), Svl = skew(fVL[f]), Sal = skew(fAL[f]);
+      Eigen::Matrix<double, 3, Eigen::Dynamic> wJl = Sw * dJ[f].topRows<3>();
+      dVq[f].topRows<3>() += wJl;
+      dAq[f].topRows<3>() += Sal * dJ[f].topRows<3>() + Sw * dVq[f].topRows<3>() - Svl * dVq[f].bottomRows<3>();
+      dAv[f].topRows<3>() += wJl - Svl * dJ[f].bottomRows<3>();
+    }
+    for (size_t i = 0; i < closures.size(); ++i) {
+      const Closure& c = closures[i];
+      const size_t f1 = 2 * i, f2 = 2 * i + 1;
+      const int r = c.start, width = c.type == WELD ? 6 : 3;
+      dVqc.middleRows(r, width) = dVq[f1].topRows(width) - dVq[f2].topRows(width);
+      dCqc.middleRows(r, width) = dAq[f1].topRows(width) - dAq[f2].topRows(width);
+      dCvc.middleRows(r, width) = dAv[f1].topRows(width) - dAv[f2].topRows(width);
+      if (c.type != AXIS) continue;
+      const Vector3d &w1 = fW[f1], &w2 = fW[f2];
+      const auto J1 = dJ[f1].bottomRows<3>();
+      const auto J2 = dJ[f2].bottomRows<3>();
+      const Eigen::Matrix<double, 3, 2> C = (data->oMi[c.joint1] * c.M1).rotation() * c.U;
+      const Vector3d wr = w1 - w2;
+      const Vector3d ya = fAL[f1] - fAL[f2] + wr.cross(w1);
+      const Eigen::Matrix3d Swr = skew(wr), Sw1 = skew(w1);
+      Eigen::Matrix<double, 3, Eigen::Dynamic> wr_q = dVq[f1].bottomRows<3>() - dVq[f2].bottomRows<3>();
+      Eigen::Matrix<double, 3, Eigen::Dynamic> ya_q =
+          dAq[f1].bottomRows<3>() - dAq[f2].bottomRows<3>() + Swr * dVq[f1].bottomRows<3>() - Sw1 * wr_q;
+      Eigen::Matrix<double, 3, Eigen::Dynamic> ya_v =
+          dAv[f1].bottomRows<3>() - dAv[f2].bottomRows<3>() + Swr * J1 - Sw1 * (J1 - J2);
+      dVqc.middleRows(r + 3, 2) = C.transpose() * (wr_q + Swr * J1);
+      dCqc.middleRows(r + 3, 2) = C.transpose() * (ya_q + skew(ya) * J1);
+      dCvc.middleRows(r + 3, 2) = C.transpose() * ya_v;
+    }
+    // coupling rows are linear in q and v: zero
+  }
+
+  // H (nu, nu), H_jl = lam^T d(K S_j)/dq S_l (ClosureSet.force_derivative): one
+  // computeForwardKinematicsDerivatives(q, S_j, 0) pass per column; lam contracted per frame.
+  void force_derivative(const VectorXd& q, const VectorXd& lam) {
+    dH.setZero();
+    if (closures.empty()) return;
+    for (int j = 0; j < nu; ++j) {
+      d_h.setZero();
+      const VectorXd Sj = Ss.col(j);
+      pin::computeForwardKinematicsDerivatives(model, *data, q, Sj, d_zero);
+      for (size_t f = 0; f < dJ.size(); ++f) {
+        dVq[f].setZero();
+        dJ[f].setZero();
+        pin::getFrameVelocityDerivatives(model, *data, (pin::JointIndex)frame_joint(f), frame_placement(f),
+                                         pin::LOCAL_WORLD_ALIGNED, dVq[f], dJ[f]);
+        fW[f] = dJ[f].bottomRows<3>() * Sj;
+        dVq[f].topRows<3>() += skew(fW[f]) * dJ[f].topRows<3>();  // the frame origin moves with q
+      }
+      for (size_t i = 0; i < closures.size(); ++i) {
+        const Closure& c = closures[i];
+        const size_t f1 = 2 * i, f2 = 2 * i + 1;
+        const int r = c.start, width = c.type == WELD ? 6 : 3;
+        d_h.transpose() += lam.segment(r, width).transpose() * (dVq[f1].topRows(width) - dVq[f2].topRows(width));
+        if (c.type != AXIS) continue;
+        const Eigen::Matrix<double, 3, 2> C = (data->oMi[c.joint1] * c.M1).rotation() * c.U;
+        const Vector3d wr = fW[f1] - fW[f2];
+        Eigen::Matrix<double, 3, Eigen::Dynamic> rows =
+            dVq[f1].bottomRows<3>() - dVq[f2].bottomRows<3>() + skew(wr) * dJ[f1].bottomRows<3>();
+        d_h.transpose() += lam.segment<2>(r + 3).transpose() * (C.transpose() * rows);
+      }
+      dH.row(j) = d_h.transpose() * Ss.leftCols(nu);
+    }
+  }
+
+  // (dF/dx, dF/du, dF/du' = M_u), each (nu, nu) row-major, at the state left by state(mode >= 1):
+  // q, v, Ss = [S | s] and P of this state's assembly (closed_chain.py, *Derivatives*).
+  void inverse_derivatives(const VectorXd& q, const VectorXd& ud, double* Fx, double* Fu, double* Mu) {
+    derivative_work();
+    const auto S = Ss.leftCols(nu);
+    d_a.noalias() = S * ud;
+    d_a += Ss.col(nu);
+    pin::computeRNEADerivatives(model, *data, q, v, d_a);
+    d_tau = data->tau;  // ID = rnea(q, v, a)
+    dMf = data->M;      // upper triangle only
+    dMf.triangularView<Eigen::StrictlyLower>() = dMf.transpose().triangularView<Eigen::StrictlyLower>();
+    dtq = data->dtau_dq;
+    dtv = data->dtau_dv;
+    if (!springs.empty()) {
+      passive(q, v, d_tp);
+      d_tau -= d_tp;
+      for (const Spring& s : springs) {
+        dtq(s.iv, s.iv) += s.k;
+        dtv(s.iv, s.iv) += s.d;
+      }
+    }
+    dFx.noalias() = S.transpose() * (dtq * S);
+    dFu.noalias() = S.transpose() * (dtv * S);
+    if (m) {
+      pin::computeForwardKinematicsDerivatives(model, *data, q, v, d_a);
+      acceleration_derivatives(v, d_a);
+      // E: P on the dependent rows, zero elsewhere; dv/dx = E Vq S, da/dx = E (Cq S + Cv dv/dx),
+      // da/du = E Cv S.
+      MatrixXd VqS = dVqc * S;
+      MatrixXd PV = P * VqS;
+      dVx.setZero();
+      for (int j = 0; j < nd; ++j) dVx.row(dep_v[j]) = PV.row(j);
+      MatrixXd PA = P * (dCqc * S + dCvc * dVx);
+      MatrixXd PU = P * (dCvc * S);
+      dAx.setZero();
+      dAu.setZero();
+      for (int j = 0; j < nd; ++j) {
+        dAx.row(dep_v[j]) = PA.row(j);
+        dAu.row(dep_v[j]) = PU.row(j);
+      }
+      // closure forces of ID = T F + K^T lam: lam = (K_D^+)^T ID_D = -P^T ID_D
+      d_lam.setZero();
+      for (int j = 0; j < nd; ++j) d_lam.noalias() -= d_tau[dep_v[j]] * P.row(j).transpose();
+      force_derivative(q, d_lam);
+      dFx.noalias() += S.transpose() * (dtv * dVx + dMf * dAx);
+      dFx -= dH;
+      dFu.noalias() += S.transpose() * (dMf * dAu);
+    }
+    Eigen::Map<RowMatrix>(Fx, nu, nu) = dFx;
+    Eigen::Map<RowMatrix>(Fu, nu, nu) = dFu;
+    Eigen::Map<RowMatrix>(Mu, nu, nu) = S.transpose() * dMf * S;
+  }
+
+  // Forward derivatives: u' from the forward dynamics of this state (constraintDynamics/aba when
+  // Pinocchio expresses every closure, else the reduced Cholesky solve, as forward_dynamics), then
+  // dqdd/dx = -M_u^{-1} dF/dx, dqdd/du = -M_u^{-1} dF/du, dqdd/dF = M_u^{-1} (one Cholesky of the
+  // M_u of the derivative pass). Status as the other ops.
+  int forward_derivatives(const double* x, const double* u, const double* F, const double* guess,
+                          double* Qx, double* Qu, double* QF) {
+    derivative_work();
+    Eigen::Map<const VectorXd> Fi(F, nu);
+    VectorXd q(nq), qdd(nu);
+    if (!expressible) {
+      int st = state(x, u, guess, 2, q);
+      if (st) return st;
+      RowMatrix Mr(nu, nu);
+      VectorXd Cu(nu);
+      reduced(q, v, Mr.data(), Cu.data());
+      MatrixXd Mu = Mr;
+      Eigen::LLT<MatrixXd> llt(Mu);
+      if (llt.info() != Eigen::Success) return NOT_PD;
+      qdd = llt.solve(Fi - Cu);
+    } else {
+      int st = state(x, u, guess, 1, q);  // S and s kept for the derivatives
+      if (st) return st;
+      d_tau.setZero();
+      for (int j = 0; j < nu; ++j) d_tau[ind_v[j]] = Fi[j];
+      if (!springs.empty()) {
+        passive(q, v, d_tp);
+        d_tau += d_tp;
+      }
+      const VectorXd& ddq = m ? pin::constraintDynamics(model, *data, q, v, d_tau, cms, cds, prox)
+                              : pin::aba(model, *data, q, v, d_tau);
+      for (int j = 0; j < nu; ++j) qdd[j] = ddq[ind_v[j]];
+    }
+    if (!qdd.allFinite()) return NOT_FINITE;
+    RowMatrix Gx(nu, nu), Gu(nu, nu), Mr(nu, nu);
+    inverse_derivatives(q, qdd, Gx.data(), Gu.data(), Mr.data());
+    MatrixXd Mu = Mr;
+    Eigen::LLT<MatrixXd> llt(Mu);
+    if (llt.info() != Eigen::Success) return NOT_PD;
+    dRhs.leftCols(nu) = Gx;
+    dRhs.middleCols(nu, nu) = Gu;
+    dRhs.rightCols(nu).setIdentity();
+    dX = llt.solve(dRhs);
+    Eigen::Map<RowMatrix>(Qx, nu, nu) = -dX.leftCols(nu);
+    Eigen::Map<RowMatrix>(Qu, nu, nu) = -dX.middleCols(nu, nu);
+    Eigen::Map<RowMatrix>(QF, nu, nu) = dX.rightCols(nu);
+    return OK;
+  }
 };
 
 static void read_spec(Kernel& kn, const int* ints, const double* reals) {
@@ -599,7 +840,7 @@ static void read_spec(Kernel& kn, const int* ints, const double* reals) {
 
 extern "C" {
 
-int ppk_abi_version() { return 2; }
+int ppk_abi_version() { return 4; }
 
 void* ppk_create(const int* ints, const double* reals) {
   Kernel* kn = new Kernel();
@@ -830,6 +1071,69 @@ long ppk_inverse(void* h, long n, const double* x, const double* u, const double
       }
       Eigen::Map<VectorXd>(F + i * nu, nu) = kn.Ss.leftCols(nu).transpose() * tau;
       if (!finite(F + i * nu, nu)) {
+        *status = NOT_FINITE;
+        return i;
+      }
+    }
+  } catch (...) {
+    *status = EXCEPTION;
+  }
+  return i;
+}
+
+// Derivatives (closed_chain.py, *Derivatives*): n states, row-major; outputs (n, nu, nu) each.
+// Inverse: (dF/dx, dF/du, dF/du' = M_u) at (x, u, u'); forward: (du'/dx, du'/du, du'/dF = M_u^-1)
+// at (x, u, F). Same status protocol as ppk_forward / ppk_inverse.
+long ppk_inverse_derivatives(void* h, long n, const double* x, const double* u, const double* ud,
+                             const double* guess, double* Fx, double* Fu, double* Fud, int* status) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  *status = OK;
+  long i = 0;
+  const int nu = kn.nu, nn = kn.nu * kn.nu;
+  try {
+    VectorXd q(kn.nq), udi(nu);
+    for (; i < n; ++i) {
+      if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu) || !finite(ud + i * nu, nu)) {
+        *status = BAD_INPUT;
+        return i;
+      }
+      int st = kn.state(x + i * kn.nx, u + i * nu, guess ? guess + i * kn.nq : nullptr, 1, q);
+      if (st) {
+        *status = st;
+        return i;
+      }
+      udi = Eigen::Map<const VectorXd>(ud + i * nu, nu);
+      kn.inverse_derivatives(q, udi, Fx + i * nn, Fu + i * nn, Fud + i * nn);
+      if (!finite(Fx + i * nn, nn) || !finite(Fu + i * nn, nn) || !finite(Fud + i * nn, nn)) {
+        *status = NOT_FINITE;
+        return i;
+      }
+    }
+  } catch (...) {
+    *status = EXCEPTION;
+  }
+  return i;
+}
+
+long ppk_forward_derivatives(void* h, long n, const double* x, const double* u, const double* F,
+                             const double* guess, double* Qx, double* Qu, double* QF, int* status) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  *status = OK;
+  long i = 0;
+  const int nu = kn.nu, nn = kn.nu * kn.nu;
+  try {
+    for (; i < n; ++i) {
+      if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu) || !finite(F + i * nu, nu)) {
+        *status = BAD_INPUT;
+        return i;
+      }
+      int st = kn.forward_derivatives(x + i * kn.nx, u + i * nu, F + i * nu, guess ? guess + i * kn.nq : nullptr,
+                                      Qx + i * nn, Qu + i * nn, QF + i * nn);
+      if (st) {
+        *status = st;
+        return i;
+      }
+      if (!finite(Qx + i * nn, nn) || !finite(Qu + i * nn, nn) || !finite(QF + i * nn, nn)) {
         *status = NOT_FINITE;
         return i;
       }
