@@ -86,6 +86,7 @@ class Status:
     NOT_PD = 4
     EXCEPTION = 5
     NOT_FINITE = 6
+    UNSUPPORTED = 7
 
 
 # Joint types the kernel rebuilds (Pinocchio short names -> the codes of read_spec).
@@ -412,7 +413,6 @@ class KernelHandle:
         g = None if guess is None else _ptr(guess)
         done = self._lib.ppk_inverse(self._h, n, _ptr(x), _ptr(u), _ptr(ud), g, _ptr(out), self._status_ref)
         return done, self._status.value
-
 
     def forward_derivatives(self, x, u, F, guess, dx, du, dF) -> tuple[int, int]:
         """``(du'/dx, du'/du, du'/dF)`` of n states into the (n, nu, nu) arrays ``dx``, ``du``, ``dF``."""

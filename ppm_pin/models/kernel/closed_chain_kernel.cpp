@@ -49,6 +49,7 @@ enum Status {
   NOT_PD = 4,          // reduced mass matrix not positive definite
   EXCEPTION = 5,       // a C++ exception (message lost): the Python path re-runs the state
   NOT_FINITE = 6,      // the outputs of this state are written but not finite (Python raises)
+  UNSUPPORTED = 7,     // a computation this kernel does not do for this model (Python path)
 };
 
 static bool finite(const double* a, long n) {
@@ -448,7 +449,7 @@ struct Kernel {
   std::vector<Matrix6x> dVq, dAq, dAv, dJ;  // per closure frame (2 per closure, parent side first)
   std::vector<Vector3d> fVL, fW, fAL;       // frame origin velocity, angular velocity, angular acc.
   MatrixXd dVqc, dCqc, dCvc;                // closure velocity/acceleration derivatives (m, nv)
-  MatrixXd dMf, dtq, dtv, dVx, dAx, dAu, dH, dFx, dFu, dMu, dX, dRhs, dSS;
+  MatrixXd dMf, dtq, dtv, dVx, dAx, dAu, dH, dFx, dFu, dX, dRhs, dSS, dRm, dNv;
   VectorXd d_a, d_tau, d_lam, d_zero, d_h, d_tp;
   bool deriv_sized = false;
 
@@ -484,6 +485,7 @@ struct Kernel {
     d_zero = VectorXd::Zero(nv);
     d_h = VectorXd::Zero(nv);
     d_tp = VectorXd::Zero(nv);
+    force_work();
     deriv_sized = true;
   }
 
@@ -543,43 +545,90 @@ struct Kernel {
     // coupling rows are linear in q and v: zero
   }
 
-  // H (nu, nu), H_jl = lam^T d(K S_j)/dq S_l (ClosureSet.force_derivative): one
-  // computeForwardKinematicsDerivatives(q, S_j, 0) pass per column; lam contracted per frame.
-  void force_derivative(const VectorXd& q, const VectorXd& lam) {
+  // H (nu, nu), H_jl = lam^T d(K S_j)/dq S_l (ClosureSet.force_derivative), from the joint
+  // Jacobian columns J_c (world frame, data->J at q) without another kinematics pass: K's
+  // directional derivative along S_l is its time variation at v = S_l. Every joint here has a
+  // motion subspace constant in its own frame (SphericalZYX excepted: the caller sends such a
+  // model to the Python path), so dJ_c = V_b(c) x J_c with V_b the world spatial velocity of the
+  // body of column c at v = S_l. A frame point p (LOCAL_WORLD_ALIGNED Jacobian columns
+  // (J_lin + J_ang x p, J_ang)) moving at pdot: d(J_p,lin) = dJ_lin + dJ_ang x p + J_ang x pdot,
+  // d(J_p,ang) = dJ_ang; axis rows C^T (J_1w - J_2w) add -C^T (omega_1 x (J_1w - J_2w)) (dC = [omega_1]_x C).
+  std::vector<int> col_body;                  // body (joint index) of each velocity column
+  std::vector<std::vector<int>> frame_cols;   // support columns of each closure frame's body
+  std::vector<Eigen::Matrix<double, 6, 1>> body_V;  // (linear, angular) world spatial velocities
+  bool constant_subspaces = true;
+
+  void force_work() {
+    col_body.assign(nv, 0);
+    body_V.assign(model.njoints, Eigen::Matrix<double, 6, 1>::Zero());
+    for (int i = 1; i < model.njoints; ++i) {
+      const int iv = model.joints[i].idx_v(), n = model.joints[i].nv();
+      for (int k = 0; k < n; ++k) col_body[iv + k] = i;
+      if (model.joints[i].shortname() == "JointModelSphericalZYX") constant_subspaces = false;
+    }
+    frame_cols.assign(dJ.size(), std::vector<int>());
+    for (size_t f = 0; f < dJ.size(); ++f) {
+      for (pin::JointIndex j : model.supports[frame_joint(f)]) {
+        if (j == 0) continue;
+        const int iv = model.joints[j].idx_v(), n = model.joints[j].nv();
+        for (int k = 0; k < n; ++k) frame_cols[f].push_back(iv + k);
+      }
+    }
+  }
+
+  void force_derivative(const VectorXd& lam) {
     dH.setZero();
     if (closures.empty()) return;
-    for (int j = 0; j < nu; ++j) {
+    const Matrix6x& J = data->J;  // (linear, angular) rows, world frame
+    for (int l = 0; l < nu; ++l) {
+      for (int i = 1; i < model.njoints; ++i) {
+        body_V[i] = body_V[model.parents[i]];
+        const int iv = model.joints[i].idx_v(), n = model.joints[i].nv();
+        for (int k = 0; k < n; ++k) body_V[i] += J.col(iv + k) * Ss(iv + k, l);
+      }
       d_h.setZero();
-      const VectorXd Sj = Ss.col(j);
-      pin::computeForwardKinematicsDerivatives(model, *data, q, Sj, d_zero);
       for (size_t f = 0; f < dJ.size(); ++f) {
-        dVq[f].setZero();
-        dJ[f].setZero();
-        pin::getFrameVelocityDerivatives(model, *data, (pin::JointIndex)frame_joint(f), frame_placement(f),
-                                         pin::LOCAL_WORLD_ALIGNED, dVq[f], dJ[f]);
-        fW[f] = dJ[f].bottomRows<3>() * Sj;
-        dVq[f].topRows<3>() += skew(fW[f]) * dJ[f].topRows<3>();  // the frame origin moves with q
+        const pin::SE3 oMf = data->oMi[frame_joint(f)] * frame_placement(f);
+        const Vector3d& p = oMf.translation();
+        const Eigen::Matrix<double, 6, 1>& Vb = body_V[frame_joint(f)];
+        const Vector3d w = Vb.tail<3>();
+        const Vector3d pdot = Vb.head<3>() + w.cross(p);
+        fW[f] = w;
+        dJ[f].setZero();  // the point Jacobian's derivative (linear, angular)
+        dVq[f].setZero();  // the point Jacobian's angular rows, for the axis rows
+        for (int c : frame_cols[f]) {
+          const Eigen::Matrix<double, 6, 1>& Vc = body_V[col_body[c]];
+          const Vector3d wc = Vc.tail<3>(), vc = Vc.head<3>();
+          const Vector3d Jl = J.col(c).head<3>(), Ja = J.col(c).tail<3>();
+          const Vector3d dJa = wc.cross(Ja);
+          const Vector3d dJl = wc.cross(Jl) + vc.cross(Ja);
+          dJ[f].col(c).head<3>() = dJl + dJa.cross(p) + Ja.cross(pdot);
+          dJ[f].col(c).tail<3>() = dJa;
+          dVq[f].col(c).tail<3>() = Ja;
+        }
       }
       for (size_t i = 0; i < closures.size(); ++i) {
         const Closure& c = closures[i];
         const size_t f1 = 2 * i, f2 = 2 * i + 1;
         const int r = c.start, width = c.type == WELD ? 6 : 3;
-        d_h.transpose() += lam.segment(r, width).transpose() * (dVq[f1].topRows(width) - dVq[f2].topRows(width));
+        d_h.transpose() += lam.segment(r, width).transpose() * (dJ[f1].topRows(width) - dJ[f2].topRows(width));
         if (c.type != AXIS) continue;
         const Eigen::Matrix<double, 3, 2> C = (data->oMi[c.joint1] * c.M1).rotation() * c.U;
-        const Vector3d wr = fW[f1] - fW[f2];
-        Eigen::Matrix<double, 3, Eigen::Dynamic> rows =
-            dVq[f1].bottomRows<3>() - dVq[f2].bottomRows<3>() + skew(wr) * dJ[f1].bottomRows<3>();
-        d_h.transpose() += lam.segment<2>(r + 3).transpose() * (C.transpose() * rows);
+        const Eigen::Matrix3d Sw1 = skew(fW[f1]);
+        const Vector3d la = C * lam.segment<2>(r + 3);
+        d_h.transpose() += la.transpose() * (dJ[f1].bottomRows<3>() - dJ[f2].bottomRows<3>() -
+                                              Sw1 * (dVq[f1].bottomRows<3>() - dVq[f2].bottomRows<3>()));
       }
-      dH.row(j) = d_h.transpose() * Ss.leftCols(nu);
+      dH.col(l).noalias() = Ss.leftCols(nu).transpose() * d_h;
     }
   }
 
   // (dF/dx, dF/du, dF/du' = M_u), each (nu, nu) row-major, at the state left by state(mode >= 1):
-  // q, v, Ss = [S | s] and P of this state's assembly (closed_chain.py, *Derivatives*).
-  void inverse_derivatives(const VectorXd& q, const VectorXd& ud, double* Fx, double* Fu, double* Mu) {
+  // q, v, Ss = [S | s] and P of this state's assembly (closed_chain.py, *Derivatives*). The
+  // products are small (sizes nv, nu, m): coefficient-based (lazyProduct), no GEMM packing.
+  int inverse_derivatives(const VectorXd& q, const VectorXd& ud, double* Fx, double* Fu, double* Mu) {
     derivative_work();
+    if (m && !constant_subspaces) return UNSUPPORTED;
     const auto S = Ss.leftCols(nu);
     d_a.noalias() = S * ud;
     d_a += Ss.col(nu);
@@ -597,36 +646,44 @@ struct Kernel {
         dtv(s.iv, s.iv) += s.d;
       }
     }
-    dFx.noalias() = S.transpose() * (dtq * S);
-    dFu.noalias() = S.transpose() * (dtv * S);
+    dVx = dtq.lazyProduct(S);  // work: dtau/dq S
+    dFx = S.transpose().lazyProduct(dVx);
+    dVx = dtv.lazyProduct(S);
+    dFu = S.transpose().lazyProduct(dVx);
+    dAu = dMf.lazyProduct(S);  // work: M S
+    Eigen::Map<RowMatrix>(Mu, nu, nu) = S.transpose().lazyProduct(dAu);
     if (m) {
       pin::computeForwardKinematicsDerivatives(model, *data, q, v, d_a);
       acceleration_derivatives(v, d_a);
       // E: P on the dependent rows, zero elsewhere; dv/dx = E Vq S, da/dx = E (Cq S + Cv dv/dx),
       // da/du = E Cv S.
-      MatrixXd VqS = dVqc * S;
-      MatrixXd PV = P * VqS;
+      dSS = dVqc.lazyProduct(S);  // (m, nu)
+      dRm = P.lazyProduct(dSS);   // (nd, nu)
       dVx.setZero();
-      for (int j = 0; j < nd; ++j) dVx.row(dep_v[j]) = PV.row(j);
-      MatrixXd PA = P * (dCqc * S + dCvc * dVx);
-      MatrixXd PU = P * (dCvc * S);
+      for (int j = 0; j < nd; ++j) dVx.row(dep_v[j]) = dRm.row(j);
+      dSS = dCqc.lazyProduct(S);
+      dSS.noalias() += dCvc.lazyProduct(dVx);
+      dRm = P.lazyProduct(dSS);
       dAx.setZero();
+      for (int j = 0; j < nd; ++j) dAx.row(dep_v[j]) = dRm.row(j);
+      dSS = dCvc.lazyProduct(S);
+      dRm = P.lazyProduct(dSS);
       dAu.setZero();
-      for (int j = 0; j < nd; ++j) {
-        dAx.row(dep_v[j]) = PA.row(j);
-        dAu.row(dep_v[j]) = PU.row(j);
-      }
+      for (int j = 0; j < nd; ++j) dAu.row(dep_v[j]) = dRm.row(j);
       // closure forces of ID = T F + K^T lam: lam = (K_D^+)^T ID_D = -P^T ID_D
       d_lam.setZero();
       for (int j = 0; j < nd; ++j) d_lam.noalias() -= d_tau[dep_v[j]] * P.row(j).transpose();
-      force_derivative(q, d_lam);
-      dFx.noalias() += S.transpose() * (dtv * dVx + dMf * dAx);
+      force_derivative(d_lam);
+      dNv = dtv.lazyProduct(dVx);
+      dNv.noalias() += dMf.lazyProduct(dAx);
+      dFx.noalias() += S.transpose().lazyProduct(dNv);
       dFx -= dH;
-      dFu.noalias() += S.transpose() * (dMf * dAu);
+      dNv = dMf.lazyProduct(dAu);
+      dFu.noalias() += S.transpose().lazyProduct(dNv);
     }
     Eigen::Map<RowMatrix>(Fx, nu, nu) = dFx;
     Eigen::Map<RowMatrix>(Fu, nu, nu) = dFu;
-    Eigen::Map<RowMatrix>(Mu, nu, nu) = S.transpose() * dMf * S;
+    return OK;
   }
 
   // Forward derivatives: u' from the forward dynamics of this state (constraintDynamics/aba when
@@ -661,9 +718,14 @@ struct Kernel {
                               : pin::aba(model, *data, q, v, d_tau);
       for (int j = 0; j < nu; ++j) qdd[j] = ddq[ind_v[j]];
     }
-    if (!qdd.allFinite()) return NOT_FINITE;
+    if (!qdd.allFinite()) {  // written as NaN: the caller raises with the state's context
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      for (double* out : {Qx, Qu, QF}) Eigen::Map<RowMatrix>(out, nu, nu).setConstant(nan);
+      return NOT_FINITE;
+    }
     RowMatrix Gx(nu, nu), Gu(nu, nu), Mr(nu, nu);
-    inverse_derivatives(q, qdd, Gx.data(), Gu.data(), Mr.data());
+    int st = inverse_derivatives(q, qdd, Gx.data(), Gu.data(), Mr.data());
+    if (st) return st;
     MatrixXd Mu = Mr;
     Eigen::LLT<MatrixXd> llt(Mu);
     if (llt.info() != Eigen::Success) return NOT_PD;
@@ -1103,7 +1165,11 @@ long ppk_inverse_derivatives(void* h, long n, const double* x, const double* u, 
         return i;
       }
       udi = Eigen::Map<const VectorXd>(ud + i * nu, nu);
-      kn.inverse_derivatives(q, udi, Fx + i * nn, Fu + i * nn, Fud + i * nn);
+      st = kn.inverse_derivatives(q, udi, Fx + i * nn, Fu + i * nn, Fud + i * nn);
+      if (st) {
+        *status = st;
+        return i;
+      }
       if (!finite(Fx + i * nn, nn) || !finite(Fu + i * nn, nn) || !finite(Fud + i * nn, nn)) {
         *status = NOT_FINITE;
         return i;
