@@ -67,8 +67,10 @@ LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
     "time goes)"
 )
 DERIVATIVES_LIMITED_BY = (
-    "the derivatives run on the Python path (Pinocchio derivative calls and ~0.5 ms of glue per state) "
-    "while the dynamics they are compared with run in the compiled kernel"
+    "both run in the compiled kernel: the derivatives add computeRNEADerivatives, one "
+    "computeForwardKinematicsDerivatives, the closure frames' acceleration derivatives and the small "
+    "dense algebra of the implicit-function theorem (C++ batch: 1.6-2.7x the forward, 1.6-4.8x the "
+    "inverse dynamics' own C++ work, the cheapest inverse dynamics the highest) to the same per-call Python"
 )
 
 

@@ -80,6 +80,11 @@ coordinate). :meth:`ClosedChainModel.forward_dynamics_derivatives` follows from 
 ones at ``u' = forward_dynamics(x, u, F)``: ``du'/dx = -M_u^{-1} dF/dx``,
 ``du'/du = -M_u^{-1} dF/du``, ``du'/dF = M_u^{-1}``. Configuration derivatives are along the
 tangent of ``x`` (``nu`` columns; a free-flyer root's 6 in its LOCAL frame, as Pinocchio's).
+The compiled kernel (:mod:`ppm_pin.models.kernel`) computes the same, except that it takes
+``H`` without the extra passes: ``H_jl = lambda^T Kdot(v = S_l) S_j``, ``K``'s time variation
+from the joint Jacobian columns (``dJ_c = V_b x J_c``, ``V_b`` the world spatial velocity at
+``v = S_l`` of the body of column ``c``; exact for motion subspaces constant in the joint frame,
+every joint type but ``SphericalZYX``, whose models keep the Python path for this).
 
 **Singularities.** Where ``K_D`` loses rank the dependent velocities are not defined. The
 smallest singular value ``sigma`` of the dimensionless ``W_r K_D W_c``
