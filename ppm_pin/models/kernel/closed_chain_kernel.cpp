@@ -449,7 +449,8 @@ struct Kernel {
   std::vector<Matrix6x> dVq, dAq, dAv, dJ;  // per closure frame (2 per closure, parent side first)
   std::vector<Vector3d> fVL, fW, fAL;       // frame origin velocity, angular velocity, angular acc.
   MatrixXd dVqc, dCqc, dCvc;                // closure velocity/acceleration derivatives (m, nv)
-  MatrixXd dMf, dtq, dtv, dVx, dAx, dAu, dH, dFx, dFu, dX, dRhs, dSS, dRm, dNv;
+  RowMatrix dtq, dtv;  // Pinocchio's dtau_dq, dtau_dv (row-major) with the springs and dampers
+  MatrixXd dMf, dVx, dAx, dAu, dH, dFx, dFu, dX, dRhs, dSS, dRm, dNv;
   VectorXd d_a, d_tau, d_lam, d_zero, d_h, d_tp;
   bool deriv_sized = false;
 
@@ -586,38 +587,35 @@ struct Kernel {
         const int iv = model.joints[i].idx_v(), n = model.joints[i].nv();
         for (int k = 0; k < n; ++k) body_V[i] += J.col(iv + k) * Ss(iv + k, l);
       }
-      d_h.setZero();
-      for (size_t f = 0; f < dJ.size(); ++f) {
-        const pin::SE3 oMf = data->oMi[frame_joint(f)] * frame_placement(f);
-        const Vector3d& p = oMf.translation();
-        const Eigen::Matrix<double, 6, 1>& Vb = body_V[frame_joint(f)];
-        const Vector3d w = Vb.tail<3>();
-        const Vector3d pdot = Vb.head<3>() + w.cross(p);
-        fW[f] = w;
-        dJ[f].setZero();  // the point Jacobian's derivative (linear, angular)
-        dVq[f].setZero();  // the point Jacobian's angular rows, for the axis rows
-        for (int c : frame_cols[f]) {
-          const Eigen::Matrix<double, 6, 1>& Vc = body_V[col_body[c]];
-          const Vector3d wc = Vc.tail<3>(), vc = Vc.head<3>();
-          const Vector3d Jl = J.col(c).head<3>(), Ja = J.col(c).tail<3>();
-          const Vector3d dJa = wc.cross(Ja);
-          const Vector3d dJl = wc.cross(Jl) + vc.cross(Ja);
-          dJ[f].col(c).head<3>() = dJl + dJa.cross(p) + Ja.cross(pdot);
-          dJ[f].col(c).tail<3>() = dJa;
-          dVq[f].col(c).tail<3>() = Ja;
-        }
-      }
+      d_h.setZero();  // lam^T Kdot(v = S_l), accumulated column by column
       for (size_t i = 0; i < closures.size(); ++i) {
         const Closure& c = closures[i];
-        const size_t f1 = 2 * i, f2 = 2 * i + 1;
-        const int r = c.start, width = c.type == WELD ? 6 : 3;
-        d_h.transpose() += lam.segment(r, width).transpose() * (dJ[f1].topRows(width) - dJ[f2].topRows(width));
-        if (c.type != AXIS) continue;
-        const Eigen::Matrix<double, 3, 2> C = (data->oMi[c.joint1] * c.M1).rotation() * c.U;
-        const Eigen::Matrix3d Sw1 = skew(fW[f1]);
-        const Vector3d la = C * lam.segment<2>(r + 3);
-        d_h.transpose() += la.transpose() * (dJ[f1].bottomRows<3>() - dJ[f2].bottomRows<3>() -
-                                              Sw1 * (dVq[f1].bottomRows<3>() - dVq[f2].bottomRows<3>()));
+        const int r = c.start;
+        const Vector3d lp = lam.segment<3>(r);
+        Vector3d lw = Vector3d::Zero(), w1 = Vector3d::Zero();
+        if (c.type == WELD) lw = lam.segment<3>(r + 3);
+        if (c.type == AXIS) {  // lam_a^T C^T (dJ_1w - dJ_2w - omega_1 x (J_1w - J_2w))
+          lw = (data->oMi[c.joint1] * c.M1).rotation() * c.U * lam.segment<2>(r + 3);
+          w1 = body_V[c.joint1].tail<3>();
+        }
+        for (int end = 0; end < 2; ++end) {
+          const size_t f = 2 * i + end;
+          const double sign = end ? -1.0 : 1.0;
+          const int b = frame_joint(f);
+          const Vector3d p = data->oMi[b].act(frame_placement(f).translation());
+          const Vector3d pdot = body_V[b].head<3>() + body_V[b].tail<3>().cross(p);
+          for (int col : frame_cols[f]) {
+            const Eigen::Matrix<double, 6, 1>& Vc = body_V[col_body[col]];
+            const Vector3d wc = Vc.tail<3>(), vc = Vc.head<3>();
+            const Vector3d Jl = J.col(col).head<3>(), Ja = J.col(col).tail<3>();
+            const Vector3d dJa = wc.cross(Ja);
+            const Vector3d dJl = wc.cross(Jl) + vc.cross(Ja) + dJa.cross(p) + Ja.cross(pdot);
+            double h = lp.dot(dJl);
+            if (c.type == WELD) h += lw.dot(dJa);
+            if (c.type == AXIS) h += lw.dot(dJa - w1.cross(Ja));
+            d_h[col] += sign * h;
+          }
+        }
       }
       dH.col(l).noalias() = Ss.leftCols(nu).transpose() * d_h;
     }
@@ -636,9 +634,9 @@ struct Kernel {
     d_tau = data->tau;  // ID = rnea(q, v, a)
     dMf = data->M;      // upper triangle only
     dMf.triangularView<Eigen::StrictlyLower>() = dMf.transpose().triangularView<Eigen::StrictlyLower>();
-    dtq = data->dtau_dq;
-    dtv = data->dtau_dv;
     if (!springs.empty()) {
+      dtq = data->dtau_dq;
+      dtv = data->dtau_dv;
       passive(q, v, d_tp);
       d_tau -= d_tp;
       for (const Spring& s : springs) {
@@ -646,9 +644,11 @@ struct Kernel {
         dtv(s.iv, s.iv) += s.d;
       }
     }
-    dVx = dtq.lazyProduct(S);  // work: dtau/dq S
+    const RowMatrix& Tq = springs.empty() ? data->dtau_dq : dtq;  // dID/dq, dID/dv
+    const RowMatrix& Tv = springs.empty() ? data->dtau_dv : dtv;
+    dVx = Tq.lazyProduct(S);  // work: dtau/dq S
     dFx = S.transpose().lazyProduct(dVx);
-    dVx = dtv.lazyProduct(S);
+    dVx = Tv.lazyProduct(S);
     dFu = S.transpose().lazyProduct(dVx);
     dAu = dMf.lazyProduct(S);  // work: M S
     Eigen::Map<RowMatrix>(Mu, nu, nu) = S.transpose().lazyProduct(dAu);
@@ -674,7 +674,7 @@ struct Kernel {
       d_lam.setZero();
       for (int j = 0; j < nd; ++j) d_lam.noalias() -= d_tau[dep_v[j]] * P.row(j).transpose();
       force_derivative(d_lam);
-      dNv = dtv.lazyProduct(dVx);
+      dNv = Tv.lazyProduct(dVx);
       dNv.noalias() += dMf.lazyProduct(dAx);
       dFx.noalias() += S.transpose().lazyProduct(dNv);
       dFx -= dH;
