@@ -1,8 +1,9 @@
 """Compiled hot path of :class:`~ppm_pin.models.closed_chain.ClosedChainModel` (internal).
 
 The per-state work of the reduced closed-chain dynamics (closure rows, warm-started Newton,
-the dependent solve, ``S``, ``s``, ``M_u``, ``C_u``, forward and inverse dynamics) is a few
-dozen small Pinocchio and linear-algebra calls; from Python each costs ~1-40 us of glue. The
+the dependent solve, ``S``, ``s``, ``M_u``, ``C_u``, forward and inverse dynamics and their
+derivatives) is a few dozen small Pinocchio and linear-algebra calls; from Python each costs
+~1-40 us of glue. The
 C++ source beside this file (``closed_chain_kernel.cpp``) does the same computation on
 Pinocchio's own C++ API (the headers and ``libpinocchio_default`` of the installed ``pin``
 wheel; Eigen's headers from ``cmeel-eigen``), batches included, behind a small C ABI called

@@ -5,10 +5,11 @@
 // Newton with the same predictor, backtracking and tolerances; the weighted least-squares
 // dependent solve with the exact smallest singular value; the velocity map S, the drift s, the
 // reduced M_u = S^T M S, C_u = S^T (M s + h - tau_p); forward dynamics by constraintDynamics or
-// the reduced Cholesky solve; inverse dynamics by rnea), so that results agree with the Python
-// path to rounding. Everything the kernel does not do (damped Newton after a failed Newton,
-// singular states, bad quaternions, a non-positive-definite reduced mass matrix) returns a status
-// code and the Python path re-runs that one state, raising its typed errors.
+// the reduced Cholesky solve; inverse dynamics by rnea; the derivatives of both in the
+// independent coordinates, as ClosedChainModel.*_dynamics_derivatives), so that results agree
+// with the Python path to rounding. Everything the kernel does not do (damped Newton after a
+// failed Newton, singular states, bad quaternions, a non-positive-definite reduced mass matrix)
+// returns a status code and the Python path re-runs that one state, raising its typed errors.
 //
 // C ABI only (loaded with ctypes); every function catches all C++ exceptions.
 // Units: SI ([m], [rad], [kg], [N], [N m], [s]).
