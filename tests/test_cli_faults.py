@@ -366,7 +366,8 @@ def test_info_json_is_strict_json(capsys):
 def test_ctrl_c_ends_with_130_and_one_line():
     env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ppm_pin", "simulate", "--horizon-ms", "200"],
+        # long enough that the run is still going 0.5 s after its first progress line
+        [sys.executable, "-m", "ppm_pin", "simulate", "--horizon-ms", "5000"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

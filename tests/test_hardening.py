@@ -237,6 +237,14 @@ def test_trajectory_sample_refuses_non_finite_times(t):
         paper_move().sample(t)
 
 
+@pytest.mark.parametrize("t", [-0.01, 0.0, 1e-9, 0.0123456, 0.035, 0.07, 0.07 + 1e-12, 0.2])
+def test_trajectory_sample_of_one_float_time_is_the_array_path_bit_for_bit(t):
+    move = paper_move()
+    for one, arr in zip(move.sample(t), move.sample(np.array(t))):
+        assert one.shape == arr.shape == (2,)
+        np.testing.assert_array_equal(one, arr)
+
+
 def test_trajectory_sample_refuses_complex_times():
     with pytest.raises(InputTypeError):
         paper_move().sample(0.01 + 1e-3j)

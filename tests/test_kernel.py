@@ -302,3 +302,49 @@ def test_batch_of_one_equal_python(pair):
     _close(a, slow.forward_dynamics(x, u, F))
     M, C = fast.dynamics(x, u)
     assert M.shape == (1, fast.nu, fast.nu) and C.shape == (1, fast.nu)
+
+
+def test_near_fold_states_equal_python(kernel_lib):
+    """Towards the PPM's fold (d3 - d1 -> 2 l): where the QR route's bound no longer certifies the
+    state, the exact SVD route decides; kernel and Python agree, or raise the same error."""
+    fast, slow = (ReferenceModel(check_range=False) for _ in range(2))
+    slow.use_kernel = False
+    two_l = 2.0 * fast.params.l
+    raised = agreed = 0
+    for margin in np.geomspace(1e-2, 1e-10, 17):
+        q, qd = np.array([0.05, 0.05 + two_l - margin]), np.array([0.01, -0.02])
+        try:
+            Ms, Cs = slow.dynamics(q, qd)
+        except SingularConfigurationError as exc:
+            with pytest.raises(SingularConfigurationError) as info:
+                fast.dynamics(q, qd)
+            assert str(info.value) == str(exc)
+            raised += 1
+            continue
+        M, C = fast.dynamics(q, qd)
+        _close(M, Ms, rtol=1e-9)  # conditioning near the fold: eps * cond(A)^2 at worst
+        _close(C, Cs, rtol=1e-9, scale=_bias_scale(slow, q, qd))
+        agreed += 1
+    assert raised and agreed, (raised, agreed)
+
+
+def test_one_state_short_route_and_general_route_agree(kernel_lib):
+    """(k,) and (1, k) float64 arrays take the bound buffers; lists, ints, float32 and views the general route."""
+    fast = ReferenceModel()
+    x, u, F = np.array([0.0795, 0.1395]), np.array([0.1, -0.2]), np.array([1.0, 2.0])
+    ref = fast.forward_dynamics(x, u, F)
+    assert ref.shape == (2,)
+    np.testing.assert_array_equal(fast.forward_dynamics(x[None], u[None], F[None]), ref[None])
+    np.testing.assert_array_equal(fast.forward_dynamics(x.tolist(), u.tolist(), F.tolist()), ref)
+    np.testing.assert_allclose(fast.forward_dynamics(x, u, np.array([1, 2])), ref, rtol=1e-15)
+    np.testing.assert_allclose(
+        fast.forward_dynamics(x.astype(np.float32), u, F),
+        fast.forward_dynamics(x.astype(np.float32).astype(float), u, F),
+        rtol=1e-15,
+    )
+    wide = np.array([[0.0795, 9.0, 0.1395]])[:, ::2]  # a non-contiguous view
+    np.testing.assert_allclose(fast.forward_dynamics(wide, u, F), ref[None], rtol=1e-15)
+    M, C = fast.dynamics(x, u)
+    M1, C1 = fast.dynamics(x[None], u[None])
+    np.testing.assert_array_equal(M1[0], M)
+    np.testing.assert_array_equal(C1[0], C)

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._arrays import real_scalar
 from ..errors import ArgumentTypeError, ParameterError
+from ..models.integration import rk4_step
 from ..models.interface import ClosedFormModel, DynamicsModel
 from ..parameters import Parameters
 
@@ -358,6 +359,23 @@ class Plant:
         qdd[..., 1] = (M[..., 0, 0] * r[..., 1] - M[..., 1, 0] * r[..., 0]) / det
         return qdd
 
+    def rk4_held(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int):
+        """``n`` RK4 steps of ``h`` [s] under the held force ``F`` in one call, or None.
+
+        Where the model integrates a held force itself
+        (:meth:`~ppm_pin.models.closed_chain.ClosedChainModel.rk4_held`: the compiled kernel) and
+        the plant adds nothing that depends on time or velocity (no friction, no disturbance),
+        the zero-order-hold control period is one call: the same RK4 steps as :func:`rk4_step` on
+        :meth:`acceleration`. Returns ``(q, qd)``, each ``(n_runs, n, 2)``; None: step with
+        :func:`rk4_step`.
+        """
+        if self.friction is not None or self.disturbance is not None:
+            return None
+        step = getattr(self.model, "rk4_held", None)
+        if step is None:
+            return None
+        return step(q, qd, F, h, n)
+
     @property
     def has_closure(self) -> bool:
         """True when the model re-assembles a closed chain (it can report a closure gap)."""
@@ -369,14 +387,3 @@ class Plant:
             return None
         gaps = self.model.closure_residual(self.model.assemble(q))
         return np.max(np.atleast_2d(gaps), axis=-1)
-
-
-def rk4_step(f, t: float, x: tuple[np.ndarray, ...], h: float) -> tuple[np.ndarray, ...]:
-    """One classical Runge-Kutta step of ``dx/dt = f(t, x)`` for a tuple of arrays ``x``."""
-    k1 = f(t, x)
-    k2 = f(t + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(x, k1)))
-    k3 = f(t + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(x, k2)))
-    k4 = f(t + h, tuple(a + h * b for a, b in zip(x, k3)))
-    return tuple(
-        a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)
-    )

@@ -461,11 +461,15 @@ def simulate(
             if timed:
                 commands.append(F)
             f = held(F)
+            # the whole period in one call where the plant can (same RK4 steps, compiled)
+            period = plant.rk4_held(q, qd, F, h, substeps) if not (continuous or timed) else None
             for j in range(substeps):
                 t = t_k + j * h
                 F_step = F
                 if continuous:
                     q, qd, z = rk4_step(closed_loop, t, (q, qd, z), h)
+                elif period is not None:
+                    q, qd = period[0][:, j], period[1][:, j]
                 elif not timed:
                     q, qd = rk4_step(f, t, (q, qd), h)
                 elif per_run:

@@ -12,6 +12,7 @@ profile holds ``q0``, after ``t = T`` it holds ``q1``.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -64,6 +65,8 @@ class JointTrajectory:
         Raises :class:`~ppm_pin.errors.NonFiniteInputError` for NaN or infinite
         times (before ``0`` the profile holds ``q0``, after ``duration`` ``q1``).
         """
+        if type(t) is float:  # one time (the sampled loop): the same arithmetic on floats
+            return self._sample_one(t)
         t = as_real_array(t, "t", "any shape [s]")
         if not np.isfinite(t).all():
             raise NonFiniteInputError(f"t must be finite times [s], got {t.tolist()!r}")
@@ -75,6 +78,20 @@ class JointTrajectory:
         dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
         dq = self.q1 - self.q0
         return self.q0 + dq * s, np.where(moving, dq * ds, 0.0), np.where(moving, dq * dds, 0.0)
+
+    def _sample_one(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`sample` at one float time (shapes ``(2,)``), without array temporaries of t."""
+        if not math.isfinite(t):
+            raise NonFiniteInputError(f"t must be finite times [s], got {t!r}")
+        T = self.duration
+        tau = min(max(t / T, 0.0), 1.0)
+        dq = self.q1 - self.q0
+        q = self.q0 + dq * (tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2))
+        if not (0.0 <= t <= T):
+            return q, np.zeros(2), np.zeros(2)
+        ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
+        return q, dq * ds, dq * dds
 
     @property
     def peak_velocity(self) -> np.ndarray:

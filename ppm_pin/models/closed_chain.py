@@ -101,15 +101,17 @@ from typing import cast
 import numpy as np
 import pinocchio as pin
 
-from .._arrays import as_state_array, broadcast_states, require_finite_result, sum_is_finite
+from .._arrays import as_state_array, broadcast_states, real_scalar, require_finite_result, sum_is_finite
 from .._lazy import LazyModule
 from ..description.loops import LoopClosure, read_actuated_joints, read_loop_closures
 from ..description.mechanism import JointCoupling, JointDynamics
 from ..errors import (
     AssemblyError,
     DescriptionError,
+    DimensionError,
     IdleSpinError,
     InputShapeError,
+    ParameterError,
     SingularConfigurationError,
 )
 from .closures import LINEAR, ClosureSet, joint_scalar
@@ -1181,6 +1183,92 @@ class ClosedChainModel:
             out.reshape(-1, self.nx)[i, 7:] = xi[7:] + dt * ui[6:]
         return out
 
+    def _kernel_box(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Hook for subclasses: the box ``(lower, upper)`` on ``x`` that :meth:`_check_inputs` enforces.
+
+        The compiled :meth:`rk4_held` checks every stage against it (a stage outside goes to the
+        Python path, which raises the subclass's error). None: no box (the default).
+        """
+        return None
+
+    def rk4_held(self, q_a, qd_a, F, dt: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """``n_steps`` classical RK4 steps of ``dt`` [s] with the force ``F`` held (a zero-order hold).
+
+        Integrates ``x' = u``, ``u' = forward_dynamics(x, u, F)`` from ``(q_a, qd_a)``, shapes
+        ``(nu,)`` or ``(n_runs, nu)`` (``F`` of size ``nu``, or ``na``); returns ``(q, qd)``, each
+        ``(..., n_steps, nu)``: the state after every step. The arithmetic is that of
+        :func:`ppm_pin.models.integration.rk4_step`; with the compiled kernel the whole interval is
+        one C call (assembly warm-started from stage to stage), else, and for any run the kernel
+        cannot finish, :meth:`forward_dynamics` per stage (which raises the typed errors). The
+        independent coordinates must be a vector space (no free-flyer root).
+        """
+        from .integration import rk4_held
+
+        self._ensure_mobility()
+        if self._floating:
+            raise ParameterError(
+                f"{self.name}: rk4_held integrates x' = u in a vector space; a free-flyer root's "
+                "configuration lives on SE(3) (integrate with ClosedChainModel.integrate)"
+            )
+        dt = real_scalar(dt, "dt", "s")
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ParameterError(f"dt must be a finite step > 0 s, got {dt!r}")
+        if isinstance(n_steps, (bool, np.bool_)) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+            raise ParameterError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+        n_steps = int(n_steps)
+        F = self._forces_arg(F)
+        names = ("q_a", "qd_a", "F")
+        shape = (1, self.nu)
+        if all(
+            type(a) is np.ndarray and a.shape == shape and a.dtype == np.float64 and a.flags.c_contiguous
+            for a in (q_a, qd_a, F)
+        ):  # one run as the simulation passes it (finite: checked below)
+            single = False
+            x0, u0, Fh = q_a, qd_a, F
+            if not (sum_is_finite(x0) and sum_is_finite(u0) and sum_is_finite(Fh)):
+                x0, u0, Fh = (as_state_array(a, n, self.nu) for a, n in zip((x0, u0, Fh), names))
+        else:
+            arrays = [as_state_array(a, n, k) for a, n, k in zip((q_a, qd_a, F), names, self._sizes(names))]
+            single = all(a.ndim == 1 for a in arrays)
+            states = broadcast_states(*arrays, names=names)
+            if any(a.ndim > 2 for a in states):
+                raise DimensionError(
+                    f"rk4_held takes (nu,) or (n_runs, nu) states, got shapes {[a.shape for a in states]}"
+                )
+            x0, u0, Fh = (np.ascontiguousarray(np.atleast_2d(a), dtype=float) for a in states)
+        self._check_inputs([x0, u0, Fh], names)
+        n_runs = x0.shape[0]
+        qs = np.empty((n_runs, n_steps, self.nu))
+        qds = np.empty_like(qs)
+        handle = self._kernel_ready()
+        r = 0
+        if handle is not None:
+            box = self._kernel_box()
+            handle.set_box(box)
+            guess = self.initial_guesses(x0) if self.__dict__["_kernel_guess"] else None
+            while r < n_runs:
+                g = None if guess is None else guess[r:]
+                done, status = handle.rk4_held(x0[r:], u0[r:], Fh[r:], g, dt, n_steps, qs[r:], qds[r:])
+                r += done
+                if r < n_runs:  # this run on the Python path: its typed error, or it finishes there
+                    _log.debug("%s: rk4_held kernel status %d in run %d; Python path", self.name, status, r)
+                    self._kernel_pull_warm()
+                    self._kernel_off = True
+                    try:
+                        qs[r : r + 1], qds[r : r + 1] = rk4_held(
+                            self, x0[r : r + 1], u0[r : r + 1], Fh[r : r + 1], dt, n_steps
+                        )
+                    finally:
+                        self._kernel_off = False
+                    handle.set_warm(self._warm)
+                    self._warm_in_kernel = True
+                    r += 1
+        else:
+            qs[:], qds[:] = rk4_held(self, x0, u0, Fh, dt, n_steps)
+        if single:
+            return qs[0], qds[0]
+        return qs, qds
+
     # ------------------------------------------------------ single-state core
     def _passive_forces(self, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
         """``tau_p = -k (q - q_ref) - d v`` of the joint springs and dampers, or None."""
@@ -1670,9 +1758,11 @@ class ClosedChainModel:
         lead = q.shape[:-1]
         flat = q.reshape(-1, self.model.nq)
         out = np.empty((flat.shape[0], len(self.closures)))
+        phi = np.empty(self.closure_set.n_rows)
         for i, qi in enumerate(flat):
-            self._closure(qi)
-            out[i] = self.closure_set.per_closure_gap(self._phi)
+            pin.forwardKinematics(self.model, self.data, qi)
+            self.closure_set.residual_and_jacobian(self.model, self.data, qi, None, phi)
+            out[i] = self.closure_set.per_closure_gap(phi)
         return out.reshape(lead + (len(self.closures),))
 
     def closure_error(self, q) -> np.ndarray:
@@ -1772,21 +1862,19 @@ class ClosedChainModel:
         :meth:`_map` does.
         """
         handle = self.__dict__["_kernel"]
-        sizes = self._sizes(names)
-        ndim = arrays[0].ndim if type(arrays[0]) is np.ndarray else -1
-        if ndim in (1, 2) and all(
-            type(a) is np.ndarray and a.dtype == np.float64 and a.shape == ((k,) if ndim == 1 else (1, k))
-            for a, k in zip(arrays, sizes)
-        ):  # one state, or a batch of one (a simulated run): the short route
-            one = list(arrays) if ndim == 1 else [a[0] for a in arrays]
+        nd = handle.load_one(op, arrays)
+        if nd:  # one state, or a batch of one (a simulated run): the short route
+            # (the kernel checks finiteness: a non-finite input goes to the Python path, which raises)
+            one = arrays if nd == 1 else [a[0] for a in arrays]
             self._check_inputs(list(arrays), names)
             guess = self.initial_guess(one[0]) if self.__dict__["_kernel_guess"] else None
-            status, outs = handle.one(op, one, guess)
+            status, outs = handle.run_one(op, guess)
             if status != 0 and status != 6:  # NOT_FINITE (6): written; raised below as _map does
-                outs = self._kernel_python(op, one)
+                outs = self._kernel_python(op, list(one))
                 status = 0
             if status == 0:
-                return outs if ndim == 1 else tuple(o[None] for o in outs)
+                return outs if nd == 1 else tuple(o[None] for o in outs)
+        sizes = self._sizes(names)
         arrays = [as_state_array(a, n, size) for a, n, size in zip(arrays, names, sizes)]
         self._check_inputs(arrays, names)
         if all(a.ndim == 1 for a in arrays):

@@ -246,19 +246,24 @@ class ClosureSet:
 
     # ---------------------------------------------------------------- evaluation
     def residual_and_jacobian(
-        self, model: pin.Model, data: pin.Data, q: np.ndarray, K: np.ndarray, phi: np.ndarray
+        self, model: pin.Model, data: pin.Data, q: np.ndarray, K: np.ndarray | None, phi: np.ndarray
     ) -> None:
-        """Fill ``phi`` (n_rows,) and ``K`` (n_rows, nv) at ``q``.
+        """Fill ``phi`` (n_rows,) and ``K`` (n_rows, nv) at ``q`` (``K=None``: ``phi`` only).
 
-        Needs ``data`` after ``computeJointJacobians`` (or ``computeAllTerms``) at ``q``;
-        updates the closure frames' placements itself (``getFrameJacobian`` does).
+        Needs ``data`` after ``computeJointJacobians`` (or ``computeAllTerms``) at ``q``, or,
+        for ``phi`` only, after ``forwardKinematics`` at ``q``; updates the closure frames'
+        placements itself (``getFrameJacobian`` / ``updateFramePlacement``).
         """
         if self.closures:
             Js, pos, oMf = self._Js, self._pos, data.oMf
             for f, rows6, rows3 in self._slots:
-                Js[rows6] = pin.getFrameJacobian(model, data, f, _WORLD)
-                pos[rows3] = oMf[f].translation
-            np.matmul(self._G, Js, out=K)
+                if K is None:
+                    pos[rows3] = pin.updateFramePlacement(model, data, f).translation
+                else:
+                    Js[rows6] = pin.getFrameJacobian(model, data, f, _WORLD)
+                    pos[rows3] = oMf[f].translation
+            if K is not None:
+                np.matmul(self._G, Js, out=K)
             np.matmul(self._Gp, pos, out=phi)
             for c in self._welds:
                 r = c.rows.start
@@ -267,10 +272,12 @@ class ClosureSet:
                 r = c.rows.start
                 R1 = oMf[c.frame1].rotation
                 C = R1 @ c.basis
-                K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
                 phi[r + 3 : r + 5] = C.T @ _cross(oMf[c.frame2].rotation @ c.axis, R1 @ c.axis)
+                if K is not None:
+                    K[r + 3 : r + 5] = C.T @ (Js[6 * i + 3 : 6 * i + 6] - Js[6 * i + 9 : 6 * i + 12])
         if self.couplings:
-            K[self._coupling_rows] = self._coupling_K
+            if K is not None:
+                K[self._coupling_rows] = self._coupling_K
             for cp in self.couplings:
                 phi[cp.row] = (
                     joint_scalar(q, cp.iq, cp.continuous)

@@ -65,6 +65,10 @@ class ReferenceModel(ClosedChainModel):
         )
         model = pin.buildModelFromXML(xml)
         self._guess_index = {name: model.joints[model.getJointId(name)].idx_q for name in JOINT_NAMES}
+        self._guess_slots = tuple(
+            self._guess_index[name]
+            for name in ("slider1", "slider3", "hinge2", "hinge4", "platform_x", "platform_y")
+        )
         # The file's loops are revolute (axis) closures about Z; in this planar mechanism their
         # orientation rows vanish identically, so the point part is the whole constraint.
         closures = [c.as_point() for c in read_loop_closures(xml)]
@@ -83,12 +87,17 @@ class ReferenceModel(ClosedChainModel):
         d1, d3 = float(qa[0]), float(qa[1])
         ratio = min(max(0.5 * (d3 - d1) / self.params.l, -1.0), 1.0)
         theta = math.acos(ratio)
-        q = self.q_reference.copy() if hasattr(self, "q_reference") else np.zeros(self.model.nq)
-        i = self._guess_index
-        q[i["slider1"]], q[i["slider3"]] = d1, d3
-        q[i["hinge2"]], q[i["hinge4"]] = theta, math.pi - theta
-        q[i["platform_x"]] = 0.5 * (d1 + d3)
-        q[i["platform_y"]] = self.params.l * math.sin(theta)
+        if hasattr(self, "q_reference"):
+            q = self.q_reference.copy()
+        else:
+            q = np.zeros(self.model.nq)
+        s1, s3, h2, h4, px, py = self._guess_slots
+        q[s1] = d1
+        q[s3] = d3
+        q[h2] = theta
+        q[h4] = math.pi - theta
+        q[px] = 0.5 * (d1 + d3)
+        q[py] = self.params.l * math.sin(theta)
         return q
 
     def initial_guesses(self, qa: np.ndarray) -> np.ndarray:
@@ -115,6 +124,10 @@ class ReferenceModel(ClosedChainModel):
         elif (q >= self._lower).all() and (q <= self._upper).all():
             return
         check_actuator_range(q, self.params, name=names[0])  # raises with the details
+
+    def _kernel_box(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The actuator box of :meth:`_check_inputs` (with its tolerance), when ranges are checked."""
+        return (self._lower, self._upper) if self.check_range else None
 
     def end_effector(self, q) -> np.ndarray:
         """Position of G [m], ``(..., 2)``, from the Pinocchio frame of the assembled tree."""

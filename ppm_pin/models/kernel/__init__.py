@@ -65,7 +65,7 @@ KERNEL_SWITCH_ENV = "PPM_PIN_KERNEL"
 """Environment variable; ``0`` (or ``off``, ``no``, ``false``) turns the compiled kernel off."""
 
 _SOURCE = Path(__file__).with_name("closed_chain_kernel.cpp")
-_ABI_VERSION = 2
+_ABI_VERSION = 3
 _DEFINES = [
     "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
     "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -86,6 +86,7 @@ class Status:
     NOT_PD = 4
     EXCEPTION = 5
     NOT_FINITE = 6
+    OUT_OF_BOX = 7
 
 
 # Joint types the kernel rebuilds (Pinocchio short names -> the codes of read_spec).
@@ -111,6 +112,7 @@ _JOINT_CODES = {
 _AXIS_JOINTS = {9, 10, 11}
 _CLOSURE_CODES = {"point": 0, "weld": 1, "axis": 2}
 _CHECK_RTOL = 1e-12
+_F64 = np.dtype(np.float64)
 
 _lock = threading.Lock()
 _state: dict[str, object] = {}  # "lib": the loaded library or None (failed), "warned": bool
@@ -208,6 +210,14 @@ def _load(path: Path):
     lib.ppk_forward.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp]
     lib.ppk_inverse.restype = lp
     lib.ppk_inverse.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp]
+    lib.ppk_bind.restype = None
+    lib.ppk_bind.argtypes = [vp, ip, vp, vp, vp, vp, vp, vp]
+    lib.ppk_one.restype = ip
+    lib.ppk_one.argtypes = [vp, ip]
+    lib.ppk_set_box.restype = None
+    lib.ppk_set_box.argtypes = [vp, vp, vp]
+    lib.ppk_rk4_held.restype = lp
+    lib.ppk_rk4_held.argtypes = [vp, lp, vp, vp, vp, vp, ctypes.c_double, lp, vp, vp, vp]
     return lib
 
 
@@ -294,7 +304,8 @@ class KernelHandle:
         self.nq, self.nv, self.nx, self.nu, self.nd, self.m = nq, nv, nx, nu, nd, m
         self._status = ctypes.c_int(0)
         self._status_ref = ctypes.byref(self._status)
-        # One-state buffers with their addresses computed once (ndarray.ctypes.data costs ~1 us).
+        # One-state buffers, bound once in the kernel (ppk_bind): a call passes the handle and
+        # one int (ppk_one), ~0.3 us of ctypes instead of ~1.5 us for eight pointers.
         sizes = {
             "assemble": ((nx,), ((nq,),)),
             "dynamics": ((nx, nu), ((nu, nu), (nu,))),
@@ -303,26 +314,18 @@ class KernelHandle:
             "full": ((nq, nv), ((nu, nu), (nu,))),
         }
         self._guess = np.empty(nq)
-        fns = {
-            "assemble": lib.ppk_assemble,
-            "dynamics": lib.ppk_dynamics,
-            "forward": lib.ppk_forward,
-            "inverse": lib.ppk_inverse,
-        }
-        one = ctypes.c_long(1)
-        # op -> (input buffers, output buffers, C function, args without guess, args with guess)
+        self._one_fn = lib.ppk_one
+        # op -> (input buffers, output buffers, flags without guess, flags with guess, input
+        # shapes of one state, input shapes of a batch of one)
         self._one: dict[str, tuple] = {}
-        for op, (ins, outs) in sizes.items():
+        for code, (op, (ins, outs)) in enumerate(sizes.items()):
             bi = [np.empty(k) for k in ins]
             bo = [np.empty(k) for k in outs]
-            pi, po = [_ptr(b) for b in bi], [_ptr(b) for b in bo]
-            if op == "full":
-                args = (self._h, *pi, *po)
-                self._one[op] = (bi, bo, lib.ppk_dynamics_full, args, args)
-            else:
-                plain = (self._h, one, *pi, None, *po, self._status_ref)
-                guessed = (self._h, one, *pi, _ptr(self._guess), *po, self._status_ref)
-                self._one[op] = (bi, bo, fns[op], plain, guessed)
+            pi = [_ptr(b) for b in bi] + [None] * (3 - len(bi))
+            po = [_ptr(b) for b in bo] + [None] * (2 - len(bo))
+            lib.ppk_bind(self._h, code, *pi, _ptr(self._guess), *po)
+            shapes = (tuple(b.shape for b in bi), tuple((1,) + b.shape for b in bi))
+            self._one[op] = (bi, bo, code, code | 8, *shapes)
 
     def __del__(self) -> None:
         lib, h = getattr(self, "_lib", None), getattr(self, "_h", None)
@@ -331,20 +334,75 @@ class KernelHandle:
 
     def one(self, op: str, arrays, guess) -> tuple[int, tuple[np.ndarray, ...]]:
         """One state of ``op`` ("assemble", "dynamics", "forward", "inverse", "full"): (status, outputs)."""
-        bi, bo, fn, plain, guessed = self._one[op]
+        bi, bo, plain, guessed = self._one[op][:4]
         for b, a in zip(bi, arrays):
             b[:] = a
         if guess is not None:
             self._guess[:] = guess
             plain = guessed
-        done = fn(*plain)
-        if op == "full":
-            status = done
-        else:
-            status = 0 if done == 1 else self._status.value
+        status = self._one_fn(self._h, plain)
         if len(bo) == 1:
             return status, (bo[0].copy(),)
         return status, (bo[0].copy(), bo[1].copy())
+
+    def load_one(self, op: str, arrays) -> int:
+        """Copy one state into ``op``'s buffers if ``arrays`` are exactly that: 1 (one state), 2 (a batch of one), 0 (no).
+
+        "Exactly": float64 ndarrays of shapes ``(k,)`` each, or ``(1, k)`` each, as the op takes.
+        """
+        bi, _, _, _, one, batch1 = self._one[op]
+        a0 = arrays[0]
+        if type(a0) is not np.ndarray:
+            return 0
+        nd = a0.ndim
+        if nd == 1:
+            shapes = one
+        elif nd == 2:
+            shapes = batch1
+        else:
+            return 0
+        if len(arrays) != len(bi):
+            return 0
+        for b, a, shape in zip(bi, arrays, shapes):
+            if type(a) is not np.ndarray or a.dtype is not _F64 or a.shape != shape:
+                return 0
+            b[:] = a if nd == 1 else a[0]
+        return nd
+
+    def run_one(self, op: str, guess) -> tuple[int, tuple[np.ndarray, ...]]:
+        """``op`` on the state :meth:`load_one` copied in: (status, outputs, copies)."""
+        _, bo, plain, guessed = self._one[op][:4]
+        if guess is not None:
+            self._guess[:] = guess
+            plain = guessed
+        status = self._one_fn(self._h, plain)
+        if len(bo) == 1:
+            return status, (bo[0].copy(),)
+        return status, (bo[0].copy(), bo[1].copy())
+
+    def loaded(self, op: str) -> list[np.ndarray]:
+        """Copies of the one-state inputs :meth:`load_one` copied in."""
+        return [b.copy() for b in self._one[op][0]]
+
+    def set_box(self, box) -> None:
+        """The input box ``(lower, upper)`` on ``x`` of :meth:`rk4_held`, or None."""
+        last = getattr(self, "_box_given", None)
+        if last is not None and box is not None and last[0] is box[0] and last[1] is box[1]:
+            return  # the same arrays as last time (their values are the model's: read once)
+        self._box_given = None if box is None else (box[0], box[1])
+        if box is None:
+            self._lib.ppk_set_box(self._h, None, None)
+            return
+        self._box = tuple(np.ascontiguousarray(b, dtype=float).reshape(self.nx) for b in box)
+        self._lib.ppk_set_box(self._h, _ptr(self._box[0]), _ptr(self._box[1]))
+
+    def rk4_held(self, x0, u0, F, guess, h: float, n: int, xs, us) -> tuple[int, int]:
+        """RK4 with ``F`` held, ``n`` steps of ``h`` from each run's ``(x0, u0)`` (C-contiguous arrays)."""
+        g = None if guess is None else _ptr(guess)
+        done = self._lib.ppk_rk4_held(
+            self._h, x0.shape[0], _ptr(x0), _ptr(u0), _ptr(F), g, h, n, _ptr(xs), _ptr(us), self._status_ref
+        )
+        return done, self._status.value
 
     # warm start -------------------------------------------------------------------------
     def reset_warm(self) -> None:

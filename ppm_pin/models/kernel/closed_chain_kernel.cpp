@@ -46,6 +46,7 @@ enum Status {
   NOT_PD = 4,          // reduced mass matrix not positive definite
   EXCEPTION = 5,       // a C++ exception (message lost): the Python path re-runs the state
   NOT_FINITE = 6,      // the outputs of this state are written but not finite (Python raises)
+  OUT_OF_BOX = 7,      // rk4_held: a stage left the model's input box (Python raises its error)
 };
 
 static bool finite(const double* a, long n) {
@@ -113,9 +114,17 @@ struct Kernel {
   pin::ProximalSettings prox;
 
   // work
-  MatrixXd K, Ss, P, Wa, A, T, MC;
+  MatrixXd K, Ss, P, Wa, A, T, MC, Q, R, Rinv;
+  VectorXd rj;
   Matrix6x J1, J2;
-  VectorXd phi, kd, dv, du, v, tau, wr;
+  VectorXd phi, kd, dv, du, v, tau, wr, qw, tpw, Cuw;
+  MatrixXd Mrw;
+  struct Bound {
+    const double *a = nullptr, *b = nullptr, *c = nullptr, *g = nullptr;
+    double *o1 = nullptr, *o2 = nullptr;
+  } bound[5];  // one-state buffers per op (ppk_bind / ppk_one)
+  VectorXd box_lo, box_hi;  // rk4_held's input box on x (empty: none)
+  bool force_warm = false;  // warm-start inside rk4_held even when the model does not
   Matrix6x Jj;
   double sigma = 0.0;
   bool P_ok = false, P_fresh = false, predicted = false;
@@ -221,9 +230,16 @@ struct Kernel {
     return phi.cwiseProduct(row_w).norm();
   }
 
-  // P = -K_D^+ (weighted least squares: K_D^+ = W_c A^+ W_r, A = W_r K_D W_c) and sigma, from one
-  // SVD of A (Eigen JacobiSVD: the exact smallest singular value); P_ok false when A lost rank
-  // (LAPACK dgelsd's rank rule with rcond = eps: singular values <= eps * s_max are zero).
+  // P = -K_D^+ (weighted least squares: K_D^+ = W_c A^+ W_r, A = W_r K_D W_c) and a certified
+  // sigma, P_ok false when A lost rank (LAPACK dgelsd's rank rule with rcond = eps: singular
+  // values <= eps * s_max are zero).
+  //
+  // Fast route: A = Q R by classical Gram-Schmidt with reorthogonalisation (CGS2, "twice is
+  // enough": Q orthonormal to rounding for cond(A) << 1/eps), A^+ = R^-1 Q^T, and the bound
+  // sigma_min(A) = sigma_min(R) >= 1 / ||R^-1||_F. When that bound is >= singular_tol the state is
+  // certified non-singular (full rank, and sigma >= singular_tol, the only use of sigma here), and
+  // A^+ is the same least-squares operator dgelsd gives, to rounding (~eps cond(A)). Otherwise the
+  // exact route: one Eigen JacobiSVD, the exact smallest singular value, as the Python path.
   void dependent_solve() {
     P_fresh = true;
     if (!nd) {
@@ -233,6 +249,7 @@ struct Kernel {
     }
     for (int j = 0; j < nd; ++j) A.col(j) = K.col(dep_v[j]);
     A.array() *= Wa.array();
+    if (qr_solve()) return;
     Eigen::JacobiSVD<MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
     const VectorXd& sv = svd.singularValues();
     sigma = sv.size() >= nd ? sv[nd - 1] : 0.0;
@@ -244,9 +261,41 @@ struct Kernel {
     }
     // A^+ = V diag(1/sv) U^T; P = -(W_c,D)(A^+)(W_r)
     P.noalias() = svd.matrixV() * sv.cwiseInverse().asDiagonal() * svd.matrixU().transpose();
+    scale_P();
+  }
+
+  void scale_P() {
     for (int j = 0; j < nd; ++j) P.row(j) *= -col_w[dep_v[j]];
     P.array().rowwise() *= row_w.transpose().array();
     P_ok = true;
+  }
+
+  // The fast route of dependent_solve; false (nothing decided) when the bound does not certify.
+  bool qr_solve() {
+    Q = A;
+    R.setZero();
+    for (int j = 0; j < nd; ++j) {
+      const double norm0 = Q.col(j).norm();
+      for (int pass = 0; pass < 2; ++pass) {
+        if (j) {
+          rj.head(j).noalias() = Q.leftCols(j).transpose() * Q.col(j);
+          Q.col(j).noalias() -= Q.leftCols(j) * rj.head(j);
+          R.col(j).head(j) += rj.head(j);
+        }
+      }
+      const double rjj = Q.col(j).norm();
+      if (!(rjj > 1e-8 * norm0) || !(rjj > 0.0)) return false;  // (near) dependent column
+      R(j, j) = rjj;
+      Q.col(j) /= rjj;
+    }
+    Rinv.setIdentity();
+    R.triangularView<Eigen::Upper>().solveInPlace(Rinv);
+    const double bound = 1.0 / Rinv.norm();  // <= sigma_min(R) = sigma_min(A)
+    if (!(bound >= singular_tol) || !std::isfinite(bound)) return false;
+    sigma = bound;
+    P.noalias() = Rinv * Q.transpose();
+    scale_P();
+    return true;
   }
 
   void integrate(const VectorXd& q, const VectorXd& d, VectorXd& out) {
@@ -312,7 +361,7 @@ struct Kernel {
   // q_reference with x set.
   int start(const double* x, const double* guess, bool predict, VectorXd& q) {
     predicted = false;
-    if (warm_start && has_warm) {
+    if ((warm_start || force_warm) && has_warm) {
       Eigen::Map<const VectorXd> xv(x, nx);
       VectorXd dx = xv - warm_x;
       if ((dx.cwiseProduct(x_scale)).cwiseAbs().maxCoeff() <= warm_radius) {
@@ -357,7 +406,7 @@ struct Kernel {
       ok = newton(q);
     }
     if (!ok) return NEWTON_FAILED;
-    if (warm_start) {
+    if (warm_start || force_warm) {
       warm_x = Eigen::Map<const VectorXd>(x, nx);
       warm_q = q;
       warm_P_ok = P_fresh && P_ok;
@@ -434,6 +483,93 @@ struct Kernel {
     MC.noalias() = Ss.transpose() * T;
     Eigen::Map<RowMatrix>(Mu, nu, nu) = MC.topLeftCorner(nu, nu);
     Eigen::Map<VectorXd>(Cu, nu) = MC.col(nu).head(nu);
+  }
+
+  // Forward dynamics of one state: u' (nu) under F (nu) at (x, u); a status code (module header).
+  int forward_one(const double* xi, const double* ui, const double* Fi_, const double* gi, double* out) {
+    if (!finite(xi, nx) || !finite(ui, nu) || !finite(Fi_, nu)) return BAD_INPUT;
+    Eigen::Map<const VectorXd> Fi(Fi_, nu);
+    if (!expressible) {
+      int st = state(xi, ui, gi, 2, qw);
+      if (st) return st;
+      kernel_reduced(qw, v, Mrw.data(), Cuw.data());
+      Eigen::LLT<MatrixXd> llt(Mrw);
+      if (llt.info() != Eigen::Success) return NOT_PD;
+      Eigen::Map<VectorXd>(out, nu) = llt.solve(Fi - Cuw);
+      return finite(out, nu) ? OK : NOT_FINITE;
+    }
+    int st = state(xi, ui, gi, 0, qw);
+    if (st) return st;
+    tau.setZero();
+    for (int j = 0; j < nu; ++j) tau[ind_v[j]] = Fi[j];
+    if (!springs.empty()) {
+      passive(qw, v, tpw);
+      tau += tpw;
+    }
+    if (!m)
+      pin::aba(model, *data, qw, v, tau);
+    else
+      pin::constraintDynamics(model, *data, qw, v, tau, cms, cds, prox);
+    for (int j = 0; j < nu; ++j) out[j] = data->ddq[ind_v[j]];
+    return finite(out, nu) ? OK : NOT_FINITE;
+  }
+
+  bool box_failed = false;
+  bool in_box(const VectorXd& xv) {
+    if (!box_lo.size()) return true;
+    for (int i = 0; i < nx; ++i)
+      if (!(xv[i] >= box_lo[i] && xv[i] <= box_hi[i])) {
+        box_failed = true;
+        return false;
+      }
+    return true;
+  }
+
+  void kernel_reduced(const VectorXd& q, const VectorXd& vel, double* Mu, double* Cu) {
+    RowMatrix Mr(nu, nu);
+    reduced(q, vel, Mr.data(), Cu);
+    Eigen::Map<MatrixXd>(Mu, nu, nu) = Mr;  // symmetric: the layout does not matter
+  }
+
+  // RK4 of x' = u, u' = forward(x, u, F) with F held over n steps of h, from (x0, u0); the state
+  // after every step into xs (n, nx), us (n, nu). The same arithmetic as ppm_pin.models.integration
+  // .rk4_step. Independent coordinates must be a vector space (nx == nu). Assembly warm-starts
+  // from the previous stage (the first stage from guess, when given, or the model's start).
+  int rk4_held(const double* x0, const double* u0, const double* F, const double* guess, double hstep, long n,
+               double* xs, double* us) {
+    if (nx != nu) return BAD_INPUT;
+    const bool saved = force_warm;
+    force_warm = true;
+    box_failed = false;
+    int st = OK;
+    VectorXd x = Eigen::Map<const VectorXd>(x0, nx), uu = Eigen::Map<const VectorXd>(u0, nu);
+    VectorXd k1(nu), k2(nu), k3(nu), k4(nu), a1(nu), a2(nu), a3(nu), a4(nu), xt(nx), ut(nu);
+    const double* g = guess;
+    for (long i = 0; i < n && !st; ++i) {
+      if (!in_box(x) || (st = forward_one(x.data(), uu.data(), F, g, a1.data()))) break;
+      g = nullptr;
+      k1 = uu;
+      xt = x + 0.5 * hstep * k1;
+      ut = uu + 0.5 * hstep * a1;
+      k2 = ut;
+      if (!in_box(xt) || (st = forward_one(xt.data(), ut.data(), F, nullptr, a2.data()))) break;
+      xt = x + 0.5 * hstep * k2;
+      ut = uu + 0.5 * hstep * a2;
+      k3 = ut;
+      if (!in_box(xt) || (st = forward_one(xt.data(), ut.data(), F, nullptr, a3.data()))) break;
+      xt = x + hstep * k3;
+      ut = uu + hstep * a3;
+      k4 = ut;
+      if (!in_box(xt) || (st = forward_one(xt.data(), ut.data(), F, nullptr, a4.data()))) break;
+      x = x + (hstep / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+      uu = uu + (hstep / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+      Eigen::Map<VectorXd>(xs + i * nx, nx) = x;
+      Eigen::Map<VectorXd>(us + i * nu, nu) = uu;
+      if (!finite(x.data(), nx) || !finite(uu.data(), nu)) st = NOT_FINITE;
+    }
+    force_warm = saved;
+    if (!warm_start) has_warm = false;
+    return st ? st : (box_failed ? OUT_OF_BOX : OK);
   }
 };
 
@@ -581,12 +717,20 @@ static void read_spec(Kernel& kn, const int* ints, const double* reals) {
   for (int r = 0; r < m; ++r)
     for (int j = 0; j < nd; ++j) kn.Wa(r, j) = kn.row_w[r] * kn.col_w[kn.dep_v[j]];
   kn.P = MatrixXd::Zero(nd, m);
+  kn.Q = MatrixXd::Zero(m, nd);
+  kn.R = MatrixXd::Zero(nd, nd);
+  kn.Rinv = MatrixXd::Zero(nd, nd);
+  kn.rj = VectorXd::Zero(nd);
   kn.Ss = MatrixXd::Zero(nv, nu + 1);
   for (int i = 0; i < nu; ++i) kn.Ss(kn.ind_v[i], i) = 1.0;
   kn.dv = VectorXd::Zero(nv);
   kn.du = VectorXd::Zero(nv);
   kn.v = VectorXd::Zero(nv);
   kn.tau = VectorXd::Zero(nv);
+  kn.qw = VectorXd::Zero(kn.nq);
+  kn.tpw = VectorXd::Zero(nv);
+  kn.Cuw = VectorXd::Zero(nu);
+  kn.Mrw = MatrixXd::Zero(nu, nu);
   kn.Jj = Matrix6x::Zero(6, nv);
   kn.J1 = Matrix6x::Zero(6, nv);
   kn.J2 = Matrix6x::Zero(6, nv);
@@ -599,7 +743,7 @@ static void read_spec(Kernel& kn, const int* ints, const double* reals) {
 
 extern "C" {
 
-int ppk_abi_version() { return 2; }
+int ppk_abi_version() { return 3; }
 
 void* ppk_create(const int* ints, const double* reals) {
   Kernel* kn = new Kernel();
@@ -741,59 +885,13 @@ long ppk_forward(void* h, long n, const double* x, const double* u, const double
   Kernel& kn = *static_cast<Kernel*>(h);
   *status = OK;
   long i = 0;
-  const int nu = kn.nu, nv = kn.nv;
+  const int nu = kn.nu;
   try {
-    VectorXd q(kn.nq), tp(nv), ddq(nv);
-    MatrixXd Mu(nu, nu);
-    VectorXd Cu(nu);
     for (; i < n; ++i) {
-      const double* xi = x + i * kn.nx;
-      const double* ui = u + i * nu;
-      Eigen::Map<const VectorXd> Fi(F + i * nu, nu);
-      const double* gi = guess ? guess + i * kn.nq : nullptr;
-      if (!finite(xi, kn.nx) || !finite(ui, nu) || !finite(F + i * nu, nu)) {
-        *status = BAD_INPUT;
-        return i;
-      }
-      if (!kn.expressible) {
-        int st = kn.state(xi, ui, gi, 2, q);
-        if (st) {
-          *status = st;
-          return i;
-        }
-        RowMatrix Mr(nu, nu);
-        kn.reduced(q, kn.v, Mr.data(), Cu.data());
-        Mu = Mr;
-        Eigen::LLT<MatrixXd> llt(Mu);
-        if (llt.info() != Eigen::Success) {
-          *status = NOT_PD;
-          return i;
-        }
-        Eigen::Map<VectorXd>(qdd + i * nu, nu) = llt.solve(Fi - Cu);
-        if (!finite(qdd + i * nu, nu)) {
-          *status = NOT_FINITE;
-          return i;
-        }
-        continue;
-      }
-      int st = kn.state(xi, ui, gi, 0, q);
+      int st = kn.forward_one(x + i * kn.nx, u + i * nu, F + i * nu, guess ? guess + i * kn.nq : nullptr,
+                              qdd + i * nu);
       if (st) {
         *status = st;
-        return i;
-      }
-      kn.tau.setZero();
-      for (int j = 0; j < nu; ++j) kn.tau[kn.ind_v[j]] = Fi[j];
-      if (!kn.springs.empty()) {
-        kn.passive(q, kn.v, tp);
-        kn.tau += tp;
-      }
-      if (!kn.m)
-        ddq = pin::aba(kn.model, *kn.data, q, kn.v, kn.tau);
-      else
-        ddq = pin::constraintDynamics(kn.model, *kn.data, q, kn.v, kn.tau, kn.cms, kn.cds, kn.prox);
-      for (int j = 0; j < nu; ++j) qdd[i * nu + j] = ddq[kn.ind_v[j]];
-      if (!finite(qdd + i * nu, nu)) {
-        *status = NOT_FINITE;
         return i;
       }
     }
@@ -838,6 +936,67 @@ long ppk_inverse(void* h, long n, const double* x, const double* u, const double
     *status = EXCEPTION;
   }
   return i;
+}
+
+// One state of op (0 assemble, 1 dynamics, 2 forward, 3 inverse, 4 full-state dynamics) on the
+// buffers bound by ppk_bind; flags bit 3: use the bound guess. Returns the state's status.
+void ppk_bind(void* h, int op, const double* a, const double* b, const double* c, const double* g, double* o1,
+              double* o2) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  kn.bound[op] = Kernel::Bound{a, b, c, g, o1, o2};
+}
+
+int ppk_one(void* h, int flags) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  const int op = flags & 7;
+  const Kernel::Bound& bd = kn.bound[op];
+  const double* g = (flags & 8) ? bd.g : nullptr;
+  int status = OK;
+  long done = 0;
+  switch (op) {
+    case 0: done = ppk_assemble(h, 1, bd.a, g, bd.o1, &status); break;
+    case 1: done = ppk_dynamics(h, 1, bd.a, bd.b, g, bd.o1, bd.o2, &status); break;
+    case 2: done = ppk_forward(h, 1, bd.a, bd.b, bd.c, g, bd.o1, &status); break;
+    case 3: done = ppk_inverse(h, 1, bd.a, bd.b, bd.c, g, bd.o1, &status); break;
+    case 4: return ppk_dynamics_full(h, bd.a, bd.b, bd.o1, bd.o2);
+    default: return EXCEPTION;
+  }
+  return done == 1 ? OK : (status ? status : EXCEPTION);
+}
+
+// The input box of rk4_held (lower, upper: nx each), or none (null).
+void ppk_set_box(void* h, const double* lo, const double* hi) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  if (!lo) {
+    kn.box_lo.resize(0);
+    kn.box_hi.resize(0);
+    return;
+  }
+  kn.box_lo = Eigen::Map<const VectorXd>(lo, kn.nx);
+  kn.box_hi = Eigen::Map<const VectorXd>(hi, kn.nx);
+}
+
+// RK4 with the force held (Kernel::rk4_held) for n_runs runs of n steps each: x0 (n_runs, nx),
+// u0, F (n_runs, nu), guess (n_runs, nq) or null; xs (n_runs, n, nx), us (n_runs, n, nu).
+// Returns the number of runs done; *status holds the code of the run that stopped.
+long ppk_rk4_held(void* h, long n_runs, const double* x0, const double* u0, const double* F, const double* guess,
+                  double hstep, long n, double* xs, double* us, int* status) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  *status = OK;
+  long r = 0;
+  try {
+    for (; r < n_runs; ++r) {
+      int st = kn.rk4_held(x0 + r * kn.nx, u0 + r * kn.nu, F + r * kn.nu, guess ? guess + r * kn.nq : nullptr,
+                           hstep, n, xs + r * n * kn.nx, us + r * n * kn.nu);
+      if (st) {
+        *status = st;
+        return r;
+      }
+    }
+  } catch (...) {
+    *status = EXCEPTION;
+  }
+  return r;
 }
 
 }  // extern "C"
