@@ -53,6 +53,7 @@ EXPECTED_ROWS = {
     "harness_warm",
     "simulation_pinocchio",
     "simulation_pinocchio_python",
+    "simulation_pinocchio_stages",
     "simulation_closed_form",
     "simulation_direct_prototype",
     "mujoco_default",

@@ -98,9 +98,7 @@ def test_simulation_with_the_compiled_step_equals_per_stage_rk4(kernel_lib):
     move = paper_move(params)
     results = []
     for compiled in (True, False):
-        plant = Plant(ReferenceModel())
-        if not compiled:
-            plant.rk4_held = lambda *args: None  # step stage by stage with rk4_step
+        plant = Plant(ReferenceModel(), held_periods=compiled)  # False: stage by stage with rk4_step
         results.append(simulate(move, controller, plant, horizon=0.02, encoder=PAPER_ENCODER, seed=1))
     a, b = results
     assert np.max(np.abs(a.q - b.q)) <= SIM_ATOL
@@ -153,6 +151,13 @@ def test_bad_states_are_refused():
         model.rk4_held(np.full((2, 2, 2), 0.1), [0.0, 0.0], [0.0, 0.0], 1e-4, 2)
     with pytest.raises(NonFiniteInputError, match="qd_a"):  # NaN velocity: the input check names it
         model.rk4_held(np.array([[0.08, 0.14]]), np.array([[np.nan, 0.0]]), np.zeros((1, 2)), 1e-4, 2)
+
+
+def test_plant_held_periods_option_is_checked():
+    with pytest.raises(ArgumentTypeError, match="held_periods"):
+        Plant(ReferenceModel(), held_periods="yes")
+    plant = Plant(ReferenceModel(), held_periods=False)
+    assert plant.rk4_held(np.array([[0.08, 0.14]]), np.zeros((1, 2)), np.zeros((1, 2)), 1e-4, 2) is None
 
 
 def test_floating_root_is_refused():

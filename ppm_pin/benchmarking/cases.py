@@ -175,10 +175,18 @@ def default_cases() -> list[Case]:
             target=Target(
                 0.3e9,
                 "< 0.3 s wall (0.2 s at 20 kHz)",
-                "16 000 single ReferenceModel.forward_dynamics calls (~5-6x constraintDynamics each through "
-                "the kernel) and the simulation loop's own Python per RK4 stage: the closed-form plant row, "
-                "with a model 10x cheaper per call, is no faster",
+                "the plant's C++ work (16 000 forward dynamics with warm-started assembly, ~1.2 "
+                "constraintDynamics each, in 400 calls of one control period each) and the loop's "
+                "Python per control sample (the eq. (18) controller on the closed-form model, the encoder, "
+                "the closure-gap record): see the stage-by-stage row",
             ),
+        ),
+        Case(
+            "simulation_pinocchio_stages",
+            "paper protocol closed loop, Pinocchio plant, stage by stage (one kernel call per RK4 stage)",
+            "run",
+            lambda ctx: simulation_cases.simulation_pinocchio(ctx, stages=True),
+            heavy=True,
         ),
         Case(
             "simulation_pinocchio_python",

@@ -38,11 +38,12 @@ def _paper_simulation(ctx: BenchContext, plant_kind: str):
     controller = ComputedTorqueController(ctx.approval())
     plant_model = {
         "pinocchio": lambda: ctx.reference,
+        "pinocchio_stages": lambda: ctx.reference,
         "pinocchio_python": lambda: python_reference(ctx),
         "closed_form": ctx.derived,
         "direct": lambda: DirectConstraintDynamics(ctx.reference),
     }[plant_kind]()
-    plant = Plant(plant_model)
+    plant = Plant(plant_model, held_periods=plant_kind != "pinocchio_stages")
     horizon = ctx.config.horizon
 
     def run():
@@ -57,15 +58,22 @@ def _stage_evaluations(result) -> int:
     return 4 * steps * result.n_runs
 
 
-def simulation_pinocchio(ctx: BenchContext, python: bool = False) -> Prepared:
-    """The Pinocchio plant on its default path (the compiled kernel), or on the Python path."""
-    run, result = _paper_simulation(ctx, "pinocchio_python" if python else "pinocchio")
-    gap = result.max_closure_gap()
-    check = Check(
-        "largest loop-closure gap of the plant over the run [m]",
-        math.inf if gap is None else gap,
-        CLOSURE_ATOL,
-    )
+def simulation_pinocchio(ctx: BenchContext, python: bool = False, stages: bool = False) -> Prepared:
+    """The Pinocchio plant on its default path (the compiled kernel, one call per control period),
+    stage by stage (``stages``: one kernel call per RK4 stage), or on the Python path."""
+    kind = "pinocchio_python" if python else ("pinocchio_stages" if stages else "pinocchio")
+    run, result = _paper_simulation(ctx, kind)
+    if kind == "pinocchio":
+        gap = result.max_closure_gap()
+        check = Check(
+            "largest loop-closure gap of the plant over the run [m]",
+            math.inf if gap is None else gap,
+            CLOSURE_ATOL,
+        )
+    else:  # the same RK4 steps, another route: the same motion as the default plant's
+        _, truth = _paper_simulation(ctx, "pinocchio")
+        err = float(np.max(np.abs(result.q - truth.q)))
+        check = Check("max |q - q_default_pinocchio_plant| over the run [m]", err, PLANT_AGREEMENT_ATOL)
     simulated = float(result.t[-1])
     extra = {
         "simulated_s": simulated,

@@ -281,6 +281,10 @@ class Plant:
         friction: Slider friction (:class:`Friction` or :class:`StribeckFriction`), or None.
         disturbance: ``t -> (2,)`` force on the sliders [N], or None.
         label: Text for reports (default: the model name).
+        held_periods: Integrate each zero-order-hold period in one call of the model's
+            ``rk4_held`` where it has one and nothing here depends on time or velocity (default
+            True: the compiled kernel's step); False: stage by stage with :func:`rk4_step`
+            (the same RK4 steps, for comparison).
     """
 
     def __init__(
@@ -289,6 +293,7 @@ class Plant:
         friction: Friction | StribeckFriction | None = None,
         disturbance: Callable[[float], np.ndarray] | None = None,
         label: str | None = None,
+        held_periods: bool = True,
     ) -> None:
         if not callable(getattr(model, "forward_dynamics", None)) or not hasattr(model, "params"):
             raise ArgumentTypeError(
@@ -303,6 +308,9 @@ class Plant:
             raise ArgumentTypeError(
                 f"disturbance must be None or a callable t -> [F1, F3] [N], got {disturbance!r}"
             )
+        if not isinstance(held_periods, bool):
+            raise ArgumentTypeError(f"held_periods must be True or False, got {held_periods!r}")
+        self.held_periods = held_periods
         self.model = model
         self.friction = friction
         self.disturbance = disturbance
@@ -369,7 +377,7 @@ class Plant:
         :meth:`acceleration`. Returns ``(q, qd)``, each ``(n_runs, n, 2)``; None: step with
         :func:`rk4_step`.
         """
-        if self.friction is not None or self.disturbance is not None:
+        if not self.held_periods or self.friction is not None or self.disturbance is not None:
             return None
         step = getattr(self.model, "rk4_held", None)
         if step is None:

@@ -336,9 +336,9 @@ class KernelHandle:
         """One state of ``op`` ("assemble", "dynamics", "forward", "inverse", "full"): (status, outputs)."""
         bi, bo, plain, guessed = self._one[op][:4]
         for b, a in zip(bi, arrays):
-            b[:] = a
+            b[...] = a
         if guess is not None:
-            self._guess[:] = guess
+            self._guess[...] = guess
             plain = guessed
         status = self._one_fn(self._h, plain)
         if len(bo) == 1:
@@ -366,14 +366,14 @@ class KernelHandle:
         for b, a, shape in zip(bi, arrays, shapes):
             if type(a) is not np.ndarray or a.dtype is not _F64 or a.shape != shape:
                 return 0
-            b[:] = a if nd == 1 else a[0]
+            b[...] = a  # (1, k) into (k,): numpy drops the leading 1
         return nd
 
     def run_one(self, op: str, guess) -> tuple[int, tuple[np.ndarray, ...]]:
         """``op`` on the state :meth:`load_one` copied in: (status, outputs, copies)."""
         _, bo, plain, guessed = self._one[op][:4]
         if guess is not None:
-            self._guess[:] = guess
+            self._guess[...] = guess
             plain = guessed
         status = self._one_fn(self._h, plain)
         if len(bo) == 1:
