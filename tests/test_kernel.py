@@ -348,3 +348,50 @@ def test_one_state_short_route_and_general_route_agree(kernel_lib):
     M1, C1 = fast.dynamics(x[None], u[None])
     np.testing.assert_array_equal(M1[0], M)
     np.testing.assert_array_equal(C1[0], C)
+
+
+def test_python_extension_route_equals_the_ctypes_route(pair):
+    """One-state calls through the library's CPython entry give the ctypes route's numbers bit for bit."""
+    name, fast, _ = pair
+    if fast._kernel_ready().ext is None:
+        pytest.skip("the kernel was built for ctypes only (no Python or numpy headers)")
+    other = _pair(name)[0]
+    other._kernel_ready().ext = None  # this one calls through ctypes
+    for model in (fast, other):
+        model.reset_warm_start()
+    x, u, F = _states(name, fast, 3, seed=21)
+    for xi, ui, Fi in zip(x, u, F):
+        np.testing.assert_array_equal(fast.assemble(xi), other.assemble(xi))
+        for got, want in zip(fast.dynamics(xi, ui), other.dynamics(xi, ui)):
+            np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(fast.forward_dynamics(xi, ui, Fi), other.forward_dynamics(xi, ui, Fi))
+        np.testing.assert_array_equal(fast.inverse_dynamics(xi, ui, Fi), other.inverse_dynamics(xi, ui, Fi))
+        one = fast.forward_dynamics(xi[None], ui[None], Fi[None])  # a batch of one keeps its axis
+        assert one.shape == (1, fast.nu)
+        M, C = fast.dynamics(xi[None], ui[None])
+        assert M.shape == (1, fast.nu, fast.nu) and C.shape == (1, fast.nu)
+
+
+def test_python_extension_refuses_what_is_not_one_state(kernel_lib):
+    """The CPython entry answers None (the caller's general route) for anything but exact one-state arrays."""
+    ext = kn.extension()
+    if ext is None:
+        pytest.skip("the kernel was built for ctypes only (no Python or numpy headers)")
+    model = ReferenceModel()
+    h = model._kernel_ready()
+    x, u, F = np.array([0.0795, 0.1395]), np.array([0.1, -0.2]), np.array([1.0, 2.0])
+    assert ext.one(h.address, 2, x, u, F, None)[0] == 0
+    bad = [
+        (x.astype(np.float32), u, F),
+        (x.tolist(), u, F),
+        (np.array([[0.0795, 0.0, 0.1395]])[:, ::2], u, F),  # not contiguous
+        (x, u[None], F),  # mixed shapes
+        (np.tile(x, (2, 1)), np.tile(u, (2, 1)), np.tile(F, (2, 1))),  # a batch of two
+        (x[:1], u, F),
+    ]
+    for a, b, c in bad:
+        assert ext.one(h.address, 2, a, b, c, None) is None
+    assert ext.one(h.address, 2, x, u, F, np.zeros(3)) is None  # a guess of the wrong size
+    assert ext.one(h.address, 9, x, u, F, None) is None  # no such op
+    with pytest.raises(TypeError):
+        ext.one(h.address, 2, x, u)

@@ -153,6 +153,9 @@ _SEARCH_PROBES_PER_DOF = 2 * len(_SEARCH_AMPLITUDES)
 _SPIN_AXIS_TOLERANCE = 1e-6  # |a1 x a2| of a ball's free axis at two closed poses: a constant axis
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _absmax(a: np.ndarray) -> float:
     """Largest absolute entry (two ufunc calls, no Python-level reduction wrapper)."""
     return float(np.maximum.reduce(np.abs(a)))
@@ -1499,6 +1502,10 @@ class ClosedChainModel:
         or a simulator of the full tree); only ``v``'s independent entries enter.
         """
         handle = self._kernel_ready()
+        if handle and handle.ext is not None:  # None unless q, v are exactly (nq,), (nv,) float64
+            res = handle.ext(handle.address, 4, q, v, None, None)
+            if res is not None and res[0] == 0:
+                return res[1], res[2]
         if handle and _finite_vector(q, self.model.nq) and _finite_vector(v, self.model.nv):
             status, (M, C) = handle.one("full", (q, v), None)
             if status == 0:
@@ -1862,6 +1869,24 @@ class ClosedChainModel:
         :meth:`_map` does.
         """
         handle = self.__dict__["_kernel"]
+        ext = handle.ext
+        a0 = arrays[0]
+        if ext is not None and type(a0) is np.ndarray and a0.dtype is _F64 and 0 < a0.ndim < 3:
+            # the CPython entry: the arrays themselves (it returns None unless each is exactly one
+            # state, (k,) or (1, k), float64 and contiguous; finiteness is checked in C++)
+            one0 = a0 if a0.ndim == 1 else a0[0]
+            self._check_inputs(list(arrays), names)
+            guess = self.initial_guess(one0) if self.__dict__["_kernel_guess"] else None
+            padded = (*arrays, None, None)[:3]
+            res = ext(handle.address, handle.op_codes[op], *padded, guess)
+            if res is not None:
+                status = res[0]
+                if status == 0:
+                    return res[1:]
+                if status != 6:  # NOT_FINITE (6): the general route below raises as _map does
+                    one = list(arrays) if a0.ndim == 1 else [a[0] for a in arrays]
+                    outs = self._kernel_python(op, one)
+                    return outs if a0.ndim == 1 else tuple(o[None] for o in outs)
         nd = handle.load_one(op, arrays)
         if nd:  # one state, or a batch of one (a simulated run): the short route
             # (the kernel checks finiteness: a non-finite input goes to the Python path, which raises)

@@ -156,12 +156,31 @@ def _compiler_version(cxx: str) -> str:
     return out.stdout.splitlines()[0] if out.stdout else cxx
 
 
-def _command(cxx: str, prefix: Path, out: Path) -> list[str]:
+def _extension_flags() -> list[str]:
+    """Flags that also make the library a CPython extension module, when the headers are there.
+
+    Python's own headers (``sysconfig``'s include path) and numpy's (``numpy.get_include()``);
+    without them the library is built for ctypes only and one-state calls go through ctypes.
+    """
+    import sysconfig
+
+    python_include = Path(sysconfig.get_paths().get("include", ""))
+    numpy_include = Path(np.get_include())
+    if (
+        not (python_include / "Python.h").is_file()
+        or not (numpy_include / "numpy" / "arrayobject.h").is_file()
+    ):
+        return []
+    return ["-DPPK_PYTHON_EXTENSION", f"-I{python_include}", f"-I{numpy_include}"]
+
+
+def _command(cxx: str, prefix: Path, out: Path, extension: bool = True) -> list[str]:
     include = prefix / "include"
     return [
         cxx,
         *_FLAGS,
         *_DEFINES,
+        *(_extension_flags() if extension else []),
         f"-I{include}",
         f"-I{include / 'eigen3'}",
         str(_SOURCE),
@@ -173,7 +192,8 @@ def _command(cxx: str, prefix: Path, out: Path) -> list[str]:
 def _key(cxx: str, prefix: Path) -> str:
     h = hashlib.sha256()
     h.update(_SOURCE.read_bytes())
-    for part in (pin.__version__, str(prefix), _compiler_version(cxx), " ".join(_FLAGS + _DEFINES)):
+    flags = " ".join(_FLAGS + _DEFINES + _extension_flags())
+    for part in (pin.__version__, np.__version__, str(prefix), _compiler_version(cxx), flags):
         h.update(part.encode())
     return h.hexdigest()[:24]
 
@@ -221,6 +241,31 @@ def _load(path: Path):
     return lib
 
 
+def _load_extension(path: Path):
+    """The library's CPython entry points (``one``), or None when it was built for ctypes only."""
+    import importlib.machinery
+    import importlib.util
+
+    name = "ppm_pin.models.kernel.closed_chain_kernel"  # PyInit_closed_chain_kernel
+    try:
+        loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+        spec = importlib.util.spec_from_loader(name, loader)
+        if spec is None:
+            return None
+        module = importlib.util.module_from_spec(spec)
+        loader.exec_module(module)
+    except ImportError:
+        return None
+    return module
+
+
+def extension():
+    """The loaded library's CPython module (one-state calls without ctypes), or None."""
+    if library() is None:
+        return None
+    return _state.get("ext")
+
+
 def _compile(command: list[str]) -> None:
     proc = subprocess.run(command, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -256,7 +301,16 @@ def build_library(directory: Path | None = None, *, force: bool = False) -> Path
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         out = Path(tmp) / so.name
-        _compile(_command(cxx, prefix, out))
+        try:
+            _compile(_command(cxx, prefix, out))
+        except subprocess.CalledProcessError as exc:
+            if not _extension_flags():
+                raise
+            _log.warning(
+                "the closed-chain kernel did not compile as a Python extension (%s); building it for ctypes only",
+                (exc.stderr or "").strip().splitlines()[-1:] or exc,
+            )
+            _compile(_command(cxx, prefix, out, extension=False))
         digest = _digest(out)
         os.replace(out, so)  # atomic: another process never loads half a file
     check.write_text(digest + "\n")
@@ -287,6 +341,7 @@ def library():
                 "the compiled closed-chain kernel is unavailable (%s); using the Python path",
                 detail.strip().splitlines()[-1] if detail.strip() else type(exc).__name__,
             )
+        _state["ext"] = _load_extension(Path(lib._name)) if lib is not None else None
         _state["lib"] = lib
         return lib
 
@@ -315,6 +370,10 @@ class KernelHandle:
         }
         self._guess = np.empty(nq)
         self._one_fn = lib.ppk_one
+        ext = _state.get("ext")
+        self.ext = None if ext is None else ext.one  # one(address, op, a, b, c, guess)
+        self.address = handle
+        self.op_codes = {"assemble": 0, "dynamics": 1, "forward": 2, "inverse": 3, "full": 4}
         # op -> (input buffers, output buffers, flags without guess, flags with guess, input
         # shapes of one state, input shapes of a batch of one)
         self._one: dict[str, tuple] = {}

@@ -489,7 +489,11 @@ struct Kernel {
   int forward_one(const double* xi, const double* ui, const double* Fi_, const double* gi, double* out) {
     if (!finite(xi, nx) || !finite(ui, nu) || !finite(Fi_, nu)) return BAD_INPUT;
     Eigen::Map<const VectorXd> Fi(Fi_, nu);
-    if (!expressible) {
+    // With closures: the reduced system M_u u' = F - C_u (Cholesky of the nu x nu M_u). The
+    // assembly has factorised the closure block already (P), so this takes one computeAllTerms
+    // and small products, where constraintDynamics would redo the kinematics, the constraint
+    // Jacobians and a KKT factorisation: the same accelerations to rounding, ~20 % cheaper.
+    if (m) {
       int st = state(xi, ui, gi, 2, qw);
       if (st) return st;
       kernel_reduced(qw, v, Mrw.data(), Cuw.data());
@@ -506,10 +510,7 @@ struct Kernel {
       passive(qw, v, tpw);
       tau += tpw;
     }
-    if (!m)
-      pin::aba(model, *data, qw, v, tau);
-    else
-      pin::constraintDynamics(model, *data, qw, v, tau, cms, cds, prox);
+    pin::aba(model, *data, qw, v, tau);  // an open tree
     for (int j = 0; j < nu; ++j) out[j] = data->ddq[ind_v[j]];
     return finite(out, nu) ? OK : NOT_FINITE;
   }
@@ -1000,3 +1001,122 @@ long ppk_rk4_held(void* h, long n_runs, const double* x0, const double* u0, cons
 }
 
 }  // extern "C"
+
+#ifdef PPK_PYTHON_EXTENSION
+// ------------------------------------------------------------------------------------------
+// The same library is also a CPython extension module (built when Python's and numpy's headers
+// are found): one-state calls that take the numpy arrays themselves, so a call from Python costs
+// no ctypes conversions and no buffer copies. one(handle, op, a, b, c, guess) with op 0-4 as
+// ppk_one (4: a = q (nq,), b = v (nv,), c and guess None); a, b, c float64 C-contiguous arrays of shapes (k,) each, or (1, k) each (unused ones
+// None), guess None or (nq,). Returns None when the arrays are not exactly that (the caller takes
+// its general route), else (status, out1[, out2]) with new arrays shaped like the inputs' batch.
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
+static const double* ext_vec(PyObject* o, npy_intp k, int nd) {
+  if (!PyArray_CheckExact(o)) return nullptr;
+  PyArrayObject* a = reinterpret_cast<PyArrayObject*>(o);
+  if (PyArray_TYPE(a) != NPY_DOUBLE || PyArray_NDIM(a) != nd || !PyArray_IS_C_CONTIGUOUS(a)) return nullptr;
+  const npy_intp* d = PyArray_DIMS(a);
+  if (nd == 1 ? d[0] != k : (d[0] != 1 || d[1] != k)) return nullptr;
+  return static_cast<const double*>(PyArray_DATA(a));
+}
+
+static PyObject* ext_one(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 6) {
+    PyErr_SetString(PyExc_TypeError, "one(handle, op, a, b, c, guess)");
+    return nullptr;
+  }
+  void* h = PyLong_AsVoidPtr(args[0]);
+  const long op = PyLong_AsLong(args[1]);
+  if (PyErr_Occurred()) return nullptr;
+  if (!h || op < 0 || op > 4) Py_RETURN_NONE;
+  Kernel& kn = *static_cast<Kernel*>(h);
+  if (op == 4) {  // full-state dynamics: q (nq,), v (nv,) -> M (nu, nu), C (nu,)
+    const double* q = ext_vec(args[2], kn.nq, 1);
+    const double* vv = ext_vec(args[3], kn.nv, 1);
+    if (!q || !vv || args[4] != Py_None || args[5] != Py_None) Py_RETURN_NONE;
+    npy_intp dm[2] = {kn.nu, kn.nu};
+    PyObject* oM = PyArray_SimpleNew(2, dm, NPY_DOUBLE);
+    PyObject* oC = oM ? PyArray_SimpleNew(1, dm, NPY_DOUBLE) : nullptr;
+    if (!oC) {
+      Py_XDECREF(oM);
+      return nullptr;
+    }
+    const int status = ppk_dynamics_full(h, q, vv, static_cast<double*>(PyArray_DATA((PyArrayObject*)oM)),
+                                         static_cast<double*>(PyArray_DATA((PyArrayObject*)oC)));
+    PyObject* st = PyLong_FromLong(status);
+    PyObject* out = PyTuple_Pack(3, st, oM, oC);
+    Py_DECREF(st);
+    Py_DECREF(oM);
+    Py_DECREF(oC);
+    return out;
+  }
+  if (!PyArray_CheckExact(args[2])) Py_RETURN_NONE;
+  const int nd = PyArray_NDIM(reinterpret_cast<PyArrayObject*>(args[2]));
+  if (nd != 1 && nd != 2) Py_RETURN_NONE;
+  const npy_intp sizes[3] = {kn.nx, op == 0 ? 0 : kn.nu, op >= 2 ? kn.nu : 0};
+  const int n_in = op == 0 ? 1 : (op == 1 ? 2 : 3);
+  const double* in[3] = {nullptr, nullptr, nullptr};
+  for (int i = 0; i < n_in; ++i)
+    if (!(in[i] = ext_vec(args[2 + i], sizes[i], nd))) Py_RETURN_NONE;
+  for (int i = n_in; i < 3; ++i)
+    if (args[2 + i] != Py_None) Py_RETURN_NONE;
+  const double* guess = nullptr;
+  if (args[5] != Py_None && !(guess = ext_vec(args[5], kn.nq, 1))) Py_RETURN_NONE;
+  // outputs: assemble q (nq); dynamics M (nu, nu), C (nu); forward / inverse (nu)
+  npy_intp d1[3], d2[3];
+  int r1 = 0, r2 = 0;
+  if (nd == 2) d1[r1++] = d2[r2++] = 1;
+  if (op == 0) {
+    d1[r1++] = kn.nq;
+  } else if (op == 1) {
+    d1[r1++] = kn.nu;
+    d1[r1++] = kn.nu;
+    d2[r2++] = kn.nu;
+  } else {
+    d1[r1++] = kn.nu;
+  }
+  PyObject* o1 = PyArray_SimpleNew(r1, d1, NPY_DOUBLE);
+  if (!o1) return nullptr;
+  PyObject* o2 = nullptr;
+  if (op == 1 && !(o2 = PyArray_SimpleNew(r2, d2, NPY_DOUBLE))) {
+    Py_DECREF(o1);
+    return nullptr;
+  }
+  double* p1 = static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(o1)));
+  double* p2 = o2 ? static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(o2))) : nullptr;
+  int status = OK;
+  long done = 0;
+  switch (op) {
+    case 0: done = ppk_assemble(h, 1, in[0], guess, p1, &status); break;
+    case 1: done = ppk_dynamics(h, 1, in[0], in[1], guess, p1, p2, &status); break;
+    case 2: done = ppk_forward(h, 1, in[0], in[1], in[2], guess, p1, &status); break;
+    default: done = ppk_inverse(h, 1, in[0], in[1], in[2], guess, p1, &status); break;
+  }
+  if (done == 1) status = OK;
+  else if (!status) status = EXCEPTION;
+  PyObject* st = PyLong_FromLong(status);
+  PyObject* out = o2 ? PyTuple_Pack(3, st, o1, o2) : PyTuple_Pack(2, st, o1);
+  Py_DECREF(st);
+  Py_DECREF(o1);
+  Py_XDECREF(o2);
+  return out;
+}
+
+static PyMethodDef ext_methods[] = {
+    {"one", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(ext_one)), METH_FASTCALL,
+     "one(handle, op, a, b, c, guess) -> None or (status, outputs...)"},
+    {nullptr, nullptr, 0, nullptr}};
+
+static struct PyModuleDef ext_module = {PyModuleDef_HEAD_INIT, "closed_chain_kernel",
+                                        "ppm_pin's compiled closed-chain kernel (one-state calls)", -1,
+                                        ext_methods};
+
+PyMODINIT_FUNC PyInit_closed_chain_kernel(void) {
+  import_array();
+  return PyModule_Create(&ext_module);
+}
+#endif  // PPK_PYTHON_EXTENSION
