@@ -1885,8 +1885,8 @@ class ClosedChainModel:
                     return res[1:]
                 if status != 6:  # NOT_FINITE (6): the general route below raises as _map does
                     one = list(arrays) if a0.ndim == 1 else [a[0] for a in arrays]
-                    outs = self._kernel_python(op, one)
-                    return outs if a0.ndim == 1 else tuple(o[None] for o in outs)
+                    back = self._kernel_python(op, one)
+                    return back if a0.ndim == 1 else tuple(o[None] for o in back)
         nd = handle.load_one(op, arrays)
         if nd:  # one state, or a batch of one (a simulated run): the short route
             # (the kernel checks finiteness: a non-finite input goes to the Python path, which raises)

@@ -42,6 +42,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -370,7 +371,7 @@ class KernelHandle:
         }
         self._guess = np.empty(nq)
         self._one_fn = lib.ppk_one
-        ext = _state.get("ext")
+        ext: Any = _state.get("ext")
         self.ext = None if ext is None else ext.one  # one(address, op, a, b, c, guess)
         self.address = handle
         self.op_codes = {"assemble": 0, "dynamics": 1, "forward": 2, "inverse": 3, "full": 4}
