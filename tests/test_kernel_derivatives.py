@@ -155,3 +155,23 @@ def test_python_path_switch_and_hand_back(kernel_lib, monkeypatch):  # noqa: F81
     fresh = ClosedChainModel.from_description(BUILDERS["five_bar"]())
     _blocks_close(fresh.forward_dynamics_derivatives(x, u, F), want)
     assert not calls
+
+
+def test_one_state_routes_agree_bit_for_bit(pair):
+    """The CPython entry, the ctypes buffers and the general (batch) route: the same C++ call (the
+    general route's vectorised initial guess may differ from the scalar one in the last bit)."""
+    name, fast, _ = pair
+    ctypes_model, general = _pair(name)[0], _pair(name)[0]
+    ctypes_model._kernel_ready().ext = None  # one-state calls through ctypes
+    models = (fast, ctypes_model, general)
+    for model in models:
+        model.reset_warm_start()
+    x, u, F = _states(name, fast, 2, seed=37)
+    for xi, ui, Fi in zip(x, u, F):
+        for method in ("forward_dynamics_derivatives", "inverse_dynamics_derivatives"):
+            a = getattr(fast, method)(xi, ui, Fi)
+            b = getattr(ctypes_model, method)(xi, ui, Fi)
+            c = getattr(general, method)(xi.tolist(), ui.tolist(), Fi.tolist())  # lists: the general route
+            for got, want in zip(b, a):
+                np.testing.assert_array_equal(got, want)
+            _blocks_close(c, a, rtol=1e-13)

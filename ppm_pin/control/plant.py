@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._arrays import real_scalar
 from ..errors import ArgumentTypeError, ParameterError
+from ..models.integration import rk4_step
 from ..models.interface import ClosedFormModel, DynamicsModel
 from ..parameters import Parameters
 
@@ -280,6 +281,10 @@ class Plant:
         friction: Slider friction (:class:`Friction` or :class:`StribeckFriction`), or None.
         disturbance: ``t -> (2,)`` force on the sliders [N], or None.
         label: Text for reports (default: the model name).
+        held_periods: Integrate each zero-order-hold period in one call of the model's
+            ``rk4_held`` where it has one and nothing here depends on time or velocity (default
+            True: the compiled kernel's step); False: stage by stage with :func:`rk4_step`
+            (the same RK4 steps, for comparison).
     """
 
     def __init__(
@@ -288,6 +293,7 @@ class Plant:
         friction: Friction | StribeckFriction | None = None,
         disturbance: Callable[[float], np.ndarray] | None = None,
         label: str | None = None,
+        held_periods: bool = True,
     ) -> None:
         if not callable(getattr(model, "forward_dynamics", None)) or not hasattr(model, "params"):
             raise ArgumentTypeError(
@@ -302,6 +308,9 @@ class Plant:
             raise ArgumentTypeError(
                 f"disturbance must be None or a callable t -> [F1, F3] [N], got {disturbance!r}"
             )
+        if not isinstance(held_periods, bool):
+            raise ArgumentTypeError(f"held_periods must be True or False, got {held_periods!r}")
+        self.held_periods = held_periods
         self.model = model
         self.friction = friction
         self.disturbance = disturbance
@@ -358,6 +367,23 @@ class Plant:
         qdd[..., 1] = (M[..., 0, 0] * r[..., 1] - M[..., 1, 0] * r[..., 0]) / det
         return qdd
 
+    def rk4_held(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int):
+        """``n`` RK4 steps of ``h`` [s] under the held force ``F`` in one call, or None.
+
+        Where the model integrates a held force itself
+        (:meth:`~ppm_pin.models.closed_chain.ClosedChainModel.rk4_held`: the compiled kernel) and
+        the plant adds nothing that depends on time or velocity (no friction, no disturbance),
+        the zero-order-hold control period is one call: the same RK4 steps as :func:`rk4_step` on
+        :meth:`acceleration`. Returns ``(q, qd)``, each ``(n_runs, n, 2)``; None: step with
+        :func:`rk4_step`.
+        """
+        if not self.held_periods or self.friction is not None or self.disturbance is not None:
+            return None
+        step = getattr(self.model, "rk4_held", None)
+        if step is None:
+            return None
+        return step(q, qd, F, h, n)
+
     @property
     def has_closure(self) -> bool:
         """True when the model re-assembles a closed chain (it can report a closure gap)."""
@@ -369,14 +395,3 @@ class Plant:
             return None
         gaps = self.model.closure_residual(self.model.assemble(q))
         return np.max(np.atleast_2d(gaps), axis=-1)
-
-
-def rk4_step(f, t: float, x: tuple[np.ndarray, ...], h: float) -> tuple[np.ndarray, ...]:
-    """One classical Runge-Kutta step of ``dx/dt = f(t, x)`` for a tuple of arrays ``x``."""
-    k1 = f(t, x)
-    k2 = f(t + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(x, k1)))
-    k3 = f(t + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(x, k2)))
-    k4 = f(t + h, tuple(a + h * b for a, b in zip(x, k3)))
-    return tuple(
-        a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)
-    )

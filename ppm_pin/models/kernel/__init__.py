@@ -43,6 +43,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -87,7 +88,8 @@ class Status:
     NOT_PD = 4
     EXCEPTION = 5
     NOT_FINITE = 6
-    UNSUPPORTED = 7
+    OUT_OF_BOX = 7
+    UNSUPPORTED = 8
 
 
 # Joint types the kernel rebuilds (Pinocchio short names -> the codes of read_spec).
@@ -113,6 +115,7 @@ _JOINT_CODES = {
 _AXIS_JOINTS = {9, 10, 11}
 _CLOSURE_CODES = {"point": 0, "weld": 1, "axis": 2}
 _CHECK_RTOL = 1e-12
+_F64 = np.dtype(np.float64)
 
 _lock = threading.Lock()
 _state: dict[str, object] = {}  # "lib": the loaded library or None (failed), "warned": bool
@@ -156,12 +159,31 @@ def _compiler_version(cxx: str) -> str:
     return out.stdout.splitlines()[0] if out.stdout else cxx
 
 
-def _command(cxx: str, prefix: Path, out: Path) -> list[str]:
+def _extension_flags() -> list[str]:
+    """Flags that also make the library a CPython extension module, when the headers are there.
+
+    Python's own headers (``sysconfig``'s include path) and numpy's (``numpy.get_include()``);
+    without them the library is built for ctypes only and one-state calls go through ctypes.
+    """
+    import sysconfig
+
+    python_include = Path(sysconfig.get_paths().get("include", ""))
+    numpy_include = Path(np.get_include())
+    if (
+        not (python_include / "Python.h").is_file()
+        or not (numpy_include / "numpy" / "arrayobject.h").is_file()
+    ):
+        return []
+    return ["-DPPK_PYTHON_EXTENSION", f"-I{python_include}", f"-I{numpy_include}"]
+
+
+def _command(cxx: str, prefix: Path, out: Path, extension: bool = True) -> list[str]:
     include = prefix / "include"
     return [
         cxx,
         *_FLAGS,
         *_DEFINES,
+        *(_extension_flags() if extension else []),
         f"-I{include}",
         f"-I{include / 'eigen3'}",
         str(_SOURCE),
@@ -173,7 +195,8 @@ def _command(cxx: str, prefix: Path, out: Path) -> list[str]:
 def _key(cxx: str, prefix: Path) -> str:
     h = hashlib.sha256()
     h.update(_SOURCE.read_bytes())
-    for part in (pin.__version__, str(prefix), _compiler_version(cxx), " ".join(_FLAGS + _DEFINES)):
+    flags = " ".join(_FLAGS + _DEFINES + _extension_flags())
+    for part in (pin.__version__, np.__version__, str(prefix), _compiler_version(cxx), flags):
         h.update(part.encode())
     return h.hexdigest()[:24]
 
@@ -210,11 +233,46 @@ def _load(path: Path):
     lib.ppk_forward.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp]
     lib.ppk_inverse.restype = lp
     lib.ppk_inverse.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp]
+    lib.ppk_bind.restype = None
+    lib.ppk_bind.argtypes = [vp, ip, vp, vp, vp, vp, vp, vp]
+    lib.ppk_one.restype = ip
+    lib.ppk_one.argtypes = [vp, ip]
+    lib.ppk_set_box.restype = None
+    lib.ppk_set_box.argtypes = [vp, vp, vp]
+    lib.ppk_rk4_held.restype = lp
+    lib.ppk_rk4_held.argtypes = [vp, lp, vp, vp, vp, vp, ctypes.c_double, lp, vp, vp, vp]
     for name in ("ppk_forward_derivatives", "ppk_inverse_derivatives"):
         fn = getattr(lib, name)
         fn.restype = lp
         fn.argtypes = [vp, lp, vp, vp, vp, vp, vp, vp, vp, vp]
+    lib.ppk_bind3.restype = None
+    lib.ppk_bind3.argtypes = [vp, ip, vp]
     return lib
+
+
+def _load_extension(path: Path):
+    """The library's CPython entry points (``one``), or None when it was built for ctypes only."""
+    import importlib.machinery
+    import importlib.util
+
+    name = "ppm_pin.models.kernel.closed_chain_kernel"  # PyInit_closed_chain_kernel
+    try:
+        loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+        spec = importlib.util.spec_from_loader(name, loader)
+        if spec is None:
+            return None
+        module = importlib.util.module_from_spec(spec)
+        loader.exec_module(module)
+    except ImportError:
+        return None
+    return module
+
+
+def extension():
+    """The loaded library's CPython module (one-state calls without ctypes), or None."""
+    if library() is None:
+        return None
+    return _state.get("ext")
 
 
 def _compile(command: list[str]) -> None:
@@ -252,7 +310,16 @@ def build_library(directory: Path | None = None, *, force: bool = False) -> Path
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         out = Path(tmp) / so.name
-        _compile(_command(cxx, prefix, out))
+        try:
+            _compile(_command(cxx, prefix, out))
+        except subprocess.CalledProcessError as exc:
+            if not _extension_flags():
+                raise
+            _log.warning(
+                "the closed-chain kernel did not compile as a Python extension (%s); building it for ctypes only",
+                (exc.stderr or "").strip().splitlines()[-1:] or exc,
+            )
+            _compile(_command(cxx, prefix, out, extension=False))
         digest = _digest(out)
         os.replace(out, so)  # atomic: another process never loads half a file
     check.write_text(digest + "\n")
@@ -283,6 +350,7 @@ def library():
                 "the compiled closed-chain kernel is unavailable (%s); using the Python path",
                 detail.strip().splitlines()[-1] if detail.strip() else type(exc).__name__,
             )
+        _state["ext"] = _load_extension(Path(lib._name)) if lib is not None else None
         _state["lib"] = lib
         return lib
 
@@ -300,7 +368,8 @@ class KernelHandle:
         self.nq, self.nv, self.nx, self.nu, self.nd, self.m = nq, nv, nx, nu, nd, m
         self._status = ctypes.c_int(0)
         self._status_ref = ctypes.byref(self._status)
-        # One-state buffers with their addresses computed once (ndarray.ctypes.data costs ~1 us).
+        # One-state buffers, bound once in the kernel (ppk_bind): a call passes the handle and
+        # one int (ppk_one), ~0.3 us of ctypes instead of ~1.5 us for eight pointers.
         sizes = {
             "assemble": ((nx,), ((nq,),)),
             "dynamics": ((nx, nu), ((nu, nu), (nu,))),
@@ -311,28 +380,24 @@ class KernelHandle:
             "inverse_derivatives": ((nx, nu, nu), ((nu, nu),) * 3),
         }
         self._guess = np.empty(nq)
-        fns = {
-            "assemble": lib.ppk_assemble,
-            "dynamics": lib.ppk_dynamics,
-            "forward": lib.ppk_forward,
-            "inverse": lib.ppk_inverse,
-            "forward_derivatives": lib.ppk_forward_derivatives,
-            "inverse_derivatives": lib.ppk_inverse_derivatives,
-        }
-        one = ctypes.c_long(1)
-        # op -> (input buffers, output buffers, C function, args without guess, args with guess)
+        self._one_fn = lib.ppk_one
+        ext: Any = _state.get("ext")
+        self.ext = None if ext is None else ext.one  # one(address, op, a, b, c, guess)
+        self.address = handle
+        self.op_codes = {op: code for code, op in enumerate(sizes)}  # assemble 0 ... inverse_derivatives 6
+        # op -> (input buffers, output buffers, flags without guess, flags with guess, input
+        # shapes of one state, input shapes of a batch of one)
         self._one: dict[str, tuple] = {}
-        for op, (ins, outs) in sizes.items():
+        for code, (op, (ins, outs)) in enumerate(sizes.items()):
             bi = [np.empty(k) for k in ins]
             bo = [np.empty(k) for k in outs]
-            pi, po = [_ptr(b) for b in bi], [_ptr(b) for b in bo]
-            if op == "full":
-                args = (self._h, *pi, *po)
-                self._one[op] = (bi, bo, lib.ppk_dynamics_full, args, args)
-            else:
-                plain = (self._h, one, *pi, None, *po, self._status_ref)
-                guessed = (self._h, one, *pi, _ptr(self._guess), *po, self._status_ref)
-                self._one[op] = (bi, bo, fns[op], plain, guessed)
+            pi = [_ptr(b) for b in bi] + [None] * (3 - len(bi))
+            po = [_ptr(b) for b in bo] + [None] * (2 - len(bo))
+            lib.ppk_bind(self._h, code, *pi, _ptr(self._guess), *po[:2])
+            if len(po) > 2:  # the derivatives' third output
+                lib.ppk_bind3(self._h, code, po[2])
+            shapes = (tuple(b.shape for b in bi), tuple((1,) + b.shape for b in bi))
+            self._one[op] = (bi, bo, code, code | 8, *shapes)
 
     def __del__(self) -> None:
         lib, h = getattr(self, "_lib", None), getattr(self, "_h", None)
@@ -342,20 +407,75 @@ class KernelHandle:
     def one(self, op: str, arrays, guess) -> tuple[int, tuple[np.ndarray, ...]]:
         """One state of ``op`` (a key of the buffers: "assemble", "dynamics", "forward", "inverse", "full",
         "forward_derivatives", "inverse_derivatives"): (status, outputs)."""
-        bi, bo, fn, plain, guessed = self._one[op]
+        bi, bo, plain, guessed = self._one[op][:4]
         for b, a in zip(bi, arrays):
-            b[:] = a
+            b[...] = a
         if guess is not None:
-            self._guess[:] = guess
+            self._guess[...] = guess
             plain = guessed
-        done = fn(*plain)
-        if op == "full":
-            status = done
-        else:
-            status = 0 if done == 1 else self._status.value
+        status = self._one_fn(self._h, plain)
         if len(bo) == 1:
             return status, (bo[0].copy(),)
         return status, tuple(b.copy() for b in bo)
+
+    def load_one(self, op: str, arrays) -> int:
+        """Copy one state into ``op``'s buffers if ``arrays`` are exactly that: 1 (one state), 2 (a batch of one), 0 (no).
+
+        "Exactly": float64 ndarrays of shapes ``(k,)`` each, or ``(1, k)`` each, as the op takes.
+        """
+        bi, _, _, _, one, batch1 = self._one[op]
+        a0 = arrays[0]
+        if type(a0) is not np.ndarray:
+            return 0
+        nd = a0.ndim
+        if nd == 1:
+            shapes = one
+        elif nd == 2:
+            shapes = batch1
+        else:
+            return 0
+        if len(arrays) != len(bi):
+            return 0
+        for b, a, shape in zip(bi, arrays, shapes):
+            if type(a) is not np.ndarray or a.dtype is not _F64 or a.shape != shape:
+                return 0
+            b[...] = a  # (1, k) into (k,): numpy drops the leading 1
+        return nd
+
+    def run_one(self, op: str, guess) -> tuple[int, tuple[np.ndarray, ...]]:
+        """``op`` on the state :meth:`load_one` copied in: (status, outputs, copies)."""
+        _, bo, plain, guessed = self._one[op][:4]
+        if guess is not None:
+            self._guess[...] = guess
+            plain = guessed
+        status = self._one_fn(self._h, plain)
+        if len(bo) == 1:
+            return status, (bo[0].copy(),)
+        return status, tuple(b.copy() for b in bo)
+
+    def loaded(self, op: str) -> list[np.ndarray]:
+        """Copies of the one-state inputs :meth:`load_one` copied in."""
+        return [b.copy() for b in self._one[op][0]]
+
+    def set_box(self, box) -> None:
+        """The input box ``(lower, upper)`` on ``x`` of :meth:`rk4_held`, or None."""
+        last = getattr(self, "_box_given", None)
+        if last is not None and box is not None and last[0] is box[0] and last[1] is box[1]:
+            return  # the same arrays as last time (their values are the model's: read once)
+        self._box_given = None if box is None else (box[0], box[1])
+        if box is None:
+            self._lib.ppk_set_box(self._h, None, None)
+            return
+        self._box = tuple(np.ascontiguousarray(b, dtype=float).reshape(self.nx) for b in box)
+        self._lib.ppk_set_box(self._h, _ptr(self._box[0]), _ptr(self._box[1]))
+
+    def rk4_held(self, x0, u0, F, guess, h: float, n: int, xs, us) -> tuple[int, int]:
+        """RK4 with ``F`` held, ``n`` steps of ``h`` from each run's ``(x0, u0)`` (C-contiguous arrays)."""
+        g = None if guess is None else _ptr(guess)
+        done = self._lib.ppk_rk4_held(
+            self._h, x0.shape[0], _ptr(x0), _ptr(u0), _ptr(F), g, h, n, _ptr(xs), _ptr(us), self._status_ref
+        )
+        return done, self._status.value
 
     # warm start -------------------------------------------------------------------------
     def reset_warm(self) -> None:

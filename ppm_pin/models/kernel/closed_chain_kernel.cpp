@@ -50,7 +50,8 @@ enum Status {
   NOT_PD = 4,          // reduced mass matrix not positive definite
   EXCEPTION = 5,       // a C++ exception (message lost): the Python path re-runs the state
   NOT_FINITE = 6,      // the outputs of this state are written but not finite (Python raises)
-  UNSUPPORTED = 7,     // a computation this kernel does not do for this model (Python path)
+  OUT_OF_BOX = 7,      // rk4_held: a stage left the model's input box (Python raises its error)
+  UNSUPPORTED = 8,     // a computation this kernel does not do for this model (Python path)
 };
 
 static bool finite(const double* a, long n) {
@@ -118,9 +119,17 @@ struct Kernel {
   pin::ProximalSettings prox;
 
   // work
-  MatrixXd K, Ss, P, Wa, A, T, MC;
+  MatrixXd K, Ss, P, Wa, A, T, MC, Q, R, Rinv;
+  VectorXd rj;
   Matrix6x J1, J2;
-  VectorXd phi, kd, dv, du, v, tau, wr;
+  VectorXd phi, kd, dv, du, v, tau, wr, qw, tpw, Cuw;
+  MatrixXd Mrw;
+  struct Bound {
+    const double *a = nullptr, *b = nullptr, *c = nullptr, *g = nullptr;
+    double *o1 = nullptr, *o2 = nullptr, *o3 = nullptr;
+  } bound[7];  // one-state buffers per op (ppk_bind / ppk_bind3 / ppk_one)
+  VectorXd box_lo, box_hi;  // rk4_held's input box on x (empty: none)
+  bool force_warm = false;  // warm-start inside rk4_held even when the model does not
   Matrix6x Jj;
   double sigma = 0.0;
   bool P_ok = false, P_fresh = false, predicted = false;
@@ -226,9 +235,16 @@ struct Kernel {
     return phi.cwiseProduct(row_w).norm();
   }
 
-  // P = -K_D^+ (weighted least squares: K_D^+ = W_c A^+ W_r, A = W_r K_D W_c) and sigma, from one
-  // SVD of A (Eigen JacobiSVD: the exact smallest singular value); P_ok false when A lost rank
-  // (LAPACK dgelsd's rank rule with rcond = eps: singular values <= eps * s_max are zero).
+  // P = -K_D^+ (weighted least squares: K_D^+ = W_c A^+ W_r, A = W_r K_D W_c) and a certified
+  // sigma, P_ok false when A lost rank (LAPACK dgelsd's rank rule with rcond = eps: singular
+  // values <= eps * s_max are zero).
+  //
+  // Fast route: A = Q R by classical Gram-Schmidt with reorthogonalisation (CGS2, "twice is
+  // enough": Q orthonormal to rounding for cond(A) << 1/eps), A^+ = R^-1 Q^T, and the bound
+  // sigma_min(A) = sigma_min(R) >= 1 / ||R^-1||_F. When that bound is >= singular_tol the state is
+  // certified non-singular (full rank, and sigma >= singular_tol, the only use of sigma here), and
+  // A^+ is the same least-squares operator dgelsd gives, to rounding (~eps cond(A)). Otherwise the
+  // exact route: one Eigen JacobiSVD, the exact smallest singular value, as the Python path.
   void dependent_solve() {
     P_fresh = true;
     if (!nd) {
@@ -238,6 +254,7 @@ struct Kernel {
     }
     for (int j = 0; j < nd; ++j) A.col(j) = K.col(dep_v[j]);
     A.array() *= Wa.array();
+    if (qr_solve()) return;
     Eigen::JacobiSVD<MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
     const VectorXd& sv = svd.singularValues();
     sigma = sv.size() >= nd ? sv[nd - 1] : 0.0;
@@ -249,9 +266,41 @@ struct Kernel {
     }
     // A^+ = V diag(1/sv) U^T; P = -(W_c,D)(A^+)(W_r)
     P.noalias() = svd.matrixV() * sv.cwiseInverse().asDiagonal() * svd.matrixU().transpose();
+    scale_P();
+  }
+
+  void scale_P() {
     for (int j = 0; j < nd; ++j) P.row(j) *= -col_w[dep_v[j]];
     P.array().rowwise() *= row_w.transpose().array();
     P_ok = true;
+  }
+
+  // The fast route of dependent_solve; false (nothing decided) when the bound does not certify.
+  bool qr_solve() {
+    Q = A;
+    R.setZero();
+    for (int j = 0; j < nd; ++j) {
+      const double norm0 = Q.col(j).norm();
+      for (int pass = 0; pass < 2; ++pass) {
+        if (j) {
+          rj.head(j).noalias() = Q.leftCols(j).transpose() * Q.col(j);
+          Q.col(j).noalias() -= Q.leftCols(j) * rj.head(j);
+          R.col(j).head(j) += rj.head(j);
+        }
+      }
+      const double rjj = Q.col(j).norm();
+      if (!(rjj > 1e-8 * norm0) || !(rjj > 0.0)) return false;  // (near) dependent column
+      R(j, j) = rjj;
+      Q.col(j) /= rjj;
+    }
+    Rinv.setIdentity();
+    R.triangularView<Eigen::Upper>().solveInPlace(Rinv);
+    const double bound = 1.0 / Rinv.norm();  // <= sigma_min(R) = sigma_min(A)
+    if (!(bound >= singular_tol) || !std::isfinite(bound)) return false;
+    sigma = bound;
+    P.noalias() = Rinv * Q.transpose();
+    scale_P();
+    return true;
   }
 
   void integrate(const VectorXd& q, const VectorXd& d, VectorXd& out) {
@@ -317,7 +366,7 @@ struct Kernel {
   // q_reference with x set.
   int start(const double* x, const double* guess, bool predict, VectorXd& q) {
     predicted = false;
-    if (warm_start && has_warm) {
+    if ((warm_start || force_warm) && has_warm) {
       Eigen::Map<const VectorXd> xv(x, nx);
       VectorXd dx = xv - warm_x;
       if ((dx.cwiseProduct(x_scale)).cwiseAbs().maxCoeff() <= warm_radius) {
@@ -362,7 +411,7 @@ struct Kernel {
       ok = newton(q);
     }
     if (!ok) return NEWTON_FAILED;
-    if (warm_start) {
+    if (warm_start || force_warm) {
       warm_x = Eigen::Map<const VectorXd>(x, nx);
       warm_q = q;
       warm_P_ok = P_fresh && P_ok;
@@ -439,6 +488,94 @@ struct Kernel {
     MC.noalias() = Ss.transpose() * T;
     Eigen::Map<RowMatrix>(Mu, nu, nu) = MC.topLeftCorner(nu, nu);
     Eigen::Map<VectorXd>(Cu, nu) = MC.col(nu).head(nu);
+  }
+
+  // Forward dynamics of one state: u' (nu) under F (nu) at (x, u); a status code (module header).
+  int forward_one(const double* xi, const double* ui, const double* Fi_, const double* gi, double* out) {
+    if (!finite(xi, nx) || !finite(ui, nu) || !finite(Fi_, nu)) return BAD_INPUT;
+    Eigen::Map<const VectorXd> Fi(Fi_, nu);
+    // With closures: the reduced system M_u u' = F - C_u (Cholesky of the nu x nu M_u). The
+    // assembly has factorised the closure block already (P), so this takes one computeAllTerms
+    // and small products, where constraintDynamics would redo the kinematics, the constraint
+    // Jacobians and a KKT factorisation: the same accelerations to rounding, ~20 % cheaper.
+    if (m) {
+      int st = state(xi, ui, gi, 2, qw);
+      if (st) return st;
+      kernel_reduced(qw, v, Mrw.data(), Cuw.data());
+      Eigen::LLT<MatrixXd> llt(Mrw);
+      if (llt.info() != Eigen::Success) return NOT_PD;
+      Eigen::Map<VectorXd>(out, nu) = llt.solve(Fi - Cuw);
+      return finite(out, nu) ? OK : NOT_FINITE;
+    }
+    int st = state(xi, ui, gi, 0, qw);
+    if (st) return st;
+    tau.setZero();
+    for (int j = 0; j < nu; ++j) tau[ind_v[j]] = Fi[j];
+    if (!springs.empty()) {
+      passive(qw, v, tpw);
+      tau += tpw;
+    }
+    pin::aba(model, *data, qw, v, tau);  // an open tree
+    for (int j = 0; j < nu; ++j) out[j] = data->ddq[ind_v[j]];
+    return finite(out, nu) ? OK : NOT_FINITE;
+  }
+
+  bool box_failed = false;
+  bool in_box(const VectorXd& xv) {
+    if (!box_lo.size()) return true;
+    for (int i = 0; i < nx; ++i)
+      if (!(xv[i] >= box_lo[i] && xv[i] <= box_hi[i])) {
+        box_failed = true;
+        return false;
+      }
+    return true;
+  }
+
+  void kernel_reduced(const VectorXd& q, const VectorXd& vel, double* Mu, double* Cu) {
+    RowMatrix Mr(nu, nu);
+    reduced(q, vel, Mr.data(), Cu);
+    Eigen::Map<MatrixXd>(Mu, nu, nu) = Mr;  // symmetric: the layout does not matter
+  }
+
+  // RK4 of x' = u, u' = forward(x, u, F) with F held over n steps of h, from (x0, u0); the state
+  // after every step into xs (n, nx), us (n, nu). The same arithmetic as ppm_pin.models.integration
+  // .rk4_step. Independent coordinates must be a vector space (nx == nu). Assembly warm-starts
+  // from the previous stage (the first stage from guess, when given, or the model's start).
+  int rk4_held(const double* x0, const double* u0, const double* F, const double* guess, double hstep, long n,
+               double* xs, double* us) {
+    if (nx != nu) return BAD_INPUT;
+    const bool saved = force_warm;
+    force_warm = true;
+    box_failed = false;
+    int st = OK;
+    VectorXd x = Eigen::Map<const VectorXd>(x0, nx), uu = Eigen::Map<const VectorXd>(u0, nu);
+    VectorXd k1(nu), k2(nu), k3(nu), k4(nu), a1(nu), a2(nu), a3(nu), a4(nu), xt(nx), ut(nu);
+    const double* g = guess;
+    for (long i = 0; i < n && !st; ++i) {
+      if (!in_box(x) || (st = forward_one(x.data(), uu.data(), F, g, a1.data()))) break;
+      g = nullptr;
+      k1 = uu;
+      xt = x + 0.5 * hstep * k1;
+      ut = uu + 0.5 * hstep * a1;
+      k2 = ut;
+      if (!in_box(xt) || (st = forward_one(xt.data(), ut.data(), F, nullptr, a2.data()))) break;
+      xt = x + 0.5 * hstep * k2;
+      ut = uu + 0.5 * hstep * a2;
+      k3 = ut;
+      if (!in_box(xt) || (st = forward_one(xt.data(), ut.data(), F, nullptr, a3.data()))) break;
+      xt = x + hstep * k3;
+      ut = uu + hstep * a3;
+      k4 = ut;
+      if (!in_box(xt) || (st = forward_one(xt.data(), ut.data(), F, nullptr, a4.data()))) break;
+      x = x + (hstep / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+      uu = uu + (hstep / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+      Eigen::Map<VectorXd>(xs + i * nx, nx) = x;
+      Eigen::Map<VectorXd>(us + i * nu, nu) = uu;
+      if (!finite(x.data(), nx) || !finite(uu.data(), nu)) st = NOT_FINITE;
+    }
+    force_warm = saved;
+    if (!warm_start) has_warm = false;
+    return st ? st : (box_failed ? OUT_OF_BOX : OK);
   }
 
   // ------------------------------------------------------------- derivatives
@@ -885,12 +1022,20 @@ static void read_spec(Kernel& kn, const int* ints, const double* reals) {
   for (int r = 0; r < m; ++r)
     for (int j = 0; j < nd; ++j) kn.Wa(r, j) = kn.row_w[r] * kn.col_w[kn.dep_v[j]];
   kn.P = MatrixXd::Zero(nd, m);
+  kn.Q = MatrixXd::Zero(m, nd);
+  kn.R = MatrixXd::Zero(nd, nd);
+  kn.Rinv = MatrixXd::Zero(nd, nd);
+  kn.rj = VectorXd::Zero(nd);
   kn.Ss = MatrixXd::Zero(nv, nu + 1);
   for (int i = 0; i < nu; ++i) kn.Ss(kn.ind_v[i], i) = 1.0;
   kn.dv = VectorXd::Zero(nv);
   kn.du = VectorXd::Zero(nv);
   kn.v = VectorXd::Zero(nv);
   kn.tau = VectorXd::Zero(nv);
+  kn.qw = VectorXd::Zero(kn.nq);
+  kn.tpw = VectorXd::Zero(nv);
+  kn.Cuw = VectorXd::Zero(nu);
+  kn.Mrw = MatrixXd::Zero(nu, nu);
   kn.Jj = Matrix6x::Zero(6, nv);
   kn.J1 = Matrix6x::Zero(6, nv);
   kn.J2 = Matrix6x::Zero(6, nv);
@@ -1045,59 +1190,13 @@ long ppk_forward(void* h, long n, const double* x, const double* u, const double
   Kernel& kn = *static_cast<Kernel*>(h);
   *status = OK;
   long i = 0;
-  const int nu = kn.nu, nv = kn.nv;
+  const int nu = kn.nu;
   try {
-    VectorXd q(kn.nq), tp(nv), ddq(nv);
-    MatrixXd Mu(nu, nu);
-    VectorXd Cu(nu);
     for (; i < n; ++i) {
-      const double* xi = x + i * kn.nx;
-      const double* ui = u + i * nu;
-      Eigen::Map<const VectorXd> Fi(F + i * nu, nu);
-      const double* gi = guess ? guess + i * kn.nq : nullptr;
-      if (!finite(xi, kn.nx) || !finite(ui, nu) || !finite(F + i * nu, nu)) {
-        *status = BAD_INPUT;
-        return i;
-      }
-      if (!kn.expressible) {
-        int st = kn.state(xi, ui, gi, 2, q);
-        if (st) {
-          *status = st;
-          return i;
-        }
-        RowMatrix Mr(nu, nu);
-        kn.reduced(q, kn.v, Mr.data(), Cu.data());
-        Mu = Mr;
-        Eigen::LLT<MatrixXd> llt(Mu);
-        if (llt.info() != Eigen::Success) {
-          *status = NOT_PD;
-          return i;
-        }
-        Eigen::Map<VectorXd>(qdd + i * nu, nu) = llt.solve(Fi - Cu);
-        if (!finite(qdd + i * nu, nu)) {
-          *status = NOT_FINITE;
-          return i;
-        }
-        continue;
-      }
-      int st = kn.state(xi, ui, gi, 0, q);
+      int st = kn.forward_one(x + i * kn.nx, u + i * nu, F + i * nu, guess ? guess + i * kn.nq : nullptr,
+                              qdd + i * nu);
       if (st) {
         *status = st;
-        return i;
-      }
-      kn.tau.setZero();
-      for (int j = 0; j < nu; ++j) kn.tau[kn.ind_v[j]] = Fi[j];
-      if (!kn.springs.empty()) {
-        kn.passive(q, kn.v, tp);
-        kn.tau += tp;
-      }
-      if (!kn.m)
-        ddq = pin::aba(kn.model, *kn.data, q, kn.v, kn.tau);
-      else
-        ddq = pin::constraintDynamics(kn.model, *kn.data, q, kn.v, kn.tau, kn.cms, kn.cds, kn.prox);
-      for (int j = 0; j < nu; ++j) qdd[i * nu + j] = ddq[kn.ind_v[j]];
-      if (!finite(qdd + i * nu, nu)) {
-        *status = NOT_FINITE;
         return i;
       }
     }
@@ -1211,4 +1310,212 @@ long ppk_forward_derivatives(void* h, long n, const double* x, const double* u, 
   return i;
 }
 
+// One state of op (0 assemble, 1 dynamics, 2 forward, 3 inverse, 4 full-state dynamics, 5 forward
+// and 6 inverse derivatives) on the buffers bound by ppk_bind (and ppk_bind3: the derivatives'
+// third output); flags bit 3: use the bound guess. Returns the state's status.
+void ppk_bind(void* h, int op, const double* a, const double* b, const double* c, const double* g, double* o1,
+              double* o2) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  kn.bound[op] = Kernel::Bound{a, b, c, g, o1, o2, nullptr};
+}
+
+void ppk_bind3(void* h, int op, double* o3) { static_cast<Kernel*>(h)->bound[op].o3 = o3; }
+
+int ppk_one(void* h, int flags) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  const int op = flags & 7;
+  const Kernel::Bound& bd = kn.bound[op];
+  const double* g = (flags & 8) ? bd.g : nullptr;
+  int status = OK;
+  long done = 0;
+  switch (op) {
+    case 0: done = ppk_assemble(h, 1, bd.a, g, bd.o1, &status); break;
+    case 1: done = ppk_dynamics(h, 1, bd.a, bd.b, g, bd.o1, bd.o2, &status); break;
+    case 2: done = ppk_forward(h, 1, bd.a, bd.b, bd.c, g, bd.o1, &status); break;
+    case 3: done = ppk_inverse(h, 1, bd.a, bd.b, bd.c, g, bd.o1, &status); break;
+    case 4: return ppk_dynamics_full(h, bd.a, bd.b, bd.o1, bd.o2);
+    case 5: done = ppk_forward_derivatives(h, 1, bd.a, bd.b, bd.c, g, bd.o1, bd.o2, bd.o3, &status); break;
+    case 6: done = ppk_inverse_derivatives(h, 1, bd.a, bd.b, bd.c, g, bd.o1, bd.o2, bd.o3, &status); break;
+    default: return EXCEPTION;
+  }
+  return done == 1 ? OK : (status ? status : EXCEPTION);
+}
+
+// The input box of rk4_held (lower, upper: nx each), or none (null).
+void ppk_set_box(void* h, const double* lo, const double* hi) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  if (!lo) {
+    kn.box_lo.resize(0);
+    kn.box_hi.resize(0);
+    return;
+  }
+  kn.box_lo = Eigen::Map<const VectorXd>(lo, kn.nx);
+  kn.box_hi = Eigen::Map<const VectorXd>(hi, kn.nx);
+}
+
+// RK4 with the force held (Kernel::rk4_held) for n_runs runs of n steps each: x0 (n_runs, nx),
+// u0, F (n_runs, nu), guess (n_runs, nq) or null; xs (n_runs, n, nx), us (n_runs, n, nu).
+// Returns the number of runs done; *status holds the code of the run that stopped.
+long ppk_rk4_held(void* h, long n_runs, const double* x0, const double* u0, const double* F, const double* guess,
+                  double hstep, long n, double* xs, double* us, int* status) {
+  Kernel& kn = *static_cast<Kernel*>(h);
+  *status = OK;
+  long r = 0;
+  try {
+    for (; r < n_runs; ++r) {
+      int st = kn.rk4_held(x0 + r * kn.nx, u0 + r * kn.nu, F + r * kn.nu, guess ? guess + r * kn.nq : nullptr,
+                           hstep, n, xs + r * n * kn.nx, us + r * n * kn.nu);
+      if (st) {
+        *status = st;
+        return r;
+      }
+    }
+  } catch (...) {
+    *status = EXCEPTION;
+  }
+  return r;
+}
+
 }  // extern "C"
+
+#ifdef PPK_PYTHON_EXTENSION
+// ------------------------------------------------------------------------------------------
+// The same library is also a CPython extension module (built when Python's and numpy's headers
+// are found): one-state calls that take the numpy arrays themselves, so a call from Python costs
+// no ctypes conversions and no buffer copies. one(handle, op, a, b, c, guess) with op 0-6 as
+// ppk_one (4: a = q (nq,), b = v (nv,), c and guess None); a, b, c float64 C-contiguous arrays of shapes (k,) each, or (1, k) each (unused ones
+// None), guess None or (nq,). Returns None when the arrays are not exactly that (the caller takes
+// its general route), else (status, out1[, out2]) with new arrays shaped like the inputs' batch.
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
+static const double* ext_vec(PyObject* o, npy_intp k, int nd) {
+  if (!PyArray_CheckExact(o)) return nullptr;
+  PyArrayObject* a = reinterpret_cast<PyArrayObject*>(o);
+  if (PyArray_TYPE(a) != NPY_DOUBLE || PyArray_NDIM(a) != nd || !PyArray_IS_C_CONTIGUOUS(a)) return nullptr;
+  const npy_intp* d = PyArray_DIMS(a);
+  if (nd == 1 ? d[0] != k : (d[0] != 1 || d[1] != k)) return nullptr;
+  return static_cast<const double*>(PyArray_DATA(a));
+}
+
+static PyObject* ext_one(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 6) {
+    PyErr_SetString(PyExc_TypeError, "one(handle, op, a, b, c, guess)");
+    return nullptr;
+  }
+  void* h = PyLong_AsVoidPtr(args[0]);
+  const long op = PyLong_AsLong(args[1]);
+  if (PyErr_Occurred()) return nullptr;
+  if (!h || op < 0 || op > 6) Py_RETURN_NONE;
+  Kernel& kn = *static_cast<Kernel*>(h);
+  if (op == 4) {  // full-state dynamics: q (nq,), v (nv,) -> M (nu, nu), C (nu,)
+    const double* q = ext_vec(args[2], kn.nq, 1);
+    const double* vv = ext_vec(args[3], kn.nv, 1);
+    if (!q || !vv || args[4] != Py_None || args[5] != Py_None) Py_RETURN_NONE;
+    npy_intp dm[2] = {kn.nu, kn.nu};
+    PyObject* oM = PyArray_SimpleNew(2, dm, NPY_DOUBLE);
+    PyObject* oC = oM ? PyArray_SimpleNew(1, dm, NPY_DOUBLE) : nullptr;
+    if (!oC) {
+      Py_XDECREF(oM);
+      return nullptr;
+    }
+    const int status = ppk_dynamics_full(h, q, vv, static_cast<double*>(PyArray_DATA((PyArrayObject*)oM)),
+                                         static_cast<double*>(PyArray_DATA((PyArrayObject*)oC)));
+    PyObject* st = PyLong_FromLong(status);
+    PyObject* out = PyTuple_Pack(3, st, oM, oC);
+    Py_DECREF(st);
+    Py_DECREF(oM);
+    Py_DECREF(oC);
+    return out;
+  }
+  if (!PyArray_CheckExact(args[2])) Py_RETURN_NONE;
+  const int nd = PyArray_NDIM(reinterpret_cast<PyArrayObject*>(args[2]));
+  if (nd != 1 && nd != 2) Py_RETURN_NONE;
+  const npy_intp sizes[3] = {kn.nx, op == 0 ? 0 : kn.nu, op >= 2 ? kn.nu : 0};
+  const int n_in = op == 0 ? 1 : (op == 1 ? 2 : 3);
+  const double* in[3] = {nullptr, nullptr, nullptr};
+  for (int i = 0; i < n_in; ++i)
+    if (!(in[i] = ext_vec(args[2 + i], sizes[i], nd))) Py_RETURN_NONE;
+  for (int i = n_in; i < 3; ++i)
+    if (args[2 + i] != Py_None) Py_RETURN_NONE;
+  const double* guess = nullptr;
+  if (args[5] != Py_None && !(guess = ext_vec(args[5], kn.nq, 1))) Py_RETURN_NONE;
+  // outputs: assemble q (nq); dynamics M (nu, nu), C (nu); forward / inverse (nu); derivatives
+  // three (nu, nu)
+  npy_intp d1[3], d2[3];
+  int r1 = 0, r2 = 0;
+  if (nd == 2) d1[r1++] = d2[r2++] = 1;
+  if (op >= 5) {
+    d1[r1++] = kn.nu;
+    d1[r1++] = kn.nu;
+    PyObject* o[3] = {nullptr, nullptr, nullptr};
+    for (int k = 0; k < 3; ++k)
+      if (!(o[k] = PyArray_SimpleNew(r1, d1, NPY_DOUBLE))) {
+        for (int j = 0; j < k; ++j) Py_DECREF(o[j]);
+        return nullptr;
+      }
+    double* p[3];
+    for (int k = 0; k < 3; ++k) p[k] = static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(o[k])));
+    int status = OK;
+    const long done = op == 5 ? ppk_forward_derivatives(h, 1, in[0], in[1], in[2], guess, p[0], p[1], p[2], &status)
+                              : ppk_inverse_derivatives(h, 1, in[0], in[1], in[2], guess, p[0], p[1], p[2], &status);
+    if (done == 1) status = OK;
+    else if (!status) status = EXCEPTION;
+    PyObject* st = PyLong_FromLong(status);
+    PyObject* out = PyTuple_Pack(4, st, o[0], o[1], o[2]);
+    Py_DECREF(st);
+    for (int k = 0; k < 3; ++k) Py_DECREF(o[k]);
+    return out;
+  }
+  if (op == 0) {
+    d1[r1++] = kn.nq;
+  } else if (op == 1) {
+    d1[r1++] = kn.nu;
+    d1[r1++] = kn.nu;
+    d2[r2++] = kn.nu;
+  } else {
+    d1[r1++] = kn.nu;
+  }
+  PyObject* o1 = PyArray_SimpleNew(r1, d1, NPY_DOUBLE);
+  if (!o1) return nullptr;
+  PyObject* o2 = nullptr;
+  if (op == 1 && !(o2 = PyArray_SimpleNew(r2, d2, NPY_DOUBLE))) {
+    Py_DECREF(o1);
+    return nullptr;
+  }
+  double* p1 = static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(o1)));
+  double* p2 = o2 ? static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(o2))) : nullptr;
+  int status = OK;
+  long done = 0;
+  switch (op) {
+    case 0: done = ppk_assemble(h, 1, in[0], guess, p1, &status); break;
+    case 1: done = ppk_dynamics(h, 1, in[0], in[1], guess, p1, p2, &status); break;
+    case 2: done = ppk_forward(h, 1, in[0], in[1], in[2], guess, p1, &status); break;
+    default: done = ppk_inverse(h, 1, in[0], in[1], in[2], guess, p1, &status); break;
+  }
+  if (done == 1) status = OK;
+  else if (!status) status = EXCEPTION;
+  PyObject* st = PyLong_FromLong(status);
+  PyObject* out = o2 ? PyTuple_Pack(3, st, o1, o2) : PyTuple_Pack(2, st, o1);
+  Py_DECREF(st);
+  Py_DECREF(o1);
+  Py_XDECREF(o2);
+  return out;
+}
+
+static PyMethodDef ext_methods[] = {
+    {"one", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(ext_one)), METH_FASTCALL,
+     "one(handle, op, a, b, c, guess) -> None or (status, outputs...)"},
+    {nullptr, nullptr, 0, nullptr}};
+
+static struct PyModuleDef ext_module = {PyModuleDef_HEAD_INIT, "closed_chain_kernel",
+                                        "ppm_pin's compiled closed-chain kernel (one-state calls)", -1,
+                                        ext_methods};
+
+PyMODINIT_FUNC PyInit_closed_chain_kernel(void) {
+  import_array();
+  return PyModule_Create(&ext_module);
+}
+#endif  // PPK_PYTHON_EXTENSION
