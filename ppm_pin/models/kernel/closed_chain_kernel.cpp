@@ -824,27 +824,27 @@ struct Kernel {
     return OK;
   }
 
-  // Forward derivatives: u' from the forward dynamics of this state (constraintDynamics/aba when
-  // Pinocchio expresses every closure, else the reduced Cholesky solve, as forward_dynamics), then
-  // dqdd/dx = -M_u^{-1} dF/dx, dqdd/du = -M_u^{-1} dF/du, dqdd/dF = M_u^{-1} (one Cholesky of the
-  // M_u of the derivative pass). Status as the other ops.
+  // Forward derivatives: u' from the forward dynamics of this state (with closures the reduced
+  // Cholesky solve M_u u' = F - C_u, as forward_one: the same accelerations as the Python path's
+  // constraintDynamics to rounding; an open tree by aba), then dqdd/dx = -M_u^{-1} dF/dx,
+  // dqdd/du = -M_u^{-1} dF/du, dqdd/dF = M_u^{-1} with the same Cholesky factor. Status as the
+  // other ops.
   int forward_derivatives(const double* x, const double* u, const double* F, const double* guess,
                           double* Qx, double* Qu, double* QF) {
     derivative_work();
     Eigen::Map<const VectorXd> Fi(F, nu);
-    VectorXd q(nq), qdd(nu);
-    if (!expressible) {
-      int st = state(x, u, guess, 2, q);
+    VectorXd q(nq), qdd(nu), Cu(nu);
+    RowMatrix Gx(nu, nu), Gu(nu, nu), Mr(nu, nu);
+    Eigen::LLT<MatrixXd> llt;
+    if (m) {
+      int st = state(x, u, guess, 2, q);  // computeAllTerms, S and s (kept for the derivatives)
       if (st) return st;
-      RowMatrix Mr(nu, nu);
-      VectorXd Cu(nu);
       reduced(q, v, Mr.data(), Cu.data());
-      MatrixXd Mu = Mr;
-      Eigen::LLT<MatrixXd> llt(Mu);
+      llt.compute(MatrixXd(Mr));
       if (llt.info() != Eigen::Success) return NOT_PD;
       qdd = llt.solve(Fi - Cu);
     } else {
-      int st = state(x, u, guess, 1, q);  // S and s kept for the derivatives
+      int st = state(x, u, guess, 1, q);
       if (st) return st;
       d_tau.setZero();
       for (int j = 0; j < nu; ++j) d_tau[ind_v[j]] = Fi[j];
@@ -852,8 +852,7 @@ struct Kernel {
         passive(q, v, d_tp);
         d_tau += d_tp;
       }
-      const VectorXd& ddq = m ? pin::constraintDynamics(model, *data, q, v, d_tau, cms, cds, prox)
-                              : pin::aba(model, *data, q, v, d_tau);
+      const VectorXd& ddq = pin::aba(model, *data, q, v, d_tau);
       for (int j = 0; j < nu; ++j) qdd[j] = ddq[ind_v[j]];
     }
     if (!qdd.allFinite()) {  // written as NaN: the caller raises with the state's context
@@ -861,12 +860,12 @@ struct Kernel {
       for (double* out : {Qx, Qu, QF}) Eigen::Map<RowMatrix>(out, nu, nu).setConstant(nan);
       return NOT_FINITE;
     }
-    RowMatrix Gx(nu, nu), Gu(nu, nu), Mr(nu, nu);
     int st = inverse_derivatives(q, qdd, Gx.data(), Gu.data(), Mr.data());
     if (st) return st;
-    MatrixXd Mu = Mr;
-    Eigen::LLT<MatrixXd> llt(Mu);
-    if (llt.info() != Eigen::Success) return NOT_PD;
+    if (!m) {
+      llt.compute(MatrixXd(Mr));
+      if (llt.info() != Eigen::Success) return NOT_PD;
+    }
     dRhs.leftCols(nu) = Gx;
     dRhs.middleCols(nu, nu) = Gu;
     dRhs.rightCols(nu).setIdentity();
