@@ -69,8 +69,9 @@ LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
 DERIVATIVES_LIMITED_BY = (
     "both run in the compiled kernel: the derivatives add computeRNEADerivatives, one "
     "computeForwardKinematicsDerivatives, the closure frames' acceleration derivatives and the small "
-    "dense algebra of the implicit-function theorem (C++ batch: 1.6-2.7x the forward, 1.6-4.8x the "
-    "inverse dynamics' own C++ work, the cheapest inverse dynamics the highest) to the same per-call Python"
+    "dense algebra of the implicit-function theorem (C++ batch: 1.9-3.7x the forward, 2.0-5.1x the "
+    "inverse dynamics' own C++ work, the floating leg's cheap inverse dynamics the highest) to the same "
+    "per-call Python"
 )
 
 
