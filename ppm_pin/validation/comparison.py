@@ -1,14 +1,22 @@
-"""Compare any two 2-DoF models at states you choose: the harness's statistics without its sampler.
+"""Compare any two models at states you choose: the harness's statistics without its sampler.
 
 :func:`~ppm_pin.validation.validate` samples the manipulator's actuator box
 (Table I's ``d1, d3`` ranges) and diagnoses errors in the paper's symbols, so it
-is for models of this manipulator. Any other mechanism with two independent
-coordinates (a five-bar driven at its hips, a robot loaded with
-:func:`ppm_pin.load`) is compared entry by entry with :func:`compare`: the same
-per-entry statistics (relative to the RMS of each reference entry, see
-:mod:`ppm_pin.validation.statistics`) and, with accelerations, the same effect
-on motion, at the states the caller gives (in the mechanism's own coordinates
-and units).
+is for models of this manipulator. Any other mechanism (a five-bar driven at its
+hips, a robot loaded with :func:`ppm_pin.load`: any number ``n`` of independent
+coordinates, idle ones and a floating base included) is compared entry by entry
+with :func:`compare`: the same per-entry statistics (relative to the RMS of each
+reference entry, floored by the size of its row and column, see
+:func:`~ppm_pin.validation.statistics.entry_scales`) and, with accelerations, the
+same effect on motion, at the states the caller gives (in the mechanism's own
+coordinates and units). :func:`~ppm_pin.validation.chain.validate_chain` samples
+those states for a loaded mechanism and makes a report the gate accepts.
+
+The models take what the reference's ``dynamics(x, u)`` takes: positions ``x`` of
+shape ``(N, nx)`` and velocities ``u`` of ``(N, nu)``; ``nx = nu`` except on a
+floating base, whose 7 position coordinates (``[m]`` then a unit quaternion
+``(x, y, z, w)``) stand for its 6 velocity coordinates (LOCAL frame: linear [m/s]
+then angular [rad/s]), so ``nx = nu + 1``.
 """
 
 from __future__ import annotations
@@ -20,9 +28,17 @@ from typing import Any
 import numpy as np
 
 from .._arrays import as_state_array, broadcast_states
-from ..errors import ArgumentTypeError, ParameterError, ValidationError
+from ..errors import ArgumentTypeError, InputShapeError, ParameterError, ValidationError
 from ..models.interface import DynamicsModel, check_model
-from .statistics import ENTRIES, EntryStats, MotionStats, entry_statistics, entry_values, motion_statistics
+from .statistics import (
+    EntryStats,
+    MotionStats,
+    entry_names,
+    entry_scales,
+    entry_statistics,
+    entry_values,
+    motion_statistics,
+)
 
 __all__ = ["Comparison", "compare", "COMPARE_TOLERANCE"]
 
@@ -56,7 +72,7 @@ class Comparison:
     @property
     def failed_entries(self) -> tuple[str, ...]:
         """Entries outside the tolerance."""
-        return tuple(e for e in ENTRIES if not self.entries[e].passed)
+        return tuple(e for e, s in self.entries.items() if not s.passed)
 
     def summary(self) -> str:
         """One line per entry and the verdict."""
@@ -69,7 +85,7 @@ class Comparison:
             mark = "ok  " if s.passed else "FAIL"
             lines.append(
                 f"  {mark} {s.entry:>3}: max rel error {s.max_rel:.2e} ({s.max_abs:.3e} {s.unit}, "
-                f"scale {s.scale:.3e} {s.unit}) worst at q = [{s.worst_q[0]:.4g}, {s.worst_q[1]:.4g}]"
+                f"scale {s.scale:.3e} {s.unit}) worst at q = [{', '.join(f'{v:.4g}' for v in s.worst_q)}]"
             )
         if self.motion is not None:
             lines.append(
@@ -82,13 +98,26 @@ class Comparison:
 def _values(model: DynamicsModel, q: np.ndarray, qd: np.ndarray, role: str):
     M, C = model.dynamics(q, qd)
     M, C = np.asarray(M, dtype=float), np.asarray(C, dtype=float)
-    n = q.shape[0]
-    if M.shape != (n, 2, 2) or C.shape != (n, 2):
+    n, nu = q.shape[0], qd.shape[1]
+    if M.shape != (n, nu, nu) or C.shape != (n, nu):
         raise ValidationError(
             f"{role} {getattr(model, 'name', model)!r} returned M of shape {M.shape} and C of shape {C.shape} "
-            f"for {n} states; expected ({n}, 2, 2) and ({n}, 2) (a model with two independent coordinates)"
+            f"for {n} states; expected ({n}, {nu}, {nu}) and ({n}, {nu}) (a model with {nu} independent "
+            "velocity coordinates, as the states given)"
         )
     return M, C
+
+
+def _units(units, nu: int) -> dict[str, str]:
+    names = entry_names(nu)
+    if isinstance(units, tuple) and len(units) == 2 and all(isinstance(u, str) for u in units):
+        return {e: units[0] if e.startswith("M") else units[1] for e in names}
+    if isinstance(units, dict) and set(units) == set(names) and all(isinstance(u, str) for u in units.values()):
+        return dict(units)
+    raise ArgumentTypeError(
+        "units must be a pair of strings (mass entries, bias entries) or a mapping of every entry "
+        f"{names[0]}...{names[-1]} to its unit (ppm_pin.validation.statistics.entry_units), got {units!r:.120}"
+    )
 
 
 def compare(
@@ -99,50 +128,64 @@ def compare(
     qdd=None,
     *,
     tol: float = COMPARE_TOLERANCE,
-    units: tuple[str, str] = ("kg", "N"),
+    units: tuple[str, str] | dict[str, str] = ("kg", "N"),
 ) -> Comparison:
     """Compare ``candidate`` with ``reference`` (both of the common interface, ``dynamics`` evaluated) at states ``q, qd``.
 
     Args:
-        candidate: The model under test (two independent coordinates).
+        candidate: The model under test, with as many independent coordinates as the states.
         reference: The model taken as truth (e.g. ``ppm_pin.load(...)``).
-        q: Positions, shape ``(N, 2)``, in the models' coordinates.
-        qd: Velocities, shape ``(N, 2)`` (use nonzero ones: velocity terms are where errors hide).
-        qdd: Optional typical accelerations ``(N, 2)``; with them the effect on motion is measured.
-        tol: Relative tolerance per entry, against the RMS of the reference entry.
-        units: Units of the mass-matrix and bias entries (``("kg m^2", "N m")`` for angles).
+        q: Positions, shape ``(N, nx)``, in the models' coordinates (a floating base's with its
+            quaternion: ``nx = nu + 1``).
+        qd: Velocities, shape ``(N, nu)`` (use nonzero ones: velocity terms are where errors hide).
+        qdd: Optional typical accelerations ``(N, nu)``; with them the effect on motion is measured.
+        tol: Relative tolerance per entry, against the scale of the reference entry
+            (:func:`~ppm_pin.validation.statistics.entry_scales`).
+        units: Units of the mass-matrix and bias entries, a pair (``("kg m^2", "N m")`` for
+            angles) or one per entry (:func:`~ppm_pin.validation.statistics.entry_units`).
 
     Returns:
-        A :class:`Comparison`.
+        A :class:`Comparison`; entries ``M11 ... Mnn``, ``C1 ... Cn``
+        (:func:`~ppm_pin.validation.statistics.entry_names`).
 
     Raises:
         ArgumentTypeError: a model without ``mass_matrix``/``bias``/``dynamics``, bad ``units``.
         ParameterError: a bad ``tol``.
         InputShapeError, NonFiniteInputError: bad states.
-        ValidationError: a model whose outputs are not ``(N, 2, 2)`` and ``(N, 2)``.
+        ValidationError: a model whose outputs are not ``(N, nu, nu)`` and ``(N, nu)``.
     """
     check_model(candidate, "compare()")
     check_model(reference, "compare(reference=...)")
     if isinstance(tol, bool) or not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
         raise ParameterError(f"tol must be a finite number > 0, got {tol!r}")
-    if not (isinstance(units, tuple) and len(units) == 2 and all(isinstance(u, str) for u in units)):
-        raise ArgumentTypeError(
-            f"units must be a pair of strings (mass entries, bias entries), got {units!r}"
+    q_arr = np.asarray(q) if not isinstance(q, np.ndarray) else q
+    qd_arr = np.asarray(qd) if not isinstance(qd, np.ndarray) else qd
+    nx = int(q_arr.shape[-1]) if q_arr.ndim else 2
+    nu = int(qd_arr.shape[-1]) if qd_arr.ndim else 2
+    ref_nx, ref_nu = getattr(reference, "nx", None), getattr(reference, "nu", None)
+    if isinstance(ref_nx, int) and isinstance(ref_nu, int):
+        if (nx, nu) != (ref_nx, ref_nu):
+            raise InputShapeError(
+                f"q has {nx} and qd {nu} coordinates; the reference {getattr(reference, 'name', '')!r} "
+                f"takes nx = {ref_nx} and nu = {ref_nu}"
+            )
+    elif nx != nu:
+        raise InputShapeError(
+            f"q has {nx} coordinates and qd {nu}: a reference without nx/nu attributes (a floating base's "
+            "model declares them) takes as many of each"
         )
-    arrays = [as_state_array(q, "q"), as_state_array(qd, "qd")]
+    unit_of = _units(units, nu)
+    arrays = [as_state_array(q, "q", nx), as_state_array(qd, "qd", nu)]
     names: tuple[str, ...] = ("q", "qd")
     if qdd is not None:
-        arrays.append(as_state_array(qdd, "qdd"))
+        arrays.append(as_state_array(qdd, "qdd", nu))
         names += ("qdd",)
-    arrays = [a.reshape(-1, 2) for a in broadcast_states(*arrays, names=names)]
+    arrays = [a.reshape(-1, a.shape[-1]) for a in broadcast_states(*arrays, names=names)]
     q, qd = arrays[0], arrays[1]
     M_r, C_r = _values(reference, q, qd, "reference")
     M_c, C_c = _values(candidate, q, qd, "candidate")
     ref, cand = entry_values(M_r, C_r), entry_values(M_c, C_c)
-    stats = entry_statistics(ref, cand, q, qd, tol)
-    stats = {
-        e: dataclasses.replace(s, unit=units[0] if e.startswith("M") else units[1]) for e, s in stats.items()
-    }
+    stats = entry_statistics(ref, cand, q, qd, tol, units=unit_of, scales=entry_scales(ref))
     motion = motion_statistics(M_r, C_r, M_c, C_c, q, arrays[2]) if qdd is not None else None
     return Comparison(
         candidate_name=str(getattr(candidate, "name", type(candidate).__name__)),

@@ -9,6 +9,15 @@ not against the pointwise value, because ``M12``, ``M21`` and ``C`` cross or
 touch zero inside the box (a pointwise ratio would blow up there and mean
 nothing). An entry passes when ``max_n |e_cand - e_ref| <= tol * scale_e``.
 
+Any number ``n`` of coordinates: the entries are ``M11 ... Mnn`` (row-major) then
+``C1 ... Cn`` (:func:`entry_names`; ``M1,10`` style past nine coordinates). A
+mechanism in its own coordinates often has entries that are zero by structure
+(a planar linkage on a floating base: the out-of-plane couplings) and hold only
+round-off; :func:`entry_scales` floors each scale at :data:`ENTRY_SCALE_FLOOR`
+times the scale of its row and column (``sqrt(scale_ii scale_jj)`` for ``M_ij``,
+the same mass-weighted size for ``C_i``), so such an entry is judged against the
+size of the matrix around it, not against its own round-off.
+
 The effect on motion is measured with the sample's typical accelerations
 ``qdd_ref``: the reference forces ``F = M_ref qdd_ref + C_ref`` are applied to
 the candidate (``qdd_cand = M_cand^{-1} (F - C_cand)``), and the force a
@@ -19,6 +28,7 @@ compared with ``F``.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -31,7 +41,11 @@ __all__ = [
     "BIAS_ENTRIES",
     "ENTRY_UNITS",
     "ENTRY_ROWS",
+    "ENTRY_SCALE_FLOOR",
     "EntryStats",
+    "entry_names",
+    "entry_scales",
+    "entry_units",
     "MotionStats",
     "entry_values",
     "with_entries",
@@ -43,23 +57,92 @@ __all__ = [
 ENTRY_UNITS = {"M11": "kg", "M12": "kg", "M21": "kg", "M22": "kg", "C1": "N", "C2": "N"}
 ENTRY_ROWS = {"M11": 0, "M12": 0, "M21": 1, "M22": 1, "C1": 0, "C2": 1}
 """Row of eq. (3) (0: the F1 equation, 1: the F3 equation) each entry belongs to."""
-_INDEX = {"M11": (0, 0), "M12": (0, 1), "M21": (1, 0), "M22": (1, 1)}
+
+
+ENTRY_SCALE_FLOOR = 1e-4
+"""Smallest scale of an entry, as a fraction of the scale of its row and column (:func:`entry_scales`)."""
+
+
+def entry_names(n: int) -> tuple[str, ...]:
+    """Entry names of an ``n``-coordinate model: ``M11 ... Mnn`` row-major, then ``C1 ... Cn``.
+
+    Indices are 1-based; past nine coordinates they are separated by a comma (``M1,10``).
+    ``entry_names(2)`` is :data:`ENTRIES`.
+    """
+    if n == 2:
+        return ENTRIES
+    sep = "," if n > 9 else ""
+    return tuple(f"M{i + 1}{sep}{j + 1}" for i in range(n) for j in range(n)) + tuple(
+        f"C{i + 1}" for i in range(n)
+    )
+
+
+def _index(n: int) -> dict[str, tuple[int, int]]:
+    names = entry_names(n)
+    return {names[i * n + j]: (i, j) for i in range(n) for j in range(n)}
+
+
+def entry_units(linear) -> dict[str, str]:
+    """Units of each entry for coordinates that are lengths (``True``) or angles (``False``).
+
+    ``M_ij = dF_i / dqdd_j``: kg between two lengths, kg m between a length and an angle,
+    kg m^2 between two angles; ``C_i`` in N on a length, N m on an angle.
+    """
+    linear = [bool(v) for v in linear]
+    n = len(linear)
+    mass = {2: "kg", 1: "kg m", 0: "kg m^2"}
+    units = {e: mass[linear[i] + linear[j]] for e, (i, j) in _index(n).items()}
+    for i, e in enumerate(entry_names(n)[n * n :]):
+        units[e] = "N" if linear[i] else "N m"
+    return units
 
 
 def entry_values(M: np.ndarray, C: np.ndarray) -> dict[str, np.ndarray]:
-    """``{entry: values (N,)}`` from ``M`` (N, 2, 2) and ``C`` (N, 2)."""
-    out = {e: M[:, i, j] for e, (i, j) in _INDEX.items()}
-    out["C1"], out["C2"] = C[:, 0], C[:, 1]
+    """``{entry: values (N,)}`` from ``M`` (N, n, n) and ``C`` (N, n), names of :func:`entry_names`."""
+    n = M.shape[-1]
+    out = {e: M[:, i, j] for e, (i, j) in _index(n).items()}
+    for i, e in enumerate(entry_names(n)[n * n :]):
+        out[e] = C[:, i]
     return out
 
 
 def with_entries(values: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse of :func:`entry_values`: ``(M (N, 2, 2), C (N, 2))``."""
-    n = np.shape(values["C1"])[0]
-    M = np.empty((n, 2, 2))
-    for e, (i, j) in _INDEX.items():
+    """Inverse of :func:`entry_values`: ``(M (N, n, n), C (N, n))``."""
+    n = sum(1 for e in values if e.startswith("C"))
+    names = entry_names(n)
+    count = np.shape(values[names[-1]])[0]
+    M = np.empty((count, n, n))
+    for e, (i, j) in _index(n).items():
         M[:, i, j] = values[e]
-    return M, np.stack([values["C1"], values["C2"]], axis=-1)
+    return M, np.stack([values[e] for e in names[n * n :]], axis=-1)
+
+
+def entry_scales(ref: dict[str, np.ndarray], floor: float = ENTRY_SCALE_FLOOR) -> dict[str, float]:
+    """The scale of each entry: its RMS over the sample, floored by the size of its row and column.
+
+    With ``s_e`` the RMS of entry ``e`` and ``m_i = s_{M_ii}`` (``1`` if zero),
+    ``scale(M_ij) = max(s, floor sqrt(m_i m_j))`` and ``scale(C_i) = max(s, floor sqrt(m_i) c)``,
+    ``c = max_k s_{C_k} / sqrt(m_k)`` the bias's mass-weighted size (the same unit on every
+    coordinate: a length's ``N / sqrt(kg)`` is an angle's ``N m / sqrt(kg m^2)``). An entry
+    zero over the whole sample, in a model whose bias is zero too, keeps scale ``1`` (its
+    errors are then judged absolutely, in its unit).
+    """
+    n = sum(1 for e in ref if e.startswith("C"))
+    names = entry_names(n)
+    index = _index(n)
+    rms = {e: float(np.sqrt(np.mean(np.asarray(ref[e], dtype=float) ** 2))) for e in names}
+    diag = [rms[names[i * n + i]] or 1.0 for i in range(n)]
+    bias = names[n * n :]
+    c = max((rms[e] / math.sqrt(diag[i]) for i, e in enumerate(bias)), default=0.0)
+    out = {}
+    for e in names:
+        if e in index:
+            i, j = index[e]
+            out[e] = max(rms[e], floor * math.sqrt(diag[i] * diag[j]))
+        else:
+            i = bias.index(e)
+            out[e] = max(rms[e], floor * math.sqrt(diag[i]) * c) or 1.0
+    return out
 
 
 def first_order_accelerations(M: np.ndarray, C: np.ndarray, dM: np.ndarray, dC: np.ndarray, F: np.ndarray):
@@ -82,15 +165,16 @@ class EntryStats:
     """Error of one entry over the sample.
 
     Attributes:
-        entry: ``"M11"`` ... ``"C2"``.
-        unit: ``"kg"`` or ``"N"``.
-        scale: RMS of the reference entry over the sample [unit] (the relative-error scale).
+        entry: ``"M11"`` ... ``"C2"`` (``"Mnn"``, ``"Cn"`` for ``n`` coordinates: :func:`entry_names`).
+        unit: ``"kg"`` or ``"N"`` on the manipulator (:func:`entry_units` for other coordinates).
+        scale: RMS of the reference entry over the sample [unit] (the relative-error scale;
+            floored by :func:`entry_scales` where the caller asks for it).
         max_abs: Largest ``|cand - ref|`` [unit].
         rms_abs: RMS of ``cand - ref`` [unit].
         max_rel: ``max_abs / scale``.
         rms_rel: ``rms_abs / scale``.
-        worst_q: State ``[d1, d3]`` [m] of the largest error.
-        worst_qd: Its velocity [m/s].
+        worst_q: State ``[d1, d3]`` [m] of the largest error (all the model's coordinates).
+        worst_qd: Its velocity [m/s] (all the model's velocity coordinates).
         tolerance: Relative tolerance the entry was judged against.
         passed: ``max_rel <= tolerance``.
         raw_max_rel: ``max_rel`` before any row convention was applied (equal to
@@ -104,8 +188,8 @@ class EntryStats:
     rms_abs: float
     max_rel: float
     rms_rel: float
-    worst_q: tuple[float, float]
-    worst_qd: tuple[float, float]
+    worst_q: tuple[float, ...]
+    worst_qd: tuple[float, ...]
     tolerance: float
     passed: bool
     raw_max_rel: float
@@ -129,12 +213,19 @@ def entry_statistics(
     qd: np.ndarray,
     tol: float,
     raw: dict[str, np.ndarray] | None = None,
+    *,
+    units: dict[str, str] | None = None,
+    scales: dict[str, float] | None = None,
 ) -> dict[str, EntryStats]:
-    """Per-entry error statistics of ``cand`` against ``ref`` (both ``{entry: (N,)}``)."""
+    """Per-entry error statistics of ``cand`` against ``ref`` (both ``{entry: (N,)}``, any ``n``).
+
+    ``units`` default to the manipulator's (:data:`ENTRY_UNITS`); ``scales`` to the RMS of each
+    reference entry (``1`` for an entry zero over the sample).
+    """
     out = {}
-    for e in ENTRIES:
+    for e in ref:
         err = np.asarray(cand[e], dtype=float) - ref[e]
-        scale = _scale(ref[e])
+        scale = _scale(ref[e]) if scales is None else float(scales[e])
         bad = ~np.isfinite(err)
         abs_err = np.where(bad, np.inf, np.abs(err))
         k = int(np.argmax(abs_err))
@@ -143,14 +234,14 @@ def entry_statistics(
         raw_max = max_abs if raw is None else float(np.max(np.abs(np.asarray(raw[e]) - ref[e])))
         out[e] = EntryStats(
             entry=e,
-            unit=ENTRY_UNITS[e],
+            unit=(units or ENTRY_UNITS)[e],
             scale=scale,
             max_abs=max_abs,
             rms_abs=rms,
             max_rel=max_abs / scale,
             rms_rel=rms / scale,
-            worst_q=(float(q[k, 0]), float(q[k, 1])),
-            worst_qd=(float(qd[k, 0]), float(qd[k, 1])),
+            worst_q=tuple(float(v) for v in q[k]),
+            worst_qd=tuple(float(v) for v in qd[k]),
             tolerance=float(tol),
             passed=bool(max_abs <= tol * scale),
             raw_max_rel=raw_max / scale,
@@ -159,7 +250,13 @@ def entry_statistics(
 
 
 def solve_accelerations(M: np.ndarray, C: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """``qdd = M^{-1} (F - C)`` for stacks of 2x2 ``M`` (NaN where ``M`` is singular)."""
+    """``qdd = M^{-1} (F - C)`` for stacks of ``n x n`` ``M`` (NaN where ``M`` is singular).
+
+    2x2: the explicit inverse (exactly singular: NaN); larger: LU per state (NaN where LAPACK
+    finds it singular or the result is not finite).
+    """
+    if M.shape[-1] != 2:
+        return _solve_each(M, F - C)
     det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
     b = F - C
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -167,6 +264,18 @@ def solve_accelerations(M: np.ndarray, C: np.ndarray, F: np.ndarray) -> np.ndarr
         x1 = (M[:, 0, 0] * b[:, 1] - M[:, 1, 0] * b[:, 0]) / det
     out = np.stack([x0, x1], axis=-1)
     out[det == 0.0] = np.nan
+    return out
+
+
+def _solve_each(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.full(b.shape, np.nan)
+    for k in range(M.shape[0]):
+        try:
+            x = np.linalg.solve(M[k], b[k])
+        except np.linalg.LinAlgError:
+            continue
+        if np.isfinite(x).all():
+            out[k] = x
     return out
 
 
@@ -179,7 +288,7 @@ class MotionStats:
             reference forces of the typical accelerations.
         qdd_rms_abs: Its RMS [m/s^2].
         qdd_max_rel: ``qdd_max_abs`` over the RMS of ``|qdd_ref|``.
-        qdd_worst_q: State ``[d1, d3]`` [m] of the largest acceleration error.
+        qdd_worst_q: State ``[d1, d3]`` [m] of the largest acceleration error (all coordinates).
         force_max_abs: Largest ``|M_cand qdd_ref + C_cand - F|`` (2-norm) [N]: the force error of a
             computed-torque law built on the candidate.
         force_rms_abs: Its RMS [N].
@@ -189,7 +298,7 @@ class MotionStats:
     qdd_max_abs: float
     qdd_rms_abs: float
     qdd_max_rel: float
-    qdd_worst_q: tuple[float, float]
+    qdd_worst_q: tuple[float, ...]
     force_max_abs: float
     force_rms_abs: float
     force_max_rel: float
@@ -224,7 +333,7 @@ def motion_statistics(
         qdd_max_abs=float(dq[k]),
         qdd_rms_abs=float(np.sqrt(np.mean(dq**2))),
         qdd_max_rel=float(dq[k]) / qdd_scale,
-        qdd_worst_q=(float(q[k, 0]), float(q[k, 1])),
+        qdd_worst_q=tuple(float(v) for v in q[k]),
         force_max_abs=float(np.max(dF)),
         force_rms_abs=float(np.sqrt(np.mean(dF**2))),
         force_max_rel=float(np.max(dF)) / F_scale,
