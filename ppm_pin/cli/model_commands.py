@@ -639,8 +639,9 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         metavar="FILE",
         default=None,
         help="compare --model PATH.py:NAME with the reduced dynamics of this closed-chain robot file "
-        "(URDF+, URDF + robot.yaml, onshape URDF, MJCF; two independent coordinates) at states around its "
-        "reference configuration, instead of the paper's robot",
+        "(URDF+, URDF + robot.yaml, onshape URDF, MJCF; any number of independent coordinates, idle ones "
+        "and a floating base included) at states around its reference configuration, instead of the "
+        "paper's robot (docs/byom.md)",
     )
     add_load_options(p, "--reference FILE")
     p.add_argument(
@@ -672,7 +673,11 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         "independent coordinate, in rad/s for an angle)",
     )
     p.add_argument(
-        "--output", "-o", metavar="DIR", default=None, help="write Markdown, PNG and JSON into DIR"
+        "--output",
+        "-o",
+        metavar="DIR",
+        default=None,
+        help="write Markdown, PNG and JSON into DIR (with --reference: the entry map of M and C)",
     )
 
 
@@ -698,80 +703,105 @@ def _model_or_spec(choices):
 
 def _validate_against_file(args: argparse.Namespace, json_out) -> int:
     """``validate --reference FILE --model SPEC``: the user's model against the file's reduced dynamics."""
-    from ..validation import compare
-    from ..validation.sampling import DEFAULT_CHAIN_SPAN, sample_chain_states
+    import numpy as np
+
+    from ..errors import PPMError
+    from ..validation.chain import validate_chain
+    from ..validation.sampling import DEFAULT_CHAIN_SPAN
     from .user_model import is_model_spec, load_user_model
 
-    if args.output is not None:
-        raise UsageError(
-            "--output: the report files are written for the paper's robot; with --reference use --json PATH"
-        )
     if not is_model_spec(args.model):
         raise UsageError(
             f"--model {args.model}: the built-in models are the paper's robot's (d1, d3); with --reference "
             "give your own model as PATH.py:NAME or MODULE:NAME"
         )
     reference_file = _model_file(args, "--reference")
+    folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     candidate = load_user_model(args.model)
     reference = _load_file(reference_file, args)
     reference.name = f"{reference_file} (ppm_pin.load)"
     joints = tuple(reference.independent_joints)
-    if reference.nu != 2:
-        raise UsageError(
-            f"--reference {reference_file}: {reference.nu} independent coordinates {list(joints)}; "
-            "the comparison takes a mechanism with two (M and C entries M11..C2)"
-        )
     declared = getattr(candidate, "coordinates", None)
     if declared is not None and tuple(declared) != joints:
         raise UsageError(
             f"--model {args.model}: its coordinates {list(declared)} do not match the independent coordinates "
             f"of --reference {reference_file}: {list(joints)} (in that order)"
         )
+    from ..reports.validation_report import slug
+
+    name = slug(str(getattr(candidate, "name", type(candidate).__name__)))
+    if folder is not None:
+        folder.check([f"validation_{name}{s}" for s in (".md", ".json", "_entries.png")])
     span = DEFAULT_CHAIN_SPAN if args.span is None else args.span
     log.info("sampling %d states of %s around its reference coordinates", args.n_states, reference_file)
-    sample = sample_chain_states(reference, args.n_states, span=span, qd_max=args.qd_max, seed=args.seed)
-    if sample.dropped:
+    try:
+        report = validate_chain(
+            candidate,
+            reference,
+            n_states=args.n_states,
+            tol=args.tol,
+            seed=args.seed,
+            span=span,
+            qd_max=args.qd_max,
+        )
+    except PPMError:
+        raise
+    except Exception as exc:
+        raise UsageError(
+            f"--model {args.model}: evaluating it at states of --reference {reference_file} (x of size "
+            f"{reference.nx}, u of size {reference.nu}: {list(joints)}) raised {type(exc).__name__}: {exc}"
+        ) from exc
+    if report.sample.dropped:
         log.warning(
             "%d of %d states left out (the loops do not close there, or singular)",
-            sample.dropped,
+            report.sample.dropped,
             args.n_states,
         )
-    linear = sample.linear
-    units = ("kg", "N") if all(linear) else ("kg m^2", "N m") if not any(linear) else ("SI", "SI")
-    try:
-        result = compare(candidate, reference, sample.q, sample.qd, sample.qdd, tol=args.tol, units=units)
-    except Exception as exc:
-        from ..errors import PPMError
+    written = {}
+    if folder is not None:
+        from ..reports.chain_validation_report import write_chain_report
 
-        if isinstance(exc, PPMError):
-            raise
-        raise UsageError(
-            f"--model {args.model}: evaluating it at states of shape {sample.q.shape} (coordinates "
-            f"{list(joints)}) raised {type(exc).__name__}: {exc}"
-        ) from exc
+        written = folder.write_with(lambda stage: write_chain_report(report, stage))
+        for kind, path in written.items():
+            log.info("wrote %s: %s", kind, path)
+    from ..reports.chain_validation_report import format_chain_table
+
+    table = format_chain_table(report)
+    full = report.to_dict()
     data = {
         "model": args.model,
         "reference": reference_file,
         "coordinates": list(joints),
-        "passed": bool(result.passed),
-        "n_states": len(sample.q),
-        "dropped": sample.dropped,
+        "velocity_coordinates": list(report.coordinates),
+        "nx": int(reference.nx),
+        "nu": int(reference.nu),
+        "passed": bool(report.passed),
+        "n_states": len(report.sample.q),
+        "dropped": report.sample.dropped,
         "span": span,
-        "half_width": sample.half_width,
-        "centre": sample.centre,
+        "half_width": report.sample.half_width,
+        "centre": report.sample.centre,
         "tol": args.tol,
         "seed": args.seed,
         "qd_max": args.qd_max,
-        "summary": result.summary(),
-        "entries": {e: dataclasses.asdict(st) for e, st in result.entries.items()},
-        "motion": None if result.motion is None else dataclasses.asdict(result.motion),
+        "failed_entries": list(report.failed_entries),
+        "summary": report.summary(),
+        "table": table,
+        "entries": full["entries"],
+        "motion": full["motion"],
+        "notes": full["notes"],
+        "files": {k: str(v) for k, v in written.items()},
+        "report": full,
     }
     write_json_target(json_out, data)
     if not emit_json(args, data):
         print(f"reference: {reference_file}, independent coordinates {', '.join(joints)}")
-        print(f"states: {len(sample.q)} within +-{sample.half_width} of {sample.centre}")
-        print(result.summary())
-    return 0 if result.passed else 1
+        print(
+            f"states: {len(report.sample.q)} within +-{np.round(report.sample.half_width, 6).tolist()} "
+            f"of {np.round(report.sample.centre, 6).tolist()}"
+        )
+        print(table)
+    return 0 if report.passed else 1
 
 
 def _model_to_validate(name: str, params, settings: dict):

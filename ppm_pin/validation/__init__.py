@@ -4,10 +4,14 @@
 reference over the actuator box and, when they disagree, says why in the
 model's own terms (:class:`Finding`); :func:`approve` turns a passing
 :class:`ValidationReport` into the :class:`ModelApproval` the controller needs.
-:func:`compare` puts any two models with two independent coordinates side by
-side at states the caller chooses (another mechanism, in its own coordinates).
+:func:`compare` puts any two models with the same coordinates side by side at
+states the caller chooses (another mechanism, in its own coordinates);
+:func:`validate_chain` samples the states of a mechanism loaded with
+:func:`ppm_pin.load` (any number of coordinates, idle ones, a floating base) and
+makes a :class:`ChainValidationReport` the gate accepts.
 """
 
+from .chain import ChainValidationReport, validate_chain
 from .comparison import COMPARE_TOLERANCE, Comparison, compare
 from .diagnosis import VERIFY_TOL
 from .findings import FINDING_KINDS, Finding, Magnitude
@@ -21,6 +25,8 @@ __all__ = [
     "validate",
     "ValidationReport",
     "compare",
+    "validate_chain",
+    "ChainValidationReport",
     "Comparison",
     "COMPARE_TOLERANCE",
     "CorrectedModel",

@@ -112,7 +112,11 @@ def _units(units, nu: int) -> dict[str, str]:
     names = entry_names(nu)
     if isinstance(units, tuple) and len(units) == 2 and all(isinstance(u, str) for u in units):
         return {e: units[0] if e.startswith("M") else units[1] for e in names}
-    if isinstance(units, dict) and set(units) == set(names) and all(isinstance(u, str) for u in units.values()):
+    if (
+        isinstance(units, dict)
+        and set(units) == set(names)
+        and all(isinstance(u, str) for u in units.values())
+    ):
         return dict(units)
     raise ArgumentTypeError(
         "units must be a pair of strings (mass entries, bias entries) or a mapping of every entry "

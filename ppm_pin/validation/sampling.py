@@ -29,7 +29,9 @@ __all__ = [
     "ChainSample",
     "SampleSpec",
     "StateSample",
+    "chain_coordinates",
     "sample_chain_states",
+    "FLOATING_BASE_LABELS",
     "sample_states",
     "DEFAULT_CHAIN_SPAN",
     "DEFAULT_N_STATES",
@@ -167,14 +169,18 @@ class ChainSample:
     """States of a closed chain drawn around its reference configuration (:func:`sample_chain_states`).
 
     Attributes:
-        q: Independent coordinates, ``(N, nx)`` [rad or m].
-        qd: Their velocities, ``(N, nu)`` [rad/s or m/s].
+        q: Independent coordinates ``x``, ``(N, nx)`` [rad or m; a floating base's position [m]
+            and unit quaternion ``(x, y, z, w)``].
+        qd: Their velocities ``u``, ``(N, nu)`` [rad/s or m/s].
         qdd: Typical accelerations, ``(N, nu)`` [rad/s^2 or m/s^2].
         dropped: States drawn but left out: the loop does not close there, or the closed pose
             is singular (:data:`~ppm_pin.models.closed_chain.SINGULARITY_TOLERANCE`).
-        half_width: Half-width of the box per coordinate [rad or m].
-        centre: The reference coordinates the box is centred on.
-        linear: Per coordinate, whether it is a length [m] (else an angle [rad]).
+        half_width: Half-width of the box per velocity coordinate (the tangent space of ``x``,
+            ``(nu,)``) [rad or m].
+        centre: The reference coordinates the box is centred on, ``(nx,)``.
+        linear: Per velocity coordinate, whether it is a length [m] (else an angle [rad]).
+        labels: Per velocity coordinate, a name: the joint's, or ``{root}.vx`` ... ``{root}.wz``
+            for the 6 of a floating base (LOCAL frame: linear, then angular).
     """
 
     q: np.ndarray
@@ -184,6 +190,27 @@ class ChainSample:
     half_width: np.ndarray
     centre: np.ndarray
     linear: tuple[bool, ...]
+    labels: tuple[str, ...] = ()
+
+
+FLOATING_BASE_LABELS = ("vx", "vy", "vz", "wx", "wy", "wz")
+"""Suffixes of a floating base's 6 velocity coordinates (LOCAL frame, as Pinocchio's free-flyer)."""
+
+
+def chain_coordinates(chain) -> tuple[tuple[str, ...], tuple[bool, ...]]:
+    """Names and kinds (``True``: a length) of the velocity coordinates ``u`` of a closed chain."""
+    model = chain.model
+    labels: list[str] = []
+    linear: list[bool] = []
+    for name in chain.independent_joints:
+        if name == chain.floating_base:
+            labels += [f"{name}.{s}" for s in FLOATING_BASE_LABELS]
+            linear += [True] * 3 + [False] * 3
+            continue
+        short = model.joints[model.getJointId(name)].shortname()
+        labels.append(name)
+        linear.append("Prismatic" in short or short.startswith("JointModelP"))
+    return tuple(labels), tuple(linear)
 
 
 def sample_chain_states(
@@ -197,17 +224,23 @@ def sample_chain_states(
 ) -> ChainSample:
     """Seeded states of a :class:`~ppm_pin.models.closed_chain.ClosedChainModel` near its reference.
 
-    Positions uniform in ``x_ref +- w`` (``w = span`` [rad] for an angle, ``span * L`` [m] for a
-    length, ``L`` the chain's ``length_scale``), velocities uniform in ``|qd_i| <= qd_max``,
-    accelerations in ``|qdd_i| <= qdd_max`` (per coordinate, in its own unit). A drawn position
-    where the loops do not close or the closed pose is singular is left out (counted in
-    ``dropped``); if more than half are, the box is too large for this mechanism and
+    Positions ``x = x_ref (+) dx`` with ``dx`` uniform in ``+- w`` per velocity coordinate
+    (``w = span`` [rad] for an angle, ``span * L`` [m] for a length, ``L`` the chain's
+    ``length_scale``); ``(+)`` is addition, and on a floating base the free-flyer's integration
+    on its Lie group (``pin.integrate``: the root moves by up to ``span * L`` along each of its
+    LOCAL axes and turns by a rotation vector of up to ``span`` [rad] per axis, so its
+    quaternion stays a unit one). Velocities uniform in ``|qd_i| <= qd_max``, accelerations in
+    ``|qdd_i| <= qdd_max`` (per coordinate, in its own unit). A drawn position where the loops
+    do not close or the closed pose is singular is left out (counted in ``dropped``); if more
+    than half are, the box is too large for this mechanism and
     :class:`~ppm_pin.errors.ValidationError` says so.
 
     Raises:
         ParameterError: a bad ``n_states``, ``span``, ``qd_max``, ``qdd_max`` or ``seed``.
-        ValidationError: a floating base (its configuration is not a box), or too many states dropped.
+        ValidationError: too many states dropped.
     """
+    import pinocchio as pin
+
     if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)) or n_states < 1:
         raise ParameterError(f"n_states must be an integer >= 1, got {n_states!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -219,22 +252,20 @@ def sample_chain_states(
             or not (math.isfinite(value) and value > 0)
         ):
             raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
-    if chain.floating_base is not None:
-        raise ValidationError(
-            f"sampling a box of independent coordinates needs a fixed base; {chain.name!r} floats "
-            f"(root joint {chain.floating_base!r})"
-        )
-    model = chain.model
-    linear = []
-    for name in chain.independent_joints:
-        short = model.joints[model.getJointId(name)].shortname()
-        linear.append("Prismatic" in short or short.startswith("JointModelP"))
+    labels, linear = chain_coordinates(chain)
     half = np.where(linear, span * chain.length_scale, span)
     centre = chain.reference_coordinates()
     rng = np.random.default_rng(seed)
-    x = centre + rng.uniform(-1.0, 1.0, (n_states, chain.nx)) * half
+    dx = rng.uniform(-1.0, 1.0, (n_states, chain.nu)) * half
     qd = rng.uniform(-qd_max, qd_max, (n_states, chain.nu))
     qdd = rng.uniform(-qdd_max, qdd_max, (n_states, chain.nu))
+    if chain.floating_base is None:
+        x = centre + dx
+    else:
+        free = pin.liegroups.SE3()
+        x = np.empty((n_states, chain.nx))
+        x[:, :7] = [free.integrate(centre[:7], d[:6]) for d in dx]
+        x[:, 7:] = centre[7:] + dx[:, 6:]
     keep = np.ones(n_states, dtype=bool)
     for i, xi in enumerate(x):
         try:
@@ -250,4 +281,4 @@ def sample_chain_states(
     out = [a[keep] for a in (x, qd, qdd)]
     for a in out:
         a.setflags(write=False)
-    return ChainSample(out[0], out[1], out[2], dropped, half, centre, tuple(linear))
+    return ChainSample(out[0], out[1], out[2], dropped, half, centre, linear, labels)
