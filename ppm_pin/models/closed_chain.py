@@ -1069,7 +1069,19 @@ class ClosedChainModel:
         have a one-dimensional null space ``w`` spins freely about ``a = w / |w|`` (its velocity is
         the angular velocity in the child frame). If ``a`` is the same at a second closed pose
         nearby (a rod's own axis is), :class:`~ppm_pin.errors.IdleSpinError` is raised for
-        :meth:`from_description` to rewrite the joint; any other free motion is refused.
+        :meth:`from_description` to rewrite the joint.
+
+        **Shared by several balls.** A rod whose ball joints at both ends are tree joints (its far
+        end's child held by a closure) spins about its axis only if the far ball turns back by the
+        same angle: the free motion ``w`` is one null vector of the balls' columns together, and no
+        ball is free alone. Then the first ball (in tree order) whose part ``w_j`` of ``w`` points
+        along the same child-frame axis at both closed poses carries the spin: it is raised as an
+        :class:`~ppm_pin.errors.IdleSpinError` and rewritten with that axis last. Its last revolute
+        joint then moves along the free motion with the other balls absorbing it, so the mobility
+        analysis makes it the idle coordinate and the other balls' motion dependent (their columns
+        alone have full rank). If no involved ball turns about an axis constant in its own child
+        frame, no rewriting of one ball makes the spin a tree coordinate, and the motion is refused,
+        saying so. Any other free motion is refused.
         """
         model = self.model
         joints = sorted({self._joint_of_v(i) for i in multi})
@@ -1091,39 +1103,101 @@ class ClosedChainModel:
         )
         if fits:
             j, _, w = spins[0]
-            axis = w / np.linalg.norm(w)
-            axis = axis if axis[int(np.argmax(np.abs(axis)))] > 0 else -axis
-            # the same axis at a second closed pose: a constant axis of the child body
-            rng = np.random.default_rng(_SEED + 1)
-            dv = rng.uniform(-0.1, 0.1, model.nv) * np.where(self._linear_v, self.length_scale, 1.0)
-            dv[: 6 * self._floating] = 0.0
-            q2, r2 = self._close_all(pin.integrate(model, q, dv))
             joint = model.joints[j]
-            if r2 < 10 * ASSEMBLY_TOLERANCE:
-                K2 = self._weighted(np.arange(model.nv))[:, joint.idx_v : joint.idx_v + joint.nv]
-                w2 = np.linalg.svd(K2)[2][-1]
-                constant = float(np.linalg.norm(np.cross(axis, w2))) < _SPIN_AXIS_TOLERANCE
-            else:
-                constant = False
-            self._closure(q)
+            cols = np.arange(joint.idx_v, joint.idx_v + joint.nv)
+            K2 = self._second_closed_jacobian(q)
+            constant = K2 is not None and self._same_axis(w, np.linalg.svd(K2[:, cols])[2][-1])
             if constant:
-                name = model.names[j]
-                quat = q[joint.idx_q : joint.idx_q + 4]
-                rotation = pin.Quaternion(quat).normalized().toRotationMatrix()
-                raise IdleSpinError(
-                    f"the closures leave ball joint {name!r} free to spin about its child-frame axis "
-                    f"{np.round(axis, 9).tolist()}: an idle degree of freedom inside a 3-DoF joint; "
-                    "ClosedChainModel.from_description (ppm_pin.load) rewrites it as three revolute joints, the last "
-                    "of which is that spin (ppm_pin.models.spin_joints)",
-                    name,
-                    axis,
-                    rotation,
-                    q.copy(),
-                )
+                self._raise_spin(q, j, w, "")
+        if not spins and deficit == 1:
+            self._shared_spin(q, Kt, multi, joints)
         raise DescriptionError(
             f"the closures leave a motion inside the multi-DoF joint(s) {names} free (closure rank "
             f"{len(multi) - deficit} < {len(multi)} of their coordinates) that is not the spin of one ball "
             "joint about a constant axis of its child body; split the joint into 1-DoF joints"
+        )
+
+    def _second_closed_jacobian(self, q: np.ndarray) -> np.ndarray | None:
+        """The scaled closure Jacobian at a second closed pose near ``q`` (seeded), or None if it does not close.
+
+        Leaves the closure terms at ``q``."""
+        model = self.model
+        rng = np.random.default_rng(_SEED + 1)
+        dv = rng.uniform(-0.1, 0.1, model.nv) * np.where(self._linear_v, self.length_scale, 1.0)
+        dv[: 6 * self._floating] = 0.0
+        _, r2 = self._close_all(pin.integrate(model, q, dv))
+        K2 = self._weighted(np.arange(model.nv)) if r2 < 10 * ASSEMBLY_TOLERANCE else None
+        self._closure(q)
+        return K2
+
+    @staticmethod
+    def _same_axis(w1: np.ndarray, w2: np.ndarray) -> bool:
+        a1, a2 = w1 / np.linalg.norm(w1), w2 / np.linalg.norm(w2)
+        return float(np.linalg.norm(np.cross(a1, a2))) < _SPIN_AXIS_TOLERANCE
+
+    def _raise_spin(self, q: np.ndarray, j: int, w: np.ndarray, shared: str) -> None:
+        model = self.model
+        joint = model.joints[j]
+        name = model.names[j]
+        axis = w / np.linalg.norm(w)
+        axis = axis if axis[int(np.argmax(np.abs(axis)))] > 0 else -axis
+        quat = q[joint.idx_q : joint.idx_q + 4]
+        rotation = pin.Quaternion(quat).normalized().toRotationMatrix()
+        raise IdleSpinError(
+            f"the closures leave ball joint {name!r} free to spin about its child-frame axis "
+            f"{np.round(axis, 9).tolist()}{shared}: an idle degree of freedom inside a 3-DoF joint; "
+            "ClosedChainModel.from_description (ppm_pin.load) rewrites it as three revolute joints, the last "
+            "of which is that spin (ppm_pin.models.spin_joints)",
+            name,
+            axis,
+            rotation,
+            q.copy(),
+        )
+
+    def _shared_spin(self, q: np.ndarray, Kt: np.ndarray, multi: list[int], joints: list[int]) -> None:
+        """Raise :class:`IdleSpinError` for the ball carrying a spin shared by several balls, if one does.
+
+        Returns (for the caller's refusal) when the free motion involves a joint that is not a ball;
+        raises :class:`DescriptionError` saying why when no involved ball turns about a constant
+        axis of its child frame (see :meth:`_refuse_free_multi`).
+        """
+        model = self.model
+        cols = {
+            j: np.arange(model.joints[j].idx_v, model.joints[j].idx_v + model.joints[j].nv) for j in joints
+        }
+        position = {int(c): k for k, c in enumerate(multi)}
+
+        def parts(K: np.ndarray) -> dict[int, np.ndarray]:
+            w = np.linalg.svd(K[:, multi])[2][-1]
+            out = {j: w[[position[int(c)] for c in cols[j]]] for j in joints}
+            return {j: v for j, v in out.items() if np.linalg.norm(v) > 1e-6}
+
+        w1 = parts(Kt)
+        if len(w1) < 2 or any(model.joints[j].shortname() != "JointModelSpherical" for j in w1):
+            return
+        balls = [model.names[j] for j in w1]
+        K2 = self._second_closed_jacobian(q)
+        w2 = parts(K2) if K2 is not None else {}
+        for j, w in w1.items():
+            if j in w2 and self._same_axis(w, w2[j]):
+                others = [n for n in balls if n != model.names[j]]
+                self._raise_spin(
+                    q,
+                    j,
+                    w,
+                    f", the other ball joint(s) {others} turning with it (a spin shared by {balls}; once "
+                    f"{model.names[j]!r} is rewritten, their motion is dependent)",
+                )
+        raise DescriptionError(
+            f"the closures leave one motion shared by the ball joints {balls} free (closure rank "
+            f"{len(multi) - 1} < {len(multi)} of their coordinates), but none of them turns about an axis "
+            "constant in its own child frame (compared at two closed poses), so rewriting one ball as "
+            "three revolute joints with the spin last cannot make it a coordinate of the tree; give the "
+            "spin a joint of its own (e.g. a revolute joint about the rod's axis between a ball and the rod)"
+            if K2 is not None
+            else f"the closures leave one motion shared by the ball joints {balls} free, and no second closed "
+            "pose near the reference was found to tell which ball carries it as a constant axis; give "
+            "q_reference nearer a closed pose"
         )
 
     def close_reference(self) -> None:
