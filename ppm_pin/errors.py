@@ -90,6 +90,9 @@ class DescriptionError(PPMError, ValueError):
 class IdleSpinError(DescriptionError):
     """A ball joint of an open tree spins freely about a constant axis of its child body (an idle DoF).
 
+    Also raised for a spin shared by several ball joints (a rod ball-jointed at both ends in the
+    tree), naming the ball whose child frame carries the spin axis; the others become dependent.
+
     Raised by a ``ClosedChainModel`` built directly on such a tree, whose independent
     coordinates must be scalars; ``ClosedChainModel.from_description`` (and so ``ppm_pin.load``)
     catches it and rewrites the ball as three revolute joints, the last of which is the spin

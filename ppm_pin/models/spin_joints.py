@@ -20,7 +20,14 @@ rewrites the ball as the same physical joint made of three revolute joints in se
   (``X' = (R_a^T, 0) X``): the same physical model.
 
 The spin ``{ball}_x`` is then an ordinary 1-DoF joint, which the mobility analysis makes an
-idle coordinate. Why three revolute joints rather than one ``JointModelSphericalZYX`` (the same
+idle coordinate.
+
+**Shared by two balls.** A rod with ball joints at both ends that are both tree joints (its far
+end's child held by a closure) spins only if the far ball turns back with it: the free motion
+lies in the two balls' coordinates together. The ball whose share of it keeps one axis of its
+child frame (the ball whose child is the rod) is rewritten here with that axis last; the other
+ball stays a quaternion joint and becomes dependent (see
+:meth:`~ppm_pin.models.closed_chain.ClosedChainModel._refuse_free_multi` for the test). Why three revolute joints rather than one ``JointModelSphericalZYX`` (the same
 angles in one joint): Pinocchio 4.1's derivative algorithms are wrong on a ZYX joint (measured:
 ``computeRNEADerivatives``' ``dtau/dv`` off by 0.3 and ``dtau/dq`` by 5 against central
 differences on a two-body tree), and this model's analytical derivatives rest on them; with
