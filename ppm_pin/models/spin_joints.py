@@ -26,8 +26,7 @@ idle coordinate.
 end's child held by a closure) spins only if the far ball turns back with it: the free motion
 lies in the two balls' coordinates together. The ball whose share of it keeps one axis of its
 child frame (the ball whose child is the rod) is rewritten here with that axis last; the other
-ball stays a quaternion joint and becomes dependent (see
-:meth:`~ppm_pin.models.closed_chain.ClosedChainModel._refuse_free_multi` for the test). Why three revolute joints rather than one ``JointModelSphericalZYX`` (the same
+ball stays a quaternion joint and becomes dependent (the test and its limits: ``docs/closures.md``). Why three revolute joints rather than one ``JointModelSphericalZYX`` (the same
 angles in one joint): Pinocchio 4.1's derivative algorithms are wrong on a ZYX joint (measured:
 ``computeRNEADerivatives``' ``dtau/dv`` off by 0.3 and ``dtau/dq`` by 5 against central
 differences on a two-body tree), and this model's analytical derivatives rest on them; with
