@@ -201,8 +201,10 @@ def test_the_forward_derivatives_match_central_differences(case):
 @pytest.mark.xfail(
     strict=True,
     reason="the analytical dF/dx is off by 1.3e-4 of its largest entry when a dependent joint is a quaternion "
-    "ball (here ball_b; the same with three point closures instead of the weld, on the kernel and the "
-    "Python path; central differences agree with each other for h = 1e-4 ... 1e-6)",
+    "ball (ball_b here): the closure acceleration's dc/dq is wrong in the ball's columns only, because "
+    "Pinocchio 4.1's getFrameAccelerationDerivatives in LOCAL_WORLD_ALIGNED (and WORLD) is wrong on a "
+    "JointModelSpherical (15-30 % off central differences on a two-ball tree; exact in LOCAL, and exact "
+    "on RX-RY-RZ revolute chains); the same with three point closures instead of the weld, kernel or not",
 )
 def test_the_inverse_derivatives_match_central_differences(case):
     _, chain = case
