@@ -337,6 +337,20 @@ CASES = [
         "share the names ['rod_a']",
     ),
     (
+        "mjcf pos written as a Python repr",
+        "r.xml",
+        MJCF.replace('<body name="rod_a" pos="0.1 0 0">', '<body name="rod_a" pos="np.float64(0.1) 0 0">'),
+        {},
+        "pos='np.float64(0.1) 0 0' is not a list of finite numbers",
+    ),
+    (
+        "mjcf mass not finite",
+        "r.xml",
+        MJCF.replace('mass="0.2"', 'mass="nan"', 1),
+        {},
+        "mass='nan' is not a list of finite numbers",
+    ),
+    (
         "mjcf connect to a missing site",
         "r.xml",
         MJCF.replace('site2="tip_b"', 'site2="tip_q"'),

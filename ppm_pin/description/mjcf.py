@@ -43,6 +43,8 @@ reads wrongly, is handled here, on the XML itself:
 
 from __future__ import annotations
 
+import math
+
 import logging
 import tempfile
 from pathlib import Path
@@ -187,6 +189,52 @@ def _walk_bodies(worldbody: etree._Element):
     yield from walk(worldbody, "world", "main")
 
 
+_NUMERIC_ATTRIBUTES = (
+    "pos",
+    "quat",
+    "axisangle",
+    "euler",
+    "xyaxes",
+    "zaxis",
+    "axis",
+    "range",
+    "ref",
+    "springref",
+    "stiffness",
+    "damping",
+    "armature",
+    "frictionloss",
+    "mass",
+    "diaginertia",
+    "fullinertia",
+    "size",
+    "fromto",
+    "density",
+)
+"""Attributes Pinocchio's MJCF parser reads as numbers, checked here first: it reads a malformed
+value (e.g. ``pos="np.float64(0.359)"``) as a garbage number instead of refusing it."""
+
+
+def _check_numbers(root) -> None:
+    """Every numeric attribute of the tree's bodies, joints, inertials, geoms, sites and defaults is
+    whitespace-separated finite numbers; else a DescriptionError naming element, line and value."""
+    for el in root.iter():
+        if not isinstance(el.tag, str):
+            continue
+        for attr in _NUMERIC_ATTRIBUTES:
+            raw = el.get(attr)
+            if raw is None:
+                continue
+            try:
+                values = [float(v) for v in raw.split()]
+            except ValueError:
+                values = None
+            if not values or not all(math.isfinite(v) for v in values):
+                raise DescriptionError(
+                    f"MJCF <{el.tag}> (line {el.sourceline}): {attr}={raw!r} is not a list of finite numbers"
+                )
+
+
 def read_mjcf(source) -> MechanismDescription:
     """Read an MJCF file into a :class:`MechanismDescription` (see the module docstring)."""
     path = source_path(source)
@@ -194,6 +242,7 @@ def read_mjcf(source) -> MechanismDescription:
     if not isinstance(root.tag, str) or root.tag != "mujoco":
         raise DescriptionError(f"{str(path)!r}: the root element is <{root.tag}>, an MJCF model has <mujoco>")
     _resolve_includes(root, path.parent)
+    _check_numbers(root)
     unit, seq = _compiler(root)
     worldbody = root.find("worldbody")
     if worldbody is None or worldbody.find("body") is None:
