@@ -43,9 +43,8 @@ reads wrongly, is handled here, on the XML itself:
 
 from __future__ import annotations
 
-import math
-
 import logging
+import math
 import tempfile
 from pathlib import Path
 
