@@ -316,6 +316,7 @@ class Plant:
         self.disturbance = disturbance
         self.label: str = label or str(getattr(model, "name", type(model).__name__))
         self._closed_form = isinstance(model, ClosedFormModel)
+        self._assembling = isinstance(model, _Assembling)  # a runtime Protocol check costs ~50 us: once
 
     @property
     def params(self) -> Parameters:
@@ -387,11 +388,11 @@ class Plant:
     @property
     def has_closure(self) -> bool:
         """True when the model re-assembles a closed chain (it can report a closure gap)."""
-        return isinstance(self.model, _Assembling)
+        return self._assembling
 
     def closure_gap(self, q: np.ndarray) -> np.ndarray | None:
         """Largest loop-closure gap [m] of the assembled chain per run, ``(n_runs,)``; None without closures."""
-        if not isinstance(self.model, _Assembling):
+        if not self._assembling:
             return None
         gaps = self.model.closure_residual(self.model.assemble(q))
         return np.max(np.atleast_2d(gaps), axis=-1)

@@ -1945,7 +1945,12 @@ class ClosedChainModel:
         handle = self.__dict__["_kernel"]
         ext = handle.ext
         a0 = arrays[0]
-        if ext is not None and type(a0) is np.ndarray and a0.dtype is _F64 and 0 < a0.ndim < 3:
+        if (
+            ext is not None
+            and type(a0) is np.ndarray
+            and a0.dtype is _F64
+            and (a0.shape == (self.nx,) or a0.shape == (1, self.nx))
+        ):
             # the CPython entry: the arrays themselves (it returns None unless each is exactly one
             # state, (k,) or (1, k), float64 and contiguous; finiteness is checked in C++)
             one0 = a0 if a0.ndim == 1 else a0[0]

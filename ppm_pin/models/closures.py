@@ -243,6 +243,7 @@ class ClosureSet:
         self._axes = [(2 * i, c) for i, c in enumerate(self.closures) if c.type == "axis"]
         self._welds = [c for c in self.closures if c.type == "weld"]
         self._coupling_rows = slice(self.n_rows - len(self.couplings), self.n_rows)
+        self._gap_starts = [c.rows.start for c in self.closures]
 
     # ---------------------------------------------------------------- evaluation
     def residual_and_jacobian(
@@ -463,4 +464,7 @@ class ClosureSet:
 
     def per_closure_gap(self, phi: np.ndarray) -> np.ndarray:
         """Norm of each closure's position gap [m] (coupling rows excluded)."""
-        return np.array([np.linalg.norm(phi[c.rows.start : c.rows.start + 3]) for c in self.closures])
+        g = phi.tolist()
+        return np.array(
+            [math.sqrt(g[r] * g[r] + g[r + 1] * g[r + 1] + g[r + 2] * g[r + 2]) for r in self._gap_starts]
+        )

@@ -329,20 +329,22 @@ def library():
         if "lib" in _state:
             return _state["lib"]
         lib = None
+        lib_path: Path | None = None
         try:
-            path = build_library()
+            lib_path = build_library()
             try:
-                lib = _load(path)
+                lib = _load(lib_path)
             except OSError:
-                _log.warning("the cached closed-chain kernel %s does not load; rebuilding it", path)
-                lib = _load(build_library(force=True))
+                _log.warning("the cached closed-chain kernel %s does not load; rebuilding it", lib_path)
+                lib_path = build_library(force=True)
+                lib = _load(lib_path)
         except (OSError, subprocess.SubprocessError, FileNotFoundError) as exc:
             detail = getattr(exc, "stderr", "") or str(exc)
             _log.warning(
                 "the compiled closed-chain kernel is unavailable (%s); using the Python path",
                 detail.strip().splitlines()[-1] if detail.strip() else type(exc).__name__,
             )
-        _state["ext"] = _load_extension(Path(lib._name)) if lib is not None else None
+        _state["ext"] = _load_extension(lib_path) if lib is not None and lib_path is not None else None
         _state["lib"] = lib
         return lib
 
