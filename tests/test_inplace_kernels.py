@@ -44,7 +44,7 @@ def test_every_inplace_kernel_equals_the_plain_kernel(make):
         "partials": (q[:, 0], q[:, 1], qd[:, 0], qd[:, 1]),
         "both": (q[:, 0], q[:, 1], qd[:, 0], qd[:, 1]),
     }
-    for name in ("forward", "forward_derivatives", "inverse_derivatives"):
+    for name in ("forward", "inverse", "forward_derivatives", "inverse_derivatives"):
         cols[name] = (q[:, 0], q[:, 1], qd[:, 0], qd[:, 1], x[:, 0], x[:, 1])
     assert set(cols) == set(INPLACE_KERNELS)
     for name in INPLACE_KERNELS:
@@ -79,6 +79,7 @@ def test_the_emitter_on_every_operation_it_knows():
     ]
     src, n = inplace_source("k", (a, b, c), program, outputs)
     ns = {k: getattr(np, k) for k in ("add", "subtract", "multiply", "divide", "negative", "positive")}
+    ns["array"] = np.array
     ns.update({k: getattr(np, k) for k in ("power", "sqrt", "sin", "cos")})
     exec(src, ns)
     rng = np.random.default_rng(0)

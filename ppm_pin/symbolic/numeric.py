@@ -23,7 +23,7 @@ import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from ..errors import AssemblyError, UnknownNameError
+from ..errors import AssemblyError, ModelEvaluationError, UnknownNameError
 from ..kinematics import RANGE_TOLERANCE
 from ..models.interface import ClosedFormModel
 from ..parameters import Parameters
@@ -52,7 +52,6 @@ _F8 = np.dtype(
 )  # compared by identity on the single-state path (an equal, other instance falls back)
 _INPLACE_UFUNCS: tuple[str, ...] = ("add", "subtract", "multiply", "divide", "negative", "positive", "power")
 _INPLACE_UFUNCS += ("sqrt", "sin", "cos", "arccos", "exp", "log")  # what inplace.py may emit
-_BLOCK = 8192  # states per block: temporaries stay in cache (16 ns vs 32 ns per state whole-array, measured)
 
 
 def model_entries(kind: str) -> dict[str, sp.Expr]:
@@ -94,14 +93,22 @@ def _cheap(expr: sp.Expr) -> bool:
     return expr.is_Symbol or expr.is_Number or (expr.is_Mul and len(expr.args) == 2 and expr.args[0] == -1)
 
 
-def _kernel_program(prelude_symbols, outputs: dict, stages: tuple = ()):
+def _reciprocal(expr: sp.Expr) -> bool:
+    """``1/x`` of a symbol ``x``."""
+    return expr.is_Pow and expr.args[1] == -1 and expr.args[0].is_Symbol
+
+
+def _kernel_program(prelude_symbols, outputs: dict, stages: tuple = (), divide: bool = False):
     """``(prelude symbols needed, [(symbol, expression)] assignments, [output expressions])``.
 
     ``stages`` (optional, a sequence of ``{symbol: expression}``) are computed first, in order,
     each CSE'd on its own and assigned to its symbols, which later stages and ``outputs`` use
     (e.g. the entries of M and C feeding the 2x2 solve), so a later stage is not expanded into
     an earlier one. A stage value that is only a symbol or its negative is substituted into
-    later stages instead (sympy then folds the signs).
+    later stages instead (sympy then folds the signs). With ``divide``, a common reciprocal
+    ``1/x`` that CSE extracted is substituted back too, so each use divides by ``x`` (for the
+    ``out=`` kernels: two divisions are two passes over the block, a reciprocal and two
+    products three).
     """
     first = stages[0] if stages else outputs
     needed = set().union(*(e.free_symbols for e in first.values()))
@@ -115,7 +122,7 @@ def _kernel_program(prelude_symbols, outputs: dict, stages: tuple = ()):
         reps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(f"x{i}_"), optimizations="basic")
         for sym, expr in reps:
             expr = expr.xreplace(aliases)
-            if _cheap(expr):
+            if _cheap(expr) or (divide and _reciprocal(expr)):
                 aliases[sym] = expr
             else:
                 program.append((sym, expr))
@@ -130,22 +137,27 @@ def _kernel_program(prelude_symbols, outputs: dict, stages: tuple = ()):
     raise AssertionError("unreachable")  # pragma: no cover
 
 
-def _kernel_source(name: str, args, prelude: dict, outputs: dict, printer, stages: tuple = ()) -> str:
-    """Python source of ``name(args) -> tuple(outputs)`` with CSE, after the prelude lines it needs
-    (:func:`_kernel_program`)."""
+def _kernel_body(prelude: dict, outputs: dict, printer, stages: tuple = ()) -> tuple[list, list]:
+    """``(assignment lines, output expressions)`` as Python text: the prelude lines the program
+    needs, then the CSE'd assignments of :func:`_kernel_program` (unindented)."""
     needed, program, reduced = _kernel_program(tuple(prelude), outputs, stages)
-    lines = [f"def {name}({', '.join(str(a) for a in args)}):"]
-    lines += [f"    {prelude[sym]}" for sym in prelude if sym in needed]
-    lines += [f"    {sym} = {printer.doprint(expr)}" for sym, expr in program]
-    lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)},)")
-    return "\n".join(lines)
+    lines = [prelude[sym] for sym in prelude if sym in needed]
+    lines += [f"{sym} = {printer.doprint(expr)}" for sym, expr in program]
+    return lines, [printer.doprint(e) for e in reduced]
+
+
+def _kernel_source(name: str, args, prelude: dict, outputs: dict, printer, stages: tuple = ()) -> str:
+    """Python source of ``name(args) -> tuple(outputs)`` (:func:`_kernel_body`)."""
+    lines, results = _kernel_body(prelude, outputs, printer, stages)
+    head = [f"def {name}({', '.join(str(a) for a in args)}):"]
+    return "\n".join(head + [f"    {x}" for x in lines] + [f"    return ({', '.join(results)},)"])
 
 
 def _inplace_kernel(
     name: str, args, prelude_exprs: dict, outputs: dict, stages: tuple = ()
 ) -> tuple[str, int]:
     """:func:`~ppm_pin.symbolic.inplace.inplace_source` of the same program as :func:`_kernel_source`."""
-    needed, program, reduced = _kernel_program(tuple(prelude_exprs), outputs, stages)
+    needed, program, reduced = _kernel_program(tuple(prelude_exprs), outputs, stages, divide=True)
     head = [(sym, prelude_exprs[sym]) for sym in prelude_exprs if sym in needed]
     return inplace_source(name, args, head + program, reduced)
 
@@ -217,6 +229,7 @@ def _linear_algebra() -> dict[str, dict[str, sp.Expr]]:
         "forward_divided": {"qdd1": divided[0], "qdd3": divided[1]},
         "solve": {QDD1: qdd[0], QDD3: qdd[1]},
         "forward": {"qdd1": qdd[0], "qdd3": qdd[1]},
+        "inverse": {"F1": (M * a + C)[0], "F3": (M * a + C)[1]},
         "forward_derivatives": {**flat("a_q", d_q), **flat("a_qd", d_qd), **flat("a_F", Minv)},
         "inverse_derivatives": {**flat("f_q", f_q), **flat("f_qd", f_qd), **flat("f_qdd", M)},
     }
@@ -234,6 +247,7 @@ class Kernels:
         bias: ``(d1, d3, d1dot, d3dot) -> (C1, C2)``.
         both: ``(d1, d3, d1dot, d3dot) -> (M11, M12, M21, M22, C1, C2)``.
         forward: ``(d1, d3, d1dot, d3dot, F1, F3) -> (qdd1, qdd3)`` (eq. (3) solved, fused).
+        inverse: ``(d1, d3, d1dot, d3dot, qdd1, qdd3) -> (F1, F3)`` (eq. (3), fused).
         forward_derivatives: ``(d1, d3, d1dot, d3dot, F1, F3) ->`` 12 values: ``dqdd/dq``,
             ``dqdd/dqd``, ``dqdd/dF``, each 2x2 row-major.
         inverse_derivatives: ``(d1, d3, d1dot, d3dot, qdd1, qdd3) ->`` 12 values: ``dF/dq``,
@@ -253,6 +267,7 @@ class Kernels:
     bias: Callable
     both: Callable
     forward: Callable
+    inverse: Callable
     forward_derivatives: Callable
     inverse_derivatives: Callable
     partials: Callable
@@ -274,9 +289,21 @@ def _prelude(params: Parameters) -> dict:
     }
 
 
+def _det_stage(entry_stage: dict, algebra: dict) -> dict:
+    """``{det: det M}``, in the form variables when that is cheaper than from the entries (for
+    the derived model ``M11 M22 - M12^2`` collapses to ``a z + b``: the ``z^2`` terms cancel exactly)."""
+    det_stage = algebra["det_value"]
+    direct = sp.expand(det_stage[DET].xreplace(entry_stage))
+    if sp.count_ops(direct) < sp.count_ops(det_stage[DET]):
+        return {DET: direct}
+    return det_stage
+
+
 @disk_cached
-def _kernel_sources(kind: str, params: Parameters) -> tuple[str, str]:
-    """Python source of the numpy and the math-module kernels of ``kind`` at ``params`` (cached)."""
+def _kernel_sources(kind: str, params: Parameters) -> tuple[str, str, dict]:
+    """Python source of the numpy and the math-module kernels of ``kind`` at ``params`` (cached),
+    and the single-state bodies (:func:`_kernel_body`, ``math`` module) of ``dynamics`` (M, C),
+    ``forward`` (eq. (3) solved, fused) and ``inverse`` (eq. (3)) for :func:`_single_state`."""
     form = _symbolic_form(kind)
     exprs = {e: substitute_parameters(form.exprs[e], params) for e in ENTRIES}  # in this order
     partials = {n: substitute_parameters(x, params) for n, x in _partial_form(kind).items()}
@@ -296,6 +323,7 @@ def _kernel_sources(kind: str, params: Parameters) -> tuple[str, str]:
             _kernel_source("bias", args, prelude, {e: exprs[e] for e in _BIAS}, npp),
             _kernel_source("both", args, prelude, exprs, npp),
             _kernel_source("forward", fd_args, prelude, algebra["forward"], npp, fwd_stages),
+            _kernel_source("inverse", id_args, prelude, algebra["inverse"], npp, (entry_stage,)),
             _kernel_source(
                 "forward_derivatives", fd_args, prelude, algebra["forward_derivatives"], npp, fd_stages
             ),
@@ -321,7 +349,13 @@ def _kernel_sources(kind: str, params: Parameters) -> tuple[str, str]:
             ),
         ]
     )
-    return src, fast_src
+    det_stage = _det_stage(entry_stage, algebra)
+    single = {
+        "dynamics": _kernel_body(prelude, exprs, mp),
+        "forward": _kernel_body(prelude, algebra["forward_divided"], mp, (entry_stage, det_stage)),
+        "inverse": _kernel_body(prelude, algebra["inverse"], mp, (entry_stage,)),
+    }
+    return src, fast_src, single
 
 
 INPLACE_KERNELS = (
@@ -329,6 +363,7 @@ INPLACE_KERNELS = (
     "bias",
     "both",
     "forward",
+    "inverse",
     "forward_derivatives",
     "inverse_derivatives",
     "partials",
@@ -353,17 +388,13 @@ def _inplace_sources(kind: str, params: Parameters) -> tuple[str, dict]:
     }
     args = (d1, d3, d1dot, d3dot)
     fd_args, id_args = args + (F1, F3), args + (QDD1, QDD3)
-    # det M in the form variables when that is cheaper than from the entries (for the derived
-    # model M11 M22 - M12^2 collapses to a z + b: the z^2 terms cancel exactly)
-    det_stage = algebra["det_value"]
-    direct = sp.expand(det_stage[DET].xreplace(entry_stage))
-    if sp.count_ops(direct) < sp.count_ops(det_stage[DET]):
-        det_stage = {DET: direct}
+    det_stage = _det_stage(entry_stage, algebra)
     plan = {
         "mass": (args[:2], {e: exprs[e] for e in MASS_ENTRIES}, ()),
         "bias": (args, {e: exprs[e] for e in _BIAS}, ()),
         "both": (args, exprs, ()),
         "forward": (fd_args, algebra["forward_divided"], (entry_stage, det_stage)),
+        "inverse": (id_args, algebra["inverse"], (entry_stage,)),
         "forward_derivatives": (
             fd_args,
             algebra["forward_derivatives"],
@@ -382,19 +413,21 @@ def _inplace_sources(kind: str, params: Parameters) -> tuple[str, dict]:
 
 @functools.lru_cache(maxsize=32)
 def _kernels(kind: str, params: Parameters) -> Kernels:
-    src, fast_src = _kernel_sources(kind, params)
+    src, fast_src, _ = _kernel_sources(kind, params)
     ns_np: dict = {"numpy": np, **{k: getattr(np, k) for k in ("sqrt", "arccos", "sin", "cos")}}
     ns_math: dict = {"math": math, "sqrt": math.sqrt, "acos": math.acos, "sin": math.sin, "cos": math.cos}
     exec(compile(src, f"<ppm_pin.symbolic {kind} numpy kernels>", "exec"), ns_np)
     exec(compile(fast_src, f"<ppm_pin.symbolic {kind} math kernels>", "exec"), ns_math)
     into_src, buffers = _inplace_sources(kind, params)
     ns_into: dict = {k: getattr(np, k) for k in _INPLACE_UFUNCS}
+    ns_into["array"] = np.array  # the kernels' constants are 0-d arrays
     exec(compile(into_src, f"<ppm_pin.symbolic {kind} in-place kernels>", "exec"), ns_into)
     return Kernels(
         mass=ns_np["mass"],
         bias=ns_np["bias"],
         both=ns_np["both"],
         forward=ns_np["forward"],
+        inverse=ns_np["inverse"],
         forward_derivatives=ns_np["forward_derivatives"],
         inverse_derivatives=ns_np["inverse_derivatives"],
         partials=ns_np["partials"],
@@ -409,6 +442,116 @@ def _kernels(kind: str, params: Parameters) -> Kernels:
 _empty = np.empty
 _ndarray = np.ndarray
 _ONE = (2,)  # the single-state shape
+
+# The checked single-state functions: (inputs, the names their two values unpack to).
+_SINGLE_INPUTS = {
+    "dynamics": (("q", "d1", "d3"), ("qd", "d1dot", "d3dot")),
+    "forward": (("q", "d1", "d3"), ("qd", "d1dot", "d3dot"), ("F", "F1", "F3")),
+    "inverse": (("q", "d1", "d3"), ("qd", "d1dot", "d3dot"), ("qdd", "qdd1", "qdd3")),
+}
+
+
+def _single_state_source(name: str, body: tuple[list, list], state_test: str) -> str:
+    """Source of ``one_<name>(...)``: one state, checked, in one Python frame; None to decline.
+
+    It accepts only exact ``numpy.ndarray`` inputs of dtype float64 holding two values each
+    (anything else, e.g. lists, other dtypes, batches, declines before any unpacking), whose
+    positions pass ``state_test`` (the actuator box, or the loop-closure condition; False for
+    NaN) and whose other values have a finite sum (so each is finite). Then the generated
+    ``math``-module body runs inline and the result is returned if its sum is finite. A value
+    that unpacks to something other than two floats (shape ``(2, 1)``, ``(1, 2)``) fails the
+    comparisons or the unpacking with TypeError/ValueError, a float division by zero or an
+    overflowing power raises ZeroDivisionError/OverflowError: all decline too, and the caller's
+    checked array path then gives the result or the precise error. One ``math.isfinite`` on a
+    sum replaces numpy reductions on tiny arrays.
+    """
+    inputs = _SINGLE_INPUTS[name]
+    lines, results = body
+    params = ", ".join(i[0] for i in inputs)
+    test = " and ".join(
+        [f"type({i[0]}) is _ndarray" for i in inputs]
+        + [f"{i[0]}.dtype is _F8" for i in inputs]
+        + [f"{i[0]}.size == 2" for i in inputs]
+    )
+    others = " + ".join(x for i in inputs[1:] for x in i[1:])
+    src = [f"def one_{name}({params}):", f"    if {test}:", "        try:"]
+    src += [f"            {i[1]}, {i[2]} = {i[0]}.tolist()" for i in inputs]
+    src += [f"            if not ({state_test} and _isfinite({others})):", "                return None"]
+    src += [f"            {x}" for x in lines]
+    names = [x if x.isidentifier() else f"_r{k}" for k, x in enumerate(results)]  # no copy of a name
+    src += [f"            {n} = {x}" for n, x in zip(names, results) if n != x]
+    src += [
+        "        except (TypeError, ValueError, ZeroDivisionError, OverflowError):",
+        "            return None",
+        f"        if _isfinite({' + '.join(names)}):",
+    ]
+    if name == "dynamics":
+        src += ["            _M = _empty(_S22)"]
+        src += [f"            _M[{k // 2}, {k % 2}] = {names[k]}" for k in range(4)]
+        src += [
+            "            _C = _empty(2)",
+            f"            _C[0] = {names[4]}",
+            f"            _C[1] = {names[5]}",
+        ]
+        src += ["            return _M, _C"]
+    else:
+        src += [
+            "            _out = _empty(2)",
+            f"            _out[0] = {names[0]}",
+            f"            _out[1] = {names[1]}",
+        ]
+        src += ["            return _out"]
+    src += ["    return None"]
+    return "\n".join(src)
+
+
+@functools.lru_cache(maxsize=64)
+def _single_state(kind: str, params: Parameters, check_range: bool) -> dict[str, Callable]:
+    """``{"dynamics", "forward", "inverse": checked one-state function}`` (:func:`_single_state_source`).
+
+    The state test is the actuator box widened by ``RANGE_TOLERANCE`` (as the array path's
+    range check) with ``check_range``, else the loop-closure condition ``0 < d3 - d1 < 2 l``;
+    its bounds are literals of the generated source.
+    """
+    if check_range:
+        lo = [x - RANGE_TOLERANCE for x in params.actuator_lower]
+        hi = [x + RANGE_TOLERANCE for x in params.actuator_upper]
+        test = f"{lo[0]!r} <= d1 <= {hi[0]!r} and {lo[1]!r} <= d3 <= {hi[1]!r}"
+    else:
+        test = f"0.0 < d3 - d1 < {2.0 * params.l!r}"
+    bodies = _kernel_sources(kind, params)[2]
+    src = "\n\n".join(_single_state_source(name, bodies[name], test) for name in _SINGLE_INPUTS)
+    ns: dict = {"_ndarray": np.ndarray, "_F8": _F8, "_isfinite": math.isfinite, "_empty": np.empty}
+    ns.update({"_S22": (2, 2), "sqrt": math.sqrt, "acos": math.acos, "sin": math.sin, "cos": math.cos})
+    ns["math"] = math
+    exec(compile(src, f"<ppm_pin.symbolic {kind} single-state functions>", "exec"), ns)
+    return {name: ns[f"one_{name}"] for name in _SINGLE_INPUTS}
+
+
+_ROW = 2048  # values per row of the column-bounds reduction (even: the two columns alternate)
+
+
+def _column_bounds(q: np.ndarray) -> tuple[float, float, float, float]:
+    """``(min q[:, 0], min q[:, 1], max q[:, 0], max q[:, 1])`` of a float ``(N, 2)`` array.
+
+    A reduction down one strided column reads every other value and costs about twice a
+    contiguous one; so a C-contiguous ``q`` is read as rows of :data:`_ROW` values, reduced
+    down the rows (contiguous, vectorised), and the short row of minima (maxima) is split by
+    column. NaN propagates through ``minimum``/``maximum`` as through ``min``/``max``.
+    """
+    n = q.shape[0]
+    rows = (2 * n) // _ROW
+    if rows < 2 or not q.flags.c_contiguous:
+        d1, d3 = q[:, 0], q[:, 1]
+        return d1.min(), d3.min(), d1.max(), d3.max()
+    body = q.reshape(-1)[: rows * _ROW].reshape(rows, _ROW)
+    lo = np.minimum.reduce(body, axis=0)
+    hi = np.maximum.reduce(body, axis=0)
+    tail = q[rows * _ROW // 2 :]
+    if tail.shape[0]:
+        lo = np.concatenate([lo, tail.reshape(-1)])
+        hi = np.concatenate([hi, tail.reshape(-1)])
+    return lo[0::2].min(), lo[1::2].min(), hi[0::2].max(), hi[1::2].max()
 
 
 def _matrix(m) -> np.ndarray:
@@ -441,6 +584,11 @@ class SymbolicModel(ClosedFormModel):
     """
 
     kind: str = ""
+    block_size: int = 16384
+    """States per block of the batched kernels: the scratch buffers (one block each) stay in the
+    L2/L3 cache while each ufunc call's fixed cost (~1 us) is spread over many states. Measured
+    per state on the fused forward kernel (2-core AMD EPYC, 512 KiB L2 per core): 4096 states
+    22.9 ns, 8192 20.4 ns, 16384 19.7 ns, 65536 27 ns, whole arrays (1e5) 31 ns."""
 
     def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
         super().__init__(params, check_range)
@@ -450,6 +598,12 @@ class SymbolicModel(ClosedFormModel):
         self._hi = tuple(x + RANGE_TOLERANCE for x in self.params.actuator_upper)
         self._box = (*self._lo, *self._hi) if check_range else ()  # the single-state fast check
         self._fast = self._k.fast
+        one = _single_state(self.kind, self.params, self.check_range)
+        self._one_dynamics, self._one_forward, self._one_inverse = (
+            one["dynamics"],
+            one["forward"],
+            one["inverse"],
+        )
         k = self._k
         # the out= form of each numpy kernel (the batched path evaluates through it)
         self._into = {getattr(k, name): k.inplace[name] for name in k.inplace}
@@ -476,10 +630,10 @@ class SymbolicModel(ClosedFormModel):
                 return False
         if q.shape[1] != 2 or q.shape[0] == 0:
             return False
-        d1, d3 = q[:, 0], q[:, 1]
         if self.check_range:
             lo, hi = self._lo, self._hi
-            if not (d1.min() >= lo[0] and d1.max() <= hi[0] and d3.min() >= lo[1] and d3.max() <= hi[1]):
+            min1, min3, max1, max3 = _column_bounds(q)
+            if not (min1 >= lo[0] and max1 <= hi[0] and min3 >= lo[1] and max3 <= hi[1]):
                 return False
         elif not math.isfinite(q.sum()):
             return False
@@ -519,16 +673,18 @@ class SymbolicModel(ClosedFormModel):
         with np.errstate(all="ignore"):  # a non-finite result is raised below, with the state
             if into is not None:
                 fn, n_buffers = into
-                size = min(n, _BLOCK)
-                scratch = [_empty(size) for _ in range(n_buffers)]
-                for start in range(0, n, _BLOCK):
-                    stop = min(start + _BLOCK, n)
+                block = self.block_size
+                size = min(n, block)
+                scratch = list(_empty((n_buffers, size)))
+                columns = [c for a in arrays for c in (a[:, 0], a[:, 1])]
+                outputs = [out[:, i] for i in range(n_out)]
+                for start in range(0, n, block):
+                    stop = min(start + block, n)
                     t = scratch if stop - start == size else [x[: stop - start] for x in scratch]
-                    cols = [c for a in arrays for c in (a[start:stop, 0], a[start:stop, 1])]
-                    fn([out[start:stop, i] for i in range(n_out)], t, *cols)
+                    fn([o[start:stop] for o in outputs], t, *[c[start:stop] for c in columns])
             else:
-                for start in range(0, n, _BLOCK):
-                    b = slice(start, min(start + _BLOCK, n))
+                for start in range(0, n, self.block_size):
+                    b = slice(start, min(start + self.block_size, n))
                     cols = [c for a in arrays for c in (a[b, 0], a[b, 1])]
                     for i, x in enumerate(kernel(*cols)):
                         out[b, i] = x
@@ -660,7 +816,14 @@ class SymbolicModel(ClosedFormModel):
         return super().bias(q, qd)
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """``F = M(q) qdd + C(q, qd)`` [N], shape ``(..., 2)`` (eq. (3))."""
+        """``F = M(q) qdd + C(q, qd)`` [N], shape ``(..., 2)`` (eq. (3)).
+
+        One state as float64 arrays takes a generated single-frame path (checks, eq. (3) fused
+        with M and C, the result); anything else (lists, batches, bad input) the paths below.
+        """
+        F = self._one_inverse(q, qd, qdd)
+        if F is not None:
+            return F
         one = self._state_triple(q, qd, qdd)
         if one is not None:
             m11, m12, m21, m22, c1, c2 = self._fast(one[0], one[1], one[2], one[3])
@@ -668,23 +831,27 @@ class SymbolicModel(ClosedFormModel):
             f1, f3 = m11 * a1 + m12 * a3 + c1, m21 * a1 + m22 * a3 + c2
             if math.isfinite(f1 + f3):
                 return _vector(f1, f3)
-        lead, (q, qd, qdd) = self._inputs((q, qd, qdd), ("q", "qd", "qdd"))
-        out = self._evaluate(self._k.both, (q, qd), 6, "M(q), C(q, qd)", ("q", "qd"))
-        F = np.empty((out.shape[0], 2))
-        with np.errstate(all="ignore"):  # raised below, with the state
-            F[:, 0] = out[:, 0] * qdd[:, 0] + out[:, 1] * qdd[:, 1] + out[:, 4]
-            F[:, 1] = out[:, 2] * qdd[:, 0] + out[:, 3] * qdd[:, 1] + out[:, 5]
-        if not np.isfinite(F).all():
-            self._not_finite(F, (q, qd, qdd), "inverse dynamics F", ("q", "qd", "qdd"))
+        names = ("q", "qd", "qdd")
+        lead, arrays = self._inputs((q, qd, qdd), names)
+        try:
+            F = self._evaluate(self._k.inverse, arrays, 2, "inverse dynamics F", names)
+        except ModelEvaluationError:
+            # the error names M and C if they overflowed (else F), as the unfused evaluation did
+            self._evaluate(self._k.both, arrays[:2], 6, "M(q), C(q, qd)", names[:2])
+            raise
         return F.reshape(lead + (2,))
 
     def forward_dynamics(self, q, qd, F) -> np.ndarray:
         """``qdd = M(q)^{-1} (F - C(q, qd))`` [m/s^2], shape ``(..., 2)`` (eq. (3) solved).
 
         One generated kernel per block evaluates M and C and solves the 2x2 system by
-        Cramer's rule (no intermediate M, C arrays). Raises :class:`ModelEvaluationError`
-        where M is singular or the result is not finite.
+        Cramer's rule (no intermediate M, C arrays). One state as float64 arrays takes a
+        generated single-frame path (the same checks, the same fused program in the ``math``
+        module). Raises :class:`ModelEvaluationError` where M is singular or the result is not finite.
         """
+        qdd = self._one_forward(q, qd, F)
+        if qdd is not None:
+            return qdd
         one = self._state_triple(q, qd, F)
         if one is not None:
             m11, m12, m21, m22, c1, c2 = self._fast(one[0], one[1], one[2], one[3])
@@ -699,7 +866,14 @@ class SymbolicModel(ClosedFormModel):
         return self._evaluate(self._k.forward, arrays, 2, "forward dynamics qdd", names).reshape(lead + (2,))
 
     def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
-        """``(M, C)`` in one call, shapes ``(..., 2, 2)`` [kg] and ``(..., 2)`` [N]."""
+        """``(M, C)`` in one call, shapes ``(..., 2, 2)`` [kg] and ``(..., 2)`` [N].
+
+        One state as float64 arrays takes a generated single-frame path (checks, M and C, the
+        two arrays); lists and tuples the float path below; batches the blocked kernels.
+        """
+        both = self._one_dynamics(q, qd)
+        if both is not None:
+            return both
         one = self._state_pair(q, qd)
         if one is not None:
             m = self._fast(*one)
