@@ -108,3 +108,44 @@ def test_single_state_shortcut_falls_back_on_other_shapes():
             model.dynamics(bad, qd)
     with pytest.raises(PPMError):
         model.forward_dynamics(q, qd, np.array([np.inf, 0.0]))
+
+
+def _random_expression(rng, leaves, depth):
+    """A random expression over ``leaves`` with every operation the emitter has a rule for."""
+    if depth == 0 or rng.random() < 0.2:
+        pick = rng.integers(len(leaves) + 1)
+        return sp.Float(round(float(rng.uniform(0.5, 3.0)), 3)) if pick == len(leaves) else leaves[pick]
+    a, b = (_random_expression(rng, leaves, depth - 1) for _ in range(2))
+    ops = [
+        lambda: a + b,
+        lambda: a - b,
+        lambda: a * b,
+        lambda: a / (b**2 + 1),
+        lambda: a**2 * b**2,
+        lambda: -a * b * 2.5,
+        lambda: sp.sqrt(a**2 + 1) - b,
+        lambda: sp.cos(a / (b**2 + 4)) * b**3,  # a bounded argument: cos of a large one amplifies rounding
+        lambda: (a**2 + 1) ** -2 + b,
+        lambda: 1 / (a**2 + 2) - 3 * b,
+    ]
+    return ops[rng.integers(len(ops))]()
+
+
+def test_the_emitter_on_random_programs_with_shared_subexpressions():
+    """Buffer reuse and in-place writes on CSE'd programs (values live across many statements)."""
+    syms = sp.symbols("a b c d", real=True)
+    rng = np.random.default_rng(7)
+    ns = {k: getattr(np, k) for k in ("add", "subtract", "multiply", "divide", "negative", "positive")}
+    ns.update({k: getattr(np, k) for k in ("power", "sqrt", "sin", "cos", "exp", "log")})
+    ns["array"] = np.array
+    values = rng.uniform(0.5, 2.0, (4, 64))
+    for trial in range(20):
+        outputs = [_random_expression(rng, syms, 3) for _ in range(4)]
+        reps, reduced = sp.cse(outputs, symbols=sp.numbered_symbols("x"), optimizations="basic")
+        src, n = inplace_source(f"k{trial}", syms, reps, reduced)
+        exec(src, ns)
+        out = np.full((len(outputs), 64), np.nan)
+        ns[f"k{trial}"](list(out), [np.full(64, np.nan) for _ in range(n)], *values)
+        want = np.array([np.broadcast_to(w, (64,)) for w in sp.lambdify(syms, outputs, "numpy")(*values)])
+        scale = np.abs(want).max(axis=1, keepdims=True) + 1e-300
+        assert np.all(np.abs(out - want) <= ROUNDING_REL * scale), (trial, src)

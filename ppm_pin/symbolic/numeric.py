@@ -554,6 +554,20 @@ def _column_bounds(q: np.ndarray) -> tuple[float, float, float, float]:
     return lo[0::2].min(), lo[1::2].min(), hi[0::2].max(), hi[1::2].max()
 
 
+def _declining(kernel: Callable) -> Callable:
+    """``kernel`` on Python floats, or None where float arithmetic raises (a division by zero
+    where numpy would give inf, e.g. ``c = 1`` by rounding just inside ``d3 - d1 < 2 l``, or an
+    overflowing power): the caller then takes the array path, which names the state."""
+
+    def declining(*args):
+        try:
+            return kernel(*args)
+        except (ZeroDivisionError, OverflowError):
+            return None
+
+    return declining
+
+
 def _matrix(m) -> np.ndarray:
     """2x2 array from the first four of ``m`` (row-major); item stores beat ``np.array`` of nested tuples."""
     x = _empty((2, 2))
@@ -597,7 +611,9 @@ class SymbolicModel(ClosedFormModel):
         self._lo = tuple(x - RANGE_TOLERANCE for x in self.params.actuator_lower)
         self._hi = tuple(x + RANGE_TOLERANCE for x in self.params.actuator_upper)
         self._box = (*self._lo, *self._hi) if check_range else ()  # the single-state fast check
-        self._fast = self._k.fast
+        self._fast = _declining(self._k.fast)
+        self._fast_forward_derivatives = _declining(self._k.fast_forward_derivatives)
+        self._fast_inverse_derivatives = _declining(self._k.fast_inverse_derivatives)
         one = _single_state(self.kind, self.params, self.check_range)
         self._one_dynamics, self._one_forward, self._one_inverse = (
             one["dynamics"],
@@ -656,7 +672,7 @@ class SymbolicModel(ClosedFormModel):
             i = int(np.argmax(bad.reshape(-1)))
             d = q.reshape(-1, 2)[i]
             raise AssemblyError(
-                f"{name} = [{d[0]!r}, {d[1]!r}] m (state {i}) cannot assemble: "
+                f"{name} = [{float(d[0])!r}, {float(d[1])!r}] m (state {i}) cannot assemble: "
                 f"need 0 < d3 - d1 < 2 l = {2.0 * self.params.l!r} m"
             )
 
@@ -801,8 +817,8 @@ class SymbolicModel(ClosedFormModel):
         """``M(q)`` [kg], shape ``(..., 2, 2)`` (eq. (6))."""
         one = self._one_state(q)
         if one is not None:
-            m = self._k.fast(one[0], one[1], 0.0, 0.0)
-            if math.isfinite(m[0] + m[1] + m[2] + m[3]):
+            m = self._fast(one[0], one[1], 0.0, 0.0)
+            if m is not None and math.isfinite(m[0] + m[1] + m[2] + m[3]):
                 return _matrix(m)
         return super().mass_matrix(q)
 
@@ -811,7 +827,7 @@ class SymbolicModel(ClosedFormModel):
         one = self._state_pair(q, qd)
         if one is not None:
             m = self._fast(*one)
-            if math.isfinite(m[4] + m[5]):
+            if m is not None and math.isfinite(m[4] + m[5]):
                 return _vector(m[4], m[5])
         return super().bias(q, qd)
 
@@ -825,8 +841,9 @@ class SymbolicModel(ClosedFormModel):
         if F is not None:
             return F
         one = self._state_triple(q, qd, qdd)
-        if one is not None:
-            m11, m12, m21, m22, c1, c2 = self._fast(one[0], one[1], one[2], one[3])
+        m = None if one is None else self._fast(one[0], one[1], one[2], one[3])
+        if m is not None:
+            m11, m12, m21, m22, c1, c2 = m
             a1, a3 = one[4], one[5]
             f1, f3 = m11 * a1 + m12 * a3 + c1, m21 * a1 + m22 * a3 + c2
             if math.isfinite(f1 + f3):
@@ -853,8 +870,9 @@ class SymbolicModel(ClosedFormModel):
         if qdd is not None:
             return qdd
         one = self._state_triple(q, qd, F)
-        if one is not None:
-            m11, m12, m21, m22, c1, c2 = self._fast(one[0], one[1], one[2], one[3])
+        m = None if one is None else self._fast(one[0], one[1], one[2], one[3])
+        if m is not None:
+            m11, m12, m21, m22, c1, c2 = m
             r1, r3 = one[4] - c1, one[5] - c2
             det = m11 * m22 - m12 * m21
             if det != 0.0:
@@ -877,7 +895,9 @@ class SymbolicModel(ClosedFormModel):
         one = self._state_pair(q, qd)
         if one is not None:
             m = self._fast(*one)
-            if math.isfinite(sum(m)):  # inlined _matrix and _vector: this is the hot single-state call
+            if m is not None and math.isfinite(
+                sum(m)
+            ):  # inlined _matrix and _vector: this is the hot single-state call
                 M = _empty((2, 2))
                 M[0, 0] = m[0]
                 M[0, 1] = m[1]
@@ -896,7 +916,7 @@ class SymbolicModel(ClosedFormModel):
         one = self._state_triple(*arrays)
         if one is not None:
             d = fast(*one)
-            if math.isfinite(sum(d)):
+            if d is not None and math.isfinite(sum(d)):
                 one_state = np.array(d).reshape(3, 2, 2)
                 return one_state[0], one_state[1], one_state[2]
         lead, arrays = self._inputs(arrays, names)
@@ -923,10 +943,9 @@ class SymbolicModel(ClosedFormModel):
             ``(dqdd_dq [1/s^2], dqdd_dqd [1/s], dqdd_dF [1/kg])``, each ``(..., 2, 2)`` with
             ``[..., i, j] = d qdd_i / d x_j``.
         """
-        k = self._k
         return self._derivatives(
-            k.fast_forward_derivatives,
-            k.forward_derivatives,
+            self._fast_forward_derivatives,
+            self._k.forward_derivatives,
             (q, qd, F),
             ("q", "qd", "F"),
             "forward dynamics derivatives",
@@ -941,10 +960,9 @@ class SymbolicModel(ClosedFormModel):
             ``(dF_dq [N/m], dF_dqd [N s/m], dF_dqdd [kg])``, each ``(..., 2, 2)`` with
             ``[..., i, j] = d F_i / d x_j``.
         """
-        k = self._k
         return self._derivatives(
-            k.fast_inverse_derivatives,
-            k.inverse_derivatives,
+            self._fast_inverse_derivatives,
+            self._k.inverse_derivatives,
             (q, qd, qdd),
             ("q", "qd", "qdd"),
             "inverse dynamics derivatives",
