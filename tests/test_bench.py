@@ -39,6 +39,9 @@ EXPECTED_ROWS = {
     "reference_inverse_dynamics_python",
     "derived_fast_one_state",
     "derived_checked_one_state",
+    "derived_checked_forward_one_state",
+    "derived_checked_inverse_one_state",
+    "derived_inverse_vectorised",
     "derived_vectorised",
     "derived_forward_vectorised",
     "pinocchio_aba",
@@ -211,10 +214,15 @@ def test_committed_baseline_has_every_row_checked():
     root = Path(__file__).resolve().parents[1] / "benchmarks"
     data = json.loads((root / "baseline.json").read_text())
     keys = {r["key"] for r in data["rows"]}
-    # The closed-chain, start-up and Python-path rows join the baseline at its next regeneration on a
-    # quiet machine.
+    # The closed-chain, start-up, Python-path and newer closed-form rows join the baseline at its next
+    # regeneration on a quiet machine.
     python_path = {k for k in EXPECTED_ROWS if k.endswith("_python")}
-    newer = {c.key for c in closed_chain_cases()} | STARTUP_ROWS | python_path
+    single_and_inverse = {
+        "derived_checked_forward_one_state",
+        "derived_checked_inverse_one_state",
+        "derived_inverse_vectorised",
+    }
+    newer = {c.key for c in closed_chain_cases()} | STARTUP_ROWS | python_path | single_and_inverse
     assert keys <= EXPECTED_ROWS and EXPECTED_ROWS - keys <= newer
     assert data["all_checks_passed"] and all(r["status"] == "ok" for r in data["rows"])
     assert data["machine"]["cpu"] and data["machine"]["load_average_1_5_15min"] is not None

@@ -43,6 +43,14 @@ from .core import ANCHOR, Case, Target, ratio_target
 
 __all__ = ["default_cases"]
 
+SINGLE_STATE_LIMITED_BY = (
+    "one generated Python frame, all bytecode: the fused program (~25 float operations, ~0.85 us here), "
+    "the checks (exact ndarray, float64 and size tests, three tolist(), the range test, one isfinite of a "
+    "sum: ~1.2 us) and the result (np.empty and item stores, ~0.4 us per array); the unchecked "
+    "fast_dynamics row is the same arithmetic without checks or arrays"
+)
+"""What bounds the checked single-state rows (measured step by step with timeit on the generated code)."""
+
 
 def default_cases() -> list[Case]:
     """Every benchmark row, anchor first."""
@@ -116,6 +124,21 @@ def default_cases() -> list[Case]:
             "derived closed form, one state, checked dynamics()",
             "state",
             closed_form_cases.derived_checked_one,
+            target=Target(2_000.0, "< 2 us per state", SINGLE_STATE_LIMITED_BY + "; two result arrays"),
+        ),
+        Case(
+            "derived_checked_forward_one_state",
+            "derived closed form, one state, checked forward_dynamics()",
+            "state",
+            closed_form_cases.derived_checked_forward_one,
+            target=Target(2_000.0, "< 2 us per state", SINGLE_STATE_LIMITED_BY),
+        ),
+        Case(
+            "derived_checked_inverse_one_state",
+            "derived closed form, one state, checked inverse_dynamics()",
+            "state",
+            closed_form_cases.derived_checked_inverse_one,
+            target=Target(2_000.0, "< 2 us per state", SINGLE_STATE_LIMITED_BY),
         ),
         Case(
             "derived_vectorised",
@@ -125,8 +148,9 @@ def default_cases() -> list[Case]:
             target=Target(
                 20.0,
                 "< 20 ns per state",
-                "16 numpy ufunc passes per block of 8192 states (out= into scratch buffers, no "
-                "temporaries) and the input screen; close to the limit, so load from other jobs decides",
+                "16 numpy ufunc calls per block of 16384 states (into 5 scratch buffers and the 6 strided "
+                "output columns; M12 and C computed in their columns), the input screen (column bounds, "
+                "finite sums: ~2.2 ns) and the result's finiteness over 6 columns (~1.5 ns)",
             ),
         ),
         Case(
@@ -137,9 +161,16 @@ def default_cases() -> list[Case]:
             target=Target(
                 20.0,
                 "< 20 ns per state",
-                "28 numpy ufunc passes per block of 8192 states (out=, no temporaries; M, C and the 2x2 "
-                "solve fused), the input screen and the finiteness check",
+                "26 numpy ufunc calls per block of 16384 states (M, C and Cramer's rule fused; 8 scratch "
+                "buffers, 0-d constants; ~0.5 ns per call and state), the input screen (column bounds, "
+                "finite sums: ~2.8 ns) and the result's finiteness (~0.5 ns)",
             ),
+        ),
+        Case(
+            "derived_inverse_vectorised",
+            "derived closed form, vectorised inverse_dynamics()",
+            "state",
+            closed_form_cases.derived_inverse_vectorised,
         ),
         *derivative_cases.derivative_cases(),
         Case("c_one_call", "generated C via ctypes, one call per state", "state", generated_c_cases.c_one),

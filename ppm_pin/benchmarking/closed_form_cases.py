@@ -1,7 +1,8 @@
 """Rows of the derived closed form (:mod:`ppm_pin.symbolic`), each checked against Pinocchio first.
 
-One state from Python (unchecked ``fast_dynamics`` and the checked ``dynamics``), and the vectorised
-``dynamics`` and ``forward_dynamics`` per state.
+One state from Python (unchecked ``fast_dynamics``; the checked ``dynamics``, ``forward_dynamics`` and
+``inverse_dynamics``), and the vectorised ``dynamics``, ``forward_dynamics`` and ``inverse_dynamics`` per
+state.
 """
 
 from __future__ import annotations
@@ -12,7 +13,15 @@ import numpy as np
 
 from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, mc_error, per_state, rel_error
 
-__all__ = ["derived_fast_one", "derived_checked_one", "derived_vectorised", "derived_forward_vectorised"]
+__all__ = [
+    "derived_fast_one",
+    "derived_checked_one",
+    "derived_checked_forward_one",
+    "derived_checked_inverse_one",
+    "derived_vectorised",
+    "derived_forward_vectorised",
+    "derived_inverse_vectorised",
+]
 
 
 def derived_fast_one(ctx: BenchContext) -> Prepared:
@@ -39,6 +48,28 @@ def derived_checked_one(ctx: BenchContext) -> Prepared:
         REFERENCE_RTOL,
     )
     return Prepared(run, len(pairs), len(pairs), check)
+
+
+def derived_checked_forward_one(ctx: BenchContext) -> Prepared:
+    model, s = ctx.derived(), ctx.states
+    jobs = list(zip(s.q, s.qd, s.F))
+    out, run = per_state(model.forward_dynamics, jobs)
+    check = Check(
+        "forward_dynamics qdd vs Pinocchio (relative)", rel_error(np.array(out), ctx.qdd_ref), REFERENCE_RTOL
+    )
+    return Prepared(run, len(jobs), len(jobs), check)
+
+
+def derived_checked_inverse_one(ctx: BenchContext) -> Prepared:
+    model, s = ctx.derived(), ctx.states
+    jobs = list(zip(s.q, s.qd, ctx.qdd_ref))
+    out, run = per_state(model.inverse_dynamics, jobs)
+    check = Check(
+        "inverse_dynamics F of Pinocchio's qdd vs the F it came from (relative)",
+        rel_error(np.array(out), s.F),
+        REFERENCE_RTOL,
+    )
+    return Prepared(run, len(jobs), len(jobs), check)
 
 
 def derived_vectorised(ctx: BenchContext) -> Prepared:
@@ -76,3 +107,24 @@ def derived_forward_vectorised(ctx: BenchContext) -> Prepared:
             model.forward_dynamics(s.q_big, s.qd_big, s.F_big)
 
     return Prepared(run, k * n, k * n, check)
+
+
+def derived_inverse_vectorised(ctx: BenchContext) -> Prepared:
+    model, s = ctx.derived(), ctx.states
+    k = s.q.shape[0]
+    # Pinocchio's accelerations for the first k states, the model's own for the rest
+    qdd = np.concatenate([ctx.qdd_ref, model.forward_dynamics(s.q_big[k:], s.qd_big[k:], s.F_big[k:])])
+    F = model.inverse_dynamics(s.q_big, s.qd_big, qdd)
+    check = Check(
+        f"F of Pinocchio's qdd vs the F it came from on the first {k} states, "
+        f"all {len(s.q_big)} round trips (relative)",
+        max(rel_error(F[:k], s.F), rel_error(F, s.F_big)),
+        REFERENCE_RTOL,
+    )
+    n, calls = s.q_big.shape[0], ctx.config.batch_calls
+
+    def run():
+        for _ in range(calls):
+            model.inverse_dynamics(s.q_big, s.qd_big, qdd)
+
+    return Prepared(run, calls * n, calls * n, check)
