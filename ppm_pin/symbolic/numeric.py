@@ -398,7 +398,7 @@ def _inplace_sources(kind: str, params: Parameters) -> tuple[str, dict]:
         "forward_derivatives": (
             fd_args,
             algebra["forward_derivatives"],
-            (full_stage, algebra["det"], algebra["solve"]),
+            (full_stage, {IDET: 1 / det_stage[DET]}, algebra["solve"]),
         ),
         "inverse_derivatives": (id_args, algebra["inverse_derivatives"], (full_stage,)),
         "partials": (args, partials, ()),
