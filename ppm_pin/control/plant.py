@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, cast, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -394,5 +394,6 @@ class Plant:
         """Largest loop-closure gap [m] of the assembled chain per run, ``(n_runs,)``; None without closures."""
         if not self._assembling:
             return None
-        gaps = self.model.closure_residual(self.model.assemble(q))
+        model = cast(_Assembling, self.model)
+        gaps = model.closure_residual(model.assemble(q))
         return np.max(np.atleast_2d(gaps), axis=-1)
