@@ -96,6 +96,28 @@ def test_one_state_agrees_with_the_batched_kernels(name):
         assert np.max(np.abs(got - F[i])) <= FUSED_REL * np.max(np.abs(F[i]))
 
 
+@pytest.mark.parametrize("name", ["derived", "paper"])
+def test_a_batch_of_one_takes_the_single_state_frame_and_keeps_its_axis(name):
+    """(1, 2) arrays (what a simulated run passes): the single-state numbers bit for bit, shapes (1, ...)."""
+    model = MODELS[name]()
+    q, qd, x = _states(model, 13)
+    for i in range(0, N, 37):
+        a, b, c = q[i : i + 1], qd[i : i + 1], x[i : i + 1]
+        M1, C1 = model.dynamics(a, b)
+        M, C = model.dynamics(q[i], qd[i])
+        assert M1.shape == (1, 2, 2) and C1.shape == (1, 2)
+        np.testing.assert_array_equal(M1[0], M)
+        np.testing.assert_array_equal(C1[0], C)
+        f1 = model.forward_dynamics(a, b, c)
+        assert f1.shape == (1, 2)
+        np.testing.assert_array_equal(f1[0], model.forward_dynamics(q[i], qd[i], x[i]))
+        F1 = model.inverse_dynamics(a, b, c)
+        assert F1.shape == (1, 2)
+        np.testing.assert_array_equal(F1[0], model.inverse_dynamics(q[i], qd[i], x[i]))
+    with pytest.raises(PPMError):  # a batch of one outside the box: the array path's error
+        model.dynamics(np.array([[0.5, 0.6]]), np.zeros((1, 2)))
+
+
 Q, QD, X = [0.08, 0.14], [0.3, -0.2], [1.5, -2.0]
 
 

@@ -505,6 +505,14 @@ def _single_state_source(name: str, body: tuple[list, list], state_test: str) ->
     return "\n".join(src)
 
 
+def _batch_of_one(*arrays) -> bool:
+    """True when every input is a float64 ndarray of shape ``(1, 2)`` (one simulated run)."""
+    for a in arrays:
+        if type(a) is not np.ndarray or a.shape != (1, 2) or a.dtype is not _F8:
+            return False
+    return True
+
+
 @functools.lru_cache(maxsize=64)
 def _single_state(kind: str, params: Parameters, check_range: bool) -> dict[str, Callable]:
     """``{"dynamics", "forward", "inverse": checked one-state function}`` (:func:`_single_state_source`).
@@ -840,6 +848,10 @@ class SymbolicModel(ClosedFormModel):
         F = self._one_inverse(q, qd, qdd)
         if F is not None:
             return F
+        if _batch_of_one(q, qd, qdd):
+            F = self._one_inverse(q[0], qd[0], qdd[0])
+            if F is not None:
+                return F[None]
         one = self._state_triple(q, qd, qdd)
         m = None if one is None else self._fast(one[0], one[1], one[2], one[3])
         if m is not None:
@@ -869,6 +881,10 @@ class SymbolicModel(ClosedFormModel):
         qdd = self._one_forward(q, qd, F)
         if qdd is not None:
             return qdd
+        if _batch_of_one(q, qd, F):
+            qdd = self._one_forward(q[0], qd[0], F[0])
+            if qdd is not None:
+                return qdd[None]
         one = self._state_triple(q, qd, F)
         m = None if one is None else self._fast(one[0], one[1], one[2], one[3])
         if m is not None:
@@ -892,6 +908,10 @@ class SymbolicModel(ClosedFormModel):
         both = self._one_dynamics(q, qd)
         if both is not None:
             return both
+        if _batch_of_one(q, qd):  # (1, 2) arrays (one simulated run): the single-state frame
+            both = self._one_dynamics(q[0], qd[0])
+            if both is not None:
+                return both[0][None], both[1][None]
         one = self._state_pair(q, qd)
         if one is not None:
             m = self._fast(*one)
