@@ -198,15 +198,9 @@ def test_the_forward_derivatives_match_central_differences(case):
     assert np.max(np.abs(analytic - numeric)) <= DERIVATIVE_RTOL * np.max(np.abs(numeric))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the analytical dF/dx is off by 1.3e-4 of its largest entry when a dependent joint is a quaternion "
-    "ball (ball_b here): the closure acceleration's dc/dq is wrong in the ball's columns only, because "
-    "Pinocchio 4.1's getFrameAccelerationDerivatives in LOCAL_WORLD_ALIGNED (and WORLD) is wrong on a "
-    "JointModelSpherical (15-30 % off central differences on a two-ball tree; exact in LOCAL, and exact "
-    "on RX-RY-RZ revolute chains); the same with three point closures instead of the weld, kernel or not",
-)
 def test_the_inverse_derivatives_match_central_differences(case):
+    """With a dependent quaternion ball too: the closure frames' derivatives are Pinocchio's LOCAL
+    ones, rotated (its LOCAL_WORLD_ALIGNED ones are wrong on a JointModelSpherical in 4.1)."""
     _, chain = case
     x, u, F = (a[0] for a in states(chain, n=1, seed=SEED + 1))
     numeric = _central_differences(chain, chain.inverse_dynamics, x, u, F)

@@ -53,6 +53,7 @@ ANGULAR = 1
 """Row kind: an orientation or joint-angle row [rad] (or a coupling row of a prismatic joint [m])."""
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_LOCAL = pin.ReferenceFrame.LOCAL
 
 
 def _perpendicular_basis(axis: np.ndarray) -> np.ndarray:
@@ -422,28 +423,36 @@ class ClosureSet:
             return Vq, Cq, Cv
         VDQ, ADQ, ADV, JJ = self._VDQ, self._ADQ, self._ADV, self._JJ
         nf = len(self._sequence)
-        if v is not None and a is not None:
-            for f, i in self._frame_index:
-                VDQ[i], ADQ[i], ADV[i], JJ[i] = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
-            vel = JJ @ v
-            VL, W = vel[:, :3], vel[:, 3:]
-            AL = JJ[:, 3:] @ a + 0.5 * (ADV[:, 3:] @ v)
-        else:
-            W, VL, AL = np.empty((nf, 3)), np.empty((nf, 3)), np.empty((nf, 3))
-            for f, i in self._frame_index:
-                VDQ[i], ADQ[i], ADV[i], JJ[i] = pin.getFrameAccelerationDerivatives(model, data, f, _WORLD)
-                vel = pin.getFrameVelocity(model, data, f, _WORLD).vector
-                VL[i], W[i] = vel[:3], vel[3:]
-                AL[i] = pin.getFrameAcceleration(model, data, f, _WORLD).angular
-        # Pinocchio's world-aligned q-derivatives are taken at a fixed point; the frame origin
-        # moves with q (dp/dq = J_l), which adds omega x J_l and alpha x J_l to the linear rows.
-        # All frames at once: stacked (nf, 3, nv) blocks and (nf, 3, 3) cross-product matrices.
-        Sk_w, Sk_vl, Sk_al = _skew_stack(np.concatenate([W, VL, AL])).reshape(3, nf, 3, 3)
+        # Pinocchio's derivatives in LOCAL, rotated to world-aligned axes here: its
+        # LOCAL_WORLD_ALIGNED (and WORLD) derivatives are wrong on a JointModelSpherical in 4.1
+        # (15-30 % off central differences on a two-ball tree; LOCAL is exact). With R the frame's
+        # rotation and J_w its world-aligned angular Jacobian, d(R x)/dq = R dx/dq - [R x]_x J_w
+        # for every local 3-vector x (dR/dq_k = [J_w,k]_x R): the derivatives of the moving
+        # origin's velocity and spatial acceleration, in world-aligned axes.
+        W, VL, AL, AS = np.empty((nf, 3)), np.empty((nf, 3)), np.empty((nf, 3)), np.empty((nf, 3))
+        for f, i in self._frame_index:
+            vdq, adq, adv, jj = pin.getFrameAccelerationDerivatives(model, data, f, _LOCAL)
+            R = data.oMf[f].rotation
+            if v is not None and a is not None:
+                vel = jj @ v
+                acc = jj @ a + 0.5 * (adv @ v)  # the velocity part is quadratic in v
+            else:
+                vel = pin.getFrameVelocity(model, data, f, _LOCAL).vector
+                acc = pin.getFrameAcceleration(model, data, f, _LOCAL).vector
+            J_w = R @ jj[3:]
+            JJ[i, :3], JJ[i, 3:] = R @ jj[:3], J_w
+            ADV[i, :3], ADV[i, 3:] = R @ adv[:3], R @ adv[3:]
+            VL[i], W[i] = R @ vel[:3], R @ vel[3:]
+            AS[i], AL[i] = R @ acc[:3], R @ acc[3:]
+            VDQ[i, :3] = R @ vdq[:3] - _skew(VL[i]) @ J_w
+            VDQ[i, 3:] = R @ vdq[3:] - _skew(W[i]) @ J_w
+            ADQ[i, :3] = R @ adq[:3] - _skew(AS[i]) @ J_w
+            ADQ[i, 3:] = R @ adq[3:] - _skew(AL[i]) @ J_w
+        # The classical linear acceleration of the origin, a_c = a_l + omega x v_l.
+        Sk_w, Sk_vl = _skew_stack(np.concatenate([W, VL])).reshape(2, nf, 3, 3)
         J_l, J_w = JJ[:, :3], JJ[:, 3:]
-        w_J_l = Sk_w @ J_l
-        VDQ[:, :3] += w_J_l  # d v_l/dq of the moving origin: the linear rows of Vq
-        ADQ[:, :3] += Sk_al @ J_l + Sk_w @ VDQ[:, :3] - Sk_vl @ VDQ[:, 3:]
-        ADV[:, :3] += w_J_l - Sk_vl @ J_w
+        ADQ[:, :3] += Sk_w @ VDQ[:, :3] - Sk_vl @ VDQ[:, 3:]
+        ADV[:, :3] += Sk_w @ J_l - Sk_vl @ J_w
         np.matmul(self._G, VDQ.reshape(-1, nv), out=Vq)
         np.matmul(self._G, ADQ.reshape(-1, nv), out=Cq)
         np.matmul(self._G, ADV.reshape(-1, nv), out=Cv)
