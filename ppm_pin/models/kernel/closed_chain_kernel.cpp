@@ -585,6 +585,7 @@ struct Kernel {
   // docstring, *Derivatives*). Configuration derivatives are along the tangent of x (a
   // free-flyer root's 6 in its LOCAL frame, as Pinocchio's q-derivatives).
   std::vector<Matrix6x> dVq, dAq, dAv, dJ;  // per closure frame (2 per closure, parent side first)
+  Matrix6x lVq, lAq, lAv, lJ;                // one frame's LOCAL derivatives (rotated into the above)
   std::vector<Vector3d> fVL, fW, fAL;       // frame origin velocity, angular velocity, angular acc.
   MatrixXd dVqc, dCqc, dCvc;                // closure velocity/acceleration derivatives (m, nv)
   RowMatrix dtq, dtv;  // Pinocchio's dtau_dq, dtau_dv (row-major) with the springs and dampers
@@ -605,6 +606,7 @@ struct Kernel {
     dAq.assign(nf, Matrix6x::Zero(6, nv));
     dAv.assign(nf, Matrix6x::Zero(6, nv));
     dJ.assign(nf, Matrix6x::Zero(6, nv));
+    lVq = lAq = lAv = lJ = Matrix6x::Zero(6, nv);
     fVL.assign(nf, Vector3d::Zero());
     fW.assign(nf, Vector3d::Zero());
     fAL.assign(nf, Vector3d::Zero());
@@ -643,19 +645,35 @@ struct Kernel {
       dAq[f].setZero();
       dAv[f].setZero();
       dJ[f].setZero();
+      // Pinocchio's LOCAL derivatives, rotated to world-aligned axes (its LOCAL_WORLD_ALIGNED
+      // ones are wrong on a JointModelSpherical in 4.1; ClosureSet.acceleration_derivatives):
+      // d(R x)/dq = R dx/dq - [R x]_x J_w, the moving origin's derivatives.
+      lVq.setZero();
+      lAq.setZero();
+      lAv.setZero();
+      lJ.setZero();
       pin::getFrameAccelerationDerivatives(model, *data, (pin::JointIndex)frame_joint(f), frame_placement(f),
-                                           pin::LOCAL_WORLD_ALIGNED, dVq[f], dAq[f], dAv[f], dJ[f]);
-      Eigen::Matrix<double, 6, 1> vf = dJ[f] * vel;
-      fVL[f] = vf.head<3>();
-      fW[f] = vf.tail<3>();
-      fAL[f] = dJ[f].bottomRows<3>() * acc + 0.5 * (dAv[f].bottomRows<3>() * vel);
-      // Pinocchio's world-aligned q-derivatives are at a fixed point; the frame origin moves
-      // with q (dp/dq = J_l): omega x J_l and alpha x J_l on the linear rows.
-      const Eigen::Matrix3d Sw = skew(fW[f]), Svl = skew(fVL[f]), Sal = skew(fAL[f]);
-      Eigen::Matrix<double, 3, Eigen::Dynamic> wJl = Sw * dJ[f].topRows<3>();
-      dVq[f].topRows<3>() += wJl;
-      dAq[f].topRows<3>() += Sal * dJ[f].topRows<3>() + Sw * dVq[f].topRows<3>() - Svl * dVq[f].bottomRows<3>();
-      dAv[f].topRows<3>() += wJl - Svl * dJ[f].bottomRows<3>();
+                                           pin::LOCAL, lVq, lAq, lAv, lJ);
+      const Eigen::Matrix3d R = (data->oMi[frame_joint(f)] * frame_placement(f)).rotation();
+      dJ[f].topRows<3>().noalias() = R * lJ.topRows<3>();
+      dJ[f].bottomRows<3>().noalias() = R * lJ.bottomRows<3>();
+      dAv[f].topRows<3>().noalias() = R * lAv.topRows<3>();
+      dAv[f].bottomRows<3>().noalias() = R * lAv.bottomRows<3>();
+      const Eigen::Matrix<double, 6, 1> vl = lJ * vel;
+      const Eigen::Matrix<double, 6, 1> al = lJ * acc + 0.5 * (lAv * vel);
+      fVL[f] = R * vl.head<3>();
+      fW[f] = R * vl.tail<3>();
+      const Vector3d as = R * al.head<3>();
+      fAL[f] = R * al.tail<3>();
+      const auto Jw = dJ[f].bottomRows<3>();
+      const Eigen::Matrix3d Sw = skew(fW[f]), Svl = skew(fVL[f]);
+      dVq[f].topRows<3>().noalias() = R * lVq.topRows<3>() - Svl * Jw;
+      dVq[f].bottomRows<3>().noalias() = R * lVq.bottomRows<3>() - Sw * Jw;
+      dAq[f].topRows<3>().noalias() = R * lAq.topRows<3>() - skew(as) * Jw;
+      dAq[f].bottomRows<3>().noalias() = R * lAq.bottomRows<3>() - skew(fAL[f]) * Jw;
+      // the classical linear acceleration of the origin, a_c = a_l + omega x v_l
+      dAq[f].topRows<3>() += Sw * dVq[f].topRows<3>() - Svl * dVq[f].bottomRows<3>();
+      dAv[f].topRows<3>() += Sw * dJ[f].topRows<3>() - Svl * Jw;
     }
     for (size_t i = 0; i < closures.size(); ++i) {
       const Closure& c = closures[i];
