@@ -62,9 +62,9 @@ DERIVATIVE_FD_RTOL = 1e-6
 _FD_STATES = 2
 _PATH_AMPLITUDE = 0.1  # [rad] or [m/L] per tangent coordinate of the periodic path
 LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
-    "one call from Python: the kernel's C++ work (Newton, constraintDynamics: ~2x) plus the checks, "
-    "buffers and initial guess around it; a batch is 1.2-2.8x per state (docs/benchmarks.md: where the "
-    "time goes)"
+    "one call from Python: the kernel's C++ work (assembly with a QR dependent solve, computeAllTerms, "
+    "the reduced products: ~1x) plus the dispatch and, for the PPM, its initial guess and range check "
+    "around it (~1-2x); a batch pays the Python once (docs/benchmarks.md: where the time goes)"
 )
 DERIVATIVES_LIMITED_BY = (
     "both run in the compiled kernel: the derivatives add computeRNEADerivatives, one "
