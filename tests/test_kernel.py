@@ -366,6 +366,9 @@ def test_python_extension_route_equals_the_ctypes_route(pair):
             np.testing.assert_array_equal(got, want)
         np.testing.assert_array_equal(fast.forward_dynamics(xi, ui, Fi), other.forward_dynamics(xi, ui, Fi))
         np.testing.assert_array_equal(fast.inverse_dynamics(xi, ui, Fi), other.inverse_dynamics(xi, ui, Fi))
+        q, v = fast.full_state(xi, ui)
+        for got, want in zip(fast.dynamics_from_full_state(q, v), other.dynamics_from_full_state(q, v)):
+            np.testing.assert_array_equal(got, want)
         one = fast.forward_dynamics(xi[None], ui[None], Fi[None])  # a batch of one keeps its axis
         assert one.shape == (1, fast.nu)
         M, C = fast.dynamics(xi[None], ui[None])

@@ -165,17 +165,9 @@ def test_energy_is_conserved_with_the_rod_spinning(case):
     def energy(x, u):
         return float(chain.kinetic_energy(x, u) + chain.potential_energy(x))
 
-    def f(x, u):
-        return u, chain.forward_dynamics(x, u, zero)
-
     e0 = energy(x, u)
-    for _ in range(steps):
-        k1 = f(x, u)
-        k2 = f(x + 0.5 * dt * k1[0], u + 0.5 * dt * k1[1])
-        k3 = f(x + 0.5 * dt * k2[0], u + 0.5 * dt * k2[1])
-        k4 = f(x + dt * k3[0], u + dt * k3[1])
-        x = x + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        u = u + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    xs, us = chain.rk4_held(x, u, zero, dt, steps)  # classical RK4, no force
+    x, u = xs[-1], us[-1]
     assert abs(u[1]) > 1.0  # still spinning
     assert abs(energy(x, u) - e0) <= ENERGY_RTOL * abs(e0)
 

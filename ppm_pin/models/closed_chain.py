@@ -220,14 +220,6 @@ def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.M
     return new, q_new
 
 
-def _finite_vector(a, n: int) -> bool:
-    """``a`` is a finite 1-D float64 array of size ``n`` (the kernel's short route; ~0.5 us, where
-    ``np.isfinite(a).all()`` costs ~2 us on a small array). False sends it to the full checks."""
-    return (
-        type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (n,) and math.isfinite(sum(a.tolist()))
-    )
-
-
 class ClosedChainModel:
     """Pinocchio open tree + loop closures and couplings, reduced to independent coordinates.
 
@@ -1585,9 +1577,9 @@ class ClosedChainModel:
             res = handle.ext(handle.address, 4, q, v, None, None)
             if res is not None and res[0] == 0:
                 return res[1], res[2]
-        if handle and _finite_vector(q, self.model.nq) and _finite_vector(v, self.model.nv):
-            status, (M, C) = handle.one("full", (q, v), None)
-            if status == 0:
+        if handle and handle.load_one("full", (q, v)) == 1:  # exactly (nq,), (nv,) float64: through ctypes
+            status, (M, C) = handle.run_one("full", None)
+            if status == 0:  # else (a non-finite input among them) the checks below raise
                 return M, C
         self._ensure_mobility()
         q = as_state_array(q, "q", self.model.nq)

@@ -406,20 +406,6 @@ class KernelHandle:
         if lib is not None and h is not None and h.value:
             lib.ppk_destroy(h)
 
-    def one(self, op: str, arrays, guess) -> tuple[int, tuple[np.ndarray, ...]]:
-        """One state of ``op`` (a key of the buffers: "assemble", "dynamics", "forward", "inverse", "full",
-        "forward_derivatives", "inverse_derivatives"): (status, outputs)."""
-        bi, bo, plain, guessed = self._one[op][:4]
-        for b, a in zip(bi, arrays):
-            b[...] = a
-        if guess is not None:
-            self._guess[...] = guess
-            plain = guessed
-        status = self._one_fn(self._h, plain)
-        if len(bo) == 1:
-            return status, (bo[0].copy(),)
-        return status, tuple(b.copy() for b in bo)
-
     def load_one(self, op: str, arrays) -> int:
         """Copy one state into ``op``'s buffers if ``arrays`` are exactly that: 1 (one state), 2 (a batch of one), 0 (no).
 
@@ -445,7 +431,7 @@ class KernelHandle:
         return nd
 
     def run_one(self, op: str, guess) -> tuple[int, tuple[np.ndarray, ...]]:
-        """``op`` on the state :meth:`load_one` copied in: (status, outputs, copies)."""
+        """``op`` ("assemble", "dynamics", "forward", "inverse", "full") on the state :meth:`load_one` copied in: (status, copies of the outputs)."""
         _, bo, plain, guessed = self._one[op][:4]
         if guess is not None:
             self._guess[...] = guess
@@ -454,10 +440,6 @@ class KernelHandle:
         if len(bo) == 1:
             return status, (bo[0].copy(),)
         return status, tuple(b.copy() for b in bo)
-
-    def loaded(self, op: str) -> list[np.ndarray]:
-        """Copies of the one-state inputs :meth:`load_one` copied in."""
-        return [b.copy() for b in self._one[op][0]]
 
     def set_box(self, box) -> None:
         """The input box ``(lower, upper)`` on ``x`` of :meth:`rk4_held`, or None."""
