@@ -17,7 +17,14 @@ import pytest
 
 from ppm_pin import ReferenceModel
 from ppm_pin.description import examples as em
-from ppm_pin.errors import AssemblyError, InputShapeError, ParameterError, SingularConfigurationError
+from ppm_pin.errors import (
+    ActuatorRangeError,
+    AssemblyError,
+    InputShapeError,
+    ParameterError,
+    SingularConfigurationError,
+)
+from ppm_pin.kinematics import RANGE_TOLERANCE
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.models import kernel as kn
 
@@ -398,3 +405,103 @@ def test_python_extension_refuses_what_is_not_one_state(kernel_lib):
     assert ext.one(h.address, 9, x, u, F, None) is None  # no such op
     with pytest.raises(TypeError):
         ext.one(h.address, 2, x, u)
+
+
+_ONE_STATE_METHODS = (
+    ("dynamics", 1),
+    ("forward_dynamics", 2),
+    ("inverse_dynamics", 2),
+    ("forward_dynamics_derivatives", 2),
+    ("inverse_dynamics_derivatives", 2),
+)
+
+
+def test_short_route_checks_the_actuator_box(kernel_lib):
+    """A state outside the actuator range, one state or a batch of one, through the CPython entry
+    raises what the Python path raises; with check_range=False it is evaluated; the box follows it."""
+    fast, slow = ReferenceModel(), ReferenceModel()
+    slow.use_kernel = False
+    p = fast.params
+    u, F = np.array([0.1, -0.2]), np.array([1.0, 2.0])
+    outside = [np.array([p.d1_min - 1e-3, 0.1395]), np.array([0.0795, p.d3_max + 1e-3])]
+    for x in outside:
+        for xs, us, Fs in ((x, u, F), (x[None], u[None], F[None])):
+            for method, n_args in _ONE_STATE_METHODS:
+                args = (us, Fs)[:n_args]
+                with pytest.raises(ActuatorRangeError) as got:
+                    getattr(fast, method)(xs, *args)
+                with pytest.raises(ActuatorRangeError) as want:
+                    getattr(slow, method)(xs, *args)
+                assert str(got.value) == str(want.value)
+    fast.check_range = slow.check_range = False
+    for x in outside:
+        _close(fast.forward_dynamics(x, u, F), slow.forward_dynamics(x, u, F))
+        _close(fast.inverse_dynamics(x, u, F), slow.inverse_dynamics(x, u, F))
+    assert fast._kernel_ready().box is None
+    fast.check_range = True
+    with pytest.raises(ActuatorRangeError):
+        fast.forward_dynamics(outside[0], u, F)
+    # inside the tolerance band at the range's edge: evaluated by both
+    edge = np.array([p.d1_min - 0.5 * RANGE_TOLERANCE, 0.1395])
+    _close(fast.forward_dynamics(edge, u, F), slow.forward_dynamics(edge, u, F))
+
+
+def test_python_extension_box_and_list_seed(kernel_lib):
+    """The entry refuses a state outside the box it was given (status OUT_OF_BOX, nothing
+    evaluated) and reads a seed given as a list of floats as the same seed given as an array."""
+    ext = kn.extension()
+    if ext is None:
+        pytest.skip("the kernel was built for ctypes only (no Python or numpy headers)")
+    model = ReferenceModel()
+    h = model._kernel_ready()
+    assert h.box is model._kernel_box()
+    x, u, F = np.array([0.0795, 0.1395]), np.array([0.1, -0.2]), np.array([1.0, 2.0])
+    out = np.array([model.params.d1_min - 1e-3, 0.1395])
+    assert ext.one(h.address, 2, out, u, F, None) == (kn.Status.OUT_OF_BOX,)
+    assert ext.one(h.address, 1, out, u, None, None) == (kn.Status.OUT_OF_BOX,)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        xi = x + rng.uniform(-0.015, 0.015, 2)
+        seed = model._kernel_seed(xi)
+        assert isinstance(seed, list) and len(seed) == model.model.nq
+        np.testing.assert_array_equal(np.array(seed), model.initial_guess(xi))
+        by_list = ext.one(h.address, 2, xi, u, F, seed)
+        by_array = ext.one(h.address, 2, xi, u, F, model.initial_guess(xi))
+        assert by_list[0] == by_array[0] == 0
+        np.testing.assert_array_equal(by_list[1], by_array[1])
+    seed = model._kernel_seed(x)
+    assert ext.one(h.address, 2, x, u, F, seed[:-1]) is None  # too short
+    assert ext.one(h.address, 2, x, u, F, [*seed[:-1], 1]) is None  # an int, not a float
+    assert ext.one(h.address, 2, x, u, F, tuple(seed)) is None  # a tuple: the general route
+
+
+def test_seed_follows_a_replaced_q_reference(kernel_lib):
+    """The list seed is initial_guess, also after q_reference is replaced (the kernel is rebuilt)."""
+    model = ReferenceModel()
+    x = np.array([0.0795, 0.1395])
+    before = model.forward_dynamics(x, np.array([0.1, -0.2]), np.array([1.0, 2.0]))
+    model.q_reference = model.initial_guess(np.array([0.07, 0.15]))
+    np.testing.assert_array_equal(np.array(model._kernel_seed(x)), model.initial_guess(x))
+    _close(model.forward_dynamics(x, np.array([0.1, -0.2]), np.array([1.0, 2.0])), before)
+
+
+def test_closure_gaps_equal_python(pair):
+    """closure_residual of one configuration ((nq,) or (1, nq)) through the kernel's CPython entry
+    equals the Python path's, at closed and at opened (perturbed) configurations."""
+    name, fast, slow = pair
+    if fast._kernel_ready().ext_gaps is None:
+        pytest.skip("the kernel was built for ctypes only (no Python or numpy headers)")
+    x, _, _ = _states(name, fast, 3, seed=31)
+    rng = np.random.default_rng(31)
+    model = fast.model
+    for xi in x:
+        q = slow.assemble(xi)
+        opened = pin.integrate(model, q, rng.uniform(-0.05, 0.05, model.nv))
+        for qi in (q, opened):
+            want = slow.closure_residual(qi)
+            got = fast.closure_residual(qi)
+            assert got.shape == want.shape == (len(slow.closures),)
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(fast.closure_residual(qi[None]), want[None], rtol=1e-12, atol=1e-15)
+    with pytest.raises(InputShapeError):
+        fast.closure_residual(np.zeros(model.nq + 1))

@@ -165,3 +165,42 @@ def test_floating_root_is_refused():
     x = leg.reference_coordinates()
     with pytest.raises(ParameterError, match="free-flyer"):
         leg.rk4_held(x, np.zeros(leg.nu), np.zeros(leg.nu), 1e-3, 2)
+
+
+@pytest.mark.parametrize("name", VECTOR_SPACE)
+def test_one_run_cpython_entry_equals_the_ctypes_route(kernel_lib, name):
+    """One run given as (1, nu) arrays (the simulation's call) takes the CPython entry; the same
+    run through ctypes (the entry switched off on a second model) gives the same numbers bit for bit."""
+    fast, _ = _pair(name)
+    other, _ = _pair(name)
+    if fast._kernel_ready().ext_rk4 is None:
+        pytest.skip("the kernel was built for ctypes only (no Python or numpy headers)")
+    other._kernel_ready().ext_rk4 = None
+    rng = np.random.default_rng(17)
+    x = np.array([[0.08, 0.14]]) if name == "ppm" else fast.reference_coordinates()[None] + 0.02
+    u = rng.uniform(-0.3, 0.3, (1, fast.nu))
+    F = rng.uniform(-1.0, 1.0, (1, fast.nu))
+    for model in (fast, other):
+        model.reset_warm_start()
+    q1, qd1 = fast.rk4_held(x, u, F, 5e-5, 10)
+    q2, qd2 = other.rk4_held(x, u, F, 5e-5, 10)
+    assert q1.shape == (1, 10, fast.nu) and qd1.shape == (1, 10, fast.nu)
+    np.testing.assert_array_equal(q1, q2)
+    np.testing.assert_array_equal(qd1, qd2)
+    one_q, one_qd = fast.rk4_held(x[0], u[0], F[0], 5e-5, 10)  # one run as (nu,) arrays
+    assert one_q.shape == (10, fast.nu)
+    np.testing.assert_allclose(one_q, q1[0], rtol=0, atol=1e-15)
+
+
+def test_one_run_cpython_entry_out_of_range_raises(kernel_lib):
+    """A run that leaves the actuator box through the CPython entry raises ActuatorRangeError
+    (the run is redone on the general route), as the Python path does."""
+    fast, slow = _pair("ppm")
+    p = fast.params
+    x = np.array([[p.d1_min + 1e-5, 0.1395]])
+    u = np.array([[-2.0, 0.0]])  # leaves the range within the interval
+    F = np.zeros((1, 2))
+    with pytest.raises(ActuatorRangeError):
+        slow.rk4_held(x, u, F, 5e-5, 40)
+    with pytest.raises(ActuatorRangeError):
+        fast.rk4_held(x, u, F, 5e-5, 40)

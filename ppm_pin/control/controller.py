@@ -158,6 +158,15 @@ def _per_run_cutoff(value: np.ndarray) -> np.ndarray:
     return arr
 
 
+def _runs_view(a: np.ndarray, n: int) -> np.ndarray:
+    """``a`` (2,) or (n, 2) as ``(n, 2)`` without copying (read only: never written through)."""
+    if a.shape == (n, 2):
+        return a
+    if n == 1 and a.shape == (2,):
+        return a[None]  # what broadcast_to gives, at a tenth of its cost
+    return np.broadcast_to(a, (n, 2))
+
+
 def _as_runs(value, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 2:
@@ -329,7 +338,7 @@ class ComputedTorqueController:
         """
         q_meas = _as_runs(q_meas, "q_meas")
         n = q_meas.shape[0]
-        q_d, qd_d, qdd_d = (np.broadcast_to(a, (n, 2)) for a in self.desired(t, trajectory))
+        q_d, qd_d, qdd_d = (_runs_view(a, n) for a in self.desired(t, trajectory))
         e = q_d - q_meas
         # the differentiated signal: the error, or the measured position
         from_error = _is(self.derivative_source, "error")

@@ -1260,10 +1260,23 @@ class ClosedChainModel:
     def _kernel_box(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Hook for subclasses: the box ``(lower, upper)`` on ``x`` that :meth:`_check_inputs` enforces.
 
-        The compiled :meth:`rk4_held` checks every stage against it (a stage outside goes to the
-        Python path, which raises the subclass's error). None: no box (the default).
+        The compiled kernel checks one state from Python and every stage of :meth:`rk4_held`
+        against it (a state outside goes to the Python path, which raises the subclass's error).
+        It is read when the kernel is built; a subclass whose box changes calls
+        :meth:`_kernel_box_changed`. None: no box (the default).
         """
         return None
+
+    _kernel_box_is_check = False
+    """True when :meth:`_check_inputs` checks nothing but :meth:`_kernel_box` on ``x`` (the kernel's
+    short route then leaves it to the kernel)."""
+
+    def _kernel_seed(self, x: np.ndarray):
+        """The compiled kernel's Newton seed at one state ``x`` (nx,): :meth:`initial_guess`.
+
+        Subclasses may return it as a list of ``nq`` floats (the kernel reads either; a list
+        avoids building an array per call)."""
+        return self.initial_guess(x)
 
     def rk4_held(self, q_a, qd_a, F, dt: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """``n_steps`` classical RK4 steps of ``dt`` [s] with the force ``F`` held (a zero-order hold).
@@ -1316,6 +1329,12 @@ class ClosedChainModel:
         qds = np.empty_like(qs)
         handle = self._kernel_ready()
         r = 0
+        if handle is not None and n_runs == 1 and handle.ext_rk4 is not None:
+            # one run (the simulation's control period): the CPython entry, no ctypes
+            seed = self._kernel_seed(x0[0]) if self.__dict__["_kernel_guess"] else None
+            res = handle.ext_rk4(handle.address, x0, u0, Fh, seed, dt, n_steps)
+            if res is not None and res[0] == 0:
+                return (res[1], res[2]) if single else (res[1][None], res[2][None])
         if handle is not None:
             box = self._kernel_box()
             handle.set_box(box)
@@ -1537,6 +1556,9 @@ class ClosedChainModel:
 
     def dynamics(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
         """``(M_u, C_u)`` in one pass, shapes ``(..., nu, nu)`` and ``(..., nu)``."""
+        res = self._kernel_one(1, q_a, qd_a, None)
+        if res is not None:
+            return res[1], res[2]
         if self._kernel_ready():
             M, C = self._kernel_eval("dynamics", (q_a, qd_a), ("q_a", "qd_a"))
             return M, C
@@ -1647,6 +1669,9 @@ class ClosedChainModel:
         Through ``pin.constraintDynamics`` when every closure is a point or a weld, else by the
         reduced system ``M_u^{-1} (F - C_u)`` (module docstring).
         """
+        res = self._kernel_one(2, q_a, qd_a, F)
+        if res is not None:
+            return res[1]
         F = self._forces_arg(F)
         if self._kernel_ready():
             return self._kernel_eval("forward", (q_a, qd_a, F), ("q_a", "qd_a", "F"))[0]
@@ -1700,6 +1725,9 @@ class ClosedChainModel:
         The entries on idle joints and the root are the forces those unactuated coordinates
         would need for the motion (zero for a motion they can follow freely).
         """
+        res = self._kernel_one(3, q_a, qd_a, qdd_a)
+        if res is not None:
+            return res[1]
         if self._kernel_ready():
             return self._kernel_eval("inverse", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"))[0]
 
@@ -1768,6 +1796,9 @@ class ClosedChainModel:
         one per scalar joint). ``dF_dqdd`` is the reduced mass matrix ``M_u``. Method: module
         docstring, *Derivatives*.
         """
+        res = self._kernel_one(6, q_a, qd_a, qdd_a)
+        if res is not None:
+            return res[1:]
         if self._kernel_ready():
             names = ("q_a", "qd_a", "qdd_a")
             return cast(tuple, self._kernel_eval("inverse_derivatives", (q_a, qd_a, qdd_a), names))
@@ -1789,6 +1820,9 @@ class ClosedChainModel:
         ``dqdd_dqd = -M_u^{-1} dG/du``, ``dqdd_dF = M_u^{-1}`` (columns of the given entries).
         Configuration derivatives are along the tangent, as in :meth:`inverse_dynamics_derivatives`.
         """
+        res = self._kernel_one(5, q_a, qd_a, F)
+        if res is not None:
+            return res[1:]
         F_full = self._forces_arg(F)
         n = self.nu
         nF = self.na if F_full is not F else n
@@ -1838,6 +1872,11 @@ class ClosedChainModel:
 
     def closure_residual(self, q) -> np.ndarray:
         """Norm of each closure's point gap [m] at full configuration(s) ``q``, shape ``(..., k)``."""
+        if type(q) is np.ndarray and q.dtype is _F64 and q.size == self.model.nq and self._kernel_ready():
+            gaps = self.__dict__["_kernel"].ext_gaps  # one configuration: the compiled kernel
+            out = None if gaps is None else gaps(self.__dict__["_kernel"].address, q)
+            if out is not None:
+                return out
         q = as_state_array(q, "q", self.model.nq)
         lead = q.shape[:-1]
         flat = q.reshape(-1, self.model.nq)
@@ -1907,9 +1946,9 @@ class ClosedChainModel:
         """The compiled kernel of this model (created once after the mobility analysis), or None."""
         if not self.use_kernel or self._kernel_off:
             return None
-        self._ensure_mobility()
         cached = self.__dict__.get("_kernel_key")
         if cached is None or cached[0] is not self._mobility or cached[1] is not self.q_reference:
+            self._ensure_mobility()
             from . import kernel
 
             spec = self.kernel_spec() if kernel.enabled() and kernel.library() is not None else None
@@ -1919,11 +1958,67 @@ class ClosedChainModel:
             self._warm_in_kernel = False
             guess = type(self).initial_guess is not ClosedChainModel.initial_guess
             self.__dict__["_kernel_guess"] = guess
+            # the checks of _check_inputs the kernel's box does not make (the short route runs them)
+            own = type(self)._check_inputs is not ClosedChainModel._check_inputs
+            self.__dict__["_kernel_py_check"] = own and not self._kernel_box_is_check
+            fast = None
+            if handle is not None:
+                handle.set_box(self._kernel_box())
+                if not self.__dict__["_kernel_py_check"]:
+                    seed = self._kernel_seed if guess else None
+                    fast = (self._mobility, self.q_reference, handle, self.nx, seed)
+            self.__dict__["_kernel_fast"] = fast
         handle = self.__dict__["_kernel"]
         if handle is not None and not self._warm_in_kernel:
             handle.set_warm(self._warm)
             self._warm_in_kernel = True
         return handle
+
+    def _kernel_box_changed(self) -> None:
+        """Hand the kernel :meth:`_kernel_box` again (subclasses call it when their box changes)."""
+        handle = self.__dict__.get("_kernel")
+        if handle is not None:
+            handle.set_box(self._kernel_box())
+
+    def _kernel_one(self, op: int, a, b, c):
+        """One state straight to the kernel's CPython entry: its outputs, or None (take the general route).
+
+        ``op`` is the entry's code (1 dynamics, 2 forward, 3 inverse, 5/6 the derivatives). Only
+        the exact case: ``a`` a float64 array of ``nx`` entries, ``b``, ``c`` whatever the entry
+        accepts (it declines anything that is not exactly one state: lists, other dtypes or
+        sizes). The entry checks finiteness and the model's input box (:meth:`_kernel_box`) in
+        C++; a state it does not finish (status not 0) also goes to the general route, which
+        re-runs it and raises the typed error or finishes it on the Python path.
+        """
+        if type(a) is not np.ndarray or a.dtype is not _F64:
+            return None
+        # (mobility, q_reference, handle, nx, seed hook), valid while the kernel was built for this
+        # mobility and q_reference and holds the warm start
+        fast = self.__dict__.get("_kernel_fast")
+        if (
+            fast is None
+            or fast[0] is not self._mobility
+            or fast[1] is not self.q_reference
+            or not self._warm_in_kernel
+            or not self.use_kernel
+            or self._kernel_off
+        ):
+            if self._kernel_ready() is None:
+                return None
+            fast = self.__dict__["_kernel_fast"]
+            if fast is None:  # a subclass check beyond the box: the general route
+                return None
+        handle = fast[2]
+        ext = handle.ext
+        if ext is None or a.size != fast[3]:  # no CPython entry (a ctypes-only build), or not one state
+            return None
+        seed = fast[4]
+        res = ext(
+            handle.address, op, a, b, c, None if seed is None else seed(a if a.ndim == 1 else a.reshape(-1))
+        )
+        if res is None or res[0]:
+            return None
+        return res
 
     def _kernel_pull_warm(self) -> None:
         handle = self.__dict__.get("_kernel")
@@ -1960,7 +2055,7 @@ class ClosedChainModel:
             # state, (k,) or (1, k), float64 and contiguous; finiteness is checked in C++)
             one0 = a0 if a0.ndim == 1 else a0[0]
             self._check_inputs(list(arrays), names)
-            guess = self.initial_guess(one0) if self.__dict__["_kernel_guess"] else None
+            guess = self._kernel_seed(one0) if self.__dict__["_kernel_guess"] else None
             padded = (*arrays, None, None)[:3]
             res = ext(handle.address, handle.op_codes[op], *padded, guess)
             if res is not None:

@@ -13,6 +13,7 @@ It is the truth every closed-form model is validated against.
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 import pinocchio as pin
@@ -57,7 +58,7 @@ class ReferenceModel(ClosedChainModel):
 
     def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
         self.params = as_parameters(params)
-        self.check_range = check_range
+        self._check_range = bool(check_range)
         xml = robot_urdf_string(self.params)
 
         mid = np.array(
@@ -77,6 +78,18 @@ class ReferenceModel(ClosedChainModel):
         self._lower = np.array(self.params.actuator_lower) - RANGE_TOLERANCE
         self._upper = np.array(self.params.actuator_upper) + RANGE_TOLERANCE
         self._bounds = (tuple(self._lower.tolist()), tuple(self._upper.tolist()))
+        self._box = (self._lower, self._upper)
+        self._seed_template = (self.q_reference, self.q_reference.tolist())
+        # the guess sets every coordinate here: the seed is the values reordered into q's order
+        order = sorted(range(len(self._guess_slots)), key=self._guess_slots.__getitem__)
+        full = sorted(self._guess_slots) == list(range(model.nq))
+        self._seed_order = operator.itemgetter(*order) if full else None
+
+    def _guess_values(self, d1: float, d3: float) -> tuple[float, ...]:
+        """``(d1, d3, hinge2, hinge4, platform_x, platform_y)`` of :meth:`initial_guess` [m, rad]."""
+        ratio = 0.5 * (d3 - d1) / self.params.l
+        theta = math.acos(1.0 if ratio > 1.0 else (-1.0 if ratio < -1.0 else ratio))
+        return d1, d3, theta, math.pi - theta, 0.5 * (d1 + d3), self.params.l * math.sin(theta)
 
     def initial_guess(self, qa: np.ndarray) -> np.ndarray:
         """The branch with the apex above the rails (``hinge2 = theta2``, ``hinge4 = pi - theta2``).
@@ -84,20 +97,25 @@ class ReferenceModel(ClosedChainModel):
         Taken from eq. (1) geometry; it only seeds Newton, which then solves
         and checks the closure with Pinocchio's frames.
         """
-        d1, d3 = float(qa[0]), float(qa[1])
-        ratio = min(max(0.5 * (d3 - d1) / self.params.l, -1.0), 1.0)
-        theta = math.acos(ratio)
         if hasattr(self, "q_reference"):
             q = self.q_reference.copy()
         else:
             q = np.zeros(self.model.nq)
-        s1, s3, h2, h4, px, py = self._guess_slots
-        q[s1] = d1
-        q[s3] = d3
-        q[h2] = theta
-        q[h4] = math.pi - theta
-        q[px] = 0.5 * (d1 + d3)
-        q[py] = self.params.l * math.sin(theta)
+        for slot, value in zip(self._guess_slots, self._guess_values(float(qa[0]), float(qa[1]))):
+            q[slot] = value
+        return q
+
+    def _kernel_seed(self, x: np.ndarray) -> list[float]:
+        """:meth:`initial_guess` at one state ``x`` (2,) as a list of floats (the compiled kernel's seed)."""
+        if self._seed_order is not None:
+            return list(self._seed_order(self._guess_values(*x.tolist())))
+        template = self._seed_template
+        if template[0] is not self.q_reference:  # q_reference was replaced
+            template = self._seed_template = (self.q_reference, self.q_reference.tolist())
+        q = template[1][:]
+        d1, d3 = x.tolist()
+        for slot, value in zip(self._guess_slots, self._guess_values(d1, d3)):
+            q[slot] = value
         return q
 
     def initial_guesses(self, qa: np.ndarray) -> np.ndarray:
@@ -125,9 +143,21 @@ class ReferenceModel(ClosedChainModel):
             return
         check_actuator_range(q, self.params, name=names[0])  # raises with the details
 
+    @property
+    def check_range(self) -> bool:
+        """Raise :class:`~ppm_pin.errors.ActuatorRangeError` for ``q`` outside the actuator ranges."""
+        return self._check_range
+
+    @check_range.setter
+    def check_range(self, value: bool) -> None:
+        self._check_range = bool(value)
+        self._kernel_box_changed()
+
+    _kernel_box_is_check = True  # _check_inputs is the actuator box on q and nothing else
+
     def _kernel_box(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The actuator box of :meth:`_check_inputs` (with its tolerance), when ranges are checked."""
-        return (self._lower, self._upper) if self.check_range else None
+        return self._box if self.check_range else None
 
     def end_effector(self, q) -> np.ndarray:
         """Position of G [m], ``(..., 2)``, from the Pinocchio frame of the assembled tree."""

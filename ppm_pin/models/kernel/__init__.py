@@ -67,7 +67,7 @@ KERNEL_SWITCH_ENV = "PPM_PIN_KERNEL"
 """Environment variable; ``0`` (or ``off``, ``no``, ``false``) turns the compiled kernel off."""
 
 _SOURCE = Path(__file__).with_name("closed_chain_kernel.cpp")
-_ABI_VERSION = 4
+_ABI_VERSION = 5
 _DEFINES = [
     "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
     "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -385,6 +385,8 @@ class KernelHandle:
         self._one_fn = lib.ppk_one
         ext: Any = _state.get("ext")
         self.ext = None if ext is None else ext.one  # one(address, op, a, b, c, guess)
+        self.ext_rk4 = None if ext is None else ext.rk4  # rk4(address, x0, u0, F, guess, h, n)
+        self.ext_gaps = None if ext is None else ext.gaps  # gaps(address, q)
         self.address = handle
         self.op_codes = {op: code for code, op in enumerate(sizes)}  # assemble 0 ... inverse_derivatives 6
         # op -> (input buffers, output buffers, flags without guess, flags with guess, input
@@ -441,8 +443,13 @@ class KernelHandle:
             return status, (bo[0].copy(),)
         return status, tuple(b.copy() for b in bo)
 
+    box: Any = None
+    """The object last given to :meth:`set_box` (the model's ``_kernel_box()``)."""
+
     def set_box(self, box) -> None:
-        """The input box ``(lower, upper)`` on ``x`` of :meth:`rk4_held`, or None."""
+        """The input box ``(lower, upper)`` on ``x``, or None: :meth:`rk4_held` stops a run whose
+        stage leaves it, the CPython entry refuses a state outside it (status ``OUT_OF_BOX``)."""
+        self.box = box
         last = getattr(self, "_box_given", None)
         if last is not None and box is not None and last[0] is box[0] and last[1] is box[1]:
             return  # the same arrays as last time (their values are the model's: read once)

@@ -18,6 +18,7 @@
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
+#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames-derivatives.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
@@ -50,7 +51,7 @@ enum Status {
   NOT_PD = 4,          // reduced mass matrix not positive definite
   EXCEPTION = 5,       // a C++ exception (message lost): the Python path re-runs the state
   NOT_FINITE = 6,      // the outputs of this state are written but not finite (Python raises)
-  OUT_OF_BOX = 7,      // rk4_held: a stage left the model's input box (Python raises its error)
+  OUT_OF_BOX = 7,      // x (or an rk4_held stage) outside the model's input box (Python raises its error)
   UNSUPPORTED = 8,     // a computation this kernel does not do for this model (Python path)
 };
 
@@ -128,7 +129,8 @@ struct Kernel {
     const double *a = nullptr, *b = nullptr, *c = nullptr, *g = nullptr;
     double *o1 = nullptr, *o2 = nullptr, *o3 = nullptr;
   } bound[7];  // one-state buffers per op (ppk_bind / ppk_bind3 / ppk_one)
-  VectorXd box_lo, box_hi;  // rk4_held's input box on x (empty: none)
+  VectorXd box_lo, box_hi;  // the model's input box on x (empty: none): rk4_held, the CPython entry
+  VectorXd guess_list;      // the CPython entry's seed when given as a list
   bool force_warm = false;  // warm-start inside rk4_held even when the model does not
   Matrix6x Jj;
   double sigma = 0.0;
@@ -214,12 +216,24 @@ struct Kernel {
     for (const Coupling& cp : couplings) kd[cp.row] = 0.0;
   }
 
+  // The spatial acceleration of a joint at zero joint acceleration and without gravity (data->a
+  // after forwardKinematics(q, v, 0) or computeAllTerms). After nonLinearEffects (acc_gf) it is
+  // data->a_gf with gravity taken out: a_gf[0] = -g propagates as a_gf[i] = a[i] - oMi^-1 g, and
+  // a motion without angular part transforms by the rotation alone, so a[i] = a_gf[i] + R_i^T g.
+  bool acc_gf = false;
+  pin::Motion joint_acceleration(int joint) const {
+    if (!acc_gf) return data->a[joint];
+    pin::Motion a = data->a_gf[joint];
+    a.linear() += data->oMi[joint].rotation().transpose() * model.gravity.linear();
+    return a;
+  }
+
   // Classical acceleration (linear) and angular acceleration of a frame, world-aligned, and its
   // angular velocity (as pin.getFrameClassicalAcceleration / getFrameVelocity, LOCAL_WORLD_ALIGNED).
   void frame_classical(int joint, const pin::SE3& M, Eigen::Matrix<double, 6, 1>& acc, Vector3d& w) {
     pin::SE3 oMf = data->oMi[joint] * M;
     pin::Motion vf = M.actInv(data->v[joint]);
-    pin::Motion af = M.actInv(data->a[joint]);
+    pin::Motion af = M.actInv(joint_acceleration(joint));
     const Eigen::Matrix3d& R = oMf.rotation();
     Vector3d vl = R * vf.linear();
     w = R * vf.angular();
@@ -229,7 +243,7 @@ struct Kernel {
 
   // ---------------------------------------------------------------- assembly
   double closure(const VectorXd& q) {
-    pin::computeJointJacobians(model, *data, q);
+    if (!closures.empty()) pin::computeJointJacobians(model, *data, q);  // couplings need only q
     closure_rows(q, true);
     P_fresh = false;
     return phi.cwiseProduct(row_w).norm();
@@ -276,29 +290,65 @@ struct Kernel {
   }
 
   // The fast route of dependent_solve; false (nothing decided) when the bound does not certify.
+  // Plain loops over the column-major arrays: the blocks here are a few rows by a few columns,
+  // where Eigen's general (dynamic-size) products and triangular solve cost more in set-up than
+  // in arithmetic.
   bool qr_solve() {
+    const int mr = static_cast<int>(A.rows());
     Q = A;
     R.setZero();
+    double* Qd = Q.data();
+    double* rv = rj.data();
     for (int j = 0; j < nd; ++j) {
-      const double norm0 = Q.col(j).norm();
-      for (int pass = 0; pass < 2; ++pass) {
-        if (j) {
-          rj.head(j).noalias() = Q.leftCols(j).transpose() * Q.col(j);
-          Q.col(j).noalias() -= Q.leftCols(j) * rj.head(j);
-          R.col(j).head(j) += rj.head(j);
+      double* qj = Qd + static_cast<Index>(j) * mr;
+      double norm0 = 0.0;
+      for (int r = 0; r < mr; ++r) norm0 += qj[r] * qj[r];
+      norm0 = std::sqrt(norm0);
+      for (int pass = 0; pass < 2 && j; ++pass) {  // classical Gram-Schmidt, twice
+        for (int k = 0; k < j; ++k) {
+          const double* qk = Qd + static_cast<Index>(k) * mr;
+          double dot = 0.0;
+          for (int r = 0; r < mr; ++r) dot += qk[r] * qj[r];
+          rv[k] = dot;
+        }
+        for (int k = 0; k < j; ++k) {
+          const double* qk = Qd + static_cast<Index>(k) * mr;
+          const double c = rv[k];
+          for (int r = 0; r < mr; ++r) qj[r] -= c * qk[r];
+          R(k, j) += c;
         }
       }
-      const double rjj = Q.col(j).norm();
+      double rjj = 0.0;
+      for (int r = 0; r < mr; ++r) rjj += qj[r] * qj[r];
+      rjj = std::sqrt(rjj);
       if (!(rjj > 1e-8 * norm0) || !(rjj > 0.0)) return false;  // (near) dependent column
       R(j, j) = rjj;
-      Q.col(j) /= rjj;
+      const double inv = 1.0 / rjj;
+      for (int r = 0; r < mr; ++r) qj[r] *= inv;
     }
-    Rinv.setIdentity();
-    R.triangularView<Eigen::Upper>().solveInPlace(Rinv);
-    const double bound = 1.0 / Rinv.norm();  // <= sigma_min(R) = sigma_min(A)
+    // R^-1 by back substitution, column by column (upper triangular), and its Frobenius norm
+    Rinv.setZero();
+    double fro = 0.0;
+    for (int j = 0; j < nd; ++j) {
+      Rinv(j, j) = 1.0 / R(j, j);
+      fro += Rinv(j, j) * Rinv(j, j);
+      for (int i = j - 1; i >= 0; --i) {
+        double acc = 0.0;
+        for (int k = i + 1; k <= j; ++k) acc += R(i, k) * Rinv(k, j);
+        Rinv(i, j) = -acc / R(i, i);
+        fro += Rinv(i, j) * Rinv(i, j);
+      }
+    }
+    const double bound = 1.0 / std::sqrt(fro);  // <= sigma_min(R) = sigma_min(A)
     if (!(bound >= singular_tol) || !std::isfinite(bound)) return false;
     sigma = bound;
-    P.noalias() = Rinv * Q.transpose();
+    // P = R^-1 Q^T (then the weights)
+    for (int i = 0; i < nd; ++i)
+      for (int r = 0; r < mr; ++r) {
+        double acc = 0.0;
+        for (int k = i; k < nd; ++k) acc += Rinv(i, k) * Qd[static_cast<Index>(k) * mr + r];
+        P(i, r) = acc;
+      }
     scale_P();
     return true;
   }
@@ -317,8 +367,11 @@ struct Kernel {
       dependent_solve();
       if (r < assembly_tol) return true;
       if (!P_ok) return false;
-      VectorXd step_dep = P * phi;
-      for (int j = 0; j < nd; ++j) dv[dep_v[j]] = step_dep[j];
+      for (int j = 0; j < nd; ++j) {
+        double acc = 0.0;
+        for (int r = 0; r < m; ++r) acc += P(j, r) * phi[r];
+        dv[dep_v[j]] = acc;
+      }
       double step = 1.0, r_trial = 0.0;
       bool accepted = false;
       for (int b = 0; b < 8; ++b) {
@@ -439,11 +492,14 @@ struct Kernel {
   }
 
   void fill_s() {
-    VectorXd sd = P * kd;
-    for (int j = 0; j < nd; ++j) Ss(dep_v[j], nu) = sd[j];
+    for (int j = 0; j < nd; ++j) {
+      double acc = 0.0;
+      for (int r = 0; r < m; ++r) acc += P(j, r) * kd[r];
+      Ss(dep_v[j], nu) = acc;
+    }
   }
 
-  // mode 0: v only; 1: forwardKinematics(q, v, 0) + drift; 2: computeAllTerms + drift
+  // mode 0: v only; 1: forwardKinematics(q, v, 0) + drift; 2: crba + nonLinearEffects + drift
   int state(const double* x, const double* u, const double* guess, int mode, VectorXd& q) {
     int st = assemble(x, guess, q);
     if (st) return st;
@@ -455,10 +511,16 @@ struct Kernel {
     if (!u) return OK;
     v = Ss.leftCols(nu) * Eigen::Map<const VectorXd>(u, nu);
     if (mode == 0) return OK;
-    if (mode == 2)
-      pin::computeAllTerms(model, *data, q, v);
-    else
+    // mode 2: M (crba, whose world convention also gives oMi) and nle (whose pass gives v and the
+    // joint accelerations with gravity, a_gf): what the reduced terms and the drift read, ~30 %
+    // cheaper than computeAllTerms (which adds the centre of mass, its Jacobian and the energies)
+    acc_gf = mode == 2;
+    if (mode == 2) {
+      pin::crba(model, *data, q, pin::Convention::WORLD);
+      pin::nonLinearEffects(model, *data, q, v);
+    } else {
       pin::forwardKinematics(model, *data, q, v, VectorXd::Zero(nv));
+    }
     if (m) {
       drift();
       fill_s();
@@ -474,7 +536,7 @@ struct Kernel {
       out[s.iv] = -s.k * (joint_scalar(q, s.iq, s.cont) - s.ref) - s.d * vel[s.iv];
   }
 
-  // (M_u, C_u) with data after computeAllTerms(q, vel) and Ss = [S | s].
+  // (M_u, C_u) with data after crba + nonLinearEffects (or computeAllTerms) at (q, vel) and Ss = [S | s].
   void reduced(const VectorXd& q, const VectorXd& vel, double* Mu, double* Cu) {
     MatrixXd& Mt = data->M;
     Mt.triangularView<Eigen::StrictlyLower>() = Mt.transpose().triangularView<Eigen::StrictlyLower>();
@@ -495,9 +557,9 @@ struct Kernel {
     if (!finite(xi, nx) || !finite(ui, nu) || !finite(Fi_, nu)) return BAD_INPUT;
     Eigen::Map<const VectorXd> Fi(Fi_, nu);
     // With closures: the reduced system M_u u' = F - C_u (Cholesky of the nu x nu M_u). The
-    // assembly has factorised the closure block already (P), so this takes one computeAllTerms
-    // and small products, where constraintDynamics would redo the kinematics, the constraint
-    // Jacobians and a KKT factorisation: the same accelerations to rounding, ~20 % cheaper.
+    // assembly has factorised the closure block already (P), so this takes one crba, one
+    // nonLinearEffects and small products, where constraintDynamics would redo the kinematics,
+    // the constraint Jacobians and a KKT factorisation: the same accelerations to rounding.
     if (m) {
       int st = state(xi, ui, gi, 2, qw);
       if (st) return st;
@@ -855,7 +917,7 @@ struct Kernel {
     RowMatrix Gx(nu, nu), Gu(nu, nu), Mr(nu, nu);
     Eigen::LLT<MatrixXd> llt;
     if (m) {
-      int st = state(x, u, guess, 2, q);  // computeAllTerms, S and s (kept for the derivatives)
+      int st = state(x, u, guess, 2, q);  // crba + nle, S and s (kept for the derivatives)
       if (st) return st;
       reduced(q, v, Mr.data(), Cu.data());
       llt.compute(MatrixXd(Mr));
@@ -1065,7 +1127,7 @@ static void read_spec(Kernel& kn, const int* ints, const double* reals) {
 
 extern "C" {
 
-int ppk_abi_version() { return 4; }
+int ppk_abi_version() { return 5; }
 
 void* ppk_create(const int* ints, const double* reals) {
   Kernel* kn = new Kernel();
@@ -1187,6 +1249,7 @@ int ppk_dynamics_full(void* h, const double* q, const double* v, double* M, doub
   VectorXd qv = Eigen::Map<const VectorXd>(q, kn.nq);
   kn.v = Eigen::Map<const VectorXd>(v, kn.nv);
   pin::computeAllTerms(kn.model, *kn.data, qv, kn.v);
+  kn.acc_gf = false;
   if (kn.m) {
     kn.closure_rows(qv, false);
     kn.P_fresh = false;
@@ -1358,7 +1421,8 @@ int ppk_one(void* h, int flags) {
   return done == 1 ? OK : (status ? status : EXCEPTION);
 }
 
-// The input box of rk4_held (lower, upper: nx each), or none (null).
+// The model's input box on x (lower, upper: nx each), or none (null): rk4_held stops a run whose
+// stage leaves it; the CPython entry refuses a state outside it (OUT_OF_BOX).
 void ppk_set_box(void* h, const double* lo, const double* hi) {
   Kernel& kn = *static_cast<Kernel*>(h);
   if (!lo) {
@@ -1401,8 +1465,9 @@ long ppk_rk4_held(void* h, long n_runs, const double* x0, const double* u0, cons
 // are found): one-state calls that take the numpy arrays themselves, so a call from Python costs
 // no ctypes conversions and no buffer copies. one(handle, op, a, b, c, guess) with op 0-6 as
 // ppk_one (4: a = q (nq,), b = v (nv,), c and guess None); a, b, c float64 C-contiguous arrays of shapes (k,) each, or (1, k) each (unused ones
-// None), guess None or (nq,). Returns None when the arrays are not exactly that (the caller takes
-// its general route), else (status, out1[, out2]) with new arrays shaped like the inputs' batch.
+// None), guess None, (nq,) or a list of nq floats. Returns None when the arrays are not exactly
+// that (the caller takes its general route), (OUT_OF_BOX,) when a box is set (ppk_set_box) and x is
+// outside it, else (status, out1[, out2]) with new arrays shaped like the inputs' batch.
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
@@ -1415,6 +1480,22 @@ static const double* ext_vec(PyObject* o, npy_intp k, int nd) {
   const npy_intp* d = PyArray_DIMS(a);
   if (nd == 1 ? d[0] != k : (d[0] != 1 || d[1] != k)) return nullptr;
   return static_cast<const double*>(PyArray_DATA(a));
+}
+
+// A seed given as None, an (nq,) array or a list of nq floats (as one()); false: not one of those.
+static bool ext_seed(PyObject* o, Kernel& kn, const double*& guess) {
+  guess = nullptr;
+  if (o == Py_None) return true;
+  if ((guess = ext_vec(o, kn.nq, 1))) return true;
+  if (!PyList_CheckExact(o) || PyList_GET_SIZE(o) != kn.nq) return false;
+  kn.guess_list.resize(kn.nq);
+  for (Py_ssize_t i = 0; i < kn.nq; ++i) {
+    PyObject* item = PyList_GET_ITEM(o, i);
+    if (!PyFloat_CheckExact(item)) return false;
+    kn.guess_list[i] = PyFloat_AS_DOUBLE(item);
+  }
+  guess = kn.guess_list.data();
+  return true;
 }
 
 static PyObject* ext_one(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
@@ -1457,8 +1538,19 @@ static PyObject* ext_one(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
     if (!(in[i] = ext_vec(args[2 + i], sizes[i], nd))) Py_RETURN_NONE;
   for (int i = n_in; i < 3; ++i)
     if (args[2 + i] != Py_None) Py_RETURN_NONE;
-  const double* guess = nullptr;
-  if (args[5] != Py_None && !(guess = ext_vec(args[5], kn.nq, 1))) Py_RETURN_NONE;
+  const double* guess = nullptr;  // None, (nq,), or a list of nq floats (a closed-form seed)
+  if (!ext_seed(args[5], kn, guess)) Py_RETURN_NONE;
+  // the model's input box on x (ppk_set_box), when set: a state outside is not evaluated
+  // (status OUT_OF_BOX; the caller's Python path raises the model's own error)
+  if (kn.box_lo.size()) {
+    for (int i = 0; i < kn.nx; ++i)
+      if (!(in[0][i] >= kn.box_lo[i] && in[0][i] <= kn.box_hi[i])) {
+        PyObject* st = PyLong_FromLong(OUT_OF_BOX);
+        PyObject* out = st ? PyTuple_Pack(1, st) : nullptr;
+        Py_XDECREF(st);
+        return out;
+      }
+  }
   // outputs: assemble q (nq); dynamics M (nu, nu), C (nu); forward / inverse (nu); derivatives
   // three (nu, nu)
   npy_intp d1[3], d2[3];
@@ -1522,9 +1614,90 @@ static PyObject* ext_one(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   return out;
 }
 
+// rk4(handle, x0, u0, F, guess, h, n): Kernel::rk4_held for exactly one run, x0, u0, F float64
+// C-contiguous (k,) or (1, k) arrays (all the same rank), guess as one()'s. None when the inputs
+// are not exactly that; else (status, xs (n, nx), us (n, nu)) (status not 0: the run stopped, the
+// caller re-runs it on its general route).
+static PyObject* ext_rk4(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 7) {
+    PyErr_SetString(PyExc_TypeError, "rk4(handle, x0, u0, F, guess, h, n)");
+    return nullptr;
+  }
+  void* h = PyLong_AsVoidPtr(args[0]);
+  const double hstep = PyFloat_AsDouble(args[5]);
+  const long n = PyLong_AsLong(args[6]);
+  if (PyErr_Occurred()) return nullptr;
+  if (!h || n < 1 || !PyArray_CheckExact(args[1])) Py_RETURN_NONE;
+  Kernel& kn = *static_cast<Kernel*>(h);
+  const int nd = PyArray_NDIM(reinterpret_cast<PyArrayObject*>(args[1]));
+  if (nd != 1 && nd != 2) Py_RETURN_NONE;
+  const double* x0 = ext_vec(args[1], kn.nx, nd);
+  const double* u0 = ext_vec(args[2], kn.nu, nd);
+  const double* F = ext_vec(args[3], kn.nu, nd);
+  const double* guess = nullptr;
+  if (!x0 || !u0 || !F || !ext_seed(args[4], kn, guess)) Py_RETURN_NONE;
+  npy_intp dx[2] = {n, kn.nx}, du[2] = {n, kn.nu};
+  PyObject* oX = PyArray_SimpleNew(2, dx, NPY_DOUBLE);
+  PyObject* oU = oX ? PyArray_SimpleNew(2, du, NPY_DOUBLE) : nullptr;
+  if (!oU) {
+    Py_XDECREF(oX);
+    return nullptr;
+  }
+  int status = OK;
+  ppk_rk4_held(h, 1, x0, u0, F, guess, hstep, n, static_cast<double*>(PyArray_DATA((PyArrayObject*)oX)),
+               static_cast<double*>(PyArray_DATA((PyArrayObject*)oU)), &status);
+  PyObject* st = PyLong_FromLong(status);
+  PyObject* out = st ? PyTuple_Pack(3, st, oX, oU) : nullptr;
+  Py_XDECREF(st);
+  Py_DECREF(oX);
+  Py_DECREF(oU);
+  return out;
+}
+
+// gaps(handle, q): the norm of each closure's point gap [m] (ClosureSet.per_closure_gap) at one
+// full configuration q, a float64 C-contiguous (nq,) or (1, nq) array; None when it is not exactly
+// that (or not finite), else a new array (n_closures,) or (1, n_closures).
+static PyObject* ext_gaps(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 2) {
+    PyErr_SetString(PyExc_TypeError, "gaps(handle, q)");
+    return nullptr;
+  }
+  void* h = PyLong_AsVoidPtr(args[0]);
+  if (PyErr_Occurred()) return nullptr;
+  if (!h || !PyArray_CheckExact(args[1])) Py_RETURN_NONE;
+  Kernel& kn = *static_cast<Kernel*>(h);
+  const int nd = PyArray_NDIM(reinterpret_cast<PyArrayObject*>(args[1]));
+  if (nd != 1 && nd != 2) Py_RETURN_NONE;
+  const double* q = ext_vec(args[1], kn.nq, nd);
+  if (!q || !finite(q, kn.nq)) Py_RETURN_NONE;
+  const npy_intp nc = static_cast<npy_intp>(kn.closures.size());
+  npy_intp dims[2] = {1, nc};
+  PyObject* out = PyArray_SimpleNew(nd, nd == 1 ? dims + 1 : dims, NPY_DOUBLE);
+  if (!out) return nullptr;
+  double* g = static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(out)));
+  try {
+    VectorXd qv = Eigen::Map<const VectorXd>(q, kn.nq);
+    pin::forwardKinematics(kn.model, *kn.data, qv);
+    for (npy_intp i = 0; i < nc; ++i) {
+      const Closure& c = kn.closures[i];
+      const Vector3d p1 = kn.data->oMi[c.joint1].act(c.M1.translation());
+      const Vector3d p2 = kn.data->oMi[c.joint2].act(c.M2.translation());
+      g[i] = (p1 - p2).norm();
+    }
+  } catch (...) {
+    Py_DECREF(out);
+    Py_RETURN_NONE;
+  }
+  return out;
+}
+
 static PyMethodDef ext_methods[] = {
     {"one", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(ext_one)), METH_FASTCALL,
      "one(handle, op, a, b, c, guess) -> None or (status, outputs...)"},
+    {"rk4", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(ext_rk4)), METH_FASTCALL,
+     "rk4(handle, x0, u0, F, guess, h, n) -> None or (status, xs, us)"},
+    {"gaps", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(ext_gaps)), METH_FASTCALL,
+     "gaps(handle, q) -> None or the closures' point gaps [m]"},
     {nullptr, nullptr, 0, nullptr}};
 
 static struct PyModuleDef ext_module = {PyModuleDef_HEAD_INIT, "closed_chain_kernel",
