@@ -1271,6 +1271,14 @@ class ClosedChainModel:
     """True when :meth:`_check_inputs` checks nothing but :meth:`_kernel_box` on ``x`` (the kernel's
     short route then leaves it to the kernel)."""
 
+    _own_input_checks = False
+    """True on subclasses that define :meth:`_check_inputs` (set by ``__init_subclass__``)."""
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "_check_inputs" in vars(cls):
+            cls._own_input_checks = True
+
     def _kernel_seed(self, x: np.ndarray):
         """The compiled kernel's Newton seed at one state ``x`` (nx,): :meth:`initial_guess`.
 
@@ -1959,8 +1967,7 @@ class ClosedChainModel:
             guess = type(self).initial_guess is not ClosedChainModel.initial_guess
             self.__dict__["_kernel_guess"] = guess
             # the checks of _check_inputs the kernel's box does not make (the short route runs them)
-            own = type(self)._check_inputs is not ClosedChainModel._check_inputs
-            self.__dict__["_kernel_py_check"] = own and not self._kernel_box_is_check
+            self.__dict__["_kernel_py_check"] = self._own_input_checks and not self._kernel_box_is_check
             fast = None
             if handle is not None:
                 handle.set_box(self._kernel_box())
