@@ -5,7 +5,8 @@ run a generated function that checks the inputs and evaluates the fused program 
 tests hold it to the formulas it fuses (the unchecked ``fast_dynamics`` entries with Cramer's
 rule or ``M qdd + C``), on seeded states across the actuator box with nonzero velocities, and
 to the paths it replaces for every input it declines: the same values or the same error type
-and message as the same model with the single-state path switched off.
+and message as the same model with the single-state path switched off. The compiled route
+(tests/test_compiled_closed_forms.py) is switched off here: it would answer first.
 """
 
 from __future__ import annotations
@@ -27,20 +28,27 @@ of M, ~10 on the PPM)."""
 
 N = 300
 
+
+def _python(model):
+    """``model`` with the compiled route off (the Python single-state frame answers first)."""
+    model.use_compiled = False
+    return model
+
+
 MODELS = {
-    "derived": lambda: derived_model(),
-    "paper": lambda: paper_model(),
-    "derived, other parameters": lambda: derived_model(
-        Parameters.paper().scaled({"m2": 1.7, "m4": 0.6, "I2": 1.3, "l": 1.1})
+    "derived": lambda: _python(derived_model()),
+    "paper": lambda: _python(paper_model()),
+    "derived, other parameters": lambda: _python(
+        derived_model(Parameters.paper().scaled({"m2": 1.7, "m4": 0.6, "I2": 1.3, "l": 1.1}))
     ),
-    "derived, no range check": lambda: derived_model(check_range=False),
-    "paper, no range check": lambda: paper_model(check_range=False),
+    "derived, no range check": lambda: _python(derived_model(check_range=False)),
+    "paper, no range check": lambda: _python(paper_model(check_range=False)),
 }
 
 
 def _without_single_state(model):
     """The same model with the single-state path off (its methods then take the older paths)."""
-    other = type(model)(model.params, model.check_range)
+    other = _python(type(model)(model.params, model.check_range))
     other._one_dynamics = other._one_forward = other._one_inverse = lambda *args: None
     return other
 
@@ -215,7 +223,7 @@ def test_a_float_kernel_that_raises_hands_over_to_the_array_path():
     state), never a bare Python exception. Simulated by a float kernel that always raises."""
     from ppm_pin.symbolic.numeric import _declining
 
-    model = derived_model()
+    model = _python(derived_model())
     reference = _without_single_state(derived_model())
     model._one_dynamics = model._one_forward = model._one_inverse = lambda *args: None
     model._fast = model._fast_forward_derivatives = model._fast_inverse_derivatives = _declining(

@@ -603,9 +603,19 @@ class SymbolicModel(ClosedFormModel):
 
     Every method takes one state ``(2,)`` or batches ``(..., 2)``; inputs are checked
     (shape, finiteness, range) and raise the project's errors.
+
+    ``dynamics``, ``forward_dynamics``, ``inverse_dynamics`` and their derivatives first try the
+    compiled extension of :mod:`ppm_pin.symbolic.compiled` (one checked C call for a float64
+    ``(2,)`` state, a ``(1, 2)`` batch of one or an ``(N, 2)`` batch); whatever it declines
+    (other types, shapes or dtypes, bad values) takes the paths below, which give the answer
+    or the precise error. Without a C compiler, with ``PPM_PIN_KERNEL=off`` or with
+    ``use_compiled = False`` only the numpy and ``math``-module paths run.
     """
 
     kind: str = ""
+    use_compiled: bool = True
+    """Evaluate through the compiled extension when it is available (set False on the class or
+    an instance for the numpy and ``math``-module paths only)."""
     block_size: int = 16384
     """States per block of the batched kernels: the scratch buffers (one block each) stay in the
     L2/L3 cache while each ufunc call's fixed cost (~1 us) is spread over many states. Measured
@@ -631,6 +641,9 @@ class SymbolicModel(ClosedFormModel):
         k = self._k
         # the out= form of each numpy kernel (the batched path evaluates through it)
         self._into = {getattr(k, name): k.inplace[name] for name in k.inplace}
+        from .compiled import compiled  # (imports this module)
+
+        self._compiled = compiled(self.kind, self.params, self.check_range)  # None: not available
 
     # ClosedFormModel kernels
     def _mass_matrix_kernel(self, d1, d3):
@@ -845,6 +858,11 @@ class SymbolicModel(ClosedFormModel):
         One state as float64 arrays takes a generated single-frame path (checks, eq. (3) fused
         with M and C, the result); anything else (lists, batches, bad input) the paths below.
         """
+        c = self._compiled
+        if c is not None and self.use_compiled:
+            F = c.inverse(c.config, q, qd, qdd)
+            if F is not None:
+                return F
         F = self._one_inverse(q, qd, qdd)
         if F is not None:
             return F
@@ -878,6 +896,11 @@ class SymbolicModel(ClosedFormModel):
         generated single-frame path (the same checks, the same fused program in the ``math``
         module). Raises :class:`ModelEvaluationError` where M is singular or the result is not finite.
         """
+        c = self._compiled
+        if c is not None and self.use_compiled:
+            qdd = c.forward(c.config, q, qd, F)
+            if qdd is not None:
+                return qdd
         qdd = self._one_forward(q, qd, F)
         if qdd is not None:
             return qdd
@@ -905,6 +928,11 @@ class SymbolicModel(ClosedFormModel):
         One state as float64 arrays takes a generated single-frame path (checks, M and C, the
         two arrays); lists and tuples the float path below; batches the blocked kernels.
         """
+        c = self._compiled
+        if c is not None and self.use_compiled:
+            both = c.dynamics(c.config, q, qd)
+            if both is not None:
+                return both
         both = self._one_dynamics(q, qd)
         if both is not None:
             return both
@@ -932,7 +960,11 @@ class SymbolicModel(ClosedFormModel):
         out = self._evaluate(self._k.both, arrays, 6, "M(q), C(q, qd)", names)
         return out[:, :4].reshape(lead + (2, 2)), out[:, 4:].reshape(lead + (2,))
 
-    def _derivatives(self, fast, kernel, arrays, names, what):
+    def _derivatives(self, fast, kernel, arrays, names, what, compiled=None):
+        if compiled is not None:
+            out = compiled(self._compiled.config, *arrays)
+            if out is not None:
+                return out
         one = self._state_triple(*arrays)
         if one is not None:
             d = fast(*one)
@@ -963,12 +995,14 @@ class SymbolicModel(ClosedFormModel):
             ``(dqdd_dq [1/s^2], dqdd_dqd [1/s], dqdd_dF [1/kg])``, each ``(..., 2, 2)`` with
             ``[..., i, j] = d qdd_i / d x_j``.
         """
+        c = self._compiled
         return self._derivatives(
             self._fast_forward_derivatives,
             self._k.forward_derivatives,
             (q, qd, F),
             ("q", "qd", "F"),
             "forward dynamics derivatives",
+            c.forward_derivatives if c is not None and self.use_compiled else None,
         )
 
     def inverse_dynamics_derivatives(self, q, qd, qdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -980,12 +1014,14 @@ class SymbolicModel(ClosedFormModel):
             ``(dF_dq [N/m], dF_dqd [N s/m], dF_dqdd [kg])``, each ``(..., 2, 2)`` with
             ``[..., i, j] = d F_i / d x_j``.
         """
+        c = self._compiled
         return self._derivatives(
             self._fast_inverse_derivatives,
             self._k.inverse_derivatives,
             (q, qd, qdd),
             ("q", "qd", "qdd"),
             "inverse dynamics derivatives",
+            c.inverse_derivatives if c is not None and self.use_compiled else None,
         )
 
     def partials(self, q, qd) -> dict[str, np.ndarray]:

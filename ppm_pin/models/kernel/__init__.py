@@ -28,7 +28,9 @@ nonlinear effects, closure Jacobian and residual at a seeded state, to 1e-12 rel
 it is trusted. A model with a joint type the kernel does not know gets no handle (Python path).
 
 **Switch.** ``PPM_PIN_KERNEL=0`` (or ``off``, ``no``, ``false``) turns the kernel off for the
-process; ``ClosedChainModel.use_kernel = False`` (class or instance) for one model.
+process (with the compiled closed forms of :mod:`ppm_pin.symbolic.compiled`: the switch, the
+compiler search and the cache install are shared, :mod:`ppm_pin._build`);
+``ClosedChainModel.use_kernel = False`` (class or instance) for one model.
 """
 
 from __future__ import annotations
@@ -36,10 +38,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import logging
-import os
-import shutil
 import subprocess
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -48,8 +47,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ... import _build
+from ..._build import KERNEL_SWITCH_ENV, enabled
 from ..._cache_dir import cache_dir
-from ...errors import ParameterError
 
 __all__ = [
     "KERNEL_SWITCH_ENV",
@@ -62,9 +62,6 @@ __all__ = [
 ]
 
 _log = logging.getLogger(__name__)
-
-KERNEL_SWITCH_ENV = "PPM_PIN_KERNEL"
-"""Environment variable; ``0`` (or ``off``, ``no``, ``false``) turns the compiled kernel off."""
 
 _SOURCE = Path(__file__).with_name("closed_chain_kernel.cpp")
 _ABI_VERSION = 4
@@ -121,23 +118,6 @@ _lock = threading.Lock()
 _state: dict[str, object] = {}  # "lib": the loaded library or None (failed), "warned": bool
 
 
-_SWITCH_OFF = ("0", "off", "no", "false")
-_SWITCH_ON = ("", "1", "on", "yes", "true")
-
-
-def enabled() -> bool:
-    """False when ``PPM_PIN_KERNEL`` switches the kernel off; a value that is neither raises."""
-    value = os.environ.get(KERNEL_SWITCH_ENV, "").strip().lower()
-    if value in _SWITCH_OFF:
-        return False
-    if value not in _SWITCH_ON:
-        raise ParameterError(
-            f"{KERNEL_SWITCH_ENV}={os.environ[KERNEL_SWITCH_ENV]!r}: use one of {_SWITCH_OFF} to turn the "
-            f"compiled kernel off, or one of {_SWITCH_ON[1:]} (or leave it unset) to use it"
-        )
-    return True
-
-
 def _prefix() -> Path:
     """The ``cmeel.prefix`` of the installed ``pin`` wheel (headers, ``libpinocchio_default``)."""
     here = Path(pin.__file__).resolve()
@@ -148,15 +128,11 @@ def _prefix() -> Path:
 
 
 def _compiler() -> str | None:
-    for name in (os.environ.get("CXX"), "c++", "g++", "clang++"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
+    return _build.compiler("c++")
 
 
 def _compiler_version(cxx: str) -> str:
-    out = subprocess.run([cxx, "--version"], capture_output=True, text=True, timeout=60)
-    return out.stdout.splitlines()[0] if out.stdout else cxx
+    return _build.compiler_version(cxx)
 
 
 def _extension_flags() -> list[str]:
@@ -165,16 +141,8 @@ def _extension_flags() -> list[str]:
     Python's own headers (``sysconfig``'s include path) and numpy's (``numpy.get_include()``);
     without them the library is built for ctypes only and one-state calls go through ctypes.
     """
-    import sysconfig
-
-    python_include = Path(sysconfig.get_paths().get("include", ""))
-    numpy_include = Path(np.get_include())
-    if (
-        not (python_include / "Python.h").is_file()
-        or not (numpy_include / "numpy" / "arrayobject.h").is_file()
-    ):
-        return []
-    return ["-DPPK_PYTHON_EXTENSION", f"-I{python_include}", f"-I{numpy_include}"]
+    flags = _build.extension_flags()
+    return ["-DPPK_PYTHON_EXTENSION", *flags] if flags else []
 
 
 def _command(cxx: str, prefix: Path, out: Path, extension: bool = True) -> list[str]:
@@ -202,7 +170,7 @@ def _key(cxx: str, prefix: Path) -> str:
 
 
 def _digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    return _build.digest(path)
 
 
 def _load(path: Path):
@@ -252,20 +220,9 @@ def _load(path: Path):
 
 def _load_extension(path: Path):
     """The library's CPython entry points (``one``), or None when it was built for ctypes only."""
-    import importlib.machinery
-    import importlib.util
-
-    name = "ppm_pin.models.kernel.closed_chain_kernel"  # PyInit_closed_chain_kernel
-    try:
-        loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-        spec = importlib.util.spec_from_loader(name, loader)
-        if spec is None:
-            return None
-        module = importlib.util.module_from_spec(spec)
-        loader.exec_module(module)
-    except ImportError:
-        return None
-    return module
+    return _build.load_extension(
+        "ppm_pin.models.kernel.closed_chain_kernel", path
+    )  # PyInit_closed_chain_kernel
 
 
 def extension():
@@ -276,9 +233,7 @@ def extension():
 
 
 def _compile(command: list[str]) -> None:
-    proc = subprocess.run(command, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise subprocess.CalledProcessError(proc.returncode, proc.args, proc.stdout, proc.stderr)
+    _build.run_compiler(command)
 
 
 def build_library(directory: Path | None = None, *, force: bool = False) -> Path:
@@ -299,17 +254,10 @@ def build_library(directory: Path | None = None, *, force: bool = False) -> Path
     if base is None:  # a build per process would cost minutes each time
         raise FileNotFoundError("the disk cache is switched off (PPM_PIN_CACHE), so the kernel is not built")
     folder = Path(base) / "kernel" / _key(cxx, prefix)
-    so = folder / "closed_chain_kernel.so"
-    check = folder / "closed_chain_kernel.so.sha256"
-    if not force and so.is_file() and check.is_file():
-        if check.read_text().strip() == _digest(so):
-            return so
-        _log.warning("the cached closed-chain kernel %s does not match its checksum; rebuilding it", so)
-    folder.mkdir(parents=True, exist_ok=True)
-    _log.warning("compiling the closed-chain kernel (once, ~3 min of CPU) into %s", folder)
     start = time.perf_counter()
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        out = Path(tmp) / so.name
+
+    def build(out: Path) -> None:
+        _log.warning("compiling the closed-chain kernel (once, ~3 min of CPU) into %s", folder)
         try:
             _compile(_command(cxx, prefix, out))
         except subprocess.CalledProcessError as exc:
@@ -320,11 +268,11 @@ def build_library(directory: Path | None = None, *, force: bool = False) -> Path
                 (exc.stderr or "").strip().splitlines()[-1:] or exc,
             )
             _compile(_command(cxx, prefix, out, extension=False))
-        digest = _digest(out)
-        os.replace(out, so)  # atomic: another process never loads half a file
-    check.write_text(digest + "\n")
-    _log.info("closed-chain kernel compiled in %.1f s", time.perf_counter() - start)
-    return so
+        _log.info("closed-chain kernel compiled in %.1f s", time.perf_counter() - start)
+
+    return _build.install_cached(
+        folder, "closed_chain_kernel.so", build, force=force, what="closed-chain kernel"
+    )
 
 
 def library():
