@@ -349,10 +349,11 @@ def module(kind: str):
             return _modules[kind]
         mod = None
         try:
+            path = build(kind)
             try:
-                mod = _load(build(kind), kind)
+                mod = _load(path, kind)
             except OSError:
-                _log.warning("the cached %s closed form does not load; rebuilding it", kind)
+                _log.warning("the cached %s closed form %s does not load; rebuilding it", kind, path)
                 mod = _load(build(kind, force=True), kind)
         except (OSError, subprocess.SubprocessError) as exc:
             detail = (getattr(exc, "stderr", "") or str(exc)).strip()
