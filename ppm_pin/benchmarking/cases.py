@@ -44,10 +44,10 @@ from .core import ANCHOR, Case, Target, ratio_target
 __all__ = ["default_cases"]
 
 SINGLE_STATE_LIMITED_BY = (
-    "one generated Python frame, all bytecode: the fused program (~25 float operations, ~0.85 us here), "
-    "the checks (exact ndarray, float64 and size tests, three tolist(), the range test, one isfinite of a "
-    "sum: ~1.2 us) and the result (np.empty and item stores, ~0.4 us per array); the unchecked "
-    "fast_dynamics row is the same arithmetic without checks or arrays"
+    "one C call of the compiled module (METH_FASTCALL: exact-ndarray, float64 and shape tests, the range "
+    "and finiteness tests, ~25 flops, np.empty per result array: ~0.35 us under load) behind the Python "
+    "method (attribute look-ups and the call: ~0.4 us); the *_numpy rows are the generated Python frame "
+    "(~0.85 us of arithmetic, ~1.2 us of checks, ~0.4 us per result array)"
 )
 """What bounds the checked single-state rows (measured step by step with timeit on the generated code)."""
 
@@ -127,11 +127,23 @@ def default_cases() -> list[Case]:
             target=Target(2_000.0, "< 2 us per state", SINGLE_STATE_LIMITED_BY + "; two result arrays"),
         ),
         Case(
+            "derived_checked_one_state_numpy",
+            "derived closed form, one state, checked dynamics(), numpy/math path (compiled off)",
+            "state",
+            lambda ctx: closed_form_cases.derived_checked_one(ctx, numpy=True),
+        ),
+        Case(
             "derived_checked_forward_one_state",
             "derived closed form, one state, checked forward_dynamics()",
             "state",
             closed_form_cases.derived_checked_forward_one,
             target=Target(2_000.0, "< 2 us per state", SINGLE_STATE_LIMITED_BY),
+        ),
+        Case(
+            "derived_checked_forward_one_state_numpy",
+            "derived closed form, one state, checked forward_dynamics(), numpy/math path (compiled off)",
+            "state",
+            lambda ctx: closed_form_cases.derived_checked_forward_one(ctx, numpy=True),
         ),
         Case(
             "derived_checked_inverse_one_state",
@@ -148,10 +160,16 @@ def default_cases() -> list[Case]:
             target=Target(
                 20.0,
                 "< 20 ns per state",
-                "16 numpy ufunc calls per block of 16384 states (into 5 scratch buffers and the 6 strided "
-                "output columns; M12 and C computed in their columns), the input screen (column bounds, "
-                "finite sums: ~2.2 ns) and the result's finiteness over 6 columns (~1.5 ns)",
+                "one C loop of the compiled module: per state ~12 flops and one division, the position and "
+                "finiteness tests of the inputs and the 6 results, 6 stores into two fresh arrays; the "
+                "numpy row: 16 ufunc calls per block of 16384 states, the input screen, the finiteness",
             ),
+        ),
+        Case(
+            "derived_vectorised_numpy",
+            "derived closed form, vectorised dynamics(), numpy/math path (compiled off)",
+            "state",
+            lambda ctx: closed_form_cases.derived_vectorised(ctx, numpy=True),
         ),
         Case(
             "derived_forward_vectorised",
@@ -161,10 +179,16 @@ def default_cases() -> list[Case]:
             target=Target(
                 20.0,
                 "< 20 ns per state",
-                "26 numpy ufunc calls per block of 16384 states (M, C and Cramer's rule fused; 8 scratch "
-                "buffers, 0-d constants; ~0.5 ns per call and state), the input screen (column bounds, "
-                "finite sums: ~2.8 ns) and the result's finiteness (~0.5 ns)",
+                "one C loop of the compiled module: per state ~25 flops and two dependent divisions (z, "
+                "1/det M), the tests of the 6 inputs and 2 results (~4 ns); the numpy row: 26 ufunc calls "
+                "per block of 16384 states (~0.5 ns per call and state), the input screen (~2.8 ns)",
             ),
+        ),
+        Case(
+            "derived_forward_vectorised_numpy",
+            "derived closed form, vectorised forward_dynamics(), numpy/math path (compiled off)",
+            "state",
+            lambda ctx: closed_form_cases.derived_forward_vectorised(ctx, numpy=True),
         ),
         Case(
             "derived_inverse_vectorised",

@@ -37,8 +37,8 @@ def _blocks_error(got, want) -> float:
     return max(rel_error(g, w) for g, w in zip(got, want))
 
 
-def _forward_vectorised(ctx: BenchContext) -> Prepared:
-    model, s = ctx.derived(), ctx.states
+def _forward_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
+    model, s = ctx.derived(numpy), ctx.states
     got = model.forward_dynamics_derivatives(s.q_big, s.qd_big, s.F_big)
     k = s.q.shape[0]
     fd = finite_differences.forward_dynamics_derivatives(ctx.reference, s.q, s.qd, s.F)
@@ -57,8 +57,8 @@ def _forward_vectorised(ctx: BenchContext) -> Prepared:
     return Prepared(run, calls * n, calls * n, check)
 
 
-def _inverse_vectorised(ctx: BenchContext) -> Prepared:
-    model, s = ctx.derived(), ctx.states
+def _inverse_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
+    model, s = ctx.derived(numpy), ctx.states
     qdd_big = model.forward_dynamics(s.q_big, s.qd_big, s.F_big)
     got = model.inverse_dynamics_derivatives(s.q_big, s.qd_big, qdd_big)
     k = s.q.shape[0]
@@ -78,8 +78,8 @@ def _inverse_vectorised(ctx: BenchContext) -> Prepared:
     return Prepared(run, calls * n, calls * n, check)
 
 
-def _forward_one(ctx: BenchContext) -> Prepared:
-    model, s = ctx.derived(), ctx.states
+def _forward_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
+    model, s = ctx.derived(numpy), ctx.states
     jobs = list(zip(s.q, s.qd, s.F))
     out, run = per_state(model.forward_dynamics_derivatives, jobs)
     fd = finite_differences.forward_dynamics_derivatives(ctx.reference, s.q, s.qd, s.F)
@@ -149,9 +149,16 @@ def derivative_cases() -> list[Case]:
             target=Target(
                 60.0,
                 "< 60 ns per state (3x the 20 ns forward_dynamics target; see its ratio in this run)",
-                "57 numpy ufunc passes per block of 8192 states (out=, no temporaries: M, C, their 16 "
-                "partials, the 2x2 algebra)",
+                "one C loop (the compiled module): per state ~45 flops and 2 divisions, the input and "
+                "result tests, 12 stores into 3 fresh arrays (their page faults ~3 ns); the numpy row: 57 "
+                "ufunc passes per block of 8192 states",
             ),
+        ),
+        Case(
+            "derived_forward_derivatives_vectorised_numpy",
+            "derived closed form, vectorised forward_dynamics_derivatives(), numpy path (compiled off)",
+            "state",
+            lambda c: _forward_vectorised(c, numpy=True),
         ),
         Case(
             "derived_inverse_derivatives_vectorised",
@@ -164,5 +171,11 @@ def derivative_cases() -> list[Case]:
             "derived closed form, one state, checked forward_dynamics_derivatives()",
             "state",
             _forward_one,
+        ),
+        Case(
+            "derived_forward_derivatives_one_state_numpy",
+            "derived closed form, one state, checked forward_dynamics_derivatives(), math path (compiled off)",
+            "state",
+            lambda c: _forward_one(c, numpy=True),
         ),
     ]

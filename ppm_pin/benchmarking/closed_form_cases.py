@@ -2,7 +2,8 @@
 
 One state from Python (unchecked ``fast_dynamics``; the checked ``dynamics``, ``forward_dynamics`` and
 ``inverse_dynamics``), and the vectorised ``dynamics``, ``forward_dynamics`` and ``inverse_dynamics`` per
-state.
+state; each checked row through the compiled route (:mod:`ppm_pin.symbolic.compiled`) where it is
+available, and with ``numpy=True`` through the numpy and ``math``-module paths (``*_numpy`` rows).
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ def derived_fast_one(ctx: BenchContext) -> Prepared:
     return Prepared(run, len(rows), len(rows), check)
 
 
-def derived_checked_one(ctx: BenchContext) -> Prepared:
-    model, s = ctx.derived(), ctx.states
+def derived_checked_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
+    model, s = ctx.derived(numpy), ctx.states
     pairs = list(zip(s.q, s.qd))
     out, run = per_state(model.dynamics, pairs)
     check = Check(
@@ -50,8 +51,8 @@ def derived_checked_one(ctx: BenchContext) -> Prepared:
     return Prepared(run, len(pairs), len(pairs), check)
 
 
-def derived_checked_forward_one(ctx: BenchContext) -> Prepared:
-    model, s = ctx.derived(), ctx.states
+def derived_checked_forward_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
+    model, s = ctx.derived(numpy), ctx.states
     jobs = list(zip(s.q, s.qd, s.F))
     out, run = per_state(model.forward_dynamics, jobs)
     check = Check(
@@ -60,8 +61,8 @@ def derived_checked_forward_one(ctx: BenchContext) -> Prepared:
     return Prepared(run, len(jobs), len(jobs), check)
 
 
-def derived_checked_inverse_one(ctx: BenchContext) -> Prepared:
-    model, s = ctx.derived(), ctx.states
+def derived_checked_inverse_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
+    model, s = ctx.derived(numpy), ctx.states
     jobs = list(zip(s.q, s.qd, ctx.qdd_ref))
     out, run = per_state(model.inverse_dynamics, jobs)
     check = Check(
@@ -72,8 +73,8 @@ def derived_checked_inverse_one(ctx: BenchContext) -> Prepared:
     return Prepared(run, len(jobs), len(jobs), check)
 
 
-def derived_vectorised(ctx: BenchContext) -> Prepared:
-    model, s = ctx.derived(), ctx.states
+def derived_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
+    model, s = ctx.derived(numpy), ctx.states
     M, C = model.dynamics(s.q_big, s.qd_big)
     k = s.q.shape[0]
     err = mc_error(ctx, M[:k], C[:k]) if np.all(np.isfinite(M)) and np.all(np.isfinite(C)) else math.inf
@@ -91,8 +92,8 @@ def derived_vectorised(ctx: BenchContext) -> Prepared:
     return Prepared(run, k * n, k * n, check)
 
 
-def derived_forward_vectorised(ctx: BenchContext) -> Prepared:
-    model, s = ctx.derived(), ctx.states
+def derived_forward_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
+    model, s = ctx.derived(numpy), ctx.states
     qdd = model.forward_dynamics(s.q_big, s.qd_big, s.F_big)
     k = s.q.shape[0]
     check = Check(
@@ -109,8 +110,8 @@ def derived_forward_vectorised(ctx: BenchContext) -> Prepared:
     return Prepared(run, k * n, k * n, check)
 
 
-def derived_inverse_vectorised(ctx: BenchContext) -> Prepared:
-    model, s = ctx.derived(), ctx.states
+def derived_inverse_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
+    model, s = ctx.derived(numpy), ctx.states
     k = s.q.shape[0]
     # Pinocchio's accelerations for the first k states, the model's own for the rest
     qdd = np.concatenate([ctx.qdd_ref, model.forward_dynamics(s.q_big[k:], s.qd_big[k:], s.F_big[k:])])

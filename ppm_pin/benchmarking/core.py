@@ -252,10 +252,19 @@ class BenchContext:
         return Path(self._tmp.name)
 
     # Shared objects ---------------------------------------------------------------
-    def derived(self):
+    def derived(self, numpy: bool = False):
+        """The derived closed form (compiled route where available); ``numpy``: that route off."""
         from ..symbolic import derived_model
 
-        return self.cached("derived", lambda: derived_model(self.params))
+        if not numpy:
+            return self.cached("derived", lambda: derived_model(self.params))
+
+        def build():
+            model = derived_model(self.params)
+            model.use_compiled = False
+            return model
+
+        return self.cached("derived_numpy", build)
 
     def approval(self):
         """The derived model cleared for the controller: validated if the harness exists, else overridden."""
