@@ -49,6 +49,13 @@ EXPECTED_ROWS = {
     "derived_forward_derivatives_vectorised",
     "derived_inverse_derivatives_vectorised",
     "derived_forward_derivatives_one_state",
+    # the same rows through the numpy/math paths (compiled route off)
+    "derived_checked_one_state_numpy",
+    "derived_checked_forward_one_state_numpy",
+    "derived_vectorised_numpy",
+    "derived_forward_vectorised_numpy",
+    "derived_forward_derivatives_vectorised_numpy",
+    "derived_forward_derivatives_one_state_numpy",
     "c_one_call",
     "c_batched",
     "harness_cold",
@@ -214,9 +221,9 @@ def test_committed_baseline_has_every_row_checked():
     root = Path(__file__).resolve().parents[1] / "benchmarks"
     data = json.loads((root / "baseline.json").read_text())
     keys = {r["key"] for r in data["rows"]}
-    # The closed-chain, start-up, Python-path and newer closed-form rows join the baseline at its next
+    # The closed-chain, start-up, Python-path, numpy-path and newer closed-form rows join the baseline at its next
     # regeneration on a quiet machine.
-    python_path = {k for k in EXPECTED_ROWS if k.endswith("_python")}
+    python_path = {k for k in EXPECTED_ROWS if k.endswith(("_python", "_numpy"))}
     single_and_inverse = {
         "derived_checked_forward_one_state",
         "derived_checked_inverse_one_state",
