@@ -354,3 +354,29 @@ def test_a_corrupt_cached_module_is_rebuilt(tmp_path, caplog):
         again = compiled.build("derived", tmp_path)
     assert "does not match its checksum" in caplog.text
     assert again == first and len(again.read_bytes()) == len(good)
+
+
+@pytest.mark.parametrize("use_compiled", [True, False])
+def test_check_range_changed_after_construction_is_followed(use_compiled):
+    """Setting ``check_range`` on a built model changes what every fast path accepts: a state out of
+    range raises once it is switched on and is evaluated once it is switched off, one state,
+    a batch of one and a batch alike (the single-state frame and the compiled module are
+    generated for the setting)."""
+    from ppm_pin.errors import ActuatorRangeError
+
+    q = np.array([0.05, 0.14])  # d1 below its range, the loops close
+    qd, F = np.array([0.1, -0.2]), np.array([1.0, 2.0])
+    for start in (True, False):
+        model = derived_model(check_range=start)
+        model.use_compiled = use_compiled
+        model.check_range = not start
+        for qs, qds, Fs in ((q, qd, F), (q[None], qd[None], F[None]), (np.tile(q, (3, 1)), qd, F)):
+            if model.check_range:
+                with pytest.raises(ActuatorRangeError):
+                    model.forward_dynamics(qs, qds, Fs)
+                with pytest.raises(ActuatorRangeError):
+                    model.dynamics(qs, qds)
+            else:
+                want = derived_model(check_range=False).forward_dynamics(qs, qds, Fs)
+                np.testing.assert_allclose(model.forward_dynamics(qs, qds, Fs), want, rtol=1e-14)
+                assert np.isfinite(model.dynamics(qs, qds)[1]).all()

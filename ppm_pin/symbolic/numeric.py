@@ -628,22 +628,37 @@ class SymbolicModel(ClosedFormModel):
         # Python floats: compared with Python floats on the single-state path (numpy scalars are slower).
         self._lo = tuple(x - RANGE_TOLERANCE for x in self.params.actuator_lower)
         self._hi = tuple(x + RANGE_TOLERANCE for x in self.params.actuator_upper)
-        self._box = (*self._lo, *self._hi) if check_range else ()  # the single-state fast check
         self._fast = _declining(self._k.fast)
         self._fast_forward_derivatives = _declining(self._k.fast_forward_derivatives)
         self._fast_inverse_derivatives = _declining(self._k.fast_inverse_derivatives)
-        one = _single_state(self.kind, self.params, self.check_range)
+        k = self._k
+        # the out= form of each numpy kernel (the batched path evaluates through it)
+        self._into = {getattr(k, name): k.inplace[name] for name in k.inplace}
+        self._range_paths()
+
+    @property
+    def check_range(self) -> bool:
+        """Raise :class:`~ppm_pin.errors.ActuatorRangeError` outside the actuator ranges."""
+        return self._check_range
+
+    @check_range.setter
+    def check_range(self, value: bool) -> None:
+        self._check_range = bool(value)
+        if "_k" in self.__dict__:  # changed after construction: the fast paths follow it
+            self._range_paths()
+
+    def _range_paths(self) -> None:
+        """The fast paths that test the range or only the closure (generated for ``check_range``)."""
+        self._box = (*self._lo, *self._hi) if self._check_range else ()  # the single-state fast check
+        one = _single_state(self.kind, self.params, self._check_range)
         self._one_dynamics, self._one_forward, self._one_inverse = (
             one["dynamics"],
             one["forward"],
             one["inverse"],
         )
-        k = self._k
-        # the out= form of each numpy kernel (the batched path evaluates through it)
-        self._into = {getattr(k, name): k.inplace[name] for name in k.inplace}
         from .compiled import compiled  # (imports this module)
 
-        self._compiled = compiled(self.kind, self.params, self.check_range)  # None: not available
+        self._compiled = compiled(self.kind, self.params, self._check_range)  # None: not available
 
     # ClosedFormModel kernels
     def _mass_matrix_kernel(self, d1, d3):
