@@ -54,7 +54,9 @@ import subprocess
 import sysconfig
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -376,6 +378,12 @@ class CompiledClosedForm:
         dynamics, forward, inverse, forward_derivatives, inverse_derivatives: the module's
             functions, each ``f(config, *arrays) -> result or None``.
     """
+
+    dynamics: Callable[..., Any]
+    forward: Callable[..., Any]
+    inverse: Callable[..., Any]
+    forward_derivatives: Callable[..., Any]
+    inverse_derivatives: Callable[..., Any]
 
     def __init__(self, mod, params: Parameters, check_range: bool) -> None:
         values = {s.name: v for s, v in parameter_values(params).items()}

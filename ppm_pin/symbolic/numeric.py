@@ -976,8 +976,9 @@ class SymbolicModel(ClosedFormModel):
         return out[:, :4].reshape(lead + (2, 2)), out[:, 4:].reshape(lead + (2,))
 
     def _derivatives(self, fast, kernel, arrays, names, what, compiled=None):
-        if compiled is not None:
-            out = compiled(self._compiled.config, *arrays)
+        route = self._compiled
+        if compiled is not None and route is not None:
+            out = compiled(route.config, *arrays)
             if out is not None:
                 return out
         one = self._state_triple(*arrays)
