@@ -62,16 +62,17 @@ DERIVATIVE_FD_RTOL = 1e-6
 _FD_STATES = 2
 _PATH_AMPLITUDE = 0.1  # [rad] or [m/L] per tangent coordinate of the periodic path
 LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
-    "one call from Python: the kernel's C++ work (assembly with a QR dependent solve, computeAllTerms, "
-    "the reduced products: ~1x) plus the dispatch and, for the PPM, its initial guess and range check "
-    "around it (~1-2x); a batch pays the Python once (docs/benchmarks.md: where the time goes)"
+    "one call from Python: the kernel's C++ work (warm-started Newton with a QR dependent solve, crba and "
+    "nonLinearEffects, the reduced products and Cholesky: 0.8-1.5x) plus ~1 us of Python around the CPython "
+    "entry (the short route's validity test, the PPM's closed-form seed); a batch pays the Python once "
+    "(docs/benchmarks.md: where the time goes)"
 )
 DERIVATIVES_LIMITED_BY = (
-    "both run in the compiled kernel: the derivatives add computeRNEADerivatives, one "
-    "computeForwardKinematicsDerivatives, the closure frames' acceleration derivatives and the small "
-    "dense algebra of the implicit-function theorem (C++ batch: 1.9-3.7x the forward, 2.0-5.1x the "
-    "inverse dynamics' own C++ work, the floating leg's cheap inverse dynamics the highest) to the same "
-    "per-call Python"
+    "both run in the compiled kernel: the derivatives add computeRNEADerivatives (whose pass also gives the "
+    "kinematic derivatives the closure rows read), the closure frames' acceleration derivatives, the "
+    "closure-force term and the small dense algebra of the implicit-function theorem; where the dynamics "
+    "themselves are cheap (the floating leg's free-flyer tree with one small loop: 0.5-0.7 anchors) that "
+    "work is 3-4x theirs"
 )
 
 

@@ -696,7 +696,7 @@ struct Kernel {
   const pin::SE3& frame_placement(size_t f) const { return f % 2 ? closures[f / 2].M2 : closures[f / 2].M1; }
 
   // (Vq, Cq, Cv) = d(K v)/dq, d(K a + k)/dq, d(K a + k)/dv, each (m, nv), with data after
-  // computeForwardKinematicsDerivatives(q, vel, acc) (ClosureSet.acceleration_derivatives with v
+  // computeForwardKinematicsDerivatives or computeRNEADerivatives at (q, vel, acc) (ClosureSet.acceleration_derivatives with v
   // and a given: frame velocities J v, angular accelerations J_w a + (d alpha/dv) v / 2).
   void acceleration_derivatives(const VectorXd& vel, const VectorXd& acc) {
     dVqc.setZero();
@@ -795,10 +795,50 @@ struct Kernel {
     }
   }
 
+  // The l-independent part of each (frame, column) term, by scalar triple products
+  // (a . (b x c) = b . (c x a)): with lp, lw the closure's point and angular multipliers, p the
+  // frame point, J_l, J_a the column's linear and angular parts and (v_c, w_c) the velocity of
+  // its body at v = S_l,
+  //   lp . dJl = w_c . (J_l x lp + J_a x (p x lp)) + (v_c - pdot) . (J_a x lp),
+  //   lw . dJa = w_c . (J_a x lw)  (weld),  lw . (dJa - w1 x J_a) = (w_c - w1) . (J_a x lw)  (axis);
+  // G = J_l x lp + J_a x (p x lp) (+ J_a x lw for a weld), B = J_a x lp, D = J_a x lw (axis).
+  struct ColumnTerm {
+    int col;
+    Vector3d G, B, D;
+  };
+  std::vector<ColumnTerm> col_terms;     // frame by frame, in frame_cols order
+  std::vector<size_t> col_terms_start;   // first entry of each frame
+
   void force_derivative(const VectorXd& lam) {
     dH.setZero();
     if (closures.empty()) return;
     const Matrix6x& J = data->J;  // (linear, angular) rows, world frame
+    col_terms.clear();
+    col_terms_start.assign(dJ.size() + 1, 0);
+    std::vector<Vector3d> frame_p(dJ.size());
+    for (size_t i = 0; i < closures.size(); ++i) {
+      const Closure& c = closures[i];
+      const int r = c.start;
+      const Vector3d lp = lam.segment<3>(r);
+      Vector3d lw = Vector3d::Zero();
+      if (c.type == WELD) lw = lam.segment<3>(r + 3);
+      if (c.type == AXIS) lw = (data->oMi[c.joint1] * c.M1).rotation() * c.U * lam.segment<2>(r + 3);
+      for (int end = 0; end < 2; ++end) {
+        const size_t f = 2 * i + end;
+        col_terms_start[f] = col_terms.size();
+        const Vector3d p = data->oMi[frame_joint(f)].act(frame_placement(f).translation());
+        frame_p[f] = p;
+        const Vector3d pxl = p.cross(lp);
+        for (int col : frame_cols[f]) {
+          const Vector3d Jl = J.col(col).head<3>(), Ja = J.col(col).tail<3>();
+          ColumnTerm t{col, Jl.cross(lp) + Ja.cross(pxl), Ja.cross(lp), Vector3d::Zero()};
+          if (c.type == WELD) t.G += Ja.cross(lw);
+          if (c.type == AXIS) t.D = Ja.cross(lw);
+          col_terms.push_back(t);
+        }
+      }
+    }
+    col_terms_start[dJ.size()] = col_terms.size();
     for (int l = 0; l < nu; ++l) {
       for (int i = 1; i < model.njoints; ++i) {
         body_V[i] = body_V[model.parents[i]];
@@ -808,30 +848,19 @@ struct Kernel {
       d_h.setZero();  // lam^T Kdot(v = S_l), accumulated column by column
       for (size_t i = 0; i < closures.size(); ++i) {
         const Closure& c = closures[i];
-        const int r = c.start;
-        const Vector3d lp = lam.segment<3>(r);
-        Vector3d lw = Vector3d::Zero(), w1 = Vector3d::Zero();
-        if (c.type == WELD) lw = lam.segment<3>(r + 3);
-        if (c.type == AXIS) {  // lam_a^T C^T (dJ_1w - dJ_2w - omega_1 x (J_1w - J_2w))
-          lw = (data->oMi[c.joint1] * c.M1).rotation() * c.U * lam.segment<2>(r + 3);
-          w1 = body_V[c.joint1].tail<3>();
-        }
+        const Vector3d w1 = c.type == AXIS ? Vector3d(body_V[c.joint1].tail<3>()) : Vector3d::Zero();
         for (int end = 0; end < 2; ++end) {
           const size_t f = 2 * i + end;
           const double sign = end ? -1.0 : 1.0;
           const int b = frame_joint(f);
-          const Vector3d p = data->oMi[b].act(frame_placement(f).translation());
-          const Vector3d pdot = body_V[b].head<3>() + body_V[b].tail<3>().cross(p);
-          for (int col : frame_cols[f]) {
-            const Eigen::Matrix<double, 6, 1>& Vc = body_V[col_body[col]];
+          const Vector3d pdot = body_V[b].head<3>() + body_V[b].tail<3>().cross(frame_p[f]);
+          for (size_t k = col_terms_start[f]; k < col_terms_start[f + 1]; ++k) {
+            const ColumnTerm& t = col_terms[k];
+            const Eigen::Matrix<double, 6, 1>& Vc = body_V[col_body[t.col]];
             const Vector3d wc = Vc.tail<3>(), vc = Vc.head<3>();
-            const Vector3d Jl = J.col(col).head<3>(), Ja = J.col(col).tail<3>();
-            const Vector3d dJa = wc.cross(Ja);
-            const Vector3d dJl = wc.cross(Jl) + vc.cross(Ja) + dJa.cross(p) + Ja.cross(pdot);
-            double h = lp.dot(dJl);
-            if (c.type == WELD) h += lw.dot(dJa);
-            if (c.type == AXIS) h += lw.dot(dJa - w1.cross(Ja));
-            d_h[col] += sign * h;
+            double h = wc.dot(t.G) + (vc - pdot).dot(t.B);
+            if (c.type == AXIS) h += (wc - w1).dot(t.D);
+            d_h[t.col] += sign * h;
           }
         }
       }
@@ -842,6 +871,28 @@ struct Kernel {
   // (dF/dx, dF/du, dF/du' = M_u), each (nu, nu) row-major, at the state left by state(mode >= 1):
   // q, v, Ss = [S | s] and P of this state's assembly (closed_chain.py, *Derivatives*). The
   // products are small (sizes nv, nu, m): coefficient-based (lazyProduct), no GEMM packing.
+  // Products with S = Ss.leftCols(nu), whose rows are those of the identity on the independent
+  // velocities (row ind_v[i] is e_i) and P K_I on the dependent ones: X S (X: r x nv) takes the
+  // independent columns of X and adds nd rank-one terms; S^T Y (Y: nv x c) the same by rows.
+  // With few dependent velocities (a floating base with a small loop) this is several times
+  // cheaper than the dense product, and exact (the identity rows multiply by 1 and 0).
+  template <typename X>
+  void times_S(const Eigen::MatrixBase<X>& A, MatrixXd& out) {
+    out.resize(A.rows(), nu);
+    for (int i = 0; i < nu; ++i) {
+      out.col(i) = A.col(ind_v[i]);
+      for (int j = 0; j < nd; ++j) out.col(i) += Ss(dep_v[j], i) * A.col(dep_v[j]);
+    }
+  }
+  template <typename Y>
+  void S_transpose_times(const Eigen::MatrixBase<Y>& B, MatrixXd& out, bool add = false) {
+    if (!add) out.setZero(nu, B.cols());
+    for (int i = 0; i < nu; ++i) {
+      out.row(i) += B.row(ind_v[i]);
+      for (int j = 0; j < nd; ++j) out.row(i) += Ss(dep_v[j], i) * B.row(dep_v[j]);
+    }
+  }
+
   int inverse_derivatives(const VectorXd& q, const VectorXd& ud, double* Fx, double* Fu, double* Mu) {
     derivative_work();
     if (m && !constant_subspaces) return UNSUPPORTED;
@@ -864,27 +915,30 @@ struct Kernel {
     }
     const RowMatrix& Tq = springs.empty() ? data->dtau_dq : dtq;  // dID/dq, dID/dv
     const RowMatrix& Tv = springs.empty() ? data->dtau_dv : dtv;
-    dVx = Tq.lazyProduct(S);  // work: dtau/dq S
-    dFx = S.transpose().lazyProduct(dVx);
-    dVx = Tv.lazyProduct(S);
-    dFu = S.transpose().lazyProduct(dVx);
-    dAu = dMf.lazyProduct(S);  // work: M S
-    Eigen::Map<RowMatrix>(Mu, nu, nu) = S.transpose().lazyProduct(dAu);
+    times_S(Tq, dVx);  // work: dtau/dq S
+    S_transpose_times(dVx, dFx);
+    times_S(Tv, dVx);
+    S_transpose_times(dVx, dFu);
+    times_S(dMf, dAu);  // work: M S
+    S_transpose_times(dAu, dRm);
+    Eigen::Map<RowMatrix>(Mu, nu, nu) = dRm;
     if (m) {
-      pin::computeForwardKinematicsDerivatives(model, *data, q, v, d_a);
+      // computeRNEADerivatives(q, v, d_a) has filled what computeForwardKinematicsDerivatives at
+      // the same (q, v, a) would (oMi, v, a, ov, oa, J, dJ, dVdq, dAdq and dAdv, the gravity it
+      // adds to dAdq taken out again at its end): the frame derivatives read them directly
       acceleration_derivatives(v, d_a);
       // E: P on the dependent rows, zero elsewhere; dv/dx = E Vq S, da/dx = E (Cq S + Cv dv/dx),
       // da/du = E Cv S.
-      dSS = dVqc.lazyProduct(S);  // (m, nu)
+      times_S(dVqc, dSS);  // (m, nu)
       dRm = P.lazyProduct(dSS);   // (nd, nu)
       dVx.setZero();
       for (int j = 0; j < nd; ++j) dVx.row(dep_v[j]) = dRm.row(j);
-      dSS = dCqc.lazyProduct(S);
+      times_S(dCqc, dSS);
       dSS.noalias() += dCvc.lazyProduct(dVx);
       dRm = P.lazyProduct(dSS);
       dAx.setZero();
       for (int j = 0; j < nd; ++j) dAx.row(dep_v[j]) = dRm.row(j);
-      dSS = dCvc.lazyProduct(S);
+      times_S(dCvc, dSS);
       dRm = P.lazyProduct(dSS);
       dAu.setZero();
       for (int j = 0; j < nd; ++j) dAu.row(dep_v[j]) = dRm.row(j);
@@ -894,10 +948,10 @@ struct Kernel {
       force_derivative(d_lam);
       dNv = Tv.lazyProduct(dVx);
       dNv.noalias() += dMf.lazyProduct(dAx);
-      dFx.noalias() += S.transpose().lazyProduct(dNv);
+      S_transpose_times(dNv, dFx, true);
       dFx -= dH;
       dNv = dMf.lazyProduct(dAu);
-      dFu.noalias() += S.transpose().lazyProduct(dNv);
+      S_transpose_times(dNv, dFu, true);
     }
     Eigen::Map<RowMatrix>(Fx, nu, nu) = dFx;
     Eigen::Map<RowMatrix>(Fu, nu, nu) = dFu;
