@@ -485,3 +485,20 @@ def test_mujoco_is_part_of_the_test_extra_so_the_peer_tests_run_in_ci():
     # The installed distribution's metadata: the extras as pip resolves them (no TOML parser on 3.10).
     test_extra = [r for r in requires("ppm_pin") or [] if 'extra == "test"' in r]
     assert any(r.replace(" ", "").startswith("mujoco>=3.7") for r in test_extra), test_extra
+
+
+def test_two_outputs_in_one_folder_both_recorded(tmp_path):
+    """Two files of one run in the same folder (``bench --markdown X --json Y``), each checked
+    before the run and written after it: the manifest keeps both, so the next run may overwrite
+    both without --force (the second writer used to put back the first one's old hash)."""
+    from ppm_pin.cli.outputs import OutputFile
+
+    for run in range(3):
+        md = OutputFile(tmp_path / "table.md", "--markdown")  # both constructed (checked) first
+        js = OutputFile(tmp_path / "table.json", "--json")
+        md.write_text(f"table {run}\n")
+        js.write_text(f'{{"run": {run}}}\n')
+    manifest = json.loads((tmp_path / MANIFEST_NAME).read_text())["files"]
+    assert set(manifest) == {"table.md", "table.json"}
+    assert (tmp_path / "table.md").read_text() == "table 2\n"
+    assert OutputFolder(tmp_path, "--output").clashes(["table.md", "table.json"]) == []

@@ -164,6 +164,9 @@ class OutputFolder:
             stage.rename(keep)
             raise UsageError(self._clash_message(clash) + f"; the results are in {keep}")
         written = []
+        # what is on disk now: another writer into this folder (e.g. --markdown and --json of one
+        # run) may have recorded its files since this one read the manifest
+        self._manifest = self._read_manifest()
         for name in names:
             target = self.path / name
             target.parent.mkdir(parents=True, exist_ok=True)
