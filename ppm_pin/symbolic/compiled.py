@@ -72,12 +72,12 @@ from .derivatives import PARTIALS
 from .numeric import (
     DET,
     ENTRY_SYMBOLS,
-    IDET,
     PARTIAL_SYMBOLS,
     _det_stage,
     _kernel_program,
     _linear_algebra,
     _partial_form,
+    _solve_plan,
     _symbolic_form,
 )
 from .paper import ENTRIES
@@ -244,17 +244,9 @@ def extension_source(kind: str) -> str:
         _forms.z_sym: "    const double z = 1.0 / (1.0 - c * c);",
         _forms.v_sym: "    const double v = d3dot - d1dot;",
     }
-    fd_in, id_in = (*_STATE_NAMES, "F1", "F3"), (*_STATE_NAMES, "qdd1", "qdd3")
     plan = {
         "dynamics": (_STATE_NAMES, hoisted, ()),
-        "forward": (fd_in, algebra["forward_divided"], (entry_stage, det)),
-        "inverse": (id_in, algebra["inverse"], (entry_stage,)),
-        "forward_derivatives": (
-            fd_in,
-            algebra["forward_derivatives"],
-            (full_stage, {IDET: 1 / det[DET]}, algebra["solve"]),
-        ),
-        "inverse_derivatives": (id_in, algebra["inverse_derivatives"], (full_stage,)),
+        **_solve_plan(_STATE_NAMES, ("F1", "F3"), ("qdd1", "qdd3"), algebra, entry_stage, det, full_stage),
     }
     assert tuple(plan) == OPERATIONS
     ops = [_op_source(name, *spec, prelude, printer) for name, spec in plan.items()]

@@ -371,6 +371,27 @@ INPLACE_KERNELS = (
 """The numpy kernels that also exist in the ``out=`` form of :mod:`ppm_pin.symbolic.inplace`."""
 
 
+def _solve_plan(state_args, forces, accelerations, algebra, entry_stage, det_stage, full_stage) -> dict:
+    """The programs of eq. (3) solved and of both derivatives, ``name -> (inputs, outputs, stages)``.
+
+    One home for which stages each needs, shared by the numpy kernels here and the compiled
+    module (:mod:`ppm_pin.symbolic.compiled`): forward dynamics by Cramer's rule on the entry
+    stage and ``det M``; inverse dynamics ``M qdd + C``; the derivatives on the entries and
+    their partials, the forward ones through ``1 / det M`` and the 2x2 solve.
+    """
+    fd_args, id_args = (*state_args, *forces), (*state_args, *accelerations)
+    return {
+        "forward": (fd_args, algebra["forward_divided"], (entry_stage, det_stage)),
+        "inverse": (id_args, algebra["inverse"], (entry_stage,)),
+        "forward_derivatives": (
+            fd_args,
+            algebra["forward_derivatives"],
+            (full_stage, {IDET: 1 / det_stage[DET]}, algebra["solve"]),
+        ),
+        "inverse_derivatives": (id_args, algebra["inverse_derivatives"], (full_stage,)),
+    }
+
+
 @disk_cached
 def _inplace_sources(kind: str, params: Parameters) -> tuple[str, dict]:
     """Source of the ``out=`` kernels of ``kind`` at ``params`` and each one's scratch-buffer count."""
@@ -387,20 +408,12 @@ def _inplace_sources(kind: str, params: Parameters) -> tuple[str, dict]:
         _forms.v_sym: d3dot - d1dot,
     }
     args = (d1, d3, d1dot, d3dot)
-    fd_args, id_args = args + (F1, F3), args + (QDD1, QDD3)
     det_stage = _det_stage(entry_stage, algebra)
     plan = {
         "mass": (args[:2], {e: exprs[e] for e in MASS_ENTRIES}, ()),
         "bias": (args, {e: exprs[e] for e in _BIAS}, ()),
         "both": (args, exprs, ()),
-        "forward": (fd_args, algebra["forward_divided"], (entry_stage, det_stage)),
-        "inverse": (id_args, algebra["inverse"], (entry_stage,)),
-        "forward_derivatives": (
-            fd_args,
-            algebra["forward_derivatives"],
-            (full_stage, {IDET: 1 / det_stage[DET]}, algebra["solve"]),
-        ),
-        "inverse_derivatives": (id_args, algebra["inverse_derivatives"], (full_stage,)),
+        **_solve_plan(args, (F1, F3), (QDD1, QDD3), algebra, entry_stage, det_stage, full_stage),
         "partials": (args, partials, ()),
     }
     sources, buffers = [], {}
@@ -660,6 +673,14 @@ class SymbolicModel(ClosedFormModel):
 
         self._compiled = compiled(self.kind, self.params, self._check_range)  # None: not available
 
+    def _compiled_call(self, operation: str, *arrays):
+        """``operation`` of the compiled route (:mod:`ppm_pin.symbolic.compiled`) on ``arrays``, or
+        None: no compiled route, ``use_compiled`` off, or a call it declines (the paths below answer)."""
+        route = self._compiled
+        if route is None or not self.use_compiled:
+            return None
+        return getattr(route, operation)(route.config, *arrays)
+
     # ClosedFormModel kernels
     def _mass_matrix_kernel(self, d1, d3):
         return self._k.mass(d1, d3)
@@ -870,14 +891,13 @@ class SymbolicModel(ClosedFormModel):
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """``F = M(q) qdd + C(q, qd)`` [N], shape ``(..., 2)`` (eq. (3)).
 
-        One state as float64 arrays takes a generated single-frame path (checks, eq. (3) fused
-        with M and C, the result); anything else (lists, batches, bad input) the paths below.
+        The compiled route first (class docstring); then one state as float64 arrays takes a
+        generated single-frame path (checks, eq. (3) fused with M and C, the result); anything
+        else (lists, batches, bad input) the paths below.
         """
-        c = self._compiled
-        if c is not None and self.use_compiled:
-            F = c.inverse(c.config, q, qd, qdd)
-            if F is not None:
-                return F
+        F = self._compiled_call("inverse", q, qd, qdd)
+        if F is not None:
+            return F
         F = self._one_inverse(q, qd, qdd)
         if F is not None:
             return F
@@ -907,15 +927,13 @@ class SymbolicModel(ClosedFormModel):
         """``qdd = M(q)^{-1} (F - C(q, qd))`` [m/s^2], shape ``(..., 2)`` (eq. (3) solved).
 
         One generated kernel per block evaluates M and C and solves the 2x2 system by
-        Cramer's rule (no intermediate M, C arrays). One state as float64 arrays takes a
-        generated single-frame path (the same checks, the same fused program in the ``math``
-        module). Raises :class:`ModelEvaluationError` where M is singular or the result is not finite.
+        Cramer's rule (no intermediate M, C arrays). After the compiled route (class
+        docstring), one state as float64 arrays takes a generated single-frame path (the same
+        checks, the same fused program in the ``math`` module). Raises :class:`ModelEvaluationError` where M is singular or the result is not finite.
         """
-        c = self._compiled
-        if c is not None and self.use_compiled:
-            qdd = c.forward(c.config, q, qd, F)
-            if qdd is not None:
-                return qdd
+        qdd = self._compiled_call("forward", q, qd, F)
+        if qdd is not None:
+            return qdd
         qdd = self._one_forward(q, qd, F)
         if qdd is not None:
             return qdd
@@ -940,14 +958,13 @@ class SymbolicModel(ClosedFormModel):
     def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
         """``(M, C)`` in one call, shapes ``(..., 2, 2)`` [kg] and ``(..., 2)`` [N].
 
-        One state as float64 arrays takes a generated single-frame path (checks, M and C, the
-        two arrays); lists and tuples the float path below; batches the blocked kernels.
+        The compiled route first (class docstring); then one state as float64 arrays takes a
+        generated single-frame path (checks, M and C, the two arrays); lists and tuples the
+        float path below; batches the blocked kernels.
         """
-        c = self._compiled
-        if c is not None and self.use_compiled:
-            both = c.dynamics(c.config, q, qd)
-            if both is not None:
-                return both
+        both = self._compiled_call("dynamics", q, qd)
+        if both is not None:
+            return both
         both = self._one_dynamics(q, qd)
         if both is not None:
             return both
@@ -975,12 +992,10 @@ class SymbolicModel(ClosedFormModel):
         out = self._evaluate(self._k.both, arrays, 6, "M(q), C(q, qd)", names)
         return out[:, :4].reshape(lead + (2, 2)), out[:, 4:].reshape(lead + (2,))
 
-    def _derivatives(self, fast, kernel, arrays, names, what, compiled=None):
-        route = self._compiled
-        if compiled is not None and route is not None:
-            out = compiled(route.config, *arrays)
-            if out is not None:
-                return out
+    def _derivatives(self, operation, fast, kernel, arrays, names, what):
+        out = self._compiled_call(operation, *arrays)
+        if out is not None:
+            return out
         one = self._state_triple(*arrays)
         if one is not None:
             d = fast(*one)
@@ -1011,14 +1026,13 @@ class SymbolicModel(ClosedFormModel):
             ``(dqdd_dq [1/s^2], dqdd_dqd [1/s], dqdd_dF [1/kg])``, each ``(..., 2, 2)`` with
             ``[..., i, j] = d qdd_i / d x_j``.
         """
-        c = self._compiled
         return self._derivatives(
+            "forward_derivatives",
             self._fast_forward_derivatives,
             self._k.forward_derivatives,
             (q, qd, F),
             ("q", "qd", "F"),
             "forward dynamics derivatives",
-            c.forward_derivatives if c is not None and self.use_compiled else None,
         )
 
     def inverse_dynamics_derivatives(self, q, qd, qdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1030,14 +1044,13 @@ class SymbolicModel(ClosedFormModel):
             ``(dF_dq [N/m], dF_dqd [N s/m], dF_dqdd [kg])``, each ``(..., 2, 2)`` with
             ``[..., i, j] = d F_i / d x_j``.
         """
-        c = self._compiled
         return self._derivatives(
+            "inverse_derivatives",
             self._fast_inverse_derivatives,
             self._k.inverse_derivatives,
             (q, qd, qdd),
             ("q", "qd", "qdd"),
             "inverse dynamics derivatives",
-            c.inverse_derivatives if c is not None and self.use_compiled else None,
         )
 
     def partials(self, q, qd) -> dict[str, np.ndarray]:
