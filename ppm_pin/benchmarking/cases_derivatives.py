@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..models import finite_differences
-from .core import BenchContext, Case, Check, Prepared, Target, per_state, rel_error
+from .core import BenchContext, Case, Check, Prepared, Target, batched, per_state, rel_error
 
 __all__ = ["derivative_cases", "DERIVATIVE_FD_RTOL", "ABA_MINV_RTOL"]
 
@@ -48,13 +48,7 @@ def _forward_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
         _blocks_error([g[:k] for g in got], fd),
         DERIVATIVE_FD_RTOL,
     )
-    n, calls = s.q_big.shape[0], ctx.config.batch_calls
-
-    def run():
-        for _ in range(calls):
-            model.forward_dynamics_derivatives(s.q_big, s.qd_big, s.F_big)
-
-    return Prepared(run, calls * n, calls * n, check)
+    return batched(ctx, check, model.forward_dynamics_derivatives, s.q_big, s.qd_big, s.F_big)
 
 
 def _inverse_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
@@ -69,13 +63,7 @@ def _inverse_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
         _blocks_error([g[:k] for g in got], fd),
         DERIVATIVE_FD_RTOL,
     )
-    n, calls = s.q_big.shape[0], ctx.config.batch_calls
-
-    def run():
-        for _ in range(calls):
-            model.inverse_dynamics_derivatives(s.q_big, s.qd_big, qdd_big)
-
-    return Prepared(run, calls * n, calls * n, check)
+    return batched(ctx, check, model.inverse_dynamics_derivatives, s.q_big, s.qd_big, qdd_big)
 
 
 def _forward_one(ctx: BenchContext, numpy: bool = False) -> Prepared:

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, mc_error, per_state, rel_error
+from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, batched, mc_error, per_state, rel_error
 
 __all__ = [
     "derived_fast_one",
@@ -83,13 +83,7 @@ def derived_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
         err,
         REFERENCE_RTOL,
     )
-    n, k = s.q_big.shape[0], ctx.config.batch_calls
-
-    def run():
-        for _ in range(k):
-            model.dynamics(s.q_big, s.qd_big)
-
-    return Prepared(run, k * n, k * n, check)
+    return batched(ctx, check, model.dynamics, s.q_big, s.qd_big)
 
 
 def derived_forward_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
@@ -101,13 +95,7 @@ def derived_forward_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepar
         rel_error(qdd[:k], ctx.qdd_ref),
         REFERENCE_RTOL,
     )
-    n, k = s.q_big.shape[0], ctx.config.batch_calls
-
-    def run():
-        for _ in range(k):
-            model.forward_dynamics(s.q_big, s.qd_big, s.F_big)
-
-    return Prepared(run, k * n, k * n, check)
+    return batched(ctx, check, model.forward_dynamics, s.q_big, s.qd_big, s.F_big)
 
 
 def derived_inverse_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
@@ -122,10 +110,4 @@ def derived_inverse_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepar
         max(rel_error(F[:k], s.F), rel_error(F, s.F_big)),
         REFERENCE_RTOL,
     )
-    n, calls = s.q_big.shape[0], ctx.config.batch_calls
-
-    def run():
-        for _ in range(calls):
-            model.inverse_dynamics(s.q_big, s.qd_big, qdd)
-
-    return Prepared(run, calls * n, calls * n, check)
+    return batched(ctx, check, model.inverse_dynamics, s.q_big, s.qd_big, qdd)

@@ -33,6 +33,7 @@ __all__ = [
     "Prepared",
     "Target",
     "Unavailable",
+    "batched",
     "mc_error",
     "per_state",
     "rel_error",
@@ -291,6 +292,18 @@ def per_state(fn, jobs: list) -> tuple[list, object]:
             fn(*job)
 
     return results, run
+
+
+def batched(ctx: BenchContext, check: Check, fn, *args) -> Prepared:
+    """A vectorised row: ``fn(*args)`` on the whole batch (the leading size of ``args[0]``),
+    ``ctx.config.batch_calls`` back-to-back calls per round, each state one evaluation."""
+    n, calls = len(args[0]), ctx.config.batch_calls
+
+    def run():
+        for _ in range(calls):
+            fn(*args)
+
+    return Prepared(run, calls * n, calls * n, check)
 
 
 def rel_error(a: np.ndarray, b: np.ndarray) -> float:
