@@ -1343,9 +1343,7 @@ class ClosedChainModel:
             res = handle.ext_rk4(handle.address, x0, u0, Fh, seed, dt, n_steps)
             if res is not None and res[0] == 0:
                 return (res[1], res[2]) if single else (res[1][None], res[2][None])
-        if handle is not None:
-            box = self._kernel_box()
-            handle.set_box(box)
+        if handle is not None:  # (the kernel holds the model's box: _kernel_ready, _kernel_box_changed)
             guess = self.initial_guesses(x0) if self.__dict__["_kernel_guess"] else None
             while r < n_runs:
                 g = None if guess is None else guess[r:]

@@ -398,15 +398,11 @@ class KernelHandle:
         """The input box ``(lower, upper)`` on ``x``, or None: :meth:`rk4_held` stops a run whose
         stage leaves it, the CPython entry refuses a state outside it (status ``OUT_OF_BOX``)."""
         self.box = box
-        last = getattr(self, "_box_given", None)
-        if last is not None and box is not None and last[0] is box[0] and last[1] is box[1]:
-            return  # the same arrays as last time (their values are the model's: read once)
-        self._box_given = None if box is None else (box[0], box[1])
         if box is None:
             self._lib.ppk_set_box(self._h, None, None)
             return
-        self._box = tuple(np.ascontiguousarray(b, dtype=float).reshape(self.nx) for b in box)
-        self._lib.ppk_set_box(self._h, _ptr(self._box[0]), _ptr(self._box[1]))
+        lo, hi = (np.ascontiguousarray(b, dtype=float).reshape(self.nx) for b in box)
+        self._lib.ppk_set_box(self._h, _ptr(lo), _ptr(hi))  # copied by the kernel
 
     def rk4_held(self, x0, u0, F, guess, h: float, n: int, xs, us) -> tuple[int, int]:
         """RK4 with ``F`` held, ``n`` steps of ``h`` from each run's ``(x0, u0)`` (C-contiguous arrays)."""

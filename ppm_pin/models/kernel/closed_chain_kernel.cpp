@@ -131,6 +131,7 @@ struct Kernel {
   } bound[7];  // one-state buffers per op (ppk_bind / ppk_bind3 / ppk_one)
   VectorXd box_lo, box_hi;  // the model's input box on x (empty: none): rk4_held, the CPython entry
   VectorXd guess_list;      // the CPython entry's seed when given as a list
+  VectorXd batch_q, batch_a, batch_tau, batch_tp, batch_u;  // the batched ppk_<op>s' work (sized in the guard)
   bool force_warm = false;  // warm-start inside rk4_held even when the model does not
   Matrix6x Jj;
   double sigma = 0.0;
@@ -1179,6 +1180,28 @@ static void read_spec(Kernel& kn, const int* ints, const double* reals) {
   }               \
   catch (...) { return EXCEPTION; }
 
+// The batch protocol of every batched ppk_<op>: state i by one(i), which returns a status; the
+// loop stops at the first state that is not OK (its code in *status) or at a C++ exception
+// (EXCEPTION). Returns the number of states done; the caller re-runs the next one on its Python
+// path, which raises the typed error or finishes it.
+template <typename One>
+static long run_batch(long n, int* status, One&& one) {
+  *status = OK;
+  long i = 0;
+  try {
+    for (; i < n; ++i) {
+      const int st = one(i);
+      if (st) {
+        *status = st;
+        return i;
+      }
+    }
+  } catch (...) {
+    *status = EXCEPTION;
+  }
+  return i;
+}
+
 extern "C" {
 
 int ppk_abi_version() { return 5; }
@@ -1242,59 +1265,30 @@ void ppk_set_warm(void* h, const double* x, const double* q, const double* P, co
 // on a state that needs the Python path, *status holds its code and the loop stops there.
 long ppk_assemble(void* h, long n, const double* x, const double* guess, double* q_out, int* status) {
   Kernel& kn = *static_cast<Kernel*>(h);
-  *status = OK;
-  try {
-    VectorXd q(kn.nq);
-    for (long i = 0; i < n; ++i) {
-      if (!finite(x + i * kn.nx, kn.nx)) {
-        *status = BAD_INPUT;
-        return i;
-      }
-      int st = kn.assemble(x + i * kn.nx, guess ? guess + i * kn.nq : nullptr, q);
-      if (st) {
-        *status = st;
-        return i;
-      }
-      Eigen::Map<VectorXd>(q_out + i * kn.nq, kn.nq) = q;
-      if (!finite(q_out + i * kn.nq, kn.nq)) {
-        *status = NOT_FINITE;
-        return i;
-      }
-    }
-  } catch (...) {
-    *status = EXCEPTION;
-    return 0;
-  }
-  return n;
+  return run_batch(n, status, [&](long i) -> int {
+    VectorXd& q = kn.batch_q;
+    q.resize(kn.nq);
+    if (!finite(x + i * kn.nx, kn.nx)) return BAD_INPUT;
+    int st = kn.assemble(x + i * kn.nx, guess ? guess + i * kn.nq : nullptr, q);
+    if (st) return st;
+    Eigen::Map<VectorXd>(q_out + i * kn.nq, kn.nq) = q;
+    return finite(q_out + i * kn.nq, kn.nq) ? OK : NOT_FINITE;
+  });
 }
 
 long ppk_dynamics(void* h, long n, const double* x, const double* u, const double* guess, double* M, double* C,
                   int* status) {
   Kernel& kn = *static_cast<Kernel*>(h);
-  *status = OK;
-  long i = 0;
-  try {
-    VectorXd q(kn.nq);
-    for (; i < n; ++i) {
-      if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * kn.nu, kn.nu)) {
-        *status = BAD_INPUT;
-        return i;
-      }
-      int st = kn.state(x + i * kn.nx, u + i * kn.nu, guess ? guess + i * kn.nq : nullptr, 2, q);
-      if (st) {
-        *status = st;
-        return i;
-      }
-      kn.reduced(q, kn.v, M + i * kn.nu * kn.nu, C + i * kn.nu);
-      if (!finite(M + i * kn.nu * kn.nu, kn.nu * kn.nu) || !finite(C + i * kn.nu, kn.nu)) {
-        *status = NOT_FINITE;
-        return i;
-      }
-    }
-  } catch (...) {
-    *status = EXCEPTION;
-  }
-  return i;
+  const int nu = kn.nu, nn = kn.nu * kn.nu;
+  return run_batch(n, status, [&](long i) -> int {
+    VectorXd& q = kn.batch_q;
+    q.resize(kn.nq);
+    if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu)) return BAD_INPUT;
+    int st = kn.state(x + i * kn.nx, u + i * nu, guess ? guess + i * kn.nq : nullptr, 2, q);
+    if (st) return st;
+    kn.reduced(q, kn.v, M + i * nn, C + i * nu);
+    return finite(M + i * nn, nn) && finite(C + i * nu, nu) ? OK : NOT_FINITE;
+  });
 }
 
 int ppk_dynamics_full(void* h, const double* q, const double* v, double* M, double* C) {
@@ -1322,59 +1316,34 @@ int ppk_dynamics_full(void* h, const double* q, const double* v, double* M, doub
 long ppk_forward(void* h, long n, const double* x, const double* u, const double* F, const double* guess,
                  double* qdd, int* status) {
   Kernel& kn = *static_cast<Kernel*>(h);
-  *status = OK;
-  long i = 0;
   const int nu = kn.nu;
-  try {
-    for (; i < n; ++i) {
-      int st = kn.forward_one(x + i * kn.nx, u + i * nu, F + i * nu, guess ? guess + i * kn.nq : nullptr,
-                              qdd + i * nu);
-      if (st) {
-        *status = st;
-        return i;
-      }
-    }
-  } catch (...) {
-    *status = EXCEPTION;
-  }
-  return i;
+  return run_batch(n, status, [&](long i) -> int {
+    return kn.forward_one(x + i * kn.nx, u + i * nu, F + i * nu, guess ? guess + i * kn.nq : nullptr, qdd + i * nu);
+  });
 }
 
 long ppk_inverse(void* h, long n, const double* x, const double* u, const double* ud, const double* guess,
                  double* F, int* status) {
   Kernel& kn = *static_cast<Kernel*>(h);
-  *status = OK;
-  long i = 0;
   const int nu = kn.nu, nv = kn.nv;
-  try {
-    VectorXd q(kn.nq), tp(nv), a(nv), tau(nv);
-    for (; i < n; ++i) {
-      if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu) || !finite(ud + i * nu, nu)) {
-        *status = BAD_INPUT;
-        return i;
-      }
-      int st = kn.state(x + i * kn.nx, u + i * nu, guess ? guess + i * kn.nq : nullptr, 1, q);
-      if (st) {
-        *status = st;
-        return i;
-      }
-      a.noalias() = kn.Ss.leftCols(nu) * Eigen::Map<const VectorXd>(ud + i * nu, nu);
-      a += kn.Ss.col(nu);
-      tau = pin::rnea(kn.model, *kn.data, q, kn.v, a);
-      if (!kn.springs.empty()) {
-        kn.passive(q, kn.v, tp);
-        tau -= tp;
-      }
-      Eigen::Map<VectorXd>(F + i * nu, nu) = kn.Ss.leftCols(nu).transpose() * tau;
-      if (!finite(F + i * nu, nu)) {
-        *status = NOT_FINITE;
-        return i;
-      }
+  return run_batch(n, status, [&](long i) -> int {
+    VectorXd &q = kn.batch_q, &tp = kn.batch_tp, &a = kn.batch_a, &tau = kn.batch_tau;
+    q.resize(kn.nq);
+    tp.resize(nv);
+    a.resize(nv);
+    if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu) || !finite(ud + i * nu, nu)) return BAD_INPUT;
+    int st = kn.state(x + i * kn.nx, u + i * nu, guess ? guess + i * kn.nq : nullptr, 1, q);
+    if (st) return st;
+    a.noalias() = kn.Ss.leftCols(nu) * Eigen::Map<const VectorXd>(ud + i * nu, nu);
+    a += kn.Ss.col(nu);
+    tau = pin::rnea(kn.model, *kn.data, q, kn.v, a);
+    if (!kn.springs.empty()) {
+      kn.passive(q, kn.v, tp);
+      tau -= tp;
     }
-  } catch (...) {
-    *status = EXCEPTION;
-  }
-  return i;
+    Eigen::Map<VectorXd>(F + i * nu, nu) = kn.Ss.leftCols(nu).transpose() * tau;
+    return finite(F + i * nu, nu) ? OK : NOT_FINITE;
+  });
 }
 
 // Derivatives (closed_chain.py, *Derivatives*): n states, row-major; outputs (n, nu, nu) each.
@@ -1383,65 +1352,31 @@ long ppk_inverse(void* h, long n, const double* x, const double* u, const double
 long ppk_inverse_derivatives(void* h, long n, const double* x, const double* u, const double* ud,
                              const double* guess, double* Fx, double* Fu, double* Fud, int* status) {
   Kernel& kn = *static_cast<Kernel*>(h);
-  *status = OK;
-  long i = 0;
   const int nu = kn.nu, nn = kn.nu * kn.nu;
-  try {
-    VectorXd q(kn.nq), udi(nu);
-    for (; i < n; ++i) {
-      if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu) || !finite(ud + i * nu, nu)) {
-        *status = BAD_INPUT;
-        return i;
-      }
-      int st = kn.state(x + i * kn.nx, u + i * nu, guess ? guess + i * kn.nq : nullptr, 1, q);
-      if (st) {
-        *status = st;
-        return i;
-      }
-      udi = Eigen::Map<const VectorXd>(ud + i * nu, nu);
-      st = kn.inverse_derivatives(q, udi, Fx + i * nn, Fu + i * nn, Fud + i * nn);
-      if (st) {
-        *status = st;
-        return i;
-      }
-      if (!finite(Fx + i * nn, nn) || !finite(Fu + i * nn, nn) || !finite(Fud + i * nn, nn)) {
-        *status = NOT_FINITE;
-        return i;
-      }
-    }
-  } catch (...) {
-    *status = EXCEPTION;
-  }
-  return i;
+  return run_batch(n, status, [&](long i) -> int {
+    VectorXd &q = kn.batch_q, &udi = kn.batch_u;
+    q.resize(kn.nq);
+    if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu) || !finite(ud + i * nu, nu)) return BAD_INPUT;
+    int st = kn.state(x + i * kn.nx, u + i * nu, guess ? guess + i * kn.nq : nullptr, 1, q);
+    if (st) return st;
+    udi = Eigen::Map<const VectorXd>(ud + i * nu, nu);
+    st = kn.inverse_derivatives(q, udi, Fx + i * nn, Fu + i * nn, Fud + i * nn);
+    if (st) return st;
+    return finite(Fx + i * nn, nn) && finite(Fu + i * nn, nn) && finite(Fud + i * nn, nn) ? OK : NOT_FINITE;
+  });
 }
 
 long ppk_forward_derivatives(void* h, long n, const double* x, const double* u, const double* F,
                              const double* guess, double* Qx, double* Qu, double* QF, int* status) {
   Kernel& kn = *static_cast<Kernel*>(h);
-  *status = OK;
-  long i = 0;
   const int nu = kn.nu, nn = kn.nu * kn.nu;
-  try {
-    for (; i < n; ++i) {
-      if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu) || !finite(F + i * nu, nu)) {
-        *status = BAD_INPUT;
-        return i;
-      }
-      int st = kn.forward_derivatives(x + i * kn.nx, u + i * nu, F + i * nu, guess ? guess + i * kn.nq : nullptr,
-                                      Qx + i * nn, Qu + i * nn, QF + i * nn);
-      if (st) {
-        *status = st;
-        return i;
-      }
-      if (!finite(Qx + i * nn, nn) || !finite(Qu + i * nn, nn) || !finite(QF + i * nn, nn)) {
-        *status = NOT_FINITE;
-        return i;
-      }
-    }
-  } catch (...) {
-    *status = EXCEPTION;
-  }
-  return i;
+  return run_batch(n, status, [&](long i) -> int {
+    if (!finite(x + i * kn.nx, kn.nx) || !finite(u + i * nu, nu) || !finite(F + i * nu, nu)) return BAD_INPUT;
+    int st = kn.forward_derivatives(x + i * kn.nx, u + i * nu, F + i * nu, guess ? guess + i * kn.nq : nullptr,
+                                    Qx + i * nn, Qu + i * nn, QF + i * nn);
+    if (st) return st;
+    return finite(Qx + i * nn, nn) && finite(Qu + i * nn, nn) && finite(QF + i * nn, nn) ? OK : NOT_FINITE;
+  });
 }
 
 // One state of op (0 assemble, 1 dynamics, 2 forward, 3 inverse, 4 full-state dynamics, 5 forward
@@ -1494,21 +1429,10 @@ void ppk_set_box(void* h, const double* lo, const double* hi) {
 long ppk_rk4_held(void* h, long n_runs, const double* x0, const double* u0, const double* F, const double* guess,
                   double hstep, long n, double* xs, double* us, int* status) {
   Kernel& kn = *static_cast<Kernel*>(h);
-  *status = OK;
-  long r = 0;
-  try {
-    for (; r < n_runs; ++r) {
-      int st = kn.rk4_held(x0 + r * kn.nx, u0 + r * kn.nu, F + r * kn.nu, guess ? guess + r * kn.nq : nullptr,
-                           hstep, n, xs + r * n * kn.nx, us + r * n * kn.nu);
-      if (st) {
-        *status = st;
-        return r;
-      }
-    }
-  } catch (...) {
-    *status = EXCEPTION;
-  }
-  return r;
+  return run_batch(n_runs, status, [&](long r) -> int {
+    return kn.rk4_held(x0 + r * kn.nx, u0 + r * kn.nu, F + r * kn.nu, guess ? guess + r * kn.nq : nullptr, hstep, n,
+                       xs + r * n * kn.nx, us + r * n * kn.nu);
+  });
 }
 
 }  // extern "C"
