@@ -178,3 +178,11 @@ def real_scalar(value, name: str, unit: str = "") -> float:
             f"{name}{unit_text} must be a real number, got {value!r} ({type(value).__name__})"
         )
     return float(value)
+
+
+def as_flag(value, name: str) -> bool:
+    """``value`` as a Python bool, or :class:`ArgumentTypeError` naming it unless it is ``True``/``False``
+    (a numpy bool included): ``"no"``, ``0`` or ``None`` are refused, not taken by truthiness."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ArgumentTypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)

@@ -380,3 +380,18 @@ def test_check_range_changed_after_construction_is_followed(use_compiled):
                 want = derived_model(check_range=False).forward_dynamics(qs, qds, Fs)
                 np.testing.assert_allclose(model.forward_dynamics(qs, qds, Fs), want, rtol=1e-14)
                 assert np.isfinite(model.dynamics(qs, qds)[1]).all()
+
+
+@pytest.mark.parametrize("bad", ["no", 0, None, 1.0])
+def test_check_range_must_be_a_bool_when_set(bad):
+    """Setting check_range to anything but True/False is refused by name (not taken by truthiness),
+    on a symbolic model and on the Pinocchio reference."""
+    from ppm_pin import ReferenceModel
+    from ppm_pin.errors import ArgumentTypeError
+
+    for model in (derived_model(), ReferenceModel()):
+        with pytest.raises(ArgumentTypeError, match="check_range must be True or False"):
+            model.check_range = bad
+        assert model.check_range is True
+    with pytest.raises(ArgumentTypeError, match="check_range must be True or False"):
+        ReferenceModel(check_range=bad)

@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._arrays import as_real_array, real_scalar
+from .._arrays import as_flag, as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, UnvalidatedModelError
 from ..experiment import PAPER_EXPERIMENT
 from ..validation.gate import ModelApproval
@@ -248,8 +248,7 @@ class ComputedTorqueController:
                 raise ParameterError(
                     f"derivative_cutoff must be None or a finite number > 0 rad/s, got {derivative_cutoff!r}"
                 )
-        if not isinstance(anti_windup, (bool, np.bool_)):
-            raise ArgumentTypeError(f"anti_windup must be True or False, got {anti_windup!r}")
+        anti_windup = as_flag(anti_windup, "anti_windup")
         feedforward = _switch(feedforward, FEEDFORWARD_MODES, "feedforward")
         derivative_source = _switch(derivative_source, DERIVATIVE_SOURCES, "derivative_source")
         velocity_source = _switch(velocity_source, VELOCITY_SOURCES, "velocity_source")
@@ -265,7 +264,7 @@ class ComputedTorqueController:
         self.period = 1.0 / self.rate
         self.force_limit = float(force_limit)
         self.derivative_cutoff = derivative_cutoff
-        self.anti_windup = bool(anti_windup)
+        self.anti_windup = anti_windup
         # filter gain per sample: 1 = the raw backward difference; (n_runs, 1) for per-run cutoffs
         self._alpha: float | np.ndarray
         if derivative_cutoff is None:

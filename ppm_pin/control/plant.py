@@ -24,7 +24,7 @@ from typing import Any, Protocol, cast, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._arrays import real_scalar
+from .._arrays import as_flag, real_scalar
 from ..errors import ArgumentTypeError, ParameterError
 from ..models.integration import rk4_step
 from ..models.interface import ClosedFormModel, DynamicsModel
@@ -308,9 +308,7 @@ class Plant:
             raise ArgumentTypeError(
                 f"disturbance must be None or a callable t -> [F1, F3] [N], got {disturbance!r}"
             )
-        if not isinstance(held_periods, bool):
-            raise ArgumentTypeError(f"held_periods must be True or False, got {held_periods!r}")
-        self.held_periods = held_periods
+        self.held_periods = as_flag(held_periods, "held_periods")
         self.model = model
         self.friction = friction
         self.disturbance = disturbance

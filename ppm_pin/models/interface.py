@@ -18,7 +18,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._arrays import as_state_array, broadcast_states, require_finite_result
+from .._arrays import as_flag, as_state_array, broadcast_states, require_finite_result
 from ..errors import ArgumentTypeError, ModelEvaluationError
 from ..kinematics import check_actuator_range
 from ..parameters import Parameters, as_parameters
@@ -142,9 +142,7 @@ class ClosedFormModel:
 
     def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
         self.params = as_parameters(params)
-        if not isinstance(check_range, (bool, np.bool_)):
-            raise ArgumentTypeError(f"check_range must be True or False, got {check_range!r}")
-        self.check_range = bool(check_range)
+        self.check_range = as_flag(check_range, "check_range")
 
     # Subclasses override these two.
     def _mass_matrix_kernel(self, d1, d3):  # pragma: no cover - abstract

@@ -18,8 +18,10 @@ import operator
 import numpy as np
 import pinocchio as pin
 
+from .._arrays import as_flag
 from ..description.loops import read_loop_closures
 from ..description.urdf import ACTUATED_JOINTS, JOINT_NAMES, robot_urdf_string
+from ..errors import DescriptionError
 from ..kinematics import RANGE_TOLERANCE, check_actuator_range
 from ..parameters import Parameters, as_parameters
 from .closed_chain import ClosedChainModel
@@ -58,7 +60,7 @@ class ReferenceModel(ClosedChainModel):
 
     def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
         self.params = as_parameters(params)
-        self._check_range = bool(check_range)
+        self._check_range = as_flag(check_range, "check_range")
         xml = robot_urdf_string(self.params)
 
         mid = np.array(
@@ -70,6 +72,15 @@ class ReferenceModel(ClosedChainModel):
             self._guess_index[name]
             for name in ("slider1", "slider3", "hinge2", "hinge4", "platform_x", "platform_y")
         )
+        # the six joints of the generated URDF are the whole of q, so the guess sets every
+        # coordinate and the kernel's seed is its values reordered into q's order
+        if sorted(self._guess_slots) != list(range(model.nq)):
+            raise DescriptionError(
+                f"the generated URDF's joints {list(JOINT_NAMES)} do not make up its configuration "
+                f"(nq = {model.nq}, their coordinates {sorted(self._guess_slots)})"
+            )
+        order = sorted(range(len(self._guess_slots)), key=self._guess_slots.__getitem__)
+        self._seed_order = operator.itemgetter(*order)
         # The file's loops are revolute (axis) closures about Z; in this planar mechanism their
         # orientation rows vanish identically, so the point part is the whole constraint.
         closures = [c.as_point() for c in read_loop_closures(xml)]
@@ -79,11 +90,6 @@ class ReferenceModel(ClosedChainModel):
         self._upper = np.array(self.params.actuator_upper) + RANGE_TOLERANCE
         self._bounds = (tuple(self._lower.tolist()), tuple(self._upper.tolist()))
         self._box = (self._lower, self._upper)
-        self._seed_template = (self.q_reference, self.q_reference.tolist())
-        # the guess sets every coordinate here: the seed is the values reordered into q's order
-        order = sorted(range(len(self._guess_slots)), key=self._guess_slots.__getitem__)
-        full = sorted(self._guess_slots) == list(range(model.nq))
-        self._seed_order = operator.itemgetter(*order) if full else None
 
     def _guess_values(self, d1: float, d3: float) -> tuple[float, ...]:
         """``(d1, d3, hinge2, hinge4, platform_x, platform_y)`` of :meth:`initial_guess` [m, rad]."""
@@ -107,16 +113,7 @@ class ReferenceModel(ClosedChainModel):
 
     def _kernel_seed(self, x: np.ndarray) -> list[float]:
         """:meth:`initial_guess` at one state ``x`` (2,) as a list of floats (the compiled kernel's seed)."""
-        if self._seed_order is not None:
-            return list(self._seed_order(self._guess_values(*x.tolist())))
-        template = self._seed_template
-        if template[0] is not self.q_reference:  # q_reference was replaced
-            template = self._seed_template = (self.q_reference, self.q_reference.tolist())
-        q = template[1][:]
-        d1, d3 = x.tolist()
-        for slot, value in zip(self._guess_slots, self._guess_values(d1, d3)):
-            q[slot] = value
-        return q
+        return list(self._seed_order(self._guess_values(*x.tolist())))
 
     def initial_guesses(self, qa: np.ndarray) -> np.ndarray:
         """:meth:`initial_guess` of every row of ``qa`` (n, 2), vectorised (the same numbers)."""
@@ -150,7 +147,7 @@ class ReferenceModel(ClosedChainModel):
 
     @check_range.setter
     def check_range(self, value: bool) -> None:
-        self._check_range = bool(value)
+        self._check_range = as_flag(value, "check_range")
         self._kernel_box_changed()
 
     _kernel_box_is_check = True  # _check_inputs is the actuator box on q and nothing else

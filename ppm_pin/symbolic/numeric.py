@@ -23,6 +23,7 @@ import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
+from .._arrays import as_flag
 from ..errors import AssemblyError, ModelEvaluationError, UnknownNameError
 from ..kinematics import RANGE_TOLERANCE
 from ..models.interface import ClosedFormModel
@@ -656,7 +657,7 @@ class SymbolicModel(ClosedFormModel):
 
     @check_range.setter
     def check_range(self, value: bool) -> None:
-        self._check_range = bool(value)
+        self._check_range = as_flag(value, "check_range")
         if "_k" in self.__dict__:  # changed after construction: the fast paths follow it
             self._range_paths()
 

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from .._arrays import as_flag
 from ..errors import ArgumentTypeError, ParameterError, ValidationError
 from ..models.interface import DynamicsModel, check_model
 from ..parameters import Parameters, as_parameters
@@ -133,8 +134,7 @@ def validate(
         raise ParameterError(f"tol must be a finite number > 0, got {tol!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ArgumentTypeError(f"seed must be an integer >= 0, got {seed!r}")
-    if not isinstance(diagnose, (bool, np.bool_)):
-        raise ArgumentTypeError(f"diagnose must be True or False, got {diagnose!r}")
+    diagnose = as_flag(diagnose, "diagnose")
     terms = _as_terms(terms)
     if library is not None and not isinstance(library, AttributionLibrary):
         raise ArgumentTypeError(
