@@ -68,11 +68,12 @@ LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
     "(docs/benchmarks.md: where the time goes)"
 )
 DERIVATIVES_LIMITED_BY = (
-    "both run in the compiled kernel: the derivatives add computeRNEADerivatives (whose pass also gives the "
-    "kinematic derivatives the closure rows read), the closure frames' acceleration derivatives, the "
-    "closure-force term and the small dense algebra of the implicit-function theorem; where the dynamics "
-    "themselves are cheap (the floating leg's free-flyer tree with one small loop: 0.5-0.7 anchors) that "
-    "work is 3-4x theirs"
+    "both run in the compiled kernel: the derivatives add one computeRNEADerivatives (about a third of "
+    "their time; its world-frame kinematics also give the closure rows' derivatives), the closure rows' "
+    "and the closure-force term's loops over the frames' support columns, and the small algebra of the "
+    "implicit-function theorem (products with S, one S^T W, the Cholesky solves); where the dynamics "
+    "themselves are cheap (the floating leg's free-flyer tree with one small loop: 0.5-0.6 anchors) that "
+    "work is 2.5-3x theirs (docs/benchmarks.md: Derivatives)"
 )
 
 

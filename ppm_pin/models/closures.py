@@ -424,8 +424,8 @@ class ClosureSet:
         VDQ, ADQ, ADV, JJ = self._VDQ, self._ADQ, self._ADV, self._JJ
         nf = len(self._sequence)
         # Pinocchio's derivatives in LOCAL, rotated to world-aligned axes here: its
-        # LOCAL_WORLD_ALIGNED (and WORLD) derivatives are wrong on a JointModelSpherical in 4.1
-        # (15-30 % off central differences on a two-ball tree; LOCAL is exact). With R the frame's
+        # LOCAL_WORLD_ALIGNED (and WORLD) derivatives are wrong in the columns of a
+        # JointModelSpherical below another body in 4.1 (docs/closures.md; LOCAL is exact). With R the frame's
         # rotation and J_w its world-aligned angular Jacobian, d(R x)/dq = R dx/dq - [R x]_x J_w
         # for every local 3-vector x (dR/dq_k = [J_w,k]_x R): the derivatives of the moving
         # origin's velocity and spatial acceleration, in world-aligned axes.

@@ -19,10 +19,8 @@
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
 #include <pinocchio/algorithm/crba.hpp>
-#include <pinocchio/algorithm/frames-derivatives.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
-#include <pinocchio/algorithm/kinematics-derivatives.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
@@ -643,17 +641,21 @@ struct Kernel {
 
   // ------------------------------------------------------------- derivatives
   // Derivatives of the reduced inverse and forward dynamics in the independent coordinates: the
-  // same mathematics, passes and conventions as ClosedChainModel._inverse_derivatives_one,
+  // same mathematics and conventions as ClosedChainModel._inverse_derivatives_one,
   // ClosureSet.acceleration_derivatives and ClosureSet.force_derivative (closed_chain.py module
   // docstring, *Derivatives*). Configuration derivatives are along the tangent of x (a
   // free-flyer root's 6 in its LOCAL frame, as Pinocchio's q-derivatives).
   std::vector<Matrix6x> dVq, dAq, dAv, dJ;  // per closure frame (2 per closure, parent side first)
-  Matrix6x lVq, lAq, lAv, lJ;                // one frame's LOCAL derivatives (rotated into the above)
-  std::vector<Vector3d> fVL, fW, fAL;       // frame origin velocity, angular velocity, angular acc.
+  std::vector<Vector3d> fVL, fW, fAL;       // frame point velocity, angular velocity, angular acc.
   MatrixXd dVqc, dCqc, dCvc;                // closure velocity/acceleration derivatives (m, nv)
   RowMatrix dtq, dtv;  // Pinocchio's dtau_dq, dtau_dv (row-major) with the springs and dampers
-  MatrixXd dMf, dVx, dAx, dAu, dH, dFx, dFu, dX, dRhs, dSS, dRm, dNv;
-  VectorXd d_a, d_tau, d_lam, d_zero, d_h, d_tp;
+  MatrixXd dMf, dW, dSS, dVd, dAd, dAud;
+  RowMatrix dX, dDh;
+  VectorXd d_a, d_tau, d_lam, d_tp;
+  // forward_derivatives' work
+  VectorXd fq, fqdd, fCu;
+  RowMatrix fGx, fGu, fMr;
+  Eigen::LLT<MatrixXd> fllt;
   bool deriv_sized = false;
 
   static Eigen::Matrix3d skew(const Vector3d& a) {
@@ -665,11 +667,11 @@ struct Kernel {
   void derivative_work() {
     if (deriv_sized) return;
     const size_t nf = 2 * closures.size();
+    // zero outside each frame's support columns, which acceleration_derivatives never writes
     dVq.assign(nf, Matrix6x::Zero(6, nv));
     dAq.assign(nf, Matrix6x::Zero(6, nv));
     dAv.assign(nf, Matrix6x::Zero(6, nv));
     dJ.assign(nf, Matrix6x::Zero(6, nv));
-    lVq = lAq = lAv = lJ = Matrix6x::Zero(6, nv);
     fVL.assign(nf, Vector3d::Zero());
     fW.assign(nf, Vector3d::Zero());
     fAL.assign(nf, Vector3d::Zero());
@@ -677,18 +679,18 @@ struct Kernel {
     dCqc = MatrixXd::Zero(m, nv);
     dCvc = MatrixXd::Zero(m, nv);
     dMf = MatrixXd::Zero(nv, nv);
-    dVx = MatrixXd::Zero(nv, nu);
-    dAx = MatrixXd::Zero(nv, nu);
-    dAu = MatrixXd::Zero(nv, nu);
-    dH = MatrixXd::Zero(nu, nu);
-    dX = MatrixXd::Zero(nu, 3 * nu);
-    dRhs = MatrixXd::Zero(nu, 3 * nu);
+    dW = MatrixXd::Zero(nv, 3 * nu);
+    dDh = RowMatrix::Zero(nv, nu);
+    dSS = MatrixXd::Zero(m, nu);
+    dX = RowMatrix::Zero(nu, 3 * nu);
     d_a = VectorXd::Zero(nv);
     d_tau = VectorXd::Zero(nv);
     d_lam = VectorXd::Zero(m);
-    d_zero = VectorXd::Zero(nv);
-    d_h = VectorXd::Zero(nv);
     d_tp = VectorXd::Zero(nv);
+    fq = VectorXd::Zero(nq);
+    fqdd = VectorXd::Zero(nu);
+    fCu = VectorXd::Zero(nu);
+    fGx = fGu = fMr = RowMatrix::Zero(nu, nu);
     force_work();
     deriv_sized = true;
   }
@@ -696,47 +698,72 @@ struct Kernel {
   int frame_joint(size_t f) const { return f % 2 ? closures[f / 2].joint2 : closures[f / 2].joint1; }
   const pin::SE3& frame_placement(size_t f) const { return f % 2 ? closures[f / 2].M2 : closures[f / 2].M1; }
 
-  // (Vq, Cq, Cv) = d(K v)/dq, d(K a + k)/dq, d(K a + k)/dv, each (m, nv), with data after
-  // computeForwardKinematicsDerivatives or computeRNEADerivatives at (q, vel, acc) (ClosureSet.acceleration_derivatives with v
-  // and a given: frame velocities J v, angular accelerations J_w a + (d alpha/dv) v / 2).
-  void acceleration_derivatives(const VectorXd& vel, const VectorXd& acc) {
-    dVqc.setZero();
-    dCqc.setZero();
-    dCvc.setZero();
+  // (Vq, Cq, Cv) = d(K v)/dq, d(K a + k)/dq, d(K a + k)/dv, each (m, nv), from the world-frame
+  // kinematics computeRNEADerivatives(q, v, a) leaves in data (oMi, ov, oa without gravity, J),
+  // column by column over each closure frame's support. Column k (world motion X = J_k) of joint
+  // i with parent p, in the body b of the frame's joint (world spatial velocity V and
+  // acceleration A at the origin, V_0 = A_0 = 0; x the motion cross product):
+  //   dV_b/dq_k = X x (V_b - V_p),   dA_b/dv_k = V_i x X + dV_b/dq_k,
+  //   dA_b/dq_k = X x (A_b - A_p) - (X x V_p) x (V_b - V_p)
+  // (the Jacobi identity on dJ_j/dq_k = X x J_j for every column j of joint i and of its
+  // descendants, joint i's own columns included: true when the joint's tangent acts on the right,
+  // M(q + dq) = M(q) exp(S dq), as on every joint with a constant motion subspace; Pinocchio's
+  // WORLD form, which uses V_i for V_p in the last term, agrees with this on one-DoF joints and
+  // on a root, not on a spherical joint below another body). At the frame point p (world
+  // position; point velocity v_p = v_b + w x p, classical acceleration a_p = a_b + alpha x p +
+  // w x v_p, J_p = X_lin + X_ang x p = dp/dq_k), with (v, w), (a, alpha) the parts of V, A:
+  //   dv_p/dq_k = dv_b/dq_k + dw/dq_k x p + w x J_p,
+  //   da_p/dq_k = da_b/dq_k + dalpha/dq_k x p + alpha x J_p + dw/dq_k x v_p + w x dv_p/dq_k,
+  //   da_p/dv_k = da_b/dv_k + dalpha/dv_k x p + X_ang x v_p + w x J_p.
+  // The Python path (ClosureSet.acceleration_derivatives) takes Pinocchio's LOCAL frame
+  // derivatives and rotates them: the same to rounding (tests/test_kernel_derivatives.py), here
+  // without the per-column frame changes.
+  void acceleration_derivatives() {
     for (size_t f = 0; f < dJ.size(); ++f) {
-      dVq[f].setZero();
-      dAq[f].setZero();
-      dAv[f].setZero();
-      dJ[f].setZero();
-      // Pinocchio's LOCAL derivatives, rotated to world-aligned axes (its LOCAL_WORLD_ALIGNED
-      // ones are wrong on a JointModelSpherical in 4.1; ClosureSet.acceleration_derivatives):
-      // d(R x)/dq = R dx/dq - [R x]_x J_w, the moving origin's derivatives.
-      lVq.setZero();
-      lAq.setZero();
-      lAv.setZero();
-      lJ.setZero();
-      pin::getFrameAccelerationDerivatives(model, *data, (pin::JointIndex)frame_joint(f), frame_placement(f),
-                                           pin::LOCAL, lVq, lAq, lAv, lJ);
-      const Eigen::Matrix3d R = (data->oMi[frame_joint(f)] * frame_placement(f)).rotation();
-      dJ[f].topRows<3>().noalias() = R * lJ.topRows<3>();
-      dJ[f].bottomRows<3>().noalias() = R * lJ.bottomRows<3>();
-      dAv[f].topRows<3>().noalias() = R * lAv.topRows<3>();
-      dAv[f].bottomRows<3>().noalias() = R * lAv.bottomRows<3>();
-      const Eigen::Matrix<double, 6, 1> vl = lJ * vel;
-      const Eigen::Matrix<double, 6, 1> al = lJ * acc + 0.5 * (lAv * vel);
-      fVL[f] = R * vl.head<3>();
-      fW[f] = R * vl.tail<3>();
-      const Vector3d as = R * al.head<3>();
-      fAL[f] = R * al.tail<3>();
-      const auto Jw = dJ[f].bottomRows<3>();
-      const Eigen::Matrix3d Sw = skew(fW[f]), Svl = skew(fVL[f]);
-      dVq[f].topRows<3>().noalias() = R * lVq.topRows<3>() - Svl * Jw;
-      dVq[f].bottomRows<3>().noalias() = R * lVq.bottomRows<3>() - Sw * Jw;
-      dAq[f].topRows<3>().noalias() = R * lAq.topRows<3>() - skew(as) * Jw;
-      dAq[f].bottomRows<3>().noalias() = R * lAq.bottomRows<3>() - skew(fAL[f]) * Jw;
-      // the classical linear acceleration of the origin, a_c = a_l + omega x v_l
-      dAq[f].topRows<3>() += Sw * dVq[f].topRows<3>() - Svl * dVq[f].bottomRows<3>();
-      dAv[f].topRows<3>() += Sw * dJ[f].topRows<3>() - Svl * Jw;
+      const int b = frame_joint(f);
+      const pin::Motion& Vb = data->ov[b];
+      const pin::Motion& Ab = data->oa[b];
+      const Vector3d p = data->oMi[b].act(frame_placement(f).translation());
+      const Vector3d w = Vb.angular(), al = Ab.angular();
+      const Vector3d vp = Vb.linear() + w.cross(p);
+      fVL[f] = vp;
+      fW[f] = w;
+      fAL[f] = al;
+      Matrix6x &Jf = dJ[f], &Vq = dVq[f], &Aq = dAq[f], &Av = dAv[f];
+      const Vector3d vb = Vb.linear(), ab = Ab.linear();
+      for (int k : frame_cols[f]) {
+        const int i = col_body[k], par = model.parents[i];
+        const Vector3d Xl = data->J.col(k).head<3>(), Xa = data->J.col(k).tail<3>();
+        // motion cross products written out: (x_l, x_a) x (y_l, y_a) = (x_a x y_l + x_l x y_a, x_a x y_a)
+        Vector3d dVl = vb, dVa = w, dAl = ab, dAa = al;  // V_b - V_p, A_b - A_p
+        if (par > 0) {
+          dVl -= data->ov[par].linear();
+          dVa -= data->ov[par].angular();
+          dAl -= data->oa[par].linear();
+          dAa -= data->oa[par].angular();
+        }
+        const Vector3d vql = Xa.cross(dVl) + Xl.cross(dVa), vqa = Xa.cross(dVa);
+        Vector3d aql = Xa.cross(dAl) + Xl.cross(dAa), aqa = Xa.cross(dAa);
+        if (par > 0) {  // - (X x V_p) x (V_b - V_p)
+          const Vector3d &Vpl = data->ov[par].linear(), &Vpa = data->ov[par].angular();
+          const Vector3d Yl = Xa.cross(Vpl) + Xl.cross(Vpa), Ya = Xa.cross(Vpa);
+          aql -= Ya.cross(dVl) + Yl.cross(dVa);
+          aqa -= Ya.cross(dVa);
+        }
+        const Vector3d &Vil = data->ov[i].linear(), &Via = data->ov[i].angular();
+        const Vector3d avl = Via.cross(Xl) + Vil.cross(Xa) + vql, ava = Via.cross(Xa) + vqa;  // V_i x X + vq
+        const Vector3d Jp = Xl + Xa.cross(p);
+        const Vector3d wJp = w.cross(Jp);
+        const Vector3d dvp = vql + vqa.cross(p) + wJp;
+        Jf.col(k).head<3>() = Jp;
+        Jf.col(k).tail<3>() = Xa;
+        Vq.col(k).head<3>() = dvp;
+        Vq.col(k).tail<3>() = vqa;
+        Aq.col(k).head<3>() = aql + aqa.cross(p) + al.cross(Jp) + vqa.cross(vp) + w.cross(dvp);
+        Aq.col(k).tail<3>() = aqa;
+        Av.col(k).head<3>() = avl + ava.cross(p) + Xa.cross(vp) + wJp;
+        Av.col(k).tail<3>() = ava;
+      }
     }
     for (size_t i = 0; i < closures.size(); ++i) {
       const Closure& c = closures[i];
@@ -765,7 +792,8 @@ struct Kernel {
     // coupling rows are linear in q and v: zero
   }
 
-  // H (nu, nu), H_jl = lam^T d(K S_j)/dq S_l (ClosureSet.force_derivative), from the joint
+  // H (nu, nu), H_jl = lam^T d(K S_j)/dq S_l (ClosureSet.force_derivative), as Dh (nv, nu) with
+  // H = S^T Dh (inverse_derivatives applies the S^T with the other terms), from the joint
   // Jacobian columns J_c (world frame, data->J at q) without another kinematics pass: K's
   // directional derivative along S_l is its time variation at v = S_l. Every joint here has a
   // motion subspace constant in its own frame (SphericalZYX excepted: the caller sends such a
@@ -775,12 +803,13 @@ struct Kernel {
   // d(J_p,ang) = dJ_ang; axis rows C^T (J_1w - J_2w) add -C^T (omega_1 x (J_1w - J_2w)) (dC = [omega_1]_x C).
   std::vector<int> col_body;                  // body (joint index) of each velocity column
   std::vector<std::vector<int>> frame_cols;   // support columns of each closure frame's body
-  std::vector<Eigen::Matrix<double, 6, 1>> body_V;  // (linear, angular) world spatial velocities
+  // (linear, angular) world spatial velocity of each body at v = S_l, column l < nu
+  std::vector<Eigen::Matrix<double, 6, Eigen::Dynamic>> body_S;
   bool constant_subspaces = true;
 
   void force_work() {
     col_body.assign(nv, 0);
-    body_V.assign(model.njoints, Eigen::Matrix<double, 6, 1>::Zero());
+    body_S.assign(model.njoints, Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, nu));
     for (int i = 1; i < model.njoints; ++i) {
       const int iv = model.joints[i].idx_v(), n = model.joints[i].nv();
       for (int k = 0; k < n; ++k) col_body[iv + k] = i;
@@ -796,109 +825,117 @@ struct Kernel {
     }
   }
 
-  // The l-independent part of each (frame, column) term, by scalar triple products
-  // (a . (b x c) = b . (c x a)): with lp, lw the closure's point and angular multipliers, p the
-  // frame point, J_l, J_a the column's linear and angular parts and (v_c, w_c) the velocity of
-  // its body at v = S_l,
+  // Each (frame, column) term by scalar triple products (a . (b x c) = b . (c x a)): with lp, lw
+  // the closure's point and angular multipliers, p the frame point, J_l, J_a the column's linear
+  // and angular parts, (v_c, w_c) the velocity of its body and (v_b, w_b) that of the frame's body
+  // at v = S_l (pdot = v_b + w_b x p),
   //   lp . dJl = w_c . (J_l x lp + J_a x (p x lp)) + (v_c - pdot) . (J_a x lp),
   //   lw . dJa = w_c . (J_a x lw)  (weld),  lw . (dJa - w1 x J_a) = (w_c - w1) . (J_a x lw)  (axis);
-  // G = J_l x lp + J_a x (p x lp) (+ J_a x lw for a weld), B = J_a x lp, D = J_a x lw (axis).
-  struct ColumnTerm {
-    int col;
-    Vector3d G, B, D;
-  };
-  std::vector<ColumnTerm> col_terms;     // frame by frame, in frame_cols order
-  std::vector<size_t> col_terms_start;   // first entry of each frame
-
+  // with G = J_l x lp + J_a x (p x lp) (+ J_a x lw for a weld), B = J_a x lp, D = J_a x lw (axis):
+  //   Dh(col, l) += +-( (B, G + D) . V_c(l) - (B, p x B) . V_b(l) - D . w_1(l) ),
+  // each a 6-vector dotted with the body velocities of all l at once (body_S).
   void force_derivative(const VectorXd& lam) {
-    dH.setZero();
+    dDh.setZero();
     if (closures.empty()) return;
     const Matrix6x& J = data->J;  // (linear, angular) rows, world frame
-    col_terms.clear();
-    col_terms_start.assign(dJ.size() + 1, 0);
-    std::vector<Vector3d> frame_p(dJ.size());
+    for (int i = 1; i < model.njoints; ++i) {
+      Eigen::Matrix<double, 6, Eigen::Dynamic>& Bi = body_S[i];
+      Bi = body_S[model.parents[i]];
+      const int iv = model.joints[i].idx_v(), n = model.joints[i].nv();
+      for (int k = 0; k < n; ++k) {
+        const Eigen::Matrix<double, 6, 1> Jk = J.col(iv + k);
+        for (int l = 0; l < nu; ++l) {
+          const double s = Ss(iv + k, l);
+          if (s != 0.0) Bi.col(l) += s * Jk;
+        }
+      }
+    }
+    const int n_u = nu;
     for (size_t i = 0; i < closures.size(); ++i) {
       const Closure& c = closures[i];
-      const int r = c.start;
-      const Vector3d lp = lam.segment<3>(r);
+      const Vector3d lp = lam.segment<3>(c.start);
       Vector3d lw = Vector3d::Zero();
-      if (c.type == WELD) lw = lam.segment<3>(r + 3);
-      if (c.type == AXIS) lw = (data->oMi[c.joint1] * c.M1).rotation() * c.U * lam.segment<2>(r + 3);
+      if (c.type == WELD) lw = lam.segment<3>(c.start + 3);
+      if (c.type == AXIS) lw = (data->oMi[c.joint1] * c.M1).rotation() * c.U * lam.segment<2>(c.start + 3);
+      const Eigen::Matrix<double, 6, Eigen::Dynamic>& B1 = body_S[c.joint1];
       for (int end = 0; end < 2; ++end) {
         const size_t f = 2 * i + end;
-        col_terms_start[f] = col_terms.size();
-        const Vector3d p = data->oMi[frame_joint(f)].act(frame_placement(f).translation());
-        frame_p[f] = p;
+        const double sign = end ? -1.0 : 1.0;
+        const int b = frame_joint(f);
+        const Eigen::Matrix<double, 6, Eigen::Dynamic>& Bb = body_S[b];
+        const Vector3d p = data->oMi[b].act(frame_placement(f).translation());
         const Vector3d pxl = p.cross(lp);
         for (int col : frame_cols[f]) {
           const Vector3d Jl = J.col(col).head<3>(), Ja = J.col(col).tail<3>();
-          ColumnTerm t{col, Jl.cross(lp) + Ja.cross(pxl), Ja.cross(lp), Vector3d::Zero()};
-          if (c.type == WELD) t.G += Ja.cross(lw);
-          if (c.type == AXIS) t.D = Ja.cross(lw);
-          col_terms.push_back(t);
-        }
-      }
-    }
-    col_terms_start[dJ.size()] = col_terms.size();
-    for (int l = 0; l < nu; ++l) {
-      for (int i = 1; i < model.njoints; ++i) {
-        body_V[i] = body_V[model.parents[i]];
-        const int iv = model.joints[i].idx_v(), n = model.joints[i].nv();
-        for (int k = 0; k < n; ++k) body_V[i] += J.col(iv + k) * Ss(iv + k, l);
-      }
-      d_h.setZero();  // lam^T Kdot(v = S_l), accumulated column by column
-      for (size_t i = 0; i < closures.size(); ++i) {
-        const Closure& c = closures[i];
-        const Vector3d w1 = c.type == AXIS ? Vector3d(body_V[c.joint1].tail<3>()) : Vector3d::Zero();
-        for (int end = 0; end < 2; ++end) {
-          const size_t f = 2 * i + end;
-          const double sign = end ? -1.0 : 1.0;
-          const int b = frame_joint(f);
-          const Vector3d pdot = body_V[b].head<3>() + body_V[b].tail<3>().cross(frame_p[f]);
-          for (size_t k = col_terms_start[f]; k < col_terms_start[f + 1]; ++k) {
-            const ColumnTerm& t = col_terms[k];
-            const Eigen::Matrix<double, 6, 1>& Vc = body_V[col_body[t.col]];
-            const Vector3d wc = Vc.tail<3>(), vc = Vc.head<3>();
-            double h = wc.dot(t.G) + (vc - pdot).dot(t.B);
-            if (c.type == AXIS) h += (wc - w1).dot(t.D);
-            d_h[t.col] += sign * h;
+          const Vector3d B = Ja.cross(lp);
+          Eigen::Matrix<double, 6, 1> cc, cb;
+          cc.head<3>() = sign * B;
+          cc.tail<3>() = sign * (Jl.cross(lp) + Ja.cross(pxl));
+          cb.head<3>() = -sign * B;
+          cb.tail<3>() = -sign * p.cross(B);
+          Vector3d D = Vector3d::Zero();
+          if (c.type == WELD) cc.tail<3>() += sign * Ja.cross(lw);
+          if (c.type == AXIS) {
+            D = sign * Ja.cross(lw);
+            cc.tail<3>() += D;
+          }
+          const Eigen::Matrix<double, 6, Eigen::Dynamic>& Bc = body_S[col_body[col]];
+          double* __restrict row = dDh.data() + col * n_u;  // row-major
+          for (int l = 0; l < n_u; ++l) {
+            double h = cc.dot(Bc.col(l)) + cb.dot(Bb.col(l));
+            if (c.type == AXIS) h -= D.dot(B1.col(l).tail<3>());
+            row[l] += h;
           }
         }
       }
-      dH.col(l).noalias() = Ss.leftCols(nu).transpose() * d_h;
     }
   }
 
-  // (dF/dx, dF/du, dF/du' = M_u), each (nu, nu) row-major, at the state left by state(mode >= 1):
-  // q, v, Ss = [S | s] and P of this state's assembly (closed_chain.py, *Derivatives*). The
-  // products are small (sizes nv, nu, m): coefficient-based (lazyProduct), no GEMM packing.
-  // Products with S = Ss.leftCols(nu), whose rows are those of the identity on the independent
-  // velocities (row ind_v[i] is e_i) and P K_I on the dependent ones: X S (X: r x nv) takes the
-  // independent columns of X and adds nd rank-one terms; S^T Y (Y: nv x c) the same by rows.
-  // With few dependent velocities (a floating base with a small loop) this is several times
-  // cheaper than the dense product, and exact (the identity rows multiply by 1 and 0).
-  template <typename X>
-  void times_S(const Eigen::MatrixBase<X>& A, MatrixXd& out) {
-    out.resize(A.rows(), nu);
-    for (int i = 0; i < nu; ++i) {
-      out.col(i) = A.col(ind_v[i]);
-      for (int j = 0; j < nd; ++j) out.col(i) += Ss(dep_v[j], i) * A.col(dep_v[j]);
+  // The dependent rows of S, Ss(dep_v, 0:nu), packed (nd x nu, column-major) for the loops below,
+  // which read through local restrict pointers (so that no store can alias what they read).
+  std::vector<double> s_dep;
+  void pack_S() {
+    s_dep.resize(static_cast<size_t>(nd) * nu);
+    for (int i = 0; i < nu; ++i)
+      for (int j = 0; j < nd; ++j) s_dep[j + i * nd] = Ss(dep_v[j], i);
+  }
+  // out (rows x nu, column-major) = A S for A (rows x nv) with A(r, c) at a[r * rs + c * cs]
+  void times_S(const double* __restrict a, Index rows, Index rs, Index cs, double* __restrict out) const {
+    const int *ind = ind_v.data(), *dep = dep_v.data();
+    const double* __restrict sd = s_dep.data();
+    const int n_u = nu, n_d = nd;
+    for (int i = 0; i < n_u; ++i) {
+      double* __restrict o = out + i * rows;
+      const double* ai = a + ind[i] * cs;
+      const double* si = sd + i * n_d;
+      for (Index r = 0; r < rows; ++r) {
+        double acc = ai[r * rs];
+        for (int j = 0; j < n_d; ++j) acc += si[j] * a[dep[j] * cs + r * rs];
+        o[r] = acc;
+      }
     }
   }
-  template <typename Y>
-  void S_transpose_times(const Eigen::MatrixBase<Y>& B, MatrixXd& out, bool add = false) {
-    if (!add) out.setZero(nu, B.cols());
-    for (int i = 0; i < nu; ++i) {
-      out.row(i) += B.row(ind_v[i]);
-      for (int j = 0; j < nd; ++j) out.row(i) += Ss(dep_v[j], i) * B.row(dep_v[j]);
+  void times_S(const MatrixXd& A, double* out) const { times_S(A.data(), A.rows(), 1, A.rows(), out); }
+  void times_S(const RowMatrix& A, double* out) const { times_S(A.data(), A.rows(), A.cols(), 1, out); }
+  // out (nu x cols, row-major) = S^T W.middleCols(c0, cols)
+  void S_transpose_times(Index c0, Index cols, double* __restrict out) const {
+    const int *ind = ind_v.data(), *dep = dep_v.data();
+    const double* __restrict sd = s_dep.data();
+    const int n_u = nu, n_d = nd, n_v = nv;
+    for (Index c = 0; c < cols; ++c) {
+      const double* __restrict w = dW.data() + (c0 + c) * n_v;
+      for (int i = 0; i < n_u; ++i) {
+        double acc = w[ind[i]];
+        for (int j = 0; j < n_d; ++j) acc += sd[j + i * n_d] * w[dep[j]];
+        out[i * cols + c] = acc;
+      }
     }
   }
 
   int inverse_derivatives(const VectorXd& q, const VectorXd& ud, double* Fx, double* Fu, double* Mu) {
     derivative_work();
     if (m && !constant_subspaces) return UNSUPPORTED;
-    const auto S = Ss.leftCols(nu);
-    d_a.noalias() = S * ud;
+    d_a.noalias() = Ss.leftCols(nu) * ud;
     d_a += Ss.col(nu);
     pin::computeRNEADerivatives(model, *data, q, v, d_a);
     d_tau = data->tau;  // ID = rnea(q, v, a)
@@ -916,46 +953,46 @@ struct Kernel {
     }
     const RowMatrix& Tq = springs.empty() ? data->dtau_dq : dtq;  // dID/dq, dID/dv
     const RowMatrix& Tv = springs.empty() ? data->dtau_dv : dtv;
-    times_S(Tq, dVx);  // work: dtau/dq S
-    S_transpose_times(dVx, dFx);
-    times_S(Tv, dVx);
-    S_transpose_times(dVx, dFu);
-    times_S(dMf, dAu);  // work: M S
-    S_transpose_times(dAu, dRm);
-    Eigen::Map<RowMatrix>(Mu, nu, nu) = dRm;
+    pack_S();
+    times_S(Tq, dW.data());
+    times_S(Tv, dW.data() + nv * nu);
+    times_S(dMf, dW.data() + 2 * nv * nu);
     if (m) {
-      // computeRNEADerivatives(q, v, d_a) has filled what computeForwardKinematicsDerivatives at
-      // the same (q, v, a) would (oMi, v, a, ov, oa, J, dJ, dVdq, dAdq and dAdv, the gravity it
-      // adds to dAdq taken out again at its end): the frame derivatives read them directly
-      acceleration_derivatives(v, d_a);
-      // E: P on the dependent rows, zero elsewhere; dv/dx = E Vq S, da/dx = E (Cq S + Cv dv/dx),
-      // da/du = E Cv S.
-      times_S(dVqc, dSS);  // (m, nu)
-      dRm = P.lazyProduct(dSS);   // (nd, nu)
-      dVx.setZero();
-      for (int j = 0; j < nd; ++j) dVx.row(dep_v[j]) = dRm.row(j);
-      times_S(dCqc, dSS);
-      dSS.noalias() += dCvc.lazyProduct(dVx);
-      dRm = P.lazyProduct(dSS);
-      dAx.setZero();
-      for (int j = 0; j < nd; ++j) dAx.row(dep_v[j]) = dRm.row(j);
-      times_S(dCvc, dSS);
-      dRm = P.lazyProduct(dSS);
-      dAu.setZero();
-      for (int j = 0; j < nd; ++j) dAu.row(dep_v[j]) = dRm.row(j);
+      // computeRNEADerivatives(q, v, d_a) has filled the world-frame kinematics at (q, v, a)
+      // that the closure rows' derivatives read (oMi, ov, oa, J)
+      acceleration_derivatives();
+      times_S(dVqc, dSS.data());  // (m, nu)
+      dVd.noalias() = P.lazyProduct(dSS);  // dv_D/dx (nd, nu)
+      times_S(dCqc, dSS.data());
+      for (int j = 0; j < nd; ++j)
+        for (int l = 0; l < nu; ++l) dSS.col(l) += dVd(j, l) * dCvc.col(dep_v[j]);
+      dAd.noalias() = P.lazyProduct(dSS);  // da_D/dx
+      times_S(dCvc, dSS.data());
+      dAud.noalias() = P.lazyProduct(dSS);  // da_D/du
       // closure forces of ID = T F + K^T lam: lam = (K_D^+)^T ID_D = -P^T ID_D
       d_lam.setZero();
       for (int j = 0; j < nd; ++j) d_lam.noalias() -= d_tau[dep_v[j]] * P.row(j).transpose();
       force_derivative(d_lam);
-      dNv = Tv.lazyProduct(dVx);
-      dNv.noalias() += dMf.lazyProduct(dAx);
-      S_transpose_times(dNv, dFx, true);
-      dFx -= dH;
-      dNv = dMf.lazyProduct(dAu);
-      S_transpose_times(dNv, dFu, true);
+      dW.leftCols(nu) -= dDh;
+      const int n_v = nv;
+      for (int j = 0; j < nd; ++j) {
+        const int c = dep_v[j];
+        const double* __restrict tv = Tv.data() + c;  // column c of the row-major dID/dv: stride nv
+        const double* __restrict mc = dMf.data() + c * n_v;
+        for (int l = 0; l < nu; ++l) {
+          const double vx = dVd(j, l), ax = dAd(j, l), au = dAud(j, l);
+          double* __restrict wx = dW.data() + l * n_v;
+          double* __restrict wu = dW.data() + (nu + l) * n_v;
+          for (int r = 0; r < n_v; ++r) {
+            wx[r] += tv[r * n_v] * vx + mc[r] * ax;
+            wu[r] += mc[r] * au;
+          }
+        }
+      }
     }
-    Eigen::Map<RowMatrix>(Fx, nu, nu) = dFx;
-    Eigen::Map<RowMatrix>(Fu, nu, nu) = dFu;
+    S_transpose_times(0, nu, Fx);
+    S_transpose_times(nu, nu, Fu);
+    S_transpose_times(2 * nu, nu, Mu);
     return OK;
   }
 
@@ -964,20 +1001,59 @@ struct Kernel {
   // constraintDynamics to rounding; an open tree by aba), then dqdd/dx = -M_u^{-1} dF/dx,
   // dqdd/du = -M_u^{-1} dF/du, dqdd/dF = M_u^{-1} with the same Cholesky factor. Status as the
   // other ops.
+  // B (nu x cols, row-major) <- (L L^T)^-1 B with L the factor in fllt: the two triangular
+  // solves in plain loops, four columns at a time in registers (independent sums: Eigen's blocked
+  // solver costs more in set-up at these sizes, and one column at a time waits on each product)
+  VectorXd l_inv;
+  void llt_solve(double* __restrict B, Index cols) {
+    const MatrixXd& L = fllt.matrixLLT();  // lower triangle
+    const double* __restrict l = L.data();
+    const int n = nu;
+    l_inv.resize(n);
+    for (int i = 0; i < n; ++i) l_inv[i] = 1.0 / l[i + i * n];
+    // row i of X from rows k of X, k in [k0, k1), through L(i, k) (forward) or L(k, i) (back)
+    auto row = [&](int i, int k0, int k1, bool forward) {
+      double* bi = B + i * cols;
+      const double d = l_inv[i];
+      Index c = 0;
+      for (; c + 4 <= cols; c += 4) {
+        double s0 = bi[c], s1 = bi[c + 1], s2 = bi[c + 2], s3 = bi[c + 3];
+        for (int k = k0; k < k1; ++k) {
+          const double lk = forward ? l[i + k * n] : l[k + i * n];
+          const double* bk = B + k * cols + c;
+          s0 -= lk * bk[0];
+          s1 -= lk * bk[1];
+          s2 -= lk * bk[2];
+          s3 -= lk * bk[3];
+        }
+        bi[c] = s0 * d;
+        bi[c + 1] = s1 * d;
+        bi[c + 2] = s2 * d;
+        bi[c + 3] = s3 * d;
+      }
+      for (; c < cols; ++c) {
+        double s = bi[c];
+        for (int k = k0; k < k1; ++k) s -= (forward ? l[i + k * n] : l[k + i * n]) * B[k * cols + c];
+        bi[c] = s * d;
+      }
+    };
+    for (int i = 0; i < n; ++i) row(i, 0, i, true);           // L Y = B
+    for (int i = n - 1; i >= 0; --i) row(i, i + 1, n, false);  // L^T X = Y
+  }
+
   int forward_derivatives(const double* x, const double* u, const double* F, const double* guess,
                           double* Qx, double* Qu, double* QF) {
     derivative_work();
     Eigen::Map<const VectorXd> Fi(F, nu);
-    VectorXd q(nq), qdd(nu), Cu(nu);
-    RowMatrix Gx(nu, nu), Gu(nu, nu), Mr(nu, nu);
-    Eigen::LLT<MatrixXd> llt;
+    VectorXd &q = fq, &qdd = fqdd;
     if (m) {
       int st = state(x, u, guess, 2, q);  // crba + nle, S and s (kept for the derivatives)
       if (st) return st;
-      reduced(q, v, Mr.data(), Cu.data());
-      llt.compute(MatrixXd(Mr));
-      if (llt.info() != Eigen::Success) return NOT_PD;
-      qdd = llt.solve(Fi - Cu);
+      reduced(q, v, fMr.data(), fCu.data());
+      fllt.compute(fMr);
+      if (fllt.info() != Eigen::Success) return NOT_PD;
+      qdd = Fi - fCu;
+      llt_solve(qdd.data(), 1);
     } else {
       int st = state(x, u, guess, 1, q);
       if (st) return st;
@@ -995,16 +1071,16 @@ struct Kernel {
       for (double* out : {Qx, Qu, QF}) Eigen::Map<RowMatrix>(out, nu, nu).setConstant(nan);
       return NOT_FINITE;
     }
-    int st = inverse_derivatives(q, qdd, Gx.data(), Gu.data(), Mr.data());
+    int st = inverse_derivatives(q, qdd, fGx.data(), fGu.data(), fMr.data());
     if (st) return st;
     if (!m) {
-      llt.compute(MatrixXd(Mr));
-      if (llt.info() != Eigen::Success) return NOT_PD;
+      fllt.compute(fMr);
+      if (fllt.info() != Eigen::Success) return NOT_PD;
     }
-    dRhs.leftCols(nu) = Gx;
-    dRhs.middleCols(nu, nu) = Gu;
-    dRhs.rightCols(nu).setIdentity();
-    dX = llt.solve(dRhs);
+    dX.leftCols(nu) = fGx;
+    dX.middleCols(nu, nu) = fGu;
+    dX.rightCols(nu).setIdentity();
+    llt_solve(dX.data(), 3 * nu);  // dX row-major
     Eigen::Map<RowMatrix>(Qx, nu, nu) = -dX.leftCols(nu);
     Eigen::Map<RowMatrix>(Qu, nu, nu) = -dX.middleCols(nu, nu);
     Eigen::Map<RowMatrix>(QF, nu, nu) = dX.rightCols(nu);
