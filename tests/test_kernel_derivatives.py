@@ -175,3 +175,26 @@ def test_one_state_routes_agree_bit_for_bit(pair):
             for got, want in zip(b, a):
                 np.testing.assert_array_equal(got, want)
             _blocks_close(c, a, rtol=1e-13)
+
+
+def test_a_ball_joint_below_another_body_equals_the_python_path(kernel_lib, tmp_path):  # noqa: F811
+    """The shared-spin crank-rod-slider of tests/test_shared_spin.py: its dependent ``ball_b`` is a
+    JointModelSpherical whose parent is the rod, the case where Pinocchio 4.1's WORLD (and
+    LOCAL_WORLD_ALIGNED) acceleration derivatives go wrong (docs/closures.md). The kernel forms the
+    world derivatives itself; the Python path rotates Pinocchio's LOCAL ones: the same numbers."""
+    import ppm_pin
+
+    from .test_shared_spin import shared_spin_mjcf
+
+    path = shared_spin_mjcf(tmp_path)
+    fast, slow = ppm_pin.load(path), ppm_pin.load(path)
+    slow.use_kernel = False
+    assert fast._kernel_ready() is not None
+    model = fast.model
+    balls = [j for j in range(1, model.njoints) if model.joints[j].shortname() == "JointModelSpherical"]
+    assert balls and all(model.parents[j] > 0 for j in balls)
+    rng = np.random.default_rng(38)
+    x = fast.reference_coordinates() + rng.uniform(-0.3, 0.3, (3, fast.nx))
+    u, F = rng.uniform(-2.0, 2.0, (3, fast.nu)), rng.uniform(-0.5, 0.5, (3, fast.nu))
+    _blocks_close(fast.forward_dynamics_derivatives(x, u, F), slow.forward_dynamics_derivatives(x, u, F))
+    _blocks_close(fast.inverse_dynamics_derivatives(x, u, F), slow.inverse_dynamics_derivatives(x, u, F))
