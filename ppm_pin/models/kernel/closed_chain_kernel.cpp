@@ -646,7 +646,7 @@ struct Kernel {
   // docstring, *Derivatives*). Configuration derivatives are along the tangent of x (a
   // free-flyer root's 6 in its LOCAL frame, as Pinocchio's q-derivatives).
   std::vector<Matrix6x> dVq, dAq, dAv, dJ;  // per closure frame (2 per closure, parent side first)
-  std::vector<Vector3d> fVL, fW, fAL;       // frame point velocity, angular velocity, angular acc.
+  std::vector<Vector3d> fW, fAL;            // frame angular velocity and acceleration (axis rows)
   MatrixXd dVqc, dCqc, dCvc;                // closure velocity/acceleration derivatives (m, nv)
   RowMatrix dtq, dtv;  // Pinocchio's dtau_dq, dtau_dv (row-major) with the springs and dampers
   MatrixXd dMf, dW, dSS, dVd, dAd, dAud;
@@ -672,7 +672,6 @@ struct Kernel {
     dAq.assign(nf, Matrix6x::Zero(6, nv));
     dAv.assign(nf, Matrix6x::Zero(6, nv));
     dJ.assign(nf, Matrix6x::Zero(6, nv));
-    fVL.assign(nf, Vector3d::Zero());
     fW.assign(nf, Vector3d::Zero());
     fAL.assign(nf, Vector3d::Zero());
     dVqc = MatrixXd::Zero(m, nv);
@@ -726,7 +725,6 @@ struct Kernel {
       const Vector3d p = data->oMi[b].act(frame_placement(f).translation());
       const Vector3d w = Vb.angular(), al = Ab.angular();
       const Vector3d vp = Vb.linear() + w.cross(p);
-      fVL[f] = vp;
       fW[f] = w;
       fAL[f] = al;
       Matrix6x &Jf = dJ[f], &Vq = dVq[f], &Aq = dAq[f], &Av = dAv[f];
