@@ -1,0 +1,485 @@
+// ppm_pin._chain: the Python bindings of the closed-chain dynamics (cpp/chain).
+//
+// boost.python against the registry of the pin wheel, as Pinocchio's own extension libraries (and
+// crocoddyl) are: a ChainModel takes the pinocchio.Model object itself. State arguments are read
+// with the numpy C API and must be exactly what ppm_pin.models.closed_chain's normaliser makes of
+// a user's input: numpy.ndarray (not a subclass), float64 in native byte order, C-contiguous and
+// aligned, shape (k,) for one state or (n, k) for n states; anything else is a TypeError (never a
+// silent conversion). Outputs are new numpy arrays shaped alike.
+//
+// A state that does not end OK raises ppm_pin._chain.Failure with args = (status, state index,
+// coordinate index, sigma, residual, value, message, x): what the Python front needs for its typed
+// error (ppm_pin.models.closed_chain; ppm::Failure says which field each status fills). Batches
+// release the GIL: one ChainData per thread.
+#include "../chain/chain.hpp"
+
+#include <boost/python.hpp>
+
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#define PY_ARRAY_UNIQUE_SYMBOL ppm_chain_ARRAY_API
+#include <numpy/arrayobject.h>
+
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace bp = boost::python;
+using ppm::ChainData;
+using ppm::ChainModel;
+
+namespace {
+
+PyObject* failure_type = nullptr;
+
+// A ChainData together with the model it reads (kept alive with it).
+struct Data {
+  explicit Data(std::shared_ptr<ChainModel> m) : model(std::move(m)), d(*model), guess_list(model->nq) {}
+  std::shared_ptr<ChainModel> model;
+  ChainData d;
+  std::vector<double> guess_list;  // a one-state guess given as a list of floats
+};
+
+[[noreturn]] void type_error(const std::string& what) {
+  PyErr_SetString(PyExc_TypeError, what.c_str());
+  bp::throw_error_already_set();
+  throw std::logic_error("unreachable");
+}
+
+[[noreturn]] void value_error(const std::string& what) {
+  PyErr_SetString(PyExc_ValueError, what.c_str());
+  bp::throw_error_already_set();
+  throw std::logic_error("unreachable");
+}
+
+// A state argument: its data and its number of states (one: a (k,) array).
+struct Arg {
+  const double* p = nullptr;
+  long n = 1;
+  bool one = true;
+};
+
+Arg arg(const bp::object& o, long k, const char* name) {
+  PyObject* obj = o.ptr();
+  if (!PyArray_CheckExact(obj))
+    type_error(std::string(name) + " must be a numpy.ndarray (the front normalises inputs)");
+  PyArrayObject* a = reinterpret_cast<PyArrayObject*>(obj);
+  if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a) || !PyArray_IS_C_CONTIGUOUS(a) ||
+      !PyArray_ISALIGNED(a))
+    type_error(std::string(name) + " must be a C-contiguous, aligned float64 array in native byte order");
+  const int nd = PyArray_NDIM(a);
+  const npy_intp* dims = PyArray_DIMS(a);
+  Arg r;
+  r.p = static_cast<const double*>(PyArray_DATA(a));
+  if (nd == 1 && dims[0] == k) return r;
+  if (nd == 2 && dims[1] == k) {
+    r.n = static_cast<long>(dims[0]);
+    r.one = false;
+    return r;
+  }
+  value_error(std::string(name) + " must have shape (" + std::to_string(k) + ",) or (n, " + std::to_string(k) +
+              ")");
+}
+
+// The states of several arguments, all one state or all batches of one length.
+Arg batch(std::initializer_list<Arg> args) {
+  const Arg& first = *args.begin();
+  for (const Arg& a : args)
+    if (a.one != first.one || a.n != first.n)
+      value_error("the state arguments must all be one state or all batches of one length");
+  return first;
+}
+
+// None, (nq,) / (n, nq) arrays alike the states, or for one state (or a batch of one) a list of nq
+// floats (a seed computed in Python from closed-form geometry: no array to build per call).
+const double* guess_arg(Data& s, const bp::object& g, const Arg& b) {
+  if (g.is_none()) return nullptr;
+  const ChainModel& m = *s.model;
+  PyObject* o = g.ptr();
+  if (PyList_CheckExact(o) && b.n == 1) {
+    if (PyList_GET_SIZE(o) != m.nq) value_error("guess must hold nq = " + std::to_string(m.nq) + " values");
+    for (int i = 0; i < m.nq; ++i) {
+      const double v = PyFloat_AsDouble(PyList_GET_ITEM(o, i));
+      if (v == -1.0 && PyErr_Occurred()) bp::throw_error_already_set();
+      s.guess_list[i] = v;
+    }
+    return s.guess_list.data();
+  }
+  const Arg a = arg(g, m.nq, "guess");
+  if (a.one != b.one || a.n != b.n) value_error("guess must hold one configuration (nq,) per state");
+  return a.p;
+}
+
+// A new float64 array of shape (n,) + tail (one: tail only).
+PyObject* new_array(const Arg& b, std::initializer_list<npy_intp> tail, double*& data) {
+  npy_intp dims[4];
+  int nd = 0;
+  if (!b.one) dims[nd++] = b.n;
+  for (npy_intp t : tail) dims[nd++] = t;
+  PyObject* a = PyArray_SimpleNew(nd, dims, NPY_DOUBLE);
+  if (!a) bp::throw_error_already_set();
+  data = static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(a)));
+  return a;
+}
+
+bp::object own(PyObject* a) { return bp::object(bp::handle<>(a)); }
+
+// Run fn(i) over the states (the GIL released for a batch); a state that fails raises Failure.
+template <typename Fn>
+void run(ChainData& d, const Arg& b, Fn&& fn) {
+  long failed = -1;
+  int status = ppm::OK;
+  PyThreadState* saved = b.n > 1 ? PyEval_SaveThread() : nullptr;
+  try {
+    for (long i = 0; i < b.n; ++i) {
+      d.failure = ppm::Failure();
+      status = fn(i);
+      if (status) {
+        failed = i;
+        break;
+      }
+    }
+  } catch (const std::exception& e) {
+    d.failure.message = e.what();
+    status = ppm::ERROR;
+    failed = failed < 0 ? 0 : failed;
+  }
+  if (saved) PyEval_RestoreThread(saved);
+  if (!status) return;
+  const ppm::Failure& f = d.failure;
+  PyObject* x = PyTuple_New(static_cast<Py_ssize_t>(f.x.size()));
+  for (std::size_t i = 0; x && i < f.x.size(); ++i) PyTuple_SET_ITEM(x, i, PyFloat_FromDouble(f.x[i]));
+  PyObject* args = x ? Py_BuildValue("(illdddsN)", status, failed, f.index, f.sigma, f.residual, f.value,
+                                     f.message.empty() ? ppm::status_name(status) : f.message.c_str(), x)
+                     : nullptr;
+  PyErr_SetObject(failure_type, args);
+  Py_XDECREF(args);
+  bp::throw_error_already_set();
+}
+
+const double* at(const double* p, long i, long k) { return p ? p + i * k : nullptr; }
+
+std::shared_ptr<ChainModel> make_model(const pinocchio::Model& model, const bp::object& closures,
+                                       const bp::object& couplings, const bp::object& springs,
+                                       const bp::object& independent, const bp::object& q_reference,
+                                       bool warm_start) {
+  std::vector<ppm::ClosureSpec> cs;
+  for (long i = 0; i < bp::len(closures); ++i) {
+    const bp::object c = closures[i];
+    const bp::object axis = c[3];
+    cs.push_back({bp::extract<int>(c[0]), bp::extract<std::size_t>(c[1]), bp::extract<std::size_t>(c[2]),
+                  ppm::Vector3d(bp::extract<double>(axis[0]), bp::extract<double>(axis[1]),
+                                bp::extract<double>(axis[2]))});
+  }
+  std::vector<ppm::CouplingSpec> cp;
+  for (long i = 0; i < bp::len(couplings); ++i) {
+    const bp::object c = couplings[i];
+    cp.push_back({bp::extract<std::size_t>(c[0]), bp::extract<std::size_t>(c[1]), bp::extract<double>(c[2]),
+                  bp::extract<double>(c[3])});
+  }
+  std::vector<ppm::SpringSpec> sp;
+  for (long i = 0; i < bp::len(springs); ++i) {
+    const bp::object s = springs[i];
+    sp.push_back({bp::extract<std::size_t>(s[0]), bp::extract<double>(s[1]), bp::extract<double>(s[2]),
+                  bp::extract<double>(s[3])});
+  }
+  std::vector<std::size_t> ind;
+  for (long i = 0; i < bp::len(independent); ++i) ind.push_back(bp::extract<std::size_t>(independent[i]));
+  const Arg q = arg(q_reference, model.nq, "q_reference");
+  if (!q.one) value_error("q_reference must be one configuration");
+  const ppm::VectorXd qr = Eigen::Map<const ppm::VectorXd>(q.p, model.nq);
+  return std::make_shared<ChainModel>(model, cs, cp, sp, ind, qr, warm_start);
+}
+
+template <typename T>
+bp::list to_list(const std::vector<T>& v) {
+  bp::list out;
+  for (const T& x : v) out.append(x);
+  return out;
+}
+
+bp::list vec_list(const ppm::VectorXd& v) {
+  bp::list out;
+  for (Eigen::Index i = 0; i < v.size(); ++i) out.append(v[i]);
+  return out;
+}
+
+// ---- ChainData methods ----------------------------------------------------------------------
+void set_box(Data& s, const bp::object& lo, const bp::object& hi) {
+  const Arg l = arg(lo, s.d.nx, "lower"), h = arg(hi, s.d.nx, "upper");
+  if (!l.one || !h.one) value_error("the box bounds must have shape (nx,)");
+  s.d.box_lo = Eigen::Map<const ppm::VectorXd>(l.p, s.d.nx);
+  s.d.box_hi = Eigen::Map<const ppm::VectorXd>(h.p, s.d.nx);
+}
+
+void clear_box(Data& s) {
+  s.d.box_lo.resize(0);
+  s.d.box_hi.resize(0);
+}
+
+void reset_warm(Data& s) { s.d.reset_warm(); }
+
+bp::object assemble(Data& s, const bp::object& x, const bp::object& guess, bool from_guess) {
+  ChainData& d = s.d;
+  const Arg b = arg(x, d.nx, "x");
+  const double* g = guess_arg(s, guess, b);
+  double* q;
+  bp::object out = own(new_array(b, {d.nq}, q));
+  run(d, b, [&](long i) {
+    const int st = d.in_box_status(b.p + i * d.nx);
+    return st ? st : d.assemble(b.p + i * d.nx, at(g, i, d.nq), q + i * d.nq, from_guess);
+  });
+  return out;
+}
+
+bp::object dynamics(Data& s, const bp::object& x, const bp::object& u, const bp::object& guess) {
+  ChainData& d = s.d;
+  const Arg ax = arg(x, d.nx, "x"), au = arg(u, d.nu, "u"), b = batch({ax, au});
+  const double* g = guess_arg(s, guess, b);
+  double *M, *C;
+  bp::object oM = own(new_array(b, {d.nu, d.nu}, M)), oC = own(new_array(b, {d.nu}, C));
+  const long nn = static_cast<long>(d.nu) * d.nu;
+  run(d, b, [&](long i) {
+    const int st = d.in_box_status(ax.p + i * d.nx);
+    return st ? st : d.dynamics(ax.p + i * d.nx, au.p + i * d.nu, at(g, i, d.nq), M + i * nn, C + i * d.nu);
+  });
+  return bp::make_tuple(oM, oC);
+}
+
+bp::object forward(Data& s, const bp::object& x, const bp::object& u, const bp::object& F, const bp::object& guess) {
+  ChainData& d = s.d;
+  const Arg ax = arg(x, d.nx, "x"), au = arg(u, d.nu, "u"), aF = arg(F, d.nu, "F"), b = batch({ax, au, aF});
+  const double* g = guess_arg(s, guess, b);
+  double* a;
+  bp::object out = own(new_array(b, {d.nu}, a));
+  run(d, b, [&](long i) {
+    const int st = d.in_box_status(ax.p + i * d.nx);
+    return st ? st
+              : d.forward(ax.p + i * d.nx, au.p + i * d.nu, aF.p + i * d.nu, at(g, i, d.nq), a + i * d.nu);
+  });
+  return out;
+}
+
+bp::object inverse(Data& s, const bp::object& x, const bp::object& u, const bp::object& ud, const bp::object& guess) {
+  ChainData& d = s.d;
+  const Arg ax = arg(x, d.nx, "x"), au = arg(u, d.nu, "u"), aa = arg(ud, d.nu, "ud"), b = batch({ax, au, aa});
+  const double* g = guess_arg(s, guess, b);
+  double* F;
+  bp::object out = own(new_array(b, {d.nu}, F));
+  run(d, b, [&](long i) {
+    const int st = d.in_box_status(ax.p + i * d.nx);
+    return st ? st
+              : d.inverse(ax.p + i * d.nx, au.p + i * d.nu, aa.p + i * d.nu, at(g, i, d.nq), F + i * d.nu);
+  });
+  return out;
+}
+
+bp::object derivatives(Data& s, bool fwd, const bp::object& x, const bp::object& u, const bp::object& w,
+                       const bp::object& guess) {
+  ChainData& d = s.d;
+  const Arg ax = arg(x, d.nx, "x"), au = arg(u, d.nu, "u"), aw = arg(w, d.nu, fwd ? "F" : "ud"),
+            b = batch({ax, au, aw});
+  const double* g = guess_arg(s, guess, b);
+  double *A, *B, *C;
+  bp::object oA = own(new_array(b, {d.nu, d.nu}, A)), oB = own(new_array(b, {d.nu, d.nu}, B)),
+             oC = own(new_array(b, {d.nu, d.nu}, C));
+  const long nn = static_cast<long>(d.nu) * d.nu;
+  run(d, b, [&](long i) {
+    const int st = d.in_box_status(ax.p + i * d.nx);
+    if (st) return st;
+    const double *xi = ax.p + i * d.nx, *ui = au.p + i * d.nu, *wi = aw.p + i * d.nu, *gi = at(g, i, d.nq);
+    return fwd ? d.forward_derivatives(xi, ui, wi, gi, A + i * nn, B + i * nn, C + i * nn)
+               : d.inverse_derivatives(xi, ui, wi, gi, A + i * nn, B + i * nn, C + i * nn);
+  });
+  return bp::make_tuple(oA, oB, oC);
+}
+
+bp::object velocity_map(Data& s, const bp::object& x, const bp::object& guess) {
+  ChainData& d = s.d;
+  const Arg b = arg(x, d.nx, "x");
+  const double* g = guess_arg(s, guess, b);
+  double* S;
+  bp::object out = own(new_array(b, {d.nv, d.nu}, S));
+  const long nn = static_cast<long>(d.nv) * d.nu;
+  run(d, b, [&](long i) {
+    const int st = d.in_box_status(b.p + i * d.nx);
+    return st ? st : d.velocity_map(b.p + i * d.nx, at(g, i, d.nq), S + i * nn);
+  });
+  return out;
+}
+
+bp::object full_state(Data& s, const bp::object& x, const bp::object& u, const bp::object& guess) {
+  ChainData& d = s.d;
+  const Arg ax = arg(x, d.nx, "x"), au = arg(u, d.nu, "u"), b = batch({ax, au});
+  const double* g = guess_arg(s, guess, b);
+  double *q, *v;
+  bp::object oq = own(new_array(b, {d.nq}, q)), ov = own(new_array(b, {d.nv}, v));
+  run(d, b, [&](long i) {
+    const int st = d.in_box_status(ax.p + i * d.nx);
+    return st ? st : d.full_state(ax.p + i * d.nx, au.p + i * d.nu, at(g, i, d.nq), q + i * d.nq, v + i * d.nv);
+  });
+  return bp::make_tuple(oq, ov);
+}
+
+bp::object dynamics_from_full_state(Data& s, const bp::object& q, const bp::object& v) {
+  ChainData& d = s.d;
+  const Arg aq = arg(q, d.nq, "q"), av = arg(v, d.nv, "v"), b = batch({aq, av});
+  double *M, *C;
+  bp::object oM = own(new_array(b, {d.nu, d.nu}, M)), oC = own(new_array(b, {d.nu}, C));
+  const long nn = static_cast<long>(d.nu) * d.nu;
+  run(d, b, [&](long i) {
+    return d.dynamics_from_full_state(aq.p + i * d.nq, av.p + i * d.nv, M + i * nn, C + i * d.nu);
+  });
+  return bp::make_tuple(oM, oC);
+}
+
+bp::object solve_constrained(Data& s, const bp::object& x, const bp::object& u, const bp::object& F,
+                             const bp::object& guess) {
+  ChainData& d = s.d;
+  const Arg ax = arg(x, d.nx, "x"), au = arg(u, d.nu, "u"), aF = arg(F, d.nu, "F"), b = batch({ax, au, aF});
+  const double* g = guess_arg(s, guess, b);
+  double *a, *lam, *res;
+  bp::object oa = own(new_array(b, {d.nv}, a)), ol = own(new_array(b, {d.m}, lam)), orr = own(new_array(b, {}, res));
+  run(d, b, [&](long i) {
+    const int st = d.in_box_status(ax.p + i * d.nx);
+    return st ? st
+              : d.solve_constrained(ax.p + i * d.nx, au.p + i * d.nu, aF.p + i * d.nu, at(g, i, d.nq),
+                                    a + i * d.nv, lam + i * d.m, res + i);
+  });
+  return bp::make_tuple(oa, ol, orr);
+}
+
+bp::object rk4_held(Data& s, const bp::object& x0, const bp::object& u0, const bp::object& F, const bp::object& guess,
+                    double h, long n) {
+  ChainData& d = s.d;
+  const Arg ax = arg(x0, d.nx, "x0"), au = arg(u0, d.nu, "u0"), aF = arg(F, d.nu, "F"), b = batch({ax, au, aF});
+  if (n < 1) value_error("n_steps must be >= 1");
+  const double* g = guess_arg(s, guess, b);
+  double *xs, *us;
+  bp::object ox = own(new_array(b, {n, d.nx}, xs)), ou = own(new_array(b, {n, d.nu}, us));
+  run(d, b, [&](long r) {
+    return d.rk4_held(ax.p + r * d.nx, au.p + r * d.nu, aF.p + r * d.nu, at(g, r, d.nq), h, n, xs + r * n * d.nx,
+                      us + r * n * d.nu);
+  });
+  return bp::make_tuple(ox, ou);
+}
+
+bp::object closure_terms(Data& s, const bp::object& q, const bp::object& v) {
+  ChainData& d = s.d;
+  const Arg aq = arg(q, d.nq, "q");
+  Arg av;
+  av.p = nullptr;
+  const bool with_v = !v.is_none();
+  if (with_v) av = arg(v, d.nv, "v");
+  const Arg b = with_v ? batch({aq, av}) : aq;
+  double *phi, *K, *k;
+  bp::object op = own(new_array(b, {d.m}, phi)), oK = own(new_array(b, {d.m, d.nv}, K)),
+             ok = own(new_array(b, {d.m}, k));
+  const long nn = static_cast<long>(d.m) * d.nv;
+  run(d, b, [&](long i) {
+    return d.closure_terms(aq.p + i * d.nq, with_v ? av.p + i * d.nv : nullptr, phi + i * d.m, K + i * nn,
+                           k + i * d.m);
+  });
+  return with_v ? bp::make_tuple(op, oK, ok) : bp::make_tuple(op, oK);
+}
+
+bp::object closure_gaps(Data& s, const bp::object& q) {
+  ChainData& d = s.d;
+  const Arg b = arg(q, d.nq, "q");
+  const long nc = static_cast<long>(d.closures.size());
+  double* gaps;
+  bp::object out = own(new_array(b, {nc}, gaps));
+  run(d, b, [&](long i) { return d.closure_gaps(b.p + i * d.nq, gaps + i * nc); });
+  return out;
+}
+
+bp::object close_loops(Data& s, const bp::object& q, const bp::object& columns) {
+  ChainData& d = s.d;
+  const Arg b = arg(q, d.nq, "q");
+  if (!b.one) value_error("close takes one configuration (nq,)");
+  std::vector<int> cols;
+  for (long i = 0; i < bp::len(columns); ++i) cols.push_back(bp::extract<int>(columns[i]));
+  double* out;
+  bp::object oq = own(new_array(b, {d.nq}, out));
+  std::copy(b.p, b.p + d.nq, out);
+  double residual = 0.0;
+  run(d, b, [&](long) { return d.close(out, cols, &residual); });
+  return bp::make_tuple(oq, residual);
+}
+
+void* init_numpy() {
+  import_array();
+  return nullptr;
+}
+
+}  // namespace
+
+BOOST_PYTHON_MODULE(_chain) {
+  bp::import("pinocchio");  // registers the converters of pinocchio.Model
+  if (init_numpy() == nullptr && PyErr_Occurred()) bp::throw_error_already_set();
+  bp::scope().attr("__doc__") =
+      "The closed-chain dynamics of ppm_pin (C++, on Pinocchio); its Python front is ppm_pin.models.closed_chain.";
+  failure_type = PyErr_NewException("ppm_pin._chain.Failure", PyExc_RuntimeError, nullptr);
+  bp::scope().attr("Failure") = bp::object(bp::handle<>(bp::borrowed(failure_type)));
+  bp::scope().attr("ASSEMBLY_TOLERANCE") = ppm::ASSEMBLY_TOLERANCE;
+  bp::scope().attr("SINGULARITY_TOLERANCE") = ppm::SINGULARITY_TOLERANCE;
+  bp::scope().attr("WARM_START_RADIUS") = ppm::WARM_START_RADIUS;
+  bp::scope().attr("QUATERNION_TOLERANCE") = ppm::QUATERNION_TOLERANCE;
+  bp::scope().attr("MAX_NEWTON_STEPS") = ppm::MAX_NEWTON_STEPS;
+  bp::scope().attr("MAX_DAMPED_STEPS") = ppm::MAX_DAMPED_STEPS;
+  bp::dict status;
+  for (int s = ppm::OK; s <= ppm::BAD_INPUT; ++s) status[ppm::status_name(s)] = s;
+  bp::scope().attr("STATUS") = status;
+  bp::scope().attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+
+  bp::class_<ChainModel, std::shared_ptr<ChainModel>, boost::noncopyable>(
+      "ChainModel", "An open tree plus closures, reduced to independent coordinates (immutable).", bp::no_init)
+      .def("__init__", bp::make_constructor(&make_model, bp::default_call_policies(),
+                                            (bp::arg("model"), bp::arg("closures"), bp::arg("couplings"),
+                                             bp::arg("springs"), bp::arg("independent"), bp::arg("q_reference"),
+                                             bp::arg("warm_start"))))
+      .def_readonly("nq", &ChainModel::nq)
+      .def_readonly("nv", &ChainModel::nv)
+      .def_readonly("m", &ChainModel::m)
+      .def_readonly("nu", &ChainModel::nu)
+      .def_readonly("nx", &ChainModel::nx)
+      .def_readonly("nd", &ChainModel::nd)
+      .def_readonly("length_scale", &ChainModel::length_scale)
+      .def_readonly("constant_subspaces", &ChainModel::constant_subspaces)
+      .add_property("independent_v", +[](const ChainModel& c) { return to_list(c.ind_v); })
+      .add_property("dependent_v", +[](const ChainModel& c) { return to_list(c.dep_v); })
+      .add_property("row_kind", +[](const ChainModel& c) { return to_list(c.row_kind); })
+      .add_property("linear_v", +[](const ChainModel& c) {
+        bp::list out;
+        for (char x : c.linear_v) out.append(bool(x));
+        return out;
+      })
+      .add_property("row_weights", +[](const ChainModel& c) { return vec_list(c.row_w); })
+      .add_property("column_weights", +[](const ChainModel& c) { return vec_list(c.col_w); })
+      .add_property("x_scale", +[](const ChainModel& c) { return vec_list(c.x_scale); });
+
+  bp::class_<Data, boost::noncopyable>("ChainData", "One evaluator's workspace of a ChainModel (one per thread).",
+                                       bp::init<std::shared_ptr<ChainModel>>(bp::arg("model")))
+      .def("reset_warm", &reset_warm)
+      .def("set_box", &set_box, (bp::arg("lower"), bp::arg("upper")))
+      .def("clear_box", &clear_box)
+      .def("assemble", &assemble, (bp::arg("x"), bp::arg("guess") = bp::object(), bp::arg("from_guess") = false))
+      .def("dynamics", &dynamics, (bp::arg("x"), bp::arg("u"), bp::arg("guess") = bp::object()))
+      .def("forward", &forward, (bp::arg("x"), bp::arg("u"), bp::arg("F"), bp::arg("guess") = bp::object()))
+      .def("inverse", &inverse, (bp::arg("x"), bp::arg("u"), bp::arg("ud"), bp::arg("guess") = bp::object()))
+      .def("derivatives", &derivatives,
+           (bp::arg("forward"), bp::arg("x"), bp::arg("u"), bp::arg("w"), bp::arg("guess") = bp::object()),
+           "forward: (du'/dx, du'/du, du'/dF) at (x, u, F = w); else (dF/dx, dF/du, dF/du') at (x, u, u' = w).")
+      .def("velocity_map", &velocity_map, (bp::arg("x"), bp::arg("guess") = bp::object()))
+      .def("full_state", &full_state, (bp::arg("x"), bp::arg("u"), bp::arg("guess") = bp::object()))
+      .def("dynamics_from_full_state", &dynamics_from_full_state, (bp::arg("q"), bp::arg("v")))
+      .def("solve_constrained", &solve_constrained,
+           (bp::arg("x"), bp::arg("u"), bp::arg("F"), bp::arg("guess") = bp::object()))
+      .def("rk4_held", &rk4_held,
+           (bp::arg("x0"), bp::arg("u0"), bp::arg("F"), bp::arg("guess"), bp::arg("h"), bp::arg("n_steps")))
+      .def("closure_terms", &closure_terms, (bp::arg("q"), bp::arg("v") = bp::object()),
+           "(phi, K) at full configuration(s) q, with v also the drift k = Kdot v (rows unweighted).")
+      .def("closure_gaps", &closure_gaps, (bp::arg("q")))
+      .def("close", &close_loops, (bp::arg("q"), bp::arg("columns")),
+           "Damped Newton from q on the given velocity columns: (configuration reached, weighted residual [m]).");
+}
