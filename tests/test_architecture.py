@@ -24,7 +24,6 @@ STAGES: tuple[tuple[str, ...], ...] = (
         "_files",
         "_lazy",
         "_cache_dir",
-        "_build",
         "errors",
     ),  # shared internals and the error hierarchy
     ("parameters", "experiment"),  # Table I, the experiment of Section V and Tables II, III
@@ -38,7 +37,7 @@ STAGES: tuple[tuple[str, ...], ...] = (
 """Stages of the data flow, earliest first; each entry is a top-level module or subpackage of ppm_pin."""
 
 STAGE_OF = {name: i for i, names in enumerate(STAGES) for name in names}
-SHARED_PRIVATE = {"_arrays", "_json", "_files", "_lazy", "_cache_dir", "_build"}
+SHARED_PRIVATE = {"_arrays", "_json", "_files", "_lazy", "_cache_dir"}
 
 
 def _modules() -> list[Path]:

@@ -183,7 +183,7 @@ def test_every_example_mechanism_validates_and_a_perturbed_entry_is_named(name):
     desc = EXAMPLES[name]()
     reference = ClosedChainModel.from_description(desc)
     other = ClosedChainModel.from_description(desc)
-    other.use_kernel = False  # the Python path against the compiled kernel (where it is built)
+    # a second model of the same file: its own evaluator, the same numbers
     good = validate_chain(_Perturbed(other), reference, n_states=48, seed=SEED)
     assert good.passed, good.summary()
     n = reference.nu

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from ppm_pin.benchmarking import BenchConfig, run_benchmarks
-from ppm_pin.benchmarking.cases_closed_chain import file_cases, pinocchio_closures
+from ppm_pin.benchmarking.cases_closed_chain import file_cases
+from ppm_pin.models.pinocchio_constraints import pinocchio_constraints
 from ppm_pin.cli import main
 
 HERE = Path(__file__).parent / "mechanisms"
@@ -248,20 +249,19 @@ def test_an_axis_closure_is_anchored_as_two_points_on_its_axis():
 
     axis = ppm_pin.load(FIVEBAR_URDFPLUS)
     point = ppm_pin.load(FIVEBAR_MJCF)
-    cms, cds, route = pinocchio_closures(axis)
+    cms, cds, prox, route = pinocchio_constraints(axis)
     assert len(cms) == 2 and "two points" in route
     import pinocchio as pin
 
     rng = np.random.default_rng(3)
-    m, d = axis.model, axis.model.createData()
-    pin.initConstraintDynamics(m, d, cms, cds)
+    m, d = axis.model, axis.data
     for _ in range(3):
         x = axis.reference_coordinates() + rng.uniform(-0.2, 0.2, 2)
         u, F = rng.uniform(-2, 2, 2), rng.uniform(-0.5, 0.5, 2)
         q, v = axis.full_state(x, u)
         tau = np.zeros(m.nv)
         tau[axis.independent_velocity_indices] = F
-        qdd = pin.constraintDynamics(m, d, q, v, tau, cms, cds, axis.proximal_settings)
+        qdd = pin.constraintDynamics(m, d, q, v, tau, cms, cds, prox)
         expected = point.forward_dynamics(x, u, F)
         np.testing.assert_allclose(qdd[axis.independent_velocity_indices], expected, rtol=1e-9, atol=1e-12)
 

@@ -75,12 +75,6 @@ def default_cases() -> list[Case]:
             target=ratio_target(3.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
         ),
         Case(
-            "reference_dynamics_python",
-            "ReferenceModel dynamics (M and C, one pass), Python path (kernel off)",
-            "state",
-            lambda ctx: reference_cases.reference_dynamics(ctx, python=True),
-        ),
-        Case(
             "reference_direct_prototype",
             "Pinocchio crba + nonLinearEffects, closed-form velocity map (prototype)",
             "state",
@@ -94,23 +88,11 @@ def default_cases() -> list[Case]:
             target=ratio_target(2.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
         ),
         Case(
-            "reference_forward_dynamics_python",
-            "ReferenceModel forward_dynamics, Python path (kernel off)",
-            "state",
-            lambda ctx: reference_cases.reference_forward(ctx, python=True),
-        ),
-        Case(
             "reference_inverse_dynamics",
             "ReferenceModel inverse_dynamics",
             "state",
             reference_cases.reference_inverse,
             target=ratio_target(2.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
-        ),
-        Case(
-            "reference_inverse_dynamics_python",
-            "ReferenceModel inverse_dynamics, Python path (kernel off)",
-            "state",
-            lambda ctx: reference_cases.reference_inverse(ctx, python=True),
         ),
         Case(
             "derived_fast_one_state",
@@ -208,13 +190,6 @@ def default_cases() -> list[Case]:
             target=Target(1.5e9, "< 1.5 s per 1e5 states (one process)", "the reference dynamics per state"),
         ),
         Case(
-            "harness_cold_python",
-            "validation harness, reference evaluated (cold cache), Python path",
-            "run",
-            lambda ctx: harness_cases.harness(ctx, cold=True, python=True),
-            heavy=True,
-        ),
-        Case(
             "harness_warm",
             "validation harness, reference cached (warm)",
             "run",
@@ -238,16 +213,9 @@ def default_cases() -> list[Case]:
         ),
         Case(
             "simulation_pinocchio_stages",
-            "paper protocol closed loop, Pinocchio plant, stage by stage (one kernel call per RK4 stage)",
+            "paper protocol closed loop, Pinocchio plant, stage by stage (one core call per RK4 stage)",
             "run",
             lambda ctx: simulation_cases.simulation_pinocchio(ctx, stages=True),
-            heavy=True,
-        ),
-        Case(
-            "simulation_pinocchio_python",
-            "paper protocol closed loop, Pinocchio plant, Python path",
-            "run",
-            lambda ctx: simulation_cases.simulation_pinocchio(ctx, python=True),
             heavy=True,
         ),
         Case(

@@ -14,8 +14,6 @@ For every mechanism (the PPM's :class:`~ppm_pin.ReferenceModel`, and ``five_bar`
   simulation; the PPM's assembly starts from its exact closed-form guess;
 - ``forward_derivatives``, ``inverse_derivatives``: the analytical derivatives, ratio to the
   row of the dynamics they differentiate;
-- ``*_python``: the target rows again on the Python path (``use_kernel = False``); the rows
-  without the suffix measure the default path (the compiled kernel where it is available).
 
 ``pin_aba`` and ``pin_aba_derivatives`` time Pinocchio's own ``aba`` and
 ``computeABADerivatives`` on the PPM tree: the cost ratio of derivatives Pinocchio itself reaches.
@@ -32,6 +30,7 @@ import dataclasses
 
 import numpy as np
 
+from ..models.pinocchio_constraints import pinocchio_constraints
 from .core import (
     ANCHOR,
     REFERENCE_RTOL,
@@ -45,7 +44,7 @@ from .core import (
     rel_error,
 )
 
-__all__ = ["LIMITED_BY", "MECHANISMS", "closed_chain_cases", "file_cases", "pinocchio_closures"]
+__all__ = ["LIMITED_BY", "MECHANISMS", "closed_chain_cases", "file_cases"]
 
 MECHANISMS = (
     "ppm",
@@ -62,13 +61,13 @@ DERIVATIVE_FD_RTOL = 1e-6
 _FD_STATES = 2
 _PATH_AMPLITUDE = 0.1  # [rad] or [m/L] per tangent coordinate of the periodic path
 LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
-    "one call from Python: the kernel's C++ work (warm-started Newton with a QR dependent solve, crba and "
-    "nonLinearEffects, the reduced products and Cholesky: 0.8-1.5x) plus ~1 us of Python around the CPython "
-    "entry (the short route's validity test, the PPM's closed-form seed); a batch pays the Python once "
+    "one call from Python: the compiled core's C++ work (warm-started Newton with a QR dependent solve, crba "
+    "and nonLinearEffects, the reduced products and Cholesky: 0.8-1.5x) plus ~1 us of Python and binding "
+    "around it (the front's exact-input test, the PPM's closed-form seed); a batch pays them once "
     "(docs/benchmarks.md: where the time goes)"
 )
 DERIVATIVES_LIMITED_BY = (
-    "both run in the compiled kernel: the derivatives add one computeRNEADerivatives (about a third of "
+    "both run in the compiled core: the derivatives add one computeRNEADerivatives (about a third of "
     "their time; its world-frame kinematics also give the closure rows' derivatives), the closure rows' "
     "and the closure-force term's loops over the frames' support columns, and the small algebra of the "
     "implicit-function theorem (products with S, one S^T W, the Cholesky solves); where the dynamics "
@@ -88,22 +87,7 @@ class _Mechanism:
     tau: list
 
 
-def _mechanism(ctx: BenchContext, name: str, python: bool = False) -> _Mechanism:
-    if python:  # the same states on a second model on the Python path
-        base = _mechanism(ctx, name)
-
-        def build_python():
-            if name == "ppm":
-                from .reference_cases import python_reference
-
-                model = python_reference(ctx)
-            else:
-                model = _model_of(ctx, name)  # a second instance (an example, or a --model file)
-                model.use_kernel = False
-            return dataclasses.replace(base, model=model)
-
-        return ctx.cached(f"mechanism:{name}:python", build_python)
-
+def _mechanism(ctx: BenchContext, name: str) -> _Mechanism:
     def build():
         if name == "ppm":
             model, s = ctx.reference, ctx.states
@@ -142,55 +126,6 @@ def _model_of(ctx: BenchContext, name: str):
     return build() if build is not None else ClosedChainModel.from_description(examples.EXAMPLES[name]())
 
 
-def pinocchio_closures(chain) -> tuple[object, object, str] | None:
-    """``pin.RigidConstraintModel``s of ``chain``'s closures, for ``pin.constraintDynamics``, or ``None``.
-
-    Point and weld closures are the model's own (``CONTACT_3D``, ``CONTACT_6D``). An axis
-    closure (a revolute joint closing the loop, 5 equations), which Pinocchio cannot express,
-    becomes two ``CONTACT_3D`` points on its hinge axis, at the closure placement and one length
-    scale ``L`` along the axis ``e`` (the same vector in both placement frames): the same
-    physical constraint, with one redundant row (the proximal solver handles it). ``None``
-    when a joint coupling is present (no Pinocchio constraint expresses it).
-
-    Returns:
-        ``(constraint_models, constraint_datas, description)``.
-    """
-    import pinocchio as pin
-
-    if chain.couplings:
-        return None
-    if chain.closure_set.expressible:
-        return chain.constraint_models, chain.constraint_datas, "pin.constraintDynamics"
-    model = chain.model
-    cms = pin.StdVec_RigidConstraintModel()
-    for c in chain.closures:
-        sides = []
-        for link, xyz, rpy in (
-            (c.parent_link, c.parent_xyz, c.parent_rpy),
-            (c.child_link, c.child_xyz, c.child_rpy),
-        ):
-            frame = model.frames[model.getFrameId(link)]
-            sides.append(
-                (frame.parentJoint, frame.placement * pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz)))
-            )
-        offsets = [np.zeros(3)]
-        contact = pin.ContactType.CONTACT_6D if c.type == "weld" else pin.ContactType.CONTACT_3D
-        if c.type == "axis":
-            offsets.append(chain.length_scale * np.asarray(c.axis, dtype=float))
-        for offset in offsets:
-            (j1, p1), (j2, p2) = sides
-            shift = pin.SE3(np.eye(3), offset)
-            cms.append(
-                pin.RigidConstraintModel(
-                    contact, model, j1, p1 * shift, j2, p2 * shift, pin.ReferenceFrame.LOCAL
-                )
-            )
-    cds = pin.StdVec_RigidConstraintData()
-    for cm in cms:
-        cds.append(cm.createData())
-    return cms, cds, "pin.constraintDynamics with each axis closure as two points on its axis"
-
-
 def _per_state(fn, jobs):
     results = [fn(*job) for job in jobs]
 
@@ -214,25 +149,13 @@ def _independent_qdd(ctx: BenchContext, mech: _Mechanism) -> tuple[np.ndarray, s
     if mech.name == "four_bar_axis":
         point = _mechanism(ctx, "four_bar_point").model
         return point.forward_dynamics(mech.x, mech.u, mech.F), "the point-closed four-bar"
-    if model.uses_constraint_dynamics and len(model.constraint_models):
+    closures = pinocchio_constraints(model)
+    if closures is not None and len(closures[0]):
+        cms, cds, prox, route = closures
         m, d = model.model, model.data
         ind = model.independent_velocity_indices
         qdd = [
-            pin.constraintDynamics(
-                m, d, q, v, tau, model.constraint_models, model.constraint_datas, model.proximal_settings
-            )[ind]
-            for (q, v), tau in zip(mech.full, mech.tau)
-        ]
-        return np.array(qdd), "pin.constraintDynamics"
-    closures = pinocchio_closures(model) if _is_file(ctx, mech.name) else None
-    if closures is not None and len(closures[0]):
-        cms, cds, route = closures
-        m, d = model.model, model.model.createData()
-        pin.initConstraintDynamics(m, d, cms, cds)
-        ind = model.independent_velocity_indices
-        qdd = [
-            pin.constraintDynamics(m, d, q, v, tau, cms, cds, model.proximal_settings)[ind]
-            for (q, v), tau in zip(mech.full, mech.tau)
+            pin.constraintDynamics(m, d, q, v, tau, cms, cds, prox)[ind] for (q, v), tau in zip(mech.full, mech.tau)
         ]
         return np.array(qdd), route
     raise Unavailable(f"{mech.name}: no route independent of the reduced one")
@@ -248,16 +171,11 @@ def _anchor(ctx: BenchContext, name: str) -> Prepared:
 
     mech = _mechanism(ctx, name)
     model = mech.model
+    closures = pinocchio_constraints(model)  # None with a coupling
+    if closures is None and _is_file(ctx, name):
+        raise Unavailable(f"{name}: joint couplings have no pin.constraintDynamics equivalent")
+    cms, cds, prox = closures[:3] if closures is not None else ((), None, None)  # the example's tree: aba
     m, d = model.model, model.data
-    cms, cds, prox = model.constraint_models, model.constraint_datas, model.proximal_settings
-    if _is_file(ctx, name):
-        closures = pinocchio_closures(model)
-        if closures is None:
-            raise Unavailable(f"{name}: joint couplings have no pin.constraintDynamics equivalent")
-        cms, cds, _ = closures
-        d = m.createData()
-        if len(cms):
-            pin.initConstraintDynamics(m, d, cms, cds)
     jobs = [(q, v, tau) for (q, v), tau in zip(mech.full, mech.tau)]
     if len(cms):
 
@@ -284,8 +202,7 @@ def _anchor(ctx: BenchContext, name: str) -> Prepared:
 
 
 def _qdd_check(ctx: BenchContext, mech: _Mechanism, qdd: np.ndarray, what: str) -> Check:
-    no_route = _is_file(ctx, mech.name) and pinocchio_closures(mech.model) is None
-    if mech.name == "geared_pair" or no_route:  # couplings: back through the inverse dynamics (rnea)
+    if pinocchio_constraints(mech.model) is None:  # couplings: back through the inverse dynamics (rnea)
         F = np.array([mech.model.inverse_dynamics(x, u, a) for x, u, a in zip(mech.x, mech.u, qdd)])
         return Check(
             f"{what}: inverse dynamics (rnea) of the accelerations vs F (relative)",
@@ -296,41 +213,28 @@ def _qdd_check(ctx: BenchContext, mech: _Mechanism, qdd: np.ndarray, what: str) 
     return Check(f"{what}: accelerations vs {route} (relative)", rel_error(qdd, ref), REFERENCE_RTOL)
 
 
-def _full_state(ctx: BenchContext, name: str, python: bool = False) -> Prepared:
-    mech = _mechanism(ctx, name, python)
+def _full_state(ctx: BenchContext, name: str) -> Prepared:
+    mech = _mechanism(ctx, name)
     out, run = _per_state(mech.model.dynamics_from_full_state, mech.full)
     qdd = np.array([np.linalg.solve(M, f - C) for (M, C), f in zip(out, mech.F)])
     return Prepared(run, len(out), len(out), _qdd_check(ctx, mech, qdd, "M^-1 (F - C) from full states"))
 
 
-def _dynamics(ctx: BenchContext, name: str, python: bool = False) -> Prepared:
-    mech = _mechanism(ctx, name, python)
+def _dynamics(ctx: BenchContext, name: str) -> Prepared:
+    mech = _mechanism(ctx, name)
     out, run = _per_state(mech.model.dynamics, list(zip(mech.x, mech.u)))
     qdd = np.array([np.linalg.solve(M, f - C) for (M, C), f in zip(out, mech.F)])
     return Prepared(run, len(out), len(out), _qdd_check(ctx, mech, qdd, "M^-1 (F - C)"))
 
 
-def _forward(ctx: BenchContext, name: str, python: bool = False) -> Prepared:
-    mech = _mechanism(ctx, name, python)
+def _forward(ctx: BenchContext, name: str) -> Prepared:
+    mech = _mechanism(ctx, name)
     out, run = _per_state(mech.model.forward_dynamics, list(zip(mech.x, mech.u, mech.F)))
-    qdd = np.array(out)
-    if (
-        mech.model.uses_constraint_dynamics
-        and len(mech.model.constraint_models)
-        and mech.name != "geared_pair"
-    ):
-        check = Check(
-            "forward_dynamics (constraintDynamics route) vs M^-1 (F - C) of the reduced route (relative)",
-            rel_error(qdd, _reduced_qdd(mech)),
-            REFERENCE_RTOL,
-        )
-    else:
-        check = _qdd_check(ctx, mech, qdd, "forward_dynamics")
-    return Prepared(run, len(out), len(out), check)
+    return Prepared(run, len(out), len(out), _qdd_check(ctx, mech, np.array(out), "forward_dynamics"))
 
 
-def _inverse(ctx: BenchContext, name: str, python: bool = False) -> Prepared:
-    mech = _mechanism(ctx, name, python)
+def _inverse(ctx: BenchContext, name: str) -> Prepared:
+    mech = _mechanism(ctx, name)
     qdd = _reduced_qdd(mech)
     out, run = _per_state(mech.model.inverse_dynamics, list(zip(mech.x, mech.u, qdd)))
     check = Check(
@@ -433,13 +337,6 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             target=_ratio_target(2.0, "constraintDynamics"),
         ),
         Case(
-            f"{k}_full_state_python",
-            f"{label}: dynamics_from_full_state, Python path",
-            "state",
-            lambda c, n=name: _full_state(c, n, python=True),
-            anchor=anchor,
-        ),
-        Case(
             f"{k}_forward_derivatives",
             f"{label}: forward_dynamics_derivatives",
             "state",
@@ -472,16 +369,6 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
                 target=_ratio_target(limit, "constraintDynamics"),
             )
             for row, text, fn, limit in warm
-        ]
-        cases += [
-            Case(
-                f"{k}_{row}_python",
-                f"{label}: {row}, warm-started, Python path",
-                "state",
-                lambda c, n=name, f=fn: f(c, n, python=True),
-                anchor=anchor,
-            )
-            for row, _, fn, _ in warm
         ]
     return cases
 
@@ -523,7 +410,8 @@ def file_cases(path, *, model=None, **load_options) -> list[Case]:
     ...) when the rows are prepared (or ``model``, the file already loaded, is used); a file that
     does not load makes every row report the error.
     The anchor is one bare ``pin.constraintDynamics`` call on the same tree and closures (an axis
-    closure as two points on its axis, :func:`pinocchio_closures`; ``pin.aba`` for a tree
+    closure as two points on its axis,
+    :func:`~ppm_pin.models.pinocchio_constraints.pinocchio_constraints`; ``pin.aba`` for a tree
     without loops); with a joint coupling there is no anchor, and the rows are checked through
     the inverse dynamics (``rnea``) instead of an independent forward route.
     """

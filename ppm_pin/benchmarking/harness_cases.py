@@ -7,8 +7,8 @@ from .core import BenchContext, Check, Prepared, Unavailable
 __all__ = ["harness"]
 
 
-def harness(ctx: BenchContext, cold: bool, python: bool = False) -> Prepared:
-    """``validate`` over ``n_harness`` states; ``python`` runs the reference on the Python path."""
+def harness(ctx: BenchContext, cold: bool) -> Prepared:
+    """``validate`` over ``n_harness`` states, the reference evaluated again (``cold``) or cached."""
     try:
         from ..validation import validate
         from ..validation.reference_data import clear_reference_cache
@@ -26,17 +26,8 @@ def harness(ctx: BenchContext, cold: bool, python: bool = False) -> Prepared:
     )
 
     def run():
-        if cold:  # the reference (Pinocchio, a Python loop over states) is evaluated again
+        if cold:  # the reference (the compiled core, one batch) is evaluated again
             clear_reference_cache()
-        if not python:
-            validate(model, n_states=n, seed=seed)
-            return
-        from ..models.closed_chain import ClosedChainModel
-
-        ClosedChainModel.use_kernel = False  # the harness builds its own ReferenceModel
-        try:
-            validate(model, n_states=n, seed=seed)
-        finally:
-            ClosedChainModel.use_kernel = True
+        validate(model, n_states=n, seed=seed)
 
     return Prepared(run, 1, n, check, {"n_states": n})

@@ -6,15 +6,14 @@
   ``inverse_dynamics``, each checked against the derived closed form or the reduced route;
 - the prototype :class:`~ppm_pin.models.prototypes.DirectReducedDynamics` (closed-form velocity map).
 
-The ``ReferenceModel`` rows measure its default path (the compiled kernel of
-:mod:`ppm_pin.models.kernel` where it is available); the ``*_python`` rows the same queries on
-the Python path (``use_kernel = False``), so the fallback's cost stays visible.
+The ``ReferenceModel`` rows measure its one route, the compiled core :mod:`ppm_pin.models._chain`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..models.pinocchio_constraints import pinocchio_constraints
 from ..models.prototypes import DirectReducedDynamics
 from .core import REFERENCE_RTOL, BenchContext, BenchStates, Check, Prepared, mc_error, per_state, rel_error
 
@@ -25,25 +24,7 @@ __all__ = [
     "reference_forward",
     "reference_inverse",
     "reference_direct",
-    "python_reference",
 ]
-
-
-def python_reference(ctx: BenchContext):
-    """A second ``ReferenceModel`` of the same parameters, on the Python path (kernel off)."""
-
-    def build():
-        from ..models.reference import ReferenceModel
-
-        model = ReferenceModel(ctx.params)
-        model.use_kernel = False
-        return model
-
-    return ctx.cached("reference_python", build)
-
-
-def _ref(ctx: BenchContext, python: bool):
-    return python_reference(ctx) if python else ctx.reference
 
 
 def constraint_dynamics(ctx: BenchContext) -> Prepared:
@@ -51,7 +32,7 @@ def constraint_dynamics(ctx: BenchContext) -> Prepared:
 
     ref, s = ctx.reference, ctx.states
     model, data = ref.model, ref.data
-    cms, cds, prox = ref.constraint_models, ref.constraint_datas, ref.proximal_settings
+    cms, cds, prox, _ = pinocchio_constraints(ref)
     act = ref.actuated_velocity_indices
     full = [ref.full_state(q, qd) for q, qd in zip(s.q, s.qd)]
     taus = []
@@ -99,8 +80,8 @@ def _mc_error_against(model, s: BenchStates, M, C) -> float:
     return max(rel_error(M, M_d), rel_error(C, C_d))
 
 
-def reference_dynamics(ctx: BenchContext, python: bool = False) -> Prepared:
-    ref, s = _ref(ctx, python), ctx.states
+def reference_dynamics(ctx: BenchContext) -> Prepared:
+    ref, s = ctx.reference, ctx.states
     pairs = list(zip(s.q, s.qd))
     out, run = per_state(ref.dynamics, pairs)
     M, C = np.array([o[0] for o in out]), np.array([o[1] for o in out])
@@ -112,8 +93,8 @@ def reference_dynamics(ctx: BenchContext, python: bool = False) -> Prepared:
     return Prepared(run, len(pairs), len(pairs), check)
 
 
-def reference_forward(ctx: BenchContext, python: bool = False) -> Prepared:
-    ref, s = _ref(ctx, python), ctx.states
+def reference_forward(ctx: BenchContext) -> Prepared:
+    ref, s = ctx.reference, ctx.states
     jobs = list(zip(s.q, s.qd, s.F))
     out, run = per_state(ref.forward_dynamics, jobs)
     check = Check(
@@ -124,8 +105,8 @@ def reference_forward(ctx: BenchContext, python: bool = False) -> Prepared:
     return Prepared(run, len(jobs), len(jobs), check)
 
 
-def reference_inverse(ctx: BenchContext, python: bool = False) -> Prepared:
-    ref, s = _ref(ctx, python), ctx.states
+def reference_inverse(ctx: BenchContext) -> Prepared:
+    ref, s = ctx.reference, ctx.states
     jobs = list(zip(s.q, s.qd, ctx.qdd_ref))
     out, run = per_state(ref.inverse_dynamics, jobs)
     check = Check(

@@ -13,7 +13,6 @@ import numpy as np
 
 from ..models.prototypes import DirectConstraintDynamics
 from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, rel_error
-from .reference_cases import python_reference
 
 PLANT_AGREEMENT_ATOL = 1e-9
 """Largest |q| difference [m] between the closed-form-plant and Pinocchio-plant closed loops."""
@@ -39,7 +38,6 @@ def _paper_simulation(ctx: BenchContext, plant_kind: str):
     plant_model = {
         "pinocchio": lambda: ctx.reference,
         "pinocchio_stages": lambda: ctx.reference,
-        "pinocchio_python": lambda: python_reference(ctx),
         "closed_form": ctx.derived,
         "direct": lambda: DirectConstraintDynamics(ctx.reference),
     }[plant_kind]()
@@ -58,10 +56,10 @@ def _stage_evaluations(result) -> int:
     return 4 * steps * result.n_runs
 
 
-def simulation_pinocchio(ctx: BenchContext, python: bool = False, stages: bool = False) -> Prepared:
-    """The Pinocchio plant on its default path (the compiled kernel, one call per control period),
-    stage by stage (``stages``: one kernel call per RK4 stage), or on the Python path."""
-    kind = "pinocchio_python" if python else ("pinocchio_stages" if stages else "pinocchio")
+def simulation_pinocchio(ctx: BenchContext, stages: bool = False) -> Prepared:
+    """The Pinocchio plant (the compiled core, one call per control period), or stage by stage
+    (``stages``: one core call per RK4 stage)."""
+    kind = "pinocchio_stages" if stages else "pinocchio"
     run, result = _paper_simulation(ctx, kind)
     if kind == "pinocchio":
         gap = result.max_closure_gap()

@@ -51,6 +51,9 @@ class DirectConstraintDynamics:
         self._q = np.zeros(m.nq)
         self._v = np.zeros(m.nv)
         self._tau = np.zeros(m.nv)
+        from .pinocchio_constraints import pinocchio_constraints
+
+        self._constraints = pinocchio_constraints(reference)[:3]
 
     def _one(self, d1, d3, v1, v3, f1, f3):
         l = self.params.l
@@ -70,9 +73,7 @@ class DirectConstraintDynamics:
         v[j[0]], v[j[1]], v[j[2]], v[j[3]], v[j[4]], v[j[5]] = v1, w, v3, -w, 0.5 * (v1 + v3), l * c * w
         tau[self._act[0]], tau[self._act[1]] = f1, f3
         ref = self.reference
-        ddq = self._pin.constraintDynamics(
-            ref.model, ref.data, q, v, tau, ref.constraint_models, ref.constraint_datas, ref.proximal_settings
-        )
+        ddq = self._pin.constraintDynamics(ref.model, ref.data, q, v, tau, *self._constraints)
         return ddq[self._act[0]], ddq[self._act[1]]
 
     def forward_dynamics(self, q, qd, F) -> np.ndarray:

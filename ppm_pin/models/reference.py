@@ -21,7 +21,7 @@ import pinocchio as pin
 from .._arrays import as_flag
 from ..description.loops import read_loop_closures
 from ..description.urdf import ACTUATED_JOINTS, JOINT_NAMES, robot_urdf_string
-from ..errors import DescriptionError
+from ..errors import ActuatorRangeError, DescriptionError
 from ..kinematics import RANGE_TOLERANCE, check_actuator_range
 from ..parameters import Parameters, as_parameters
 from .closed_chain import ClosedChainModel
@@ -88,7 +88,6 @@ class ReferenceModel(ClosedChainModel):
         self.q_reference = self.initial_guess(mid)
         self._lower = np.array(self.params.actuator_lower) - RANGE_TOLERANCE
         self._upper = np.array(self.params.actuator_upper) + RANGE_TOLERANCE
-        self._bounds = (tuple(self._lower.tolist()), tuple(self._upper.tolist()))
         self._box = (self._lower, self._upper)
 
     def _guess_values(self, d1: float, d3: float) -> tuple[float, ...]:
@@ -111,8 +110,8 @@ class ReferenceModel(ClosedChainModel):
             q[slot] = value
         return q
 
-    def _kernel_seed(self, x: np.ndarray) -> list[float]:
-        """:meth:`initial_guess` at one state ``x`` (2,) as a list of floats (the compiled kernel's seed)."""
+    def _seed(self, x: np.ndarray) -> list[float]:
+        """:meth:`initial_guess` at one state ``x`` (2,) as a list of floats (the core's Newton seed)."""
         return list(self._seed_order(self._guess_values(*x.tolist())))
 
     def initial_guesses(self, qa: np.ndarray) -> np.ndarray:
@@ -127,18 +126,13 @@ class ReferenceModel(ClosedChainModel):
         q[:, i["platform_y"]] = self.params.l * np.sin(theta)
         return q
 
-    def _check_inputs(self, arrays, names) -> None:
-        if not self.check_range:
-            return
-        q = arrays[0]
-        if q.size == 2:  # one state, or a batch of one (the plant): float comparisons, no temporaries
-            (lo1, lo3), (hi1, hi3) = self._bounds
-            d1, d3 = q.reshape(2).tolist()
-            if lo1 <= d1 <= hi1 and lo3 <= d3 <= hi3:
-                return
-        elif (q >= self._lower).all() and (q <= self._upper).all():
-            return
-        check_actuator_range(q, self.params, name=names[0])  # raises with the details
+    def _out_of_box(self, x: np.ndarray, name: str) -> Exception:
+        """The :class:`~ppm_pin.errors.ActuatorRangeError` of a state outside the actuator ranges."""
+        try:
+            check_actuator_range(x, self.params, name=name)
+        except ActuatorRangeError as exc:
+            return exc
+        return super()._out_of_box(x, name)  # pragma: no cover - the core's box is the same
 
     @property
     def check_range(self) -> bool:
@@ -148,12 +142,10 @@ class ReferenceModel(ClosedChainModel):
     @check_range.setter
     def check_range(self, value: bool) -> None:
         self._check_range = as_flag(value, "check_range")
-        self._kernel_box_changed()
+        self._input_box_changed()
 
-    _kernel_box_is_check = True  # _check_inputs is the actuator box on q and nothing else
-
-    def _kernel_box(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The actuator box of :meth:`_check_inputs` (with its tolerance), when ranges are checked."""
+    def _input_box(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The actuator box (widened by the range tolerance), when ranges are checked."""
         return self._box if self.check_range else None
 
     def end_effector(self, q) -> np.ndarray:
