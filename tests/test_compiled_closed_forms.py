@@ -5,14 +5,16 @@ symbolic models serve (the paper's printed model, the derived one, other paramet
 the range check), one state ``(2,)``, a batch of one ``(1, 2)`` and ``(N, 2)`` batches, every
 method the compiled route serves (derivatives included); the derivatives also against a
 40-digit evaluation of the same formulas (an independent route). Bad inputs give exactly what
-the numpy path gives (error type and message, or the same values); the fallbacks (switch off,
-no compiler, a corrupt cached module) give the same results. Skipped where no C compiler can
-build the module (the rest of the suite tests the numpy path either way).
+the numpy path gives (error type and message, or the same values); a missing module (a source
+tree that was not installed) gives the numpy path's results. The modules are built when the
+package is installed, from the generated sources committed in ``cpp/closed_form``: they must be
+what the generator writes today.
 """
 
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import mpmath
 import numpy as np
@@ -60,15 +62,24 @@ METHODS = {  # method -> the third input ("" for none)
 }
 
 
+SOURCES = Path(__file__).resolve().parents[1] / compiled.GENERATED_DIR
+
+
 @pytest.fixture(scope="module", autouse=True)
 def modules():
-    """Build (or load the cached) modules once; skip without a compiler."""
-    if not compiled._build.enabled():
-        pytest.skip("PPM_PIN_KERNEL switches the compiled routes off")
-    mods = {kind: compiled.module(kind) for kind in ("paper", "derived")}
-    if any(m is None for m in mods.values()):
-        pytest.skip("the compiled closed forms cannot be built here (no C compiler or headers)")
+    """The modules built at install (a missing one is an install fault, not a skip)."""
+    mods = {kind: compiled.module(kind) for kind in compiled.KINDS}
+    assert all(m is not None for m in mods.values()), "the compiled closed forms are not installed"
     return mods
+
+
+@pytest.mark.parametrize("kind", compiled.KINDS)
+def test_the_committed_sources_are_what_the_generator_writes(kind):
+    """The sources CMake builds at install are today's: regenerate with ``python -m ppm_pin.symbolic.compiled``."""
+    committed = (SOURCES / f"closed_form_{kind}.c").read_text()
+    assert committed == compiled.extension_source(kind), (
+        f"cpp/closed_form/closed_form_{kind}.c is stale: run `python -m ppm_pin.symbolic.compiled` and rebuild"
+    )
 
 
 def _pair(name):
@@ -324,36 +335,24 @@ def test_the_compiled_route_declines_what_it_cannot_check():
     assert not c.config.flags.writeable
 
 
-def test_switch_off_and_no_compiler_give_the_numpy_path(monkeypatch, caplog):
+def test_a_missing_module_gives_the_numpy_path_once_warned(monkeypatch, caplog):
     q, qd, x = _states(derived_model(), 50, seed=9)
     want = derived_model().forward_dynamics_derivatives(q, qd, x)
     scales = _error_scales(derived_model(), "forward_dynamics_derivatives", q, qd, x)
-    monkeypatch.setenv("PPM_PIN_KERNEL", "off")
-    off = derived_model()
-    assert off._compiled is None
-    _assert_agree(off.forward_dynamics_derivatives(q, qd, x), want, "switch off", scales)
-    monkeypatch.delenv("PPM_PIN_KERNEL")
     monkeypatch.setattr(compiled, "_modules", {})
     compiled._route.cache_clear()
-    monkeypatch.setattr(compiled._build, "compiler", lambda language: None)
+
+    def missing(name):
+        raise ImportError(f"No module named {name!r}")
+
+    monkeypatch.setattr(compiled.importlib, "import_module", missing)
     with caplog.at_level(logging.WARNING, logger="ppm_pin.symbolic.compiled"):
         none = derived_model()
         assert none._compiled is None
         assert derived_model()._compiled is None
-    assert caplog.text.count("unavailable") == 1
-    _assert_agree(none.forward_dynamics_derivatives(q, qd, x), want, "no compiler", scales)
+    assert caplog.text.count("not installed") == 1
+    _assert_agree(none.forward_dynamics_derivatives(q, qd, x), want, "not installed", scales)
     compiled._route.cache_clear()
-
-
-def test_a_corrupt_cached_module_is_rebuilt(tmp_path, caplog):
-    first = compiled.build("derived", tmp_path)
-    good = first.read_bytes()
-    assert compiled.build("derived", tmp_path) == first
-    first.write_bytes(b"\x7fELF garbage")
-    with caplog.at_level(logging.WARNING, logger="ppm_pin._build"):
-        again = compiled.build("derived", tmp_path)
-    assert "does not match its checksum" in caplog.text
-    assert again == first and len(again.read_bytes()) == len(good)
 
 
 @pytest.mark.parametrize("use_compiled", [True, False])

@@ -36,24 +36,19 @@ finite. Then they return new arrays (shapes as the numpy path's); otherwise ``No
 caller's Python path gives the answer or the error. ``cfg`` is :meth:`CompiledClosedForm.config`
 (the test, then the coefficients).
 
-**Build.** The generated C (``-O2 -ffp-contract=off``: no fused multiply-adds, so the rounding is
-the same on every machine) is compiled once per source hash, compiler, numpy and Python ABI
-into ``<cache>/closed_form/<key>/`` through :mod:`ppm_pin._build` (atomic install, checksum,
-rebuilt when corrupt), about 2-5 s per kind on first use. With the disk cache off
-(``PPM_PIN_CACHE=off``) nothing is built. ``PPM_PIN_KERNEL=off`` (shared with the closed-chain
-kernel) turns the compiled route off for the process; ``SymbolicModel.use_compiled = False``
-(class or instance) for a model.
+**Build.** The generated sources are committed (``cpp/closed_form/closed_form_<kind>.c``, written
+by :func:`write_sources`; a test fails when they are stale) and compiled when the package is
+installed, by the same CMake build as the closed-chain core (``-O2 -ffp-contract=off``: no fused
+multiply-adds, so the rounding is the same on every machine), into
+``ppm_pin.symbolic.closed_form_<kind>``. Nothing is compiled at run time.
+``SymbolicModel.use_compiled = False`` (class or instance) evaluates a model on the numpy path.
 """
 
 from __future__ import annotations
 
 import functools
-import hashlib
+import importlib
 import logging
-import subprocess
-import sysconfig
-import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -62,8 +57,6 @@ import numpy as np
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
-from .. import _build
-from .._cache_dir import cache_dir
 from ..kinematics import RANGE_TOLERANCE
 from ..parameters import Parameters
 from . import _forms
@@ -83,14 +76,15 @@ from .numeric import (
 from .paper import ENTRIES
 from .symbols import PARAMETER_SYMBOLS, d1, d1dot, d3, d3dot, l, parameter_values
 
-__all__ = ["CompiledClosedForm", "compiled", "extension_source", "OPERATIONS", "ABI_VERSION"]
+__all__ = ["CompiledClosedForm", "compiled", "extension_source", "write_sources", "OPERATIONS", "ABI_VERSION", "KINDS"]
 
 _log = logging.getLogger(__name__)
 
 ABI_VERSION = 1
 OPERATIONS = ("dynamics", "forward", "inverse", "forward_derivatives", "inverse_derivatives")
 """The checked entry points of each module, in the order of the generated C."""
-_FLAGS = ["-O2", "-DNDEBUG", "-ffp-contract=off", "-fno-math-errno", "-shared", "-fPIC", "-std=c99"]
+KINDS = ("paper", "derived")
+"""The model kinds with a compiled module (eqs. (8)-(14) as printed; derived with sympy)."""
 _CONFIG_HEAD = 6  # cfg[0..5]: range mode, lo1, lo3, hi1, hi3, 2 l
 _STATE = (d1, d3, d1dot, d3dot)
 _STATE_NAMES = ("d1", "d3", "d1dot", "d3dot")
@@ -284,80 +278,52 @@ def extension_source(kind: str) -> str:
     return header + _TEMPLATE.read_text().replace("/* @GENERATED@ */", generated)
 
 
-def _key(source: str, cc: str) -> str:
-    h = hashlib.sha256(source.encode())
-    parts = (" ".join(_FLAGS + _build.extension_flags()), _build.compiler_version(cc), np.__version__)
-    for part in (*parts, str(sysconfig.get_config_var("EXT_SUFFIX"))):
-        h.update(part.encode())
-    return h.hexdigest()[:24]
+GENERATED_DIR = "cpp/closed_form"
+"""Where the generated sources live in the source tree (built by CMakeLists.txt at install)."""
 
 
-def build(kind: str, directory: Path | None = None, *, force: bool = False) -> Path:
-    """Compile ``closed_form_<kind>`` (or find it cached); return the path of the extension.
+def write_sources(directory: Path) -> list[Path]:
+    """Write ``closed_form_<kind>.c`` of every kind into ``directory`` (the build's sources); return the paths.
 
-    Raises ``FileNotFoundError`` (no C compiler, no Python/numpy headers, the disk cache off) or
-    ``subprocess.CalledProcessError`` (the compile failed).
+    For developers after a change to the closed forms or to this generator
+    (``python -m ppm_pin.symbolic.compiled``); ``tests/test_compiled_closed_forms.py`` fails while the
+    committed sources are stale.
     """
-    cc = _build.compiler("c")
-    if cc is None:
-        raise FileNotFoundError("no C compiler found (set CC, or install gcc or clang)")
-    includes = _build.extension_flags()
-    if not includes:
-        raise FileNotFoundError("Python's or numpy's C headers are missing")
-    base = directory if directory is not None else cache_dir()
-    if base is None:
-        raise FileNotFoundError("the disk cache is switched off (PPM_PIN_CACHE), so nothing is compiled")
-    source = extension_source(kind)
-    folder = Path(base) / "closed_form" / _key(source, cc)
-    name = f"closed_form_{kind}.so"
-
-    def compile_into(out: Path) -> None:
-        src = out.with_suffix(".c")
-        src.write_text(source)
-        start = time.perf_counter()
-        _build.run_compiler([cc, *_FLAGS, *includes, str(src), "-o", str(out), "-lm"])
-        _log.info("compiled the %s closed form in %.1f s", kind, time.perf_counter() - start)
-
-    return _build.install_cached(folder, name, compile_into, force=force, what=f"{kind} closed form")
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for kind in KINDS:
+        path = directory / f"closed_form_{kind}.c"
+        path.write_text(extension_source(kind))
+        paths.append(path)
+    return paths
 
 
-_lock = threading.Lock()
-_modules: dict[str, object] = {}  # kind -> loaded module, or None (unavailable: warned once)
-
-
-def _load(path: Path, kind: str):
-    module = _build.load_extension(f"ppm_pin.symbolic.closed_form_{kind}", path)
-    if module is None or getattr(module, "ABI_VERSION", None) != ABI_VERSION:
-        raise OSError(f"{path} does not load as the closed_form_{kind} module (ABI {ABI_VERSION})")
-    return module
+_modules: dict[str, object] = {}  # kind -> imported module, or None (not built: warned once)
 
 
 def module(kind: str):
-    """The loaded extension of ``kind``, or None (switched off, or it cannot be built: one warning)."""
-    if not _build.enabled():
-        return None
+    """The extension module of ``kind`` built when the package was installed, or None (one warning).
+
+    None happens only in a source tree that was not installed (no compiled module beside this
+    file): the numpy path of :mod:`ppm_pin.symbolic.numeric` then answers, with the same numbers.
+    """
     if kind in _modules:
         return _modules[kind]
-    with _lock:
-        if kind in _modules:
-            return _modules[kind]
+    mod = None
+    try:
+        mod = importlib.import_module(f"ppm_pin.symbolic.closed_form_{kind}")
+        if getattr(mod, "ABI_VERSION", None) != ABI_VERSION:
+            raise ImportError(f"ABI version {getattr(mod, 'ABI_VERSION', None)} != {ABI_VERSION}")
+    except ImportError as exc:
+        _log.warning(
+            "the compiled %s closed form is not installed (%s); using the numpy path (reinstall ppm_pin to build it)",
+            kind,
+            exc,
+        )
         mod = None
-        try:
-            path = build(kind)
-            try:
-                mod = _load(path, kind)
-            except OSError:
-                _log.warning("the cached %s closed form %s does not load; rebuilding it", kind, path)
-                mod = _load(build(kind, force=True), kind)
-        except (OSError, subprocess.SubprocessError) as exc:
-            detail = (getattr(exc, "stderr", "") or str(exc)).strip()
-            _log.warning(
-                "the compiled %s closed form is unavailable (%s); using the numpy path",
-                kind,
-                detail.splitlines()[-1] if detail else type(exc).__name__,
-            )
-        _modules[kind] = mod
-        return mod
+    _modules[kind] = mod
+    return mod
 
 
 class CompiledClosedForm:
@@ -409,3 +375,10 @@ def compiled(kind: str, params: Parameters, check_range: bool) -> CompiledClosed
 def _route(kind: str, params: Parameters, check_range: bool) -> CompiledClosedForm:
     mod = module(kind)
     return CompiledClosedForm(mod, params, check_range)
+
+
+if __name__ == "__main__":  # python -m ppm_pin.symbolic.compiled [directory]: regenerate the sources
+    import sys
+
+    for written in write_sources(Path(sys.argv[1] if len(sys.argv) > 1 else GENERATED_DIR)):
+        print(written)

@@ -622,7 +622,7 @@ class SymbolicModel(ClosedFormModel):
     compiled extension of :mod:`ppm_pin.symbolic.compiled` (one checked C call for a float64
     ``(2,)`` state, a ``(1, 2)`` batch of one or an ``(N, 2)`` batch); whatever it declines
     (other types, shapes or dtypes, bad values) takes the paths below, which give the answer
-    or the precise error. Without a C compiler, with ``PPM_PIN_KERNEL=off`` or with
+    or the precise error. In a source tree that was not installed (no compiled module), or with
     ``use_compiled = False`` only the numpy and ``math``-module paths run.
     """
 
