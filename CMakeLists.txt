@@ -39,7 +39,6 @@ find_package(Boost CONFIG REQUIRED COMPONENTS python)
 # The closed-chain core: one translation unit per job, compiled in parallel.
 add_library(ppm_chain OBJECT
   cpp/chain/model.cpp
-  cpp/chain/model_text.cpp
   cpp/chain/closures.cpp
   cpp/chain/assembly.cpp
   cpp/chain/dynamics.cpp

@@ -288,7 +288,4 @@ class ChainData {
 
 bool all_finite(const double* a, long n);
 
-// model_text.cpp: a model from pin.Model.saveToString() (throws on a malformed text)
-pin::Model model_from_text(const std::string& text);
-
 }  // namespace ppm
