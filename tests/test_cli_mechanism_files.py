@@ -17,8 +17,8 @@ import pytest
 
 from ppm_pin.benchmarking import BenchConfig, run_benchmarks
 from ppm_pin.benchmarking.cases_closed_chain import file_cases
-from ppm_pin.models.pinocchio_constraints import pinocchio_constraints
 from ppm_pin.cli import main
+from ppm_pin.models.pinocchio_constraints import pinocchio_constraints
 
 HERE = Path(__file__).parent / "mechanisms"
 FIVEBAR_MJCF = HERE / "fivebar.xml"

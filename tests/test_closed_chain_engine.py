@@ -1,10 +1,10 @@
 """The general closed-chain engine on mechanisms written for these tests (ppm_pin/description/examples.py).
 
-Independent routes: pin.constraintDynamics (point and weld closures, free-flyer), the same
+Independent routes: pin.constraintDynamics (point, weld and axis closures, free-flyer), the same
 physical four-bar described three ways (point, axis, weld closures), a rigid KKT solution
 from MuJoCo's own qM, qfrc_bias, efc_J and mj_jacDot, a closed form for the geared pair,
-finite differences of the closure Jacobian (drift) and of M (Christoffel symbols), energy
-in open-loop simulation.
+finite differences of the closure Jacobian (the drift of tests/oracle.py) and of M (Christoffel
+symbols), energy in open-loop simulation.
 """
 
 import math
@@ -19,6 +19,9 @@ from ppm_pin.description.mechanism import JointDynamics, MechanismDescription
 from ppm_pin.errors import DescriptionError, InputShapeError, SingularConfigurationError
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.models.closed_chain import SINGULARITY_TOLERANCE
+from ppm_pin.models.pinocchio_constraints import pinocchio_constraints
+
+from .oracle import Oracle
 
 DYNAMICS_RTOL = 1e-9
 SAME_MECHANISM_RTOL = 1e-9
@@ -79,16 +82,30 @@ def test_mobility(models, name, tree_dof, equations, rank, mobility, idle):
     assert "mobility" in mob.summary()
 
 
-@pytest.mark.parametrize("name", ["five_bar", "four_bar_point", "four_bar_weld", "ball_rod", "floating_leg"])
+@pytest.mark.parametrize(
+    "name", ["five_bar", "four_bar_point", "four_bar_axis", "four_bar_weld", "ball_rod", "floating_leg"]
+)
 def test_constraint_dynamics_equals_reduced_dynamics(models, name):
+    """Pinocchio's KKT solve (``pin.constraintDynamics`` on the same closures, an axis closure as two
+    points on its axis) gives the accelerations of the reduced dynamics ``M_u^{-1} (F - C_u)``; ``M_u``
+    is symmetric positive definite and the accelerations close the loops."""
     model = models[name]
-    assert model.uses_constraint_dynamics
+    cms, cds, prox, _ = pinocchio_constraints(model)
+    data = model.model.createData()
+    pin.initConstraintDynamics(model.model, data, cms, cds)
     x, u, F = _states(model, N_STATES, seed=1)
     M, C = model.dynamics(x, u)
     np.testing.assert_allclose(M, np.swapaxes(M, -1, -2), atol=1e-14)
     assert np.all(np.linalg.eigvalsh(M) > 0)
     qdd = model.forward_dynamics(x, u, F)
     assert _rel(qdd, np.linalg.solve(M, (F - C)[..., None])[..., 0]) < DYNAMICS_RTOL
+    independent = model.independent_velocity_indices
+    for xi, ui, Fi, qddi in zip(x, u, F, qdd):
+        q, v = model.full_state(xi, ui)
+        tau = np.zeros(model.model.nv)
+        tau[independent] = Fi
+        a = pin.constraintDynamics(model.model, data, q, v, tau, cms, cds, prox)
+        assert _rel(qddi, a[independent]) < DYNAMICS_RTOL
     assert np.all(model.solve_constrained(x, u, F).acceleration_residual < 1e-9)
 
 
@@ -115,7 +132,6 @@ def test_dynamics_from_a_full_state_equal_the_assembled_route(models):
 def test_one_four_bar_three_ways_point_axis_weld(models):
     """The same physical four-bar with a point closure, an axis closure, a weld closure."""
     point, axis, weld = models["four_bar_point"], models["four_bar_axis"], models["four_bar_weld"]
-    assert not axis.uses_constraint_dynamics  # the axis rows are this package's own
     rng = np.random.default_rng(4)
     x0 = point.reference_coordinates()
     for _ in range(N_STATES):
@@ -144,17 +160,19 @@ def test_one_four_bar_three_ways_point_axis_weld(models):
     "name", ["four_bar_axis", "four_bar_weld", "ball_rod", "floating_leg", "geared_pair"]
 )
 def test_drift_is_the_time_derivative_of_the_closure_jacobian(models, name):
-    """k = Kdot v for any (q, v), against central differences of K along v."""
+    """k = Kdot v for any (q, v): the drift of the closure rows (tests/oracle.py, the rows of the module
+    docstring) against central differences of the model's ``closure_jacobian`` along v."""
     model = models[name]
+    oracle = Oracle(model)
     rng = np.random.default_rng(5)
     x, _, _ = _states(model, 3, seed=5)
     h = 1e-6
     for xi in x:
         q = model.assemble(xi)
         v = rng.uniform(-1, 1, model.model.nv)
-        _, K_plus, _ = model._closure_terms(pin.integrate(model.model, q, h * v))
-        _, K_minus, _ = model._closure_terms(pin.integrate(model.model, q, -h * v))
-        _, _, k = model._closure_terms(q, v)
+        K_plus = model.closure_jacobian(pin.integrate(model.model, q, h * v))
+        K_minus = model.closure_jacobian(pin.integrate(model.model, q, -h * v))
+        _, _, k = oracle.closure_rows(q, v)
         fd = (K_plus - K_minus) @ v / (2 * h)
         np.testing.assert_allclose(k, fd, rtol=DRIFT_RTOL, atol=DRIFT_RTOL * max(np.abs(fd).max(), 1.0))
 

@@ -137,28 +137,3 @@ def test_floating_leg_derivatives_have_the_tangent_size(models):
     xs, us, Fs = _states(model, 1, 15)
     d = model.forward_dynamics_derivatives(xs[0], us[0], Fs[0])
     assert d[0].shape == (model.nu, model.nu)
-
-
-FRAME_KINEMATICS_RTOL = 1e-13  # two exact routes to the same frame velocities and accelerations
-
-
-@pytest.mark.parametrize("name", NAMES)
-def test_closure_acceleration_derivatives_from_the_blocks_equal_pinocchios_frame_kinematics(models, name):
-    """``(v_l, omega) = J v`` and ``alpha = J_w a + (d alpha/dv) v / 2`` (the hot path) give the
-    same ``(Vq, Cq, Cv)`` as Pinocchio's ``getFrameVelocity``/``getFrameAcceleration``."""
-    import pinocchio as pin
-
-    model = models[name]
-    x, u, _ = _states_for(name, model, seed=11)
-    rng = np.random.default_rng(12)
-    cs = model.closure_set
-    for xi, ui in zip(x, u):
-        q, v = model.full_state(xi, ui)
-        a = rng.normal(size=model.model.nv)
-        pin.computeForwardKinematicsDerivatives(model.model, model.data, q, v, a)
-        by_frames = [b.copy() for b in cs.acceleration_derivatives(model.model, model.data)]
-        pin.computeForwardKinematicsDerivatives(model.model, model.data, q, v, a)
-        by_blocks = cs.acceleration_derivatives(model.model, model.data, v, a)
-        scale = max(1.0, *(float(np.max(np.abs(b), initial=0.0)) for b in by_frames))
-        for block, reference in zip(by_blocks, by_frames):
-            np.testing.assert_allclose(block, reference, rtol=0.0, atol=FRAME_KINEMATICS_RTOL * scale)

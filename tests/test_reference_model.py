@@ -7,6 +7,7 @@ import pytest
 from ppm_pin import ReferenceModel
 from ppm_pin.description.urdf import JOINT_NAMES
 from ppm_pin.errors import ActuatorRangeError, AssemblyError, InputShapeError, NonFiniteInputError
+from ppm_pin.models.pinocchio_constraints import pinocchio_constraints
 
 from . import independent_model
 from .states import box_corners_and_centre, box_states
@@ -38,9 +39,10 @@ def test_assembled_states_close_the_loops(ref, states):
 
 
 def test_assembled_velocities_close_the_loops(ref, states):
+    """The full velocities of ``full_state`` satisfy the closures' velocity equations ``K v = 0``."""
     for qa, qda in zip(*states):
         q, v = ref.full_state(qa, qda)
-        _, J, _ = ref._closure_terms(q)
+        J = ref.closure_jacobian(q)
         assert np.linalg.norm(J @ v) < 1e-13
 
 
@@ -133,24 +135,31 @@ def test_inverse_then_forward_dynamics_round_trips(ref, params):
 
 
 def test_constraint_forces_balance_the_tree_equations(ref, params):
+    """``M a + h = tau + J_c^T lambda_c`` with Pinocchio's own constraint Jacobian ``J_c`` of the two
+    point closures (``pin.getConstraintsJacobian``, LOCAL frames of the closure's parent frame): the
+    world-frame closure forces of ``solve_constrained``, rotated into those frames
+    (``lambda_c = R_1^T lambda``, since the world rows are ``K = R_1 J_c``)."""
     q, qd = box_states(10, seed=17, params=params)
     F = np.random.default_rng(18).uniform(-FORCE_SCALE, FORCE_SCALE, size=q.shape)
     sol = ref.solve_constrained(q, qd, F)
     assert sol.constraint_forces.shape == (10, 6)
     assert np.max(sol.acceleration_residual) < 1e-10
+    cms, cds, prox, _ = pinocchio_constraints(ref)
+    model = ref.model
+    data = model.createData()
+    pin.initConstraintDynamics(model, data, cms, cds)
+    parents = [model.getFrameId(f"{c.name}/parent") for c in ref.closures]
     for n in range(len(q)):
-        # M a + h = tau + J_c^T lambda, with Pinocchio's own constraint Jacobian (LOCAL frames).
         qf, v = ref.full_state(q[n], qd[n])
-        tau = ref._tau(F[n])
-        pin.initConstraintDynamics(ref.model, ref.data, ref.constraint_models, ref.constraint_datas)
-        pin.constraintDynamics(
-            ref.model, ref.data, qf, v, tau, ref.constraint_models, ref.constraint_datas, ref._prox
-        )
-        Jc = pin.getConstraintsJacobian(ref.model, ref.data, ref.constraint_models, ref.constraint_datas)
-        lhs = pin.crba(ref.model, ref.data, qf) @ sol.ddq[n] + pin.nonLinearEffects(
-            ref.model, ref.data, qf, v
-        )
-        np.testing.assert_allclose(lhs, tau + Jc.T @ sol.constraint_forces[n], atol=1e-10)
+        tau = np.zeros(model.nv)
+        tau[ref.actuated_velocity_indices] = F[n]
+        pin.constraintDynamics(model, data, qf, v, tau, cms, cds, prox)
+        Jc = pin.getConstraintsJacobian(model, data, cms, cds)
+        pin.framesForwardKinematics(model, data, qf)
+        lam = sol.constraint_forces[n].reshape(-1, 3)
+        lam_local = np.concatenate([data.oMf[f].rotation.T @ f_world for f, f_world in zip(parents, lam)])
+        lhs = pin.crba(model, data, qf) @ sol.ddq[n] + pin.nonLinearEffects(model, data, qf, v)
+        np.testing.assert_allclose(lhs, tau + Jc.T @ lam_local, atol=1e-10)
 
 
 def test_one_state_and_batches_agree(ref, states):

@@ -23,9 +23,9 @@ import pytest
 
 import ppm_pin
 from ppm_pin.errors import DescriptionError
-from ppm_pin.models import ClosedChainModel
+from ppm_pin.models import mobility
 
-from .test_spin_joints import ball_angles, original_tree, to_original
+from .test_spin_joints import PROXIMAL, ball_angles, original_tree, to_original
 
 SEED = 20240612
 KKT_RTOL = 1e-9  # null-space reduction of the rewritten tree vs Pinocchio's KKT on the quaternion tree
@@ -139,7 +139,7 @@ def test_reduced_dynamics_equal_constraint_dynamics_on_the_two_ball_tree(case):
         tau = np.zeros(model.nv)
         tau[idx["crank_joint"]] = F[0]
         tau[idx["ball_a"] : idx["ball_a"] + 3] = np.linalg.solve(S_C.T, [0.0, 0.0, F[1]])
-        a = pin.constraintDynamics(model, data, q, v, tau, cms, cds, chain.proximal_settings)
+        a = pin.constraintDynamics(model, data, q, v, tau, cms, cds, PROXIMAL)
         np.testing.assert_allclose(qdd[0], a[idx["crank_joint"]], rtol=KKT_RTOL, atol=1e-12)
         # the full accelerations of the rewritten tree through its own reduced solve
         ddq = chain.solve_constrained(x, u, F).ddq
@@ -203,7 +203,7 @@ def test_the_inverse_derivatives_match_central_differences(case):
 def test_a_shared_motion_no_ball_carries_as_a_constant_axis_is_refused_saying_why(case, monkeypatch):
     """No involved ball keeps its share's axis at the second pose (forced here): refused, and why."""
     path, _ = case
-    monkeypatch.setattr(ClosedChainModel, "_same_axis", staticmethod(lambda w1, w2: False))
+    monkeypatch.setattr(mobility, "_same_axis", lambda w1, w2: False)
     with pytest.raises(DescriptionError) as caught:
         ppm_pin.load(path)
     text = str(caught.value)

@@ -24,7 +24,7 @@ import ppm_pin
 from ppm_pin.description import read_description
 from ppm_pin.errors import DescriptionError, IdleSpinError, SingularConfigurationError
 from ppm_pin.models import ClosedChainModel
-from ppm_pin.models.closures import ClosureSet
+from ppm_pin.models.pinocchio_constraints import PROXIMAL_SETTINGS, pinocchio_constraints
 from ppm_pin.models.spin_joints import ball_from_zyx, zyx_from_ball
 
 from .mechanisms import generate
@@ -75,13 +75,35 @@ def case(request, tmp_path_factory):
     return path, ppm_pin.load(path)
 
 
+PROXIMAL = pin.ProximalSettings(*PROXIMAL_SETTINGS)
+"""Pinocchio's proximal KKT settings (mu = 1e-10: the redundant rows of a planar loop)."""
+
+
+def rigid_constraints(model: pin.Model, closures) -> pin.StdVec_RigidConstraintModel:
+    """Pinocchio rigid constraints of point and weld closures, built here from the closures' links and
+    placements (``CONTACT_3D`` / ``CONTACT_6D`` between the two placements, LOCAL frame)."""
+    cms = pin.StdVec_RigidConstraintModel()
+    for c in closures:
+        assert c.type in ("point", "weld"), c.type
+        ends = []
+        for link, xyz, rpy in (
+            (c.parent_link, c.parent_xyz, c.parent_rpy),
+            (c.child_link, c.child_xyz, c.child_rpy),
+        ):
+            frame = model.frames[model.getFrameId(link)]
+            local = pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz, dtype=float))
+            ends += [frame.parentJoint, frame.placement * local]
+        contact = pin.ContactType.CONTACT_3D if c.type == "point" else pin.ContactType.CONTACT_6D
+        cms.append(pin.RigidConstraintModel(contact, model, *ends, pin.ReferenceFrame.LOCAL))
+    return cms
+
+
 def original_tree(path: Path):
     """The file's own tree (a quaternion ball joint) and Pinocchio rigid constraints of its closure."""
     desc = read_description(path)
     model = pin.Model(desc.model)
-    closures = ClosureSet(model, desc.closures)
-    assert closures.expressible and len(closures.constraint_models) == 1
-    cms = closures.constraint_models
+    cms = rigid_constraints(model, desc.closures)
+    assert len(cms) == 1
     cds = pin.StdVec_RigidConstraintData()
     for cm in cms:
         cds.append(cm.createData())
@@ -176,26 +198,15 @@ def test_reduced_dynamics_equal_constraint_dynamics_on_the_original_ball_tree(ca
         S_C = np.column_stack([spin.ball_velocity(angles, e) for e in np.eye(3)])
         ball = model.joints[model.getJointId("ball")].idx_v
         tau[ball : ball + 3] = np.linalg.solve(S_C.T, [0.0, 0.0, F[1]])
-        a = pin.constraintDynamics(model, data, q, v, tau, cms, cds, chain.proximal_settings)
+        a = pin.constraintDynamics(model, data, q, v, tau, cms, cds, PROXIMAL)
         np.testing.assert_allclose(qdd[0], a[crank], rtol=KKT_RTOL, atol=1e-12)
         # the rewritten tree's full acceleration, from its own constraintDynamics (point closure)
         tau_new = np.zeros(chain.model.nv)
         tau_new[chain.independent_velocity_indices] = F
         d_new = chain.model.createData()
-        cds_new = pin.StdVec_RigidConstraintData()
-        for cm in chain.constraint_models:
-            cds_new.append(cm.createData())
-        pin.initConstraintDynamics(chain.model, d_new, chain.constraint_models, cds_new)
-        a_new = pin.constraintDynamics(
-            chain.model,
-            d_new,
-            q_new,
-            v_new,
-            tau_new,
-            chain.constraint_models,
-            cds_new,
-            chain.proximal_settings,
-        )
+        cms_new, cds_new, prox, _ = pinocchio_constraints(chain)
+        pin.initConstraintDynamics(chain.model, d_new, cms_new, cds_new)
+        a_new = pin.constraintDynamics(chain.model, d_new, q_new, v_new, tau_new, cms_new, cds_new, prox)
         np.testing.assert_allclose(a_new[chain.independent_velocity_indices], qdd, rtol=KKT_RTOL, atol=1e-12)
         np.testing.assert_allclose(
             a_new[chain.model.joints[chain.model.getJointId("slide")].idx_v],

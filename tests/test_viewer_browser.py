@@ -45,6 +45,8 @@ SHIFT_RTOL = 0.05  # centroid shift vs the pinhole projection; box side faces in
 LIVE_DELAY_MS = 1000  # let the live page receive its scene over the WebSocket
 LIVE_RETRY_DELAYS_MS = (LIVE_DELAY_MS, 3 * LIVE_DELAY_MS, 8 * LIVE_DELAY_MS)  # a loaded machine is slower
 CLI_START_TIMEOUT = 60.0  # [s]
+LIVE_SHOT_TIMEOUT = 20.0  # [s] one live screenshot takes 1-3 s; headless Chromium sometimes hangs on a
+# live page (an open WebSocket and a virtual-time budget): give up on that run and try again
 
 SHIFT = 0.030  # [m] along +X, same span d3 - d1: a pure translation of the mechanism
 Q_LEFT = np.array([0.0645, 0.1245])
@@ -134,7 +136,7 @@ def shoot_live(shoot, url: str, name: str) -> np.ndarray:
     """
     for i, delay in enumerate(LIVE_RETRY_DELAYS_MS):
         try:
-            rgb = shoot(url, name, delay_ms=delay)
+            rgb = shoot(url, name, delay_ms=delay, timeout=LIVE_SHOT_TIMEOUT)
         except RuntimeError:  # Chromium hung on the live page (seen under load): try again, waiting longer
             if i == len(LIVE_RETRY_DELAYS_MS) - 1:
                 raise

@@ -156,16 +156,22 @@ def _start_cli_view(tmp_path, *, ignore_sigint: bool = False) -> subprocess.Pope
 
 
 def _wait_line(proc: subprocess.Popen, text: str, timeout: float) -> str:
+    """Everything the process wrote to stdout until ``text`` appears (or it closes, or ``timeout``).
+
+    Reads the pipe's file descriptor itself: a buffered ``readline`` can take two lines from the
+    pipe at once and keep the second in its buffer, where the selector never sees it.
+    """
+    fd = proc.stdout.fileno()
     sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
+    sel.register(fd, selectors.EVENT_READ)
     seen = ""
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and text not in seen:
         if sel.select(timeout=0.5):
-            line = proc.stdout.readline().decode()
-            seen += line
-            if text in line or not line:
+            chunk = os.read(fd, 65536)
+            if not chunk:
                 break
+            seen += chunk.decode()
     return seen
 
 

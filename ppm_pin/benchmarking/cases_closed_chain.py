@@ -155,7 +155,8 @@ def _independent_qdd(ctx: BenchContext, mech: _Mechanism) -> tuple[np.ndarray, s
         m, d = model.model, model.data
         ind = model.independent_velocity_indices
         qdd = [
-            pin.constraintDynamics(m, d, q, v, tau, cms, cds, prox)[ind] for (q, v), tau in zip(mech.full, mech.tau)
+            pin.constraintDynamics(m, d, q, v, tau, cms, cds, prox)[ind]
+            for (q, v), tau in zip(mech.full, mech.tau)
         ]
         return np.array(qdd), route
     raise Unavailable(f"{mech.name}: no route independent of the reduced one")

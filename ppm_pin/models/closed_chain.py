@@ -16,7 +16,8 @@ accelerations at zero joint acceleration, all in the world frame):
     :math:`K = J_1^{ang} - J_2^{ang}`, :math:`k = \\alpha_1 - \\alpha_2`.
 ``axis`` (5 rows: 3 [m], 2 [rad])
     the point rows, then with the hinge axis ``e`` (parent placement frame) and two
-    unit vectors ``U = [u_1, u_2]`` completing it to a right-handed basis there,
+    unit vectors ``U = [u_1, u_2]`` completing it to a right-handed basis there
+    (``u_1 = e x h / |e x h|``, ``u_2 = e x u_1``, ``h`` the x axis unless ``|e_x| >= 0.9``, then y),
     :math:`C = R_1 U`, :math:`e_i = R_i e`, :math:`\\omega_r = \\omega_1 - \\omega_2`:
     :math:`\\phi = C^T (e_2 \\times e_1)`, :math:`K = C^T (J_1^{ang} - J_2^{ang})`,
     :math:`k = C^T(\\alpha_1 - \\alpha_2) + C^T(\\omega_r \\times \\omega_1)` (the exact
@@ -207,7 +208,9 @@ def _one_dof(model: pin.Model, name: str, what: str) -> int:
     jid = model.getJointId(name)
     joint = model.joints[jid]
     if joint.nv != 1 or joint.nq not in (1, 2):
-        raise DescriptionError(f"{what}: joint {name!r} ({joint.shortname()}) must have one degree of freedom")
+        raise DescriptionError(
+            f"{what}: joint {name!r} ({joint.shortname()}) must have one degree of freedom"
+        )
     return jid
 
 
@@ -231,7 +234,9 @@ def _add_closure_frames(model: pin.Model, closures: Sequence[LoopClosure]) -> li
                 )
             body = model.frames[model.getFrameId(link)]
             local = pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz, dtype=float))
-            frame = pin.Frame(f"{c.name}/{side}", body.parentJoint, body.placement * local, pin.FrameType.OP_FRAME)
+            frame = pin.Frame(
+                f"{c.name}/{side}", body.parentJoint, body.placement * local, pin.FrameType.OP_FRAME
+            )
             ids.append(int(model.addFrame(frame)))
         axis = tuple(float(a) for a in c.axis) if c.type == "axis" and c.axis is not None else (0.0, 0.0, 0.0)
         specs.append((_CLOSURE_CODES[c.type], ids[0], ids[1], axis))
@@ -250,7 +255,9 @@ def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.M
         a = chain_model.joints[j]
         if chain_model.names[j] == spin.joint:
             b = new.joints[new.getJointId(z_name)]  # z, y, x follow each other in q
-            q_new[b.idx_q : b.idx_q + 3] = zyx_from_ball(q_old[a.idx_q : a.idx_q + 4], spin.axis, spin.rotation)
+            q_new[b.idx_q : b.idx_q + 3] = zyx_from_ball(
+                q_old[a.idx_q : a.idx_q + 4], spin.axis, spin.rotation
+            )
         else:
             b = new.joints[new.getJointId(chain_model.names[j])]
             q_new[b.idx_q : b.idx_q + b.nq] = q_old[a.idx_q : a.idx_q + a.nq]
@@ -305,11 +312,15 @@ class ClosedChainModel:
         self.closures = tuple(closures)
         for c in self.closures:
             if not isinstance(c, LoopClosure):
-                raise DescriptionError(f"closures must be LoopClosure objects, got {c!r} ({type(c).__name__})")
+                raise DescriptionError(
+                    f"closures must be LoopClosure objects, got {c!r} ({type(c).__name__})"
+                )
         self.couplings = tuple(couplings)
         for cp in self.couplings:
             if not isinstance(cp, JointCoupling):
-                raise DescriptionError(f"couplings must be JointCoupling objects, got {cp!r} ({type(cp).__name__})")
+                raise DescriptionError(
+                    f"couplings must be JointCoupling objects, got {cp!r} ({type(cp).__name__})"
+                )
         self.actuated_joints = tuple(actuated_joints)
         self._setup_root()
         self._setup_actuation()
@@ -403,7 +414,12 @@ class ClosedChainModel:
         dynamics = dict(desc.joint_dynamics)
         while True:
             chain = cls(
-                model, desc.closures, actuated, q_reference=q0, couplings=desc.couplings, joint_dynamics=dynamics
+                model,
+                desc.closures,
+                actuated,
+                q_reference=q0,
+                couplings=desc.couplings,
+                joint_dynamics=dynamics,
             )
             try:
                 chain.close_reference()
@@ -414,9 +430,17 @@ class ClosedChainModel:
                 rewritten.append(SpinJoint(spin.joint, spin.axis, spin.rotation))
                 dynamics = {
                     **{k: v for k, v in dynamics.items() if k != spin.joint},
-                    **({n: dynamics[spin.joint] for n in rewritten[-1].joints} if spin.joint in dynamics else {}),
+                    **(
+                        {n: dynamics[spin.joint] for n in rewritten[-1].joints}
+                        if spin.joint in dynamics
+                        else {}
+                    ),
                 }
-                _log.info("ball joint %r: idle spin about %s, rewritten as three revolute joints", spin.joint, spin.axis)
+                _log.info(
+                    "ball joint %r: idle spin about %s, rewritten as three revolute joints",
+                    spin.joint,
+                    spin.axis,
+                )
                 continue
             chain.spin_joints = tuple(rewritten)
             return chain
@@ -444,7 +468,9 @@ class ClosedChainModel:
             if not isinstance(name, str) or name not in names:
                 raise DescriptionError(f"actuated joint {name!r} is not in the model; joints are {names[1:]}")
             if name == self.floating_base:
-                raise DescriptionError(f"actuated joint {name!r} is the free-flyer root; it cannot be actuated")
+                raise DescriptionError(
+                    f"actuated joint {name!r} is the free-flyer root; it cannot be actuated"
+                )
             joint = self.model.joints[self.model.getJointId(name)]
             if joint.nv != 1 or joint.nq not in (1, 2):
                 raise DescriptionError(
@@ -963,7 +989,9 @@ class ClosedChainModel:
         qc = as_state_array(q, "q", self.model.nq)
         vc = as_state_array(v, "v", self.model.nv)
         if qc.ndim != 1 or vc.ndim != 1:
-            raise InputShapeError(f"dynamics_from_full_state takes one state, got q{qc.shape} and v{vc.shape}")
+            raise InputShapeError(
+                f"dynamics_from_full_state takes one state, got q{qc.shape} and v{vc.shape}"
+            )
         qc, vc = np.ascontiguousarray(qc, dtype=float), np.ascontiguousarray(vc, dtype=float)
         try:
             return data.dynamics_from_full_state(qc, vc)
@@ -989,7 +1017,9 @@ class ClosedChainModel:
 
     def solve_constrained(self, q_a, qd_a, F) -> ConstraintSolution:
         """Forward dynamics with the full accelerations, closure forces and residual."""
-        ddq, lam, res = self._evaluate("solve_constrained", (q_a, qd_a, self._forces_arg(F)), ("q_a", "qd_a", "F"))
+        ddq, lam, res = self._evaluate(
+            "solve_constrained", (q_a, qd_a, self._forces_arg(F)), ("q_a", "qd_a", "F")
+        )
         return ConstraintSolution(
             qdd=ddq[..., self._ind_v], ddq=ddq, constraint_forces=lam, acceleration_residual=res
         )
@@ -1057,14 +1087,19 @@ class ClosedChainModel:
         _, data = self._ready()
         names = ("q_a", "qd_a", "F")
         args = (q_a, qd_a, F)
-        if all(type(a) is _ND and a.dtype is _F64 and a.flags.c_contiguous and a.shape == (1, self.nu) for a in args):
+        if all(
+            type(a) is _ND and a.dtype is _F64 and a.flags.c_contiguous and a.shape == (1, self.nu)
+            for a in args
+        ):
             x0, u0, Fh = args  # one run as the simulation passes it
             single = False
         else:
             lead, (x0, u0, Fh) = self._states((q_a, qd_a, self._forces_arg(F)), names)
             single = lead is None
             if not single and len(lead) > 1:
-                raise InputShapeError(f"rk4_held takes (nu,) or (n_runs, nu) states, got leading shape {lead}")
+                raise InputShapeError(
+                    f"rk4_held takes (nu,) or (n_runs, nu) states, got leading shape {lead}"
+                )
         guess = self._guesses(x0)
         try:
             return data.rk4_held(x0, u0, Fh, guess, dt, int(n_steps))
@@ -1115,7 +1150,9 @@ class ClosedChainModel:
         """Kinetic energy [J] of the whole tree at consistent states (Pinocchio counts the armature)."""
         q, v = self._evaluate("full_state", (q_a, qd_a), ("q_a", "qd_a"))
         flat_q, flat_v = q.reshape(-1, self.model.nq), v.reshape(-1, self.model.nv)
-        out = np.array([pin.computeKineticEnergy(self.model, self.data, a, b) for a, b in zip(flat_q, flat_v)])
+        out = np.array(
+            [pin.computeKineticEnergy(self.model, self.data, a, b) for a, b in zip(flat_q, flat_v)]
+        )
         return out.reshape(q.shape[:-1])
 
     def potential_energy(self, q_a) -> np.ndarray:

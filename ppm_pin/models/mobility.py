@@ -281,7 +281,9 @@ class MobilityAnalysis:
                     rank = numerical_rank(self.weighted(qp))[0]
                     j = joint_of_velocity(model, i)
                     probe = f"{model.names[j]}[{i - model.joints[j].idx_v}] {sign * amplitude:+g}"
-                    found.append((float(np.linalg.norm(pin.difference(model, q0, qp) / scale)), probe, qp, rank))
+                    found.append(
+                        (float(np.linalg.norm(pin.difference(model, q0, qp) / scale)), probe, qp, rank)
+                    )
             best = max((f[3] for f in found), default=0)
             good = [
                 f
@@ -289,7 +291,9 @@ class MobilityAnalysis:
                 if f[3] >= max(best, generic) and self.passive_sigma(f[2], f[3]) >= _singularity_tolerance()
             ]
             if good:
-                distance, probe, q, _ = min(good, key=lambda f: round(f[0], 6))  # ties: first probe (mirror poses)
+                distance, probe, q, _ = min(
+                    good, key=lambda f: round(f[0], 6)
+                )  # ties: first probe (mirror poses)
                 self.search = (
                     f"the start pose is unclosed or singular; nearest closed nonsingular pose of {len(good)} "
                     f"found from probes along each joint at {amplitude:g} rad (or {amplitude:g} length scales), "
@@ -442,7 +446,9 @@ class MobilityAnalysis:
         from ..errors import DescriptionError
 
         model = self.model
-        cols = {j: np.arange(model.joints[j].idx_v, model.joints[j].idx_v + model.joints[j].nv) for j in joints}
+        cols = {
+            j: np.arange(model.joints[j].idx_v, model.joints[j].idx_v + model.joints[j].nv) for j in joints
+        }
         position = {int(c): k for k, c in enumerate(multi)}
 
         def parts(K: np.ndarray) -> dict[int, np.ndarray]:

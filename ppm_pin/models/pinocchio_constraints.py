@@ -63,5 +63,7 @@ def pinocchio_constraints(chain):
         cds.append(cm.createData())
     if len(cms):
         pin.initConstraintDynamics(model, chain.data, cms, cds)
-    what = "pin.constraintDynamics" + (" with each axis closure as two points on its axis" if has_axis else "")
+    what = "pin.constraintDynamics" + (
+        " with each axis closure as two points on its axis" if has_axis else ""
+    )
     return cms, cds, pin.ProximalSettings(*PROXIMAL_SETTINGS), what

@@ -76,7 +76,15 @@ from .numeric import (
 from .paper import ENTRIES
 from .symbols import PARAMETER_SYMBOLS, d1, d1dot, d3, d3dot, l, parameter_values
 
-__all__ = ["CompiledClosedForm", "compiled", "extension_source", "write_sources", "OPERATIONS", "ABI_VERSION", "KINDS"]
+__all__ = [
+    "CompiledClosedForm",
+    "compiled",
+    "extension_source",
+    "write_sources",
+    "OPERATIONS",
+    "ABI_VERSION",
+    "KINDS",
+]
 
 _log = logging.getLogger(__name__)
 
