@@ -44,8 +44,11 @@ add_library(ppm_chain OBJECT
   cpp/chain/dynamics.cpp
   cpp/chain/derivatives.cpp)
 target_link_libraries(ppm_chain PUBLIC pinocchio::pinocchio_default)
-target_compile_options(ppm_chain PRIVATE -Wall -Wno-deprecated-declarations)
-set_target_properties(ppm_chain PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(ppm_chain PRIVATE -Wall -Wno-deprecated-declarations -fno-semantic-interposition)
+# Hidden symbols: calls between the core's functions stay inside the module and may be inlined
+# (with default visibility and -fPIC every call could be interposed, and none is inlined).
+set_target_properties(ppm_chain PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_VISIBILITY_PRESET hidden
+                                           VISIBILITY_INLINES_HIDDEN ON)
 
 Python_add_library(_chain MODULE WITH_SOABI cpp/bindings/chain_module.cpp)
 target_link_libraries(_chain PRIVATE ppm_chain Boost::python Python::NumPy)

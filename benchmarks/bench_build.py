@@ -98,8 +98,10 @@ def main(argv: list[str] | None = None) -> int:
             "compiles": compiles,
             "wheel_mb": wheel.stat().st_size / 2**20,
         }
-        print(f"| what | measured | target |\n| --- | --- | --- |")
-        print(f"| `pip wheel .` from a clean tree (build isolation) | {wheel_wall:.0f} s wall | <= {WALL_TARGET_S:.0f} s |")
+        print("| what | measured | target |\n| --- | --- | --- |")
+        print(
+            f"| `pip wheel .` from a clean tree (build isolation) | {wheel_wall:.0f} s wall | <= {WALL_TARGET_S:.0f} s |"
+        )
         print(f"| compiler processes, summed | {figures['compile_cpu_s']:.0f} s | |")
         print(f"| largest compiler peak memory | {figures['peak_gb']:.2f} GB | <= {MEMORY_TARGET_GB} GB |")
         print(f"| `pip install` of that wheel into a fresh venv | {install_wall:.0f} s wall | |")

@@ -1,9 +1,9 @@
-"""Where ppm_pin keeps files it derives or compiles (one home for the cache location; internal).
+"""Where ppm_pin keeps files it derives (one home for the cache location; internal).
 
 ``platformdirs.user_cache_dir("ppm_pin")`` by default; ``PPM_PIN_CACHE_DIR`` overrides it and
 ``PPM_PIN_CACHE=off`` (or ``0``, ``no``, ``false``) switches every disk cache off. Used by the
-symbolic cache (:mod:`ppm_pin.symbolic.cache`) and the compiled closed-chain kernel
-(:mod:`ppm_pin.models.kernel`).
+symbolic cache (:mod:`ppm_pin.symbolic.cache`: sympy derivations). Nothing compiled is kept
+here: the compiled parts are built when the package is installed.
 """
 
 from __future__ import annotations

@@ -296,6 +296,8 @@ class ClosedChainModel:
     reference_report: str = "reference configuration as given"
     """How the reference configuration was found (set by :meth:`close_reference`)."""
 
+    _q_reference: np.ndarray
+
     def __init__(
         self,
         model: pin.Model,
@@ -514,7 +516,7 @@ class ClosedChainModel:
             raise DescriptionError(f"q_reference must have shape ({self.model.nq},), got {q.shape}")
         if not np.isfinite(q).all():
             raise DescriptionError(f"q_reference must be finite, got {q.tolist()}")
-        self.__dict__["_q_reference"] = q
+        self._q_reference = q
         self._engine = None
 
     @property
@@ -843,9 +845,10 @@ class ClosedChainModel:
             return tuple(o.reshape(lead + o.shape[1:]) for o in out)
         return out.reshape(lead + out.shape[1:])
 
-    def _fast(self, op: str, *args):
+    def _fast(self, op: str, *args, forward=None):
         """``op`` of the core straight on the caller's arrays when they are exactly one state's (or a batch's)
-        float64 arrays; None when they are not (the checked route takes them)."""
+        float64 arrays; None when they are not (the checked route takes them). ``forward``: the
+        derivatives' direction (their first argument)."""
         try:
             data = self._engine[1]  # type: ignore[index]
         except TypeError:
@@ -859,7 +862,9 @@ class ClosedChainModel:
                 return None
             seed = self._seed(x.reshape(-1))
         try:
-            return getattr(data, op)(*args, seed)
+            if forward is None:
+                return getattr(data, op)(*args, seed)
+            return data.derivatives(forward, *args, seed)
         except (TypeError, ValueError):
             return None  # not exactly what the core takes: the checked route
         except _chain.Failure as failure:
@@ -871,6 +876,8 @@ class ClosedChainModel:
         "dynamics": ("q_a", "qd_a"),
         "forward": ("q_a", "qd_a", "F"),
         "inverse": ("q_a", "qd_a", "qdd_a"),
+        "inverse_derivatives": ("q_a", "qd_a", "qdd_a"),
+        "forward_derivatives": ("q_a", "qd_a", "F"),
     }
 
     def _error(self, failure, flat: list[np.ndarray], names) -> Exception:
@@ -1047,6 +1054,9 @@ class ClosedChainModel:
         one per scalar joint). ``dF_dqdd`` is the reduced mass matrix ``M_u``. Method: module
         docstring, *Derivatives*.
         """
+        out = self._fast("inverse_derivatives", q_a, qd_a, qdd_a, forward=False)
+        if out is not None:
+            return out
         return self._evaluate("derivatives", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"), False)
 
     def forward_dynamics_derivatives(self, q_a, qd_a, F) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1058,6 +1068,9 @@ class ClosedChainModel:
         ``dqdd_dqd = -M_u^{-1} dG/du``, ``dqdd_dF = M_u^{-1}`` (columns of the given entries).
         Configuration derivatives are along the tangent, as in :meth:`inverse_dynamics_derivatives`.
         """
+        out = self._fast("forward_derivatives", q_a, qd_a, F, forward=True)
+        if out is not None:
+            return out
         F_full = self._forces_arg(F)
         dx, du, dF = self._evaluate("derivatives", (q_a, qd_a, F_full), ("q_a", "qd_a", "F"), True)
         if F_full is not F:

@@ -1,7 +1,7 @@
 """Mobility of a closed chain: closure rank, redundant equations, independent coordinates.
 
 At a closed configuration ``q`` the closure Jacobian ``K`` (rows of
-:mod:`ppm_pin.models.closures`) is scaled to be dimensionless,
+:mod:`ppm_pin.models.closed_chain`) is scaled to be dimensionless,
 
 .. math:: \\tilde K = W_r K W_c,
 

@@ -1,0 +1,75 @@
+"""Types of the compiled closed-chain core (cpp/bindings/chain_module.cpp); see ppm_pin.models.closed_chain."""
+
+from collections.abc import Sequence
+
+import numpy as np
+
+ASSEMBLY_TOLERANCE: float
+SINGULARITY_TOLERANCE: float
+WARM_START_RADIUS: float
+QUATERNION_TOLERANCE: float
+MAX_NEWTON_STEPS: int
+MAX_DAMPED_STEPS: int
+STATUS: dict[str, int]
+PINOCCHIO_VERSION: str
+
+class Failure(RuntimeError):
+    """args: (status, state index, coordinate index, sigma, residual, value, message, x)."""
+
+class ChainModel:
+    nq: int
+    nv: int
+    m: int
+    nu: int
+    nx: int
+    nd: int
+    length_scale: float
+    constant_subspaces: bool
+    independent_v: list[int]
+    dependent_v: list[int]
+    row_kind: list[int]
+    linear_v: list[bool]
+    row_weights: list[float]
+    column_weights: list[float]
+    x_scale: list[float]
+    def __init__(
+        self,
+        model: object,
+        closures: Sequence[tuple[int, int, int, tuple[float, float, float]]],
+        couplings: Sequence[tuple[int, int, float, float]],
+        springs: Sequence[tuple[int, float, float, float]],
+        independent: Sequence[int],
+        q_reference: np.ndarray,
+        warm_start: bool,
+    ) -> None: ...
+
+_Guess = np.ndarray | list[float] | None
+
+class ChainData:
+    def __init__(self, model: ChainModel) -> None: ...
+    def reset_warm(self) -> None: ...
+    def set_box(self, lower: np.ndarray, upper: np.ndarray) -> None: ...
+    def clear_box(self) -> None: ...
+    def assemble(self, x: np.ndarray, guess: _Guess = None, from_guess: bool = False) -> np.ndarray: ...
+    def dynamics(
+        self, x: np.ndarray, u: np.ndarray, guess: _Guess = None
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+    def forward(self, x: np.ndarray, u: np.ndarray, F: np.ndarray, guess: _Guess = None) -> np.ndarray: ...
+    def inverse(self, x: np.ndarray, u: np.ndarray, ud: np.ndarray, guess: _Guess = None) -> np.ndarray: ...
+    def derivatives(
+        self, forward: bool, x: np.ndarray, u: np.ndarray, w: np.ndarray, guess: _Guess = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    def velocity_map(self, x: np.ndarray, guess: _Guess = None) -> np.ndarray: ...
+    def full_state(
+        self, x: np.ndarray, u: np.ndarray, guess: _Guess = None
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+    def dynamics_from_full_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def solve_constrained(
+        self, x: np.ndarray, u: np.ndarray, F: np.ndarray, guess: _Guess = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    def rk4_held(
+        self, x0: np.ndarray, u0: np.ndarray, F: np.ndarray, guess: _Guess, h: float, n_steps: int
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+    def closure_terms(self, q: np.ndarray, v: np.ndarray | None = None) -> tuple[np.ndarray, ...]: ...
+    def closure_gaps(self, q: np.ndarray) -> np.ndarray: ...
+    def close(self, q: np.ndarray, columns: Sequence[int]) -> tuple[np.ndarray, float]: ...
