@@ -19,6 +19,10 @@
 #define PY_ARRAY_UNIQUE_SYMBOL ppm_chain_ARRAY_API
 #include <numpy/arrayobject.h>
 
+#if defined(__SSE2__)
+#include <xmmintrin.h>
+#endif
+
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -124,12 +128,26 @@ PyObject* new_array(const Arg& b, std::initializer_list<npy_intp> tail, double*&
 
 bp::object own(PyObject* a) { return bp::object(bp::handle<>(a)); }
 
+// Subnormal floats flushed to zero (and read as zero) while the core runs, the thread's mode restored
+// after. Coordinates that are zero in truth (a ball joint's angles in a planar chain) otherwise decay
+// through warm-started assemblies into the subnormal range (seen: 1e-18, 1e-37, 1e-55, ... 1e-310),
+// where every operation on them costs ~100x: the four-bar with an axis closure ran 30 % slower. No
+// result above 2.2e-308 changes.
+struct FlushSubnormals {
+#if defined(__SSE2__)
+  unsigned int saved = _mm_getcsr();
+  FlushSubnormals() { _mm_setcsr(saved | 0x8040); }  // FTZ (bit 15) and DAZ (bit 6)
+  ~FlushSubnormals() { _mm_setcsr(saved); }
+#endif
+};
+
 // Run fn(i) over the states (the GIL released for a batch); a state that fails raises Failure.
 template <typename Fn>
 void run(ChainData& d, const Arg& b, Fn&& fn) {
   long failed = -1;
   int status = ppm::OK;
   PyThreadState* saved = b.n > 1 ? PyEval_SaveThread() : nullptr;
+  const FlushSubnormals flush;
   try {
     for (long i = 0; i < b.n; ++i) {
       d.failure = ppm::Failure();

@@ -219,6 +219,7 @@ class ChainData {
   VectorXd rj, phi, kd, dv, du, v, tau, qw, tpw, Cuw, trial, predicted_dq, zero_v;
   Matrix6x J1, J2, Jj;
   MatrixXd Mrw;
+  Eigen::LLT<MatrixXd> llt;  // of M_u, forward dynamics
   double sigma = 0.0;
   bool P_ok = false, P_fresh = false, predicted = false, acc_gf = false;
   bool has_warm = false, warm_P_ok = false;

@@ -63,12 +63,12 @@ int ChainData::forward_q(const double* x, const double* u, const double* F_, con
     // Jacobians and a KKT factorisation (the same accelerations to rounding).
     const int st = state(x, u, guess, 2, q);
     if (st) return st;
-    RowMatrix Mr(nu, nu);
-    reduced(q, v, Mr.data(), Cuw.data());
-    Mrw = Mr;
-    Eigen::LLT<MatrixXd> llt(Mrw);
+    reduced(q, v, Mrw.data(), Cuw.data());  // M_u is symmetric: its row-major layout is its column-major one
+    llt.compute(Mrw);
     if (llt.info() != Eigen::Success) return fail(NOT_PD);
-    Eigen::Map<VectorXd>(out, nu) = llt.solve(Fi - Cuw);
+    Eigen::Map<VectorXd> a(out, nu);
+    a = Fi - Cuw;
+    llt.solveInPlace(a);
     return all_finite(out, nu) ? OK : fail(NOT_FINITE);
   }
   const int st = state(x, u, guess, 0, q);

@@ -275,6 +275,7 @@ ChainData::ChainData(const ChainModel& c)
   tpw = VectorXd::Zero(nv);
   Cuw = VectorXd::Zero(nu);
   Mrw = MatrixXd::Zero(nu, nu);
+  llt = Eigen::LLT<MatrixXd>(nu);
   Jj = Matrix6x::Zero(6, nv);
   J1 = Matrix6x::Zero(6, nv);
   J2 = Matrix6x::Zero(6, nv);

@@ -860,7 +860,7 @@ class ClosedChainModel:
         if self._seeded:
             if x.size != self.nx:  # a batch: the checked route computes its seeds
                 return None
-            seed = self._seed(x.reshape(-1))
+            seed = self._seed(x if x.ndim == 1 else x.reshape(-1))
         try:
             if forward is None:
                 return getattr(data, op)(*args, seed)
@@ -878,6 +878,7 @@ class ClosedChainModel:
         "inverse": ("q_a", "qd_a", "qdd_a"),
         "inverse_derivatives": ("q_a", "qd_a", "qdd_a"),
         "forward_derivatives": ("q_a", "qd_a", "F"),
+        "assemble": ("q_a",),
     }
 
     def _error(self, failure, flat: list[np.ndarray], names) -> Exception:
@@ -934,6 +935,10 @@ class ClosedChainModel:
 
         Raises :class:`AssemblyError` when the loops cannot close.
         """
+        if q_start is None:
+            out = self._fast("assemble", q_a)
+            if out is not None:
+                return out
         _, data = self._ready()
         lead, (x,) = self._states((q_a,), ("q_a",))
         if q_start is not None:
@@ -1113,7 +1118,7 @@ class ClosedChainModel:
                 raise InputShapeError(
                     f"rk4_held takes (nu,) or (n_runs, nu) states, got leading shape {lead}"
                 )
-        guess = self._guesses(x0)
+        guess = self._seed(x0.reshape(-1)) if self._seeded and x0.size == self.nx else self._guesses(x0)
         try:
             return data.rk4_held(x0, u0, Fh, guess, dt, int(n_steps))
         except _chain.Failure as failure:
@@ -1123,6 +1128,12 @@ class ClosedChainModel:
 
     def closure_residual(self, q) -> np.ndarray:
         """Norm of each closure's point gap [m] at full configuration(s) ``q``, shape ``(..., k)``."""
+        engine = self._engine
+        if engine is not None and type(q) is _ND and q.dtype is _F64:
+            try:
+                return engine[1].closure_gaps(q)
+            except (TypeError, ValueError, _chain.Failure):
+                pass  # the checked route below
         _, data = self._ready()
         lead, (qf,) = self._states((q,), ("q",), [self.model.nq])
         out = data.closure_gaps(qf)
