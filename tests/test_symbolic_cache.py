@@ -147,3 +147,40 @@ def test_cached_forms_equal_a_fresh_derivation():
     assert fresh == numeric._symbolic_form("paper")
     fresh_partials = numeric._partial_form.uncached("derived")
     assert fresh_partials == numeric._partial_form("derived")
+
+
+def test_the_shipped_entries_are_the_code_s():
+    """The precomputed derivations shipped with the package were written by today's code: regenerate
+    them with ``python -m ppm_pin.symbolic.cache`` after a change to ``ppm_pin/symbolic``."""
+    shipped = sorted(cache.PRECOMPUTED.glob("*.json"))
+    assert shipped, "no shipped entries"
+    for path in shipped:
+        key = json.loads(path.read_text())["key"]
+        assert key["sources"] == cache.source_hash() and key["package"] == ppm_pin.__version__, (
+            f"{path.name} is stale: run `python -m ppm_pin.symbolic.cache`"
+        )
+
+
+def test_a_miss_reads_the_shipped_entry_and_keeps_it(store, caplog):
+    """An empty user cache takes the shipped derivation (no sympy work) and copies it into the cache."""
+    name = f"derived.{derived.derived_dynamics.__wrapped__.__qualname__}-"
+    assert any(p.name.startswith(name) for p in cache.PRECOMPUTED.glob("*.json"))
+    with caplog.at_level(logging.DEBUG, logger=cache.log.name):
+        value = derived.derived_dynamics()
+    assert value is not None
+    assert any("shipped entry" in r.message and name in r.message for r in caplog.records), caplog.text
+    assert any(p.name.startswith(name) for p in _entries(store))
+
+
+def test_a_shipped_entry_for_another_key_is_not_used(store, tmp_path, monkeypatch):
+    """A shipped entry whose key differs (another source hash) is derived again, not trusted."""
+    monkeypatch.setattr(cache, "PRECOMPUTED", tmp_path / "shipped")
+    first = _expensive("a")
+    entry = _entries(store)[0]
+    (tmp_path / "shipped").mkdir()
+    doc = json.loads(entry.read_text())
+    doc["key"]["sources"] = "0" * 64
+    (tmp_path / "shipped" / entry.name).write_text(json.dumps(doc))
+    entry.unlink()
+    cache.clear_memory()
+    assert _expensive("a") == first and len(CALLS) == 2

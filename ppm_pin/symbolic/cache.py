@@ -22,6 +22,14 @@ its stored key equals the expected key; otherwise it is reported (``logging``, w
 rebuilt. Writes go to a temporary file renamed into place (atomic), so concurrent processes
 never see half a file. A directory that cannot be written makes the cache a no-op, not an error.
 
+**Shipped with the package.** The derivations the main job needs at the Table I parameters
+(``ppm-pin reproduce``: the paper's and the derived closed forms, their evaluation forms, kernel
+sources and layouts) come precomputed in ``ppm_pin/symbolic/precomputed/`` (written by
+``python -m ppm_pin.symbolic.cache``; a test fails when their source hash is not the code's), so
+a first run costs what later runs cost. They are read when the user cache misses and copied into
+it; their key is compared without the sympy and Python versions (the payload is expression
+text and generated source, valid whatever sympy reads it). ``PPM_PIN_CACHE=off`` skips them too.
+
 **What is stored.** sympy expressions as ``sympy.srepr`` text, re-read by evaluating that
 text with only sympy's expression classes and constants in scope (no builtins, no parsers), plus strings, numbers, tuples, dicts,
 matrices, the :class:`~ppm_pin.symbolic.paper.Term` and
@@ -55,6 +63,9 @@ _FORMAT = 2
 _KEEP_VERSIONS = 8  # source-hash folders kept (other worktrees / versions); older ones are removed
 _KEEP_FILES = 256  # entries kept per folder (one per parameter set for the kernels); oldest removed
 _PACKAGE = Path(__file__).resolve().parent.parent
+PRECOMPUTED = Path(__file__).resolve().parent / "precomputed"
+"""The folder of the entries shipped with the package (see the module docstring)."""
+_VERSION_FIELDS = ("sympy", "python")  # not compared for a shipped entry
 
 
 @functools.lru_cache(maxsize=1)
@@ -164,8 +175,10 @@ def _path(root: Path, key: dict) -> Path:
     return root / f"{key['package']}-{key['sources'][:16]}" / f"{key['function']}-{args}.json"
 
 
-def _load(path: Path, key: dict):
-    """The cached value, or raise ValueError saying why the entry cannot be trusted."""
+def _load(path: Path, key: dict, ignore: tuple[str, ...] = ()):
+    """The cached value, or raise ValueError saying why the entry cannot be trusted.
+
+    ``ignore``: key fields not compared (a shipped entry's sympy and Python versions)."""
     try:
         doc = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -174,7 +187,10 @@ def _load(path: Path, key: dict):
         raise ValueError("not a cache entry of this format")
     if hashlib.sha256(doc["payload"].encode()).hexdigest() != doc.get("sha256"):
         raise ValueError("checksum mismatch (corrupt)")
-    if doc.get("key") != key:
+    stored = doc.get("key")
+    if not isinstance(stored, dict) or {k: v for k, v in stored.items() if k not in ignore} != {
+        k: v for k, v in key.items() if k not in ignore
+    }:
         raise ValueError("stale: written for another key (version, sources or arguments)")
     try:
         return _decode(json.loads(doc["payload"]))
@@ -253,6 +269,16 @@ def disk_cached(fn: Callable) -> Callable:
                     log.debug("ppm_pin cache: hit %s", path)
                 except ValueError as why:
                     log.warning("ppm_pin cache: ignoring %s: %s; rebuilding it", path, why)
+        if value is _MISS and root is not None:
+            shipped = PRECOMPUTED / path.name
+            if shipped.exists():
+                try:
+                    value = _load(shipped, key, ignore=_VERSION_FIELDS)
+                    log.debug("ppm_pin cache: shipped entry %s", shipped)
+                except ValueError as why:
+                    log.debug("ppm_pin cache: shipped entry %s not used: %s", shipped, why)
+                if value is not _MISS:
+                    _store(path, key, value)
         if value is _MISS:
             value = fn(*args)
             if root is not None:
@@ -263,3 +289,47 @@ def disk_cached(fn: Callable) -> Callable:
 
     wrapper.uncached = fn  # type: ignore[attr-defined]
     return wrapper
+
+
+def write_precomputed(directory: Path = PRECOMPUTED) -> list[Path]:
+    """Run the main job's derivations (``ppm-pin reproduce``) with an empty cache and keep its entries
+    in ``directory`` (the shipped folder by default); return the files written.
+
+    For developers, after a change to :mod:`ppm_pin.symbolic` (``python -m ppm_pin.symbolic.cache``);
+    ``tests/test_symbolic_cache.py`` fails while the shipped entries are stale.
+    """
+    import shutil
+
+    directory = Path(directory)
+    with tempfile.TemporaryDirectory() as tmp:
+        saved = {k: os.environ.get(k) for k in (CACHE_DIR_ENV, CACHE_SWITCH_ENV)}
+        os.environ[CACHE_DIR_ENV] = str(Path(tmp) / "cache")
+        os.environ.pop(CACHE_SWITCH_ENV, None)
+        clear_memory()
+        try:
+            from ..cli import main
+
+            main(["reproduce", "-q", "--output", str(Path(tmp) / "report")])
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+            clear_memory()
+        written = sorted((Path(tmp) / "cache").glob("*/*.json"))
+        if directory.exists():
+            for old in directory.glob("*.json"):
+                old.unlink()
+        directory.mkdir(parents=True, exist_ok=True)
+        out = []
+        for entry in written:
+            target = directory / entry.name
+            shutil.copyfile(entry, target)
+            out.append(target)
+    return out
+
+
+if __name__ == "__main__":  # python -m ppm_pin.symbolic.cache: rewrite the shipped entries
+    for written in write_precomputed():
+        print(written)
