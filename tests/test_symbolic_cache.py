@@ -168,7 +168,9 @@ def test_a_miss_reads_the_shipped_entry_and_keeps_it(store, caplog):
     with caplog.at_level(logging.DEBUG, logger=cache.log.name):
         value = derived.derived_dynamics()
     assert value is not None
-    assert any("shipped entry" in r.message and name in r.message for r in caplog.records), caplog.text
+    assert any("read the shipped entry" in r.message and name in r.message for r in caplog.records), (
+        caplog.text
+    )
     assert any(p.name.startswith(name) for p in _entries(store))
 
 

@@ -274,9 +274,9 @@ def disk_cached(fn: Callable) -> Callable:
             if shipped.exists():
                 try:
                     value = _load(shipped, key, ignore=_VERSION_FIELDS)
-                    log.debug("ppm_pin cache: shipped entry %s", shipped)
+                    log.debug("ppm_pin cache: read the shipped entry %s", shipped)
                 except ValueError as why:
-                    log.debug("ppm_pin cache: shipped entry %s not used: %s", shipped, why)
+                    log.debug("ppm_pin cache: ignored the shipped entry %s: %s", shipped, why)
                 if value is not _MISS:
                     _store(path, key, value)
         if value is _MISS:
