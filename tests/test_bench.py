@@ -31,7 +31,6 @@ EXPECTED_ROWS = {
     ANCHOR,
     "reference_mass_matrix_bias",
     "reference_dynamics",
-    "reference_direct_prototype",
     "reference_forward_dynamics",
     "reference_inverse_dynamics",
     "derived_fast_one_state",
@@ -60,7 +59,6 @@ EXPECTED_ROWS = {
     "simulation_pinocchio",
     "simulation_pinocchio_stages",
     "simulation_closed_form",
-    "simulation_direct_prototype",
     "mujoco_default",
     "mujoco_stiffest",
 }
@@ -121,7 +119,7 @@ def test_closed_chain_rows_cover_every_engine_mechanism():
 
 
 def test_simulation_rows_report_real_time_factor(tiny_result):
-    for key in ("simulation_pinocchio", "simulation_closed_form", "simulation_direct_prototype"):
+    for key in ("simulation_pinocchio", "simulation_closed_form"):
         row = tiny_result.row(key)
         assert row.extra["simulated_s"] == pytest.approx(BenchConfig.tiny().horizon)
         assert row.extra["real_time_factor"] == pytest.approx(

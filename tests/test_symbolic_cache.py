@@ -151,13 +151,13 @@ def test_cached_forms_equal_a_fresh_derivation():
 
 def test_the_shipped_entries_are_the_code_s():
     """The precomputed derivations shipped with the package were written by today's code: regenerate
-    them with ``python -m ppm_pin.symbolic.cache`` after a change to ``ppm_pin/symbolic``."""
+    them with ``python scripts/precompute_derivations.py`` after a change to ``ppm_pin/symbolic``."""
     shipped = sorted(cache.PRECOMPUTED.glob("*.json"))
     assert shipped, "no shipped entries"
     for path in shipped:
         key = json.loads(path.read_text())["key"]
         assert key["sources"] == cache.source_hash() and key["package"] == ppm_pin.__version__, (
-            f"{path.name} is stale: run `python -m ppm_pin.symbolic.cache`"
+            f"{path.name} is stale: run `python scripts/precompute_derivations.py`"
         )
 
 

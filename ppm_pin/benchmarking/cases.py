@@ -14,8 +14,7 @@ Rows (keys in brackets), one module per family:
 - :mod:`.generated_c_cases`: the generated C through ctypes: one call per state and batched [``c_*``];
 - :mod:`.harness_cases`: the validation harness over ``n_harness`` states [``harness_*``];
 - :mod:`.simulation_cases`: the paper's protocol in closed loop (0.2 s, 2 kHz control, 20 kHz RK4)
-  with the Pinocchio plant, with the closed-form plant, and with a prototype plant
-  (:class:`~ppm_pin.models.prototypes.DirectConstraintDynamics`) [``simulation_*``];
+  with the Pinocchio plant and with the closed-form plant [``simulation_*``];
 - :mod:`.mujoco_cases`: MuJoCo ``mj_forward`` at default and stiffest constraint settings [``mujoco_*``];
 - :mod:`.cases_closed_chain`: the general engine on the PPM and on every engine test mechanism (full
   state, warm-started dynamics, forward, inverse, their derivatives), each with its own
@@ -73,12 +72,6 @@ def default_cases() -> list[Case]:
             "state",
             reference_cases.reference_dynamics,
             target=ratio_target(3.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
-        ),
-        Case(
-            "reference_direct_prototype",
-            "Pinocchio crba + nonLinearEffects, closed-form velocity map (prototype)",
-            "state",
-            reference_cases.reference_direct,
         ),
         Case(
             "reference_forward_dynamics",
@@ -223,14 +216,6 @@ def default_cases() -> list[Case]:
             "paper protocol closed loop, closed-form plant",
             "run",
             simulation_cases.simulation_closed_form,
-            heavy=True,
-        ),
-        Case(
-            "simulation_direct_prototype",
-            "paper protocol closed loop, Pinocchio constraintDynamics plant "
-            "with closed-form assembly (prototype)",
-            "run",
-            simulation_cases.simulation_direct,
             heavy=True,
         ),
         Case(

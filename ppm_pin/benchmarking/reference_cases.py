@@ -4,7 +4,6 @@
   Pinocchio model/data/constraints with consistent full states (the anchor, ratio 1);
 - ``ReferenceModel``: ``mass_matrix`` + ``bias``, ``dynamics`` (one pass), ``forward_dynamics``,
   ``inverse_dynamics``, each checked against the derived closed form or the reduced route;
-- the prototype :class:`~ppm_pin.models.prototypes.DirectReducedDynamics` (closed-form velocity map).
 
 The ``ReferenceModel`` rows measure its one route, the compiled core :mod:`ppm_pin.models._chain`.
 """
@@ -14,8 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..models.pinocchio_constraints import pinocchio_constraints
-from ..models.prototypes import DirectReducedDynamics
-from .core import REFERENCE_RTOL, BenchContext, BenchStates, Check, Prepared, mc_error, per_state, rel_error
+from .core import REFERENCE_RTOL, BenchContext, BenchStates, Check, Prepared, per_state, rel_error
 
 __all__ = [
     "constraint_dynamics",
@@ -23,7 +21,6 @@ __all__ = [
     "reference_dynamics",
     "reference_forward",
     "reference_inverse",
-    "reference_direct",
 ]
 
 
@@ -115,13 +112,3 @@ def reference_inverse(ctx: BenchContext) -> Prepared:
         REFERENCE_RTOL,
     )
     return Prepared(run, len(jobs), len(jobs), check)
-
-
-def reference_direct(ctx: BenchContext) -> Prepared:
-    s = ctx.states
-    proto = DirectReducedDynamics(ctx.reference)
-    pairs = list(zip(s.q, s.qd))
-    out, run = per_state(proto.dynamics, pairs)
-    M, C = np.array([o[0] for o in out]), np.array([o[1] for o in out])
-    check = Check("M, C vs ReferenceModel.dynamics (relative)", mc_error(ctx, M, C), REFERENCE_RTOL)
-    return Prepared(run, len(pairs), len(pairs), check)

@@ -1,8 +1,7 @@
 """Rows of the paper's protocol in closed loop (0.2 s, 2 kHz control, 20 kHz RK4).
 
-With the Pinocchio plant, the closed-form plant, and the prototype plant
-:class:`~ppm_pin.models.prototypes.DirectConstraintDynamics` (``pin.constraintDynamics`` with the
-state assembled in closed form); each checked against the Pinocchio-plant run.
+With the Pinocchio plant (one call of the compiled core per control period, or one per RK4
+stage) and the closed-form plant, checked against the Pinocchio-plant run.
 """
 
 from __future__ import annotations
@@ -11,8 +10,7 @@ import math
 
 import numpy as np
 
-from ..models.prototypes import DirectConstraintDynamics
-from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, rel_error
+from .core import BenchContext, Check, Prepared
 
 PLANT_AGREEMENT_ATOL = 1e-9
 """Largest |q| difference [m] between the closed-form-plant and Pinocchio-plant closed loops."""
@@ -24,7 +22,6 @@ __all__ = [
     "CLOSURE_ATOL",
     "simulation_pinocchio",
     "simulation_closed_form",
-    "simulation_direct",
 ]
 
 
@@ -39,7 +36,6 @@ def _paper_simulation(ctx: BenchContext, plant_kind: str):
         "pinocchio": lambda: ctx.reference,
         "pinocchio_stages": lambda: ctx.reference,
         "closed_form": ctx.derived,
-        "direct": lambda: DirectConstraintDynamics(ctx.reference),
     }[plant_kind]()
     plant = Plant(plant_model, held_periods=plant_kind != "pinocchio_stages")
     horizon = ctx.config.horizon
@@ -86,27 +82,6 @@ def simulation_closed_form(ctx: BenchContext) -> Prepared:
     _, truth = _paper_simulation(ctx, "pinocchio")
     err = float(np.max(np.abs(result.q - truth.q)))
     check = Check("max |q - q_pinocchio_plant| over the run [m]", err, PLANT_AGREEMENT_ATOL)
-    extra = {
-        "simulated_s": float(result.t[-1]),
-        "plant_rate_hz": result.plant_rate,
-        "control_rate_hz": result.control_rate,
-    }
-    return Prepared(run, 1, _stage_evaluations(result), check, extra)
-
-
-def simulation_direct(ctx: BenchContext) -> Prepared:
-    s = ctx.states
-    proto = DirectConstraintDynamics(ctx.reference)
-    err_fd = rel_error(proto.forward_dynamics(s.q, s.qd, s.F), ctx.qdd_ref)
-    run, result = _paper_simulation(ctx, "direct")
-    _, truth = _paper_simulation(ctx, "pinocchio")
-    err = max(float(np.max(np.abs(result.q - truth.q))), err_fd * PLANT_AGREEMENT_ATOL / REFERENCE_RTOL)
-    check = Check(
-        f"max |q - q_pinocchio_plant| over the run [m]; forward dynamics vs the reduced route "
-        f"(relative, scaled {REFERENCE_RTOL:g} -> {PLANT_AGREEMENT_ATOL:g})",
-        err,
-        PLANT_AGREEMENT_ATOL,
-    )
     extra = {
         "simulated_s": float(result.t[-1]),
         "plant_rate_hz": result.plant_rate,

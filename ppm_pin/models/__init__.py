@@ -4,7 +4,6 @@
 - :mod:`.closed_chain`: the generic Pinocchio closed chain; :mod:`.reference`: its PPM instance;
 - :mod:`.convention`: a model seen through another row convention of eq. (3);
 - :mod:`.mujoco_model`: the same mechanism in MuJoCo (optional peer);
-- :mod:`.prototypes`: plants kept to measure proposals in the benchmarks (not library API).
 
 The closed forms (sympy-derived models) live in :mod:`ppm_pin.symbolic`.
 """

@@ -25,7 +25,7 @@ never see half a file. A directory that cannot be written makes the cache a no-o
 **Shipped with the package.** The derivations the main job needs at the Table I parameters
 (``ppm-pin reproduce``: the paper's and the derived closed forms, their evaluation forms, kernel
 sources and layouts) come precomputed in ``ppm_pin/symbolic/precomputed/`` (written by
-``python -m ppm_pin.symbolic.cache``; a test fails when their source hash is not the code's), so
+``python scripts/precompute_derivations.py``; a test fails when their source hash is not the code's), so
 a first run costs what later runs cost. They are read when the user cache misses and copied into
 it; their key is compared without the sympy and Python versions (the payload is expression
 text and generated source, valid whatever sympy reads it). ``PPM_PIN_CACHE=off`` skips them too.
@@ -289,47 +289,3 @@ def disk_cached(fn: Callable) -> Callable:
 
     wrapper.uncached = fn  # type: ignore[attr-defined]
     return wrapper
-
-
-def write_precomputed(directory: Path = PRECOMPUTED) -> list[Path]:
-    """Run the main job's derivations (``ppm-pin reproduce``) with an empty cache and keep its entries
-    in ``directory`` (the shipped folder by default); return the files written.
-
-    For developers, after a change to :mod:`ppm_pin.symbolic` (``python -m ppm_pin.symbolic.cache``);
-    ``tests/test_symbolic_cache.py`` fails while the shipped entries are stale.
-    """
-    import shutil
-
-    directory = Path(directory)
-    with tempfile.TemporaryDirectory() as tmp:
-        saved = {k: os.environ.get(k) for k in (CACHE_DIR_ENV, CACHE_SWITCH_ENV)}
-        os.environ[CACHE_DIR_ENV] = str(Path(tmp) / "cache")
-        os.environ.pop(CACHE_SWITCH_ENV, None)
-        clear_memory()
-        try:
-            from ..cli import main
-
-            main(["reproduce", "-q", "--output", str(Path(tmp) / "report")])
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
-            clear_memory()
-        written = sorted((Path(tmp) / "cache").glob("*/*.json"))
-        if directory.exists():
-            for old in directory.glob("*.json"):
-                old.unlink()
-        directory.mkdir(parents=True, exist_ok=True)
-        out = []
-        for entry in written:
-            target = directory / entry.name
-            shutil.copyfile(entry, target)
-            out.append(target)
-    return out
-
-
-if __name__ == "__main__":  # python -m ppm_pin.symbolic.cache: rewrite the shipped entries
-    for written in write_precomputed():
-        print(written)
