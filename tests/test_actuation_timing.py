@@ -132,7 +132,7 @@ def test_delayed_paper_move_follows_the_late_feedforward_prediction(model, perfe
     """One sample of delay, exact model and sensors: the tracking error is the linear sampled loop
     driven by the feed-forward acting one period late (derived here independently)."""
     tr = paper_move()
-    g = PIDGains.from_damping()
+    g = PIDGains.from_damping(n=2)
     c = ComputedTorqueController(perfect, gains=g)
     r = simulate(tr, c, Plant(model), horizon=0.1, encoder=IDEAL_ENCODER, delay=T)
     n = len(r.t_control)

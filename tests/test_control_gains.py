@@ -14,17 +14,39 @@ from ppm_pin.control.gains import (
     discrete_error_matrix,
     discrete_spectral_radius,
 )
-from ppm_pin.errors import UnstableGainsError
+from ppm_pin.errors import ParameterError, UnstableGainsError
 
 POLE_RTOL = 1e-9
 """Relative tolerance on polynomial roots (np.roots, well separated roots)."""
 
 
 def test_from_damping_is_the_papers_design():
-    g = PIDGains.from_damping(zeta=0.7, wn=300.0, ki_ratio=0.2)
+    g = PIDGains.from_damping(zeta=0.7, wn=300.0, ki_ratio=0.2, n=2)
+    assert g.kp.shape == (2,)
     assert_allclose(g.kp, [300.0**2] * 2)
     assert_allclose(g.kd, [2 * 0.7 * 300.0] * 2)
     assert_allclose(g.ki, 0.2 * g.kd * g.kp)
+
+
+def test_gains_for_any_number_of_coordinates():
+    one = PIDGains.from_damping(zeta=0.9, wn=200.0)  # one set for every coordinate
+    assert one.n_axes == 1 and one.n_runs is None
+    three = one.for_axes(3, ("a", "b", "c"))
+    assert three.kp.shape == (3,)
+    assert_allclose(three.kd, [2 * 0.9 * 200.0] * 3)
+    per = PIDGains.from_damping(zeta=[0.9, 1.0, 1.1], wn=[100.0, 200.0, 300.0])
+    assert per.n_axes == 3
+    assert_allclose(per.kp, [1e4, 4e4, 9e4])
+    with pytest.raises(ParameterError, match=r"given for 3 coordinates, the model has 2 \['x', 'y'\]"):
+        per.for_axes(2, ("x", "y"))
+    runs = PIDGains.per_run([1.0, 0.8], [100.0, 150.0], n=3)
+    assert runs.kp.shape == (2, 3) and runs.n_runs == 2 and len(runs) == 2
+    assert_allclose(runs.run(1).kp, [150.0**2] * 3)
+    assert_allclose(runs.take([1]).kd, [[2 * 0.8 * 150.0] * 3])
+    with pytest.raises(UnstableGainsError, match=r"run 1, coordinate 2 .*Ki < Kd Kp"):
+        PIDGains(kp=np.ones((2, 3)), ki=[[0.5] * 3, [0.5, 0.5, 3.0]], kd=np.ones((2, 3)))
+    with pytest.raises(ParameterError, match="per-run gains"):
+        one.run(0)
 
 
 def test_poles_solve_the_characteristic_polynomial_of_eq_19():

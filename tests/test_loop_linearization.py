@@ -10,7 +10,6 @@ import pytest
 from ppm_pin.control import ComputedTorqueController, Friction, PIDGains, Plant, paper_move, simulate
 from ppm_pin.control.gains import discrete_error_matrix
 from ppm_pin.control.loop_linearization import linearised_loop, loop_study, study_gains
-from ppm_pin.control.montecarlo import RunGains
 from ppm_pin.control.plant import scaled_inertia
 from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.control.trajectory import quintic_move
@@ -155,7 +154,7 @@ def test_bad_inputs(params, truth, move):
     measured = _controller(params, 1.0, derivative_source="measurement")
     with pytest.raises(ParameterError, match="derivative_source"):
         linearised_loop(measured, truth, move, horizon=HORIZON)
-    per_run = RunGains.from_damping(np.array([1.0, 0.9]), np.array([300.0, 310.0]))
+    per_run = PIDGains.per_run(np.array([1.0, 0.9]), np.array([300.0, 310.0]), n=2)
     with pytest.raises(ParameterError, match="PIDGains"):
         linearised_loop(_controller(params, 1.0, gains=per_run), truth, move, horizon=HORIZON)
     per_run_cutoff = _controller(params, 1.0, derivative_cutoff=np.array([1500.0, np.inf]))

@@ -10,9 +10,9 @@ from numpy.testing import assert_allclose
 
 from ppm_pin import Parameters, ReferenceModel
 from ppm_pin.cli import main
+from ppm_pin.control.gains import PIDGains
 from ppm_pin.control.montecarlo import (
     MonteCarloSpec,
-    RunGains,
     run_montecarlo,
     sample_runs,
     validate_runs,
@@ -125,7 +125,7 @@ def test_bad_inputs_raise():
     with pytest.raises(ParameterError, match="horizon"):
         MonteCarloSpec(horizon=0.05)
     with pytest.raises(UnstableGainsError, match="Routh-Hurwitz"):
-        RunGains(kp=np.ones((2, 2)), ki=np.full((2, 2), 5.0), kd=np.ones((2, 2)))
+        PIDGains(kp=np.ones((2, 2)), ki=np.full((2, 2), 5.0), kd=np.ones((2, 2)))
     model = PerturbedPlantModel(Parameters.paper(), np.ones((1, len(PERTURBED_PARAMETERS))))
     with pytest.raises(AssemblyError, match="cannot assemble"):
         model.forward_dynamics(np.array([[0.1, 0.09]]), np.zeros((1, 2)), np.zeros((1, 2)))

@@ -73,7 +73,7 @@ def test_sampling_error_of_the_2khz_loop_shrinks_with_the_period(ref, perfect):
 
 def test_continuous_error_follows_eq_19(ref, perfect, hold):
     """Perturbed start against the analytic response of z''' + Kd z'' + Kp z' + Ki z = 0."""
-    g = PIDGains.from_damping(wn=2 * math.pi * 40)
+    g = PIDGains.from_damping(wn=2 * math.pi * 40, n=2)
     c = ComputedTorqueController(perfect, gains=g)
     dq0 = np.array([15e-6, -8e-6])
     dqd0 = np.array([-2e-3, 1e-3])

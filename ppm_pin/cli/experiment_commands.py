@@ -224,7 +224,7 @@ def _simulate_plan(args: argparse.Namespace, params):
         n_delay = delay_steps(effects.delay, DEFAULT_PLANT_RATE)
     except Exception as exc:
         raise UsageError(f"--delay-ms: {exc}") from None
-    gains = PIDGains.from_damping(zeta=args.zeta, wn=2 * math.pi * args.wn_hz, ki_ratio=args.ki_ratio)
+    gains = PIDGains.from_damping(zeta=args.zeta, wn=2 * math.pi * args.wn_hz, ki_ratio=args.ki_ratio, n=2)
     period = 1.0 / E.control_rate
     rho = None
     try:

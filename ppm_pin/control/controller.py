@@ -30,14 +30,16 @@ Implementation choices (the paper states only eq. (18) and the 2 kHz rate):
   stops integrating while its error would push further into saturation.
 * The integral is the forward-Euler sum ``z_{k+1} = z_k + T e_k``.
 
-Every array here has a leading run dimension: ``(n_runs, 2)``.
+The law acts on the independent coordinates of any fully actuated model (the paper's robot:
+the slider positions ``d1, d3`` [m] and forces ``F1, F3`` [N]; a loaded mechanism: its
+joints, in the units of each, e.g. rad and N m). Every array here has a leading run dimension:
+``(n_runs, n)`` with ``n = len(model.coordinates)``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -46,9 +48,6 @@ from ..errors import ArgumentTypeError, ParameterError, UnvalidatedModelError
 from ..experiment import PAPER_EXPERIMENT
 from ..validation.gate import ModelApproval
 from .gains import PIDGains
-
-if TYPE_CHECKING:  # montecarlo imports this module
-    from .montecarlo import RunGains
 
 __all__ = [
     "ASSUMED_FORCE_CONSTANT",
@@ -94,14 +93,16 @@ noise (one 0.2 um count over 0.5 ms is 0.4 mm/s) by about 2.3 at 2 kHz."""
 
 @dataclasses.dataclass(frozen=True)
 class ControlStep:
-    """What the controller computed at one sample, each ``(n_runs, 2)``.
+    """What the controller computed at one sample, each ``(n_runs, n)``.
+
+    Units are those of each coordinate (the paper's robot: m, N).
 
     Attributes:
-        force: Applied (saturated) forces F [N].
-        demand: Forces of eq. (18) before saturation [N].
-        error: Position error ``e = q^d - q_meas`` [m].
-        error_rate: Filtered estimate of ``de/dt`` [m/s].
-        integral: Integral of the error ``z`` used in this step [m s].
+        force: Applied (saturated) generalised forces [N or N m].
+        demand: Forces of eq. (18) before saturation.
+        error: Position error ``e = q^d - q_meas`` [m or rad].
+        error_rate: Filtered estimate of ``de/dt`` [m/s or rad/s].
+        integral: Integral of the error ``z`` used in this step [m s or rad s].
     """
 
     force: np.ndarray
@@ -159,35 +160,38 @@ def _per_run_cutoff(value: np.ndarray) -> np.ndarray:
 
 
 def _runs_view(a: np.ndarray, n: int) -> np.ndarray:
-    """``a`` (2,) or (n, 2) as ``(n, 2)`` without copying (read only: never written through)."""
-    if a.shape == (n, 2):
+    """``a`` (k,) or (n, k) as ``(n, k)`` without copying (read only: never written through)."""
+    if a.ndim == 2 and a.shape[0] == n:
         return a
-    if n == 1 and a.shape == (2,):
+    if n == 1 and a.ndim == 1:
         return a[None]  # what broadcast_to gives, at a tenth of its cost
-    return np.broadcast_to(a, (n, 2))
+    return np.broadcast_to(a, (n, a.shape[-1]))
 
 
-def _as_runs(value, name: str) -> np.ndarray:
+def _as_runs(value, name: str, n: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ParameterError(f"{name} must have shape (n_runs, 2), got {arr.shape}")
+    if arr.ndim != 2 or arr.shape[1] != n:
+        raise ParameterError(
+            f"{name} must have shape (n_runs, {n}) (one column per coordinate), got {arr.shape}"
+        )
     return arr
 
 
-def _check_gains(gains) -> None:
-    """Refuse anything that is not gains: :class:`PIDGains` or per-run gains with ``kp``, ``ki``, ``kd`` arrays."""
-    if isinstance(gains, PIDGains):
-        return
-    missing = [n for n in ("kp", "ki", "kd") if not hasattr(gains, n)]
-    if missing:
-        raise ArgumentTypeError(
-            "gains must be PIDGains (e.g. PIDGains.from_damping(zeta, wn)) or per-run gains with kp, ki, kd "
-            f"arrays, got {gains!r} ({type(gains).__name__})"
+def _force_limit(value, n: int, names: tuple[str, ...]) -> float | np.ndarray:
+    """The saturation: one limit > 0 (or inf) for every coordinate, or one per coordinate ``(n,)``."""
+    if np.ndim(value) == 0:
+        limit = real_scalar(value, "force_limit", "N or N m")
+        if not (limit > 0.0):
+            raise ParameterError(f"force_limit must be > 0 (or inf), got {value!r}")
+        return float(limit)
+    arr = as_real_array(value, "force_limit", f"a number or one per coordinate ({n},)")
+    if arr.shape != (n,) or np.any(np.isnan(arr)) or np.any(arr <= 0.0):
+        raise ParameterError(
+            f"force_limit must be a number or one limit > 0 (or inf) per coordinate {list(names)}, got {arr.tolist()}"
         )
-    for n in ("kp", "ki", "kd"):
-        value = as_real_array(getattr(gains, n), f"gains.{n}", "shape (2,) or (n_runs, 2)")
-        if value.shape[-1:] != (2,) or value.ndim > 2:
-            raise ArgumentTypeError(f"gains.{n} must have shape (2,) or (n_runs, 2), got shape {value.shape}")
+    arr = arr.copy()
+    arr.setflags(write=False)
+    return arr
 
 
 class ComputedTorqueController:
@@ -196,9 +200,11 @@ class ComputedTorqueController:
     Args:
         approval: The model cleared by the validation gate
             (:func:`~ppm_pin.validation.gate.approve` or ``override``).
-        gains: PID gains (default :meth:`PIDGains.from_damping` defaults).
+        gains: PID gains, one per coordinate (or one for all), shared or per run
+            (:meth:`PIDGains.per_run`); default :meth:`PIDGains.from_damping` defaults.
         rate: Sampling frequency [Hz] (2 kHz in the paper).
-        force_limit: Actuator force saturation [N] (> 0, or ``inf`` for none).
+        force_limit: Actuator saturation [N or N m] (> 0, or ``inf`` for none), one for every
+            coordinate or one per coordinate.
         derivative_cutoff: Cutoff [rad/s] of the error-derivative filter, or
             ``None`` for the raw backward difference; or a ``(n_runs,)`` numpy
             array, one cutoff per run (``inf``: that run's raw difference).
@@ -215,14 +221,16 @@ class ComputedTorqueController:
 
     Raises:
         UnvalidatedModelError: ``approval`` is not a ``ModelApproval``.
+        ArgumentTypeError: ``gains`` are not :class:`PIDGains`.
+        ParameterError: gains or limits for another number of coordinates.
     """
 
     def __init__(
         self,
         approval: ModelApproval,
-        gains: PIDGains | RunGains | None = None,
+        gains: PIDGains | None = None,
         rate: float = PAPER_EXPERIMENT.control_rate,
-        force_limit: float = DEFAULT_FORCE_LIMIT,
+        force_limit: float | np.ndarray = DEFAULT_FORCE_LIMIT,
         derivative_cutoff: float | np.ndarray | None = DEFAULT_DERIVATIVE_CUTOFF,
         anti_windup: bool = True,
         feedforward: str = "period-mean",
@@ -237,9 +245,9 @@ class ComputedTorqueController:
         rate = real_scalar(rate, "control rate", "Hz")
         if not (math.isfinite(rate) and rate > 0.0):
             raise ParameterError(f"control rate must be a finite number > 0 Hz, got {rate!r}")
-        force_limit = real_scalar(force_limit, "force_limit", "N")
-        if not (force_limit > 0.0):
-            raise ParameterError(f"force_limit must be > 0 N (or inf), got {force_limit!r}")
+        coordinates = approval.coordinates
+        n = len(coordinates)
+        force_limit = _force_limit(force_limit, n, coordinates)
         if isinstance(derivative_cutoff, np.ndarray):
             derivative_cutoff = _per_run_cutoff(derivative_cutoff)
         elif derivative_cutoff is not None:
@@ -252,17 +260,23 @@ class ComputedTorqueController:
         feedforward = _switch(feedforward, FEEDFORWARD_MODES, "feedforward")
         derivative_source = _switch(derivative_source, DERIVATIVE_SOURCES, "derivative_source")
         velocity_source = _switch(velocity_source, VELOCITY_SOURCES, "velocity_source")
-        if gains is not None:
-            _check_gains(gains)
+        if gains is not None and not isinstance(gains, PIDGains):
+            raise ArgumentTypeError(
+                "gains must be PIDGains (e.g. PIDGains.from_damping(zeta, wn) or PIDGains.per_run(zeta, wn)), "
+                f"got {gains!r} ({type(gains).__name__})"
+            )
         self.approval = approval
         self.feedforward = feedforward
         self.derivative_source = derivative_source
         self.velocity_source = velocity_source
         self.model = approval.model
-        self.gains = PIDGains.from_damping() if gains is None else gains
+        self.coordinates = coordinates
+        """The names of the controlled (independent) coordinates, in order."""
+        self.n = n
+        self.gains = (PIDGains.from_damping() if gains is None else gains).for_axes(n, coordinates)
         self.rate = float(rate)
         self.period = 1.0 / self.rate
-        self.force_limit = float(force_limit)
+        self.force_limit = force_limit
         self.derivative_cutoff = derivative_cutoff
         self.anti_windup = anti_windup
         # filter gain per sample: 1 = the raw backward difference; (n_runs, 1) for per-run cutoffs
@@ -273,7 +287,7 @@ class ComputedTorqueController:
             self._alpha = (1.0 - np.exp(-derivative_cutoff * self.period))[:, None]
         else:
             self._alpha = 1.0 - math.exp(-derivative_cutoff * self.period)
-        # Integral, previous error and filtered error rate, (n_runs, 2); None until the first update.
+        # Integral, previous error and filtered error rate, (n_runs, n); None until the first update.
         self._z: np.ndarray | None = None
         self._e_prev: np.ndarray | None = None
         self._w: np.ndarray | None = None
@@ -292,7 +306,7 @@ class ComputedTorqueController:
         return self.model.dynamics(q, qd)
 
     def law(self, q, qd, e, edot, z, qdd_d) -> np.ndarray:
-        """Eq. (18) before saturation [N], all inputs ``(n_runs, 2)``."""
+        """Eq. (18) before saturation, all inputs ``(n_runs, n)``."""
         g = self.gains
         u = qdd_d + g.kp * e + g.ki * z + g.kd * edot
         M, C = self._model_terms(q, qd)
@@ -328,15 +342,18 @@ class ComputedTorqueController:
         return q_d, qd_d, qdd_d
 
     def update(self, t: float, q_meas, trajectory) -> ControlStep:
-        """One 2 kHz sample: encoder readings in, forces out.
+        """One sample (2 kHz in the paper): encoder readings in, forces out.
 
         Args:
             t: Sample time [s].
-            q_meas: Encoder readings ``(n_runs, 2)`` [m].
+            q_meas: Encoder readings ``(n_runs, n)``.
             trajectory: The pre-computed desired motion (``sample(t) -> (q, qd, qdd)``).
         """
-        q_meas = _as_runs(q_meas, "q_meas")
+        q_meas = _as_runs(q_meas, "q_meas", self.n)
         n = q_meas.shape[0]
+        runs = self.gains.n_runs
+        if runs is not None and runs != n:
+            raise ParameterError(f"the controller has per-run gains for {runs} runs, the readings have {n}")
         q_d, qd_d, qdd_d = (_runs_view(a, n) for a in self.desired(t, trajectory))
         e = q_d - q_meas
         # the differentiated signal: the error, or the measured position
@@ -379,7 +396,7 @@ class ComputedTorqueController:
 
 
 class OpenLoopForces:
-    """A 'controller' that applies prescribed forces ``force(t) -> (2,)`` [N] (open loop).
+    """A 'controller' that applies prescribed forces ``force(t) -> (n,)`` (open loop).
 
     Useful to check the plant (e.g. work-energy balance) with the same
     simulation loop. Holds each sample's force over the period (zero-order hold).
@@ -397,7 +414,9 @@ class OpenLoopForces:
 
     def update(self, t: float, q_meas, trajectory) -> ControlStep:
         """Forces ``force(t)`` for every run; the error is reported against ``trajectory``."""
-        q_meas = _as_runs(q_meas, "q_meas")
+        q_meas = np.asarray(q_meas, dtype=float)
+        if q_meas.ndim != 2:
+            raise ParameterError(f"q_meas must have shape (n_runs, n), got {q_meas.shape}")
         F = np.broadcast_to(np.asarray(self.force(t), dtype=float), q_meas.shape).copy()
         zero = np.zeros_like(q_meas)
         q_d, _, _ = trajectory.sample(t)

@@ -30,10 +30,11 @@ import math
 import numpy as np
 import scipy.linalg
 
-from ..errors import ParameterError, UnstableGainsError
+from ..errors import ArgumentTypeError, InputShapeError, ParameterError, UnstableGainsError
 
 __all__ = [
     "DEFAULT_KI_RATIO",
+    "check_routh_hurwitz",
     "DEFAULT_WN",
     "DEFAULT_ZETA",
     "PIDGains",
@@ -62,20 +63,80 @@ With ``zeta = 1`` this puts the poles at ``-1.38 wn`` and a well damped pair
 steady force error (friction, mismatch) without overshoot-prone slow poles."""
 
 
-def _axis_array(value, name: str) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (2,)).copy()
+def _gain_array(value, name: str) -> np.ndarray:
+    """A gain as a float array of one row per coordinate ``(n,)`` or per run and coordinate ``(n_runs, n)``."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ArgumentTypeError(f"{name} must hold numbers, got {value!r}") from exc
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim > 2 or arr.size == 0:
+        raise InputShapeError(
+            f"{name} must have shape (n,) (one gain per coordinate) or (n_runs, n), got {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)):
         raise UnstableGainsError(f"{name} must be finite, got {arr.tolist()}")
     return arr
 
 
+def check_routh_hurwitz(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray) -> None:
+    """Raise :class:`UnstableGainsError` where eq. (19) is not asymptotically stable.
+
+    Routh-Hurwitz of ``s^3 + Kd s^2 + Kp s + Ki``: ``Kd > 0``, ``Ki > 0`` and ``Ki < Kd Kp``,
+    checked elementwise over gains of any (common) shape; the message names the first
+    offending coordinate (and run) and the violated condition.
+    """
+    kp, ki, kd = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (kp, ki, kd)))
+    for test, need in (
+        (kd > 0.0, "Kd > 0"),
+        (ki > 0.0, "Ki > 0"),
+        (ki < kd * kp, "Ki < Kd Kp"),
+    ):
+        bad = np.argwhere(~test)
+        if bad.size:
+            at = tuple(int(i) for i in bad[0])
+            where = (
+                f"coordinate {at[-1]}" if len(at) == 1 else f"run {at[0]}, coordinate {at[1]}"
+            ) + f" (Kp={float(kp[at])!r} 1/s^2, Ki={float(ki[at])!r} 1/s^3, Kd={float(kd[at])!r} 1/s)"
+            bound = f" = {float(kd[at] * kp[at])!r} 1/s^3" if need == "Ki < Kd Kp" else ""
+            raise UnstableGainsError(
+                f"eq. (19) not asymptotically stable on {where}: Routh-Hurwitz needs {need}{bound}"
+            )
+
+
+def _positive(value, name: str, unit: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if np.any(~np.isfinite(arr)) or np.any(arr <= 0.0):
+        raise UnstableGainsError(f"{name} must be finite and > 0{unit}, got {np.asarray(value).tolist()}")
+    return arr
+
+
+def _ki_ratio(ki_ratio) -> float:
+    if isinstance(ki_ratio, bool) or not isinstance(ki_ratio, (int, float, np.integer, np.floating)):
+        raise ArgumentTypeError(f"ki_ratio must be a number in (0, 1), got {ki_ratio!r}")
+    if not (math.isfinite(ki_ratio) and 0.0 < ki_ratio < 1.0):
+        raise UnstableGainsError(
+            f"ki_ratio = Ki/(Kd Kp) must lie in (0, 1) (Routh-Hurwitz, eq. (19)), got {ki_ratio!r}"
+        )
+    return float(ki_ratio)
+
+
+def _count(n, what: str = "n") -> int:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ParameterError(f"{what} (the number of coordinates) must be an integer >= 1, got {n!r}")
+    return int(n)
+
+
 @dataclasses.dataclass(frozen=True)
 class PIDGains:
-    """Diagonal gains ``Kp`` [1/s^2], ``Ki`` [1/s^3], ``Kd`` [1/s] of eq. (17), one per axis (d1, d3).
+    """Diagonal gains ``Kp`` [1/s^2], ``Ki`` [1/s^3], ``Kd`` [1/s] of eq. (17), one per coordinate.
 
-    Construction checks the closed loop of eq. (19) per axis and raises
-    :class:`~ppm_pin.errors.UnstableGainsError` naming the gains and the
-    violated Routh-Hurwitz condition.
+    Each of ``kp``, ``ki``, ``kd`` is ``(n,)`` (one gain per independent coordinate, shared by
+    every run) or ``(n_runs, n)`` (one row per run, for batched studies). Gains of one
+    coordinate, ``(1,)``, apply to every coordinate (:meth:`for_axes`). Construction checks the
+    closed loop of eq. (19) for every coordinate and run (:func:`check_routh_hurwitz`) and raises
+    :class:`~ppm_pin.errors.UnstableGainsError` naming the gains and the violated condition.
     """
 
     kp: np.ndarray
@@ -83,21 +144,15 @@ class PIDGains:
     kd: np.ndarray
 
     def __post_init__(self) -> None:
-        kp, ki, kd = (_axis_array(getattr(self, n), n) for n in ("kp", "ki", "kd"))
-        object.__setattr__(self, "kp", kp)
-        object.__setattr__(self, "ki", ki)
-        object.__setattr__(self, "kd", kd)
-        for axis in range(2):
-            p, i, d = float(kp[axis]), float(ki[axis]), float(kd[axis])
-            where = f"axis {axis + 1} (Kp={p!r} 1/s^2, Ki={i!r} 1/s^3, Kd={d!r} 1/s)"
-            if not d > 0.0:
-                raise UnstableGainsError(f"eq. (19) unstable on {where}: Routh-Hurwitz needs Kd > 0")
-            if not i > 0.0:
-                raise UnstableGainsError(f"eq. (19) not asymptotically stable on {where}: needs Ki > 0")
-            if not i < d * p:
-                raise UnstableGainsError(
-                    f"eq. (19) unstable on {where}: Routh-Hurwitz needs Ki < Kd Kp = {d * p!r} 1/s^3"
-                )
+        kp, ki, kd = (_gain_array(getattr(self, n), n) for n in ("kp", "ki", "kd"))
+        if not kp.shape == ki.shape == kd.shape:
+            raise InputShapeError(
+                f"kp, ki and kd must have one shape, got {kp.shape}, {ki.shape}, {kd.shape}"
+            )
+        check_routh_hurwitz(kp, ki, kd)
+        for name, a in (("kp", kp), ("ki", ki), ("kd", kd)):
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
 
     @classmethod
     def from_damping(
@@ -105,34 +160,114 @@ class PIDGains:
         zeta: float = DEFAULT_ZETA,
         wn: float = DEFAULT_WN,
         ki_ratio: float = DEFAULT_KI_RATIO,
+        n: int | None = None,
     ) -> PIDGains:
         """The paper's design: ``Kp = wn^2``, ``Kd = 2 zeta wn``, ``Ki = ki_ratio Kd Kp``.
 
         Args:
-            zeta: Damping ratio [-] (> 0).
-            wn: Natural frequency [rad/s] (> 0); scalar or one per axis.
+            zeta: Damping ratio [-] (> 0); scalar or one per coordinate.
+            wn: Natural frequency [rad/s] (> 0); scalar or one per coordinate.
             ki_ratio: ``Ki / (Kd Kp)`` [-]; must lie in (0, 1) for stability.
+            n: Number of coordinates (default: the length of ``zeta``/``wn`` when one is an
+                array, else 1: the same gains for every coordinate).
         """
-        wn_arr = np.broadcast_to(np.asarray(wn, dtype=float), (2,))
-        zeta_arr = np.broadcast_to(np.asarray(zeta, dtype=float), (2,))
-        if np.any(~np.isfinite(wn_arr)) or np.any(wn_arr <= 0.0):
-            raise UnstableGainsError(f"wn must be finite and > 0 rad/s, got {np.asarray(wn).tolist()}")
-        if np.any(~np.isfinite(zeta_arr)) or np.any(zeta_arr <= 0.0):
-            raise UnstableGainsError(f"zeta must be finite and > 0, got {np.asarray(zeta).tolist()}")
-        if not (math.isfinite(ki_ratio) and 0.0 < ki_ratio < 1.0):
-            raise UnstableGainsError(
-                f"ki_ratio = Ki/(Kd Kp) must lie in (0, 1) (Routh-Hurwitz, eq. (19)), got {ki_ratio!r}"
+        wn_arr = _positive(wn, "wn", " rad/s")
+        zeta_arr = _positive(zeta, "zeta", "")
+        ratio = _ki_ratio(ki_ratio)
+        if wn_arr.ndim > 1 or zeta_arr.ndim > 1:
+            raise InputShapeError(
+                f"wn and zeta must be scalars or one per coordinate (1-D), got {wn_arr.shape}, {zeta_arr.shape}"
             )
+        size = max(wn_arr.size, zeta_arr.size) if n is None else _count(n)
+        try:
+            wn_arr, zeta_arr = (np.broadcast_to(a, (size,)) for a in (wn_arr, zeta_arr))
+        except ValueError:
+            raise InputShapeError(
+                f"wn {wn_arr.shape} and zeta {zeta_arr.shape} do not give {size} coordinate(s)"
+            ) from None
         kp = wn_arr**2
         kd = 2.0 * zeta_arr * wn_arr
-        return cls(kp=kp, ki=ki_ratio * kd * kp, kd=kd)
+        return cls(kp=kp, ki=ratio * kd * kp, kd=kd)
+
+    @classmethod
+    def per_run(cls, zeta, wn, ki_ratio: float = DEFAULT_KI_RATIO, n: int = 1) -> PIDGains:
+        """The design of :meth:`from_damping` per run: ``zeta`` [-], ``wn`` [rad/s] of shape ``(n_runs,)``.
+
+        Every coordinate of a run gets that run's gains; the result has ``(n_runs, n)`` gains.
+        """
+        wn_arr = _positive(wn, "wn", " rad/s")
+        zeta_arr = _positive(zeta, "zeta", "")
+        ratio = _ki_ratio(ki_ratio)
+        if wn_arr.ndim != 1 or zeta_arr.shape != wn_arr.shape:
+            raise InputShapeError(
+                f"per-run wn and zeta must both have shape (n_runs,), got {wn_arr.shape}, {zeta_arr.shape}"
+            )
+        ones = np.ones(_count(n))
+        wn2, zeta2 = wn_arr[:, None] * ones, zeta_arr[:, None] * ones
+        kp = wn2**2
+        kd = 2.0 * zeta2 * wn2
+        return cls(kp=kp, ki=ratio * kd * kp, kd=kd)
+
+    @property
+    def n_axes(self) -> int:
+        """Number of coordinates the gains are given for (1: the same for every coordinate)."""
+        return int(self.kp.shape[-1])
+
+    @property
+    def n_runs(self) -> int | None:
+        """Number of runs with their own gains, or None when one set serves every run."""
+        return int(self.kp.shape[0]) if self.kp.ndim == 2 else None
+
+    def for_axes(self, n: int, names: tuple[str, ...] | None = None) -> PIDGains:
+        """These gains for ``n`` coordinates: themselves, or gains of one coordinate repeated.
+
+        Raises :class:`~ppm_pin.errors.ParameterError` when they are given for another number
+        of coordinates (naming them, when ``names`` are given).
+        """
+        n = _count(n)
+        if self.n_axes == n:
+            return self
+        if self.n_axes != 1:
+            which = f" {list(names)}" if names else ""
+            raise ParameterError(
+                f"the gains are given for {self.n_axes} coordinates, the model has {n}{which}; give "
+                f"one gain per coordinate or one for all (PIDGains.from_damping(..., n={n}))"
+            )
+        shape = self.kp.shape[:-1] + (n,)
+        return PIDGains(*(np.broadcast_to(getattr(self, k), shape).copy() for k in ("kp", "ki", "kd")))
+
+    def take(self, runs) -> PIDGains:
+        """The gains of a subset (slice or index array) of runs (per-run gains only)."""
+        self._need_runs("take")
+        return PIDGains(self.kp[runs], self.ki[runs], self.kd[runs])
+
+    def run(self, i: int) -> PIDGains:
+        """Run ``i``'s gains, shared form ``(n,)`` (for a single-run simulation)."""
+        self._need_runs("run")
+        return PIDGains(kp=self.kp[i].copy(), ki=self.ki[i].copy(), kd=self.kd[i].copy())
+
+    def _need_runs(self, what: str) -> None:
+        if self.n_runs is None:
+            raise ParameterError(
+                f"PIDGains.{what}() needs per-run gains (PIDGains.per_run), these are shared"
+            )
+
+    def __len__(self) -> int:
+        """Number of runs of per-run gains (shared gains have no length)."""
+        self._need_runs("__len__")
+        return int(self.kp.shape[0])
+
+    def __bool__(self) -> bool:
+        return True
 
     def closed_loop_poles(self) -> np.ndarray:
-        """Roots of eq. (19) per axis [1/s], shape ``(2, 3)`` (complex)."""
-        return np.array([np.roots([1.0, self.kd[a], self.kp[a], self.ki[a]]) for a in range(2)])
+        """Roots of eq. (19) per coordinate [1/s], shape ``(n, 3)`` (complex; shared gains)."""
+        if self.n_runs is not None:
+            raise ParameterError("closed_loop_poles() is per coordinate: take one run first (gains.run(i))")
+        return np.array([np.roots([1.0, self.kd[a], self.kp[a], self.ki[a]]) for a in range(self.n_axes)])
 
     def slowest_decay_rate(self) -> float:
-        """``-max Re(s)`` over both axes [1/s]: the slowest error mode's decay rate."""
+        """``-max Re(s)`` over the coordinates [1/s]: the slowest error mode's decay rate."""
         return float(-np.max(self.closed_loop_poles().real))
 
     def to_dict(self) -> dict:
@@ -200,7 +335,7 @@ def discrete_error_matrix(
         gains: The PID gains.
         period: Control period T [s].
         velocity_cutoff: Low-pass cutoff wc [rad/s] of the derivative filter, or None for none.
-        axis: 0 (d1) or 1 (d3).
+        axis: The coordinate (0, 1, ... ``gains.n_axes - 1``).
         delay: Actuation (computation + transport) delay d [s], >= 0.
         actuator_time_constant: First-order actuator lag tau_a [s] (> 0), or None / 0 for none.
 
@@ -209,6 +344,8 @@ def discrete_error_matrix(
         ``5 + (1 if lag) + N`` otherwise, state
         ``[e, edot, z, e_{k-1}, w, (a), v_{k-1}, ..., v_{k-N}]``.
     """
+    if gains.n_runs is not None:
+        raise ParameterError("discrete_error_matrix() needs shared gains: take one run first (gains.run(i))")
     T = float(period)
     lag = None if not actuator_time_constant else float(actuator_time_constant)
     if lag is not None and not (math.isfinite(lag) and lag > 0.0):
@@ -217,7 +354,12 @@ def discrete_error_matrix(
         )
     n, f = _delay_split(float(delay), T)
     a = 1.0 if velocity_cutoff is None else 1.0 - math.exp(-float(velocity_cutoff) * T)
-    kp, ki, kd = gains.kp[axis], gains.ki[axis], gains.kd[axis]
+    if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)) or axis < 0:
+        raise ParameterError(f"axis must be a coordinate index >= 0, got {axis!r}")
+    if gains.n_axes > 1 and axis >= gains.n_axes:
+        raise ParameterError(f"axis {axis} is not one of the gains' {gains.n_axes} coordinates")
+    ax = axis if gains.n_axes > 1 else 0  # gains of one coordinate serve every coordinate
+    kp, ki, kd = gains.kp[ax], gains.ki[ax], gains.kd[ax]
     if n == 0 and f == 0.0 and lag is None:
         # the undelayed loop, in closed form
         w_new = np.array([a / T, 0.0, 0.0, -a / T, 1.0 - a])
@@ -278,7 +420,7 @@ def discrete_spectral_radius(
     delay: float = 0.0,
     actuator_time_constant: float | None = None,
 ) -> float:
-    """Largest ``|eigenvalue|`` of :func:`discrete_error_matrix` over both axes (< 1: stable)."""
+    """Largest ``|eigenvalue|`` of :func:`discrete_error_matrix` over the coordinates (< 1: stable)."""
     return max(
         float(
             np.max(
@@ -296,7 +438,7 @@ def discrete_spectral_radius(
                 )
             )
         )
-        for a in range(2)
+        for a in range(gains.n_axes)
     )
 
 

@@ -70,8 +70,8 @@ from ..experiment import PAPER_EXPERIMENT, TABLE_II
 from ..parameters import Parameters
 from ..symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel
 from .controller import DEFAULT_DERIVATIVE_CUTOFF, DEFAULT_FORCE_LIMIT, ComputedTorqueController
+from .gains import PIDGains
 from .metrics import end_effector_path, end_point_accuracy, settling_time
-from .montecarlo import RunGains
 from .plant import Plant, StribeckFriction
 from .sensing import LASER_RESOLUTION, Encoder, LaserSensor
 from .simulation import DEFAULT_PLANT_RATE, simulate
@@ -653,7 +653,7 @@ def simulate_candidate(
     """
     n = len(values["wn_hz"])
     wn = 2.0 * math.pi * values["wn_hz"]
-    gains = RunGains(
+    gains = PIDGains(
         kp=np.repeat((wn**2)[:, None], 2, axis=1),
         kd=np.repeat((2.0 * values["zeta"] * wn)[:, None], 2, axis=1),
         ki=np.repeat((values["ki_ratio"] * 2.0 * values["zeta"] * wn**3)[:, None], 2, axis=1),

@@ -186,10 +186,10 @@ def _plant_model(plant):
 
 def _gains(controller: ComputedTorqueController) -> PIDGains:
     g = controller.gains
-    if not isinstance(g, PIDGains):
+    if not isinstance(g, PIDGains) or g.n_runs is not None:
         raise ParameterError(
             "linearised_loop needs one set of PIDGains (take one run of per-run gains with .run(i)), "
-            f"got {type(g).__name__}"
+            f"got {type(g).__name__} with {getattr(g, 'n_runs', None)} runs"
         )
     return g
 
@@ -519,7 +519,10 @@ def study_gains(wn_hz=None) -> list[tuple[str, PIDGains]]:
     pairs += [(f, z) for f in spec.wn_hz for z in spec.zeta]
     for f, z in dict.fromkeys(pairs):
         out.append(
-            (f"wn = {f:g} Hz, zeta = {z:g}", PIDGains.from_damping(z, 2.0 * math.pi * f, DEFAULT_KI_RATIO))
+            (
+                f"wn = {f:g} Hz, zeta = {z:g}",
+                PIDGains.from_damping(z, 2.0 * math.pi * f, DEFAULT_KI_RATIO, n=2),
+            )
         )
     return out
 

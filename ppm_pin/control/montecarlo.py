@@ -16,7 +16,7 @@ The runs advance together: the plant is
 :class:`~ppm_pin.symbolic.perturbed.PerturbedPlantModel`, the derived closed
 form evaluated with one parameter set per run (exact; see that module); the
 controller is :class:`~ppm_pin.control.controller.
-ComputedTorqueController` with per-run gains (:class:`RunGains`).
+ComputedTorqueController` with per-run gains (:meth:`PIDGains.per_run`).
 :func:`validate_runs` re-simulates a sample of runs one by one on the
 Pinocchio plant (:class:`~ppm_pin.ReferenceModel` of each run's parameters)
 and reports how far the batched runs are from them.
@@ -35,7 +35,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..errors import InputShapeError, ParameterError, UnstableGainsError
+from ..errors import ParameterError, UnstableGainsError
 from ..experiment import PAPER_EXPERIMENT
 from ..parameters import Parameters, as_parameters
 from ..symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel, run_parameters
@@ -50,7 +50,6 @@ from .trajectory import JointTrajectory, paper_move
 
 __all__ = [
     "MonteCarloSpec",
-    "RunGains",
     "MonteCarloResult",
     "RunComparison",
     "sample_runs",
@@ -121,65 +120,14 @@ class MonteCarloSpec:
             raise ParameterError(f"chunk must be an integer >= 1, got {self.chunk!r}")
 
 
-@dataclasses.dataclass(frozen=True)
-class RunGains:
-    """Per-run diagonal PID gains of eq. (17), each ``(n_runs, 2)``: ``Kp`` [1/s^2], ``Ki`` [1/s^3], ``Kd`` [1/s].
-
-    Duck-types :class:`~ppm_pin.control.gains.PIDGains` for
-    :class:`~ppm_pin.control.controller.ComputedTorqueController`, whose law
-    broadcasts the gains against the ``(n_runs, 2)`` errors. Construction
-    checks Routh-Hurwitz of eq. (19) for every run and axis.
-    """
-
-    kp: np.ndarray
-    ki: np.ndarray
-    kd: np.ndarray
-
-    def __post_init__(self) -> None:
-        arrays = [np.asarray(getattr(self, n), dtype=float) for n in ("kp", "ki", "kd")]
-        if any(a.ndim != 2 or a.shape[1] != 2 or a.shape != arrays[0].shape for a in arrays):
-            raise InputShapeError(f"gains must all have shape (n_runs, 2), got {[a.shape for a in arrays]}")
-        kp, ki, kd = arrays
-        bad = ~(np.isfinite(kp) & np.isfinite(ki) & np.isfinite(kd) & (kd > 0) & (ki > 0) & (ki < kd * kp))
-        if np.any(bad):
-            run, axis = (int(i) for i in np.argwhere(bad)[0])
-            raise UnstableGainsError(
-                f"run {run}, axis {axis}: Kp = {kp[run, axis]!r}, Ki = {ki[run, axis]!r}, Kd = {kd[run, axis]!r} "
-                "violate Kd > 0, Ki > 0, Ki < Kd Kp (Routh-Hurwitz of eq. (19))"
-            )
-        for name, a in zip(("kp", "ki", "kd"), arrays):
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
-
-    @classmethod
-    def from_damping(cls, zeta, wn, ki_ratio: float = DEFAULT_KI_RATIO) -> "RunGains":
-        """The paper's design per run: ``zeta`` [-] and ``wn`` [rad/s] of shape ``(n_runs,)``, both axes alike."""
-        zeta = np.asarray(zeta, dtype=float)[:, None] * np.ones(2)
-        wn = np.asarray(wn, dtype=float)[:, None] * np.ones(2)
-        kp = wn**2
-        kd = 2.0 * zeta * wn
-        return cls(kp=kp, ki=ki_ratio * kd * kp, kd=kd)
-
-    def __len__(self) -> int:
-        return self.kp.shape[0]
-
-    def take(self, runs) -> "RunGains":
-        """The gains of a subset (slice or index array) of runs."""
-        return RunGains(self.kp[runs], self.ki[runs], self.kd[runs])
-
-    def run(self, i: int) -> PIDGains:
-        """Run ``i``'s gains as :class:`PIDGains` (for a single-run simulation)."""
-        return PIDGains(kp=self.kp[i].copy(), ki=self.ki[i].copy(), kd=self.kd[i].copy())
-
-
-def sample_runs(spec: MonteCarloSpec) -> tuple[np.ndarray, RunGains, np.ndarray, np.ndarray]:
+def sample_runs(spec: MonteCarloSpec) -> tuple[np.ndarray, PIDGains, np.ndarray, np.ndarray]:
     """Seeded draws: ``(factors (n, 9), gains, wn [rad/s] (n,), zeta (n,))``."""
     rng = np.random.default_rng(spec.seed)
     n = spec.n_runs
     factors = 1.0 + rng.uniform(-spec.spread, spec.spread, size=(n, len(PERTURBED_PARAMETERS)))
     wn = 2.0 * math.pi * rng.uniform(*spec.wn_hz, size=n)
     zeta = rng.uniform(*spec.zeta, size=n)
-    return factors, RunGains.from_damping(zeta, wn, spec.ki_ratio), wn, zeta
+    return factors, PIDGains.per_run(zeta, wn, spec.ki_ratio, n=2), wn, zeta
 
 
 @dataclasses.dataclass(frozen=True)
@@ -407,5 +355,5 @@ def validate_runs(
     return comparisons
 
 
-def _gains_of(result: MonteCarloResult) -> RunGains:
-    return RunGains.from_damping(result.zeta, result.wn, result.spec.ki_ratio)
+def _gains_of(result: MonteCarloResult) -> PIDGains:
+    return PIDGains.per_run(result.zeta, result.wn, result.spec.ki_ratio, n=2)

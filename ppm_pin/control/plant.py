@@ -1,13 +1,13 @@
-"""The simulated manipulator: forward dynamics of a model plus optional non-idealities.
+"""The simulated mechanism: forward dynamics of a model plus optional non-idealities.
 
-The truth is :class:`~ppm_pin.ReferenceModel` (Pinocchio closed chain); a
-vectorised closed-form model (e.g. the derived model of
-:mod:`ppm_pin.symbolic`) can stand in for fast batched (Monte-Carlo) runs.
-The state is the actuated ``(q, qd)`` only, shape ``(n_runs, 2)`` each: the
-passive joints are re-assembled from ``q`` at every evaluation, so the loop
-closure cannot drift (:meth:`Plant.closure_gap` reports it).
+The truth is a Pinocchio closed chain (a loaded file, :func:`ppm_pin.load`, or the paper's
+:class:`~ppm_pin.ReferenceModel`); a vectorised closed-form model (e.g. the derived model of
+:mod:`ppm_pin.symbolic`) can stand in for fast batched (Monte-Carlo) runs. The state is the
+independent ``(q, qd)`` only, shape ``(n_runs, n)`` each: the dependent joints are re-assembled
+from ``q`` at every evaluation, so the loop closure cannot drift (:meth:`Plant.closure_gap`
+reports it).
 
-The generalised forces on the sliders are
+The generalised forces on the independent coordinates (the paper's sliders: N) are
 
 .. math:: F_{plant} = F + F_{friction}(\\dot q) + F_{disturbance}(t),
 
@@ -27,22 +27,30 @@ from numpy.typing import ArrayLike, NDArray
 from .._arrays import as_flag, real_scalar
 from ..errors import ArgumentTypeError, ParameterError
 from ..models.integration import rk4_step
-from ..models.interface import ClosedFormModel, DynamicsModel
+from ..models.interface import ClosedFormModel, DynamicsModel, coordinates_of
 from ..parameters import Parameters
 
 __all__ = ["Friction", "Plant", "StepDisturbance", "StribeckFriction", "rk4_step", "scaled_inertia"]
 
 
-def _pair(value, name: str, nonnegative: bool = True) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (2,)).copy()
+def _coefficients(value, name: str, nonnegative: bool = True) -> np.ndarray:
+    """One value for every coordinate ``(1,)`` or one per coordinate ``(n,)``, finite (and >= 0)."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ArgumentTypeError(f"{name} must be a number or one per coordinate, got {value!r}") from exc
+    arr = arr.reshape(1) if arr.ndim == 0 else arr
+    if arr.ndim != 1 or arr.size == 0:
+        raise ParameterError(f"{name} must be a number or one per coordinate (n,), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)) or (nonnegative and np.any(arr < 0.0)):
         raise ParameterError(f"{name} must be finite{' and >= 0' if nonnegative else ''}, got {arr.tolist()}")
+    arr.setflags(write=False)
     return arr
 
 
 @dataclasses.dataclass(frozen=True)
 class Friction:
-    """Coulomb + viscous friction on the two sliders.
+    """Coulomb + viscous friction on each independent coordinate (the paper's two sliders).
 
     .. math:: F_f = -F_c \\tanh(\\dot q / v_s) - b\\,\\dot q
 
@@ -54,9 +62,9 @@ class Friction:
     :data:`ppm_pin.control.scenarios` are assumptions for a study.
 
     Attributes:
-        coulomb: ``F_c`` per slider [N].
-        viscous: ``b`` per slider [N s/m].
-        smoothing_velocity: ``v_s`` [m/s].
+        coulomb: ``F_c`` [N or N m], one for every coordinate ``(1,)`` or one per coordinate.
+        viscous: ``b`` [N s/m or N m s/rad], likewise.
+        smoothing_velocity: ``v_s`` [m/s or rad/s].
     """
 
     coulomb: NDArray[np.float64]
@@ -66,15 +74,25 @@ class Friction:
     def __init__(
         self, coulomb: ArrayLike = 0.0, viscous: ArrayLike = 0.0, smoothing_velocity: float = 1e-4
     ) -> None:
-        # Written out (not generated) so the arguments take a scalar or a pair while the fields are arrays.
-        object.__setattr__(self, "coulomb", _pair(coulomb, "coulomb friction [N]"))
-        object.__setattr__(self, "viscous", _pair(viscous, "viscous friction [N s/m]"))
+        # Written out (not generated) so the arguments take a scalar or one per coordinate while
+        # the fields are arrays.
+        object.__setattr__(self, "coulomb", _coefficients(coulomb, "coulomb friction"))
+        object.__setattr__(self, "viscous", _coefficients(viscous, "viscous friction"))
         object.__setattr__(self, "smoothing_velocity", smoothing_velocity)
-        if not (math.isfinite(self.smoothing_velocity) and self.smoothing_velocity > 0.0):
+        if isinstance(smoothing_velocity, bool) or not (
+            isinstance(smoothing_velocity, (int, float))
+            and math.isfinite(smoothing_velocity)
+            and smoothing_velocity > 0.0
+        ):
             raise ParameterError(f"smoothing_velocity must be > 0 m/s, got {self.smoothing_velocity!r}")
 
+    @property
+    def n_axes(self) -> int:
+        """Number of coordinates the coefficients are given for (1: the same for every coordinate)."""
+        return max(self.coulomb.size, self.viscous.size)
+
     def force(self, qd: np.ndarray) -> np.ndarray:
-        """Friction force on the sliders [N], same shape as ``qd``."""
+        """Friction force [N or N m], same shape as ``qd`` ``(..., n)``."""
         return -self.coulomb * np.tanh(qd / self.smoothing_velocity) - self.viscous * qd
 
 
@@ -224,10 +242,10 @@ class StribeckFriction:
 
 @dataclasses.dataclass(frozen=True)
 class StepDisturbance:
-    """A constant force on the sliders between ``start`` and ``stop`` [s] (e.g. cable drag, a bump).
+    """A constant generalised force between ``start`` and ``stop`` [s] (e.g. cable drag, a bump).
 
     Attributes:
-        force: ``[F1, F3]`` [N].
+        force: One per coordinate ``(n,)`` (the paper's robot: ``[F1, F3]`` [N]) or one for all ``(1,)``.
         start: Switch-on time [s].
         stop: Switch-off time [s] (``inf`` = stays on).
     """
@@ -237,8 +255,8 @@ class StepDisturbance:
     stop: float
 
     def __init__(self, force: ArrayLike, start: float = 0.0, stop: float = math.inf) -> None:
-        # Written out (not generated) so ``force`` takes any pair while the field is an array.
-        object.__setattr__(self, "force", _pair(force, "disturbance force [N]", nonnegative=False))
+        # Written out (not generated) so ``force`` takes a scalar or a sequence while the field is an array.
+        object.__setattr__(self, "force", _coefficients(force, "disturbance force", nonnegative=False))
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "stop", stop)
         if not self.stop > self.start:
@@ -247,7 +265,7 @@ class StepDisturbance:
             )
 
     def __call__(self, t: float) -> np.ndarray:
-        return self.force if self.start <= t < self.stop else np.zeros(2)
+        return self.force if self.start <= t < self.stop else np.zeros(self.force.shape)
 
 
 def scaled_inertia(params: Parameters, scale: float) -> Parameters:
@@ -275,11 +293,12 @@ class Plant:
 
     Args:
         model: Any :class:`~ppm_pin.models.interface.DynamicsModel`; its
-            ``forward_dynamics`` is called on ``(n_runs, 2)`` batches (a
-            Pinocchio model loops over runs internally, a closed-form model is
+            ``forward_dynamics`` is called on ``(n_runs, n)`` batches (a
+            Pinocchio model loops over runs in its compiled core, a closed-form model is
             vectorised).
-        friction: Slider friction (:class:`Friction` or :class:`StribeckFriction`), or None.
-        disturbance: ``t -> (2,)`` force on the sliders [N], or None.
+        friction: Friction on the independent coordinates (:class:`Friction`; the paper's two
+            sliders also :class:`StribeckFriction`), or None.
+        disturbance: ``t -> (n,)`` generalised force, or None.
         label: Text for reports (default: the model name).
         held_periods: Integrate each zero-order-hold period in one call of the model's
             ``rk4_held`` where it has one and nothing here depends on time or velocity (default
@@ -295,10 +314,12 @@ class Plant:
         label: str | None = None,
         held_periods: bool = True,
     ) -> None:
-        if not callable(getattr(model, "forward_dynamics", None)) or not hasattr(model, "params"):
+        if not callable(getattr(model, "forward_dynamics", None)) or not callable(
+            getattr(model, "dynamics", None)
+        ):
             raise ArgumentTypeError(
-                "Plant needs a dynamics model with forward_dynamics(q, qd, F) and params (e.g. "
-                f"ReferenceModel()), got {model!r} ({type(model).__name__})"
+                "Plant needs a dynamics model with forward_dynamics(q, qd, F) and dynamics(q, qd) (e.g. "
+                f"ppm_pin.load(path) or ReferenceModel()), got {model!r} ({type(model).__name__})"
             )
         if friction is not None and not isinstance(friction, (Friction, StribeckFriction)):
             raise ArgumentTypeError(
@@ -306,8 +327,30 @@ class Plant:
             )
         if disturbance is not None and not callable(disturbance):
             raise ArgumentTypeError(
-                f"disturbance must be None or a callable t -> [F1, F3] [N], got {disturbance!r}"
+                f"disturbance must be None or a callable t -> generalised force (n,), got {disturbance!r}"
             )
+        try:
+            names: tuple[str, ...] | None = coordinates_of(model)
+        except ArgumentTypeError:  # a user's model that does not say: its arrays will
+            names = None
+        self.coordinates = names
+        """The names of the model's independent coordinates, in order (the state's columns), if it says."""
+        n = 2 if names is None else len(names)
+        names = names or ("?", "?")
+        if isinstance(friction, StribeckFriction) and n != 2:
+            raise ParameterError(
+                f"StribeckFriction holds two coupled sliders (the paper's robot); this model has {n} "
+                f"coordinates {list(names)}: use Friction"
+            )
+        sizes = [("friction", friction.n_axes)] if isinstance(friction, Friction) else []
+        if isinstance(disturbance, StepDisturbance):
+            sizes.append(("disturbance", disturbance.force.size))
+        for what, size in sizes:
+            if self.coordinates is not None and size not in (1, n):
+                raise ParameterError(
+                    f"the {what} is given for {size} coordinates; the model has {n} {list(names)}: "
+                    "give one value for all or one per coordinate"
+                )
         self.held_periods = as_flag(held_periods, "held_periods")
         self.model = model
         self.friction = friction
@@ -317,11 +360,12 @@ class Plant:
         self._assembling = isinstance(model, _Assembling)  # a runtime Protocol check costs ~50 us: once
 
     @property
-    def params(self) -> Parameters:
-        return self.model.params
+    def params(self) -> Parameters | None:
+        """The model's parameter set, where it has one (the paper's robot: Table I), else None."""
+        return getattr(self.model, "params", None)
 
     def generalized_force(self, t: float, qd: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """``F + F_friction + F_disturbance`` [N], ``(n_runs, 2)`` (:class:`Friction` only)."""
+        """``F + F_friction + F_disturbance``, ``(n_runs, n)`` (:class:`Friction` only)."""
         if isinstance(self.friction, StribeckFriction):
             raise ParameterError("StribeckFriction depends on M and C: use Plant.acceleration")
         total = F
@@ -345,7 +389,7 @@ class Plant:
         return qdd
 
     def acceleration(self, t: float, q: np.ndarray, qd: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """``qdd`` [m/s^2] at ``(n_runs, 2)`` states under actuator forces ``F`` [N].
+        """``qdd`` at ``(n_runs, n)`` states under actuator forces ``F``.
 
         A closed-form model is solved here in closed form (2x2 Cramer's rule
         on its ``M``, ``C``; batched ``numpy.linalg.solve`` costs ~40x the
@@ -373,7 +417,7 @@ class Plant:
         (:meth:`~ppm_pin.models.closed_chain.ClosedChainModel.rk4_held`: the compiled kernel) and
         the plant adds nothing that depends on time or velocity (no friction, no disturbance),
         the zero-order-hold control period is one call: the same RK4 steps as :func:`rk4_step` on
-        :meth:`acceleration`. Returns ``(q, qd)``, each ``(n_runs, n, 2)``; None: step with
+        :meth:`acceleration`. Returns ``(q, qd)``, each ``(n_runs, n_steps, n)``; None: step with
         :func:`rk4_step`.
         """
         if not self.held_periods or self.friction is not None or self.disturbance is not None:
@@ -389,7 +433,10 @@ class Plant:
         return self._assembling
 
     def closure_gap(self, q: np.ndarray) -> np.ndarray | None:
-        """Largest loop-closure gap [m] of the assembled chain per run, ``(n_runs,)``; None without closures."""
+        """Largest loop-closure gap of the assembled chain per run, ``(n_runs,)``; None without closures.
+
+        The closure residual's largest entry: metres for a position row, radians for an
+        orientation row."""
         if not self._assembling:
             return None
         model = cast(_Assembling, self.model)

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .._arrays import real_scalar
+from .._arrays import as_real_array, real_scalar
 from ..errors import ParameterError
 from ..experiment import PAPER_EXPERIMENT
 
@@ -29,25 +29,39 @@ __all__ = ["IDEAL_ENCODER", "LASER_RESOLUTION", "PAPER_ENCODER", "Encoder", "Las
 
 @dataclasses.dataclass(frozen=True)
 class Encoder:
-    """A pair of linear encoders.
+    """Position encoders on the independent coordinates (the paper's robot: two linear encoders).
 
     Attributes:
-        resolution: Size of one count [m] (0.2 um in the paper); ``None`` for
-            an ideal, unquantised reading.
+        resolution: Size of one count (0.2 um in the paper), in each coordinate's unit [m or
+            rad]: one for every coordinate, or one per coordinate ``(n,)``; ``None`` for an
+            ideal, unquantised reading.
         noise_std: Standard deviation of white Gaussian noise added before
-            quantisation [m] (0 = none); a scalar, or one value per run
+            quantisation (0 = none), in the coordinates' units; a scalar, or one value per run
             (``(n_runs,)``, for batched identification studies).
     """
 
-    resolution: float | None = PAPER_EXPERIMENT.encoder_resolution
+    resolution: float | np.ndarray | None = PAPER_EXPERIMENT.encoder_resolution
     noise_std: float | np.ndarray = 0.0
 
     def __post_init__(self) -> None:
-        if self.resolution is not None:
+        if self.resolution is not None and (
+            isinstance(self.resolution, (str, bytes)) or np.ndim(self.resolution) == 0
+        ):
             object.__setattr__(self, "resolution", real_scalar(self.resolution, "encoder resolution", "m"))
+        elif self.resolution is not None:
+            res = as_real_array(self.resolution, "encoder resolution", "a number or one per coordinate (n,)")
+            if res.ndim != 1 or res.size == 0 or not np.all(np.isfinite(res) & (res > 0.0)):
+                raise ParameterError(
+                    f"encoder resolution must be None, a number > 0 or one finite number > 0 per coordinate, got {res.tolist()}"
+                )
+            res = res.copy()
+            res.setflags(write=False)
+            object.__setattr__(self, "resolution", res)
         if isinstance(self.noise_std, (str, bytes)) or np.ndim(self.noise_std) == 0:
             object.__setattr__(self, "noise_std", real_scalar(self.noise_std, "encoder noise_std", "m"))
-        if self.resolution is not None and not (math.isfinite(self.resolution) and self.resolution > 0.0):
+        if isinstance(self.resolution, float) and not (
+            math.isfinite(self.resolution) and self.resolution > 0.0
+        ):
             raise ParameterError(
                 f"encoder resolution must be None or a finite number > 0 m, got {self.resolution!r}"
             )
@@ -70,7 +84,7 @@ class Encoder:
         return self.resolution is None and not np.any(self.noise_std)
 
     def measure(self, q: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
-        """Encoder readings [m] of true positions ``q`` [m], same shape.
+        """Encoder readings of true positions ``q`` ``(..., n)``, same shape and units.
 
         Quantisation rounds to the nearest count (counts measured from the
         rail origin).

@@ -15,7 +15,7 @@ idealised continuous-time loop that eq. (19) describes.
 Actuation timing of a PC-DSP controller (both off by default):
 
 * **delay** ``d``: the force computed from the encoder sample at ``t_k``
-  reaches the sliders at ``t_k + d`` (computation, D/A, transport). It is
+  reaches the actuators at ``t_k + d`` (computation, D/A, transport). It is
   implemented exactly at *plant-step* resolution, ``d = n_d h`` with
   ``h = 1/plant_rate``: a FIFO of the commanded forces hands the plant step
   ``[m h, (m + 1) h)`` the command held at ``(m - n_d) h``. The plant-step
@@ -93,18 +93,20 @@ def delay_steps(delay: float, plant_rate: float) -> int:
 class SimulationResult:
     """A closed-loop run (or a batch of runs).
 
-    Plant-rate records (every ``record_stride`` RK4 steps), ``(n_runs, K, 2)``:
-    ``t`` (K,) [s], ``q`` [m], ``qd`` [m/s], ``force_applied`` [N] (the force
-    on the sliders over the step ending at each record: the held command,
-    delayed; with an actuator lag, the lagged force at the record),
-    ``q_des``/``qd_des`` (K, 2).
+    ``n`` is the number of independent coordinates; units are each coordinate's (the paper's
+    robot: m and N; a revolute joint: rad and N m).
 
-    Control-rate records, ``(n_runs, N, 2)``: ``t_control`` (N,) [s],
-    ``q_meas`` [m], ``force`` (commanded, saturated; it reaches the sliders
-    ``delay`` later) and ``demand`` (before saturation) [N],
-    ``error`` [m], ``error_rate`` [m/s], ``integral`` [m s].
+    Plant-rate records (every ``record_stride`` RK4 steps), ``(n_runs, K, n)``:
+    ``t`` (K,) [s], ``q``, ``qd``, ``force_applied`` (the force on the actuators over the
+    step ending at each record: the held command, delayed; with an actuator lag, the lagged
+    force at the record), ``q_des``/``qd_des`` (K, n).
 
-    ``closure_gap`` (n_runs, N) [m] is the plant's largest loop-closure gap at
+    Control-rate records, ``(n_runs, N, n)``: ``t_control`` (N,) [s],
+    ``q_meas``, ``force`` (commanded, saturated; it reaches the actuators
+    ``delay`` later) and ``demand`` (before saturation),
+    ``error``, ``error_rate``, ``integral``.
+
+    ``closure_gap`` (n_runs, N) is the plant's largest loop-closure gap at
     each sample (None for a plant without closures).
     """
 
@@ -143,11 +145,16 @@ class SimulationResult:
 
     @property
     def saturated_fraction(self) -> np.ndarray:
-        """Fraction of samples with a saturated actuator, per run and axis, ``(n_runs, 2)``."""
+        """Fraction of samples with a saturated actuator, per run and coordinate, ``(n_runs, n)``."""
         return np.mean(np.abs(self.demand) > np.abs(self.force) + 1e-12, axis=1)
 
+    @property
+    def n(self) -> int:
+        """Number of independent coordinates."""
+        return int(self.q.shape[-1])
+
     def max_closure_gap(self) -> float | None:
-        """Largest closure gap over all runs and samples [m] (None without closures)."""
+        """Largest closure gap over all runs and samples (None without closures)."""
         return None if self.closure_gap is None else float(np.max(self.closure_gap))
 
 
@@ -169,14 +176,17 @@ def _per_run_timing(delay, lag, plant_rate: float, n_runs: int) -> tuple[np.ndar
     return steps, out[1]
 
 
-def _runs(value, n_runs: int, name: str) -> np.ndarray:
+def _runs(value, n_runs: int, n: int, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     try:
-        return np.broadcast_to(arr, (n_runs, 2)).copy()
+        out = np.broadcast_to(arr, (n_runs, n)).copy()
     except ValueError as exc:
         raise ParameterError(
-            f"{name} must broadcast to (n_runs, 2) = ({n_runs}, 2), got {arr.shape}"
+            f"{name} must broadcast to (n_runs, n) = ({n_runs}, {n}), got {arr.shape}"
         ) from exc
+    if not np.all(np.isfinite(out)):
+        raise ParameterError(f"{name} must be finite, got {arr.tolist()}")
+    return out
 
 
 _CONTROLLER_API = ("rate", "period", "reset", "update")
@@ -249,10 +259,9 @@ def simulate(
         plant_rate: RK4 rate [Hz]; must be a whole multiple (>= 10x) of the control rate.
         encoder: Position sensing (quantisation, noise).
         n_runs: Number of runs advanced together.
-        q0: Initial actuated position(s) [m], ``(2,)`` or ``(n_runs, 2)``
+        q0: Initial position(s) of the independent coordinates, ``(n,)`` or ``(n_runs, n)``
             (default: the trajectory start).
-        qd0: Initial actuated velocity(ies) [m/s], ``(2,)`` or ``(n_runs, 2)``
-            (default: at rest).
+        qd0: Initial velocity(ies), ``(n,)`` or ``(n_runs, n)`` (default: at rest).
         seed: Seed of the measurement-noise generator.
         record_stride: Record the plant state every this many RK4 steps
             (default: once per control period).
@@ -341,6 +350,7 @@ def simulate(
         )
     if (
         isinstance(getattr(controller, "gains", None), PIDGains)
+        and controller.gains.n_runs is None  # per-run gains: no single loop to check
         and hasattr(controller, "derivative_cutoff")
         and np.ndim(controller.derivative_cutoff) == 0  # per-run cutoffs: no single loop to check
         and not continuous
@@ -364,19 +374,26 @@ def simulate(
     rng = np.random.default_rng(seed)
 
     q_start, _, _ = trajectory.sample(0.0)
-    q = _runs(q_start if q0 is None else q0, n_runs, "q0")
-    qd = _runs(0.0 if qd0 is None else qd0, n_runs, "qd0")
-    z = np.zeros((n_runs, 2))
+    n = int(np.shape(q_start)[-1])
+    expected = getattr(controller, "n", n)
+    if expected != n:
+        raise ParameterError(
+            f"the trajectory has {n} coordinates, the controller {expected} "
+            f"{list(getattr(controller, 'coordinates', ()))}"
+        )
+    q = _runs(q_start if q0 is None else q0, n_runs, n, "q0")
+    qd = _runs(0.0 if qd0 is None else qd0, n_runs, n, "qd0")
+    z = np.zeros((n_runs, n))
 
     t_rec = np.arange(n_rec) * h * stride
-    q_rec = np.empty((n_runs, n_rec, 2))
+    q_rec = np.empty((n_runs, n_rec, n))
     qd_rec = np.empty_like(q_rec)
     f_rec = np.zeros_like(q_rec)
     keep = record == "all"
     n_ctl = n_periods if keep else 0
     t_ctl = np.arange(n_ctl) * T
     ctl = {
-        k: np.empty((n_runs, n_ctl, 2))
+        k: np.empty((n_runs, n_ctl, n))
         for k in ("q_meas", "force", "demand", "error", "error_rate", "integral")
     }
     gaps = np.empty((n_runs, n_periods)) if plant.has_closure and keep else None
@@ -401,8 +418,8 @@ def simulate(
     # is commands[(m - n_delay) // substeps] (zero before the first arrives).
     timed = bool(n_delay or tau_a)
     commands: deque = deque(maxlen=n_delay // substeps + 2)
-    zero_force = np.zeros((n_runs, 2))
-    F_act = np.zeros((n_runs, 2))  # lagged actuator force
+    zero_force = np.zeros((n_runs, n))
+    F_act = np.zeros((n_runs, n))  # lagged actuator force
     decay = math.exp(-h / tau_a) if tau_a else 0.0
 
     def closed_loop(t, x):
@@ -494,7 +511,7 @@ def simulate(
                 if (j + 1) % stride == 0:
                     r = k * per_period + (j + 1) // stride
                     q_rec[:, r], qd_rec[:, r] = q, qd
-                    # the force on the sliders over the step that ends at this record
+                    # the force on the actuators over the step that ends at this record
                     f_rec[:, r] = F_step
             if k == 0:
                 f_rec[:, 0] = 0.0 if timed else F

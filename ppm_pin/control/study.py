@@ -240,7 +240,7 @@ def run_case(
     trajectory = paper_move(p) if trajectory is None else trajectory
     ni = PRESETS[effects] if isinstance(effects, str) else effects
     name = effects if isinstance(effects, str) else "custom"
-    gains = PIDGains.from_damping() if gains is None else gains
+    gains = PIDGains.from_damping(n=2) if gains is None else gains
     wn_hz = float(math.sqrt(gains.kp[0]) / (2.0 * math.pi))
     plant_params = ni.plant_params(p)
     cache = {} if plant_cache is None else plant_cache
@@ -298,18 +298,18 @@ def paper_study(
     trajectory = paper_move(p)
     cache: dict = {}
     plan: list[tuple[str, ModelApproval, str, PIDGains]] = []
-    default = PIDGains.from_damping()
+    default = PIDGains.from_damping(n=2)
     for a in approvals:
         plan.append(("models", a, "quantisation", default))
         plan.append(("models", a, "all", default))
     for f in wn_hz:  # softer loops, where model errors are less hidden by feedback
-        g = PIDGains.from_damping(wn=2.0 * math.pi * f)
+        g = PIDGains.from_damping(wn=2.0 * math.pi * f, n=2)
         for a in approvals:
             plan.append(("models-soft", a, "quantisation", g))
     for e in effects:
         plan.append(("effects", approvals[0], e, default))
     for f in wn_hz:
-        g = PIDGains.from_damping(wn=2.0 * math.pi * f)
+        g = PIDGains.from_damping(wn=2.0 * math.pi * f, n=2)
         for e in effects:
             plan.append(("gains", approvals[0], e, g))
     out = []

@@ -36,7 +36,12 @@ is indistinguishable from standing still at any simulated time scale."""
 
 @dataclasses.dataclass(frozen=True)
 class JointTrajectory:
-    """A quintic rest-to-rest profile from ``q0`` to ``q1`` [m] in ``duration`` [s]."""
+    """A quintic rest-to-rest profile from ``q0`` to ``q1`` in ``duration`` [s].
+
+    ``q0`` and ``q1`` are configurations of the independent coordinates ``(n,)``, each in its
+    own unit (the paper's robot: the slider positions ``[d1, d3]`` [m]; a loaded mechanism:
+    its joints, in rad or m).
+    """
 
     q0: np.ndarray
     q1: np.ndarray
@@ -49,18 +54,22 @@ class JointTrajectory:
                 f"duration must be a finite number in [{MIN_DURATION:g}, {MAX_DURATION:g}] s, got {self.duration!r}"
             )
         object.__setattr__(self, "duration", duration)
+        shapes = []
         for name in ("q0", "q1"):
             q = as_state_array(getattr(self, name), name)
-            if q.shape != (2,):
+            if q.ndim != 1 or q.size == 0:
                 raise TrajectoryError(
-                    f"{name} must be one actuator position [d1, d3] [m], got shape {q.shape}"
+                    f"{name} must be one configuration of the independent coordinates (shape (n,)), got shape {q.shape}"
                 )
+            shapes.append(q.shape)
             q = q.copy()
             q.setflags(write=False)
             object.__setattr__(self, name, q)
+        if shapes[0] != shapes[1]:
+            raise TrajectoryError(f"q0 {shapes[0]} and q1 {shapes[1]} must have one shape (n,)")
 
     def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Desired ``(q, qd, qdd)`` at times ``t`` [s]; each of shape ``t.shape + (2,)``.
+        """Desired ``(q, qd, qdd)`` at times ``t`` [s]; each of shape ``t.shape + (n,)``.
 
         Raises :class:`~ppm_pin.errors.NonFiniteInputError` for NaN or infinite
         times (before ``0`` the profile holds ``q0``, after ``duration`` ``q1``).
@@ -80,7 +89,7 @@ class JointTrajectory:
         return self.q0 + dq * s, np.where(moving, dq * ds, 0.0), np.where(moving, dq * dds, 0.0)
 
     def _sample_one(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`sample` at one float time (shapes ``(2,)``), without array temporaries of t."""
+        """:meth:`sample` at one float time (shapes ``(n,)``), without array temporaries of t."""
         if not math.isfinite(t):
             raise NonFiniteInputError(f"t must be finite times [s], got {t!r}")
         T = self.duration
@@ -88,19 +97,24 @@ class JointTrajectory:
         dq = self.q1 - self.q0
         q = self.q0 + dq * (tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2))
         if not (0.0 <= t <= T):
-            return q, np.zeros(2), np.zeros(2)
+            return q, np.zeros(dq.shape), np.zeros(dq.shape)
         ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
         dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
         return q, dq * ds, dq * dds
 
     @property
+    def n(self) -> int:
+        """Number of coordinates."""
+        return int(self.q0.shape[0])
+
+    @property
     def peak_velocity(self) -> np.ndarray:
-        """Peak actuator speeds [m/s] (15/8 of the mean speed)."""
+        """Peak speeds per coordinate (15/8 of the mean speed)."""
         return 1.875 * np.abs(self.q1 - self.q0) / self.duration
 
     @property
     def peak_acceleration(self) -> np.ndarray:
-        """Peak actuator accelerations [m/s^2] (10/sqrt(3) |dq| / T^2)."""
+        """Peak accelerations per coordinate (10/sqrt(3) |dq| / T^2)."""
         return 10.0 / np.sqrt(3.0) * np.abs(self.q1 - self.q0) / self.duration**2
 
 

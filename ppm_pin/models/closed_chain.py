@@ -180,6 +180,10 @@ _F64 = np.dtype(np.float64)
 _ND = np.ndarray
 
 
+FLOATING_BASE_LABELS = ("vx", "vy", "vz", "wx", "wy", "wz")
+"""Suffixes of a free-flyer root's six velocity coordinates (its LOCAL linear, then angular, velocity)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class ConstraintSolution:
     """Result of the constrained forward dynamics at one or many states.
@@ -577,6 +581,34 @@ class ClosedChainModel:
         """Largest joint or closure-frame offset from its parent joint [m] (1 m if all are zero):
         the length that makes angle rows and rates comparable with length ones."""
         return float(self._probe_engine()[0].length_scale)
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """Names of the independent (velocity) coordinates ``u``, in order.
+
+        A free-flyer root's six first (``{root}.vx`` ... ``{root}.wz``, its LOCAL twist), then
+        the independent joints by name (actuated, then idle).
+        """
+        return self._coordinate_kinds()[0]
+
+    @property
+    def linear_coordinates(self) -> tuple[bool, ...]:
+        """Per coordinate of :attr:`coordinates`: True for a length [m], False for an angle [rad]."""
+        return self._coordinate_kinds()[1]
+
+    def _coordinate_kinds(self) -> tuple[tuple[str, ...], tuple[bool, ...]]:
+        self._ensure_mobility()
+        labels: list[str] = []
+        linear: list[bool] = []
+        for name in self.independent_joints:
+            if name == self.floating_base:
+                labels += [f"{name}.{s}" for s in FLOATING_BASE_LABELS]
+                linear += [True] * 3 + [False] * 3
+                continue
+            short = self.model.joints[self.model.getJointId(name)].shortname()
+            labels.append(name)
+            linear.append("Prismatic" in short or short.startswith("JointModelP"))
+        return tuple(labels), tuple(linear)
 
     @property
     def na(self) -> int:

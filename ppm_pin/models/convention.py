@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .interface import DynamicsModel
+from .interface import DynamicsModel, coordinates_of
 
 __all__ = ["ConventionAdapted"]
 
@@ -32,6 +32,9 @@ class ConventionAdapted:
         self._signs = np.asarray(convention.signs, dtype=float)
         self._order = np.asarray(convention.order, dtype=int)
         self.name = name or f"{model.name} (convention undone)"
+        self.coordinates = coordinates_of(model)
+        """The wrapped model's coordinates (the convention reorders rows, not coordinates)."""
+        self.nu = len(self.coordinates)
 
     def _rows(self, x: np.ndarray, axis: int) -> np.ndarray:
         x = np.take(np.asarray(x, dtype=float), self._order, axis=axis)

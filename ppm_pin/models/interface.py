@@ -28,6 +28,7 @@ __all__ = [
     "DifferentiableModel",
     "ClosedFormModel",
     "check_model",
+    "coordinates_of",
     "MASS_ENTRIES",
     "BIAS_ENTRIES",
     "ENTRIES",
@@ -98,6 +99,25 @@ class DifferentiableModel(DynamicsModel, Protocol):
         ...
 
 
+def coordinates_of(model) -> tuple[str, ...]:
+    """The names of ``model``'s independent (velocity) coordinates, in order: ``model.coordinates``.
+
+    Every model of the package has them (a loaded mechanism: its joints'; the paper's closed forms:
+    ``("d1", "d3")``); a user's model without the attribute is taken to have as many coordinates as
+    its ``nu`` says. Raises :class:`ArgumentTypeError` when it has neither.
+    """
+    names = getattr(model, "coordinates", None)
+    if names is not None:
+        return tuple(str(n) for n in names)
+    nu = getattr(model, "nu", None)
+    if isinstance(nu, (int, np.integer)) and not isinstance(nu, bool) and nu >= 1:
+        return tuple(f"u{i}" for i in range(int(nu)))
+    raise ArgumentTypeError(
+        f"{getattr(model, 'name', model)!r}: a model needs coordinates (the names of its independent "
+        "coordinates) or nu (their number)"
+    )
+
+
 MODEL_METHODS = ("mass_matrix", "bias", "dynamics")
 """The methods every consumer of a model calls (the harness, the gate, the controller)."""
 
@@ -139,6 +159,10 @@ class ClosedFormModel:
     """
 
     name: str = "closed-form"
+    coordinates: tuple[str, ...] = ("d1", "d3")
+    """The independent coordinates: the paper's actuator positions [m] (eq. (5))."""
+    nu: int = 2
+    """Number of independent coordinates."""
 
     def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
         self.params = as_parameters(params)

@@ -225,6 +225,8 @@ class MujocoModel:
     """
 
     name = "mujoco"
+    coordinates = ("d1", "d3")
+    nu = 2
 
     def __init__(
         self,

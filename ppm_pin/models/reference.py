@@ -56,6 +56,7 @@ class ReferenceModel(ClosedChainModel):
     """
 
     name = "pinocchio-reference"
+    coordinates = ("d1", "d3")  # the paper's names of slider1, slider3 [m]
     warm_start = False  # the closed-form initial guess is exact: Newton only checks it
 
     def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:

@@ -63,7 +63,7 @@ def _timing_lines(effects: Sequence[str], wns: Sequence[float], cutoff: float | 
             continue
         radii = []
         for wn in wns:
-            g = PIDGains.from_damping(wn=2.0 * math.pi * wn)
+            g = PIDGains.from_damping(wn=2.0 * math.pi * wn, n=2)
             rho = discrete_spectral_radius(
                 g, period, cutoff, delay=ni.delay, actuator_time_constant=ni.actuator_time_constant or None
             )
@@ -374,7 +374,7 @@ def write_experiment_report(
             figure when given).
     """
     p = Parameters.paper() if params is None else params
-    gains = PIDGains.from_damping() if gains is None else gains
+    gains = PIDGains.from_damping(n=2) if gains is None else gains
     out = Path(output)
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)

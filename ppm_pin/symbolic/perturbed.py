@@ -88,6 +88,8 @@ class PerturbedPlantModel:
     """
 
     name = "derived, per-run parameters"
+    coordinates = ("d1", "d3")
+    nu = 2
 
     def __init__(self, params: Parameters, factors) -> None:
         factors = np.asarray(factors, dtype=float)

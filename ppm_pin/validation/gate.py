@@ -12,7 +12,7 @@ import logging
 from typing import Any
 
 from ..errors import UnvalidatedModelError
-from ..models.interface import DynamicsModel, check_model
+from ..models.interface import DynamicsModel, check_model, coordinates_of
 
 __all__ = ["ModelApproval", "approve", "override"]
 
@@ -34,6 +34,19 @@ class ModelApproval:
     report: Any = None
     overridden: bool = False
     reason: str = ""
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """The names of the model's independent coordinates, in order.
+
+        The model's own (``model.coordinates``), else those its validation report was made
+        for, else ``nu`` numbered ones (:func:`~ppm_pin.models.interface.coordinates_of`).
+        """
+        if getattr(self.model, "coordinates", None) is None:
+            names = getattr(self.report, "coordinates", None)
+            if names is not None:
+                return tuple(str(n) for n in names)
+        return coordinates_of(self.model)
 
     @property
     def label(self) -> str:

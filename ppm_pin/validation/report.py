@@ -109,6 +109,9 @@ class ValidationReport:
     timing: dict[str, float]
     notes: tuple[str, ...] = ()
 
+    coordinates = ("d1", "d3")
+    """The coordinates validated: the paper's actuator positions [m] (eq. (5))."""
+
     @property
     def failed_entries(self) -> tuple[str, ...]:
         """Entries outside the tolerance."""

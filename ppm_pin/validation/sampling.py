@@ -29,9 +29,7 @@ __all__ = [
     "ChainSample",
     "SampleSpec",
     "StateSample",
-    "chain_coordinates",
     "sample_chain_states",
-    "FLOATING_BASE_LABELS",
     "sample_states",
     "DEFAULT_CHAIN_SPAN",
     "DEFAULT_N_STATES",
@@ -193,26 +191,6 @@ class ChainSample:
     labels: tuple[str, ...] = ()
 
 
-FLOATING_BASE_LABELS = ("vx", "vy", "vz", "wx", "wy", "wz")
-"""Suffixes of a floating base's 6 velocity coordinates (LOCAL frame, as Pinocchio's free-flyer)."""
-
-
-def chain_coordinates(chain) -> tuple[tuple[str, ...], tuple[bool, ...]]:
-    """Names and kinds (``True``: a length) of the velocity coordinates ``u`` of a closed chain."""
-    model = chain.model
-    labels: list[str] = []
-    linear: list[bool] = []
-    for name in chain.independent_joints:
-        if name == chain.floating_base:
-            labels += [f"{name}.{s}" for s in FLOATING_BASE_LABELS]
-            linear += [True] * 3 + [False] * 3
-            continue
-        short = model.joints[model.getJointId(name)].shortname()
-        labels.append(name)
-        linear.append("Prismatic" in short or short.startswith("JointModelP"))
-    return tuple(labels), tuple(linear)
-
-
 def sample_chain_states(
     chain,
     n_states: int = DEFAULT_N_STATES,
@@ -252,7 +230,7 @@ def sample_chain_states(
             or not (math.isfinite(value) and value > 0)
         ):
             raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
-    labels, linear = chain_coordinates(chain)
+    labels, linear = chain.coordinates, chain.linear_coordinates
     half = np.where(linear, span * chain.length_scale, span)
     centre = chain.reference_coordinates()
     rng = np.random.default_rng(seed)
