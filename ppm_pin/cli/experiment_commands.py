@@ -43,13 +43,16 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
     from ..control.scenarios import PRESETS
     from ..control.study import DEFAULT_HORIZON, MODEL_CHOICES, default_wn_hz
     from ..experiment import PAPER_EXPERIMENT as E
+    from .file_moves import add_move_arguments
+    from .model_commands import _model_or_spec, add_file_arguments
 
     p.add_argument(
         "--model",
-        type=model_name(MODEL_CHOICES),
-        default="derived",
+        type=_model_or_spec(MODEL_CHOICES),
+        default=None,
         metavar="MODEL",
-        help=f"controller model: one of {', '.join(MODEL_CHOICES)} (default derived)",
+        help=f"controller model: one of {', '.join(MODEL_CHOICES)} (default derived); with FILE: reference "
+        "(the file's own, the default) or your own PATH.py:NAME / MODULE:NAME, validated against the file",
     )
     p.add_argument(
         "--override",
@@ -78,10 +81,14 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--effects",
         choices=tuple(PRESETS),
-        default="quantisation",
-        help="non-ideality preset (default quantisation: the 0.2 um encoders)",
+        default=None,
+        help="non-ideality preset of the paper's robot (default quantisation: the 0.2 um encoders)",
     )
-    p.add_argument("--exact-encoder", action="store_true", help="no quantisation")
+    p.add_argument(
+        "--exact-encoder",
+        action="store_true",
+        help="no quantisation (with FILE: exact readings instead of 0.2 um / 20-bit encoders)",
+    )
     p.add_argument("--noise-um", type=real("um", 0.0), default=None, help="encoder read noise, std [um]")
     p.add_argument(
         "--friction",
@@ -89,7 +96,7 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
         type=real("N, N s/m", 0.0),
         default=None,
         metavar=("FC", "B"),
-        help="Coulomb [N] and viscous [N s/m] friction per slider",
+        help="Coulomb [N] and viscous [N s/m] friction per slider (with FILE: per coordinate, in its units)",
     )
     p.add_argument(
         "--mass-scale",
@@ -125,8 +132,9 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--force-limit",
         type=real("N", 0.0, strict=True),
-        default=DEFAULT_FORCE_LIMIT,
-        help=f"actuator force limit [N] (default {DEFAULT_FORCE_LIMIT:g})",
+        default=None,
+        help=f"actuator force limit [N] (default {DEFAULT_FORCE_LIMIT:g}; with FILE: the file's effort "
+        "limits, in N or N m)",
     )
     add_force_constant(p)
     start_mm = " ".join(f"{1e3 * v:g}" for v in E.start_xy)
@@ -154,19 +162,21 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--duration-ms",
         type=real("ms", 0.0, strict=True),
-        default=E.duration * 1e3,
-        help=f"move duration [ms] (default {E.duration * 1e3:g})",
+        default=None,
+        help=f"move duration [ms] (default {E.duration * 1e3:g}; with FILE 200)",
     )
     p.add_argument(
         "--horizon-ms",
         type=real("ms", 0.0, strict=True),
-        default=DEFAULT_HORIZON * 1e3,
+        default=None,
         help=f"simulated time [ms], longer than the move plus the 20 ms accuracy window "
-        f"(default {DEFAULT_HORIZON * 1e3:g})",
+        f"(default {DEFAULT_HORIZON * 1e3:g}; with FILE the move plus 100)",
     )
     p.add_argument(
         "--output", "-o", metavar="DIR", default=None, help="write figures, Markdown and JSON into DIR"
     )
+    add_move_arguments(p)
+    add_file_arguments(p, "simulate a move of it under eq. (18), its own closed chain as the plant")
 
 
 def _check_horizon(horizon: float, duration: float, option: str = "--horizon-ms") -> None:
@@ -189,14 +199,15 @@ def _simulate_plan(args: argparse.Namespace, params):
     from ..control.plant import Friction, StepDisturbance
     from ..control.scenarios import PRESETS
     from ..control.simulation import DEFAULT_PLANT_RATE, delay_steps
+    from ..control.study import DEFAULT_HORIZON
     from ..control.trajectory import quintic_move
     from ..errors import TrajectoryError, UnstableGainsError
     from ..experiment import PAPER_EXPERIMENT as E
 
     start = np.array(args.start_mm) * 1e-3 if args.start_mm else np.array(E.start_xy)
     goal = np.array(args.goal_mm) * 1e-3 if args.goal_mm else np.array(E.goal_xy)
-    duration = args.duration_ms * 1e-3
-    horizon = args.horizon_ms * 1e-3
+    duration = E.duration if args.duration_ms is None else args.duration_ms * 1e-3
+    horizon = DEFAULT_HORIZON if args.horizon_ms is None else args.horizon_ms * 1e-3
     _check_horizon(horizon, duration)
     try:
         trajectory = quintic_move(start, goal, duration, params)
@@ -218,8 +229,9 @@ def _simulate_plan(args: argparse.Namespace, params):
         changes["delay"] = args.delay_ms * 1e-3
     if args.actuator_lag_ms is not None:
         changes["actuator_time_constant"] = args.actuator_lag_ms * 1e-3
-    effects = dataclasses.replace(PRESETS[args.effects], **changes) if changes else PRESETS[args.effects]
-    effects_arg = effects if changes else args.effects
+    preset = args.effects or "quantisation"
+    effects = dataclasses.replace(PRESETS[preset], **changes) if changes else PRESETS[preset]
+    effects_arg = effects if changes else preset
     try:
         n_delay = delay_steps(effects.delay, DEFAULT_PLANT_RATE)
     except Exception as exc:
@@ -306,10 +318,28 @@ def format_case(case, plan: dict) -> str:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
+    if args.file is not None:
+        return _simulate_file(args)
+    from .model_commands import _refuse_file_options
+
+    _refuse_file_options(args, {})
+    file_only = [f for f, v in (("--to", args.to), ("--frame", args.frame), ("--to-xyz", args.to_xyz)) if v]
+    if file_only:
+        raise UsageError(
+            f"{', '.join(file_only)}: allowed only with a FILE (the paper's move is --start-mm/--goal-mm)"
+        )
+    from .user_model import is_model_spec
+
+    if args.model is not None and is_model_spec(args.model):
+        raise UsageError(
+            f"--model {args.model}: a model of your own drives a FILE's mechanism (simulate FILE --model ...); "
+            "for the paper's robot choose a built-in model"
+        )
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     if folder is not None:
         folder.check(["report.md", "report.json"])
     json_out = json_target(args)
+    from ..control.controller import DEFAULT_FORCE_LIMIT
     from ..control.simulation import UnstableLoopWarning
     from ..control.study import controller_models, run_case
     from ..parameters import Parameters
@@ -318,7 +348,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     plan = _simulate_plan(args, params)
     with progress_bar("validating", None, "model", is_quiet(args)) as bar:
         cleared = controller_models(
-            [args.model],
+            [args.model or "derived"],
             params,
             on_failure="override" if args.override else "raise",
             reason=args.override or "",
@@ -335,7 +365,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 params=params,
                 gains=plan["gains"],
                 horizon=plan["horizon"],
-                force_limit=args.force_limit,
+                force_limit=DEFAULT_FORCE_LIMIT if args.force_limit is None else args.force_limit,
                 force_constant=args.force_constant,
                 seed=args.seed,
                 progress=fraction_callback(bar),
@@ -351,7 +381,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 params=params,
                 gains=plan["gains"],
                 validations=[(cleared.approval.label, cleared.report)],
-                settings={"command": args.command_line, "horizon_ms": args.horizon_ms},
+                settings={"command": args.command_line, "horizon_ms": plan["horizon"] * 1e3},
             )
         )
         log.info("wrote %s and %s (%d figures)", written["markdown"], written["json"], len(written) - 2)
@@ -378,6 +408,136 @@ def run_simulate(args: argparse.Namespace) -> int:
         log.error("the run failed: %s", case.failure)
         return 1
     if not plan["stable"]:
+        log.error("the sampled loop is unstable with these gains, delay and lag")
+        return 1
+    return 0
+
+
+def _simulate_file(args: argparse.Namespace) -> int:
+    """``simulate FILE``: a move of the file's mechanism under eq. (18), its own closed chain the plant."""
+    import numpy as np
+
+    from ..control.controller import DEFAULT_DERIVATIVE_CUTOFF
+    from ..control.gains import PIDGains, check_sampled_stability
+    from ..control.moves import chain_encoder, require_full_actuation, simulate_move
+    from ..control.plant import Friction
+    from ..control.simulation import UnstableLoopWarning, delay_steps
+    from ..errors import UnstableGainsError
+    from .file_moves import clear_file_model, file_trajectory, log_move
+    from .model_commands import _load_file
+
+    paper_only = {
+        "--start-mm/--goal-mm": args.start_mm is not None or args.goal_mm is not None,
+        "--effects": args.effects is not None,
+        "--mass-scale": args.mass_scale is not None,
+        "--disturbance": args.disturbance is not None,
+        "--noise-um": args.noise_um is not None,
+        "--force-constant": args.force_constant is not None,
+    }
+    given = [k for k, v in paper_only.items() if v]
+    if given:
+        raise UsageError(f"{', '.join(given)}: apply to the paper's robot, not to a FILE ({args.file})")
+    folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
+    if folder is not None:
+        folder.check(["move.md", "move.json", "move_tracking.png"])
+    json_out = json_target(args)
+    plant = _load_file(args.file, args)
+    plant.name = args.file
+    require_full_actuation(plant)
+    trajectory = file_trajectory(args, plant)
+    log_move(trajectory, plant)
+    if args.frame is not None:
+        from ..models.frames import frame_id
+
+        frame_id(plant, args.frame)
+    horizon = None if args.horizon_ms is None else args.horizon_ms * 1e-3
+    if horizon is not None:
+        _check_horizon(horizon, trajectory.duration)
+    plant_rate = 10.0 * 2000.0
+    delay = 0.0 if args.delay_ms is None else args.delay_ms * 1e-3
+    try:
+        delay_steps(delay, plant_rate)
+    except Exception as exc:
+        raise UsageError(f"--delay-ms: {exc}") from None
+    lag = 0.0 if args.actuator_lag_ms is None else args.actuator_lag_ms * 1e-3
+    gains = PIDGains.from_damping(
+        zeta=args.zeta, wn=2 * math.pi * args.wn_hz, ki_ratio=args.ki_ratio, n=plant.nu
+    )
+    rho = None
+    try:
+        rho = check_sampled_stability(
+            gains, 1.0 / 2000.0, DEFAULT_DERIVATIVE_CUTOFF, delay=delay, actuator_time_constant=lag or None
+        )
+    except UnstableGainsError as exc:
+        if not args.allow_unstable:
+            raise UnstableGainsError(f"{exc}; --allow-unstable simulates it anyway") from None
+        log.warning("%s; simulating it anyway (--allow-unstable)", exc)
+    with progress_bar("validating", None, "model", is_quiet(args)):
+        approval, report = clear_file_model(args, plant, args.file)
+    log.info("controller model: %s", approval.label)
+    friction = None if args.friction is None else Friction(coulomb=args.friction[0], viscous=args.friction[1])
+    encoder = chain_encoder(plant, None, None) if args.exact_encoder else chain_encoder(plant)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnstableLoopWarning)  # checked and reported above
+        with progress_bar("closed loop", 100, "%", is_quiet(args)) as bar:
+            run = simulate_move(
+                plant,
+                trajectory,
+                approval,
+                gains=gains,
+                horizon=horizon,
+                encoder=encoder,
+                friction=friction,
+                delay=delay,
+                actuator_time_constant=lag,
+                force_limit=args.force_limit,
+                frame=args.frame,
+                seed=args.seed,
+                on_error="truncate",
+                progress=fraction_callback(bar),
+            )
+    written = {}
+    if folder is not None:
+        from ..reports.move_report import write_move_report
+
+        written = folder.write_with(
+            lambda stage: write_move_report(
+                run, stage, chain=plant, source=args.file, validation=report, command=args.command_line
+            )
+        )
+        log.info("wrote %s, %s and %s", written["markdown"], written["json"], written["tracking"])
+    from ..reports.move_report import format_move_table
+
+    data = {
+        "file": args.file,
+        "model": run.controller_label,
+        "validation_passed": bool(report.passed),
+        "coordinates": list(plant.coordinates),
+        "settings": run.settings,
+        "gains": gains.to_dict(),
+        "sampled_loop_stable": rho is not None,
+        "sampled_spectral_radius": rho,
+        "completed": run.completed,
+        "failure": run.result.failure or None,
+        "metrics": None if run.metrics is None else run.metrics.to_dict(),
+        "files": {k: str(v) for k, v in written.items()},
+    }
+    write_json_target(json_out, data)
+    if not emit_json(args, data):
+        goal = ", ".join(f"{n} = {v:.6g}" for n, v in zip(plant.coordinates, np.asarray(trajectory.q1)))
+        print(f"mechanism         {args.file}: coordinates {', '.join(plant.coordinates)}")
+        print(f"controller model  {run.controller_label}")
+        print(f"move              to {goal} in {1e3 * trajectory.duration:g} ms")
+        print(
+            f"gains             wn = {args.wn_hz:g} Hz, zeta = {args.zeta:g}, Ki/(Kd Kp) = {args.ki_ratio:g}"
+            + ("" if rho is None else f"; sampled-loop spectral radius {rho:.4f}")
+        )
+        print()
+        print(format_move_table(run))
+    if not run.completed:
+        log.error("the run failed: %s", run.result.failure)
+        return 1
+    if rho is None:
         log.error("the sampled loop is unstable with these gains, delay and lag")
         return 1
     return 0
