@@ -473,7 +473,7 @@ def _simulate_file(args: argparse.Namespace) -> int:
             raise UnstableGainsError(f"{exc}; --allow-unstable simulates it anyway") from None
         log.warning("%s; simulating it anyway (--allow-unstable)", exc)
     with progress_bar("validating", None, "model", is_quiet(args)):
-        approval, report = clear_file_model(args, plant, args.file)
+        approval, report = clear_file_model(args, plant, args.file, model=args.model, override=args.override)
     log.info("controller model: %s", approval.label)
     friction = None if args.friction is None else Friction(coulomb=args.friction[0], viscous=args.friction[1])
     encoder = chain_encoder(plant, None, None) if args.exact_encoder else chain_encoder(plant)
@@ -714,6 +714,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
 def add_montecarlo(p: argparse.ArgumentParser) -> None:
     from ..control.montecarlo import MonteCarloSpec
+    from ..studies.montecarlo import DEFAULT_CHAIN_CHUNK
 
     d = MonteCarloSpec()
     p.add_argument(
@@ -749,11 +750,14 @@ def add_montecarlo(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--horizon-ms",
         type=real("ms", 0.0, strict=True),
-        default=d.horizon * 1e3,
-        help=f"simulated time per run [ms] (default {d.horizon * 1e3:g})",
+        default=None,
+        help=f"simulated time per run [ms] (default {d.horizon * 1e3:g}; with FILE the move plus 100)",
     )
     p.add_argument(
-        "--chunk", type=integer(1), default=d.chunk, help=f"runs advanced together (default {d.chunk})"
+        "--chunk",
+        type=integer(1),
+        default=None,
+        help=f"runs advanced together (default {d.chunk}; with FILE {DEFAULT_CHAIN_CHUNK})",
     )
     p.add_argument(
         "--exact-encoder",
@@ -772,9 +776,114 @@ def add_montecarlo(p: argparse.ArgumentParser) -> None:
         help="runs re-simulated on the Pinocchio plant for comparison, an integer >= 0 (default 3)",
     )
     p.add_argument("--no-per-run-json", action="store_true", help="leave the per-run arrays out of the JSON")
+    from ..studies.backends import BACKENDS
+    from .file_moves import add_move_arguments
+    from .model_commands import add_file_arguments
+
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=None,
+        help="with FILE: where the runs are computed: serial, joblib (local processes, the default) or dask",
+    )
+    p.add_argument("--jobs", type=integer(1), default=None, help="with FILE: processes (default: every core)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="with FILE and --backend dask: a Dask scheduler (tcp://host:8786); default a local cluster",
+    )
+    p.add_argument(
+        "--duration-ms",
+        type=real("ms", 0.0, strict=True),
+        default=None,
+        help="with FILE: move duration [ms] (default 200)",
+    )
+    add_move_arguments(p)
+    add_file_arguments(p, "Monte-Carlo of a move of it over its bodies' inertias and the gains")
+
+
+def _montecarlo_file(args: argparse.Namespace) -> int:
+    """``montecarlo FILE``: perturbed-inertia runs of a move of the file's mechanism."""
+    from ..control.moves import require_full_actuation
+    from ..reports.chain_montecarlo_report import chain_montecarlo_markdown, write_chain_montecarlo_report
+    from ..studies.montecarlo import ChainMonteCarloSpec, run_chain_montecarlo
+    from .file_moves import clear_file_model, file_trajectory, log_move
+    from .model_commands import _load_file, _load_options
+
+    given = [f for f, v in (("--noise-um", args.noise_um), ("--validate-runs", args.validate_runs != 3)) if v]
+    if given:
+        raise UsageError(f"{', '.join(given)}: apply to the paper's robot, not to a FILE ({args.file})")
+    if args.scheduler is not None and (args.backend or "joblib") != "dask":
+        raise UsageError("--scheduler: allowed only with --backend dask")
+    folder = OutputFolder(args.output, "--output", args.force)
+    folder.check(["montecarlo.png", "montecarlo.json", "montecarlo.md"])
+    json_out = json_target(args)
+    plant = _load_file(args.file, args)
+    plant.name = args.file
+    require_full_actuation(plant)
+    trajectory = file_trajectory(args, plant)
+    log_move(trajectory, plant)
+    horizon = None if args.horizon_ms is None else args.horizon_ms * 1e-3
+    spec = ChainMonteCarloSpec(
+        n_runs=args.n_runs,
+        spread=args.spread,
+        wn_hz=tuple(args.wn_hz),
+        zeta=tuple(args.zeta),
+        seed=args.seed,
+        horizon=horizon,
+        exact_encoder=args.exact_encoder,
+        frame=args.frame,
+        **({} if args.chunk is None else {"chunk": args.chunk}),
+    )
+    with progress_bar("validating", None, "model", is_quiet(args)):
+        approval, _ = clear_file_model(args, plant, args.file, model=None, override=None)
+    backend = args.backend or "joblib"
+    with progress_bar("closed-loop runs", -(-spec.n_runs // spec.chunk), "chunk", is_quiet(args)) as bar:
+        result = run_chain_montecarlo(
+            args.file,
+            trajectory,
+            approval,
+            spec,
+            load_options=_load_options(args),
+            backend=backend,
+            n_jobs=args.jobs,
+            address=args.scheduler,
+            progress=count_callback(bar),
+        )
+    written = folder.write_with(
+        lambda stage: write_chain_montecarlo_report(result, stage, include_runs=not args.no_per_run_json)
+    )
+    for path in written.values():
+        log.info("wrote %s", path)
+    data = {"files": {k: str(v) for k, v in written.items()}, **result.to_dict(per_run=False)}
+    write_json_target(json_out, data)
+    if not emit_json(args, data):
+        print(chain_montecarlo_markdown(result, figure=None))
+    return 0 if not result.failed.any() else 1
 
 
 def run_montecarlo(args: argparse.Namespace) -> int:
+    if args.file is not None:
+        return _montecarlo_file(args)
+    from .model_commands import _refuse_file_options
+
+    _refuse_file_options(args, {})
+    file_only = [
+        f
+        for f, v in (
+            ("--to", args.to),
+            ("--frame", args.frame),
+            ("--to-xyz", args.to_xyz),
+            ("--backend", args.backend),
+            ("--jobs", args.jobs),
+            ("--scheduler", args.scheduler),
+            ("--duration-ms", args.duration_ms),
+        )
+        if v
+    ]
+    if file_only:
+        raise UsageError(f"{', '.join(file_only)}: allowed only with a FILE")
     folder = OutputFolder(args.output, "--output", args.force)
     folder.check(["montecarlo.png", "montecarlo.json", "montecarlo.md"])
     json_out = json_target(args)
@@ -792,8 +901,8 @@ def run_montecarlo(args: argparse.Namespace) -> int:
         wn_hz=tuple(args.wn_hz),
         zeta=tuple(args.zeta),
         seed=args.seed,
-        horizon=args.horizon_ms * 1e-3,
-        chunk=args.chunk,
+        **({} if args.horizon_ms is None else {"horizon": args.horizon_ms * 1e-3}),
+        **({} if args.chunk is None else {"chunk": args.chunk}),
         encoder=Encoder(
             resolution=None if args.exact_encoder else PAPER_EXPERIMENT.encoder_resolution,
             noise_std=args.noise_um * 1e-6,

@@ -102,18 +102,20 @@ def file_trajectory(args: argparse.Namespace, chain):
     return joint_move(chain, parse_targets(args.to, chain), duration)
 
 
-def clear_file_model(args: argparse.Namespace, plant, file: str):
-    """The controller model of ``simulate FILE`` validated against ``plant`` and through the gate.
+def clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str | None, override: str | None):
+    """The controller model of a FILE's run, validated against ``plant`` and through the gate.
 
-    Returns ``(approval, report)``. ``--model reference`` (the default) is the file's own model,
-    loaded again (its own object and caches) and validated like any other.
+    ``model``: None or ``"reference"`` (the file's own model, loaded again: its own object and
+    caches, validated like any other) or a user's ``PATH.py:NAME``; ``override``: the reason to
+    run a model that fails. Returns ``(approval, report)``.
     """
     from ..errors import PPMError, UnvalidatedModelError
-    from ..validation import approve, override
+    from ..validation import approve
+    from ..validation import override as let_through
     from ..validation.chain import validate_chain
     from .user_model import is_model_spec, load_user_model
 
-    spec = args.model
+    spec = model
     if spec in (None, "reference"):
         from .model_commands import _load_file
 
@@ -127,18 +129,19 @@ def clear_file_model(args: argparse.Namespace, plant, file: str):
             "PATH.py:NAME / MODULE:NAME; the other built-in models are the paper's robot's"
         )
     try:
-        report = validate_chain(candidate, plant, seed=args.seed)
+        report = validate_chain(candidate, plant, seed=getattr(args, "seed", 0))
     except PPMError:
         raise
     except Exception as exc:
+        shown = "the controller model" if spec is None else f"--model {spec}"
         raise UsageError(
-            f"--model {spec}: evaluating it at states of {file} raised {type(exc).__name__}: {exc}"
+            f"{shown}: evaluating it at states of {file} raised {type(exc).__name__}: {exc}"
         ) from exc
     if report.passed:
         return approve(candidate, report), report
     failed = ", ".join(report.failed_entries) or "motion"
-    if args.override:
-        return override(candidate, f"failed validation against {file} ({failed}); {args.override}"), report
+    if override:
+        return let_through(candidate, f"failed validation against {file} ({failed}); {override}"), report
     raise UnvalidatedModelError(
         f"--model {spec} failed validation against {file} (entries {failed}); run `ppm-pin validate {file} "
         f"--model {spec}` for the diagnosis, or --override REASON to run it anyway"

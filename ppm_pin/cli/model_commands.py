@@ -235,9 +235,21 @@ def add_view(p: argparse.ArgumentParser) -> None:
         help="actuator positions [mm] (default: the experiment's start point through eq. (2)); "
         "--q is the older spelling, also in mm",
     )
-    motion.add_argument("--animate", action="store_true", help="animate the paper's 70 ms move (Section V)")
     motion.add_argument(
-        "--simulate", action="store_true", help="animate a closed-loop simulation of the paper's move"
+        "--animate",
+        action="store_true",
+        help="animate the paper's 70 ms move (Section V); with FILE the move of --to or --frame/--to-xyz",
+    )
+    motion.add_argument(
+        "--simulate",
+        action="store_true",
+        help="animate a closed-loop simulation of the paper's move (with FILE: of the --to or --to-xyz move)",
+    )
+    p.add_argument(
+        "--duration-ms",
+        type=real("ms", 0.0, strict=True),
+        default=None,
+        help="with FILE: move duration [ms] (default 200)",
     )
     p.add_argument(
         "--time-scale",
@@ -278,14 +290,60 @@ def add_view(p: argparse.ArgumentParser) -> None:
         default=None,
         help="web port, an integer >= 1 (default: the first free from 7000)",
     )
+    from .file_moves import add_move_arguments
+
+    add_move_arguments(p)
     add_file_arguments(p, "show it, with a marker on each side of every loop closure")
+
+
+def _file_motion(args: argparse.Namespace, chain):
+    """``(times, x)`` of ``view FILE --animate`` (the planned move) or ``--simulate`` (a closed-loop run)."""
+    import numpy as np
+
+    from .file_moves import clear_file_model, file_trajectory, log_move
+
+    trajectory = file_trajectory(args, chain)
+    log_move(trajectory, chain)
+    if args.animate:
+        t = np.linspace(0.0, trajectory.duration, 201)
+        return t, trajectory.sample(t)[0]
+    from ..control.moves import require_full_actuation, simulate_move
+    from ..errors import TrajectoryError
+
+    require_full_actuation(chain)
+    approval, _ = clear_file_model(args, chain, args.file, model=None, override=None)
+    with progress_bar("simulating the move", 100, "%", is_quiet(args)) as bar:
+        run = simulate_move(chain, trajectory, approval, frame=args.frame, progress=fraction_callback(bar))
+    if not run.completed:
+        raise TrajectoryError(f"the simulated run failed: {run.result.failure}")
+    log.info("simulated %.0f ms of the eq. (18) loop on %s", run.result.t[-1] * 1e3, args.file)
+    return run.result.t, run.result.q[0]
 
 
 def _view_file(args: argparse.Namespace, target: OutputFile | None) -> int:
     from ..viewer import view_file
 
+    moving = args.animate or args.simulate
+    if not moving:
+        given = [
+            f
+            for f, v in (("--to", args.to), ("--to-xyz", args.to_xyz), ("--duration-ms", args.duration_ms))
+            if v
+        ]
+        if given:
+            raise UsageError(f"{', '.join(given)}: allowed only with --animate or --simulate")
     view = view_file(args.file, host=args.host, port=args.port, **_load_options(args))
     try:
+        if moving:
+            times, x = _file_motion(args, view.model)
+            view.animate(
+                times,
+                x,
+                time_scale=args.time_scale,
+                fps=args.fps,
+                repetitions=args.repeat,
+                path_frame=args.frame,
+            )
         if target is not None:
             with target.staged() as tmp:
                 view.export_html(tmp)
@@ -303,11 +361,21 @@ def run_view(args: argparse.Namespace) -> int:
     import numpy as np
 
     target = None if args.export is None else OutputFile(args.export, "--export", args.force)
-    _refuse_file_options(
-        args, {"--q-mm": args.q_mm is not None, "--animate": args.animate, "--simulate": args.simulate}
-    )
+    _refuse_file_options(args, {"--q-mm": args.q_mm is not None})
     if args.file is not None:
         return _view_file(args, target)
+    file_only = [
+        f
+        for f, v in (
+            ("--to", args.to),
+            ("--frame", args.frame),
+            ("--to-xyz", args.to_xyz),
+            ("--duration-ms", args.duration_ms),
+        )
+        if v
+    ]
+    if file_only:
+        raise UsageError(f"{', '.join(file_only)}: allowed only with a FILE")
     from ..errors import ActuatorRangeError
     from ..parameters import Parameters
     from ..viewer import export_html, show

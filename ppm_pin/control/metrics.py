@@ -82,7 +82,9 @@ def settling_time(
     if not (band > 0.0 and math.isfinite(band)):
         raise ParameterError(f"band must be a finite number > 0 m, got {band!r}")
     if not t[0] <= t_start < t[-1]:
-        raise ParameterError(f"t_start = {t_start!r} s must lie in the record [{t[0]!r}, {t[-1]!r}) s")
+        raise ParameterError(
+            f"t_start = {t_start!r} s must lie in the record [{float(t[0])!r}, {float(t[-1])!r}) s"
+        )
     i0 = int(np.searchsorted(t, t_start, side="left"))
     ts = np.concatenate([[t_start], t[i0:]]) if t[i0] > t_start else t[i0:]
     e = np.abs(error[..., i0:])

@@ -176,7 +176,7 @@ def chain_encoder(
     length, ``angle_resolution`` [rad] on an angle (``None`` for both: exact readings)."""
     if (length_resolution is None) != (angle_resolution is None):
         raise ParameterError("give both encoder resolutions, or None for both (exact readings)")
-    if length_resolution is None:
+    if length_resolution is None or angle_resolution is None:
         return Encoder(resolution=None, noise_std=noise_std)
     res = np.where(np.array(chain.linear_coordinates), float(length_resolution), float(angle_resolution))
     return Encoder(resolution=res, noise_std=noise_std)

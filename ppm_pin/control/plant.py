@@ -30,7 +30,15 @@ from ..models.integration import rk4_step
 from ..models.interface import ClosedFormModel, DynamicsModel, coordinates_of
 from ..parameters import Parameters
 
-__all__ = ["Friction", "Plant", "StepDisturbance", "StribeckFriction", "rk4_step", "scaled_inertia"]
+__all__ = [
+    "Friction",
+    "PerRunPlant",
+    "Plant",
+    "StepDisturbance",
+    "StribeckFriction",
+    "rk4_step",
+    "scaled_inertia",
+]
 
 
 def _coefficients(value, name: str, nonnegative: bool = True) -> np.ndarray:
@@ -442,3 +450,71 @@ class Plant:
         model = cast(_Assembling, self.model)
         gaps = model.closure_residual(model.assemble(q))
         return np.max(np.atleast_2d(gaps), axis=-1)
+
+
+class PerRunPlant:
+    """A batch of plants, one model per run (e.g. the perturbed mechanisms of a Monte-Carlo chunk).
+
+    Each run ``i`` of a ``(n_runs, n)`` batch is evaluated by ``models[i]`` (their compiled
+    cores, one call per run); with ``friction`` or ``disturbance`` the same on every run. It has
+    the interface :func:`~ppm_pin.control.simulation.simulate` needs of a :class:`Plant`.
+    """
+
+    def __init__(
+        self,
+        models,
+        friction: Friction | None = None,
+        disturbance: Callable[[float], np.ndarray] | None = None,
+        label: str = "one model per run",
+    ) -> None:
+        self.plants = [Plant(m, friction=friction, disturbance=disturbance) for m in models]
+        if not self.plants:
+            raise ParameterError("PerRunPlant needs at least one model")
+        names = {p.coordinates for p in self.plants}
+        if len(names) != 1:
+            raise ParameterError(
+                f"the models of a PerRunPlant must have one set of coordinates, got {sorted(map(str, names))}"
+            )
+        self.coordinates = self.plants[0].coordinates
+        self.label = label
+        self.friction = friction
+        self.disturbance = disturbance
+
+    def _runs(self, q) -> int:
+        if q.shape[0] != len(self.plants):
+            raise ParameterError(f"this PerRunPlant has {len(self.plants)} runs, the state {q.shape[0]}")
+        return q.shape[0]
+
+    def acceleration(self, t: float, q: np.ndarray, qd: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """``qdd`` of every run, each by its own model."""
+        self._runs(q)
+        F = np.broadcast_to(F, q.shape)
+        return np.stack(
+            [
+                p.acceleration(t, q[i : i + 1], qd[i : i + 1], F[i : i + 1])[0]
+                for i, p in enumerate(self.plants)
+            ]
+        )
+
+    def rk4_held(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int):
+        """Every run's held period in its model's compiled core, or None where any cannot."""
+        self._runs(q)
+        F = np.broadcast_to(F, q.shape)
+        xs, us = [], []
+        for i, p in enumerate(self.plants):
+            out = p.rk4_held(q[i], qd[i], F[i], h, n)
+            if out is None:
+                return None
+            xs.append(out[0])
+            us.append(out[1])
+        return np.stack(xs), np.stack(us)
+
+    @property
+    def has_closure(self) -> bool:
+        return self.plants[0].has_closure
+
+    def closure_gap(self, q: np.ndarray) -> np.ndarray | None:
+        if not self.has_closure:
+            return None
+        gaps = [p.closure_gap(q[i : i + 1]) for i, p in enumerate(self.plants)]
+        return np.array([float(np.max(g)) if g is not None else 0.0 for g in gaps])

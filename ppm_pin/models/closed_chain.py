@@ -119,6 +119,7 @@ the exact SVD when the bound does not certify); below :data:`SINGULARITY_TOLERAN
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import logging
 import math
@@ -202,6 +203,29 @@ class ConstraintSolution:
     ddq: np.ndarray
     constraint_forces: np.ndarray
     acceleration_residual: np.ndarray
+
+
+def _check_inertia(body: str, inertia) -> None:
+    """Raise :class:`DescriptionError` unless ``inertia`` is a physically consistent ``pin.Inertia``."""
+    if not isinstance(inertia, pin.Inertia):
+        raise DescriptionError(f"body {body!r}: expected a pinocchio.Inertia, got {type(inertia).__name__}")
+    m = float(inertia.mass)
+    c = np.asarray(inertia.lever, dtype=float)
+    I = np.asarray(inertia.inertia, dtype=float)
+    if not (math.isfinite(m) and m >= 0.0 and np.all(np.isfinite(c)) and np.all(np.isfinite(I))):
+        raise DescriptionError(
+            f"body {body!r}: mass {m!r} kg, centre {c.tolist()} m, inertia must be finite, mass >= 0"
+        )
+    scale = max(float(np.max(np.abs(I))), 1e-300)
+    if np.max(np.abs(I - I.T)) > 1e-12 * scale:
+        raise DescriptionError(f"body {body!r}: the rotational inertia is not symmetric: {I.tolist()}")
+    ev = np.linalg.eigvalsh(I)
+    tol = 1e-12 * scale
+    if ev[0] < -tol or ev[0] + ev[1] < ev[2] - tol:
+        raise DescriptionError(
+            f"body {body!r}: principal moments {ev.tolist()} kg m^2 are not physical (need >= 0 and the "
+            "triangle inequalities I1 + I2 >= I3)"
+        )
 
 
 def _one_dof(model: pin.Model, name: str, what: str) -> int:
@@ -548,6 +572,46 @@ class ClosedChainModel:
         self.nu = len(ind_v)
         self.nx = self.nu + (1 if self._floating else 0)
         self._engine = None
+
+    @property
+    def bodies(self) -> tuple[str, ...]:
+        """The bodies' names: the joints of ``model`` (each carries its links' merged inertia)."""
+        return tuple(self.model.names[1:])
+
+    def body_inertias(self) -> list[pin.Inertia]:
+        """Each body's spatial inertia (mass [kg], centre of mass [m] and rotational inertia at it
+        [kg m^2], in its joint frame), in the order of :attr:`bodies` (copies)."""
+        return [pin.Inertia(self.model.inertias[j]) for j in range(1, self.model.njoints)]
+
+    def with_inertias(self, inertias, name: str | None = None) -> ClosedChainModel:
+        """The same mechanism with other body inertias (e.g. a perturbed plant of a Monte-Carlo run).
+
+        Kinematics, closures, couplings, joint dynamics, the independent coordinates and the
+        reference configuration are kept (the mobility analysis is not repeated); the compiled
+        evaluator is built afresh for the new inertias on first use. ``inertias``: one
+        ``pinocchio.Inertia`` per body of :attr:`bodies`, each physically consistent (mass > 0 or
+        a zero inertia, rotational inertia symmetric positive semi-definite at the centre of mass,
+        satisfying the triangle inequalities).
+        """
+        inertias = list(inertias)
+        if len(inertias) != self.model.njoints - 1:
+            raise DescriptionError(
+                f"with_inertias needs one inertia per body ({self.model.njoints - 1}: {list(self.bodies)}), "
+                f"got {len(inertias)}"
+            )
+        for name_j, inertia in zip(self.bodies, inertias):
+            _check_inertia(name_j, inertia)
+        self._ensure_mobility()
+        out = copy.copy(self)
+        out.model = pin.Model(self.model)
+        for j, inertia in enumerate(inertias, start=1):
+            out.model.inertias[j] = pin.Inertia(inertia)
+        out.data = out.model.createData()
+        out._engine = None
+        out._probe = None
+        if name is not None:
+            out.name = name
+        return out
 
     def _compiled(self, independent: list[int], q_reference: np.ndarray):
         """A compiled ``ChainModel`` of this tree and closures with these independent joints, and a ``ChainData``."""

@@ -14,7 +14,7 @@ from typing import Any
 from ..errors import UnvalidatedModelError
 from ..models.interface import DynamicsModel, check_model, coordinates_of
 
-__all__ = ["ModelApproval", "approve", "override"]
+__all__ = ["ApprovalRecord", "ModelApproval", "approve", "override"]
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +35,28 @@ class ModelApproval:
     overridden: bool = False
     reason: str = ""
 
+    def record(self) -> ApprovalRecord:
+        """This approval without the model (picklable): see :class:`ApprovalRecord`."""
+        passed = bool(getattr(self.report, "passed", False))
+        return ApprovalRecord(
+            model_name=str(getattr(self.model, "name", type(self.model).__name__)),
+            passed=passed,
+            overridden=self.overridden,
+            reason=self.reason,
+        )
+
+    @classmethod
+    def from_record(cls, model: DynamicsModel, record: ApprovalRecord) -> ModelApproval:
+        """Clear ``model``, a rebuilt copy of the model ``record`` was made for, the same way."""
+        check_model(model, "ModelApproval.from_record()")
+        if not isinstance(record, ApprovalRecord):
+            raise UnvalidatedModelError(f"from_record() needs an ApprovalRecord, got {type(record).__name__}")
+        if not (record.passed or record.overridden):
+            raise UnvalidatedModelError(
+                f"the record of {record.model_name!r} is neither a pass nor an override"
+            )
+        return cls(model=model, report=record, overridden=record.overridden, reason=record.reason)
+
     @property
     def coordinates(self) -> tuple[str, ...]:
         """The names of the model's independent coordinates, in order.
@@ -53,6 +75,21 @@ class ModelApproval:
         """Short text for reports: the model name and how it was cleared."""
         name = getattr(self.model, "name", type(self.model).__name__)
         return f"{name} (OVERRIDE: {self.reason})" if self.overridden else f"{name} (validated)"
+
+
+@dataclasses.dataclass(frozen=True)
+class ApprovalRecord:
+    """How a model was cleared, without the model or its report: what travels to a worker process.
+
+    A study that runs in other processes (:mod:`ppm_pin.studies`) clears its controller model
+    once, here, and hands the workers this record; each worker rebuilds the same model (from the
+    same file) and :meth:`ModelApproval.from_record` clears that copy as the original was.
+    """
+
+    model_name: str
+    passed: bool
+    overridden: bool
+    reason: str
 
 
 def approve(model: DynamicsModel, report: Any) -> ModelApproval:

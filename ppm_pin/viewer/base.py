@@ -42,6 +42,8 @@ import warnings
 import weakref
 from pathlib import Path
 
+import numpy as np
+
 from .._files import output_path, write_text_file
 from ..errors import OptionalDependencyError, OutputExistsError, ViewerError
 
@@ -228,6 +230,31 @@ class SceneViewer:
 
     _title = "meshcat scene"
     """What the notebook iframe's title says the scene is."""
+
+    @staticmethod
+    def _frame_times(t0: float, t1: float, time_scale: float, fps: int) -> np.ndarray:
+        """Times [s] of the animation frames: one per ``1/fps`` of playback, both ends included."""
+        from ..errors import TrajectoryError
+
+        if not (np.isfinite(time_scale) and time_scale > 0.0):
+            raise TrajectoryError(f"time_scale must be a finite number > 0, got {time_scale!r}")
+        if int(fps) != fps or fps < 1:
+            raise TrajectoryError(f"fps must be a positive integer, got {fps!r}")
+        # 1e-9 absorbs round-off in the product.
+        n = max(2, int(np.ceil((t1 - t0) * time_scale * fps - 1e-9)) + 1)
+        return np.linspace(t0, t1, n)
+
+    def _play(self, node_placements, fps: int, repetitions: int, play: bool) -> int:
+        """Set a meshcat animation: frame ``k`` puts each node of ``node_placements[k]`` at its 4x4."""
+        import meshcat.animation
+
+        anim = meshcat.animation.Animation(default_framerate=int(fps))
+        for k, placements in enumerate(node_placements):
+            with anim.at_frame(self.viewer, k) as frame:
+                for node, T in placements.items():
+                    frame[node].set_transform(T)
+        self.viewer.set_animation(anim, play=play, repetitions=int(repetitions))
+        return len(node_placements)
 
     def _init_lifecycle(self) -> None:
         self._server: _ServerProcess | None = None

@@ -209,6 +209,76 @@ class ChainViewer(SceneViewer):
             for gid, obj in enumerate(viz.visual_model.geometryObjects)
         }
 
+    def _nodes(self, full: np.ndarray) -> dict[str, np.ndarray]:
+        """The meshcat node (path under ``/meshcat``) of every drawn geometry and its placement at ``full``."""
+        import pinocchio as pin
+
+        viz = self._visualizer
+        pin.forwardKinematics(viz.model, viz.data, full)
+        pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
+        out = {}
+        for gid, obj in enumerate(viz.visual_model.geometryObjects):
+            T = viz.visual_data.oMg[gid].homogeneous.copy()
+            T[:3, :3] = T[:3, :3] @ np.diag(obj.meshScale)
+            out[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)] = T
+        return out
+
+    def animate(
+        self,
+        times,
+        x,
+        *,
+        time_scale: float = 1.0,
+        fps: int = 30,
+        repetitions: int = 1,
+        play: bool = True,
+        path_frame: str | None = None,
+    ) -> int:
+        """Animate a sampled motion ``x(t)`` of the independent coordinates (e.g. a simulated run).
+
+        Args:
+            times: Sample times [s], ``(N,)``, strictly increasing, ``N >= 2``.
+            x: Independent coordinates at ``times``, ``(N, nx)``; linearly interpolated between
+                samples, each frame assembled (the loops closed) by the model.
+            time_scale: Playback is this many times slower than real time.
+            fps: Animation frames per second of playback.
+            repetitions: How many times the clip plays.
+            play: Start playing at once (otherwise use the viewer's controls).
+            path_frame: A frame whose path is drawn as a line (the end effector), or None.
+
+        Returns:
+            The number of animation frames.
+        """
+        from ..errors import TrajectoryError
+
+        t = np.asarray(times, dtype=float)
+        x = np.asarray(x, dtype=float)
+        if t.ndim != 1 or len(t) < 2 or x.shape != (len(t), self.model.nx):
+            raise InputShapeError(
+                f"need times (N,) and x (N, {self.model.nx}) with N >= 2, got shapes {t.shape} and {x.shape}"
+            )
+        if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0.0) and np.all(np.isfinite(x))):
+            raise TrajectoryError("times must be finite and strictly increasing, and x finite")
+        frames = self._frame_times(t[0], t[-1], time_scale, fps)
+        x_frames = np.column_stack([np.interp(frames, t, x[:, i]) for i in range(x.shape[1])])
+        fulls = self.model.assemble(x_frames)  # every frame closes before anything is drawn
+        if path_frame is not None:
+            import meshcat.geometry as mg
+
+            from ..models.frames import frame_positions
+
+            pts = frame_positions(self.model, x, path_frame)
+            self.viewer[f"{CHAIN_SCENE_ROOT}/path"].set_object(
+                mg.Line(mg.PointsGeometry(pts.T.astype(np.float32)), mg.LineBasicMaterial(color=0xD62728))
+            )
+        self._show(x_frames[0], fulls[0])
+        return self._play([self._nodes(full) for full in fulls], fps, repetitions, play)
+
+    def animate_trajectory(self, trajectory, **options) -> int:
+        """Animate a trajectory (``.duration`` [s], ``.sample(t) -> (x, xd, xdd)``) from 0 to its end."""
+        t = np.linspace(0.0, float(trajectory.duration), 201)
+        return self.animate(t, np.asarray(trajectory.sample(t)[0], dtype=float), **options)
+
     def closure_gaps(self, full: np.ndarray | None = None) -> dict[str, float]:
         """Distance between the two markers of each closure [m] (0 on a closed loop)."""
         T = self.placements(full)
@@ -247,6 +317,7 @@ def view_file(
     model_options = {k: load_options.pop(k) for k in model_keys if k in load_options}
     desc = read_description(path, **load_options)
     model = model_from_description(desc, **model_options)
+    model.name = str(path)
     return ChainViewer(
         model, None if skeleton else desc.visual_model, viewer=viewer, x=x, host=host, port=port
     )

@@ -471,18 +471,7 @@ class MechanismViewer(SceneViewer):
         q_frames = np.asarray(trajectory.sample(frames)[0], dtype=float)
         return self._animate(frames, q_frames, q_frames, fps, repetitions, play)
 
-    @staticmethod
-    def _frame_times(t0: float, t1: float, time_scale: float, fps: int) -> np.ndarray:
-        if not (np.isfinite(time_scale) and time_scale > 0.0):
-            raise TrajectoryError(f"time_scale must be a finite number > 0, got {time_scale!r}")
-        if int(fps) != fps or fps < 1:
-            raise TrajectoryError(f"fps must be a positive integer, got {fps!r}")
-        # One frame per 1/fps of playback, both ends included (1e-9 absorbs round-off in the product).
-        n = max(2, int(np.ceil((t1 - t0) * time_scale * fps - 1e-9)) + 1)
-        return np.linspace(t0, t1, n)
-
     def _animate(self, frames, q_frames, q_path, fps, repetitions, play) -> int:
-        import meshcat.animation
         import meshcat.geometry as mg
 
         fulls = self.reference.assemble(q_frames)  # checks ranges and closure first
@@ -494,14 +483,8 @@ class MechanismViewer(SceneViewer):
                 mg.LineBasicMaterial(color=_hex(COLOURS["g_path"])),
             )
         )
-        anim = meshcat.animation.Animation(default_framerate=int(fps))
-        for k, full in enumerate(fulls):
-            with anim.at_frame(self.viewer, k) as frame:
-                for node, T in self.placements(full).items():
-                    frame[node].set_transform(T)
         self._show(q_frames[0], fulls[0])
-        self.viewer.set_animation(anim, play=play, repetitions=int(repetitions))
-        return len(fulls)
+        return self._play([self.placements(full) for full in fulls], fps, repetitions, play)
 
 
 def _apply_motion(view: MechanismViewer, motion, **options) -> None:
