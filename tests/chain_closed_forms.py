@@ -223,14 +223,43 @@ def six_bar() -> Planar:
     )
 
 
+def five_bar() -> Planar:
+    """A planar five-bar (5R): cranks 0.10 from (0, 0) and (0.10, 0) (both independent), rods 0.15
+    whose tips meet above (a URDF+ ``spherical`` loop). 2 coordinates."""
+    L1, L2, Gx = 0.10, 0.15, 0.10
+
+    def kinematics(t, td):
+        crank_a = _serial(t, td, (0.0, 0.0), np.array([1.0, 0.0]))
+        crank_b = _serial(t, td, (Gx, 0.0), np.array([0.0, 1.0]))
+        rod_a, rod_b = _dyad(crank_a.point(L1), crank_b.point(L1), L2, L2, 1.0)
+        return {"crank_a": crank_a, "rod_a": rod_a, "crank_b": crank_b, "rod_b": rod_b}
+
+    bars = (
+        Bar("crank_a", L1, 0.2, "base", "hip_a", 0.0),
+        Bar("rod_a", L2, 0.3, "crank_a", "knee_a", L1),
+        Bar("crank_b", L1, 0.2, "base", "hip_b", Gx),
+        Bar("rod_b", L2, 0.3, "crank_b", "knee_b", L1),
+    )
+    return Planar(
+        "five_bar",
+        bars,
+        ("hip_a", "hip_b"),
+        ("rod_a", L2, "rod_b", L2, "spherical"),
+        (-2.0, -1.0),
+        kinematics,
+    )
+
+
 class PlanarClosedForm:
     """``M(q)`` and ``C(q, qd)`` of a fixed-base planar mechanism (Jourdain's principle, by hand).
 
     ``M = sum m J^T J + I_y Jw^T Jw``, ``C = sum m J^T a0 + I_y Jw^T alpha0 + m g J_z^T`` with ``J`` the
     Jacobian of a bar's centre of mass and ``Jw`` of its angle with respect to the coordinates,
     ``a0``, ``alpha0`` their accelerations at zero ``qdd``. ``drop`` leaves one part out on purpose (a
-    planted error): ``("rotation_in_C", bar)`` the bar's ``I_y Jw^T alpha0``; ``("M", i, j, factor)``
-    scales one entry of ``M``.
+    planted error): ``("rotation_in_C", bar)`` the bar's ``I_y Jw^T alpha0``; ``("velocity", bar)`` the
+    bar's velocity-product term ``m J^T a0`` (a dropped Coriolis/centrifugal term); ``("gravity_sign",)``
+    gravity along +z (a swapped sign); ``("mass", bar, factor)`` the bar's mass times ``factor`` (a
+    wrong mass, in ``M`` and ``C``); ``("M", i, j, factor)`` scales one entry of ``M``.
     """
 
     def __init__(self, mech: Planar, name: str | None = None, drop: tuple = ()):
@@ -245,15 +274,18 @@ class PlanarClosedForm:
         q, qd = np.broadcast_arrays(q, qd)
         count, n = q.shape[0], self.n
         M, C = np.zeros((count, n, n)), np.zeros((count, n))
+        g = -G if self.drop[:1] == ("gravity_sign",) else G
         for bar, com in self.mech.coms(self.mech.t_of(q), qd):
             iy = bar.inertia[1]
-            M += bar.mass * np.einsum("nki,nkj->nij", com.JO, com.JO) + iy * np.einsum(
+            mass = bar.mass * (self.drop[2] if self.drop[:2] == ("mass", bar.name) else 1.0)
+            M += mass * np.einsum("nki,nkj->nij", com.JO, com.JO) + iy * np.einsum(
                 "ni,nj->nij", com.Jth, com.Jth
             )
-            C += bar.mass * np.einsum("nki,nk->ni", com.JO, com.aO)
+            if self.drop[:2] != ("velocity", bar.name):
+                C += mass * np.einsum("nki,nk->ni", com.JO, com.aO)
             if self.drop[:2] != ("rotation_in_C", bar.name):
                 C += iy * com.Jth * com.ath[:, None]
-            C += bar.mass * G * com.JO[:, 1, :]
+            C += mass * g * com.JO[:, 1, :]
         if self.drop[:1] == ("M",):
             _, i, j, factor = self.drop
             M[:, i, j] *= factor
@@ -407,3 +439,12 @@ def six_bar_model():
 def six_bar_with_a_slip():
     """M13 transcribed at half its value (M31 right): the planted error the CLI must name."""
     return PlanarClosedForm(six_bar(), name="my six-bar, M13 halved", drop=("M", 0, 2, 0.5))
+
+
+def five_bar_model():
+    return PlanarClosedForm(five_bar(), name="my five-bar")
+
+
+def five_bar_with_a_wrong_mass():
+    """rod_a's mass written 0.36 kg instead of 0.3 (a wrong mass): M and C are off."""
+    return PlanarClosedForm(five_bar(), name="my five-bar, rod_a 20 % heavy", drop=("mass", "rod_a", 1.2))

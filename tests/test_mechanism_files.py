@@ -38,6 +38,8 @@ ONSHAPE_MATES = {
     "delta": "axis",
     "ballrod": "point",
     "leg": "axis",
+    "leg_rig": "axis",
+    "tripod": "point",
 }
 SEED = 20240611
 N_STATES = 5
@@ -75,10 +77,16 @@ def models():
 
 
 def states(model, n=N_STATES, seed=SEED, spread=0.2):
-    """Independent states around the file's closed pose: x (n, nx), u (n, nu), F (n, nu)."""
+    """Independent states around the file's closed pose: x (n, nx), u (n, nu), F (n, nu).
+
+    ``spread`` [rad] on an angle; on a slide, half ``spread`` times the length scale [m] (the tripod's
+    legs are 0.25 m long: +-0.2 m would pull them apart)."""
     rng = np.random.default_rng(seed)
     x0 = model.reference_coordinates()
-    xs = [model.integrate(x0, rng.uniform(-spread, spread, model.nu), 1.0) for _ in range(n)]
+    root = 6 if model.floating_base is not None else 0
+    slide = np.array([lin and i >= root for i, lin in enumerate(model.linear_coordinates)])
+    width = np.where(slide, 0.5 * spread * model.length_scale, spread)
+    xs = [model.integrate(x0, rng.uniform(-width, width), 1.0) for _ in range(n)]
     return np.array(xs), rng.uniform(-1.5, 1.5, (n, model.nu)), rng.uniform(-1.0, 1.0, (n, model.nu))
 
 
@@ -101,15 +109,16 @@ def test_the_files_are_what_the_generator_writes():
         ("delta", {"urdf+": "axis", "onshape": "axis", "urdf+yaml": "point", "mjcf": "point"}, 4, 2, 2, ()),
         ("ballrod", dict.fromkeys(FORMATS, "point"), 5, 3, 2, ("ball_x",)),
         ("leg", {"urdf+": "axis", "onshape": "axis", "urdf+yaml": "point", "mjcf": "point"}, 10, 2, 8, ()),
+        ("leg_rig", {"urdf+": "axis", "onshape": "axis", "urdf+yaml": "point", "mjcf": "point"}, 4, 2, 2, ()),
+        ("tripod", dict.fromkeys(FORMATS, "point"), 9, 6, 3, ()),
     ],
 )
 def test_mobility_as_read_from_each_format(models, name, closure_types, tree_dof, rank, mobility, idle):
     for fmt in FORMATS:
         model = models[name, fmt]
         mob = model.mobility
-        (closure,) = model.closures
-        assert closure.type == closure_types[fmt], fmt
-        equations = {"point": 3, "axis": 5, "weld": 6}[closure.type]
+        assert {c.type for c in model.closures} == {closure_types[fmt]}, fmt
+        equations = {"point": 3, "axis": 5, "weld": 6}[closure_types[fmt]] * len(model.closures)
         assert (mob.tree_dof, mob.closure_equations, mob.rank, mob.mobility) == (
             tree_dof,
             equations,
@@ -274,7 +283,7 @@ def test_mjcf_dynamics_equal_a_rigid_kkt_solution_from_mujoco(models, name):
         tau = np.zeros(model.model.nv)
         tau[idx] = Fi
         qdd_mj, J = rigid.forward(q, v, tau)
-        assert J.shape[0] == {"weld": 6}.get(model.closures[0].type, 3)
+        assert J.shape[0] == sum({"weld": 6}.get(c.type, 3) for c in model.closures)
         qdd = model.forward_dynamics(xi, ui, Fi)
         assert rel(qdd, qdd_mj[idx]) < MUJOCO_RTOL, (qdd, qdd_mj[idx])
 

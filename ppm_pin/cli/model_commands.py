@@ -711,6 +711,13 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         "and a floating base included) at states around its reference configuration, instead of the "
         "paper's robot (docs/byom.md)",
     )
+    p.add_argument(
+        "file",
+        nargs="?",
+        default=None,
+        metavar="FILE",
+        help="a robot file: the same as --reference FILE (validate FILE --model PATH.py:NAME)",
+    )
     add_load_options(p, "--reference FILE")
     p.add_argument(
         "--span",
@@ -901,6 +908,10 @@ def _model_to_validate(name: str, params, settings: dict):
 
 
 def run_validate(args: argparse.Namespace) -> int:
+    if args.file is not None:
+        if args.reference is not None and args.reference != args.file:
+            raise UsageError(f"FILE {args.file} and --reference {args.reference}: give the robot file once")
+        args.reference = args.file
     json_out = json_target(args)
     if args.reference is not None:
         return _validate_against_file(args, json_out)

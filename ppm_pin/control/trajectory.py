@@ -56,7 +56,12 @@ class JointTrajectory:
         object.__setattr__(self, "duration", duration)
         shapes = []
         for name in ("q0", "q1"):
-            q = as_state_array(getattr(self, name), name)
+            raw = getattr(self, name)
+            try:
+                size = int(np.shape(raw)[-1]) if np.ndim(raw) >= 1 else 1
+            except (TypeError, ValueError):  # ragged input: as_state_array names it
+                size = 1
+            q = as_state_array(raw, name, size)
             if q.ndim != 1 or q.size == 0:
                 raise TrajectoryError(
                     f"{name} must be one configuration of the independent coordinates (shape (n,)), got shape {q.shape}"

@@ -128,7 +128,11 @@ def _loaded(path: str, load_options: tuple):
     """The file's nominal mechanism, loaded once per process (a worker's cache)."""
     from ..models.loader import load
 
-    return load(path, **dict(load_options))
+    return load(path, **_options(load_options))
+
+
+def _options(load_options: tuple) -> dict:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in load_options}
 
 
 @functools.lru_cache(maxsize=4)
@@ -136,7 +140,7 @@ def _controller_model(path: str, load_options: tuple):
     """A second load of the file: the nominal controller model (its own compiled core and caches)."""
     from ..models.loader import load
 
-    model = load(path, **dict(load_options))
+    model = load(path, **_options(load_options))
     model.name = f"{path} (its own Pinocchio model)"
     return model
 
@@ -348,7 +352,9 @@ def run_chain_montecarlo(
             f"run_chain_montecarlo needs a ModelApproval, got {type(approval).__name__}"
         )
     source = str(Path(path).resolve())
-    options = tuple(sorted((load_options or {}).items()))
+    options = tuple(
+        sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in (load_options or {}).items())
+    )
     t0 = time.perf_counter()
     nominal = _loaded(source, options)
     require_full_actuation(nominal)

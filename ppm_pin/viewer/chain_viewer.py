@@ -304,7 +304,8 @@ def view_file(
         path: Any file :func:`ppm_pin.load` reads.
         x: Independent coordinates to show (default: the model's reference).
         viewer: An existing ``meshcat.Visualizer`` to draw into.
-        skeleton: Draw the skeleton instead of the file's visual geometry.
+        skeleton: Draw the skeleton instead of the file's visual geometry (a file without any
+            visual geometry is drawn as its skeleton anyway).
         host: Address of the viewer's web page (see :class:`ChainViewer`).
         port: Web port of the viewer's own server (see :class:`ChainViewer`).
         **load_options: Passed to :func:`ppm_pin.models.loader.model_from_description` and the reader
@@ -318,6 +319,7 @@ def view_file(
     desc = read_description(path, **load_options)
     model = model_from_description(desc, **model_options)
     model.name = str(path)
-    return ChainViewer(
-        model, None if skeleton else desc.visual_model, viewer=viewer, x=x, host=host, port=port
-    )
+    visual = desc.visual_model
+    if skeleton or visual is None or visual.ngeoms == 0:  # nothing to draw in the file: its skeleton
+        visual = None
+    return ChainViewer(model, visual, viewer=viewer, x=x, host=host, port=port)

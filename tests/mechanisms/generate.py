@@ -24,6 +24,12 @@ Mechanisms (SI units, gravity -z; planar ones move in the x-z plane, joints abou
 - ``leg``: a floating-base leg: 3 kg trunk (free joint in MJCF, ``floating_base=True`` for the
   URDFs), hip (actuated) - thigh 0.30 - knee - shank 0.30, a knee crank 0.06 on the trunk
   (actuated) and a rod 0.30 from the crank's tip to a point 0.06 down the shank: a knee linkage.
+- ``leg_rig``: the same leg on a test rig (trunk fixed to the world), a ``foot`` frame at the
+  shank's tip: a fully actuated four-bar leg (hip, knee crank).
+- ``tripod``: a spatial 3-RPS parallel robot: legs from base points on a 0.10 m circle (a hinge
+  tangent to it), an actuated slide along each leg, ball joints at a 0.06 m circle of a 0.5 kg
+  platform 0.25 m up (leg 1's ball three hinges in the tree, legs 2 and 3 point closures); a
+  ``tool`` frame at the platform's centre. Three DoF: height and two tilts.
 """
 
 from __future__ import annotations
@@ -204,7 +210,99 @@ LEG = Mechanism(
     ("hip", "crank_joint"),
     floating=True,
 )
-MECHANISMS = (FOURBAR, FOURBAR_WELD, DELTA, BALLROD, LEG)
+LEG_RIG = Mechanism(
+    "leg_rig",
+    (
+        *(dataclasses.replace(b, parent="base") if b.parent == "trunk" else b for b in LEG.bodies[1:]),
+        Body("foot", "shank", None, "fixed", (0.30, 0.0, 0.0), mass=1e-4, inertia=(1e-9, 1e-9, 1e-9)),
+    ),
+    LEG.closures,
+    ("hip", "crank_joint"),
+)
+
+
+def _tripod() -> Mechanism:
+    """A 3-RPS tripod: a revolute base joint (axis tangent to the base circle), an actuated slide
+    along the leg, and a spherical joint at the platform, on each of three legs."""
+    rb, rp, h = 0.10, 0.06, 0.25
+    bodies: list[Body] = []
+    closures: list[Closure] = []
+    tops = []
+    for i, deg in enumerate((90.0, 210.0, 330.0), start=1):
+        th = math.radians(deg)
+        b = (rb * math.cos(th), rb * math.sin(th), 0.0)
+        top = (rp * math.cos(th), rp * math.sin(th), h)
+        d = tuple(t - bb for t, bb in zip(top, b))
+        length = math.sqrt(sum(x * x for x in d))
+        d = tuple(x / length for x in d)
+        tangent = (-math.sin(th), math.cos(th), 0.0)
+        tip = tuple(length * x for x in d)
+        tops.append((top, tip))
+        bodies.append(
+            Body(
+                f"housing_{i}",
+                "base",
+                f"tilt_{i}",
+                "revolute",
+                b,
+                tangent,
+                0.3,
+                tuple(0.06 * x for x in d),
+                (3e-4, 3e-4, 2e-4),
+                (0.03, 0.03, 0.03),
+            )
+        )
+        bodies.append(
+            Body(
+                f"rod_{i}",
+                f"housing_{i}",
+                f"slide_{i}",
+                "prismatic",
+                (0.0, 0.0, 0.0),
+                d,
+                0.2,
+                tuple(0.7 * length * x for x in d),
+                (2e-4, 2e-4, 1e-4),
+                (0.015, 0.015, 0.015),
+                tip,
+            )
+        )
+    (top1, tip1), _, _ = tops
+    bodies += [
+        tiny("ball_1a", "rod_1", "ball_1x", (1.0, 0.0, 0.0), tip1),
+        tiny("ball_1b", "ball_1a", "ball_1y", (0.0, 1.0, 0.0)),
+        Body(
+            "platform",
+            "ball_1b",
+            "ball_1z",
+            "revolute",
+            (0.0, 0.0, 0.0),
+            (0.0, 0.0, 1.0),
+            0.5,
+            (-top1[0], -top1[1], 0.0),
+            (1.2e-3, 1.2e-3, 2.2e-3),
+            (0.14, 0.14, 0.01),
+            (-top1[0], -top1[1], 0.0),
+        ),
+        Body(
+            "tool",
+            "platform",
+            None,
+            "fixed",
+            (-top1[0], -top1[1], 0.0),
+            mass=1e-4,
+            inertia=(1e-9, 1e-9, 1e-9),
+        ),
+    ]
+    for i in (2, 3):
+        top, tip = tops[i - 1]
+        on_platform = tuple(t - t1 for t, t1 in zip(top, top1))
+        closures.append(Closure(f"ball_{i}", f"rod_{i}", tip, "platform", on_platform, "point"))
+    return Mechanism("tripod", tuple(bodies), tuple(closures), ("slide_1", "slide_2", "slide_3"))
+
+
+TRIPOD = _tripod()
+MECHANISMS = (FOURBAR, FOURBAR_WELD, DELTA, BALLROD, LEG, LEG_RIG, TRIPOD)
 
 
 def _v(t) -> str:
