@@ -78,6 +78,7 @@ nav:
       - Symbolic models: symbolic.md
       - Validating a model: validation.md
       - Bring your own model: byom.md
+      - Your mechanism, end to end: pipeline.md
       - What the harness found: paper-findings.md
       - The experiment: experiment.md
       - Monte-Carlo: montecarlo.md

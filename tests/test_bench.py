@@ -65,6 +65,8 @@ EXPECTED_ROWS = {
 STARTUP_ROWS = {"startup_help", "startup_info", "startup_floor"}
 EXPECTED_ROWS |= STARTUP_ROWS
 EXPECTED_ROWS |= {c.key for c in closed_chain_cases()}
+# a loaded mechanism in closed loop and in Monte-Carlo studies (joblib and Dask backends)
+EXPECTED_ROWS |= {"mech_five_bar_period", "mech_five_bar_montecarlo_joblib", "mech_five_bar_montecarlo_dask"}
 MUJOCO_ROWS = {"mujoco_default", "mujoco_stiffest"}
 
 

@@ -3,19 +3,34 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ppm_pin.control import ComputedTorqueController, Friction, PIDGains, Plant, paper_move, simulate
+import ppm_pin
+from ppm_pin.control import (
+    ComputedTorqueController,
+    Encoder,
+    Friction,
+    JointTrajectory,
+    PIDGains,
+    Plant,
+    paper_move,
+    simulate,
+)
 from ppm_pin.control.gains import discrete_error_matrix
 from ppm_pin.control.loop_linearization import linearised_loop, loop_study, study_gains
+from ppm_pin.control.moves import effort_limits, joint_move
 from ppm_pin.control.plant import scaled_inertia
 from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.control.trajectory import quintic_move
 from ppm_pin.errors import ArgumentTypeError, ParameterError
 from ppm_pin.parameters import Parameters
 from ppm_pin.symbolic import derived_model
+from ppm_pin.validation import approve
+from ppm_pin.validation.chain import validate_chain
 from ppm_pin.validation.gate import override
 
 HORIZON = 0.12
@@ -30,6 +45,30 @@ LTI_RHO_ABS = 1e-4
 """Perfect model: the frozen-time spectral radius along the move may differ from the
 double-integrator loop of gains.py only by the plant's own q- and qd-coupling inside a period,
 ``T^2 |dqdd/dq|`` ~ (5e-4)^2 x 50 1/s^2 ~ 1e-5; measured 5e-8."""
+
+MECHANISMS = Path(__file__).parent / "mechanisms"
+CHAIN_FILES = {  # n = 2 revolute, 1 revolute (through a 4:1 gear), 3 prismatic
+    "fivebar": "fivebar.xml",
+    "geared_fourbar": "geared_fourbar_urdfplus.urdf",
+    "tripod": "tripod_yaml/robot.urdf",
+}
+CHAIN_STEP = {False: 0.2, True: 0.01}
+"""Move of a coordinate [rad, m] (angle, length) over :data:`CHAIN_DURATION`: the first
+coordinate by it, the others by half of it, alternating in sign (the tripod tilts)."""
+CHAIN_DURATION, CHAIN_HORIZON = 0.1, 0.12
+"""The move and the simulated time [s] (20 ms of settling)."""
+CHAIN_PREDICT_FACTOR = 2.0
+"""Allowed ``max |e_pred - e_sim| / max |e_sim|`` in units of ``T max_i(v_i / L_i)``.
+
+The controller model is the plant's own file (``w_k = 0``): the error is the sampling residual of
+the held forces, and the largest term the linear loop neglects is the variation of the plant's
+Jacobians inside a period, ``T |dA/dt| / |A|`` ~ ``T v / L`` (``v`` the peak speed of a coordinate,
+``L`` the distance over which the dynamics change: 1 rad for an angle, the chain's
+``length_scale`` for a length); the error itself (<= 9 urad, 0.08 um) against ``L`` is 1e-5 or
+less. The relative misfit scales as that estimate (measured: it halves with the period and with
+the move's amplitude). Estimate: 1.9e-3 (the revolute moves, 3.75 rad/s), 3.7e-4 (the tripod,
+0.19 m/s over 0.25 m); x2 margin. Measured: five-bar 1.5e-3, geared four-bar 9.3e-5,
+tripod 3.3e-4."""
 
 
 @pytest.fixture(scope="module")
@@ -171,3 +210,35 @@ def test_sampled_feedforward_and_profile_velocity(params, truth, move):
     ctl = _controller(params, 1.03, feedforward="sample", velocity_source="profile")
     sim = _simulated(move, ctl, truth)
     assert _rel(linearised_loop(ctl, truth, move, horizon=HORIZON).predict().error, sim) < PREDICT_REL
+
+
+@pytest.mark.parametrize("name", list(CHAIN_FILES))
+def test_predicts_the_simulated_error_of_loaded_mechanisms(name):
+    """n = 1, 2, 3 coordinates, angles and lengths: a loaded file, its own model approved by the gate."""
+    path = MECHANISMS / CHAIN_FILES[name]
+    chain, model = ppm_pin.load(path), ppm_pin.load(path)
+    approval = approve(model, validate_chain(model, chain))
+    limit = effort_limits(chain)
+    ctl = ComputedTorqueController(
+        approval, gains=PIDGains.from_damping(wn=2 * math.pi * 30.0), force_limit=limit
+    )
+    n = ctl.n
+    step = np.array([CHAIN_STEP[lin] for lin in chain.linear_coordinates])
+    step *= np.array([1.0, -0.5, 0.5, -0.5][:n])
+    move = joint_move(chain, chain.reference_coordinates() + step, CHAIN_DURATION)
+    plant = Plant(chain)
+    sim = simulate(move, ctl, plant, horizon=CHAIN_HORIZON, encoder=Encoder(resolution=None)).error[0]
+    loop = linearised_loop(ctl, plant, move, horizon=CHAIN_HORIZON)
+    pred = loop.predict()
+    assert pred.error.shape == (len(loop.t) + 1, n) and loop.coordinates == chain.coordinates
+    assert np.abs(sim).max() > 1e-8  # the sampling residual drives a real error (0.08 um - 9 urad)
+    assert loop.max_command < np.min(limit)  # no saturation: the linear model holds
+    length = np.where(chain.linear_coordinates, chain.length_scale, 1.0)
+    tolerance = CHAIN_PREDICT_FACTOR * ctl.period * float(np.max(move.peak_velocity / length))
+    assert _rel(pred.error, sim) < tolerance
+    rho = loop.spectral_radius()
+    assert np.all(rho < 1.0)
+    assert np.abs(rho - loop.lti_spectral_radius).max() < LTI_RHO_ABS  # a perfect model (measured 1e-5)
+    other = JointTrajectory(np.zeros(n + 1), np.full(n + 1, 0.01), CHAIN_DURATION)
+    with pytest.raises(ParameterError, match="coordinates"):
+        linearised_loop(ctl, plant, other, horizon=CHAIN_HORIZON)

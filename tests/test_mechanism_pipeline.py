@@ -317,3 +317,24 @@ def test_simulate_move_reports_per_coordinate_units_and_the_gate():
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(pytest.main([__file__, "-q"]))
+
+
+def test_the_example_file_is_the_example_five_bar():
+    """``ppm_pin.example_file()`` (URDF+, its zero pose turned to the upper working mode) has the
+    dynamics of ``description.examples.five_bar()`` (built in Python) at the same poses."""
+    from ppm_pin.description import examples
+    from ppm_pin.models import ClosedChainModel
+
+    shipped = ppm_pin.load(ppm_pin.example_file("five_bar"))
+    built = ClosedChainModel.from_description(examples.five_bar())
+    offset = np.array([-2.0, -1.1])  # the file's joint frames are turned by the example's q0
+    rng = np.random.default_rng(5)
+    x = shipped.reference_coordinates() + rng.uniform(-0.2, 0.2, (20, 2))
+    u = rng.uniform(-1.0, 1.0, (20, 2))
+    M1, C1 = shipped.dynamics(x, u)
+    M2, C2 = built.dynamics(x + offset, u)
+    np.testing.assert_allclose(M1, M2, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(C1, C2, rtol=1e-12, atol=1e-14)
+    assert "tip" in [f.name for f in shipped.model.frames]
+    with pytest.raises(ppm_pin.errors.UnknownNameError, match="five_bar"):
+        ppm_pin.example_file("six_bar")

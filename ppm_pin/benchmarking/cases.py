@@ -19,6 +19,9 @@ Rows (keys in brackets), one module per family:
 - :mod:`.cases_closed_chain`: the general engine on the PPM and on every engine test mechanism (full
   state, warm-started dynamics, forward, inverse, their derivatives), each with its own
   ``constraintDynamics`` anchor, and Pinocchio's ``aba`` / ``computeABADerivatives`` [``cc_*``, ``pin_aba*``];
+- :mod:`.mechanism_cases`: a loaded mechanism (the example five-bar file) in closed loop, one
+  control period against ``constraintDynamics`` on it, and Monte-Carlo runs on the joblib and Dask
+  backends [``mech_*``];
 - :mod:`.startup_cases`: wall time of a fresh ``ppm-pin -h`` and ``ppm-pin info`` process, and of a
   process importing only numpy, Pinocchio and scipy.linalg (the floor) [``startup_*``].
 
@@ -32,6 +35,7 @@ from . import (
     closed_form_cases,
     generated_c_cases,
     harness_cases,
+    mechanism_cases,
     mujoco_cases,
     reference_cases,
     simulation_cases,
@@ -231,5 +235,6 @@ def default_cases() -> list[Case]:
             lambda ctx: mujoco_cases.mujoco(ctx, stiffest=True),
         ),
         *cases_closed_chain.closed_chain_cases(),
+        *mechanism_cases.mechanism_cases(),
         *startup_cases.startup_cases(),
     ]

@@ -1,13 +1,17 @@
 """The sampled computed-torque loop of eq. (18) linearised along the move (time-varying error dynamics).
 
 :mod:`.gains` models the loop as implemented with a *perfect* model and a double-integrator
-plant: one constant matrix per axis. Along the paper's move the plant is nonlinear
+plant: one constant matrix per coordinate. Along a move the plant is nonlinear
 (``M(q)``, ``C(q, qd)``) and the controller's model ``M^, C^`` may be wrong, so here the whole
-sampled loop is linearised about the desired motion at every control sample ``t_k = k T``:
+sampled loop is linearised about the desired motion at every control sample ``t_k = k T``.
+It holds for any fully actuated model of ``n`` independent coordinates (``n`` =
+:attr:`ComputedTorqueController.n`: the paper's robot ``d1, d3`` [m], a loaded mechanism its
+joints); every quantity below is in each coordinate's unit (m or rad; N or N m):
 
-* **Plant** (the truth, ``M qdd + C = F``): linearised at ``(q^d_k, qd^d_k, Fbar_k)`` with
-  :func:`~ppm_pin.control.linearization.linearize` and propagated exactly over each hold
-  interval (zero-order hold, the augmented matrix exponential of
+* **Plant** (the truth, ``M qdd + C = F``, eq. (3)): linearised at ``(q^d_k, qd^d_k, Fbar_k)``
+  as :func:`~ppm_pin.control.linearization.linearize` does it (the model's own
+  ``forward_dynamics_derivatives``, else central differences) and propagated exactly over each
+  hold interval (zero-order hold, the augmented matrix exponential of
   :func:`~ppm_pin.control.linearization.discretize_zoh`). ``Fbar_k = M(q^d_k) a_k +
   C(q^d_k, qd^d_k)`` is the force that the *true* model needs at the sample, with ``a_k`` the
   feed-forward acceleration the controller holds (:meth:`ComputedTorqueController.desired`).
@@ -21,7 +25,7 @@ sampled loop is linearised about the desired motion at every control sample ``t_
       \\qquad w_k = (M - \\hat M)\\,a_k + (C - \\hat C)
 
   (``G_q = d(M^ a + C^)/dq``, ``G_qd = dC^/dqd``; ``q_meas = q^d - e``, ``qd^ = qd^d - s``);
-  ``w_k`` [N] is the model-error forcing. The error-derivative filter ``s_k = s_{k-1} +
+  ``w_k`` [N or N m] is the model-error forcing. The error-derivative filter ``s_k = s_{k-1} +
   alpha ((e_k - e_{k-1})/T - s_{k-1})``, the forward-Euler integral ``z_{k+1} = z_k + T e_k``,
   an actuation delay ``d = (n + f) T`` (the hold split at ``f T``, past commands in the state)
   and a first-order actuator lag are modelled as :func:`~ppm_pin.control.gains.discrete_error_matrix`
@@ -36,14 +40,14 @@ The result is the time-varying affine error dynamics
 
     \\xi_{k+1} = \\Phi_k\\,\\xi_k + \\Gamma_k\\,w_k + h_k,
 
-state ``xi = [dq (2), dqd (2), z (2), e_{k-1} (2), s_{k-1} (2), (a (2)), c_{k-1}, ..., c_{k-N} (2 each)]``
-with ``dq = q - q^d = -e`` [m], ``dqd`` [m/s], ``a`` the lagged force minus ``Fbar_k`` [N] and
-``c_j`` the past command deviations ``F_j - Fbar_j`` [N] a delay needs. ``h_k`` carries what does
-not depend on the model error (sampling residual, late feed-forward of a delay, the lag's start
-from 0 N). Neglected: terms of second order in ``(xi, w)`` and the variation of the plant's
-Jacobians inside one period (first order in ``xi`` times ``T |dA/dt| / |A|``). Saturation and
-anti-windup are outside a linear model: :attr:`LinearisedLoop.max_command` says how close the
-nominal command comes to the force limit.
+state ``xi = [dq (n), dqd (n), z (n), e_{k-1} (n), s_{k-1} (n), (a (n)), c_{k-1}, ..., c_{k-N} (n each)]``
+with ``dq = q - q^d = -e`` [m or rad], ``dqd`` [m/s or rad/s], ``a`` the lagged force minus
+``Fbar_k`` [N or N m] and ``c_j`` the past command deviations ``F_j - Fbar_j`` [N or N m] a delay
+needs. ``h_k`` carries what does not depend on the model error (sampling residual, late
+feed-forward of a delay, the lag's start from zero force). Neglected: terms of second order in
+``(xi, w)`` and the variation of the plant's Jacobians inside one period (first order in ``xi``
+times ``T |dA/dt| / |A|``). Saturation and anti-windup are outside a linear model:
+:attr:`LinearisedLoop.max_command` says how close the nominal command comes to the force limit.
 """
 
 from __future__ import annotations
@@ -57,7 +61,8 @@ from ..errors import ArgumentTypeError, ParameterError
 from ..models import finite_differences
 from .controller import ComputedTorqueController
 from .gains import PIDGains, discrete_spectral_radius
-from .linearization import linearize
+from .linearization import METHODS
+from .moves import require_full_actuation
 from .plant import Plant, rk4_step
 from .simulation import DEFAULT_PLANT_RATE
 from .trajectory import JointTrajectory
@@ -79,9 +84,10 @@ class TrackingPrediction:
 
     Attributes:
         t: Sample times ``t_k`` [s], ``(N + 1,)`` (the state after the last period included).
-        error: ``e_k = q^d(t_k) - q(t_k)`` [m], ``(N + 1, 2)``.
-        error_rate: ``qd^d(t_k) - qd(t_k)`` [m/s], ``(N + 1, 2)``.
-        from_model_error: The part of ``error`` driven by the model-error forcing ``w_k`` alone [m].
+        error: ``e_k = q^d(t_k) - q(t_k)`` [m or rad], ``(N + 1, n)``.
+        error_rate: ``qd^d(t_k) - qd(t_k)`` [m/s or rad/s], ``(N + 1, n)``.
+        from_model_error: The part of ``error`` driven by the model-error forcing ``w_k`` alone,
+            ``(N + 1, n)``.
     """
 
     t: np.ndarray
@@ -97,18 +103,19 @@ class LinearisedLoop:
     Attributes:
         t: Sample times [s], ``(N,)``.
         phi: ``Phi_k``, ``(N, m, m)``.
-        gamma: ``Gamma_k`` [state units / N], ``(N, m, 2)``.
+        gamma: ``Gamma_k`` [state units / (N or N m)], ``(N, m, n)``.
         forcing: ``h_k``, ``(N, m)``.
-        model_forcing: ``w_k = (M - M^) a_k + (C - C^)`` [N], ``(N, 2)``.
-        state_names: Names of the ``m`` state entries.
+        model_forcing: ``w_k = (M - M^) a_k + (C - C^)`` [N or N m], ``(N, n)``.
+        state_names: Names of the ``m`` state entries (``"dq[d1]"``: block ``dq``, coordinate ``d1``).
         x0: Initial state ``xi_0``.
-        state_scale: Factors turning each state entry into metres of error (positions 1,
+        state_scale: Factors turning each state entry into units of position error (positions 1,
             velocities ``1/wn``, the integral ``wn``, forces ``1/(M^_ii wn^2)`` at the start, with
-            ``wn = sqrt(Kp)`` per axis): the norm in which :meth:`transition_growth` is measured.
+            ``wn = sqrt(Kp)`` per coordinate): the norm in which :meth:`transition_growth` is measured.
         lti_spectral_radius: :func:`~ppm_pin.control.gains.discrete_spectral_radius` of the same
             gains, period, filter, delay and lag (the perfect-model, double-integrator loop).
-        max_command: Largest ``|F|`` [N] of the nominal commands ``Fbar_k - w_k`` (compare with
-            the controller's force limit: a linear model holds only below it).
+        max_command: Largest ``|F|`` [N or N m] of the nominal commands ``Fbar_k - w_k`` (compare
+            with the controller's force limit: a linear model holds only below it).
+        coordinates: Names of the ``n`` coordinates (the controller's), in order.
     """
 
     t: np.ndarray
@@ -121,6 +128,12 @@ class LinearisedLoop:
     state_scale: np.ndarray
     lti_spectral_radius: float
     max_command: float
+    coordinates: tuple[str, ...] = ()
+
+    @property
+    def n(self) -> int:
+        """Number of coordinates."""
+        return int(self.model_forcing.shape[-1])
 
     def spectral_radius(self) -> np.ndarray:
         """``max |eig(Phi_k)|`` at every sample [-], ``(N,)`` (a frozen-time stability indicator)."""
@@ -130,8 +143,8 @@ class LinearisedLoop:
         """Largest singular value of ``Phi_{k-1} ... Phi_0`` for ``k = 1..N`` [-], ``(N,)``.
 
         The worst-case amplification of an initial error over the first ``k`` periods, in the
-        norm of :attr:`state_scale` (every entry in metres of error, so the mixed units do not
-        decide it): what decides stability of a time-varying loop (frozen-time spectral radii
+        norm of :attr:`state_scale` (every entry in units of position error, so the mixed units
+        do not decide it): what decides stability of a time-varying loop (frozen-time spectral radii
         below 1 do not by themselves); its k-th root is the mean contraction per period.
         """
         D = self.state_scale
@@ -159,29 +172,46 @@ class LinearisedLoop:
             xs[k + 1], ys[k + 1] = x, y
         period = self.t[1] - self.t[0] if n > 1 else 0.0
         t = np.append(self.t, self.t[-1] + period)
+        c = self.n
         return TrackingPrediction(
-            t=t, error=-xs[:, 0:2], error_rate=-xs[:, 2:4], from_model_error=-ys[:, 0:2]
+            t=t, error=-xs[:, 0:c], error_rate=-xs[:, c : 2 * c], from_model_error=-ys[:, 0:c]
         )
 
 
-def _pair(values: np.ndarray) -> tuple[float, float]:
-    """The two per-axis values (X, Y) as floats."""
-    return float(values[0]), float(values[1])
+def _per_coordinate(values: np.ndarray) -> tuple[float, ...]:
+    """One value per coordinate (the paper's robot: d1, d3) as floats."""
+    return tuple(float(v) for v in values)
 
 
-def _plant_model(plant):
+def _plant_model(plant, controller: ComputedTorqueController, trajectory: JointTrajectory):
+    """The true model, checked against the controller's coordinates and the move's."""
     if isinstance(plant, Plant):
         if plant.friction is not None or plant.disturbance is not None:
             raise ParameterError(
                 "linearised_loop needs a plant without friction or disturbance (a smooth M qdd + C = F); "
                 f"got friction={plant.friction!r}, disturbance={plant.disturbance!r}"
             )
-        return plant.model
-    if not hasattr(plant, "forward_dynamics") or not hasattr(plant, "inverse_dynamics"):
+        model = plant.model
+    else:
+        model = plant
+    if not hasattr(model, "forward_dynamics") or not hasattr(model, "inverse_dynamics"):
         raise ArgumentTypeError(
             f"plant must be a Plant or a dynamics model with forward_dynamics and inverse_dynamics, got {plant!r}"
         )
-    return plant
+    n, names = controller.n, tuple(controller.coordinates)
+    n_move = getattr(trajectory, "n", None)
+    if n_move is not None and n_move != n:
+        raise ParameterError(f"the move has {n_move} coordinates, the controller {n} {list(names)}")
+    own = getattr(model, "coordinates", None)  # a user's model may not say (its arrays will)
+    if own is not None:
+        own = tuple(str(c) for c in own)
+        if own != names:
+            raise ParameterError(
+                f"the plant's coordinates {list(own)} are not the controller model's {list(names)} "
+                "(in that order)"
+            )
+        require_full_actuation(model)
+    return model
 
 
 def _gains(controller: ComputedTorqueController) -> PIDGains:
@@ -215,12 +245,56 @@ def _expm(X: np.ndarray) -> np.ndarray:
     return E
 
 
+def _central_differences(fn, q: np.ndarray, qd: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``d fn / d (q, qd, x)`` of a function of ``(N, n)`` states, each ``(N, n, n)``.
+
+    :func:`~ppm_pin.models.finite_differences.central_difference` column by column (its steps
+    and one-sided fallback), for any ``n``.
+    """
+    args = [np.ascontiguousarray(a, dtype=float) for a in (q, qd, x)]
+    fn(*args)  # the unperturbed states must evaluate: the model's own error if not
+    return tuple(finite_differences.central_difference(fn, args, k) for k in range(3))
+
+
+def _forward_derivatives(model, q, qd, F, method: str):
+    """The plant's ``dqdd/dq, dqdd/dqd, dqdd/dF`` (as :func:`~.linearization.linearize` takes them)."""
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {METHODS}, got {method!r}")
+    own = getattr(model, "forward_dynamics_derivatives", None)
+    if method == "analytic" and own is None:
+        raise ParameterError(
+            f"model {getattr(model, 'name', model)!r} has no forward_dynamics_derivatives; "
+            "use method='finite_difference' or 'auto'"
+        )
+    if own is not None and method != "finite_difference":
+        return own(q, qd, F)
+    return _central_differences(model.forward_dynamics, q, qd, F)
+
+
+def _plant_jacobians(model, q, qd, F, method: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of ``x' = [qd, qdd]`` about ``(q, qd, F)``: ``(N, 2n, 2n)`` and ``(N, 2n, n)``.
+
+    The state ``[q (n), qd (n)]``, the input ``F (n)``; :func:`~.linearization.linearize` for
+    ``n`` coordinates.
+    """
+    a_q, a_qd, a_F = (np.asarray(x, dtype=float) for x in _forward_derivatives(model, q, qd, F, method))
+    n = a_q.shape[-1]
+    lead = a_q.shape[:-2]
+    A = np.zeros(lead + (2 * n, 2 * n))
+    A[..., :n, n:] = np.eye(n)
+    A[..., n:, :n] = a_q
+    A[..., n:, n:] = a_qd
+    B = np.zeros(lead + (2 * n, n))
+    B[..., n:, :] = a_F
+    return A, B
+
+
 def _inverse_derivatives(model, q, qd, qdd, method: str):
     """The controller model's ``dF/dq, dF/dqd, dF/dqdd`` (its own, or central differences)."""
     own = getattr(model, "inverse_dynamics_derivatives", None)
     if own is not None and method != "finite_difference":
         return own(q, qd, qdd)
-    return finite_differences.inverse_dynamics_derivatives(model, q, qd, qdd)
+    return _central_differences(model.inverse_dynamics, q, qd, qdd)
 
 
 def _delay_split(delay: float, period: float) -> tuple[int, float]:
@@ -264,22 +338,25 @@ def linearised_loop(
         controller: The :class:`ComputedTorqueController` (its model, gains, rate, derivative
             filter, feed-forward mode and velocity source are used; ``derivative_source`` must be
             ``"error"``).
-        plant: The true manipulator: a :class:`Plant` without friction or disturbance, or a
+        plant: The true mechanism: a :class:`Plant` without friction or disturbance, or a
             dynamics model (its ``forward_dynamics_derivatives`` when present, else central
-            finite differences).
-        trajectory: The desired motion.
+            finite differences), fully actuated, with the controller's ``n`` coordinates.
+        trajectory: The desired motion (``n`` coordinates).
         horizon: Time covered [s]; ``N = round(horizon * rate)`` samples.
         delay: Actuation delay [s] (as in :func:`~ppm_pin.control.simulation.simulate`).
         actuator_time_constant: First-order actuator lag [s], or None / 0 for none.
         plant_rate: RK4 rate [Hz] of the sampling residual (the simulation's, by default).
-        q0: Initial position [m] (default the trajectory start; the loop starts at rest).
+        q0: Initial position ``(n,)`` [m or rad] (default the trajectory start; the loop starts
+            at rest).
         method: Derivatives of :func:`~ppm_pin.control.linearization.linearize`.
         _cache: Reused between calls by :func:`loop_study` (the plant and controller-model terms
             along the move do not depend on the gains or the timing); keys hold object ids, so
             the dictionary must not outlive the models.
 
     Raises:
-        ParameterError: unsupported controller options, a plant with friction, bad timing values.
+        ParameterError: unsupported controller options, a plant with friction, a plant or move
+            with other coordinates than the controller's, bad timing values.
+        UnactuatedCoordinatesError: a plant coordinate without an actuator.
         ArgumentTypeError: ``controller`` or ``plant`` of the wrong kind.
     """
     if not isinstance(controller, ComputedTorqueController):
@@ -293,8 +370,9 @@ def linearised_loop(
         raise ParameterError(
             "linearised_loop needs one velocity_source and one feedforward mode, not per-run arrays"
         )
-    truth = _plant_model(plant)
+    truth = _plant_model(plant, controller, trajectory)
     gains = _gains(controller)
+    n = controller.n
     T = controller.period
     if not (isinstance(horizon, (int, float)) and math.isfinite(horizon) and horizon >= 2 * T):
         raise ParameterError(
@@ -327,7 +405,7 @@ def linearised_loop(
     truth_key, hat_key = ("plant", id(truth), steps) + key, ("controller", id(controller.model)) + key
     if truth_key not in cache:
         F_bar = np.asarray(truth.inverse_dynamics(qd_s, vd_s, ad_s), dtype=float)
-        A, B = linearize(truth, qd_s[:-1], vd_s[:-1], F_bar[:-1], method=method)
+        A, B = _plant_jacobians(truth, qd_s[:-1], vd_s[:-1], F_bar[:-1], method)
         reached = _residuals(truth, qd_s[:-1], vd_s[:-1], F_bar[:-1], T, steps)
         cache[truth_key] = (F_bar, A, B, reached - np.concatenate([qd_s[1:], vd_s[1:]], axis=-1))
     if hat_key not in cache:
@@ -341,25 +419,24 @@ def linearised_loop(
     if controller.velocity_source == "profile":
         G_qd = np.zeros_like(G_qd)
 
-    # state layout
-    names = ["dq1", "dq3", "dqd1", "dqd3", "z1", "z3", "e_prev1", "e_prev3", "s_prev1", "s_prev3"]
-    if lag is not None:
-        names += ["a1", "a3"]
+    # state layout: blocks of n, one entry per coordinate
+    coords = tuple(controller.coordinates)
+    blocks = ["dq", "dqd", "z", "e_prev", "s_prev"] + (["a"] if lag is not None else [])
     n_hist = n_d + (1 if frac > 0.0 else 0)
-    base = len(names)
-    for j in range(1, n_hist + 1):
-        names += [f"c{j}_1", f"c{j}_3"]
+    base = n * len(blocks)  # index of c_{k-1}
+    blocks += [f"c{j}" for j in range(1, n_hist + 1)]
+    names = [f"{b}[{c}]" for b in blocks for c in coords]
     m = len(names)
-    n_y = 4 if lag is None else 6  # plant sub-state [dq, dqd, (a)]
-    I2 = np.eye(2)
-    S = {part: np.zeros((2, m)) for part in ("dq", "dqd", "z", "ep", "sp", "a")}
-    for part, col in (("dq", 0), ("dqd", 2), ("z", 4), ("ep", 6), ("sp", 8), ("a", 10)):
-        if col + 2 <= m and (part != "a" or lag is not None):
-            S[part][:, col : col + 2] = I2
+    n_y = 2 * n if lag is None else 3 * n  # plant sub-state [dq, dqd, (a)]
+    I_n = np.eye(n)
+    S = {part: np.zeros((n, m)) for part in ("dq", "dqd", "z", "ep", "sp", "a")}
+    for part, block in (("dq", 0), ("dqd", 1), ("z", 2), ("ep", 3), ("sp", 4), ("a", 5)):
+        if part != "a" or lag is not None:
+            S[part][:, n * block : n * (block + 1)] = I_n
 
     def hist(j: int) -> np.ndarray:
-        sel = np.zeros((2, m))
-        sel[:, base + 2 * (j - 1) : base + 2 * j] = I2
+        sel = np.zeros((n, m))
+        sel[:, base + n * (j - 1) : base + n * j] = I_n
         return sel
 
     alpha = 1.0 if cutoff is None else 1.0 - math.exp(-cutoff * T)  # the controller's filter, exact
@@ -367,52 +444,51 @@ def linearised_loop(
     e_row = -S["dq"]
     s_row = (1.0 - alpha) * S["sp"] + (alpha / T) * (e_row - S["ep"])
     phi = np.zeros((n_samples, m, m))
-    gamma = np.zeros((n_samples, m, 2))
+    gamma = np.zeros((n_samples, m, n))
     forcing = np.zeros((n_samples, m))
     pieces_tau = [(frac * T, n_d + 1), ((1.0 - frac) * T, n_d)] if frac > 0.0 else [(T, n_d)]
     # zoh maps of every piece, batched over samples: y' = Ay y + By u, u the held force deviation
-    n_aug = n_y + 2
+    # (with a lag the plant is driven by the delivered force a, and a by u)
+    n_x, n_aug = 2 * n, n_y + n
     zoh = []
     for tau, _ in pieces_tau:
         big = np.zeros((n_samples, n_aug, n_aug))
-        big[:, :4, :4] = A
-        if lag is None:
-            big[:, :4, 4:6] = B
-        else:
-            big[:, :4, 4:6] = B
-            big[:, 4:6, 4:6] = -I2 / lag
-            big[:, 4:6, 6:8] = I2 / lag
+        big[:, :n_x, :n_x] = A
+        big[:, :n_x, n_x : n_x + n] = B
+        if lag is not None:
+            big[:, n_x : n_x + n, n_x : n_x + n] = -I_n / lag
+            big[:, n_x : n_x + n, n_x + n : n_x + 2 * n] = I_n / lag
         E = _expm(big * tau)
         zoh.append((E[:, :n_y, :n_y], E[:, :n_y, n_y:]))
     for k in range(n_samples):
         Mh = M_hat[k]
         c_row = -G_q[k] @ e_row - G_qd[k] @ s_row + Mh @ (kp @ e_row + ki @ S["z"] + kd @ s_row)
-        c_w = -I2  # dc_k / dw_k
+        c_w = -I_n  # dc_k / dw_k
         # plant sub-state rows over xi, with w- and constant parts
         y_rows = np.vstack([S["dq"], S["dqd"]] + ([S["a"]] if lag is not None else []))
-        y_w = np.zeros((n_y, 2))
+        y_w = np.zeros((n_y, n))
         y_c = np.zeros(n_y)
-        for p, (_tau, j_lag) in enumerate(pieces_tau):
-            Ey, Eu = zoh[p][0][k], zoh[p][1][k]
+        for piece, (_tau, j_lag) in enumerate(pieces_tau):
+            Ey, Eu = zoh[piece][0][k], zoh[piece][1][k]
             j = k - j_lag  # the command held over this piece
             if j_lag == 0:
                 u_rows, u_w, u_c = c_row, c_w, F_bar[k] - F_bar[k]
             else:
-                u_rows, u_w = hist(j_lag), np.zeros((2, 2))
-                u_c = (F_bar[j] if j >= 0 else np.zeros(2)) - F_bar[k]
+                u_rows, u_w = hist(j_lag), np.zeros((n, n))
+                u_c = (F_bar[j] if j >= 0 else np.zeros(n)) - F_bar[k]
             y_rows = Ey @ y_rows + Eu @ u_rows
             y_w = Ey @ y_w + Eu @ u_w
             y_c = Ey @ y_c + Eu @ u_c
         P, W, H = phi[k], gamma[k], forcing[k]
-        P[0:4], W[0:4], H[0:4] = y_rows[:4], y_w[:4], y_c[:4] + resid[k]
-        P[4:6] = S["z"] + T * e_row
-        P[6:8] = e_row
-        P[8:10] = s_row
+        P[:n_x], W[:n_x], H[:n_x] = y_rows[:n_x], y_w[:n_x], y_c[:n_x] + resid[k]
+        P[n_x : 3 * n] = S["z"] + T * e_row
+        P[3 * n : 4 * n] = e_row
+        P[4 * n : 5 * n] = s_row
         if lag is not None:
-            P[10:12], W[10:12] = y_rows[4:6], y_w[4:6]
-            H[10:12] = y_c[4:6] + F_bar[k] - F_bar[k + 1]
+            P[5 * n : 6 * n], W[5 * n : 6 * n] = y_rows[n_x:], y_w[n_x:]
+            H[5 * n : 6 * n] = y_c[n_x:] + F_bar[k] - F_bar[k + 1]
         for jj in range(1, n_hist + 1):
-            rows = slice(base + 2 * (jj - 1), base + 2 * jj)
+            rows = slice(base + n * (jj - 1), base + n * jj)
             if jj == 1:
                 P[rows], W[rows] = c_row, c_w
             else:
@@ -420,16 +496,18 @@ def linearised_loop(
     x0 = np.zeros(m)
     if q0 is not None:
         q0 = np.asarray(q0, dtype=float)
-        if q0.shape != (2,) or not np.isfinite(q0).all():
-            raise ParameterError(f"q0 must be a finite (2,) position [m], got {q0!r}")
-        x0[0:2] = q0 - qd_s[0]
-    x0[2:4] = -vd_s[0]  # the loop starts at rest
-    x0[6:8] = -x0[0:2]  # the controller's first backward difference is zero
+        if q0.shape != (n,) or not np.isfinite(q0).all():
+            raise ParameterError(
+                f"q0 must be a finite ({n},) position, one per coordinate {list(coords)}, got {q0!r}"
+            )
+        x0[0:n] = q0 - qd_s[0]
+    x0[n : 2 * n] = -vd_s[0]  # the loop starts at rest
+    x0[3 * n : 4 * n] = -x0[0:n]  # the controller's first backward difference is zero
     if lag is not None:
-        x0[10:12] = -F_bar[0]  # the actuator starts at 0 N
+        x0[5 * n : 6 * n] = -F_bar[0]  # the actuator starts at zero force
     wn = np.sqrt(gains.kp)
     force = 1.0 / (np.diag(M_hat[0]) * wn**2)
-    scale = np.concatenate([np.ones(2), 1.0 / wn, wn, np.ones(2), 1.0 / wn])
+    scale = np.concatenate([np.ones(n), 1.0 / wn, wn, np.ones(n), 1.0 / wn])
     scale = np.concatenate([scale] + ([force] if lag is not None else []) + [force] * n_hist)
     rho_lti = discrete_spectral_radius(gains, T, cutoff, delay=float(delay), actuator_time_constant=lag)
     return LinearisedLoop(
@@ -443,6 +521,7 @@ def linearised_loop(
         state_scale=scale,
         lti_spectral_radius=rho_lti,
         max_command=float(np.max(np.abs(F_hat[:-1]))),
+        coordinates=coords,
     )
 
 
@@ -460,15 +539,16 @@ class LoopCase:
         model: The controller model's gate label (flags an override, with the reason).
         model_short: The model name and ``validated`` or ``OVERRIDE``, for tables.
         gains: Label of the gain set (``"wn = 50 Hz, zeta = 1"``).
-        wn_hz: Natural frequency of the gains [Hz] (``sqrt(Kp) / 2 pi``, axis 1).
-        zeta: Damping ratio of the gains [-] (``Kd / (2 sqrt(Kp))``, axis 1).
+        wn_hz: Natural frequency of the gains [Hz] (``sqrt(Kp) / 2 pi``, first coordinate).
+        zeta: Damping ratio of the gains [-] (``Kd / (2 sqrt(Kp))``, first coordinate).
         effect: Name in :data:`LOOP_STUDY_EFFECTS`.
         rho_min, rho_max: Range of the spectral radius of ``Phi_k`` along the move [-].
         lti_rho: The perfect-model loop of :func:`~ppm_pin.control.gains.discrete_spectral_radius` [-].
         peak_growth: Largest singular value of any ``Phi_{k-1} ... Phi_0`` over the horizon [-].
         final_growth: Same over the whole horizon [-].
-        max_error: Largest predicted ``|e|`` per joint (d1, d3) [m].
-        max_error_from_model: Largest ``|e|`` per joint driven by the model error ``w_k`` alone [m].
+        max_error: Largest predicted ``|e|`` per coordinate (the paper's robot: d1, d3 [m]),
+            ``n`` values in each coordinate's unit (m or rad).
+        max_error_from_model: Largest ``|e|`` per coordinate driven by the model error ``w_k`` alone.
         loop: The linearised loop itself.
     """
 
@@ -499,8 +579,8 @@ class LoopCase:
     lti_rho: float
     peak_growth: float
     final_growth: float
-    max_error: tuple[float, float]
-    max_error_from_model: tuple[float, float]
+    max_error: tuple[float, ...]
+    max_error_from_model: tuple[float, ...]
     loop: LinearisedLoop
 
 
@@ -597,8 +677,8 @@ def loop_study(
                         lti_rho=loop.lti_spectral_radius,
                         peak_growth=float(growth.max()),
                         final_growth=float(growth[-1]),
-                        max_error=_pair(np.abs(pred.error).max(axis=0)),
-                        max_error_from_model=_pair(np.abs(pred.from_model_error).max(axis=0)),
+                        max_error=_per_coordinate(np.abs(pred.error).max(axis=0)),
+                        max_error_from_model=_per_coordinate(np.abs(pred.from_model_error).max(axis=0)),
                         loop=loop,
                     )
                 )

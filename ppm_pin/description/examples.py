@@ -29,6 +29,8 @@ from .loops import LoopClosure
 from .mechanism import JointCoupling, JointDynamics, MechanismDescription
 
 __all__ = [
+    "EXAMPLE_FILES",
+    "example_file",
     "five_bar",
     "four_bar_point",
     "four_bar_axis",
@@ -232,3 +234,20 @@ EXAMPLES: dict[str, Callable[[], MechanismDescription]] = {
     "floating_leg": floating_leg,
 }
 """Every example mechanism by name (the tests and the closed-chain benchmark rows use this one list)."""
+
+
+EXAMPLE_FILES = {"five_bar": "five_bar.urdf"}
+"""Robot files shipped with the package (in ``ppm_pin/description/data``), by name: ``five_bar`` is
+:func:`five_bar` written as URDF+ (its zero configuration the upper working mode, a ``tip`` frame
+at the closed tips): a file to try ``ppm-pin simulate FILE`` and the other commands on."""
+
+
+def example_file(name: str = "five_bar"):
+    """The path of a robot file shipped with the package (:data:`EXAMPLE_FILES`)."""
+    from pathlib import Path
+
+    from ..errors import UnknownNameError
+
+    if name not in EXAMPLE_FILES:
+        raise UnknownNameError(f"no example file {name!r}; there are {sorted(EXAMPLE_FILES)}")
+    return Path(__file__).resolve().parent / "data" / EXAMPLE_FILES[name]

@@ -119,7 +119,6 @@ the exact SVD when the bound does not certify); below :data:`SINGULARITY_TOLERAN
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import logging
 import math
@@ -602,15 +601,15 @@ class ClosedChainModel:
         for name_j, inertia in zip(self.bodies, inertias):
             _check_inertia(name_j, inertia)
         self._ensure_mobility()
-        out = copy.copy(self)
-        out.model = pin.Model(self.model)
+        model = pin.Model(self.model)
         for j, inertia in enumerate(inertias, start=1):
-            out.model.inertias[j] = pin.Inertia(inertia)
-        out.data = out.model.createData()
-        out._engine = None
-        out._probe = None
+            model.inertias[j] = pin.Inertia(inertia)
+        # A shallow copy with the new tree and no compiled evaluators (built again on first use).
+        state = dict(vars(self), model=model, data=model.createData(), _engine=None, _probe=None)
         if name is not None:
-            out.name = name
+            state["name"] = name
+        out = object.__new__(type(self))
+        vars(out).update(state)
         return out
 
     def _compiled(self, independent: list[int], q_reference: np.ndarray):
