@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 _HOME = {
-    "LoopClosure": ".loops",
+    "LoopClosure": ".mechanism",
     "read_actuated_joints": ".loops",
     "read_loop_closures": ".loops",
     "JointCoupling": ".mechanism",

@@ -25,8 +25,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from .loops import LoopClosure
-from .mechanism import JointCoupling, JointDynamics, MechanismDescription
+from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription
 
 __all__ = [
     "EXAMPLE_FILES",

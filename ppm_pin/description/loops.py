@@ -48,23 +48,20 @@ with ``type`` one of :data:`LOOP_TYPES` (``point`` by default), optional
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 
 import numpy as np
 from lxml import etree
 
 from ..errors import DescriptionError
-from .mechanism import CLOSURE_EQUATIONS, CLOSURE_TYPES, _finite_vector
+from .mechanism import CLOSURE_TYPES, LoopClosure
 from .urdf_tree import check_urdf_tree, read_transmission_joints
 from .xml_source import parse_numbers, read_xml
 
 __all__ = [
-    "LoopClosure",
     "read_loop_closures",
     "read_actuated_joints",
     "parse_loop_element",
-    "check_closures",
     "LOOP_TYPES",
     "URDF_PLUS_LOOP_TYPES",
     "URDF_PLUS_REFUSED_LOOP_TYPES",
@@ -73,7 +70,7 @@ __all__ = [
 _log = logging.getLogger(__name__)
 
 LOOP_TYPES = CLOSURE_TYPES
-"""Loop types a :class:`LoopClosure` may have (see :mod:`ppm_pin.description.mechanism`)."""
+"""Loop types a :class:`~ppm_pin.description.mechanism.LoopClosure` may have (its ``CLOSURE_TYPES``)."""
 
 URDF_PLUS_LOOP_TYPES = {"revolute": "axis", "continuous": "axis", "fixed": "weld", "spherical": "point"}
 """URDF+ loop-joint types read, and the closure type each becomes."""
@@ -85,89 +82,6 @@ URDF_PLUS_REFUSED_LOOP_TYPES = {
     "closures point, axis, weld",
 }
 """URDF+ loop-joint types refused, with the reason."""
-
-
-@dataclasses.dataclass(frozen=True)
-class LoopClosure:
-    """Two frames on two links of the tree that a closure ties together.
-
-    Attributes:
-        name: Name of the closure.
-        parent_link: Link (or frame) holding the first placement.
-        parent_xyz: Origin of the first placement in ``parent_link``'s frame [m].
-        child_link: Link (or frame) holding the second placement.
-        child_xyz: Origin of the second placement in ``child_link``'s frame [m].
-        type: Closure type, one of :data:`LOOP_TYPES`: ``point`` (3 equations), ``axis``
-            (5: point plus a common hinge axis) or ``weld`` (6: the frames coincide).
-        parent_rpy: Orientation of the first placement (roll, pitch, yaw) [rad].
-        child_rpy: Orientation of the second placement [rad].
-        axis: For ``axis`` closures, the hinge axis in the first placement's frame
-            (normalised on construction); ``None`` otherwise.
-    """
-
-    name: str
-    parent_link: str
-    parent_xyz: tuple[float, float, float]
-    child_link: str
-    child_xyz: tuple[float, float, float]
-    type: str = "point"
-    parent_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    child_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    axis: tuple[float, float, float] | None = None
-
-    def __post_init__(self) -> None:
-        if self.type not in LOOP_TYPES:
-            raise DescriptionError(
-                f"loop {self.name!r}: type {self.type!r} is not supported, allowed: {LOOP_TYPES}"
-            )
-        for field in ("parent_xyz", "child_xyz", "parent_rpy", "child_rpy"):
-            value = _finite_vector(getattr(self, field), 3, f"loop {self.name!r}: {field}")
-            object.__setattr__(self, field, value)
-        if self.type == "axis":
-            if self.axis is None:
-                raise DescriptionError(f"loop {self.name!r}: an 'axis' closure needs its axis (3 numbers)")
-            axis = np.array(_finite_vector(self.axis, 3, f"loop {self.name!r}: axis"))
-            norm = float(np.linalg.norm(axis))
-            if norm < 1e-12:
-                raise DescriptionError(f"loop {self.name!r}: axis {self.axis!r} has zero length")
-            object.__setattr__(self, "axis", tuple(float(x) for x in axis / norm))
-        elif self.axis is not None:
-            raise DescriptionError(
-                f"loop {self.name!r}: only 'axis' closures take an axis, this one is {self.type!r}"
-            )
-
-    @property
-    def n_equations(self) -> int:
-        """Scalar equations this closure imposes (3, 5 or 6), before rank reduction."""
-        return CLOSURE_EQUATIONS[self.type]
-
-    def as_point(self) -> "LoopClosure":
-        """The same two placements as a ``point`` closure (origins coincide, orientations free)."""
-        return dataclasses.replace(self, type="point", axis=None)
-
-
-def check_closures(closures) -> tuple[LoopClosure, ...]:
-    """``closures`` as a tuple of :class:`LoopClosure` with distinct names, or a :class:`DescriptionError`.
-
-    Catches what would otherwise fail later with a bare ``AttributeError``
-    (``closures=[1]``) or a misleading assembly error (two loops with one name).
-    """
-    if isinstance(closures, (str, bytes, LoopClosure)) or not hasattr(closures, "__iter__"):
-        raise DescriptionError(f"closures must be a list of LoopClosure objects, got {closures!r}")
-    out = tuple(closures)
-    names = set()
-    for i, c in enumerate(out):
-        if not isinstance(c, LoopClosure):
-            raise DescriptionError(
-                f"closures[{i}] must be a LoopClosure, got {type(c).__name__} {c!r}; build one with "
-                "LoopClosure(name, parent_link, parent_xyz, child_link, child_xyz, type=...)"
-            )
-        if c.name in names:
-            raise DescriptionError(f"two closures are named {c.name!r}; closure names must be unique")
-        if c.parent_link == c.child_link:
-            raise DescriptionError(f"closure {c.name!r}: both sides are on {c.parent_link!r}")
-        names.add(c.name)
-    return out
 
 
 def _side(loop: etree._Element, tags: tuple[str, ...], name: str) -> etree._Element:

@@ -39,6 +39,8 @@ from ..errors import DescriptionError
 __all__ = [
     "CLOSURE_TYPES",
     "CLOSURE_EQUATIONS",
+    "LoopClosure",
+    "check_closures",
     "JointCoupling",
     "JointDynamics",
     "MechanismDescription",
@@ -47,7 +49,7 @@ __all__ = [
 ]
 
 CLOSURE_TYPES = ("point", "axis", "weld")
-"""Closure types a :class:`~ppm_pin.description.loops.LoopClosure` may have."""
+"""Closure types a :class:`LoopClosure` may have."""
 
 CLOSURE_EQUATIONS = {"point": 3, "axis": 5, "weld": 6}
 """Number of scalar equations each closure type imposes (before rank reduction)."""
@@ -61,6 +63,89 @@ def _finite_vector(value, n: int, what: str) -> tuple[float, ...]:
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
         raise DescriptionError(f"{what} must be {n} finite numbers, got {value!r}")
     return tuple(float(x) for x in arr)
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopClosure:
+    """Two frames on two links of the tree that a closure ties together.
+
+    Attributes:
+        name: Name of the closure.
+        parent_link: Link (or frame) holding the first placement.
+        parent_xyz: Origin of the first placement in ``parent_link``'s frame [m].
+        child_link: Link (or frame) holding the second placement.
+        child_xyz: Origin of the second placement in ``child_link``'s frame [m].
+        type: Closure type, one of :data:`CLOSURE_TYPES`: ``point`` (3 equations), ``axis``
+            (5: point plus a common hinge axis) or ``weld`` (6: the frames coincide).
+        parent_rpy: Orientation of the first placement (roll, pitch, yaw) [rad].
+        child_rpy: Orientation of the second placement [rad].
+        axis: For ``axis`` closures, the hinge axis in the first placement's frame
+            (normalised on construction); ``None`` otherwise.
+    """
+
+    name: str
+    parent_link: str
+    parent_xyz: tuple[float, float, float]
+    child_link: str
+    child_xyz: tuple[float, float, float]
+    type: str = "point"
+    parent_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    child_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    axis: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.type not in CLOSURE_TYPES:
+            raise DescriptionError(
+                f"loop {self.name!r}: type {self.type!r} is not supported, allowed: {CLOSURE_TYPES}"
+            )
+        for field in ("parent_xyz", "child_xyz", "parent_rpy", "child_rpy"):
+            value = _finite_vector(getattr(self, field), 3, f"loop {self.name!r}: {field}")
+            object.__setattr__(self, field, value)
+        if self.type == "axis":
+            if self.axis is None:
+                raise DescriptionError(f"loop {self.name!r}: an 'axis' closure needs its axis (3 numbers)")
+            axis = np.array(_finite_vector(self.axis, 3, f"loop {self.name!r}: axis"))
+            norm = float(np.linalg.norm(axis))
+            if norm < 1e-12:
+                raise DescriptionError(f"loop {self.name!r}: axis {self.axis!r} has zero length")
+            object.__setattr__(self, "axis", tuple(float(x) for x in axis / norm))
+        elif self.axis is not None:
+            raise DescriptionError(
+                f"loop {self.name!r}: only 'axis' closures take an axis, this one is {self.type!r}"
+            )
+
+    @property
+    def n_equations(self) -> int:
+        """Scalar equations this closure imposes (3, 5 or 6), before rank reduction."""
+        return CLOSURE_EQUATIONS[self.type]
+
+    def as_point(self) -> "LoopClosure":
+        """The same two placements as a ``point`` closure (origins coincide, orientations free)."""
+        return dataclasses.replace(self, type="point", axis=None)
+
+
+def check_closures(closures) -> tuple[LoopClosure, ...]:
+    """``closures`` as a tuple of :class:`LoopClosure` with distinct names, or a :class:`DescriptionError`.
+
+    Catches what would otherwise fail later with a bare ``AttributeError``
+    (``closures=[1]``) or a misleading assembly error (two loops with one name).
+    """
+    if isinstance(closures, (str, bytes, LoopClosure)) or not hasattr(closures, "__iter__"):
+        raise DescriptionError(f"closures must be a list of LoopClosure objects, got {closures!r}")
+    out = tuple(closures)
+    names = set()
+    for i, c in enumerate(out):
+        if not isinstance(c, LoopClosure):
+            raise DescriptionError(
+                f"closures[{i}] must be a LoopClosure, got {type(c).__name__} {c!r}; build one with "
+                "LoopClosure(name, parent_link, parent_xyz, child_link, child_xyz, type=...)"
+            )
+        if c.name in names:
+            raise DescriptionError(f"two closures are named {c.name!r}; closure names must be unique")
+        if c.parent_link == c.child_link:
+            raise DescriptionError(f"closure {c.name!r}: both sides are on {c.parent_link!r}")
+        names.add(c.name)
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,7 +216,7 @@ class MechanismDescription:
 
     Attributes:
         model: The open-tree Pinocchio model (fixed base, or a free-flyer root).
-        closures: Loop closures (:class:`~ppm_pin.description.loops.LoopClosure`).
+        closures: Loop closures (:class:`LoopClosure`).
         couplings: Joint couplings.
         actuated_joints: The joints the file declares actuated, or ``None`` when the format
             does not say (then the user must give them).
@@ -156,8 +241,6 @@ class MechanismDescription:
     format: str = "urdf"
 
     def __post_init__(self) -> None:
-        from .loops import check_closures  # loops imports this module
-
         object.__setattr__(self, "closures", check_closures(self.closures))
         couplings = tuple(self.couplings)
         for c in couplings:

@@ -53,8 +53,7 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import DescriptionError
-from .loops import LoopClosure
-from .mechanism import JointCoupling, JointDynamics, MechanismDescription
+from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription
 from .xml_source import matrix_to_rpy, parse_numbers, read_xml, source_path
 
 __all__ = ["read_mjcf", "WORLD_BODY", "MJCF_EQUALITY_TYPES"]

@@ -22,8 +22,8 @@ import re
 from collections.abc import Mapping
 
 from ..errors import DescriptionError
-from .loops import LOOP_TYPES, LoopClosure
-from .mechanism import MechanismDescription
+from .loops import LOOP_TYPES
+from .mechanism import LoopClosure, MechanismDescription
 from .urdf_plus import read_urdf_plus
 from .xml_source import read_xml
 

@@ -29,8 +29,8 @@ from pathlib import Path
 from lxml import etree
 
 from ..errors import DescriptionError
-from .loops import LoopClosure, parse_loop_element
-from .mechanism import JointCoupling, MechanismDescription
+from .loops import parse_loop_element
+from .mechanism import JointCoupling, LoopClosure, MechanismDescription
 from .urdf_tree import (
     UrdfTree,
     build_tree_model,

@@ -33,8 +33,7 @@ import pinocchio as pin
 import yaml
 
 from ..errors import DescriptionError
-from .loops import LoopClosure
-from .mechanism import MechanismDescription
+from .mechanism import LoopClosure, MechanismDescription
 from .urdf_plus import read_urdf_plus
 from .urdf_tree import build_visual_model
 from .xml_source import source_path

@@ -129,8 +129,8 @@ import numpy as np
 import pinocchio as pin
 
 from .._arrays import as_state_array, broadcast_states, real_scalar
-from ..description.loops import LoopClosure, read_actuated_joints, read_loop_closures
-from ..description.mechanism import JointCoupling, JointDynamics
+from ..description.loops import read_actuated_joints, read_loop_closures
+from ..description.mechanism import JointCoupling, JointDynamics, LoopClosure
 from ..errors import (
     AssemblyError,
     DescriptionError,
