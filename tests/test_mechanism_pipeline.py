@@ -338,3 +338,14 @@ def test_the_example_file_is_the_example_five_bar():
     assert "tip" in [f.name for f in shipped.model.frames]
     with pytest.raises(ppm_pin.errors.UnknownNameError, match="five_bar"):
         ppm_pin.example_file("six_bar")
+
+
+def test_bench_file_times_the_tripod_with_every_row_checked(capsys):
+    """``ppm-pin bench FILE`` (the same as ``--model FILE``) on the spatial tripod: each row checked
+    first (slides moved by a fraction of the length scale, where the legs still close)."""
+    code, data = _cli_json(capsys, ["bench", str(HERE / "tripod.xml"), "--quick", "--no-mujoco"])
+    assert code == 0
+    rows = [r for r in data["rows"] if "tripod" in r["label"]]
+    assert len(rows) == 7 and all(r["status"] == "ok" for r in rows), [
+        (r["label"], r.get("reason")) for r in rows
+    ]

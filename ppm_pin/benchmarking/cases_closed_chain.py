@@ -59,7 +59,7 @@ MECHANISMS = (
 DERIVATIVE_FD_RTOL = 1e-6
 """Analytical vs central-difference derivatives (step 1e-6; assembly noise ~1e-13 / 1e-6)."""
 _FD_STATES = 2
-_PATH_AMPLITUDE = 0.1  # [rad] or [m/L] per tangent coordinate of the periodic path
+_PATH_AMPLITUDE = 0.1  # [rad], or [m] per length scale L on a slide, per coordinate of the periodic path
 LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
     "one call from Python: the compiled core's C++ work (warm-started Newton with a QR dependent solve, crba "
     "and nonLinearEffects, the reduced products and Cholesky: 0.8-1.5x) plus ~1 us of Python and binding "
@@ -99,7 +99,11 @@ def _mechanism(ctx: BenchContext, name: str) -> _Mechanism:
             phase = rng.uniform(0.0, 2.0 * np.pi, model.nu)
             t = 2.0 * np.pi * np.arange(n) / n
             x0 = model.reference_coordinates()
-            x = np.array([model.integrate(x0, _PATH_AMPLITUDE * np.sin(ti + phase), 1.0) for ti in t])
+            # an angle moves by the amplitude [rad], a slide by the amplitude times the length scale [m]
+            root = 6 if model.floating_base is not None else 0
+            slide = np.array([lin and i >= root for i, lin in enumerate(model.linear_coordinates)])
+            amplitude = np.where(slide, _PATH_AMPLITUDE * model.length_scale, _PATH_AMPLITUDE)
+            x = np.array([model.integrate(x0, amplitude * np.sin(ti + phase), 1.0) for ti in t])
             u = rng.uniform(-1.0, 1.0, (n, model.nu))
             F = rng.uniform(-1.0, 1.0, (n, model.nu))
         full = [model.full_state(xi, ui) for xi, ui in zip(x, u)]

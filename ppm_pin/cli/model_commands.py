@@ -583,6 +583,13 @@ def add_bench(p: argparse.ArgumentParser) -> None:
         "onshape URDF, MJCF): its constraintDynamics anchor, dynamics from full states, warm-started "
         "dynamics, forward and inverse dynamics, derivatives, each checked first (default: the paper's robot)",
     )
+    p.add_argument(
+        "file",
+        nargs="?",
+        default=None,
+        metavar="FILE",
+        help="a robot file: the same as --model FILE (bench FILE)",
+    )
     add_load_options(p, "--model FILE")
 
 
@@ -631,6 +638,10 @@ def run_bench(args: argparse.Namespace) -> int:
         )
         if v is not None
     }
+    if args.file is not None:
+        if args.model is not None and args.model != args.file:
+            raise UsageError(f"FILE {args.file} and --model {args.model}: give the robot file once")
+        args.model = args.file
     model_file = _model_file(args, "--model")
     cases = None
     if model_file is not None:
