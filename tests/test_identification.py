@@ -90,7 +90,10 @@ def recovery(approvals):
     space = _space({"wn_hz": (12.0, 30.0)}, delay_ms=_DELAY_MS)
     values = {**_NEUTRAL, **_KNOWN, "delay_ms": _DELAY_MS}
     target = _synthetic_target(approvals, values, space)
-    settings = SearchSettings(n_global=32, n_rounds=2, n_elite=2, n_children=8, seed=3, chunk=200)
+    # 32 samples + 3 rounds of 8 refinements (one elite: a single categorical combination). With
+    # scipy's Latin hypercube 2 rounds left the best fit 2 records off for 3 of seeds 0-7 (wn still
+    # within 1 % of its range); with 3 rounds every seed 0-9 lands within one record.
+    settings = SearchSettings(n_global=32, n_rounds=3, n_elite=2, n_children=8, seed=3, chunk=200)
     return space, target, search(target, space, settings, approvals=approvals)
 
 
@@ -114,9 +117,10 @@ def test_search_is_reproducible(recovery, approvals):
     assert not np.array_equal(other.unit, result.unit)
 
 
-def test_search_does_not_depend_on_the_worker_count(approvals):
-    """Encoder and laser noise drawn per batch from the seed: one process or two forked workers, with
-    several batches per stage, give the same candidates and numbers bit for bit."""
+def test_search_is_the_same_on_every_backend(approvals):
+    """Encoder and laser noise drawn per batch from the seed (each batch carries its seed and its
+    controller model's recipe): this process (``serial``) and two ``joblib`` processes, with several
+    batches per stage, give the same candidates and numbers bit for bit."""
     space = _space(
         {"wn_hz": (12.0, 30.0), "derivative_cutoff_hz": (50.0, 1000.0)},
         encoder_noise_um=0.1,
@@ -125,18 +129,131 @@ def test_search_does_not_depend_on_the_worker_count(approvals):
     space = space.replace(derivative_filter=("low-pass", "none"))
     target = Target(settling_ms=(20.0, 15.0), accuracy_um=(1.82, 2.73), label="synthetic")
     kw = dict(n_global=8, n_rounds=1, n_elite=1, n_children=4, seed=11, chunk=4)
-    one = search(target, space, SearchSettings(**kw, workers=1), approvals=approvals)
-    two = search(target, space, SearchSettings(**kw, workers=2), approvals=approvals)
+    one = search(target, space, SearchSettings(**kw, backend="serial"), approvals=approvals)
+    two = search(target, space, SearchSettings(**kw, backend="joblib", n_jobs=2), approvals=approvals)
     np.testing.assert_array_equal(two.unit, one.unit)
-    for name in ("settling_ms", "accuracy_um", "peak_force_n"):
+    for name in ("settling_ms", "accuracy_um", "peak_force_n", "failed"):
         np.testing.assert_array_equal(getattr(two.evaluation, name), getattr(one.evaluation, name))
-    np.testing.assert_array_equal(two.evaluation.shape.first_entry_ms, one.evaluation.shape.first_entry_ms)
+    for name in ("first_entry_ms", "entries", "approach"):
+        np.testing.assert_array_equal(
+            getattr(two.evaluation.shape, name), getattr(one.evaluation.shape, name)
+        )
     np.testing.assert_array_equal(two.loss, one.loss)
     # the noise is real (another seed changes the numbers) and both filter options ran
     first = one.evaluation.take(np.arange(4))
     other = evaluate(first.values, first.choices, space=space, approvals=approvals, seed=12, chunk=4)
     assert not np.array_equal(other.accuracy_um, first.accuracy_um)
     assert set(one.evaluation.choices["derivative_filter"]) == {"low-pass", "none"}
+
+
+def test_backend_settings():
+    """``workers`` is the old name of ``n_jobs``; a bad backend, a scheduler off Dask and two
+    different process counts are refused."""
+    assert SearchSettings(workers=2).jobs == 2
+    assert SearchSettings(n_jobs=3).jobs == 3
+    assert SearchSettings(n_jobs=2, workers=2).jobs == 2
+    assert SearchSettings().backend == "joblib"
+    SearchSettings(backend="dask", address="tcp://127.0.0.1:8786")  # accepted (not contacted here)
+    with pytest.raises(ParameterError, match="backend"):
+        SearchSettings(backend="threads")
+    with pytest.raises(ParameterError, match="address"):
+        SearchSettings(backend="joblib", address="tcp://127.0.0.1:8786")
+    with pytest.raises(ParameterError, match="old name"):
+        SearchSettings(n_jobs=2, workers=3)
+    with pytest.raises(ParameterError, match="n_jobs"):
+        SearchSettings(n_jobs=0)
+
+
+def test_controller_models_travel_as_recipes():
+    """A batch carries its controller model as a recipe (the closed forms' compiled route does not
+    pickle) and is rebuilt equal, the printed model seen through its row convention included."""
+    import pickle
+
+    from ppm_pin.control.identification import _Clearance
+    from ppm_pin.models.convention import ConventionAdapted
+    from ppm_pin.symbolic import paper_model
+    from ppm_pin.validation.conventions import RowConvention
+
+    p = Parameters.paper()
+    rng = np.random.default_rng(0)
+    q = np.array(p.actuator_lower) + rng.random((5, 2)) * (np.array(p.actuator_upper) - p.actuator_lower)
+    qd = rng.normal(0.0, 0.2, (5, 2))
+    printed = ConventionAdapted(paper_model(p), RowConvention((1, -1), (0, 1)), name="printed, undone")
+    for model in (derived_model(p), printed):
+        approval = override(model, "test: the recipe only")
+        clearance = pickle.loads(pickle.dumps(_Clearance.of(approval)))  # the standard pickle suffices
+        again = clearance.approval_here()
+        assert clearance.recipe is not None and again.model is not model
+        assert type(again.model) is type(model) and again.model.name == model.name
+        assert again.overridden and again.reason == approval.reason
+        np.testing.assert_array_equal(again.model.mass_matrix(q), model.mass_matrix(q))
+        np.testing.assert_array_equal(again.model.bias(q, qd), model.bias(q, qd))
+
+
+def test_latin_hypercube_is_scipys_seeded_and_stratified():
+    """The global samples: :class:`scipy.stats.qmc.LatinHypercube` on the search's generator, one point
+    per stratum of every dimension, the same points for the same seed."""
+    from scipy.stats import qmc
+
+    from ppm_pin.control.identification import latin_hypercube
+
+    n, d = 16, 3
+    u = latin_hypercube(n, d, np.random.default_rng(5))
+    np.testing.assert_array_equal(u, qmc.LatinHypercube(d=d, seed=np.random.default_rng(5)).random(n))
+    np.testing.assert_array_equal(u, latin_hypercube(n, d, np.random.default_rng(5)))
+    assert not np.array_equal(u, latin_hypercube(n, d, np.random.default_rng(6)))
+    assert np.all((u >= 0.0) & (u < 1.0))
+    for j in range(d):
+        np.testing.assert_array_equal(np.sort(np.floor(u[:, j] * n)), np.arange(n))
+    assert latin_hypercube(4, 0, np.random.default_rng(0)).shape == (4, 0)
+
+
+def _clusters_by_hand(points: np.ndarray, radius: float) -> int:
+    """The previous definition (a flood fill): points at most ``radius`` apart are linked."""
+    n = len(points)
+    label = -np.ones(n, dtype=int)
+    c = 0
+    for i in range(n):
+        if label[i] >= 0:
+            continue
+        stack = [i]
+        label[i] = c
+        while stack:
+            j = stack.pop()
+            near = np.flatnonzero((label < 0) & (np.linalg.norm(points - points[j], axis=1) <= radius))
+            label[near] = c
+            stack.extend(near.tolist())
+        c += 1
+    return c
+
+
+def test_clusters_are_single_linkage_at_the_radius():
+    """scipy's single linkage cut at the radius counts what the flood fill counted. Boundary: a pair
+    exactly ``radius`` apart is linked (the distances below are exact in binary)."""
+    from ppm_pin.control.identification import _clusters
+
+    r = 0.25
+    beyond = np.nextafter(r, 1.0)  # the smallest distance beyond the radius
+    diagonal = np.array([[0.0, 0.0], [0.375, 0.5]])  # 0.625 apart, exactly
+    sets = [
+        ("none", np.empty((0, 2)), r, 0),
+        ("one", np.array([[0.5, 0.5]]), r, 1),
+        ("exactly the radius apart", np.array([[0.0, 0.0], [0.25, 0.0]]), r, 1),
+        ("just beyond the radius", np.array([[0.0, 0.0], [beyond, 0.0]]), r, 2),
+        ("diagonal, exactly the radius", diagonal, 0.625, 1),
+        ("diagonal, radius just short", diagonal, np.nextafter(0.625, 0.0), 2),
+        ("chain longer than the radius", np.array([[0.0, 0.0], [0.25, 0.0], [0.5, 0.0], [0.75, 0.0]]), r, 1),
+        ("two groups", np.array([[0.0, 0.0], [0.125, 0.0], [0.875, 0.875], [0.9375, 0.875]]), r, 2),
+        ("duplicates", np.array([[0.3, 0.3], [0.3, 0.3], [0.3, 0.3]]), r, 1),
+        ("three apart", np.eye(3), r, 3),
+    ]
+    for name, points, radius, expected in sets:
+        assert _clusters_by_hand(points, radius) == expected, name
+        assert _clusters(points, radius) == expected, name
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        points = rng.random((int(rng.integers(2, 40)), int(rng.integers(1, 5))))
+        assert _clusters(points, r) == _clusters_by_hand(points, r)
 
 
 def test_tradeoff_is_reported_not_identifiable(approvals):

@@ -39,7 +39,9 @@ def report(tmp_path_factory):
         "--approach",
         "any",
         "short",
-        "--workers",
+        "--backend",
+        "joblib",
+        "--workers",  # the old name of --jobs
         "2",
     ]
     assert main(["identify", "-o", str(out), *args, *TINY]) == 0
@@ -66,6 +68,15 @@ def test_report_files(report):
     assert data["facts"]["shape"]["used_in_ranking"] is True
     assert data["target"]["shape"]["approach"] == ["any", "short"]
     assert len(data["samples"]["band_entries"]) == len(data["samples"]["fit_error"])
+    # where the batches ran is recorded (it does not change the numbers)
+    assert data["settings"]["backend"] == "joblib" and data["settings"]["n_jobs"] == 2
+    assert data["settings"]["address"] is None
+
+
+def test_scheduler_needs_the_dask_backend(tmp_path, capsys):
+    args = ["identify", "-o", str(tmp_path / "x"), "--scheduler", "tcp://127.0.0.1:8786", *TINY]
+    assert main(args) == 2
+    assert "--backend dask" in capsys.readouterr().err
 
 
 def test_approach_needs_the_shape_objective(tmp_path, capsys):

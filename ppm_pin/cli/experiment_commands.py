@@ -966,11 +966,29 @@ def add_identify(p: argparse.ArgumentParser) -> None:
         "--check", type=integer(0), default=3, help="best fits re-run on the Pinocchio plant (default 3)"
     )
     p.add_argument("--replicates", type=integer(1), default=8, help="noise seeds per checked fit (default 8)")
+    from ..studies.backends import BACKENDS
+
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="joblib",
+        help="where the closed-loop batches run: serial (this process), joblib (local processes, the "
+        "default) or dask (the numbers do not depend on it)",
+    )
     p.add_argument(
         "--workers",
+        "--jobs",
+        dest="workers",
         type=integer(1),
         default=None,
-        help="processes for the closed-loop batches (default: one per CPU; the numbers do not depend on it)",
+        help="processes for the closed-loop batches (joblib; a local Dask cluster's workers; default: one "
+        "per CPU; the numbers do not depend on it)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="with --backend dask: a Dask scheduler (tcp://host:8786); default a local cluster",
     )
     p.add_argument(
         "--shape",
@@ -1047,13 +1065,17 @@ def run_identify(args: argparse.Namespace) -> int:
     json_out = json_target(args)
     from ..control.identification import SearchSettings
 
+    if args.scheduler is not None and args.backend != "dask":
+        raise UsageError("--scheduler: allowed only with --backend dask")
     settings = SearchSettings(
         n_global=args.samples,
         n_rounds=args.rounds,
         n_elite=args.elite,
         n_children=args.children,
         seed=args.seed,
-        workers=args.workers or 0,
+        backend=args.backend,
+        n_jobs=args.workers,
+        address=args.scheduler,
     )
     target = None
     if args.shape == "on":

@@ -37,24 +37,29 @@ Optionally (:attr:`Target.shape`, a :class:`ShapeTarget`) the shapes of
 Figs. 13-14 as Section V describes them are added as a secondary objective;
 every evaluation records each axis' :class:`BandShape` either way.
 
-**Search** (:func:`search`): a Latin hypercube over the real dimensions, with
-the categorical combinations stratified (each gets the same share), then
+**Search** (:func:`search`): a Latin hypercube (:class:`scipy.stats.qmc.LatinHypercube`) over the
+real dimensions, with the categorical combinations stratified (each gets the same share), then
 rounds of local refinement around the best candidates (Gaussian steps in the
 unit cube, shrinking; at most a quarter of the refined candidates share a
-categorical combination, so more than one basin is refined). Seeded: the same seed gives the same samples and,
-since encoder and laser noise are drawn from the seed and each batch's position as well, the same
-numbers, on any number of worker processes (:attr:`SearchSettings.workers`).
+categorical combination, so more than one basin is refined). The batches of runs are computed by
+:func:`~ppm_pin.studies.backends.map_chunks`, the Monte-Carlo studies' backend (serial, local
+``joblib`` processes or Dask: :attr:`SearchSettings.backend`, :attr:`SearchSettings.n_jobs`).
+Seeded: the same seed gives the same samples and, since encoder and laser noise are drawn from the
+seed and each batch's position as well (a batch carries its own seed), the same numbers on every
+backend and any number of processes.
 
 **Identifiability** (:func:`identifiability`): among the fits, how many
 distinct explanations there are (categorical combinations and clusters in
 the unit cube), which dimensions are pinned (the fits span a small part of
-the searched range) and which pairs trade off (rank correlation among fits).
+the searched range) and which pairs trade off (rank correlation among fits). Clusters are
+single-linkage (:mod:`scipy.cluster.hierarchy`), ranks :func:`scipy.stats.rankdata`'s.
 
 No I/O here: :mod:`ppm_pin.reports.identification_report` writes the report.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import itertools
 import math
@@ -65,7 +70,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import OptionalDependencyError, ParameterError
 from ..experiment import PAPER_EXPERIMENT, TABLE_II
 from ..parameters import Parameters
 from ..symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel
@@ -750,46 +755,201 @@ class ControllerApprovals:
         return self._cache[key]
 
 
-def _simulate_rows(rows: np.ndarray, model_key: str, chunk_seed: int, job: dict) -> dict:
-    """Simulate one batch of candidates ``rows`` (one controller model); a batch that stops early is
+@dataclasses.dataclass(frozen=True)
+class _Batch:
+    """One batch of :func:`evaluate`: everything a process needs to simulate it (picklable).
+
+    Attributes:
+        rows: The batch's rows in the evaluation.
+        model_key: Its controller model (:data:`CATEGORICAL` ``model``).
+        seed: Seeds its encoder and laser noise (from the evaluation's seed and the batch's position).
+        clearance: The model and how it was cleared (:class:`_Clearance`).
+        values: ``name -> (k,)`` every real dimension of the batch's runs.
+        choices: ``name -> (k,)`` every categorical choice but ``model`` of the batch's runs.
+        params, trajectory, horizon: The experiment.
+    """
+
+    rows: np.ndarray
+    model_key: str
+    seed: int
+    clearance: _Clearance
+    values: dict[str, np.ndarray]
+    choices: dict[str, np.ndarray]
+    params: Parameters
+    trajectory: JointTrajectory
+    horizon: float
+
+
+@dataclasses.dataclass(frozen=True)
+class _ModelRecipe:
+    """How a batch's process rebuilds a closed-form controller model (which does not pickle: its
+    compiled route does not survive it): class, parameters, settings, and the row convention it is
+    seen through (:class:`~ppm_pin.models.convention.ConventionAdapted`), if any."""
+
+    cls: type
+    params: Parameters
+    check_range: bool
+    settings: tuple[tuple[str, Any], ...] = ()
+    signs: tuple[int, int] | None = None
+    order: tuple[int, int] = (0, 1)
+    adapted_name: str = ""
+
+    @staticmethod
+    def of(model) -> "_ModelRecipe | None":
+        """The recipe of ``model``, or None for a model of another kind (it then travels as it is)."""
+        from ..models.convention import ConventionAdapted
+        from ..symbolic.numeric import SymbolicModel
+
+        if isinstance(model, ConventionAdapted):
+            inner = _ModelRecipe.of(model.model)
+            if inner is None or inner.signs is not None:
+                return None
+            signs, order = model.convention.signs, model.convention.order
+            return dataclasses.replace(
+                inner,
+                signs=(int(signs[0]), int(signs[1])),
+                order=(int(order[0]), int(order[1])),
+                adapted_name=model.name,
+            )
+        if isinstance(model, SymbolicModel):
+            own = tuple(
+                (k, model.__dict__[k]) for k in ("name", "use_compiled", "block_size") if k in model.__dict__
+            )
+            return _ModelRecipe(type(model), model.params, model.check_range, own)
+        return None
+
+    def build(self):
+        model = self.cls(self.params, self.check_range)
+        for name, value in self.settings:
+            setattr(model, name, value)
+        if self.signs is None:
+            return model
+        from ..models.convention import ConventionAdapted
+        from ..validation.conventions import RowConvention
+
+        return ConventionAdapted(model, RowConvention(self.signs, self.order), name=self.adapted_name)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Clearance:
+    """A controller model's approval as a batch carries it: the recipe of its model and how it was
+    cleared (an :class:`~ppm_pin.validation.gate.ApprovalRecord`), rebuilt and cleared the same way
+    wherever the batch runs (:meth:`ModelApproval.from_record`, as the Monte-Carlo studies do); a
+    model without a recipe travels as its approval (``approval``)."""
+
+    recipe: _ModelRecipe | None
+    record: Any = None
+    approval: Any = None
+
+    @staticmethod
+    def of(approval) -> "_Clearance":
+        from ..validation.gate import ModelApproval
+
+        recipe = _ModelRecipe.of(approval.model) if isinstance(approval, ModelApproval) else None
+        if recipe is None:
+            return _Clearance(None, approval=approval)
+        return _Clearance(recipe, record=approval.record())
+
+    def approval_here(self):
+        """The approval in this process."""
+        if self.recipe is None:
+            return self.approval
+        from ..validation.gate import ModelApproval
+
+        return ModelApproval.from_record(self.recipe.build(), self.record)
+
+
+def _simulate_rows(local: np.ndarray, chunk_seed: int, batch: _Batch, approval) -> dict:
+    """Simulate the runs ``local`` (indices into ``batch``) together; a batch that stops early is
     split in halves until the failing runs are alone (their halves' seeds: ``chunk_seed`` + offset)."""
-    sub = {k: v[rows] for k, v in job["values"].items()}
-    per_run = {k: (job["choices"][k][rows] if k != "model" else model_key) for k in CATEGORICAL}
+    sub = {k: v[local] for k, v in batch.values.items()}
+    per_run: dict[str, Any] = {k: v[local] for k, v in batch.choices.items()}
+    per_run["model"] = batch.model_key
     result = simulate_candidate(
-        job["approvals"](model_key),
+        approval,
         per_run,
         sub,
-        params=job["params"],
-        trajectory=job["trajectory"],
-        horizon=job["horizon"],
+        params=batch.params,
+        trajectory=batch.trajectory,
+        horizon=batch.horizon,
         seed=chunk_seed,
     )
     if not result.completed:
-        if len(rows) == 1:
-            return {"rows": rows, "failed": result.failure}
-        half = len(rows) // 2
-        a = _simulate_rows(rows[:half], model_key, chunk_seed, job)
-        b = _simulate_rows(rows[half:], model_key, chunk_seed + half, job)
+        if len(local) == 1:
+            return {"rows": local, "failed": result.failure}
+        half = len(local) // 2
+        a = _simulate_rows(local[:half], chunk_seed, batch, approval)
+        b = _simulate_rows(local[half:], chunk_seed + half, batch, approval)
         return {"parts": [a, b]}
-    ts, acc, peak, shape = _outcomes(result, sub, job["params"], chunk_seed + 1)
-    return {"rows": rows, "ts": ts, "acc": acc, "peak": peak, "shape": shape}
+    ts, acc, peak, shape = _outcomes(result, sub, batch.params, chunk_seed + 1)
+    return {"rows": local, "ts": ts, "acc": acc, "peak": peak, "shape": shape}
 
 
-_POOL_JOB: dict | None = None
-"""The job a forked worker of :func:`evaluate` inherits (models, parameters, candidates)."""
+def _simulate_batch(batch: _Batch) -> dict:
+    """A worker's job (:func:`~ppm_pin.studies.backends.map_chunks`): the outcomes of one batch's runs,
+    aligned with ``batch.rows``."""
+    k = len(batch.rows)
+    out: dict[str, Any] = {
+        "ts": np.full((k, 2), np.inf),
+        "acc": np.full((k, 2), np.inf),
+        "peak": np.full(k, np.nan),
+        "failed": np.full(k, "", dtype=object),
+        "shape": BandShape.empty(k),
+    }
 
+    def store(part: dict) -> None:
+        for p in part.get("parts", ()):
+            store(p)
+        if "parts" in part:
+            return
+        rows = part["rows"]
+        if "failed" in part:
+            out["failed"][rows] = part["failed"]
+            return
+        out["ts"][rows], out["acc"][rows], out["peak"][rows] = part["ts"], part["acc"], part["peak"]
+        for name in ("first_entry_ms", "entries", "approach"):
+            getattr(out["shape"], name)[rows] = getattr(part["shape"], name)
 
-def _pool_task(task: tuple[np.ndarray, str, int]) -> dict:
-    assert _POOL_JOB is not None
-    return _simulate_rows(*task, _POOL_JOB)
+    store(_simulate_rows(np.arange(k), batch.seed, batch, batch.clearance.approval_here()))
+    return out
 
 
 def default_workers() -> int:
-    """Worker processes of :func:`evaluate` by default: the CPUs this process may use."""
+    """Processes of :func:`search` by default: the CPUs this process may use."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux
         return max(1, os.cpu_count() or 1)
+
+
+def _check_jobs(name: str, value, low: int = 1) -> None:
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ParameterError(f"{name} must be None or an integer >= {low}, got {value!r}")
+
+
+def _resolve_jobs(n_jobs, workers, default: int) -> int:
+    """``n_jobs``, or ``workers`` (its old name), or ``default``; both given must agree."""
+    _check_jobs("n_jobs", n_jobs)
+    _check_jobs("workers", workers)
+    if n_jobs is not None and workers is not None and int(n_jobs) != int(workers):
+        raise ParameterError(
+            f"workers is the old name of n_jobs: give one, got n_jobs={n_jobs}, workers={workers}"
+        )
+    chosen = n_jobs if n_jobs is not None else workers
+    return default if chosen is None else int(chosen)
+
+
+def _check_backend(backend, address) -> None:
+    from ..studies.backends import BACKENDS
+
+    if backend not in BACKENDS:
+        raise ParameterError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if address is not None and (backend != "dask" or not isinstance(address, str) or not address.strip()):
+        raise ParameterError(
+            f"address is a Dask scheduler address for backend 'dask', got {address!r} ({backend})"
+        )
 
 
 def evaluate(
@@ -803,14 +963,19 @@ def evaluate(
     chunk: int = 2000,
     horizon: float = 0.2,
     progress: Callable[[int], None] | None = None,
-    workers: int = 1,
+    backend: str = "joblib",
+    n_jobs: int | None = None,
+    client=None,
+    address: str | None = None,
+    workers: int | None = None,
 ) -> Evaluation:
     """Simulate candidates, batched per controller model, ``chunk`` runs at a time.
 
     Every other choice (feed-forward, derivative source and filter cutoff, velocity in ``C``) and
-    every real dimension varies per run inside a batch. The batches are independent: with
-    ``workers > 1`` they run in that many forked processes. Batch boundaries and seeds do not
-    depend on ``workers``, so the numbers do not either.
+    every real dimension varies per run inside a batch. The batches are independent: they run on
+    ``backend`` through :func:`~ppm_pin.studies.backends.map_chunks`, each carrying its runs, its
+    seed and its controller model. Batch boundaries and seeds depend on ``seed`` and ``chunk``
+    only, so the numbers are the same on every backend and for any ``n_jobs``.
 
     Args:
         values: ``name -> (n,)`` real values [paper units] (missing dimensions take neutral values:
@@ -821,11 +986,15 @@ def evaluate(
         chunk: Largest batch [runs]. A batch's fixed cost (the Python work of its 16 000 RK4
             stages) is several seconds, so few large batches are cheaper than many small ones.
         progress: Called with the number of runs just finished.
-        workers: Processes (1: this one; forking needs a platform with ``fork``).
+        backend: ``serial``, ``joblib`` (local ``loky`` processes) or ``dask``
+            (:func:`~ppm_pin.studies.backends.map_chunks`).
+        n_jobs: Processes (``joblib``; a local Dask cluster's workers); default 1 (with ``joblib``:
+            this process, as ``serial``).
+        client, address: A ``dask.distributed.Client`` or a scheduler address (``dask`` only).
+        workers: The old name of ``n_jobs`` (kept; give one of the two).
     """
-    global _POOL_JOB
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ParameterError(f"workers must be an integer >= 1, got {workers!r}")
+    n_jobs = _resolve_jobs(n_jobs, workers, default=1)
+    _check_backend(backend, address)
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ParameterError(f"chunk must be an integer >= 1, got {chunk!r}")
     p = Parameters.paper() if params is None else params
@@ -833,65 +1002,58 @@ def evaluate(
     vals = _full_values(space, values, n)
     ch = {k: np.asarray(choices.get(k, np.full(n, CATEGORICAL[k][0])), dtype=object) for k in CATEGORICAL}
     approvals = ControllerApprovals(p) if approvals is None else approvals
-    job = {
-        "values": vals,
-        "choices": ch,
-        "approvals": approvals,
-        "params": p,
-        "trajectory": paper_move(p),
-        "horizon": horizon,
-    }
+    trajectory = paper_move(p)
     # batches split by the controller model; every other choice varies per run inside a batch
-    tasks = []
+    batches = []
     for g, key in enumerate(sorted(set(ch["model"].tolist()))):
         rows_all = np.flatnonzero(ch["model"] == key)
-        approvals(key)  # built (and validated) here, once, before any worker forks
+        clearance = _Clearance.of(approvals(key))  # built (and validated) here, once, for every batch
         for start in range(0, len(rows_all), chunk):
-            tasks.append((rows_all[start : start + chunk], key, seed + 7919 * g + start))
+            rows = rows_all[start : start + chunk]
+            batches.append(
+                _Batch(
+                    rows=rows,
+                    model_key=key,
+                    seed=seed + 7919 * g + start,
+                    clearance=clearance,
+                    values={k: v[rows] for k, v in vals.items()},
+                    choices={k: ch[k][rows] for k in CATEGORICAL if k != "model"},
+                    params=p,
+                    trajectory=trajectory,
+                    horizon=horizon,
+                )
+            )
+    # largest batches first, so the last ones to finish are short (results are stored by rows)
+    batches.sort(key=lambda b: -len(b.rows))
+    sizes = [len(b.rows) for b in batches]
+
+    def tick(done: int, _total: int) -> None:
+        if progress is not None:
+            # serial and joblib finish in order (exact); dask may credit another batch's size (same sum)
+            progress(sizes[done - 1])
+
+    from ..studies.backends import map_chunks
+
+    outs = map_chunks(
+        _simulate_batch,
+        batches,
+        backend=backend,
+        n_jobs=n_jobs,
+        client=client,
+        address=address,
+        progress=tick,
+    )
     ts = np.full((n, 2), np.inf)
     acc = np.full((n, 2), np.inf)
     peak = np.full(n, np.nan)
     failed = np.full(n, "", dtype=object)
     shape = BandShape.empty(n)
-
-    def store(out: dict) -> None:
-        for part in out.get("parts", ()):
-            store(part)
-        if "parts" in out:
-            return
-        rows = out["rows"]
-        if "failed" in out:
-            failed[rows] = out["failed"]
-            return
-        ts[rows], acc[rows], peak[rows] = out["ts"], out["acc"], out["peak"]
+    for batch, out in zip(batches, outs):
+        rows = batch.rows
+        ts[rows], acc[rows], peak[rows], failed[rows] = out["ts"], out["acc"], out["peak"], out["failed"]
         shape.first_entry_ms[rows] = out["shape"].first_entry_ms
         shape.entries[rows] = out["shape"].entries
         shape.approach[rows] = out["shape"].approach
-
-    def size(out: dict) -> int:
-        return sum(size(q) for q in out["parts"]) if "parts" in out else len(out["rows"])
-
-    n_proc = min(int(workers), len(tasks))
-    if n_proc <= 1:
-        for task in tasks:
-            out = _simulate_rows(*task, job)
-            store(out)
-            if progress is not None:
-                progress(size(out))
-    else:
-        import multiprocessing
-
-        _POOL_JOB = job
-        try:
-            with multiprocessing.get_context("fork").Pool(n_proc) as pool:
-                # largest batches first, so the last ones to finish are short
-                order = sorted(range(len(tasks)), key=lambda i: -len(tasks[i][0]))
-                for out in pool.imap_unordered(_pool_task, [tasks[i] for i in order]):
-                    store(out)
-                    if progress is not None:
-                        progress(size(out))
-        finally:
-            _POOL_JOB = None
     saturated = peak >= DEFAULT_FORCE_LIMIT * (1.0 - 1e-9)
     return Evaluation(vals, ch, ts, acc, peak, saturated, failed, shape)
 
@@ -909,8 +1071,16 @@ class SearchSettings:
         step: Initial refinement step in the unit cube (halved each round).
         seed: Seed of every draw.
         chunk: Largest batch of runs simulated together (see :func:`evaluate`).
-        workers: Processes the batches run in (0: :func:`default_workers`). The numbers do not
-            depend on it: batch boundaries and seeds come from ``seed`` and ``chunk`` only.
+        backend: Where the batches run (:func:`~ppm_pin.studies.backends.map_chunks`): ``serial``
+            (this process), ``joblib`` (local ``loky`` processes) or ``dask``.
+        n_jobs: Processes (``joblib``; a local Dask cluster's workers); None: ``workers`` if set,
+            else :func:`default_workers`.
+        address: A Dask scheduler address (``tcp://host:8786``; ``dask`` only, default a local
+            cluster started for the search).
+        workers: The old name of ``n_jobs`` (0: unset); kept, give one of the two.
+
+    The numbers depend on none of ``backend``, ``n_jobs``, ``address`` and ``workers``: batch
+    boundaries and seeds come from ``seed`` and ``chunk`` only.
     """
 
     n_global: int = 3200
@@ -921,6 +1091,9 @@ class SearchSettings:
     seed: int = 0
     chunk: int = 2000
     workers: int = 0
+    backend: str = "joblib"
+    n_jobs: int | None = None
+    address: str | None = None
 
     def __post_init__(self) -> None:
         for name in ("n_global", "n_elite", "n_children", "chunk"):
@@ -933,6 +1106,8 @@ class SearchSettings:
             or self.workers < 0
         ):
             raise ParameterError(f"workers must be an integer >= 0 (0 = one per CPU), got {self.workers!r}")
+        _resolve_jobs(self.n_jobs, self.workers or None, default=1)
+        _check_backend(self.backend, self.address)
         if (
             isinstance(self.n_rounds, bool)
             or not isinstance(self.n_rounds, (int, np.integer))
@@ -941,6 +1116,11 @@ class SearchSettings:
             raise ParameterError(f"n_rounds must be an integer >= 0, got {self.n_rounds!r}")
         if not (math.isfinite(self.step) and 0.0 < self.step <= 0.5):
             raise ParameterError(f"step must lie in (0, 0.5] (unit cube), got {self.step!r}")
+
+    @property
+    def jobs(self) -> int:
+        """The processes the batches run in: ``n_jobs``, else ``workers``, else :func:`default_workers`."""
+        return _resolve_jobs(self.n_jobs, self.workers or None, default=default_workers())
 
     @property
     def n_runs(self) -> int:
@@ -991,11 +1171,44 @@ class SearchResult:
 
 
 def latin_hypercube(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
-    """Latin hypercube: ``(n, d)`` in [0, 1), one point per stratum in each dimension."""
-    u = (rng.random((n, d)) + np.arange(n)[:, None]) / n
-    for j in range(d):
-        u[:, j] = u[rng.permutation(n), j]
-    return u
+    """Latin hypercube ``(n, d)`` in [0, 1): one point in each of the ``n`` strata of every dimension.
+
+    :class:`scipy.stats.qmc.LatinHypercube` (scrambled: uniform inside each stratum, the strata
+    permuted per dimension) drawing from ``rng``, which it advances: the same generator state gives
+    the same points. The samples of :func:`search`'s global stage (also drawn by
+    :mod:`ppm_pin.benchmarking.identification_cases`).
+    """
+    if d == 0:
+        return np.empty((n, 0))
+    from scipy.stats import qmc
+
+    return qmc.LatinHypercube(d=d, seed=rng).random(n)
+
+
+@contextlib.contextmanager
+def _search_client(settings: SearchSettings, client):
+    """The Dask client of a search's stages: ``client``, else one opened once for the whole search
+    (on ``settings.address``, or a local cluster of ``settings.jobs`` workers); None off Dask."""
+    if settings.backend != "dask" or client is not None:
+        yield client
+        return
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - the test extra installs it
+        raise OptionalDependencyError(
+            "the dask backend needs dask.distributed: pip install 'ppm_pin[dask]'"
+        ) from exc
+    if settings.address is not None:
+        with Client(settings.address) as own:
+            yield own
+        return
+    with (
+        LocalCluster(
+            n_workers=settings.jobs, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as own,
+    ):
+        yield own
 
 
 def _elites(loss: np.ndarray, combo: np.ndarray, n: int) -> np.ndarray:
@@ -1038,6 +1251,7 @@ def search(
     params: Parameters | None = None,
     approvals=None,
     progress: Callable[[int, int], None] | None = None,
+    client=None,
 ) -> SearchResult:
     """Global Latin-hypercube search with local refinement (see the module docstring).
 
@@ -1049,6 +1263,10 @@ def search(
         approvals: ``key -> ModelApproval`` for the controller models (default: built and
             validated here, the printed model through an override).
         progress: Called with ``(runs done, runs planned)``.
+        client: A ``dask.distributed.Client`` for ``settings.backend == "dask"`` (default: one on
+            ``settings.address`` or a local cluster, opened for the search and closed after it).
+
+    Where the batches run (``settings.backend``, ``settings.n_jobs``) does not change the result.
 
     Returns:
         :class:`SearchResult` with every evaluated candidate.
@@ -1079,37 +1297,40 @@ def search(
             approvals=approvals,
             seed=stage_seed,
             chunk=settings.chunk,
-            workers=settings.workers or default_workers(),
+            backend=settings.backend,
+            n_jobs=settings.jobs,
+            client=dask_client,  # the search's, opened below
             progress=tick,
         )
 
-    unit = latin_hypercube(settings.n_global, len(free), rng)
-    combo_idx = rng.permutation(np.arange(settings.n_global) % len(combos))
-    parts = [run(unit, combo_idx, settings.seed)]
-    units, cidx, stages = [unit], [combo_idx], [np.zeros(settings.n_global, dtype=int)]
-    step = settings.step
-    step_um = LASER_RESOLUTION * 1e6
+    with _search_client(settings, client) as dask_client:
+        unit = latin_hypercube(settings.n_global, len(free), rng)
+        combo_idx = rng.permutation(np.arange(settings.n_global) % len(combos))
+        parts = [run(unit, combo_idx, settings.seed)]
+        units, cidx, stages = [unit], [combo_idx], [np.zeros(settings.n_global, dtype=int)]
+        step = settings.step
+        step_um = LASER_RESOLUTION * 1e6
 
-    def current():
-        ev = Evaluation.concatenate(parts)
-        loss = target.loss(ev.settling_ms, ev.accuracy_um, step_um, ev.shape)
-        loss = np.where(ev.failed == "", loss, np.inf)
-        return ev, loss
+        def current():
+            ev = Evaluation.concatenate(parts)
+            loss = target.loss(ev.settling_ms, ev.accuracy_um, step_um, ev.shape)
+            loss = np.where(ev.failed == "", loss, np.inf)
+            return ev, loss
 
-    for rnd in range(1, settings.n_rounds + 1):
-        ev, loss = current()
-        all_unit, all_c = np.concatenate(units), np.concatenate(cidx)
-        elites = _elites(loss, all_c, settings.n_elite)
-        parent = np.repeat(elites, settings.n_children)
-        child = all_unit[parent] + step * rng.standard_normal((len(parent), len(free)))
-        child = np.abs(child)  # reflect at the faces of the unit cube
-        child = np.where(child > 1.0, 2.0 - child, child).clip(0.0, 1.0)
-        c_child = all_c[parent]
-        parts.append(run(child, c_child, settings.seed + 1000 * rnd))
-        units.append(child)
-        cidx.append(c_child)
-        stages.append(np.full(len(parent), rnd))
-        step *= 0.5
+        for rnd in range(1, settings.n_rounds + 1):
+            ev, loss = current()
+            all_unit, all_c = np.concatenate(units), np.concatenate(cidx)
+            elites = _elites(loss, all_c, settings.n_elite)
+            parent = np.repeat(elites, settings.n_children)
+            child = all_unit[parent] + step * rng.standard_normal((len(parent), len(free)))
+            child = np.abs(child)  # reflect at the faces of the unit cube
+            child = np.where(child > 1.0, 2.0 - child, child).clip(0.0, 1.0)
+            c_child = all_c[parent]
+            parts.append(run(child, c_child, settings.seed + 1000 * rnd))
+            units.append(child)
+            cidx.append(c_child)
+            stages.append(np.full(len(parent), rnd))
+            step *= 0.5
     ev, loss = current()
     return SearchResult(
         space=space,
@@ -1214,32 +1435,26 @@ class Identifiability:
         return d
 
 
-def _rank(x: np.ndarray) -> np.ndarray:
-    order = np.argsort(x, kind="stable")
-    r = np.empty(len(x))
-    r[order] = np.arange(len(x))
-    return r
-
-
 def _clusters(points: np.ndarray, radius: float) -> int:
-    """Number of single-linkage clusters of ``points`` at distance ``radius``."""
+    """Number of single-linkage clusters of ``points`` ``(n, d)`` at distance ``radius``.
+
+    The connected groups of the graph that links two points at most ``radius`` apart (Euclidean):
+    a pair exactly ``radius`` apart is linked. :func:`scipy.cluster.hierarchy.linkage` (``single``)
+    cut by :func:`~scipy.cluster.hierarchy.fcluster` at ``t = radius`` (``criterion="distance"``
+    keeps the merges at a distance ``<= t``). No point: 0 clusters; one point: 1.
+    """
+    points = np.asarray(points, dtype=float)
     n = len(points)
-    if n == 0:
-        return 0
-    label = -np.ones(n, dtype=int)
-    c = 0
-    for i in range(n):
-        if label[i] >= 0:
-            continue
-        stack = [i]
-        label[i] = c
-        while stack:
-            j = stack.pop()
-            near = np.flatnonzero((label < 0) & (np.linalg.norm(points - points[j], axis=1) <= radius))
-            label[near] = c
-            stack.extend(near.tolist())
-        c += 1
-    return c
+    if n < 2:
+        return n
+    if points.ndim == 1:
+        points = points[:, None]
+    if points.shape[1] == 0:  # no free dimension: every point is the same point
+        return 1
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    labels = fcluster(linkage(points, method="single"), t=radius, criterion="distance")
+    return int(len(np.unique(labels)))
 
 
 def influence(result: SearchResult, bins: int = 8) -> dict[str, float]:
@@ -1306,7 +1521,10 @@ def identifiability(
             elif hi - lo > free_above:
                 loose.append(d.name)
     if len(sel) >= 8:
-        ranks = np.array([_rank(result.unit[sel, j]) for j in range(len(free))])
+        from scipy.stats import rankdata
+
+        # Spearman's rho: the Pearson correlation of the average ranks (ties share their mean rank)
+        ranks = rankdata(result.unit[sel][:, : len(free)], axis=0).T
         for a, b in itertools.combinations(range(len(free)), 2):
             if np.std(ranks[a]) == 0 or np.std(ranks[b]) == 0:
                 continue
