@@ -44,11 +44,11 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
     from ..control.study import DEFAULT_HORIZON, MODEL_CHOICES, default_wn_hz
     from ..experiment import PAPER_EXPERIMENT as E
     from .file_moves import add_move_arguments
-    from .model_commands import _model_or_spec, add_file_arguments
+    from .robot_files import add_file_arguments, model_or_spec
 
     p.add_argument(
         "--model",
-        type=_model_or_spec(MODEL_CHOICES),
+        type=model_or_spec(MODEL_CHOICES),
         default=None,
         metavar="MODEL",
         help=f"controller model: one of {', '.join(MODEL_CHOICES)} (default derived); with FILE: reference "
@@ -320,9 +320,9 @@ def format_case(case, plan: dict) -> str:
 def run_simulate(args: argparse.Namespace) -> int:
     if args.file is not None:
         return _simulate_file(args)
-    from .model_commands import _refuse_file_options
+    from .robot_files import refuse_file_options
 
-    _refuse_file_options(args, {})
+    refuse_file_options(args, {})
     file_only = [f for f, v in (("--to", args.to), ("--frame", args.frame), ("--to-xyz", args.to_xyz)) if v]
     if file_only:
         raise UsageError(
@@ -424,7 +424,7 @@ def _simulate_file(args: argparse.Namespace) -> int:
     from ..control.simulation import UnstableLoopWarning, delay_steps
     from ..errors import UnstableGainsError
     from .file_moves import clear_file_model, file_trajectory, log_move
-    from .model_commands import _load_file
+    from .robot_files import load_file
 
     paper_only = {
         "--start-mm/--goal-mm": args.start_mm is not None or args.goal_mm is not None,
@@ -441,7 +441,7 @@ def _simulate_file(args: argparse.Namespace) -> int:
     if folder is not None:
         folder.check(["move.md", "move.json", "move_tracking.png"])
     json_out = json_target(args)
-    plant = _load_file(args.file, args)
+    plant = load_file(args.file, args)
     plant.name = args.file
     require_full_actuation(plant)
     trajectory = file_trajectory(args, plant)
@@ -778,7 +778,7 @@ def add_montecarlo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-per-run-json", action="store_true", help="leave the per-run arrays out of the JSON")
     from ..studies.backends import BACKENDS
     from .file_moves import add_move_arguments
-    from .model_commands import add_file_arguments
+    from .robot_files import add_file_arguments
 
     p.add_argument(
         "--backend",
@@ -809,7 +809,7 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
     from ..reports.chain_montecarlo_report import chain_montecarlo_markdown, write_chain_montecarlo_report
     from ..studies.montecarlo import ChainMonteCarloSpec, run_chain_montecarlo
     from .file_moves import clear_file_model, file_trajectory, log_move
-    from .model_commands import _load_file, _load_options
+    from .robot_files import load_file, load_options
 
     given = [f for f, v in (("--noise-um", args.noise_um), ("--validate-runs", args.validate_runs != 3)) if v]
     if given:
@@ -819,7 +819,7 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
     folder = OutputFolder(args.output, "--output", args.force)
     folder.check(["montecarlo.png", "montecarlo.json", "montecarlo.md"])
     json_out = json_target(args)
-    plant = _load_file(args.file, args)
+    plant = load_file(args.file, args)
     plant.name = args.file
     require_full_actuation(plant)
     trajectory = file_trajectory(args, plant)
@@ -845,7 +845,7 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
             trajectory,
             approval,
             spec,
-            load_options=_load_options(args),
+            load_options=load_options(args),
             backend=backend,
             n_jobs=args.jobs,
             address=args.scheduler,
@@ -866,9 +866,9 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
 def run_montecarlo(args: argparse.Namespace) -> int:
     if args.file is not None:
         return _montecarlo_file(args)
-    from .model_commands import _refuse_file_options
+    from .robot_files import refuse_file_options
 
-    _refuse_file_options(args, {})
+    refuse_file_options(args, {})
     file_only = [
         f
         for f, v in (

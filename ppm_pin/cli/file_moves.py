@@ -117,9 +117,9 @@ def clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str |
 
     spec = model
     if spec in (None, "reference"):
-        from .model_commands import _load_file
+        from .robot_files import load_file
 
-        candidate = _load_file(file, args)
+        candidate = load_file(file, args)
         candidate.name = f"{file} (its own Pinocchio model)"
     elif is_model_spec(spec):
         candidate = load_user_model(spec)

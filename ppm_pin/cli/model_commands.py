@@ -16,6 +16,15 @@ import sys
 from .arguments import UsageError, integer, model_name, real
 from .common import cleared_derived_model, emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFile, OutputFolder
+from .robot_files import (
+    add_file_arguments,
+    add_load_options,
+    checked_file,
+    load_file,
+    load_options,
+    model_or_spec,
+    refuse_file_options,
+)
 from .terminal import fraction_callback, progress_bar, step_callback
 
 INFO_QD = (0.1, -0.1)
@@ -29,53 +38,6 @@ VIEW_REPEAT = 100
 
 URDF_FILE = "ppm.urdf"
 """Default file of ``ppm-pin urdf``, in the current folder."""
-
-
-def add_file_arguments(p: argparse.ArgumentParser, what: str) -> None:
-    """``FILE`` (any robot file ``ppm_pin.load`` reads), ``--actuated`` and ``--floating-base``."""
-    p.add_argument(
-        "file",
-        nargs="?",
-        default=None,
-        metavar="FILE",
-        help=f"a robot file (URDF+, URDF + robot.yaml, onshape URDF, MJCF): {what}",
-    )
-    add_load_options(p, "FILE")
-
-
-def add_load_options(p: argparse.ArgumentParser, of: str) -> None:
-    """``--actuated`` and ``--floating-base``: the options of ``ppm_pin.load`` for the robot file ``of``."""
-    p.add_argument("--actuated", nargs="+", default=None, metavar="JOINT", help=f"actuated joints of {of}")
-    p.add_argument(
-        "--floating-base", action="store_true", help=f"{of} is a URDF of a floating robot (free-flyer root)"
-    )
-
-
-def _given_load_options(args: argparse.Namespace) -> list[str]:
-    """The ``ppm_pin.load`` options given on the command line (refused without a robot file)."""
-    return [f for f, v in (("--actuated", args.actuated), ("--floating-base", args.floating_base)) if v]
-
-
-def _load_options(args: argparse.Namespace) -> dict:
-    """Options of ``ppm_pin.load`` from ``--actuated`` and ``--floating-base``."""
-    out: dict = {}
-    if args.actuated:
-        out["actuated"] = list(args.actuated)
-    if args.floating_base:
-        out["floating_base"] = True
-    return out
-
-
-def _refuse_file_options(args: argparse.Namespace, paper_only: dict) -> None:
-    """Options of the paper's robot refused with a FILE, and FILE options refused without one."""
-    if args.file is None:
-        given = _given_load_options(args)
-        if given:
-            raise UsageError(f"{', '.join(given)}: allowed only with a FILE")
-        return
-    given = [flag for flag, value in paper_only.items() if value]
-    if given:
-        raise UsageError(f"{', '.join(given)}: apply to the paper's robot, not to a FILE ({args.file})")
 
 
 # --------------------------------------------------------------------------------------------- info
@@ -104,7 +66,7 @@ def add_info(p: argparse.ArgumentParser) -> None:
 def _info_file(args: argparse.Namespace) -> int:
     from ..models.loader import load
 
-    model = load(args.file, **_load_options(args))
+    model = load(args.file, **load_options(args))
     closures = [
         {
             "name": c.name,
@@ -138,7 +100,7 @@ def _info_file(args: argparse.Namespace) -> int:
 
 
 def run_info(args: argparse.Namespace) -> int:
-    _refuse_file_options(args, {})
+    refuse_file_options(args, {})
     if args.file is not None:
         return _info_file(args)
     import numpy as np
@@ -332,7 +294,7 @@ def _view_file(args: argparse.Namespace, target: OutputFile | None) -> int:
         ]
         if given:
             raise UsageError(f"{', '.join(given)}: allowed only with --animate or --simulate")
-    view = view_file(args.file, host=args.host, port=args.port, **_load_options(args))
+    view = view_file(args.file, host=args.host, port=args.port, **load_options(args))
     try:
         if moving:
             times, x = _file_motion(args, view.model)
@@ -361,7 +323,7 @@ def run_view(args: argparse.Namespace) -> int:
     import numpy as np
 
     target = None if args.export is None else OutputFile(args.export, "--export", args.force)
-    _refuse_file_options(args, {"--q-mm": args.q_mm is not None})
+    refuse_file_options(args, {"--q-mm": args.q_mm is not None})
     if args.file is not None:
         return _view_file(args, target)
     file_only = [
@@ -593,34 +555,6 @@ def add_bench(p: argparse.ArgumentParser) -> None:
     add_load_options(p, "--model FILE")
 
 
-def _load_file(path: str, args: argparse.Namespace):
-    """``ppm_pin.load(path)`` with ``--actuated`` / ``--floating-base``; a missing actuation says the flag."""
-    from ..errors import DescriptionError
-    from ..models.loader import load
-
-    try:
-        return load(path, **_load_options(args))
-    except DescriptionError as exc:
-        if args.actuated is None and "no actuated joints" in str(exc):
-            raise DescriptionError(f"{exc} (on the command line: --actuated JOINT [JOINT ...])") from exc
-        raise
-
-
-def _model_file(args: argparse.Namespace, flag: str) -> str | None:
-    """The robot file of ``flag`` (checked to exist), refusing the file options without it."""
-    path = getattr(args, flag.lstrip("-").replace("-", "_"))
-    if path is None:
-        given = _given_load_options(args)
-        if given:
-            raise UsageError(f"{', '.join(given)}: allowed only with {flag} FILE")
-        return None
-    from pathlib import Path
-
-    if not Path(path).exists():
-        raise UsageError(f"{flag} {path}: no such file")
-    return path
-
-
 def run_bench(args: argparse.Namespace) -> int:
     md_file = None if args.markdown is None else OutputFile(args.markdown, "--markdown", args.force)
     json_out = json_target(args)
@@ -642,7 +576,7 @@ def run_bench(args: argparse.Namespace) -> int:
         if args.model is not None and args.model != args.file:
             raise UsageError(f"FILE {args.file} and --model {args.model}: give the robot file once")
         args.model = args.file
-    model_file = _model_file(args, "--model")
+    model_file = checked_file(args, "--model")
     cases = None
     if model_file is not None:
         if args.closed_form_detail:
@@ -651,7 +585,7 @@ def run_bench(args: argparse.Namespace) -> int:
             raise UsageError("--identification: applies to the paper's robot, not to --model FILE")
         from ..benchmarking.cases_closed_chain import file_cases
 
-        chain = _load_file(model_file, args)  # a file that does not load is bad input (exit 2)
+        chain = load_file(model_file, args)  # a file that does not load is bad input (exit 2)
         cases = file_cases(model_file, model=chain)
     elif args.identification:
         from ..benchmarking.cases import default_cases
@@ -704,7 +638,7 @@ def add_validate(p: argparse.ArgumentParser) -> None:
     choices = _validation_model_choices()
     p.add_argument(
         "--model",
-        type=_model_or_spec(choices),
+        type=model_or_spec(choices),
         default="paper-printed",
         metavar="MODEL",
         help=f"one of {', '.join(choices)}: eqs. (8)-(14) as printed, the derived closed form, the Pinocchio "
@@ -767,26 +701,6 @@ def add_validate(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _model_or_spec(choices):
-    """An argparse type: a built-in model name, or a user's model ``PATH.py:NAME`` / ``MODULE:NAME``."""
-    builtin = model_name(choices)
-
-    def parse(text: str) -> str:
-        from .user_model import is_model_spec
-
-        if text not in choices and is_model_spec(text):
-            return text
-        try:
-            return builtin(text)
-        except argparse.ArgumentTypeError as exc:
-            raise argparse.ArgumentTypeError(
-                f"{exc}, or PATH.py:NAME / MODULE:NAME of your own model"
-            ) from None
-
-    parse.__name__ = "model"
-    return parse
-
-
 def _validate_against_file(args: argparse.Namespace, json_out) -> int:
     """``validate --reference FILE --model SPEC``: the user's model against the file's reduced dynamics."""
     import numpy as np
@@ -801,10 +715,10 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
             f"--model {args.model}: the built-in models are the paper's robot's (d1, d3); with --reference "
             "give your own model as PATH.py:NAME or MODULE:NAME"
         )
-    reference_file = _model_file(args, "--reference")
+    reference_file = checked_file(args, "--reference")
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     candidate = load_user_model(args.model)
-    reference = _load_file(reference_file, args)
+    reference = load_file(reference_file, args)
     reference.name = f"{reference_file} (ppm_pin.load)"
     joints = tuple(reference.independent_joints)
     declared = getattr(candidate, "coordinates", None)
@@ -926,7 +840,7 @@ def run_validate(args: argparse.Namespace) -> int:
     json_out = json_target(args)
     if args.reference is not None:
         return _validate_against_file(args, json_out)
-    _model_file(args, "--reference")  # refuses --actuated / --floating-base without it
+    checked_file(args, "--reference")  # refuses --actuated / --floating-base without it
     if args.span is not None:
         raise UsageError("--span: allowed only with --reference FILE")
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
