@@ -6,6 +6,8 @@ stage or an earlier one; an import from a later stage fails this test, lazy
 imports inside functions included. A private name (``_x``) may be used only
 inside the package that defines it; the root's ``_`` modules (``_arrays``,
 ``_json``, ``_files``, ``_lazy``) are the shared internals every layer may use.
+Within a stage too, data flows one way: no modules import each other in a
+circle (lazy imports included).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ STAGES: tuple[tuple[str, ...], ...] = (
     ("kinematics", "description"),  # eq. (1)-(2); URDF + loop closures
     ("models", "symbolic"),  # Pinocchio reference and other models; closed forms
     ("validation",),  # models against the reference, the gate
-    ("control",),  # controller, plant, simulation, studies
+    ("control", "studies"),  # controller, plant, simulation, studies; Monte-Carlo of any mechanism
     ("reports", "viewer", "benchmarking"),  # writers, the meshcat view, benchmarks
     ("cli", "__main__"),  # the command line (and `python -m ppm_pin`)
 )
@@ -51,9 +53,8 @@ def _unit(path: Path) -> str:
 
 
 def _package_parts(path: Path) -> list[str]:
-    rel = path.relative_to(PACKAGE.parent).with_suffix("")
-    parts = list(rel.parts)
-    return parts if path.name == "__init__.py" else parts[:-1]
+    """The package a relative import in ``path`` is relative to (``__init__.py``: its own)."""
+    return list(path.parent.relative_to(PACKAGE.parent).parts)
 
 
 def _targets(path: Path, tree: ast.AST):
@@ -169,3 +170,156 @@ def test_the_checks_catch_a_violation(tmp_path, monkeypatch, source, message):
     monkeypatch.setattr(__import__(__name__, fromlist=["PACKAGE"]), "PACKAGE", fake)
     later, private = _violations()
     assert any(message in v for v in later + private), (later, private)
+
+
+def _module_key(path: Path) -> tuple[str, ...]:
+    """The dotted name of ``path`` within ``ppm_pin`` as parts (``()`` for the root ``__init__``)."""
+    parts = path.relative_to(PACKAGE).with_suffix("").parts
+    return parts[:-1] if parts[-1] == "__init__" else parts
+
+
+def _import_graph() -> dict[tuple[str, ...], dict[tuple[str, ...], int]]:
+    """``{module: {imported module: first line}}`` over the Python modules of ``ppm_pin``.
+
+    ``from .x import y`` imports the submodule ``x.y`` when there is one, else module ``x``;
+    ``import ppm_pin.x.y`` imports ``x.y``. Imports of compiled extensions (no ``.py``) and of a
+    package's own ``__init__`` (or an ancestor's) from inside that package are left out:
+    Python runs a package's ``__init__`` before any of its submodules, so such an import
+    only reads the partly initialised package and closes no circle of its own.
+    """
+    files = {_module_key(p): p for p in _modules()}
+    graph: dict[tuple[str, ...], dict[tuple[str, ...], int]] = {}
+    for key, path in files.items():
+        edges = graph.setdefault(key, {})
+        own = {key[:i] for i in range(len(key) + (path.name == "__init__.py"))}  # enclosing packages
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for line, parts, names in _targets(path, tree):
+            target = tuple(parts)
+            subs = [target + (n,) for n in names if target + (n,) in files]
+            if len(subs) < len(names) or not names:
+                subs.append(target)  # a name defined in module `target` itself (or `import ppm_pin.x`)
+            for sub in subs:
+                if sub in files and sub not in own and sub != key:
+                    edges[sub] = min(line, edges.get(sub, line))
+    return graph
+
+
+def _strongly_connected(graph) -> list[list]:
+    """Tarjan's strongly connected components of ``graph`` with more than one node (iterative)."""
+    index: dict = {}
+    low: dict = {}
+    stack: list = []
+    on_stack: set = set()
+    components = []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph.get(child, ())))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.append(member)
+                    if member == node:
+                        break
+                if len(component) > 1:
+                    components.append(sorted(component))
+    return sorted(components)
+
+
+def _cycles() -> list[str]:
+    """One line per circle of imports: a shortest cycle through the first module of each strongly
+    connected component, each step with the file and line of its import, and the whole component."""
+    graph = _import_graph()
+    file_of = {_module_key(p): p.relative_to(PACKAGE.parent) for p in _modules()}
+
+    def name(key):
+        return ".".join(("ppm_pin", *key))
+
+    found = []
+    for component in _strongly_connected(graph):
+        members = set(component)
+        start = component[0]
+        previous = {start: None}
+        queue, path = [start], None
+        while queue and path is None:  # breadth first, inside the component, back to start
+            node = queue.pop(0)
+            for child in sorted(graph[node]):
+                if child == start:
+                    path = [node]
+                    while previous[path[-1]] is not None:
+                        path.append(previous[path[-1]])
+                    path = path[::-1] + [start]
+                    break
+                if child in members and child not in previous:
+                    previous[child] = node
+                    queue.append(child)
+        assert path is not None
+        steps = " -> ".join(f"{name(a)} ({file_of[a]}:{graph[a][b]})" for a, b in zip(path, path[1:]))
+        found.append(f"{steps} -> {name(start)}; component: {', '.join(name(m) for m in component)}")
+    return found
+
+
+def test_no_modules_import_each_other_in_a_circle():
+    """No two modules of ppm_pin import each other, directly or round a longer circle.
+
+    The graph has one node per module file (a package's ``__init__.py`` is the package's node);
+    module-level imports and lazy ones inside functions count alike (anything ``ast`` sees as
+    an import). Not counted, as :func:`_import_graph` says: a module's import of its own
+    package's ``__init__`` (or an ancestor's), so a subpackage ``__init__`` that imports its
+    submodules eagerly forms no circle with them; and the lazy facades' ``importlib`` look-ups
+    (PEP 562 ``_LAZY``/``_HOME`` dicts), which are not import statements.
+    """
+    cycles = _cycles()
+    assert not cycles, "import circles (break each so data flows one way):\n" + "\n".join(cycles)
+
+
+@pytest.mark.parametrize(
+    "files, expected",
+    [
+        ({"a.py": "from .b import g\n", "b.py": "from .a import f\n"}, "ppm_pin.models.a"),
+        ({"a.py": "def f():\n    from . import b\n", "b.py": "from . import a\n"}, "ppm_pin.models.b"),
+        (
+            {"a.py": "import ppm_pin.models.b\n", "b.py": "from .c import h\n", "c.py": "from .a import f\n"},
+            "ppm_pin.models.c",
+        ),
+        ({"__init__.py": "from .a import f\n", "a.py": "from . import names_in_init\n"}, None),
+        ({"a.py": "from . import b\n", "b.py": "from .. import errors\n"}, None),
+    ],
+    ids=["mutual", "lazy", "three", "own-init", "one-way"],
+)
+def test_the_circle_check_catches_a_circle(tmp_path, monkeypatch, files, expected):
+    """Modules planted in a copy of the layout: a circle is reported (the check above can fail);
+    an eager ``__init__`` importing its submodules, and a one-way chain, are not."""
+    fake = tmp_path / "ppm_pin"
+    (fake / "models").mkdir(parents=True)
+    (fake / "__init__.py").write_text("")
+    (fake / "errors.py").write_text("")
+    (fake / "models" / "__init__.py").write_text("")
+    for name, source in files.items():
+        (fake / "models" / name).write_text(source)
+    monkeypatch.setattr(__import__(__name__, fromlist=["PACKAGE"]), "PACKAGE", fake)
+    cycles = _cycles()
+    if expected is None:
+        assert not cycles, cycles
+    else:
+        assert len(cycles) == 1 and expected in cycles[0], cycles

@@ -24,7 +24,7 @@ import sympy as sp
 from ppm_pin import Parameters
 from ppm_pin.errors import PPMError
 from ppm_pin.symbolic import _forms, compiled, derived_model, paper_model
-from ppm_pin.symbolic.numeric import _partial_form, _symbolic_form
+from ppm_pin.symbolic.programs import _partial_form, _symbolic_form
 from ppm_pin.symbolic.symbols import parameter_values
 
 from .states import box_states

@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 import ppm_pin
-from ppm_pin.symbolic import cache, derived, numeric
+from ppm_pin.symbolic import cache, derived, programs
 from ppm_pin.symbolic import symbols as S
 
 CALLS: list = []
@@ -130,8 +130,8 @@ def test_the_real_derived_forms_round_trip_exactly():
     for fn, args in (
         (derived.derived_dynamics, ()),
         (derived._derived_layout, ()),
-        (numeric._symbolic_form, ("derived",)),
-        (numeric._partial_form, ("paper",)),
+        (programs._symbolic_form, ("derived",)),
+        (programs._partial_form, ("paper",)),
     ):
         value = fn(*args)
         again = cache._decode(json.loads(json.dumps(cache._encode(value))))
@@ -143,10 +143,10 @@ def test_the_real_derived_forms_round_trip_exactly():
 
 def test_cached_forms_equal_a_fresh_derivation():
     # The cheap layer re-derived without the cache: the evaluation form from the (cached) entries.
-    fresh = numeric._symbolic_form.uncached("paper")
-    assert fresh == numeric._symbolic_form("paper")
-    fresh_partials = numeric._partial_form.uncached("derived")
-    assert fresh_partials == numeric._partial_form("derived")
+    fresh = programs._symbolic_form.uncached("paper")
+    assert fresh == programs._symbolic_form("paper")
+    fresh_partials = programs._partial_form.uncached("derived")
+    assert fresh_partials == programs._partial_form("derived")
 
 
 def test_the_shipped_entries_are_the_code_s():

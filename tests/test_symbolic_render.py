@@ -7,7 +7,7 @@ import sympy as sp
 from ppm_pin.cli import main
 from ppm_pin.symbolic import AUXILIARY, ENTRIES, render
 from ppm_pin.symbolic.codegen import HEADER_NAME, SOURCE_NAME
-from ppm_pin.symbolic.numeric import model_entries
+from ppm_pin.symbolic.programs import model_entries
 from ppm_pin.symbolic.terms import TermSet
 
 

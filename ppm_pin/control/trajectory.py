@@ -17,7 +17,14 @@ import math
 import numpy as np
 
 from .._arrays import as_real_array, as_state_array, real_scalar
-from ..errors import ActuatorRangeError, NonFiniteInputError, PPMError, TrajectoryError, UnreachablePointError
+from ..errors import (
+    ActuatorRangeError,
+    InputShapeError,
+    NonFiniteInputError,
+    PPMError,
+    TrajectoryError,
+    UnreachablePointError,
+)
 from ..experiment import PAPER_EXPERIMENT
 from ..kinematics import check_actuator_range, inverse_kinematics
 from ..parameters import Parameters, as_parameters
@@ -63,7 +70,7 @@ class JointTrajectory:
                 size = 1
             q = as_state_array(raw, name, size)
             if q.ndim != 1 or q.size == 0:
-                raise TrajectoryError(
+                raise InputShapeError(
                     f"{name} must be one configuration of the independent coordinates (shape (n,)), got shape {q.shape}"
                 )
             shapes.append(q.shape)
@@ -71,7 +78,7 @@ class JointTrajectory:
             q.setflags(write=False)
             object.__setattr__(self, name, q)
         if shapes[0] != shapes[1]:
-            raise TrajectoryError(f"q0 {shapes[0]} and q1 {shapes[1]} must have one shape (n,)")
+            raise InputShapeError(f"q0 {shapes[0]} and q1 {shapes[1]} must have one shape (n,)")
 
     def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired ``(q, qd, qdd)`` at times ``t`` [s]; each of shape ``t.shape + (n,)``.

@@ -73,7 +73,7 @@ from ..errors import SymbolicFormError
 from ..parameters import Parameters
 from . import _forms
 from .derivatives import PARTIALS
-from .numeric import ENTRY_SYMBOLS, F1, F3, IDET, QDD1, QDD3, _linear_algebra, _partial_form, _symbolic_form
+from .programs import ENTRY_SYMBOLS, F1, F3, IDET, QDD1, QDD3, _linear_algebra, _partial_form, _symbolic_form
 from .symbols import I2, I4, l, m1, m2, m3, m4, mp, r2, r4
 
 __all__ = [
@@ -175,7 +175,7 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
     F = [M[0] * w[0] + M[1] * w[1] + C[0], M[2] * w[0] + M[3] * w[1] + C[1]]
 
     # Partials and the solve: entries and partials first (shared CSE), then the 2x2 algebra of
-    # numeric._linear_algebra on them (Cramer's rule), as in the Python kernels.
+    # programs._linear_algebra on them (Cramer's rule), as in the Python kernels.
     entry_stage = {f"const double {e}": entries[e] for e in ENTRY_SYMBOLS}
     first_stage = entry_stage | {f"const double {n}": entries[n] for n in PARTIALS}
     algebra = _linear_algebra()

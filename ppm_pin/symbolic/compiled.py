@@ -6,10 +6,10 @@ the switch off, the disk cache off, an input it cannot vouch for) the numpy and 
 paths of :mod:`ppm_pin.symbolic.numeric` answer, and they raise the precise typed errors.
 
 **What is generated.** For each kind (``"paper"``: eqs. (8)-(14) as printed; ``"derived"``) the
-entries of the evaluation form (:func:`~ppm_pin.symbolic.numeric.evaluation_form`) and their
+entries of the evaluation form (:func:`~ppm_pin.symbolic.programs.evaluation_form`) and their
 partials, with the parameters left as symbols, go through the same staged, CSE'd programs as the
-numpy kernels (:func:`~ppm_pin.symbolic.numeric._kernel_program`, the stages of
-:func:`~ppm_pin.symbolic.numeric._linear_algebra`):
+numpy kernels (:func:`~ppm_pin.symbolic.programs._kernel_program`, the stages of
+:func:`~ppm_pin.symbolic.programs._linear_algebra`):
 
 - ``dynamics``: ``(M11, M12, M21, M22, C1, C2)`` of eqs. (6), (7) [kg], [N];
 - ``forward``: ``qdd = M^{-1} (F - C)`` (eq. (3) solved by Cramer's rule, the fused program of the
@@ -62,7 +62,8 @@ from ..parameters import Parameters
 from . import _forms
 from .cache import disk_cached
 from .derivatives import PARTIALS
-from .numeric import (
+from .paper import ENTRIES
+from .programs import (
     DET,
     ENTRY_SYMBOLS,
     PARTIAL_SYMBOLS,
@@ -73,7 +74,6 @@ from .numeric import (
     _solve_plan,
     _symbolic_form,
 )
-from .paper import ENTRIES
 from .symbols import PARAMETER_SYMBOLS, d1, d1dot, d3, d3dot, l, parameter_values
 
 __all__ = [

@@ -3,9 +3,10 @@
 Each model's six entries (``M11 M12 M21 M22 C1 C2``) are rewritten exactly into
 the form of :mod:`ppm_pin.symbolic._forms` (``A(c, v) + B(c, v) z^n`` with
 ``c = cos(theta2)``, ``z = 1/sin^2(theta2)``, ``v = d3dot - d1dot``), the
-parameters substituted, common subexpressions eliminated, and the result
-printed once as Python source for numpy (vectorised) and for the ``math``
-module (one state). Compiled kernels are cached per ``(model, Parameters)``.
+parameters substituted, common subexpressions eliminated (the staged programs of
+:mod:`ppm_pin.symbolic.programs`), and the result printed once as Python source for
+numpy (vectorised) and for the ``math`` module (one state). Compiled kernels are
+cached per ``(model, Parameters)``.
 
 Public constructors: :func:`paper_model` (eqs. (8)-(14) as printed, printed
 row signs included) and :func:`derived_model` (Lagrange, forces along +X).
@@ -24,15 +25,31 @@ from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
 from .._arrays import as_flag
-from ..errors import AssemblyError, ModelEvaluationError, UnknownNameError
+from ..errors import AssemblyError, ModelEvaluationError
 from ..kinematics import RANGE_TOLERANCE
 from ..models.interface import ClosedFormModel
 from ..parameters import Parameters
 from . import _forms
 from .cache import disk_cached
-from .derivatives import PARTIALS, partial_exprs
+from .compiled import compiled
+from .derivatives import PARTIALS
 from .inplace import inplace_source
-from .paper import ENTRIES, MASS_ENTRIES, paper_entry
+from .paper import ENTRIES, MASS_ENTRIES
+from .programs import (
+    ENTRY_SYMBOLS,
+    F1,
+    F3,
+    PARTIAL_SYMBOLS,
+    QDD1,
+    QDD3,
+    _det_stage,
+    _kernel_program,
+    _linear_algebra,
+    _partial_form,
+    _solve_plan,
+    _symbolic_form,
+    model_entries,
+)
 from .symbols import d1, d1dot, d3, d3dot, substitute_parameters
 
 __all__ = [
@@ -42,8 +59,6 @@ __all__ = [
     "Kernels",
     "paper_model",
     "derived_model",
-    "model_entries",
-    "evaluation_form",
 ]
 
 _BIAS = ("C1", "C2")
@@ -53,89 +68,6 @@ _F8 = np.dtype(
 )  # compared by identity on the single-state path (an equal, other instance falls back)
 _INPLACE_UFUNCS: tuple[str, ...] = ("add", "subtract", "multiply", "divide", "negative", "positive", "power")
 _INPLACE_UFUNCS += ("sqrt", "sin", "cos", "arccos", "exp", "log")  # what inplace.py may emit
-
-
-def model_entries(kind: str) -> dict[str, sp.Expr]:
-    """The six symbolic entries of ``kind`` (``"paper"`` or ``"derived"``), in q, qd and parameters."""
-    if kind == "paper":
-        return {e: paper_entry(e) for e in ENTRIES}
-    if kind == "derived":
-        from .derived import derived_entry
-
-        return {e: derived_entry(e) for e in ENTRIES}
-    raise UnknownNameError(f"unknown model kind {kind!r}; expected 'paper' or 'derived'")
-
-
-@disk_cached
-def _symbolic_form(kind: str) -> _forms.EvaluationForm:
-    return _forms.evaluation_form(model_entries(kind))
-
-
-def evaluation_form(kind: str) -> _forms.EvaluationForm:
-    """The entries of ``kind`` rewritten exactly in ``c = (d3 - d1)/2l``, ``z = 1/(1 - c^2)``, ``v = d3dot - d1dot``.
-
-    The public door to the form the kernels and the generated C are compiled from
-    (:class:`~ppm_pin.symbolic._forms.EvaluationForm`; its symbols are
-    ``form.c``, ``form.z``, ``form.v``). Cached: the sympy work happens once per kind.
-
-    Raises:
-        UnknownNameError: ``kind`` is not ``"paper"`` or ``"derived"``.
-    """
-    return _symbolic_form(kind)
-
-
-@disk_cached
-def _partial_form(kind: str) -> dict[str, sp.Expr]:
-    return partial_exprs(_symbolic_form(kind))
-
-
-def _cheap(expr: sp.Expr) -> bool:
-    """A symbol, a number or a negated symbol: substituted into later stages rather than assigned."""
-    return expr.is_Symbol or expr.is_Number or (expr.is_Mul and len(expr.args) == 2 and expr.args[0] == -1)
-
-
-def _reciprocal(expr: sp.Expr) -> bool:
-    """``1/x`` of a symbol ``x``."""
-    return expr.is_Pow and expr.args[1] == -1 and expr.args[0].is_Symbol
-
-
-def _kernel_program(prelude_symbols, outputs: dict, stages: tuple = (), divide: bool = False):
-    """``(prelude symbols needed, [(symbol, expression)] assignments, [output expressions])``.
-
-    ``stages`` (optional, a sequence of ``{symbol: expression}``) are computed first, in order,
-    each CSE'd on its own and assigned to its symbols, which later stages and ``outputs`` use
-    (e.g. the entries of M and C feeding the 2x2 solve), so a later stage is not expanded into
-    an earlier one. A stage value that is only a symbol or its negative is substituted into
-    later stages instead (sympy then folds the signs). With ``divide``, a common reciprocal
-    ``1/x`` that CSE extracted is substituted back too, so each use divides by ``x`` (for the
-    ``out=`` kernels: two divisions are two passes over the block, a reciprocal and two
-    products three).
-    """
-    first = stages[0] if stages else outputs
-    needed = set().union(*(e.free_symbols for e in first.values()))
-    if needed & {_forms.c_sym, _forms.z_sym}:
-        needed |= {_forms.u_sym, _forms.c_sym}
-    prelude = [sym for sym in prelude_symbols if sym in needed]
-    program: list = []
-    aliases: dict = {}
-    for i, block in enumerate((*stages, outputs)):
-        exprs = [sp.sympify(e).xreplace(aliases) for e in block.values()]
-        reps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(f"x{i}_"), optimizations="basic")
-        for sym, expr in reps:
-            expr = expr.xreplace(aliases)
-            if _cheap(expr) or (divide and _reciprocal(expr)):
-                aliases[sym] = expr
-            else:
-                program.append((sym, expr))
-        reduced = [e.xreplace(aliases) for e in reduced]
-        if block is outputs:
-            return prelude, program, reduced
-        for sym, expr in zip(block, reduced):
-            if _cheap(expr):
-                aliases[sym] = expr
-            else:
-                program.append((sym, expr))
-    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def _kernel_body(prelude: dict, outputs: dict, printer, stages: tuple = ()) -> tuple[list, list]:
@@ -171,69 +103,6 @@ class _MathPrinter(PythonCodePrinter):
             b = self.parenthesize(expr.base, 1000)
             return f"{b}*{b}"
         return super()._print_Pow(expr, rational=rational)
-
-
-# Symbols of the second stage: the entries and partials by name, forces and accelerations.
-ENTRY_SYMBOLS = {e: sp.Symbol(e) for e in ENTRIES}
-PARTIAL_SYMBOLS = {p: sp.Symbol(p) for p in PARTIALS}
-F1, F3 = sp.symbols("F1 F3", real=True)
-QDD1, QDD3 = sp.symbols("qdd1 qdd3", real=True)
-IDET = sp.Symbol("idet", real=True)  # 1 / det M
-DET = sp.Symbol("det", real=True)  # det M
-
-
-def _matrices():
-    """M, C, [dM/dd1, dM/dd3], [dC/dd1, dC/dd3, dC/dd1dot, dC/dd3dot] as sympy matrices of stage symbols."""
-    E, P = ENTRY_SYMBOLS, PARTIAL_SYMBOLS
-    M = sp.Matrix([[E["M11"], E["M12"]], [E["M21"], E["M22"]]])
-    C = sp.Matrix([E["C1"], E["C2"]])
-    dM = [
-        sp.Matrix([[P[f"d{e}_d{v}"] for e in row] for row in (("M11", "M12"), ("M21", "M22"))])
-        for v in ("d1", "d3")
-    ]
-    dC = [sp.Matrix([P[f"dC1_d{v}"], P[f"dC2_d{v}"]]) for v in ("d1", "d3", "d1dot", "d3dot")]
-    return M, C, dM, dC
-
-
-def _linear_algebra() -> dict[str, dict[str, sp.Expr]]:
-    """The second stages: the eq. (3) solve and the derivatives of both dynamics directions.
-
-    With ``qdd = M^{-1} (F - C)`` (eq. (3) solved by Cramer's rule),
-
-    .. math::
-
-        \\frac{\\partial \\ddot q}{\\partial q_k} = -M^{-1}\\Big(\\frac{\\partial M}{\\partial q_k}\\ddot q
-            + \\frac{\\partial C}{\\partial q_k}\\Big), \\quad
-        \\frac{\\partial \\ddot q}{\\partial \\dot q_k} = -M^{-1}\\frac{\\partial C}{\\partial \\dot q_k},
-        \\quad \\frac{\\partial \\ddot q}{\\partial F} = M^{-1};
-
-    and with ``F = M qdd + C``: ``dF/dq_k = dM/dq_k qdd + dC/dq_k``, ``dF/dqd_k = dC/dqd_k``,
-    ``dF/dqdd = M``. Outputs are row-major (``[i, j] = d out_i / d in_j``).
-    """
-    M, C, dM, dC = _matrices()
-    Minv = sp.Matrix([[M[1, 1], -M[0, 1]], [-M[1, 0], M[0, 0]]]) * IDET  # adjugate / det
-    qdd = Minv * (sp.Matrix([F1, F3]) - C)
-    a = sp.Matrix([QDD1, QDD3])
-    d_q = sp.Matrix.hstack(*(-Minv * (dM[k] * a + dC[k]) for k in range(2)))
-    d_qd = sp.Matrix.hstack(*(-Minv * dC[k] for k in (2, 3)))
-    f_q = sp.Matrix.hstack(*(dM[k] * a + dC[k] for k in range(2)))
-    f_qd = sp.Matrix.hstack(dC[2], dC[3])
-
-    def flat(name, A):
-        return {f"{name}{i}{j}": A[i, j] for i in range(2) for j in range(2)}
-
-    adj = sp.Matrix([[M[1, 1], -M[0, 1]], [-M[1, 0], M[0, 0]]])
-    divided = adj * (sp.Matrix([F1, F3]) - C) / DET
-    return {
-        "det": {IDET: 1 / (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0])},
-        "det_value": {DET: M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]},
-        "forward_divided": {"qdd1": divided[0], "qdd3": divided[1]},
-        "solve": {QDD1: qdd[0], QDD3: qdd[1]},
-        "forward": {"qdd1": qdd[0], "qdd3": qdd[1]},
-        "inverse": {"F1": (M * a + C)[0], "F3": (M * a + C)[1]},
-        "forward_derivatives": {**flat("a_q", d_q), **flat("a_qd", d_qd), **flat("a_F", Minv)},
-        "inverse_derivatives": {**flat("f_q", f_q), **flat("f_qd", f_qd), **flat("f_qdd", M)},
-    }
 
 
 @dataclasses.dataclass(frozen=True)
@@ -288,16 +157,6 @@ def _prelude(params: Parameters) -> dict:
         _forms.z_sym: "z = 1.0 / (1.0 - c * c)",
         _forms.v_sym: "v = d3dot - d1dot",
     }
-
-
-def _det_stage(entry_stage: dict, algebra: dict) -> dict:
-    """``{det: det M}``, in the form variables when that is cheaper than from the entries (for
-    the derived model ``M11 M22 - M12^2`` collapses to ``a z + b``: the ``z^2`` terms cancel exactly)."""
-    det_stage = algebra["det_value"]
-    direct = sp.expand(det_stage[DET].xreplace(entry_stage))
-    if sp.count_ops(direct) < sp.count_ops(det_stage[DET]):
-        return {DET: direct}
-    return det_stage
 
 
 @disk_cached
@@ -370,27 +229,6 @@ INPLACE_KERNELS = (
     "partials",
 )
 """The numpy kernels that also exist in the ``out=`` form of :mod:`ppm_pin.symbolic.inplace`."""
-
-
-def _solve_plan(state_args, forces, accelerations, algebra, entry_stage, det_stage, full_stage) -> dict:
-    """The programs of eq. (3) solved and of both derivatives, ``name -> (inputs, outputs, stages)``.
-
-    One home for which stages each needs, shared by the numpy kernels here and the compiled
-    module (:mod:`ppm_pin.symbolic.compiled`): forward dynamics by Cramer's rule on the entry
-    stage and ``det M``; inverse dynamics ``M qdd + C``; the derivatives on the entries and
-    their partials, the forward ones through ``1 / det M`` and the 2x2 solve.
-    """
-    fd_args, id_args = (*state_args, *forces), (*state_args, *accelerations)
-    return {
-        "forward": (fd_args, algebra["forward_divided"], (entry_stage, det_stage)),
-        "inverse": (id_args, algebra["inverse"], (entry_stage,)),
-        "forward_derivatives": (
-            fd_args,
-            algebra["forward_derivatives"],
-            (full_stage, {IDET: 1 / det_stage[DET]}, algebra["solve"]),
-        ),
-        "inverse_derivatives": (id_args, algebra["inverse_derivatives"], (full_stage,)),
-    }
 
 
 @disk_cached
@@ -670,8 +508,6 @@ class SymbolicModel(ClosedFormModel):
             one["forward"],
             one["inverse"],
         )
-        from .compiled import compiled  # (imports this module)
-
         self._compiled = compiled(self.kind, self.params, self._check_range)  # None: not available
 
     def _compiled_call(self, operation: str, *arrays):

@@ -8,7 +8,7 @@ exact, not a surrogate: the derived entries are polynomials in
           z = \\frac{1}{\\sin^2\\theta_2} = \\frac{1}{1 - c^2}, \\qquad
           v = \\dot d_3 - \\dot d_1
 
-(:func:`~ppm_pin.symbolic.numeric.evaluation_form`) whose coefficients
+(:func:`~ppm_pin.symbolic.programs.evaluation_form`) whose coefficients
 depend on the parameters only, so each run's coefficients are computed once
 and every evaluation costs a few vectorised flops per run. Rows follow eq. (3)
 in this toolkit's convention: ``M qdd + C = F`` with ``F = [F1, F3]`` [N]
@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import AssemblyError, InputShapeError, SymbolicFormError
 from ..models.interface import ENTRIES
 from ..parameters import Parameters
-from .numeric import evaluation_form
+from .programs import evaluation_form
 
 __all__ = ["PERTURBED_PARAMETERS", "PerturbedPlantModel", "run_parameters"]
 
@@ -42,7 +42,7 @@ def _polynomial_form():
     """Derived entries as ``sum_k a_k(params) c^i z^j v^m``: (monomials, coefficient functions per entry).
 
     Built from the exact evaluation form the symbolic package compiles
-    (:func:`~ppm_pin.symbolic.numeric.evaluation_form`, with ``c``, ``z``, ``v`` as there).
+    (:func:`~ppm_pin.symbolic.programs.evaluation_form`, with ``c``, ``z``, ``v`` as there).
     """
     import sympy as sp
 
