@@ -1,15 +1,20 @@
-"""Input checking shared by every array-taking function (internal).
+"""The input normaliser shared by every array-taking public function (internal).
 
-One place decides what counts as a usable numeric input, so every dynamics
-and kinematics method refuses the same things the same way:
+One place decides what counts as a usable numeric input, so every dynamics,
+kinematics and control entry refuses the same things the same way, and every
+compiled route receives exactly one kind of array:
 
-* ``int``, ``float32`` and ``float64`` arrays, lists and 0-d values are
-  converted to ``float64``; read-only and non-contiguous arrays are read, never
-  written;
-* complex values are accepted only with a zero imaginary part (a non-zero
-  one is an :class:`~ppm_pin.errors.InputTypeError`, never silently dropped);
-* ``bool``, text, ``None`` and other objects are refused
-  (:class:`~ppm_pin.errors.InputTypeError`);
+* any array-like (lists, tuples, 0-d values, ``np.matrix`` and other ndarray
+  subclasses, read-only, strided, Fortran-ordered and non-native byte order
+  arrays, ``int``/``float16``/``float32``/``float64``) becomes a plain,
+  native-byte-order, C-contiguous ``float64`` :class:`numpy.ndarray`
+  (``np.asarray``, never ``np.asanyarray``: an ``np.matrix`` keeps two
+  dimensions under indexing and gave wrong answers); the caller's array is
+  read, never written;
+* ``complex`` (even with a zero imaginary part), ``object`` (``None``,
+  ``Decimal``, mixed lists), text and ``bool`` arrays are refused with
+  :class:`~ppm_pin.errors.InputTypeError`, as is a masked array with masked
+  entries (its hidden values would be read);
 * NaN and infinity are refused (:class:`~ppm_pin.errors.NonFiniteInputError`);
 * a result that is not finite although its inputs were (float64 overflow,
   e.g. a velocity of 1e200 m/s squared) is refused by
@@ -50,44 +55,8 @@ def _index_text(arr: np.ndarray, mask: np.ndarray) -> str:
     return f" at index {tuple(int(i) for i in bad)}" if len(bad) else ""
 
 
-def _object_to_float(arr: np.ndarray, name: str, expected: str) -> np.ndarray:
-    out = np.empty(arr.shape)
-    for index, x in np.ndenumerate(arr):
-        if isinstance(x, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or x is None:
-            raise InputTypeError(
-                f"{name} must be a numeric array of {expected} holding real numbers, got {x!r} "
-                f"({type(x).__name__}) at index {index}"
-            )
-        try:
-            out[index] = float(x)
-        except (TypeError, ValueError) as exc:
-            raise InputTypeError(
-                f"{name} must be a numeric array of {expected} holding real numbers, got {x!r} "
-                f"({type(x).__name__}) at index {index}"
-            ) from exc
-    return out
-
-
-def as_real_array(value, name: str, expected: str = "any shape") -> np.ndarray:
-    """``value`` as a ``float64`` array (no shape or finiteness check).
-
-    Raises :class:`InputTypeError` for complex values with a non-zero
-    imaginary part, booleans, text and other non-numbers, and
-    :class:`InputShapeError` for ragged nested lists. ``expected`` names the
-    shape for the message (e.g. ``"shape (..., 2)"``).
-    """
-    if isinstance(value, np.ndarray):
-        arr = value
-    else:
-        try:
-            arr = np.asarray(value)
-        except (TypeError, ValueError) as exc:  # ragged nesting
-            raise InputShapeError(f"{name} must be a numeric array of {expected}, got {value!r}") from exc
+def _refuse_kind(arr: np.ndarray, value, name: str, expected: str) -> None:
     kind = arr.dtype.kind
-    if kind == "f":
-        return arr if arr.dtype == np.float64 else arr.astype(np.float64)
-    if kind in "iu":
-        return arr.astype(np.float64)
     if kind == "c":
         imaginary = arr.imag != 0.0
         if np.any(imaginary):
@@ -97,16 +66,62 @@ def as_real_array(value, name: str, expected: str = "any shape") -> np.ndarray:
                 f"{name} must be real: got the complex value {complex(v)!r}{where}; pass the real part "
                 "explicitly if dropping the imaginary part is intended"
             )
-        return arr.real.astype(np.float64)
+        raise InputTypeError(
+            f"{name} must be a real (float or int) array of {expected}, got a complex array (dtype "
+            f"{arr.dtype}) whose imaginary parts are zero; pass its real part (np.real(...)) explicitly"
+        )
     if kind == "b":
         raise InputTypeError(
             f"{name} must be a numeric array of {expected} holding real numbers, got booleans"
         )
     if kind == "O":
-        return _object_to_float(arr, name, expected)
+        flat = arr.reshape(-1)
+        bad = next(
+            (x for x in flat if not isinstance(x, numbers.Real) or isinstance(x, (bool, np.bool_))), None
+        )
+        example = bad if bad is not None else (flat[0] if len(flat) else None)
+        raise InputTypeError(
+            f"{name} must be a numeric array of {expected} holding real numbers, got an object array "
+            f"(holding {example!r}, {type(example).__name__}); convert it first, e.g. "
+            "np.asarray(value, dtype=float)"
+        )
+    text = repr(value)
+    if len(text) > 80:
+        text = text[:77] + "..."
     raise InputTypeError(
-        f"{name} must be a numeric array of {expected} holding real numbers, got {value!r} (dtype {arr.dtype})"
+        f"{name} must be a numeric array of {expected} holding real numbers, got {text} (dtype {arr.dtype})"
     )
+
+
+def as_real_array(value, name: str, expected: str = "any shape") -> np.ndarray:
+    """``value`` as a plain, native-byte-order, C-contiguous ``float64`` ndarray (no shape or finiteness check).
+
+    Raises :class:`InputTypeError` for complex, boolean, object and text
+    values and masked arrays with masked entries, and :class:`InputShapeError`
+    for ragged nested lists. ``expected`` names the shape for the message (e.g.
+    ``"shape (..., 2)"``). A plain C-contiguous native ``float64`` array is
+    returned as it is (no copy).
+    """
+    if type(value) is np.ndarray:
+        arr = value
+    else:
+        if isinstance(value, np.ma.MaskedArray) and np.ma.is_masked(value):
+            raise InputTypeError(
+                f"{name} is a masked array with masked entries; fill them (value.filled(...)) or pass "
+                "the unmasked values"
+            )
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError) as exc:  # ragged nesting
+            raise InputShapeError(f"{name} must be a numeric array of {expected}, got {value!r}") from exc
+    if arr.dtype.kind not in "iuf":
+        _refuse_kind(arr, value, name, expected)
+    if arr.dtype is _F8 and arr.flags.c_contiguous:
+        return arr
+    return np.require(arr, dtype=np.float64, requirements="C")
+
+
+_F8 = np.dtype(np.float64)
 
 
 def as_state_array(value, name: str, size: int = 2) -> np.ndarray:
@@ -117,7 +132,7 @@ def as_state_array(value, name: str, size: int = 2) -> np.ndarray:
     is not ``size`` and :class:`NonFiniteInputError` when any entry is NaN or
     infinite.
     """
-    if type(value) is np.ndarray and value.dtype == np.float64:
+    if type(value) is np.ndarray and value.dtype is _F8 and value.flags.c_contiguous:
         # The common case, kept cheap (this runs on every dynamics call): one state of the right
         # size whose sum is finite holds no NaN or infinity (a sum that overflows takes the full check).
         if value.ndim == 1 and value.shape[0] == size and sum_is_finite(value):

@@ -91,18 +91,23 @@ def test_kinematics_refuse_complex_with_an_imaginary_part(fn):
         fn(arg)
 
 
-def test_complex_with_zero_imaginary_part_and_other_dtypes_give_the_float_answer(model):
+def test_complex_and_object_arrays_are_refused_even_when_their_values_are_real(model):
+    """Issue 24: complex, object, text and bool inputs get a typed error, never a silent cast."""
+    for value in (np.array(Q, dtype=complex), np.array(Q, dtype=object), [Q[0], Q[1] + 0j]):
+        with pytest.raises(InputTypeError, match=r"complex|object array"):
+            model.mass_matrix(value)
+
+
+def test_other_real_dtypes_and_layouts_give_the_float64_answer(model):
     expected = model.mass_matrix(np.array(Q))
     for value in (
-        np.array(Q, dtype=complex),
-        np.array(Q, dtype=object),
         np.asfortranarray(np.array([Q, Q]))[:, ::-1][:, ::-1][0],
+        np.array(Q, dtype=">f8"),
+        np.array(Q, dtype=np.longdouble),
     ):
-        np.testing.assert_allclose(model.mass_matrix(value), expected, rtol=0, atol=0)
+        np.testing.assert_array_equal(model.mass_matrix(value), expected)
     single = np.array(Q, dtype=np.float32)
-    np.testing.assert_allclose(
-        model.mass_matrix(single), model.mass_matrix(single.astype(np.float64)), rtol=0, atol=0
-    )
+    np.testing.assert_array_equal(model.mass_matrix(single), model.mass_matrix(single.astype(np.float64)))
     ints = np.array([[1, 2]])  # integer metres: outside the box, refused for its range, not its dtype
     with pytest.raises(PPMError, match="outside the actuator ranges"):
         model.mass_matrix(ints)
@@ -282,17 +287,30 @@ def test_kinematics_refuse_params_that_are_not_parameters():
         jacobian(Q, params="paper")
 
 
-def test_crossed_sliders_are_a_valid_assembly_of_the_reference(params):
-    """d1 > d3 with check_range=False: the links cross; eq. (1) holds with |d3 - d1|, M is SPD."""
+@pytest.mark.parametrize("q", [[0.150, 0.095], [0.12, 0.12], [0.0, 0.15]], ids=["crossed", "touching", "too-far"])
+def test_the_reference_without_range_check_refuses_what_the_kinematics_refuses(params, q):
+    """Issue 24: check_range=False with d1 >= d3 gave finite dynamics where eq. (2) says no assembly.
+
+    Both sliders run on the X axis (Section II): they cannot pass each other, and at d3 - d1 >= 2 l
+    the links do not reach. The reference, the closed forms and the kinematics now agree.
+    """
+    from ppm_pin import forward_kinematics
+    from ppm_pin.errors import AssemblyError
+
     ref = ReferenceModel(params, check_range=False)
-    q = np.array([0.150, 0.095])
-    full = ref.assemble(q)
+    far = [0.0, 2.0 * params.l + 0.01]
+    q = far if q == [0.0, 0.15] else q
+    for call in (
+        lambda: ref.mass_matrix(q),
+        lambda: ref.bias(q, [0.1, -0.2]),
+        lambda: ref.forward_dynamics(np.array(q), np.zeros(2), np.zeros(2)),
+        lambda: ref.assemble([q, [0.08, 0.14]]),
+        lambda: derived_model(params, check_range=False).mass_matrix(q),
+        lambda: forward_kinematics(q, params, check_range=False),
+    ):
+        with pytest.raises(AssemblyError, match="d3 - d1"):
+            call()
+    # the paper's assembly outside the actuator box is still accepted without the range check
+    inside = [params.d1_min - 0.01, params.d1_min + 0.05]
+    full = ref.assemble(inside)
     assert np.max(np.abs(ref.closure_residual(full))) < CLOSURE_TOL
-    u = 0.5 * abs(q[1] - q[0])
-    G = ref.end_effector(q)
-    np.testing.assert_allclose(
-        G, [0.5 * (q[0] + q[1]), math.sqrt(params.l**2 - u**2) + params.dy], atol=1e-12
-    )
-    M = ref.mass_matrix(q)
-    np.testing.assert_allclose(M, M.T, atol=1e-15)
-    assert np.all(np.linalg.eigvalsh(M) > 0.0)

@@ -99,13 +99,7 @@ def _plain(value):
     arr = np.asarray(value)
     if arr.dtype.kind in "iuf":
         return np.array(arr, dtype=np.float64, order="C")
-    if arr.dtype.kind == "c" and not np.any(arr.imag):
-        return np.array(arr.real, dtype=np.float64, order="C")
-    if arr.dtype == object and all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) for x in arr.reshape(-1)
-    ):
-        return np.array(arr.tolist(), dtype=np.float64).reshape(arr.shape)
-    return None
+    return None  # complex, object, bool and text are refused (issue 24), whatever their values
 
 
 def _fingerprint(a: np.ndarray):

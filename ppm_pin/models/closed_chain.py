@@ -122,16 +122,17 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Mapping, Sequence
-from pathlib import Path
+import os
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
 
-from .._arrays import as_state_array, broadcast_states, real_scalar
+from .._arrays import as_state_array, broadcast_states, real_scalar, require_finite_result
 from ..description.loops import read_actuated_joints, read_loop_closures
 from ..description.mechanism import JointCoupling, JointDynamics, LoopClosure
 from ..errors import (
+    ArgumentTypeError,
     AssemblyError,
     DescriptionError,
     IdleSpinError,
@@ -225,6 +226,15 @@ def _check_inertia(body: str, inertia) -> None:
             f"body {body!r}: principal moments {ev.tolist()} kg m^2 are not physical (need >= 0 and the "
             "triangle inequalities I1 + I2 >= I3)"
         )
+
+
+def _in_file(exc: DescriptionError, where: str) -> DescriptionError:
+    """``exc`` naming ``where`` (the file) if it does not already; subclasses are kept as raised."""
+    if type(exc) is not DescriptionError or where in str(exc):
+        return exc
+    out = DescriptionError(f"{where}: {exc}")
+    out.__cause__ = exc
+    return out
 
 
 def _one_dof(model: pin.Model, name: str, what: str) -> int:
@@ -323,6 +333,10 @@ class ClosedChainModel:
     reference_report: str = "reference configuration as given"
     """How the reference configuration was found (set by :meth:`close_reference`)."""
 
+    warnings: tuple[str, ...] = ()
+    """What the file's reader kept although it is not quite right (e.g. an inertia no rigid
+    body has), one text per finding (set by :func:`ppm_pin.load`)."""
+
     _q_reference: np.ndarray
 
     def __init__(
@@ -335,22 +349,28 @@ class ClosedChainModel:
         couplings: Sequence[JointCoupling] = (),
         joint_dynamics: Mapping[str, JointDynamics] | None = None,
     ) -> None:
+        from ..description.mechanism import check_closures, check_joint_names
+
         if not isinstance(model, pin.Model):
             raise DescriptionError(f"model must be a pinocchio.Model, got {type(model).__name__}")
         self.model = pin.Model(model)
-        self.closures = tuple(closures)
-        for c in self.closures:
-            if not isinstance(c, LoopClosure):
-                raise DescriptionError(
-                    f"closures must be LoopClosure objects, got {c!r} ({type(c).__name__})"
-                )
+        self.closures = check_closures(closures)
+        if isinstance(couplings, (str, bytes, JointCoupling)) or not isinstance(couplings, Iterable):
+            raise DescriptionError(f"couplings must be a list of JointCoupling objects, got {couplings!r:.80}")
         self.couplings = tuple(couplings)
         for cp in self.couplings:
             if not isinstance(cp, JointCoupling):
                 raise DescriptionError(
                     f"couplings must be JointCoupling objects, got {cp!r} ({type(cp).__name__})"
                 )
-        self.actuated_joints = tuple(actuated_joints)
+        if joint_dynamics is not None and not isinstance(joint_dynamics, Mapping):
+            raise DescriptionError(
+                f"joint_dynamics must map joint names to JointDynamics, got {type(joint_dynamics).__name__}"
+            )
+        for jd_name, jd in (joint_dynamics or {}).items():
+            if not isinstance(jd, JointDynamics):
+                raise DescriptionError(f"joint_dynamics[{jd_name!r}] must be a JointDynamics, got {jd!r:.80}")
+        self.actuated_joints = check_joint_names(actuated_joints, "actuated_joints")
         self._setup_root()
         self._setup_actuation()
         self._closure_specs = _add_closure_frames(self.model, self.closures)
@@ -377,16 +397,34 @@ class ClosedChainModel:
     @classmethod
     def from_urdf_string(
         cls,
-        xml: str,
+        xml: str | bytes,
         actuated_joints: Sequence[str] | None = None,
         closures: Sequence[LoopClosure] | None = None,
         q_reference: np.ndarray | None = None,
     ) -> ClosedChainModel:
-        """As :meth:`from_urdf`, from the URDF text itself."""
-        model = pin.buildModelFromXML(xml)
-        closures = read_loop_closures(xml) if closures is None else closures
-        actuated_joints = read_actuated_joints(xml) if actuated_joints is None else actuated_joints
-        return cls(model, closures, actuated_joints, q_reference=q_reference)
+        """As :meth:`from_urdf`, from the URDF text itself (``str``, or ``bytes`` of an XML document).
+
+        Raises:
+            ArgumentTypeError: ``xml`` is neither ``str`` nor ``bytes``.
+            DescriptionError: empty or non-XML text (the parser's line), and every fault
+                :meth:`from_urdf` names.
+        """
+        from ..description.xml_source import read_xml
+
+        if not isinstance(xml, (str, bytes)):
+            raise ArgumentTypeError(
+                f"from_urdf_string takes the URDF text (str or bytes), got {type(xml).__name__} {xml!r:.80}; "
+                "for a file use ClosedChainModel.from_urdf(path)"
+            )
+        if isinstance(xml, str) and not xml.strip():
+            raise DescriptionError("URDF text: it is empty; a URDF is an XML document <robot>...</robot>")
+        if isinstance(xml, str) and not xml.lstrip().startswith("<"):
+            raise DescriptionError(
+                f"URDF text: {xml.lstrip()[:40]!r}... is not an XML document (a URDF starts with '<'); "
+                "for a file use ClosedChainModel.from_urdf(path)"
+            )
+        root = read_xml(xml, "URDF")
+        return cls._from_urdf_root(root, "URDF text", actuated_joints, closures, q_reference)
 
     @classmethod
     def from_urdf(
@@ -397,16 +435,58 @@ class ClosedChainModel:
         q_reference: np.ndarray | None = None,
     ) -> ClosedChainModel:
         """Load a URDF; closures from its ``<loop>`` elements and actuated joints
-        from its ``<transmission>`` elements unless given explicitly."""
-        path = Path(path)
-        if not path.is_file():
-            raise DescriptionError(f"URDF file {str(path)!r} does not exist")
-        model = pin.buildModelFromUrdf(str(path))
-        if closures is None:
-            closures = read_loop_closures(path)
+        from its ``<transmission>`` elements unless given explicitly.
+
+        The file is read and checked by the URDF+ reader (:mod:`ppm_pin.description.urdf_plus`:
+        XML, tree, inertias, loops) before Pinocchio builds the tree; its ``<mimic>`` and
+        ``<coupling>`` elements become couplings and its ``<dynamics>`` joint dynamics, as in
+        :func:`ppm_pin.load`. Unlike :func:`ppm_pin.load` it does not search for a closed,
+        nonsingular reference (``q_reference`` is the Newton start as given, default neutral).
+
+        Raises:
+            ArgumentTypeError: ``path`` is not a ``str`` or ``os.PathLike``.
+            DescriptionError: a missing file, a directory, an empty, truncated or non-XML file,
+                a tree or loop fault (naming the file, the element and its line), and bad
+                ``actuated_joints``, ``closures`` or ``q_reference``.
+        """
+        from ..description.xml_source import read_xml, source_path
+
+        if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
+            raise ArgumentTypeError(
+                f"from_urdf takes the path of a URDF file (str or os.PathLike), got {type(path).__name__} "
+                f"{path!r:.80}; for URDF text use ClosedChainModel.from_urdf_string(xml)"
+            )
+        file = source_path(os.fspath(path))
+        try:
+            root = read_xml(file, "URDF")
+        except DescriptionError as exc:
+            raise _in_file(exc, str(file)) from None
+        return cls._from_urdf_root(root, str(file), actuated_joints, closures, q_reference)
+
+    @classmethod
+    def _from_urdf_root(cls, root, where: str, actuated_joints, closures, q_reference) -> ClosedChainModel:
+        """The model of a parsed URDF document (``where``: the file, or ``"URDF text"``, for messages)."""
+        from ..description.mechanism import check_closures, check_joint_names
+        from ..description.urdf_plus import read_urdf_plus
+
+        if closures is not None:
+            closures = check_closures(closures)
+        if actuated_joints is not None:
+            actuated_joints = check_joint_names(actuated_joints, "actuated_joints")
+        try:
+            desc = read_urdf_plus(root)
+        except DescriptionError as exc:
+            raise _in_file(exc, where) from None
         if actuated_joints is None:
-            actuated_joints = read_actuated_joints(path)
-        return cls(model, closures, actuated_joints, q_reference=q_reference)
+            actuated_joints = desc.actuated_joints or ()
+        return cls(
+            desc.model,
+            desc.closures if closures is None else closures,
+            actuated_joints,
+            q_reference=q_reference,
+            couplings=desc.couplings,
+            joint_dynamics=desc.joint_dynamics,
+        )
 
     @classmethod
     def from_description(
@@ -430,11 +510,12 @@ class ClosedChainModel:
         """
         if actuated is None:
             actuated = desc.actuated_joints if desc.actuated_joints is not None else desc.independent_joints
-        if not actuated:
+        if actuated is not None and not actuated and desc.actuated_joints is None:
             raise DescriptionError(
-                f"{desc.source or 'the description'} declares no actuated joints; give them with "
-                f"actuated=[...] (joints: {list(desc.model.names)[1:]})"
+                f"{desc.source or 'the description'} marks no joint independent; give the actuated joints "
+                f"with actuated=[...] (joints: {list(desc.model.names)[1:]})"
             )
+        actuated = () if actuated is None else actuated  # nothing declared: a passive mechanism
         from .spin_joints import SpinJoint
 
         q0 = q_reference if q_reference is not None else desc.q_reference
@@ -490,9 +571,7 @@ class ClosedChainModel:
 
     def _setup_actuation(self) -> None:
         names = list(self.model.names)
-        if not self.actuated_joints:
-            raise DescriptionError("at least one actuated joint is needed")
-        act_v: list[int] = []
+        act_v: list[int] = []  # none: a passive mechanism, every independent coordinate idle
         for name in self.actuated_joints:
             if not isinstance(name, str) or name not in names:
                 raise DescriptionError(f"actuated joint {name!r} is not in the model; joints are {names[1:]}")
@@ -538,12 +617,9 @@ class ClosedChainModel:
                 self._spring_specs.append((jid, float(jd.stiffness), float(jd.damping), float(jd.springref)))
 
     def _set_q_reference(self, q) -> None:
-        q = np.array(q, dtype=float) if not isinstance(q, np.ndarray) else np.array(q, dtype=float, copy=True)
-        if q.shape != (self.model.nq,):
-            raise DescriptionError(f"q_reference must have shape ({self.model.nq},), got {q.shape}")
-        if not np.isfinite(q).all():
-            raise DescriptionError(f"q_reference must be finite, got {q.tolist()}")
-        self._q_reference = q
+        from ..description.mechanism import check_configuration
+
+        self._q_reference = np.array(check_configuration(self.model, q), dtype=float, copy=True)
         self._engine = None
 
     @property
@@ -592,7 +668,17 @@ class ClosedChainModel:
         a zero inertia, rotational inertia symmetric positive semi-definite at the centre of mass,
         satisfying the triangle inequalities).
         """
+        if isinstance(inertias, (str, bytes)) or not isinstance(inertias, Iterable):
+            raise ArgumentTypeError(
+                f"with_inertias needs a sequence of pinocchio.Inertia, one per body of {list(self.bodies)}, "
+                f"got {inertias!r}"
+            )
         inertias = list(inertias)
+        bad = next((x for x in inertias if not isinstance(x, pin.Inertia)), None)
+        if bad is not None:
+            raise ArgumentTypeError(
+                f"with_inertias needs pinocchio.Inertia objects, got {bad!r} ({type(bad).__name__})"
+            )
         if len(inertias) != self.model.njoints - 1:
             raise DescriptionError(
                 f"with_inertias needs one inertia per body ({self.model.njoints - 1}: {list(self.bodies)}), "
@@ -1272,7 +1358,8 @@ class ClosedChainModel:
         out = np.array(
             [pin.computeKineticEnergy(self.model, self.data, a, b) for a, b in zip(flat_q, flat_v)]
         )
-        return out.reshape(q.shape[:-1])
+        states = {"q_a": np.asarray(q_a, dtype=float).reshape(-1, self.nx)} if out.size else {}
+        return require_finite_result(out, f"{self.name}: kinetic energy", states).reshape(q.shape[:-1])
 
     def potential_energy(self, q_a) -> np.ndarray:
         """Gravity plus joint-spring potential energy [J] at independent configuration(s)."""
@@ -1286,4 +1373,5 @@ class ClosedChainModel:
                 s = math.atan2(qi[joint.idx_q + 1], qi[joint.idx_q]) if joint.nq == 2 else qi[joint.idx_q]
                 V += 0.5 * k * (s - ref) ** 2
             out[i] = V
-        return out.reshape(q.shape[:-1])
+        states = {"q": flat} if out.size else {}
+        return require_finite_result(out, f"{self.name}: potential energy", states).reshape(q.shape[:-1])

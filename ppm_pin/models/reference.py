@@ -18,10 +18,10 @@ import operator
 import numpy as np
 import pinocchio as pin
 
-from .._arrays import as_flag
+from .._arrays import as_flag, as_state_array
 from ..description.loops import read_loop_closures
 from ..description.urdf import ACTUATED_JOINTS, JOINT_NAMES, robot_urdf_string
-from ..errors import ActuatorRangeError, DescriptionError
+from ..errors import ActuatorRangeError, AssemblyError, DescriptionError, InputShapeError
 from ..kinematics import RANGE_TOLERANCE, check_actuator_range
 from ..parameters import Parameters, as_parameters
 from .closed_chain import ClosedChainModel
@@ -39,14 +39,15 @@ class ReferenceModel(ClosedChainModel):
         check_range: Raise :class:`~ppm_pin.errors.ActuatorRangeError` for
             actuator positions outside the ranges of ``params`` (default True).
 
-    With ``check_range=False`` any ``q`` whose loops close is accepted,
-    including **crossed sliders** (``d1 > d3``): the links then cross (they
-    move in parallel planes), the apex stays above the rails and eq. (1)
-    holds with ``|d3 - d1|``. That is a valid geometry of this model, the
-    other assembly branch of the sliders; the closed forms
-    (:mod:`ppm_pin.kinematics`, :mod:`ppm_pin.symbolic`) take the paper's
-    branch ``0 < d3 - d1 < 2 l`` of eq. (2) and refuse it with
-    :class:`~ppm_pin.errors.AssemblyError`.
+    With ``check_range=False`` any ``q`` of the paper's assembly,
+    ``0 < d3 - d1 < 2 l``, is accepted, also outside the actuator ranges. Both
+    sliders run on the X axis (Section II, Fig. 1), so they cannot pass each
+    other: ``d1 >= d3`` (sliders crossed, or touching at the singular
+    ``d1 = d3`` where the two links are vertical and G cannot move in Y) and
+    ``d3 - d1 >= 2 l`` (the links cannot reach) raise
+    :class:`~ppm_pin.errors.AssemblyError`, as in :mod:`ppm_pin.kinematics`
+    and the closed forms of :mod:`ppm_pin.symbolic` (one answer for the
+    whole package).
 
     Example:
         >>> import ppm_pin
@@ -91,8 +92,21 @@ class ReferenceModel(ClosedChainModel):
         self._upper = np.array(self.params.actuator_upper) + RANGE_TOLERANCE
         self._box = (self._lower, self._upper)
 
+    def _branch_error(self, d1: float, d3: float, index: int = 0) -> AssemblyError:
+        return AssemblyError(
+            f"q = [{d1!r}, {d3!r}] m (state {index}) is not an assembly of the paper's robot: both sliders "
+            f"run on the X axis and cannot pass each other, so 0 < d3 - d1 < 2 l = {2.0 * self.params.l!r} m "
+            f"is needed (d3 - d1 = {d3 - d1!r} m)"
+        )
+
     def _guess_values(self, d1: float, d3: float) -> tuple[float, ...]:
-        """``(d1, d3, hinge2, hinge4, platform_x, platform_y)`` of :meth:`initial_guess` [m, rad]."""
+        """``(d1, d3, hinge2, hinge4, platform_x, platform_y)`` of :meth:`initial_guess` [m, rad].
+
+        Without the range check, a state off the paper's assembly ``0 < d3 - d1 < 2 l`` raises
+        :class:`AssemblyError` here (inside the actuator box it always holds: Parameters checks it).
+        """
+        if not self._check_range and not 0.0 < d3 - d1 < 2.0 * self.params.l:
+            raise self._branch_error(d1, d3)
         ratio = 0.5 * (d3 - d1) / self.params.l
         theta = math.acos(1.0 if ratio > 1.0 else (-1.0 if ratio < -1.0 else ratio))
         return d1, d3, theta, math.pi - theta, 0.5 * (d1 + d3), self.params.l * math.sin(theta)
@@ -103,6 +117,9 @@ class ReferenceModel(ClosedChainModel):
         Taken from eq. (1) geometry; it only seeds Newton, which then solves
         and checks the closure with Pinocchio's frames.
         """
+        qa = as_state_array(qa, "qa", 2)
+        if qa.ndim != 1:
+            raise InputShapeError(f"initial_guess takes one state qa of shape (2,), got shape {qa.shape}")
         if hasattr(self, "q_reference"):
             q = self.q_reference.copy()
         else:
@@ -117,7 +134,15 @@ class ReferenceModel(ClosedChainModel):
 
     def initial_guesses(self, qa: np.ndarray) -> np.ndarray:
         """:meth:`initial_guess` of every row of ``qa`` (n, 2), vectorised (the same numbers)."""
+        qa = as_state_array(qa, "qa", 2)
+        if qa.ndim != 2:
+            raise InputShapeError(f"initial_guesses takes states qa of shape (n, 2), got shape {qa.shape}")
         d1, d3 = qa[:, 0], qa[:, 1]
+        if not self._check_range:
+            off = ~((d3 - d1 > 0.0) & (d3 - d1 < 2.0 * self.params.l))
+            if np.any(off):
+                i = int(np.argmax(off))
+                raise self._branch_error(float(d1[i]), float(d3[i]), i)
         theta = np.arccos(np.clip(0.5 * (d3 - d1) / self.params.l, -1.0, 1.0))
         q = np.tile(self.q_reference, (len(qa), 1))
         i = self._guess_index
@@ -156,7 +181,7 @@ class ReferenceModel(ClosedChainModel):
 
     def joint_positions(self, q_full) -> dict[str, np.ndarray]:
         """Tree coordinates by joint name at full configuration(s) ``q_full``."""
-        q_full = np.asarray(q_full, dtype=float)
+        q_full = as_state_array(q_full, "q_full", self.model.nq)
         return {
             name: q_full[..., self.model.joints[self.model.getJointId(name)].idx_q]
             for name in self.model.names[1:]

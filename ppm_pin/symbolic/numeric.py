@@ -536,7 +536,7 @@ class SymbolicModel(ClosedFormModel):
         """
         q = arrays[0]
         for a in arrays:
-            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.ndim != 2 or a.shape != q.shape:
+            if type(a) is not np.ndarray or a.dtype is not _F8 or a.ndim != 2 or a.shape != q.shape:
                 return False
         if q.shape[1] != 2 or q.shape[0] == 0:
             return False
