@@ -6,7 +6,10 @@ Tests call :func:`main` with an argument list and get the exit code back:
 - 0: done; 1: the result is a failure (a model fails validation, a
   benchmark check fails, a run fails or its loop is unstable);
 - 2: bad input (an argument, an output path, a typed library error), one line on stderr;
-- 130: interrupted (Ctrl-C), one line on stderr.
+- 130: interrupted (Ctrl-C), one line on stderr;
+- 141: stdout was closed by its reader (``ppm-pin info | head -1``), nothing on stderr.
+
+A negative number is an option's value in any notation (``--qd 0.1 -1e-1``, ``-1E+3``, ``-.5``).
 
 Only the chosen command's arguments are built, and heavy modules are
 imported inside the command, so ``ppm-pin -h`` and ``--version`` start fast.
@@ -26,7 +29,8 @@ __all__ = ["UsageError", "get_argument_parser", "main"]
 _EPILOG = (
     "Units: a flag's value is in SI units (m, s, N, kg) unless its name ends in its unit "
     "(--horizon-ms, --q-mm, --noise-um, --wn-hz). Exit codes: 0 done, 1 the result is a failure, "
-    "2 bad input, 130 interrupted. Files that ppm-pin did not write are never overwritten without --force. "
+    "2 bad input, 130 interrupted, 141 stdout closed by its reader. Negative numbers are values in any "
+    "notation (--qd 0.1 -1e-1). Files that ppm-pin did not write are never overwritten without --force. "
     "Progress bars go to stderr, only when it is a terminal (--progress: always; --no-progress, --quiet: never)."
 )
 
@@ -63,7 +67,9 @@ def get_argument_parser(commands: Iterable[str] | None = None) -> Parser:
         parents=[quiet_verbose],
     )
     parser.add_argument("--version", action=_VersionAction, help="show the version and exit")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
+    # not required: a missing command gets its own message (the commands, one line) from _no_command
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+    parser.set_defaults(handler=_no_command)
     for command in COMMANDS:
         build = wanted is None or command.name in wanted
         p = sub.add_parser(
@@ -78,6 +84,11 @@ def get_argument_parser(commands: Iterable[str] | None = None) -> Parser:
             shared_arguments(command, p)
         p.set_defaults(handler=command.run)
     return parser
+
+
+def _no_command(args: argparse.Namespace) -> int:
+    names = ", ".join(c.name for c in COMMANDS)
+    raise UsageError(f"a command is required; allowed: {names} (see 'ppm-pin -h')")
 
 
 def _command_of(argv: Sequence[str]) -> str | None:
@@ -102,11 +113,24 @@ def _one_line(exc: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code (see the module docstring)."""
+    from_shell = argv is None
+    try:
+        code = _run(list(sys.argv[1:] if argv is None else argv), from_shell)
+        if from_shell:
+            sys.stdout.flush()  # a reader that went away shows here, not as a traceback at exit
+        return code
+    except BrokenPipeError:  # ppm-pin info | head -1: stop quietly, as a process ended by SIGPIPE
+        if from_shell:
+            import os
+
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # for the flush at exit
+        return 141
+
+
+def _run(argv: list[str], from_shell: bool) -> int:
     from ..errors import PPMError
     from .terminal import cli_logging
 
-    from_shell = argv is None
-    argv = list(sys.argv[1:] if argv is None else argv)
     command = _command_of(argv)
     prog = "ppm-pin" if command is None else f"ppm-pin {command}"
     verbose = 0

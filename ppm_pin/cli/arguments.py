@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from collections.abc import Callable, Sequence
 
 from ..errors import PPMError
 
 __all__ = [
     "MODEL_ALIASES",
+    "NUMBER",
     "Parser",
     "UsageError",
     "integer",
@@ -36,6 +38,20 @@ MODEL_ALIASES = {"paper": "paper-printed", "corrected": "paper-corrected"}
 """Older controller-model names (``ppm-pin validate --model paper``) and the name each now stands for."""
 
 
+_DIGITS = r"\d(?:_?\d)*"
+NUMBER = re.compile(
+    rf"-(?:(?:(?:{_DIGITS})?\.{_DIGITS}|{_DIGITS}\.?)(?:e[+-]?{_DIGITS})?|inf|infinity|nan)\s*\Z",
+    re.IGNORECASE,
+)
+"""A negative number in any notation Python's ``float`` reads (``-1``, ``-.5``, ``-1.``, ``-1e-1``,
+``-1E+3``, ``-1_000``, ``-inf``, ``-nan``): an option's value, never an option name.
+
+argparse's own test knows only ``-1`` and ``-.5`` and reads ``--qd 0.1 -1e-1`` as an unknown
+option ``-1e-1``. ``-inf`` and ``-nan`` are read as values so that the option's type refuses them
+by name (:func:`real`: "allowed: a finite number").
+"""
+
+
 class UsageError(PPMError, ValueError):
     """A command-line argument that is not allowed (exit code 2)."""
 
@@ -46,7 +62,25 @@ class Parser(argparse.ArgumentParser):
     ``main`` prints ``ppm-pin <command>: error: <message>`` and returns 2, so a
     test (or a script) calling ``main([...])`` gets the exit code back instead
     of a ``SystemExit``.
+
+    A negative number in any notation (:data:`NUMBER`) is a value, as argparse reads ``-1``; no
+    option of the CLI is spelled like a number (a test walks every parser to keep it so).
     """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NUMBER  # argparse's hook for "looks like a negative number"
+
+    def _parse_optional(self, arg_string):
+        # argparse first tries the word as an abbreviated or joined short option (-inf as -i nf,
+        # were there a -i); a number is a value unless an option itself is spelled like a number.
+        if (
+            NUMBER.match(arg_string)
+            and arg_string not in self._option_string_actions
+            and not self._has_negative_number_optionals
+        ):
+            return None
+        return super()._parse_optional(arg_string)
 
     def error(self, message: str):  # type: ignore[override]
         raise UsageError(f"{message} (see '{self.prog} -h')")

@@ -564,7 +564,7 @@ def add_reproduce(p: argparse.ArgumentParser) -> None:
         nargs="*",
         choices=tuple(PRESETS),
         default=list(STUDY_EFFECTS),
-        help=f"non-idealities of the sweeps (default {' '.join(STUDY_EFFECTS)})",
+        help=f"non-idealities of the sweeps (default {' '.join(STUDY_EFFECTS)})".replace("%", "%%"),
     )
     p.add_argument(
         "--wn-hz",
