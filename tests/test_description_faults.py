@@ -106,7 +106,7 @@ CASES = [
         "r.urdf",
         sub(URDF_PLUS, 'iyy="0.0006"', 'iyy="-0.0006"'),
         {},
-        "not positive semi-definite",
+        "negative principal moment",
     ),
     (
         "triangle inequality",
@@ -116,7 +116,7 @@ CASES = [
             'ixx="1e-05" ixy="0" ixz="0" iyy="0.0006" iyz="0" izz="0.0006"',
             'ixx="1e-05" ixy="0" ixz="0" iyy="1e-05" iyz="0" izz="0.0006"',
         ),
-        {},
+        {"strict_inertia": True},  # kept with a warning otherwise (tests/test_real_file_kinds.py)
         "triangle",
     ),
     (

@@ -95,9 +95,11 @@ def test_load_builds_the_model_from_the_file_alone():
     )
 
 
-def test_onshape_without_actuated_says_how_to_give_them():
-    with pytest.raises(DescriptionError, match=r"declares no actuated joints .* pass actuated=\[\.\.\.\]"):
-        ppm_pin.load(FIVEBAR["onshape"])
+def test_onshape_without_actuated_loads_passive_and_actuated_chooses():
+    passive = ppm_pin.load(FIVEBAR["onshape"], q_reference=Q_REF)
+    assert passive.actuated_joints == () and len(passive.idle_joints) == 2
+    chosen = ppm_pin.load(FIVEBAR["onshape"], actuated=["hip_a", "hip_b"], q_reference=Q_REF)
+    assert chosen.actuated_joints == ("hip_a", "hip_b") and chosen.idle_joints == ()
 
 
 def test_the_paper_robot_is_urdf_plus_with_independent_sliders():

@@ -84,6 +84,8 @@ def _info_file(args: argparse.Namespace) -> int:
         "couplings": len(model.couplings),
         "mobility": model.mobility.summary(),
         "reference_coordinates": model.reference_coordinates(),
+        "passive": not model.actuated_joints,
+        "warnings": list(model.warnings),
     }
     if emit_json(args, data):
         return 0
@@ -95,7 +97,14 @@ def _info_file(args: argparse.Namespace) -> int:
             f"  closure {c['name']!r}: {c['type']} ({c['equations']} equations) {c['parent']} -- {c['child']}"
         )
     print(data["mobility"])
+    if data["passive"]:
+        print(
+            "passive mechanism (the file declares no actuation): independent coordinates chosen by a "
+            "column-pivoted QR of the scaled closure Jacobian at the closed reference; --actuated chooses"
+        )
     print(f"reference coordinates x = {data['reference_coordinates']}")
+    for text in model.warnings:
+        print(f"warning: {text}")
     return 0
 
 

@@ -24,11 +24,22 @@ or any other frame of the tree):
 A :class:`JointCoupling` ties two 1-DoF joints: ``v_joint = ratio *
 v_reference`` (velocity level; gears, belts, geared rotors), with
 ``q_joint = ratio * q_reference + offset`` at configuration level.
+
+Inertias as CAD tools export them (:func:`check_inertia`): a finite, non-negative
+mass is required (a negative or NaN mass makes the dynamics meaningless); rotational
+inertias whose principal moments ``I1 <= I2 <= I3`` break ``I1 >= 0`` by rounding or the
+triangle inequality ``I1 + I2 >= I3`` (rounding, or a zero moment such as
+``diag(0, 0, 4.5e-5)``) describe no rigid body but leave the dynamics computable, as
+Pinocchio and MuJoCo load them: they are kept, with a warning naming the link and the
+amount (strict checking refuses them). A clearly negative moment (an indefinite inertia,
+negative kinetic energy) is refused. A zero moment that keeps the triangle inequality (a point mass, a thin
+rod ``diag(0, I, I)``) is the limit of a real body and passes silently.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -38,6 +49,10 @@ from ..errors import DescriptionError
 
 __all__ = [
     "CLOSURE_TYPES",
+    "INERTIA_RTOL",
+    "NEGATIVE_MOMENT_RTOL",
+    "InertiaWarning",
+    "check_inertia",
     "CLOSURE_EQUATIONS",
     "LoopClosure",
     "check_closures",
@@ -53,6 +68,72 @@ CLOSURE_TYPES = ("point", "axis", "weld")
 
 CLOSURE_EQUATIONS = {"point": 3, "axis": 5, "weld": 6}
 """Number of scalar equations each closure type imposes (before rank reduction)."""
+
+
+INERTIA_RTOL = 1e-9
+"""Relative tolerance (of the largest principal moment) of the inertia checks: below it a
+negative moment or a triangle-inequality excess is rounding and passes silently."""
+
+
+NEGATIVE_MOMENT_RTOL = 1e-6
+"""A negative principal moment beyond this fraction of the largest is refused: not rounding, and
+the body's kinetic energy could be negative."""
+
+
+class InertiaWarning(UserWarning):
+    """A body inertia that no rigid body has (kept: the dynamics stay computable)."""
+
+
+def check_inertia(where: str, mass, inertia, *, strict: bool = False) -> str | None:
+    """Check one body's mass [kg] and rotational inertia (3x3, at its centre of mass [kg m^2]).
+
+    Returns ``None`` for a physical inertia, else the text of a warning naming ``where`` and
+    the amount (a negative principal moment at rounding level, or how far ``I3`` exceeds
+    ``I1 + I2``).
+
+    Raises:
+        DescriptionError: a negative or non-finite mass, a non-finite or asymmetric inertia, a
+            negative principal moment beyond :data:`NEGATIVE_MOMENT_RTOL` of the largest (an
+            indefinite inertia: negative kinetic energy); with ``strict=True`` also any inertia
+            that gives a warning.
+    """
+    mass = float(mass)
+    if not math.isfinite(mass) or mass < 0:
+        raise DescriptionError(f"{where}: mass {mass!r} must be a finite number >= 0 [kg]")
+    I = np.asarray(inertia, dtype=float)
+    if I.shape != (3, 3) or not np.all(np.isfinite(I)):
+        raise DescriptionError(f"{where}: the inertia must be 3x3 finite numbers [kg m^2], got {I.tolist()}")
+    scale = max(float(np.abs(I).max()), 1e-300)
+    if np.abs(I - I.T).max() > INERTIA_RTOL * scale:
+        raise DescriptionError(f"{where}: the inertia {I.tolist()} [kg m^2] is not symmetric")
+    principal = np.linalg.eigvalsh(0.5 * (I + I.T))
+    scale = max(float(np.abs(principal).max()), 1e-300)
+    a, b, c = (float(x) for x in principal)
+    if a < -NEGATIVE_MOMENT_RTOL * scale:
+        raise DescriptionError(
+            f"{where}: the inertia {I.tolist()} [kg m^2] has the negative principal moment {a:.6g} kg m^2 "
+            f"(principal moments {principal.tolist()}): its kinetic energy can be negative, which no body "
+            f"has and rounding does not explain (beyond {NEGATIVE_MOMENT_RTOL:g} of the largest); "
+            "principal moments are >= 0"
+        )
+    problems = []
+    if a < -INERTIA_RTOL * scale:
+        problems.append(f"principal moment {a:.6g} kg m^2 is negative (rounding)")
+    excess = c - (a + b)
+    if excess > INERTIA_RTOL * scale:
+        problems.append(
+            f"I3 exceeds I1 + I2 by {excess:.6g} kg m^2 ({excess / c:.3g} of I3): the triangle "
+            "inequality I1 + I2 >= I3 fails"
+        )
+    if not problems:
+        return None
+    text = (
+        f"{where}: the inertia's principal moments {[float(f'{x:.6g}') for x in principal]} [kg m^2] "
+        f"describe no rigid body ({'; '.join(problems)})"
+    )
+    if strict:
+        raise DescriptionError(f"{text}; refused (strict inertia checking)")
+    return f"{text}; kept as given, the dynamics stay computable"
 
 
 def _finite_vector(value, n: int, what: str) -> tuple[float, ...]:
@@ -227,6 +308,8 @@ class MechanismDescription:
         visual_model: Visual geometry for the viewer, or ``None``.
         source: The file it was read from, or ``None``.
         format: The reader's name (``"urdf"``, ``"urdf+"``, ``"urdf+yaml"``, ``"onshape"``, ``"mjcf"``).
+        warnings: What the reader kept although the file is not quite right (e.g. an inertia
+            that no rigid body has, :func:`check_inertia`), one text per finding.
     """
 
     model: object
@@ -239,8 +322,10 @@ class MechanismDescription:
     visual_model: object | None = None
     source: Path | None = None
     format: str = "urdf"
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "warnings", tuple(str(w) for w in self.warnings))
         object.__setattr__(self, "closures", check_closures(self.closures))
         couplings = tuple(self.couplings)
         for c in couplings:

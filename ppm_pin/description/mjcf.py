@@ -35,6 +35,16 @@ reads wrongly, is handled here, on the XML itself:
   :class:`~ppm_pin.description.mechanism.JointDynamics`.
 * A body and a joint with the same name (legal in MJCF, a bare
   ``ValueError`` in Pinocchio) is refused by name.
+* Joints without a name (a bare ``<freejoint/>`` is common) are named from
+  their body (:func:`unnamed_joint_names`): ``<body>_freejoint`` for a
+  ``<freejoint>``, ``<body>_joint`` for a ``<joint>``; a body with several
+  unnamed joints numbers them in file order (``<body>_joint0``,
+  ``<body>_joint1``, ...); a name already taken by a body, joint or site gets
+  ``_2``, ``_3``, ... until it is free. Each name given is logged.
+* ``<inertial>`` masses and inertias (``diaginertia``, ``fullinertia``) are
+  checked by :func:`~ppm_pin.description.mechanism.check_inertia`: a negative
+  mass is refused, an inertia no rigid body has is kept with a warning
+  (refused with ``strict_inertia=True``).
 * ``<actuator>`` elements with ``joint=`` (motor, position, velocity,
   general, ...) give the actuated joints, in file order; actuators on
   tendons, sites or bodies cannot name an independent joint and are
@@ -53,10 +63,10 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import DescriptionError
-from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription
+from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription, check_inertia
 from .xml_source import matrix_to_rpy, parse_numbers, read_xml, source_path
 
-__all__ = ["read_mjcf", "WORLD_BODY", "MJCF_EQUALITY_TYPES"]
+__all__ = ["read_mjcf", "unnamed_joint_names", "WORLD_BODY", "MJCF_EQUALITY_TYPES"]
 
 _log = logging.getLogger(__name__)
 
@@ -233,8 +243,57 @@ def _check_numbers(root) -> None:
                 )
 
 
-def read_mjcf(source) -> MechanismDescription:
-    """Read an MJCF file into a :class:`MechanismDescription` (see the module docstring)."""
+def unnamed_joint_names(worldbody: etree._Element) -> dict[etree._Element, str]:
+    """Names for the ``<joint>`` / ``<freejoint>`` elements that have none (see the module docstring).
+
+    Deterministic: it depends only on the body names, the names already in the file and the
+    file order.
+    """
+    taken = {el.get("name") for el in worldbody.iter("body", "joint", "freejoint", "site") if el.get("name")}
+    out: dict[etree._Element, str] = {}
+    for body in worldbody.iter("body"):
+        unnamed = [j for j in body if isinstance(j.tag, str) and j.tag in ("joint", "freejoint")]
+        unnamed = [j for j in unnamed if not j.get("name")]
+        if not body.get("name"):
+            continue  # refused below: every body needs a name
+        for k, joint in enumerate(unnamed):
+            base = f"{body.get('name')}_{joint.tag}" + (str(k) if len(unnamed) > 1 else "")
+            name, n = base, 1
+            while name in taken:
+                n += 1
+                name = f"{base}_{n}"
+            taken.add(name)
+            out[joint] = name
+    return out
+
+
+def _inertial_warnings(worldbody: etree._Element, strict: bool) -> list[str]:
+    """:func:`check_inertia` on every body's ``<inertial>`` (geom-inferred inertias are physical)."""
+    out = []
+    for body in worldbody.iter("body"):
+        el = body.find("inertial")
+        if el is None:
+            continue
+        where = f"MJCF body {body.get('name')!r}"
+        mass = float(parse_numbers(el, "mass", 1, None, where)[0])
+        if el.get("fullinertia") is not None:
+            ixx, iyy, izz, ixy, ixz, iyz = parse_numbers(el, "fullinertia", 6, None, where)
+            I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        elif el.get("diaginertia") is not None:
+            I = np.diag(parse_numbers(el, "diaginertia", 3, None, where))
+        else:
+            continue  # MuJoCo then infers the inertia from the geoms
+        finding = check_inertia(where, mass, I, strict=strict)
+        if finding is not None:
+            out.append(finding)
+    return out
+
+
+def read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
+    """Read an MJCF file into a :class:`MechanismDescription` (see the module docstring).
+
+    ``strict_inertia=True`` refuses ``<inertial>`` inertias that no rigid body has (default:
+    kept, listed in the description's ``warnings``)."""
     path = source_path(source)
     root = read_xml(path, "MJCF model")
     if not isinstance(root.tag, str) or root.tag != "mujoco":
@@ -247,6 +306,16 @@ def read_mjcf(source) -> MechanismDescription:
         raise DescriptionError(f"{str(path)!r}: the MJCF model has no <worldbody> with a <body>")
 
     # Names: bodies, joints, sites; a body and a joint sharing a name break Pinocchio's frames.
+    for joint, generated in unnamed_joint_names(worldbody).items():
+        _log.info(
+            "MJCF <%s> (line %s) of body %r has no name: named %r",
+            joint.tag,
+            joint.sourceline,
+            joint.getparent().get("name"),
+            generated,
+        )
+        joint.set("name", generated)
+    inertia_warnings = _inertial_warnings(worldbody, strict_inertia)
     defaults = _joint_defaults(root)
     bodies, joints, sites = {}, {}, {}
     for el, name, childclass in _walk_bodies(worldbody):
@@ -492,6 +561,7 @@ def read_mjcf(source) -> MechanismDescription:
         visual_model=visual,
         source=path,
         format="mjcf",
+        warnings=tuple(inertia_warnings),
     )
 
 

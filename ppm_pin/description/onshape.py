@@ -43,7 +43,13 @@ def closing_frames(names) -> dict[str, dict[str, str]]:
     return out
 
 
-def read_onshape(source, *, closure_type: str | Mapping[str, str] = "point", floating_base: bool = False):
+def read_onshape(
+    source,
+    *,
+    closure_type: str | Mapping[str, str] = "point",
+    floating_base: bool = False,
+    strict_inertia: bool = False,
+):
     """Read an onshape-to-robot URDF into a :class:`MechanismDescription`.
 
     Args:
@@ -51,9 +57,10 @@ def read_onshape(source, *, closure_type: str | Mapping[str, str] = "point", flo
         closure_type: ``"point"`` (ball mate, the default), ``"axis"`` (revolute mate, about the
             ``_1`` frame's Z) or ``"weld"`` (fastened mate), for every closure or as ``{name: type}``.
         floating_base: Put a free-flyer joint under the root link.
+        strict_inertia: Refuse inertias that no rigid body has (default: kept, with a warning).
     """
     root = read_xml(source)
-    base = read_urdf_plus(source, floating_base=floating_base)
+    base = read_urdf_plus(source, floating_base=floating_base, strict_inertia=strict_inertia)
     if base.closures:
         raise DescriptionError(
             "the file has <loop> elements and closing_* frames; give format='urdf+' or 'onshape'"
@@ -106,4 +113,5 @@ def read_onshape(source, *, closure_type: str | Mapping[str, str] = "point", flo
         visual_model=base.visual_model,
         source=base.source,
         format="onshape",
+        warnings=base.warnings,
     )

@@ -14,7 +14,8 @@ format          chosen when
 ==============  ===============================================================
 
 Options (``**options``) are passed to the reader: ``floating_base`` (URDF
-formats), ``yaml`` (``urdf+yaml``), ``closure_type`` (``onshape``). An option
+formats), ``yaml`` (``urdf+yaml``), ``closure_type`` (``onshape``),
+``strict_inertia`` (every format: refuse inertias no rigid body has). An option
 the chosen reader does not take is a :class:`~ppm_pin.errors.DescriptionError`.
 """
 
@@ -34,11 +35,11 @@ FORMATS = ("urdf", "urdf+", "urdf+yaml", "onshape", "mjcf")
 """Format names :func:`read_description` takes."""
 
 _OPTIONS = {
-    "urdf": ("floating_base",),
-    "urdf+": ("floating_base",),
-    "urdf+yaml": ("floating_base", "yaml"),
-    "onshape": ("floating_base", "closure_type"),
-    "mjcf": (),
+    "urdf": ("floating_base", "strict_inertia"),
+    "urdf+": ("floating_base", "strict_inertia"),
+    "urdf+yaml": ("floating_base", "yaml", "strict_inertia"),
+    "onshape": ("floating_base", "closure_type", "strict_inertia"),
+    "mjcf": ("strict_inertia",),
 }
 
 
@@ -85,8 +86,10 @@ def read_description(path, *, format: str | None = None, **options) -> Mechanism
         )
     if "floating_base" in options and not isinstance(options["floating_base"], bool):
         raise DescriptionError(f"floating_base must be True or False, got {options['floating_base']!r}")
+    if "strict_inertia" in options and not isinstance(options["strict_inertia"], bool):
+        raise DescriptionError(f"strict_inertia must be True or False, got {options['strict_inertia']!r}")
     if format == "mjcf":
-        return read_mjcf(path)
+        return read_mjcf(path, **options)
     if format == "urdf+yaml":
         return read_urdf_yaml(path, options.pop("yaml", None), **options)
     if format == "onshape":

@@ -7,7 +7,13 @@ Robots with Kinematic Loops") keeps URDF's open tree and adds, under
 * ``<loop name type>`` loop joints (see :mod:`ppm_pin.description.loops` for
   how each type maps onto a closure);
 * ``independent="true|false"`` on ``<joint>``: the joints chosen as
-  independent coordinates (default ``false``);
+  independent coordinates. As in the reference parser (generalized_rbda,
+  ``src/Urdf/joint.cpp``: ``joint.independent = true`` unless the attribute is
+  given and is not ``"true"``), a movable joint *without* the attribute is
+  independent, so a file marking only its dependent joints ``independent="false"``
+  makes all the others independent. A file where no joint carries the attribute
+  says nothing (``independent_joints`` is ``None``); fixed joints are never
+  coordinates;
 * ``<coupling name type="rolling">`` with ``<predecessor link>``,
   ``<successor link>`` and ``<ratio value>``: a velocity-level coupling of
   the joints between the two links' nearest common ancestor and each link.
@@ -17,6 +23,10 @@ Robots with Kinematic Loops") keeps URDF's open tree and adds, under
   It becomes a :class:`~ppm_pin.description.mechanism.JointCoupling` with
   ``joint`` the successor-side joint and ``reference_joint`` the
   predecessor-side joint; a side spanning more than one movable joint is refused.
+  A ``<coupling>`` without ``type`` is read the same way: the URDF+ parser of
+  generalized_rbda (v2.1) has one coupling class, whose constraint is this
+  rolling row whatever the element says (its benchmark files write
+  ``<coupling name>`` with only ``<predecessor>``, ``<successor>`` and ``<ratio>``).
 
 Actuated joints come from ``<transmission>`` elements; when there are none,
 the model uses the ``independent`` joints (see :func:`ppm_pin.load`).
@@ -76,7 +86,7 @@ def _read_coupling(element: etree._Element, tree: UrdfTree) -> JointCoupling:
     if not name:
         raise DescriptionError(f"a URDF+ <coupling> element has no name (line {element.sourceline})")
     where = f"coupling {name!r}"
-    ctype = element.get("type")
+    ctype = element.get("type", "rolling")  # untyped: generalized_rbda's one coupling, the rolling row
     if ctype not in COUPLING_TYPES:
         raise DescriptionError(f"{where}: type {ctype!r} is not supported; supported: {COUPLING_TYPES}")
     sides = {}
@@ -120,36 +130,44 @@ def _read_coupling(element: etree._Element, tree: UrdfTree) -> JointCoupling:
 
 
 def _independent_joints(root: etree._Element, tree: UrdfTree) -> tuple[str, ...] | None:
-    marked = [
-        (j.get("name"), j.get("independent"))
-        for j in root.findall("joint")
-        if j.get("independent") is not None
-    ]
-    if not marked:
+    """The joints the ``independent`` attributes make independent, or ``None`` when no joint has one.
+
+    A movable joint without the attribute is independent (the reference parser's default).
+    """
+    joints = root.findall("joint")
+    if all(j.get("independent") is None for j in joints):
         return None
     out = []
-    for name, value in marked:
-        if value.lower() not in ("true", "false", "1", "0"):
+    for j in joints:
+        name, value = j.get("name"), j.get("independent")
+        if value is not None and value.lower() not in ("true", "false", "1", "0"):
             raise DescriptionError(f'joint {name!r}: independent={value!r}; allowed: "true" or "false"')
-        if value.lower() in ("true", "1"):
-            if tree.joints[name][0] == "fixed":
+        independent = value is None or value.lower() in ("true", "1")
+        if tree.joints[name][0] == "fixed":
+            if value is not None and independent:
                 raise DescriptionError(f"joint {name!r} is fixed and cannot be an independent coordinate")
+            continue
+        if independent:
             out.append(name)
     return tuple(out)
 
 
-def read_urdf_plus(source, *, floating_base: bool = False) -> MechanismDescription:
+def read_urdf_plus(
+    source, *, floating_base: bool = False, strict_inertia: bool = False
+) -> MechanismDescription:
     """Read a URDF+ (or legacy ``<loop>``) file into a :class:`MechanismDescription`.
 
     Args:
         source: Path of the file (or its XML text).
         floating_base: Put a free-flyer joint under the root link (legged robots).
+        strict_inertia: Refuse inertias that no rigid body has (default: keep them, listed in
+            the description's ``warnings``).
 
     Raises:
         DescriptionError: for any fault of the file, naming the element and what is allowed.
     """
     root = read_xml(source)
-    tree = check_urdf_tree(root)
+    tree = check_urdf_tree(root, strict_inertia=strict_inertia)
     closures: list[LoopClosure] = []
     for element in root.findall("loop"):
         closure = parse_loop_element(element, tree.links, len(closures))
@@ -181,4 +199,5 @@ def read_urdf_plus(source, *, floating_base: bool = False) -> MechanismDescripti
         visual_model=visual,
         source=path,
         format="urdf+" if is_urdf_plus(root) else "urdf",
+        warnings=tree.warnings,
     )

@@ -9,10 +9,12 @@ into a :class:`~ppm_pin.errors.DescriptionError` naming the element:
 * link and joint names are unique; every joint names an existing parent and
   child link and a URDF joint type; the links form one tree (one root, no
   link with two parents, no cycle);
-* every ``<inertial>`` has a finite, non-negative mass and a finite,
-  positive semi-definite inertia that satisfies the triangle inequality of
-  principal moments (``I1 + I2 >= I3``, a physically realisable body); the
-  links moved by joints are not all massless (the mass matrix would be singular).
+* every ``<inertial>`` has a finite, non-negative mass and a finite inertia;
+  an inertia that no rigid body has (a negative principal moment, or ``I1 + I2 <
+  I3``: rounding in a CAD export, a zero moment) is kept with a warning naming the
+  link and the amount (:func:`~ppm_pin.description.mechanism.check_inertia`;
+  ``strict_inertia=True`` refuses it); the links moved by joints are not all
+  massless (the mass matrix would be singular).
 
 Also read here, because they belong to URDF joints: ``<dynamics damping
 friction>`` (into :class:`~ppm_pin.description.mechanism.JointDynamics`),
@@ -32,7 +34,7 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import DescriptionError
-from .mechanism import JointCoupling, JointDynamics
+from .mechanism import INERTIA_RTOL, JointCoupling, JointDynamics, check_inertia
 from .xml_source import parse_numbers
 
 __all__ = [
@@ -52,9 +54,6 @@ _log = logging.getLogger(__name__)
 URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 """Joint types of the URDF specification."""
 
-INERTIA_RTOL = 1e-9
-"""Relative tolerance of the positive-semi-definiteness and triangle-inequality checks on inertias."""
-
 
 @dataclasses.dataclass(frozen=True)
 class UrdfTree:
@@ -65,12 +64,14 @@ class UrdfTree:
         links: Link names in file order.
         joints: ``{joint name: (type, parent link, child link)}`` in file order.
         root_link: The one link that is no joint's child.
+        warnings: Inertias kept although no rigid body has them (one text per link).
     """
 
     name: str
     links: tuple[str, ...]
     joints: dict[str, tuple[str, str, str]]
     root_link: str
+    warnings: tuple[str, ...] = ()
 
     def parent_joint_of(self, link: str) -> str | None:
         """Name of the joint whose child is ``link`` (``None`` for the root)."""
@@ -80,7 +81,7 @@ class UrdfTree:
         return None
 
 
-def _check_inertial(link: etree._Element, name: str) -> float:
+def _check_inertial(link: etree._Element, name: str, warnings: list[str], strict: bool) -> float:
     inertial = link.find("inertial")
     if inertial is None:
         return 0.0
@@ -104,30 +105,24 @@ def _check_inertial(link: etree._Element, name: str) -> float:
             [entries["ixz"], entries["iyz"], entries["izz"]],
         ]
     )
-    principal = np.linalg.eigvalsh(I)
-    scale = max(float(np.abs(principal).max()), 1e-300)
-    if principal[0] < -INERTIA_RTOL * scale:
-        raise DescriptionError(
-            f"{where}: <inertia> {entries} is not positive semi-definite (principal moments "
-            f"{principal.tolist()} [kg m^2]); an inertia has principal moments >= 0"
-        )
-    a, b, c = principal
-    if a + b < c - INERTIA_RTOL * scale:
-        raise DescriptionError(
-            f"{where}: <inertia> principal moments {principal.tolist()} [kg m^2] violate the triangle "
-            "inequality I1 + I2 >= I3; no rigid body has this inertia"
-        )
+    finding = check_inertia(where, mass, I, strict=strict)
+    if finding is not None:
+        warnings.append(finding)
     return mass
 
 
-def check_urdf_tree(root: etree._Element) -> UrdfTree:
-    """Check the structure, names and inertias of a URDF document (see the module docstring)."""
+def check_urdf_tree(root: etree._Element, *, strict_inertia: bool = False) -> UrdfTree:
+    """Check the structure, names and inertias of a URDF document (see the module docstring).
+
+    Inertias that no rigid body has are listed in :attr:`UrdfTree.warnings` (refused with
+    ``strict_inertia=True``)."""
     if not isinstance(root.tag, str) or root.tag != "robot":
         raise DescriptionError(
             f"not a URDF robot description: the root element is <{root.tag}>, a URDF has <robot>"
         )
     links: list[str] = []
     masses: dict[str, float] = {}
+    inertia_warnings: list[str] = []
     for link in root.findall("link"):
         name = link.get("name")
         if not name:
@@ -135,7 +130,7 @@ def check_urdf_tree(root: etree._Element) -> UrdfTree:
         if name in links:
             raise DescriptionError(f"two <link> elements are named {name!r}; link names must be unique")
         links.append(name)
-        masses[name] = _check_inertial(link, name)
+        masses[name] = _check_inertial(link, name, inertia_warnings, strict_inertia)
     if not links:
         raise DescriptionError("the URDF <robot> has no <link>; a robot needs at least one link")
     joints: dict[str, tuple[str, str, str]] = {}
@@ -207,7 +202,7 @@ def check_urdf_tree(root: etree._Element) -> UrdfTree:
             f"every link is massless (links {links}); the mass matrix would be singular: give the moving links "
             "their <inertial><mass value=...>"
         )
-    return UrdfTree(root.get("name", ""), tuple(links), joints, roots[0])
+    return UrdfTree(root.get("name", ""), tuple(links), joints, roots[0], tuple(inertia_warnings))
 
 
 def build_tree_model(xml_text: str, *, floating_base: bool = False) -> pin.Model:

@@ -5,8 +5,8 @@ A robot folder holds ``robot.urdf`` (the open tree) and ``robot.yaml``::
     closed_loop: [[tip_a, tip_b], [foot_1, foot_2]]   # pairs of frame names
     type: ['3d', '6d']                                 # one per pair
     name_mot: [hip_a, hip_b]                           # the actuated joints
-    joint_name: [rod_ball]                             # optional: joints to change
-    joint_type: [SPHERICAL]                            # SPHERICAL or FIXED, one per joint_name
+    joint_name: [rod_ball, knee]                       # optional: joints to change
+    joint_type: [SPHERICAL, UJOINT_XY]                 # one of YAML_JOINT_TYPES per joint_name
 
 Semantics, as in that collection's loader (``completeRobotLoader``):
 
@@ -15,9 +15,25 @@ Semantics, as in that collection's loader (``completeRobotLoader``):
   ``point`` closure, Pinocchio ``CONTACT_3D``), ``6d``/``6D`` the two frames
   (a ``weld``, ``CONTACT_6D``);
 * ``name_mot`` lists the actuated joints;
-* ``joint_name``/``joint_type`` replace a URDF joint by a spherical joint
-  (``SPHERICAL``: URDF cannot express a ball joint; same placement, same
-  body) or lock it at the neutral configuration (``FIXED``).
+* ``joint_name``/``joint_type`` replace a URDF joint ``J`` (its placement and
+  body kept; the URDF joint's own axis is not used) by
+
+  - ``SPHERICAL``: a ball joint (URDF cannot express one);
+  - ``FIXED``: nothing (the joint is locked at the neutral configuration);
+  - ``UJOINT_<a><b>`` with ``a != b`` among ``X``, ``Y``, ``Z`` (``UJOINT_XY``,
+    ``UJOINT_XZ``, ``UJOINT_YX``, ``UJOINT_YZ``, ``UJOINT_ZX``, ``UJOINT_ZY``): a
+    universal joint, a revolute joint ``J_<a>`` about the joint frame's ``a`` axis
+    at J's placement, then a revolute joint ``J_<b>`` about the ``b`` axis of the
+    frame it turns (identity placement), carrying J's body: the child's
+    orientation is ``R_a(q_a) R_b(q_b)``. The loader reads the two letters as
+    ``joint_type[-2]`` and ``joint_type[-1]`` and builds exactly this; it lists
+    no equal-letter pair, refused here (one axis twice is a revolute joint with
+    a redundant coordinate);
+  - ``CARDAN`` (the loader's earlier name): ``UJOINT_XY``, joints ``J_X`` and
+    ``J_Y``.
+
+  The frames on ``J`` (its child link and fixed children) move to the universal
+  joint's second joint, and ``J``'s joint frame is replaced by the two joints' own.
 
 Any other key, an unknown ``type`` or ``joint_type``, or lists of different
 lengths are refused by name (the collection's loader would fall back to 6D
@@ -38,14 +54,25 @@ from .urdf_plus import read_urdf_plus
 from .urdf_tree import build_visual_model
 from .xml_source import source_path
 
-__all__ = ["read_urdf_yaml", "find_closure_yaml", "YAML_KEYS", "YAML_CLOSURE_TYPES", "YAML_JOINT_TYPES"]
+__all__ = [
+    "read_urdf_yaml",
+    "find_closure_yaml",
+    "universal_axes",
+    "YAML_KEYS",
+    "YAML_CLOSURE_TYPES",
+    "YAML_JOINT_TYPES",
+    "UJOINT_TYPES",
+]
 
 YAML_KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type")
 """Keys of the YAML closure list."""
 YAML_CLOSURE_TYPES = {"3d": "point", "6d": "weld"}
 """Closure ``type`` entries (case-insensitive) and the closure each becomes."""
-YAML_JOINT_TYPES = ("SPHERICAL", "FIXED")
-"""``joint_type`` entries."""
+UJOINT_TYPES = ("UJOINT_XY", "UJOINT_XZ", "UJOINT_YX", "UJOINT_YZ", "UJOINT_ZX", "UJOINT_ZY")
+"""Universal-joint ``joint_type`` entries: the two axes of the joint frame, in the order they turn."""
+YAML_JOINT_TYPES = ("SPHERICAL", "FIXED", "CARDAN", *UJOINT_TYPES)
+"""``joint_type`` entries: every name Gepetto's ``completeRobotLoader`` builds a joint for."""
+_REVOLUTE = {"X": pin.JointModelRX, "Y": pin.JointModelRY, "Z": pin.JointModelRZ}
 
 
 def find_closure_yaml(urdf_path: Path) -> Path | None:
@@ -65,37 +92,66 @@ def _string_list(content: dict, key: str, where: str) -> list[str]:
     return value
 
 
+def universal_axes(kind: str) -> tuple[str, str] | None:
+    """The two axis letters of a universal ``joint_type`` (``CARDAN`` is ``X``, ``Y``), else ``None``."""
+    if kind == "CARDAN":
+        return ("X", "Y")
+    if kind in UJOINT_TYPES:
+        return (kind[-2], kind[-1])
+    return None
+
+
 def _replace_joints(model: pin.Model, changes: dict[str, str]) -> pin.Model:
-    """The tree with the named joints made spherical or locked (as ``completeRobotLoader``)."""
+    """The tree with the named joints made spherical, universal or locked (as ``completeRobotLoader``)."""
     new = pin.Model()
     new.name = model.name
     new.gravity = model.gravity
     locked = []
+    new_id = {0: 0}  # old joint id -> new joint id (the one carrying its body)
+    replaced_frames = set()
     for jid in range(1, model.njoints):
         name = model.names[jid]
         joint = model.joints[jid]
         kind = changes.get(name)
-        jm = pin.JointModelSpherical() if kind == "SPHERICAL" else joint
-        new_id = new.addJoint(model.parents[jid], jm, model.jointPlacements[jid], name)
-        new.appendBodyToJoint(new_id, model.inertias[jid], pin.SE3.Identity())
+        parent = new_id[model.parents[jid]]
+        placement = model.jointPlacements[jid]
+        axes = universal_axes(kind) if kind else None
+        if axes is not None:
+            first, second = (f"{name}_{a}" for a in axes)
+            parent = new.addJoint(parent, _REVOLUTE[axes[0]](), placement, first)
+            new.addJointFrame(parent)
+            jm, placement, name = _REVOLUTE[axes[1]](), pin.SE3.Identity(), second
+            replaced_frames.add(model.names[jid])
+        else:
+            jm = pin.JointModelSpherical() if kind == "SPHERICAL" else joint
+        new_id[jid] = new.addJoint(parent, jm, placement, name)
+        new.appendBodyToJoint(new_id[jid], model.inertias[jid], pin.SE3.Identity())
+        if axes is not None:
+            new.addJointFrame(new_id[jid])
         if kind == "FIXED":
-            locked.append(new_id)
+            locked.append(new_id[jid])
     for frame in list(model.frames)[1:]:  # frame 0 is 'universe', which the new model has already
+        if frame.type == pin.FrameType.JOINT and frame.name in replaced_frames:
+            continue  # the universal joint's two joint frames stand for it
         new.addFrame(
-            pin.Frame(frame.name, frame.parentJoint, frame.placement, frame.type, frame.inertia), False
+            pin.Frame(frame.name, new_id[frame.parentJoint], frame.placement, frame.type, frame.inertia),
+            False,
         )
     if locked:
         new = pin.buildReducedModel(new, locked, pin.neutral(new))
     return new
 
 
-def read_urdf_yaml(source, yaml_path=None, *, floating_base: bool = False) -> MechanismDescription:
+def read_urdf_yaml(
+    source, yaml_path=None, *, floating_base: bool = False, strict_inertia: bool = False
+) -> MechanismDescription:
     """Read ``robot.urdf`` + ``robot.yaml`` into a :class:`MechanismDescription`.
 
     Args:
         source: The URDF path.
         yaml_path: The YAML closure list (default: ``<stem>.yaml`` or ``robot.yaml`` beside the URDF).
         floating_base: Put a free-flyer joint under the root link.
+        strict_inertia: Refuse inertias that no rigid body has (default: kept, with a warning).
     """
     urdf_path = source_path(source)
     yaml_path = find_closure_yaml(urdf_path) if yaml_path is None else source_path(yaml_path)
@@ -115,7 +171,7 @@ def read_urdf_yaml(source, yaml_path=None, *, floating_base: bool = False) -> Me
     unknown = sorted(set(content) - set(YAML_KEYS))
     if unknown:
         raise DescriptionError(f"{where}: unknown keys {unknown}; the keys read are {YAML_KEYS}")
-    base = read_urdf_plus(urdf_path, floating_base=floating_base)
+    base = read_urdf_plus(urdf_path, floating_base=floating_base, strict_inertia=strict_inertia)
     if base.closures:
         raise DescriptionError(
             f"{str(urdf_path)!r} has its own <loop> elements and {where} lists closures too; "
@@ -198,4 +254,5 @@ def read_urdf_yaml(source, yaml_path=None, *, floating_base: bool = False) -> Me
         q_reference=None if not changes else np.asarray(pin.neutral(model)),
         source=urdf_path,
         format="urdf+yaml",
+        warnings=base.warnings,
     )

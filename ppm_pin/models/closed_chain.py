@@ -509,13 +509,13 @@ class ClosedChainModel:
         (:meth:`reference_coordinates`; :attr:`reference_report` says which and how far).
         """
         if actuated is None:
+            if desc.actuated_joints is None and desc.independent_joints == ():
+                raise DescriptionError(
+                    f"{desc.source or 'the description'} marks no joint independent; give the actuated "
+                    f"joints with actuated=[...] (joints: {list(desc.model.names)[1:]})"
+                )
             actuated = desc.actuated_joints if desc.actuated_joints is not None else desc.independent_joints
-        if actuated is not None and not actuated and desc.actuated_joints is None:
-            raise DescriptionError(
-                f"{desc.source or 'the description'} marks no joint independent; give the actuated joints "
-                f"with actuated=[...] (joints: {list(desc.model.names)[1:]})"
-            )
-        actuated = () if actuated is None else actuated  # nothing declared: a passive mechanism
+            actuated = actuated or ()  # nothing declared: a passive mechanism (every coordinate idle)
         from .spin_joints import SpinJoint
 
         q0 = q_reference if q_reference is not None else desc.q_reference

@@ -4,18 +4,35 @@
 :func:`~ppm_pin.description.reader.read_description` (URDF+, URDF + YAML
 closure list, onshape-to-robot URDF, MJCF, legacy ``<loop>`` URDF) and builds
 a :class:`~ppm_pin.models.closed_chain.ClosedChainModel` from the
-description. Actuated joints come from the file where its format says
-(``<transmission>``, ``name_mot``, ``<actuator>``; URDF+ ``independent``
-joints when no transmission is given), else from ``actuated=``.
+description. Actuated joints come from ``actuated=``, else from the file where
+its format says (``<transmission>``, ``name_mot``, ``<actuator>``; URDF+
+``independent`` joints when no transmission is given). A file with no actuation
+information at all loads as a **passive** mechanism: no actuated joint, every
+independent coordinate idle, chosen by the mobility analysis
+(:func:`~ppm_pin.models.mobility.select_idle`: a column-pivoted QR of the scaled
+closure Jacobian at the closed reference configuration, rank tolerance
+:data:`~ppm_pin.models.mobility.RANK_RTOL` relative to the largest singular value;
+the columns the pivoting leaves last become the independent coordinates).
+
+What the reader kept although the file is not quite right (an inertia that no
+rigid body has) is issued as a Python warning (:class:`~ppm_pin.description.mechanism.InertiaWarning`),
+logged and listed on the model (``model.warnings``); ``strict_inertia=True``
+refuses it instead.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
+import warnings
 from typing import Any
 
-from ..description.mechanism import MechanismDescription, check_configuration, check_joint_names
+from ..description.mechanism import (
+    InertiaWarning,
+    MechanismDescription,
+    check_configuration,
+    check_joint_names,
+)
 from ..description.reader import read_description
 from ..errors import DescriptionError
 from .closed_chain import ClosedChainModel
@@ -38,12 +55,23 @@ _HOW_TO_ACTUATE = {
 
 def _actuated(desc: MechanismDescription, actuated) -> tuple[str, ...]:
     names: tuple[str, ...] | None
-    if actuated is not None:
-        names = check_joint_names(actuated, "actuated")
-    else:
-        names = desc.actuated_joints or desc.independent_joints
     model: Any = desc.model  # a pinocchio.Model (no type information)
     joints = list(model.names[1:])
+    if actuated is not None:
+        names = check_joint_names(actuated, "actuated")
+    elif desc.actuated_joints:
+        names = desc.actuated_joints
+    elif desc.independent_joints is None:
+        _log.info(
+            "%s (%s) declares no actuation (read from %s): a passive mechanism, its independent "
+            "coordinates chosen from the closure Jacobian; pass actuated=[...] to choose them",
+            desc.source or "the description",
+            desc.format,
+            _HOW_TO_ACTUATE.get(desc.format, "the file"),
+        )
+        return ()
+    else:
+        names = desc.independent_joints
     if not names:
         raise DescriptionError(
             f"{desc.source or 'the description'} ({desc.format}) declares no actuated joints (read from "
@@ -80,7 +108,12 @@ def model_from_description(
         }
         desc = dataclasses.replace(desc, joint_dynamics={k: v for k, v in kept.items() if not v.is_zero})
         passive = {}
-    return ClosedChainModel.from_description(desc, actuated=names, q_reference=q_ref)
+    for text in desc.warnings:  # DEBUG: where warnings are captured (the CLI) the warning is the log line
+        _log.debug("%s", text)
+        warnings.warn(text, InertiaWarning, stacklevel=3)
+    model = ClosedChainModel.from_description(desc, actuated=names, q_reference=q_ref)
+    model.warnings = desc.warnings
+    return model
 
 
 def load(
@@ -90,6 +123,7 @@ def load(
     q_reference=None,
     format: str | None = None,
     joint_dynamics: str = "refuse",
+    strict_inertia: bool = False,
     **options,
 ) -> ClosedChainModel:
     """Load a closed-chain robot file as a reduced-dynamics model.
@@ -103,6 +137,9 @@ def load(
         format: Force a format (see :data:`ppm_pin.description.reader.FORMATS`).
         joint_dynamics: ``"refuse"`` (default) raises for springs, dampers and
             friction the model cannot apply; ``"ignore"`` drops them with a warning.
+        strict_inertia: Refuse inertias that no rigid body has (a negative principal moment,
+            ``I1 + I2 < I3``); default: keep them with an :class:`InertiaWarning`, listed in
+            ``model.warnings``. Negative or non-finite masses are always refused.
         **options: Reader options: ``floating_base``, ``yaml``, ``closure_type``.
 
     Raises:
@@ -113,7 +150,7 @@ def load(
         >>> from ppm_pin.description import PAPER_URDF
         >>> model = ppm_pin.load(PAPER_URDF)  # doctest: +SKIP
     """
-    desc = read_description(path, format=format, **options)
+    desc = read_description(path, format=format, strict_inertia=strict_inertia, **options)
     return model_from_description(
         desc, actuated=actuated, q_reference=q_reference, joint_dynamics=joint_dynamics
     )
