@@ -412,3 +412,40 @@ def test_an_untyped_coupling_is_the_rolling_coupling_of_the_reference_parser(tmp
     np.testing.assert_allclose(
         untyped.mass_matrix(x) - plain.mass_matrix(x), [[GEAR_RATIO**2 * ROTOR_IYY]], rtol=1e-9
     )
+
+
+# ------------------------------------------------------------------ the design card's urdf/ folder
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE_DATA = ROOT / "ppm_pin" / "description" / "data"
+EXAMPLES = {  # urdf/examples/<file>: the file it copies (kept identical), one per format
+    "fourbar_urdfplus.urdf": HERE / "fourbar_urdfplus.urdf",  # URDF+ (revolute loop)
+    "fivebar.xml": HERE / "fivebar.xml",  # MJCF (connect equality)
+    "fivebar_yaml/robot.urdf": HERE / "fivebar_yaml" / "robot.urdf",  # URDF + Gepetto YAML
+    "fivebar_yaml/robot.yaml": HERE / "fivebar_yaml" / "robot.yaml",
+    "delta_onshape.urdf": HERE / "delta_onshape.urdf",  # onshape-to-robot export (passive)
+    "five_bar.urdf": PACKAGE_DATA / "five_bar.urdf",  # the shipped example (URDF+, spherical loops)
+}
+
+
+def test_urdf_ppm_is_the_package_data_robot_file():
+    assert (ROOT / "urdf" / "ppm.urdf").read_bytes() == (PACKAGE_DATA / "ppm.urdf").read_bytes()
+
+
+def test_urdf_examples_are_the_test_mechanisms_as_committed():
+    listed = {
+        p.relative_to(ROOT / "urdf" / "examples").as_posix()
+        for p in (ROOT / "urdf" / "examples").rglob("*.*")
+    }
+    assert listed == set(EXAMPLES)
+    for name, source in EXAMPLES.items():
+        assert (ROOT / "urdf" / "examples" / name).read_bytes() == source.read_bytes(), name
+
+
+@pytest.mark.parametrize("name", sorted(n for n in EXAMPLES if not n.endswith(".yaml")))
+def test_every_urdf_example_loads_with_ppm_pin_info(name, capsys):
+    from ppm_pin.cli import main
+
+    path = ROOT / "urdf" / "examples" / name
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f"{path}: " in out and "mobility" in out
