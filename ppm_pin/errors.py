@@ -33,6 +33,7 @@ __all__ = [
     "BenchmarkUnavailableError",
     "OutputExistsError",
     "OutputPathError",
+    "StoredReportError",
 ]
 
 
@@ -172,3 +173,8 @@ class OutputPathError(PPMError, OSError):
 
 class OutputExistsError(OutputPathError, FileExistsError):
     """A file is already where asked and the caller did not ask to overwrite it (``overwrite=True``)."""
+
+
+class StoredReportError(PPMError, ValueError):
+    """A stored report a command reads back (the ``identification.json`` of ``ppm-pin identify``) is
+    missing, unreadable or not the file asked for; the message names the path and what was expected."""

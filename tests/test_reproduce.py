@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 import pytest
 
 from ppm_pin.cli import main
@@ -206,3 +208,222 @@ def test_simulate_table_has_units_and_says_not_settled_in_words():
     assert rows["peak force [N]"][-2:] == ["9.45", "5.08"]
     assert "moving mass (total) [kg]  1.632" in text and "None" not in text
     assert "(109.500, 73.246) -> (117.000, 74.372) in 70 ms" in text
+
+
+# ------------------------------------------------------- Table II: settling definition and identification
+
+
+def _settling_rows(data):
+    """(column, axis, reading) of the report's settling readings, with the column's metrics."""
+    metrics = {
+        (c["model"], c["effects"]): c["metrics"]
+        for c in data["cases"]
+        if c["group"] == "models" and c.get("metrics") is not None
+    }
+    for col in data["table_ii_settling"]:
+        m = metrics[(col["model"], col["effects"])]
+        for k, axis in enumerate("xy"):
+            yield col, axis, col["axes"][axis], m["settling_time_ms"][k]
+
+
+def test_table_ii_says_why_a_settling_time_reads_zero(quick_report):
+    data = json.loads((quick_report / "report.json").read_text())
+    md = (quick_report / "report.md").read_text()
+    rows = list(_settling_rows(data))
+    assert rows, "no simulated Table II column"
+    for col, axis, d, metric_ms in rows:
+        assert d["settling_time_ms"] == metric_ms  # the metric itself, not a second definition
+        inside_after = d["max_error_after_end_of_profile_um"] <= BAND_UM
+        assert (d["reading"] == "inside") == (metric_ms == 0.0) == inside_after, (col["model"], axis, d)
+        assert d["max_error_after_end_of_profile_um"] >= d["error_at_end_of_profile_um"]
+        row = (
+            f"| {col['model']} [{col['effects']}] | {axis.upper()} | "
+            + ("0 (already in band)" if metric_ms == 0.0 else f"{metric_ms:.1f}")
+            + f" | {d['error_at_end_of_profile_um']:.3g} | {d['max_error_after_end_of_profile_um']:.3g} | "
+            f"{d['max_error_during_move_um']:.3g} | "
+        )
+        assert row in md, row
+    # the default run reads 0 because its G error is inside the band at 70 ms: the report says so, with its numbers
+    protocol = data["table_ii_settling"][0]["axes"]
+    assert all(a["reading"] == "inside" for a in protocol.values())
+    assert (
+        f"simulated G error is {protocol['x']['error_at_end_of_profile_um']:.3g} / "
+        f"{protocol['y']['error_at_end_of_profile_um']:.3g} um" in md
+    )
+    assert "0 means it never left the band" not in md  # the old note, false for a run outside during the move
+
+
+@pytest.mark.parametrize(
+    "name, shape",
+    [
+        ("inside throughout", lambda t: 2e-6 * np.sin(40 * t)),
+        ("outside during the move only", lambda t: 30e-6 * np.exp(-(((t - 0.035) / 0.01) ** 2))),
+        ("leaves after the profile, returns", lambda t: 25e-6 * np.exp(-(((t - 0.09) / 0.005) ** 2))),
+        ("outside at the end", lambda t: 12e-6 * (t > 0.08)),
+        ("exactly on the band at 70 ms", lambda t: 10e-6 * np.exp(-(((t - 0.07) / 0.002) ** 2))),
+    ],
+)
+def test_the_settling_reading_agrees_with_the_metric(name, shape):
+    from ppm_pin.control.metrics import settling_time
+    from ppm_pin.reports.experiment_report import settling_reading
+
+    t = np.arange(0.0, 0.2 + 1e-12, 1e-4)
+    e = np.stack([shape(t), -0.5 * shape(t)])
+    band, t0 = 10e-6, 0.07  # the band of Table II exactly (10e-6, not 10 * 1e-6)
+    for k, d in enumerate(settling_reading(t, e, t0, band)):
+        ts = settling_time(t, e[k], t0, band)
+        assert d["settling_time"] == ts
+        assert (d["reading"] == "inside") == (ts == 0.0) == (d["max_after"] <= band), (name, k, d)
+        assert (d["reading"] == "not settled") == math.isinf(ts) == (abs(e[k, -1]) > band)
+        after = np.abs(e[k][t >= t0])
+        assert d["max_after"] == pytest.approx(max(after.max(), d["error_at_start"]), abs=1e-15)
+        assert d["max_during_move"] == pytest.approx(np.abs(e[k][t <= t0 + 1e-12]).max(), abs=1e-15)
+
+
+def test_the_report_gives_what_identification_found(quick_report):
+    from ppm_pin.control.identification import identifiability, plausibility
+    from ppm_pin.reports.identification_report import STORED_SEARCH, conclusion, read_identification
+
+    md = (quick_report / "report.md").read_text()
+    data = json.loads((quick_report / "report.json").read_text())["identification"]
+    assert data["available"] and data["source"] == str(STORED_SEARCH / "identification.json")
+    found = read_identification(STORED_SEARCH)
+    result = found.result
+    # the closest candidate is the library's smallest fit error, with the library's residuals
+    done = np.flatnonzero(result.evaluation.failed == "")
+    i = int(done[np.argmin(result.fit_error[done])])
+    assert data["closest"]["index"] == i and f"closest: #{i}" in md
+    assert data["closest"]["residuals_units"] == pytest.approx(result.residuals[i].tolist(), rel=1e-12)
+    paper = (34.4, 36.8, 1.82, 2.73)
+    numbers = (*result.evaluation.settling_ms[i], *result.evaluation.accuracy_um[i])
+    for k, (x, ref, r) in enumerate(zip(numbers, paper, result.residuals[i])):
+        digits = 1 if k < 2 else 2
+        assert f"{x:.{digits}f} ({round(x - ref, digits) + 0.0:+.{digits}f}" in md
+        assert f"{abs(r):.1f} units: {'fits' if abs(r) <= 1 else 'misses'}" in md
+    assert data["closest"]["implausible"] == plausibility(result.evaluation, [i])[0]
+    # the identifiability summary is the identification report's own, and the rebuilt search agrees with it
+    for axes, title in (("xy", "all four numbers"), ("x", "X numbers only"), ("y", "Y numbers only")):
+        again = identifiability(result, result.fits(axes))
+        stored = found.identifiability[title]
+        assert (again.n_fits, again.n_explanations, again.combos) == (
+            stored.n_fits,
+            stored.n_explanations,
+            stored.combos,
+        )
+        assert f"**{title}**: {stored.n_fits} fitting candidates, {stored.n_explanations} distinct" in md
+    assert f"**Conclusion**: {conclusion(found)}" in md
+    link = "](" + str((STORED_SEARCH / "identification.md").resolve()) + ")"
+    assert link in md and (STORED_SEARCH / "identification.md").is_file()
+    assert md.index("## What the identification found") < md.index("## Table III")
+
+
+def test_reproduce_refuses_a_missing_identification_report(tmp_path, capsys):
+    args = [
+        "reproduce",
+        "--output",
+        str(tmp_path / "out"),
+        "--identification",
+        str(tmp_path / "none"),
+        *QUICK,
+    ]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert str(tmp_path / "none") in err and "identification.json" in err
+    assert (
+        main(["reproduce", "--output", str(tmp_path / "out"), "--identify", "8", "--identification", "x"])
+        == 2
+    )
+    assert "give one" in capsys.readouterr().err
+
+
+def _synthetic_search(n: int = 80, seed: int = 0):
+    """A search of made-up outcomes (no simulation): ten fits within precision, some failed or saturated runs."""
+    from ppm_pin.control.identification import (
+        CATEGORICAL,
+        DEFAULT_SPACE,
+        LASER_RESOLUTION,
+        TABLE_II_TARGET,
+        BandShape,
+        Evaluation,
+        SearchResult,
+        SearchSettings,
+    )
+
+    rng = np.random.default_rng(seed)
+    space, target = DEFAULT_SPACE, TABLE_II_TARGET
+    unit = rng.random((n, len(space.free)))
+    values = {d.name: d.from_unit(unit[:, j]) for j, d in enumerate(space.free)}
+    combos = space.combos()
+    picks = rng.integers(0, len(combos), n)
+    choices = {k: np.array([combos[c][k] for c in picks], dtype=object) for k in CATEGORICAL}
+    settling = np.asarray(target.settling_ms) + rng.normal(0.0, 3.0, (n, 2))
+    accuracy = 0.91 * rng.integers(0, 4, (n, 2)).astype(float)
+    settling[:10] = np.asarray(target.settling_ms) + rng.uniform(-0.04, 0.04, (10, 2))
+    accuracy[:10] = target.accuracy_um
+    settling[12, 1] = np.inf  # not settled
+    failed = np.full(n, "", dtype=object)
+    failed[[3, 15]] = "stopped at t = 0.0350 s: q_a out of the actuator box"
+    accuracy[[3, 15]] = np.nan
+    saturated = rng.random(n) < 0.2
+    peak = np.where(saturated, 30.0, rng.uniform(5.0, 20.0, n))
+    shape = BandShape(settling.copy(), np.ones((n, 2), dtype=int), rng.choice([-1, 1], (n, 2)))
+    ev = Evaluation(values, choices, settling, accuracy, peak, saturated, failed, shape)
+    loss = target.loss(settling, accuracy, LASER_RESOLUTION * 1e6, shape)
+    return SearchResult(
+        space=space,
+        target=target,
+        settings=SearchSettings(n_global=n, n_rounds=0, seed=seed),
+        evaluation=ev,
+        unit=unit,
+        residuals=target.residuals(settling, accuracy),
+        loss=np.where(failed == "", loss, np.inf),
+        stage=np.zeros(n, dtype=int),
+        seconds=1.5,
+    )
+
+
+def test_a_written_identification_reads_back_as_the_library_computed_it(tmp_path):
+    from ppm_pin.control.identification import identifiability, plausibility
+    from ppm_pin.reports.identification_report import (
+        read_identification,
+        reproduce_section,
+        write_identification_report,
+    )
+
+    result = _synthetic_search()
+    write_identification_report(result, tmp_path)
+    found = read_identification(tmp_path, origin="a made-up search", fresh=True)
+    back = found.result
+    assert np.array_equal(back.residuals, result.residuals, equal_nan=True)
+    assert np.array_equal(back.loss, result.loss)
+    assert np.array_equal(back.unit, result.unit) and np.array_equal(
+        back.evaluation.failed, result.evaluation.failed
+    )
+    done = np.flatnonzero(result.evaluation.failed == "")
+    order = done[np.argsort(result.fit_error[done], kind="stable")]
+    assert found.closest.index == int(order[0]) and found.closest.fit_error == result.fit_error[order[0]]
+    why = plausibility(result.evaluation, order)
+    first_plausible = int(next(i for i, w in zip(order, why) if not w))
+    assert found.closest_plausible.index == first_plausible
+    assert not result.evaluation.saturated[first_plausible]
+    fits = result.fits("xy")
+    assert len(fits) == 9  # rows 0-9 within precision, row 3 failed
+    assert found.identifiability["all four numbers"].to_dict() == identifiability(result, fits).to_dict()
+    text = "\n".join(reproduce_section(found, "identification.md"))
+    assert f"all four numbers {len(fits)} (" in text
+    assert f"{len(fits)} of the {len(result.loss)} searched configurations reproduce all four" in text
+    assert "Read from its file, not re-run" not in text  # fresh: no caveat about a stored result
+
+
+def test_a_bad_identification_report_is_a_typed_error(tmp_path):
+    from ppm_pin.errors import StoredReportError
+    from ppm_pin.reports.identification_report import read_identification, write_identification_report
+
+    with pytest.raises(StoredReportError, match="no such file"):
+        read_identification(tmp_path / "none")
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(StoredReportError, match="cannot be read as JSON"):
+        read_identification(tmp_path / "bad.json")
+    write_identification_report(_synthetic_search(n=40), tmp_path / "lean", include_samples=False)
+    with pytest.raises(StoredReportError, match="has no samples"):
+        read_identification(tmp_path / "lean")

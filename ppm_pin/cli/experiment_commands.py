@@ -593,6 +593,14 @@ def add_reproduce(p: argparse.ArgumentParser) -> None:
         metavar="SAMPLES",
         help="also run the Table II identification with this many Latin-hypercube samples (0 = no)",
     )
+    p.add_argument(
+        "--identification",
+        metavar="DIR",
+        default=None,
+        help="the folder of a `ppm-pin identify` report whose findings the report gives beside Table II "
+        "(default: the project's stored default search, benchmarks/identification, in a source tree; "
+        "read, not re-run)",
+    )
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
@@ -605,7 +613,22 @@ def run_reproduce(args: argparse.Namespace) -> int:
     json_out = json_target(args)
     from ..control.trajectory import paper_move
     from ..experiment import PAPER_EXPERIMENT
+    from ..reports.identification_report import STORED_SEARCH, IdentificationFindings, read_identification
 
+    if args.identify and args.identification is not None:
+        raise UsageError(
+            "--identification DIR and --identify SAMPLES: give one (a stored search or a new one)"
+        )
+    # what identification found, read before the run so that a bad DIR fails early
+    stored: "IdentificationFindings | str | None" = None
+    if args.identification is not None:
+        stored = read_identification(args.identification)
+    elif not args.identify:
+        stored = (
+            read_identification(STORED_SEARCH)
+            if (STORED_SEARCH / "identification.json").is_file()
+            else "no identification report was given (--identification DIR) and none is stored in this installation"
+        )
     _check_horizon(args.horizon_ms * 1e-3, PAPER_EXPERIMENT.duration)
     import numpy as np
 
@@ -658,20 +681,12 @@ def run_reproduce(args: argparse.Namespace) -> int:
     }
 
     def write(stage):
-        paths = write_experiment_report(
-            cases,
-            stage,
-            params=params,
-            validations=[(c.approval.label, c.report) for c in cleared],
-            settings=settings,
-            loop_cases=loop_cases,
-        )
+        identification = stored
         if args.identify:
             from ..control.identification import SearchSettings
-            from ..reports.identification_report import reproduce_section
 
             log.info("identification of the unreported choices (Table II)")
-            result, checks, _ = run_identification(
+            _, _, ident_paths = run_identification(
                 SearchSettings(n_global=args.identify, n_elite=8, n_children=16),
                 stage / "identification",
                 n_checks=2,
@@ -679,9 +694,18 @@ def run_reproduce(args: argparse.Namespace) -> int:
                 n_states=args.n_states,
                 quiet=is_quiet(args),
             )
-            with open(paths["markdown"], "a", encoding="utf-8") as fh:
-                fh.write(reproduce_section(result, checks, "identification/identification.md"))
-        return paths
+            identification = read_identification(
+                ident_paths["json"], origin=f"this command's search (--identify {args.identify})", fresh=True
+            )
+        return write_experiment_report(
+            cases,
+            stage,
+            params=params,
+            validations=[(c.approval.label, c.report) for c in cleared],
+            settings=settings,
+            loop_cases=loop_cases,
+            identification=identification,
+        )
 
     written = folder.write_with(write)
     log.info("wrote %s", written["markdown"])

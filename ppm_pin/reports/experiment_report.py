@@ -23,10 +23,12 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from .._json import json_safe
 from ..control.findings import findings
 from ..control.gains import DEFAULT_WN, PIDGains, discrete_spectral_radius
-from ..control.metrics import DEFAULT_ACCURACY_WINDOW
+from ..control.metrics import DEFAULT_ACCURACY_WINDOW, end_effector_path, settling_time
 from ..control.scenarios import PRESETS
 from ..control.study import DEFAULT_HORIZON, CaseResult, cases_by, summarize_effects
 from ..experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
@@ -39,8 +41,9 @@ from .experiment_figures import (
     protocol_figures,
     slowest_settling_figure,
 )
+from .identification_report import IdentificationFindings, no_identification_section, reproduce_section
 
-__all__ = ["write_experiment_report"]
+__all__ = ["case_settling_reading", "settling_reading", "write_experiment_report"]
 
 _MS, _MM, _UM = 1e3, 1e3, 1e6
 
@@ -73,11 +76,161 @@ def _timing_lines(effects: Sequence[str], wns: Sequence[float], cutoff: float | 
     return lines + ([""] if lines else [])
 
 
+_IN_BAND = "already in band"
+"""How a settling time of 0 reads: inside the band at the end of the profile and after it."""
+
+
 def _ms(x: float) -> str:
-    return "not settled" if math.isinf(x) else f"{x * _MS:.1f} ms"
+    if math.isinf(x):
+        return "not settled"
+    return f"0 ms ({_IN_BAND})" if x == 0.0 else f"{x * _MS:.1f} ms"
 
 
-def _findings_lines(facts: dict) -> list[str]:
+def _settle_cell(x: float) -> str:
+    """A settling time in a table [ms]: 0 says why it is 0."""
+    return f"0 ({_IN_BAND})" if x == 0.0 else _fmt(x, _MS, 1)
+
+
+def settling_reading(t, error, t_start: float, band: float = PAPER_EXPERIMENT.accuracy_band) -> list[dict]:
+    """Why each axis' settling time reads what it does: the numbers the definition looks at.
+
+    Args:
+        t: Sample times (K,) [s].
+        error: ``(n_axes, K)`` error of G [m] (as :func:`~ppm_pin.control.metrics.experiment_metrics`).
+        t_start: End of the profile [s], where the settling time is measured from.
+        band: Half-width of the band [m].
+
+    Returns:
+        Per axis: ``settling_time`` [s] (:func:`~ppm_pin.control.metrics.settling_time` itself),
+        ``error_at_start`` (``|error|`` at ``t_start``, interpolated as the metric does),
+        ``max_after`` (largest ``|error|`` from ``t_start`` to the end), ``max_during_move``
+        (largest ``|error|`` up to ``t_start``) [m], and ``reading``: ``"inside"`` (0: inside the band
+        at ``t_start`` and after it, whatever it did before), ``"entered"`` (outside after ``t_start``,
+        inside from ``t_start + settling_time`` on) or ``"not settled"`` (outside at the last sample).
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(error, dtype=float)
+    ts = np.atleast_1d(settling_time(t, e, t_start, band))
+    out = []
+    for k in range(e.shape[0]):
+        at = abs(float(np.interp(t_start, t, e[k])))
+        after = max(at, float(np.max(np.abs(e[k][t >= t_start]), initial=0.0)))
+        before = max(at, float(np.max(np.abs(e[k][t < t_start]), initial=0.0)))
+        x = float(ts[k])
+        reading = "not settled" if math.isinf(x) else ("inside" if x == 0.0 else "entered")
+        out.append(
+            {
+                "settling_time": x,
+                "error_at_start": at,
+                "max_after": after,
+                "max_during_move": before,
+                "reading": reading,
+            }
+        )
+    return out
+
+
+def case_settling_reading(case: CaseResult, params: Parameters) -> list[dict]:
+    """:func:`settling_reading` of a study case's run: the error of G the case's metrics were taken on."""
+    r = case.result
+    G = end_effector_path(r.q[0], params)
+    G_d = end_effector_path(r.q_des, params)
+    return settling_reading(r.t, (G - G_d).T, r.trajectory.duration)
+
+
+def _why_text(d: dict, band: float, t0_ms: float) -> str:
+    um = _UM
+    if d["reading"] == "not settled":
+        return f"outside the band at the end of the record ({d['max_after'] * um:.3g} um after {t0_ms:g} ms)"
+    if d["reading"] == "entered":
+        return (
+            f"outside after {t0_ms:g} ms (up to {d['max_after'] * um:.3g} um), inside for good from "
+            f"{t0_ms + d['settling_time'] * _MS:.1f} ms"
+        )
+    text = (
+        f"{d['error_at_start'] * um:.3g} um <= {band * um:g} um at {t0_ms:g} ms and at most "
+        f"{d['max_after'] * um:.3g} um after: 0 by definition"
+    )
+    if d["max_during_move"] <= band:
+        return text + "; never outside the band in the whole record"
+    return (
+        text
+        + f"; outside during the move (up to {d['max_during_move'] * um:.3g} um), back before {t0_ms:g} ms"
+    )
+
+
+def _settling_lines(cols, params, duration: float, record_ms: float) -> tuple[list[str], list[dict]]:
+    """The definition of Table II's settling time and, per simulated column and axis, why it reads so."""
+    E = PAPER_EXPERIMENT
+    band, t0 = E.accuracy_band, duration * _MS
+    ppm = TABLE_II["Planar manipulator"]
+    md = [
+        (
+            f"Settling time, as computed (`ppm_pin.control.metrics.settling_time`): the time after the end of "
+            f"the profile (t = {t0:g} ms) from which |error of G| <= {band * _UM:g} um holds to the end of the "
+            f"{record_ms:g} ms record (the entry interpolated between samples); 'not settled' when G is outside "
+            "at the last sample. It is measured from the end of the profile, as Figs. 13-14 are, not from the "
+            f"start of the move, so a run whose error is already inside the band at {t0:g} ms and stays there "
+            f"reads 0 ('{_IN_BAND}'), whatever it did during the move. The error is the true G minus the desired "
+            "G (eq. (1) of the recorded and the desired actuator positions). End-point accuracy: largest |error| "
+            f"over the last {DEFAULT_ACCURACY_WINDOW * _MS:g} ms of the record."
+        ),
+        "",
+        (
+            f"| simulated column | axis | settling (ms) | abs error at {t0:g} ms (um) | largest after it (um) | "
+            "largest during the move (um) | why it reads so |"
+        ),
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    data = []
+    for c in cols:
+        if not c.ok:
+            continue
+        reading = case_settling_reading(c, params)
+        data.append(
+            {
+                "model": c.model_short,
+                "effects": c.effects,
+                "axes": {
+                    axis: {
+                        "settling_time_ms": None
+                        if math.isinf(d["settling_time"])
+                        else d["settling_time"] * _MS,
+                        "error_at_end_of_profile_um": d["error_at_start"] * _UM,
+                        "max_error_after_end_of_profile_um": d["max_after"] * _UM,
+                        "max_error_during_move_um": d["max_during_move"] * _UM,
+                        "reading": d["reading"],
+                    }
+                    for axis, d in zip("xy", reading)
+                },
+            }
+        )
+        for axis, d in zip("XY", reading):
+            md.append(
+                f"| {c.model_short} [{c.effects}] | {axis} | {_settle_cell(d['settling_time'])} | "
+                f"{d['error_at_start'] * _UM:.3g} | {d['max_after'] * _UM:.3g} | {d['max_during_move'] * _UM:.3g} | "
+                f"{_why_text(d, band, t0)} |"
+            )
+    md.append("")
+    if data:
+        first = data[0]["axes"]
+        if all(a["reading"] == "inside" for a in first.values()):
+            md += [
+                (
+                    f"Why the paper reads {ppm['settling_time_x_ms']:g} / {ppm['settling_time_y_ms']:g} ms and the "
+                    f"simulation 0: both clocks start at {t0:g} ms, but the paper's G (its laser reading) was "
+                    f"still outside the band then, while the simulated G error is "
+                    f"{first['x']['error_at_end_of_profile_um']:.3g} / {first['y']['error_at_end_of_profile_um']:.3g} um "
+                    f"(X / Y) in the {data[0]['model']} [{data[0]['effects']}] run: it is not slow to settle, it is "
+                    "settled before the clock starts. What would make it read the paper's numbers is the "
+                    "identification's question (next section)."
+                ),
+                "",
+            ]
+    return md, data
+
+
+def _findings_lines(facts: dict, protocol: CaseResult | None = None) -> list[str]:
     band_um = PAPER_EXPERIMENT.accuracy_band * _UM
     ppm = TABLE_II["Planar manipulator"]
     lines = ["## Findings", ""]
@@ -87,14 +240,31 @@ def _findings_lines(facts: dict) -> list[str]:
             f"- **End-point accuracy**: the simulated protocol with {facts['protocol_model']} {verdict} the "
             f"+-{band_um:g} um requirement: {_fmt(facts['protocol_accuracy'], _UM, 3)} um (paper: {ppm['accuracy_x_um']:g} / {ppm['accuracy_y_um']:g} um)."
         )
+        ts = facts["protocol_settling_time"]
+        band = PAPER_EXPERIMENT.accuracy_band
+        if protocol is None or protocol.metrics is None:
+            how = ""
+        elif ts == 0.0 and max(protocol.metrics.max_tracking_error) <= band:
+            how = (
+                f": the error of G never leaves the +-{band * _UM:g} um band (largest "
+                f"{max(protocol.metrics.max_tracking_error) * _UM:.3g} um over the whole record), so it is "
+                "inside when the settling clock starts at the end of the profile"
+            )
+        elif ts == 0.0:
+            how = (
+                f": the error of G is back inside the band by the end of the profile (largest "
+                f"{max(protocol.metrics.max_tracking_error) * _UM:.3g} um during the move)"
+            )
+        else:
+            how = ""
         lines.append(
-            f"- **Settling time**: {_ms(facts['protocol_settling_time'])} in simulation against "
-            f"{ppm['settling_time_x_ms']:g} / {ppm['settling_time_y_ms']:g} ms measured: with "
-            f"{PAPER_EXPERIMENT.encoder_resolution * _UM:g} um encoders and a validated model the error of G "
-            f"never leaves the band at wn = {DEFAULT_WN / (2 * math.pi):g} Hz. The paper's settling times are not explained by the dynamics model; they need effects "
-            "of the real stage"
+            f"- **Settling time**: {_ms(ts)} in simulation against "
+            f"{ppm['settling_time_x_ms']:g} / {ppm['settling_time_y_ms']:g} ms measured, with "
+            f"{PAPER_EXPERIMENT.encoder_resolution * _UM:g} um encoders, {facts['protocol_model']} and wn = "
+            f"{DEFAULT_WN / (2 * math.pi):g} Hz{how}. The paper's settling times are not explained by the dynamics "
+            "model; they need effects of the real stage"
             + (" (see the non-ideality study)" if facts.get("dominant_effect_by_wn_hz") else "")
-            + " or softer gains."
+            + " or softer gains (see Table II and what the identification found)."
         )
     by_model: dict[str, list[dict]] = {}
     for d in facts.get("degradation_vs_first_model", []):
@@ -359,6 +529,7 @@ def write_experiment_report(
     validations: Sequence[tuple[str, object]] = (),
     settings: dict | None = None,
     loop_cases: Sequence = (),
+    identification: IdentificationFindings | str | None = None,
 ) -> dict[str, Path]:
     """Write ``report.md``, ``report.json`` and ``figures/`` into ``output``; returns the paths.
 
@@ -372,6 +543,9 @@ def write_experiment_report(
         settings: Extra setup facts for the report (plain values).
         loop_cases: From :func:`ppm_pin.control.loop_linearization.loop_study` (a section and a
             figure when given).
+        identification: What identification found, given beside Table II: findings
+            (:func:`~ppm_pin.reports.identification_report.read_identification`), or a text saying why
+            there are none (the section then says how to get them); None: no such section.
     """
     p = Parameters.paper() if params is None else params
     gains = PIDGains.from_damping(n=2) if gains is None else gains
@@ -417,7 +591,7 @@ def write_experiment_report(
             "the forces, passive joints re-assembled from the actuated coordinates at every evaluation)."
         ),
         "",
-        *_findings_lines(facts),
+        *_findings_lines(facts, protocol),
         "## Setup",
         "",
         (
@@ -457,12 +631,12 @@ def write_experiment_report(
         (
             "Settling time in X-direction (ms)",
             "settling_time_x_ms",
-            lambda m: _fmt(m.settling_time[0], _MS, 1),
+            lambda m: _settle_cell(m.settling_time[0]),
         ),
         (
             "Settling time in Y-direction (ms)",
             "settling_time_y_ms",
-            lambda m: _fmt(m.settling_time[1], _MS, 1),
+            lambda m: _settle_cell(m.settling_time[1]),
         ),
         ("End-point accuracy in X-dir. (um)", "accuracy_x_um", lambda m: _fmt(m.accuracy[0], _UM, 3)),
         ("End-point accuracy in Y-dir. (um)", "accuracy_y_um", lambda m: _fmt(m.accuracy[1], _UM, 3)),
@@ -476,15 +650,22 @@ def write_experiment_report(
         paper = [str(TABLE_II[s][key]) if key else "-" for s in ("XY motion stage", "Planar manipulator")]
         sims = [fn(c.metrics) if c.ok else "failed" for c in cols]
         md.append(f"| {title} | " + " | ".join(paper + sims) + " |")
-    md += [
-        "",
-        (
-            f"Settling time: from the end of the profile ({duration * _MS:g} ms) until the error of G enters "
-            f"and stays in +-{E.accuracy_band * _UM:g} um; 0 means it never left the band. End-point accuracy: "
-            f"largest |error| over the last {DEFAULT_ACCURACY_WINDOW * _MS:g} ms of the {record_ms:g} ms record."
-        ),
-        "",
-    ]
+    md.append("")
+    settling_md, settling_data = _settling_lines(cols, p, duration, record_ms)
+    md += settling_md
+    ident_data: dict | None = None
+    if identification is not None:
+        if isinstance(identification, str):
+            md += no_identification_section(identification)
+            ident_data = {"available": False, "why": identification}
+        else:
+            report = identification.report.resolve()
+            try:
+                link = report.relative_to(out.resolve()).as_posix()
+            except ValueError:
+                link = str(report)
+            md += reproduce_section(identification, link)
+            ident_data = {"available": True, **identification.to_dict()}
 
     # Table III
     md += ["## Table III: moving mass and actuator effort", ""]
@@ -557,6 +738,8 @@ def write_experiment_report(
         "cases": [_metrics_json(c) for c in cases],
         "findings": facts,
         "linearised_loop": [lc.to_dict() for lc in loop_cases],
+        "table_ii_settling": settling_data,
+        **({} if ident_data is None else {"identification": ident_data}),
         "figures": {k: str(v.relative_to(out)) for k, v in figures.items()},
     }
     json_path = out / "report.json"

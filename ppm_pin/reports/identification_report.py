@@ -10,6 +10,8 @@ Pinocchio-plant checks and noise replicates of its best fits, see
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import json
 import math
 from collections.abc import Sequence
@@ -21,17 +23,26 @@ from .._json import json_safe
 from ..control.identification import (
     CATEGORICAL,
     FIG_13_14_SHAPE,
+    BandShape,
+    Candidate,
     FitCheck,
     Identifiability,
     SearchResult,
+    SearchSettings,
     identifiability,
     plausibility,
 )
 from ..control.sensing import LASER_RESOLUTION
-from ..errors import ParameterError
+from ..errors import ParameterError, StoredReportError
 from ..experiment import PAPER_EXPERIMENT
 
 __all__ = [
+    "STORED_SEARCH",
+    "CandidateFit",
+    "IdentificationFindings",
+    "conclusion",
+    "no_identification_section",
+    "read_identification",
     "fit_quality_figure",
     "shape_matches",
     "identification_markdown",
@@ -473,6 +484,7 @@ def write_identification_report(
         "facts": facts,
         "best": [
             {
+                "index": int(i),
                 **ev.candidate(int(i)).to_dict(),
                 "settling_ms": ev.settling_ms[i],
                 "accuracy_um": ev.accuracy_um[i],
@@ -492,39 +504,487 @@ def write_identification_report(
             "first_entry_ms": ev.shape.first_entry_ms,
             "band_entries": ev.shape.entries,
             "approach": ev.shape.approach,
+            # what read_identification needs to rebuild the SearchResult exactly
+            "unit": result.unit,
+            "peak_force_n": ev.peak_force_n,
+            "saturated": ev.saturated,
+            "failed": ev.failed.tolist(),
         }
     json_path.write_text(json.dumps(json_safe(data), allow_nan=False))
     paths["markdown"], paths["json"] = md_path, json_path
     return paths
 
 
-def reproduce_section(result: SearchResult, checks: Sequence[FitCheck], link: str) -> str:
-    """A short section for the ``ppm-pin reproduce`` report, linking the full identification report."""
+STORED_SEARCH = Path(__file__).resolve().parents[2] / "benchmarks" / "identification"
+"""The project's committed default search (``ppm-pin identify -o benchmarks/identification``, seed 0).
+
+It lives in the source tree, not in the package: a wheel install has no stored search, and
+``ppm-pin reproduce`` then says how to run one."""
+
+_PER_NUMBER = (
+    ("Settling time in X-direction", "settling time X", "ms", 1),
+    ("Settling time in Y-direction", "settling time Y", "ms", 1),
+    ("End-point accuracy in X-dir.", "accuracy X", "um", 2),
+    ("End-point accuracy in Y-dir.", "accuracy Y", "um", 2),
+)
+"""The four Table II numbers: row title, short name, unit, digits."""
+
+
+@dataclasses.dataclass(frozen=True)
+class CandidateFit:
+    """One searched configuration and how it fits each of the four Table II numbers.
+
+    Attributes:
+        index: Row in the search.
+        candidate: Its configuration (real values in paper units, categorical choices).
+        numbers: Settling X, Y [ms] (inf = not settled), accuracy X, Y [um] of its laser reading.
+        residuals: Each number's difference from the paper's in printed-precision units
+            (:meth:`~ppm_pin.control.identification.Target.residuals`; <= 1 in size: within precision).
+        implausible: Why :func:`~ppm_pin.control.identification.plausibility` calls it implausible
+            (empty: plausible).
+        saturation_known: False when the file did not record whether the run saturated the actuators
+            (files written before it did); ``implausible`` then judges the values alone.
+        check: Its re-run on the Pinocchio plant (:meth:`FitCheck.to_dict`), when the report made one.
+    """
+
+    index: int
+    candidate: Candidate
+    numbers: tuple[float, float, float, float]
+    residuals: tuple[float, float, float, float]
+    implausible: tuple[str, ...]
+    saturation_known: bool
+    check: dict | None
+
+    @property
+    def fit_error(self) -> float:
+        """The largest ``|residual|`` (<= 1: all four numbers within printed precision)."""
+        return float(max(abs(r) for r in self.residuals))
+
+    def to_dict(self) -> dict:
+        """JSON-ready (paper units; a settling time that is not finite becomes ``null``)."""
+        return {
+            "index": self.index,
+            "configuration": self.candidate.to_dict(),
+            "settling_ms": list(self.numbers[:2]),
+            "accuracy_um": list(self.numbers[2:]),
+            "residuals_units": list(self.residuals),
+            "fit_error_units": self.fit_error,
+            "implausible": list(self.implausible),
+            "saturation_known": self.saturation_known,
+            "pinocchio_check": self.check,
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class IdentificationFindings:
+    """What a ``ppm-pin identify`` report found, as the ``ppm-pin reproduce`` report gives it.
+
+    Attributes:
+        origin: Where the search comes from, in words (a stored file, this command's own search).
+        source: The ``identification.json`` read.
+        fresh: True when the caller has just run the search (no caveat about a stored result).
+        written_by: The ``ppm-pin`` version that wrote it (its folder's manifest), or None.
+        result: The search, rebuilt from the file's samples (no run repeated).
+        facts: The facts the identification report computed (its JSON ``facts``: fit counts,
+            :func:`~ppm_pin.control.identification.identifiability` of each set of fits, checks).
+        identifiability: ``title -> Identifiability`` of those facts.
+        closest: The candidate with the smallest fit error (None: every run failed).
+        closest_plausible: The plausible candidate with the smallest fit error, or None.
+    """
+
+    origin: str
+    source: Path
+    fresh: bool
+    written_by: str | None
+    result: SearchResult
+    facts: dict
+    identifiability: dict[str, Identifiability]
+    closest: CandidateFit | None
+    closest_plausible: CandidateFit | None
+
+    @property
+    def report(self) -> Path:
+        """The full identification report beside the JSON."""
+        return self.source.with_name("identification.md")
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary: provenance, fit counts, the closest candidates, identifiability, conclusion."""
+        r = self.result
+        return {
+            "origin": self.origin,
+            "source": str(self.source),
+            "fresh": self.fresh,
+            "written_by": self.written_by,
+            "seed": r.settings.seed,
+            "runs": len(r.loss),
+            "search_seconds": r.seconds,
+            "target": r.target.to_dict(),
+            "counts": self.facts["counts"],
+            "within_20x_precision": len(r.fits("xy", 20.0)),
+            "closest": None if self.closest is None else self.closest.to_dict(),
+            "closest_plausible": None if self.closest_plausible is None else self.closest_plausible.to_dict(),
+            "identifiability": {k: v.to_dict() for k, v in self.identifiability.items()},
+            "conclusion": conclusion(self),
+        }
+
+
+def _floats(x, none: float) -> np.ndarray:
+    """A JSON list (of lists) back to floats; ``null`` (a non-finite value, :func:`json_safe`) -> ``none``."""
+
+    def conv(v):
+        return [conv(u) for u in v] if isinstance(v, list) else (none if v is None else v)
+
+    return np.array(conv(x), dtype=float)
+
+
+def _search_from(data: dict, path: Path) -> SearchResult:
+    """The :class:`SearchResult` of an ``identification.json`` with its samples."""
+    from ..control.identification import Dimension, Evaluation, SearchSettings, SearchSpace, Target
+
+    sm = data["samples"]
+    space = SearchSpace(
+        tuple(Dimension(**d) for d in data["space"]["dimensions"]),
+        {k: tuple(v) for k, v in data["space"]["categorical"].items()},
+    )
+    t = dict(data["target"])
+    shape = t.pop("shape", None)
+    if shape is not None:
+        from ..control.identification import ShapeTarget
+
+        shape = ShapeTarget(approach=tuple(shape["approach"]), side_penalty_ms=shape["side_penalty_ms"])
+    target = Target(
+        settling_ms=tuple(t["settling_ms"]),
+        accuracy_um=tuple(t["accuracy_um"]),
+        settling_precision_ms=t["settling_precision_ms"],
+        accuracy_precision_um=t["accuracy_precision_um"],
+        label=t["label"],
+        shape=shape,
+    )
+    fields = {f.name for f in dataclasses.fields(SearchSettings)}
+    settings = SearchSettings(**{k: v for k, v in data["settings"].items() if k in fields})
+    values = {k: np.asarray(v, dtype=float) for k, v in sm["values"].items()}
+    n = len(sm["settling_ms"])
+    choices = {k: np.array(v, dtype=object) for k, v in sm["choices"].items()}
+    settling = _floats(sm["settling_ms"], math.inf)  # null: not settled
+    accuracy = _floats(sm["accuracy_um"], math.nan)  # null: a run that failed (no accuracy)
+    failed = np.array(sm.get("failed", [""] * n), dtype=object)
+    saturated = np.asarray(sm.get("saturated", [False] * n), dtype=bool)
+    peak = _floats(sm["peak_force_n"], math.nan) if "peak_force_n" in sm else np.full(n, np.nan)
+    band = BandShape(
+        _floats(sm["first_entry_ms"], math.inf),
+        np.asarray(sm["band_entries"], dtype=int),
+        np.asarray(sm["approach"], dtype=int),
+    )
+    ev = Evaluation(values, choices, settling, accuracy, peak, saturated, failed, band)
+    if "unit" in sm:
+        unit = np.asarray(sm["unit"], dtype=float).reshape(n, len(space.free))
+    else:  # files written before the unit coordinates were stored (exact but for snapped dimensions)
+        unit = np.stack([d.to_unit(values[d.name]) for d in space.free], axis=1)
+    loss = target.loss(settling, accuracy, LASER_RESOLUTION * 1e6, band)
+    return SearchResult(
+        space=space,
+        target=target,
+        settings=settings,
+        evaluation=ev,
+        unit=unit,
+        residuals=target.residuals(settling, accuracy),
+        loss=np.where(failed == "", loss, np.inf),
+        stage=np.asarray(sm["stage"], dtype=int),
+        seconds=float(data["settings"].get("seconds", math.nan)),
+    )
+
+
+def _identifiability_of(d: dict) -> Identifiability:
+    return Identifiability(
+        n_fits=int(d["n_fits"]),
+        tolerance=float(d["tolerance"]),
+        n_explanations=int(d["n_explanations"]),
+        combos=tuple((str(c), int(k)) for c, k in d["combos"]),
+        spread=dict(d["spread"]),
+        pinned=tuple(d["pinned"]),
+        free=tuple(d["free"]),
+        tradeoffs=tuple((str(a), str(b), float(r)) for a, b, r in d["tradeoffs"]),
+        influence=dict(d["influence"]),
+    )
+
+
+def _candidate_fit(
+    result: SearchResult, i: int, checks: Sequence[dict], saturation_known: bool
+) -> CandidateFit:
     ev = result.evaluation
-    fits = result.fits("xy")
-    why = plausibility(ev, fits)
-    lines = [
+    return CandidateFit(
+        index=int(i),
+        candidate=ev.candidate(int(i)),
+        numbers=(*(float(v) for v in ev.settling_ms[i]), *(float(v) for v in ev.accuracy_um[i])),  # type: ignore[arg-type]
+        residuals=tuple(float(r) for r in result.residuals[i]),  # type: ignore[arg-type]
+        implausible=tuple(plausibility(ev, [int(i)])[0]),
+        saturation_known=saturation_known,
+        check=next((c for c in checks if int(c["index"]) == int(i)), None),
+    )
+
+
+def read_identification(
+    path: str | Path, *, origin: str | None = None, fresh: bool = False
+) -> IdentificationFindings:
+    """What the ``ppm-pin identify`` report at ``path`` (its folder or its ``identification.json``) found.
+
+    Nothing is re-simulated: the search is rebuilt from the file's samples, the identifiability and
+    the checks are the facts the identification report computed.
+
+    Raises:
+        StoredReportError: No such file, not JSON, or not an identification report with its samples
+            (``write_identification_report(..., include_samples=False)`` leaves them out).
+    """
+    p = Path(path)
+    src = p / "identification.json" if p.is_dir() else p
+    what = "the identification.json of `ppm-pin identify -o DIR` (DIR or the file)"
+    if not src.is_file():
+        raise StoredReportError(f"identification report {str(p)!r}: no such file; expected {what}")
+    try:
+        data = json.loads(src.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise StoredReportError(
+            f"identification report {str(src)!r} cannot be read as JSON ({exc}); expected {what}"
+        ) from None
+    need = ("target", "settings", "space", "facts", "samples")
+    missing = [k for k in need if not isinstance(data, dict) or k not in data]
+    if missing:
+        raise StoredReportError(
+            f"identification report {str(src)!r} has no {', '.join(missing)}; expected {what}, written with its samples"
+        )
+    try:
+        result = _search_from(data, src)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise StoredReportError(
+            f"identification report {str(src)!r} is malformed ({type(exc).__name__}: {exc}); expected {what}"
+        ) from None
+    facts = data["facts"]
+    checks = list(facts.get("checks", []))
+    known = "saturated" in data["samples"]
+    ev = result.evaluation
+    done = np.flatnonzero(ev.failed == "")
+    closest = plausible = None
+    if len(done):
+        order = done[np.argsort(result.fit_error[done], kind="stable")]
+        closest = _candidate_fit(result, int(order[0]), checks, known)
+        why = plausibility(ev, order)
+        k = next((j for j, w in zip(order, why) if not w), None)
+        plausible = None if k is None else _candidate_fit(result, int(k), checks, known)
+    written_by = None
+    manifest = src.parent / ".ppm-pin-manifest.json"
+    if manifest.is_file():
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            written_by = json.loads(manifest.read_text(encoding="utf-8")).get("written_by")
+    if origin is None:
+        stored = src.resolve() == (STORED_SEARCH / "identification.json").resolve()
+        origin = (
+            "the project's stored default search (benchmarks/identification/identification.json of the "
+            "source tree)"
+            if stored
+            else f"the stored search {src}"
+        )
+    return IdentificationFindings(
+        origin=origin,
+        source=src,
+        fresh=fresh,
+        written_by=written_by,
+        result=result,
+        facts=facts,
+        identifiability={k: _identifiability_of(v) for k, v in facts.get("identifiability", {}).items()},
+        closest=closest,
+        closest_plausible=plausible,
+    )
+
+
+def _number(x: float, digits: int) -> str:
+    return "not settled" if not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def _fit_cell(c: CandidateFit, k: int, target_value: float) -> str:
+    unit, digits = _PER_NUMBER[k][2], _PER_NUMBER[k][3]
+    x, r = c.numbers[k], c.residuals[k]
+    if not math.isfinite(x):
+        return "not settled (misses)"
+    verdict = "fits" if abs(r) <= 1.0 else "misses"
+    diff = round(x - target_value, digits) + 0.0  # no "-0.00"
+    return f"{x:.{digits}f} ({diff:+.{digits}f} {unit}; {abs(r):.1f} units: {verdict})"
+
+
+def _check_cell(check: dict | None) -> str:
+    if check is None:
+        return "not re-run"
+    ts = [math.inf if v is None else float(v) for v in check["settling_ms_pinocchio"]]
+    acc = check["accuracy_um_pinocchio"]
+    return f"{_number(ts[0], 1)} / {_number(ts[1], 1)} ms, {acc[0]:.2f} / {acc[1]:.2f} um"
+
+
+def _configuration(result: SearchResult, c: CandidateFit) -> str:
+    units = {d.name: d.unit for d in result.space.dimensions}
+    vals = ", ".join(
+        f"{k} {v:.3g}{'' if units.get(k, '-') == '-' else ' ' + units[k]}"
+        for k, v in c.candidate.values.items()
+        if not result.space.dimension(k).fixed
+    )
+    cats = ", ".join(f"{k} {v}" for k, v in c.candidate.choices.items())
+    return f"{vals}; {cats}"
+
+
+def _verdict(c: CandidateFit) -> str:
+    if c.implausible:
+        return "implausible: " + "; ".join(w.split(":")[0] for w in c.implausible)
+    return "plausible" + (
+        "" if c.saturation_known else " by its values (saturation not recorded in this file)"
+    )
+
+
+def _largest_miss(f: IdentificationFindings, c: CandidateFit) -> str:
+    t = f.result.target
+    paper = (*t.settling_ms, *t.accuracy_um)
+    k = int(np.argmax(np.abs(c.residuals)))
+    _, name, unit, digits = _PER_NUMBER[k]
+    if not math.isfinite(c.numbers[k]):
+        return f"{name} (not settled against {paper[k]:g} {unit})"
+    return f"{name} ({_number(c.numbers[k], digits)} against {paper[k]:g} {unit})"
+
+
+def conclusion(f: IdentificationFindings) -> str:
+    """The identification's outcome in a sentence or two, from its counts and closest candidates."""
+    counts = f.facts["counts"]
+    n_runs = len(f.result.loss)
+    all4 = counts["all four"]
+    if all4["all"]:
+        ident = f.identifiability.get("all four numbers")
+        expl = "" if ident is None else f" in {ident.n_explanations} distinct explanation(s)"
+        pinned = "" if ident is None or not ident.pinned else f"; pinned: {', '.join(ident.pinned)}"
+        return (
+            f"{all4['all']} of the {n_runs} searched configurations reproduce all four Table II numbers within "
+            f"printed precision{expl} ({all4['plausible']} plausible{pinned}): Table II is consistent with "
+            "these unreported choices, and the identifiability above says how far it pins them."
+        )
+    text = f"No configuration of the {n_runs} searched reproduces all four Table II numbers within printed precision"
+    c, p = f.closest, f.closest_plausible
+    if c is not None:
+        text += (
+            f"; the closest (#{c.index}) misses by {c.fit_error:.3g} units, most in the "
+            f"{_largest_miss(f, c)}, and is {'implausible' if c.implausible else 'plausible'}"
+        )
+    if p is not None and (c is None or p.index != c.index):
+        text += f"; the closest plausible (#{p.index}) misses by {p.fit_error:.3g} units, most in the {_largest_miss(f, p)}"
+    return (
+        text
+        + ". The paper's settling times are not explained by any single combination of the choices searched "
+        "here, at this search's budget."
+    )
+
+
+def reproduce_section(f: IdentificationFindings, link: str) -> list[str]:
+    """The ``ppm-pin reproduce`` report's section on what identification found (Markdown lines).
+
+    Every number is read from ``f`` (the search rebuilt from its report, and the facts that report
+    computed); ``link`` is the full identification report relative to the reproduce report.
+    """
+    r = f.result
+    t = r.target
+    s = r.settings
+    paper = (*t.settling_ms, *t.accuracy_um)
+    counts = f.facts["counts"]
+    lines = ["## What the identification found (Table II)", ""]
+    made = f"written by {f.written_by}, " if f.written_by else ""
+    lines += [
+        (
+            f"Source: {f.origin}; {made}seed {s.seed}, {len(r.loss)} closed-loop runs ({s.n_global} "
+            f"Latin-hypercube samples, then {s.n_rounds} refinement rounds of {s.n_elite} x {s.n_children}); "
+            f"the search took {r.seconds:.0f} s."
+            + (
+                ""
+                if f.fresh
+                else " Read from its file, not re-run: the present code with the same seed draws the same "
+                "samples only if the search has not changed since the file was written (docs/identification.md, "
+                "Result of the default search, says what changed)."
+            )
+        ),
         "",
-        "## Identification of the unreported choices (Table II)",
+        (
+            "Each candidate is a configuration of what the paper leaves unreported (gains, sampling of eq. (18), "
+            "delay, lag, friction, mass mismatch, sensing, controller model) run on this move, and its four "
+            "numbers are taken on the laser reading of G (0.91 um steps, Section IV), not on the true G error "
+            f"of Table II above. A number fits when within printed precision (+-{t.settling_precision_ms:g} ms, "
+            f"+-{t.accuracy_precision_um:g} um: one 'unit'); fit error = the largest of the four, in units."
+        ),
         "",
-        f"{len(ev)} closed-loop runs over gains, sampling of eq. (18), delay, lag, friction, mass mismatch, sensing "
-        f"and the controller model (seed {result.settings.seed}): {len(fits)} reproduce all four Table II numbers "
-        f"within printed precision, {sum(1 for w in why if not w)} of them plausible; X alone "
-        f"{len(result.fits('x'))}, Y alone {len(result.fits('y'))}. Full report: [{link}]({link}).",
-        "",
-        "| # | settling X / Y (ms) | accuracy X / Y (um) | fit error |",
-        "| --- | --- | --- | --- |",
-        f"| paper | {result.target.settling_ms[0]} / {result.target.settling_ms[1]} | "
-        f"{result.target.accuracy_um[0]} / {result.target.accuracy_um[1]} | - |",
     ]
-    for i in result.best(5):
-        ts, acc = ev.settling_ms[i], ev.accuracy_um[i]
+    shown = [("closest", f.closest)]
+    if f.closest_plausible is not None and (
+        f.closest is None or f.closest_plausible.index != f.closest.index
+    ):
+        shown.append(("closest plausible", f.closest_plausible))
+    shown = [(name, c) for name, c in shown if c is not None]
+    if shown:
+        lines += [
+            "| | planar manipulator (paper) | "
+            + " | ".join(f"{name}: #{c.index}" for name, c in shown)
+            + " |",
+            "|" + " --- |" * (2 + len(shown)),
+        ]
+        for k, (title, _, unit, _) in enumerate(_PER_NUMBER):
+            cells = [_fit_cell(c, k, paper[k]) for _, c in shown]
+            lines.append(f"| {title} ({unit}) | {paper[k]:g} | " + " | ".join(cells) + " |")
         lines.append(
-            f"| {int(i)} | {_num(ts[0], 1)} / {_num(ts[1], 1)} | {acc[0]:.2f} / {acc[1]:.2f} | {result.fit_error[i]:.3g} |"
+            "| fit error (units; <= 1 fits) | - | "
+            + " | ".join(f"{c.fit_error:.3g}" for _, c in shown)
+            + " |"
         )
-    for c in checks:
-        lines.append(
-            f"- candidate {c.index} on the Pinocchio plant: max |q difference| {c.max_q_difference:.1e} m, settling "
-            f"{_num(c.settling_ms_pinocchio[0], 2)} / {_num(c.settling_ms_pinocchio[1], 2)} ms"
-        )
-    return "\n".join(lines) + "\n"
+        lines.append("| plausibility | - | " + " | ".join(_verdict(c) for _, c in shown) + " |")
+        pin = [_check_cell(c.check) for _, c in shown]
+        lines.append("| re-run on the Pinocchio plant | - | " + " | ".join(pin) + " |")
+        lines.append("")
+        for name, c in shown:
+            lines.append(f"- configuration of the {name} (#{c.index}): {_configuration(r, c)}.")
+        lines.append("")
+    near = r.fits("xy", 20.0)
+    lines += [
+        (
+            f"Fits within printed precision: all four numbers {counts['all four']['all']} "
+            f"({counts['all four']['plausible']} plausible), X numbers only {counts['X only']['all']}, "
+            f"Y numbers only {counts['Y only']['all']}; within 20x the printed precision: {len(near)}."
+        ),
+        "",
+        "Identifiability, as the identification report computes it:",
+        "",
+    ]
+    for title, ident in f.identifiability.items():
+        lines += _ident_lines(title, ident)
+    infl = next(iter(f.identifiability.values())).influence if f.identifiability else {}
+    if infl:
+        lines += [
+            "Influence on the fit (share of the log-loss variance of the global samples explained by each choice "
+            "alone): " + ", ".join(f"{k} {v:.2f}" for k, v in list(infl.items())[:5]) + ".",
+            "",
+        ]
+    lines += [
+        f"**Conclusion**: {conclusion(f)}",
+        "",
+        (
+            f"Full identification report: [{link}]({link}); `ppm-pin identify -o identification` runs the default "
+            f"search again ({SearchSettings().n_runs} runs, minutes; docs/identification.md), and "
+            "`ppm-pin reproduce --identification DIR` gives its findings here."
+        ),
+        "",
+    ]
+    return lines
+
+
+def no_identification_section(why: str) -> list[str]:
+    """The section when no identification report is at hand (``why``: e.g. none given, none stored)."""
+    return [
+        "## What the identification found (Table II)",
+        "",
+        (
+            f"{why[:1].upper()}{why[1:]}, so this report cannot say which unreported choices would reproduce "
+            "Table II. `ppm-pin identify -o identification` "
+            f"runs the default search ({SearchSettings().n_runs} closed-loop runs, minutes; docs/identification.md), "
+            "then `ppm-pin reproduce --identification identification` gives its findings here "
+            "(`--identify SAMPLES` runs a small search inside this command)."
+        ),
+        "",
+    ]
