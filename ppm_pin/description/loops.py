@@ -59,6 +59,7 @@ from .urdf_tree import check_urdf_tree, read_transmission_joints
 from .xml_source import parse_numbers, read_xml
 
 __all__ = [
+    "MAX_LOOP_OFFSET",
     "read_loop_closures",
     "read_actuated_joints",
     "parse_loop_element",
@@ -84,28 +85,55 @@ URDF_PLUS_REFUSED_LOOP_TYPES = {
 """URDF+ loop-joint types refused, with the reason."""
 
 
-def _side(loop: etree._Element, tags: tuple[str, ...], name: str) -> etree._Element:
+MAX_LOOP_OFFSET = 1e3
+"""Largest magnitude [m] of a loop side's ``xyz`` offset that is read.
+
+Assembly stops at an absolute closure residual of ``ASSEMBLY_TOLERANCE`` (1e-13 m), which
+double precision cannot reach once positions are a few hundred metres (round-off ``2e-16 L``);
+far beyond, the closure arithmetic overflows (``1e300``). No mechanism this toolkit models is
+larger than a kilometre, so a larger offset is a fault of the file."""
+
+
+def _where(loop: etree._Element, name: str) -> str:
+    """``loop 'name' (line N)``: the loop in messages."""
+    line = loop.sourceline
+    return f"loop {name!r}" + (f" (line {line})" if line else "")
+
+
+def _side(loop: etree._Element, tags: tuple[str, ...], where: str) -> etree._Element:
     for tag in tags:
         el = loop.find(tag)
         if el is not None:
             if tag != tags[0]:
-                _log.info("loop %r: reading <%s> as <%s> (ACDC4Robot spelling)", name, tag, tags[0])
+                _log.info("%s: reading <%s> as <%s> (ACDC4Robot spelling)", where, tag, tags[0])
             return el
-    raise DescriptionError(f"loop {name!r} needs a <{tags[0]} link=...> element")
+    raise DescriptionError(f"{where} needs a <{tags[0]} link=...> element")
 
 
-def _side_link(el: etree._Element, name: str, links) -> str:
+def _side_link(el: etree._Element, where: str, links) -> str:
     link = el.get("link")
     if link is None and el.get("name") is not None:
         link = el.get("name")
-        _log.info("loop %r: reading <%s name=...> as link=... (ACDC4Robot spelling)", name, el.tag)
+        _log.info("%s: reading <%s name=...> as link=... (ACDC4Robot spelling)", where, el.tag)
     if link is None:
-        raise DescriptionError(f'loop {name!r}: <{el.tag}> needs a link="..." attribute')
+        raise DescriptionError(f'{where}: <{el.tag}> needs a link="..." attribute')
     if links is not None and link not in links:
         raise DescriptionError(
-            f"loop {name!r}: <{el.tag}> names link {link!r}, which is not in the URDF; links are {list(links)}"
+            f"{where}: <{el.tag}> names link {link!r}, which is not in the URDF; links are {list(links)}"
         )
     return link
+
+
+def _offset(element: etree._Element, where: str) -> np.ndarray:
+    """The ``xyz`` offset [m] of a loop side, finite and at most :data:`MAX_LOOP_OFFSET` in magnitude."""
+    xyz = parse_numbers(element, "xyz", 3, "0 0 0", where)
+    if np.max(np.abs(xyz)) > MAX_LOOP_OFFSET:
+        raise DescriptionError(
+            f"{where}: <{element.tag} xyz={element.get('xyz')!r}> is {np.max(np.abs(xyz)):.3g} m from its link; "
+            f"loop offsets must be at most {MAX_LOOP_OFFSET:g} m in magnitude (assembly cannot certify a "
+            "closure at that scale in double precision)"
+        )
+    return xyz
 
 
 def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> LoopClosure:
@@ -120,9 +148,17 @@ def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> Loop
         if is_plus:
             raise DescriptionError(f"a URDF+ <loop> element has no name (line {loop.sourceline})")
         name = f"loop{index}"
-    where = f"loop {name!r}"
+    where = _where(loop, name)
+    ltype = loop.get("type")
+    if not is_plus and ltype is not None and ltype not in LOOP_TYPES:
+        if ltype in URDF_PLUS_LOOP_TYPES or ltype in URDF_PLUS_REFUSED_LOOP_TYPES:
+            children = [c.tag for c in loop if isinstance(c.tag, str)]
+            raise DescriptionError(
+                f"{where}: type {ltype!r} is a URDF+ loop type, and a URDF+ loop needs a <predecessor link=...> "
+                f"and a <successor link=...> element, each with an <origin xyz rpy> (its children: {children}); "
+                f"the older <parent>/<child> syntax takes the types {LOOP_TYPES}"
+            )
     if is_plus:
-        ltype = loop.get("type")
         if ltype is None:
             raise DescriptionError(
                 f"{where} has no type; URDF+ loop types read: {sorted(URDF_PLUS_LOOP_TYPES)}"
@@ -139,14 +175,14 @@ def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> Loop
         closure_type = URDF_PLUS_LOOP_TYPES[ltype]
         sides = []
         for tags in (("predecessor",), ("successor", "sucessor")):
-            el = _side(loop, tags, name)
+            el = _side(loop, tags, where)
             origin = el.find("origin")
             if origin is None:
                 xyz, rpy = np.zeros(3), np.zeros(3)
             else:
-                xyz = parse_numbers(origin, "xyz", 3, "0 0 0", where)
+                xyz = _offset(origin, where)
                 rpy = parse_numbers(origin, "rpy", 3, "0 0 0", where)
-            sides.append((_side_link(el, name, links), xyz, rpy))
+            sides.append((_side_link(el, where, links), xyz, rpy))
         axis = None
         if closure_type == "axis":
             axis_el = loop.find("axis")
@@ -162,9 +198,9 @@ def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> Loop
                 raise DescriptionError(
                     f"{where} needs a <{tag} link=...> element (or, in URDF+, <predecessor>/<successor>)"
                 )
-            xyz = parse_numbers(el, "xyz", 3, "0 0 0", where)
+            xyz = _offset(el, where)
             rpy = parse_numbers(el, "rpy", 3, "0 0 0", where)
-            sides.append((_side_link(el, name, links), xyz, rpy))
+            sides.append((_side_link(el, where, links), xyz, rpy))
         axis = None
         if closure_type == "axis":
             axis_el = loop.find("axis")

@@ -29,7 +29,7 @@ from .urdf_plus import is_urdf_plus, read_urdf_plus
 from .urdf_yaml import find_closure_yaml, read_urdf_yaml
 from .xml_source import read_xml, source_path
 
-__all__ = ["read_description", "detect_format", "FORMATS"]
+__all__ = ["read_description", "detect_format", "naming_file", "FORMATS"]
 
 FORMATS = ("urdf", "urdf+", "urdf+yaml", "onshape", "mjcf")
 """Format names :func:`read_description` takes."""
@@ -88,13 +88,30 @@ def read_description(path, *, format: str | None = None, **options) -> Mechanism
         raise DescriptionError(f"floating_base must be True or False, got {options['floating_base']!r}")
     if "strict_inertia" in options and not isinstance(options["strict_inertia"], bool):
         raise DescriptionError(f"strict_inertia must be True or False, got {options['strict_inertia']!r}")
-    if format == "mjcf":
-        return read_mjcf(path, **options)
-    if format == "urdf+yaml":
-        return read_urdf_yaml(path, options.pop("yaml", None), **options)
-    if format == "onshape":
-        return read_onshape(path, **options)
-    description = read_urdf_plus(source_path(path), **options)
+    try:
+        if format == "mjcf":
+            return read_mjcf(path, **options)
+        if format == "urdf+yaml":
+            return read_urdf_yaml(path, options.pop("yaml", None), **options)
+        if format == "onshape":
+            return read_onshape(path, **options)
+        description = read_urdf_plus(source_path(path), **options)
+    except DescriptionError as exc:
+        named = naming_file(exc, path)
+        if named is exc:
+            raise
+        raise named from exc
     if format == "urdf+" and description.format != "urdf+":
         return description  # a plain URDF read as URDF+: nothing URDF+-specific in it
     return description
+
+
+def naming_file(exc: DescriptionError, path) -> DescriptionError:
+    """``exc`` with the file's name (``path``) in front, unless it names it already.
+
+    A subclass of :class:`DescriptionError` (it may carry attributes) is returned as raised.
+    """
+    where = str(path)
+    if type(exc) is not DescriptionError or where in str(exc):
+        return exc
+    return DescriptionError(f"{where}: {exc}")

@@ -129,7 +129,6 @@ import numpy as np
 import pinocchio as pin
 
 from .._arrays import as_state_array, broadcast_states, real_scalar, require_finite_result
-from ..description.loops import read_actuated_joints, read_loop_closures
 from ..description.mechanism import JointCoupling, JointDynamics, LoopClosure
 from ..errors import (
     ArgumentTypeError,
@@ -226,15 +225,6 @@ def _check_inertia(body: str, inertia) -> None:
             f"body {body!r}: principal moments {ev.tolist()} kg m^2 are not physical (need >= 0 and the "
             "triangle inequalities I1 + I2 >= I3)"
         )
-
-
-def _in_file(exc: DescriptionError, where: str) -> DescriptionError:
-    """``exc`` naming ``where`` (the file) if it does not already; subclasses are kept as raised."""
-    if type(exc) is not DescriptionError or where in str(exc):
-        return exc
-    out = DescriptionError(f"{where}: {exc}")
-    out.__cause__ = exc
-    return out
 
 
 def _one_dof(model: pin.Model, name: str, what: str) -> int:
@@ -356,7 +346,9 @@ class ClosedChainModel:
         self.model = pin.Model(model)
         self.closures = check_closures(closures)
         if isinstance(couplings, (str, bytes, JointCoupling)) or not isinstance(couplings, Iterable):
-            raise DescriptionError(f"couplings must be a list of JointCoupling objects, got {couplings!r:.80}")
+            raise DescriptionError(
+                f"couplings must be a list of JointCoupling objects, got {couplings!r:.80}"
+            )
         self.couplings = tuple(couplings)
         for cp in self.couplings:
             if not isinstance(cp, JointCoupling):
@@ -439,9 +431,10 @@ class ClosedChainModel:
 
         The file is read and checked by the URDF+ reader (:mod:`ppm_pin.description.urdf_plus`:
         XML, tree, inertias, loops) before Pinocchio builds the tree; its ``<mimic>`` and
-        ``<coupling>`` elements become couplings and its ``<dynamics>`` joint dynamics, as in
-        :func:`ppm_pin.load`. Unlike :func:`ppm_pin.load` it does not search for a closed,
-        nonsingular reference (``q_reference`` is the Newton start as given, default neutral).
+        ``<coupling>`` elements become couplings, as in :func:`ppm_pin.load`. Unlike
+        :func:`ppm_pin.load` it does not apply the joints' ``<dynamics>`` (a warning names them)
+        and does not search for a closed, nonsingular reference (``q_reference`` is the Newton
+        start as given, default neutral).
 
         Raises:
             ArgumentTypeError: ``path`` is not a ``str`` or ``os.PathLike``.
@@ -457,16 +450,14 @@ class ClosedChainModel:
                 f"{path!r:.80}; for URDF text use ClosedChainModel.from_urdf_string(xml)"
             )
         file = source_path(os.fspath(path))
-        try:
-            root = read_xml(file, "URDF")
-        except DescriptionError as exc:
-            raise _in_file(exc, str(file)) from None
+        root = read_xml(file, "URDF")  # its errors name the file
         return cls._from_urdf_root(root, str(file), actuated_joints, closures, q_reference)
 
     @classmethod
     def _from_urdf_root(cls, root, where: str, actuated_joints, closures, q_reference) -> ClosedChainModel:
         """The model of a parsed URDF document (``where``: the file, or ``"URDF text"``, for messages)."""
         from ..description.mechanism import check_closures, check_joint_names
+        from ..description.reader import naming_file
         from ..description.urdf_plus import read_urdf_plus
 
         if closures is not None:
@@ -476,16 +467,26 @@ class ClosedChainModel:
         try:
             desc = read_urdf_plus(root)
         except DescriptionError as exc:
-            raise _in_file(exc, where) from None
+            named = naming_file(exc, where)
+            if named is exc:
+                raise
+            raise named from exc
         if actuated_joints is None:
             actuated_joints = desc.actuated_joints or ()
+        passive = sorted(k for k, v in desc.joint_dynamics.items() if not v.is_zero)
+        if passive:
+            _log.warning(
+                "%s: the <dynamics> of joints %s (springs, dampers, friction) are not applied by "
+                "ClosedChainModel.from_urdf; ppm_pin.load applies them",
+                where,
+                passive,
+            )
         return cls(
             desc.model,
             desc.closures if closures is None else closures,
             actuated_joints,
             q_reference=q_reference,
             couplings=desc.couplings,
-            joint_dynamics=desc.joint_dynamics,
         )
 
     @classmethod

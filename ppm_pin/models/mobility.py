@@ -33,6 +33,8 @@ __all__ = [
     "MobilityAnalysis",
     "RANK_RTOL",
     "SEARCH_AMPLITUDES",
+    "LIMITED_PROBES",
+    "LIMITED_SEARCH_MARGIN",
     "joint_of_velocity",
     "numerical_rank",
     "select_idle",
@@ -139,6 +141,12 @@ _SEED = 20240611
 SEARCH_AMPLITUDES = (0.1, 0.3, 1.0)
 """Probe steps of the reference search [rad, or length scales], smallest first."""
 SEARCH_PROBES_PER_DOF = 2 * len(SEARCH_AMPLITUDES)
+LIMITED_PROBES = 32
+"""Seeded poses within the joint limits tried when every single-joint probe closes singular."""
+LIMITED_SEARCH_MARGIN = 10.0
+"""A pose found within the joint limits must clear the singularity tolerance by this factor."""
+_UNBOUNDED_WIDTH = 1e6  # limits wider than this (times the length scale for a length) are no limits
+_LIMIT_SLACK = 1e-9  # relative slack of the inside-the-limits test
 _SPIN_AXIS_TOLERANCE = 1e-6  # |a1 x a2| of a ball's free axis at two closed poses: a constant axis
 
 
@@ -180,9 +188,16 @@ class MobilityAnalysis:
 
     def close_all(self, q: np.ndarray) -> tuple[np.ndarray, float]:
         """Damped Newton on every joint but the root, from ``q``."""
+        from ._chain import Failure
+
         cols = list(range(6 * self.floating, self.model.nv))
-        qc, r = self.probe.close(np.ascontiguousarray(q, dtype=float), cols)
-        return qc, float(r)
+        if not np.all(np.isfinite(q)):
+            return np.array(q, dtype=float), math.inf
+        try:
+            qc, r = self.probe.close(np.ascontiguousarray(q, dtype=float), cols)
+        except Failure:  # the closure arithmetic overflowed (e.g. a 1e300 offset): this start does not close
+            return np.array(q, dtype=float), math.inf
+        return qc, float(r) if math.isfinite(r) else math.inf
 
     def closed(self, r: float) -> bool:
         from ._chain import ASSEMBLY_TOLERANCE
@@ -223,12 +238,15 @@ class MobilityAnalysis:
             rank, sv = numerical_rank(self.weighted(q))
             return self.finish(q, rank, sv)
         found = self.search_reference(q0, generic) if probes else None
+        if found is None and probes:
+            found = self.search_within_limits(q0, generic)
         if found is None:
             if not closed:
                 raise AssemblyError(
                     f"mobility analysis: the loops cannot close near the reference configuration (residual "
                     f"{r:.3e} m after {MAX_DAMPED_STEPS} damped Newton steps, nor from {SEARCH_PROBES_PER_DOF} "
-                    "probes along each joint); check the closure placements, or give q_reference near a closed pose"
+                    f"probes along each joint, nor from {LIMITED_PROBES} seeded poses within the joint limits); "
+                    "check the closure placements, or give q_reference near a closed pose"
                 )
             q = candidates[ranks.index(generic)]  # singular everywhere tried: finish() says so
         else:
@@ -301,6 +319,91 @@ class MobilityAnalysis:
                 )
                 return q
         return None
+
+    def search_within_limits(self, q0: np.ndarray, generic: int) -> np.ndarray | None:
+        """A closed, nonsingular configuration from seeded poses spread over the joint limits.
+
+        The last resort of :meth:`run`, for a start pose whose every nearby closed pose is
+        singular: a symmetric mechanism whose single-joint probes all close back onto the
+        singular set (the paper's manipulator at its zero pose closes with both sliders at the
+        same place, ``d1 = d3``, both links folded along the rail, and every probe along one
+        joint closes there again).
+
+        Probes: first the *centre pose* (``q0`` with every joint that has finite position limits
+        at the middle of them), then :data:`LIMITED_PROBES` - 1 poses drawn from a generator
+        seeded with a fixed seed: a joint with finite limits uniformly within them, any other
+        1-DoF joint ``q0 +- pi`` [rad] (or ``+-`` one length scale [m]), multi-DoF joints moved by a
+        tangent step of up to ``pi/4`` per coordinate; the root is not moved. Each probe is closed
+        by the damped Newton of the core. A closed probe qualifies when its closure Jacobian has
+        the generic rank (the largest seen, at least ``generic``) and its passive columns' singular
+        value (:meth:`passive_sigma`) is at least :data:`LIMITED_SEARCH_MARGIN` times the
+        singularity tolerance. Of the qualifying poses, those inside the joint limits are preferred,
+        and of those the one nearest the centre pose (tangent-space norm, lengths over the length
+        scale; ties: the first probe's) is kept. Sets :attr:`search`. ``None`` if none qualifies.
+        """
+        import pinocchio as pin
+
+        model = self.model
+        nv = model.nv
+        scale = np.where(self.linear_v, self.length_scale, 1.0)
+        lower = np.asarray(model.lowerPositionLimit, dtype=float)
+        upper = np.asarray(model.upperPositionLimit, dtype=float)
+        bounded: list[tuple[int, int, float, float]] = []  # (idx_q, idx_v, lower, upper)
+        for j in range(1 + self.floating, model.njoints):
+            joint = model.joints[j]
+            if joint.nq == 1 and joint.nv == 1:
+                lo, hi = float(lower[joint.idx_q]), float(upper[joint.idx_q])
+                width = hi - lo
+                if math.isfinite(width) and 0.0 < width < _UNBOUNDED_WIDTH * scale[joint.idx_v]:
+                    bounded.append((joint.idx_q, joint.idx_v, lo, hi))
+        fixed_v = {iv for _, iv, _, _ in bounded}
+        centre = np.array(q0, dtype=float)
+        for iq, _, lo, hi in bounded:
+            centre[iq] = 0.5 * (lo + hi)
+        multi_v = np.zeros(nv, dtype=bool)
+        for j in range(1 + self.floating, model.njoints):
+            joint = model.joints[j]
+            if joint.nv > 1:
+                multi_v[joint.idx_v : joint.idx_v + joint.nv] = True
+        amplitude = np.where(self.linear_v, self.length_scale, np.where(multi_v, 0.25 * math.pi, math.pi))
+        rng = np.random.default_rng(_SEED + 2)
+        found: list[tuple[bool, float, int, np.ndarray, int]] = []
+        closed = 0
+        for k in range(LIMITED_PROBES):
+            draw = rng.uniform(-1.0, 1.0, nv)
+            if k == 0:
+                probe = centre
+            else:
+                dv = draw * amplitude
+                dv[: 6 * self.floating] = 0.0
+                dv[list(fixed_v)] = 0.0
+                probe = pin_integrate(model, q0, dv)
+                for iq, iv, lo, hi in bounded:
+                    probe[iq] = lo + 0.5 * (draw[iv] + 1.0) * (hi - lo)
+            qp, rp = self.close_all(probe)
+            if not self.closed(rp):
+                continue
+            closed += 1
+            rank = numerical_rank(self.weighted(qp))[0]
+            inside = all(
+                lo - _LIMIT_SLACK * (hi - lo) <= qp[iq] <= hi + _LIMIT_SLACK * (hi - lo)
+                for iq, _, lo, hi in bounded
+            )
+            distance = float(np.linalg.norm(pin.difference(model, centre, qp) / scale))
+            found.append((inside, distance, k, qp, rank))
+        best = max((f[4] for f in found), default=0)
+        margin = LIMITED_SEARCH_MARGIN * _singularity_tolerance()
+        good = [f for f in found if f[4] >= max(best, generic) and self.passive_sigma(f[3], f[4]) >= margin]
+        if not good:
+            return None
+        inside, distance, k, q, _ = min(good, key=lambda f: (not f[0], round(f[1], 6), f[2]))
+        where = "inside the joint limits" if inside else "outside the joint limits (none closed inside)"
+        self.search = (
+            f"the start pose and every probe along one joint close singular; closed nonsingular pose "
+            f"{where} nearest the centre of the limits, of {len(good)} found from {LIMITED_PROBES} seeded poses "
+            f"within the joint limits ({closed} closed): probe {k}, {distance:.3g} from the centre"
+        )
+        return q
 
     def finish(self, q: np.ndarray, rank: int, sv: np.ndarray) -> tuple[Mobility, list[str], str]:
         from ..errors import AssemblyError
