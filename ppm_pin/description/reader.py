@@ -11,6 +11,7 @@ format          chosen when
                 ``independent=``)
 ``urdf``        a URDF with legacy ``<loop><parent>`` elements, or no closures at all
 ``onshape``     a URDF whose links include ``closing_<name>_1`` / ``closing_<name>_2``
+``sdformat``    the root element is ``<sdf>`` (``.sdf``)
 ==============  ===============================================================
 
 Options (``**options``) are passed to the reader: ``floating_base`` (URDF
@@ -25,13 +26,14 @@ from ..errors import DescriptionError
 from .mechanism import MechanismDescription
 from .mjcf import read_mjcf
 from .onshape import closing_frames, read_onshape
+from .sdformat import read_sdformat
 from .urdf_plus import is_urdf_plus, read_urdf_plus
 from .urdf_yaml import find_closure_yaml, read_urdf_yaml
 from .xml_source import read_xml, source_path
 
 __all__ = ["read_description", "detect_format", "naming_file", "FORMATS"]
 
-FORMATS = ("urdf", "urdf+", "urdf+yaml", "onshape", "mjcf")
+FORMATS = ("urdf", "urdf+", "urdf+yaml", "onshape", "mjcf", "sdformat")
 """Format names :func:`read_description` takes."""
 
 _OPTIONS = {
@@ -40,6 +42,7 @@ _OPTIONS = {
     "urdf+yaml": ("floating_base", "yaml", "strict_inertia"),
     "onshape": ("floating_base", "closure_type", "strict_inertia"),
     "mjcf": ("strict_inertia",),
+    "sdformat": ("floating_base", "strict_inertia"),
 }
 
 
@@ -49,9 +52,12 @@ def detect_format(path, *, yaml=None) -> str:
     root = read_xml(p)
     if root.tag == "mujoco":
         return "mjcf"
+    if root.tag == "sdf":
+        return "sdformat"
     if root.tag != "robot":
         raise DescriptionError(
-            f"{str(p)!r}: the root element is <{root.tag}>; a robot file is a URDF (<robot>) or MJCF (<mujoco>)"
+            f"{str(p)!r}: the root element is <{root.tag}>; a robot file is a URDF (<robot>), MJCF (<mujoco>) "
+            "or SDFormat (<sdf>)"
         )
     if yaml is not None or (root.find("loop") is None and find_closure_yaml(p) is not None):
         return "urdf+yaml"
@@ -91,6 +97,8 @@ def read_description(path, *, format: str | None = None, **options) -> Mechanism
     try:
         if format == "mjcf":
             return read_mjcf(path, **options)
+        if format == "sdformat":
+            return read_sdformat(path, **options)
         if format == "urdf+yaml":
             return read_urdf_yaml(path, options.pop("yaml", None), **options)
         if format == "onshape":

@@ -5,6 +5,12 @@ URDF + ``robot.yaml`` (Gepetto convention), an onshape-to-robot-style URDF and M
 readers can be compared with each other on identical physics. The files are committed;
 ``python tests/mechanisms/generate.py`` rewrites them, and a test checks they are current.
 
+The same specs are also written as SDFormat (:func:`sdformat`), in the 1.6 pose convention (link
+poses in the model frame, axes with ``use_parent_model_frame``) and in the 1.7 one (link poses
+``relative_to`` their parent link, axes ``expressed_in`` a link): ``<name>_sdf16.sdf`` and
+``<name>_sdf17.sdf``; a closure becomes the joint it models (``revolute``, ``ball``, ``fixed``), and
+``geared_fourbar`` (SDFormat only) adds a ``gearbox`` joint.
+
 Mechanisms (SI units, gravity -z; planar ones move in the x-z plane, joints about +y):
 
 - ``fourbar``: crank 0.10 (actuated), coupler 0.25, rocker 0.20, ground 0.22; one knee closure
@@ -26,6 +32,9 @@ Mechanisms (SI units, gravity -z; planar ones move in the x-z plane, joints abou
   (actuated) and a rod 0.30 from the crank's tip to a point 0.06 down the shank: a knee linkage.
 - ``leg_rig``: the same leg on a test rig (trunk fixed to the world), a ``foot`` frame at the
   shank's tip: a fully actuated four-bar leg (hip, knee crank).
+- ``geared_fourbar`` (SDFormat only): the four-bar on a 2 kg ``frame`` link welded to the world,
+  its crank driven through a gearbox (ratio 0.25, reference body ``frame``) by a rotor hinged on
+  the frame at (-0.05, 0, 0): ``theta_crank = -0.25 theta_rotor``.
 - ``tripod``: a spatial 3-RPS parallel robot: legs from base points on a 0.10 m circle (a hinge
   tangent to it), an actuated slide along each leg, ball joints at a 0.06 m circle of a 0.5 kg
   platform 0.25 m up (leg 1's ball three hinges in the tree, legs 2 and 3 point closures); a
@@ -74,6 +83,18 @@ class Closure:
 
 
 @dataclasses.dataclass(frozen=True)
+class Gear:
+    """An SDFormat ``gearbox`` joint: ``theta_child = -ratio theta_parent`` about the bodies' y axes,
+    both angles measured from ``reference``."""
+
+    name: str
+    parent: str
+    child: str
+    reference: str
+    ratio: float
+
+
+@dataclasses.dataclass(frozen=True)
 class Mechanism:
     name: str
     bodies: tuple
@@ -81,6 +102,7 @@ class Mechanism:
     actuated: tuple
     floating: bool = False
     formats: tuple = ("urdf+", "urdf+yaml", "onshape", "mjcf")
+    gears: tuple = ()
 
 
 def bar(name, parent, joint, length, mass, origin=(0.0, 0.0, 0.0), axis=(0.0, 1.0, 0.0), angle=0.0) -> Body:
@@ -303,6 +325,28 @@ def _tripod() -> Mechanism:
 
 TRIPOD = _tripod()
 MECHANISMS = (FOURBAR, FOURBAR_WELD, DELTA, BALLROD, LEG, LEG_RIG, TRIPOD)
+GEARED_FOURBAR = Mechanism(
+    "geared_fourbar",
+    (
+        Body("frame", "base", None, "fixed", mass=2.0, inertia=(0.01, 0.01, 0.01)),
+        *(dataclasses.replace(b, parent="frame") if b.parent == "base" else b for b in FOURBAR.bodies),
+        Body(
+            "rotor",
+            "frame",
+            "rotor_joint",
+            "revolute",
+            (-0.05, 0.0, 0.0),
+            mass=0.05,
+            inertia=(2e-5, 4e-5, 2e-5),
+        ),
+    ),
+    FOURBAR.closures,
+    ("rotor_joint",),
+    formats=("sdformat",),
+    gears=(Gear("crank_gear", "rotor", "crank", "frame", 0.25),),
+)
+SDF_MECHANISMS = (FOURBAR, FOURBAR_WELD, DELTA, BALLROD, LEG, TRIPOD, GEARED_FOURBAR)
+"""The mechanisms also written as SDFormat (leg_rig is the leg with a fixed trunk: nothing new)."""
 
 
 def _v(t) -> str:
@@ -457,6 +501,120 @@ def mjcf(m: Mechanism) -> str:
     return out + "  </actuator>\n</mujoco>\n"
 
 
+# ---------------------------------------------------------------- SDFormat
+def _rotation(axis, angle: float) -> list[list[float]]:
+    """Rodrigues' rotation about the unit ``axis`` by ``angle`` [rad]."""
+    x, y, z = axis
+    c, s, t = math.cos(angle), math.sin(angle), 1.0 - math.cos(angle)
+    return [
+        [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
+        [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
+        [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
+    ]
+
+
+def _mat(a, b):
+    return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+
+def _apply(R, v):
+    return tuple(sum(R[i][k] * v[k] for k in range(3)) for i in range(3))
+
+
+def _rpy(R) -> tuple:
+    """Roll, pitch, yaw of ``R = Rz(yaw) Ry(pitch) Rx(roll)`` [rad] (no gimbal lock in these files)."""
+    pitch = math.asin(max(-1.0, min(1.0, -R[2][0])))
+    return (math.atan2(R[2][1], R[2][2]), pitch, math.atan2(R[1][0], R[0][0]))
+
+
+def _world_poses(m: Mechanism) -> dict[str, tuple]:
+    """Each body's frame (rotation, origin) in the world at the zero configuration."""
+    poses: dict[str, tuple] = {"base": ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], (0.0, 0.0, 0.0))}
+    for b in m.bodies:
+        R_p, p_p = poses[b.parent]
+        R_j = _rotation(b.axis, b.angle) if b.kind == "revolute" else _rotation((0.0, 0.0, 1.0), 0.0)
+        origin = tuple(p + o for p, o in zip(p_p, _apply(R_p, b.origin)))
+        poses[b.name] = (_mat(R_p, R_j), origin)
+    return poses
+
+
+def _sdf_pose(R, p, relative_to: str | None = None) -> str:
+    attr = f' relative_to="{relative_to}"' if relative_to else ""
+    return f"<pose{attr}>{_v(p)} {_v(_rpy(R))}</pose>"
+
+
+def _relative(poses, frame: str, body: str) -> tuple:
+    """Body's pose in ``frame`` (rotation, origin)."""
+    R_f, p_f = poses[frame]
+    R_b, p_b = poses[body]
+    Rt = [list(r) for r in zip(*R_f)]
+    return _mat(Rt, R_b), _apply(Rt, tuple(b - f for b, f in zip(p_b, p_f)))
+
+
+def sdformat(m: Mechanism, version: str) -> str:
+    """``m`` as SDFormat ``version`` ("1.6": poses in the model frame, axes in it; "1.7": poses
+    relative to the parent link, axes expressed in the joint's child link or the closure's first link)."""
+    new = version != "1.6"
+    poses = _world_poses(m)
+    identity = poses["base"][0]
+    out = f'<?xml version="1.0"?>\n<sdf version="{version}">\n  <model name="{m.name}">\n'
+    for b in m.bodies:
+        out += f'    <link name="{b.name}">\n'
+        if new and b.parent != "base" and b.kind != "floating":
+            R, p = _relative(poses, b.parent, b.name)
+            out += f"      {_sdf_pose(R, p, b.parent)}\n"
+        else:
+            out += f"      {_sdf_pose(*poses[b.name])}\n"
+        ixx, iyy, izz = b.inertia
+        out += (
+            f"      <inertial><pose>{_v(b.com)} 0 0 0</pose><mass>{b.mass!r}</mass>\n"
+            f"        <inertia><ixx>{ixx!r}</ixx><iyy>{iyy!r}</iyy><izz>{izz!r}</izz>"
+            "<ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>\n"
+        )
+        if b.box:
+            out += (
+                f'      <visual name="{b.name}_box"><pose>{_v(b.box_at)} 0 0 0</pose>'
+                f"<geometry><box><size>{_v(b.box)}</size></box></geometry></visual>\n"
+            )
+        out += "    </link>\n"
+
+    def axis(xyz_world, frame: str) -> str:
+        if new:
+            local = _apply([list(r) for r in zip(*poses[frame][0])], xyz_world)
+            return f'<axis><xyz expressed_in="{frame}">{_v(local)}</xyz>'
+        return f"<axis><xyz>{_v(xyz_world)}</xyz><use_parent_model_frame>1</use_parent_model_frame>"
+
+    for b in m.bodies:
+        if b.kind == "floating":
+            continue
+        parent = "world" if b.parent == "base" else b.parent
+        kind = "fixed" if b.joint is None else b.kind
+        name = b.joint or f"{b.name}_fixed"
+        out += f'    <joint name="{name}" type="{kind}"><parent>{parent}</parent><child>{b.name}</child>'
+        if kind != "fixed":
+            out += axis(_apply(poses[b.name][0], b.axis), b.name)
+            out += "<limit><lower>-10</lower><upper>10</upper></limit></axis>"
+        out += "</joint>\n"
+    for c in m.closures:
+        kind = {"axis": "revolute", "point": "ball", "weld": "fixed"}[c.kind]
+        out += (
+            f'    <joint name="{c.name}" type="{kind}"><parent>{c.body_a}</parent><child>{c.body_b}</child>'
+            f"<pose>{_v(c.xyz_b)} 0 0 0</pose>"
+        )
+        if kind == "revolute":
+            out += axis(_apply(poses[c.body_a][0], c.axis), c.body_a) + "</axis>"
+        out += "</joint>\n"
+    for g in m.gears:
+        out += (
+            f'    <joint name="{g.name}" type="gearbox"><parent>{g.parent}</parent><child>{g.child}</child>'
+            f"<gearbox_reference_body>{g.reference}</gearbox_reference_body>"
+            f"<gearbox_ratio>{g.ratio!r}</gearbox_ratio>"
+            f"{axis(_apply(identity, (0.0, 1.0, 0.0)), g.parent)}</axis>"
+            f"{axis(_apply(identity, (0.0, 1.0, 0.0)), g.child).replace('<axis>', '<axis2>')}</axis2></joint>\n"
+        )
+    return out + "  </model>\n</sdf>\n"
+
+
 def files() -> dict[Path, str]:
     """Every generated file and its text."""
     out = {}
@@ -467,6 +625,9 @@ def files() -> dict[Path, str]:
         out[HERE / f"{m.name}_yaml" / "robot.yaml"] = yaml
         out[HERE / f"{m.name}_onshape.urdf"] = onshape(m)
         out[HERE / f"{m.name}.xml"] = mjcf(m)
+    for m in SDF_MECHANISMS:
+        out[HERE / f"{m.name}_sdf16.sdf"] = sdformat(m, "1.6")
+        out[HERE / f"{m.name}_sdf17.sdf"] = sdformat(m, "1.7")
     return out
 
 
