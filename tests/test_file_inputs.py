@@ -15,7 +15,9 @@ Three parts:
   truncated, or two names swapped. Property: ``load`` returns a model whose forward dynamics at
   its reference state is finite, or raises a :class:`~ppm_pin.errors.PPMError`; never another
   exception, never a crash or a hang (each example under ``faulthandler``'s watchdog). Profile:
-  derandomised, :data:`N_MUTATIONS` examples (``HYPOTHESIS_PROFILE=thorough``: 50 times more).
+  derandomised, :data:`N_MUTATIONS` examples (``HYPOTHESIS_PROFILE=thorough``: 2000). At 100
+  examples the suite found the raw ``_chain.Failure`` an overflowing number (``1e300`` in an
+  MJCF ``pos``) caused in the reference search; 40 did not.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ SEED = 20240611
 N_STATES = 12
 REFERENCE_RTOL = 1e-9  # same tree, inertias and closures: the two routes differ by assembly round-off
 THOROUGH = os.environ.get("HYPOTHESIS_PROFILE") == "thorough"
-N_MUTATIONS = 2000 if THOROUGH else 40
+N_MUTATIONS = 2000 if THOROUGH else 100
 EXAMPLE_TIME_LIMIT = 20.0  # [s] one mutated file's load and forward dynamics (measured: < 0.5 s)
 WATCHDOG = 120.0  # [s] faulthandler dumps every thread's stack and exits the run past this
 
@@ -264,12 +266,45 @@ def test_from_urdf_reads_mimic_couplings_and_warns_of_joint_dynamics(caplog):
     assert "slider1" in caplog.text and "not applied by ClosedChainModel.from_urdf" in caplog.text
 
 
+OVERFLOWS = {
+    "MJCF body pos": (
+        "tripod.xml",
+        '<body name="housing_1" pos="6.123233995736766e-18 0.1 0.0">',
+        "6.123233995736766e-18",
+    ),
+    "MJCF site pos": ("tripod.xml", '<site name="ball_2_b" pos="-0.05196152422706632 -0.09 0.0"/>', "-0.09"),
+    "URDF joint origin": (
+        "fivebar_urdfplus.urdf",
+        '<origin xyz="0.1 0 0" rpy="0 0 0"/><parent link="base"/>',
+        "0.1",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(OVERFLOWS))
+def test_a_number_that_overflows_the_closure_arithmetic_is_a_typed_error(case, tmp_path):
+    # 1e300 in a tree placement: the reference search's damped Newton overflowed (a raw _chain.Failure)
+    name, line, number = OVERFLOWS[case]
+    text = (MECHANISMS / name).read_text(encoding="utf-8")
+    assert text.count(line) == 1
+    path = tmp_path / name
+    path.write_text(text.replace(line, line.replace(number, "1e300", 1)), encoding="utf-8")
+    with pytest.raises(PPMError), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = ppm_pin.load(path)
+        model.forward_dynamics(model.reference_coordinates(), np.zeros(model.nu), np.zeros(model.nu))
+
+
 # ------------------------------------------------------------------------------------- mutated files
 
 
 def _sources() -> list[Path]:
-    """The test mechanisms' files: URDF+, onshape URDF, MJCF, and each YAML folder's two files."""
-    out = sorted(MECHANISMS.glob("*.urdf")) + sorted(MECHANISMS.glob("*.xml"))
+    """The test mechanisms' files: URDF+, onshape URDF, MJCF, SDFormat, each YAML folder's two files."""
+    out = (
+        sorted(MECHANISMS.glob("*.urdf"))
+        + sorted(MECHANISMS.glob("*.xml"))
+        + sorted(MECHANISMS.glob("*.sdf"))
+    )
     for folder in sorted(p for p in MECHANISMS.iterdir() if p.is_dir() and p.name.endswith("_yaml")):
         out += [folder / "robot.urdf", folder / "robot.yaml"]
     return out
@@ -320,6 +355,8 @@ def _load_options(source: Path) -> dict:
         name, fmt = source.parent.name.removesuffix("_yaml"), "urdf+yaml"
     elif source.suffix == ".xml":
         name, fmt = source.stem, "mjcf"
+    elif source.suffix == ".sdf":
+        return {}
     else:
         name, _, kind = source.stem.rpartition("_")
         fmt = {"urdfplus": "urdf+", "onshape": "onshape"}[kind]
