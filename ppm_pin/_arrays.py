@@ -34,6 +34,7 @@ from .errors import (
     InputTypeError,
     ModelEvaluationError,
     NonFiniteInputError,
+    ParameterError,
 )
 
 _SMALL = 64  # below this many entries a Python sum of the list beats a numpy reduction
@@ -201,3 +202,15 @@ def as_flag(value, name: str) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise ArgumentTypeError(f"{name} must be True or False, got {value!r}")
     return bool(value)
+
+
+def whole_number(value, name: str, minimum: int = 1, what: str = "") -> int:
+    """``value`` as a Python int ``>= minimum``, or :class:`~ppm_pin.errors.ParameterError` naming it.
+
+    Refuses ``bool``, floats (also ``2.0``: a count is not a measurement), text and ``None``.
+    ``what`` says what is counted, for the message.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
+        about = f" ({what})" if what else ""
+        raise ParameterError(f"{name}{about} must be an integer >= {minimum}, got {value!r}")
+    return int(value)

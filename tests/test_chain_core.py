@@ -501,8 +501,18 @@ def test_singular_states_raise_on_every_route(loose):
 
 
 def test_unclosable_state_raises_an_assembly_error(loose):
-    """Rails 1 m apart, links far shorter: the loop cannot close, and the error says so."""
+    """Cranks folded away from each other: the five-bar's loop cannot close, and the core says so.
+
+    The paper's robot refuses such a state before the core (sliders 1 m apart, links of 0.07 m:
+    eq. (2) has no solution), with the geometry's reason.
+    """
+    import ppm_pin
+
+    five_bar = ppm_pin.load(ppm_pin.example_file("five_bar"))
+    folded = five_bar.independent_coordinates(five_bar.q_reference) + np.array([-1.5, 1.5])
     with pytest.raises(AssemblyError, match="closure did not converge"):
+        five_bar.assemble(folded)
+    with pytest.raises(AssemblyError, match=r"cannot pass each other.*d3 - d1 = 1\.0 m"):
         loose.assemble([0.0, 1.0])
 
 

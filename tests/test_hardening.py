@@ -287,12 +287,13 @@ def test_kinematics_refuse_params_that_are_not_parameters():
         jacobian(Q, params="paper")
 
 
-@pytest.mark.parametrize("q", [[0.150, 0.095], [0.12, 0.12], [0.0, 0.15]], ids=["crossed", "touching", "too-far"])
+@pytest.mark.parametrize("q", [[0.150, 0.095], [0.0, 0.15]], ids=["crossed", "too-far"])
 def test_the_reference_without_range_check_refuses_what_the_kinematics_refuses(params, q):
     """Issue 24: check_range=False with d1 >= d3 gave finite dynamics where eq. (2) says no assembly.
 
-    Both sliders run on the X axis (Section II): they cannot pass each other, and at d3 - d1 >= 2 l
-    the links do not reach. The reference, the closed forms and the kinematics now agree.
+    Both sliders run on the X axis (Section II): they cannot pass each other, and at d3 - d1 > 2 l
+    the links do not reach. The reference, the closed forms and the kinematics now agree (the
+    singular poses between, d1 = d3 and d3 - d1 = 2 l, are test_closed_chain_engine's).
     """
     from ppm_pin import forward_kinematics
     from ppm_pin.errors import AssemblyError

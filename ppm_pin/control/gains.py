@@ -28,8 +28,8 @@ import dataclasses
 import math
 
 import numpy as np
-import scipy.linalg
 
+from .._arrays import as_real_array
 from ..errors import ArgumentTypeError, InputShapeError, ParameterError, UnstableGainsError
 
 __all__ = [
@@ -65,10 +65,7 @@ steady force error (friction, mismatch) without overshoot-prone slow poles."""
 
 def _gain_array(value, name: str) -> np.ndarray:
     """A gain as a float array of one row per coordinate ``(n,)`` or per run and coordinate ``(n_runs, n)``."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ArgumentTypeError(f"{name} must hold numbers, got {value!r}") from exc
+    arr = np.array(as_real_array(value, name, "shape (n,) or (n_runs, n)"))  # an own copy, frozen later
     if arr.ndim == 0:
         arr = arr.reshape(1)
     if arr.ndim > 2 or arr.size == 0:
@@ -87,7 +84,7 @@ def check_routh_hurwitz(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray) -> None:
     checked elementwise over gains of any (common) shape; the message names the first
     offending coordinate (and run) and the violated condition.
     """
-    kp, ki, kd = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (kp, ki, kd)))
+    kp, ki, kd = np.broadcast_arrays(*(as_real_array(a, n) for a, n in ((kp, "kp"), (ki, "ki"), (kd, "kd"))))
     for test, need in (
         (kd > 0.0, "Kd > 0"),
         (ki > 0.0, "Ki > 0"),
@@ -106,7 +103,7 @@ def check_routh_hurwitz(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray) -> None:
 
 
 def _positive(value, name: str, unit: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = as_real_array(value, name, "a scalar or one per coordinate")
     if np.any(~np.isfinite(arr)) or np.any(arr <= 0.0):
         raise UnstableGainsError(f"{name} must be finite and > 0{unit}, got {np.asarray(value).tolist()}")
     return arr
@@ -295,12 +292,37 @@ def _hold_map(tau: float, lag: float | None) -> tuple[np.ndarray, np.ndarray]:
     """
     if lag is None:
         return np.array([[1.0, tau], [0.0, 1.0]]), np.array([-0.5 * tau * tau, -tau])
-    Ac = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, -1.0 / lag]])
-    Bc = np.array([0.0, 0.0, 1.0 / lag])
-    big = np.zeros((4, 4))
-    big[:3, :3], big[:3, 3] = Ac * tau, Bc * tau
-    E = scipy.linalg.expm(big)
-    return E[:3, :3], E[:3, 3]
+    # The exponential of [[Ac, Bc]] in closed form, with x = tau / tau_a: a(t) = u + (a0 - u) E,
+    # E = exp(-x); edot and e integrate it. Written with h(x) = (1 - E)/x and
+    # g(x) = (x - 1 + E)/x^2 it stays exact for every tau_a > 0: 1e-300 s is the no-lag loop
+    # (x -> inf: g, h -> 0, E -> 0), 1e300 s a frozen actuator (x -> 0: g -> 1/2, h -> 1, E -> 1);
+    # scipy's expm of the matrix with entries tau / tau_a overflowed there.
+    x = tau / lag
+    E = math.exp(-x)
+    h = -math.expm1(-x) / x if x > 0.0 else 1.0
+    g, half_minus_g = _phi2(x)
+    t2 = tau * tau
+    Phi = np.array([[1.0, tau, -t2 * g], [0.0, 1.0, -tau * h], [0.0, 0.0, E]])
+    # -t^2/2 + t^2 g and -tau + tau h (= -tau x g), without the cancellation of the sums
+    Gamma = np.array([-t2 * half_minus_g, -tau * x * g, -math.expm1(-x)])
+    return Phi, Gamma
+
+
+def _phi2(x: float) -> tuple[float, float]:
+    """``g = (x - 1 + exp(-x)) / x^2`` and ``1/2 - g`` for ``x >= 0``.
+
+    Below 0.5 from the series ``g = sum (-x)^k / (k + 2)!`` (no cancellation; ``g(0) = 1/2``).
+    """
+    if x < 0.5:
+        term, rest = 0.5, 0.0
+        for k in range(1, 24):
+            term *= -x / (k + 2)
+            rest += term
+        return 0.5 + rest, -rest
+    if x > 1e150:  # x * x would overflow; g is 1/x to double precision there
+        return 1.0 / x, 0.5 - 1.0 / x
+    g = (x + math.expm1(-x)) / (x * x)
+    return g, 0.5 - g
 
 
 def discrete_error_matrix(

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import warnings
 from collections import deque
 from collections.abc import Callable
@@ -47,7 +48,7 @@ from typing import cast
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._arrays import real_scalar
+from .._arrays import as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, PPMError, UnstableGainsError
 from .gains import PIDGains, check_sampled_stability
 from .plant import Plant, rk4_step
@@ -162,7 +163,7 @@ def _per_run_timing(delay, lag, plant_rate: float, n_runs: int) -> tuple[np.ndar
     """Per-run delays (whole plant steps) and lags [s], each ``(n_runs,)``; checked like the scalars."""
     out = []
     for value, name in ((delay, "delay"), (lag, "actuator_time_constant")):
-        arr = np.asarray(value, dtype=float)
+        arr = as_real_array(value, name, f"shape (n_runs,) = ({n_runs},)")
         try:
             arr = np.broadcast_to(arr, (n_runs,)).copy()
         except ValueError as exc:
@@ -176,8 +177,29 @@ def _per_run_timing(delay, lag, plant_rate: float, n_runs: int) -> tuple[np.ndar
     return steps, out[1]
 
 
+def _physical_memory() -> int:
+    """Bytes of physical memory (8 GiB where the platform does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):  # pragma: no cover - not POSIX
+        return 8 << 30
+
+
+def _check_record_size(n_runs: int, n_rec: int, n_periods: int, n: int, record: str) -> None:
+    """Refuse a run whose records would not fit in half the physical memory (before allocating)."""
+    doubles = 3 * n_runs * n_rec * n + (6 * n_runs * n_periods * n if record == "all" else 0)
+    need = 8 * doubles
+    limit = _physical_memory() // 2
+    if need > limit:
+        raise ParameterError(
+            f"this run would record {need / 2**30:.3g} GiB ({n_runs} run(s) x {n_rec} samples x {n} "
+            f"coordinates), more than half this machine's memory ({limit / 2**30:.3g} GiB): shorten the "
+            "horizon, record less often (record_stride) or record='state'"
+        )
+
+
 def _runs(value, n_runs: int, n: int, name: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = as_real_array(value, name, f"shape (n,) or (n_runs, n) = ({n_runs}, {n})")
     try:
         out = np.broadcast_to(arr, (n_runs, n)).copy()
     except ValueError as exc:
@@ -343,6 +365,11 @@ def simulate(
         raise ParameterError(
             f"actuator_time_constant must be a finite number >= 0 s (0 = no lag), got {tau_a!r}"
         )
+    if n_delay / plant_rate > horizon:
+        raise ParameterError(
+            f"delay must not exceed the horizon {horizon!r} s (no command would act in the run), "
+            f"got {n_delay / plant_rate!r} s"
+        )
     if continuous and (n_delay or tau_a):
         raise ParameterError(
             f"continuous=True is the delay-free ideal of eq. (19); got delay={delay!r} s, "
@@ -375,6 +402,7 @@ def simulate(
 
     q_start, _, _ = trajectory.sample(0.0)
     n = int(np.shape(q_start)[-1])
+    _check_record_size(n_runs, n_rec, n_periods, n, record)
     expected = getattr(controller, "n", n)
     if expected != n:
         raise ParameterError(

@@ -141,10 +141,12 @@ def quintic_move(start_xy, goal_xy, duration: float, params: Parameters | None =
     p = as_parameters(params)
     duration = real_scalar(duration, "duration", "s")
     try:
-        q0 = inverse_kinematics(np.asarray(start_xy, dtype=float), p, check_range=False)
-        q1 = inverse_kinematics(np.asarray(goal_xy, dtype=float), p, check_range=False)
-        check_actuator_range(q0, p, name=f"start {tuple(np.asarray(start_xy).tolist())} m -> q0")
-        check_actuator_range(q1, p, name=f"goal {tuple(np.asarray(goal_xy).tolist())} m -> q1")
+        start = as_state_array(start_xy, "start_xy")
+        goal = as_state_array(goal_xy, "goal_xy")
+        q0 = inverse_kinematics(start, p, check_range=False)
+        q1 = inverse_kinematics(goal, p, check_range=False)
+        check_actuator_range(q0, p, name=f"start {tuple(start.tolist())} m -> q0")
+        check_actuator_range(q1, p, name=f"goal {tuple(goal.tolist())} m -> q1")
     except (ActuatorRangeError, UnreachablePointError) as exc:
         raise TrajectoryError(f"the move cannot be executed: {exc}") from exc
     except PPMError:

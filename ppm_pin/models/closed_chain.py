@@ -1035,9 +1035,10 @@ class ClosedChainModel:
             data = self._engine[1]  # type: ignore[index]
         except TypeError:
             return None
+        for a in args:  # exactly what the core reads: plain, native, C-contiguous float64
+            if type(a) is not _ND or a.dtype is not _F64 or not a.flags.c_contiguous:
+                return None
         x = args[0]
-        if type(x) is not _ND or x.dtype is not _F64:
-            return None
         seed = None
         if self._seeded:
             if x.size != self.nx:  # a batch: the checked route computes its seeds

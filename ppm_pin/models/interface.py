@@ -18,8 +18,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._arrays import as_flag, as_state_array, broadcast_states, require_finite_result
-from ..errors import ArgumentTypeError, ModelEvaluationError
+from .._arrays import as_flag, as_real_array, as_state_array, broadcast_states, require_finite_result
+from ..errors import ArgumentTypeError, InputShapeError, ModelEvaluationError, ValidationError
 from ..kinematics import check_actuator_range
 from ..parameters import Parameters, as_parameters
 
@@ -29,6 +29,7 @@ __all__ = [
     "ClosedFormModel",
     "check_model",
     "coordinates_of",
+    "model_dynamics",
     "MASS_ENTRIES",
     "BIAS_ENTRIES",
     "ENTRIES",
@@ -116,6 +117,38 @@ def coordinates_of(model) -> tuple[str, ...]:
         f"{getattr(model, 'name', model)!r}: a model needs coordinates (the names of its independent "
         "coordinates) or nu (their number)"
     )
+
+
+def model_dynamics(
+    model, q: np.ndarray, qd: np.ndarray, role: str = "model"
+) -> tuple[np.ndarray, np.ndarray]:
+    """``model.dynamics(q, qd)`` at ``n`` states ``(n, nu)``, as checked float64 arrays ``(n, nu, nu)``, ``(n, nu)``.
+
+    A user's model may return anything: what is not a real numeric array (text, None, complex,
+    objects) or has another shape raises :class:`~ppm_pin.errors.ValidationError` naming the
+    model (``role``: "model", "reference", ...), what it returned and what was expected.
+    """
+    name = getattr(model, "name", type(model).__name__)
+    M, C = _pair(model.dynamics(q, qd), role, name)
+    try:
+        M, C = as_real_array(M, "M(q)"), as_real_array(C, "C(q, qd)")
+    except InputShapeError as exc:  # InputTypeError is one
+        raise ValidationError(f"{role} {name!r} returned values that are not real numbers: {exc}") from None
+    n, nu = q.shape[0], qd.shape[1]
+    if M.shape != (n, nu, nu) or C.shape != (n, nu):
+        raise ValidationError(
+            f"{role} {name!r} returned M of shape {M.shape} and C of shape {C.shape} for {n} states; "
+            f"expected ({n}, {nu}, {nu}) and ({n}, {nu}) (a model with {nu} independent velocity "
+            "coordinates, as the states given)"
+        )
+    return M, C
+
+
+def _pair(out, role: str, name: str):
+    if not (isinstance(out, (tuple, list)) and len(out) == 2):
+        shown = f"{out!r:.80}"
+        raise ValidationError(f"{role} {name!r}: dynamics(q, qd) must return the pair (M, C), got {shown}")
+    return out
 
 
 MODEL_METHODS = ("mass_matrix", "bias", "dynamics")

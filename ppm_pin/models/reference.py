@@ -42,12 +42,13 @@ class ReferenceModel(ClosedChainModel):
     With ``check_range=False`` any ``q`` of the paper's assembly,
     ``0 < d3 - d1 < 2 l``, is accepted, also outside the actuator ranges. Both
     sliders run on the X axis (Section II, Fig. 1), so they cannot pass each
-    other: ``d1 >= d3`` (sliders crossed, or touching at the singular
-    ``d1 = d3`` where the two links are vertical and G cannot move in Y) and
-    ``d3 - d1 >= 2 l`` (the links cannot reach) raise
-    :class:`~ppm_pin.errors.AssemblyError`, as in :mod:`ppm_pin.kinematics`
-    and the closed forms of :mod:`ppm_pin.symbolic` (one answer for the
-    whole package).
+    other: ``d1 > d3`` (sliders crossed) and ``d3 - d1 > 2 l`` (the links
+    cannot reach) raise :class:`~ppm_pin.errors.AssemblyError`, as in
+    :mod:`ppm_pin.kinematics` and the closed forms of :mod:`ppm_pin.symbolic`
+    (one answer for the whole package); the two singular poses between,
+    ``d1 = d3`` (both links vertical: G cannot move in Y) and
+    ``d3 - d1 = 2 l`` (both horizontal), raise
+    :class:`~ppm_pin.errors.SingularConfigurationError`.
 
     Example:
         >>> import ppm_pin
@@ -95,17 +96,17 @@ class ReferenceModel(ClosedChainModel):
     def _branch_error(self, d1: float, d3: float, index: int = 0) -> AssemblyError:
         return AssemblyError(
             f"q = [{d1!r}, {d3!r}] m (state {index}) is not an assembly of the paper's robot: both sliders "
-            f"run on the X axis and cannot pass each other, so 0 < d3 - d1 < 2 l = {2.0 * self.params.l!r} m "
+            f"run on the X axis and cannot pass each other, so 0 <= d3 - d1 <= 2 l = {2.0 * self.params.l!r} m "
             f"is needed (d3 - d1 = {d3 - d1!r} m)"
         )
 
     def _guess_values(self, d1: float, d3: float) -> tuple[float, ...]:
         """``(d1, d3, hinge2, hinge4, platform_x, platform_y)`` of :meth:`initial_guess` [m, rad].
 
-        Without the range check, a state off the paper's assembly ``0 < d3 - d1 < 2 l`` raises
+        Without the range check, a state off the paper's assembly ``0 <= d3 - d1 <= 2 l`` raises
         :class:`AssemblyError` here (inside the actuator box it always holds: Parameters checks it).
         """
-        if not self._check_range and not 0.0 < d3 - d1 < 2.0 * self.params.l:
+        if not self._check_range and not 0.0 <= d3 - d1 <= 2.0 * self.params.l:
             raise self._branch_error(d1, d3)
         ratio = 0.5 * (d3 - d1) / self.params.l
         theta = math.acos(1.0 if ratio > 1.0 else (-1.0 if ratio < -1.0 else ratio))
@@ -139,10 +140,10 @@ class ReferenceModel(ClosedChainModel):
             raise InputShapeError(f"initial_guesses takes states qa of shape (n, 2), got shape {qa.shape}")
         d1, d3 = qa[:, 0], qa[:, 1]
         if not self._check_range:
-            off = ~((d3 - d1 > 0.0) & (d3 - d1 < 2.0 * self.params.l))
+            off = ~((d3 - d1 >= 0.0) & (d3 - d1 <= 2.0 * self.params.l))
             if np.any(off):
-                i = int(np.argmax(off))
-                raise self._branch_error(float(d1[i]), float(d3[i]), i)
+                row = int(np.argmax(off))
+                raise self._branch_error(float(d1[row]), float(d3[row]), row)
         theta = np.arccos(np.clip(0.5 * (d3 - d1) / self.params.l, -1.0, 1.0))
         q = np.tile(self.q_reference, (len(qa), 1))
         i = self._guess_index

@@ -24,7 +24,7 @@ import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from .._arrays import as_flag
+from .._arrays import as_flag, as_real_array
 from ..errors import AssemblyError, ModelEvaluationError
 from ..kinematics import RANGE_TOLERANCE
 from ..models.interface import ClosedFormModel
@@ -66,6 +66,14 @@ _PLAIN = (float, int)  # element types the single-state path accepts (bool and n
 _F8 = np.dtype(
     np.float64
 )  # compared by identity on the single-state path (an equal, other instance falls back)
+_OPERATION_ARGUMENTS = {
+    "dynamics": ("q", "qd"),
+    "forward": ("q", "qd", "F"),
+    "inverse": ("q", "qd", "qdd"),
+    "forward_derivatives": ("q", "qd", "F"),
+    "inverse_derivatives": ("q", "qd", "qdd"),
+}
+"""The arguments' names of each compiled operation, for the normaliser's messages."""
 _INPLACE_UFUNCS: tuple[str, ...] = ("add", "subtract", "multiply", "divide", "negative", "positive", "power")
 _INPLACE_UFUNCS += ("sqrt", "sin", "cos", "arccos", "exp", "log")  # what inplace.py may emit
 
@@ -516,6 +524,12 @@ class SymbolicModel(ClosedFormModel):
         route = self._compiled
         if route is None or not self.use_compiled:
             return None
+        if not all(type(a) is np.ndarray and a.dtype is _F8 for a in arrays):
+            # other array kinds (np.matrix, big-endian, float32, lists) take the same route as the
+            # plain float64 array, so they give its answer to the bit (the normaliser's typed errors)
+            arrays = tuple(
+                as_real_array(a, n, "shape (..., 2)") for a, n in zip(arrays, _OPERATION_ARGUMENTS[operation])
+            )
         return getattr(route, operation)(route.config, *arrays)
 
     # ClosedFormModel kernels
@@ -674,6 +688,12 @@ class SymbolicModel(ClosedFormModel):
         out: list = []
         for v in vectors:
             t = type(v)
+            if isinstance(v, np.ndarray) and (t is not np.ndarray or v.dtype is not _F8) and v.size == 2:
+                # np.matrix, big-endian, float32, ...: the plain float64 values, so the same path
+                # (and the same answer to the bit) as the plain array; non-real kinds go to the checks
+                if v.dtype.kind not in "iuf":
+                    return None
+                v, t = as_real_array(v, "state"), np.ndarray
             if t is np.ndarray and v.dtype is _F8:  # the common case: unpack, checking the shape by it
                 if v.size != 2:  # a batch: never unpack it into Python floats
                     return None

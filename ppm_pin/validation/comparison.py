@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from .._arrays import as_state_array, broadcast_states
-from ..errors import ArgumentTypeError, InputShapeError, ParameterError, ValidationError
-from ..models.interface import DynamicsModel, check_model
+from ..errors import ArgumentTypeError, InputShapeError, ParameterError
+from ..models.interface import DynamicsModel, check_model, model_dynamics
 from .statistics import (
     EntryStats,
     MotionStats,
@@ -96,16 +96,7 @@ class Comparison:
 
 
 def _values(model: DynamicsModel, q: np.ndarray, qd: np.ndarray, role: str):
-    M, C = model.dynamics(q, qd)
-    M, C = np.asarray(M, dtype=float), np.asarray(C, dtype=float)
-    n, nu = q.shape[0], qd.shape[1]
-    if M.shape != (n, nu, nu) or C.shape != (n, nu):
-        raise ValidationError(
-            f"{role} {getattr(model, 'name', model)!r} returned M of shape {M.shape} and C of shape {C.shape} "
-            f"for {n} states; expected ({n}, {nu}, {nu}) and ({n}, {nu}) (a model with {nu} independent "
-            "velocity coordinates, as the states given)"
-        )
-    return M, C
+    return model_dynamics(model, q, qd, role)
 
 
 def _units(units, nu: int) -> dict[str, str]:

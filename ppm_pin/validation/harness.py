@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from .._arrays import as_flag
-from ..errors import ArgumentTypeError, ParameterError, ValidationError
-from ..models.interface import DynamicsModel, check_model
+from .._arrays import as_flag, whole_number
+from ..errors import ArgumentTypeError, ParameterError
+from ..models.interface import DynamicsModel, check_model, model_dynamics
 from ..parameters import Parameters, as_parameters
 from ..symbolic.terms import TermSet
 from .attribution import EntryAttribution
@@ -62,14 +62,7 @@ DEFAULT_TOLERANCE = 1e-8
 
 
 def _model_values(model: DynamicsModel, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    M, C = model.dynamics(q, qd)
-    M, C = np.asarray(M, dtype=float), np.asarray(C, dtype=float)
-    if M.shape != (q.shape[0], 2, 2) or C.shape != (q.shape[0], 2):
-        raise ValidationError(
-            f"model {getattr(model, 'name', model)!r} returned M of shape {M.shape} and C of shape {C.shape} "
-            f"for {q.shape[0]} states; expected ({q.shape[0]}, 2, 2) and ({q.shape[0]}, 2)"
-        )
-    return M, C
+    return model_dynamics(model, q, qd, "model")
 
 
 def validate(
@@ -135,6 +128,12 @@ def validate(
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ArgumentTypeError(f"seed must be an integer >= 0, got {seed!r}")
     diagnose = as_flag(diagnose, "diagnose")
+    n_parameter_sets = whole_number(
+        n_parameter_sets, "n_parameter_sets", 1, "perturbed parameter sets of the attribution"
+    )
+    n_fit_states = whole_number(
+        n_fit_states, "n_fit_states", 1, "states per parameter set of the attribution"
+    )
     terms = _as_terms(terms)
     if library is not None and not isinstance(library, AttributionLibrary):
         raise ArgumentTypeError(

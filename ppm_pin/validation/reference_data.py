@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..models.interface import DynamicsModel
+from ..models.interface import DynamicsModel, model_dynamics
 from ..parameters import Parameters
 from .sampling import SampleSpec, StateSample, sample_states
 
@@ -68,8 +68,7 @@ def reference_model(params: Parameters):
 
 
 def _evaluate(reference: DynamicsModel, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    M, C = reference.dynamics(q, qd)
-    return np.asarray(M, dtype=float), np.asarray(C, dtype=float)
+    return model_dynamics(reference, q, qd, "reference")
 
 
 def reference_data(
