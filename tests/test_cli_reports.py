@@ -81,3 +81,16 @@ def test_json_holds_the_same_metrics_as_the_report(user_run):
     assert run["metrics"] == report["cases"][0]["metrics"]
     assert run["start_G_mm"] == pytest.approx([105.0, 72.0], rel=1e-12)  # mm -> m -> mm round-off
     assert run["duration_ms"] == pytest.approx(80.0, rel=1e-12) and run["completed"] is True
+
+
+def test_the_settling_reading_is_of_the_users_move(user_run):
+    out, _ = user_run
+    md = (out / "report.md").read_text()
+    data = json.loads((out / "report.json").read_text())
+    (col,) = data["table_ii_settling"]
+    metrics = data["cases"][0]["metrics"]
+    for k, axis in enumerate("xy"):
+        assert col["axes"][axis]["settling_time_ms"] == metrics["settling_time_ms"][k]
+    assert "| abs error at 80 ms (um) |" in md
+    assert "Why the paper reads" not in md  # the paper's numbers are of its own move
+    assert "## What the identification found" not in md and "identification" not in data  # simulate: none

@@ -312,6 +312,13 @@ def test_the_report_gives_what_identification_found(quick_report):
         )
         assert f"**{title}**: {stored.n_fits} fitting candidates, {stored.n_explanations} distinct" in md
     assert f"**Conclusion**: {conclusion(found)}" in md
+    # the rebuilt search ranks as the search did: its first is the first row of the stored report's table
+    stored_md = (STORED_SEARCH / "identification.md").read_text()
+    first_row = stored_md.split("| # | settling X / Y (ms)", 1)[1].splitlines()[2]
+    assert (
+        first_row.startswith(f"| {int(result.best(1)[0])} |")
+        and f"its first is #{int(result.best(1)[0])}" in md
+    )
     link = "](" + str((STORED_SEARCH / "identification.md").resolve()) + ")"
     assert link in md and (STORED_SEARCH / "identification.md").is_file()
     assert md.index("## What the identification found") < md.index("## Table III")

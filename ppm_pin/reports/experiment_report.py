@@ -159,7 +159,9 @@ def _why_text(d: dict, band: float, t0_ms: float) -> str:
     )
 
 
-def _settling_lines(cols, params, duration: float, record_ms: float) -> tuple[list[str], list[dict]]:
+def _settling_lines(
+    cols, params, duration: float, record_ms: float, paper_move: bool = True
+) -> tuple[list[str], list[dict]]:
     """The definition of Table II's settling time and, per simulated column and axis, why it reads so."""
     E = PAPER_EXPERIMENT
     band, t0 = E.accuracy_band, duration * _MS
@@ -167,7 +169,7 @@ def _settling_lines(cols, params, duration: float, record_ms: float) -> tuple[li
     md = [
         (
             f"Settling time, as computed (`ppm_pin.control.metrics.settling_time`): the time after the end of "
-            f"the profile (t = {t0:g} ms) from which |error of G| <= {band * _UM:g} um holds to the end of the "
+            f"the profile ({t0:g} ms) from which |error of G| <= {band * _UM:g} um holds to the end of the "
             f"{record_ms:g} ms record (the entry interpolated between samples); 'not settled' when G is outside "
             "at the last sample. It is measured from the end of the profile, as Figs. 13-14 are, not from the "
             f"start of the move, so a run whose error is already inside the band at {t0:g} ms and stays there "
@@ -212,7 +214,7 @@ def _settling_lines(cols, params, duration: float, record_ms: float) -> tuple[li
                 f"{_why_text(d, band, t0)} |"
             )
     md.append("")
-    if data:
+    if data and paper_move:  # the paper's numbers are of its own move
         first = data[0]["axes"]
         if all(a["reading"] == "inside" for a in first.values()):
             md += [
@@ -651,7 +653,7 @@ def write_experiment_report(
         sims = [fn(c.metrics) if c.ok else "failed" for c in cols]
         md.append(f"| {title} | " + " | ".join(paper + sims) + " |")
     md.append("")
-    settling_md, settling_data = _settling_lines(cols, p, duration, record_ms)
+    settling_md, settling_data = _settling_lines(cols, p, duration, record_ms, paper_move)
     md += settling_md
     ident_data: dict | None = None
     if identification is not None:

@@ -723,6 +723,29 @@ def _candidate_fit(
     )
 
 
+def _written_by(src: Path) -> str | None:
+    """The version that wrote ``src`` from the manifest of the folder ``ppm-pin`` wrote it into, or None.
+
+    The manifest records each file's SHA-256; a file changed since is said to be.
+    """
+    import hashlib
+
+    for folder in (src.parent, src.parent.parent):
+        manifest = folder / ".ppm-pin-manifest.json"
+        if not manifest.is_file():
+            continue
+        with contextlib.suppress(OSError, ValueError, AttributeError, TypeError):
+            m = json.loads(manifest.read_text(encoding="utf-8"))
+            digest = m.get("files", {}).get(src.relative_to(folder).as_posix())
+            if digest is None:
+                continue
+            same = hashlib.sha256(src.read_bytes()).hexdigest() == digest
+            return str(m.get("written_by")) + (
+                "" if same else " (changed since: not the SHA-256 it recorded)"
+            )
+    return None
+
+
 def read_identification(
     path: str | Path, *, origin: str | None = None, fresh: bool = False
 ) -> IdentificationFindings:
@@ -770,11 +793,7 @@ def read_identification(
         why = plausibility(ev, order)
         k = next((j for j, w in zip(order, why) if not w), None)
         plausible = None if k is None else _candidate_fit(result, int(k), checks, known)
-    written_by = None
-    manifest = src.parent / ".ppm-pin-manifest.json"
-    if manifest.is_file():
-        with contextlib.suppress(OSError, ValueError, AttributeError):
-            written_by = json.loads(manifest.read_text(encoding="utf-8")).get("written_by")
+    written_by = _written_by(src)
     if origin is None:
         stored = src.resolve() == (STORED_SEARCH / "identification.json").resolve()
         origin = (
@@ -941,6 +960,22 @@ def reproduce_section(f: IdentificationFindings, link: str) -> list[str]:
         for name, c in shown:
             lines.append(f"- configuration of the {name} (#{c.index}): {_configuration(r, c)}.")
         lines.append("")
+    ranked = [int(i) for i in r.best(1)]
+    checked = [int(c["index"]) for c in f.facts.get("checks", [])]
+    if ranked:
+        lines += [
+            (
+                "Closest = smallest fit error. The identification report ranks by its smooth loss (settling in ms, "
+                f"accuracy in laser steps, squared and summed): its first is #{ranked[0]}"
+                + (
+                    f"; it re-ran #{', #'.join(str(i) for i in checked)} on the Pinocchio plant"
+                    if checked
+                    else ""
+                )
+                + "."
+            ),
+            "",
+        ]
     near = r.fits("xy", 20.0)
     lines += [
         (
@@ -966,7 +1001,7 @@ def reproduce_section(f: IdentificationFindings, link: str) -> list[str]:
         "",
         (
             f"Full identification report: [{link}]({link}); `ppm-pin identify -o identification` runs the default "
-            f"search again ({SearchSettings().n_runs} runs, minutes; docs/identification.md), and "
+            f"search ({SearchSettings().n_runs} runs, minutes; docs/identification.md), and "
             "`ppm-pin reproduce --identification DIR` gives its findings here."
         ),
         "",
