@@ -8,6 +8,7 @@ samples) or raised a bare ``TypeError``/``AttributeError`` before.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -17,12 +18,15 @@ from ppm_pin.control import (
     ComputedTorqueController,
     Encoder,
     JointTrajectory,
+    PIDGains,
     Plant,
     paper_move,
     quintic_move,
     simulate,
 )
 from ppm_pin.control.plant import scaled_inertia
+from ppm_pin.control.sensing import PAPER_ENCODER
+from ppm_pin.control.simulation import UnstableLoopWarning
 from ppm_pin.errors import (
     ArgumentTypeError,
     InputShapeError,
@@ -32,6 +36,7 @@ from ppm_pin.errors import (
     ParameterError,
     PPMError,
     TrajectoryError,
+    ValidationError,
 )
 from ppm_pin.experiment import PAPER_EXPERIMENT
 from ppm_pin.symbolic import derived_model
@@ -179,6 +184,106 @@ def test_simulate_refuses_negative_seeds_and_bool_run_counts():
         _sim(seed=-1)
     with pytest.raises(ParameterError, match="n_runs"):
         _sim(n_runs=True)
+
+
+@pytest.mark.parametrize(
+    "changes, error, match",
+    [
+        ({"q0": "abc"}, InputTypeError, "q0 must be a numeric array"),
+        ({"q0": [0.08 + 1j, 0.14]}, InputTypeError, "q0 must be real"),
+        ({"q0": [0.08, 0.14, 0.1]}, ParameterError, "q0 must broadcast"),
+        ({"qd0": [None, 0.0]}, InputTypeError, "qd0 must be a numeric array"),
+        ({"delay": 1e300}, ParameterError, "delay must not exceed the horizon"),
+        ({"delay": [1e300]}, ParameterError, "delay must not exceed the horizon"),
+        ({"horizon": 1e15}, ParameterError, "more than half this machine's memory"),
+    ],
+)
+def test_simulate_refuses_bad_starts_delays_and_sizes_with_typed_errors(changes, error, match):
+    """Issue 24: a string or complex q0 ended in a bare ValueError/TypeError, delay=1e300 in numpy's
+    "Maximum allowed dimension exceeded"; now each names the argument."""
+    with pytest.raises(error, match=match):
+        _sim(**changes)
+
+
+@pytest.mark.parametrize("tau", [1e-300, 5e-324, 1e-100, 1e300])
+def test_extreme_actuator_lags_simulate_and_approach_their_limits(tau, derived):
+    """Issue 24: actuator_time_constant=1e-300 ended in LinAlgError (scipy's expm of entries h/tau).
+
+    The hold map is closed-form now, and the run is finite for any lag > 0. A lag far below the
+    plant step tracks the lag-free run within one encoder count (0.2 um; what remains is RK4's first
+    stage of the step after each sample, which still sees the previous delivered force); a lag far
+    above the run is an actuator that never moves: no force delivered, the sliders stay at rest.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnstableLoopWarning)  # 1e300 s: the loop is open
+        run = _sim(actuator_time_constant=tau, horizon=0.01)
+    assert np.all(np.isfinite(run.q))
+    if tau < 1e-20:
+        free = _sim(horizon=0.01)
+        np.testing.assert_allclose(run.q, free.q, rtol=0, atol=PAPER_ENCODER.resolution)
+    else:
+        np.testing.assert_array_equal(run.force_applied, 0.0)
+        np.testing.assert_array_equal(run.q, np.broadcast_to(run.q[:, :1], run.q.shape))
+
+
+@pytest.mark.parametrize(
+    "call, error",
+    [
+        (lambda: PIDGains.from_damping("abc", 100.0, 0.1), InputTypeError),
+        (lambda: PIDGains.from_damping(1.0, 1 + 2j, 0.1), InputTypeError),
+        (lambda: PIDGains.from_damping(True, 100.0, 0.1), InputTypeError),
+        (lambda: PIDGains.from_damping(None, 100.0, 0.1), InputTypeError),
+        (lambda: PIDGains(kp="1", ki=[1.0, 1.0], kd=[1.0, 1.0]), InputTypeError),
+        (lambda: PIDGains(kp=[1e4, 1e4], ki=[1.0, 1.0], kd=[100.0 + 0j, 100.0]), InputTypeError),
+        (lambda: quintic_move("abc", [0.11, 0.075], 0.07), InputTypeError),
+        (lambda: quintic_move([0.11 + 1j, 0.073], [0.11, 0.075], 0.07), InputTypeError),
+        (lambda: quintic_move(None, [0.11, 0.075], 0.07), InputTypeError),
+        (lambda: quintic_move([0.11, 0.073, 0.0], [0.11, 0.075], 0.07), InputShapeError),
+    ],
+    ids=[
+        "zeta text",
+        "wn complex",
+        "zeta bool",
+        "zeta None",
+        "kp text",
+        "kd complex",
+        "start text",
+        "start complex",
+        "start None",
+        "start 3 values",
+    ],
+)
+def test_gains_and_moves_refuse_what_is_not_real_numbers(call, error):
+    """Issue 24: these ended in bare ValueError/TypeError (or took a complex gain's real part)."""
+    with pytest.raises(error):
+        call()
+
+
+@pytest.mark.parametrize("n", [0, -1, 1.5, "3", True])
+def test_validate_refuses_bad_parameter_set_counts(derived, n):
+    """Issue 24: n_parameter_sets=0 or negative was accepted (and unused until a finding needed it)."""
+    with pytest.raises(ParameterError, match="n_parameter_sets"):
+        validate(derived, n_states=16, n_parameter_sets=n)
+
+
+def test_a_user_model_returning_text_gives_a_validation_error(derived):
+    """Issue 24: a user model whose mass matrix is a string ended in a bare ValueError."""
+
+    class Text:
+        name = "text"
+        params = derived.params
+
+        def mass_matrix(self, q):
+            return "abc"
+
+        def bias(self, q, qd):
+            return derived.bias(q, qd)
+
+        def dynamics(self, q, qd):
+            return self.mass_matrix(q), self.bias(q, qd)
+
+    with pytest.raises(ValidationError, match="model 'text' returned values that are not real numbers"):
+        validate(Text(), n_states=16)
 
 
 @pytest.mark.parametrize(

@@ -303,8 +303,9 @@ def _hold_map(tau: float, lag: float | None) -> tuple[np.ndarray, np.ndarray]:
     g, half_minus_g = _phi2(x)
     t2 = tau * tau
     Phi = np.array([[1.0, tau, -t2 * g], [0.0, 1.0, -tau * h], [0.0, 0.0, E]])
-    # -t^2/2 + t^2 g and -tau + tau h (= -tau x g), without the cancellation of the sums
-    Gamma = np.array([-t2 * half_minus_g, -tau * x * g, -math.expm1(-x)])
+    # -t^2/2 + t^2 g and -tau + tau h = -tau (1 - h), 1 - h = x g, without the cancellation of the sums
+    one_minus_h = x * g if x < 1e150 else 1.0 - h  # (x g is inf * 0 at x = inf)
+    Gamma = np.array([-t2 * half_minus_g, -tau * one_minus_h, -math.expm1(-x)])
     return Phi, Gamma
 
 

@@ -159,7 +159,9 @@ class SimulationResult:
         return None if self.closure_gap is None else float(np.max(self.closure_gap))
 
 
-def _per_run_timing(delay, lag, plant_rate: float, n_runs: int) -> tuple[np.ndarray, np.ndarray]:
+def _per_run_timing(
+    delay, lag, plant_rate: float, n_runs: int, horizon: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-run delays (whole plant steps) and lags [s], each ``(n_runs,)``; checked like the scalars."""
     out = []
     for value, name in ((delay, "delay"), (lag, "actuator_time_constant")):
@@ -172,6 +174,11 @@ def _per_run_timing(delay, lag, plant_rate: float, n_runs: int) -> tuple[np.ndar
             ) from exc
         if not np.all(np.isfinite(arr) & (arr >= 0.0)):
             raise ParameterError(f"{name} must be finite and >= 0 s for every run, got {arr.tolist()}")
+        if name == "delay" and arr.size and float(arr.max()) > horizon:
+            raise ParameterError(
+                f"delay must not exceed the horizon {horizon!r} s (no command would act in the run), "
+                f"got {float(arr.max())!r} s"
+            )
         out.append(arr)
     steps = np.array([delay_steps(float(d), plant_rate) for d in out[0]], dtype=int)
     return steps, out[1]
@@ -356,7 +363,7 @@ def simulate(
         )
     per_run = np.ndim(delay) > 0 or np.ndim(actuator_time_constant) > 0
     if per_run:
-        n_delay_runs, tau_runs = _per_run_timing(delay, actuator_time_constant, plant_rate, n_runs)
+        n_delay_runs, tau_runs = _per_run_timing(delay, actuator_time_constant, plant_rate, n_runs, horizon)
         n_delay, tau_a = int(n_delay_runs.max()), float(tau_runs.max())
     else:  # both are scalars here (np.ndim == 0); delay_steps and the check below type-check them
         n_delay = delay_steps(cast(float, delay), plant_rate)
