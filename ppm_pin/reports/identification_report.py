@@ -712,11 +712,13 @@ def _candidate_fit(
     result: SearchResult, i: int, checks: Sequence[dict], saturation_known: bool
 ) -> CandidateFit:
     ev = result.evaluation
+    (tx, ty), (ax, ay) = (float(v) for v in ev.settling_ms[i]), (float(v) for v in ev.accuracy_um[i])
+    r0, r1, r2, r3 = (float(r) for r in result.residuals[i])
     return CandidateFit(
         index=int(i),
         candidate=ev.candidate(int(i)),
-        numbers=(*(float(v) for v in ev.settling_ms[i]), *(float(v) for v in ev.accuracy_um[i])),  # type: ignore[arg-type]
-        residuals=tuple(float(r) for r in result.residuals[i]),  # type: ignore[arg-type]
+        numbers=(tx, ty, ax, ay),
+        residuals=(r0, r1, r2, r3),
         implausible=tuple(plausibility(ev, [int(i)])[0]),
         saturation_known=saturation_known,
         check=next((c for c in checks if int(c["index"]) == int(i)), None),
@@ -790,7 +792,7 @@ def read_identification(
     if len(done):
         order = done[np.argsort(result.fit_error[done], kind="stable")]
         closest = _candidate_fit(result, int(order[0]), checks, known)
-        why = plausibility(ev, order)
+        why = plausibility(ev, [int(j) for j in order])
         k = next((j for j, w in zip(order, why) if not w), None)
         plausible = None if k is None else _candidate_fit(result, int(k), checks, known)
     written_by = _written_by(src)
@@ -932,12 +934,11 @@ def reproduce_section(f: IdentificationFindings, link: str) -> list[str]:
         ),
         "",
     ]
-    shown = [("closest", f.closest)]
+    shown: list[tuple[str, CandidateFit]] = [] if f.closest is None else [("closest", f.closest)]
     if f.closest_plausible is not None and (
         f.closest is None or f.closest_plausible.index != f.closest.index
     ):
         shown.append(("closest plausible", f.closest_plausible))
-    shown = [(name, c) for name, c in shown if c is not None]
     if shown:
         lines += [
             "| | planar manipulator (paper) | "
