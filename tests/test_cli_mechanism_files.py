@@ -290,11 +290,12 @@ def test_bench_cli_file_faults(tmp_path, capsys):
     cases = [
         (["--model", str(tmp_path / "none.xml")], ("none.xml: no such file",)),
         (["--model", str(bad_format)], ("robot.txt",)),
-        (["--model", str(HERE / "delta_onshape.urdf")], ("--actuated JOINT",)),
         (["--model", str(HERE / "fourbar.xml"), "--actuated", "nope"], ("'nope' is not in the model",)),
         (["--actuated", "a"], ("--actuated: allowed only with --model FILE",)),
         (["--model", str(HERE / "fourbar.xml"), "--closed-form-detail"], ("--closed-form-detail",)),
     ]
+    # a file without actuation (delta_onshape.urdf) is no fault since issue 23: it loads as a passive
+    # mechanism (tests/test_real_file_kinds.py)
     for argv, fragments in cases:
         assert main(["bench", "-q", "--quick", *argv]) == 2, argv
         _one_line_error(capsys, *fragments)

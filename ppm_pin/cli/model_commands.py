@@ -734,7 +734,8 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
     if declared is not None and tuple(declared) != joints:
         raise UsageError(
             f"--model {args.model}: its coordinates {list(declared)} do not match the independent coordinates "
-            f"of --reference {reference_file}: {list(joints)} (in that order)"
+            f"of --reference {reference_file}: {list(joints)} (in that order); choose the reference's "
+            f"independent coordinates with --actuated JOINT [JOINT ...], e.g. --actuated {' '.join(declared)}"
         )
     from ..reports.validation_report import slug
 
