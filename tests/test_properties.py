@@ -23,10 +23,21 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ppm_pin import Parameters, ReferenceModel, forward_kinematics, in_workspace, inverse_kinematics, jacobian
+from ppm_pin import (
+    Parameters,
+    ReferenceModel,
+    example_file,
+    forward_kinematics,
+    in_workspace,
+    inverse_kinematics,
+    jacobian,
+    load,
+)
 from ppm_pin.control import paper_move
 from ppm_pin.errors import PPMError
 from ppm_pin.symbolic import derived_model
+
+pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
 
 settings.register_profile(
     "ci",
@@ -58,7 +69,9 @@ def _box_value(draw, dtype):
         return float(draw(st.sampled_from([LO[axis], HI[axis], LO[axis] - 1e-9, HI[axis] + 1e-9])))
     if kind == "outside":
         return draw(st.floats(-1.0, 1.0))
-    return draw(st.sampled_from([np.nan, np.inf, -np.inf, 1e200, -1e200, 0.0]))
+    return draw(
+        st.sampled_from([np.nan, np.inf, -np.inf, 1e200, -1e200, 1e300, -1e300, 1e-300, 5e-324, -0.0, 0.0])
+    )
 
 
 @st.composite
@@ -82,7 +95,15 @@ def arrays(draw, q_like: bool = True):
     else:
         with np.errstate(over="ignore", invalid="ignore"):
             arr = base.astype(dtype)
-    layout = draw(st.sampled_from(["plain", "read-only", "strided", "list"]))
+    layout = draw(
+        st.sampled_from(["plain", "read-only", "strided", "list", "matrix", "big-endian", "fortran"])
+    )
+    if layout == "matrix" and arr.ndim <= 2 and arr.dtype.kind in "iufcb":
+        return np.matrix(arr)  # two dimensions: a (2,) state becomes a batch of one, (1, 2)
+    if layout == "big-endian" and arr.dtype.kind in "iufc":
+        return arr.astype(arr.dtype.newbyteorder(">"))
+    if layout == "fortran" and arr.ndim >= 2:
+        return np.asfortranarray(arr)
     if layout == "read-only":
         arr = arr.copy()
         arr.setflags(write=False)
@@ -137,13 +158,48 @@ def _check_against_plain(fn, args, out):
 
 
 @pytest.mark.parametrize("model", [DERIVED, REFERENCE], ids=["derived", "reference"])
-@given(q=arrays(), qd=arrays(q_like=False))
-def test_dynamics_answer_right_or_raise_a_ppm_error(model, q, qd):
-    out = _call(model.bias, q, qd)
-    _check_against_plain(model.bias, (q, qd), out)
+@pytest.mark.parametrize("method", ["bias", "forward_dynamics", "inverse_dynamics"])
+@given(q=arrays(), qd=arrays(q_like=False), w=arrays(q_like=False))
+def test_dynamics_answer_right_or_raise_a_ppm_error(model, method, q, qd, w):
+    fn = getattr(model, method)
+    args = (q, qd) if method == "bias" else (q, qd, w)
+    out = _call(fn, *args)
+    _check_against_plain(fn, args, out)
     if out is not None:
-        lead = np.broadcast_shapes(np.shape(q)[:-1], np.shape(qd)[:-1])
+        lead = np.broadcast_shapes(*(np.shape(a)[:-1] for a in args))
         assert out.shape == lead + (2,)
+
+
+FIVE_BAR = load(example_file("five_bar"))
+FIVE_BAR_U = FIVE_BAR.independent_coordinates(FIVE_BAR.q_reference)
+
+
+@st.composite
+def chain_arrays(draw, around=None):
+    """A five-bar state (near its reference when ``around``), any dtype, shape, layout and magnitude."""
+    arr = draw(arrays(q_like=False))
+    if around is None or not isinstance(arr, np.ndarray) or arr.dtype.kind != "f" or not arr.size:
+        return arr
+    return (arr * 1e-3 + around).astype(arr.dtype) if arr.shape[-1:] == (2,) else arr
+
+
+@pytest.mark.parametrize("method", ["mass_matrix", "bias", "forward_dynamics", "inverse_dynamics"])
+@given(q=chain_arrays(around=FIVE_BAR_U), qd=chain_arrays(), w=chain_arrays())
+def test_a_loaded_mechanism_answers_right_or_raises_a_ppm_error(method, q, qd, w):
+    """The five-bar file through the same property: the plain float64 answer or a typed error.
+
+    The model warm-starts its assembly from the last state it closed (results then differ in the
+    last bits with the call history), so each call starts cold: the same input, the same bits.
+    """
+    warm = getattr(FIVE_BAR, method)
+
+    def fn(*args):
+        FIVE_BAR.reset_warm_start()
+        return warm(*args)
+
+    args = {"mass_matrix": (q,), "bias": (q, qd)}.get(method, (q, qd, w))
+    out = _call(fn, *args)
+    _check_against_plain(fn, args, out)
 
 
 @given(q=arrays())

@@ -31,7 +31,6 @@ import ppm_pin
 import ppm_pin.kinematics as kinematics
 from ppm_pin import ClosedChainModel, ReferenceModel, load
 from ppm_pin.errors import PPMError
-from ppm_pin.models.interface import ClosedFormModel
 from ppm_pin.symbolic import derived_model, paper_model
 
 MECHANISM_DIR = Path(__file__).parent / "mechanisms"
@@ -298,3 +297,73 @@ def test_kinematics_take_every_array_kind_as_the_plain_array(fn):
         value = kinematics.forward_kinematics(np.array([0.08, 0.14]))
     for kind, given, plain in _kinds(value):
         _same(_outcome(fn, [given]), _outcome(fn, [plain]), f"{fn.__name__}({kind})")
+
+
+BAD_VALUES = {
+    "None": None,
+    "text": "abc",
+    "one number short": "short",
+    "a NaN": "nan",
+    "1e300": "huge",
+    "an empty batch": "empty",
+    "nested text": "nested",
+}
+
+
+def _bad(kind: str, good: np.ndarray):
+    if kind in ("None", "text"):
+        return BAD_VALUES[kind]
+    if kind == "one number short":
+        return good[:-1].tolist()
+    if kind == "a NaN":
+        bad = good.copy()
+        bad[-1] = np.nan
+        return bad
+    if kind == "1e300":
+        return np.full_like(good, 1e300)
+    if kind == "an empty batch":
+        return np.zeros((0, good.size))
+    return [[str(x) for x in good]]
+
+
+def _bad_calls():
+    for label, factory in MODELS.items():
+        model = factory()
+        for name, method in inspect.getmembers(model, inspect.ismethod):
+            if name.startswith("_") or name in SKIP_METHODS - {"joint_positions", "closure_residual"}:
+                continue
+            if _arguments(method, {"q": 0, "v": 0, "w": 0}) is None and name not in ("joint_positions",):
+                continue
+            for kind in BAD_VALUES:
+                yield pytest.param(label, name, kind, id=f"{label}.{name}-{kind}")
+
+
+@pytest.mark.parametrize(("label", "name", "kind"), list(_bad_calls()))
+def test_bad_values_in_any_argument_raise_a_typed_error_or_give_finite_results(label, name, kind):
+    """Issue 24: eleven ReferenceModel methods ended in raw ValueError/LinAlgError, joint_positions took
+    None, text, a wrong shape and NaN. Now each argument of each public method, given None, text, a
+    short state, NaN, 1e300, an empty batch or nested text, raises a PPMError or (an empty batch, a
+    huge but valid velocity) returns finite arrays."""
+    model = _model(label)
+    method = getattr(model, name)
+    state = _state(model, np.random.default_rng(7))
+    if name == "joint_positions":
+        names, args = ["q_full"], [model.assemble(state["q"])]
+    else:
+        names, args = _arguments(method, state)
+    for i in range(len(args)):
+        given = list(args)
+        given[i] = _bad(kind, np.asarray(args[i], dtype=float))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                out = method(*given)
+            except PPMError:
+                continue
+        parts = out if isinstance(out, tuple) else tuple(out.values()) if isinstance(out, dict) else (out,)
+        for part in parts:
+            if isinstance(part, np.ndarray):
+                assert np.all(np.isfinite(part)), (
+                    f"{label}.{name}({names[i]} = {kind}) returned non-finite values"
+                )
+        assert kind in ("an empty batch", "1e300"), f"{label}.{name}({names[i]} = {kind}) was accepted"

@@ -895,11 +895,21 @@ class ClosedChainModel:
         assembly branch and saves iterations; the closure is always solved and checked in the
         core).
         """
+        x = as_state_array(x, "x", self.nx)
+        if x.ndim != 1:
+            raise InputShapeError(
+                f"initial_guess takes one state x of shape ({self.nx},), got shape {x.shape}"
+            )
         return self.q_reference.copy()
 
     def initial_guesses(self, x: np.ndarray) -> np.ndarray:
         """:meth:`initial_guess` of every row of ``x`` (n, nx): (n, nq); subclasses may vectorise it."""
-        return np.array([self.initial_guess(xi) for xi in x])
+        x = as_state_array(x, "x", self.nx)
+        if x.ndim != 2:
+            raise InputShapeError(
+                f"initial_guesses takes states x of shape (n, {self.nx}), got shape {x.shape}"
+            )
+        return np.array([self.initial_guess(xi) for xi in x]).reshape(len(x), self.model.nq)
 
     def _seed(self, x: np.ndarray):
         """The Newton seed of one state ``x`` (nx,) for the core: :meth:`initial_guess`.

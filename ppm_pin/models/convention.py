@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._arrays import as_state_array, require_finite_result
+from ..errors import ModelEvaluationError
 from .interface import DynamicsModel, coordinates_of
 
 __all__ = ["ConventionAdapted"]
@@ -54,11 +56,24 @@ class ConventionAdapted:
 
     def forward_dynamics(self, q, qd, F) -> np.ndarray:
         M, C = self.dynamics(q, qd)
-        return np.linalg.solve(M, (np.asarray(F, dtype=float) - C)[..., None])[..., 0]
+        F = as_state_array(F, "F", self.nu)
+        try:
+            qdd = np.linalg.solve(M, (F - C)[..., None])[..., 0]
+        except np.linalg.LinAlgError as exc:
+            raise ModelEvaluationError(
+                f"{self.name}: M(q) is singular; forward dynamics is undefined there"
+            ) from exc
+        return self._finite(qdd, "forward dynamics", F)
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         M, C = self.dynamics(q, qd)
-        return np.einsum("...ij,...j->...i", M, np.asarray(qdd, dtype=float)) + C
+        qdd = as_state_array(qdd, "qdd", self.nu)
+        return self._finite(np.einsum("...ij,...j->...i", M, qdd) + C, "inverse dynamics", qdd)
+
+    def _finite(self, out: np.ndarray, what: str, given: np.ndarray) -> np.ndarray:
+        flat = out.reshape(-1, self.nu)
+        states = {"input": np.broadcast_to(given, out.shape).reshape(-1, self.nu)} if flat.size else {}
+        return require_finite_result(flat, f"{self.name}: {what}", states).reshape(out.shape)
 
     def __repr__(self) -> str:
         return f"ConventionAdapted({self.model!r}, signs={tuple(self._signs.astype(int))}, order={tuple(self._order)})"

@@ -26,6 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .._arrays import as_state_array, require_finite_result
 from ..errors import AssemblyError, InputShapeError, SymbolicFormError
 from ..models.interface import ENTRIES
 from ..parameters import Parameters
@@ -140,14 +141,27 @@ class PerturbedPlantModel:
             mono[k] = value
         return np.einsum("ekn,kn->en", self._coef, mono)
 
+    def _runs(self, value, name: str) -> np.ndarray:
+        """``value`` through the input normaliser, one state per run ``(n_runs, 2)``."""
+        arr = as_state_array(value, name)
+        if arr.shape != (self.n_runs, 2):
+            raise InputShapeError(
+                f"{name} must have shape ({self.n_runs}, 2) (one state per run), got {arr.shape}"
+            )
+        return arr
+
     def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
         """``(M, C)`` per run, shapes ``(n_runs, 2, 2)`` [kg] and ``(n_runs, 2)`` [N]."""
-        E = self._entries(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        q, qd = self._runs(q, "q"), self._runs(qd, "qd")
+        E = require_finite_result(
+            self._entries(q, qd).T, f"{self.name}: M(q), C(q, qd)", {"q": q, "qd": qd}
+        ).T
         return E[:4].T.reshape(-1, 2, 2), E[4:].T
 
     def mass_matrix(self, q) -> np.ndarray:
         """``M(q)`` per run [kg], ``(n_runs, 2, 2)``."""
-        return self.dynamics(q, np.zeros_like(np.asarray(q, dtype=float)))[0]
+        q = self._runs(q, "q")
+        return self.dynamics(q, np.zeros_like(q))[0]
 
     def bias(self, q, qd) -> np.ndarray:
         """``C(q, qd)`` per run [N], ``(n_runs, 2)``."""
@@ -155,13 +169,17 @@ class PerturbedPlantModel:
 
     def forward_dynamics(self, q, qd, F) -> np.ndarray:
         """``qdd = M^{-1} (F - C)`` per run [m/s^2] (explicit 2x2 inverse), ``(n_runs, 2)``."""
-        m11, m12, m21, m22, c1, c2 = self._entries(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
-        F = np.asarray(F, dtype=float)
+        q, qd, F = self._runs(q, "q"), self._runs(qd, "qd"), self._runs(F, "F")
+        m11, m12, m21, m22, c1, c2 = self._entries(q, qd)
         r1, r2 = F[:, 0] - c1, F[:, 1] - c2
         det = m11 * m22 - m12 * m21
-        return np.stack([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det], axis=-1)
+        with np.errstate(all="ignore"):  # a non-finite result is raised, with its run
+            qdd = np.stack([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det], axis=-1)
+        return require_finite_result(qdd, f"{self.name}: forward dynamics", {"q": q, "qd": qd, "F": F})
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """``F = M qdd + C`` per run [N], ``(n_runs, 2)``."""
         M, C = self.dynamics(q, qd)
-        return np.einsum("nij,nj->ni", M, np.asarray(qdd, dtype=float)) + C
+        qdd = self._runs(qdd, "qdd")
+        F = np.einsum("nij,nj->ni", M, qdd) + C
+        return require_finite_result(F, f"{self.name}: inverse dynamics", {"qdd": qdd})
