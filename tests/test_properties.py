@@ -11,16 +11,15 @@ actuator box. The properties:
 * inputs are never written to.
 
 The profile is derandomised with few examples so the suite is reproducible
-and takes seconds; set ``HYPOTHESIS_PROFILE=thorough`` for a longer search.
+and takes seconds; ``pytest --hypothesis-profile=thorough`` (or ``HYPOTHESIS_PROFILE=thorough``)
+searches longer (the profiles: tests/conftest.py).
 """
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from ppm_pin import (
@@ -39,16 +38,7 @@ from ppm_pin.symbolic import derived_model
 
 pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
 
-settings.register_profile(
-    "ci",
-    max_examples=20,
-    derandomize=True,
-    deadline=None,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
-)
-settings.register_profile("thorough", max_examples=1000, deadline=None, database=None)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+# profiles: tests/conftest.py ("ci" by default, --hypothesis-profile=thorough for a long search)
 
 P = Parameters.paper()
 DERIVED = derived_model(P)
