@@ -990,7 +990,8 @@ def evaluate(
             (:func:`~ppm_pin.studies.backends.map_chunks`).
         n_jobs: Processes (``joblib``; a local Dask cluster's workers); default 1 (with ``joblib``:
             this process, as ``serial``).
-        client, address: A ``dask.distributed.Client`` or a scheduler address (``dask`` only).
+        client: A ``dask.distributed.Client`` (``dask`` only).
+        address: A Dask scheduler address (``dask`` only).
         workers: The old name of ``n_jobs`` (kept; give one of the two).
     """
     n_jobs = _resolve_jobs(n_jobs, workers, default=1)

@@ -130,8 +130,8 @@ def joint_move(chain, targets, duration: float, start=None) -> JointTrajectory:
         start: Start configuration, the same way (default: the chain's reference configuration).
 
     Raises:
-        UnknownNameError: a name that is not a coordinate; AssemblyError: the loops do not
-        close at the start or the goal.
+        UnknownNameError: a name that is not a coordinate.
+        AssemblyError: the loops do not close at the start or the goal.
     """
     x0 = _start(chain, start)
     goal = _targets(chain, targets, "targets")
@@ -352,12 +352,15 @@ def simulate_move(
         rate: Control rate [Hz]; ``plant_rate``: RK4 rate [Hz] (default 10 steps per period).
         horizon: Simulated time [s] (default: the move plus :data:`DEFAULT_SETTLE_TIME`).
         encoder: Position sensing (default :func:`chain_encoder` of the chain).
-        friction, disturbance: On the independent coordinates (see :class:`Plant`).
+        friction: On the independent coordinates (see :class:`Plant`).
+        disturbance: On the independent coordinates (see :class:`Plant`).
         delay: Actuation delay [s]; ``actuator_time_constant``: first-order lag [s].
         force_limit: Actuator saturation, one or one per coordinate (default: the file's
             :func:`effort_limits`).
         frame: A frame to measure (the end effector), or None.
-        seed, on_error, progress: As for :func:`~ppm_pin.control.simulation.simulate`.
+        seed: As for :func:`~ppm_pin.control.simulation.simulate`.
+        on_error: As for :func:`~ppm_pin.control.simulation.simulate`.
+        progress: As for :func:`~ppm_pin.control.simulation.simulate`.
         **metric_options: ``length_band``, ``angle_band``, ``frame_band``, ``window`` of
             :func:`move_metrics`.
 

@@ -340,7 +340,11 @@ def run_chain_montecarlo(
             validated against it (``approve(load(path), validate_chain(load(path), load(path)))``)
             or an override. Workers rebuild it from the file and clear it as this was.
         spec: Draws and settings (default :class:`ChainMonteCarloSpec`).
-        backend, n_jobs, client, address, progress: As for :func:`~ppm_pin.studies.backends.map_chunks`.
+        backend: As for :func:`~ppm_pin.studies.backends.map_chunks`.
+        n_jobs: As for :func:`~ppm_pin.studies.backends.map_chunks`.
+        client: As for :func:`~ppm_pin.studies.backends.map_chunks`.
+        address: As for :func:`~ppm_pin.studies.backends.map_chunks`.
+        progress: As for :func:`~ppm_pin.studies.backends.map_chunks`.
     """
     from pathlib import Path
 
