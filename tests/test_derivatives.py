@@ -398,3 +398,26 @@ def test_the_single_state_fast_path_equals_the_batched_path(call):
     assert all(np.all(np.isfinite(x)) for x in (ints if isinstance(ints, tuple) else (ints,)))
     lifted = derived_model(check_range=False)
     assert_allclose(np.ravel(fn(lifted, *GOOD)[0] if isinstance(one, tuple) else fn(lifted, *GOOD)), flat[0])
+
+
+@pytest.mark.parametrize("file", ["tripod_urdfplus.urdf", "geared_fourbar_urdfplus.urdf"])
+def test_linearize_takes_any_number_of_coordinates_and_its_routes_agree(file):
+    """A loaded mechanism of n = 3 (the tripod) or n = 1 (the geared four-bar): (A, B) of size 2n,
+    the core's analytic derivatives against central differences of its forward dynamics."""
+    from pathlib import Path
+
+    from ppm_pin import load
+
+    chain = load(Path(__file__).parent / "mechanisms" / file)
+    n = len(chain.coordinates)
+    rng = np.random.default_rng(22)
+    q = chain.independent_coordinates(chain.q_reference) + 0.01 * chain.length_scale * rng.standard_normal(n)
+    qd, F = rng.uniform(-0.2, 0.2, n), rng.uniform(-1.0, 1.0, n)
+    A, B = linearize(chain, q, qd, F, method="analytic")
+    A_fd, B_fd = linearize(chain, q, qd, F, method="finite_difference")
+    assert A.shape == (2 * n, 2 * n) and B.shape == (2 * n, n)
+    np.testing.assert_array_equal(A[:n, n:], np.eye(n))
+    # central differences: about 1e-7 relative where the dynamics vary on the state's scale (module doc)
+    scale = max(1.0, float(np.max(np.abs(A))))
+    np.testing.assert_allclose(A, A_fd, rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(B, B_fd, rtol=0, atol=1e-6 * max(1.0, float(np.max(np.abs(B)))))

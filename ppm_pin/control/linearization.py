@@ -34,6 +34,7 @@ import math
 import numpy as np
 import scipy.linalg
 
+from .._arrays import as_real_array
 from ..errors import InputShapeError, ParameterError
 from ..models import finite_differences
 
@@ -62,24 +63,26 @@ def linearize(model, q, qd, F, method: str = "auto") -> tuple[np.ndarray, np.nda
     """``(A, B)`` of ``x' = [qd, qdd]`` about ``(q, qd, F)`` (continuous time).
 
     Args:
-        model: Any :class:`~ppm_pin.models.interface.DynamicsModel`.
-        q: Actuator positions [m], ``(2,)`` or ``(..., 2)``.
-        qd: Actuator velocities [m/s], broadcast with ``q``.
-        F: Actuator forces [N], broadcast with ``q``.
+        model: Any :class:`~ppm_pin.models.interface.DynamicsModel` of ``n`` independent
+            coordinates (``model.coordinates``; the paper's robot: ``(d1, d3)``).
+        q: Independent positions, ``(n,)`` or ``(..., n)`` (the paper's robot: [m]).
+        qd: Their velocities, broadcast with ``q``.
+        F: Their forces, broadcast with ``q``.
         method: One of :data:`METHODS`.
 
     Returns:
-        ``A`` ``(..., 4, 4)`` [1/s^2 and 1/s blocks] and ``B`` ``(..., 4, 2)`` [1/kg], for the
-        state ``[d1, d3, d1dot, d3dot]`` and the input ``[F1, F3]``.
+        ``A`` ``(..., 2n, 2n)`` and ``B`` ``(..., 2n, n)`` for the state ``[q, qd]`` and the input
+        ``F`` (the paper's robot: ``[d1, d3, d1dot, d3dot]`` and ``[F1, F3]``, blocks in 1/s^2,
+        1/s and 1/kg).
     """
     a_q, a_qd, a_F = _derivatives(model, q, qd, F, method)
-    lead = a_q.shape[:-2]
-    A = np.zeros(lead + (4, 4))
-    A[..., 0, 2] = A[..., 1, 3] = 1.0
-    A[..., 2:, :2] = a_q
-    A[..., 2:, 2:] = a_qd
-    B = np.zeros(lead + (4, 2))
-    B[..., 2:, :] = a_F
+    lead, n = a_q.shape[:-2], a_q.shape[-1]
+    A = np.zeros(lead + (2 * n, 2 * n))
+    A[..., :n, n:] = np.eye(n)
+    A[..., n:, :n] = a_q
+    A[..., n:, n:] = a_qd
+    B = np.zeros(lead + (2 * n, n))
+    B[..., n:, :] = a_F
     return A, B
 
 
@@ -99,7 +102,7 @@ def discretize_zoh(A, B, dt: float) -> tuple[np.ndarray, np.ndarray]:
         raise ParameterError(f"dt must be a positive number of seconds, got {dt!r}")
     if not (math.isfinite(dt) and dt > 0.0):
         raise ParameterError(f"dt must be positive and finite [s], got {dt!r}")
-    A, B = np.asarray(A), np.asarray(B)
+    A, B = as_real_array(A, "A", "shape (..., n, n)"), as_real_array(B, "B", "shape (..., n, m)")
     if A.ndim < 2 or A.shape[-1] != A.shape[-2] or B.ndim != A.ndim or B.shape[:-1] != A.shape[:-1]:
         raise InputShapeError(f"A must be (..., n, n) and B (..., n, m) alike; got {A.shape} and {B.shape}")
     if A.dtype.kind not in "fiu" or B.dtype.kind not in "fiu":

@@ -30,6 +30,7 @@ import numpy as np
 
 from .._arrays import as_state_array, broadcast_states
 from ..errors import PPMError
+from .interface import coordinates_of
 
 __all__ = [
     "forward_dynamics_derivatives",
@@ -52,9 +53,9 @@ def _steps(x: np.ndarray) -> np.ndarray:
 
 
 def central_difference(fn, args: list[np.ndarray], index: int) -> np.ndarray:
-    """``d fn(*args) / d args[index]`` of a function of ``(N, 2)`` arrays returning ``(N, m)``.
+    """``d fn(*args) / d args[index]`` of a function of ``(N, n)`` arrays returning ``(N, m)``.
 
-    Returns ``(N, m, 2)``: column ``j`` is the derivative with respect to ``args[index][:, j]``.
+    Returns ``(N, m, n)``: column ``j`` is the derivative with respect to ``args[index][:, j]``.
     Falls back to one-sided second-order differences for states where a central step fails
     with a :class:`PPMError`.
     """
@@ -90,17 +91,18 @@ def central_difference(fn, args: list[np.ndarray], index: int) -> np.ndarray:
     return np.stack(cols, axis=-1)
 
 
-def _prepare(arrays, names):
-    arrays = [as_state_array(a, n) for a, n in zip(arrays, names)]
+def _prepare(arrays, names, n: int):
+    arrays = [as_state_array(a, name, n) for a, name in zip(arrays, names)]
     arrays = broadcast_states(*arrays, names=names)
     lead = arrays[0].shape[:-1]
-    return lead, [np.ascontiguousarray(a.reshape(-1, 2)) for a in arrays]
+    return lead, [np.ascontiguousarray(a.reshape(-1, n)) for a in arrays]
 
 
-def _derivatives(fn, arrays, names):
-    lead, flat = _prepare(arrays, names)
+def _derivatives(model, fn, arrays, names):
+    n = len(coordinates_of(model))  # the model's independent coordinates (2 for the paper's robot)
+    lead, flat = _prepare(arrays, names, n)
     fn(*flat)  # the unperturbed state must evaluate: the model's own error if not
-    shape = lead + (2, 2)
+    shape = lead + (n, n)
     return tuple(central_difference(fn, flat, k).reshape(shape) for k in range(3))
 
 
@@ -108,21 +110,24 @@ def forward_dynamics_derivatives(model, q, qd, F) -> tuple[np.ndarray, np.ndarra
     """``(dqdd_dq, dqdd_dqd, dqdd_dF)`` of ``model.forward_dynamics`` by central differences.
 
     Args:
-        model: Any :class:`~ppm_pin.models.interface.DynamicsModel`.
-        q: Actuator positions [m], ``(2,)`` or ``(..., 2)``.
-        qd: Actuator velocities [m/s], broadcast with ``q``.
-        F: Actuator forces [N], broadcast with ``q``.
+        model: Any :class:`~ppm_pin.models.interface.DynamicsModel` of ``n`` independent
+            coordinates (``model.coordinates``; the paper's robot: ``(d1, d3)``, n = 2).
+        q: Independent positions (the paper's robot: actuator positions [m]), ``(n,)`` or ``(..., n)``.
+        qd: Their velocities, broadcast with ``q``.
+        F: Their forces (N or N m), broadcast with ``q``.
 
     Returns:
-        Three arrays ``(..., 2, 2)``, ``[..., i, j] = d qdd_i / d x_j`` [1/s^2], [1/s], [1/kg].
+        Three arrays ``(..., n, n)``, ``[..., i, j] = d qdd_i / d x_j`` ([1/s^2], [1/s], [1/kg]
+        on the paper's robot).
     """
-    return _derivatives(model.forward_dynamics, (q, qd, F), ("q", "qd", "F"))
+    return _derivatives(model, model.forward_dynamics, (q, qd, F), ("q", "qd", "F"))
 
 
 def inverse_dynamics_derivatives(model, q, qd, qdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(dF_dq, dF_dqd, dF_dqdd)`` of ``model.inverse_dynamics`` by central differences.
 
     Returns:
-        Three arrays ``(..., 2, 2)``, ``[..., i, j] = d F_i / d x_j`` [N/m], [N s/m], [kg].
+        Three arrays ``(..., n, n)``, ``[..., i, j] = d F_i / d x_j`` ([N/m], [N s/m], [kg] on the
+        paper's robot); ``n`` as for :func:`forward_dynamics_derivatives`.
     """
-    return _derivatives(model.inverse_dynamics, (q, qd, qdd), ("q", "qd", "qdd"))
+    return _derivatives(model, model.inverse_dynamics, (q, qd, qdd), ("q", "qd", "qdd"))
