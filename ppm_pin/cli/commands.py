@@ -7,6 +7,7 @@ import dataclasses
 import shlex
 
 from .arguments import force_parent, json_parent, seed_parent
+from .convert_command import add_convert, run_convert
 from .experiment_commands import (
     add_identify,
     add_montecarlo,
@@ -68,6 +69,15 @@ COMMANDS = (
         "Write the manipulator's URDF, with its <loop> closures, for the Table I parameters.",
         add_urdf,
         run_urdf,
+        force=True,
+    ),
+    Command(
+        "convert",
+        "write a robot file (any format FILE commands read) as URDF+ or MJCF",
+        "Read FILE as every FILE command does and write the same mechanism to OUT: URDF+ (.urdf: <loop>, "
+        "<coupling>, independent=) or MJCF (.xml, .mjcf: nested bodies, <equality>, <actuator>).",
+        add_convert,
+        run_convert,
         force=True,
     ),
     Command(
