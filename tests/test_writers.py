@@ -428,3 +428,17 @@ def test_convert_round_trips_and_refuses_to_overwrite(tmp_path, capsys):
     assert "--force" in capsys.readouterr().err
     assert main(["convert", str(src), str(foreign), "--force"]) == 0
     assert _load(foreign).nu == m.nu
+
+
+def test_the_paper_mjcf_writer_keeps_existing_files_and_has_motors(tmp_path):
+    """``write_mjcf`` (the paper's robot for the MuJoCo peer) refuses to replace a file and declares its
+    two slider motors, so ``ppm_pin.load`` reads the actuated joints from it."""
+    from ppm_pin.models.mujoco_model import write_mjcf
+
+    out = tmp_path / "ppm.xml"
+    out.write_text("mine")
+    with pytest.raises(OutputExistsError, match="overwrite=True"):
+        write_mjcf(out)
+    assert out.read_text() == "mine"
+    write_mjcf(out, overwrite=True)
+    assert _load(out).actuated_joints == ("slider1", "slider3")

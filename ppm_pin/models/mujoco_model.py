@@ -13,7 +13,9 @@ the slender-bar ``I_xx``, ``I_yy`` of the URDF), gravity along -Z, and the two
 loop closures as ``connect`` equality constraints between a site at each link
 tip (``x = l`` in the link frame) and the platform origin, the apex P. Joint
 references (``ref``) put ``qpos0`` at the assembled middle of the actuator box,
-so the model is assembled in its reference configuration.
+so the model is assembled in its reference configuration. Two ``motor`` actuators (gear 1) drive
+``slider1`` and ``slider3`` (``ctrl`` = ``[F1, F3]`` [N]); :class:`MujocoModel` applies the forces
+through ``qfrc_applied`` and leaves ``ctrl`` at zero.
 
 **MuJoCo's constraints are soft.** The constraint force solves a regularised
 problem (impedance ``solimp``, reference dynamics ``solref``), so the
@@ -190,18 +192,24 @@ def mjcf_string(
     <connect name="link2_tip_platform" site1="link2_tip" site2="apex" {eq}/>
     <connect name="link4_tip_platform" site1="link4_tip" site2="apex" {eq}/>
   </equality>
+  <actuator>
+    <motor name="slider1_motor" joint="slider1" gear="1"/>
+    <motor name="slider3_motor" joint="slider3" gear="1"/>
+  </actuator>
 </mujoco>
 """
 
 
-def write_mjcf(path, params: Parameters | None = None, **options) -> Path:
+def write_mjcf(path, params: Parameters | None = None, *, overwrite: bool = False, **options) -> Path:
     """Write :func:`mjcf_string` (``options``: ``solref``, ``solimp``, ``timestep``) to ``path``; return it.
 
-    Needs no MuJoCo: the file is plain XML (load it with ``mujoco.MjModel.from_xml_path``).
+    Needs no MuJoCo: the file is plain XML (load it with ``mujoco.MjModel.from_xml_path``). An
+    existing file is refused (:class:`~ppm_pin.errors.OutputExistsError`) unless ``overwrite=True``.
+    Any loaded mechanism (not only the paper's) is written by :func:`ppm_pin.save`.
     """
-    path = Path(path)
-    path.write_text(mjcf_string(params, **options), encoding="utf-8")
-    return path
+    from .._files import write_text_file
+
+    return write_text_file(path, mjcf_string(params, **options), overwrite=overwrite, example="ppm.xml")
 
 
 class MujocoModel:
