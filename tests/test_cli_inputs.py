@@ -184,3 +184,169 @@ def test_a_reader_that_goes_away_ends_the_run_quietly():
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=STARTUP_TIMEOUT) == 141, err
     assert err == ""
+
+
+# ------------------------------------------------------------------------------- drawn numbers
+
+INTEGER_OPTIONS = [
+    (path, action)
+    for path, parser in _walk(PARSER)
+    for action in parser._actions
+    if action.option_strings and getattr(action.type, "__name__", "") == "integer"
+]
+FINITE_FORMATS = ["{!r}", "{:e}", "{:E}", "{:.3g}", "{:.12f}"]
+SPECIAL_WORDS = ["nan", "-nan", "NaN", "inf", "-inf", "Infinity", "1e400", "-1e400"]
+EXTREME_WORDS = [
+    "1e300",
+    "-1e300",
+    "1.7976931348623157e308",
+    "1e154",
+    "-1e154",
+    "1e-300",
+    "-1e-300",
+    "5e-324",
+]
+ZERO_WORDS = ["0", "-0", "-0.0", "0e0", "-0e-0"]
+GARBAGE_WORDS = ["", " ", "abc", "1,5", "0x10", "1e", "1.2.3", "--", "-", "1__0", "\u221e", "1 2", "0.1mm"]
+
+
+@st.composite
+def number_words(draw) -> str:
+    """What a user may type for a number: any notation, extreme, zero, non-finite or garbage."""
+    kind = draw(st.sampled_from(["finite", "small", "extreme", "zero", "special", "garbage", "integer"]))
+    if kind == "finite":
+        value = draw(st.floats(-1e6, 1e6, allow_nan=False))
+        return draw(st.sampled_from(FINITE_FORMATS)).format(value)
+    if kind == "small":
+        return draw(st.sampled_from(FINITE_FORMATS)).format(draw(st.floats(-2.0, 2.0)))
+    if kind == "integer":
+        return str(draw(st.integers(-(10**20), 10**20)))
+    return draw(
+        st.sampled_from(
+            {
+                "extreme": EXTREME_WORDS,
+                "zero": ZERO_WORDS,
+                "special": SPECIAL_WORDS,
+                "garbage": GARBAGE_WORDS,
+            }[kind]
+        )
+    )
+
+
+def _is_refused_by_name(exc: UsageError, action) -> bool:
+    text = str(exc)
+    return "\n" not in text and f"argument {'/'.join(action.option_strings)}: " in text
+
+
+@given(
+    item=st.sampled_from(NUMBER_OPTIONS + INTEGER_OPTIONS),
+    words=st.lists(number_words(), min_size=1, max_size=3),
+    short=st.booleans(),
+)
+def test_a_number_option_reads_a_finite_value_or_refuses_it_by_name(item, words, short):
+    """Parsing alone, every number option of every command: finite values or one line naming it."""
+    path, action = item
+    n = _count(action)
+    values = (words * n)[: n - 1 if short and n > 1 else n]
+    try:
+        parsed = getattr(_parse(path, [action.option_strings[0], *values]), action.dest)
+    except UsageError as exc:
+        assert _is_refused_by_name(exc, action), str(exc)
+        return
+    assert len(values) == n, f"{values} accepted for {n} values"
+    parsed = parsed if isinstance(parsed, list) else [parsed]
+    assert len(parsed) == n and all(math.isfinite(v) for v in parsed), parsed
+    assert parsed == [action.type(v) for v in values]
+
+
+FAST_RUNS = {
+    "info": [],
+    "simulate": ["--horizon-ms", "100"],
+    "validate": ["--n-states", "8", "--model", "derived"],
+}
+"""Commands run whole under drawn options (the others take seconds per run and are checked by parsing)."""
+RUN_LENGTH_OPTIONS = {"--horizon-ms", "--duration-ms", "--n-states"}
+"""Options that set how long a run takes (drawn magnitudes would take minutes), left to the parse test."""
+RUN_OPTIONS = [
+    (path, action)
+    for path, action in NUMBER_OPTIONS + INTEGER_OPTIONS
+    if path[0] in FAST_RUNS and not RUN_LENGTH_OPTIONS & set(action.option_strings)
+]
+NAN = re.compile(r"\bnan\b", re.IGNORECASE)
+INF = re.compile(r"\binf\b", re.IGNORECASE)
+
+
+@st.composite
+def drawn_runs(draw):
+    """``(argv, names)``: a fast command with up to three number options given drawn words.
+
+    ``names``: the option strings given, and a surplus word when one was given (a surplus value
+    is read as the next argument: the robot FILE, which the error then names).
+    """
+    command = draw(st.sampled_from(sorted(FAST_RUNS)))
+    options = [(p, a) for p, a in RUN_OPTIONS if p[0] == command]
+    chosen = draw(st.lists(st.sampled_from(options), min_size=1, max_size=3, unique_by=_option_id))
+    argv, names = [command, *FAST_RUNS[command]], set()
+    for _, action in chosen:
+        n = _count(action) + draw(st.sampled_from([0, 0, 0, 0, -1, 1]))
+        words = draw(st.lists(number_words(), min_size=max(1, n), max_size=max(1, n)))
+        argv += [action.option_strings[0], *words]
+        names |= set(action.option_strings)
+        if n > _count(action):
+            names.add(f"'{words[-1]}'")
+    return argv, names
+
+
+@settings(max_examples=max(1, 3 * settings.default.max_examples))
+@given(run=drawn_runs())
+def test_a_run_under_drawn_numbers_ends_well_or_names_the_option(run, capsys):
+    """``main(argv)``: 0 (or 1, a run that fails) with finite output, or 2 with one line naming an option."""
+    argv, names = run
+    capsys.readouterr()
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err + out
+    assert not NAN.search(out), out
+    assert code in (0, 1, 2), (code, err)
+    if code == 0:
+        assert not INF.search(out), out
+    if code == 2:  # the error is the last line, and the only one (log lines of the run may precede it)
+        lines = err.strip().splitlines()
+        assert len([x for x in lines if ": error: " in x]) == 1 and ": error: " in lines[-1], err
+        message = lines[-1].split(": error: ", 1)[1]
+        assert any(name in message for name in names), (names, message)
+
+
+# ------------------------------------------------------------------------------ named extremes
+
+
+def _example_file() -> str:
+    import ppm_pin
+
+    return str(ppm_pin.example_file())
+
+
+EXTREME_CASES = {
+    # found by the drawn runs above; each ended in a message without the option or a hang before
+    "info --qd 1e200 (qd^2 overflows)": (["info", "--qd", "1e200", "1"], "--qd 1e+200 1: "),
+    "simulate --wn-hz 1e300 (Kp overflows)": (["simulate", "--wn-hz", "1e300"], "--wn-hz 1e+300 "),
+    "simulate --zeta 1e300 (unstable)": (["simulate", "--zeta", "1e300"], "--zeta 1e+300 "),
+    "simulate --delay-ms 1e6 (a 2e6-row stability matrix)": (
+        ["simulate", "--delay-ms", "1e6"],
+        "--delay-ms 1e+06: allowed: < 200 ms",
+    ),
+    "simulate FILE --delay-ms 1e6": (
+        ["simulate", "FILE", "--to", "base_l=0.3", "--delay-ms", "1e6"],
+        "--delay-ms 1e+06: allowed: < 300 ms",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", EXTREME_CASES, ids=str)
+def test_an_extreme_value_is_refused_naming_its_option(case, capsys):
+    argv, fragment = EXTREME_CASES[case]
+    argv = [_example_file() if a == "FILE" else a for a in argv]
+    assert main(argv) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert "Traceback" not in "\n".join(lines) and ": error: " in lines[-1], lines
+    assert fragment in lines[-1], lines[-1]

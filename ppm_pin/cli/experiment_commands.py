@@ -190,18 +190,51 @@ def _check_horizon(horizon: float, duration: float, option: str = "--horizon-ms"
         )
 
 
+def _checked_loop(args: argparse.Namespace, n: int, period: float, *, delay, lag, horizon: float):
+    """The gains of ``--wn-hz --zeta --ki-ratio`` for ``n`` coordinates and the sampled loop's spectral
+    radius (None: unstable, run only with ``--allow-unstable``), checked before any long work.
+
+    Errors name the options they come from (``--wn-hz 1e300``: Kp = wn^2 overflows).
+    """
+    from ..control.controller import DEFAULT_DERIVATIVE_CUTOFF
+    from ..control.gains import PIDGains, check_sampled_stability
+    from ..errors import PPMError, UnstableGainsError
+
+    if not delay < horizon:  # before the stability check, whose matrix grows with the delay
+        raise UsageError(
+            f"--delay-ms {delay * 1e3:g}: allowed: < {horizon * 1e3:g} ms, the simulated horizon "
+            "(--horizon-ms); no command would act in the run"
+        )
+    options = f"--wn-hz {args.wn_hz:g} --zeta {args.zeta:g} --ki-ratio {args.ki_ratio:g}"
+    try:
+        gains = PIDGains.from_damping(
+            zeta=args.zeta, wn=2 * math.pi * args.wn_hz, ki_ratio=args.ki_ratio, n=n
+        )
+    except PPMError as exc:
+        raise UsageError(f"{options}: {exc}") from None
+    options += f" --delay-ms {delay * 1e3:g}" if delay else ""
+    options += f" --actuator-lag-ms {lag * 1e3:g}" if lag else ""
+    try:
+        return gains, check_sampled_stability(
+            gains, period, DEFAULT_DERIVATIVE_CUTOFF, delay=delay, actuator_time_constant=lag or None
+        )
+    except UnstableGainsError as exc:
+        if not args.allow_unstable:
+            raise UnstableGainsError(f"{options}: {exc}; --allow-unstable simulates it anyway") from None
+        log.warning("%s; simulating it anyway (--allow-unstable)", exc)
+        return gains, None
+
+
 def _simulate_plan(args: argparse.Namespace, params):
     """Every argument of ``simulate`` checked and turned into library objects, before any long work."""
     import numpy as np
 
-    from ..control.controller import DEFAULT_DERIVATIVE_CUTOFF
-    from ..control.gains import PIDGains, check_sampled_stability
     from ..control.plant import Friction, StepDisturbance
     from ..control.scenarios import PRESETS
     from ..control.simulation import DEFAULT_PLANT_RATE, delay_steps
     from ..control.study import DEFAULT_HORIZON
     from ..control.trajectory import quintic_move
-    from ..errors import TrajectoryError, UnstableGainsError
+    from ..errors import TrajectoryError
     from ..experiment import PAPER_EXPERIMENT as E
 
     start = np.array(args.start_mm) * 1e-3 if args.start_mm else np.array(E.start_xy)
@@ -236,21 +269,14 @@ def _simulate_plan(args: argparse.Namespace, params):
         n_delay = delay_steps(effects.delay, DEFAULT_PLANT_RATE)
     except Exception as exc:
         raise UsageError(f"--delay-ms: {exc}") from None
-    gains = PIDGains.from_damping(zeta=args.zeta, wn=2 * math.pi * args.wn_hz, ki_ratio=args.ki_ratio, n=2)
-    period = 1.0 / E.control_rate
-    rho = None
-    try:
-        rho = check_sampled_stability(
-            gains,
-            period,
-            DEFAULT_DERIVATIVE_CUTOFF,
-            delay=n_delay / DEFAULT_PLANT_RATE,
-            actuator_time_constant=effects.actuator_time_constant or None,
-        )
-    except UnstableGainsError as exc:
-        if not args.allow_unstable:
-            raise UnstableGainsError(f"{exc}; --allow-unstable simulates it anyway") from None
-        log.warning("%s; simulating it anyway (--allow-unstable)", exc)
+    gains, rho = _checked_loop(
+        args,
+        2,
+        1.0 / E.control_rate,
+        delay=n_delay / DEFAULT_PLANT_RATE,
+        lag=effects.actuator_time_constant,
+        horizon=horizon,
+    )
     plan = {
         "start": start,
         "goal": goal,
@@ -417,12 +443,9 @@ def _simulate_file(args: argparse.Namespace) -> int:
     """``simulate FILE``: a move of the file's mechanism under eq. (18), its own closed chain the plant."""
     import numpy as np
 
-    from ..control.controller import DEFAULT_DERIVATIVE_CUTOFF
-    from ..control.gains import PIDGains, check_sampled_stability
-    from ..control.moves import chain_encoder, require_full_actuation, simulate_move
+    from ..control.moves import DEFAULT_SETTLE_TIME, chain_encoder, require_full_actuation, simulate_move
     from ..control.plant import Friction
     from ..control.simulation import UnstableLoopWarning, delay_steps
-    from ..errors import UnstableGainsError
     from .file_moves import clear_file_model, file_trajectory, log_move
     from .robot_files import load_file
 
@@ -460,18 +483,8 @@ def _simulate_file(args: argparse.Namespace) -> int:
     except Exception as exc:
         raise UsageError(f"--delay-ms: {exc}") from None
     lag = 0.0 if args.actuator_lag_ms is None else args.actuator_lag_ms * 1e-3
-    gains = PIDGains.from_damping(
-        zeta=args.zeta, wn=2 * math.pi * args.wn_hz, ki_ratio=args.ki_ratio, n=plant.nu
-    )
-    rho = None
-    try:
-        rho = check_sampled_stability(
-            gains, 1.0 / 2000.0, DEFAULT_DERIVATIVE_CUTOFF, delay=delay, actuator_time_constant=lag or None
-        )
-    except UnstableGainsError as exc:
-        if not args.allow_unstable:
-            raise UnstableGainsError(f"{exc}; --allow-unstable simulates it anyway") from None
-        log.warning("%s; simulating it anyway (--allow-unstable)", exc)
+    move_horizon = trajectory.duration + DEFAULT_SETTLE_TIME if horizon is None else horizon
+    gains, rho = _checked_loop(args, plant.nu, 1.0 / 2000.0, delay=delay, lag=lag, horizon=move_horizon)
     with progress_bar("validating", None, "model", is_quiet(args)):
         approval, report = clear_file_model(args, plant, args.file, model=args.model, override=args.override)
     log.info("controller model: %s", approval.label)

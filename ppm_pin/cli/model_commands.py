@@ -115,6 +115,7 @@ def run_info(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .. import experiment, forward_kinematics, inverse_kinematics
+    from ..errors import PPMError
     from ..models import ReferenceModel
     from ..parameters import Parameters
 
@@ -130,8 +131,16 @@ def run_info(args: argparse.Namespace) -> int:
     g_pin = ref.end_effector(q)
     g_eq1 = forward_kinematics(q)
     mass = ref.mass_matrix(q)
-    bias = ref.bias(q, qd)
-    force = ref.inverse_dynamics(q, qd, qdd)
+    try:
+        bias = ref.bias(q, qd)
+    except PPMError as exc:  # e.g. --qd 1e200 1e200: qd^2 overflows
+        raise UsageError(f"--qd {args.qd[0]:g} {args.qd[1]:g}: {exc}") from None
+    try:
+        force = ref.inverse_dynamics(q, qd, qdd)
+    except PPMError as exc:
+        raise UsageError(
+            f"--qd {args.qd[0]:g} {args.qd[1]:g} --qdd {args.qdd[0]:g} {args.qdd[1]:g}: {exc}"
+        ) from None
     data = {
         "parameters": "Table I",
         "start_G_mm": start * 1e3,
@@ -696,7 +705,7 @@ def add_validate(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--qd-max",
-        type=real("m/s", 0.0),
+        type=real("m/s", 0.0, strict=True),
         default=DEFAULT_QD_MAX,
         help=f"largest actuator speed sampled [m/s] (default {DEFAULT_QD_MAX:g}; with --reference, of each "
         "independent coordinate, in rad/s for an angle)",
