@@ -286,14 +286,15 @@ def drawn_runs(draw):
     command = draw(st.sampled_from(sorted(FAST_RUNS)))
     options = [(p, a) for p, a in RUN_OPTIONS if p[0] == command]
     chosen = draw(st.lists(st.sampled_from(options), min_size=1, max_size=3, unique_by=_option_id))
-    argv, names = [command, *FAST_RUNS[command]], set()
+    argv = [command, *FAST_RUNS[command]]
+    names = {w for w in argv if w.startswith("--")}  # the run's own options may be the ones at fault
     for _, action in chosen:
         n = _count(action) + draw(st.sampled_from([0, 0, 0, 0, -1, 1]))
         words = draw(st.lists(number_words(), min_size=max(1, n), max_size=max(1, n)))
         argv += [action.option_strings[0], *words]
         names |= set(action.option_strings)
-        if n > _count(action):
-            names.add(f"'{words[-1]}'")
+        if n > _count(action):  # a surplus word is the robot FILE, or a second one is unrecognised
+            names |= {f"'{words[-1]}'", "robot file", f"unrecognized arguments: {words[-1]}"}
     return argv, names
 
 
@@ -334,6 +335,18 @@ EXTREME_CASES = {
     "simulate --delay-ms 1e6 (a 2e6-row stability matrix)": (
         ["simulate", "--delay-ms", "1e6"],
         "--delay-ms 1e+06: allowed: < 200 ms",
+    ),
+    "validate --qd-max 1e300 (the reference overflows)": (
+        ["validate", "--model", "derived", "--n-states", "8", "--qd-max", "1e300"],
+        "--qd-max 1e+300 m/s",
+    ),
+    "validate --qd-max 0": (
+        ["validate", "--qd-max", "0"],
+        "argument --qd-max: got 0; allowed: a finite number > 0",
+    ),
+    "simulate --mass-scale 5e-324 (a mass underflows to 0)": (
+        ["simulate", "--mass-scale", "5e-324"],
+        "--mass-scale 4.94066e-324: ",
     ),
     "simulate FILE --delay-ms 1e6": (
         ["simulate", "FILE", "--to", "base_l=0.3", "--delay-ms", "1e6"],

@@ -234,7 +234,7 @@ def _simulate_plan(args: argparse.Namespace, params):
     from ..control.simulation import DEFAULT_PLANT_RATE, delay_steps
     from ..control.study import DEFAULT_HORIZON
     from ..control.trajectory import quintic_move
-    from ..errors import TrajectoryError
+    from ..errors import PPMError, TrajectoryError
     from ..experiment import PAPER_EXPERIMENT as E
 
     start = np.array(args.start_mm) * 1e-3 if args.start_mm else np.array(E.start_xy)
@@ -265,6 +265,11 @@ def _simulate_plan(args: argparse.Namespace, params):
     preset = args.effects or "quantisation"
     effects = dataclasses.replace(PRESETS[preset], **changes) if changes else PRESETS[preset]
     effects_arg = effects if changes else preset
+    if args.mass_scale is not None:
+        try:
+            effects.plant_params(params)
+        except PPMError as exc:  # e.g. --mass-scale 1e-300: a mass underflows to 0
+            raise UsageError(f"--mass-scale {args.mass_scale:g}: {exc}") from None
     try:
         n_delay = delay_steps(effects.delay, DEFAULT_PLANT_RATE)
     except Exception as exc:

@@ -863,6 +863,7 @@ def run_validate(args: argparse.Namespace) -> int:
     if args.span is not None:
         raise UsageError("--span: allowed only with --reference FILE")
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
+    from ..errors import ModelEvaluationError
     from ..parameters import Parameters
     from ..reports.validation_report import format_findings, format_table, slug, write_validation_report
     from ..validation import validate
@@ -874,8 +875,14 @@ def run_validate(args: argparse.Namespace) -> int:
     if folder is not None:
         folder.check([f"validation_{name}{s}" for s in (".md", ".json", "_errors.png", "_accel.png")])
     log.info("validating %s over %d states", args.model, args.n_states)
-    with progress_bar(f"validating {args.model}", 100, "%", is_quiet(args)) as bar:
-        report = validate(model, **settings, progress=fraction_callback(bar))
+    try:
+        with progress_bar(f"validating {args.model}", 100, "%", is_quiet(args)) as bar:
+            report = validate(model, **settings, progress=fraction_callback(bar))
+    except ModelEvaluationError as exc:  # e.g. --qd-max 1e300: qd^2 overflows at the sampled states
+        raise ModelEvaluationError(
+            f"at the states sampled (--n-states {args.n_states}, --qd-max {args.qd_max:g} m/s, "
+            f"--seed {args.seed}): {exc}"
+        ) from None
     written = {}
     if folder is not None:
         written = folder.write_with(lambda stage: write_validation_report(report, stage))
