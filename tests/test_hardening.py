@@ -420,3 +420,30 @@ def test_the_reference_without_range_check_refuses_what_the_kinematics_refuses(p
     inside = [params.d1_min - 0.01, params.d1_min + 0.05]
     full = ref.assemble(inside)
     assert np.max(np.abs(ref.closure_residual(full))) < CLOSURE_TOL
+
+
+@pytest.mark.parametrize("qd_max", [1.7976931348623157e308, 1e308])
+def test_a_sampling_width_that_overflows_is_refused_by_name(qd_max):
+    """`validate --qd-max 1.797e308` ended in numpy's raw OverflowError (the draw's width 2 qd_max)."""
+    from ppm_pin.validation.sampling import SampleSpec
+
+    with pytest.raises(ParameterError, match="qd_max must be a finite number > 0 and at most"):
+        SampleSpec(qd_max=qd_max)
+
+
+@pytest.mark.parametrize(("time_scale", "fps"), [(1e300, 30), (1e6, 100_000)])
+def test_an_animation_of_too_many_frames_is_refused(time_scale, fps):
+    """`view --time-scale 1e300` raised linspace's raw ValueError; 1e6 at 100 000 fps ran for minutes."""
+    from ppm_pin.viewer.base import MAX_FRAMES, SceneViewer
+
+    with pytest.raises(TrajectoryError, match=f"more than {MAX_FRAMES}"):
+        SceneViewer._frame_times(0.0, 0.2, time_scale, fps)
+    assert len(SceneViewer._frame_times(0.0, 0.2, 1.0, 30)) == 7
+
+
+def test_gains_that_overflow_are_one_typed_error_without_numpy_warnings():
+    """from_damping(wn = 2 pi 1e300) printed numpy's RuntimeWarning before the typed error."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(PPMError, match="finite"):
+            PIDGains.from_damping(1.0, 2 * math.pi * 1e300, 0.1)

@@ -182,9 +182,11 @@ class PIDGains:
             raise InputShapeError(
                 f"wn {wn_arr.shape} and zeta {zeta_arr.shape} do not give {size} coordinate(s)"
             ) from None
-        kp = wn_arr**2
-        kd = 2.0 * zeta_arr * wn_arr
-        return cls(kp=kp, ki=ratio * kd * kp, kd=kd)
+        with np.errstate(over="ignore"):  # an overflow is the typed "must be finite" of PIDGains
+            kp = wn_arr**2
+            kd = 2.0 * zeta_arr * wn_arr
+            ki = ratio * kd * kp
+        return cls(kp=kp, ki=ki, kd=kd)
 
     @classmethod
     def per_run(cls, zeta, wn, ki_ratio: float = DEFAULT_KI_RATIO, n: int = 1) -> PIDGains:
@@ -201,9 +203,11 @@ class PIDGains:
             )
         ones = np.ones(_count(n))
         wn2, zeta2 = wn_arr[:, None] * ones, zeta_arr[:, None] * ones
-        kp = wn2**2
-        kd = 2.0 * zeta2 * wn2
-        return cls(kp=kp, ki=ratio * kd * kp, kd=kd)
+        with np.errstate(over="ignore"):  # an overflow is the typed "must be finite" of PIDGains
+            kp = wn2**2
+            kd = 2.0 * zeta2 * wn2
+            ki = ratio * kd * kp
+        return cls(kp=kp, ki=ki, kd=kd)
 
     @property
     def n_axes(self) -> int:

@@ -199,7 +199,7 @@ def _check_record_size(n_runs: int, n_rec: int, n_periods: int, n: int, record: 
     limit = _physical_memory() // 2
     if need > limit:
         raise ParameterError(
-            f"this run would record {need / 2**30:.3g} GiB ({n_runs} run(s) x {n_rec} samples x {n} "
+            f"this run would record {need / 2**30:.3g} GiB ({n_runs} run(s) x {float(n_rec):.3g} samples x {n} "
             f"coordinates), more than half this machine's memory ({limit / 2**30:.3g} GiB): shorten the "
             "horizon, record less often (record_stride) or record='state'"
         )

@@ -81,9 +81,7 @@ class SampleSpec:
                 f"use grid <= {math.isqrt(self.n_states)}"
             )
         for name in ("qd_max", "qdd_max"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
+            _check_half_width(name, getattr(self, name))
         if self.grid_qd is not None:
             gqd = tuple(float(v) for v in self.grid_qd)
             if len(gqd) != 2 or not all(math.isfinite(v) for v in gqd):
@@ -133,6 +131,21 @@ class StateSample:
 
     def __len__(self) -> int:
         return self.q.shape[0]
+
+
+_MAX_HALF_WIDTH = float(np.finfo(float).max) / 2.0
+"""Largest half-width of a uniform draw ``[-a, a]``: its width ``2 a`` must be a finite double."""
+
+
+def _check_half_width(name: str, value) -> None:
+    """Refuse a half-width (``qd_max``, ``qdd_max``, ``span``) that is not a number in (0, 8.99e307]."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
+    if not (math.isfinite(value) and 0 < value <= _MAX_HALF_WIDTH):
+        raise ParameterError(
+            f"{name} must be a finite number > 0 and at most {_MAX_HALF_WIDTH:.3g} (the states are drawn "
+            f"uniformly in +-{name}, a width that must be a finite double), got {value!r}"
+        )
 
 
 def sample_states(params: Parameters | None = None, spec: SampleSpec | None = None) -> StateSample:
@@ -224,12 +237,7 @@ def sample_chain_states(
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed must be an integer >= 0, got {seed!r}")
     for name, value in (("span", span), ("qd_max", qd_max), ("qdd_max", qdd_max)):
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, (int, float))
-            or not (math.isfinite(value) and value > 0)
-        ):
-            raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
+        _check_half_width(name, value)
     labels, linear = chain.coordinates, chain.linear_coordinates
     half = np.where(linear, span * chain.length_scale, span)
     centre = chain.reference_coordinates()

@@ -47,9 +47,13 @@ import numpy as np
 from .._files import output_path, write_text_file
 from ..errors import OptionalDependencyError, OutputExistsError, ViewerError
 
-__all__ = ["SERVER_START_TIMEOUT", "SceneViewer", "check_export_path"]
+__all__ = ["MAX_FRAMES", "SERVER_START_TIMEOUT", "SceneViewer", "check_export_path"]
 
 log = logging.getLogger(__name__)
+
+MAX_FRAMES = 20_000
+"""Most frames of one animation (about 11 minutes at 30 fps; each frame is one set of transforms
+in the page, and meshcat builds them all before playing)."""
 
 SERVER_START_TIMEOUT = 60.0
 """Longest wait [s] for the meshcat server to report its addresses (it imports tornado and zmq)."""
@@ -241,7 +245,13 @@ class SceneViewer:
         if int(fps) != fps or fps < 1:
             raise TrajectoryError(f"fps must be a positive integer, got {fps!r}")
         # 1e-9 absorbs round-off in the product.
-        n = max(2, int(np.ceil((t1 - t0) * time_scale * fps - 1e-9)) + 1)
+        frames = (t1 - t0) * time_scale * fps
+        if not frames <= MAX_FRAMES:
+            raise TrajectoryError(
+                f"the animation would have {frames:.3g} frames ({t1 - t0:g} s x time_scale {time_scale:g} x "
+                f"fps {fps}), more than {MAX_FRAMES}: lower the time scale or the frame rate"
+            )
+        n = max(2, int(np.ceil(frames - 1e-9)) + 1)
         return np.linspace(t0, t1, n)
 
     def _play(self, node_placements, fps: int, repetitions: int, play: bool) -> int:
