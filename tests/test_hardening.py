@@ -447,3 +447,22 @@ def test_gains_that_overflow_are_one_typed_error_without_numpy_warnings():
         warnings.simplefilter("error")
         with pytest.raises(PPMError, match="finite"):
             PIDGains.from_damping(1.0, 2 * math.pi * 1e300, 0.1)
+
+
+def test_a_delay_beyond_the_sampled_loop_models_reach_is_refused_there_and_warned_in_simulate(derived):
+    """A delay of many periods built an (N + 6)-square matrix per check: `simulate --delay-ms 1e5`
+    with a long horizon used 10 GB and ran for minutes in the CLI search. The model stops at
+    MAX_DELAY_PERIODS with a typed error; simulate warns that it cannot predict and runs."""
+    from ppm_pin.control.gains import MAX_DELAY_PERIODS, discrete_error_matrix
+
+    gains = PIDGains.from_damping()
+    T = 1.0 / 2000.0
+    assert (
+        discrete_error_matrix(gains, T, None, delay=MAX_DELAY_PERIODS * T).shape
+        == (MAX_DELAY_PERIODS + 5,) * 2
+    )
+    with pytest.raises(ParameterError, match="MAX_DELAY_PERIODS"):
+        discrete_error_matrix(gains, T, None, delay=(MAX_DELAY_PERIODS + 1) * T)
+    with pytest.warns(UnstableLoopWarning, match="not predicted"):
+        run = _sim(delay=(MAX_DELAY_PERIODS + 1) * T, horizon=(MAX_DELAY_PERIODS + 2) * T)
+    assert np.all(np.isfinite(run.q))

@@ -198,7 +198,7 @@ def _checked_loop(args: argparse.Namespace, n: int, period: float, *, delay, lag
     """
     from ..control.controller import DEFAULT_DERIVATIVE_CUTOFF
     from ..control.gains import PIDGains, check_sampled_stability
-    from ..errors import PPMError, UnstableGainsError
+    from ..errors import ParameterError, PPMError, UnstableGainsError
 
     if not delay < horizon:  # before the stability check, whose matrix grows with the delay
         raise UsageError(
@@ -223,6 +223,8 @@ def _checked_loop(args: argparse.Namespace, n: int, period: float, *, delay, lag
             raise UnstableGainsError(f"{options}: {exc}; --allow-unstable simulates it anyway") from None
         log.warning("%s; simulating it anyway (--allow-unstable)", exc)
         return gains, None
+    except ParameterError as exc:  # e.g. a delay of more than MAX_DELAY_PERIODS control periods
+        raise UsageError(f"{options}: {exc}") from None
 
 
 def _simulate_plan(args: argparse.Namespace, params):

@@ -37,6 +37,7 @@ __all__ = [
     "check_routh_hurwitz",
     "DEFAULT_WN",
     "DEFAULT_ZETA",
+    "MAX_DELAY_PERIODS",
     "PIDGains",
     "check_sampled_stability",
     "discrete_error_matrix",
@@ -54,6 +55,10 @@ inside the paper's ~35 ms."""
 
 DEFAULT_ZETA = 1.0
 """Default damping ratio [-] of the ``s^2 + 2 zeta wn s + wn^2`` design (critical)."""
+
+MAX_DELAY_PERIODS = 1000
+"""Longest actuation delay [control periods] :func:`discrete_error_matrix` models (its state holds
+one past correction per period: a ``(N + 6)``-square matrix; 0.5 s at 2 kHz)."""
 
 DEFAULT_KI_RATIO = 0.1
 """Default ``Ki / (Kd Kp)`` [-]: ten times inside the Routh-Hurwitz bound ``Ki < Kd Kp``.
@@ -380,6 +385,11 @@ def discrete_error_matrix(
             f"actuator_time_constant must be None or a finite number > 0 s, got {actuator_time_constant!r}"
         )
     n, f = _delay_split(float(delay), T)
+    if n > MAX_DELAY_PERIODS:
+        raise ParameterError(
+            f"delay {float(delay)!r} s is {n} control periods of {T!r} s; the sampled-loop model holds one "
+            f"past correction per period and takes at most MAX_DELAY_PERIODS = {MAX_DELAY_PERIODS}"
+        )
     a = 1.0 if velocity_cutoff is None else 1.0 - math.exp(-float(velocity_cutoff) * T)
     if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)) or axis < 0:
         raise ParameterError(f"axis must be a coordinate index >= 0, got {axis!r}")

@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike
 
 from .._arrays import as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, PPMError, UnstableGainsError
-from .gains import PIDGains, check_sampled_stability
+from .gains import MAX_DELAY_PERIODS, PIDGains, check_sampled_stability
 from .plant import Plant, rk4_step
 from .sensing import PAPER_ENCODER, Encoder
 from .trajectory import JointTrajectory
@@ -390,16 +390,24 @@ def simulate(
         and not continuous
         and not per_run
     ):
-        try:
-            check_sampled_stability(
-                controller.gains,
-                controller.period,
-                controller.derivative_cutoff,
-                delay=n_delay / plant_rate,
-                actuator_time_constant=tau_a or None,
+        if n_delay / plant_rate > MAX_DELAY_PERIODS * controller.period:
+            warnings.warn(
+                f"the sampled loop's stability is not predicted for a delay of {n_delay / plant_rate!r} s "
+                f"(more than {MAX_DELAY_PERIODS} control periods); the run goes ahead",
+                UnstableLoopWarning,
+                stacklevel=2,
             )
-        except UnstableGainsError as exc:
-            warnings.warn(str(exc), UnstableLoopWarning, stacklevel=2)
+        else:
+            try:
+                check_sampled_stability(
+                    controller.gains,
+                    controller.period,
+                    controller.derivative_cutoff,
+                    delay=n_delay / plant_rate,
+                    actuator_time_constant=tau_a or None,
+                )
+            except UnstableGainsError as exc:
+                warnings.warn(str(exc), UnstableLoopWarning, stacklevel=2)
 
     h = T / substeps
     n_periods = math.ceil(horizon / T - 1e-9)
