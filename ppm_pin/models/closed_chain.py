@@ -122,8 +122,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -131,16 +130,14 @@ import pinocchio as pin
 from .._arrays import as_state_array, broadcast_states, real_scalar, require_finite_result
 from ..description.mechanism import JointCoupling, JointDynamics, LoopClosure
 from ..errors import (
-    ArgumentTypeError,
     AssemblyError,
     DescriptionError,
-    IdleSpinError,
     InputShapeError,
     ModelEvaluationError,
     ParameterError,
     SingularConfigurationError,
 )
-from . import _chain
+from . import _chain, chain_construction
 from .mobility import Mobility, MobilityAnalysis, joint_of_velocity
 
 __all__ = [
@@ -204,93 +201,6 @@ class ConstraintSolution:
     acceleration_residual: np.ndarray
 
 
-def _check_inertia(body: str, inertia) -> None:
-    """Raise :class:`DescriptionError` unless ``inertia`` is a physically consistent ``pin.Inertia``."""
-    if not isinstance(inertia, pin.Inertia):
-        raise DescriptionError(f"body {body!r}: expected a pinocchio.Inertia, got {type(inertia).__name__}")
-    m = float(inertia.mass)
-    c = np.asarray(inertia.lever, dtype=float)
-    I = np.asarray(inertia.inertia, dtype=float)
-    if not (math.isfinite(m) and m >= 0.0 and np.all(np.isfinite(c)) and np.all(np.isfinite(I))):
-        raise DescriptionError(
-            f"body {body!r}: mass {m!r} kg, centre {c.tolist()} m, inertia must be finite, mass >= 0"
-        )
-    scale = max(float(np.max(np.abs(I))), 1e-300)
-    if np.max(np.abs(I - I.T)) > 1e-12 * scale:
-        raise DescriptionError(f"body {body!r}: the rotational inertia is not symmetric: {I.tolist()}")
-    ev = np.linalg.eigvalsh(I)
-    tol = 1e-12 * scale
-    if ev[0] < -tol or ev[0] + ev[1] < ev[2] - tol:
-        raise DescriptionError(
-            f"body {body!r}: principal moments {ev.tolist()} kg m^2 are not physical (need >= 0 and the "
-            "triangle inequalities I1 + I2 >= I3)"
-        )
-
-
-def _one_dof(model: pin.Model, name: str, what: str) -> int:
-    if name not in list(model.names):
-        raise DescriptionError(
-            f"{what} names joint {name!r}, which is not in the model; joints are {list(model.names)[1:]}"
-        )
-    jid = model.getJointId(name)
-    joint = model.joints[jid]
-    if joint.nv != 1 or joint.nq not in (1, 2):
-        raise DescriptionError(
-            f"{what}: joint {name!r} ({joint.shortname()}) must have one degree of freedom"
-        )
-    return jid
-
-
-def _add_closure_frames(model: pin.Model, closures: Sequence[LoopClosure]) -> list[tuple]:
-    """Add two frames per closure to ``model`` (``<closure>/parent``, ``<closure>/child``); their specs.
-
-    Returns ``(type code, parent frame id, child frame id, axis)`` per closure, as the compiled
-    core takes them.
-    """
-    frame_names = [f.name for f in model.frames]
-    specs = []
-    for c in closures:
-        ids = []
-        for side, link, xyz, rpy in (
-            ("parent", c.parent_link, c.parent_xyz, c.parent_rpy),
-            ("child", c.child_link, c.child_xyz, c.child_rpy),
-        ):
-            if not model.existFrame(link):
-                raise DescriptionError(
-                    f"loop {c.name!r}: {side} link {link!r} is not a frame of the model; frames are {frame_names}"
-                )
-            body = model.frames[model.getFrameId(link)]
-            local = pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz, dtype=float))
-            frame = pin.Frame(
-                f"{c.name}/{side}", body.parentJoint, body.placement * local, pin.FrameType.OP_FRAME
-            )
-            ids.append(int(model.addFrame(frame)))
-        axis = tuple(float(a) for a in c.axis) if c.type == "axis" and c.axis is not None else (0.0, 0.0, 0.0)
-        specs.append((_CLOSURE_CODES[c.type], ids[0], ids[1], axis))
-    return specs
-
-
-def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.Model, np.ndarray]:
-    """``model`` with ball ``spin.joint`` as three revolute joints, and the closed configuration of ``spin`` in it."""
-    from .spin_joints import ball_to_revolutes, spin_joint_names, zyx_from_ball
-
-    new = ball_to_revolutes(model, spin.joint, spin.axis, spin.rotation)
-    q_old = spin.configuration
-    q_new = np.zeros(new.nq)
-    z_name = spin_joint_names(spin.joint)[0]
-    for j in range(1, chain_model.njoints):
-        a = chain_model.joints[j]
-        if chain_model.names[j] == spin.joint:
-            b = new.joints[new.getJointId(z_name)]  # z, y, x follow each other in q
-            q_new[b.idx_q : b.idx_q + 3] = zyx_from_ball(
-                q_old[a.idx_q : a.idx_q + 4], spin.axis, spin.rotation
-            )
-        else:
-            b = new.joints[new.getJointId(chain_model.names[j])]
-            q_new[b.idx_q : b.idx_q + b.nq] = q_old[a.idx_q : a.idx_q + a.nq]
-    return new, q_new
-
-
 class ClosedChainModel:
     """Pinocchio open tree + loop closures and couplings, reduced to independent coordinates.
 
@@ -339,45 +249,19 @@ class ClosedChainModel:
         couplings: Sequence[JointCoupling] = (),
         joint_dynamics: Mapping[str, JointDynamics] | None = None,
     ) -> None:
-        from ..description.mechanism import check_closures, check_joint_names
-
-        if not isinstance(model, pin.Model):
-            raise DescriptionError(f"model must be a pinocchio.Model, got {type(model).__name__}")
-        self.model = pin.Model(model)
-        self.closures = check_closures(closures)
-        if isinstance(couplings, (str, bytes, JointCoupling)) or not isinstance(couplings, Iterable):
-            raise DescriptionError(
-                f"couplings must be a list of JointCoupling objects, got {couplings!r:.80}"
-            )
-        self.couplings = tuple(couplings)
-        for cp in self.couplings:
-            if not isinstance(cp, JointCoupling):
-                raise DescriptionError(
-                    f"couplings must be JointCoupling objects, got {cp!r} ({type(cp).__name__})"
-                )
-        if joint_dynamics is not None and not isinstance(joint_dynamics, Mapping):
-            raise DescriptionError(
-                f"joint_dynamics must map joint names to JointDynamics, got {type(joint_dynamics).__name__}"
-            )
-        for jd_name, jd in (joint_dynamics or {}).items():
-            if not isinstance(jd, JointDynamics):
-                raise DescriptionError(f"joint_dynamics[{jd_name!r}] must be a JointDynamics, got {jd!r:.80}")
-        self.actuated_joints = check_joint_names(actuated_joints, "actuated_joints")
-        self._setup_root()
-        self._setup_actuation()
-        self._closure_specs = _add_closure_frames(self.model, self.closures)
-        self._coupling_specs = []
-        for cp in self.couplings:
-            what = f"coupling {cp.name!r}"
-            joint, ref = _one_dof(self.model, cp.joint, what), _one_dof(self.model, cp.reference_joint, what)
-            self._coupling_specs.append((joint, ref, float(cp.ratio), float(cp.offset)))
-        self._setup_joint_dynamics(joint_dynamics or {})
-        self.n_rows = sum(c.n_equations for c in self.closures) + len(self.couplings)
-        if not self.n_rows and len(self._pas_v) > 6 * self._floating:
-            passive = [n for n in self.model.names[1 + self._floating :] if n not in self.actuated_joints]
-            raise DescriptionError(
-                f"without loop closures every joint must be actuated; passive joints {passive} would be undetermined"
-            )
+        setup = chain_construction.chain_setup(model, closures, actuated_joints, couplings, joint_dynamics)
+        self.model = setup.model
+        self.closures = setup.closures
+        self.couplings = setup.couplings
+        self.actuated_joints = setup.actuated_joints
+        self._floating = setup.floating
+        self.floating_base = setup.floating_base
+        self._act_v, self._pas_v = setup.act_v, setup.pas_v
+        self._closure_specs = setup.closure_specs
+        self._coupling_specs = setup.coupling_specs
+        self._spring_specs = setup.spring_specs
+        self.joint_dynamics = setup.joint_dynamics
+        self.n_rows = setup.n_rows
         self.data = self.model.createData()
         self._mobility: Mobility | None = None
         self._engine: tuple | None = None  # (ChainModel, ChainData) of the current coordinates
@@ -401,22 +285,7 @@ class ClosedChainModel:
             DescriptionError: empty or non-XML text (the parser's line), and every fault
                 :meth:`from_urdf` names.
         """
-        from ..description.xml_source import read_xml
-
-        if not isinstance(xml, (str, bytes)):
-            raise ArgumentTypeError(
-                f"from_urdf_string takes the URDF text (str or bytes), got {type(xml).__name__} {xml!r:.80}; "
-                "for a file use ClosedChainModel.from_urdf(path)"
-            )
-        if isinstance(xml, str) and not xml.strip():
-            raise DescriptionError("URDF text: it is empty; a URDF is an XML document <robot>...</robot>")
-        if isinstance(xml, str) and not xml.lstrip().startswith("<"):
-            raise DescriptionError(
-                f"URDF text: {xml.lstrip()[:40]!r}... is not an XML document (a URDF starts with '<'); "
-                "for a file use ClosedChainModel.from_urdf(path)"
-            )
-        root = read_xml(xml, "URDF")
-        return cls._from_urdf_root(root, "URDF text", actuated_joints, closures, q_reference)
+        return chain_construction.from_urdf_string(cls, xml, actuated_joints, closures, q_reference)
 
     @classmethod
     def from_urdf(
@@ -442,52 +311,7 @@ class ClosedChainModel:
                 a tree or loop fault (naming the file, the element and its line), and bad
                 ``actuated_joints``, ``closures`` or ``q_reference``.
         """
-        from ..description.xml_source import read_xml, source_path
-
-        if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
-            raise ArgumentTypeError(
-                f"from_urdf takes the path of a URDF file (str or os.PathLike), got {type(path).__name__} "
-                f"{path!r:.80}; for URDF text use ClosedChainModel.from_urdf_string(xml)"
-            )
-        file = source_path(os.fspath(path))
-        root = read_xml(file, "URDF")  # its errors name the file
-        return cls._from_urdf_root(root, str(file), actuated_joints, closures, q_reference)
-
-    @classmethod
-    def _from_urdf_root(cls, root, where: str, actuated_joints, closures, q_reference) -> ClosedChainModel:
-        """The model of a parsed URDF document (``where``: the file, or ``"URDF text"``, for messages)."""
-        from ..description.mechanism import check_closures, check_joint_names
-        from ..description.reader import naming_file
-        from ..description.urdf_plus import read_urdf_plus
-
-        if closures is not None:
-            closures = check_closures(closures)
-        if actuated_joints is not None:
-            actuated_joints = check_joint_names(actuated_joints, "actuated_joints")
-        try:
-            desc = read_urdf_plus(root)
-        except DescriptionError as exc:
-            named = naming_file(exc, where)
-            if named is exc:
-                raise
-            raise named from exc
-        if actuated_joints is None:
-            actuated_joints = desc.actuated_joints or ()
-        passive = sorted(k for k, v in desc.joint_dynamics.items() if not v.is_zero)
-        if passive:
-            _log.warning(
-                "%s: the <dynamics> of joints %s (springs, dampers, friction) are not applied by "
-                "ClosedChainModel.from_urdf; ppm_pin.load applies them",
-                where,
-                passive,
-            )
-        return cls(
-            desc.model,
-            desc.closures if closures is None else closures,
-            actuated_joints,
-            q_reference=q_reference,
-            couplings=desc.couplings,
-        )
+        return chain_construction.from_urdf(cls, path, actuated_joints, closures, q_reference)
 
     @classmethod
     def from_description(
@@ -509,113 +333,7 @@ class ClosedChainModel:
         perturbations of it, and keeps the nearest nonsingular one as its reference
         (:meth:`reference_coordinates`; :attr:`reference_report` says which and how far).
         """
-        if actuated is None:
-            if desc.actuated_joints is None and desc.independent_joints == ():
-                raise DescriptionError(
-                    f"{desc.source or 'the description'} marks no joint independent; give the actuated "
-                    f"joints with actuated=[...] (joints: {list(desc.model.names)[1:]})"
-                )
-            actuated = desc.actuated_joints if desc.actuated_joints is not None else desc.independent_joints
-            actuated = actuated or ()  # nothing declared: a passive mechanism (every coordinate idle)
-        from .spin_joints import SpinJoint
-
-        q0 = q_reference if q_reference is not None else desc.q_reference
-        model = desc.model
-        rewritten: list[SpinJoint] = []
-        dynamics = dict(desc.joint_dynamics)
-        while True:
-            chain = cls(
-                model,
-                desc.closures,
-                actuated,
-                q_reference=q0,
-                couplings=desc.couplings,
-                joint_dynamics=dynamics,
-            )
-            try:
-                chain.close_reference()
-            except IdleSpinError as spin:
-                if spin.joint in [r.name for r in rewritten]:  # pragma: no cover - it has no ball left
-                    raise
-                model, q0 = _rewrite_spin(chain.model, model, spin)
-                rewritten.append(SpinJoint(spin.joint, spin.axis, spin.rotation))
-                dynamics = {
-                    **{k: v for k, v in dynamics.items() if k != spin.joint},
-                    **(
-                        {n: dynamics[spin.joint] for n in rewritten[-1].joints}
-                        if spin.joint in dynamics
-                        else {}
-                    ),
-                }
-                _log.info(
-                    "ball joint %r: idle spin about %s, rewritten as three revolute joints",
-                    spin.joint,
-                    spin.axis,
-                )
-                continue
-            chain.spin_joints = tuple(rewritten)
-            return chain
-
-    def _setup_root(self) -> None:
-        model = self.model
-        self._floating = int(model.njoints > 1 and "FreeFlyer" in model.joints[1].shortname())
-        self.floating_base = model.names[1] if self._floating else None
-        for j in range(1 + self._floating, model.njoints):
-            if "FreeFlyer" in model.joints[j].shortname():
-                raise DescriptionError(
-                    f"joint {model.names[j]!r} is a free-flyer below the root; only the root may float"
-                )
-            if "Mimic" in model.joints[j].shortname():
-                raise DescriptionError(
-                    f"joint {model.names[j]!r} is a Pinocchio mimic joint; give it as a JointCoupling instead"
-                )
-
-    def _setup_actuation(self) -> None:
-        names = list(self.model.names)
-        act_v: list[int] = []  # none: a passive mechanism, every independent coordinate idle
-        for name in self.actuated_joints:
-            if not isinstance(name, str) or name not in names:
-                raise DescriptionError(f"actuated joint {name!r} is not in the model; joints are {names[1:]}")
-            if name == self.floating_base:
-                raise DescriptionError(
-                    f"actuated joint {name!r} is the free-flyer root; it cannot be actuated"
-                )
-            joint = self.model.joints[self.model.getJointId(name)]
-            if joint.nv != 1 or joint.nq not in (1, 2):
-                raise DescriptionError(
-                    f"actuated joint {name!r} ({joint.shortname()}) must have one degree of freedom"
-                )
-            act_v.append(joint.idx_v)
-        if len(set(self.actuated_joints)) != len(self.actuated_joints):
-            raise DescriptionError(f"actuated joints {list(self.actuated_joints)} name a joint twice")
-        self._act_v = np.array(act_v, dtype=int)
-        self._pas_v = np.array([i for i in range(self.model.nv) if i not in set(self._act_v)], dtype=int)
-
-    def _setup_joint_dynamics(self, dynamics: Mapping[str, JointDynamics]) -> None:
-        model = self.model
-        self._spring_specs: list[tuple[int, float, float, float]] = []
-        self.joint_dynamics = dict(dynamics)
-        for name, jd in dynamics.items():
-            if name not in list(model.names):
-                raise DescriptionError(
-                    f"joint dynamics given for joint {name!r}, which is not in the model; joints are "
-                    f"{list(model.names)[1:]}"
-                )
-            jid = model.getJointId(name)
-            joint = model.joints[jid]
-            if jd.friction:
-                raise DescriptionError(
-                    f"joint {name!r}: Coulomb friction {jd.friction!r} is not supported (a set-valued force "
-                    "that the smooth reduced dynamics cannot carry); set it to 0 or model it in the controller"
-                )
-            if (jd.stiffness or jd.damping) and (joint.nv != 1 or joint.nq not in (1, 2)):
-                raise DescriptionError(
-                    f"joint {name!r} ({joint.shortname()}): springs and dampers are supported on 1-DoF joints only"
-                )
-            if jd.armature:
-                model.armature[joint.idx_v : joint.idx_v + joint.nv] = jd.armature
-            if jd.stiffness or jd.damping:
-                self._spring_specs.append((jid, float(jd.stiffness), float(jd.damping), float(jd.springref)))
+        return chain_construction.from_description(cls, desc, actuated, q_reference)
 
     def _set_q_reference(self, q) -> None:
         from ..description.mechanism import check_configuration
@@ -669,24 +387,7 @@ class ClosedChainModel:
         a zero inertia, rotational inertia symmetric positive semi-definite at the centre of mass,
         satisfying the triangle inequalities).
         """
-        if isinstance(inertias, (str, bytes)) or not isinstance(inertias, Iterable):
-            raise ArgumentTypeError(
-                f"with_inertias needs a sequence of pinocchio.Inertia, one per body of {list(self.bodies)}, "
-                f"got {inertias!r}"
-            )
-        inertias = list(inertias)
-        bad = next((x for x in inertias if not isinstance(x, pin.Inertia)), None)
-        if bad is not None:
-            raise ArgumentTypeError(
-                f"with_inertias needs pinocchio.Inertia objects, got {bad!r} ({type(bad).__name__})"
-            )
-        if len(inertias) != self.model.njoints - 1:
-            raise DescriptionError(
-                f"with_inertias needs one inertia per body ({self.model.njoints - 1}: {list(self.bodies)}), "
-                f"got {len(inertias)}"
-            )
-        for name_j, inertia in zip(self.bodies, inertias):
-            _check_inertia(name_j, inertia)
+        inertias = chain_construction.checked_inertias(inertias, self.bodies)
         self._ensure_mobility()
         model = pin.Model(self.model)
         for j, inertia in enumerate(inertias, start=1):
@@ -846,19 +547,10 @@ class ClosedChainModel:
         mob = self.mobility
         q = mob.configuration.copy()
         self._set_q_reference(q)
-        moved = float(np.linalg.norm(pin.difference(self.model, start, q)))
         cm, data = self._probe_engine()
-        _, K = data.closure_terms(np.ascontiguousarray(q))
-        Kd = K[:, self._dep_v]
-        sign = float(np.sign(np.prod(np.diag(np.linalg.qr(Kd)[1])))) if Kd.size else 1.0
-        Kt = (K * np.array(cm.row_weights)[:, None]) * np.array(cm.column_weights)
-        sv = np.linalg.svd(Kt[:, self._dep_v], compute_uv=False) if Kd.size else np.zeros(0)
-        sigma = float(sv[-1]) if len(sv) else math.inf
-        self.reference_report = (
-            f"{getattr(self, '_reference_search', 'the start pose closed by damped Newton')}; "
-            f"closed reference configuration {moved:.3g} (velocity-space norm) from the start pose; "
-            f"branch: sign of det of the dependent closure Jacobian's triangular factor {sign:+.0f}, "
-            f"smallest scaled singular value {sigma:.3g}"
+        search = getattr(self, "_reference_search", "the start pose closed by damped Newton")
+        self.reference_report = chain_construction.closed_reference_report(
+            self.model, cm, data, start, q, self._dep_v, search
         )
         _log.info("%s", self.reference_report)
 
