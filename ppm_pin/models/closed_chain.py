@@ -127,17 +127,28 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
-from .._arrays import as_state_array, broadcast_states, real_scalar, require_finite_result
+from .._arrays import as_state_array, real_scalar, require_finite_result
 from ..description.mechanism import JointCoupling, JointDynamics, LoopClosure
 from ..errors import (
-    AssemblyError,
     DescriptionError,
     InputShapeError,
-    ModelEvaluationError,
     ParameterError,
     SingularConfigurationError,
 )
-from . import _chain, chain_construction
+from . import chain_construction
+from .chain_core import (
+    ASSEMBLY_TOLERANCE,
+    SINGULARITY_TOLERANCE,
+    WARM_START_RADIUS,
+    Failure,
+    apply_box,
+    checked_states,
+    compiled_chain,
+    failure_error,
+    full_state_failure_error,
+    is_bad_input,
+    shaped,
+)
 from .mobility import Mobility, MobilityAnalysis, joint_of_velocity
 
 __all__ = [
@@ -150,29 +161,6 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-ASSEMBLY_TOLERANCE: float = _chain.ASSEMBLY_TOLERANCE
-"""Closure residual [m] at which assembly stops: 2-norm over all rows, angle rows times the length scale."""
-SINGULARITY_TOLERANCE: float = _chain.SINGULARITY_TOLERANCE
-"""Smallest allowed singular value of the dimensionless dependent closure Jacobian ``W_r K_D W_c``.
-
-The drift ``s`` (and so ``C_u``) is solved through ``K_D`` twice (velocities, then
-accelerations), so its round-off grows like ``eps / sigma^2`` relative to the velocity
-scale: measured on the paper's manipulator near its folded pose (``d3 - d1 -> 0``), ``C``
-was off by 1e-5 relative at ``sigma = 7e-4`` and by 280 % at ``7e-5``. At ``1e-3`` the bound
-is ``~2e-10``; the paper's actuator box stays above 0.14."""
-WARM_START_RADIUS: float = _chain.WARM_START_RADIUS
-"""Largest change of the independent coordinates (angles [rad], lengths divided by the length
-scale) for which assembly starts from the previous solution instead of the reference."""
-
-_CLOSURE_CODES = {"point": 0, "weld": 1, "axis": 2}
-_STATUS = _chain.STATUS
-_NOT_CLOSED = _STATUS["not closed"]
-_SINGULAR = _STATUS["singular"]
-_BAD_QUATERNION = _STATUS["bad quaternion"]
-_NOT_PD = _STATUS["mass matrix not positive definite"]
-_NOT_FINITE = _STATUS["not finite"]
-_OUT_OF_BOX = _STATUS["outside the input box"]
-_BAD_INPUT = _STATUS["bad input"]
 _F64 = np.dtype(np.float64)
 _ND = np.ndarray
 
@@ -402,19 +390,16 @@ class ClosedChainModel:
 
     def _compiled(self, independent: list[int], q_reference: np.ndarray):
         """A compiled ``ChainModel`` of this tree and closures with these independent joints, and a ``ChainData``."""
-        try:
-            cm = _chain.ChainModel(
-                self.model,
-                self._closure_specs,
-                self._coupling_specs,
-                self._spring_specs,
-                independent,
-                np.ascontiguousarray(q_reference, dtype=float),
-                bool(self.warm_start),
-            )
-        except ValueError as exc:
-            raise DescriptionError(f"{self.name}: {exc}") from exc
-        return cm, _chain.ChainData(cm)
+        return compiled_chain(
+            self.model,
+            self._closure_specs,
+            self._coupling_specs,
+            self._spring_specs,
+            independent,
+            q_reference,
+            self.warm_start,
+            self.name,
+        )
 
     def _ready(self):
         """The compiled evaluator ``(ChainModel, ChainData)`` of the current coordinates (built once)."""
@@ -424,7 +409,7 @@ class ClosedChainModel:
                 self._engine = self._compiled(self._ind_ids, self._q_reference)
                 box = self._input_box()
                 if box is not None:
-                    self._engine[1].set_box(*(np.ascontiguousarray(b, dtype=float) for b in box))
+                    apply_box(self._engine[1], box)
         return self._engine
 
     @property
@@ -511,7 +496,6 @@ class ClosedChainModel:
         analysis = MobilityAnalysis(self, data, cm, lambda q: f"{self._x_name()}={self._x_of(q).tolist()}")
         mob, idle, search = analysis.run(self._q_reference)
         self._set_independent(idle)
-        model = self.model
         q = mob.configuration
         if self.n_rows and len(self._dep_v):
             sv = np.linalg.svd(analysis.weighted(q, list(self._dep_v)), compute_uv=False)
@@ -524,17 +508,12 @@ class ClosedChainModel:
                 )
         if idle:
             _log.info("idle degrees of freedom (unactuated independent coordinates): %s", idle)
-        dependent: list[str] = []
-        for i in self._dep_v:
-            name = model.names[joint_of_velocity(self.model, int(i))]
-            if name not in dependent:
-                dependent.append(name)
         self._reference_search = search
         self._mobility = dataclasses.replace(
             mob,
             independent_joints=self.independent_joints,
             independent_velocity_indices=tuple(int(i) for i in self._ind_v),
-            dependent_joints=tuple(dependent),
+            dependent_joints=tuple(self._dependent_names()),
         )
 
     def close_reference(self) -> None:
@@ -664,12 +643,7 @@ class ClosedChainModel:
     def _input_box_changed(self) -> None:
         """Hand the core :meth:`_input_box` again (subclasses call it when their box changes)."""
         if self._engine is not None:
-            box = self._input_box()
-            data = self._engine[1]
-            if box is None:
-                data.clear_box()
-            else:
-                data.set_box(*(np.ascontiguousarray(b, dtype=float) for b in box))
+            apply_box(self._engine[1], self._input_box())
 
     def _out_of_box(self, x: np.ndarray, name: str) -> Exception:
         """The error for a state ``x`` outside :meth:`_input_box` (subclasses name their own)."""
@@ -683,13 +657,7 @@ class ClosedChainModel:
         """The checked, broadcast states of ``arrays``: ``(lead shape, flat (n, k) float64 C-contiguous arrays)``.
 
         ``lead`` is None for one state (the flat arrays are then ``(k,)``)."""
-        sizes = self._sizes(names) if sizes is None else sizes
-        checked = [as_state_array(a, n, k) for a, n, k in zip(arrays, names, sizes)]
-        if all(a.ndim == 1 for a in checked):
-            return None, [np.ascontiguousarray(a, dtype=float) for a in checked]
-        states = broadcast_states(*checked, names=tuple(names))
-        lead = states[0].shape[:-1]
-        return lead, [np.ascontiguousarray(a.reshape(-1, a.shape[-1]), dtype=float) for a in states]
+        return checked_states(arrays, names, self._sizes(names) if sizes is None else sizes)
 
     def _guesses(self, flat_x: np.ndarray):
         if not self._seeded:
@@ -721,13 +689,9 @@ class ClosedChainModel:
         guess = self._guesses(flat[0])
         try:
             out = getattr(data, op)(*extra, *flat, guess)
-        except _chain.Failure as failure:
+        except Failure as failure:
             raise self._error(failure, flat, names) from None
-        if lead is None or (len(lead) == 1):
-            return out
-        if isinstance(out, tuple):
-            return tuple(o.reshape(lead + o.shape[1:]) for o in out)
-        return out.reshape(lead + out.shape[1:])
+        return shaped(out, lead)
 
     def _fast(self, op: str, *args, forward=None):
         """``op`` of the core straight on the caller's arrays when they are exactly one state's (or a batch's)
@@ -752,8 +716,8 @@ class ClosedChainModel:
             return data.derivatives(forward, *args, seed)
         except (TypeError, ValueError):
             return None  # not exactly what the core takes: the checked route
-        except _chain.Failure as failure:
-            if failure.args[0] == _BAD_INPUT:
+        except Failure as failure:
+            if is_bad_input(failure):
                 return None  # the checked route names the bad value
             raise self._error(failure, list(args), self._op_names[op]) from None
 
@@ -769,43 +733,17 @@ class ClosedChainModel:
     def _error(self, failure, flat: list[np.ndarray], names) -> Exception:
         """The typed error of a state the core did not finish (``failure.args``: status, state index,
         coordinate index, sigma, residual, value, message, the coordinates outside the box)."""
-        status, index, _, sigma, residual, value, message, stage = failure.args
-        state = {n: (a if a.ndim == 1 else a[max(index, 0)]) for n, a in zip(names, flat)}
-        x = state.get(names[0]) if names else None
-        if stage:  # an RK4 stage left the box: that stage's coordinates
-            x = np.array(stage)
-        where = f"{self._x_name()}={x.tolist()}" if x is not None and x.size == self.nx else f"state {index}"
-        if status == _NOT_CLOSED:
-            return AssemblyError(
-                f"assemble({where}): closure did not converge (residual {residual:.3e} m after "
-                f"{_chain.MAX_NEWTON_STEPS} Newton and {_chain.MAX_DAMPED_STEPS} damped Newton steps); the loop "
-                "cannot close at this state"
-            )
-        if status == _SINGULAR:
-            return SingularConfigurationError(
-                f"{where}: singular configuration, the closures do not determine the dependent joints "
-                f"{self._dependent_names()} (smallest singular value of the scaled closure Jacobian "
-                f"{sigma:.3e} < {SINGULARITY_TOLERANCE:g})"
-            )
-        if status == _BAD_QUATERNION:
-            return InputShapeError(
-                f"the root orientation x[3:7] = {x[3:7].tolist() if x is not None else '?'} must be a unit "
-                f"quaternion (x, y, z, w); its norm is {value:.9g}"
-            )
-        if status == _NOT_PD:
-            return SingularConfigurationError(f"{where}: the reduced mass matrix is not positive definite")
-        if status == _OUT_OF_BOX and x is not None:
-            return self._out_of_box(np.atleast_1d(x), names[0])
-        if status == _NOT_FINITE:
-            at = ", ".join(f"{k} = {v.tolist()}" for k, v in state.items())
-            return ModelEvaluationError(
-                f"{self.name}: result is not finite at state {max(index, 0)} ({at}) although the inputs are: the "
-                "values overflow float64 (check their magnitudes and units)"
-            )
-        if status == _BAD_INPUT:
-            for n, a in state.items():  # the checked route raises for a non-finite value first
-                as_state_array(a, n, a.shape[-1])
-        return ModelEvaluationError(f"{self.name}: {message} at {where}")
+        return failure_error(failure, flat, names, **self._failure_context())
+
+    def _failure_context(self) -> dict:
+        """What :func:`~ppm_pin.models.chain_core.failure_error` names besides the state."""
+        return {
+            "model_name": self.name,
+            "nx": self.nx,
+            "x_name": self._x_name(),
+            "dependent": self._dependent_names,
+            "out_of_box": self._out_of_box,
+        }
 
     # ----------------------------------------------------------- public API
     def assemble(self, q_a, q_start=None) -> np.ndarray:
@@ -835,7 +773,7 @@ class ClosedChainModel:
             guess = self._guesses(x)
         try:
             q = data.assemble(x, guess, q_start is not None)
-        except _chain.Failure as failure:
+        except Failure as failure:
             raise self._error(failure, [x], ("q_a",)) from None
         return q if lead is None else q.reshape(lead + (self.model.nq,))
 
@@ -880,7 +818,7 @@ class ClosedChainModel:
         if engine is not None and type(q) is _ND and type(v) is _ND:
             try:
                 return engine[1].dynamics_from_full_state(q, v)
-            except (TypeError, ValueError, _chain.Failure):
+            except (TypeError, ValueError, Failure):
                 pass  # the checked route below
         _, data = self._ready()
         qc = as_state_array(q, "q", self.model.nq)
@@ -892,15 +830,8 @@ class ClosedChainModel:
         qc, vc = np.ascontiguousarray(qc, dtype=float), np.ascontiguousarray(vc, dtype=float)
         try:
             return data.dynamics_from_full_state(qc, vc)
-        except _chain.Failure as failure:
-            status, sigma = failure.args[0], failure.args[3]
-            if status == _SINGULAR:
-                raise SingularConfigurationError(
-                    f"q={qc.tolist()}: singular configuration, the closures do not determine the dependent "
-                    f"joints {self._dependent_names()} (smallest singular value of the scaled closure Jacobian "
-                    f"{sigma:.3e} < {SINGULARITY_TOLERANCE:g})"
-                ) from None
-            raise self._error(failure, [qc, vc], ("q", "v")) from None
+        except Failure as failure:
+            raise full_state_failure_error(failure, qc, vc, **self._failure_context()) from None
 
     def forward_dynamics(self, q_a, qd_a, F) -> np.ndarray:
         """Independent accelerations ``u'`` under forces ``F`` (size ``nu``, or ``na`` with the rest zero).
@@ -1006,8 +937,8 @@ class ClosedChainModel:
         guess = self._seed(x0.reshape(-1)) if self._seeded and x0.size == self.nx else self._guesses(x0)
         try:
             return data.rk4_held(x0, u0, Fh, guess, dt, int(n_steps))
-        except _chain.Failure as failure:
-            if failure.args[0] == _BAD_INPUT:
+        except Failure as failure:
+            if is_bad_input(failure):
                 self._states((q_a, qd_a, self._forces_arg(F)), names)  # raises for the non-finite value
             raise self._error(failure, [x0, u0, Fh], names) from None
 
@@ -1017,7 +948,7 @@ class ClosedChainModel:
         if engine is not None and type(q) is _ND and q.dtype is _F64:
             try:
                 return engine[1].closure_gaps(q)
-            except (TypeError, ValueError, _chain.Failure):
+            except (TypeError, ValueError, Failure):
                 pass  # the checked route below
         _, data = self._ready()
         lead, (qf,) = self._states((q,), ("q",), [self.model.nq])
