@@ -60,7 +60,11 @@ forward and inverse dynamics, their derivatives, RK4) runs in the compiled core
 built when the package is installed). This module is its front: it checks and normalises the
 inputs, runs the mobility analysis (:mod:`ppm_pin.models.mobility`), and turns a state the
 core does not finish into the typed error, with the numbers the core returned (which state,
-the smallest singular value, the residual). Forward dynamics solves the reduced system
+the smallest singular value, the residual). Its parts by job: the class here (the queries);
+:mod:`ppm_pin.models.chain_construction` (the arguments checked, the model built from a URDF or
+a description); :mod:`ppm_pin.models.chain_core` (the compiled evaluators, the states they take,
+their failures as typed errors); :mod:`ppm_pin.models.chain_tree` (frames, energies and the
+independent coordinates' step, on the tree in Pinocchio). Forward dynamics solves the reduced system
 ``u' = M_u^{-1}(F - C_u)`` by Cholesky (``aba`` on an open tree); inverse dynamics is
 ``F = S^T (rnea(q, v, S u' + s) - tau_p)``; its entries on idle joints and on the root are
 the forces those coordinates would need (zero for a motion the forward dynamics produced with
@@ -127,15 +131,10 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
-from .._arrays import as_state_array, real_scalar, require_finite_result
+from .._arrays import as_state_array, real_scalar
 from ..description.mechanism import JointCoupling, JointDynamics, LoopClosure
-from ..errors import (
-    DescriptionError,
-    InputShapeError,
-    ParameterError,
-    SingularConfigurationError,
-)
-from . import chain_construction
+from ..errors import InputShapeError, ParameterError, SingularConfigurationError
+from . import chain_construction, chain_tree
 from .chain_core import (
     ASSEMBLY_TOLERANCE,
     SINGULARITY_TOLERANCE,
@@ -619,17 +618,7 @@ class ClosedChainModel:
         x = as_state_array(x, "x", self.nx).copy()
         u = as_state_array(u, "u", self.nu)
         dt = real_scalar(dt, "dt", "s")
-        if not self._floating:
-            return x + dt * u
-        out = np.empty(np.broadcast_shapes(x.shape[:-1], u.shape[:-1]) + (self.nx,))
-        xf = np.broadcast_to(x, out.shape).reshape(-1, self.nx)
-        uf = np.broadcast_to(u, out.shape[:-1] + (self.nu,)).reshape(-1, self.nu)
-        free = pin.liegroups.SE3()
-        flat = out.reshape(-1, self.nx)
-        for i, (xi, ui) in enumerate(zip(xf, uf)):
-            flat[i, :7] = free.integrate(xi[:7], dt * ui[:6])
-            flat[i, 7:] = xi[7:] + dt * ui[6:]
-        return out
+        return chain_tree.integrated(x, u, dt, bool(self._floating))
 
     # ------------------------------------------------------------------ input box
     def _input_box(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -972,41 +961,18 @@ class ClosedChainModel:
 
     def frame_position(self, q, frame: str) -> np.ndarray:
         """World position [m] of a model frame at full configuration(s) ``q``, shape ``(..., 3)``."""
-        if not isinstance(frame, str) or not self.model.existFrame(frame):
-            raise DescriptionError(
-                f"frame {frame!r} is not in the model; frames are {[f.name for f in self.model.frames]}"
-            )
-        fid = self.model.getFrameId(frame)
-        q = as_state_array(q, "q", self.model.nq)
-        lead = q.shape[:-1]
-        flat = q.reshape(-1, self.model.nq)
-        out = np.empty((flat.shape[0], 3))
-        for i, qi in enumerate(flat):
-            pin.framesForwardKinematics(self.model, self.data, qi)
-            out[i] = self.data.oMf[fid].translation
-        return out.reshape(lead + (3,))
+        return chain_tree.frame_positions(self.model, self.data, q, frame)
 
     def kinetic_energy(self, q_a, qd_a) -> np.ndarray:
         """Kinetic energy [J] of the whole tree at consistent states (Pinocchio counts the armature)."""
         q, v = self._evaluate("full_state", (q_a, qd_a), ("q_a", "qd_a"))
-        flat_q, flat_v = q.reshape(-1, self.model.nq), v.reshape(-1, self.model.nv)
-        out = np.array(
-            [pin.computeKineticEnergy(self.model, self.data, a, b) for a, b in zip(flat_q, flat_v)]
+        return chain_tree.kinetic_energies(
+            self.model, self.data, q, v, f"{self.name}: kinetic energy", q_a, self.nx
         )
-        states = {"q_a": np.asarray(q_a, dtype=float).reshape(-1, self.nx)} if out.size else {}
-        return require_finite_result(out, f"{self.name}: kinetic energy", states).reshape(q.shape[:-1])
 
     def potential_energy(self, q_a) -> np.ndarray:
         """Gravity plus joint-spring potential energy [J] at independent configuration(s)."""
         q = self.assemble(q_a)
-        flat = q.reshape(-1, self.model.nq)
-        out = np.empty(flat.shape[0])
-        for i, qi in enumerate(flat):
-            V = pin.computePotentialEnergy(self.model, self.data, qi)
-            for jid, k, _, ref in self._spring_specs:
-                joint = self.model.joints[jid]
-                s = math.atan2(qi[joint.idx_q + 1], qi[joint.idx_q]) if joint.nq == 2 else qi[joint.idx_q]
-                V += 0.5 * k * (s - ref) ** 2
-            out[i] = V
-        states = {"q": flat} if out.size else {}
-        return require_finite_result(out, f"{self.name}: potential energy", states).reshape(q.shape[:-1])
+        return chain_tree.potential_energies(
+            self.model, self.data, q, self._spring_specs, f"{self.name}: potential energy"
+        )
