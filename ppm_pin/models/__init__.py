@@ -1,7 +1,8 @@
 """Dynamic models: every class that implements the common model interface, except the closed forms.
 
 - :mod:`.interface`: the :class:`DynamicsModel` protocol, :class:`ClosedFormModel`, entry names;
-- :mod:`.closed_chain`: the generic Pinocchio closed chain; :mod:`.reference`: its PPM instance;
+- :mod:`.closed_chain`: the generic Pinocchio closed chain (built by :mod:`.chain_construction`,
+  evaluated through :mod:`.chain_core` and :mod:`.chain_tree`); :mod:`.reference`: its PPM instance;
 - :mod:`.convention`: a model seen through another row convention of eq. (3);
 - :mod:`.mujoco_model`: the same mechanism in MuJoCo (optional peer);
 
