@@ -18,20 +18,18 @@ from .experiment_commands import (
     run_reproduce,
     run_simulate,
 )
+from .info_command import add_info, run_info
 from .model_commands import (
     add_bench,
-    add_info,
     add_symbolic,
-    add_urdf,
     add_validate,
     add_view,
     run_bench,
-    run_info,
     run_symbolic,
-    run_urdf,
     run_validate,
     run_view,
 )
+from .urdf_command import add_urdf, run_urdf
 
 __all__ = ["COMMANDS", "Command", "command_line", "parents_of", "shared_arguments"]
 
