@@ -9,6 +9,10 @@ Cassie.
   dynamics, built from the file's closures (``pin.constraintDynamics`` on the constraint models of
   :func:`ppm_pin.models.pinocchio_constraints.pinocchio_constraints`) with the gearbox rows appended
   to Pinocchio's KKT system when the file has gearboxes, on random closed states with velocities.
+* Universal joints (``rusr``, ``rurur``, ``rurur_swapped`` of generate.py: one mechanism with its
+  universal joints in the tree and closing the loop): the axis order and frames against rotations
+  computed by hand, limits per axis, the closure a universal joint becomes, its four constraints kept
+  at closed states, the mobility against Grübler's count, and the same dynamics from all three files.
 * Every Cassie variant loads as shipped, closed at its reference configuration.
 * Each refused element gives a DescriptionError naming it and its line.
 """
@@ -46,6 +50,8 @@ CASSIE_STEP = 2e-3
 (e.g. 8e-4 rad on the knee-shin joint of cassie.sdf), which leaves the closure Jacobian nearly singular
 (smallest scaled singular value 1.2e-3 at the reference, the singularity threshold 1e-3; larger steps
 cross it)."""
+MASSLESS_STANDIN = pin.Inertia(1.0, np.zeros(3), np.eye(3))
+"""The inertia [kg, kg m^2] a massless joint gets for reading the drift (any nonsingular one does)."""
 CLOSED_ATOL = 1e-10
 """Closure residual [m, rad] of the reference configuration the model keeps."""
 
@@ -195,16 +201,259 @@ def test_poses_follow_the_version_semantics(version, rel, expressed, model_frame
     np.testing.assert_allclose(column[3:], axis, atol=1e-15)
 
 
+# ------------------------------------------------------------------------------ universal joints
+_UNIVERSAL_FILE = """<sdf version="{version}"><model name="m">
+  <link name="a"><pose>0.1 0 1 0 0 0.4</pose></link>
+  <link name="b"><pose{rel}>0.5 0 0 0.3 0 0</pose></link>
+  <joint name="u" type="{type}"><parent>a</parent><child>b</child><pose>0 0.2 0 0 0 0</pose>
+    <axis><xyz{e1}>1 0 0</xyz>{m1}</axis><axis2><xyz{e2}>0.3 0.6 0.8</xyz></axis2></joint>
+  <joint name="ground" type="fixed"><parent>world</parent><child>{grounded}</child></joint>
+</model></sdf>"""
+_MODEL_FRAME_AXIS = "<use_parent_model_frame>1</use_parent_model_frame>"
+UNIVERSAL_Q = {"u_axis": 0.7, "u_axis2": -1.1}
+"""The two joints' angles [rad] of the hand-computed rotation."""
+KINEMATICS_ATOL = 1e-14
+"""Poses of a two-link file against rotations composed by hand [m, -] (measured 3.3e-16)."""
+AXIS_ATOL = 1e-15
+"""Axes and closure placements read from generate.py's files against its specs [m, -]."""
+
+
+def _rotation(axis, angle: float) -> np.ndarray:
+    return pin.exp3(angle * np.asarray(axis, dtype=float) / np.linalg.norm(axis))
+
+
+@pytest.mark.parametrize(
+    "version, jtype, rel, e1, m1, e2, frame1, frame2, grounded",
+    [
+        # 1.6: both axes in the joint frame (b's orientation), or the first in the model frame.
+        ("1.6", "universal", "", "", "", "", "joint", "joint", "a"),
+        ("1.6", "universal", "", "", _MODEL_FRAME_AXIS, "", "model", "joint", "a"),
+        # 1.7: b relative to a; axes in the joint frame, in a, in the model frame, in b.
+        ("1.7", "universal", ' relative_to="a"', ' expressed_in="a"', "", "", "a", "joint", "a"),
+        ("1.7", "revolute2", ' relative_to="a"', ' expressed_in="__model__"', "", ' expressed_in="b"', "model", "b", "a"),
+        # The child welded to the world: the tree runs b -> a, the joints in the other order.
+        ("1.7", "universal", ' relative_to="a"', ' expressed_in="a"', "", "", "a", "joint", "b"),
+    ],
+)  # fmt: skip
+def test_universal_joint_turns_about_axis_then_axis2(
+    version, jtype, rel, e1, m1, e2, frame1, frame2, grounded
+):
+    """``R_b(q) = R(axis, q1) R(axis2, q2) R_b(0)`` (axes as world vectors at the file's configuration,
+    each from the frame its version and elements say), the joint point fixed: composed by hand, and
+    not the other order."""
+    text = _UNIVERSAL_FILE.format(
+        version=version, type=jtype, rel=rel, e1=e1, m1=m1, e2=e2, grounded=grounded
+    )
+    desc = read_sdformat(text)
+    model = desc.model
+    assert [model.names[j] for j in range(1, model.njoints)] == (
+        ["u_axis", "u_axis2"] if grounded == "a" else ["u_axis2", "u_axis"]
+    )
+    R_a = pin.rpy.rpyToMatrix(0.0, 0.0, 0.4)
+    R_b = R_a @ pin.rpy.rpyToMatrix(0.3, 0.0, 0.0) if rel else pin.rpy.rpyToMatrix(0.3, 0.0, 0.0)
+    p_a = np.array([0.1, 0.0, 1.0])
+    p_b = p_a + R_a @ np.array([0.5, 0.0, 0.0]) if rel else np.array([0.5, 0.0, 0.0])
+    p_joint = p_b + R_b @ np.array([0.0, 0.2, 0.0])
+    frame_rotation = {"joint": R_b, "model": np.eye(3), "a": R_a, "b": R_b}
+    a1 = frame_rotation[frame1] @ np.array([1.0, 0.0, 0.0])
+    a2 = frame_rotation[frame2] @ np.array([0.3, 0.6, 0.8])
+    turn = _rotation(a1, UNIVERSAL_Q["u_axis"]) @ _rotation(a2, UNIVERSAL_Q["u_axis2"])
+    other_order = _rotation(a2, UNIVERSAL_Q["u_axis2"]) @ _rotation(a1, UNIVERSAL_Q["u_axis"])
+    assert np.abs(turn - other_order).max() > 0.1  # the test tells the two orders apart
+    q = desc.q_reference.copy()
+    for name, value in UNIVERSAL_Q.items():
+        q[model.joints[model.getJointId(name)].idx_q] = value
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    X_a, X_b = (data.oMf[model.getFrameId(n)].copy() for n in ("a", "b"))
+    if grounded == "a":  # a stays; b turns about the joint point
+        expected_R, expected_p = turn @ R_b, p_joint + turn @ (p_b - p_joint)
+        moving = X_b
+    else:  # b stays; a turns the other way, so that b relative to a is the same
+        expected_R, expected_p = turn.T @ R_a, p_joint + turn.T @ (p_a - p_joint)
+        moving = X_a
+    np.testing.assert_allclose(moving.rotation, expected_R, rtol=0.0, atol=KINEMATICS_ATOL)
+    np.testing.assert_allclose(moving.translation, expected_p, rtol=0.0, atol=KINEMATICS_ATOL)
+    np.testing.assert_allclose(
+        (X_a.inverse() * X_b).rotation, R_a.T @ turn @ R_b, rtol=0.0, atol=KINEMATICS_ATOL
+    )
+
+
+def _universal_joints(mechanism: generate.Mechanism) -> list[tuple]:
+    """``(joint, parent body, point in it, axis in it, child body, point in it, axis2 in it)`` of each
+    universal joint of a generate.py mechanism, tree or closure (its frames are parallel at zero)."""
+    out = []
+    for b in mechanism.bodies:
+        if b.kind == "universal":
+            out.append((b.joint, b.parent, b.origin, b.axis, b.name, (0.0, 0.0, 0.0), b.axis2))
+    for c in mechanism.closures:
+        if c.kind == "universal":
+            out.append((c.name, c.body_a, c.xyz_a, c.axis, c.body_b, c.xyz_b, c.axis2))
+    return out
+
+
+UNIVERSAL_NAMES = ("rusr", "rurur", "rurur_swapped")
+UNIVERSAL_MECHANISMS = {m.name: m for m in generate.SDF_MECHANISMS if m.name in UNIVERSAL_NAMES}
+CLOSED_STATE_ATOL = 1e-10
+"""A universal joint's point gap [m] and axis-angle cosine change [-] at assembled states (the
+assembly's tolerance)."""
+SAME_MECHANISM_RTOL = 1e-9
+"""Forward dynamics of the three files of one mechanism, relative to the largest acceleration."""
+
+
+def test_universal_limits_reach_each_axis_and_the_cross_is_massless():
+    """A tree universal joint: ``<axis>``'s limit on ``cross_axis``, ``<axis2>``'s on ``cross_axis2``
+    (generate.UNIVERSAL_LIMITS); the first joint carries no body, the second the coupler."""
+    model = read_sdformat(sdf_path("rusr", "17")).model
+    first, second = model.getJointId("cross_axis"), model.getJointId("cross_axis2")
+    assert model.parents[second] == first
+    limits = [
+        (model.lowerPositionLimit[model.joints[j].idx_q], model.upperPositionLimit[model.joints[j].idx_q])
+        for j in (first, second)
+    ]
+    assert limits == [(-1.5, 1.25), (-2.0, 2.5)]
+    assert model.inertias[first].mass == 0.0
+    assert model.inertias[second].mass == pytest.approx(0.5, abs=1e-15)
+
+
+@pytest.mark.parametrize("version", ["16", "17"])
+@pytest.mark.parametrize(
+    "name, joint, parent, joint_axis, child, closure_axis",
+    [
+        # rurur: socket (knuckle -> rocker) closes the loop: its first axis u3 a tree joint on the knuckle.
+        ("rurur", "socket", "roll", "u3", "rocker", (1.0, 0.0, 0.0)),
+        # rurur_swapped: cross (crank -> coupler) closes it: z on the crank, the closure about u2.
+        ("rurur_swapped", "cross", "crank_joint", (0.0, 0.0, 1.0), "coupler", "u2"),
+    ],
+)
+def test_a_universal_joint_closing_a_loop_is_a_tree_axis_and_an_axis_closure(
+    version, name, joint, parent, joint_axis, child, closure_axis
+):
+    """The first axis a massless revolute joint ``<joint>_axis`` on the parent link (at the joint frame);
+    an ``axis`` closure named after the joint from that joint's frame to the child, about ``<axis2>``."""
+    mech = UNIVERSAL_MECHANISMS[name]
+    (spec,) = [u for u in _universal_joints(mech) if u[0] == joint]
+    axes = {"u3": spec[3], "u2": spec[6]}
+    joint_axis, closure_axis = (
+        axes.get(a, a) if isinstance(a, str) else a for a in (joint_axis, closure_axis)
+    )
+    desc = read_sdformat(sdf_path(name, version))
+    model = desc.model
+    (closure,) = desc.closures
+    assert (closure.name, closure.type, closure.parent_link, closure.child_link) == (
+        joint,
+        "axis",
+        f"{joint}_axis",
+        child,
+    )
+    np.testing.assert_allclose(closure.axis, closure_axis, rtol=0.0, atol=AXIS_ATOL)
+    np.testing.assert_allclose(closure.parent_xyz, (0.0, 0.0, 0.0), rtol=0.0, atol=AXIS_ATOL)
+    np.testing.assert_allclose(closure.child_xyz, spec[5], rtol=0.0, atol=AXIS_ATOL)
+    jid = model.getJointId(f"{joint}_axis")
+    assert model.parents[jid] == model.getJointId(parent)
+    assert not model.existJointName(f"{joint}_axis2")
+    assert model.inertias[jid].mass == 0.0 and not np.any(model.inertias[jid].inertia)
+    data = model.createData()
+    pin.computeJointJacobians(model, data, desc.q_reference)
+    column = np.asarray(pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED))[
+        :, model.joints[jid].idx_v
+    ]
+    np.testing.assert_allclose(
+        column[3:], joint_axis, rtol=0.0, atol=AXIS_ATOL
+    )  # frames parallel to the world's
+
+
+@pytest.fixture(scope="module")
+def universal_chains():
+    return {name: load_case(name) for name in UNIVERSAL_NAMES}
+
+
+@pytest.mark.parametrize("name", UNIVERSAL_NAMES)
+def test_universal_joints_hold_their_four_constraints(universal_chains, name):
+    """At assembled states near the reference, each universal joint's two points coincide and the
+    angle between its axis (fixed in the parent) and axis2 (fixed in the child) keeps its value at the
+    file's configuration (the two constraints beyond a ball's: 4 in all), on the tree or closing."""
+    chain = universal_chains[name]
+    model, data = chain.model, chain.model.createData()
+    rng = np.random.default_rng(SEED)
+    x0 = chain.reference_coordinates()
+    joints = _universal_joints(UNIVERSAL_MECHANISMS[name])
+    assert joints
+    cosines = {u[0]: float(np.dot(u[3], u[6])) for u in joints}
+    for _ in range(N_STATES):
+        q = chain.assemble(chain.integrate(x0, rng.uniform(-STEP, STEP, chain.nu), 1.0))
+        pin.framesForwardKinematics(model, data, q)
+        for joint, parent, p_point, p_axis, child, c_point, c_axis in joints:
+            X_p, X_c = (data.oMf[model.getFrameId(n, pin.FrameType.BODY)] for n in (parent, child))
+            np.testing.assert_allclose(
+                X_p.act(np.array(p_point)), X_c.act(np.array(c_point)), rtol=0.0, atol=CLOSED_STATE_ATOL
+            )
+            cosine = float((X_p.rotation @ p_axis) @ (X_c.rotation @ c_axis))
+            assert abs(cosine - cosines[joint]) < CLOSED_STATE_ATOL, (joint, cosine)
+        assert np.abs(q - chain.q_reference).max() > 1e-3  # the states move the joints
+
+
+@pytest.mark.parametrize(
+    "name, tree_dof, equations",
+    [
+        ("rusr", 4, 3),  # crank, cross (2), rocker; the ball: 3 equations
+        ("rurur", 6, 5),  # crank, cross (2), roll, rocker, socket_axis; socket's axis closure: 5
+        ("rurur_swapped", 6, 5),  # crank, rocker, socket (2), roll, cross_axis; cross's axis closure: 5
+    ],
+)
+def test_universal_mobility_is_grueblers_count(name, tree_dof, equations):
+    """Grübler for one loop, 6 (n - 1 - j) + sum f: RUSR 6 (4 - 1 - 4) + 7 = 1, R-U-R-U-R
+    6 (5 - 1 - 5) + 7 = 1; the closure Jacobian's rank gives the same, with no redundant row, also
+    when the file loads passive (no actuated joints: the one coordinate chosen by the analysis)."""
+    actuated, passive = load_case(name), ppm_pin.load(sdf_path(name))
+    for chain in (actuated, passive):
+        mob = chain.mobility
+        counts = (mob.tree_dof, mob.closure_equations, mob.rank, mob.mobility)
+        assert counts == (tree_dof, equations, equations, 1)
+    assert actuated.mobility.idle_joints == () and len(passive.mobility.idle_joints) == 1
+
+
+def test_universal_on_the_tree_or_closing_gives_the_same_dynamics(universal_chains):
+    """rusr, rurur and rurur_swapped are one mechanism (the ball of rusr is rurur's massless knuckle):
+    the same forward dynamics in the crank angle at seeded states with velocities and forces."""
+    rng = np.random.default_rng(SEED)
+    chains = [universal_chains[n] for n in UNIVERSAL_NAMES]
+    assert all(c.coordinates == ("crank_joint",) for c in chains)
+    x0 = chains[0].reference_coordinates()
+    for _ in range(N_STATES):
+        x = chains[0].integrate(x0, rng.uniform(-STEP, STEP, 1), 1.0)
+        u, F = rng.uniform(-1.0, 1.0, 1), rng.uniform(-1.0, 1.0, 1)
+        accelerations = [c.forward_dynamics(x, u, F) for c in chains]
+        ref = float(np.abs(accelerations[0]).max())
+        for a in accelerations[1:]:
+            np.testing.assert_allclose(a, accelerations[0], rtol=0.0, atol=SAME_MECHANISM_RTOL * ref)
+
+
 # ----------------------------------------------------------------------------- independent check
+def with_massless_bodies_weighted(model: pin.Model) -> pin.Model:
+    """A copy of ``model`` whose joints carrying no mass (a universal joint's cross) carry MASSLESS_STANDIN.
+
+    ``constraintDynamics`` factorises the tree's mass matrix, which such a joint makes singular (its
+    accelerations come out NaN); the drift ``gamma`` it gives (``J a = -gamma``) is kinematics, the same
+    for any inertia, so it is read on this copy."""
+    out = model.copy()
+    for jid in range(1, model.njoints):
+        if model.inertias[jid].mass == 0.0:
+            out.inertias[jid] = MASSLESS_STANDIN
+    return out
+
+
 def constrained_accelerations(chain, q, v, tau):
     """Pinocchio's constrained accelerations of the chain's closures and couplings: the KKT system of
     Pinocchio's mass matrix and bias forces, the constraint Jacobian and drift of Pinocchio's constraint
     models (``getConstraintsJacobian``; the drift read from ``constraintDynamics``, whose accelerations
-    satisfy ``J a = -gamma``), and the coupling rows ``e_j - r e_ref`` (no drift), solved exactly (least
-    squares: planar loops have redundant rows). The proximal solution of ``constraintDynamics`` itself
-    (mu = 1e-10) is returned when the model has no coupling and agrees with that solve to FORWARD_RTOL;
-    on Cassie's nearly singular loops it drifts from it by 1e-7 relative (1e-6 with 200 iterations)."""
-    model = chain.model
+    satisfy ``J a = -gamma``, on :func:`with_massless_bodies_weighted`'s copy), and the coupling rows
+    ``e_j - r e_ref`` (no drift), solved exactly (least squares: planar loops have redundant rows). The
+    proximal solution of ``constraintDynamics`` itself (mu = 1e-10) is returned when the model has no
+    coupling and no massless joint, and agrees with that solve to FORWARD_RTOL; on Cassie's nearly
+    singular loops it drifts from it by 1e-7 relative (1e-6 with 200 iterations)."""
+    model = with_massless_bodies_weighted(chain.model)
+    massless = any(a.mass == 0.0 for a in chain.model.inertias[1:])
     view = types.SimpleNamespace(
         couplings=(),
         model=model,
@@ -218,6 +467,8 @@ def constrained_accelerations(chain, q, v, tau):
     a0 = pin.constraintDynamics(model, data, q, v, tau, cms, cds, prox)
     J = pin.getConstraintsJacobian(model, data, cms, cds)
     gamma = -J @ a0
+    model = chain.model  # the file's inertias from here on
+    data = model.createData()
     rows = []
     for c in chain.couplings:
         row = np.zeros(model.nv)
@@ -232,7 +483,7 @@ def constrained_accelerations(chain, q, v, tau):
     kkt = np.block([[M, A.T], [A, np.zeros((m, m))]])
     rhs = np.concatenate([tau - h, -gamma, np.zeros(len(rows))])
     a = np.linalg.lstsq(kkt, rhs, rcond=None)[0][:n]
-    return a, (None if chain.couplings else a0)
+    return a, (None if chain.couplings or massless else a0)
 
 
 def load_case(name: str):
@@ -310,8 +561,27 @@ _MINIMAL = """<sdf version="{version}"><model name="m">
         ("1.6", '<model name="inner"><link name="c"/></model>', ["<model>", "nested", "line 3"]),
         (
             "1.6",
-            '<joint name="u" type="universal"><parent>world</parent><child>a</child></joint>',
-            ["universal", "line 3"],
+            '<joint name="u" type="universal"><parent>world</parent><child>a</child><axis><xyz>1 0 0</xyz>'
+            "</axis></joint>",
+            ["'u'", "<axis2>"],
+        ),
+        (
+            "1.7",
+            '<joint name="u" type="universal"><parent>world</parent><child>a</child><axis><xyz>1 0 0</xyz>'
+            '</axis><axis2><xyz expressed_in="__model__">-2 0 0</xyz></axis2></joint>',
+            ["'u'", "parallel"],
+        ),
+        (
+            "1.6",
+            '<link name="u_axis2"/><joint name="u" type="universal"><parent>world</parent><child>a</child>'
+            "<axis><xyz>1 0 0</xyz></axis><axis2><xyz>0 1 0</xyz></axis2></joint>",
+            ["'u'", "'u_axis2'", "already"],
+        ),
+        (
+            "1.6",
+            '<joint name="j" type="revolute"><parent>world</parent><child>a</child><axis><xyz>1 0 0</xyz>'
+            "</axis><axis2><xyz>0 1 0</xyz></axis2></joint>",
+            ["'j'", "<axis2>", "universal"],
         ),
         ("1.6", '<joint name="s" type="screw"><parent>world</parent><child>a</child></joint>', ["screw"]),
         ("1.6", '<frame name="f"/>', ["<frame>", "1.7", "line 3"]),
@@ -349,3 +619,32 @@ def test_a_loop_joint_with_a_damper_is_refused():
     assert text.count("<damping>0.1</damping>") == 4
     with pytest.raises(DescriptionError, match="'knee' closes a loop.*damping"):
         read_sdformat(text)
+
+
+@pytest.mark.parametrize("damp_axis2", [False, True])
+def test_a_universal_joint_closing_a_loop_keeps_its_first_axis_dynamics(damp_axis2):
+    """Every axis of rurur damped (so file order decides, and socket closes the loop): socket's
+    ``<axis>`` damper acts on its tree joint ``socket_axis``; an ``<axis2>`` damper is refused, naming
+    the joint (no coordinate turns about axis2 there)."""
+    damper = "<dynamics><damping>0.1</damping></dynamics>"
+    text = (HERE / "rurur_sdf16.sdf").read_text()
+    socket = text.index('<joint name="socket"')
+    head, tail = text[:socket], text[socket:]
+    head = head.replace("</axis>", f"{damper}</axis>").replace("</axis2>", f"{damper}</axis2>")
+    tail = tail.replace("</axis>", f"{damper}</axis>")
+    if damp_axis2:
+        tail = tail.replace("</axis2>", f"{damper}</axis2>")
+        with pytest.raises(DescriptionError, match=r"'socket' closes a loop.*<axis2><dynamics> damping"):
+            read_sdformat(head + tail)
+        return
+    desc = read_sdformat(head + tail)
+    assert [c.name for c in desc.closures] == ["socket"]
+    assert desc.joint_dynamics["socket_axis"].damping == 0.1
+    assert set(desc.joint_dynamics) == {
+        "crank_joint",
+        "cross_axis",
+        "cross_axis2",
+        "roll",
+        "rocker_joint",
+        "socket_axis",
+    }

@@ -31,17 +31,36 @@ edges (``world`` is a node when a joint names it). The tree is a spanning
 tree chosen in this order of preference, file order within a class (so a
 file that lists its loop-closing joints last, as Cassie's do, gets those as
 closures): joints a closure cannot express (``prismatic``, ``continuous``);
-1-DoF joints with a spring, damper or friction (the model applies those on
-tree coordinates only); other ``revolute`` and ``fixed`` joints; ``ball`` joints. Every joint
+``revolute``, ``universal`` and ``revolute2`` joints with a spring, damper or friction (the model
+applies those on tree coordinates only); other ``revolute``, ``fixed``, ``universal`` and
+``revolute2`` joints; ``ball`` joints. Every joint
 left off the tree becomes a closure of its kind between its parent link and
 its child link, both placements at the joint frame: ``ball`` -> ``point``,
 ``revolute`` -> ``axis`` (its axis, in the joint frame), ``fixed`` ->
-``weld``. Tree joints keep the file's sign of ``q`` even when the tree runs
-from the file's child to its parent (the axis is then reversed). A model with
+``weld``, ``universal`` -> its two axes (below). Tree joints keep the file's sign of ``q`` even when
+the tree runs from the file's child to its parent (the axis is then reversed). A model with
 no joint to ``world`` floats: a free-flyer root ``root_joint`` under its
 canonical link (``canonical_link``, else the first link), placed at the link's
 world pose in :attr:`~ppm_pin.description.mechanism.MechanismDescription.q_reference`
 (``floating_base=False`` welds it to the world there instead).
+
+**Universal joints** (``universal``, and ``revolute2``, which the specification calls "two
+revolute joints connected in series" and Gazebo's DART engine builds as the same DART
+``UniversalJoint``): the child turns about ``<axis>`` (fixed in the parent) and then about
+``<axis2>`` (fixed in the child), ``R = R(axis, q_1) R(axis2, q_2)`` in the joint frame, as DART's
+``UniversalJoint`` composes them; each axis in its own frame (1.6: the joint frame, or the model
+frame with its own ``<use_parent_model_frame>``; 1.7+: its ``<xyz expressed_in>``). Parallel
+axes are refused; perpendicular ones are not required. On the tree it is built by
+:func:`~ppm_pin.description.universal_joint.add_universal_joint` (the construction of the YAML
+reader's ``UJOINT_ab``): revolute joints ``<name>_axis`` and ``<name>_axis2``
+(:func:`universal_joint_names`) through a massless cross, each with its axis's ``<limit>``, ``<dynamics>`` and ``<initial_position>`` (run from the
+child, the same two joints in the other order, axes reversed). Left off the tree (4 equations: the
+point, and the angle between the two axes), the first axis stays in the tree as the joint
+``<name>_axis`` from the parent link to a massless cross (its ``<limit>`` and ``<dynamics>`` kept),
+and an ``axis`` closure named after the joint ties the cross (its joint frame) to the child link
+about ``<axis2>``: one coordinate and 5 equations, the same 4 constraints; ``<axis2>``'s
+``<dynamics>`` and either ``<initial_position>`` are refused there (no coordinate), and its
+``<limit>`` is not kept (as a revolute closure's).
 
 **Gearboxes.** ``<joint type="gearbox">`` with ``<gearbox_ratio>`` ``r`` and
 ``<gearbox_reference_body>`` ``B``: by the specification ``theta_2 = -r
@@ -69,10 +88,9 @@ independent joints, and the model's independent coordinates come from
 
 **Refused** by element name, with its line: nested ``<model>``, ``<include>``,
 ``<world>``, ``<static>true``, ``<link><kinematic>true`` or ``<gravity>false``,
-joint types ``revolute2``, ``screw``, ``universal``, and any element this reader
-does not know. **Ignored** (no effect on the dynamics): ``<visual>``,
-``<collision>``, ``<sensor>``, ``<plugin>``, ``<self_collide>``, joint
-``<physics>`` and the other elements listed in :data:`IGNORED_ELEMENTS`.
+joint type ``screw``, and any element this reader does not know. **Ignored** (no effect on
+the dynamics): ``<visual>``, ``<collision>``, ``<sensor>``, ``<plugin>``, ``<self_collide>``,
+joint ``<physics>`` and the other elements listed in :data:`IGNORED_ELEMENTS`.
 """
 
 from __future__ import annotations
@@ -87,12 +105,15 @@ from lxml import etree
 
 from ..errors import DescriptionError
 from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription, check_inertia
+from .universal_joint import add_universal_joint
 from .xml_source import matrix_to_rpy, read_xml, rpy_to_matrix, source_path
 
 __all__ = [
     "read_sdformat",
     "SDF_JOINT_TYPES",
     "SDF_CLOSURE_TYPES",
+    "TWO_AXIS_TYPES",
+    "universal_joint_names",
     "IGNORED_ELEMENTS",
     "ROOT_JOINT",
     "MODEL_FRAME",
@@ -100,10 +121,28 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-SDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "ball", "gearbox")
-"""Joint types read (``revolute2``, ``screw`` and ``universal`` are refused)."""
-SDF_CLOSURE_TYPES = {"ball": "point", "revolute": "axis", "fixed": "weld"}
-"""The closure each joint type becomes when it is left off the tree."""
+SDF_JOINT_TYPES = (
+    "revolute",
+    "continuous",
+    "prismatic",
+    "fixed",
+    "ball",
+    "universal",
+    "revolute2",
+    "gearbox",
+)
+"""Joint types read (``screw`` is refused)."""
+TWO_AXIS_TYPES = ("universal", "revolute2")
+"""Joint types of two revolute axes in series, ``<axis>`` then ``<axis2>`` (module docstring)."""
+SDF_CLOSURE_TYPES = {
+    "ball": "point",
+    "revolute": "axis",
+    "fixed": "weld",
+    "universal": "axis",
+    "revolute2": "axis",
+}
+"""The closure each joint type becomes when it is left off the tree (a two-axis joint: an ``axis``
+closure about ``<axis2>``, after a tree joint about ``<axis>`` on the parent link)."""
 ROOT_JOINT = "root_joint"
 """Name of the free-flyer root of a model that no joint ties to the world."""
 MODEL_FRAME = "__model__"
@@ -150,7 +189,15 @@ _REFUSED = {
     "frame": "<frame> before SDFormat 1.7 has no defined meaning; use version 1.7 or later",
 }
 _ONE_DOF = ("revolute", "continuous", "prismatic")
-_TREE_PREFERENCE = {"prismatic": 0, "continuous": 0, "revolute": 2, "fixed": 2, "ball": 4}
+_TREE_PREFERENCE = {
+    "prismatic": 0,
+    "continuous": 0,
+    "revolute": 2,
+    "fixed": 2,
+    "universal": 2,
+    "revolute2": 2,
+    "ball": 4,
+}
 _AXIS_ALIGNMENT_TOL = 1e-9
 """|1 - |a . g|| below which a tree joint's axis counts as along a gearbox axis (unit vectors)."""
 
@@ -348,7 +395,7 @@ def _axis(joint: _Joint, tag: str, frames: _Frames, what: str) -> tuple[np.ndarr
     """The unit axis ``<axis>``/``<axis2>`` of ``joint`` in the model frame, and the element."""
     el = joint.element.find(tag)
     if el is None:
-        if joint.type in _ONE_DOF or joint.type == "gearbox":
+        if joint.type in _ONE_DOF or joint.type == "gearbox" or joint.type in TWO_AXIS_TYPES:
             raise DescriptionError(f"{what} needs an <{tag}><xyz>...</xyz></{tag}>")
         return np.array([0.0, 0.0, 1.0]), None
     _check_children(el, what)
@@ -391,6 +438,26 @@ def _joint_dynamics(axis_el, what: str) -> JointDynamics:
         if values[key] < 0:
             raise DescriptionError(f"{what}: <dynamics> {key} {values[key]!r} must be >= 0")
     return JointDynamics(**values)
+
+
+def universal_joint_names(name: str) -> tuple[str, str]:
+    """Names of the two revolute joints a ``universal`` or ``revolute2`` joint ``name`` becomes:
+    ``<name>_axis`` (about ``<axis>``) and ``<name>_axis2`` (about ``<axis2>``)."""
+    return f"{name}_axis", f"{name}_axis2"
+
+
+def _limit_arrays(jm, jtype: str, axis_el, what: str) -> tuple:
+    """``addJoint``'s ``(max_effort, max_velocity, lower, upper)`` of a 1-DoF joint from its ``<limit>``."""
+    lower, upper, effort, velocity = _limits(axis_el, what)
+    if jtype == "continuous":
+        lower, upper = -math.inf, math.inf
+    nq = jm.nq
+    return (
+        np.full(1, effort),
+        np.full(1, velocity),
+        np.full(nq, -1.01 if nq == 2 else lower),
+        np.full(nq, 1.01 if nq == 2 else upper),
+    )
 
 
 def _limits(axis_el, what: str) -> tuple[float, float, float, float]:
@@ -449,12 +516,15 @@ def _inertia(
     return pin.Inertia(mass, np.zeros(3), I), pose.transform, pose.relative_to
 
 
-def _spanning_tree(nodes: list[str], joints: list[_Joint], dynamics) -> tuple[list[_Joint], list[_Joint]]:
-    """Tree joints and loop joints: Kruskal over the joints in the order of preference (module docstring)."""
+def _spanning_tree(
+    nodes: list[str], joints: list[_Joint], damped: set[str]
+) -> tuple[list[_Joint], list[_Joint]]:
+    """Tree joints and loop joints: Kruskal over the joints in the order of preference (module docstring);
+    ``damped``: the joints with a spring, damper or friction on an axis."""
 
     def preference(j: _Joint) -> tuple[int, int]:
         rank = _TREE_PREFERENCE[j.type]
-        if j.type == "revolute" and not dynamics[j.name].is_zero:
+        if (j.type == "revolute" or j.type in TWO_AXIS_TYPES) and j.name in damped:
             rank = 1
         return rank, j.index
 
@@ -590,15 +660,39 @@ def read_sdformat(
     dynamics: dict[str, JointDynamics] = {}
     axes: dict[str, np.ndarray] = {}
     axis_elements: dict[str, etree._Element | None] = {}
+    # Two-axis joints (universal, revolute2): the second axis, its element and its dynamics.
+    axes2: dict[str, np.ndarray] = {}
+    axis2_elements: dict[str, etree._Element | None] = {}
+    dynamics2: dict[str, JointDynamics] = {}
+    taken = {*links, *joints, *frames_el, WORLD, MODEL_FRAME, ROOT_JOINT}
     for joint in joints.values():
         what = f"joint {joint.name!r}"
         if joint.type == "gearbox":
             continue
         axis, el = _axis(joint, "axis", frames, what)
         axes[joint.name], axis_elements[joint.name] = axis, el
+        if joint.type in TWO_AXIS_TYPES:
+            axis2, el2 = _axis(joint, "axis2", frames, what)
+            if abs(abs(float(axis @ axis2)) - 1.0) <= _AXIS_ALIGNMENT_TOL:
+                raise DescriptionError(
+                    f"{what}: the {joint.type} joint's <axis> {axis.round(12).tolist()} and <axis2> "
+                    f"{axis2.round(12).tolist()} (model frame) are parallel; its two axes must not be "
+                    "(one axis twice is a revolute joint)"
+                )
+            for name in universal_joint_names(joint.name):
+                if name in taken:
+                    raise DescriptionError(
+                        f"{what}: a {joint.type} joint becomes the revolute joints "
+                        f"{list(universal_joint_names(joint.name))}, and {name!r} is already a name in the model"
+                    )
+            axes2[joint.name], axis2_elements[joint.name] = axis2, el2
+            dynamics[joint.name] = _joint_dynamics(el, what)
+            dynamics2[joint.name] = _joint_dynamics(el2, what)
+            continue
         if joint.element.find("axis2") is not None:
             raise DescriptionError(
-                f"{what}: <axis2> belongs to gearbox joints; a {joint.type!r} joint has one axis"
+                f"{what}: <axis2> belongs to gearbox, universal and revolute2 joints; a {joint.type!r} "
+                "joint has one axis"
             )
         if joint.type == "ball" or joint.type == "fixed":
             if el is not None:
@@ -623,11 +717,19 @@ def read_sdformat(
         )
     floating = not grounded and floating_base is not False
     nodes = [WORLD, *links]
-    tree, loops = _spanning_tree(nodes, edges, dynamics)
+    damped = {n for n, d in dynamics.items() if not d.is_zero} | {
+        n for n, d in dynamics2.items() if not d.is_zero
+    }
+    tree, loops = _spanning_tree(nodes, edges, damped)
     adjacency: dict[str, list[tuple[_Joint, str, bool]]] = {n: [] for n in nodes}
     for j in tree:
         adjacency[j.parent].append((j, j.child, False))
         adjacency[j.child].append((j, j.parent, True))  # reversed: the tree runs child -> parent
+    # A two-axis joint closing a loop keeps its first axis in the tree: a revolute joint from its parent
+    # link to a massless cross (a leaf of the tree, added depth first with the parent's other children).
+    crosses = {universal_joint_names(j.name)[0]: j for j in loops if j.type in TWO_AXIS_TYPES}
+    for cross, j in crosses.items():
+        adjacency[j.parent].append((j, cross, False))
     start = WORLD if grounded else canonical
     order: list[tuple[_Joint, str, str, bool]] = []  # (joint, from link, to link, reversed), depth-first
     seen = {start}
@@ -637,7 +739,8 @@ def read_sdformat(
             if other not in seen:
                 seen.add(other)
                 order.append((j, node, other, reversed_))
-                visit(other)
+                if other not in crosses:
+                    visit(other)
 
     visit(start)
     missing = [n for n in links if n not in seen]
@@ -647,6 +750,7 @@ def read_sdformat(
         )
 
     # The Pinocchio tree.
+    tree_dynamics: dict[str, JointDynamics] = {}  # by Pinocchio joint name
     model = pin.Model()
     model.name = model_name
     model.gravity = pin.Motion(np.array([0.0, 0.0, -9.81]), np.zeros(3))
@@ -700,33 +804,70 @@ def read_sdformat(
             )
             link_frame[to] = model.addBodyFrame(to, parent_id, at, fixed)
             continue
-        if j.type == "ball":
-            jm = pin.JointModelSpherical()
-            limits = ()
-        else:
-            jm = _one_dof_model(j.type, axis_local)
-            lower, upper, effort, velocity = _limits(axis_elements[j.name], what)
-            if j.type == "continuous":
-                lower, upper = -math.inf, math.inf
-            nq = jm.nq
-            limits = (
-                np.full(1, effort),
-                np.full(1, velocity),
-                np.full(nq, -1.01 if nq == 2 else lower),
-                np.full(nq, 1.01 if nq == 2 else upper),
+        if to in crosses:  # the first axis of a two-axis joint that closes a loop: the cross, no body
+            jm = _one_dof_model("revolute", axis_local)
+            jid = model.addJoint(
+                parent_id, jm, placement, to, *_limit_arrays(jm, "revolute", axis_elements[j.name], what)
             )
-        jid = model.addJoint(parent_id, jm, placement, j.name, *limits)
-        frame_of_joint[jid] = model.addJointFrame(jid, previous)
-        joint_world[jid] = XJ[j.name]
+            frame_of_joint[jid] = model.addJointFrame(jid, previous)
+            joint_world[jid] = XJ[j.name]
+            tree_dynamics[to] = dynamics[j.name]
+            continue
+        if j.type in TWO_AXIS_TYPES:
+            # Child orientation R(axis, q1) R(axis2, q2) in the joint frame; run backwards (child to
+            # parent) it is R(-axis2, q2) R(-axis, q1): the same joints in the other order.
+            sides = [
+                (name, XJ[j.name].rotation.T @ a, el, dyn)
+                for name, a, el, dyn in zip(
+                    universal_joint_names(j.name),
+                    (axes[j.name], axes2[j.name]),
+                    (axis_elements[j.name], axis2_elements[j.name]),
+                    (dynamics[j.name], dynamics2[j.name]),
+                )
+            ]
+            if reversed_:
+                sides = [(name, -a, el, dyn) for name, a, el, dyn in reversed(sides)]
+            jms = tuple(_one_dof_model("revolute", a) for _, a, _, _ in sides)
+            ids = add_universal_joint(
+                model,
+                parent_id,
+                placement,
+                jms,
+                (sides[0][0], sides[1][0]),
+                (
+                    _limit_arrays(jms[0], "revolute", sides[0][2], what),
+                    _limit_arrays(jms[1], "revolute", sides[1][2], what),
+                ),
+                previous,
+            )
+            for jid, (name, _, el, dyn) in zip(ids, sides):
+                frame_of_joint[jid] = model.getFrameId(name, pin.FrameType.JOINT)
+                joint_world[jid] = XJ[j.name]
+                tree_dynamics[name] = dyn
+                initial = None if el is None else el.find("initial_position")
+                if initial is not None:
+                    q_file.append((jid, _text_numbers(initial, 1, what)))
+            jid = ids[1]
+        else:
+            if j.type == "ball":
+                jm = pin.JointModelSpherical()
+                limits: tuple = ()
+            else:
+                jm = _one_dof_model(j.type, axis_local)
+                limits = _limit_arrays(jm, j.type, axis_elements[j.name], what)
+            jid = model.addJoint(parent_id, jm, placement, j.name, *limits)
+            frame_of_joint[jid] = model.addJointFrame(jid, previous)
+            joint_world[jid] = XJ[j.name]
+            tree_dynamics[j.name] = dynamics[j.name]
+            initial = (
+                None if axis_elements.get(j.name) is None else axis_elements[j.name].find("initial_position")
+            )
+            if initial is not None and j.type in ("revolute", "prismatic"):
+                q_file.append((jid, _text_numbers(initial, 1, what)))
         body_joint[to] = jid
         at = XJ[j.name].actInv(X[to])
         model.appendBodyToJoint(jid, _link_inertia(links, to, X, frames, minor, strict_inertia, findings), at)
         link_frame[to] = model.addBodyFrame(to, jid, at, frame_of_joint[jid])
-        initial = (
-            None if axis_elements.get(j.name) is None else axis_elements[j.name].find("initial_position")
-        )
-        if initial is not None and j.type in ("revolute", "prismatic"):
-            q_file.append((jid, _text_numbers(initial, 1, what)))
     for name in frames_el:
         what = f"frame {name!r}"
         link = frames.link_of(name, what)
@@ -756,43 +897,53 @@ def read_sdformat(
     closures = []
     for j in loops:
         what = f"joint {j.name!r}"
-        for key, value in dataclasses.asdict(dynamics[j.name]).items():
-            if value and key != "springref":
+        two_axes = j.type in TWO_AXIS_TYPES
+        # A two-axis joint's first axis is a tree joint (the cross): its dynamics apply there.
+        closing = [("<axis2>", dynamics2[j.name])] if two_axes else [("", dynamics[j.name])]
+        for tag, dyn in closing:
+            for key, value in dataclasses.asdict(dyn).items():
+                if value and key != "springref":
+                    raise DescriptionError(
+                        f"{what} closes a loop (it is left off the tree) and has {tag}<dynamics> {key} {value!r}: "
+                        "a closure has no coordinate to apply it to; remove it or make the joint part of the tree"
+                    )
+        for el in (axis_elements.get(j.name), axis2_elements.get(j.name)):
+            if el is not None and el.find("initial_position") is not None:
                 raise DescriptionError(
-                    f"{what} closes a loop (it is left off the tree) and has <dynamics> {key} {value!r}: a closure has "
-                    "no coordinate to apply it to; remove it or make the joint part of the tree"
+                    f"{what} closes a loop: its <initial_position> has no coordinate to set"
                 )
-        el = axis_elements.get(j.name)
-        if el is not None and el.find("initial_position") is not None:
-            raise DescriptionError(f"{what} closes a loop: its <initial_position> has no coordinate to set")
         if j.type not in SDF_CLOSURE_TYPES:  # pragma: no cover - the tree prefers these joints
             raise DescriptionError(f"{what}: a {j.type!r} joint cannot close a loop here")
-        T1, T2 = local(j.parent, XJ[j.name]), local(j.child, XJ[j.name])
-        kind = SDF_CLOSURE_TYPES[j.type]
+        T2 = local(j.child, XJ[j.name])
+        if two_axes:  # from the cross (its joint frame is the joint frame) about the second axis
+            parent_frame, T1 = universal_joint_names(j.name)[0], pin.SE3.Identity()
+            hinge: tuple | None = tuple(XJ[j.name].rotation.T @ axes2[j.name])
+        else:
+            parent_frame, T1 = frame_on(j.parent), local(j.parent, XJ[j.name])
+            hinge = tuple(T1.rotation.T @ axes[j.name]) if j.type == "revolute" else None
         closures.append(
             LoopClosure(
                 name=j.name,
-                parent_link=frame_on(j.parent),
+                parent_link=parent_frame,
                 parent_xyz=tuple(T1.translation),
                 child_link=frame_on(j.child),
                 child_xyz=tuple(T2.translation),
-                type=kind,
+                type=SDF_CLOSURE_TYPES[j.type],
                 parent_rpy=matrix_to_rpy(T1.rotation),
                 child_rpy=matrix_to_rpy(T2.rotation),
-                axis=tuple(T1.rotation.T @ axes[j.name]) if kind == "axis" else None,
+                axis=hinge,
             )
         )
 
-    tree_joint = {to: (j, frm, reversed_) for j, frm, to, reversed_ in order}
+    tree_joint = {to: (j, frm, reversed_) for j, frm, to, reversed_ in order if to not in crosses}
     couplings = [
         _gearbox(j, frames, tree_joint, axes, links, start) for j in joints.values() if j.type == "gearbox"
     ]
-    tree_names = {j.name for j in tree}
     return MechanismDescription(
         model=model,
         closures=tuple(closures),
         couplings=tuple(couplings),
-        joint_dynamics={n: d for n, d in dynamics.items() if n in tree_names and not d.is_zero},
+        joint_dynamics={n: d for n, d in tree_dynamics.items() if not d.is_zero},
         q_reference=q_reference,
         source=path,
         format="sdformat",

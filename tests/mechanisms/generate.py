@@ -56,7 +56,7 @@ class Body:
     name: str
     parent: str  # "base" for the fixed base (the world)
     joint: str | None  # joint name (None: fixed to its parent)
-    kind: str  # "revolute", "prismatic", "fixed", "floating"
+    kind: str  # "revolute", "prismatic", "fixed", "floating", "universal" (SDFormat only)
     origin: tuple = (0.0, 0.0, 0.0)  # joint origin in the parent frame [m]
     axis: tuple = (0.0, 1.0, 0.0)
     mass: float = 0.0
@@ -65,6 +65,7 @@ class Body:
     box: tuple | None = None  # visual box (full sizes) centred at box_at [m]
     box_at: tuple = (0.0, 0.0, 0.0)
     angle: float = 0.0  # rotation of the joint frame about the (coordinate) axis at the origin [rad]
+    axis2: tuple | None = None  # a universal joint's second axis; both axes in the body's frame
 
     @property
     def rpy(self) -> tuple:
@@ -78,8 +79,10 @@ class Closure:
     xyz_a: tuple
     body_b: str
     xyz_b: tuple
-    kind: str  # "axis" (URDF+ revolute; point in formats without axis closures), "point", "weld"
+    kind: str  # "axis" (URDF+ revolute; point in formats without axis closures), "point", "weld",
+    # "universal" (SDFormat only: axis fixed in body_a, in its frame, then axis2 fixed in body_b, in its frame)
     axis: tuple = (0.0, 1.0, 0.0)
+    axis2: tuple | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -345,7 +348,95 @@ GEARED_FOURBAR = Mechanism(
     formats=("sdformat",),
     gears=(Gear("crank_gear", "rotor", "crank", "frame", 0.25),),
 )
-SDF_MECHANISMS = (FOURBAR, FOURBAR_WELD, DELTA, BALLROD, LEG, TRIPOD, GEARED_FOURBAR)
+
+
+def _unit(v) -> tuple:
+    n = math.sqrt(sum(x * x for x in v))
+    return tuple(x / n for x in v)
+
+
+def _cross(a, b) -> tuple:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _sub(a, b) -> tuple:
+    return tuple(x - y for x, y in zip(a, b))
+
+
+def _spatial_fourbars() -> tuple[Mechanism, Mechanism, Mechanism]:
+    """RUSR and its R-U-R-U-R split (SDFormat only; every link frame parallel to the world's at the
+    file's configuration, so axes and offsets are world vectors).
+
+    Crank about z at O, its tip A; rocker about x at D, its tip B; coupler AB. The universal joint
+    ``cross`` at A turns about z (fixed in the crank), then about u2 = z x AB / |z x AB| (fixed in the
+    coupler): AB is not in the plane of the two axes, so the coupler's spin about AB is locked.
+    ``rusr``: a ball at B (point closure). The split replaces the ball by a massless knuckle: a revolute
+    ``roll`` about AB on the coupler, then the universal ``socket`` (u3 = AB x x / |AB x x| fixed in the
+    knuckle, then x fixed in the rocker), three axes through B not in one plane: a ball joint, so the
+    three files are one mechanism with the same dynamics. ``rurur``: ``cross`` in the tree, ``socket``
+    (listed last) closes the loop; ``rurur_swapped``: ``socket`` (written rocker -> knuckle: axis x, then
+    u3) in the tree, ``cross`` closes the loop. Mobility: 6 (n - 1 - j) + sum f = 6 (4 - 1 - 4) + 7 = 1
+    (RUSR) and 6 (5 - 1 - 5) + 7 = 1 (RURUR), the crank angle.
+    """
+    O, A, D, B = (0.0, 0.0, 0.0), (0.10, 0.0, 0.0), (0.05, 0.22, 0.0), (0.05, 0.22, 0.18)
+    AB = _sub(B, A)
+    z, x = (0.0, 0.0, 1.0), (1.0, 0.0, 0.0)
+    u2, w = _unit(_cross(z, AB)), _unit(AB)
+    u3 = _unit(_cross(AB, x))
+    mid = tuple(0.5 * c for c in AB)
+    crank = Body(
+        "crank", "base", "crank_joint", "revolute", O, z, 0.2, (0.05, 0.0, 0.0), (2e-5, 1.8e-4, 1.8e-4)
+    )
+    rocker = Body(
+        "rocker", "base", "rocker_joint", "revolute", D, x, 0.4, (0.0, 0.0, 0.09), (1.1e-3, 1.1e-3, 4e-5)
+    )
+    coupler_at_a = Body(
+        "coupler", "crank", "cross", "universal", _sub(A, O), z, 0.5, mid, (3e-3, 3e-3, 1e-4), axis2=u2
+    )
+    knuckle = Body("knuckle", "coupler", "roll", "revolute", AB, w)
+    rusr = Mechanism(
+        "rusr",
+        (crank, coupler_at_a, rocker),
+        (Closure("ball", "coupler", AB, "rocker", _sub(B, D), "point"),),
+        ("crank_joint",),
+        formats=("sdformat",),
+    )
+    rurur = Mechanism(
+        "rurur",
+        (crank, coupler_at_a, knuckle, rocker),
+        (Closure("socket", "knuckle", (0.0, 0.0, 0.0), "rocker", _sub(B, D), "universal", u3, x),),
+        ("crank_joint",),
+        formats=("sdformat",),
+    )
+    swapped = Mechanism(
+        "rurur_swapped",
+        (
+            crank,
+            rocker,
+            Body("knuckle", "rocker", "socket", "universal", _sub(B, D), x, axis2=u3),
+            Body("coupler", "knuckle", "roll", "revolute", (0.0, 0.0, 0.0), w, 0.5,
+                 tuple(-c for c in mid), (3e-3, 3e-3, 1e-4)),
+        ),
+        (Closure("cross", "crank", _sub(A, O), "coupler", _sub(A, B), "universal", z, u2),),
+        ("crank_joint",),
+        formats=("sdformat",),
+    )  # fmt: skip
+    return rusr, rurur, swapped
+
+
+RUSR, RURUR, RURUR_SWAPPED = _spatial_fourbars()
+SDF_MECHANISMS = (
+    FOURBAR,
+    FOURBAR_WELD,
+    DELTA,
+    BALLROD,
+    LEG,
+    TRIPOD,
+    GEARED_FOURBAR,
+    RUSR,
+    RURUR,
+    RURUR_SWAPPED,
+)
 """The mechanisms also written as SDFormat (leg_rig is the leg with a fixed trunk: nothing new)."""
 
 
@@ -551,6 +642,14 @@ def _relative(poses, frame: str, body: str) -> tuple:
     return _mat(Rt, R_b), _apply(Rt, tuple(b - f for b, f in zip(p_b, p_f)))
 
 
+MODEL_FRAME = "__model__"
+UNIVERSAL_LIMITS = (
+    "<limit><lower>-1.5</lower><upper>1.25</upper></limit>",
+    "<limit><lower>-2</lower><upper>2.5</upper></limit>",
+)
+"""A tree universal joint's ``<limit>`` per axis (different, to see each reach its own joint)."""
+
+
 def sdformat(m: Mechanism, version: str) -> str:
     """``m`` as SDFormat ``version`` ("1.6": poses in the model frame, axes in it; "1.7": poses
     relative to the parent link, axes expressed in the joint's child link or the closure's first link)."""
@@ -578,11 +677,27 @@ def sdformat(m: Mechanism, version: str) -> str:
             )
         out += "    </link>\n"
 
-    def axis(xyz_world, frame: str) -> str:
+    def axis(xyz_world, frame: str, tag: str = "axis", joint_frame: str | None = None) -> str:
+        """``<tag>`` opened, its ``<xyz>``: 1.7 expressed in ``frame``; 1.6 in the model frame, or in the
+        joint frame when ``joint_frame`` (the joint's child: its pose has no rotation) is given."""
         if new:
             local = _apply([list(r) for r in zip(*poses[frame][0])], xyz_world)
-            return f'<axis><xyz expressed_in="{frame}">{_v(local)}</xyz>'
-        return f"<axis><xyz>{_v(xyz_world)}</xyz><use_parent_model_frame>1</use_parent_model_frame>"
+            return f'<{tag}><xyz expressed_in="{MODEL_FRAME if frame == "base" else frame}">{_v(local)}</xyz>'
+        if joint_frame is not None:
+            return (
+                f"<{tag}><xyz>{_v(_apply([list(r) for r in zip(*poses[joint_frame][0])], xyz_world))}</xyz>"
+            )
+        return f"<{tag}><xyz>{_v(xyz_world)}</xyz><use_parent_model_frame>1</use_parent_model_frame>"
+
+    def universal(b_axis, b_axis2, parent: str, child: str, limits: tuple[str, str]) -> str:
+        """A universal joint's two axes: ``<axis>`` fixed in ``parent`` (1.7: expressed in it; 1.6: in the
+        model frame), ``<axis2>`` fixed in ``child`` (1.7: expressed in it; 1.6: in the joint frame),
+        both given in ``child``'s frame."""
+        R = poses[child][0]
+        return (
+            f"{axis(_apply(R, b_axis), parent)}{limits[0]}</axis>"
+            f"{axis(_apply(R, b_axis2), child, 'axis2', child)}{limits[1]}</axis2>"
+        )
 
     for b in m.bodies:
         if b.kind == "floating":
@@ -591,18 +706,24 @@ def sdformat(m: Mechanism, version: str) -> str:
         kind = "fixed" if b.joint is None else b.kind
         name = b.joint or f"{b.name}_fixed"
         out += f'    <joint name="{name}" type="{kind}"><parent>{parent}</parent><child>{b.name}</child>'
-        if kind != "fixed":
+        if kind == "universal":
+            out += universal(b.axis, b.axis2, b.parent, b.name, UNIVERSAL_LIMITS)
+        elif kind != "fixed":
             out += axis(_apply(poses[b.name][0], b.axis), b.name)
             out += "<limit><lower>-10</lower><upper>10</upper></limit></axis>"
         out += "</joint>\n"
     for c in m.closures:
-        kind = {"axis": "revolute", "point": "ball", "weld": "fixed"}[c.kind]
+        kind = {"axis": "revolute", "point": "ball", "weld": "fixed", "universal": "universal"}[c.kind]
         out += (
             f'    <joint name="{c.name}" type="{kind}"><parent>{c.body_a}</parent><child>{c.body_b}</child>'
             f"<pose>{_v(c.xyz_b)} 0 0 0</pose>"
         )
         if kind == "revolute":
             out += axis(_apply(poses[c.body_a][0], c.axis), c.body_a) + "</axis>"
+        if kind == "universal":  # c.axis in body_a's frame, c.axis2 in body_b's
+            R_b = [list(r) for r in zip(*poses[c.body_b][0])]
+            a_in_b = _apply(R_b, _apply(poses[c.body_a][0], c.axis))
+            out += universal(a_in_b, c.axis2, c.body_a, c.body_b, ("", ""))
         out += "</joint>\n"
     for g in m.gears:
         out += (
