@@ -8,7 +8,8 @@ readers can be compared with each other on identical physics. The files are comm
 The same specs are also written as SDFormat (:func:`sdformat`), in the 1.6 pose convention (link
 poses in the model frame, axes with ``use_parent_model_frame``) and in the 1.7 one (link poses
 ``relative_to`` their parent link, axes ``expressed_in`` a link): ``<name>_sdf16.sdf`` and
-``<name>_sdf17.sdf``; a closure becomes the joint it models (``revolute``, ``ball``, ``fixed``), and
+``<name>_sdf17.sdf``; a closure becomes the joint it models (``revolute``, ``ball``, ``fixed``,
+``universal``), and
 ``geared_fourbar`` (SDFormat only) adds a ``gearbox`` joint.
 
 Mechanisms (SI units, gravity -z; planar ones move in the x-z plane, joints about +y):
@@ -35,6 +36,11 @@ Mechanisms (SI units, gravity -z; planar ones move in the x-z plane, joints abou
 - ``geared_fourbar`` (SDFormat only): the four-bar on a 2 kg ``frame`` link welded to the world,
   its crank driven through a gearbox (ratio 0.25, reference body ``frame``) by a rotor hinged on
   the frame at (-0.05, 0, 0): ``theta_crank = -0.25 theta_rotor``.
+- ``rusr``, ``rurur``, ``rurur_swapped`` (SDFormat only, :func:`_spatial_fourbars`): a spatial RUSR
+  four-bar (crank about z, a ``universal`` joint on the coupler, a ball at the rocker), and the same
+  mechanism with the ball split into a revolute joint and a second ``universal`` joint through a
+  massless knuckle; in ``rurur`` the second universal joint closes the loop, in ``rurur_swapped`` the
+  first. One DoF, the crank; one dynamics for the three files.
 - ``tripod``: a spatial 3-RPS parallel robot: legs from base points on a 0.10 m circle (a hinge
   tangent to it), an actuated slide along each leg, ball joints at a 0.06 m circle of a 0.5 kg
   platform 0.25 m up (leg 1's ball three hinges in the tree, legs 2 and 3 point closures); a
