@@ -50,6 +50,7 @@ import yaml
 
 from ..errors import DescriptionError
 from .mechanism import LoopClosure, MechanismDescription
+from .universal_joint import add_universal_joint
 from .urdf_plus import read_urdf_plus
 from .urdf_tree import build_visual_model
 from .xml_source import source_path
@@ -116,18 +117,19 @@ def _replace_joints(model: pin.Model, changes: dict[str, str]) -> pin.Model:
         parent = new_id[model.parents[jid]]
         placement = model.jointPlacements[jid]
         axes = universal_axes(kind) if kind else None
-        if axes is not None:
-            first, second = (f"{name}_{a}" for a in axes)
-            parent = new.addJoint(parent, _REVOLUTE[axes[0]](), placement, first)
-            new.addJointFrame(parent)
-            jm, placement, name = _REVOLUTE[axes[1]](), pin.SE3.Identity(), second
-            replaced_frames.add(model.names[jid])
+        if axes is not None:  # the pair through a massless cross, as every reader builds it
+            _, new_id[jid] = add_universal_joint(
+                new,
+                parent,
+                placement,
+                (_REVOLUTE[axes[0]](), _REVOLUTE[axes[1]]()),
+                (f"{name}_{axes[0]}", f"{name}_{axes[1]}"),
+            )
+            replaced_frames.add(name)
         else:
             jm = pin.JointModelSpherical() if kind == "SPHERICAL" else joint
-        new_id[jid] = new.addJoint(parent, jm, placement, name)
+            new_id[jid] = new.addJoint(parent, jm, placement, name)
         new.appendBodyToJoint(new_id[jid], model.inertias[jid], pin.SE3.Identity())
-        if axes is not None:
-            new.addJointFrame(new_id[jid])
         if kind == "FIXED":
             locked.append(new_id[jid])
     for frame in list(model.frames)[1:]:  # frame 0 is 'universe', which the new model has already
