@@ -21,15 +21,13 @@ from .experiment_commands import (
 from .info_command import add_info, run_info
 from .model_commands import (
     add_bench,
-    add_symbolic,
     add_validate,
-    add_view,
     run_bench,
-    run_symbolic,
     run_validate,
-    run_view,
 )
+from .symbolic_command import add_symbolic, run_symbolic
 from .urdf_command import add_urdf, run_urdf
+from .view_command import add_view, run_view
 
 __all__ = ["COMMANDS", "Command", "command_line", "parents_of", "shared_arguments"]
 
