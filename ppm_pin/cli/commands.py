@@ -7,6 +7,7 @@ import dataclasses
 import shlex
 
 from .arguments import force_parent, json_parent, seed_parent
+from .bench_command import add_bench, run_bench
 from .convert_command import add_convert, run_convert
 from .experiment_commands import (
     add_identify,
@@ -19,14 +20,9 @@ from .experiment_commands import (
     run_simulate,
 )
 from .info_command import add_info, run_info
-from .model_commands import (
-    add_bench,
-    add_validate,
-    run_bench,
-    run_validate,
-)
 from .symbolic_command import add_symbolic, run_symbolic
 from .urdf_command import add_urdf, run_urdf
+from .validate_command import add_validate, run_validate
 from .view_command import add_view, run_view
 
 __all__ = ["COMMANDS", "Command", "command_line", "parents_of", "shared_arguments"]

@@ -1,10 +1,9 @@
-"""The commands that run the closed loop: simulate, reproduce, montecarlo.
+"""The commands that run the closed loop: simulate, reproduce, montecarlo, identify.
 
-As in :mod:`ppm_pin.cli.model_commands`: ``add_<command>`` adds the
-arguments with the library's defaults, ``run_<command>`` checks every
-argument and output (the move, the delay grid, the sampled loop's stability,
-the output folder) before the controller models are validated or anything is
-simulated.
+``add_<command>`` adds the arguments with the library's defaults, ``run_<command>``
+checks every argument and output (the move, the delay grid, the sampled loop's
+stability, the output folder) before the controller models are validated or
+anything is simulated.
 """
 
 from __future__ import annotations
