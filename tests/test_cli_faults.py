@@ -437,7 +437,7 @@ def test_the_simulate_terminal_table_has_labels_units_and_words():
     import math
     import types
 
-    from ppm_pin.cli.experiment_commands import format_case
+    from ppm_pin.cli.simulate_command import format_case
 
     metrics = types.SimpleNamespace(
         settling_time=(0.0344123456, math.inf),

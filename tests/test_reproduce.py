@@ -169,7 +169,7 @@ def test_simulate_table_has_units_and_says_not_settled_in_words():
 
     import numpy as np
 
-    from ppm_pin.cli.experiment_commands import format_case
+    from ppm_pin.cli.simulate_command import format_case
 
     metrics = types.SimpleNamespace(
         settling_time=(math.inf, 0.0123),

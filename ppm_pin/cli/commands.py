@@ -13,13 +13,12 @@ from .experiment_commands import (
     add_identify,
     add_montecarlo,
     add_reproduce,
-    add_simulate,
     run_identify,
     run_montecarlo,
     run_reproduce,
-    run_simulate,
 )
 from .info_command import add_info, run_info
+from .simulate_command import add_simulate, run_simulate
 from .symbolic_command import add_symbolic, run_symbolic
 from .urdf_command import add_urdf, run_urdf
 from .validate_command import add_validate, run_validate
