@@ -10,14 +10,12 @@ from .arguments import force_parent, json_parent, seed_parent
 from .bench_command import add_bench, run_bench
 from .convert_command import add_convert, run_convert
 from .experiment_commands import (
-    add_identify,
     add_montecarlo,
-    add_reproduce,
-    run_identify,
     run_montecarlo,
-    run_reproduce,
 )
+from .identify_command import add_identify, run_identify
 from .info_command import add_info, run_info
+from .reproduce_command import add_reproduce, run_reproduce
 from .simulate_command import add_simulate, run_simulate
 from .symbolic_command import add_symbolic, run_symbolic
 from .urdf_command import add_urdf, run_urdf

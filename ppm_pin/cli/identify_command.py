@@ -1,0 +1,143 @@
+"""``ppm-pin identify``: search the paper's unreported choices (gains, sampling, delay, friction,
+sensing) for the configurations that reproduce Table II; write the identification report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+
+from .arguments import UsageError, integer
+from .closed_loop import run_identification
+from .common import emit_json, is_quiet, json_target, log, write_json_target
+from .outputs import OutputFolder
+
+
+def add_identify(p: argparse.ArgumentParser) -> None:
+    from ..control.identification import SearchSettings
+    from ..validation.sampling import DEFAULT_N_STATES
+
+    d = SearchSettings()
+    p.add_argument(
+        "--samples",
+        type=integer(1),
+        default=d.n_global,
+        help=f"Latin-hypercube samples (default {d.n_global})",
+    )
+    p.add_argument(
+        "--rounds", type=integer(0), default=d.n_rounds, help=f"refinement rounds (default {d.n_rounds})"
+    )
+    p.add_argument(
+        "--elite",
+        type=integer(1),
+        default=d.n_elite,
+        help=f"candidates refined per round (default {d.n_elite})",
+    )
+    p.add_argument(
+        "--children",
+        type=integer(1),
+        default=d.n_children,
+        help=f"new candidates per refined one (default {d.n_children})",
+    )
+    p.add_argument(
+        "--check", type=integer(0), default=3, help="best fits re-run on the Pinocchio plant (default 3)"
+    )
+    p.add_argument("--replicates", type=integer(1), default=8, help="noise seeds per checked fit (default 8)")
+    from ..studies.backends import BACKENDS
+
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="joblib",
+        help="where the closed-loop batches run: serial (this process), joblib (local processes, the "
+        "default) or dask (the numbers do not depend on it)",
+    )
+    p.add_argument(
+        "--workers",
+        "--jobs",
+        dest="workers",
+        type=integer(1),
+        default=None,
+        help="processes for the closed-loop batches (joblib; a local Dask cluster's workers; default: one "
+        "per CPU; the numbers do not depend on it)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="with --backend dask: a Dask scheduler (tcp://host:8786); default a local cluster",
+    )
+    p.add_argument(
+        "--shape",
+        choices=("off", "on"),
+        default="off",
+        help="add the Figs. 13-14 shapes of Section V (out of the band at 70 ms, one entry at the settling "
+        "time) to the ranking loss (default off: the report says which fits have them either way)",
+    )
+    p.add_argument(
+        "--approach",
+        nargs=2,
+        metavar=("X", "Y"),
+        choices=("any", "short", "beyond"),
+        default=("any", "any"),
+        help="with --shape on: the side each axis enters the band from (short of the goal, beyond it "
+        "after an overshoot, any; default any any: Section V does not say)",
+    )
+    p.add_argument(
+        "--n-states",
+        type=integer(1),
+        default=DEFAULT_N_STATES,
+        help=f"states per validation (default {DEFAULT_N_STATES})",
+    )
+
+
+def run_identify(args: argparse.Namespace) -> int:
+    folder = OutputFolder(args.output, "--output", args.force)
+    folder.check(["identification.md", "identification.json"])
+    json_out = json_target(args)
+    from ..control.identification import SearchSettings
+
+    if args.scheduler is not None and args.backend != "dask":
+        raise UsageError("--scheduler: allowed only with --backend dask")
+    settings = SearchSettings(
+        n_global=args.samples,
+        n_rounds=args.rounds,
+        n_elite=args.elite,
+        n_children=args.children,
+        seed=args.seed,
+        backend=args.backend,
+        n_jobs=args.workers,
+        address=args.scheduler,
+    )
+    target = None
+    if args.shape == "on":
+        from ..control.identification import TABLE_II_TARGET, ShapeTarget
+
+        target = dataclasses.replace(TABLE_II_TARGET, shape=ShapeTarget(approach=tuple(args.approach)))
+    elif tuple(args.approach) != ("any", "any"):
+        raise UsageError("--approach needs --shape on")
+    with folder.staging() as stage:
+        result, checks, paths = run_identification(
+            settings,
+            stage,
+            target=target,
+            n_checks=args.check,
+            n_replicates=args.replicates,
+            n_states=args.n_states,
+            quiet=is_quiet(args),
+        )
+        folder.commit(stage)
+    written = folder.relocate(stage, paths)
+    for path in written.values():
+        log.info("wrote %s", path)
+    report = json.loads(written["json"].read_text(encoding="utf-8"))
+    write_json_target(json_out, report)
+    if not emit_json(args, report):
+        fits = result.fits("xy")
+        print(
+            f"{len(result.loss)} candidates in {result.seconds:.0f} s; {len(fits)} fit all four Table II numbers"
+        )
+        for path in written.values():
+            print(f"wrote {path}")
+    return 0
