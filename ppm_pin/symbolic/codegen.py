@@ -139,18 +139,20 @@ def _split_coefficients(entries: dict[str, sp.Expr]) -> tuple[list[sp.Expr], dic
     return coeffs, out
 
 
-_PRELUDE_C = {
-    False: [
+def _prelude_c(with_velocity: bool, two_l: int) -> list[str]:
+    """The state test and the form variables: the loop closes where ``0 < d3 - d1 < 2 l``, tested on
+    ``u = d3 - d1`` itself (``k[two_l] = 2 l``) as the Python models do. (A test on ``c = u / (2 l)``
+    would let ``u = 2 l`` through where ``2 l * fl(1 / (2 l))`` rounds below 1, e.g. ``l = 24.5``:
+    a finite, huge answer where the chain cannot assemble.)"""
+    lines = [
         "    const double u = q[1] - q[0];",
+        f"    if (!(u > 0.0 && u < k[{two_l}])) return -1;  /* cannot assemble (or NaN) */",
         "    const double c = u * k[0];  /* cos(theta2) */",
-        "    if (!(c > 0.0 && c < 1.0)) return -1;  /* cannot assemble (or NaN) */",
         "    const double z = 1.0 / (1.0 - c * c);  /* 1 / sin^2(theta2) */",
-    ],
-}
-_PRELUDE_C[True] = _PRELUDE_C[False] + [
-    "    const double v = qd[1] - qd[0];",
-    "    if (!isfinite(v)) return -1;",
-]
+    ]
+    if with_velocity:
+        lines += ["    const double v = qd[1] - qd[0];", "    if (!isfinite(v)) return -1;"]
+    return lines
 
 
 @functools.lru_cache(maxsize=4)
@@ -161,7 +163,13 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
     if not all(form.rational.values()):  # pragma: no cover - the derived model is rational in c
         raise SymbolicFormError("the derived model did not reduce to the A + B z^n form")
     partials = _partial_form("derived")
-    coeffs, entries = _split_coefficients({**form.exprs, **partials})
+    # det M in the form variables (programs._det_stage): the z^2 terms of M11 M22 - M12 M21 cancel
+    # exactly, so near d3 - d1 = 2 l (z -> 1e16) the solve does not lose the digits the entries
+    # would (measured before: qdd 1% off, or det = 0 and -1 at absurd but valid parameters).
+    det = sp.expand((form.exprs["M11"] * form.exprs["M22"] - form.exprs["M12"] * form.exprs["M21"]))
+    coeffs, entries = _split_coefficients({**form.exprs, **partials, "det": det})
+    two_l = len(coeffs)  # k[two_l] = 2 l: the assembly test on u = d3 - d1 (_prelude_c)
+    coeffs.append(2 * l)
     M = [entries[e] for e in ("M11", "M12", "M21", "M22")]
     C = [entries[e] for e in ("C1", "C2")]
     # Eq. (18): F = M (qdd_d + Kp e + Ki int e + Kd edot) + C, diagonal gains.
@@ -196,7 +204,7 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
             out[f"{arrays[head]}[{2 * int(ij[0]) + int(ij[1])}]"] = expr.xreplace(subs)
         return out
 
-    det_stage = {f"const double {IDET}": algebra["det"][IDET]}
+    det_stage = {f"const double {IDET}": 1 / entries["det"]}
     solve_stage = {f"const double {s}": e.xreplace(to_c) for s, e in algebra["solve"].items()}
     forward_out = {"qdd[0]": QDD1, "qdd[1]": QDD3}
     fwd_partials = c_names(
@@ -337,7 +345,10 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
         sig_p = declaration(name, "const double *p", args, "int")
         prototypes += [sig_k + ";", sig_p + ";"]
         bodies.append(
-            sig_eval + " {\n" + "\n".join(_PRELUDE_C[with_velocity] + body + ["    return 0;"]) + "\n}\n"
+            sig_eval
+            + " {\n"
+            + "\n".join(_prelude_c(with_velocity, two_l) + body + ["    return 0;"])
+            + "\n}\n"
         )
         finite = "\n        && ".join(f"isfinite({a}[{i}])" for a, size in outputs for i in range(size))
         fill = "\n".join(f"        for (int i = 0; i < {size}; ++i) {a}[i] = NAN;" for a, size in outputs)
