@@ -9,12 +9,9 @@ import shlex
 from .arguments import force_parent, json_parent, seed_parent
 from .bench_command import add_bench, run_bench
 from .convert_command import add_convert, run_convert
-from .experiment_commands import (
-    add_montecarlo,
-    run_montecarlo,
-)
 from .identify_command import add_identify, run_identify
 from .info_command import add_info, run_info
+from .montecarlo_command import add_montecarlo, run_montecarlo
 from .reproduce_command import add_reproduce, run_reproduce
 from .simulate_command import add_simulate, run_simulate
 from .symbolic_command import add_symbolic, run_symbolic

@@ -1,9 +1,5 @@
-"""The commands that run the closed loop: montecarlo.
-
-``add_<command>`` adds the arguments with the library's defaults, ``run_<command>``
-checks every argument and output (the move, the delay grid, the sampled loop's
-stability, the output folder) before the controller models are validated or
-anything is simulated.
+"""``ppm-pin montecarlo [FILE]``: batched closed-loop runs of a move over plant-parameter (a FILE:
+its bodies' inertias) and gain uncertainty, and the distribution of settling time and accuracy.
 """
 
 from __future__ import annotations
@@ -14,8 +10,6 @@ from .arguments import UsageError, integer, real
 from .common import cleared_derived_model, emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFolder
 from .terminal import count_callback, progress_bar
-
-# ---------------------------------------------------------------------------------------- montecarlo
 
 
 def add_montecarlo(p: argparse.ArgumentParser) -> None:
