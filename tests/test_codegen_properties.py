@@ -93,8 +93,8 @@ SAME_FORM_ULPS = 64.0
 ``eps`` times the size of the result's rounding errors (:func:`_scales`). The C evaluates the
 same polynomials in ``(c, z, v)`` in double, with coefficients computed from ``p`` at run time
 (a few roundings each) and its own CSE: a few ulps per operation over about a dozen
-operations. Measured at most 1.9 of this bound's 64 over the CI examples (printed by
-``-s`` as "largest error")."""
+operations. Measured: 0.1 of this bound (6.4 ulps) over the CI examples (printed by ``-s``
+as "largest error")."""
 TINY = 1e-320
 """Absolute slack for results in the subnormal range (each operation there rounds to 5e-324)."""
 COMPILED_ULPS = 32.0
@@ -849,6 +849,59 @@ def _numpy_parts(model, pick, third):
         "a": {"F": x, "qdd": x},
         "qdd": Mi @ (x - C),
     }
+
+
+# ----------------------------------------------------------------------------- named cases (issue 24)
+
+
+def _rounds_below_one(l: float) -> bool:
+    return 2.0 * l * (0.5 * (1.0 / l)) < 1.0
+
+
+@pytest.mark.parametrize("l", [24.5, 0.12250000000000001, 0.07])
+def test_generated_c_refuses_the_chain_stretched_to_exactly_2_l(lib, l):
+    """``d3 - d1 = 2 l`` cannot assemble: -1 and NaN, as Python's AssemblyError, for every ``l``.
+    Before: the C tested ``c = u / (2 l) < 1``, and where ``2 l fl(1 / (2 l))`` rounds below 1
+    (``l`` = 24.5, 0.12250000000000001; not Table I's 0.07) it returned M of 4e13 with 0. One ulp below, it
+    answers."""
+    lib = lib[0]
+    assert _rounds_below_one(l) == (l != 0.07)
+    params = Parameters.paper().replace(l=l, r2=min(0.043, l), r4=min(0.046, l))
+    p = parameter_array(params)
+    below = {n: (0.0, 0.0) for n in INPUTS} | {"q": (0.0, float(np.nextafter(2.0 * l, 0.0)))}
+    at = below | {"q": (0.0, 2.0 * l)}
+    for name in SIGNATURES:
+        rc, outs = lib.call(name, p, at)
+        assert rc == -1 and all(np.isnan(o).all() for o in outs), (name, rc, outs)
+        assert lib.call(name, p, below)[0] == 0, name
+
+
+@pytest.mark.parametrize("which", ["Table I", "masses 1e100", "lengths 1e-50"])
+def test_generated_c_solves_accurately_one_ulp_below_2_l(lib, which):
+    """Where M is ill-conditioned (``d3 - d1`` one ulp below ``2 l``) the forward dynamics and
+    ``dqdd/dF = M^-1`` keep their digits: ``det M`` in the ``a z + b`` form. Before (``M11 M22 -
+    M12 M21`` of the rounded entries): Table I's ``dqdd/dF`` 0.61685 where it is 0.61275; at
+    lengths 1e-50 (``z`` term 1e98 beside masses of 1) det cancelled to 0 and every solve gave -1
+    where Python answers."""
+    lib = lib[0]
+    params = PARAMETER_SETS[which]
+    p = parameter_array(params)
+    x = {n: (0.0, 0.0) for n in INPUTS} | {
+        "q": (0.0, float(np.nextafter(2.0 * params.l, 0.0))),
+        "F": (1.0, -2.0),
+    }
+    rc_k, k = lib.coefficients(p)
+    exact = _exact(params, k[0], x)
+    for name in ("forward_dynamics", "forward_dynamics_partials"):
+        rc, outs = lib.call(name, p, x)
+        assert rc == 0, name
+        want = exact["out"][name]
+        blocks = (0, 3) if name == "forward_dynamics_partials" else (0,)  # qdd and M^-1 (dqdd/dq
+        # multiplies qdd's rounding by dM ~ z^2: the property's bound carries it)
+        with mpmath.workdps(40):
+            for got, w in (b for i, b in enumerate(zip(outs, want)) if i in blocks):
+                err = max(float(abs(_mpf(g) - wi)) for g, wi in zip(got, w))
+                assert err <= 1e-12 * max(float(abs(wi)) for wi in w), (name, got, w)
 
 
 def test_report_the_largest_error(capsys):
