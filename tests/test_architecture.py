@@ -323,3 +323,47 @@ def test_the_circle_check_catches_a_circle(tmp_path, monkeypatch, files, expecte
         assert not cycles, cycles
     else:
         assert len(cycles) == 1 and expected in cycles[0], cycles
+
+
+# ------------------------------------------------------------------------------------------ the CLI
+
+
+def _registered_commands():
+    from ppm_pin.cli.commands import COMMANDS
+
+    return COMMANDS
+
+
+def _imported_modules(path: Path) -> set[str]:
+    """Dotted names of the ppm_pin modules ``path`` imports (``from .x import y``: ``x`` and ``x.y``)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found = set()
+    for _, parts, names in _targets(path, tree):
+        found.add(".".join(("ppm_pin", *parts)))
+        found |= {".".join(("ppm_pin", *parts, n)) for n in names}
+    return found
+
+
+@pytest.mark.parametrize("command", _registered_commands(), ids=lambda c: c.name)
+def test_every_command_has_its_own_module(command):
+    """A command's parser setup and run function (found from the registry) are defined in its own
+    module, ``ppm_pin/cli/<name>_command.py``, which holds no other command's and imports no other
+    command's module: what two commands share lives in a shared module of ``ppm_pin.cli``."""
+    add, run = command.add_arguments, command.run
+    home = f"ppm_pin.cli.{command.name}_command"
+    assert (add.__module__, run.__module__) == (home, home), (command.name, add, run)
+    others = [c for c in _registered_commands() if c is not command]
+    sharing = [c.name for c in others if home in (c.add_arguments.__module__, c.run.__module__)]
+    assert not sharing, f"{home} also holds the command(s) {sharing}"
+    imported = _imported_modules(PACKAGE / "cli" / f"{command.name}_command.py")
+    theirs = imported & {f"ppm_pin.cli.{c.name}_command" for c in others}
+    assert not theirs, (
+        f"{home} imports another command's module {sorted(theirs)}; share through a shared module"
+    )
+
+
+def test_every_command_module_is_a_registered_command():
+    """No ``ppm_pin/cli/*_command.py`` is left over from a command that is not registered."""
+    registered = {f"{c.name}_command.py" for c in _registered_commands()}
+    files = {p.name for p in (PACKAGE / "cli").glob("*_command.py")}
+    assert files == registered, (sorted(files - registered), sorted(registered - files))

@@ -11,8 +11,10 @@ Tests call :func:`main` with an argument list and get the exit code back:
 
 A negative number is an option's value in any notation (``--qd 0.1 -1e-1``, ``-1E+3``, ``-.5``).
 
-Only the chosen command's arguments are built, and heavy modules are
-imported inside the command, so ``ppm-pin -h`` and ``--version`` start fast.
+Each command has its own module, ``ppm_pin/cli/<name>_command.py``
+(:mod:`ppm_pin.cli.commands` is the registry). Only the chosen command's module
+is imported and its arguments built, and heavy modules are imported inside the
+command, so ``ppm-pin -h`` and ``--version`` start fast.
 """
 
 from __future__ import annotations
@@ -82,7 +84,7 @@ def get_argument_parser(commands: Iterable[str] | None = None) -> Parser:
         if build:
             command.add_arguments(p)
             shared_arguments(command, p)
-        p.set_defaults(handler=command.run)
+        p.set_defaults(handler=command.run if build else command.run_later)
     return parser
 
 

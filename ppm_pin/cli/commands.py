@@ -1,23 +1,23 @@
-"""The ``ppm-pin`` commands: name, help, arguments, what each runs, and the options they share."""
+"""The ``ppm-pin`` commands: name, help and the options they share; each command's own module.
+
+Every command ``NAME`` has its module, ``ppm_pin/cli/NAME_command.py``, holding its parser
+setup ``add_NAME(parser)`` (the library's defaults imported there, so a default is never
+retyped) and its ``run_NAME(args)``, which calls the library; heavy modules are imported inside
+these functions, and every argument and output path is checked before any long work. What two
+commands share lives in the shared modules beside them (``arguments``, ``robot_files``,
+``file_moves``, ``closed_loop``, ``outputs``, ``terminal``, ``user_model``, ``common``), never in
+a command's module. A command's module is imported only when that command is built or run,
+so ``ppm-pin -h`` and ``ppm-pin info`` import no other command's code.
+"""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import shlex
 
 from .arguments import force_parent, json_parent, seed_parent
-from .bench_command import add_bench, run_bench
-from .convert_command import add_convert, run_convert
-from .identify_command import add_identify, run_identify
-from .info_command import add_info, run_info
-from .montecarlo_command import add_montecarlo, run_montecarlo
-from .reproduce_command import add_reproduce, run_reproduce
-from .simulate_command import add_simulate, run_simulate
-from .symbolic_command import add_symbolic, run_symbolic
-from .urdf_command import add_urdf, run_urdf
-from .validate_command import add_validate, run_validate
-from .view_command import add_view, run_view
 
 __all__ = ["COMMANDS", "Command", "command_line", "parents_of", "shared_arguments"]
 
@@ -26,17 +26,35 @@ __all__ = ["COMMANDS", "Command", "command_line", "parents_of", "shared_argument
 
 @dataclasses.dataclass(frozen=True)
 class Command:
-    """One ``ppm-pin`` command: its name, help, arguments and what it runs."""
+    """One ``ppm-pin`` command: its name, help and shared options; its arguments and what it runs
+    are ``add_<name>`` and ``run_<name>`` of its own module (:attr:`module`), imported when asked for."""
 
     name: str
     help: str
     description: str
-    add_arguments: object
-    run: object
     output: tuple | None = None  # (default, metavar, help) of a folder --output/-o, or None
     seed: str | None = None  # what --seed seeds, or None
     json: str | None = None  # what --json prints, or None
     force: bool = False
+
+    @property
+    def module(self) -> str:
+        """The command's own module, ``ppm_pin.cli.<name>_command``."""
+        return f"{__package__}.{self.name}_command"
+
+    @property
+    def add_arguments(self):
+        """``add_<name>(parser)`` of the command's module: adds the command's arguments."""
+        return getattr(importlib.import_module(self.module), f"add_{self.name}")
+
+    @property
+    def run(self):
+        """``run_<name>(args)`` of the command's module: runs the command, returns the exit code."""
+        return getattr(importlib.import_module(self.module), f"run_{self.name}")
+
+    def run_later(self, args):
+        """:attr:`run` of ``args``, the command's module imported only now (a command not built)."""
+        return self.run(args)
 
 
 COMMANDS = (
@@ -45,16 +63,12 @@ COMMANDS = (
         "assembled state, G, M_p and actuator forces at the experiment's start",
         "Assemble the closed chain at the experiment's start point (eq. (2)) and print the tree configuration, "
         "G, the reduced mass matrix, the velocity terms and the actuator forces at an example state.",
-        add_info,
-        run_info,
         json="the state and the dynamics terms",
     ),
     Command(
         "urdf",
         "write the URDF (with loop closures) for Table I",
         "Write the manipulator's URDF, with its <loop> closures, for the Table I parameters.",
-        add_urdf,
-        run_urdf,
         force=True,
     ),
     Command(
@@ -62,8 +76,6 @@ COMMANDS = (
         "write a robot file (any format FILE commands read) as URDF+ or MJCF",
         "Read FILE as every FILE command does and write the same mechanism to OUT: URDF+ (.urdf: <loop>, "
         "<coupling>, independent=) or MJCF (.xml, .mjcf: nested bodies, <equality>, <actuator>).",
-        add_convert,
-        run_convert,
         force=True,
     ),
     Command(
@@ -71,8 +83,6 @@ COMMANDS = (
         "show the mechanism in meshcat (local server on 127.0.0.1), animate moves, export HTML",
         "Show the mechanism in a meshcat viewer served on 127.0.0.1 until Ctrl-C, or write a self-contained "
         "HTML file with --export.",
-        add_view,
-        run_view,
         force=True,
     ),
     Command(
@@ -80,8 +90,6 @@ COMMANDS = (
         "print the paper's printed model and the derived model; optionally emit C",
         "Print the closed forms of the printed model (eqs. (8)-(14)) and of the derived model, as text or "
         "LaTeX, and write the C sources of the derived model with --emit-c.",
-        add_symbolic,
-        run_symbolic,
         json="the LaTeX of each entry",
         force=True,
     ),
@@ -91,8 +99,6 @@ COMMANDS = (
         "Check, then time side by side in one run: pin.constraintDynamics (the anchor), the Pinocchio "
         "reference model, the derived closed form (Python, vectorised, generated C), the validation harness, "
         "the paper-protocol closed loop, MuJoCo mj_forward. Exit code 1 if a check fails.",
-        add_bench,
-        run_bench,
         seed="the benchmark states",
         json="the benchmark result",
         force=True,
@@ -103,8 +109,6 @@ COMMANDS = (
         "Simulate many runs of the paper's move at once (vectorised closed-form plant, one parameter set and "
         "one set of gains per run), re-simulate a sample on the Pinocchio plant, and write the distribution "
         "of settling time and end-point accuracy (PNG, JSON, Markdown).",
-        add_montecarlo,
-        run_montecarlo,
         output=("montecarlo", "output folder (default ./montecarlo); --output-dir is the older spelling"),
         seed="the parameter and gain draws",
         json="the distribution summary",
@@ -116,8 +120,6 @@ COMMANDS = (
         "Compare a model's M and C with the Pinocchio reference over the actuator box, say what differs in "
         "the paper's terms (convention, dimensions, terms, corrections) and write Markdown, PNG and JSON "
         "reports with --output. Exit code 1 when the model fails.",
-        add_validate,
-        run_validate,
         seed="the sampled states",
         json="the verdict, the table and the findings",
         force=True,
@@ -128,8 +130,6 @@ COMMANDS = (
         "Simulate the PID computed-torque loop (2 kHz, 0.2 um encoders) on the Pinocchio closed-chain plant "
         "and print Table II / III metrics; --output writes figures, Markdown and JSON. Exit code 1 when the "
         "run fails or the loop is unstable.",
-        add_simulate,
-        run_simulate,
         seed="the encoder read noise",
         json="the run's settings and metrics",
         force=True,
@@ -140,8 +140,6 @@ COMMANDS = (
         "Validate the controller models with the harness, simulate the paper's Section V experiment with "
         "each (and the non-idealities and gains study), then write report.md, report.json and Figs. 6-14 "
         "into --output.",
-        add_reproduce,
-        run_reproduce,
         output=("experiment_report", "report folder (default ./experiment_report)"),
         json="the files written and the validation verdicts",
         force=True,
@@ -152,8 +150,6 @@ COMMANDS = (
         "Latin-hypercube search with local refinement on the batched closed-form plant for the "
         "configurations that reproduce Table II (settling 34.4 / 36.8 ms, accuracy 1.82 / 2.73 um); checks the "
         "best fits on the Pinocchio plant; writes identification.md, identification.json and figures.",
-        add_identify,
-        run_identify,
         output=("identification", "report folder (default ./identification)"),
         seed="every draw",
         json="the JSON report",
