@@ -473,9 +473,9 @@ def _check_state(libs, params: Parameters, x: dict, label: str) -> None:
             assert python == "answers" or python is ModelEvaluationError, (
                 f"{label} {name} at {x}: the C answered {outs} where Python raises {python.__name__}"
             )
-            if python is not ModelEvaluationError:  # else: Python's own order overflowed
-                pass
-            elif not _in_double_range(want):
+            if python is ModelEvaluationError and not _in_double_range(
+                want
+            ):  # else Python's order overflowed
                 raise AssertionError(
                     f"{label} {name} at {x}: the C answered {outs}; the exact value overflows"
                 )
@@ -565,9 +565,11 @@ def _python_parameters(p) -> bool:
 @settings(max_examples=N_INVALID)
 @given(p=parameter_arrays())
 def test_generated_c_takes_exactly_the_parameters_python_takes(lib, p):
-    """``ppm_coefficients`` accepts a ``p`` only where :class:`~ppm_pin.Parameters` does (or
-    refuses one whose coefficients overflow); refused, every ``k`` and every output is NaN."""
-    lib = lib[0]
+    """``ppm_coefficients`` accepts a ``p`` only where :class:`~ppm_pin.Parameters` does; it refuses a
+    valid one only when a parameter is absurd (beyond 1e+-100) and the coefficients' arithmetic
+    leaves the double range (the long double build takes it; e.g. ``l = 1e154``: ``4 l^2``
+    overflows); refused, every ``k`` and every output is NaN."""
+    lib, wide = lib
     rc, k = lib.coefficients(p)
     valid = _python_parameters(p)
     event(f"C {rc}, Parameters {'takes' if valid else 'refuses'}")
@@ -576,7 +578,13 @@ def test_generated_c_takes_exactly_the_parameters_python_takes(lib, p):
         assert valid and np.isfinite(k).all(), (p, k)
     else:
         assert np.isnan(k).all(), k
-        assert not valid or not all(abs(v) < 1e100 for v in p if v), f"refused {p}"
+        if valid:
+            rc_w, k_w = wide.coefficients(p)
+            absurd = any(v and not 1e-100 <= abs(v) <= 1e100 for v in p)
+            assert LONG_DOUBLE and absurd and rc_w == 0, f"refused {p}"
+            event(
+                "C -1 for valid parameters: the coefficients leave the double range (long double takes them)"
+            )
         state = {"q": (0.08, 0.14), "qd": (0.1, -0.2), "F": (1.0, 2.0), "qdd": (3.0, -1.0)}
         state |= {n: (1.0, 1.0) for n in INPUTS[4:]}
         for name in SIGNATURES:
