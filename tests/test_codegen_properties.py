@@ -349,7 +349,7 @@ def _scales(name: str, parts: dict, want: tuple, perturbed_solve: bool = False) 
     """Per output block, the elementwise size of its rounding errors.
 
     Sums of terms (``M`` and ``C`` entries, partials) round like their largest entry in the
-    block; ``F = M w + C`` like ``|M| |w| + |C|``. The solve ``qdd = adj(M) (F - C) / det M``, with
+    block (``M``: in the row); ``F = M w + C`` like ``|M| |w| + |C|``. The solve ``qdd = adj(M) (F - C) / det M``, with
     ``det M`` evaluated in its cancellation-free form (``a z + b``: the ``z^2`` terms of
     ``M11 M22 - M12^2`` cancel exactly), rounds like ``|M^-1| (|F| + |C|)``, its derivatives like
     ``|M^-1|`` times the size of what it multiplies, the rounding of ``qdd`` carried through
@@ -365,8 +365,13 @@ def _scales(name: str, parts: dict, want: tuple, perturbed_solve: bool = False) 
     if name in ("mass_matrix", "bias", "dynamics", "partials"):
         return [block_max(w) for w in want]
     a = {n: np.abs(v) for n, v in parts["a"].items()}
-    M, C = np.abs(parts["M"]), np.abs(parts["C"])
-    dM, dC, dCdqd = [np.abs(d) for d in parts["dM"]], [np.abs(d) for d in parts["dC"]], np.abs(parts["dCdqd"])
+    # entries are sums of terms that may cancel (M12 = k3 - k1 z; the printed model's entries):
+    # each rounds like the largest entry of its row (M) or block (partials)
+    M = np.abs(parts["M"])
+    M = np.stack([M.max(axis=1)] * 2, axis=1)
+    C = block_max(parts["C"])
+    dM, dC = [block_max(d) for d in parts["dM"]], [block_max(d) for d in parts["dC"]]
+    dCdqd = block_max(parts["dCdqd"])
     if name == "computed_torque":
         return [M @ (a["qdd_d"] + a["kp"] * a["e"] + a["ki"] * a["e_int"] + a["kd"] * a["e_dot"]) + C]
     if name == "inverse_dynamics_partials":
@@ -374,8 +379,7 @@ def _scales(name: str, parts: dict, want: tuple, perturbed_solve: bool = False) 
         return [M @ a["qdd"] + C, T.reshape(4), dCdqd.reshape(4), M.reshape(4)]
     Mi = np.abs(parts["Mi"])
     if perturbed_solve:
-        rows = np.stack([M.max(axis=1)] * 2, axis=1)
-        Mi = Mi + Mi @ rows @ Mi
+        Mi = Mi + Mi @ M @ Mi
     first = Mi @ (a["F"] + C)
     if name == "forward_dynamics":
         return [first]
