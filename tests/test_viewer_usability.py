@@ -214,9 +214,19 @@ def test_sigint_during_viewer_start_up_stops_it_and_leaves_no_server(tmp_path, d
     assert "imported" in _wait_line(proc, "imported", START_TIMEOUT)
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
-    code, err = _finish(proc)
+    try:
+        out, err_bytes = proc.communicate(timeout=EXIT_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("the viewer did not stop on SIGINT")
+    code, err = proc.returncode, err_bytes.decode()
     assert "Traceback" not in err, err
-    assert code in (0, 130), (code, err)  # 0: the start-up was over before the signal
+    # 130: interrupted in the start-up; 0: the start-up was over before the signal; -SIGINT: it was
+    # over and the interpreter was shutting down (past Python's handler: the default action, no
+    # traceback). The property is the same in each: no traceback, no server left.
+    allowed = (0, 130, -signal.SIGINT) if b"started" in out else (130,)
+    assert code in allowed, (code, out, err)
     deadline = time.monotonic() + SERVER_GONE_TIMEOUT
     while _servers_of(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.2)
