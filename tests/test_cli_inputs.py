@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import re
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ppm_pin.cli import UsageError, get_argument_parser, main
@@ -27,16 +26,7 @@ from ppm_pin.cli.arguments import NUMBER, Parser
 
 STARTUP_TIMEOUT = 180.0  # [s] for a `python -m ppm_pin info` subprocess on a loaded machine
 
-settings.register_profile(
-    "ci",
-    max_examples=20,
-    derandomize=True,
-    deadline=None,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
-)
-settings.register_profile("thorough", max_examples=1000, deadline=None, database=None)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+# profiles: tests/conftest.py ("ci" by default; --hypothesis-profile=thorough for a long search)
 
 
 def _walk(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):

@@ -44,7 +44,6 @@ from __future__ import annotations
 import ctypes
 import faulthandler
 import functools
-import os
 import shutil
 import subprocess
 import warnings
@@ -53,7 +52,7 @@ import mpmath
 import numpy as np
 import pytest
 import sympy as sp
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from ppm_pin import Parameters
@@ -64,17 +63,8 @@ from ppm_pin.symbolic.derivatives import PARTIALS
 from ppm_pin.symbolic.programs import _partial_form, evaluation_form
 from ppm_pin.symbolic.symbols import parameter_values
 
-settings.register_profile(
-    "ci",
-    max_examples=20,
-    derandomize=True,
-    deadline=None,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
-)
-settings.register_profile("thorough", max_examples=1000, deadline=None, database=None)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
-THOROUGH = os.environ.get("HYPOTHESIS_PROFILE") == "thorough"
+# profiles: tests/conftest.py ("ci" by default; --hypothesis-profile=thorough for a long search)
+THOROUGH = settings.default.max_examples >= 1000  # the "thorough" profile (tests/conftest.py)
 
 N_STATES = 1000 if THOROUGH else 40
 """Examples of the state property per parameter set (each: every C function, both forms)."""
