@@ -60,8 +60,8 @@ import numpy as np
 from ..errors import ArgumentTypeError, ParameterError
 from ..models import finite_differences
 from .controller import ComputedTorqueController
-from .gains import PIDGains, discrete_spectral_radius
-from .linearization import METHODS
+from .gains import PIDGains, delay_split, discrete_spectral_radius
+from .linearization import linearize
 from .moves import require_full_actuation
 from .plant import Plant, rk4_step
 from .simulation import DEFAULT_PLANT_RATE
@@ -245,65 +245,12 @@ def _expm(X: np.ndarray) -> np.ndarray:
     return E
 
 
-def _central_differences(fn, q: np.ndarray, qd: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
-    """``d fn / d (q, qd, x)`` of a function of ``(N, n)`` states, each ``(N, n, n)``.
-
-    :func:`~ppm_pin.models.finite_differences.central_difference` column by column (its steps
-    and one-sided fallback), for any ``n``.
-    """
-    args = [np.ascontiguousarray(a, dtype=float) for a in (q, qd, x)]
-    fn(*args)  # the unperturbed states must evaluate: the model's own error if not
-    return tuple(finite_differences.central_difference(fn, args, k) for k in range(3))
-
-
-def _forward_derivatives(model, q, qd, F, method: str):
-    """The plant's ``dqdd/dq, dqdd/dqd, dqdd/dF`` (as :func:`~.linearization.linearize` takes them)."""
-    if method not in METHODS:
-        raise ParameterError(f"method must be one of {METHODS}, got {method!r}")
-    own = getattr(model, "forward_dynamics_derivatives", None)
-    if method == "analytic" and own is None:
-        raise ParameterError(
-            f"model {getattr(model, 'name', model)!r} has no forward_dynamics_derivatives; "
-            "use method='finite_difference' or 'auto'"
-        )
-    if own is not None and method != "finite_difference":
-        return own(q, qd, F)
-    return _central_differences(model.forward_dynamics, q, qd, F)
-
-
-def _plant_jacobians(model, q, qd, F, method: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B)`` of ``x' = [qd, qdd]`` about ``(q, qd, F)``: ``(N, 2n, 2n)`` and ``(N, 2n, n)``.
-
-    The state ``[q (n), qd (n)]``, the input ``F (n)``; :func:`~.linearization.linearize` for
-    ``n`` coordinates.
-    """
-    a_q, a_qd, a_F = (np.asarray(x, dtype=float) for x in _forward_derivatives(model, q, qd, F, method))
-    n = a_q.shape[-1]
-    lead = a_q.shape[:-2]
-    A = np.zeros(lead + (2 * n, 2 * n))
-    A[..., :n, n:] = np.eye(n)
-    A[..., n:, :n] = a_q
-    A[..., n:, n:] = a_qd
-    B = np.zeros(lead + (2 * n, n))
-    B[..., n:, :] = a_F
-    return A, B
-
-
 def _inverse_derivatives(model, q, qd, qdd, method: str):
     """The controller model's ``dF/dq, dF/dqd, dF/dqdd`` (its own, or central differences)."""
     own = getattr(model, "inverse_dynamics_derivatives", None)
     if own is not None and method != "finite_difference":
         return own(q, qd, qdd)
-    return _central_differences(model.inverse_dynamics, q, qd, qdd)
-
-
-def _delay_split(delay: float, period: float) -> tuple[int, float]:
-    if not (isinstance(delay, (int, float)) and math.isfinite(delay) and delay >= 0.0):
-        raise ParameterError(f"delay must be a finite number >= 0 s, got {delay!r}")
-    ratio = delay / period
-    n = math.floor(ratio + 1e-9)
-    f = ratio - n
-    return n, (0.0 if f < 1e-9 else f)
+    return finite_differences.inverse_dynamics_derivatives(model, q, qd, qdd)
 
 
 def _residuals(model, q, qd, F, period: float, steps: int) -> np.ndarray:
@@ -393,7 +340,7 @@ def linearised_loop(
     lag = None if not actuator_time_constant else float(actuator_time_constant)
     if lag is not None and not (math.isfinite(lag) and lag > 0.0):
         raise ParameterError(f"actuator_time_constant must be None or > 0 s, got {actuator_time_constant!r}")
-    n_d, frac = _delay_split(float(delay), T)
+    n_d, frac = delay_split(float(delay), T)
     n_samples = round(horizon / T)
     t = np.arange(n_samples + 1) * T
 
@@ -405,7 +352,7 @@ def linearised_loop(
     truth_key, hat_key = ("plant", id(truth), steps) + key, ("controller", id(controller.model)) + key
     if truth_key not in cache:
         F_bar = np.asarray(truth.inverse_dynamics(qd_s, vd_s, ad_s), dtype=float)
-        A, B = _plant_jacobians(truth, qd_s[:-1], vd_s[:-1], F_bar[:-1], method)
+        A, B = linearize(truth, qd_s[:-1], vd_s[:-1], F_bar[:-1], method)
         reached = _residuals(truth, qd_s[:-1], vd_s[:-1], F_bar[:-1], T, steps)
         cache[truth_key] = (F_bar, A, B, reached - np.concatenate([qd_s[1:], vd_s[1:]], axis=-1))
     if hat_key not in cache:

@@ -30,7 +30,6 @@ import numpy as np
 
 from .._arrays import as_state_array, broadcast_states
 from ..errors import PPMError
-from .interface import coordinates_of
 
 __all__ = [
     "forward_dynamics_derivatives",
@@ -98,8 +97,8 @@ def _prepare(arrays, names, n: int):
     return lead, [np.ascontiguousarray(a.reshape(-1, n)) for a in arrays]
 
 
-def _derivatives(model, fn, arrays, names):
-    n = len(coordinates_of(model))  # the model's independent coordinates (2 for the paper's robot)
+def _derivatives(fn, arrays, names):
+    n = np.shape(arrays[0])[-1] if np.ndim(arrays[0]) else 2  # the state's coordinates (2: the paper's)
     lead, flat = _prepare(arrays, names, n)
     fn(*flat)  # the unperturbed state must evaluate: the model's own error if not
     shape = lead + (n, n)
@@ -110,8 +109,8 @@ def forward_dynamics_derivatives(model, q, qd, F) -> tuple[np.ndarray, np.ndarra
     """``(dqdd_dq, dqdd_dqd, dqdd_dF)`` of ``model.forward_dynamics`` by central differences.
 
     Args:
-        model: Any :class:`~ppm_pin.models.interface.DynamicsModel` of ``n`` independent
-            coordinates (``model.coordinates``; the paper's robot: ``(d1, d3)``, n = 2).
+        model: Any :class:`~ppm_pin.models.interface.DynamicsModel`; ``n``, its number of
+            independent coordinates, is the last axis of ``q`` (the paper's robot: ``(d1, d3)``, n = 2).
         q: Independent positions (the paper's robot: actuator positions [m]), ``(n,)`` or ``(..., n)``.
         qd: Their velocities, broadcast with ``q``.
         F: Their forces (N or N m), broadcast with ``q``.
@@ -120,7 +119,7 @@ def forward_dynamics_derivatives(model, q, qd, F) -> tuple[np.ndarray, np.ndarra
         Three arrays ``(..., n, n)``, ``[..., i, j] = d qdd_i / d x_j`` ([1/s^2], [1/s], [1/kg]
         on the paper's robot).
     """
-    return _derivatives(model, model.forward_dynamics, (q, qd, F), ("q", "qd", "F"))
+    return _derivatives(model.forward_dynamics, (q, qd, F), ("q", "qd", "F"))
 
 
 def inverse_dynamics_derivatives(model, q, qd, qdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -130,4 +129,4 @@ def inverse_dynamics_derivatives(model, q, qd, qdd) -> tuple[np.ndarray, np.ndar
         Three arrays ``(..., n, n)``, ``[..., i, j] = d F_i / d x_j`` ([N/m], [N s/m], [kg] on the
         paper's robot); ``n`` as for :func:`forward_dynamics_derivatives`.
     """
-    return _derivatives(model, model.inverse_dynamics, (q, qd, qdd), ("q", "qd", "qdd"))
+    return _derivatives(model.inverse_dynamics, (q, qd, qdd), ("q", "qd", "qdd"))
