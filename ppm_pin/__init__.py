@@ -29,16 +29,16 @@ __all__ = [
 ]
 
 _LAZY = {
-    "Parameters": ".parameters",
+    "Parameters": ".paper.parameters",
     "ReferenceModel": ".models",
     "ClosedChainModel": ".models",
     "load": ".models.loader",
     "save": ".models.saving",
     "example_file": ".description.examples",
-    "forward_kinematics": ".kinematics",
-    "inverse_kinematics": ".kinematics",
-    "jacobian": ".kinematics",
-    "in_workspace": ".kinematics",
+    "forward_kinematics": ".paper.kinematics",
+    "inverse_kinematics": ".paper.kinematics",
+    "jacobian": ".paper.kinematics",
+    "in_workspace": ".paper.kinematics",
 }
 
 

@@ -18,6 +18,8 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "ppm_pin"
+PAPER = "paper"
+"""The paper's package (``ppm_pin.paper``): its subpackages and modules are units of their own."""
 
 STAGES: tuple[tuple[str, ...], ...] = (
     (
@@ -28,12 +30,12 @@ STAGES: tuple[tuple[str, ...], ...] = (
         "_cache_dir",
         "errors",
     ),  # shared internals and the error hierarchy
-    ("parameters", "experiment"),  # Table I, the experiment of Section V and Tables II, III
-    ("kinematics", "description"),  # eq. (1)-(2); URDF + loop closures
+    ("paper.parameters", "paper.experiment"),  # Table I, the experiment of Section V and Tables II, III
+    ("paper.kinematics", "paper.urdf", "description"),  # eq. (1)-(2); URDF + loop closures
     ("models", "symbolic"),  # Pinocchio reference and other models; closed forms
     ("validation",),  # models against the reference, the gate
     ("control", "studies"),  # controller, plant, simulation, studies; Monte-Carlo of any mechanism
-    ("reports", "viewer", "benchmarking"),  # writers, the meshcat view, benchmarks
+    ("reports", "viewer", "benchmarking", "paper"),  # writers, the meshcat view, benchmarks
     ("cli", "__main__"),  # the command line (and `python -m ppm_pin`)
 )
 """Stages of the data flow, earliest first; each entry is a top-level module or subpackage of ppm_pin."""
@@ -47,9 +49,22 @@ def _modules() -> list[Path]:
 
 
 def _unit(path: Path) -> str:
-    """The top-level module or subpackage of ``ppm_pin`` that ``path`` belongs to."""
+    """The top-level module or subpackage of ``ppm_pin`` that ``path`` belongs to.
+
+    Inside ``ppm_pin/paper`` a unit is one level deeper (``paper.models``, ``paper.parameters``):
+    the paper has stages of its own."""
     rel = path.relative_to(PACKAGE)
+    parts = rel.with_suffix("").parts
+    if parts[0] == PAPER and len(parts) > 1:
+        return f"{PAPER}.{parts[1]}" if parts[1] != "__init__" else PAPER
     return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+
+
+def _target_unit(full: list[str]) -> str:
+    """The unit of STAGES that the module ``ppm_pin.<full>`` belongs to."""
+    if full[0] == PAPER and len(full) > 1:
+        return f"{PAPER}.{full[1]}"
+    return full[0]
 
 
 def _package_parts(path: Path) -> list[str]:
@@ -102,10 +117,10 @@ def _violations() -> tuple[list[str], list[str]]:
         assert unit in STAGE_OF, f"{rel}: '{unit}' has no stage in STAGES; add it where it belongs"
         tree = ast.parse(path.read_text(encoding="utf-8"))
         for line, parts, names in _targets(path, tree):
-            if not parts:  # from ppm_pin import X / from .. import X: X is the unit
-                units = [(n, [n]) for n in names]
+            if not parts or parts == [PAPER]:  # from ppm_pin(.paper) import X: X is the unit
+                units = [(_target_unit([*parts, n]), [*parts, n]) for n in names]
             else:
-                units = [(parts[0], parts)]
+                units = [(_target_unit(parts), parts)]
             for target, full in units:
                 if target not in STAGE_OF:
                     continue

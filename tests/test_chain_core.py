@@ -33,9 +33,9 @@ from ppm_pin.errors import (
     NonFiniteInputError,
     SingularConfigurationError,
 )
-from ppm_pin.kinematics import RANGE_TOLERANCE
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.models.pinocchio_constraints import pinocchio_constraints
+from ppm_pin.paper.kinematics import RANGE_TOLERANCE
 
 from .oracle import Oracle
 from .test_mechanism_files import options, path_of

@@ -415,7 +415,7 @@ def test_verbose_shows_the_debug_log_and_a_traceback_on_error(capsys, monkeypatc
     """``-v`` is the library's debug log and, on a typed error, its traceback; the default is one line."""
     import logging
 
-    from ppm_pin import experiment
+    from ppm_pin.paper import experiment
 
     monkeypatch.setattr(experiment, "PAPER_EXPERIMENT", experiment.Experiment(start_xy=(0.11, 0.2)))
     assert main(["info"]) == 2

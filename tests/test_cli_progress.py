@@ -65,7 +65,7 @@ def test_validate_reports_its_progress_as_fractions_up_to_one():
 
 
 def test_reference_in_chunks_gives_the_same_values():
-    from ppm_pin.parameters import Parameters
+    from ppm_pin.paper.parameters import Parameters
     from ppm_pin.validation.reference_data import PROGRESS_CHUNKS, clear_reference_cache, reference_data
     from ppm_pin.validation.sampling import SampleSpec
 

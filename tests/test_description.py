@@ -6,16 +6,17 @@ import pytest
 import yourdfpy
 
 from ppm_pin import Parameters
-from ppm_pin.description import PAPER_URDF, read_actuated_joints, read_loop_closures, urdf_string
+from ppm_pin.description import read_actuated_joints, read_loop_closures
 from ppm_pin.errors import DescriptionError
 from ppm_pin.models import ClosedChainModel
+from ppm_pin.paper.urdf import PAPER_URDF, urdf_string
 
 ATOL = 1e-15
 
 
 def test_committed_urdf_is_what_the_generator_writes():
     assert PAPER_URDF.read_text(encoding="utf-8") == urdf_string(Parameters.paper()), (
-        "ppm_pin/description/data/ppm.urdf is stale: regenerate it with `ppm-pin urdf`"
+        "ppm_pin/paper/data/ppm.urdf is stale: regenerate it with `ppm-pin urdf`"
     )
 
 

@@ -4,7 +4,7 @@ Three parts:
 
 * **Every file the project ships or writes** goes through :func:`ppm_pin.load`: the package's
   data files, :func:`ppm_pin.example_file` files, what ``ppm-pin urdf`` writes, what
-  :func:`~ppm_pin.description.write_urdf` (other parameters) and
+  :func:`~ppm_pin.paper.urdf.write_urdf` (other parameters) and
   :func:`~ppm_pin.models.mujoco_model.write_mjcf` write. The paper's robot files give the
   dynamics of :class:`~ppm_pin.ReferenceModel` (same parameters) at the same actuator
   coordinates; every file's forward dynamics at its reference state is finite.
@@ -40,11 +40,11 @@ from lxml import etree
 import ppm_pin
 from ppm_pin import Parameters, ReferenceModel
 from ppm_pin.cli import main
-from ppm_pin.description import PAPER_URDF, URDF_DIR, write_urdf
 from ppm_pin.description.examples import EXAMPLE_FILES, example_file
 from ppm_pin.errors import ArgumentTypeError, DescriptionError, PPMError
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.models.mujoco_model import write_mjcf
+from ppm_pin.paper.urdf import PAPER_URDF, URDF_DIR, write_urdf
 
 from .test_mechanism_files import MECHANISMS as MECHANISM_NAMES
 from .test_mechanism_files import options as mechanism_options
@@ -65,8 +65,12 @@ PPM_ACTUATED = ["slider1", "slider3"]
 # ----------------------------------------------------------------------------- files shipped or written
 
 
-def _package_data(name):
-    return lambda tmp: (URDF_DIR / name, {}, Parameters.paper() if name == PAPER_URDF.name else None)
+PACKAGE_DATA = (URDF_DIR, example_file().parent)
+"""The package-data folders of robot files: the paper's robot and the engine's examples."""
+
+
+def _package_data(folder, name):
+    return lambda tmp: (folder / name, {}, Parameters.paper() if name == PAPER_URDF.name else None)
 
 
 def _example(name):
@@ -89,7 +93,12 @@ def _write_mjcf(tmp):
 
 
 SHIPPED_OR_WRITTEN = {
-    **{f"data/{p.name}": _package_data(p.name) for p in sorted(URDF_DIR.iterdir()) if p.is_file()},
+    **{
+        f"{folder.parent.name}/data/{p.name}": _package_data(folder, p.name)
+        for folder in PACKAGE_DATA
+        for p in sorted(folder.iterdir())
+        if p.is_file()
+    },
     **{f"example_file({name!r})": _example(name) for name in EXAMPLE_FILES},
     "ppm-pin urdf": _cli_urdf,
     "write_urdf(other parameters)": _write_urdf_other,
@@ -99,9 +108,9 @@ SHIPPED_OR_WRITTEN = {
 
 
 def test_every_package_data_file_is_in_the_list():
-    shipped = {p.name for p in URDF_DIR.iterdir() if p.is_file()}
-    assert shipped >= {PAPER_URDF.name, *EXAMPLE_FILES.values()}
-    assert {f"data/{n}" for n in shipped} <= set(SHIPPED_OR_WRITTEN)
+    shipped = {f"{f.parent.name}/data/{p.name}" for f in PACKAGE_DATA for p in f.iterdir() if p.is_file()}
+    assert {n.rpartition("/")[2] for n in shipped} >= {PAPER_URDF.name, *EXAMPLE_FILES.values()}
+    assert shipped <= set(SHIPPED_OR_WRITTEN)
 
 
 @pytest.mark.parametrize("case", list(SHIPPED_OR_WRITTEN))

@@ -103,7 +103,7 @@ def test_onshape_without_actuated_loads_passive_and_actuated_chooses():
 
 
 def test_the_paper_robot_is_urdf_plus_with_independent_sliders():
-    from ppm_pin.description import PAPER_URDF
+    from ppm_pin.paper.urdf import PAPER_URDF
 
     desc = read_description(PAPER_URDF)
     assert desc.format == "urdf+"

@@ -38,7 +38,7 @@ from ppm_pin.errors import (
     TrajectoryError,
     ValidationError,
 )
-from ppm_pin.experiment import PAPER_EXPERIMENT
+from ppm_pin.paper.experiment import PAPER_EXPERIMENT
 from ppm_pin.symbolic import derived_model
 from ppm_pin.validation import override, validate
 

@@ -25,7 +25,7 @@ from ppm_pin.control.identification import (
     search,
 )
 from ppm_pin.errors import ParameterError
-from ppm_pin.parameters import Parameters
+from ppm_pin.paper.parameters import Parameters
 from ppm_pin.symbolic import derived_model
 from ppm_pin.validation import override
 

@@ -11,7 +11,7 @@ from ppm_pin.control.plant import Friction, StribeckFriction
 from ppm_pin.control.sensing import LASER_RESOLUTION, Encoder, LaserSensor
 from ppm_pin.errors import ParameterError
 from ppm_pin.models.reference import ReferenceModel
-from ppm_pin.parameters import Parameters
+from ppm_pin.paper.parameters import Parameters
 from ppm_pin.symbolic import derived_model
 from ppm_pin.validation import override
 

@@ -7,7 +7,7 @@ import pytest
 import sympy as sp
 from numpy.testing import assert_allclose
 
-from ppm_pin.parameters import Parameters
+from ppm_pin.paper.parameters import Parameters
 from ppm_pin.symbolic import derived_model, paper_model
 from ppm_pin.symbolic.inplace import inplace_source
 from ppm_pin.symbolic.numeric import INPLACE_KERNELS

@@ -11,7 +11,7 @@ from ppm_pin.errors import (
     NonFiniteInputError,
     UnreachablePointError,
 )
-from ppm_pin.experiment import PAPER_EXPERIMENT
+from ppm_pin.paper.experiment import PAPER_EXPERIMENT
 
 from .states import box_corners_and_centre, box_states
 

@@ -27,7 +27,7 @@ from ppm_pin.control.plant import scaled_inertia
 from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.control.trajectory import quintic_move
 from ppm_pin.errors import ArgumentTypeError, ParameterError
-from ppm_pin.parameters import Parameters
+from ppm_pin.paper.parameters import Parameters
 from ppm_pin.symbolic import derived_model
 from ppm_pin.validation import approve
 from ppm_pin.validation.chain import validate_chain

@@ -2,7 +2,7 @@
 
 The surface is found, not listed: every public model class of the package (a test fails when one
 has no instance here), every public method of each instance whose parameters are named as states
-or forces, and the public functions of :mod:`ppm_pin.kinematics`. Each is called with the array
+or forces, and the public functions of :mod:`ppm_pin.paper.kinematics`. Each is called with the array
 kinds real callers pass (``np.matrix``, big-endian, Fortran-ordered, strided, read-only, float32,
 lists) and:
 
@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 import ppm_pin
-import ppm_pin.kinematics as kinematics
+import ppm_pin.paper.kinematics as kinematics
 from ppm_pin import ClosedChainModel, ReferenceModel, load
 from ppm_pin.errors import PPMError
 from ppm_pin.symbolic import derived_model, paper_model

@@ -428,7 +428,8 @@ EXAMPLES = {  # urdf/examples/<file>: the file it copies (kept identical), one p
 
 
 def test_urdf_ppm_is_the_package_data_robot_file():
-    assert (ROOT / "urdf" / "ppm.urdf").read_bytes() == (PACKAGE_DATA / "ppm.urdf").read_bytes()
+    paper_data = ROOT / "ppm_pin" / "paper" / "data"
+    assert (ROOT / "urdf" / "ppm.urdf").read_bytes() == (paper_data / "ppm.urdf").read_bytes()
 
 
 def test_urdf_examples_are_the_test_mechanisms_as_committed():

@@ -5,9 +5,9 @@ import pinocchio as pin
 import pytest
 
 from ppm_pin import ReferenceModel
-from ppm_pin.description.urdf import JOINT_NAMES
 from ppm_pin.errors import ActuatorRangeError, AssemblyError, InputShapeError, NonFiniteInputError
 from ppm_pin.models.pinocchio_constraints import pinocchio_constraints
+from ppm_pin.paper.urdf import JOINT_NAMES
 
 from . import independent_model
 from .states import box_corners_and_centre, box_states

@@ -7,8 +7,9 @@ import os
 import pytest
 
 from ppm_pin import Parameters
-from ppm_pin.description import read_description, urdf_string, write_urdf
+from ppm_pin.description import read_description
 from ppm_pin.errors import ArgumentTypeError, OutputPathError
+from ppm_pin.paper.urdf import urdf_string, write_urdf
 
 
 @pytest.mark.parametrize("params", ["paper", 1.0, {"l": 0.05}], ids=["text", "number", "dict"])

@@ -21,12 +21,12 @@ import pytest
 
 import ppm_pin
 from ppm_pin.cli import main
-from ppm_pin.description import PAPER_URDF
 from ppm_pin.description.examples import example_file
 from ppm_pin.description.writers import mjcf_string, urdf_plus_string
 from ppm_pin.errors import ArgumentTypeError, DescriptionError, OutputExistsError
 from ppm_pin.models.mujoco_model import STIFFEST_SOLIMP, STIFFEST_SOLREF, STIFFEST_TIMESTEP
 from ppm_pin.models.saving import description_of
+from ppm_pin.paper.urdf import PAPER_URDF
 
 from .mechanisms import generate
 

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import ValidationError
 from ..models.reference import ReferenceModel
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 from ..symbolic import derived_model, paper_model
 from ..symbolic.codegen import parameter_array, write_c_sources
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..control.study import DEFAULT_HORIZON
 from ..errors import BenchmarkUnavailableError
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 
 __all__ = [
     "ANCHOR",

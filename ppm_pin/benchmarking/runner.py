@@ -13,7 +13,7 @@ import traceback
 from collections.abc import Callable, Sequence
 
 from ..errors import UnknownNameError
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 from .cases import default_cases
 from .core import ANCHOR, BenchConfig, BenchContext, Case, Check, Prepared, Unavailable
 from .timing import Timing, machine_info, now_ns, summarize

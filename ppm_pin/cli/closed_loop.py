@@ -46,7 +46,7 @@ def run_identification(
     import numpy as np
 
     from ..control.identification import DEFAULT_SPACE, ControllerApprovals, check_fits, plausibility, search
-    from ..parameters import Parameters
+    from ..paper.parameters import Parameters
     from ..reports.identification_report import write_identification_report
 
     params = Parameters.paper()

@@ -92,10 +92,11 @@ def run_info(args: argparse.Namespace) -> int:
         return _info_file(args)
     import numpy as np
 
-    from .. import experiment, forward_kinematics, inverse_kinematics
+    from .. import forward_kinematics, inverse_kinematics
     from ..errors import PPMError
     from ..models import ReferenceModel
-    from ..parameters import Parameters
+    from ..paper import experiment
+    from ..paper.parameters import Parameters
 
     start = np.array(experiment.PAPER_EXPERIMENT.start_xy)
     params = Parameters.paper()

@@ -192,7 +192,7 @@ def run_montecarlo(args: argparse.Namespace) -> int:
     from ..control.montecarlo import MonteCarloSpec, validate_runs
     from ..control.montecarlo import run_montecarlo as run
     from ..control.sensing import Encoder
-    from ..experiment import PAPER_EXPERIMENT
+    from ..paper.experiment import PAPER_EXPERIMENT
     from ..reports.montecarlo_report import montecarlo_dict, montecarlo_markdown, write_montecarlo_report
 
     spec = MonteCarloSpec(

@@ -79,7 +79,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
         folder.check(["identification/identification.md", "identification/identification.json"])
     json_out = json_target(args)
     from ..control.trajectory import paper_move
-    from ..experiment import PAPER_EXPERIMENT
+    from ..paper.experiment import PAPER_EXPERIMENT
     from ..reports.identification_report import STORED_SEARCH, IdentificationFindings, read_identification
 
     if args.identify and args.identification is not None:
@@ -102,7 +102,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     from ..control.controller import DEFAULT_DERIVATIVE_CUTOFF, DEFAULT_FORCE_LIMIT
     from ..control.simulation import DEFAULT_PLANT_RATE
     from ..control.study import controller_models, paper_study
-    from ..parameters import Parameters
+    from ..paper.parameters import Parameters
     from ..reports.experiment_report import write_experiment_report
 
     t0 = time.perf_counter()

@@ -23,7 +23,7 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
     from ..control.gains import DEFAULT_KI_RATIO, DEFAULT_ZETA
     from ..control.scenarios import PRESETS
     from ..control.study import DEFAULT_HORIZON, MODEL_CHOICES, default_wn_hz
-    from ..experiment import PAPER_EXPERIMENT as E
+    from ..paper.experiment import PAPER_EXPERIMENT as E
     from .file_moves import add_move_arguments
     from .robot_files import add_file_arguments, model_or_spec
 
@@ -207,7 +207,7 @@ def _simulate_plan(args: argparse.Namespace, params):
     from ..control.study import DEFAULT_HORIZON
     from ..control.trajectory import quintic_move
     from ..errors import PPMError, TrajectoryError
-    from ..experiment import PAPER_EXPERIMENT as E
+    from ..paper.experiment import PAPER_EXPERIMENT as E
 
     start = np.array(args.start_mm) * 1e-3 if args.start_mm else np.array(E.start_xy)
     goal = np.array(args.goal_mm) * 1e-3 if args.goal_mm else np.array(E.goal_xy)
@@ -345,7 +345,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from ..control.controller import DEFAULT_FORCE_LIMIT
     from ..control.simulation import UnstableLoopWarning
     from ..control.study import controller_models, run_case
-    from ..parameters import Parameters
+    from ..paper.parameters import Parameters
 
     params = Parameters.paper()
     plan = _simulate_plan(args, params)

@@ -23,7 +23,7 @@ def add_urdf(p: argparse.ArgumentParser) -> None:
 
 def run_urdf(args: argparse.Namespace) -> int:
     target = OutputFile(args.output, "--output", args.force)
-    from ..description import write_urdf
+    from ..paper.urdf import write_urdf
 
     with target.staged() as tmp:
         write_urdf(tmp)

@@ -241,7 +241,7 @@ def run_validate(args: argparse.Namespace) -> int:
         raise UsageError("--span: allowed only with --reference FILE")
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     from ..errors import ModelEvaluationError
-    from ..parameters import Parameters
+    from ..paper.parameters import Parameters
     from ..reports.validation_report import format_findings, format_table, slug, write_validation_report
     from ..validation import validate
 

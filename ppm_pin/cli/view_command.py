@@ -177,7 +177,7 @@ def run_view(args: argparse.Namespace) -> int:
     if file_only:
         raise UsageError(f"{', '.join(file_only)}: allowed only with a FILE")
     from ..errors import ActuatorRangeError
-    from ..parameters import Parameters
+    from ..paper.parameters import Parameters
     from ..viewer import export_html, show
 
     params = Parameters.paper()

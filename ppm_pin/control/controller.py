@@ -45,7 +45,7 @@ import numpy as np
 
 from .._arrays import as_flag, as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, UnvalidatedModelError
-from ..experiment import PAPER_EXPERIMENT
+from ..paper.experiment import PAPER_EXPERIMENT
 from ..validation.gate import ModelApproval
 from .gains import PIDGains
 

@@ -71,8 +71,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import OptionalDependencyError, ParameterError
-from ..experiment import PAPER_EXPERIMENT, TABLE_II
-from ..parameters import Parameters
+from ..paper.experiment import PAPER_EXPERIMENT, TABLE_II
+from ..paper.parameters import Parameters
 from ..symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel
 from .controller import DEFAULT_DERIVATIVE_CUTOFF, DEFAULT_FORCE_LIMIT, ComputedTorqueController
 from .gains import PIDGains

@@ -577,7 +577,7 @@ def loop_study(
         horizon: Time covered [s].
         trajectory: The move (default :func:`~ppm_pin.control.trajectory.paper_move`).
     """
-    from ..parameters import as_parameters
+    from ..paper.parameters import as_parameters
     from ..symbolic import derived_model
     from .scenarios import PRESETS
     from .trajectory import paper_move

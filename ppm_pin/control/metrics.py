@@ -19,9 +19,9 @@ import math
 import numpy as np
 
 from ..errors import ParameterError
-from ..experiment import PAPER_EXPERIMENT
-from ..kinematics import forward_kinematics, jacobian
-from ..parameters import Parameters
+from ..paper.experiment import PAPER_EXPERIMENT
+from ..paper.kinematics import forward_kinematics, jacobian
+from ..paper.parameters import Parameters
 
 __all__ = [
     "DEFAULT_ACCURACY_WINDOW",

@@ -36,8 +36,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ..errors import ParameterError, UnstableGainsError
-from ..experiment import PAPER_EXPERIMENT
-from ..parameters import Parameters, as_parameters
+from ..paper.experiment import PAPER_EXPERIMENT
+from ..paper.parameters import Parameters, as_parameters
 from ..symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel, run_parameters
 from .controller import DEFAULT_FORCE_LIMIT, ComputedTorqueController
 from .gains import DEFAULT_KI_RATIO, PIDGains

@@ -28,7 +28,7 @@ from .._arrays import as_flag, real_scalar
 from ..errors import ArgumentTypeError, ParameterError
 from ..models.integration import rk4_step
 from ..models.interface import ClosedFormModel, DynamicsModel, coordinates_of
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 
 __all__ = [
     "Friction",

@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..experiment import PAPER_EXPERIMENT
-from ..parameters import Parameters
+from ..paper.experiment import PAPER_EXPERIMENT
+from ..paper.parameters import Parameters
 from .plant import Friction, Plant, StepDisturbance, scaled_inertia
 from .sensing import Encoder
 

@@ -1,7 +1,7 @@
 """Position sensing: the linear encoders of the actuators and the laser sensor on G (Section IV).
 
 The encoders read the slider positions with 0.2 um/count resolution
-(:data:`~ppm_pin.experiment.PAPER_EXPERIMENT`). Optional Gaussian
+(:data:`~ppm_pin.paper.experiment.PAPER_EXPERIMENT`). Optional Gaussian
 measurement noise (before quantisation) models electrical noise or
 interpolation error of the read head. Velocity is not measured: the controller
 estimates it (see :mod:`ppm_pin.control.controller`).
@@ -22,7 +22,7 @@ import numpy as np
 
 from .._arrays import as_real_array, real_scalar
 from ..errors import ParameterError
-from ..experiment import PAPER_EXPERIMENT
+from ..paper.experiment import PAPER_EXPERIMENT
 
 __all__ = ["IDEAL_ENCODER", "LASER_RESOLUTION", "PAPER_ENCODER", "Encoder", "LaserSensor"]
 

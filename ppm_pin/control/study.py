@@ -25,7 +25,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 from ..errors import ParameterError, UnvalidatedModelError
 from ..models.reference import ReferenceModel
-from ..parameters import Parameters, as_parameters
+from ..paper.parameters import Parameters, as_parameters
 from ..validation.gate import ModelApproval
 from .controller import DEFAULT_FORCE_LIMIT, ComputedTorqueController
 from .gains import DEFAULT_WN, PIDGains

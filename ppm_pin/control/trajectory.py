@@ -25,9 +25,9 @@ from ..errors import (
     TrajectoryError,
     UnreachablePointError,
 )
-from ..experiment import PAPER_EXPERIMENT
-from ..kinematics import check_actuator_range, inverse_kinematics
-from ..parameters import Parameters, as_parameters
+from ..paper.experiment import PAPER_EXPERIMENT
+from ..paper.kinematics import check_actuator_range, inverse_kinematics
+from ..paper.parameters import Parameters, as_parameters
 
 __all__ = ["JointTrajectory", "quintic_move", "paper_move", "MIN_DURATION", "MAX_DURATION"]
 

@@ -3,11 +3,11 @@
 ``read_description(path)`` reads URDF+, URDF + YAML closure lists,
 onshape-to-robot URDFs and MJCF files into one
 :class:`~ppm_pin.description.mechanism.MechanismDescription` (one small
-reader module per format); ``generate_urdf(params)`` writes the
-manipulator of Table I (or any :class:`~ppm_pin.Parameters`) as URDF+.
+reader module per format). The paper's robot is written as URDF+ by
+:mod:`ppm_pin.paper.urdf`, which uses this package, never the reverse.
 
-The names below are imported on first use (PEP 562): the paper's model needs
-the loop reader only, not the format readers (YAML, MJCF) and what they import.
+The names below are imported on first use (PEP 562): a model that needs the
+loop reader only does not load the format readers (YAML, MJCF) and what they import.
 """
 
 from __future__ import annotations
@@ -24,12 +24,6 @@ __all__ = [
     "LoopClosure",
     "read_loop_closures",
     "read_actuated_joints",
-    "PAPER_URDF",
-    "URDF_DIR",
-    "build_robot",
-    "generate_urdf",
-    "urdf_string",
-    "write_urdf",
 ]
 
 _HOME = {
@@ -42,12 +36,6 @@ _HOME = {
     "FORMATS": ".reader",
     "detect_format": ".reader",
     "read_description": ".reader",
-    "PAPER_URDF": ".urdf",
-    "URDF_DIR": ".urdf",
-    "build_robot": ".urdf",
-    "generate_urdf": ".urdf",
-    "urdf_string": ".urdf",
-    "write_urdf": ".urdf",
 }
 
 

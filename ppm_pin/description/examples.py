@@ -236,7 +236,7 @@ EXAMPLES: dict[str, Callable[[], MechanismDescription]] = {
 
 
 EXAMPLE_FILES = {"five_bar": "five_bar.urdf"}
-"""Robot files shipped with the package (in ``ppm_pin/description/data``), by name: ``five_bar`` is
+"""Robot files shipped with the package (in ``ppm_pin/description/data``; the paper's robot is in ``ppm_pin/paper/data``), by name: ``five_bar`` is
 :func:`five_bar` written as URDF+ (its zero configuration the upper working mode, a ``tip`` frame
 at the closed tips): a file to try ``ppm-pin simulate FILE`` and the other commands on."""
 

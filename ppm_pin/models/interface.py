@@ -20,8 +20,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._arrays import as_flag, as_real_array, as_state_array, broadcast_states, require_finite_result
 from ..errors import ArgumentTypeError, InputShapeError, ModelEvaluationError, ValidationError
-from ..kinematics import check_actuator_range
-from ..parameters import Parameters, as_parameters
+from ..paper.kinematics import check_actuator_range
+from ..paper.parameters import Parameters, as_parameters
 
 __all__ = [
     "DynamicsModel",

@@ -41,10 +41,10 @@ from pathlib import Path
 import numpy as np
 
 from .._arrays import as_state_array, broadcast_states
-from ..description.urdf import JOINT_NAMES  # the MJCF's joints carry the URDF's names
 from ..errors import OptionalDependencyError
-from ..kinematics import check_actuator_range
-from ..parameters import Parameters
+from ..paper.kinematics import check_actuator_range
+from ..paper.parameters import Parameters
+from ..paper.urdf import JOINT_NAMES  # the MJCF's joints carry the URDF's names
 
 __all__ = [
     "MujocoModel",

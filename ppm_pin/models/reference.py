@@ -20,10 +20,10 @@ import pinocchio as pin
 
 from .._arrays import as_flag, as_state_array
 from ..description.loops import read_loop_closures
-from ..description.urdf import ACTUATED_JOINTS, JOINT_NAMES, robot_urdf_string
 from ..errors import ActuatorRangeError, AssemblyError, DescriptionError, InputShapeError
-from ..kinematics import RANGE_TOLERANCE, check_actuator_range
-from ..parameters import Parameters, as_parameters
+from ..paper.kinematics import RANGE_TOLERANCE, check_actuator_range
+from ..paper.parameters import Parameters, as_parameters
+from ..paper.urdf import ACTUATED_JOINTS, JOINT_NAMES, robot_urdf_string
 from .closed_chain import ClosedChainModel
 
 __all__ = ["ReferenceModel", "END_EFFECTOR_FRAME"]
@@ -44,7 +44,7 @@ class ReferenceModel(ClosedChainModel):
     sliders run on the X axis (Section II, Fig. 1), so they cannot pass each
     other: ``d1 > d3`` (sliders crossed) and ``d3 - d1 > 2 l`` (the links
     cannot reach) raise :class:`~ppm_pin.errors.AssemblyError`, as in
-    :mod:`ppm_pin.kinematics` and the closed forms of :mod:`ppm_pin.symbolic`
+    :mod:`ppm_pin.paper.kinematics` and the closed forms of :mod:`ppm_pin.symbolic`
     (one answer for the whole package); the two singular poses between,
     ``d1 = d3`` (both links vertical: G cannot move in Y) and
     ``d3 - d1 = 2 l`` (both horizontal), raise

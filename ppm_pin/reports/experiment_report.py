@@ -31,8 +31,8 @@ from ..control.gains import DEFAULT_WN, PIDGains, discrete_spectral_radius
 from ..control.metrics import DEFAULT_ACCURACY_WINDOW, end_effector_path, settling_time
 from ..control.scenarios import PRESETS
 from ..control.study import DEFAULT_HORIZON, CaseResult, cases_by, summarize_effects
-from ..experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
-from ..parameters import Parameters
+from ..paper.experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
+from ..paper.parameters import Parameters
 from .experiment_figures import (
     effects_figure,
     linear_loop_figure,
@@ -505,7 +505,7 @@ def _loop_lines(loop_cases, cases, figures: dict) -> list[str]:
 
 def _move_of(cases, params) -> tuple:
     """(start of G [m], goal of G [m], duration [s]) of the report's move (the first run's trajectory)."""
-    from ..kinematics import forward_kinematics
+    from ..paper.kinematics import forward_kinematics
 
     for c in cases:
         if c.result is not None:

@@ -34,7 +34,7 @@ from ..control.identification import (
 )
 from ..control.sensing import LASER_RESOLUTION
 from ..errors import ParameterError, StoredReportError
-from ..experiment import PAPER_EXPERIMENT
+from ..paper.experiment import PAPER_EXPERIMENT
 
 __all__ = [
     "STORED_SEARCH",

@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from .._json import json_safe
 from ..control.montecarlo import MonteCarloResult
-from ..experiment import PAPER_EXPERIMENT, TABLE_II
+from ..paper.experiment import PAPER_EXPERIMENT, TABLE_II
 from ..symbolic.perturbed import PERTURBED_PARAMETERS
 
 ZETA_CMAP = "viridis"

@@ -94,7 +94,7 @@ def _key(name: str, args: tuple) -> dict:
 
 def _describe(arg) -> object:
     """A JSON-able, exact description of a cache-key argument."""
-    from ..parameters import Parameters
+    from ..paper.parameters import Parameters
 
     if isinstance(arg, Parameters):
         return {f.name: float(getattr(arg, f.name)).hex() for f in dataclasses.fields(arg)}

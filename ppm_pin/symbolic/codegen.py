@@ -70,7 +70,7 @@ from pathlib import Path
 import sympy as sp
 
 from ..errors import SymbolicFormError
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 from . import _forms
 from .derivatives import PARTIALS
 from .programs import ENTRY_SYMBOLS, F1, F3, IDET, QDD1, QDD3, _linear_algebra, _partial_form, _symbolic_form

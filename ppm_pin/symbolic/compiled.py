@@ -57,8 +57,8 @@ import numpy as np
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
-from ..kinematics import RANGE_TOLERANCE
-from ..parameters import Parameters
+from ..paper.kinematics import RANGE_TOLERANCE
+from ..paper.parameters import Parameters
 from . import _forms
 from .cache import disk_cached
 from .derivatives import PARTIALS

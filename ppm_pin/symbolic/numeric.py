@@ -26,9 +26,9 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from .._arrays import as_flag, as_real_array
 from ..errors import AssemblyError, ModelEvaluationError
-from ..kinematics import RANGE_TOLERANCE
 from ..models.interface import ClosedFormModel
-from ..parameters import Parameters
+from ..paper.kinematics import RANGE_TOLERANCE
+from ..paper.parameters import Parameters
 from . import _forms
 from .cache import disk_cached
 from .compiled import compiled

@@ -71,9 +71,9 @@ import sympy as sp
 
 from .._arrays import as_state_array, broadcast_states
 from ..errors import UnknownNameError
-from ..kinematics import check_actuator_range
 from ..models.interface import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
-from ..parameters import Parameters
+from ..paper.kinematics import check_actuator_range
+from ..paper.parameters import Parameters
 from .symbols import (
     I2,
     I4,

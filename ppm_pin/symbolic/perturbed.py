@@ -29,7 +29,7 @@ import numpy as np
 from .._arrays import as_state_array, require_finite_result
 from ..errors import AssemblyError, InputShapeError, SymbolicFormError
 from ..models.interface import ENTRIES
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 from .programs import evaluation_form
 
 __all__ = ["PERTURBED_PARAMETERS", "PerturbedPlantModel", "run_parameters"]

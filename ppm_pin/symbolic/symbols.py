@@ -20,7 +20,7 @@ import sympy as sp
 from sympy.physics import units
 
 from ..errors import DimensionError
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 
 __all__ = [
     "d1",

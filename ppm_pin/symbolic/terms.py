@@ -31,7 +31,7 @@ import sympy as sp
 
 from ..errors import ArgumentTypeError, UnknownNameError, ValidationError
 from ..models.interface import ENTRIES, ClosedFormModel
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 
 __all__ = [
     "ModelTerm",

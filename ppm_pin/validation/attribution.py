@@ -41,7 +41,7 @@ import sympy as sp
 
 from ..errors import ParameterError
 from ..models.interface import DynamicsModel
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 from ..symbolic.terms import ModelTerm, TermSet, evaluate_expressions
 from .conventions import RowConvention
 from .dimensions import ENTRY_DIMENSIONS, DimensionIssue, dimension_of

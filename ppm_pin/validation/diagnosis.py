@@ -16,7 +16,7 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ValidationError
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 from ..symbolic.terms import ModelTerm, TermModel, TermSet, term_set_of
 from .attribution import EXPLAIN_TOL, Edit, EntryAttribution, attribute_entry, build_fit_set, fit_black_box
 from .conventions import RowConvention

@@ -35,7 +35,7 @@ import numpy as np
 from .._arrays import as_flag, whole_number
 from ..errors import ArgumentTypeError, ParameterError
 from ..models.interface import DynamicsModel, check_model, model_dynamics
-from ..parameters import Parameters, as_parameters
+from ..paper.parameters import Parameters, as_parameters
 from ..symbolic.terms import TermSet
 from .attribution import EntryAttribution
 from .conventions import detect_convention

@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..models.interface import DynamicsModel, model_dynamics
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 from .sampling import SampleSpec, StateSample, sample_states
 
 __all__ = [

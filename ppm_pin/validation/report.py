@@ -13,7 +13,7 @@ import numpy as np
 
 from .._json import json_safe
 from ..errors import UnknownNameError
-from ..parameters import Parameters
+from ..paper.parameters import Parameters
 from .conventions import RowConvention
 from .findings import FINDING_KINDS, Finding
 from .sampling import SampleSpec, StateSample

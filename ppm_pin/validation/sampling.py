@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from ..errors import AssemblyError, ParameterError, SingularConfigurationError, ValidationError
-from ..parameters import Parameters, as_parameters
+from ..paper.parameters import Parameters, as_parameters
 
 __all__ = [
     "ChainSample",

@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from ._arrays import as_state_array, real_scalar
-from .errors import ActuatorRangeError, AssemblyError, ParameterError, UnreachablePointError
+from .._arrays import as_state_array, real_scalar
+from ..errors import ActuatorRangeError, AssemblyError, ParameterError, UnreachablePointError
 from .parameters import Parameters, as_parameters
 
 __all__ = [

@@ -23,7 +23,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 
-from .errors import ArgumentTypeError, ParameterError
+from ..errors import ArgumentTypeError, ParameterError
 
 __all__ = ["Parameters", "as_parameters"]
 
