@@ -32,7 +32,7 @@ STAGES: tuple[tuple[str, ...], ...] = (
     ),  # shared internals and the error hierarchy
     ("paper.parameters", "paper.experiment"),  # Table I, the experiment of Section V and Tables II, III
     ("paper.kinematics", "paper.urdf", "description"),  # eq. (1)-(2); URDF + loop closures
-    ("models", "symbolic"),  # Pinocchio reference and other models; closed forms
+    ("models", "symbolic", "paper.models"),  # Pinocchio reference and other models; closed forms
     ("validation",),  # models against the reference, the gate
     ("control", "studies"),  # controller, plant, simulation, studies; Monte-Carlo of any mechanism
     ("reports", "viewer", "benchmarking", "paper"),  # writers, the meshcat view, benchmarks

@@ -25,7 +25,7 @@ from ppm_pin.benchmarking import (
 from ppm_pin.benchmarking.cases_closed_chain import closed_chain_cases
 from ppm_pin.cli import main
 from ppm_pin.errors import OptionalDependencyError
-from ppm_pin.models.mujoco_model import import_mujoco
+from ppm_pin.paper.models.mujoco_model import import_mujoco
 
 EXPECTED_ROWS = {
     ANCHOR,

@@ -17,7 +17,7 @@ from ppm_pin.errors import (
     UnknownNameError,
     ValidationError,
 )
-from ppm_pin.models.interface import ENTRIES
+from ppm_pin.paper.models.closed_form import ENTRIES
 from ppm_pin.symbolic import TermModel, TermSet
 from ppm_pin.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m1, m2, m3, m4, mp, r2, r4
 from ppm_pin.validation import compare, validate

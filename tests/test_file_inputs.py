@@ -5,7 +5,7 @@ Three parts:
 * **Every file the project ships or writes** goes through :func:`ppm_pin.load`: the package's
   data files, :func:`ppm_pin.example_file` files, what ``ppm-pin urdf`` writes, what
   :func:`~ppm_pin.paper.urdf.write_urdf` (other parameters) and
-  :func:`~ppm_pin.models.mujoco_model.write_mjcf` write. The paper's robot files give the
+  :func:`~ppm_pin.paper.models.mujoco_model.write_mjcf` write. The paper's robot files give the
   dynamics of :class:`~ppm_pin.ReferenceModel` (same parameters) at the same actuator
   coordinates; every file's forward dynamics at its reference state is finite.
 * **File entry errors** of ``ClosedChainModel.from_urdf`` / ``from_urdf_string`` and ``load``:
@@ -43,7 +43,7 @@ from ppm_pin.cli import main
 from ppm_pin.description.examples import EXAMPLE_FILES, example_file
 from ppm_pin.errors import ArgumentTypeError, DescriptionError, PPMError
 from ppm_pin.models import ClosedChainModel
-from ppm_pin.models.mujoco_model import write_mjcf
+from ppm_pin.paper.models.mujoco_model import write_mjcf
 from ppm_pin.paper.urdf import PAPER_URDF, URDF_DIR, write_urdf
 
 from .test_mechanism_files import MECHANISMS as MECHANISM_NAMES

@@ -170,7 +170,7 @@ def test_controller_models_travel_as_recipes():
     import pickle
 
     from ppm_pin.control.identification import _Clearance
-    from ppm_pin.models.convention import ConventionAdapted
+    from ppm_pin.paper.models.convention import ConventionAdapted
     from ppm_pin.symbolic import paper_model
     from ppm_pin.validation.conventions import RowConvention
 

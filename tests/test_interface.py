@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ppm_pin.errors import ActuatorRangeError, ModelEvaluationError
-from ppm_pin.models import ClosedFormModel
+from ppm_pin.paper.models import ClosedFormModel
 
 from .states import box_states
 

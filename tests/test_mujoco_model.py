@@ -15,7 +15,8 @@ from numpy.testing import assert_allclose
 
 import ppm_pin
 from ppm_pin.errors import ActuatorRangeError, OptionalDependencyError
-from ppm_pin.models import DynamicsModel, mujoco_model
+from ppm_pin.models import DynamicsModel
+from ppm_pin.paper.models import mujoco_model
 
 from .states import box_states
 

@@ -24,8 +24,8 @@ from ppm_pin.cli import main
 from ppm_pin.description.examples import example_file
 from ppm_pin.description.writers import mjcf_string, urdf_plus_string
 from ppm_pin.errors import ArgumentTypeError, DescriptionError, OutputExistsError
-from ppm_pin.models.mujoco_model import STIFFEST_SOLIMP, STIFFEST_SOLREF, STIFFEST_TIMESTEP
 from ppm_pin.models.saving import description_of
+from ppm_pin.paper.models.mujoco_model import STIFFEST_SOLIMP, STIFFEST_SOLREF, STIFFEST_TIMESTEP
 from ppm_pin.paper.urdf import PAPER_URDF
 
 from .mechanisms import generate
@@ -433,7 +433,7 @@ def test_convert_round_trips_and_refuses_to_overwrite(tmp_path, capsys):
 def test_the_paper_mjcf_writer_keeps_existing_files_and_has_motors(tmp_path):
     """``write_mjcf`` (the paper's robot for the MuJoCo peer) refuses to replace a file and declares its
     two slider motors, so ``ppm_pin.load`` reads the actuated joints from it."""
-    from ppm_pin.models.mujoco_model import write_mjcf
+    from ppm_pin.paper.models.mujoco_model import write_mjcf
 
     out = tmp_path / "ppm.xml"
     out.write_text("mine")

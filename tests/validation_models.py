@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from ppm_pin.models.interface import ClosedFormModel
+from ppm_pin.paper.models.closed_form import ClosedFormModel
 from ppm_pin.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m1, m2, m3, m4, mp, r2, r4, theta2
 from ppm_pin.symbolic.terms import ModelTerm, TermModel, TermSet
 

@@ -22,7 +22,7 @@ __all__ = ["MUJOCO_DEFAULT_RTOL", "MUJOCO_STIFFEST_RTOL", "mujoco"]
 def mujoco(ctx: BenchContext, stiffest: bool) -> Prepared:
     if not ctx.config.mujoco:
         raise Unavailable("MuJoCo rows switched off (--no-mujoco)")
-    from ..models.mujoco_model import MujocoModel, import_mujoco
+    from ..paper.models.mujoco_model import MujocoModel, import_mujoco
 
     try:
         mj_model = MujocoModel.stiffest(ctx.params) if stiffest else MujocoModel(ctx.params)

@@ -223,7 +223,7 @@ def _model_to_validate(name: str, params, settings: dict):
         if report.corrected is None:
             raise UsageError("the harness identified no corrected paper model")
         return report.corrected.model
-    from ..models import ConventionAdapted
+    from ..paper.models import ConventionAdapted
 
     return ConventionAdapted(report.model, report.convention, name="paper-printed, convention undone")
 

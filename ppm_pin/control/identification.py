@@ -784,7 +784,7 @@ class _Batch:
 class _ModelRecipe:
     """How a batch's process rebuilds a closed-form controller model (which does not pickle: its
     compiled route does not survive it): class, parameters, settings, and the row convention it is
-    seen through (:class:`~ppm_pin.models.convention.ConventionAdapted`), if any."""
+    seen through (:class:`~ppm_pin.paper.models.convention.ConventionAdapted`), if any."""
 
     cls: type
     params: Parameters
@@ -797,7 +797,7 @@ class _ModelRecipe:
     @staticmethod
     def of(model) -> "_ModelRecipe | None":
         """The recipe of ``model``, or None for a model of another kind (it then travels as it is)."""
-        from ..models.convention import ConventionAdapted
+        from ..paper.models.convention import ConventionAdapted
         from ..symbolic.numeric import SymbolicModel
 
         if isinstance(model, ConventionAdapted):
@@ -824,7 +824,7 @@ class _ModelRecipe:
             setattr(model, name, value)
         if self.signs is None:
             return model
-        from ..models.convention import ConventionAdapted
+        from ..paper.models.convention import ConventionAdapted
         from ..validation.conventions import RowConvention
 
         return ConventionAdapted(model, RowConvention(self.signs, self.order), name=self.adapted_name)

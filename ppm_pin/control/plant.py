@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._arrays import as_flag, real_scalar
 from ..errors import ArgumentTypeError, ParameterError
 from ..models.integration import rk4_step
-from ..models.interface import ClosedFormModel, DynamicsModel, coordinates_of
+from ..models.interface import DynamicsModel, coordinates_of
 from ..paper.parameters import Parameters
 
 __all__ = [
@@ -364,11 +364,12 @@ class Plant:
         self.friction = friction
         self.disturbance = disturbance
         self.label: str = label or str(getattr(model, "name", type(model).__name__))
-        self._closed_form = isinstance(model, ClosedFormModel)
+        # a closed form (the paper's ClosedFormModel) says so: its 2x2 systems are solved here
+        self._closed_form = getattr(model, "closed_form", False) is True
         self._assembling = isinstance(model, _Assembling)  # a runtime Protocol check costs ~50 us: once
 
     @property
-    def params(self) -> Parameters | None:
+    def params(self) -> Any:
         """The model's parameter set, where it has one (the paper's robot: Table I), else None."""
         return getattr(self.model, "params", None)
 

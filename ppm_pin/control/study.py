@@ -112,8 +112,8 @@ def controller_models(
     it, or raises :class:`~ppm_pin.errors.UnvalidatedModelError` when
     ``on_failure="raise"``.
     """
-    from ..models.convention import ConventionAdapted
     from ..models.interface import DynamicsModel
+    from ..paper.models.convention import ConventionAdapted
     from ..symbolic import derived_model, paper_model
     from ..validation import approve, override, validate
     from ..validation.harness import DEFAULT_N_STATES

@@ -52,7 +52,7 @@ this package's reader take as they are (the reader reads two ``point`` closures,
 
 Visual geometry is not written (it does not enter the dynamics; a viewer draws the skeleton).
 MuJoCo's constraints are soft: ``solref``/``solimp`` set how soft (default: MuJoCo's own); see
-:mod:`ppm_pin.models.mujoco_model` for the stiffest settings.
+:mod:`ppm_pin.paper.models.mujoco_model` for the stiffest settings.
 """
 
 from __future__ import annotations

@@ -1,24 +1,22 @@
-"""Dynamic models: every class that implements the common model interface, except the closed forms.
+"""Dynamic models of any mechanism: the common interface and the Pinocchio closed chain.
 
-- :mod:`.interface`: the :class:`DynamicsModel` protocol, :class:`ClosedFormModel`, entry names;
+- :mod:`.interface`: the :class:`DynamicsModel` protocol (and :class:`DifferentiableModel`);
 - :mod:`.closed_chain`: the generic Pinocchio closed chain (built by :mod:`.chain_construction`,
-  evaluated through :mod:`.chain_core` and :mod:`.chain_tree`); :mod:`.reference`: its PPM instance;
-- :mod:`.convention`: a model seen through another row convention of eq. (3);
-- :mod:`.mujoco_model`: the same mechanism in MuJoCo (optional peer);
+  evaluated through :mod:`.chain_core` and :mod:`.chain_tree`), :mod:`.mobility`,
+  :mod:`.frames`, :mod:`.loader` (``ppm_pin.load``) and :mod:`.saving`.
 
-The closed forms (sympy-derived models) live in :mod:`ppm_pin.symbolic`.
+The paper's robot (its :class:`~ppm_pin.paper.models.reference.ReferenceModel`, the 2x2
+:class:`~ppm_pin.paper.models.closed_form.ClosedFormModel`, the MuJoCo peer) is in
+:mod:`ppm_pin.paper.models`.
 """
 
 from .closed_chain import ClosedChainModel, ConstraintSolution
-from .convention import ConventionAdapted
-from .interface import ClosedFormModel, DynamicsModel
+from .interface import DynamicsModel
 from .reference import ReferenceModel
 
 __all__ = [
     "ClosedChainModel",
-    "ClosedFormModel",
     "ConstraintSolution",
-    "ConventionAdapted",
     "DynamicsModel",
     "ReferenceModel",
 ]

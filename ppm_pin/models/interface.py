@@ -1,77 +1,65 @@
-"""The common interface of every dynamics model in actuated coordinates.
+"""The common interface of every dynamics model in its independent coordinates.
 
 Any object with these five methods (and ``name``/``params``) can be validated
-by the harness and drive the controller; :class:`ClosedFormModel` provides
-the batching, input checks and the two dynamics directions for closed forms
-that only supply ``M(q)`` and ``C(q, qd)``.
+and drive the controller: ``q`` the independent coordinates (``coordinates`` names them,
+in order), ``qd`` their velocities, ``F`` the generalised forces on them, and
 
-Conventions for this robot: ``q = [d1, d3]`` [m], ``qd`` [m/s], ``qdd``
-[m/s^2], ``F = [F1, F3]`` [N], both forces along +X, and
+.. math:: F = M(q)\\,\\ddot q + C(q, \\dot q).
 
-.. math:: F = M(q)\\,\\ddot q + C(q, \\dot q) \\qquad \\text{(eq. (3))}.
+The paper's robot (``q = [d1, d3]`` [m], ``F = [F1, F3]`` [N], eq. (3)) and the base class of
+its 2x2 closed forms, :class:`~ppm_pin.paper.models.closed_form.ClosedFormModel`, are in
+:mod:`ppm_pin.paper.models`.
 """
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._arrays import as_flag, as_real_array, as_state_array, broadcast_states, require_finite_result
-from ..errors import ArgumentTypeError, InputShapeError, ModelEvaluationError, ValidationError
-from ..paper.kinematics import check_actuator_range
-from ..paper.parameters import Parameters, as_parameters
+from .._arrays import as_real_array
+from ..errors import ArgumentTypeError, InputShapeError, ValidationError
 
 __all__ = [
     "DynamicsModel",
     "DifferentiableModel",
-    "ClosedFormModel",
     "check_model",
     "coordinates_of",
     "model_dynamics",
-    "MASS_ENTRIES",
-    "BIAS_ENTRIES",
-    "ENTRIES",
 ]
-
-MASS_ENTRIES = ("M11", "M12", "M21", "M22")
-"""Names of the entries of M(q), row-major."""
-BIAS_ENTRIES = ("C1", "C2")
-"""Names of the entries of C(q, qd)."""
-ENTRIES = MASS_ENTRIES + BIAS_ENTRIES
-"""Every entry of a model in actuated coordinates, as the harness reports them."""
 
 
 @runtime_checkable
 class DynamicsModel(Protocol):
     """What the harness and the controller need from a model.
 
-    Each method takes one state (shape ``(2,)``) or a batch with leading
-    dimensions (``(..., 2)``) and returns matching leading dimensions.
+    Each method takes one state (shape ``(n,)``) or a batch with leading
+    dimensions (``(..., n)``) and returns matching leading dimensions.
     """
 
     name: str
-    params: Parameters
+    params: Any
+    """The model's parameter set, or None (the paper's robot: its Table I ``Parameters``)."""
 
     def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
-        """``M(q)``, shape ``(..., 2, 2)`` [kg]."""
+        """``M(q)``, shape ``(..., n, n)`` [kg, kg m or kg m^2 per pair of coordinates]."""
         ...
 
     def bias(self, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64]:
-        """``C(q, qd)``, shape ``(..., 2)`` [N]."""
+        """``C(q, qd)``, shape ``(..., n)`` [N or N m]."""
         ...
 
     def dynamics(self, q: ArrayLike, qd: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(M(q), C(q, qd))`` in one call, shapes ``(..., 2, 2)`` [kg] and ``(..., 2)`` [N]."""
+        """``(M(q), C(q, qd))`` in one call, shapes ``(..., n, n)`` and ``(..., n)``."""
         ...
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, F: ArrayLike) -> NDArray[np.float64]:
-        """``qdd = M^{-1}(F - C)``, shape ``(..., 2)`` [m/s^2]."""
+        """``qdd = M^{-1}(F - C)``, shape ``(..., n)`` [m/s^2 or rad/s^2]."""
         ...
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> NDArray[np.float64]:
-        """``F = M qdd + C``, shape ``(..., 2)`` [N]."""
+        """``F = M qdd + C``, shape ``(..., n)`` [N or N m]."""
         ...
 
 
@@ -81,7 +69,7 @@ class DifferentiableModel(DynamicsModel, Protocol):
 
     Shared by the closed forms (:mod:`ppm_pin.symbolic`) and the Pinocchio closed-chain
     models, always in the independent (actuated) coordinates. Inputs as for the dynamics
-    methods (``(2,)`` or ``(..., 2)``, broadcast, checked); every output has shape
+    methods (``(n,)`` or ``(..., n)``, broadcast, checked); every output has shape
     ``(..., n, n)`` with ``[..., i, j] = d out_i / d in_j``. Where a model has no
     derivatives, :func:`ppm_pin.models.finite_differences.forward_dynamics_derivatives`
     and its inverse twin give central finite differences of the same methods.
@@ -173,102 +161,9 @@ def check_model(model, caller: str) -> None:
     elif isinstance(model, dict):
         hint = "; entries as terms go through TermModel(TermSet.from_terms({...}))"
     elif callable(model):
-        hint = "; subclass ppm_pin.models.interface.ClosedFormModel to wrap functions of q and qd"
+        hint = "; subclass ppm_pin.paper.models.closed_form.ClosedFormModel to wrap functions of q and qd"
     raise ArgumentTypeError(
         f"{caller} needs a dynamics model with mass_matrix(q), bias(q, qd) and dynamics(q, qd) (the common "
         "interface of "
         f"ppm_pin.models.interface), got {shown} ({kind}), which lacks {missing}{hint}"
     )
-
-
-class ClosedFormModel:
-    """Base class of closed-form models: subclasses implement two array kernels.
-
-    ``_mass_matrix_kernel(d1, d3)`` returns the four entries
-    ``(M11, M12, M21, M22)`` and ``_bias_kernel(d1, d3, d1dot, d3dot)`` the
-    two entries ``(C1, C2)``; each argument is a 1-D float array of states.
-    The base class checks inputs (shape, finiteness, actuator ranges),
-    broadcasts batches and derives forward and inverse dynamics.
-    """
-
-    name: str = "closed-form"
-    coordinates: tuple[str, ...] = ("d1", "d3")
-    """The independent coordinates: the paper's actuator positions [m] (eq. (5))."""
-    nu: int = 2
-    """Number of independent coordinates."""
-
-    def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
-        self.params = as_parameters(params)
-        self.check_range = as_flag(check_range, "check_range")
-
-    # Subclasses override these two.
-    def _mass_matrix_kernel(self, d1, d3):  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def _bias_kernel(self, d1, d3, d1dot, d3dot):  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def _inputs(self, arrays, names):
-        arrays = [as_state_array(a, n) for a, n in zip(arrays, names)]
-        if self.check_range:
-            check_actuator_range(arrays[0], self.params, name=names[0])
-        arrays = broadcast_states(*arrays, names=tuple(names))
-        lead = arrays[0].shape[:-1]
-        return lead, [np.ascontiguousarray(a.reshape(-1, 2)) for a in arrays]
-
-    def _M(self, q):
-        m11, m12, m21, m22 = (
-            np.broadcast_to(x, q.shape[:1]) for x in self._mass_matrix_kernel(q[:, 0], q[:, 1])
-        )
-        return np.stack([np.stack([m11, m12], -1), np.stack([m21, m22], -1)], -2)
-
-    def _C(self, q, qd):
-        c1, c2 = (
-            np.broadcast_to(x, q.shape[:1]) for x in self._bias_kernel(q[:, 0], q[:, 1], qd[:, 0], qd[:, 1])
-        )
-        return np.stack([c1, c2], -1)
-
-    def _finite(self, result: np.ndarray, what: str, states: dict[str, np.ndarray]) -> np.ndarray:
-        return require_finite_result(result, f"{self.name}: {what}", states)
-
-    def mass_matrix(self, q) -> np.ndarray:
-        lead, (q,) = self._inputs((q,), ("q",))
-        return self._finite(self._M(q), "M(q)", {"q": q}).reshape(lead + (2, 2))
-
-    def bias(self, q, qd) -> np.ndarray:
-        lead, (q, qd) = self._inputs((q, qd), ("q", "qd"))
-        return self._finite(self._C(q, qd), "C(q, qd)", {"q": q, "qd": qd}).reshape(lead + (2,))
-
-    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
-        """``(M, C)`` in one call."""
-        lead, (q, qd) = self._inputs((q, qd), ("q", "qd"))
-        M = self._finite(self._M(q), "M(q)", {"q": q})
-        C = self._finite(self._C(q, qd), "C(q, qd)", {"q": q, "qd": qd})
-        return M.reshape(lead + (2, 2)), C.reshape(lead + (2,))
-
-    def forward_dynamics(self, q, qd, F) -> np.ndarray:
-        lead, (q, qd, F) = self._inputs((q, qd, F), ("q", "qd", "F"))
-        states = {"q": q, "qd": qd, "F": F}
-        M = self._finite(self._M(q), "M(q)", states)
-        r = self._finite(F - self._C(q, qd), "F - C(q, qd)", states)
-        # 2x2 Cramer's rule: batched numpy.linalg.solve costs ~40x the model itself.
-        det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
-        if not np.all(np.isfinite(det) & (det != 0.0)):
-            bad = int(np.argmax(~(np.isfinite(det) & (det != 0.0))))
-            raise ModelEvaluationError(
-                f"{self.name}: M(q) is singular at q = {q[bad].tolist()} (det = {float(det[bad])!r}); "
-                "forward dynamics is undefined there"
-            )
-        qdd = np.empty_like(r)
-        qdd[:, 0] = (M[:, 1, 1] * r[:, 0] - M[:, 0, 1] * r[:, 1]) / det
-        qdd[:, 1] = (M[:, 0, 0] * r[:, 1] - M[:, 1, 0] * r[:, 0]) / det
-        return self._finite(qdd, "forward dynamics qdd", states).reshape(lead + (2,))
-
-    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        lead, (q, qd, qdd) = self._inputs((q, qd, qdd), ("q", "qd", "qdd"))
-        M, C = self._M(q), self._C(q, qd)
-        F = np.einsum("nij,nj->ni", M, qdd) + C
-        return self._finite(F, "inverse dynamics F", {"q": q, "qd": qd, "qdd": qdd}).reshape(lead + (2,))
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}(name={self.name!r})"

@@ -58,7 +58,7 @@ PAPER_URDF = URDF_DIR / "ppm.urdf"
 """The shipped URDF+ file of Table I (package data, installed with the wheel)."""
 ROBOT_NAME = "ppm"
 JOINT_NAMES = ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")
-"""The moving joints of the generated URDF, depth-first (the MJCF of :mod:`ppm_pin.models.mujoco_model`
+"""The moving joints of the generated URDF, depth-first (the MJCF of :mod:`ppm_pin.paper.models.mujoco_model`
 uses the same names): sliders 1 and 3 [m], hinges 2 and 4 [rad], the platform's X and Y slides [m]."""
 ACTUATED_JOINTS = (JOINT_NAMES[0], JOINT_NAMES[2])
 """The actuated joints (d1, d3), in the order of ``q``."""

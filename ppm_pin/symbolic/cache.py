@@ -13,7 +13,7 @@ it, ``PPM_PIN_CACHE=off`` disables the cache) as one JSON file per result:
 **Key.** The function's name and arguments (a :class:`~ppm_pin.Parameters` by its field
 values), the package version, the sympy and Python versions, and a hash of the source
 of every module the derivation runs (the whole :mod:`ppm_pin.symbolic` package and the
-entry names of :mod:`ppm_pin.models.interface`): editing the derivation invalidates it.
+entry names of :mod:`ppm_pin.paper.models.closed_form`): editing the derivation invalidates it.
 Entries live in a folder named after that source hash, so one file per result is kept
 per version of the code.
 
@@ -70,9 +70,9 @@ _VERSION_FIELDS = ("sympy", "python")  # not compared for a shipped entry
 
 @functools.lru_cache(maxsize=1)
 def source_hash() -> str:
-    """sha256 of the derivation's source files (the symbolic package and the model interface)."""
+    """sha256 of the derivation's source files (the symbolic package and the closed forms' entry names)."""
     h = hashlib.sha256()
-    files = sorted((_PACKAGE / "symbolic").glob("*.py")) + [_PACKAGE / "models" / "interface.py"]
+    files = sorted((_PACKAGE / "symbolic").glob("*.py")) + [_PACKAGE / "paper" / "models" / "closed_form.py"]
     for path in files:
         h.update(path.name.encode())
         h.update(path.read_bytes())

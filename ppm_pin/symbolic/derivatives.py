@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..models.interface import BIAS_ENTRIES, MASS_ENTRIES
+from ..paper.models.closed_form import BIAS_ENTRIES, MASS_ENTRIES
 from . import _forms
 from .symbols import COORDINATES, VELOCITIES, d1, d1dot, d3, d3dot, l
 

@@ -26,8 +26,8 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from .._arrays import as_flag, as_real_array
 from ..errors import AssemblyError, ModelEvaluationError
-from ..models.interface import ClosedFormModel
 from ..paper.kinematics import RANGE_TOLERANCE
+from ..paper.models.closed_form import ClosedFormModel
 from ..paper.parameters import Parameters
 from . import _forms
 from .cache import disk_cached

@@ -71,8 +71,8 @@ import sympy as sp
 
 from .._arrays import as_state_array, broadcast_states
 from ..errors import UnknownNameError
-from ..models.interface import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
 from ..paper.kinematics import check_actuator_range
+from ..paper.models.closed_form import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
 from ..paper.parameters import Parameters
 from .symbols import (
     I2,

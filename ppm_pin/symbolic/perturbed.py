@@ -28,7 +28,7 @@ import numpy as np
 
 from .._arrays import as_state_array, require_finite_result
 from ..errors import AssemblyError, InputShapeError, SymbolicFormError
-from ..models.interface import ENTRIES
+from ..paper.models.closed_form import ENTRIES
 from ..paper.parameters import Parameters
 from .programs import evaluation_form
 

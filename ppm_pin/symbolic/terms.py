@@ -30,7 +30,7 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ArgumentTypeError, UnknownNameError, ValidationError
-from ..models.interface import ENTRIES, ClosedFormModel
+from ..paper.models.closed_form import ENTRIES, ClosedFormModel
 from ..paper.parameters import Parameters
 
 __all__ = [

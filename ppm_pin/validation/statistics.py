@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from ..models.interface import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
+from ..paper.models.closed_form import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
 
 __all__ = [
     "first_order_accelerations",

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._arrays import as_state_array, require_finite_result
-from ..errors import ModelEvaluationError
-from .interface import DynamicsModel, coordinates_of
+from ..._arrays import as_state_array, require_finite_result
+from ...errors import ModelEvaluationError
+from ...models.interface import DynamicsModel, coordinates_of
 
 __all__ = ["ConventionAdapted"]
 
