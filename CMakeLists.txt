@@ -6,7 +6,7 @@
 #                       libraries do) and the numpy C API; linked against the libpinocchio_default
 #                       and libboost_python of the pin wheel it was built with (pinned exactly in
 #                       pyproject.toml: the cmeel libraries carry no version in their names).
-#   ppm_pin.symbolic.closed_form_<kind>  the closed forms of eqs. (8)-(14), printed and derived (C).
+#   ppm_pin.paper.symbolic.closed_form_<kind>  the closed forms of eqs. (8)-(14), printed and derived (C).
 cmake_minimum_required(VERSION 3.18...3.31)
 project(ppm_pin LANGUAGES CXX C)
 
@@ -59,13 +59,13 @@ set_target_properties(_chain PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_
 set_target_properties(_chain PROPERTIES INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib")
 install(TARGETS _chain LIBRARY DESTINATION ppm_pin/models)
 
-# The compiled closed forms of ppm_pin.symbolic: generated C committed in cpp/closed_form (written by
-# `python -m ppm_pin.symbolic.compiled`; tests/test_compiled_closed_forms.py fails when stale), one
+# The compiled closed forms of ppm_pin.paper.symbolic: generated C committed in cpp/closed_form (written by
+# `python -m ppm_pin.paper.symbolic.compiled`; tests/test_compiled_closed_forms.py fails when stale), one
 # CPython extension module per model kind. No fused multiply-adds: the same rounding on every machine.
 foreach(kind paper derived)
   Python_add_library(closed_form_${kind} MODULE WITH_SOABI cpp/closed_form/closed_form_${kind}.c)
   target_link_libraries(closed_form_${kind} PRIVATE Python::NumPy)
   target_compile_options(closed_form_${kind} PRIVATE -ffp-contract=off -fno-math-errno)
   set_target_properties(closed_form_${kind} PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF C_VISIBILITY_PRESET hidden)
-  install(TARGETS closed_form_${kind} LIBRARY DESTINATION ppm_pin/symbolic)
+  install(TARGETS closed_form_${kind} LIBRARY DESTINATION ppm_pin/paper/symbolic)
 endforeach()

@@ -24,7 +24,7 @@ import numpy as np
 
 import ppm_pin
 from ppm_pin.control import ComputedTorqueController, Plant, paper_move, simulate
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation import approve, validate
 
 CHECK_ATOL = 1e-9

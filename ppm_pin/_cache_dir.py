@@ -2,7 +2,7 @@
 
 ``platformdirs.user_cache_dir("ppm_pin")`` by default; ``PPM_PIN_CACHE_DIR`` overrides it and
 ``PPM_PIN_CACHE=off`` (or ``0``, ``no``, ``false``) switches every disk cache off. Used by the
-symbolic cache (:mod:`ppm_pin.symbolic.cache`: sympy derivations). Nothing compiled is kept
+symbolic cache (:mod:`ppm_pin.paper.symbolic.cache`: sympy derivations). Nothing compiled is kept
 here: the compiled parts are built when the package is installed.
 """
 

@@ -1,8 +1,8 @@
-"""Rewrite the derivations shipped with the package (ppm_pin/symbolic/precomputed).
+"""Rewrite the derivations shipped with the package (ppm_pin/paper/symbolic/precomputed).
 
 Runs the main job (``ppm-pin reproduce``) with an empty disk cache and keeps every entry it wrote, so
 that a user's first run costs what a later one does. For developers, after a change to
-``ppm_pin/symbolic`` (``tests/test_symbolic_cache.py`` fails while the shipped entries are stale)::
+``ppm_pin/paper/symbolic`` (``tests/test_symbolic_cache.py`` fails while the shipped entries are stale)::
 
     python scripts/precompute_derivations.py
 """
@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 
 from ppm_pin.cli import main
-from ppm_pin.symbolic import cache
+from ppm_pin.paper.symbolic import cache
 
 
 def write_precomputed(directory: Path = cache.PRECOMPUTED) -> list[Path]:

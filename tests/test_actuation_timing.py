@@ -17,7 +17,7 @@ from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.control.simulation import UnstableLoopWarning, delay_steps
 from ppm_pin.control.trajectory import JointTrajectory
 from ppm_pin.errors import ParameterError, UnstableGainsError
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation.gate import override
 
 T = 1.0 / 2000.0

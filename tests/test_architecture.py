@@ -32,7 +32,7 @@ STAGES: tuple[tuple[str, ...], ...] = (
     ),  # shared internals and the error hierarchy
     ("paper.parameters", "paper.experiment"),  # Table I, the experiment of Section V and Tables II, III
     ("paper.kinematics", "paper.urdf", "description"),  # eq. (1)-(2); URDF + loop closures
-    ("models", "symbolic", "paper.models"),  # Pinocchio reference and other models; closed forms
+    ("models", "paper.symbolic", "paper.models"),  # Pinocchio reference and other models; closed forms
     ("validation",),  # models against the reference, the gate
     ("control", "studies"),  # controller, plant, simulation, studies; Monte-Carlo of any mechanism
     ("reports", "viewer", "benchmarking", "paper"),  # writers, the meshcat view, benchmarks
@@ -171,8 +171,8 @@ def test_no_module_reads_another_packages_private_names():
     "source, message",
     [
         ("from ..control.plant import Plant\n", "imports control.plant"),
-        ("from ..symbolic import _forms\n", "private ['_forms']"),
-        ("from ..symbolic.numeric import _symbolic_form\n", "private ['_symbolic_form']"),
+        ("from ..paper.symbolic import _forms\n", "private ['_forms']"),
+        ("from ..paper.symbolic.numeric import _symbolic_form\n", "private ['_symbolic_form']"),
         ("def f(m):\n    return m._k\n", "private attribute m._k"),
     ],
 )

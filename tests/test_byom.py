@@ -18,8 +18,8 @@ from ppm_pin.errors import (
     ValidationError,
 )
 from ppm_pin.paper.models.closed_form import ENTRIES
-from ppm_pin.symbolic import TermModel, TermSet
-from ppm_pin.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m1, m2, m3, m4, mp, r2, r4
+from ppm_pin.paper.symbolic import TermModel, TermSet
+from ppm_pin.paper.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m1, m2, m3, m4, mp, r2, r4
 from ppm_pin.validation import compare, validate
 
 from .validation_models import correct_terms
@@ -109,7 +109,7 @@ def test_term_model_and_validate_refuse_what_is_not_a_model():
     ts = TermSet.from_terms(_all([m1]))
     with pytest.raises(ArgumentTypeError, match=r"TermSet \(build one with TermSet.from_terms"):
         TermModel(_all([m1]))
-    with pytest.raises(ArgumentTypeError, match=r"wrap a TermSet in ppm_pin.symbolic.TermModel"):
+    with pytest.raises(ArgumentTypeError, match=r"wrap a TermSet in ppm_pin.paper.symbolic.TermModel"):
         validate(ts)
     for bad in ({"M11": [m1]}, lambda q: q, None, "paper"):
         with pytest.raises(ArgumentTypeError, match="mass_matrix"):
@@ -156,7 +156,7 @@ def test_a_model_in_d1_d3_alone_is_diagnosed_term_by_term():
 
 
 def _names():
-    from ppm_pin.symbolic import symbols as S
+    from ppm_pin.paper.symbolic import symbols as S
 
     return {s.name: s for s in S.STATE_SYMBOLS + S.PARAMETER_SYMBOLS}
 

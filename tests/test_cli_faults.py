@@ -43,7 +43,7 @@ def no_long_work(monkeypatch):
     """Make the long steps (validation of controller models, simulations) fail the test if reached."""
     import ppm_pin.control.montecarlo as montecarlo
     import ppm_pin.control.study as study
-    import ppm_pin.symbolic as symbolic
+    import ppm_pin.paper.symbolic as symbolic
 
     def reached(*args, **kwargs):
         raise AssertionError("long work started before the arguments were checked")
@@ -140,7 +140,7 @@ def test_a_file_ppm_pin_wrote_is_rewritten_but_not_once_edited(tmp_path, capsys)
 
 
 def test_emit_c_refuses_a_hand_edited_source(tmp_path, capsys):
-    from ppm_pin.symbolic.codegen import SOURCE_NAME
+    from ppm_pin.paper.symbolic.codegen import SOURCE_NAME
 
     out = tmp_path / "c"
     assert main(["symbolic", "--model", "derived", "--emit-c", str(out)]) == 0

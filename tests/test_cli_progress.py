@@ -51,7 +51,7 @@ def test_bench_json_stdout_parses_and_its_bar_goes_to_stderr(monkeypatch, capsys
 
 
 def test_validate_reports_its_progress_as_fractions_up_to_one():
-    from ppm_pin.symbolic import paper_model
+    from ppm_pin.paper.symbolic import paper_model
     from ppm_pin.validation import validate
     from ppm_pin.validation.reference_data import clear_reference_cache
 

@@ -11,8 +11,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 import ppm_pin
-from ppm_pin.symbolic import derived_model
-from ppm_pin.symbolic.codegen import (
+from ppm_pin.paper.symbolic import derived_model
+from ppm_pin.paper.symbolic.codegen import (
     C_PARAMETER_ORDER,
     HEADER_NAME,
     c_sources,

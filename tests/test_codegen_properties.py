@@ -1,6 +1,6 @@
 """Property-based checks of the generated C and of the compiled closed forms (hypothesis, issue 24).
 
-**The generated C** (``ppm-pin symbolic --emit-c``, :mod:`ppm_pin.symbolic.codegen`) is compiled
+**The generated C** (``ppm-pin symbolic --emit-c``, :mod:`ppm_pin.paper.symbolic.codegen`) is compiled
 once per session with the system compiler into a temporary folder and called through
 ``ctypes``, in double as shipped and, as a witness, the same text in ``long double``. Drawn:
 parameter sets (Table I, Table I perturbed, COM offsets at 0 and ``l``, absurd but valid ones:
@@ -15,7 +15,7 @@ NaN, +-inf, -0.0, 5e-324 and the largest double. Property, for every function of
 * it returns 0 with every output finite, or -1 with every output NaN (its documented
   convention): never another code, never a partial result; ``p`` and ``k`` forms give the same
   bits, a batch each row's single-state bits and the count of the failed rows;
-* 0 only where the Python closed form (:func:`~ppm_pin.symbolic.derived_model` without the range
+* 0 only where the Python closed form (:func:`~ppm_pin.paper.symbolic.derived_model` without the range
   check, as the C checks no actuator range) answers, or raises only its overflow
   (:class:`~ppm_pin.errors.ModelEvaluationError`) where the exact value is a double; the numbers
   are Python's evaluation form (eqs. (6), (7) in ``c``, ``z``, ``v``, their partials, eq. (3))
@@ -25,7 +25,7 @@ NaN, +-inf, -0.0, 5e-324 and the largest double. Property, for every function of
   the double range (an intermediate over- or underflows: the ``long double`` build answers, to
   the same tolerance). The same witness admits a 0 whose digits an underflow took.
 
-**The compiled closed forms** (:mod:`ppm_pin.symbolic.compiled`, built at install): the module's
+**The compiled closed forms** (:mod:`ppm_pin.paper.symbolic.compiled`, built at install): the module's
 entry points called directly with drawn array kinds (plain float64, strided, Fortran order,
 negative and zero strides, read-only, unaligned, big-endian, a dtype with metadata, float32,
 int, ``np.matrix``, an ndarray subclass, lists, 0-d, empty, other shapes). Property: a result
@@ -57,11 +57,17 @@ from hypothesis import strategies as st
 
 from ppm_pin import Parameters
 from ppm_pin.errors import ModelEvaluationError, ParameterError, PPMError
-from ppm_pin.symbolic import derived_model, paper_model
-from ppm_pin.symbolic.codegen import C_PARAMETER_ORDER, HEADER_NAME, SOURCE_NAME, c_sources, parameter_array
-from ppm_pin.symbolic.derivatives import PARTIALS
-from ppm_pin.symbolic.programs import _partial_form, evaluation_form
-from ppm_pin.symbolic.symbols import parameter_values
+from ppm_pin.paper.symbolic import derived_model, paper_model
+from ppm_pin.paper.symbolic.codegen import (
+    C_PARAMETER_ORDER,
+    HEADER_NAME,
+    SOURCE_NAME,
+    c_sources,
+    parameter_array,
+)
+from ppm_pin.paper.symbolic.derivatives import PARTIALS
+from ppm_pin.paper.symbolic.programs import _partial_form, evaluation_form
+from ppm_pin.paper.symbolic.symbols import parameter_values
 
 # profiles: tests/conftest.py ("ci" by default; --hypothesis-profile=thorough for a long search)
 THOROUGH = settings.default.max_examples >= 1000  # the "thorough" profile (tests/conftest.py)

@@ -1,4 +1,4 @@
-"""The compiled closed forms (ppm_pin.symbolic.compiled) against the numpy and math-module paths.
+"""The compiled closed forms (ppm_pin.paper.symbolic.compiled) against the numpy and math-module paths.
 
 Same numbers on seeded states across the workspace with nonzero velocities, for every kind the
 symbolic models serve (the paper's printed model, the derived one, other parameters, without
@@ -23,9 +23,9 @@ import sympy as sp
 
 from ppm_pin import Parameters
 from ppm_pin.errors import PPMError
-from ppm_pin.symbolic import _forms, compiled, derived_model, paper_model
-from ppm_pin.symbolic.programs import _partial_form, _symbolic_form
-from ppm_pin.symbolic.symbols import parameter_values
+from ppm_pin.paper.symbolic import _forms, compiled, derived_model, paper_model
+from ppm_pin.paper.symbolic.programs import _partial_form, _symbolic_form
+from ppm_pin.paper.symbolic.symbols import parameter_values
 
 from .states import box_states
 
@@ -75,10 +75,10 @@ def modules():
 
 @pytest.mark.parametrize("kind", compiled.KINDS)
 def test_the_committed_sources_are_what_the_generator_writes(kind):
-    """The sources CMake builds at install are today's: regenerate with ``python -m ppm_pin.symbolic.compiled``."""
+    """The sources CMake builds at install are today's: regenerate with ``python -m ppm_pin.paper.symbolic.compiled``."""
     committed = (SOURCES / f"closed_form_{kind}.c").read_text()
     assert committed == compiled.extension_source(kind), (
-        f"cpp/closed_form/closed_form_{kind}.c is stale: run `python -m ppm_pin.symbolic.compiled` and rebuild"
+        f"cpp/closed_form/closed_form_{kind}.c is stale: run `python -m ppm_pin.paper.symbolic.compiled` and rebuild"
     )
 
 
@@ -346,7 +346,7 @@ def test_a_missing_module_gives_the_numpy_path_once_warned(monkeypatch, caplog):
         raise ImportError(f"No module named {name!r}")
 
     monkeypatch.setattr(compiled.importlib, "import_module", missing)
-    with caplog.at_level(logging.WARNING, logger="ppm_pin.symbolic.compiled"):
+    with caplog.at_level(logging.WARNING, logger="ppm_pin.paper.symbolic.compiled"):
         none = derived_model()
         assert none._compiled is None
         assert derived_model()._compiled is None

@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 from ppm_pin.control import ComputedTorqueController, Encoder, PIDGains, paper_move
 from ppm_pin.control.trajectory import JointTrajectory
 from ppm_pin.errors import ParameterError, UnvalidatedModelError
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation.gate import override
 
 FORCE_ATOL = 1e-12

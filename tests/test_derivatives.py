@@ -20,9 +20,9 @@ from ppm_pin.errors import (
 from ppm_pin.models import finite_differences
 from ppm_pin.models.interface import DifferentiableModel
 from ppm_pin.paper.models import ClosedFormModel
-from ppm_pin.symbolic import derived_model, paper_model
-from ppm_pin.symbolic import symbols as S
-from ppm_pin.symbolic.derivatives import PARTIALS
+from ppm_pin.paper.symbolic import derived_model, paper_model
+from ppm_pin.paper.symbolic import symbols as S
+from ppm_pin.paper.symbolic.derivatives import PARTIALS
 
 from .states import box_states
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from ppm_pin.control.montecarlo import MonteCarloSpec, run_montecarlo
+from ppm_pin.paper.symbolic.symbols import l, m2, m4, r2, r4
 from ppm_pin.reports.montecarlo_report import montecarlo_plot
 from ppm_pin.reports.validation_report import (
     RATIO_DECADES_BELOW,
@@ -14,7 +15,6 @@ from ppm_pin.reports.validation_report import (
     entry_error_figure,
     write_validation_report,
 )
-from ppm_pin.symbolic.symbols import l, m2, m4, r2, r4
 from ppm_pin.validation import approve, validate
 
 from .validation_models import correct_terms, inject, term_model

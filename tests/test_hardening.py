@@ -39,7 +39,7 @@ from ppm_pin.errors import (
     ValidationError,
 )
 from ppm_pin.paper.experiment import PAPER_EXPERIMENT
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation import override, validate
 
 from .states import box_states

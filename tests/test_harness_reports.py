@@ -7,8 +7,8 @@ import json
 import pytest
 
 from ppm_pin.cli import main
+from ppm_pin.paper.symbolic import derived_model, paper_model
 from ppm_pin.reports.validation_report import format_findings, format_table, write_validation_report
-from ppm_pin.symbolic import derived_model, paper_model
 from ppm_pin.validation import FINDING_KINDS, override, validate
 from ppm_pin.validation.report import SCHEMA
 from ppm_pin.validation.statistics import ENTRIES

@@ -26,7 +26,7 @@ from ppm_pin.control.identification import (
 )
 from ppm_pin.errors import ParameterError
 from ppm_pin.paper.parameters import Parameters
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation import override
 
 PINOCCHIO_Q_TOL = 1e-9  # [m] closed-form vs Pinocchio plant over a 200 ms record
@@ -171,7 +171,7 @@ def test_controller_models_travel_as_recipes():
 
     from ppm_pin.control.identification import _Clearance
     from ppm_pin.paper.models.convention import ConventionAdapted
-    from ppm_pin.symbolic import paper_model
+    from ppm_pin.paper.symbolic import paper_model
     from ppm_pin.validation.conventions import RowConvention
 
     p = Parameters.paper()

@@ -12,7 +12,7 @@ from ppm_pin.control.sensing import LASER_RESOLUTION, Encoder, LaserSensor
 from ppm_pin.errors import ParameterError
 from ppm_pin.models.reference import ReferenceModel
 from ppm_pin.paper.parameters import Parameters
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation import override
 
 HOLD_TOL = 2e-8  # [m] drift of a slider held by stiction over 0.1 s (v_stick tau_stick = 1e-8 m)

@@ -8,9 +8,9 @@ import sympy as sp
 from numpy.testing import assert_allclose
 
 from ppm_pin.paper.parameters import Parameters
-from ppm_pin.symbolic import derived_model, paper_model
-from ppm_pin.symbolic.inplace import inplace_source
-from ppm_pin.symbolic.numeric import INPLACE_KERNELS
+from ppm_pin.paper.symbolic import derived_model, paper_model
+from ppm_pin.paper.symbolic.inplace import inplace_source
+from ppm_pin.paper.symbolic.numeric import INPLACE_KERNELS
 
 ROUNDING_REL = 1e-13
 """Same arithmetic, but products of three or more factors may associate differently and a

@@ -28,7 +28,7 @@ from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.control.trajectory import quintic_move
 from ppm_pin.errors import ArgumentTypeError, ParameterError
 from ppm_pin.paper.parameters import Parameters
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation import approve
 from ppm_pin.validation.chain import validate_chain
 from ppm_pin.validation.gate import override
@@ -157,7 +157,7 @@ def test_transition_growth_decays_for_a_stable_loop(params, truth, move):
 
 
 def test_unstable_printed_model_is_flagged():
-    from ppm_pin.symbolic import paper_model
+    from ppm_pin.paper.symbolic import paper_model
 
     cases = loop_study(
         [override(paper_model(), "test: the printed model")],

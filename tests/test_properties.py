@@ -34,7 +34,7 @@ from ppm_pin import (
 )
 from ppm_pin.control import paper_move
 from ppm_pin.errors import PPMError
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 
 pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
 

@@ -31,7 +31,7 @@ import ppm_pin
 import ppm_pin.paper.kinematics as kinematics
 from ppm_pin import ClosedChainModel, ReferenceModel, load
 from ppm_pin.errors import PPMError
-from ppm_pin.symbolic import derived_model, paper_model
+from ppm_pin.paper.symbolic import derived_model, paper_model
 
 MECHANISM_DIR = Path(__file__).parent / "mechanisms"
 pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
@@ -62,7 +62,7 @@ def _convention_adapted():
 
 
 def _term_model():
-    from ppm_pin.symbolic import TermModel
+    from ppm_pin.paper.symbolic import TermModel
 
     from .validation_models import correct_terms
 
@@ -71,7 +71,7 @@ def _term_model():
 
 def _perturbed_plant():
     from ppm_pin import Parameters
-    from ppm_pin.symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel
+    from ppm_pin.paper.symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel
 
     return PerturbedPlantModel(Parameters.paper(), np.full((1, len(PERTURBED_PARAMETERS)), 1.05))
 
@@ -168,8 +168,7 @@ def _spied(model):
     """``model`` with spies on its compiled routes (a copy; the route objects are shared)."""
     model = copy.copy(model)
     if isinstance(model, ClosedChainModel):
-        cm, data = model._ready()
-        model._engine = (cm, _Spy(data, "ChainData"))
+        model._local.core = _Spy(model._thread_data().core, "ChainData")  # this thread's default data
     compiled = getattr(model, "_compiled", None)
     if compiled is not None and not callable(compiled):
         route = copy.copy(compiled)

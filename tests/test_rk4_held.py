@@ -22,7 +22,7 @@ from ppm_pin.errors import (
 )
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.models.integration import rk4_held, rk4_step
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation.gate import override
 
 from .oracle import Oracle

@@ -21,7 +21,7 @@ from ppm_pin.control.gains import discrete_error_matrix
 from ppm_pin.control.sensing import IDEAL_ENCODER, PAPER_ENCODER
 from ppm_pin.control.trajectory import JointTrajectory
 from ppm_pin.errors import ParameterError
-from ppm_pin.symbolic import derived_model
+from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation.gate import override
 
 CANCELLATION_TOL = 1e-9

@@ -17,7 +17,7 @@ from numpy.testing import assert_allclose
 
 from ppm_pin import Parameters
 from ppm_pin.errors import PPMError
-from ppm_pin.symbolic import derived_model, paper_model
+from ppm_pin.paper.symbolic import derived_model, paper_model
 
 from .states import box_states
 
@@ -221,7 +221,7 @@ def test_a_float_kernel_that_raises_hands_over_to_the_array_path():
     """Python floats raise (ZeroDivisionError, OverflowError) where numpy gives inf: every float
     path then declines and the array path decides (its answer, or the model's error naming the
     state), never a bare Python exception. Simulated by a float kernel that always raises."""
-    from ppm_pin.symbolic.numeric import _declining
+    from ppm_pin.paper.symbolic.numeric import _declining
 
     model = _python(derived_model())
     reference = _without_single_state(derived_model())

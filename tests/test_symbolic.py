@@ -1,4 +1,4 @@
-"""Tests of ppm_pin.symbolic: the printed model, the derived model and their numerics."""
+"""Tests of ppm_pin.paper.symbolic: the printed model, the derived model and their numerics."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from sympy.physics.units.systems.si import dimsys_SI
 
 import ppm_pin
 from ppm_pin.errors import ActuatorRangeError, AssemblyError, InputShapeError, NonFiniteInputError
-from ppm_pin.symbolic import (
+from ppm_pin.paper.symbolic import (
     AUXILIARY,
     ENTRIES,
     derived_model,
@@ -22,8 +22,8 @@ from ppm_pin.symbolic import (
     paper_model,
     paper_terms,
 )
-from ppm_pin.symbolic import symbols as S
-from ppm_pin.symbolic.derived import (
+from ppm_pin.paper.symbolic import symbols as S
+from ppm_pin.paper.symbolic.derived import (
     derived_dynamics,
     derived_entry,
     derived_entry_in_auxiliaries,
@@ -313,8 +313,8 @@ def test_single_state_bad_inputs_raise(make):
 
 
 def test_evaluation_form_rewrites_exactly_or_keeps_the_entry():
-    from ppm_pin.symbolic import _forms
-    from ppm_pin.symbolic.paper import AUXILIARY as AUX
+    from ppm_pin.paper.symbolic import _forms
+    from ppm_pin.paper.symbolic.paper import AUXILIARY as AUX
 
     root = sp.sqrt(S.l**2 - (S.d3 - S.d1) ** 2 / 4)
     form = _forms.evaluation_form({"odd": root, "even": AUX[S.h2][1] ** 2 * S.mp})

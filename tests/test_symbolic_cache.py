@@ -9,8 +9,8 @@ import pytest
 import sympy as sp
 
 import ppm_pin
-from ppm_pin.symbolic import cache, derived, programs
-from ppm_pin.symbolic import symbols as S
+from ppm_pin.paper.symbolic import cache, derived, programs
+from ppm_pin.paper.symbolic import symbols as S
 
 CALLS: list = []
 
@@ -71,7 +71,7 @@ def test_a_corrupt_entry_is_detected_and_rebuilt(store, damage, caplog):
     (path,) = _entries(store)
     path.write_text(damage(path.read_text()))
     cache.clear_memory()
-    with caplog.at_level(logging.WARNING, logger="ppm_pin.symbolic.cache"):
+    with caplog.at_level(logging.WARNING, logger="ppm_pin.paper.symbolic.cache"):
         again = _expensive("a")
     assert len(CALLS) == 2 and again == good
     assert any("ignoring" in r.message for r in caplog.records)
@@ -86,7 +86,7 @@ def test_an_entry_for_another_key_is_stale_even_with_a_valid_checksum(store, cap
     doc["key"]["package"] = "0.0.0-old"
     path.write_text(json.dumps(doc))
     cache.clear_memory()
-    with caplog.at_level(logging.WARNING, logger="ppm_pin.symbolic.cache"):
+    with caplog.at_level(logging.WARNING, logger="ppm_pin.paper.symbolic.cache"):
         _expensive("a")
     assert len(CALLS) == 2 and any("stale" in r.message for r in caplog.records)
 
@@ -151,7 +151,7 @@ def test_cached_forms_equal_a_fresh_derivation():
 
 def test_the_shipped_entries_are_the_code_s():
     """The precomputed derivations shipped with the package were written by today's code: regenerate
-    them with ``python scripts/precompute_derivations.py`` after a change to ``ppm_pin/symbolic``."""
+    them with ``python scripts/precompute_derivations.py`` after a change to ``ppm_pin/paper/symbolic``."""
     shipped = sorted(cache.PRECOMPUTED.glob("*.json"))
     assert shipped, "no shipped entries"
     for path in shipped:

@@ -22,8 +22,8 @@ from sympy.physics.mechanics import (
     inertia,
 )
 
-from ppm_pin.symbolic import derived_model
-from ppm_pin.symbolic import symbols as S
+from ppm_pin.paper.symbolic import derived_model
+from ppm_pin.paper.symbolic import symbols as S
 
 from .states import box_states
 

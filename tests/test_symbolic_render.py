@@ -5,10 +5,10 @@ from __future__ import annotations
 import sympy as sp
 
 from ppm_pin.cli import main
-from ppm_pin.symbolic import AUXILIARY, ENTRIES, render
-from ppm_pin.symbolic.codegen import HEADER_NAME, SOURCE_NAME
-from ppm_pin.symbolic.programs import model_entries
-from ppm_pin.symbolic.terms import TermSet
+from ppm_pin.paper.symbolic import AUXILIARY, ENTRIES, render
+from ppm_pin.paper.symbolic.codegen import HEADER_NAME, SOURCE_NAME
+from ppm_pin.paper.symbolic.programs import model_entries
+from ppm_pin.paper.symbolic.terms import TermSet
 
 
 def test_latex_has_every_entry_in_paper_typography():

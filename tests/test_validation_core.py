@@ -7,7 +7,7 @@ import pytest
 import sympy as sp
 
 from ppm_pin.errors import ParameterError
-from ppm_pin.symbolic.symbols import I2, SYMBOL_DIMENSIONS, d1dot, l, m2, mp, r2, theta2
+from ppm_pin.paper.symbolic.symbols import I2, SYMBOL_DIMENSIONS, d1dot, l, m2, mp, r2, theta2
 from ppm_pin.validation import SampleSpec, sample_states
 from ppm_pin.validation.conventions import RowConvention, detect_convention
 from ppm_pin.validation.dimensions import FORCE, MASS, DimensionIssue, dimension_of, format_dimension
@@ -123,7 +123,7 @@ def test_dimensions_of_printed_terms():
 
 
 def test_without_diagnosis_only_numbers_are_reported():
-    from ppm_pin.symbolic import paper_model
+    from ppm_pin.paper.symbolic import paper_model
     from ppm_pin.validation import validate
 
     report = validate(paper_model(), n_states=200, diagnose=False)

@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from ppm_pin.errors import UnvalidatedModelError
-from ppm_pin.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m2, m3, m4, r2, r4, theta2
+from ppm_pin.paper.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m2, m3, m4, r2, r4, theta2
 from ppm_pin.validation import approve, validate
 
 from .validation_models import (
@@ -152,7 +152,7 @@ def test_wrong_auxiliary_definition_is_named_not_its_terms(definition, kind):
 
 
 def test_any_reference_with_a_factory_gives_the_same_diagnosis():
-    from ppm_pin.symbolic import derived_model
+    from ppm_pin.paper.symbolic import derived_model
 
     wrong = inject(correct_terms(), {("M22", 2): -m4 * r4**2 / l})
     report = validate(

@@ -7,9 +7,9 @@ import pytest
 import sympy as sp
 
 from ppm_pin.errors import UnvalidatedModelError
-from ppm_pin.symbolic import derived_model, paper_model
-from ppm_pin.symbolic.symbols import l, m2, r2
-from ppm_pin.symbolic.terms import TermModel, paper_term_set
+from ppm_pin.paper.symbolic import derived_model, paper_model
+from ppm_pin.paper.symbolic.symbols import l, m2, r2
+from ppm_pin.paper.symbolic.terms import TermModel, paper_term_set
 from ppm_pin.validation import approve, validate
 
 from .validation_models import parse

@@ -1,7 +1,7 @@
 """Hand-written closed forms for the harness tests, kept apart from test logic.
 
 :func:`correct_terms` is the manipulator's M and C written by hand from the
-geometry (not taken from :mod:`ppm_pin.symbolic.derived`), grouped differently
+geometry (not taken from :mod:`ppm_pin.paper.symbolic.derived`), grouped differently
 from the paper on purpose (``mp / (4 sin^2 theta2)`` instead of ``mp/4`` plus
 an ``h2`` term), forces along +X. :func:`inject` replaces one term, so a test
 knows exactly which errors a model carries.
@@ -13,8 +13,8 @@ import numpy as np
 import sympy as sp
 
 from ppm_pin.paper.models.closed_form import ClosedFormModel
-from ppm_pin.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m1, m2, m3, m4, mp, r2, r4, theta2
-from ppm_pin.symbolic.terms import ModelTerm, TermModel, TermSet
+from ppm_pin.paper.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m1, m2, m3, m4, mp, r2, r4, theta2
+from ppm_pin.paper.symbolic.terms import ModelTerm, TermModel, TermSet
 
 _s, _c = sp.sin(theta2), sp.cos(theta2)
 _K = m2 * r2**2 + I2 + m4 * r4**2 + I4
@@ -106,7 +106,7 @@ def add_term(terms: TermSet, entry: str, expr: sp.Expr, name: str = "extra") -> 
 
 def parse(text: str) -> sp.Expr:
     """A correction printed by the harness, read back in the project's symbols (with their assumptions)."""
-    from ppm_pin.symbolic import symbols as S
+    from ppm_pin.paper.symbolic import symbols as S
 
     names = {s.name: s for s in S.STATE_SYMBOLS + S.PARAMETER_SYMBOLS + S.AUXILIARY_SYMBOLS}
     return sp.sympify(text, locals=names)

@@ -1,8 +1,8 @@
-"""Rows of the derived closed form (:mod:`ppm_pin.symbolic`), each checked against Pinocchio first.
+"""Rows of the derived closed form (:mod:`ppm_pin.paper.symbolic`), each checked against Pinocchio first.
 
 One state from Python (unchecked ``fast_dynamics``; the checked ``dynamics``, ``forward_dynamics`` and
 ``inverse_dynamics``), and the vectorised ``dynamics``, ``forward_dynamics`` and ``inverse_dynamics`` per
-state; each checked row through the compiled route (:mod:`ppm_pin.symbolic.compiled`) where it is
+state; each checked row through the compiled route (:mod:`ppm_pin.paper.symbolic.compiled`) where it is
 available, and with ``numpy=True`` through the numpy and ``math``-module paths (``*_numpy`` rows).
 """
 

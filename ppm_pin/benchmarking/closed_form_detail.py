@@ -32,8 +32,8 @@ import numpy as np
 from ..errors import ValidationError
 from ..models.reference import ReferenceModel
 from ..paper.parameters import Parameters
-from ..symbolic import derived_model, paper_model
-from ..symbolic.codegen import parameter_array, write_c_sources
+from ..paper.symbolic import derived_model, paper_model
+from ..paper.symbolic.codegen import parameter_array, write_c_sources
 
 __all__ = ["closed_form_detail", "AGREEMENT_RTOL", "VECTOR_TARGET_NS", "SINGLE_TARGET_NS"]
 

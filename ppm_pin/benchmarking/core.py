@@ -255,7 +255,7 @@ class BenchContext:
     # Shared objects ---------------------------------------------------------------
     def derived(self, numpy: bool = False):
         """The derived closed form (compiled route where available); ``numpy``: that route off."""
-        from ..symbolic import derived_model
+        from ..paper.symbolic import derived_model
 
         if not numpy:
             return self.cached("derived", lambda: derived_model(self.params))

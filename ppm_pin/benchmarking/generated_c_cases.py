@@ -1,4 +1,4 @@
-"""Rows of the generated C (:mod:`ppm_pin.symbolic.codegen`), compiled with ``cc -O2`` and called via ctypes.
+"""Rows of the generated C (:mod:`ppm_pin.paper.symbolic.codegen`), compiled with ``cc -O2`` and called via ctypes.
 
 One call per state and batched; checked against Pinocchio and against the generated numpy kernels.
 """
@@ -23,9 +23,9 @@ __all__ = ["C_RTOL", "c_one", "c_batched"]
 def _c_library(ctx: BenchContext):
     def build():
         try:
-            from ..symbolic.codegen import parameter_array, write_c_sources
+            from ..paper.symbolic.codegen import parameter_array, write_c_sources
         except ImportError as exc:
-            raise Unavailable(f"ppm_pin.symbolic.codegen is not available ({exc})") from exc
+            raise Unavailable(f"ppm_pin.paper.symbolic.codegen is not available ({exc})") from exc
         cc = shutil.which("cc") or shutil.which("gcc")
         if cc is None:
             raise Unavailable("no C compiler (cc) on PATH")

@@ -45,7 +45,7 @@ def write_json_target(target: OutputFile | None, data) -> None:
 
 def cleared_derived_model(params=None):
     """The derived closed form of ``params`` (default Table I), validated and cleared by the gate."""
-    from ..symbolic import derived_model
+    from ..paper.symbolic import derived_model
     from ..validation import approve, validate
 
     log.info("validating the controller model (derived closed form)")

@@ -32,10 +32,10 @@ def run_symbolic(args: argparse.Namespace) -> int:
     folder = None if args.emit_c is None else OutputFolder(args.emit_c, "--emit-c", args.force)
     json_out = json_target(args)
     if folder is not None:
-        from ..symbolic.codegen import HEADER_NAME, SOURCE_NAME
+        from ..paper.symbolic.codegen import HEADER_NAME, SOURCE_NAME
 
         folder.check([HEADER_NAME, SOURCE_NAME])
-    from ..symbolic import render
+    from ..paper.symbolic import render
 
     names = ("paper-printed", "derived") if args.model == "both" else (args.model,)
     kind_of = {"paper-printed": "paper", "derived": "derived"}  # the names render.py uses
@@ -56,7 +56,7 @@ def run_symbolic(args: argparse.Namespace) -> int:
             lines.append(render.pretty_model(kind))
     written = []
     if folder is not None:
-        from ..symbolic.codegen import write_c_sources
+        from ..paper.symbolic.codegen import write_c_sources
 
         with folder.staging() as stage:
             write_c_sources(stage)

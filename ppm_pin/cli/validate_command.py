@@ -202,7 +202,7 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
 
 def _model_to_validate(name: str, params, settings: dict):
     """The model ``name`` of :data:`~ppm_pin.control.study.MODEL_CHOICES`, built for validation."""
-    from ..symbolic import derived_model, paper_model
+    from ..paper.symbolic import derived_model, paper_model
     from ..validation import validate
     from .user_model import is_model_spec, load_user_model
 

@@ -15,7 +15,7 @@ plant and says which combinations reproduce the four numbers.
 hold, RK4 at 20 kHz, 200 ms record) with, per run: gains (``Kp = wn^2``,
 ``Kd = 2 zeta wn``, ``Ki = ki_ratio Kd Kp``, Section III), actuation delay and
 first-order actuator lag, plant masses and inertias times ``mass_scale``
-(:class:`~ppm_pin.symbolic.perturbed.PerturbedPlantModel`), :class:`~ppm_pin.control.plant.StribeckFriction`
+(:class:`~ppm_pin.paper.symbolic.perturbed.PerturbedPlantModel`), :class:`~ppm_pin.control.plant.StribeckFriction`
 (Coulomb ``F_c``, breakaway ``F_s = static_ratio F_c``, viscous ``b``; no
 creep at rest), encoder read noise before the 0.2 um quantisation, the
 derivative filter's cutoff; the categorical choices: the feed-forward
@@ -73,7 +73,7 @@ import numpy as np
 from ..errors import OptionalDependencyError, ParameterError
 from ..paper.experiment import PAPER_EXPERIMENT, TABLE_II
 from ..paper.parameters import Parameters
-from ..symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel
+from ..paper.symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel
 from .controller import DEFAULT_DERIVATIVE_CUTOFF, DEFAULT_FORCE_LIMIT, ComputedTorqueController
 from .gains import PIDGains
 from .metrics import end_effector_path, end_point_accuracy, settling_time
@@ -652,7 +652,7 @@ def simulate_candidate(
     ``model``) one per run.
 
     ``values`` holds every real dimension per run (``(n,)`` each, paper units).
-    ``plant_model`` defaults to :class:`~ppm_pin.symbolic.perturbed.PerturbedPlantModel` (batched, masses
+    ``plant_model`` defaults to :class:`~ppm_pin.paper.symbolic.perturbed.PerturbedPlantModel` (batched, masses
     and inertias times ``mass_scale``); pass another model (e.g. a
     :class:`~ppm_pin.ReferenceModel` of scaled parameters, one run) to check it.
     """
@@ -798,7 +798,7 @@ class _ModelRecipe:
     def of(model) -> "_ModelRecipe | None":
         """The recipe of ``model``, or None for a model of another kind (it then travels as it is)."""
         from ..paper.models.convention import ConventionAdapted
-        from ..symbolic.numeric import SymbolicModel
+        from ..paper.symbolic.numeric import SymbolicModel
 
         if isinstance(model, ConventionAdapted):
             inner = _ModelRecipe.of(model.model)

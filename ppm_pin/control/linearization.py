@@ -20,7 +20,7 @@ and with the input held over a sample ``dt`` (zero-order hold),
     \\delta x_{k+1} = A_d\\,\\delta x_k + B_d\\,\\delta u_k.
 
 The derivatives come from the model's ``forward_dynamics_derivatives`` when it has one
-(analytical: the closed forms of :mod:`ppm_pin.symbolic`, the Pinocchio models), else from
+(analytical: the closed forms of :mod:`ppm_pin.paper.symbolic`, the Pinocchio models), else from
 central finite differences of its ``forward_dynamics``
 (:mod:`ppm_pin.models.finite_differences`, about 1e-10 relative, 12 evaluations per state).
 The linearisation is about an arbitrary ``(q, qd, F)``, not only an equilibrium: the

@@ -578,7 +578,7 @@ def loop_study(
         trajectory: The move (default :func:`~ppm_pin.control.trajectory.paper_move`).
     """
     from ..paper.parameters import as_parameters
-    from ..symbolic import derived_model
+    from ..paper.symbolic import derived_model
     from .scenarios import PRESETS
     from .trajectory import paper_move
 

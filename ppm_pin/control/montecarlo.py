@@ -13,7 +13,7 @@ parameters and its own **gains**:
   Ki = ki_ratio Kd Kp`` with ``wn`` and ``zeta`` drawn uniformly per run.
 
 The runs advance together: the plant is
-:class:`~ppm_pin.symbolic.perturbed.PerturbedPlantModel`, the derived closed
+:class:`~ppm_pin.paper.symbolic.perturbed.PerturbedPlantModel`, the derived closed
 form evaluated with one parameter set per run (exact; see that module); the
 controller is :class:`~ppm_pin.control.controller.
 ComputedTorqueController` with per-run gains (:meth:`PIDGains.per_run`).
@@ -38,7 +38,7 @@ import numpy as np
 from ..errors import ParameterError, UnstableGainsError
 from ..paper.experiment import PAPER_EXPERIMENT
 from ..paper.parameters import Parameters, as_parameters
-from ..symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel, run_parameters
+from ..paper.symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel, run_parameters
 from .controller import DEFAULT_FORCE_LIMIT, ComputedTorqueController
 from .gains import DEFAULT_KI_RATIO, PIDGains
 from .metrics import DEFAULT_ACCURACY_WINDOW, _axis_pair, end_effector_path, end_point_accuracy, settling_time

@@ -2,7 +2,7 @@
 
 The truth is a Pinocchio closed chain (a loaded file, :func:`ppm_pin.load`, or the paper's
 :class:`~ppm_pin.ReferenceModel`); a vectorised closed-form model (e.g. the derived model of
-:mod:`ppm_pin.symbolic`) can stand in for fast batched (Monte-Carlo) runs. The state is the
+:mod:`ppm_pin.paper.symbolic`) can stand in for fast batched (Monte-Carlo) runs. The state is the
 independent ``(q, qd)`` only, shape ``(n_runs, n)`` each: the dependent joints are re-assembled
 from ``q`` at every evaluation, so the loop closure cannot drift (:meth:`Plant.closure_gap`
 reports it).

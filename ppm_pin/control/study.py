@@ -99,7 +99,7 @@ def controller_models(
 ) -> list[ClearedModel]:
     """Build, validate (harness) and clear the requested controller models, in order.
 
-    - ``derived``: the Lagrangian closed form of :mod:`ppm_pin.symbolic`;
+    - ``derived``: the Lagrangian closed form of :mod:`ppm_pin.paper.symbolic`;
     - ``reference``: the Pinocchio reference itself (the plant's own model);
     - ``paper-corrected``: the harness's corrected version of the printed model;
     - ``paper-convention``: eqs. (8)-(14) as printed, with only the detected row
@@ -114,7 +114,7 @@ def controller_models(
     """
     from ..models.interface import DynamicsModel
     from ..paper.models.convention import ConventionAdapted
-    from ..symbolic import derived_model, paper_model
+    from ..paper.symbolic import derived_model, paper_model
     from ..validation import approve, override, validate
     from ..validation.harness import DEFAULT_N_STATES
 

@@ -67,7 +67,7 @@ class DynamicsModel(Protocol):
 class DifferentiableModel(DynamicsModel, Protocol):
     """A :class:`DynamicsModel` that also gives the partial derivatives of both dynamics directions.
 
-    Shared by the closed forms (:mod:`ppm_pin.symbolic`) and the Pinocchio closed-chain
+    Shared by the closed forms (:mod:`ppm_pin.paper.symbolic`) and the Pinocchio closed-chain
     models, always in the independent (actuated) coordinates. Inputs as for the dynamics
     methods (``(n,)`` or ``(..., n)``, broadcast, checked); every output has shape
     ``(..., n, n)`` with ``[..., i, j] = d out_i / d in_j``. Where a model has no
@@ -157,7 +157,7 @@ def check_model(model, caller: str) -> None:
     hint = ""
     if kind == "TermSet":
         shown = f"the term set {getattr(model, 'name', '')!r}"
-        hint = "; wrap a TermSet in ppm_pin.symbolic.TermModel(terms) to make it a model"
+        hint = "; wrap a TermSet in ppm_pin.paper.symbolic.TermModel(terms) to make it a model"
     elif isinstance(model, dict):
         hint = "; entries as terms go through TermModel(TermSet.from_terms({...}))"
     elif callable(model):

@@ -44,7 +44,7 @@ class ReferenceModel(ClosedChainModel):
     sliders run on the X axis (Section II, Fig. 1), so they cannot pass each
     other: ``d1 > d3`` (sliders crossed) and ``d3 - d1 > 2 l`` (the links
     cannot reach) raise :class:`~ppm_pin.errors.AssemblyError`, as in
-    :mod:`ppm_pin.paper.kinematics` and the closed forms of :mod:`ppm_pin.symbolic`
+    :mod:`ppm_pin.paper.kinematics` and the closed forms of :mod:`ppm_pin.paper.symbolic`
     (one answer for the whole package); the two singular poses between,
     ``d1 = d3`` (both links vertical: G cannot move in Y) and
     ``d3 - d1 = 2 l`` (both horizontal), raise

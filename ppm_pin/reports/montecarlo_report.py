@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from .._json import json_safe
 from ..control.montecarlo import MonteCarloResult
 from ..paper.experiment import PAPER_EXPERIMENT, TABLE_II
-from ..symbolic.perturbed import PERTURBED_PARAMETERS
+from ..paper.symbolic.perturbed import PERTURBED_PARAMETERS
 
 ZETA_CMAP = "viridis"
 """Colour map of the damping ratio in the settling-time scatter."""

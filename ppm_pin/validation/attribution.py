@@ -42,7 +42,7 @@ import sympy as sp
 from ..errors import ParameterError
 from ..models.interface import DynamicsModel
 from ..paper.parameters import Parameters
-from ..symbolic.terms import ModelTerm, TermSet, evaluate_expressions
+from ..paper.symbolic.terms import ModelTerm, TermSet, evaluate_expressions
 from .conventions import RowConvention
 from .dimensions import ENTRY_DIMENSIONS, DimensionIssue, dimension_of
 from .library import AttributionLibrary

@@ -17,7 +17,7 @@ import sympy as sp
 
 from ..errors import ValidationError
 from ..paper.parameters import Parameters
-from ..symbolic.terms import ModelTerm, TermModel, TermSet, term_set_of
+from ..paper.symbolic.terms import ModelTerm, TermModel, TermSet, term_set_of
 from .attribution import EXPLAIN_TOL, Edit, EntryAttribution, attribute_entry, build_fit_set, fit_black_box
 from .conventions import RowConvention
 from .dimensions import ENTRY_DIMENSIONS, DimensionIssue, dimension_of, format_dimension, to_dim
@@ -72,7 +72,7 @@ class Diagnosis:
         scales: RMS of each reference entry (the relative errors' denominators).
         convention: The detected row convention; ``conv_evidence``: the numbers behind it.
         entries: Per-entry error statistics (:class:`~ppm_pin.validation.statistics.EntryStats`).
-        terms: The model's additive terms, or None (then :func:`~ppm_pin.symbolic.terms.term_set_of`).
+        terms: The model's additive terms, or None (then :func:`~ppm_pin.paper.symbolic.terms.term_set_of`).
         library: Term shapes and variants to attribute errors to (None: the default library).
         reference: A custom truth, or None (Pinocchio).
         reference_factory: ``params -> reference`` for the perturbed parameter sets.
@@ -441,7 +441,7 @@ class Diagnosis:
         s = self.sample
         n = min(len(s), 2000)
         resid = (self.ref[e] - self.cand[e])[:n]
-        from ..symbolic.symbols import STATE_SYMBOLS
+        from ..paper.symbolic.symbols import STATE_SYMBOLS
 
         fitted, after = fit_black_box(
             e, resid, s.q[:n], s.qd[:n], self.params, library, STATE_SYMBOLS, self.scales[e]

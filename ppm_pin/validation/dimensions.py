@@ -2,7 +2,7 @@
 
 Dimensions are exponent vectors over the SI base dimensions, computed from
 ``SYMBOL_DIMENSIONS`` (``symbol -> sympy.physics.units`` dimension, e.g.
-:data:`ppm_pin.symbolic.symbols.SYMBOL_DIMENSIONS`) by walking the expression:
+:data:`ppm_pin.paper.symbolic.symbols.SYMBOL_DIMENSIONS`) by walking the expression:
 products add exponents, numeric powers scale them, every summand of a sum
 must agree, and the arguments of functions (``sin``, ``cos``, ``acos``, ...)
 must be dimensionless.

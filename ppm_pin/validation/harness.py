@@ -15,7 +15,7 @@ Steps (all vectorised except the reference, which is evaluated once per
 
 Example:
     >>> from ppm_pin.validation import validate, approve
-    >>> from ppm_pin.symbolic.terms import TermModel, derived_term_set
+    >>> from ppm_pin.paper.symbolic.terms import TermModel, derived_term_set
     >>> model = TermModel(derived_term_set())
     >>> report = validate(model, n_states=500)
     >>> report.passed, report.findings
@@ -36,7 +36,7 @@ from .._arrays import as_flag, whole_number
 from ..errors import ArgumentTypeError, ParameterError
 from ..models.interface import DynamicsModel, check_model, model_dynamics
 from ..paper.parameters import Parameters, as_parameters
-from ..symbolic.terms import TermSet
+from ..paper.symbolic.terms import TermSet
 from .attribution import EntryAttribution
 from .conventions import detect_convention
 from .diagnosis import Diagnosis
@@ -97,9 +97,9 @@ def validate(
         qdd_max: Largest typical acceleration [m/s^2] (effect on motion).
         grid: Grid points per axis (default: a quarter of the states on the grid).
         diagnose: Run the diagnosis (dimensions, attribution, corrected model).
-        terms: The model's additive terms, a :class:`~ppm_pin.symbolic.TermSet` or a mapping
+        terms: The model's additive terms, a :class:`~ppm_pin.paper.symbolic.TermSet` or a mapping
             ``{entry: [sympy expressions]}`` (default: ``model.terms``, or the paper's terms
-            for the models of :mod:`ppm_pin.symbolic`); without terms a model is a black box
+            for the models of :mod:`ppm_pin.paper.symbolic`); without terms a model is a black box
             and only the shape of its error can be reported.
         library: Term shapes and variants to attribute errors to (default
             :func:`~ppm_pin.validation.library.default_library`).
@@ -246,7 +246,7 @@ def _as_terms(terms: Any) -> TermSet | None:
     if terms is None or isinstance(terms, TermSet):
         return terms
     if isinstance(terms, Mapping):
-        from ..symbolic.paper import AUXILIARY
+        from ..paper.symbolic.paper import AUXILIARY
 
         return TermSet.from_terms(terms, AUXILIARY, name="terms")
     raise ArgumentTypeError(

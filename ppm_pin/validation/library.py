@@ -12,7 +12,7 @@ tries, in order of preference (a simpler explanation is tried first):
 2. missing terms from a **library of shapes**: every term the candidate prints
    in any entry (first: a shape the model prints elsewhere is the likelier
    omission), then every term of a trusted model of the same mechanism (the
-   derived Lagrange model, :mod:`ppm_pin.symbolic.derived`), each with a free
+   derived Lagrange model, :mod:`ppm_pin.paper.symbolic.derived`), each with a free
    coefficient;
 3. **factor variants** of each printed term: times a dimensionless factor
    (``r2/l``, ``l/r2``, ``r4/l``, ``l/r4``, ``cos theta2``, ``1/cos theta2``,
@@ -35,7 +35,7 @@ from collections.abc import Mapping
 import sympy as sp
 from sympy.physics import units
 
-from ..symbolic.terms import TermSet
+from ..paper.symbolic.terms import TermSet
 from .statistics import ENTRIES
 
 __all__ = ["AttributionLibrary", "default_library"]
@@ -70,10 +70,10 @@ def default_library(trusted: TermSet | None = None) -> AttributionLibrary:
 
     Args:
         trusted: Term shapes of a trusted model (default: the derived model of
-            :func:`ppm_pin.symbolic.terms.derived_term_set`).
+            :func:`ppm_pin.paper.symbolic.terms.derived_term_set`).
     """
-    from ..symbolic import symbols as S
-    from ..symbolic.terms import derived_term_set
+    from ..paper.symbolic import symbols as S
+    from ..paper.symbolic.terms import derived_term_set
 
     trusted = derived_term_set() if trusted is None else trusted
     shapes = {

@@ -30,7 +30,7 @@ class CorrectedModel:
     """The candidate with every identified correction applied, checked against the reference.
 
     Attributes:
-        model: A :class:`~ppm_pin.symbolic.terms.TermModel` in this toolkit's convention
+        model: A :class:`~ppm_pin.paper.symbolic.terms.TermModel` in this toolkit's convention
             (F along +X): it can itself be validated and approved.
         printed_terms: The corrected terms in the candidate's own convention and layout
             (e.g. eqs. (8)-(12) as they should have been printed).

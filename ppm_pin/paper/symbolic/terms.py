@@ -29,9 +29,9 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from ..errors import ArgumentTypeError, UnknownNameError, ValidationError
-from ..paper.models.closed_form import ENTRIES, ClosedFormModel
-from ..paper.parameters import Parameters
+from ...errors import ArgumentTypeError, UnknownNameError, ValidationError
+from ..models.closed_form import ENTRIES, ClosedFormModel
+from ..parameters import Parameters
 
 __all__ = [
     "ModelTerm",
@@ -70,12 +70,12 @@ class ModelTerm:
         """From a term object or a bare sympy expression.
 
         ``term`` is a :class:`ModelTerm`, any object with ``entry, equation, index, expr``
-        (e.g. a ``ppm_pin.symbolic.paper.Term``), or a sympy expression (or a real number);
+        (e.g. a ``ppm_pin.paper.symbolic.paper.Term``), or a sympy expression (or a real number);
         a bare expression needs ``entry`` and ``index`` and has no equation label.
 
         Raises:
             ArgumentTypeError: text, ``None`` or any other object (terms are sympy
-                expressions in the symbols of :mod:`ppm_pin.symbolic.symbols`).
+                expressions in the symbols of :mod:`ppm_pin.paper.symbolic.symbols`).
         """
         if isinstance(term, ModelTerm):
             return term
@@ -141,7 +141,7 @@ class TermSet:
         A term is a sympy expression (numbered in list order, labelled by its entry),
         a :class:`ModelTerm`, or any object with ``entry, equation, index, expr``.
         ``auxiliary`` values may be expressions or ``(equation label, expression)``
-        pairs (the form of :data:`ppm_pin.symbolic.paper.AUXILIARY`).
+        pairs (the form of :data:`ppm_pin.paper.symbolic.paper.AUXILIARY`).
 
         Raises:
             ArgumentTypeError: ``terms`` not a mapping of lists; a term that is text or
@@ -190,7 +190,7 @@ class TermSet:
         for s, v in (auxiliary or {}).items():
             if not isinstance(s, sp.Symbol):
                 raise ArgumentTypeError(
-                    f"auxiliary keys must be sympy Symbols (e.g. ppm_pin.symbolic.symbols.theta2), got {s!r}"
+                    f"auxiliary keys must be sympy Symbols (e.g. ppm_pin.paper.symbolic.symbols.theta2), got {s!r}"
                 )
             if isinstance(v, tuple):
                 if len(v) != 2:
@@ -255,7 +255,7 @@ def _term_expr(value: Any, where: str) -> sp.Expr:
     if isinstance(value, str):
         raise ArgumentTypeError(
             f"{where} is the text {value!r}: give a sympy expression built from the symbols of "
-            "ppm_pin.symbolic.symbols (e.g. m2 * r2 / l), not a string, so symbols keep their assumptions"
+            "ppm_pin.paper.symbolic.symbols (e.g. m2 * r2 / l), not a string, so symbols keep their assumptions"
         )
     raise ArgumentTypeError(
         f"{where} must be a sympy expression (or a real number), got {type(value).__name__} {value!r:.120}"
@@ -347,14 +347,14 @@ class TermModel(ClosedFormModel):
 
 
 def paper_term_set() -> TermSet:
-    """The paper's printed terms, eqs. (8)-(14), from :mod:`ppm_pin.symbolic.paper`."""
+    """The paper's printed terms, eqs. (8)-(14), from :mod:`ppm_pin.paper.symbolic.paper`."""
     from .paper import AUXILIARY, paper_terms
 
     return TermSet.from_terms(paper_terms(), AUXILIARY, name="paper-printed")
 
 
 def derived_term_set() -> TermSet:
-    """The derived (Lagrange) model in the paper's layout, from :mod:`ppm_pin.symbolic.derived`."""
+    """The derived (Lagrange) model in the paper's layout, from :mod:`ppm_pin.paper.symbolic.derived`."""
     from .derived import derived_terms
     from .paper import AUXILIARY
 
@@ -364,7 +364,7 @@ def derived_term_set() -> TermSet:
 def term_set_of(model: Any) -> TermSet | None:
     """The terms of ``model`` if it exposes them (``model.terms``), else for the paper's known models.
 
-    The paper-printed and derived models of :mod:`ppm_pin.symbolic` are recognised
+    The paper-printed and derived models of :mod:`ppm_pin.paper.symbolic` are recognised
     by module and name. Returns ``None`` for a model given only as numbers (a black box).
     """
     terms = getattr(model, "terms", None)

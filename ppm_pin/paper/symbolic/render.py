@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..errors import UnknownNameError
+from ...errors import UnknownNameError
 from .paper import AUXILIARY, Term, paper_terms
 from .symbols import LATEX_NAMES
 

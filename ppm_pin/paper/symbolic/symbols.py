@@ -19,8 +19,8 @@ from __future__ import annotations
 import sympy as sp
 from sympy.physics import units
 
-from ..errors import DimensionError
-from ..paper.parameters import Parameters
+from ...errors import DimensionError
+from ..parameters import Parameters
 
 __all__ = [
     "d1",

@@ -1,4 +1,4 @@
-/* Template of the compiled closed forms (ppm_pin.symbolic.compiled fills in the generated part).
+/* Template of the compiled closed forms (ppm_pin.paper.symbolic.compiled fills in the generated part).
  *
  * Each checked entry point f(config, a, b[, c]) takes exact numpy.ndarray inputs of the float64
  * dtype (aligned, any strides), all of shape (2,) or all (N, 2) with N >= 1. Every state must

@@ -1,12 +1,12 @@
 """The symbolic programs every printer of the closed forms starts from (internal).
 
-One home for what the numpy and ``math``-module kernels (:mod:`ppm_pin.symbolic.numeric`), the
-compiled extension modules (:mod:`ppm_pin.symbolic.compiled`) and the controller's C
-(:mod:`ppm_pin.symbolic.codegen`) share, so they evaluate the same algebra:
+One home for what the numpy and ``math``-module kernels (:mod:`ppm_pin.paper.symbolic.numeric`), the
+compiled extension modules (:mod:`ppm_pin.paper.symbolic.compiled`) and the controller's C
+(:mod:`ppm_pin.paper.symbolic.codegen`) share, so they evaluate the same algebra:
 
 - the six entries of a model kind (:func:`model_entries`), rewritten into the evaluation form of
-  :mod:`ppm_pin.symbolic._forms` (:func:`evaluation_form`) and their partials
-  (:mod:`ppm_pin.symbolic.derivatives`), both disk-cached (:mod:`ppm_pin.symbolic.cache`);
+  :mod:`ppm_pin.paper.symbolic._forms` (:func:`evaluation_form`) and their partials
+  (:mod:`ppm_pin.paper.symbolic.derivatives`), both disk-cached (:mod:`ppm_pin.paper.symbolic.cache`);
 - the symbols of the second stage (the entries and partials by name, forces, accelerations,
   ``det M`` and its reciprocal) and the eq. (3) stages on them: the 2x2 solve by Cramer's rule
   and the derivatives of both dynamics directions (:func:`_linear_algebra`, :func:`_det_stage`,
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..errors import UnknownNameError
+from ...errors import UnknownNameError
 from . import _forms
 from .cache import disk_cached
 from .derivatives import PARTIALS, partial_exprs
@@ -61,7 +61,7 @@ def evaluation_form(kind: str) -> _forms.EvaluationForm:
     """The entries of ``kind`` rewritten exactly in ``c = (d3 - d1)/2l``, ``z = 1/(1 - c^2)``, ``v = d3dot - d1dot``.
 
     The public door to the form the kernels and the generated C are compiled from
-    (:class:`~ppm_pin.symbolic._forms.EvaluationForm`; its symbols are
+    (:class:`~ppm_pin.paper.symbolic._forms.EvaluationForm`; its symbols are
     ``form.c``, ``form.z``, ``form.v``). Cached: the sympy work happens once per kind.
 
     Raises:
@@ -201,7 +201,7 @@ def _solve_plan(state_args, forces, accelerations, algebra, entry_stage, det_sta
     """The programs of eq. (3) solved and of both derivatives, ``name -> (inputs, outputs, stages)``.
 
     One home for which stages each needs, shared by the ``out=`` kernels of
-    :mod:`ppm_pin.symbolic.numeric` and the compiled module (:mod:`ppm_pin.symbolic.compiled`):
+    :mod:`ppm_pin.paper.symbolic.numeric` and the compiled module (:mod:`ppm_pin.paper.symbolic.compiled`):
     forward dynamics by Cramer's rule on the entry stage and ``det M``; inverse dynamics
     ``M qdd + C``; the derivatives on the entries and their partials, the forward ones through
     ``1 / det M`` and the 2x2 solve.

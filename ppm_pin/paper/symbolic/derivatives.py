@@ -1,6 +1,6 @@
 """Exact partial derivatives of a closed-form model's entries, in the cheap evaluation form.
 
-A model's entries ``M11 .. C2`` are written (:mod:`ppm_pin.symbolic._forms`) in the prelude
+A model's entries ``M11 .. C2`` are written (:mod:`ppm_pin.paper.symbolic._forms`) in the prelude
 variables
 
 .. math::
@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..paper.models.closed_form import BIAS_ENTRIES, MASS_ENTRIES
+from ..models.closed_form import BIAS_ENTRIES, MASS_ENTRIES
 from . import _forms
 from .symbols import COORDINATES, VELOCITIES, d1, d1dot, d3, d3dot, l
 

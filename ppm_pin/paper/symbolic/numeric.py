@@ -1,10 +1,10 @@
 """Fast numerics of the symbolic models behind the common model interface.
 
 Each model's six entries (``M11 M12 M21 M22 C1 C2``) are rewritten exactly into
-the form of :mod:`ppm_pin.symbolic._forms` (``A(c, v) + B(c, v) z^n`` with
+the form of :mod:`ppm_pin.paper.symbolic._forms` (``A(c, v) + B(c, v) z^n`` with
 ``c = cos(theta2)``, ``z = 1/sin^2(theta2)``, ``v = d3dot - d1dot``), the
 parameters substituted, common subexpressions eliminated (the staged programs of
-:mod:`ppm_pin.symbolic.programs`), and the result printed once as Python source for
+:mod:`ppm_pin.paper.symbolic.programs`), and the result printed once as Python source for
 numpy (vectorised) and for the ``math`` module (one state). Compiled kernels are
 cached per ``(model, Parameters)``.
 
@@ -24,11 +24,11 @@ import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from .._arrays import as_flag, as_real_array
-from ..errors import AssemblyError, ModelEvaluationError
-from ..paper.kinematics import RANGE_TOLERANCE
-from ..paper.models.closed_form import ClosedFormModel
-from ..paper.parameters import Parameters
+from ..._arrays import as_flag, as_real_array
+from ...errors import AssemblyError, ModelEvaluationError
+from ..kinematics import RANGE_TOLERANCE
+from ..models.closed_form import ClosedFormModel
+from ..parameters import Parameters
 from . import _forms
 from .cache import disk_cached
 from .compiled import compiled
@@ -97,7 +97,7 @@ def _kernel_source(name: str, args, prelude: dict, outputs: dict, printer, stage
 def _inplace_kernel(
     name: str, args, prelude_exprs: dict, outputs: dict, stages: tuple = ()
 ) -> tuple[str, int]:
-    """:func:`~ppm_pin.symbolic.inplace.inplace_source` of the same program as :func:`_kernel_source`."""
+    """:func:`~ppm_pin.paper.symbolic.inplace.inplace_source` of the same program as :func:`_kernel_source`."""
     needed, program, reduced = _kernel_program(tuple(prelude_exprs), outputs, stages, divide=True)
     head = [(sym, prelude_exprs[sym]) for sym in prelude_exprs if sym in needed]
     return inplace_source(name, args, head + program, reduced)
@@ -131,14 +131,14 @@ class Kernels:
         inverse_derivatives: ``(d1, d3, d1dot, d3dot, qdd1, qdd3) ->`` 12 values: ``dF/dq``,
             ``dF/dqd``, ``dF/dqdd``, each 2x2 row-major.
         partials: ``(d1, d3, d1dot, d3dot) ->`` the 16 values of
-            :data:`~ppm_pin.symbolic.derivatives.PARTIALS`.
+            :data:`~ppm_pin.paper.symbolic.derivatives.PARTIALS`.
         fast, fast_forward_derivatives, fast_inverse_derivatives: as ``both``,
             ``forward_derivatives`` and ``inverse_derivatives`` for Python floats.
         source: The generated source (for inspection).
         inplace: ``{name: (kernel, n_buffers)}`` for each of :data:`INPLACE_KERNELS`: the same
             evaluation as the numpy kernel ``name``, written as ``kernel(out, scratch, *columns)``
             with ``out=`` ufunc calls into the output columns and ``n_buffers`` scratch arrays
-            (:mod:`ppm_pin.symbolic.inplace`).
+            (:mod:`ppm_pin.paper.symbolic.inplace`).
     """
 
     mass: Callable
@@ -236,7 +236,7 @@ INPLACE_KERNELS = (
     "inverse_derivatives",
     "partials",
 )
-"""The numpy kernels that also exist in the ``out=`` form of :mod:`ppm_pin.symbolic.inplace`."""
+"""The numpy kernels that also exist in the ``out=`` form of :mod:`ppm_pin.paper.symbolic.inplace`."""
 
 
 @disk_cached
@@ -276,12 +276,12 @@ def _kernels(kind: str, params: Parameters) -> Kernels:
     src, fast_src, _ = _kernel_sources(kind, params)
     ns_np: dict = {"numpy": np, **{k: getattr(np, k) for k in ("sqrt", "arccos", "sin", "cos")}}
     ns_math: dict = {"math": math, "sqrt": math.sqrt, "acos": math.acos, "sin": math.sin, "cos": math.cos}
-    exec(compile(src, f"<ppm_pin.symbolic {kind} numpy kernels>", "exec"), ns_np)
-    exec(compile(fast_src, f"<ppm_pin.symbolic {kind} math kernels>", "exec"), ns_math)
+    exec(compile(src, f"<ppm_pin.paper.symbolic {kind} numpy kernels>", "exec"), ns_np)
+    exec(compile(fast_src, f"<ppm_pin.paper.symbolic {kind} math kernels>", "exec"), ns_math)
     into_src, buffers = _inplace_sources(kind, params)
     ns_into: dict = {k: getattr(np, k) for k in _INPLACE_UFUNCS}
     ns_into["array"] = np.array  # the kernels' constants are 0-d arrays
-    exec(compile(into_src, f"<ppm_pin.symbolic {kind} in-place kernels>", "exec"), ns_into)
+    exec(compile(into_src, f"<ppm_pin.paper.symbolic {kind} in-place kernels>", "exec"), ns_into)
     return Kernels(
         mass=ns_np["mass"],
         bias=ns_np["bias"],
@@ -392,7 +392,7 @@ def _single_state(kind: str, params: Parameters, check_range: bool) -> dict[str,
     ns: dict = {"_ndarray": np.ndarray, "_F8": _F8, "_isfinite": math.isfinite, "_empty": np.empty}
     ns.update({"_S22": (2, 2), "sqrt": math.sqrt, "acos": math.acos, "sin": math.sin, "cos": math.cos})
     ns["math"] = math
-    exec(compile(src, f"<ppm_pin.symbolic {kind} single-state functions>", "exec"), ns)
+    exec(compile(src, f"<ppm_pin.paper.symbolic {kind} single-state functions>", "exec"), ns)
     return {name: ns[f"one_{name}"] for name in _SINGLE_INPUTS}
 
 
@@ -465,7 +465,7 @@ class SymbolicModel(ClosedFormModel):
     (shape, finiteness, range) and raise the project's errors.
 
     ``dynamics``, ``forward_dynamics``, ``inverse_dynamics`` and their derivatives first try the
-    compiled extension of :mod:`ppm_pin.symbolic.compiled` (one checked C call for a float64
+    compiled extension of :mod:`ppm_pin.paper.symbolic.compiled` (one checked C call for a float64
     ``(2,)`` state, a ``(1, 2)`` batch of one or an ``(N, 2)`` batch); whatever it declines
     (other types, shapes or dtypes, bad values) takes the paths below, which give the answer
     or the precise error. In a source tree that was not installed (no compiled module), or with
@@ -519,7 +519,7 @@ class SymbolicModel(ClosedFormModel):
         self._compiled = compiled(self.kind, self.params, self._check_range)  # None: not available
 
     def _compiled_call(self, operation: str, *arrays):
-        """``operation`` of the compiled route (:mod:`ppm_pin.symbolic.compiled`) on ``arrays``, or
+        """``operation`` of the compiled route (:mod:`ppm_pin.paper.symbolic.compiled`) on ``arrays``, or
         None: no compiled route, ``use_compiled`` off, or a call it declines (the paths below answer)."""
         route = self._compiled
         if route is None or not self.use_compiled:
@@ -912,7 +912,7 @@ class SymbolicModel(ClosedFormModel):
 
     def partials(self, q, qd) -> dict[str, np.ndarray]:
         """The partial derivatives of the entries, ``{name: array (...)}`` for each of
-        :data:`~ppm_pin.symbolic.derivatives.PARTIALS` (``"dM11_dd1"`` [kg/m] ... ``"dC2_dd3dot"``
+        :data:`~ppm_pin.paper.symbolic.derivatives.PARTIALS` (``"dM11_dd1"`` [kg/m] ... ``"dC2_dd3dot"``
         [N s/m])."""
         names = ("q", "qd")
         lead, arrays = self._inputs((q, qd), names)
@@ -947,7 +947,7 @@ class PaperModel(SymbolicModel):
     """Eqs. (3), (6)-(14) exactly as printed, including the printed second-row signs.
 
     ``inverse_dynamics`` returns what eq. (3) gives with the printed ``M`` and ``C``;
-    nothing is flipped (see :mod:`ppm_pin.symbolic.paper` on the F3 convention).
+    nothing is flipped (see :mod:`ppm_pin.paper.symbolic.paper` on the F3 convention).
     """
 
     name = "paper-printed"
@@ -955,7 +955,7 @@ class PaperModel(SymbolicModel):
 
 
 class DerivedModel(SymbolicModel):
-    """The Lagrangian model of :mod:`ppm_pin.symbolic.derived`, forces along +X."""
+    """The Lagrangian model of :mod:`ppm_pin.paper.symbolic.derived`, forces along +X."""
 
     name = "derived"
     kind = "derived"

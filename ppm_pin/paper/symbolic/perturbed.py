@@ -1,14 +1,14 @@
 """The derived closed form with one parameter set per run, vectorised over runs (the Monte-Carlo plant).
 
 :class:`PerturbedPlantModel` evaluates the derived model of
-:mod:`ppm_pin.symbolic.derived` for ``n_runs`` parameter sets at once. It is
+:mod:`ppm_pin.paper.symbolic.derived` for ``n_runs`` parameter sets at once. It is
 exact, not a surrogate: the derived entries are polynomials in
 
 .. math:: c = \\cos\\theta_2 = \\frac{d_3 - d_1}{2 l}, \\qquad
           z = \\frac{1}{\\sin^2\\theta_2} = \\frac{1}{1 - c^2}, \\qquad
           v = \\dot d_3 - \\dot d_1
 
-(:func:`~ppm_pin.symbolic.programs.evaluation_form`) whose coefficients
+(:func:`~ppm_pin.paper.symbolic.programs.evaluation_form`) whose coefficients
 depend on the parameters only, so each run's coefficients are computed once
 and every evaluation costs a few vectorised flops per run. Rows follow eq. (3)
 in this toolkit's convention: ``M qdd + C = F`` with ``F = [F1, F3]`` [N]
@@ -26,10 +26,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .._arrays import as_state_array, require_finite_result
-from ..errors import AssemblyError, InputShapeError, SymbolicFormError
-from ..paper.models.closed_form import ENTRIES
-from ..paper.parameters import Parameters
+from ..._arrays import as_state_array, require_finite_result
+from ...errors import AssemblyError, InputShapeError, SymbolicFormError
+from ..models.closed_form import ENTRIES
+from ..parameters import Parameters
 from .programs import evaluation_form
 
 __all__ = ["PERTURBED_PARAMETERS", "PerturbedPlantModel", "run_parameters"]
@@ -43,7 +43,7 @@ def _polynomial_form():
     """Derived entries as ``sum_k a_k(params) c^i z^j v^m``: (monomials, coefficient functions per entry).
 
     Built from the exact evaluation form the symbolic package compiles
-    (:func:`~ppm_pin.symbolic.programs.evaluation_form`, with ``c``, ``z``, ``v`` as there).
+    (:func:`~ppm_pin.paper.symbolic.programs.evaluation_form`, with ``c``, ``z``, ``v`` as there).
     """
     import sympy as sp
 

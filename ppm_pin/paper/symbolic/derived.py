@@ -39,7 +39,7 @@ import dataclasses
 
 import sympy as sp
 
-from ..errors import SymbolicFormError, UnknownNameError
+from ...errors import SymbolicFormError, UnknownNameError
 from .cache import disk_cached
 from .paper import AUXILIARY, ENTRIES, MASS_ENTRIES, Term, _latex
 from .symbols import I2, I4, d1, d1dot, d3, d3dot, h1, h2, l, m1, m2, m3, m4, mp, r2, r4, theta2

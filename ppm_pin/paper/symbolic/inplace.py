@@ -1,6 +1,6 @@
 """numpy kernels that write every intermediate into preallocated buffers (``out=`` ufunc calls).
 
-The plain numpy kernels of :mod:`ppm_pin.symbolic.numeric` evaluate each assignment as a
+The plain numpy kernels of :mod:`ppm_pin.paper.symbolic.numeric` evaluate each assignment as a
 numpy expression: every operation allocates a fresh temporary and runs its own pass over
 memory. For the batched closed forms (a few dozen flops per state) that allocation and the
 extra passes cost as much as the arithmetic. Here each CSE'd assignment is compiled into a

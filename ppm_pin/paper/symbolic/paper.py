@@ -56,7 +56,7 @@ print is not a clean mirror of the first row either: (8) ends in ``-m_p/4``
 and (11) in ``+m_p/4``; (8) has ``-m_2 r_2^2/l_2`` where (11) has
 ``+m_4 r_4/l_2``. This module states the printed equations only; which
 reading holds, and what else differs, is measured by the comparison harness.
-The numerical model :func:`ppm_pin.symbolic.paper_model` therefore evaluates
+The numerical model :func:`ppm_pin.paper.symbolic.paper_model` therefore evaluates
 eq. (3) with the printed rows exactly, with F along whatever direction the
 print implies (no sign is flipped).
 """
@@ -69,11 +69,11 @@ import functools
 import numpy as np
 import sympy as sp
 
-from .._arrays import as_state_array, broadcast_states
-from ..errors import UnknownNameError
-from ..paper.kinematics import check_actuator_range
-from ..paper.models.closed_form import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
-from ..paper.parameters import Parameters
+from ..._arrays import as_state_array, broadcast_states
+from ...errors import UnknownNameError
+from ..kinematics import check_actuator_range
+from ..models.closed_form import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
+from ..parameters import Parameters
 from .symbols import (
     I2,
     I4,

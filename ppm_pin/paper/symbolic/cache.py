@@ -12,7 +12,7 @@ it, ``PPM_PIN_CACHE=off`` disables the cache) as one JSON file per result:
 
 **Key.** The function's name and arguments (a :class:`~ppm_pin.Parameters` by its field
 values), the package version, the sympy and Python versions, and a hash of the source
-of every module the derivation runs (the whole :mod:`ppm_pin.symbolic` package and the
+of every module the derivation runs (the whole :mod:`ppm_pin.paper.symbolic` package and the
 entry names of :mod:`ppm_pin.paper.models.closed_form`): editing the derivation invalidates it.
 Entries live in a folder named after that source hash, so one file per result is kept
 per version of the code.
@@ -24,7 +24,7 @@ never see half a file. A directory that cannot be written makes the cache a no-o
 
 **Shipped with the package.** The derivations the main job needs at the Table I parameters
 (``ppm-pin reproduce``: the paper's and the derived closed forms, their evaluation forms, kernel
-sources and layouts) come precomputed in ``ppm_pin/symbolic/precomputed/`` (written by
+sources and layouts) come precomputed in ``ppm_pin/paper/symbolic/precomputed/`` (written by
 ``python scripts/precompute_derivations.py``; a test fails when their source hash is not the code's), so
 a first run costs what later runs cost. They are read when the user cache misses and copied into
 it; their key is compared without the sympy and Python versions (the payload is expression
@@ -32,8 +32,8 @@ text and generated source, valid whatever sympy reads it). ``PPM_PIN_CACHE=off``
 
 **What is stored.** sympy expressions as ``sympy.srepr`` text, re-read by evaluating that
 text with only sympy's expression classes and constants in scope (no builtins, no parsers), plus strings, numbers, tuples, dicts,
-matrices, the :class:`~ppm_pin.symbolic.paper.Term` and
-:class:`~ppm_pin.symbolic._forms.EvaluationForm` records, and generated kernel source
+matrices, the :class:`~ppm_pin.paper.symbolic.paper.Term` and
+:class:`~ppm_pin.paper.symbolic._forms.EvaluationForm` records, and generated kernel source
 (Python text the package itself produced). As with Python's own ``__pycache__``, the cache
 folder must not be writable by others.
 """
@@ -53,7 +53,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from .._cache_dir import CACHE_DIR_ENV, CACHE_SWITCH_ENV, cache_dir
+from ..._cache_dir import CACHE_DIR_ENV, CACHE_SWITCH_ENV, cache_dir
 
 __all__ = ["disk_cached", "cache_dir", "source_hash", "clear_memory", "CACHE_DIR_ENV", "CACHE_SWITCH_ENV"]
 
@@ -72,7 +72,7 @@ _VERSION_FIELDS = ("sympy", "python")  # not compared for a shipped entry
 def source_hash() -> str:
     """sha256 of the derivation's source files (the symbolic package and the closed forms' entry names)."""
     h = hashlib.sha256()
-    files = sorted((_PACKAGE / "symbolic").glob("*.py")) + [_PACKAGE / "paper" / "models" / "closed_form.py"]
+    files = sorted((_PACKAGE / "symbolic").glob("*.py")) + [_PACKAGE / "models" / "closed_form.py"]
     for path in files:
         h.update(path.name.encode())
         h.update(path.read_bytes())
@@ -80,7 +80,7 @@ def source_hash() -> str:
 
 
 def _key(name: str, args: tuple) -> dict:
-    from .. import __version__
+    from ... import __version__
 
     return {
         "function": name,
@@ -94,7 +94,7 @@ def _key(name: str, args: tuple) -> dict:
 
 def _describe(arg) -> object:
     """A JSON-able, exact description of a cache-key argument."""
-    from ..paper.parameters import Parameters
+    from ..parameters import Parameters
 
     if isinstance(arg, Parameters):
         return {f.name: float(getattr(arg, f.name)).hex() for f in dataclasses.fields(arg)}
