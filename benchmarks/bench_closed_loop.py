@@ -25,7 +25,8 @@ import numpy as np
 import ppm_pin
 from ppm_pin.control import ComputedTorqueController, Plant, paper_move, simulate
 from ppm_pin.paper.symbolic import derived_model
-from ppm_pin.validation import approve, validate
+from ppm_pin.paper.validation import validate
+from ppm_pin.validation import approve
 
 CHECK_ATOL = 1e-9
 """Largest difference [m] allowed between the closed-form and the Pinocchio plant."""

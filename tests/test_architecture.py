@@ -33,7 +33,7 @@ STAGES: tuple[tuple[str, ...], ...] = (
     ("paper.parameters", "paper.experiment"),  # Table I, the experiment of Section V and Tables II, III
     ("paper.kinematics", "paper.urdf", "description"),  # eq. (1)-(2); URDF + loop closures
     ("models", "paper.symbolic", "paper.models"),  # Pinocchio reference and other models; closed forms
-    ("validation",),  # models against the reference, the gate
+    ("validation", "paper.validation"),  # models against the reference, the gate
     ("control", "studies"),  # controller, plant, simulation, studies; Monte-Carlo of any mechanism
     ("reports", "viewer", "benchmarking", "paper"),  # writers, the meshcat view, benchmarks
     ("cli", "__main__"),  # the command line (and `python -m ppm_pin`)

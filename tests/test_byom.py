@@ -20,7 +20,8 @@ from ppm_pin.errors import (
 from ppm_pin.paper.models.closed_form import ENTRIES
 from ppm_pin.paper.symbolic import TermModel, TermSet
 from ppm_pin.paper.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m1, m2, m3, m4, mp, r2, r4
-from ppm_pin.validation import compare, validate
+from ppm_pin.paper.validation import validate
+from ppm_pin.validation import compare
 
 from .validation_models import correct_terms
 

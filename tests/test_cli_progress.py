@@ -52,8 +52,8 @@ def test_bench_json_stdout_parses_and_its_bar_goes_to_stderr(monkeypatch, capsys
 
 def test_validate_reports_its_progress_as_fractions_up_to_one():
     from ppm_pin.paper.symbolic import paper_model
-    from ppm_pin.validation import validate
-    from ppm_pin.validation.reference_data import clear_reference_cache
+    from ppm_pin.paper.validation import validate
+    from ppm_pin.paper.validation.reference_data import clear_reference_cache
 
     clear_reference_cache()
     seen: list[float] = []
@@ -66,8 +66,8 @@ def test_validate_reports_its_progress_as_fractions_up_to_one():
 
 def test_reference_in_chunks_gives_the_same_values():
     from ppm_pin.paper.parameters import Parameters
-    from ppm_pin.validation.reference_data import PROGRESS_CHUNKS, clear_reference_cache, reference_data
-    from ppm_pin.validation.sampling import SampleSpec
+    from ppm_pin.paper.validation.reference_data import PROGRESS_CHUNKS, clear_reference_cache, reference_data
+    from ppm_pin.paper.validation.sampling import SampleSpec
 
     spec = SampleSpec(n_states=97, seed=11)
     clear_reference_cache()

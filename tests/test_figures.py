@@ -8,6 +8,7 @@ import pytest
 
 from ppm_pin.control.montecarlo import MonteCarloSpec, run_montecarlo
 from ppm_pin.paper.symbolic.symbols import l, m2, m4, r2, r4
+from ppm_pin.paper.validation import validate
 from ppm_pin.reports.montecarlo_report import montecarlo_plot
 from ppm_pin.reports.validation_report import (
     RATIO_DECADES_BELOW,
@@ -15,7 +16,7 @@ from ppm_pin.reports.validation_report import (
     entry_error_figure,
     write_validation_report,
 )
-from ppm_pin.validation import approve, validate
+from ppm_pin.validation import approve
 
 from .validation_models import correct_terms, inject, term_model
 

@@ -40,7 +40,8 @@ from ppm_pin.errors import (
 )
 from ppm_pin.paper.experiment import PAPER_EXPERIMENT
 from ppm_pin.paper.symbolic import derived_model
-from ppm_pin.validation import override, validate
+from ppm_pin.paper.validation import validate
+from ppm_pin.validation import override
 
 from .states import box_states
 
@@ -425,7 +426,7 @@ def test_the_reference_without_range_check_refuses_what_the_kinematics_refuses(p
 @pytest.mark.parametrize("qd_max", [1.7976931348623157e308, 1e308])
 def test_a_sampling_width_that_overflows_is_refused_by_name(qd_max):
     """`validate --qd-max 1.797e308` ended in numpy's raw OverflowError (the draw's width 2 qd_max)."""
-    from ppm_pin.validation.sampling import SampleSpec
+    from ppm_pin.paper.validation.sampling import SampleSpec
 
     with pytest.raises(ParameterError, match="qd_max must be a finite number > 0 and at most"):
         SampleSpec(qd_max=qd_max)

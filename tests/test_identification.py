@@ -172,7 +172,7 @@ def test_controller_models_travel_as_recipes():
     from ppm_pin.control.identification import _Clearance
     from ppm_pin.paper.models.convention import ConventionAdapted
     from ppm_pin.paper.symbolic import paper_model
-    from ppm_pin.validation.conventions import RowConvention
+    from ppm_pin.paper.validation.conventions import RowConvention
 
     p = Parameters.paper()
     rng = np.random.default_rng(0)

@@ -21,7 +21,8 @@ from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.errors import AssemblyError, ParameterError, UnstableGainsError
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.paper.symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel, run_parameters
-from ppm_pin.validation import approve, validate
+from ppm_pin.paper.validation import validate
+from ppm_pin.validation import approve
 
 from .markdown_checks import markdown_problems
 from .states import box_states

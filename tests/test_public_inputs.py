@@ -56,7 +56,7 @@ SKIP_METHODS = {
 
 def _convention_adapted():
     from ppm_pin.paper.models.convention import ConventionAdapted
-    from ppm_pin.validation.conventions import RowConvention
+    from ppm_pin.paper.validation.conventions import RowConvention
 
     return ConventionAdapted(paper_model(), RowConvention((1, -1), (0, 1)), name="printed, undone")
 

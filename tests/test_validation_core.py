@@ -7,12 +7,13 @@ import pytest
 import sympy as sp
 
 from ppm_pin.errors import ParameterError
+from ppm_pin.paper.models.closed_form import ENTRIES, ENTRY_UNITS
 from ppm_pin.paper.symbolic.symbols import I2, SYMBOL_DIMENSIONS, d1dot, l, m2, mp, r2, theta2
-from ppm_pin.validation import SampleSpec, sample_states
-from ppm_pin.validation.conventions import RowConvention, detect_convention
-from ppm_pin.validation.dimensions import FORCE, MASS, DimensionIssue, dimension_of, format_dimension
-from ppm_pin.validation.reference_data import reference_data
-from ppm_pin.validation.statistics import ENTRIES, entry_statistics, entry_values, motion_statistics
+from ppm_pin.paper.validation import SampleSpec, sample_states
+from ppm_pin.paper.validation.conventions import RowConvention, detect_convention
+from ppm_pin.paper.validation.dimensions import FORCE, MASS, DimensionIssue, dimension_of, format_dimension
+from ppm_pin.paper.validation.reference_data import reference_data
+from ppm_pin.validation.statistics import entry_statistics, entry_values, motion_statistics
 
 from .validation_models import correct_terms, term_model
 
@@ -64,7 +65,7 @@ def test_statistics_scale_worst_state_and_tolerance():
     ref = {e: rng.normal(size=n) for e in ENTRIES}
     cand = {e: v.copy() for e, v in ref.items()}
     cand["M12"][17] += 0.5
-    stats = entry_statistics(ref, cand, q, qd, tol=1e-3)
+    stats = entry_statistics(ref, cand, q, qd, tol=1e-3, units=ENTRY_UNITS)
     s = stats["M12"]
     scale = np.sqrt(np.mean(ref["M12"] ** 2))
     assert s.scale == pytest.approx(scale, rel=EXACT)
@@ -73,7 +74,7 @@ def test_statistics_scale_worst_state_and_tolerance():
     assert s.worst_q == tuple(q[17]) and s.worst_qd == tuple(qd[17])
     assert not s.passed
     assert all(stats[e].passed and stats[e].max_abs == 0.0 for e in ENTRIES if e != "M12")
-    on_the_edge = entry_statistics(ref, cand, q, qd, tol=0.5 / scale * (1 + 1e-12))
+    on_the_edge = entry_statistics(ref, cand, q, qd, tol=0.5 / scale * (1 + 1e-12), units=ENTRY_UNITS)
     assert on_the_edge["M12"].passed
 
 
@@ -124,7 +125,7 @@ def test_dimensions_of_printed_terms():
 
 def test_without_diagnosis_only_numbers_are_reported():
     from ppm_pin.paper.symbolic import paper_model
-    from ppm_pin.validation import validate
+    from ppm_pin.paper.validation import validate
 
     report = validate(paper_model(), n_states=200, diagnose=False)
     assert not report.passed and report.findings == () and report.corrected is None
@@ -133,7 +134,7 @@ def test_without_diagnosis_only_numbers_are_reported():
 
 
 def test_bad_tolerance_raises():
-    from ppm_pin.validation import validate
+    from ppm_pin.paper.validation import validate
 
     with pytest.raises(ParameterError, match="tol"):
         validate(term_model(correct_terms()), n_states=50, tol=0.0)

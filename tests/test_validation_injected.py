@@ -10,7 +10,8 @@ import sympy as sp
 
 from ppm_pin.errors import UnvalidatedModelError
 from ppm_pin.paper.symbolic.symbols import I2, I4, d1, d1dot, d3, d3dot, l, m2, m3, m4, r2, r4, theta2
-from ppm_pin.validation import approve, validate
+from ppm_pin.paper.validation import validate
+from ppm_pin.validation import approve
 
 from .validation_models import (
     OffsetBlackBox,

@@ -10,7 +10,8 @@ from ppm_pin.errors import UnvalidatedModelError
 from ppm_pin.paper.symbolic import derived_model, paper_model
 from ppm_pin.paper.symbolic.symbols import l, m2, r2
 from ppm_pin.paper.symbolic.terms import TermModel, paper_term_set
-from ppm_pin.validation import approve, validate
+from ppm_pin.paper.validation import validate
+from ppm_pin.validation import approve
 
 from .validation_models import parse
 

@@ -275,7 +275,7 @@ class BenchContext:
 
             model = self.derived()
             try:
-                from ..validation import validate
+                from ..paper.validation import validate
             except ImportError:
                 return override(model, "benchmark timing: the validation harness is not available")
             return approve(model, validate(model))

@@ -1,4 +1,4 @@
-"""Rows of the validation harness (:func:`ppm_pin.validation.validate`), reference cold and warm."""
+"""Rows of the validation harness (:func:`ppm_pin.paper.validation.validate`), reference cold and warm."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ __all__ = ["harness"]
 def harness(ctx: BenchContext, cold: bool) -> Prepared:
     """``validate`` over ``n_harness`` states, the reference evaluated again (``cold``) or cached."""
     try:
-        from ..validation import validate
-        from ..validation.reference_data import clear_reference_cache
+        from ..paper.validation import validate
+        from ..paper.validation.reference_data import clear_reference_cache
     except ImportError as exc:
         raise Unavailable(
-            f"the validation harness ppm_pin.validation.validate has not landed ({exc})"
+            f"the validation harness ppm_pin.paper.validation.validate has not landed ({exc})"
         ) from exc
     model = ctx.derived()
     n, seed = ctx.config.n_harness, ctx.config.seed

@@ -46,7 +46,8 @@ def write_json_target(target: OutputFile | None, data) -> None:
 def cleared_derived_model(params=None):
     """The derived closed form of ``params`` (default Table I), validated and cleared by the gate."""
     from ..paper.symbolic import derived_model
-    from ..validation import approve, validate
+    from ..paper.validation import validate
+    from ..validation import approve
 
     log.info("validating the controller model (derived closed form)")
     model = derived_model(params)

@@ -27,7 +27,7 @@ def _validation_model_choices():
 
 
 def add_validate(p: argparse.ArgumentParser) -> None:
-    from ..validation.harness import DEFAULT_TOLERANCE
+    from ..paper.validation.harness import DEFAULT_TOLERANCE
     from ..validation.sampling import DEFAULT_N_STATES, DEFAULT_QD_MAX
 
     choices = _validation_model_choices()
@@ -203,7 +203,7 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
 def _model_to_validate(name: str, params, settings: dict):
     """The model ``name`` of :data:`~ppm_pin.control.study.MODEL_CHOICES`, built for validation."""
     from ..paper.symbolic import derived_model, paper_model
-    from ..validation import validate
+    from ..paper.validation import validate
     from .user_model import is_model_spec, load_user_model
 
     if name not in _validation_model_choices() and is_model_spec(name):
@@ -242,8 +242,8 @@ def run_validate(args: argparse.Namespace) -> int:
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     from ..errors import ModelEvaluationError
     from ..paper.parameters import Parameters
+    from ..paper.validation import validate
     from ..reports.validation_report import format_findings, format_table, slug, write_validation_report
-    from ..validation import validate
 
     params = Parameters.paper()
     settings = {"n_states": args.n_states, "tol": args.tol, "seed": args.seed, "qd_max": args.qd_max}

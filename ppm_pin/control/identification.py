@@ -825,7 +825,7 @@ class _ModelRecipe:
         if self.signs is None:
             return model
         from ..paper.models.convention import ConventionAdapted
-        from ..validation.conventions import RowConvention
+        from ..paper.validation.conventions import RowConvention
 
         return ConventionAdapted(model, RowConvention(self.signs, self.order), name=self.adapted_name)
 

@@ -115,8 +115,9 @@ def controller_models(
     from ..models.interface import DynamicsModel
     from ..paper.models.convention import ConventionAdapted
     from ..paper.symbolic import derived_model, paper_model
-    from ..validation import approve, override, validate
-    from ..validation.harness import DEFAULT_N_STATES
+    from ..paper.validation import validate
+    from ..paper.validation.harness import DEFAULT_N_STATES
+    from ..validation import approve, override
 
     p = as_parameters(params)
     unknown = [k for k in keys if k not in MODEL_CHOICES]

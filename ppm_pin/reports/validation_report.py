@@ -1,4 +1,4 @@
-"""Writers of a :class:`~ppm_pin.validation.ValidationReport`: terminal table, Markdown + PNG, JSON.
+"""Writers of a :class:`~ppm_pin.paper.validation.ValidationReport`: terminal table, Markdown + PNG, JSON.
 
 ``write_validation_report(report, out_dir)`` writes, for a model named ``<name>``
 (slugified):
@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..validation.statistics import ENTRIES, solve_accelerations, with_entries
+from ..paper.models.closed_form import ENTRIES
+from ..validation.statistics import solve_accelerations, with_entries
 
 __all__ = [
     "entry_error_figure",

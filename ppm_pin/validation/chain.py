@@ -1,6 +1,6 @@
 """Validate a model of any loaded mechanism against its reduced dynamics: :func:`validate_chain`.
 
-:func:`~ppm_pin.validation.validate` is the paper's harness: it samples the manipulator's
+:func:`~ppm_pin.paper.validation.validate` is the paper's harness: it samples the manipulator's
 actuator box and diagnoses errors in the symbols of eqs. (8)-(14). Any other mechanism,
 loaded with :func:`ppm_pin.load` (a :class:`~ppm_pin.models.closed_chain.ClosedChainModel`:
 ``n`` independent coordinates, idle ones and a free-flyer root included), is validated here:

@@ -1,6 +1,6 @@
 """Compare any two models at states you choose: the harness's statistics without its sampler.
 
-:func:`~ppm_pin.validation.validate` samples the manipulator's actuator box
+:func:`~ppm_pin.paper.validation.validate` samples the manipulator's actuator box
 (Table I's ``d1, d3`` ranges) and diagnoses errors in the paper's symbols, so it
 is for models of this manipulator. Any other mechanism (a five-bar driven at its
 hips, a robot loaded with :func:`ppm_pin.load`: any number ``n`` of independent
@@ -43,7 +43,7 @@ from .statistics import (
 __all__ = ["Comparison", "compare", "COMPARE_TOLERANCE"]
 
 COMPARE_TOLERANCE = 1e-8
-"""Default relative tolerance per entry (as :data:`~ppm_pin.validation.DEFAULT_TOLERANCE`)."""
+"""Default relative tolerance per entry (as :data:`~ppm_pin.paper.validation.DEFAULT_TOLERANCE`)."""
 
 
 @dataclasses.dataclass(frozen=True)

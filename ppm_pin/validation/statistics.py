@@ -32,15 +32,8 @@ import math
 
 import numpy as np
 
-from ..paper.models.closed_form import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
-
 __all__ = [
     "first_order_accelerations",
-    "ENTRIES",
-    "MASS_ENTRIES",
-    "BIAS_ENTRIES",
-    "ENTRY_UNITS",
-    "ENTRY_ROWS",
     "ENTRY_SCALE_FLOOR",
     "EntryStats",
     "entry_names",
@@ -54,11 +47,6 @@ __all__ = [
     "solve_accelerations",
 ]
 
-ENTRY_UNITS = {"M11": "kg", "M12": "kg", "M21": "kg", "M22": "kg", "C1": "N", "C2": "N"}
-ENTRY_ROWS = {"M11": 0, "M12": 0, "M21": 1, "M22": 1, "C1": 0, "C2": 1}
-"""Row of eq. (3) (0: the F1 equation, 1: the F3 equation) each entry belongs to."""
-
-
 ENTRY_SCALE_FLOOR = 1e-4
 """Smallest scale of an entry, as a fraction of the scale of its row and column (:func:`entry_scales`)."""
 
@@ -67,10 +55,9 @@ def entry_names(n: int) -> tuple[str, ...]:
     """Entry names of an ``n``-coordinate model: ``M11 ... Mnn`` row-major, then ``C1 ... Cn``.
 
     Indices are 1-based; past nine coordinates they are separated by a comma (``M1,10``).
-    ``entry_names(2)`` is :data:`ENTRIES`.
+    ``entry_names(2)`` is ``("M11", "M12", "M21", "M22", "C1", "C2")`` (the paper's robot:
+    :data:`~ppm_pin.paper.models.closed_form.ENTRIES`).
     """
-    if n == 2:
-        return ENTRIES
     sep = "," if n > 9 else ""
     return tuple(f"M{i + 1}{sep}{j + 1}" for i in range(n) for j in range(n)) + tuple(
         f"C{i + 1}" for i in range(n)
@@ -214,12 +201,13 @@ def entry_statistics(
     tol: float,
     raw: dict[str, np.ndarray] | None = None,
     *,
-    units: dict[str, str] | None = None,
+    units: dict[str, str],
     scales: dict[str, float] | None = None,
 ) -> dict[str, EntryStats]:
     """Per-entry error statistics of ``cand`` against ``ref`` (both ``{entry: (N,)}``, any ``n``).
 
-    ``units`` default to the manipulator's (:data:`ENTRY_UNITS`); ``scales`` to the RMS of each
+    ``units``: each entry's unit (:func:`entry_units`; the paper's robot:
+    :data:`~ppm_pin.paper.models.closed_form.ENTRY_UNITS`); ``scales`` default to the RMS of each
     reference entry (``1`` for an entry zero over the sample).
     """
     out = {}
@@ -234,7 +222,7 @@ def entry_statistics(
         raw_max = max_abs if raw is None else float(np.max(np.abs(np.asarray(raw[e]) - ref[e])))
         out[e] = EntryStats(
             entry=e,
-            unit=(units or ENTRY_UNITS)[e],
+            unit=units[e],
             scale=scale,
             max_abs=max_abs,
             rms_abs=rms,

@@ -21,7 +21,7 @@ from ...errors import ModelEvaluationError
 from ..kinematics import check_actuator_range
 from ..parameters import Parameters, as_parameters
 
-__all__ = ["ClosedFormModel", "MASS_ENTRIES", "BIAS_ENTRIES", "ENTRIES"]
+__all__ = ["ClosedFormModel", "MASS_ENTRIES", "BIAS_ENTRIES", "ENTRIES", "ENTRY_UNITS", "ENTRY_ROWS"]
 
 MASS_ENTRIES = ("M11", "M12", "M21", "M22")
 """Names of the entries of M(q), row-major."""
@@ -29,6 +29,10 @@ BIAS_ENTRIES = ("C1", "C2")
 """Names of the entries of C(q, qd)."""
 ENTRIES = MASS_ENTRIES + BIAS_ENTRIES
 """Every entry of a model in actuated coordinates, as the harness reports them."""
+ENTRY_UNITS = {"M11": "kg", "M12": "kg", "M21": "kg", "M22": "kg", "C1": "N", "C2": "N"}
+"""Unit of each entry (both coordinates are lengths [m], both forces [N])."""
+ENTRY_ROWS = {"M11": 0, "M12": 0, "M21": 1, "M22": 1, "C1": 0, "C2": 1}
+"""Row of eq. (3) (0: the F1 equation, 1: the F3 equation) each entry belongs to."""
 
 
 class ClosedFormModel:

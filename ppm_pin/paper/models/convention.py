@@ -1,6 +1,6 @@
 """A model re-expressed in this toolkit's row convention of eq. (3) (forces along +X, rows [F1, F3]).
 
-The harness (:mod:`ppm_pin.validation.conventions`) detects when a model's
+The harness (:mod:`ppm_pin.paper.validation.conventions`) detects when a model's
 rows are signed or ordered differently, e.g. the paper's printed model with
 F3 along -X. To *drive* the controller such a model must be turned into our
 convention: ``row_ours[i] = signs[i] * row_model[order[i]]`` for ``M`` and

@@ -18,7 +18,7 @@ import sympy as sp
 from sympy.physics import units
 from sympy.physics.units.systems.si import dimsys_SI
 
-from ..errors import DimensionError
+from ...errors import DimensionError
 
 __all__ = [
     "Dim",

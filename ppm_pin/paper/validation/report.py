@@ -11,13 +11,14 @@ from typing import Any
 
 import numpy as np
 
-from .._json import json_safe
-from ..errors import UnknownNameError
-from ..paper.parameters import Parameters
+from ..._json import json_safe
+from ...errors import UnknownNameError
+from ...validation.statistics import EntryStats, MotionStats
+from ..models.closed_form import ENTRIES
+from ..parameters import Parameters
 from .conventions import RowConvention
 from .findings import FINDING_KINDS, Finding
 from .sampling import SampleSpec, StateSample
-from .statistics import ENTRIES, EntryStats, MotionStats
 
 __all__ = ["ValidationReport", "CorrectedModel", "SCHEMA"]
 

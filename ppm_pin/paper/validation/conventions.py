@@ -18,7 +18,7 @@ import itertools
 
 import numpy as np
 
-from .statistics import ENTRIES, ENTRY_ROWS
+from ..models.closed_form import ENTRIES, ENTRY_ROWS
 
 __all__ = ["RowConvention", "IDENTITY", "detect_convention", "FORCE_NAMES", "CONVENTION_GAIN"]
 

@@ -1,10 +1,10 @@
 """The diagnosis of a failed comparison: which printed term, sign, factor or convention explains the error.
 
-:class:`Diagnosis` is step 5 of :func:`~ppm_pin.validation.validate`: dimensional
-analysis of every printed term (:mod:`~ppm_pin.validation.dimensions`),
+:class:`Diagnosis` is step 5 of :func:`~ppm_pin.paper.validation.validate`: dimensional
+analysis of every printed term (:mod:`~ppm_pin.paper.validation.dimensions`),
 attribution of each failing entry's residual to printed terms
-(:mod:`~ppm_pin.validation.attribution`), and a corrected model verified against
-the reference (:class:`~ppm_pin.validation.report.CorrectedModel`).
+(:mod:`~ppm_pin.paper.validation.attribution`), and a corrected model verified against
+the reference (:class:`~ppm_pin.paper.validation.report.CorrectedModel`).
 """
 
 from __future__ import annotations
@@ -15,9 +15,17 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from ..errors import ValidationError
-from ..paper.parameters import Parameters
-from ..paper.symbolic.terms import ModelTerm, TermModel, TermSet, term_set_of
+from ...errors import ValidationError
+from ...validation.statistics import (
+    entry_values,
+    first_order_accelerations,
+    motion_statistics,
+    solve_accelerations,
+    with_entries,
+)
+from ..models.closed_form import ENTRIES, ENTRY_UNITS
+from ..parameters import Parameters
+from ..symbolic.terms import ModelTerm, TermModel, TermSet, term_set_of
 from .attribution import EXPLAIN_TOL, Edit, EntryAttribution, attribute_entry, build_fit_set, fit_black_box
 from .conventions import RowConvention
 from .dimensions import ENTRY_DIMENSIONS, DimensionIssue, dimension_of, format_dimension, to_dim
@@ -25,15 +33,6 @@ from .findings import Finding, Magnitude
 from .library import AttributionLibrary, default_library
 from .report import CorrectedModel
 from .sampling import SampleSpec
-from .statistics import (
-    ENTRIES,
-    ENTRY_UNITS,
-    entry_values,
-    first_order_accelerations,
-    motion_statistics,
-    solve_accelerations,
-    with_entries,
-)
 
 __all__ = ["Diagnosis", "VERIFY_TOL", "TERMS_SUM_TOL"]
 
@@ -441,7 +440,7 @@ class Diagnosis:
         s = self.sample
         n = min(len(s), 2000)
         resid = (self.ref[e] - self.cand[e])[:n]
-        from ..paper.symbolic.symbols import STATE_SYMBOLS
+        from ..symbolic.symbols import STATE_SYMBOLS
 
         fitted, after = fit_black_box(
             e, resid, s.q[:n], s.qd[:n], self.params, library, STATE_SYMBOLS, self.scales[e]

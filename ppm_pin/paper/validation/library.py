@@ -35,8 +35,8 @@ from collections.abc import Mapping
 import sympy as sp
 from sympy.physics import units
 
-from ..paper.symbolic.terms import TermSet
-from .statistics import ENTRIES
+from ..models.closed_form import ENTRIES
+from ..symbolic.terms import TermSet
 
 __all__ = ["AttributionLibrary", "default_library"]
 
@@ -72,8 +72,8 @@ def default_library(trusted: TermSet | None = None) -> AttributionLibrary:
         trusted: Term shapes of a trusted model (default: the derived model of
             :func:`ppm_pin.paper.symbolic.terms.derived_term_set`).
     """
-    from ..paper.symbolic import symbols as S
-    from ..paper.symbolic.terms import derived_term_set
+    from ..symbolic import symbols as S
+    from ..symbolic.terms import derived_term_set
 
     trusted = derived_term_set() if trusted is None else trusted
     shapes = {

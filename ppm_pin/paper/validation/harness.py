@@ -6,11 +6,11 @@ Steps (all vectorised except the reference, which is evaluated once per
 1. sample states over the actuator box (:mod:`~ppm_pin.validation.sampling`);
 2. evaluate the reference and the candidate (``M``, ``C``);
 3. detect a row convention (a force along -X, swapped rows) and undo it
-   (:mod:`~ppm_pin.validation.conventions`);
+   (:mod:`~ppm_pin.paper.validation.conventions`);
 4. per-entry errors and the effect on accelerations (:mod:`~ppm_pin.validation.statistics`);
-5. if asked (default), diagnosis (:class:`~ppm_pin.validation.diagnosis.Diagnosis`):
+5. if asked (default), diagnosis (:class:`~ppm_pin.paper.validation.diagnosis.Diagnosis`):
    dimensional analysis of every printed term, attribution of each failing
-   entry's residual to printed terms (:mod:`~ppm_pin.validation.attribution`),
+   entry's residual to printed terms (:mod:`~ppm_pin.paper.validation.attribution`),
    and a corrected model verified against the reference.
 
 Example:
@@ -32,11 +32,14 @@ from typing import Any
 
 import numpy as np
 
-from .._arrays import as_flag, whole_number
-from ..errors import ArgumentTypeError, ParameterError
-from ..models.interface import DynamicsModel, check_model, model_dynamics
-from ..paper.parameters import Parameters, as_parameters
-from ..paper.symbolic.terms import TermSet
+from ..._arrays import as_flag, whole_number
+from ...errors import ArgumentTypeError, ParameterError
+from ...models.interface import DynamicsModel, check_model, model_dynamics
+from ...validation.sampling import DEFAULT_N_STATES, DEFAULT_QD_MAX, DEFAULT_QDD_MAX
+from ...validation.statistics import entry_statistics, entry_values, motion_statistics, with_entries
+from ..models.closed_form import ENTRIES, ENTRY_UNITS
+from ..parameters import Parameters, as_parameters
+from ..symbolic.terms import TermSet
 from .attribution import EntryAttribution
 from .conventions import detect_convention
 from .diagnosis import Diagnosis
@@ -44,14 +47,7 @@ from .findings import FINDING_KINDS, Finding
 from .library import AttributionLibrary
 from .reference_data import reference_data
 from .report import ValidationReport
-from .sampling import DEFAULT_N_STATES, DEFAULT_QD_MAX, DEFAULT_QDD_MAX, SampleSpec
-from .statistics import (
-    ENTRIES,
-    entry_statistics,
-    entry_values,
-    motion_statistics,
-    with_entries,
-)
+from .sampling import SampleSpec
 
 __all__ = ["validate", "DEFAULT_TOLERANCE"]
 
@@ -102,7 +98,7 @@ def validate(
             for the models of :mod:`ppm_pin.paper.symbolic`); without terms a model is a black box
             and only the shape of its error can be reported.
         library: Term shapes and variants to attribute errors to (default
-            :func:`~ppm_pin.validation.library.default_library`).
+            :func:`~ppm_pin.paper.validation.library.default_library`).
         reference: The truth (default the Pinocchio :class:`~ppm_pin.ReferenceModel`).
         reference_factory: ``params -> reference model`` for the perturbed parameter sets
             (default the Pinocchio reference; ``None`` with a custom ``reference`` means
@@ -138,7 +134,7 @@ def validate(
     if library is not None and not isinstance(library, AttributionLibrary):
         raise ArgumentTypeError(
             f"library must be None (the default library) or an AttributionLibrary "
-            f"(ppm_pin.validation.default_library(...)), got {type(library).__name__} {library!r:.80}"
+            f"(ppm_pin.paper.validation.default_library(...)), got {type(library).__name__} {library!r:.80}"
         )
     if reference is not None:
         check_model(reference, "validate(reference=...)")
@@ -168,7 +164,7 @@ def validate(
     scales = {e: float(np.sqrt(np.mean(ref[e] ** 2))) or 1.0 for e in ENTRIES}
     convention, conv_evidence = detect_convention(ref, raw, scales)
     cand = convention.apply(raw)
-    entries = entry_statistics(ref, cand, sample.q, sample.qd, tol, raw=raw)
+    entries = entry_statistics(ref, cand, sample.q, sample.qd, tol, raw=raw, units=ENTRY_UNITS)
     M_cc, C_cc = with_entries(cand)
     motion = motion_statistics(data.M, data.C, M_cc, C_cc, sample.q, sample.qdd)
     raw_motion = (
@@ -246,7 +242,7 @@ def _as_terms(terms: Any) -> TermSet | None:
     if terms is None or isinstance(terms, TermSet):
         return terms
     if isinstance(terms, Mapping):
-        from ..paper.symbolic.paper import AUXILIARY
+        from ..symbolic.paper import AUXILIARY
 
         return TermSet.from_terms(terms, AUXILIARY, name="terms")
     raise ArgumentTypeError(

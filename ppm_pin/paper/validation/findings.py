@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from ..errors import UnknownNameError
+from ...errors import UnknownNameError
 
 __all__ = ["Finding", "Magnitude", "FINDING_KINDS"]
 

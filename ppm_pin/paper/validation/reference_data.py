@@ -17,8 +17,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..models.interface import DynamicsModel, model_dynamics
-from ..paper.parameters import Parameters
+from ...models.interface import DynamicsModel, model_dynamics
+from ..parameters import Parameters
 from .sampling import SampleSpec, StateSample, sample_states
 
 __all__ = [
@@ -62,7 +62,7 @@ _CACHE: "collections.OrderedDict[tuple, ReferenceData]" = collections.OrderedDic
 @functools.lru_cache(maxsize=CACHE_SIZE)
 def reference_model(params: Parameters):
     """The Pinocchio :class:`~ppm_pin.ReferenceModel` of ``params`` (built once per parameter set)."""
-    from ..models.reference import ReferenceModel
+    from ...models.reference import ReferenceModel
 
     return ReferenceModel(params)
 

@@ -8,7 +8,7 @@ combination of columns (each an expression evaluated at every state):
 
 where ``t_k`` are the candidate's printed terms (``delta_k = -2`` is a sign
 flip, ``-1`` a term to drop, anything else a coefficient change) and ``v_j``
-are the edits of :mod:`ppm_pin.validation.library` (dimension repairs,
+are the edits of :mod:`ppm_pin.paper.validation.library` (dimension repairs,
 library shapes, factor variants, split terms). Why several parameter sets:
 over the workspace alone, ``m1``, ``mp/4`` and ``m2 r2/l`` are all constants
 and cannot be told apart; as functions of the parameters they can. The
@@ -39,15 +39,15 @@ from fractions import Fraction
 import numpy as np
 import sympy as sp
 
-from ..errors import ParameterError
-from ..models.interface import DynamicsModel
-from ..paper.parameters import Parameters
-from ..paper.symbolic.terms import ModelTerm, TermSet, evaluate_expressions
+from ...errors import ParameterError
+from ...models.interface import DynamicsModel
+from ..models.closed_form import ENTRIES
+from ..parameters import Parameters
+from ..symbolic.terms import ModelTerm, TermSet, evaluate_expressions
 from .conventions import RowConvention
 from .dimensions import ENTRY_DIMENSIONS, DimensionIssue, dimension_of
 from .library import AttributionLibrary
 from .sampling import SampleSpec
-from .statistics import ENTRIES
 
 __all__ = [
     "FitSet",
