@@ -1,0 +1,450 @@
+"""Properties every correct model of a mechanism has, tested on the candidate alone: :class:`Check`.
+
+A model of the reduced dynamics of a holonomic mechanism in its independent coordinates
+``x`` (velocities ``u``), ``F = M(x) u' + b(x, u)``, is a Lagrangian system: whatever the
+mechanism, ``M`` is symmetric and positive definite, and the velocity-dependent part of ``b``
+is fixed by ``M``. These checks read the candidate's own outputs (no reference) at the sampled
+states, so they say *what kind* of error a model has before any comparison:
+
+``symmetry``
+    :math:`\\max |M_{ij} - M_{ji}|` over the states, relative to the scale of the entry
+    (:func:`~ppm_pin.validation.statistics.entry_scales` of the reference); tolerance: the
+    entries' ``tol``.
+``positive-definite``
+    the smallest eigenvalue of :math:`D^{-1/2} \\tfrac12 (M + M^T) D^{-1/2}` (``D`` the diagonal
+    of the reference's entry scales, so the test is unit-free) must exceed ``tol`` at every state.
+``skew``
+    with the Coriolis matrix :math:`C(x, u)` of the candidate's bias and :math:`\\dot M` along
+    the motion, :math:`N = \\dot M - 2 C` must be skew-symmetric, :math:`N + N^T = 0`
+    (the Christoffel form of ``C``; only in true coordinates, ``nx == nu``: a free-flyer root's
+    LOCAL velocities are quasi-velocities, for which only the power balance below holds).
+``power-balance``
+    along the sampled motion ``(x, u, u')``:
+    :math:`u^T (F - g - d) = \\tfrac{d}{dt} \\tfrac12 u^T M u = u^T M u' + \\tfrac12 u^T \\dot M u`,
+    ``F = M u' + b`` the candidate's inverse dynamics, ``g = b(x, 0)`` its configuration part
+    (gravity, springs) and ``d`` the part of ``b`` odd in ``u`` (dampers).
+
+**How C is had from b.** The bias splits by its parity in ``u``:
+``b(x, u) = g(x) + d(x, u) + h(x, u)`` with ``g = b(x, 0)``, ``d = (b(x, u) - b(x, -u)) / 2`` and
+the velocity-product part ``h = (b(x, u) + b(x, -u)) / 2 - g`` (exact splits, no step). For a
+Lagrangian model ``h = Gamma(u, u)`` is quadratic, with ``Gamma`` the Christoffel symbols (symmetric
+in their two velocity slots), so the Christoffel ``C(x, u) = Gamma(u, .)`` is had by polarisation,
+``C e_j = (h(u + s e_j) - h(u - s e_j)) / (4 s)``, exact for a quadratic ``h`` at any ``s`` (``s =
+|u|`` keeps the magnitudes of the evaluations those of the sample): ``4 n + 3`` evaluations of ``b``
+per state batch, no difference step.
+
+**How Mdot is had.** Central differences of the candidate's ``M`` along the motion,
+:math:`D(h) = (M(x \\oplus h u) - M(x \\ominus h u)) / (2 h)`, at ``h`` and ``h / 2`` combined by
+Richardson, :math:`\\dot M \\approx (4 D(h/2) - D(h)) / 3`; ``(+)`` the integration of the
+coordinates (a free-flyer root on its Lie group, scalars linearly; the closure follows, as every
+independent state is a closed one), with ``h`` per state so that the largest coordinate step is
+:data:`DIFFERENCE_STEP` (in radians, or in the mechanism's length scale for a length). The
+combination errs by the truncation ``O(step^4)`` and the rounding ``3 rho / step`` of a model whose
+values are good to ``rho`` relative (:data:`ROUNDING_LEVEL`: a candidate evaluated through a
+closure solve); the skew and power tolerance is :data:`DIFFERENCE_TOL` =
+``DIFFERENCE_SAFETY * (step^4 + 3 rho / step)`` = 1e-5 of each check's scale. Measured (256 states
+each, a second load of the same file as the candidate): the 9 test mechanisms of
+``tests/mechanisms`` tried and the 7 examples of :mod:`ppm_pin.description.examples` hold the skew to
+4e-7 or better (a leg on a rig and a gear pair, at the rounding of their closure solve; the
+tripod, whose ``M`` changes fastest near the edge of its box, to 3e-8, where plain central
+differences at ``step = 1e-5`` left 7e-5) and the power balance to 2e-8.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .._json import json_safe
+from ..errors import UnknownNameError
+
+__all__ = [
+    "Check",
+    "CHECK_KINDS",
+    "BiasParts",
+    "bias_parts",
+    "coriolis_matrix",
+    "mass_matrix_rate",
+    "entries_check",
+    "symmetry_check",
+    "positive_definite_check",
+    "skew_check",
+    "power_balance_check",
+    "coordinate_pair",
+    "DIFFERENCE_STEP",
+    "ROUNDING_LEVEL",
+    "DIFFERENCE_SAFETY",
+    "DIFFERENCE_TOL",
+    "RATE_FLOOR",
+]
+
+CHECK_KINDS = ("entries", "symmetry", "positive-definite", "skew", "power-balance")
+"""The checks of every validation, in the order they are reported."""
+
+DIFFERENCE_STEP = 3e-5
+"""Largest coordinate step of the differences of ``M`` along the motion [rad; length scales]."""
+ROUNDING_LEVEL = 1e-12
+"""Relative accuracy assumed of a candidate's values (a closure solved by Newton to its tolerance)."""
+DIFFERENCE_SAFETY = 100.0
+"""Margin of the difference tolerance over its error estimate."""
+DIFFERENCE_TOL = DIFFERENCE_SAFETY * (DIFFERENCE_STEP**4 + 3.0 * ROUNDING_LEVEL / DIFFERENCE_STEP)
+"""Tolerance of the skew and power-balance checks, relative to their scales: 1e-5."""
+RATE_FLOOR = 1e-4
+"""Smallest scale of the skew check, as a fraction of the rate ``max_i |u_i| / width_i`` (for a
+mechanism whose ``M`` does not change, e.g. a gear pair, ``Mdot`` and ``C`` are zero)."""
+
+Evaluate = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""``(x (N, nx), u (N, nu)) -> (M (N, nu, nu), b (N, nu))``: a model's checked values."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """One property tested, with the numbers.
+
+    Attributes:
+        kind: One of :data:`CHECK_KINDS`.
+        passed: Whether the property holds within ``tolerance`` at every state.
+        measured: The largest defect over the states, relative to the check's scale (module docstring).
+        tolerance: The relative tolerance it was judged against.
+        evidence: One sentence with the coordinates' names and the numbers.
+        coordinates: The coordinates the worst defect is about (e.g. the two of an entry).
+        worst_q: The state of the worst defect (independent coordinates ``x``).
+        worst_qd: Its velocities ``u``.
+        details: Machine-readable numbers.
+    """
+
+    kind: str
+    passed: bool
+    measured: float
+    tolerance: float
+    evidence: str
+    coordinates: tuple[str, ...] = ()
+    worst_q: tuple[float, ...] = ()
+    worst_qd: tuple[float, ...] = ()
+    details: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.kind not in CHECK_KINDS:
+            raise UnknownNameError(f"unknown check {self.kind!r}; the checks are {CHECK_KINDS}")
+
+    def summary(self) -> str:
+        """``"[skew] passed: ..."``: the kind, the verdict and the evidence."""
+        return f"[{self.kind}] {'passed' if self.passed else 'FAILED'}: {self.evidence}"
+
+    def to_dict(self) -> dict:
+        return json_safe(dataclasses.asdict(self))
+
+
+def coordinate_pair(names: tuple[str, ...], i: int, j: int) -> str:
+    """``"(hip_a, hip_b)"``: the coordinates of row ``i`` and column ``j``."""
+    return f"({names[i]}, {names[j]})"
+
+
+def _state(x: np.ndarray) -> str:
+    shown = ", ".join(f"{v:.4g}" for v in x[:8])
+    return "[" + shown + (f", ... ({len(x)} in all)" if len(x) > 8 else "") + "]"
+
+
+def _worst(values: np.ndarray) -> int:
+    bad = ~np.isfinite(values)
+    return int(np.argmax(np.where(bad, np.inf, values)))
+
+
+# ---------------------------------------------------------------------------------------- pieces
+@dataclasses.dataclass(frozen=True)
+class BiasParts:
+    """The bias split by its parity in the velocities (module docstring), each ``(N, nu)``.
+
+    Attributes:
+        configuration: ``g = b(x, 0)``: gravity, springs, anything of the configuration alone.
+        quadratic: ``h = (b(x, u) + b(x, -u)) / 2 - g``: the velocity-product (Coriolis,
+            centrifugal) part.
+        linear: ``d = (b(x, u) - b(x, -u)) / 2``: the part odd in ``u`` (dampers).
+    """
+
+    configuration: np.ndarray
+    quadratic: np.ndarray
+    linear: np.ndarray
+
+
+def bias_parts(evaluate: Evaluate, x: np.ndarray, u: np.ndarray, b: np.ndarray | None = None) -> BiasParts:
+    """:class:`BiasParts` of a model at ``(x, u)``; ``b``: its bias there, if already evaluated."""
+    if b is None:
+        b = evaluate(x, u)[1]
+    b_minus = evaluate(x, -u)[1]
+    g = evaluate(x, np.zeros_like(u))[1]
+    return BiasParts(configuration=g, quadratic=0.5 * (b + b_minus) - g, linear=0.5 * (b - b_minus))
+
+
+def coriolis_matrix(
+    evaluate: Evaluate, x: np.ndarray, u: np.ndarray, g: np.ndarray | None = None
+) -> np.ndarray:
+    """The Christoffel Coriolis matrix ``C(x, u)`` ``(N, nu, nu)`` of a model's bias, by polarisation.
+
+    ``C[:, :, j] = (h(u + s e_j) - h(u - s e_j)) / (4 s)``, ``h`` the velocity-product part of the
+    bias (:func:`bias_parts`), ``s = |u|`` per state (1 where ``u = 0``); ``C u = h`` exactly when
+    ``h`` is quadratic in ``u``. ``g``: the bias at zero velocity, if already evaluated.
+    """
+    n = u.shape[1]
+    if g is None:
+        g = evaluate(x, np.zeros_like(u))[1]
+    s = np.linalg.norm(u, axis=1)
+    s = np.where(s > 0.0, s, 1.0)[:, None]
+
+    def h(w: np.ndarray) -> np.ndarray:
+        return 0.5 * (evaluate(x, w)[1] + evaluate(x, -w)[1]) - g
+
+    C = np.empty(u.shape + (n,))
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = 1.0
+        C[:, :, j] = (h(u + s * e) - h(u - s * e)) / (4.0 * s)
+    return C
+
+
+def mass_matrix_rate(
+    evaluate: Evaluate,
+    integrate: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    x: np.ndarray,
+    u: np.ndarray,
+    widths: np.ndarray,
+    step: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``dM/dt`` along the motion ``(x, u)``: ``(Mdot (N, nu, nu), h (N,))`` (module docstring).
+
+    Central differences at ``h`` and ``h / 2`` combined by Richardson,
+    ``Mdot = (4 D(h / 2) - D(h)) / 3``, ``D(h) = (M(x (+) h u) - M(x (-) h u)) / (2 h)``.
+    ``integrate(x, w)``: the coordinates ``x`` moved by the tangent step ``w`` (``(N, nu)``; a
+    free-flyer root on its Lie group). ``h`` per state makes the largest ``|h u_i| / widths_i``
+    equal to ``step`` (default :data:`DIFFERENCE_STEP`; ``widths``: 1 rad for an angle, the
+    length scale for a length).
+    """
+    step = DIFFERENCE_STEP if step is None else step
+    rate = np.max(np.abs(u) / widths, axis=1)
+    h = step / np.where(rate > 0.0, rate, 1.0)
+    zero = np.zeros_like(u)
+
+    def central(hk: np.ndarray) -> np.ndarray:
+        M_plus = evaluate(integrate(x, hk[:, None] * u), zero)[0]
+        M_minus = evaluate(integrate(x, -hk[:, None] * u), zero)[0]
+        return (M_plus - M_minus) / (2.0 * hk)[:, None, None]
+
+    return (4.0 * central(0.5 * h) - central(h)) / 3.0, h
+
+
+# ---------------------------------------------------------------------------------------- checks
+def entries_check(entries: dict, labels: Callable[[str], str], tol: float) -> Check:
+    """Every entry of ``M`` and ``b`` within ``tol`` of its scale (the per-entry statistics)."""
+    worst = max(entries.values(), key=lambda s: s.max_rel if np.isfinite(s.max_rel) else np.inf)
+    failed = [e for e, s in entries.items() if not s.passed]
+    if failed:
+        shown = ", ".join(f"{labels(e)} {entries[e].max_rel:.2e}" for e in failed[:8])
+        more = f" and {len(failed) - 8} more" if len(failed) > 8 else ""
+        evidence = (
+            f"{len(failed)} of {len(entries)} entries differ from the reference by more than {tol:.1e} of "
+            f"their scale (max relative error): {shown}{more}"
+        )
+    else:
+        evidence = (
+            f"every entry within {tol:.1e} of its scale; the largest, {labels(worst.entry)}, at "
+            f"{worst.max_rel:.2e}"
+        )
+    names = labels(worst.entry)
+    inside = names[names.find("(") + 1 : -1] if "(" in names else ""
+    return Check(
+        kind="entries",
+        passed=not failed,
+        measured=float(worst.max_rel),
+        tolerance=float(tol),
+        evidence=evidence,
+        coordinates=tuple(c.strip() for c in inside.split(",") if c.strip()),
+        worst_q=worst.worst_q,
+        worst_qd=worst.worst_qd,
+        details={"failed_entries": failed, "worst_entry": worst.entry},
+    )
+
+
+def symmetry_check(
+    M: np.ndarray, scale: np.ndarray, names: tuple[str, ...], x: np.ndarray, u: np.ndarray, tol: float
+) -> Check:
+    """``M`` symmetric at every state: ``|M_ij - M_ji| <= tol * scale_ij`` (``scale`` ``(nu, nu)``)."""
+    n = M.shape[-1]
+    defect = np.abs(M - np.swapaxes(M, -1, -2)) / scale
+    per_state = defect.reshape(len(M), -1).max(axis=1) if n > 1 else np.zeros(len(M))
+    k = _worst(per_state)
+    value = float(per_state[k]) if len(per_state) else 0.0
+    passed = bool(value <= tol)
+    if n == 1:
+        evidence = "one coordinate: M is a scalar"
+        coords: tuple[str, ...] = ()
+    else:
+        i, j = sorted(divmod(int(np.argmax(np.where(np.isfinite(defect[k]), defect[k], np.inf))), n))
+        coords = (names[i], names[j])
+        if passed:
+            evidence = f"M symmetric to {value:.2e} of its entries' scale at every state"
+        else:
+            evidence = (
+                f"M is not symmetric: M{coordinate_pair(names, i, j)} - M{coordinate_pair(names, j, i)} = "
+                f"{M[k, i, j] - M[k, j, i]:.4g} ({value:.2e} of the entry's scale) at x = {_state(x[k])}"
+            )
+    return Check(
+        kind="symmetry",
+        passed=passed,
+        measured=value,
+        tolerance=float(tol),
+        evidence=evidence,
+        coordinates=coords,
+        worst_q=tuple(map(float, x[k])),
+        worst_qd=tuple(map(float, u[k])),
+    )
+
+
+def _direction(vector: np.ndarray, names: tuple[str, ...]) -> str:
+    """``"hip_a - 0.71 hip_b"``: an eigenvector by its largest components."""
+    v = vector / vector[np.argmax(np.abs(vector))]
+    parts: list[str] = []
+    for i in np.argsort(-np.abs(v))[:3]:
+        if abs(v[i]) < 1e-3:
+            continue
+        c = v[i]
+        if not parts:
+            parts.append(names[i] if c == 1.0 else f"{c:.2g} {names[i]}")
+        else:
+            parts.append(f"{'+' if c > 0 else '-'} {abs(c):.2g} {names[i]}")
+    return " ".join(parts)
+
+
+def positive_definite_check(
+    M: np.ndarray, diag_scale: np.ndarray, names: tuple[str, ...], x: np.ndarray, u: np.ndarray, tol: float
+) -> Check:
+    """``M`` positive definite at every state: the smallest eigenvalue of the scaled symmetric part > ``tol``."""
+    d = 1.0 / np.sqrt(diag_scale)
+    sym = 0.5 * (M + np.swapaxes(M, -1, -2)) * d[:, None] * d[None, :]
+    finite = np.isfinite(sym).all(axis=(1, 2))
+    lowest = np.full(len(M), -np.inf)
+    vectors = np.zeros((len(M), M.shape[-1]))
+    if finite.any():
+        w, V = np.linalg.eigh(sym[finite])
+        lowest[finite] = w[:, 0]
+        vectors[finite] = V[:, :, 0]
+    k = int(np.argmin(lowest))
+    value = float(lowest[k])
+    passed = bool(value > tol)
+    if passed:
+        evidence = (
+            f"M positive definite at every state: the smallest eigenvalue of the scaled M is {value:.3g} "
+            "(1 is the size of its diagonal)"
+        )
+    elif not finite[k]:
+        evidence = f"M is not finite at x = {_state(x[k])}"
+    else:
+        evidence = (
+            f"M is not positive definite: eigenvalue {value:.3g} of the scaled M (its diagonal about 1) "
+            f"along {_direction(vectors[k] * d, names)} at x = {_state(x[k])}"
+        )
+    return Check(
+        kind="positive-definite",
+        passed=passed,
+        measured=value,
+        tolerance=float(tol),
+        evidence=evidence,
+        coordinates=() if passed else tuple(names[i] for i in np.argsort(-np.abs(vectors[k]))[:2]),
+        worst_q=tuple(map(float, x[k])),
+        worst_qd=tuple(map(float, u[k])),
+        details={"smallest_scaled_eigenvalue": value},
+    )
+
+
+def skew_check(
+    Mdot: np.ndarray,
+    C: np.ndarray,
+    diag_scale: np.ndarray,
+    widths: np.ndarray,
+    names: tuple[str, ...],
+    x: np.ndarray,
+    u: np.ndarray,
+    tol: float = DIFFERENCE_TOL,
+) -> Check:
+    """``Mdot - 2 C`` skew-symmetric: ``max |(N + N^T)_ij|`` over the size of ``Mdot`` and ``2 C``.
+
+    Every matrix scaled by ``D^{-1/2}`` on both sides (``diag_scale``: the reference's diagonal
+    entry scales); the size is the larger RMS over the states of ``max |Mdot_ij|`` and
+    ``max |2 C_ij|``, floored at :data:`RATE_FLOOR` times the RMS of ``max_i |u_i| / widths_i``.
+    """
+    d = 1.0 / np.sqrt(diag_scale)
+    W = d[:, None] * d[None, :]
+    N = Mdot - 2.0 * C
+    sym = np.abs(N + np.swapaxes(N, -1, -2)) * W
+
+    def rms(A: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.max(np.abs(A * W), axis=(1, 2)) ** 2)))
+
+    rate = np.max(np.abs(u) / widths, axis=1)
+    size = max(rms(Mdot), rms(2.0 * C), RATE_FLOOR * float(np.sqrt(np.mean(rate**2)))) or 1.0
+    per_state = sym.reshape(len(N), -1).max(axis=1) / size
+    k = _worst(per_state)
+    value = float(per_state[k])
+    n = N.shape[-1]
+    i, j = divmod(int(np.argmax(np.where(np.isfinite(sym[k]), sym[k], np.inf))), n)
+    passed = bool(value <= tol)
+    if passed:
+        evidence = f"Mdot - 2C skew-symmetric to {value:.2e} of the size of Mdot at every state"
+    else:
+        evidence = (
+            f"Mdot - 2C is not skew-symmetric: (N + N^T){coordinate_pair(names, i, j)} = "
+            f"{(N[k, i, j] + N[k, j, i]):.4g} ({value:.2e} of the size of Mdot) at x = {_state(x[k])}, "
+            f"u = {_state(u[k])}: the velocity-product part of the bias does not come from this M"
+        )
+    return Check(
+        kind="skew",
+        passed=passed,
+        measured=value,
+        tolerance=float(tol),
+        evidence=evidence,
+        coordinates=(names[i], names[j]),
+        worst_q=tuple(map(float, x[k])),
+        worst_qd=tuple(map(float, u[k])),
+        details={"scale": size, "difference_step": DIFFERENCE_STEP},
+    )
+
+
+def power_balance_check(
+    M: np.ndarray,
+    Mdot: np.ndarray,
+    parts: BiasParts,
+    x: np.ndarray,
+    u: np.ndarray,
+    a: np.ndarray,
+    tol: float = DIFFERENCE_TOL,
+) -> Check:
+    """``u^T (F - g - d) = d/dt (u^T M u / 2)`` along ``(x, u, a)``, relative to the RMS of that power."""
+    Ma = np.einsum("nij,nj->ni", M, a)
+    F = Ma + parts.configuration + parts.quadratic + parts.linear
+    supplied = np.einsum("ni,ni->n", u, F - parts.configuration - parts.linear)
+    kinetic_rate = np.einsum("ni,ni->n", u, Ma) + 0.5 * np.einsum("ni,nij,nj->n", u, Mdot, u)
+    size = float(np.sqrt(np.mean(kinetic_rate**2))) or 1.0
+    defect = np.abs(supplied - kinetic_rate) / size
+    k = _worst(defect)
+    value = float(defect[k])
+    passed = bool(value <= tol)
+    if passed:
+        evidence = f"power balance holds to {value:.2e} of the RMS power d/dt(u^T M u / 2) along the motion"
+    else:
+        evidence = (
+            f"power balance broken: u^T (F - g - d) = {supplied[k]:.4g} but d/dt(u^T M u / 2) = "
+            f"{kinetic_rate[k]:.4g} ({value:.2e} of the RMS power) at x = {_state(x[k])}, u = {_state(u[k])}: "
+            "the velocity-product forces do work"
+        )
+    return Check(
+        kind="power-balance",
+        passed=passed,
+        measured=value,
+        tolerance=float(tol),
+        evidence=evidence,
+        worst_q=tuple(map(float, x[k])),
+        worst_qd=tuple(map(float, u[k])),
+        details={"rms_power": size, "difference_step": DIFFERENCE_STEP},
+    )

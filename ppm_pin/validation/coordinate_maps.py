@@ -1,0 +1,416 @@
+"""A candidate right in other coordinates or units, detected from the data: :func:`detect_coordinate_map`.
+
+A model can be right and still unusable as given: its coordinates in another order, one of
+them measured the other way, a length in mm, every mass in grams. Such a model is the
+reference under a known map, and the map, not an error, should be reported. With ``x`` and
+``u`` the reference's coordinates and the candidate's
+
+.. math:: x_c = T x,\\quad u_c = T u,\\qquad F_c = k\\,R\\,T^{-T} F,
+
+(``T`` a signed permutation or a diagonal of unit factors on the joint coordinates, a
+free-flyer root's untouched; ``R`` a diagonal on the candidate's rows; ``k`` a number), the
+candidate's values map back to the reference's coordinates as
+
+.. math:: M = T^T R^{-1} M_c(T x)\\, T / k,\\qquad b = T^T R^{-1} b_c(T x, T u) / k.
+
+Maps tried, each alone from the identity (the candidate evaluated at the mapped states of a
+subset of the sample, :data:`SEARCH_STATES`), simplest first:
+
+1. ``T`` a signed permutation (``coordinate-order``, ``coordinate-sign``): every one for up to
+   :data:`FULL_SEARCH_UP_TO` joint coordinates, else each single reversal and each single swap;
+   a reversed coordinate is ``q -> -q`` about the same zero;
+2. ``k`` fitted by least squares (``scale``): every entry the same multiple of the reference's
+   (masses in g for kg: ``k = 1000``);
+3. ``R`` signs (``force-sign``): a generalised force defined the other way, its row of ``M`` and
+   ``b`` negated (the coordinates as the reference's; up to :data:`FULL_SEARCH_UP_TO` rows);
+4. ``T`` a unit factor on one coordinate (``coordinate-unit``): :data:`LENGTH_UNITS` on a length,
+   :data:`ANGLE_UNITS` on an angle;
+5. ``R`` fitted per row (``force-unit``): a row in another force unit.
+
+A fitted factor within :data:`SNAP_RANGE` of a common unit ratio (:data:`SCALE_UNITS`,
+:data:`FORCE_UNITS`) is tried at that ratio, and named when the data match it. A map *explains*
+the candidate when, undone, every entry is within ``tol`` of its scale (on the subset, then
+verified on the whole sample); of several that do, the first in the order above is reported. A
+map *partly explains* it when it leaves an RMS relative error below :data:`PARTIAL_LIMIT` and
+cuts it by :data:`PARTIAL_GAIN` or more: another error remains, and the rest of the diagnosis
+runs on the candidate with the map undone. Only a map without an unnamed fitted factor can
+explain in part (a factor fitted to, say, a heavier body of a one-coordinate mechanism cuts the
+error but is no unit).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from .named_findings import NamedFinding
+
+__all__ = [
+    "CoordinateMap",
+    "detect_coordinate_map",
+    "SEARCH_STATES",
+    "FULL_SEARCH_UP_TO",
+    "PARTIAL_GAIN",
+    "PARTIAL_LIMIT",
+    "SNAP_RANGE",
+    "FACTOR_MATCH",
+    "LENGTH_UNITS",
+    "ANGLE_UNITS",
+    "SCALE_UNITS",
+    "FORCE_UNITS",
+]
+
+SEARCH_STATES = 48
+"""States of the sample the maps are tried on (the best is then checked on every state)."""
+FULL_SEARCH_UP_TO = 4
+"""Every signed permutation is tried for up to this many joint coordinates (384 maps at 4)."""
+PARTIAL_GAIN = 10.0
+"""A map that cuts the RMS relative error by this factor, without making it pass, partly explains it ..."""
+PARTIAL_LIMIT = 0.5
+"""... when the RMS relative error left is below this (the candidate mostly agrees once the map is undone)."""
+SNAP_RANGE = 1e-2
+"""A fitted factor within this relative distance of a named unit ratio is tried at that ratio."""
+FACTOR_MATCH = 1e-6
+"""A fitted factor is a unit ratio when within this relative distance of it."""
+
+LENGTH_UNITS = ((1e3, "mm for m"), (1e2, "cm for m"), (1e-3, "km for m"), (1 / 0.0254, "inches for m"))
+"""Unit factors tried on a length coordinate: (candidate value per reference value, name)."""
+ANGLE_UNITS = ((180.0 / math.pi, "degrees for radians"), (1.0 / (2.0 * math.pi), "turns for radians"))
+"""Unit factors tried on an angle coordinate."""
+SCALE_UNITS = (
+    (1e3, "g for kg: masses in grams"),
+    (1e-3, "t for kg (or kg entered where g were meant)"),
+    (9.80665, "kgf for kg: weights in N entered as masses"),
+    (1.0 / 9.80665, "masses divided by g = 9.80665 m/s^2"),
+    (1e6, "mg for kg"),
+)
+"""Named factors of the whole model (candidate over reference)."""
+FORCE_UNITS = {
+    True: ((1e3, "mN for N"), (1e-3, "kN for N")),
+    False: (
+        (1e3, "N mm for N m"),
+        (1e-3, "kN m for N m"),
+        (math.pi / 180.0, "N m per degree for N m per radian"),
+    ),
+}
+"""Named factors of one row (its force unit), by whether the row's coordinate is a length."""
+
+
+@dataclasses.dataclass(frozen=True)
+class CoordinateMap:
+    """The map of the module docstring on the joint coordinates (a free-flyer root's excluded).
+
+    Attributes:
+        order: Candidate joint coordinate ``i`` is reference joint coordinate ``order[i]``.
+        factors: ``u_c[i] = factors[i] * u[order[i]]`` (a sign, a unit factor, or both).
+        rows: ``R``: the candidate's row ``i`` is ``rows[i]`` times its row in the mapped coordinates.
+        scale: ``k``.
+        root: Leading velocity coordinates of a free-flyer root (6, or 0), not mapped.
+    """
+
+    order: tuple[int, ...]
+    factors: tuple[float, ...]
+    rows: tuple[float, ...]
+    scale: float = 1.0
+    root: int = 0
+
+    @classmethod
+    def identity(cls, n_joints: int, root: int = 0) -> CoordinateMap:
+        return cls(tuple(range(n_joints)), (1.0,) * n_joints, (1.0,) * (n_joints + root), 1.0, root)
+
+    @property
+    def is_identity(self) -> bool:
+        return (
+            self.order == tuple(range(len(self.order)))
+            and all(f == 1.0 for f in self.factors)
+            and all(r == 1.0 for r in self.rows)
+            and self.scale == 1.0
+        )
+
+    def matrix(self) -> np.ndarray:
+        """``T`` on all velocity coordinates, ``(nu, nu)``: ``u_c = T u``."""
+        n = len(self.order)
+        T = np.eye(self.root + n)
+        J = np.zeros((n, n))
+        J[np.arange(n), self.order] = self.factors
+        T[self.root :, self.root :] = J
+        return T
+
+    def to_candidate(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The candidate's coordinates of states ``(x, u)`` of the reference."""
+        T = self.matrix()
+        pos = 7 if self.root else 0  # a free-flyer root's position and quaternion
+        xc = x.copy()
+        xc[:, pos:] = x[:, pos:] @ T[self.root :, self.root :].T
+        return xc, u @ T.T
+
+    def to_reference(self, M: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The candidate's ``(M_c, b_c)`` at mapped states, in the reference's coordinates."""
+        T = self.matrix()
+        Rinv = 1.0 / (np.asarray(self.rows) * self.scale)
+        M_r = np.einsum("ji,njk,kl->nil", T, Rinv[None, :, None] * M, T)
+        b_r = np.einsum("ji,nj->ni", T, Rinv[None, :] * b)
+        return M_r, b_r
+
+
+Evaluate = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def _errors(
+    M: np.ndarray, b: np.ndarray, M_ref: np.ndarray, b_ref: np.ndarray, sM, sb
+) -> tuple[float, float]:
+    """(max relative error, RMS relative error) over every entry of the states given."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        rel = np.concatenate([(np.abs(M - M_ref) / sM).reshape(len(M), -1), np.abs(b - b_ref) / sb], axis=1)
+    if not np.isfinite(rel).all():
+        return math.inf, math.inf
+    return float(rel.max()), float(np.sqrt(np.mean(rel**2)))
+
+
+def _unit_name(value: float, table) -> str | None:
+    for factor, name in table:
+        if abs(value / factor - 1.0) <= FACTOR_MATCH:
+            return name
+    return None
+
+
+def _signed_permutations(n: int):
+    if n <= FULL_SEARCH_UP_TO:
+        for order in itertools.permutations(range(n)):
+            for signs in itertools.product((1.0, -1.0), repeat=n):
+                yield order, signs
+        return
+    ident = tuple(range(n))
+    for i in range(n):
+        yield ident, tuple(-1.0 if j == i else 1.0 for j in range(n))
+    for i, j in itertools.combinations(range(n), 2):
+        swapped = list(ident)
+        swapped[i], swapped[j] = j, i
+        yield tuple(swapped), (1.0,) * n
+
+
+def _describe(m: CoordinateMap, names: tuple[str, ...], linear: tuple[bool, ...]) -> list[NamedFinding]:
+    """The findings a map stands for, named (explains set by the caller)."""
+    out: list[NamedFinding] = []
+    r = m.root
+    joints = names[r:]
+    n = len(m.order)
+    if m.order != tuple(range(n)):
+        moved = [i for i in range(n) if m.order[i] != i]
+        pairs = [
+            f"{joints[m.order[i]]} <-> {joints[i]}"
+            for i in moved
+            if m.order[m.order[i]] == i and m.order[i] > i
+        ]
+        text = (
+            f"the model's coordinates are the reference's in the order ({', '.join(joints[k] for k in m.order)}); "
+            f"the reference's order is ({', '.join(joints)})"
+        )
+        if pairs and len(pairs) * 2 == len(moved):
+            text += f": {', '.join(pairs)} swapped"
+        out.append(
+            NamedFinding(
+                "coordinate-order",
+                text,
+                coordinates=tuple(joints[i] for i in moved),
+                details={"order": [joints[k] for k in m.order]},
+            )
+        )
+    reversed_ = [joints[m.order[i]] for i in range(n) if m.factors[i] == -1.0]
+    if reversed_:
+        out.append(
+            NamedFinding(
+                "coordinate-sign",
+                f"{', '.join(reversed_)} reversed: the model's {' and '.join(reversed_)} "
+                f"{'is' if len(reversed_) == 1 else 'are'} minus the reference's (measured the other way, "
+                "about the same zero)",
+                coordinates=tuple(reversed_),
+                details={"reversed": reversed_},
+            )
+        )
+    for i in range(n):
+        f = abs(m.factors[i])
+        if f != 1.0:
+            c = joints[m.order[i]]
+            table = LENGTH_UNITS if linear[r + m.order[i]] else ANGLE_UNITS
+            unit = _unit_name(f, table) or f"a factor {f:.6g}"
+            out.append(
+                NamedFinding(
+                    "coordinate-unit",
+                    f"{c} in another unit: the model's {c} is {f:.6g} times the reference's ({unit})",
+                    coordinates=(c,),
+                    details={"coordinate": c, "factor": f, "unit": unit},
+                )
+            )
+    flipped = [names[i] for i, s in enumerate(m.rows) if s == -1.0]
+    if flipped:
+        out.append(
+            NamedFinding(
+                "force-sign",
+                f"the generalised force on {', '.join(flipped)} defined the other way: "
+                f"{'its row' if len(flipped) == 1 else 'their rows'} of M and b negated",
+                coordinates=tuple(flipped),
+                details={"rows": flipped},
+            )
+        )
+    scaled_rows = [(names[i], s) for i, s in enumerate(m.rows) if abs(s) not in (1.0,)]
+    for c, s in scaled_rows:
+        unit = _unit_name(s, FORCE_UNITS[linear[names.index(c)]]) or f"a factor {s:.6g}"
+        out.append(
+            NamedFinding(
+                "force-unit",
+                f"the row of {c} (its generalised force) is {s:.6g} times the reference's ({unit})",
+                coordinates=(c,),
+                details={"coordinate": c, "factor": s, "unit": unit},
+            )
+        )
+    if m.scale != 1.0:
+        unit = _unit_name(m.scale, SCALE_UNITS) or "no common unit ratio"
+        out.append(
+            NamedFinding(
+                "scale",
+                f"every entry of M and b is {m.scale:.6g} times the reference's ({unit})",
+                details={"factor": m.scale, "unit": unit},
+            )
+        )
+    return out
+
+
+def _factor_trials(fitted: float, table) -> list[float]:
+    """The factors to try for a fitted one: the named unit ratio it is near (within
+    :data:`SNAP_RANGE`, its exact value), else the fitted value itself when it is not 1."""
+    if not (math.isfinite(fitted) and fitted > 0.0):
+        return []
+    near = [f for f, _ in table if abs(fitted / f - 1.0) <= SNAP_RANGE]
+    if near:
+        return near
+    return [fitted] if abs(fitted - 1.0) > FACTOR_MATCH else []
+
+
+def _fit(c: np.ndarray, r: np.ndarray, w: np.ndarray) -> float:
+    den = float(np.sum((r * w) ** 2))
+    return float(np.sum(c * r * w**2) / den) if den > 0.0 else 1.0
+
+
+def detect_coordinate_map(
+    evaluate: Evaluate,
+    x: np.ndarray,
+    u: np.ndarray,
+    M_ref: np.ndarray,
+    b_ref: np.ndarray,
+    scale_M: np.ndarray,
+    scale_b: np.ndarray,
+    names: tuple[str, ...],
+    linear: tuple[bool, ...],
+    tol: float,
+    *,
+    root: int = 0,
+) -> tuple[CoordinateMap | None, list[NamedFinding]]:
+    """The map under which the candidate best matches the reference, if one explains it (module docstring).
+
+    Args:
+        evaluate: The candidate's checked values ``(x, u) -> (M, b)``.
+        x, u: The sampled states ``(N, nx)``, ``(N, nu)`` (reference coordinates).
+        M_ref, b_ref: The reference there.
+        scale_M, scale_b: Each entry's scale ``(nu, nu)``, ``(nu,)``.
+        names, linear: The velocity coordinates' names and kinds.
+        tol: The entries' relative tolerance.
+        root: Leading velocity coordinates of a free-flyer root (not mapped).
+
+    Returns:
+        ``(map, findings)``: the map (``None`` when none explains the candidate, even partly) and
+        its findings, with ``explains`` set (verified on every state).
+    """
+    n = len(names) - root
+    if n < 1:
+        return None, []
+    sub = np.linspace(0, len(x) - 1, min(SEARCH_STATES, len(x))).round().astype(int)
+    xs, us, Ms, bs = x[sub], u[sub], M_ref[sub], b_ref[sub]
+    ident = CoordinateMap.identity(n, root)
+    M_c, b_c = evaluate(xs, us)
+    base = _errors(M_c, b_c, Ms, bs, scale_M, scale_b)
+    tried: list[tuple[int, CoordinateMap, tuple[float, float], bool]] = []
+
+    def trial(priority: int, m: CoordinateMap, values=None, named: bool = True) -> None:
+        try:
+            if values is None:
+                values = evaluate(*m.to_candidate(xs, us))
+            tried.append((priority, m, _errors(*m.to_reference(*values), Ms, bs, scale_M, scale_b), named))
+        except Exception:  # a user's model at states it does not take: not this map
+            return
+
+    for order, signs in _signed_permutations(n):
+        m = dataclasses.replace(ident, order=tuple(order), factors=tuple(signs))
+        if not m.is_identity:
+            trial(0, m)
+    w_M, w_b = 1.0 / scale_M, 1.0 / scale_b
+    k = _fit(
+        np.concatenate([M_c.ravel(), b_c.ravel()]),
+        np.concatenate([Ms.ravel(), bs.ravel()]),
+        np.concatenate([np.broadcast_to(w_M, M_c.shape).ravel(), np.broadcast_to(w_b, b_c.shape).ravel()]),
+    )
+    for value in _factor_trials(k, SCALE_UNITS):
+        trial(
+            1, dataclasses.replace(ident, scale=value), (M_c, b_c), _unit_name(value, SCALE_UNITS) is not None
+        )
+    if root + n <= FULL_SEARCH_UP_TO:
+        for signs in itertools.product((1.0, -1.0), repeat=root + n):
+            if any(s < 0 for s in signs):
+                trial(2, dataclasses.replace(ident, rows=tuple(signs)), (M_c, b_c))
+    for i in range(n):
+        for unit, _ in LENGTH_UNITS if linear[root + i] else ANGLE_UNITS:
+            factors = tuple(unit if j == i else 1.0 for j in range(n))
+            trial(3, dataclasses.replace(ident, factors=factors))
+    rows = []
+    for i in range(root + n):
+        c = np.concatenate([M_c[:, i, :].ravel(), b_c[:, i]])
+        r = np.concatenate([Ms[:, i, :].ravel(), bs[:, i]])
+        wi = np.concatenate([np.broadcast_to(w_M[i], M_c[:, i, :].shape).ravel(), np.full(len(b_c), w_b[i])])
+        fitted = _fit(c, r, wi)
+        options = _factor_trials(abs(fitted), FORCE_UNITS[linear[i]]) or [abs(fitted)]
+        rows.append(float(np.sign(fitted) or 1.0) * options[0])
+    if all(math.isfinite(r) and r != 0.0 for r in rows) and any(
+        abs(abs(r) - 1.0) > FACTOR_MATCH for r in rows
+    ):
+        named = all(
+            abs(abs(r) - 1.0) <= FACTOR_MATCH or _unit_name(abs(r), FORCE_UNITS[linear[i]]) is not None
+            for i, r in enumerate(rows)
+        )
+        trial(4, dataclasses.replace(ident, rows=tuple(rows)), (M_c, b_c), named)
+    explaining = [t for t in tried if t[2][0] <= tol]
+    if explaining:  # the simplest map that explains (priority order), then the closest
+        best = min(explaining, key=lambda t: (t[0], t[2][1]))[1]
+    else:  # a factor fitted to an error of another kind is no unit: only named maps explain in part
+        partial = [
+            t
+            for t in tried
+            if t[3]
+            and t[2][1] <= PARTIAL_LIMIT
+            and (not math.isfinite(base[1]) or t[2][1] * PARTIAL_GAIN <= base[1])
+        ]
+        if not partial:
+            return None, []
+        best = min(partial, key=lambda t: t[2][1])[1]
+    # verified on every state
+    try:
+        M_all, b_all = best.to_reference(*evaluate(*best.to_candidate(x, u)))
+    except Exception:
+        return None, []
+    full_max, full_rms = _errors(M_all, b_all, M_ref, b_ref, scale_M, scale_b)
+    explains = bool(full_max <= tol)
+    findings: list[NamedFinding] = []
+    for finding in _describe(best, names, linear):
+        details = dict(
+            finding.details, max_rel_before=base[0], max_rel_after=full_max, rms_rel_after=full_rms
+        )
+        text = finding.text + (
+            f"; undone, every entry agrees (max relative error {full_max:.2e})"
+            if explains
+            else f"; undone, an error remains (max relative error {full_max:.2e}, was {base[0]:.2e})"
+        )
+        findings.append(dataclasses.replace(finding, text=text, explains=explains, details=details))
+    return best, findings

@@ -1,0 +1,653 @@
+"""Validate a candidate model of any mechanism against its reference: :func:`validate`.
+
+The reference is a loaded mechanism (:func:`ppm_pin.load`, a
+:class:`~ppm_pin.models.closed_chain.ClosedChainModel`: ``n`` independent coordinates, idle ones
+and a free-flyer root included), or any model of the common interface together with the states
+to validate at (``states=``, or its own ``validation_states(n_states, seed=...)``). Steps:
+
+1. **States.** A loaded mechanism's are drawn through its closure around its closed reference
+   configuration (:func:`~ppm_pin.validation.sampling.sample_chain_states`: angles within
+   ``+-span`` [rad], lengths within ``+-span L`` [m], a floating base moved on its Lie group;
+   nonzero velocities and typical accelerations; states where the loops do not close, or whose
+   closure Jacobian is singular, left out).
+2. **Entries.** The reference's and the candidate's ``M`` ``(N, n, n)`` and ``b`` ``(N, n)`` there;
+   per-entry errors ``M11 ... Mnn``, ``C1 ... Cn`` relative to each entry's scale
+   (:func:`~ppm_pin.validation.statistics.entry_scales`), the worst state of each, the effect on
+   accelerations and computed-torque forces (:mod:`~ppm_pin.validation.statistics`).
+3. **Properties of the candidate alone** (:mod:`~ppm_pin.validation.checks`): ``M`` symmetric and
+   positive definite at every state, ``Mdot - 2C`` skew-symmetric, the power balance along the
+   sampled motion.
+4. **Diagnosis**, when an entry fails: a map of coordinates or units under which the candidate is
+   the reference (:mod:`~ppm_pin.validation.coordinate_maps`: order, reversed coordinates, mm for m,
+   g for kg); the part of the bias the error is in, and the body whose inertial parameters
+   explain it (:mod:`~ppm_pin.validation.inertial_attribution`). Each a
+   :class:`~ppm_pin.validation.named_findings.NamedFinding` in the mechanism's own names.
+
+The verdict: every check passed (entries within ``tol``, the properties within theirs). The
+report carries the candidate object, so :func:`~ppm_pin.validation.gate.approve` accepts it when it
+passed and refuses it otherwise.
+
+**The candidate's coordinates** are the reference's (:attr:`ValidationReport.coordinates` names
+them): ``dynamics(x, u)`` takes ``x`` of shape ``(N, nx)`` and ``u`` of ``(N, nu)``. With a fixed base
+``x`` holds one scalar per independent joint (root-less order: actuated, then idle), ``u`` their
+rates. With a free-flyer root, ``x`` starts with its 7 Pinocchio coordinates (position [m] of the
+root frame in the world, unit quaternion ``(x, y, z, w)`` of its orientation) and ``u`` with its 6
+LOCAL-frame velocities (linear [m/s] of the root frame's origin, then angular [rad/s], both in
+the root frame), so ``nx = nu + 1``; ``M``, ``b`` and the forces ``F = M u' + b`` are in those
+velocity coordinates (the root's force and moment in its own frame).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from .._json import json_safe
+from ..errors import ArgumentTypeError, ParameterError, ValidationError
+from ..models.interface import check_model, coordinates_of, model_dynamics
+from .checks import (
+    DIFFERENCE_TOL,
+    BiasParts,
+    Check,
+    bias_parts,
+    coriolis_matrix,
+    entries_check,
+    mass_matrix_rate,
+    positive_definite_check,
+    power_balance_check,
+    skew_check,
+    symmetry_check,
+)
+from .coordinate_maps import CoordinateMap, detect_coordinate_map
+from .inertial_attribution import FIT_STATES, bias_part_findings, body_findings
+from .named_findings import NAMED_FINDING_KINDS, NamedFinding
+from .sampling import DEFAULT_CHAIN_SPAN, DEFAULT_QD_MAX, DEFAULT_QDD_MAX, ChainSample, sample_chain_states
+from .statistics import (
+    EntryStats,
+    MotionStats,
+    entry_names,
+    entry_scales,
+    entry_statistics,
+    entry_units,
+    entry_values,
+    motion_statistics,
+)
+
+__all__ = [
+    "ValidationReport",
+    "validate",
+    "REPORT_SCHEMA",
+    "DEFAULT_N_STATES",
+    "DEFAULT_TOLERANCE",
+]
+
+REPORT_SCHEMA = "ppm_pin.chain_validation_report/2"
+"""Identifier (and version) of the JSON layout of :meth:`ValidationReport.to_dict`."""
+
+DEFAULT_N_STATES = 512
+"""Default sample size: assembly and reduction per state (tens of microseconds each)."""
+DEFAULT_TOLERANCE = 1e-8
+"""Default relative tolerance per entry."""
+
+_CHAIN_ATTRIBUTES = ("nx", "nu", "coordinates", "linear_coordinates", "length_scale", "reference_coordinates")
+_REGRESSOR_ATTRIBUTES = ("model", "assemble", "velocity_map", "inverse_dynamics", "solve_constrained")
+
+
+@dataclasses.dataclass(frozen=True)
+class ValidationReport:
+    """A candidate model of a mechanism validated against its reference.
+
+    Attributes:
+        model: The validated candidate itself (the gate checks identity).
+        model_name: Its name.
+        reference_name: The reference's name (e.g. the file it was loaded from).
+        coordinates: Names of the velocity coordinates ``u`` (the joints'; a floating base's
+            six as ``{root}.vx`` ... ``{root}.wz``).
+        position_coordinates: Names of the position coordinates ``x`` (a floating base's seven
+            as ``{root}.x, .y, .z, .qx, .qy, .qz, .qw``).
+        linear: Per velocity coordinate, whether it is a length (else an angle).
+        floating_base: The free-flyer root joint, or ``None``.
+        actuated: The actuated joints.
+        idle: The idle (unactuated) joints among the coordinates.
+        tolerance: Relative tolerance per entry.
+        passed: Every check passed.
+        sample: The states (and how they were drawn).
+        span: Half-width of the sampled box [rad; times the length scale for a length] (NaN for
+            states given by the caller).
+        seed: Seed of the sample.
+        entries: Per-entry statistics, ``M11 ... Mnn`` then ``C1 ... Cn``.
+        motion: Effect on accelerations and computed-torque forces at the typical accelerations.
+        checks: Every property tested (:data:`~ppm_pin.validation.checks.CHECK_KINDS` order).
+        findings: What differs, named (:data:`~ppm_pin.validation.named_findings.NAMED_FINDING_KINDS`
+            order); empty when the candidate passed.
+        timing: Wall times [s] (``sample``, ``reference``, ``candidate``, ``checks``, ``diagnosis``, ``total``).
+        notes: Remarks (states left out, checks not applicable).
+    """
+
+    model: Any
+    model_name: str
+    reference_name: str
+    coordinates: tuple[str, ...]
+    position_coordinates: tuple[str, ...]
+    linear: tuple[bool, ...]
+    floating_base: str | None
+    actuated: tuple[str, ...]
+    idle: tuple[str, ...]
+    tolerance: float
+    passed: bool
+    sample: ChainSample
+    span: float
+    seed: int
+    entries: dict[str, EntryStats]
+    motion: MotionStats
+    checks: tuple[Check, ...] = ()
+    findings: tuple[NamedFinding, ...] = ()
+    timing: dict[str, float] = dataclasses.field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    @property
+    def n(self) -> int:
+        """Number of velocity coordinates (the size of ``M``)."""
+        return len(self.coordinates)
+
+    @property
+    def failed_entries(self) -> tuple[str, ...]:
+        """Entries outside the tolerance, in order."""
+        return tuple(e for e, s in self.entries.items() if not s.passed)
+
+    @property
+    def failed_checks(self) -> tuple[str, ...]:
+        """The kinds of the checks that failed, in order."""
+        return tuple(c.kind for c in self.checks if not c.passed)
+
+    def check(self, kind: str) -> Check | None:
+        """The check of that kind (``None`` when it was not run, e.g. ``skew`` on a floating base)."""
+        return next((c for c in self.checks if c.kind == kind), None)
+
+    def findings_of(self, kind: str) -> tuple[NamedFinding, ...]:
+        """The findings of one kind."""
+        return tuple(f for f in self.findings if f.kind == kind)
+
+    @property
+    def worst_entry(self) -> EntryStats:
+        """The entry with the largest relative error."""
+        return max(self.entries.values(), key=lambda s: s.max_rel)
+
+    def entry_label(self, entry: str) -> str:
+        """``"M12 (hip, knee)"``: an entry with the coordinates of its row and column."""
+        return _entry_label(entry, self.coordinates)
+
+    def summary(self) -> str:
+        """A few lines: verdict, worst entry, failing entries and checks, findings, effect on motion, notes."""
+        verdict = "PASSED" if self.passed else "FAILED"
+        worst = self.worst_entry
+        lines = [
+            f"{self.model_name}: {verdict} validation against {self.reference_name} over "
+            f"{len(self.sample.q)} states (tol {self.tolerance:.1e} relative, {self.n} coordinates); "
+            f"worst entry {self.entry_label(worst.entry)}: max rel error {worst.max_rel:.3e} "
+            f"({worst.max_abs:.3e} {worst.unit})",
+        ]
+        failed = self.failed_entries
+        if failed:
+            shown = ", ".join(failed[:12]) + (f" and {len(failed) - 12} more" if len(failed) > 12 else "")
+            lines.append(f"failing entries ({len(failed)} of {len(self.entries)}): {shown}")
+        bad = [c for c in self.checks if not c.passed and c.kind != "entries"]
+        if bad:
+            lines.append("failing checks: " + ", ".join(c.kind for c in bad))
+        lines += [f.summary() for f in self.findings]
+        lines.append(
+            f"accelerations: max |dqdd| {self.motion.qdd_max_abs:.3e} (coordinates' units /s^2); "
+            f"computed-torque force error max {self.motion.force_max_abs:.3e}"
+        )
+        lines += [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """Machine-readable form (schema :data:`REPORT_SCHEMA`, documented in ``docs/validation.md``)."""
+        return json_safe(
+            {
+                "schema": REPORT_SCHEMA,
+                "model": self.model_name,
+                "reference": self.reference_name,
+                "passed": self.passed,
+                "tolerance": self.tolerance,
+                "coordinates": list(self.coordinates),
+                "position_coordinates": list(self.position_coordinates),
+                "linear": list(self.linear),
+                "floating_base": self.floating_base,
+                "actuated": list(self.actuated),
+                "idle": list(self.idle),
+                "sample": {
+                    "n_states": len(self.sample.q),
+                    "dropped": self.sample.dropped,
+                    "span": self.span,
+                    "half_width": self.sample.half_width.tolist(),
+                    "centre": self.sample.centre.tolist(),
+                    "seed": self.seed,
+                },
+                "failed_entries": list(self.failed_entries),
+                "failed_checks": list(self.failed_checks),
+                "checks": [c.to_dict() for c in self.checks],
+                "findings": [f.to_dict() for f in self.findings],
+                "entries": {e: s.to_dict() for e, s in self.entries.items()},
+                "motion": self.motion.to_dict(),
+                "timing": dict(self.timing),
+                "notes": list(self.notes),
+            }
+        )
+
+
+def _entry_label(entry: str, coordinates: tuple[str, ...]) -> str:
+    n = len(coordinates)
+    names = entry_names(n)
+    k = names.index(entry)
+    if k < n * n:
+        return f"{entry} ({coordinates[k // n]}, {coordinates[k % n]})"
+    return f"{entry} ({coordinates[k - n * n]})"
+
+
+def _position_names(reference, labels: tuple[str, ...]) -> tuple[str, ...]:
+    root = getattr(reference, "floating_base", None)
+    if root is None:
+        return labels
+    return tuple(f"{root}.{s}" for s in ("x", "y", "z", "qx", "qy", "qz", "qw")) + labels[6:]
+
+
+def _given_states(states, nx: int, nu: int) -> ChainSample:
+    from .._arrays import as_state_array
+
+    if not (isinstance(states, (tuple, list)) and len(states) == 3):
+        raise ArgumentTypeError(
+            f"states must be a triple (x (N, {nx}), u (N, {nu}), typical accelerations (N, {nu})), "
+            f"got {type(states).__name__} {states!r:.80}"
+        )
+    x = np.asarray(as_state_array(states[0], "states[0] (x)", nx), dtype=float).reshape(-1, nx)
+    u = np.asarray(as_state_array(states[1], "states[1] (u)", nu), dtype=float).reshape(-1, nu)
+    a = np.asarray(as_state_array(states[2], "states[2] (accelerations)", nu), dtype=float).reshape(-1, nu)
+    if not (len(x) == len(u) == len(a)) or not len(x):
+        raise ArgumentTypeError(
+            f"states: x, u and accelerations must hold the same number (>= 1) of states, got "
+            f"{len(x)}, {len(u)} and {len(a)}"
+        )
+    half = 0.5 * np.ptp(x, axis=0) if nx == nu else np.full(nu, np.nan)
+    return ChainSample(x, u, a, 0, half, x.mean(axis=0), (False,) * nu)
+
+
+class _Candidate:
+    """The candidate's checked values, with per-state fallback where a batch raises (states outside
+    a user's model's domain count as undefined, NaN, for the check that asked)."""
+
+    def __init__(self, model, name: str, nu: int) -> None:
+        self.model, self.name, self.nu = model, name, nu
+
+    def __call__(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The values at every state it takes, NaN elsewhere (a wrong shape raises ``ValidationError``)."""
+        try:
+            return model_dynamics(self.model, x, u, "candidate")
+        except ValidationError:
+            raise
+        except Exception:
+            pass
+        M = np.full((len(x), self.nu, self.nu), np.nan)
+        b = np.full((len(x), self.nu), np.nan)
+        for k in range(len(x)):
+            try:
+                Mk, bk = model_dynamics(self.model, x[k : k + 1], u[k : k + 1], "candidate")
+            except ValidationError:
+                raise
+            except Exception:
+                continue
+            M[k], b[k] = Mk[0], bk[0]
+        return M, b
+
+
+class _Mapped:
+    """The candidate seen through a coordinate map (values in the reference's coordinates)."""
+
+    def __init__(self, cand: _Candidate, cmap: CoordinateMap) -> None:
+        self.cand, self.cmap = cand, cmap
+
+    def __call__(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.cmap.to_reference(*self.cand(*self.cmap.to_candidate(x, u)))
+
+
+def _defined(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.isfinite(M).all(axis=(1, 2)) & np.isfinite(b).all(axis=1)
+
+
+def _recording(evaluate, mask: np.ndarray):
+    """``evaluate``, clearing ``mask`` at the states where it gave no finite value."""
+
+    def wrapped(x, u):
+        M, b = evaluate(x, u)
+        np.logical_and(mask, _defined(M, b), out=mask)
+        return M, b
+
+    return wrapped
+
+
+def _checks(
+    evaluate,
+    reference,
+    sample: ChainSample,
+    M_c: np.ndarray,
+    b_c: np.ndarray,
+    scales: dict[str, float],
+    names: tuple[str, ...],
+    linear: tuple[bool, ...],
+    tol: float,
+    notes: list[str],
+) -> tuple[list[Check], BiasParts]:
+    """The properties of :mod:`~ppm_pin.validation.checks`, at the states where the candidate is defined.
+
+    Returns the checks and the parts of the candidate's bias (NaN where undefined)."""
+    n = len(names)
+    defined = _defined(M_c, b_c)
+    x, u, a = sample.q, sample.qd, sample.qdd
+    entry_scale = np.array([[scales[e] for e in entry_names(n)[i * n : (i + 1) * n]] for i in range(n)])
+    diag = np.diag(entry_scale).copy()
+    xd, ud = x[defined], u[defined]
+    out = [
+        symmetry_check(M_c[defined], entry_scale, names, xd, ud, tol),
+        positive_definite_check(M_c[defined], diag, names, xd, ud, tol),
+    ]
+    floating = getattr(reference, "floating_base", None) is not None
+    integrate_ref = getattr(reference, "integrate", None)
+
+    def integrate(xs: np.ndarray, w: np.ndarray) -> np.ndarray:
+        if floating and callable(integrate_ref):
+            return np.asarray(integrate_ref(xs, w, 1.0))
+        return xs + w
+
+    length = float(getattr(reference, "length_scale", 1.0) or 1.0)
+    widths = np.where(linear, length, 1.0)
+    ok = defined.copy()
+    recorded = _recording(evaluate, ok)
+    Mdot, _ = mass_matrix_rate(recorded, integrate, x, u, widths)
+    parts = bias_parts(recorded, x, u, b_c)
+    C = None if floating else coriolis_matrix(recorded, x, u, parts.configuration)
+    keep = ok & np.isfinite(Mdot).all(axis=(1, 2))
+    if not keep.any():
+        notes.append(
+            "the skew and power-balance checks were not run: the model could not be evaluated at the states "
+            "a difference step away from the sample"
+        )
+        return out, parts
+    if keep.sum() < defined.sum():
+        notes.append(
+            f"{int(defined.sum() - keep.sum())} of {len(x)} states left out of the skew and power-balance "
+            "checks: the model does not take the states a difference step away from them (the edge of its domain)"
+        )
+    sub = BiasParts(parts.configuration[keep], parts.quadratic[keep], parts.linear[keep])
+    if C is not None:
+        out.append(skew_check(Mdot[keep], C[keep], diag, widths, names, x[keep], u[keep], DIFFERENCE_TOL))
+    else:
+        notes.append(
+            "skew of Mdot - 2C not tested: a free-flyer root's LOCAL velocities are quasi-velocities, for "
+            "which the Christoffel form does not apply (the power balance is tested)"
+        )
+    out.append(power_balance_check(M_c[keep], Mdot[keep], sub, x[keep], u[keep], a[keep], DIFFERENCE_TOL))
+    return out, parts
+
+
+def _finding_order(f: NamedFinding) -> int:
+    return NAMED_FINDING_KINDS.index(f.kind)
+
+
+def validate(
+    candidate: Any,
+    reference: Any,
+    *,
+    states=None,
+    n_states: int = DEFAULT_N_STATES,
+    tol: float = DEFAULT_TOLERANCE,
+    seed: int = 0,
+    span: float = DEFAULT_CHAIN_SPAN,
+    qd_max: float = DEFAULT_QD_MAX,
+    qdd_max: float = DEFAULT_QDD_MAX,
+    diagnose: bool = True,
+    reference_values: tuple | None = None,
+) -> ValidationReport:
+    """Validate ``candidate`` against ``reference`` at the reference's feasible states; say why they differ.
+
+    Args:
+        candidate: The model under test, of the common interface (``dynamics(x, u)`` evaluated over
+            batches), in the reference's coordinates (module docstring). A ``coordinates``
+            attribute, if it has one, must name the reference's coordinates in order.
+        reference: A loaded mechanism (``ppm_pin.load(path)``), or any model of the common interface
+            with ``states`` given or a ``validation_states(n_states, seed=...)`` method returning
+            ``(x, u, accelerations)``.
+        states: ``(x (N, nx), u (N, nu), accelerations (N, nu))`` to validate at instead of sampling
+            (in the reference's coordinates; use nonzero velocities).
+        n_states: States drawn (those that do not close or are singular are left out).
+        tol: Relative tolerance per entry, against each entry's scale (and of ``M``'s symmetry and
+            positive definiteness); the skew and power checks have their own
+            (:data:`~ppm_pin.validation.checks.DIFFERENCE_TOL`).
+        seed: Seed of the sample.
+        span: Half-width of the sampled box [rad] (a length: times the length scale [m]).
+        qd_max: Largest speed per coordinate [rad/s or m/s].
+        qdd_max: Largest typical acceleration per coordinate [rad/s^2 or m/s^2].
+        diagnose: Look for coordinate maps and attribute the error when an entry fails.
+        reference_values: ``(M, b)`` of the reference at ``states``, when the caller has them
+            already (they are not evaluated again).
+
+    Returns:
+        A :class:`ValidationReport`; ``approve(candidate, report)`` accepts it when it passed.
+
+    Raises:
+        ArgumentTypeError: a ``candidate`` without the interface; a ``reference`` that is neither a
+            loaded mechanism nor a model with states; ``coordinates`` that do not match; bad ``states``.
+        ParameterError: a bad ``tol``, ``n_states``, ``seed``, ``span``, ``qd_max`` or ``qdd_max``.
+        ValidationError: a model whose outputs have the wrong shape; too many states left out.
+    """
+    t_start = time.perf_counter()
+    check_model(candidate, "validate()")
+    if isinstance(tol, bool) or not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+        raise ParameterError(f"tol must be a finite number > 0, got {tol!r}")
+    is_chain = all(hasattr(reference, a) for a in _CHAIN_ATTRIBUTES)
+    if states is None and not is_chain and not callable(getattr(reference, "validation_states", None)):
+        raise ArgumentTypeError(
+            "validate(reference=...) needs a loaded mechanism (ppm_pin.load(path), a ClosedChainModel), or a model "
+            "of the common interface with states=(x, u, accelerations) or a validation_states(n_states, seed=...) "
+            f"method; got {type(reference).__name__} {reference!r:.80}"
+        )
+    check_model(reference, "validate(reference=...)")
+    names = coordinates_of(reference)
+    nu = len(names)
+    nx = int(getattr(reference, "nx", nu))
+    linear = tuple(bool(v) for v in getattr(reference, "linear_coordinates", (False,) * nu))
+    if states is not None:
+        sample = _given_states(states, nx, nu)
+        sample = dataclasses.replace(sample, linear=linear, labels=names)
+        span_used = math.nan
+    elif is_chain:
+        sample = sample_chain_states(
+            reference, n_states, span=span, qd_max=qd_max, qdd_max=qdd_max, seed=seed
+        )
+        span_used = float(span)
+    else:
+        sample = dataclasses.replace(
+            _given_states(reference.validation_states(n_states, seed=seed), nx, nu),
+            linear=linear,
+            labels=names,
+        )
+        span_used = math.nan
+    t_sample = time.perf_counter() - t_start
+    declared = getattr(candidate, "coordinates", None)
+    joints = tuple(getattr(reference, "independent_joints", names))
+    if declared is not None and tuple(declared) not in (joints, names):
+        raise ArgumentTypeError(
+            f"model {getattr(candidate, 'name', candidate)!r}: its coordinates {list(declared)} do not match the "
+            f"independent coordinates of the reference: {list(joints)} (in that order)"
+        )
+    x, u, a = sample.q, sample.qd, sample.qdd
+    t0 = time.perf_counter()
+    if reference_values is not None:
+        M_r, b_r = (np.asarray(v, dtype=float) for v in reference_values)
+    else:
+        M_r, b_r = model_dynamics(reference, x, u, "reference")
+    t_ref = time.perf_counter() - t0
+    cand_name = str(getattr(candidate, "name", type(candidate).__name__))
+    cand = _Candidate(candidate, cand_name, nu)
+    t0 = time.perf_counter()
+    M_c, b_c = cand(x, u)
+    defined = _defined(M_c, b_c)
+    t_cand = time.perf_counter() - t0
+    if not defined.any():
+        model_dynamics(candidate, x[:1], u[:1], "candidate")  # raises the candidate's own error, or
+        raise ValidationError(f"candidate {cand_name!r} gave no finite value at any state of the sample")
+
+    units = entry_units(linear)
+    ref_entries = entry_values(M_r, b_r)
+    scales = entry_scales(ref_entries)
+    entries = entry_statistics(ref_entries, entry_values(M_c, b_c), x, u, tol, units=units, scales=scales)
+    motion = motion_statistics(M_r, b_r, M_c, b_c, x, a)
+    notes: list[str] = []
+    if not defined.all():
+        notes.append(
+            f"the candidate gave no value at {int((~defined).sum())} of {len(x)} states (its entries count as "
+            f"failed there), the first at x = {x[int(np.argmin(defined))].tolist()}"
+        )
+    checks = [entries_check(entries, lambda e: _entry_label(e, names), tol)]
+    t_diag = 0.0
+    t0 = time.perf_counter()
+    cmap, findings = None, []
+    if diagnose and not checks[0].passed:
+        cmap, findings = _maps(cand, reference, x, u, M_r, b_r, scales, names, linear, tol)
+    t_diag += time.perf_counter() - t0
+    t0 = time.perf_counter()
+    view = cand if cmap is None else _Mapped(cand, cmap)
+    M_v, b_v = (M_c, b_c) if cmap is None else view(x, u)
+    if cmap is not None:
+        notes.append(
+            "the properties of M and b were checked on the candidate with the map of the findings undone "
+            "(at the states of the sample in the reference's coordinates)"
+        )
+    more, parts_v = _checks(view, reference, sample, M_v, b_v, scales, names, linear, tol, notes)
+    checks += more
+    t_checks = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    if diagnose and not checks[0].passed and not any(f.explains for f in findings):
+        findings += _attribute(
+            view, reference, sample, M_r, b_r, M_v, b_v, parts_v, scales, names, units, tol, notes
+        )
+    t_diag += time.perf_counter() - t0
+    if sample.dropped:
+        notes.append(
+            f"{sample.dropped} of {n_states} states drawn were left out (the loops do not close there, or "
+            "the closed pose is singular)"
+        )
+    passed = all(c.passed for c in checks)
+    return ValidationReport(
+        model=candidate,
+        model_name=cand_name,
+        reference_name=str(getattr(reference, "name", type(reference).__name__)),
+        coordinates=names,
+        position_coordinates=_position_names(reference, names),
+        linear=linear,
+        floating_base=getattr(reference, "floating_base", None),
+        actuated=tuple(getattr(reference, "actuated_joints", ())),
+        idle=tuple(getattr(reference, "idle_joints", ())),
+        tolerance=float(tol),
+        passed=bool(passed),
+        sample=sample,
+        span=span_used,
+        seed=int(seed),
+        entries=entries,
+        motion=motion,
+        checks=tuple(checks),
+        findings=tuple(sorted(findings, key=_finding_order)),
+        timing={
+            "sample": t_sample,
+            "reference": t_ref,
+            "candidate": t_cand,
+            "checks": t_checks,
+            "diagnosis": t_diag,
+            "total": time.perf_counter() - t_start,
+        },
+        notes=tuple(notes),
+    )
+
+
+def _scales(scales: dict[str, float], n: int) -> tuple[np.ndarray, np.ndarray]:
+    names = entry_names(n)
+    return (
+        np.array([[scales[e] for e in names[i * n : (i + 1) * n]] for i in range(n)]),
+        np.array([scales[e] for e in names[n * n :]]),
+    )
+
+
+def _maps(cand, reference, x, u, M_r, b_r, scales, names, linear, tol):
+    """Step 4's first part: a map of coordinates or units (:mod:`~ppm_pin.validation.coordinate_maps`)."""
+    scale_M, scale_b = _scales(scales, len(names))
+    root = 6 if getattr(reference, "floating_base", None) is not None else 0
+    return detect_coordinate_map(cand, x, u, M_r, b_r, scale_M, scale_b, names, linear, tol, root=root)
+
+
+def _attribute(
+    view,
+    reference,
+    sample: ChainSample,
+    M_r: np.ndarray,
+    b_r: np.ndarray,
+    M_c: np.ndarray,
+    b_c: np.ndarray,
+    parts_c: BiasParts,
+    scales: dict[str, float],
+    names: tuple[str, ...],
+    units: dict[str, str],
+    tol: float,
+    notes: list[str],
+) -> list[NamedFinding]:
+    """Step 4's second part: the parts of b, then the bodies (:mod:`~ppm_pin.validation.inertial_attribution`)."""
+    n = len(names)
+    x, u, a = sample.q, sample.qd, sample.qdd
+    all_names = entry_names(n)
+    scale_M, scale_b = _scales(scales, n)
+    with np.errstate(invalid="ignore"):
+        M_err = np.where(np.isfinite(M_c), np.abs(M_c - M_r), np.inf) / scale_M
+        b_err = np.where(np.isfinite(b_c), np.abs(b_c - b_r), np.inf) / scale_b
+    failing = tuple(
+        _entry_label(e, names)
+        for e, bad in zip(all_names, np.concatenate([M_err.max(axis=0).ravel(), b_err.max(axis=0)]) > tol)
+        if bad
+    )
+    findings: list[NamedFinding] = []
+    if not np.nanmax(np.where(np.isfinite(M_err), M_err, np.nan)) > tol:  # M agrees: the parts of b tell it
+        try:
+            ref_parts = bias_parts(lambda xs, us: model_dynamics(reference, xs, us, "reference"), x, u, b_r)
+            findings += bias_part_findings(
+                parts_c, ref_parts, scale_b, names, tuple(units[e] for e in all_names[n * n :]), tol
+            )
+        except Exception as exc:  # the reference refuses u = 0 or -u: the split is not available
+            notes.append(
+                f"the parts of b were not compared: evaluating them raised {type(exc).__name__}: {exc}"
+            )
+    if all(hasattr(reference, name) for name in _REGRESSOR_ATTRIBUTES):
+        F_r = np.einsum("nij,nj->ni", M_r, a) + b_r
+        F_c = np.einsum("nij,nj->ni", M_c, a) + b_c
+        force_scale = np.sqrt(np.mean(F_r**2, axis=0))
+        force_scale = np.where(force_scale > 0, force_scale, 1.0)
+        usable = np.flatnonzero(np.isfinite(F_c).all(axis=1))  # the states the candidate takes
+        k = usable[np.linspace(0, len(usable) - 1, min(FIT_STATES, len(usable))).round().astype(int)]
+        try:
+            findings += body_findings(reference, x[k], u[k], a[k], F_c[k] - F_r[k], force_scale, failing)
+        except Exception as exc:
+            notes.append(f"the body attribution was not run: {type(exc).__name__}: {exc}")
+    else:
+        notes.append(
+            "the attribution to bodies needs a loaded mechanism as the reference (its tree and velocity map); "
+            f"{type(reference).__name__} has none"
+        )
+        findings.append(
+            NamedFinding(
+                "unexplained",
+                "failing entries " + ", ".join(failing),
+                entries=tuple(f.split(" ")[0] for f in failing),
+            )
+        )
+    return findings
