@@ -83,6 +83,7 @@ __all__ = [
     "REPORT_SCHEMA",
     "DEFAULT_N_STATES",
     "DEFAULT_TOLERANCE",
+    "DIFFERENCE_STATES",
 ]
 
 REPORT_SCHEMA = "ppm_pin.chain_validation_report/2"
@@ -92,6 +93,9 @@ DEFAULT_N_STATES = 512
 """Default sample size: assembly and reduction per state (tens of microseconds each)."""
 DEFAULT_TOLERANCE = 1e-8
 """Default relative tolerance per entry."""
+DIFFERENCE_STATES = 512
+"""Most states the skew and power-balance checks use (each costs ``4 nu + 8`` evaluations of the candidate);
+a larger sample is thinned evenly for them."""
 
 _CHAIN_ATTRIBUTES = ("nx", "nu", "coordinates", "linear_coordinates", "length_scale", "reference_coordinates")
 _REGRESSOR_ATTRIBUTES = ("model", "assemble", "velocity_map", "inverse_dynamics", "solve_constrained")
@@ -285,24 +289,21 @@ class _Candidate:
         self.model, self.name, self.nu = model, name, nu
 
     def __call__(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The values at every state it takes, NaN elsewhere (a wrong shape raises ``ValidationError``)."""
+        """The values at every state it takes, NaN elsewhere (a wrong shape raises ``ValidationError``).
+
+        A batch that raises is halved until the states it refuses are found (a few states at the
+        edge of a model's domain cost a few dozen calls, not one per state)."""
         try:
             return model_dynamics(self.model, x, u, "candidate")
         except ValidationError:
             raise
         except Exception:
-            pass
-        M = np.full((len(x), self.nu, self.nu), np.nan)
-        b = np.full((len(x), self.nu), np.nan)
-        for k in range(len(x)):
-            try:
-                Mk, bk = model_dynamics(self.model, x[k : k + 1], u[k : k + 1], "candidate")
-            except ValidationError:
-                raise
-            except Exception:
-                continue
-            M[k], b[k] = Mk[0], bk[0]
-        return M, b
+            if len(x) == 1:
+                return np.full((1, self.nu, self.nu), np.nan), np.full((1, self.nu), np.nan)
+        half = len(x) // 2
+        M1, b1 = self(x[:half], u[:half])
+        M2, b2 = self(x[half:], u[half:])
+        return np.concatenate([M1, M2]), np.concatenate([b1, b2])
 
 
 class _Mapped:
@@ -341,10 +342,11 @@ def _checks(
     linear: tuple[bool, ...],
     tol: float,
     notes: list[str],
-) -> tuple[list[Check], BiasParts]:
+) -> tuple[list[Check], BiasParts | None]:
     """The properties of :mod:`~ppm_pin.validation.checks`, at the states where the candidate is defined.
 
-    Returns the checks and the parts of the candidate's bias (NaN where undefined)."""
+    Returns the checks and the parts of the candidate's bias over the sample (NaN where undefined;
+    ``None`` when the differences ran on a subset)."""
     n = len(names)
     defined = _defined(M_c, b_c)
     x, u, a = sample.q, sample.qd, sample.qdd
@@ -365,6 +367,13 @@ def _checks(
 
     length = float(getattr(reference, "length_scale", 1.0) or 1.0)
     widths = np.where(linear, length, 1.0)
+    thinned = len(x) > DIFFERENCE_STATES
+    if thinned:  # the differences on a spread subset of a large sample
+        sub = np.linspace(0, len(x) - 1, DIFFERENCE_STATES).round().astype(int)
+        x, u, a, M_c, b_c, defined = x[sub], u[sub], a[sub], M_c[sub], b_c[sub], defined[sub]
+        notes.append(
+            f"the skew and power-balance checks ran on {DIFFERENCE_STATES} states spread over the sample"
+        )
     ok = defined.copy()
     recorded = _recording(evaluate, ok)
     Mdot, _ = mass_matrix_rate(recorded, integrate, x, u, widths)
@@ -376,13 +385,13 @@ def _checks(
             "the skew and power-balance checks were not run: the model could not be evaluated at the states "
             "a difference step away from the sample"
         )
-        return out, parts
+        return out, None if thinned else parts
     if keep.sum() < defined.sum():
         notes.append(
             f"{int(defined.sum() - keep.sum())} of {len(x)} states left out of the skew and power-balance "
             "checks: the model does not take the states a difference step away from them (the edge of its domain)"
         )
-    sub = BiasParts(parts.configuration[keep], parts.quadratic[keep], parts.linear[keep])
+    kept = BiasParts(parts.configuration[keep], parts.quadratic[keep], parts.linear[keep])
     if C is not None:
         out.append(skew_check(Mdot[keep], C[keep], diag, widths, names, x[keep], u[keep], DIFFERENCE_TOL))
     else:
@@ -390,8 +399,8 @@ def _checks(
             "skew of Mdot - 2C not tested: a free-flyer root's LOCAL velocities are quasi-velocities, for "
             "which the Christoffel form does not apply (the power balance is tested)"
         )
-    out.append(power_balance_check(M_c[keep], Mdot[keep], sub, x[keep], u[keep], a[keep], DIFFERENCE_TOL))
-    return out, parts
+    out.append(power_balance_check(M_c[keep], Mdot[keep], kept, x[keep], u[keep], a[keep], DIFFERENCE_TOL))
+    return out, None if thinned else parts
 
 
 def _finding_order(f: NamedFinding) -> int:
@@ -596,7 +605,7 @@ def _attribute(
     b_r: np.ndarray,
     M_c: np.ndarray,
     b_c: np.ndarray,
-    parts_c: BiasParts,
+    parts_c: BiasParts | None,
     scales: dict[str, float],
     names: tuple[str, ...],
     units: dict[str, str],
@@ -620,6 +629,8 @@ def _attribute(
     if not np.nanmax(np.where(np.isfinite(M_err), M_err, np.nan)) > tol:  # M agrees: the parts of b tell it
         try:
             ref_parts = bias_parts(lambda xs, us: model_dynamics(reference, xs, us, "reference"), x, u, b_r)
+            if parts_c is None:
+                parts_c = bias_parts(view, x, u, b_c)
             findings += bias_part_findings(
                 parts_c, ref_parts, scale_b, names, tuple(units[e] for e in all_names[n * n :]), tol
             )
