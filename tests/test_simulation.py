@@ -160,7 +160,7 @@ def test_leaving_the_box_is_truncated_or_raised(ref, perfect):
 
 def test_bad_rates_raise(ref, perfect):
     c = ComputedTorqueController(perfect)
-    with pytest.raises(ParameterError, match="whole multiple >= 10"):
+    with pytest.raises(ParameterError, match="whole multiple"):
         simulate(paper_move(), c, Plant(ref), horizon=0.01, plant_rate=5000.0)
     with pytest.raises(ParameterError, match="record_stride"):
         simulate(paper_move(), c, Plant(ref), horizon=0.01, record_stride=3)

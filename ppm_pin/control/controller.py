@@ -48,6 +48,7 @@ from ..errors import ArgumentTypeError, ParameterError, UnvalidatedModelError
 from ..paper.experiment import PAPER_EXPERIMENT
 from ..validation.gate import ModelApproval
 from .gains import PIDGains
+from .trajectory import JointTrajectory
 
 __all__ = [
     "ASSUMED_FORCE_CONSTANT",
@@ -291,6 +292,10 @@ class ComputedTorqueController:
         self._z: np.ndarray | None = None
         self._e_prev: np.ndarray | None = None
         self._w: np.ndarray | None = None
+        # The profile sampled one period ahead by the last update, (trajectory, t + T, sample): the
+        # next sample time is usually that very float (k T + T == (k + 1) T for most k), and then
+        # its sample is that one (a JointTrajectory is immutable: the same time, the same arrays).
+        self._ahead: tuple | None = None
 
     @property
     def label(self) -> str:
@@ -300,6 +305,7 @@ class ComputedTorqueController:
     def reset(self) -> None:
         """Forget the integral and filter states (the next update starts afresh)."""
         self._z = self._e_prev = self._w = None
+        self._ahead = None
 
     # ----------------------------------------------------------------- law
     def _model_terms(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -313,13 +319,22 @@ class ComputedTorqueController:
         return np.einsum("nij,nj->ni", M, u) + C
 
     def _saturate(self, demand: np.ndarray) -> np.ndarray:
-        return np.clip(demand, -self.force_limit, self.force_limit)
+        # np.clip's own arithmetic (max, then min) without its Python wrapper (a third of the cost)
+        limit = self.force_limit
+        return np.minimum(np.maximum(demand, -limit), limit)
 
     def integrate_mask(self, demand: np.ndarray, e: np.ndarray) -> np.ndarray:
         """Conditional integration: False where saturated and ``e`` pushes further out."""
+        held = self._held(demand, e)
+        return np.ones(demand.shape, dtype=bool) if held is None else held
+
+    def _held(self, demand: np.ndarray, e: np.ndarray) -> np.ndarray | None:
+        """:meth:`integrate_mask`, or None where it is True everywhere (no axis saturated)."""
         if not self.anti_windup:
-            return np.ones(demand.shape, dtype=bool)
+            return None
         saturated = np.abs(demand) > self.force_limit
+        if not saturated.any():
+            return None
         return ~(saturated & (np.sign(e) == np.sign(demand)))
 
     # -------------------------------------------------------------- discrete
@@ -333,11 +348,20 @@ class ComputedTorqueController:
         period late, which at the paper's jerk (1.7e3 m/s^3) leaves several um
         of tracking error.
         """
-        q_d, qd_d, qdd_d = trajectory.sample(t)
+        ahead = self._ahead
+        # one float time (desired also takes arrays); a nonzero float equal to the cached time has
+        # its bits (0.0 and -0.0 compare equal)
+        if ahead is not None and type(t) is float and ahead[0] is trajectory and ahead[1] == t and t != 0.0:
+            q_d, qd_d, qdd_d = ahead[2]
+        else:
+            q_d, qd_d, qdd_d = trajectory.sample(t)
         mean = _is(self.feedforward, "period-mean")
         if mean is True or isinstance(mean, np.ndarray):
-            _, qd_next, _ = trajectory.sample(t + self.period)
-            held = (qd_next - qd_d) / self.period
+            t_next = t + self.period
+            following = trajectory.sample(t_next)
+            pure = type(trajectory) is JointTrajectory and type(t_next) is float
+            self._ahead = (trajectory, t_next, following) if pure else None
+            held = (following[1] - qd_d) / self.period
             qdd_d = held if mean is True else np.where(mean, held, qdd_d)
         return q_d, qd_d, qdd_d
 
@@ -354,7 +378,8 @@ class ComputedTorqueController:
         runs = self.gains.n_runs
         if runs is not None and runs != n:
             raise ParameterError(f"the controller has per-run gains for {runs} runs, the readings have {n}")
-        q_d, qd_d, qdd_d = (_runs_view(a, n) for a in self.desired(t, trajectory))
+        q_d, qd_d, qdd_d = self.desired(t, trajectory)
+        q_d, qd_d, qdd_d = _runs_view(q_d, n), _runs_view(qd_d, n), _runs_view(qdd_d, n)
         e = q_d - q_meas
         # the differentiated signal: the error, or the measured position
         from_error = _is(self.derivative_source, "error")
@@ -371,12 +396,15 @@ class ComputedTorqueController:
         else:
             w = w + self._alpha * (raw_rate - w)
         self._w = w
-        edot = _pick(from_error, w, qd_d - w)
-        qd_hat = _pick(from_error, qd_d - w, w)
+        # the velocity estimate from the error's rate, or the error's rate from the position's
+        rest = qd_d - w
+        edot = _pick(from_error, w, rest)
+        qd_hat = _pick(from_error, rest, w)
         qd_model = _pick(_is(self.velocity_source, "estimate"), qd_hat, qd_d)
         demand = self.law(q_meas, qd_model, e, edot, z, qdd_d)
         force = self._saturate(demand)
-        self._z = z + self.period * e * self.integrate_mask(demand, e)
+        held = self._held(demand, e)  # None: every axis integrates ((T e) * True is T e)
+        self._z = z + (self.period * e if held is None else self.period * e * held)
         self._e_prev = s
         return ControlStep(
             force=force, demand=demand, error=e, error_rate=np.array(edot, copy=True), integral=z

@@ -14,6 +14,30 @@ The engine's version of the paper's Section V experiment, for a fully actuated c
 - :class:`MoveMetrics`: per coordinate, tracking and end-point error, settling time into a
   band, peak force; for a named frame the same in metres. The paper's Table II/III figures are
   these measures for the paper's robot (:mod:`ppm_pin.control.metrics`, in its terms).
+- :func:`plant_steps_per_period`: the plant's RK4 steps per control period that
+  :func:`simulate_move` takes by default (below).
+
+**The plant step.** Under the zero-order-held force of eq. (18) the plant's ODE is smooth inside
+a control period, so RK4's error there is set by the plant's own time scales, not by the
+controller's: with ``|lambda|`` the fastest rate of the plant's linearisation along the move
+(:func:`~ppm_pin.control.linearization.linearize` under the move's own forces) and ``h`` the
+step, the step's relative error on that mode is about ``(|lambda| h)^5 / 120`` and the
+global error scales as ``h^4``. The default takes the fewest steps per period with
+``|lambda| h <=`` :data:`MAX_STEP_RATE` (0.1). Measured on the five-bar example file and on the
+five-bar, spatial tripod, four-bar leg and geared four-bar of ``tests/mechanisms`` (moves of
+100-150 ms at 2 kHz, ``|lambda|`` 8-21 1/s, so ``|lambda| T`` = 0.004-0.010 at one step per
+0.5 ms period): one step per period against forty left the recorded states within 7e-8 encoder
+counts with exact readings and 5e-6 counts with the 20-bit / 0.2 um encoders, the tracking and
+end-point errors within 5e-6 counts and the settling times equal; ten steps (the previous rule)
+were within 2e-9 counts. The error scales as ``h^4`` (two steps: 16x smaller), so at the bound
+itself it stays near 1e-3 counts. One step per period is the default for such files (8 to 10x
+fewer plant evaluations than ten). Friction (a ``tanh`` steep near rest), a disturbance or an
+actuator lag put a fast or non-smooth input inside the period: with any of them the default
+keeps :data:`NONSMOOTH_STEPS` (10) steps per period, the previous rule, more if the bound asks.
+An actuation delay acts on the plant-step grid (:func:`~ppm_pin.control.simulation.delay_steps`):
+the default then takes the fewest steps, at least those, on whose grid the delay falls (0.5 ms at
+2 kHz: one; 0.25 ms: two; 0.1 ms: five; 0.05 ms: ten), so the delay's resolution is the plant step
+``T / n`` and every delay of the previous 20 kHz grid still runs with at most ten steps.
 
 Units are each coordinate's own: rad and N m for a revolute joint, m and N for a prismatic one.
 """
@@ -27,15 +51,16 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from .._arrays import as_state_array, real_scalar
-from ..errors import ParameterError, UnknownNameError
+from ..errors import ParameterError, PPMError, UnknownNameError
 from ..models.frames import frame_id, frame_positions, solve_frame_position
 from ..validation.gate import ModelApproval
 from .controller import ComputedTorqueController
 from .gains import PIDGains
+from .linearization import linearize
 from .metrics import DEFAULT_ACCURACY_WINDOW, end_point_accuracy, settling_time
 from .plant import Friction, Plant
 from .sensing import Encoder
-from .simulation import SimulationResult, simulate
+from .simulation import SimulationResult, delay_steps, simulate
 from .trajectory import JointTrajectory
 
 __all__ = [
@@ -50,9 +75,13 @@ __all__ = [
     "UnactuatedCoordinatesError",
     "chain_encoder",
     "effort_limits",
+    "fastest_plant_rate",
     "frame_move",
     "joint_move",
+    "MAX_STEP_RATE",
+    "NONSMOOTH_STEPS",
     "move_metrics",
+    "plant_steps_per_period",
     "require_full_actuation",
     "simulate_move",
 ]
@@ -69,6 +98,15 @@ DEFAULT_ANGLE_RESOLUTION = 2.0 * math.pi / 2**20
 """Encoder count of an angle coordinate [rad]: a 20-bit absolute rotary encoder (6.0 urad)."""
 DEFAULT_SETTLE_TIME = 0.1
 """Simulated time after the move by default [s]: settling, then the end-point window."""
+MAX_STEP_RATE = 0.1
+"""Largest ``|lambda| h`` [-] of the default plant step: ``|lambda|`` [1/s] the fastest rate of the
+plant's linearisation along the move, ``h`` [s] the RK4 step (module docstring, *The plant step*)."""
+NONSMOOTH_STEPS = 10
+"""Fewest RK4 steps per control period by default with friction, a disturbance or an actuator lag."""
+MAX_STEPS = 1000
+"""Most RK4 steps per control period the default looks through for a delay's grid."""
+RATE_POINTS = 9
+"""Points of the move (evenly in time, both ends included) where the plant's rates are evaluated."""
 
 
 class UnactuatedCoordinatesError(ParameterError):
@@ -305,6 +343,84 @@ def move_metrics(
     return MoveMetrics(**metrics)
 
 
+def _scratch_data(chain) -> dict:
+    """``data=`` of a workspace of ``chain``'s own (its default data's warm start stays as it was)."""
+    make = getattr(chain, "create_data", None)
+    return {} if make is None else {"data": make()}
+
+
+def fastest_plant_rate(chain, trajectory: JointTrajectory, points: int = RATE_POINTS) -> float:
+    """The largest ``|lambda|`` [1/s] of the plant's linearisation ``x' = A x`` at ``points`` states
+    of the move, each under the forces that make the desired motion there (inverse dynamics).
+
+    ``A = [[0, I], [dqdd/dq, dqdd/dqd]]`` from the chain's analytical derivatives, else central
+    finite differences (:func:`~ppm_pin.control.linearization.linearize`).
+    """
+    t = np.linspace(0.0, float(trajectory.duration), points)
+    q, qd, qdd = trajectory.sample(t)
+    data = _scratch_data(chain)
+    F = chain.inverse_dynamics(q, qd, qdd, **data)
+    try:
+        a_q, a_qd, _ = chain.forward_dynamics_derivatives(q, qd, F, **data)
+        n = a_q.shape[-1]
+        A = np.zeros((points, 2 * n, 2 * n))
+        A[:, :n, n:] = np.eye(n)
+        A[:, n:, :n], A[:, n:, n:] = a_q, a_qd
+    except PPMError:  # joints the analytical derivatives do not take
+        A, _ = linearize(chain, q, qd, F, method="finite_difference")
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
+def plant_steps_per_period(
+    chain,
+    trajectory: JointTrajectory,
+    rate: float,
+    *,
+    friction: Friction | None = None,
+    disturbance: Callable[[float], np.ndarray] | None = None,
+    delay: float = 0.0,
+    actuator_time_constant: float = 0.0,
+    rate_scale: float = 1.0,
+) -> int:
+    """RK4 steps of the plant per control period that :func:`simulate_move` takes by default.
+
+    The fewest with ``|lambda| h <=`` :data:`MAX_STEP_RATE` (:func:`fastest_plant_rate`, ``h = T /
+    steps``, ``T = 1 / rate``): one for the mechanisms measured (module docstring, *The plant
+    step*); at least :data:`NONSMOOTH_STEPS` with friction, a disturbance or an actuator lag; and
+    with a delay, the fewest (at least those) whose step divides it. ``rate_scale`` (>= 1)
+    multiplies the rate found: the plants of a study whose inertias differ from ``chain``'s
+    (a mode's rate scales at most as an inertia ratio: a stiffness, a gravity or a velocity term
+    over the mass matrix).
+
+    Raises:
+        ParameterError: a delay that is not a whole multiple of ``T / n`` for any ``n`` up to
+            :data:`MAX_STEPS` (give ``plant_rate``).
+    """
+    rate = real_scalar(rate, "rate", "Hz")
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise ParameterError(f"rate must be a finite number > 0 Hz, got {rate!r}")
+    smooth = friction is None and disturbance is None and not actuator_time_constant
+    fewest = 1 if smooth else NONSMOOTH_STEPS
+    scale = real_scalar(rate_scale, "rate_scale")
+    if not (math.isfinite(scale) and scale >= 1.0):
+        raise ParameterError(f"rate_scale must be a finite number >= 1, got {rate_scale!r}")
+    fastest = scale * fastest_plant_rate(chain, trajectory)
+    steps = max(fewest, math.ceil(fastest / (rate * MAX_STEP_RATE) - 1e-9))
+    if not delay:
+        return steps
+    for n in range(steps, max(steps, MAX_STEPS) + 1):
+        try:
+            delay_steps(delay, n * rate)
+        except ParameterError:
+            continue
+        return n
+    raise ParameterError(
+        f"the delay {delay!r} s is not a whole multiple of T / n for any n <= {MAX_STEPS} steps per "
+        f"control period (T = {1e3 / rate:g} ms): give plant_rate, with the delay a whole multiple of "
+        "its step 1/plant_rate"
+    )
+
+
 @dataclasses.dataclass(frozen=True)
 class MoveRun:
     """A simulated move: the closed-loop record, its measures and how it was set up."""
@@ -349,7 +465,8 @@ def simulate_move(
         approval: The controller model, cleared by the gate (``approve(model, validate_chain(model,
             chain))``, or ``override``); its coordinates must be the chain's.
         gains: PID gains (default :meth:`PIDGains.from_damping` defaults on every coordinate).
-        rate: Control rate [Hz]; ``plant_rate``: RK4 rate [Hz] (default 10 steps per period).
+        rate: Control rate [Hz]; ``plant_rate``: RK4 rate [Hz], a whole multiple of ``rate``
+            (default: :func:`plant_steps_per_period` steps per period).
         horizon: Simulated time [s] (default: the move plus :data:`DEFAULT_SETTLE_TIME`).
         encoder: Position sensing (default :func:`chain_encoder` of the chain).
         friction: On the independent coordinates (see :class:`Plant`).
@@ -404,12 +521,22 @@ def simulate_move(
     )
     if not horizon > float(trajectory.duration):
         raise ParameterError(f"horizon must exceed the move's {trajectory.duration:g} s, got {horizon!r} s")
+    if plant_rate is None:
+        plant_rate = controller.rate * plant_steps_per_period(
+            chain,
+            trajectory,
+            controller.rate,
+            friction=friction,
+            disturbance=disturbance,
+            delay=delay,
+            actuator_time_constant=actuator_time_constant,
+        )
     result = simulate(
         trajectory,
         controller,
         plant,
         horizon=horizon,
-        plant_rate=10.0 * controller.rate if plant_rate is None else plant_rate,
+        plant_rate=plant_rate,
         encoder=chain_encoder(chain) if encoder is None else encoder,
         seed=seed,
         on_error=on_error,

@@ -450,7 +450,8 @@ class Plant:
             return None
         model = cast(_Assembling, self.model)
         gaps = model.closure_residual(model.assemble(q))
-        return np.max(np.atleast_2d(gaps), axis=-1)
+        # np.max(np.atleast_2d(gaps), axis=-1) without the wrappers (a third of the cost)
+        return np.maximum.reduce(gaps if gaps.ndim > 1 else gaps[None], axis=-1)
 
 
 class PerRunPlant:

@@ -91,7 +91,9 @@ class Encoder:
         """
         q = np.asarray(q, dtype=float)
         std = self.noise_std  # a float, or a 1-D array with one value per run (see __post_init__)
-        if isinstance(std, np.ndarray) and std.ndim and np.any(std):
+        if type(std) is float and std == 0.0:  # no noise (the common case): nothing to draw
+            pass
+        elif isinstance(std, np.ndarray) and std.ndim and np.any(std):
             if rng is None:
                 raise ParameterError("an Encoder with noise_std > 0 needs a numpy Generator (rng)")
             if q.ndim != 2 or q.shape[0] != std.shape[0]:
@@ -104,7 +106,8 @@ class Encoder:
                 raise ParameterError("an Encoder with noise_std > 0 needs a numpy Generator (rng)")
             q = q + rng.normal(0.0, std, size=q.shape)
         if self.resolution is not None:
-            q = np.round(q / self.resolution) * self.resolution
+            # np.round to 0 decimals is np.rint (numpy's PyArray_Round), without its Python wrapper
+            q = np.rint(q / self.resolution) * self.resolution
         return q
 
 

@@ -3,7 +3,10 @@
 Timing (Section V): the controller samples the encoders every ``T = 1/rate``
 (0.5 ms at 2 kHz), computes the forces of eq. (18) and holds them over the
 period (zero-order hold); the plant is integrated with classical RK4 at
-``plant_rate`` (default 20 kHz, 10 steps per period). Every array carries a
+``plant_rate``, any whole multiple of the control rate (default 20 kHz, 10 steps per 2 kHz
+period; a loaded mechanism's default in :func:`~ppm_pin.control.moves.simulate_move` is
+:func:`~ppm_pin.control.moves.plant_steps_per_period`: one step per period for a smooth plant,
+whose ODE under the held force is smooth inside the period). Every array carries a
 leading run dimension ``n_runs`` so a batch of runs (different initial
 offsets, noise draws, plants) advances together: a closed-form plant does so
 vectorised, the Pinocchio plant loops over runs inside each call.
@@ -285,7 +288,8 @@ def simulate(
             ``update(t, q_meas, trajectory) -> ControlStep``).
         plant: The simulated manipulator.
         horizon: Simulated time [s] (a whole number of control periods is used).
-        plant_rate: RK4 rate [Hz]; must be a whole multiple (>= 10x) of the control rate.
+        plant_rate: RK4 rate [Hz]; a whole multiple (1, 2, 3, ...) of the control rate (how few
+            steps are accurate enough: :func:`~ppm_pin.control.moves.plant_steps_per_period`).
         encoder: Position sensing (quantisation, noise).
         n_runs: Number of runs advanced together.
         q0: Initial position(s) of the independent coordinates, ``(n,)`` or ``(n_runs, n)``
@@ -340,9 +344,10 @@ def simulate(
     T = controller.period
     ratio = plant_rate / controller.rate
     substeps = round(ratio)
-    if substeps < 10 or abs(ratio - substeps) > 1e-9:
+    if substeps < 1 or abs(ratio - substeps) > 1e-9:
         raise ParameterError(
-            f"plant_rate must be a whole multiple >= 10 of the control rate {controller.rate!r} Hz, got {plant_rate!r} Hz"
+            f"plant_rate must be a whole multiple (1, 2, 3, ...) of the control rate {controller.rate!r} Hz, "
+            f"got {plant_rate!r} Hz"
         )
     if not (math.isfinite(horizon) and horizon > 0.0):
         raise ParameterError(f"horizon must be a finite number > 0 s, got {horizon!r}")
@@ -439,6 +444,7 @@ def simulate(
         k: np.empty((n_runs, n_ctl, n))
         for k in ("q_meas", "force", "demand", "error", "error_rate", "integral")
     }
+    ctl_records = tuple(ctl.values())
     gaps = np.empty((n_runs, n_periods)) if plant.has_closure and keep else None
 
     controller.reset()
@@ -492,44 +498,37 @@ def simulate(
             if continuous:
                 q_d, qd_d, _ = trajectory.sample(t_k)
                 F, demand, _ = controller.continuous_force(t_k, q, qd, z, trajectory)
-                step_vals = {
-                    "q_meas": q,
-                    "force": F,
-                    "demand": demand,
-                    "error": q_d - q,
-                    "error_rate": qd_d - qd,
-                    "integral": z,
-                }
+                if keep:  # in the order of ctl_records
+                    values = (q, F, demand, q_d - q, qd_d - qd, z)
             else:
                 q_meas = encoder.measure(q, rng)
                 step = controller.update(t_k, q_meas, trajectory)
                 F = step.force
-                step_vals = {
-                    "q_meas": q_meas,
-                    "force": F,
-                    "demand": step.demand,
-                    "error": step.error,
-                    "error_rate": step.error_rate,
-                    "integral": step.integral,
-                }
+                if keep:
+                    values = (q_meas, F, step.demand, step.error, step.error_rate, step.integral)
             if keep:
-                for name, value in step_vals.items():
-                    ctl[name][:, k] = value
+                for record_k, value in zip(ctl_records, values):
+                    record_k[:, k] = value
             if gaps is not None:
                 gaps[:, k] = plant.closure_gap(q)
 
             if timed:
                 commands.append(F)
-            f = held(F)
             # the whole period in one call where the plant can (same RK4 steps, compiled)
             period = plant.rk4_held(q, qd, F, h, substeps) if not (continuous or timed) else None
-            for j in range(substeps):
+            if period is not None:  # its records in one write each: the states every stride steps
+                qs, qds = period
+                rows = slice(k * per_period + 1, (k + 1) * per_period + 1)
+                q_rec[:, rows] = qs[:, stride - 1 :: stride]
+                qd_rec[:, rows] = qds[:, stride - 1 :: stride]
+                f_rec[:, rows] = np.asarray(F)[..., None, :]
+                q, qd = qs[:, -1], qds[:, -1]
+            f = held(F) if period is None else None
+            for j in range(0 if period is not None else substeps):
                 t = t_k + j * h
                 F_step = F
                 if continuous:
                     q, qd, z = rk4_step(closed_loop, t, (q, qd, z), h)
-                elif period is not None:
-                    q, qd = period[0][:, j], period[1][:, j]
                 elif not timed:
                     q, qd = rk4_step(f, t, (q, qd), h)
                 elif per_run:

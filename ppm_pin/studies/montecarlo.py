@@ -31,6 +31,7 @@ from ..control.moves import (
     chain_encoder,
     effort_limits,
     move_metrics,
+    plant_steps_per_period,
     require_full_actuation,
 )
 from ..control.plant import PerRunPlant
@@ -58,7 +59,8 @@ class ChainMonteCarloSpec:
         zeta: ``(low, high)`` damping ratio [-], uniform per run.
         ki_ratio: ``Ki / (Kd Kp)`` [-], in (0, 1).
         seed: Seed of every draw.
-        rate: Control rate [Hz]; ``plant_rate``: RK4 rate [Hz] (None: 10 steps per period).
+        rate: Control rate [Hz]; ``plant_rate``: RK4 rate [Hz] (None: the engine's default on the
+            nominal mechanism, :func:`~ppm_pin.control.moves.plant_steps_per_period` steps per period).
         horizon: Simulated time per run [s] (None: the move plus 0.1 s).
         exact_encoder: Exact position readings (default: 0.2 um / 20-bit encoders).
         frame: A frame to measure (the end effector), or None.
@@ -121,6 +123,7 @@ class _Task:
     inertias: np.ndarray  # (k, n_bodies, 10)
     wn: np.ndarray
     zeta: np.ndarray
+    plant_rate: float  # [Hz]: spec.plant_rate, or the engine's default step on the nominal mechanism
 
 
 @functools.lru_cache(maxsize=4)
@@ -166,7 +169,7 @@ def _simulate_runs(task: _Task, nominal, approval, rows: np.ndarray):
         controller,
         PerRunPlant(plants, label="the file's mechanism, inertias per run"),
         horizon=horizon,
-        plant_rate=10.0 * spec.rate if spec.plant_rate is None else spec.plant_rate,
+        plant_rate=task.plant_rate,
         encoder=chain_encoder(nominal, None, None) if spec.exact_encoder else chain_encoder(nominal),
         n_runs=len(rows),
         seed=None,
@@ -392,6 +395,14 @@ def run_chain_montecarlo(
     wn = 2.0 * math.pi * rng.uniform(*spec.wn_hz, size=spec.n_runs)
     zeta = rng.uniform(*spec.zeta, size=spec.n_runs)
     record = approval.record()
+    # one default step for every run, from the nominal mechanism's rates scaled to the draws: every
+    # inertia within (1 +- spread) of the nominal, an inertia ratio within (1 + spread) / (1 - spread)
+    scale = (1.0 + spec.spread) / (1.0 - spec.spread)
+    plant_rate = (
+        spec.rate * plant_steps_per_period(nominal, trajectory, spec.rate, rate_scale=scale)
+        if spec.plant_rate is None
+        else float(spec.plant_rate)
+    )
     tasks = []
     for start in range(0, spec.n_runs, spec.chunk):
         rows = np.arange(start, min(spec.n_runs, start + spec.chunk))
@@ -408,6 +419,7 @@ def run_chain_montecarlo(
                 inertias=inertias[rows],
                 wn=wn[rows],
                 zeta=zeta[rows],
+                plant_rate=plant_rate,
             )
         )
     parts = map_chunks(
