@@ -35,7 +35,14 @@ STAGES: tuple[tuple[str, ...], ...] = (
     ("models", "paper.symbolic", "paper.models"),  # Pinocchio reference and other models; closed forms
     ("validation", "paper.validation"),  # models against the reference, the gate
     ("control", "studies"),  # controller, plant, simulation, studies; Monte-Carlo of any mechanism
-    ("reports", "viewer", "benchmarking", "paper"),  # writers, the meshcat view, benchmarks
+    (
+        "reports",
+        "viewer",
+        "benchmarking",
+        "paper",
+        "paper.reports",
+        "paper.viewer",
+    ),  # writers, the meshcat view, benchmarks
     ("cli", "__main__"),  # the command line (and `python -m ppm_pin`)
 )
 """Stages of the data flow, earliest first; each entry is a top-level module or subpackage of ppm_pin."""

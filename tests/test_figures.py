@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 
 from ppm_pin.control.montecarlo import MonteCarloSpec, run_montecarlo
-from ppm_pin.paper.symbolic.symbols import l, m2, m4, r2, r4
-from ppm_pin.paper.validation import validate
-from ppm_pin.reports.montecarlo_report import montecarlo_plot
-from ppm_pin.reports.validation_report import (
-    RATIO_DECADES_BELOW,
+from ppm_pin.paper.reports.montecarlo_report import montecarlo_plot
+from ppm_pin.paper.reports.validation_report import (
     acceleration_error_figure,
     entry_error_figure,
     write_validation_report,
 )
+from ppm_pin.paper.symbolic.symbols import l, m2, m4, r2, r4
+from ppm_pin.paper.validation import validate
+from ppm_pin.reports.chain_validation_report import RATIO_DECADES_BELOW
 from ppm_pin.validation import approve
 
 from .validation_models import correct_terms, inject, term_model

@@ -8,10 +8,10 @@ import pytest
 
 from ppm_pin.cli import main
 from ppm_pin.paper.models.closed_form import ENTRIES
+from ppm_pin.paper.reports.validation_report import format_findings, format_table, write_validation_report
 from ppm_pin.paper.symbolic import derived_model, paper_model
 from ppm_pin.paper.validation import FINDING_KINDS, validate
 from ppm_pin.paper.validation.report import SCHEMA
-from ppm_pin.reports.validation_report import format_findings, format_table, write_validation_report
 from ppm_pin.validation import override
 
 from .markdown_checks import markdown_problems

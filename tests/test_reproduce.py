@@ -265,7 +265,7 @@ def test_table_ii_says_why_a_settling_time_reads_zero(quick_report):
 )
 def test_the_settling_reading_agrees_with_the_metric(name, shape):
     from ppm_pin.control.metrics import settling_time
-    from ppm_pin.reports.experiment_report import settling_reading
+    from ppm_pin.paper.reports.experiment_report import settling_reading
 
     t = np.arange(0.0, 0.2 + 1e-12, 1e-4)
     e = np.stack([shape(t), -0.5 * shape(t)])
@@ -282,7 +282,7 @@ def test_the_settling_reading_agrees_with_the_metric(name, shape):
 
 def test_the_report_gives_what_identification_found(quick_report):
     from ppm_pin.control.identification import identifiability, plausibility
-    from ppm_pin.reports.identification_report import STORED_SEARCH, conclusion, read_identification
+    from ppm_pin.paper.reports.identification_report import STORED_SEARCH, conclusion, read_identification
 
     md = (quick_report / "report.md").read_text()
     data = json.loads((quick_report / "report.json").read_text())["identification"]
@@ -391,7 +391,7 @@ def _synthetic_search(n: int = 80, seed: int = 0):
 
 def test_a_written_identification_reads_back_as_the_library_computed_it(tmp_path):
     from ppm_pin.control.identification import identifiability, plausibility
-    from ppm_pin.reports.identification_report import (
+    from ppm_pin.paper.reports.identification_report import (
         read_identification,
         reproduce_section,
         write_identification_report,
@@ -424,7 +424,7 @@ def test_a_written_identification_reads_back_as_the_library_computed_it(tmp_path
 
 def test_a_bad_identification_report_is_a_typed_error(tmp_path):
     from ppm_pin.errors import StoredReportError
-    from ppm_pin.reports.identification_report import read_identification, write_identification_report
+    from ppm_pin.paper.reports.identification_report import read_identification, write_identification_report
 
     with pytest.raises(StoredReportError, match="no such file"):
         read_identification(tmp_path / "none")

@@ -110,6 +110,6 @@ def test_finding_sensitivity_cross_checked_by_the_derivatives(paper_report):
         # second order: the disagreement is bounded by the relative size of the correction
         assert mg.qdd_first_order_agreement <= FIRST_ORDER_MARGIN * 0.08, f.summary()
     # the report shows both routes
-    from ppm_pin.reports.validation_report import format_findings
+    from ppm_pin.paper.reports.validation_report import format_findings
 
     assert "first order -M^-1 (dM qdd + dC)" in format_findings(paper_report)

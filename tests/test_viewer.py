@@ -25,7 +25,7 @@ from ppm_pin.cli import main
 from ppm_pin.control import paper_move
 from ppm_pin.errors import ActuatorRangeError, InputShapeError, TrajectoryError
 from ppm_pin.paper.experiment import PAPER_EXPERIMENT
-from ppm_pin.viewer import MechanismViewer, export_html, show, workspace_outline
+from ppm_pin.paper.viewer import MechanismViewer, export_html, show, workspace_outline
 
 from .states import box_corners_and_centre, box_states
 

@@ -26,8 +26,7 @@ import numpy as np
 import pytest
 
 from ppm_pin.cli import main
-from ppm_pin.viewer import COLOURS, MechanismViewer
-from ppm_pin.viewer.meshcat_viewer import CAMERA_FOV_DEG, SCENE_ROOT
+from ppm_pin.paper.viewer import CAMERA_FOV_DEG, COLOURS, SCENE_ROOT, MechanismViewer
 
 from .browser import colour_mask, find_chromium, load_rgb, screenshot
 

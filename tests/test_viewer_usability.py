@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 
 from ppm_pin.errors import ViewerError
-from ppm_pin.viewer import MechanismViewer
-from ppm_pin.viewer.meshcat_viewer import (
+from ppm_pin.paper.viewer import (
     _ASSUMED_ASPECT,
     _LEGEND_PX_PER_M,
     _LEGEND_SIZE,
     CAMERA_FOV_DEG,
     SCALE_BAR_LENGTH,
+    MechanismViewer,
     legend_image,
 )
 
@@ -34,7 +34,7 @@ SIGINT_DELAYS = (0.05, 0.4, 0.9, 1.5)  # [s] after the imports: inside the viewe
 SERVER_GONE_TIMEOUT = 10.0  # [s]
 _START_SCRIPT = """
 import sys
-from ppm_pin.viewer import MechanismViewer
+from ppm_pin.paper.viewer import MechanismViewer
 print("imported", flush=True)
 try:
     view = MechanismViewer()
@@ -79,7 +79,7 @@ def _in_view(view, xy) -> bool:
 
 
 def test_base_origin_workspace_and_legend_are_in_the_default_view(view, params):
-    from ppm_pin.viewer import workspace_outline
+    from ppm_pin.paper.viewer import workspace_outline
 
     assert _in_view(view, [0.0, 0.0])  # the base triad at O
     for point in workspace_outline(params):
@@ -90,8 +90,7 @@ def test_base_origin_workspace_and_legend_are_in_the_default_view(view, params):
 
 
 def test_workspace_outline_is_a_band_in_a_colour_apart_from_the_platform(view):
-    from ppm_pin.viewer import COLOURS
-    from ppm_pin.viewer.meshcat_viewer import _WORKSPACE_BAND, _workspace_band, workspace_outline
+    from ppm_pin.paper.viewer import _WORKSPACE_BAND, COLOURS, _workspace_band, workspace_outline
 
     outline_pts = workspace_outline(view.params)
     vertices, faces = _workspace_band(outline_pts, _WORKSPACE_BAND, 0.0)
@@ -121,7 +120,7 @@ def test_host_and_port_are_checked_and_a_network_host_is_warned_about(params, ca
         MechanismViewer(params, port=70000)
     with pytest.raises(ViewerError, match="host must be"):
         MechanismViewer(params, host="")
-    with caplog.at_level(logging.WARNING, logger="ppm_pin.viewer.meshcat_viewer"):
+    with caplog.at_level(logging.WARNING, logger="ppm_pin.paper.viewer"):
         with MechanismViewer(params, host="0.0.0.0", legend=False) as v:
             assert v.url.startswith("http://0.0.0.0:")
     assert any("no authentication" in r.getMessage() for r in caplog.records)

@@ -47,7 +47,7 @@ def run_identification(
 
     from ..control.identification import DEFAULT_SPACE, ControllerApprovals, check_fits, plausibility, search
     from ..paper.parameters import Parameters
-    from ..reports.identification_report import write_identification_report
+    from ..paper.reports.identification_report import write_identification_report
 
     params = Parameters.paper()
     approvals = ControllerApprovals(params, progress=log.info, n_states=n_states)

@@ -193,7 +193,11 @@ def run_montecarlo(args: argparse.Namespace) -> int:
     from ..control.montecarlo import run_montecarlo as run
     from ..control.sensing import Encoder
     from ..paper.experiment import PAPER_EXPERIMENT
-    from ..reports.montecarlo_report import montecarlo_dict, montecarlo_markdown, write_montecarlo_report
+    from ..paper.reports.montecarlo_report import (
+        montecarlo_dict,
+        montecarlo_markdown,
+        write_montecarlo_report,
+    )
 
     spec = MonteCarloSpec(
         n_runs=args.n_runs,

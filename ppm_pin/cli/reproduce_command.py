@@ -80,7 +80,11 @@ def run_reproduce(args: argparse.Namespace) -> int:
     json_out = json_target(args)
     from ..control.trajectory import paper_move
     from ..paper.experiment import PAPER_EXPERIMENT
-    from ..reports.identification_report import STORED_SEARCH, IdentificationFindings, read_identification
+    from ..paper.reports.identification_report import (
+        STORED_SEARCH,
+        IdentificationFindings,
+        read_identification,
+    )
 
     if args.identify and args.identification is not None:
         raise UsageError(
@@ -103,7 +107,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     from ..control.simulation import DEFAULT_PLANT_RATE
     from ..control.study import controller_models, paper_study
     from ..paper.parameters import Parameters
-    from ..reports.experiment_report import write_experiment_report
+    from ..paper.reports.experiment_report import write_experiment_report
 
     t0 = time.perf_counter()
     params = Parameters.paper()

@@ -375,7 +375,7 @@ def run_simulate(args: argparse.Namespace) -> int:
             )
     written = {}
     if folder is not None:
-        from ..reports.experiment_report import write_experiment_report
+        from ..paper.reports.experiment_report import write_experiment_report
 
         written = folder.write_with(
             lambda stage: write_experiment_report(

@@ -123,7 +123,7 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
             f"of --reference {reference_file}: {list(joints)} (in that order); choose the reference's "
             f"independent coordinates with --actuated JOINT [JOINT ...], e.g. --actuated {' '.join(declared)}"
         )
-    from ..reports.validation_report import slug
+    from ..reports.chain_validation_report import slug
 
     name = slug(str(getattr(candidate, "name", type(candidate).__name__)))
     if folder is not None:
@@ -242,8 +242,9 @@ def run_validate(args: argparse.Namespace) -> int:
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     from ..errors import ModelEvaluationError
     from ..paper.parameters import Parameters
+    from ..paper.reports.validation_report import format_findings, format_table, write_validation_report
     from ..paper.validation import validate
-    from ..reports.validation_report import format_findings, format_table, slug, write_validation_report
+    from ..reports.chain_validation_report import slug
 
     params = Parameters.paper()
     settings = {"n_states": args.n_states, "tol": args.tol, "seed": args.seed, "qd_max": args.qd_max}

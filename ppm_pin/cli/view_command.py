@@ -21,7 +21,7 @@ VIEW_REPEAT = 100
 
 
 def add_view(p: argparse.ArgumentParser) -> None:
-    from ..viewer.meshcat_viewer import DEFAULT_FPS, DEFAULT_TIME_SCALE
+    from ..paper.viewer import DEFAULT_FPS, DEFAULT_TIME_SCALE
 
     motion = p.add_mutually_exclusive_group()
     motion.add_argument(
@@ -178,7 +178,7 @@ def run_view(args: argparse.Namespace) -> int:
         raise UsageError(f"{', '.join(file_only)}: allowed only with a FILE")
     from ..errors import ActuatorRangeError
     from ..paper.parameters import Parameters
-    from ..viewer import export_html, show
+    from ..paper.viewer import export_html, show
 
     params = Parameters.paper()
     q = None if args.q_mm is None else np.array(args.q_mm, dtype=float) * 1e-3

@@ -4,7 +4,7 @@
 protocol case meet the +-10 um band of Section V, how much worse each other
 controller model tracks than the first one at each wn, and which
 non-ideality dominates settling time at each wn. The report writer
-(:mod:`ppm_pin.reports.experiment_report`) turns the answers into prose.
+(:mod:`ppm_pin.paper.reports.experiment_report`) turns the answers into prose.
 """
 
 from __future__ import annotations

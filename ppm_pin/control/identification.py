@@ -54,7 +54,7 @@ the unit cube), which dimensions are pinned (the fits span a small part of
 the searched range) and which pairs trade off (rank correlation among fits). Clusters are
 single-linkage (:mod:`scipy.cluster.hierarchy`), ranks :func:`scipy.stats.rankdata`'s.
 
-No I/O here: :mod:`ppm_pin.reports.identification_report` writes the report.
+No I/O here: :mod:`ppm_pin.paper.reports.identification_report` writes the report.
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ runs the three comparisons the report shows:
 3. **gains**: the same effects at lower natural frequencies, where the loop
    is soft enough for them to show in the settling time.
 
-No I/O here: the report writer (:mod:`ppm_pin.reports.experiment_report`)
+No I/O here: the report writer (:mod:`ppm_pin.paper.reports.experiment_report`)
 turns the results into tables and figures.
 """
 

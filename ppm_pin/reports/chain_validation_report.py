@@ -14,12 +14,12 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 
 from ..validation.statistics import entry_names
-from .validation_report import RATIO_CMAP, RATIO_DECADES_ABOVE, RATIO_DECADES_BELOW, slug
 
 __all__ = [
     "chain_entry_figure",
@@ -28,7 +28,24 @@ __all__ = [
     "write_chain_markdown",
     "write_chain_report",
     "ANNOTATE_UP_TO",
+    "RATIO_CMAP",
+    "RATIO_DECADES_ABOVE",
+    "RATIO_DECADES_BELOW",
+    "slug",
 ]
+
+RATIO_DECADES_BELOW = 4
+"""Error maps show ``log10(error / allowed)`` down to this many decades under the tolerance (then clip)."""
+RATIO_DECADES_ABOVE = 4
+"""... and at least this many above it (more when the error is larger)."""
+RATIO_CMAP = "RdBu_r"
+"""Diverging colour map centred on the tolerance: blue passes, red fails."""
+
+
+def slug(name: str) -> str:
+    """File-name-safe form of a model name."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-").lower() or "model"
+
 
 ANNOTATE_UP_TO = 10
 """The entry map prints each entry's ratio in its cell up to this many coordinates."""

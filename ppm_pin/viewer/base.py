@@ -1,6 +1,6 @@
 """What the package's meshcat viewers share: their server, their lifecycle and their outputs.
 
-:class:`SceneViewer` is the base of :class:`~ppm_pin.viewer.MechanismViewer`
+:class:`SceneViewer` is the base of :class:`~ppm_pin.paper.viewer.MechanismViewer`
 (the paper's manipulator) and :class:`~ppm_pin.viewer.ChainViewer` (any
 closed chain). It owns
 
@@ -47,7 +47,7 @@ import numpy as np
 from .._files import output_path, write_text_file
 from ..errors import OptionalDependencyError, OutputExistsError, ViewerError
 
-__all__ = ["MAX_FRAMES", "SERVER_START_TIMEOUT", "SceneViewer", "check_export_path"]
+__all__ = ["MAX_FRAMES", "SERVER_START_TIMEOUT", "SceneViewer", "check_export_path", "check_host_port"]
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +84,7 @@ def _is_loopback(host: str) -> bool:
             return False
 
 
-def _check_host_port(host, port) -> None:
+def check_host_port(host, port) -> None:
     if not isinstance(host, str) or not host.strip():
         raise ViewerError(f"host must be a non-empty host name or IP address, got {host!r}")
     if port is not None and (isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535):

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputShapeError
-from .base import SceneViewer, _check_host_port
+from .base import SceneViewer, check_host_port
 
 __all__ = ["ChainViewer", "view_file", "MARKER_COLOURS", "CHAIN_SCENE_ROOT"]
 
@@ -81,7 +81,7 @@ class ChainViewer(SceneViewer):
         host: str = "127.0.0.1",
         port: int | None = None,
     ) -> None:
-        _check_host_port(host, port)
+        check_host_port(host, port)
         self._init_lifecycle()
         with self._starting():
             self.model = model

@@ -1,7 +1,7 @@
 """The result of a validation: :class:`ValidationReport` (what the gate checks) and its parts.
 
 Pure data: writing it to the terminal, Markdown, PNG and JSON is
-:mod:`ppm_pin.reports.validation_report`'s job.
+:mod:`ppm_pin.paper.reports.validation_report`'s job.
 """
 
 from __future__ import annotations

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .._json import json_safe
-from ..control.montecarlo import MonteCarloResult
-from ..paper.experiment import PAPER_EXPERIMENT, TABLE_II
-from ..paper.symbolic.perturbed import PERTURBED_PARAMETERS
+from ..._json import json_safe
+from ...control.montecarlo import MonteCarloResult
+from ..experiment import PAPER_EXPERIMENT, TABLE_II
+from ..symbolic.perturbed import PERTURBED_PARAMETERS
 
 ZETA_CMAP = "viridis"
 """Colour map of the damping ratio in the settling-time scatter."""

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._json import json_safe
-from ..control.identification import (
+from ..._json import json_safe
+from ...control.identification import (
     CATEGORICAL,
     FIG_13_14_SHAPE,
     BandShape,
@@ -32,9 +32,9 @@ from ..control.identification import (
     identifiability,
     plausibility,
 )
-from ..control.sensing import LASER_RESOLUTION
-from ..errors import ParameterError, StoredReportError
-from ..paper.experiment import PAPER_EXPERIMENT
+from ...control.sensing import LASER_RESOLUTION
+from ...errors import ParameterError, StoredReportError
+from ..experiment import PAPER_EXPERIMENT
 
 __all__ = [
     "STORED_SEARCH",
@@ -376,7 +376,7 @@ def identification_markdown(
             key = text.split(" = ")[0].split(" (")[0] if " = " in text else text.split(" (")[0]
             reasons[key] = reasons.get(key, 0) + 1
     md.append("Rules (each with why): ")
-    from ..control.identification import IMPLAUSIBLE
+    from ...control.identification import IMPLAUSIBLE
 
     for name, (limit, text) in IMPLAUSIBLE.items():
         md.append(f"- {name} > {limit:g}: {text}")
@@ -515,7 +515,7 @@ def write_identification_report(
     return paths
 
 
-STORED_SEARCH = Path(__file__).resolve().parents[2] / "benchmarks" / "identification"
+STORED_SEARCH = Path(__file__).resolve().parents[3] / "benchmarks" / "identification"
 """The project's committed default search (``ppm-pin identify -o benchmarks/identification``, seed 0).
 
 It lives in the source tree, not in the package: a wheel install has no stored search, and
@@ -639,7 +639,7 @@ def _floats(x, none: float) -> np.ndarray:
 
 def _search_from(data: dict, path: Path) -> SearchResult:
     """The :class:`SearchResult` of an ``identification.json`` with its samples."""
-    from ..control.identification import Dimension, Evaluation, SearchSettings, SearchSpace, Target
+    from ...control.identification import Dimension, Evaluation, SearchSettings, SearchSpace, Target
 
     sm = data["samples"]
     space = SearchSpace(
@@ -649,7 +649,7 @@ def _search_from(data: dict, path: Path) -> SearchResult:
     t = dict(data["target"])
     shape = t.pop("shape", None)
     if shape is not None:
-        from ..control.identification import ShapeTarget
+        from ...control.identification import ShapeTarget
 
         shape = ShapeTarget(approach=tuple(shape["approach"]), side_penalty_ms=shape["side_penalty_ms"])
     target = Target(

@@ -61,9 +61,9 @@ import numpy as np
 
 from .._arrays import as_state_array
 from ..errors import InputShapeError, TrajectoryError
-from ..paper.kinematics import forward_kinematics
-from ..paper.parameters import Parameters, as_parameters
-from .base import SceneViewer, _check_host_port, check_export_path
+from ..viewer.base import SceneViewer, check_export_path, check_host_port
+from .kinematics import forward_kinematics
+from .parameters import Parameters, as_parameters
 
 __all__ = [
     "MechanismViewer",
@@ -264,7 +264,7 @@ class MechanismViewer(SceneViewer):
         host: str = "127.0.0.1",
         port: int | None = None,
     ) -> None:
-        _check_host_port(host, port)
+        check_host_port(host, port)
         self._init_lifecycle()
         with self._starting():
             self._start(params, viewer, workspace, q, legend, host, port)
@@ -291,7 +291,7 @@ class MechanismViewer(SceneViewer):
         import pinocchio as pin
         from pinocchio.visualize import MeshcatVisualizer
 
-        from ..paper.urdf import robot_urdf_string
+        from .urdf import robot_urdf_string
 
         model = self.reference.model
         visual = pin.buildGeomFromUrdfString(model, robot_urdf_string(self.params), pin.GeometryType.VISUAL)
@@ -575,7 +575,7 @@ def export_html(
 def _default_q(q, params: Parameters | None):
     if q is not None:
         return q
-    from ..paper.experiment import PAPER_EXPERIMENT
-    from ..paper.kinematics import inverse_kinematics
+    from .experiment import PAPER_EXPERIMENT
+    from .kinematics import inverse_kinematics
 
     return inverse_kinematics(np.asarray(PAPER_EXPERIMENT.start_xy), params)

@@ -15,14 +15,14 @@
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..paper.models.closed_form import ENTRIES
-from ..validation.statistics import solve_accelerations, with_entries
+from ...reports.chain_validation_report import RATIO_CMAP, RATIO_DECADES_ABOVE, RATIO_DECADES_BELOW, slug
+from ...validation.statistics import solve_accelerations, with_entries
+from ..models.closed_form import ENTRIES
 
 __all__ = [
     "entry_error_figure",
@@ -32,20 +32,7 @@ __all__ = [
     "write_validation_report",
     "write_json",
     "write_markdown",
-    "slug",
 ]
-
-RATIO_DECADES_BELOW = 4
-"""Error maps show ``log10(error / allowed)`` down to this many decades under the tolerance (then clip)."""
-RATIO_DECADES_ABOVE = 4
-"""... and at least this many above it (more when the error is larger)."""
-RATIO_CMAP = "RdBu_r"
-"""Diverging colour map centred on the tolerance: blue passes, red fails."""
-
-
-def slug(name: str) -> str:
-    """File-name-safe form of a model name."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-").lower() or "model"
 
 
 def _row(cells, widths):

@@ -1,6 +1,6 @@
 """The report of the simulated experiment (Section V): Markdown with Tables II and III, JSON, figures.
 
-The figures are drawn by :mod:`ppm_pin.reports.experiment_figures`, the
+The figures are drawn by :mod:`ppm_pin.paper.reports.experiment_figures`, the
 answers computed by :func:`ppm_pin.control.findings.findings`; this module
 writes them.
 
@@ -25,14 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .._json import json_safe
-from ..control.findings import findings
-from ..control.gains import DEFAULT_WN, PIDGains, discrete_spectral_radius
-from ..control.metrics import DEFAULT_ACCURACY_WINDOW, end_effector_path, settling_time
-from ..control.scenarios import PRESETS
-from ..control.study import DEFAULT_HORIZON, CaseResult, cases_by, summarize_effects
-from ..paper.experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
-from ..paper.parameters import Parameters
+from ..._json import json_safe
+from ...control.findings import findings
+from ...control.gains import DEFAULT_WN, PIDGains, discrete_spectral_radius
+from ...control.metrics import DEFAULT_ACCURACY_WINDOW, end_effector_path, settling_time
+from ...control.scenarios import PRESETS
+from ...control.study import DEFAULT_HORIZON, CaseResult, cases_by, summarize_effects
+from ..experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
+from ..parameters import Parameters
 from .experiment_figures import (
     effects_figure,
     linear_loop_figure,
@@ -505,7 +505,7 @@ def _loop_lines(loop_cases, cases, figures: dict) -> list[str]:
 
 def _move_of(cases, params) -> tuple:
     """(start of G [m], goal of G [m], duration [s]) of the report's move (the first run's trajectory)."""
-    from ..paper.kinematics import forward_kinematics
+    from ..kinematics import forward_kinematics
 
     for c in cases:
         if c.result is not None:
@@ -546,7 +546,7 @@ def write_experiment_report(
         loop_cases: From :func:`ppm_pin.control.loop_linearization.loop_study` (a section and a
             figure when given).
         identification: What identification found, given beside Table II: findings
-            (:func:`~ppm_pin.reports.identification_report.read_identification`), or a text saying why
+            (:func:`~ppm_pin.paper.reports.identification_report.read_identification`), or a text saying why
             there are none (the section then says how to get them); None: no such section.
     """
     p = Parameters.paper() if params is None else params

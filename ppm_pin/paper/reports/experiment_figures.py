@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..control.metrics import end_effector_path
-from ..control.study import CaseResult, summarize_effects
-from ..paper.experiment import PAPER_EXPERIMENT
-from ..paper.parameters import Parameters
+from ...control.metrics import end_effector_path
+from ...control.study import CaseResult, summarize_effects
+from ..experiment import PAPER_EXPERIMENT
+from ..parameters import Parameters
 
 __all__ = [
     "effects_figure",
