@@ -27,6 +27,7 @@ __all__ = [
     "OptionalDependencyError",
     "ViewerError",
     "ModelEvaluationError",
+    "ImmutableModelError",
     "UnknownNameError",
     "DimensionError",
     "SymbolicFormError",
@@ -140,6 +141,11 @@ class ViewerError(PPMError, RuntimeError):
 
 class ModelEvaluationError(PPMError, ArithmeticError):
     """A model cannot be evaluated at a state (e.g. a singular mass matrix)."""
+
+
+class ImmutableModelError(PPMError, AttributeError):
+    """An assignment that would change what a shared model computes; the message names the method that
+    returns a new model instead."""
 
 
 class UnknownNameError(PPMError, ValueError, KeyError):

@@ -29,6 +29,7 @@ from ppm_pin.description.mechanism import JointDynamics
 from ppm_pin.errors import (
     ActuatorRangeError,
     AssemblyError,
+    ImmutableModelError,
     InputShapeError,
     NonFiniteInputError,
     SingularConfigurationError,
@@ -616,13 +617,12 @@ def test_the_actuator_box_is_checked_on_every_route():
     for x in outside:
         assert_close(free.forward_dynamics(x, u, F), oracle.forward(x, u, F), FORWARD_RTOL, "outside the box")
         assert_close(free.inverse_dynamics(x, u, F), oracle.inverse(x, u, F), FORWARD_RTOL, "outside the box")
-    ref.check_range = False
-    assert_close(
-        ref.forward_dynamics(outside[0], u, F), oracle.forward(outside[0], u, F), FORWARD_RTOL, "box off"
-    )
-    ref.check_range = True
+    with pytest.raises(ImmutableModelError, match="check_range=False"):
+        ref.check_range = False  # the box is the model's: the shared model keeps it
     with pytest.raises(ActuatorRangeError):
         ref.forward_dynamics(outside[0], u, F)
+    with pytest.raises(ActuatorRangeError):  # and so does every data of it
+        ref.forward_dynamics(outside[0], u, F, data=ref.create_data(warm_start=True))
     edge = np.array([p.d1_min - 0.5 * RANGE_TOLERANCE, 0.1395])
     assert_close(
         ref.forward_dynamics(edge, u, F), oracle.forward(edge, u, F), FORWARD_RTOL, "edge of the box"
@@ -630,13 +630,19 @@ def test_the_actuator_box_is_checked_on_every_route():
 
 
 def test_replacing_q_reference_keeps_the_dynamics():
-    """A new q_reference on the same branch (the core rebuilt with it) gives the same dynamics."""
+    """A new q_reference on the same branch (a new model, its core built with it) gives the same
+    dynamics; the shared model refuses the assignment and keeps its own."""
     ref = ReferenceModel()
     x, u, F = np.array([0.0795, 0.1395]), np.array([0.1, -0.2]), np.array([1.0, 2.0])
     before = ref.forward_dynamics(x, u, F)
-    ref.q_reference = ref.initial_guess(np.array([0.07, 0.15]))
-    np.testing.assert_array_equal(ref.initial_guess(x), ReferenceModel().initial_guess(x))
-    assert_close(ref.forward_dynamics(x, u, F), before, 1e-13, "after a new q_reference")
+    q_new = ref.initial_guess(np.array([0.07, 0.15]))
+    with pytest.raises(ImmutableModelError, match="with_q_reference"):
+        ref.q_reference = q_new
+    other = ref.with_q_reference(q_new)
+    np.testing.assert_array_equal(other.q_reference, q_new)
+    assert not np.array_equal(ref.q_reference, q_new)
+    np.testing.assert_array_equal(other.initial_guess(x), ReferenceModel().initial_guess(x))
+    assert_close(other.forward_dynamics(x, u, F), before, 1e-13, "after a new q_reference")
 
 
 def test_vectorised_initial_guesses_equal_the_scalar_one(ref):

@@ -178,14 +178,13 @@ def chain_arrays(draw, around=None):
 def test_a_loaded_mechanism_answers_right_or_raises_a_ppm_error(method, q, qd, w):
     """The five-bar file through the same property: the plain float64 answer or a typed error.
 
-    The model warm-starts its assembly from the last state it closed (results then differ in the
-    last bits with the call history), so each call starts cold: the same input, the same bits.
+    A warm-started data's results differ in the last bits with its call history, so the calls go
+    through a history-free data (``create_data(warm_start=False)``): the same input, the same bits.
     """
-    warm = getattr(FIVE_BAR, method)
+    data = FIVE_BAR.create_data(warm_start=False)
 
     def fn(*args):
-        FIVE_BAR.reset_warm_start()
-        return warm(*args)
+        return getattr(FIVE_BAR, method)(*args, data=data)
 
     args = {"mass_matrix": (q,), "bias": (q, qd)}.get(method, (q, qd, w))
     out = _call(fn, *args)

@@ -166,9 +166,10 @@ class _Spy:
 
 def _spied(model):
     """``model`` with spies on its compiled routes (a copy; the route objects are shared)."""
-    model = copy.copy(model)
+    original, model = model, copy.copy(model)
     if isinstance(model, ClosedChainModel):
-        model._local.core = _Spy(model._thread_data().core, "ChainData")  # this thread's default data
+        # the original's default data (the copy's own would start another warm-start history)
+        model._local.core = _Spy(original._thread_data().core, "ChainData")
     compiled = getattr(model, "_compiled", None)
     if compiled is not None and not callable(compiled):
         route = copy.copy(compiled)

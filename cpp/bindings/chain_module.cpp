@@ -9,8 +9,17 @@
 //
 // A state that does not end OK raises ppm_pin._chain.Failure with args = (status, state index,
 // coordinate index, sigma, residual, value, message, x): what the Python front needs for its typed
-// error (ppm_pin.models.closed_chain; ppm::Failure says which field each status fills). Batches
-// release the GIL: one ChainData per thread.
+// error (ppm_pin.models.closed_chain; ppm::Failure says which field each status fills).
+//
+// Threads. A ChainModel is immutable and shared; a ChainData is one thread's workspace (the Python
+// front keeps one per thread). A call with at least GIL_RELEASE_WORK state evaluations (RK4: runs x
+// steps x 4 stages) releases the GIL while it computes, so threads evaluating big batches run in
+// parallel; a smaller call keeps it: when another thread runs Python code, a thread that released
+// the GIL waits up to the switch interval (5 ms) to take it back (measured: a batch of 2 states
+// went from 231 000 calls/s to 248 beside a pure-Python thread, where a one-state call, keeping the
+// GIL, went from 316 000 to 146 000). A ChainData entered by a second thread while a first is
+// inside (possible only during a call that released the GIL) refuses it with Failure (ERROR,
+// "in use by another thread") instead of computing on a workspace being written.
 #include "../chain/chain.hpp"
 
 #include <boost/python.hpp>
@@ -23,6 +32,7 @@
 #include <xmmintrin.h>
 #endif
 
+#include <atomic>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -36,12 +46,18 @@ namespace {
 
 PyObject* failure_type = nullptr;
 
+// State evaluations from which a call releases the GIL (see Threads above): about the switch
+// interval's worth of work (1024 states of 3-7 us), so a thread beside Python code loses at most
+// about half its speed by releasing, as it does by keeping the GIL.
+constexpr long GIL_RELEASE_WORK = 1024;
+
 // A ChainData together with the model it reads (kept alive with it).
 struct Data {
   explicit Data(std::shared_ptr<ChainModel> m) : model(std::move(m)), d(*model), guess_list(model->nq) {}
   std::shared_ptr<ChainModel> model;
   ChainData d;
   std::vector<double> guess_list;  // a one-state guess given as a list of floats
+  std::atomic<bool> busy{false};   // a thread is inside (see Claim)
 };
 
 [[noreturn]] void type_error(const std::string& what) {
@@ -141,12 +157,13 @@ struct FlushSubnormals {
 #endif
 };
 
-// Run fn(i) over the states (the GIL released for a batch); a state that fails raises Failure.
+// Run fn(i) over the states (the GIL released for work >= GIL_RELEASE_WORK state evaluations, by
+// default one per state); a state that fails raises Failure.
 template <typename Fn>
-void run(ChainData& d, const Arg& b, Fn&& fn) {
+void run(ChainData& d, const Arg& b, Fn&& fn, long work = -1) {
   long failed = -1;
   int status = ppm::OK;
-  PyThreadState* saved = b.n > 1 ? PyEval_SaveThread() : nullptr;
+  PyThreadState* saved = (work < 0 ? b.n : work) >= GIL_RELEASE_WORK ? PyEval_SaveThread() : nullptr;
   const FlushSubnormals flush;
   try {
     for (long i = 0; i < b.n; ++i) {
@@ -173,6 +190,33 @@ void run(ChainData& d, const Arg& b, Fn&& fn) {
   PyErr_SetObject(failure_type, args);
   Py_XDECREF(args);
   bp::throw_error_already_set();
+}
+
+// The Data claimed by the calling thread for the scope (a second thread is refused with Failure:
+// status ERROR, state index 0, the message naming the rule).
+struct Claim {
+  std::atomic<bool>& busy;
+  explicit Claim(Data& s) : busy(s.busy) {
+    if (busy.exchange(true, std::memory_order_acquire)) {
+      PyObject* args = Py_BuildValue("(illdddsN)", static_cast<int>(ppm::ERROR), 0L, -1L, 0.0, 0.0, 0.0,
+                                     "this ChainData is in use by another thread (one data per thread: "
+                                     "ClosedChainModel.create_data())",
+                                     PyTuple_New(0));
+      PyErr_SetObject(failure_type, args);
+      Py_XDECREF(args);
+      bp::throw_error_already_set();
+    }
+  }
+  ~Claim() { busy.store(false, std::memory_order_release); }
+  Claim(const Claim&) = delete;
+  Claim& operator=(const Claim&) = delete;
+};
+
+// run() on a Data claimed for the call.
+template <typename Fn>
+void run(Data& s, const Arg& b, Fn&& fn, long work = -1) {
+  const Claim claim(s);
+  run(s.d, b, fn, work);
 }
 
 const double* at(const double* p, long i, long k) { return p ? p + i * k : nullptr; }
@@ -224,6 +268,7 @@ bp::list vec_list(const ppm::VectorXd& v) {
 
 // ---- ChainData methods ----------------------------------------------------------------------
 void set_box(Data& s, const bp::object& lo, const bp::object& hi) {
+  const Claim claim(s);
   const Arg l = arg(lo, s.d.nx, "lower"), h = arg(hi, s.d.nx, "upper");
   if (!l.one || !h.one) value_error("the box bounds must have shape (nx,)");
   s.d.box_lo = Eigen::Map<const ppm::VectorXd>(l.p, s.d.nx);
@@ -231,11 +276,15 @@ void set_box(Data& s, const bp::object& lo, const bp::object& hi) {
 }
 
 void clear_box(Data& s) {
+  const Claim claim(s);
   s.d.box_lo.resize(0);
   s.d.box_hi.resize(0);
 }
 
-void reset_warm(Data& s) { s.d.reset_warm(); }
+void reset_warm(Data& s) {
+  const Claim claim(s);
+  s.d.reset_warm();
+}
 
 bp::object assemble(Data& s, const bp::object& x, const bp::object& guess, bool from_guess) {
   ChainData& d = s.d;
@@ -243,7 +292,7 @@ bp::object assemble(Data& s, const bp::object& x, const bp::object& guess, bool 
   const double* g = guess_arg(s, guess, b);
   double* q;
   bp::object out = own(new_array(b, {d.nq}, q));
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     const int st = d.in_box_status(b.p + i * d.nx);
     return st ? st : d.assemble(b.p + i * d.nx, at(g, i, d.nq), q + i * d.nq, from_guess);
   });
@@ -257,7 +306,7 @@ bp::object dynamics(Data& s, const bp::object& x, const bp::object& u, const bp:
   double *M, *C;
   bp::object oM = own(new_array(b, {d.nu, d.nu}, M)), oC = own(new_array(b, {d.nu}, C));
   const long nn = static_cast<long>(d.nu) * d.nu;
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     const int st = d.in_box_status(ax.p + i * d.nx);
     return st ? st : d.dynamics(ax.p + i * d.nx, au.p + i * d.nu, at(g, i, d.nq), M + i * nn, C + i * d.nu);
   });
@@ -270,7 +319,7 @@ bp::object forward(Data& s, const bp::object& x, const bp::object& u, const bp::
   const double* g = guess_arg(s, guess, b);
   double* a;
   bp::object out = own(new_array(b, {d.nu}, a));
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     const int st = d.in_box_status(ax.p + i * d.nx);
     return st ? st
               : d.forward(ax.p + i * d.nx, au.p + i * d.nu, aF.p + i * d.nu, at(g, i, d.nq), a + i * d.nu);
@@ -284,7 +333,7 @@ bp::object inverse(Data& s, const bp::object& x, const bp::object& u, const bp::
   const double* g = guess_arg(s, guess, b);
   double* F;
   bp::object out = own(new_array(b, {d.nu}, F));
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     const int st = d.in_box_status(ax.p + i * d.nx);
     return st ? st
               : d.inverse(ax.p + i * d.nx, au.p + i * d.nu, aa.p + i * d.nu, at(g, i, d.nq), F + i * d.nu);
@@ -302,7 +351,7 @@ bp::object derivatives(Data& s, bool fwd, const bp::object& x, const bp::object&
   bp::object oA = own(new_array(b, {d.nu, d.nu}, A)), oB = own(new_array(b, {d.nu, d.nu}, B)),
              oC = own(new_array(b, {d.nu, d.nu}, C));
   const long nn = static_cast<long>(d.nu) * d.nu;
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     const int st = d.in_box_status(ax.p + i * d.nx);
     if (st) return st;
     const double *xi = ax.p + i * d.nx, *ui = au.p + i * d.nu, *wi = aw.p + i * d.nu, *gi = at(g, i, d.nq);
@@ -319,7 +368,7 @@ bp::object velocity_map(Data& s, const bp::object& x, const bp::object& guess) {
   double* S;
   bp::object out = own(new_array(b, {d.nv, d.nu}, S));
   const long nn = static_cast<long>(d.nv) * d.nu;
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     const int st = d.in_box_status(b.p + i * d.nx);
     return st ? st : d.velocity_map(b.p + i * d.nx, at(g, i, d.nq), S + i * nn);
   });
@@ -332,7 +381,7 @@ bp::object full_state(Data& s, const bp::object& x, const bp::object& u, const b
   const double* g = guess_arg(s, guess, b);
   double *q, *v;
   bp::object oq = own(new_array(b, {d.nq}, q)), ov = own(new_array(b, {d.nv}, v));
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     const int st = d.in_box_status(ax.p + i * d.nx);
     return st ? st : d.full_state(ax.p + i * d.nx, au.p + i * d.nu, at(g, i, d.nq), q + i * d.nq, v + i * d.nv);
   });
@@ -345,7 +394,7 @@ bp::object dynamics_from_full_state(Data& s, const bp::object& q, const bp::obje
   double *M, *C;
   bp::object oM = own(new_array(b, {d.nu, d.nu}, M)), oC = own(new_array(b, {d.nu}, C));
   const long nn = static_cast<long>(d.nu) * d.nu;
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     return d.dynamics_from_full_state(aq.p + i * d.nq, av.p + i * d.nv, M + i * nn, C + i * d.nu);
   });
   return bp::make_tuple(oM, oC);
@@ -358,7 +407,7 @@ bp::object solve_constrained(Data& s, const bp::object& x, const bp::object& u, 
   const double* g = guess_arg(s, guess, b);
   double *a, *lam, *res;
   bp::object oa = own(new_array(b, {d.nv}, a)), ol = own(new_array(b, {d.m}, lam)), orr = own(new_array(b, {}, res));
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     const int st = d.in_box_status(ax.p + i * d.nx);
     return st ? st
               : d.solve_constrained(ax.p + i * d.nx, au.p + i * d.nu, aF.p + i * d.nu, at(g, i, d.nq),
@@ -375,10 +424,10 @@ bp::object rk4_held(Data& s, const bp::object& x0, const bp::object& u0, const b
   const double* g = guess_arg(s, guess, b);
   double *xs, *us;
   bp::object ox = own(new_array(b, {n, d.nx}, xs)), ou = own(new_array(b, {n, d.nu}, us));
-  run(d, b, [&](long r) {
+  run(s, b, [&](long r) {
     return d.rk4_held(ax.p + r * d.nx, au.p + r * d.nu, aF.p + r * d.nu, at(g, r, d.nq), h, n, xs + r * n * d.nx,
                       us + r * n * d.nu);
-  });
+  }, b.n * n * 4);
   return bp::make_tuple(ox, ou);
 }
 
@@ -394,7 +443,7 @@ bp::object closure_terms(Data& s, const bp::object& q, const bp::object& v) {
   bp::object op = own(new_array(b, {d.m}, phi)), oK = own(new_array(b, {d.m, d.nv}, K)),
              ok = own(new_array(b, {d.m}, k));
   const long nn = static_cast<long>(d.m) * d.nv;
-  run(d, b, [&](long i) {
+  run(s, b, [&](long i) {
     return d.closure_terms(aq.p + i * d.nq, with_v ? av.p + i * d.nv : nullptr, phi + i * d.m, K + i * nn,
                            k + i * d.m);
   });
@@ -407,7 +456,7 @@ bp::object closure_gaps(Data& s, const bp::object& q) {
   const long nc = static_cast<long>(d.closures.size());
   double* gaps;
   bp::object out = own(new_array(b, {nc}, gaps));
-  run(d, b, [&](long i) { return d.closure_gaps(b.p + i * d.nq, gaps + i * nc); });
+  run(s, b, [&](long i) { return d.closure_gaps(b.p + i * d.nq, gaps + i * nc); });
   return out;
 }
 
@@ -421,7 +470,7 @@ bp::object close_loops(Data& s, const bp::object& q, const bp::object& columns) 
   bp::object oq = own(new_array(b, {d.nq}, out));
   std::copy(b.p, b.p + d.nq, out);
   double residual = 0.0;
-  run(d, b, [&](long) { return d.close(out, cols, &residual); });
+  run(s, b, [&](long) { return d.close(out, cols, &residual); });
   return bp::make_tuple(oq, residual);
 }
 
@@ -445,6 +494,7 @@ BOOST_PYTHON_MODULE(_chain) {
   bp::scope().attr("QUATERNION_TOLERANCE") = ppm::QUATERNION_TOLERANCE;
   bp::scope().attr("MAX_NEWTON_STEPS") = ppm::MAX_NEWTON_STEPS;
   bp::scope().attr("MAX_DAMPED_STEPS") = ppm::MAX_DAMPED_STEPS;
+  bp::scope().attr("GIL_RELEASE_WORK") = GIL_RELEASE_WORK;
   bp::dict status;
   for (int s = ppm::OK; s <= ppm::BAD_INPUT; ++s) status[ppm::status_name(s)] = s;
   bp::scope().attr("STATUS") = status;

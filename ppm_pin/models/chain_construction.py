@@ -10,7 +10,7 @@ prepared for the compiled core, and the model made from a URDF file or text or f
 - :func:`from_urdf`, :func:`from_urdf_string`, :func:`from_description`: the class methods of
   the same names (the class to build is their first argument, so a subclass builds itself);
 - :func:`closed_reference_report`: what
-  :meth:`~ppm_pin.models.closed_chain.ClosedChainModel.close_reference` reports.
+  :meth:`~ppm_pin.models.closed_chain.ClosedChainModel.with_closed_reference` reports.
 
 Pure set-up: nothing here evaluates the dynamics (that is the compiled core's,
 :mod:`ppm_pin.models.chain_core`).
@@ -400,7 +400,7 @@ def from_description(cls, desc, actuated, q_reference):
             joint_dynamics=dynamics,
         )
         try:
-            chain.close_reference()
+            chain = chain.with_closed_reference()
         except IdleSpinError as spin:
             if spin.joint in [r.name for r in rewritten]:  # pragma: no cover - it has no ball left
                 raise
@@ -442,7 +442,7 @@ def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.M
 
 
 def closed_reference_report(model: pin.Model, cm, data, start, q, dep_v, search: str) -> str:
-    """What :meth:`~ppm_pin.models.closed_chain.ClosedChainModel.close_reference` reports.
+    """What :meth:`~ppm_pin.models.closed_chain.ClosedChainModel.with_closed_reference` reports.
 
     ``cm``, ``data``: the compiled evaluator of the mobility analysis; ``start``, ``q``: the start
     pose and the closed reference; ``dep_v``: the dependent velocity indices; ``search``: how the

@@ -5,8 +5,10 @@ The core (:mod:`ppm_pin.models._chain`, C++ in ``cpp/chain``) does every evaluat
 :class:`~ppm_pin.models.closed_chain.ClosedChainModel`; this module is the only one besides the
 mobility analysis that talks to it:
 
-- :func:`compiled_chain`: a ``(ChainModel, ChainData)`` pair of a tree, its closures, couplings
-  and springs with given independent joints; :func:`apply_box`: the input box of a ``ChainData``;
+- :func:`compiled_chain`: the immutable ``ChainModel`` of a tree, its closures, couplings and
+  springs with given independent joints; :func:`chain_data`: a new ``ChainData`` of it (one
+  evaluator's workspace: Pinocchio's Data, the work arrays, the warm start of the assembly, the
+  last failure) with the model's input box;
 - :func:`checked_states`: user inputs checked, broadcast and flattened to what the core reads;
   :func:`shaped`: the core's flat outputs back in the inputs' leading shape;
 - :func:`failure_error`, :func:`full_state_failure_error`: the typed error of a state the core
@@ -38,7 +40,7 @@ __all__ = [
     "SINGULARITY_TOLERANCE",
     "WARM_START_RADIUS",
     "Failure",
-    "apply_box",
+    "chain_data",
     "checked_states",
     "compiled_chain",
     "failure_error",
@@ -85,7 +87,11 @@ def compiled_chain(
     warm_start: bool,
     name: str,
 ):
-    """A compiled ``ChainModel`` of this tree and closures with these independent joints, and a ``ChainData``.
+    """The compiled ``ChainModel`` of this tree and closures with these independent joints (immutable:
+    threads share it; each evaluates with its own :func:`chain_data`).
+
+    ``warm_start``: whether the assembly of a ``ChainData`` of it starts from that data's previous
+    solution (a history-free model when False: each call starts from its own guess).
 
     Raises:
         DescriptionError: the core refuses the mechanism (its message, after ``name``).
@@ -102,15 +108,16 @@ def compiled_chain(
         )
     except ValueError as exc:
         raise DescriptionError(f"{name}: {exc}") from exc
-    return cm, _chain.ChainData(cm)
+    return cm
 
 
-def apply_box(data, box: tuple[np.ndarray, np.ndarray] | None) -> None:
-    """Hand ``data`` (a ``ChainData``) the box ``(lower, upper)`` on ``x`` it checks, or clear it (None)."""
-    if box is None:
-        data.clear_box()
-    else:
+def chain_data(cm, box: tuple[np.ndarray, np.ndarray] | None = None):
+    """A new ``ChainData`` of the compiled model ``cm`` that checks the box ``(lower, upper)`` on ``x``
+    (None: no box)."""
+    data = _chain.ChainData(cm)
+    if box is not None:
         data.set_box(*(np.ascontiguousarray(b, dtype=float) for b in box))
+    return data
 
 
 def checked_states(arrays, names: Sequence[str], sizes: Sequence[int]):

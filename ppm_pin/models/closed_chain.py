@@ -73,12 +73,45 @@ Python (``tests/oracle``) and against ``pin.constraintDynamics`` built from the 
 (:func:`ppm_pin.models.pinocchio_constraints.pinocchio_constraints`).
 
 **Assembly.** Given ``x``, the dependent coordinates are found by Newton on the closure
-residual, started from the previous solution when the call is close to it (warm start,
-:data:`WARM_START_RADIUS`; moved to first order along the closed set, ``dq_D = S_D dx``, so a
-trajectory sampled finely needs one Newton step), else from :meth:`ClosedChainModel.initial_guess`
-(the reference configuration with ``x`` set); a failed Newton falls back to damped Newton
-(Levenberg-Marquardt) with a backtracking line search from the same start; only when that fails
-too is :class:`~ppm_pin.errors.AssemblyError` raised, with the residual reached.
+residual, started from the previous solution of the same data when the call is close to it (warm
+start, :data:`WARM_START_RADIUS`; moved to first order along the closed set, ``dq_D = S_D dx``,
+so a trajectory sampled finely needs one Newton step), else from
+:meth:`ClosedChainModel.initial_guess` (the reference configuration with ``x`` set); a failed
+Newton falls back to damped Newton (Levenberg-Marquardt) with a backtracking line search from the
+same start; only when that fails too is :class:`~ppm_pin.errors.AssemblyError` raised, with the
+residual reached.
+
+**Model and data.** As in Pinocchio, the model is immutable and shared; everything an evaluation
+writes lives in a :class:`ClosedChainData` (:meth:`ClosedChainModel.create_data`): the compiled
+core's workspace (Pinocchio's ``Data``, the work arrays, the warm start, the last failure) and a
+``pinocchio.Data`` of the tree (frames, energies). Every evaluation method takes ``data=``;
+without it the model uses one data per thread (made on the thread's first call), so threads
+never share one. A data serves one thread at a time. What changes the computation is not
+settable: :meth:`~ClosedChainModel.with_inertias`, :meth:`~ClosedChainModel.with_q_reference`
+and :meth:`~ClosedChainModel.with_closed_reference` return new models;
+:attr:`~ClosedChainModel.q_reference` refuses assignment
+(:class:`~ppm_pin.errors.ImmutableModelError`). The labels ``name``, ``warnings`` and
+``reference_report`` change messages only. The mobility analysis and the compiled evaluators
+are built once, on first use, under a lock (at load time this costs nothing: building them
+eagerly would add 2.1 ms to the 2.5 ms of the paper's :class:`~ppm_pin.ReferenceModel`).
+
+**History.** With the warm start (the default), a result depends on the data's previous calls,
+but only through where Newton stops: every start ends with the closure residual below
+:data:`ASSEMBLY_TOLERANCE` (1e-13 m, angle rows times the length scale), so two histories give
+dependent coordinates that differ by at most that residual over the smallest scaled singular
+value (at least :data:`SINGULARITY_TOLERANCE`): last digits, never the branch, as long as the
+trajectory stays on the reference's branch (a warm sequence follows its branch continuously; a
+fresh data starts on the branch nearest the reference). Measured along the benchmark paths of
+the seven mechanisms of :mod:`ppm_pin.description.examples` (200 states, steps of 3e-3 rad):
+dependent coordinates within 7e-13, ``M_u`` and ``C_u`` within 2e-12 of their largest entry.
+A fresh data (:meth:`~ClosedChainModel.create_data`) gives a reproducible sequence: the same calls
+in the same order give the same bits. ``create_data(warm_start=False)`` gives a history-free
+data: every call starts from :meth:`~ClosedChainModel.initial_guess`, its results are those of a
+fresh data's first call whatever came before (in a batch too, state by state); it cost 0.9-1.6x
+per call on those paths (kept off by default for that, and because a cold start far from the
+reference may land on another branch). Within one call, :meth:`~ClosedChainModel.rk4_held`
+warm-starts from stage to stage either way. The paper's :class:`~ppm_pin.ReferenceModel` starts
+every assembly from its exact closed-form guess: history-free by construction.
 
 **Derivatives.** :meth:`ClosedChainModel.inverse_dynamics_derivatives` differentiates
 ``F = S^T (ID(q, v, a))`` (``ID = rnea - tau_p``) along the closed set. With ``E`` the
@@ -126,21 +159,30 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import threading
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from .._arrays import as_state_array, real_scalar
+from .._arrays import as_flag, as_state_array, real_scalar
 from ..description.mechanism import JointCoupling, JointDynamics, LoopClosure
-from ..errors import InputShapeError, ParameterError, SingularConfigurationError
+from ..errors import (
+    ArgumentTypeError,
+    ImmutableModelError,
+    InputShapeError,
+    ModelEvaluationError,
+    ParameterError,
+    SingularConfigurationError,
+)
 from . import chain_construction, chain_tree
 from .chain_core import (
     ASSEMBLY_TOLERANCE,
     SINGULARITY_TOLERANCE,
     WARM_START_RADIUS,
     Failure,
-    apply_box,
+    chain_data,
     checked_states,
     compiled_chain,
     failure_error,
@@ -150,8 +192,12 @@ from .chain_core import (
 )
 from .mobility import Mobility, MobilityAnalysis, joint_of_velocity
 
+if TYPE_CHECKING:
+    from ._chain import ChainData as CoreData
+
 __all__ = [
     "ClosedChainModel",
+    "ClosedChainData",
     "ConstraintSolution",
     "ASSEMBLY_TOLERANCE",
     "SINGULARITY_TOLERANCE",
@@ -162,6 +208,7 @@ _log = logging.getLogger(__name__)
 
 _F64 = np.dtype(np.float64)
 _ND = np.ndarray
+_ABSENT = object()  # an argument the fast path's operation does not take (None is a caller's value)
 
 
 FLOATING_BASE_LABELS = ("vx", "vy", "vz", "wx", "wy", "wz")
@@ -188,6 +235,71 @@ class ConstraintSolution:
     acceleration_residual: np.ndarray
 
 
+class ClosedChainData:
+    """One evaluator's workspace of a :class:`ClosedChainModel` (Pinocchio's ``Data``): make it with
+    :meth:`ClosedChainModel.create_data` and pass it to any evaluation method as ``data=``.
+
+    It holds all an evaluation writes: the compiled core's ``ChainData`` (Pinocchio's ``Data`` of
+    the tree, the work arrays, the warm start of the assembly, the details of the last failure)
+    and a ``pinocchio.Data`` of the tree (frames and energies). A data serves one thread at a
+    time: the core refuses a second thread that enters it while the first is inside
+    (:class:`~ppm_pin.errors.ModelEvaluationError`). A copy or an unpickled data is a fresh one
+    of the same (copied) model: the warm start is not carried over.
+
+    Attributes:
+        model: The model it belongs to (any other model refuses it).
+        warm_start: Whether each assembly starts from this data's previous solution (module
+            docstring, *History*).
+        core: The compiled core's ``ChainData``.
+    """
+
+    __slots__ = ("model", "warm_start", "core", "_tree")
+    model: ClosedChainModel
+    warm_start: bool
+    core: CoreData
+    _tree: pin.Data | None
+
+    def __init__(self, model: ClosedChainModel, warm_start: bool, core, tree: pin.Data | None = None) -> None:
+        object.__setattr__(self, "model", model)
+        object.__setattr__(self, "warm_start", warm_start)
+        object.__setattr__(self, "core", core)
+        object.__setattr__(self, "_tree", tree)
+
+    def __setattr__(self, name: str, value) -> None:
+        raise ImmutableModelError(
+            f"ClosedChainData.{name} cannot be set: a data belongs to one model (model.create_data())"
+        )
+
+    def __reduce__(self):
+        return (_fresh_data, (self.model, self.warm_start))
+
+    def __repr__(self) -> str:
+        return f"<ClosedChainData of {self.model.name!r}, warm_start={self.warm_start}>"
+
+    @property
+    def tree(self) -> pin.Data:
+        """The ``pinocchio.Data`` of the model's tree that frames and energies use (made on first use)."""
+        if self._tree is None:
+            object.__setattr__(self, "_tree", self.model.model.createData())
+        return self._tree
+
+    def reset_warm_start(self) -> None:
+        """Forget the last assembled state: the next call starts from the model's ``initial_guess``.
+
+        Raises:
+            ModelEvaluationError: another thread is inside this data.
+        """
+        try:
+            self.core.reset_warm()
+        except Failure as failure:
+            raise ModelEvaluationError(f"{self.model.name}: {failure.args[6]}") from None
+
+
+def _fresh_data(model: ClosedChainModel, warm_start: bool) -> ClosedChainData:
+    """A fresh data of ``model`` (what a copied or unpickled :class:`ClosedChainData` becomes)."""
+    return model.create_data(warm_start=warm_start)
+
+
 class ClosedChainModel:
     """Pinocchio open tree + loop closures and couplings, reduced to independent coordinates.
 
@@ -204,6 +316,21 @@ class ClosedChainModel:
     Methods accept one state (``x`` of shape ``(nx,)``, ``u`` of ``(nu,)``) or a batch with
     any leading dimensions and return matching leading dimensions. With no free-flyer and
     no idle joint, ``nx = nu = na`` and ``x`` are the actuated coordinates.
+
+    The model is immutable and shared between threads; every evaluation method takes an
+    optional ``data=`` (a :class:`ClosedChainData` of this model, :meth:`create_data`), by
+    default the calling thread's own (module docstring, *Model and data* and *History*).
+
+    Example:
+        >>> import threading
+        >>> import ppm_pin
+        >>> from ppm_pin.description import examples
+        >>> five_bar = ppm_pin.ClosedChainModel.from_description(examples.five_bar())
+        >>> x = five_bar.reference_coordinates()
+        >>> data = five_bar.create_data()  # one workspace: a reproducible sequence of calls
+        >>> M, C = five_bar.dynamics(x, [0.1, -0.2], data=data)
+        >>> worker = threading.Thread(target=five_bar.forward_dynamics, args=(x, [0.1, -0.2], [1.0, 0.0]))
+        >>> worker.start(); worker.join()  # the thread evaluates with its own data
     """
 
     warm_start = True
@@ -225,6 +352,14 @@ class ClosedChainModel:
     body has), one text per finding (set by :func:`ppm_pin.load`)."""
 
     _q_reference: np.ndarray
+    # the independent coordinates (provisional until the mobility analysis: _independent_state)
+    _independent_joints: tuple[str, ...]
+    _idle_joints: tuple[str, ...]
+    _ind_ids: list[int]
+    _ind_v: np.ndarray
+    _dep_v: np.ndarray
+    _nu: int
+    _nx: int
 
     def __init__(
         self,
@@ -249,12 +384,121 @@ class ClosedChainModel:
         self._spring_specs = setup.spring_specs
         self.joint_dynamics = setup.joint_dynamics
         self.n_rows = setup.n_rows
-        self.data = self.model.createData()
         self._mobility: Mobility | None = None
-        self._engine: tuple | None = None  # (ChainModel, ChainData) of the current coordinates
-        self._probe: tuple | None = None  # (ChainModel, ChainData) of the mobility analysis
+        self._length_scale: float | None = None
+        self._fresh_caches()
         self._set_q_reference(pin.neutral(self.model) if q_reference is None else q_reference)
         self._set_independent([])
+
+    # ----------------------------------------------------- caches, copies, data
+    def _fresh_caches(self) -> None:
+        """No compiled evaluator yet, a new lock and no per-thread data (construction, copies, unpickling)."""
+        self._lock = threading.RLock()  # guards the lazy builds: the mobility analysis, the compiled models
+        self._local = threading.local()  # each thread's default data (.data, .core) and tree Data (.tree)
+        self._cms: dict[bool, object] = {}  # compiled ChainModel by warm start, published whole
+        self._probe: tuple | None = None  # (ChainModel, ChainData) of the mobility analysis, under the lock
+        self._core_box: tuple[np.ndarray, np.ndarray] | None = None  # _input_box() when compiled
+
+    def __getstate__(self) -> dict:
+        """The model without its caches (compiled objects, lock, per-thread data): rebuilt on first use."""
+        state = dict(vars(self))
+        for key in ("_lock", "_local", "_cms", "_probe", "_core_box"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        vars(self).update(state)
+        self._fresh_caches()
+
+    def _derived(self, **changes) -> ClosedChainModel:
+        """A new model of this class: this one's state with ``changes`` and fresh caches."""
+        out = object.__new__(type(self))
+        out.__setstate__({**self.__getstate__(), **changes})
+        return out
+
+    @property
+    def data(self) -> pin.Data:
+        """The calling thread's ``pinocchio.Data`` of :attr:`model` (the one its default
+        :class:`ClosedChainData` uses for frames and energies): each thread gets its own."""
+        try:
+            return self._local.tree
+        except AttributeError:
+            tree = self._local.tree = self.model.createData()
+            return tree
+
+    def create_data(self, *, warm_start: bool | None = None) -> ClosedChainData:
+        """A new workspace for this model's evaluations (Pinocchio's ``model.createData()``).
+
+        Pass it as ``data=`` to any evaluation method; give each thread its own (without ``data=``
+        the model uses the calling thread's default one).
+
+        Args:
+            warm_start: Start each assembly from this data's previous solution when the state is
+                near it (default: the class's :attr:`warm_start`): fast along trajectories, with
+                results that depend on the data's history in their last digits. False: every call
+                starts from :meth:`initial_guess`, the same bits whatever came before (module
+                docstring, *History*).
+
+        The snake-case name follows the package's (``mass_matrix``, ``forward_dynamics``); it is
+        Pinocchio's ``createData``.
+        """
+        warm = self.warm_start if warm_start is None else as_flag(warm_start, "warm_start")
+        cm = self._compiled_model(warm)
+        return ClosedChainData(self, warm, chain_data(cm, self._core_box))
+
+    def _thread_data(self) -> ClosedChainData:
+        """The calling thread's default data (made on its first call)."""
+        local = self._local
+        try:
+            return local.data
+        except AttributeError:
+            warm = self.warm_start
+            data = ClosedChainData(
+                self, warm, chain_data(self._compiled_model(warm), self._core_box), self.data
+            )
+            local.data, local.core = data, data.core
+            return data
+
+    def _checked_data(self, data) -> ClosedChainData:
+        """``data`` when it is a :class:`ClosedChainData` of this model, else the typed error."""
+        if not isinstance(data, ClosedChainData):
+            raise ArgumentTypeError(
+                f"data must be a ClosedChainData of this model (model.create_data()), got "
+                f"{type(data).__name__} {data!r:.80}"
+            )
+        if data.model is not self:
+            raise ArgumentTypeError(
+                f"data belongs to another model ({data.model.name!r}); a data holds its own model's compiled "
+                f"core: make one for {self.name!r} with its create_data()"
+            )
+        return data
+
+    def _core_of(self, data):
+        """The core ``ChainData`` of ``data`` (checked), or of the calling thread's default data (None)."""
+        if data is None:
+            try:
+                return self._local.core
+            except AttributeError:
+                return self._thread_data().core
+        return self._checked_data(data).core
+
+    def _tree_of(self, data) -> pin.Data:
+        """The ``pinocchio.Data`` of the tree of ``data`` (checked), or the calling thread's (None)."""
+        return self.data if data is None else self._checked_data(data).tree
+
+    def _compiled_model(self, warm: bool):
+        """The compiled ``ChainModel`` of the current coordinates with this warm start (built once, locked)."""
+        cm = self._cms.get(warm)
+        if cm is None:
+            with self._lock:
+                cm = self._cms.get(warm)
+                if cm is None:
+                    self._ensure_mobility()
+                    if not self._cms:
+                        self._core_box = self._input_box()
+                    cm = self._compiled(self._ind_ids, self._q_reference, warm)
+                    self._cms = {**self._cms, warm: cm}  # published whole: readers see it built or absent
+        return cm
 
     # ------------------------------------------------------------------ set-up
     @classmethod
@@ -322,37 +566,94 @@ class ClosedChainModel:
         """
         return chain_construction.from_description(cls, desc, actuated, q_reference)
 
-    def _set_q_reference(self, q) -> None:
+    def _checked_reference(self, q) -> np.ndarray:
         from ..description.mechanism import check_configuration
 
-        self._q_reference = np.array(check_configuration(self.model, q), dtype=float, copy=True)
-        self._engine = None
+        return np.array(check_configuration(self.model, q), dtype=float, copy=True)
+
+    def _set_q_reference(self, q) -> None:
+        """Set the cold Newton start while the model is being built (subclasses' constructors)."""
+        self._q_reference = self._checked_reference(q)
+        self._cms = {}
 
     @property
     def q_reference(self) -> np.ndarray:
-        """The cold Newton start of assembly: a full configuration near the wanted branch, ``(nq,)``."""
+        """The cold Newton start of assembly: a full configuration near the wanted branch, ``(nq,)``.
+
+        Not settable (the model is shared): :meth:`with_q_reference` returns a model with another."""
         return self._q_reference
 
     @q_reference.setter
     def q_reference(self, value) -> None:
-        self._set_q_reference(value)
+        raise ImmutableModelError(
+            f"{self.name}: q_reference cannot be changed, a model is immutable (threads share it); "
+            "model.with_q_reference(q) returns the model with another cold Newton start"
+        )
 
-    def _set_independent(self, idle: list[str]) -> None:
+    def with_q_reference(self, q_reference) -> ClosedChainModel:
+        """The same mechanism with another cold Newton start of assembly (a full configuration
+        ``(nq,)`` near the wanted branch); its mobility analysis is redone there, on first use.
+
+        Raises:
+            DescriptionError: ``q_reference`` is not a configuration of the tree (its shape, a
+                non-finite value, a quaternion that is not of unit norm).
+        """
+        return self._derived(
+            _q_reference=self._checked_reference(q_reference),
+            _mobility=None,
+            reference_report=ClosedChainModel.reference_report,
+            **self._independent_state([]),
+        )
+
+    def _independent_state(self, idle: list[str]) -> dict:
+        """The attributes of the independent coordinates with these idle joints (provisional without
+        the mobility analysis: the root and the actuated joints)."""
         model = self.model
         root = [str(self.floating_base)] if self._floating else []
         joints = root + list(self.actuated_joints) + list(idle)
-        self.independent_joints = tuple(joints)
-        self.idle_joints = tuple(idle)
-        self._ind_ids = [int(model.getJointId(n)) for n in joints]
+        ind_ids = [int(model.getJointId(n)) for n in joints]
         ind_v: list[int] = []
-        for jid in self._ind_ids:
+        for jid in ind_ids:
             joint = model.joints[jid]
             ind_v += range(joint.idx_v, joint.idx_v + joint.nv)
-        self._ind_v = np.array(ind_v, dtype=int)
-        self._dep_v = np.array([i for i in range(model.nv) if i not in set(ind_v)], dtype=int)
-        self.nu = len(ind_v)
-        self.nx = self.nu + (1 if self._floating else 0)
-        self._engine = None
+        nu = len(ind_v)
+        return {
+            "_independent_joints": tuple(joints),
+            "_idle_joints": tuple(idle),
+            "_ind_ids": ind_ids,
+            "_ind_v": np.array(ind_v, dtype=int),
+            "_dep_v": np.array([i for i in range(model.nv) if i not in set(ind_v)], dtype=int),
+            "_nu": nu,
+            "_nx": nu + (1 if self._floating else 0),
+        }
+
+    def _set_independent(self, idle: list[str]) -> None:
+        vars(self).update(self._independent_state(idle))
+        self._cms = {}
+
+    @property
+    def nx(self) -> int:
+        """Size of the independent configuration ``x`` (a free-flyer root's 7, then one per joint)."""
+        self._ensure_mobility()
+        return self._nx
+
+    @property
+    def nu(self) -> int:
+        """Size of the independent velocity ``u`` and of the forces ``F`` (a free-flyer root's 6, then one per joint)."""
+        self._ensure_mobility()
+        return self._nu
+
+    @property
+    def independent_joints(self) -> tuple[str, ...]:
+        """The joints of the independent coordinates: a free-flyer root, the actuated, then the idle joints."""
+        self._ensure_mobility()
+        return self._independent_joints
+
+    @property
+    def idle_joints(self) -> tuple[str, ...]:
+        """The unactuated joints that are independent coordinates (the mobility analysis finds them)."""
+        self._ensure_mobility()
+        return self._idle_joints
 
     @property
     def bodies(self) -> tuple[str, ...]:
@@ -379,16 +680,14 @@ class ClosedChainModel:
         model = pin.Model(self.model)
         for j, inertia in enumerate(inertias, start=1):
             model.inertias[j] = pin.Inertia(inertia)
-        # A shallow copy with the new tree and no compiled evaluators (built again on first use).
-        state = dict(vars(self), model=model, data=model.createData(), _engine=None, _probe=None)
+        # This state with the new tree and fresh caches (the compiled evaluators built again on first use).
+        out = self._derived(model=model, _length_scale=self.length_scale)
         if name is not None:
-            state["name"] = name
-        out = object.__new__(type(self))
-        vars(out).update(state)
+            out.name = name
         return out
 
-    def _compiled(self, independent: list[int], q_reference: np.ndarray):
-        """A compiled ``ChainModel`` of this tree and closures with these independent joints, and a ``ChainData``."""
+    def _compiled(self, independent: list[int], q_reference: np.ndarray, warm_start: bool):
+        """A compiled ``ChainModel`` of this tree and closures with these independent joints."""
         return compiled_chain(
             self.model,
             self._closure_specs,
@@ -396,26 +695,17 @@ class ClosedChainModel:
             self._spring_specs,
             independent,
             q_reference,
-            self.warm_start,
+            warm_start,
             self.name,
         )
-
-    def _ready(self):
-        """The compiled evaluator ``(ChainModel, ChainData)`` of the current coordinates (built once)."""
-        if self._engine is None:
-            self._ensure_mobility()
-            if self._engine is None:
-                self._engine = self._compiled(self._ind_ids, self._q_reference)
-                box = self._input_box()
-                if box is not None:
-                    apply_box(self._engine[1], box)
-        return self._engine
 
     @property
     def length_scale(self) -> float:
         """Largest joint or closure-frame offset from its parent joint [m] (1 m if all are zero):
         the length that makes angle rows and rates comparable with length ones."""
-        return float(self._probe_engine()[0].length_scale)
+        if self._length_scale is None:
+            self._length_scale = float(self._probe_engine()[0].length_scale)
+        return self._length_scale
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -481,16 +771,29 @@ class ClosedChainModel:
 
     # ------------------------------------------------------------ mobility
     def _probe_engine(self):
-        """The compiled evaluator of the mobility analysis (root and actuated joints independent)."""
+        """The compiled evaluator of the mobility analysis (root and actuated joints independent).
+
+        Its ``ChainData`` is the model's own: used only under :attr:`_lock` (the analysis, the
+        closed reference's report)."""
         if self._probe is None:
-            root = [1] if self._floating else []
-            ids = root + [int(self.model.getJointId(n)) for n in self.actuated_joints]
-            self._probe = self._compiled(ids, self._q_reference)
+            with self._lock:
+                if self._probe is None:
+                    root = [1] if self._floating else []
+                    ids = root + [int(self.model.getJointId(n)) for n in self.actuated_joints]
+                    cm = self._compiled(ids, self._q_reference, self.warm_start)
+                    self._probe = (cm, chain_data(cm))
         return self._probe
 
     def _ensure_mobility(self) -> None:
         if self._mobility is not None:
             return
+        with self._lock:  # one thread analyses; the others wait for its result
+            if self._mobility is None:
+                self._analyse_mobility()
+
+    def _analyse_mobility(self) -> None:
+        """The mobility analysis at the closed reference: the idle joints, then the analysis published
+        (:attr:`_mobility` last, so a reader that sees it sees the final coordinates)."""
         cm, data = self._probe_engine()
         analysis = MobilityAnalysis(self, data, cm, lambda q: f"{self._x_name()}={self._x_of(q).tolist()}")
         mob, idle, search = analysis.run(self._q_reference)
@@ -510,27 +813,29 @@ class ClosedChainModel:
         self._reference_search = search
         self._mobility = dataclasses.replace(
             mob,
-            independent_joints=self.independent_joints,
+            independent_joints=self._independent_joints,
             independent_velocity_indices=tuple(int(i) for i in self._ind_v),
             dependent_joints=tuple(self._dependent_names()),
         )
 
-    def close_reference(self) -> None:
-        """Make the closed, nonsingular configuration of the mobility analysis the reference.
+    def with_closed_reference(self) -> ClosedChainModel:
+        """The same model with the closed, nonsingular configuration of the mobility analysis as its
+        reference (the cold Newton start of assembly; the analysis is kept, it was made there).
 
-        It becomes the cold Newton start of assembly; :meth:`from_description` calls it, and
-        :attr:`reference_report` says how far it moved and which branch it chose.
+        :meth:`from_description` returns this; :attr:`reference_report` of the new model says how
+        far the reference moved and which branch it chose.
         """
-        start = self.q_reference.copy()
+        start = self._q_reference
         mob = self.mobility
         q = mob.configuration.copy()
-        self._set_q_reference(q)
-        cm, data = self._probe_engine()
         search = getattr(self, "_reference_search", "the start pose closed by damped Newton")
-        self.reference_report = chain_construction.closed_reference_report(
-            self.model, cm, data, start, q, self._dep_v, search
-        )
-        _log.info("%s", self.reference_report)
+        with self._lock:  # the probe's ChainData is the model's own
+            cm, data = self._probe_engine()
+            report = chain_construction.closed_reference_report(
+                self.model, cm, data, start, q, self._dep_v, search
+            )
+        _log.info("%s", report)
+        return self._derived(_q_reference=q, reference_report=report, _length_scale=self.length_scale)
 
     def _dependent_names(self) -> list[str]:
         names: list[str] = []
@@ -556,7 +861,7 @@ class ClosedChainModel:
         return np.array(out)
 
     def _x_name(self) -> str:
-        return "q_a" if self.nx == self.na else "x"
+        return "q_a" if self._nx == self.na else "x"
 
     def initial_guess(self, x: np.ndarray) -> np.ndarray:
         """Cold Newton start for assembly: ``q_reference`` (the core sets the independent coordinates ``x``).
@@ -596,10 +901,10 @@ class ClosedChainModel:
         if "initial_guess" in vars(cls):
             cls._seeded = True
 
-    def reset_warm_start(self) -> None:
-        """Forget the last assembled state: the next call starts from :meth:`initial_guess`."""
-        if self._engine is not None:
-            self._engine[1].reset_warm()
+    def reset_warm_start(self, data: ClosedChainData | None = None) -> None:
+        """Forget the last assembled state of ``data`` (default: the calling thread's): its next call
+        starts from :meth:`initial_guess`, as a fresh data's first call."""
+        (self._thread_data() if data is None else self._checked_data(data)).reset_warm_start()
 
     def reference_coordinates(self) -> np.ndarray:
         """Independent coordinates ``x`` (size ``nx``) of the closed reference configuration."""
@@ -625,14 +930,10 @@ class ClosedChainModel:
         """Hook for subclasses: the box ``(lower, upper)`` on ``x`` the core checks before it evaluates a
         state (a state outside raises :meth:`_out_of_box`), or None (the default).
 
-        Read when the evaluator is built; a subclass whose box changes calls :meth:`_input_box_changed`.
+        Read once, when the first evaluator is built, and handed to every data (the box is part of
+        the immutable model: a subclass with another box is another model).
         """
         return None
-
-    def _input_box_changed(self) -> None:
-        """Hand the core :meth:`_input_box` again (subclasses call it when their box changes)."""
-        if self._engine is not None:
-            apply_box(self._engine[1], self._input_box())
 
     def _out_of_box(self, x: np.ndarray, name: str) -> Exception:
         """The error for a state ``x`` outside :meth:`_input_box` (subclasses name their own)."""
@@ -640,7 +941,8 @@ class ClosedChainModel:
 
     # ------------------------------------------------------------------ evaluation
     def _sizes(self, names) -> list[int]:
-        return [self.nx if n in ("q_a", "x") else self.nu for n in names]
+        self._ensure_mobility()
+        return [self._nx if n in ("q_a", "x") else self._nu for n in names]
 
     def _states(self, arrays, names, sizes=None):
         """The checked, broadcast states of ``arrays``: ``(lead shape, flat (n, k) float64 C-contiguous arrays)``.
@@ -671,44 +973,59 @@ class ClosedChainModel:
         start = 6 * self._floating
         return np.arange(start, start + self.na)
 
-    def _evaluate(self, op: str, arrays, names, *extra):
+    def _evaluate(self, op: str, arrays, names, *extra, data=None):
         """``op`` of the core on ``arrays`` (user inputs of any leading shape): its outputs, shaped alike."""
-        _, data = self._ready()
+        core = self._core_of(data)
         lead, flat = self._states(arrays, names)
         guess = self._guesses(flat[0])
         try:
-            out = getattr(data, op)(*extra, *flat, guess)
+            out = getattr(core, op)(*extra, *flat, guess)
         except Failure as failure:
             raise self._error(failure, flat, names) from None
         return shaped(out, lead)
 
-    def _fast(self, op: str, *args, forward=None):
-        """``op`` of the core straight on the caller's arrays when they are exactly one state's (or a batch's)
-        float64 arrays; None when they are not (the checked route takes them). ``forward``: the
-        derivatives' direction (their first argument)."""
-        try:
-            data = self._engine[1]  # type: ignore[index]
-        except TypeError:
+    def _fast(self, op: str, data, x, u=_ABSENT, w=_ABSENT, forward=None):
+        """``op`` of the core straight on the caller's arrays ``x`` (then ``u``, ``w`` when given) when
+        they are exactly one state's (or a batch's) float64 arrays; None when they are not (the
+        checked route takes them). ``data``: the caller's (None: the thread's); ``forward``: the
+        derivatives' direction (their first argument). No ``*args``: a call with fixed arguments
+        is the interpreter's fast one (the hot single-state path)."""
+        if data is None:
+            try:
+                core = self._local.core
+            except AttributeError:
+                return None  # the thread's first call: the checked route makes its data
+        elif type(data) is ClosedChainData and data.model is self:
+            core = data.core
+        else:
+            return None  # the checked route names what is wrong with it
+        # exactly what the core reads: plain, native, C-contiguous float64
+        if type(x) is not _ND or x.dtype is not _F64 or not x.flags.c_contiguous:
             return None
-        for a in args:  # exactly what the core reads: plain, native, C-contiguous float64
-            if type(a) is not _ND or a.dtype is not _F64 or not a.flags.c_contiguous:
-                return None
-        x = args[0]
+        if u is not _ABSENT and (type(u) is not _ND or u.dtype is not _F64 or not u.flags.c_contiguous):
+            return None
+        if w is not _ABSENT and (type(w) is not _ND or w.dtype is not _F64 or not w.flags.c_contiguous):
+            return None
         seed = None
         if self._seeded:
-            if x.size != self.nx:  # a batch: the checked route computes its seeds
+            if x.size != self._nx:  # a batch: the checked route computes its seeds
                 return None
             seed = self._seed(x if x.ndim == 1 else x.reshape(-1))
         try:
+            if u is _ABSENT:
+                return getattr(core, op)(x, seed)
+            if w is _ABSENT:
+                return getattr(core, op)(x, u, seed)
             if forward is None:
-                return getattr(data, op)(*args, seed)
-            return data.derivatives(forward, *args, seed)
+                return getattr(core, op)(x, u, w, seed)
+            return core.derivatives(forward, x, u, w, seed)
         except (TypeError, ValueError):
             return None  # not exactly what the core takes: the checked route
         except Failure as failure:
             if is_bad_input(failure):
                 return None  # the checked route names the bad value
-            raise self._error(failure, list(args), self._op_names[op]) from None
+            args: list = [a for a in (x, u, w) if a is not _ABSENT]
+            raise self._error(failure, args, self._op_names[op]) from None
 
     _op_names = {
         "dynamics": ("q_a", "qd_a"),
@@ -728,14 +1045,14 @@ class ClosedChainModel:
         """What :func:`~ppm_pin.models.chain_core.failure_error` names besides the state."""
         return {
             "model_name": self.name,
-            "nx": self.nx,
+            "nx": self._nx,
             "x_name": self._x_name(),
             "dependent": self._dependent_names,
             "out_of_box": self._out_of_box,
         }
 
     # ----------------------------------------------------------- public API
-    def assemble(self, q_a, q_start=None) -> np.ndarray:
+    def assemble(self, q_a, q_start=None, data: ClosedChainData | None = None) -> np.ndarray:
         """Full tree configuration(s) ``(..., nq)`` that close every loop at independent ``q_a`` (``x``).
 
         Args:
@@ -744,14 +1061,16 @@ class ClosedChainModel:
                 replaced by ``q_a``): Newton starts there and so stays on its branch. Default:
                 the previous solution when ``q_a`` is within :data:`WARM_START_RADIUS` of it
                 (state-by-state calls along a trajectory), else :meth:`initial_guess`.
+            data: The workspace (:meth:`create_data`; default: the calling thread's), as for every
+                evaluation method below.
 
         Raises :class:`AssemblyError` when the loops cannot close.
         """
         if q_start is None:
-            out = self._fast("assemble", q_a)
+            out = self._fast("assemble", data, q_a)
             if out is not None:
                 return out
-        _, data = self._ready()
+        core = self._core_of(data)
         lead, (x,) = self._states((q_a,), ("q_a",))
         if q_start is not None:
             qs = as_state_array(q_start, "q_start", self.model.nq)
@@ -761,12 +1080,12 @@ class ClosedChainModel:
         else:
             guess = self._guesses(x)
         try:
-            q = data.assemble(x, guess, q_start is not None)
+            q = core.assemble(x, guess, q_start is not None)
         except Failure as failure:
             raise self._error(failure, [x], ("q_a",)) from None
         return q if lead is None else q.reshape(lead + (self.model.nq,))
 
-    def full_state(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
+    def full_state(self, q_a, qd_a, data: ClosedChainData | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Consistent full ``(q, v)`` for one independent state."""
         self._ensure_mobility()
         lead, _ = self._states((q_a, qd_a), ("q_a", "qd_a"))
@@ -774,42 +1093,43 @@ class ClosedChainModel:
             raise InputShapeError(
                 f"full_state takes one state: q_a of shape ({self.nx},) and qd_a of shape ({self.nu},)"
             )
-        return self._evaluate("full_state", (q_a, qd_a), ("q_a", "qd_a"))
+        return self._evaluate("full_state", (q_a, qd_a), ("q_a", "qd_a"), data=data)
 
-    def velocity_map(self, q_a) -> np.ndarray:
+    def velocity_map(self, q_a, data: ClosedChainData | None = None) -> np.ndarray:
         """S(q) of ``v = S u``, shape ``(..., nv, nu)``."""
-        return self._evaluate("velocity_map", (q_a,), ("q_a",))
+        return self._evaluate("velocity_map", (q_a,), ("q_a",), data=data)
 
-    def mass_matrix(self, q_a) -> np.ndarray:
+    def mass_matrix(self, q_a, data: ClosedChainData | None = None) -> np.ndarray:
         """Reduced mass matrix ``M_u = S^T M S`` [kg, kg m, kg m^2], shape ``(..., nu, nu)``."""
         self._ensure_mobility()
-        qa = as_state_array(q_a, "q_a", self.nx)
-        return self.dynamics(qa, np.zeros(qa.shape[:-1] + (self.nu,)))[0]
+        qa = as_state_array(q_a, "q_a", self._nx)
+        return self.dynamics(qa, np.zeros(qa.shape[:-1] + (self._nu,)), data=data)[0]
 
-    def bias(self, q_a, qd_a) -> np.ndarray:
+    def bias(self, q_a, qd_a, data: ClosedChainData | None = None) -> np.ndarray:
         """Reduced velocity, gravity and spring terms ``C_u = S^T (M s + h - tau_p)`` [N, N m], ``(..., nu)``."""
-        return self.dynamics(q_a, qd_a)[1]
+        return self.dynamics(q_a, qd_a, data=data)[1]
 
-    def dynamics(self, q_a, qd_a) -> tuple[np.ndarray, np.ndarray]:
+    def dynamics(self, q_a, qd_a, data: ClosedChainData | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(M_u, C_u)`` in one pass, shapes ``(..., nu, nu)`` and ``(..., nu)``."""
-        out = self._fast("dynamics", q_a, qd_a)
+        out = self._fast("dynamics", data, q_a, qd_a)
         if out is not None:
             return out
-        return self._evaluate("dynamics", (q_a, qd_a), ("q_a", "qd_a"))
+        return self._evaluate("dynamics", (q_a, qd_a), ("q_a", "qd_a"), data=data)
 
-    def dynamics_from_full_state(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+    def dynamics_from_full_state(
+        self, q, v, data: ClosedChainData | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``(M_u, C_u)`` at one consistent full tree state ``q`` (nq,), ``v`` (nv,) (no assembly).
 
         ``q`` must close the loops and ``v`` satisfy ``K v = 0`` (e.g. from :meth:`full_state`
         or a simulator of the full tree); only ``v``'s independent entries enter.
         """
-        engine = self._engine
-        if engine is not None and type(q) is _ND and type(v) is _ND:
+        if type(q) is _ND and type(v) is _ND:
             try:
-                return engine[1].dynamics_from_full_state(q, v)
+                return self._core_of(data).dynamics_from_full_state(q, v)
             except (TypeError, ValueError, Failure):
                 pass  # the checked route below
-        _, data = self._ready()
+        core = self._core_of(data)
         qc = as_state_array(q, "q", self.model.nq)
         vc = as_state_array(v, "v", self.model.nv)
         if qc.ndim != 1 or vc.ndim != 1:
@@ -818,45 +1138,47 @@ class ClosedChainModel:
             )
         qc, vc = np.ascontiguousarray(qc, dtype=float), np.ascontiguousarray(vc, dtype=float)
         try:
-            return data.dynamics_from_full_state(qc, vc)
+            return core.dynamics_from_full_state(qc, vc)
         except Failure as failure:
             raise full_state_failure_error(failure, qc, vc, **self._failure_context()) from None
 
-    def forward_dynamics(self, q_a, qd_a, F) -> np.ndarray:
+    def forward_dynamics(self, q_a, qd_a, F, data: ClosedChainData | None = None) -> np.ndarray:
         """Independent accelerations ``u'`` under forces ``F`` (size ``nu``, or ``na`` with the rest zero).
 
         The reduced system ``M_u u' = F - C_u`` solved by Cholesky (``aba`` on an open tree).
         """
-        out = self._fast("forward", q_a, qd_a, F)
+        out = self._fast("forward", data, q_a, qd_a, F)
         if out is not None:
             return out
-        return self._evaluate("forward", (q_a, qd_a, self._forces_arg(F)), ("q_a", "qd_a", "F"))
+        return self._evaluate("forward", (q_a, qd_a, self._forces_arg(F)), ("q_a", "qd_a", "F"), data=data)
 
-    def solve_constrained(self, q_a, qd_a, F) -> ConstraintSolution:
+    def solve_constrained(self, q_a, qd_a, F, data: ClosedChainData | None = None) -> ConstraintSolution:
         """Forward dynamics with the full accelerations, closure forces and residual."""
         ddq, lam, res = self._evaluate(
-            "solve_constrained", (q_a, qd_a, self._forces_arg(F)), ("q_a", "qd_a", "F")
+            "solve_constrained", (q_a, qd_a, self._forces_arg(F)), ("q_a", "qd_a", "F"), data=data
         )
         return ConstraintSolution(
             qdd=ddq[..., self._ind_v], ddq=ddq, constraint_forces=lam, acceleration_residual=res
         )
 
-    def constraint_forces(self, q_a, qd_a, F) -> np.ndarray:
+    def constraint_forces(self, q_a, qd_a, F, data: ClosedChainData | None = None) -> np.ndarray:
         """Closure forces ``lambda`` (see :class:`ConstraintSolution`)."""
-        return self.solve_constrained(q_a, qd_a, F).constraint_forces
+        return self.solve_constrained(q_a, qd_a, F, data=data).constraint_forces
 
-    def inverse_dynamics(self, q_a, qd_a, qdd_a) -> np.ndarray:
+    def inverse_dynamics(self, q_a, qd_a, qdd_a, data: ClosedChainData | None = None) -> np.ndarray:
         """Forces ``F = S^T (rnea(q, v, S u' + s) - tau_p)`` on every independent coordinate.
 
         The entries on idle joints and the root are the forces those unactuated coordinates
         would need for the motion (zero for a motion they can follow freely).
         """
-        out = self._fast("inverse", q_a, qd_a, qdd_a)
+        out = self._fast("inverse", data, q_a, qd_a, qdd_a)
         if out is not None:
             return out
-        return self._evaluate("inverse", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"))
+        return self._evaluate("inverse", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"), data=data)
 
-    def inverse_dynamics_derivatives(self, q_a, qd_a, qdd_a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def inverse_dynamics_derivatives(
+        self, q_a, qd_a, qdd_a, data: ClosedChainData | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Analytical derivatives of :meth:`inverse_dynamics`: ``(dF_dq, dF_dqd, dF_dqdd)``, each ``(..., nu, nu)``.
 
         Derivatives with respect to the independent configuration are along its tangent (size
@@ -864,12 +1186,14 @@ class ClosedChainModel:
         one per scalar joint). ``dF_dqdd`` is the reduced mass matrix ``M_u``. Method: module
         docstring, *Derivatives*.
         """
-        out = self._fast("inverse_derivatives", q_a, qd_a, qdd_a, forward=False)
+        out = self._fast("inverse_derivatives", data, q_a, qd_a, qdd_a, False)
         if out is not None:
             return out
-        return self._evaluate("derivatives", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"), False)
+        return self._evaluate("derivatives", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"), False, data=data)
 
-    def forward_dynamics_derivatives(self, q_a, qd_a, F) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def forward_dynamics_derivatives(
+        self, q_a, qd_a, F, data: ClosedChainData | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Analytical derivatives of :meth:`forward_dynamics`: ``(dqdd_dq, dqdd_dqd, dqdd_dF)``.
 
         Shapes ``(..., nu, nu)``, ``(..., nu, nu)`` and ``(..., nu, nF)`` (``nF`` the size of ``F``
@@ -878,16 +1202,18 @@ class ClosedChainModel:
         ``dqdd_dqd = -M_u^{-1} dG/du``, ``dqdd_dF = M_u^{-1}`` (columns of the given entries).
         Configuration derivatives are along the tangent, as in :meth:`inverse_dynamics_derivatives`.
         """
-        out = self._fast("forward_derivatives", q_a, qd_a, F, forward=True)
+        out = self._fast("forward_derivatives", data, q_a, qd_a, F, True)
         if out is not None:
             return out
         F_full = self._forces_arg(F)
-        dx, du, dF = self._evaluate("derivatives", (q_a, qd_a, F_full), ("q_a", "qd_a", "F"), True)
+        dx, du, dF = self._evaluate("derivatives", (q_a, qd_a, F_full), ("q_a", "qd_a", "F"), True, data=data)
         if F_full is not F:
             dF = dF[..., self._actuated_in_u()]
         return dx, du, dF
 
-    def rk4_held(self, q_a, qd_a, F, dt: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    def rk4_held(
+        self, q_a, qd_a, F, dt: float, n_steps: int, data: ClosedChainData | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``n_steps`` classical RK4 steps of ``dt`` [s] with the force ``F`` held (a zero-order hold).
 
         Integrates ``x' = u``, ``u' = forward_dynamics(x, u, F)`` from ``(q_a, qd_a)``, shapes
@@ -907,11 +1233,11 @@ class ClosedChainModel:
             raise ParameterError(f"dt must be a finite step > 0 s, got {dt!r}")
         if isinstance(n_steps, (bool, np.bool_)) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
             raise ParameterError(f"n_steps must be an integer >= 1, got {n_steps!r}")
-        _, data = self._ready()
+        core = self._core_of(data)
         names = ("q_a", "qd_a", "F")
         args = (q_a, qd_a, F)
         if all(
-            type(a) is _ND and a.dtype is _F64 and a.flags.c_contiguous and a.shape == (1, self.nu)
+            type(a) is _ND and a.dtype is _F64 and a.flags.c_contiguous and a.shape == (1, self._nu)
             for a in args
         ):
             x0, u0, Fh = args  # one run as the simulation passes it
@@ -923,56 +1249,55 @@ class ClosedChainModel:
                 raise InputShapeError(
                     f"rk4_held takes (nu,) or (n_runs, nu) states, got leading shape {lead}"
                 )
-        guess = self._seed(x0.reshape(-1)) if self._seeded and x0.size == self.nx else self._guesses(x0)
+        guess = self._seed(x0.reshape(-1)) if self._seeded and x0.size == self._nx else self._guesses(x0)
         try:
-            return data.rk4_held(x0, u0, Fh, guess, dt, int(n_steps))
+            return core.rk4_held(x0, u0, Fh, guess, dt, int(n_steps))
         except Failure as failure:
             if is_bad_input(failure):
                 self._states((q_a, qd_a, self._forces_arg(F)), names)  # raises for the non-finite value
             raise self._error(failure, [x0, u0, Fh], names) from None
 
-    def closure_residual(self, q) -> np.ndarray:
+    def closure_residual(self, q, data: ClosedChainData | None = None) -> np.ndarray:
         """Norm of each closure's point gap [m] at full configuration(s) ``q``, shape ``(..., k)``."""
-        engine = self._engine
-        if engine is not None and type(q) is _ND and q.dtype is _F64:
+        if type(q) is _ND and q.dtype is _F64:
             try:
-                return engine[1].closure_gaps(q)
+                return self._core_of(data).closure_gaps(q)
             except (TypeError, ValueError, Failure):
                 pass  # the checked route below
-        _, data = self._ready()
+        core = self._core_of(data)
         lead, (qf,) = self._states((q,), ("q",), [self.model.nq])
-        out = data.closure_gaps(qf)
+        out = core.closure_gaps(qf)
         return out if lead is None else out.reshape(lead + (len(self.closures),))
 
-    def closure_error(self, q) -> np.ndarray:
+    def closure_error(self, q, data: ClosedChainData | None = None) -> np.ndarray:
         """Every closure and coupling residual row at full configuration(s) ``q`` (``[m]`` / ``[rad]``)."""
-        _, data = self._ready()
+        core = self._core_of(data)
         lead, (qf,) = self._states((q,), ("q",), [self.model.nq])
-        phi = data.closure_terms(qf)[0]
+        phi = core.closure_terms(qf)[0]
         return phi if lead is None else phi.reshape(lead + (self.n_rows,))
 
-    def closure_jacobian(self, q) -> np.ndarray:
+    def closure_jacobian(self, q, data: ClosedChainData | None = None) -> np.ndarray:
         """The closure Jacobian ``K`` (rows of the module docstring, unweighted) at full configuration(s) ``q``,
         shape ``(..., m, nv)``."""
-        _, data = self._ready()
+        core = self._core_of(data)
         lead, (qf,) = self._states((q,), ("q",), [self.model.nq])
-        K = data.closure_terms(qf)[1]
+        K = core.closure_terms(qf)[1]
         return K if lead is None else K.reshape(lead + K.shape[-2:])
 
-    def frame_position(self, q, frame: str) -> np.ndarray:
+    def frame_position(self, q, frame: str, data: ClosedChainData | None = None) -> np.ndarray:
         """World position [m] of a model frame at full configuration(s) ``q``, shape ``(..., 3)``."""
-        return chain_tree.frame_positions(self.model, self.data, q, frame)
+        return chain_tree.frame_positions(self.model, self._tree_of(data), q, frame)
 
-    def kinetic_energy(self, q_a, qd_a) -> np.ndarray:
+    def kinetic_energy(self, q_a, qd_a, data: ClosedChainData | None = None) -> np.ndarray:
         """Kinetic energy [J] of the whole tree at consistent states (Pinocchio counts the armature)."""
-        q, v = self._evaluate("full_state", (q_a, qd_a), ("q_a", "qd_a"))
+        q, v = self._evaluate("full_state", (q_a, qd_a), ("q_a", "qd_a"), data=data)
         return chain_tree.kinetic_energies(
-            self.model, self.data, q, v, f"{self.name}: kinetic energy", q_a, self.nx
+            self.model, self._tree_of(data), q, v, f"{self.name}: kinetic energy", q_a, self._nx
         )
 
-    def potential_energy(self, q_a) -> np.ndarray:
+    def potential_energy(self, q_a, data: ClosedChainData | None = None) -> np.ndarray:
         """Gravity plus joint-spring potential energy [J] at independent configuration(s)."""
-        q = self.assemble(q_a)
+        q = self.assemble(q_a, data=data)
         return chain_tree.potential_energies(
-            self.model, self.data, q, self._spring_specs, f"{self.name}: potential energy"
+            self.model, self._tree_of(data), q, self._spring_specs, f"{self.name}: potential energy"
         )

@@ -20,7 +20,7 @@ import pinocchio as pin
 
 from .._arrays import as_flag, as_state_array
 from ..description.loops import read_loop_closures
-from ..errors import ActuatorRangeError, AssemblyError, DescriptionError, InputShapeError
+from ..errors import ActuatorRangeError, AssemblyError, DescriptionError, ImmutableModelError, InputShapeError
 from ..paper.kinematics import RANGE_TOLERANCE, check_actuator_range
 from ..paper.parameters import Parameters, as_parameters
 from ..paper.urdf import ACTUATED_JOINTS, JOINT_NAMES, robot_urdf_string
@@ -88,7 +88,7 @@ class ReferenceModel(ClosedChainModel):
         # orientation rows vanish identically, so the point part is the whole constraint.
         closures = [c.as_point() for c in read_loop_closures(xml)]
         super().__init__(model, closures, ACTUATED_JOINTS, q_reference=None)
-        self.q_reference = self.initial_guess(mid)
+        self._set_q_reference(self.initial_guess(mid))
         self._lower = np.array(self.params.actuator_lower) - RANGE_TOLERANCE
         self._upper = np.array(self.params.actuator_upper) + RANGE_TOLERANCE
         self._box = (self._lower, self._upper)
@@ -163,13 +163,19 @@ class ReferenceModel(ClosedChainModel):
 
     @property
     def check_range(self) -> bool:
-        """Raise :class:`~ppm_pin.errors.ActuatorRangeError` for ``q`` outside the actuator ranges."""
+        """Raise :class:`~ppm_pin.errors.ActuatorRangeError` for ``q`` outside the actuator ranges.
+
+        Fixed at construction (the model is shared between threads): ``ReferenceModel(params,
+        check_range=False)`` is the model without the range check."""
         return self._check_range
 
     @check_range.setter
     def check_range(self, value: bool) -> None:
-        self._check_range = as_flag(value, "check_range")
-        self._input_box_changed()
+        flag = as_flag(value, "check_range")
+        raise ImmutableModelError(
+            f"{self.name}: check_range cannot be changed to {flag}, a model is immutable (threads share it); "
+            f"ReferenceModel(params, check_range={flag}) is the model with that setting"
+        )
 
     def _input_box(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The actuator box (widened by the range tolerance), when ranges are checked."""
