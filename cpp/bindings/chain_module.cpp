@@ -32,6 +32,7 @@
 #include <xmmintrin.h>
 #endif
 
+#include <algorithm>
 #include <atomic>
 #include <memory>
 #include <stdexcept>
@@ -474,6 +475,105 @@ bp::object close_loops(Data& s, const bp::object& q, const bp::object& columns) 
   return bp::make_tuple(oq, residual);
 }
 
+// ---- several data in one call (a Monte-Carlo chunk's plants, one model per run) ------------------
+// What the next assembly of a ChainData starts from (ChainData::start), kept to give it back.
+struct WarmStart {
+  bool has = false, P_ok = false;
+  ppm::VectorXd x, q;
+  Eigen::MatrixXd P, K;
+  void save(const ChainData& d) {
+    has = d.has_warm;
+    P_ok = d.warm_P_ok;
+    if (has) {
+      x = d.warm_x;
+      q = d.warm_q;
+      P = d.warm_P;
+      K = d.warm_K;
+    }
+  }
+  void restore(ChainData& d) const {
+    d.has_warm = has;
+    d.warm_P_ok = P_ok;
+    if (has) {
+      d.warm_x = x;
+      d.warm_q = q;
+      d.warm_P = P;
+      d.warm_K = K;
+    }
+  }
+};
+
+// Run r on datas[r], for every run in one call: with gaps, first the largest closure gap of the
+// assembled x0[r] (what assemble and closure_gaps give, in that order: gaps (runs,)), then
+// rk4_held from (x0[r], u0[r]) under F[r] (xs (runs, n, nx), us (runs, n, nu)): the calls of one
+// run after another through the front, in one. Returns (xs, us, gaps or None, failed): failed is
+// the first run that did not end OK (-1: none), whose data gets back the warm start it had before
+// the call; the runs after it are not evaluated, so the caller repeats that run through its
+// model's front (the same computation: its typed error) and goes on from the next. Guesses are not
+// taken (models without an initial_guess of their own).
+bp::object held_runs(const bp::object& datas, const bp::object& x0, const bp::object& u0, const bp::object& F,
+                     double h, long n, bool gaps) {
+  const long runs = static_cast<long>(bp::len(datas));
+  if (runs < 1) value_error("held_runs needs at least one ChainData");
+  std::vector<Data*> ds;
+  ds.reserve(runs);
+  for (long r = 0; r < runs; ++r) {
+    bp::extract<Data&> e(datas[r]);
+    if (!e.check()) type_error("held_runs takes a sequence of ChainData (one per run)");
+    ds.push_back(&e());
+  }
+  const ChainData& first = ds[0]->d;
+  const long nx = first.nx, nu = first.nu, nq = first.nq;
+  for (const Data* s : ds)
+    if (s->d.nx != nx || s->d.nu != nu || s->d.nq != nq)
+      value_error("the ChainData of held_runs must have one nq, nx and nu");
+  const Arg ax = arg(x0, nx, "x0"), au = arg(u0, nu, "u0"), aF = arg(F, nu, "F"), b = batch({ax, au, aF});
+  if (b.one || b.n != runs)
+    value_error("x0, u0 and F must have one row per ChainData: shape (" + std::to_string(runs) + ", k)");
+  if (n < 1) value_error("n_steps must be >= 1");
+  std::vector<std::unique_ptr<Claim>> claims;  // each distinct data claimed once (runs may share one)
+  for (long r = 0; r < runs; ++r)
+    if (std::find(ds.begin(), ds.begin() + r, ds[r]) == ds.begin() + r) claims.emplace_back(new Claim(*ds[r]));
+  double *xs, *us, *gp = nullptr;
+  bp::object ox = own(new_array(b, {n, nx}, xs)), ou = own(new_array(b, {n, nu}, us));
+  bp::object og;
+  if (gaps) og = own(new_array(b, {}, gp));
+  long failed = -1;
+  PyThreadState* saved = runs * (n * 4 + (gaps ? 1 : 0)) >= GIL_RELEASE_WORK ? PyEval_SaveThread() : nullptr;
+  {
+    const FlushSubnormals flush;
+    WarmStart warm;
+    ppm::VectorXd q(nq), g;
+    for (long r = 0; r < runs && failed < 0; ++r) {
+      ChainData& d = ds[r]->d;
+      const double *xr = ax.p + r * nx, *ur = au.p + r * nu, *Fr = aF.p + r * nu;
+      warm.save(d);
+      d.failure = ppm::Failure();
+      int st = ppm::OK;
+      try {
+        if (gaps) {
+          st = d.in_box_status(xr);
+          if (!st) st = d.assemble(xr, nullptr, q.data(), false);
+          if (!st) {
+            g.resize(static_cast<Eigen::Index>(d.closures.size()));
+            st = d.closure_gaps(q.data(), g.data());
+            if (!st) gp[r] = g.size() ? g.maxCoeff() : 0.0;
+          }
+        }
+        if (!st) st = d.rk4_held(xr, ur, Fr, nullptr, h, n, xs + r * n * nx, us + r * n * nu);
+      } catch (const std::exception&) {
+        st = ppm::ERROR;
+      }
+      if (st) {
+        warm.restore(d);
+        failed = r;
+      }
+    }
+  }
+  if (saved) PyEval_RestoreThread(saved);
+  return bp::make_tuple(ox, ou, gaps ? og : bp::object(), failed);
+}
+
 void* init_numpy() {
   import_array();
   return nullptr;
@@ -550,4 +650,10 @@ BOOST_PYTHON_MODULE(_chain) {
       .def("closure_gaps", &closure_gaps, (bp::arg("q")))
       .def("close", &close_loops, (bp::arg("q"), bp::arg("columns")),
            "Damped Newton from q on the given velocity columns: (configuration reached, weighted residual [m]).");
+
+  bp::def("held_runs", &held_runs,
+          (bp::arg("datas"), bp::arg("x0"), bp::arg("u0"), bp::arg("F"), bp::arg("h"), bp::arg("n_steps"),
+           bp::arg("gaps")),
+          "Run r on datas[r]: with gaps the largest closure gap of the assembled x0[r], then rk4_held; "
+          "(xs, us, gaps or None, first failed run or -1).");
 }

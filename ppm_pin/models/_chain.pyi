@@ -74,3 +74,15 @@ class ChainData:
     def closure_terms(self, q: np.ndarray, v: np.ndarray | None = None) -> tuple[np.ndarray, ...]: ...
     def closure_gaps(self, q: np.ndarray) -> np.ndarray: ...
     def close(self, q: np.ndarray, columns: Sequence[int]) -> tuple[np.ndarray, float]: ...
+
+def held_runs(
+    datas: Sequence[ChainData],
+    x0: np.ndarray,
+    u0: np.ndarray,
+    F: np.ndarray,
+    h: float,
+    n_steps: int,
+    gaps: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, int]:
+    """Run r on datas[r]: (with gaps) the largest closure gap of the assembled x0[r], then rk4_held;
+    (xs, us, gaps or None, first failed run or -1)."""
