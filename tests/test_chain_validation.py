@@ -1,4 +1,4 @@
-"""validate_chain and ``validate --reference``: a user's closed form of any loaded mechanism.
+"""``validate`` and ``validate --reference``: a user's closed form of any loaded mechanism.
 
 Mechanisms written for these tests (tests/chain_closed_forms.py): a 1-DoF four-bar, a 3-DoF
 planar six-bar with one loop, the four-bar on a free-flying trunk (7 velocity coordinates, 8
@@ -22,7 +22,7 @@ from ppm_pin.cli import main
 from ppm_pin.description.examples import EXAMPLES
 from ppm_pin.errors import ArgumentTypeError, UnvalidatedModelError, ValidationError
 from ppm_pin.models import ClosedChainModel
-from ppm_pin.validation import approve, compare, validate_chain
+from ppm_pin.validation import approve, compare, validate
 from ppm_pin.validation.statistics import entry_names, entry_scales, entry_units, entry_values
 
 from . import chain_closed_forms as cf
@@ -93,7 +93,7 @@ def test_a_correct_closed_form_passes(chains, key, make, nx, nu):
     chain = chains[key]
     assert (chain.nx, chain.nu) == (nx, nu)
     model = make()
-    report = validate_chain(model, chain, n_states=N_STATES, seed=SEED)
+    report = validate(model, chain, n_states=N_STATES, seed=SEED)
     assert report.passed and report.failed_entries == ()
     assert len(report.entries) == nu * nu + nu
     assert max(s.max_rel for s in report.entries.values()) < AGREE
@@ -102,12 +102,12 @@ def test_a_correct_closed_form_passes(chains, key, make, nx, nu):
     assert np.abs(report.sample.qd).max() > 0.1  # nonzero velocities
     approval = approve(model, report)
     assert approval.model is model and not approval.overridden
-    assert any("eqs. (8)-(14)" in n and "not run" in n for n in report.notes)
+    assert report.failed_checks == () and report.findings == ()
 
 
 def test_the_floating_base_is_sampled_on_its_lie_group(chains):
     chain = chains["floating"]
-    report = validate_chain(cf.FloatingClosedForm(), chain, n_states=40, seed=SEED)
+    report = validate(cf.FloatingClosedForm(), chain, n_states=40, seed=SEED)
     x = report.sample.q
     np.testing.assert_allclose(np.linalg.norm(x[:, 3:7], axis=1), 1.0, atol=1e-14)
     assert np.ptp(x[:, :3], axis=0).min() > 0.01 and np.ptp(x[:, 3:6], axis=0).min() > 0.01
@@ -131,7 +131,7 @@ def test_the_floating_base_is_sampled_on_its_lie_group(chains):
 )
 def test_a_planted_error_is_found_in_its_entries(chains, key, make, failed):
     model = make()
-    report = validate_chain(model, chains[key], n_states=N_STATES, seed=SEED)
+    report = validate(model, chains[key], n_states=N_STATES, seed=SEED)
     assert not report.passed and report.failed_entries == failed
     for e in failed:
         assert report.entries[e].max_rel > 1e3 * TOL  # far outside, not a borderline call
@@ -145,7 +145,7 @@ def test_a_planted_error_is_found_in_its_entries(chains, key, make, failed):
 def test_the_worst_state_is_where_the_error_is_largest(chains):
     chain = chains["six_bar"]
     model = cf.PlanarClosedForm(cf.six_bar(), drop=("M", 0, 2, 0.5))
-    report = validate_chain(model, chain, n_states=N_STATES, seed=SEED)
+    report = validate(model, chain, n_states=N_STATES, seed=SEED)
     s = report.entries["M13"]
     M_ref = chain.mass_matrix(np.array(s.worst_q))
     np.testing.assert_allclose(0.5 * abs(M_ref[0, 2]), s.max_abs, rtol=1e-9)
@@ -184,24 +184,24 @@ def test_every_example_mechanism_validates_and_a_perturbed_entry_is_named(name):
     reference = ClosedChainModel.from_description(desc)
     other = ClosedChainModel.from_description(desc)
     # a second model of the same file: its own evaluator, the same numbers
-    good = validate_chain(_Perturbed(other), reference, n_states=48, seed=SEED)
+    good = validate(_Perturbed(other), reference, n_states=48, seed=SEED)
     assert good.passed, good.summary()
     n = reference.nu
     last = entry_names(n)[n * n - 1]  # the last diagonal entry of M: an idle or a root coordinate too
-    bad = validate_chain(_Perturbed(other, last, 1e-5), reference, n_states=48, seed=SEED)
+    bad = validate(_Perturbed(other, last, 1e-5), reference, n_states=48, seed=SEED)
     assert bad.failed_entries == (last,), bad.summary()
 
 
-def test_validate_chain_refuses_bad_arguments(chains):
+def test_validate_refuses_bad_arguments(chains):
     chain = chains["six_bar"]
-    with pytest.raises(ArgumentTypeError, match="validate_chain"):
-        validate_chain(None, chain)
-    with pytest.raises(ArgumentTypeError, match="loaded closed chain"):
-        validate_chain(cf.PlanarClosedForm(cf.six_bar()), cf.PlanarClosedForm(cf.six_bar()))
+    with pytest.raises(ArgumentTypeError, match=r"validate\(\)"):
+        validate(None, chain)
+    with pytest.raises(ArgumentTypeError, match="needs a loaded mechanism"):
+        validate(cf.PlanarClosedForm(cf.six_bar()), cf.PlanarClosedForm(cf.six_bar()))
     swapped = cf.PlanarClosedForm(cf.six_bar())
     swapped.coordinates = ("j2", "j1", "j5")
     with pytest.raises(ArgumentTypeError, match=r"coordinates \['j2', 'j1', 'j5'\] do not match"):
-        validate_chain(swapped, chain, n_states=8)
+        validate(swapped, chain, n_states=8)
 
     class OneCoordinate:  # a model of another mechanism: M (N, 1, 1), C (N, 1)
         def dynamics(self, q, qd):
@@ -210,7 +210,7 @@ def test_validate_chain_refuses_bad_arguments(chains):
         mass_matrix = bias = dynamics
 
     with pytest.raises(ValidationError, match=r"expected \(8, 3, 3\) and \(8, 3\)"):
-        validate_chain(OneCoordinate(), chain, n_states=8)
+        validate(OneCoordinate(), chain, n_states=8)
     from ppm_pin.errors import InputShapeError
 
     with pytest.raises(InputShapeError, match="nx = 8 and nu = 7"):
@@ -232,7 +232,8 @@ def test_cli_validates_a_three_coordinate_mechanism_end_to_end(files, tmp_path, 
     data = json.loads(capsys.readouterr().out)
     assert data["passed"] and data["coordinates"] == ["j1", "j2", "j5"] and data["nu"] == 3
     assert sorted(data["entries"]) == sorted(entry_names(3)) and data["failed_entries"] == []
-    assert data["report"]["schema"] == "ppm_pin.chain_validation_report/1"
+    assert data["report"]["schema"] == "ppm_pin.chain_validation_report/2"
+    assert data["failed_checks"] == [] and data["findings"] == []
     assert max(e["max_rel"] for e in data["entries"].values()) < AGREE
 
     out = tmp_path / "out"
@@ -242,7 +243,8 @@ def test_cli_validates_a_three_coordinate_mechanism_end_to_end(files, tmp_path, 
     (row,) = [line for line in text.splitlines() if line.startswith("M13 ")]
     assert row.split()[1:4] == ["j1,", "j5", "kg"] and row.endswith("NO")
     md = (out / "validation_my-six-bar-m13-halved.md").read_text()
-    assert "| M13 | j1, j5 | kg m^2 |" in md and "**no**" in md and "eqs. (8)-(14)" in md
+    assert "| M13 | j1, j5 | kg m^2 |" in md and "**no**" in md
+    assert "| symmetry | **no** |" in md and "## Findings" in md and "M13 (j1, j5)" in md
     assert "Coordinates (3): `j1` [rad], `j2` [rad], `j5` [rad]" in md
     saved = json.loads((out / "validation_my-six-bar-m13-halved.json").read_text())
     assert saved["failed_entries"] == ["M13"] and not saved["passed"]
@@ -271,7 +273,7 @@ def test_cli_on_a_floating_base(files, capsys):
 def test_entry_figure_labels_scale_with_n(chains):
     from ppm_pin.reports.chain_validation_report import chain_entry_figure
 
-    report = validate_chain(cf.FloatingClosedForm(drop="v x p_v"), chains["floating"], n_states=24, seed=SEED)
+    report = validate(cf.FloatingClosedForm(drop="v x p_v"), chains["floating"], n_states=24, seed=SEED)
     fig = chain_entry_figure(report)
     axM, axC = fig.axes[:2]
     assert [t.get_text() for t in axM.get_yticklabels()] == list(report.coordinates)

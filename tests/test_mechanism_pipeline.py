@@ -34,8 +34,7 @@ from ppm_pin.control.moves import (
 )
 from ppm_pin.errors import UnreachablePointError
 from ppm_pin.models.frames import frame_jacobian, frame_positions, solve_frame_position
-from ppm_pin.validation import approve
-from ppm_pin.validation.chain import validate_chain
+from ppm_pin.validation import approve, validate
 
 from . import chain_closed_forms as cf
 from .test_viewer import scene_commands
@@ -137,7 +136,7 @@ def closed_form_five_bar(tmp_path_factory):
 @pytest.mark.parametrize("error", [None, *PLANTED])
 def test_validate_catches_a_planted_error_in_a_five_bar_closed_form(error, closed_form_five_bar):
     drop, failing = ((), set()) if error is None else PLANTED[error]
-    report = validate_chain(cf.PlanarClosedForm(cf.five_bar(), drop=drop), ppm_pin.load(closed_form_five_bar))
+    report = validate(cf.PlanarClosedForm(cf.five_bar(), drop=drop), ppm_pin.load(closed_form_five_bar))
     assert report.passed is (error is None)
     assert set(report.failed_entries) == failing
     for entry in failing:  # named in the mechanism's own coordinates
@@ -246,7 +245,7 @@ def test_the_backends_give_the_same_result(tmp_path):
 
     path = HERE / "fivebar.xml"
     plant, model = ppm_pin.load(path), ppm_pin.load(path)
-    approval = approve(model, validate_chain(model, plant, n_states=30))
+    approval = approve(model, validate(model, plant, n_states=30))
     x0 = plant.reference_coordinates()
     move = joint_move(plant, {"hip_a": x0[0] + 0.2}, 0.1)
     spec = ChainMonteCarloSpec(n_runs=4, chunk=2, horizon=0.15, frame="tip_a", seed=3)
@@ -305,7 +304,7 @@ def test_frame_targets_out_of_reach_are_refused_with_the_closest_point():
 def test_simulate_move_reports_per_coordinate_units_and_the_gate():
     chain = _load("geared_fourbar")
     model = _load("geared_fourbar")
-    approval = approve(model, validate_chain(model, chain, n_states=30))
+    approval = approve(model, validate(model, chain, n_states=30))
     run = simulate_move(chain, joint_move(chain, {"motor": 0.8}, 0.1), approval, frame="knee/parent")
     d = run.metrics.to_dict()
     assert d["units"] == {"motor": "rad"}

@@ -35,8 +35,8 @@ from ppm_pin.control.trajectory import JointTrajectory
 from ppm_pin.description.examples import example_file
 from ppm_pin.errors import ParameterError
 from ppm_pin.models.frames import frame_positions
-from ppm_pin.validation import approve
-from ppm_pin.validation.chain import validate_chain
+from ppm_pin.paper.control.rig import PAPER_ENCODER, paper_controller
+from ppm_pin.validation import approve, validate
 
 HERE = Path(__file__).parent / "mechanisms"
 RATE = 2000.0
@@ -78,7 +78,7 @@ MECHANISMS = {
 def _setup(path, actuated=None, frame=None, move=None, duration=0.1):
     options = {"actuated": actuated} if actuated else {}
     plant, model = ppm_pin.load(path, **options), ppm_pin.load(path, **options)
-    approval = approve(model, validate_chain(model, plant, n_states=30))
+    approval = approve(model, validate(model, plant, n_states=30))
     x0 = plant.reference_coordinates()
     kind, offset = move
     if kind == "to":
@@ -127,7 +127,7 @@ def stiff_five_bar(tmp_path_factory):
     path = tmp_path_factory.mktemp("stiff") / "stiff_fivebar.xml"
     path.write_text(text.replace(knee, knee.replace("/>", ' stiffness="1000"/>')))
     plant, model = ppm_pin.load(path), ppm_pin.load(path)
-    approval = approve(model, validate_chain(model, plant, n_states=30))
+    approval = approve(model, validate(model, plant, n_states=30))
     x0 = plant.reference_coordinates()
     return plant, approval, joint_move(plant, {"hip_a": x0[0] + 0.1, "hip_b": x0[1] - 0.05}, 0.1)
 
@@ -190,11 +190,11 @@ def test_simulate_takes_any_whole_number_of_steps(ref):
 
     x0 = ref.reference_coordinates()
     move = JointTrajectory(x0, x0 + np.array([1e-3, 5e-4]), 0.05)
-    controller = ComputedTorqueController(override(ref, "test: the plant itself"), force_limit=30.0)
-    one = simulate(move, controller, Plant(ref), horizon=0.01, plant_rate=2000.0)
+    controller = paper_controller(override(ref, "test: the plant itself"), force_limit=30.0)
+    one = simulate(move, controller, Plant(ref), horizon=0.01, plant_rate=2000.0, encoder=PAPER_ENCODER)
     assert one.q.shape[1] == 21 and one.plant_rate == 2000.0
     with pytest.raises(ParameterError, match=r"whole multiple \(1, 2, 3, \.\.\.\) of the control rate"):
-        simulate(move, controller, Plant(ref), horizon=0.01, plant_rate=3000.0)
+        simulate(move, controller, Plant(ref), horizon=0.01, plant_rate=3000.0, encoder=PAPER_ENCODER)
 
 
 class _Sampled:

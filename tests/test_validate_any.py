@@ -342,3 +342,22 @@ def test_the_report_is_machine_readable(references):
     assert data["failed_checks"] == ["entries", "skew", "power-balance"]
     assert [f["kind"] for f in data["findings"]] == ["velocity-terms", "unexplained"]
     assert {c["kind"] for c in data["checks"]} == set(CHECK_KINDS)
+
+
+# ------------------------------------------------------------------------------------ the paper's plug-in
+def test_the_papers_harness_runs_the_engines_checks():
+    """The paper's harness adds its diagnosis on top of the engine's checks, run at its own states."""
+    from ppm_pin.paper.symbolic import derived_model, paper_model
+    from ppm_pin.paper.validation import validate as validate_paper
+
+    derived = validate_paper(derived_model(), n_states=600)
+    assert derived.passed and [c.kind for c in derived.checks] == [k for k in CHECK_KINDS if k != "entries"]
+    assert all(c.passed for c in derived.checks)
+    assert derived.to_dict()["checks"][0]["kind"] == "symmetry"
+    printed = validate_paper(paper_model(), n_states=600)
+    # its row convention undone, the printed model is a Lagrangian model: its errors are in the terms
+    assert not printed.passed and not printed.convention.is_identity
+    assert all(c.passed for c in printed.checks), [c.summary() for c in printed.checks]
+    assert (
+        max(c.measured for c in printed.checks if c.kind in ("skew", "power-balance")) < DIFFERENCE_TOL / 100
+    )

@@ -41,12 +41,11 @@ def _five_bar(ctx: BenchContext):
         from ..control.moves import joint_move
         from ..description.examples import example_file
         from ..models.loader import load
-        from ..validation import approve
-        from ..validation.chain import validate_chain
+        from ..validation import approve, validate
 
         path = example_file("five_bar")
         plant, model = load(path), load(path)
-        approval = approve(model, validate_chain(model, plant, n_states=30))
+        approval = approve(model, validate(model, plant, n_states=30))
         x0 = plant.reference_coordinates()
         move = joint_move(plant, {"base_l": x0[0] + 0.3, "base_r": x0[1] - 0.2}, MOVE_DURATION)
         return path, plant, approval, move

@@ -4,7 +4,7 @@
 or ``um`` suffix) or ``--frame NAME --to-xyz X Y Z`` (metres, world frame) define the goal;
 the start is the mechanism's reference configuration. The controller model is the file's own
 Pinocchio model (an independent load, validated against the plant) or the user's
-``--model PATH.py:NAME``, validated with :func:`~ppm_pin.validation.chain.validate_chain`; only
+``--model PATH.py:NAME``, validated with :func:`~ppm_pin.validation.validate`; only
 a model that passes (or is overridden with a reason) drives the controller.
 """
 
@@ -110,9 +110,8 @@ def clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str |
     run a model that fails. Returns ``(approval, report)``.
     """
     from ..errors import PPMError, UnvalidatedModelError
-    from ..validation import approve
+    from ..validation import approve, validate
     from ..validation import override as let_through
-    from ..validation.chain import validate_chain
     from .user_model import is_model_spec, load_user_model
 
     spec = model
@@ -129,7 +128,7 @@ def clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str |
             "PATH.py:NAME / MODULE:NAME; the other built-in models are the paper's robot's"
         )
     try:
-        report = validate_chain(candidate, plant, seed=getattr(args, "seed", 0))
+        report = validate(candidate, plant, seed=getattr(args, "seed", 0))
     except PPMError:
         raise
     except Exception as exc:

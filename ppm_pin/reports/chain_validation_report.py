@@ -1,14 +1,15 @@
-"""Writers of a :class:`~ppm_pin.validation.chain.ChainValidationReport`: terminal table, Markdown + PNG, JSON.
+"""Writers of a :class:`~ppm_pin.validation.ValidationReport`: terminal table, Markdown + PNG, JSON.
 
 ``write_chain_report(report, out_dir)`` writes, for a model named ``<name>`` (slugified):
 
 - ``validation_<name>.md``: verdict, the coordinates, per-entry table (``M11 ... Mnn``,
-  ``C1 ... Cn``, each with its row and column coordinates and its worst state), the effect on
-  motion, and what was not run for this mechanism;
+  ``C1 ... Cn``, each with its row and column coordinates and its worst state), the checks
+  (symmetry, positive definiteness, skew of ``Mdot - 2C``, power balance: measured against their
+  tolerances), the findings in the mechanism's names, the effect on motion, the notes;
 - ``validation_<name>_entries.png``: the largest error of every entry relative to what the
   tolerance allows, as an ``n x n`` map of ``M`` beside a column for ``C``, rows and columns
   labelled with the coordinates (no assumption on ``n``);
-- ``validation_<name>.json``: :meth:`ChainValidationReport.to_dict`.
+- ``validation_<name>.json``: :meth:`ValidationReport.to_dict`.
 """
 
 from __future__ import annotations
@@ -87,6 +88,10 @@ def format_chain_table(report) -> str:
         "",
         f"worst entry {report.entry_label(worst.entry)} at x = [{_state(worst.worst_q)}], "
         f"u = [{_state(worst.worst_qd)}]",
+        "",
+        "checks:",
+        *(f"  {c.summary()}" for c in report.checks),
+        "",
         report.summary(),
     ]
     return "\n".join(out)
@@ -163,7 +168,7 @@ def chain_entry_figure(report):
 
 
 def write_chain_json(report, path) -> Path:
-    """Write :meth:`ChainValidationReport.to_dict` as JSON."""
+    """Write :meth:`~ppm_pin.validation.ValidationReport.to_dict` as JSON."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(report.to_dict(), indent=2, allow_nan=False) + "\n")
@@ -218,12 +223,29 @@ def write_chain_markdown(report, out_dir, plot: Path | None = None) -> Path:
     ]
     if plot is not None:
         lines += [f"![Largest error of each entry]({Path(plot).name})", ""]
+    lines += [
+        "## Checks",
+        "",
+        "| check | passed | measured | tolerance | evidence |",
+        "| --- | --- | ---: | ---: | --- |",
+    ]
+    for c in report.checks:
+        evidence = c.evidence.replace("|", "\\|")
+        lines.append(
+            f"| {c.kind} | {'yes' if c.passed else '**no**'} | {c.measured:.3e} | {c.tolerance:.1e} | {evidence} |"
+        )
+    lines += ["", "## Findings", ""]
+    if report.findings:
+        lines += [f"- **{f.kind}**: {f.text}" for f in report.findings]
+    else:
+        lines.append("None: the model agrees with the reference." if report.passed else "None identified.")
+    lines.append("")
     if report.notes:
         lines += ["## Notes", ""] + [f"- {n}" for n in report.notes] + [""]
     t = report.timing
     lines += [
         f"Timing: sampling {t.get('sample', 0):.3f} s, reference {t.get('reference', 0):.3f} s, model "
-        f"{t.get('candidate', 0):.4f} s.",
+        f"{t.get('candidate', 0):.4f} s, checks {t.get('checks', 0):.3f} s, diagnosis {t.get('diagnosis', 0):.3f} s.",
         "",
     ]
     path.write_text("\n".join(lines))

@@ -340,7 +340,7 @@ def run_chain_montecarlo(
         trajectory: The move of the independent coordinates (:func:`~ppm_pin.control.moves.joint_move`,
             :func:`~ppm_pin.control.moves.frame_move`).
         approval: The nominal controller model cleared by the gate: the file's own model
-            validated against it (``approve(load(path), validate_chain(load(path), load(path)))``)
+            validated against it (``approve(load(path), validate(load(path), load(path)))``)
             or an override. Workers rebuild it from the file and clear it as this was.
         spec: Draws and settings (default :class:`ChainMonteCarloSpec`).
         backend: As for :func:`~ppm_pin.studies.backends.map_chunks`.

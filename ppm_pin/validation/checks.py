@@ -8,8 +8,10 @@ states, so they say *what kind* of error a model has before any comparison:
 
 ``symmetry``
     :math:`\\max |M_{ij} - M_{ji}|` over the states, relative to the scale of the entry
-    (:func:`~ppm_pin.validation.statistics.entry_scales` of the reference); tolerance: the
-    entries' ``tol``.
+    (:func:`~ppm_pin.validation.statistics.entry_scales` of the reference); tolerance: twice the
+    entries' ``tol`` (the reference is symmetric to rounding, so two entries each within ``tol``
+    of it are symmetric to ``2 tol``: the check adds nothing to a model whose entries pass, and
+    says, of one whose entries fail, that one of a pair is wrong).
 ``positive-definite``
     the smallest eigenvalue of :math:`D^{-1/2} \\tfrac12 (M + M^T) D^{-1/2}` (``D`` the diagonal
     of the reference's entry scales, so the test is unit-free) must exceed ``tol`` at every state.

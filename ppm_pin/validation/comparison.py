@@ -1,16 +1,12 @@
-"""Compare any two models at states you choose: the harness's statistics without its sampler.
+"""Compare any two models at states you choose: the statistics of :func:`~ppm_pin.validation.validate` without its sampler.
 
-:func:`~ppm_pin.paper.validation.validate` samples the manipulator's actuator box
-(Table I's ``d1, d3`` ranges) and diagnoses errors in the paper's symbols, so it
-is for models of this manipulator. Any other mechanism (a five-bar driven at its
-hips, a robot loaded with :func:`ppm_pin.load`: any number ``n`` of independent
-coordinates, idle ones and a floating base included) is compared entry by entry
-with :func:`compare`: the same per-entry statistics (relative to the RMS of each
-reference entry, floored by the size of its row and column, see
-:func:`~ppm_pin.validation.statistics.entry_scales`) and, with accelerations, the
-same effect on motion, at the states the caller gives (in the mechanism's own
-coordinates and units). :func:`~ppm_pin.validation.chain.validate_chain` samples
-those states for a loaded mechanism and makes a report the gate accepts.
+:func:`~ppm_pin.validation.validate` samples a mechanism's feasible states, tests the candidate's
+properties and diagnoses its errors; :func:`compare` only puts two models with the same
+coordinates (any number ``n``, idle ones and a floating base included) side by side at the states
+the caller gives, in the mechanism's own coordinates and units: the same per-entry statistics
+(relative to the RMS of each reference entry, floored by the size of its row and column, see
+:func:`~ppm_pin.validation.statistics.entry_scales`) and, with accelerations, the same effect on
+motion. Its :class:`Comparison` is not a report the gate accepts.
 
 The models take what the reference's ``dynamics(x, u)`` takes: positions ``x`` of
 shape ``(N, nx)`` and velocities ``u`` of ``(N, nu)``; ``nx = nu`` except on a
@@ -43,7 +39,7 @@ from .statistics import (
 __all__ = ["Comparison", "compare", "COMPARE_TOLERANCE"]
 
 COMPARE_TOLERANCE = 1e-8
-"""Default relative tolerance per entry (as :data:`~ppm_pin.paper.validation.DEFAULT_TOLERANCE`)."""
+"""Default relative tolerance per entry (as :data:`~ppm_pin.validation.validator.DEFAULT_TOLERANCE`)."""
 
 
 @dataclasses.dataclass(frozen=True)

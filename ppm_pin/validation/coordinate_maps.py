@@ -338,7 +338,8 @@ def detect_coordinate_map(
     def trial(priority: int, m: CoordinateMap, values=None, named: bool = True) -> None:
         try:
             if values is None:
-                values = evaluate(*m.to_candidate(xs, us))
+                with np.errstate(all="ignore"):  # states the candidate may not take: NaN, no warning
+                    values = evaluate(*m.to_candidate(xs, us))
             tried.append((priority, m, _errors(*m.to_reference(*values), Ms, bs, scale_M, scale_b), named))
         except Exception:  # a user's model at states it does not take: not this map
             return

@@ -354,7 +354,7 @@ def _checks(
     diag = np.diag(entry_scale).copy()
     xd, ud = x[defined], u[defined]
     out = [
-        symmetry_check(M_c[defined], entry_scale, names, xd, ud, tol),
+        symmetry_check(M_c[defined], entry_scale, names, xd, ud, 2.0 * tol),  # two entries, each within tol
         positive_definite_check(M_c[defined], diag, names, xd, ud, tol),
     ]
     floating = getattr(reference, "floating_base", None) is not None
@@ -433,9 +433,9 @@ def validate(
         states: ``(x (N, nx), u (N, nu), accelerations (N, nu))`` to validate at instead of sampling
             (in the reference's coordinates; use nonzero velocities).
         n_states: States drawn (those that do not close or are singular are left out).
-        tol: Relative tolerance per entry, against each entry's scale (and of ``M``'s symmetry and
-            positive definiteness); the skew and power checks have their own
-            (:data:`~ppm_pin.validation.checks.DIFFERENCE_TOL`).
+        tol: Relative tolerance per entry, against each entry's scale (twice it for ``M``'s
+            symmetry; the floor of the scaled ``M``'s smallest eigenvalue); the skew and power checks
+            have their own (:data:`~ppm_pin.validation.checks.DIFFERENCE_TOL`).
         seed: Seed of the sample.
         span: Half-width of the sampled box [rad] (a length: times the length scale [m]).
         qd_max: Largest speed per coordinate [rad/s or m/s].

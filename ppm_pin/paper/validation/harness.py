@@ -8,13 +8,18 @@ Steps (all vectorised except the reference, which is evaluated once per
 3. detect a row convention (a force along -X, swapped rows) and undo it
    (:mod:`~ppm_pin.paper.validation.conventions`);
 4. per-entry errors and the effect on accelerations (:mod:`~ppm_pin.validation.statistics`);
-5. if asked (default), diagnosis (:class:`~ppm_pin.paper.validation.diagnosis.Diagnosis`):
+5. the properties every correct model has, from the engine
+   (:func:`ppm_pin.validation.validate` at these states, its own diagnosis off): ``M`` symmetric
+   and positive definite, ``Mdot - 2C`` skew, the power balance (``report.checks``; the verdict
+   needs them too);
+6. if asked (default), diagnosis (:class:`~ppm_pin.paper.validation.diagnosis.Diagnosis`):
    dimensional analysis of every printed term, attribution of each failing
    entry's residual to printed terms (:mod:`~ppm_pin.paper.validation.attribution`),
    and a corrected model verified against the reference.
 
 Example:
-    >>> from ppm_pin.validation import validate, approve
+    >>> from ppm_pin.paper.validation import validate
+    >>> from ppm_pin.validation import approve
     >>> from ppm_pin.paper.symbolic.terms import TermModel, derived_term_set
     >>> model = TermModel(derived_term_set())
     >>> report = validate(model, n_states=500)
@@ -45,7 +50,7 @@ from .conventions import detect_convention
 from .diagnosis import Diagnosis
 from .findings import FINDING_KINDS, Finding
 from .library import AttributionLibrary
-from .reference_data import reference_data
+from .reference_data import reference_data, reference_model
 from .report import ValidationReport
 from .sampling import SampleSpec
 
@@ -172,7 +177,12 @@ def validate(
         if convention.is_identity
         else motion_statistics(data.M, data.C, M_c, C_c, sample.q, sample.qdd)
     )
-    passed = convention.is_identity and all(s.passed for s in entries.values())
+    t0 = time.perf_counter()
+    checks, check_notes = _engine_checks(model, reference, p, data, convention, tol)
+    t_checks = time.perf_counter() - t0
+    passed = (
+        convention.is_identity and all(s.passed for s in entries.values()) and all(c.passed for c in checks)
+    )
 
     findings: list[Finding] = []
     notes: list[str] = []
@@ -229,11 +239,77 @@ def validate(
             "reference": t_ref,
             "reference_first_evaluation": data.seconds,
             "candidate": t_cand,
+            "checks": t_checks,
             "diagnosis": t_diag,
             "total": time.perf_counter() - t_start,
         },
         notes=tuple(notes),
+        checks=checks,
+        check_notes=check_notes,
     )
+
+
+class _PaperStates:
+    """The reference of the harness as the engine's validation sees it: the sliders ``d1, d3`` [m]
+    (lengths), at the states the harness gives (the reference is not evaluated again)."""
+
+    coordinates = ("d1", "d3")
+    nx = nu = 2
+    linear_coordinates = (True, True)
+    floating_base = None
+
+    def __init__(self, reference: DynamicsModel) -> None:
+        self.reference = reference
+        self.name = str(getattr(reference, "name", type(reference).__name__))
+        self.length_scale = float(getattr(reference, "length_scale", 1.0))
+
+    def dynamics(self, q, qd):
+        return self.reference.dynamics(q, qd)
+
+    def mass_matrix(self, q):
+        return self.reference.mass_matrix(q)
+
+    def bias(self, q, qd):
+        return self.reference.bias(q, qd)
+
+
+class _RowsUndone:
+    """The candidate with its row convention of eq. (3) undone (as its entries are judged)."""
+
+    def __init__(self, model: DynamicsModel, convention) -> None:
+        self.model, self.convention = model, convention
+        self.name = str(getattr(model, "name", type(model).__name__))
+
+    def dynamics(self, q, qd):
+        M, C = model_dynamics(self.model, np.asarray(q, dtype=float), np.asarray(qd, dtype=float), "model")
+        signs, order = np.asarray(self.convention.signs, dtype=float), list(self.convention.order)
+        return M[:, order, :] * signs[None, :, None], C[:, order] * signs[None, :]
+
+    def mass_matrix(self, q):
+        return self.dynamics(q, np.zeros_like(np.asarray(q, dtype=float)))[0]
+
+    def bias(self, q, qd):
+        return self.dynamics(q, qd)[1]
+
+
+def _engine_checks(model, reference, params: Parameters, data, convention, tol: float):
+    """The engine's properties of ``M`` and ``C`` (:mod:`ppm_pin.validation.checks`: symmetry, positive
+    definiteness, skew of ``Mdot - 2C``, the power balance), on the candidate with its row convention
+    undone, at the harness's states: :func:`ppm_pin.validation.validate` without its own diagnosis
+    (the paper's is in its symbols). Returns ``(checks, notes)``."""
+    from ...validation.validator import validate as validate_mechanism
+
+    truth = reference_model(params) if reference is None else reference
+    sample = data.sample
+    report = validate_mechanism(
+        _RowsUndone(model, convention),
+        _PaperStates(truth),
+        states=(sample.q, sample.qd, sample.qdd),
+        reference_values=(data.M, data.C),
+        tol=tol,
+        diagnose=False,
+    )
+    return tuple(c for c in report.checks if c.kind != "entries"), report.notes
 
 
 def _as_terms(terms: Any) -> TermSet | None:

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..._json import json_safe
 from ...errors import UnknownNameError
+from ...validation.checks import Check
 from ...validation.statistics import EntryStats, MotionStats
 from ..models.closed_form import ENTRIES
 from ..parameters import Parameters
@@ -85,8 +86,12 @@ class ValidationReport:
         attributions: Per failing entry, the raw attribution result (for inspection).
         reference_values: Reference entries over the sample, ``{entry: (N,)}``.
         candidate_values: Candidate entries after undoing the convention, ``{entry: (N,)}``.
-        timing: Wall times [s] (``reference``, ``candidate``, ``diagnosis``, ``total``).
+        timing: Wall times [s] (``reference``, ``candidate``, ``checks``, ``diagnosis``, ``total``).
         notes: Remarks (e.g. terms that do not sum to the model).
+        checks: The engine's properties of ``M`` and ``C`` (:class:`~ppm_pin.validation.Check`:
+            ``symmetry``, ``positive-definite``, ``skew``, ``power-balance``), on the model with its
+            row convention undone; ``passed`` needs every one.
+        check_notes: The engine's remarks on them (states left out of the differences).
     """
 
     model: Any
@@ -109,6 +114,8 @@ class ValidationReport:
     candidate_values: dict[str, np.ndarray]
     timing: dict[str, float]
     notes: tuple[str, ...] = ()
+    checks: tuple[Check, ...] = ()
+    check_notes: tuple[str, ...] = ()
 
     coordinates = ("d1", "d3")
     """The coordinates validated: the paper's actuator positions [m] (eq. (5))."""
@@ -141,6 +148,9 @@ class ValidationReport:
         )
         for f in self.findings:
             lines.append("  " + f.summary())
+        failed = [c for c in self.checks if not c.passed]
+        if failed:
+            lines.append("failing checks: " + "; ".join(c.summary() for c in failed))
         if self.corrected is not None:
             state = "verified" if self.corrected.verified else "NOT verified"
             lines.append(
@@ -177,5 +187,7 @@ class ValidationReport:
             "corrected_model": None if self.corrected is None else self.corrected.to_dict(),
             "timing": dict(self.timing),
             "notes": list(self.notes),
+            "checks": [c.to_dict() for c in self.checks],
+            "check_notes": list(self.check_notes),
         }
         return json_safe(d)
