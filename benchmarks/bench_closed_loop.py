@@ -23,7 +23,9 @@ import time
 import numpy as np
 
 import ppm_pin
-from ppm_pin.control import ComputedTorqueController, Plant, paper_move, simulate
+from ppm_pin.control import Plant, simulate
+from ppm_pin.paper.control import paper_move
+from ppm_pin.paper.control.rig import PAPER_ENCODER, paper_controller
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.paper.validation import validate
 from ppm_pin.validation import approve
@@ -52,19 +54,21 @@ def main(argv=None) -> int:
     offsets = rng.normal(0.0, 3e-6, size=(3, 2))
     batch = simulate(
         tr,
-        ComputedTorqueController(approval),
+        paper_controller(approval),
         Plant(derived),
         horizon=min(horizon, 0.03),
         n_runs=3,
         q0=tr.q0 + offsets,
+        encoder=PAPER_ENCODER,
     )
     for i in range(3):
         single = simulate(
             tr,
-            ComputedTorqueController(approval),
+            paper_controller(approval),
             Plant(ref),
             horizon=min(horizon, 0.03),
             q0=tr.q0 + offsets[i],
+            encoder=PAPER_ENCODER,
         )
         diff = float(np.max(np.abs(batch.q[i] - single.q[0])))
         if diff > CHECK_ATOL:
@@ -73,19 +77,20 @@ def main(argv=None) -> int:
     print(f"check passed: batched closed-form runs match the Pinocchio runs to {CHECK_ATOL:g} m")
 
     t0 = time.perf_counter()
-    simulate(tr, ComputedTorqueController(approval), Plant(ref), horizon=horizon)
+    simulate(tr, paper_controller(approval), Plant(ref), horizon=horizon, encoder=PAPER_ENCODER)
     t_pin = time.perf_counter() - t0
 
     q0 = tr.q0 + rng.normal(0.0, 2e-6, size=(args.n, 2))
     t0 = time.perf_counter()
     simulate(
         tr,
-        ComputedTorqueController(approval),
+        paper_controller(approval),
         Plant(derived),
         horizon=horizon,
         n_runs=args.n,
         q0=q0,
         record="state",
+        encoder=PAPER_ENCODER,
     )
     t_batch = time.perf_counter() - t0
 

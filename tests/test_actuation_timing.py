@@ -9,14 +9,16 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from ppm_pin.control import ComputedTorqueController, PIDGains, Plant, paper_move, simulate
+from ppm_pin.control import PIDGains, Plant, simulate
 from ppm_pin.control.controller import ControlStep
 from ppm_pin.control.gains import check_sampled_stability, discrete_error_matrix, discrete_spectral_radius
-from ppm_pin.control.scenarios import PRESETS
 from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.control.simulation import UnstableLoopWarning, delay_steps
 from ppm_pin.control.trajectory import JointTrajectory
 from ppm_pin.errors import ParameterError, UnstableGainsError
+from ppm_pin.paper.control import paper_move
+from ppm_pin.paper.control.rig import PAPER_ENCODER, paper_controller
+from ppm_pin.paper.control.scenarios import PRESETS
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation.gate import override
 
@@ -71,9 +73,9 @@ def test_one_period_delay_is_the_previous_samples_force_bit_for_bit(model, perfe
     """The FIFO at one control period equals an undelayed loop fed the previous command."""
     tr = paper_move()
     q0 = tr.q0 + np.array([[3e-6, -2e-6], [0.0, 1e-6]])
-    kw = dict(horizon=0.05, n_runs=2, q0=q0, record_stride=1)
-    delayed = simulate(tr, ComputedTorqueController(perfect), Plant(model), delay=T, **kw)
-    late = simulate(tr, OneSampleLate(ComputedTorqueController(perfect)), Plant(model), **kw)
+    kw = dict(horizon=0.05, n_runs=2, q0=q0, record_stride=1, encoder=PAPER_ENCODER)
+    delayed = simulate(tr, paper_controller(perfect), Plant(model), delay=T, **kw)
+    late = simulate(tr, OneSampleLate(paper_controller(perfect)), Plant(model), **kw)
     assert_array_equal(delayed.q, late.q)
     assert_array_equal(delayed.qd, late.qd)
     assert_array_equal(delayed.force_applied, late.force_applied)
@@ -82,14 +84,15 @@ def test_one_period_delay_is_the_previous_samples_force_bit_for_bit(model, perfe
 
 def test_zero_delay_and_lag_is_the_default_loop(model, perfect):
     tr = paper_move()
-    a = simulate(tr, ComputedTorqueController(perfect), Plant(model), horizon=0.03)
+    a = simulate(tr, paper_controller(perfect), Plant(model), horizon=0.03, encoder=PAPER_ENCODER)
     b = simulate(
         tr,
-        ComputedTorqueController(perfect),
+        paper_controller(perfect),
         Plant(model),
         horizon=0.03,
         delay=0.0,
         actuator_time_constant=0.0,
+        encoder=PAPER_ENCODER,
     )
     assert_array_equal(a.q, b.q)
     assert_array_equal(a.force_applied, b.force_applied)
@@ -102,7 +105,7 @@ def test_zero_delay_and_lag_is_the_default_loop(model, perfect):
 def test_perturbed_start_follows_the_augmented_discrete_model(model, perfect, hold, delay, lag):
     """Errors at the samples are A^k x0 of discrete_error_matrix(delay, lag), to 1e-6 relative."""
     g = PIDGains.from_damping()
-    c = ComputedTorqueController(perfect, gains=g)
+    c = paper_controller(perfect, gains=g)
     dq0 = np.array([1.2e-8, -0.6e-8])
     r = simulate(
         hold,
@@ -133,7 +136,7 @@ def test_delayed_paper_move_follows_the_late_feedforward_prediction(model, perfe
     driven by the feed-forward acting one period late (derived here independently)."""
     tr = paper_move()
     g = PIDGains.from_damping(n=2)
-    c = ComputedTorqueController(perfect, gains=g)
+    c = paper_controller(perfect, gains=g)
     r = simulate(tr, c, Plant(model), horizon=0.1, encoder=IDEAL_ENCODER, delay=T)
     n = len(r.t_control)
     t = np.arange(n + 1) * T
@@ -165,7 +168,7 @@ def test_delayed_paper_move_follows_the_late_feedforward_prediction(model, perfe
 def test_predicted_unstable_delay_diverges_and_stable_converges(model, perfect, hold):
     """At wn = 100 Hz the undelayed 2 kHz loop is stable, one sample of delay is not."""
     g = PIDGains.from_damping(wn=2 * math.pi * 100)
-    cutoff = ComputedTorqueController(perfect, gains=g).derivative_cutoff
+    cutoff = paper_controller(perfect, gains=g).derivative_cutoff
     assert discrete_spectral_radius(g, T, cutoff) < 1.0
     assert discrete_spectral_radius(g, T, cutoff, delay=T) > 1.0
     with pytest.raises(UnstableGainsError, match="delay=0.0005"):
@@ -174,9 +177,9 @@ def test_predicted_unstable_delay_diverges_and_stable_converges(model, perfect, 
     kw = dict(horizon=0.1, encoder=IDEAL_ENCODER, q0=hold.q0 + dq0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        stable = simulate(hold, ComputedTorqueController(perfect, gains=g), Plant(model), **kw)
+        stable = simulate(hold, paper_controller(perfect, gains=g), Plant(model), **kw)
     with pytest.warns(UnstableLoopWarning, match="spectral radius"):
-        unstable = simulate(hold, ComputedTorqueController(perfect, gains=g), Plant(model), delay=T, **kw)
+        unstable = simulate(hold, paper_controller(perfect, gains=g), Plant(model), delay=T, **kw)
     e_stable = np.abs(stable.error[0])
     e_unstable = np.abs(unstable.error[0])
     assert np.max(e_stable[-20:]) < 1e-3 * np.max(dq0)
@@ -186,13 +189,22 @@ def test_predicted_unstable_delay_diverges_and_stable_converges(model, perfect, 
 @pytest.mark.parametrize("delay", [-T, 0.33e-4, math.nan, math.inf, "0.5"])
 def test_bad_delays_raise_naming_value_and_step(model, perfect, delay):
     with pytest.raises(ParameterError, match="delay"):
-        simulate(paper_move(), ComputedTorqueController(perfect), Plant(model), horizon=0.01, delay=delay)
+        simulate(
+            paper_move(),
+            paper_controller(perfect),
+            Plant(model),
+            horizon=0.01,
+            delay=delay,
+            encoder=PAPER_ENCODER,
+        )
 
 
 def test_bad_lag_and_continuous_delay_raise(model, perfect):
-    c = ComputedTorqueController(perfect)
+    c = paper_controller(perfect)
     with pytest.raises(ParameterError, match="actuator_time_constant"):
-        simulate(paper_move(), c, Plant(model), horizon=0.01, actuator_time_constant=-1e-4)
+        simulate(
+            paper_move(), c, Plant(model), horizon=0.01, actuator_time_constant=-1e-4, encoder=PAPER_ENCODER
+        )
     with pytest.raises(ParameterError, match="continuous"):
         simulate(paper_move(), c, Plant(model), horizon=0.01, continuous=True, delay=T)
 

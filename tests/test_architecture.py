@@ -34,7 +34,11 @@ STAGES: tuple[tuple[str, ...], ...] = (
     ("paper.kinematics", "paper.urdf", "description"),  # eq. (1)-(2); URDF + loop closures
     ("models", "paper.symbolic", "paper.models"),  # Pinocchio reference and other models; closed forms
     ("validation", "paper.validation"),  # models against the reference, the gate
-    ("control", "studies"),  # controller, plant, simulation, studies; Monte-Carlo of any mechanism
+    (
+        "control",
+        "studies",
+        "paper.control",
+    ),  # controller, plant, simulation, studies; Monte-Carlo of any mechanism
     (
         "reports",
         "viewer",

@@ -41,8 +41,8 @@ def _one_line_error(capsys, *fragments: str) -> str:
 @pytest.fixture
 def no_long_work(monkeypatch):
     """Make the long steps (validation of controller models, simulations) fail the test if reached."""
-    import ppm_pin.control.montecarlo as montecarlo
-    import ppm_pin.control.study as study
+    import ppm_pin.paper.control.montecarlo as montecarlo
+    import ppm_pin.paper.control.study as study
     import ppm_pin.paper.symbolic as symbolic
 
     def reached(*args, **kwargs):
@@ -285,7 +285,7 @@ def test_every_number_flag_follows_the_unit_rule():
 
 
 def test_one_set_of_model_names_and_n_states_everywhere():
-    from ppm_pin.control.study import MODEL_CHOICES
+    from ppm_pin.paper.control.study import MODEL_CHOICES
 
     parser = get_argument_parser()
     sub = next(a for a in parser._actions if a.dest == "command")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ppm_pin.control.montecarlo import MonteCarloSpec, run_montecarlo
+from ppm_pin.paper.control.montecarlo import MonteCarloSpec, run_montecarlo
 from ppm_pin.paper.reports.montecarlo_report import montecarlo_plot
 from ppm_pin.paper.reports.validation_report import (
     acceleration_error_figure,

@@ -14,18 +14,7 @@ import numpy as np
 import pytest
 
 from ppm_pin import ReferenceModel, in_workspace, inverse_kinematics, jacobian
-from ppm_pin.control import (
-    ComputedTorqueController,
-    Encoder,
-    JointTrajectory,
-    PIDGains,
-    Plant,
-    paper_move,
-    quintic_move,
-    simulate,
-)
-from ppm_pin.control.plant import scaled_inertia
-from ppm_pin.control.sensing import PAPER_ENCODER
+from ppm_pin.control import Encoder, JointTrajectory, PIDGains, Plant, simulate
 from ppm_pin.control.simulation import UnstableLoopWarning
 from ppm_pin.errors import (
     ArgumentTypeError,
@@ -38,6 +27,9 @@ from ppm_pin.errors import (
     TrajectoryError,
     ValidationError,
 )
+from ppm_pin.paper.control import paper_move, quintic_move
+from ppm_pin.paper.control.rig import PAPER_ENCODER, paper_controller
+from ppm_pin.paper.control.scenarios import scaled_inertia
 from ppm_pin.paper.experiment import PAPER_EXPERIMENT
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.paper.validation import validate
@@ -155,9 +147,10 @@ def _sim(**changes):
     derived = derived_model()
     args = dict(
         trajectory=paper_move(),
-        controller=ComputedTorqueController(override(derived, "argument checks")),
+        controller=paper_controller(override(derived, "argument checks")),
         plant=Plant(derived),
         horizon=0.001,
+        encoder=PAPER_ENCODER,
     )
     args.update(changes)
     return simulate(**args)
@@ -172,7 +165,7 @@ def _sim(**changes):
         ({"encoder": None}, "encoder must be an Encoder"),
         ({"progress": 5}, "progress must be None or a callable"),
         ({"horizon": "0.07"}, "horizon"),
-        ({"plant_rate": None}, "plant_rate"),
+        ({"plant_rate": "20e3"}, "plant_rate"),  # None is the default: 10 steps per control period
     ],
 )
 def test_simulate_checks_its_arguments_first(changes, match):
@@ -301,7 +294,7 @@ def test_a_user_model_returning_text_gives_a_validation_error(derived):
 )
 def test_controller_checks_its_arguments_at_construction(approval, kwargs, error, match):
     with pytest.raises(error, match=match):
-        ComputedTorqueController(approval, **kwargs)
+        paper_controller(approval, **kwargs)
 
 
 def test_plant_encoder_and_inertia_scale_check_types(params, derived):

@@ -13,7 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from ppm_pin.control.identification import (
+from ppm_pin.errors import ParameterError
+from ppm_pin.paper.control.identification import (
     CATEGORICAL,
     DEFAULT_SPACE,
     SearchSettings,
@@ -24,7 +25,6 @@ from ppm_pin.control.identification import (
     identifiability,
     search,
 )
-from ppm_pin.errors import ParameterError
 from ppm_pin.paper.parameters import Parameters
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation import override
@@ -169,7 +169,7 @@ def test_controller_models_travel_as_recipes():
     pickle) and is rebuilt equal, the printed model seen through its row convention included."""
     import pickle
 
-    from ppm_pin.control.identification import _Clearance
+    from ppm_pin.paper.control.identification import _Clearance
     from ppm_pin.paper.models.convention import ConventionAdapted
     from ppm_pin.paper.symbolic import paper_model
     from ppm_pin.paper.validation.conventions import RowConvention
@@ -195,7 +195,7 @@ def test_latin_hypercube_is_scipys_seeded_and_stratified():
     per stratum of every dimension, the same points for the same seed."""
     from scipy.stats import qmc
 
-    from ppm_pin.control.identification import latin_hypercube
+    from ppm_pin.paper.control.identification import latin_hypercube
 
     n, d = 16, 3
     u = latin_hypercube(n, d, np.random.default_rng(5))
@@ -230,7 +230,7 @@ def _clusters_by_hand(points: np.ndarray, radius: float) -> int:
 def test_clusters_are_single_linkage_at_the_radius():
     """scipy's single linkage cut at the radius counts what the flood fill counted. Boundary: a pair
     exactly ``radius`` apart is linked (the distances below are exact in binary)."""
-    from ppm_pin.control.identification import _clusters
+    from ppm_pin.paper.control.identification import _clusters
 
     r = 0.25
     beyond = np.nextafter(r, 1.0)  # the smallest distance beyond the radius

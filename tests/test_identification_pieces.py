@@ -6,11 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ppm_pin.control import ComputedTorqueController, Plant, paper_move, simulate
+from ppm_pin.control import Plant, simulate
 from ppm_pin.control.plant import Friction, StribeckFriction
-from ppm_pin.control.sensing import LASER_RESOLUTION, Encoder, LaserSensor
+from ppm_pin.control.sensing import Encoder
 from ppm_pin.errors import ParameterError
 from ppm_pin.models.reference import ReferenceModel
+from ppm_pin.paper.control import paper_move
+from ppm_pin.paper.control.rig import LASER_RESOLUTION, PAPER_ENCODER, LaserSensor, paper_controller
+from ppm_pin.paper.experiment import PAPER_EXPERIMENT
 from ppm_pin.paper.parameters import Parameters
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation import override
@@ -45,7 +48,13 @@ def _constant_force_run(model, friction, force, seconds=0.1):
 
     tr = paper_move()
     return simulate(
-        tr, Constant(), Plant(model, friction=friction), horizon=seconds, n_runs=1, record="state"
+        tr,
+        Constant(),
+        Plant(model, friction=friction),
+        horizon=seconds,
+        n_runs=1,
+        record="state",
+        encoder=PAPER_ENCODER,
     )
 
 
@@ -82,33 +91,36 @@ def test_per_run_delay_and_lag_equal_scalar_runs(model, approval):
     lags = np.array([0.0, 0.2e-3, 0.0])
     batch = simulate(
         tr,
-        ComputedTorqueController(approval),
+        paper_controller(approval),
         Plant(model),
         horizon=0.03,
         n_runs=3,
         delay=delays,
         actuator_time_constant=lags,
+        encoder=PAPER_ENCODER,
     )
     for i in range(3):
         one = simulate(
             tr,
-            ComputedTorqueController(approval),
+            paper_controller(approval),
             Plant(model),
             horizon=0.03,
             delay=float(delays[i]),
             actuator_time_constant=float(lags[i]),
+            encoder=PAPER_ENCODER,
         )
         np.testing.assert_allclose(batch.q[i], one.q[0], rtol=0, atol=1e-15)
 
 
 def test_default_switches_are_the_old_controller(model, approval):
     tr = paper_move()
-    a = simulate(tr, ComputedTorqueController(approval), Plant(model), horizon=0.02)
+    a = simulate(tr, paper_controller(approval), Plant(model), horizon=0.02, encoder=PAPER_ENCODER)
     b = simulate(
         tr,
-        ComputedTorqueController(approval, derivative_source="error", velocity_source="estimate"),
+        paper_controller(approval, derivative_source="error", velocity_source="estimate"),
         Plant(model),
         horizon=0.02,
+        encoder=PAPER_ENCODER,
     )
     np.testing.assert_array_equal(a.q, b.q)
 
@@ -116,15 +128,13 @@ def test_default_switches_are_the_old_controller(model, approval):
 def test_derivative_from_measurement_tracks_worse_with_filter_lag(model, approval):
     """With a 250 Hz filter on the measured velocity, the lag acts on the 0.27 m/s profile: more error."""
     tr = paper_move()
-    kw = dict(horizon=0.08)
-    e_err = simulate(tr, ComputedTorqueController(approval), Plant(model), **kw)
-    e_meas = simulate(
-        tr, ComputedTorqueController(approval, derivative_source="measurement"), Plant(model), **kw
-    )
+    kw = dict(horizon=0.08, encoder=PAPER_ENCODER)
+    e_err = simulate(tr, paper_controller(approval), Plant(model), **kw)
+    e_meas = simulate(tr, paper_controller(approval, derivative_source="measurement"), Plant(model), **kw)
     err = lambda r: np.max(np.abs(r.q[0] - r.q_des))  # noqa: E731
     assert err(e_meas) > 3 * err(e_err)
     with pytest.raises(ParameterError, match="derivative_source"):
-        ComputedTorqueController(approval, derivative_source="velocity")
+        paper_controller(approval, derivative_source="velocity")
 
 
 def test_per_run_encoder_noise(model):
@@ -133,7 +143,7 @@ def test_per_run_encoder_noise(model):
     m = enc.measure(q, np.random.default_rng(0))
     assert np.all(m[0] == 0.0) and np.all(m[1] != 0.0)
     with pytest.raises(ParameterError):
-        Encoder(noise_std=np.array([-1.0]))
+        Encoder(noise_std=np.array([-1.0]), resolution=PAPER_EXPERIMENT.encoder_resolution)
 
 
 def test_laser_quantises_filters_and_refuses_bad_settings():
@@ -159,31 +169,33 @@ def test_per_run_switches_equal_single_option_runs(model, approval):
     ff, ds, vs = (np.array(c, dtype=object) for c in zip(*combos))
     batch = simulate(
         tr,
-        ComputedTorqueController(approval, feedforward=ff, derivative_source=ds, velocity_source=vs),
+        paper_controller(approval, feedforward=ff, derivative_source=ds, velocity_source=vs),
         Plant(model),
         horizon=0.03,
         n_runs=2,
+        encoder=PAPER_ENCODER,
     )
     for i, (f, d, v) in enumerate(combos):
         one = simulate(
             tr,
-            ComputedTorqueController(approval, feedforward=f, derivative_source=d, velocity_source=v),
+            paper_controller(approval, feedforward=f, derivative_source=d, velocity_source=v),
             Plant(model),
             horizon=0.03,
+            encoder=PAPER_ENCODER,
         )
         np.testing.assert_allclose(batch.q[i], one.q[0], rtol=0, atol=1e-15)
     with pytest.raises(ParameterError, match="feedforward"):
-        ComputedTorqueController(approval, feedforward=np.array(["sample", "late"], dtype=object))
+        paper_controller(approval, feedforward=np.array(["sample", "late"], dtype=object))
 
 
 def test_per_run_derivative_cutoffs_equal_single_cutoff_runs(model, approval):
     """One batch with a cutoff per run (inf = raw difference) equals runs with that scalar cutoff."""
     tr = paper_move()
     cutoffs = np.array([2 * np.pi * 60.0, np.inf, 2 * np.pi * 900.0])
-    kw = dict(horizon=0.03, encoder=Encoder(noise_std=0.0))
+    kw = dict(horizon=0.03, encoder=Encoder(noise_std=0.0, resolution=PAPER_EXPERIMENT.encoder_resolution))
     batch = simulate(
         tr,
-        ComputedTorqueController(approval, derivative_cutoff=cutoffs, derivative_source="measurement"),
+        paper_controller(approval, derivative_cutoff=cutoffs, derivative_source="measurement"),
         Plant(model),
         n_runs=3,
         **kw,
@@ -191,7 +203,7 @@ def test_per_run_derivative_cutoffs_equal_single_cutoff_runs(model, approval):
     for i, wc in enumerate(cutoffs):
         one = simulate(
             tr,
-            ComputedTorqueController(
+            paper_controller(
                 approval,
                 derivative_cutoff=None if np.isinf(wc) else float(wc),
                 derivative_source="measurement",
@@ -202,12 +214,12 @@ def test_per_run_derivative_cutoffs_equal_single_cutoff_runs(model, approval):
         np.testing.assert_allclose(batch.q[i], one.q[0], rtol=0, atol=1e-15)
     assert np.max(np.abs(batch.q[0] - batch.q[1])) > 1e-7  # the cutoff matters
     with pytest.raises(ParameterError, match="derivative_cutoff"):
-        ComputedTorqueController(approval, derivative_cutoff=np.array([100.0, -1.0]))
+        paper_controller(approval, derivative_cutoff=np.array([100.0, -1.0]))
 
 
 def test_band_shape_counts_entries_and_sides():
     """Hand-made laser errors: first entry, number of entries and the side of the last exit."""
-    from ppm_pin.control.identification import BandShape, ShapeTarget
+    from ppm_pin.paper.control.identification import BandShape, ShapeTarget
 
     t = np.arange(0.0, 0.2, 1e-4)
     after = t - 0.07

@@ -11,26 +11,26 @@ import pytest
 
 import ppm_pin
 from ppm_pin.control import (
-    ComputedTorqueController,
     Encoder,
     Friction,
     JointTrajectory,
     PIDGains,
     Plant,
-    paper_move,
     simulate,
 )
 from ppm_pin.control.gains import discrete_error_matrix
-from ppm_pin.control.loop_linearization import linearised_loop, loop_study, study_gains
+from ppm_pin.control.loop_linearization import linearised_loop
 from ppm_pin.control.moves import effort_limits, joint_move
-from ppm_pin.control.plant import scaled_inertia
 from ppm_pin.control.sensing import IDEAL_ENCODER
-from ppm_pin.control.trajectory import quintic_move
 from ppm_pin.errors import ArgumentTypeError, ParameterError
+from ppm_pin.paper.control import paper_move
+from ppm_pin.paper.control.loop_study import loop_study, study_gains
+from ppm_pin.paper.control.rig import paper_controller
+from ppm_pin.paper.control.scenarios import scaled_inertia
+from ppm_pin.paper.control.trajectory import quintic_move
 from ppm_pin.paper.parameters import Parameters
 from ppm_pin.paper.symbolic import derived_model
-from ppm_pin.validation import approve
-from ppm_pin.validation.chain import validate_chain
+from ppm_pin.validation import approve, validate
 from ppm_pin.validation.gate import override
 
 HORIZON = 0.12
@@ -88,7 +88,7 @@ def move(params):
 
 def _controller(params, scale, **kw):
     hat = derived_model(scaled_inertia(params, scale)) if scale != 1.0 else derived_model(params)
-    return ComputedTorqueController(override(hat, f"test: inertia x{scale:g}"), **kw)
+    return paper_controller(override(hat, f"test: inertia x{scale:g}"), **kw)
 
 
 def _simulated(move, controller, truth, **kw):
@@ -217,11 +217,9 @@ def test_predicts_the_simulated_error_of_loaded_mechanisms(name):
     """n = 1, 2, 3 coordinates, angles and lengths: a loaded file, its own model approved by the gate."""
     path = MECHANISMS / CHAIN_FILES[name]
     chain, model = ppm_pin.load(path), ppm_pin.load(path)
-    approval = approve(model, validate_chain(model, chain))
+    approval = approve(model, validate(model, chain))
     limit = effort_limits(chain)
-    ctl = ComputedTorqueController(
-        approval, gains=PIDGains.from_damping(wn=2 * math.pi * 30.0), force_limit=limit
-    )
+    ctl = paper_controller(approval, gains=PIDGains.from_damping(wn=2 * math.pi * 30.0), force_limit=limit)
     n = ctl.n
     step = np.array([CHAIN_STEP[lin] for lin in chain.linear_coordinates])
     step *= np.array([1.0, -0.5, 0.5, -0.5][:n])

@@ -8,14 +8,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ppm_pin.control.metrics import (
-    apparent_mass,
-    end_point_accuracy,
-    peak_force,
-    peak_power,
-    settling_time,
-)
+from ppm_pin.control.metrics import end_point_accuracy, peak_force, peak_power, settling_time
 from ppm_pin.errors import ParameterError
+from ppm_pin.paper.control.metrics import apparent_mass
 
 BAND = 10e-6
 T0 = 0.07
@@ -92,9 +87,13 @@ def test_peaks():
 def test_bad_inputs_raise():
     t = _t()
     with pytest.raises(ParameterError, match="t_start"):
-        settling_time(t, np.zeros_like(t), 0.5)
+        settling_time(t, np.zeros_like(t), 0.5, BAND)
     with pytest.raises(ParameterError, match="time axis"):
-        settling_time(t, np.zeros(10))
+        settling_time(t, np.zeros(10), T0, BAND)
+    with pytest.raises(
+        TypeError, match="band"
+    ):  # the engine's measure takes the band: no default of the paper's
+        settling_time(t, np.zeros_like(t), T0)
     with pytest.raises(ParameterError, match="window"):
         end_point_accuracy(t, np.zeros_like(t), 1.0)
 

@@ -11,14 +11,10 @@ from numpy.testing import assert_allclose
 from ppm_pin import Parameters, ReferenceModel
 from ppm_pin.cli import main
 from ppm_pin.control.gains import PIDGains
-from ppm_pin.control.montecarlo import (
-    MonteCarloSpec,
-    run_montecarlo,
-    sample_runs,
-    validate_runs,
-)
 from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.errors import AssemblyError, ParameterError, UnstableGainsError
+from ppm_pin.paper.control.montecarlo import MonteCarloSpec, run_montecarlo, sample_runs, validate_runs
+from ppm_pin.paper.experiment import PAPER_EXPERIMENT
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.paper.symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel, run_parameters
 from ppm_pin.paper.validation import validate
@@ -113,7 +109,12 @@ def test_draws_are_seeded_and_within_the_spread():
 def test_encoder_noise_runs_but_cannot_be_compared_with_single_runs(approval):
     from ppm_pin.control.sensing import Encoder
 
-    spec = MonteCarloSpec(n_runs=3, horizon=SHORT_HORIZON, encoder=Encoder(noise_std=0.1e-6), chunk=2)
+    spec = MonteCarloSpec(
+        n_runs=3,
+        horizon=SHORT_HORIZON,
+        encoder=Encoder(noise_std=0.1e-6, resolution=PAPER_EXPERIMENT.encoder_resolution),
+        chunk=2,
+    )
     result = run_montecarlo(approval, spec)
     assert np.all(np.isfinite(result.accuracy))
     with pytest.raises(ParameterError, match="noise-free"):

@@ -32,8 +32,8 @@ from ppm_pin import (
     jacobian,
     load,
 )
-from ppm_pin.control import paper_move
 from ppm_pin.errors import PPMError
+from ppm_pin.paper.control import paper_move
 from ppm_pin.paper.symbolic import derived_model
 
 pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")

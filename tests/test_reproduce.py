@@ -281,7 +281,7 @@ def test_the_settling_reading_agrees_with_the_metric(name, shape):
 
 
 def test_the_report_gives_what_identification_found(quick_report):
-    from ppm_pin.control.identification import identifiability, plausibility
+    from ppm_pin.paper.control.identification import identifiability, plausibility
     from ppm_pin.paper.reports.identification_report import STORED_SEARCH, conclusion, read_identification
 
     md = (quick_report / "report.md").read_text()
@@ -345,7 +345,7 @@ def test_reproduce_refuses_a_missing_identification_report(tmp_path, capsys):
 
 def _synthetic_search(n: int = 80, seed: int = 0):
     """A search of made-up outcomes (no simulation): ten fits within precision, some failed or saturated runs."""
-    from ppm_pin.control.identification import (
+    from ppm_pin.paper.control.identification import (
         CATEGORICAL,
         DEFAULT_SPACE,
         LASER_RESOLUTION,
@@ -390,7 +390,7 @@ def _synthetic_search(n: int = 80, seed: int = 0):
 
 
 def test_a_written_identification_reads_back_as_the_library_computed_it(tmp_path):
-    from ppm_pin.control.identification import identifiability, plausibility
+    from ppm_pin.paper.control.identification import identifiability, plausibility
     from ppm_pin.paper.reports.identification_report import (
         read_identification,
         reproduce_section,

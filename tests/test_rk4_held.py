@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from ppm_pin import ReferenceModel
-from ppm_pin.control import ComputedTorqueController, Plant, paper_move, simulate
-from ppm_pin.control.sensing import PAPER_ENCODER
+from ppm_pin.control import Plant, simulate
 from ppm_pin.description import examples as em
 from ppm_pin.errors import (
     ActuatorRangeError,
@@ -22,6 +21,8 @@ from ppm_pin.errors import (
 )
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.models.integration import rk4_held, rk4_step
+from ppm_pin.paper.control import paper_move
+from ppm_pin.paper.control.rig import PAPER_ENCODER, paper_controller
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation.gate import override
 
@@ -86,7 +87,7 @@ def test_rk4_step_is_the_held_interval():
 
 def test_simulation_with_the_compiled_step_equals_per_stage_rk4():
     params = ReferenceModel().params
-    controller = ComputedTorqueController(override(derived_model(params), "test: the plant step is compared"))
+    controller = paper_controller(override(derived_model(params), "test: the plant step is compared"))
     move = paper_move(params)
     results = []
     for compiled in (True, False):

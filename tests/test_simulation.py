@@ -9,18 +9,14 @@ import pytest
 import scipy.linalg
 from numpy.testing import assert_allclose
 
-from ppm_pin.control import (
-    ComputedTorqueController,
-    OpenLoopForces,
-    PIDGains,
-    Plant,
-    paper_move,
-    simulate,
-)
+from ppm_pin.control import ComputedTorqueController, OpenLoopForces, PIDGains, Plant, simulate
 from ppm_pin.control.gains import discrete_error_matrix
-from ppm_pin.control.sensing import IDEAL_ENCODER, PAPER_ENCODER
+from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.control.trajectory import JointTrajectory
 from ppm_pin.errors import ParameterError
+from ppm_pin.paper.control import paper_move
+from ppm_pin.paper.control.rig import PAPER_ENCODER, paper_controller
+from ppm_pin.paper.experiment import PAPER_EXPERIMENT
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation.gate import override
 
@@ -52,7 +48,7 @@ def hold():
 def test_perfect_model_cancels_the_dynamics(ref, perfect):
     """Continuous-time eq. (18) with the plant's own M, C: the error stays at round-off."""
     tr = paper_move()
-    c = ComputedTorqueController(perfect)
+    c = paper_controller(perfect)
     r = simulate(tr, c, Plant(ref), horizon=0.02, continuous=True, record_stride=1)
     assert np.max(np.abs(r.q[0] - r.q_des)) < CANCELLATION_TOL
     assert np.max(np.abs(r.qd[0] - r.qd_des)) < CANCELLATION_TOL / 1e-3  # 1e-6 m/s
@@ -74,7 +70,7 @@ def test_sampling_error_of_the_2khz_loop_shrinks_with_the_period(ref, perfect):
 def test_continuous_error_follows_eq_19(ref, perfect, hold):
     """Perturbed start against the analytic response of z''' + Kd z'' + Kp z' + Ki z = 0."""
     g = PIDGains.from_damping(wn=2 * math.pi * 40, n=2)
-    c = ComputedTorqueController(perfect, gains=g)
+    c = paper_controller(perfect, gains=g)
     dq0 = np.array([15e-6, -8e-6])
     dqd0 = np.array([-2e-3, 1e-3])
     r = simulate(
@@ -91,7 +87,7 @@ def test_continuous_error_follows_eq_19(ref, perfect, hold):
 def test_sampled_error_follows_its_discrete_linear_model(ref, perfect, hold):
     """The 2 kHz loop with exact encoders: errors at the samples are A^k x0 of discrete_error_matrix."""
     g = PIDGains.from_damping()
-    c = ComputedTorqueController(perfect, gains=g)
+    c = paper_controller(perfect, gains=g)
     dq0 = np.array([12e-6, -6e-6])
     r = simulate(hold, c, Plant(ref), horizon=0.04, encoder=IDEAL_ENCODER, q0=hold.q0 + dq0)
     for axis in range(2):
@@ -111,7 +107,7 @@ def test_open_loop_work_equals_kinetic_energy_change(ref):
     def force(t):
         return np.array([3.0 * math.sin(2 * math.pi * 25 * t), -2.0 + 40.0 * t])
 
-    ol = OpenLoopForces(force)
+    ol = OpenLoopForces(force, rate=PAPER_EXPERIMENT.control_rate)
     r = simulate(tr, ol, Plant(ref), horizon=0.03, encoder=IDEAL_ENCODER)
     q, qd = r.q[0], r.qd[0]  # recorded at the control samples
     work = np.sum(r.force[0] * np.diff(q, axis=0))
@@ -128,7 +124,7 @@ def test_closed_form_plant_batches_and_matches_pinocchio(ref, params):
     offsets = np.array([[0.0, 0.0], [3e-6, -2e-6], [-5e-6, 4e-6]])
     batch = simulate(
         tr,
-        ComputedTorqueController(approval),
+        paper_controller(approval),
         Plant(derived),
         horizon=0.01,
         encoder=PAPER_ENCODER,
@@ -138,7 +134,7 @@ def test_closed_form_plant_batches_and_matches_pinocchio(ref, params):
     assert batch.q.shape == (3, len(batch.t), 2) and batch.closure_gap is None
     single = simulate(
         tr,
-        ComputedTorqueController(approval),
+        paper_controller(approval),
         Plant(ref),
         horizon=0.01,
         encoder=PAPER_ENCODER,
@@ -150,17 +146,17 @@ def test_closed_form_plant_batches_and_matches_pinocchio(ref, params):
 
 def test_leaving_the_box_is_truncated_or_raised(ref, perfect):
     tr = paper_move()
-    push = OpenLoopForces(lambda t: np.array([-40.0, 0.0]))
-    r = simulate(tr, push, Plant(ref), horizon=0.2, on_error="truncate")
+    push = OpenLoopForces(lambda t: np.array([-40.0, 0.0]), rate=PAPER_EXPERIMENT.control_rate)
+    r = simulate(tr, push, Plant(ref), horizon=0.2, on_error="truncate", encoder=PAPER_ENCODER)
     assert not r.completed and "ActuatorRangeError" in r.failure
     assert len(r.t_control) < 400 and r.q.shape[1] == len(r.t)
     with pytest.raises(Exception, match="outside the actuator ranges"):
-        simulate(tr, push, Plant(ref), horizon=0.2)
+        simulate(tr, push, Plant(ref), horizon=0.2, encoder=PAPER_ENCODER)
 
 
 def test_bad_rates_raise(ref, perfect):
-    c = ComputedTorqueController(perfect)
+    c = paper_controller(perfect)
     with pytest.raises(ParameterError, match="whole multiple"):
-        simulate(paper_move(), c, Plant(ref), horizon=0.01, plant_rate=5000.0)
+        simulate(paper_move(), c, Plant(ref), horizon=0.01, plant_rate=5000.0, encoder=PAPER_ENCODER)
     with pytest.raises(ParameterError, match="record_stride"):
-        simulate(paper_move(), c, Plant(ref), horizon=0.01, record_stride=3)
+        simulate(paper_move(), c, Plant(ref), horizon=0.01, record_stride=3, encoder=PAPER_ENCODER)

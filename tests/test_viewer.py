@@ -22,8 +22,8 @@ import umsgpack
 
 from ppm_pin import forward_kinematics, inverse_kinematics
 from ppm_pin.cli import main
-from ppm_pin.control import paper_move
 from ppm_pin.errors import ActuatorRangeError, InputShapeError, TrajectoryError
+from ppm_pin.paper.control import paper_move
 from ppm_pin.paper.experiment import PAPER_EXPERIMENT
 from ppm_pin.paper.viewer import MechanismViewer, export_html, show, workspace_outline
 

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.study import DEFAULT_HORIZON
 from ..errors import BenchmarkUnavailableError
+from ..paper.control.study import DEFAULT_HORIZON
 from ..paper.parameters import Parameters
 
 __all__ = [

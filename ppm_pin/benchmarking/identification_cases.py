@@ -8,8 +8,8 @@ the printed model through the study's override, validated on ``n_states`` states
 - ``identification_batch``: one batch of the default search's global stage (1600 runs, one
   controller model, the categorical choices mixed per run), per run; ``extra`` holds the default
   search's cost scaled from it on one process.
-- ``identification_default_search``: :func:`~ppm_pin.control.identification.search` with the
-  default settings (seed 0), on :func:`~ppm_pin.control.identification.default_workers` processes.
+- ``identification_default_search``: :func:`~ppm_pin.paper.control.identification.search` with the
+  default settings (seed 0), on :func:`~ppm_pin.paper.control.identification.default_workers` processes.
 
 Both check before timing that a small search gives the same numbers on one process and on two
 (seeded batches) and that its best candidate re-run on the Pinocchio plant equals the batched plant.
@@ -38,7 +38,7 @@ def _full_size(ctx: BenchContext) -> bool:
 
 
 def _approvals(ctx: BenchContext):
-    from ..control.identification import ControllerApprovals
+    from ..paper.control.identification import ControllerApprovals
 
     def build():
         return ControllerApprovals(
@@ -52,7 +52,7 @@ def _check(ctx: BenchContext) -> Check:
     """A small search on one and on two processes (bitwise), and its best fit on the Pinocchio plant."""
 
     def build():
-        from ..control.identification import SearchSettings, check_fits, search
+        from ..paper.control.identification import SearchSettings, check_fits, search
 
         approvals = _approvals(ctx)
         kw = dict(n_global=8, n_rounds=1, n_elite=1, n_children=4, seed=1, chunk=4)
@@ -82,7 +82,7 @@ def _check(ctx: BenchContext) -> Check:
 
 
 def identification_batch(ctx: BenchContext) -> Prepared:
-    from ..control.identification import (
+    from ..paper.control.identification import (
         CATEGORICAL,
         DEFAULT_SPACE,
         SearchSettings,
@@ -114,7 +114,7 @@ def identification_batch(ctx: BenchContext) -> Prepared:
 
 
 def identification_default_search(ctx: BenchContext) -> Prepared:
-    from ..control.identification import SearchSettings, default_workers, search
+    from ..paper.control.identification import SearchSettings, default_workers, search
 
     if not ctx.config.identification:
         raise Unavailable("identification rows not asked for (ppm-pin bench --identification)")

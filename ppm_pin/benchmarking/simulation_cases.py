@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from ..paper.control.rig import paper_controller
 from .core import BenchContext, Check, Prepared
 
 PLANT_AGREEMENT_ATOL = 1e-9
@@ -27,11 +28,12 @@ __all__ = [
 
 def _paper_simulation(ctx: BenchContext, plant_kind: str):
     """(runner, result) of the paper protocol with the Pinocchio or the closed-form plant."""
-    from ..control import ComputedTorqueController, Plant, paper_move, simulate
-    from ..control.sensing import PAPER_ENCODER
+    from ..control import Plant, simulate
+    from ..paper.control import paper_move
+    from ..paper.control.rig import PAPER_ENCODER
 
     trajectory = paper_move(ctx.params)
-    controller = ComputedTorqueController(ctx.approval())
+    controller = paper_controller(ctx.approval())
     plant_model = {
         "pinocchio": lambda: ctx.reference,
         "pinocchio_stages": lambda: ctx.reference,

@@ -4,7 +4,7 @@ One rule for units: **a flag's value is in SI units (m, s, N, kg, rad) unless
 the flag's name ends in its unit** (``--horizon-ms`` [ms], ``--q-mm`` [mm],
 ``--noise-um`` [um], ``--wn-hz`` [Hz]). Every help text states the unit in
 brackets. One set of controller-model names
-(:data:`ppm_pin.control.study.MODEL_CHOICES`) for every command; the older
+(:data:`ppm_pin.paper.control.study.MODEL_CHOICES`) for every command; the older
 names ``paper`` and ``corrected`` are still accepted. Counts of sampled
 states are ``--n-states`` everywhere.
 

@@ -45,7 +45,13 @@ def run_identification(
     """
     import numpy as np
 
-    from ..control.identification import DEFAULT_SPACE, ControllerApprovals, check_fits, plausibility, search
+    from ..paper.control.identification import (
+        DEFAULT_SPACE,
+        ControllerApprovals,
+        check_fits,
+        plausibility,
+        search,
+    )
     from ..paper.parameters import Parameters
     from ..paper.reports.identification_report import write_identification_report
 

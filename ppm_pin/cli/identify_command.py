@@ -15,7 +15,7 @@ from .outputs import OutputFolder
 
 
 def add_identify(p: argparse.ArgumentParser) -> None:
-    from ..control.identification import SearchSettings
+    from ..paper.control.identification import SearchSettings
     from ..validation.sampling import DEFAULT_N_STATES
 
     d = SearchSettings()
@@ -96,7 +96,7 @@ def run_identify(args: argparse.Namespace) -> int:
     folder = OutputFolder(args.output, "--output", args.force)
     folder.check(["identification.md", "identification.json"])
     json_out = json_target(args)
-    from ..control.identification import SearchSettings
+    from ..paper.control.identification import SearchSettings
 
     if args.scheduler is not None and args.backend != "dask":
         raise UsageError("--scheduler: allowed only with --backend dask")
@@ -112,7 +112,7 @@ def run_identify(args: argparse.Namespace) -> int:
     )
     target = None
     if args.shape == "on":
-        from ..control.identification import TABLE_II_TARGET, ShapeTarget
+        from ..paper.control.identification import TABLE_II_TARGET, ShapeTarget
 
         target = dataclasses.replace(TABLE_II_TARGET, shape=ShapeTarget(approach=tuple(args.approach)))
     elif tuple(args.approach) != ("any", "any"):

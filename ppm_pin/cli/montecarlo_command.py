@@ -13,7 +13,7 @@ from .terminal import count_callback, progress_bar
 
 
 def add_montecarlo(p: argparse.ArgumentParser) -> None:
-    from ..control.montecarlo import MonteCarloSpec
+    from ..paper.control.montecarlo import MonteCarloSpec
     from ..studies.montecarlo import DEFAULT_CHAIN_CHUNK
 
     d = MonteCarloSpec()
@@ -189,9 +189,9 @@ def run_montecarlo(args: argparse.Namespace) -> int:
     json_out = json_target(args)
     import numpy as np
 
-    from ..control.montecarlo import MonteCarloSpec, validate_runs
-    from ..control.montecarlo import run_montecarlo as run
     from ..control.sensing import Encoder
+    from ..paper.control.montecarlo import MonteCarloSpec, validate_runs
+    from ..paper.control.montecarlo import run_montecarlo as run
     from ..paper.experiment import PAPER_EXPERIMENT
     from ..paper.reports.montecarlo_report import (
         montecarlo_dict,

@@ -14,8 +14,8 @@ from .terminal import progress_bar, step_callback
 
 
 def add_reproduce(p: argparse.ArgumentParser) -> None:
-    from ..control.scenarios import PRESETS
-    from ..control.study import DEFAULT_HORIZON, MODEL_CHOICES, STUDY_EFFECTS, STUDY_WN_HZ
+    from ..paper.control.scenarios import PRESETS
+    from ..paper.control.study import DEFAULT_HORIZON, MODEL_CHOICES, STUDY_EFFECTS, STUDY_WN_HZ
     from ..validation.sampling import DEFAULT_N_STATES
 
     p.add_argument(
@@ -78,7 +78,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     if args.identify:
         folder.check(["identification/identification.md", "identification/identification.json"])
     json_out = json_target(args)
-    from ..control.trajectory import paper_move
+    from ..paper.control.trajectory import paper_move
     from ..paper.experiment import PAPER_EXPERIMENT
     from ..paper.reports.identification_report import (
         STORED_SEARCH,
@@ -103,9 +103,9 @@ def run_reproduce(args: argparse.Namespace) -> int:
     check_horizon(args.horizon_ms * 1e-3, PAPER_EXPERIMENT.duration)
     import numpy as np
 
-    from ..control.controller import DEFAULT_DERIVATIVE_CUTOFF, DEFAULT_FORCE_LIMIT
-    from ..control.simulation import DEFAULT_PLANT_RATE
-    from ..control.study import controller_models, paper_study
+    from ..control.controller import DEFAULT_DERIVATIVE_CUTOFF
+    from ..paper.control.rig import PAPER_FORCE_LIMIT, PAPER_PLANT_RATE
+    from ..paper.control.study import controller_models, paper_study
     from ..paper.parameters import Parameters
     from ..paper.reports.experiment_report import write_experiment_report
 
@@ -130,7 +130,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
             force_constant=args.force_constant,
             progress=step_callback(bar, log.debug),
         )
-    from ..control.loop_linearization import LOOP_STUDY_EFFECTS, loop_study, study_gains
+    from ..paper.control.loop_study import LOOP_STUDY_EFFECTS, loop_study, study_gains
 
     log.info("the sampled loop linearised along the move, every controller model and gain set")
     loop_cases = loop_study(
@@ -144,17 +144,17 @@ def run_reproduce(args: argparse.Namespace) -> int:
     settings = {
         "command": args.command_line,
         "control rate": f"{PAPER_EXPERIMENT.control_rate:g} Hz (zero-order hold)",
-        "plant": f"Pinocchio closed chain, RK4 at {DEFAULT_PLANT_RATE:g} Hz",
+        "plant": f"Pinocchio closed chain, RK4 at {PAPER_PLANT_RATE:g} Hz",
         "error-derivative filter cutoff": f"{DEFAULT_DERIVATIVE_CUTOFF / (2 * np.pi):g} Hz",
         "derivative_cutoff_rad_s": DEFAULT_DERIVATIVE_CUTOFF,
-        "force limit": f"{DEFAULT_FORCE_LIMIT:g} N per actuator (conditional-integration anti-windup)",
+        "force limit": f"{PAPER_FORCE_LIMIT:g} N per actuator (conditional-integration anti-windup)",
         "record": f"{args.horizon_ms:g} ms",
     }
 
     def write(stage):
         identification = stored
         if args.identify:
-            from ..control.identification import SearchSettings
+            from ..paper.control.identification import SearchSettings
 
             log.info("identification of the unreported choices (Table II)")
             _, _, ident_paths = run_identification(

@@ -19,10 +19,10 @@ from .terminal import fmt, fraction_callback, progress_bar, step_callback, table
 
 
 def add_simulate(p: argparse.ArgumentParser) -> None:
-    from ..control.controller import DEFAULT_FORCE_LIMIT
     from ..control.gains import DEFAULT_KI_RATIO, DEFAULT_ZETA
-    from ..control.scenarios import PRESETS
-    from ..control.study import DEFAULT_HORIZON, MODEL_CHOICES, default_wn_hz
+    from ..paper.control.rig import PAPER_FORCE_LIMIT
+    from ..paper.control.scenarios import PRESETS
+    from ..paper.control.study import DEFAULT_HORIZON, MODEL_CHOICES, default_wn_hz
     from ..paper.experiment import PAPER_EXPERIMENT as E
     from .file_moves import add_move_arguments
     from .robot_files import add_file_arguments, model_or_spec
@@ -114,7 +114,7 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
         "--force-limit",
         type=real("N", 0.0, strict=True),
         default=None,
-        help=f"actuator force limit [N] (default {DEFAULT_FORCE_LIMIT:g}; with FILE: the file's effort "
+        help=f"actuator force limit [N] (default {PAPER_FORCE_LIMIT:g}; with FILE: the file's effort "
         "limits, in N or N m)",
     )
     add_force_constant(p)
@@ -202,11 +202,12 @@ def _simulate_plan(args: argparse.Namespace, params):
     import numpy as np
 
     from ..control.plant import Friction, StepDisturbance
-    from ..control.scenarios import PRESETS
-    from ..control.simulation import DEFAULT_PLANT_RATE, delay_steps
-    from ..control.study import DEFAULT_HORIZON
-    from ..control.trajectory import quintic_move
+    from ..control.simulation import delay_steps
     from ..errors import PPMError, TrajectoryError
+    from ..paper.control.rig import PAPER_PLANT_RATE
+    from ..paper.control.scenarios import PRESETS
+    from ..paper.control.study import DEFAULT_HORIZON
+    from ..paper.control.trajectory import quintic_move
     from ..paper.experiment import PAPER_EXPERIMENT as E
 
     start = np.array(args.start_mm) * 1e-3 if args.start_mm else np.array(E.start_xy)
@@ -243,14 +244,14 @@ def _simulate_plan(args: argparse.Namespace, params):
         except PPMError as exc:  # e.g. --mass-scale 1e-300: a mass underflows to 0
             raise UsageError(f"--mass-scale {args.mass_scale:g}: {exc}") from None
     try:
-        n_delay = delay_steps(effects.delay, DEFAULT_PLANT_RATE)
+        n_delay = delay_steps(effects.delay, PAPER_PLANT_RATE)
     except Exception as exc:
         raise UsageError(f"--delay-ms: {exc}") from None
     gains, rho = _checked_loop(
         args,
         2,
         1.0 / E.control_rate,
-        delay=n_delay / DEFAULT_PLANT_RATE,
+        delay=n_delay / PAPER_PLANT_RATE,
         lag=effects.actuator_time_constant,
         horizon=horizon,
     )
@@ -271,7 +272,7 @@ def _simulate_plan(args: argparse.Namespace, params):
 
 
 def _metrics_rows(m) -> list[list[str]]:
-    """The terminal table of :class:`~ppm_pin.control.metrics.ExperimentMetrics`: quantity, X/F1, Y/F3."""
+    """The terminal table of :class:`~ppm_pin.paper.control.metrics.ExperimentMetrics`: quantity, X/F1, Y/F3."""
     rows = [
         ["settling time [ms]", fmt(1e3 * m.settling_time[0], 1), fmt(1e3 * m.settling_time[1], 1)],
         ["end-point accuracy [um]", fmt(1e6 * m.accuracy[0], 3), fmt(1e6 * m.accuracy[1], 3)],
@@ -342,9 +343,9 @@ def run_simulate(args: argparse.Namespace) -> int:
     if folder is not None:
         folder.check(["report.md", "report.json"])
     json_out = json_target(args)
-    from ..control.controller import DEFAULT_FORCE_LIMIT
     from ..control.simulation import UnstableLoopWarning
-    from ..control.study import controller_models, run_case
+    from ..paper.control.rig import PAPER_FORCE_LIMIT
+    from ..paper.control.study import controller_models, run_case
     from ..paper.parameters import Parameters
 
     params = Parameters.paper()
@@ -368,7 +369,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 params=params,
                 gains=plan["gains"],
                 horizon=plan["horizon"],
-                force_limit=DEFAULT_FORCE_LIMIT if args.force_limit is None else args.force_limit,
+                force_limit=PAPER_FORCE_LIMIT if args.force_limit is None else args.force_limit,
                 force_constant=args.force_constant,
                 seed=args.seed,
                 progress=fraction_callback(bar),

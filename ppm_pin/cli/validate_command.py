@@ -21,7 +21,7 @@ from .terminal import fraction_callback, progress_bar
 
 
 def _validation_model_choices():
-    from ..control.study import MODEL_CHOICES
+    from ..paper.control.study import MODEL_CHOICES
 
     return MODEL_CHOICES
 
@@ -101,8 +101,8 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
     import numpy as np
 
     from ..errors import PPMError
-    from ..validation.chain import validate_chain
     from ..validation.sampling import DEFAULT_CHAIN_SPAN
+    from ..validation.validator import validate
     from .user_model import is_model_spec, load_user_model
 
     if not is_model_spec(args.model):
@@ -131,7 +131,7 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
     span = DEFAULT_CHAIN_SPAN if args.span is None else args.span
     log.info("sampling %d states of %s around its reference coordinates", args.n_states, reference_file)
     try:
-        report = validate_chain(
+        report = validate(
             candidate,
             reference,
             n_states=args.n_states,
@@ -181,6 +181,9 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
         "seed": args.seed,
         "qd_max": args.qd_max,
         "failed_entries": list(report.failed_entries),
+        "failed_checks": list(report.failed_checks),
+        "checks": full["checks"],
+        "findings": full["findings"],
         "summary": report.summary(),
         "table": table,
         "entries": full["entries"],
@@ -201,7 +204,7 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
 
 
 def _model_to_validate(name: str, params, settings: dict):
-    """The model ``name`` of :data:`~ppm_pin.control.study.MODEL_CHOICES`, built for validation."""
+    """The model ``name`` of :data:`~ppm_pin.paper.control.study.MODEL_CHOICES`, built for validation."""
     from ..paper.symbolic import derived_model, paper_model
     from ..paper.validation import validate
     from .user_model import is_model_spec, load_user_model

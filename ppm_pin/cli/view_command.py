@@ -186,7 +186,7 @@ def run_view(args: argparse.Namespace) -> int:
     if args.simulate:
         motion = _simulated_motion(params, is_quiet(args))
     elif args.animate:
-        from ..control import paper_move
+        from ..paper.control import paper_move
 
         motion = paper_move(params)
     options = {}
@@ -240,13 +240,13 @@ def _simulated_motion(params, quiet: bool):
     """(times [s], q [m]) of a closed-loop run of the paper's move, for ``view --simulate``.
 
     The eq. (18) controller at 2 kHz with 0.2 um encoders on the Pinocchio
-    plant (:func:`ppm_pin.control.study.run_case`, preset ``quantisation``),
+    plant (:func:`ppm_pin.paper.control.study.run_case`, preset ``quantisation``),
     its model the derived closed form cleared by the validation gate.
     """
     import numpy as np
 
-    from ..control.study import run_case
     from ..errors import TrajectoryError
+    from ..paper.control.study import run_case
 
     approval = cleared_derived_model(params)
     with progress_bar("simulating the paper's move", 100, "%", quiet) as bar:

@@ -1,4 +1,4 @@
-"""The PID computed-torque controller of eq. (18), as run on the paper's 2 kHz DSP.
+"""The PID computed-torque controller of eq. (18), sampled at a rate (the paper's DSP: 2 kHz).
 
 .. math::
 
@@ -45,15 +45,12 @@ import numpy as np
 
 from .._arrays import as_flag, as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, UnvalidatedModelError
-from ..paper.experiment import PAPER_EXPERIMENT
 from ..validation.gate import ModelApproval
 from .gains import PIDGains
 from .trajectory import JointTrajectory
 
 __all__ = [
-    "ASSUMED_FORCE_CONSTANT",
     "DEFAULT_DERIVATIVE_CUTOFF",
-    "DEFAULT_FORCE_LIMIT",
     "DERIVATIVE_SOURCES",
     "FEEDFORWARD_MODES",
     "VELOCITY_SOURCES",
@@ -70,19 +67,6 @@ DERIVATIVE_SOURCES = ("error", "measurement")
 
 VELOCITY_SOURCES = ("estimate", "profile")
 """Which velocity enters ``C(q, qd)`` of eq. (18): the controller's estimate or the desired profile's."""
-
-ASSUMED_FORCE_CONSTANT = 10.0
-"""Motor force constant [N/A] assumed for the default force limit only.
-
-The paper gives the peak current (3 A, Table III) but no force constant; 10 N/A
-is typical of small ironless linear servomotors. It is not used to report
-currents: pass a force constant explicitly for that."""
-
-DEFAULT_FORCE_LIMIT = 3.0 * ASSUMED_FORCE_CONSTANT
-"""Default actuator force limit [N]: 3 A peak (Table III) x :data:`ASSUMED_FORCE_CONSTANT`.
-
-The paper's move needs about 10 N peak (0.78 kg x 11.8 m/s^2), so the limit
-only acts on large errors, which is where anti-windup matters."""
 
 DEFAULT_DERIVATIVE_CUTOFF = 2.0 * math.pi * 250.0
 """Default cutoff [rad/s] of the error-derivative low-pass filter: 250 Hz.
@@ -203,9 +187,10 @@ class ComputedTorqueController:
             (:func:`~ppm_pin.validation.gate.approve` or ``override``).
         gains: PID gains, one per coordinate (or one for all), shared or per run
             (:meth:`PIDGains.per_run`); default :meth:`PIDGains.from_damping` defaults.
-        rate: Sampling frequency [Hz] (2 kHz in the paper).
-        force_limit: Actuator saturation [N or N m] (> 0, or ``inf`` for none), one for every
-            coordinate or one per coordinate.
+        rate: Sampling frequency [Hz] (required; the paper's DSP: 2 kHz).
+        force_limit: Actuator saturation [N or N m] (> 0, or ``inf`` for none, the default), one
+            for every coordinate or one per coordinate (a loaded file: its effort limits, as
+            :func:`~ppm_pin.control.moves.simulate_move` passes them; the paper's robot: 30 N).
         derivative_cutoff: Cutoff [rad/s] of the error-derivative filter, or
             ``None`` for the raw backward difference; or a ``(n_runs,)`` numpy
             array, one cutoff per run (``inf``: that run's raw difference).
@@ -230,8 +215,9 @@ class ComputedTorqueController:
         self,
         approval: ModelApproval,
         gains: PIDGains | None = None,
-        rate: float = PAPER_EXPERIMENT.control_rate,
-        force_limit: float | np.ndarray = DEFAULT_FORCE_LIMIT,
+        *,
+        rate: float,
+        force_limit: float | np.ndarray = math.inf,
         derivative_cutoff: float | np.ndarray | None = DEFAULT_DERIVATIVE_CUTOFF,
         anti_windup: bool = True,
         feedforward: str = "period-mean",
@@ -427,12 +413,13 @@ class OpenLoopForces:
     """A 'controller' that applies prescribed forces ``force(t) -> (n,)`` (open loop).
 
     Useful to check the plant (e.g. work-energy balance) with the same
-    simulation loop. Holds each sample's force over the period (zero-order hold).
+    simulation loop. Holds each sample's force over the period (zero-order hold) of the
+    sampling frequency ``rate`` [Hz].
     """
 
     label = "open loop"
 
-    def __init__(self, force, rate: float = PAPER_EXPERIMENT.control_rate) -> None:
+    def __init__(self, force, rate: float) -> None:
         self.force = force
         self.rate = float(rate)
         self.period = 1.0 / self.rate

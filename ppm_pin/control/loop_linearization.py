@@ -64,17 +64,14 @@ from .gains import PIDGains, delay_split, discrete_spectral_radius
 from .linearization import linearize
 from .moves import require_full_actuation
 from .plant import Plant, rk4_step
-from .simulation import DEFAULT_PLANT_RATE
+from .simulation import DEFAULT_STEPS_PER_PERIOD
 from .trajectory import JointTrajectory
 
 __all__ = [
-    "LOOP_STUDY_EFFECTS",
     "LinearisedLoop",
-    "LoopCase",
     "TrackingPrediction",
     "linearised_loop",
-    "loop_study",
-    "study_gains",
+    "per_coordinate",
 ]
 
 
@@ -178,7 +175,7 @@ class LinearisedLoop:
         )
 
 
-def _per_coordinate(values: np.ndarray) -> tuple[float, ...]:
+def per_coordinate(values: np.ndarray) -> tuple[float, ...]:
     """One value per coordinate (the paper's robot: d1, d3) as floats."""
     return tuple(float(v) for v in values)
 
@@ -274,10 +271,10 @@ def linearised_loop(
     horizon: float,
     delay: float = 0.0,
     actuator_time_constant: float | None = None,
-    plant_rate: float = DEFAULT_PLANT_RATE,
+    plant_rate: float | None = None,
     q0=None,
     method: str = "auto",
-    _cache: dict | None = None,
+    cache: dict | None = None,
 ) -> LinearisedLoop:
     """Linearise the sampled loop of eq. (18) along ``trajectory`` (module docstring).
 
@@ -292,11 +289,12 @@ def linearised_loop(
         horizon: Time covered [s]; ``N = round(horizon * rate)`` samples.
         delay: Actuation delay [s] (as in :func:`~ppm_pin.control.simulation.simulate`).
         actuator_time_constant: First-order actuator lag [s], or None / 0 for none.
-        plant_rate: RK4 rate [Hz] of the sampling residual (the simulation's, by default).
+        plant_rate: RK4 rate [Hz] of the sampling residual (default, as the simulation's:
+            :data:`~ppm_pin.control.simulation.DEFAULT_STEPS_PER_PERIOD` times the control rate).
         q0: Initial position ``(n,)`` [m or rad] (default the trajectory start; the loop starts
             at rest).
         method: Derivatives of :func:`~ppm_pin.control.linearization.linearize`.
-        _cache: Reused between calls by :func:`loop_study` (the plant and controller-model terms
+        cache: Reused between calls (e.g. by :func:`~ppm_pin.paper.control.loop_study.loop_study`: the plant and controller-model terms
             along the move do not depend on the gains or the timing); keys hold object ids, so
             the dictionary must not outlive the models.
 
@@ -325,6 +323,8 @@ def linearised_loop(
         raise ParameterError(
             f"horizon must be a finite number >= two control periods ({2 * T!r} s), got {horizon!r}"
         )
+    if plant_rate is None:
+        plant_rate = DEFAULT_STEPS_PER_PERIOD * float(controller.rate)
     steps = round(plant_rate * T)
     if steps < 1 or abs(plant_rate * T - steps) > 1e-6:
         raise ParameterError(
@@ -348,7 +348,7 @@ def linearised_loop(
     # desired() is vectorised over sample times (its annotation names the one-sample case)
     qd_s, vd_s, ad_s = (np.array(x, dtype=float) for x in controller.desired(t, trajectory))  # type: ignore[arg-type]
     key = (t.size, T, controller.feedforward, id(trajectory), method)
-    cache = {} if _cache is None else _cache
+    cache = {} if cache is None else cache
     truth_key, hat_key = ("plant", id(truth), steps) + key, ("controller", id(controller.model)) + key
     if truth_key not in cache:
         F_bar = np.asarray(truth.inverse_dynamics(qd_s, vd_s, ad_s), dtype=float)
@@ -470,163 +470,3 @@ def linearised_loop(
         max_command=float(np.max(np.abs(F_hat[:-1]))),
         coordinates=coords,
     )
-
-
-LOOP_STUDY_EFFECTS = ("ideal", "mass+10%", "mass-10%", "delay", "delay+lag")
-"""Non-idealities of :data:`~ppm_pin.control.scenarios.PRESETS` a linear loop can carry (the smooth
-ones: plant-model mismatch, actuation delay, actuator lag). Friction, read noise and the drag are
-non-smooth or random and stay with the simulation."""
-
-
-@dataclasses.dataclass(frozen=True)
-class LoopCase:
-    """One controller model, gain set and effect of :func:`loop_study`.
-
-    Attributes:
-        model: The controller model's gate label (flags an override, with the reason).
-        model_short: The model name and ``validated`` or ``OVERRIDE``, for tables.
-        gains: Label of the gain set (``"wn = 50 Hz, zeta = 1"``).
-        wn_hz: Natural frequency of the gains [Hz] (``sqrt(Kp) / 2 pi``, first coordinate).
-        zeta: Damping ratio of the gains [-] (``Kd / (2 sqrt(Kp))``, first coordinate).
-        effect: Name in :data:`LOOP_STUDY_EFFECTS`.
-        rho_min, rho_max: Range of the spectral radius of ``Phi_k`` along the move [-].
-        lti_rho: The perfect-model loop of :func:`~ppm_pin.control.gains.discrete_spectral_radius` [-].
-        peak_growth: Largest singular value of any ``Phi_{k-1} ... Phi_0`` over the horizon [-].
-        final_growth: Same over the whole horizon [-].
-        max_error: Largest predicted ``|e|`` per coordinate (the paper's robot: d1, d3 [m]),
-            ``n`` values in each coordinate's unit (m or rad).
-        max_error_from_model: Largest ``|e|`` per coordinate driven by the model error ``w_k`` alone.
-        loop: The linearised loop itself.
-    """
-
-    @property
-    def stable(self) -> bool:
-        """Every frozen-time spectral radius along the move below 1.
-
-        For this slowly varying loop that is what decides (the growth of the product shrinks
-        as ``rho^k`` after its transient: see ``final_growth`` over a long enough horizon); a
-        fast-varying loop could be unstable with every frozen radius below 1.
-        """
-        return self.rho_max < 1.0
-
-    def to_dict(self) -> dict:
-        """Plain numbers for reports (the loop matrices left out)."""
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "loop"}
-        d["stable"] = self.stable
-        return d
-
-    model: str
-    model_short: str
-    gains: str
-    wn_hz: float
-    zeta: float
-    effect: str
-    rho_min: float
-    rho_max: float
-    lti_rho: float
-    peak_growth: float
-    final_growth: float
-    max_error: tuple[float, ...]
-    max_error_from_model: tuple[float, ...]
-    loop: LinearisedLoop
-
-
-def study_gains(wn_hz=None) -> list[tuple[str, PIDGains]]:
-    """The gain sets the studies run: the default and the soft loops of the experiment study
-    (``wn_hz`` [Hz], default :data:`~ppm_pin.control.study.STUDY_WN_HZ`), and the corners of the
-    Monte-Carlo draws (:class:`~ppm_pin.control.montecarlo.MonteCarloSpec` ``wn_hz`` x ``zeta``)."""
-    from .gains import DEFAULT_KI_RATIO, DEFAULT_ZETA
-    from .montecarlo import MonteCarloSpec
-    from .study import STUDY_WN_HZ
-
-    out: list[tuple[str, PIDGains]] = []
-    spec = MonteCarloSpec()
-    soft = STUDY_WN_HZ if wn_hz is None else tuple(float(f) for f in wn_hz)
-    pairs = [(50.0, DEFAULT_ZETA)] + [(f, DEFAULT_ZETA) for f in soft]
-    pairs += [(f, z) for f in spec.wn_hz for z in spec.zeta]
-    for f, z in dict.fromkeys(pairs):
-        out.append(
-            (
-                f"wn = {f:g} Hz, zeta = {z:g}",
-                PIDGains.from_damping(z, 2.0 * math.pi * f, DEFAULT_KI_RATIO, n=2),
-            )
-        )
-    return out
-
-
-def loop_study(
-    approvals,
-    *,
-    params=None,
-    gains=None,
-    effects=LOOP_STUDY_EFFECTS,
-    horizon: float = 0.2,
-    trajectory: JointTrajectory | None = None,
-) -> list[LoopCase]:
-    """:func:`linearised_loop` for every controller model x gain set x effect.
-
-    The plant is the derived closed form at the effect's plant parameters (the harness checks
-    it against the Pinocchio reference to 1e-9; its analytical derivatives make the
-    linearisation cheap: about 50 ms per case).
-
-    Args:
-        approvals: Controller models cleared by the gate (:class:`~ppm_pin.validation.gate.ModelApproval`).
-        params: Parameters (default Table I).
-        gains: ``[(label, PIDGains)]`` (default :func:`study_gains`).
-        effects: Names of :data:`~ppm_pin.control.scenarios.PRESETS` among :data:`LOOP_STUDY_EFFECTS`.
-        horizon: Time covered [s].
-        trajectory: The move (default :func:`~ppm_pin.control.trajectory.paper_move`).
-    """
-    from ..paper.parameters import as_parameters
-    from ..paper.symbolic import derived_model
-    from .scenarios import PRESETS
-    from .trajectory import paper_move
-
-    bad = [e for e in effects if e not in LOOP_STUDY_EFFECTS]
-    if bad:
-        raise ParameterError(f"effects {bad} have no linear model; choose from {LOOP_STUDY_EFFECTS}")
-    p = as_parameters(params)
-    move = paper_move(p) if trajectory is None else trajectory
-    gain_sets = study_gains() if gains is None else list(gains)
-    plants = {}
-    cache: dict = {}
-    out = []
-    for approval in approvals:
-        for label, g in gain_sets:
-            controller = ComputedTorqueController(approval, g)
-            for e in effects:
-                ni = PRESETS[e]
-                if ni.mass_scale not in plants:
-                    plants[ni.mass_scale] = derived_model(ni.plant_params(p))
-                loop = linearised_loop(
-                    controller,
-                    plants[ni.mass_scale],
-                    move,
-                    horizon=horizon,
-                    delay=ni.delay,
-                    actuator_time_constant=ni.actuator_time_constant or None,
-                    _cache=cache,
-                )
-                rho = loop.spectral_radius()
-                growth = loop.transition_growth()
-                pred = loop.predict()
-                out.append(
-                    LoopCase(
-                        model=approval.label,
-                        model_short=f"{getattr(approval.model, 'name', 'model')} "
-                        f"({'OVERRIDE' if approval.overridden else 'validated'})",
-                        gains=label,
-                        wn_hz=float(math.sqrt(g.kp[0]) / (2.0 * math.pi)),
-                        zeta=float(g.kd[0] / (2.0 * math.sqrt(g.kp[0]))),
-                        effect=e,
-                        rho_min=float(rho.min()),
-                        rho_max=float(rho.max()),
-                        lti_rho=loop.lti_spectral_radius,
-                        peak_growth=float(growth.max()),
-                        final_growth=float(growth[-1]),
-                        max_error=_per_coordinate(np.abs(pred.error).max(axis=0)),
-                        max_error_from_model=_per_coordinate(np.abs(pred.from_model_error).max(axis=0)),
-                        loop=loop,
-                    )
-                )
-    return out

@@ -24,11 +24,10 @@ from typing import Any, Protocol, cast, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._arrays import as_flag, real_scalar
+from .._arrays import as_flag
 from ..errors import ArgumentTypeError, ParameterError
 from ..models.integration import rk4_step
 from ..models.interface import DynamicsModel, coordinates_of
-from ..paper.parameters import Parameters
 
 __all__ = [
     "Friction",
@@ -37,7 +36,6 @@ __all__ = [
     "StepDisturbance",
     "StribeckFriction",
     "rk4_step",
-    "scaled_inertia",
 ]
 
 
@@ -67,7 +65,7 @@ class Friction:
     reversals; with ``v_s = 0.1 mm/s`` and 20 kHz steps the slope
     ``F_c / (v_s m)`` times the step stays well below RK4's stability limit.
     The paper reports no friction values; the defaults of
-    :data:`ppm_pin.control.scenarios` are assumptions for a study.
+    :data:`ppm_pin.paper.control.scenarios` are assumptions for a study.
 
     Attributes:
         coulomb: ``F_c`` [N or N m], one for every coordinate ``(1,)`` or one per coordinate.
@@ -274,17 +272,6 @@ class StepDisturbance:
 
     def __call__(self, t: float) -> np.ndarray:
         return self.force if self.start <= t < self.stop else np.zeros(self.force.shape)
-
-
-def scaled_inertia(params: Parameters, scale: float) -> Parameters:
-    """``params`` with every mass and link inertia multiplied by ``scale`` (plant-model mismatch)."""
-    if not isinstance(params, Parameters):
-        raise ArgumentTypeError(f"params must be Parameters (e.g. Parameters.paper()), got {params!r}")
-    scale = real_scalar(scale, "inertia scale")
-    if not (math.isfinite(scale) and scale > 0.0):
-        raise ParameterError(f"inertia scale must be a finite number > 0, got {scale!r}")
-    names = ("m1", "m2", "m3", "m4", "mp", "I2", "I4")
-    return params.scaled(dict.fromkeys(names, scale))
 
 
 @runtime_checkable

@@ -3,8 +3,8 @@
 Timing (Section V): the controller samples the encoders every ``T = 1/rate``
 (0.5 ms at 2 kHz), computes the forces of eq. (18) and holds them over the
 period (zero-order hold); the plant is integrated with classical RK4 at
-``plant_rate``, any whole multiple of the control rate (default 20 kHz, 10 steps per 2 kHz
-period; a loaded mechanism's default in :func:`~ppm_pin.control.moves.simulate_move` is
+``plant_rate``, any whole multiple of the control rate (default :data:`DEFAULT_STEPS_PER_PERIOD`
+steps per period: 20 kHz at 2 kHz; a loaded mechanism's default in :func:`~ppm_pin.control.moves.simulate_move` is
 :func:`~ppm_pin.control.moves.plant_steps_per_period`: one step per period for a smooth plant,
 whose ODE under the held force is smooth inside the period). Every array carries a
 leading run dimension ``n_runs`` so a batch of runs (different initial
@@ -55,13 +55,15 @@ from .._arrays import as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, PPMError, UnstableGainsError
 from .gains import MAX_DELAY_PERIODS, PIDGains, check_sampled_stability
 from .plant import Plant, rk4_step
-from .sensing import PAPER_ENCODER, Encoder
+from .sensing import IDEAL_ENCODER, Encoder
 from .trajectory import JointTrajectory
 
-__all__ = ["DEFAULT_PLANT_RATE", "SimulationResult", "UnstableLoopWarning", "delay_steps", "simulate"]
+__all__ = ["DEFAULT_STEPS_PER_PERIOD", "SimulationResult", "UnstableLoopWarning", "delay_steps", "simulate"]
 
-DEFAULT_PLANT_RATE = 20_000.0
-"""Plant integration rate [Hz]: 10 RK4 steps per 2 kHz control period."""
+DEFAULT_STEPS_PER_PERIOD = 10
+"""RK4 steps of the plant per control period when :func:`simulate` is given no ``plant_rate``
+(the paper's 2 kHz loop: 20 kHz; :func:`~ppm_pin.control.moves.plant_steps_per_period` finds the
+fewest a loaded mechanism needs)."""
 
 
 class UnstableLoopWarning(RuntimeWarning):
@@ -250,7 +252,7 @@ def _check_simulation_objects(trajectory, controller, plant, encoder, progress) 
         )
     if not callable(getattr(encoder, "measure", None)):
         raise ArgumentTypeError(
-            "encoder must be an Encoder (e.g. PAPER_ENCODER or IDEAL_ENCODER), got "
+            "encoder must be an Encoder (e.g. IDEAL_ENCODER or Encoder(resolution=...)), got "
             f"{encoder!r} ({type(encoder).__name__})"
         )
     if progress is not None and not callable(progress):
@@ -265,8 +267,8 @@ def simulate(
     plant: Plant,
     *,
     horizon: float,
-    plant_rate: float = DEFAULT_PLANT_RATE,
-    encoder: Encoder = PAPER_ENCODER,
+    plant_rate: float | None = None,
+    encoder: Encoder = IDEAL_ENCODER,
     n_runs: int = 1,
     q0=None,
     qd0=None,
@@ -288,9 +290,11 @@ def simulate(
             ``update(t, q_meas, trajectory) -> ControlStep``).
         plant: The simulated manipulator.
         horizon: Simulated time [s] (a whole number of control periods is used).
-        plant_rate: RK4 rate [Hz]; a whole multiple (1, 2, 3, ...) of the control rate (how few
+        plant_rate: RK4 rate [Hz] (default :data:`DEFAULT_STEPS_PER_PERIOD` times the control rate);
+            a whole multiple (1, 2, 3, ...) of the control rate (how few
             steps are accurate enough: :func:`~ppm_pin.control.moves.plant_steps_per_period`).
-        encoder: Position sensing (quantisation, noise).
+        encoder: Position sensing (quantisation, noise); default exact readings
+            (:data:`~ppm_pin.control.sensing.IDEAL_ENCODER`).
         n_runs: Number of runs advanced together.
         q0: Initial position(s) of the independent coordinates, ``(n,)`` or ``(n_runs, n)``
             (default: the trajectory start).
@@ -331,6 +335,8 @@ def simulate(
         :class:`SimulationResult`.
     """
     _check_simulation_objects(trajectory, controller, plant, encoder, progress)
+    if plant_rate is None:
+        plant_rate = DEFAULT_STEPS_PER_PERIOD * float(controller.rate)
     plant_rate = real_scalar(plant_rate, "plant_rate", "Hz")
     horizon = real_scalar(horizon, "horizon", "s")
     if not (math.isfinite(plant_rate) and plant_rate > 0.0):

@@ -1,12 +1,12 @@
-"""Rest-to-rest 5th-order polynomial motion profiles in joint space (Section V).
+"""Rest-to-rest 5th-order polynomial motion profiles in the independent coordinates.
 
-The end-effector move from ``start_xy`` to ``goal_xy`` is mapped to the
-actuators with the inverse kinematics of eq. (2); each actuator then follows
+Each coordinate follows
 
 .. math:: q(t) = q_0 + (q_1 - q_0)\\,(10\\tau^3 - 15\\tau^4 + 6\\tau^5),\\qquad \\tau = t/T,
 
 with zero velocity and acceleration at both ends. Before ``t = 0`` the
-profile holds ``q0``, after ``t = T`` it holds ``q1``.
+profile holds ``q0``, after ``t = T`` it holds ``q1``. The paper's end-effector move of
+Section V (eq. (2) at both ends) is :func:`~ppm_pin.paper.control.trajectory.paper_move`.
 """
 
 from __future__ import annotations
@@ -17,19 +17,9 @@ import math
 import numpy as np
 
 from .._arrays import as_real_array, as_state_array, real_scalar
-from ..errors import (
-    ActuatorRangeError,
-    InputShapeError,
-    NonFiniteInputError,
-    PPMError,
-    TrajectoryError,
-    UnreachablePointError,
-)
-from ..paper.experiment import PAPER_EXPERIMENT
-from ..paper.kinematics import check_actuator_range, inverse_kinematics
-from ..paper.parameters import Parameters, as_parameters
+from ..errors import InputShapeError, NonFiniteInputError, TrajectoryError
 
-__all__ = ["JointTrajectory", "quintic_move", "paper_move", "MIN_DURATION", "MAX_DURATION"]
+__all__ = ["JointTrajectory", "MIN_DURATION", "MAX_DURATION"]
 
 MIN_DURATION = 1e-6
 """Shortest move [s] a profile accepts (1 us, far below one 0.5 ms control period).
@@ -128,33 +118,3 @@ class JointTrajectory:
     def peak_acceleration(self) -> np.ndarray:
         """Peak accelerations per coordinate (10/sqrt(3) |dq| / T^2)."""
         return 10.0 / np.sqrt(3.0) * np.abs(self.q1 - self.q0) / self.duration**2
-
-
-def quintic_move(start_xy, goal_xy, duration: float, params: Parameters | None = None) -> JointTrajectory:
-    """The joint-space quintic profile of an end-effector move (eq. (2) at both ends).
-
-    Raises :class:`TrajectoryError` when an endpoint is unreachable or outside
-    the actuator ranges (the straight joint-space path between two points in
-    the box stays in the box, so the endpoints decide), or when ``duration``
-    is outside [:data:`MIN_DURATION`, :data:`MAX_DURATION`] s.
-    """
-    p = as_parameters(params)
-    duration = real_scalar(duration, "duration", "s")
-    try:
-        start = as_state_array(start_xy, "start_xy")
-        goal = as_state_array(goal_xy, "goal_xy")
-        q0 = inverse_kinematics(start, p, check_range=False)
-        q1 = inverse_kinematics(goal, p, check_range=False)
-        check_actuator_range(q0, p, name=f"start {tuple(start.tolist())} m -> q0")
-        check_actuator_range(q1, p, name=f"goal {tuple(goal.tolist())} m -> q1")
-    except (ActuatorRangeError, UnreachablePointError) as exc:
-        raise TrajectoryError(f"the move cannot be executed: {exc}") from exc
-    except PPMError:
-        raise
-    return JointTrajectory(q0, q1, duration)
-
-
-def paper_move(params: Parameters | None = None) -> JointTrajectory:
-    """Section V: G from (109.5, 73.246) mm to (117, 74.372) mm in 70 ms."""
-    e = PAPER_EXPERIMENT
-    return quintic_move(e.start_xy, e.goal_xy, e.duration, params)

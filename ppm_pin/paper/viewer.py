@@ -466,7 +466,7 @@ class MechanismViewer(SceneViewer):
         play: bool = True,
     ) -> int:
         """Animate a trajectory with ``.duration`` [s] and ``.sample(t) -> (q, qd, qdd)``
-        (e.g. :func:`ppm_pin.control.paper_move`) from ``t = 0`` to its duration."""
+        (e.g. :func:`ppm_pin.paper.control.paper_move`) from ``t = 0`` to its duration."""
         frames = self._frame_times(0.0, float(trajectory.duration), time_scale, fps)
         q_frames = np.asarray(trajectory.sample(frames)[0], dtype=float)
         return self._animate(frames, q_frames, q_frames, fps, repetitions, play)

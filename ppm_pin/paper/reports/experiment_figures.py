@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ...control.metrics import end_effector_path
-from ...control.study import CaseResult, summarize_effects
+from ..control.metrics import end_effector_path
+from ..control.study import CaseResult, summarize_effects
 from ..experiment import PAPER_EXPERIMENT
 from ..parameters import Parameters
 

@@ -1,11 +1,11 @@
 """The report of the simulated experiment (Section V): Markdown with Tables II and III, JSON, figures.
 
 The figures are drawn by :mod:`ppm_pin.paper.reports.experiment_figures`, the
-answers computed by :func:`ppm_pin.control.findings.findings`; this module
+answers computed by :func:`ppm_pin.paper.control.findings.findings`; this module
 writes them.
 
 :func:`write_experiment_report` takes the cases of
-:func:`ppm_pin.control.study.paper_study` and writes into a folder:
+:func:`ppm_pin.paper.control.study.paper_study` and writes into a folder:
 
 - ``report.md``: setup, validation of the controller models, Table II / III
   beside the paper's columns, the model comparison, the non-ideality study,
@@ -26,11 +26,12 @@ from pathlib import Path
 import numpy as np
 
 from ..._json import json_safe
-from ...control.findings import findings
 from ...control.gains import DEFAULT_WN, PIDGains, discrete_spectral_radius
-from ...control.metrics import DEFAULT_ACCURACY_WINDOW, end_effector_path, settling_time
-from ...control.scenarios import PRESETS
-from ...control.study import DEFAULT_HORIZON, CaseResult, cases_by, summarize_effects
+from ...control.metrics import DEFAULT_ACCURACY_WINDOW, settling_time
+from ..control.findings import findings
+from ..control.metrics import end_effector_path
+from ..control.scenarios import PRESETS
+from ..control.study import DEFAULT_HORIZON, CaseResult, cases_by, summarize_effects
 from ..experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
 from ..parameters import Parameters
 from .experiment_figures import (
@@ -96,7 +97,7 @@ def settling_reading(t, error, t_start: float, band: float = PAPER_EXPERIMENT.ac
 
     Args:
         t: Sample times (K,) [s].
-        error: ``(n_axes, K)`` error of G [m] (as :func:`~ppm_pin.control.metrics.experiment_metrics`).
+        error: ``(n_axes, K)`` error of G [m] (as :func:`~ppm_pin.paper.control.metrics.experiment_metrics`).
         t_start: End of the profile [s], where the settling time is measured from.
         band: Half-width of the band [m].
 
@@ -536,14 +537,14 @@ def write_experiment_report(
     """Write ``report.md``, ``report.json`` and ``figures/`` into ``output``; returns the paths.
 
     Args:
-        cases: From :func:`ppm_pin.control.study.paper_study` (its first
+        cases: From :func:`ppm_pin.paper.control.study.paper_study` (its first
             ``models`` case is the protocol case of Figs. 6-14).
         output: Folder (created if missing).
         params: Parameters of the manipulator.
         gains: The default gains (for the setup section).
         validations: ``(model label, validation report or None)`` per controller model.
         settings: Extra setup facts for the report (plain values).
-        loop_cases: From :func:`ppm_pin.control.loop_linearization.loop_study` (a section and a
+        loop_cases: From :func:`ppm_pin.paper.control.loop_study.loop_study` (a section and a
             figure when given).
         identification: What identification found, given beside Table II: findings
             (:func:`~ppm_pin.paper.reports.identification_report.read_identification`), or a text saying why

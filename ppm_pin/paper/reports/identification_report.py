@@ -1,9 +1,9 @@
 """The report of the Table II identification: Markdown, JSON and figures.
 
 :func:`write_identification_report` takes a
-:class:`~ppm_pin.control.identification.SearchResult` (and optionally the
+:class:`~ppm_pin.paper.control.identification.SearchResult` (and optionally the
 Pinocchio-plant checks and noise replicates of its best fits, see
-:func:`~ppm_pin.control.identification.check_fits`) and writes into a folder
+:func:`~ppm_pin.paper.control.identification.check_fits`) and writes into a folder
 ``identification.md``, ``identification.json`` and PNG figures. Figures are
 :class:`matplotlib.figure.Figure` objects (no pyplot state, no backend switch).
 """
@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from ..._json import json_safe
-from ...control.identification import (
+from ...errors import ParameterError, StoredReportError
+from ..control.identification import (
     CATEGORICAL,
     FIG_13_14_SHAPE,
     BandShape,
@@ -32,8 +33,7 @@ from ...control.identification import (
     identifiability,
     plausibility,
 )
-from ...control.sensing import LASER_RESOLUTION
-from ...errors import ParameterError, StoredReportError
+from ..control.rig import LASER_RESOLUTION
 from ..experiment import PAPER_EXPERIMENT
 
 __all__ = [
@@ -376,7 +376,7 @@ def identification_markdown(
             key = text.split(" = ")[0].split(" (")[0] if " = " in text else text.split(" (")[0]
             reasons[key] = reasons.get(key, 0) + 1
     md.append("Rules (each with why): ")
-    from ...control.identification import IMPLAUSIBLE
+    from ..control.identification import IMPLAUSIBLE
 
     for name, (limit, text) in IMPLAUSIBLE.items():
         md.append(f"- {name} > {limit:g}: {text}")
@@ -539,8 +539,8 @@ class CandidateFit:
         candidate: Its configuration (real values in paper units, categorical choices).
         numbers: Settling X, Y [ms] (inf = not settled), accuracy X, Y [um] of its laser reading.
         residuals: Each number's difference from the paper's in printed-precision units
-            (:meth:`~ppm_pin.control.identification.Target.residuals`; <= 1 in size: within precision).
-        implausible: Why :func:`~ppm_pin.control.identification.plausibility` calls it implausible
+            (:meth:`~ppm_pin.paper.control.identification.Target.residuals`; <= 1 in size: within precision).
+        implausible: Why :func:`~ppm_pin.paper.control.identification.plausibility` calls it implausible
             (empty: plausible).
         saturation_known: False when the file did not record whether the run saturated the actuators
             (files written before it did); ``implausible`` then judges the values alone.
@@ -586,7 +586,7 @@ class IdentificationFindings:
         written_by: The ``ppm-pin`` version that wrote it (its folder's manifest), or None.
         result: The search, rebuilt from the file's samples (no run repeated).
         facts: The facts the identification report computed (its JSON ``facts``: fit counts,
-            :func:`~ppm_pin.control.identification.identifiability` of each set of fits, checks).
+            :func:`~ppm_pin.paper.control.identification.identifiability` of each set of fits, checks).
         identifiability: ``title -> Identifiability`` of those facts.
         closest: The candidate with the smallest fit error (None: every run failed).
         closest_plausible: The plausible candidate with the smallest fit error, or None.
@@ -639,7 +639,7 @@ def _floats(x, none: float) -> np.ndarray:
 
 def _search_from(data: dict, path: Path) -> SearchResult:
     """The :class:`SearchResult` of an ``identification.json`` with its samples."""
-    from ...control.identification import Dimension, Evaluation, SearchSettings, SearchSpace, Target
+    from ..control.identification import Dimension, Evaluation, SearchSettings, SearchSpace, Target
 
     sm = data["samples"]
     space = SearchSpace(
@@ -649,7 +649,7 @@ def _search_from(data: dict, path: Path) -> SearchResult:
     t = dict(data["target"])
     shape = t.pop("shape", None)
     if shape is not None:
-        from ...control.identification import ShapeTarget
+        from ..control.identification import ShapeTarget
 
         shape = ShapeTarget(approach=tuple(shape["approach"]), side_penalty_ms=shape["side_penalty_ms"])
     target = Target(

@@ -1,6 +1,6 @@
 """The Monte-Carlo report: histogram PNG, JSON and a Markdown summary.
 
-:func:`write_montecarlo_report` takes a :class:`~ppm_pin.control.montecarlo.MonteCarloResult`
+:func:`write_montecarlo_report` takes a :class:`~ppm_pin.paper.control.montecarlo.MonteCarloResult`
 and writes into a folder:
 
 - ``montecarlo.png``: histograms of the settling time and the end-point
@@ -20,7 +20,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..._json import json_safe
-from ...control.montecarlo import MonteCarloResult
+from ..control.montecarlo import MonteCarloResult
 from ..experiment import PAPER_EXPERIMENT, TABLE_II
 from ..symbolic.perturbed import PERTURBED_PARAMETERS
 

@@ -35,18 +35,21 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..errors import ParameterError, UnstableGainsError
-from ..paper.experiment import PAPER_EXPERIMENT
-from ..paper.parameters import Parameters, as_parameters
-from ..paper.symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel, run_parameters
-from .controller import DEFAULT_FORCE_LIMIT, ComputedTorqueController
-from .gains import DEFAULT_KI_RATIO, PIDGains
-from .metrics import DEFAULT_ACCURACY_WINDOW, _axis_pair, end_effector_path, end_point_accuracy, settling_time
-from .plant import Plant
-from .sensing import PAPER_ENCODER, Encoder
-from .simulation import DEFAULT_PLANT_RATE, SimulationResult, simulate
+from ...control.controller import ComputedTorqueController
+from ...control.gains import DEFAULT_KI_RATIO, PIDGains
+from ...control.metrics import DEFAULT_ACCURACY_WINDOW, end_point_accuracy, settling_time
+from ...control.plant import Plant
+from ...control.sensing import Encoder
+from ...control.simulation import SimulationResult, simulate
+from ...control.trajectory import JointTrajectory
+from ...errors import ParameterError, UnstableGainsError
+from ..experiment import PAPER_EXPERIMENT
+from ..parameters import Parameters, as_parameters
+from ..symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel, run_parameters
+from .metrics import _axis_pair, end_effector_path
+from .rig import PAPER_ENCODER, PAPER_FORCE_LIMIT, PAPER_PLANT_RATE
 from .study import DEFAULT_HORIZON
-from .trajectory import JointTrajectory, paper_move
+from .trajectory import paper_move
 
 __all__ = [
     "MonteCarloSpec",
@@ -88,8 +91,8 @@ class MonteCarloSpec:
     ki_ratio: float = DEFAULT_KI_RATIO
     seed: int = 0
     horizon: float = DEFAULT_HORIZON
-    plant_rate: float = DEFAULT_PLANT_RATE
-    force_limit: float = DEFAULT_FORCE_LIMIT
+    plant_rate: float = PAPER_PLANT_RATE
+    force_limit: float = PAPER_FORCE_LIMIT
     encoder: Encoder = PAPER_ENCODER
     chunk: int = DEFAULT_CHUNK
 
@@ -210,7 +213,7 @@ def _chunk_metrics(result: SimulationResult, params: Parameters, t_start: float)
     G = end_effector_path(result.q, params)  # (n, K, 2)
     G_d = end_effector_path(result.q_des, params)  # (K, 2)
     err = np.moveaxis(G - G_d, -1, -2)  # (n, 2, K)
-    ts = np.asarray(settling_time(result.t, err, t_start)).reshape(-1, 2)
+    ts = np.asarray(settling_time(result.t, err, t_start, PAPER_EXPERIMENT.accuracy_band)).reshape(-1, 2)
     acc = np.asarray(end_point_accuracy(result.t, err)).reshape(-1, 2)
     track = np.max(np.abs(err), axis=-1)
     force = np.max(np.abs(result.force_applied), axis=1)
@@ -219,7 +222,9 @@ def _chunk_metrics(result: SimulationResult, params: Parameters, t_start: float)
 
 def _simulate_chunk(spec, trajectory, approval, params, factors, gains, progress, seed):
     plant = Plant(PerturbedPlantModel(params, factors), label="derived closed form, per-run parameters")
-    controller = ComputedTorqueController(approval, gains=gains, force_limit=spec.force_limit)
+    controller = ComputedTorqueController(
+        approval, gains=gains, rate=PAPER_EXPERIMENT.control_rate, force_limit=spec.force_limit
+    )
     return simulate(
         trajectory,
         controller,
@@ -313,7 +318,7 @@ def validate_runs(
     The batched run is simulated again here (as a batch of the selected runs)
     so its full record can be compared sample by sample with the Pinocchio run.
     """
-    from ..models.reference import ReferenceModel
+    from ...models.reference import ReferenceModel
 
     spec = result.spec
     if spec.encoder.noise_std > 0.0:
@@ -330,7 +335,9 @@ def validate_runs(
     ts_b, acc_b, _, _ = _chunk_metrics(batch, p, trajectory.duration)
     comparisons = []
     for j, (i, run_params) in enumerate(zip(runs, run_parameters(p, result.factors[idx]))):
-        controller = ComputedTorqueController(approval, gains=gains.run(j), force_limit=spec.force_limit)
+        controller = ComputedTorqueController(
+            approval, gains=gains.run(j), rate=PAPER_EXPERIMENT.control_rate, force_limit=spec.force_limit
+        )
         single = simulate(
             trajectory,
             controller,

@@ -23,7 +23,7 @@ sampling, the derivative source, the derivative filter (low-pass or raw
 backward difference) and the velocity in ``C`` per run, and per batch the
 controller's model (validated derived model, or eqs. (8)-(14) as printed
 with only the row convention undone, through an override). The recorded G (eq. (1)) is read by
-a :class:`~ppm_pin.control.sensing.LaserSensor` (0.91 um steps, noise,
+a :class:`~ppm_pin.paper.control.rig.LaserSensor` (0.91 um steps, noise,
 bandwidth, quantiser phase), and the settling time and end-point accuracy
 of :mod:`~ppm_pin.control.metrics` are taken on the reading minus the
 reading of the goal.
@@ -70,17 +70,20 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import OptionalDependencyError, ParameterError
-from ..paper.experiment import PAPER_EXPERIMENT, TABLE_II
-from ..paper.parameters import Parameters
-from ..paper.symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel
-from .controller import DEFAULT_DERIVATIVE_CUTOFF, DEFAULT_FORCE_LIMIT, ComputedTorqueController
-from .gains import PIDGains
-from .metrics import end_effector_path, end_point_accuracy, settling_time
-from .plant import Plant, StribeckFriction
-from .sensing import LASER_RESOLUTION, Encoder, LaserSensor
-from .simulation import DEFAULT_PLANT_RATE, simulate
-from .trajectory import JointTrajectory, paper_move
+from ...control.controller import DEFAULT_DERIVATIVE_CUTOFF, ComputedTorqueController
+from ...control.gains import PIDGains
+from ...control.metrics import end_point_accuracy, settling_time
+from ...control.plant import Plant, StribeckFriction
+from ...control.sensing import Encoder
+from ...control.simulation import simulate
+from ...control.trajectory import JointTrajectory
+from ...errors import OptionalDependencyError, ParameterError
+from ..experiment import PAPER_EXPERIMENT, TABLE_II
+from ..parameters import Parameters
+from ..symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel
+from .metrics import end_effector_path
+from .rig import LASER_RESOLUTION, PAPER_FORCE_LIMIT, PAPER_PLANT_RATE, LaserSensor
+from .trajectory import paper_move
 
 __all__ = [
     "CATEGORICAL",
@@ -642,7 +645,7 @@ def simulate_candidate(
     horizon: float = 0.2,
     seed: int = 0,
     plant_model=None,
-    force_limit: float = DEFAULT_FORCE_LIMIT,
+    force_limit: float = PAPER_FORCE_LIMIT,
     record: str = "state",
     record_stride: int = LASER_RECORD_STRIDE,
 ):
@@ -669,6 +672,7 @@ def simulate_candidate(
     controller = ComputedTorqueController(
         approval,
         gains=gains,
+        rate=PAPER_EXPERIMENT.control_rate,
         force_limit=force_limit,
         derivative_cutoff=cutoff,
         feedforward=choices["feedforward"],
@@ -687,13 +691,15 @@ def simulate_candidate(
         static=fc * np.repeat(values["static_ratio"][:, None], 2, axis=1),
         viscous=np.repeat(values["viscous"][:, None], 2, axis=1),
     )
-    encoder = Encoder(noise_std=values["encoder_noise_um"] * 1e-6)
+    encoder = Encoder(
+        resolution=PAPER_EXPERIMENT.encoder_resolution, noise_std=values["encoder_noise_um"] * 1e-6
+    )
     return simulate(
         trajectory,
         controller,
         Plant(plant_model, friction=friction),
         horizon=horizon,
-        plant_rate=DEFAULT_PLANT_RATE,
+        plant_rate=PAPER_PLANT_RATE,
         encoder=encoder,
         n_runs=n,
         seed=seed,
@@ -718,7 +724,8 @@ def _outcomes(result, values, params: Parameters, seed: int):
     G = end_effector_path(result.q, params)
     G_d = end_effector_path(result.q_des, params)
     err = _laser_errors(result.t, G, G_d, values, range(n), seed)
-    ts = np.asarray(settling_time(result.t, err, result.trajectory.duration)).reshape(n, 2) * 1e3
+    band = PAPER_EXPERIMENT.accuracy_band
+    ts = np.asarray(settling_time(result.t, err, result.trajectory.duration, band)).reshape(n, 2) * 1e3
     acc = np.asarray(end_point_accuracy(result.t, err)).reshape(n, 2) * 1e6
     peak = np.max(np.abs(result.force_applied), axis=(1, 2))
     shape = BandShape.of(result.t, err, np.sign(G_d[-1] - G_d[0]))
@@ -729,7 +736,7 @@ class ControllerApprovals:
     """The controller models of :data:`CATEGORICAL` ``model``, built, validated and cleared once each.
 
     ``approvals(key)`` returns the :class:`~ppm_pin.validation.gate.ModelApproval` of
-    :func:`~ppm_pin.control.study.controller_models` (the printed model through an override);
+    :func:`~ppm_pin.paper.control.study.controller_models` (the printed model through an override);
     ``known`` holds approvals already made (``key -> ModelApproval``), used as they are.
     """
 
@@ -797,8 +804,8 @@ class _ModelRecipe:
     @staticmethod
     def of(model) -> "_ModelRecipe | None":
         """The recipe of ``model``, or None for a model of another kind (it then travels as it is)."""
-        from ..paper.models.convention import ConventionAdapted
-        from ..paper.symbolic.numeric import SymbolicModel
+        from ..models.convention import ConventionAdapted
+        from ..symbolic.numeric import SymbolicModel
 
         if isinstance(model, ConventionAdapted):
             inner = _ModelRecipe.of(model.model)
@@ -824,8 +831,8 @@ class _ModelRecipe:
             setattr(model, name, value)
         if self.signs is None:
             return model
-        from ..paper.models.convention import ConventionAdapted
-        from ..paper.validation.conventions import RowConvention
+        from ..models.convention import ConventionAdapted
+        from ..validation.conventions import RowConvention
 
         return ConventionAdapted(model, RowConvention(self.signs, self.order), name=self.adapted_name)
 
@@ -843,7 +850,7 @@ class _Clearance:
 
     @staticmethod
     def of(approval) -> "_Clearance":
-        from ..validation.gate import ModelApproval
+        from ...validation.gate import ModelApproval
 
         recipe = _ModelRecipe.of(approval.model) if isinstance(approval, ModelApproval) else None
         if recipe is None:
@@ -854,7 +861,7 @@ class _Clearance:
         """The approval in this process."""
         if self.recipe is None:
             return self.approval
-        from ..validation.gate import ModelApproval
+        from ...validation.gate import ModelApproval
 
         return ModelApproval.from_record(self.recipe.build(), self.record)
 
@@ -942,7 +949,7 @@ def _resolve_jobs(n_jobs, workers, default: int) -> int:
 
 
 def _check_backend(backend, address) -> None:
-    from ..studies.backends import BACKENDS
+    from ...studies.backends import BACKENDS
 
     if backend not in BACKENDS:
         raise ParameterError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -1033,7 +1040,7 @@ def evaluate(
             # serial and joblib finish in order (exact); dask may credit another batch's size (same sum)
             progress(sizes[done - 1])
 
-    from ..studies.backends import map_chunks
+    from ...studies.backends import map_chunks
 
     outs = map_chunks(
         _simulate_batch,
@@ -1055,7 +1062,7 @@ def evaluate(
         shape.first_entry_ms[rows] = out["shape"].first_entry_ms
         shape.entries[rows] = out["shape"].entries
         shape.approach[rows] = out["shape"].approach
-    saturated = peak >= DEFAULT_FORCE_LIMIT * (1.0 - 1e-9)
+    saturated = peak >= PAPER_FORCE_LIMIT * (1.0 - 1e-9)
     return Evaluation(vals, ch, ts, acc, peak, saturated, failed, shape)
 
 
@@ -1600,8 +1607,8 @@ def check_fits(
 ) -> list[FitCheck]:
     """Re-simulate candidates ``rows`` alone on the closed-form and the Pinocchio plant (same seed), and
     with ``n_replicates`` other noise seeds on the closed-form plant."""
-    from ..models.reference import ReferenceModel
-    from .plant import scaled_inertia
+    from ...models.reference import ReferenceModel
+    from .scenarios import scaled_inertia
 
     p = Parameters.paper() if params is None else params
     approvals = ControllerApprovals(p) if approvals is None else approvals

@@ -21,13 +21,17 @@ direct-drive stage so that their effect on settling can be compared:
 from __future__ import annotations
 
 import dataclasses
+import math
 
-from ..paper.experiment import PAPER_EXPERIMENT
-from ..paper.parameters import Parameters
-from .plant import Friction, Plant, StepDisturbance, scaled_inertia
-from .sensing import Encoder
+from ..._arrays import real_scalar
+from ...control.plant import Friction, Plant, StepDisturbance
+from ...control.sensing import Encoder
+from ...errors import ArgumentTypeError, ParameterError
+from ..experiment import PAPER_EXPERIMENT
+from ..parameters import Parameters
 
 __all__ = [
+    "scaled_inertia",
     "DEFAULT_ACTUATOR_LAG",
     "DEFAULT_DELAY",
     "DEFAULT_DISTURBANCE",
@@ -51,6 +55,17 @@ DEFAULT_DELAY = 1.0 / PAPER_EXPERIMENT.control_rate
 
 DEFAULT_ACTUATOR_LAG = 0.2e-3
 """Assumed actuator (current loop + amplifier) time constant [s]: 0.2 ms, ~800 Hz bandwidth."""
+
+
+def scaled_inertia(params: Parameters, scale: float) -> Parameters:
+    """``params`` with every mass and link inertia multiplied by ``scale`` (plant-model mismatch)."""
+    if not isinstance(params, Parameters):
+        raise ArgumentTypeError(f"params must be Parameters (e.g. Parameters.paper()), got {params!r}")
+    scale = real_scalar(scale, "inertia scale")
+    if not (math.isfinite(scale) and scale > 0.0):
+        raise ParameterError(f"inertia scale must be a finite number > 0, got {scale!r}")
+    names = ("m1", "m2", "m3", "m4", "mp", "I2", "I4")
+    return params.scaled(dict.fromkeys(names, scale))
 
 
 @dataclasses.dataclass(frozen=True)

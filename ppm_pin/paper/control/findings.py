@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from ..paper.experiment import PAPER_EXPERIMENT
+from ..experiment import PAPER_EXPERIMENT
 from .study import CaseResult, cases_by, summarize_effects
 
 __all__ = ["findings"]

@@ -2,7 +2,7 @@
 
 A *case* is one closed-loop run of a move with one controller model (a
 :class:`~ppm_pin.validation.gate.ModelApproval`), one set of
-:class:`~ppm_pin.control.scenarios.NonIdealities` and one set of gains, on the
+:class:`~ppm_pin.paper.control.scenarios.NonIdealities` and one set of gains, on the
 Pinocchio reference plant. :func:`run_case` runs one; :func:`paper_study`
 runs the three comparisons the report shows:
 
@@ -23,16 +23,19 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 
-from ..errors import ParameterError, UnvalidatedModelError
-from ..models.reference import ReferenceModel
-from ..paper.parameters import Parameters, as_parameters
-from ..validation.gate import ModelApproval
-from .controller import DEFAULT_FORCE_LIMIT, ComputedTorqueController
-from .gains import DEFAULT_WN, PIDGains
+from ...control.controller import ComputedTorqueController
+from ...control.gains import DEFAULT_WN, PIDGains
+from ...control.simulation import SimulationResult, simulate
+from ...control.trajectory import JointTrajectory
+from ...errors import ParameterError, UnvalidatedModelError
+from ...models.reference import ReferenceModel
+from ...validation.gate import ModelApproval
+from ..experiment import PAPER_EXPERIMENT
+from ..parameters import Parameters, as_parameters
 from .metrics import ExperimentMetrics, experiment_metrics
+from .rig import PAPER_FORCE_LIMIT, PAPER_PLANT_RATE
 from .scenarios import PRESETS, NonIdealities
-from .simulation import DEFAULT_PLANT_RATE, SimulationResult, simulate
-from .trajectory import JointTrajectory, paper_move
+from .trajectory import paper_move
 
 __all__ = [
     "DEFAULT_HORIZON",
@@ -112,12 +115,12 @@ def controller_models(
     it, or raises :class:`~ppm_pin.errors.UnvalidatedModelError` when
     ``on_failure="raise"``.
     """
-    from ..models.interface import DynamicsModel
-    from ..paper.models.convention import ConventionAdapted
-    from ..paper.symbolic import derived_model, paper_model
-    from ..paper.validation import validate
-    from ..paper.validation.harness import DEFAULT_N_STATES
-    from ..validation import approve, override
+    from ...models.interface import DynamicsModel
+    from ...validation import approve, override
+    from ..models.convention import ConventionAdapted
+    from ..symbolic import derived_model, paper_model
+    from ..validation import validate
+    from ..validation.harness import DEFAULT_N_STATES
 
     p = as_parameters(params)
     unknown = [k for k in keys if k not in MODEL_CHOICES]
@@ -224,8 +227,8 @@ def run_case(
     params: Parameters | None = None,
     gains: PIDGains | None = None,
     horizon: float = DEFAULT_HORIZON,
-    plant_rate: float = DEFAULT_PLANT_RATE,
-    force_limit: float = DEFAULT_FORCE_LIMIT,
+    plant_rate: float = PAPER_PLANT_RATE,
+    force_limit: float = PAPER_FORCE_LIMIT,
     force_constant: float | None = None,
     record_stride: int = 2,
     seed: int = 0,
@@ -248,7 +251,9 @@ def run_case(
     if plant_params not in cache:
         cache[plant_params] = ReferenceModel(plant_params)
     plant_model = cache[plant_params]
-    controller = ComputedTorqueController(approval, gains=gains, force_limit=force_limit)
+    controller = ComputedTorqueController(
+        approval, gains=gains, rate=PAPER_EXPERIMENT.control_rate, force_limit=force_limit
+    )
     result = simulate(
         trajectory,
         controller,
