@@ -15,7 +15,6 @@ The paper's harness (its actuator box, the diagnosis in the symbols of eqs. (8)-
 :func:`ppm_pin.paper.validation.validate`, built on this package.
 """
 
-from .chain import ChainValidationReport, validate_chain  # goes with the next commit (its callers move)
 from .checks import CHECK_KINDS, Check
 from .comparison import COMPARE_TOLERANCE, Comparison, compare
 from .gate import ModelApproval, approve, override
@@ -35,6 +34,4 @@ __all__ = [
     "ModelApproval",
     "approve",
     "override",
-    "validate_chain",
-    "ChainValidationReport",
 ]
