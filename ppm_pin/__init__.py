@@ -30,7 +30,7 @@ __all__ = [
 
 _LAZY = {
     "Parameters": ".paper.parameters",
-    "ReferenceModel": ".models",
+    "ReferenceModel": ".paper.models",
     "ClosedChainModel": ".models",
     "load": ".models.loader",
     "save": ".models.saving",

@@ -10,10 +10,10 @@ from ppm_pin.control import Plant, simulate
 from ppm_pin.control.plant import Friction, StribeckFriction
 from ppm_pin.control.sensing import Encoder
 from ppm_pin.errors import ParameterError
-from ppm_pin.models.reference import ReferenceModel
 from ppm_pin.paper.control import paper_move
 from ppm_pin.paper.control.rig import LASER_RESOLUTION, PAPER_ENCODER, LaserSensor, paper_controller
 from ppm_pin.paper.experiment import PAPER_EXPERIMENT
+from ppm_pin.paper.models.reference import ReferenceModel
 from ppm_pin.paper.parameters import Parameters
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.validation import override

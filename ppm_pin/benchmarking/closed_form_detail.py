@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ValidationError
-from ..models.reference import ReferenceModel
+from ..paper.models.reference import ReferenceModel
 from ..paper.parameters import Parameters
 from ..paper.symbolic import derived_model, paper_model
 from ..paper.symbolic.codegen import parameter_array, write_c_sources

@@ -227,7 +227,7 @@ class BenchContext:
     """
 
     def __init__(self, config: BenchConfig, params: Parameters | None = None) -> None:
-        from ..models.reference import ReferenceModel
+        from ..paper.models.reference import ReferenceModel
 
         self.config = config
         self.params = Parameters.paper() if params is None else params

@@ -94,8 +94,8 @@ def run_info(args: argparse.Namespace) -> int:
 
     from .. import forward_kinematics, inverse_kinematics
     from ..errors import PPMError
-    from ..models import ReferenceModel
     from ..paper import experiment
+    from ..paper.models import ReferenceModel
     from ..paper.parameters import Parameters
 
     start = np.array(experiment.PAPER_EXPERIMENT.start_xy)

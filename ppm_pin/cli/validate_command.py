@@ -214,7 +214,7 @@ def _model_to_validate(name: str, params, settings: dict):
     if name == "derived":
         return derived_model(params)
     if name == "reference":
-        from ..models import ReferenceModel
+        from ..paper.models import ReferenceModel
 
         return ReferenceModel(params)
     printed = paper_model(params)

@@ -12,11 +12,9 @@ The paper's robot (its :class:`~ppm_pin.paper.models.reference.ReferenceModel`, 
 
 from .closed_chain import ClosedChainModel, ConstraintSolution
 from .interface import DynamicsModel
-from .reference import ReferenceModel
 
 __all__ = [
     "ClosedChainModel",
     "ConstraintSolution",
     "DynamicsModel",
-    "ReferenceModel",
 ]

@@ -270,7 +270,7 @@ class MechanismViewer(SceneViewer):
             self._start(params, viewer, workspace, q, legend, host, port)
 
     def _start(self, params, viewer, workspace, q, legend, host, port) -> None:
-        from ..models import ReferenceModel
+        from .models import ReferenceModel
 
         self.params = as_parameters(params)
         self.reference = ReferenceModel(self.params)

@@ -1607,7 +1607,7 @@ def check_fits(
 ) -> list[FitCheck]:
     """Re-simulate candidates ``rows`` alone on the closed-form and the Pinocchio plant (same seed), and
     with ``n_replicates`` other noise seeds on the closed-form plant."""
-    from ...models.reference import ReferenceModel
+    from ..models.reference import ReferenceModel
     from .scenarios import scaled_inertia
 
     p = Parameters.paper() if params is None else params

@@ -318,7 +318,7 @@ def validate_runs(
     The batched run is simulated again here (as a batch of the selected runs)
     so its full record can be compared sample by sample with the Pinocchio run.
     """
-    from ...models.reference import ReferenceModel
+    from ..models.reference import ReferenceModel
 
     spec = result.spec
     if spec.encoder.noise_std > 0.0:

@@ -28,9 +28,9 @@ from ...control.gains import DEFAULT_WN, PIDGains
 from ...control.simulation import SimulationResult, simulate
 from ...control.trajectory import JointTrajectory
 from ...errors import ParameterError, UnvalidatedModelError
-from ...models.reference import ReferenceModel
 from ...validation.gate import ModelApproval
 from ..experiment import PAPER_EXPERIMENT
+from ..models.reference import ReferenceModel
 from ..parameters import Parameters, as_parameters
 from .metrics import ExperimentMetrics, experiment_metrics
 from .rig import PAPER_FORCE_LIMIT, PAPER_PLANT_RATE

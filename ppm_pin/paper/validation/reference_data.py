@@ -62,7 +62,7 @@ _CACHE: "collections.OrderedDict[tuple, ReferenceData]" = collections.OrderedDic
 @functools.lru_cache(maxsize=CACHE_SIZE)
 def reference_model(params: Parameters):
     """The Pinocchio :class:`~ppm_pin.ReferenceModel` of ``params`` (built once per parameter set)."""
-    from ...models.reference import ReferenceModel
+    from ..models.reference import ReferenceModel
 
     return ReferenceModel(params)
 

@@ -18,13 +18,19 @@ import operator
 import numpy as np
 import pinocchio as pin
 
-from .._arrays import as_flag, as_state_array
-from ..description.loops import read_loop_closures
-from ..errors import ActuatorRangeError, AssemblyError, DescriptionError, ImmutableModelError, InputShapeError
-from ..paper.kinematics import RANGE_TOLERANCE, check_actuator_range
-from ..paper.parameters import Parameters, as_parameters
-from ..paper.urdf import ACTUATED_JOINTS, JOINT_NAMES, robot_urdf_string
-from .closed_chain import ClosedChainModel
+from ..._arrays import as_flag, as_state_array
+from ...description.loops import read_loop_closures
+from ...errors import (
+    ActuatorRangeError,
+    AssemblyError,
+    DescriptionError,
+    ImmutableModelError,
+    InputShapeError,
+)
+from ...models.closed_chain import ClosedChainModel
+from ..kinematics import RANGE_TOLERANCE, check_actuator_range
+from ..parameters import Parameters, as_parameters
+from ..urdf import ACTUATED_JOINTS, JOINT_NAMES, robot_urdf_string
 
 __all__ = ["ReferenceModel", "END_EFFECTOR_FRAME"]
 
