@@ -508,11 +508,18 @@ def simulate_move(
     )
     limit = effort_limits(chain) if force_limit is None else force_limit
     controller = ComputedTorqueController(approval, gains=gains, rate=rate, force_limit=limit)
+    # the run starts fresh on both sides: the plant on a workspace of its own (below), the controller
+    # model from its initial guess (a warm start left by earlier calls, e.g. a validation's states,
+    # may sit on another assembly branch than the move's)
+    reset = getattr(approval.model, "reset_warm_start", None)
+    if callable(reset):
+        reset()
     plant = Plant(
         chain,
         friction=friction,
         disturbance=disturbance,
         label=f"{getattr(chain, 'name', 'mechanism')} (Pinocchio closed chain)",
+        **_scratch_data(chain),  # the run's own workspace: it starts fresh, whatever the chain did before
     )
     horizon = (
         float(trajectory.duration) + DEFAULT_SETTLE_TIME

@@ -26,6 +26,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._arrays import as_flag
 from ..errors import ArgumentTypeError, ParameterError
+from ..models.chain_runs import held_runs
+from ..models.closed_chain import ClosedChainData, ClosedChainModel
 from ..models.integration import rk4_step
 from ..models.interface import DynamicsModel, coordinates_of
 
@@ -299,6 +301,13 @@ class Plant:
             ``rk4_held`` where it has one and nothing here depends on time or velocity (default
             True: the compiled kernel's step); False: stage by stage with :func:`rk4_step`
             (the same RK4 steps, for comparison).
+        data: The workspace the plant evaluates the model with (a
+            :class:`~ppm_pin.models.closed_chain.ClosedChainData` of ``model``:
+            ``model.create_data()``), or None: the model's default (the calling thread's, shared
+            with whatever else evaluates the model there, e.g. a controller holding the same
+            model). With a data of its own and a closed chain that the core can step alone (no
+            ``initial_guess`` of its own, independent coordinates a vector space),
+            :meth:`held_period` takes a control period's closure gap and RK4 steps in one call.
     """
 
     def __init__(
@@ -308,6 +317,7 @@ class Plant:
         disturbance: Callable[[float], np.ndarray] | None = None,
         label: str | None = None,
         held_periods: bool = True,
+        data: ClosedChainData | None = None,
     ) -> None:
         if not callable(getattr(model, "forward_dynamics", None)) or not callable(
             getattr(model, "dynamics", None)
@@ -354,6 +364,20 @@ class Plant:
         # a closed form (the paper's ClosedFormModel) says so: its 2x2 systems are solved here
         self._closed_form = getattr(model, "closed_form", False) is True
         self._assembling = isinstance(model, _Assembling)  # a runtime Protocol check costs ~50 us: once
+        if data is not None and not (isinstance(data, ClosedChainData) and data.model is model):
+            raise ArgumentTypeError(
+                f"data must be None or a ClosedChainData of this plant's model (model.create_data()), got {data!r}"
+            )
+        self.data = data
+        """The model's workspace of this plant's evaluations (None: the model's default)."""
+        self._with = {} if data is None else {"data": data}
+        # the core steps a period alone: no seed of the model's own to hand it, x in a vector space
+        self._one_call = (
+            data is not None
+            and isinstance(model, ClosedChainModel)
+            and type(model).initial_guess is ClosedChainModel.initial_guess
+            and model.nx == model.nu
+        )
 
     @property
     def params(self) -> Any:
@@ -375,7 +399,7 @@ class Plant:
         F_total = F
         if self.disturbance is not None:
             F_total = F_total + np.asarray(self.disturbance(t), dtype=float)
-        M, C = self.model.dynamics(q, qd)
+        M, C = self.model.dynamics(q, qd, **self._with)
         r = F_total - C
         r = r + friction.force(qd, M, r)
         det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
@@ -397,7 +421,7 @@ class Plant:
             return self._stick_slip_acceleration(t, q, qd, F, self.friction)
         F_total = self.generalized_force(t, qd, F)
         if not self._closed_form:
-            return self.model.forward_dynamics(q, qd, F_total)
+            return self.model.forward_dynamics(q, qd, F_total, **self._with)
         M, C = self.model.dynamics(q, qd)
         r = F_total - C
         det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
@@ -421,7 +445,24 @@ class Plant:
         step = getattr(self.model, "rk4_held", None)
         if step is None:
             return None
-        return step(q, qd, F, h, n)
+        return step(q, qd, F, h, n, **self._with)
+
+    def held_period(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int, gaps: bool):
+        """:meth:`closure_gap` (with ``gaps``) then :meth:`rk4_held`, in one call of the core, or None.
+
+        The same numbers as the two calls (:func:`~ppm_pin.models.chain_runs.held_runs`), for a
+        plant with a data of its own (``data=``) on a closed chain the core can step alone, and
+        whatever :meth:`rk4_held` takes. Returns ``(q, qd, gaps)``: ``(n_runs, n_steps, n)`` each
+        and ``(n_runs,)`` (None without ``gaps``).
+        """
+        if not self.one_call or len(q) != 1:  # runs of one data: the front's batch order (all gaps first)
+            return None
+        return _held_periods([self], q, qd, F, h, n, gaps)
+
+    @property
+    def one_call(self) -> bool:
+        """Whether :meth:`held_period` takes this plant's periods (a run at a time)."""
+        return self._one_call and self.held_periods and self.friction is None and self.disturbance is None
 
     @property
     def has_closure(self) -> bool:
@@ -436,17 +477,55 @@ class Plant:
         if not self._assembling:
             return None
         model = cast(_Assembling, self.model)
-        gaps = model.closure_residual(model.assemble(q))
+        gaps = model.closure_residual(model.assemble(q, **self._with), **self._with)
+        gaps = gaps if gaps.ndim > 1 else gaps[None]
+        if gaps.shape[-1] == 0:  # no loop closure (joint couplings only): nothing open
+            return np.zeros(gaps.shape[:-1])
         # np.max(np.atleast_2d(gaps), axis=-1) without the wrappers (a third of the cost)
-        return np.maximum.reduce(gaps if gaps.ndim > 1 else gaps[None], axis=-1)
+        return np.maximum.reduce(gaps, axis=-1)
+
+
+def _own_data(model):
+    """A new workspace of ``model`` (``model.create_data()``), or None for a model without one."""
+    make = getattr(model, "create_data", None)
+    return make() if callable(make) else None
+
+
+def _held_periods(plants, q, qd, F, h: float, n: int, gaps: bool):
+    """Run ``r`` of ``plants[r]`` (each with its data): the gap and the held period in one core call
+    (:func:`~ppm_pin.models.chain_runs.held_runs`); a run the core does not finish is repeated
+    through its plant (the same computation: the model's typed error), and the rest go on."""
+    x0 = np.ascontiguousarray(q, dtype=float)
+    u0 = np.ascontiguousarray(qd, dtype=float)
+    Fh = np.ascontiguousarray(np.broadcast_to(F, x0.shape), dtype=float)
+    datas = [p.data for p in plants]
+    qs, qds, g, failed = held_runs(datas, x0, u0, Fh, h, n, gaps)
+    while failed >= 0:
+        r, row = failed, slice(failed, failed + 1)
+        plant = plants[r]
+        if g is not None:
+            g[r] = cast(np.ndarray, plant.closure_gap(x0[row]))[0]
+        out = plant.rk4_held(x0[row], u0[row], Fh[row], h, n)
+        qs[r], qds[r] = out[0][0], out[1][0]
+        rest = slice(r + 1, None)
+        if r + 1 == len(plants):
+            break
+        more = held_runs(datas[rest], x0[rest], u0[rest], Fh[rest], h, n, gaps)
+        qs[rest], qds[rest] = more[0], more[1]
+        if g is not None:
+            g[rest] = more[2]
+        failed = -1 if more[3] < 0 else r + 1 + more[3]
+    return qs, qds, g
 
 
 class PerRunPlant:
     """A batch of plants, one model per run (e.g. the perturbed mechanisms of a Monte-Carlo chunk).
 
-    Each run ``i`` of a ``(n_runs, n)`` batch is evaluated by ``models[i]`` (their compiled
-    cores, one call per run); with ``friction`` or ``disturbance`` the same on every run. It has
-    the interface :func:`~ppm_pin.control.simulation.simulate` needs of a :class:`Plant`.
+    Each run ``i`` of a ``(n_runs, n)`` batch is evaluated by ``models[i]`` with a data of its
+    own (``create_data()``, for a model that has one); with ``friction`` or ``disturbance`` the
+    same on every run. It has the interface :func:`~ppm_pin.control.simulation.simulate` needs of
+    a :class:`Plant`; a control period of all runs is one call of the compiled core where every
+    run's plant allows it (:meth:`held_period`), else one call per run.
     """
 
     def __init__(
@@ -456,7 +535,10 @@ class PerRunPlant:
         disturbance: Callable[[float], np.ndarray] | None = None,
         label: str = "one model per run",
     ) -> None:
-        self.plants = [Plant(m, friction=friction, disturbance=disturbance) for m in models]
+        # each run's model with a data of its own: its evaluations are that run's alone
+        self.plants = [
+            Plant(m, friction=friction, disturbance=disturbance, data=_own_data(m)) for m in models
+        ]
         if not self.plants:
             raise ParameterError("PerRunPlant needs at least one model")
         names = {p.coordinates for p in self.plants}
@@ -491,12 +573,20 @@ class PerRunPlant:
         F = np.broadcast_to(F, q.shape)
         xs, us = [], []
         for i, p in enumerate(self.plants):
-            out = p.rk4_held(q[i], qd[i], F[i], h, n)
+            # each run as a (1, n) batch: the model's fast route (the same core call as for (n,))
+            out = p.rk4_held(q[i : i + 1], qd[i : i + 1], F[i : i + 1], h, n)
             if out is None:
                 return None
-            xs.append(out[0])
-            us.append(out[1])
+            xs.append(out[0][0])
+            us.append(out[1][0])
         return np.stack(xs), np.stack(us)
+
+    def held_period(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int, gaps: bool):
+        """Every run's :meth:`Plant.held_period` in one call of the core, or None where any cannot."""
+        self._runs(q)
+        if not all(p.one_call for p in self.plants):
+            return None
+        return _held_periods(self.plants, q, qd, F, h, n, gaps)
 
     @property
     def has_closure(self) -> bool:

@@ -495,6 +495,8 @@ def simulate(
 
             return f
 
+    held_period = getattr(plant, "held_period", None)
+    one_call = held_period is not None and not (continuous or timed)
     report_every = max(1, n_periods // 20)
     failure = ""
     completed = 0
@@ -515,13 +517,23 @@ def simulate(
             if keep:
                 for record_k, value in zip(ctl_records, values):
                     record_k[:, k] = value
-            if gaps is not None:
-                gaps[:, k] = plant.closure_gap(q)
-
-            if timed:
-                commands.append(F)
-            # the whole period in one call where the plant can (same RK4 steps, compiled)
-            period = plant.rk4_held(q, qd, F, h, substeps) if not (continuous or timed) else None
+            # the whole period in one call where the plant can (the same RK4 steps, compiled): with
+            # the closure gap first where the plant does both at once (its held_period)
+            fused = (
+                held_period(q, qd, F, h, substeps, gaps is not None)
+                if one_call and held_period is not None
+                else None
+            )
+            if fused is not None:
+                period = fused[:2]
+                if gaps is not None:
+                    gaps[:, k] = fused[2]
+            else:
+                if gaps is not None:
+                    gaps[:, k] = plant.closure_gap(q)
+                if timed:
+                    commands.append(F)
+                period = plant.rk4_held(q, qd, F, h, substeps) if not (continuous or timed) else None
             if period is not None:  # its records in one write each: the states every stride steps
                 qs, qds = period
                 rows = slice(k * per_period + 1, (k + 1) * per_period + 1)
