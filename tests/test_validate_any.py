@@ -329,6 +329,17 @@ def test_any_model_with_states_is_a_reference(references):
     assert validate(_five(), hand, states=(states.q, states.qd, states.qdd)).passed
     with pytest.raises(ArgumentTypeError, match="states=.*validation_states"):
         validate(_five(), hand)
+
+    class Sampled(cf.PlanarClosedForm):  # a reference with its own state sampler
+        nx = nu = 2
+
+        def validation_states(self, n_states, seed=0):
+            k = np.random.default_rng(seed).integers(0, len(states.q), n_states)
+            return states.q[k], states.qd[k], states.qdd[k]
+
+    sampled = validate(_five(("velocity", "rod_b")), Sampled(cf.five_bar()), n_states=30, seed=1)
+    assert len(sampled.sample.q) == 30 and not sampled.passed
+    assert [f.kind for f in sampled.findings] == ["velocity-terms", "unexplained"]
     with pytest.raises(ArgumentTypeError, match="states must be a triple"):
         validate(_five(), hand, states=(states.q, states.qd))
 
