@@ -1,9 +1,13 @@
 """The package's imports point down the data flow, and no module reads another package's private names.
 
 The stage order below is the one place the layering is written as data
-(``docs/architecture.md`` explains it). A module may import from its own
-stage or an earlier one; an import from a later stage fails this test, lazy
-imports inside functions included. A private name (``_x``) may be used only
+(``docs/architecture.md`` explains it): the engine's stages, then the paper's
+(``ppm_pin/paper``, one use of the engine), then what sits above both (the CLI,
+the benchmarks). A module may import from its own stage or an earlier one; an
+import from a later stage fails this test, lazy imports inside functions
+included. The paper imports the engine, never the reverse: no module outside
+``ppm_pin/paper`` but those above both imports ``ppm_pin.paper`` in any form
+(a lazy import, ``importlib.import_module``). A private name (``_x``) may be used only
 inside the package that defines it; the root's ``_`` modules (``_arrays``,
 ``_json``, ``_files``, ``_lazy``) are the shared internals every layer may use.
 Within a stage too, data flows one way: no modules import each other in a
@@ -21,34 +25,33 @@ PACKAGE = Path(__file__).resolve().parents[1] / "ppm_pin"
 PAPER = "paper"
 """The paper's package (``ppm_pin.paper``): its subpackages and modules are units of their own."""
 
-STAGES: tuple[tuple[str, ...], ...] = (
-    (
-        "_arrays",
-        "_json",
-        "_files",
-        "_lazy",
-        "_cache_dir",
-        "errors",
-    ),  # shared internals and the error hierarchy
-    ("paper.parameters", "paper.experiment"),  # Table I, the experiment of Section V and Tables II, III
-    ("paper.kinematics", "paper.urdf", "description"),  # eq. (1)-(2); URDF + loop closures
-    ("models", "paper.symbolic", "paper.models"),  # Pinocchio reference and other models; closed forms
-    ("validation", "paper.validation"),  # models against the reference, the gate
-    (
-        "control",
-        "studies",
-        "paper.control",
-    ),  # controller, plant, simulation, studies; Monte-Carlo of any mechanism
-    (
-        "reports",
-        "viewer",
-        "benchmarking",
-        "paper",
-        "paper.reports",
-        "paper.viewer",
-    ),  # writers, the meshcat view, benchmarks
-    ("cli", "__main__"),  # the command line (and `python -m ppm_pin`)
+ENGINE_STAGES: tuple[tuple[str, ...], ...] = (
+    ("_arrays", "_json", "_files", "_lazy", "_cache_dir", "errors"),  # shared internals, the errors
+    ("description",),  # robot files (URDF+, MJCF, SDFormat, ...) + loop closures
+    ("models",),  # the model interface, the Pinocchio closed chain, mobility, loading
+    ("validation",),  # a model against its reference, the gate
+    ("control", "studies"),  # eq. (18) for any mechanism, plant, simulation; Monte-Carlo
+    ("reports", "viewer"),  # writers, the meshcat view
 )
+"""The engine: any mechanism, from its file to its reports. It never imports the paper."""
+
+PAPER_STAGES: tuple[tuple[str, ...], ...] = (
+    ("paper.parameters", "paper.experiment"),  # Table I, Section V and Tables II, III as data
+    ("paper.kinematics", "paper.urdf"),  # eqs. (1)-(2); the robot's URDF+ file
+    ("paper.models", "paper.symbolic"),  # its Pinocchio reference, eqs. (8)-(14) printed and derived
+    ("paper.validation",),  # the harness and its diagnosis in the paper's terms
+    ("paper.control",),  # the rig, the move, the study, findings, Monte-Carlo, identification
+    ("paper.reports", "paper.viewer", PAPER),  # its reports, its viewer (and the package)
+)
+"""The paper: one use of the engine, above every engine stage it uses (its own stages in order)."""
+
+ABOVE_BOTH: tuple[tuple[str, ...], ...] = (
+    ("benchmarking",),  # benchmark rows of the engine and of the paper
+    ("cli", "__main__"),  # the command line (the paper's robot when FILE is omitted)
+)
+"""What sits above both products: these, and the facade ``ppm_pin/__init__.py``, may import either."""
+
+STAGES: tuple[tuple[str, ...], ...] = ENGINE_STAGES + PAPER_STAGES + ABOVE_BOTH
 """Stages of the data flow, earliest first; each entry is a top-level module or subpackage of ppm_pin."""
 
 STAGE_OF = {name: i for i, names in enumerate(STAGES) for name in names}
@@ -176,6 +179,97 @@ def test_imports_only_point_down_the_data_flow():
 def test_no_module_reads_another_packages_private_names():
     _, private = _violations()
     assert not private, "\n".join(private)
+
+
+ABOVE_BOTH_UNITS = {name for names in ABOVE_BOTH for name in names} | {"__init__"}
+"""Units outside the paper that may import it: the CLI, the benchmarks, ``__main__``, the facade."""
+
+
+def _imports_the_paper(path: Path, tree: ast.AST) -> list[str]:
+    """Every way ``path`` reaches ``ppm_pin.paper``: import statements (module level or lazy, absolute or
+    relative) and ``importlib.import_module`` / ``__import__`` calls with a literal module name."""
+    found = []
+    for line, parts, names in _targets(path, tree):
+        if parts[:1] == [PAPER] or (not parts and PAPER in names):
+            found.append(f"{line}: imports {'.'.join(['ppm_pin', *parts] + ([] if parts else [PAPER]))}")
+    base = ".".join(_package_parts(path))
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant)):
+            continue
+        func = node.func
+        name = func.attr if isinstance(func, ast.Attribute) else func.id if isinstance(func, ast.Name) else ""
+        target = node.args[0].value
+        if name not in ("import_module", "__import__") or not isinstance(target, str):
+            continue
+        if target.startswith("."):  # relative to the package given (or to this module's)
+            anchor = base.split(".")[: len(base.split(".")) - (len(target) - len(target.lstrip(".")) - 1)]
+            target = ".".join([*anchor, target.lstrip(".")]).rstrip(".")
+        if target == f"ppm_pin.{PAPER}" or target.startswith(f"ppm_pin.{PAPER}."):
+            found.append(f"{node.lineno}: {name}({node.args[0].value!r})")
+    return found
+
+
+def _paper_imports() -> list[str]:
+    """``file:line: how`` for every module of the engine that imports the paper."""
+    out = []
+    for path in _modules():
+        rel = path.relative_to(PACKAGE.parent)
+        unit = _unit(path)
+        if unit == PAPER or unit.startswith(f"{PAPER}.") or unit in ABOVE_BOTH_UNITS:
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        out += [f"{rel}:{hit} (unit {unit!r} of the engine)" for hit in _imports_the_paper(path, tree)]
+    return out
+
+
+def test_the_engine_never_imports_the_paper():
+    """The paper imports the engine, never the reverse (issue 22): outside ``ppm_pin/paper`` only the
+    CLI, the benchmarks, ``__main__`` and the facade ``ppm_pin/__init__.py`` may import it."""
+    hits = _paper_imports()
+    assert not hits, (
+        "the engine imports the paper (give the engine a neutral default, and let the paper pass its value):\n"
+        + "\n".join(hits)
+    )
+
+
+def test_every_unit_of_the_paper_sits_above_the_engine():
+    """Each paper stage comes after every engine stage; the units above both after the paper's."""
+    engine = {STAGE_OF[u] for names in ENGINE_STAGES for u in names}
+    paper = {STAGE_OF[u] for names in PAPER_STAGES for u in names}
+    above = {STAGE_OF[u] for names in ABOVE_BOTH for u in names}
+    assert max(engine) < min(paper) and max(paper) < min(above)
+    units = {_unit(p) for p in _modules()} - {"__init__"}
+    assert {u for u in units if u == PAPER or u.startswith(f"{PAPER}.")} <= {
+        u for n in PAPER_STAGES for u in n
+    }
+
+
+@pytest.mark.parametrize(
+    "where, source",
+    [
+        ("models/bad.py", "from ..paper.parameters import Parameters\n"),
+        ("models/bad.py", "def f():\n    from ..paper import experiment\n    return experiment\n"),
+        ("models/bad.py", "import ppm_pin.paper.kinematics\n"),
+        ("control/bad.py", "from ppm_pin.paper.control.rig import PAPER_ENCODER\n"),
+        ("models/bad.py", "import importlib\nm = importlib.import_module('ppm_pin.paper.symbolic')\n"),
+        ("models/bad.py", "import importlib\nm = importlib.import_module('..paper.urdf', __package__)\n"),
+        ("bad.py", "from . import paper\n"),
+    ],
+    ids=["relative", "lazy", "absolute", "deep", "importlib", "importlib-relative", "the-package"],
+)
+def test_the_paper_rule_catches_a_violation(tmp_path, monkeypatch, where, source):
+    """A module planted in a copy of the layout that imports the paper is reported (the rule can fail);
+    the same import from the CLI or from inside the paper is not."""
+    fake = tmp_path / "ppm_pin"
+    for folder in ("models", "control", "cli", "paper"):
+        (fake / folder).mkdir(parents=True)
+        (fake / folder / "__init__.py").write_text("")
+    (fake / where).write_text(source)
+    (fake / "cli" / "ok.py").write_text(source)  # above both: allowed
+    (fake / "paper" / "ok.py").write_text("from ..models import bad\n")
+    monkeypatch.setattr(__import__(__name__, fromlist=["PACKAGE"]), "PACKAGE", fake)
+    hits = _paper_imports()
+    assert len(hits) == 1 and hits[0].startswith(f"ppm_pin/{where}:"), hits
 
 
 @pytest.mark.parametrize(
