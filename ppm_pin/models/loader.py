@@ -147,7 +147,7 @@ def load(
 
     Example:
         >>> import ppm_pin
-        >>> from ppm_pin.description import PAPER_URDF
+        >>> from ppm_pin.paper.urdf import PAPER_URDF
         >>> model = ppm_pin.load(PAPER_URDF)  # doctest: +SKIP
     """
     desc = read_description(path, format=format, strict_inertia=strict_inertia, **options)

@@ -244,7 +244,7 @@ class MechanismViewer(SceneViewer):
     ``close``) are :class:`~ppm_pin.viewer.base.SceneViewer`'s.
 
     Example:
-        >>> from ppm_pin.viewer import MechanismViewer
+        >>> from ppm_pin.paper.viewer import MechanismViewer
         >>> with MechanismViewer() as view:             # doctest: +SKIP
         ...     view.display([0.0795, 0.1395])
         ...     view.animate_trajectory(paper_move())
