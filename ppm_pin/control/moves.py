@@ -462,7 +462,7 @@ def simulate_move(
     Args:
         chain: The plant: a loaded mechanism, fully actuated (:func:`require_full_actuation`).
         trajectory: The move (:func:`joint_move`, :func:`frame_move`).
-        approval: The controller model, cleared by the gate (``approve(model, validate_chain(model,
+        approval: The controller model, cleared by the gate (``approve(model, validate(model,
             chain))``, or ``override``); its coordinates must be the chain's.
         gains: PID gains (default :meth:`PIDGains.from_damping` defaults on every coordinate).
         rate: Control rate [Hz]; ``plant_rate``: RK4 rate [Hz], a whole multiple of ``rate``
@@ -489,7 +489,7 @@ def simulate_move(
         from ..errors import UnvalidatedModelError
 
         raise UnvalidatedModelError(
-            f"simulate_move needs a ModelApproval (approve(model, validate_chain(model, chain)) or "
+            f"simulate_move needs a ModelApproval (approve(model, validate(model, chain)) or "
             f"override(model, reason)), got {type(approval).__name__}"
         )
     if tuple(approval.coordinates) != tuple(chain.coordinates):
