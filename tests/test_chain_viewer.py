@@ -27,6 +27,12 @@ def _commands(html: str) -> list[dict]:
     return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
 
 
+def _marker_gaps(view, full) -> list[float]:
+    """Distance [m] between the two markers of each closure, as the scene places them."""
+    T = view.placements(full)
+    return [float(np.linalg.norm(T[a][:3, 3] - T[b][:3, 3])) for a, b in view.marker_names]
+
+
 @pytest.fixture(scope="module")
 def server():
     meshcat = pytest.importorskip("meshcat")
@@ -56,10 +62,14 @@ def test_every_file_gets_a_scene_with_both_markers_of_each_closure_together(serv
     for xi in states(model, n=3, seed=11)[0]:
         full = view.display(xi)
         assert max(view.closure_gaps(full).values()) < MARKER_ATOL
+        assert max(_marker_gaps(view, full)) < MARKER_ATOL
     # An unclosed tree configuration shows the markers apart.
     opened = full.copy()
     opened[model.model.joints[model.model.getJointId(model.actuated_joints[0])].idx_q] += 0.2
     assert max(view.closure_gaps(opened).values()) > 1e-3
+    np.testing.assert_allclose(
+        _marker_gaps(view, opened), list(view.closure_gaps(opened).values()), atol=1e-12
+    )
     paths = {cmd.get("path") for cmd in _commands(view.static_html())}
     for c in model.closures:
         for side in ("parent", "child"):

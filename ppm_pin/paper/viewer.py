@@ -1,9 +1,12 @@
-"""Meshcat view of the closed chain, on Pinocchio's ``MeshcatVisualizer``.
+"""The paper's manipulator in meshcat: the engine's chain viewer and the paper's scene around it.
 
-The URDF's visual geometry (rail grey, sliders blue, links orange, platform
-green, G red) is loaded by :class:`pinocchio.visualize.MeshcatVisualizer` on
-the :class:`~ppm_pin.ReferenceModel`'s tree and posed at the configuration that
-closes both loops for the actuated ``q = [d1, d3]`` [m]. Added to it:
+:class:`MechanismViewer` is the engine's :class:`~ppm_pin.viewer.ChainViewer`
+(server, posing through the loop closures, placements, animation, export) of
+the paper robot as a closed chain: the :class:`~ppm_pin.paper.models.ReferenceModel`
+built from its URDF+ (:func:`ppm_pin.paper.urdf.robot_urdf_string`, Table I)
+and the URDF's visual geometry (rail grey, sliders blue, links orange,
+platform green, G red), posed at the configuration that closes both loops
+for the actuated ``q = [d1, d3]`` [m]. What is the paper's:
 
 * the **loop-closure points** as a bullseye of thin discs: the platform
   point P of both closures (white halo), the tip of link 2 (purple disc) and
@@ -27,28 +30,17 @@ The workspace outline is a black band 0.6 mm wide (a line would be one pixel
 wide whatever its width, since WebGL ignores line widths) drawn above the
 translucent green platform.
 
-Animations use :class:`meshcat.animation.Animation`, so they are part of the
-scene and of the self-contained HTML of :meth:`MechanismViewer.static_html`.
+Animations (of a move such as :func:`ppm_pin.paper.control.paper_move`, or a
+simulated run) are meshcat animations (:class:`meshcat.animation.Animation`), part of the scene
+and of the self-contained HTML of :meth:`MechanismViewer.static_html`, slowed
+:data:`DEFAULT_TIME_SCALE` times by default.
 
-By default the viewer starts its own meshcat server listening on 127.0.0.1
-only (first free ports from 7000 for the web page, 6000 for ZMQ) and stops it
-in :meth:`MechanismViewer.close`; ``host``/``port`` serve the page elsewhere
-(a warning is logged when the host is not a loopback address; the ZMQ socket
-stays on loopback). In a notebook, :meth:`MechanismViewer.jupyter_cell` (and
-the viewer's ``_repr_html_``) embed the self-contained page inline, so it works
-on a remote kernel with no server reachable from the browser.
-
-A Ctrl-C (SIGINT) while a viewer starts is held until the start-up is
-consistent, then the half-built viewer is closed and ``KeyboardInterrupt``
-raised: no server is left behind. :meth:`MechanismViewer.wait` blocks until
-Ctrl-C or SIGTERM, also in a process started in the background of a shell
-script (which starts with SIGINT ignored).
-
-The whole scene is shifted so that the middle of the mechanism's range sits at
-the viewer's origin: meshcat 0.3.2's orbit controls always look at the origin
-and cannot be re-targeted from Python. Positions read in the viewer are
-therefore offset by :attr:`MechanismViewer.scene_offset`; the base triad marks
-the true origin.
+The camera looks down on the plane of motion (a narrow :data:`CAMERA_FOV_DEG`
+lens), framing the rails, the workspace, the origin O and the legend; as in
+every chain viewer the scene is shifted so that their middle sits at the
+viewer's origin (:attr:`MechanismViewer.scene_offset`); the base triad marks
+the true origin. The server, Ctrl-C during start-up, ``host``/``port`` and the
+notebook cell are :class:`~ppm_pin.viewer.base.SceneViewer`'s.
 """
 
 from __future__ import annotations
@@ -59,9 +51,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._arrays import as_state_array
-from ..errors import InputShapeError, TrajectoryError
-from ..viewer.base import SceneViewer, check_export_path, check_host_port
+from ..errors import InputShapeError
+from ..viewer.base import check_export_path, check_host_port, hex_colour
+from ..viewer.chain_viewer import ChainViewer
 from .kinematics import forward_kinematics
 from .parameters import Parameters, as_parameters
 
@@ -118,11 +110,6 @@ CAMERA_FOV_DEG = 30.0
 """Vertical field of view of the camera [deg] (meshcat's default is 75): a narrow lens
 from farther away keeps the plan view close to orthographic."""
 _ASSUMED_ASPECT = 4.0 / 3.0
-
-
-def _hex(rgb) -> int:
-    r, g, b = (int(round(255 * c)) for c in rgb[:3])
-    return (r << 16) + (g << 8) + b
 
 
 def workspace_outline(params: Parameters | None = None, points_per_edge: int = 50) -> np.ndarray:
@@ -215,15 +202,14 @@ def legend_image(size_m: tuple[float, float] = _LEGEND_SIZE, px_per_m: float = _
     return buffer.getvalue()
 
 
-def _single_configuration(q) -> np.ndarray:
-    q = as_state_array(q, "q")
-    if q.shape != (2,):
-        raise InputShapeError(f"expected one configuration [d1, d3] of shape (2,), got shape {q.shape}")
-    return q
+class MechanismViewer(ChainViewer):
+    """The paper's manipulator in a meshcat scene, posed at actuated configurations ``q = [d1, d3]`` [m].
 
-
-class MechanismViewer(SceneViewer):
-    """The manipulator in a meshcat scene, posed at actuated configurations.
+    The engine's :class:`~ppm_pin.viewer.ChainViewer` of the paper robot's
+    :class:`~ppm_pin.paper.models.ReferenceModel` (its URDF+ with both loop closures, from
+    :func:`ppm_pin.paper.urdf.robot_urdf_string`) and the URDF's visual geometry; what is the
+    paper's: the bullseye closure markers, the plan view, G's workspace, the legend and G's path
+    (see the module docstring).
 
     Args:
         params: Physical parameters (default :meth:`Parameters.paper`).
@@ -241,7 +227,11 @@ class MechanismViewer(SceneViewer):
 
     Use it as a context manager, or call :meth:`close`, to stop the server. The
     lifecycle and outputs (``url``, ``export_html``, ``jupyter_cell``, ``wait``,
-    ``close``) are :class:`~ppm_pin.viewer.base.SceneViewer`'s.
+    ``close``) are :class:`~ppm_pin.viewer.base.SceneViewer`'s; ``display(q)``,
+    ``placements``, ``closure_gaps``, ``animate(times, q)`` and
+    ``animate_trajectory(move)`` are :class:`~ppm_pin.viewer.ChainViewer`'s, with the
+    paper's defaults: slowed :data:`DEFAULT_TIME_SCALE` times (the 70 ms move plays in
+    1.4 s), :data:`DEFAULT_FPS` frames per second, G's path drawn.
 
     Example:
         >>> from ppm_pin.paper.viewer import MechanismViewer
@@ -252,6 +242,9 @@ class MechanismViewer(SceneViewer):
     """
 
     _title = "ppm_pin mechanism (self-contained meshcat scene)"
+    scene_root = SCENE_ROOT
+    default_time_scale = DEFAULT_TIME_SCALE
+    default_fps = DEFAULT_FPS
 
     def __init__(
         self,
@@ -267,69 +260,59 @@ class MechanismViewer(SceneViewer):
         check_host_port(host, port)
         self._init_lifecycle()
         with self._starting():
-            self._start(params, viewer, workspace, q, legend, host, port)
+            from .models.reference import END_EFFECTOR_FRAME, ReferenceModel
 
-    def _start(self, params, viewer, workspace, q, legend, host, port) -> None:
-        from .models import ReferenceModel
-
-        self.params = as_parameters(params)
-        self.reference = ReferenceModel(self.params)
-        mid = [
-            0.5 * (self.params.d1_min + self.params.d1_max),
-            0.5 * (self.params.d3_min + self.params.d3_max),
-        ]
-        q = _single_configuration(mid if q is None else q)
-        self.reference.assemble(q)  # bad input fails here, before a server is started
-        self._connect(viewer, host, port)
-        self._visualizer = self._build_visualizer()
-        self._setup_scene(workspace, legend)
-        self.display(q)
+            self.default_path_frame = END_EFFECTOR_FRAME  # every animation draws G's path
+            self.params = as_parameters(params)
+            self._workspace, self._legend = workspace, legend
+            self.reference = ReferenceModel(self.params)
+            """The paper robot's closed chain (the viewer's :attr:`model`)."""
+            self._start(self.reference, self._urdf_visuals(), viewer, q, host, port)
 
     # ------------------------------------------------------------ set-up
-    def _build_visualizer(self):
-        import coal
+    def _urdf_visuals(self):
+        """The visual geometry of the paper robot's URDF, the platform made translucent."""
         import pinocchio as pin
-        from pinocchio.visualize import MeshcatVisualizer
 
         from .urdf import robot_urdf_string
 
-        model = self.reference.model
-        visual = pin.buildGeomFromUrdfString(model, robot_urdf_string(self.params), pin.GeometryType.VISUAL)
+        visual = pin.buildGeomFromUrdfString(
+            self.reference.model, robot_urdf_string(self.params), pin.GeometryType.VISUAL
+        )
         for obj in visual.geometryObjects:
             if obj.name.startswith("platform"):
                 obj.meshColor = np.array(COLOURS["platform"])
-        # The closure points, attached to the links' and the platform's joints:
-        # a dot per link tip (sizes and colours alternate) and one halo per platform point.
-        markers, halos = [], {}
+        return visual
+
+    def _add_closure_markers(self, visual) -> list[tuple[str, ...]]:
+        """The bullseye: a dot per link tip (sizes and colours alternate), one halo per platform point."""
+        import coal
+        import pinocchio as pin
+
+        tree = self.reference.model
+        markers: list[tuple] = []
+        halos: dict[tuple, str] = {}
+        names: list[tuple[str, ...]] = []
         for i, closure in enumerate(self.reference.closures):
             radius, z = _TIP_MARKERS[i % len(_TIP_MARKERS)]
             colour = COLOURS[("link2_tip", "link4_tip")[i % 2]]
             markers.append(
                 (f"{closure.name}/tip", closure.parent_link, closure.parent_xyz, radius, z, colour)
             )
-            halos.setdefault((closure.child_link, closure.child_xyz), f"{closure.name}/apex")
+            halo = halos.setdefault((closure.child_link, closure.child_xyz), f"{closure.name}/apex")
+            names.append((f"{closure.name}/tip_marker", f"{halo}_marker"))
         for (link, xyz), name in halos.items():
             markers.append((name, link, xyz, *_HALO, COLOURS["apex_halo"]))
         for name, link, xyz, radius, z, colour in markers:
-            frame_id = model.getFrameId(link)
-            frame = model.frames[frame_id]
+            frame_id = tree.getFrameId(link)
+            frame = tree.frames[frame_id]
             placement = frame.placement * pin.SE3(np.eye(3), np.asarray(xyz) + [0.0, 0.0, z])
-            marker = pin.GeometryObject(
-                f"{name}_marker",
-                frame.parentJoint,
-                frame_id,
-                placement,
-                coal.Cylinder(radius, _MARKER_THICKNESS),
-            )
-            marker.meshColor = np.array(colour)
-            visual.addGeometryObject(marker)
-        self.visual_model = visual
-        viz = MeshcatVisualizer(model, None, visual)
-        viz.initViewer(viewer=self.viewer)
-        viz.loadViewerModel(rootNodeName=SCENE_ROOT)
-        return viz
+            shape = coal.Cylinder(radius, _MARKER_THICKNESS)
+            self._add_object(visual, f"{name}_marker", frame.parentJoint, frame_id, placement, shape, colour)
+        return names
 
-    def _setup_scene(self, workspace: bool, legend: bool) -> None:
+    def _setup_scene(self, full: np.ndarray) -> None:
+        """The plan view framing the rail, the workspace, O and the legend; the overlays."""
         import meshcat.geometry as mg
 
         p = self.params
@@ -342,12 +325,9 @@ class MechanismViewer(SceneViewer):
         y_hi = float(outline[:, 1].max()) + 0.01
         card_w, card_h = _LEGEND_SIZE
         card_y = -_LEGEND_GAP - 0.5 * card_h - 0.006  # below the rail (6 mm half-width)
-        y_lo = (card_y - 0.5 * card_h - 0.004) if legend else -0.012
+        y_lo = (card_y - 0.5 * card_h - 0.004) if self._legend else -0.012
         half_w, half_h = 0.5 * (x_hi - x_lo), 0.5 * (y_hi - y_lo)
-        self.scene_offset = np.array([0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi), 0.0])
-        T = np.eye(4)
-        T[:3, 3] = -self.scene_offset
-        vis[SCENE_ROOT].set_transform(T)
+        self._center_scene([0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi), 0.0])
         half_tan = np.tan(np.radians(0.5 * CAMERA_FOV_DEG))
         distance = 1.1 * max(half_h / half_tan, half_w / (half_tan * _ASSUMED_ASPECT))
         self.camera_distance = float(distance)
@@ -361,130 +341,26 @@ class MechanismViewer(SceneViewer):
         vis["/Grid"].set_property("visible", False)
         vis["/Axes"].set_property("visible", False)
         vis[f"{SCENE_ROOT}/base_frame"].set_object(mg.triad(_TRIAD_LENGTH))
-        if workspace:
+        if self._workspace:
             vertices, faces = _workspace_band(outline, _WORKSPACE_BAND, _OVERLAY_Z)
             vis[f"{SCENE_ROOT}/workspace"].set_object(
                 mg.TriangularMeshGeometry(vertices, faces),
-                mg.MeshBasicMaterial(color=_hex(COLOURS["workspace"])),
+                mg.MeshBasicMaterial(color=hex_colour(COLOURS["workspace"])),
             )
-        if legend:
+        if self._legend:
             card = mg.Box([card_w, card_h, _MARKER_THICKNESS])
             texture = mg.ImageTexture(image=mg.PngImage(legend_image()))
             vis[f"{SCENE_ROOT}/legend"].set_object(card, mg.MeshBasicMaterial(map=texture))
             T = np.eye(4)
             T[:3, 3] = [x_lo + 0.004 + 0.5 * card_w, card_y, 0.0]
             vis[f"{SCENE_ROOT}/legend"].set_transform(T)
-        self.legend_centre = None if not legend else np.array([x_lo + 0.004 + 0.5 * card_w, card_y])
+        self.legend_centre = None if not self._legend else np.array([x_lo + 0.004 + 0.5 * card_w, card_y])
         """Centre [m] (base frame) of the legend card, or None without one."""
 
-    def set_camera(self, offset) -> None:
-        """Put the camera at ``offset`` [m] (world X, Y, Z) from the scene centre, looking at it."""
-        o = np.asarray(offset, dtype=float).reshape(3)
-        # The camera node is rotated +90 deg about X (three.js is Y-up): world (x, y, z) = local (x, z, -y).
-        self.viewer["/Cameras/default/rotated/<object>"].set_property("position", [o[0], o[2], -o[1]])
-
-    # ---------------------------------------------------------- drawing
-    def display(self, q) -> np.ndarray:
-        """Pose the mechanism at actuated ``q = [d1, d3]`` [m]; returns the full tree configuration.
-
-        Raises :class:`~ppm_pin.errors.ActuatorRangeError` outside the actuator
-        ranges and :class:`~ppm_pin.errors.AssemblyError` if the loops cannot close.
-        """
-        q = _single_configuration(q)
-        full = self.reference.assemble(q)
-        self._show(q, full)
-        return full
-
-    def _show(self, q: np.ndarray, full: np.ndarray) -> None:
-        self._visualizer.display(full)
-        self.q = q
-        """Actuated configuration on display [m] (the first frame after an animation)."""
-        self._full = full
-
-    def placements(self, full: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """World placements (4x4, base frame, before :attr:`scene_offset`) of every drawn geometry.
-
-        Keys are the meshcat paths under ``/meshcat`` (e.g. ``ppm/visuals/link2_0``);
-        ``full`` is a tree configuration (default: the one on display).
-        """
-        import pinocchio as pin
-
-        viz = self._visualizer
-        full = self._full if full is None else np.asarray(full, dtype=float)
-        pin.forwardKinematics(viz.model, viz.data, full)
-        pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
-        out = {}
-        for gid, obj in enumerate(viz.visual_model.geometryObjects):
-            T = viz.visual_data.oMg[gid].homogeneous.copy()
-            T[:3, :3] = T[:3, :3] @ np.diag(obj.meshScale)
-            out[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)] = T
-        return out
-
-    def animate(
-        self,
-        times,
-        q,
-        *,
-        time_scale: float = DEFAULT_TIME_SCALE,
-        fps: int = DEFAULT_FPS,
-        repetitions: int = 1,
-        play: bool = True,
-    ) -> int:
-        """Animate a sampled motion ``q(t)`` and draw G's path.
-
-        Args:
-            times: Sample times [s], shape ``(N,)``, increasing.
-            q: Actuated positions ``[d1, d3]`` [m] at ``times``, shape ``(N, 2)``;
-                linearly interpolated between samples.
-            time_scale: Playback is this many times slower than real time.
-            fps: Animation frames per second of playback.
-            repetitions: How many times the clip plays.
-            play: Start playing at once (otherwise use the viewer's controls).
-
-        Returns:
-            The number of animation frames.
-        """
-        t = np.asarray(times, dtype=float)
-        q = as_state_array(q, "q")
-        if t.ndim != 1 or q.shape != t.shape + (2,) or len(t) < 2:
-            raise InputShapeError(
-                f"need times (N,) and q (N, 2) with N >= 2, got shapes {t.shape} and {q.shape}"
-            )
-        if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0.0)):
-            raise TrajectoryError("times must be finite and strictly increasing")
-        frames = self._frame_times(t[0], t[-1], time_scale, fps)
-        q_frames = np.column_stack([np.interp(frames, t, q[:, i]) for i in range(2)])
-        return self._animate(frames, q_frames, q, fps, repetitions, play)
-
-    def animate_trajectory(
-        self,
-        trajectory,
-        *,
-        time_scale: float = DEFAULT_TIME_SCALE,
-        fps: int = DEFAULT_FPS,
-        repetitions: int = 1,
-        play: bool = True,
-    ) -> int:
-        """Animate a trajectory with ``.duration`` [s] and ``.sample(t) -> (q, qd, qdd)``
-        (e.g. :func:`ppm_pin.paper.control.paper_move`) from ``t = 0`` to its duration."""
-        frames = self._frame_times(0.0, float(trajectory.duration), time_scale, fps)
-        q_frames = np.asarray(trajectory.sample(frames)[0], dtype=float)
-        return self._animate(frames, q_frames, q_frames, fps, repetitions, play)
-
-    def _animate(self, frames, q_frames, q_path, fps, repetitions, play) -> int:
-        import meshcat.geometry as mg
-
-        fulls = self.reference.assemble(q_frames)  # checks ranges and closure first
-        G = self.reference.end_effector(q_path)
-        pts = np.column_stack([G, np.full(len(G), _OVERLAY_Z)])
-        self.viewer[f"{SCENE_ROOT}/g_path"].set_object(
-            mg.Line(
-                mg.PointsGeometry(pts.T.astype(np.float32)),
-                mg.LineBasicMaterial(color=_hex(COLOURS["g_path"])),
-            )
-        )
-        self._show(q_frames[0], fulls[0])
-        return self._play([self.placements(full) for full in fulls], fps, repetitions, play)
+    def _draw_path(self, points: np.ndarray, node: str = "g_path", colour=COLOURS["g_path"]) -> None:
+        """G's path, in the plane of motion at the overlays' height (above the platform and G)."""
+        lifted = np.column_stack([np.asarray(points)[:, :2], np.full(len(points), _OVERLAY_Z)])
+        super()._draw_path(lifted, node, colour)
 
 
 def _apply_motion(view: MechanismViewer, motion, **options) -> None:

@@ -2,10 +2,11 @@
 
 :class:`ChainViewer` shows any :class:`~ppm_pin.models.closed_chain.ClosedChainModel`
 (a file's visual geometry, or a skeleton) with two markers at every loop
-closure; :func:`view_file` reads a robot file and shows it. It derives from
-:class:`~ppm_pin.viewer.base.SceneViewer`: one server, start-up, export and
-shutdown for every viewer, the paper robot's
-:class:`~ppm_pin.paper.viewer.MechanismViewer` included.
+closure, and animates its motions; :func:`view_file` reads a robot file and
+shows it. It derives from :class:`~ppm_pin.viewer.base.SceneViewer` (one
+server, start-up, export and shutdown). The paper robot's
+:class:`~ppm_pin.paper.viewer.MechanismViewer` is a :class:`ChainViewer` with
+the paper's scene around it.
 """
 
 from .base import SceneViewer

@@ -1,8 +1,8 @@
 """What the package's meshcat viewers share: their server, their lifecycle and their outputs.
 
-:class:`SceneViewer` is the base of :class:`~ppm_pin.paper.viewer.MechanismViewer`
-(the paper's manipulator) and :class:`~ppm_pin.viewer.ChainViewer` (any
-closed chain). It owns
+:class:`SceneViewer` is the base of :class:`~ppm_pin.viewer.ChainViewer` (any
+closed chain, and through it the paper's
+:class:`~ppm_pin.paper.viewer.MechanismViewer`). It owns
 
 * the **server**: by default a loopback-only meshcat server subprocess
   (:mod:`._server`) started for the viewer and stopped by :meth:`~SceneViewer.close`
@@ -47,7 +47,14 @@ import numpy as np
 from .._files import output_path, write_text_file
 from ..errors import OptionalDependencyError, OutputExistsError, ViewerError
 
-__all__ = ["MAX_FRAMES", "SERVER_START_TIMEOUT", "SceneViewer", "check_export_path", "check_host_port"]
+__all__ = [
+    "MAX_FRAMES",
+    "SERVER_START_TIMEOUT",
+    "SceneViewer",
+    "check_export_path",
+    "check_host_port",
+    "hex_colour",
+]
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +91,15 @@ def _is_loopback(host: str) -> bool:
             return False
 
 
+def hex_colour(rgb) -> int:
+    """meshcat's integer ``0xRRGGBB`` of an RGB(A) colour with channels in 0..1 (alpha ignored)."""
+    r, g, b = (int(round(255 * c)) for c in rgb[:3])
+    return (r << 16) + (g << 8) + b
+
+
 def check_host_port(host, port) -> None:
+    """A typed :class:`~ppm_pin.errors.ViewerError` unless ``host`` is a non-empty name and ``port``
+    None or an integer in [1, 65535]."""
     if not isinstance(host, str) or not host.strip():
         raise ViewerError(f"host must be a non-empty host name or IP address, got {host!r}")
     if port is not None and (isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535):
