@@ -26,6 +26,7 @@ __all__ = [
     "NUMBER",
     "Parser",
     "UsageError",
+    "add_n_states",
     "integer",
     "json_parent",
     "logging_parent",
@@ -136,6 +137,30 @@ def real(
 
     parse.__name__ = "number"
     return parse
+
+
+def add_n_states(
+    p: argparse.ArgumentParser,
+    default: int | None,
+    what: str = "states per validation",
+    *,
+    shown: int | None = None,
+    older: str | None = None,
+) -> None:
+    """``--n-states``, an integer >= 1: how many states a command samples (``what`` says for what).
+
+    ``shown``: the default to print when ``default`` is None (the library's, chosen later);
+    ``older``: an older spelling the command still takes.
+    """
+    names = ("--n-states",) if older is None else ("--n-states", older)
+    note = "" if older is None else f"; {older} is the older spelling"
+    p.add_argument(
+        *names,
+        dest="n_states",
+        type=integer(1),
+        default=default,
+        help=f"{what} (default {default if shown is None else shown}){note}",
+    )
 
 
 def model_name(choices: Sequence[str]) -> Callable[[str], str]:

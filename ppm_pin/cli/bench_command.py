@@ -8,7 +8,7 @@ import argparse
 import dataclasses
 import sys
 
-from .arguments import UsageError, integer
+from .arguments import UsageError, add_n_states, integer
 from .common import is_quiet, json_target, log
 from .outputs import OutputFile
 from .robot_files import (
@@ -28,12 +28,7 @@ def add_bench(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="tiny sizes (seconds; a smoke test: its timings say nothing about the targets)",
     )
-    p.add_argument(
-        "--n-states",
-        type=integer(1),
-        default=None,
-        help=f"states of the per-call rows (default {d.n_states})",
-    )
+    add_n_states(p, None, "states of the per-call rows", shown=d.n_states)
     p.add_argument(
         "--n-vectorised",
         type=integer(1),

@@ -32,7 +32,7 @@ class Command:
     name: str
     help: str
     description: str
-    output: tuple | None = None  # (default, metavar, help) of a folder --output/-o, or None
+    output: tuple | None = None  # (default, help) of a folder --output/-o (default None: no folder), or None
     seed: str | None = None  # what --seed seeds, or None
     json: str | None = None  # what --json prints, or None
     force: bool = False
@@ -120,6 +120,7 @@ COMMANDS = (
         "Compare a model's M and C with the Pinocchio reference over the actuator box, say what differs in "
         "the paper's terms (convention, dimensions, terms, corrections) and write Markdown, PNG and JSON "
         "reports with --output. Exit code 1 when the model fails.",
+        output=(None, "write Markdown, PNG and JSON into DIR (with --reference: the entry map of M and C)"),
         seed="the sampled states",
         json="the verdict, the table and the findings",
         force=True,
@@ -130,6 +131,7 @@ COMMANDS = (
         "Simulate the PID computed-torque loop (2 kHz, 0.2 um encoders) on the Pinocchio closed-chain plant "
         "and print Table II / III metrics; --output writes figures, Markdown and JSON. Exit code 1 when the "
         "run fails or the loop is unstable.",
+        output=(None, "write figures, Markdown and JSON into DIR"),
         seed="the encoder read noise",
         json="the run's settings and metrics",
         force=True,

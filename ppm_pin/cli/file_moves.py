@@ -26,8 +26,21 @@ _UNITS = {"": 1.0, "rad": 1.0, "m": 1.0, "deg": math.pi / 180.0, "mm": 1e-3, "um
 _TARGET = re.compile(r"^\s*([^=\s]+)\s*=\s*([-+0-9.eE]+)\s*([a-z]*)\s*$")
 
 
-def add_move_arguments(p: argparse.ArgumentParser) -> None:
-    """``--to``, ``--frame`` and ``--to-xyz`` (with a FILE only)."""
+def add_move_arguments(p: argparse.ArgumentParser, paper_ms: float | None = None) -> None:
+    """``--duration-ms`` [ms], > 0, and ``--to``, ``--frame``, ``--to-xyz`` (with a FILE only).
+
+    ``paper_ms``: the move's duration for the paper's robot when the command also moves it
+    (None: ``--duration-ms`` is for a FILE only).
+    """
+    file_ms = f"{DEFAULT_FILE_DURATION * 1e3:g}"
+    p.add_argument(
+        "--duration-ms",
+        type=real("ms", 0.0, strict=True),
+        default=None,
+        help=f"with FILE: move duration [ms] (default {file_ms})"
+        if paper_ms is None
+        else f"move duration [ms] (default {paper_ms:g}; with FILE {file_ms})",
+    )
     p.add_argument(
         "--to",
         nargs="+",

@@ -8,8 +8,8 @@ import argparse
 import dataclasses
 import json
 
-from .arguments import UsageError, integer
-from .closed_loop import run_identification
+from .arguments import UsageError, add_n_states, integer
+from .closed_loop import add_backend, check_scheduler, run_identification
 from .common import emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFolder
 
@@ -44,30 +44,7 @@ def add_identify(p: argparse.ArgumentParser) -> None:
         "--check", type=integer(0), default=3, help="best fits re-run on the Pinocchio plant (default 3)"
     )
     p.add_argument("--replicates", type=integer(1), default=8, help="noise seeds per checked fit (default 8)")
-    from ..studies.backends import BACKENDS
-
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default="joblib",
-        help="where the closed-loop batches run: serial (this process), joblib (local processes, the "
-        "default) or dask (the numbers do not depend on it)",
-    )
-    p.add_argument(
-        "--workers",
-        "--jobs",
-        dest="workers",
-        type=integer(1),
-        default=None,
-        help="processes for the closed-loop batches (joblib; a local Dask cluster's workers; default: one "
-        "per CPU; the numbers do not depend on it)",
-    )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="with --backend dask: a Dask scheduler (tcp://host:8786); default a local cluster",
-    )
+    add_backend(p, "closed-loop batches", "joblib")
     p.add_argument(
         "--shape",
         choices=("off", "on"),
@@ -84,12 +61,7 @@ def add_identify(p: argparse.ArgumentParser) -> None:
         help="with --shape on: the side each axis enters the band from (short of the goal, beyond it "
         "after an overshoot, any; default any any: Section V does not say)",
     )
-    p.add_argument(
-        "--n-states",
-        type=integer(1),
-        default=DEFAULT_N_STATES,
-        help=f"states per validation (default {DEFAULT_N_STATES})",
-    )
+    add_n_states(p, DEFAULT_N_STATES)
 
 
 def run_identify(args: argparse.Namespace) -> int:
@@ -98,8 +70,7 @@ def run_identify(args: argparse.Namespace) -> int:
     json_out = json_target(args)
     from ..paper.control.identification import SearchSettings
 
-    if args.scheduler is not None and args.backend != "dask":
-        raise UsageError("--scheduler: allowed only with --backend dask")
+    check_scheduler(args)
     settings = SearchSettings(
         n_global=args.samples,
         n_rounds=args.rounds,
@@ -107,7 +78,7 @@ def run_identify(args: argparse.Namespace) -> int:
         n_children=args.children,
         seed=args.seed,
         backend=args.backend,
-        n_jobs=args.workers,
+        n_jobs=args.jobs,
         address=args.scheduler,
     )
     target = None

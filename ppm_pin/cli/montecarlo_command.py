@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 
 from .arguments import UsageError, integer, real
+from .closed_loop import add_backend, add_encoder, add_horizon_ms, add_wn_hz, add_zeta, check_scheduler
 from .common import cleared_derived_model, emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFolder
 from .terminal import count_callback, progress_bar
@@ -31,44 +32,16 @@ def add_montecarlo(p: argparse.ArgumentParser) -> None:
         default=d.spread,
         help=f"relative parameter spread +-U [-], from 0 to 0.5 (default {d.spread:g})",
     )
-    p.add_argument(
-        "--wn-hz",
-        nargs=2,
-        type=real("Hz", 0.0, strict=True),
-        default=list(d.wn_hz),
-        metavar=("LO", "HI"),
-        help=f"range of the loop natural frequency [Hz] (default {d.wn_hz[0]:g} {d.wn_hz[1]:g})",
-    )
-    p.add_argument(
-        "--zeta",
-        nargs=2,
-        type=real("-", 0.0, strict=True),
-        default=list(d.zeta),
-        metavar=("LO", "HI"),
-        help=f"range of the damping ratio [-] (default {d.zeta[0]:g} {d.zeta[1]:g})",
-    )
-    p.add_argument(
-        "--horizon-ms",
-        type=real("ms", 0.0, strict=True),
-        default=None,
-        help=f"simulated time per run [ms] (default {d.horizon * 1e3:g}; with FILE the move plus 100)",
-    )
+    add_wn_hz(p, d.wn_hz, "range of the loop natural frequency", span="range")
+    add_zeta(p, d.zeta, "range of the damping ratio", span="range")
+    add_horizon_ms(p, d.horizon * 1e3)
     p.add_argument(
         "--chunk",
         type=integer(1),
         default=None,
         help=f"runs advanced together (default {d.chunk}; with FILE {DEFAULT_CHAIN_CHUNK})",
     )
-    p.add_argument(
-        "--exact-encoder",
-        "--exact-encoders",
-        dest="exact_encoder",
-        action="store_true",
-        help="no 0.2 um quantisation (--exact-encoders: the older spelling)",
-    )
-    p.add_argument(
-        "--noise-um", type=real("um", 0.0), default=0.0, help="encoder read noise, std [um] (default 0)"
-    )
+    add_encoder(p, "0.2 um steps (with FILE: 0.2 um / 20-bit encoders)", 0.0)
     p.add_argument(
         "--validate-runs",
         type=integer(0),
@@ -76,29 +49,10 @@ def add_montecarlo(p: argparse.ArgumentParser) -> None:
         help="runs re-simulated on the Pinocchio plant for comparison, an integer >= 0 (default 3)",
     )
     p.add_argument("--no-per-run-json", action="store_true", help="leave the per-run arrays out of the JSON")
-    from ..studies.backends import BACKENDS
     from .file_moves import add_move_arguments
     from .robot_files import add_file_arguments
 
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default=None,
-        help="with FILE: where the runs are computed: serial, joblib (local processes, the default) or dask",
-    )
-    p.add_argument("--jobs", type=integer(1), default=None, help="with FILE: processes (default: every core)")
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="with FILE and --backend dask: a Dask scheduler (tcp://host:8786); default a local cluster",
-    )
-    p.add_argument(
-        "--duration-ms",
-        type=real("ms", 0.0, strict=True),
-        default=None,
-        help="with FILE: move duration [ms] (default 200)",
-    )
+    add_backend(p, "runs", None, only="with FILE")
     add_move_arguments(p)
     add_file_arguments(p, "Monte-Carlo of a move of it over its bodies' inertias and the gains")
 
@@ -114,8 +68,7 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
     given = [f for f, v in (("--noise-um", args.noise_um), ("--validate-runs", args.validate_runs != 3)) if v]
     if given:
         raise UsageError(f"{', '.join(given)}: apply to the paper's robot, not to a FILE ({args.file})")
-    if args.scheduler is not None and (args.backend or "joblib") != "dask":
-        raise UsageError("--scheduler: allowed only with --backend dask")
+    backend = check_scheduler(args)
     folder = OutputFolder(args.output, "--output", args.force)
     folder.check(["montecarlo.png", "montecarlo.json", "montecarlo.md"])
     json_out = json_target(args)
@@ -138,7 +91,6 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
     )
     with progress_bar("validating", None, "model", is_quiet(args)):
         approval, _ = clear_file_model(args, plant, args.file, model=None, override=None)
-    backend = args.backend or "joblib"
     with progress_bar("closed-loop runs", -(-spec.n_runs // spec.chunk), "chunk", is_quiet(args)) as bar:
         result = run_chain_montecarlo(
             args.file,

@@ -6,15 +6,21 @@ from __future__ import annotations
 
 import argparse
 
-from .arguments import UsageError, integer, model_name, real
-from .closed_loop import add_force_constant, check_horizon, run_identification
+from .arguments import UsageError, add_n_states, integer, model_name
+from .closed_loop import (
+    add_effects,
+    add_force_constant,
+    add_horizon_ms,
+    add_wn_hz,
+    check_horizon,
+    run_identification,
+)
 from .common import emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFolder
 from .terminal import progress_bar, step_callback
 
 
 def add_reproduce(p: argparse.ArgumentParser) -> None:
-    from ..paper.control.scenarios import PRESETS
     from ..paper.control.study import DEFAULT_HORIZON, MODEL_CHOICES, STUDY_EFFECTS, STUDY_WN_HZ
     from ..validation.sampling import DEFAULT_N_STATES
 
@@ -26,32 +32,12 @@ def add_reproduce(p: argparse.ArgumentParser) -> None:
         metavar="MODEL",
         help=f"controller models, the first drives the sweeps (default: all of {', '.join(MODEL_CHOICES)})",
     )
-    p.add_argument(
-        "--effects",
-        nargs="*",
-        choices=tuple(PRESETS),
-        default=list(STUDY_EFFECTS),
-        help=f"non-idealities of the sweeps (default {' '.join(STUDY_EFFECTS)})".replace("%", "%%"),
+    add_effects(
+        p, STUDY_EFFECTS, f"non-idealities of the sweeps (default {' '.join(STUDY_EFFECTS)})", many=True
     )
-    p.add_argument(
-        "--wn-hz",
-        nargs="*",
-        type=real("Hz", 0.0, strict=True),
-        default=list(STUDY_WN_HZ),
-        help=f"extra natural frequencies [Hz] of the gain sweep (default {' '.join(f'{w:g}' for w in STUDY_WN_HZ)})",
-    )
-    p.add_argument(
-        "--horizon-ms",
-        type=real("ms", 0.0, strict=True),
-        default=DEFAULT_HORIZON * 1e3,
-        help=f"simulated time per case [ms] (default {DEFAULT_HORIZON * 1e3:g})",
-    )
-    p.add_argument(
-        "--n-states",
-        type=integer(1),
-        default=DEFAULT_N_STATES,
-        help=f"states per validation (default {DEFAULT_N_STATES})",
-    )
+    add_wn_hz(p, STUDY_WN_HZ, "extra natural frequencies of the gain sweep", span="list")
+    add_horizon_ms(p, DEFAULT_HORIZON * 1e3, "simulated time per case", with_file=False)
+    add_n_states(p, DEFAULT_N_STATES)
     add_force_constant(p)
     p.add_argument(
         "--identify",

@@ -12,7 +12,15 @@ import math
 import warnings
 
 from .arguments import UsageError, real
-from .closed_loop import add_force_constant, check_horizon
+from .closed_loop import (
+    add_effects,
+    add_encoder,
+    add_force_constant,
+    add_horizon_ms,
+    add_wn_hz,
+    add_zeta,
+    check_horizon,
+)
 from .common import emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFolder
 from .terminal import fmt, fraction_callback, progress_bar, step_callback, table
@@ -21,7 +29,6 @@ from .terminal import fmt, fraction_callback, progress_bar, step_callback, table
 def add_simulate(p: argparse.ArgumentParser) -> None:
     from ..control.gains import DEFAULT_KI_RATIO, DEFAULT_ZETA
     from ..paper.control.rig import PAPER_FORCE_LIMIT
-    from ..paper.control.scenarios import PRESETS
     from ..paper.control.study import DEFAULT_HORIZON, MODEL_CHOICES, default_wn_hz
     from ..paper.experiment import PAPER_EXPERIMENT as E
     from .file_moves import add_move_arguments
@@ -41,36 +48,18 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
         default=None,
         help="run a model that fails validation anyway (the reason is shown in every report)",
     )
-    p.add_argument(
-        "--wn-hz",
-        type=real("Hz", 0.0, strict=True),
-        default=default_wn_hz(),
-        help=f"natural frequency wn [Hz] (default {default_wn_hz():g})",
-    )
-    p.add_argument(
-        "--zeta",
-        type=real("-", 0.0, strict=True),
-        default=DEFAULT_ZETA,
-        help=f"damping ratio [-] (default {DEFAULT_ZETA:g})",
-    )
+    add_wn_hz(p, default_wn_hz())
+    add_zeta(p, DEFAULT_ZETA)
     p.add_argument(
         "--ki-ratio",
         type=real("-", 0.0, strict=True, maximum=1.0, maximum_strict=True),
         default=DEFAULT_KI_RATIO,
         help=f"Ki / (Kd Kp) [-], in (0, 1) (default {DEFAULT_KI_RATIO:g})",
     )
-    p.add_argument(
-        "--effects",
-        choices=tuple(PRESETS),
-        default=None,
-        help="non-ideality preset of the paper's robot (default quantisation: the 0.2 um encoders)",
+    add_effects(
+        p, None, "non-ideality preset of the paper's robot (default quantisation: the 0.2 um encoders)"
     )
-    p.add_argument(
-        "--exact-encoder",
-        action="store_true",
-        help="no quantisation (with FILE: exact readings instead of 0.2 um / 20-bit encoders)",
-    )
-    p.add_argument("--noise-um", type=real("um", 0.0), default=None, help="encoder read noise, std [um]")
+    add_encoder(p, "0.2 um steps (with FILE: 0.2 um / 20-bit encoders)", None)
     p.add_argument(
         "--friction",
         nargs=2,
@@ -140,23 +129,10 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
         metavar=("X", "Y"),
         help=f"goal of G [mm] (default {goal_mm}); --goal is the older spelling, also in mm",
     )
-    p.add_argument(
-        "--duration-ms",
-        type=real("ms", 0.0, strict=True),
-        default=None,
-        help=f"move duration [ms] (default {E.duration * 1e3:g}; with FILE 200)",
+    add_horizon_ms(
+        p, DEFAULT_HORIZON * 1e3, "simulated time", ", longer than the move plus the 20 ms accuracy window"
     )
-    p.add_argument(
-        "--horizon-ms",
-        type=real("ms", 0.0, strict=True),
-        default=None,
-        help=f"simulated time [ms], longer than the move plus the 20 ms accuracy window "
-        f"(default {DEFAULT_HORIZON * 1e3:g}; with FILE the move plus 100)",
-    )
-    p.add_argument(
-        "--output", "-o", metavar="DIR", default=None, help="write figures, Markdown and JSON into DIR"
-    )
-    add_move_arguments(p)
+    add_move_arguments(p, paper_ms=E.duration * 1e3)
     add_file_arguments(p, "simulate a move of it under eq. (18), its own closed chain as the plant")
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from .arguments import UsageError, integer, real
+from .arguments import UsageError, add_n_states, real
 from .common import emit_json, is_quiet, json_target, log, write_json_target
 from .outputs import OutputFolder
 from .robot_files import (
@@ -66,14 +66,7 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         help="with --reference: half-width of the sampled box around the file's reference coordinates "
         "[rad] (a length coordinate: this times the mechanism's length scale [m]; default 0.2)",
     )
-    p.add_argument(
-        "--n-states",
-        "--states",
-        dest="n_states",
-        type=integer(1),
-        default=DEFAULT_N_STATES,
-        help=f"states sampled (default {DEFAULT_N_STATES}); --states is the older spelling",
-    )
+    add_n_states(p, DEFAULT_N_STATES, "states sampled", older="--states")
     p.add_argument(
         "--tol",
         type=real("-", 0.0, strict=True),
@@ -86,13 +79,6 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         default=DEFAULT_QD_MAX,
         help=f"largest actuator speed sampled [m/s] (default {DEFAULT_QD_MAX:g}; with --reference, of each "
         "independent coordinate, in rad/s for an angle)",
-    )
-    p.add_argument(
-        "--output",
-        "-o",
-        metavar="DIR",
-        default=None,
-        help="write Markdown, PNG and JSON into DIR (with --reference: the entry map of M and C)",
     )
 
 

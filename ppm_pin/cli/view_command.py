@@ -46,12 +46,6 @@ def add_view(p: argparse.ArgumentParser) -> None:
         help="animate a closed-loop simulation of the paper's move (with FILE: of the --to or --to-xyz move)",
     )
     p.add_argument(
-        "--duration-ms",
-        type=real("ms", 0.0, strict=True),
-        default=None,
-        help="with FILE: move duration [ms] (default 200)",
-    )
-    p.add_argument(
         "--time-scale",
         type=real("-", 0.0, strict=True),
         default=DEFAULT_TIME_SCALE,
