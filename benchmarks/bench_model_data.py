@@ -25,11 +25,11 @@ from ppm_pin.models import ClosedChainModel, _chain
 
 def _batch(model: ClosedChainModel, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
-    phase = rng.uniform(0.0, 2.0 * np.pi, model.nu)
+    phase = rng.uniform(0.0, 2.0 * np.pi, model.nv)
     x0 = model.reference_coordinates()
     t = np.linspace(0.0, 2.0 * np.pi, n)
     x = x0 + 0.1 * np.sin(t[:, None] + phase)
-    return np.ascontiguousarray(x), np.ascontiguousarray(rng.uniform(-0.5, 0.5, (n, model.nu)))
+    return np.ascontiguousarray(x), np.ascontiguousarray(rng.uniform(-0.5, 0.5, (n, model.nv)))
 
 
 def _rate(fn, seconds: float) -> float:

@@ -144,8 +144,8 @@ class Case:
             x = rng.uniform(p.actuator_lower, p.actuator_upper, (n, 2))
             return x, rng.uniform(-0.5, 0.5, (n, 2)), rng.uniform(-5.0, 5.0, (n, 2))
         x0 = chain.reference_coordinates()
-        x = np.array([chain.integrate(x0, rng.uniform(-0.15, 0.15, chain.nu), 1.0) for _ in range(n)])
-        return x, rng.uniform(-1.0, 1.0, (n, chain.nu)), rng.uniform(-1.0, 1.0, (n, chain.nu))
+        x = np.array([chain.integrate(x0, rng.uniform(-0.15, 0.15, chain.nv), 1.0) for _ in range(n)])
+        return x, rng.uniform(-1.0, 1.0, (n, chain.nv)), rng.uniform(-1.0, 1.0, (n, chain.nv))
 
 
 @pytest.fixture(scope="module", params=MECHANISMS)
@@ -204,8 +204,8 @@ def test_closure_rows_equal_the_oracle(case):
             else:  # the package's assembly closes the oracle's rows
                 assert np.max(np.abs(phi), initial=0.0) < 1e-12
         st = oracle.at(q, u)
-        sol = chain.solve_constrained(x, u, chain.inverse_dynamics(x, u, np.zeros(chain.nu)))
-        s = sol.ddq - chain.velocity_map(x) @ sol.qdd  # the drift part of the accelerations
+        sol = chain.solve_constrained(x, u, chain.inverse_dynamics(x, u, np.zeros(chain.nv)))
+        s = sol.a_tree - chain.velocity_map(x) @ sol.a  # the drift part of the accelerations
         scale = drift_scale(st.K, st.v)
         assert_close(-st.K @ s, st.k, CLOSURE_RTOL, "k", scale=scale)
         assert_close(s, st.s, CLOSURE_RTOL, "s", scale=scale / max(np.max(np.abs(st.K)), 1e-300))
@@ -220,8 +220,8 @@ def test_drift_is_the_time_derivative_of_the_closure_jacobian(case):
     h = DRIFT_FD_STEP
     for x, u in zip(xs, us):
         q, v_closed = chain.full_state(x, u)
-        sol = chain.solve_constrained(x, u, chain.inverse_dynamics(x, u, np.zeros(chain.nu)))
-        k_core = -chain.closure_jacobian(q) @ (sol.ddq - chain.velocity_map(x) @ sol.qdd)
+        sol = chain.solve_constrained(x, u, chain.inverse_dynamics(x, u, np.zeros(chain.nv)))
+        k_core = -chain.closure_jacobian(q) @ (sol.a_tree - chain.velocity_map(x) @ sol.a)
         v_any = rng.uniform(-1.0, 1.0, chain.model.nv)
         k_oracle = oracle.closure_rows(q, v_any)[2]
         for v, k, what in ((v_any, k_oracle, "oracle, any v"), (v_closed, k_core, "core, v = S u")):
@@ -276,7 +276,7 @@ def test_forward_dynamics_equal_constraint_dynamics_and_the_oracle(case):
         tau[oracle.independent] = F
         a = pin.constraintDynamics(chain.model, data, st.q, st.v, tau + st.tau_p, cms, cds, prox)
         assert_close(ud, a[oracle.independent], FORWARD_RTOL, "forward vs constraintDynamics")
-        assert_close(chain.solve_constrained(x, u, F).ddq, a, FORWARD_RTOL, "ddq vs constraintDynamics")
+        assert_close(chain.solve_constrained(x, u, F).a_tree, a, FORWARD_RTOL, "ddq vs constraintDynamics")
 
 
 # ---------------------------------------------------------------------------------------- (d)
@@ -305,7 +305,7 @@ def central_differences(fun, chain, x, u, w, step=DERIVATIVE_STEP):
     for which in range(3):
         cols = [
             (fun(*shifted(which, e)) - fun(*shifted(which, -e))) / (2.0 * step)
-            for e in np.eye(chain.nu) * step
+            for e in np.eye(chain.nv) * step
         ]
         blocks.append(np.column_stack(cols))
     return blocks
@@ -351,18 +351,18 @@ def test_solve_constrained_closes_the_accelerations_and_balances_the_tree(case):
         st = oracle.state(x, u)
         sol = chain.solve_constrained(x, u, F)
         assert sol.constraint_forces.shape == (oracle.m,)
-        np.testing.assert_array_equal(sol.qdd, sol.ddq[oracle.independent])
-        assert_close(sol.qdd, chain.forward_dynamics(x, u, F), BATCH_RTOL, "qdd vs forward_dynamics")
-        accel = st.K @ sol.ddq
+        np.testing.assert_array_equal(sol.a, sol.a_tree[oracle.independent])
+        assert_close(sol.a, chain.forward_dynamics(x, u, F), BATCH_RTOL, "qdd vs forward_dynamics")
+        accel = st.K @ sol.a_tree
         scale = max(
-            float(np.max(np.abs(st.K), initial=0.0) * np.max(np.abs(sol.ddq))), drift_scale(st.K, st.v)
+            float(np.max(np.abs(st.K), initial=0.0) * np.max(np.abs(sol.a_tree))), drift_scale(st.K, st.v)
         )
         assert_close(accel + st.k, np.zeros(oracle.m), BALANCE_RTOL, "K ddq + k", scale=scale)
         assert float(sol.acceleration_residual) <= BALANCE_RTOL * max(scale, 1.0)
         tau = np.zeros(chain.model.nv)
         tau[oracle.independent] = F
-        lhs = st.M @ sol.ddq + st.h - st.tau_p - tau
-        scale = max(float(np.max(np.abs(t))) for t in (st.M @ sol.ddq, st.h, tau))
+        lhs = st.M @ sol.a_tree + st.h - st.tau_p - tau
+        scale = max(float(np.max(np.abs(t))) for t in (st.M @ sol.a_tree, st.h, tau))
         assert_close(st.K.T @ sol.constraint_forces, lhs, BALANCE_RTOL, "tree balance", scale=scale)
 
 
@@ -374,8 +374,8 @@ def test_velocity_map_spans_the_closed_velocities(case):
     xs, _, _ = case.states(N_STATES, SEED + 7)
     for x in xs:
         S = chain.velocity_map(x)
-        assert S.shape == (chain.model.nv, chain.nu)
-        np.testing.assert_array_equal(S[oracle.independent], np.eye(chain.nu))
+        assert S.shape == (chain.model.nv, chain.nv)
+        np.testing.assert_array_equal(S[oracle.independent], np.eye(chain.nv))
         _, K, _ = oracle.closure_rows(chain.assemble(x))
         scale = float(np.max(np.abs(K), initial=0.0) * np.max(np.abs(S)))
         assert_close(K @ S, np.zeros(K.shape[:1] + S.shape[1:]), VELOCITY_MAP_RTOL, "K S", scale=scale)
@@ -389,7 +389,7 @@ def _calls(chain):
     def constrained(x, u, F):
         sol = chain.solve_constrained(x, u, F)
         assert np.shape(sol.acceleration_residual) == np.shape(x)[:-1]  # a round-off size: not compared
-        return sol.qdd, sol.ddq, sol.constraint_forces
+        return sol.a, sol.a_tree, sol.constraint_forces
 
     return {
         "assemble": lambda x, u, F: (chain.assemble(x),),
@@ -443,16 +443,16 @@ def test_batches_equal_single_calls(case):
             assert g.shape == (2, 3) + f.shape[1:], name
             assert_close(g.reshape(f.shape), f, BATCH_RTOL, f"(2, 3) batch vs flat ({name})")
     one = chain.forward_dynamics(xs[:1], us[:1], Fs[:1])  # a batch of one keeps its axis
-    assert one.shape == (1, chain.nu)
+    assert one.shape == (1, chain.nv)
     M, C = chain.dynamics(xs[:1], us[:1])
-    assert M.shape == (1, chain.nu, chain.nu) and C.shape == (1, chain.nu)
+    assert M.shape == (1, chain.nv, chain.nv) and C.shape == (1, chain.nv)
     for method in ("forward_dynamics_derivatives", "inverse_dynamics_derivatives"):
         blocks = getattr(chain, method)(xs[:1], us[:1], Fs[:1])
-        assert [b.shape for b in blocks] == [(1, chain.nu, chain.nu)] * 3
-    assert chain.dynamics(xs[0], us[:4])[1].shape == (4, chain.nu)  # one configuration, many velocities
+        assert [b.shape for b in blocks] == [(1, chain.nv, chain.nv)] * 3
+    assert chain.dynamics(xs[0], us[:4])[1].shape == (4, chain.nv)  # one configuration, many velocities
     chain.reset_warm_start()
     M, C = chain.dynamics(xs.reshape(2, 3, -1), us[0])  # a grid of configurations, one velocity
-    assert M.shape == (2, 3, chain.nu, chain.nu) and C.shape == (2, 3, chain.nu)
+    assert M.shape == (2, 3, chain.nv, chain.nv) and C.shape == (2, 3, chain.nv)
     chain.reset_warm_start()
     flat = chain.dynamics(xs, np.tile(us[0], (6, 1)))[1]
     assert_close(C.reshape(6, -1), flat, BATCH_RTOL, "broadcast velocity")
@@ -464,7 +464,7 @@ def test_a_warm_started_path_gives_the_oracle_numbers(case):
     forward dynamics stay the oracle's."""
     chain, oracle = case.chain, case.oracle
     xs, us, Fs = case.states(1, SEED + 12)
-    direction = np.random.default_rng(SEED + 12).uniform(-0.1, 0.1, chain.nu)
+    direction = np.random.default_rng(SEED + 12).uniform(-0.1, 0.1, chain.nv)
     if case.name == "ppm":
         direction *= 0.01  # [m]: 1 mm along the path, inside the actuator box
     chain.reset_warm_start()
@@ -524,11 +524,11 @@ def test_bad_inputs_raise_typed_errors():
     case = Case("floating_leg", chain, Oracle(chain))
     xs, us, Fs = case.states(1, SEED + 9)
     x, u, F = xs[0], us[0], Fs[0]
-    nan_u = np.where(np.arange(chain.nu) == 2, np.nan, u)
+    nan_u = np.where(np.arange(chain.nv) == 2, np.nan, u)
     bad_quaternion = np.concatenate([x[:3], 1.1 * x[3:7], x[7:]])
     for error, args, match in (
-        (NonFiniteInputError, (x, nan_u, F), "qd_a"),
-        (InputShapeError, (x[:-1], u, F), "q_a"),
+        (NonFiniteInputError, (x, nan_u, F), "^v must be finite"),
+        (InputShapeError, (x[:-1], u, F), "^q must have shape"),
         (InputShapeError, (bad_quaternion, u, F), "must be a unit quaternion"),
     ):
         for method in ("forward_dynamics_derivatives", "inverse_dynamics_derivatives", "forward_dynamics"):
@@ -538,10 +538,10 @@ def test_bad_inputs_raise_typed_errors():
             chain.dynamics(*args[:2])
     q, v = chain.full_state(x, u)
     v[1] = np.nan
-    with pytest.raises(NonFiniteInputError, match="v"):
+    with pytest.raises(NonFiniteInputError, match="^v_tree must be finite"):
         chain.dynamics_from_full_state(q, v)
-    with pytest.raises(NonFiniteInputError, match="qd_a"):
-        chain.forward_dynamics(x, np.where(np.arange(chain.nu) == 0, np.inf, u), F)
+    with pytest.raises(NonFiniteInputError, match="^v must be finite"):
+        chain.forward_dynamics(x, np.where(np.arange(chain.nv) == 0, np.inf, u), F)
     with pytest.raises(InputShapeError):
         chain.closure_residual(np.zeros(chain.model.nq + 1))
 
@@ -660,16 +660,16 @@ def test_force_derivative_columns_follow_the_given_entries_with_leading_dimensio
     ``(2, 3)``: ``du'/dF`` has the given entries' columns of the full-force derivative."""
     chain = ClosedChainModel.from_description(em.floating_leg())
     case = Case("floating_leg", chain, Oracle(chain))
-    assert chain.na < chain.nu
+    assert chain.nu < chain.nv
     xs, us, Fs = case.states(6, SEED + 11)
-    Fa = Fs[:, : chain.na]
+    Fa = Fs[:, : chain.nu]
     full = np.zeros_like(Fs)
-    full[:, 6 : 6 + chain.na] = Fa
+    full[:, 6 : 6 + chain.nu] = Fa
     chain.reset_warm_start()
     got = chain.forward_dynamics_derivatives(xs.reshape(2, 3, -1), us.reshape(2, 3, -1), Fa.reshape(2, 3, -1))
-    assert got[0].shape == got[1].shape == (2, 3, chain.nu, chain.nu)
-    assert got[2].shape == (2, 3, chain.nu, chain.na)
+    assert got[0].shape == got[1].shape == (2, 3, chain.nv, chain.nv)
+    assert got[2].shape == (2, 3, chain.nv, chain.nu)
     chain.reset_warm_start()
     want = chain.forward_dynamics_derivatives(xs, us, full)
-    for g, w, columns in zip(got, want, (slice(None), slice(None), slice(6, 6 + chain.na))):
+    for g, w, columns in zip(got, want, (slice(None), slice(None), slice(6, 6 + chain.nu))):
         assert_close(g.reshape((6,) + g.shape[2:]), w[..., columns], BATCH_RTOL, "actuated force columns")

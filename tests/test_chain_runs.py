@@ -38,9 +38,9 @@ def _perturbed(plant, runs=RUNS):
 def _states(plant, runs=RUNS):
     rng = np.random.default_rng(0)
     x0 = plant.reference_coordinates()
-    q = x0 + rng.uniform(-0.05, 0.05, (runs, plant.nu))
-    qd = rng.uniform(-0.5, 0.5, (runs, plant.nu))
-    F = rng.uniform(-0.2, 0.2, (runs, plant.nu))
+    q = x0 + rng.uniform(-0.05, 0.05, (runs, plant.nv))
+    qd = rng.uniform(-0.5, 0.5, (runs, plant.nv))
+    F = rng.uniform(-0.2, 0.2, (runs, plant.nv))
     return q, qd, F
 
 
@@ -52,7 +52,7 @@ def test_held_runs_are_the_fronts_calls_run_after_run(five_bar):
     q, qd, F = _states(plant)
     for _ in range(3):
         qs, qds, gaps, failed = held_runs(one, q, qd, F, H, STEPS, True)
-        assert failed == -1 and qs.shape == (RUNS, STEPS, plant.nu) and gaps.shape == (RUNS,)
+        assert failed == -1 and qs.shape == (RUNS, STEPS, plant.nv) and gaps.shape == (RUNS,)
         for r, (m, d) in enumerate(zip(models, each)):
             row = slice(r, r + 1)
             gap = np.max(m.closure_residual(m.assemble(q[row], data=d), data=d))
@@ -77,7 +77,7 @@ def test_a_chunk_in_one_call_is_the_loop_to_the_bit(five_bar):
     x0 = plant.reference_coordinates()
     move = joint_move(plant, {"base_l": x0[0] + 0.3, "base_r": x0[1] - 0.2}, 0.05)
     gains = PIDGains.per_run(
-        np.linspace(0.8, 1.2, RUNS), 2 * np.pi * np.linspace(20, 50, RUNS), 0.3, n=plant.nu
+        np.linspace(0.8, 1.2, RUNS), 2 * np.pi * np.linspace(20, 50, RUNS), 0.3, n=plant.nv
     )
     results = []
     for kind in (PerRunPlant, _Loop):

@@ -91,7 +91,7 @@ def test_entry_names_units_and_scales_scale_to_n():
 )
 def test_a_correct_closed_form_passes(chains, key, make, nx, nu):
     chain = chains[key]
-    assert (chain.nx, chain.nu) == (nx, nu)
+    assert (chain.nq, chain.nv) == (nx, nu)
     model = make()
     report = validate(model, chain, n_states=N_STATES, seed=SEED)
     assert report.passed and report.failed_entries == ()
@@ -172,7 +172,7 @@ class _Perturbed:
         return M, C
 
     def mass_matrix(self, x):
-        return self.dynamics(x, np.zeros(np.shape(x)[:-1] + (self.chain.nu,)))[0]
+        return self.dynamics(x, np.zeros(np.shape(x)[:-1] + (self.chain.nv,)))[0]
 
     def bias(self, x, u):
         return self.dynamics(x, u)[1]
@@ -186,7 +186,7 @@ def test_every_example_mechanism_validates_and_a_perturbed_entry_is_named(name):
     # a second model of the same file: its own evaluator, the same numbers
     good = validate(_Perturbed(other), reference, n_states=48, seed=SEED)
     assert good.passed, good.summary()
-    n = reference.nu
+    n = reference.nv
     last = entry_names(n)[n * n - 1]  # the last diagonal entry of M: an idle or a root coordinate too
     bad = validate(_Perturbed(other, last, 1e-5), reference, n_states=48, seed=SEED)
     assert bad.failed_entries == (last,), bad.summary()
@@ -213,7 +213,7 @@ def test_validate_refuses_bad_arguments(chains):
         validate(OneCoordinate(), chain, n_states=8)
     from ppm_pin.errors import InputShapeError
 
-    with pytest.raises(InputShapeError, match="nx = 8 and nu = 7"):
+    with pytest.raises(InputShapeError, match="nq = 8 and nv = 7"):
         compare(cf.FloatingClosedForm(), chains["floating"], np.zeros((2, 7)), np.zeros((2, 7)))
 
 
@@ -230,7 +230,7 @@ def test_cli_validates_a_three_coordinate_mechanism_end_to_end(files, tmp_path, 
     argv = ["validate", "-q", "--reference", reference, "--n-states", "96", "--seed", "2"]
     assert main([*argv, "--model", f"{HELPER}:six_bar_model", "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["passed"] and data["coordinates"] == ["j1", "j2", "j5"] and data["nu"] == 3
+    assert data["passed"] and data["coordinates"] == ["j1", "j2", "j5"] and data["nv"] == 3
     assert sorted(data["entries"]) == sorted(entry_names(3)) and data["failed_entries"] == []
     assert data["report"]["schema"] == "ppm_pin.chain_validation_report/2"
     assert data["failed_checks"] == [] and data["findings"] == []
@@ -265,7 +265,7 @@ def test_cli_on_a_floating_base(files, capsys):
     spec = f"{HELPER}:FloatingClosedForm"
     assert main([*argv, "--model", spec, "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["passed"] and (data["nx"], data["nu"]) == (8, 7)
+    assert data["passed"] and (data["nq"], data["nv"]) == (8, 7)
     assert data["coordinates"] == ["root_joint", "crank_joint"]
     assert data["velocity_coordinates"][:3] == ["root_joint.vx", "root_joint.vy", "root_joint.vz"]
 

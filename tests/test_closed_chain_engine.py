@@ -44,11 +44,11 @@ def _states(model, n, seed, spread=0.15):
     x0 = model.reference_coordinates()
     xs, us, Fs = [], [], []
     for _ in range(n):
-        u = rng.uniform(-1.0, 1.0, model.nu)
-        x = model.integrate(x0, rng.uniform(-spread, spread, model.nu), 1.0)
+        u = rng.uniform(-1.0, 1.0, model.nv)
+        x = model.integrate(x0, rng.uniform(-spread, spread, model.nv), 1.0)
         xs.append(x)
         us.append(u)
-        Fs.append(rng.uniform(-1.0, 1.0, model.nu))
+        Fs.append(rng.uniform(-1.0, 1.0, model.nv))
     return np.array(xs), np.array(us), np.array(Fs)
 
 
@@ -217,7 +217,7 @@ def test_idle_joint_needs_no_force_for_a_free_motion(models):
 
 def test_floating_base_coordinates(models):
     model = models["floating_leg"]
-    assert (model.nx, model.nu) == (9, 8)
+    assert (model.nq, model.nv) == (9, 8)
     x = model.reference_coordinates()
     np.testing.assert_allclose(np.linalg.norm(x[3:7]), 1.0, atol=1e-12)
     bad = x.copy()
@@ -234,7 +234,7 @@ def test_floating_base_coordinates(models):
 
 def _rk4_energy_drift(model, x, u, dt, steps):
     def f(x, u):
-        return model.forward_dynamics(x, u, np.zeros(model.nu))
+        return model.forward_dynamics(x, u, np.zeros(model.nv))
 
     def energy(x, u):
         return float(model.kinetic_energy(x, u) + model.potential_energy(x))
@@ -257,7 +257,7 @@ def _rk4_energy_drift(model, x, u, dt, steps):
 def test_energy_is_conserved_to_the_integrators_order(models, name, order):
     model = models[name]
     x = model.reference_coordinates()
-    u = np.full(model.nu, 0.8)
+    u = np.full(model.nv, 0.8)
     coarse = _rk4_energy_drift(model, x, u, 4e-3, 25)
     fine = _rk4_energy_drift(model, x, u, 2e-3, 50)
     assert fine < 1e-6

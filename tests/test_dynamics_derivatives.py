@@ -46,7 +46,7 @@ def _fd(fun, n, step=FD_STEP):
 
 def _numeric(fun, model, x, u, w):
     """Differences of ``fun(x, u, w)`` along the tangent of ``x``, then in ``u`` and ``w``."""
-    n = model.nu
+    n = model.nv
     return (
         _fd(lambda d: fun(model.integrate(x, d, 1.0), u, w), n),
         _fd(lambda d: fun(x, u + d, w), n),
@@ -96,27 +96,27 @@ def test_derivatives_are_batched_like_the_dynamics(models):
     batched = model.forward_dynamics_derivatives(
         xs.reshape(2, 2, -1), us.reshape(2, 2, -1), Fs.reshape(2, 2, -1)
     )
-    assert [b.shape for b in batched] == [(2, 2, model.nu, model.nu)] * 3
+    assert [b.shape for b in batched] == [(2, 2, model.nv, model.nv)] * 3
     for i, (x, u, F) in enumerate(zip(xs, us, Fs)):
         one = model.forward_dynamics_derivatives(x, u, F)
         for b, o in zip(batched, one):
-            np.testing.assert_allclose(b.reshape(4, model.nu, model.nu)[i], o, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(b.reshape(4, model.nv, model.nv)[i], o, rtol=1e-9, atol=1e-12)
     inv = model.inverse_dynamics_derivatives(xs, us, Fs)
-    assert [b.shape for b in inv] == [(4, model.nu, model.nu)] * 3
+    assert [b.shape for b in inv] == [(4, model.nv, model.nv)] * 3
 
 
 def test_force_derivative_follows_the_given_force_entries(models):
     """On a model with idle DoFs, F may be given on the actuated entries only."""
     model = models["ball_rod"]
-    assert model.na < model.nu
+    assert model.nu < model.nv
     xs, us, _ = _states(model, 1, 14)
     Fa = np.array([0.4])
-    full = np.zeros(model.nu)
-    full[: model.na] = Fa
+    full = np.zeros(model.nv)
+    full[: model.nu] = Fa
     dx, du, dF = model.forward_dynamics_derivatives(xs[0], us[0], Fa)
     dx_full, du_full, dF_full = model.forward_dynamics_derivatives(xs[0], us[0], full)
-    assert dF.shape == (model.nu, model.na)
-    np.testing.assert_allclose(dF, dF_full[:, : model.na], rtol=1e-12)
+    assert dF.shape == (model.nv, model.nu)
+    np.testing.assert_allclose(dF, dF_full[:, : model.nu], rtol=1e-12)
     np.testing.assert_allclose(dx, dx_full, rtol=1e-12)
 
 
@@ -125,15 +125,15 @@ def test_derivative_inputs_are_checked(models):
 
     model = models["four_bar_point"]
     x = model.reference_coordinates()
-    with pytest.raises(InputShapeError, match="qd_a"):
-        model.forward_dynamics_derivatives(x, np.zeros(model.nu + 1), np.zeros(model.nu))
-    with pytest.raises(NonFiniteInputError, match="qdd_a"):
-        model.inverse_dynamics_derivatives(x, np.zeros(model.nu), np.full(model.nu, np.nan))
+    with pytest.raises(InputShapeError, match="^v must have shape"):
+        model.forward_dynamics_derivatives(x, np.zeros(model.nv + 1), np.zeros(model.nv))
+    with pytest.raises(NonFiniteInputError, match="^a must be finite"):
+        model.inverse_dynamics_derivatives(x, np.zeros(model.nv), np.full(model.nv, np.nan))
 
 
 def test_floating_leg_derivatives_have_the_tangent_size(models):
     model = models["floating_leg"]
-    assert model.nx == model.nu + 1
+    assert model.nq == model.nv + 1
     xs, us, Fs = _states(model, 1, 15)
     d = model.forward_dynamics_derivatives(xs[0], us[0], Fs[0])
-    assert d[0].shape == (model.nu, model.nu)
+    assert d[0].shape == (model.nv, model.nv)

@@ -118,8 +118,8 @@ def test_every_file_the_project_ships_or_writes_loads(case, tmp_path):
     path, kwargs, params = SHIPPED_OR_WRITTEN[case](tmp_path)
     model = ppm_pin.load(path, **kwargs)
     x0 = model.reference_coordinates()
-    qdd = model.forward_dynamics(x0, np.zeros(model.nu), np.zeros(model.nu))
-    assert qdd.shape == (model.nu,) and np.all(np.isfinite(qdd))
+    qdd = model.forward_dynamics(x0, np.zeros(model.nv), np.zeros(model.nv))
+    assert qdd.shape == (model.nv,) and np.all(np.isfinite(qdd))
     assert model.closure_error(model.mobility.configuration).max() < 1e-12
     if params is None:
         return
@@ -301,7 +301,7 @@ def test_a_number_that_overflows_the_closure_arithmetic_is_a_typed_error(case, t
     with pytest.raises(PPMError), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model = ppm_pin.load(path)
-        model.forward_dynamics(model.reference_coordinates(), np.zeros(model.nu), np.zeros(model.nu))
+        model.forward_dynamics(model.reference_coordinates(), np.zeros(model.nv), np.zeros(model.nv))
 
 
 # ------------------------------------------------------------------------------------- mutated files
@@ -397,7 +397,7 @@ def test_a_mutated_robot_file_loads_or_is_a_typed_error(tmp_path, mutation):
             warnings.simplefilter("ignore")  # kept-as-given inertias warn; the property is about errors
             model = ppm_pin.load(target, **_load_options(source))
             x0 = model.reference_coordinates()
-            qdd = model.forward_dynamics(x0, np.zeros(model.nu), np.zeros(model.nu))
+            qdd = model.forward_dynamics(x0, np.zeros(model.nv), np.zeros(model.nv))
     except PPMError:
         return
     except Exception as exc:  # noqa: BLE001 - the property: nothing but a PPMError

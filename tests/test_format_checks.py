@@ -373,7 +373,7 @@ class Case:
         slide = np.array([lin and i >= root for i, lin in enumerate(chain.linear_coordinates)])
         width = np.where(slide, 0.25 * STEP * chain.length_scale, STEP)
         xs = np.array([chain.integrate(x0, rng.uniform(-width, width), 1.0) for _ in range(n)])
-        return xs, rng.uniform(-1.0, 1.0, (n, chain.nu)), rng.uniform(-1.0, 1.0, (n, chain.nu))
+        return xs, rng.uniform(-1.0, 1.0, (n, chain.nv)), rng.uniform(-1.0, 1.0, (n, chain.nv))
 
     def forces(self, F) -> np.ndarray:
         """Joint forces on the file's tree of the independent forces ``F``."""
@@ -476,10 +476,10 @@ def test_forward_dynamics_equal_constraint_dynamics_of_the_file(case):
         q, v = (f(a) for f, a in zip((case.map.q, case.map.v), case.chain.full_state(x, u)))
         want = constrained_accelerations(case.file, q, v, case.forces(F))
         sol = case.chain.solve_constrained(x, u, F)
-        err = rel_error(case.map.v(sol.ddq), want)
+        err = rel_error(case.map.v(sol.a_tree), want)
         record(f"forward vs constraintDynamics ({case.fmt})", err)
         assert err < FORWARD_RTOL, (case.fmt, case.name, err)
-        np.testing.assert_array_equal(sol.qdd, case.chain.forward_dynamics(x, u, F))
+        np.testing.assert_array_equal(sol.a, case.chain.forward_dynamics(x, u, F))
 
 
 # ------------------------------------------------------------------------ MJCF: Pinocchio's reader, MuJoCo
@@ -593,7 +593,7 @@ def test_mujoco_forward_agrees_within_its_constraint_error(name, tmp_path):
             q, v = chain.full_state(x, u)
             tau = np.zeros(chain.model.nv)
             tau[chain.independent_velocity_indices] = F
-            ddq = chain.solve_constrained(x, u, F).ddq
+            ddq = chain.solve_constrained(x, u, F).a_tree
             soft, explained = mujoco_soft_forward(rigid, q, v, tau)
             scale = float(np.max(np.abs(ddq)))
             diff = float(np.linalg.norm(soft - ddq))
@@ -605,7 +605,7 @@ def test_mujoco_forward_agrees_within_its_constraint_error(name, tmp_path):
         record("MuJoCo stiff / default difference", diffs["stiff", i] / diffs["default", i])
         assert diffs["stiff", i] * STIFFENING < diffs["default", i]
         assert diffs["stiff", i] < STIFF_RTOL * float(
-            np.max(np.abs(chain.solve_constrained(xs[i], us[i], Fs[i]).ddq))
+            np.max(np.abs(chain.solve_constrained(xs[i], us[i], Fs[i]).a_tree))
         )
 
 
@@ -695,8 +695,8 @@ def energy_balance(case: Case, damping: dict[str, float], dt: float, seed: int):
     x0 = chain.reference_coordinates()
     root = 6 if chain.floating_base is not None else 0
     slide = np.array([lin and i >= root for i, lin in enumerate(chain.linear_coordinates)])
-    u0 = rng.uniform(-1.0, 1.0, chain.nu) * np.where(slide, SLIDE_SPEED * chain.length_scale, INITIAL_SPEED)
-    zero = np.zeros(chain.nu)
+    u0 = rng.uniform(-1.0, 1.0, chain.nv) * np.where(slide, SLIDE_SPEED * chain.length_scale, INITIAL_SPEED)
+    zero = np.zeros(chain.nv)
     F = zero if chain.floating_base is not None else chain.inverse_dynamics(x0, zero, zero)
     xs, us = simulate(chain, x0, u0, F, dt, n)
     states = [chain.full_state(x, u) for x, u in zip(xs, us)]

@@ -87,7 +87,7 @@ def states(model, n=N_STATES, seed=SEED, spread=0.2):
     slide = np.array([lin and i >= root for i, lin in enumerate(model.linear_coordinates)])
     width = np.where(slide, 0.5 * spread * model.length_scale, spread)
     xs = [model.integrate(x0, rng.uniform(-width, width), 1.0) for _ in range(n)]
-    return np.array(xs), rng.uniform(-1.5, 1.5, (n, model.nu)), rng.uniform(-1.0, 1.0, (n, model.nu))
+    return np.array(xs), rng.uniform(-1.5, 1.5, (n, model.nv)), rng.uniform(-1.0, 1.0, (n, model.nv))
 
 
 def rel(a, b) -> float:
@@ -291,7 +291,7 @@ def test_mjcf_dynamics_equal_a_rigid_kkt_solution_from_mujoco(models, name):
 # ------------------------------------------------------------------ simulation and inverse
 def _rk4_energy_drift(model, x, u, dt, steps):
     def f(x, u):
-        return model.forward_dynamics(x, u, np.zeros(model.nu))
+        return model.forward_dynamics(x, u, np.zeros(model.nv))
 
     def energy(x, u):
         return float(model.kinetic_energy(x, u) + model.potential_energy(x))
@@ -314,7 +314,7 @@ def _rk4_energy_drift(model, x, u, dt, steps):
 def test_energy_is_conserved_in_open_loop_simulation(models, name):
     model = models[name, "mjcf"]
     x = model.reference_coordinates()
-    u = np.random.default_rng(SEED + 3).uniform(-0.8, 0.8, model.nu)
+    u = np.random.default_rng(SEED + 3).uniform(-0.8, 0.8, model.nv)
     coarse = _rk4_energy_drift(model, x, u, 4e-3, 20)
     fine = _rk4_energy_drift(model, x, u, 2e-3, 40)
     assert fine < 1e-6
@@ -344,7 +344,7 @@ def test_the_floating_leg_falls_freely(models):
     for fmt in FORMATS:
         model = models["leg", fmt]
         x = model.reference_coordinates()
-        qdd = model.forward_dynamics(x, np.zeros(model.nu), np.zeros(model.nu))
+        qdd = model.forward_dynamics(x, np.zeros(model.nv), np.zeros(model.nv))
         np.testing.assert_allclose(qdd[:3], [0, 0, -9.81], atol=1e-9)  # identity base orientation
         np.testing.assert_allclose(qdd[3:], 0.0, atol=1e-9)
 

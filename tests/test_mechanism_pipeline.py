@@ -279,13 +279,13 @@ def test_a_mechanism_with_unactuated_coordinates_is_refused():
 def test_frame_jacobian_is_the_derivative_of_the_frame_position():
     chain = _load("tripod")
     rng = np.random.default_rng(0)
-    x = chain.reference_coordinates() + rng.uniform(-0.01, 0.01, chain.nx)
+    x = chain.reference_coordinates() + rng.uniform(-0.01, 0.01, chain.nq)
     J = frame_jacobian(chain, x, "tool")
     h = 1e-6
     fd = np.column_stack(
         [
             (frame_positions(chain, x + h * e, "tool") - frame_positions(chain, x - h * e, "tool")) / (2 * h)
-            for e in np.eye(chain.nx)
+            for e in np.eye(chain.nq)
         ]
     )
     np.testing.assert_allclose(J, fd, atol=1e-7)  # central differences of closed assemblies (1e-10 closure)

@@ -53,13 +53,13 @@ def _path(model: ClosedChainModel, seed: int, n: int = N_STATES) -> list[tuple[n
         p = model.params
         x = rng.uniform(p.actuator_lower, p.actuator_upper, (n, 2))
     else:
-        phase = rng.uniform(0.0, 2.0 * np.pi, model.nu)
+        phase = rng.uniform(0.0, 2.0 * np.pi, model.nv)
         x0 = model.reference_coordinates()
         x = np.array(
             [model.integrate(x0, 0.1 * np.sin(t + phase), 1.0) for t in np.linspace(0, 2 * np.pi, n)]
         )
-    u = rng.uniform(-0.5, 0.5, (n, model.nu))
-    F = rng.uniform(-1.0, 1.0, (n, model.nu))
+    u = rng.uniform(-0.5, 0.5, (n, model.nv))
+    F = rng.uniform(-1.0, 1.0, (n, model.nv))
     return [tuple(np.ascontiguousarray(a) for a in s) for s in zip(x, u, F)]
 
 
@@ -239,9 +239,9 @@ def test_the_lazy_mobility_analysis_runs_once_for_threads_that_start_together(mo
         joint_dynamics=desc.joint_dynamics,
     )
     states = _path(loaded, SEED + 60, n=5)
-    got = _in_threads(lambda i: (model.nu, model.independent_joints, _sequence(model, states)), 4)
+    got = _in_threads(lambda i: (model.nv, model.independent_joints, _sequence(model, states)), 4)
     assert len(runs) == 1
-    assert {g[0] for g in got} == {loaded.nu}
+    assert {g[0] for g in got} == {loaded.nv}
     assert {g[1] for g in got} == {loaded.independent_joints}
     for g in got[1:]:
         _assert_bits(g[2], got[0][2], "threads of a lazily analysed model")
@@ -288,7 +288,7 @@ def test_a_data_entered_by_a_second_thread_is_refused_by_name():
 
 def test_a_data_of_another_model_or_another_object_is_refused():
     model, other = _model("five_bar"), _model("four_bar_point")
-    x, u = model.reference_coordinates(), np.zeros(model.nu)
+    x, u = model.reference_coordinates(), np.zeros(model.nv)
     for bad, match in (
         (other.create_data(), "belongs to another model"),
         ("data", "must be a ClosedChainData"),

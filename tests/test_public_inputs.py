@@ -36,7 +36,7 @@ from ppm_pin.paper.symbolic import derived_model, paper_model
 MECHANISM_DIR = Path(__file__).parent / "mechanisms"
 pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
 
-ARRAY_PARAMETERS = {"q", "qd", "qdd", "F", "q_a", "qd_a", "qdd_a", "q_full", "qa", "xy", "v", "tau", "a", "x"}
+ARRAY_PARAMETERS = {"q", "qd", "qdd", "F", "q_full", "qa", "xy", "v", "tau", "a", "x"}
 """Parameter names that take states, velocities, accelerations or forces."""
 
 SKIP_METHODS = {
@@ -76,12 +76,24 @@ def _perturbed_plant():
     return PerturbedPlantModel(Parameters.paper(), np.full((1, len(PERTURBED_PARAMETERS)), 1.05))
 
 
+def _function_model():
+    from ppm_pin.models import from_functions
+
+    return from_functions(
+        lambda q: np.array([[2.0 + np.cos(q[1]), 0.3], [0.3, 1.0]]),
+        lambda q, v: np.array([v[0] * v[1] * np.sin(q[1]), 9.81 * np.cos(q[0])]),
+        coordinates=("shoulder", "elbow"),
+        name="two callables",
+    )
+
+
 def _factories():
     five_bar = lambda: load(ppm_pin.example_file("five_bar"))  # noqa: E731
     return {
         "ConventionAdapted": _convention_adapted,
         "TermModel": _term_model,
         "PerturbedPlantModel": _perturbed_plant,
+        "FunctionModel": _function_model,
         "ReferenceModel": ReferenceModel,
         "DerivedModel": derived_model,
         "PaperModel": paper_model,
@@ -194,7 +206,9 @@ def _spied(model):
 def _state(model, rng):
     """A state of ``model``'s independent coordinates inside its range, with nonzero rates."""
     n = len(model.coordinates)
-    if not isinstance(model, ClosedChainModel) or isinstance(model, ReferenceModel):
+    if type(model).__name__ == "FunctionModel":
+        q = rng.uniform(-1.0, 1.0, n)
+    elif not isinstance(model, ClosedChainModel) or isinstance(model, ReferenceModel):
         p = model.params
         lo, hi = np.array(p.actuator_lower), np.array(p.actuator_upper)
         q = lo + (hi - lo) * rng.uniform(0.3, 0.7, 2)
@@ -212,7 +226,7 @@ def _arguments(method, state):
     ]
     if not names or not set(names) <= ARRAY_PARAMETERS:
         return None
-    pick = {"q": "q", "q_a": "q", "qa": "q", "qd": "v", "qd_a": "v", "v": "v"}
+    pick = {"q": "q", "qa": "q", "qd": "v", "v": "v"}
     return names, [state[pick.get(n, "w")] for n in names]
 
 

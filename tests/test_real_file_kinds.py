@@ -86,8 +86,8 @@ def assert_equals_constraint_dynamics(model, seed: int = SEED, forces: bool = Tr
     x0 = model.reference_coordinates()
     for _ in range(N_STATES):
         x = x0 + rng.uniform(-0.05, 0.05, x0.shape)
-        u = rng.uniform(-1.0, 1.0, model.nu)
-        F = rng.uniform(-0.5, 0.5, model.na) if forces else np.zeros(model.na)
+        u = rng.uniform(-1.0, 1.0, model.nv)
+        F = rng.uniform(-0.5, 0.5, model.nu) if forces else np.zeros(model.nu)
         q, v = model.full_state(x, u)
         tau = np.zeros(tree.nv)
         tau[list(model.actuated_velocity_indices)] = F
@@ -222,7 +222,7 @@ def test_a_file_without_actuation_loads_passive_and_falls_under_gravity(tmp_path
     path = _passive_file(tmp_path, fmt)
     assert read_description(path).actuated_joints is None
     model = ppm_pin.load(path)
-    assert model.actuated_joints == () and model.na == 0
+    assert model.actuated_joints == () and model.nu == 0
     assert model.mobility.mobility == 2 and len(model.idle_joints) == 2
     assert set(model.idle_joints) <= {"shoulder_l", "elbow_l", "shoulder_r", "elbow_r"}
     assert ppm_pin.load(path).idle_joints == model.idle_joints  # deterministic choice
@@ -233,7 +233,7 @@ def test_a_file_without_actuation_loads_passive_and_falls_under_gravity(tmp_path
     dependent = [i for i in range(model.model.nv) if i not in set(model.independent_velocity_indices)]
     assert np.linalg.matrix_rank(K[:, dependent], tol=1e-9 * np.linalg.norm(K, 2)) == len(dependent)
     assert_equals_constraint_dynamics(model, forces=False)  # gravity alone, at random velocities
-    a = model.forward_dynamics(x, np.zeros(model.nu), np.zeros(0))
+    a = model.forward_dynamics(x, np.zeros(model.nv), np.zeros(0))
     assert np.all(np.isfinite(a)) and np.linalg.norm(a) > 1.0  # it falls
     chosen = ppm_pin.load(path, actuated=list(generate.DELTA.actuated))
     assert chosen.actuated_joints == generate.DELTA.actuated and chosen.idle_joints == ()
@@ -280,8 +280,8 @@ def test_mjcf_joints_without_names_are_named_from_their_body(tmp_path):
     assert rel(model.mass_matrix(x), reference.mass_matrix(x)) < SAME_RTOL
     assert (
         rel(
-            model.forward_dynamics(x, np.full(model.nu, 0.2), np.full(model.na, 0.3)),
-            reference.forward_dynamics(x, np.full(model.nu, 0.2), np.full(model.na, 0.3)),
+            model.forward_dynamics(x, np.full(model.nv, 0.2), np.full(model.nu, 0.3)),
+            reference.forward_dynamics(x, np.full(model.nv, 0.2), np.full(model.nu, 0.3)),
         )
         < SAME_RTOL
     )

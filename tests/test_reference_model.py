@@ -158,7 +158,7 @@ def test_constraint_forces_balance_the_tree_equations(ref, params):
         pin.framesForwardKinematics(model, data, qf)
         lam = sol.constraint_forces[n].reshape(-1, 3)
         lam_local = np.concatenate([data.oMf[f].rotation.T @ f_world for f, f_world in zip(parents, lam)])
-        lhs = pin.crba(model, data, qf) @ sol.ddq[n] + pin.nonLinearEffects(model, data, qf, v)
+        lhs = pin.crba(model, data, qf) @ sol.a_tree[n] + pin.nonLinearEffects(model, data, qf, v)
         np.testing.assert_allclose(lhs, tau + Jc.T @ lam_local, atol=1e-10)
 
 
@@ -175,7 +175,7 @@ def test_one_state_and_batches_agree(ref, states):
 
 
 def test_out_of_range_actuators_raise(ref):
-    with pytest.raises(ActuatorRangeError, match=r"q_a = \[0.05, 0.1395\] m .* outside the actuator ranges"):
+    with pytest.raises(ActuatorRangeError, match=r"q = \[0.05, 0.1395\] m .* outside the actuator ranges"):
         ref.mass_matrix([0.05, 0.1395])
     with pytest.raises(ActuatorRangeError):
         ref.forward_dynamics([[0.0795, 0.1395], [0.0795, 0.2]], [0, 0], [0, 0])

@@ -52,23 +52,23 @@ def test_compiled_interval_equals_rk4_of_the_oracle(name):
         h = 5e-5
     else:
         x0 = model.reference_coordinates()
-        x = x0 + rng.uniform(-0.1, 0.1, (2, model.nu))
-        u = rng.uniform(-1.0, 1.0, (2, model.nu))
-        F = rng.uniform(-0.5, 0.5, (2, model.nu))
+        x = x0 + rng.uniform(-0.1, 0.1, (2, model.nv))
+        u = rng.uniform(-1.0, 1.0, (2, model.nv))
+        F = rng.uniform(-0.5, 0.5, (2, model.nv))
         h = 1e-3
     qs, qds = model.rk4_held(x, u, F, h, 10)
-    assert qs.shape == qds.shape == (2, 10, model.nu)
+    assert qs.shape == qds.shape == (2, 10, model.nv)
     ref_q, ref_qd = rk4_held(Oracle(model), x, u, F, h, 10)
     dq = np.max(np.abs(qs - ref_q)) / max(np.max(np.abs(ref_q)), 1e-300)
     dv = np.max(np.abs(qds - ref_qd)) / max(np.max(np.abs(ref_qd - u[:, None])), np.max(np.abs(u)))
     assert dq <= RK4_RTOL and dv <= RK4_RTOL, (dq, dv)
     model.reset_warm_start()
     q1, qd1 = model.rk4_held(x[0], u[0], F[0], h, 10)
-    assert q1.shape == qd1.shape == (10, model.nu)
+    assert q1.shape == qd1.shape == (10, model.nv)
     np.testing.assert_allclose(q1, qs[0], rtol=0, atol=1e-14 * max(1.0, float(np.max(np.abs(qs)))))
     model.reset_warm_start()
     q2, qd2 = model.rk4_held(x[:1], u[:1], F[:1], h, 10)  # one run as the simulation passes it
-    assert q2.shape == qd2.shape == (1, 10, model.nu)
+    assert q2.shape == qd2.shape == (1, 10, model.nv)
     np.testing.assert_allclose(q2[0], q1, rtol=0, atol=1e-15 * max(1.0, float(np.max(np.abs(qs)))))
     np.testing.assert_allclose(qd2[0], qd1, rtol=0, atol=1e-14 * max(1.0, float(np.max(np.abs(qds)))))
 
@@ -141,9 +141,11 @@ def test_bad_arguments_are_refused_by_name(kwargs, error):
 
 def test_bad_states_are_refused():
     model = ReferenceModel()
-    with pytest.raises(InputShapeError, match=r"rk4_held takes \(nu,\) or \(n_runs, nu\) states"):
+    with pytest.raises(InputShapeError, match=r"rk4_held takes \(nv,\) or \(n_runs, nv\) states"):
         model.rk4_held(np.full((2, 2, 2), 0.1), [0.0, 0.0], [0.0, 0.0], 1e-4, 2)
-    with pytest.raises(NonFiniteInputError, match="qd_a"):  # NaN velocity: the input check names it
+    with pytest.raises(
+        NonFiniteInputError, match="^v must be finite"
+    ):  # NaN velocity: the input check names it
         model.rk4_held(np.array([[0.08, 0.14]]), np.array([[np.nan, 0.0]]), np.zeros((1, 2)), 1e-4, 2)
 
 
@@ -158,7 +160,7 @@ def test_floating_root_is_refused():
     leg = ClosedChainModel.from_description(em.EXAMPLES["floating_leg"]())
     x = leg.reference_coordinates()
     with pytest.raises(ParameterError, match="free-flyer"):
-        leg.rk4_held(x, np.zeros(leg.nu), np.zeros(leg.nu), 1e-3, 2)
+        leg.rk4_held(x, np.zeros(leg.nv), np.zeros(leg.nv), 1e-3, 2)
 
 
 def test_a_run_that_leaves_the_box_within_the_interval_raises():

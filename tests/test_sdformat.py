@@ -381,7 +381,7 @@ def test_universal_joints_hold_their_four_constraints(universal_chains, name):
     assert joints
     cosines = {u[0]: float(np.dot(u[3], u[6])) for u in joints}
     for _ in range(N_STATES):
-        q = chain.assemble(chain.integrate(x0, rng.uniform(-STEP, STEP, chain.nu), 1.0))
+        q = chain.assemble(chain.integrate(x0, rng.uniform(-STEP, STEP, chain.nv), 1.0))
         pin.framesForwardKinematics(model, data, q)
         for joint, parent, p_point, p_axis, child, c_point, c_axis in joints:
             X_p, X_c = (data.oMf[model.getFrameId(n, pin.FrameType.BODY)] for n in (parent, child))
@@ -505,8 +505,8 @@ def test_forward_dynamics_equal_pinocchio_constrained_dynamics(case):
     x0 = chain.reference_coordinates()
     step = CASSIE_STEP if name in CASSIE_FILES else STEP
     for _ in range(N_STATES):
-        x = chain.integrate(x0, rng.uniform(-step, step, chain.nu), 1.0)
-        u, F = rng.uniform(-1.0, 1.0, chain.nu), rng.uniform(-1.0, 1.0, chain.nu)
+        x = chain.integrate(x0, rng.uniform(-step, step, chain.nv), 1.0)
+        u, F = rng.uniform(-1.0, 1.0, chain.nv), rng.uniform(-1.0, 1.0, chain.nv)
         st = oracle.state(x, u)
         tau = np.zeros(chain.model.nv)
         tau[oracle.independent] = F

@@ -89,8 +89,8 @@ def case(tmp_path_factory):
 
 def states(chain, n=N_STATES, seed=SEED):
     rng = np.random.default_rng(seed)
-    x = chain.reference_coordinates() + rng.uniform(-0.3, 0.3, (n, chain.nx))
-    return x, rng.uniform(-2.0, 2.0, (n, chain.nu)), rng.uniform(-0.5, 0.5, (n, chain.nu))
+    x = chain.reference_coordinates() + rng.uniform(-0.3, 0.3, (n, chain.nq))
+    return x, rng.uniform(-2.0, 2.0, (n, chain.nv)), rng.uniform(-0.5, 0.5, (n, chain.nv))
 
 
 def test_the_shared_spin_is_a_tree_coordinate_of_the_rewritten_ball(case):
@@ -142,7 +142,7 @@ def test_reduced_dynamics_equal_constraint_dynamics_on_the_two_ball_tree(case):
         a = pin.constraintDynamics(model, data, q, v, tau, cms, cds, PROXIMAL)
         np.testing.assert_allclose(qdd[0], a[idx["crank_joint"]], rtol=KKT_RTOL, atol=1e-12)
         # the full accelerations of the rewritten tree through its own reduced solve
-        ddq = chain.solve_constrained(x, u, F).ddq
+        ddq = chain.solve_constrained(x, u, F).a_tree
         slide_new = chain.model.joints[chain.model.getJointId("slide")].idx_v
         np.testing.assert_allclose(ddq[slide_new], a[idx["slide"]], rtol=KKT_RTOL, atol=1e-12)
         d_new = chain.model.createData()
@@ -160,7 +160,7 @@ def test_energy_is_conserved_with_the_rod_spinning(case):
     dt, steps = 1e-3, 200
     x = chain.reference_coordinates() + np.array([0.1, 0.0])
     u = np.array([1.0, 5.0])  # the rod spins at 5 rad/s about its axis
-    zero = np.zeros(chain.nu)
+    zero = np.zeros(chain.nv)
 
     def energy(x, u):
         return float(chain.kinetic_energy(x, u) + chain.potential_energy(x))
@@ -175,7 +175,7 @@ def test_energy_is_conserved_with_the_rod_spinning(case):
 def _central_differences(chain, fn, x, u, F, h=1e-6):
     cols = []
     for block in range(3):
-        for e in np.eye(chain.nu) * h:
+        for e in np.eye(chain.nv) * h:
             plus = [[x + e, u, F], [x, u + e, F], [x, u, F + e]][block]
             minus = [[x - e, u, F], [x, u - e, F], [x, u, F - e]][block]
             cols.append((fn(*plus) - fn(*minus)) / (2 * h))

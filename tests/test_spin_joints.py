@@ -140,8 +140,8 @@ def ball_angles(chain, q_new, v_new):
 def states(chain, n=N_STATES, seed=SEED):
     rng = np.random.default_rng(seed)
     x0 = chain.reference_coordinates()
-    x = x0 + rng.uniform(-0.3, 0.3, (n, chain.nx))
-    return x, rng.uniform(-2.0, 2.0, (n, chain.nu)), rng.uniform(-0.5, 0.5, (n, chain.nu))
+    x = x0 + rng.uniform(-0.3, 0.3, (n, chain.nq))
+    return x, rng.uniform(-2.0, 2.0, (n, chain.nv)), rng.uniform(-0.5, 0.5, (n, chain.nv))
 
 
 def test_the_ball_spin_is_an_idle_coordinate(case):
@@ -234,7 +234,7 @@ def test_energy_is_conserved_with_the_rod_spinning(case):
     dt, steps = 1e-3, 200
     x = chain.reference_coordinates() + np.array([0.1, 0.0])
     u = np.array([1.0, 5.0])  # the rod spins at 5 rad/s about its axis
-    zero = np.zeros(chain.nu)
+    zero = np.zeros(chain.nv)
 
     def energy(x, u):
         return float(chain.kinetic_energy(x, u) + chain.potential_energy(x))
@@ -262,7 +262,7 @@ def test_near_the_gimbal_singularity_the_model_raises(tmp_path):
     tilted (unclosed) full state, where the singularity lives in the coordinates alone.
     """
     chain = ppm_pin.load(ball_mjcf(tmp_path))
-    q, v = chain.full_state(chain.reference_coordinates(), np.zeros(chain.nu))
+    q, v = chain.full_state(chain.reference_coordinates(), np.zeros(chain.nv))
     middle = chain.model.joints[chain.model.getJointId("ball_y")]
     for tilt, singular in ((0.5, False), (np.pi / 2 - 1e-5, True)):
         qt = q.copy()
@@ -296,7 +296,7 @@ def test_the_derivatives_of_the_rewritten_model_match_central_differences(case):
     h = 1e-6
     cols = []
     for block in range(3):
-        for e in np.eye(chain.nu) * h:
+        for e in np.eye(chain.nv) * h:
             args = [[x + e, u, F], [x, u + e, F], [x, u, F + e]][block]
             back = [[x - e, u, F], [x, u - e, F], [x, u, F - e]][block]
             cols.append((chain.forward_dynamics(*args) - chain.forward_dynamics(*back)) / (2 * h))

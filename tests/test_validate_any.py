@@ -321,7 +321,7 @@ def test_any_model_with_states_is_a_reference(references):
     chain = references["five_bar"]
     states = validate(chain, chain, n_states=40, seed=SEED).sample
     hand = _five()
-    hand.nx = hand.nu = 2
+    hand.nq = hand.nv = 2
     report = validate(_five(("mass", "rod_a", 1.2)), hand, states=(states.q, states.qd, states.qdd))
     assert not report.passed and report.coordinates == ("hip_a", "hip_b")
     assert [f.kind for f in report.findings] == ["unexplained"]

@@ -146,8 +146,8 @@ def closed_states(m: ppm_pin.ClosedChainModel, step: float, n: int = N_STATES):
     rng = np.random.default_rng(SEED)
     x0 = m.reference_coordinates()
     for _ in range(n):
-        x = m.integrate(x0, rng.uniform(-step, step, m.nu), 1.0)
-        yield x, rng.normal(0.0, 0.5, m.nu), rng.normal(0.0, 1.0, m.nu)
+        x = m.integrate(x0, rng.uniform(-step, step, m.nv), 1.0)
+        yield x, rng.normal(0.0, 0.5, m.nv), rng.normal(0.0, 1.0, m.nv)
 
 
 def _relative(a: np.ndarray, b: np.ndarray, scale: np.ndarray | None = None) -> float:
@@ -184,9 +184,9 @@ def round_trip_errors(
         a = m.forward_dynamics(x, u, F)
         q2, v2 = map_configuration(m.model, m2.model, q), map_velocity(m.model, m2.model, v)
         x2 = m2.independent_coordinates(q2)
-        u2 = np.empty(m.nu)
+        u2 = np.empty(m.nv)
         u2[order] = u
-        F2 = np.empty(m.nu)
+        F2 = np.empty(m.nv)
         F2[order] = F
         np.testing.assert_allclose(m2.assemble(x2, q_start=q2), q2, atol=1e-10)
         M2, C2 = m2.dynamics_from_full_state(q2, v2)
@@ -307,7 +307,7 @@ def test_mujoco_runs_the_written_mjcf_and_agrees(name, tmp_path):
             data.ctrl[i], motors[iv] = tau[iv], tau[iv]
         data.qfrc_applied[:] = _mujoco_forces(mujoco, model, m, q, tau - motors)
         mujoco.mj_forward(model, data)
-        expected = _pinocchio_qacc(mujoco, model, m, q, v, sol.ddq)
+        expected = _pinocchio_qacc(mujoco, model, m, q, v, sol.a_tree)
         worst = max(worst, _relative(data.qacc, expected))
         exact = max(exact, _relative(_rigid_qacc(mujoco, model, data), expected))
     print(f"{name}: MuJoCo soft {worst:.3g}, rigid from MuJoCo's terms {exact:.3g}")
@@ -392,7 +392,7 @@ def test_format_and_arguments_are_checked(tmp_path):
     with pytest.raises(ArgumentTypeError, match="ClosedChainModel"):
         ppm_pin.save("five_bar", tmp_path / "robot.urdf")
     path = ppm_pin.save(m, tmp_path / "robot.model", format="mjcf")
-    assert _load(path, format="mjcf").nu == m.nu
+    assert _load(path, format="mjcf").nv == m.nv
     assert list(tmp_path.iterdir()) == [path]
 
 
@@ -427,7 +427,7 @@ def test_convert_round_trips_and_refuses_to_overwrite(tmp_path, capsys):
     assert foreign.read_text() == "mine"
     assert "--force" in capsys.readouterr().err
     assert main(["convert", str(src), str(foreign), "--force"]) == 0
-    assert _load(foreign).nu == m.nu
+    assert _load(foreign).nv == m.nv
 
 
 def test_the_paper_mjcf_writer_keeps_existing_files_and_has_motors(tmp_path):

@@ -96,7 +96,7 @@ def _mechanism(ctx: BenchContext, name: str) -> _Mechanism:
             model = _model_of(ctx, name)
             n = ctx.config.n_states
             rng = np.random.default_rng(ctx.config.seed)
-            phase = rng.uniform(0.0, 2.0 * np.pi, model.nu)
+            phase = rng.uniform(0.0, 2.0 * np.pi, model.nv)
             t = 2.0 * np.pi * np.arange(n) / n
             x0 = model.reference_coordinates()
             # an angle moves by the amplitude [rad], a slide by the amplitude times the length scale [m]
@@ -104,8 +104,8 @@ def _mechanism(ctx: BenchContext, name: str) -> _Mechanism:
             slide = np.array([lin and i >= root for i, lin in enumerate(model.linear_coordinates)])
             amplitude = np.where(slide, _PATH_AMPLITUDE * model.length_scale, _PATH_AMPLITUDE)
             x = np.array([model.integrate(x0, amplitude * np.sin(ti + phase), 1.0) for ti in t])
-            u = rng.uniform(-1.0, 1.0, (n, model.nu))
-            F = rng.uniform(-1.0, 1.0, (n, model.nu))
+            u = rng.uniform(-1.0, 1.0, (n, model.nv))
+            F = rng.uniform(-1.0, 1.0, (n, model.nv))
         full = [model.full_state(xi, ui) for xi, ui in zip(x, u)]
         tau = []
         for f in F:
@@ -251,7 +251,7 @@ def _inverse(ctx: BenchContext, name: str) -> Prepared:
 
 
 def _central(fun, model, x, u, w, step=1e-6):
-    n = model.nu
+    n = model.nv
     cols = []
     for block in range(3):
         for e in np.eye(n) * step:

@@ -438,7 +438,7 @@ def _simulate_file(args: argparse.Namespace) -> int:
         raise UsageError(f"--delay-ms: {exc}") from None
     lag = 0.0 if args.actuator_lag_ms is None else args.actuator_lag_ms * 1e-3
     move_horizon = trajectory.duration + DEFAULT_SETTLE_TIME if horizon is None else horizon
-    gains, rho = _checked_loop(args, plant.nu, 1.0 / 2000.0, delay=delay, lag=lag, horizon=move_horizon)
+    gains, rho = _checked_loop(args, plant.nv, 1.0 / 2000.0, delay=delay, lag=lag, horizon=move_horizon)
     with progress_bar("validating", None, "model", is_quiet(args)):
         approval, report = clear_file_model(args, plant, args.file, model=args.model, override=args.override)
     log.info("controller model: %s", approval.label)

@@ -130,8 +130,8 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
         raise
     except Exception as exc:
         raise UsageError(
-            f"--model {args.model}: evaluating it at states of --reference {reference_file} (x of size "
-            f"{reference.nx}, u of size {reference.nu}: {list(joints)}) raised {type(exc).__name__}: {exc}"
+            f"--model {args.model}: evaluating it at states of --reference {reference_file} (q of size "
+            f"{reference.nq}, v of size {reference.nv}: {list(joints)}) raised {type(exc).__name__}: {exc}"
         ) from exc
     if report.sample.dropped:
         log.warning(
@@ -155,7 +155,8 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
         "reference": reference_file,
         "coordinates": list(joints),
         "velocity_coordinates": list(report.coordinates),
-        "nx": int(reference.nx),
+        "nq": int(reference.nq),
+        "nv": int(reference.nv),
         "nu": int(reference.nu),
         "passed": bool(report.passed),
         "n_states": len(report.sample.q),

@@ -497,14 +497,14 @@ def simulate_move(
             f"the controller model's coordinates {list(approval.coordinates)} are not the plant's "
             f"{list(chain.coordinates)} (in that order)"
         )
-    if trajectory.n != chain.nu:
+    if trajectory.n != chain.nv:
         raise ParameterError(
-            f"the move has {trajectory.n} coordinates, the mechanism {chain.nu} {list(chain.coordinates)}"
+            f"the move has {trajectory.n} coordinates, the mechanism {chain.nv} {list(chain.coordinates)}"
         )
     if frame is not None:
         frame_id(chain, frame)
     gains = (
-        PIDGains.from_damping(n=chain.nu) if gains is None else gains.for_axes(chain.nu, chain.coordinates)
+        PIDGains.from_damping(n=chain.nv) if gains is None else gains.for_axes(chain.nv, chain.coordinates)
     )
     limit = effort_limits(chain) if force_limit is None else force_limit
     controller = ComputedTorqueController(approval, gains=gains, rate=rate, force_limit=limit)
@@ -559,7 +559,7 @@ def simulate_move(
         "duration_s": float(trajectory.duration),
         "start": dict(zip(chain.coordinates, map(float, trajectory.q0))),
         "goal": dict(zip(chain.coordinates, map(float, trajectory.q1))),
-        "force_limit": np.broadcast_to(np.asarray(limit, dtype=float), (chain.nu,)).tolist(),
+        "force_limit": np.broadcast_to(np.asarray(limit, dtype=float), (chain.nv,)).tolist(),
         "delay_s": float(np.max(result.delay)),
         "actuator_time_constant_s": float(np.max(result.actuator_time_constant)),
         "frame": frame,

@@ -376,7 +376,7 @@ class Plant:
             data is not None
             and isinstance(model, ClosedChainModel)
             and type(model).initial_guess is ClosedChainModel.initial_guess
-            and model.nx == model.nu
+            and model.nq == model.nv
         )
 
     @property

@@ -173,7 +173,7 @@ def failure_error(
         names: Their names (the first is the independent configuration, when it is one).
         model_name: The model's name, for messages.
         nx: The size of the independent configuration.
-        x_name: Its name in messages (``q_a`` or ``x``).
+        x_name: Its name in messages (``q``).
         dependent: The dependent joints' names (asked only for a singular state).
         out_of_box: The error of a state outside the model's input box.
     """

@@ -48,7 +48,7 @@ def kinetic_energies(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndar
     gave them) the states, in the error of a non-finite result."""
     flat_q, flat_v = q.reshape(-1, model.nq), v.reshape(-1, model.nv)
     out = np.array([pin.computeKineticEnergy(model, data, a, b) for a, b in zip(flat_q, flat_v)])
-    states = {"q_a": np.asarray(q_a, dtype=float).reshape(-1, nx)} if out.size else {}
+    states = {"q": np.asarray(q_a, dtype=float).reshape(-1, nx)} if out.size else {}
     return require_finite_result(out, what, states).reshape(q.shape[:-1])
 
 

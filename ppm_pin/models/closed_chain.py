@@ -1,7 +1,7 @@
 """Reduced dynamics of any closed chain given as an open tree plus closures.
 
-The tree has configuration ``q`` (size ``nq``, on Pinocchio's Lie group: ``nq != nv``
-with a free-flyer root or continuous joints) and velocity ``v`` (size ``nv``). The
+The tree has configuration ``q`` (size ``model.nq``, on Pinocchio's Lie group: ``model.nq != model.nv``
+with a free-flyer root or continuous joints) and velocity ``v`` (size ``model.nv``). The
 closures and joint couplings give the stacked equations ``phi(q) = 0``, ``K(q) v = 0``,
 ``K vdot + k(q, v) = 0``, evaluated from Pinocchio frames at each closure placement
 (frame 1 on the parent side, frame 2 on the child side; ``R_i`` their world rotations,
@@ -46,13 +46,15 @@ and dampers ``-k (q - q_ref) - d v`` (so a spring *adds* ``k (q - q_ref)`` to ``
 ``F`` the generalised forces on the independent coordinates (actuators; zero on idle joints
 and on the root unless given).
 
-**Independent coordinates.** ``x`` (size ``nx``) is the independent configuration: for a
+**Independent coordinates.** Pinocchio's names, for the independent coordinates (the tree's own are
+``q_tree``, ``v_tree``): ``q`` (size ``nq``) is the independent configuration: for a
 free-flyer root its 7 Pinocchio coordinates first (position [m], unit quaternion
 ``(x, y, z, w)``), then one scalar per independent 1-DoF joint (angle [rad] or position
-[m]; a continuous joint's angle, not its ``(cos, sin)`` pair). ``u`` (size ``nu``) is the
+[m]; a continuous joint's angle, not its ``(cos, sin)`` pair). ``v`` (size ``nv``) is the
 independent velocity: the root's 6 (Pinocchio's LOCAL-frame linear then angular velocity),
-then the joint rates. ``F`` and ``qdd`` have size ``nu``; ``F`` may also be given with the
-actuated entries only (size ``na``), the others being zero.
+then the joint rates. The forces ``tau`` and accelerations ``a`` have size ``nv``; ``tau`` may
+also be given with the actuated entries only (size ``nu``, the number of actuated joints), the
+others being zero. (Below, ``x``, ``u`` and ``u'`` are the same ``q``, ``v`` and ``a`` in the math.)
 
 **One implementation.** Every evaluation (assembly, the velocity map, ``M_u``, ``C_u``,
 forward and inverse dynamics, their derivatives, RK4) runs in the compiled core
@@ -115,7 +117,7 @@ every assembly from its exact closed-form guess: history-free by construction.
 
 **Derivatives.** :meth:`ClosedChainModel.inverse_dynamics_derivatives` differentiates
 ``F = S^T (ID(q, v, a))`` (``ID = rnea - tau_p``) along the closed set. With ``E`` the
-``(nv, m)`` matrix holding ``-K_D^+`` on the dependent rows (zero elsewhere) and the closure
+``(model.nv, m)`` matrix holding ``-K_D^+`` on the dependent rows (zero elsewhere) and the closure
 velocity ``K v`` and acceleration ``c = K a + k`` differentiated (``V_q = d(Kv)/dq``,
 ``C_q = dc/dq``, ``C_v = dc/dv``), the implicit-function theorem on ``phi(q) = 0``,
 ``K v = 0``, ``c = 0`` (independent parts fixed to ``x``, ``u``, ``u'``) gives
@@ -144,7 +146,7 @@ constant in the joint frame; a model with another joint type, e.g. ``SphericalZY
 the derivatives of a closed chain with :class:`~ppm_pin.errors.ModelEvaluationError`).
 :meth:`ClosedChainModel.forward_dynamics_derivatives` follows from the inverse ones at
 ``u' = forward_dynamics(x, u, F)``: ``du'/dx = -M_u^{-1} dF/dx``, ``du'/du = -M_u^{-1} dF/du``,
-``du'/dF = M_u^{-1}``. Configuration derivatives are along the tangent of ``x`` (``nu``
+``du'/dF = M_u^{-1}``. Configuration derivatives are along the tangent of ``x`` (``nv``
 columns; a free-flyer root's 6 in its LOCAL frame, as Pinocchio's).
 
 **Singularities.** Where ``K_D`` loses rank the dependent velocities are not defined. The
@@ -161,7 +163,7 @@ import logging
 import math
 import threading
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -220,8 +222,8 @@ class ConstraintSolution:
     """Result of the constrained forward dynamics at one or many states.
 
     Attributes:
-        qdd: Independent accelerations, shape ``(..., nu)``.
-        ddq: Full tree accelerations, shape ``(..., nv)``.
+        a: Independent accelerations, shape ``(..., nv)``.
+        a_tree: Full tree accelerations, shape ``(..., model.nv)``.
         constraint_forces: Closure forces ``lambda`` of ``M a + h - tau_p = tau + K^T lambda``, one
             per closure row (the rows of the module docstring, world frame [N], [N m]); of the
             solutions of redundant rows, ``lambda = (K_D^+)^T r_D`` with the weighted pseudo-inverse
@@ -229,8 +231,8 @@ class ConstraintSolution:
         acceleration_residual: Norm of the closure acceleration ``K a + k``, shape ``(...)``.
     """
 
-    qdd: np.ndarray
-    ddq: np.ndarray
+    a: np.ndarray
+    a_tree: np.ndarray
     constraint_forces: np.ndarray
     acceleration_residual: np.ndarray
 
@@ -313,9 +315,9 @@ class ClosedChainModel:
         couplings: Joint couplings ``v_joint = ratio v_reference``.
         joint_dynamics: Springs, dampers and armature by joint name (Coulomb friction is refused).
 
-    Methods accept one state (``x`` of shape ``(nx,)``, ``u`` of ``(nu,)``) or a batch with
+    Methods accept one state (``q`` of shape ``(nq,)``, ``v`` of ``(nv,)``) or a batch with
     any leading dimensions and return matching leading dimensions. With no free-flyer and
-    no idle joint, ``nx = nu = na`` and ``x`` are the actuated coordinates.
+    no idle joint, ``nq = nv = nu`` and ``q`` are the actuated coordinates.
 
     The model is immutable and shared between threads; every evaluation method takes an
     optional ``data=`` (a :class:`ClosedChainData` of this model, :meth:`create_data`), by
@@ -340,6 +342,10 @@ class ClosedChainModel:
     name: str = "closed-chain"
     """Name used in messages and reports (subclasses set their own)."""
 
+    params: Any = None
+    """The model's parameter set of the common interface: None (a loaded mechanism's numbers are its
+    bodies' inertias, :meth:`body_inertias`; the paper's reference model sets its Table I)."""
+
     spin_joints: tuple = ()
     """Ball joints rewritten as three revolute joints because their spin is idle: a tuple of
     :class:`~ppm_pin.models.spin_joints.SpinJoint` (the maps back to the file's ball coordinates)."""
@@ -358,8 +364,8 @@ class ClosedChainModel:
     _ind_ids: list[int]
     _ind_v: np.ndarray
     _dep_v: np.ndarray
-    _nu: int
-    _nx: int
+    _nv: int
+    _nq: int
 
     def __init__(
         self,
@@ -578,7 +584,7 @@ class ClosedChainModel:
 
     @property
     def q_reference(self) -> np.ndarray:
-        """The cold Newton start of assembly: a full configuration near the wanted branch, ``(nq,)``.
+        """The cold Newton start of assembly: a full configuration near the wanted branch, ``(model.nq,)``.
 
         Not settable (the model is shared): :meth:`with_q_reference` returns a model with another."""
         return self._q_reference
@@ -592,7 +598,7 @@ class ClosedChainModel:
 
     def with_q_reference(self, q_reference) -> ClosedChainModel:
         """The same mechanism with another cold Newton start of assembly (a full configuration
-        ``(nq,)`` near the wanted branch); its mobility analysis is redone there, on first use.
+        ``(model.nq,)`` near the wanted branch); its mobility analysis is redone there, on first use.
 
         Raises:
             DescriptionError: ``q_reference`` is not a configuration of the tree (its shape, a
@@ -616,15 +622,15 @@ class ClosedChainModel:
         for jid in ind_ids:
             joint = model.joints[jid]
             ind_v += range(joint.idx_v, joint.idx_v + joint.nv)
-        nu = len(ind_v)
+        nv = len(ind_v)
         return {
             "_independent_joints": tuple(joints),
             "_idle_joints": tuple(idle),
             "_ind_ids": ind_ids,
             "_ind_v": np.array(ind_v, dtype=int),
             "_dep_v": np.array([i for i in range(model.nv) if i not in set(ind_v)], dtype=int),
-            "_nu": nu,
-            "_nx": nu + (1 if self._floating else 0),
+            "_nv": nv,
+            "_nq": nv + (1 if self._floating else 0),
         }
 
     def _set_independent(self, idle: list[str]) -> None:
@@ -632,16 +638,17 @@ class ClosedChainModel:
         self._cms = {}
 
     @property
-    def nx(self) -> int:
-        """Size of the independent configuration ``x`` (a free-flyer root's 7, then one per joint)."""
+    def nq(self) -> int:
+        """Size of the independent configuration ``q`` (a free-flyer root's 7, then one per joint)."""
         self._ensure_mobility()
-        return self._nx
+        return self._nq
 
     @property
-    def nu(self) -> int:
-        """Size of the independent velocity ``u`` and of the forces ``F`` (a free-flyer root's 6, then one per joint)."""
+    def nv(self) -> int:
+        """Size of the independent velocity ``v``, of the accelerations ``a`` and of the forces ``tau`` (a
+        free-flyer root's 6, then one per joint)."""
         self._ensure_mobility()
-        return self._nu
+        return self._nv
 
     @property
     def independent_joints(self) -> tuple[str, ...]:
@@ -736,8 +743,9 @@ class ClosedChainModel:
         return tuple(labels), tuple(linear)
 
     @property
-    def na(self) -> int:
-        """Number of actuated coordinates."""
+    def nu(self) -> int:
+        """Number of actuated inputs (the actuated joints, as crocoddyl's ``nu``): ``tau`` may be given
+        with these entries only (the first ones of the independent coordinates after a free-flyer root)."""
         return len(self.actuated_joints)
 
     @property
@@ -847,7 +855,7 @@ class ClosedChainModel:
 
     # ------------------------------------------------ independent configuration
     def _x_of(self, q: np.ndarray) -> np.ndarray:
-        """The independent coordinates ``x`` of a full configuration ``q`` (nq,)."""
+        """The independent coordinates ``x`` of a full configuration ``q`` (model.nq,)."""
         out: list[float] = []
         for jid in self._ind_ids:
             joint = self.model.joints[jid]
@@ -861,7 +869,7 @@ class ClosedChainModel:
         return np.array(out)
 
     def _x_name(self) -> str:
-        return "q_a" if self._nx == self.na else "x"
+        return "q"
 
     def initial_guess(self, x: np.ndarray) -> np.ndarray:
         """Cold Newton start for assembly: ``q_reference`` (the core sets the independent coordinates ``x``).
@@ -870,27 +878,27 @@ class ClosedChainModel:
         assembly branch and saves iterations; the closure is always solved and checked in the
         core).
         """
-        x = as_state_array(x, "x", self.nx)
+        x = as_state_array(x, "x", self.nq)
         if x.ndim != 1:
             raise InputShapeError(
-                f"initial_guess takes one state x of shape ({self.nx},), got shape {x.shape}"
+                f"initial_guess takes one state x of shape ({self.nq},), got shape {x.shape}"
             )
         return self.q_reference.copy()
 
     def initial_guesses(self, x: np.ndarray) -> np.ndarray:
-        """:meth:`initial_guess` of every row of ``x`` (n, nx): (n, nq); subclasses may vectorise it."""
-        x = as_state_array(x, "x", self.nx)
+        """:meth:`initial_guess` of every row of ``x`` (n, nq): (n, model.nq); subclasses may vectorise it."""
+        x = as_state_array(x, "x", self.nq)
         if x.ndim != 2:
             raise InputShapeError(
-                f"initial_guesses takes states x of shape (n, {self.nx}), got shape {x.shape}"
+                f"initial_guesses takes states x of shape (n, {self.nq}), got shape {x.shape}"
             )
         return np.array([self.initial_guess(xi) for xi in x]).reshape(len(x), self.model.nq)
 
     def _seed(self, x: np.ndarray):
-        """The Newton seed of one state ``x`` (nx,) for the core: :meth:`initial_guess`.
+        """The Newton seed of one state ``x`` (nq,) for the core: :meth:`initial_guess`.
 
         Used only by subclasses that define :meth:`initial_guess`; they may return it as a list
-        of ``nq`` floats (cheaper than an array)."""
+        of ``model.nq`` floats (cheaper than an array)."""
         return np.ascontiguousarray(self.initial_guess(x), dtype=float)
 
     _seeded = False
@@ -907,23 +915,23 @@ class ClosedChainModel:
         (self._thread_data() if data is None else self._checked_data(data)).reset_warm_start()
 
     def reference_coordinates(self) -> np.ndarray:
-        """Independent coordinates ``x`` (size ``nx``) of the closed reference configuration."""
+        """Independent coordinates ``x`` (size ``nq``) of the closed reference configuration."""
         return self._x_of(self.mobility.configuration)
 
     def independent_coordinates(self, q) -> np.ndarray:
-        """Independent coordinates ``x`` of full tree configuration(s) ``q``, shape ``(..., nx)``."""
+        """Independent coordinates ``x`` of full tree configuration(s) ``q``, shape ``(..., nq)``."""
         self._ensure_mobility()
         q = as_state_array(q, "q", self.model.nq)
         flat = q.reshape(-1, self.model.nq)
-        return np.array([self._x_of(qi) for qi in flat]).reshape(q.shape[:-1] + (self.nx,))
+        return np.array([self._x_of(qi) for qi in flat]).reshape(q.shape[:-1] + (self.nq,))
 
-    def integrate(self, x, u, dt: float) -> np.ndarray:
-        """``x`` advanced by the velocity ``u`` for ``dt`` [s] (the root on its Lie group, scalars linearly)."""
+    def integrate(self, q, v, dt: float) -> np.ndarray:
+        """``q`` advanced by the velocity ``v`` for ``dt`` [s] (the root on its Lie group, scalars linearly)."""
         self._ensure_mobility()
-        x = as_state_array(x, "x", self.nx).copy()
-        u = as_state_array(u, "u", self.nu)
+        q = as_state_array(q, "q", self.nq).copy()
+        v = as_state_array(v, "v", self.nv)
         dt = real_scalar(dt, "dt", "s")
-        return chain_tree.integrated(x, u, dt, bool(self._floating))
+        return chain_tree.integrated(q, v, dt, bool(self._floating))
 
     # ------------------------------------------------------------------ input box
     def _input_box(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -942,7 +950,7 @@ class ClosedChainModel:
     # ------------------------------------------------------------------ evaluation
     def _sizes(self, names) -> list[int]:
         self._ensure_mobility()
-        return [self._nx if n in ("q_a", "x") else self._nu for n in names]
+        return [self._nq if n in ("q", "x") else self._nv for n in names]
 
     def _states(self, arrays, names, sizes=None):
         """The checked, broadcast states of ``arrays``: ``(lead shape, flat (n, k) float64 C-contiguous arrays)``.
@@ -958,20 +966,20 @@ class ClosedChainModel:
         return np.ascontiguousarray(self.initial_guesses(flat_x), dtype=float)
 
     def _forces_arg(self, F):
-        """Forces on all independent coordinates: ``F`` of size ``nu``, or ``na`` (the rest zero)."""
+        """Forces on all independent coordinates: ``F`` of size ``nv``, or ``nu`` (the rest zero)."""
         self._ensure_mobility()
-        if self.na != self.nu:
+        if self.nu != self.nv:
             arr = np.asarray(F, dtype=float) if not isinstance(F, np.ndarray) else F
-            if arr.ndim >= 1 and arr.shape[-1] == self.na:
-                arr = as_state_array(arr, "F", self.na)
-                full = np.zeros(arr.shape[:-1] + (self.nu,))
+            if arr.ndim >= 1 and arr.shape[-1] == self.nu:
+                arr = as_state_array(arr, "tau", self.nu)
+                full = np.zeros(arr.shape[:-1] + (self.nv,))
                 full[..., self._actuated_in_u()] = arr
                 return full
         return F
 
     def _actuated_in_u(self) -> np.ndarray:
         start = 6 * self._floating
-        return np.arange(start, start + self.na)
+        return np.arange(start, start + self.nu)
 
     def _evaluate(self, op: str, arrays, names, *extra, data=None):
         """``op`` of the core on ``arrays`` (user inputs of any leading shape): its outputs, shaped alike."""
@@ -1008,7 +1016,7 @@ class ClosedChainModel:
             return None
         seed = None
         if self._seeded:
-            if x.size != self._nx:  # a batch: the checked route computes its seeds
+            if x.size != self._nq:  # a batch: the checked route computes its seeds
                 return None
             seed = self._seed(x if x.ndim == 1 else x.reshape(-1))
         try:
@@ -1028,12 +1036,12 @@ class ClosedChainModel:
             raise self._error(failure, args, self._op_names[op]) from None
 
     _op_names = {
-        "dynamics": ("q_a", "qd_a"),
-        "forward": ("q_a", "qd_a", "F"),
-        "inverse": ("q_a", "qd_a", "qdd_a"),
-        "inverse_derivatives": ("q_a", "qd_a", "qdd_a"),
-        "forward_derivatives": ("q_a", "qd_a", "F"),
-        "assemble": ("q_a",),
+        "dynamics": ("q", "v"),
+        "forward": ("q", "v", "tau"),
+        "inverse": ("q", "v", "a"),
+        "inverse_derivatives": ("q", "v", "a"),
+        "forward_derivatives": ("q", "v", "tau"),
+        "assemble": ("q",),
     }
 
     def _error(self, failure, flat: list[np.ndarray], names) -> Exception:
@@ -1045,21 +1053,21 @@ class ClosedChainModel:
         """What :func:`~ppm_pin.models.chain_core.failure_error` names besides the state."""
         return {
             "model_name": self.name,
-            "nx": self._nx,
+            "nx": self._nq,
             "x_name": self._x_name(),
             "dependent": self._dependent_names,
             "out_of_box": self._out_of_box,
         }
 
     # ----------------------------------------------------------- public API
-    def assemble(self, q_a, q_start=None, data: ClosedChainData | None = None) -> np.ndarray:
-        """Full tree configuration(s) ``(..., nq)`` that close every loop at independent ``q_a`` (``x``).
+    def assemble(self, q, q_start=None, data: ClosedChainData | None = None) -> np.ndarray:
+        """Full tree configuration(s) ``(..., model.nq)`` that close every loop at independent ``q`` (``x``).
 
         Args:
-            q_a: Independent configuration(s) ``(..., nx)``.
+            q: Independent configuration(s) ``(..., nq)``.
             q_start: A full configuration to continue from (its independent coordinates are
-                replaced by ``q_a``): Newton starts there and so stays on its branch. Default:
-                the previous solution when ``q_a`` is within :data:`WARM_START_RADIUS` of it
+                replaced by ``q``): Newton starts there and so stays on its branch. Default:
+                the previous solution when ``q`` is within :data:`WARM_START_RADIUS` of it
                 (state-by-state calls along a trajectory), else :meth:`initial_guess`.
             data: The workspace (:meth:`create_data`; default: the calling thread's), as for every
                 evaluation method below.
@@ -1067,11 +1075,11 @@ class ClosedChainModel:
         Raises :class:`AssemblyError` when the loops cannot close.
         """
         if q_start is None:
-            out = self._fast("assemble", data, q_a)
+            out = self._fast("assemble", data, q)
             if out is not None:
                 return out
         core = self._core_of(data)
-        lead, (x,) = self._states((q_a,), ("q_a",))
+        lead, (x,) = self._states((q,), ("q",))
         if q_start is not None:
             qs = as_state_array(q_start, "q_start", self.model.nq)
             if qs.ndim != 1:
@@ -1080,61 +1088,61 @@ class ClosedChainModel:
         else:
             guess = self._guesses(x)
         try:
-            q = core.assemble(x, guess, q_start is not None)
+            q_tree = core.assemble(x, guess, q_start is not None)
         except Failure as failure:
-            raise self._error(failure, [x], ("q_a",)) from None
-        return q if lead is None else q.reshape(lead + (self.model.nq,))
+            raise self._error(failure, [x], ("q",)) from None
+        return q_tree if lead is None else q_tree.reshape(lead + (self.model.nq,))
 
-    def full_state(self, q_a, qd_a, data: ClosedChainData | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Consistent full ``(q, v)`` for one independent state."""
+    def full_state(self, q, v, data: ClosedChainData | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Consistent full ``(q_tree, v_tree)`` for one independent state."""
         self._ensure_mobility()
-        lead, _ = self._states((q_a, qd_a), ("q_a", "qd_a"))
+        lead, _ = self._states((q, v), ("q", "v"))
         if lead is not None:
             raise InputShapeError(
-                f"full_state takes one state: q_a of shape ({self.nx},) and qd_a of shape ({self.nu},)"
+                f"full_state takes one state: q of shape ({self.nq},) and v of shape ({self.nv},)"
             )
-        return self._evaluate("full_state", (q_a, qd_a), ("q_a", "qd_a"), data=data)
+        return self._evaluate("full_state", (q, v), ("q", "v"), data=data)
 
-    def velocity_map(self, q_a, data: ClosedChainData | None = None) -> np.ndarray:
-        """S(q) of ``v = S u``, shape ``(..., nv, nu)``."""
-        return self._evaluate("velocity_map", (q_a,), ("q_a",), data=data)
+    def velocity_map(self, q, data: ClosedChainData | None = None) -> np.ndarray:
+        """S(q_tree) of ``v_tree = S u``, shape ``(..., model.nv, nv)``."""
+        return self._evaluate("velocity_map", (q,), ("q",), data=data)
 
-    def mass_matrix(self, q_a, data: ClosedChainData | None = None) -> np.ndarray:
-        """Reduced mass matrix ``M_u = S^T M S`` [kg, kg m, kg m^2], shape ``(..., nu, nu)``."""
+    def mass_matrix(self, q, data: ClosedChainData | None = None) -> np.ndarray:
+        """Reduced mass matrix ``M_u = S^T M S`` [kg, kg m, kg m^2], shape ``(..., nv, nv)``."""
         self._ensure_mobility()
-        qa = as_state_array(q_a, "q_a", self._nx)
-        return self.dynamics(qa, np.zeros(qa.shape[:-1] + (self._nu,)), data=data)[0]
+        qa = as_state_array(q, "q", self._nq)
+        return self.dynamics(qa, np.zeros(qa.shape[:-1] + (self._nv,)), data=data)[0]
 
-    def bias(self, q_a, qd_a, data: ClosedChainData | None = None) -> np.ndarray:
-        """Reduced velocity, gravity and spring terms ``C_u = S^T (M s + h - tau_p)`` [N, N m], ``(..., nu)``."""
-        return self.dynamics(q_a, qd_a, data=data)[1]
+    def bias(self, q, v, data: ClosedChainData | None = None) -> np.ndarray:
+        """Reduced velocity, gravity and spring terms ``C_u = S^T (M s + h - tau_p)`` [N, N m], ``(..., nv)``."""
+        return self.dynamics(q, v, data=data)[1]
 
-    def dynamics(self, q_a, qd_a, data: ClosedChainData | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """``(M_u, C_u)`` in one pass, shapes ``(..., nu, nu)`` and ``(..., nu)``."""
-        out = self._fast("dynamics", data, q_a, qd_a)
+    def dynamics(self, q, v, data: ClosedChainData | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(M_u, C_u)`` in one pass, shapes ``(..., nv, nv)`` and ``(..., nv)``."""
+        out = self._fast("dynamics", data, q, v)
         if out is not None:
             return out
-        return self._evaluate("dynamics", (q_a, qd_a), ("q_a", "qd_a"), data=data)
+        return self._evaluate("dynamics", (q, v), ("q", "v"), data=data)
 
     def dynamics_from_full_state(
-        self, q, v, data: ClosedChainData | None = None
+        self, q_tree, v_tree, data: ClosedChainData | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(M_u, C_u)`` at one consistent full tree state ``q`` (nq,), ``v`` (nv,) (no assembly).
+        """``(M_u, C_u)`` at one consistent full tree state ``q_tree`` (model.nq,), ``v_tree`` (model.nv,) (no assembly).
 
-        ``q`` must close the loops and ``v`` satisfy ``K v = 0`` (e.g. from :meth:`full_state`
-        or a simulator of the full tree); only ``v``'s independent entries enter.
+        ``q_tree`` must close the loops and ``v_tree`` satisfy ``K v_tree = 0`` (e.g. from :meth:`full_state`
+        or a simulator of the full tree); only ``v_tree``'s independent entries enter.
         """
-        if type(q) is _ND and type(v) is _ND:
+        if type(q_tree) is _ND and type(v_tree) is _ND:
             try:
-                return self._core_of(data).dynamics_from_full_state(q, v)
+                return self._core_of(data).dynamics_from_full_state(q_tree, v_tree)
             except (TypeError, ValueError, Failure):
                 pass  # the checked route below
         core = self._core_of(data)
-        qc = as_state_array(q, "q", self.model.nq)
-        vc = as_state_array(v, "v", self.model.nv)
+        qc = as_state_array(q_tree, "q_tree", self.model.nq)
+        vc = as_state_array(v_tree, "v_tree", self.model.nv)
         if qc.ndim != 1 or vc.ndim != 1:
             raise InputShapeError(
-                f"dynamics_from_full_state takes one state, got q{qc.shape} and v{vc.shape}"
+                f"dynamics_from_full_state takes one state, got q_tree{qc.shape} and v_tree{vc.shape}"
             )
         qc, vc = np.ascontiguousarray(qc, dtype=float), np.ascontiguousarray(vc, dtype=float)
         try:
@@ -1142,83 +1150,83 @@ class ClosedChainModel:
         except Failure as failure:
             raise full_state_failure_error(failure, qc, vc, **self._failure_context()) from None
 
-    def forward_dynamics(self, q_a, qd_a, F, data: ClosedChainData | None = None) -> np.ndarray:
-        """Independent accelerations ``u'`` under forces ``F`` (size ``nu``, or ``na`` with the rest zero).
+    def forward_dynamics(self, q, v, tau, data: ClosedChainData | None = None) -> np.ndarray:
+        """Independent accelerations ``u'`` under forces ``tau`` (size ``nv``, or ``nu`` with the rest zero).
 
-        The reduced system ``M_u u' = F - C_u`` solved by Cholesky (``aba`` on an open tree).
+        The reduced system ``M_u u' = tau - C_u`` solved by Cholesky (``aba`` on an open tree).
         """
-        out = self._fast("forward", data, q_a, qd_a, F)
+        out = self._fast("forward", data, q, v, tau)
         if out is not None:
             return out
-        return self._evaluate("forward", (q_a, qd_a, self._forces_arg(F)), ("q_a", "qd_a", "F"), data=data)
+        return self._evaluate("forward", (q, v, self._forces_arg(tau)), ("q", "v", "tau"), data=data)
 
-    def solve_constrained(self, q_a, qd_a, F, data: ClosedChainData | None = None) -> ConstraintSolution:
+    def solve_constrained(self, q, v, tau, data: ClosedChainData | None = None) -> ConstraintSolution:
         """Forward dynamics with the full accelerations, closure forces and residual."""
         ddq, lam, res = self._evaluate(
-            "solve_constrained", (q_a, qd_a, self._forces_arg(F)), ("q_a", "qd_a", "F"), data=data
+            "solve_constrained", (q, v, self._forces_arg(tau)), ("q", "v", "tau"), data=data
         )
         return ConstraintSolution(
-            qdd=ddq[..., self._ind_v], ddq=ddq, constraint_forces=lam, acceleration_residual=res
+            a=ddq[..., self._ind_v], a_tree=ddq, constraint_forces=lam, acceleration_residual=res
         )
 
-    def constraint_forces(self, q_a, qd_a, F, data: ClosedChainData | None = None) -> np.ndarray:
+    def constraint_forces(self, q, v, tau, data: ClosedChainData | None = None) -> np.ndarray:
         """Closure forces ``lambda`` (see :class:`ConstraintSolution`)."""
-        return self.solve_constrained(q_a, qd_a, F, data=data).constraint_forces
+        return self.solve_constrained(q, v, tau, data=data).constraint_forces
 
-    def inverse_dynamics(self, q_a, qd_a, qdd_a, data: ClosedChainData | None = None) -> np.ndarray:
-        """Forces ``F = S^T (rnea(q, v, S u' + s) - tau_p)`` on every independent coordinate.
+    def inverse_dynamics(self, q, v, a, data: ClosedChainData | None = None) -> np.ndarray:
+        """Forces ``tau = S^T (rnea(q_tree, v_tree, S u' + s) - tau_p)`` on every independent coordinate.
 
         The entries on idle joints and the root are the forces those unactuated coordinates
         would need for the motion (zero for a motion they can follow freely).
         """
-        out = self._fast("inverse", data, q_a, qd_a, qdd_a)
+        out = self._fast("inverse", data, q, v, a)
         if out is not None:
             return out
-        return self._evaluate("inverse", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"), data=data)
+        return self._evaluate("inverse", (q, v, a), ("q", "v", "a"), data=data)
 
     def inverse_dynamics_derivatives(
-        self, q_a, qd_a, qdd_a, data: ClosedChainData | None = None
+        self, q, v, a, data: ClosedChainData | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Analytical derivatives of :meth:`inverse_dynamics`: ``(dF_dq, dF_dqd, dF_dqdd)``, each ``(..., nu, nu)``.
+        """Analytical derivatives of :meth:`inverse_dynamics`: ``(dF_dq, dF_dqd, dF_dqdd)``, each ``(..., nv, nv)``.
 
         Derivatives with respect to the independent configuration are along its tangent (size
-        ``nu``: a free-flyer root's 6 in its LOCAL frame, as Pinocchio's ``q`` derivatives; then
+        ``nv``: a free-flyer root's 6 in its LOCAL frame, as Pinocchio's ``q`` derivatives; then
         one per scalar joint). ``dF_dqdd`` is the reduced mass matrix ``M_u``. Method: module
         docstring, *Derivatives*.
         """
-        out = self._fast("inverse_derivatives", data, q_a, qd_a, qdd_a, False)
+        out = self._fast("inverse_derivatives", data, q, v, a, False)
         if out is not None:
             return out
-        return self._evaluate("derivatives", (q_a, qd_a, qdd_a), ("q_a", "qd_a", "qdd_a"), False, data=data)
+        return self._evaluate("derivatives", (q, v, a), ("q", "v", "a"), False, data=data)
 
     def forward_dynamics_derivatives(
-        self, q_a, qd_a, F, data: ClosedChainData | None = None
+        self, q, v, tau, data: ClosedChainData | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Analytical derivatives of :meth:`forward_dynamics`: ``(dqdd_dq, dqdd_dqd, dqdd_dF)``.
 
-        Shapes ``(..., nu, nu)``, ``(..., nu, nu)`` and ``(..., nu, nF)`` (``nF`` the size of ``F``
-        as given: ``nu``, or ``na`` for the actuated entries only). From the inverse dynamics
-        ``F = G(x, u, u')`` at ``u' = forward_dynamics(x, u, F)``: ``dqdd_dq = -M_u^{-1} dG/dx``,
+        Shapes ``(..., nv, nv)``, ``(..., nv, nv)`` and ``(..., nv, nF)`` (``nF`` the size of ``tau``
+        as given: ``nv``, or ``nu`` for the actuated entries only). From the inverse dynamics
+        ``tau = G(x, u, u')`` at ``u' = forward_dynamics(x, u, tau)``: ``dqdd_dq = -M_u^{-1} dG/dx``,
         ``dqdd_dqd = -M_u^{-1} dG/du``, ``dqdd_dF = M_u^{-1}`` (columns of the given entries).
         Configuration derivatives are along the tangent, as in :meth:`inverse_dynamics_derivatives`.
         """
-        out = self._fast("forward_derivatives", data, q_a, qd_a, F, True)
+        out = self._fast("forward_derivatives", data, q, v, tau, True)
         if out is not None:
             return out
-        F_full = self._forces_arg(F)
-        dx, du, dF = self._evaluate("derivatives", (q_a, qd_a, F_full), ("q_a", "qd_a", "F"), True, data=data)
-        if F_full is not F:
+        tau_full = self._forces_arg(tau)
+        dx, du, dF = self._evaluate("derivatives", (q, v, tau_full), ("q", "v", "tau"), True, data=data)
+        if tau_full is not tau:
             dF = dF[..., self._actuated_in_u()]
         return dx, du, dF
 
     def rk4_held(
-        self, q_a, qd_a, F, dt: float, n_steps: int, data: ClosedChainData | None = None
+        self, q, v, tau, dt: float, n_steps: int, data: ClosedChainData | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``n_steps`` classical RK4 steps of ``dt`` [s] with the force ``F`` held (a zero-order hold).
+        """``n_steps`` classical RK4 steps of ``dt`` [s] with the force ``tau`` held (a zero-order hold).
 
-        Integrates ``x' = u``, ``u' = forward_dynamics(x, u, F)`` from ``(q_a, qd_a)``, shapes
-        ``(nu,)`` or ``(n_runs, nu)`` (``F`` of size ``nu``, or ``na``); returns ``(q, qd)``, each
-        ``(..., n_steps, nu)``: the state after every step. The arithmetic is that of
+        Integrates ``x' = u``, ``u' = forward_dynamics(x, u, tau)`` from ``(q, v)``, shapes
+        ``(nv,)`` or ``(n_runs, nv)`` (``tau`` of size ``nv``, or ``nu``); returns ``(q, v)``, each
+        ``(..., n_steps, nv)``: the state after every step. The arithmetic is that of
         :func:`ppm_pin.models.integration.rk4_step`, in the core (assembly warm-started from stage
         to stage). The independent coordinates must be a vector space (no free-flyer root).
         """
@@ -1234,70 +1242,70 @@ class ClosedChainModel:
         if isinstance(n_steps, (bool, np.bool_)) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
             raise ParameterError(f"n_steps must be an integer >= 1, got {n_steps!r}")
         core = self._core_of(data)
-        names = ("q_a", "qd_a", "F")
-        args = (q_a, qd_a, F)
+        names = ("q", "v", "tau")
+        args = (q, v, tau)
         if all(
-            type(a) is _ND and a.dtype is _F64 and a.flags.c_contiguous and a.shape == (1, self._nu)
+            type(a) is _ND and a.dtype is _F64 and a.flags.c_contiguous and a.shape == (1, self._nv)
             for a in args
         ):
             x0, u0, Fh = args  # one run as the simulation passes it
             single = False
         else:
-            lead, (x0, u0, Fh) = self._states((q_a, qd_a, self._forces_arg(F)), names)
+            lead, (x0, u0, Fh) = self._states((q, v, self._forces_arg(tau)), names)
             single = lead is None
             if not single and len(lead) > 1:
                 raise InputShapeError(
-                    f"rk4_held takes (nu,) or (n_runs, nu) states, got leading shape {lead}"
+                    f"rk4_held takes (nv,) or (n_runs, nv) states, got leading shape {lead}"
                 )
-        guess = self._seed(x0.reshape(-1)) if self._seeded and x0.size == self._nx else self._guesses(x0)
+        guess = self._seed(x0.reshape(-1)) if self._seeded and x0.size == self._nq else self._guesses(x0)
         try:
             return core.rk4_held(x0, u0, Fh, guess, dt, int(n_steps))
         except Failure as failure:
             if is_bad_input(failure):
-                self._states((q_a, qd_a, self._forces_arg(F)), names)  # raises for the non-finite value
+                self._states((q, v, self._forces_arg(tau)), names)  # raises for the non-finite value
             raise self._error(failure, [x0, u0, Fh], names) from None
 
-    def closure_residual(self, q, data: ClosedChainData | None = None) -> np.ndarray:
-        """Norm of each closure's point gap [m] at full configuration(s) ``q``, shape ``(..., k)``."""
-        if type(q) is _ND and q.dtype is _F64:
+    def closure_residual(self, q_tree, data: ClosedChainData | None = None) -> np.ndarray:
+        """Norm of each closure's point gap [m] at full configuration(s) ``q_tree``, shape ``(..., k)``."""
+        if type(q_tree) is _ND and q_tree.dtype is _F64:
             try:
-                return self._core_of(data).closure_gaps(q)
+                return self._core_of(data).closure_gaps(q_tree)
             except (TypeError, ValueError, Failure):
                 pass  # the checked route below
         core = self._core_of(data)
-        lead, (qf,) = self._states((q,), ("q",), [self.model.nq])
+        lead, (qf,) = self._states((q_tree,), ("q_tree",), [self.model.nq])
         out = core.closure_gaps(qf)
         return out if lead is None else out.reshape(lead + (len(self.closures),))
 
-    def closure_error(self, q, data: ClosedChainData | None = None) -> np.ndarray:
-        """Every closure and coupling residual row at full configuration(s) ``q`` (``[m]`` / ``[rad]``)."""
+    def closure_error(self, q_tree, data: ClosedChainData | None = None) -> np.ndarray:
+        """Every closure and coupling residual row at full configuration(s) ``q_tree`` (``[m]`` / ``[rad]``)."""
         core = self._core_of(data)
-        lead, (qf,) = self._states((q,), ("q",), [self.model.nq])
+        lead, (qf,) = self._states((q_tree,), ("q_tree",), [self.model.nq])
         phi = core.closure_terms(qf)[0]
         return phi if lead is None else phi.reshape(lead + (self.n_rows,))
 
-    def closure_jacobian(self, q, data: ClosedChainData | None = None) -> np.ndarray:
-        """The closure Jacobian ``K`` (rows of the module docstring, unweighted) at full configuration(s) ``q``,
-        shape ``(..., m, nv)``."""
+    def closure_jacobian(self, q_tree, data: ClosedChainData | None = None) -> np.ndarray:
+        """The closure Jacobian ``K`` (rows of the module docstring, unweighted) at full configuration(s) ``q_tree``,
+        shape ``(..., m, model.nv)``."""
         core = self._core_of(data)
-        lead, (qf,) = self._states((q,), ("q",), [self.model.nq])
+        lead, (qf,) = self._states((q_tree,), ("q_tree",), [self.model.nq])
         K = core.closure_terms(qf)[1]
         return K if lead is None else K.reshape(lead + K.shape[-2:])
 
-    def frame_position(self, q, frame: str, data: ClosedChainData | None = None) -> np.ndarray:
-        """World position [m] of a model frame at full configuration(s) ``q``, shape ``(..., 3)``."""
-        return chain_tree.frame_positions(self.model, self._tree_of(data), q, frame)
+    def frame_position(self, q_tree, frame: str, data: ClosedChainData | None = None) -> np.ndarray:
+        """World position [m] of a model frame at full configuration(s) ``q_tree``, shape ``(..., 3)``."""
+        return chain_tree.frame_positions(self.model, self._tree_of(data), q_tree, frame)
 
-    def kinetic_energy(self, q_a, qd_a, data: ClosedChainData | None = None) -> np.ndarray:
+    def kinetic_energy(self, q, v, data: ClosedChainData | None = None) -> np.ndarray:
         """Kinetic energy [J] of the whole tree at consistent states (Pinocchio counts the armature)."""
-        q, v = self._evaluate("full_state", (q_a, qd_a), ("q_a", "qd_a"), data=data)
+        q_tree, v_tree = self._evaluate("full_state", (q, v), ("q", "v"), data=data)
         return chain_tree.kinetic_energies(
-            self.model, self._tree_of(data), q, v, f"{self.name}: kinetic energy", q_a, self._nx
+            self.model, self._tree_of(data), q_tree, v_tree, f"{self.name}: kinetic energy", q, self._nq
         )
 
-    def potential_energy(self, q_a, data: ClosedChainData | None = None) -> np.ndarray:
+    def potential_energy(self, q, data: ClosedChainData | None = None) -> np.ndarray:
         """Gravity plus joint-spring potential energy [J] at independent configuration(s)."""
-        q = self.assemble(q_a, data=data)
+        q_tree = self.assemble(q, data=data)
         return chain_tree.potential_energies(
-            self.model, self._tree_of(data), q, self._spring_specs, f"{self.name}: potential energy"
+            self.model, self._tree_of(data), q_tree, self._spring_specs, f"{self.name}: potential energy"
         )

@@ -105,28 +105,28 @@ def _derivatives(fn, arrays, names):
     return tuple(central_difference(fn, flat, k).reshape(shape) for k in range(3))
 
 
-def forward_dynamics_derivatives(model, q, qd, F) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def forward_dynamics_derivatives(model, q, v, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(dqdd_dq, dqdd_dqd, dqdd_dF)`` of ``model.forward_dynamics`` by central differences.
 
     Args:
         model: Any :class:`~ppm_pin.models.interface.DynamicsModel`; ``n``, its number of
             independent coordinates, is the last axis of ``q`` (the paper's robot: ``(d1, d3)``, n = 2).
         q: Independent positions (the paper's robot: actuator positions [m]), ``(n,)`` or ``(..., n)``.
-        qd: Their velocities, broadcast with ``q``.
-        F: Their forces (N or N m), broadcast with ``q``.
+        v: Their velocities, broadcast with ``q``.
+        tau: Their forces (N or N m), broadcast with ``q``.
 
     Returns:
         Three arrays ``(..., n, n)``, ``[..., i, j] = d qdd_i / d x_j`` ([1/s^2], [1/s], [1/kg]
         on the paper's robot).
     """
-    return _derivatives(model.forward_dynamics, (q, qd, F), ("q", "qd", "F"))
+    return _derivatives(model.forward_dynamics, (q, v, tau), ("q", "v", "tau"))
 
 
-def inverse_dynamics_derivatives(model, q, qd, qdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def inverse_dynamics_derivatives(model, q, v, a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(dF_dq, dF_dqd, dF_dqdd)`` of ``model.inverse_dynamics`` by central differences.
 
     Returns:
         Three arrays ``(..., n, n)``, ``[..., i, j] = d F_i / d x_j`` ([N/m], [N s/m], [kg] on the
         paper's robot); ``n`` as for :func:`forward_dynamics_derivatives`.
     """
-    return _derivatives(model.inverse_dynamics, (q, qd, qdd), ("q", "qd", "qdd"))
+    return _derivatives(model.inverse_dynamics, (q, v, a), ("q", "v", "a"))

@@ -48,7 +48,7 @@ def frame_id(chain, frame: str) -> int:
 
 
 def _vector_space(chain, what: str) -> None:
-    if chain.nx != chain.nu:
+    if chain.nq != chain.nv:
         raise ParameterError(
             f"{what} works in independent coordinates that are a vector space; this chain has a "
             f"free-flyer root ({chain.floating_base!r})"
@@ -79,9 +79,9 @@ def frame_jacobian(chain, x, frame: str) -> np.ndarray:
     """``d p / d u`` of ``frame`` at one state ``x`` ``(nx,)``: ``(3, nu)`` [m per unit of each coordinate]."""
     _vector_space(chain, "frame_jacobian")
     fid = frame_id(chain, frame)
-    x = as_state_array(x, "x", chain.nx)
-    if x.shape != (chain.nx,):
-        raise ParameterError(f"frame_jacobian takes one state x of shape ({chain.nx},), got {x.shape}")
+    x = as_state_array(x, "x", chain.nq)
+    if x.shape != (chain.nq,):
+        raise ParameterError(f"frame_jacobian takes one state x of shape ({chain.nq},), got {x.shape}")
     data = chain.model.createData()
     return _position_and_jacobian(chain, data, fid, x)[1]
 
@@ -144,9 +144,9 @@ def solve_frame_position(
         raise ParameterError(f"tol must be a finite number > 0 m, got {tol!r}")
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
         raise ParameterError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
-    x = np.array(chain.reference_coordinates() if start is None else as_state_array(start, "start", chain.nx))
-    if x.shape != (chain.nx,):
-        raise ParameterError(f"start must be one state of shape ({chain.nx},), got shape {x.shape}")
+    x = np.array(chain.reference_coordinates() if start is None else as_state_array(start, "start", chain.nq))
+    if x.shape != (chain.nq,):
+        raise ParameterError(f"start must be one state of shape ({chain.nq},), got shape {x.shape}")
     data = chain.model.createData()
     p, J = _position_and_jacobian(chain, data, fid, x)
     r = p - target
@@ -155,7 +155,7 @@ def solve_frame_position(
     it = 0
     while err > tol and it < max_iterations:
         it += 1
-        A = J.T @ J + lam * np.eye(chain.nu)
+        A = J.T @ J + lam * np.eye(chain.nv)
         dx = -np.linalg.solve(A, J.T @ r)
         if not np.all(np.isfinite(dx)):
             break

@@ -1,18 +1,29 @@
-"""The common interface of every dynamics model in its independent coordinates.
+"""The common interface of every dynamics model in its independent coordinates, in Pinocchio's names.
 
-Any object with these five methods (and ``name``/``params``) can be validated
-and drive the controller: ``q`` the independent coordinates (``coordinates`` names them,
-in order), ``qd`` their velocities, ``F`` the generalised forces on them, and
+Any object with these attributes and five methods can be validated and drive the controller:
 
-.. math:: F = M(q)\\,\\ddot q + C(q, \\dot q).
+- ``q`` the independent configuration, shape ``(..., nq)``; ``v`` its velocity and ``a`` its
+  acceleration, ``(..., nv)``; ``tau`` the generalised forces on the independent coordinates,
+  ``(..., nv)``;
+- ``nq``, ``nv`` their sizes (equal unless a free-flyer root's quaternion makes ``nq = nv + 1``),
+  ``nu`` the number of actuated inputs (as crocoddyl's ``nu``: ``nu <= nv``), ``coordinates`` the
+  names of the ``nv`` velocity coordinates, in order;
+- units per coordinate kind: a length [m] has velocity [m/s], acceleration [m/s^2] and force
+  [N]; an angle [rad] has [rad/s], [rad/s^2] and torque [N m]; ``M``'s entry ``(i, j)`` is [kg],
+  [kg m] or [kg m^2] by the kinds of ``i`` and ``j``, ``bias`` has the force's unit of its row;
 
-The paper's robot (``q = [d1, d3]`` [m], ``F = [F1, F3]`` [N], eq. (3)) and the base class of
-its 2x2 closed forms, :class:`~ppm_pin.paper.models.closed_form.ClosedFormModel`, are in
-:mod:`ppm_pin.paper.models`.
+.. math:: \\tau = M(q)\\,a + b(q, v).
+
+Every method takes one state or a batch with any leading dimensions (broadcast against each
+other) and returns the same leading dimensions. :func:`ppm_pin.models.from_functions` makes a
+model of two callables ``M(q)`` and ``bias(q, v)``. The paper's robot (``q = [d1, d3]`` [m],
+``tau = [F1, F3]`` [N], eq. (3)) and the base class of its 2x2 closed forms,
+:class:`~ppm_pin.paper.models.closed_form.ClosedFormModel`, are in :mod:`ppm_pin.paper.models`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -32,34 +43,55 @@ __all__ = [
 
 @runtime_checkable
 class DynamicsModel(Protocol):
-    """What the harness and the controller need from a model.
+    """What validation, the gate and the controller need from a model (module docstring: names, units).
 
-    Each method takes one state (shape ``(n,)``) or a batch with leading
-    dimensions (``(..., n)``) and returns matching leading dimensions.
+    Each method takes one state (``q`` of shape ``(nq,)``, ``v``, ``a``, ``tau`` of ``(nv,)``) or a
+    batch with leading dimensions (``(..., nq)``, ``(..., nv)``) and returns matching leading
+    dimensions.
     """
 
     name: str
     params: Any
     """The model's parameter set, or None (the paper's robot: its Table I ``Parameters``)."""
 
+    @property
+    def nq(self) -> int:
+        """Size of the independent configuration ``q``."""
+        ...
+
+    @property
+    def nv(self) -> int:
+        """Size of the independent velocity ``v``, of the accelerations ``a`` and of the forces ``tau``."""
+        ...
+
+    @property
+    def nu(self) -> int:
+        """Number of actuated inputs (``nu <= nv``; equal for a fully actuated mechanism)."""
+        ...
+
+    @property
+    def coordinates(self) -> Sequence[str]:
+        """Names of the ``nv`` independent (velocity) coordinates, in order."""
+        ...
+
     def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
-        """``M(q)``, shape ``(..., n, n)`` [kg, kg m or kg m^2 per pair of coordinates]."""
+        """``M(q)``, shape ``(..., nv, nv)`` [kg, kg m or kg m^2 per pair of coordinates]."""
         ...
 
-    def bias(self, q: ArrayLike, qd: ArrayLike) -> NDArray[np.float64]:
-        """``C(q, qd)``, shape ``(..., n)`` [N or N m]."""
+    def bias(self, q: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
+        """``b(q, v)`` (velocity products, gravity, springs), shape ``(..., nv)`` [N or N m]."""
         ...
 
-    def dynamics(self, q: ArrayLike, qd: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(M(q), C(q, qd))`` in one call, shapes ``(..., n, n)`` and ``(..., n)``."""
+    def dynamics(self, q: ArrayLike, v: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(M(q), b(q, v))`` in one call, shapes ``(..., nv, nv)`` and ``(..., nv)``."""
         ...
 
-    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, F: ArrayLike) -> NDArray[np.float64]:
-        """``qdd = M^{-1}(F - C)``, shape ``(..., n)`` [m/s^2 or rad/s^2]."""
+    def forward_dynamics(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> NDArray[np.float64]:
+        """``a = M^{-1}(tau - b)``, shape ``(..., nv)`` [m/s^2 or rad/s^2]."""
         ...
 
-    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> NDArray[np.float64]:
-        """``F = M qdd + C``, shape ``(..., n)`` [N or N m]."""
+    def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> NDArray[np.float64]:
+        """``tau = M a + b``, shape ``(..., nv)`` [N or N m]."""
         ...
 
 
@@ -68,23 +100,24 @@ class DifferentiableModel(DynamicsModel, Protocol):
     """A :class:`DynamicsModel` that also gives the partial derivatives of both dynamics directions.
 
     Shared by the closed forms (:mod:`ppm_pin.paper.symbolic`) and the Pinocchio closed-chain
-    models, always in the independent (actuated) coordinates. Inputs as for the dynamics
-    methods (``(n,)`` or ``(..., n)``, broadcast, checked); every output has shape
-    ``(..., n, n)`` with ``[..., i, j] = d out_i / d in_j``. Where a model has no
-    derivatives, :func:`ppm_pin.models.finite_differences.forward_dynamics_derivatives`
-    and its inverse twin give central finite differences of the same methods.
+    models, always in the independent coordinates. Inputs as for the dynamics methods (``(n,)``
+    or ``(..., n)``, broadcast, checked); every output has shape ``(..., nv, nv)`` with
+    ``[..., i, j] = d out_i / d in_j`` (derivatives in ``q`` along its tangent, size ``nv``).
+    Where a model has no derivatives,
+    :func:`ppm_pin.models.finite_differences.forward_dynamics_derivatives` and its inverse twin
+    give central finite differences of the same methods.
     """
 
     def forward_dynamics_derivatives(
-        self, q: ArrayLike, qd: ArrayLike, F: ArrayLike
+        self, q: ArrayLike, v: ArrayLike, tau: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """``(dqdd_dq [1/s^2], dqdd_dqd [1/s], dqdd_dF [1/kg])`` of ``qdd = M^{-1}(F - C)``."""
+        """``(da_dq [1/s^2], da_dv [1/s], da_dtau [1/kg])`` of ``a = M^{-1}(tau - b)`` (units of lengths)."""
         ...
 
     def inverse_dynamics_derivatives(
-        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike
+        self, q: ArrayLike, v: ArrayLike, a: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """``(dF_dq [N/m], dF_dqd [N s/m], dF_dqdd [kg])`` of ``F = M qdd + C``."""
+        """``(dtau_dq [N/m], dtau_dv [N s/m], dtau_da [kg])`` of ``tau = M a + b`` (units of lengths)."""
         ...
 
 
@@ -93,40 +126,38 @@ def coordinates_of(model) -> tuple[str, ...]:
 
     Every model of the package has them (a loaded mechanism: its joints'; the paper's closed forms:
     ``("d1", "d3")``); a user's model without the attribute is taken to have as many coordinates as
-    its ``nu`` says. Raises :class:`ArgumentTypeError` when it has neither.
+    its ``nv`` says (named ``v0``, ``v1``, ...). Raises :class:`ArgumentTypeError` when it has neither.
     """
     names = getattr(model, "coordinates", None)
     if names is not None:
         return tuple(str(n) for n in names)
-    nu = getattr(model, "nu", None)
-    if isinstance(nu, (int, np.integer)) and not isinstance(nu, bool) and nu >= 1:
-        return tuple(f"u{i}" for i in range(int(nu)))
+    nv = getattr(model, "nv", None)
+    if isinstance(nv, (int, np.integer)) and not isinstance(nv, bool) and nv >= 1:
+        return tuple(f"v{i}" for i in range(int(nv)))
     raise ArgumentTypeError(
         f"{getattr(model, 'name', model)!r}: a model needs coordinates (the names of its independent "
-        "coordinates) or nu (their number)"
+        "coordinates) or nv (their number)"
     )
 
 
-def model_dynamics(
-    model, q: np.ndarray, qd: np.ndarray, role: str = "model"
-) -> tuple[np.ndarray, np.ndarray]:
-    """``model.dynamics(q, qd)`` at ``n`` states ``(n, nu)``, as checked float64 arrays ``(n, nu, nu)``, ``(n, nu)``.
+def model_dynamics(model, q: np.ndarray, v: np.ndarray, role: str = "model") -> tuple[np.ndarray, np.ndarray]:
+    """``model.dynamics(q, v)`` at ``n`` states ``(n, nv)``, as checked float64 arrays ``(n, nv, nv)``, ``(n, nv)``.
 
     A user's model may return anything: what is not a real numeric array (text, None, complex,
     objects) or has another shape raises :class:`~ppm_pin.errors.ValidationError` naming the
     model (``role``: "model", "reference", ...), what it returned and what was expected.
     """
     name = getattr(model, "name", type(model).__name__)
-    M, C = _pair(model.dynamics(q, qd), role, name)
+    M, C = _pair(model.dynamics(q, v), role, name)
     try:
-        M, C = as_real_array(M, "M(q)"), as_real_array(C, "C(q, qd)")
+        M, C = as_real_array(M, "M(q)"), as_real_array(C, "bias(q, v)")
     except InputShapeError as exc:  # InputTypeError is one
         raise ValidationError(f"{role} {name!r} returned values that are not real numbers: {exc}") from None
-    n, nu = q.shape[0], qd.shape[1]
-    if M.shape != (n, nu, nu) or C.shape != (n, nu):
+    n, nv = q.shape[0], v.shape[1]
+    if M.shape != (n, nv, nv) or C.shape != (n, nv):
         raise ValidationError(
             f"{role} {name!r} returned M of shape {M.shape} and C of shape {C.shape} for {n} states; "
-            f"expected ({n}, {nu}, {nu}) and ({n}, {nu}) (a model with {nu} independent velocity "
+            f"expected ({n}, {nv}, {nv}) and ({n}, {nv}) (a model with {nv} independent velocity "
             "coordinates, as the states given)"
         )
     return M, C
@@ -135,7 +166,7 @@ def model_dynamics(
 def _pair(out, role: str, name: str):
     if not (isinstance(out, (tuple, list)) and len(out) == 2):
         shown = f"{out!r:.80}"
-        raise ValidationError(f"{role} {name!r}: dynamics(q, qd) must return the pair (M, C), got {shown}")
+        raise ValidationError(f"{role} {name!r}: dynamics(q, v) must return the pair (M, bias), got {shown}")
     return out
 
 
@@ -161,9 +192,9 @@ def check_model(model, caller: str) -> None:
     elif isinstance(model, dict):
         hint = "; entries as terms go through TermModel(TermSet.from_terms({...}))"
     elif callable(model):
-        hint = "; subclass ppm_pin.paper.models.closed_form.ClosedFormModel to wrap functions of q and qd"
+        hint = "; ppm_pin.models.from_functions(M, bias, coordinates=...) makes a model of two functions M(q), bias(q, v)"
     raise ArgumentTypeError(
-        f"{caller} needs a dynamics model with mass_matrix(q), bias(q, qd) and dynamics(q, qd) (the common "
+        f"{caller} needs a dynamics model with mass_matrix(q), bias(q, v) and dynamics(q, v) (the common "
         "interface of "
         f"ppm_pin.models.interface), got {shown} ({kind}), which lacks {missing}{hint}"
     )

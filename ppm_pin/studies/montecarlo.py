@@ -155,7 +155,7 @@ _FRAME_FIELDS = ("frame_settling_time", "frame_end_point_error", "frame_max_trac
 def _simulate_runs(task: _Task, nominal, approval, rows: np.ndarray):
     spec = task.spec
     plants = [nominal.with_inertias([inertia_from_vector(v) for v in task.inertias[i]]) for i in rows]
-    gains = PIDGains.per_run(task.zeta[rows], task.wn[rows], spec.ki_ratio, n=nominal.nu)
+    gains = PIDGains.per_run(task.zeta[rows], task.wn[rows], spec.ki_ratio, n=nominal.nv)
     from ..control.controller import ComputedTorqueController
 
     controller = ComputedTorqueController(
@@ -182,7 +182,7 @@ def _run_chunk(task: _Task) -> dict:
     nominal = _loaded(task.path, task.load_options)
     approval = ModelApproval.from_record(_controller_model(task.path, task.load_options), task.record)
     k = len(task.runs)
-    n = nominal.nu
+    n = nominal.nv
     out = {f: np.full((k, n), np.nan) for f in _FIELDS}
     out.update({f: np.full(k, np.nan) for f in _FRAME_FIELDS})
     out["closure_gap"] = np.full(k, np.nan)
@@ -369,8 +369,8 @@ def run_chain_montecarlo(
         raise ParameterError(
             f"the controller model's coordinates {list(approval.coordinates)} are not the file's {list(nominal.coordinates)}"
         )
-    if trajectory.n != nominal.nu:
-        raise ParameterError(f"the move has {trajectory.n} coordinates, the mechanism {nominal.nu}")
+    if trajectory.n != nominal.nv:
+        raise ParameterError(f"the move has {trajectory.n} coordinates, the mechanism {nominal.nv}")
     from ..control.metrics import DEFAULT_ACCURACY_WINDOW
 
     shortest = float(trajectory.duration) + DEFAULT_ACCURACY_WINDOW
@@ -425,7 +425,7 @@ def run_chain_montecarlo(
     parts = map_chunks(
         _run_chunk, tasks, backend=backend, n_jobs=n_jobs, client=client, address=address, progress=progress
     )
-    n = nominal.nu
+    n = nominal.nv
     merged = {f: np.full((spec.n_runs, n), np.nan) for f in _FIELDS}
     merged.update({f: np.full(spec.n_runs, np.nan) for f in (*_FRAME_FIELDS, "closure_gap")})
     failures = [""] * spec.n_runs

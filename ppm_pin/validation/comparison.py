@@ -153,16 +153,16 @@ def compare(
     qd_arr = np.asarray(qd) if not isinstance(qd, np.ndarray) else qd
     nx = int(q_arr.shape[-1]) if q_arr.ndim else 2
     nu = int(qd_arr.shape[-1]) if qd_arr.ndim else 2
-    ref_nx, ref_nu = getattr(reference, "nx", None), getattr(reference, "nu", None)
+    ref_nx, ref_nu = getattr(reference, "nq", None), getattr(reference, "nv", None)
     if isinstance(ref_nx, int) and isinstance(ref_nu, int):
         if (nx, nu) != (ref_nx, ref_nu):
             raise InputShapeError(
                 f"q has {nx} and qd {nu} coordinates; the reference {getattr(reference, 'name', '')!r} "
-                f"takes nx = {ref_nx} and nu = {ref_nu}"
+                f"takes nq = {ref_nx} and nv = {ref_nu}"
             )
     elif nx != nu:
         raise InputShapeError(
-            f"q has {nx} coordinates and qd {nu}: a reference without nx/nu attributes (a floating base's "
+            f"q has {nx} coordinates and qd {nu}: a reference without nq/nv attributes (a floating base's "
             "model declares them) takes as many of each"
         )
     unit_of = _units(units, nu)

@@ -104,11 +104,11 @@ def reduced_regressor(chain, x: np.ndarray, u: np.ndarray, a: np.ndarray) -> np.
     model = chain.model
     data = model.createData()
     q = np.asarray(chain.assemble(x)).reshape(len(x), model.nq)
-    S = np.asarray(chain.velocity_map(x)).reshape(len(x), model.nv, chain.nu)
-    F = np.asarray(chain.inverse_dynamics(x, u, a)).reshape(len(x), chain.nu)
-    ddq = np.asarray(chain.solve_constrained(x, u, F).ddq).reshape(len(x), model.nv)
+    S = np.asarray(chain.velocity_map(x)).reshape(len(x), model.nv, chain.nv)
+    F = np.asarray(chain.inverse_dynamics(x, u, a)).reshape(len(x), chain.nv)
+    ddq = np.asarray(chain.solve_constrained(x, u, F).a_tree).reshape(len(x), model.nv)
     v = np.einsum("nij,nj->ni", S, u)
-    out = np.empty((len(x), chain.nu, 10 * (model.njoints - 1)))
+    out = np.empty((len(x), chain.nv, 10 * (model.njoints - 1)))
     for k in range(len(x)):
         Y = pin.computeJointTorqueRegressor(model, data, q[k], v[k], ddq[k])
         out[k] = S[k].T @ Y

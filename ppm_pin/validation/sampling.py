@@ -122,14 +122,14 @@ def sample_chain_states(
     half = np.where(linear, span * chain.length_scale, span)
     centre = chain.reference_coordinates()
     rng = np.random.default_rng(seed)
-    dx = rng.uniform(-1.0, 1.0, (n_states, chain.nu)) * half
-    qd = rng.uniform(-qd_max, qd_max, (n_states, chain.nu))
-    qdd = rng.uniform(-qdd_max, qdd_max, (n_states, chain.nu))
+    dx = rng.uniform(-1.0, 1.0, (n_states, chain.nv)) * half
+    qd = rng.uniform(-qd_max, qd_max, (n_states, chain.nv))
+    qdd = rng.uniform(-qdd_max, qdd_max, (n_states, chain.nv))
     if chain.floating_base is None:
         x = centre + dx
     else:
         free = pin.liegroups.SE3()
-        x = np.empty((n_states, chain.nx))
+        x = np.empty((n_states, chain.nq))
         x[:, :7] = [free.integrate(centre[:7], d[:6]) for d in dx]
         x[:, 7:] = centre[7:] + dx[:, 6:]
     keep = np.ones(n_states, dtype=bool)

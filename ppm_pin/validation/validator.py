@@ -97,7 +97,7 @@ DIFFERENCE_STATES = 512
 """Most states the skew and power-balance checks use (each costs ``4 nu + 8`` evaluations of the candidate);
 a larger sample is thinned evenly for them."""
 
-_CHAIN_ATTRIBUTES = ("nx", "nu", "coordinates", "linear_coordinates", "length_scale", "reference_coordinates")
+_CHAIN_ATTRIBUTES = ("nq", "nv", "coordinates", "linear_coordinates", "length_scale", "reference_coordinates")
 _REGRESSOR_ATTRIBUTES = ("model", "assemble", "velocity_map", "inverse_dynamics", "solve_constrained")
 
 
@@ -285,8 +285,8 @@ class _Candidate:
     """The candidate's checked values, with per-state fallback where a batch raises (states outside
     a user's model's domain count as undefined, NaN, for the check that asked)."""
 
-    def __init__(self, model, name: str, nu: int) -> None:
-        self.model, self.name, self.nu = model, name, nu
+    def __init__(self, model, name: str, nv: int) -> None:
+        self.model, self.name, self.nv = model, name, nv
 
     def __call__(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The values at every state it takes, NaN elsewhere (a wrong shape raises ``ValidationError``).
@@ -299,7 +299,7 @@ class _Candidate:
             raise
         except Exception:
             if len(x) == 1:
-                return np.full((1, self.nu, self.nu), np.nan), np.full((1, self.nu), np.nan)
+                return np.full((1, self.nv, self.nv), np.nan), np.full((1, self.nv), np.nan)
         half = len(x) // 2
         M1, b1 = self(x[:half], u[:half])
         M2, b2 = self(x[half:], u[half:])
@@ -467,7 +467,7 @@ def validate(
     check_model(reference, "validate(reference=...)")
     names = coordinates_of(reference)
     nu = len(names)
-    nx = int(getattr(reference, "nx", nu))
+    nx = int(getattr(reference, "nq", nu))
     linear = tuple(bool(v) for v in getattr(reference, "linear_coordinates", (False,) * nu))
     if states is not None:
         sample = _given_states(states, nx, nu)

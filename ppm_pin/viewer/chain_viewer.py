@@ -70,7 +70,7 @@ class ChainViewer(SceneViewer):
             description's ``visual_model``); ``None`` draws the skeleton.
         viewer: An existing ``meshcat.Visualizer`` (not closed by :meth:`close`); default: start a
             loopback-only server.
-        q: Independent coordinates shown first, ``(nx,)`` in the order of ``model.coordinates``
+        q: Independent coordinates shown first, ``(nq,)`` in the order of ``model.coordinates``
             (default: ``model.reference_coordinates()``).
         host: Address the web page of the viewer's own server listens on (default ``"127.0.0.1"``;
             any other is served unauthenticated, with a warning).
@@ -119,8 +119,8 @@ class ChainViewer(SceneViewer):
         self._show(q0, full)
 
     def _configuration(self, q) -> np.ndarray:
-        """``q`` as one configuration ``(nx,)`` of the independent coordinates, or a typed error."""
-        n = self.model.nx
+        """``q`` as one configuration ``(nq,)`` of the independent coordinates, or a typed error."""
+        n = self.model.nq
         q = as_state_array(q, "q", n)
         if q.ndim != 1:
             raise InputShapeError(
@@ -256,7 +256,7 @@ class ChainViewer(SceneViewer):
 
     # ---------------------------------------------------------- drawing
     def display(self, q) -> np.ndarray:
-        """Pose the mechanism at independent coordinates ``q`` ``(nx,)``; returns the full tree configuration.
+        """Pose the mechanism at independent coordinates ``q`` ``(nq,)``; returns the full tree configuration.
 
         The model's :meth:`~ppm_pin.models.closed_chain.ClosedChainModel.assemble` raises for a
         configuration outside its range or one whose loops cannot close.
@@ -312,7 +312,7 @@ class ChainViewer(SceneViewer):
 
         Args:
             times: Sample times [s], ``(N,)``, strictly increasing, ``N >= 2``.
-            q: Independent coordinates at ``times``, ``(N, nx)``; linearly interpolated between
+            q: Independent coordinates at ``times``, ``(N, nq)``; linearly interpolated between
                 samples, each frame assembled (the loops closed) by the model.
             time_scale: Playback is this many times slower than real time (default
                 :attr:`default_time_scale`).
@@ -325,7 +325,7 @@ class ChainViewer(SceneViewer):
         Returns:
             The number of animation frames.
         """
-        n = self.model.nx
+        n = self.model.nq
         t = np.asarray(times, dtype=float)
         q = as_state_array(q, "q", n)
         if t.ndim != 1 or len(t) < 2 or q.shape != (len(t), n):
@@ -359,7 +359,7 @@ class ChainViewer(SceneViewer):
         fps = self.default_fps if fps is None else fps
         scale = self.default_time_scale if time_scale is None else time_scale
         frames = self._frame_times(0.0, float(trajectory.duration), scale, fps)
-        q_frames = as_state_array(np.asarray(trajectory.sample(frames)[0], dtype=float), "q", self.model.nx)
+        q_frames = as_state_array(np.asarray(trajectory.sample(frames)[0], dtype=float), "q", self.model.nq)
         return self._animate(q_frames, q_frames, fps, repetitions, play, path_frame)
 
     def _animate(self, q_frames, q_path, fps, repetitions, play, path_frame) -> int:

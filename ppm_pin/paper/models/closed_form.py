@@ -2,14 +2,14 @@
 
 :class:`ClosedFormModel` provides the batching, input checks (shape, finiteness, the actuator
 box of Table I) and the two dynamics directions of a closed form that only supplies ``M(q)``
-and ``C(q, qd)``: the printed and derived models of :mod:`ppm_pin.paper.symbolic`, a user's
+and ``C(q, v)``: the printed and derived models of :mod:`ppm_pin.paper.symbolic`, a user's
 own closed form of this robot. It implements the engine's common model interface
 (:class:`~ppm_pin.models.interface.DynamicsModel`).
 
-Conventions for this robot: ``q = [d1, d3]`` [m], ``qd`` [m/s], ``qdd``
-[m/s^2], ``F = [F1, F3]`` [N], both forces along +X, and
+Conventions for this robot, in the engine's names: ``q = [d1, d3]`` [m], ``v = [d1dot, d3dot]``
+[m/s], ``a`` [m/s^2], ``tau = [F1, F3]`` [N], both forces along +X, and
 
-.. math:: F = M(q)\\,\\ddot q + C(q, \\dot q) \\qquad \\text{(eq. (3))}.
+.. math:: \\tau = M(q)\\,a + C(q, v) \\qquad \\text{(eq. (3), } F = M \\ddot q + C\\text{)}.
 """
 
 from __future__ import annotations
@@ -51,8 +51,12 @@ class ClosedFormModel:
     :class:`~ppm_pin.control.plant.Plant` solves the 2x2 systems itself (Cramer's rule)."""
     coordinates: tuple[str, ...] = ("d1", "d3")
     """The independent coordinates: the paper's actuator positions [m] (eq. (5))."""
+    nq: int = 2
+    """Size of the configuration ``q = [d1, d3]`` [m]."""
+    nv: int = 2
+    """Size of the velocity ``v = [d1dot, d3dot]`` [m/s], of ``a`` [m/s^2] and of ``tau = [F1, F3]`` [N]."""
     nu: int = 2
-    """Number of independent coordinates."""
+    """Number of actuated inputs (both actuators: ``tau`` is ``[F1, F3]``)."""
 
     def __init__(self, params: Parameters | None = None, check_range: bool = True) -> None:
         self.params = as_parameters(params)
@@ -79,9 +83,9 @@ class ClosedFormModel:
         )
         return np.stack([np.stack([m11, m12], -1), np.stack([m21, m22], -1)], -2)
 
-    def _C(self, q, qd):
+    def _C(self, q, v):
         c1, c2 = (
-            np.broadcast_to(x, q.shape[:1]) for x in self._bias_kernel(q[:, 0], q[:, 1], qd[:, 0], qd[:, 1])
+            np.broadcast_to(x, q.shape[:1]) for x in self._bias_kernel(q[:, 0], q[:, 1], v[:, 0], v[:, 1])
         )
         return np.stack([c1, c2], -1)
 
@@ -92,22 +96,22 @@ class ClosedFormModel:
         lead, (q,) = self._inputs((q,), ("q",))
         return self._finite(self._M(q), "M(q)", {"q": q}).reshape(lead + (2, 2))
 
-    def bias(self, q, qd) -> np.ndarray:
-        lead, (q, qd) = self._inputs((q, qd), ("q", "qd"))
-        return self._finite(self._C(q, qd), "C(q, qd)", {"q": q, "qd": qd}).reshape(lead + (2,))
+    def bias(self, q, v) -> np.ndarray:
+        lead, (q, v) = self._inputs((q, v), ("q", "v"))
+        return self._finite(self._C(q, v), "C(q, v)", {"q": q, "v": v}).reshape(lead + (2,))
 
-    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+    def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """``(M, C)`` in one call."""
-        lead, (q, qd) = self._inputs((q, qd), ("q", "qd"))
+        lead, (q, v) = self._inputs((q, v), ("q", "v"))
         M = self._finite(self._M(q), "M(q)", {"q": q})
-        C = self._finite(self._C(q, qd), "C(q, qd)", {"q": q, "qd": qd})
+        C = self._finite(self._C(q, v), "C(q, v)", {"q": q, "v": v})
         return M.reshape(lead + (2, 2)), C.reshape(lead + (2,))
 
-    def forward_dynamics(self, q, qd, F) -> np.ndarray:
-        lead, (q, qd, F) = self._inputs((q, qd, F), ("q", "qd", "F"))
-        states = {"q": q, "qd": qd, "F": F}
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        lead, (q, v, tau) = self._inputs((q, v, tau), ("q", "v", "tau"))
+        states = {"q": q, "v": v, "tau": tau}
         M = self._finite(self._M(q), "M(q)", states)
-        r = self._finite(F - self._C(q, qd), "F - C(q, qd)", states)
+        r = self._finite(tau - self._C(q, v), "tau - C(q, v)", states)
         # 2x2 Cramer's rule: batched numpy.linalg.solve costs ~40x the model itself.
         det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
         if not np.all(np.isfinite(det) & (det != 0.0)):
@@ -116,16 +120,16 @@ class ClosedFormModel:
                 f"{self.name}: M(q) is singular at q = {q[bad].tolist()} (det = {float(det[bad])!r}); "
                 "forward dynamics is undefined there"
             )
-        qdd = np.empty_like(r)
-        qdd[:, 0] = (M[:, 1, 1] * r[:, 0] - M[:, 0, 1] * r[:, 1]) / det
-        qdd[:, 1] = (M[:, 0, 0] * r[:, 1] - M[:, 1, 0] * r[:, 0]) / det
-        return self._finite(qdd, "forward dynamics qdd", states).reshape(lead + (2,))
+        a = np.empty_like(r)
+        a[:, 0] = (M[:, 1, 1] * r[:, 0] - M[:, 0, 1] * r[:, 1]) / det
+        a[:, 1] = (M[:, 0, 0] * r[:, 1] - M[:, 1, 0] * r[:, 0]) / det
+        return self._finite(a, "forward dynamics a", states).reshape(lead + (2,))
 
-    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        lead, (q, qd, qdd) = self._inputs((q, qd, qdd), ("q", "qd", "qdd"))
-        M, C = self._M(q), self._C(q, qd)
-        F = np.einsum("nij,nj->ni", M, qdd) + C
-        return self._finite(F, "inverse dynamics F", {"q": q, "qd": qd, "qdd": qdd}).reshape(lead + (2,))
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        lead, (q, v, a) = self._inputs((q, v, a), ("q", "v", "a"))
+        M, C = self._M(q), self._C(q, v)
+        tau = np.einsum("nij,nj->ni", M, a) + C
+        return self._finite(tau, "inverse dynamics tau", {"q": q, "v": v, "a": a}).reshape(lead + (2,))
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"

@@ -36,7 +36,8 @@ class ConventionAdapted:
         self.name = name or f"{model.name} (convention undone)"
         self.coordinates = coordinates_of(model)
         """The wrapped model's coordinates (the convention reorders rows, not coordinates)."""
-        self.nu = len(self.coordinates)
+        self.nq = self.nv = len(self.coordinates)
+        self.nu = getattr(model, "nu", self.nv)
 
     def _rows(self, x: np.ndarray, axis: int) -> np.ndarray:
         x = np.take(np.asarray(x, dtype=float), self._order, axis=axis)
@@ -47,32 +48,32 @@ class ConventionAdapted:
     def mass_matrix(self, q) -> np.ndarray:
         return self._rows(self.model.mass_matrix(q), -2)
 
-    def bias(self, q, qd) -> np.ndarray:
-        return self._rows(self.model.bias(q, qd), -1)
+    def bias(self, q, v) -> np.ndarray:
+        return self._rows(self.model.bias(q, v), -1)
 
-    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
-        M, C = self.model.dynamics(q, qd)
+    def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        M, C = self.model.dynamics(q, v)
         return self._rows(M, -2), self._rows(C, -1)
 
-    def forward_dynamics(self, q, qd, F) -> np.ndarray:
-        M, C = self.dynamics(q, qd)
-        F = as_state_array(F, "F", self.nu)
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        M, C = self.dynamics(q, v)
+        tau = as_state_array(tau, "tau", self.nv)
         try:
-            qdd = np.linalg.solve(M, (F - C)[..., None])[..., 0]
+            a = np.linalg.solve(M, (tau - C)[..., None])[..., 0]
         except np.linalg.LinAlgError as exc:
             raise ModelEvaluationError(
                 f"{self.name}: M(q) is singular; forward dynamics is undefined there"
             ) from exc
-        return self._finite(qdd, "forward dynamics", F)
+        return self._finite(a, "forward dynamics", tau)
 
-    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        M, C = self.dynamics(q, qd)
-        qdd = as_state_array(qdd, "qdd", self.nu)
-        return self._finite(np.einsum("...ij,...j->...i", M, qdd) + C, "inverse dynamics", qdd)
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        M, C = self.dynamics(q, v)
+        a = as_state_array(a, "a", self.nv)
+        return self._finite(np.einsum("...ij,...j->...i", M, a) + C, "inverse dynamics", a)
 
     def _finite(self, out: np.ndarray, what: str, given: np.ndarray) -> np.ndarray:
-        flat = out.reshape(-1, self.nu)
-        states = {"input": np.broadcast_to(given, out.shape).reshape(-1, self.nu)} if flat.size else {}
+        flat = out.reshape(-1, self.nv)
+        states = {"input": np.broadcast_to(given, out.shape).reshape(-1, self.nv)} if flat.size else {}
         return require_finite_result(flat, f"{self.name}: {what}", states).reshape(out.shape)
 
     def __repr__(self) -> str:

@@ -234,7 +234,7 @@ class MujocoModel:
 
     name = "mujoco"
     coordinates = ("d1", "d3")
-    nu = 2
+    nq = nv = nu = 2
 
     def __init__(
         self,
@@ -313,14 +313,14 @@ class MujocoModel:
             out[i] = fn(*(f[i] for f in flat))
         return out.reshape(lead + out_shape)
 
-    def forward_dynamics(self, q, qd, F) -> np.ndarray:
-        """``qdd`` [m/s^2] of the sliders from ``mj_forward`` (soft closures), shape ``(..., 2)``."""
-        return self._batch(self._forward_one, (q, qd, F), ("q", "qd", "F"), (2,))
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """``a`` [m/s^2] of the sliders from ``mj_forward`` (soft closures), shape ``(..., 2)``."""
+        return self._batch(self._forward_one, (q, v, tau), ("q", "v", "tau"), (2,))
 
-    def _affine_one(self, q, qd):
-        """``(M, C)`` of the soft model at one state: ``qdd = M^{-1} (F - C)`` is affine in F."""
-        a0 = self._forward_one(q, qd, np.zeros(2))
-        Minv = np.column_stack([self._forward_one(q, qd, e) - a0 for e in np.eye(2)])
+    def _affine_one(self, q, v):
+        """``(M, C)`` of the soft model at one state: ``a = M^{-1} (tau - C)`` is affine in tau."""
+        a0 = self._forward_one(q, v, np.zeros(2))
+        Minv = np.column_stack([self._forward_one(q, v, e) - a0 for e in np.eye(2)])
         M = np.linalg.inv(Minv)
         return M, -M @ a0
 
@@ -329,28 +329,28 @@ class MujocoModel:
         q = as_state_array(q, "q")
         return self._batch(lambda qi: self._affine_one(qi, np.zeros(2))[0], (q,), ("q",), (2, 2))
 
-    def bias(self, q, qd) -> np.ndarray:
-        """Reduced ``C(q, qd)`` [N] of the soft-constrained MuJoCo model, shape ``(..., 2)``."""
-        return self._batch(lambda qi, qdi: self._affine_one(qi, qdi)[1], (q, qd), ("q", "qd"), (2,))
+    def bias(self, q, v) -> np.ndarray:
+        """Reduced ``C(q, v)`` [N] of the soft-constrained MuJoCo model, shape ``(..., 2)``."""
+        return self._batch(lambda qi, vi: self._affine_one(qi, vi)[1], (q, v), ("q", "v"), (2,))
 
-    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+    def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """``(M, C)`` [kg], [N] of the soft-constrained MuJoCo model in one pass per state.
 
         The same numbers as :meth:`mass_matrix` and :meth:`bias` (``M`` does not depend
-        on ``qd``: ``qdd`` is affine in ``F`` with slope ``M^{-1}`` at any velocity).
+        on ``v``: ``a`` is affine in ``tau`` with slope ``M^{-1}`` at any velocity).
         """
         q = as_state_array(q, "q")
         M = self._batch(lambda qi: self._affine_one(qi, np.zeros(2))[0], (q,), ("q",), (2, 2))
-        return M, self.bias(q, qd)
+        return M, self.bias(q, v)
 
-    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """``F = M qdd + C`` [N] of the soft-constrained MuJoCo model, shape ``(..., 2)``."""
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """``tau = M a + C`` [N] of the soft-constrained MuJoCo model, shape ``(..., 2)``."""
 
-        def one(qi, qdi, qddi):
-            M, C = self._affine_one(qi, qdi)
-            return M @ qddi + C
+        def one(qi, vi, ai):
+            M, C = self._affine_one(qi, vi)
+            return M @ ai + C
 
-        return self._batch(one, (q, qd, qdd), ("q", "qd", "qdd"), (2,))
+        return self._batch(one, (q, v, a), ("q", "v", "a"), (2,))
 
     def closure_gap(self) -> float:
         """Largest ``connect`` residual [m] at the state in ``self.data`` (after a forward call)."""

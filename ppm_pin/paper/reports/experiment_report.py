@@ -363,7 +363,7 @@ def _comparison_lines(compared, facts: dict, figures: dict) -> list[str]:
             )
         else:
             md.append(
-                f"| {c.model_short} | {c.effects} | {c.wn_hz:g} | - | - | - | {c.failure.split(': q_a')[0]} |"
+                f"| {c.model_short} | {c.effects} | {c.wn_hz:g} | - | - | - | {c.failure.split(': q = ')[0]} |"
             )
     md.append("")
     for d in facts.get("degradation_vs_first_model", []):

@@ -736,33 +736,33 @@ class SymbolicModel(ClosedFormModel):
                 return _matrix(m)
         return super().mass_matrix(q)
 
-    def bias(self, q, qd) -> np.ndarray:
-        """``C(q, qd)`` [N], shape ``(..., 2)`` (eq. (7))."""
-        one = self._state_pair(q, qd)
+    def bias(self, q, v) -> np.ndarray:
+        """``C(q, v)`` [N], shape ``(..., 2)`` (eq. (7))."""
+        one = self._state_pair(q, v)
         if one is not None:
             m = self._fast(*one)
             if m is not None and math.isfinite(m[4] + m[5]):
                 return _vector(m[4], m[5])
-        return super().bias(q, qd)
+        return super().bias(q, v)
 
-    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """``F = M(q) qdd + C(q, qd)`` [N], shape ``(..., 2)`` (eq. (3)).
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """``tau = M(q) a + C(q, v)`` [N], shape ``(..., 2)`` (eq. (3)).
 
         The compiled route first (class docstring); then one state as float64 arrays takes a
         generated single-frame path (checks, eq. (3) fused with M and C, the result); anything
         else (lists, batches, bad input) the paths below.
         """
-        F = self._compiled_call("inverse", q, qd, qdd)
-        if F is not None:
-            return F
-        F = self._one_inverse(q, qd, qdd)
-        if F is not None:
-            return F
-        if _batch_of_one(q, qd, qdd):
-            F = self._one_inverse(q[0], qd[0], qdd[0])
-            if F is not None:
-                return F[None]
-        one = self._state_triple(q, qd, qdd)
+        tau = self._compiled_call("inverse", q, v, a)
+        if tau is not None:
+            return tau
+        tau = self._one_inverse(q, v, a)
+        if tau is not None:
+            return tau
+        if _batch_of_one(q, v, a):
+            tau = self._one_inverse(q[0], v[0], a[0])
+            if tau is not None:
+                return tau[None]
+        one = self._state_triple(q, v, a)
         m = None if one is None else self._fast(one[0], one[1], one[2], one[3])
         if m is not None:
             m11, m12, m21, m22, c1, c2 = m
@@ -770,35 +770,35 @@ class SymbolicModel(ClosedFormModel):
             f1, f3 = m11 * a1 + m12 * a3 + c1, m21 * a1 + m22 * a3 + c2
             if math.isfinite(f1 + f3):
                 return _vector(f1, f3)
-        names = ("q", "qd", "qdd")
-        lead, arrays = self._inputs((q, qd, qdd), names)
+        names = ("q", "v", "a")
+        lead, arrays = self._inputs((q, v, a), names)
         try:
-            F = self._evaluate(self._k.inverse, arrays, 2, "inverse dynamics F", names)
+            tau = self._evaluate(self._k.inverse, arrays, 2, "inverse dynamics tau", names)
         except ModelEvaluationError:
-            # the error names M and C if they overflowed (else F), as the unfused evaluation did
-            self._evaluate(self._k.both, arrays[:2], 6, "M(q), C(q, qd)", names[:2])
+            # the error names M and C if they overflowed (else tau), as the unfused evaluation did
+            self._evaluate(self._k.both, arrays[:2], 6, "M(q), C(q, v)", names[:2])
             raise
-        return F.reshape(lead + (2,))
+        return tau.reshape(lead + (2,))
 
-    def forward_dynamics(self, q, qd, F) -> np.ndarray:
-        """``qdd = M(q)^{-1} (F - C(q, qd))`` [m/s^2], shape ``(..., 2)`` (eq. (3) solved).
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """``a = M(q)^{-1} (tau - C(q, v))`` [m/s^2], shape ``(..., 2)`` (eq. (3) solved).
 
         One generated kernel per block evaluates M and C and solves the 2x2 system by
         Cramer's rule (no intermediate M, C arrays). After the compiled route (class
         docstring), one state as float64 arrays takes a generated single-frame path (the same
         checks, the same fused program in the ``math`` module). Raises :class:`ModelEvaluationError` where M is singular or the result is not finite.
         """
-        qdd = self._compiled_call("forward", q, qd, F)
-        if qdd is not None:
-            return qdd
-        qdd = self._one_forward(q, qd, F)
-        if qdd is not None:
-            return qdd
-        if _batch_of_one(q, qd, F):
-            qdd = self._one_forward(q[0], qd[0], F[0])
-            if qdd is not None:
-                return qdd[None]
-        one = self._state_triple(q, qd, F)
+        a = self._compiled_call("forward", q, v, tau)
+        if a is not None:
+            return a
+        a = self._one_forward(q, v, tau)
+        if a is not None:
+            return a
+        if _batch_of_one(q, v, tau):
+            a = self._one_forward(q[0], v[0], tau[0])
+            if a is not None:
+                return a[None]
+        one = self._state_triple(q, v, tau)
         m = None if one is None else self._fast(one[0], one[1], one[2], one[3])
         if m is not None:
             m11, m12, m21, m22, c1, c2 = m
@@ -808,28 +808,28 @@ class SymbolicModel(ClosedFormModel):
                 a1, a3 = (m22 * r1 - m12 * r3) / det, (m11 * r3 - m21 * r1) / det
                 if math.isfinite(a1 + a3):
                     return _vector(a1, a3)
-        names = ("q", "qd", "F")
-        lead, arrays = self._inputs((q, qd, F), names)
-        return self._evaluate(self._k.forward, arrays, 2, "forward dynamics qdd", names).reshape(lead + (2,))
+        names = ("q", "v", "tau")
+        lead, arrays = self._inputs((q, v, tau), names)
+        return self._evaluate(self._k.forward, arrays, 2, "forward dynamics a", names).reshape(lead + (2,))
 
-    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+    def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """``(M, C)`` in one call, shapes ``(..., 2, 2)`` [kg] and ``(..., 2)`` [N].
 
         The compiled route first (class docstring); then one state as float64 arrays takes a
         generated single-frame path (checks, M and C, the two arrays); lists and tuples the
         float path below; batches the blocked kernels.
         """
-        both = self._compiled_call("dynamics", q, qd)
+        both = self._compiled_call("dynamics", q, v)
         if both is not None:
             return both
-        both = self._one_dynamics(q, qd)
+        both = self._one_dynamics(q, v)
         if both is not None:
             return both
-        if _batch_of_one(q, qd):  # (1, 2) arrays (one simulated run): the single-state frame
-            both = self._one_dynamics(q[0], qd[0])
+        if _batch_of_one(q, v):  # (1, 2) arrays (one simulated run): the single-state frame
+            both = self._one_dynamics(q[0], v[0])
             if both is not None:
                 return both[0][None], both[1][None]
-        one = self._state_pair(q, qd)
+        one = self._state_pair(q, v)
         if one is not None:
             m = self._fast(*one)
             if m is not None and math.isfinite(
@@ -844,9 +844,9 @@ class SymbolicModel(ClosedFormModel):
                 C[0] = m[4]
                 C[1] = m[5]
                 return M, C
-        names = ("q", "qd")
-        lead, arrays = self._inputs((q, qd), names)
-        out = self._evaluate(self._k.both, arrays, 6, "M(q), C(q, qd)", names)
+        names = ("q", "v")
+        lead, arrays = self._inputs((q, v), names)
+        out = self._evaluate(self._k.both, arrays, 6, "M(q), C(q, v)", names)
         return out[:, :4].reshape(lead + (2, 2)), out[:, 4:].reshape(lead + (2,))
 
     def _derivatives(self, operation, fast, kernel, arrays, names, what):
@@ -864,20 +864,20 @@ class SymbolicModel(ClosedFormModel):
         shape = lead + (2, 2)
         return out[:, 0].reshape(shape), out[:, 1].reshape(shape), out[:, 2].reshape(shape)
 
-    def forward_dynamics_derivatives(self, q, qd, F) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Partial derivatives of ``qdd = M^{-1}(F - C)``, analytical (generated from sympy).
+    def forward_dynamics_derivatives(self, q, v, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Partial derivatives of ``a = M^{-1}(tau - C)``, analytical (generated from sympy).
 
         .. math::
 
             \\frac{\\partial \\ddot q}{\\partial q_k} = -M^{-1}\\Big(\\frac{\\partial M}{\\partial q_k}
                 \\ddot q + \\frac{\\partial C}{\\partial q_k}\\Big), \\quad
             \\frac{\\partial \\ddot q}{\\partial \\dot q} = -M^{-1}\\frac{\\partial C}{\\partial \\dot q},
-            \\quad \\frac{\\partial \\ddot q}{\\partial F} = M^{-1}.
+            \\quad \\frac{\\partial \\ddot q}{\\partial \\tau} = M^{-1}.
 
         Args:
             q: Actuator positions ``[d1, d3]`` [m], ``(2,)`` or ``(..., 2)``.
-            qd: Actuator velocities [m/s], broadcast with ``q``.
-            F: Actuator forces ``[F1, F3]`` [N], broadcast with ``q``.
+            v: Actuator velocities [m/s], broadcast with ``q``.
+            tau: Actuator forces ``[F1, F3]`` [N], broadcast with ``q``.
 
         Returns:
             ``(dqdd_dq [1/s^2], dqdd_dqd [1/s], dqdd_dF [1/kg])``, each ``(..., 2, 2)`` with
@@ -887,15 +887,15 @@ class SymbolicModel(ClosedFormModel):
             "forward_derivatives",
             self._fast_forward_derivatives,
             self._k.forward_derivatives,
-            (q, qd, F),
-            ("q", "qd", "F"),
+            (q, v, tau),
+            ("q", "v", "tau"),
             "forward dynamics derivatives",
         )
 
-    def inverse_dynamics_derivatives(self, q, qd, qdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Partial derivatives of ``F = M(q) qdd + C(q, qd)``, analytical (generated from sympy).
+    def inverse_dynamics_derivatives(self, q, v, a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Partial derivatives of ``tau = M(q) a + C(q, v)``, analytical (generated from sympy).
 
-        ``dF/dq_k = dM/dq_k qdd + dC/dq_k``, ``dF/dqd = dC/dqd``, ``dF/dqdd = M``.
+        ``dF/dq_k = dM/dq_k a + dC/dq_k``, ``dF/dqd = dC/dqd``, ``dF/dqdd = M``.
 
         Returns:
             ``(dF_dq [N/m], dF_dqd [N s/m], dF_dqdd [kg])``, each ``(..., 2, 2)`` with
@@ -905,17 +905,17 @@ class SymbolicModel(ClosedFormModel):
             "inverse_derivatives",
             self._fast_inverse_derivatives,
             self._k.inverse_derivatives,
-            (q, qd, qdd),
-            ("q", "qd", "qdd"),
+            (q, v, a),
+            ("q", "v", "a"),
             "inverse dynamics derivatives",
         )
 
-    def partials(self, q, qd) -> dict[str, np.ndarray]:
+    def partials(self, q, v) -> dict[str, np.ndarray]:
         """The partial derivatives of the entries, ``{name: array (...)}`` for each of
         :data:`~ppm_pin.paper.symbolic.derivatives.PARTIALS` (``"dM11_dd1"`` [kg/m] ... ``"dC2_dd3dot"``
         [N s/m])."""
-        names = ("q", "qd")
-        lead, arrays = self._inputs((q, qd), names)
+        names = ("q", "v")
+        lead, arrays = self._inputs((q, v), names)
         out = self._evaluate(self._k.partials, arrays, len(PARTIALS), "the partials", names)
         return {p: out[:, i].reshape(lead) for i, p in enumerate(PARTIALS)}
 

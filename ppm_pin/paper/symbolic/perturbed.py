@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..._arrays import as_state_array, require_finite_result
+from ..._arrays import as_state_array, broadcast_states, require_finite_result
 from ...errors import AssemblyError, InputShapeError, SymbolicFormError
 from ..models.closed_form import ENTRIES
 from ..parameters import Parameters
@@ -82,7 +82,7 @@ class PerturbedPlantModel:
         params: Nominal parameters (``l``, ``dy`` and the actuator ranges are shared by all runs).
         factors: ``(n_runs, 9)`` multipliers of :data:`PERTURBED_PARAMETERS`.
 
-    :meth:`forward_dynamics` takes ``(n_runs, 2)`` states, run ``i`` with
+    :meth:`forward_dynamics` takes ``(n_runs, 2)`` states (or ``(..., n_runs, 2)``), run ``i`` with
     parameter set ``i``. Each set is validated (:class:`Parameters` rules) on
     construction. A state that cannot assemble (not ``0 < d3 - d1 < 2 l``)
     raises :class:`~ppm_pin.errors.AssemblyError`.
@@ -90,7 +90,7 @@ class PerturbedPlantModel:
 
     name = "derived, per-run parameters"
     coordinates = ("d1", "d3")
-    nu = 2
+    nq = nv = nu = 2
 
     def __init__(self, params: Parameters, factors) -> None:
         factors = np.asarray(factors, dtype=float)
@@ -120,9 +120,7 @@ class PerturbedPlantModel:
 
     def _entries(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         if q.shape != (self.n_runs, 2) or qd.shape != q.shape:
-            raise InputShapeError(
-                f"q and qd must have shape ({self.n_runs}, 2), got {q.shape} and {qd.shape}"
-            )
+            raise InputShapeError(f"q and v must have shape ({self.n_runs}, 2), got {q.shape} and {qd.shape}")
         c = (q[:, 1] - q[:, 0]) * self._inv_2l
         if not np.all((c > 0.0) & (c < 1.0)):
             run = int(np.argmax(~((c > 0.0) & (c < 1.0))))
@@ -142,44 +140,63 @@ class PerturbedPlantModel:
         return np.einsum("ekn,kn->en", self._coef, mono)
 
     def _runs(self, value, name: str) -> np.ndarray:
-        """``value`` through the input normaliser, one state per run ``(n_runs, 2)``."""
+        """``value`` through the input normaliser, one state per run ``(..., n_runs, 2)``."""
         arr = as_state_array(value, name)
-        if arr.shape != (self.n_runs, 2):
+        if arr.ndim < 2 or arr.shape[-2:] != (self.n_runs, 2):
             raise InputShapeError(
-                f"{name} must have shape ({self.n_runs}, 2) (one state per run), got {arr.shape}"
+                f"{name} must have shape ({self.n_runs}, 2) or (..., {self.n_runs}, 2) (one state per run), "
+                f"got {arr.shape}"
             )
         return arr
 
-    def dynamics(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
-        """``(M, C)`` per run, shapes ``(n_runs, 2, 2)`` [kg] and ``(n_runs, 2)`` [N]."""
-        q, qd = self._runs(q, "q"), self._runs(qd, "qd")
-        E = require_finite_result(
-            self._entries(q, qd).T, f"{self.name}: M(q), C(q, qd)", {"q": q, "qd": qd}
-        ).T
+    def _per_batch(self, one, names, *arrays):
+        """``one`` (the ``(n_runs, 2)`` evaluation) on each ``(n_runs, 2)`` block of states with more
+        leading dimensions, stacked back to them (one block: ``one`` itself, the same arithmetic)."""
+        arrays = tuple(self._runs(a, n) for a, n in zip(arrays, names))
+        if all(a.ndim == 2 for a in arrays):
+            return one(*arrays)
+        arrays = broadcast_states(*arrays, names=names)
+        lead = arrays[0].shape[:-2]
+        flat = [a.reshape((-1, self.n_runs, 2)) for a in arrays]
+        outs = [one(*(f[i] for f in flat)) for i in range(flat[0].shape[0])]
+        if isinstance(outs[0], tuple):
+            return tuple(np.stack(parts).reshape(lead + parts[0].shape) for parts in zip(*outs))
+        return np.stack(outs).reshape(lead + outs[0].shape)
+
+    def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """``(M, C)`` per run, shapes ``(..., n_runs, 2, 2)`` [kg] and ``(..., n_runs, 2)`` [N]."""
+        return self._per_batch(self._dynamics, ("q", "v"), q, v)
+
+    def _dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        E = require_finite_result(self._entries(q, v).T, f"{self.name}: M(q), C(q, v)", {"q": q, "v": v}).T
         return E[:4].T.reshape(-1, 2, 2), E[4:].T
 
     def mass_matrix(self, q) -> np.ndarray:
-        """``M(q)`` per run [kg], ``(n_runs, 2, 2)``."""
+        """``M(q)`` per run [kg], ``(..., n_runs, 2, 2)``."""
         q = self._runs(q, "q")
         return self.dynamics(q, np.zeros_like(q))[0]
 
-    def bias(self, q, qd) -> np.ndarray:
-        """``C(q, qd)`` per run [N], ``(n_runs, 2)``."""
-        return self.dynamics(q, qd)[1]
+    def bias(self, q, v) -> np.ndarray:
+        """``C(q, v)`` per run [N], ``(..., n_runs, 2)``."""
+        return self.dynamics(q, v)[1]
 
-    def forward_dynamics(self, q, qd, F) -> np.ndarray:
-        """``qdd = M^{-1} (F - C)`` per run [m/s^2] (explicit 2x2 inverse), ``(n_runs, 2)``."""
-        q, qd, F = self._runs(q, "q"), self._runs(qd, "qd"), self._runs(F, "F")
-        m11, m12, m21, m22, c1, c2 = self._entries(q, qd)
-        r1, r2 = F[:, 0] - c1, F[:, 1] - c2
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """``a = M^{-1} (tau - C)`` per run [m/s^2] (explicit 2x2 inverse), ``(..., n_runs, 2)``."""
+        return self._per_batch(self._forward, ("q", "v", "tau"), q, v, tau)
+
+    def _forward(self, q, v, tau) -> np.ndarray:
+        m11, m12, m21, m22, c1, c2 = self._entries(q, v)
+        r1, r2 = tau[:, 0] - c1, tau[:, 1] - c2
         det = m11 * m22 - m12 * m21
         with np.errstate(all="ignore"):  # a non-finite result is raised, with its run
-            qdd = np.stack([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det], axis=-1)
-        return require_finite_result(qdd, f"{self.name}: forward dynamics", {"q": q, "qd": qd, "F": F})
+            a = np.stack([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det], axis=-1)
+        return require_finite_result(a, f"{self.name}: forward dynamics", {"q": q, "v": v, "tau": tau})
 
-    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """``F = M qdd + C`` per run [N], ``(n_runs, 2)``."""
-        M, C = self.dynamics(q, qd)
-        qdd = self._runs(qdd, "qdd")
-        F = np.einsum("nij,nj->ni", M, qdd) + C
-        return require_finite_result(F, f"{self.name}: inverse dynamics", {"qdd": qdd})
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """``tau = M a + C`` per run [N], ``(..., n_runs, 2)``."""
+        return self._per_batch(self._inverse, ("q", "v", "a"), q, v, a)
+
+    def _inverse(self, q, v, a) -> np.ndarray:
+        M, C = self._dynamics(q, v)
+        tau = np.einsum("nij,nj->ni", M, a) + C
+        return require_finite_result(tau, f"{self.name}: inverse dynamics", {"a": a})

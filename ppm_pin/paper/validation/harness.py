@@ -254,7 +254,7 @@ class _PaperStates:
     (lengths), at the states the harness gives (the reference is not evaluated again)."""
 
     coordinates = ("d1", "d3")
-    nx = nu = 2
+    nq = nv = nu = 2
     linear_coordinates = (True, True)
     floating_base = None
 
@@ -263,14 +263,14 @@ class _PaperStates:
         self.name = str(getattr(reference, "name", type(reference).__name__))
         self.length_scale = float(getattr(reference, "length_scale", 1.0))
 
-    def dynamics(self, q, qd):
-        return self.reference.dynamics(q, qd)
+    def dynamics(self, q, v):
+        return self.reference.dynamics(q, v)
 
     def mass_matrix(self, q):
         return self.reference.mass_matrix(q)
 
-    def bias(self, q, qd):
-        return self.reference.bias(q, qd)
+    def bias(self, q, v):
+        return self.reference.bias(q, v)
 
 
 class _RowsUndone:
@@ -280,16 +280,16 @@ class _RowsUndone:
         self.model, self.convention = model, convention
         self.name = str(getattr(model, "name", type(model).__name__))
 
-    def dynamics(self, q, qd):
-        M, C = model_dynamics(self.model, np.asarray(q, dtype=float), np.asarray(qd, dtype=float), "model")
+    def dynamics(self, q, v):
+        M, C = model_dynamics(self.model, np.asarray(q, dtype=float), np.asarray(v, dtype=float), "model")
         signs, order = np.asarray(self.convention.signs, dtype=float), list(self.convention.order)
         return M[:, order, :] * signs[None, :, None], C[:, order] * signs[None, :]
 
     def mass_matrix(self, q):
         return self.dynamics(q, np.zeros_like(np.asarray(q, dtype=float)))[0]
 
-    def bias(self, q, qd):
-        return self.dynamics(q, qd)[1]
+    def bias(self, q, v):
+        return self.dynamics(q, v)[1]
 
 
 def _engine_checks(model, reference, params: Parameters, data, convention, tol: float):
