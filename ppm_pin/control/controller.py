@@ -294,14 +294,14 @@ class ComputedTorqueController:
         self._ahead = None
 
     # ----------------------------------------------------------------- law
-    def _model_terms(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.model.dynamics(q, qd)
+    def _model_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.model.dynamics(q, v)
 
-    def law(self, q, qd, e, edot, z, qdd_d) -> np.ndarray:
+    def law(self, q, v, e, edot, z, a_d) -> np.ndarray:
         """Eq. (18) before saturation, all inputs ``(n_runs, n)``."""
         g = self.gains
-        u = qdd_d + g.kp * e + g.ki * z + g.kd * edot
-        M, C = self._model_terms(q, qd)
+        u = a_d + g.kp * e + g.ki * z + g.kd * edot
+        M, C = self._model_terms(q, v)
         return np.einsum("nij,nj->ni", M, u) + C
 
     def _saturate(self, demand: np.ndarray) -> np.ndarray:
@@ -397,15 +397,15 @@ class ComputedTorqueController:
         )
 
     # ------------------------------------------------------------ continuous
-    def continuous_force(self, t: float, q, qd, z, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def continuous_force(self, t: float, q, v, z, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Eq. (18) in continuous time with exact state feedback (the idealisation of eq. (19)).
 
         Returns the saturated force [N], the force before saturation [N] and
         ``dz/dt`` (the error, zeroed where anti-windup holds the integral).
         """
-        q_d, qd_d, qdd_d = trajectory.sample(t)
+        q_d, v_d, a_d = trajectory.sample(t)
         e = q_d - q
-        demand = self.law(q, qd, e, qd_d - qd, z, qdd_d)
+        demand = self.law(q, v, e, v_d - v, z, a_d)
         return self._saturate(demand), demand, e * self.integrate_mask(demand, e)
 
 

@@ -45,7 +45,7 @@ METHODS = ("auto", "analytic", "finite_difference")
 (``analytic``, an error if missing), or central finite differences."""
 
 
-def _derivatives(model, q, qd, F, method: str):
+def _derivatives(model, q, v, tau, method: str):
     if method not in METHODS:
         raise ParameterError(f"method must be one of {METHODS}, got {method!r}")
     analytic = getattr(model, "forward_dynamics_derivatives", None)
@@ -55,34 +55,34 @@ def _derivatives(model, q, qd, F, method: str):
             "use method='finite_difference' or 'auto'"
         )
     if analytic is not None and method != "finite_difference":
-        return analytic(q, qd, F)
-    return finite_differences.forward_dynamics_derivatives(model, q, qd, F)
+        return analytic(q, v, tau)
+    return finite_differences.forward_dynamics_derivatives(model, q, v, tau)
 
 
-def linearize(model, q, qd, F, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B)`` of ``x' = [qd, qdd]`` about ``(q, qd, F)`` (continuous time).
+def linearize(model, q, v, tau, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of ``x' = [v, a]`` about ``(q, v, tau)`` (continuous time).
 
     Args:
         model: Any :class:`~ppm_pin.models.interface.DynamicsModel` of ``n`` independent
             coordinates (``model.coordinates``; the paper's robot: ``(d1, d3)``).
         q: Independent positions, ``(n,)`` or ``(..., n)`` (the paper's robot: [m]).
-        qd: Their velocities, broadcast with ``q``.
-        F: Their forces, broadcast with ``q``.
+        v: Their velocities, broadcast with ``q``.
+        tau: Their forces, broadcast with ``q``.
         method: One of :data:`METHODS`.
 
     Returns:
-        ``A`` ``(..., 2n, 2n)`` and ``B`` ``(..., 2n, n)`` for the state ``[q, qd]`` and the input
-        ``F`` (the paper's robot: ``[d1, d3, d1dot, d3dot]`` and ``[F1, F3]``, blocks in 1/s^2,
+        ``A`` ``(..., 2n, 2n)`` and ``B`` ``(..., 2n, n)`` for the state ``[q, v]`` and the input
+        ``tau`` (the paper's robot: ``[d1, d3, d1dot, d3dot]`` and ``[F1, F3]``, blocks in 1/s^2,
         1/s and 1/kg).
     """
-    a_q, a_qd, a_F = _derivatives(model, q, qd, F, method)
+    a_q, a_v, a_tau = _derivatives(model, q, v, tau, method)
     lead, n = a_q.shape[:-2], a_q.shape[-1]
     A = np.zeros(lead + (2 * n, 2 * n))
     A[..., :n, n:] = np.eye(n)
     A[..., n:, :n] = a_q
-    A[..., n:, n:] = a_qd
+    A[..., n:, n:] = a_v
     B = np.zeros(lead + (2 * n, n))
-    B[..., n:, :] = a_F
+    B[..., n:, :] = a_tau
     return A, B
 
 
