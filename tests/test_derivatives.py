@@ -212,7 +212,7 @@ def test_derivative_inputs_are_checked():
     model = derived_model()
     with pytest.raises(NonFiniteInputError):
         model.forward_dynamics_derivatives([0.08, 0.14], [np.nan, 0.0], [0.0, 0.0])
-    with pytest.raises(InputShapeError, match="qd must be real"):
+    with pytest.raises(InputShapeError, match="^v must be real"):
         model.forward_dynamics_derivatives([0.08, 0.14], np.array([0.1j, 0.0]), [0.0, 0.0])
     with pytest.raises(ppm_pin.errors.ActuatorRangeError):
         model.inverse_dynamics_derivatives([0.01, 0.14], [0.0, 0.0], [0.0, 0.0])

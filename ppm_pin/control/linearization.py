@@ -1,7 +1,7 @@
 """Linearisation of the actuated dynamics about a state, and its zero-order-hold discretisation.
 
-With the state ``x = [q, qd]`` (``q = [d1, d3]`` [m], ``qd`` [m/s]) and the input ``u = F``
-[N], eq. (3) gives ``x' = [qd, M(q)^{-1}(F - C(q, qd))]``; about ``(q, qd, F)``
+With the state ``x = [q, v]`` (the paper's robot: ``q = [d1, d3]`` [m], ``v`` [m/s]) and the
+input ``u = tau`` [N], eq. (3) gives ``x' = [v, M(q)^{-1}(tau - C(q, v))]``; about ``(q, v, tau)``
 
 .. math::
 

@@ -8,11 +8,11 @@ the caller gives, in the mechanism's own coordinates and units: the same per-ent
 :func:`~ppm_pin.validation.statistics.entry_scales`) and, with accelerations, the same effect on
 motion. Its :class:`Comparison` is not a report the gate accepts.
 
-The models take what the reference's ``dynamics(x, u)`` takes: positions ``x`` of
-shape ``(N, nx)`` and velocities ``u`` of ``(N, nu)``; ``nx = nu`` except on a
+The models take what the reference's ``dynamics(q, v)`` takes: positions ``q`` of
+shape ``(N, nq)`` and velocities ``v`` of ``(N, nv)``; ``nq = nv`` except on a
 floating base, whose 7 position coordinates (``[m]`` then a unit quaternion
 ``(x, y, z, w)``) stand for its 6 velocity coordinates (LOCAL frame: linear [m/s]
-then angular [rad/s]), so ``nx = nu + 1``.
+then angular [rad/s]), so ``nq = nv + 1``.
 """
 
 from __future__ import annotations
@@ -115,21 +115,21 @@ def compare(
     candidate: Any,
     reference: Any,
     q,
-    qd,
-    qdd=None,
+    v,
+    a=None,
     *,
     tol: float = COMPARE_TOLERANCE,
     units: tuple[str, str] | dict[str, str] = ("kg", "N"),
 ) -> Comparison:
-    """Compare ``candidate`` with ``reference`` (both of the common interface, ``dynamics`` evaluated) at states ``q, qd``.
+    """Compare ``candidate`` with ``reference`` (both of the common interface, ``dynamics`` evaluated) at states ``q, v``.
 
     Args:
         candidate: The model under test, with as many independent coordinates as the states.
         reference: The model taken as truth (e.g. ``ppm_pin.load(...)``).
-        q: Positions, shape ``(N, nx)``, in the models' coordinates (a floating base's with its
-            quaternion: ``nx = nu + 1``).
-        qd: Velocities, shape ``(N, nu)`` (use nonzero ones: velocity terms are where errors hide).
-        qdd: Optional typical accelerations ``(N, nu)``; with them the effect on motion is measured.
+        q: Positions, shape ``(N, nq)``, in the models' coordinates (a floating base's with its
+            quaternion: ``nq = nv + 1``).
+        v: Velocities, shape ``(N, nv)`` (use nonzero ones: velocity terms are where errors hide).
+        a: Optional typical accelerations ``(N, nv)``; with them the effect on motion is measured.
         tol: Relative tolerance per entry, against the scale of the reference entry
             (:func:`~ppm_pin.validation.statistics.entry_scales`).
         units: Units of the mass-matrix and bias entries, a pair (``("kg m^2", "N m")`` for
@@ -143,41 +143,41 @@ def compare(
         ArgumentTypeError: a model without ``mass_matrix``/``bias``/``dynamics``, bad ``units``.
         ParameterError: a bad ``tol``.
         InputShapeError, NonFiniteInputError: bad states.
-        ValidationError: a model whose outputs are not ``(N, nu, nu)`` and ``(N, nu)``.
+        ValidationError: a model whose outputs are not ``(N, nv, nv)`` and ``(N, nv)``.
     """
     check_model(candidate, "compare()")
     check_model(reference, "compare(reference=...)")
     if isinstance(tol, bool) or not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
         raise ParameterError(f"tol must be a finite number > 0, got {tol!r}")
     q_arr = np.asarray(q) if not isinstance(q, np.ndarray) else q
-    qd_arr = np.asarray(qd) if not isinstance(qd, np.ndarray) else qd
+    v_arr = np.asarray(v) if not isinstance(v, np.ndarray) else v
     nx = int(q_arr.shape[-1]) if q_arr.ndim else 2
-    nu = int(qd_arr.shape[-1]) if qd_arr.ndim else 2
+    nu = int(v_arr.shape[-1]) if v_arr.ndim else 2
     ref_nx, ref_nu = getattr(reference, "nq", None), getattr(reference, "nv", None)
     if isinstance(ref_nx, int) and isinstance(ref_nu, int):
         if (nx, nu) != (ref_nx, ref_nu):
             raise InputShapeError(
-                f"q has {nx} and qd {nu} coordinates; the reference {getattr(reference, 'name', '')!r} "
+                f"q has {nx} and v {nu} coordinates; the reference {getattr(reference, 'name', '')!r} "
                 f"takes nq = {ref_nx} and nv = {ref_nu}"
             )
     elif nx != nu:
         raise InputShapeError(
-            f"q has {nx} coordinates and qd {nu}: a reference without nq/nv attributes (a floating base's "
+            f"q has {nx} coordinates and v {nu}: a reference without nq/nv attributes (a floating base's "
             "model declares them) takes as many of each"
         )
     unit_of = _units(units, nu)
-    arrays = [as_state_array(q, "q", nx), as_state_array(qd, "qd", nu)]
-    names: tuple[str, ...] = ("q", "qd")
-    if qdd is not None:
-        arrays.append(as_state_array(qdd, "qdd", nu))
-        names += ("qdd",)
-    arrays = [a.reshape(-1, a.shape[-1]) for a in broadcast_states(*arrays, names=names)]
-    q, qd = arrays[0], arrays[1]
-    M_r, C_r = _values(reference, q, qd, "reference")
-    M_c, C_c = _values(candidate, q, qd, "candidate")
+    arrays = [as_state_array(q, "q", nx), as_state_array(v, "v", nu)]
+    names: tuple[str, ...] = ("q", "v")
+    if a is not None:
+        arrays.append(as_state_array(a, "a", nu))
+        names += ("a",)
+    arrays = [arr.reshape(-1, arr.shape[-1]) for arr in broadcast_states(*arrays, names=names)]
+    q, v = arrays[0], arrays[1]
+    M_r, C_r = _values(reference, q, v, "reference")
+    M_c, C_c = _values(candidate, q, v, "candidate")
     ref, cand = entry_values(M_r, C_r), entry_values(M_c, C_c)
-    stats = entry_statistics(ref, cand, q, qd, tol, units=unit_of, scales=entry_scales(ref))
-    motion = motion_statistics(M_r, C_r, M_c, C_c, q, arrays[2]) if qdd is not None else None
+    stats = entry_statistics(ref, cand, q, v, tol, units=unit_of, scales=entry_scales(ref))
+    motion = motion_statistics(M_r, C_r, M_c, C_c, q, arrays[2]) if a is not None else None
     return Comparison(
         candidate_name=str(getattr(candidate, "name", type(candidate).__name__)),
         reference_name=str(getattr(reference, "name", type(reference).__name__)),

@@ -67,11 +67,11 @@ _F8 = np.dtype(
     np.float64
 )  # compared by identity on the single-state path (an equal, other instance falls back)
 _OPERATION_ARGUMENTS = {
-    "dynamics": ("q", "qd"),
-    "forward": ("q", "qd", "F"),
-    "inverse": ("q", "qd", "qdd"),
-    "forward_derivatives": ("q", "qd", "F"),
-    "inverse_derivatives": ("q", "qd", "qdd"),
+    "dynamics": ("q", "v"),
+    "forward": ("q", "v", "tau"),
+    "inverse": ("q", "v", "a"),
+    "forward_derivatives": ("q", "v", "tau"),
+    "inverse_derivatives": ("q", "v", "a"),
 }
 """The arguments' names of each compiled operation, for the normaliser's messages."""
 _INPLACE_UFUNCS: tuple[str, ...] = ("add", "subtract", "multiply", "divide", "negative", "positive", "power")
@@ -305,9 +305,9 @@ _ONE = (2,)  # the single-state shape
 
 # The checked single-state functions: (inputs, the names their two values unpack to).
 _SINGLE_INPUTS = {
-    "dynamics": (("q", "d1", "d3"), ("qd", "d1dot", "d3dot")),
-    "forward": (("q", "d1", "d3"), ("qd", "d1dot", "d3dot"), ("F", "F1", "F3")),
-    "inverse": (("q", "d1", "d3"), ("qd", "d1dot", "d3dot"), ("qdd", "qdd1", "qdd3")),
+    "dynamics": (("q", "d1", "d3"), ("v", "d1dot", "d3dot")),
+    "forward": (("q", "d1", "d3"), ("v", "d1dot", "d3dot"), ("tau", "F1", "F3")),
+    "inverse": (("q", "d1", "d3"), ("v", "d1dot", "d3dot"), ("a", "qdd1", "qdd3")),
 }
 
 
@@ -624,7 +624,7 @@ class SymbolicModel(ClosedFormModel):
         return self._evaluate(self._k.mass, (q,), 4, "M(q)", ("q",)).reshape(-1, 2, 2)
 
     def _C(self, q, qd):
-        return self._evaluate(self._k.bias, (q, qd), 2, "C(q, qd)", ("q", "qd"))
+        return self._evaluate(self._k.bias, (q, qd), 2, "C(q, v)", ("q", "v"))
 
     def _state_pair(self, q, qd):
         """``(d1, d3, d1dot, d3dot)`` for the common single state: two float64 ``(2,)`` arrays inside
