@@ -191,7 +191,7 @@ def frame_move(chain, frame: str, target, duration: float, start=None) -> JointT
     """
     x0 = _start(chain, start)
     solution = solve_frame_position(chain, frame, target, x0)
-    return JointTrajectory(x0, solution.x, duration)
+    return JointTrajectory(x0, solution.q, duration)
 
 
 def effort_limits(chain) -> np.ndarray:

@@ -871,35 +871,35 @@ class ClosedChainModel:
     def _x_name(self) -> str:
         return "q"
 
-    def initial_guess(self, x: np.ndarray) -> np.ndarray:
-        """Cold Newton start for assembly: ``q_reference`` (the core sets the independent coordinates ``x``).
+    def initial_guess(self, q: np.ndarray) -> np.ndarray:
+        """Cold Newton start for assembly: ``q_reference`` (the core sets the independent coordinates ``q``).
 
         Subclasses that know their mechanism may return a better guess (it only selects the
         assembly branch and saves iterations; the closure is always solved and checked in the
         core).
         """
-        x = as_state_array(x, "x", self.nq)
-        if x.ndim != 1:
+        q = as_state_array(q, "q", self.nq)
+        if q.ndim != 1:
             raise InputShapeError(
-                f"initial_guess takes one state x of shape ({self.nq},), got shape {x.shape}"
+                f"initial_guess takes one state q of shape ({self.nq},), got shape {q.shape}"
             )
         return self.q_reference.copy()
 
-    def initial_guesses(self, x: np.ndarray) -> np.ndarray:
-        """:meth:`initial_guess` of every row of ``x`` (n, nq): (n, model.nq); subclasses may vectorise it."""
-        x = as_state_array(x, "x", self.nq)
-        if x.ndim != 2:
+    def initial_guesses(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`initial_guess` of every row of ``q`` (n, nq): (n, model.nq); subclasses may vectorise it."""
+        q = as_state_array(q, "q", self.nq)
+        if q.ndim != 2:
             raise InputShapeError(
-                f"initial_guesses takes states x of shape (n, {self.nq}), got shape {x.shape}"
+                f"initial_guesses takes states q of shape (n, {self.nq}), got shape {q.shape}"
             )
-        return np.array([self.initial_guess(xi) for xi in x]).reshape(len(x), self.model.nq)
+        return np.array([self.initial_guess(qi) for qi in q]).reshape(len(q), self.model.nq)
 
-    def _seed(self, x: np.ndarray):
-        """The Newton seed of one state ``x`` (nq,) for the core: :meth:`initial_guess`.
+    def _seed(self, q: np.ndarray):
+        """The Newton seed of one state ``q`` (nq,) for the core: :meth:`initial_guess`.
 
         Used only by subclasses that define :meth:`initial_guess`; they may return it as a list
         of ``model.nq`` floats (cheaper than an array)."""
-        return np.ascontiguousarray(self.initial_guess(x), dtype=float)
+        return np.ascontiguousarray(self.initial_guess(q), dtype=float)
 
     _seeded = False
     """True on subclasses that define :meth:`initial_guess` (set by ``__init_subclass__``)."""
@@ -915,15 +915,15 @@ class ClosedChainModel:
         (self._thread_data() if data is None else self._checked_data(data)).reset_warm_start()
 
     def reference_coordinates(self) -> np.ndarray:
-        """Independent coordinates ``x`` (size ``nq``) of the closed reference configuration."""
+        """Independent coordinates ``q`` (size ``nq``) of the closed reference configuration."""
         return self._x_of(self.mobility.configuration)
 
-    def independent_coordinates(self, q) -> np.ndarray:
-        """Independent coordinates ``x`` of full tree configuration(s) ``q``, shape ``(..., nq)``."""
+    def independent_coordinates(self, q_tree) -> np.ndarray:
+        """Independent coordinates ``q`` of full tree configuration(s) ``q_tree``, shape ``(..., nq)``."""
         self._ensure_mobility()
-        q = as_state_array(q, "q", self.model.nq)
-        flat = q.reshape(-1, self.model.nq)
-        return np.array([self._x_of(qi) for qi in flat]).reshape(q.shape[:-1] + (self.nq,))
+        q_tree = as_state_array(q_tree, "q_tree", self.model.nq)
+        flat = q_tree.reshape(-1, self.model.nq)
+        return np.array([self._x_of(qi) for qi in flat]).reshape(q_tree.shape[:-1] + (self.nq,))
 
     def integrate(self, q, v, dt: float) -> np.ndarray:
         """``q`` advanced by the velocity ``v`` for ``dt`` [s] (the root on its Lie group, scalars linearly)."""

@@ -1,10 +1,10 @@
 """Frames of a closed chain: positions, Jacobians in the independent coordinates, inverse kinematics.
 
-A frame's world position ``p(x)`` [m] depends on the independent coordinates ``x`` through the
-assembly of the closed chain; its velocity is ``p_dot = J_p(q) v = J_p(q) S(x) u``, with
-``J_p`` the translational rows of Pinocchio's frame Jacobian in the ``LOCAL_WORLD_ALIGNED``
-frame and ``S`` the chain's velocity map (``v = S u``). :func:`frame_jacobian` returns
-``J_p S`` ``(3, nu)``; :func:`solve_frame_position` finds ``x`` that puts a frame at a target
+A frame's world position ``p(q)`` [m] depends on the independent coordinates ``q`` through the
+assembly of the closed chain; its velocity is ``p_dot = J_p(q_tree) v_tree = J_p(q_tree) S(q) v``,
+with ``J_p`` the translational rows of Pinocchio's frame Jacobian in the ``LOCAL_WORLD_ALIGNED``
+frame and ``S`` the chain's velocity map (``v_tree = S v``). :func:`frame_jacobian` returns
+``J_p S`` ``(3, nv)``; :func:`solve_frame_position` finds ``q`` that puts a frame at a target
 position by damped Gauss-Newton (Levenberg-Marquardt) on that Jacobian, each iterate assembled
 (the loops closed) by the compiled core, so the answer is a configuration the mechanism can take
 on the branch of the start.
@@ -55,35 +55,35 @@ def _vector_space(chain, what: str) -> None:
         )
 
 
-def frame_positions(chain, x, frame: str) -> np.ndarray:
-    """World position [m] of ``frame`` at independent coordinates ``x`` ``(..., nx)``: ``(..., 3)``."""
+def frame_positions(chain, q, frame: str) -> np.ndarray:
+    """World position [m] of ``frame`` at independent coordinates ``q`` ``(..., nq)``: ``(..., 3)``."""
     fid = frame_id(chain, frame)
-    q = chain.assemble(x)
-    flat = q.reshape(-1, chain.model.nq)
+    q_tree = chain.assemble(q)
+    flat = q_tree.reshape(-1, chain.model.nq)
     data = chain.model.createData()
     out = np.empty((flat.shape[0], 3))
     for i, qi in enumerate(flat):
         pin.framesForwardKinematics(chain.model, data, qi)
         out[i] = data.oMf[fid].translation
-    return out.reshape(q.shape[:-1] + (3,))
+    return out.reshape(q_tree.shape[:-1] + (3,))
 
 
-def _position_and_jacobian(chain, data, fid: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    q = chain.assemble(x)
-    S = chain.velocity_map(x)
-    J = pin.computeFrameJacobian(chain.model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+def _position_and_jacobian(chain, data, fid: int, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    q_tree = chain.assemble(q)
+    S = chain.velocity_map(q)
+    J = pin.computeFrameJacobian(chain.model, data, q_tree, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
     return data.oMf[fid].translation.copy(), J[:3] @ S
 
 
-def frame_jacobian(chain, x, frame: str) -> np.ndarray:
-    """``d p / d u`` of ``frame`` at one state ``x`` ``(nx,)``: ``(3, nu)`` [m per unit of each coordinate]."""
+def frame_jacobian(chain, q, frame: str) -> np.ndarray:
+    """``d p / d v`` of ``frame`` at one state ``q`` ``(nq,)``: ``(3, nv)`` [m per unit of each coordinate]."""
     _vector_space(chain, "frame_jacobian")
     fid = frame_id(chain, frame)
-    x = as_state_array(x, "x", chain.nq)
-    if x.shape != (chain.nq,):
-        raise ParameterError(f"frame_jacobian takes one state x of shape ({chain.nq},), got {x.shape}")
+    q = as_state_array(q, "q", chain.nq)
+    if q.shape != (chain.nq,):
+        raise ParameterError(f"frame_jacobian takes one state q of shape ({chain.nq},), got {q.shape}")
     data = chain.model.createData()
-    return _position_and_jacobian(chain, data, fid, x)[1]
+    return _position_and_jacobian(chain, data, fid, q)[1]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,13 +91,13 @@ class FrameSolution:
     """A configuration that puts a frame at a target.
 
     Attributes:
-        x: Independent coordinates ``(nx,)``.
+        q: Independent coordinates ``(nq,)``.
         position: The frame's position there [m].
         error: ``|position - target|`` [m].
         iterations: Gauss-Newton iterations taken.
     """
 
-    x: np.ndarray
+    q: np.ndarray
     position: np.ndarray
     error: float
     iterations: int
@@ -114,7 +114,7 @@ def solve_frame_position(
 ) -> FrameSolution:
     """Independent coordinates that put ``frame`` at ``target`` [m], on the branch of ``start``.
 
-    Levenberg-Marquardt on ``p(x) - target`` with the Jacobian of :func:`frame_jacobian`: steps
+    Levenberg-Marquardt on ``p(q) - target`` with the Jacobian of :func:`frame_jacobian`: steps
     ``dx = argmin |J dx + r|^2 + lambda |dx|^2``, the damping lowered after a step that reduces
     the residual and raised (the step retried) after one that does not or leaves the
     mechanism's reach (the loops do not close, a singular pose, outside an input range). With
@@ -144,11 +144,11 @@ def solve_frame_position(
         raise ParameterError(f"tol must be a finite number > 0 m, got {tol!r}")
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
         raise ParameterError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
-    x = np.array(chain.reference_coordinates() if start is None else as_state_array(start, "start", chain.nq))
-    if x.shape != (chain.nq,):
-        raise ParameterError(f"start must be one state of shape ({chain.nq},), got shape {x.shape}")
+    q = np.array(chain.reference_coordinates() if start is None else as_state_array(start, "start", chain.nq))
+    if q.shape != (chain.nq,):
+        raise ParameterError(f"start must be one state of shape ({chain.nq},), got shape {q.shape}")
     data = chain.model.createData()
-    p, J = _position_and_jacobian(chain, data, fid, x)
+    p, J = _position_and_jacobian(chain, data, fid, q)
     r = p - target
     err = float(np.linalg.norm(r))
     lam = 1e-6 * max(1.0, float(np.max(np.abs(J))) ** 2)
@@ -160,7 +160,7 @@ def solve_frame_position(
         if not np.all(np.isfinite(dx)):
             break
         try:
-            p_new, J_new = _position_and_jacobian(chain, data, fid, x + dx)
+            p_new, J_new = _position_and_jacobian(chain, data, fid, q + dx)
         except (AssemblyError, SingularConfigurationError, PPMError):
             lam *= 10.0
             if lam > 1e12:
@@ -169,7 +169,7 @@ def solve_frame_position(
         r_new = p_new - target
         err_new = float(np.linalg.norm(r_new))
         if err_new < err:
-            x, p, J, r, err = x + dx, p_new, J_new, r_new, err_new
+            q, p, J, r, err = q + dx, p_new, J_new, r_new, err_new
             lam = max(lam / 10.0, 1e-15)
         else:
             lam *= 10.0
@@ -180,4 +180,4 @@ def solve_frame_position(
             f"frame {frame!r} cannot reach {target.tolist()} m from this start on this branch: the "
             f"closest point found is {p.tolist()} m, {err:.3g} m away (tolerance {tol:g} m)"
         )
-    return FrameSolution(x=x, position=p, error=err, iterations=it)
+    return FrameSolution(q=q, position=p, error=err, iterations=it)

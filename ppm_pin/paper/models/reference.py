@@ -118,46 +118,46 @@ class ReferenceModel(ClosedChainModel):
         theta = math.acos(1.0 if ratio > 1.0 else (-1.0 if ratio < -1.0 else ratio))
         return d1, d3, theta, math.pi - theta, 0.5 * (d1 + d3), self.params.l * math.sin(theta)
 
-    def initial_guess(self, qa: np.ndarray) -> np.ndarray:
+    def initial_guess(self, q: np.ndarray) -> np.ndarray:
         """The branch with the apex above the rails (``hinge2 = theta2``, ``hinge4 = pi - theta2``).
 
         Taken from eq. (1) geometry; it only seeds Newton, which then solves
         and checks the closure with Pinocchio's frames.
         """
-        qa = as_state_array(qa, "qa", 2)
-        if qa.ndim != 1:
-            raise InputShapeError(f"initial_guess takes one state qa of shape (2,), got shape {qa.shape}")
+        q = as_state_array(q, "q", 2)
+        if q.ndim != 1:
+            raise InputShapeError(f"initial_guess takes one state q of shape (2,), got shape {q.shape}")
         if hasattr(self, "q_reference"):
-            q = self.q_reference.copy()
+            q_tree = self.q_reference.copy()
         else:
-            q = np.zeros(self.model.nq)
-        for slot, value in zip(self._guess_slots, self._guess_values(float(qa[0]), float(qa[1]))):
-            q[slot] = value
-        return q
+            q_tree = np.zeros(self.model.nq)
+        for slot, value in zip(self._guess_slots, self._guess_values(float(q[0]), float(q[1]))):
+            q_tree[slot] = value
+        return q_tree
 
-    def _seed(self, x: np.ndarray) -> list[float]:
-        """:meth:`initial_guess` at one state ``x`` (2,) as a list of floats (the core's Newton seed)."""
-        return list(self._seed_order(self._guess_values(*x.tolist())))
+    def _seed(self, q: np.ndarray) -> list[float]:
+        """:meth:`initial_guess` at one state ``q`` (2,) as a list of floats (the core's Newton seed)."""
+        return list(self._seed_order(self._guess_values(*q.tolist())))
 
-    def initial_guesses(self, qa: np.ndarray) -> np.ndarray:
-        """:meth:`initial_guess` of every row of ``qa`` (n, 2), vectorised (the same numbers)."""
-        qa = as_state_array(qa, "qa", 2)
-        if qa.ndim != 2:
-            raise InputShapeError(f"initial_guesses takes states qa of shape (n, 2), got shape {qa.shape}")
-        d1, d3 = qa[:, 0], qa[:, 1]
+    def initial_guesses(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`initial_guess` of every row of ``q`` (n, 2), vectorised (the same numbers)."""
+        q = as_state_array(q, "q", 2)
+        if q.ndim != 2:
+            raise InputShapeError(f"initial_guesses takes states q of shape (n, 2), got shape {q.shape}")
+        d1, d3 = q[:, 0], q[:, 1]
         if not self._check_range:
             off = ~((d3 - d1 >= 0.0) & (d3 - d1 <= 2.0 * self.params.l))
             if np.any(off):
                 row = int(np.argmax(off))
                 raise self._branch_error(float(d1[row]), float(d3[row]), row)
         theta = np.arccos(np.clip(0.5 * (d3 - d1) / self.params.l, -1.0, 1.0))
-        q = np.tile(self.q_reference, (len(qa), 1))
+        q_tree = np.tile(self.q_reference, (len(q), 1))
         i = self._guess_index
-        q[:, i["slider1"]], q[:, i["slider3"]] = d1, d3
-        q[:, i["hinge2"]], q[:, i["hinge4"]] = theta, np.pi - theta
-        q[:, i["platform_x"]] = 0.5 * (d1 + d3)
-        q[:, i["platform_y"]] = self.params.l * np.sin(theta)
-        return q
+        q_tree[:, i["slider1"]], q_tree[:, i["slider3"]] = d1, d3
+        q_tree[:, i["hinge2"]], q_tree[:, i["hinge4"]] = theta, np.pi - theta
+        q_tree[:, i["platform_x"]] = 0.5 * (d1 + d3)
+        q_tree[:, i["platform_y"]] = self.params.l * np.sin(theta)
+        return q_tree
 
     def _out_of_box(self, x: np.ndarray, name: str) -> Exception:
         """The :class:`~ppm_pin.errors.ActuatorRangeError` of a state outside the actuator ranges."""
