@@ -152,3 +152,24 @@ def test_a_plant_with_its_own_data_takes_a_period_in_one_call(five_bar):
         np.testing.assert_array_equal(qs, xs)
         np.testing.assert_array_equal(qds, us)
         q, qd = np.ascontiguousarray(qs[:, -1]), np.ascontiguousarray(qds[:, -1])
+
+
+def test_a_chunk_draws_its_own_runs_as_the_whole_study_would(five_bar):
+    """The inertias are drawn where a chunk runs, each run from its own seed: the study's draws."""
+    from ppm_pin.errors import ParameterError
+    from ppm_pin.studies.montecarlo import ChainMonteCarloSpec, run_chain_montecarlo
+
+    plant, approval = five_bar
+    nominal = plant.body_inertias()
+    every = perturbed_inertias(nominal, 7, 0.2, seed=5)
+    np.testing.assert_array_equal(
+        perturbed_inertias(nominal, 7, 0.2, seed=5, runs=np.array([6, 2, 0])), every[[6, 2, 0]]
+    )
+    with pytest.raises(ParameterError, match=r"runs must be indices in \[0, 7\)"):
+        perturbed_inertias(nominal, 7, 0.2, seed=5, runs=np.array([7]))
+    x0 = plant.reference_coordinates()
+    move = joint_move(plant, {"base_l": x0[0] + 0.1}, 0.03)
+    spec = ChainMonteCarloSpec(n_runs=5, chunk=2, spread=0.2, horizon=0.06, seed=5)
+    result = run_chain_montecarlo(example_file("five_bar"), move, approval, spec, backend="serial")
+    np.testing.assert_array_equal(result.inertias, perturbed_inertias(nominal, 5, 0.2, seed=5))
+    assert not result.failed.any()

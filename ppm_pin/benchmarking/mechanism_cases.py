@@ -1,12 +1,14 @@
 """Rows of a loaded mechanism in closed loop and in Monte-Carlo studies (the example five-bar file).
 
 - ``mech_five_bar_period``: one control period of the eq. (18) loop (the controller's sample and
-  the plant's ten held RK4 steps in the compiled core) on the five-bar of
-  :func:`ppm_pin.example_file`, per period, against one bare ``pin.constraintDynamics`` call on
-  the same mechanism (``cc_five_bar_anchor``). Target: <= 6x.
+  the plant's held RK4 steps at the engine's default step, one per period for this five-bar
+  (:func:`~ppm_pin.control.moves.plant_steps_per_period`), with the period's closure gap, in one
+  call of the compiled core) on the five-bar of :func:`ppm_pin.example_file`, per period,
+  against one bare ``pin.constraintDynamics`` call on the same mechanism
+  (``cc_five_bar_anchor``). Target: <= 6x.
 - ``mech_five_bar_montecarlo_joblib``: runs of a 0.2 s move at 2 kHz (inertias and gains drawn
-  per run), on the joblib backend with 2 processes, per run. Target: 1e4 runs in <= 60 s, i.e.
-  6 ms per run.
+  per run), on the joblib backend with 2 processes, per run (each chunk's plants advanced in one
+  core call per period). Target: 1e4 runs in <= 60 s, i.e. 6 ms per run.
 - ``mech_five_bar_montecarlo_dask``: the same runs on a 2-worker Dask ``LocalCluster`` (started
   before timing, as joblib's process pool is), against the joblib row. Target: <= 1.3x.
 """
@@ -29,10 +31,14 @@ MC_CHUNK = 25
 CLOSURE_ATOL = 1e-9
 """Largest loop-closure gap of the plant [m] (the core closes to 1e-10 at every RK4 stage)."""
 PERIOD_LIMITED_BY = (
-    "40 reduced forward dynamics per period (10 RK4 steps x 4 stages at 20 kHz), each a warm-started "
-    "assembly (Newton, ~1 us) plus crba and nonLinearEffects and the reduced Cholesky (~1.7 us) on this "
-    "machine, against one constraintDynamics (~5 us): ~20x in the core alone before the controller's "
-    "Python (~25 us per sample); docs/benchmarks.md"
+    "the controller's numpy per sample (eq. (18), its filter, saturation and anti-windup: ~20 us, 30-odd "
+    "ufunc calls on (1, 2) arrays) beside the core's one RK4 step (4 reduced forward dynamics, ~11 us) and "
+    "the controller model's M, C (~3 us); docs/benchmarks.md"
+)
+
+MC_LIMITED_BY = (
+    "per run and period the core's RK4 stages (4 reduced forward dynamics, ~8 us), the chunk's controller "
+    "(vectorised over its runs) and the draws of the inertias in the main process; docs/benchmarks.md"
 )
 
 
@@ -66,7 +72,8 @@ def _period(ctx: BenchContext) -> Prepared:
     periods = len(out.result.t_control)
     gap = out.metrics.max_closure_gap if out.metrics is not None else math.inf
     check = Check("largest loop-closure gap of the plant over the run [m]", gap, CLOSURE_ATOL)
-    return Prepared(run, periods, periods, check, {"periods": periods, "rk4_steps_per_period": 10})
+    steps = round(out.result.plant_rate / out.result.control_rate)
+    return Prepared(run, periods, periods, check, {"periods": periods, "rk4_steps_per_period": steps})
 
 
 def _montecarlo(ctx: BenchContext, backend: str) -> Prepared:
@@ -115,7 +122,7 @@ def mechanism_cases() -> list[Case]:
     return [
         Case(
             "mech_five_bar_period",
-            "five-bar file: one control period (eq. (18) sample + 10 RK4 steps)",
+            "five-bar file: one control period (eq. (18) sample + the default plant step)",
             "period",
             _period,
             heavy=True,
@@ -128,7 +135,7 @@ def mechanism_cases() -> list[Case]:
             "run",
             lambda c: _montecarlo(c, "joblib"),
             heavy=True,
-            target=Target(6e6, "1e4 runs <= 60 s on 2 cores (6 ms per run)", PERIOD_LIMITED_BY),
+            target=Target(6e6, "1e4 runs <= 60 s on 2 cores (6 ms per run)", MC_LIMITED_BY),
         ),
         Case(
             "mech_five_bar_montecarlo_dask",

@@ -60,17 +60,23 @@ def perturb_inertia(inertia: pin.Inertia, spread: float, rng: np.random.Generato
     return pin.Inertia(m * scale, c_new, I_new)
 
 
-def perturbed_inertias(nominal, n_runs: int, spread: float, seed: int) -> np.ndarray:
+def perturbed_inertias(nominal, n_runs: int, spread: float, seed: int, runs=None) -> np.ndarray:
     """``n_runs`` draws of every body of ``nominal`` (a list of ``pin.Inertia``): ``(n_runs, n_bodies, 10)``.
 
-    Seeded per run (``numpy.random.SeedSequence(seed).spawn``), so run ``i`` is the same draw
-    whatever ``n_runs`` or the order of evaluation; rows are :func:`inertia_vector`.
+    Seeded per run (run ``i`` by the ``i``-th child of ``numpy.random.SeedSequence(seed)``, its
+    ``spawn``), so run ``i`` is the same draw whatever ``n_runs`` or the order of evaluation;
+    rows are :func:`inertia_vector`. ``runs``: the indices (in ``[0, n_runs)``) of the runs to
+    draw, in that order (default: all): a worker draws its own chunk's, the same numbers.
     """
     _check_spread(spread)
     if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
         raise ParameterError(f"n_runs must be an integer >= 1, got {n_runs!r}")
-    children = np.random.SeedSequence(int(seed)).spawn(int(n_runs))
-    out = np.empty((int(n_runs), len(nominal), 10))
+    rows = np.arange(int(n_runs)) if runs is None else np.asarray(runs)
+    if rows.ndim != 1 or rows.dtype.kind not in "iu" or np.any(rows < 0) or np.any(rows >= n_runs):
+        raise ParameterError(f"runs must be indices in [0, {n_runs}), got {np.asarray(runs).tolist()!r}")
+    # SeedSequence(seed).spawn(n)[i] is SeedSequence(seed, spawn_key=(i,)): one child without the others
+    children = [np.random.SeedSequence(int(seed), spawn_key=(int(i),)) for i in rows]
+    out = np.empty((len(rows), len(nominal), 10))
     for i, child in enumerate(children):
         rng = np.random.default_rng(child)
         for b, inertia in enumerate(nominal):

@@ -7,12 +7,14 @@ consistently around the file's (:mod:`ppm_pin.studies.inertia`), the kinematics 
 **gains of its own**: ``wn`` and ``zeta`` drawn uniformly, ``Kp = wn^2, Kd = 2 zeta wn,
 Ki = ki_ratio Kd Kp`` on every coordinate.
 
-Every draw is made here, seeded per run; the runs are cut into chunks, each simulated as one
-batch (the controller vectorised over the chunk, each run's plant in the compiled core) by
-:func:`~ppm_pin.studies.backends.map_chunks` on one of its backends. A chunk carries the file's
-path, its runs' draws and how the controller model was cleared
-(:class:`~ppm_pin.validation.gate.ApprovalRecord`); a worker loads the file once per process. The
-same seed and chunk size give the same result on every backend.
+Every draw is seeded per run; the runs are cut into chunks, each simulated as one batch (the
+controller vectorised over the chunk, every run's plant advanced a control period at a time in
+one call of the compiled core) by :func:`~ppm_pin.studies.backends.map_chunks` on one of its
+backends. A chunk carries the file's path, its runs' gains and how the controller model was
+cleared (:class:`~ppm_pin.validation.gate.ApprovalRecord`); a worker loads the file once per
+process and draws its runs' inertias from their seeds (in parallel: the draws' matrix
+exponentials cost about a millisecond per run, which in the main process alone was a fifth of a
+1e4-run study). The same seed gives the same result on every backend.
 """
 
 from __future__ import annotations
@@ -119,8 +121,7 @@ class _Task:
     q0: np.ndarray
     q1: np.ndarray
     duration: float
-    runs: np.ndarray
-    inertias: np.ndarray  # (k, n_bodies, 10)
+    runs: np.ndarray  # the chunk's runs (their inertias are drawn where the chunk runs)
     wn: np.ndarray
     zeta: np.ndarray
     plant_rate: float  # [Hz]: spec.plant_rate, or the engine's default step on the nominal mechanism
@@ -152,9 +153,9 @@ _FIELDS = ("settling_time", "end_point_error", "max_tracking_error", "peak_force
 _FRAME_FIELDS = ("frame_settling_time", "frame_end_point_error", "frame_max_tracking_error")
 
 
-def _simulate_runs(task: _Task, nominal, approval, rows: np.ndarray):
+def _simulate_runs(task: _Task, nominal, approval, inertias: np.ndarray, rows: np.ndarray):
     spec = task.spec
-    plants = [nominal.with_inertias([inertia_from_vector(v) for v in task.inertias[i]]) for i in rows]
+    plants = [nominal.with_inertias([inertia_from_vector(v) for v in inertias[i]]) for i in rows]
     gains = PIDGains.per_run(task.zeta[rows], task.wn[rows], spec.ki_ratio, n=nominal.nv)
     from ..control.controller import ComputedTorqueController
 
@@ -183,6 +184,10 @@ def _run_chunk(task: _Task) -> dict:
     approval = ModelApproval.from_record(_controller_model(task.path, task.load_options), task.record)
     k = len(task.runs)
     n = nominal.nv
+    # drawn here, in parallel, run by run from the run's own seed: the same numbers on every backend
+    inertias = perturbed_inertias(
+        nominal.body_inertias(), task.spec.n_runs, task.spec.spread, task.spec.seed, runs=task.runs
+    )
     out = {f: np.full((k, n), np.nan) for f in _FIELDS}
     out.update({f: np.full(k, np.nan) for f in _FRAME_FIELDS})
     out["closure_gap"] = np.full(k, np.nan)
@@ -200,11 +205,11 @@ def _run_chunk(task: _Task) -> dict:
 
     everything = np.arange(k)
     try:
-        batch = _simulate_runs(task, nominal, approval, everything)
+        batch = _simulate_runs(task, nominal, approval, inertias, everything)
     except PPMError:
         for i in everything:  # find the runs that fail; the others are kept
             try:
-                single = _simulate_runs(task, nominal, approval, np.array([i]))
+                single = _simulate_runs(task, nominal, approval, inertias, np.array([i]))
             except PPMError as exc:
                 out["failure"][i] = f"{type(exc).__name__}: {exc}"
                 continue
@@ -212,6 +217,7 @@ def _run_chunk(task: _Task) -> dict:
     else:
         measure(batch, everything)
     out["runs"] = task.runs
+    out["inertias"] = inertias
     return out
 
 
@@ -390,7 +396,6 @@ def run_chain_montecarlo(
             f"from the file); got {type(approval.model).__name__}"
         )
     nominal_inertias = np.array([_vector(i) for i in nominal.body_inertias()])
-    inertias = perturbed_inertias(nominal.body_inertias(), spec.n_runs, spec.spread, spec.seed)
     rng = np.random.default_rng(np.random.SeedSequence([int(spec.seed), 1]))
     wn = 2.0 * math.pi * rng.uniform(*spec.wn_hz, size=spec.n_runs)
     zeta = rng.uniform(*spec.zeta, size=spec.n_runs)
@@ -416,7 +421,6 @@ def run_chain_montecarlo(
                 q1=np.array(trajectory.q1),
                 duration=float(trajectory.duration),
                 runs=rows,
-                inertias=inertias[rows],
                 wn=wn[rows],
                 zeta=zeta[rows],
                 plant_rate=plant_rate,
@@ -429,8 +433,10 @@ def run_chain_montecarlo(
     merged = {f: np.full((spec.n_runs, n), np.nan) for f in _FIELDS}
     merged.update({f: np.full(spec.n_runs, np.nan) for f in (*_FRAME_FIELDS, "closure_gap")})
     failures = [""] * spec.n_runs
+    inertias = np.full((spec.n_runs, *nominal_inertias.shape), np.nan)
     for part in parts:
         rows = part["runs"]
+        inertias[rows] = part["inertias"]
         for f in merged:
             merged[f][rows] = part[f]
         for j, i in enumerate(rows):
