@@ -66,7 +66,7 @@ def test_validate_reports_its_progress_as_fractions_up_to_one():
 
 def test_reference_in_chunks_gives_the_same_values():
     from ppm_pin.paper.parameters import Parameters
-    from ppm_pin.paper.validation.reference_data import PROGRESS_CHUNKS, clear_reference_cache, reference_data
+    from ppm_pin.paper.validation.reference_data import clear_reference_cache, reference_data
     from ppm_pin.paper.validation.sampling import SampleSpec
 
     spec = SampleSpec(n_states=97, seed=11)
@@ -75,7 +75,8 @@ def test_reference_in_chunks_gives_the_same_values():
     clear_reference_cache()
     seen: list[float] = []
     chunked = reference_data(Parameters.paper(), spec, progress=seen.append)
-    assert len(seen) == PROGRESS_CHUNKS and seen[-1] == 1.0
+    assert len(seen) > 1 and seen[-1] == 1.0  # in several chunks, to the end
+    assert all(0.0 < a < b <= 1.0 for a, b in zip(seen, seen[1:]))
     np.testing.assert_array_equal(chunked.M, whole.M)
     np.testing.assert_array_equal(chunked.C, whole.C)
 

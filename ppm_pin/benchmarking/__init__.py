@@ -13,13 +13,12 @@
 from .cases import default_cases
 from .core import ANCHOR, BenchConfig, Case, Check, Prepared, Target, Unavailable
 from .report import to_json, to_markdown
-from .runner import BenchResult, RowResult, run_benchmarks
+from .runner import BenchResult, run_benchmarks
 
 __all__ = [
     "run_benchmarks",
     "BenchConfig",
     "BenchResult",
-    "RowResult",
     "Case",
     "Check",
     "Prepared",

@@ -24,12 +24,12 @@ import numpy as np
 from ..models import finite_differences
 from .core import BenchContext, Case, Check, Prepared, Target, batched, per_state, rel_error
 
-__all__ = ["derivative_cases", "DERIVATIVE_FD_RTOL", "ABA_MINV_RTOL"]
+__all__ = ["derivative_cases", "DERIVATIVE_FD_RTOL"]
 
 DERIVATIVE_FD_RTOL = 1e-6
 """Analytical derivatives vs central differences of the Pinocchio reference (truncation near the
 singular edge of the box, see :mod:`ppm_pin.models.finite_differences`)."""
-ABA_MINV_RTOL = 1e-9
+_ABA_MINV_RTOL = 1e-9
 """``computeABADerivatives``' ``dqdd/dtau`` vs ``inv(crba)`` (relative to the largest entry)."""
 
 
@@ -109,7 +109,7 @@ def _aba(ctx: BenchContext, derivatives: bool) -> Prepared:
             rhs = tau - pin.nonLinearEffects(model, data, q, v)
             errors.append(rel_error(a, np.linalg.solve(M, rhs)))
     what = "dqdd/dtau vs inv(crba)" if derivatives else "aba vs crba solve of (tau - nle)"
-    check = Check(f"{what} on the open tree (relative)", max(errors), ABA_MINV_RTOL)
+    check = Check(f"{what} on the open tree (relative)", max(errors), _ABA_MINV_RTOL)
     fn = pin.computeABADerivatives if derivatives else pin.aba
 
     def run():

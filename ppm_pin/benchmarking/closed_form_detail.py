@@ -35,15 +35,15 @@ from ..paper.parameters import Parameters
 from ..paper.symbolic import derived_model, paper_model
 from ..paper.symbolic.codegen import parameter_array, write_c_sources
 
-__all__ = ["closed_form_detail", "AGREEMENT_RTOL", "VECTOR_TARGET_NS", "SINGLE_TARGET_NS"]
+__all__ = ["closed_form_detail"]
 
 logger = logging.getLogger(__name__)
 
-AGREEMENT_RTOL = 1e-10
+_AGREEMENT_RTOL = 1e-10
 """Largest relative difference of the derived model from Pinocchio before anything is timed."""
-VECTOR_TARGET_NS = 20.0
+_VECTOR_TARGET_NS = 20.0
 """Target per state [ns] of the vectorised derived ``dynamics`` over 1e5 states."""
-SINGLE_TARGET_NS = 2000.0
+_SINGLE_TARGET_NS = 2000.0
 """Target per state [ns] of the unchecked single-state ``fast_dynamics``."""
 
 
@@ -115,10 +115,10 @@ def closed_form_detail(n: int = 100_000, repeat: int = 7, n_reference: int = 200
     # Relative to the batch's largest |C|: where d1dot ~ d3dot, C cancels and the reference's
     # round-off (~1e-17 N) dominates an elementwise ratio.
     err_C = float(np.max(np.abs(C_d - C_ref)) / np.max(np.abs(C_ref)))
-    if not (err_M < AGREEMENT_RTOL and err_C < AGREEMENT_RTOL):
+    if not (err_M < _AGREEMENT_RTOL and err_C < _AGREEMENT_RTOL):
         raise ValidationError(
             f"derived model disagrees with Pinocchio: rel. err. M {err_M:.2e}, C {err_C:.2e} "
-            f"(allowed {AGREEMENT_RTOL:g})"
+            f"(allowed {_AGREEMENT_RTOL:g})"
         )
     one = tuple(float(x) for x in (*q[0], *qd[0]))
     for model in (derived, paper):
@@ -164,11 +164,11 @@ def closed_form_detail(n: int = 100_000, repeat: int = 7, n_reference: int = 200
     results["per_state_ns"] = {k: v * 1e9 for k, v in per_state.items()}
     results["speedup_vs_pinocchio"] = {k: reference / v for k, v in per_state.items()}
     results["targets"] = {
-        "vectorised_ns": VECTOR_TARGET_NS,
-        "single_state_ns": SINGLE_TARGET_NS,
+        "vectorised_ns": _VECTOR_TARGET_NS,
+        "single_state_ns": _SINGLE_TARGET_NS,
         "derived_vectorised_ok": results["per_state_ns"]["derived dynamics (checked, vectorised)"]
-        < VECTOR_TARGET_NS,
+        < _VECTOR_TARGET_NS,
         "derived_single_ok": results["per_state_ns"]["derived fast_dynamics (one state, unchecked)"]
-        < SINGLE_TARGET_NS,
+        < _SINGLE_TARGET_NS,
     }
     return results

@@ -14,10 +14,10 @@ import numpy as np
 
 from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, Unavailable, mc_error, rel_error
 
-C_RTOL = 1e-12
+_C_RTOL = 1e-12
 """Generated C against the generated numpy kernels (same expressions, different compilers)."""
 
-__all__ = ["C_RTOL", "c_one", "c_batched"]
+__all__ = ["c_one", "c_batched"]
 
 
 def _c_library(ctx: BenchContext):
@@ -87,9 +87,9 @@ def c_batched(ctx: BenchContext) -> Prepared:
     M_py, C_py = ctx.derived().dynamics(q, qd)
     err = max(rel_error(M.reshape(n, 2, 2), M_py), rel_error(C, C_py)) if failed == 0 else math.inf
     k = s.q.shape[0]
-    err = max(err / C_RTOL * REFERENCE_RTOL, mc_error(ctx, M[:k].reshape(k, 2, 2), C[:k]))
+    err = max(err / _C_RTOL * REFERENCE_RTOL, mc_error(ctx, M[:k].reshape(k, 2, 2), C[:k]))
     check = Check(
-        f"ppm_dynamics_batch vs the numpy kernels on all {n} states (scaled by {C_RTOL:g} -> "
+        f"ppm_dynamics_batch vs the numpy kernels on all {n} states (scaled by {_C_RTOL:g} -> "
         f"{REFERENCE_RTOL:g}) and vs Pinocchio on the first {k} (relative)",
         err,
         REFERENCE_RTOL,

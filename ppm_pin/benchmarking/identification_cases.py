@@ -25,9 +25,9 @@ import numpy as np
 
 from .core import BenchContext, Case, Check, Prepared, Target, Unavailable
 
-__all__ = ["IDENTIFICATION_Q_ATOL", "identification_cases"]
+__all__ = ["identification_cases"]
 
-IDENTIFICATION_Q_ATOL = 1e-9
+_IDENTIFICATION_Q_ATOL = 1e-9
 """Largest |q| difference [m] between the batched and the Pinocchio plant on a search's best fit."""
 
 _STAGES_PER_RUN = 4 * 4000  # RK4 stages of one 0.2 s run at 20 kHz: plant evaluations per run
@@ -75,7 +75,7 @@ def _check(ctx: BenchContext) -> Check:
         return Check(
             "one process vs two equal; max |q_batched - q_pinocchio| on the best fit [m]",
             fit[0].max_q_difference,
-            IDENTIFICATION_Q_ATOL,
+            _IDENTIFICATION_Q_ATOL,
         )
 
     return ctx.cached("identification_check", build)

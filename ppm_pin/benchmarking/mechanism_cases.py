@@ -21,11 +21,11 @@ import numpy as np
 
 from .core import BenchContext, Case, Check, Prepared, Target, Unavailable, ratio_target
 
-__all__ = ["mechanism_cases", "MOVE_DURATION", "MC_RUNS", "MC_RUNS_TINY"]
+__all__ = ["mechanism_cases"]
 
-MOVE_DURATION = 0.1
+_MOVE_DURATION = 0.1
 """The five-bar's move [s]; with 0.1 s of settling the record is the 0.2 s of the target."""
-MC_RUNS, MC_RUNS_TINY = 200, 4
+_MC_RUNS, _MC_RUNS_TINY = 200, 4
 """Monte-Carlo runs per round (a full run; the tiny configuration of the tests)."""
 MC_CHUNK = 25
 CLOSURE_ATOL = 1e-9
@@ -53,7 +53,7 @@ def _five_bar(ctx: BenchContext):
         plant, model = load(path), load(path)
         approval = approve(model, validate(model, plant, n_states=30))
         x0 = plant.reference_coordinates()
-        move = joint_move(plant, {"base_l": x0[0] + 0.3, "base_r": x0[1] - 0.2}, MOVE_DURATION)
+        move = joint_move(plant, {"base_l": x0[0] + 0.3, "base_r": x0[1] - 0.2}, _MOVE_DURATION)
         return path, plant, approval, move
 
     return ctx.cached("mechanism:five_bar_file", build)
@@ -63,7 +63,7 @@ def _period(ctx: BenchContext) -> Prepared:
     from ..control.moves import simulate_move
 
     _, plant, approval, move = _five_bar(ctx)
-    horizon = MOVE_DURATION + max(ctx.config.horizon, 0.03)
+    horizon = _MOVE_DURATION + max(ctx.config.horizon, 0.03)
 
     def run():
         return simulate_move(plant, move, approval, horizon=horizon)
@@ -81,9 +81,9 @@ def _montecarlo(ctx: BenchContext, backend: str) -> Prepared:
 
     path, _, approval, move = _five_bar(ctx)
     tiny = not ctx.config.judge_targets
-    n = MC_RUNS_TINY if tiny else MC_RUNS
+    n = _MC_RUNS_TINY if tiny else _MC_RUNS
     spec = ChainMonteCarloSpec(
-        n_runs=n, chunk=min(MC_CHUNK, n // 2), horizon=MOVE_DURATION + 0.1, seed=ctx.config.seed
+        n_runs=n, chunk=min(MC_CHUNK, n // 2), horizon=_MOVE_DURATION + 0.1, seed=ctx.config.seed
     )
     options: dict = {"backend": backend, "n_jobs": 2}
     if backend == "dask":

@@ -11,12 +11,12 @@ import numpy as np
 from ..errors import OptionalDependencyError
 from .core import BenchContext, Check, Prepared, Unavailable, rows_rel_error
 
-MUJOCO_DEFAULT_RTOL = 0.2
+_MUJOCO_DEFAULT_RTOL = 0.2
 """Acceptable acceleration error of MuJoCo's default soft closures (measured: about 1e-1)."""
-MUJOCO_STIFFEST_RTOL = 2e-3
+_MUJOCO_STIFFEST_RTOL = 2e-3
 """Acceptable acceleration error at MuJoCo's stiffest impedance (measured: about 1e-3)."""
 
-__all__ = ["MUJOCO_DEFAULT_RTOL", "MUJOCO_STIFFEST_RTOL", "mujoco"]
+__all__ = ["mujoco"]
 
 
 def mujoco(ctx: BenchContext, stiffest: bool) -> Prepared:
@@ -32,7 +32,7 @@ def mujoco(ctx: BenchContext, stiffest: bool) -> Prepared:
     s = ctx.states
     qdd = mj_model.forward_dynamics(s.q, s.qd, s.F)
     rel = rows_rel_error(qdd, ctx.qdd_ref)
-    tol = MUJOCO_STIFFEST_RTOL if stiffest else MUJOCO_DEFAULT_RTOL
+    tol = _MUJOCO_STIFFEST_RTOL if stiffest else _MUJOCO_DEFAULT_RTOL
     check = Check(
         "slider accelerations vs the exact closed chain, max over states of |a - a_ref| / |a_ref| "
         "(soft constraints)",

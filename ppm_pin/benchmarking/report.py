@@ -8,10 +8,10 @@ import math
 from .._json import json_safe
 from .runner import BenchResult, RowResult
 
-__all__ = ["format_time", "to_markdown", "to_json"]
+__all__ = ["to_markdown", "to_json"]
 
 
-def format_time(ns: float | None) -> str:
+def _format_time(ns: float | None) -> str:
     """``1234.5`` -> ``'1.23 us'``; picks ns, us, ms or s."""
     if ns is None or not math.isfinite(ns):
         return "-"
@@ -76,8 +76,8 @@ def to_markdown(result: BenchResult) -> str:
         if r.ok:
             t = r.timing
             lines.append(
-                f"| {i} | {r.label} | {format_time(t.median_ns)} / {r.unit} | {format_time(t.min_ns)} | "
-                f"{format_time(r.per_evaluation_ns)} | {_ratio(r)} | {_check(r)} | {_target(r, result.targets_judged)} | {_note(r)} |"
+                f"| {i} | {r.label} | {_format_time(t.median_ns)} / {r.unit} | {_format_time(t.min_ns)} | "
+                f"{_format_time(r.per_evaluation_ns)} | {_ratio(r)} | {_check(r)} | {_target(r, result.targets_judged)} | {_note(r)} |"
             )
         else:
             lines.append(
@@ -114,7 +114,7 @@ def to_markdown(result: BenchResult) -> str:
             f"{detail['n']} states):\n\n| case | per state | x faster than ReferenceModel.dynamics |\n| --- | --- | --- |\n"
         )
         for name, ns in detail["per_state_ns"].items():
-            text += f"| {name} | {format_time(ns)} | {detail['speedup_vs_pinocchio'][name]:.3g} |\n"
+            text += f"| {name} | {_format_time(ns)} | {detail['speedup_vs_pinocchio'][name]:.3g} |\n"
     return text
 
 

@@ -13,13 +13,12 @@ import numpy as np
 from ..paper.control.rig import paper_controller
 from .core import BenchContext, Check, Prepared
 
-PLANT_AGREEMENT_ATOL = 1e-9
+_PLANT_AGREEMENT_ATOL = 1e-9
 """Largest |q| difference [m] between the closed-form-plant and Pinocchio-plant closed loops."""
 CLOSURE_ATOL = 1e-12
 """Largest loop-closure gap [m] of the Pinocchio plant during the simulation."""
 
 __all__ = [
-    "PLANT_AGREEMENT_ATOL",
     "CLOSURE_ATOL",
     "simulation_pinocchio",
     "simulation_closed_form",
@@ -69,7 +68,7 @@ def simulation_pinocchio(ctx: BenchContext, stages: bool = False) -> Prepared:
     else:  # the same RK4 steps, another route: the same motion as the default plant's
         _, truth = _paper_simulation(ctx, "pinocchio")
         err = float(np.max(np.abs(result.q - truth.q)))
-        check = Check("max |q - q_default_pinocchio_plant| over the run [m]", err, PLANT_AGREEMENT_ATOL)
+        check = Check("max |q - q_default_pinocchio_plant| over the run [m]", err, _PLANT_AGREEMENT_ATOL)
     simulated = float(result.t[-1])
     extra = {
         "simulated_s": simulated,
@@ -83,7 +82,7 @@ def simulation_closed_form(ctx: BenchContext) -> Prepared:
     run, result = _paper_simulation(ctx, "closed_form")
     _, truth = _paper_simulation(ctx, "pinocchio")
     err = float(np.max(np.abs(result.q - truth.q)))
-    check = Check("max |q - q_pinocchio_plant| over the run [m]", err, PLANT_AGREEMENT_ATOL)
+    check = Check("max |q - q_pinocchio_plant| over the run [m]", err, _PLANT_AGREEMENT_ATOL)
     extra = {
         "simulated_s": float(result.t[-1]),
         "plant_rate_hz": result.plant_rate,

@@ -17,22 +17,22 @@ import sys
 
 from .core import BenchContext, Case, Check, Prepared, Target
 
-__all__ = ["FLOOR_IMPORTS", "STARTUP_LIMIT_NS", "startup_case", "startup_cases"]
+__all__ = ["startup_case", "startup_cases"]
 
-STARTUP_LIMIT_NS = 0.5e9
+_STARTUP_LIMIT_NS = 0.5e9
 """The start-up target of ``ppm-pin -h`` and ``ppm-pin info`` [ns] (0.5 s wall)."""
 
-FLOOR_IMPORTS = "import numpy, pinocchio"
+_FLOOR_IMPORTS = "import numpy, pinocchio"
 """What the floor row's process runs: the imports ``ppm-pin info`` needs whatever the package does."""
 
 _COMMANDS = {
     "help": (["-m", "ppm_pin", "-h"], "reproduce"),
     "info": (["-m", "ppm_pin", "info"], "reduced mass matrix M_p(q) [kg]"),
-    "floor": (["-c", f"{FLOOR_IMPORTS}; print('imported')"], "imported"),
+    "floor": (["-c", f"{_FLOOR_IMPORTS}; print('imported')"], "imported"),
 }
 
 STARTUP_TARGET = Target(
-    STARTUP_LIMIT_NS,
+    _STARTUP_LIMIT_NS,
     "< 0.5 s wall",
     "interpreter start and the imports of numpy and Pinocchio: compare the floor row",
 )
@@ -63,7 +63,7 @@ def startup_cases() -> list[Case]:
     labels = {
         "help": "start-up: `ppm-pin -h` in a fresh process",
         "info": "start-up: `ppm-pin info` in a fresh process",
-        "floor": f"start-up floor: a process that runs `{FLOOR_IMPORTS}`",
+        "floor": f"start-up floor: a process that runs `{_FLOOR_IMPORTS}`",
     }
     return [
         Case(

@@ -22,7 +22,6 @@ from collections.abc import Callable, Sequence
 from ..errors import PPMError
 
 __all__ = [
-    "MODEL_ALIASES",
     "NUMBER",
     "Parser",
     "UsageError",
@@ -35,7 +34,7 @@ __all__ = [
     "seed_parent",
 ]
 
-MODEL_ALIASES = {"paper": "paper-printed", "corrected": "paper-corrected"}
+_MODEL_ALIASES = {"paper": "paper-printed", "corrected": "paper-corrected"}
 """Older controller-model names (``ppm-pin validate --model paper``) and the name each now stands for."""
 
 
@@ -164,10 +163,10 @@ def add_n_states(
 
 
 def model_name(choices: Sequence[str]) -> Callable[[str], str]:
-    """An argparse type: one of ``choices``, or an older name of :data:`MODEL_ALIASES`."""
+    """An argparse type: one of ``choices``, or an older name of :data:`_MODEL_ALIASES`."""
 
     def parse(text: str) -> str:
-        name = MODEL_ALIASES.get(text, text)
+        name = _MODEL_ALIASES.get(text, text)
         if name not in choices:
             raise argparse.ArgumentTypeError(f"unknown model {text!r}; allowed: {', '.join(choices)}")
         return name

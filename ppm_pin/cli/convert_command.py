@@ -15,9 +15,7 @@ from .common import log
 from .outputs import OutputFile
 from .robot_files import add_load_options, load_file
 
-__all__ = ["add_convert", "run_convert", "CONVERT_FORMATS"]
-
-CONVERT_FORMATS = ("urdf+", "mjcf")
+_CONVERT_FORMATS = ("urdf+", "mjcf")
 """Formats ``convert`` writes (:data:`ppm_pin.description.writers.WRITE_FORMATS`)."""
 
 
@@ -30,7 +28,7 @@ def add_convert(p: argparse.ArgumentParser) -> None:
     p.add_argument("out", metavar="OUT", help="the file to write (.urdf: URDF+, .xml or .mjcf: MJCF)")
     p.add_argument(
         "--format",
-        choices=CONVERT_FORMATS,
+        choices=_CONVERT_FORMATS,
         default=None,
         help="format of OUT (default: from its suffix)",
     )

@@ -17,7 +17,7 @@ import re
 from .arguments import UsageError, real
 from .common import log
 
-__all__ = ["add_move_arguments", "clear_file_model", "file_trajectory", "parse_targets"]
+__all__ = ["add_move_arguments", "clear_file_model", "file_trajectory"]
 
 DEFAULT_FILE_DURATION = 0.2
 """Duration [s] of a move of a FILE when ``--duration-ms`` is not given."""
@@ -65,7 +65,7 @@ def add_move_arguments(p: argparse.ArgumentParser, paper_ms: float | None = None
     )
 
 
-def parse_targets(items, chain) -> dict[str, float]:
+def _parse_targets(items, chain) -> dict[str, float]:
     """``["hip_a=0.3", "slide=12mm"]`` -> ``{"hip_a": 0.3, "slide": 0.012}``; unknown names refused."""
     names = tuple(chain.coordinates)
     linear = dict(zip(names, chain.linear_coordinates))
@@ -112,7 +112,7 @@ def file_trajectory(args: argparse.Namespace, chain):
             f"with FILE give the goal: --to JOINT=VALUE ... (coordinates {list(chain.coordinates)}) or "
             "--frame NAME --to-xyz X Y Z"
         )
-    return joint_move(chain, parse_targets(args.to, chain), duration)
+    return joint_move(chain, _parse_targets(args.to, chain), duration)
 
 
 def clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str | None, override: str | None):

@@ -13,7 +13,6 @@ from .arguments import UsageError, model_name
 __all__ = [
     "add_file_arguments",
     "add_load_options",
-    "given_load_options",
     "load_file",
     "load_options",
     "checked_file",
@@ -42,7 +41,7 @@ def add_load_options(p: argparse.ArgumentParser, of: str) -> None:
     )
 
 
-def given_load_options(args: argparse.Namespace) -> list[str]:
+def _given_load_options(args: argparse.Namespace) -> list[str]:
     """The ``ppm_pin.load`` options given on the command line (refused without a robot file)."""
     return [f for f, v in (("--actuated", args.actuated), ("--floating-base", args.floating_base)) if v]
 
@@ -60,7 +59,7 @@ def load_options(args: argparse.Namespace) -> dict:
 def refuse_file_options(args: argparse.Namespace, paper_only: dict) -> None:
     """Options of the paper's robot refused with a FILE, and FILE options refused without one."""
     if args.file is None:
-        given = given_load_options(args)
+        given = _given_load_options(args)
         if given:
             raise UsageError(f"{', '.join(given)}: allowed only with a FILE")
         return
@@ -86,7 +85,7 @@ def checked_file(args: argparse.Namespace, flag: str) -> str | None:
     """The robot file of ``flag`` (checked to exist), refusing the file options without it."""
     path = getattr(args, flag.lstrip("-").replace("-", "_"))
     if path is None:
-        given = given_load_options(args)
+        given = _given_load_options(args)
         if given:
             raise UsageError(f"{', '.join(given)}: allowed only with {flag} FILE")
         return None

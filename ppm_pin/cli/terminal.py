@@ -31,7 +31,6 @@ __all__ = [
     "fmt",
     "fraction_callback",
     "progress_bar",
-    "progress_enabled",
     "step_callback",
     "table",
 ]
@@ -88,7 +87,7 @@ def cli_logging(verbosity: int, progress: bool | None = None) -> Iterator[None]:
             logger.propagate = saved[1]
 
 
-def progress_enabled(quiet: bool = False) -> bool:
+def _progress_enabled(quiet: bool = False) -> bool:
     """Whether a progress bar is drawn now (see the module docstring)."""
     if quiet:
         return False
@@ -102,7 +101,7 @@ def progress_enabled(quiet: bool = False) -> bool:
 
 
 def progress_bar(label: str, total: float | None, unit: str = "it", quiet: bool = False):
-    """A ``tqdm`` bar on stderr (drawn when :func:`progress_enabled`); ``unit="%"`` for a fraction."""
+    """A ``tqdm`` bar on stderr (drawn when :func:`_progress_enabled`); ``unit="%"`` for a fraction."""
     from tqdm import tqdm
 
     percent = {"bar_format": "{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}"} if unit == "%" else {}
@@ -112,7 +111,7 @@ def progress_bar(label: str, total: float | None, unit: str = "it", quiet: bool 
         desc=label,
         unit=unit,
         file=sys.stderr,
-        disable=not progress_enabled(quiet),
+        disable=not _progress_enabled(quiet),
         leave=False,
         dynamic_ncols=True,
         mininterval=0.5,

@@ -51,21 +51,18 @@ from .trajectory import JointTrajectory
 
 __all__ = [
     "DEFAULT_DERIVATIVE_CUTOFF",
-    "DERIVATIVE_SOURCES",
-    "FEEDFORWARD_MODES",
-    "VELOCITY_SOURCES",
     "ComputedTorqueController",
     "ControlStep",
     "OpenLoopForces",
 ]
 
-FEEDFORWARD_MODES = ("period-mean", "sample")
+_FEEDFORWARD_MODES = ("period-mean", "sample")
 """How the desired acceleration enters eq. (18) at a sample (see :meth:`ComputedTorqueController.desired`)."""
 
-DERIVATIVE_SOURCES = ("error", "measurement")
+_DERIVATIVE_SOURCES = ("error", "measurement")
 """What the derivative term of eq. (17) differentiates: the sampled error or the measured position."""
 
-VELOCITY_SOURCES = ("estimate", "profile")
+_VELOCITY_SOURCES = ("estimate", "profile")
 """Which velocity enters ``C(q, qd)`` of eq. (18): the controller's estimate or the desired profile's."""
 
 DEFAULT_DERIVATIVE_CUTOFF = 2.0 * math.pi * 250.0
@@ -244,9 +241,9 @@ class ComputedTorqueController:
                     f"derivative_cutoff must be None or a finite number > 0 rad/s, got {derivative_cutoff!r}"
                 )
         anti_windup = as_flag(anti_windup, "anti_windup")
-        feedforward = _switch(feedforward, FEEDFORWARD_MODES, "feedforward")
-        derivative_source = _switch(derivative_source, DERIVATIVE_SOURCES, "derivative_source")
-        velocity_source = _switch(velocity_source, VELOCITY_SOURCES, "velocity_source")
+        feedforward = _switch(feedforward, _FEEDFORWARD_MODES, "feedforward")
+        derivative_source = _switch(derivative_source, _DERIVATIVE_SOURCES, "derivative_source")
+        velocity_source = _switch(velocity_source, _VELOCITY_SOURCES, "velocity_source")
         if gains is not None and not isinstance(gains, PIDGains):
             raise ArgumentTypeError(
                 "gains must be PIDGains (e.g. PIDGains.from_damping(zeta, wn) or PIDGains.per_run(zeta, wn)), "

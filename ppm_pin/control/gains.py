@@ -34,7 +34,6 @@ from ..errors import ArgumentTypeError, InputShapeError, ParameterError, Unstabl
 
 __all__ = [
     "DEFAULT_KI_RATIO",
-    "check_routh_hurwitz",
     "DEFAULT_WN",
     "DEFAULT_ZETA",
     "MAX_DELAY_PERIODS",
@@ -83,7 +82,7 @@ def _gain_array(value, name: str) -> np.ndarray:
     return arr
 
 
-def check_routh_hurwitz(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray) -> None:
+def _check_routh_hurwitz(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray) -> None:
     """Raise :class:`UnstableGainsError` where eq. (19) is not asymptotically stable.
 
     Routh-Hurwitz of ``s^3 + Kd s^2 + Kp s + Ki``: ``Kd > 0``, ``Ki > 0`` and ``Ki < Kd Kp``,
@@ -138,7 +137,7 @@ class PIDGains:
     Each of ``kp``, ``ki``, ``kd`` is ``(n,)`` (one gain per independent coordinate, shared by
     every run) or ``(n_runs, n)`` (one row per run, for batched studies). Gains of one
     coordinate, ``(1,)``, apply to every coordinate (:meth:`for_axes`). Construction checks the
-    closed loop of eq. (19) for every coordinate and run (:func:`check_routh_hurwitz`) and raises
+    closed loop of eq. (19) for every coordinate and run (:func:`_check_routh_hurwitz`) and raises
     :class:`~ppm_pin.errors.UnstableGainsError` naming the gains and the violated condition.
     """
 
@@ -152,7 +151,7 @@ class PIDGains:
             raise InputShapeError(
                 f"kp, ki and kd must have one shape, got {kp.shape}, {ki.shape}, {kd.shape}"
             )
-        check_routh_hurwitz(kp, ki, kd)
+        _check_routh_hurwitz(kp, ki, kd)
         for name, a in (("kp", kp), ("ki", ki), ("kd", kd)):
             a.setflags(write=False)
             object.__setattr__(self, name, a)

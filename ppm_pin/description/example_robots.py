@@ -12,9 +12,9 @@ from pathlib import Path
 
 from ..errors import DescriptionError, OptionalDependencyError
 
-__all__ = ["robots_dir", "example_robot_urdf", "EXAMPLE_ROBOT_URDFS"]
+__all__ = ["robots_dir", "example_robot_urdf"]
 
-EXAMPLE_ROBOT_URDFS = {
+_EXAMPLE_ROBOT_URDFS = {
     "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
     "double_pendulum_continuous": "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
     "ur3": "ur_description/urdf/ur3_robot.urdf",
@@ -40,10 +40,10 @@ def robots_dir() -> Path:
 
 
 def example_robot_urdf(name: str) -> Path:
-    """Path of a known example-robot-data URDF by short name (see :data:`EXAMPLE_ROBOT_URDFS`)."""
-    if name not in EXAMPLE_ROBOT_URDFS:
-        raise DescriptionError(f"unknown example robot {name!r}; known: {sorted(EXAMPLE_ROBOT_URDFS)}")
-    path = robots_dir() / EXAMPLE_ROBOT_URDFS[name]
+    """Path of a known example-robot-data URDF by short name (see :data:`_EXAMPLE_ROBOT_URDFS`)."""
+    if name not in _EXAMPLE_ROBOT_URDFS:
+        raise DescriptionError(f"unknown example robot {name!r}; known: {sorted(_EXAMPLE_ROBOT_URDFS)}")
+    path = robots_dir() / _EXAMPLE_ROBOT_URDFS[name]
     if not path.is_file():
         raise DescriptionError(f"{name!r}: {path} is missing from this example-robot-data version")
     return path

@@ -64,8 +64,6 @@ __all__ = [
     "read_actuated_joints",
     "parse_loop_element",
     "LOOP_TYPES",
-    "URDF_PLUS_LOOP_TYPES",
-    "URDF_PLUS_REFUSED_LOOP_TYPES",
 ]
 
 _log = logging.getLogger(__name__)
@@ -73,10 +71,10 @@ _log = logging.getLogger(__name__)
 LOOP_TYPES = CLOSURE_TYPES
 """Loop types a :class:`~ppm_pin.description.mechanism.LoopClosure` may have (its ``CLOSURE_TYPES``)."""
 
-URDF_PLUS_LOOP_TYPES = {"revolute": "axis", "continuous": "axis", "fixed": "weld", "spherical": "point"}
+_URDF_PLUS_LOOP_TYPES = {"revolute": "axis", "continuous": "axis", "fixed": "weld", "spherical": "point"}
 """URDF+ loop-joint types read, and the closure type each becomes."""
 
-URDF_PLUS_REFUSED_LOOP_TYPES = {
+_URDF_PLUS_REFUSED_LOOP_TYPES = {
     "prismatic": "a prismatic loop joint leaves a sliding freedom along its axis (4 equations on a line), "
     "which is none of the closures point, axis, weld",
     "planar": "a planar loop joint leaves three freedoms in a plane (3 equations), which is none of the "
@@ -151,7 +149,7 @@ def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> Loop
     where = _where(loop, name)
     ltype = loop.get("type")
     if not is_plus and ltype is not None and ltype not in LOOP_TYPES:
-        if ltype in URDF_PLUS_LOOP_TYPES or ltype in URDF_PLUS_REFUSED_LOOP_TYPES:
+        if ltype in _URDF_PLUS_LOOP_TYPES or ltype in _URDF_PLUS_REFUSED_LOOP_TYPES:
             children = [c.tag for c in loop if isinstance(c.tag, str)]
             raise DescriptionError(
                 f"{where}: type {ltype!r} is a URDF+ loop type, and a URDF+ loop needs a <predecessor link=...> "
@@ -161,18 +159,18 @@ def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> Loop
     if is_plus:
         if ltype is None:
             raise DescriptionError(
-                f"{where} has no type; URDF+ loop types read: {sorted(URDF_PLUS_LOOP_TYPES)}"
+                f"{where} has no type; URDF+ loop types read: {sorted(_URDF_PLUS_LOOP_TYPES)}"
             )
-        if ltype in URDF_PLUS_REFUSED_LOOP_TYPES:
+        if ltype in _URDF_PLUS_REFUSED_LOOP_TYPES:
             raise DescriptionError(
-                f"{where}: URDF+ loop type {ltype!r} is not supported: {URDF_PLUS_REFUSED_LOOP_TYPES[ltype]}; "
-                f"supported: {sorted(URDF_PLUS_LOOP_TYPES)}"
+                f"{where}: URDF+ loop type {ltype!r} is not supported: {_URDF_PLUS_REFUSED_LOOP_TYPES[ltype]}; "
+                f"supported: {sorted(_URDF_PLUS_LOOP_TYPES)}"
             )
-        if ltype not in URDF_PLUS_LOOP_TYPES:
+        if ltype not in _URDF_PLUS_LOOP_TYPES:
             raise DescriptionError(
-                f"{where}: URDF+ loop type {ltype!r} is unknown; supported: {sorted(URDF_PLUS_LOOP_TYPES)}"
+                f"{where}: URDF+ loop type {ltype!r} is unknown; supported: {sorted(_URDF_PLUS_LOOP_TYPES)}"
             )
-        closure_type = URDF_PLUS_LOOP_TYPES[ltype]
+        closure_type = _URDF_PLUS_LOOP_TYPES[ltype]
         sides = []
         for tags in (("predecessor",), ("successor", "sucessor")):
             el = _side(loop, tags, where)

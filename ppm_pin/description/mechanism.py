@@ -50,10 +50,8 @@ from ..errors import DescriptionError
 __all__ = [
     "CLOSURE_TYPES",
     "INERTIA_RTOL",
-    "NEGATIVE_MOMENT_RTOL",
     "InertiaWarning",
     "check_inertia",
-    "CLOSURE_EQUATIONS",
     "LoopClosure",
     "check_closures",
     "JointCoupling",
@@ -66,7 +64,7 @@ __all__ = [
 CLOSURE_TYPES = ("point", "axis", "weld")
 """Closure types a :class:`LoopClosure` may have."""
 
-CLOSURE_EQUATIONS = {"point": 3, "axis": 5, "weld": 6}
+_CLOSURE_EQUATIONS = {"point": 3, "axis": 5, "weld": 6}
 """Number of scalar equations each closure type imposes (before rank reduction)."""
 
 
@@ -75,7 +73,7 @@ INERTIA_RTOL = 1e-9
 negative moment or a triangle-inequality excess is rounding and passes silently."""
 
 
-NEGATIVE_MOMENT_RTOL = 1e-6
+_NEGATIVE_MOMENT_RTOL = 1e-6
 """A negative principal moment beyond this fraction of the largest is refused: not rounding, and
 the body's kinetic energy could be negative."""
 
@@ -93,7 +91,7 @@ def check_inertia(where: str, mass, inertia, *, strict: bool = False) -> str | N
 
     Raises:
         DescriptionError: a negative or non-finite mass, a non-finite or asymmetric inertia, a
-            negative principal moment beyond :data:`NEGATIVE_MOMENT_RTOL` of the largest (an
+            negative principal moment beyond :data:`_NEGATIVE_MOMENT_RTOL` of the largest (an
             indefinite inertia: negative kinetic energy); with ``strict=True`` also any inertia
             that gives a warning.
     """
@@ -109,11 +107,11 @@ def check_inertia(where: str, mass, inertia, *, strict: bool = False) -> str | N
     principal = np.linalg.eigvalsh(0.5 * (I + I.T))
     scale = max(float(np.abs(principal).max()), 1e-300)
     a, b, c = (float(x) for x in principal)
-    if a < -NEGATIVE_MOMENT_RTOL * scale:
+    if a < -_NEGATIVE_MOMENT_RTOL * scale:
         raise DescriptionError(
             f"{where}: the inertia {I.tolist()} [kg m^2] has the negative principal moment {a:.6g} kg m^2 "
             f"(principal moments {principal.tolist()}): its kinetic energy can be negative, which no body "
-            f"has and rounding does not explain (beyond {NEGATIVE_MOMENT_RTOL:g} of the largest); "
+            f"has and rounding does not explain (beyond {_NEGATIVE_MOMENT_RTOL:g} of the largest); "
             "principal moments are >= 0"
         )
     problems = []
@@ -198,7 +196,7 @@ class LoopClosure:
     @property
     def n_equations(self) -> int:
         """Scalar equations this closure imposes (3, 5 or 6), before rank reduction."""
-        return CLOSURE_EQUATIONS[self.type]
+        return _CLOSURE_EQUATIONS[self.type]
 
     def as_point(self) -> "LoopClosure":
         """The same two placements as a ``point`` closure (origins coincide, orientations free)."""

@@ -66,13 +66,13 @@ from ..errors import DescriptionError
 from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription, check_inertia
 from .xml_source import matrix_to_rpy, parse_numbers, read_xml, source_path
 
-__all__ = ["read_mjcf", "unnamed_joint_names", "WORLD_BODY", "MJCF_EQUALITY_TYPES"]
+__all__ = ["read_mjcf", "unnamed_joint_names"]
 
 _log = logging.getLogger(__name__)
 
-WORLD_BODY = "mjcf_world"
+_WORLD_BODY = "mjcf_world"
 """Name of the jointless body that gathers several top-level bodies."""
-MJCF_EQUALITY_TYPES = ("connect", "weld", "joint")
+_MJCF_EQUALITY_TYPES = ("connect", "weld", "joint")
 """Equality constraints read."""
 _REFUSED_EQUALITIES = {
     "tendon": "a tendon-length equality is not a closure of the tree",
@@ -357,9 +357,9 @@ def read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
     # Several top-level bodies: gather them under one jointless body (welded to the world).
     tops = worldbody.findall("body")
     if len(tops) > 1:
-        if WORLD_BODY in bodies:
-            raise DescriptionError(f"a body is already named {WORLD_BODY!r}; rename it")
-        holder = etree.SubElement(worldbody, "body", name=WORLD_BODY)
+        if _WORLD_BODY in bodies:
+            raise DescriptionError(f"a body is already named {_WORLD_BODY!r}; rename it")
+        holder = etree.SubElement(worldbody, "body", name=_WORLD_BODY)
         # Weightless and jointless (welded to the world); an explicit inertial, or Pinocchio refuses it
         # under <compiler inertiafromgeom="false">.
         etree.SubElement(holder, "inertial", pos="0 0 0", mass="0", diaginertia="0 0 0")
@@ -429,10 +429,10 @@ def read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
         where = f"equality <{el.tag}> {name!r}"
         if el.tag in _REFUSED_EQUALITIES:
             raise DescriptionError(
-                f"{where} is not supported: {_REFUSED_EQUALITIES[el.tag]}; read: {MJCF_EQUALITY_TYPES}"
+                f"{where} is not supported: {_REFUSED_EQUALITIES[el.tag]}; read: {_MJCF_EQUALITY_TYPES}"
             )
-        if el.tag not in MJCF_EQUALITY_TYPES:
-            raise DescriptionError(f"{where}: unknown equality type; read: {MJCF_EQUALITY_TYPES}")
+        if el.tag not in _MJCF_EQUALITY_TYPES:
+            raise DescriptionError(f"{where}: unknown equality type; read: {_MJCF_EQUALITY_TYPES}")
         if el.get("active", "true") == "false":
             _log.info('%s is inactive (active="false") and is not read', where)
             continue

@@ -27,9 +27,9 @@ from .mechanism import LoopClosure, MechanismDescription
 from .urdf_plus import read_urdf_plus
 from .xml_source import read_xml
 
-__all__ = ["read_onshape", "closing_frames", "CLOSING_FRAME"]
+__all__ = ["read_onshape", "closing_frames"]
 
-CLOSING_FRAME = re.compile(r"^closing_(?P<name>.+)_(?P<side>[12])$")
+_CLOSING_FRAME = re.compile(r"^closing_(?P<name>.+)_(?P<side>[12])$")
 """Pattern of onshape-to-robot's closure frame names."""
 
 
@@ -37,7 +37,7 @@ def closing_frames(names) -> dict[str, dict[str, str]]:
     """``{closure name: {"1": frame, "2": frame}}`` from a list of link or frame names."""
     out: dict[str, dict[str, str]] = {}
     for name in names:
-        match = CLOSING_FRAME.match(name)
+        match = _CLOSING_FRAME.match(name)
         if match:
             out.setdefault(match["name"], {})[match["side"]] = name
     return out

@@ -53,7 +53,7 @@ frame with its own ``<use_parent_model_frame>``; 1.7+: its ``<xyz expressed_in>`
 axes are refused; perpendicular ones are not required. On the tree it is built by
 :func:`~ppm_pin.description.universal_joint.add_universal_joint` (the construction of the YAML
 reader's ``UJOINT_ab``): revolute joints ``<name>_axis`` and ``<name>_axis2``
-(:func:`universal_joint_names`) through a massless cross, each with its axis's ``<limit>``, ``<dynamics>`` and ``<initial_position>`` (run from the
+(:func:`_universal_joint_names`) through a massless cross, each with its axis's ``<limit>``, ``<dynamics>`` and ``<initial_position>`` (run from the
 child, the same two joints in the other order, axes reversed). Left off the tree (4 equations: the
 point, and the angle between the two axes), the first axis stays in the tree as the joint
 ``<name>_axis`` from the parent link to a massless cross (its ``<limit>`` and ``<dynamics>`` kept),
@@ -110,18 +110,12 @@ from .xml_source import matrix_to_rpy, read_xml, rpy_to_matrix, source_path
 
 __all__ = [
     "read_sdformat",
-    "SDF_JOINT_TYPES",
-    "SDF_CLOSURE_TYPES",
-    "TWO_AXIS_TYPES",
-    "universal_joint_names",
     "IGNORED_ELEMENTS",
-    "ROOT_JOINT",
-    "MODEL_FRAME",
 ]
 
 _log = logging.getLogger(__name__)
 
-SDF_JOINT_TYPES = (
+_SDF_JOINT_TYPES = (
     "revolute",
     "continuous",
     "prismatic",
@@ -132,9 +126,9 @@ SDF_JOINT_TYPES = (
     "gearbox",
 )
 """Joint types read (``screw`` is refused)."""
-TWO_AXIS_TYPES = ("universal", "revolute2")
+_TWO_AXIS_TYPES = ("universal", "revolute2")
 """Joint types of two revolute axes in series, ``<axis>`` then ``<axis2>`` (module docstring)."""
-SDF_CLOSURE_TYPES = {
+_SDF_CLOSURE_TYPES = {
     "ball": "point",
     "revolute": "axis",
     "fixed": "weld",
@@ -143,9 +137,9 @@ SDF_CLOSURE_TYPES = {
 }
 """The closure each joint type becomes when it is left off the tree (a two-axis joint: an ``axis``
 closure about ``<axis2>``, after a tree joint about ``<axis>`` on the parent link)."""
-ROOT_JOINT = "root_joint"
+_ROOT_JOINT = "root_joint"
 """Name of the free-flyer root of a model that no joint ties to the world."""
-MODEL_FRAME = "__model__"
+_MODEL_FRAME = "__model__"
 """The model frame's name in SDFormat 1.7+ (``relative_to``, ``expressed_in``, ``attached_to``)."""
 WORLD = "world"
 
@@ -335,10 +329,10 @@ class _Frames:
         self.links = links  # name -> (element, _Pose)
         self.joints = joints  # name -> _Joint
         self.frames = frames  # name -> (element, attached_to, _Pose)
-        self._cache: dict[str, pin.SE3] = {MODEL_FRAME: pin.SE3.Identity()}
+        self._cache: dict[str, pin.SE3] = {_MODEL_FRAME: pin.SE3.Identity()}
 
     def names(self) -> list[str]:
-        return [MODEL_FRAME, *self.links, *self.joints, *self.frames]
+        return [_MODEL_FRAME, *self.links, *self.joints, *self.frames]
 
     def _check(self, name: str, what: str) -> None:
         if (
@@ -363,7 +357,7 @@ class _Frames:
         stack = (*_stack, name)
         if name in self.links:
             _, pose = self.links[name]
-            base = MODEL_FRAME if pose.relative_to is None else pose.relative_to
+            base = _MODEL_FRAME if pose.relative_to is None else pose.relative_to
         elif name in self.joints:
             joint = self.joints[name]
             pose = joint.pose
@@ -382,8 +376,8 @@ class _Frames:
         self._check(name, what)
         if name in self.links:
             return name
-        if name == MODEL_FRAME:
-            raise DescriptionError(f"{what}: the model frame {MODEL_FRAME!r} is attached to no link here")
+        if name == _MODEL_FRAME:
+            raise DescriptionError(f"{what}: the model frame {_MODEL_FRAME!r} is attached to no link here")
         if name in _stack:
             raise DescriptionError(f"{what}: frames {list(_stack)} are attached to each other in a cycle")
         if name in self.joints:
@@ -395,7 +389,7 @@ def _axis(joint: _Joint, tag: str, frames: _Frames, what: str) -> tuple[np.ndarr
     """The unit axis ``<axis>``/``<axis2>`` of ``joint`` in the model frame, and the element."""
     el = joint.element.find(tag)
     if el is None:
-        if joint.type in _ONE_DOF or joint.type == "gearbox" or joint.type in TWO_AXIS_TYPES:
+        if joint.type in _ONE_DOF or joint.type == "gearbox" or joint.type in _TWO_AXIS_TYPES:
             raise DescriptionError(f"{what} needs an <{tag}><xyz>...</xyz></{tag}>")
         return np.array([0.0, 0.0, 1.0]), None
     _check_children(el, what)
@@ -440,7 +434,7 @@ def _joint_dynamics(axis_el, what: str) -> JointDynamics:
     return JointDynamics(**values)
 
 
-def universal_joint_names(name: str) -> tuple[str, str]:
+def _universal_joint_names(name: str) -> tuple[str, str]:
     """Names of the two revolute joints a ``universal`` or ``revolute2`` joint ``name`` becomes:
     ``<name>_axis`` (about ``<axis>``) and ``<name>_axis2`` (about ``<axis2>``)."""
     return f"{name}_axis", f"{name}_axis2"
@@ -524,7 +518,7 @@ def _spanning_tree(
 
     def preference(j: _Joint) -> tuple[int, int]:
         rank = _TREE_PREFERENCE[j.type]
-        if (j.type == "revolute" or j.type in TWO_AXIS_TYPES) and j.name in damped:
+        if (j.type == "revolute" or j.type in _TWO_AXIS_TYPES) and j.name in damped:
             rank = 1
         return rank, j.index
 
@@ -591,7 +585,7 @@ def read_sdformat(
         name = el.get("name")
         if not name:
             raise DescriptionError(f"a {_where(el)} has no name")
-        if name in links or name in (WORLD, MODEL_FRAME):
+        if name in links or name in (WORLD, _MODEL_FRAME):
             raise DescriptionError(f"link name {name!r} (line {el.sourceline}) is used twice or reserved")
         what = f"link {name!r}"
         _check_children(el, what)
@@ -610,10 +604,14 @@ def read_sdformat(
         if minor < 7:
             raise DescriptionError(f"{what_model}: {_where(el)} is not supported: {_REFUSED['frame']}")
         name = el.get("name")
-        if not name or name in links or name in frames_el or name in (WORLD, MODEL_FRAME):
+        if not name or name in links or name in frames_el or name in (WORLD, _MODEL_FRAME):
             raise DescriptionError(f"{_where(el)}: frame name {name!r} is missing, used twice or reserved")
         _check_children(el, f"frame {name!r}")
-        frames_el[name] = (el, el.get("attached_to") or MODEL_FRAME, _read_pose(el, minor, f"frame {name!r}"))
+        frames_el[name] = (
+            el,
+            el.get("attached_to") or _MODEL_FRAME,
+            _read_pose(el, minor, f"frame {name!r}"),
+        )
 
     joints: dict[str, _Joint] = {}
     for index, el in enumerate(model_el.findall("joint")):
@@ -624,9 +622,9 @@ def read_sdformat(
             raise DescriptionError(f"joint name {name!r} (line {el.sourceline}) is used twice in the model")
         what = f"joint {name!r}"
         jtype = el.get("type")
-        if jtype not in SDF_JOINT_TYPES:
+        if jtype not in _SDF_JOINT_TYPES:
             raise DescriptionError(
-                f"{what}: {_where(el)} type {jtype!r} is not supported; read: {SDF_JOINT_TYPES}"
+                f"{what}: {_where(el)} type {jtype!r} is not supported; read: {_SDF_JOINT_TYPES}"
             )
         _check_children(el, what)
         ends = []
@@ -664,14 +662,14 @@ def read_sdformat(
     axes2: dict[str, np.ndarray] = {}
     axis2_elements: dict[str, etree._Element | None] = {}
     dynamics2: dict[str, JointDynamics] = {}
-    taken = {*links, *joints, *frames_el, WORLD, MODEL_FRAME, ROOT_JOINT}
+    taken = {*links, *joints, *frames_el, WORLD, _MODEL_FRAME, _ROOT_JOINT}
     for joint in joints.values():
         what = f"joint {joint.name!r}"
         if joint.type == "gearbox":
             continue
         axis, el = _axis(joint, "axis", frames, what)
         axes[joint.name], axis_elements[joint.name] = axis, el
-        if joint.type in TWO_AXIS_TYPES:
+        if joint.type in _TWO_AXIS_TYPES:
             axis2, el2 = _axis(joint, "axis2", frames, what)
             if abs(abs(float(axis @ axis2)) - 1.0) <= _AXIS_ALIGNMENT_TOL:
                 raise DescriptionError(
@@ -679,11 +677,11 @@ def read_sdformat(
                     f"{axis2.round(12).tolist()} (model frame) are parallel; its two axes must not be "
                     "(one axis twice is a revolute joint)"
                 )
-            for name in universal_joint_names(joint.name):
+            for name in _universal_joint_names(joint.name):
                 if name in taken:
                     raise DescriptionError(
                         f"{what}: a {joint.type} joint becomes the revolute joints "
-                        f"{list(universal_joint_names(joint.name))}, and {name!r} is already a name in the model"
+                        f"{list(_universal_joint_names(joint.name))}, and {name!r} is already a name in the model"
                     )
             axes2[joint.name], axis2_elements[joint.name] = axis2, el2
             dynamics[joint.name] = _joint_dynamics(el, what)
@@ -727,7 +725,7 @@ def read_sdformat(
         adjacency[j.child].append((j, j.parent, True))  # reversed: the tree runs child -> parent
     # A two-axis joint closing a loop keeps its first axis in the tree: a revolute joint from its parent
     # link to a massless cross (a leaf of the tree, added depth first with the parent's other children).
-    crosses = {universal_joint_names(j.name)[0]: j for j in loops if j.type in TWO_AXIS_TYPES}
+    crosses = {_universal_joint_names(j.name)[0]: j for j in loops if j.type in _TWO_AXIS_TYPES}
     for cross, j in crosses.items():
         adjacency[j.parent].append((j, cross, False))
     start = WORLD if grounded else canonical
@@ -764,7 +762,7 @@ def read_sdformat(
     if grounded:
         joint_world[0] = X_world_model.inverse()  # the universe frame, in the model frame
     elif floating:
-        jid = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), ROOT_JOINT)
+        jid = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), _ROOT_JOINT)
         frame = model.addJointFrame(jid, universe)
         frame_of_joint[jid] = frame
         joint_world[jid] = X[canonical]
@@ -813,13 +811,13 @@ def read_sdformat(
             joint_world[jid] = XJ[j.name]
             tree_dynamics[to] = dynamics[j.name]
             continue
-        if j.type in TWO_AXIS_TYPES:
+        if j.type in _TWO_AXIS_TYPES:
             # Child orientation R(axis, q1) R(axis2, q2) in the joint frame; run backwards (child to
             # parent) it is R(-axis2, q2) R(-axis, q1): the same joints in the other order.
             sides = [
                 (name, XJ[j.name].rotation.T @ a, el, dyn)
                 for name, a, el, dyn in zip(
-                    universal_joint_names(j.name),
+                    _universal_joint_names(j.name),
                     (axes[j.name], axes2[j.name]),
                     (axis_elements[j.name], axis2_elements[j.name]),
                     (dynamics[j.name], dynamics2[j.name]),
@@ -897,7 +895,7 @@ def read_sdformat(
     closures = []
     for j in loops:
         what = f"joint {j.name!r}"
-        two_axes = j.type in TWO_AXIS_TYPES
+        two_axes = j.type in _TWO_AXIS_TYPES
         # A two-axis joint's first axis is a tree joint (the cross): its dynamics apply there.
         closing = [("<axis2>", dynamics2[j.name])] if two_axes else [("", dynamics[j.name])]
         for tag, dyn in closing:
@@ -912,11 +910,11 @@ def read_sdformat(
                 raise DescriptionError(
                     f"{what} closes a loop: its <initial_position> has no coordinate to set"
                 )
-        if j.type not in SDF_CLOSURE_TYPES:  # pragma: no cover - the tree prefers these joints
+        if j.type not in _SDF_CLOSURE_TYPES:  # pragma: no cover - the tree prefers these joints
             raise DescriptionError(f"{what}: a {j.type!r} joint cannot close a loop here")
         T2 = local(j.child, XJ[j.name])
         if two_axes:  # from the cross (its joint frame is the joint frame) about the second axis
-            parent_frame, T1 = universal_joint_names(j.name)[0], pin.SE3.Identity()
+            parent_frame, T1 = _universal_joint_names(j.name)[0], pin.SE3.Identity()
             hinge: tuple | None = tuple(XJ[j.name].rotation.T @ axes2[j.name])
         else:
             parent_frame, T1 = frame_on(j.parent), local(j.parent, XJ[j.name])
@@ -928,7 +926,7 @@ def read_sdformat(
                 parent_xyz=tuple(T1.translation),
                 child_link=frame_on(j.child),
                 child_xyz=tuple(T2.translation),
-                type=SDF_CLOSURE_TYPES[j.type],
+                type=_SDF_CLOSURE_TYPES[j.type],
                 parent_rpy=matrix_to_rpy(T1.rotation),
                 child_rpy=matrix_to_rpy(T2.rotation),
                 axis=hinge,

@@ -52,9 +52,9 @@ from .urdf_tree import (
 )
 from .xml_source import parse_numbers, read_xml
 
-__all__ = ["read_urdf_plus", "is_urdf_plus", "COUPLING_TYPES"]
+__all__ = ["read_urdf_plus", "is_urdf_plus"]
 
-COUPLING_TYPES = ("rolling",)
+_COUPLING_TYPES = ("rolling",)
 """URDF+ coupling types read."""
 
 
@@ -87,8 +87,8 @@ def _read_coupling(element: etree._Element, tree: UrdfTree) -> JointCoupling:
         raise DescriptionError(f"a URDF+ <coupling> element has no name (line {element.sourceline})")
     where = f"coupling {name!r}"
     ctype = element.get("type", "rolling")  # untyped: generalized_rbda's one coupling, the rolling row
-    if ctype not in COUPLING_TYPES:
-        raise DescriptionError(f"{where}: type {ctype!r} is not supported; supported: {COUPLING_TYPES}")
+    if ctype not in _COUPLING_TYPES:
+        raise DescriptionError(f"{where}: type {ctype!r} is not supported; supported: {_COUPLING_TYPES}")
     sides = {}
     for tag in ("predecessor", "successor"):
         el = element.find(tag)

@@ -38,7 +38,6 @@ from .mechanism import INERTIA_RTOL, JointCoupling, JointDynamics, check_inertia
 from .xml_source import parse_numbers
 
 __all__ = [
-    "URDF_JOINT_TYPES",
     "UrdfTree",
     "check_urdf_tree",
     "build_tree_model",
@@ -51,7 +50,7 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 """Joint types of the URDF specification."""
 
 
@@ -142,9 +141,9 @@ def check_urdf_tree(root: etree._Element, *, strict_inertia: bool = False) -> Ur
         if name in joints:
             raise DescriptionError(f"two <joint> elements are named {name!r}; joint names must be unique")
         jtype = joint.get("type")
-        if jtype not in URDF_JOINT_TYPES:
+        if jtype not in _URDF_JOINT_TYPES:
             raise DescriptionError(
-                f"joint {name!r}: type {jtype!r} is not a URDF joint type {URDF_JOINT_TYPES}"
+                f"joint {name!r}: type {jtype!r} is not a URDF joint type {_URDF_JOINT_TYPES}"
             )
         ends = {}
         for tag in ("parent", "child"):

@@ -58,16 +58,13 @@ from .xml_source import source_path
 __all__ = [
     "read_urdf_yaml",
     "find_closure_yaml",
-    "universal_axes",
-    "YAML_KEYS",
-    "YAML_CLOSURE_TYPES",
     "YAML_JOINT_TYPES",
     "UJOINT_TYPES",
 ]
 
-YAML_KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type")
+_YAML_KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type")
 """Keys of the YAML closure list."""
-YAML_CLOSURE_TYPES = {"3d": "point", "6d": "weld"}
+_YAML_CLOSURE_TYPES = {"3d": "point", "6d": "weld"}
 """Closure ``type`` entries (case-insensitive) and the closure each becomes."""
 UJOINT_TYPES = ("UJOINT_XY", "UJOINT_XZ", "UJOINT_YX", "UJOINT_YZ", "UJOINT_ZX", "UJOINT_ZY")
 """Universal-joint ``joint_type`` entries: the two axes of the joint frame, in the order they turn."""
@@ -93,7 +90,7 @@ def _string_list(content: dict, key: str, where: str) -> list[str]:
     return value
 
 
-def universal_axes(kind: str) -> tuple[str, str] | None:
+def _universal_axes(kind: str) -> tuple[str, str] | None:
     """The two axis letters of a universal ``joint_type`` (``CARDAN`` is ``X``, ``Y``), else ``None``."""
     if kind == "CARDAN":
         return ("X", "Y")
@@ -116,7 +113,7 @@ def _replace_joints(model: pin.Model, changes: dict[str, str]) -> pin.Model:
         kind = changes.get(name)
         parent = new_id[model.parents[jid]]
         placement = model.jointPlacements[jid]
-        axes = universal_axes(kind) if kind else None
+        axes = _universal_axes(kind) if kind else None
         if axes is not None:  # the pair through a massless cross, as every reader builds it
             _, new_id[jid] = add_universal_joint(
                 new,
@@ -168,11 +165,11 @@ def read_urdf_yaml(
         raise DescriptionError(f"{where}: not a valid YAML closure list: {exc}") from exc
     if not isinstance(content, dict):
         raise DescriptionError(
-            f"{where}: a YAML closure list is a mapping with keys {YAML_KEYS}, got {content!r}"
+            f"{where}: a YAML closure list is a mapping with keys {_YAML_KEYS}, got {content!r}"
         )
-    unknown = sorted(set(content) - set(YAML_KEYS))
+    unknown = sorted(set(content) - set(_YAML_KEYS))
     if unknown:
-        raise DescriptionError(f"{where}: unknown keys {unknown}; the keys read are {YAML_KEYS}")
+        raise DescriptionError(f"{where}: unknown keys {unknown}; the keys read are {_YAML_KEYS}")
     base = read_urdf_plus(urdf_path, floating_base=floating_base, strict_inertia=strict_inertia)
     if base.closures:
         raise DescriptionError(
@@ -215,9 +212,9 @@ def read_urdf_yaml(
         if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(n, str) for n in pair)):
             raise DescriptionError(f"{where}: closed_loop[{i}] must be a pair of frame names, got {pair!r}")
         key = str(ctype).lower()
-        if key not in YAML_CLOSURE_TYPES:
+        if key not in _YAML_CLOSURE_TYPES:
             raise DescriptionError(
-                f"{where}: type[{i}] {ctype!r} of closure {pair} is not one of {sorted(YAML_CLOSURE_TYPES)}"
+                f"{where}: type[{i}] {ctype!r} of closure {pair} is not one of {sorted(_YAML_CLOSURE_TYPES)}"
             )
         for frame in pair:
             if frame not in frames:
@@ -233,7 +230,7 @@ def read_urdf_yaml(
                 parent_xyz=(0.0, 0.0, 0.0),
                 child_link=pair[1],
                 child_xyz=(0.0, 0.0, 0.0),
-                type=YAML_CLOSURE_TYPES[key],
+                type=_YAML_CLOSURE_TYPES[key],
             )
         )
     motors = _string_list(content, "name_mot", where)

@@ -32,7 +32,7 @@ other Pinocchio   refused by joint type                       refused by joint t
 joint types
 ``point``         ``<loop type="spherical">``                 ``<connect site1 site2>``
 ``axis``          ``<loop type="revolute">`` + ``<axis>``     two ``<connect>``: at the closure point and
-                                                              one :data:`AXIS_LEVER` along the axis
+                                                              one :data:`_AXIS_LEVER` along the axis
 ``weld``          ``<loop type="fixed">``                     ``<weld site1 site2>``
 coupling          ``<coupling type="rolling">`` (``<mimic>``  ``<equality><joint polycoef="o r 0 0 0">``
                   when it has an offset or the two joints
@@ -72,8 +72,6 @@ from .mechanism import JointCoupling, LoopClosure, MechanismDescription
 
 __all__ = [
     "WRITE_FORMATS",
-    "SUFFIX_FORMATS",
-    "AXIS_LEVER",
     "write_format",
     "urdf_plus_string",
     "mjcf_string",
@@ -85,10 +83,10 @@ _log = logging.getLogger(__name__)
 WRITE_FORMATS = ("urdf+", "mjcf")
 """Formats the writers write."""
 
-SUFFIX_FORMATS = {".urdf": "urdf+", ".xml": "mjcf", ".mjcf": "mjcf"}
+_SUFFIX_FORMATS = {".urdf": "urdf+", ".xml": "mjcf", ".mjcf": "mjcf"}
 """The format a file suffix chooses when ``format`` is not given."""
 
-AXIS_LEVER = 0.1
+_AXIS_LEVER = 0.1
 """Distance [m] along the hinge axis of the second ``connect`` of an ``axis`` closure in MJCF."""
 
 BOUND_MASS = 1e-14
@@ -116,7 +114,7 @@ def _vec(values) -> str:
 
 
 def write_format(path, format: str | None = None) -> str:
-    """The format to write ``path`` in: ``format`` if given, else from the suffix (:data:`SUFFIX_FORMATS`).
+    """The format to write ``path`` in: ``format`` if given, else from the suffix (:data:`_SUFFIX_FORMATS`).
 
     Raises:
         DescriptionError: an unknown ``format``, or no ``format`` and a suffix that names none.
@@ -126,12 +124,12 @@ def write_format(path, format: str | None = None) -> str:
             raise DescriptionError(f"format {format!r} cannot be written; the writers write {WRITE_FORMATS}")
         return format
     suffix = Path(path).suffix.lower()
-    if suffix not in SUFFIX_FORMATS:
+    if suffix not in _SUFFIX_FORMATS:
         raise DescriptionError(
             f"{str(path)!r}: the suffix {suffix!r} names no format to write; use one of "
-            f"{sorted(SUFFIX_FORMATS)} ({SUFFIX_FORMATS}) or give format= one of {WRITE_FORMATS}"
+            f"{sorted(_SUFFIX_FORMATS)} ({_SUFFIX_FORMATS}) or give format= one of {WRITE_FORMATS}"
         )
-    return SUFFIX_FORMATS[suffix]
+    return _SUFFIX_FORMATS[suffix]
 
 
 # ----------------------------------------------------------------------------------------- the tree
@@ -624,7 +622,7 @@ def mjcf_string(
         if c.type == "axis":
             # The same point of the hinge line on both sides: the axis has the same coordinates in both
             # placement frames on the closed set (the closure's definition), so one offset serves both.
-            lever = pin.SE3(np.eye(3), AXIS_LEVER * np.array(c.axis))
+            lever = pin.SE3(np.eye(3), _AXIS_LEVER * np.array(c.axis))
             axis_sites = []
             for side, which in zip(sides, ("parent", "child")):
                 site = etree.SubElement(
@@ -656,7 +654,7 @@ def write_description(
     Args:
         desc: The mechanism.
         path: The file to write.
-        format: ``"urdf+"`` or ``"mjcf"`` (default: from the suffix, :data:`SUFFIX_FORMATS`).
+        format: ``"urdf+"`` or ``"mjcf"`` (default: from the suffix, :data:`_SUFFIX_FORMATS`).
         overwrite: Replace an existing file (default: refuse it).
         **options: MJCF only: ``solref``, ``solimp``, ``timestep`` (see :func:`mjcf_string`).
 

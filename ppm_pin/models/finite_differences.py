@@ -34,7 +34,6 @@ from ..errors import PPMError
 __all__ = [
     "forward_dynamics_derivatives",
     "inverse_dynamics_derivatives",
-    "central_difference",
     "STEP_SCALE",
     "STEP_FLOOR",
 ]
@@ -51,7 +50,7 @@ def _steps(x: np.ndarray) -> np.ndarray:
     return STEP_SCALE * np.maximum(STEP_FLOOR, np.abs(x))
 
 
-def central_difference(fn, args: list[np.ndarray], index: int) -> np.ndarray:
+def _central_difference(fn, args: list[np.ndarray], index: int) -> np.ndarray:
     """``d fn(*args) / d args[index]`` of a function of ``(N, n)`` arrays returning ``(N, m)``.
 
     Returns ``(N, m, n)``: column ``j`` is the derivative with respect to ``args[index][:, j]``.
@@ -102,7 +101,7 @@ def _derivatives(fn, arrays, names):
     lead, flat = _prepare(arrays, names, n)
     fn(*flat)  # the unperturbed state must evaluate: the model's own error if not
     shape = lead + (n, n)
-    return tuple(central_difference(fn, flat, k).reshape(shape) for k in range(3))
+    return tuple(_central_difference(fn, flat, k).reshape(shape) for k in range(3))
 
 
 def forward_dynamics_derivatives(model, q, v, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

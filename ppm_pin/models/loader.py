@@ -37,11 +37,11 @@ from ..description.reader import read_description
 from ..errors import DescriptionError
 from .closed_chain import ClosedChainModel
 
-__all__ = ["load", "model_from_description", "JOINT_DYNAMICS_POLICIES"]
+__all__ = ["load", "model_from_description"]
 
 _log = logging.getLogger(__name__)
 
-JOINT_DYNAMICS_POLICIES = ("refuse", "ignore")
+_JOINT_DYNAMICS_POLICIES = ("refuse", "ignore")
 """What :func:`load` does with joint springs, dampers and friction the model cannot honour."""
 
 _HOW_TO_ACTUATE = {
@@ -93,8 +93,8 @@ def model_from_description(
     """A :class:`ClosedChainModel` from a description (see :func:`load` for the arguments)."""
     if not isinstance(desc, MechanismDescription):
         raise DescriptionError(f"expected a MechanismDescription, got {type(desc).__name__}")
-    if joint_dynamics not in JOINT_DYNAMICS_POLICIES:
-        raise DescriptionError(f"joint_dynamics={joint_dynamics!r}; allowed: {JOINT_DYNAMICS_POLICIES}")
+    if joint_dynamics not in _JOINT_DYNAMICS_POLICIES:
+        raise DescriptionError(f"joint_dynamics={joint_dynamics!r}; allowed: {_JOINT_DYNAMICS_POLICIES}")
     names = _actuated(desc, actuated)
     q_ref = desc.q_reference if q_reference is None else check_configuration(desc.model, q_reference)
     passive = {k: v for k, v in desc.joint_dynamics.items() if v.stiffness or v.damping or v.friction}

@@ -32,11 +32,9 @@ __all__ = [
     "Mobility",
     "MobilityAnalysis",
     "RANK_RTOL",
-    "SEARCH_AMPLITUDES",
     "LIMITED_PROBES",
     "LIMITED_SEARCH_MARGIN",
     "joint_of_velocity",
-    "numerical_rank",
     "select_idle",
 ]
 
@@ -96,7 +94,7 @@ class Mobility:
         return "\n".join(lines)
 
 
-def numerical_rank(K: np.ndarray) -> tuple[int, np.ndarray]:
+def _numerical_rank(K: np.ndarray) -> tuple[int, np.ndarray]:
     """Rank (tolerance :data:`RANK_RTOL` relative to the largest singular value) and singular values."""
     if K.size == 0:
         return 0, np.zeros(0)
@@ -138,9 +136,9 @@ def select_idle(K: np.ndarray, multi: list[int], single: list[int], n_idle: int)
 
 _REFERENCE_PROBES = 4  # perturbed closed configurations tried when the reference pose is singular
 _SEED = 20240611
-SEARCH_AMPLITUDES = (0.1, 0.3, 1.0)
+_SEARCH_AMPLITUDES = (0.1, 0.3, 1.0)
 """Probe steps of the reference search [rad, or length scales], smallest first."""
-SEARCH_PROBES_PER_DOF = 2 * len(SEARCH_AMPLITUDES)
+SEARCH_PROBES_PER_DOF = 2 * len(_SEARCH_AMPLITUDES)
 LIMITED_PROBES = 32
 """Seeded poses within the joint limits tried when every single-joint probe closes singular."""
 LIMITED_SEARCH_MARGIN = 10.0
@@ -223,7 +221,7 @@ class MobilityAnalysis:
         q, r = self.close_all(q0)
         closed = self.closed(r)
         candidates = [q] if closed else []
-        ranks = [numerical_rank(self.weighted(q))[0]] if closed else []
+        ranks = [_numerical_rank(self.weighted(q))[0]] if closed else []
         if probes and closed:
             rng = np.random.default_rng(_SEED)
             for _ in range(_REFERENCE_PROBES):
@@ -232,10 +230,10 @@ class MobilityAnalysis:
                 qp, rp = self.close_all(pin_integrate(model, q, dv))
                 if self.closed(rp):
                     candidates.append(qp)
-                    ranks.append(numerical_rank(self.weighted(qp))[0])
+                    ranks.append(_numerical_rank(self.weighted(qp))[0])
         generic = max(ranks, default=0)
         if closed and ranks[0] == generic and self.passive_sigma(q, generic) >= _singularity_tolerance():
-            rank, sv = numerical_rank(self.weighted(q))
+            rank, sv = _numerical_rank(self.weighted(q))
             return self.finish(q, rank, sv)
         found = self.search_reference(q0, generic) if probes else None
         if found is None and probes:
@@ -251,7 +249,7 @@ class MobilityAnalysis:
             q = candidates[ranks.index(generic)]  # singular everywhere tried: finish() says so
         else:
             q = found
-        rank, sv = numerical_rank(self.weighted(q))
+        rank, sv = _numerical_rank(self.weighted(q))
         return self.finish(q, rank, sv)
 
     def passive_sigma(self, q: np.ndarray, rank: int) -> float:
@@ -271,7 +269,7 @@ class MobilityAnalysis:
         """The nearest closed, nonsingular configuration to ``q0`` among deterministic probes.
 
         Probes: ``q0`` moved along one tree DoF (not the root's) by ``+-a`` for each amplitude
-        ``a`` of :data:`SEARCH_AMPLITUDES` [rad; times the length scale for a length], smallest
+        ``a`` of :data:`_SEARCH_AMPLITUDES` [rad; times the length scale for a length], smallest
         first, each closed by damped Newton. At the first amplitude that gives any closed pose
         whose passive closure Jacobian has the generic rank (the largest seen, at least
         ``generic``) with its singular value above the singularity tolerance, the pose nearest to
@@ -285,7 +283,7 @@ class MobilityAnalysis:
         tree = list(range(6 * self.floating, model.nv))
         scale = np.where(self.linear_v, self.length_scale, 1.0)
         tried = closed = 0
-        for amplitude in SEARCH_AMPLITUDES:
+        for amplitude in _SEARCH_AMPLITUDES:
             found: list[tuple[float, str, np.ndarray, int]] = []
             for i in tree:
                 for sign in (1.0, -1.0):
@@ -296,7 +294,7 @@ class MobilityAnalysis:
                     if not self.closed(rp):
                         continue
                     closed += 1
-                    rank = numerical_rank(self.weighted(qp))[0]
+                    rank = _numerical_rank(self.weighted(qp))[0]
                     j = joint_of_velocity(model, i)
                     probe = f"{model.names[j]}[{i - model.joints[j].idx_v}] {sign * amplitude:+g}"
                     found.append(
@@ -384,7 +382,7 @@ class MobilityAnalysis:
             if not self.closed(rp):
                 continue
             closed += 1
-            rank = numerical_rank(self.weighted(qp))[0]
+            rank = _numerical_rank(self.weighted(qp))[0]
             inside = all(
                 lo - _LIMIT_SLACK * (hi - lo) <= qp[iq] <= hi + _LIMIT_SLACK * (hi - lo)
                 for iq, _, lo, hi in bounded
@@ -415,7 +413,7 @@ class MobilityAnalysis:
         passive = [i for i in range(nv) if i not in set(root) | set(act)]
         if self.m:
             Kt = self.weighted(q)
-            rank_p = numerical_rank(Kt[:, passive])[0] if passive else 0
+            rank_p = _numerical_rank(Kt[:, passive])[0] if passive else 0
             if rank_p < rank:
                 raise AssemblyError(
                     f"velocity map at {self.where(q)}: the closures do not determine "
@@ -428,7 +426,7 @@ class MobilityAnalysis:
             for i in passive:
                 joint = model.joints[joint_of_velocity(model, i)]
                 (single if joint.nv == 1 and joint.nq in (1, 2) else multi).append(i)
-            if multi and numerical_rank(Kt[:, multi])[0] < len(multi):
+            if multi and _numerical_rank(Kt[:, multi])[0] < len(multi):
                 self.refuse_free_multi(q, Kt, multi)
             idle_cols = select_idle(Kt, multi, single, len(passive) - rank)
         else:
@@ -477,7 +475,7 @@ class MobilityAnalysis:
         model = self.model
         joints = sorted({joint_of_velocity(model, i) for i in multi})
         names = [model.names[j] for j in joints]
-        deficit = len(multi) - numerical_rank(Kt[:, multi])[0]
+        deficit = len(multi) - _numerical_rank(Kt[:, multi])[0]
         spins = []
         for j in joints:
             joint = model.joints[j]

@@ -59,7 +59,6 @@ from ..errors import DescriptionError
 
 __all__ = [
     "SpinJoint",
-    "axis_rotation",
     "ball_from_zyx",
     "ball_to_revolutes",
     "spin_joint_names",
@@ -67,7 +66,7 @@ __all__ = [
 ]
 
 
-def axis_rotation(axis) -> np.ndarray:
+def _axis_rotation(axis) -> np.ndarray:
     """A rotation ``R_a`` with ``R_a e_x = axis`` (normalised); deterministic for a given axis."""
     a = np.asarray(axis, dtype=float)
     a = a / np.linalg.norm(a)
@@ -130,7 +129,7 @@ def ball_to_revolutes(model: pin.Model, joint: str, axis, rotation) -> pin.Model
             f"ball joint {joint!r} has an idle spin, but the names {taken} of the revolute joints that would "
             "replace it are taken; rename those joints"
         )
-    R_a = axis_rotation(axis)
+    R_a = _axis_rotation(axis)
     to_new = pin.SE3(R_a.T, np.zeros(3))  # X' = (R_a^T, 0) X: from the old child frame C to C' = C R_a
     out = pin.Model()
     out.name = model.name
@@ -181,7 +180,7 @@ def ball_to_revolutes(model: pin.Model, joint: str, axis, rotation) -> pin.Model
 
 def zyx_from_ball(q_ball: np.ndarray, axis, rotation) -> np.ndarray:
     """ZYX angles ``(z, y, x)`` [rad] of a ball configuration (quaternion ``(x, y, z, w)``)."""
-    R_a = axis_rotation(axis)
+    R_a = _axis_rotation(axis)
     R_ball = pin.Quaternion(np.asarray(q_ball, dtype=float)).normalized().toRotationMatrix()
     R = R_a.T @ np.asarray(rotation, dtype=float).T @ R_ball @ R_a
     roll, pitch, yaw = pin.rpy.matrixToRpy(R)
@@ -190,7 +189,7 @@ def zyx_from_ball(q_ball: np.ndarray, axis, rotation) -> np.ndarray:
 
 def ball_from_zyx(angles: np.ndarray, axis, rotation) -> np.ndarray:
     """The ball quaternion ``(x, y, z, w)`` of ZYX angles ``(z, y, x)`` [rad] (inverse of :func:`zyx_from_ball`)."""
-    R_a = axis_rotation(axis)
+    R_a = _axis_rotation(axis)
     z, y, x = np.asarray(angles, dtype=float)
     R_ball = np.asarray(rotation, dtype=float) @ R_a @ pin.rpy.rpyToMatrix(x, y, z) @ R_a.T
     return pin.Quaternion(R_ball).coeffs().copy()
@@ -229,4 +228,4 @@ class SpinJoint:
         model.addJoint(0, pin.JointModelSphericalZYX(), pin.SE3.Identity(), "zyx")
         data = model.createData()
         pin.forwardKinematics(model, data, np.asarray(angles, dtype=float), np.asarray(rates, dtype=float))
-        return axis_rotation(self.axis) @ data.v[1].angular
+        return _axis_rotation(self.axis) @ data.v[1].angular

@@ -19,7 +19,6 @@ __all__ = [
     "forward_kinematics",
     "inverse_kinematics",
     "jacobian",
-    "link_angle",
     "in_workspace",
     "check_actuator_range",
     "RANGE_TOLERANCE",
@@ -72,7 +71,7 @@ def _half_span(q: np.ndarray, p: Parameters) -> tuple[np.ndarray, np.ndarray]:
     return u, np.sqrt(arg)
 
 
-def link_angle(q, params: Parameters | None = None) -> np.ndarray:
+def _link_angle(q, params: Parameters | None = None) -> np.ndarray:
     """theta2 = theta4 = acos((d3 - d1) / 2l) [rad], angle of both links to the X axis."""
     p = _params(params)
     q = as_state_array(q, "q")

@@ -42,10 +42,8 @@ if TYPE_CHECKING:
 __all__ = [
     "URDF_DIR",
     "PAPER_URDF",
-    "ROBOT_NAME",
     "ACTUATED_JOINTS",
     "JOINT_NAMES",
-    "build_robot",
     "generate_urdf",
     "urdf_string",
     "robot_urdf_string",
@@ -56,7 +54,7 @@ URDF_DIR = Path(__file__).resolve().parent / "data"
 """The package-data folder holding the paper robot's shipped file."""
 PAPER_URDF = URDF_DIR / "ppm.urdf"
 """The shipped URDF+ file of Table I (package data, installed with the wheel)."""
-ROBOT_NAME = "ppm"
+_ROBOT_NAME = "ppm"
 JOINT_NAMES = ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")
 """The moving joints of the generated URDF, depth-first (the MJCF of :mod:`ppm_pin.paper.models.mujoco_model`
 uses the same names): sliders 1 and 3 [m], hinges 2 and 4 [rad], the platform's X and Y slides [m]."""
@@ -108,7 +106,7 @@ def _box(size) -> yourdfpy.Geometry:
     return yourdfpy.Geometry(box=yourdfpy.Box(size=np.asarray(size, dtype=float)))
 
 
-def build_robot(params: Parameters | None = None) -> yourdfpy.Robot:
+def _build_robot(params: Parameters | None = None) -> yourdfpy.Robot:
     """The open kinematic tree as yourdfpy model classes (no loop elements)."""
     import yourdfpy  # lazy: it pulls in trimesh and scipy (~1 s of imports)
 
@@ -192,7 +190,7 @@ def build_robot(params: Parameters | None = None) -> yourdfpy.Robot:
         joint(platform_y, "prismatic", "platform_carriage", "platform", y_axis, 0.0, p.l),
         joint("end_effector_joint", "fixed", "platform", "end_effector", xyz=(0.0, p.dy, 0.0)),
     ]
-    return yourdfpy.Robot(name=ROBOT_NAME, links=links, joints=joints, materials=materials)
+    return yourdfpy.Robot(name=_ROBOT_NAME, links=links, joints=joints, materials=materials)
 
 
 def _extension_elements(p: Parameters) -> list[etree._Element]:
@@ -221,7 +219,7 @@ def urdf_string(params: Parameters | None = None) -> str:
     import yourdfpy  # lazy: it pulls in trimesh and scipy (~1 s of imports)
 
     p = as_parameters(params)
-    urdf = yourdfpy.URDF(robot=build_robot(p), build_scene_graph=False, load_meshes=False)
+    urdf = yourdfpy.URDF(robot=_build_robot(p), build_scene_graph=False, load_meshes=False)
     root = urdf.write_xml().getroot()
     for joint in root.findall("joint"):
         if joint.get("type") != "fixed":

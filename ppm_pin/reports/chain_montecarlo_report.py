@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["chain_montecarlo_figure", "chain_montecarlo_markdown", "write_chain_montecarlo_report"]
+__all__ = ["chain_montecarlo_markdown", "write_chain_montecarlo_report"]
 
 
 def _cell(p, scale: float = 1.0, digits: int = 3) -> str:
@@ -62,7 +62,7 @@ def chain_montecarlo_markdown(result, figure: str | None = "montecarlo.png") -> 
     return "\n".join(lines) + "\n"
 
 
-def chain_montecarlo_figure(result):
+def _chain_montecarlo_figure(result):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -93,7 +93,7 @@ def chain_montecarlo_figure(result):
 def write_chain_montecarlo_report(result, out_dir, include_runs: bool = True) -> dict[str, Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    fig = chain_montecarlo_figure(result)
+    fig = _chain_montecarlo_figure(result)
     png = out / "montecarlo.png"
     fig.savefig(png, dpi=110)
     import matplotlib.pyplot as plt

@@ -25,10 +25,7 @@ from ..validation.statistics import entry_names
 __all__ = [
     "chain_entry_figure",
     "format_chain_table",
-    "write_chain_json",
-    "write_chain_markdown",
     "write_chain_report",
-    "ANNOTATE_UP_TO",
     "RATIO_CMAP",
     "RATIO_DECADES_ABOVE",
     "RATIO_DECADES_BELOW",
@@ -48,7 +45,7 @@ def slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-").lower() or "model"
 
 
-ANNOTATE_UP_TO = 10
+_ANNOTATE_UP_TO = 10
 """The entry map prints each entry's ratio in its cell up to this many coordinates."""
 
 
@@ -120,7 +117,7 @@ def chain_entry_figure(report):
     Colour is ``log10(max |error| / (tol * scale_e))``: 0 is the pass mark ("tol" on the colour
     bar), blue passes, red fails, errors more than ``RATIO_DECADES_BELOW`` decades under the
     tolerance share the darkest blue. Rows and columns carry the coordinates' names; up to
-    :data:`ANNOTATE_UP_TO` coordinates each cell prints its ratio. Returns a matplotlib
+    :data:`_ANNOTATE_UP_TO` coordinates each cell prints its ratio. Returns a matplotlib
     ``Figure`` (not attached to pyplot).
     """
     from matplotlib.colors import TwoSlopeNorm
@@ -141,7 +138,7 @@ def chain_entry_figure(report):
         im = ax.imshow(shown, cmap=RATIO_CMAP, norm=norm, aspect="equal")
         ax.set_yticks(range(n), labels, fontsize=8)
         ax.set_xticks(range(len(cols)), cols, rotation=90 if len(cols) > 1 else 0, fontsize=8)
-        if n <= ANNOTATE_UP_TO:
+        if n <= _ANNOTATE_UP_TO:
             for (i, j), v in np.ndenumerate(data):
                 text = "inf" if not np.isfinite(v) else ("<" if v <= -RATIO_DECADES_BELOW else f"{v:+.1f}")
                 ax.text(j, i, text, ha="center", va="center", fontsize=7, color="black")
@@ -167,7 +164,7 @@ def chain_entry_figure(report):
     return fig
 
 
-def write_chain_json(report, path) -> Path:
+def _write_chain_json(report, path) -> Path:
     """Write :meth:`~ppm_pin.validation.ValidationReport.to_dict` as JSON."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -175,7 +172,7 @@ def write_chain_json(report, path) -> Path:
     return path
 
 
-def write_chain_markdown(report, out_dir, plot: Path | None = None) -> Path:
+def _write_chain_markdown(report, out_dir, plot: Path | None = None) -> Path:
     """Write the Markdown report (the entry map linked when ``plot`` is given)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -262,6 +259,6 @@ def write_chain_report(report, out_dir) -> dict[str, Path]:
     fig.savefig(plot, dpi=110)
     return {
         "entries": plot,
-        "markdown": write_chain_markdown(report, out, plot=plot),
-        "json": write_chain_json(report, out / f"validation_{name}.json"),
+        "markdown": _write_chain_markdown(report, out, plot=plot),
+        "json": _write_chain_json(report, out / f"validation_{name}.json"),
     }

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["format_move_table", "move_figure", "write_move_report"]
+__all__ = ["format_move_table", "write_move_report"]
 
 
 def _unit(linear: bool) -> str:
@@ -65,7 +65,7 @@ def format_move_table(run) -> str:
     return "\n".join(lines)
 
 
-def move_figure(run, chain=None):
+def _move_figure(run, chain=None):
     """Tracking error per coordinate (and the frame's distance) against time, one panel each kind."""
     import matplotlib
 
@@ -111,7 +111,7 @@ def write_move_report(
     """Write ``move.md``, ``move_tracking.png`` and ``move.json`` into ``out_dir``; returns the paths by kind."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    fig = move_figure(run, chain)
+    fig = _move_figure(run, chain)
     plot = out / "move_tracking.png"
     fig.savefig(plot, dpi=110)
     import matplotlib.pyplot as plt

@@ -26,22 +26,22 @@ import scipy.linalg
 
 from ..errors import ParameterError
 
-__all__ = ["MAX_SPREAD", "perturb_inertia", "perturbed_inertias", "inertia_vector", "inertia_from_vector"]
+__all__ = ["perturbed_inertias", "inertia_vector", "inertia_from_vector"]
 
-MAX_SPREAD = 0.5
+_MAX_SPREAD = 0.5
 """Largest relative spread accepted: beyond it a draw may halve a mass or move a COM by a body size."""
 
 
 def _check_spread(spread) -> float:
     if isinstance(spread, bool) or not isinstance(spread, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"spread must be a number in [0, {MAX_SPREAD}], got {spread!r}")
+        raise ParameterError(f"spread must be a number in [0, {_MAX_SPREAD}], got {spread!r}")
     s = float(spread)
-    if not (math.isfinite(s) and 0.0 <= s <= MAX_SPREAD):
-        raise ParameterError(f"spread must lie in [0, {MAX_SPREAD}] (relative), got {spread!r}")
+    if not (math.isfinite(s) and 0.0 <= s <= _MAX_SPREAD):
+        raise ParameterError(f"spread must lie in [0, {_MAX_SPREAD}] (relative), got {spread!r}")
     return s
 
 
-def perturb_inertia(inertia: pin.Inertia, spread: float, rng: np.random.Generator) -> pin.Inertia:
+def _perturb_inertia(inertia: pin.Inertia, spread: float, rng: np.random.Generator) -> pin.Inertia:
     """One physically consistent draw around ``inertia`` (module docstring); ``spread = 0`` returns a copy."""
     s = _check_spread(spread)
     m = float(inertia.mass)
@@ -80,7 +80,7 @@ def perturbed_inertias(nominal, n_runs: int, spread: float, seed: int, runs=None
     for i, child in enumerate(children):
         rng = np.random.default_rng(child)
         for b, inertia in enumerate(nominal):
-            out[i, b] = inertia_vector(perturb_inertia(inertia, spread, rng))
+            out[i, b] = inertia_vector(_perturb_inertia(inertia, spread, rng))
     return out
 
 

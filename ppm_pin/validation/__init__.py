@@ -18,7 +18,7 @@ The paper's harness (its actuator box, the diagnosis in the symbols of eqs. (8)-
 from .checks import CHECK_KINDS, Check
 from .comparison import COMPARE_TOLERANCE, Comparison, compare
 from .gate import ModelApproval, approve, override
-from .named_findings import NAMED_FINDING_KINDS, NamedFinding
+from .named_findings import NamedFinding
 from .validator import ValidationReport, validate
 
 __all__ = [
@@ -27,7 +27,6 @@ __all__ = [
     "Check",
     "CHECK_KINDS",
     "NamedFinding",
-    "NAMED_FINDING_KINDS",
     "compare",
     "Comparison",
     "COMPARE_TOLERANCE",

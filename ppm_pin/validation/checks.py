@@ -40,11 +40,11 @@ per state batch, no difference step.
 Richardson, :math:`\\dot M \\approx (4 D(h/2) - D(h)) / 3`; ``(+)`` the integration of the
 coordinates (a free-flyer root on its Lie group, scalars linearly; the closure follows, as every
 independent state is a closed one), with ``h`` per state so that the largest coordinate step is
-:data:`DIFFERENCE_STEP` (in radians, or in the mechanism's length scale for a length). The
+:data:`_DIFFERENCE_STEP` (in radians, or in the mechanism's length scale for a length). The
 combination errs by the truncation ``O(step^4)`` and the rounding ``3 rho / step`` of a model whose
-values are good to ``rho`` relative (:data:`ROUNDING_LEVEL`: a candidate evaluated through a
+values are good to ``rho`` relative (:data:`_ROUNDING_LEVEL`: a candidate evaluated through a
 closure solve); the skew and power tolerance is :data:`DIFFERENCE_TOL` =
-``DIFFERENCE_SAFETY * (step^4 + 3 rho / step)`` = 1e-5 of each check's scale. Measured (256 states
+``_DIFFERENCE_SAFETY * (step^4 + 3 rho / step)`` = 1e-5 of each check's scale. Measured (256 states
 each, a second load of the same file as the candidate): the 9 test mechanisms of
 ``tests/mechanisms`` tried and the 7 examples of :mod:`ppm_pin.description.examples` hold the skew to
 4e-7 or better (a leg on a rig and a gear pair, at the rounding of their closure solve; the
@@ -75,26 +75,21 @@ __all__ = [
     "positive_definite_check",
     "skew_check",
     "power_balance_check",
-    "coordinate_pair",
-    "DIFFERENCE_STEP",
-    "ROUNDING_LEVEL",
-    "DIFFERENCE_SAFETY",
     "DIFFERENCE_TOL",
-    "RATE_FLOOR",
 ]
 
 CHECK_KINDS = ("entries", "symmetry", "positive-definite", "skew", "power-balance")
 """The checks of every validation, in the order they are reported."""
 
-DIFFERENCE_STEP = 3e-5
+_DIFFERENCE_STEP = 3e-5
 """Largest coordinate step of the differences of ``M`` along the motion [rad; length scales]."""
-ROUNDING_LEVEL = 1e-12
+_ROUNDING_LEVEL = 1e-12
 """Relative accuracy assumed of a candidate's values (a closure solved by Newton to its tolerance)."""
-DIFFERENCE_SAFETY = 100.0
+_DIFFERENCE_SAFETY = 100.0
 """Margin of the difference tolerance over its error estimate."""
-DIFFERENCE_TOL = DIFFERENCE_SAFETY * (DIFFERENCE_STEP**4 + 3.0 * ROUNDING_LEVEL / DIFFERENCE_STEP)
+DIFFERENCE_TOL = _DIFFERENCE_SAFETY * (_DIFFERENCE_STEP**4 + 3.0 * _ROUNDING_LEVEL / _DIFFERENCE_STEP)
 """Tolerance of the skew and power-balance checks, relative to their scales: 1e-5."""
-RATE_FLOOR = 1e-4
+_RATE_FLOOR = 1e-4
 """Smallest scale of the skew check, as a fraction of the rate ``max_i |u_i| / width_i`` (for a
 mechanism whose ``M`` does not change, e.g. a gear pair, ``Mdot`` and ``C`` are zero)."""
 
@@ -140,7 +135,7 @@ class Check:
         return json_safe(dataclasses.asdict(self))
 
 
-def coordinate_pair(names: tuple[str, ...], i: int, j: int) -> str:
+def _coordinate_pair(names: tuple[str, ...], i: int, j: int) -> str:
     """``"(hip_a, hip_b)"``: the coordinates of row ``i`` and column ``j``."""
     return f"({names[i]}, {names[j]})"
 
@@ -221,10 +216,10 @@ def mass_matrix_rate(
     ``Mdot = (4 D(h / 2) - D(h)) / 3``, ``D(h) = (M(x (+) h u) - M(x (-) h u)) / (2 h)``.
     ``integrate(x, w)``: the coordinates ``x`` moved by the tangent step ``w`` (``(N, nu)``; a
     free-flyer root on its Lie group). ``h`` per state makes the largest ``|h u_i| / widths_i``
-    equal to ``step`` (default :data:`DIFFERENCE_STEP`; ``widths``: 1 rad for an angle, the
+    equal to ``step`` (default :data:`_DIFFERENCE_STEP`; ``widths``: 1 rad for an angle, the
     length scale for a length).
     """
-    step = DIFFERENCE_STEP if step is None else step
+    step = _DIFFERENCE_STEP if step is None else step
     rate = np.max(np.abs(u) / widths, axis=1)
     h = step / np.where(rate > 0.0, rate, 1.0)
     zero = np.zeros_like(u)
@@ -289,7 +284,7 @@ def symmetry_check(
             evidence = f"M symmetric to {value:.2e} of its entries' scale at every state"
         else:
             evidence = (
-                f"M is not symmetric: M{coordinate_pair(names, i, j)} - M{coordinate_pair(names, j, i)} = "
+                f"M is not symmetric: M{_coordinate_pair(names, i, j)} - M{_coordinate_pair(names, j, i)} = "
                 f"{M[k, i, j] - M[k, j, i]:.4g} ({value:.2e} of the entry's scale) at x = {_state(x[k])}"
             )
     return Check(
@@ -374,7 +369,7 @@ def skew_check(
 
     Every matrix scaled by ``D^{-1/2}`` on both sides (``diag_scale``: the reference's diagonal
     entry scales); the size is the larger RMS over the states of ``max |Mdot_ij|`` and
-    ``max |2 C_ij|``, floored at :data:`RATE_FLOOR` times the RMS of ``max_i |u_i| / widths_i``.
+    ``max |2 C_ij|``, floored at :data:`_RATE_FLOOR` times the RMS of ``max_i |u_i| / widths_i``.
     """
     d = 1.0 / np.sqrt(diag_scale)
     W = d[:, None] * d[None, :]
@@ -385,7 +380,7 @@ def skew_check(
         return float(np.sqrt(np.mean(np.max(np.abs(A * W), axis=(1, 2)) ** 2)))
 
     rate = np.max(np.abs(u) / widths, axis=1)
-    size = max(rms(Mdot), rms(2.0 * C), RATE_FLOOR * float(np.sqrt(np.mean(rate**2)))) or 1.0
+    size = max(rms(Mdot), rms(2.0 * C), _RATE_FLOOR * float(np.sqrt(np.mean(rate**2)))) or 1.0
     per_state = sym.reshape(len(N), -1).max(axis=1) / size
     k = _worst(per_state)
     value = float(per_state[k])
@@ -396,7 +391,7 @@ def skew_check(
         evidence = f"Mdot - 2C skew-symmetric to {value:.2e} of the size of Mdot at every state"
     else:
         evidence = (
-            f"Mdot - 2C is not skew-symmetric: (N + N^T){coordinate_pair(names, i, j)} = "
+            f"Mdot - 2C is not skew-symmetric: (N + N^T){_coordinate_pair(names, i, j)} = "
             f"{(N[k, i, j] + N[k, j, i]):.4g} ({value:.2e} of the size of Mdot) at x = {_state(x[k])}, "
             f"u = {_state(u[k])}: the velocity-product part of the bias does not come from this M"
         )
@@ -409,7 +404,7 @@ def skew_check(
         coordinates=(names[i], names[j]),
         worst_q=tuple(map(float, x[k])),
         worst_qd=tuple(map(float, u[k])),
-        details={"scale": size, "difference_step": DIFFERENCE_STEP},
+        details={"scale": size, "difference_step": _DIFFERENCE_STEP},
     )
 
 
@@ -448,5 +443,5 @@ def power_balance_check(
         evidence=evidence,
         worst_q=tuple(map(float, x[k])),
         worst_qd=tuple(map(float, u[k])),
-        details={"rms_power": size, "difference_step": DIFFERENCE_STEP},
+        details={"rms_power": size, "difference_step": _DIFFERENCE_STEP},
     )

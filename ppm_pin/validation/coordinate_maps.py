@@ -14,25 +14,25 @@ candidate's values map back to the reference's coordinates as
 .. math:: M = T^T R^{-1} M_c(T x)\\, T / k,\\qquad b = T^T R^{-1} b_c(T x, T u) / k.
 
 Maps tried, each alone from the identity (the candidate evaluated at the mapped states of a
-subset of the sample, :data:`SEARCH_STATES`), simplest first:
+subset of the sample, :data:`_SEARCH_STATES`), simplest first:
 
 1. ``T`` a signed permutation (``coordinate-order``, ``coordinate-sign``): every one for up to
-   :data:`FULL_SEARCH_UP_TO` joint coordinates, else each single reversal and each single swap;
+   :data:`_FULL_SEARCH_UP_TO` joint coordinates, else each single reversal and each single swap;
    a reversed coordinate is ``q -> -q`` about the same zero;
 2. ``k`` fitted by least squares (``scale``): every entry the same multiple of the reference's
    (masses in g for kg: ``k = 1000``);
 3. ``R`` signs (``force-sign``): a generalised force defined the other way, its row of ``M`` and
-   ``b`` negated (the coordinates as the reference's; up to :data:`FULL_SEARCH_UP_TO` rows);
-4. ``T`` a unit factor on one coordinate (``coordinate-unit``): :data:`LENGTH_UNITS` on a length,
-   :data:`ANGLE_UNITS` on an angle;
+   ``b`` negated (the coordinates as the reference's; up to :data:`_FULL_SEARCH_UP_TO` rows);
+4. ``T`` a unit factor on one coordinate (``coordinate-unit``): :data:`_LENGTH_UNITS` on a length,
+   :data:`_ANGLE_UNITS` on an angle;
 5. ``R`` fitted per row (``force-unit``): a row in another force unit.
 
-A fitted factor within :data:`SNAP_RANGE` of a common unit ratio (:data:`SCALE_UNITS`,
-:data:`FORCE_UNITS`) is tried at that ratio, and named when the data match it. A map *explains*
+A fitted factor within :data:`_SNAP_RANGE` of a common unit ratio (:data:`_SCALE_UNITS`,
+:data:`_FORCE_UNITS`) is tried at that ratio, and named when the data match it. A map *explains*
 the candidate when, undone, every entry is within ``tol`` of its scale (on the subset, then
 verified on the whole sample); of several that do, the first in the order above is reported. A
-map *partly explains* it when it leaves an RMS relative error below :data:`PARTIAL_LIMIT` and
-cuts it by :data:`PARTIAL_GAIN` or more: another error remains, and the rest of the diagnosis
+map *partly explains* it when it leaves an RMS relative error below :data:`_PARTIAL_LIMIT` and
+cuts it by :data:`_PARTIAL_GAIN` or more: another error remains, and the rest of the diagnosis
 runs on the candidate with the map undone. Only a map without an unnamed fitted factor can
 explain in part (a factor fitted to, say, a heavier body of a one-coordinate mechanism cuts the
 error but is no unit).
@@ -52,36 +52,26 @@ from .named_findings import NamedFinding
 __all__ = [
     "CoordinateMap",
     "detect_coordinate_map",
-    "SEARCH_STATES",
-    "FULL_SEARCH_UP_TO",
-    "PARTIAL_GAIN",
-    "PARTIAL_LIMIT",
-    "SNAP_RANGE",
-    "FACTOR_MATCH",
-    "LENGTH_UNITS",
-    "ANGLE_UNITS",
-    "SCALE_UNITS",
-    "FORCE_UNITS",
 ]
 
-SEARCH_STATES = 48
+_SEARCH_STATES = 48
 """States of the sample the maps are tried on (the best is then checked on every state)."""
-FULL_SEARCH_UP_TO = 4
+_FULL_SEARCH_UP_TO = 4
 """Every signed permutation is tried for up to this many joint coordinates (384 maps at 4)."""
-PARTIAL_GAIN = 10.0
+_PARTIAL_GAIN = 10.0
 """A map that cuts the RMS relative error by this factor, without making it pass, partly explains it ..."""
-PARTIAL_LIMIT = 0.5
+_PARTIAL_LIMIT = 0.5
 """... when the RMS relative error left is below this (the candidate mostly agrees once the map is undone)."""
-SNAP_RANGE = 1e-2
+_SNAP_RANGE = 1e-2
 """A fitted factor within this relative distance of a named unit ratio is tried at that ratio."""
-FACTOR_MATCH = 1e-6
+_FACTOR_MATCH = 1e-6
 """A fitted factor is a unit ratio when within this relative distance of it."""
 
-LENGTH_UNITS = ((1e3, "mm for m"), (1e2, "cm for m"), (1e-3, "km for m"), (1 / 0.0254, "inches for m"))
+_LENGTH_UNITS = ((1e3, "mm for m"), (1e2, "cm for m"), (1e-3, "km for m"), (1 / 0.0254, "inches for m"))
 """Unit factors tried on a length coordinate: (candidate value per reference value, name)."""
-ANGLE_UNITS = ((180.0 / math.pi, "degrees for radians"), (1.0 / (2.0 * math.pi), "turns for radians"))
+_ANGLE_UNITS = ((180.0 / math.pi, "degrees for radians"), (1.0 / (2.0 * math.pi), "turns for radians"))
 """Unit factors tried on an angle coordinate."""
-SCALE_UNITS = (
+_SCALE_UNITS = (
     (1e3, "g for kg: masses in grams"),
     (1e-3, "t for kg (or kg entered where g were meant)"),
     (9.80665, "kgf for kg: weights in N entered as masses"),
@@ -89,7 +79,7 @@ SCALE_UNITS = (
     (1e6, "mg for kg"),
 )
 """Named factors of the whole model (candidate over reference)."""
-FORCE_UNITS = {
+_FORCE_UNITS = {
     True: ((1e3, "mN for N"), (1e-3, "kN for N")),
     False: (
         (1e3, "N mm for N m"),
@@ -173,13 +163,13 @@ def _errors(
 
 def _unit_name(value: float, table) -> str | None:
     for factor, name in table:
-        if abs(value / factor - 1.0) <= FACTOR_MATCH:
+        if abs(value / factor - 1.0) <= _FACTOR_MATCH:
             return name
     return None
 
 
 def _signed_permutations(n: int):
-    if n <= FULL_SEARCH_UP_TO:
+    if n <= _FULL_SEARCH_UP_TO:
         for order in itertools.permutations(range(n)):
             for signs in itertools.product((1.0, -1.0), repeat=n):
                 yield order, signs
@@ -236,7 +226,7 @@ def _describe(m: CoordinateMap, names: tuple[str, ...], linear: tuple[bool, ...]
         f = abs(m.factors[i])
         if f != 1.0:
             c = joints[m.order[i]]
-            table = LENGTH_UNITS if linear[r + m.order[i]] else ANGLE_UNITS
+            table = _LENGTH_UNITS if linear[r + m.order[i]] else _ANGLE_UNITS
             unit = _unit_name(f, table) or f"a factor {f:.6g}"
             out.append(
                 NamedFinding(
@@ -259,7 +249,7 @@ def _describe(m: CoordinateMap, names: tuple[str, ...], linear: tuple[bool, ...]
         )
     scaled_rows = [(names[i], s) for i, s in enumerate(m.rows) if abs(s) not in (1.0,)]
     for c, s in scaled_rows:
-        unit = _unit_name(s, FORCE_UNITS[linear[names.index(c)]]) or f"a factor {s:.6g}"
+        unit = _unit_name(s, _FORCE_UNITS[linear[names.index(c)]]) or f"a factor {s:.6g}"
         out.append(
             NamedFinding(
                 "force-unit",
@@ -269,7 +259,7 @@ def _describe(m: CoordinateMap, names: tuple[str, ...], linear: tuple[bool, ...]
             )
         )
     if m.scale != 1.0:
-        unit = _unit_name(m.scale, SCALE_UNITS) or "no common unit ratio"
+        unit = _unit_name(m.scale, _SCALE_UNITS) or "no common unit ratio"
         out.append(
             NamedFinding(
                 "scale",
@@ -282,13 +272,13 @@ def _describe(m: CoordinateMap, names: tuple[str, ...], linear: tuple[bool, ...]
 
 def _factor_trials(fitted: float, table) -> list[float]:
     """The factors to try for a fitted one: the named unit ratio it is near (within
-    :data:`SNAP_RANGE`, its exact value), else the fitted value itself when it is not 1."""
+    :data:`_SNAP_RANGE`, its exact value), else the fitted value itself when it is not 1."""
     if not (math.isfinite(fitted) and fitted > 0.0):
         return []
-    near = [f for f, _ in table if abs(fitted / f - 1.0) <= SNAP_RANGE]
+    near = [f for f, _ in table if abs(fitted / f - 1.0) <= _SNAP_RANGE]
     if near:
         return near
-    return [fitted] if abs(fitted - 1.0) > FACTOR_MATCH else []
+    return [fitted] if abs(fitted - 1.0) > _FACTOR_MATCH else []
 
 
 def _fit(c: np.ndarray, r: np.ndarray, w: np.ndarray) -> float:
@@ -328,7 +318,7 @@ def detect_coordinate_map(
     n = len(names) - root
     if n < 1:
         return None, []
-    sub = np.linspace(0, len(x) - 1, min(SEARCH_STATES, len(x))).round().astype(int)
+    sub = np.linspace(0, len(x) - 1, min(_SEARCH_STATES, len(x))).round().astype(int)
     xs, us, Ms, bs = x[sub], u[sub], M_ref[sub], b_ref[sub]
     ident = CoordinateMap.identity(n, root)
     M_c, b_c = evaluate(xs, us)
@@ -354,16 +344,19 @@ def detect_coordinate_map(
         np.concatenate([Ms.ravel(), bs.ravel()]),
         np.concatenate([np.broadcast_to(w_M, M_c.shape).ravel(), np.broadcast_to(w_b, b_c.shape).ravel()]),
     )
-    for value in _factor_trials(k, SCALE_UNITS):
+    for value in _factor_trials(k, _SCALE_UNITS):
         trial(
-            1, dataclasses.replace(ident, scale=value), (M_c, b_c), _unit_name(value, SCALE_UNITS) is not None
+            1,
+            dataclasses.replace(ident, scale=value),
+            (M_c, b_c),
+            _unit_name(value, _SCALE_UNITS) is not None,
         )
-    if root + n <= FULL_SEARCH_UP_TO:
+    if root + n <= _FULL_SEARCH_UP_TO:
         for signs in itertools.product((1.0, -1.0), repeat=root + n):
             if any(s < 0 for s in signs):
                 trial(2, dataclasses.replace(ident, rows=tuple(signs)), (M_c, b_c))
     for i in range(n):
-        for unit, _ in LENGTH_UNITS if linear[root + i] else ANGLE_UNITS:
+        for unit, _ in _LENGTH_UNITS if linear[root + i] else _ANGLE_UNITS:
             factors = tuple(unit if j == i else 1.0 for j in range(n))
             trial(3, dataclasses.replace(ident, factors=factors))
     rows = []
@@ -372,13 +365,13 @@ def detect_coordinate_map(
         r = np.concatenate([Ms[:, i, :].ravel(), bs[:, i]])
         wi = np.concatenate([np.broadcast_to(w_M[i], M_c[:, i, :].shape).ravel(), np.full(len(b_c), w_b[i])])
         fitted = _fit(c, r, wi)
-        options = _factor_trials(abs(fitted), FORCE_UNITS[linear[i]]) or [abs(fitted)]
+        options = _factor_trials(abs(fitted), _FORCE_UNITS[linear[i]]) or [abs(fitted)]
         rows.append(float(np.sign(fitted) or 1.0) * options[0])
     if all(math.isfinite(r) and r != 0.0 for r in rows) and any(
-        abs(abs(r) - 1.0) > FACTOR_MATCH for r in rows
+        abs(abs(r) - 1.0) > _FACTOR_MATCH for r in rows
     ):
         named = all(
-            abs(abs(r) - 1.0) <= FACTOR_MATCH or _unit_name(abs(r), FORCE_UNITS[linear[i]]) is not None
+            abs(abs(r) - 1.0) <= _FACTOR_MATCH or _unit_name(abs(r), _FORCE_UNITS[linear[i]]) is not None
             for i, r in enumerate(rows)
         )
         trial(4, dataclasses.replace(ident, rows=tuple(rows)), (M_c, b_c), named)
@@ -390,8 +383,8 @@ def detect_coordinate_map(
             t
             for t in tried
             if t[3]
-            and t[2][1] <= PARTIAL_LIMIT
-            and (not math.isfinite(base[1]) or t[2][1] * PARTIAL_GAIN <= base[1])
+            and t[2][1] <= _PARTIAL_LIMIT
+            and (not math.isfinite(base[1]) or t[2][1] * _PARTIAL_GAIN <= base[1])
         ]
         if not partial:
             return None, []

@@ -32,10 +32,10 @@ coordinate's force scale, on one body's parameter changes at a time, simplest fi
 4. ``inertia``: the rotational inertia at the centre of mass (6 columns, exact);
 5. ``all ten`` parameters (10 columns, exact).
 
-A hypothesis *explains* the error when the residual's norm is at most :data:`EXPLAINED_FRACTION`
+A hypothesis *explains* the error when the residual's norm is at most :data:`_EXPLAINED_FRACTION`
 of the error's. Of two bodies that explain it equally (the error cannot tell them apart), both
 are named. When no single body does, bodies are added one by one (all ten parameters each, up to
-:data:`MAX_BODIES`) while that helps; else the error is *not explained by inertial parameters*.
+:data:`_MAX_BODIES`) while that helps; else the error is *not explained by inertial parameters*.
 Parameters the sample cannot see (a rotor's mass on its axis, a body hinged at the base's mass
 when its centre of mass is at the hinge) are never named: a hypothesis column the regressor maps
 to zero is skipped.
@@ -57,19 +57,16 @@ __all__ = [
     "body_labels",
     "bias_part_findings",
     "body_findings",
-    "EXPLAINED_FRACTION",
-    "MAX_BODIES",
     "FIT_STATES",
-    "HYPOTHESES",
 ]
 
-EXPLAINED_FRACTION = 1e-3
+_EXPLAINED_FRACTION = 1e-3
 """A fit explains the error when the residual's norm is at most this fraction of the error's."""
-MAX_BODIES = 3
+_MAX_BODIES = 3
 """Most bodies the several-body fit adds before it says the error is not explained."""
 FIT_STATES = 96
 """States of the sample the body fit uses (the regressor is evaluated per state)."""
-HYPOTHESES = ("mass", "scale", "centre of mass", "inertia", "all ten")
+_HYPOTHESES = ("mass", "scale", "centre of mass", "inertia", "all ten")
 """The one-body hypotheses, in the order they are tried."""
 
 _NAMES = ("m", "m c_x", "m c_y", "m c_z", "I_xx", "I_xy", "I_yy", "I_xz", "I_yz", "I_zz")
@@ -232,7 +229,7 @@ def body_findings(
     if e_norm == 0.0 or not math.isfinite(e_norm):
         return []
     a_scale = float(np.abs(A).max()) or 1.0
-    best_per: dict[str, list[_Fit]] = {h: [] for h in HYPOTHESES}
+    best_per: dict[str, list[_Fit]] = {h: [] for h in _HYPOTHESES}
     for j in range(nb):
         inertia = model.inertias[j + 1]
         block = A[:, 10 * j : 10 * j + 10]
@@ -245,11 +242,11 @@ def body_findings(
             theta[keep], r = _solve(AH[:, keep], e)
             best_per[hyp].append(_Fit((j,), hyp, theta, r / e_norm))
     best_single: _Fit | None = None
-    for hyp in HYPOTHESES:
+    for hyp in _HYPOTHESES:
         fits = sorted(best_per[hyp], key=lambda f: f.residual)
         if fits and (best_single is None or fits[0].residual < best_single.residual):
             best_single = fits[0]
-        explained = [f for f in fits if f.residual <= EXPLAINED_FRACTION]
+        explained = [f for f in fits if f.residual <= _EXPLAINED_FRACTION]
         if not explained:
             continue
         first = explained[0]
@@ -275,7 +272,7 @@ def body_findings(
     # several bodies, greedily
     chosen: list[int] = []
     residual = 1.0
-    for _ in range(min(MAX_BODIES, nb)):
+    for _ in range(min(_MAX_BODIES, nb)):
         trials = []
         for j in range(nb):
             if j in chosen:
@@ -289,7 +286,7 @@ def body_findings(
             break
         chosen.append(j)
         residual = r
-        if residual <= EXPLAINED_FRACTION:
+        if residual <= _EXPLAINED_FRACTION:
             names = tuple(labels[k] for k in chosen)
             return [
                 NamedFinding(

@@ -80,20 +80,18 @@ from .statistics import (
 __all__ = [
     "ValidationReport",
     "validate",
-    "REPORT_SCHEMA",
     "DEFAULT_N_STATES",
     "DEFAULT_TOLERANCE",
-    "DIFFERENCE_STATES",
 ]
 
-REPORT_SCHEMA = "ppm_pin.chain_validation_report/2"
+_REPORT_SCHEMA = "ppm_pin.chain_validation_report/2"
 """Identifier (and version) of the JSON layout of :meth:`ValidationReport.to_dict`."""
 
 DEFAULT_N_STATES = 512
 """Default sample size: assembly and reduction per state (tens of microseconds each)."""
 DEFAULT_TOLERANCE = 1e-8
 """Default relative tolerance per entry."""
-DIFFERENCE_STATES = 512
+_DIFFERENCE_STATES = 512
 """Most states the skew and power-balance checks use (each costs ``4 nu + 8`` evaluations of the candidate);
 a larger sample is thinned evenly for them."""
 
@@ -211,10 +209,10 @@ class ValidationReport:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        """Machine-readable form (schema :data:`REPORT_SCHEMA`, documented in ``docs/validation.md``)."""
+        """Machine-readable form (schema :data:`_REPORT_SCHEMA`, documented in ``docs/validation.md``)."""
         return json_safe(
             {
-                "schema": REPORT_SCHEMA,
+                "schema": _REPORT_SCHEMA,
                 "model": self.model_name,
                 "reference": self.reference_name,
                 "passed": self.passed,
@@ -367,12 +365,12 @@ def _checks(
 
     length = float(getattr(reference, "length_scale", 1.0) or 1.0)
     widths = np.where(linear, length, 1.0)
-    thinned = len(x) > DIFFERENCE_STATES
+    thinned = len(x) > _DIFFERENCE_STATES
     if thinned:  # the differences on a spread subset of a large sample
-        sub = np.linspace(0, len(x) - 1, DIFFERENCE_STATES).round().astype(int)
+        sub = np.linspace(0, len(x) - 1, _DIFFERENCE_STATES).round().astype(int)
         x, u, a, M_c, b_c, defined = x[sub], u[sub], a[sub], M_c[sub], b_c[sub], defined[sub]
         notes.append(
-            f"the skew and power-balance checks ran on {DIFFERENCE_STATES} states spread over the sample"
+            f"the skew and power-balance checks ran on {_DIFFERENCE_STATES} states spread over the sample"
         )
     ok = defined.copy()
     recorded = _recording(evaluate, ok)

@@ -10,12 +10,10 @@ the paper's scene around it.
 """
 
 from .base import SceneViewer
-from .chain_viewer import CHAIN_SCENE_ROOT, MARKER_COLOURS, ChainViewer, view_file
+from .chain_viewer import ChainViewer, view_file
 
 __all__ = [
     "SceneViewer",
     "ChainViewer",
     "view_file",
-    "MARKER_COLOURS",
-    "CHAIN_SCENE_ROOT",
 ]

@@ -27,13 +27,13 @@ import json
 import os
 import sys
 
-__all__ = ["LOOPBACK", "main"]
+__all__ = ["main"]
 
-LOOPBACK = "127.0.0.1"
+_LOOPBACK = "127.0.0.1"
 _PARENT_POLL_MS = 500
 
 
-def _bridge_class(web_host: str = LOOPBACK):
+def _bridge_class(web_host: str = _LOOPBACK):
     import tornado.web
     from meshcat.servers import zmqserver
 
@@ -61,7 +61,7 @@ def _bridge_class(web_host: str = LOOPBACK):
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--parent-pid", type=int, default=None, help="stop when this process exits")
-    parser.add_argument("--host", default=LOOPBACK, help="address of the web page (default 127.0.0.1)")
+    parser.add_argument("--host", default=_LOOPBACK, help="address of the web page (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
     parser.add_argument(
         "--ready-fd",
@@ -73,8 +73,8 @@ def main(argv: list[str] | None = None) -> int:
 
     import tornado.ioloop
 
-    bridge = _bridge_class(args.host)(host=LOOPBACK, port=args.port)
-    web_url = bridge.web_url.replace(f"//{LOOPBACK}:", f"//{args.host}:", 1)
+    bridge = _bridge_class(args.host)(host=_LOOPBACK, port=args.port)
+    web_url = bridge.web_url.replace(f"//{_LOOPBACK}:", f"//{args.host}:", 1)
     ready = json.dumps({"zmq_url": bridge.zmq_url, "web_url": web_url}) + "\n"
     if args.ready_fd is None:
         sys.stdout.write(ready)

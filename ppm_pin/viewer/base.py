@@ -49,7 +49,6 @@ from ..errors import OptionalDependencyError, OutputExistsError, ViewerError
 
 __all__ = [
     "MAX_FRAMES",
-    "SERVER_START_TIMEOUT",
     "SceneViewer",
     "check_export_path",
     "check_host_port",
@@ -62,7 +61,7 @@ MAX_FRAMES = 20_000
 """Most frames of one animation (about 11 minutes at 30 fps; each frame is one set of transforms
 in the page, and meshcat builds them all before playing)."""
 
-SERVER_START_TIMEOUT = 60.0
+_SERVER_START_TIMEOUT = 60.0
 """Longest wait [s] for the meshcat server to report its addresses (it imports tornado and zmq)."""
 _SERVER_STOP_TIMEOUT = 5.0  # [s]
 _ZMQ_TIMEOUT_MS = 60_000
@@ -179,11 +178,11 @@ class _ServerProcess:
     def _read_ready(self, fd: int) -> dict:
         """The child's JSON line from the pipe (until end of file), or a ViewerError saying why not."""
         chunks: list[bytes] = []
-        deadline = time.monotonic() + SERVER_START_TIMEOUT
+        deadline = time.monotonic() + _SERVER_START_TIMEOUT
         while True:
             left = deadline - time.monotonic()
             if left <= 0.0:
-                raise self._failure(f"no addresses within {SERVER_START_TIMEOUT:g} s", b"".join(chunks))
+                raise self._failure(f"no addresses within {_SERVER_START_TIMEOUT:g} s", b"".join(chunks))
             readable, _, _ = select.select([fd], [], [], min(left, 0.5))
             if not readable:
                 continue

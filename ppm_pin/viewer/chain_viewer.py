@@ -37,11 +37,11 @@ from .._arrays import as_state_array
 from ..errors import InputShapeError, TrajectoryError
 from .base import SceneViewer, check_host_port, hex_colour
 
-__all__ = ["ChainViewer", "view_file", "MARKER_COLOURS", "CHAIN_SCENE_ROOT"]
+__all__ = ["ChainViewer", "view_file"]
 
-CHAIN_SCENE_ROOT = "chain"
+_CHAIN_SCENE_ROOT = "chain"
 """Meshcat path (under ``/meshcat``) holding everything :class:`ChainViewer` draws."""
-MARKER_COLOURS = {
+_MARKER_COLOURS = {
     "parent": (0.85, 0.10, 0.10, 1.0),
     "child": (1.0, 1.0, 1.0, 0.55),
     "skeleton_joint": (0.35, 0.35, 0.40, 1.0),
@@ -82,7 +82,7 @@ class ChainViewer(SceneViewer):
     """
 
     _title = "ppm_pin closed chain (self-contained meshcat scene)"
-    scene_root = CHAIN_SCENE_ROOT
+    scene_root = _CHAIN_SCENE_ROOT
     """Meshcat path (under ``/meshcat``) holding everything the viewer draws."""
     default_time_scale: float = 1.0
     """Slow-motion factor of an animation unless one is given."""
@@ -175,7 +175,7 @@ class ChainViewer(SceneViewer):
                 0,
                 pin.SE3.Identity(),
                 coal.Sphere(_JOINT_RADIUS * scale),
-                MARKER_COLOURS["skeleton_joint"],
+                _MARKER_COLOURS["skeleton_joint"],
             )
         for j, points in ends.items():
             for k, p in enumerate(points):
@@ -189,7 +189,7 @@ class ChainViewer(SceneViewer):
                     0,
                     placement,
                     coal.Cylinder(_ROD_RADIUS * scale, length),
-                    MARKER_COLOURS["skeleton_rod"],
+                    _MARKER_COLOURS["skeleton_rod"],
                 )
 
     def _add_closure_markers(self, visual) -> list[tuple[str, ...]]:
@@ -213,7 +213,7 @@ class ChainViewer(SceneViewer):
                 )
                 name = f"closure/{c.name}/{side}"
                 self._add_object(
-                    visual, name, f.parentJoint, fid, pose, coal.Sphere(radius * scale), MARKER_COLOURS[side]
+                    visual, name, f.parentJoint, fid, pose, coal.Sphere(radius * scale), _MARKER_COLOURS[side]
                 )
                 pair.append(name)
             names.append(tuple(pair))
@@ -372,7 +372,7 @@ class ChainViewer(SceneViewer):
         self._show(q_frames[0], fulls[0])
         return self._play([self.placements(full) for full in fulls], fps, repetitions, play)
 
-    def _draw_path(self, points: np.ndarray, node: str = "path", colour=MARKER_COLOURS["path"]) -> None:
+    def _draw_path(self, points: np.ndarray, node: str = "path", colour=_MARKER_COLOURS["path"]) -> None:
         """Draw a frame's path, world positions ``(N, 3)`` [m], as the line ``<scene_root>/<node>``."""
         import meshcat.geometry as mg
 

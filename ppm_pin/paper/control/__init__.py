@@ -14,7 +14,7 @@
 
 from .metrics import ExperimentMetrics, experiment_metrics
 from .rig import PAPER_ENCODER, PAPER_FORCE_LIMIT, PAPER_PLANT_RATE, paper_controller
-from .scenarios import PRESETS, NonIdealities
+from .scenarios import PRESETS
 from .trajectory import paper_move, quintic_move
 
 __all__ = [
@@ -23,7 +23,6 @@ __all__ = [
     "PAPER_PLANT_RATE",
     "PRESETS",
     "ExperimentMetrics",
-    "NonIdealities",
     "experiment_metrics",
     "paper_controller",
     "paper_move",

@@ -90,7 +90,6 @@ __all__ = [
     "DEFAULT_SPACE",
     "ControllerApprovals",
     "IMPLAUSIBLE",
-    "LASER_RECORD_STRIDE",
     "Candidate",
     "Dimension",
     "Evaluation",
@@ -105,19 +104,15 @@ __all__ = [
     "identifiability",
     "plausibility",
     "search",
-    "simulate_candidate",
     "check_fits",
     "default_workers",
     "latin_hypercube",
-    "table_ii_numbers",
-    "APPROACH_SIDES",
-    "BAND_CHATTER_MS",
     "BandShape",
     "FIG_13_14_SHAPE",
     "ShapeTarget",
 ]
 
-LASER_RECORD_STRIDE = 2
+_LASER_RECORD_STRIDE = 2
 """Plant steps per record of G (2 at 20 kHz: the laser is read at 10 kHz, 0.1 ms, the last digit of
 Table II's settling times; at the 2 kHz control rate they could only fall on a 0.5 ms grid)."""
 
@@ -311,14 +306,14 @@ DEFAULT_SPACE = SearchSpace(_DEFAULT_DIMENSIONS, dict(CATEGORICAL))
 
 
 # ------------------------------------------------------------------ target
-APPROACH_SIDES = ("any", "short", "beyond")
+_APPROACH_SIDES = ("any", "short", "beyond")
 """How G enters the band, per axis: ``short`` of the goal (it has not yet arrived: no overshoot),
 ``beyond`` it (it overshot and comes back), or ``any`` (not constrained)."""
 
 _SIDE_CODE = {"short": -1, "beyond": 1}
 
 
-BAND_CHATTER_MS = 1.0
+_BAND_CHATTER_MS = 1.0
 """A reading that leaves the band for less than this [ms] and comes back (laser noise at the band's
 edge) has not left it, for :class:`BandShape`'s count of entries (a figure at the paper's scale
 would not show it)."""
@@ -332,7 +327,7 @@ class BandShape:
         first_entry_ms: Time after 70 ms of the first record inside the band [ms] (0: inside at
             70 ms; inf: never inside). Equal to the settling time when the reading enters once and stays.
         entries: Number of entries into the band after 70 ms (0 when inside from 70 ms on); an exit
-            shorter than :data:`BAND_CHATTER_MS` does not count.
+            shorter than :data:`_BAND_CHATTER_MS` does not count.
         approach: Side of the goal of the last reading outside the band, along the axis' move:
             -1 short of the goal (no overshoot), +1 beyond it (overshoot), 0 never outside.
     """
@@ -352,14 +347,14 @@ class BandShape:
         tt = (t[i0:] - PAPER_EXPERIMENT.duration) * 1e3
         any_in = inside.any(axis=-1)
         first = np.where(any_in, tt[np.argmax(inside, axis=-1)], np.inf)
-        # an exit shorter than BAND_CHATTER_MS between two readings inside (noise dithering at the
+        # an exit shorter than _BAND_CHATTER_MS between two readings inside (noise dithering at the
         # band's edge) does not count as leaving the band
         k = inside.shape[-1]
         idx = np.arange(k)
         last_in = np.maximum.accumulate(np.where(inside, idx, -1), axis=-1)
         next_in = np.flip(np.minimum.accumulate(np.flip(np.where(inside, idx, k), axis=-1), axis=-1), axis=-1)
         dt_ms = (t[1] - t[0]) * 1e3 if len(t) > 1 else 1.0
-        short_gap = (last_in >= 0) & (next_in < k) & ((next_in - last_in - 1) * dt_ms < BAND_CHATTER_MS)
+        short_gap = (last_in >= 0) & (next_in < k) & ((next_in - last_in - 1) * dt_ms < _BAND_CHATTER_MS)
         held = inside | short_gap
         entries = np.sum(held[..., 1:] & ~held[..., :-1], axis=-1)
         outside = ~inside
@@ -405,7 +400,7 @@ class ShapeTarget:
     other, ``side_penalty_ms^2``.
 
     Attributes:
-        approach: Required side per axis ``(x, y)``, each one of :data:`APPROACH_SIDES`.
+        approach: Required side per axis ``(x, y)``, each one of :data:`_APPROACH_SIDES`.
         side_penalty_ms: Penalty of a wrong side, as a settling miss of this many ms.
     """
 
@@ -414,8 +409,8 @@ class ShapeTarget:
 
     def __post_init__(self) -> None:
         sides = tuple(self.approach)
-        if len(sides) != 2 or any(a not in APPROACH_SIDES for a in sides):
-            raise ParameterError(f"approach must be two of {APPROACH_SIDES} (X, Y), got {self.approach!r}")
+        if len(sides) != 2 or any(a not in _APPROACH_SIDES for a in sides):
+            raise ParameterError(f"approach must be two of {_APPROACH_SIDES} (X, Y), got {self.approach!r}")
         object.__setattr__(self, "approach", sides)
         if not (math.isfinite(self.side_penalty_ms) and self.side_penalty_ms >= 0.0):
             raise ParameterError(f"side_penalty_ms must be finite and >= 0, got {self.side_penalty_ms!r}")
@@ -635,7 +630,7 @@ def _laser_errors(t, G, G_d, values, rows, seed) -> np.ndarray:
     return err
 
 
-def simulate_candidate(
+def _simulate_candidate(
     approval,
     choices: Mapping[str, Any],
     values: Mapping[str, np.ndarray],
@@ -647,7 +642,7 @@ def simulate_candidate(
     plant_model=None,
     force_limit: float = PAPER_FORCE_LIMIT,
     record: str = "state",
-    record_stride: int = LASER_RECORD_STRIDE,
+    record_stride: int = _LASER_RECORD_STRIDE,
 ):
     """Simulate runs sharing a controller model; returns the :class:`SimulationResult`.
 
@@ -711,7 +706,7 @@ def simulate_candidate(
     )
 
 
-def table_ii_numbers(
+def _table_ii_numbers(
     result, values, params: Parameters, seed: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Settling [ms] ``(n, 2)``, accuracy [um] ``(n, 2)`` of the laser reading, peak force [N] ``(n,)``."""
@@ -719,7 +714,7 @@ def table_ii_numbers(
 
 
 def _outcomes(result, values, params: Parameters, seed: int):
-    """:func:`table_ii_numbers` and the :class:`BandShape` of the same laser readings."""
+    """:func:`_table_ii_numbers` and the :class:`BandShape` of the same laser readings."""
     n = result.q.shape[0]
     G = end_effector_path(result.q, params)
     G_d = end_effector_path(result.q_des, params)
@@ -872,7 +867,7 @@ def _simulate_rows(local: np.ndarray, chunk_seed: int, batch: _Batch, approval) 
     sub = {k: v[local] for k, v in batch.values.items()}
     per_run: dict[str, Any] = {k: v[local] for k, v in batch.choices.items()}
     per_run["model"] = batch.model_key
-    result = simulate_candidate(
+    result = _simulate_candidate(
         approval,
         per_run,
         sub,
@@ -1622,22 +1617,22 @@ def check_fits(
         one = {k: np.array([v]) for k, v in cand.values.items()}
         approval = approvals(cand.choices["model"])
         kw: dict[str, Any] = dict(params=p, trajectory=trajectory, seed=seed)
-        closed = simulate_candidate(approval, cand.choices, one, **kw)
+        closed = _simulate_candidate(approval, cand.choices, one, **kw)
         plant_params = scaled_inertia(p, cand.values["mass_scale"]) if cand.values["mass_scale"] != 1.0 else p
-        pin = simulate_candidate(approval, cand.choices, one, plant_model=ReferenceModel(plant_params), **kw)
-        ts_c, acc_c, _ = table_ii_numbers(closed, one, p, seed + 1)
-        ts_p, acc_p, _ = table_ii_numbers(pin, one, p, seed + 1)
+        pin = _simulate_candidate(approval, cand.choices, one, plant_model=ReferenceModel(plant_params), **kw)
+        ts_c, acc_c, _ = _table_ii_numbers(closed, one, p, seed + 1)
+        ts_p, acc_p, _ = _table_ii_numbers(pin, one, p, seed + 1)
         G = end_effector_path(closed.q, p)
         G_d = end_effector_path(closed.q_des, p)
         laser = _laser_errors(closed.t, G, G_d, one, [0], seed + 1)[0]
         reps = None
         if n_replicates > 0:
             many = {k: np.repeat(v, n_replicates) for k, v in one.items()}
-            res = simulate_candidate(
+            res = _simulate_candidate(
                 approval, cand.choices, many, params=p, trajectory=trajectory, seed=seed + 101
             )
             # one batch of replicates: each run draws its own encoder and laser noise
-            ts_r, acc_r, _ = table_ii_numbers(res, many, p, seed + 202)
+            ts_r, acc_r, _ = _table_ii_numbers(res, many, p, seed + 202)
             reps = np.concatenate([ts_r, acc_r], axis=1)
         out.append(
             FitCheck(

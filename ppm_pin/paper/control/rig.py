@@ -27,7 +27,6 @@ from ...errors import ParameterError
 from ..experiment import PAPER_EXPERIMENT
 
 __all__ = [
-    "ASSUMED_FORCE_CONSTANT",
     "LASER_RESOLUTION",
     "PAPER_ENCODER",
     "PAPER_FORCE_LIMIT",
@@ -39,15 +38,15 @@ __all__ = [
 PAPER_ENCODER = Encoder(resolution=PAPER_EXPERIMENT.encoder_resolution)
 """0.2 um/count, no added noise (Section IV)."""
 
-ASSUMED_FORCE_CONSTANT = 10.0
+_ASSUMED_FORCE_CONSTANT = 10.0
 """Motor force constant [N/A] assumed for the force limit only.
 
 The paper gives the peak current (3 A, Table III) but no force constant; 10 N/A
 is typical of small ironless linear servomotors. It is not used to report
 currents: pass a force constant explicitly for that."""
 
-PAPER_FORCE_LIMIT = 3.0 * ASSUMED_FORCE_CONSTANT
-"""Actuator force limit of the paper's robot [N]: 3 A peak (Table III) x :data:`ASSUMED_FORCE_CONSTANT`.
+PAPER_FORCE_LIMIT = 3.0 * _ASSUMED_FORCE_CONSTANT
+"""Actuator force limit of the paper's robot [N]: 3 A peak (Table III) x :data:`_ASSUMED_FORCE_CONSTANT`.
 
 The paper's move needs about 10 N peak (0.78 kg x 11.8 m/s^2), so the limit
 only acts on large errors, which is where anti-windup matters."""

@@ -32,28 +32,23 @@ from ..parameters import Parameters
 
 __all__ = [
     "scaled_inertia",
-    "DEFAULT_ACTUATOR_LAG",
-    "DEFAULT_DELAY",
-    "DEFAULT_DISTURBANCE",
-    "DEFAULT_FRICTION",
-    "DEFAULT_NOISE_STD",
     "PRESETS",
     "NonIdealities",
 ]
 
-DEFAULT_FRICTION = Friction(coulomb=1.0, viscous=2.0)
+_DEFAULT_FRICTION = Friction(coulomb=1.0, viscous=2.0)
 """Assumed slider friction: 1 N Coulomb, 2 N s/m viscous, per slider."""
 
-DEFAULT_DISTURBANCE = StepDisturbance(force=(0.5, 0.5), start=0.0)
+_DEFAULT_DISTURBANCE = StepDisturbance(force=(0.5, 0.5), start=0.0)
 """Assumed constant 0.5 N drag force along +X on both sliders, from t = 0."""
 
-DEFAULT_NOISE_STD = 0.1e-6
+_DEFAULT_NOISE_STD = 0.1e-6
 """Assumed encoder read noise [m] (standard deviation, before quantisation)."""
 
-DEFAULT_DELAY = 1.0 / PAPER_EXPERIMENT.control_rate
+_DEFAULT_DELAY = 1.0 / PAPER_EXPERIMENT.control_rate
 """Assumed actuation delay [s]: one control period, 0.5 ms at 2 kHz."""
 
-DEFAULT_ACTUATOR_LAG = 0.2e-3
+_DEFAULT_ACTUATOR_LAG = 0.2e-3
 """Assumed actuator (current loop + amplifier) time constant [s]: 0.2 ms, ~800 Hz bandwidth."""
 
 
@@ -128,20 +123,20 @@ class NonIdealities:
 PRESETS: dict[str, NonIdealities] = {
     "ideal": NonIdealities(quantisation=False),
     "quantisation": NonIdealities(),
-    "noise": NonIdealities(noise_std=DEFAULT_NOISE_STD),
-    "friction": NonIdealities(friction=DEFAULT_FRICTION),
+    "noise": NonIdealities(noise_std=_DEFAULT_NOISE_STD),
+    "friction": NonIdealities(friction=_DEFAULT_FRICTION),
     "mass+10%": NonIdealities(mass_scale=1.1),
     "mass-10%": NonIdealities(mass_scale=0.9),
-    "disturbance": NonIdealities(disturbance=DEFAULT_DISTURBANCE),
-    "delay": NonIdealities(delay=DEFAULT_DELAY),
-    "delay+lag": NonIdealities(delay=DEFAULT_DELAY, actuator_time_constant=DEFAULT_ACTUATOR_LAG),
+    "disturbance": NonIdealities(disturbance=_DEFAULT_DISTURBANCE),
+    "delay": NonIdealities(delay=_DEFAULT_DELAY),
+    "delay+lag": NonIdealities(delay=_DEFAULT_DELAY, actuator_time_constant=_DEFAULT_ACTUATOR_LAG),
     "all": NonIdealities(
-        noise_std=DEFAULT_NOISE_STD,
-        friction=DEFAULT_FRICTION,
+        noise_std=_DEFAULT_NOISE_STD,
+        friction=_DEFAULT_FRICTION,
         mass_scale=1.1,
-        disturbance=DEFAULT_DISTURBANCE,
-        delay=DEFAULT_DELAY,
-        actuator_time_constant=DEFAULT_ACTUATOR_LAG,
+        disturbance=_DEFAULT_DISTURBANCE,
+        delay=_DEFAULT_DELAY,
+        actuator_time_constant=_DEFAULT_ACTUATOR_LAG,
     ),
 }
 """Named settings for the study; each but ``ideal`` includes the 0.2 um quantisation."""

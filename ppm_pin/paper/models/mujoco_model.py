@@ -20,7 +20,7 @@ through ``qfrc_applied`` and leaves ``ctrl`` at zero.
 **MuJoCo's constraints are soft.** The constraint force solves a regularised
 problem (impedance ``solimp``, reference dynamics ``solref``), so the
 accelerations differ from the exact closed chain by an amount set by
-``solimp``'s ``dmax`` (at most :data:`MAX_IMPEDANCE`): about ``(1 - d)/d``
+``solimp``'s ``dmax`` (at most :data:`_MAX_IMPEDANCE`): about ``(1 - d)/d``
 relative. :data:`DEFAULT_SOLIMP` / :data:`DEFAULT_SOLREF` are MuJoCo's own
 defaults; :data:`STIFFEST_SOLIMP` / :data:`STIFFEST_SOLREF` the stiffest it
 accepts. With equality constraints only, the constraint problem is
@@ -51,8 +51,6 @@ __all__ = [
     "mjcf_string",
     "write_mjcf",
     "import_mujoco",
-    "MIN_MUJOCO_VERSION",
-    "MAX_IMPEDANCE",
     "DEFAULT_SOLREF",
     "DEFAULT_SOLIMP",
     "STIFFEST_SOLREF",
@@ -60,10 +58,10 @@ __all__ = [
     "JOINT_NAMES",
 ]
 
-MIN_MUJOCO_VERSION = (3, 7, 0)
+_MIN_MUJOCO_VERSION = (3, 7, 0)
 """Oldest MuJoCo whose ``connect`` constraints include the ``Jdot v`` term."""
 
-MAX_IMPEDANCE = 0.9999
+_MAX_IMPEDANCE = 0.9999
 """MuJoCo's cap on the constraint impedance (``mjMAXIMP``)."""
 
 DEFAULT_SOLREF = (0.02, 1.0)
@@ -74,7 +72,7 @@ STIFFEST_TIMESTEP = 1e-4
 """Time step [s] of the MJCF option (0.1 ms); the stiffest ``solref`` is twice it (MuJoCo's floor)."""
 STIFFEST_SOLREF = (2.0 * STIFFEST_TIMESTEP, 1.0)
 """The stiffest reference dynamics MuJoCo accepts with :data:`STIFFEST_TIMESTEP` (time constant 2 dt)."""
-STIFFEST_SOLIMP = (MAX_IMPEDANCE, MAX_IMPEDANCE, 0.001, 0.5, 2.0)
+STIFFEST_SOLIMP = (_MAX_IMPEDANCE, _MAX_IMPEDANCE, 0.001, 0.5, 2.0)
 """Impedance at MuJoCo's cap everywhere: the least regularised (stiffest) constraint."""
 
 
@@ -84,7 +82,7 @@ _PIP_HINT = "pip install 'ppm_pin[mujoco]'"
 def import_mujoco():
     """Import and return the ``mujoco`` module, or raise :class:`OptionalDependencyError`.
 
-    Raises when MuJoCo is missing or older than :data:`MIN_MUJOCO_VERSION`.
+    Raises when MuJoCo is missing or older than :data:`_MIN_MUJOCO_VERSION`.
     """
     try:
         import mujoco
@@ -93,7 +91,7 @@ def import_mujoco():
             f"the MuJoCo model needs the optional package mujoco >= 3.7.0: {_PIP_HINT}"
         ) from exc
     version = tuple(int(x) for x in mujoco.__version__.split(".")[:3] if x.isdigit())
-    if version < MIN_MUJOCO_VERSION:
+    if version < _MIN_MUJOCO_VERSION:
         raise OptionalDependencyError(
             f"mujoco {mujoco.__version__} is too old: versions before 3.7.0 leave the Jdot v term of "
             f"connect constraints out; {_PIP_HINT}"

@@ -44,7 +44,7 @@ from .experiment_figures import (
 )
 from .identification_report import IdentificationFindings, no_identification_section, reproduce_section
 
-__all__ = ["case_settling_reading", "settling_reading", "write_experiment_report"]
+__all__ = ["settling_reading", "write_experiment_report"]
 
 _MS, _MM, _UM = 1e3, 1e3, 1e6
 
@@ -131,7 +131,7 @@ def settling_reading(t, error, t_start: float, band: float = PAPER_EXPERIMENT.ac
     return out
 
 
-def case_settling_reading(case: CaseResult, params: Parameters) -> list[dict]:
+def _case_settling_reading(case: CaseResult, params: Parameters) -> list[dict]:
     """:func:`settling_reading` of a study case's run: the error of G the case's metrics were taken on."""
     r = case.result
     G = end_effector_path(r.q[0], params)
@@ -189,7 +189,7 @@ def _settling_lines(
     for c in cols:
         if not c.ok:
             continue
-        reading = case_settling_reading(c, params)
+        reading = _case_settling_reading(c, params)
         data.append(
             {
                 "model": c.model_short,

@@ -43,11 +43,7 @@ __all__ = [
     "conclusion",
     "no_identification_section",
     "read_identification",
-    "fit_quality_figure",
-    "shape_matches",
-    "identification_markdown",
     "reproduce_section",
-    "settling_figure",
     "write_identification_report",
 ]
 
@@ -62,7 +58,7 @@ def _num(x: float, digits: int = 2) -> str:
     return "not settled" if not math.isfinite(x) else f"{x:.{digits}f}"
 
 
-def fit_quality_figure(result: SearchResult, names: Sequence[str], fits: Sequence[int]):
+def _fit_quality_figure(result: SearchResult, names: Sequence[str], fits: Sequence[int]):
     """Ranking loss over pairs of the most influential dimensions (every sample; fits circled in red)."""
     free = [d.name for d in result.space.free]
     names = [n for n in names if n in free][:3]
@@ -99,7 +95,7 @@ def fit_quality_figure(result: SearchResult, names: Sequence[str], fits: Sequenc
     return fig
 
 
-def settling_figure(check: FitCheck):
+def _settling_figure(check: FitCheck):
     """Figs. 13-14 style: laser reading of G's X and Y over the settling interval, with the band."""
     fig = _figure(figsize=(10, 3.6))
     band = PAPER_EXPERIMENT.accuracy_band * 1e6
@@ -131,7 +127,7 @@ def _shape_target(result: SearchResult):
     return result.target.shape or FIG_13_14_SHAPE
 
 
-def shape_matches(result: SearchResult) -> np.ndarray:
+def _shape_matches(result: SearchResult) -> np.ndarray:
     """``(n, 2)`` True where an axis' laser reading has the Figs. 13-14 shape of the report."""
     ev = result.evaluation
     return _shape_target(result).matches(ev.settling_ms, ev.shape) & (ev.failed == "")[:, None]
@@ -152,7 +148,7 @@ def _row(result: SearchResult, i: int, why: list[str]) -> str:
     vals = ", ".join(f"{d.name}={ev.values[d.name][i]:.3g}" for d in result.space.free)
     cats = ", ".join(f"{k}={ev.choices[k][i]}" for k in CATEGORICAL)
     ts, acc = ev.settling_ms[i], ev.accuracy_um[i]
-    match = shape_matches(result)[i]
+    match = _shape_matches(result)[i]
     shape = f"{'yes' if match.all() else 'no'} ({_axis_shape(ev, i, 0)} / {_axis_shape(ev, i, 1)})"
     return (
         f"| {i} | {_num(ts[0], 1)} / {_num(ts[1], 1)} | {acc[0]:.2f} / {acc[1]:.2f} | {result.fit_error[i]:.3g} | "
@@ -163,7 +159,7 @@ def _row(result: SearchResult, i: int, why: list[str]) -> str:
 def _shape_lines(result: SearchResult, groups: dict, facts: dict) -> list[str]:
     """The Figs. 13-14 section: which fits (and best candidates) also have the shapes Section V describes."""
     shape = _shape_target(result)
-    match = shape_matches(result)
+    match = _shape_matches(result)
     ev = result.evaluation
     used = result.target.shape is not None
     lines = [
@@ -243,7 +239,7 @@ def _ident_lines(title: str, ident: Identifiability) -> list[str]:
     return lines + [""]
 
 
-def identification_markdown(
+def _identification_markdown(
     result: SearchResult,
     checks: Sequence[FitCheck] = (),
     figures: dict[str, str] | None = None,
@@ -461,17 +457,17 @@ def write_identification_report(
     fits = result.fits("xy")
     infl = identifiability(result, fits).influence
     real = [k for k in infl if k in {d.name for d in result.space.free}]
-    fig = fit_quality_figure(result, real[:3], fits)
+    fig = _fit_quality_figure(result, real[:3], fits)
     p = out / "identification_fit_quality.png"
     fig.savefig(p, dpi=110)
     paths["fit_quality"], figures["fit_quality"] = p, p.name
     best_plausible = [c for c in checks if c.plausible]
     if best_plausible:
-        fig = settling_figure(best_plausible[0])
+        fig = _settling_figure(best_plausible[0])
         p = out / "identification_settling.png"
         fig.savefig(p, dpi=110)
         paths["settling"], figures["settling"] = p, p.name
-    text, facts = identification_markdown(result, checks, figures)
+    text, facts = _identification_markdown(result, checks, figures)
     md_path.write_text(text)
     ev = result.evaluation
     data = {

@@ -29,7 +29,6 @@ ZETA_CMAP = "viridis"
 
 __all__ = [
     "write_montecarlo_report",
-    "montecarlo_figure",
     "montecarlo_plot",
     "montecarlo_markdown",
     "montecarlo_dict",
@@ -94,7 +93,7 @@ def montecarlo_plot(result: MonteCarloResult) -> Figure:
     return fig
 
 
-def montecarlo_figure(result: MonteCarloResult, path: Path) -> Path:
+def _montecarlo_figure(result: MonteCarloResult, path: Path) -> Path:
     """:func:`montecarlo_plot` written to ``path`` (PNG)."""
     path = Path(path)
     fig = montecarlo_plot(result)
@@ -224,7 +223,7 @@ def write_montecarlo_report(result: MonteCarloResult, folder, include_runs: bool
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    png = montecarlo_figure(result, folder / "montecarlo.png")
+    png = _montecarlo_figure(result, folder / "montecarlo.png")
     js = folder / "montecarlo.json"
     js.write_text(
         json.dumps(json_safe(montecarlo_dict(result, include_runs)), indent=1, allow_nan=False) + "\n",

@@ -30,8 +30,6 @@ __all__ = [
     "format_table",
     "format_findings",
     "write_validation_report",
-    "write_json",
-    "write_markdown",
 ]
 
 
@@ -131,7 +129,7 @@ def format_findings(report) -> str:
     return "\n".join(lines)
 
 
-def write_json(report, path) -> Path:
+def _write_json(report, path) -> Path:
     """Write :meth:`ValidationReport.to_dict` as JSON."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -275,7 +273,7 @@ def _md_escape(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def write_markdown(report, out_dir, approval: Any = None, plots: dict | None = None) -> Path:
+def _write_markdown(report, out_dir, approval: Any = None, plots: dict | None = None) -> Path:
     """Write the Markdown report (plots are linked when given as ``{"errors": path, "accel": path}``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -379,6 +377,6 @@ def write_validation_report(report, out_dir, approval: Any = None) -> dict[str, 
         "accel": _plot_accelerations(report, out / f"validation_{name}_accel.png"),
     }
     paths = {k: v for k, v in plots.items() if v is not None}
-    paths["markdown"] = write_markdown(report, out, approval=approval, plots=plots)
-    paths["json"] = write_json(report, out / f"validation_{name}.json")
+    paths["markdown"] = _write_markdown(report, out, approval=approval, plots=plots)
+    paths["json"] = _write_json(report, out / f"validation_{name}.json")
     return paths

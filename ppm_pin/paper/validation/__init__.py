@@ -12,13 +12,12 @@ from .diagnosis import VERIFY_TOL
 from .findings import FINDING_KINDS, Finding, Magnitude
 from .harness import DEFAULT_TOLERANCE, validate
 from .library import AttributionLibrary, default_library
-from .report import CorrectedModel, ValidationReport
+from .report import ValidationReport
 from .sampling import SampleSpec, sample_states
 
 __all__ = [
     "validate",
     "ValidationReport",
-    "CorrectedModel",
     "Finding",
     "Magnitude",
     "FINDING_KINDS",

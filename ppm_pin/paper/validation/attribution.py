@@ -58,15 +58,13 @@ __all__ = [
     "attribute_entry",
     "fit_black_box",
     "EXPLAIN_TOL",
-    "DEPENDENCE_TOL",
-    "MAX_DENOMINATOR",
 ]
 
 EXPLAIN_TOL = 1e-10
 """Largest fit residual, relative to the RMS of the reference entry (per parameter set), of an explanation."""
-DEPENDENCE_TOL = 1e-7
+_DEPENDENCE_TOL = 1e-7
 """A column whose normalised part outside the span of the preferred columns is below this is dropped."""
-MAX_DENOMINATOR = 24
+_MAX_DENOMINATOR = 24
 """Fitted coefficients are rounded to fractions with at most this denominator (then re-checked)."""
 _ROUND_TOL = 1e-6
 MAX_GROUPS = 3
@@ -335,7 +333,7 @@ def _gram_schmidt(A: np.ndarray):
             v = v - Q @ c
             coeff += c
         w = np.linalg.norm(v)
-        if w > DEPENDENCE_TOL:
+        if w > _DEPENDENCE_TOL:
             keep.append(k)
             norms.append(n)
             rs.append(np.append(coeff, w))
@@ -377,7 +375,7 @@ def _groups(cols: list[_Column], A: np.ndarray) -> list[list[int]]:
 
 
 def _round(x: float) -> sp.Expr:
-    f = Fraction(float(x)).limit_denominator(MAX_DENOMINATOR)
+    f = Fraction(float(x)).limit_denominator(_MAX_DENOMINATOR)
     if abs(float(f) - x) <= _ROUND_TOL * max(1.0, abs(x)):
         return sp.Rational(f.numerator, f.denominator)
     return sp.Float(x, 12)

@@ -20,11 +20,11 @@ import numpy as np
 
 from ..models.closed_form import ENTRIES, ENTRY_ROWS
 
-__all__ = ["RowConvention", "IDENTITY", "detect_convention", "FORCE_NAMES", "CONVENTION_GAIN"]
+__all__ = ["RowConvention", "detect_convention"]
 
-FORCE_NAMES = ("F1", "F3")
+_FORCE_NAMES = ("F1", "F3")
 """Names of the two actuator forces of eq. (4), in row order."""
-CONVENTION_GAIN = 4.0
+_CONVENTION_GAIN = 4.0
 """A non-identity convention is reported only if it cuts the summed squared relative error by this factor,
 and leaves each changed row's RMS relative error below 1/2 (the row must mostly agree)."""
 
@@ -66,11 +66,11 @@ class RowConvention:
             return "same convention (F1, F3 along +X, rows in order)"
         parts = []
         if self.order != (0, 1):
-            parts.append(f"rows of eq. (3) in the order [{FORCE_NAMES[1]}, {FORCE_NAMES[0]}]")
+            parts.append(f"rows of eq. (3) in the order [{_FORCE_NAMES[1]}, {_FORCE_NAMES[0]}]")
         for i, s in enumerate(self.signs):
             if s < 0:
                 which = ("first", "second")[i]
-                parts.append(f"{FORCE_NAMES[i]} defined along -X ({which} row of eq. (3) multiplied by -1)")
+                parts.append(f"{_FORCE_NAMES[i]} defined along -X ({which} row of eq. (3) multiplied by -1)")
         return "; ".join(parts)
 
     def to_dict(self) -> dict:
@@ -82,7 +82,7 @@ class RowConvention:
         }
 
 
-IDENTITY = RowConvention()
+_IDENTITY = RowConvention()
 _ALL = tuple(
     RowConvention((s1, s3), order)
     for order in ((0, 1), (1, 0))
@@ -110,8 +110,8 @@ def detect_convention(
         mass matrix, the candidate's symmetry defect ``max |M12 - M21| / scale``.
     """
     with np.errstate(over="ignore", invalid="ignore"):
-        base = _row_costs(ref, cand, IDENTITY, scales)
-        best, best_cost = IDENTITY, base
+        base = _row_costs(ref, cand, _IDENTITY, scales)
+        best, best_cost = _IDENTITY, base
         for conv in _ALL[1:]:
             cost = _row_costs(ref, cand, conv, scales)
             if np.nansum(cost) < np.nansum(best_cost):
@@ -120,11 +120,11 @@ def detect_convention(
     decisive = (
         not best.is_identity
         and np.isfinite(np.sum(base))
-        and np.sum(best_cost) * CONVENTION_GAIN <= np.sum(base)
+        and np.sum(best_cost) * _CONVENTION_GAIN <= np.sum(base)
         and all(best_cost[i] <= 0.25 for i in changed)
     )
     if not decisive:
-        best, best_cost = IDENTITY, base
+        best, best_cost = _IDENTITY, base
     scale_m = max(scales["M12"], scales["M21"])
     evidence = {
         "rows_rms_rel_before": [float(np.sqrt(c)) for c in base],

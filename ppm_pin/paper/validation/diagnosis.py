@@ -34,11 +34,11 @@ from .library import AttributionLibrary, default_library
 from .report import CorrectedModel
 from .sampling import SampleSpec
 
-__all__ = ["Diagnosis", "VERIFY_TOL", "TERMS_SUM_TOL"]
+__all__ = ["Diagnosis", "VERIFY_TOL"]
 
 VERIFY_TOL = 1e-10
 """A corrected model is *verified* when every entry matches the reference to this relative error."""
-TERMS_SUM_TOL = 1e-12
+_TERMS_SUM_TOL = 1e-12
 """A model's terms are used for diagnosis only if they sum to its outputs to this relative error."""
 _FIT_SHARE, _ATTRIBUTION_SHARE = 0.3, 0.6  # of a progress bar: the fit set, then the entries' attribution
 
@@ -206,7 +206,7 @@ class Diagnosis:
             theirs = trusted.evaluate([sym], s.q, s.qd, self.params)[:, 0]
             scale = float(np.sqrt(np.mean(theirs**2))) or 1.0
             diff = float(np.max(np.abs(mine - theirs))) / scale
-            if np.isfinite(diff) and diff <= TERMS_SUM_TOL:
+            if np.isfinite(diff) and diff <= _TERMS_SUM_TOL:
                 continue
             fixed[sym] = library.auxiliary[sym]
             label = terms.auxiliary_equations.get(sym)
@@ -238,7 +238,7 @@ class Diagnosis:
         s = self.sample
         sums = terms.entry_sums(s.q, s.qd, self.params)
         worst = max(float(np.max(np.abs(sums[e] - self.raw[e]))) / self.scales[e] for e in ENTRIES)
-        if not np.isfinite(worst) or worst > TERMS_SUM_TOL:
+        if not np.isfinite(worst) or worst > _TERMS_SUM_TOL:
             notes.append(
                 f"the terms '{terms.name}' do not sum to the model's outputs "
                 f"(max rel difference {worst:.2e}); "

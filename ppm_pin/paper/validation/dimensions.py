@@ -28,7 +28,6 @@ __all__ = [
     "ENTRY_DIMENSIONS",
     "MASS",
     "FORCE",
-    "LENGTH",
     "to_dim",
 ]
 
@@ -46,7 +45,6 @@ def to_dim(dimension: units.Dimension) -> Dim:
 
 
 MASS = to_dim(units.mass)
-LENGTH = to_dim(units.length)
 FORCE = to_dim(units.mass * units.length / units.time**2)
 ENTRY_DIMENSIONS = {"M11": MASS, "M12": MASS, "M21": MASS, "M22": MASS, "C1": FORCE, "C2": FORCE}
 """Dimension every additive term of each entry must have (prismatic actuators: kg and N)."""

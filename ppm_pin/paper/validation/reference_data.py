@@ -26,11 +26,9 @@ __all__ = [
     "reference_data",
     "reference_model",
     "clear_reference_cache",
-    "CACHE_SIZE",
-    "PROGRESS_CHUNKS",
 ]
 
-CACHE_SIZE = 64
+_CACHE_SIZE = 64
 """Number of (params, sample, reference) evaluations kept in memory (least recently used dropped)."""
 
 
@@ -53,13 +51,13 @@ class ReferenceData:
     name: str
 
 
-PROGRESS_CHUNKS = 20
+_PROGRESS_CHUNKS = 20
 """Batches the reference is evaluated in when a progress callback is given."""
 
 _CACHE: "collections.OrderedDict[tuple, ReferenceData]" = collections.OrderedDict()
 
 
-@functools.lru_cache(maxsize=CACHE_SIZE)
+@functools.lru_cache(maxsize=_CACHE_SIZE)
 def reference_model(params: Parameters):
     """The Pinocchio :class:`~ppm_pin.ReferenceModel` of ``params`` (built once per parameter set)."""
     from ..models.reference import ReferenceModel
@@ -86,7 +84,7 @@ def reference_data(
             :class:`~ppm_pin.ReferenceModel` of ``params``); any object with
             ``mass_matrix`` and ``bias`` (and optionally ``dynamics``).
         progress: Called with the fraction of the states evaluated; with it the states are
-            evaluated in :data:`PROGRESS_CHUNKS` batches (the same values, one call each).
+            evaluated in :data:`_PROGRESS_CHUNKS` batches (the same values, one call each).
     """
     p = Parameters.paper() if params is None else params
     spec = SampleSpec() if spec is None else spec
@@ -102,7 +100,7 @@ def reference_data(
         M, C = _evaluate(ref, sample.q, sample.qd)
     else:
         parts = []
-        chunks = np.array_split(np.arange(len(sample.q)), min(PROGRESS_CHUNKS, len(sample.q)))
+        chunks = np.array_split(np.arange(len(sample.q)), min(_PROGRESS_CHUNKS, len(sample.q)))
         for k, idx in enumerate(chunks):
             parts.append(_evaluate(ref, sample.q[idx], sample.qd[idx]))
             progress((k + 1) / len(chunks))
@@ -114,7 +112,7 @@ def reference_data(
         sample=sample, M=M, C=C, seconds=seconds, name=getattr(ref, "name", type(ref).__name__)
     )
     _CACHE[key] = data
-    while len(_CACHE) > CACHE_SIZE:
+    while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
     return data
 
