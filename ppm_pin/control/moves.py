@@ -29,9 +29,10 @@ five-bar, spatial tripod, four-bar leg and geared four-bar of ``tests/mechanisms
 0.5 ms period): one step per period against forty left the recorded states within 7e-8 encoder
 counts with exact readings and 5e-6 counts with the 20-bit / 0.2 um encoders, the tracking and
 end-point errors within 5e-6 counts and the settling times equal; ten steps (the previous rule)
-were within 2e-9 counts. The error scales as ``h^4`` (two steps: 16x smaller), so at the bound
-itself it stays near 1e-3 counts. One step per period is the default for such files (8 to 10x
-fewer plant evaluations than ten). Friction (a ``tanh`` steep near rest), a disturbance or an
+were within 5e-10 counts. The error scales as ``h^4`` (two steps: 16x smaller); at the bound
+itself (stiff variants of the five-bar at ``|lambda| h`` = 0.08-0.10) it was 6e-5 to 3e-4
+counts. One step per period is the default for such files (a tenth of the plant evaluations of
+ten). Friction (a ``tanh`` steep near rest), a disturbance or an
 actuator lag put a fast or non-smooth input inside the period: with any of them the default
 keeps :data:`NONSMOOTH_STEPS` (10) steps per period, the previous rule, more if the bound asks.
 An actuation delay acts on the plant-step grid (:func:`~ppm_pin.control.simulation.delay_steps`):
