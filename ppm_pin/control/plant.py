@@ -497,7 +497,9 @@ def _held_periods(plants, q, qd, F, h: float, n: int, gaps: bool):
     through its plant (the same computation: the model's typed error), and the rest go on."""
     x0 = np.ascontiguousarray(q, dtype=float)
     u0 = np.ascontiguousarray(qd, dtype=float)
-    Fh = np.ascontiguousarray(np.broadcast_to(F, x0.shape), dtype=float)
+    F = np.asarray(F)
+    # np.broadcast_to (a few us of Python) only where the forces are not one row per run already
+    Fh = np.ascontiguousarray(F if F.shape == x0.shape else np.broadcast_to(F, x0.shape), dtype=float)
     datas = [p.data for p in plants]
     qs, qds, g, failed = held_runs(datas, x0, u0, Fh, h, n, gaps)
     while failed >= 0:
