@@ -37,7 +37,7 @@ caller's Python path gives the answer or the error. ``cfg`` is :meth:`CompiledCl
 (the test, then the coefficients).
 
 **Build.** The generated sources are committed (``cpp/closed_form/closed_form_<kind>.c``, written
-by :func:`write_sources`; a test fails when they are stale) and compiled when the package is
+by :func:`_write_sources`; a test fails when they are stale) and compiled when the package is
 installed, by the same CMake build as the closed-chain core (``-O2 -ffp-contract=off``: no fused
 multiply-adds, so the rounding is the same on every machine), into
 ``ppm_pin.paper.symbolic.closed_form_<kind>``. Nothing is compiled at run time.
@@ -80,16 +80,13 @@ __all__ = [
     "CompiledClosedForm",
     "compiled",
     "extension_source",
-    "write_sources",
-    "OPERATIONS",
-    "ABI_VERSION",
     "KINDS",
 ]
 
 _log = logging.getLogger(__name__)
 
-ABI_VERSION = 1
-OPERATIONS = ("dynamics", "forward", "inverse", "forward_derivatives", "inverse_derivatives")
+_ABI_VERSION = 1
+_OPERATIONS = ("dynamics", "forward", "inverse", "forward_derivatives", "inverse_derivatives")
 """The checked entry points of each module, in the order of the generated C."""
 KINDS = ("paper", "derived")
 """The model kinds with a compiled module (eqs. (8)-(14) as printed; derived with sympy)."""
@@ -250,7 +247,7 @@ def extension_source(kind: str) -> str:
         "dynamics": (_STATE_NAMES, hoisted, ()),
         **_solve_plan(_STATE_NAMES, ("F1", "F3"), ("qdd1", "qdd3"), algebra, entry_stage, det, full_stage),
     }
-    assert tuple(plan) == OPERATIONS
+    assert tuple(plan) == _OPERATIONS
     ops = [_op_source(name, *spec, prelude, printer) for name, spec in plan.items()]
     ops += [_loop_source(name, len(spec[0]) // 2, _GROUPS[name]) for name, spec in plan.items()]
     names = {s.name: s for s in PARAMETER_SYMBOLS}
@@ -264,7 +261,7 @@ def extension_source(kind: str) -> str:
         [
             f"#define MODULE_NAME closed_form_{kind}",
             f'#define MODULE_NAME_STR "closed_form_{kind}"',
-            f"#define ABI_VERSION {ABI_VERSION}",
+            f"#define ABI_VERSION {_ABI_VERSION}",
             f"#define N_COEFFS {len(hoist.coefficients)}",
             f"#define N_PARAMS {len(order)}",
             f"#define CONFIG_HEAD {_CONFIG_HEAD}",
@@ -290,7 +287,7 @@ GENERATED_DIR = "cpp/closed_form"
 """Where the generated sources live in the source tree (built by CMakeLists.txt at install)."""
 
 
-def write_sources(directory: Path) -> list[Path]:
+def _write_sources(directory: Path) -> list[Path]:
     """Write ``closed_form_<kind>.c`` of every kind into ``directory`` (the build's sources); return the paths.
 
     For developers after a change to the closed forms or to this generator
@@ -321,8 +318,8 @@ def module(kind: str):
     mod = None
     try:
         mod = importlib.import_module(f"ppm_pin.paper.symbolic.closed_form_{kind}")
-        if getattr(mod, "ABI_VERSION", None) != ABI_VERSION:
-            raise ImportError(f"ABI version {getattr(mod, 'ABI_VERSION', None)} != {ABI_VERSION}")
+        if getattr(mod, "ABI_VERSION", None) != _ABI_VERSION:
+            raise ImportError(f"ABI version {getattr(mod, 'ABI_VERSION', None)} != {_ABI_VERSION}")
     except ImportError as exc:
         _log.warning(
             "the compiled %s closed form is not installed (%s); using the numpy path (reinstall ppm_pin to build it)",
@@ -363,7 +360,7 @@ class CompiledClosedForm:
         self.config = np.concatenate([np.array(head), k])
         self.config.flags.writeable = False
         self.module = mod
-        for name in OPERATIONS:
+        for name in _OPERATIONS:
             setattr(self, name, getattr(mod, name))
 
 
@@ -388,5 +385,5 @@ def _route(kind: str, params: Parameters, check_range: bool) -> CompiledClosedFo
 if __name__ == "__main__":  # python -m ppm_pin.paper.symbolic.compiled [directory]: regenerate the sources
     import sys
 
-    for written in write_sources(Path(sys.argv[1] if len(sys.argv) > 1 else GENERATED_DIR)):
+    for written in _write_sources(Path(sys.argv[1] if len(sys.argv) > 1 else GENERATED_DIR)):
         print(written)

@@ -42,17 +42,17 @@ from ..models.closed_form import BIAS_ENTRIES, MASS_ENTRIES
 from . import _forms
 from .symbols import COORDINATES, VELOCITIES, d1, d1dot, d3, d3dot, l
 
-__all__ = ["PARTIALS", "partial_name", "total_derivative", "partial_exprs"]
+__all__ = ["PARTIALS", "partial_exprs"]
 
 
-def partial_name(entry: str, var: sp.Symbol) -> str:
+def _partial_name(entry: str, var: sp.Symbol) -> str:
     """Name of the partial of ``entry`` with respect to the state symbol ``var``, e.g. ``"dM11_dd1"``."""
     return f"d{entry}_d{var.name}"
 
 
 PARTIALS: tuple[str, ...] = tuple(
-    [partial_name(e, v) for v in COORDINATES for e in MASS_ENTRIES]
-    + [partial_name(e, v) for v in COORDINATES + VELOCITIES for e in BIAS_ENTRIES]
+    [_partial_name(e, v) for v in COORDINATES for e in MASS_ENTRIES]
+    + [_partial_name(e, v) for v in COORDINATES + VELOCITIES for e in BIAS_ENTRIES]
 )
 """Every partial, in a fixed order: ``dM/dd1`` (4), ``dM/dd3`` (4), ``dC/dd1``, ``dC/dd3``,
 ``dC/dd1dot``, ``dC/dd3dot`` (2 each); 16 in all."""
@@ -62,7 +62,7 @@ _DC_DQ = {d1: -1 / (2 * l), d3: 1 / (2 * l)}
 _DV_DQD = {d1dot: sp.S.NegativeOne, d3dot: sp.S.One}
 
 
-def total_derivative(expr: sp.Expr, var: sp.Symbol) -> sp.Expr:
+def _total_derivative(expr: sp.Expr, var: sp.Symbol) -> sp.Expr:
     """``d expr / d var`` for ``expr`` in the prelude variables and/or the state symbols (exact)."""
     c, z, v = _forms.c_sym, _forms.z_sym, _forms.v_sym
     out = sp.diff(expr, var)
@@ -78,8 +78,8 @@ def partial_exprs(form: _forms.EvaluationForm) -> dict[str, sp.Expr]:
     out = {}
     for v in COORDINATES:
         for e in MASS_ENTRIES:
-            out[partial_name(e, v)] = total_derivative(form.exprs[e], v)
+            out[_partial_name(e, v)] = _total_derivative(form.exprs[e], v)
     for v in COORDINATES + VELOCITIES:
         for e in BIAS_ENTRIES:
-            out[partial_name(e, v)] = total_derivative(form.exprs[e], v)
+            out[_partial_name(e, v)] = _total_derivative(form.exprs[e], v)
     return {name: out[name] for name in PARTIALS}

@@ -104,7 +104,6 @@ __all__ = [
     "AUXILIARY",
     "paper_terms",
     "paper_entry",
-    "paper_entry_in_auxiliaries",
     "evaluate_terms",
 ]
 
@@ -240,7 +239,7 @@ def paper_terms() -> dict[str, list[Term]]:
     return {e: list(ts) for e, ts in _terms().items()}
 
 
-def paper_entry_in_auxiliaries(entry: str) -> sp.Expr:
+def _paper_entry_in_auxiliaries(entry: str) -> sp.Expr:
     """Sum of the printed terms of ``entry``, with ``theta2``, ``h1``, ``h2`` kept as symbols."""
     _check_entry(entry)
     return sp.Add(*(t.expr for t in _terms()[entry]))
@@ -257,7 +256,7 @@ def paper_entry(entry: str) -> sp.Expr:
     (sympy does this on construction; both are identities on the branch
     ``0 < theta2 < pi``, not corrections).
     """
-    return _substitute_auxiliaries(paper_entry_in_auxiliaries(entry))
+    return _substitute_auxiliaries(_paper_entry_in_auxiliaries(entry))
 
 
 def _check_entry(entry: str) -> None:
