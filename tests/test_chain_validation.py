@@ -99,7 +99,7 @@ def test_a_correct_closed_form_passes(chains, key, make, nx, nu):
     assert max(s.max_rel for s in report.entries.values()) < AGREE
     assert report.motion.qdd_max_abs < AGREE * 1e3
     assert len(report.sample.q) == N_STATES and report.sample.q.shape == (N_STATES, nx)
-    assert np.abs(report.sample.qd).max() > 0.1  # nonzero velocities
+    assert np.abs(report.sample.v).max() > 0.1  # nonzero velocities
     approval = approve(model, report)
     assert approval.model is model and not approval.overridden
     assert report.failed_checks == () and report.findings == ()

@@ -294,7 +294,7 @@ def test_the_reduced_regressor_is_the_inverse_dynamics(key, references):
     """``S^T Y(q, v, S u' + s) pi`` is the chain's own inverse dynamics (no armature or springs in these files)."""
     chain = references[key]
     report = validate(chain, chain, n_states=24, seed=SEED)  # its states: closed, nonsingular
-    x, u, a = report.sample.q, report.sample.qd, report.sample.qdd
+    x, u, a = report.sample.q, report.sample.v, report.sample.a
     A = reduced_regressor(chain, x, u, a)
     F = chain.inverse_dynamics(x, u, a)
     np.testing.assert_allclose(
@@ -322,11 +322,11 @@ def test_any_model_with_states_is_a_reference(references):
     states = validate(chain, chain, n_states=40, seed=SEED).sample
     hand = _five()
     hand.nq = hand.nv = 2
-    report = validate(_five(("mass", "rod_a", 1.2)), hand, states=(states.q, states.qd, states.qdd))
+    report = validate(_five(("mass", "rod_a", 1.2)), hand, states=(states.q, states.v, states.a))
     assert not report.passed and report.coordinates == ("hip_a", "hip_b")
     assert [f.kind for f in report.findings] == ["unexplained"]
     assert any("attribution to bodies needs a loaded mechanism" in n for n in report.notes)
-    assert validate(_five(), hand, states=(states.q, states.qd, states.qdd)).passed
+    assert validate(_five(), hand, states=(states.q, states.v, states.a)).passed
     with pytest.raises(ArgumentTypeError, match="states=.*validation_states"):
         validate(_five(), hand)
 
@@ -335,13 +335,13 @@ def test_any_model_with_states_is_a_reference(references):
 
         def validation_states(self, n_states, seed=0):
             k = np.random.default_rng(seed).integers(0, len(states.q), n_states)
-            return states.q[k], states.qd[k], states.qdd[k]
+            return states.q[k], states.v[k], states.a[k]
 
     sampled = validate(_five(("velocity", "rod_b")), Sampled(cf.five_bar()), n_states=30, seed=1)
     assert len(sampled.sample.q) == 30 and not sampled.passed
     assert [f.kind for f in sampled.findings] == ["velocity-terms", "unexplained"]
     with pytest.raises(ArgumentTypeError, match="states must be a triple"):
-        validate(_five(), hand, states=(states.q, states.qd))
+        validate(_five(), hand, states=(states.q, states.v))
 
 
 def test_the_report_is_machine_readable(references):

@@ -3,15 +3,15 @@
 The truth is a Pinocchio closed chain (a loaded file, :func:`ppm_pin.load`, or the paper's
 :class:`~ppm_pin.ReferenceModel`); a vectorised closed-form model (e.g. the derived model of
 :mod:`ppm_pin.paper.symbolic`) can stand in for fast batched (Monte-Carlo) runs. The state is the
-independent ``(q, qd)`` only, shape ``(n_runs, n)`` each: the dependent joints are re-assembled
+independent ``(q, v)`` only, shape ``(n_runs, n)`` each: the dependent joints are re-assembled
 from ``q`` at every evaluation, so the loop closure cannot drift (:meth:`Plant.closure_gap`
 reports it).
 
 The generalised forces on the independent coordinates (the paper's sliders: N) are
 
-.. math:: F_{plant} = F + F_{friction}(\\dot q) + F_{disturbance}(t),
+.. math:: \\tau_{plant} = \\tau + \\tau_{friction}(v) + \\tau_{disturbance}(t),
 
-and :func:`rk4_step` integrates ``qdd = M^{-1}(q) (F_plant - C(q, qd))``.
+and :func:`rk4_step` integrates ``a = M^{-1}(q) (tau_plant - C(q, v))``.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def _coefficients(value, name: str, nonnegative: bool = True) -> np.ndarray:
 class Friction:
     """Coulomb + viscous friction on each independent coordinate (the paper's two sliders).
 
-    .. math:: F_f = -F_c \\tanh(\\dot q / v_s) - b\\,\\dot q
+    .. math:: \\tau_f = -F_c \\tanh(v / v_s) - b\\,v
 
     The ``tanh`` regularisation (``v_s`` small) stands in for the sign
     function so the fixed-step integrator stays accurate through velocity
@@ -99,9 +99,9 @@ class Friction:
         """Number of coordinates the coefficients are given for (1: the same for every coordinate)."""
         return max(self.coulomb.size, self.viscous.size)
 
-    def force(self, qd: np.ndarray) -> np.ndarray:
-        """Friction force [N or N m], same shape as ``qd`` ``(..., n)``."""
-        return -self.coulomb * np.tanh(qd / self.smoothing_velocity) - self.viscous * qd
+    def force(self, v: np.ndarray) -> np.ndarray:
+        """Friction force [N or N m], same shape as ``v`` ``(..., n)``."""
+        return -self.coulomb * np.tanh(v / self.smoothing_velocity) - self.viscous * v
 
 
 def _per_run(value, name: str) -> np.ndarray:
@@ -120,13 +120,13 @@ def _per_run(value, name: str) -> np.ndarray:
 class StribeckFriction:
     """Stribeck friction with true stiction: a slider at rest stays at rest (no creep).
 
-    Sliding (``|qd_i| > v_stick``):
+    Sliding (``|v_i| > v_stick``):
 
-    .. math:: F_{f,i} = -\\operatorname{sign}(\\dot q_i)\\,[F_c + (F_s - F_c)
-              e^{-(\\dot q_i / v_S)^2}] - b\\,\\dot q_i
+    .. math:: \\tau_{f,i} = -\\operatorname{sign}(v_i)\\,[F_c + (F_s - F_c)
+              e^{-(v_i / v_S)^2}] - b\\,v_i
 
-    Sticking (``|qd_i| <= v_stick``): the friction is the force that holds the
-    slider, i.e. gives ``qdd_i = -qd_i / tau_stick`` (the residual velocity
+    Sticking (``|v_i| <= v_stick``): the friction is the force that holds the
+    slider, i.e. gives ``a_i = -v_i / tau_stick`` (the residual velocity
     decays in a fraction of a millisecond, so a held slider moves by at most
     ``v_stick tau_stick`` = 0.01 um), clipped to ``+-F_s``. When the holding
     force would exceed ``F_s`` the slider breaks away under ``F_s``. Both
@@ -187,38 +187,38 @@ class StribeckFriction:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise ParameterError(f"{name} must be a finite number > 0, got {v!r}")
 
-    def sliding_force(self, qd: np.ndarray) -> np.ndarray:
-        """The sliding law [N] (used where ``|qd| > v_stick``), same shape as ``qd``."""
-        level = self.coulomb + (self.static - self.coulomb) * np.exp(-((qd / self.stribeck_velocity) ** 2))
-        return -np.sign(qd) * level - self.viscous * qd
+    def sliding_force(self, v: np.ndarray) -> np.ndarray:
+        """The sliding law [N] (used where ``|v| > v_stick``), same shape as ``v``."""
+        level = self.coulomb + (self.static - self.coulomb) * np.exp(-((v / self.stribeck_velocity) ** 2))
+        return -np.sign(v) * level - self.viscous * v
 
-    def force(self, qd: np.ndarray, M: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """Friction [N] ``(n_runs, 2)`` at velocities ``qd``, given ``M`` (n, 2, 2) and ``r = F - C`` (n, 2).
+    def force(self, v: np.ndarray, M: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Friction [N] ``(n_runs, 2)`` at velocities ``v``, given ``M`` (n, 2, 2) and ``r = tau - C`` (n, 2).
 
         ``r`` is every other generalised force on the sliders minus the bias of
-        eq. (3), so that ``qdd = M^{-1} (r + F_f)``.
+        eq. (3), so that ``a = M^{-1} (r + tau_f)``.
 
         The holding forces are computed on the runs with a slow slider only
         (the others slide: one pass of the sliding law), element by element
         the same arithmetic as over the whole batch.
         """
-        f = self.sliding_force(qd)
-        slow = np.abs(qd) <= self.stick_velocity
+        f = self.sliding_force(v)
+        slow = np.abs(v) <= self.stick_velocity
         rows = np.flatnonzero(slow[:, 0] | slow[:, 1])
         if rows.size == 0:
             return f
-        every = rows.size == qd.shape[0]
+        every = rows.size == v.shape[0]
         sub = (lambda x: x) if every else (lambda x: x[rows])
         slow_s, M_s, r_s = sub(slow), sub(M), sub(r)
-        fs = self.static if self.static.shape == qd.shape else np.broadcast_to(self.static, qd.shape)
+        fs = self.static if self.static.shape == v.shape else np.broadcast_to(self.static, v.shape)
         fs = fs if every else fs[rows]
         f_s = np.where(slow_s, 0.0, sub(f))
-        a = -sub(qd) / self.stick_time  # wanted acceleration of a held slider
+        a = -sub(v) / self.stick_time  # wanted acceleration of a held slider
         m11, m12, m21, m22 = M_s[:, 0, 0], M_s[:, 0, 1], M_s[:, 1, 0], M_s[:, 1, 1]
         det = m11 * m22 - m12 * m21
 
         def hold_one(i: int, f_other: np.ndarray) -> np.ndarray:
-            # qdd_i = (M_jj r_i - M_ij r_j) / det = a_i, with r_j = r_j + f_j known
+            # the slider's acceleration (M_jj r_i - M_ij r_j) / det = a_i, with r_j = r_j + f_j known
             j = 1 - i
             mjj, mij = (m22, m12) if i == 0 else (m11, m21)
             ri = (a[:, i] * det + mij * (r_s[:, j] + f_other)) / mjj
@@ -323,7 +323,7 @@ class Plant:
             getattr(model, "dynamics", None)
         ):
             raise ArgumentTypeError(
-                "Plant needs a dynamics model with forward_dynamics(q, qd, F) and dynamics(q, qd) (e.g. "
+                "Plant needs a dynamics model with forward_dynamics(q, v, tau) and dynamics(q, v) (e.g. "
                 f"ppm_pin.load(path) or ReferenceModel()), got {model!r} ({type(model).__name__})"
             )
         if friction is not None and not isinstance(friction, (Friction, StribeckFriction)):
@@ -384,32 +384,32 @@ class Plant:
         """The model's parameter set, where it has one (the paper's robot: Table I), else None."""
         return getattr(self.model, "params", None)
 
-    def generalized_force(self, t: float, qd: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """``F + F_friction + F_disturbance``, ``(n_runs, n)`` (:class:`Friction` only)."""
+    def generalized_force(self, t: float, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``tau + tau_friction(v) + tau_disturbance(t)``, ``(n_runs, n)`` (:class:`Friction` only)."""
         if isinstance(self.friction, StribeckFriction):
             raise ParameterError("StribeckFriction depends on M and C: use Plant.acceleration")
-        total = F
+        total = tau
         if self.friction is not None:
-            total = total + self.friction.force(qd)
+            total = total + self.friction.force(v)
         if self.disturbance is not None:
             total = total + np.asarray(self.disturbance(t), dtype=float)
         return total
 
-    def _stick_slip_acceleration(self, t: float, q, qd, F, friction: StribeckFriction) -> np.ndarray:
-        F_total = F
+    def _stick_slip_acceleration(self, t: float, q, v, tau, friction: StribeckFriction) -> np.ndarray:
+        tau_total = tau
         if self.disturbance is not None:
-            F_total = F_total + np.asarray(self.disturbance(t), dtype=float)
-        M, C = self.model.dynamics(q, qd, **self._with)
-        r = F_total - C
-        r = r + friction.force(qd, M, r)
+            tau_total = tau_total + np.asarray(self.disturbance(t), dtype=float)
+        M, C = self.model.dynamics(q, v, **self._with)
+        r = tau_total - C
+        r = r + friction.force(v, M, r)
         det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
-        qdd = np.empty_like(r)
-        qdd[..., 0] = (M[..., 1, 1] * r[..., 0] - M[..., 0, 1] * r[..., 1]) / det
-        qdd[..., 1] = (M[..., 0, 0] * r[..., 1] - M[..., 1, 0] * r[..., 0]) / det
-        return qdd
+        a = np.empty_like(r)
+        a[..., 0] = (M[..., 1, 1] * r[..., 0] - M[..., 0, 1] * r[..., 1]) / det
+        a[..., 1] = (M[..., 0, 0] * r[..., 1] - M[..., 1, 0] * r[..., 0]) / det
+        return a
 
-    def acceleration(self, t: float, q: np.ndarray, qd: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """``qdd`` at ``(n_runs, n)`` states under actuator forces ``F``.
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``a`` at ``(n_runs, n)`` states under actuator forces ``tau``.
 
         A closed-form model is solved here in closed form (2x2 Cramer's rule
         on its ``M``, ``C``; batched ``numpy.linalg.solve`` costs ~40x the
@@ -418,26 +418,26 @@ class Plant:
         """
         if isinstance(self.friction, StribeckFriction):
             # stiction needs M and C (the holding force); a Pinocchio model gives its reduced M, C
-            return self._stick_slip_acceleration(t, q, qd, F, self.friction)
-        F_total = self.generalized_force(t, qd, F)
+            return self._stick_slip_acceleration(t, q, v, tau, self.friction)
+        tau_total = self.generalized_force(t, v, tau)
         if not self._closed_form:
-            return self.model.forward_dynamics(q, qd, F_total, **self._with)
-        M, C = self.model.dynamics(q, qd)
-        r = F_total - C
+            return self.model.forward_dynamics(q, v, tau_total, **self._with)
+        M, C = self.model.dynamics(q, v)
+        r = tau_total - C
         det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
-        qdd = np.empty_like(r)
-        qdd[..., 0] = (M[..., 1, 1] * r[..., 0] - M[..., 0, 1] * r[..., 1]) / det
-        qdd[..., 1] = (M[..., 0, 0] * r[..., 1] - M[..., 1, 0] * r[..., 0]) / det
-        return qdd
+        a = np.empty_like(r)
+        a[..., 0] = (M[..., 1, 1] * r[..., 0] - M[..., 0, 1] * r[..., 1]) / det
+        a[..., 1] = (M[..., 0, 0] * r[..., 1] - M[..., 1, 0] * r[..., 0]) / det
+        return a
 
-    def rk4_held(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int):
-        """``n`` RK4 steps of ``h`` [s] under the held force ``F`` in one call, or None.
+    def rk4_held(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, n: int):
+        """``n`` RK4 steps of ``h`` [s] under the held force ``tau`` in one call, or None.
 
         Where the model integrates a held force itself
         (:meth:`~ppm_pin.models.closed_chain.ClosedChainModel.rk4_held`: the compiled kernel) and
         the plant adds nothing that depends on time or velocity (no friction, no disturbance),
         the zero-order-hold control period is one call: the same RK4 steps as :func:`rk4_step` on
-        :meth:`acceleration`. Returns ``(q, qd)``, each ``(n_runs, n_steps, n)``; None: step with
+        :meth:`acceleration`. Returns ``(q, v)``, each ``(n_runs, n_steps, n)``; None: step with
         :func:`rk4_step`.
         """
         if not self.held_periods or self.friction is not None or self.disturbance is not None:
@@ -445,19 +445,19 @@ class Plant:
         step = getattr(self.model, "rk4_held", None)
         if step is None:
             return None
-        return step(q, qd, F, h, n, **self._with)
+        return step(q, v, tau, h, n, **self._with)
 
-    def held_period(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int, gaps: bool):
+    def held_period(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, n: int, gaps: bool):
         """:meth:`closure_gap` (with ``gaps``) then :meth:`rk4_held`, in one call of the core, or None.
 
         The same numbers as the two calls (:func:`~ppm_pin.models.chain_runs.held_runs`), for a
         plant with a data of its own (``data=``) on a closed chain the core can step alone, and
-        whatever :meth:`rk4_held` takes. Returns ``(q, qd, gaps)``: ``(n_runs, n_steps, n)`` each
+        whatever :meth:`rk4_held` takes. Returns ``(q, v, gaps)``: ``(n_runs, n_steps, n)`` each
         and ``(n_runs,)`` (None without ``gaps``).
         """
         if not self.one_call or len(q) != 1:  # runs of one data: the front's batch order (all gaps first)
             return None
-        return _held_periods([self], q, qd, F, h, n, gaps)
+        return _held_periods([self], q, v, tau, h, n, gaps)
 
     @property
     def one_call(self) -> bool:
@@ -491,33 +491,35 @@ def _own_data(model):
     return make() if callable(make) else None
 
 
-def _held_periods(plants, q, qd, F, h: float, n: int, gaps: bool):
+def _held_periods(plants, q, v, tau, h: float, n: int, gaps: bool):
     """Run ``r`` of ``plants[r]`` (each with its data): the gap and the held period in one core call
     (:func:`~ppm_pin.models.chain_runs.held_runs`); a run the core does not finish is repeated
     through its plant (the same computation: the model's typed error), and the rest go on."""
-    x0 = np.ascontiguousarray(q, dtype=float)
-    u0 = np.ascontiguousarray(qd, dtype=float)
-    F = np.asarray(F)
+    q0 = np.ascontiguousarray(q, dtype=float)
+    v0 = np.ascontiguousarray(v, dtype=float)
+    tau = np.asarray(tau)
     # np.broadcast_to (a few us of Python) only where the forces are not one row per run already
-    Fh = np.ascontiguousarray(F if F.shape == x0.shape else np.broadcast_to(F, x0.shape), dtype=float)
+    tau_h = np.ascontiguousarray(
+        tau if tau.shape == q0.shape else np.broadcast_to(tau, q0.shape), dtype=float
+    )
     datas = [p.data for p in plants]
-    qs, qds, g, failed = held_runs(datas, x0, u0, Fh, h, n, gaps)
+    qs, vs, g, failed = held_runs(datas, q0, v0, tau_h, h, n, gaps)
     while failed >= 0:
         r, row = failed, slice(failed, failed + 1)
         plant = plants[r]
         if g is not None:
-            g[r] = cast(np.ndarray, plant.closure_gap(x0[row]))[0]
-        out = plant.rk4_held(x0[row], u0[row], Fh[row], h, n)
-        qs[r], qds[r] = out[0][0], out[1][0]
+            g[r] = cast(np.ndarray, plant.closure_gap(q0[row]))[0]
+        out = plant.rk4_held(q0[row], v0[row], tau_h[row], h, n)
+        qs[r], vs[r] = out[0][0], out[1][0]
         rest = slice(r + 1, None)
         if r + 1 == len(plants):
             break
-        more = held_runs(datas[rest], x0[rest], u0[rest], Fh[rest], h, n, gaps)
-        qs[rest], qds[rest] = more[0], more[1]
+        more = held_runs(datas[rest], q0[rest], v0[rest], tau_h[rest], h, n, gaps)
+        qs[rest], vs[rest] = more[0], more[1]
         if g is not None:
             g[rest] = more[2]
         failed = -1 if more[3] < 0 else r + 1 + more[3]
-    return qs, qds, g
+    return qs, vs, g
 
 
 class PerRunPlant:
@@ -558,37 +560,37 @@ class PerRunPlant:
             raise ParameterError(f"this PerRunPlant has {len(self.plants)} runs, the state {q.shape[0]}")
         return q.shape[0]
 
-    def acceleration(self, t: float, q: np.ndarray, qd: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """``qdd`` of every run, each by its own model."""
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``a`` of every run, each by its own model."""
         self._runs(q)
-        F = np.broadcast_to(F, q.shape)
+        tau = np.broadcast_to(tau, q.shape)
         return np.stack(
             [
-                p.acceleration(t, q[i : i + 1], qd[i : i + 1], F[i : i + 1])[0]
+                p.acceleration(t, q[i : i + 1], v[i : i + 1], tau[i : i + 1])[0]
                 for i, p in enumerate(self.plants)
             ]
         )
 
-    def rk4_held(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int):
+    def rk4_held(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, n: int):
         """Every run's held period in its model's compiled core, or None where any cannot."""
         self._runs(q)
-        F = np.broadcast_to(F, q.shape)
-        xs, us = [], []
+        tau = np.broadcast_to(tau, q.shape)
+        qs, vs = [], []
         for i, p in enumerate(self.plants):
             # each run as a (1, n) batch: the model's fast route (the same core call as for (n,))
-            out = p.rk4_held(q[i : i + 1], qd[i : i + 1], F[i : i + 1], h, n)
+            out = p.rk4_held(q[i : i + 1], v[i : i + 1], tau[i : i + 1], h, n)
             if out is None:
                 return None
-            xs.append(out[0][0])
-            us.append(out[1][0])
-        return np.stack(xs), np.stack(us)
+            qs.append(out[0][0])
+            vs.append(out[1][0])
+        return np.stack(qs), np.stack(vs)
 
-    def held_period(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int, gaps: bool):
+    def held_period(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, n: int, gaps: bool):
         """Every run's :meth:`Plant.held_period` in one call of the core, or None where any cannot."""
         self._runs(q)
         if not all(p.one_call for p in self.plants):
             return None
-        return _held_periods(self.plants, q, qd, F, h, n, gaps)
+        return _held_periods(self.plants, q, v, tau, h, n, gaps)
 
     @property
     def has_closure(self) -> bool:

@@ -60,23 +60,23 @@ class ChainSample:
     """States of a closed chain drawn around its reference configuration (:func:`sample_chain_states`).
 
     Attributes:
-        q: Independent coordinates ``x``, ``(N, nx)`` [rad or m; a floating base's position [m]
+        q: Independent coordinates, ``(N, nq)`` [rad or m; a floating base's position [m]
             and unit quaternion ``(x, y, z, w)``].
-        qd: Their velocities ``u``, ``(N, nu)`` [rad/s or m/s].
-        qdd: Typical accelerations, ``(N, nu)`` [rad/s^2 or m/s^2].
+        v: Their velocities, ``(N, nv)`` [rad/s or m/s].
+        a: Typical accelerations, ``(N, nv)`` [rad/s^2 or m/s^2].
         dropped: States drawn but left out: the loop does not close there, or the closed pose
             is singular (:data:`~ppm_pin.models.closed_chain.SINGULARITY_TOLERANCE`).
-        half_width: Half-width of the box per velocity coordinate (the tangent space of ``x``,
-            ``(nu,)``) [rad or m].
-        centre: The reference coordinates the box is centred on, ``(nx,)``.
+        half_width: Half-width of the box per velocity coordinate (the tangent space of ``q``,
+            ``(nv,)``) [rad or m].
+        centre: The reference coordinates the box is centred on, ``(nq,)``.
         linear: Per velocity coordinate, whether it is a length [m] (else an angle [rad]).
         labels: Per velocity coordinate, a name: the joint's, or ``{root}.vx`` ... ``{root}.wz``
             for the 6 of a floating base (LOCAL frame: linear, then angular).
     """
 
     q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
     dropped: int
     half_width: np.ndarray
     centre: np.ndarray
@@ -100,8 +100,8 @@ def sample_chain_states(
     ``length_scale``); ``(+)`` is addition, and on a floating base the free-flyer's integration
     on its Lie group (``pin.integrate``: the root moves by up to ``span * L`` along each of its
     LOCAL axes and turns by a rotation vector of up to ``span`` [rad] per axis, so its
-    quaternion stays a unit one). Velocities uniform in ``|qd_i| <= qd_max``, accelerations in
-    ``|qdd_i| <= qdd_max`` (per coordinate, in its own unit). A drawn position where the loops
+    quaternion stays a unit one). Velocities uniform in ``|v_i| <= qd_max``, accelerations in
+    ``|a_i| <= qdd_max`` (per coordinate, in its own unit). A drawn position where the loops
     do not close or the closed pose is singular is left out (counted in ``dropped``); if more
     than half are, the box is too large for this mechanism and
     :class:`~ppm_pin.errors.ValidationError` says so.
@@ -123,8 +123,8 @@ def sample_chain_states(
     centre = chain.reference_coordinates()
     rng = np.random.default_rng(seed)
     dx = rng.uniform(-1.0, 1.0, (n_states, chain.nv)) * half
-    qd = rng.uniform(-qd_max, qd_max, (n_states, chain.nv))
-    qdd = rng.uniform(-qdd_max, qdd_max, (n_states, chain.nv))
+    v = rng.uniform(-qd_max, qd_max, (n_states, chain.nv))
+    a = rng.uniform(-qdd_max, qdd_max, (n_states, chain.nv))
     if chain.floating_base is None:
         x = centre + dx
     else:
@@ -144,7 +144,7 @@ def sample_chain_states(
             f"{dropped} of {n_states} states drawn within +-{half.tolist()} of the reference coordinates "
             f"{centre.tolist()} of {chain.name!r} do not close or are singular; sample a smaller box (span)"
         )
-    out = [a[keep] for a in (x, qd, qdd)]
-    for a in out:
-        a.setflags(write=False)
+    out = [s[keep] for s in (x, v, a)]
+    for s in out:
+        s.setflags(write=False)
     return ChainSample(out[0], out[1], out[2], dropped, half, centre, linear, labels)

@@ -347,7 +347,7 @@ def _checks(
     ``None`` when the differences ran on a subset)."""
     n = len(names)
     defined = _defined(M_c, b_c)
-    x, u, a = sample.q, sample.qd, sample.qdd
+    x, u, a = sample.q, sample.v, sample.a
     entry_scale = np.array([[scales[e] for e in entry_names(n)[i * n : (i + 1) * n]] for i in range(n)])
     diag = np.diag(entry_scale).copy()
     xd, ud = x[defined], u[defined]
@@ -491,7 +491,7 @@ def validate(
             f"model {getattr(candidate, 'name', candidate)!r}: its coordinates {list(declared)} do not match the "
             f"independent coordinates of the reference: {list(joints)} (in that order)"
         )
-    x, u, a = sample.q, sample.qd, sample.qdd
+    x, u, a = sample.q, sample.v, sample.a
     t0 = time.perf_counter()
     if reference_values is not None:
         M_r, b_r = (np.asarray(v, dtype=float) for v in reference_values)
@@ -612,7 +612,7 @@ def _attribute(
 ) -> list[NamedFinding]:
     """Step 4's second part: the parts of b, then the bodies (:mod:`~ppm_pin.validation.inertial_attribution`)."""
     n = len(names)
-    x, u, a = sample.q, sample.qd, sample.qdd
+    x, u, a = sample.q, sample.v, sample.a
     all_names = entry_names(n)
     scale_M, scale_b = _scales(scales, n)
     with np.errstate(invalid="ignore"):
