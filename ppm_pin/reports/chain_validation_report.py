@@ -24,6 +24,8 @@ from ..validation.statistics import entry_names
 
 __all__ = [
     "chain_entry_figure",
+    "checks_markdown",
+    "format_checks",
     "format_chain_table",
     "write_chain_report",
     "RATIO_CMAP",
@@ -52,6 +54,36 @@ _ANNOTATE_UP_TO = 10
 def _state(values, limit: int = 8) -> str:
     shown = ", ".join(f"{v:.4g}" for v in values[:limit])
     return shown + (f", ... ({len(values)} in all)" if len(values) > limit else "")
+
+
+def format_checks(checks, notes=()) -> list[str]:
+    """The checks (:class:`~ppm_pin.validation.Check`) as plain-text lines for a terminal:
+    ``checks:``, then one :meth:`~ppm_pin.validation.Check.summary` per check, then ``notes``
+    (remarks on the checks)."""
+    lines = ["checks:", *(f"  {c.summary()}" for c in checks)] if checks else ["checks: none run"]
+    return lines + [f"  note: {n}" for n in notes]
+
+
+def checks_markdown(checks, notes=()) -> list[str]:
+    """The ``## Checks`` section of a Markdown report: one table row per check (kind, verdict,
+    measured defect, tolerance, evidence), then ``notes`` (remarks on the checks) as a list."""
+    lines = ["## Checks", ""]
+    if checks:
+        lines += [
+            "| check | passed | measured | tolerance | evidence |",
+            "| --- | --- | ---: | ---: | --- |",
+        ]
+        for c in checks:
+            evidence = c.evidence.replace("|", "\\|")
+            lines.append(
+                f"| {c.kind} | {'yes' if c.passed else '**no**'} | {c.measured:.3e} | {c.tolerance:.1e} "
+                f"| {evidence} |"
+            )
+    else:
+        lines.append("None run.")
+    if notes:
+        lines += [""] + [f"- {n}" for n in notes]
+    return lines + [""]
 
 
 def format_chain_table(report) -> str:
@@ -86,8 +118,7 @@ def format_chain_table(report) -> str:
         f"worst entry {report.entry_label(worst.entry)} at x = [{_state(worst.worst_q)}], "
         f"u = [{_state(worst.worst_qd)}]",
         "",
-        "checks:",
-        *(f"  {c.summary()}" for c in report.checks),
+        *format_checks(report.checks),
         "",
         report.summary(),
     ]
@@ -220,18 +251,8 @@ def _write_chain_markdown(report, out_dir, plot: Path | None = None) -> Path:
     ]
     if plot is not None:
         lines += [f"![Largest error of each entry]({Path(plot).name})", ""]
-    lines += [
-        "## Checks",
-        "",
-        "| check | passed | measured | tolerance | evidence |",
-        "| --- | --- | ---: | ---: | --- |",
-    ]
-    for c in report.checks:
-        evidence = c.evidence.replace("|", "\\|")
-        lines.append(
-            f"| {c.kind} | {'yes' if c.passed else '**no**'} | {c.measured:.3e} | {c.tolerance:.1e} | {evidence} |"
-        )
-    lines += ["", "## Findings", ""]
+    lines += checks_markdown(report.checks)
+    lines += ["## Findings", ""]
     if report.findings:
         lines += [f"- **{f.kind}**: {f.text}" for f in report.findings]
     else:

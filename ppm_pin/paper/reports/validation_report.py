@@ -4,7 +4,10 @@
 (slugified):
 
 - ``validation_<name>.md``: verdict, per-entry table, convention, effect on
-  accelerations, findings with evidence and corrections, the corrected model;
+  accelerations, the engine's checks of ``M`` and ``C`` (symmetry, positive definiteness, skew of
+  ``Mdot - 2C``, power balance: measured against their tolerances, the engine's
+  :func:`~ppm_pin.reports.chain_validation_report.checks_markdown`), findings with evidence and
+  corrections, the corrected model;
 - ``validation_<name>_errors.png``: each entry's error over the ``(d1, d3)`` grid
   of the sample (after undoing any row convention), relative to what the
   tolerance allows, with the pass mark and each entry's verdict;
@@ -20,7 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from ...reports.chain_validation_report import RATIO_CMAP, RATIO_DECADES_ABOVE, RATIO_DECADES_BELOW, slug
+from ...reports.chain_validation_report import (
+    RATIO_CMAP,
+    RATIO_DECADES_ABOVE,
+    RATIO_DECADES_BELOW,
+    checks_markdown,
+    format_checks,
+    slug,
+)
 from ...validation.statistics import solve_accelerations, with_entries
 from ..models.closed_form import ENTRIES
 
@@ -38,7 +48,7 @@ def _row(cells, widths):
 
 
 def format_table(report) -> str:
-    """The per-entry table and verdict as plain text for a terminal."""
+    """The per-entry table, the engine's checks and the verdict as plain text for a terminal."""
     head = (
         "entry",
         "unit",
@@ -88,6 +98,7 @@ def format_table(report) -> str:
             f"(as given: force error max {r.force_max_abs:.3e} N, "
             f"acceleration error {r.qdd_max_abs:.3e} m/s^2)"
         )
+    lines += format_checks(report.checks, report.check_notes)
     lines.append(
         f"verdict: {'PASSED' if report.passed else 'FAILED'}"
         f" (reference {report.timing.get('reference', float('nan')):.2f} s, total "
@@ -323,6 +334,7 @@ def _write_markdown(report, out_dir, approval: Any = None, plots: dict | None = 
         ):
             if plots.get(key):
                 lines += [f"![{title}]({Path(plots[key]).name})", ""]
+    lines += checks_markdown(report.checks, report.check_notes)
     lines += ["## Findings", ""]
     if not report.findings:
         lines += ["None: the model agrees with the reference within the tolerance.", ""]
@@ -360,7 +372,8 @@ def _write_markdown(report, out_dir, approval: Any = None, plots: dict | None = 
         "",
         f"Timing: reference {t.get('reference', 0):.3f} s (first evaluation "
         f"{t.get('reference_first_evaluation', t.get('reference', 0)):.3f} s), model "
-        f"{t.get('candidate', 0):.4f} s, diagnosis {t.get('diagnosis', 0):.3f} s.",
+        f"{t.get('candidate', 0):.4f} s, checks {t.get('checks', 0):.3f} s, diagnosis "
+        f"{t.get('diagnosis', 0):.3f} s.",
         "",
     ]
     path.write_text("\n".join(lines))
