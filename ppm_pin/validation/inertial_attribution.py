@@ -341,23 +341,21 @@ def bias_part_findings(
             configuration.append(i)
     out = []
     if velocity:
-        shown = "; ".join(
-            f"C{i + 1} ({names[i]}): max {max(absolute['velocity'][i], absolute['damping'][i]):.3g} {units[i]} "
-            f"({max(rel['velocity'][i], rel['damping'][i]):.2e} of the entry's scale)"
-            for i in velocity
-        )
         which = (
             "the velocity-product part (Coriolis, centrifugal)"
             if all(rel["damping"][i] <= tol for i in velocity)
             else "the part that depends on the velocities (velocity products, dampers)"
         )
         out.append(
-            NamedFinding(
+            _part_finding(
                 "velocity-terms",
-                f"{which} differs, the configuration part (gravity, springs) agrees: {shown}",
-                coordinates=tuple(names[i] for i in velocity),
-                entries=tuple(f"C{i + 1}" for i in velocity),
-                details={
+                f"{which} differs, the configuration part (gravity, springs) agrees",
+                velocity,
+                names,
+                units,
+                [max(absolute["velocity"][i], absolute["damping"][i]) for i in velocity],
+                [max(rel["velocity"][i], rel["damping"][i]) for i in velocity],
+                {
                     "velocity_max_rel": [float(rel["velocity"][i]) for i in velocity],
                     "damping_max_rel": [float(rel["damping"][i]) for i in velocity],
                     "configuration_max_rel": [float(rel["configuration"][i]) for i in velocity],
@@ -365,21 +363,43 @@ def bias_part_findings(
             )
         )
     if configuration:
-        shown = "; ".join(
-            f"C{i + 1} ({names[i]}): max {absolute['configuration'][i]:.3g} {units[i]} "
-            f"({rel['configuration'][i]:.2e} of the entry's scale)"
-            for i in configuration
-        )
         out.append(
-            NamedFinding(
+            _part_finding(
                 "configuration-terms",
-                f"the configuration part (gravity, springs) differs, the velocity-dependent part agrees: {shown}",
-                coordinates=tuple(names[i] for i in configuration),
-                entries=tuple(f"C{i + 1}" for i in configuration),
-                details={
+                "the configuration part (gravity, springs) differs, the velocity-dependent part agrees",
+                configuration,
+                names,
+                units,
+                [absolute["configuration"][i] for i in configuration],
+                [rel["configuration"][i] for i in configuration],
+                {
                     "configuration_max_rel": [float(rel["configuration"][i]) for i in configuration],
                     "velocity_max_rel": [float(rel["velocity"][i]) for i in configuration],
                 },
             )
         )
     return out
+
+
+def _part_finding(
+    kind: str,
+    head: str,
+    rows: list[int],
+    names: tuple[str, ...],
+    units: tuple[str, ...],
+    largest: list,
+    relative: list,
+    details: dict,
+) -> NamedFinding:
+    """``"<head>: C2 (knee): max 0.31 N m (4.1e-02 of the entry's scale); ..."`` over bias ``rows``."""
+    shown = "; ".join(
+        f"C{i + 1} ({names[i]}): max {a:.3g} {units[i]} ({r:.2e} of the entry's scale)"
+        for i, a, r in zip(rows, largest, relative)
+    )
+    return NamedFinding(
+        kind,
+        f"{head}: {shown}",
+        coordinates=tuple(names[i] for i in rows),
+        entries=tuple(f"C{i + 1}" for i in rows),
+        details=details,
+    )
