@@ -304,10 +304,14 @@ def detect_coordinate_map(
 
     Args:
         evaluate: The candidate's checked values ``(x, u) -> (M, b)``.
-        x, u: The sampled states ``(N, nx)``, ``(N, nu)`` (reference coordinates).
-        M_ref, b_ref: The reference there.
-        scale_M, scale_b: Each entry's scale ``(nu, nu)``, ``(nu,)``.
-        names, linear: The velocity coordinates' names and kinds.
+        x: The sampled configurations ``(N, nq)`` (reference coordinates).
+        u: The sampled velocities ``(N, nv)``.
+        M_ref: The reference's mass matrices there ``(N, nv, nv)``.
+        b_ref: The reference's bias forces there ``(N, nv)``.
+        scale_M: Each mass-matrix entry's scale ``(nv, nv)``.
+        scale_b: Each bias entry's scale ``(nv,)``.
+        names: The velocity coordinates' names.
+        linear: Whether each velocity coordinate is a length (True) or an angle.
         tol: The entries' relative tolerance.
         root: Leading velocity coordinates of a free-flyer root (not mapped).
 
