@@ -326,13 +326,17 @@ EXTREME_CASES = {
         ["simulate", "--delay-ms", "1e6"],
         "--delay-ms 1e+06: allowed: < 200 ms",
     ),
-    "validate --qd-max 1e300 (the reference overflows)": (
-        ["validate", "--model", "derived", "--n-states", "8", "--qd-max", "1e300"],
-        "--qd-max 1e+300 m/s",
+    "validate --v-max 1e300 (the reference overflows)": (
+        ["validate", "--model", "derived", "--n-states", "8", "--v-max", "1e300"],
+        "--v-max 1e+300 m/s",
     ),
-    "validate --qd-max 0": (
-        ["validate", "--qd-max", "0"],
-        "argument --qd-max: got 0; allowed: a finite number > 0",
+    "validate --v-max 0": (
+        ["validate", "--v-max", "0"],
+        "argument --v-max: got 0; allowed: a finite number > 0",
+    ),
+    "validate --a-max -1": (
+        ["validate", "--a-max", "-1"],
+        "argument --a-max: got -1; allowed: a finite number > 0",
     ),
     "simulate --mass-scale 5e-324 (a mass underflows to 0)": (
         ["simulate", "--mass-scale", "5e-324"],

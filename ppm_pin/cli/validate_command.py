@@ -28,7 +28,7 @@ def _validation_model_choices():
 
 def add_validate(p: argparse.ArgumentParser) -> None:
     from ..paper.validation.harness import DEFAULT_TOLERANCE
-    from ..validation.sampling import DEFAULT_N_STATES, DEFAULT_QD_MAX
+    from ..validation.sampling import DEFAULT_A_MAX, DEFAULT_N_STATES, DEFAULT_V_MAX
 
     choices = _validation_model_choices()
     p.add_argument(
@@ -74,11 +74,19 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         help=f"relative tolerance per entry [-] (default {DEFAULT_TOLERANCE:g})",
     )
     p.add_argument(
-        "--qd-max",
+        "--v-max",
         type=real("m/s", 0.0, strict=True),
-        default=DEFAULT_QD_MAX,
-        help=f"largest actuator speed sampled [m/s] (default {DEFAULT_QD_MAX:g}; with --reference, of each "
-        "independent coordinate, in rad/s for an angle)",
+        default=DEFAULT_V_MAX,
+        help=f"largest speed sampled per coordinate [m/s] (default {DEFAULT_V_MAX:g}: the paper's actuators; "
+        "with --reference, of each independent coordinate, in rad/s for an angle)",
+    )
+    p.add_argument(
+        "--a-max",
+        type=real("m/s^2", 0.0, strict=True),
+        default=DEFAULT_A_MAX,
+        help=f"largest typical acceleration sampled per coordinate [m/s^2] (default {DEFAULT_A_MAX:g}; the "
+        "effect of a model's error on accelerations and forces is measured at these; with --reference, "
+        "rad/s^2 for an angle)",
     )
 
 
@@ -124,7 +132,8 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
             tol=args.tol,
             seed=args.seed,
             span=span,
-            qd_max=args.qd_max,
+            v_max=args.v_max,
+            a_max=args.a_max,
         )
     except PPMError:
         raise
@@ -166,7 +175,8 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
         "centre": report.sample.centre,
         "tol": args.tol,
         "seed": args.seed,
-        "qd_max": args.qd_max,
+        "v_max": args.v_max,
+        "a_max": args.a_max,
         "failed_entries": list(report.failed_entries),
         "failed_checks": list(report.failed_checks),
         "checks": full["checks"],
@@ -237,7 +247,13 @@ def run_validate(args: argparse.Namespace) -> int:
     from ..reports.chain_validation_report import slug
 
     params = Parameters.paper()
-    settings = {"n_states": args.n_states, "tol": args.tol, "seed": args.seed, "qd_max": args.qd_max}
+    settings = {
+        "n_states": args.n_states,
+        "tol": args.tol,
+        "seed": args.seed,
+        "v_max": args.v_max,
+        "a_max": args.a_max,
+    }
     model = _model_to_validate(args.model, params, settings)
     name = slug(getattr(model, "name", args.model))
     if folder is not None:
@@ -246,10 +262,10 @@ def run_validate(args: argparse.Namespace) -> int:
     try:
         with progress_bar(f"validating {args.model}", 100, "%", is_quiet(args)) as bar:
             report = validate(model, **settings, progress=fraction_callback(bar))
-    except ModelEvaluationError as exc:  # e.g. --qd-max 1e300: qd^2 overflows at the sampled states
+    except ModelEvaluationError as exc:  # e.g. --v-max 1e300: v^2 overflows at the sampled states
         raise ModelEvaluationError(
-            f"at the states sampled (--n-states {args.n_states}, --qd-max {args.qd_max:g} m/s, "
-            f"--seed {args.seed}): {exc}"
+            f"at the states sampled (--n-states {args.n_states}, --v-max {args.v_max:g} m/s, "
+            f"--a-max {args.a_max:g} m/s^2, --seed {args.seed}): {exc}"
         ) from None
     written = {}
     if folder is not None:
@@ -262,7 +278,8 @@ def run_validate(args: argparse.Namespace) -> int:
         "n_states": args.n_states,
         "tol": args.tol,
         "seed": args.seed,
-        "qd_max_m_s": args.qd_max,
+        "v_max_m_s": args.v_max,
+        "a_max_m_s2": args.a_max,
         "table": format_table(report),
         "findings": format_findings(report),
         "files": {k: str(v) for k, v in written.items()},

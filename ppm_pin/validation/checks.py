@@ -1,7 +1,7 @@
 """Properties every correct model of a mechanism has, tested on the candidate alone: :class:`Check`.
 
 A model of the reduced dynamics of a holonomic mechanism in its independent coordinates
-``x`` (velocities ``u``), ``F = M(x) u' + b(x, u)``, is a Lagrangian system: whatever the
+``q`` (velocities ``v``), ``F = M(q) a + b(q, v)``, is a Lagrangian system: whatever the
 mechanism, ``M`` is symmetric and positive definite, and the velocity-dependent part of ``b``
 is fixed by ``M``. These checks read the candidate's own outputs (no reference) at the sampled
 states, so they say *what kind* of error a model has before any comparison:
@@ -16,27 +16,27 @@ states, so they say *what kind* of error a model has before any comparison:
     the smallest eigenvalue of :math:`D^{-1/2} \\tfrac12 (M + M^T) D^{-1/2}` (``D`` the diagonal
     of the reference's entry scales, so the test is unit-free) must exceed ``tol`` at every state.
 ``skew``
-    with the Coriolis matrix :math:`C(x, u)` of the candidate's bias and :math:`\\dot M` along
+    with the Coriolis matrix :math:`C(q, v)` of the candidate's bias and :math:`\\dot M` along
     the motion, :math:`N = \\dot M - 2 C` must be skew-symmetric, :math:`N + N^T = 0`
-    (the Christoffel form of ``C``; only in true coordinates, ``nx == nu``: a free-flyer root's
+    (the Christoffel form of ``C``; only in true coordinates, ``nq == nv``: a free-flyer root's
     LOCAL velocities are quasi-velocities, for which only the power balance below holds).
 ``power-balance``
-    along the sampled motion ``(x, u, u')``:
-    :math:`u^T (F - g - d) = \\tfrac{d}{dt} \\tfrac12 u^T M u = u^T M u' + \\tfrac12 u^T \\dot M u`,
-    ``F = M u' + b`` the candidate's inverse dynamics, ``g = b(x, 0)`` its configuration part
-    (gravity, springs) and ``d`` the part of ``b`` odd in ``u`` (dampers).
+    along the sampled motion ``(q, v, a)``:
+    :math:`v^T (F - g - d) = \\tfrac{d}{dt} \\tfrac12 v^T M v = v^T M a + \\tfrac12 v^T \\dot M v`,
+    ``F = M a + b`` the candidate's inverse dynamics, ``g = b(q, 0)`` its configuration part
+    (gravity, springs) and ``d`` the part of ``b`` odd in ``v`` (dampers).
 
-**How C is had from b.** The bias splits by its parity in ``u``:
-``b(x, u) = g(x) + d(x, u) + h(x, u)`` with ``g = b(x, 0)``, ``d = (b(x, u) - b(x, -u)) / 2`` and
-the velocity-product part ``h = (b(x, u) + b(x, -u)) / 2 - g`` (exact splits, no step). For a
-Lagrangian model ``h = Gamma(u, u)`` is quadratic, with ``Gamma`` the Christoffel symbols (symmetric
-in their two velocity slots), so the Christoffel ``C(x, u) = Gamma(u, .)`` is had by polarisation,
-``C e_j = (h(u + s e_j) - h(u - s e_j)) / (4 s)``, exact for a quadratic ``h`` at any ``s`` (``s =
-|u|`` keeps the magnitudes of the evaluations those of the sample): ``4 n + 3`` evaluations of ``b``
+**How C is had from b.** The bias splits by its parity in ``v``:
+``b(q, v) = g(q) + d(q, v) + h(q, v)`` with ``g = b(q, 0)``, ``d = (b(q, v) - b(q, -v)) / 2`` and
+the velocity-product part ``h = (b(q, v) + b(q, -v)) / 2 - g`` (exact splits, no step). For a
+Lagrangian model ``h = Gamma(v, v)`` is quadratic, with ``Gamma`` the Christoffel symbols (symmetric
+in their two velocity slots), so the Christoffel ``C(q, v) = Gamma(v, .)`` is had by polarisation,
+``C e_j = (h(v + s e_j) - h(v - s e_j)) / (4 s)``, exact for a quadratic ``h`` at any ``s`` (``s =
+|v|`` keeps the magnitudes of the evaluations those of the sample): ``4 n + 3`` evaluations of ``b``
 per state batch, no difference step.
 
 **How Mdot is had.** Central differences of the candidate's ``M`` along the motion,
-:math:`D(h) = (M(x \\oplus h u) - M(x \\ominus h u)) / (2 h)`, at ``h`` and ``h / 2`` combined by
+:math:`D(h) = (M(q \\oplus h v) - M(q \\ominus h v)) / (2 h)`, at ``h`` and ``h / 2`` combined by
 Richardson, :math:`\\dot M \\approx (4 D(h/2) - D(h)) / 3`; ``(+)`` the integration of the
 coordinates (a free-flyer root on its Lie group, scalars linearly; the closure follows, as every
 independent state is a closed one), with ``h`` per state so that the largest coordinate step is
@@ -94,7 +94,7 @@ _RATE_FLOOR = 1e-4
 mechanism whose ``M`` does not change, e.g. a gear pair, ``Mdot`` and ``C`` are zero)."""
 
 Evaluate = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
-"""``(x (N, nx), u (N, nu)) -> (M (N, nu, nu), b (N, nu))``: a model's checked values."""
+"""``(q (N, nq), v (N, nv)) -> (M (N, nv, nv), b (N, nv))``: a model's checked values."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,8 +108,8 @@ class Check:
         tolerance: The relative tolerance it was judged against.
         evidence: One sentence with the coordinates' names and the numbers.
         coordinates: The coordinates the worst defect is about (e.g. the two of an entry).
-        worst_q: The state of the worst defect (independent coordinates ``x``).
-        worst_qd: Its velocities ``u``.
+        worst_q: The state of the worst defect (independent coordinates ``q``).
+        worst_qd: Its velocities ``v``.
         details: Machine-readable numbers.
     """
 
@@ -140,9 +140,9 @@ def _coordinate_pair(names: tuple[str, ...], i: int, j: int) -> str:
     return f"({names[i]}, {names[j]})"
 
 
-def _state(x: np.ndarray) -> str:
-    shown = ", ".join(f"{v:.4g}" for v in x[:8])
-    return "[" + shown + (f", ... ({len(x)} in all)" if len(x) > 8 else "") + "]"
+def _state(q: np.ndarray) -> str:
+    shown = ", ".join(f"{v:.4g}" for v in q[:8])
+    return "[" + shown + (f", ... ({len(q)} in all)" if len(q) > 8 else "") + "]"
 
 
 def _worst(values: np.ndarray) -> int:
@@ -153,13 +153,13 @@ def _worst(values: np.ndarray) -> int:
 # ---------------------------------------------------------------------------------------- pieces
 @dataclasses.dataclass(frozen=True)
 class BiasParts:
-    """The bias split by its parity in the velocities (module docstring), each ``(N, nu)``.
+    """The bias split by its parity in the velocities (module docstring), each ``(N, nv)``.
 
     Attributes:
-        configuration: ``g = b(x, 0)``: gravity, springs, anything of the configuration alone.
-        quadratic: ``h = (b(x, u) + b(x, -u)) / 2 - g``: the velocity-product (Coriolis,
+        configuration: ``g = b(q, 0)``: gravity, springs, anything of the configuration alone.
+        quadratic: ``h = (b(q, v) + b(q, -v)) / 2 - g``: the velocity-product (Coriolis,
             centrifugal) part.
-        linear: ``d = (b(x, u) - b(x, -u)) / 2``: the part odd in ``u`` (dampers).
+        linear: ``d = (b(q, v) - b(q, -v)) / 2``: the part odd in ``v`` (dampers).
     """
 
     configuration: np.ndarray
@@ -167,66 +167,66 @@ class BiasParts:
     linear: np.ndarray
 
 
-def bias_parts(evaluate: Evaluate, x: np.ndarray, u: np.ndarray, b: np.ndarray | None = None) -> BiasParts:
-    """:class:`BiasParts` of a model at ``(x, u)``; ``b``: its bias there, if already evaluated."""
+def bias_parts(evaluate: Evaluate, q: np.ndarray, v: np.ndarray, b: np.ndarray | None = None) -> BiasParts:
+    """:class:`BiasParts` of a model at ``(q, v)``; ``b``: its bias there, if already evaluated."""
     if b is None:
-        b = evaluate(x, u)[1]
-    b_minus = evaluate(x, -u)[1]
-    g = evaluate(x, np.zeros_like(u))[1]
+        b = evaluate(q, v)[1]
+    b_minus = evaluate(q, -v)[1]
+    g = evaluate(q, np.zeros_like(v))[1]
     return BiasParts(configuration=g, quadratic=0.5 * (b + b_minus) - g, linear=0.5 * (b - b_minus))
 
 
 def coriolis_matrix(
-    evaluate: Evaluate, x: np.ndarray, u: np.ndarray, g: np.ndarray | None = None
+    evaluate: Evaluate, q: np.ndarray, v: np.ndarray, g: np.ndarray | None = None
 ) -> np.ndarray:
-    """The Christoffel Coriolis matrix ``C(x, u)`` ``(N, nu, nu)`` of a model's bias, by polarisation.
+    """The Christoffel Coriolis matrix ``C(q, v)`` ``(N, nv, nv)`` of a model's bias, by polarisation.
 
-    ``C[:, :, j] = (h(u + s e_j) - h(u - s e_j)) / (4 s)``, ``h`` the velocity-product part of the
-    bias (:func:`bias_parts`), ``s = |u|`` per state (1 where ``u = 0``); ``C u = h`` exactly when
-    ``h`` is quadratic in ``u``. ``g``: the bias at zero velocity, if already evaluated.
+    ``C[:, :, j] = (h(v + s e_j) - h(v - s e_j)) / (4 s)``, ``h`` the velocity-product part of the
+    bias (:func:`bias_parts`), ``s = |v|`` per state (1 where ``v = 0``); ``C v = h`` exactly when
+    ``h`` is quadratic in ``v``. ``g``: the bias at zero velocity, if already evaluated.
     """
-    n = u.shape[1]
+    n = v.shape[1]
     if g is None:
-        g = evaluate(x, np.zeros_like(u))[1]
-    s = np.linalg.norm(u, axis=1)
+        g = evaluate(q, np.zeros_like(v))[1]
+    s = np.linalg.norm(v, axis=1)
     s = np.where(s > 0.0, s, 1.0)[:, None]
 
     def h(w: np.ndarray) -> np.ndarray:
-        return 0.5 * (evaluate(x, w)[1] + evaluate(x, -w)[1]) - g
+        return 0.5 * (evaluate(q, w)[1] + evaluate(q, -w)[1]) - g
 
-    C = np.empty(u.shape + (n,))
+    C = np.empty(v.shape + (n,))
     for j in range(n):
         e = np.zeros(n)
         e[j] = 1.0
-        C[:, :, j] = (h(u + s * e) - h(u - s * e)) / (4.0 * s)
+        C[:, :, j] = (h(v + s * e) - h(v - s * e)) / (4.0 * s)
     return C
 
 
 def mass_matrix_rate(
     evaluate: Evaluate,
     integrate: Callable[[np.ndarray, np.ndarray], np.ndarray],
-    x: np.ndarray,
-    u: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
     widths: np.ndarray,
     step: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``dM/dt`` along the motion ``(x, u)``: ``(Mdot (N, nu, nu), h (N,))`` (module docstring).
+    """``dM/dt`` along the motion ``(q, v)``: ``(Mdot (N, nv, nv), h (N,))`` (module docstring).
 
     Central differences at ``h`` and ``h / 2`` combined by Richardson,
-    ``Mdot = (4 D(h / 2) - D(h)) / 3``, ``D(h) = (M(x (+) h u) - M(x (-) h u)) / (2 h)``.
-    ``integrate(x, w)``: the coordinates ``x`` moved by the tangent step ``w`` (``(N, nu)``; a
+    ``Mdot = (4 D(h / 2) - D(h)) / 3``, ``D(h) = (M(q (+) h v) - M(q (-) h v)) / (2 h)``.
+    ``integrate(q, w)``: the coordinates ``q`` moved by the tangent step ``w`` (``(N, nv)``; a
     free-flyer root on its Lie group). ``h`` per state makes the largest ``|h u_i| / widths_i``
     equal to ``step`` (default :data:`_DIFFERENCE_STEP`; ``widths``: 1 rad for an angle, the
     length scale for a length).
     """
     step = _DIFFERENCE_STEP if step is None else step
-    rate = np.max(np.abs(u) / widths, axis=1)
+    rate = np.max(np.abs(v) / widths, axis=1)
     h = step / np.where(rate > 0.0, rate, 1.0)
-    zero = np.zeros_like(u)
+    zero = np.zeros_like(v)
 
     def central(hk: np.ndarray) -> np.ndarray:
-        M_plus = evaluate(integrate(x, hk[:, None] * u), zero)[0]
-        M_minus = evaluate(integrate(x, -hk[:, None] * u), zero)[0]
+        M_plus = evaluate(integrate(q, hk[:, None] * v), zero)[0]
+        M_minus = evaluate(integrate(q, -hk[:, None] * v), zero)[0]
         return (M_plus - M_minus) / (2.0 * hk)[:, None, None]
 
     return (4.0 * central(0.5 * h) - central(h)) / 3.0, h
@@ -265,9 +265,9 @@ def entries_check(entries: dict, labels: Callable[[str], str], tol: float) -> Ch
 
 
 def symmetry_check(
-    M: np.ndarray, scale: np.ndarray, names: tuple[str, ...], x: np.ndarray, u: np.ndarray, tol: float
+    M: np.ndarray, scale: np.ndarray, names: tuple[str, ...], q: np.ndarray, v: np.ndarray, tol: float
 ) -> Check:
-    """``M`` symmetric at every state: ``|M_ij - M_ji| <= tol * scale_ij`` (``scale`` ``(nu, nu)``)."""
+    """``M`` symmetric at every state: ``|M_ij - M_ji| <= tol * scale_ij`` (``scale`` ``(nv, nv)``)."""
     n = M.shape[-1]
     defect = np.abs(M - np.swapaxes(M, -1, -2)) / scale
     per_state = defect.reshape(len(M), -1).max(axis=1) if n > 1 else np.zeros(len(M))
@@ -285,7 +285,7 @@ def symmetry_check(
         else:
             evidence = (
                 f"M is not symmetric: M{_coordinate_pair(names, i, j)} - M{_coordinate_pair(names, j, i)} = "
-                f"{M[k, i, j] - M[k, j, i]:.4g} ({value:.2e} of the entry's scale) at x = {_state(x[k])}"
+                f"{M[k, i, j] - M[k, j, i]:.4g} ({value:.2e} of the entry's scale) at q = {_state(q[k])}"
             )
     return Check(
         kind="symmetry",
@@ -294,8 +294,8 @@ def symmetry_check(
         tolerance=float(tol),
         evidence=evidence,
         coordinates=coords,
-        worst_q=tuple(map(float, x[k])),
-        worst_qd=tuple(map(float, u[k])),
+        worst_q=tuple(map(float, q[k])),
+        worst_qd=tuple(map(float, v[k])),
     )
 
 
@@ -315,7 +315,7 @@ def _direction(vector: np.ndarray, names: tuple[str, ...]) -> str:
 
 
 def positive_definite_check(
-    M: np.ndarray, diag_scale: np.ndarray, names: tuple[str, ...], x: np.ndarray, u: np.ndarray, tol: float
+    M: np.ndarray, diag_scale: np.ndarray, names: tuple[str, ...], q: np.ndarray, v: np.ndarray, tol: float
 ) -> Check:
     """``M`` positive definite at every state: the smallest eigenvalue of the scaled symmetric part > ``tol``."""
     d = 1.0 / np.sqrt(diag_scale)
@@ -336,11 +336,11 @@ def positive_definite_check(
             "(1 is the size of its diagonal)"
         )
     elif not finite[k]:
-        evidence = f"M is not finite at x = {_state(x[k])}"
+        evidence = f"M is not finite at q = {_state(q[k])}"
     else:
         evidence = (
             f"M is not positive definite: eigenvalue {value:.3g} of the scaled M (its diagonal about 1) "
-            f"along {_direction(vectors[k] * d, names)} at x = {_state(x[k])}"
+            f"along {_direction(vectors[k] * d, names)} at q = {_state(q[k])}"
         )
     return Check(
         kind="positive-definite",
@@ -349,8 +349,8 @@ def positive_definite_check(
         tolerance=float(tol),
         evidence=evidence,
         coordinates=() if passed else tuple(names[i] for i in np.argsort(-np.abs(vectors[k]))[:2]),
-        worst_q=tuple(map(float, x[k])),
-        worst_qd=tuple(map(float, u[k])),
+        worst_q=tuple(map(float, q[k])),
+        worst_qd=tuple(map(float, v[k])),
         details={"smallest_scaled_eigenvalue": value},
     )
 
@@ -361,8 +361,8 @@ def skew_check(
     diag_scale: np.ndarray,
     widths: np.ndarray,
     names: tuple[str, ...],
-    x: np.ndarray,
-    u: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
     tol: float = DIFFERENCE_TOL,
 ) -> Check:
     """``Mdot - 2 C`` skew-symmetric: ``max |(N + N^T)_ij|`` over the size of ``Mdot`` and ``2 C``.
@@ -379,7 +379,7 @@ def skew_check(
     def rms(A: np.ndarray) -> float:
         return float(np.sqrt(np.mean(np.max(np.abs(A * W), axis=(1, 2)) ** 2)))
 
-    rate = np.max(np.abs(u) / widths, axis=1)
+    rate = np.max(np.abs(v) / widths, axis=1)
     size = max(rms(Mdot), rms(2.0 * C), _RATE_FLOOR * float(np.sqrt(np.mean(rate**2)))) or 1.0
     per_state = sym.reshape(len(N), -1).max(axis=1) / size
     k = _worst(per_state)
@@ -392,8 +392,8 @@ def skew_check(
     else:
         evidence = (
             f"Mdot - 2C is not skew-symmetric: (N + N^T){_coordinate_pair(names, i, j)} = "
-            f"{(N[k, i, j] + N[k, j, i]):.4g} ({value:.2e} of the size of Mdot) at x = {_state(x[k])}, "
-            f"u = {_state(u[k])}: the velocity-product part of the bias does not come from this M"
+            f"{(N[k, i, j] + N[k, j, i]):.4g} ({value:.2e} of the size of Mdot) at q = {_state(q[k])}, "
+            f"v = {_state(v[k])}: the velocity-product part of the bias does not come from this M"
         )
     return Check(
         kind="skew",
@@ -402,8 +402,8 @@ def skew_check(
         tolerance=float(tol),
         evidence=evidence,
         coordinates=(names[i], names[j]),
-        worst_q=tuple(map(float, x[k])),
-        worst_qd=tuple(map(float, u[k])),
+        worst_q=tuple(map(float, q[k])),
+        worst_qd=tuple(map(float, v[k])),
         details={"scale": size, "difference_step": _DIFFERENCE_STEP},
     )
 
@@ -412,27 +412,27 @@ def power_balance_check(
     M: np.ndarray,
     Mdot: np.ndarray,
     parts: BiasParts,
-    x: np.ndarray,
-    u: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
     a: np.ndarray,
     tol: float = DIFFERENCE_TOL,
 ) -> Check:
-    """``u^T (F - g - d) = d/dt (u^T M u / 2)`` along ``(x, u, a)``, relative to the RMS of that power."""
+    """``v^T (F - g - d) = d/dt (v^T M v / 2)`` along ``(q, v, a)``, relative to the RMS of that power."""
     Ma = np.einsum("nij,nj->ni", M, a)
     F = Ma + parts.configuration + parts.quadratic + parts.linear
-    supplied = np.einsum("ni,ni->n", u, F - parts.configuration - parts.linear)
-    kinetic_rate = np.einsum("ni,ni->n", u, Ma) + 0.5 * np.einsum("ni,nij,nj->n", u, Mdot, u)
+    supplied = np.einsum("ni,ni->n", v, F - parts.configuration - parts.linear)
+    kinetic_rate = np.einsum("ni,ni->n", v, Ma) + 0.5 * np.einsum("ni,nij,nj->n", v, Mdot, v)
     size = float(np.sqrt(np.mean(kinetic_rate**2))) or 1.0
     defect = np.abs(supplied - kinetic_rate) / size
     k = _worst(defect)
     value = float(defect[k])
     passed = bool(value <= tol)
     if passed:
-        evidence = f"power balance holds to {value:.2e} of the RMS power d/dt(u^T M u / 2) along the motion"
+        evidence = f"power balance holds to {value:.2e} of the RMS power d/dt(v^T M v / 2) along the motion"
     else:
         evidence = (
-            f"power balance broken: u^T (F - g - d) = {supplied[k]:.4g} but d/dt(u^T M u / 2) = "
-            f"{kinetic_rate[k]:.4g} ({value:.2e} of the RMS power) at x = {_state(x[k])}, u = {_state(u[k])}: "
+            f"power balance broken: v^T (F - g - d) = {supplied[k]:.4g} but d/dt(v^T M v / 2) = "
+            f"{kinetic_rate[k]:.4g} ({value:.2e} of the RMS power) at q = {_state(q[k])}, v = {_state(v[k])}: "
             "the velocity-product forces do work"
         )
     return Check(
@@ -441,7 +441,7 @@ def power_balance_check(
         measured=value,
         tolerance=float(tol),
         evidence=evidence,
-        worst_q=tuple(map(float, x[k])),
-        worst_qd=tuple(map(float, u[k])),
+        worst_q=tuple(map(float, q[k])),
+        worst_qd=tuple(map(float, v[k])),
         details={"rms_power": size, "difference_step": _DIFFERENCE_STEP},
     )

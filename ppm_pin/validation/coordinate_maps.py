@@ -2,16 +2,16 @@
 
 A model can be right and still unusable as given: its coordinates in another order, one of
 them measured the other way, a length in mm, every mass in grams. Such a model is the
-reference under a known map, and the map, not an error, should be reported. With ``x`` and
-``u`` the reference's coordinates and the candidate's
+reference under a known map, and the map, not an error, should be reported. With ``q`` and
+``v`` the reference's coordinates and the candidate's
 
-.. math:: x_c = T x,\\quad u_c = T u,\\qquad F_c = k\\,R\\,T^{-T} F,
+.. math:: q_c = T q,\\quad v_c = T v,\\qquad F_c = k\\,R\\,T^{-T} F,
 
 (``T`` a signed permutation or a diagonal of unit factors on the joint coordinates, a
 free-flyer root's untouched; ``R`` a diagonal on the candidate's rows; ``k`` a number), the
 candidate's values map back to the reference's coordinates as
 
-.. math:: M = T^T R^{-1} M_c(T x)\\, T / k,\\qquad b = T^T R^{-1} b_c(T x, T u) / k.
+.. math:: M = T^T R^{-1} M_c(T q)\\, T / k,\\qquad b = T^T R^{-1} b_c(T q, T v) / k.
 
 Maps tried, each alone from the identity (the candidate evaluated at the mapped states of a
 subset of the sample, :data:`_SEARCH_STATES`), simplest first:
@@ -96,7 +96,7 @@ class CoordinateMap:
 
     Attributes:
         order: Candidate joint coordinate ``i`` is reference joint coordinate ``order[i]``.
-        factors: ``u_c[i] = factors[i] * u[order[i]]`` (a sign, a unit factor, or both).
+        factors: ``v_c[i] = factors[i] * v[order[i]]`` (a sign, a unit factor, or both).
         rows: ``R``: the candidate's row ``i`` is ``rows[i]`` times its row in the mapped coordinates.
         scale: ``k``.
         root: Leading velocity coordinates of a free-flyer root (6, or 0), not mapped.
@@ -122,7 +122,7 @@ class CoordinateMap:
         )
 
     def matrix(self) -> np.ndarray:
-        """``T`` on all velocity coordinates, ``(nu, nu)``: ``u_c = T u``."""
+        """``T`` on all velocity coordinates, ``(nv, nv)``: ``v_c = T v``."""
         n = len(self.order)
         T = np.eye(self.root + n)
         J = np.zeros((n, n))
@@ -130,13 +130,13 @@ class CoordinateMap:
         T[self.root :, self.root :] = J
         return T
 
-    def to_candidate(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The candidate's coordinates of states ``(x, u)`` of the reference."""
+    def to_candidate(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The candidate's coordinates of states ``(q, v)`` of the reference."""
         T = self.matrix()
         pos = 7 if self.root else 0  # a free-flyer root's position and quaternion
-        xc = x.copy()
-        xc[:, pos:] = x[:, pos:] @ T[self.root :, self.root :].T
-        return xc, u @ T.T
+        qc = q.copy()
+        qc[:, pos:] = q[:, pos:] @ T[self.root :, self.root :].T
+        return qc, v @ T.T
 
     def to_reference(self, M: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The candidate's ``(M_c, b_c)`` at mapped states, in the reference's coordinates."""
@@ -288,8 +288,8 @@ def _fit(c: np.ndarray, r: np.ndarray, w: np.ndarray) -> float:
 
 def detect_coordinate_map(
     evaluate: Evaluate,
-    x: np.ndarray,
-    u: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
     M_ref: np.ndarray,
     b_ref: np.ndarray,
     scale_M: np.ndarray,
@@ -303,9 +303,9 @@ def detect_coordinate_map(
     """The map under which the candidate best matches the reference, if one explains it (module docstring).
 
     Args:
-        evaluate: The candidate's checked values ``(x, u) -> (M, b)``.
-        x: The sampled configurations ``(N, nq)`` (reference coordinates).
-        u: The sampled velocities ``(N, nv)``.
+        evaluate: The candidate's checked values ``(q, v) -> (M, b)``.
+        q: The sampled configurations ``(N, nq)`` (reference coordinates).
+        v: The sampled velocities ``(N, nv)``.
         M_ref: The reference's mass matrices there ``(N, nv, nv)``.
         b_ref: The reference's bias forces there ``(N, nv)``.
         scale_M: Each mass-matrix entry's scale ``(nv, nv)``.
@@ -322,10 +322,10 @@ def detect_coordinate_map(
     n = len(names) - root
     if n < 1:
         return None, []
-    sub = np.linspace(0, len(x) - 1, min(_SEARCH_STATES, len(x))).round().astype(int)
-    xs, us, Ms, bs = x[sub], u[sub], M_ref[sub], b_ref[sub]
+    sub = np.linspace(0, len(q) - 1, min(_SEARCH_STATES, len(q))).round().astype(int)
+    qs, vs, Ms, bs = q[sub], v[sub], M_ref[sub], b_ref[sub]
     ident = CoordinateMap.identity(n, root)
-    M_c, b_c = evaluate(xs, us)
+    M_c, b_c = evaluate(qs, vs)
     base = _errors(M_c, b_c, Ms, bs, scale_M, scale_b)
     tried: list[tuple[int, CoordinateMap, tuple[float, float], bool]] = []
 
@@ -333,7 +333,7 @@ def detect_coordinate_map(
         try:
             if values is None:
                 with np.errstate(all="ignore"):  # states the candidate may not take: NaN, no warning
-                    values = evaluate(*m.to_candidate(xs, us))
+                    values = evaluate(*m.to_candidate(qs, vs))
             tried.append((priority, m, _errors(*m.to_reference(*values), Ms, bs, scale_M, scale_b), named))
         except Exception:  # a user's model at states it does not take: not this map
             return
@@ -395,7 +395,7 @@ def detect_coordinate_map(
         best = min(partial, key=lambda t: t[2][1])[1]
     # verified on every state
     try:
-        M_all, b_all = best.to_reference(*evaluate(*best.to_candidate(x, u)))
+        M_all, b_all = best.to_reference(*evaluate(*best.to_candidate(q, v)))
     except Exception:
         return None, []
     full_max, full_rms = _errors(M_all, b_all, M_ref, b_ref, scale_M, scale_b)

@@ -3,7 +3,7 @@
 :func:`sample_chain_states` draws seeded states of a
 :class:`~ppm_pin.models.closed_chain.ClosedChainModel` around its closed reference
 configuration: positions in a box around it (a floating base moved on its Lie group), velocities
-and typical accelerations uniform in ``+-qd_max``, ``+-qdd_max`` per coordinate; states where the
+and typical accelerations uniform in ``+-v_max``, ``+-a_max`` per coordinate; states where the
 loops do not close, or the pose is singular, left out. (The paper's robot is sampled over its
 actuator box by :mod:`ppm_pin.paper.validation.sampling`.)
 """
@@ -23,15 +23,15 @@ __all__ = [
     "sample_chain_states",
     "DEFAULT_CHAIN_SPAN",
     "DEFAULT_N_STATES",
-    "DEFAULT_QD_MAX",
-    "DEFAULT_QDD_MAX",
+    "DEFAULT_V_MAX",
+    "DEFAULT_A_MAX",
 ]
 
 DEFAULT_N_STATES = 4096
 """Default sample size: ~0.2-0.6 s of reference evaluation (55-150 us per state)."""
-DEFAULT_QD_MAX = 0.5
+DEFAULT_V_MAX = 0.5
 """Largest speed sampled per coordinate [m/s or rad/s] (the paper's 7.5 mm move in 70 ms peaks near 0.2 m/s)."""
-DEFAULT_QDD_MAX = 10.0
+DEFAULT_A_MAX = 10.0
 """Largest typical acceleration per coordinate [m/s^2 or rad/s^2] (the paper's quintic move peaks near 9 m/s^2)."""
 
 
@@ -40,7 +40,7 @@ _MAX_HALF_WIDTH = float(np.finfo(float).max) / 2.0
 
 
 def check_half_width(name: str, value) -> None:
-    """Refuse a half-width (``qd_max``, ``qdd_max``, ``span``) that is not a number in (0, 8.99e307]."""
+    """Refuse a half-width (``v_max``, ``a_max``, ``span``) that is not a number in (0, 8.99e307]."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
     if not (math.isfinite(value) and 0 < value <= _MAX_HALF_WIDTH):
@@ -89,8 +89,8 @@ def sample_chain_states(
     n_states: int = DEFAULT_N_STATES,
     *,
     span: float = DEFAULT_CHAIN_SPAN,
-    qd_max: float = DEFAULT_QD_MAX,
-    qdd_max: float = DEFAULT_QDD_MAX,
+    v_max: float = DEFAULT_V_MAX,
+    a_max: float = DEFAULT_A_MAX,
     seed: int = 0,
 ) -> ChainSample:
     """Seeded states of a :class:`~ppm_pin.models.closed_chain.ClosedChainModel` near its reference.
@@ -100,14 +100,14 @@ def sample_chain_states(
     ``length_scale``); ``(+)`` is addition, and on a floating base the free-flyer's integration
     on its Lie group (``pin.integrate``: the root moves by up to ``span * L`` along each of its
     LOCAL axes and turns by a rotation vector of up to ``span`` [rad] per axis, so its
-    quaternion stays a unit one). Velocities uniform in ``|v_i| <= qd_max``, accelerations in
-    ``|a_i| <= qdd_max`` (per coordinate, in its own unit). A drawn position where the loops
+    quaternion stays a unit one). Velocities uniform in ``|v_i| <= v_max``, accelerations in
+    ``|a_i| <= a_max`` (per coordinate, in its own unit). A drawn position where the loops
     do not close or the closed pose is singular is left out (counted in ``dropped``); if more
     than half are, the box is too large for this mechanism and
     :class:`~ppm_pin.errors.ValidationError` says so.
 
     Raises:
-        ParameterError: a bad ``n_states``, ``span``, ``qd_max``, ``qdd_max`` or ``seed``.
+        ParameterError: a bad ``n_states``, ``span``, ``v_max``, ``a_max`` or ``seed``.
         ValidationError: too many states dropped.
     """
     import pinocchio as pin
@@ -116,15 +116,15 @@ def sample_chain_states(
         raise ParameterError(f"n_states must be an integer >= 1, got {n_states!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"seed must be an integer >= 0, got {seed!r}")
-    for name, value in (("span", span), ("qd_max", qd_max), ("qdd_max", qdd_max)):
+    for name, value in (("span", span), ("v_max", v_max), ("a_max", a_max)):
         check_half_width(name, value)
     labels, linear = chain.coordinates, chain.linear_coordinates
     half = np.where(linear, span * chain.length_scale, span)
     centre = chain.reference_coordinates()
     rng = np.random.default_rng(seed)
     dx = rng.uniform(-1.0, 1.0, (n_states, chain.nv)) * half
-    v = rng.uniform(-qd_max, qd_max, (n_states, chain.nv))
-    a = rng.uniform(-qdd_max, qdd_max, (n_states, chain.nv))
+    v = rng.uniform(-v_max, v_max, (n_states, chain.nv))
+    a = rng.uniform(-a_max, a_max, (n_states, chain.nv))
     if chain.floating_base is None:
         x = centre + dx
     else:

@@ -28,12 +28,12 @@ report carries the candidate object, so :func:`~ppm_pin.validation.gate.approve`
 passed and refuses it otherwise.
 
 **The candidate's coordinates** are the reference's (:attr:`ValidationReport.coordinates` names
-them): ``dynamics(x, u)`` takes ``x`` of shape ``(N, nx)`` and ``u`` of ``(N, nu)``. With a fixed base
-``x`` holds one scalar per independent joint (root-less order: actuated, then idle), ``u`` their
-rates. With a free-flyer root, ``x`` starts with its 7 Pinocchio coordinates (position [m] of the
-root frame in the world, unit quaternion ``(x, y, z, w)`` of its orientation) and ``u`` with its 6
+them): ``dynamics(q, v)`` takes ``q`` of shape ``(N, nq)`` and ``v`` of ``(N, nv)``. With a fixed base
+``q`` holds one scalar per independent joint (root-less order: actuated, then idle), ``v`` their
+rates. With a free-flyer root, ``q`` starts with its 7 Pinocchio coordinates (position [m] of the
+root frame in the world, unit quaternion ``(x, y, z, w)`` of its orientation) and ``v`` with its 6
 LOCAL-frame velocities (linear [m/s] of the root frame's origin, then angular [rad/s], both in
-the root frame), so ``nx = nu + 1``; ``M``, ``b`` and the forces ``F = M u' + b`` are in those
+the root frame), so ``nq = nv + 1``; ``M``, ``b`` and the forces ``F = M v' + b`` are in those
 velocity coordinates (the root's force and moment in its own frame).
 """
 
@@ -65,7 +65,7 @@ from .checks import (
 from .coordinate_maps import CoordinateMap, detect_coordinate_map
 from .inertial_attribution import FIT_STATES, bias_part_findings, body_findings
 from .named_findings import NAMED_FINDING_KINDS, NamedFinding
-from .sampling import DEFAULT_CHAIN_SPAN, DEFAULT_QD_MAX, DEFAULT_QDD_MAX, ChainSample, sample_chain_states
+from .sampling import DEFAULT_A_MAX, DEFAULT_CHAIN_SPAN, DEFAULT_V_MAX, ChainSample, sample_chain_states
 from .statistics import (
     EntryStats,
     MotionStats,
@@ -92,7 +92,7 @@ DEFAULT_N_STATES = 512
 DEFAULT_TOLERANCE = 1e-8
 """Default relative tolerance per entry."""
 _DIFFERENCE_STATES = 512
-"""Most states the skew and power-balance checks use (each costs ``4 nu + 8`` evaluations of the candidate);
+"""Most states the skew and power-balance checks use (each costs ``4 nv + 8`` evaluations of the candidate);
 a larger sample is thinned evenly for them."""
 
 _CHAIN_ATTRIBUTES = ("nq", "nv", "coordinates", "linear_coordinates", "length_scale", "reference_coordinates")
@@ -107,9 +107,9 @@ class ValidationReport:
         model: The validated candidate itself (the gate checks identity).
         model_name: Its name.
         reference_name: The reference's name (e.g. the file it was loaded from).
-        coordinates: Names of the velocity coordinates ``u`` (the joints'; a floating base's
+        coordinates: Names of the velocity coordinates ``v`` (the joints'; a floating base's
             six as ``{root}.vx`` ... ``{root}.wz``).
-        position_coordinates: Names of the position coordinates ``x`` (a floating base's seven
+        position_coordinates: Names of the position coordinates ``q`` (a floating base's seven
             as ``{root}.x, .y, .z, .qx, .qy, .qz, .qw``).
         linear: Per velocity coordinate, whether it is a length (else an angle).
         floating_base: The free-flyer root joint, or ``None``.
@@ -259,24 +259,24 @@ def _position_names(reference, labels: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(f"{root}.{s}" for s in ("x", "y", "z", "qx", "qy", "qz", "qw")) + labels[6:]
 
 
-def _given_states(states, nx: int, nu: int) -> ChainSample:
+def _given_states(states, nq: int, nv: int) -> ChainSample:
     from .._arrays import as_state_array
 
     if not (isinstance(states, (tuple, list)) and len(states) == 3):
         raise ArgumentTypeError(
-            f"states must be a triple (x (N, {nx}), u (N, {nu}), typical accelerations (N, {nu})), "
+            f"states must be a triple (q (N, {nq}), v (N, {nv}), typical accelerations (N, {nv})), "
             f"got {type(states).__name__} {states!r:.80}"
         )
-    x = np.asarray(as_state_array(states[0], "states[0] (x)", nx), dtype=float).reshape(-1, nx)
-    u = np.asarray(as_state_array(states[1], "states[1] (u)", nu), dtype=float).reshape(-1, nu)
-    a = np.asarray(as_state_array(states[2], "states[2] (accelerations)", nu), dtype=float).reshape(-1, nu)
-    if not (len(x) == len(u) == len(a)) or not len(x):
+    q = np.asarray(as_state_array(states[0], "states[0] (q)", nq), dtype=float).reshape(-1, nq)
+    v = np.asarray(as_state_array(states[1], "states[1] (v)", nv), dtype=float).reshape(-1, nv)
+    a = np.asarray(as_state_array(states[2], "states[2] (accelerations)", nv), dtype=float).reshape(-1, nv)
+    if not (len(q) == len(v) == len(a)) or not len(q):
         raise ArgumentTypeError(
-            f"states: x, u and accelerations must hold the same number (>= 1) of states, got "
-            f"{len(x)}, {len(u)} and {len(a)}"
+            f"states: q, v and accelerations must hold the same number (>= 1) of states, got "
+            f"{len(q)}, {len(v)} and {len(a)}"
         )
-    half = 0.5 * np.ptp(x, axis=0) if nx == nu else np.full(nu, np.nan)
-    return ChainSample(x, u, a, 0, half, x.mean(axis=0), (False,) * nu)
+    half = 0.5 * np.ptp(q, axis=0) if nq == nv else np.full(nv, np.nan)
+    return ChainSample(q, v, a, 0, half, q.mean(axis=0), (False,) * nv)
 
 
 class _Candidate:
@@ -286,21 +286,21 @@ class _Candidate:
     def __init__(self, model, name: str, nv: int) -> None:
         self.model, self.name, self.nv = model, name, nv
 
-    def __call__(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The values at every state it takes, NaN elsewhere (a wrong shape raises ``ValidationError``).
 
         A batch that raises is halved until the states it refuses are found (a few states at the
         edge of a model's domain cost a few dozen calls, not one per state)."""
         try:
-            return model_dynamics(self.model, x, u, "candidate")
+            return model_dynamics(self.model, q, v, "candidate")
         except ValidationError:
             raise
         except Exception:
-            if len(x) == 1:
+            if len(q) == 1:
                 return np.full((1, self.nv, self.nv), np.nan), np.full((1, self.nv), np.nan)
-        half = len(x) // 2
-        M1, b1 = self(x[:half], u[:half])
-        M2, b2 = self(x[half:], u[half:])
+        half = len(q) // 2
+        M1, b1 = self(q[:half], v[:half])
+        M2, b2 = self(q[half:], v[half:])
         return np.concatenate([M1, M2]), np.concatenate([b1, b2])
 
 
@@ -310,8 +310,8 @@ class _Mapped:
     def __init__(self, cand: _Candidate, cmap: CoordinateMap) -> None:
         self.cand, self.cmap = cand, cmap
 
-    def __call__(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.cmap.to_reference(*self.cand(*self.cmap.to_candidate(x, u)))
+    def __call__(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.cmap.to_reference(*self.cand(*self.cmap.to_candidate(q, v)))
 
 
 def _defined(M: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -321,8 +321,8 @@ def _defined(M: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _recording(evaluate, mask: np.ndarray):
     """``evaluate``, clearing ``mask`` at the states where it gave no finite value."""
 
-    def wrapped(x, u):
-        M, b = evaluate(x, u)
+    def wrapped(q, v):
+        M, b = evaluate(q, v)
         np.logical_and(mask, _defined(M, b), out=mask)
         return M, b
 
@@ -347,36 +347,38 @@ def _checks(
     ``None`` when the differences ran on a subset)."""
     n = len(names)
     defined = _defined(M_c, b_c)
-    x, u, a = sample.q, sample.v, sample.a
+    q, v, a = sample.q, sample.v, sample.a
     entry_scale = np.array([[scales[e] for e in entry_names(n)[i * n : (i + 1) * n]] for i in range(n)])
     diag = np.diag(entry_scale).copy()
-    xd, ud = x[defined], u[defined]
+    q_ok, v_ok = q[defined], v[defined]
     out = [
-        symmetry_check(M_c[defined], entry_scale, names, xd, ud, 2.0 * tol),  # two entries, each within tol
-        positive_definite_check(M_c[defined], diag, names, xd, ud, tol),
+        symmetry_check(
+            M_c[defined], entry_scale, names, q_ok, v_ok, 2.0 * tol
+        ),  # two entries, each within tol
+        positive_definite_check(M_c[defined], diag, names, q_ok, v_ok, tol),
     ]
     floating = getattr(reference, "floating_base", None) is not None
     integrate_ref = getattr(reference, "integrate", None)
 
-    def integrate(xs: np.ndarray, w: np.ndarray) -> np.ndarray:
+    def integrate(qs: np.ndarray, w: np.ndarray) -> np.ndarray:
         if floating and callable(integrate_ref):
-            return np.asarray(integrate_ref(xs, w, 1.0))
-        return xs + w
+            return np.asarray(integrate_ref(qs, w, 1.0))
+        return qs + w
 
     length = float(getattr(reference, "length_scale", 1.0) or 1.0)
     widths = np.where(linear, length, 1.0)
-    thinned = len(x) > _DIFFERENCE_STATES
+    thinned = len(q) > _DIFFERENCE_STATES
     if thinned:  # the differences on a spread subset of a large sample
-        sub = np.linspace(0, len(x) - 1, _DIFFERENCE_STATES).round().astype(int)
-        x, u, a, M_c, b_c, defined = x[sub], u[sub], a[sub], M_c[sub], b_c[sub], defined[sub]
+        sub = np.linspace(0, len(q) - 1, _DIFFERENCE_STATES).round().astype(int)
+        q, v, a, M_c, b_c, defined = q[sub], v[sub], a[sub], M_c[sub], b_c[sub], defined[sub]
         notes.append(
             f"the skew and power-balance checks ran on {_DIFFERENCE_STATES} states spread over the sample"
         )
     ok = defined.copy()
     recorded = _recording(evaluate, ok)
-    Mdot, _ = mass_matrix_rate(recorded, integrate, x, u, widths)
-    parts = bias_parts(recorded, x, u, b_c)
-    C = None if floating else coriolis_matrix(recorded, x, u, parts.configuration)
+    Mdot, _ = mass_matrix_rate(recorded, integrate, q, v, widths)
+    parts = bias_parts(recorded, q, v, b_c)
+    C = None if floating else coriolis_matrix(recorded, q, v, parts.configuration)
     keep = ok & np.isfinite(Mdot).all(axis=(1, 2))
     if not keep.any():
         notes.append(
@@ -386,18 +388,18 @@ def _checks(
         return out, None if thinned else parts
     if keep.sum() < defined.sum():
         notes.append(
-            f"{int(defined.sum() - keep.sum())} of {len(x)} states left out of the skew and power-balance "
+            f"{int(defined.sum() - keep.sum())} of {len(q)} states left out of the skew and power-balance "
             "checks: the model does not take the states a difference step away from them (the edge of its domain)"
         )
     kept = BiasParts(parts.configuration[keep], parts.quadratic[keep], parts.linear[keep])
     if C is not None:
-        out.append(skew_check(Mdot[keep], C[keep], diag, widths, names, x[keep], u[keep], DIFFERENCE_TOL))
+        out.append(skew_check(Mdot[keep], C[keep], diag, widths, names, q[keep], v[keep], DIFFERENCE_TOL))
     else:
         notes.append(
             "skew of Mdot - 2C not tested: a free-flyer root's LOCAL velocities are quasi-velocities, for "
             "which the Christoffel form does not apply (the power balance is tested)"
         )
-    out.append(power_balance_check(M_c[keep], Mdot[keep], kept, x[keep], u[keep], a[keep], DIFFERENCE_TOL))
+    out.append(power_balance_check(M_c[keep], Mdot[keep], kept, q[keep], v[keep], a[keep], DIFFERENCE_TOL))
     return out, None if thinned else parts
 
 
@@ -414,21 +416,21 @@ def validate(
     tol: float = DEFAULT_TOLERANCE,
     seed: int = 0,
     span: float = DEFAULT_CHAIN_SPAN,
-    qd_max: float = DEFAULT_QD_MAX,
-    qdd_max: float = DEFAULT_QDD_MAX,
+    v_max: float = DEFAULT_V_MAX,
+    a_max: float = DEFAULT_A_MAX,
     diagnose: bool = True,
     reference_values: tuple | None = None,
 ) -> ValidationReport:
     """Validate ``candidate`` against ``reference`` at the reference's feasible states; say why they differ.
 
     Args:
-        candidate: The model under test, of the common interface (``dynamics(x, u)`` evaluated over
+        candidate: The model under test, of the common interface (``dynamics(q, v)`` evaluated over
             batches), in the reference's coordinates (module docstring). A ``coordinates``
             attribute, if it has one, must name the reference's coordinates in order.
         reference: A loaded mechanism (``ppm_pin.load(path)``), or any model of the common interface
             with ``states`` given or a ``validation_states(n_states, seed=...)`` method returning
-            ``(x, u, accelerations)``.
-        states: ``(x (N, nx), u (N, nu), accelerations (N, nu))`` to validate at instead of sampling
+            ``(q, v, accelerations)``.
+        states: ``(q (N, nq), v (N, nv), accelerations (N, nv))`` to validate at instead of sampling
             (in the reference's coordinates; use nonzero velocities).
         n_states: States drawn (those that do not close or are singular are left out).
         tol: Relative tolerance per entry, against each entry's scale (twice it for ``M``'s
@@ -436,8 +438,8 @@ def validate(
             have their own (:data:`~ppm_pin.validation.checks.DIFFERENCE_TOL`).
         seed: Seed of the sample.
         span: Half-width of the sampled box [rad] (a length: times the length scale [m]).
-        qd_max: Largest speed per coordinate [rad/s or m/s].
-        qdd_max: Largest typical acceleration per coordinate [rad/s^2 or m/s^2].
+        v_max: Largest speed per coordinate [rad/s or m/s].
+        a_max: Largest typical acceleration per coordinate [rad/s^2 or m/s^2].
         diagnose: Look for coordinate maps and attribute the error when an entry fails.
         reference_values: ``(M, b)`` of the reference at ``states``, when the caller has them
             already (they are not evaluated again).
@@ -448,7 +450,7 @@ def validate(
     Raises:
         ArgumentTypeError: a ``candidate`` without the interface; a ``reference`` that is neither a
             loaded mechanism nor a model with states; ``coordinates`` that do not match; bad ``states``.
-        ParameterError: a bad ``tol``, ``n_states``, ``seed``, ``span``, ``qd_max`` or ``qdd_max``.
+        ParameterError: a bad ``tol``, ``n_states``, ``seed``, ``span``, ``v_max`` or ``a_max``.
         ValidationError: a model whose outputs have the wrong shape; too many states left out.
     """
     t_start = time.perf_counter()
@@ -459,26 +461,24 @@ def validate(
     if states is None and not is_chain and not callable(getattr(reference, "validation_states", None)):
         raise ArgumentTypeError(
             "validate(reference=...) needs a loaded mechanism (ppm_pin.load(path), a ClosedChainModel), or a model "
-            "of the common interface with states=(x, u, accelerations) or a validation_states(n_states, seed=...) "
+            "of the common interface with states=(q, v, accelerations) or a validation_states(n_states, seed=...) "
             f"method; got {type(reference).__name__} {reference!r:.80}"
         )
     check_model(reference, "validate(reference=...)")
     names = coordinates_of(reference)
-    nu = len(names)
-    nx = int(getattr(reference, "nq", nu))
-    linear = tuple(bool(v) for v in getattr(reference, "linear_coordinates", (False,) * nu))
+    nv = len(names)
+    nq = int(getattr(reference, "nq", nv))
+    linear = tuple(bool(f) for f in getattr(reference, "linear_coordinates", (False,) * nv))
     if states is not None:
-        sample = _given_states(states, nx, nu)
+        sample = _given_states(states, nq, nv)
         sample = dataclasses.replace(sample, linear=linear, labels=names)
         span_used = math.nan
     elif is_chain:
-        sample = sample_chain_states(
-            reference, n_states, span=span, qd_max=qd_max, qdd_max=qdd_max, seed=seed
-        )
+        sample = sample_chain_states(reference, n_states, span=span, v_max=v_max, a_max=a_max, seed=seed)
         span_used = float(span)
     else:
         sample = dataclasses.replace(
-            _given_states(reference.validation_states(n_states, seed=seed), nx, nu),
+            _given_states(reference.validation_states(n_states, seed=seed), nq, nv),
             linear=linear,
             labels=names,
         )
@@ -491,44 +491,44 @@ def validate(
             f"model {getattr(candidate, 'name', candidate)!r}: its coordinates {list(declared)} do not match the "
             f"independent coordinates of the reference: {list(joints)} (in that order)"
         )
-    x, u, a = sample.q, sample.v, sample.a
+    q, v, a = sample.q, sample.v, sample.a
     t0 = time.perf_counter()
     if reference_values is not None:
         M_r, b_r = (np.asarray(v, dtype=float) for v in reference_values)
     else:
-        M_r, b_r = model_dynamics(reference, x, u, "reference")
+        M_r, b_r = model_dynamics(reference, q, v, "reference")
     t_ref = time.perf_counter() - t0
     cand_name = str(getattr(candidate, "name", type(candidate).__name__))
-    cand = _Candidate(candidate, cand_name, nu)
+    cand = _Candidate(candidate, cand_name, nv)
     t0 = time.perf_counter()
-    M_c, b_c = cand(x, u)
+    M_c, b_c = cand(q, v)
     defined = _defined(M_c, b_c)
     t_cand = time.perf_counter() - t0
     if not defined.any():
-        model_dynamics(candidate, x[:1], u[:1], "candidate")  # raises the candidate's own error, or
+        model_dynamics(candidate, q[:1], v[:1], "candidate")  # raises the candidate's own error, or
         raise ValidationError(f"candidate {cand_name!r} gave no finite value at any state of the sample")
 
     units = entry_units(linear)
     ref_entries = entry_values(M_r, b_r)
     scales = entry_scales(ref_entries)
-    entries = entry_statistics(ref_entries, entry_values(M_c, b_c), x, u, tol, units=units, scales=scales)
-    motion = motion_statistics(M_r, b_r, M_c, b_c, x, a)
+    entries = entry_statistics(ref_entries, entry_values(M_c, b_c), q, v, tol, units=units, scales=scales)
+    motion = motion_statistics(M_r, b_r, M_c, b_c, q, a)
     notes: list[str] = []
     if not defined.all():
         notes.append(
-            f"the candidate gave no value at {int((~defined).sum())} of {len(x)} states (its entries count as "
-            f"failed there), the first at x = {x[int(np.argmin(defined))].tolist()}"
+            f"the candidate gave no value at {int((~defined).sum())} of {len(q)} states (its entries count as "
+            f"failed there), the first at q = {q[int(np.argmin(defined))].tolist()}"
         )
     checks = [entries_check(entries, lambda e: _entry_label(e, names), tol)]
     t_diag = 0.0
     t0 = time.perf_counter()
     cmap, findings = None, []
     if diagnose and not checks[0].passed:
-        cmap, findings = _maps(cand, reference, x, u, M_r, b_r, scales, names, linear, tol)
+        cmap, findings = _maps(cand, reference, q, v, M_r, b_r, scales, names, linear, tol)
     t_diag += time.perf_counter() - t0
     t0 = time.perf_counter()
     view = cand if cmap is None else _Mapped(cand, cmap)
-    M_v, b_v = (M_c, b_c) if cmap is None else view(x, u)
+    M_v, b_v = (M_c, b_c) if cmap is None else view(q, v)
     if cmap is not None:
         notes.append(
             "the properties of M and b were checked on the candidate with the map of the findings undone "
@@ -588,11 +588,11 @@ def _scales(scales: dict[str, float], n: int) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def _maps(cand, reference, x, u, M_r, b_r, scales, names, linear, tol):
+def _maps(cand, reference, q, v, M_r, b_r, scales, names, linear, tol):
     """Step 4's first part: a map of coordinates or units (:mod:`~ppm_pin.validation.coordinate_maps`)."""
     scale_M, scale_b = _scales(scales, len(names))
     root = 6 if getattr(reference, "floating_base", None) is not None else 0
-    return detect_coordinate_map(cand, x, u, M_r, b_r, scale_M, scale_b, names, linear, tol, root=root)
+    return detect_coordinate_map(cand, q, v, M_r, b_r, scale_M, scale_b, names, linear, tol, root=root)
 
 
 def _attribute(
@@ -612,7 +612,7 @@ def _attribute(
 ) -> list[NamedFinding]:
     """Step 4's second part: the parts of b, then the bodies (:mod:`~ppm_pin.validation.inertial_attribution`)."""
     n = len(names)
-    x, u, a = sample.q, sample.v, sample.a
+    q, v, a = sample.q, sample.v, sample.a
     all_names = entry_names(n)
     scale_M, scale_b = _scales(scales, n)
     with np.errstate(invalid="ignore"):
@@ -626,13 +626,13 @@ def _attribute(
     findings: list[NamedFinding] = []
     if not np.nanmax(np.where(np.isfinite(M_err), M_err, np.nan)) > tol:  # M agrees: the parts of b tell it
         try:
-            ref_parts = bias_parts(lambda xs, us: model_dynamics(reference, xs, us, "reference"), x, u, b_r)
+            ref_parts = bias_parts(lambda qs, vs: model_dynamics(reference, qs, vs, "reference"), q, v, b_r)
             if parts_c is None:
-                parts_c = bias_parts(view, x, u, b_c)
+                parts_c = bias_parts(view, q, v, b_c)
             findings += bias_part_findings(
                 parts_c, ref_parts, scale_b, names, tuple(units[e] for e in all_names[n * n :]), tol
             )
-        except Exception as exc:  # the reference refuses u = 0 or -u: the split is not available
+        except Exception as exc:  # the reference refuses v = 0 or -v: the split is not available
             notes.append(
                 f"the parts of b were not compared: evaluating them raised {type(exc).__name__}: {exc}"
             )
@@ -644,7 +644,7 @@ def _attribute(
         usable = np.flatnonzero(np.isfinite(F_c).all(axis=1))  # the states the candidate takes
         k = usable[np.linspace(0, len(usable) - 1, min(FIT_STATES, len(usable))).round().astype(int)]
         try:
-            findings += body_findings(reference, x[k], u[k], a[k], F_c[k] - F_r[k], force_scale, failing)
+            findings += body_findings(reference, q[k], v[k], a[k], F_c[k] - F_r[k], force_scale, failing)
         except Exception as exc:
             notes.append(f"the body attribution was not run: {type(exc).__name__}: {exc}")
     else:

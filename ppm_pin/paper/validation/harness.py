@@ -40,7 +40,7 @@ import numpy as np
 from ..._arrays import as_flag, whole_number
 from ...errors import ArgumentTypeError, ParameterError
 from ...models.interface import DynamicsModel, check_model, model_dynamics
-from ...validation.sampling import DEFAULT_N_STATES, DEFAULT_QD_MAX, DEFAULT_QDD_MAX
+from ...validation.sampling import DEFAULT_A_MAX, DEFAULT_N_STATES, DEFAULT_V_MAX, check_half_width
 from ...validation.statistics import entry_statistics, entry_values, motion_statistics, with_entries
 from ..models.closed_form import ENTRIES, ENTRY_UNITS
 from ..parameters import Parameters, as_parameters
@@ -73,8 +73,8 @@ def validate(
     tol: float = DEFAULT_TOLERANCE,
     seed: int = 0,
     *,
-    qd_max: float = DEFAULT_QD_MAX,
-    qdd_max: float = DEFAULT_QDD_MAX,
+    v_max: float = DEFAULT_V_MAX,
+    a_max: float = DEFAULT_A_MAX,
     grid: int | None = None,
     diagnose: bool = True,
     terms: TermSet | None = None,
@@ -94,8 +94,8 @@ def validate(
         n_states: States sampled (grid + random); see :class:`SampleSpec`.
         tol: Relative tolerance per entry, against the RMS of the reference entry.
         seed: Seed of the sample (and of the perturbed parameter sets).
-        qd_max: Largest actuator speed sampled [m/s].
-        qdd_max: Largest typical acceleration [m/s^2] (effect on motion).
+        v_max: Largest actuator speed sampled [m/s] (:attr:`SampleSpec.qd_max`).
+        a_max: Largest typical acceleration [m/s^2] (effect on motion; :attr:`SampleSpec.qdd_max`).
         grid: Grid points per axis (default: a quarter of the states on the grid).
         diagnose: Run the diagnosis (dimensions, attribution, corrected model).
         terms: The model's additive terms, a :class:`~ppm_pin.paper.symbolic.TermSet` or a mapping
@@ -119,7 +119,7 @@ def validate(
     Raises:
         ArgumentTypeError: a ``model`` or ``reference`` without ``mass_matrix``/``bias``/``dynamics``; a bad
             ``terms``, ``library``, ``reference_factory``, ``params``, ``seed``, ``diagnose`` or ``progress``.
-        ParameterError: a bad ``tol``, ``n_states``, ``qd_max`` or ``qdd_max``.
+        ParameterError: a bad ``tol``, ``n_states``, ``v_max`` or ``a_max``.
         ValidationError: a model whose outputs have the wrong shape.
     """
     t_start = time.perf_counter()
@@ -155,7 +155,9 @@ def validate(
     else:
         own = getattr(model, "params", None)
         p = own if isinstance(own, Parameters) else Parameters.paper()
-    spec = SampleSpec(n_states=n_states, grid=grid, qd_max=qd_max, qdd_max=qdd_max, seed=seed)
+    for name, value in (("v_max", v_max), ("a_max", a_max)):
+        check_half_width(name, value)
+    spec = SampleSpec(n_states=n_states, grid=grid, qd_max=v_max, qdd_max=a_max, seed=seed)
     t0 = time.perf_counter()
     data = reference_data(p, spec, reference, progress=lambda f: say(_REFERENCE_SHARE * f))
     t_ref = time.perf_counter() - t0
@@ -210,7 +212,7 @@ def validate(
             n_parameter_sets=n_parameter_sets,
             n_fit_states=n_fit_states,
             seed=seed,
-            qd_max=qd_max,
+            qd_max=v_max,
             progress=lambda f: say(_REFERENCE_SHARE + (1.0 - _REFERENCE_SHARE) * f),
         )
         findings, corrected, attributions, notes = diag.run()

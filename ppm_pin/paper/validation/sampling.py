@@ -14,8 +14,9 @@ expensive reference values can be cached per ``(params, spec)``):
 - a typical acceleration per state, uniform over ``|qdd_i| <= qdd_max``
   [m/s^2], used to measure what a model error does to accelerations and forces.
 
-The sizes (:data:`~ppm_pin.validation.sampling.DEFAULT_N_STATES`, ``DEFAULT_QD_MAX``,
-``DEFAULT_QDD_MAX``) are the engine's, for any mechanism.
+The sizes (:data:`~ppm_pin.validation.sampling.DEFAULT_N_STATES`, ``DEFAULT_V_MAX``,
+``DEFAULT_A_MAX``) are the engine's, for any mechanism (its ``v_max``, ``a_max``: here ``qd_max``, ``qdd_max``
+in the paper robot's actuator names).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import math
 import numpy as np
 
 from ...errors import ParameterError
-from ...validation.sampling import DEFAULT_N_STATES, DEFAULT_QD_MAX, DEFAULT_QDD_MAX, check_half_width
+from ...validation.sampling import DEFAULT_A_MAX, DEFAULT_N_STATES, DEFAULT_V_MAX, check_half_width
 from ..parameters import Parameters, as_parameters
 
 __all__ = ["SampleSpec", "StateSample", "sample_states"]
@@ -48,8 +49,8 @@ class SampleSpec:
 
     n_states: int = DEFAULT_N_STATES
     grid: int | None = None
-    qd_max: float = DEFAULT_QD_MAX
-    qdd_max: float = DEFAULT_QDD_MAX
+    qd_max: float = DEFAULT_V_MAX
+    qdd_max: float = DEFAULT_A_MAX
     seed: int = 0
     grid_qd: tuple[float, float] | None = None
 
