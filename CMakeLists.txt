@@ -42,7 +42,8 @@ add_library(ppm_chain OBJECT
   cpp/chain/closures.cpp
   cpp/chain/assembly.cpp
   cpp/chain/dynamics.cpp
-  cpp/chain/derivatives.cpp)
+  cpp/chain/derivatives.cpp
+  cpp/control/pid_law.cpp)
 target_link_libraries(ppm_chain PUBLIC pinocchio::pinocchio_default)
 target_compile_options(ppm_chain PRIVATE -Wall -Wno-deprecated-declarations -fno-semantic-interposition)
 # Hidden symbols: calls between the core's functions stay inside the module and may be inlined
@@ -52,7 +53,10 @@ set_target_properties(ppm_chain PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_VISI
 
 Python_add_library(_chain MODULE WITH_SOABI cpp/bindings/chain_module.cpp)
 target_link_libraries(_chain PRIVATE ppm_chain Boost::python Python::NumPy)
-target_compile_options(_chain PRIVATE -Wall -Wno-deprecated-declarations)
+target_compile_options(_chain PRIVATE -Wall -Wno-deprecated-declarations -ffp-contract=off)
+# The law of eq. (18) (and the closed loop's encoder in the bindings): no fused multiply-adds, the
+# rounding of numpy's elementwise arithmetic on every machine.
+set_source_files_properties(cpp/control/pid_law.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 set_target_properties(_chain PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 # ppm_pin/models/_chain*.so finds libpinocchio_default and libboost_python in the cmeel prefix of the same
 # site-packages (and `import pinocchio`, which the module does first, has loaded them already).

@@ -21,6 +21,7 @@
 // inside (possible only during a call that released the GIL) refuses it with Failure (ERROR,
 // "in use by another thread") instead of computing on a workspace being written.
 #include "../chain/chain.hpp"
+#include "../control/pid_law.hpp"
 
 #include <boost/python.hpp>
 
@@ -34,6 +35,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -574,6 +576,329 @@ bp::object held_runs(const bp::object& datas, const bp::object& x0, const bp::ob
   return bp::make_tuple(ox, ou, gaps ? og : bp::object(), failed);
 }
 
+// ---- the sampled PID computed-torque law (cpp/control/pid_law.hpp) and the compiled closed loop ----------
+// A float64 array the call writes into: C-contiguous, aligned, native byte order, writeable, of
+// exactly `dims`.
+double* out_arg(const bp::object& o, std::initializer_list<npy_intp> dims, const char* name) {
+  PyObject* obj = o.ptr();
+  if (!PyArray_CheckExact(obj)) type_error(std::string(name) + " must be a numpy.ndarray");
+  PyArrayObject* a = reinterpret_cast<PyArrayObject*>(obj);
+  if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a) || !PyArray_IS_C_CONTIGUOUS(a) ||
+      !PyArray_ISALIGNED(a) || !PyArray_ISWRITEABLE(a))
+    type_error(std::string(name) + " must be a writeable, C-contiguous, aligned float64 array in native byte order");
+  if (PyArray_NDIM(a) != static_cast<int>(dims.size()) ||
+      !std::equal(dims.begin(), dims.end(), PyArray_DIMS(a)))
+    value_error(std::string(name) + " does not have the shape the call needs");
+  return static_cast<double*>(PyArray_DATA(a));
+}
+
+// rows of a (k,) or (rows, k) argument that is one row or `runs` rows
+long rows_of(const Arg& a, long runs, const char* name) {
+  const long rows = a.one ? 1 : a.n;
+  if (rows != 1 && rows != runs)
+    value_error(std::string(name) + " must have 1 or " + std::to_string(runs) + " rows");
+  return rows;
+}
+
+template <typename T>
+std::vector<T> list_of(const bp::object& o) {
+  std::vector<T> out;
+  for (long i = 0; i < bp::len(o); ++i) out.push_back(static_cast<T>(bp::extract<double>(o[i])));
+  return out;
+}
+
+std::shared_ptr<ppm::PidLaw> make_law(int n, double period, const bp::object& kp, const bp::object& ki,
+                                      const bp::object& kd, int gain_rows, const bp::object& alpha,
+                                      bool alpha_per_run, const bp::object& limit, bool anti_windup,
+                                      const bp::object& from_error, const bp::object& estimate) {
+  try {
+    return std::make_shared<ppm::PidLaw>(n, period, list_of<double>(kp), list_of<double>(ki), list_of<double>(kd),
+                                         gain_rows, list_of<double>(alpha), alpha_per_run, list_of<double>(limit),
+                                         anti_windup, list_of<char>(from_error), list_of<char>(estimate));
+  } catch (const std::invalid_argument& e) {
+    value_error(e.what());
+  }
+}
+
+long law_runs(const ppm::PidLaw& law, const Arg& a) {
+  if (a.one) value_error("the readings must have shape (n_runs, n)");
+  const std::string bad = law.check_runs(a.n);
+  if (!bad.empty()) value_error(bad);
+  return a.n;
+}
+
+bp::object law_pre(ppm::PidLaw& law, const bp::object& q_meas, const bp::object& q_d, const bp::object& qd_d,
+                   const bp::object& a_d) {
+  const long n = law.n;
+  const Arg aq = arg(q_meas, n, "q_meas"), ad = arg(q_d, n, "q_d"), av = arg(qd_d, n, "qd_d"), aa = arg(a_d, n, "a_d");
+  const long runs = law_runs(law, aq);
+  const long rd = rows_of(ad, runs, "q_d"), rv = rows_of(av, runs, "qd_d"), ra = rows_of(aa, runs, "a_d");
+  double *e, *edot, *vm;
+  bp::object oe = own(new_array(aq, {n}, e)), oed = own(new_array(aq, {n}, edot)), ov = own(new_array(aq, {n}, vm));
+  law.pre(runs, aq.p, ad.p, rd, av.p, rv, aa.p, ra, e, edot, vm);
+  return bp::make_tuple(oe, oed, ov);
+}
+
+bp::object law_post(ppm::PidLaw& law, const bp::object& M, const bp::object& C) {
+  const long n = law.n;
+  const Arg aC = arg(C, n, "C");
+  PyArrayObject* m = reinterpret_cast<PyArrayObject*>(M.ptr());
+  if (!PyArray_CheckExact(M.ptr()) || PyArray_TYPE(m) != NPY_DOUBLE || !PyArray_IS_C_CONTIGUOUS(m) ||
+      !PyArray_ISALIGNED(m) || !PyArray_ISNOTSWAPPED(m) || PyArray_NDIM(m) != 3 || PyArray_DIMS(m)[0] != aC.n ||
+      PyArray_DIMS(m)[1] != n || PyArray_DIMS(m)[2] != n || aC.one)
+    type_error("M must be a C-contiguous float64 array (n_runs, n, n) beside C (n_runs, n)");
+  double *f, *d, *z;
+  bp::object of = own(new_array(aC, {n}, f)), od = own(new_array(aC, {n}, d)), oz = own(new_array(aC, {n}, z));
+  try {
+    law.post(static_cast<const double*>(PyArray_DATA(m)), aC.p, f, d, z);
+  } catch (const std::logic_error& e) {
+    value_error(e.what());
+  }
+  return bp::make_tuple(of, od, oz);
+}
+
+bp::object law_demand(const ppm::PidLaw& law, const bp::object& M, const bp::object& C, const bp::object& a_d,
+                      const bp::object& e, const bp::object& z, const bp::object& edot) {
+  const long n = law.n;
+  const Arg aC = arg(C, n, "C"), aa = arg(a_d, n, "a_d"), ae = arg(e, n, "e"), az = arg(z, n, "z"),
+            aed = arg(edot, n, "edot"), b = batch({aC, ae, az, aed});
+  const long runs = b.one ? 1 : b.n;
+  const long ra = rows_of(aa, runs, "a_d");
+  if (!b.one) law_runs(law, b);
+  PyArrayObject* m = reinterpret_cast<PyArrayObject*>(M.ptr());
+  if (!PyArray_CheckExact(M.ptr()) || PyArray_TYPE(m) != NPY_DOUBLE || !PyArray_IS_C_CONTIGUOUS(m) ||
+      !PyArray_ISALIGNED(m) || !PyArray_ISNOTSWAPPED(m))
+    type_error("M must be a C-contiguous, aligned float64 array in native byte order");
+  if (PyArray_SIZE(m) != runs * n * n) value_error("M must hold one (n, n) matrix per state");
+  double* out;
+  bp::object o = own(new_array(b, {n}, out));
+  law.demand(runs, static_cast<const double*>(PyArray_DATA(m)), aC.p, aa.p, ra, ae.p, az.p, aed.p, out);
+  return o;
+}
+
+bp::object law_saturate(const ppm::PidLaw& law, const bp::object& demand) {
+  const Arg a = arg(demand, law.n, "demand");
+  double* out;
+  bp::object o = own(new_array(a, {law.n}, out));
+  law.saturate(a.n, a.p, out);
+  return o;
+}
+
+bp::object law_mask(const ppm::PidLaw& law, const bp::object& demand, const bp::object& e) {
+  const Arg ad = arg(demand, law.n, "demand"), ae = arg(e, law.n, "e"), b = batch({ad, ae});
+  double* out;
+  bp::object o = own(new_array(b, {law.n}, out));
+  law.integrate_mask(b.n, ad.p, ae.p, out);
+  return o;
+}
+
+bp::object law_integral(const ppm::PidLaw& law) {
+  const long runs = law.state_runs();
+  Arg b;
+  b.one = false;
+  b.n = runs;
+  double* out;
+  bp::object o = own(new_array(b, {law.n}, out));
+  if (runs) std::copy(law.integral().begin(), law.integral().end(), out);
+  return o;
+}
+
+// The sampled closed loop of eq. (18) over K control periods, in one call: per period k (global
+// k0 + k) and run r, the encoder reading x[r] (+ noise[k, r]; rounded to the resolution's counts:
+// numpy.rint(q / res) * res), the law's sample (pre) for every run, the controller model's M, C
+// at (q_meas[r], v_model[r]) on ctl_data (the calls its front makes, run after run), the law's
+// force (post), then each run's plant on plant_datas[r] as held_runs does it (with gaps, the
+// closure gap of the assembled x[r], then rk4_held over `substeps` steps of h under the held
+// force). The records (what simulate keeps: the state every `stride` steps from row rec0, the
+// applied force, the control-rate arrays and gaps at column k0 + k) are written into the caller's
+// arrays. A period in which any evaluation does not end OK is not taken: every data gets back
+// the warm start it had at the period's start, the law drops the sample, and the call returns the
+// number of periods completed (x, u then hold the state at that period's start), so the caller
+// repeats that period through the Python fronts (the same computation: their typed errors).
+long closed_loop_impl(ppm::PidLaw& law, const bp::object& ctl, const bp::object& plants, const bp::object& x,
+                 const bp::object& u, const bp::object& q_d, const bp::object& qd_d, const bp::object& a_d,
+                 long a_rows, const bp::object& noise, const bp::object& resolution, double h, long substeps,
+                 long stride, bool gaps, const bp::object& q_rec, const bp::object& v_rec, const bp::object& f_rec,
+                 long rec0, const bp::object& records, long k0, const bp::object& gap_rec) {
+  bp::extract<Data&> ec(ctl);
+  if (!ec.check()) type_error("closed_loop: ctl_data must be a ChainData");
+  Data& cs = ec();
+  const long runs = static_cast<long>(bp::len(plants));
+  if (runs < 1) value_error("closed_loop needs at least one plant ChainData");
+  std::vector<Data*> ds;
+  for (long r = 0; r < runs; ++r) {
+    bp::extract<Data&> e(plants[r]);
+    if (!e.check()) type_error("closed_loop takes a sequence of plant ChainData (one per run)");
+    ds.push_back(&e());
+  }
+  const long n = law.n;
+  for (const Data* s : ds)
+    if (s->d.nx != n || s->d.nu != n) value_error("the plants' ChainData must have nx = nu = the law's n");
+  if (cs.d.nx != n || cs.d.nu != n) value_error("the controller's ChainData must have nx = nu = the law's n");
+  const std::string bad = law.check_runs(runs);
+  if (!bad.empty()) value_error(bad);
+  if (substeps < 1 || stride < 1 || substeps % stride) value_error("stride must divide substeps >= 1");
+  if (a_rows != 1 && a_rows != runs) value_error("a_rows must be 1 or n_runs");
+  double* xp = out_arg(x, {runs, n}, "x");
+  double* up = out_arg(u, {runs, n}, "u");
+  const Arg aqd = arg(q_d, n, "q_d"), avd = arg(qd_d, n, "qd_d"), aad = arg(a_d, n, "a_d");
+  const long K = aqd.one ? 1 : aqd.n;
+  if ((avd.one ? 1 : avd.n) != K || (aad.one ? 1 : aad.n) != K * a_rows)
+    value_error("q_d, qd_d must have K rows and a_d K * a_rows");
+  const double* np_ = nullptr;
+  if (!noise.is_none()) {
+    const Arg an = arg(noise, n, "noise");
+    if ((an.one ? 1 : an.n) != K * runs) value_error("noise must have K * n_runs rows");
+    np_ = an.p;
+  }
+  const double* res = nullptr;
+  if (!resolution.is_none()) {
+    const Arg ar = arg(resolution, n, "resolution");
+    if (!ar.one) value_error("resolution must have shape (n,)");
+    res = ar.p;
+  }
+  PyArrayObject* qr = reinterpret_cast<PyArrayObject*>(q_rec.ptr());
+  if (!PyArray_CheckExact(q_rec.ptr()) || PyArray_NDIM(qr) != 3) type_error("q_rec must be (n_runs, n_rec, n)");
+  const long n_rec = PyArray_DIMS(qr)[1];
+  const long per = substeps / stride;
+  if (rec0 < 0 || rec0 + K * per >= n_rec) value_error("the state records are too short for K periods");
+  double* qrp = out_arg(q_rec, {runs, n_rec, n}, "q_rec");
+  double* vrp = out_arg(v_rec, {runs, n_rec, n}, "v_rec");
+  double* frp = out_arg(f_rec, {runs, n_rec, n}, "f_rec");
+  double* rec[6] = {nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
+  long n_ctl = 0;
+  if (!records.is_none()) {
+    if (bp::len(records) != 6) value_error("records: (q_meas, force, demand, error, error_rate, integral)");
+    PyArrayObject* r0 = reinterpret_cast<PyArrayObject*>(bp::object(records[0]).ptr());
+    if (!PyArray_Check(reinterpret_cast<PyObject*>(r0)) || PyArray_NDIM(r0) != 3) type_error("records must be 3-D");
+    n_ctl = PyArray_DIMS(r0)[1];
+    for (int i = 0; i < 6; ++i) rec[i] = out_arg(records[i], {runs, n_ctl, n}, "records");
+    if (k0 < 0 || k0 + K > n_ctl) value_error("the control records are too short for K periods");
+  }
+  double* gp = nullptr;
+  if (!gap_rec.is_none()) {
+    PyArrayObject* g0 = reinterpret_cast<PyArrayObject*>(gap_rec.ptr());
+    if (!PyArray_Check(gap_rec.ptr()) || PyArray_NDIM(g0) != 2) type_error("gap_rec must be (n_runs, N)");
+    const long ng = PyArray_DIMS(g0)[1];
+    gp = out_arg(gap_rec, {runs, ng}, "gap_rec");
+    if (k0 < 0 || k0 + K > ng) value_error("gap_rec is too short for K periods");
+    if (!gaps) value_error("gap_rec needs gaps");
+  }
+  const long n_gap_cols = gp ? PyArray_DIMS(reinterpret_cast<PyArrayObject*>(gap_rec.ptr()))[1] : 0;
+
+  // every distinct data once: claimed for the call, its warm start saved at each period's start
+  std::vector<Data*> all{&cs};
+  for (Data* s : ds)
+    if (std::find(all.begin(), all.end(), s) == all.end()) all.push_back(s);
+  std::vector<std::unique_ptr<Claim>> claims;
+  for (Data* s : all) claims.emplace_back(new Claim(*s));
+  std::vector<WarmStart> warm(all.size());
+
+  const long rn = runs * n;
+  std::vector<double> qm(rn), e(rn), edot(rn), vm(rn), M(rn * n), C(rn), force(rn), demand(rn), zu(rn),
+      xs(runs * substeps * n), us(runs * substeps * n), gap(runs);
+  ppm::VectorXd qfull(cs.d.nq), g;
+  long done = 0;
+  PyThreadState* saved = K * runs * (4 * substeps + 2) >= GIL_RELEASE_WORK ? PyEval_SaveThread() : nullptr;
+  for (long k = 0; k < K; ++k) {
+    for (std::size_t i = 0; i < all.size(); ++i) warm[i].save(all[i]->d);
+    // the encoder
+    for (long i = 0; i < rn; ++i) {
+      double q = xp[i];
+      if (np_) q = q + np_[k * rn + i];
+      if (res) q = std::nearbyint(q / res[i % n]) * res[i % n];
+      qm[i] = q;
+    }
+    law.pre(runs, qm.data(), aqd.p + k * n, 1, avd.p + k * n, 1, aad.p + k * a_rows * n, a_rows, e.data(),
+            edot.data(), vm.data());
+    int st = ppm::OK;
+    {
+      const FlushSubnormals flush;
+      ChainData& d = cs.d;
+      try {
+        for (long r = 0; r < runs && !st; ++r) {
+          d.failure = ppm::Failure();
+          st = d.in_box_status(qm.data() + r * n);
+          if (!st) st = d.dynamics(qm.data() + r * n, vm.data() + r * n, nullptr, M.data() + r * n * n, C.data() + r * n);
+        }
+      } catch (const std::exception&) {
+        st = ppm::ERROR;
+      }
+    }
+    if (!st) law.post(M.data(), C.data(), force.data(), demand.data(), zu.data());
+    {
+      const FlushSubnormals flush;
+      try {
+        for (long r = 0; r < runs && !st; ++r) {
+          ChainData& d = ds[r]->d;
+          const double* xr = xp + r * n;
+          d.failure = ppm::Failure();
+          if (gaps) {
+            st = d.in_box_status(xr);
+            if (!st) st = d.assemble(xr, nullptr, qfull.data(), false);
+            if (!st) {
+              g.resize(static_cast<Eigen::Index>(d.closures.size()));
+              st = d.closure_gaps(qfull.data(), g.data());
+              if (!st) gap[r] = g.size() ? g.maxCoeff() : 0.0;
+            }
+          }
+          if (!st)
+            st = d.rk4_held(xr, up + r * n, force.data() + r * n, nullptr, h, substeps, xs.data() + r * substeps * n,
+                            us.data() + r * substeps * n);
+        }
+      } catch (const std::exception&) {
+        st = ppm::ERROR;
+      }
+    }
+    if (st) {
+      for (std::size_t i = 0; i < all.size(); ++i) warm[i].restore(all[i]->d);
+      break;  // the law's sample stays uncommitted
+    }
+    law.commit();
+    const long kk = k0 + k;
+    for (long r = 0; r < runs; ++r) {
+      const long rr = r * n;
+      if (rec[0]) {
+        const long at = (r * n_ctl + kk) * n;
+        std::copy(qm.begin() + rr, qm.begin() + rr + n, rec[0] + at);
+        std::copy(force.begin() + rr, force.begin() + rr + n, rec[1] + at);
+        std::copy(demand.begin() + rr, demand.begin() + rr + n, rec[2] + at);
+        std::copy(e.begin() + rr, e.begin() + rr + n, rec[3] + at);
+        std::copy(edot.begin() + rr, edot.begin() + rr + n, rec[4] + at);
+        std::copy(zu.begin() + rr, zu.begin() + rr + n, rec[5] + at);
+      }
+      if (gp) gp[r * n_gap_cols + kk] = gap[r];
+      for (long m = 0; m < per; ++m) {
+        const long step = (m + 1) * stride - 1, row = rec0 + k * per + m + 1;
+        const long at = (r * n_rec + row) * n;
+        std::copy(xs.begin() + (r * substeps + step) * n, xs.begin() + (r * substeps + step + 1) * n, qrp + at);
+        std::copy(us.begin() + (r * substeps + step) * n, us.begin() + (r * substeps + step + 1) * n, vrp + at);
+        std::copy(force.begin() + rr, force.begin() + rr + n, frp + at);
+      }
+      if (kk == 0) std::copy(force.begin() + rr, force.begin() + rr + n, frp + r * n_rec * n);
+      std::copy(xs.begin() + (r * substeps + substeps - 1) * n, xs.begin() + (r * substeps + substeps) * n, xp + rr);
+      std::copy(us.begin() + (r * substeps + substeps - 1) * n, us.begin() + (r * substeps + substeps) * n, up + rr);
+    }
+    done = k + 1;
+  }
+  if (saved) PyEval_RestoreThread(saved);
+  return done;
+}
+
+// closed_loop_impl with its arguments in groups (boost.python takes at most 15): profile (q_d,
+// qd_d, a_d, a_rows), sensing (noise, resolution), steps (h, substeps, stride, gaps) and records
+// (q_rec, v_rec, f_rec, rec0, control records, k0, gap_rec).
+long closed_loop(ppm::PidLaw& law, const bp::object& ctl, const bp::object& plants, const bp::object& x,
+                 const bp::object& u, const bp::tuple& profile, const bp::tuple& sensing, const bp::tuple& steps,
+                 const bp::tuple& out) {
+  if (bp::len(profile) != 4 || bp::len(sensing) != 2 || bp::len(steps) != 4 || bp::len(out) != 7)
+    value_error("closed_loop: profile (4), sensing (2), steps (4) and records (7) tuples");
+  return closed_loop_impl(law, ctl, plants, x, u, profile[0], profile[1], profile[2], bp::extract<long>(profile[3]),
+                          sensing[0], sensing[1], bp::extract<double>(steps[0]), bp::extract<long>(steps[1]),
+                          bp::extract<long>(steps[2]), bp::extract<bool>(steps[3]), out[0], out[1], out[2],
+                          bp::extract<long>(out[3]), out[4], bp::extract<long>(out[5]), out[6]);
+}
+
 void* init_numpy() {
   import_array();
   return nullptr;
@@ -656,4 +981,35 @@ BOOST_PYTHON_MODULE(_chain) {
            bp::arg("gaps")),
           "Run r on datas[r]: with gaps the largest closure gap of the assembled x0[r], then rk4_held; "
           "(xs, us, gaps or None, first failed run or -1).");
+  bp::class_<ppm::PidLaw, std::shared_ptr<ppm::PidLaw>, boost::noncopyable>(
+      "PidLaw", "The sampled PID computed-torque law of eq. (18) for n coordinates and a batch of runs (its state: "
+      "the integral, the derivative filter, the previous signal).", bp::no_init)
+      .def("__init__", bp::make_constructor(&make_law, bp::default_call_policies(),
+                                            (bp::arg("n"), bp::arg("period"), bp::arg("kp"), bp::arg("ki"),
+                                             bp::arg("kd"), bp::arg("gain_rows"), bp::arg("alpha"),
+                                             bp::arg("alpha_per_run"), bp::arg("limit"), bp::arg("anti_windup"),
+                                             bp::arg("from_error"), bp::arg("estimate"))))
+      .def_readonly("n", &ppm::PidLaw::n)
+      .def_readonly("period", &ppm::PidLaw::T)
+      .def("check_runs", &ppm::PidLaw::check_runs, (bp::arg("runs")))
+      .def("reset", &ppm::PidLaw::reset)
+      .def("pre", &law_pre, (bp::arg("q_meas"), bp::arg("q_d"), bp::arg("qd_d"), bp::arg("a_d")),
+           "The sample's first half: (e, edot, v_model), each (n_runs, n); the sample is pending.")
+      .def("post", &law_post, (bp::arg("M"), bp::arg("C")),
+           "The second half: (force, demand, integral used), each (n_runs, n); commit() makes it the state.")
+      .def("commit", &ppm::PidLaw::commit)
+      .def("demand", &law_demand,
+           (bp::arg("M"), bp::arg("C"), bp::arg("a_d"), bp::arg("e"), bp::arg("z"), bp::arg("edot")),
+           "Eq. (18) before saturation: M (a_d + Kp e + Ki z + Kd edot) + C.")
+      .def("saturate", &law_saturate, (bp::arg("demand")))
+      .def("integrate_mask", &law_mask, (bp::arg("demand"), bp::arg("e")),
+           "1.0 where the axis integrates, 0.0 where the anti-windup holds its integral.")
+      .add_property("integral", &law_integral);
+
+  bp::def("closed_loop", &closed_loop,
+          (bp::arg("law"), bp::arg("ctl_data"), bp::arg("plant_datas"), bp::arg("x"), bp::arg("u"),
+           bp::arg("profile"), bp::arg("sensing"), bp::arg("steps"), bp::arg("records")),
+          "K periods of the sampled eq. (18) loop on the compiled plant(s), records written in place; returns "
+          "the number of periods completed. profile (q_d, qd_d, a_d, a_rows), sensing (noise, resolution), "
+          "steps (h, substeps, stride, gaps), records (q_rec, v_rec, f_rec, rec0, control records, k0, gap_rec).");
 }

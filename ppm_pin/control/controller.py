@@ -30,6 +30,12 @@ Implementation choices (the paper states only eq. (18) and the 2 kHz rate):
   stops integrating while its error would push further into saturation.
 * The integral is the forward-Euler sum ``z_{k+1} = z_k + T e_k``.
 
+The arithmetic of the law (the filter, eq. (18), the saturation, the conditional integration and
+the state between samples) is the compiled core's ``PidLaw`` (``cpp/control/pid_law.hpp``): the
+one implementation, which this class calls around its model's ``M, C`` and which
+:func:`~ppm_pin.control.simulation.simulate` runs beside the compiled plant when both are the
+core's (:mod:`ppm_pin.control.compiled_loop`).
+
 The law acts on the independent coordinates of any fully actuated model (the paper's robot:
 the slider positions ``d1, d3`` [m] and forces ``F1, F3`` [N]; a loaded mechanism: its
 joints, in the units of each, e.g. rad and N m). Every array here has a leading run dimension:
@@ -45,6 +51,7 @@ import numpy as np
 
 from .._arrays import as_flag, as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, UnvalidatedModelError
+from ..models._chain import PidLaw
 from ..validation.gate import ModelApproval
 from .gains import PIDGains
 from .trajectory import JointTrajectory
@@ -118,15 +125,6 @@ def _is(switch, option: str):
     return (switch == option).astype(bool)[:, None]
 
 
-def _pick(mask, a, b):
-    """``a`` where ``mask`` (bool or per-run mask) holds, else ``b``."""
-    if mask is True:
-        return a
-    if mask is False:
-        return b
-    return np.where(mask, a, b)
-
-
 def _per_run_cutoff(value: np.ndarray) -> np.ndarray:
     """Per-run derivative cutoffs [rad/s], ``(n_runs,)``, each > 0; ``inf`` = no filter for that run."""
     try:
@@ -141,17 +139,15 @@ def _per_run_cutoff(value: np.ndarray) -> np.ndarray:
     return arr
 
 
-def _runs_view(a: np.ndarray, n: int) -> np.ndarray:
-    """``a`` (k,) or (n, k) as ``(n, k)`` without copying (read only: never written through)."""
-    if a.ndim == 2 and a.shape[0] == n:
+def _c(a) -> np.ndarray:
+    """``a`` as the compiled law reads it: a C-contiguous float64 array (no copy when it is one)."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous:
         return a
-    if n == 1 and a.ndim == 1:
-        return a[None]  # what broadcast_to gives, at a tenth of its cost
-    return np.broadcast_to(a, (n, a.shape[-1]))
+    return np.ascontiguousarray(a, dtype=float)
 
 
 def _as_runs(value, name: str, n: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = _c(value)
     if arr.ndim != 2 or arr.shape[1] != n:
         raise ParameterError(
             f"{name} must have shape (n_runs, {n}) (one column per coordinate), got {arr.shape}"
@@ -263,7 +259,7 @@ class ComputedTorqueController:
         self.force_limit = force_limit
         self.derivative_cutoff = derivative_cutoff
         self.anti_windup = anti_windup
-        # filter gain per sample: 1 = the raw backward difference; (n_runs, 1) for per-run cutoffs
+        # filter gain per sample: 1 = the raw backward difference; one per run for per-run cutoffs
         self._alpha: float | np.ndarray
         if derivative_cutoff is None:
             self._alpha = 1.0
@@ -271,14 +267,48 @@ class ComputedTorqueController:
             self._alpha = (1.0 - np.exp(-derivative_cutoff * self.period))[:, None]
         else:
             self._alpha = 1.0 - math.exp(-derivative_cutoff * self.period)
-        # Integral, previous error and filtered error rate, (n_runs, n); None until the first update.
-        self._z: np.ndarray | None = None
-        self._e_prev: np.ndarray | None = None
-        self._w: np.ndarray | None = None
+        self._law = self._make_law()
         # The profile sampled one period ahead by the last update, (trajectory, t + T, sample): the
         # next sample time is usually that very float (k T + T == (k + 1) T for most k), and then
         # its sample is that one (a JointTrajectory is immutable: the same time, the same arrays).
         self._ahead: tuple | None = None
+
+    def _make_law(self) -> PidLaw:
+        """The compiled law of these gains and options, with no state (as after :meth:`reset`)."""
+        n = self.n
+        kp, ki, kd = (np.asarray(g, dtype=float) for g in (self.gains.kp, self.gains.ki, self.gains.kd))
+        rows = 1 if kp.ndim == 1 else int(kp.shape[0])
+        alpha = np.ravel(self._alpha).tolist()
+        limit = np.broadcast_to(np.asarray(self.force_limit, dtype=float), (n,)).tolist()
+
+        def flags(switch, option: str) -> list[float]:
+            return np.ravel(np.asarray(_is(switch, option), dtype=float)).tolist()
+
+        return PidLaw(
+            n,
+            self.period,
+            kp.ravel().tolist(),
+            ki.ravel().tolist(),
+            kd.ravel().tolist(),
+            rows,
+            alpha,
+            isinstance(self._alpha, np.ndarray),
+            limit,
+            bool(self.anti_windup),
+            flags(self.derivative_source, "error"),
+            flags(self.velocity_source, "estimate"),
+        )
+
+    def __getstate__(self) -> dict:
+        # the compiled law is rebuilt on unpickling: a copied controller starts afresh (as after reset())
+        state = self.__dict__.copy()
+        del state["_law"]
+        state["_ahead"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._law = self._make_law()
 
     @property
     def label(self) -> str:
@@ -287,7 +317,7 @@ class ComputedTorqueController:
 
     def reset(self) -> None:
         """Forget the integral and filter states (the next update starts afresh)."""
-        self._z = self._e_prev = self._w = None
+        self._law.reset()
         self._ahead = None
 
     # ----------------------------------------------------------------- law
@@ -295,30 +325,16 @@ class ComputedTorqueController:
         return self.model.dynamics(q, v)
 
     def law(self, q, v, e, edot, z, a_d) -> np.ndarray:
-        """Eq. (18) before saturation, all inputs ``(n_runs, n)``."""
-        g = self.gains
-        u = a_d + g.kp * e + g.ki * z + g.kd * edot
+        """Eq. (18) before saturation, ``M(q, v) (a_d + Kp e + Ki z + Kd edot) + C(q, v)``; inputs ``(n_runs, n)``."""
         M, C = self._model_terms(q, v)
-        return np.einsum("nij,nj->ni", M, u) + C
+        return self._law.demand(*(_c(a) for a in (M, C, a_d, e, z, edot)))
 
     def _saturate(self, demand: np.ndarray) -> np.ndarray:
-        # np.clip's own arithmetic (max, then min) without its Python wrapper (a third of the cost)
-        limit = self.force_limit
-        return np.minimum(np.maximum(demand, -limit), limit)
+        return self._law.saturate(_c(demand))
 
     def integrate_mask(self, demand: np.ndarray, e: np.ndarray) -> np.ndarray:
         """Conditional integration: False where saturated and ``e`` pushes further out."""
-        held = self._held(demand, e)
-        return np.ones(demand.shape, dtype=bool) if held is None else held
-
-    def _held(self, demand: np.ndarray, e: np.ndarray) -> np.ndarray | None:
-        """:meth:`integrate_mask`, or None where it is True everywhere (no axis saturated)."""
-        if not self.anti_windup:
-            return None
-        saturated = np.abs(demand) > self.force_limit
-        if not saturated.any():
-            return None
-        return ~(saturated & (np.sign(e) == np.sign(demand)))
+        return self._law.integrate_mask(_c(demand), _c(e)) > 0.5
 
     # -------------------------------------------------------------- discrete
     def desired(self, t: float, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -357,41 +373,16 @@ class ComputedTorqueController:
             trajectory: The pre-computed desired motion (``sample(t) -> (q, qd, qdd)``).
         """
         q_meas = _as_runs(q_meas, "q_meas", self.n)
-        n = q_meas.shape[0]
-        runs = self.gains.n_runs
-        if runs is not None and runs != n:
-            raise ParameterError(f"the controller has per-run gains for {runs} runs, the readings have {n}")
+        bad = self._law.check_runs(q_meas.shape[0])
+        if bad:
+            raise ParameterError(bad)
         q_d, qd_d, qdd_d = self.desired(t, trajectory)
-        q_d, qd_d, qdd_d = _runs_view(q_d, n), _runs_view(qd_d, n), _runs_view(qdd_d, n)
-        e = q_d - q_meas
-        # the differentiated signal: the error, or the measured position
-        from_error = _is(self.derivative_source, "error")
-        s = _pick(from_error, e, q_meas)
-        z, s_prev, w = self._z, self._e_prev, self._w
-        if z is None or s_prev is None or w is None or s_prev.shape != e.shape:
-            z = np.zeros_like(e)
-            s_prev = np.array(s, copy=True)
-            # a position derivative starts at the profile's velocity (at rest: 0)
-            w = np.array(_pick(from_error, np.zeros_like(e), qd_d), copy=True)
-        raw_rate = (s - s_prev) / self.period
-        if isinstance(self._alpha, np.ndarray):  # per-run cutoffs; an infinite one is the raw difference
-            w = np.where(self._alpha == 1.0, raw_rate, w + self._alpha * (raw_rate - w))
-        else:
-            w = w + self._alpha * (raw_rate - w)
-        self._w = w
-        # the velocity estimate from the error's rate, or the error's rate from the position's
-        rest = qd_d - w
-        edot = _pick(from_error, w, rest)
-        qd_hat = _pick(from_error, rest, w)
-        qd_model = _pick(_is(self.velocity_source, "estimate"), qd_hat, qd_d)
-        demand = self.law(q_meas, qd_model, e, edot, z, qdd_d)
-        force = self._saturate(demand)
-        held = self._held(demand, e)  # None: every axis integrates ((T e) * True is T e)
-        self._z = z + (self.period * e if held is None else self.period * e * held)
-        self._e_prev = s
-        return ControlStep(
-            force=force, demand=demand, error=e, error_rate=np.array(edot, copy=True), integral=z
-        )
+        law = self._law
+        e, edot, v_model = law.pre(q_meas, _c(q_d), _c(qd_d), _c(qdd_d))
+        M, C = self._model_terms(q_meas, v_model)
+        force, demand, z = law.post(_c(M), _c(C))
+        law.commit()
+        return ControlStep(force=force, demand=demand, error=e, error_rate=edot, integral=z)
 
     # ------------------------------------------------------------ continuous
     def continuous_force(self, t: float, q, v, z, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -403,7 +394,7 @@ class ComputedTorqueController:
         q_d, v_d, a_d = trajectory.sample(t)
         e = q_d - q
         demand = self.law(q, v, e, v_d - v, z, a_d)
-        return self._saturate(demand), demand, e * self.integrate_mask(demand, e)
+        return self._saturate(demand), demand, e * self._law.integrate_mask(demand, _c(e))
 
 
 class OpenLoopForces:

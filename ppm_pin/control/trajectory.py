@@ -84,9 +84,13 @@ class JointTrajectory:
         T = self.duration
         tau = np.clip(t / T, 0.0, 1.0)[..., None]
         moving = ((t >= 0.0) & (t <= T))[..., None]
-        s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
-        ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
-        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
+        # products, not powers: numpy's x**3 and Python's float ** 3 round differently, x * x * x
+        # is the same IEEE arithmetic on arrays and floats (this route and _sample_one agree to the bit)
+        tau2 = tau * tau
+        rest = (1.0 - tau) * (1.0 - tau)
+        s = tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2)
+        ds = 30.0 * tau2 * rest / T
+        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T)
         dq = self.q1 - self.q0
         return self.q0 + dq * s, np.where(moving, dq * ds, 0.0), np.where(moving, dq * dds, 0.0)
 
@@ -97,11 +101,12 @@ class JointTrajectory:
         T = self.duration
         tau = min(max(t / T, 0.0), 1.0)
         dq = self.q1 - self.q0
-        q = self.q0 + dq * (tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2))
+        tau2 = tau * tau
+        q = self.q0 + dq * (tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2))
         if not (0.0 <= t <= T):
             return q, np.zeros(dq.shape), np.zeros(dq.shape)
-        ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
-        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
+        ds = 30.0 * tau2 * ((1.0 - tau) * (1.0 - tau)) / T
+        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T)
         return q, dq * ds, dq * dds
 
     @property

@@ -86,3 +86,53 @@ def held_runs(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, int]:
     """Run r on datas[r]: (with gaps) the largest closure gap of the assembled x0[r], then rk4_held;
     (xs, us, gaps or None, first failed run or -1)."""
+
+class PidLaw:
+    """The sampled PID computed-torque law of eq. (18) (cpp/control/pid_law.hpp) and its state."""
+
+    n: int
+    period: float
+    integral: np.ndarray
+    def __init__(
+        self,
+        n: int,
+        period: float,
+        kp: Sequence[float],
+        ki: Sequence[float],
+        kd: Sequence[float],
+        gain_rows: int,
+        alpha: Sequence[float],
+        alpha_per_run: bool,
+        limit: Sequence[float],
+        anti_windup: bool,
+        from_error: Sequence[float],
+        estimate: Sequence[float],
+    ) -> None: ...
+    def check_runs(self, runs: int) -> str: ...
+    def reset(self) -> None: ...
+    def pre(
+        self, q_meas: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray, a_d: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    def post(self, M: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    def commit(self) -> None: ...
+    def demand(
+        self, M: np.ndarray, C: np.ndarray, a_d: np.ndarray, e: np.ndarray, z: np.ndarray, edot: np.ndarray
+    ) -> np.ndarray: ...
+    def saturate(self, demand: np.ndarray) -> np.ndarray: ...
+    def integrate_mask(self, demand: np.ndarray, e: np.ndarray) -> np.ndarray: ...
+
+def closed_loop(
+    law: PidLaw,
+    ctl_data: ChainData,
+    plant_datas: Sequence[ChainData],
+    x: np.ndarray,
+    u: np.ndarray,
+    profile: tuple[np.ndarray, np.ndarray, np.ndarray, int],
+    sensing: tuple[np.ndarray | None, np.ndarray | None],
+    steps: tuple[float, int, int, bool],
+    records: tuple[
+        np.ndarray, np.ndarray, np.ndarray, int, tuple[np.ndarray, ...] | None, int, np.ndarray | None
+    ],
+) -> int:
+    """K periods of the sampled eq. (18) loop on the compiled plant(s), records written in place; the
+    number of periods completed."""
