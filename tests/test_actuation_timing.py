@@ -77,8 +77,8 @@ def test_one_period_delay_is_the_previous_samples_force_bit_for_bit(model, perfe
     delayed = simulate(tr, paper_controller(perfect), Plant(model), delay=T, **kw)
     late = simulate(tr, OneSampleLate(paper_controller(perfect)), Plant(model), **kw)
     assert_array_equal(delayed.q, late.q)
-    assert_array_equal(delayed.qd, late.qd)
-    assert_array_equal(delayed.force_applied, late.force_applied)
+    assert_array_equal(delayed.v, late.v)
+    assert_array_equal(delayed.tau_applied, late.tau_applied)
     assert delayed.delay == T
 
 
@@ -95,7 +95,7 @@ def test_zero_delay_and_lag_is_the_default_loop(model, perfect):
         encoder=PAPER_ENCODER,
     )
     assert_array_equal(a.q, b.q)
-    assert_array_equal(a.force_applied, b.force_applied)
+    assert_array_equal(a.tau_applied, b.tau_applied)
 
 
 @pytest.mark.parametrize(

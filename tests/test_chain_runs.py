@@ -97,7 +97,7 @@ def test_a_chunk_in_one_call_is_the_loop_to_the_bit(five_bar):
                 n_runs=RUNS,
             )
         )
-    for field in ("q", "qd", "force", "error", "integral", "closure_gap"):
+    for field in ("q", "v", "tau", "error", "integral", "closure_gap"):
         np.testing.assert_array_equal(getattr(results[0], field), getattr(results[1], field), err_msg=field)
     assert results[0].max_closure_gap() < 1e-9
 

@@ -186,7 +186,7 @@ def test_simulate_refuses_negative_seeds_and_bool_run_counts():
         ({"q0": "abc"}, InputTypeError, "q0 must be a numeric array"),
         ({"q0": [0.08 + 1j, 0.14]}, InputTypeError, "q0 must be real"),
         ({"q0": [0.08, 0.14, 0.1]}, ParameterError, "q0 must broadcast"),
-        ({"qd0": [None, 0.0]}, InputTypeError, "qd0 must be a numeric array"),
+        ({"v0": [None, 0.0]}, InputTypeError, "v0 must be a numeric array"),
         ({"delay": 1e300}, ParameterError, "delay must not exceed the horizon"),
         ({"delay": [1e300]}, ParameterError, "delay must not exceed the horizon"),
         ({"horizon": 1e15}, ParameterError, "more than half this machine's memory"),
@@ -216,7 +216,7 @@ def test_extreme_actuator_lags_simulate_and_approach_their_limits(tau, derived):
         free = _sim(horizon=0.01)
         np.testing.assert_allclose(run.q, free.q, rtol=0, atol=PAPER_ENCODER.resolution)
     else:
-        np.testing.assert_array_equal(run.force_applied, 0.0)
+        np.testing.assert_array_equal(run.tau_applied, 0.0)
         np.testing.assert_array_equal(run.q, np.broadcast_to(run.q[:, :1], run.q.shape))
 
 

@@ -222,5 +222,5 @@ def test_the_look_ahead_sample_changes_no_bit():
                 traj, controller, Plant(plant), horizon=0.15, plant_rate=RATE, encoder=chain_encoder(plant)
             )
         )
-    for field in ("q", "qd", "force", "demand", "error", "error_rate", "integral", "closure_gap"):
+    for field in ("q", "v", "tau", "tau_demand", "error", "error_rate", "integral", "closure_gap"):
         np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field), err_msg=field)

@@ -95,8 +95,8 @@ def test_simulation_with_the_compiled_step_equals_per_stage_rk4():
         results.append(simulate(move, controller, plant, horizon=0.02, encoder=PAPER_ENCODER, seed=1))
     a, b = results
     assert np.max(np.abs(a.q - b.q)) <= SIM_ATOL
-    assert np.max(np.abs(a.qd - b.qd)) <= 1e-9
-    np.testing.assert_array_equal(a.force_applied, b.force_applied)
+    assert np.max(np.abs(a.v - b.v)) <= 1e-9
+    np.testing.assert_array_equal(a.tau_applied, b.tau_applied)
 
 
 def test_leaving_the_actuator_box_raises_as_the_python_loop():

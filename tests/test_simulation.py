@@ -51,7 +51,7 @@ def test_perfect_model_cancels_the_dynamics(ref, perfect):
     c = paper_controller(perfect)
     r = simulate(tr, c, Plant(ref), horizon=0.02, continuous=True, record_stride=1)
     assert np.max(np.abs(r.q[0] - r.q_des)) < CANCELLATION_TOL
-    assert np.max(np.abs(r.qd[0] - r.qd_des)) < CANCELLATION_TOL / 1e-3  # 1e-6 m/s
+    assert np.max(np.abs(r.v[0] - r.v_des)) < CANCELLATION_TOL / 1e-3  # 1e-6 m/s
     assert r.max_closure_gap() < CLOSURE_TOL
 
 
@@ -72,14 +72,14 @@ def test_continuous_error_follows_eq_19(ref, perfect, hold):
     g = PIDGains.from_damping(wn=2 * math.pi * 40, n=2)
     c = paper_controller(perfect, gains=g)
     dq0 = np.array([15e-6, -8e-6])
-    dqd0 = np.array([-2e-3, 1e-3])
+    dv0 = np.array([-2e-3, 1e-3])
     r = simulate(
-        hold, c, Plant(ref), horizon=0.02, continuous=True, q0=hold.q0 + dq0, qd0=dqd0, record_stride=2
+        hold, c, Plant(ref), horizon=0.02, continuous=True, q0=hold.q0 + dq0, v0=dv0, record_stride=2
     )
     e = hold.q0 - r.q[0]
     for axis in range(2):
         A = np.array([[0, 1, 0], [0, 0, 1], [-g.ki[axis], -g.kp[axis], -g.kd[axis]]])
-        x0 = np.array([0.0, -dq0[axis], -dqd0[axis]])
+        x0 = np.array([0.0, -dq0[axis], -dv0[axis]])
         analytic = np.array([(scipy.linalg.expm(A * t) @ x0)[1] for t in r.t])
         assert_allclose(e[:, axis], analytic, rtol=0, atol=RK4_REL * np.max(np.abs(analytic)))
 
@@ -109,9 +109,9 @@ def test_open_loop_work_equals_kinetic_energy_change(ref):
 
     ol = OpenLoopForces(force, rate=PAPER_EXPERIMENT.control_rate)
     r = simulate(tr, ol, Plant(ref), horizon=0.03, encoder=IDEAL_ENCODER)
-    q, qd = r.q[0], r.qd[0]  # recorded at the control samples
-    work = np.sum(r.force[0] * np.diff(q, axis=0))
-    dT = ref.kinetic_energy(q[-1], qd[-1]) - ref.kinetic_energy(q[0], qd[0])
+    q, v = r.q[0], r.v[0]  # recorded at the control samples
+    work = np.sum(r.tau[0] * np.diff(q, axis=0))
+    dT = ref.kinetic_energy(q[-1], v[-1]) - ref.kinetic_energy(q[0], v[0])
     assert abs(work) > 1e-3  # the test must move something
     assert_allclose(work, dT, rtol=RK4_REL)
 

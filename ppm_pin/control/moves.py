@@ -322,7 +322,7 @@ def move_metrics(
         "end_point_error": accuracy,
         "settling_time": settle,
         "bands": bands,
-        "peak_force": np.max(np.abs(result.force_applied[run]), axis=0),
+        "peak_force": np.max(np.abs(result.tau_applied[run]), axis=0),
         "window": float(window),
         "max_closure_gap": result.max_closure_gap(),
     }

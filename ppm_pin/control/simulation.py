@@ -102,14 +102,17 @@ class SimulationResult:
     ``n`` is the number of independent coordinates; units are each coordinate's (the paper's
     robot: m and N; a revolute joint: rad and N m).
 
+    Names as Pinocchio's: ``q`` positions, ``v`` velocities, ``tau`` generalised forces of the
+    independent coordinates.
+
     Plant-rate records (every ``record_stride`` RK4 steps), ``(n_runs, K, n)``:
-    ``t`` (K,) [s], ``q``, ``qd``, ``force_applied`` (the force on the actuators over the
+    ``t`` (K,) [s], ``q``, ``v``, ``tau_applied`` (the force on the actuators over the
     step ending at each record: the held command, delayed; with an actuator lag, the lagged
-    force at the record), ``q_des``/``qd_des`` (K, n).
+    force at the record), ``q_des``/``v_des`` (K, n).
 
     Control-rate records, ``(n_runs, N, n)``: ``t_control`` (N,) [s],
-    ``q_meas``, ``force`` (commanded, saturated; it reaches the actuators
-    ``delay`` later) and ``demand`` (before saturation),
+    ``q_meas``, ``tau`` (commanded, saturated; it reaches the actuators
+    ``delay`` later) and ``tau_demand`` (before saturation),
     ``error``, ``error_rate``, ``integral``.
 
     ``closure_gap`` (n_runs, N) is the plant's largest loop-closure gap at
@@ -118,14 +121,14 @@ class SimulationResult:
 
     t: np.ndarray
     q: np.ndarray
-    qd: np.ndarray
-    force_applied: np.ndarray
+    v: np.ndarray
+    tau_applied: np.ndarray
     q_des: np.ndarray
-    qd_des: np.ndarray
+    v_des: np.ndarray
     t_control: np.ndarray
     q_meas: np.ndarray
-    force: np.ndarray
-    demand: np.ndarray
+    tau: np.ndarray
+    tau_demand: np.ndarray
     error: np.ndarray
     error_rate: np.ndarray
     integral: np.ndarray
@@ -152,7 +155,7 @@ class SimulationResult:
     @property
     def saturated_fraction(self) -> np.ndarray:
         """Fraction of samples with a saturated actuator, per run and coordinate, ``(n_runs, n)``."""
-        return np.mean(np.abs(self.demand) > np.abs(self.force) + 1e-12, axis=1)
+        return np.mean(np.abs(self.tau_demand) > np.abs(self.tau) + 1e-12, axis=1)
 
     @property
     def n(self) -> int:
@@ -271,7 +274,7 @@ def simulate(
     encoder: Encoder = IDEAL_ENCODER,
     n_runs: int = 1,
     q0=None,
-    qd0=None,
+    v0=None,
     seed: int | None = 0,
     record_stride: int | None = None,
     continuous: bool = False,
@@ -298,15 +301,15 @@ def simulate(
         n_runs: Number of runs advanced together.
         q0: Initial position(s) of the independent coordinates, ``(n,)`` or ``(n_runs, n)``
             (default: the trajectory start).
-        qd0: Initial velocity(ies), ``(n,)`` or ``(n_runs, n)`` (default: at rest).
+        v0: Initial velocity(ies), ``(n,)`` or ``(n_runs, n)`` (default: at rest).
         seed: Seed of the measurement-noise generator.
         record_stride: Record the plant state every this many RK4 steps
             (default: once per control period).
         continuous: Continuous-time control law with exact state feedback
             (see module docstring); the encoder is then not used. The
-            recorded ``force_applied`` is then the force at the last sample.
+            recorded ``tau_applied`` is then the force at the last sample.
         record: ``"all"`` (default) or ``"state"``: with ``"state"`` the
-            control-rate arrays (``q_meas``, ``force``, ``demand``, ``error``,
+            control-rate arrays (``q_meas``, ``tau``, ``tau_demand``, ``error``,
             ``error_rate``, ``integral``) and closure gaps are not kept (they
             are empty), which divides the memory of a large batch by three.
         on_error: ``"raise"`` (default) or ``"truncate"``: when the plant or
@@ -436,7 +439,7 @@ def simulate(
             f"{list(getattr(controller, 'coordinates', ()))}"
         )
     q = _runs(q_start if q0 is None else q0, n_runs, n, "q0")
-    qd = _runs(0.0 if qd0 is None else qd0, n_runs, n, "qd0")
+    qd = _runs(0.0 if v0 is None else v0, n_runs, n, "v0")
     z = np.zeros((n_runs, n))
 
     t_rec = np.arange(n_rec) * h * stride
@@ -448,7 +451,7 @@ def simulate(
     t_ctl = np.arange(n_ctl) * T
     ctl = {
         k: np.empty((n_runs, n_ctl, n))
-        for k in ("q_meas", "force", "demand", "error", "error_rate", "integral")
+        for k in ("q_meas", "tau", "tau_demand", "error", "error_rate", "integral")
     }
     ctl_records = tuple(ctl.values())
     gaps = np.empty((n_runs, n_periods)) if plant.has_closure and keep else None
@@ -589,17 +592,17 @@ def simulate(
         ctl = {k: v[:, : min(completed, v.shape[1])] for k, v in ctl.items()}
         gaps = None if gaps is None else gaps[:, :completed]
 
-    q_des, qd_des, _ = trajectory.sample(t_rec)
+    q_des, v_des, _ = trajectory.sample(t_rec)
     label = getattr(controller, "label", type(controller).__name__)
     if continuous:
         label = f"{label}, continuous-time ideal"
     return SimulationResult(
         t=t_rec,
         q=q_rec,
-        qd=qd_rec,
-        force_applied=f_rec,
+        v=qd_rec,
+        tau_applied=f_rec,
         q_des=q_des,
-        qd_des=qd_des,
+        v_des=v_des,
         t_control=t_ctl,
         closure_gap=gaps,
         trajectory=trajectory,

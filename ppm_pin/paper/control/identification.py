@@ -722,7 +722,7 @@ def _outcomes(result, values, params: Parameters, seed: int):
     band = PAPER_EXPERIMENT.accuracy_band
     ts = np.asarray(settling_time(result.t, err, result.trajectory.duration, band)).reshape(n, 2) * 1e3
     acc = np.asarray(end_point_accuracy(result.t, err)).reshape(n, 2) * 1e6
-    peak = np.max(np.abs(result.force_applied), axis=(1, 2))
+    peak = np.max(np.abs(result.tau_applied), axis=(1, 2))
     shape = BandShape.of(result.t, err, np.sign(G_d[-1] - G_d[0]))
     return ts, acc, peak, shape
 

@@ -131,8 +131,8 @@ def experiment_metrics(
     err = (G - G_d).T  # (2, K)
     ts = settling_time(result.t, err, t0, band)
     acc = end_point_accuracy(result.t, err, accuracy_window)
-    pf = peak_force(result.force_applied[run])
-    pp = peak_power(result.force_applied[run], result.qd[run])
+    pf = peak_force(result.tau_applied[run])
+    pp = peak_power(result.tau_applied[run], result.v[run])
     if force_constant is not None and not (force_constant > 0.0):
         raise ParameterError(f"force_constant must be > 0 N/A, got {force_constant!r}")
     current = None if force_constant is None else _axis_pair(pf / force_constant)

@@ -216,7 +216,7 @@ def _chunk_metrics(result: SimulationResult, params: Parameters, t_start: float)
     ts = np.asarray(settling_time(result.t, err, t_start, PAPER_EXPERIMENT.accuracy_band)).reshape(-1, 2)
     acc = np.asarray(end_point_accuracy(result.t, err)).reshape(-1, 2)
     track = np.max(np.abs(err), axis=-1)
-    force = np.max(np.abs(result.force_applied), axis=1)
+    force = np.max(np.abs(result.tau_applied), axis=1)
     return ts, acc, track, force
 
 

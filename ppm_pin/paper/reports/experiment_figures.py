@@ -37,7 +37,7 @@ def protocol_figures(case: CaseResult, params: Parameters, folder: Path) -> dict
     folder.mkdir(parents=True, exist_ok=True)
     t = r.t * _MS
     T_end = r.trajectory.duration * _MS
-    q, qd, q_des, qd_des = r.q[0], r.qd[0], r.q_des, r.qd_des
+    q, qd, q_des, qd_des = r.q[0], r.v[0], r.q_des, r.v_des
     G, G_d = end_effector_path(q, params), end_effector_path(q_des, params)
     band = PAPER_EXPERIMENT.accuracy_band
     out: dict[str, Path] = {}
