@@ -53,6 +53,7 @@ from numpy.typing import ArrayLike
 
 from .._arrays import as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, PPMError, UnstableGainsError
+from .compiled_loop import compiled_route, run_compiled_periods
 from .gains import MAX_DELAY_PERIODS, PIDGains, check_sampled_stability
 from .plant import Plant, rk4_step
 from .sensing import IDEAL_ENCODER, Encoder
@@ -503,8 +504,32 @@ def simulate(
     report_every = max(1, n_periods // 20)
     failure = ""
     completed = 0
+    # the whole period in the compiled core where it is the same computation (compiled_loop): the
+    # periods it takes, then this loop from the first it did not (none, or one that failed there)
+    route = (
+        None if (continuous or timed) else compiled_route(trajectory, controller, plant, encoder, n_runs, n)
+    )
+    if route is not None:
+        completed, q, qd = run_compiled_periods(
+            route,
+            controller,
+            trajectory,
+            encoder,
+            rng,
+            q,
+            qd,
+            n_periods=n_periods,
+            h=h,
+            substeps=substeps,
+            stride=stride,
+            records=(q_rec, qd_rec, f_rec),
+            control_records=ctl_records if keep else None,
+            gaps=gaps,
+            progress=progress,
+            report_every=report_every,
+        )
     try:
-        for k in range(n_periods):
+        for k in range(completed, n_periods):
             t_k = k * T
             if continuous:
                 q_d, qd_d, _ = trajectory.sample(t_k)
