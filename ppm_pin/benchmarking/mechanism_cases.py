@@ -1,14 +1,16 @@
 """Rows of a loaded mechanism in closed loop and in Monte-Carlo studies (the example five-bar file).
 
-- ``mech_five_bar_period``: one control period of the eq. (18) loop (the controller's sample and
-  the plant's held RK4 steps at the engine's default step, one per period for this five-bar
-  (:func:`~ppm_pin.control.moves.plant_steps_per_period`), with the period's closure gap, in one
-  call of the compiled core) on the five-bar of :func:`ppm_pin.example_file`, per period,
+- ``mech_five_bar_period``: one control period of the eq. (18) loop (the encoder, the law's sample,
+  the controller model's M, C and the plant's held RK4 steps at the engine's default step, one
+  per period for this five-bar (:func:`~ppm_pin.control.moves.plant_steps_per_period`), with the
+  period's closure gap: the whole run's periods in one call of the compiled core,
+  :mod:`ppm_pin.control.compiled_loop`) on the five-bar of :func:`ppm_pin.example_file`, per
+  period (the run's set-up, metrics and profile sampling included),
   against one bare ``pin.constraintDynamics`` call on the same mechanism
   (``cc_five_bar_anchor``). Target: <= 6x.
 - ``mech_five_bar_montecarlo_joblib``: runs of a 0.2 s move at 2 kHz (inertias and gains drawn
-  per run), on the joblib backend with 2 processes, per run (each chunk's plants advanced in one
-  core call per period). Target: 1e4 runs in <= 60 s, i.e. 6 ms per run.
+  per run), on the joblib backend with 2 processes, per run (each chunk's runs, their controller
+  and plants, in one core call for the whole move). Target: 1e4 runs in <= 60 s, i.e. 6 ms per run.
 - ``mech_five_bar_montecarlo_dask``: the same runs on a 2-worker Dask ``LocalCluster`` (started
   before timing, as joblib's process pool is), against the joblib row. Target: <= 1.3x.
 """
@@ -31,14 +33,14 @@ MC_CHUNK = 25
 CLOSURE_ATOL = 1e-9
 """Largest loop-closure gap of the plant [m] (the core closes to 1e-10 at every RK4 stage)."""
 PERIOD_LIMITED_BY = (
-    "the controller's numpy per sample (eq. (18), its filter, saturation and anti-windup: ~20 us, 30-odd "
-    "ufunc calls on (1, 2) arrays) beside the core's one RK4 step (4 reduced forward dynamics, ~11 us) and "
-    "the controller model's M, C (~3 us); docs/benchmarks.md"
+    "the core's one RK4 step (4 reduced forward dynamics, ~8 us), the period's closure gap and the "
+    "controller model's M, C (~3 us), beside the run's Python set-up and metrics spread over its periods; "
+    "docs/benchmarks.md"
 )
 
 MC_LIMITED_BY = (
-    "per run and period the core's RK4 stages (4 reduced forward dynamics, ~8 us), the chunk's controller "
-    "(vectorised over its runs) and the draws of the inertias in the main process; docs/benchmarks.md"
+    "per run and period the core's RK4 stages (4 reduced forward dynamics, ~8 us) and the controller "
+    "model's M, C, then per run the perturbed model's construction and its metrics; docs/benchmarks.md"
 )
 
 
