@@ -64,8 +64,8 @@ class OneSampleLate:
 
     def update(self, t, q_meas, trajectory):
         step = self.inner.update(t, q_meas, trajectory)
-        F = np.zeros_like(step.force) if self._prev is None else self._prev
-        self._prev = step.force
+        F = np.zeros_like(step.tau) if self._prev is None else self._prev
+        self._prev = step.tau
         return ControlStep(F, F, step.error, step.error_rate, step.integral)
 
 

@@ -72,7 +72,7 @@ def test_first_sample_on_the_profile_gives_the_feedforward_force(approval, model
     step = c.update(0.0, tr.q0[None], tr)
     _, qd_next, _ = tr.sample(c.period)
     expected = model.inverse_dynamics(tr.q0, [0.0, 0.0], qd_next / c.period)
-    assert_allclose(step.force[0], expected, atol=FORCE_ATOL)
+    assert_allclose(step.tau[0], expected, atol=FORCE_ATOL)
     assert_allclose(step.error, 0.0)
 
 
@@ -81,8 +81,8 @@ def test_saturation_and_conditional_integration(approval):
     c = paper_controller(approval, force_limit=2.0)
     far = hold.q0 - np.array([[2e-3, -2e-3]])  # 2 mm error: demands far beyond 2 N
     first = c.update(0.0, far, hold)
-    assert np.all(np.abs(first.demand) > 2.0)
-    assert_allclose(np.abs(first.force), 2.0)
+    assert np.all(np.abs(first.tau_demand) > 2.0)
+    assert_allclose(np.abs(first.tau), 2.0)
     second = c.update(c.period, far, hold)
     assert_allclose(second.integral, 0.0)  # error pushes further into saturation: no integration
     free = paper_controller(approval, force_limit=2.0, anti_windup=False)

@@ -87,15 +87,15 @@ class ControlStep:
     Units are those of each coordinate (the paper's robot: m, N).
 
     Attributes:
-        force: Applied (saturated) generalised forces [N or N m].
-        demand: Forces of eq. (18) before saturation.
+        tau: Applied (saturated) generalised forces [N or N m].
+        tau_demand: Forces of eq. (18) before saturation.
         error: Position error ``e = q^d - q_meas`` [m or rad].
         error_rate: Filtered estimate of ``de/dt`` [m/s or rad/s].
         integral: Integral of the error ``z`` used in this step [m s or rad s].
     """
 
-    force: np.ndarray
-    demand: np.ndarray
+    tau: np.ndarray
+    tau_demand: np.ndarray
     error: np.ndarray
     error_rate: np.ndarray
     integral: np.ndarray
@@ -382,7 +382,7 @@ class ComputedTorqueController:
         M, C = self._model_terms(q_meas, v_model)
         force, demand, z = law.post(_c(M), _c(C))
         law.commit()
-        return ControlStep(force=force, demand=demand, error=e, error_rate=edot, integral=z)
+        return ControlStep(tau=force, tau_demand=demand, error=e, error_rate=edot, integral=z)
 
     # ------------------------------------------------------------ continuous
     def continuous_force(self, t: float, q, v, z, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -423,4 +423,4 @@ class OpenLoopForces:
         F = np.broadcast_to(np.asarray(self.force(t), dtype=float), q_meas.shape).copy()
         zero = np.zeros_like(q_meas)
         q_d, _, _ = trajectory.sample(t)
-        return ControlStep(force=F, demand=F, error=q_d - q_meas, error_rate=zero, integral=zero)
+        return ControlStep(tau=F, tau_demand=F, error=q_d - q_meas, error_rate=zero, integral=zero)

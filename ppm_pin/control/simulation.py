@@ -539,9 +539,9 @@ def simulate(
             else:
                 q_meas = encoder.measure(q, rng)
                 step = controller.update(t_k, q_meas, trajectory)
-                F = step.force
+                F = step.tau
                 if keep:
-                    values = (q_meas, F, step.demand, step.error, step.error_rate, step.integral)
+                    values = (q_meas, F, step.tau_demand, step.error, step.error_rate, step.integral)
             if keep:
                 for record_k, value in zip(ctl_records, values):
                     record_k[:, k] = value
