@@ -240,7 +240,7 @@ def test_the_compiled_loop_is_the_python_loop_to_the_bit(monkeypatch, name, case
     assert a.completed and a.max_closure_gap() < 1e-9
 
 
-@pytest.mark.parametrize("record", ["state", "stride"])
+@pytest.mark.parametrize("record", ["state", "stride", "stretches"])
 def test_the_compiled_loop_records_as_the_python_loop(monkeypatch, record):
     def make():
         plant, model, tr, gains, _ = _setup("fivebar_mjcf", 1)
@@ -248,6 +248,8 @@ def test_the_compiled_loop_records_as_the_python_loop(monkeypatch, record):
         return plant, controller, tr, Encoder(1e-4)
 
     kw = {"record": "state"} if record == "state" else {"record_stride": 2}
+    if record == "stretches":  # the run in stretches of 7 periods: the same records
+        monkeypatch.setattr(compiled_loop, "_STRETCH", 7)
     a, b = _both(monkeypatch, make, horizon=0.02, plant_rate=4 * RATE, **kw)
     _same(a, b)
 

@@ -42,6 +42,9 @@ from .trajectory import JointTrajectory
 
 __all__ = ["compiled_route", "run_compiled_periods"]
 
+_STRETCH = 4096
+"""Most control periods in one call of the core (about 50 ms of a five-bar's loop)."""
+
 
 def compiled_route(trajectory, controller, plant, encoder, n_runs: int, n: int) -> tuple[Any, list] | None:
     """``(controller data, plant datas)`` of the core when the loop can run there, else None."""
@@ -126,8 +129,10 @@ def run_compiled_periods(
     per_period = substeps // stride
     done = 0
     while done < n_periods:
-        # stretches end where the Python loop reports progress (one stretch without a progress callback)
+        # stretches end where the Python loop reports progress, and hold at most _STRETCH periods
+        # (Ctrl-C and other threads get their turn between calls)
         stop = n_periods if progress is None else min(n_periods, (done // report_every + 1) * report_every)
+        stop = min(stop, done + _STRETCH)
         K = stop - done
         t = np.arange(done, stop) * T  # k * T, as the loop's sample times
         q_d, qd_d, a_d = trajectory.sample(t)
