@@ -7,7 +7,9 @@ another order, a dropped velocity term, a wrong mass, every mass in grams, gravi
 spatial tripod's and the geared four-bar's candidates are a second load of the same file, with
 one body's inertia changed (``with_inertias``) or seen in other coordinates. Each planted error
 is caught (the gate refuses) and named in the mechanism's own coordinates and bodies; each
-correct candidate passes every check.
+correct candidate passes every check. On a floating base (the MJCF leg; a four-bar on a free
+trunk, with its hand-derived Kirchhoff equations) the skew of ``Mdot - 2C`` is checked in the
+tangent space. A candidate identified from data passes with looser, stated tolerances.
 """
 
 from __future__ import annotations
@@ -20,8 +22,8 @@ import pinocchio as pin
 import pytest
 
 import ppm_pin
-from ppm_pin.errors import ArgumentTypeError, UnvalidatedModelError
-from ppm_pin.validation.checks import CHECK_KINDS, DIFFERENCE_TOL
+from ppm_pin.errors import ArgumentTypeError, ParameterError, UnvalidatedModelError
+from ppm_pin.validation.checks import CHECK_KINDS, DEFAULT_TOLERANCE, DIFFERENCE_TOL, Tolerances
 from ppm_pin.validation.gate import approve
 from ppm_pin.validation.inertial_attribution import body_labels, inertial_parameters, reduced_regressor
 from ppm_pin.validation.validator import validate
@@ -92,7 +94,7 @@ CORRECT = {
     "five_bar": lambda chains: cf.PlanarClosedForm(cf.five_bar(), name="five-bar by hand"),
     "tripod": lambda chains: chains["tripod"](),
     "geared": lambda chains: chains["geared"](),
-    "leg": lambda chains: chains["leg"](),  # a free-flyer root: the skew check does not apply
+    "leg": lambda chains: chains["leg"](),  # a free-flyer root: the skew in its tangent space
 }
 
 
@@ -102,15 +104,13 @@ def test_a_correct_candidate_passes_every_check(key, chains, references):
     report = validate(candidate, references[key], n_states=N_STATES, seed=SEED)
     assert report.passed, report.summary()
     assert report.findings == ()
-    kinds = tuple(c.kind for c in report.checks)
-    floating = references[key].floating_base is not None
-    assert kinds == tuple(k for k in CHECK_KINDS if not (floating and k == "skew"))
+    assert tuple(c.kind for c in report.checks) == CHECK_KINDS
     assert report.check("entries").measured < ROUNDING
     assert report.check("symmetry").measured < ROUNDING
     assert report.check("positive-definite").measured > 1e-3  # scaled M: its diagonal about 1
     for kind in ("skew", "power-balance"):  # well inside the difference tolerance
         c = report.check(kind)
-        assert c is None if (floating and kind == "skew") else c.measured < DIFFERENCE_TOL / 10, c
+        assert c.measured < DIFFERENCE_TOL / 10, c
     assert approve(candidate, report).model is candidate
 
 
@@ -211,6 +211,73 @@ def test_a_planted_error_is_caught_and_named(key, chains, references):
     for name in (*names.get("coordinates", ()), *names.get("bodies", ())):
         assert name in finding.text
     assert finding.summary() in report.summary()
+
+
+COMPOSED = {
+    # key: (reference, candidate factory, {finding kind: its coordinates}, the unit named)
+    "tripod: slides in the order 2, 3, 1, the second of them (slide_3) in mm": (
+        "tripod",
+        lambda c: InOtherCoordinates(
+            c["tripod"](), np.diag([1.0, 1e3, 1.0]) @ np.eye(3)[[1, 2, 0]], "mm, rotated"
+        ),
+        {"coordinate-order": ("slide_1", "slide_2", "slide_3"), "coordinate-unit": ("slide_3",)},
+        "mm for m",
+    ),
+    "tripod: slide_3 in inches, then the slides in the order 2, 3, 1": (
+        "tripod",
+        lambda c: InOtherCoordinates(
+            c["tripod"](), np.eye(3)[[1, 2, 0]] @ np.diag([1.0, 1.0, 1 / 0.0254]), "in"
+        ),
+        {"coordinate-order": ("slide_1", "slide_2", "slide_3"), "coordinate-unit": ("slide_3",)},
+        "inches for m",
+    ),
+    "tripod: slide_1 reversed and in mm": (
+        "tripod",
+        lambda c: InOtherCoordinates(c["tripod"](), np.diag([-1e3, 1.0, 1.0]), "slide_1 in -mm"),
+        {"coordinate-sign": ("slide_1",), "coordinate-unit": ("slide_1",)},
+        "mm for m",
+    ),
+    "five_bar: hip_b first, hip_a in degrees": (
+        "five_bar",
+        lambda c: InOtherCoordinates(
+            _five(), np.diag([1.0, 180.0 / np.pi]) @ [[0.0, 1.0], [1.0, 0.0]], "deg"
+        ),
+        {"coordinate-order": ("hip_a", "hip_b"), "coordinate-unit": ("hip_a",)},
+        "degrees for radians",
+    ),
+}
+
+
+@pytest.mark.parametrize("key", sorted(COMPOSED))
+def test_a_permutation_with_a_unit_is_found_and_both_named(key, chains, references):
+    """A composition of maps (an order or a sign, and a unit on one coordinate): both named, undone
+    together every entry agrees, and the properties hold on the candidate with the map undone."""
+    ref_key, make, expected, unit = COMPOSED[key]
+    candidate = make(chains)
+    report = validate(candidate, references[ref_key], n_states=N_STATES, seed=SEED)
+    assert report.failed_checks == ("entries",), report.summary()
+    assert [f.kind for f in report.findings] == list(expected), report.summary()
+    for finding in report.findings:
+        assert finding.explains and set(finding.coordinates) == set(expected[finding.kind]), finding
+        assert all(c in finding.text for c in expected[finding.kind])
+    assert unit in report.findings_of("coordinate-unit")[0].text
+    with pytest.raises(UnvalidatedModelError):
+        approve(candidate, report)
+
+
+def test_a_composed_map_and_an_error_together(chains, references):
+    """The slides reordered, one in mm, *and* the platform 10 % heavy: the map explains in part, its
+    mirror image fits as well (the tripod's symmetry) and is named, then the body is found."""
+    heavy = _changed(chains["tripod"](), "platform", mass=1.1, name="heavy platform")
+    wrong = InOtherCoordinates(heavy, np.diag([1.0, 1e3, 1.0]) @ np.eye(3)[[1, 2, 0]], "all three")
+    report = validate(wrong, references["tripod"], n_states=N_STATES, seed=SEED)
+    assert [f.kind for f in report.findings] == ["coordinate-order", "coordinate-unit", "body"]
+    order, unit, body = report.findings
+    assert not order.explains and not unit.explains and unit.coordinates == ("slide_3",)
+    assert order.details["order"] == ["slide_2", "slide_3", "slide_1"]
+    assert order.details["equivalent_maps"] == ["order (slide_3, slide_2, slide_1), factors (1, 1000, 1)"]
+    assert "a symmetry of the mechanism" in order.text
+    assert body.bodies == ("platform",) and body.explains
 
 
 def test_the_findings_say_what_the_error_is(chains, references):
@@ -372,3 +439,151 @@ def test_the_papers_harness_runs_the_engines_checks():
     assert (
         max(c.measured for c in printed.checks if c.kind in ("skew", "power-balance")) < DIFFERENCE_TOL / 100
     )
+
+
+# ------------------------------------------------------------------------------------ a floating base
+class WithoutGyroscopicTorque(cf.FloatingClosedForm):
+    """The four-bar on a free trunk with ``w x p_w`` (Euler's gyroscopic torque) left out of the trunk's
+    angular rows: a velocity-product error that does no work (``w . (w x p_w) = 0``), so the power
+    balance cannot see it; the skew of ``Mdot - 2C`` can."""
+
+    def dynamics(self, x, u):
+        M, C = super().dynamics(x, u)
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        p = np.einsum("nij,nj->ni", M, u)
+        C = C.copy()
+        C[:, 3:6] -= np.cross(u[:, 3:6], p[:, 3:6])
+        return M, C
+
+
+@pytest.fixture(scope="module")
+def free_four_bar(tmp_path_factory):
+    path = tmp_path_factory.mktemp("floating") / "four_bar_on_a_trunk.urdf"
+    path.write_text(cf.four_bar().urdf(floating=True))
+    return ppm_pin.load(path, floating_base=True)
+
+
+def test_the_skew_is_checked_in_the_tangent_space_of_a_floating_base(free_four_bar):
+    """A free-flyer root's LOCAL twist is no coordinate rate: Mdot is differenced on its Lie group and C
+    has the bracket term of the twist; the hand-derived Kirchhoff equations then hold the skew like a
+    second load of the file does, and a work-free error the power balance misses fails it."""
+    for candidate in (cf.FloatingClosedForm(), free_four_bar):
+        report = validate(candidate, free_four_bar, n_states=N_STATES, seed=SEED)
+        assert report.passed, report.summary()
+        skew = report.check("skew")
+        assert skew is not None and skew.measured < DIFFERENCE_TOL / 100, skew
+        assert not any("skew" in n for n in report.notes)
+    wrong = validate(WithoutGyroscopicTorque(), free_four_bar, n_states=N_STATES, seed=SEED)
+    assert set(wrong.failed_checks) == {"entries", "skew"}, wrong.summary()
+    assert wrong.check("power-balance").measured < DIFFERENCE_TOL / 100  # it does no work
+    skew = wrong.check("skew")
+    assert skew.measured > 1e3 * DIFFERENCE_TOL
+    assert set(skew.coordinates) <= {f"root_joint.{c}" for c in ("wx", "wy", "wz")}, skew
+    assert wrong.failed_entries == ("C4", "C5", "C6")
+
+
+# ------------------------------------------------------------------------------------ tolerances
+class Identified:
+    """A model identified from measured data: every entry of M and b the reference's times its own
+    factor ``1 + eps r`` (``r`` seeded in [-1, 1]; M12 and M21 fitted apart, so M is not quite
+    symmetric, and b's rows apart from M, so C is not quite M's): right to ``eps``, no better."""
+
+    def __init__(self, model, eps: float, n: int, seed: int = 7):
+        rng = np.random.default_rng(seed)
+        self.model, self.name = model, f"identified to {eps:g}"
+        self.fM = 1.0 + eps * rng.uniform(-1.0, 1.0, (n, n))
+        self.fb = 1.0 + eps * rng.uniform(-1.0, 1.0, n)
+
+    def dynamics(self, q, v):
+        M, b = self.model.dynamics(q, v)
+        return M * self.fM, b * self.fb
+
+    def mass_matrix(self, q):
+        return self.dynamics(q, np.zeros_like(np.atleast_2d(q)))[0]
+
+    def bias(self, q, v):
+        return self.dynamics(q, v)[1]
+
+
+NOISY_RUN = {"n_states": N_STATES, "seed": SEED, "a_max": 1.0}
+LOOSE = {"entries": 1e-3, "symmetry": 1e-3, "skew": 1e-3, "power-balance": 1e-3}
+
+
+def test_a_noisy_candidate_passes_with_stated_tolerances(references):
+    five = references["five_bar"]  # accelerations within 1: the power's defect is not lost under M a
+    noisy = Identified(_five(), 1e-4, 2)
+    strict = validate(noisy, five, **NOISY_RUN)
+    assert set(strict.failed_checks) == {"entries", "symmetry", "skew", "power-balance"}, strict.summary()
+    loose = validate(noisy, five, **NOISY_RUN, tolerances=LOOSE)
+    assert loose.passed, loose.summary()
+    assert approve(noisy, loose).model is noisy
+    used = {c.kind: c.tolerance for c in loose.checks}
+    assert used == {**LOOSE, "positive-definite": 1e-3}  # its margin follows the entries' tolerance
+    assert loose.tolerances.as_dict() == used and loose.tolerance == 1e-3
+    assert loose.to_dict()["tolerances"] == used
+    line = next(s for s in loose.summary().splitlines() if s.startswith("tolerances set by the caller"))
+    assert "entries 1.0e-03" in line and "skew 1.0e-03" in line and "power-balance 1.0e-03" in line
+    # the same through the dataclass, and a tolerance between the noise and its double fails again
+    same = validate(
+        noisy,
+        five,
+        n_states=N_STATES,
+        seed=SEED,
+        tolerances=Tolerances(entries=1e-3, symmetry=1e-3, skew=1e-3, power_balance=1e-3),
+    )
+    assert same.passed and same.tolerances == loose.tolerances
+    tight_skew = validate(noisy, five, **NOISY_RUN, tolerances={**LOOSE, "skew": 1e-7})
+    assert tight_skew.failed_checks == ("skew",)
+
+
+def test_the_default_tolerances_are_unchanged(references):
+    report = validate(_five(), references["five_bar"], n_states=32, seed=SEED)
+    assert report.tolerances == Tolerances()
+    assert {c.kind: c.tolerance for c in report.checks} == {
+        "entries": DEFAULT_TOLERANCE,
+        "symmetry": 2 * DEFAULT_TOLERANCE,
+        "positive-definite": DEFAULT_TOLERANCE,
+        "skew": DIFFERENCE_TOL,
+        "power-balance": DIFFERENCE_TOL,
+    }
+    assert not any(s.startswith("tolerances set") for s in report.summary().splitlines())
+    assert validate(_five(), references["five_bar"], n_states=32, seed=SEED, tol=1e-6).tolerances == (
+        Tolerances(entries=1e-6)
+    )
+
+
+@pytest.mark.parametrize(
+    "tolerances, match",
+    [
+        ({"skew": -1e-3}, r"skew=-0\.001"),
+        ({"entries": float("nan")}, r"entries=nan"),
+        ({"positive-definite": float("inf")}, r"positive-definite=inf"),
+        ({"power-balance": True}, r"power-balance=True"),
+        ({"symmetry": "1e-3"}, r"symmetry='1e-3'"),
+        ({"power": 1e-3, "skew": 1e-3}, r"unknown check name\(s\) 'power'; the checks are entries, symmetry"),
+        ([1e-3], r"a Tolerances or a mapping"),
+    ],
+)
+def test_bad_tolerances_are_refused_by_name(references, tolerances, match):
+    with pytest.raises(ParameterError, match=match):
+        validate(_five(), references["five_bar"], n_states=8, tolerances=tolerances)
+
+
+def test_the_entries_tolerance_is_given_once(references):
+    with pytest.raises(ParameterError, match="give the entries' tolerance once"):
+        validate(_five(), references["five_bar"], n_states=8, tol=1e-6, tolerances={"entries": 1e-3})
+    with pytest.raises(ParameterError, match="give the entries' tolerance once"):
+        validate(_five(), references["five_bar"], n_states=8, tol=1e-6, tolerances=Tolerances(entries=1e-3))
+    # tol and the other checks' tolerances together are fine
+    both = validate(_five(), references["five_bar"], n_states=8, tol=1e-6, tolerances={"skew": 1e-4})
+    assert (both.tolerances.entries, both.tolerances.symmetry, both.tolerances.skew) == (1e-6, 2e-6, 1e-4)
+
+
+def test_the_sampled_speeds_and_accelerations_are_v_max_and_a_max(references):
+    report = validate(_five(), references["five_bar"], n_states=64, seed=SEED, v_max=0.05, a_max=0.5)
+    assert np.abs(report.sample.v).max() <= 0.05 and np.abs(report.sample.v).max() > 0.04
+    assert np.abs(report.sample.a).max() <= 0.5 and np.abs(report.sample.a).max() > 0.4
+    with pytest.raises(TypeError, match="qd_max"):  # the old name is gone, no alias
+        validate(_five(), references["five_bar"], n_states=8, qd_max=0.05)
+    with pytest.raises(ParameterError, match="a_max must be a finite number > 0"):
+        validate(_five(), references["five_bar"], n_states=8, a_max=-1.0)

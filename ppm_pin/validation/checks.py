@@ -18,8 +18,7 @@ states, so they say *what kind* of error a model has before any comparison:
 ``skew``
     with the Coriolis matrix :math:`C(q, v)` of the candidate's bias and :math:`\\dot M` along
     the motion, :math:`N = \\dot M - 2 C` must be skew-symmetric, :math:`N + N^T = 0`
-    (the Christoffel form of ``C``; only in true coordinates, ``nq == nv``: a free-flyer root's
-    LOCAL velocities are quasi-velocities, for which only the power balance below holds).
+    (the Christoffel form of ``C``, with the bracket term of a free-flyer root's LOCAL twist: below).
 ``power-balance``
     along the sampled motion ``(q, v, a)``:
     :math:`v^T (F - g - d) = \\tfrac{d}{dt} \\tfrac12 v^T M v = v^T M a + \\tfrac12 v^T \\dot M v`,
@@ -34,6 +33,24 @@ in their two velocity slots), so the Christoffel ``C(q, v) = Gamma(v, .)`` is ha
 ``C e_j = (h(v + s e_j) - h(v - s e_j)) / (4 s)``, exact for a quadratic ``h`` at any ``s`` (``s =
 |v|`` keeps the magnitudes of the evaluations those of the sample): ``4 n + 3`` evaluations of ``b``
 per state batch, no difference step.
+
+**On a floating base** the velocities are not the rates of the coordinates: a free-flyer root's
+six are its LOCAL twist ``(nu, omega)`` (the quaternion has four numbers, the tangent three),
+quasi-velocities whose frame fields do not commute. The dynamics is still the geodesic equation of
+the metric ``M`` (Boltzmann-Hamel), but of its connection polarisation sees only the part symmetric
+in the two velocity slots: the Levi-Civita connection in a frame with brackets ``[e_i, e_j]`` is,
+lowered by ``M``, ``B(v, w) = Gamma_sym(v, w) + M [v, w] / 2`` (Koszul; torsion-free means
+``B(v, w) - B(w, v) = M [v, w]``). For the root's LOCAL twist the bracket is the motion cross
+product of se(3), ``[v, w] = (omega x nu' + nu x omega', omega x omega')`` on its six coordinates
+(left-invariant fields), zero on the joints' (which commute with everything):
+:func:`free_flyer_bracket`. So on a floating base ``C(q, v) w = Gamma_sym(v, w) + M [v, w] / 2``,
+and ``Mdot - 2C`` is skew for a Lagrangian model as in true coordinates (metric compatibility),
+with ``Mdot`` differenced on the manifold (below). The check is stronger than the power balance
+there too: ``w x (I w)`` dropped from a root's angular rows does no work (the power balance
+holds) but breaks the skew. Measured (256 states, seed 4): the MJCF leg of ``tests/mechanisms`` (a
+free joint, one loop; a second load as the candidate) holds it to 3.4e-9, the hand-derived
+Kirchhoff equations of a four-bar on a free trunk (``tests/chain_closed_forms.py``) to 2.1e-10;
+without the bracket term both fail at 1.4 (of the size of ``Mdot``).
 
 **How Mdot is had.** Central differences of the candidate's ``M`` along the motion,
 :math:`D(h) = (M(q \\oplus h v) - M(q \\ominus h v)) / (2 h)`, at ``h`` and ``h / 2`` combined by
@@ -55,20 +72,24 @@ differences at ``step = 1e-5`` left 7e-5) and the power balance to 2e-8.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
 from .._json import json_safe
-from ..errors import UnknownNameError
+from ..errors import ParameterError, UnknownNameError
 
 __all__ = [
     "Check",
     "CHECK_KINDS",
+    "Tolerances",
+    "DEFAULT_TOLERANCE",
     "BiasParts",
     "bias_parts",
     "coriolis_matrix",
+    "free_flyer_bracket",
     "mass_matrix_rate",
     "entries_check",
     "symmetry_check",
@@ -90,8 +111,117 @@ _DIFFERENCE_SAFETY = 100.0
 DIFFERENCE_TOL = _DIFFERENCE_SAFETY * (_DIFFERENCE_STEP**4 + 3.0 * _ROUNDING_LEVEL / _DIFFERENCE_STEP)
 """Tolerance of the skew and power-balance checks, relative to their scales: 1e-5."""
 _RATE_FLOOR = 1e-4
-"""Smallest scale of the skew check, as a fraction of the rate ``max_i |u_i| / width_i`` (for a
+"""Smallest scale of the skew check, as a fraction of the rate ``max_i |v_i| / width_i`` (for a
 mechanism whose ``M`` does not change, e.g. a gear pair, ``Mdot`` and ``C`` are zero)."""
+
+DEFAULT_TOLERANCE = 1e-8
+"""Default relative tolerance per entry of ``M`` and ``b`` (two exact routes agree to ~1e-12)."""
+_TOLERANCE_NAMES = {
+    "entries": "entries",
+    "symmetry": "symmetry",
+    "positive-definite": "positive_definite",
+    "skew": "skew",
+    "power-balance": "power_balance",
+}
+"""Check kind -> :class:`Tolerances` field."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Tolerances:
+    """The tolerance each check is judged against, each relative to that check's scale (module docstring).
+
+    The defaults are for an exact candidate (a closed form, a second load of the file); a model
+    identified from measured data agrees only to its noise, and passes the same structural checks
+    with looser tolerances stated here, e.g. ``Tolerances(entries=1e-3, symmetry=1e-3, skew=1e-3,
+    power_balance=1e-3)``. The report names the tolerance each check used.
+
+    Attributes:
+        entries: Largest error of every entry of ``M`` and ``b`` over its scale [-] (> 0).
+        symmetry: Largest ``|M_ij - M_ji|`` over the entry's scale [-] (> 0); default
+            ``2 * entries`` (two entries each within ``entries`` of a symmetric reference).
+        positive_definite: The margin the smallest eigenvalue of the scaled ``M`` must exceed [-]
+            (>= 0; 1 is the size of its diagonal); default ``entries``.
+        skew: Largest ``|N + N^T|`` of ``N = Mdot - 2C`` over the size of ``Mdot`` [-] (> 0);
+            default :data:`DIFFERENCE_TOL` (the error of the differences of ``M``).
+        power_balance: Largest power-balance defect over the RMS power [-] (> 0); default
+            :data:`DIFFERENCE_TOL`.
+
+    Raises:
+        ParameterError: a value that is not a finite number, or not > 0 (>= 0 for
+            ``positive_definite``).
+    """
+
+    entries: float = DEFAULT_TOLERANCE
+    symmetry: float | None = None
+    positive_definite: float | None = None
+    skew: float = DIFFERENCE_TOL
+    power_balance: float = DIFFERENCE_TOL
+
+    def __post_init__(self) -> None:
+        bad = []
+        for kind, field in _TOLERANCE_NAMES.items():
+            value = getattr(self, field)
+            if value is None and field in ("symmetry", "positive_definite"):
+                continue
+            number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+            low_ok = number and (value >= 0 if field == "positive_definite" else value > 0)
+            if not (number and math.isfinite(value) and low_ok):
+                bad.append(f"{kind}={value!r}")
+        if bad:
+            raise ParameterError(
+                f"tolerances: {', '.join(bad)}: each must be a finite number > 0 (the positive-definite "
+                "margin >= 0), relative to its check's scale"
+            )
+        for field in _TOLERANCE_NAMES.values():
+            value = getattr(self, field)
+            if value is not None:
+                object.__setattr__(self, field, float(value))
+        if self.symmetry is None:
+            object.__setattr__(self, "symmetry", 2.0 * self.entries)
+        if self.positive_definite is None:
+            object.__setattr__(self, "positive_definite", self.entries)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, float], entries: float | None = None) -> Tolerances:
+        """``{check kind: tolerance}`` (kinds of :data:`CHECK_KINDS`; the others their defaults).
+
+        ``entries``: the entries' tolerance when the mapping does not name it (``validate(tol=)``).
+
+        Raises:
+            ParameterError: a name that is no check kind; a bad value.
+        """
+        if not isinstance(values, Mapping):
+            raise ParameterError(
+                f"tolerances must be a Tolerances or a mapping {{check kind: tolerance}}, got "
+                f"{type(values).__name__} {values!r:.80}"
+            )
+        unknown = [k for k in values if k not in _TOLERANCE_NAMES]
+        if unknown:
+            raise ParameterError(
+                f"tolerances: unknown check name(s) {', '.join(map(repr, unknown))}; the checks are "
+                f"{', '.join(CHECK_KINDS)}"
+            )
+        fields = {_TOLERANCE_NAMES[k]: v for k, v in values.items()}
+        if entries is not None:
+            fields.setdefault("entries", entries)
+        return cls(**fields)
+
+    def of(self, kind: str) -> float:
+        """The tolerance of the check ``kind`` (one of :data:`CHECK_KINDS`)."""
+        if kind not in _TOLERANCE_NAMES:
+            raise UnknownNameError(f"unknown check {kind!r}; the checks are {CHECK_KINDS}")
+        return float(getattr(self, _TOLERANCE_NAMES[kind]))
+
+    def as_dict(self) -> dict[str, float]:
+        """``{check kind: tolerance}`` in :data:`CHECK_KINDS` order."""
+        return {kind: self.of(kind) for kind in CHECK_KINDS}
+
+    def changed(self) -> tuple[str, ...]:
+        """The check kinds whose tolerance is not the default for this ``entries``."""
+        default = Tolerances(entries=self.entries)
+        out = tuple(k for k in CHECK_KINDS if k != "entries" and self.of(k) != default.of(k))
+        return (("entries",) if self.entries != DEFAULT_TOLERANCE else ()) + out
+
 
 Evaluate = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 """``(q (N, nq), v (N, nv)) -> (M (N, nv, nv), b (N, nv))``: a model's checked values."""
@@ -202,6 +332,31 @@ def coriolis_matrix(
     return C
 
 
+def free_flyer_bracket(M: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The bracket term ``M ad(v) / 2`` ``(N, nv, nv)`` of a free-flyer root's Coriolis matrix (module docstring).
+
+    ``v`` ``(N, nv)`` starts with the root's LOCAL twist, linear then angular (Pinocchio's
+    ``JointModelFreeFlyer``); ``ad(v) w = [v, w]`` is the motion cross product on those six,
+    zero on the rest. Added to the polarised :func:`coriolis_matrix`, it gives the ``C`` for which
+    ``Mdot - 2C`` is skew.
+    """
+    n = v.shape[1]
+    ad = np.zeros(v.shape + (n,))
+    linear, angular = _cross_matrix(v[:, :3]), _cross_matrix(v[:, 3:6])
+    ad[:, :3, :3] = angular
+    ad[:, :3, 3:6] = linear
+    ad[:, 3:6, 3:6] = angular
+    return 0.5 * np.einsum("nij,njk->nik", M, ad)
+
+
+def _cross_matrix(a: np.ndarray) -> np.ndarray:
+    """``[a]x`` ``(N, 3, 3)``: ``[a]x b = a x b``."""
+    out = np.zeros(a.shape + (3,))
+    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
+    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = a[:, 2], -a[:, 1], a[:, 0]
+    return out
+
+
 def mass_matrix_rate(
     evaluate: Evaluate,
     integrate: Callable[[np.ndarray, np.ndarray], np.ndarray],
@@ -215,7 +370,7 @@ def mass_matrix_rate(
     Central differences at ``h`` and ``h / 2`` combined by Richardson,
     ``Mdot = (4 D(h / 2) - D(h)) / 3``, ``D(h) = (M(q (+) h v) - M(q (-) h v)) / (2 h)``.
     ``integrate(q, w)``: the coordinates ``q`` moved by the tangent step ``w`` (``(N, nv)``; a
-    free-flyer root on its Lie group). ``h`` per state makes the largest ``|h u_i| / widths_i``
+    free-flyer root on its Lie group). ``h`` per state makes the largest ``|h v_i| / widths_i``
     equal to ``step`` (default :data:`_DIFFERENCE_STEP`; ``widths``: 1 rad for an angle, the
     length scale for a length).
     """
@@ -369,7 +524,7 @@ def skew_check(
 
     Every matrix scaled by ``D^{-1/2}`` on both sides (``diag_scale``: the reference's diagonal
     entry scales); the size is the larger RMS over the states of ``max |Mdot_ij|`` and
-    ``max |2 C_ij|``, floored at :data:`_RATE_FLOOR` times the RMS of ``max_i |u_i| / widths_i``.
+    ``max |2 C_ij|``, floored at :data:`_RATE_FLOOR` times the RMS of ``max_i |v_i| / widths_i``.
     """
     d = 1.0 / np.sqrt(diag_scale)
     W = d[:, None] * d[None, :]

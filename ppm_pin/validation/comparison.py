@@ -39,7 +39,7 @@ from .statistics import (
 __all__ = ["Comparison", "compare", "COMPARE_TOLERANCE"]
 
 COMPARE_TOLERANCE = 1e-8
-"""Default relative tolerance per entry (as :data:`~ppm_pin.validation.validator.DEFAULT_TOLERANCE`)."""
+"""Default relative tolerance per entry (as :data:`~ppm_pin.validation.checks.DEFAULT_TOLERANCE`)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -25,7 +25,15 @@ subset of the sample, :data:`_SEARCH_STATES`), simplest first:
    ``b`` negated (the coordinates as the reference's; up to :data:`_FULL_SEARCH_UP_TO` rows);
 4. ``T`` a unit factor on one coordinate (``coordinate-unit``): :data:`_LENGTH_UNITS` on a length,
    :data:`_ANGLE_UNITS` on an angle;
-5. ``R`` fitted per row (``force-unit``): a row in another force unit.
+5. ``R`` fitted per row (``force-unit``): a row in another force unit;
+6. when none of these explains, compositions: a signed permutation of step 1 *and* a unit factor
+   of step 4 on one coordinate (a tripod's slides reordered and one of them in mm). They are
+   many (47 signed permutations times 12 units for three lengths), so each is first screened on
+   :data:`_SCREEN_STATES` states (a map that explains, or partly explains, on the subset cannot
+   fail the screen's bounds), and only units the magnitudes allow are tried: a coordinate in a
+   unit ``f`` times the reference's has ``M_ii`` ``1 / f^2`` times the reference's diagonal entry
+   it maps to, so a unit whose ``f^2`` puts the candidate's ``M_ii`` (median over the states it
+   takes) more than :data:`_MAGNITUDE_BAND` from every reference diagonal scale is not tried.
 
 A fitted factor within :data:`_SNAP_RANGE` of a common unit ratio (:data:`_SCALE_UNITS`,
 :data:`_FORCE_UNITS`) is tried at that ratio, and named when the data match it. A map *explains*
@@ -43,7 +51,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -66,6 +74,15 @@ _SNAP_RANGE = 1e-2
 """A fitted factor within this relative distance of a named unit ratio is tried at that ratio."""
 _FACTOR_MATCH = 1e-6
 """A fitted factor is a unit ratio when within this relative distance of it."""
+_TIE = 1e-6
+"""Maps whose RMS relative errors are within this relative distance fit the data equally (a symmetry
+of the mechanism: a tripod's slides mirrored); the simplest of them is reported, the others named."""
+_SCREEN_STATES = 4
+"""States of the subset a composite map is screened on before it is tried on all of the subset."""
+_MAGNITUDE_BAND = 30.0
+"""Largest ratio, either way, between a candidate's ``M_ii`` times ``f^2`` and a reference diagonal
+entry's scale for a unit ``f`` on coordinate ``i`` to be tried in a composite map (``M`` changes
+by less over a sampled box; the units tried are further apart: 1550 for inches, 3283 for degrees)."""
 
 _LENGTH_UNITS = ((1e3, "mm for m"), (1e2, "cm for m"), (1e-3, "km for m"), (1 / 0.0254, "inches for m"))
 """Unit factors tried on a length coordinate: (candidate value per reference value, name)."""
@@ -210,7 +227,7 @@ def _describe(m: CoordinateMap, names: tuple[str, ...], linear: tuple[bool, ...]
                 details={"order": [joints[k] for k in m.order]},
             )
         )
-    reversed_ = [joints[m.order[i]] for i in range(n) if m.factors[i] == -1.0]
+    reversed_ = [joints[m.order[i]] for i in range(n) if m.factors[i] < 0.0]
     if reversed_:
         out.append(
             NamedFinding(
@@ -270,6 +287,20 @@ def _describe(m: CoordinateMap, names: tuple[str, ...], linear: tuple[bool, ...]
     return out
 
 
+def _short(m: CoordinateMap, names: tuple[str, ...]) -> str:
+    """``"order (b, a), factors (1, 57.3)"``: a map in a few words (its rows and scale when not 1)."""
+    joints = names[m.root :]
+    parts = [
+        f"order ({', '.join(joints[k] for k in m.order)})",
+        f"factors ({', '.join(f'{f:.6g}' for f in m.factors)})",
+    ]
+    if any(r != 1.0 for r in m.rows):
+        parts.append(f"rows ({', '.join(f'{r:.6g}' for r in m.rows)})")
+    if m.scale != 1.0:
+        parts.append(f"scale {m.scale:.6g}")
+    return ", ".join(parts)
+
+
 def _factor_trials(fitted: float, table) -> list[float]:
     """The factors to try for a fitted one: the named unit ratio it is near (within
     :data:`_SNAP_RANGE`, its exact value), else the fitted value itself when it is not 1."""
@@ -286,6 +317,71 @@ def _fit(c: np.ndarray, r: np.ndarray, w: np.ndarray) -> float:
     return float(np.sum(c * r * w**2) / den) if den > 0.0 else 1.0
 
 
+def _plausible_units(M_c: np.ndarray, scale_M: np.ndarray, root: int) -> list[set[float]]:
+    """Per candidate joint coordinate, the unit factors the magnitude of its ``M_ii`` allows (module
+    docstring, step 6); every unit of both tables where the candidate gave no finite ``M_ii``."""
+    n = M_c.shape[-1] - root
+    diag_ref = np.diag(scale_M)[root:]
+    out = []
+    for i in range(n):
+        values = np.abs(M_c[:, root + i, root + i])
+        values = values[np.isfinite(values) & (values > 0.0)]
+        units = {f for f, _ in _LENGTH_UNITS + _ANGLE_UNITS}
+        if len(values):
+            m = float(np.median(values))
+            units = {
+                f
+                for f in units
+                if any(abs(math.log(f * f * m / s)) <= math.log(_MAGNITUDE_BAND) for s in diag_ref if s > 0.0)
+            }
+        out.append(units)
+    return out
+
+
+def _composites(
+    exact: Evaluate,
+    ident: CoordinateMap,
+    qs: np.ndarray,
+    vs: np.ndarray,
+    Ms: np.ndarray,
+    bs: np.ndarray,
+    M_c: np.ndarray,
+    scale_M: np.ndarray,
+    scale_b: np.ndarray,
+    linear: tuple[bool, ...],
+    tol: float,
+    base: tuple[float, float],
+) -> Iterator[CoordinateMap]:
+    """Step 6: the maps of a signed permutation and a unit factor on one coordinate that pass the
+    screen, in order (the fewest sign changes first)."""
+    root, n = ident.root, len(ident.order)
+    plausible = _plausible_units(M_c, scale_M, root)
+    screen = np.linspace(0, len(qs) - 1, min(_SCREEN_STATES, len(qs))).round().astype(int)
+    q4, v4, M4, b4 = qs[screen], vs[screen], Ms[screen], bs[screen]
+    spread = math.sqrt(len(qs) / len(screen))  # an RMS over the subset bounds the screen's by this factor
+    rms_bound = spread * min(_PARTIAL_LIMIT, base[1] / _PARTIAL_GAIN if math.isfinite(base[1]) else math.inf)
+    maps = []
+    for order, signs in sorted(_signed_permutations(n), key=lambda p: sum(s < 0 for s in p[1])):
+        if order == tuple(range(n)) and all(s > 0 for s in signs):
+            continue  # the identity: a unit alone was step 4
+        for i in range(n):
+            table = _LENGTH_UNITS if linear[root + order[i]] else _ANGLE_UNITS
+            for unit, _ in table:
+                if unit in plausible[i]:
+                    factors = tuple(signs[j] * (unit if j == i else 1.0) for j in range(n))
+                    maps.append(dataclasses.replace(ident, order=tuple(order), factors=factors))
+    for m in maps:
+        try:
+            with np.errstate(all="ignore"):
+                worst, rms = _errors(
+                    *m.to_reference(*exact(*m.to_candidate(q4, v4))), M4, b4, scale_M, scale_b
+                )
+        except Exception:  # the candidate refuses a state under this map: not the map
+            continue
+        if worst <= tol or rms <= rms_bound:
+            yield m
+
+
 def detect_coordinate_map(
     evaluate: Evaluate,
     q: np.ndarray,
@@ -299,6 +395,7 @@ def detect_coordinate_map(
     tol: float,
     *,
     root: int = 0,
+    exact: Evaluate | None = None,
 ) -> tuple[CoordinateMap | None, list[NamedFinding]]:
     """The map under which the candidate best matches the reference, if one explains it (module docstring).
 
@@ -314,6 +411,9 @@ def detect_coordinate_map(
         linear: Whether each velocity coordinate is a length (True) or an angle.
         tol: The entries' relative tolerance.
         root: Leading velocity coordinates of a free-flyer root (not mapped).
+        exact: The candidate's values as one call that raises where any state is refused (no
+            per-state fallback), for the maps tried: a map under which the candidate refuses a
+            state of the reference is not the map, and one call says so (default ``evaluate``).
 
     Returns:
         ``(map, findings)``: the map (``None`` when none explains the candidate, even partly) and
@@ -322,6 +422,7 @@ def detect_coordinate_map(
     n = len(names) - root
     if n < 1:
         return None, []
+    exact = evaluate if exact is None else exact
     sub = np.linspace(0, len(q) - 1, min(_SEARCH_STATES, len(q))).round().astype(int)
     qs, vs, Ms, bs = q[sub], v[sub], M_ref[sub], b_ref[sub]
     ident = CoordinateMap.identity(n, root)
@@ -333,7 +434,7 @@ def detect_coordinate_map(
         try:
             if values is None:
                 with np.errstate(all="ignore"):  # states the candidate may not take: NaN, no warning
-                    values = evaluate(*m.to_candidate(qs, vs))
+                    values = exact(*m.to_candidate(qs, vs))
             tried.append((priority, m, _errors(*m.to_reference(*values), Ms, bs, scale_M, scale_b), named))
         except Exception:  # a user's model at states it does not take: not this map
             return
@@ -379,9 +480,15 @@ def detect_coordinate_map(
             for i, r in enumerate(rows)
         )
         trial(4, dataclasses.replace(ident, rows=tuple(rows)), (M_c, b_c), named)
+    if not any(t[2][0] <= tol for t in tried):
+        for m in _composites(exact, ident, qs, vs, Ms, bs, M_c, scale_M, scale_b, linear, tol, base):
+            trial(5, m)
+            if tried and tried[-1][1] is m and tried[-1][2][0] <= tol:
+                break  # the first that explains: the simplest
     explaining = [t for t in tried if t[2][0] <= tol]
     if explaining:  # the simplest map that explains (priority order), then the closest
         best = min(explaining, key=lambda t: (t[0], t[2][1]))[1]
+        equivalent = [t[1] for t in explaining if t[1] is not best]
     else:  # a factor fitted to an error of another kind is no unit: only named maps explain in part
         partial = [
             t
@@ -392,10 +499,13 @@ def detect_coordinate_map(
         ]
         if not partial:
             return None, []
-        best = min(partial, key=lambda t: t[2][1])[1]
+        least = min(t[2][1] for t in partial)
+        tied = [t for t in partial if t[2][1] <= least * (1.0 + _TIE)]  # a symmetry: the simplest of them
+        best = min(tied, key=lambda t: t[0])[1]
+        equivalent = [t[1] for t in tied if t[1] is not best]
     # verified on every state
     try:
-        M_all, b_all = best.to_reference(*evaluate(*best.to_candidate(q, v)))
+        M_all, b_all = best.to_reference(*exact(*best.to_candidate(q, v)))
     except Exception:
         return None, []
     full_max, full_rms = _errors(M_all, b_all, M_ref, b_ref, scale_M, scale_b)
@@ -410,5 +520,13 @@ def detect_coordinate_map(
             if explains
             else f"; undone, an error remains (max relative error {full_max:.2e}, was {base[0]:.2e})"
         )
+        if equivalent:
+            shown = "; ".join(_short(m, names) for m in equivalent[:3])
+            more = f" and {len(equivalent) - 3} more" if len(equivalent) > 3 else ""
+            text += (
+                f" (the data fit {len(equivalent)} other map{'s' if len(equivalent) > 1 else ''} as well, "
+                f"a symmetry of the mechanism: {shown}{more})"
+            )
+            details["equivalent_maps"] = [_short(m, names) for m in equivalent]
         findings.append(dataclasses.replace(finding, text=text, explains=explains, details=details))
     return best, findings

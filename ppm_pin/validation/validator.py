@@ -15,11 +15,13 @@ to validate at (``states=``, or its own ``validation_states(n_states, seed=...)`
    (:func:`~ppm_pin.validation.statistics.entry_scales`), the worst state of each, the effect on
    accelerations and computed-torque forces (:mod:`~ppm_pin.validation.statistics`).
 3. **Properties of the candidate alone** (:mod:`~ppm_pin.validation.checks`): ``M`` symmetric and
-   positive definite at every state, ``Mdot - 2C`` skew-symmetric, the power balance along the
-   sampled motion.
+   positive definite at every state, ``Mdot - 2C`` skew-symmetric (on a floating base in the
+   tangent space of its root), the power balance along the sampled motion, each within its
+   tolerance (:class:`~ppm_pin.validation.checks.Tolerances`: the defaults for an exact
+   candidate, looser ones stated by the caller for, e.g., a model identified from data).
 4. **Diagnosis**, when an entry fails: a map of coordinates or units under which the candidate is
    the reference (:mod:`~ppm_pin.validation.coordinate_maps`: order, reversed coordinates, mm for m,
-   g for kg); the part of the bias the error is in, and the body whose inertial parameters
+   g for kg, an order together with a unit); the part of the bias the error is in, and the body whose inertial parameters
    explain it (:mod:`~ppm_pin.validation.inertial_attribution`). Each a
    :class:`~ppm_pin.validation.named_findings.NamedFinding` in the mechanism's own names.
 
@@ -33,7 +35,7 @@ them): ``dynamics(q, v)`` takes ``q`` of shape ``(N, nq)`` and ``v`` of ``(N, nv
 rates. With a free-flyer root, ``q`` starts with its 7 Pinocchio coordinates (position [m] of the
 root frame in the world, unit quaternion ``(x, y, z, w)`` of its orientation) and ``v`` with its 6
 LOCAL-frame velocities (linear [m/s] of the root frame's origin, then angular [rad/s], both in
-the root frame), so ``nq = nv + 1``; ``M``, ``b`` and the forces ``F = M v' + b`` are in those
+the root frame), so ``nq = nv + 1``; ``M``, ``b`` and the forces ``F = M a + b`` are in those
 velocity coordinates (the root's force and moment in its own frame).
 """
 
@@ -42,6 +44,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -50,12 +53,14 @@ from .._json import json_safe
 from ..errors import ArgumentTypeError, ParameterError, ValidationError
 from ..models.interface import check_model, coordinates_of, model_dynamics
 from .checks import (
-    DIFFERENCE_TOL,
+    DEFAULT_TOLERANCE,
     BiasParts,
     Check,
+    Tolerances,
     bias_parts,
     coriolis_matrix,
     entries_check,
+    free_flyer_bracket,
     mass_matrix_rate,
     positive_definite_check,
     power_balance_check,
@@ -81,7 +86,6 @@ __all__ = [
     "ValidationReport",
     "validate",
     "DEFAULT_N_STATES",
-    "DEFAULT_TOLERANCE",
 ]
 
 _REPORT_SCHEMA = "ppm_pin.chain_validation_report/2"
@@ -89,8 +93,6 @@ _REPORT_SCHEMA = "ppm_pin.chain_validation_report/2"
 
 DEFAULT_N_STATES = 512
 """Default sample size: assembly and reduction per state (tens of microseconds each)."""
-DEFAULT_TOLERANCE = 1e-8
-"""Default relative tolerance per entry."""
 _DIFFERENCE_STATES = 512
 """Most states the skew and power-balance checks use (each costs ``4 nv + 8`` evaluations of the candidate);
 a larger sample is thinned evenly for them."""
@@ -115,7 +117,7 @@ class ValidationReport:
         floating_base: The free-flyer root joint, or ``None``.
         actuated: The actuated joints.
         idle: The idle (unactuated) joints among the coordinates.
-        tolerance: Relative tolerance per entry.
+        tolerance: Relative tolerance per entry (``tolerances.entries``).
         passed: Every check passed.
         sample: The states (and how they were drawn).
         span: Half-width of the sampled box [rad; times the length scale for a length] (NaN for
@@ -128,6 +130,8 @@ class ValidationReport:
             order); empty when the candidate passed.
         timing: Wall times [s] (``sample``, ``reference``, ``candidate``, ``checks``, ``diagnosis``, ``total``).
         notes: Remarks (states left out, checks not applicable).
+        tolerances: The tolerance of every check (:class:`~ppm_pin.validation.checks.Tolerances`;
+            each check's own is also its ``tolerance``).
     """
 
     model: Any
@@ -150,6 +154,7 @@ class ValidationReport:
     findings: tuple[NamedFinding, ...] = ()
     timing: dict[str, float] = dataclasses.field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    tolerances: Tolerances = dataclasses.field(default_factory=Tolerances)
 
     @property
     def n(self) -> int:
@@ -167,7 +172,8 @@ class ValidationReport:
         return tuple(c.kind for c in self.checks if not c.passed)
 
     def check(self, kind: str) -> Check | None:
-        """The check of that kind (``None`` when it was not run, e.g. ``skew`` on a floating base)."""
+        """The check of that kind (``None`` when it was not run: ``skew`` and ``power-balance`` where
+        ``q`` is no vector space for ``v`` and no free-flyer ``integrate`` steps along the motion)."""
         return next((c for c in self.checks if c.kind == kind), None)
 
     def findings_of(self, kind: str) -> tuple[NamedFinding, ...]:
@@ -200,6 +206,14 @@ class ValidationReport:
         bad = [c for c in self.checks if not c.passed and c.kind != "entries"]
         if bad:
             lines.append("failing checks: " + ", ".join(c.kind for c in bad))
+        changed = self.tolerances.changed()
+        if changed:
+            lines.append(
+                "tolerances set by the caller ("
+                + ", ".join(changed)
+                + "): "
+                + ", ".join(f"{k} {t:.1e}" for k, t in self.tolerances.as_dict().items())
+            )
         lines += [f.summary() for f in self.findings]
         lines.append(
             f"accelerations: max |dqdd| {self.motion.qdd_max_abs:.3e} (coordinates' units /s^2); "
@@ -217,6 +231,7 @@ class ValidationReport:
                 "reference": self.reference_name,
                 "passed": self.passed,
                 "tolerance": self.tolerance,
+                "tolerances": self.tolerances.as_dict(),
                 "coordinates": list(self.coordinates),
                 "position_coordinates": list(self.position_coordinates),
                 "linear": list(self.linear),
@@ -303,6 +318,10 @@ class _Candidate:
         M2, b2 = self(q[half:], v[half:])
         return np.concatenate([M1, M2]), np.concatenate([b1, b2])
 
+    def exact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The values at every state, in one call that raises where the model refuses one."""
+        return model_dynamics(self.model, q, v, "candidate")
+
 
 class _Mapped:
     """The candidate seen through a coordinate map (values in the reference's coordinates)."""
@@ -338,13 +357,16 @@ def _checks(
     scales: dict[str, float],
     names: tuple[str, ...],
     linear: tuple[bool, ...],
-    tol: float,
+    tolerances: Tolerances,
     notes: list[str],
 ) -> tuple[list[Check], BiasParts | None]:
     """The properties of :mod:`~ppm_pin.validation.checks`, at the states where the candidate is defined.
 
-    Returns the checks and the parts of the candidate's bias over the sample (NaN where undefined;
-    ``None`` when the differences ran on a subset)."""
+    On a free-flyer root (``reference.floating_base``), ``Mdot`` is differenced on its Lie group
+    (``reference.integrate``) and ``C`` has the bracket term of its LOCAL twist
+    (:func:`~ppm_pin.validation.checks.free_flyer_bracket`). Returns the checks and the parts of the
+    candidate's bias over the sample (NaN where undefined; ``None`` when the differences ran on a
+    subset or did not run)."""
     n = len(names)
     defined = _defined(M_c, b_c)
     q, v, a = sample.q, sample.v, sample.a
@@ -352,16 +374,24 @@ def _checks(
     diag = np.diag(entry_scale).copy()
     q_ok, v_ok = q[defined], v[defined]
     out = [
-        symmetry_check(
-            M_c[defined], entry_scale, names, q_ok, v_ok, 2.0 * tol
-        ),  # two entries, each within tol
-        positive_definite_check(M_c[defined], diag, names, q_ok, v_ok, tol),
+        symmetry_check(M_c[defined], entry_scale, names, q_ok, v_ok, tolerances.of("symmetry")),
+        positive_definite_check(M_c[defined], diag, names, q_ok, v_ok, tolerances.of("positive-definite")),
     ]
     floating = getattr(reference, "floating_base", None) is not None
-    integrate_ref = getattr(reference, "integrate", None)
+    integrate_ref: Callable[..., Any] | None = getattr(reference, "integrate", None)
+    if not (floating and callable(integrate_ref)):
+        integrate_ref = None
+    on_manifold = integrate_ref is not None
+    if q.shape[1] != v.shape[1] and not on_manifold:
+        notes.append(
+            f"the skew and power-balance checks were not run: the coordinates q ({q.shape[1]}) are not a "
+            f"vector space for the velocities v ({v.shape[1]}), and the reference {type(reference).__name__} "
+            "has no free-flyer root with integrate(q, v, dt) to step along the motion on the manifold"
+        )
+        return out, None
 
     def integrate(qs: np.ndarray, w: np.ndarray) -> np.ndarray:
-        if floating and callable(integrate_ref):
+        if integrate_ref is not None:
             return np.asarray(integrate_ref(qs, w, 1.0))
         return qs + w
 
@@ -378,7 +408,9 @@ def _checks(
     recorded = _recording(evaluate, ok)
     Mdot, _ = mass_matrix_rate(recorded, integrate, q, v, widths)
     parts = bias_parts(recorded, q, v, b_c)
-    C = None if floating else coriolis_matrix(recorded, q, v, parts.configuration)
+    C = coriolis_matrix(recorded, q, v, parts.configuration)
+    if floating:  # the LOCAL twist's frame fields do not commute: the bracket term of the connection
+        C = C + free_flyer_bracket(M_c, v)
     keep = ok & np.isfinite(Mdot).all(axis=(1, 2))
     if not keep.any():
         notes.append(
@@ -392,14 +424,10 @@ def _checks(
             "checks: the model does not take the states a difference step away from them (the edge of its domain)"
         )
     kept = BiasParts(parts.configuration[keep], parts.quadratic[keep], parts.linear[keep])
-    if C is not None:
-        out.append(skew_check(Mdot[keep], C[keep], diag, widths, names, q[keep], v[keep], DIFFERENCE_TOL))
-    else:
-        notes.append(
-            "skew of Mdot - 2C not tested: a free-flyer root's LOCAL velocities are quasi-velocities, for "
-            "which the Christoffel form does not apply (the power balance is tested)"
-        )
-    out.append(power_balance_check(M_c[keep], Mdot[keep], kept, q[keep], v[keep], a[keep], DIFFERENCE_TOL))
+    out.append(skew_check(Mdot[keep], C[keep], diag, widths, names, q[keep], v[keep], tolerances.skew))
+    out.append(
+        power_balance_check(M_c[keep], Mdot[keep], kept, q[keep], v[keep], a[keep], tolerances.power_balance)
+    )
     return out, None if thinned else parts
 
 
@@ -413,7 +441,8 @@ def validate(
     *,
     states=None,
     n_states: int = DEFAULT_N_STATES,
-    tol: float = DEFAULT_TOLERANCE,
+    tol: float | None = None,
+    tolerances: Tolerances | Mapping[str, float] | None = None,
     seed: int = 0,
     span: float = DEFAULT_CHAIN_SPAN,
     v_max: float = DEFAULT_V_MAX,
@@ -433,9 +462,16 @@ def validate(
         states: ``(q (N, nq), v (N, nv), accelerations (N, nv))`` to validate at instead of sampling
             (in the reference's coordinates; use nonzero velocities).
         n_states: States drawn (those that do not close or are singular are left out).
-        tol: Relative tolerance per entry, against each entry's scale (twice it for ``M``'s
+        tol: Relative tolerance per entry, against each entry's scale (default
+            :data:`~ppm_pin.validation.checks.DEFAULT_TOLERANCE`, 1e-8; twice it for ``M``'s
             symmetry; the floor of the scaled ``M``'s smallest eigenvalue); the skew and power checks
             have their own (:data:`~ppm_pin.validation.checks.DIFFERENCE_TOL`).
+        tolerances: The tolerance of each check, for a candidate that agrees only to a known
+            level (e.g. identified from measured data): a
+            :class:`~ppm_pin.validation.checks.Tolerances`, or a mapping ``{check kind: tolerance}``
+            with kinds of :data:`~ppm_pin.validation.checks.CHECK_KINDS` (those it does not name
+            keep their defaults, derived from ``tol``). Give the entries' tolerance once: ``tol``
+            or ``tolerances``.
         seed: Seed of the sample.
         span: Half-width of the sampled box [rad] (a length: times the length scale [m]).
         v_max: Largest speed per coordinate [rad/s or m/s].
@@ -450,13 +486,18 @@ def validate(
     Raises:
         ArgumentTypeError: a ``candidate`` without the interface; a ``reference`` that is neither a
             loaded mechanism nor a model with states; ``coordinates`` that do not match; bad ``states``.
-        ParameterError: a bad ``tol``, ``n_states``, ``seed``, ``span``, ``v_max`` or ``a_max``.
+        ParameterError: a bad ``tol``, ``tolerances`` (a negative or non-finite value, a name that
+            is no check), ``n_states``, ``seed``, ``span``, ``v_max`` or ``a_max``.
         ValidationError: a model whose outputs have the wrong shape; too many states left out.
     """
     t_start = time.perf_counter()
     check_model(candidate, "validate()")
-    if isinstance(tol, bool) or not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+    if tol is not None and (
+        isinstance(tol, bool) or not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0)
+    ):
         raise ParameterError(f"tol must be a finite number > 0, got {tol!r}")
+    tolerances = _tolerances(tol, tolerances)
+    tol = tolerances.entries
     is_chain = all(hasattr(reference, a) for a in _CHAIN_ATTRIBUTES)
     if states is None and not is_chain and not callable(getattr(reference, "validation_states", None)):
         raise ArgumentTypeError(
@@ -494,7 +535,7 @@ def validate(
     q, v, a = sample.q, sample.v, sample.a
     t0 = time.perf_counter()
     if reference_values is not None:
-        M_r, b_r = (np.asarray(v, dtype=float) for v in reference_values)
+        M_r, b_r = (np.asarray(r, dtype=float) for r in reference_values)
     else:
         M_r, b_r = model_dynamics(reference, q, v, "reference")
     t_ref = time.perf_counter() - t0
@@ -534,7 +575,7 @@ def validate(
             "the properties of M and b were checked on the candidate with the map of the findings undone "
             "(at the states of the sample in the reference's coordinates)"
         )
-    more, parts_v = _checks(view, reference, sample, M_v, b_v, scales, names, linear, tol, notes)
+    more, parts_v = _checks(view, reference, sample, M_v, b_v, scales, names, linear, tolerances, notes)
     checks += more
     t_checks = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -577,7 +618,25 @@ def validate(
             "total": time.perf_counter() - t_start,
         },
         notes=tuple(notes),
+        tolerances=tolerances,
     )
+
+
+def _tolerances(tol: float | None, tolerances) -> Tolerances:
+    """The checks' tolerances from ``validate(tol=, tolerances=)`` (the entries' given once)."""
+    if tolerances is None:
+        return Tolerances(entries=DEFAULT_TOLERANCE if tol is None else tol)
+    if isinstance(tolerances, Tolerances):
+        if tol is not None and tol != tolerances.entries:
+            raise ParameterError(
+                f"tol={tol!r} and tolerances.entries={tolerances.entries!r}: give the entries' tolerance once"
+            )
+        return tolerances
+    if isinstance(tolerances, Mapping) and tol is not None and "entries" in tolerances:
+        raise ParameterError(
+            f"tol={tol!r} and tolerances['entries']={tolerances['entries']!r}: give the entries' tolerance once"
+        )
+    return Tolerances.from_mapping(tolerances, entries=tol)
 
 
 def _scales(scales: dict[str, float], n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -592,7 +651,9 @@ def _maps(cand, reference, q, v, M_r, b_r, scales, names, linear, tol):
     """Step 4's first part: a map of coordinates or units (:mod:`~ppm_pin.validation.coordinate_maps`)."""
     scale_M, scale_b = _scales(scales, len(names))
     root = 6 if getattr(reference, "floating_base", None) is not None else 0
-    return detect_coordinate_map(cand, q, v, M_r, b_r, scale_M, scale_b, names, linear, tol, root=root)
+    return detect_coordinate_map(
+        cand, q, v, M_r, b_r, scale_M, scale_b, names, linear, tol, root=root, exact=cand.exact
+    )
 
 
 def _attribute(
