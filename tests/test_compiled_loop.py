@@ -29,7 +29,7 @@ from ppm_pin.control.sensing import Encoder
 from ppm_pin.control.simulation import simulate
 from ppm_pin.control.trajectory import JointTrajectory
 from ppm_pin.errors import ParameterError, PPMError
-from ppm_pin.models._chain import PidLaw
+from ppm_pin.models.chain_runs import PidLaw
 from ppm_pin.studies.inertia import inertia_from_vector, perturbed_inertias
 from ppm_pin.validation import override
 

@@ -2,9 +2,9 @@
 
 When the controller's model and the plant are both closed chains of the compiled core, a control
 period is the encoder reading, the law's sample (:class:`~ppm_pin.control.controller.
-ComputedTorqueController`'s compiled ``PidLaw``), the model's ``M, C`` at the measured state and
+ComputedTorqueController`'s compiled :attr:`~ppm_pin.control.controller.ComputedTorqueController.pid_law`), the model's ``M, C`` at the measured state and
 the plant's held RK4 steps: all of it in C++. :func:`simulate <ppm_pin.control.simulation.simulate>`
-then hands the core a stretch of periods at a time (``ppm_pin.models._chain.closed_loop``), which
+then hands the core a stretch of periods at a time (:func:`ppm_pin.models.chain_runs.closed_loop`), which
 makes the calls the Python loop would make, on the same data objects and in the same order, and
 writes the same records: the results are those of the Python loop to the bit (tests/
 test_compiled_loop.py holds them so). What the core needs from Python is prepared per stretch: the
@@ -33,8 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..models._chain import closed_loop
-from ..models.closed_chain import ClosedChainModel
+from ..models.chain_runs import closed_loop, loop_data
 from .controller import ComputedTorqueController, _is
 from .plant import PerRunPlant, Plant
 from .sensing import Encoder
@@ -52,8 +51,8 @@ def compiled_route(trajectory, controller, plant, encoder, n_runs: int, n: int) 
         return None
     if type(encoder) is not Encoder:
         return None
-    model = controller.model
-    if not isinstance(model, ClosedChainModel) or model._seeded or model.nq != model.nv or model.nv != n:
+    ctl = loop_data(controller.model)
+    if ctl is None or len(controller.coordinates) != n:
         return None
     if type(plant) is Plant:
         plants = [plant] if (plant.one_call and n_runs == 1) else None
@@ -69,10 +68,10 @@ def compiled_route(trajectory, controller, plant, encoder, n_runs: int, n: int) 
     res = encoder.resolution
     if isinstance(res, np.ndarray) and res.shape != (n,):
         return None
-    if controller._law.check_runs(n_runs):
+    if controller.pid_law.check_runs(n_runs):
         return None  # the Python loop's controller names the mismatch
     datas = [p.data.core for p in plants if p.data is not None]  # one_call: each has its data
-    return model._thread_data().core, datas
+    return ctl, datas
 
 
 def _noise(
@@ -145,7 +144,7 @@ def run_compiled_periods(
         noise = _noise(encoder, rng, K, n_runs, n)
         out = (*records, done * per_period, control_records, done, gaps)
         completed = closed_loop(
-            controller._law,
+            controller.pid_law,
             ctl,
             datas,
             x,
@@ -163,5 +162,4 @@ def run_compiled_periods(
             break
         if progress is not None and done % report_every == 0:
             progress(done / n_periods)
-    controller._ahead = None  # the cached profile sample is the Python loop's
     return done, x, u

@@ -51,7 +51,7 @@ import numpy as np
 
 from .._arrays import as_flag, as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, UnvalidatedModelError
-from ..models._chain import PidLaw
+from ..models.chain_runs import PidLaw
 from ..validation.gate import ModelApproval
 from .gains import PIDGains
 from .trajectory import JointTrajectory
@@ -309,6 +309,12 @@ class ComputedTorqueController:
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._law = self._make_law()
+
+    @property
+    def pid_law(self) -> PidLaw:
+        """The compiled law (``ppm_pin.models.chain_runs.PidLaw``) of these gains and options, holding
+        the state between samples (the integral, the filter, the previous signal)."""
+        return self._law
 
     @property
     def label(self) -> str:

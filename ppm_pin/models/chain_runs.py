@@ -14,6 +14,12 @@ A run the core does not finish is not translated here: its index comes back, its
 warm start it had before the call and the runs after it are left undone, so the caller repeats
 that run through its model's front (the same computation: the model's own typed error) and goes
 on from the next run.
+
+The sampled loop of eq. (18) over many periods is the core's too: :class:`PidLaw` (the law, its
+one implementation, ``cpp/control/pid_law.hpp``) and :func:`closed_loop` (encoder, law,
+controller model and plants, period after period), which
+:mod:`ppm_pin.control.compiled_loop` drives; :func:`loop_data` gives the core's data of a model
+that can take part (the calling thread's, the one its front evaluates on).
 """
 
 from __future__ import annotations
@@ -24,7 +30,18 @@ import numpy as np
 
 from . import _chain
 
-__all__ = ["held_runs"]
+__all__ = ["PidLaw", "closed_loop", "held_runs", "loop_data"]
+
+PidLaw = _chain.PidLaw
+closed_loop = _chain.closed_loop
+
+
+def loop_data(model) -> _chain.ChainData | None:
+    """The core's data of ``model`` that a compiled loop evaluates it on
+    (:meth:`~ppm_pin.models.closed_chain.ClosedChainModel.compiled_loop_data`), or None for any other
+    model or one the core cannot evaluate alone."""
+    get = getattr(model, "compiled_loop_data", None)
+    return get() if callable(get) else None
 
 
 def held_runs(

@@ -465,6 +465,16 @@ class ClosedChainModel:
             local.data, local.core = data, data.core
             return data
 
+    def compiled_loop_data(self):
+        """The core's data that a compiled loop (:func:`~ppm_pin.models.chain_runs.closed_loop`) evaluates
+        this model on: the calling thread's default data's, the one calls without ``data=`` use, so
+        the loop's evaluations are the front's, in the same sequence. None when the core cannot
+        evaluate the model alone: a subclass's :meth:`initial_guess` (a seed computed in Python per
+        state), or a free-flyer root (coordinates not a vector space)."""
+        if self._seeded or self._nq != self._nv:
+            return None
+        return self._core_of(None)
+
     def _checked_data(self, data) -> ClosedChainData:
         """``data`` when it is a :class:`ClosedChainData` of this model, else the typed error."""
         if not isinstance(data, ClosedChainData):
