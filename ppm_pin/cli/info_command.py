@@ -80,7 +80,7 @@ def _info_file(args: argparse.Namespace) -> int:
             "passive mechanism (the file declares no actuation): independent coordinates chosen by a "
             "column-pivoted QR of the scaled closure Jacobian at the closed reference; --actuated chooses"
         )
-    print(f"reference coordinates x = {data['reference_coordinates']}")
+    print(f"reference coordinates q = {data['reference_coordinates']}")
     for text in model.warnings:
         print(f"warning: {text}")
     return 0

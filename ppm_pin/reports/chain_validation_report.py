@@ -115,8 +115,8 @@ def format_chain_table(report) -> str:
     worst = report.worst_entry
     out += [
         "",
-        f"worst entry {report.entry_label(worst.entry)} at x = [{_state(worst.worst_q)}], "
-        f"u = [{_state(worst.worst_qd)}]",
+        f"worst entry {report.entry_label(worst.entry)} at q = [{_state(worst.worst_q)}], "
+        f"v = [{_state(worst.worst_qd)}]",
         "",
         *format_checks(report.checks),
         "",
