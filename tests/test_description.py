@@ -106,6 +106,24 @@ def test_malformed_extension_elements(mutate, fragment):
         read_actuated_joints(xml)
 
 
+@pytest.mark.parametrize(
+    "loop",
+    [
+        '<loop name="tip" type="revolute"><predecessor link="a"/><successor link="b"/><axis xyz="0 0 0"/></loop>',
+        '<loop name="tip" type="axis"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/></loop>',
+    ],
+    ids=["urdf+", "legacy"],
+)
+def test_a_zero_loop_axis_is_named_in_plain_numbers(loop):
+    from lxml import etree
+
+    from ppm_pin.description.loops import parse_loop_element
+
+    # the file's numbers reach the message as floats, not as numpy scalars (np.float64(0.0), ...)
+    with pytest.raises(DescriptionError, match=r"loop 'tip': axis \(0\.0, 0\.0, 0\.0\) has zero length"):
+        parse_loop_element(etree.fromstring(loop))
+
+
 def test_unknown_actuated_joint_lists_the_joints():
     model = pin.buildModelFromUrdf(str(PAPER_URDF))
     with pytest.raises(DescriptionError, match="actuated joint 'motor' is not in the model; joints are"):

@@ -33,7 +33,8 @@ def robots_dir() -> Path:
         raise OptionalDependencyError(
             "example-robot-data is not installed: pip install example-robot-data"
         ) from exc
-    path = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    # locate_file is typed as a SimplePath (not necessarily os.PathLike); its text is the path
+    path = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
     if not path.is_dir():
         raise DescriptionError(f"example-robot-data is installed but has no robots folder at {path}")
     return path

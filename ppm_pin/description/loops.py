@@ -49,6 +49,7 @@ with ``type`` one of :data:`LOOP_TYPES` (``point`` by default), optional
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable
 
 import numpy as np
 from lxml import etree
@@ -134,6 +135,12 @@ def _offset(element: etree._Element, where: str) -> np.ndarray:
     return xyz
 
 
+def _triple(values: Iterable[float]) -> tuple[float, float, float]:
+    """Three numbers (of :func:`parse_numbers` with ``n = 3``) as a tuple of floats."""
+    x, y, z = (float(v) for v in values)
+    return x, y, z
+
+
 def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> LoopClosure:
     """One ``<loop>`` element (URDF+ or legacy syntax) as a :class:`LoopClosure`.
 
@@ -213,13 +220,13 @@ def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> Loop
     return LoopClosure(
         name=name,
         parent_link=p_link,
-        parent_xyz=tuple(p_xyz),
+        parent_xyz=_triple(p_xyz),
         child_link=c_link,
-        child_xyz=tuple(c_xyz),
+        child_xyz=_triple(c_xyz),
         type=closure_type,
-        parent_rpy=tuple(p_rpy),
-        child_rpy=tuple(c_rpy),
-        axis=None if axis is None else tuple(axis),
+        parent_rpy=_triple(p_rpy),
+        child_rpy=_triple(c_rpy),
+        axis=None if axis is None else _triple(axis),
     )
 
 

@@ -42,10 +42,14 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import DescriptionError
+
+if TYPE_CHECKING:  # the annotations' names only: reading a description needs no Pinocchio import here
+    import pinocchio as pin
 
 __all__ = [
     "CLOSURE_TYPES",
@@ -310,14 +314,14 @@ class MechanismDescription:
             that no rigid body has, :func:`check_inertia`), one text per finding.
     """
 
-    model: object
+    model: pin.Model
     closures: tuple = ()
     couplings: tuple[JointCoupling, ...] = ()
     actuated_joints: tuple[str, ...] | None = None
     independent_joints: tuple[str, ...] | None = None
     joint_dynamics: Mapping[str, JointDynamics] = dataclasses.field(default_factory=dict)
     q_reference: np.ndarray | None = None
-    visual_model: object | None = None
+    visual_model: pin.GeometryModel | None = None
     source: Path | None = None
     format: str = "urdf"
     warnings: tuple[str, ...] = ()

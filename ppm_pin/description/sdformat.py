@@ -857,9 +857,8 @@ def read_sdformat(
             frame_of_joint[jid] = model.addJointFrame(jid, previous)
             joint_world[jid] = XJ[j.name]
             tree_dynamics[j.name] = dynamics[j.name]
-            initial = (
-                None if axis_elements.get(j.name) is None else axis_elements[j.name].find("initial_position")
-            )
+            axis_element = axis_elements.get(j.name)
+            initial = None if axis_element is None else axis_element.find("initial_position")
             if initial is not None and j.type in ("revolute", "prismatic"):
                 q_file.append((jid, _text_numbers(initial, 1, what)))
         body_joint[to] = jid

@@ -76,6 +76,9 @@ def _path_joints(tree: UrdfTree, link: str) -> list[str]:
     path = []
     while link != tree.root_link:
         joint = tree.parent_joint_of(link)
+        # link is one of the tree's links (the caller checks it), and check_urdf_tree made every link
+        # but the root some joint's child (one connected tree)
+        assert joint is not None
         path.append(joint)
         link = tree.joints[joint][1]
     return path[::-1]

@@ -371,10 +371,10 @@ def urdf_plus_string(desc: MechanismDescription) -> str:
     tree = _Tree(desc, "urdf+")
     model = tree.model
     _check_gravity(model, "urdf+")
-    for name, dyn in desc.joint_dynamics.items():
-        if dyn.stiffness or dyn.armature:
+    for name, dynamics in desc.joint_dynamics.items():
+        if dynamics.stiffness or dynamics.armature:
             raise DescriptionError(
-                f"joint {name!r}: a spring (stiffness {dyn.stiffness!r}) or armature ({dyn.armature!r}) cannot be "
+                f"joint {name!r}: a spring (stiffness {dynamics.stiffness!r}) or armature ({dynamics.armature!r}) cannot be "
                 "written in URDF (its <dynamics> has damping and friction only); write MJCF"
             )
     for j in tree.joints:
