@@ -27,9 +27,12 @@ forces; derivatives against central finite differences.
 from __future__ import annotations
 
 import dataclasses
+import functools
+from collections.abc import Callable
 
 import numpy as np
 
+from ..models.closed_chain import ClosedChainModel
 from ..models.pinocchio_constraints import pinocchio_constraints
 from .core import (
     ANCHOR,
@@ -79,7 +82,7 @@ DERIVATIVES_LIMITED_BY = (
 @dataclasses.dataclass
 class _Mechanism:
     name: str
-    model: object
+    model: ClosedChainModel
     x: np.ndarray
     u: np.ndarray
     F: np.ndarray
@@ -277,6 +280,8 @@ def _central(fun, model, x, u, w, step=1e-6):
 def _derivatives(ctx: BenchContext, name: str, forward: bool) -> Prepared:
     mech = _mechanism(ctx, name)
     model = mech.model
+    fn: Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray]]  # (q, v, tau or a) -> the three blocks
+    value: Callable[..., np.ndarray]  # (q, v, tau or a) -> a or tau
     if forward:
         jobs = list(zip(mech.x, mech.u, mech.F))
         fn, value = model.forward_dynamics_derivatives, model.forward_dynamics
@@ -337,7 +342,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             f"{k}_full_state",
             f"{label}: dynamics_from_full_state (M, C)",
             "state",
-            lambda c, n=name: _full_state(c, n),
+            functools.partial(_full_state, name=name),
             anchor=anchor,
             target=_ratio_target(2.0, "constraintDynamics"),
         ),
@@ -345,7 +350,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             f"{k}_forward_derivatives",
             f"{label}: forward_dynamics_derivatives",
             "state",
-            lambda c, n=name: _derivatives(c, n, True),
+            functools.partial(_derivatives, name=name, forward=True),
             anchor="reference_forward_dynamics" if name == "ppm" else f"{k}_forward",
             target=ratio_target(3.0, "forward_dynamics", DERIVATIVES_LIMITED_BY),
         ),
@@ -353,7 +358,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             f"{k}_inverse_derivatives",
             f"{label}: inverse_dynamics_derivatives",
             "state",
-            lambda c, n=name: _derivatives(c, n, False),
+            functools.partial(_derivatives, name=name, forward=False),
             anchor="reference_inverse_dynamics" if name == "ppm" else f"{k}_inverse",
             target=ratio_target(3.0, "inverse_dynamics", DERIVATIVES_LIMITED_BY),
         ),
@@ -369,7 +374,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
                 f"{k}_{row}",
                 f"{label}: {text}",
                 "state",
-                lambda c, n=name, f=fn: f(c, n),
+                functools.partial(fn, name=name),
                 anchor=anchor,
                 target=_ratio_target(limit, "constraintDynamics"),
             )
@@ -397,11 +402,18 @@ def closed_chain_cases() -> list[Case]:
                     f"cc_{name}_anchor",
                     f"{name}: bare constraintDynamics (anchor)",
                     "call",
-                    lambda c, n=name: _anchor(c, n),
+                    functools.partial(_anchor, name=name),
                 )
             )
         cases += _mechanism_cases(name, _anchor_key(name), name)
     return cases
+
+
+def _registered(
+    prepare: Callable[[BenchContext], Prepared], register: Callable[[BenchContext], BenchContext]
+) -> Callable[[BenchContext], Prepared]:
+    """``prepare`` of a row once ``register`` has put the file's mechanism into the context."""
+    return lambda ctx: prepare(register(ctx))
 
 
 FILE_ROW_NAME = "file"
@@ -442,5 +454,5 @@ def file_cases(path, *, model=None, **load_options) -> list[Case]:
         lambda c: _anchor(register(c), name),
     )
     rows = _mechanism_cases(name, anchor.key, label)
-    rows = [dataclasses.replace(r, prepare=lambda c, p=r.prepare: p(register(c))) for r in rows]
+    rows = [dataclasses.replace(r, prepare=_registered(r.prepare, register)) for r in rows]
     return [anchor, *rows]

@@ -283,11 +283,11 @@ class BenchContext:
         return self.cached("approval", build)
 
 
-def per_state(fn, jobs: list) -> tuple[list, object]:
+def per_state(fn, jobs: list) -> tuple[list, Callable[[], None]]:
     """``fn(*job)`` for every job once (results, for the check) and a runner repeating it (for the clock)."""
     results = [fn(*job) for job in jobs]
 
-    def run():
+    def run() -> None:
         for job in jobs:
             fn(*job)
 

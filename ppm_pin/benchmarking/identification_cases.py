@@ -55,11 +55,16 @@ def _check(ctx: BenchContext) -> Check:
         from ..paper.control.identification import SearchSettings, check_fits, search
 
         approvals = _approvals(ctx)
-        kw = dict(n_global=8, n_rounds=1, n_elite=1, n_children=4, seed=1, chunk=4)
-        if not _full_size(ctx):
-            kw = dict(n_global=2, n_rounds=0, seed=1, chunk=1)
-        one = search(settings=SearchSettings(**kw, workers=1), params=ctx.params, approvals=approvals)
-        two = search(settings=SearchSettings(**kw, workers=2), params=ctx.params, approvals=approvals)
+        if _full_size(ctx):
+            settings = SearchSettings(
+                n_global=8, n_rounds=1, n_elite=1, n_children=4, seed=1, chunk=4, workers=1
+            )
+        else:
+            settings = SearchSettings(n_global=2, n_rounds=0, seed=1, chunk=1, workers=1)
+        one = search(settings=settings, params=ctx.params, approvals=approvals)
+        two = search(
+            settings=dataclasses.replace(settings, workers=2), params=ctx.params, approvals=approvals
+        )
         same = all(
             np.array_equal(getattr(one.evaluation, k), getattr(two.evaluation, k))
             for k in ("settling_ms", "accuracy_um", "peak_force_n")

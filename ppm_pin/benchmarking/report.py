@@ -75,6 +75,7 @@ def to_markdown(result: BenchResult) -> str:
     for i, r in enumerate(result.rows, start=1):
         if r.ok:
             t = r.timing
+            assert t is not None  # run_benchmarks times every row whose check passed (status ok)
             lines.append(
                 f"| {i} | {r.label} | {_format_time(t.median_ns)} / {r.unit} | {_format_time(t.min_ns)} | "
                 f"{_format_time(r.per_evaluation_ns)} | {_ratio(r)} | {_check(r)} | {_target(r, result.targets_judged)} | {_note(r)} |"

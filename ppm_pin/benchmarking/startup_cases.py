@@ -11,6 +11,7 @@ run, so ``info`` minus the floor is the package's own share.
 
 from __future__ import annotations
 
+import functools
 import os
 import subprocess
 import sys
@@ -70,7 +71,7 @@ def startup_cases() -> list[Case]:
             f"startup_{which}",
             label,
             "run",
-            lambda ctx, which=which: startup_case(ctx, which),
+            functools.partial(startup_case, which=which),
             heavy=True,
             target=None if which == "floor" else STARTUP_TARGET,
         )

@@ -84,6 +84,7 @@ def _git_commit() -> str | None:
 
 def machine_info() -> dict:
     """CPU model, core counts, load average, OS and the versions that matter."""
+    usable: int | None  # None: the OS does not say
     try:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux

@@ -18,6 +18,7 @@ import argparse
 import math
 import re
 from collections.abc import Callable, Sequence
+from typing import NoReturn
 
 from ..errors import PPMError
 
@@ -82,7 +83,7 @@ class Parser(argparse.ArgumentParser):
             return None
         return super()._parse_optional(arg_string)
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         raise UsageError(f"{message} (see '{self.prog} -h')")
 
 
@@ -175,9 +176,9 @@ def model_name(choices: Sequence[str]) -> Callable[[str], str]:
     return parse
 
 
-def logging_parent() -> argparse.ArgumentParser:
+def logging_parent() -> Parser:
     """``-q/--quiet``, ``-v/--verbose`` and ``--progress/--no-progress``, on the top level and every command."""
-    p = argparse.ArgumentParser(add_help=False)
+    p = Parser(add_help=False)
     g = p.add_mutually_exclusive_group()
     g.add_argument(
         "-q",
@@ -211,16 +212,16 @@ def logging_parent() -> argparse.ArgumentParser:
     return p
 
 
-def seed_parent(what: str) -> argparse.ArgumentParser:
+def seed_parent(what: str) -> Parser:
     """``--seed`` (an integer >= 0) of the random draws ``what``."""
-    p = argparse.ArgumentParser(add_help=False)
+    p = Parser(add_help=False)
     p.add_argument("--seed", type=integer(0), default=0, help=f"seed of {what}, an integer >= 0 (default 0)")
     return p
 
 
-def json_parent(what: str = "the results") -> argparse.ArgumentParser:
+def json_parent(what: str = "the results") -> Parser:
     """``--json [PATH]``: print ``what`` as JSON on stdout instead of text, or write it into PATH."""
-    p = argparse.ArgumentParser(add_help=False)
+    p = Parser(add_help=False)
     p.add_argument(
         "--json",
         nargs="?",
@@ -233,9 +234,9 @@ def json_parent(what: str = "the results") -> argparse.ArgumentParser:
     return p
 
 
-def force_parent() -> argparse.ArgumentParser:
+def force_parent() -> Parser:
     """``--force``: overwrite files that ppm-pin did not write (or that were changed since)."""
-    p = argparse.ArgumentParser(add_help=False)
+    p = Parser(add_help=False)
     p.add_argument(
         "--force",
         action="store_true",

@@ -192,6 +192,7 @@ def run_identification(
 
     from ..paper.control.identification import (
         DEFAULT_SPACE,
+        TABLE_II_TARGET,
         ControllerApprovals,
         check_fits,
         plausibility,
@@ -212,7 +213,7 @@ def run_identification(
             bar.update(done - bar.n)
 
         result = search(
-            *(() if target is None else (target,)),
+            TABLE_II_TARGET if target is None else target,
             settings=settings,
             params=params,
             approvals=approvals,

@@ -17,7 +17,7 @@ import dataclasses
 import importlib
 import shlex
 
-from .arguments import force_parent, json_parent, seed_parent
+from .arguments import Parser, force_parent, json_parent, seed_parent
 
 __all__ = ["COMMANDS", "Command", "command_line", "parents_of", "shared_arguments"]
 
@@ -169,7 +169,7 @@ def shared_arguments(command: Command, p: argparse.ArgumentParser) -> None:
         p.add_argument(*names, dest="output", metavar="DIR", default=default, help=text)
 
 
-def parents_of(command: Command) -> list[argparse.ArgumentParser]:
+def parents_of(command: Command) -> list[Parser]:
     out = []
     if command.seed is not None:
         out.append(seed_parent(command.seed))

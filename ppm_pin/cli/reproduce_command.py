@@ -172,13 +172,14 @@ def run_reproduce(args: argparse.Namespace) -> int:
         log.info("wrote %s", folder.path / "identification" / "identification.md")
     log.info("(%.0f s)", time.perf_counter() - t0)
     failed = [c for c in cases if not c.ok]
+    stopped_early = [f"{c.model_short} [{c.effects}]" for c in failed]
     data = {
         "files": {k: str(v) for k, v in written.items()},
         "validation": [
             {"model": c.approval.label, "passed": getattr(c.report, "passed", None)} for c in cleared
         ],
         "cases": len(cases),
-        "stopped_early": [f"{c.model_short} [{c.effects}]" for c in failed],
+        "stopped_early": stopped_early,
     }
     write_json_target(json_out, data)
     if not emit_json(args, data):
@@ -186,5 +187,5 @@ def run_reproduce(args: argparse.Namespace) -> int:
         print(f"wrote {written['json']}")
         print(f"wrote {len(written) - 2} figures into {written['markdown'].parent / 'figures'}")
         if failed:
-            print(f"{len(failed)} case(s) stopped early (reported): " + ", ".join(data["stopped_early"]))
+            print(f"{len(failed)} case(s) stopped early (reported): " + ", ".join(stopped_early))
     return 0

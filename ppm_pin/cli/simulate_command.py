@@ -247,8 +247,9 @@ def _simulate_plan(args: argparse.Namespace, params):
     return plan
 
 
-def _metrics_rows(m) -> list[list[str]]:
-    """The terminal table of :class:`~ppm_pin.paper.control.metrics.ExperimentMetrics`: quantity, X/F1, Y/F3."""
+def _metrics_rows(m) -> tuple[list[list[str]], list[list[str]]]:
+    """The terminal tables of :class:`~ppm_pin.paper.control.metrics.ExperimentMetrics`: quantity, X/F1, Y/F3
+    (the end effector's rows, then the actuators')."""
     rows = [
         ["settling time [ms]", fmt(1e3 * m.settling_time[0], 1), fmt(1e3 * m.settling_time[1], 1)],
         ["end-point accuracy [um]", fmt(1e6 * m.accuracy[0], 3), fmt(1e6 * m.accuracy[1], 3)],

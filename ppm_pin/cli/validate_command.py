@@ -105,6 +105,7 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
             "give your own model as PATH.py:NAME or MODULE:NAME"
         )
     reference_file = checked_file(args, "--reference")
+    assert reference_file is not None  # run_validate calls this only when --reference (or FILE) is given
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     candidate = load_user_model(args.model)
     reference = load_file(reference_file, args)
