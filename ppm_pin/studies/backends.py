@@ -84,7 +84,7 @@ def map_chunks(
         import joblib
 
         jobs = min(_n_jobs(n_jobs), n)
-        results = []
+        results: list = []
         parallel = joblib.Parallel(n_jobs=jobs, backend="loky", return_as="generator")
         for r in parallel(joblib.delayed(function)(c) for c in chunks):
             results.append(r)
@@ -111,7 +111,7 @@ def map_chunks(
     try:
         futures = client.map(function, list(chunks), pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
-        results: list = [None] * n
+        results = [None] * n
         for future in as_completed(futures):
             results[index[future.key]] = future.result()
             tick()

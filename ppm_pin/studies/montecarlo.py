@@ -24,6 +24,7 @@ import functools
 import math
 import time
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 
@@ -36,7 +37,7 @@ from ..control.moves import (
     plant_steps_per_period,
     require_full_actuation,
 )
-from ..control.plant import PerRunPlant
+from ..control.plant import PerRunPlant, Plant
 from ..control.simulation import simulate
 from ..control.trajectory import JointTrajectory
 from ..errors import ParameterError, PPMError, UnstableGainsError
@@ -165,10 +166,12 @@ def _simulate_runs(task: _Task, nominal, approval, inertias: np.ndarray, rows: n
     trajectory = JointTrajectory(task.q0, task.q1, task.duration)
     horizon = task.duration + DEFAULT_SETTLE_TIME if spec.horizon is None else spec.horizon
     approval.model.reset_warm_start()  # the same start in every process: the same result on every backend
+    per_run = PerRunPlant(plants, label="the file's mechanism, inertias per run")
     return simulate(
         trajectory,
         controller,
-        PerRunPlant(plants, label="the file's mechanism, inertias per run"),
+        # simulate runs a PerRunPlant (PerRunPlant's docstring); its annotation says Plant only
+        cast(Plant, per_run),
         horizon=horizon,
         plant_rate=task.plant_rate,
         encoder=chain_encoder(nominal, None, None) if spec.exact_encoder else chain_encoder(nominal),
@@ -191,7 +194,7 @@ def _run_chunk(task: _Task) -> dict:
     out = {f: np.full((k, n), np.nan) for f in _FIELDS}
     out.update({f: np.full(k, np.nan) for f in _FRAME_FIELDS})
     out["closure_gap"] = np.full(k, np.nan)
-    out["failure"] = [""] * k
+    failure = [""] * k
 
     def measure(result, rows):
         for j, i in enumerate(rows):
@@ -211,14 +214,12 @@ def _run_chunk(task: _Task) -> dict:
             try:
                 single = _simulate_runs(task, nominal, approval, inertias, np.array([i]))
             except PPMError as exc:
-                out["failure"][i] = f"{type(exc).__name__}: {exc}"
+                failure[i] = f"{type(exc).__name__}: {exc}"
                 continue
             measure(single, [i])
     else:
         measure(batch, everything)
-    out["runs"] = task.runs
-    out["inertias"] = inertias
-    return out
+    return {**out, "failure": failure, "runs": task.runs, "inertias": inertias}
 
 
 @dataclasses.dataclass(frozen=True)

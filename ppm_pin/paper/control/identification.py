@@ -1381,7 +1381,7 @@ III x 10 N/A) and a loop frequency above 1/20 of the 2 kHz sampling rate
 _WN_SAMPLING_LIMIT_HZ = PAPER_EXPERIMENT.control_rate / 20.0
 
 
-def plausibility(evaluation: Evaluation, rows: Sequence[int]) -> list[list[str]]:
+def plausibility(evaluation: Evaluation, rows: Sequence[int] | np.ndarray) -> list[list[str]]:
     """Why each candidate in ``rows`` is implausible (empty list: plausible)."""
     out = []
     for i in rows:
@@ -1487,7 +1487,7 @@ def influence(result: SearchResult, bins: int = 8) -> dict[str, float]:
 
 def identifiability(
     result: SearchResult,
-    rows: Sequence[int] | None = None,
+    rows: Sequence[int] | np.ndarray | None = None,
     *,
     tolerance: float = 1.0,
     axes: str = "xy",
@@ -1593,7 +1593,7 @@ class FitCheck:
 
 def check_fits(
     result: SearchResult,
-    rows: Sequence[int],
+    rows: Sequence[int] | np.ndarray,
     *,
     params: Parameters | None = None,
     approvals=None,

@@ -209,7 +209,7 @@ class CaseResult:
     effects: str
     effects_description: str
     wn_hz: float
-    result: SimulationResult | None
+    result: SimulationResult
     metrics: ExperimentMetrics | None
     failure: str = ""
 

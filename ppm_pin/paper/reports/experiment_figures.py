@@ -129,7 +129,9 @@ def _settling_axes(ax, case: CaseResult, params: Parameters, i: int) -> None:
     ax.plot(t[window], G[window, i] * _MM, label="simulated")
     ax.axhspan((goal[i] - band) * _MM, (goal[i] + band) * _MM, color="g", alpha=0.15, label="goal +-10 um")
     ax.axvline(T_end, color="k", ls=":", lw=1.0, label=f"end of profile ({T_end:g} ms)")
-    ts = case.metrics.settling_time[i]
+    metrics = case.metrics
+    assert metrics is not None  # drawn for cases that ran to the end (ok): those have their metrics
+    ts = metrics.settling_time[i]
     if math.isfinite(ts):
         ax.axvline(T_end + ts * _MS, color="k", lw=1.0, label=f"settled (+{ts * _MS:.1f} ms)")
     after = r.t >= r.trajectory.duration
@@ -144,14 +146,13 @@ def slowest_settling_figure(
     cases: Sequence[CaseResult], params: Parameters, folder: Path
 ) -> tuple[Path, CaseResult] | None:
     """Figs. 13-14 of the case with the longest finite settling time (the study's most telling window)."""
-    finite = [
-        c
-        for c in cases
-        if c.ok and math.isfinite(max(c.metrics.settling_time)) and max(c.metrics.settling_time) > 0
-    ]
+    slowest = [
+        (max(c.metrics.settling_time), c) for c in cases if c.ok and c.metrics is not None
+    ]  # a case that ran to the end (ok) has its metrics
+    finite = [(ts, c) for ts, c in slowest if math.isfinite(ts) and ts > 0]
     if not finite:
         return None
-    case = max(finite, key=lambda c: max(c.metrics.settling_time))
+    _, case = max(finite, key=lambda ts_case: ts_case[0])  # the first of equals, as max does
     fig = Figure(figsize=(10, 3.6))
     axs = fig.subplots(1, 2)
     for i, ax in enumerate(axs):
@@ -168,7 +169,7 @@ def slowest_settling_figure(
 
 def models_figure(cases: Sequence[CaseResult], params: Parameters, folder: Path) -> Path | None:
     """End-effector error of every case that ran, one line per controller model (symlog scale); PNG."""
-    ok = [c for c in cases if c.result is not None and len(c.result.t) > 1]
+    ok = [c for c in cases if len(c.result.t) > 1]
     if not ok:
         return None
     fig = Figure(figsize=(9, 3.6))
@@ -204,11 +205,8 @@ def effects_figure(cases: Sequence[CaseResult], folder: Path) -> Path | None:
     axs = fig.subplots(1, 2)
     width = 0.8 / len(wns)
     x = np.arange(len(effects))
-    horizon_ms = None
-    for c in cases:
-        if c.result is not None:
-            horizon_ms = (c.result.t[-1] - c.result.trajectory.duration) * _MS
-            break
+    first = cases[0].result  # the table has a row, so there are cases
+    horizon_ms = (first.t[-1] - first.trajectory.duration) * _MS
     for j, wn in enumerate(wns):
         ts = [table.get((wn, e), {}).get("settling_time", math.nan) for e in effects]
         acc = [table.get((wn, e), {}).get("accuracy", math.nan) for e in effects]
@@ -220,9 +218,8 @@ def effects_figure(cases: Sequence[CaseResult], folder: Path) -> Path | None:
         a.set_xticks(x + 0.4 - width / 2, effects, rotation=30, fontsize=8)
         a.legend(fontsize=8)
     axs[0].set(ylabel="settling time, worse axis [ms]")
-    if horizon_ms is not None:
-        axs[0].axhline(horizon_ms, color="r", ls=":", lw=0.8)
-        axs[0].text(0, horizon_ms, " not settled in the record", color="r", fontsize=7, va="bottom")
+    axs[0].axhline(horizon_ms, color="r", ls=":", lw=0.8)
+    axs[0].text(0, horizon_ms, " not settled in the record", color="r", fontsize=7, va="bottom")
     axs[1].axhline(PAPER_EXPERIMENT.accuracy_band * _UM, color="g", ls=":", lw=0.8)
     axs[1].set(ylabel="end-point accuracy, worse axis [um]", yscale="log")
     fig.suptitle("Which non-idealities dominate settling and accuracy", fontsize=10)
@@ -265,9 +262,9 @@ def linear_loop_figure(loop_cases, cases: Sequence[CaseResult], folder: Path) ->
     axs = fig.subplots(1, 2)
     colour = {e: f"C{i}" for i, e in enumerate(dict.fromkeys(lc.effect for lc in loop_cases))}
     for lc in mine:
-        c = colour[lc.effect]
-        axs[0].plot(lc.loop.t * _MS, lc.loop.spectral_radius(), lw=1, label=lc.effect, color=c)
-        axs[0].axhline(lc.lti_rho, color=c, ls="--", lw=0.6)
+        line_colour = colour[lc.effect]
+        axs[0].plot(lc.loop.t * _MS, lc.loop.spectral_radius(), lw=1, label=lc.effect, color=line_colour)
+        axs[0].axhline(lc.lti_rho, color=line_colour, ls="--", lw=0.6)
     axs[0].set(
         xlabel="time [ms]",
         ylabel="spectral radius of Phi_k [-]",
@@ -277,7 +274,7 @@ def linear_loop_figure(loop_cases, cases: Sequence[CaseResult], folder: Path) ->
     axs[0].legend(fontsize=7)
     drawn = 0
     for c in cases:
-        if c.result is None or c.group != "effects" or c.effects not in ("mass+10%", "delay", "delay+lag"):
+        if c.group != "effects" or c.effects not in ("mass+10%", "delay", "delay+lag"):
             continue
         lc = matching_loop_case(c, loop_cases)
         if lc is None or not lc.stable:

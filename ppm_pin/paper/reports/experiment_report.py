@@ -22,6 +22,7 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -43,6 +44,9 @@ from .experiment_figures import (
     slowest_settling_figure,
 )
 from .identification_report import IdentificationFindings, no_identification_section, reproduce_section
+
+if TYPE_CHECKING:
+    from ..control.loop_study import LoopCase
 
 __all__ = ["settling_reading", "write_experiment_report"]
 
@@ -325,11 +329,8 @@ def _validation_lines(validations: Sequence[tuple[str, object]]) -> list[str]:
         if report is None:
             lines.append(f"| {label} | not validated | - |")
             continue
-        summary = (
-            report.summary()
-            if callable(getattr(report, "summary", None))
-            else str(getattr(report, "passed", ""))
-        )
+        summary_of = getattr(report, "summary", None)
+        summary = summary_of() if callable(summary_of) else str(getattr(report, "passed", ""))
         conv = getattr(report, "convention", None)
         conv_text = conv.label() if conv is not None and callable(getattr(conv, "label", None)) else "-"
         lines.append(f"| {label} | {summary.splitlines()[0]} | {conv_text} |")
@@ -463,7 +464,7 @@ def _loop_lines(loop_cases, cases, figures: dict) -> list[str]:
         + " |",
         "|" + " --- |" * (5 + len(effects)),
     ]
-    rows = {}
+    rows: dict[tuple[str, str], dict[str, LoopCase]] = {}  # (model, gains) -> effect -> case
     for lc in loop_cases:
         rows.setdefault((lc.model_short, lc.gains), {})[lc.effect] = lc
     for (model, gains), by in rows.items():
@@ -483,7 +484,7 @@ def _loop_lines(loop_cases, cases, figures: dict) -> list[str]:
         )
     checks = []
     for c in cases:
-        lc = None if c.result is None else matching_loop_case(c, loop_cases)
+        lc = matching_loop_case(c, loop_cases)
         if lc is None or not lc.stable or c.group not in ("effects", "models"):
             continue
         sim = float(abs(c.result.error[0]).max())
@@ -508,11 +509,10 @@ def _move_of(cases, params) -> tuple:
     """(start of G [m], goal of G [m], duration [s]) of the report's move (the first run's trajectory)."""
     from ..kinematics import forward_kinematics
 
-    for c in cases:
-        if c.result is not None:
-            tr = c.result.trajectory
-            g0, g1 = (forward_kinematics(q, params) for q in (tr.q0, tr.q1))
-            return (float(g0[0]), float(g0[1])), (float(g1[0]), float(g1[1])), float(tr.duration)
+    if cases:
+        tr = cases[0].result.trajectory
+        g0, g1 = (forward_kinematics(q, params) for q in (tr.q0, tr.q1))
+        return (float(g0[0]), float(g0[1])), (float(g1[0]), float(g1[1])), float(tr.duration)
     E = PAPER_EXPERIMENT
     return tuple(E.start_xy), tuple(E.goal_xy), E.duration
 
@@ -579,7 +579,7 @@ def write_experiment_report(
 
     md: list[str] = ["# Simulated experiment of Cheung & Hung (2005), Section V", ""]
     E = PAPER_EXPERIMENT
-    record_ms = next((c.result.t[-1] * _MS for c in cases if c.result is not None), DEFAULT_HORIZON * _MS)
+    record_ms = cases[0].result.t[-1] * _MS if cases else DEFAULT_HORIZON * _MS
     move = _move_of(cases, p)
     (x0, y0), (x1, y1), duration = move
     paper_move = _same_move(move, ((E.start_xy[0], E.start_xy[1]), (E.goal_xy[0], E.goal_xy[1]), E.duration))
@@ -614,8 +614,13 @@ def write_experiment_report(
         if k == "derivative_cutoff_rad_s":
             continue
         md.append(f"- {k}: {v}")
-    if protocol is not None and protocol.metrics.max_closure_gap is not None:
-        gap = max(c.metrics.max_closure_gap for c in cases if c.ok and c.metrics.max_closure_gap is not None)
+    # a case that ran to the end (ok), as the protocol case, has its metrics
+    if protocol is not None and protocol.metrics is not None and protocol.metrics.max_closure_gap is not None:
+        gap = max(
+            c.metrics.max_closure_gap
+            for c in cases
+            if c.ok and c.metrics is not None and c.metrics.max_closure_gap is not None
+        )
         md.append(f"- largest loop-closure gap of the plant over all runs: {gap:.2e} m")
     md += ["", "## Controller models and their validation", ""]
     md += _validation_lines(validations)

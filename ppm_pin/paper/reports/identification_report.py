@@ -58,7 +58,7 @@ def _num(x: float, digits: int = 2) -> str:
     return "not settled" if not math.isfinite(x) else f"{x:.{digits}f}"
 
 
-def _fit_quality_figure(result: SearchResult, names: Sequence[str], fits: Sequence[int]):
+def _fit_quality_figure(result: SearchResult, names: Sequence[str], fits: Sequence[int] | np.ndarray):
     """Ranking loss over pairs of the most influential dimensions (every sample; fits circled in red)."""
     free = [d.name for d in result.space.free]
     names = [n for n in names if n in free][:3]
@@ -289,14 +289,14 @@ def _identification_markdown(
     facts: dict = {"counts": {}}
     for name, rows in groups.items():
         rows = np.asarray(rows, dtype=int)
-        c = [
+        counts = [
             len(rows),
             int(np.sum(plausible[rows])),
             int(np.sum(validated[rows])),
             int(np.sum(plausible[rows] & validated[rows])),
         ]
-        facts["counts"][name] = dict(zip(("all", "plausible", "validated", "validated_plausible"), c))
-        md.append(f"| {name} | " + " | ".join(str(v) for v in c) + " |")
+        facts["counts"][name] = dict(zip(("all", "plausible", "validated", "validated_plausible"), counts))
+        md.append(f"| {name} | " + " | ".join(str(v) for v in counts) + " |")
     near = result.fits("xy", 20.0)
     md += [
         "",

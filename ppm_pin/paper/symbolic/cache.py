@@ -125,7 +125,7 @@ def _encode(obj):
             raise TypeError("only dicts with string keys can be cached")
         return {"dict": [[k, _encode(v)] for k, v in obj.items()]}  # pairs: the order is kept
     for tag, cls in _records().items():
-        if type(obj) is cls:
+        if type(obj) is cls and dataclasses.is_dataclass(obj):  # the records are dataclasses
             return {
                 "record": tag,
                 "fields": {f.name: _encode(getattr(obj, f.name)) for f in dataclasses.fields(obj)},

@@ -248,7 +248,10 @@ def extension_source(kind: str) -> str:
         **_solve_plan(_STATE_NAMES, ("F1", "F3"), ("qdd1", "qdd3"), algebra, entry_stage, det, full_stage),
     }
     assert tuple(plan) == _OPERATIONS
-    ops = [_op_source(name, *spec, prelude, printer) for name, spec in plan.items()]
+    ops = [
+        _op_source(name, inputs, outputs, stages, prelude, printer)
+        for name, (inputs, outputs, stages) in plan.items()
+    ]
     ops += [_loop_source(name, len(spec[0]) // 2, _GROUPS[name]) for name, spec in plan.items()]
     names = {s.name: s for s in PARAMETER_SYMBOLS}
     used = set().union(*(x.free_symbols for x in hoist.coefficients))

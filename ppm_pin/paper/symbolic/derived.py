@@ -233,7 +233,7 @@ def _derived_layout() -> dict[str, tuple[Term, ...]]:
         rest = sp.cancel(f - sum(sp.diff(f, p) * p for p in table))
         if rest != 0:
             raise SymbolicFormError(f"{entry} is not linear in the masses and inertias: remainder {rest}")
-        terms = []
+        terms: list[Term] = []
         for n in ("one", "rot", "plat", "rot_c", "plat_c"):
             if n not in grouped or grouped[n] == 0:
                 continue

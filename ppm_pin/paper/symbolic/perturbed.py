@@ -157,7 +157,8 @@ class PerturbedPlantModel:
             return one(*arrays)
         arrays = broadcast_states(*arrays, names=names)
         lead = arrays[0].shape[:-2]
-        flat = [a.reshape((-1, self.n_runs, 2)) for a in arrays]
+        # reshape(*shape): numpy's stubs type a tuple shape as 0-d under mypy's python_version 3.10
+        flat = [a.reshape(-1, self.n_runs, 2) for a in arrays]
         outs = [one(*(f[i] for f in flat)) for i in range(flat[0].shape[0])]
         if isinstance(outs[0], tuple):
             return tuple(np.stack(parts).reshape(lead + parts[0].shape) for parts in zip(*outs))
