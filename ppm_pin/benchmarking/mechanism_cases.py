@@ -127,7 +127,8 @@ def mechanism_cases() -> list[Case]:
             "five-bar file: one control period (eq. (18) sample + the default plant step)",
             "period",
             _period,
-            heavy=True,
+            # not heavy: a run is ~10 ms, so it gets the anchor's rounds (7, not 3) and its median
+            # covers the same stretch of the machine's load as the anchor's median does
             anchor="cc_five_bar_anchor",
             target=ratio_target(6.0, "constraintDynamics", PERIOD_LIMITED_BY),
         ),
