@@ -41,8 +41,22 @@ from . import (
     simulation_cases,
     startup_cases,
 )
-from . import cases_derivatives as derivative_cases
-from .core import ANCHOR, Case, Target, ratio_target
+from .cases_closed_chain import _LIMITED_BY
+from .cases_derivatives import _derivative_cases
+from .closed_form_cases import (
+    _derived_checked_forward_one,
+    _derived_checked_inverse_one,
+    _derived_checked_one,
+    _derived_fast_one,
+)
+from .core import ANCHOR, Case, Target, _ratio_target
+from .generated_c_cases import _c_one
+from .reference_cases import (
+    _constraint_dynamics,
+    _reference_forward,
+    _reference_inverse,
+    _reference_mass_bias,
+)
 
 __all__ = ["default_cases"]
 
@@ -62,73 +76,73 @@ def default_cases() -> list[Case]:
             ANCHOR,
             "pin.constraintDynamics, closed chain (anchor)",
             "call",
-            reference_cases.constraint_dynamics,
+            _constraint_dynamics,
         ),
         Case(
             "reference_mass_matrix_bias",
             "ReferenceModel mass_matrix + bias (two calls)",
             "state",
-            reference_cases.reference_mass_bias,
+            _reference_mass_bias,
         ),
         Case(
             "reference_dynamics",
             "ReferenceModel dynamics (M and C, one pass)",
             "state",
             reference_cases.reference_dynamics,
-            target=ratio_target(3.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
+            target=_ratio_target(3.0, "constraintDynamics", _LIMITED_BY),
         ),
         Case(
             "reference_forward_dynamics",
             "ReferenceModel forward_dynamics",
             "state",
-            reference_cases.reference_forward,
-            target=ratio_target(2.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
+            _reference_forward,
+            target=_ratio_target(2.0, "constraintDynamics", _LIMITED_BY),
         ),
         Case(
             "reference_inverse_dynamics",
             "ReferenceModel inverse_dynamics",
             "state",
-            reference_cases.reference_inverse,
-            target=ratio_target(2.0, "constraintDynamics", cases_closed_chain.LIMITED_BY),
+            _reference_inverse,
+            target=_ratio_target(2.0, "constraintDynamics", _LIMITED_BY),
         ),
         Case(
             "derived_fast_one_state",
             "derived closed form, one state from Python (fast_dynamics)",
             "state",
-            closed_form_cases.derived_fast_one,
+            _derived_fast_one,
             target=Target(2_000.0, "< 2 us per state", "Python call overhead of the math-module kernel"),
         ),
         Case(
             "derived_checked_one_state",
             "derived closed form, one state, checked dynamics()",
             "state",
-            closed_form_cases.derived_checked_one,
+            _derived_checked_one,
             target=Target(2_000.0, "< 2 us per state", SINGLE_STATE_LIMITED_BY + "; two result arrays"),
         ),
         Case(
             "derived_checked_one_state_numpy",
             "derived closed form, one state, checked dynamics(), numpy/math path (compiled off)",
             "state",
-            lambda ctx: closed_form_cases.derived_checked_one(ctx, numpy=True),
+            lambda ctx: _derived_checked_one(ctx, numpy=True),
         ),
         Case(
             "derived_checked_forward_one_state",
             "derived closed form, one state, checked forward_dynamics()",
             "state",
-            closed_form_cases.derived_checked_forward_one,
+            _derived_checked_forward_one,
             target=Target(2_000.0, "< 2 us per state", SINGLE_STATE_LIMITED_BY),
         ),
         Case(
             "derived_checked_forward_one_state_numpy",
             "derived closed form, one state, checked forward_dynamics(), numpy/math path (compiled off)",
             "state",
-            lambda ctx: closed_form_cases.derived_checked_forward_one(ctx, numpy=True),
+            lambda ctx: _derived_checked_forward_one(ctx, numpy=True),
         ),
         Case(
             "derived_checked_inverse_one_state",
             "derived closed form, one state, checked inverse_dynamics()",
             "state",
-            closed_form_cases.derived_checked_inverse_one,
+            _derived_checked_inverse_one,
             target=Target(2_000.0, "< 2 us per state", SINGLE_STATE_LIMITED_BY),
         ),
         Case(
@@ -175,8 +189,8 @@ def default_cases() -> list[Case]:
             "state",
             closed_form_cases.derived_inverse_vectorised,
         ),
-        *derivative_cases.derivative_cases(),
-        Case("c_one_call", "generated C via ctypes, one call per state", "state", generated_c_cases.c_one),
+        *_derivative_cases(),
+        Case("c_one_call", "generated C via ctypes, one call per state", "state", _c_one),
         Case("c_batched", "generated C via ctypes, batched", "state", generated_c_cases.c_batched),
         Case(
             "harness_cold",

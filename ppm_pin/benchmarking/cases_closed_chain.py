@@ -43,11 +43,11 @@ from .core import (
     Prepared,
     Target,
     Unavailable,
-    ratio_target,
+    _ratio_target,
     rel_error,
 )
 
-__all__ = ["LIMITED_BY", "MECHANISMS", "closed_chain_cases", "file_cases"]
+__all__ = ["MECHANISMS", "closed_chain_cases", "file_cases"]
 
 MECHANISMS = (
     "ppm",
@@ -63,7 +63,7 @@ DERIVATIVE_FD_RTOL = 1e-6
 """Analytical vs central-difference derivatives (step 1e-6; assembly noise ~1e-13 / 1e-6)."""
 _FD_STATES = 2
 _PATH_AMPLITUDE = 0.1  # [rad], or [m] per length scale L on a slide, per coordinate of the periodic path
-LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
+_LIMITED_BY = (  # what bounds the per-state rows, measured (docs/benchmarks.md)
     "one call from Python: the compiled core's C++ work (warm-started Newton with a QR dependent solve, crba "
     "and nonLinearEffects, the reduced products and Cholesky: 0.8-1.5x) plus ~1 us of Python and binding "
     "around it (the front's exact-input test, the PPM's closed-form seed); a batch pays them once "
@@ -330,8 +330,8 @@ def _anchor_key(name: str) -> str:
     return f"cc_{name}_anchor"
 
 
-def _ratio_target(limit: float, what: str) -> Target:
-    return ratio_target(limit, what, LIMITED_BY)
+def _limited_target(limit: float, what: str) -> Target:
+    return _ratio_target(limit, what, _LIMITED_BY)
 
 
 def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
@@ -344,7 +344,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             "state",
             functools.partial(_full_state, name=name),
             anchor=anchor,
-            target=_ratio_target(2.0, "constraintDynamics"),
+            target=_limited_target(2.0, "constraintDynamics"),
         ),
         Case(
             f"{k}_forward_derivatives",
@@ -352,7 +352,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             "state",
             functools.partial(_derivatives, name=name, forward=True),
             anchor="reference_forward_dynamics" if name == "ppm" else f"{k}_forward",
-            target=ratio_target(3.0, "forward_dynamics", DERIVATIVES_LIMITED_BY),
+            target=_ratio_target(3.0, "forward_dynamics", DERIVATIVES_LIMITED_BY),
         ),
         Case(
             f"{k}_inverse_derivatives",
@@ -360,7 +360,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
             "state",
             functools.partial(_derivatives, name=name, forward=False),
             anchor="reference_inverse_dynamics" if name == "ppm" else f"{k}_inverse",
-            target=ratio_target(3.0, "inverse_dynamics", DERIVATIVES_LIMITED_BY),
+            target=_ratio_target(3.0, "inverse_dynamics", DERIVATIVES_LIMITED_BY),
         ),
     ]
     if name != "ppm":  # the PPM's are the reference_* rows
@@ -376,7 +376,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
                 "state",
                 functools.partial(fn, name=name),
                 anchor=anchor,
-                target=_ratio_target(limit, "constraintDynamics"),
+                target=_limited_target(limit, "constraintDynamics"),
             )
             for row, text, fn, limit in warm
         ]

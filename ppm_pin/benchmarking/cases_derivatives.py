@@ -24,9 +24,9 @@ import numpy as np
 from ..models import finite_differences
 from .core import BenchContext, Case, Check, Prepared, Target, batched, per_state, rel_error
 
-__all__ = ["derivative_cases", "DERIVATIVE_FD_RTOL"]
+__all__: list[str] = []
 
-DERIVATIVE_FD_RTOL = 1e-6
+_DERIVATIVE_FD_RTOL = 1e-6
 """Analytical derivatives vs central differences of the Pinocchio reference (truncation near the
 singular edge of the box, see :mod:`ppm_pin.models.finite_differences`)."""
 _ABA_MINV_RTOL = 1e-9
@@ -46,7 +46,7 @@ def _forward_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
         f"dqdd/dq, dqdd/dqd, dqdd/dF vs central differences of Pinocchio's forward dynamics, "
         f"first {k} states (relative)",
         _blocks_error([g[:k] for g in got], fd),
-        DERIVATIVE_FD_RTOL,
+        _DERIVATIVE_FD_RTOL,
     )
     return batched(ctx, check, model.forward_dynamics_derivatives, s.q_big, s.qd_big, s.F_big)
 
@@ -61,7 +61,7 @@ def _inverse_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
         f"dF/dq, dF/dqd, dF/dqdd vs central differences of Pinocchio's inverse dynamics, "
         f"first {k} states (relative)",
         _blocks_error([g[:k] for g in got], fd),
-        DERIVATIVE_FD_RTOL,
+        _DERIVATIVE_FD_RTOL,
     )
     return batched(ctx, check, model.inverse_dynamics_derivatives, s.q_big, s.qd_big, qdd_big)
 
@@ -75,7 +75,7 @@ def _forward_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
     check = Check(
         "one-state derivatives vs central differences of Pinocchio's forward dynamics (relative)",
         _blocks_error(got, fd),
-        DERIVATIVE_FD_RTOL,
+        _DERIVATIVE_FD_RTOL,
     )
     return Prepared(run, len(jobs), len(jobs), check)
 
@@ -119,7 +119,7 @@ def _aba(ctx: BenchContext, derivatives: bool) -> Prepared:
     return Prepared(run, len(jobs), len(jobs), check)
 
 
-def derivative_cases() -> list[Case]:
+def _derivative_cases() -> list[Case]:
     """The derivative rows, in table order."""
     return [
         Case("pinocchio_aba", "pin.aba, open tree (derivatives anchor)", "call", lambda c: _aba(c, False)),

@@ -12,20 +12,12 @@ import math
 
 import numpy as np
 
-from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, batched, mc_error, per_state, rel_error
+from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, _mc_error, batched, per_state, rel_error
 
-__all__ = [
-    "derived_fast_one",
-    "derived_checked_one",
-    "derived_checked_forward_one",
-    "derived_checked_inverse_one",
-    "derived_vectorised",
-    "derived_forward_vectorised",
-    "derived_inverse_vectorised",
-]
+__all__ = ["derived_vectorised", "derived_forward_vectorised", "derived_inverse_vectorised"]
 
 
-def derived_fast_one(ctx: BenchContext) -> Prepared:
+def _derived_fast_one(ctx: BenchContext) -> Prepared:
     model, s = ctx.derived(), ctx.states
     fast = model.fast_dynamics
     rows = [tuple(float(x) for x in (*q, *qd)) for q, qd in zip(s.q, s.qd)]
@@ -33,25 +25,25 @@ def derived_fast_one(ctx: BenchContext) -> Prepared:
     vals = np.array(out)
     check = Check(
         "fast_dynamics M, C vs Pinocchio (relative)",
-        mc_error(ctx, vals[:, :4].reshape(-1, 2, 2), vals[:, 4:]),
+        _mc_error(ctx, vals[:, :4].reshape(-1, 2, 2), vals[:, 4:]),
         REFERENCE_RTOL,
     )
     return Prepared(run, len(rows), len(rows), check)
 
 
-def derived_checked_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
+def _derived_checked_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
     model, s = ctx.derived(numpy), ctx.states
     pairs = list(zip(s.q, s.qd))
     out, run = per_state(model.dynamics, pairs)
     check = Check(
         "dynamics M, C vs Pinocchio (relative)",
-        mc_error(ctx, np.array([o[0] for o in out]), np.array([o[1] for o in out])),
+        _mc_error(ctx, np.array([o[0] for o in out]), np.array([o[1] for o in out])),
         REFERENCE_RTOL,
     )
     return Prepared(run, len(pairs), len(pairs), check)
 
 
-def derived_checked_forward_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
+def _derived_checked_forward_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
     model, s = ctx.derived(numpy), ctx.states
     jobs = list(zip(s.q, s.qd, s.F))
     out, run = per_state(model.forward_dynamics, jobs)
@@ -61,7 +53,7 @@ def derived_checked_forward_one(ctx: BenchContext, numpy: bool = False) -> Prepa
     return Prepared(run, len(jobs), len(jobs), check)
 
 
-def derived_checked_inverse_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
+def _derived_checked_inverse_one(ctx: BenchContext, numpy: bool = False) -> Prepared:
     model, s = ctx.derived(numpy), ctx.states
     jobs = list(zip(s.q, s.qd, ctx.qdd_ref))
     out, run = per_state(model.inverse_dynamics, jobs)
@@ -77,7 +69,7 @@ def derived_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
     model, s = ctx.derived(numpy), ctx.states
     M, C = model.dynamics(s.q_big, s.qd_big)
     k = s.q.shape[0]
-    err = mc_error(ctx, M[:k], C[:k]) if np.all(np.isfinite(M)) and np.all(np.isfinite(C)) else math.inf
+    err = _mc_error(ctx, M[:k], C[:k]) if np.all(np.isfinite(M)) and np.all(np.isfinite(C)) else math.inf
     check = Check(
         f"M, C vs Pinocchio on the first {k} states, all {len(s.q_big)} finite (relative)",
         err,

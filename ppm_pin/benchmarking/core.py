@@ -34,11 +34,8 @@ __all__ = [
     "Target",
     "Unavailable",
     "batched",
-    "mc_error",
     "per_state",
     "rel_error",
-    "rows_rel_error",
-    "ratio_target",
 ]
 
 ANCHOR = "constraint_dynamics"
@@ -161,7 +158,7 @@ class Target:
     """When set, the target is on the row's ratio to its anchor instead (``limit_ns`` ignored)."""
 
 
-def ratio_target(limit: float, what: str, limited_by: str = "") -> Target:
+def _ratio_target(limit: float, what: str, limited_by: str = "") -> Target:
     """A target on the ratio of a row to its anchor: ``<= limit`` times ``what``."""
     return Target(0.0, f"<= {limit:g}x {what}", limited_by, ratio_limit=limit)
 
@@ -313,11 +310,11 @@ def rel_error(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b))) / scale if np.all(np.isfinite(a)) else math.inf
 
 
-def rows_rel_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _rows_rel_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Per-state ||a - b|| / ||b|| over the last axis."""
     return np.linalg.norm(a - b, axis=-1) / np.linalg.norm(b, axis=-1)
 
 
-def mc_error(ctx: BenchContext, M, C) -> float:
+def _mc_error(ctx: BenchContext, M, C) -> float:
     """Largest relative error of ``(M, C)`` against the reference values of the small state set."""
     return max(rel_error(M, ctx.M_ref), rel_error(C, ctx.C_ref))

@@ -12,12 +12,12 @@ import subprocess
 
 import numpy as np
 
-from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, Unavailable, mc_error, rel_error
+from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, Unavailable, _mc_error, rel_error
 
 _C_RTOL = 1e-12
 """Generated C against the generated numpy kernels (same expressions, different compilers)."""
 
-__all__ = ["c_one", "c_batched"]
+__all__ = ["c_batched"]
 
 
 def _c_library(ctx: BenchContext):
@@ -52,7 +52,7 @@ def _addr(a: np.ndarray) -> int:
     return a.ctypes.data
 
 
-def c_one(ctx: BenchContext) -> Prepared:
+def _c_one(ctx: BenchContext) -> Prepared:
     lib, p = _c_library(ctx)
     s = ctx.states
     n = s.q.shape[0]
@@ -65,7 +65,7 @@ def c_one(ctx: BenchContext) -> Prepared:
         (pp, _addr(q) + 16 * k, _addr(qd) + 16 * k, _addr(M) + 32 * k, _addr(C) + 16 * k) for k in range(n)
     ]
     codes = [fn(*j) for j in jobs]
-    err = mc_error(ctx, M.reshape(n, 2, 2), C) if not any(codes) else math.inf
+    err = _mc_error(ctx, M.reshape(n, 2, 2), C) if not any(codes) else math.inf
     check = Check("ppm_dynamics M, C vs Pinocchio (relative)", err, REFERENCE_RTOL)
     keep = (q, qd, M, C, p)  # the pointers above point into these
 
@@ -87,7 +87,7 @@ def c_batched(ctx: BenchContext) -> Prepared:
     M_py, C_py = ctx.derived().dynamics(q, qd)
     err = max(rel_error(M.reshape(n, 2, 2), M_py), rel_error(C, C_py)) if failed == 0 else math.inf
     k = s.q.shape[0]
-    err = max(err / _C_RTOL * REFERENCE_RTOL, mc_error(ctx, M[:k].reshape(k, 2, 2), C[:k]))
+    err = max(err / _C_RTOL * REFERENCE_RTOL, _mc_error(ctx, M[:k].reshape(k, 2, 2), C[:k]))
     check = Check(
         f"ppm_dynamics_batch vs the numpy kernels on all {n} states (scaled by {_C_RTOL:g} -> "
         f"{REFERENCE_RTOL:g}) and vs Pinocchio on the first {k} (relative)",

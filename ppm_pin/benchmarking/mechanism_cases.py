@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from .core import BenchContext, Case, Check, Prepared, Target, Unavailable, ratio_target
+from .core import BenchContext, Case, Check, Prepared, Target, Unavailable, _ratio_target
 
 __all__ = ["mechanism_cases"]
 
@@ -130,7 +130,7 @@ def mechanism_cases() -> list[Case]:
             # not heavy: a run is ~10 ms, so it gets the anchor's rounds (7, not 3) and its median
             # covers the same stretch of the machine's load as the anchor's median does
             anchor="cc_five_bar_anchor",
-            target=ratio_target(6.0, "constraintDynamics", PERIOD_LIMITED_BY),
+            target=_ratio_target(6.0, "constraintDynamics", PERIOD_LIMITED_BY),
         ),
         Case(
             "mech_five_bar_montecarlo_joblib",
@@ -147,6 +147,6 @@ def mechanism_cases() -> list[Case]:
             lambda c: _montecarlo(c, "dask"),
             heavy=True,
             anchor="mech_five_bar_montecarlo_joblib",
-            target=ratio_target(1.3, "the joblib row"),
+            target=_ratio_target(1.3, "the joblib row"),
         ),
     ]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import OptionalDependencyError
-from .core import BenchContext, Check, Prepared, Unavailable, rows_rel_error
+from .core import BenchContext, Check, Prepared, Unavailable, _rows_rel_error
 
 _MUJOCO_DEFAULT_RTOL = 0.2
 """Acceptable acceleration error of MuJoCo's default soft closures (measured: about 1e-1)."""
@@ -31,7 +31,7 @@ def mujoco(ctx: BenchContext, stiffest: bool) -> Prepared:
     mujoco = import_mujoco()
     s = ctx.states
     qdd = mj_model.forward_dynamics(s.q, s.qd, s.F)
-    rel = rows_rel_error(qdd, ctx.qdd_ref)
+    rel = _rows_rel_error(qdd, ctx.qdd_ref)
     tol = _MUJOCO_STIFFEST_RTOL if stiffest else _MUJOCO_DEFAULT_RTOL
     check = Check(
         "slider accelerations vs the exact closed chain, max over states of |a - a_ref| / |a_ref| "

@@ -15,16 +15,10 @@ import numpy as np
 from ..models.pinocchio_constraints import pinocchio_constraints
 from .core import REFERENCE_RTOL, BenchContext, BenchStates, Check, Prepared, per_state, rel_error
 
-__all__ = [
-    "constraint_dynamics",
-    "reference_mass_bias",
-    "reference_dynamics",
-    "reference_forward",
-    "reference_inverse",
-]
+__all__ = ["reference_dynamics"]
 
 
-def constraint_dynamics(ctx: BenchContext) -> Prepared:
+def _constraint_dynamics(ctx: BenchContext) -> Prepared:
     import pinocchio as pin
 
     ref, s = ctx.reference, ctx.states
@@ -54,7 +48,7 @@ def constraint_dynamics(ctx: BenchContext) -> Prepared:
     return Prepared(run, len(jobs), len(jobs), check)
 
 
-def reference_mass_bias(ctx: BenchContext) -> Prepared:
+def _reference_mass_bias(ctx: BenchContext) -> Prepared:
     ref, s = ctx.reference, ctx.states
     derived = ctx.derived()
     pairs = list(zip(s.q, s.qd))
@@ -90,7 +84,7 @@ def reference_dynamics(ctx: BenchContext) -> Prepared:
     return Prepared(run, len(pairs), len(pairs), check)
 
 
-def reference_forward(ctx: BenchContext) -> Prepared:
+def _reference_forward(ctx: BenchContext) -> Prepared:
     ref, s = ctx.reference, ctx.states
     jobs = list(zip(s.q, s.qd, s.F))
     out, run = per_state(ref.forward_dynamics, jobs)
@@ -102,7 +96,7 @@ def reference_forward(ctx: BenchContext) -> Prepared:
     return Prepared(run, len(jobs), len(jobs), check)
 
 
-def reference_inverse(ctx: BenchContext) -> Prepared:
+def _reference_inverse(ctx: BenchContext) -> Prepared:
     ref, s = ctx.reference, ctx.states
     jobs = list(zip(s.q, s.qd, ctx.qdd_ref))
     out, run = per_state(ref.inverse_dynamics, jobs)

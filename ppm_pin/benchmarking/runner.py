@@ -16,7 +16,7 @@ from ..errors import UnknownNameError
 from ..paper.parameters import Parameters
 from .cases import default_cases
 from .core import ANCHOR, BenchConfig, BenchContext, Case, Check, Prepared, Unavailable
-from .timing import Timing, machine_info, now_ns, summarize
+from .timing import Timing, _machine_info, _now_ns, _summarize
 
 __all__ = ["RowResult", "BenchResult", "run_benchmarks"]
 
@@ -144,7 +144,7 @@ def run_benchmarks(
     config = BenchConfig() if config is None else config
     cases = default_cases() if cases is None else list(cases)
     say = progress or (lambda text: None)
-    machine = machine_info()
+    machine = _machine_info()
     ctx = BenchContext(config, params)
     try:
         rows, prepared = _prepare_all(ctx, cases, say, config)
@@ -152,7 +152,7 @@ def run_benchmarks(
     finally:
         ctx.close()
     _ratios_and_targets(cases, rows, judge=config.judge_targets)
-    return BenchResult(list(rows.values()), config, machine, machine_info())
+    return BenchResult(list(rows.values()), config, machine, _machine_info())
 
 
 def _steps(config, cases) -> int:
@@ -209,15 +209,15 @@ def _time_all(config, cases, rows, prepared, say):
             gc.collect()
             gc.disable()  # a collection inside a round would land on whichever case is running
             try:
-                t0 = now_ns()
+                t0 = _now_ns()
                 prep.run()
-                elapsed = now_ns() - t0
+                elapsed = _now_ns() - t0
             finally:
                 gc.enable()
             times[key].append(elapsed / prep.units)
     for key, prep in prepared.items():
         row = rows[key]
-        row.timing = summarize(times[key], prep.units)
+        row.timing = _summarize(times[key], prep.units)
         row.per_evaluation_ns = row.timing.median_ns * prep.units / prep.evaluations
 
 

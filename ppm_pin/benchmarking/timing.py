@@ -19,9 +19,9 @@ import time
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["Timing", "summarize", "machine_info", "now_ns"]
+__all__ = ["Timing"]
 
-now_ns = time.perf_counter_ns
+_now_ns = time.perf_counter_ns
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,7 +41,7 @@ class Timing:
     units_per_round: int
 
 
-def summarize(per_unit_ns: list[float], units_per_round: int) -> Timing:
+def _summarize(per_unit_ns: list[float], units_per_round: int) -> Timing:
     """The :class:`Timing` of a list of per-unit round times [ns]."""
     return Timing(
         median_ns=float(statistics.median(per_unit_ns)),
@@ -82,7 +82,7 @@ def _git_commit() -> str | None:
     return out.stdout.strip() or None
 
 
-def machine_info() -> dict:
+def _machine_info() -> dict:
     """CPU model, core counts, load average, OS and the versions that matter."""
     usable: int | None  # None: the OS does not say
     try:
