@@ -23,8 +23,8 @@ import argparse
 import sys
 from collections.abc import Iterable, Sequence
 
-from .arguments import Parser, UsageError, logging_parent
-from .commands import COMMANDS, command_line, parents_of, shared_arguments
+from .arguments import Parser, UsageError, _logging_parent
+from .commands import COMMANDS, _command_line, _parents_of, _shared_arguments
 
 __all__ = ["UsageError", "get_argument_parser", "main"]
 
@@ -60,7 +60,7 @@ def get_argument_parser(commands: Iterable[str] | None = None) -> Parser:
             defaults (and the heavy modules holding them) load only when needed.
     """
     wanted = None if commands is None else set(commands)
-    quiet_verbose = logging_parent()
+    quiet_verbose = _logging_parent()
     parser = Parser(
         prog="ppm-pin",
         description="Dynamics, validation and computed-torque control of the Cheung & Hung (2005) planar "
@@ -79,11 +79,11 @@ def get_argument_parser(commands: Iterable[str] | None = None) -> Parser:
             help=command.help,
             description=command.description,
             epilog=_EPILOG,
-            parents=[quiet_verbose, *(parents_of(command) if build else [])],
+            parents=[quiet_verbose, *(_parents_of(command) if build else [])],
         )
         if build:
             command.add_arguments(p)
-            shared_arguments(command, p)
+            _shared_arguments(command, p)
         p.set_defaults(handler=command.run if build else command.run_later)
     return parser
 
@@ -142,7 +142,7 @@ def _run(argv: list[str], from_shell: bool) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # -h and --version print and exit 0
             return exc.code if isinstance(exc.code, int) else 0
-        args.command_line = command_line(argv)
+        args.command_line = _command_line(argv)
         verbose = -1 if getattr(args, "quiet", False) else int(getattr(args, "verbose", 0) or 0)
         with cli_logging(verbose, getattr(args, "progress", None)):
             return int(args.handler(args) or 0)

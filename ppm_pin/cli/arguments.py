@@ -22,18 +22,7 @@ from typing import NoReturn
 
 from ..errors import PPMError
 
-__all__ = [
-    "NUMBER",
-    "Parser",
-    "UsageError",
-    "add_n_states",
-    "integer",
-    "json_parent",
-    "logging_parent",
-    "model_name",
-    "real",
-    "seed_parent",
-]
+__all__ = ["NUMBER", "Parser", "UsageError", "integer", "model_name", "real"]
 
 _MODEL_ALIASES = {"paper": "paper-printed", "corrected": "paper-corrected"}
 """Older controller-model names (``ppm-pin validate --model paper``) and the name each now stands for."""
@@ -139,7 +128,7 @@ def real(
     return parse
 
 
-def add_n_states(
+def _add_n_states(
     p: argparse.ArgumentParser,
     default: int | None,
     what: str = "states per validation",
@@ -176,7 +165,7 @@ def model_name(choices: Sequence[str]) -> Callable[[str], str]:
     return parse
 
 
-def logging_parent() -> Parser:
+def _logging_parent() -> Parser:
     """``-q/--quiet``, ``-v/--verbose`` and ``--progress/--no-progress``, on the top level and every command."""
     p = Parser(add_help=False)
     g = p.add_mutually_exclusive_group()
@@ -212,14 +201,14 @@ def logging_parent() -> Parser:
     return p
 
 
-def seed_parent(what: str) -> Parser:
+def _seed_parent(what: str) -> Parser:
     """``--seed`` (an integer >= 0) of the random draws ``what``."""
     p = Parser(add_help=False)
     p.add_argument("--seed", type=integer(0), default=0, help=f"seed of {what}, an integer >= 0 (default 0)")
     return p
 
 
-def json_parent(what: str = "the results") -> Parser:
+def _json_parent(what: str = "the results") -> Parser:
     """``--json [PATH]``: print ``what`` as JSON on stdout instead of text, or write it into PATH."""
     p = Parser(add_help=False)
     p.add_argument(

@@ -8,15 +8,15 @@ import argparse
 import dataclasses
 import sys
 
-from .arguments import UsageError, add_n_states, integer
-from .common import is_quiet, json_target, log
+from .arguments import UsageError, _add_n_states, integer
+from .common import _is_quiet, _json_target, log
 from .outputs import OutputFile
 from .robot_files import (
-    add_load_options,
-    checked_file,
-    load_file,
+    _add_load_options,
+    _checked_file,
+    _load_file,
 )
-from .terminal import progress_bar, step_callback
+from .terminal import _progress_bar, step_callback
 
 
 def add_bench(p: argparse.ArgumentParser) -> None:
@@ -28,7 +28,7 @@ def add_bench(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="tiny sizes (seconds; a smoke test: its timings say nothing about the targets)",
     )
-    add_n_states(p, None, "states of the per-call rows", shown=d.n_states)
+    _add_n_states(p, None, "states of the per-call rows", shown=d.n_states)
     p.add_argument(
         "--n-vectorised",
         type=integer(1),
@@ -75,12 +75,12 @@ def add_bench(p: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="a robot file: the same as --model FILE (bench FILE)",
     )
-    add_load_options(p, "--model FILE")
+    _add_load_options(p, "--model FILE")
 
 
 def run_bench(args: argparse.Namespace) -> int:
     md_file = None if args.markdown is None else OutputFile(args.markdown, "--markdown", args.force)
-    json_out = json_target(args)
+    json_out = _json_target(args)
     from ..benchmarking import BenchConfig, run_benchmarks, to_json, to_markdown
 
     base = BenchConfig.tiny() if args.quick else BenchConfig()
@@ -99,7 +99,7 @@ def run_bench(args: argparse.Namespace) -> int:
         if args.model is not None and args.model != args.file:
             raise UsageError(f"FILE {args.file} and --model {args.model}: give the robot file once")
         args.model = args.file
-    model_file = checked_file(args, "--model")
+    model_file = _checked_file(args, "--model")
     cases = None
     if model_file is not None:
         if args.closed_form_detail:
@@ -108,7 +108,7 @@ def run_bench(args: argparse.Namespace) -> int:
             raise UsageError("--identification: applies to the paper's robot, not to --model FILE")
         from ..benchmarking.cases_closed_chain import file_cases
 
-        chain = load_file(model_file, args)  # a file that does not load is bad input (exit 2)
+        chain = _load_file(model_file, args)  # a file that does not load is bad input (exit 2)
         cases = file_cases(model_file, model=chain)
     elif args.identification:
         from ..benchmarking.cases import default_cases
@@ -119,7 +119,7 @@ def run_bench(args: argparse.Namespace) -> int:
         base, mujoco=not args.no_mujoco, identification=args.identification, seed=args.seed, **changes
     )
     log.info("checking, then timing, every row (%s)", "quick sizes" if args.quick else "full sizes")
-    with progress_bar("bench", None, "step", is_quiet(args)) as bar:
+    with _progress_bar("bench", None, "step", _is_quiet(args)) as bar:
         result = run_benchmarks(config, cases=cases, progress=step_callback(bar, log.debug))
     if args.closed_form_detail:
         from ..benchmarking.closed_form_detail import closed_form_detail

@@ -16,20 +16,9 @@ import time
 
 from .arguments import UsageError, integer, real
 from .common import log
-from .terminal import progress_bar
+from .terminal import _progress_bar
 
-__all__ = [
-    "add_backend",
-    "add_effects",
-    "add_encoder",
-    "add_force_constant",
-    "add_horizon_ms",
-    "add_wn_hz",
-    "add_zeta",
-    "check_horizon",
-    "check_scheduler",
-    "run_identification",
-]
+__all__: list[str] = []
 
 _SPANS = {"value": (None, None), "range": (2, ("LO", "HI")), "list": ("*", None)}
 """How many values a gain option takes: one, a ``LO HI`` range (Monte-Carlo draws), or a list (a sweep)."""
@@ -48,7 +37,7 @@ def _add_positive(p: argparse.ArgumentParser, flag: str, unit: str, default, wha
     )
 
 
-def add_wn_hz(
+def _add_wn_hz(
     p: argparse.ArgumentParser, default, what: str = "natural frequency wn", span: str = "value"
 ) -> None:
     """``--wn-hz`` [Hz], > 0: the loop's natural frequency, from which the eq. (18) gains follow.
@@ -59,12 +48,12 @@ def add_wn_hz(
     _add_positive(p, "--wn-hz", "Hz", default, what, span)
 
 
-def add_zeta(p: argparse.ArgumentParser, default, what: str = "damping ratio", span: str = "value") -> None:
-    """``--zeta`` [-], > 0: the loop's damping ratio (``span``, ``default``, ``what`` as in :func:`add_wn_hz`)."""
+def _add_zeta(p: argparse.ArgumentParser, default, what: str = "damping ratio", span: str = "value") -> None:
+    """``--zeta`` [-], > 0: the loop's damping ratio (``span``, ``default``, ``what`` as in :func:`_add_wn_hz`)."""
     _add_positive(p, "--zeta", "-", default, what, span)
 
 
-def add_horizon_ms(
+def _add_horizon_ms(
     p: argparse.ArgumentParser,
     paper_ms: float,
     what: str = "simulated time per run",
@@ -72,7 +61,7 @@ def add_horizon_ms(
     *,
     with_file: bool = True,
 ) -> None:
-    """``--horizon-ms`` [ms], > 0: the simulated time (checked against the move by :func:`check_horizon`).
+    """``--horizon-ms`` [ms], > 0: the simulated time (checked against the move by :func:`_check_horizon`).
 
     ``paper_ms`` is the default for the paper's robot; ``note`` follows the unit in the help;
     ``with_file``: the command takes a FILE, whose default is its move plus the settling time
@@ -91,7 +80,7 @@ def add_horizon_ms(
     )
 
 
-def add_encoder(p: argparse.ArgumentParser, exact: str, noise_default: float | None) -> None:
+def _add_encoder(p: argparse.ArgumentParser, exact: str, noise_default: float | None) -> None:
     """``--exact-encoder`` (``exact``: what it replaces) and ``--noise-um`` [um], >= 0 (read noise, std)."""
     p.add_argument(
         "--exact-encoder",
@@ -106,7 +95,7 @@ def add_encoder(p: argparse.ArgumentParser, exact: str, noise_default: float | N
     )
 
 
-def add_effects(p: argparse.ArgumentParser, default, what: str, *, many: bool = False) -> None:
+def _add_effects(p: argparse.ArgumentParser, default, what: str, *, many: bool = False) -> None:
     """``--effects``: the paper's non-ideality presets (:data:`ppm_pin.paper.control.scenarios.PRESETS`),
     one (``many=False``) or any number of them."""
     from ..paper.control.scenarios import PRESETS
@@ -120,7 +109,7 @@ def add_effects(p: argparse.ArgumentParser, default, what: str, *, many: bool = 
     )
 
 
-def add_backend(p: argparse.ArgumentParser, runs: str, default: str | None, *, only: str = "") -> None:
+def _add_backend(p: argparse.ArgumentParser, runs: str, default: str | None, *, only: str = "") -> None:
     """``--backend``, ``--jobs`` (``--workers``) and ``--scheduler`` of batched ``runs``
     (:func:`ppm_pin.studies.backends.map_chunks`); ``only``: a condition they need (``"with FILE"``)."""
     from ..studies.backends import BACKENDS
@@ -151,8 +140,8 @@ def add_backend(p: argparse.ArgumentParser, runs: str, default: str | None, *, o
     )
 
 
-def check_scheduler(args: argparse.Namespace) -> str:
-    """The backend of :func:`add_backend`'s options (``joblib`` when none was given); a
+def _check_scheduler(args: argparse.Namespace) -> str:
+    """The backend of :func:`_add_backend`'s options (``joblib`` when none was given); a
     :class:`UsageError` for ``--scheduler`` without ``--backend dask``."""
     backend = args.backend or "joblib"
     if args.scheduler is not None and backend != "dask":
@@ -160,7 +149,7 @@ def check_scheduler(args: argparse.Namespace) -> str:
     return backend
 
 
-def add_force_constant(p: argparse.ArgumentParser) -> None:
+def _add_force_constant(p: argparse.ArgumentParser) -> None:
     """``--force-constant`` [N/A] (currents in the metrics when given), as simulate and reproduce take it."""
     p.add_argument(
         "--force-constant",
@@ -170,7 +159,7 @@ def add_force_constant(p: argparse.ArgumentParser) -> None:
     )
 
 
-def check_horizon(horizon: float, duration: float, option: str = "--horizon-ms") -> None:
+def _check_horizon(horizon: float, duration: float, option: str = "--horizon-ms") -> None:
     from ..control.metrics import DEFAULT_ACCURACY_WINDOW
 
     shortest = duration + DEFAULT_ACCURACY_WINDOW
@@ -181,7 +170,7 @@ def check_horizon(horizon: float, duration: float, option: str = "--horizon-ms")
         )
 
 
-def run_identification(
+def _run_identification(
     settings, output, *, n_checks: int, n_replicates: int, n_states: int, quiet: bool, target=None
 ):
     """Search, check the best fits on the Pinocchio plant, write the report into ``output``.
@@ -207,7 +196,7 @@ def run_identification(
     for key in DEFAULT_SPACE.categorical["model"]:  # validated before the search's clock starts
         approvals(key)
     log.info("controller models validated in %.0f s", time.perf_counter() - t0)
-    with progress_bar("closed-loop runs", settings.n_runs, "run", quiet) as bar:
+    with _progress_bar("closed-loop runs", settings.n_runs, "run", quiet) as bar:
 
         def progress(done: int, total: int) -> None:
             bar.update(done - bar.n)

@@ -17,9 +17,9 @@ import dataclasses
 import importlib
 import shlex
 
-from .arguments import Parser, force_parent, json_parent, seed_parent
+from .arguments import Parser, _json_parent, _seed_parent, force_parent
 
-__all__ = ["COMMANDS", "Command", "command_line", "parents_of", "shared_arguments"]
+__all__ = ["COMMANDS", "Command"]
 
 # ------------------------------------------------------------------------------------------ registry
 
@@ -161,7 +161,7 @@ COMMANDS = (
 """Every command, in the order ``ppm-pin -h`` lists them."""
 
 
-def shared_arguments(command: Command, p: argparse.ArgumentParser) -> None:
+def _shared_arguments(command: Command, p: argparse.ArgumentParser) -> None:
     """The options several commands share, spelled and checked the same everywhere."""
     if command.output is not None:
         default, text = command.output
@@ -169,17 +169,17 @@ def shared_arguments(command: Command, p: argparse.ArgumentParser) -> None:
         p.add_argument(*names, dest="output", metavar="DIR", default=default, help=text)
 
 
-def parents_of(command: Command) -> list[Parser]:
+def _parents_of(command: Command) -> list[Parser]:
     out = []
     if command.seed is not None:
-        out.append(seed_parent(command.seed))
+        out.append(_seed_parent(command.seed))
     if command.json is not None:
-        out.append(json_parent(command.json))
+        out.append(_json_parent(command.json))
     if command.force:
         out.append(force_parent())
     return out
 
 
-def command_line(argv) -> str:
+def _command_line(argv) -> str:
     """The command as typed (for reports)."""
     return " ".join(["ppm-pin", *(shlex.quote(a) for a in argv)])

@@ -6,44 +6,44 @@ import logging
 import sys
 
 from .outputs import OutputFile
-from .terminal import dump_json
+from .terminal import _dump_json
 
-__all__ = ["cleared_derived_model", "emit_json", "is_quiet", "json_target", "log", "write_json_target"]
+__all__ = ["log"]
 
 log = logging.getLogger("ppm_pin.cli")
 
 
-def is_quiet(args) -> bool:
+def _is_quiet(args) -> bool:
     """Whether ``--quiet`` was given (no progress bars, only warnings and errors)."""
     return bool(getattr(args, "quiet", False))
 
 
-def emit_json(args, data) -> bool:
+def _emit_json(args, data) -> bool:
     """Print ``data`` as JSON on stdout for a bare ``--json``; True when it replaces the text output."""
     if args.json is None:
         return False
-    text = dump_json(data) + "\n"
+    text = _dump_json(data) + "\n"
     if args.json == "-":
         sys.stdout.write(text)
         return True
     return False
 
 
-def json_target(args) -> OutputFile | None:
+def _json_target(args) -> OutputFile | None:
     """The ``--json PATH`` file, checked before the run (None for stdout or no ``--json``)."""
     if args.json in (None, "-"):
         return None
     return OutputFile(args.json, "--json", args.force)
 
 
-def write_json_target(target: OutputFile | None, data) -> None:
+def _write_json_target(target: OutputFile | None, data) -> None:
     """Write ``data`` as JSON into the ``--json PATH`` file (nothing when there is none)."""
     if target is not None:
-        target.write_text(dump_json(data) + "\n")
+        target.write_text(_dump_json(data) + "\n")
         log.info("wrote %s", target.path)
 
 
-def cleared_derived_model(params=None):
+def _cleared_derived_model(params=None):
     """The derived closed form of ``params`` (default Table I), validated and cleared by the gate."""
     from ..paper.symbolic import derived_model
     from ..paper.validation import validate

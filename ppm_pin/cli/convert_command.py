@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .common import log
 from .outputs import OutputFile
-from .robot_files import add_load_options, load_file
+from .robot_files import _add_load_options, _load_file
 
 _CONVERT_FORMATS = ("urdf+", "mjcf")
 """Formats ``convert`` writes (:data:`ppm_pin.description.writers.WRITE_FORMATS`)."""
@@ -32,7 +32,7 @@ def add_convert(p: argparse.ArgumentParser) -> None:
         default=None,
         help="format of OUT (default: from its suffix)",
     )
-    add_load_options(p, "FILE")
+    _add_load_options(p, "FILE")
 
 
 def run_convert(args: argparse.Namespace) -> int:
@@ -45,7 +45,7 @@ def run_convert(args: argparse.Namespace) -> int:
 
         raise UsageError(f"FILE {args.file}: no such file")
     target = OutputFile(args.out, "OUT", args.force)
-    model = load_file(args.file, args)
+    model = _load_file(args.file, args)
     with target.staged() as tmp:
         save(model, tmp, format=fmt)
     log.info("wrote %s (%s) from %s", target.path, fmt, args.file)

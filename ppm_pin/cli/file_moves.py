@@ -17,7 +17,7 @@ import re
 from .arguments import UsageError, real
 from .common import log
 
-__all__ = ["add_move_arguments", "clear_file_model", "file_trajectory"]
+__all__: list[str] = []
 
 DEFAULT_FILE_DURATION = 0.2
 """Duration [s] of a move of a FILE when ``--duration-ms`` is not given."""
@@ -26,7 +26,7 @@ _UNITS = {"": 1.0, "rad": 1.0, "m": 1.0, "deg": math.pi / 180.0, "mm": 1e-3, "um
 _TARGET = re.compile(r"^\s*([^=\s]+)\s*=\s*([-+0-9.eE]+)\s*([a-z]*)\s*$")
 
 
-def add_move_arguments(p: argparse.ArgumentParser, paper_ms: float | None = None) -> None:
+def _add_move_arguments(p: argparse.ArgumentParser, paper_ms: float | None = None) -> None:
     """``--duration-ms`` [ms], > 0, and ``--to``, ``--frame``, ``--to-xyz`` (with a FILE only).
 
     ``paper_ms``: the move's duration for the paper's robot when the command also moves it
@@ -96,7 +96,7 @@ def _parse_targets(items, chain) -> dict[str, float]:
     return out
 
 
-def file_trajectory(args: argparse.Namespace, chain):
+def _file_trajectory(args: argparse.Namespace, chain):
     """The move of ``chain`` the options ask for: ``--to`` or ``--frame`` with ``--to-xyz``."""
     from ..control.moves import frame_move, joint_move
 
@@ -115,7 +115,7 @@ def file_trajectory(args: argparse.Namespace, chain):
     return joint_move(chain, _parse_targets(args.to, chain), duration)
 
 
-def clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str | None, override: str | None):
+def _clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str | None, override: str | None):
     """The controller model of a FILE's run, validated against ``plant`` and through the gate.
 
     ``model``: None or ``"reference"`` (the file's own model, loaded again: its own object and
@@ -125,15 +125,15 @@ def clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str |
     from ..errors import PPMError, UnvalidatedModelError
     from ..validation import approve, validate
     from ..validation import override as let_through
-    from .user_model import is_model_spec, load_user_model
+    from .user_model import _is_model_spec, load_user_model
 
     spec = model
     if spec in (None, "reference"):
-        from .robot_files import load_file
+        from .robot_files import _load_file
 
-        candidate = load_file(file, args)
+        candidate = _load_file(file, args)
         candidate.name = f"{file} (its own Pinocchio model)"
-    elif is_model_spec(spec):
+    elif _is_model_spec(spec):
         candidate = load_user_model(spec)
     else:
         raise UsageError(

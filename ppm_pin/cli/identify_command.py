@@ -8,9 +8,9 @@ import argparse
 import dataclasses
 import json
 
-from .arguments import UsageError, add_n_states, integer
-from .closed_loop import add_backend, check_scheduler, run_identification
-from .common import emit_json, is_quiet, json_target, log, write_json_target
+from .arguments import UsageError, _add_n_states, integer
+from .closed_loop import _add_backend, _check_scheduler, _run_identification
+from .common import _emit_json, _is_quiet, _json_target, _write_json_target, log
 from .outputs import OutputFolder
 
 
@@ -44,7 +44,7 @@ def add_identify(p: argparse.ArgumentParser) -> None:
         "--check", type=integer(0), default=3, help="best fits re-run on the Pinocchio plant (default 3)"
     )
     p.add_argument("--replicates", type=integer(1), default=8, help="noise seeds per checked fit (default 8)")
-    add_backend(p, "closed-loop batches", "joblib")
+    _add_backend(p, "closed-loop batches", "joblib")
     p.add_argument(
         "--shape",
         choices=("off", "on"),
@@ -61,16 +61,16 @@ def add_identify(p: argparse.ArgumentParser) -> None:
         help="with --shape on: the side each axis enters the band from (short of the goal, beyond it "
         "after an overshoot, any; default any any: Section V does not say)",
     )
-    add_n_states(p, DEFAULT_N_STATES)
+    _add_n_states(p, DEFAULT_N_STATES)
 
 
 def run_identify(args: argparse.Namespace) -> int:
     folder = OutputFolder(args.output, "--output", args.force)
     folder.check(["identification.md", "identification.json"])
-    json_out = json_target(args)
+    json_out = _json_target(args)
     from ..paper.control.identification import SearchSettings
 
-    check_scheduler(args)
+    _check_scheduler(args)
     settings = SearchSettings(
         n_global=args.samples,
         n_rounds=args.rounds,
@@ -89,22 +89,22 @@ def run_identify(args: argparse.Namespace) -> int:
     elif tuple(args.approach) != ("any", "any"):
         raise UsageError("--approach needs --shape on")
     with folder.staging() as stage:
-        result, checks, paths = run_identification(
+        result, checks, paths = _run_identification(
             settings,
             stage,
             target=target,
             n_checks=args.check,
             n_replicates=args.replicates,
             n_states=args.n_states,
-            quiet=is_quiet(args),
+            quiet=_is_quiet(args),
         )
         folder.commit(stage)
     written = folder.relocate(stage, paths)
     for path in written.values():
         log.info("wrote %s", path)
     report = json.loads(written["json"].read_text(encoding="utf-8"))
-    write_json_target(json_out, report)
-    if not emit_json(args, report):
+    _write_json_target(json_out, report)
+    if not _emit_json(args, report):
         fits = result.fits("xy")
         print(
             f"{len(result.loss)} candidates in {result.seconds:.0f} s; {len(fits)} fit all four Table II numbers"

@@ -7,11 +7,11 @@ from __future__ import annotations
 import argparse
 
 from .arguments import UsageError, real
-from .common import emit_json
+from .common import _emit_json
 from .robot_files import (
-    add_file_arguments,
+    _add_file_arguments,
+    _refuse_file_options,
     load_options,
-    refuse_file_options,
 )
 
 INFO_QD = (0.1, -0.1)
@@ -38,7 +38,7 @@ def add_info(p: argparse.ArgumentParser) -> None:
         metavar=("D1", "D3"),
         help=f"actuator accelerations [m/s^2] (default {INFO_QDD[0]:g} {INFO_QDD[1]:g})",
     )
-    add_file_arguments(p, "print its closures and mobility table instead")
+    _add_file_arguments(p, "print its closures and mobility table instead")
 
 
 def _info_file(args: argparse.Namespace) -> int:
@@ -65,7 +65,7 @@ def _info_file(args: argparse.Namespace) -> int:
         "passive": not model.actuated_joints,
         "warnings": list(model.warnings),
     }
-    if emit_json(args, data):
+    if _emit_json(args, data):
         return 0
     print(
         f"{args.file}: {model.model.name}, {len(model.closures)} closures, {len(model.couplings)} couplings"
@@ -87,7 +87,7 @@ def _info_file(args: argparse.Namespace) -> int:
 
 
 def run_info(args: argparse.Namespace) -> int:
-    refuse_file_options(args, {})
+    _refuse_file_options(args, {})
     if args.file is not None:
         return _info_file(args)
     import numpy as np
@@ -134,7 +134,7 @@ def run_info(args: argparse.Namespace) -> int:
         "bias_N": bias,
         "force_N": force,
     }
-    if emit_json(args, data):
+    if _emit_json(args, data):
         return 0
     with np.printoptions(precision=6, suppress=False, linewidth=110):
         print("Cheung & Hung (2005) planar parallel manipulator, Table I parameters")

@@ -7,10 +7,10 @@ from __future__ import annotations
 import argparse
 
 from .arguments import UsageError, integer, real
-from .closed_loop import add_backend, add_encoder, add_horizon_ms, add_wn_hz, add_zeta, check_scheduler
-from .common import cleared_derived_model, emit_json, is_quiet, json_target, log, write_json_target
+from .closed_loop import _add_backend, _add_encoder, _add_horizon_ms, _add_wn_hz, _add_zeta, _check_scheduler
+from .common import _cleared_derived_model, _emit_json, _is_quiet, _json_target, _write_json_target, log
 from .outputs import OutputFolder
-from .terminal import count_callback, progress_bar
+from .terminal import _count_callback, _progress_bar
 
 
 def add_montecarlo(p: argparse.ArgumentParser) -> None:
@@ -32,16 +32,16 @@ def add_montecarlo(p: argparse.ArgumentParser) -> None:
         default=d.spread,
         help=f"relative parameter spread +-U [-], from 0 to 0.5 (default {d.spread:g})",
     )
-    add_wn_hz(p, d.wn_hz, "range of the loop natural frequency", span="range")
-    add_zeta(p, d.zeta, "range of the damping ratio", span="range")
-    add_horizon_ms(p, d.horizon * 1e3)
+    _add_wn_hz(p, d.wn_hz, "range of the loop natural frequency", span="range")
+    _add_zeta(p, d.zeta, "range of the damping ratio", span="range")
+    _add_horizon_ms(p, d.horizon * 1e3)
     p.add_argument(
         "--chunk",
         type=integer(1),
         default=None,
         help=f"runs advanced together (default {d.chunk}; with FILE {DEFAULT_CHAIN_CHUNK})",
     )
-    add_encoder(p, "0.2 um steps (with FILE: 0.2 um / 20-bit encoders)", 0.0)
+    _add_encoder(p, "0.2 um steps (with FILE: 0.2 um / 20-bit encoders)", 0.0)
     p.add_argument(
         "--validate-runs",
         type=integer(0),
@@ -49,12 +49,12 @@ def add_montecarlo(p: argparse.ArgumentParser) -> None:
         help="runs re-simulated on the Pinocchio plant for comparison, an integer >= 0 (default 3)",
     )
     p.add_argument("--no-per-run-json", action="store_true", help="leave the per-run arrays out of the JSON")
-    from .file_moves import add_move_arguments
-    from .robot_files import add_file_arguments
+    from .file_moves import _add_move_arguments
+    from .robot_files import _add_file_arguments
 
-    add_backend(p, "runs", None, only="with FILE")
-    add_move_arguments(p)
-    add_file_arguments(p, "Monte-Carlo of a move of it over its bodies' inertias and the gains")
+    _add_backend(p, "runs", None, only="with FILE")
+    _add_move_arguments(p)
+    _add_file_arguments(p, "Monte-Carlo of a move of it over its bodies' inertias and the gains")
 
 
 def _montecarlo_file(args: argparse.Namespace) -> int:
@@ -62,20 +62,20 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
     from ..control.moves import require_full_actuation
     from ..reports.chain_montecarlo_report import chain_montecarlo_markdown, write_chain_montecarlo_report
     from ..studies.montecarlo import ChainMonteCarloSpec, run_chain_montecarlo
-    from .file_moves import clear_file_model, file_trajectory, log_move
-    from .robot_files import load_file, load_options
+    from .file_moves import _clear_file_model, _file_trajectory, log_move
+    from .robot_files import _load_file, load_options
 
     given = [f for f, v in (("--noise-um", args.noise_um), ("--validate-runs", args.validate_runs != 3)) if v]
     if given:
         raise UsageError(f"{', '.join(given)}: apply to the paper's robot, not to a FILE ({args.file})")
-    backend = check_scheduler(args)
+    backend = _check_scheduler(args)
     folder = OutputFolder(args.output, "--output", args.force)
     folder.check(["montecarlo.png", "montecarlo.json", "montecarlo.md"])
-    json_out = json_target(args)
-    plant = load_file(args.file, args)
+    json_out = _json_target(args)
+    plant = _load_file(args.file, args)
     plant.name = args.file
     require_full_actuation(plant)
-    trajectory = file_trajectory(args, plant)
+    trajectory = _file_trajectory(args, plant)
     log_move(trajectory, plant)
     horizon = None if args.horizon_ms is None else args.horizon_ms * 1e-3
     spec = ChainMonteCarloSpec(
@@ -89,9 +89,9 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
         frame=args.frame,
         **({} if args.chunk is None else {"chunk": args.chunk}),
     )
-    with progress_bar("validating", None, "model", is_quiet(args)):
-        approval, _ = clear_file_model(args, plant, args.file, model=None, override=None)
-    with progress_bar("closed-loop runs", -(-spec.n_runs // spec.chunk), "chunk", is_quiet(args)) as bar:
+    with _progress_bar("validating", None, "model", _is_quiet(args)):
+        approval, _ = _clear_file_model(args, plant, args.file, model=None, override=None)
+    with _progress_bar("closed-loop runs", -(-spec.n_runs // spec.chunk), "chunk", _is_quiet(args)) as bar:
         result = run_chain_montecarlo(
             args.file,
             trajectory,
@@ -101,7 +101,7 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
             backend=backend,
             n_jobs=args.jobs,
             address=args.scheduler,
-            progress=count_callback(bar),
+            progress=_count_callback(bar),
         )
     written = folder.write_with(
         lambda stage: write_chain_montecarlo_report(result, stage, include_runs=not args.no_per_run_json)
@@ -109,8 +109,8 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
     for path in written.values():
         log.info("wrote %s", path)
     data = {"files": {k: str(v) for k, v in written.items()}, **result.to_dict(per_run=False)}
-    write_json_target(json_out, data)
-    if not emit_json(args, data):
+    _write_json_target(json_out, data)
+    if not _emit_json(args, data):
         print(chain_montecarlo_markdown(result, figure=None))
     return 0 if not result.failed.any() else 1
 
@@ -118,9 +118,9 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
 def run_montecarlo(args: argparse.Namespace) -> int:
     if args.file is not None:
         return _montecarlo_file(args)
-    from .robot_files import refuse_file_options
+    from .robot_files import _refuse_file_options
 
-    refuse_file_options(args, {})
+    _refuse_file_options(args, {})
     file_only = [
         f
         for f, v in (
@@ -138,7 +138,7 @@ def run_montecarlo(args: argparse.Namespace) -> int:
         raise UsageError(f"{', '.join(file_only)}: allowed only with a FILE")
     folder = OutputFolder(args.output, "--output", args.force)
     folder.check(["montecarlo.png", "montecarlo.json", "montecarlo.md"])
-    json_out = json_target(args)
+    json_out = _json_target(args)
     import numpy as np
 
     from ..control.sensing import Encoder
@@ -164,9 +164,9 @@ def run_montecarlo(args: argparse.Namespace) -> int:
             noise_std=args.noise_um * 1e-6,
         ),
     )
-    approval = cleared_derived_model()
-    with progress_bar("closed-loop runs", spec.n_runs, "run", is_quiet(args)) as bar:
-        result = run(approval, spec, progress=count_callback(bar))
+    approval = _cleared_derived_model()
+    with _progress_bar("closed-loop runs", spec.n_runs, "run", _is_quiet(args)) as bar:
+        result = run(approval, spec, progress=_count_callback(bar))
     if args.validate_runs > 0 and args.noise_um > 0:
         log.warning(
             "--noise-um: no re-simulation on the Pinocchio plant (a batch and a single run draw different noise)"
@@ -183,7 +183,7 @@ def run_montecarlo(args: argparse.Namespace) -> int:
     for path in written.values():
         log.info("wrote %s", path)
     data = {"files": {k: str(v) for k, v in written.items()}, **montecarlo_dict(result, include_runs=False)}
-    write_json_target(json_out, data)
-    if not emit_json(args, data):
+    _write_json_target(json_out, data)
+    if not _emit_json(args, data):
         print(montecarlo_markdown(result, figure=None))
     return 0

@@ -6,18 +6,18 @@ from __future__ import annotations
 
 import argparse
 
-from .arguments import UsageError, add_n_states, integer, model_name
+from .arguments import UsageError, _add_n_states, integer, model_name
 from .closed_loop import (
-    add_effects,
-    add_force_constant,
-    add_horizon_ms,
-    add_wn_hz,
-    check_horizon,
-    run_identification,
+    _add_effects,
+    _add_force_constant,
+    _add_horizon_ms,
+    _add_wn_hz,
+    _check_horizon,
+    _run_identification,
 )
-from .common import emit_json, is_quiet, json_target, log, write_json_target
+from .common import _emit_json, _is_quiet, _json_target, _write_json_target, log
 from .outputs import OutputFolder
-from .terminal import progress_bar, step_callback
+from .terminal import _progress_bar, step_callback
 
 
 def add_reproduce(p: argparse.ArgumentParser) -> None:
@@ -32,13 +32,13 @@ def add_reproduce(p: argparse.ArgumentParser) -> None:
         metavar="MODEL",
         help=f"controller models, the first drives the sweeps (default: all of {', '.join(MODEL_CHOICES)})",
     )
-    add_effects(
+    _add_effects(
         p, STUDY_EFFECTS, f"non-idealities of the sweeps (default {' '.join(STUDY_EFFECTS)})", many=True
     )
-    add_wn_hz(p, STUDY_WN_HZ, "extra natural frequencies of the gain sweep", span="list")
-    add_horizon_ms(p, DEFAULT_HORIZON * 1e3, "simulated time per case", with_file=False)
-    add_n_states(p, DEFAULT_N_STATES)
-    add_force_constant(p)
+    _add_wn_hz(p, STUDY_WN_HZ, "extra natural frequencies of the gain sweep", span="list")
+    _add_horizon_ms(p, DEFAULT_HORIZON * 1e3, "simulated time per case", with_file=False)
+    _add_n_states(p, DEFAULT_N_STATES)
+    _add_force_constant(p)
     p.add_argument(
         "--identify",
         type=integer(0),
@@ -63,7 +63,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     folder.check(["report.md", "report.json"])
     if args.identify:
         folder.check(["identification/identification.md", "identification/identification.json"])
-    json_out = json_target(args)
+    json_out = _json_target(args)
     from ..paper.control.trajectory import paper_move
     from ..paper.experiment import PAPER_EXPERIMENT
     from ..paper.reports.identification_report import (
@@ -86,7 +86,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
             if (STORED_SEARCH / "identification.json").is_file()
             else "no identification report was given (--identification DIR) and none is stored in this installation"
         )
-    check_horizon(args.horizon_ms * 1e-3, PAPER_EXPERIMENT.duration)
+    _check_horizon(args.horizon_ms * 1e-3, PAPER_EXPERIMENT.duration)
     import numpy as np
 
     from ..control.controller import DEFAULT_DERIVATIVE_CUTOFF
@@ -99,14 +99,14 @@ def run_reproduce(args: argparse.Namespace) -> int:
     params = Parameters.paper()
     paper_move(params)
     log.info("1/3 validation of the controller models (harness)")
-    with progress_bar("validating", None, "model", is_quiet(args)) as bar:
+    with _progress_bar("validating", None, "model", _is_quiet(args)) as bar:
         cleared = controller_models(
             args.models, params, n_states=args.n_states, progress=step_callback(bar, log.debug)
         )
     for c in cleared:
         log.info("  %s", c.approval.label)
     log.info("2/3 the paper's experiment (Section V) on the Pinocchio plant")
-    with progress_bar("cases", None, "case", is_quiet(args)) as bar:
+    with _progress_bar("cases", None, "case", _is_quiet(args)) as bar:
         cases = paper_study(
             [c.approval for c in cleared],
             params=params,
@@ -143,13 +143,13 @@ def run_reproduce(args: argparse.Namespace) -> int:
             from ..paper.control.identification import SearchSettings
 
             log.info("identification of the unreported choices (Table II)")
-            _, _, ident_paths = run_identification(
+            _, _, ident_paths = _run_identification(
                 SearchSettings(n_global=args.identify, n_elite=8, n_children=16),
                 stage / "identification",
                 n_checks=2,
                 n_replicates=4,
                 n_states=args.n_states,
-                quiet=is_quiet(args),
+                quiet=_is_quiet(args),
             )
             identification = read_identification(
                 ident_paths["json"], origin=f"this command's search (--identify {args.identify})", fresh=True
@@ -181,8 +181,8 @@ def run_reproduce(args: argparse.Namespace) -> int:
         "cases": len(cases),
         "stopped_early": stopped_early,
     }
-    write_json_target(json_out, data)
-    if not emit_json(args, data):
+    _write_json_target(json_out, data)
+    if not _emit_json(args, data):
         print(f"wrote {written['markdown']}")
         print(f"wrote {written['json']}")
         print(f"wrote {len(written) - 2} figures into {written['markdown'].parent / 'figures'}")

@@ -1,7 +1,7 @@
 """Robot FILE arguments shared by the commands: ``FILE``, ``--actuated``, ``--floating-base``, ``--model SPEC``.
 
 Every command that takes a robot file (``info``, ``view``, ``validate``, ``simulate``,
-``montecarlo``, ``bench``) reads it the same way, through :func:`load_file`.
+``montecarlo``, ``bench``) reads it the same way, through :func:`_load_file`.
 """
 
 from __future__ import annotations
@@ -10,18 +10,10 @@ import argparse
 
 from .arguments import UsageError, model_name
 
-__all__ = [
-    "add_file_arguments",
-    "add_load_options",
-    "load_file",
-    "load_options",
-    "checked_file",
-    "model_or_spec",
-    "refuse_file_options",
-]
+__all__ = ["load_options"]
 
 
-def add_file_arguments(p: argparse.ArgumentParser, what: str) -> None:
+def _add_file_arguments(p: argparse.ArgumentParser, what: str) -> None:
     """``FILE`` (any robot file ``ppm_pin.load`` reads), ``--actuated`` and ``--floating-base``."""
     p.add_argument(
         "file",
@@ -30,10 +22,10 @@ def add_file_arguments(p: argparse.ArgumentParser, what: str) -> None:
         metavar="FILE",
         help=f"a robot file (URDF+, URDF + robot.yaml, onshape URDF, MJCF): {what}",
     )
-    add_load_options(p, "FILE")
+    _add_load_options(p, "FILE")
 
 
-def add_load_options(p: argparse.ArgumentParser, of: str) -> None:
+def _add_load_options(p: argparse.ArgumentParser, of: str) -> None:
     """``--actuated`` and ``--floating-base``: the options of ``ppm_pin.load`` for the robot file ``of``."""
     p.add_argument("--actuated", nargs="+", default=None, metavar="JOINT", help=f"actuated joints of {of}")
     p.add_argument(
@@ -56,7 +48,7 @@ def load_options(args: argparse.Namespace) -> dict:
     return out
 
 
-def refuse_file_options(args: argparse.Namespace, paper_only: dict) -> None:
+def _refuse_file_options(args: argparse.Namespace, paper_only: dict) -> None:
     """Options of the paper's robot refused with a FILE, and FILE options refused without one."""
     if args.file is None:
         given = _given_load_options(args)
@@ -68,7 +60,7 @@ def refuse_file_options(args: argparse.Namespace, paper_only: dict) -> None:
         raise UsageError(f"{', '.join(given)}: apply to the paper's robot, not to a FILE ({args.file})")
 
 
-def load_file(path: str, args: argparse.Namespace):
+def _load_file(path: str, args: argparse.Namespace):
     """``ppm_pin.load(path)`` with ``--actuated`` / ``--floating-base``; a missing actuation says the flag."""
     from ..errors import DescriptionError
     from ..models.loader import load
@@ -81,7 +73,7 @@ def load_file(path: str, args: argparse.Namespace):
         raise
 
 
-def checked_file(args: argparse.Namespace, flag: str) -> str | None:
+def _checked_file(args: argparse.Namespace, flag: str) -> str | None:
     """The robot file of ``flag`` (checked to exist), refusing the file options without it."""
     path = getattr(args, flag.lstrip("-").replace("-", "_"))
     if path is None:
@@ -96,14 +88,14 @@ def checked_file(args: argparse.Namespace, flag: str) -> str | None:
     return path
 
 
-def model_or_spec(choices):
+def _model_or_spec(choices):
     """An argparse type: a built-in model name, or a user's model ``PATH.py:NAME`` / ``MODULE:NAME``."""
     builtin = model_name(choices)
 
     def parse(text: str) -> str:
-        from .user_model import is_model_spec
+        from .user_model import _is_model_spec
 
-        if text not in choices and is_model_spec(text):
+        if text not in choices and _is_model_spec(text):
             return text
         try:
             return builtin(text)

@@ -13,17 +13,17 @@ import warnings
 
 from .arguments import UsageError, real
 from .closed_loop import (
-    add_effects,
-    add_encoder,
-    add_force_constant,
-    add_horizon_ms,
-    add_wn_hz,
-    add_zeta,
-    check_horizon,
+    _add_effects,
+    _add_encoder,
+    _add_force_constant,
+    _add_horizon_ms,
+    _add_wn_hz,
+    _add_zeta,
+    _check_horizon,
 )
-from .common import emit_json, is_quiet, json_target, log, write_json_target
+from .common import _emit_json, _is_quiet, _json_target, _write_json_target, log
 from .outputs import OutputFolder
-from .terminal import fmt, fraction_callback, progress_bar, step_callback, table
+from .terminal import _fraction_callback, _progress_bar, fmt, step_callback, table
 
 
 def add_simulate(p: argparse.ArgumentParser) -> None:
@@ -31,12 +31,12 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
     from ..paper.control.rig import PAPER_FORCE_LIMIT
     from ..paper.control.study import DEFAULT_HORIZON, MODEL_CHOICES, default_wn_hz
     from ..paper.experiment import PAPER_EXPERIMENT as E
-    from .file_moves import add_move_arguments
-    from .robot_files import add_file_arguments, model_or_spec
+    from .file_moves import _add_move_arguments
+    from .robot_files import _add_file_arguments, _model_or_spec
 
     p.add_argument(
         "--model",
-        type=model_or_spec(MODEL_CHOICES),
+        type=_model_or_spec(MODEL_CHOICES),
         default=None,
         metavar="MODEL",
         help=f"controller model: one of {', '.join(MODEL_CHOICES)} (default derived); with FILE: reference "
@@ -48,18 +48,18 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
         default=None,
         help="run a model that fails validation anyway (the reason is shown in every report)",
     )
-    add_wn_hz(p, default_wn_hz())
-    add_zeta(p, DEFAULT_ZETA)
+    _add_wn_hz(p, default_wn_hz())
+    _add_zeta(p, DEFAULT_ZETA)
     p.add_argument(
         "--ki-ratio",
         type=real("-", 0.0, strict=True, maximum=1.0, maximum_strict=True),
         default=DEFAULT_KI_RATIO,
         help=f"Ki / (Kd Kp) [-], in (0, 1) (default {DEFAULT_KI_RATIO:g})",
     )
-    add_effects(
+    _add_effects(
         p, None, "non-ideality preset of the paper's robot (default quantisation: the 0.2 um encoders)"
     )
-    add_encoder(p, "0.2 um steps (with FILE: 0.2 um / 20-bit encoders)", None)
+    _add_encoder(p, "0.2 um steps (with FILE: 0.2 um / 20-bit encoders)", None)
     p.add_argument(
         "--friction",
         nargs=2,
@@ -106,7 +106,7 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
         help=f"actuator force limit [N] (default {PAPER_FORCE_LIMIT:g}; with FILE: the file's effort "
         "limits, in N or N m)",
     )
-    add_force_constant(p)
+    _add_force_constant(p)
     start_mm = " ".join(f"{1e3 * v:g}" for v in E.start_xy)
     goal_mm = " ".join(f"{1e3 * v:g}" for v in E.goal_xy)
     p.add_argument(
@@ -129,11 +129,11 @@ def add_simulate(p: argparse.ArgumentParser) -> None:
         metavar=("X", "Y"),
         help=f"goal of G [mm] (default {goal_mm}); --goal is the older spelling, also in mm",
     )
-    add_horizon_ms(
+    _add_horizon_ms(
         p, DEFAULT_HORIZON * 1e3, "simulated time", ", longer than the move plus the 20 ms accuracy window"
     )
-    add_move_arguments(p, paper_ms=E.duration * 1e3)
-    add_file_arguments(p, "simulate a move of it under eq. (18), its own closed chain as the plant")
+    _add_move_arguments(p, paper_ms=E.duration * 1e3)
+    _add_file_arguments(p, "simulate a move of it under eq. (18), its own closed chain as the plant")
 
 
 def _checked_loop(args: argparse.Namespace, n: int, period: float, *, delay, lag, horizon: float):
@@ -190,7 +190,7 @@ def _simulate_plan(args: argparse.Namespace, params):
     goal = np.array(args.goal_mm) * 1e-3 if args.goal_mm else np.array(E.goal_xy)
     duration = E.duration if args.duration_ms is None else args.duration_ms * 1e-3
     horizon = DEFAULT_HORIZON if args.horizon_ms is None else args.horizon_ms * 1e-3
-    check_horizon(horizon, duration)
+    _check_horizon(horizon, duration)
     try:
         trajectory = quintic_move(start, goal, duration, params)
     except TrajectoryError as exc:  # the library speaks in m: say which flags, in their unit
@@ -301,17 +301,17 @@ def format_case(case, plan: dict) -> str:
 def run_simulate(args: argparse.Namespace) -> int:
     if args.file is not None:
         return _simulate_file(args)
-    from .robot_files import refuse_file_options
+    from .robot_files import _refuse_file_options
 
-    refuse_file_options(args, {})
+    _refuse_file_options(args, {})
     file_only = [f for f, v in (("--to", args.to), ("--frame", args.frame), ("--to-xyz", args.to_xyz)) if v]
     if file_only:
         raise UsageError(
             f"{', '.join(file_only)}: allowed only with a FILE (the paper's move is --start-mm/--goal-mm)"
         )
-    from .user_model import is_model_spec
+    from .user_model import _is_model_spec
 
-    if args.model is not None and is_model_spec(args.model):
+    if args.model is not None and _is_model_spec(args.model):
         raise UsageError(
             f"--model {args.model}: a model of your own drives a FILE's mechanism (simulate FILE --model ...); "
             "for the paper's robot choose a built-in model"
@@ -319,7 +319,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     if folder is not None:
         folder.check(["report.md", "report.json"])
-    json_out = json_target(args)
+    json_out = _json_target(args)
     from ..control.simulation import UnstableLoopWarning
     from ..paper.control.rig import PAPER_FORCE_LIMIT
     from ..paper.control.study import controller_models, run_case
@@ -327,7 +327,7 @@ def run_simulate(args: argparse.Namespace) -> int:
 
     params = Parameters.paper()
     plan = _simulate_plan(args, params)
-    with progress_bar("validating", None, "model", is_quiet(args)) as bar:
+    with _progress_bar("validating", None, "model", _is_quiet(args)) as bar:
         cleared = controller_models(
             [args.model or "derived"],
             params,
@@ -338,7 +338,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     log.info("simulating %g ms with %s", plan["horizon"] * 1e3, cleared.approval.label)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnstableLoopWarning)  # checked and reported above
-        with progress_bar("closed loop", 100, "%", is_quiet(args)) as bar:
+        with _progress_bar("closed loop", 100, "%", _is_quiet(args)) as bar:
             case = run_case(
                 cleared.approval,
                 plan["effects"],
@@ -349,7 +349,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 force_limit=PAPER_FORCE_LIMIT if args.force_limit is None else args.force_limit,
                 force_constant=args.force_constant,
                 seed=args.seed,
-                progress=fraction_callback(bar),
+                progress=_fraction_callback(bar),
             )
     written = {}
     if folder is not None:
@@ -382,8 +382,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         "metrics": None if case.metrics is None else case.metrics.to_dict(),
         "files": {k: str(v) for k, v in written.items()},
     }
-    write_json_target(json_out, data)
-    if not emit_json(args, data):
+    _write_json_target(json_out, data)
+    if not _emit_json(args, data):
         print(format_case(case, plan))
     if not case.ok:
         log.error("the run failed: %s", case.failure)
@@ -401,8 +401,8 @@ def _simulate_file(args: argparse.Namespace) -> int:
     from ..control.moves import DEFAULT_SETTLE_TIME, chain_encoder, require_full_actuation, simulate_move
     from ..control.plant import Friction
     from ..control.simulation import UnstableLoopWarning, delay_steps
-    from .file_moves import clear_file_model, file_trajectory, log_move
-    from .robot_files import load_file
+    from .file_moves import _clear_file_model, _file_trajectory, log_move
+    from .robot_files import _load_file
 
     paper_only = {
         "--start-mm/--goal-mm": args.start_mm is not None or args.goal_mm is not None,
@@ -418,11 +418,11 @@ def _simulate_file(args: argparse.Namespace) -> int:
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     if folder is not None:
         folder.check(["move.md", "move.json", "move_tracking.png"])
-    json_out = json_target(args)
-    plant = load_file(args.file, args)
+    json_out = _json_target(args)
+    plant = _load_file(args.file, args)
     plant.name = args.file
     require_full_actuation(plant)
-    trajectory = file_trajectory(args, plant)
+    trajectory = _file_trajectory(args, plant)
     log_move(trajectory, plant)
     if args.frame is not None:
         from ..models.frames import frame_id
@@ -430,7 +430,7 @@ def _simulate_file(args: argparse.Namespace) -> int:
         frame_id(plant, args.frame)
     horizon = None if args.horizon_ms is None else args.horizon_ms * 1e-3
     if horizon is not None:
-        check_horizon(horizon, trajectory.duration)
+        _check_horizon(horizon, trajectory.duration)
     plant_rate = 10.0 * 2000.0
     delay = 0.0 if args.delay_ms is None else args.delay_ms * 1e-3
     try:
@@ -440,14 +440,14 @@ def _simulate_file(args: argparse.Namespace) -> int:
     lag = 0.0 if args.actuator_lag_ms is None else args.actuator_lag_ms * 1e-3
     move_horizon = trajectory.duration + DEFAULT_SETTLE_TIME if horizon is None else horizon
     gains, rho = _checked_loop(args, plant.nv, 1.0 / 2000.0, delay=delay, lag=lag, horizon=move_horizon)
-    with progress_bar("validating", None, "model", is_quiet(args)):
-        approval, report = clear_file_model(args, plant, args.file, model=args.model, override=args.override)
+    with _progress_bar("validating", None, "model", _is_quiet(args)):
+        approval, report = _clear_file_model(args, plant, args.file, model=args.model, override=args.override)
     log.info("controller model: %s", approval.label)
     friction = None if args.friction is None else Friction(coulomb=args.friction[0], viscous=args.friction[1])
     encoder = chain_encoder(plant, None, None) if args.exact_encoder else chain_encoder(plant)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnstableLoopWarning)  # checked and reported above
-        with progress_bar("closed loop", 100, "%", is_quiet(args)) as bar:
+        with _progress_bar("closed loop", 100, "%", _is_quiet(args)) as bar:
             run = simulate_move(
                 plant,
                 trajectory,
@@ -462,7 +462,7 @@ def _simulate_file(args: argparse.Namespace) -> int:
                 frame=args.frame,
                 seed=args.seed,
                 on_error="truncate",
-                progress=fraction_callback(bar),
+                progress=_fraction_callback(bar),
             )
     written = {}
     if folder is not None:
@@ -490,8 +490,8 @@ def _simulate_file(args: argparse.Namespace) -> int:
         "metrics": None if run.metrics is None else run.metrics.to_dict(),
         "files": {k: str(v) for k, v in written.items()},
     }
-    write_json_target(json_out, data)
-    if not emit_json(args, data):
+    _write_json_target(json_out, data)
+    if not _emit_json(args, data):
         goal = ", ".join(f"{n} = {v:.6g}" for n, v in zip(plant.coordinates, np.asarray(trajectory.q1)))
         print(f"mechanism         {args.file}: coordinates {', '.join(plant.coordinates)}")
         print(f"controller model  {run.controller_label}")

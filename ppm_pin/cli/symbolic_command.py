@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from .arguments import model_name
-from .common import emit_json, json_target, log, write_json_target
+from .common import _emit_json, _json_target, _write_json_target, log
 from .outputs import OutputFolder
 
 SYMBOLIC_MODELS = ("paper-printed", "derived", "both")
@@ -30,7 +30,7 @@ def add_symbolic(p: argparse.ArgumentParser) -> None:
 
 def run_symbolic(args: argparse.Namespace) -> int:
     folder = None if args.emit_c is None else OutputFolder(args.emit_c, "--emit-c", args.force)
-    json_out = json_target(args)
+    json_out = _json_target(args)
     if folder is not None:
         from ..paper.symbolic.codegen import HEADER_NAME, SOURCE_NAME
 
@@ -64,7 +64,7 @@ def run_symbolic(args: argparse.Namespace) -> int:
         for path in written:
             log.info("wrote %s", path)
     data["files"] = [str(p) for p in written]
-    write_json_target(json_out, data)
-    if not emit_json(args, data):
+    _write_json_target(json_out, data)
+    if not _emit_json(args, data):
         print("\n".join(lines))
     return 0

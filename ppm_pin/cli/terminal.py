@@ -5,10 +5,10 @@ is being done, files written, warnings) goes through :mod:`logging` to
 stderr, so ``--quiet``/``--verbose`` set one level for the CLI and the
 library alike and stdout stays clean for a pipe.
 
-**Progress bars** (``tqdm``) are drawn by :func:`progress_bar` only, always on
+**Progress bars** (``tqdm``) are drawn by :func:`_progress_bar` only, always on
 stderr: off with ``--quiet``, off when stderr is not a terminal (a log file,
 a pipe, CI) unless ``--progress`` asks for them, off with ``--no-progress``.
-The library reports progress through a callback; :func:`fraction_callback`
+The library reports progress through a callback; :func:`_fraction_callback`
 (a fraction done) and :func:`step_callback` (texts ``"[i/n] what"``) turn a
 bar into one.
 """
@@ -24,16 +24,7 @@ import sys
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 
-__all__ = [
-    "cli_logging",
-    "count_callback",
-    "dump_json",
-    "fmt",
-    "fraction_callback",
-    "progress_bar",
-    "step_callback",
-    "table",
-]
+__all__ = ["cli_logging", "fmt", "step_callback", "table"]
 
 log = logging.getLogger("ppm_pin.cli")
 
@@ -100,7 +91,7 @@ def _progress_enabled(quiet: bool = False) -> bool:
         return False
 
 
-def progress_bar(label: str, total: float | None, unit: str = "it", quiet: bool = False):
+def _progress_bar(label: str, total: float | None, unit: str = "it", quiet: bool = False):
     """A ``tqdm`` bar on stderr (drawn when :func:`_progress_enabled`); ``unit="%"`` for a fraction."""
     from tqdm import tqdm
 
@@ -118,7 +109,7 @@ def progress_bar(label: str, total: float | None, unit: str = "it", quiet: bool 
     )
 
 
-def fraction_callback(bar) -> Callable[[float], None]:
+def _fraction_callback(bar) -> Callable[[float], None]:
     """A ``progress(fraction)`` callback that moves ``bar`` (total 100)."""
 
     def update(fraction: float) -> None:
@@ -127,7 +118,7 @@ def fraction_callback(bar) -> Callable[[float], None]:
     return update
 
 
-def count_callback(bar) -> Callable[[int, int], None]:
+def _count_callback(bar) -> Callable[[int, int], None]:
     """A ``progress(done, total)`` callback that moves ``bar`` (total: the count)."""
 
     def update(done: int, total: int) -> None:
@@ -198,6 +189,6 @@ def _plain(x):
     return str(x)
 
 
-def dump_json(data) -> str:
+def _dump_json(data) -> str:
     """``data`` as indented, strict JSON (NaN and infinity become null)."""
     return json.dumps(_plain(data), indent=2, allow_nan=False)

@@ -19,12 +19,12 @@ from pathlib import Path
 
 from .arguments import UsageError
 
-__all__ = ["is_model_spec", "load_user_model"]
+__all__ = ["load_user_model"]
 
 _MODULE_PREFIX = "ppm_pin_user_model_"
 
 
-def is_model_spec(text: str) -> bool:
+def _is_model_spec(text: str) -> bool:
     """Whether ``text`` names a user's model (``PATH.py:NAME`` or ``MODULE:NAME``)."""
     head, sep, tail = text.rpartition(":")
     return bool(sep and head and tail)

@@ -8,16 +8,16 @@ from __future__ import annotations
 import argparse
 import math
 
-from .arguments import UsageError, add_n_states, real
-from .common import emit_json, is_quiet, json_target, log, write_json_target
+from .arguments import UsageError, _add_n_states, real
+from .common import _emit_json, _is_quiet, _json_target, _write_json_target, log
 from .outputs import OutputFolder
 from .robot_files import (
-    add_load_options,
-    checked_file,
-    load_file,
-    model_or_spec,
+    _add_load_options,
+    _checked_file,
+    _load_file,
+    _model_or_spec,
 )
-from .terminal import fraction_callback, progress_bar
+from .terminal import _fraction_callback, _progress_bar
 
 
 def _validation_model_choices():
@@ -33,7 +33,7 @@ def add_validate(p: argparse.ArgumentParser) -> None:
     choices = _validation_model_choices()
     p.add_argument(
         "--model",
-        type=model_or_spec(choices),
+        type=_model_or_spec(choices),
         default="paper-printed",
         metavar="MODEL",
         help=f"one of {', '.join(choices)}: eqs. (8)-(14) as printed, the derived closed form, the Pinocchio "
@@ -58,7 +58,7 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="a robot file: the same as --reference FILE (validate FILE --model PATH.py:NAME)",
     )
-    add_load_options(p, "--reference FILE")
+    _add_load_options(p, "--reference FILE")
     p.add_argument(
         "--span",
         type=real("-", 0.0, strict=True, maximum=math.pi),
@@ -66,7 +66,7 @@ def add_validate(p: argparse.ArgumentParser) -> None:
         help="with --reference: half-width of the sampled box around the file's reference coordinates "
         "[rad] (a length coordinate: this times the mechanism's length scale [m]; default 0.2)",
     )
-    add_n_states(p, DEFAULT_N_STATES, "states sampled", older="--states")
+    _add_n_states(p, DEFAULT_N_STATES, "states sampled", older="--states")
     p.add_argument(
         "--tol",
         type=real("-", 0.0, strict=True),
@@ -97,18 +97,18 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
     from ..errors import PPMError
     from ..validation.sampling import DEFAULT_CHAIN_SPAN
     from ..validation.validator import validate
-    from .user_model import is_model_spec, load_user_model
+    from .user_model import _is_model_spec, load_user_model
 
-    if not is_model_spec(args.model):
+    if not _is_model_spec(args.model):
         raise UsageError(
             f"--model {args.model}: the built-in models are the paper's robot's (d1, d3); with --reference "
             "give your own model as PATH.py:NAME or MODULE:NAME"
         )
-    reference_file = checked_file(args, "--reference")
+    reference_file = _checked_file(args, "--reference")
     assert reference_file is not None  # run_validate calls this only when --reference (or FILE) is given
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
     candidate = load_user_model(args.model)
-    reference = load_file(reference_file, args)
+    reference = _load_file(reference_file, args)
     reference.name = f"{reference_file} (ppm_pin.load)"
     joints = tuple(reference.independent_joints)
     declared = getattr(candidate, "coordinates", None)
@@ -190,8 +190,8 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
         "files": {k: str(v) for k, v in written.items()},
         "report": full,
     }
-    write_json_target(json_out, data)
-    if not emit_json(args, data):
+    _write_json_target(json_out, data)
+    if not _emit_json(args, data):
         print(f"reference: {reference_file}, independent coordinates {', '.join(joints)}")
         print(
             f"states: {len(report.sample.q)} within +-{np.round(report.sample.half_width, 6).tolist()} "
@@ -205,9 +205,9 @@ def _model_to_validate(name: str, params, settings: dict):
     """The model ``name`` of :data:`~ppm_pin.paper.control.study.MODEL_CHOICES`, built for validation."""
     from ..paper.symbolic import derived_model, paper_model
     from ..paper.validation import validate
-    from .user_model import is_model_spec, load_user_model
+    from .user_model import _is_model_spec, load_user_model
 
-    if name not in _validation_model_choices() and is_model_spec(name):
+    if name not in _validation_model_choices() and _is_model_spec(name):
         return load_user_model(name)
     if name == "derived":
         return derived_model(params)
@@ -234,10 +234,10 @@ def run_validate(args: argparse.Namespace) -> int:
         if args.reference is not None and args.reference != args.file:
             raise UsageError(f"FILE {args.file} and --reference {args.reference}: give the robot file once")
         args.reference = args.file
-    json_out = json_target(args)
+    json_out = _json_target(args)
     if args.reference is not None:
         return _validate_against_file(args, json_out)
-    checked_file(args, "--reference")  # refuses --actuated / --floating-base without it
+    _checked_file(args, "--reference")  # refuses --actuated / --floating-base without it
     if args.span is not None:
         raise UsageError("--span: allowed only with --reference FILE")
     folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
@@ -261,8 +261,8 @@ def run_validate(args: argparse.Namespace) -> int:
         folder.check([f"validation_{name}{s}" for s in (".md", ".json", "_errors.png", "_accel.png")])
     log.info("validating %s over %d states", args.model, args.n_states)
     try:
-        with progress_bar(f"validating {args.model}", 100, "%", is_quiet(args)) as bar:
-            report = validate(model, **settings, progress=fraction_callback(bar))
+        with _progress_bar(f"validating {args.model}", 100, "%", _is_quiet(args)) as bar:
+            report = validate(model, **settings, progress=_fraction_callback(bar))
     except ModelEvaluationError as exc:  # e.g. --v-max 1e300: v^2 overflows at the sampled states
         raise ModelEvaluationError(
             f"at the states sampled (--n-states {args.n_states}, --v-max {args.v_max:g} m/s, "
@@ -286,8 +286,8 @@ def run_validate(args: argparse.Namespace) -> int:
         "files": {k: str(v) for k, v in written.items()},
         "report": report.to_dict(),
     }
-    write_json_target(json_out, data)
-    if not emit_json(args, data):
+    _write_json_target(json_out, data)
+    if not _emit_json(args, data):
         print(data["table"])
         if data["findings"]:
             print("findings:")

@@ -7,14 +7,14 @@ from __future__ import annotations
 import argparse
 
 from .arguments import UsageError, integer, real
-from .common import cleared_derived_model, is_quiet, log
+from .common import _cleared_derived_model, _is_quiet, log
 from .outputs import OutputFile
 from .robot_files import (
-    add_file_arguments,
+    _add_file_arguments,
+    _refuse_file_options,
     load_options,
-    refuse_file_options,
 )
-from .terminal import fraction_callback, progress_bar
+from .terminal import _fraction_callback, _progress_bar
 
 VIEW_REPEAT = 100
 """How many times ``ppm-pin view`` plays an animation (the library plays it once)."""
@@ -84,19 +84,19 @@ def add_view(p: argparse.ArgumentParser) -> None:
         default=None,
         help="web port, an integer >= 1 (default: the first free from 7000)",
     )
-    from .file_moves import add_move_arguments
+    from .file_moves import _add_move_arguments
 
-    add_move_arguments(p)
-    add_file_arguments(p, "show it, with a marker on each side of every loop closure")
+    _add_move_arguments(p)
+    _add_file_arguments(p, "show it, with a marker on each side of every loop closure")
 
 
 def _file_motion(args: argparse.Namespace, chain):
     """``(times, x)`` of ``view FILE --animate`` (the planned move) or ``--simulate`` (a closed-loop run)."""
     import numpy as np
 
-    from .file_moves import clear_file_model, file_trajectory, log_move
+    from .file_moves import _clear_file_model, _file_trajectory, log_move
 
-    trajectory = file_trajectory(args, chain)
+    trajectory = _file_trajectory(args, chain)
     log_move(trajectory, chain)
     if args.animate:
         t = np.linspace(0.0, trajectory.duration, 201)
@@ -105,9 +105,9 @@ def _file_motion(args: argparse.Namespace, chain):
     from ..errors import TrajectoryError
 
     require_full_actuation(chain)
-    approval, _ = clear_file_model(args, chain, args.file, model=None, override=None)
-    with progress_bar("simulating the move", 100, "%", is_quiet(args)) as bar:
-        run = simulate_move(chain, trajectory, approval, frame=args.frame, progress=fraction_callback(bar))
+    approval, _ = _clear_file_model(args, chain, args.file, model=None, override=None)
+    with _progress_bar("simulating the move", 100, "%", _is_quiet(args)) as bar:
+        run = simulate_move(chain, trajectory, approval, frame=args.frame, progress=_fraction_callback(bar))
     if not run.completed:
         raise TrajectoryError(f"the simulated run failed: {run.result.failure}")
     log.info("simulated %.0f ms of the eq. (18) loop on %s", run.result.t[-1] * 1e3, args.file)
@@ -155,7 +155,7 @@ def run_view(args: argparse.Namespace) -> int:
     import numpy as np
 
     target = None if args.export is None else OutputFile(args.export, "--export", args.force)
-    refuse_file_options(args, {"--q-mm": args.q_mm is not None})
+    _refuse_file_options(args, {"--q-mm": args.q_mm is not None})
     if args.file is not None:
         return _view_file(args, target)
     file_only = [
@@ -178,7 +178,7 @@ def run_view(args: argparse.Namespace) -> int:
     q = None if args.q_mm is None else np.array(args.q_mm, dtype=float) * 1e-3
     motion = None
     if args.simulate:
-        motion = _simulated_motion(params, is_quiet(args))
+        motion = _simulated_motion(params, _is_quiet(args))
     elif args.animate:
         from ..paper.control import paper_move
 
@@ -242,9 +242,9 @@ def _simulated_motion(params, quiet: bool):
     from ..errors import TrajectoryError
     from ..paper.control.study import run_case
 
-    approval = cleared_derived_model(params)
-    with progress_bar("simulating the paper's move", 100, "%", quiet) as bar:
-        case = run_case(approval, "quantisation", params=params, progress=fraction_callback(bar))
+    approval = _cleared_derived_model(params)
+    with _progress_bar("simulating the paper's move", 100, "%", quiet) as bar:
+        case = run_case(approval, "quantisation", params=params, progress=_fraction_callback(bar))
     if not case.ok:
         raise TrajectoryError(f"the simulated run failed: {case.failure}")
     result = case.result
