@@ -259,7 +259,7 @@ def test_startup_row_is_not_timed_when_its_process_fails(monkeypatch):
     from ppm_pin.benchmarking import startup_cases
 
     monkeypatch.setitem(startup_cases._COMMANDS, "info", (["-c", "raise SystemExit(3)"], "mass matrix"))
-    assert not startup_cases.startup_case(None, "info").check.passed
+    assert not startup_cases._startup_case(None, "info").check.passed
     monkeypatch.setitem(startup_cases._COMMANDS, "info", (["-c", "print('no such words')"], "mass matrix"))
-    assert not startup_cases.startup_case(None, "info").check.passed
-    assert startup_cases.startup_case(None, "help").check.passed
+    assert not startup_cases._startup_case(None, "info").check.passed
+    assert startup_cases._startup_case(None, "help").check.passed

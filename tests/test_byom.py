@@ -159,7 +159,7 @@ def test_a_model_in_d1_d3_alone_is_diagnosed_term_by_term():
 def _names():
     from ppm_pin.paper.symbolic import symbols as S
 
-    return {s.name: s for s in S.STATE_SYMBOLS + S.PARAMETER_SYMBOLS}
+    return {s.name: s for s in S.STATE_SYMBOLS + S._PARAMETER_SYMBOLS}
 
 
 class _TwoMass:

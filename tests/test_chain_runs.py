@@ -16,7 +16,7 @@ from ppm_pin.control.simulation import simulate
 from ppm_pin.description.examples import example_file
 from ppm_pin.errors import AssemblyError
 from ppm_pin.models.chain_runs import held_runs
-from ppm_pin.studies.inertia import inertia_from_vector, perturbed_inertias
+from ppm_pin.studies.inertia import _inertia_from_vector, _perturbed_inertias
 from ppm_pin.validation import approve, validate
 
 RUNS = 4
@@ -31,8 +31,8 @@ def five_bar():
 
 
 def _perturbed(plant, runs=RUNS):
-    draws = perturbed_inertias(plant.body_inertias(), runs, 0.1, seed=3)
-    return [plant.with_inertias([inertia_from_vector(v) for v in row]) for row in draws]
+    draws = _perturbed_inertias(plant.body_inertias(), runs, 0.1, seed=3)
+    return [plant.with_inertias([_inertia_from_vector(v) for v in row]) for row in draws]
 
 
 def _states(plant, runs=RUNS):
@@ -161,15 +161,15 @@ def test_a_chunk_draws_its_own_runs_as_the_whole_study_would(five_bar):
 
     plant, approval = five_bar
     nominal = plant.body_inertias()
-    every = perturbed_inertias(nominal, 7, 0.2, seed=5)
+    every = _perturbed_inertias(nominal, 7, 0.2, seed=5)
     np.testing.assert_array_equal(
-        perturbed_inertias(nominal, 7, 0.2, seed=5, runs=np.array([6, 2, 0])), every[[6, 2, 0]]
+        _perturbed_inertias(nominal, 7, 0.2, seed=5, runs=np.array([6, 2, 0])), every[[6, 2, 0]]
     )
     with pytest.raises(ParameterError, match=r"runs must be indices in \[0, 7\)"):
-        perturbed_inertias(nominal, 7, 0.2, seed=5, runs=np.array([7]))
+        _perturbed_inertias(nominal, 7, 0.2, seed=5, runs=np.array([7]))
     x0 = plant.reference_coordinates()
     move = joint_move(plant, {"base_l": x0[0] + 0.1}, 0.03)
     spec = ChainMonteCarloSpec(n_runs=5, chunk=2, spread=0.2, horizon=0.06, seed=5)
     result = run_chain_montecarlo(example_file("five_bar"), move, approval, spec, backend="serial")
-    np.testing.assert_array_equal(result.inertias, perturbed_inertias(nominal, 5, 0.2, seed=5))
+    np.testing.assert_array_equal(result.inertias, _perturbed_inertias(nominal, 5, 0.2, seed=5))
     assert not result.failed.any()

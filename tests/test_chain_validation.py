@@ -23,7 +23,7 @@ from ppm_pin.description.examples import EXAMPLES
 from ppm_pin.errors import ArgumentTypeError, UnvalidatedModelError, ValidationError
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.validation import approve, compare, validate
-from ppm_pin.validation.statistics import entry_names, entry_scales, entry_units, entry_values
+from ppm_pin.validation.statistics import _entry_scales, _entry_units, entry_names, entry_values
 
 from . import chain_closed_forms as cf
 
@@ -63,7 +63,7 @@ def test_entry_names_units_and_scales_scale_to_n():
     assert entry_names(1) == ("M11", "C1")
     assert entry_names(3)[:4] == ("M11", "M12", "M13", "M21") and entry_names(3)[-1] == "C3"
     assert len(entry_names(12)) == 156 and entry_names(12)[11] == "M1,12"
-    units = entry_units([True, False])
+    units = _entry_units([True, False])
     assert (units["M11"], units["M12"], units["M22"], units["C1"], units["C2"]) == (
         "kg",
         "kg m",
@@ -76,7 +76,7 @@ def test_entry_names_units_and_scales_scale_to_n():
     M = np.zeros((50, 2, 2))
     M[:, 0, 0], M[:, 1, 1] = 4.0 + rng.uniform(0, 1, 50), 9.0
     M[:, 0, 1] = M[:, 1, 0] = 1e-17 * rng.normal(size=50)
-    scales = entry_scales(entry_values(M, rng.normal(size=(50, 2))))
+    scales = _entry_scales(entry_values(M, rng.normal(size=(50, 2))))
     assert scales["M12"] == pytest.approx(1e-4 * np.sqrt(np.sqrt(np.mean(M[:, 0, 0] ** 2)) * 9.0))
     assert scales["M11"] == pytest.approx(np.sqrt(np.mean(M[:, 0, 0] ** 2)))
 
@@ -271,10 +271,10 @@ def test_cli_on_a_floating_base(files, capsys):
 
 
 def test_entry_figure_labels_scale_with_n(chains):
-    from ppm_pin.reports.chain_validation_report import chain_entry_figure
+    from ppm_pin.reports.chain_validation_report import _chain_entry_figure
 
     report = validate(cf.FloatingClosedForm(drop="v x p_v"), chains["floating"], n_states=24, seed=SEED)
-    fig = chain_entry_figure(report)
+    fig = _chain_entry_figure(report)
     axM, axC = fig.axes[:2]
     assert [t.get_text() for t in axM.get_yticklabels()] == list(report.coordinates)
     assert [t.get_text() for t in axM.get_xticklabels()] == list(report.coordinates)

@@ -20,7 +20,7 @@ import warnings
 import pytest
 
 from ppm_pin.cli import UsageError, get_argument_parser, main
-from ppm_pin.cli.outputs import MANIFEST_NAME, OutputFolder
+from ppm_pin.cli.outputs import _MANIFEST_NAME, _OutputFolder
 from ppm_pin.cli.terminal import cli_logging
 
 UNWRITABLE = "/proc/ppm-pin-test/x"  # refused even to root: /proc takes no new entries
@@ -103,7 +103,7 @@ def test_a_folder_output_on_a_file_is_refused(command, tmp_path, capsys, no_long
 
 def test_a_folder_output_with_missing_parents_is_created(tmp_path):
     target = tmp_path / "a" / "b"
-    folder = OutputFolder(target, "--output")
+    folder = _OutputFolder(target, "--output")
     assert target.is_dir() and folder.clashes(["report.md"]) == []
 
 
@@ -112,7 +112,7 @@ def test_urdf_writes_into_the_current_folder_by_default(tmp_path, monkeypatch, c
     assert main(["urdf"]) == 0
     assert (tmp_path / "ppm.urdf").read_text().startswith("<?xml")
     assert "wrote ppm.urdf" in capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.iterdir()) == [MANIFEST_NAME, "ppm.urdf"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [_MANIFEST_NAME, "ppm.urdf"]
 
 
 # ------------------------------------------------------------------------------------ existing files
@@ -171,7 +171,7 @@ def test_simulate_and_reproduce_check_their_output_folder_first(tmp_path, capsys
 
 
 def test_a_clash_found_only_at_the_end_keeps_both_files(tmp_path):
-    folder = OutputFolder(tmp_path, "--output")
+    folder = _OutputFolder(tmp_path, "--output")
     with folder.staging() as stage:
         (stage / "figures").mkdir()
         (stage / "figures" / "fig06.png").write_text("new result")
@@ -185,16 +185,16 @@ def test_a_clash_found_only_at_the_end_keeps_both_files(tmp_path):
 
 
 def test_a_corrupt_manifest_trusts_nothing(tmp_path):
-    folder = OutputFolder(tmp_path, "--output")
+    folder = _OutputFolder(tmp_path, "--output")
     with folder.staging() as stage:
         (stage / "a.txt").write_text("ours")
         folder.commit(stage)
-    assert OutputFolder(tmp_path, "--output").clashes(["a.txt"]) == []
-    (tmp_path / MANIFEST_NAME).write_text("{not json")
-    assert OutputFolder(tmp_path, "--output").clashes(["a.txt"]) == ["a.txt"]
+    assert _OutputFolder(tmp_path, "--output").clashes(["a.txt"]) == []
+    (tmp_path / _MANIFEST_NAME).write_text("{not json")
+    assert _OutputFolder(tmp_path, "--output").clashes(["a.txt"]) == ["a.txt"]
     manifest = {"files": {"a.txt": "0" * 64}}  # a stale digest: the file is not what was written
-    (tmp_path / MANIFEST_NAME).write_text(json.dumps(manifest))
-    assert OutputFolder(tmp_path, "--output").clashes(["a.txt"]) == ["a.txt"]
+    (tmp_path / _MANIFEST_NAME).write_text(json.dumps(manifest))
+    assert _OutputFolder(tmp_path, "--output").clashes(["a.txt"]) == ["a.txt"]
 
 
 # ------------------------------------------------------------------------------------------ values
@@ -418,7 +418,7 @@ def test_verbose_shows_the_debug_log_and_a_traceback_on_error(capsys, monkeypatc
 
     from ppm_pin.paper import experiment
 
-    monkeypatch.setattr(experiment, "PAPER_EXPERIMENT", experiment.Experiment(start_xy=(0.11, 0.2)))
+    monkeypatch.setattr(experiment, "PAPER_EXPERIMENT", experiment._Experiment(start_xy=(0.11, 0.2)))
     assert main(["info"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
@@ -492,14 +492,14 @@ def test_two_outputs_in_one_folder_both_recorded(tmp_path):
     """Two files of one run in the same folder (``bench --markdown X --json Y``), each checked
     before the run and written after it: the manifest keeps both, so the next run may overwrite
     both without --force (the second writer used to put back the first one's old hash)."""
-    from ppm_pin.cli.outputs import OutputFile
+    from ppm_pin.cli.outputs import _OutputFile
 
     for run in range(3):
-        md = OutputFile(tmp_path / "table.md", "--markdown")  # both constructed (checked) first
-        js = OutputFile(tmp_path / "table.json", "--json")
+        md = _OutputFile(tmp_path / "table.md", "--markdown")  # both constructed (checked) first
+        js = _OutputFile(tmp_path / "table.json", "--json")
         md.write_text(f"table {run}\n")
         js.write_text(f'{{"run": {run}}}\n')
-    manifest = json.loads((tmp_path / MANIFEST_NAME).read_text())["files"]
+    manifest = json.loads((tmp_path / _MANIFEST_NAME).read_text())["files"]
     assert set(manifest) == {"table.md", "table.json"}
     assert (tmp_path / "table.md").read_text() == "table 2\n"
-    assert OutputFolder(tmp_path, "--output").clashes(["table.md", "table.json"]) == []
+    assert _OutputFolder(tmp_path, "--output").clashes(["table.md", "table.json"]) == []

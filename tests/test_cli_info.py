@@ -20,7 +20,7 @@ def test_urdf_command_writes_the_file(tmp_path, capsys):
 def test_project_errors_become_exit_code_2(capsys, monkeypatch):
     from ppm_pin.paper import experiment
 
-    monkeypatch.setattr(experiment, "PAPER_EXPERIMENT", experiment.Experiment(start_xy=(0.11, 0.2)))
+    monkeypatch.setattr(experiment, "PAPER_EXPERIMENT", experiment._Experiment(start_xy=(0.11, 0.2)))
     assert main(["info"]) == 2
     assert "unreachable" in capsys.readouterr().err
 

@@ -202,17 +202,17 @@ def test_states_where_the_loop_cannot_close_are_left_out(tmp_path):
     """A five-bar with rods too short to close over much of the box: those states are dropped, counted."""
     import ppm_pin
     from ppm_pin.errors import ValidationError
-    from ppm_pin.validation.sampling import sample_chain_states
+    from ppm_pin.validation.sampling import _sample_chain_states
 
     short = tmp_path / "short_fivebar.xml"
     short.write_text(FIVEBAR_MJCF.read_text().replace('pos="0.15 0 0"', 'pos="0.06 0 0"'))
     chain = ppm_pin.load(short)
-    sample = sample_chain_states(chain, 60, span=0.4, seed=2)
+    sample = _sample_chain_states(chain, 60, span=0.4, seed=2)
     assert 0 < sample.dropped <= 30 and len(sample.q) == 60 - sample.dropped
     for x in sample.q:
         assert chain.closure_error(chain.assemble(x)).max() < 1e-12
     with pytest.raises(ValidationError, match="do not close or are singular"):
-        sample_chain_states(chain, 60, span=3.0, seed=2)
+        _sample_chain_states(chain, 60, span=3.0, seed=2)
 
 
 # ---------------------------------------------------------------------------------- bench --model

@@ -95,13 +95,13 @@ def test_benchmark_progress_texts_count_their_steps():
 def test_step_callback_reads_the_step_counts_and_counts_plain_texts():
     import types
 
-    from ppm_pin.cli.terminal import step_callback
+    from ppm_pin.cli.terminal import _step_callback
 
     shown: list[str] = []
     bar = types.SimpleNamespace(n=0, total=None, refresh=lambda: None)
     bar.set_postfix_str = lambda text, refresh=True: shown.append(text)
     logged: list[str] = []
-    step = step_callback(bar, logged.append)
+    step = _step_callback(bar, logged.append)
     step("[3/7] timing round 1/3")
     assert (bar.n, bar.total, shown[-1]) == (2, 7, "timing round 1/3")
     step("validating the derived model")

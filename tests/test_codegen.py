@@ -15,7 +15,7 @@ from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.paper.symbolic.codegen import (
     C_PARAMETER_ORDER,
     HEADER_NAME,
-    c_sources,
+    _c_sources,
     parameter_array,
     write_c_sources,
 )
@@ -37,7 +37,7 @@ SINGLE_STATE_FUNCTIONS = (
     "ppm_forward_dynamics_partials",
     "ppm_inverse_dynamics_partials",
 )
-N_COEFFS = int(c_sources()[HEADER_NAME].split("#define PPM_N_COEFFS ")[1].split()[0])
+N_COEFFS = int(_c_sources()[HEADER_NAME].split("#define PPM_N_COEFFS ")[1].split()[0])
 
 
 def _ptr(a: np.ndarray):

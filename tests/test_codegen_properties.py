@@ -62,12 +62,12 @@ from ppm_pin.paper.symbolic.codegen import (
     C_PARAMETER_ORDER,
     HEADER_NAME,
     SOURCE_NAME,
-    c_sources,
+    _c_sources,
     parameter_array,
 )
-from ppm_pin.paper.symbolic.derivatives import PARTIALS
+from ppm_pin.paper.symbolic.derivatives import _PARTIALS
 from ppm_pin.paper.symbolic.programs import _partial_form, evaluation_form
-from ppm_pin.paper.symbolic.symbols import parameter_values
+from ppm_pin.paper.symbolic.symbols import _parameter_values
 
 # profiles: tests/conftest.py ("ci" by default; --hypothesis-profile=thorough for a long search)
 THOROUGH = settings.default.max_examples >= 1000  # the "thorough" profile (tests/conftest.py)
@@ -115,7 +115,7 @@ SIGNATURES = {  # function -> (input names, output sizes)
     "inverse_dynamics_partials": (("q", "qd", "qdd"), (2, 4, 4, 4)),
 }
 INPUTS = ("q", "qd", "F", "qdd", "qdd_d", "e", "e_int", "e_dot", "kp", "ki", "kd")
-N_COEFFS = int(c_sources()[HEADER_NAME].split("#define PPM_N_COEFFS ")[1].split()[0])
+N_COEFFS = int(_c_sources()[HEADER_NAME].split("#define PPM_N_COEFFS ")[1].split()[0])
 SENTINEL = 12345.0  # outputs are filled with this before a call: none may survive it
 LARGEST = {"largest error": 0.0}  # of the bound, over the run (printed at the end with -s)
 
@@ -129,7 +129,7 @@ class _Library:
     """One build of the generated C (``double`` as shipped, or the same text in ``long double``)."""
 
     def __init__(self, folder, real: str) -> None:
-        sources = c_sources()
+        sources = _c_sources()
         header, source = sources[HEADER_NAME], sources[SOURCE_NAME]
         if real != "double":  # the same expressions, wider range (pow -> powl)
             header = header.replace("double", real)
@@ -286,7 +286,7 @@ def _exact_entries(params: Parameters) -> dict:
     """The derived evaluation form's entries and partials at ``params`` (their exact binary
     values, 40 digits) as mpmath functions of ``(c, z, v)``: the Python closed form's expressions."""
     form = evaluation_form("derived")
-    values = {s: sp.Float(v, 40) for s, v in parameter_values(params).items()}
+    values = {s: sp.Float(v, 40) for s, v in _parameter_values(params).items()}
     E = form.exprs
     det = sp.expand(E["M11"] * E["M22"] - E["M12"] * E["M21"])  # exactly a z + b (no cancellation)
     exprs = {**E, **_partial_form("derived"), "det": det}
@@ -326,7 +326,7 @@ def _exact(params: Parameters, k0, x: dict, real=np.float64) -> dict:
         qdd = Mi @ (a["F"] - C)
         fq = np.stack([-Mi @ (dM[j] @ qdd + dC[j]) for j in range(2)], axis=-1)
         iq = np.stack([dM[j] @ a["qdd"] + dC[j] for j in range(2)], axis=-1)
-        partials = np.array([e[n] for n in PARTIALS], dtype=object)
+        partials = np.array([e[n] for n in _PARTIALS], dtype=object)
         out = {
             "mass_matrix": (M.reshape(4),),
             "bias": (C,),
@@ -838,7 +838,7 @@ def _numpy_parts(model, pick, third):
         m11, m12, m21, m22, c1, c2 = (float_[0] for float_ in k.both(*cols))
         values = [v[0] for v in k.partials(*cols)]
         Mi = np.array([v[0] for v in k.forward_derivatives(*cols, *[np.array([t], dtype=L) for t in x])[8:]])
-    p = dict(zip(PARTIALS, values))
+    p = dict(zip(_PARTIALS, values))
     M, C = np.array([[m11, m12], [m21, m22]]), np.array([c1, c2])
     dM = [
         np.array([[p[f"dM11_d{w}"], p[f"dM12_d{w}"]], [p[f"dM21_d{w}"], p[f"dM22_d{w}"]]])

@@ -25,7 +25,7 @@ from ppm_pin import Parameters
 from ppm_pin.errors import PPMError
 from ppm_pin.paper.symbolic import _forms, compiled, derived_model, paper_model
 from ppm_pin.paper.symbolic.programs import _partial_form, _symbolic_form
-from ppm_pin.paper.symbolic.symbols import parameter_values
+from ppm_pin.paper.symbolic.symbols import _parameter_values
 
 from .states import box_states
 
@@ -77,7 +77,7 @@ def modules():
 def test_the_committed_sources_are_what_the_generator_writes(kind):
     """The sources CMake builds at install are today's: regenerate with ``python -m ppm_pin.paper.symbolic.compiled``."""
     committed = (SOURCES / f"closed_form_{kind}.c").read_text()
-    assert committed == compiled.extension_source(kind), (
+    assert committed == compiled._extension_source(kind), (
         f"cpp/closed_form/closed_form_{kind}.c is stale: run `python -m ppm_pin.paper.symbolic.compiled` and rebuild"
     )
 
@@ -209,7 +209,7 @@ def _reference_derivatives(model, q, qd, x):
     evaluation form and its sympy partials (``x`` the forces)."""
     mpmath.mp.dps = 40
     form, parts = _symbolic_form(model.kind), _partial_form(model.kind)
-    values = {s: sp.Float(v, 40) for s, v in parameter_values(model.params).items()}
+    values = {s: sp.Float(v, 40) for s, v in _parameter_values(model.params).items()}
     syms = [_forms.c_sym, _forms.z_sym, _forms.v_sym, *sp.symbols("d1 d3 d1dot d3dot", real=True)]
     lam = {k: sp.lambdify(syms, e.xreplace(values), "mpmath") for k, e in {**form.exprs, **parts}.items()}
     st = [mpmath.mpf(float(t)) for t in (*q, *qd)]

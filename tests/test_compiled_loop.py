@@ -30,7 +30,7 @@ from ppm_pin.control.simulation import simulate
 from ppm_pin.control.trajectory import JointTrajectory
 from ppm_pin.errors import ParameterError, PPMError
 from ppm_pin.models.chain_runs import PidLaw
-from ppm_pin.studies.inertia import inertia_from_vector, perturbed_inertias
+from ppm_pin.studies.inertia import _inertia_from_vector, _perturbed_inertias
 from ppm_pin.validation import override
 
 HERE = Path(__file__).parent / "mechanisms"
@@ -166,9 +166,9 @@ def _setup(name, runs, gains_per_run=False):
     if runs == 1:
         plant = Plant(plant_model, data=plant_model.create_data())
     else:
-        draws = perturbed_inertias(plant_model.body_inertias(), runs, 0.1, seed=4)
+        draws = _perturbed_inertias(plant_model.body_inertias(), runs, 0.1, seed=4)
         plant = PerRunPlant(
-            [plant_model.with_inertias([inertia_from_vector(v) for v in row]) for row in draws]
+            [plant_model.with_inertias([_inertia_from_vector(v) for v in row]) for row in draws]
         )
     n = plant_model.nv
     if gains_per_run:

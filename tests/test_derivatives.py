@@ -22,7 +22,7 @@ from ppm_pin.models.interface import DifferentiableModel
 from ppm_pin.paper.models import ClosedFormModel
 from ppm_pin.paper.symbolic import derived_model, paper_model
 from ppm_pin.paper.symbolic import symbols as S
-from ppm_pin.paper.symbolic.derivatives import PARTIALS
+from ppm_pin.paper.symbolic.derivatives import _PARTIALS
 
 from .states import box_states
 
@@ -164,7 +164,7 @@ def test_derivatives_match_central_differences_of_the_model(make, params):
         _rel_close(got[k], fd, FD_RTOL, _fd_floor(F, FD_STEP[k]))
     # The library's fallback agrees too (its step: STEP_SCALE in SI units).
     fallback = finite_differences.forward_dynamics_derivatives(model, q, qd, F)
-    lib_floor = _fd_floor(qdd, finite_differences.STEP_SCALE * finite_differences.STEP_FLOOR)
+    lib_floor = _fd_floor(qdd, finite_differences._STEP_SCALE * finite_differences._STEP_FLOOR)
     for a, b in zip(fallback, model.forward_dynamics_derivatives(q, qd, F)):
         _rel_close(a, b, FALLBACK_RTOL, lib_floor)
 
@@ -181,7 +181,7 @@ def test_partials_of_the_entries_match_complex_step():
     dq = _complex_step(entries, [q, qd], 0)  # (N, 6, 2)
     dqd = _complex_step(entries, [q, qd], 1)
     got = model.partials(q, qd)
-    assert tuple(got) == PARTIALS
+    assert tuple(got) == _PARTIALS
     for i, e in enumerate(("M11", "M12", "M21", "M22", "C1", "C2")):
         for j, v in enumerate(("d1", "d3")):
             assert_allclose(got[f"d{e}_d{v}"], dq[:, i, j], rtol=1e-11, atol=1e-12 * np.abs(dq[:, i]).max())
@@ -284,7 +284,7 @@ def test_linearize_falls_back_to_finite_differences_on_a_model_without_derivativ
         A[:, :2, 2:], np.broadcast_to(np.eye(2), (20, 2, 2))
     )
     floor = _fd_floor(
-        arm.forward_dynamics(q, qd, F), finite_differences.STEP_SCALE * finite_differences.STEP_FLOOR
+        arm.forward_dynamics(q, qd, F), finite_differences._STEP_SCALE * finite_differences._STEP_FLOOR
     )
     _rel_close(A[:, 2:, :2], d_q, FD_RTOL, floor)
     _rel_close(A[:, 2:, 2:], d_qd, FD_RTOL, floor)
@@ -305,7 +305,7 @@ def test_finite_differences_step_inside_at_the_actuator_bounds():
         model.forward_dynamics(q + [-1e-6, 1e-6], qd, F)
     fd = finite_differences.forward_dynamics_derivatives(model, q, qd, F)
     floor = _fd_floor(
-        model.forward_dynamics(q, qd, F), finite_differences.STEP_SCALE * finite_differences.STEP_FLOOR
+        model.forward_dynamics(q, qd, F), finite_differences._STEP_SCALE * finite_differences._STEP_FLOOR
     )
     for a, b in zip(fd, model.forward_dynamics_derivatives(q, qd, F)):
         _rel_close(a, b, FALLBACK_RTOL, floor)
@@ -317,7 +317,7 @@ def test_linearize_uses_the_analytical_derivatives_and_matches_finite_difference
     A, B = linearize(model, q, qd, F)
     A_fd, B_fd = linearize(model, q, qd, F, method="finite_difference")
     floor = _fd_floor(
-        model.forward_dynamics(q, qd, F), finite_differences.STEP_SCALE * finite_differences.STEP_FLOOR
+        model.forward_dynamics(q, qd, F), finite_differences._STEP_SCALE * finite_differences._STEP_FLOOR
     )
     _rel_close(A[:, 2:], A_fd[:, 2:], FALLBACK_RTOL, floor)
     _rel_close(B, B_fd, FALLBACK_RTOL, floor)

@@ -9,20 +9,20 @@ from ppm_pin import Parameters
 from ppm_pin.description import read_actuated_joints, read_loop_closures
 from ppm_pin.errors import DescriptionError
 from ppm_pin.models import ClosedChainModel
-from ppm_pin.paper.urdf import PAPER_URDF, urdf_string
+from ppm_pin.paper.urdf import PAPER_URDF, _urdf_string
 
 ATOL = 1e-15
 
 
 def test_committed_urdf_is_what_the_generator_writes():
-    assert PAPER_URDF.read_text(encoding="utf-8") == urdf_string(Parameters.paper()), (
+    assert PAPER_URDF.read_text(encoding="utf-8") == _urdf_string(Parameters.paper()), (
         "ppm_pin/paper/data/ppm.urdf is stale: regenerate it with `ppm-pin urdf`"
     )
 
 
 def test_generator_follows_parameters():
     p = Parameters.paper().replace(m2=0.2, l=0.08, r2=0.05)
-    xml = urdf_string(p)
+    xml = _urdf_string(p)
     model = pin.buildModelFromXML(xml)
     link2 = model.inertias[model.getJointId("hinge2")]
     assert link2.mass == 0.2
@@ -76,7 +76,7 @@ def _replace_loop_link(xml: str, old: str, new: str) -> str:
 
 
 def test_a_loop_naming_a_missing_link_is_a_clear_error():
-    xml = _replace_loop_link(urdf_string(), "platform", "no_such_link")
+    xml = _replace_loop_link(_urdf_string(), "platform", "no_such_link")
     with pytest.raises(DescriptionError, match="names link 'no_such_link', which is not in the URDF"):
         read_loop_closures(xml)
 
@@ -100,7 +100,7 @@ def test_a_loop_naming_a_missing_frame_in_the_model_is_a_clear_error():
     ],
 )
 def test_malformed_extension_elements(mutate, fragment):
-    xml = mutate(urdf_string())
+    xml = mutate(_urdf_string())
     with pytest.raises(DescriptionError, match=fragment.replace("[", r"\[").replace("(", r"\(")):
         read_loop_closures(xml)
         read_actuated_joints(xml)
@@ -117,11 +117,11 @@ def test_malformed_extension_elements(mutate, fragment):
 def test_a_zero_loop_axis_is_named_in_plain_numbers(loop):
     from lxml import etree
 
-    from ppm_pin.description.loops import parse_loop_element
+    from ppm_pin.description.loops import _parse_loop_element
 
     # the file's numbers reach the message as floats, not as numpy scalars (np.float64(0.0), ...)
     with pytest.raises(DescriptionError, match=r"loop 'tip': axis \(0\.0, 0\.0, 0\.0\) has zero length"):
-        parse_loop_element(etree.fromstring(loop))
+        _parse_loop_element(etree.fromstring(loop))
 
 
 def test_unknown_actuated_joint_lists_the_joints():

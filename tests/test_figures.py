@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from ppm_pin.paper.control.montecarlo import MonteCarloSpec, run_montecarlo
-from ppm_pin.paper.reports.montecarlo_report import montecarlo_plot
+from ppm_pin.paper.reports.montecarlo_report import _montecarlo_plot
 from ppm_pin.paper.reports.validation_report import (
-    acceleration_error_figure,
-    entry_error_figure,
+    _acceleration_error_figure,
+    _entry_error_figure,
     write_validation_report,
 )
 from ppm_pin.paper.symbolic.symbols import l, m2, m4, r2, r4
@@ -45,7 +45,7 @@ def _maps(fig):
 
 def test_a_passing_model_is_drawn_as_passing_not_as_stretched_round_off(reports):
     r = reports["good"]
-    fig = entry_error_figure(r)
+    fig = _entry_error_figure(r)
     maps = _maps(fig)
     assert len(maps) == 6
     for (title, image, cbar), entry in zip(maps, ("M11", "M12", "M21", "M22", "C1", "C2")):
@@ -61,7 +61,7 @@ def test_a_passing_model_is_drawn_as_passing_not_as_stretched_round_off(reports)
 
 
 def test_a_failing_entry_is_drawn_above_the_mark_with_its_verdict(reports):
-    fig = entry_error_figure(reports["bad"])
+    fig = _entry_error_figure(reports["bad"])
     by_entry = {t.split(":")[0]: (t, im) for t, im, _ in _maps(fig)}
     title, image = by_entry["M12"]
     assert "FAIL" in title and np.all(np.asarray(image.get_array()) > 0.0)
@@ -72,7 +72,7 @@ def test_a_failing_entry_is_drawn_above_the_mark_with_its_verdict(reports):
 
 def test_the_acceleration_map_is_relative_to_the_tolerance(reports):
     for key, verdict in (("good", "PASSED"), ("bad", "FAILED")):
-        fig = acceleration_error_figure(reports[key])
+        fig = _acceleration_error_figure(reports[key])
         ((title, image, cbar),) = _maps(fig)
         assert verdict in title
         assert image.norm.vmin == -RATIO_DECADES_BELOW
@@ -88,7 +88,7 @@ def test_montecarlo_scatter_has_a_damping_ratio_colour_bar():
     model = term_model(correct_terms())
     approval = approve(model, validate(model, n_states=N_STATES, diagnose=False))
     spec = MonteCarloSpec(n_runs=3, horizon=0.1, seed=4, chunk=3)
-    fig = montecarlo_plot(run_montecarlo(approval, spec))
+    fig = _montecarlo_plot(run_montecarlo(approval, spec))
     bars = [ax for ax in fig.axes if ax.get_ylabel() == "damping ratio zeta"]
     assert len(bars) == 2  # one per scatter (X and Y)
     scatters = [ax for ax in fig.axes if ax.collections and ax.get_xlabel().startswith("loop natural")]

@@ -40,11 +40,11 @@ from lxml import etree
 import ppm_pin
 from ppm_pin import Parameters, ReferenceModel
 from ppm_pin.cli import main
-from ppm_pin.description.examples import EXAMPLE_FILES, example_file
+from ppm_pin.description.examples import _EXAMPLE_FILES, example_file
 from ppm_pin.errors import ArgumentTypeError, DescriptionError, PPMError
 from ppm_pin.models import ClosedChainModel
 from ppm_pin.paper.models.mujoco_model import write_mjcf
-from ppm_pin.paper.urdf import PAPER_URDF, URDF_DIR, write_urdf
+from ppm_pin.paper.urdf import _URDF_DIR, PAPER_URDF, write_urdf
 
 from .test_mechanism_files import MECHANISMS as MECHANISM_NAMES
 from .test_mechanism_files import options as mechanism_options
@@ -65,7 +65,7 @@ PPM_ACTUATED = ["slider1", "slider3"]
 # ----------------------------------------------------------------------------- files shipped or written
 
 
-PACKAGE_DATA = (URDF_DIR, example_file().parent)
+PACKAGE_DATA = (_URDF_DIR, example_file().parent)
 """The package-data folders of robot files: the paper's robot and the engine's examples."""
 
 
@@ -99,7 +99,7 @@ SHIPPED_OR_WRITTEN = {
         for p in sorted(folder.iterdir())
         if p.is_file()
     },
-    **{f"example_file({name!r})": _example(name) for name in EXAMPLE_FILES},
+    **{f"example_file({name!r})": _example(name) for name in _EXAMPLE_FILES},
     "ppm-pin urdf": _cli_urdf,
     "write_urdf(other parameters)": _write_urdf_other,
     "write_mjcf": _write_mjcf,
@@ -109,7 +109,7 @@ SHIPPED_OR_WRITTEN = {
 
 def test_every_package_data_file_is_in_the_list():
     shipped = {f"{f.parent.name}/data/{p.name}" for f in PACKAGE_DATA for p in f.iterdir() if p.is_file()}
-    assert {n.rpartition("/")[2] for n in shipped} >= {PAPER_URDF.name, *EXAMPLE_FILES.values()}
+    assert {n.rpartition("/")[2] for n in shipped} >= {PAPER_URDF.name, *_EXAMPLE_FILES.values()}
     assert shipped <= set(SHIPPED_OR_WRITTEN)
 
 

@@ -428,9 +428,9 @@ def test_a_sampling_width_that_overflows_is_refused_by_name(qd_max):
 @pytest.mark.parametrize(("time_scale", "fps"), [(1e300, 30), (1e6, 100_000)])
 def test_an_animation_of_too_many_frames_is_refused(time_scale, fps):
     """`view --time-scale 1e300` raised linspace's raw ValueError; 1e6 at 100 000 fps ran for minutes."""
-    from ppm_pin.viewer.base import MAX_FRAMES, SceneViewer
+    from ppm_pin.viewer.base import _MAX_FRAMES, SceneViewer
 
-    with pytest.raises(TrajectoryError, match=f"more than {MAX_FRAMES}"):
+    with pytest.raises(TrajectoryError, match=f"more than {_MAX_FRAMES}"):
         SceneViewer._frame_times(0.0, 0.2, time_scale, fps)
     assert len(SceneViewer._frame_times(0.0, 0.2, 1.0, 30)) == 7
 

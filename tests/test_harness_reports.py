@@ -11,7 +11,7 @@ from ppm_pin.paper.models.closed_form import ENTRIES
 from ppm_pin.paper.reports.validation_report import format_findings, format_table, write_validation_report
 from ppm_pin.paper.symbolic import derived_model, paper_model
 from ppm_pin.paper.validation import FINDING_KINDS, validate
-from ppm_pin.paper.validation.report import SCHEMA
+from ppm_pin.paper.validation.report import _SCHEMA
 from ppm_pin.validation import override
 from ppm_pin.validation.checks import CHECK_KINDS
 
@@ -78,7 +78,7 @@ def test_markdown_png_json_written(paper_report, tmp_path):
     assert all(c.passed for c in paper_report.checks)
     assert markdown_problems(paths["markdown"]) == []
     data = json.loads(paths["json"].read_text())
-    assert data["schema"] == SCHEMA
+    assert data["schema"] == _SCHEMA
     assert data["passed"] is False
     assert set(data["entries"]) == set(ENTRIES)
     assert {"max_abs", "rms_abs", "max_rel", "rms_rel", "scale", "worst_q", "worst_qd", "passed"} <= set(

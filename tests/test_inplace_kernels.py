@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 
 from ppm_pin.paper.parameters import Parameters
 from ppm_pin.paper.symbolic import derived_model, paper_model
-from ppm_pin.paper.symbolic.inplace import inplace_source
+from ppm_pin.paper.symbolic.inplace import _inplace_source
 from ppm_pin.paper.symbolic.numeric import INPLACE_KERNELS
 
 ROUNDING_REL = 1e-13
@@ -77,7 +77,7 @@ def test_the_emitter_on_every_operation_it_knows():
         -a,
         (a - b) * (b - c) * 0.5 / c,
     ]
-    src, n = inplace_source("k", (a, b, c), program, outputs)
+    src, n = _inplace_source("k", (a, b, c), program, outputs)
     ns = {k: getattr(np, k) for k in ("add", "subtract", "multiply", "divide", "negative", "positive")}
     ns["array"] = np.array
     ns.update({k: getattr(np, k) for k in ("power", "sqrt", "sin", "cos")})
@@ -142,7 +142,7 @@ def test_the_emitter_on_random_programs_with_shared_subexpressions():
     for trial in range(20):
         outputs = [_random_expression(rng, syms, 3) for _ in range(4)]
         reps, reduced = sp.cse(outputs, symbols=sp.numbered_symbols("x"), optimizations="basic")
-        src, n = inplace_source(f"k{trial}", syms, reps, reduced)
+        src, n = _inplace_source(f"k{trial}", syms, reps, reduced)
         exec(src, ns)
         out = np.full((len(outputs), 64), np.nan)
         ns[f"k{trial}"](list(out), [np.full(64, np.nan) for _ in range(n)], *values)

@@ -158,11 +158,11 @@ _USER_FILE = textwrap.dedent(
 
 def _cli_functions(tmp: Path):
     def make():
-        from ppm_pin.cli.user_model import load_user_model
+        from ppm_pin.cli.user_model import _load_user_model
 
         path = tmp / "two_link.py"
         path.write_text(_USER_FILE, encoding="utf-8")
-        return load_user_model(f"{path}:M,bias")
+        return _load_user_model(f"{path}:M,bias")
 
     return make
 

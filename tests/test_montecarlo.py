@@ -13,7 +13,7 @@ from ppm_pin.cli import main
 from ppm_pin.control.gains import PIDGains
 from ppm_pin.control.sensing import IDEAL_ENCODER
 from ppm_pin.errors import AssemblyError, ParameterError, UnstableGainsError
-from ppm_pin.paper.control.montecarlo import MonteCarloSpec, run_montecarlo, sample_runs, validate_runs
+from ppm_pin.paper.control.montecarlo import MonteCarloSpec, _sample_runs, run_montecarlo, validate_runs
 from ppm_pin.paper.experiment import PAPER_EXPERIMENT
 from ppm_pin.paper.symbolic import derived_model
 from ppm_pin.paper.symbolic.perturbed import PERTURBED_PARAMETERS, PerturbedPlantModel, run_parameters
@@ -51,7 +51,7 @@ def test_nominal_factors_reproduce_the_derived_model():
 
 def test_each_run_matches_pinocchio_at_its_own_parameters():
     spec = MonteCarloSpec(n_runs=6, spread=0.3, seed=11)
-    factors, _, _, _ = sample_runs(spec)
+    factors, _, _, _ = _sample_runs(spec)
     q, qd = box_states(6, seed=5)
     F = np.random.default_rng(6).uniform(-10, 10, (6, 2))
     model = PerturbedPlantModel(Parameters.paper(), factors)
@@ -98,8 +98,8 @@ def test_chunking_does_not_change_results(approval):
 
 def test_draws_are_seeded_and_within_the_spread():
     spec = MonteCarloSpec(n_runs=200, spread=0.1, seed=9)
-    f1, g1, wn1, z1 = sample_runs(spec)
-    f2, _, wn2, _ = sample_runs(spec)
+    f1, g1, wn1, z1 = _sample_runs(spec)
+    f2, _, wn2, _ = _sample_runs(spec)
     assert np.array_equal(f1, f2) and np.array_equal(wn1, wn2)
     assert np.all(np.abs(f1 - 1.0) <= 0.1) and np.all((wn1 >= 2 * np.pi * 10) & (wn1 <= 2 * np.pi * 50))
     assert_allclose(g1.kp[:, 0], wn1**2)

@@ -18,12 +18,12 @@ import pytest
 import ppm_pin
 from ppm_pin.control.controller import ComputedTorqueController
 from ppm_pin.control.moves import (
+    _MAX_STEP_RATE,
+    _NONSMOOTH_STEPS,
     DEFAULT_ANGLE_RESOLUTION,
     DEFAULT_LENGTH_RESOLUTION,
-    MAX_STEP_RATE,
-    NONSMOOTH_STEPS,
+    _fastest_plant_rate,
     chain_encoder,
-    fastest_plant_rate,
     frame_move,
     joint_move,
     plant_steps_per_period,
@@ -100,7 +100,7 @@ def test_one_step_per_period_tracks_as_the_fine_step(name):
     path, actuated, frame, move, duration = MECHANISMS[name]
     plant, approval, trajectory = _setup(path, actuated, frame, move, duration)
     assert plant_steps_per_period(plant, trajectory, RATE) == 1
-    assert fastest_plant_rate(plant, trajectory) / RATE < 0.2 * MAX_STEP_RATE  # measured 0.004-0.0103
+    assert _fastest_plant_rate(plant, trajectory) / RATE < 0.2 * _MAX_STEP_RATE  # measured 0.004-0.0103
     counts = _counts(plant)
     horizon = duration + 0.1
     exact = chain_encoder(plant, None, None)
@@ -134,9 +134,9 @@ def stiff_five_bar(tmp_path_factory):
 
 def test_a_stiff_plant_takes_the_steps_of_the_bound(stiff_five_bar):
     plant, approval, trajectory = stiff_five_bar
-    rate = fastest_plant_rate(plant, trajectory)
+    rate = _fastest_plant_rate(plant, trajectory)
     steps = plant_steps_per_period(plant, trajectory, RATE)
-    assert steps == int(np.ceil(rate / (RATE * MAX_STEP_RATE))) > 1  # measured: 1.06e3 1/s, 6 steps
+    assert steps == int(np.ceil(rate / (RATE * _MAX_STEP_RATE))) > 1  # measured: 1.06e3 1/s, 6 steps
     exact = chain_encoder(plant, None, None)
 
     def run(**options):
@@ -156,10 +156,10 @@ def test_a_stiff_plant_takes_the_steps_of_the_bound(stiff_five_bar):
 def test_friction_a_lag_or_a_disturbance_keep_ten_steps():
     path, actuated, frame, move, duration = MECHANISMS["example_five_bar"]
     plant, _, trajectory = _setup(path, actuated, frame, move, duration)
-    assert plant_steps_per_period(plant, trajectory, RATE, friction=Friction(0.01, 0.01)) == NONSMOOTH_STEPS
-    assert plant_steps_per_period(plant, trajectory, RATE, actuator_time_constant=1e-4) == NONSMOOTH_STEPS
+    assert plant_steps_per_period(plant, trajectory, RATE, friction=Friction(0.01, 0.01)) == _NONSMOOTH_STEPS
+    assert plant_steps_per_period(plant, trajectory, RATE, actuator_time_constant=1e-4) == _NONSMOOTH_STEPS
     assert (
-        plant_steps_per_period(plant, trajectory, RATE, disturbance=lambda t: np.zeros(2)) == NONSMOOTH_STEPS
+        plant_steps_per_period(plant, trajectory, RATE, disturbance=lambda t: np.zeros(2)) == _NONSMOOTH_STEPS
     )
 
 
@@ -173,7 +173,7 @@ def test_a_delay_takes_the_coarsest_grid_it_falls_on(delay, steps):
     assert plant_steps_per_period(plant, trajectory, RATE, delay=delay) == steps
     # with friction at least ten, and then the first grid from ten on that holds the delay
     with_friction = plant_steps_per_period(plant, trajectory, RATE, delay=delay, friction=Friction(0.01))
-    assert with_friction == max(NONSMOOTH_STEPS, steps)
+    assert with_friction == max(_NONSMOOTH_STEPS, steps)
 
 
 def test_a_delay_off_every_grid_is_refused():

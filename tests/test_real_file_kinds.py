@@ -31,8 +31,8 @@ import pytest
 import ppm_pin
 from ppm_pin.description import read_description
 from ppm_pin.description.mechanism import InertiaWarning
-from ppm_pin.description.mjcf import unnamed_joint_names
-from ppm_pin.description.urdf_yaml import UJOINT_TYPES, YAML_JOINT_TYPES
+from ppm_pin.description.mjcf import _unnamed_joint_names
+from ppm_pin.description.urdf_yaml import _UJOINT_TYPES, _YAML_JOINT_TYPES
 from ppm_pin.errors import AssemblyError, DescriptionError, SingularConfigurationError
 
 from .mechanisms import generate
@@ -294,7 +294,7 @@ def test_several_unnamed_joints_of_one_body_are_numbered_in_file_order():
         '<worldbody><body name="arm"><joint type="hinge"/><joint type="hinge"/>'
         '<body name="hand"><joint type="slide"/></body></body></worldbody>'
     )
-    assert sorted(unnamed_joint_names(world).values()) == ["arm_joint0", "arm_joint1", "hand_joint"]
+    assert sorted(_unnamed_joint_names(world).values()) == ["arm_joint0", "arm_joint1", "hand_joint"]
 
 
 # ------------------------------------------------------------------ 4. Gepetto YAML joint types
@@ -307,7 +307,7 @@ def _rotation(axis: str, angle: float) -> np.ndarray:
     }[axis]
 
 
-UNIVERSAL = {**{k: (k[-2], k[-1]) for k in UJOINT_TYPES}, "CARDAN": ("X", "Y")}
+UNIVERSAL = {**{k: (k[-2], k[-1]) for k in _UJOINT_TYPES}, "CARDAN": ("X", "Y")}
 # What the four-bar becomes with its coupler joint replaced (mobility, or the typed refusal).
 FOURBAR_WITH = {
     "SPHERICAL": 2,  # + the coupler's spin about its own axis (idle)
@@ -323,7 +323,7 @@ FOURBAR_WITH = {
 
 
 def test_every_joint_type_of_the_gepetto_loader_is_tested():
-    assert set(FOURBAR_WITH) == set(YAML_JOINT_TYPES)
+    assert set(FOURBAR_WITH) == set(_YAML_JOINT_TYPES)
 
 
 @pytest.mark.parametrize("kind", sorted(UNIVERSAL))

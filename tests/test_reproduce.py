@@ -392,8 +392,8 @@ def _synthetic_search(n: int = 80, seed: int = 0):
 def test_a_written_identification_reads_back_as_the_library_computed_it(tmp_path):
     from ppm_pin.paper.control.identification import identifiability, plausibility
     from ppm_pin.paper.reports.identification_report import (
+        _reproduce_section,
         read_identification,
-        reproduce_section,
         write_identification_report,
     )
 
@@ -416,7 +416,7 @@ def test_a_written_identification_reads_back_as_the_library_computed_it(tmp_path
     fits = result.fits("xy")
     assert len(fits) == 9  # rows 0-9 within precision, row 3 failed
     assert found.identifiability["all four numbers"].to_dict() == identifiability(result, fits).to_dict()
-    text = "\n".join(reproduce_section(found, "identification.md"))
+    text = "\n".join(_reproduce_section(found, "identification.md"))
     assert f"all four numbers {len(fits)} (" in text
     assert f"{len(fits)} of the {len(result.loss)} searched configurations reproduce all four" in text
     assert "Read from its file, not re-run" not in text  # fresh: no caveat about a stored result

@@ -26,9 +26,9 @@ import pinocchio as pin
 import pytest
 
 import ppm_pin
-from ppm_pin.description.example_robots import robots_dir
+from ppm_pin.description.example_robots import _robots_dir
 from ppm_pin.description.reader import detect_format, read_description
-from ppm_pin.description.sdformat import read_sdformat
+from ppm_pin.description.sdformat import _read_sdformat
 from ppm_pin.errors import DescriptionError
 from ppm_pin.models.pinocchio_constraints import pinocchio_constraints
 
@@ -81,7 +81,7 @@ def sdf_path(name: str, version: str = "16"):
 
 
 def cassie_path(name: str):
-    return robots_dir() / "cassie_description" / "robots" / name
+    return _robots_dir() / "cassie_description" / "robots" / name
 
 
 def actuated_of(name: str) -> list[str]:
@@ -102,7 +102,7 @@ def frame_placements(desc) -> dict[str, pin.SE3]:
 def test_both_pose_conventions_give_the_same_frames(name):
     """1.6 (poses in the model frame, axes with use_parent_model_frame) and 1.7 (poses relative_to the
     parent link, axes expressed_in a link) of one mechanism: the same joints, frames and closures."""
-    a, b = read_sdformat(sdf_path(name, "16")), read_sdformat(sdf_path(name, "17"))
+    a, b = _read_sdformat(sdf_path(name, "16")), _read_sdformat(sdf_path(name, "17"))
     assert list(a.model.names) == list(b.model.names)
     assert [type(j).__name__ for j in a.model.joints] == [type(j).__name__ for j in b.model.joints]
     fa, fb = frame_placements(a), frame_placements(b)
@@ -119,7 +119,7 @@ def test_both_pose_conventions_give_the_same_frames(name):
 def test_closures_equal_the_urdf_plus_files(name):
     """The joints off the spanning tree are the URDF+ file's loops: same kind, links and placements."""
     mech = {m.name: m for m in generate.SDF_MECHANISMS}[name]
-    sdf = read_sdformat(sdf_path(name))
+    sdf = _read_sdformat(sdf_path(name))
     urdf = read_description(HERE / f"{name}_urdfplus.urdf", floating_base=mech.floating)
     assert sdf.model.nv == urdf.model.nv
     assert [c.name for c in sdf.closures] == [c.name for c in urdf.closures]
@@ -140,7 +140,7 @@ def test_closures_equal_the_urdf_plus_files(name):
 
 def test_a_gearbox_becomes_a_coupling():
     """``theta_crank = -0.25 theta_rotor`` (the spec's theta_2 = -ratio theta_1, both from the frame link)."""
-    desc = read_sdformat(sdf_path("geared_fourbar"))
+    desc = _read_sdformat(sdf_path("geared_fourbar"))
     (coupling,) = desc.couplings
     assert (coupling.name, coupling.joint, coupling.reference_joint) == (
         "crank_gear",
@@ -182,7 +182,7 @@ _POSE_FILE = """<sdf version="{version}"><model name="m">
 )
 def test_poses_follow_the_version_semantics(version, rel, expressed, model_frame, b_origin, axis):
     text = _POSE_FILE.format(version=version, rel=rel, expressed=expressed, model_frame=model_frame)
-    desc = read_sdformat(text)
+    desc = _read_sdformat(text)
     frames = frame_placements(desc)
     np.testing.assert_allclose(frames["b"].translation, b_origin, atol=1e-15)
     turned = rel != ""
@@ -244,7 +244,7 @@ def test_universal_joint_turns_about_axis_then_axis2(
     text = _UNIVERSAL_FILE.format(
         version=version, type=jtype, rel=rel, e1=e1, m1=m1, e2=e2, grounded=grounded
     )
-    desc = read_sdformat(text)
+    desc = _read_sdformat(text)
     model = desc.model
     assert [model.names[j] for j in range(1, model.njoints)] == (
         ["u_axis", "u_axis2"] if grounded == "a" else ["u_axis2", "u_axis"]
@@ -304,7 +304,7 @@ SAME_MECHANISM_RTOL = 1e-9
 def test_universal_limits_reach_each_axis_and_the_cross_is_massless():
     """A tree universal joint: ``<axis>``'s limit on ``cross_axis``, ``<axis2>``'s on ``cross_axis2``
     (generate.UNIVERSAL_LIMITS); the first joint carries no body, the second the coupler."""
-    model = read_sdformat(sdf_path("rusr", "17")).model
+    model = _read_sdformat(sdf_path("rusr", "17")).model
     first, second = model.getJointId("cross_axis"), model.getJointId("cross_axis2")
     assert model.parents[second] == first
     limits = [
@@ -337,7 +337,7 @@ def test_a_universal_joint_closing_a_loop_is_a_tree_axis_and_an_axis_closure(
     joint_axis, closure_axis = (
         axes.get(a, a) if isinstance(a, str) else a for a in (joint_axis, closure_axis)
     )
-    desc = read_sdformat(sdf_path(name, version))
+    desc = _read_sdformat(sdf_path(name, version))
     model = desc.model
     (closure,) = desc.closures
     assert (closure.name, closure.type, closure.parent_link, closure.child_link) == (
@@ -603,7 +603,7 @@ _MINIMAL = """<sdf version="{version}"><model name="m">
 )
 def test_refused_elements_name_themselves(version, extra, words):
     with pytest.raises(DescriptionError) as info:
-        read_sdformat(_MINIMAL.format(version=version, extra="\n  " + extra))
+        _read_sdformat(_MINIMAL.format(version=version, extra="\n  " + extra))
     for word in words:
         assert word in str(info.value), (word, str(info.value))
 
@@ -618,7 +618,7 @@ def test_a_loop_joint_with_a_damper_is_refused():
     )  # every joint damped: the knee stays off the tree
     assert text.count("<damping>0.1</damping>") == 4
     with pytest.raises(DescriptionError, match="'knee' closes a loop.*damping"):
-        read_sdformat(text)
+        _read_sdformat(text)
 
 
 @pytest.mark.parametrize("damp_axis2", [False, True])
@@ -635,9 +635,9 @@ def test_a_universal_joint_closing_a_loop_keeps_its_first_axis_dynamics(damp_axi
     if damp_axis2:
         tail = tail.replace("</axis2>", f"{damper}</axis2>")
         with pytest.raises(DescriptionError, match=r"'socket' closes a loop.*<axis2><dynamics> damping"):
-            read_sdformat(head + tail)
+            _read_sdformat(head + tail)
         return
-    desc = read_sdformat(head + tail)
+    desc = _read_sdformat(head + tail)
     assert [c.name for c in desc.closures] == ["socket"]
     assert desc.joint_dynamics["socket_axis"].damping == 0.1
     assert set(desc.joint_dynamics) == {

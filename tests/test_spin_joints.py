@@ -24,8 +24,8 @@ import ppm_pin
 from ppm_pin.description import read_description
 from ppm_pin.errors import DescriptionError, IdleSpinError, SingularConfigurationError
 from ppm_pin.models import ClosedChainModel
-from ppm_pin.models.pinocchio_constraints import PROXIMAL_SETTINGS, pinocchio_constraints
-from ppm_pin.models.spin_joints import ball_from_zyx, zyx_from_ball
+from ppm_pin.models.pinocchio_constraints import _PROXIMAL_SETTINGS, pinocchio_constraints
+from ppm_pin.models.spin_joints import _ball_from_zyx, _zyx_from_ball
 
 from .mechanisms import generate
 
@@ -75,7 +75,7 @@ def case(request, tmp_path_factory):
     return path, ppm_pin.load(path)
 
 
-PROXIMAL = pin.ProximalSettings(*PROXIMAL_SETTINGS)
+PROXIMAL = pin.ProximalSettings(*_PROXIMAL_SETTINGS)
 """Pinocchio's proximal KKT settings (mu = 1e-10: the redundant rows of a planar loop)."""
 
 
@@ -167,8 +167,8 @@ def test_the_zyx_map_round_trips():
         axis = rng.normal(size=3)
         rotation = pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3))
         angles = rng.uniform(-1.2, 1.2, 3)
-        quat = ball_from_zyx(angles, axis, rotation)
-        np.testing.assert_allclose(zyx_from_ball(quat, axis, rotation), angles, atol=1e-12)
+        quat = _ball_from_zyx(angles, axis, rotation)
+        np.testing.assert_allclose(_zyx_from_ball(quat, axis, rotation), angles, atol=1e-12)
 
 
 def test_reduced_dynamics_equal_constraint_dynamics_on_the_original_ball_tree(case):

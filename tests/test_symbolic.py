@@ -24,9 +24,9 @@ from ppm_pin.paper.symbolic import (
 )
 from ppm_pin.paper.symbolic import symbols as S
 from ppm_pin.paper.symbolic.derived import (
+    _derived_entry,
+    _derived_entry_in_auxiliaries,
     derived_dynamics,
-    derived_entry,
-    derived_entry_in_auxiliaries,
     derived_terms,
 )
 
@@ -60,9 +60,11 @@ def test_derived_bias_exact_where_it_nearly_cancels(reference):
     q = np.array([[0.0939, 0.1263], [0.0600, 0.1590], [0.0990, 0.1200]])
     qd = np.array([[0.4148, 0.4139], [-0.3, -0.3001], [0.25, 0.2500001]])
     C = derived_model().bias(q, qd)
-    values = {s: sp.Float(v, 30) for s, v in S.parameter_values(PARAMS).items()}
+    values = {s: sp.Float(v, 30) for s, v in S._parameter_values(PARAMS).items()}
     exact = [
-        float(derived_entry("C1").xreplace(values).evalf(30, subs={S.d1: a, S.d3: b, S.d1dot: c, S.d3dot: d}))
+        float(
+            _derived_entry("C1").xreplace(values).evalf(30, subs={S.d1: a, S.d3: b, S.d1dot: c, S.d3dot: d})
+        )
         for (a, b), (c, d) in zip(q, qd)
     ]
     assert_allclose(C[:, 0], exact, rtol=1e-13)
@@ -137,7 +139,7 @@ def test_paper_model_matches_independent_transcription():
 
 def test_paper_model_numerics_equal_its_sympy_expressions():
     q, qd = box_states(6, seed=6)
-    values = {s: sp.Float(v, 30) for s, v in S.parameter_values(PARAMS).items()}
+    values = {s: sp.Float(v, 30) for s, v in S._parameter_values(PARAMS).items()}
     exprs = {e: paper_entry(e).xreplace(values) for e in ENTRIES}
     M, C = paper_model().dynamics(q, qd)
     got = dict(zip(ENTRIES, np.concatenate([M.reshape(-1, 4), C], axis=1).T))
@@ -152,7 +154,7 @@ def test_paper_model_numerics_equal_its_sympy_expressions():
 def test_evaluate_terms_columns_are_the_printed_terms():
     q, qd = box_states(4, seed=12)
     cols = evaluate_terms(q, qd)
-    values = {s: sp.Float(v, 30) for s, v in S.parameter_values(PARAMS).items()}
+    values = {s: sp.Float(v, 30) for s, v in S._parameter_values(PARAMS).items()}
     for entry, terms in paper_terms().items():
         assert cols[entry].shape == (4, len(terms))
         for n, ((a, b), (c, d)) in enumerate(zip(q, qd)):
@@ -199,13 +201,13 @@ def test_every_symbol_has_a_dimension():
 
 def test_derived_layout_sums_to_derived_entries():
     q, qd = box_states(5, seed=13)
-    values = {s: sp.Float(v, 30) for s, v in S.parameter_values(PARAMS).items()}
+    values = {s: sp.Float(v, 30) for s, v in S._parameter_values(PARAMS).items()}
     for entry in ENTRIES:
-        layout = derived_entry_in_auxiliaries(entry).xreplace({s: e for s, (_, e) in AUXILIARY.items()})
+        layout = _derived_entry_in_auxiliaries(entry).xreplace({s: e for s, (_, e) in AUXILIARY.items()})
         for (a, b), (c, d) in zip(q, qd):
             state = {S.d1: a, S.d3: b, S.d1dot: c, S.d3dot: d}
             x = float(layout.xreplace(values).evalf(30, subs=state))
-            y = float(derived_entry(entry).xreplace(values).evalf(30, subs=state))
+            y = float(_derived_entry(entry).xreplace(values).evalf(30, subs=state))
             assert x == pytest.approx(y, rel=SELF_RTOL), entry
 
 

@@ -15,7 +15,7 @@ from ppm_pin.paper.symbolic import symbols as S
 CALLS: list = []
 
 
-@cache.disk_cached
+@cache._disk_cached
 def _expensive(kind: str, params=None):
     """A stand-in derivation: records each real evaluation."""
     CALLS.append((kind, params))

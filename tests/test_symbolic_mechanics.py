@@ -72,7 +72,7 @@ def kane_functions():
         velocity_constraints=[u3 - u1 + 2 * S.l * sp.sin(th) * w],
     )
     kane.kanes_equations(bodies, loads)
-    values = S.parameter_values()
+    values = S._parameter_values()
     args = (q1, q3, th, u1, u3, w, F1, F3)
     mass = sp.lambdify(args, kane.mass_matrix.subs(values), "numpy", cse=True)
     forcing = sp.lambdify(args, kane.forcing.subs(values), "numpy", cse=True)
@@ -83,8 +83,8 @@ def _reduced(kane_functions, q, qd):
     """M and C in [d1, d3] from Kane's full equations: M^-1 from unit forces, C = -M qdd(F = 0)."""
     mass, forcing = kane_functions
     (a, b), (da, db) = q, qd
-    th = np.arccos((b - a) / (2 * S.parameter_values()[S.l]))
-    w = (da - db) / (2 * S.parameter_values()[S.l] * np.sin(th))  # velocity constraint
+    th = np.arccos((b - a) / (2 * S._parameter_values()[S.l]))
+    w = (da - db) / (2 * S._parameter_values()[S.l] * np.sin(th))  # velocity constraint
 
     def qdd(f1, f3):
         args = (a, b, th, da, db, w, f1, f3)

@@ -7,7 +7,7 @@ import sympy as sp
 from ppm_pin.cli import main
 from ppm_pin.paper.symbolic import AUXILIARY, ENTRIES, render
 from ppm_pin.paper.symbolic.codegen import HEADER_NAME, SOURCE_NAME
-from ppm_pin.paper.symbolic.programs import model_entries
+from ppm_pin.paper.symbolic.programs import _model_entries
 from ppm_pin.paper.symbolic.terms import TermSet
 
 
@@ -34,9 +34,9 @@ def test_pretty_and_markdown_blocks():
 def test_layout_terms_sum_to_entries_symbolically():
     """The rendered terms (auxiliaries expanded) add up exactly to the entries the numeric models compile."""
     for kind in render.MODEL_KINDS:
-        rendered = render.model_terms(kind)
+        rendered = render._model_terms(kind)
         terms = TermSet.from_terms(rendered, AUXILIARY)
-        entries = model_entries(kind)
+        entries = _model_entries(kind)
         for entry in ENTRIES:
             total = terms.expand_auxiliaries(sp.Add(*(t.expr for t in terms.terms[entry])))
             assert sp.simplify(total - entries[entry]) == 0, (kind, entry)

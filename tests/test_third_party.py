@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from ppm_pin.description import LoopClosure
-from ppm_pin.description.example_robots import example_robot_urdf, robots_dir
+from ppm_pin.description.example_robots import _robots_dir, example_robot_urdf
 from ppm_pin.errors import AssemblyError, DescriptionError
 from ppm_pin.models import ClosedChainModel
 
@@ -18,7 +18,7 @@ RTOL = 1e-10
 
 
 def test_robots_folder_is_found_through_the_distribution():
-    assert (robots_dir() / "ur_description").is_dir()
+    assert (_robots_dir() / "ur_description").is_dir()
     with pytest.raises(DescriptionError, match="unknown example robot 'atlas'; known:"):
         example_robot_urdf("atlas")
 

@@ -25,7 +25,7 @@ import ppm_pin
 from ppm_pin.errors import ArgumentTypeError, ParameterError, UnvalidatedModelError
 from ppm_pin.validation.checks import CHECK_KINDS, DEFAULT_TOLERANCE, DIFFERENCE_TOL, Tolerances
 from ppm_pin.validation.gate import approve
-from ppm_pin.validation.inertial_attribution import body_labels, inertial_parameters, reduced_regressor
+from ppm_pin.validation.inertial_attribution import _body_labels, _inertial_parameters, _reduced_regressor
 from ppm_pin.validation.validator import validate
 
 from . import chain_closed_forms as cf
@@ -81,7 +81,7 @@ def references(chains):
 
 def _changed(chain, body: str, *, mass: float = 1.0, inertia: float = 1.0, name: str):
     """``chain`` with one body's mass (centre of mass and inertia at it kept) or rotational inertia scaled."""
-    labels = body_labels(chain.model)
+    labels = _body_labels(chain.model)
     out = [pin.Inertia(i) for i in chain.body_inertias()]
     j = labels.index(body)
     old = out[j]
@@ -362,10 +362,10 @@ def test_the_reduced_regressor_is_the_inverse_dynamics(key, references):
     chain = references[key]
     report = validate(chain, chain, n_states=24, seed=SEED)  # its states: closed, nonsingular
     x, u, a = report.sample.q, report.sample.v, report.sample.a
-    A = reduced_regressor(chain, x, u, a)
+    A = _reduced_regressor(chain, x, u, a)
     F = chain.inverse_dynamics(x, u, a)
     np.testing.assert_allclose(
-        A @ inertial_parameters(chain.model), F, rtol=0, atol=ROUNDING * np.abs(F).max()
+        A @ _inertial_parameters(chain.model), F, rtol=0, atol=ROUNDING * np.abs(F).max()
     )
 
 

@@ -10,8 +10,14 @@ from ppm_pin.errors import ParameterError
 from ppm_pin.paper.models.closed_form import ENTRIES, ENTRY_UNITS
 from ppm_pin.paper.symbolic.symbols import I2, SYMBOL_DIMENSIONS, d1dot, l, m2, mp, r2, theta2
 from ppm_pin.paper.validation import SampleSpec, sample_states
-from ppm_pin.paper.validation.conventions import RowConvention, detect_convention
-from ppm_pin.paper.validation.dimensions import FORCE, MASS, DimensionIssue, dimension_of, format_dimension
+from ppm_pin.paper.validation.conventions import RowConvention, _detect_convention
+from ppm_pin.paper.validation.dimensions import (
+    _FORCE,
+    _MASS,
+    _DimensionIssue,
+    _format_dimension,
+    dimension_of,
+)
 from ppm_pin.paper.validation.reference_data import reference_data
 from ppm_pin.validation.statistics import entry_statistics, entry_values, motion_statistics
 
@@ -98,28 +104,28 @@ def test_convention_detection_on_exact_data(params):
     s = sample_states(params, SampleSpec(n_states=200, grid=0, seed=9))
     ref = entry_values(*model.dynamics(s.q, s.qd))
     scales = {e: float(np.sqrt(np.mean(ref[e] ** 2))) for e in ENTRIES}
-    conv, _ = detect_convention(ref, ref, scales)
+    conv, _ = _detect_convention(ref, ref, scales)
     assert conv.is_identity
     flipped = RowConvention(signs=(1, -1)).apply(ref)  # its own inverse
-    conv, ev = detect_convention(ref, flipped, scales)
+    conv, ev = _detect_convention(ref, flipped, scales)
     assert conv == RowConvention(signs=(1, -1))
     assert ev["mass_matrix_antisymmetry_defect"] < EXACT < ev["mass_matrix_symmetry_defect"]
     # A row that is simply wrong (not a sign or an order) is not called a convention.
     garbage = dict(ref, M21=ref["M21"] * 3.0, M22=ref["M22"] * 0.2, C2=ref["C2"] + 1.0)
-    conv, _ = detect_convention(ref, garbage, scales)
+    conv, _ = _detect_convention(ref, garbage, scales)
     assert conv.is_identity
 
 
 def test_dimensions_of_printed_terms():
-    assert dimension_of(m2 * r2**2 / l, SYMBOL_DIMENSIONS) != MASS
-    assert format_dimension(dimension_of(m2 * r2**2 / l, SYMBOL_DIMENSIONS)) == "kg m"
-    assert dimension_of((m2 * r2**2 + I2) / (4 * l**2 * sp.sin(theta2) ** 2), SYMBOL_DIMENSIONS) == MASS
-    assert dimension_of(mp * d1dot**2 / l, SYMBOL_DIMENSIONS) == FORCE
-    with pytest.raises(DimensionIssue, match="summands of different dimensions"):
+    assert dimension_of(m2 * r2**2 / l, SYMBOL_DIMENSIONS) != _MASS
+    assert _format_dimension(dimension_of(m2 * r2**2 / l, SYMBOL_DIMENSIONS)) == "kg m"
+    assert dimension_of((m2 * r2**2 + I2) / (4 * l**2 * sp.sin(theta2) ** 2), SYMBOL_DIMENSIONS) == _MASS
+    assert dimension_of(mp * d1dot**2 / l, SYMBOL_DIMENSIONS) == _FORCE
+    with pytest.raises(_DimensionIssue, match="summands of different dimensions"):
         dimension_of(m2 * r2 + I2, SYMBOL_DIMENSIONS)
-    with pytest.raises(DimensionIssue, match="sin of an argument"):
+    with pytest.raises(_DimensionIssue, match="sin of an argument"):
         dimension_of(sp.sin(l), SYMBOL_DIMENSIONS)
-    with pytest.raises(DimensionIssue, match="no dimension"):
+    with pytest.raises(_DimensionIssue, match="no dimension"):
         dimension_of(sp.Symbol("zeta"), SYMBOL_DIMENSIONS)
 
 

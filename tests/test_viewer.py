@@ -25,7 +25,7 @@ from ppm_pin.cli import main
 from ppm_pin.errors import ActuatorRangeError, InputShapeError, TrajectoryError
 from ppm_pin.paper.control import paper_move
 from ppm_pin.paper.experiment import PAPER_EXPERIMENT
-from ppm_pin.paper.viewer import MechanismViewer, export_html, show, workspace_outline
+from ppm_pin.paper.viewer import MechanismViewer, _workspace_outline, export_html, show
 
 from .states import box_corners_and_centre, box_states
 
@@ -73,7 +73,7 @@ def scene_commands(html: str) -> list[dict]:
 
 # ---------------------------------------------------------------- workspace
 def test_workspace_outline_is_the_image_of_the_box_boundary(params):
-    outline = workspace_outline(params, points_per_edge=40)
+    outline = _workspace_outline(params, points_per_edge=40)
     assert outline.shape == (160, 2)
     q = inverse_kinematics(outline, params)  # eq. (2): back onto the actuator box
     lo, hi = np.array(params.actuator_lower), np.array(params.actuator_upper)
@@ -87,7 +87,7 @@ def test_workspace_outline_is_the_image_of_the_box_boundary(params):
 def test_workspace_outline_encloses_every_reachable_point(params):
     from matplotlib.path import Path as Polygon
 
-    polygon = Polygon(workspace_outline(params))
+    polygon = Polygon(_workspace_outline(params))
     q, _ = box_states(500, seed=6, params=params, margin=1e-4)
     assert np.all(polygon.contains_points(forward_kinematics(q, params)))
     outside = forward_kinematics(box_corners_and_centre(params)[4], params) + [0.0, 0.05]
@@ -96,7 +96,7 @@ def test_workspace_outline_encloses_every_reachable_point(params):
 
 def test_workspace_outline_rejects_too_few_points(params):
     with pytest.raises(InputShapeError, match="points_per_edge"):
-        workspace_outline(params, points_per_edge=1)
+        _workspace_outline(params, points_per_edge=1)
 
 
 # ------------------------------------------------------------ posed scene

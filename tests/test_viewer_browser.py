@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from ppm_pin.cli import main
-from ppm_pin.paper.viewer import CAMERA_FOV_DEG, COLOURS, SCENE_ROOT, MechanismViewer
+from ppm_pin.paper.viewer import _CAMERA_FOV_DEG, _COLOURS, SCENE_ROOT, MechanismViewer
 
 from .browser import colour_mask, find_chromium, load_rgb, screenshot
 
@@ -117,7 +117,7 @@ def orange_centroid_x(rgb: np.ndarray) -> float:
 
 def expected_shift_px(rgb: np.ndarray, camera_distance: float) -> float:
     # Pinhole camera looking down, its vertical field of view over the image height.
-    focal_px = 0.5 * rgb.shape[0] / math.tan(math.radians(0.5 * CAMERA_FOV_DEG))
+    focal_px = 0.5 * rgb.shape[0] / math.tan(math.radians(0.5 * _CAMERA_FOV_DEG))
     return focal_px * SHIFT / (camera_distance - LINK_TOP_Z)
 
 
@@ -162,7 +162,9 @@ def assert_moved_right(before: np.ndarray, after: np.ndarray, camera_distance: f
 
 def test_the_background_is_not_mistaken_for_the_mechanism():
     # The classifier itself: background colours never count, the URDF colours do.
-    swatch = np.array([[[int(255 * c) for c in COLOURS[k]] for k in ("background_top", "background_bottom")]])
+    swatch = np.array(
+        [[[int(255 * c) for c in _COLOURS[k]] for k in ("background_top", "background_bottom")]]
+    )
     assert not colour_mask(swatch, LINK_ORANGE, COLOUR_TOLERANCE).any()
     assert not colour_mask(swatch, SLIDER_BLUE, COLOUR_TOLERANCE).any()
     shaded = np.array([[[int(0.6 * 255 * c) for c in LINK_ORANGE]]])  # orange in half shadow

@@ -19,12 +19,12 @@ import pytest
 from ppm_pin.errors import ViewerError
 from ppm_pin.paper.viewer import (
     _ASSUMED_ASPECT,
+    _CAMERA_FOV_DEG,
     _LEGEND_PX_PER_M,
     _LEGEND_SIZE,
-    CAMERA_FOV_DEG,
-    SCALE_BAR_LENGTH,
+    _SCALE_BAR_LENGTH,
     MechanismViewer,
-    legend_image,
+    _legend_image,
 )
 
 SCALE_BAR_PX_TOL = 3  # [px] the bar's drawn length vs SCALE_BAR_LENGTH at the texture's resolution
@@ -55,7 +55,7 @@ def view(params):
 def test_legend_scale_bar_is_its_length_at_the_card_scale():
     from matplotlib.image import imread
 
-    rgb = imread(io.BytesIO(legend_image()))[..., :3]
+    rgb = imread(io.BytesIO(_legend_image()))[..., :3]
     assert rgb.shape[1] == pytest.approx(_LEGEND_SIZE[0] * _LEGEND_PX_PER_M, abs=1)
     black = np.all(rgb < 0.1, axis=-1)
     # The bar is the longest horizontal run of black pixels in the right-hand column.
@@ -65,13 +65,13 @@ def test_legend_scale_bar_is_its_length_at_the_card_scale():
         edges = np.flatnonzero(np.diff(np.concatenate([[0], row.astype(int), [0]])))
         runs = edges[1::2] - edges[::2]
         longest = max(longest, int(runs.max()) if runs.size else 0)
-    assert longest == pytest.approx(SCALE_BAR_LENGTH * _LEGEND_PX_PER_M, abs=SCALE_BAR_PX_TOL)
+    assert longest == pytest.approx(_SCALE_BAR_LENGTH * _LEGEND_PX_PER_M, abs=SCALE_BAR_PX_TOL)
 
 
 def _in_view(view, xy) -> bool:
     """Is world point xy [m] (plane of motion) inside the default camera's view at aspect 4:3?"""
     rel = np.asarray(xy) - view.scene_offset[:2]
-    half_tan = np.tan(np.radians(0.5 * CAMERA_FOV_DEG))
+    half_tan = np.tan(np.radians(0.5 * _CAMERA_FOV_DEG))
     return bool(
         abs(rel[1]) <= half_tan * view.camera_distance
         and abs(rel[0]) <= half_tan * _ASSUMED_ASPECT * view.camera_distance
@@ -79,10 +79,10 @@ def _in_view(view, xy) -> bool:
 
 
 def test_base_origin_workspace_and_legend_are_in_the_default_view(view, params):
-    from ppm_pin.paper.viewer import workspace_outline
+    from ppm_pin.paper.viewer import _workspace_outline
 
     assert _in_view(view, [0.0, 0.0])  # the base triad at O
-    for point in workspace_outline(params):
+    for point in _workspace_outline(params):
         assert _in_view(view, point)
     half_w, half_h = 0.5 * np.array(_LEGEND_SIZE)
     for corner in ([-half_w, -half_h], [half_w, half_h]):
@@ -90,16 +90,16 @@ def test_base_origin_workspace_and_legend_are_in_the_default_view(view, params):
 
 
 def test_workspace_outline_is_a_band_in_a_colour_apart_from_the_platform(view):
-    from ppm_pin.paper.viewer import _WORKSPACE_BAND, COLOURS, _workspace_band, workspace_outline
+    from ppm_pin.paper.viewer import _COLOURS, _WORKSPACE_BAND, _workspace_band, _workspace_outline
 
-    outline_pts = workspace_outline(view.params)
+    outline_pts = _workspace_outline(view.params)
     vertices, faces = _workspace_band(outline_pts, _WORKSPACE_BAND, 0.0)
     n = len(outline_pts)
     widths = np.linalg.norm(vertices[n:, :2] - vertices[:n, :2], axis=1)
     np.testing.assert_allclose(widths, _WORKSPACE_BAND, rtol=1e-12)
     np.testing.assert_allclose(0.5 * (vertices[n:, :2] + vertices[:n, :2]), outline_pts, atol=1e-15)
     assert faces.shape == (2 * n, 3)
-    platform, outline = np.array(COLOURS["platform"][:3]), np.array(COLOURS["workspace"][:3])
+    platform, outline = np.array(_COLOURS["platform"][:3]), np.array(_COLOURS["workspace"][:3])
     assert np.linalg.norm(platform - outline) > 0.5  # was a dark green on the green platform
 
 

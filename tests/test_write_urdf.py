@@ -9,7 +9,7 @@ import pytest
 from ppm_pin import Parameters
 from ppm_pin.description import read_description
 from ppm_pin.errors import ArgumentTypeError, OutputPathError
-from ppm_pin.paper.urdf import urdf_string, write_urdf
+from ppm_pin.paper.urdf import _urdf_string, write_urdf
 
 
 @pytest.mark.parametrize("params", ["paper", 1.0, {"l": 0.05}], ids=["text", "number", "dict"])
@@ -61,6 +61,6 @@ def test_proc_is_a_typed_error():
 def test_written_file_reads_back_with_the_given_parameters(tmp_path):
     p = Parameters.paper().replace(mp=0.5)
     path = write_urdf(tmp_path / "ppm.urdf", p)
-    assert path.read_text() == urdf_string(p) != urdf_string()
+    assert path.read_text() == _urdf_string(p) != _urdf_string()
     desc = read_description(path)
     assert desc.format == "urdf+" and len(desc.closures) >= 1

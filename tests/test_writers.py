@@ -22,9 +22,9 @@ import pytest
 import ppm_pin
 from ppm_pin.cli import main
 from ppm_pin.description.examples import example_file
-from ppm_pin.description.writers import mjcf_string, urdf_plus_string
+from ppm_pin.description.writers import _urdf_plus_string, mjcf_string
 from ppm_pin.errors import ArgumentTypeError, DescriptionError, OutputExistsError
-from ppm_pin.models.saving import description_of
+from ppm_pin.models.saving import _description_of
 from ppm_pin.paper.models.mujoco_model import STIFFEST_SOLIMP, STIFFEST_SOLREF, STIFFEST_TIMESTEP
 from ppm_pin.paper.urdf import PAPER_URDF
 
@@ -45,9 +45,9 @@ HERE = generate.HERE
 
 def _cassie() -> Path | None:
     try:
-        from ppm_pin.description.example_robots import robots_dir
+        from ppm_pin.description.example_robots import _robots_dir
 
-        path = robots_dir() / "cassie_description" / "robots" / "cassie.sdf"
+        path = _robots_dir() / "cassie_description" / "robots" / "cassie.sdf"
     except ppm_pin.PPMError:
         return None
     return path if path.is_file() else None
@@ -398,14 +398,14 @@ def test_format_and_arguments_are_checked(tmp_path):
 
 def test_a_ball_joint_is_refused_in_urdf_and_written_in_mjcf():
     """URDF has no ball joint: the URDF+ writer names the joint and the format that has one."""
-    desc = description_of(loaded("ballrod.xml"))
+    desc = _description_of(loaded("ballrod.xml"))
     model = pin.Model()
     j = model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
     model.appendBodyToJoint(j, pin.Inertia.FromSphere(1.0, 0.1), pin.SE3.Identity())
     model.addBodyFrame("rod", j, pin.SE3.Identity(), 0)
     ball = type(desc)(model=model, actuated_joints=None)
     with pytest.raises(DescriptionError, match=r"joint 'ball' .*no ball joint; write MJCF"):
-        urdf_plus_string(ball)
+        _urdf_plus_string(ball)
     assert '<joint name="ball" type="ball"/>' in mjcf_string(ball)
 
 

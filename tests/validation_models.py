@@ -108,5 +108,5 @@ def parse(text: str) -> sp.Expr:
     """A correction printed by the harness, read back in the project's symbols (with their assumptions)."""
     from ppm_pin.paper.symbolic import symbols as S
 
-    names = {s.name: s for s in S.STATE_SYMBOLS + S.PARAMETER_SYMBOLS + S.AUXILIARY_SYMBOLS}
+    names = {s.name: s for s in S.STATE_SYMBOLS + S._PARAMETER_SYMBOLS + S._AUXILIARY_SYMBOLS}
     return sp.sympify(text, locals=names)

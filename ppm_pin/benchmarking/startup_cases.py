@@ -18,7 +18,7 @@ import sys
 
 from .core import BenchContext, Case, Check, Prepared, Target
 
-__all__ = ["startup_case", "startup_cases"]
+__all__ = ["startup_cases"]
 
 _STARTUP_LIMIT_NS = 0.5e9
 """The start-up target of ``ppm-pin -h`` and ``ppm-pin info`` [ns] (0.5 s wall)."""
@@ -44,7 +44,7 @@ def _run(argv: list[str]) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, *argv], capture_output=True, text=True, env=env, timeout=120)
 
 
-def startup_case(ctx: BenchContext, which: str) -> Prepared:
+def _startup_case(ctx: BenchContext, which: str) -> Prepared:
     """A fresh process running ``which`` (``help``, ``info`` or ``floor``), checked by its output."""
     argv, expected = _COMMANDS[which]
     done = _run(argv)
@@ -71,7 +71,7 @@ def startup_cases() -> list[Case]:
             f"startup_{which}",
             label,
             "run",
-            functools.partial(startup_case, which=which),
+            functools.partial(_startup_case, which=which),
             heavy=True,
             target=None if which == "floor" else STARTUP_TARGET,
         )

@@ -10,13 +10,13 @@ import sys
 
 from .arguments import UsageError, _add_n_states, integer
 from .common import _is_quiet, _json_target, log
-from .outputs import OutputFile
+from .outputs import _OutputFile
 from .robot_files import (
     _add_load_options,
     _checked_file,
     _load_file,
 )
-from .terminal import _progress_bar, step_callback
+from .terminal import _progress_bar, _step_callback
 
 
 def add_bench(p: argparse.ArgumentParser) -> None:
@@ -79,7 +79,7 @@ def add_bench(p: argparse.ArgumentParser) -> None:
 
 
 def run_bench(args: argparse.Namespace) -> int:
-    md_file = None if args.markdown is None else OutputFile(args.markdown, "--markdown", args.force)
+    md_file = None if args.markdown is None else _OutputFile(args.markdown, "--markdown", args.force)
     json_out = _json_target(args)
     from ..benchmarking import BenchConfig, run_benchmarks, to_json, to_markdown
 
@@ -120,7 +120,7 @@ def run_bench(args: argparse.Namespace) -> int:
     )
     log.info("checking, then timing, every row (%s)", "quick sizes" if args.quick else "full sizes")
     with _progress_bar("bench", None, "step", _is_quiet(args)) as bar:
-        result = run_benchmarks(config, cases=cases, progress=step_callback(bar, log.debug))
+        result = run_benchmarks(config, cases=cases, progress=_step_callback(bar, log.debug))
     if args.closed_form_detail:
         from ..benchmarking.closed_form_detail import closed_form_detail
         from ..errors import BenchmarkUnavailableError

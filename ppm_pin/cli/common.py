@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import sys
 
-from .outputs import OutputFile
+from .outputs import _OutputFile
 from .terminal import _dump_json
 
 __all__ = ["log"]
@@ -29,14 +29,14 @@ def _emit_json(args, data) -> bool:
     return False
 
 
-def _json_target(args) -> OutputFile | None:
+def _json_target(args) -> _OutputFile | None:
     """The ``--json PATH`` file, checked before the run (None for stdout or no ``--json``)."""
     if args.json in (None, "-"):
         return None
-    return OutputFile(args.json, "--json", args.force)
+    return _OutputFile(args.json, "--json", args.force)
 
 
-def _write_json_target(target: OutputFile | None, data) -> None:
+def _write_json_target(target: _OutputFile | None, data) -> None:
     """Write ``data`` as JSON into the ``--json PATH`` file (nothing when there is none)."""
     if target is not None:
         target.write_text(_dump_json(data) + "\n")

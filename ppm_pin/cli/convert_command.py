@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from .common import log
-from .outputs import OutputFile
+from .outputs import _OutputFile
 from .robot_files import _add_load_options, _load_file
 
 _CONVERT_FORMATS = ("urdf+", "mjcf")
@@ -44,7 +44,7 @@ def run_convert(args: argparse.Namespace) -> int:
         from .arguments import UsageError
 
         raise UsageError(f"FILE {args.file}: no such file")
-    target = OutputFile(args.out, "OUT", args.force)
+    target = _OutputFile(args.out, "OUT", args.force)
     model = _load_file(args.file, args)
     with target.staged() as tmp:
         save(model, tmp, format=fmt)

@@ -125,7 +125,7 @@ def _clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str 
     from ..errors import PPMError, UnvalidatedModelError
     from ..validation import approve, validate
     from ..validation import override as let_through
-    from .user_model import _is_model_spec, load_user_model
+    from .user_model import _is_model_spec, _load_user_model
 
     spec = model
     if spec in (None, "reference"):
@@ -134,7 +134,7 @@ def _clear_file_model(args: argparse.Namespace, plant, file: str, *, model: str 
         candidate = _load_file(file, args)
         candidate.name = f"{file} (its own Pinocchio model)"
     elif _is_model_spec(spec):
-        candidate = load_user_model(spec)
+        candidate = _load_user_model(spec)
     else:
         raise UsageError(
             f"--model {spec}: with FILE the controller model is 'reference' (the file's own) or your own "

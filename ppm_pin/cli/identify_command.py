@@ -11,7 +11,7 @@ import json
 from .arguments import UsageError, _add_n_states, integer
 from .closed_loop import _add_backend, _check_scheduler, _run_identification
 from .common import _emit_json, _is_quiet, _json_target, _write_json_target, log
-from .outputs import OutputFolder
+from .outputs import _OutputFolder
 
 
 def add_identify(p: argparse.ArgumentParser) -> None:
@@ -65,7 +65,7 @@ def add_identify(p: argparse.ArgumentParser) -> None:
 
 
 def run_identify(args: argparse.Namespace) -> int:
-    folder = OutputFolder(args.output, "--output", args.force)
+    folder = _OutputFolder(args.output, "--output", args.force)
     folder.check(["identification.md", "identification.json"])
     json_out = _json_target(args)
     from ..paper.control.identification import SearchSettings

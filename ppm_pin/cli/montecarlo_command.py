@@ -9,7 +9,7 @@ import argparse
 from .arguments import UsageError, integer, real
 from .closed_loop import _add_backend, _add_encoder, _add_horizon_ms, _add_wn_hz, _add_zeta, _check_scheduler
 from .common import _cleared_derived_model, _emit_json, _is_quiet, _json_target, _write_json_target, log
-from .outputs import OutputFolder
+from .outputs import _OutputFolder
 from .terminal import _count_callback, _progress_bar
 
 
@@ -69,7 +69,7 @@ def _montecarlo_file(args: argparse.Namespace) -> int:
     if given:
         raise UsageError(f"{', '.join(given)}: apply to the paper's robot, not to a FILE ({args.file})")
     backend = _check_scheduler(args)
-    folder = OutputFolder(args.output, "--output", args.force)
+    folder = _OutputFolder(args.output, "--output", args.force)
     folder.check(["montecarlo.png", "montecarlo.json", "montecarlo.md"])
     json_out = _json_target(args)
     plant = _load_file(args.file, args)
@@ -136,7 +136,7 @@ def run_montecarlo(args: argparse.Namespace) -> int:
     ]
     if file_only:
         raise UsageError(f"{', '.join(file_only)}: allowed only with a FILE")
-    folder = OutputFolder(args.output, "--output", args.force)
+    folder = _OutputFolder(args.output, "--output", args.force)
     folder.check(["montecarlo.png", "montecarlo.json", "montecarlo.md"])
     json_out = _json_target(args)
     import numpy as np

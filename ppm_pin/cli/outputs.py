@@ -29,9 +29,9 @@ from pathlib import Path
 
 from .arguments import UsageError
 
-__all__ = ["MANIFEST_NAME", "OutputFile", "OutputFolder"]
+__all__: list[str] = []
 
-MANIFEST_NAME = ".ppm-pin-manifest.json"
+_MANIFEST_NAME = ".ppm-pin-manifest.json"
 """The manifest the CLI keeps in each folder it writes into."""
 
 _STAGING_PREFIX = ".ppm-pin-staging-"
@@ -55,7 +55,7 @@ def _probe_writable(folder: Path, option: str, shown: str) -> None:
         raise UsageError(f"{option} {shown}: cannot write into {folder} ({exc.strerror})") from None
 
 
-class OutputFolder:
+class _OutputFolder:
     """A folder the CLI writes results into (created with its parents if missing).
 
     Args:
@@ -87,7 +87,7 @@ class OutputFolder:
 
     @property
     def manifest_path(self) -> Path:
-        return self.path / MANIFEST_NAME
+        return self.path / _MANIFEST_NAME
 
     def _read_manifest(self) -> dict[str, str]:
         try:
@@ -213,7 +213,7 @@ class OutputFolder:
         return self.path / Path(paths).relative_to(stage)
 
 
-class OutputFile:
+class _OutputFile:
     """A single file the CLI writes (its folder must exist); checked like :class:`OutputFolder`."""
 
     def __init__(self, path, option: str, force: bool = False) -> None:
@@ -233,7 +233,7 @@ class OutputFile:
             raise UsageError(
                 f"{option} {text}: {parent} is not a folder; allowed: a file in an existing folder"
             )
-        self.folder = OutputFolder(parent, option, force, create=False, shown=text)
+        self.folder = _OutputFolder(parent, option, force, create=False, shown=text)
         self.folder.check([self.path.name])
 
     def write_text(self, text: str) -> Path:

@@ -16,8 +16,8 @@ from .closed_loop import (
     _run_identification,
 )
 from .common import _emit_json, _is_quiet, _json_target, _write_json_target, log
-from .outputs import OutputFolder
-from .terminal import _progress_bar, step_callback
+from .outputs import _OutputFolder
+from .terminal import _progress_bar, _step_callback
 
 
 def add_reproduce(p: argparse.ArgumentParser) -> None:
@@ -59,7 +59,7 @@ def add_reproduce(p: argparse.ArgumentParser) -> None:
 def run_reproduce(args: argparse.Namespace) -> int:
     import time
 
-    folder = OutputFolder(args.output, "--output", args.force)
+    folder = _OutputFolder(args.output, "--output", args.force)
     folder.check(["report.md", "report.json"])
     if args.identify:
         folder.check(["identification/identification.md", "identification/identification.json"])
@@ -101,7 +101,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     log.info("1/3 validation of the controller models (harness)")
     with _progress_bar("validating", None, "model", _is_quiet(args)) as bar:
         cleared = controller_models(
-            args.models, params, n_states=args.n_states, progress=step_callback(bar, log.debug)
+            args.models, params, n_states=args.n_states, progress=_step_callback(bar, log.debug)
         )
     for c in cleared:
         log.info("  %s", c.approval.label)
@@ -114,7 +114,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
             wn_hz=args.wn_hz,
             horizon=args.horizon_ms * 1e-3,
             force_constant=args.force_constant,
-            progress=step_callback(bar, log.debug),
+            progress=_step_callback(bar, log.debug),
         )
     from ..paper.control.loop_study import LOOP_STUDY_EFFECTS, loop_study, study_gains
 

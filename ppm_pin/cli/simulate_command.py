@@ -22,8 +22,8 @@ from .closed_loop import (
     _check_horizon,
 )
 from .common import _emit_json, _is_quiet, _json_target, _write_json_target, log
-from .outputs import OutputFolder
-from .terminal import _fraction_callback, _progress_bar, fmt, step_callback, table
+from .outputs import _OutputFolder
+from .terminal import _fraction_callback, _progress_bar, _step_callback, fmt, table
 
 
 def add_simulate(p: argparse.ArgumentParser) -> None:
@@ -316,7 +316,7 @@ def run_simulate(args: argparse.Namespace) -> int:
             f"--model {args.model}: a model of your own drives a FILE's mechanism (simulate FILE --model ...); "
             "for the paper's robot choose a built-in model"
         )
-    folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
+    folder = None if args.output is None else _OutputFolder(args.output, "--output", args.force)
     if folder is not None:
         folder.check(["report.md", "report.json"])
     json_out = _json_target(args)
@@ -333,7 +333,7 @@ def run_simulate(args: argparse.Namespace) -> int:
             params,
             on_failure="override" if args.override else "raise",
             reason=args.override or "",
-            progress=step_callback(bar, log.debug),
+            progress=_step_callback(bar, log.debug),
         )[0]
     log.info("simulating %g ms with %s", plan["horizon"] * 1e3, cleared.approval.label)
     with warnings.catch_warnings():
@@ -415,7 +415,7 @@ def _simulate_file(args: argparse.Namespace) -> int:
     given = [k for k, v in paper_only.items() if v]
     if given:
         raise UsageError(f"{', '.join(given)}: apply to the paper's robot, not to a FILE ({args.file})")
-    folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
+    folder = None if args.output is None else _OutputFolder(args.output, "--output", args.force)
     if folder is not None:
         folder.check(["move.md", "move.json", "move_tracking.png"])
     json_out = _json_target(args)

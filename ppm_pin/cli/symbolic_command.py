@@ -8,7 +8,7 @@ import argparse
 
 from .arguments import model_name
 from .common import _emit_json, _json_target, _write_json_target, log
-from .outputs import OutputFolder
+from .outputs import _OutputFolder
 
 SYMBOLIC_MODELS = ("paper-printed", "derived", "both")
 """What ``ppm-pin symbolic`` prints: the two models with closed forms, or both."""
@@ -29,7 +29,7 @@ def add_symbolic(p: argparse.ArgumentParser) -> None:
 
 
 def run_symbolic(args: argparse.Namespace) -> int:
-    folder = None if args.emit_c is None else OutputFolder(args.emit_c, "--emit-c", args.force)
+    folder = None if args.emit_c is None else _OutputFolder(args.emit_c, "--emit-c", args.force)
     json_out = _json_target(args)
     if folder is not None:
         from ..paper.symbolic.codegen import HEADER_NAME, SOURCE_NAME

@@ -24,7 +24,7 @@ import sys
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 
-__all__ = ["cli_logging", "fmt", "step_callback", "table"]
+__all__ = ["cli_logging", "fmt", "table"]
 
 log = logging.getLogger("ppm_pin.cli")
 
@@ -130,7 +130,7 @@ def _count_callback(bar) -> Callable[[int, int], None]:
 _STEP = re.compile(r"^\[(\d+)/(\d+)\]\s*")
 
 
-def step_callback(bar, log_text: Callable[[str], None] | None = None) -> Callable[[str], None]:
+def _step_callback(bar, log_text: Callable[[str], None] | None = None) -> Callable[[str], None]:
     """A ``progress(text)`` callback for texts ``"[i/n] what"``: step i of n on ``bar``, ``what`` beside it.
 
     A text without the ``[i/n]`` prefix counts as the next step. Every text also goes to

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from .common import log
-from .outputs import OutputFile
+from .outputs import _OutputFile
 
 URDF_FILE = "ppm.urdf"
 """Default file of ``ppm-pin urdf``, in the current folder."""
@@ -22,7 +22,7 @@ def add_urdf(p: argparse.ArgumentParser) -> None:
 
 
 def run_urdf(args: argparse.Namespace) -> int:
-    target = OutputFile(args.output, "--output", args.force)
+    target = _OutputFile(args.output, "--output", args.force)
     from ..paper.urdf import write_urdf
 
     with target.staged() as tmp:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from .arguments import UsageError
 
-__all__ = ["load_user_model"]
+__all__: list[str] = []
 
 _MODULE_PREFIX = "ppm_pin_user_model_"
 
@@ -55,7 +55,7 @@ def _module(source: str, flag: str):
         raise UsageError(f"{flag} {source}: importing it raised {type(exc).__name__}: {exc}") from exc
 
 
-def load_user_model(spec: str, flag: str = "--model"):
+def _load_user_model(spec: str, flag: str = "--model"):
     """The model ``spec`` names (see the module docstring); :class:`UsageError` if it cannot be had."""
     from ..models.interface import MODEL_METHODS
 

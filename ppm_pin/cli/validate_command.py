@@ -10,7 +10,7 @@ import math
 
 from .arguments import UsageError, _add_n_states, real
 from .common import _emit_json, _is_quiet, _json_target, _write_json_target, log
-from .outputs import OutputFolder
+from .outputs import _OutputFolder
 from .robot_files import (
     _add_load_options,
     _checked_file,
@@ -97,7 +97,7 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
     from ..errors import PPMError
     from ..validation.sampling import DEFAULT_CHAIN_SPAN
     from ..validation.validator import validate
-    from .user_model import _is_model_spec, load_user_model
+    from .user_model import _is_model_spec, _load_user_model
 
     if not _is_model_spec(args.model):
         raise UsageError(
@@ -106,8 +106,8 @@ def _validate_against_file(args: argparse.Namespace, json_out) -> int:
         )
     reference_file = _checked_file(args, "--reference")
     assert reference_file is not None  # run_validate calls this only when --reference (or FILE) is given
-    folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
-    candidate = load_user_model(args.model)
+    folder = None if args.output is None else _OutputFolder(args.output, "--output", args.force)
+    candidate = _load_user_model(args.model)
     reference = _load_file(reference_file, args)
     reference.name = f"{reference_file} (ppm_pin.load)"
     joints = tuple(reference.independent_joints)
@@ -205,10 +205,10 @@ def _model_to_validate(name: str, params, settings: dict):
     """The model ``name`` of :data:`~ppm_pin.paper.control.study.MODEL_CHOICES`, built for validation."""
     from ..paper.symbolic import derived_model, paper_model
     from ..paper.validation import validate
-    from .user_model import _is_model_spec, load_user_model
+    from .user_model import _is_model_spec, _load_user_model
 
     if name not in _validation_model_choices() and _is_model_spec(name):
-        return load_user_model(name)
+        return _load_user_model(name)
     if name == "derived":
         return derived_model(params)
     if name == "reference":
@@ -240,7 +240,7 @@ def run_validate(args: argparse.Namespace) -> int:
     _checked_file(args, "--reference")  # refuses --actuated / --floating-base without it
     if args.span is not None:
         raise UsageError("--span: allowed only with --reference FILE")
-    folder = None if args.output is None else OutputFolder(args.output, "--output", args.force)
+    folder = None if args.output is None else _OutputFolder(args.output, "--output", args.force)
     from ..errors import ModelEvaluationError
     from ..paper.parameters import Parameters
     from ..paper.reports.validation_report import format_findings, format_table, write_validation_report

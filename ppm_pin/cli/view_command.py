@@ -8,7 +8,7 @@ import argparse
 
 from .arguments import UsageError, integer, real
 from .common import _cleared_derived_model, _is_quiet, log
-from .outputs import OutputFile
+from .outputs import _OutputFile
 from .robot_files import (
     _add_file_arguments,
     _refuse_file_options,
@@ -114,7 +114,7 @@ def _file_motion(args: argparse.Namespace, chain):
     return run.result.t, run.result.q[0]
 
 
-def _view_file(args: argparse.Namespace, target: OutputFile | None) -> int:
+def _view_file(args: argparse.Namespace, target: _OutputFile | None) -> int:
     from ..viewer import view_file
 
     moving = args.animate or args.simulate
@@ -154,7 +154,7 @@ def _view_file(args: argparse.Namespace, target: OutputFile | None) -> int:
 def run_view(args: argparse.Namespace) -> int:
     import numpy as np
 
-    target = None if args.export is None else OutputFile(args.export, "--export", args.force)
+    target = None if args.export is None else _OutputFile(args.export, "--export", args.force)
     _refuse_file_options(args, {"--q-mm": args.q_mm is not None})
     if args.file is not None:
         return _view_file(args, target)

@@ -39,7 +39,7 @@ from .plant import PerRunPlant, Plant
 from .sensing import Encoder
 from .trajectory import JointTrajectory
 
-__all__ = ["compiled_route", "run_compiled_periods"]
+__all__ = ["compiled_route"]
 
 _STRETCH = 4096
 """Most control periods in one call of the core (about 50 ms of a five-bar's loop)."""
@@ -91,7 +91,7 @@ def _noise(
     return np.ascontiguousarray(draws.reshape(periods * n_runs, n))
 
 
-def run_compiled_periods(
+def _run_compiled_periods(
     route: tuple[Any, list],
     controller: ComputedTorqueController,
     trajectory: JointTrajectory,

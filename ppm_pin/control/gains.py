@@ -40,7 +40,6 @@ __all__ = [
     "PIDGains",
     "check_sampled_stability",
     "discrete_error_matrix",
-    "delay_split",
     "discrete_spectral_radius",
 ]
 
@@ -281,7 +280,7 @@ class PIDGains:
         return {"kp": self.kp.tolist(), "ki": self.ki.tolist(), "kd": self.kd.tolist()}
 
 
-def delay_split(delay: float, period: float) -> tuple[int, float]:
+def _delay_split(delay: float, period: float) -> tuple[int, float]:
     """``delay = (n + f) T`` -> ``(n, f)`` with ``0 <= f < 1`` (``f`` snapped to 0 or 1 within 1e-9)."""
     if not (math.isfinite(delay) and delay >= 0.0):
         raise ParameterError(f"delay must be a finite number >= 0 s, got {delay!r}")
@@ -384,7 +383,7 @@ def discrete_error_matrix(
         raise ParameterError(
             f"actuator_time_constant must be None or a finite number > 0 s, got {actuator_time_constant!r}"
         )
-    n, f = delay_split(float(delay), T)
+    n, f = _delay_split(float(delay), T)
     if n > MAX_DELAY_PERIODS:
         raise ParameterError(
             f"delay {float(delay)!r} s is {n} control periods of {T!r} s; the sampled-loop model holds one "

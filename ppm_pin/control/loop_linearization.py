@@ -60,7 +60,7 @@ import numpy as np
 from ..errors import ArgumentTypeError, ParameterError
 from ..models import finite_differences
 from .controller import ComputedTorqueController
-from .gains import PIDGains, delay_split, discrete_spectral_radius
+from .gains import PIDGains, _delay_split, discrete_spectral_radius
 from .linearization import linearize
 from .moves import require_full_actuation
 from .plant import Plant, rk4_step
@@ -340,7 +340,7 @@ def linearised_loop(
     lag = None if not actuator_time_constant else float(actuator_time_constant)
     if lag is not None and not (math.isfinite(lag) and lag > 0.0):
         raise ParameterError(f"actuator_time_constant must be None or > 0 s, got {actuator_time_constant!r}")
-    n_d, frac = delay_split(float(delay), T)
+    n_d, frac = _delay_split(float(delay), T)
     n_samples = round(horizon / T)
     t = np.arange(n_samples + 1) * T
 

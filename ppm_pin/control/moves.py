@@ -76,11 +76,8 @@ __all__ = [
     "UnactuatedCoordinatesError",
     "chain_encoder",
     "effort_limits",
-    "fastest_plant_rate",
     "frame_move",
     "joint_move",
-    "MAX_STEP_RATE",
-    "NONSMOOTH_STEPS",
     "move_metrics",
     "plant_steps_per_period",
     "require_full_actuation",
@@ -99,10 +96,10 @@ DEFAULT_ANGLE_RESOLUTION = 2.0 * math.pi / 2**20
 """Encoder count of an angle coordinate [rad]: a 20-bit absolute rotary encoder (6.0 urad)."""
 DEFAULT_SETTLE_TIME = 0.1
 """Simulated time after the move by default [s]: settling, then the end-point window."""
-MAX_STEP_RATE = 0.1
+_MAX_STEP_RATE = 0.1
 """Largest ``|lambda| h`` [-] of the default plant step: ``|lambda|`` [1/s] the fastest rate of the
 plant's linearisation along the move, ``h`` [s] the RK4 step (module docstring, *The plant step*)."""
-NONSMOOTH_STEPS = 10
+_NONSMOOTH_STEPS = 10
 """Fewest RK4 steps per control period by default with friction, a disturbance or an actuator lag."""
 MAX_STEPS = 1000
 """Most RK4 steps per control period the default looks through for a delay's grid."""
@@ -350,7 +347,7 @@ def _scratch_data(chain) -> dict:
     return {} if make is None else {"data": make()}
 
 
-def fastest_plant_rate(chain, trajectory: JointTrajectory, points: int = RATE_POINTS) -> float:
+def _fastest_plant_rate(chain, trajectory: JointTrajectory, points: int = RATE_POINTS) -> float:
     """The largest ``|lambda|`` [1/s] of the plant's linearisation ``x' = A x`` at ``points`` states
     of the move, each under the forces that make the desired motion there (inverse dynamics).
 
@@ -401,12 +398,12 @@ def plant_steps_per_period(
     if not (math.isfinite(rate) and rate > 0.0):
         raise ParameterError(f"rate must be a finite number > 0 Hz, got {rate!r}")
     smooth = friction is None and disturbance is None and not actuator_time_constant
-    fewest = 1 if smooth else NONSMOOTH_STEPS
+    fewest = 1 if smooth else _NONSMOOTH_STEPS
     scale = real_scalar(rate_scale, "rate_scale")
     if not (math.isfinite(scale) and scale >= 1.0):
         raise ParameterError(f"rate_scale must be a finite number >= 1, got {rate_scale!r}")
-    fastest = scale * fastest_plant_rate(chain, trajectory)
-    steps = max(fewest, math.ceil(fastest / (rate * MAX_STEP_RATE) - 1e-9))
+    fastest = scale * _fastest_plant_rate(chain, trajectory)
+    steps = max(fewest, math.ceil(fastest / (rate * _MAX_STEP_RATE) - 1e-9))
     if not delay:
         return steps
     for n in range(steps, max(steps, MAX_STEPS) + 1):

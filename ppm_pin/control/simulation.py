@@ -53,7 +53,7 @@ from numpy.typing import ArrayLike
 
 from .._arrays import as_real_array, real_scalar
 from ..errors import ArgumentTypeError, ParameterError, PPMError, UnstableGainsError
-from .compiled_loop import compiled_route, run_compiled_periods
+from .compiled_loop import _run_compiled_periods, compiled_route
 from .gains import MAX_DELAY_PERIODS, PIDGains, check_sampled_stability
 from .plant import Plant, rk4_step
 from .sensing import IDEAL_ENCODER, Encoder
@@ -510,7 +510,7 @@ def simulate(
         None if (continuous or timed) else compiled_route(trajectory, controller, plant, encoder, n_runs, n)
     )
     if route is not None:
-        completed, q, qd = run_compiled_periods(
+        completed, q, qd = _run_compiled_periods(
             route,
             controller,
             trajectory,

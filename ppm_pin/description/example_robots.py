@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..errors import DescriptionError, OptionalDependencyError
 
-__all__ = ["robots_dir", "example_robot_urdf"]
+__all__ = ["example_robot_urdf"]
 
 _EXAMPLE_ROBOT_URDFS = {
     "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
@@ -25,7 +25,7 @@ _EXAMPLE_ROBOT_URDFS = {
 """Short names of a few models and their paths inside the robots folder."""
 
 
-def robots_dir() -> Path:
+def _robots_dir() -> Path:
     """The installed ``example-robot-data`` robots folder."""
     try:
         dist = importlib.metadata.distribution("example-robot-data")
@@ -44,7 +44,7 @@ def example_robot_urdf(name: str) -> Path:
     """Path of a known example-robot-data URDF by short name (see :data:`_EXAMPLE_ROBOT_URDFS`)."""
     if name not in _EXAMPLE_ROBOT_URDFS:
         raise DescriptionError(f"unknown example robot {name!r}; known: {sorted(_EXAMPLE_ROBOT_URDFS)}")
-    path = robots_dir() / _EXAMPLE_ROBOT_URDFS[name]
+    path = _robots_dir() / _EXAMPLE_ROBOT_URDFS[name]
     if not path.is_file():
         raise DescriptionError(f"{name!r}: {path} is missing from this example-robot-data version")
     return path

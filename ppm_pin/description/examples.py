@@ -28,7 +28,6 @@ import pinocchio as pin
 from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription
 
 __all__ = [
-    "EXAMPLE_FILES",
     "example_file",
     "five_bar",
     "four_bar_point",
@@ -235,7 +234,7 @@ EXAMPLES: dict[str, Callable[[], MechanismDescription]] = {
 """Every example mechanism by name (the tests and the closed-chain benchmark rows use this one list)."""
 
 
-EXAMPLE_FILES = {"five_bar": "five_bar.urdf"}
+_EXAMPLE_FILES = {"five_bar": "five_bar.urdf"}
 """Robot files shipped with the package (in ``ppm_pin/description/data``; the paper's robot is in ``ppm_pin/paper/data``), by name: ``five_bar`` is
 :func:`five_bar` written as URDF+ (its zero configuration the upper working mode, a ``tip`` frame
 at the closed tips): a file to try ``ppm-pin simulate FILE`` and the other commands on."""
@@ -247,6 +246,6 @@ def example_file(name: str = "five_bar"):
 
     from ..errors import UnknownNameError
 
-    if name not in EXAMPLE_FILES:
-        raise UnknownNameError(f"no example file {name!r}; there are {sorted(EXAMPLE_FILES)}")
-    return Path(__file__).resolve().parent / "data" / EXAMPLE_FILES[name]
+    if name not in _EXAMPLE_FILES:
+        raise UnknownNameError(f"no example file {name!r}; there are {sorted(_EXAMPLE_FILES)}")
+    return Path(__file__).resolve().parent / "data" / _EXAMPLE_FILES[name]

@@ -55,21 +55,15 @@ import numpy as np
 from lxml import etree
 
 from ..errors import DescriptionError
-from .mechanism import CLOSURE_TYPES, LoopClosure
-from .urdf_tree import check_urdf_tree, read_transmission_joints
-from .xml_source import parse_numbers, read_xml
+from .mechanism import _CLOSURE_TYPES, LoopClosure
+from .urdf_tree import _check_urdf_tree, _read_transmission_joints
+from .xml_source import _parse_numbers, read_xml
 
-__all__ = [
-    "MAX_LOOP_OFFSET",
-    "read_loop_closures",
-    "read_actuated_joints",
-    "parse_loop_element",
-    "LOOP_TYPES",
-]
+__all__ = ["MAX_LOOP_OFFSET", "read_loop_closures", "read_actuated_joints"]
 
 _log = logging.getLogger(__name__)
 
-LOOP_TYPES = CLOSURE_TYPES
+_LOOP_TYPES = _CLOSURE_TYPES
 """Loop types a :class:`~ppm_pin.description.mechanism.LoopClosure` may have (its ``CLOSURE_TYPES``)."""
 
 _URDF_PLUS_LOOP_TYPES = {"revolute": "axis", "continuous": "axis", "fixed": "weld", "spherical": "point"}
@@ -125,7 +119,7 @@ def _side_link(el: etree._Element, where: str, links) -> str:
 
 def _offset(element: etree._Element, where: str) -> np.ndarray:
     """The ``xyz`` offset [m] of a loop side, finite and at most :data:`MAX_LOOP_OFFSET` in magnitude."""
-    xyz = parse_numbers(element, "xyz", 3, "0 0 0", where)
+    xyz = _parse_numbers(element, "xyz", 3, "0 0 0", where)
     if np.max(np.abs(xyz)) > MAX_LOOP_OFFSET:
         raise DescriptionError(
             f"{where}: <{element.tag} xyz={element.get('xyz')!r}> is {np.max(np.abs(xyz)):.3g} m from its link; "
@@ -141,7 +135,7 @@ def _triple(values: Iterable[float]) -> tuple[float, float, float]:
     return x, y, z
 
 
-def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> LoopClosure:
+def _parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> LoopClosure:
     """One ``<loop>`` element (URDF+ or legacy syntax) as a :class:`LoopClosure`.
 
     ``links`` (if given) are the names a side may refer to; a name outside
@@ -155,13 +149,13 @@ def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> Loop
         name = f"loop{index}"
     where = _where(loop, name)
     ltype = loop.get("type")
-    if not is_plus and ltype is not None and ltype not in LOOP_TYPES:
+    if not is_plus and ltype is not None and ltype not in _LOOP_TYPES:
         if ltype in _URDF_PLUS_LOOP_TYPES or ltype in _URDF_PLUS_REFUSED_LOOP_TYPES:
             children = [c.tag for c in loop if isinstance(c.tag, str)]
             raise DescriptionError(
                 f"{where}: type {ltype!r} is a URDF+ loop type, and a URDF+ loop needs a <predecessor link=...> "
                 f"and a <successor link=...> element, each with an <origin xyz rpy> (its children: {children}); "
-                f"the older <parent>/<child> syntax takes the types {LOOP_TYPES}"
+                f"the older <parent>/<child> syntax takes the types {_LOOP_TYPES}"
             )
     if is_plus:
         if ltype is None:
@@ -186,16 +180,16 @@ def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> Loop
                 xyz, rpy = np.zeros(3), np.zeros(3)
             else:
                 xyz = _offset(origin, where)
-                rpy = parse_numbers(origin, "rpy", 3, "0 0 0", where)
+                rpy = _parse_numbers(origin, "rpy", 3, "0 0 0", where)
             sides.append((_side_link(el, where, links), xyz, rpy))
         axis = None
         if closure_type == "axis":
             axis_el = loop.find("axis")
-            axis = (1.0, 0.0, 0.0) if axis_el is None else parse_numbers(axis_el, "xyz", 3, "1 0 0", where)
+            axis = (1.0, 0.0, 0.0) if axis_el is None else _parse_numbers(axis_el, "xyz", 3, "1 0 0", where)
     else:
         closure_type = loop.get("type", "point")
-        if closure_type not in LOOP_TYPES:
-            raise DescriptionError(f"{where}: type {closure_type!r} is not supported, allowed: {LOOP_TYPES}")
+        if closure_type not in _LOOP_TYPES:
+            raise DescriptionError(f"{where}: type {closure_type!r} is not supported, allowed: {_LOOP_TYPES}")
         sides = []
         for tag in ("parent", "child"):
             el = loop.find(tag)
@@ -204,14 +198,14 @@ def parse_loop_element(loop: etree._Element, links=None, index: int = 0) -> Loop
                     f"{where} needs a <{tag} link=...> element (or, in URDF+, <predecessor>/<successor>)"
                 )
             xyz = _offset(el, where)
-            rpy = parse_numbers(el, "rpy", 3, "0 0 0", where)
+            rpy = _parse_numbers(el, "rpy", 3, "0 0 0", where)
             sides.append((_side_link(el, where, links), xyz, rpy))
         axis = None
         if closure_type == "axis":
             axis_el = loop.find("axis")
             if axis_el is None:
                 raise DescriptionError(f"{where}: an 'axis' loop needs an <axis xyz=...> element")
-            axis = parse_numbers(axis_el, "xyz", 3, None, where)
+            axis = _parse_numbers(axis_el, "xyz", 3, None, where)
     (p_link, p_xyz, p_rpy), (c_link, c_xyz, c_rpy) = sides
     if p_link == c_link:
         raise DescriptionError(
@@ -241,7 +235,7 @@ def read_loop_closures(source) -> list[LoopClosure]:
     links = [link.get("name") for link in root.findall("link")]
     closures: list[LoopClosure] = []
     for element in root.findall("loop"):
-        closure = parse_loop_element(element, links, len(closures))
+        closure = _parse_loop_element(element, links, len(closures))
         if any(c.name == closure.name for c in closures):
             raise DescriptionError(f"two loops are named {closure.name!r}; loop names must be unique")
         closures.append(closure)
@@ -256,4 +250,4 @@ def read_actuated_joints(source) -> list[str]:
     transmissions, is a :class:`DescriptionError`.
     """
     root = read_xml(source)
-    return read_transmission_joints(root, check_urdf_tree(root))
+    return _read_transmission_joints(root, _check_urdf_tree(root))

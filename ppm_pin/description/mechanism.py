@@ -52,10 +52,7 @@ if TYPE_CHECKING:  # the annotations' names only: reading a description needs no
     import pinocchio as pin
 
 __all__ = [
-    "CLOSURE_TYPES",
-    "INERTIA_RTOL",
     "InertiaWarning",
-    "check_inertia",
     "LoopClosure",
     "check_closures",
     "JointCoupling",
@@ -65,14 +62,14 @@ __all__ = [
     "check_configuration",
 ]
 
-CLOSURE_TYPES = ("point", "axis", "weld")
+_CLOSURE_TYPES = ("point", "axis", "weld")
 """Closure types a :class:`LoopClosure` may have."""
 
 _CLOSURE_EQUATIONS = {"point": 3, "axis": 5, "weld": 6}
 """Number of scalar equations each closure type imposes (before rank reduction)."""
 
 
-INERTIA_RTOL = 1e-9
+_INERTIA_RTOL = 1e-9
 """Relative tolerance (of the largest principal moment) of the inertia checks: below it a
 negative moment or a triangle-inequality excess is rounding and passes silently."""
 
@@ -86,7 +83,7 @@ class InertiaWarning(UserWarning):
     """A body inertia that no rigid body has (kept: the dynamics stay computable)."""
 
 
-def check_inertia(where: str, mass, inertia, *, strict: bool = False) -> str | None:
+def _check_inertia(where: str, mass, inertia, *, strict: bool = False) -> str | None:
     """Check one body's mass [kg] and rotational inertia (3x3, at its centre of mass [kg m^2]).
 
     Returns ``None`` for a physical inertia, else the text of a warning naming ``where`` and
@@ -106,7 +103,7 @@ def check_inertia(where: str, mass, inertia, *, strict: bool = False) -> str | N
     if I.shape != (3, 3) or not np.all(np.isfinite(I)):
         raise DescriptionError(f"{where}: the inertia must be 3x3 finite numbers [kg m^2], got {I.tolist()}")
     scale = max(float(np.abs(I).max()), 1e-300)
-    if np.abs(I - I.T).max() > INERTIA_RTOL * scale:
+    if np.abs(I - I.T).max() > _INERTIA_RTOL * scale:
         raise DescriptionError(f"{where}: the inertia {I.tolist()} [kg m^2] is not symmetric")
     principal = np.linalg.eigvalsh(0.5 * (I + I.T))
     scale = max(float(np.abs(principal).max()), 1e-300)
@@ -119,10 +116,10 @@ def check_inertia(where: str, mass, inertia, *, strict: bool = False) -> str | N
             "principal moments are >= 0"
         )
     problems = []
-    if a < -INERTIA_RTOL * scale:
+    if a < -_INERTIA_RTOL * scale:
         problems.append(f"principal moment {a:.6g} kg m^2 is negative (rounding)")
     excess = c - (a + b)
-    if excess > INERTIA_RTOL * scale:
+    if excess > _INERTIA_RTOL * scale:
         problems.append(
             f"I3 exceeds I1 + I2 by {excess:.6g} kg m^2 ({excess / c:.3g} of I3): the triangle "
             "inequality I1 + I2 >= I3 fails"
@@ -177,9 +174,9 @@ class LoopClosure:
     axis: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
-        if self.type not in CLOSURE_TYPES:
+        if self.type not in _CLOSURE_TYPES:
             raise DescriptionError(
-                f"loop {self.name!r}: type {self.type!r} is not supported, allowed: {CLOSURE_TYPES}"
+                f"loop {self.name!r}: type {self.type!r} is not supported, allowed: {_CLOSURE_TYPES}"
             )
         for field in ("parent_xyz", "child_xyz", "parent_rpy", "child_rpy"):
             value = _finite_vector(getattr(self, field), 3, f"loop {self.name!r}: {field}")

@@ -63,10 +63,10 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import DescriptionError
-from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription, check_inertia
-from .xml_source import matrix_to_rpy, parse_numbers, read_xml, source_path
+from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription, _check_inertia
+from .xml_source import _matrix_to_rpy, _parse_numbers, read_xml, source_path
 
-__all__ = ["read_mjcf", "unnamed_joint_names"]
+__all__: list[str] = []
 
 _log = logging.getLogger(__name__)
 
@@ -139,30 +139,30 @@ def _quat_matrix(q: np.ndarray, where: str) -> np.ndarray:
 
 def _local_pose(el: etree._Element, unit: float, seq: str, where: str) -> pin.SE3:
     """An element's ``pos`` and orientation (quat, axisangle, euler, xyaxes or zaxis) in its body frame."""
-    pos = parse_numbers(el, "pos", 3, "0 0 0", where)
+    pos = _parse_numbers(el, "pos", 3, "0 0 0", where)
     given = [a for a in ("quat", "axisangle", "euler", "xyaxes", "zaxis") if el.get(a) is not None]
     if len(given) > 1:
         raise DescriptionError(f"{where}: orientation given twice ({given}); MJCF allows one")
     R = np.eye(3)
     if given == ["quat"]:
-        R = _quat_matrix(parse_numbers(el, "quat", 4, None, where), where)
+        R = _quat_matrix(_parse_numbers(el, "quat", 4, None, where), where)
     elif given == ["axisangle"]:
-        v = parse_numbers(el, "axisangle", 4, None, where)
+        v = _parse_numbers(el, "axisangle", 4, None, where)
         axis = v[:3] / max(np.linalg.norm(v[:3]), 1e-300)
         R = pin.AngleAxis(float(v[3] * unit), axis).matrix()
     elif given == ["euler"]:
-        angles = parse_numbers(el, "euler", 3, None, where) * unit
+        angles = _parse_numbers(el, "euler", 3, None, where) * unit
         for axis, angle in zip(seq, angles):
             Ri = _axis_rotation(axis, angle)
             R = R @ Ri if axis.islower() else Ri @ R  # intrinsic (moving) or extrinsic (fixed) axes
     elif given == ["xyaxes"]:
-        v = parse_numbers(el, "xyaxes", 6, None, where)
+        v = _parse_numbers(el, "xyaxes", 6, None, where)
         x = v[:3] / np.linalg.norm(v[:3])
         y = v[3:] - x * (x @ v[3:])
         y /= np.linalg.norm(y)
         R = np.column_stack([x, y, np.cross(x, y)])
     elif given == ["zaxis"]:
-        z = parse_numbers(el, "zaxis", 3, None, where)
+        z = _parse_numbers(el, "zaxis", 3, None, where)
         R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), z / np.linalg.norm(z)).matrix()
     return pin.SE3(R, pos)
 
@@ -243,7 +243,7 @@ def _check_numbers(root) -> None:
                 )
 
 
-def unnamed_joint_names(worldbody: etree._Element) -> dict[etree._Element, str]:
+def _unnamed_joint_names(worldbody: etree._Element) -> dict[etree._Element, str]:
     """Names for the ``<joint>`` / ``<freejoint>`` elements that have none (see the module docstring).
 
     Deterministic: it depends only on the body names, the names already in the file and the
@@ -275,21 +275,21 @@ def _inertial_warnings(worldbody: etree._Element, strict: bool) -> list[str]:
         if el is None:
             continue
         where = f"MJCF body {body.get('name')!r}"
-        mass = float(parse_numbers(el, "mass", 1, None, where)[0])
+        mass = float(_parse_numbers(el, "mass", 1, None, where)[0])
         if el.get("fullinertia") is not None:
-            ixx, iyy, izz, ixy, ixz, iyz = parse_numbers(el, "fullinertia", 6, None, where)
+            ixx, iyy, izz, ixy, ixz, iyz = _parse_numbers(el, "fullinertia", 6, None, where)
             I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         elif el.get("diaginertia") is not None:
-            I = np.diag(parse_numbers(el, "diaginertia", 3, None, where))
+            I = np.diag(_parse_numbers(el, "diaginertia", 3, None, where))
         else:
             continue  # MuJoCo then infers the inertia from the geoms
-        finding = check_inertia(where, mass, I, strict=strict)
+        finding = _check_inertia(where, mass, I, strict=strict)
         if finding is not None:
             out.append(finding)
     return out
 
 
-def read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
+def _read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
     """Read an MJCF file into a :class:`MechanismDescription` (see the module docstring).
 
     ``strict_inertia=True`` refuses ``<inertial>`` inertias that no rigid body has (default:
@@ -306,7 +306,7 @@ def read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
         raise DescriptionError(f"{str(path)!r}: the MJCF model has no <worldbody> with a <body>")
 
     # Names: bodies, joints, sites; a body and a joint sharing a name break Pinocchio's frames.
-    for joint, generated in unnamed_joint_names(worldbody).items():
+    for joint, generated in _unnamed_joint_names(worldbody).items():
         _log.info(
             "MJCF <%s> (line %s) of body %r has no name: named %r",
             joint.tag,
@@ -391,7 +391,7 @@ def read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
             visual = None
 
     option = root.find("option")
-    gravity = parse_numbers(option, "gravity", 3, "0 0 -9.81", "<option>") if option is not None else None
+    gravity = _parse_numbers(option, "gravity", 3, "0 0 -9.81", "<option>") if option is not None else None
     model.gravity = pin.Motion(np.array([0.0, 0.0, -9.81]) if gravity is None else gravity, np.zeros(3))
 
     qpos0 = pin.neutral(model)
@@ -449,11 +449,11 @@ def read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
                 f2 = body_frame(el.get("body2"), where)
                 rel = world_pose(f1).actInv(world_pose(f2))  # body2 in body1 at qpos0
                 if el.tag == "connect":
-                    anchor = parse_numbers(el, "anchor", 3, None, where)
+                    anchor = _parse_numbers(el, "anchor", 3, None, where)
                     T1 = pin.SE3(np.eye(3), anchor)
                     T2 = pin.SE3(np.eye(3), rel.actInv(anchor))
                 else:
-                    relpose = parse_numbers(el, "relpose", 7, "0 1 0 0 0 0 0", where)
+                    relpose = _parse_numbers(el, "relpose", 7, "0 1 0 0 0 0 0", where)
                     if np.linalg.norm(relpose[3:]) < 1e-12:  # MuJoCo's default: the pose at qpos0
                         T1 = rel
                     else:
@@ -469,8 +469,8 @@ def read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
                     child_link=f2,
                     child_xyz=tuple(T2.translation),
                     type="point" if el.tag == "connect" else "weld",
-                    parent_rpy=matrix_to_rpy(T1.rotation),
-                    child_rpy=matrix_to_rpy(T2.rotation),
+                    parent_rpy=_matrix_to_rpy(T1.rotation),
+                    child_rpy=_matrix_to_rpy(T2.rotation),
                 )
             )
         else:  # joint coupling
@@ -486,7 +486,7 @@ def read_mjcf(source, *, strict_inertia: bool = False) -> MechanismDescription:
                 raise DescriptionError(
                     f"{where} locks joint {j1!r} (no joint2): refused; remove the joint instead"
                 )
-            coef = parse_numbers(el, "polycoef", 5, "0 1 0 0 0", where)
+            coef = _parse_numbers(el, "polycoef", 5, "0 1 0 0 0", where)
             if np.any(coef[2:] != 0):
                 raise DescriptionError(
                     f"{where}: polycoef {coef.tolist()} is not linear; only a0 + a1 x is supported"

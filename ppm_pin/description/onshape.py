@@ -22,18 +22,18 @@ import re
 from collections.abc import Mapping
 
 from ..errors import DescriptionError
-from .loops import LOOP_TYPES
+from .loops import _LOOP_TYPES
 from .mechanism import LoopClosure, MechanismDescription
 from .urdf_plus import read_urdf_plus
 from .xml_source import read_xml
 
-__all__ = ["read_onshape", "closing_frames"]
+__all__: list[str] = []
 
 _CLOSING_FRAME = re.compile(r"^closing_(?P<name>.+)_(?P<side>[12])$")
 """Pattern of onshape-to-robot's closure frame names."""
 
 
-def closing_frames(names) -> dict[str, dict[str, str]]:
+def _closing_frames(names) -> dict[str, dict[str, str]]:
     """``{closure name: {"1": frame, "2": frame}}`` from a list of link or frame names."""
     out: dict[str, dict[str, str]] = {}
     for name in names:
@@ -43,7 +43,7 @@ def closing_frames(names) -> dict[str, dict[str, str]]:
     return out
 
 
-def read_onshape(
+def _read_onshape(
     source,
     *,
     closure_type: str | Mapping[str, str] = "point",
@@ -66,7 +66,7 @@ def read_onshape(
             "the file has <loop> elements and closing_* frames; give format='urdf+' or 'onshape'"
         )
     names = [link.get("name") for link in root.findall("link")]
-    pairs = closing_frames(names)
+    pairs = _closing_frames(names)
     if not pairs:
         raise DescriptionError(f"no closing_<name>_1 / closing_<name>_2 frames among the links {names}")
     if isinstance(closure_type, Mapping):
@@ -90,8 +90,8 @@ def read_onshape(
                 f"closure {name!r}: frame {missing!r} is missing; each closing_ frame comes in a pair"
             )
         ctype = types[name]
-        if ctype not in LOOP_TYPES:
-            raise DescriptionError(f"closure {name!r}: closure_type {ctype!r} is not one of {LOOP_TYPES}")
+        if ctype not in _LOOP_TYPES:
+            raise DescriptionError(f"closure {name!r}: closure_type {ctype!r} is not one of {_LOOP_TYPES}")
         closures.append(
             LoopClosure(
                 name=name,

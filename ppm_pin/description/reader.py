@@ -24,11 +24,11 @@ from __future__ import annotations
 
 from ..errors import DescriptionError
 from .mechanism import MechanismDescription
-from .mjcf import read_mjcf
-from .onshape import closing_frames, read_onshape
-from .sdformat import read_sdformat
-from .urdf_plus import is_urdf_plus, read_urdf_plus
-from .urdf_yaml import find_closure_yaml, read_urdf_yaml
+from .mjcf import _read_mjcf
+from .onshape import _closing_frames, _read_onshape
+from .sdformat import _read_sdformat
+from .urdf_plus import _is_urdf_plus, read_urdf_plus
+from .urdf_yaml import _find_closure_yaml, _read_urdf_yaml
 from .xml_source import read_xml, source_path
 
 __all__ = ["read_description", "detect_format", "naming_file", "FORMATS"]
@@ -59,13 +59,13 @@ def detect_format(path, *, yaml=None) -> str:
             f"{str(p)!r}: the root element is <{root.tag}>; a robot file is a URDF (<robot>), MJCF (<mujoco>) "
             "or SDFormat (<sdf>)"
         )
-    if yaml is not None or (root.find("loop") is None and find_closure_yaml(p) is not None):
+    if yaml is not None or (root.find("loop") is None and _find_closure_yaml(p) is not None):
         return "urdf+yaml"
-    if is_urdf_plus(root):
+    if _is_urdf_plus(root):
         return "urdf+"
     if root.find("loop") is not None:
         return "urdf"
-    if closing_frames(link.get("name") for link in root.findall("link")):
+    if _closing_frames(link.get("name") for link in root.findall("link")):
         return "onshape"
     return "urdf"
 
@@ -96,13 +96,13 @@ def read_description(path, *, format: str | None = None, **options) -> Mechanism
         raise DescriptionError(f"strict_inertia must be True or False, got {options['strict_inertia']!r}")
     try:
         if format == "mjcf":
-            return read_mjcf(path, **options)
+            return _read_mjcf(path, **options)
         if format == "sdformat":
-            return read_sdformat(path, **options)
+            return _read_sdformat(path, **options)
         if format == "urdf+yaml":
-            return read_urdf_yaml(path, options.pop("yaml", None), **options)
+            return _read_urdf_yaml(path, options.pop("yaml", None), **options)
         if format == "onshape":
-            return read_onshape(path, **options)
+            return _read_onshape(path, **options)
         description = read_urdf_plus(source_path(path), **options)
     except DescriptionError as exc:
         named = naming_file(exc, path)

@@ -104,14 +104,11 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import DescriptionError
-from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription, check_inertia
-from .universal_joint import add_universal_joint
-from .xml_source import matrix_to_rpy, read_xml, rpy_to_matrix, source_path
+from .mechanism import JointCoupling, JointDynamics, LoopClosure, MechanismDescription, _check_inertia
+from .universal_joint import _add_universal_joint
+from .xml_source import _matrix_to_rpy, _rpy_to_matrix, read_xml, source_path
 
-__all__ = [
-    "read_sdformat",
-    "IGNORED_ELEMENTS",
-]
+__all__ = ["IGNORED_ELEMENTS"]
 
 _log = logging.getLogger(__name__)
 
@@ -300,7 +297,7 @@ def _read_pose(el, minor: int, what: str) -> _Pose:
     degrees = (pose.get("degrees") or "false").strip().lower() in ("1", "true")
     if fmt == "euler_rpy":
         rpy = values[3:] * (math.pi / 180.0 if degrees else 1.0)
-        R = rpy_to_matrix(rpy)
+        R = _rpy_to_matrix(rpy)
     else:
         x, y, z, w = values[3:]
         norm = math.sqrt(x * x + y * y + z * z + w * w)
@@ -502,7 +499,7 @@ def _inertia(
             [entries["ixz"], entries["iyz"], entries["izz"]],
         ]
     )
-    finding = check_inertia(what, mass, I, strict=strict)
+    finding = _check_inertia(what, mass, I, strict=strict)
     if finding is not None:
         _log.warning("%s", finding)
         warnings.append(finding)
@@ -541,7 +538,7 @@ def _spanning_tree(
     return tree, sorted(loops, key=lambda j: j.index)
 
 
-def read_sdformat(
+def _read_sdformat(
     source, *, floating_base: bool | None = None, strict_inertia: bool = False
 ) -> MechanismDescription:
     """Read an SDFormat model file into a :class:`MechanismDescription` (see the module docstring).
@@ -826,7 +823,7 @@ def read_sdformat(
             if reversed_:
                 sides = [(name, -a, el, dyn) for name, a, el, dyn in reversed(sides)]
             jms = tuple(_one_dof_model("revolute", a) for _, a, _, _ in sides)
-            ids = add_universal_joint(
+            ids = _add_universal_joint(
                 model,
                 parent_id,
                 placement,
@@ -926,8 +923,8 @@ def read_sdformat(
                 child_link=frame_on(j.child),
                 child_xyz=tuple(T2.translation),
                 type=_SDF_CLOSURE_TYPES[j.type],
-                parent_rpy=matrix_to_rpy(T1.rotation),
-                child_rpy=matrix_to_rpy(T2.rotation),
+                parent_rpy=_matrix_to_rpy(T1.rotation),
+                child_rpy=_matrix_to_rpy(T2.rotation),
                 axis=hinge,
             )
         )

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import pinocchio as pin
 
-__all__ = ["add_universal_joint"]
+__all__: list[str] = []
 
 
-def add_universal_joint(
+def _add_universal_joint(
     model: pin.Model,
     parent: int,
     placement: pin.SE3,

@@ -39,26 +39,26 @@ from pathlib import Path
 from lxml import etree
 
 from ..errors import DescriptionError
-from .loops import parse_loop_element
+from .loops import _parse_loop_element
 from .mechanism import JointCoupling, LoopClosure, MechanismDescription
 from .urdf_tree import (
-    UrdfTree,
-    build_tree_model,
-    build_visual_model,
-    check_urdf_tree,
-    read_joint_dynamics,
-    read_mimic_couplings,
-    read_transmission_joints,
+    _build_tree_model,
+    _build_visual_model,
+    _check_urdf_tree,
+    _read_joint_dynamics,
+    _read_mimic_couplings,
+    _read_transmission_joints,
+    _UrdfTree,
 )
-from .xml_source import parse_numbers, read_xml
+from .xml_source import _parse_numbers, read_xml
 
-__all__ = ["read_urdf_plus", "is_urdf_plus"]
+__all__ = ["read_urdf_plus"]
 
 _COUPLING_TYPES = ("rolling",)
 """URDF+ coupling types read."""
 
 
-def is_urdf_plus(root: etree._Element) -> bool:
+def _is_urdf_plus(root: etree._Element) -> bool:
     """True when the document uses any URDF+ element or attribute."""
     if root.find("coupling") is not None:
         return True
@@ -71,7 +71,7 @@ def is_urdf_plus(root: etree._Element) -> bool:
     )
 
 
-def _path_joints(tree: UrdfTree, link: str) -> list[str]:
+def _path_joints(tree: _UrdfTree, link: str) -> list[str]:
     """Joints from the root link down to ``link``, root first."""
     path = []
     while link != tree.root_link:
@@ -84,7 +84,7 @@ def _path_joints(tree: UrdfTree, link: str) -> list[str]:
     return path[::-1]
 
 
-def _read_coupling(element: etree._Element, tree: UrdfTree) -> JointCoupling:
+def _read_coupling(element: etree._Element, tree: _UrdfTree) -> JointCoupling:
     name = element.get("name")
     if not name:
         raise DescriptionError(f"a URDF+ <coupling> element has no name (line {element.sourceline})")
@@ -106,7 +106,7 @@ def _read_coupling(element: etree._Element, tree: UrdfTree) -> JointCoupling:
     ratio_el = element.find("ratio")
     if ratio_el is None:
         raise DescriptionError(f"{where} needs a <ratio value=...> element")
-    ratio = float(parse_numbers(ratio_el, "value", 1, None, where)[0])
+    ratio = float(_parse_numbers(ratio_el, "value", 1, None, where)[0])
     paths = {tag: _path_joints(tree, link) for tag, link in sides.items()}
     common = 0
     while (
@@ -132,7 +132,7 @@ def _read_coupling(element: etree._Element, tree: UrdfTree) -> JointCoupling:
     )
 
 
-def _independent_joints(root: etree._Element, tree: UrdfTree) -> tuple[str, ...] | None:
+def _independent_joints(root: etree._Element, tree: _UrdfTree) -> tuple[str, ...] | None:
     """The joints the ``independent`` attributes make independent, or ``None`` when no joint has one.
 
     A movable joint without the attribute is independent (the reference parser's default).
@@ -170,14 +170,14 @@ def read_urdf_plus(
         DescriptionError: for any fault of the file, naming the element and what is allowed.
     """
     root = read_xml(source)
-    tree = check_urdf_tree(root, strict_inertia=strict_inertia)
+    tree = _check_urdf_tree(root, strict_inertia=strict_inertia)
     closures: list[LoopClosure] = []
     for element in root.findall("loop"):
-        closure = parse_loop_element(element, tree.links, len(closures))
+        closure = _parse_loop_element(element, tree.links, len(closures))
         if any(c.name == closure.name for c in closures):
             raise DescriptionError(f"two loops are named {closure.name!r}; loop names must be unique")
         closures.append(closure)
-    couplings = read_mimic_couplings(root, tree)
+    couplings = _read_mimic_couplings(root, tree)
     for element in root.findall("coupling"):
         coupling = _read_coupling(element, tree)
         if any(c.name == coupling.name for c in couplings):
@@ -185,22 +185,22 @@ def read_urdf_plus(
                 f"two couplings are named {coupling.name!r}; coupling names must be unique"
             )
         couplings.append(coupling)
-    actuated = read_transmission_joints(root, tree)
+    actuated = _read_transmission_joints(root, tree)
     xml_text = etree.tostring(root, encoding="unicode")
-    model = build_tree_model(xml_text, floating_base=floating_base)
+    model = _build_tree_model(xml_text, floating_base=floating_base)
     path = (
         None if isinstance(source, etree._Element) or str(source).lstrip().startswith("<") else Path(source)
     )
-    visual = build_visual_model(model, xml_text, None if path is None else path.parent)
+    visual = _build_visual_model(model, xml_text, None if path is None else path.parent)
     return MechanismDescription(
         model=model,
         closures=tuple(closures),
         couplings=tuple(couplings),
         actuated_joints=tuple(actuated) if actuated else None,
         independent_joints=_independent_joints(root, tree),
-        joint_dynamics=read_joint_dynamics(root),
+        joint_dynamics=_read_joint_dynamics(root),
         visual_model=visual,
         source=path,
-        format="urdf+" if is_urdf_plus(root) else "urdf",
+        format="urdf+" if _is_urdf_plus(root) else "urdf",
         warnings=tree.warnings,
     )

@@ -34,19 +34,10 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import DescriptionError
-from .mechanism import INERTIA_RTOL, JointCoupling, JointDynamics, check_inertia
-from .xml_source import parse_numbers
+from .mechanism import JointCoupling, JointDynamics, _check_inertia
+from .xml_source import _parse_numbers
 
-__all__ = [
-    "UrdfTree",
-    "check_urdf_tree",
-    "build_tree_model",
-    "build_visual_model",
-    "read_joint_dynamics",
-    "read_mimic_couplings",
-    "read_transmission_joints",
-    "INERTIA_RTOL",
-]
+__all__: list[str] = []
 
 _log = logging.getLogger(__name__)
 
@@ -55,7 +46,7 @@ _URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating",
 
 
 @dataclasses.dataclass(frozen=True)
-class UrdfTree:
+class _UrdfTree:
     """Names and connectivity of a checked URDF tree.
 
     Attributes:
@@ -88,7 +79,7 @@ def _check_inertial(link: etree._Element, name: str, warnings: list[str], strict
     mass_el = inertial.find("mass")
     if mass_el is None:
         raise DescriptionError(f"{where}: <inertial> needs a <mass value=...> element")
-    mass = float(parse_numbers(mass_el, "value", 1, None, where)[0])
+    mass = float(_parse_numbers(mass_el, "value", 1, None, where)[0])
     if mass < 0:
         raise DescriptionError(f"{where}: <mass value={mass!r}> is negative; a mass is >= 0 [kg]")
     inertia_el = inertial.find("inertia")
@@ -96,7 +87,7 @@ def _check_inertial(link: etree._Element, name: str, warnings: list[str], strict
         raise DescriptionError(f"{where}: <inertial> needs an <inertia ixx=... iyy=... izz=...> element")
     entries = {}
     for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-        entries[key] = float(parse_numbers(inertia_el, key, 1, "0", where)[0])
+        entries[key] = float(_parse_numbers(inertia_el, key, 1, "0", where)[0])
     I = np.array(
         [
             [entries["ixx"], entries["ixy"], entries["ixz"]],
@@ -104,13 +95,13 @@ def _check_inertial(link: etree._Element, name: str, warnings: list[str], strict
             [entries["ixz"], entries["iyz"], entries["izz"]],
         ]
     )
-    finding = check_inertia(where, mass, I, strict=strict)
+    finding = _check_inertia(where, mass, I, strict=strict)
     if finding is not None:
         warnings.append(finding)
     return mass
 
 
-def check_urdf_tree(root: etree._Element, *, strict_inertia: bool = False) -> UrdfTree:
+def _check_urdf_tree(root: etree._Element, *, strict_inertia: bool = False) -> _UrdfTree:
     """Check the structure, names and inertias of a URDF document (see the module docstring).
 
     Inertias that no rigid body has are listed in :attr:`UrdfTree.warnings` (refused with
@@ -168,11 +159,11 @@ def check_urdf_tree(root: etree._Element, *, strict_inertia: bool = False) -> Ur
         for tag in ("origin",):
             el = joint.find(tag)
             if el is not None:
-                parse_numbers(el, "xyz", 3, "0 0 0", f"joint {name!r}")
-                parse_numbers(el, "rpy", 3, "0 0 0", f"joint {name!r}")
+                _parse_numbers(el, "xyz", 3, "0 0 0", f"joint {name!r}")
+                _parse_numbers(el, "rpy", 3, "0 0 0", f"joint {name!r}")
         axis = joint.find("axis")
         if axis is not None and jtype in ("revolute", "continuous", "prismatic"):
-            values = parse_numbers(axis, "xyz", 3, "1 0 0", f"joint {name!r}")
+            values = _parse_numbers(axis, "xyz", 3, "1 0 0", f"joint {name!r}")
             if np.linalg.norm(values) < 1e-12:
                 raise DescriptionError(f"joint {name!r}: <axis xyz={axis.get('xyz')!r}> has zero length")
     roots = [link for link in links if link not in children]
@@ -201,10 +192,10 @@ def check_urdf_tree(root: etree._Element, *, strict_inertia: bool = False) -> Ur
             f"every link is massless (links {links}); the mass matrix would be singular: give the moving links "
             "their <inertial><mass value=...>"
         )
-    return UrdfTree(root.get("name", ""), tuple(links), joints, roots[0], tuple(inertia_warnings))
+    return _UrdfTree(root.get("name", ""), tuple(links), joints, roots[0], tuple(inertia_warnings))
 
 
-def build_tree_model(xml_text: str, *, floating_base: bool = False) -> pin.Model:
+def _build_tree_model(xml_text: str, *, floating_base: bool = False) -> pin.Model:
     """Pinocchio's model of a URDF already checked by :func:`check_urdf_tree`.
 
     ``floating_base=True`` puts a free-flyer joint (``root_joint``) under the
@@ -220,7 +211,7 @@ def build_tree_model(xml_text: str, *, floating_base: bool = False) -> pin.Model
     return model
 
 
-def build_visual_model(model: pin.Model, xml_text: str, base_dir=None):
+def _build_visual_model(model: pin.Model, xml_text: str, base_dir=None):
     """The URDF's ``<visual>`` geometry on ``model`` (``pin.buildGeomFromUrdfString``), or ``None``.
 
     Mesh paths resolve against ``base_dir`` (the file's folder). Visual geometry does not
@@ -235,7 +226,7 @@ def build_visual_model(model: pin.Model, xml_text: str, base_dir=None):
         return None
 
 
-def read_joint_dynamics(root: etree._Element) -> dict[str, JointDynamics]:
+def _read_joint_dynamics(root: etree._Element) -> dict[str, JointDynamics]:
     """``<dynamics damping friction>`` of every joint that has a nonzero one."""
     out = {}
     for joint in root.findall("joint"):
@@ -244,8 +235,8 @@ def read_joint_dynamics(root: etree._Element) -> dict[str, JointDynamics]:
             continue
         name = joint.get("name")
         where = f"joint {name!r}"
-        damping = float(parse_numbers(el, "damping", 1, "0", where)[0])
-        friction = float(parse_numbers(el, "friction", 1, "0", where)[0])
+        damping = float(_parse_numbers(el, "damping", 1, "0", where)[0])
+        friction = float(_parse_numbers(el, "friction", 1, "0", where)[0])
         for key, value in (("damping", damping), ("friction", friction)):
             if value < 0:
                 raise DescriptionError(f"{where}: <dynamics {key}={value!r}> must be >= 0")
@@ -255,7 +246,7 @@ def read_joint_dynamics(root: etree._Element) -> dict[str, JointDynamics]:
     return out
 
 
-def read_mimic_couplings(root: etree._Element, tree: UrdfTree) -> list[JointCoupling]:
+def _read_mimic_couplings(root: etree._Element, tree: _UrdfTree) -> list[JointCoupling]:
     """``<mimic joint multiplier offset>``: ``q_joint = multiplier q_mimicked + offset``."""
     out = []
     for joint in root.findall("joint"):
@@ -270,15 +261,15 @@ def read_mimic_couplings(root: etree._Element, tree: UrdfTree) -> list[JointCoup
                 f"{where}: <mimic joint={ref!r}> names a joint that is not in the URDF; joints are "
                 f"{list(tree.joints)}"
             )
-        ratio = float(parse_numbers(el, "multiplier", 1, "1", where)[0])
-        offset = float(parse_numbers(el, "offset", 1, "0", where)[0])
+        ratio = float(_parse_numbers(el, "multiplier", 1, "1", where)[0])
+        offset = float(_parse_numbers(el, "offset", 1, "0", where)[0])
         out.append(
             JointCoupling(name=f"{name}_mimic", joint=name, reference_joint=ref, ratio=ratio, offset=offset)
         )
     return out
 
 
-def read_transmission_joints(root: etree._Element, tree: UrdfTree) -> list[str]:
+def _read_transmission_joints(root: etree._Element, tree: _UrdfTree) -> list[str]:
     """The joints driven through ``<transmission>`` elements, in file order.
 
     A joint in two transmissions, or a transmission naming a joint that is

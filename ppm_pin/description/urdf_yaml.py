@@ -50,30 +50,25 @@ import yaml
 
 from ..errors import DescriptionError
 from .mechanism import LoopClosure, MechanismDescription
-from .universal_joint import add_universal_joint
+from .universal_joint import _add_universal_joint
 from .urdf_plus import read_urdf_plus
-from .urdf_tree import build_visual_model
+from .urdf_tree import _build_visual_model
 from .xml_source import source_path
 
-__all__ = [
-    "read_urdf_yaml",
-    "find_closure_yaml",
-    "YAML_JOINT_TYPES",
-    "UJOINT_TYPES",
-]
+__all__: list[str] = []
 
 _YAML_KEYS = ("closed_loop", "type", "name_mot", "joint_name", "joint_type")
 """Keys of the YAML closure list."""
 _YAML_CLOSURE_TYPES = {"3d": "point", "6d": "weld"}
 """Closure ``type`` entries (case-insensitive) and the closure each becomes."""
-UJOINT_TYPES = ("UJOINT_XY", "UJOINT_XZ", "UJOINT_YX", "UJOINT_YZ", "UJOINT_ZX", "UJOINT_ZY")
+_UJOINT_TYPES = ("UJOINT_XY", "UJOINT_XZ", "UJOINT_YX", "UJOINT_YZ", "UJOINT_ZX", "UJOINT_ZY")
 """Universal-joint ``joint_type`` entries: the two axes of the joint frame, in the order they turn."""
-YAML_JOINT_TYPES = ("SPHERICAL", "FIXED", "CARDAN", *UJOINT_TYPES)
+_YAML_JOINT_TYPES = ("SPHERICAL", "FIXED", "CARDAN", *_UJOINT_TYPES)
 """``joint_type`` entries: every name Gepetto's ``completeRobotLoader`` builds a joint for."""
 _REVOLUTE = {"X": pin.JointModelRX, "Y": pin.JointModelRY, "Z": pin.JointModelRZ}
 
 
-def find_closure_yaml(urdf_path: Path) -> Path | None:
+def _find_closure_yaml(urdf_path: Path) -> Path | None:
     """``robot.yaml`` (or ``<stem>.yaml``) beside the URDF, if there is one."""
     for candidate in (urdf_path.with_suffix(".yaml"), urdf_path.parent / "robot.yaml"):
         if candidate.is_file():
@@ -94,7 +89,7 @@ def _universal_axes(kind: str) -> tuple[str, str] | None:
     """The two axis letters of a universal ``joint_type`` (``CARDAN`` is ``X``, ``Y``), else ``None``."""
     if kind == "CARDAN":
         return ("X", "Y")
-    if kind in UJOINT_TYPES:
+    if kind in _UJOINT_TYPES:
         return (kind[-2], kind[-1])
     return None
 
@@ -115,7 +110,7 @@ def _replace_joints(model: pin.Model, changes: dict[str, str]) -> pin.Model:
         placement = model.jointPlacements[jid]
         axes = _universal_axes(kind) if kind else None
         if axes is not None:  # the pair through a massless cross, as every reader builds it
-            _, new_id[jid] = add_universal_joint(
+            _, new_id[jid] = _add_universal_joint(
                 new,
                 parent,
                 placement,
@@ -141,7 +136,7 @@ def _replace_joints(model: pin.Model, changes: dict[str, str]) -> pin.Model:
     return new
 
 
-def read_urdf_yaml(
+def _read_urdf_yaml(
     source, yaml_path=None, *, floating_base: bool = False, strict_inertia: bool = False
 ) -> MechanismDescription:
     """Read ``robot.urdf`` + ``robot.yaml`` into a :class:`MechanismDescription`.
@@ -153,7 +148,7 @@ def read_urdf_yaml(
         strict_inertia: Refuse inertias that no rigid body has (default: kept, with a warning).
     """
     urdf_path = source_path(source)
-    yaml_path = find_closure_yaml(urdf_path) if yaml_path is None else source_path(yaml_path)
+    yaml_path = _find_closure_yaml(urdf_path) if yaml_path is None else source_path(yaml_path)
     if yaml_path is None:
         raise DescriptionError(
             f"{str(urdf_path)!r}: no robot.yaml or {urdf_path.stem}.yaml beside it; give yaml=PATH"
@@ -189,15 +184,15 @@ def read_urdf_yaml(
             raise DescriptionError(
                 f"{where}: joint_name {name!r} is not a joint; joints are {list(model.names[1:])}"
             )
-        if kind not in YAML_JOINT_TYPES:
+        if kind not in _YAML_JOINT_TYPES:
             raise DescriptionError(
-                f"{where}: joint_type {kind!r} of {name!r} is not one of {YAML_JOINT_TYPES}"
+                f"{where}: joint_type {kind!r} of {name!r} is not one of {_YAML_JOINT_TYPES}"
             )
         changes[name] = kind
     visual = base.visual_model
     if changes:
         model = _replace_joints(model, changes)
-        visual = build_visual_model(model, urdf_path.read_text(encoding="utf-8"), urdf_path.parent)
+        visual = _build_visual_model(model, urdf_path.read_text(encoding="utf-8"), urdf_path.parent)
     pairs = content.get("closed_loop", []) or []
     types = content.get("type", []) or []
     if not isinstance(pairs, list) or not isinstance(types, list):

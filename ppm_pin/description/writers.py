@@ -70,13 +70,7 @@ from .._files import write_text_file
 from ..errors import DescriptionError
 from .mechanism import JointCoupling, LoopClosure, MechanismDescription
 
-__all__ = [
-    "WRITE_FORMATS",
-    "write_format",
-    "urdf_plus_string",
-    "mjcf_string",
-    "write_description",
-]
+__all__ = ["WRITE_FORMATS", "write_format", "mjcf_string", "write_description"]
 
 _log = logging.getLogger(__name__)
 
@@ -361,7 +355,7 @@ def _urdf_coupling(robot, tree: _Tree, c: JointCoupling) -> None:
     etree.SubElement(joint, "mimic", joint=c.reference_joint, multiplier=_num(c.ratio), offset=_num(c.offset))
 
 
-def urdf_plus_string(desc: MechanismDescription) -> str:
+def _urdf_plus_string(desc: MechanismDescription) -> str:
     """The URDF+ text of ``desc`` (see the module docstring for what is written and what is refused).
 
     Raises:
@@ -668,7 +662,7 @@ def write_description(
     if fmt == "urdf+":
         if options:
             raise DescriptionError(f"options {sorted(options)} are MJCF options; URDF+ takes none")
-        text = urdf_plus_string(desc)
+        text = _urdf_plus_string(desc)
     else:
         unknown = sorted(set(options) - {"solref", "solimp", "timestep"})
         if unknown:

@@ -17,7 +17,7 @@ from lxml import etree
 
 from ..errors import DescriptionError
 
-__all__ = ["read_xml", "parse_numbers", "source_path", "rpy_to_matrix", "matrix_to_rpy"]
+__all__ = ["read_xml", "source_path"]
 
 
 def source_path(path) -> Path:
@@ -70,7 +70,7 @@ def read_xml(source, what: str = "robot description") -> etree._Element:
     return root
 
 
-def parse_numbers(element, attribute: str, n: int, default: str | None, where: str) -> np.ndarray:
+def _parse_numbers(element, attribute: str, n: int, default: str | None, where: str) -> np.ndarray:
     """The ``n`` finite numbers of ``element``'s ``attribute`` (``default`` when absent).
 
     ``where`` names the element in errors (e.g. ``"loop 'tip'"``).
@@ -89,7 +89,7 @@ def parse_numbers(element, attribute: str, n: int, default: str | None, where: s
     return values
 
 
-def rpy_to_matrix(rpy) -> np.ndarray:
+def _rpy_to_matrix(rpy) -> np.ndarray:
     """URDF roll-pitch-yaw [rad] to a rotation matrix: ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
     r, p, y = (float(a) for a in rpy)
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
@@ -102,7 +102,7 @@ def rpy_to_matrix(rpy) -> np.ndarray:
     )
 
 
-def matrix_to_rpy(R) -> tuple[float, float, float]:
+def _matrix_to_rpy(R) -> tuple[float, float, float]:
     """Inverse of :func:`rpy_to_matrix` (pitch in [-pi/2, pi/2]) [rad]."""
     R = np.asarray(R, dtype=float)
     pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))

@@ -384,11 +384,11 @@ def from_description(cls, desc, actuated, q_reference):
             )
         actuated = desc.actuated_joints if desc.actuated_joints is not None else desc.independent_joints
         actuated = actuated or ()  # nothing declared: a passive mechanism (every coordinate idle)
-    from .spin_joints import SpinJoint
+    from .spin_joints import _SpinJoint
 
     q0 = q_reference if q_reference is not None else desc.q_reference
     model = desc.model
-    rewritten: list[SpinJoint] = []
+    rewritten: list[_SpinJoint] = []
     dynamics = dict(desc.joint_dynamics)
     while True:
         chain = cls(
@@ -405,7 +405,7 @@ def from_description(cls, desc, actuated, q_reference):
             if spin.joint in [r.name for r in rewritten]:  # pragma: no cover - it has no ball left
                 raise
             model, q0 = _rewrite_spin(chain.model, model, spin)
-            rewritten.append(SpinJoint(spin.joint, spin.axis, spin.rotation))
+            rewritten.append(_SpinJoint(spin.joint, spin.axis, spin.rotation))
             dynamics = {
                 **{k: v for k, v in dynamics.items() if k != spin.joint},
                 **({n: dynamics[spin.joint] for n in rewritten[-1].joints} if spin.joint in dynamics else {}),
@@ -422,17 +422,17 @@ def from_description(cls, desc, actuated, q_reference):
 
 def _rewrite_spin(chain_model: pin.Model, model: pin.Model, spin) -> tuple[pin.Model, np.ndarray]:
     """``model`` with ball ``spin.joint`` as three revolute joints, and the closed configuration of ``spin`` in it."""
-    from .spin_joints import ball_to_revolutes, spin_joint_names, zyx_from_ball
+    from .spin_joints import _ball_to_revolutes, _spin_joint_names, _zyx_from_ball
 
-    new = ball_to_revolutes(model, spin.joint, spin.axis, spin.rotation)
+    new = _ball_to_revolutes(model, spin.joint, spin.axis, spin.rotation)
     q_old = spin.configuration
     q_new = np.zeros(new.nq)
-    z_name = spin_joint_names(spin.joint)[0]
+    z_name = _spin_joint_names(spin.joint)[0]
     for j in range(1, chain_model.njoints):
         a = chain_model.joints[j]
         if chain_model.names[j] == spin.joint:
             b = new.joints[new.getJointId(z_name)]  # z, y, x follow each other in q
-            q_new[b.idx_q : b.idx_q + 3] = zyx_from_ball(
+            q_new[b.idx_q : b.idx_q + 3] = _zyx_from_ball(
                 q_old[a.idx_q : a.idx_q + 4], spin.axis, spin.rotation
             )
         else:

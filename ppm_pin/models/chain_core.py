@@ -45,7 +45,6 @@ __all__ = [
     "compiled_chain",
     "failure_error",
     "full_state_failure_error",
-    "is_bad_input",
     "shaped",
 ]
 
@@ -141,7 +140,7 @@ def shaped(out, lead):
     return out.reshape(lead + out.shape[1:])
 
 
-def is_bad_input(failure) -> bool:
+def _is_bad_input(failure) -> bool:
     """True for a failure on an input the core does not take (the checked route names the value)."""
     return failure.args[0] == _BAD_INPUT
 

@@ -184,15 +184,15 @@ from .chain_core import (
     SINGULARITY_TOLERANCE,
     WARM_START_RADIUS,
     Failure,
+    _is_bad_input,
     chain_data,
     checked_states,
     compiled_chain,
     failure_error,
     full_state_failure_error,
-    is_bad_input,
     shaped,
 )
-from .mobility import Mobility, MobilityAnalysis, joint_of_velocity
+from .mobility import Mobility, MobilityAnalysis, _joint_of_velocity
 
 if TYPE_CHECKING:
     from ._chain import ChainData as CoreData
@@ -858,7 +858,7 @@ class ClosedChainModel:
     def _dependent_names(self) -> list[str]:
         names: list[str] = []
         for i in self._dep_v:
-            name = self.model.names[joint_of_velocity(self.model, int(i))]
+            name = self.model.names[_joint_of_velocity(self.model, int(i))]
             if name not in names:
                 names.append(name)
         return names
@@ -1040,7 +1040,7 @@ class ClosedChainModel:
         except (TypeError, ValueError):
             return None  # not exactly what the core takes: the checked route
         except Failure as failure:
-            if is_bad_input(failure):
+            if _is_bad_input(failure):
                 return None  # the checked route names the bad value
             args: list = [a for a in (x, u, w) if a is not _ABSENT]
             raise self._error(failure, args, self._op_names[op]) from None
@@ -1271,7 +1271,7 @@ class ClosedChainModel:
         try:
             return core.rk4_held(x0, u0, Fh, guess, dt, int(n_steps))
         except Failure as failure:
-            if is_bad_input(failure):
+            if _is_bad_input(failure):
                 self._states((q, v, self._forces_arg(tau)), names)  # raises for the non-finite value
             raise self._error(failure, [x0, u0, Fh], names) from None
 

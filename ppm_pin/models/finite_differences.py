@@ -31,23 +31,18 @@ import numpy as np
 from .._arrays import as_state_array, broadcast_states
 from ..errors import PPMError
 
-__all__ = [
-    "forward_dynamics_derivatives",
-    "inverse_dynamics_derivatives",
-    "STEP_SCALE",
-    "STEP_FLOOR",
-]
+__all__ = ["forward_dynamics_derivatives", "inverse_dynamics_derivatives"]
 
-STEP_SCALE = float(np.finfo(float).eps) ** (1.0 / 3.0)
+_STEP_SCALE = float(np.finfo(float).eps) ** (1.0 / 3.0)
 """Relative step of the central differences, ``epsilon^(1/3)`` (about 6.1e-6)."""
 
 
-STEP_FLOOR = 1e-2
+_STEP_FLOOR = 1e-2
 """Smallest magnitude [SI] the step is scaled from (a zero coordinate still gets a step)."""
 
 
 def _steps(x: np.ndarray) -> np.ndarray:
-    return STEP_SCALE * np.maximum(STEP_FLOOR, np.abs(x))
+    return _STEP_SCALE * np.maximum(_STEP_FLOOR, np.abs(x))
 
 
 def _central_difference(fn, args: list[np.ndarray], index: int) -> np.ndarray:

@@ -28,15 +28,7 @@ import math
 
 import numpy as np
 
-__all__ = [
-    "Mobility",
-    "MobilityAnalysis",
-    "RANK_RTOL",
-    "LIMITED_PROBES",
-    "LIMITED_SEARCH_MARGIN",
-    "joint_of_velocity",
-    "select_idle",
-]
+__all__ = ["Mobility", "MobilityAnalysis", "RANK_RTOL", "LIMITED_PROBES", "LIMITED_SEARCH_MARGIN"]
 
 RANK_RTOL = 1e-9
 """Singular values of the scaled closure Jacobian below this fraction of the largest count as zero."""
@@ -104,7 +96,7 @@ def _numerical_rank(K: np.ndarray) -> tuple[int, np.ndarray]:
     return int(np.sum(sv > RANK_RTOL * sv[0])), sv
 
 
-def select_idle(K: np.ndarray, multi: list[int], single: list[int], n_idle: int) -> list[int]:
+def _select_idle(K: np.ndarray, multi: list[int], single: list[int], n_idle: int) -> list[int]:
     """Columns of ``single`` to make idle so the rest (with ``multi``) keep ``K``'s rank.
 
     Args:
@@ -295,7 +287,7 @@ class MobilityAnalysis:
                         continue
                     closed += 1
                     rank = _numerical_rank(self.weighted(qp))[0]
-                    j = joint_of_velocity(model, i)
+                    j = _joint_of_velocity(model, i)
                     probe = f"{model.names[j]}[{i - model.joints[j].idx_v}] {sign * amplitude:+g}"
                     found.append(
                         (float(np.linalg.norm(pin.difference(model, q0, qp) / scale)), probe, qp, rank)
@@ -424,14 +416,14 @@ class MobilityAnalysis:
             multi: list[int] = []
             single: list[int] = []
             for i in passive:
-                joint = model.joints[joint_of_velocity(model, i)]
+                joint = model.joints[_joint_of_velocity(model, i)]
                 (single if joint.nv == 1 and joint.nq in (1, 2) else multi).append(i)
             if multi and _numerical_rank(Kt[:, multi])[0] < len(multi):
                 self.refuse_free_multi(q, Kt, multi)
-            idle_cols = select_idle(Kt, multi, single, len(passive) - rank)
+            idle_cols = _select_idle(Kt, multi, single, len(passive) - rank)
         else:
             idle_cols = []
-        idle = [model.names[joint_of_velocity(model, i)] for i in idle_cols]
+        idle = [model.names[_joint_of_velocity(model, i)] for i in idle_cols]
         mobility = Mobility(
             tree_dof=nv,
             closure_equations=self.m,
@@ -473,7 +465,7 @@ class MobilityAnalysis:
         from ..errors import DescriptionError
 
         model = self.model
-        joints = sorted({joint_of_velocity(model, i) for i in multi})
+        joints = sorted({_joint_of_velocity(model, i) for i in multi})
         names = [model.names[j] for j in joints]
         deficit = len(multi) - _numerical_rank(Kt[:, multi])[0]
         spins = []
@@ -586,7 +578,7 @@ class MobilityAnalysis:
         )
 
 
-def joint_of_velocity(model, i: int) -> int:
+def _joint_of_velocity(model, i: int) -> int:
     """The index of the joint of ``model`` whose velocity coordinates hold ``v[i]``."""
     for j in range(1, model.njoints):
         joint = model.joints[j]

@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["pinocchio_constraints", "PROXIMAL_SETTINGS"]
+__all__ = ["pinocchio_constraints"]
 
-PROXIMAL_SETTINGS = (1e-12, 1e-10, 20)
+_PROXIMAL_SETTINGS = (1e-12, 1e-10, 20)
 """``pin.ProximalSettings(accuracy, mu, max_iter)`` of every ``constraintDynamics`` call here: ``mu = 0``
 gives NaN on the redundant rows of a planar chain described in 3-D; ``mu = 1e-10`` converged in about
 3 iterations with closure acceleration residuals near 1e-14."""
@@ -66,4 +66,4 @@ def pinocchio_constraints(chain):
     what = "pin.constraintDynamics" + (
         " with each axis closure as two points on its axis" if has_axis else ""
     )
-    return cms, cds, pin.ProximalSettings(*PROXIMAL_SETTINGS), what
+    return cms, cds, pin.ProximalSettings(*_PROXIMAL_SETTINGS), what

@@ -22,10 +22,10 @@ from ..description.writers import write_description
 from ..errors import ArgumentTypeError
 from .closed_chain import ClosedChainModel
 
-__all__ = ["save", "description_of"]
+__all__ = ["save"]
 
 
-def description_of(model: ClosedChainModel) -> MechanismDescription:
+def _description_of(model: ClosedChainModel) -> MechanismDescription:
     """The description ``model`` computes with (tree, closures, couplings, actuation, joint dynamics)."""
     if not isinstance(model, ClosedChainModel):
         raise ArgumentTypeError(f"expected a ClosedChainModel, got {type(model).__name__} {model!r:.80}")
@@ -74,7 +74,7 @@ def save(model, path, format: str | None = None, *, overwrite: bool = False, **o
     if isinstance(model, MechanismDescription):
         desc = model
     elif isinstance(model, ClosedChainModel):
-        desc = description_of(model)
+        desc = _description_of(model)
     else:
         raise ArgumentTypeError(
             f"save takes a ClosedChainModel (from ppm_pin.load) or a MechanismDescription, got "

@@ -57,13 +57,7 @@ import pinocchio as pin
 
 from ..errors import DescriptionError
 
-__all__ = [
-    "SpinJoint",
-    "ball_from_zyx",
-    "ball_to_revolutes",
-    "spin_joint_names",
-    "zyx_from_ball",
-]
+__all__: list[str] = []
 
 
 def _axis_rotation(axis) -> np.ndarray:
@@ -96,12 +90,12 @@ def _copy_joint_vectors(src: pin.Model, dst: pin.Model, j: int, jn: int) -> None
         setattr(dst, name, target)
 
 
-def spin_joint_names(joint: str) -> tuple[str, str, str]:
+def _spin_joint_names(joint: str) -> tuple[str, str, str]:
     """Names of the three revolute joints that replace ball joint ``joint`` (z, y, then the spin x)."""
     return (f"{joint}_z", f"{joint}_y", f"{joint}_x")
 
 
-def ball_to_revolutes(model: pin.Model, joint: str, axis, rotation) -> pin.Model:
+def _ball_to_revolutes(model: pin.Model, joint: str, axis, rotation) -> pin.Model:
     """``model`` with ball joint ``joint`` as three revolute joints ``RZ RY RX`` whose last spins about ``axis``.
 
     Args:
@@ -122,7 +116,7 @@ def ball_to_revolutes(model: pin.Model, joint: str, axis, rotation) -> pin.Model
         raise DescriptionError(
             f"joint {joint!r} is a {model.joints[target].shortname()}, not a ball joint (JointModelSpherical)"
         )
-    names = spin_joint_names(joint)
+    names = _spin_joint_names(joint)
     taken = [n for n in names if model.existJointName(n)]
     if taken:
         raise DescriptionError(
@@ -178,7 +172,7 @@ def ball_to_revolutes(model: pin.Model, joint: str, axis, rotation) -> pin.Model
     return out
 
 
-def zyx_from_ball(q_ball: np.ndarray, axis, rotation) -> np.ndarray:
+def _zyx_from_ball(q_ball: np.ndarray, axis, rotation) -> np.ndarray:
     """ZYX angles ``(z, y, x)`` [rad] of a ball configuration (quaternion ``(x, y, z, w)``)."""
     R_a = _axis_rotation(axis)
     R_ball = pin.Quaternion(np.asarray(q_ball, dtype=float)).normalized().toRotationMatrix()
@@ -187,7 +181,7 @@ def zyx_from_ball(q_ball: np.ndarray, axis, rotation) -> np.ndarray:
     return np.array([yaw, pitch, roll])
 
 
-def ball_from_zyx(angles: np.ndarray, axis, rotation) -> np.ndarray:
+def _ball_from_zyx(angles: np.ndarray, axis, rotation) -> np.ndarray:
     """The ball quaternion ``(x, y, z, w)`` of ZYX angles ``(z, y, x)`` [rad] (inverse of :func:`zyx_from_ball`)."""
     R_a = _axis_rotation(axis)
     z, y, x = np.asarray(angles, dtype=float)
@@ -196,7 +190,7 @@ def ball_from_zyx(angles: np.ndarray, axis, rotation) -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class SpinJoint:
+class _SpinJoint:
     """A ball joint rewritten by :func:`ball_to_revolutes` (``ClosedChainModel.spin_joints``).
 
     Attributes:
@@ -212,11 +206,11 @@ class SpinJoint:
     @property
     def joints(self) -> tuple[str, str, str]:
         """The revolute joints replacing the ball: z, y, then the spin x (:func:`spin_joint_names`)."""
-        return spin_joint_names(self.name)
+        return _spin_joint_names(self.name)
 
     def ball_configuration(self, angles) -> np.ndarray:
         """The original ball's quaternion ``(x, y, z, w)`` at the angles ``(z, y, x)`` [rad] of :attr:`joints`."""
-        return ball_from_zyx(angles, self.axis, self.rotation)
+        return _ball_from_zyx(angles, self.axis, self.rotation)
 
     def ball_velocity(self, angles, rates) -> np.ndarray:
         """The original ball's velocity (child angular velocity in its own frame [rad/s]) at rates of :attr:`joints`.

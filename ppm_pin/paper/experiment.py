@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import dataclasses
 
-__all__ = ["Experiment", "PAPER_EXPERIMENT", "TABLE_II", "TABLE_III"]
+__all__ = ["PAPER_EXPERIMENT", "TABLE_II", "TABLE_III"]
 
 
 @dataclasses.dataclass(frozen=True)
-class Experiment:
+class _Experiment:
     """A point-to-point move of the end-effector G, as in Section V.
 
     Attributes:
@@ -31,7 +31,7 @@ class Experiment:
     accuracy_band: float = 10e-6
 
 
-PAPER_EXPERIMENT = Experiment()
+PAPER_EXPERIMENT = _Experiment()
 
 TABLE_II = {
     "XY motion stage": {

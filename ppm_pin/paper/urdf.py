@@ -39,20 +39,11 @@ from .parameters import Parameters, as_parameters
 if TYPE_CHECKING:
     import yourdfpy
 
-__all__ = [
-    "URDF_DIR",
-    "PAPER_URDF",
-    "ACTUATED_JOINTS",
-    "JOINT_NAMES",
-    "generate_urdf",
-    "urdf_string",
-    "robot_urdf_string",
-    "write_urdf",
-]
+__all__ = ["PAPER_URDF", "ACTUATED_JOINTS", "JOINT_NAMES", "generate_urdf", "robot_urdf_string", "write_urdf"]
 
-URDF_DIR = Path(__file__).resolve().parent / "data"
+_URDF_DIR = Path(__file__).resolve().parent / "data"
 """The package-data folder holding the paper robot's shipped file."""
-PAPER_URDF = URDF_DIR / "ppm.urdf"
+PAPER_URDF = _URDF_DIR / "ppm.urdf"
 """The shipped URDF+ file of Table I (package data, installed with the wheel)."""
 _ROBOT_NAME = "ppm"
 JOINT_NAMES = ("slider1", "hinge2", "slider3", "hinge4", "platform_x", "platform_y")
@@ -214,7 +205,7 @@ def _extension_elements(p: Parameters) -> list[etree._Element]:
     return elements
 
 
-def urdf_string(params: Parameters | None = None) -> str:
+def _urdf_string(params: Parameters | None = None) -> str:
     """The full URDF+ text: yourdfpy's open tree, ``independent`` marks, ``<loop>`` and ``<transmission>``."""
     import yourdfpy  # lazy: it pulls in trimesh and scipy (~1 s of imports)
 
@@ -240,7 +231,7 @@ def robot_urdf_string(params: Parameters | None = None) -> str:
     p = as_parameters(params)
     if p == Parameters.paper() and PAPER_URDF.is_file():
         return PAPER_URDF.read_text(encoding="utf-8")
-    return urdf_string(p)
+    return _urdf_string(p)
 
 
 def write_urdf(path, params: Parameters | None = None) -> Path:
@@ -255,9 +246,9 @@ def write_urdf(path, params: Parameters | None = None) -> Path:
     """
     p = as_parameters(params)
     target = output_path(path, "ppm.urdf")  # checked before the text is generated
-    return write_text_file(target, urdf_string(p), overwrite=True, example="ppm.urdf")
+    return write_text_file(target, _urdf_string(p), overwrite=True, example="ppm.urdf")
 
 
 def generate_urdf(params: Parameters | None = None) -> str:
     """Alias of :func:`urdf_string`, the generator the committed file is checked against."""
-    return urdf_string(params)
+    return _urdf_string(params)

@@ -57,18 +57,7 @@ from ..viewer.chain_viewer import ChainViewer
 from .kinematics import forward_kinematics
 from .parameters import Parameters, as_parameters
 
-__all__ = [
-    "MechanismViewer",
-    "show",
-    "export_html",
-    "workspace_outline",
-    "DEFAULT_TIME_SCALE",
-    "DEFAULT_FPS",
-    "COLOURS",
-    "CAMERA_FOV_DEG",
-    "SCALE_BAR_LENGTH",
-    "legend_image",
-]
+__all__ = ["MechanismViewer", "show", "export_html", "DEFAULT_TIME_SCALE", "DEFAULT_FPS"]
 
 log = logging.getLogger(__name__)
 
@@ -79,7 +68,7 @@ DEFAULT_FPS = 30
 SCENE_ROOT = "ppm"
 """Meshcat path (under ``/meshcat``) holding everything this viewer draws."""
 
-COLOURS = {
+_COLOURS = {
     "platform": (0.15, 0.70, 0.30, 0.55),  # translucent, so the link tips under it show
     "apex_halo": (1.0, 1.0, 1.0, 0.75),
     "link2_tip": (0.45, 0.10, 0.60, 1.0),
@@ -100,19 +89,19 @@ _TIP_MARKERS = ((0.0017, 0.0164), (0.0009, 0.0168))  # link 2 tip, link 4 tip
 _OVERLAY_Z = 0.0156  # workspace outline and G's path
 _TRIAD_LENGTH = 0.015
 _WORKSPACE_BAND = 0.0006  # [m] width of the workspace outline
-SCALE_BAR_LENGTH = 0.010
+_SCALE_BAR_LENGTH = 0.010
 """Length [m] of the scale bar on the legend card."""
 _LEGEND_SIZE = (0.190, 0.026)  # [m] card width, height in the plane of motion
 _LEGEND_GAP = 0.010  # [m] between the rails and the card
 _LEGEND_PX_PER_M = 8000.0  # texture resolution
 _CAMERA_TILT = 1e-3  # a plan view; exactly vertical would make the orbit controls' up axis degenerate
-CAMERA_FOV_DEG = 30.0
+_CAMERA_FOV_DEG = 30.0
 """Vertical field of view of the camera [deg] (meshcat's default is 75): a narrow lens
 from farther away keeps the plan view close to orthographic."""
 _ASSUMED_ASPECT = 4.0 / 3.0
 
 
-def workspace_outline(params: Parameters | None = None, points_per_edge: int = 50) -> np.ndarray:
+def _workspace_outline(params: Parameters | None = None, points_per_edge: int = 50) -> np.ndarray:
     """Boundary of G's reachable set over the actuator box, as a closed polygon [m].
 
     The four edges of ``[d1_min, d1_max] x [d3_min, d3_max]`` are mapped
@@ -147,7 +136,7 @@ def _workspace_band(outline: np.ndarray, width: float, z: float) -> tuple[np.nda
     return vertices, faces
 
 
-def legend_image(size_m: tuple[float, float] = _LEGEND_SIZE, px_per_m: float = _LEGEND_PX_PER_M) -> bytes:
+def _legend_image(size_m: tuple[float, float] = _LEGEND_SIZE, px_per_m: float = _LEGEND_PX_PER_M) -> bytes:
     """PNG of the scene legend and the :data:`SCALE_BAR_LENGTH` scale bar, drawn to ``size_m`` [m].
 
     The card is shown ``size_m`` wide in the plane of motion, so the bar,
@@ -169,9 +158,9 @@ def legend_image(size_m: tuple[float, float] = _LEGEND_SIZE, px_per_m: float = _
     entries = [
         ("slider 1, 3 (actuated, +X)", (0.10, 0.35, 0.85)),
         ("links 2, 4", (0.95, 0.55, 0.10)),
-        ("platform", COLOURS["platform"][:3]),
+        ("platform", _COLOURS["platform"][:3]),
         ("G and its path", (0.85, 0.10, 0.10)),
-        ("workspace of G", COLOURS["workspace"][:3]),
+        ("workspace of G", _COLOURS["workspace"][:3]),
         ("loop closure (bullseye)", None),
         ("base frame O: X red, Y green", None),
     ]
@@ -184,16 +173,16 @@ def legend_image(size_m: tuple[float, float] = _LEGEND_SIZE, px_per_m: float = _
             ax.add_patch(Rectangle((x, y - 1.0), 3.0, 2.0, facecolor=colour, edgecolor="0.2", lw=1))
         elif "closure" in text:
             for r, c in (
-                (1.3, COLOURS["apex_halo"]),
-                (0.85, COLOURS["link2_tip"]),
-                (0.45, COLOURS["link4_tip"]),
+                (1.3, _COLOURS["apex_halo"]),
+                (0.85, _COLOURS["link2_tip"]),
+                (0.45, _COLOURS["link4_tip"]),
             ):
                 ax.add_patch(Circle((x + 1.5, y), r, facecolor=c[:3], edgecolor="0.4", lw=0.5))
         else:
             ax.plot([x, x + 3.0], [y - 0.6, y - 0.6], color=(0.9, 0.1, 0.1), lw=3)
             ax.plot([x, x], [y - 0.6, y + 1.2], color=(0.1, 0.7, 0.1), lw=3)
         ax.text(x + 4.0, y, text, va="center", ha="left", fontsize=font)
-    bar = SCALE_BAR_LENGTH * 1e3
+    bar = _SCALE_BAR_LENGTH * 1e3
     x0, y0 = 2.0 + 2 * col_w, height * 1e3 - 3 * row_h
     ax.add_patch(Rectangle((x0, y0 - 0.5), bar, 1.0, facecolor="black"))
     ax.text(x0 + bar + 1.0, y0, f"{bar:g} mm", va="center", ha="left", fontsize=font)
@@ -281,7 +270,7 @@ class MechanismViewer(ChainViewer):
         )
         for obj in visual.geometryObjects:
             if obj.name.startswith("platform"):
-                obj.meshColor = np.array(COLOURS["platform"])
+                obj.meshColor = np.array(_COLOURS["platform"])
         return visual
 
     def _add_closure_markers(self, visual) -> list[tuple[str, ...]]:
@@ -295,14 +284,14 @@ class MechanismViewer(ChainViewer):
         names: list[tuple[str, ...]] = []
         for i, closure in enumerate(self.reference.closures):
             radius, z = _TIP_MARKERS[i % len(_TIP_MARKERS)]
-            colour = COLOURS[("link2_tip", "link4_tip")[i % 2]]
+            colour = _COLOURS[("link2_tip", "link4_tip")[i % 2]]
             markers.append(
                 (f"{closure.name}/tip", closure.parent_link, closure.parent_xyz, radius, z, colour)
             )
             halo = halos.setdefault((closure.child_link, closure.child_xyz), f"{closure.name}/apex")
             names.append((f"{closure.name}/tip_marker", f"{halo}_marker"))
         for (link, xyz), name in halos.items():
-            markers.append((name, link, xyz, *_HALO, COLOURS["apex_halo"]))
+            markers.append((name, link, xyz, *_HALO, _COLOURS["apex_halo"]))
         for name, link, xyz, radius, z, colour in markers:
             frame_id = tree.getFrameId(link)
             frame = tree.frames[frame_id]
@@ -317,7 +306,7 @@ class MechanismViewer(ChainViewer):
 
         p = self.params
         vis = self.viewer
-        outline = workspace_outline(p)
+        outline = _workspace_outline(p)
         # Frame the rail, the workspace, the base origin O (its triad) and the legend card;
         # centre them at the viewer's origin.
         x_lo = min(0.0, p.d1_min - 0.03) - 0.012
@@ -328,16 +317,16 @@ class MechanismViewer(ChainViewer):
         y_lo = (card_y - 0.5 * card_h - 0.004) if self._legend else -0.012
         half_w, half_h = 0.5 * (x_hi - x_lo), 0.5 * (y_hi - y_lo)
         self._center_scene([0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi), 0.0])
-        half_tan = np.tan(np.radians(0.5 * CAMERA_FOV_DEG))
+        half_tan = np.tan(np.radians(0.5 * _CAMERA_FOV_DEG))
         distance = 1.1 * max(half_h / half_tan, half_w / (half_tan * _ASSUMED_ASPECT))
         self.camera_distance = float(distance)
         """Height of the camera above the plane of motion [m] (vertical field of view :data:`CAMERA_FOV_DEG`)."""
         # render() updates the projection every frame, so setting the property is enough.
-        vis["/Cameras/default/rotated/<object>"].set_property("fov", CAMERA_FOV_DEG)
+        vis["/Cameras/default/rotated/<object>"].set_property("fov", _CAMERA_FOV_DEG)
         self.set_camera([0.0, -_CAMERA_TILT * distance, distance])
 
-        vis["/Background"].set_property("top_color", list(COLOURS["background_top"]))
-        vis["/Background"].set_property("bottom_color", list(COLOURS["background_bottom"]))
+        vis["/Background"].set_property("top_color", list(_COLOURS["background_top"]))
+        vis["/Background"].set_property("bottom_color", list(_COLOURS["background_bottom"]))
         vis["/Grid"].set_property("visible", False)
         vis["/Axes"].set_property("visible", False)
         vis[f"{SCENE_ROOT}/base_frame"].set_object(mg.triad(_TRIAD_LENGTH))
@@ -345,11 +334,11 @@ class MechanismViewer(ChainViewer):
             vertices, faces = _workspace_band(outline, _WORKSPACE_BAND, _OVERLAY_Z)
             vis[f"{SCENE_ROOT}/workspace"].set_object(
                 mg.TriangularMeshGeometry(vertices, faces),
-                mg.MeshBasicMaterial(color=hex_colour(COLOURS["workspace"])),
+                mg.MeshBasicMaterial(color=hex_colour(_COLOURS["workspace"])),
             )
         if self._legend:
             card = mg.Box([card_w, card_h, _MARKER_THICKNESS])
-            texture = mg.ImageTexture(image=mg.PngImage(legend_image()))
+            texture = mg.ImageTexture(image=mg.PngImage(_legend_image()))
             vis[f"{SCENE_ROOT}/legend"].set_object(card, mg.MeshBasicMaterial(map=texture))
             T = np.eye(4)
             T[:3, 3] = [x_lo + 0.004 + 0.5 * card_w, card_y, 0.0]
@@ -357,7 +346,7 @@ class MechanismViewer(ChainViewer):
         self.legend_centre = None if not self._legend else np.array([x_lo + 0.004 + 0.5 * card_w, card_y])
         """Centre [m] (base frame) of the legend card, or None without one."""
 
-    def _draw_path(self, points: np.ndarray, node: str = "g_path", colour=COLOURS["g_path"]) -> None:
+    def _draw_path(self, points: np.ndarray, node: str = "g_path", colour=_COLOURS["g_path"]) -> None:
         """G's path, in the plane of motion at the overlays' height (above the platform and G)."""
         lifted = np.column_stack([np.asarray(points)[:, :2], np.full(len(points), _OVERLAY_Z)])
         super()._draw_path(lifted, node, colour)

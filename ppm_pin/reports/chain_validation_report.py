@@ -23,7 +23,6 @@ import numpy as np
 from ..validation.statistics import entry_names
 
 __all__ = [
-    "chain_entry_figure",
     "checks_markdown",
     "format_checks",
     "format_chain_table",
@@ -142,7 +141,7 @@ def _ratios(report) -> tuple[np.ndarray, np.ndarray]:
     return r[: n * n].reshape(n, n), r[n * n :]
 
 
-def chain_entry_figure(report):
+def _chain_entry_figure(report):
     """Every entry's largest error over what the tolerance allows, as maps of ``M`` and ``C``.
 
     Colour is ``log10(max |error| / (tol * scale_e))``: 0 is the pass mark ("tol" on the colour
@@ -275,7 +274,7 @@ def write_chain_report(report, out_dir) -> dict[str, Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     name = slug(report.model_name)
-    fig = chain_entry_figure(report)
+    fig = _chain_entry_figure(report)
     plot = out / f"validation_{name}_entries.png"
     fig.savefig(plot, dpi=110)
     return {

@@ -26,7 +26,7 @@ import scipy.linalg
 
 from ..errors import ParameterError
 
-__all__ = ["perturbed_inertias", "inertia_vector", "inertia_from_vector"]
+__all__: list[str] = []
 
 _MAX_SPREAD = 0.5
 """Largest relative spread accepted: beyond it a draw may halve a mass or move a COM by a body size."""
@@ -60,7 +60,7 @@ def _perturb_inertia(inertia: pin.Inertia, spread: float, rng: np.random.Generat
     return pin.Inertia(m * scale, c_new, I_new)
 
 
-def perturbed_inertias(nominal, n_runs: int, spread: float, seed: int, runs=None) -> np.ndarray:
+def _perturbed_inertias(nominal, n_runs: int, spread: float, seed: int, runs=None) -> np.ndarray:
     """``n_runs`` draws of every body of ``nominal`` (a list of ``pin.Inertia``): ``(n_runs, n_bodies, 10)``.
 
     Seeded per run (run ``i`` by the ``i``-th child of ``numpy.random.SeedSequence(seed)``, its
@@ -80,11 +80,11 @@ def perturbed_inertias(nominal, n_runs: int, spread: float, seed: int, runs=None
     for i, child in enumerate(children):
         rng = np.random.default_rng(child)
         for b, inertia in enumerate(nominal):
-            out[i, b] = inertia_vector(_perturb_inertia(inertia, spread, rng))
+            out[i, b] = _inertia_vector(_perturb_inertia(inertia, spread, rng))
     return out
 
 
-def inertia_vector(inertia: pin.Inertia) -> np.ndarray:
+def _inertia_vector(inertia: pin.Inertia) -> np.ndarray:
     """``[m, c_x, c_y, c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]`` (mass [kg], COM [m], inertia at the COM [kg m^2])."""
     I = np.asarray(inertia.inertia, dtype=float)
     return np.array(
@@ -101,7 +101,7 @@ def inertia_vector(inertia: pin.Inertia) -> np.ndarray:
     )
 
 
-def inertia_from_vector(v) -> pin.Inertia:
+def _inertia_from_vector(v) -> pin.Inertia:
     """The inverse of :func:`inertia_vector`."""
     v = np.asarray(v, dtype=float)
     I = np.array([[v[4], v[5], v[7]], [v[5], v[6], v[8]], [v[7], v[8], v[9]]])

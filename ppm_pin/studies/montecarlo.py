@@ -43,7 +43,7 @@ from ..control.trajectory import JointTrajectory
 from ..errors import ParameterError, PPMError, UnstableGainsError
 from ..validation.gate import ApprovalRecord, ModelApproval
 from .backends import map_chunks
-from .inertia import inertia_from_vector, perturbed_inertias
+from .inertia import _inertia_from_vector, _perturbed_inertias
 
 __all__ = ["ChainMonteCarloResult", "ChainMonteCarloSpec", "DEFAULT_CHAIN_CHUNK", "run_chain_montecarlo"]
 
@@ -156,7 +156,7 @@ _FRAME_FIELDS = ("frame_settling_time", "frame_end_point_error", "frame_max_trac
 
 def _simulate_runs(task: _Task, nominal, approval, inertias: np.ndarray, rows: np.ndarray):
     spec = task.spec
-    plants = [nominal.with_inertias([inertia_from_vector(v) for v in inertias[i]]) for i in rows]
+    plants = [nominal.with_inertias([_inertia_from_vector(v) for v in inertias[i]]) for i in rows]
     gains = PIDGains.per_run(task.zeta[rows], task.wn[rows], spec.ki_ratio, n=nominal.nv)
     from ..control.controller import ComputedTorqueController
 
@@ -188,7 +188,7 @@ def _run_chunk(task: _Task) -> dict:
     k = len(task.runs)
     n = nominal.nv
     # drawn here, in parallel, run by run from the run's own seed: the same numbers on every backend
-    inertias = perturbed_inertias(
+    inertias = _perturbed_inertias(
         nominal.body_inertias(), task.spec.n_runs, task.spec.spread, task.spec.seed, runs=task.runs
     )
     out = {f: np.full((k, n), np.nan) for f in _FIELDS}
@@ -462,6 +462,6 @@ def run_chain_montecarlo(
 
 
 def _vector(inertia) -> np.ndarray:
-    from .inertia import inertia_vector
+    from .inertia import _inertia_vector
 
-    return inertia_vector(inertia)
+    return _inertia_vector(inertia)

@@ -81,23 +81,7 @@ import numpy as np
 from .._json import json_safe
 from ..errors import ParameterError, UnknownNameError
 
-__all__ = [
-    "Check",
-    "CHECK_KINDS",
-    "Tolerances",
-    "DEFAULT_TOLERANCE",
-    "BiasParts",
-    "bias_parts",
-    "coriolis_matrix",
-    "free_flyer_bracket",
-    "mass_matrix_rate",
-    "entries_check",
-    "symmetry_check",
-    "positive_definite_check",
-    "skew_check",
-    "power_balance_check",
-    "DIFFERENCE_TOL",
-]
+__all__ = ["Check", "CHECK_KINDS", "Tolerances", "DEFAULT_TOLERANCE", "free_flyer_bracket", "DIFFERENCE_TOL"]
 
 CHECK_KINDS = ("entries", "symmetry", "positive-definite", "skew", "power-balance")
 """The checks of every validation, in the order they are reported."""
@@ -282,7 +266,7 @@ def _worst(values: np.ndarray) -> int:
 
 # ---------------------------------------------------------------------------------------- pieces
 @dataclasses.dataclass(frozen=True)
-class BiasParts:
+class _BiasParts:
     """The bias split by its parity in the velocities (module docstring), each ``(N, nv)``.
 
     Attributes:
@@ -297,16 +281,16 @@ class BiasParts:
     linear: np.ndarray
 
 
-def bias_parts(evaluate: Evaluate, q: np.ndarray, v: np.ndarray, b: np.ndarray | None = None) -> BiasParts:
+def _bias_parts(evaluate: Evaluate, q: np.ndarray, v: np.ndarray, b: np.ndarray | None = None) -> _BiasParts:
     """:class:`BiasParts` of a model at ``(q, v)``; ``b``: its bias there, if already evaluated."""
     if b is None:
         b = evaluate(q, v)[1]
     b_minus = evaluate(q, -v)[1]
     g = evaluate(q, np.zeros_like(v))[1]
-    return BiasParts(configuration=g, quadratic=0.5 * (b + b_minus) - g, linear=0.5 * (b - b_minus))
+    return _BiasParts(configuration=g, quadratic=0.5 * (b + b_minus) - g, linear=0.5 * (b - b_minus))
 
 
-def coriolis_matrix(
+def _coriolis_matrix(
     evaluate: Evaluate, q: np.ndarray, v: np.ndarray, g: np.ndarray | None = None
 ) -> np.ndarray:
     """The Christoffel Coriolis matrix ``C(q, v)`` ``(N, nv, nv)`` of a model's bias, by polarisation.
@@ -357,7 +341,7 @@ def _cross_matrix(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def mass_matrix_rate(
+def _mass_matrix_rate(
     evaluate: Evaluate,
     integrate: Callable[[np.ndarray, np.ndarray], np.ndarray],
     q: np.ndarray,
@@ -388,7 +372,7 @@ def mass_matrix_rate(
 
 
 # ---------------------------------------------------------------------------------------- checks
-def entries_check(entries: dict, labels: Callable[[str], str], tol: float) -> Check:
+def _entries_check(entries: dict, labels: Callable[[str], str], tol: float) -> Check:
     """Every entry of ``M`` and ``b`` within ``tol`` of its scale (the per-entry statistics)."""
     worst = max(entries.values(), key=lambda s: s.max_rel if np.isfinite(s.max_rel) else np.inf)
     failed = [e for e, s in entries.items() if not s.passed]
@@ -419,7 +403,7 @@ def entries_check(entries: dict, labels: Callable[[str], str], tol: float) -> Ch
     )
 
 
-def symmetry_check(
+def _symmetry_check(
     M: np.ndarray, scale: np.ndarray, names: tuple[str, ...], q: np.ndarray, v: np.ndarray, tol: float
 ) -> Check:
     """``M`` symmetric at every state: ``|M_ij - M_ji| <= tol * scale_ij`` (``scale`` ``(nv, nv)``)."""
@@ -469,7 +453,7 @@ def _direction(vector: np.ndarray, names: tuple[str, ...]) -> str:
     return " ".join(parts)
 
 
-def positive_definite_check(
+def _positive_definite_check(
     M: np.ndarray, diag_scale: np.ndarray, names: tuple[str, ...], q: np.ndarray, v: np.ndarray, tol: float
 ) -> Check:
     """``M`` positive definite at every state: the smallest eigenvalue of the scaled symmetric part > ``tol``."""
@@ -510,7 +494,7 @@ def positive_definite_check(
     )
 
 
-def skew_check(
+def _skew_check(
     Mdot: np.ndarray,
     C: np.ndarray,
     diag_scale: np.ndarray,
@@ -563,10 +547,10 @@ def skew_check(
     )
 
 
-def power_balance_check(
+def _power_balance_check(
     M: np.ndarray,
     Mdot: np.ndarray,
-    parts: BiasParts,
+    parts: _BiasParts,
     q: np.ndarray,
     v: np.ndarray,
     a: np.ndarray,

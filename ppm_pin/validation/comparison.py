@@ -29,8 +29,8 @@ from ..models.interface import DynamicsModel, check_model, model_dynamics
 from .statistics import (
     EntryStats,
     MotionStats,
+    _entry_scales,
     entry_names,
-    entry_scales,
     entry_statistics,
     entry_values,
     motion_statistics,
@@ -176,7 +176,7 @@ def compare(
     M_r, C_r = _values(reference, q, v, "reference")
     M_c, C_c = _values(candidate, q, v, "candidate")
     ref, cand = entry_values(M_r, C_r), entry_values(M_c, C_c)
-    stats = entry_statistics(ref, cand, q, v, tol, units=unit_of, scales=entry_scales(ref))
+    stats = entry_statistics(ref, cand, q, v, tol, units=unit_of, scales=_entry_scales(ref))
     motion = motion_statistics(M_r, C_r, M_c, C_c, q, arrays[2]) if a is not None else None
     return Comparison(
         candidate_name=str(getattr(candidate, "name", type(candidate).__name__)),

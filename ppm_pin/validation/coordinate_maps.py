@@ -57,10 +57,7 @@ import numpy as np
 
 from .named_findings import NamedFinding
 
-__all__ = [
-    "CoordinateMap",
-    "detect_coordinate_map",
-]
+__all__ = ["CoordinateMap"]
 
 _SEARCH_STATES = 48
 """States of the sample the maps are tried on (the best is then checked on every state)."""
@@ -382,7 +379,7 @@ def _composites(
             yield m
 
 
-def detect_coordinate_map(
+def _detect_coordinate_map(
     evaluate: Evaluate,
     q: np.ndarray,
     v: np.ndarray,

@@ -48,23 +48,16 @@ import math
 
 import numpy as np
 
-from .checks import BiasParts
+from .checks import _BiasParts
 from .named_findings import NamedFinding
 
-__all__ = [
-    "reduced_regressor",
-    "inertial_parameters",
-    "body_labels",
-    "bias_part_findings",
-    "body_findings",
-    "FIT_STATES",
-]
+__all__: list[str] = []
 
 _EXPLAINED_FRACTION = 1e-3
 """A fit explains the error when the residual's norm is at most this fraction of the error's."""
 _MAX_BODIES = 3
 """Most bodies the several-body fit adds before it says the error is not explained."""
-FIT_STATES = 96
+_FIT_STATES = 96
 """States of the sample the body fit uses (the regressor is evaluated per state)."""
 _HYPOTHESES = ("mass", "scale", "centre of mass", "inertia", "all ten")
 """The one-body hypotheses, in the order they are tried."""
@@ -72,12 +65,12 @@ _HYPOTHESES = ("mass", "scale", "centre of mass", "inertia", "all ten")
 _NAMES = ("m", "m c_x", "m c_y", "m c_z", "I_xx", "I_xy", "I_yy", "I_xz", "I_yz", "I_zz")
 
 
-def inertial_parameters(model) -> np.ndarray:
+def _inertial_parameters(model) -> np.ndarray:
     """``pi`` of a Pinocchio model's bodies (joints 1 ... njoints - 1), ``(10 nb,)``."""
     return np.concatenate([model.inertias[j].toDynamicParameters() for j in range(1, model.njoints)])
 
 
-def body_labels(model) -> tuple[str, ...]:
+def _body_labels(model) -> tuple[str, ...]:
     """Each body's name for a reader: its link (the first body frame on the joint), else the joint's name."""
     import pinocchio as pin
 
@@ -88,7 +81,7 @@ def body_labels(model) -> tuple[str, ...]:
     return tuple(out)
 
 
-def reduced_regressor(chain, x: np.ndarray, u: np.ndarray, a: np.ndarray) -> np.ndarray:
+def _reduced_regressor(chain, x: np.ndarray, u: np.ndarray, a: np.ndarray) -> np.ndarray:
     """``S^T Y(q, v, S u' + s)`` at independent states ``(N, nx)``, ``(N, nu)``, ``(N, nu)``: ``(N, nu, 10 nb)``.
 
     ``reduced_regressor(...) @ inertial_parameters(chain.model)`` is ``chain.inverse_dynamics(x, u, a)``
@@ -203,7 +196,7 @@ def _one_body_text(label: str, joint: str, hypothesis: str, theta: np.ndarray, i
     )
 
 
-def body_findings(
+def _body_findings(
     chain,
     x: np.ndarray,
     u: np.ndarray,
@@ -219,12 +212,12 @@ def body_findings(
     """
     model = chain.model
     nb = model.njoints - 1
-    Y = reduced_regressor(chain, x, u, a)  # (N, nu, 10 nb)
+    Y = _reduced_regressor(chain, x, u, a)  # (N, nu, 10 nb)
     w = 1.0 / force_scale
     A = (Y * w[None, :, None]).reshape(-1, 10 * nb)
     e = (error * w[None, :]).reshape(-1)
     e_norm = float(np.linalg.norm(e))
-    labels = body_labels(model)
+    labels = _body_labels(model)
     joints = tuple(model.names[1:])
     if e_norm == 0.0 or not math.isfinite(e_norm):
         return []
@@ -314,9 +307,9 @@ def body_findings(
     ]
 
 
-def bias_part_findings(
-    candidate: BiasParts,
-    reference: BiasParts,
+def _bias_part_findings(
+    candidate: _BiasParts,
+    reference: _BiasParts,
     scale_b: np.ndarray,
     names: tuple[str, ...],
     units: tuple[str, ...],

@@ -31,9 +31,9 @@ from typing import Any
 from .._json import json_safe
 from ..errors import UnknownNameError
 
-__all__ = ["NamedFinding", "NAMED_FINDING_KINDS"]
+__all__ = ["NamedFinding"]
 
-NAMED_FINDING_KINDS = (
+_NAMED_FINDING_KINDS = (
     "coordinate-order",
     "coordinate-sign",
     "coordinate-unit",
@@ -73,9 +73,9 @@ class NamedFinding:
     details: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.kind not in NAMED_FINDING_KINDS:
+        if self.kind not in _NAMED_FINDING_KINDS:
             raise UnknownNameError(
-                f"unknown finding kind {self.kind!r}; expected one of {NAMED_FINDING_KINDS}"
+                f"unknown finding kind {self.kind!r}; expected one of {_NAMED_FINDING_KINDS}"
             )
 
     def summary(self) -> str:

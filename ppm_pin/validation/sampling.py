@@ -17,15 +17,7 @@ import numpy as np
 
 from ..errors import AssemblyError, ParameterError, SingularConfigurationError, ValidationError
 
-__all__ = [
-    "ChainSample",
-    "check_half_width",
-    "sample_chain_states",
-    "DEFAULT_CHAIN_SPAN",
-    "DEFAULT_N_STATES",
-    "DEFAULT_V_MAX",
-    "DEFAULT_A_MAX",
-]
+__all__ = ["check_half_width", "DEFAULT_CHAIN_SPAN", "DEFAULT_N_STATES", "DEFAULT_V_MAX", "DEFAULT_A_MAX"]
 
 DEFAULT_N_STATES = 4096
 """Default sample size: ~0.2-0.6 s of reference evaluation (55-150 us per state)."""
@@ -56,7 +48,7 @@ configuration: [rad] for an angle, times the mechanism's length scale [m] for a 
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class ChainSample:
+class _ChainSample:
     """States of a closed chain drawn around its reference configuration (:func:`sample_chain_states`).
 
     Attributes:
@@ -84,7 +76,7 @@ class ChainSample:
     labels: tuple[str, ...] = ()
 
 
-def sample_chain_states(
+def _sample_chain_states(
     chain,
     n_states: int = DEFAULT_N_STATES,
     *,
@@ -92,7 +84,7 @@ def sample_chain_states(
     v_max: float = DEFAULT_V_MAX,
     a_max: float = DEFAULT_A_MAX,
     seed: int = 0,
-) -> ChainSample:
+) -> _ChainSample:
     """Seeded states of a :class:`~ppm_pin.models.closed_chain.ClosedChainModel` near its reference.
 
     Positions ``x = x_ref (+) dx`` with ``dx`` uniform in ``+- w`` per velocity coordinate
@@ -147,4 +139,4 @@ def sample_chain_states(
     out = [s[keep] for s in (x, v, a)]
     for s in out:
         s.setflags(write=False)
-    return ChainSample(out[0], out[1], out[2], dropped, half, centre, linear, labels)
+    return _ChainSample(out[0], out[1], out[2], dropped, half, centre, linear, labels)

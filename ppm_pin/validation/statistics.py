@@ -34,11 +34,8 @@ import numpy as np
 
 __all__ = [
     "first_order_accelerations",
-    "ENTRY_SCALE_FLOOR",
     "EntryStats",
     "entry_names",
-    "entry_scales",
-    "entry_units",
     "MotionStats",
     "entry_values",
     "with_entries",
@@ -47,7 +44,7 @@ __all__ = [
     "solve_accelerations",
 ]
 
-ENTRY_SCALE_FLOOR = 1e-4
+_ENTRY_SCALE_FLOOR = 1e-4
 """Smallest scale of an entry, as a fraction of the scale of its row and column (:func:`entry_scales`)."""
 
 
@@ -69,7 +66,7 @@ def _index(n: int) -> dict[str, tuple[int, int]]:
     return {names[i * n + j]: (i, j) for i in range(n) for j in range(n)}
 
 
-def entry_units(linear) -> dict[str, str]:
+def _entry_units(linear) -> dict[str, str]:
     """Units of each entry for coordinates that are lengths (``True``) or angles (``False``).
 
     ``M_ij = dF_i / dqdd_j``: kg between two lengths, kg m between a length and an angle,
@@ -104,7 +101,7 @@ def with_entries(values: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]
     return M, np.stack([values[e] for e in names[n * n :]], axis=-1)
 
 
-def entry_scales(ref: dict[str, np.ndarray], floor: float = ENTRY_SCALE_FLOOR) -> dict[str, float]:
+def _entry_scales(ref: dict[str, np.ndarray], floor: float = _ENTRY_SCALE_FLOOR) -> dict[str, float]:
     """The scale of each entry: its RMS over the sample, floored by the size of its row and column.
 
     With ``s_e`` the RMS of entry ``e`` and ``m_i = s_{M_ii}`` (``1`` if zero),

@@ -54,30 +54,30 @@ from ..errors import ArgumentTypeError, ParameterError, ValidationError
 from ..models.interface import check_model, coordinates_of, model_dynamics
 from .checks import (
     DEFAULT_TOLERANCE,
-    BiasParts,
     Check,
     Tolerances,
-    bias_parts,
-    coriolis_matrix,
-    entries_check,
+    _bias_parts,
+    _BiasParts,
+    _coriolis_matrix,
+    _entries_check,
+    _mass_matrix_rate,
+    _positive_definite_check,
+    _power_balance_check,
+    _skew_check,
+    _symmetry_check,
     free_flyer_bracket,
-    mass_matrix_rate,
-    positive_definite_check,
-    power_balance_check,
-    skew_check,
-    symmetry_check,
 )
-from .coordinate_maps import CoordinateMap, detect_coordinate_map
-from .inertial_attribution import FIT_STATES, bias_part_findings, body_findings
-from .named_findings import NAMED_FINDING_KINDS, NamedFinding
-from .sampling import DEFAULT_A_MAX, DEFAULT_CHAIN_SPAN, DEFAULT_V_MAX, ChainSample, sample_chain_states
+from .coordinate_maps import CoordinateMap, _detect_coordinate_map
+from .inertial_attribution import _FIT_STATES, _bias_part_findings, _body_findings
+from .named_findings import _NAMED_FINDING_KINDS, NamedFinding
+from .sampling import DEFAULT_A_MAX, DEFAULT_CHAIN_SPAN, DEFAULT_V_MAX, _ChainSample, _sample_chain_states
 from .statistics import (
     EntryStats,
     MotionStats,
+    _entry_scales,
+    _entry_units,
     entry_names,
-    entry_scales,
     entry_statistics,
-    entry_units,
     entry_values,
     motion_statistics,
 )
@@ -145,7 +145,7 @@ class ValidationReport:
     idle: tuple[str, ...]
     tolerance: float
     passed: bool
-    sample: ChainSample
+    sample: _ChainSample
     span: float
     seed: int
     entries: dict[str, EntryStats]
@@ -274,7 +274,7 @@ def _position_names(reference, labels: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(f"{root}.{s}" for s in ("x", "y", "z", "qx", "qy", "qz", "qw")) + labels[6:]
 
 
-def _given_states(states, nq: int, nv: int) -> ChainSample:
+def _given_states(states, nq: int, nv: int) -> _ChainSample:
     from .._arrays import as_state_array
 
     if not (isinstance(states, (tuple, list)) and len(states) == 3):
@@ -291,7 +291,7 @@ def _given_states(states, nq: int, nv: int) -> ChainSample:
             f"{len(q)}, {len(v)} and {len(a)}"
         )
     half = 0.5 * np.ptp(q, axis=0) if nq == nv else np.full(nv, np.nan)
-    return ChainSample(q, v, a, 0, half, q.mean(axis=0), (False,) * nv)
+    return _ChainSample(q, v, a, 0, half, q.mean(axis=0), (False,) * nv)
 
 
 class _Candidate:
@@ -351,7 +351,7 @@ def _recording(evaluate, mask: np.ndarray):
 def _checks(
     evaluate,
     reference,
-    sample: ChainSample,
+    sample: _ChainSample,
     M_c: np.ndarray,
     b_c: np.ndarray,
     scales: dict[str, float],
@@ -359,7 +359,7 @@ def _checks(
     linear: tuple[bool, ...],
     tolerances: Tolerances,
     notes: list[str],
-) -> tuple[list[Check], BiasParts | None]:
+) -> tuple[list[Check], _BiasParts | None]:
     """The properties of :mod:`~ppm_pin.validation.checks`, at the states where the candidate is defined.
 
     On a free-flyer root (``reference.floating_base``), ``Mdot`` is differenced on its Lie group
@@ -374,8 +374,8 @@ def _checks(
     diag = np.diag(entry_scale).copy()
     q_ok, v_ok = q[defined], v[defined]
     out = [
-        symmetry_check(M_c[defined], entry_scale, names, q_ok, v_ok, tolerances.of("symmetry")),
-        positive_definite_check(M_c[defined], diag, names, q_ok, v_ok, tolerances.of("positive-definite")),
+        _symmetry_check(M_c[defined], entry_scale, names, q_ok, v_ok, tolerances.of("symmetry")),
+        _positive_definite_check(M_c[defined], diag, names, q_ok, v_ok, tolerances.of("positive-definite")),
     ]
     floating = getattr(reference, "floating_base", None) is not None
     integrate_ref: Callable[..., Any] | None = getattr(reference, "integrate", None)
@@ -406,9 +406,9 @@ def _checks(
         )
     ok = defined.copy()
     recorded = _recording(evaluate, ok)
-    Mdot, _ = mass_matrix_rate(recorded, integrate, q, v, widths)
-    parts = bias_parts(recorded, q, v, b_c)
-    C = coriolis_matrix(recorded, q, v, parts.configuration)
+    Mdot, _ = _mass_matrix_rate(recorded, integrate, q, v, widths)
+    parts = _bias_parts(recorded, q, v, b_c)
+    C = _coriolis_matrix(recorded, q, v, parts.configuration)
     if floating:  # the LOCAL twist's frame fields do not commute: the bracket term of the connection
         C = C + free_flyer_bracket(M_c, v)
     keep = ok & np.isfinite(Mdot).all(axis=(1, 2))
@@ -423,16 +423,16 @@ def _checks(
             f"{int(defined.sum() - keep.sum())} of {len(q)} states left out of the skew and power-balance "
             "checks: the model does not take the states a difference step away from them (the edge of its domain)"
         )
-    kept = BiasParts(parts.configuration[keep], parts.quadratic[keep], parts.linear[keep])
-    out.append(skew_check(Mdot[keep], C[keep], diag, widths, names, q[keep], v[keep], tolerances.skew))
+    kept = _BiasParts(parts.configuration[keep], parts.quadratic[keep], parts.linear[keep])
+    out.append(_skew_check(Mdot[keep], C[keep], diag, widths, names, q[keep], v[keep], tolerances.skew))
     out.append(
-        power_balance_check(M_c[keep], Mdot[keep], kept, q[keep], v[keep], a[keep], tolerances.power_balance)
+        _power_balance_check(M_c[keep], Mdot[keep], kept, q[keep], v[keep], a[keep], tolerances.power_balance)
     )
     return out, None if thinned else parts
 
 
 def _finding_order(f: NamedFinding) -> int:
-    return NAMED_FINDING_KINDS.index(f.kind)
+    return _NAMED_FINDING_KINDS.index(f.kind)
 
 
 def validate(
@@ -515,7 +515,7 @@ def validate(
         sample = dataclasses.replace(sample, linear=linear, labels=names)
         span_used = math.nan
     elif is_chain:
-        sample = sample_chain_states(reference, n_states, span=span, v_max=v_max, a_max=a_max, seed=seed)
+        sample = _sample_chain_states(reference, n_states, span=span, v_max=v_max, a_max=a_max, seed=seed)
         span_used = float(span)
     else:
         sample = dataclasses.replace(
@@ -549,9 +549,9 @@ def validate(
         model_dynamics(candidate, q[:1], v[:1], "candidate")  # raises the candidate's own error, or
         raise ValidationError(f"candidate {cand_name!r} gave no finite value at any state of the sample")
 
-    units = entry_units(linear)
+    units = _entry_units(linear)
     ref_entries = entry_values(M_r, b_r)
-    scales = entry_scales(ref_entries)
+    scales = _entry_scales(ref_entries)
     entries = entry_statistics(ref_entries, entry_values(M_c, b_c), q, v, tol, units=units, scales=scales)
     motion = motion_statistics(M_r, b_r, M_c, b_c, q, a)
     notes: list[str] = []
@@ -560,7 +560,7 @@ def validate(
             f"the candidate gave no value at {int((~defined).sum())} of {len(q)} states (its entries count as "
             f"failed there), the first at q = {q[int(np.argmin(defined))].tolist()}"
         )
-    checks = [entries_check(entries, lambda e: _entry_label(e, names), tol)]
+    checks = [_entries_check(entries, lambda e: _entry_label(e, names), tol)]
     t_diag = 0.0
     t0 = time.perf_counter()
     cmap, findings = None, []
@@ -651,7 +651,7 @@ def _maps(cand, reference, q, v, M_r, b_r, scales, names, linear, tol):
     """Step 4's first part: a map of coordinates or units (:mod:`~ppm_pin.validation.coordinate_maps`)."""
     scale_M, scale_b = _scales(scales, len(names))
     root = 6 if getattr(reference, "floating_base", None) is not None else 0
-    return detect_coordinate_map(
+    return _detect_coordinate_map(
         cand, q, v, M_r, b_r, scale_M, scale_b, names, linear, tol, root=root, exact=cand.exact
     )
 
@@ -659,12 +659,12 @@ def _maps(cand, reference, q, v, M_r, b_r, scales, names, linear, tol):
 def _attribute(
     view,
     reference,
-    sample: ChainSample,
+    sample: _ChainSample,
     M_r: np.ndarray,
     b_r: np.ndarray,
     M_c: np.ndarray,
     b_c: np.ndarray,
-    parts_c: BiasParts | None,
+    parts_c: _BiasParts | None,
     scales: dict[str, float],
     names: tuple[str, ...],
     units: dict[str, str],
@@ -687,10 +687,10 @@ def _attribute(
     findings: list[NamedFinding] = []
     if not np.nanmax(np.where(np.isfinite(M_err), M_err, np.nan)) > tol:  # M agrees: the parts of b tell it
         try:
-            ref_parts = bias_parts(lambda qs, vs: model_dynamics(reference, qs, vs, "reference"), q, v, b_r)
+            ref_parts = _bias_parts(lambda qs, vs: model_dynamics(reference, qs, vs, "reference"), q, v, b_r)
             if parts_c is None:
-                parts_c = bias_parts(view, q, v, b_c)
-            findings += bias_part_findings(
+                parts_c = _bias_parts(view, q, v, b_c)
+            findings += _bias_part_findings(
                 parts_c, ref_parts, scale_b, names, tuple(units[e] for e in all_names[n * n :]), tol
             )
         except Exception as exc:  # the reference refuses v = 0 or -v: the split is not available
@@ -703,9 +703,9 @@ def _attribute(
         force_scale = np.sqrt(np.mean(F_r**2, axis=0))
         force_scale = np.where(force_scale > 0, force_scale, 1.0)
         usable = np.flatnonzero(np.isfinite(F_c).all(axis=1))  # the states the candidate takes
-        k = usable[np.linspace(0, len(usable) - 1, min(FIT_STATES, len(usable))).round().astype(int)]
+        k = usable[np.linspace(0, len(usable) - 1, min(_FIT_STATES, len(usable))).round().astype(int)]
         try:
-            findings += body_findings(reference, q[k], v[k], a[k], F_c[k] - F_r[k], force_scale, failing)
+            findings += _body_findings(reference, q[k], v[k], a[k], F_c[k] - F_r[k], force_scale, failing)
         except Exception as exc:
             notes.append(f"the body attribution was not run: {type(exc).__name__}: {exc}")
     else:

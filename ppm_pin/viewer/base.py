@@ -47,17 +47,11 @@ import numpy as np
 from .._files import output_path, write_text_file
 from ..errors import OptionalDependencyError, OutputExistsError, ViewerError
 
-__all__ = [
-    "MAX_FRAMES",
-    "SceneViewer",
-    "check_export_path",
-    "check_host_port",
-    "hex_colour",
-]
+__all__ = ["SceneViewer", "check_export_path", "check_host_port", "hex_colour"]
 
 log = logging.getLogger(__name__)
 
-MAX_FRAMES = 20_000
+_MAX_FRAMES = 20_000
 """Most frames of one animation (about 11 minutes at 30 fps; each frame is one set of transforms
 in the page, and meshcat builds them all before playing)."""
 
@@ -260,10 +254,10 @@ class SceneViewer:
             raise TrajectoryError(f"fps must be a positive integer, got {fps!r}")
         # 1e-9 absorbs round-off in the product.
         frames = (t1 - t0) * time_scale * fps
-        if not frames <= MAX_FRAMES:
+        if not frames <= _MAX_FRAMES:
             raise TrajectoryError(
                 f"the animation would have {frames:.3g} frames ({t1 - t0:g} s x time_scale {time_scale:g} x "
-                f"fps {fps}), more than {MAX_FRAMES}: lower the time scale or the frame rate"
+                f"fps {fps}), more than {_MAX_FRAMES}: lower the time scale or the frame rate"
             )
         n = max(2, int(np.ceil(frames - 1e-9)) + 1)
         return np.linspace(t0, t1, n)

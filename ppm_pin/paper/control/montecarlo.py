@@ -55,7 +55,6 @@ __all__ = [
     "MonteCarloSpec",
     "MonteCarloResult",
     "RunComparison",
-    "sample_runs",
     "run_montecarlo",
     "validate_runs",
     "DEFAULT_CHUNK",
@@ -123,7 +122,7 @@ class MonteCarloSpec:
             raise ParameterError(f"chunk must be an integer >= 1, got {self.chunk!r}")
 
 
-def sample_runs(spec: MonteCarloSpec) -> tuple[np.ndarray, PIDGains, np.ndarray, np.ndarray]:
+def _sample_runs(spec: MonteCarloSpec) -> tuple[np.ndarray, PIDGains, np.ndarray, np.ndarray]:
     """Seeded draws: ``(factors (n, 9), gains, wn [rad/s] (n,), zeta (n,))``."""
     rng = np.random.default_rng(spec.seed)
     n = spec.n_runs
@@ -260,7 +259,7 @@ def run_montecarlo(
     p = as_parameters(params)
     trajectory = paper_move(p) if trajectory is None else trajectory
     t0 = time.perf_counter()
-    factors, gains, wn, zeta = sample_runs(spec)
+    factors, gains, wn, zeta = _sample_runs(spec)
     n = spec.n_runs
     out = {k: np.empty((n, 2)) for k in ("ts", "acc", "track", "force")}
     label = ""

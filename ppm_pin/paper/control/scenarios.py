@@ -30,11 +30,7 @@ from ...errors import ArgumentTypeError, ParameterError
 from ..experiment import PAPER_EXPERIMENT
 from ..parameters import Parameters
 
-__all__ = [
-    "scaled_inertia",
-    "PRESETS",
-    "NonIdealities",
-]
+__all__ = ["scaled_inertia", "PRESETS"]
 
 _DEFAULT_FRICTION = Friction(coulomb=1.0, viscous=2.0)
 """Assumed slider friction: 1 N Coulomb, 2 N s/m viscous, per slider."""
@@ -64,7 +60,7 @@ def scaled_inertia(params: Parameters, scale: float) -> Parameters:
 
 
 @dataclasses.dataclass(frozen=True)
-class NonIdealities:
+class _NonIdealities:
     """Which non-idealities the simulated experiment includes.
 
     Attributes:
@@ -120,17 +116,17 @@ class NonIdealities:
         return ", ".join(parts)
 
 
-PRESETS: dict[str, NonIdealities] = {
-    "ideal": NonIdealities(quantisation=False),
-    "quantisation": NonIdealities(),
-    "noise": NonIdealities(noise_std=_DEFAULT_NOISE_STD),
-    "friction": NonIdealities(friction=_DEFAULT_FRICTION),
-    "mass+10%": NonIdealities(mass_scale=1.1),
-    "mass-10%": NonIdealities(mass_scale=0.9),
-    "disturbance": NonIdealities(disturbance=_DEFAULT_DISTURBANCE),
-    "delay": NonIdealities(delay=_DEFAULT_DELAY),
-    "delay+lag": NonIdealities(delay=_DEFAULT_DELAY, actuator_time_constant=_DEFAULT_ACTUATOR_LAG),
-    "all": NonIdealities(
+PRESETS: dict[str, _NonIdealities] = {
+    "ideal": _NonIdealities(quantisation=False),
+    "quantisation": _NonIdealities(),
+    "noise": _NonIdealities(noise_std=_DEFAULT_NOISE_STD),
+    "friction": _NonIdealities(friction=_DEFAULT_FRICTION),
+    "mass+10%": _NonIdealities(mass_scale=1.1),
+    "mass-10%": _NonIdealities(mass_scale=0.9),
+    "disturbance": _NonIdealities(disturbance=_DEFAULT_DISTURBANCE),
+    "delay": _NonIdealities(delay=_DEFAULT_DELAY),
+    "delay+lag": _NonIdealities(delay=_DEFAULT_DELAY, actuator_time_constant=_DEFAULT_ACTUATOR_LAG),
+    "all": _NonIdealities(
         noise_std=_DEFAULT_NOISE_STD,
         friction=_DEFAULT_FRICTION,
         mass_scale=1.1,

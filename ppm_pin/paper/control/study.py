@@ -34,7 +34,7 @@ from ..models.reference import ReferenceModel
 from ..parameters import Parameters, as_parameters
 from .metrics import ExperimentMetrics, experiment_metrics
 from .rig import PAPER_FORCE_LIMIT, PAPER_PLANT_RATE
-from .scenarios import PRESETS, NonIdealities
+from .scenarios import PRESETS, _NonIdealities
 from .trajectory import paper_move
 
 __all__ = [
@@ -220,7 +220,7 @@ class CaseResult:
 
 def run_case(
     approval: ModelApproval,
-    effects: str | NonIdealities = "quantisation",
+    effects: str | _NonIdealities = "quantisation",
     *,
     group: str = "models",
     trajectory: JointTrajectory | None = None,

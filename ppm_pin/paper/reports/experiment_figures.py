@@ -19,19 +19,12 @@ from ..control.study import CaseResult, summarize_effects
 from ..experiment import PAPER_EXPERIMENT
 from ..parameters import Parameters
 
-__all__ = [
-    "effects_figure",
-    "linear_loop_figure",
-    "matching_loop_case",
-    "models_figure",
-    "protocol_figures",
-    "slowest_settling_figure",
-]
+__all__: list[str] = []
 
 _MS, _MM, _UM = 1e3, 1e3, 1e6
 
 
-def protocol_figures(case: CaseResult, params: Parameters, folder: Path) -> dict[str, Path]:
+def _protocol_figures(case: CaseResult, params: Parameters, folder: Path) -> dict[str, Path]:
     """Figs. 6-14 equivalents of one case, as PNG files in ``folder``; returns ``{name: path}``."""
     r = case.result
     folder.mkdir(parents=True, exist_ok=True)
@@ -142,7 +135,7 @@ def _settling_axes(ax, case: CaseResult, params: Parameters, i: int) -> None:
     ax.legend(fontsize=7)
 
 
-def slowest_settling_figure(
+def _slowest_settling_figure(
     cases: Sequence[CaseResult], params: Parameters, folder: Path
 ) -> tuple[Path, CaseResult] | None:
     """Figs. 13-14 of the case with the longest finite settling time (the study's most telling window)."""
@@ -167,7 +160,7 @@ def slowest_settling_figure(
     return path, case
 
 
-def models_figure(cases: Sequence[CaseResult], params: Parameters, folder: Path) -> Path | None:
+def _models_figure(cases: Sequence[CaseResult], params: Parameters, folder: Path) -> Path | None:
     """End-effector error of every case that ran, one line per controller model (symlog scale); PNG."""
     ok = [c for c in cases if len(c.result.t) > 1]
     if not ok:
@@ -194,7 +187,7 @@ def models_figure(cases: Sequence[CaseResult], params: Parameters, folder: Path)
     return path
 
 
-def effects_figure(cases: Sequence[CaseResult], folder: Path) -> Path | None:
+def _effects_figure(cases: Sequence[CaseResult], folder: Path) -> Path | None:
     """Settling time and end-point accuracy (worse axis) per non-ideality and wn, as bars; PNG."""
     table = summarize_effects(cases)
     if not table:
@@ -233,7 +226,7 @@ _LOOP_EFFECT_OF_CASE = {"quantisation": "ideal"}
 """Study effect -> linear-loop effect: quantisation is not in a linear model, the rest keep their names."""
 
 
-def matching_loop_case(case: CaseResult, loop_cases):
+def _matching_loop_case(case: CaseResult, loop_cases):
     """The linearised-loop case of the same controller model, gains (wn, zeta = 1) and effect, or None."""
     effect = _LOOP_EFFECT_OF_CASE.get(case.effects, case.effects)
     for lc in loop_cases:
@@ -247,7 +240,7 @@ def matching_loop_case(case: CaseResult, loop_cases):
     return None
 
 
-def linear_loop_figure(loop_cases, cases: Sequence[CaseResult], folder: Path) -> Path | None:
+def _linear_loop_figure(loop_cases, cases: Sequence[CaseResult], folder: Path) -> Path | None:
     """Spectral radius of ``Phi_k`` along the move per effect, and predicted vs simulated joint errors; PNG.
 
     Left: the first controller model at the default gains, one line per effect, the
@@ -276,7 +269,7 @@ def linear_loop_figure(loop_cases, cases: Sequence[CaseResult], folder: Path) ->
     for c in cases:
         if c.group != "effects" or c.effects not in ("mass+10%", "delay", "delay+lag"):
             continue
-        lc = matching_loop_case(c, loop_cases)
+        lc = _matching_loop_case(c, loop_cases)
         if lc is None or not lc.stable:
             continue
         pred = lc.loop.predict()

@@ -36,14 +36,14 @@ from ..control.study import DEFAULT_HORIZON, CaseResult, cases_by, summarize_eff
 from ..experiment import PAPER_EXPERIMENT, TABLE_II, TABLE_III
 from ..parameters import Parameters
 from .experiment_figures import (
-    effects_figure,
-    linear_loop_figure,
-    matching_loop_case,
-    models_figure,
-    protocol_figures,
-    slowest_settling_figure,
+    _effects_figure,
+    _linear_loop_figure,
+    _matching_loop_case,
+    _models_figure,
+    _protocol_figures,
+    _slowest_settling_figure,
 )
-from .identification_report import IdentificationFindings, no_identification_section, reproduce_section
+from .identification_report import IdentificationFindings, _no_identification_section, _reproduce_section
 
 if TYPE_CHECKING:
     from ..control.loop_study import LoopCase
@@ -484,7 +484,7 @@ def _loop_lines(loop_cases, cases, figures: dict) -> list[str]:
         )
     checks = []
     for c in cases:
-        lc = matching_loop_case(c, loop_cases)
+        lc = _matching_loop_case(c, loop_cases)
         if lc is None or not lc.stable or c.group not in ("effects", "models"):
             continue
         sim = float(abs(c.result.error[0]).max())
@@ -562,17 +562,17 @@ def write_experiment_report(
         protocol = next((c for c in models if c.ok), None)
     figures: dict[str, Path] = {}
     if protocol is not None:
-        figures.update(protocol_figures(protocol, p, fig_dir))
-    f = models_figure(models, p, fig_dir)
+        figures.update(_protocol_figures(protocol, p, fig_dir))
+    f = _models_figure(models, p, fig_dir)
     if f is not None:
         figures["models_cartesian_errors"] = f
-    f = effects_figure(cases, fig_dir)
+    f = _effects_figure(cases, fig_dir)
     if f is not None:
         figures["effects_settling"] = f
-    slowest = slowest_settling_figure(cases, p, fig_dir)
+    slowest = _slowest_settling_figure(cases, p, fig_dir)
     if slowest is not None:
         figures["slowest_settling"] = slowest[0]
-    f = linear_loop_figure(loop_cases, cases, fig_dir)
+    f = _linear_loop_figure(loop_cases, cases, fig_dir)
     if f is not None:
         figures["linearised_loop"] = f
     facts = findings(cases)
@@ -664,7 +664,7 @@ def write_experiment_report(
     ident_data: dict | None = None
     if identification is not None:
         if isinstance(identification, str):
-            md += no_identification_section(identification)
+            md += _no_identification_section(identification)
             ident_data = {"available": False, "why": identification}
         else:
             report = identification.report.resolve()
@@ -672,7 +672,7 @@ def write_experiment_report(
                 link = report.relative_to(out.resolve()).as_posix()
             except ValueError:
                 link = str(report)
-            md += reproduce_section(identification, link)
+            md += _reproduce_section(identification, link)
             ident_data = {"available": True, **identification.to_dict()}
 
     # Table III

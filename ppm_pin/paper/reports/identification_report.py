@@ -41,9 +41,7 @@ __all__ = [
     "CandidateFit",
     "IdentificationFindings",
     "conclusion",
-    "no_identification_section",
     "read_identification",
-    "reproduce_section",
     "write_identification_report",
 ]
 
@@ -894,7 +892,7 @@ def conclusion(f: IdentificationFindings) -> str:
     )
 
 
-def reproduce_section(f: IdentificationFindings, link: str) -> list[str]:
+def _reproduce_section(f: IdentificationFindings, link: str) -> list[str]:
     """The ``ppm-pin reproduce`` report's section on what identification found (Markdown lines).
 
     Every number is read from ``f`` (the search rebuilt from its report, and the facts that report
@@ -1006,7 +1004,7 @@ def reproduce_section(f: IdentificationFindings, link: str) -> list[str]:
     return lines
 
 
-def no_identification_section(why: str) -> list[str]:
+def _no_identification_section(why: str) -> list[str]:
     """The section when no identification report is at hand (``why``: e.g. none given, none stored)."""
     return [
         "## What the identification found (Table II)",

@@ -27,15 +27,10 @@ from ..symbolic.perturbed import PERTURBED_PARAMETERS
 ZETA_CMAP = "viridis"
 """Colour map of the damping ratio in the settling-time scatter."""
 
-__all__ = [
-    "write_montecarlo_report",
-    "montecarlo_plot",
-    "montecarlo_markdown",
-    "montecarlo_dict",
-]
+__all__ = ["write_montecarlo_report", "montecarlo_markdown", "montecarlo_dict"]
 
 
-def montecarlo_plot(result: MonteCarloResult) -> Figure:
+def _montecarlo_plot(result: MonteCarloResult) -> Figure:
     """Histograms of settling time [ms] and accuracy [um] in X and Y, and settling time vs wn coloured
     by the damping ratio (with its colour bar over the spec's zeta range); a matplotlib ``Figure``."""
     from matplotlib.cm import ScalarMappable
@@ -96,7 +91,7 @@ def montecarlo_plot(result: MonteCarloResult) -> Figure:
 def _montecarlo_figure(result: MonteCarloResult, path: Path) -> Path:
     """:func:`montecarlo_plot` written to ``path`` (PNG)."""
     path = Path(path)
-    fig = montecarlo_plot(result)
+    fig = _montecarlo_plot(result)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     return path

@@ -34,13 +34,7 @@ from ...reports.chain_validation_report import (
 from ...validation.statistics import solve_accelerations, with_entries
 from ..models.closed_form import ENTRIES
 
-__all__ = [
-    "entry_error_figure",
-    "acceleration_error_figure",
-    "format_table",
-    "format_findings",
-    "write_validation_report",
-]
+__all__ = ["format_table", "format_findings", "write_validation_report"]
 
 
 def _row(cells, widths):
@@ -194,7 +188,7 @@ def _ratio_image(fig, ax, ratio: np.ndarray, extent, passed: bool, label: str):
     return im, mark
 
 
-def entry_error_figure(report):
+def _entry_error_figure(report):
     """Each entry's error over the grid, relative to what the tolerance allows (``tol * scale``).
 
     Colour is ``log10(|error| / (tol * scale_e))``: 0 (black line, "tol" on the colour bar) is the
@@ -232,14 +226,14 @@ def entry_error_figure(report):
 
 
 def _plot_errors(report, path: Path) -> Path | None:
-    fig = entry_error_figure(report)
+    fig = _entry_error_figure(report)
     if fig is None:
         return None
     fig.savefig(path, dpi=110)
     return path
 
 
-def acceleration_error_figure(report):
+def _acceleration_error_figure(report):
     """The acceleration error over the grid, relative to ``tol`` times the RMS typical acceleration.
 
     The verdict is the entries' (the tolerance is per entry); this map shows where in the box the
@@ -273,7 +267,7 @@ def acceleration_error_figure(report):
 
 
 def _plot_accelerations(report, path: Path) -> Path | None:
-    fig = acceleration_error_figure(report)
+    fig = _acceleration_error_figure(report)
     if fig is None:
         return None
     fig.savefig(path, dpi=110)

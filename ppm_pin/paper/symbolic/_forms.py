@@ -23,7 +23,7 @@ import sympy as sp
 
 from .symbols import d1, d1dot, d3, d3dot, l
 
-__all__ = ["c_sym", "z_sym", "v_sym", "u_sym", "EvaluationForm", "evaluation_form", "PRELUDE"]
+__all__ = ["c_sym", "z_sym", "v_sym", "u_sym", "EvaluationForm", "evaluation_form"]
 
 u_sym = sp.Symbol("u", positive=True)  # d3 - d1 [m]
 c_sym = sp.Symbol("c", positive=True)  # cos(theta2) = u / (2 l)
@@ -31,7 +31,7 @@ z_sym = sp.Symbol("z", positive=True)  # 1 / sin(theta2)^2 = 1 / (1 - c^2)
 v_sym = sp.Symbol("v", real=True)  # d3dot - d1dot [m/s]
 _S = sp.Symbol("S", positive=True)  # sin(theta2) during the rewriting
 
-PRELUDE = (
+_PRELUDE = (
     (u_sym, d3 - d1),
     (c_sym, u_sym / (2 * l)),
     (z_sym, 1 / (1 - c_sym**2)),

@@ -55,7 +55,7 @@ import sympy as sp
 
 from ..._cache_dir import CACHE_DIR_ENV, CACHE_SWITCH_ENV, cache_dir
 
-__all__ = ["disk_cached", "cache_dir", "source_hash", "clear_memory", "CACHE_DIR_ENV", "CACHE_SWITCH_ENV"]
+__all__ = ["cache_dir", "source_hash", "clear_memory", "CACHE_DIR_ENV", "CACHE_SWITCH_ENV"]
 
 log = logging.getLogger(__name__)
 
@@ -249,7 +249,7 @@ def clear_memory() -> None:
     _MEMORY.clear()
 
 
-def disk_cached(fn: Callable) -> Callable:
+def _disk_cached(fn: Callable) -> Callable:
     """Cache ``fn(*args)`` in memory and on disk (see the module docstring). ``args`` must be keyable."""
     name = f"{fn.__module__.rsplit('.', 1)[-1]}.{fn.__qualname__}"
 

@@ -72,18 +72,21 @@ import sympy as sp
 from ...errors import SymbolicFormError
 from ..parameters import Parameters
 from . import _forms
-from .derivatives import PARTIALS
-from .programs import ENTRY_SYMBOLS, F1, F3, IDET, QDD1, QDD3, _linear_algebra, _partial_form, _symbolic_form
+from .derivatives import _PARTIALS
+from .programs import (
+    _ENTRY_SYMBOLS,
+    _IDET,
+    _QDD1,
+    _QDD3,
+    F1,
+    F3,
+    _linear_algebra,
+    _partial_form,
+    _symbolic_form,
+)
 from .symbols import I2, I4, l, m1, m2, m3, m4, mp, r2, r4
 
-__all__ = [
-    "C_PARAMETER_ORDER",
-    "parameter_array",
-    "c_sources",
-    "write_c_sources",
-    "HEADER_NAME",
-    "SOURCE_NAME",
-]
+__all__ = ["C_PARAMETER_ORDER", "parameter_array", "write_c_sources", "HEADER_NAME", "SOURCE_NAME"]
 
 C_PARAMETER_ORDER = ("l", "r2", "r4", "m1", "m2", "m3", "m4", "mp", "I2", "I4")
 """Order of the run-time parameter array ``p`` (fields of :class:`~ppm_pin.Parameters`, SI units)."""
@@ -156,7 +159,7 @@ def _prelude_c(with_velocity: bool, two_l: int) -> list[str]:
 
 
 @functools.lru_cache(maxsize=4)
-def c_sources(params: Parameters | None = None) -> dict[str, str]:
+def _c_sources(params: Parameters | None = None) -> dict[str, str]:
     """``{file name: text}`` of the C header and source (derived model, eq. (18))."""
     p = Parameters.paper() if params is None else params
     form = _symbolic_form("derived")
@@ -184,11 +187,11 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
 
     # Partials and the solve: entries and partials first (shared CSE), then the 2x2 algebra of
     # programs._linear_algebra on them (Cramer's rule), as in the Python kernels.
-    entry_stage = {f"const double {e}": entries[e] for e in ENTRY_SYMBOLS}
-    first_stage = entry_stage | {f"const double {n}": entries[n] for n in PARTIALS}
+    entry_stage = {f"const double {e}": entries[e] for e in _ENTRY_SYMBOLS}
+    first_stage = entry_stage | {f"const double {n}": entries[n] for n in _PARTIALS}
     algebra = _linear_algebra()
     to_c = {F1: sp.Symbol("F[0]"), F3: sp.Symbol("F[1]")}
-    to_c_inverse = {QDD1: sp.Symbol("qdd[0]"), QDD3: sp.Symbol("qdd[1]")}
+    to_c_inverse = {_QDD1: sp.Symbol("qdd[0]"), _QDD3: sp.Symbol("qdd[1]")}
 
     def staged(first: dict, *stages: dict) -> list[str]:
         lines = _block(first, prefix="t")
@@ -204,9 +207,9 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
             out[f"{arrays[head]}[{2 * int(ij[0]) + int(ij[1])}]"] = expr.xreplace(subs)
         return out
 
-    det_stage = {f"const double {IDET}": 1 / entries["det"]}
+    det_stage = {f"const double {_IDET}": 1 / entries["det"]}
     solve_stage = {f"const double {s}": e.xreplace(to_c) for s, e in algebra["solve"].items()}
-    forward_out = {"qdd[0]": QDD1, "qdd[1]": QDD3}
+    forward_out = {"qdd[0]": _QDD1, "qdd[1]": _QDD3}
     fwd_partials = c_names(
         algebra["forward_derivatives"], {"a_q": "dqdd_dq", "a_qd": "dqdd_dqd", "a_F": "dqdd_dF"}, to_c
     )
@@ -214,13 +217,17 @@ def c_sources(params: Parameters | None = None) -> dict[str, str]:
         algebra["inverse_derivatives"], {"f_q": "dF_dq", "f_qd": "dF_dqd", "f_qdd": "dF_dqdd"}, to_c_inverse
     )
     inverse_force = {
-        "F[0]": (sp.Symbol("M11") * QDD1 + sp.Symbol("M12") * QDD3 + sp.Symbol("C1")).xreplace(to_c_inverse),
-        "F[1]": (sp.Symbol("M21") * QDD1 + sp.Symbol("M22") * QDD3 + sp.Symbol("C2")).xreplace(to_c_inverse),
+        "F[0]": (sp.Symbol("M11") * _QDD1 + sp.Symbol("M12") * _QDD3 + sp.Symbol("C1")).xreplace(
+            to_c_inverse
+        ),
+        "F[1]": (sp.Symbol("M21") * _QDD1 + sp.Symbol("M22") * _QDD3 + sp.Symbol("C2")).xreplace(
+            to_c_inverse
+        ),
     }
     mass_out = {f"M[{i}]": x for i, x in enumerate(M)}
     bias_out = {f"C[{i}]": x for i, x in enumerate(C)}
-    partial_out = {f"dM[{i}]": entries[n] for i, n in enumerate(PARTIALS[:8])} | {
-        f"dC[{i}]": entries[n] for i, n in enumerate(PARTIALS[8:])
+    partial_out = {f"dM[{i}]": entries[n] for i, n in enumerate(_PARTIALS[:8])} | {
+        f"dC[{i}]": entries[n] for i, n in enumerate(_PARTIALS[8:])
     }
 
     # (name, argument declarations after the first, argument names, body, outputs (array, size), uses qd)
@@ -442,7 +449,7 @@ def write_c_sources(dirpath, params: Parameters | None = None) -> list[Path]:
     out = Path(dirpath)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, text in c_sources(params).items():
+    for name, text in _c_sources(params).items():
         path = out / name
         path.write_text(text)
         paths.append(path)

@@ -60,13 +60,13 @@ from sympy.printing.c import C99CodePrinter
 from ..kinematics import RANGE_TOLERANCE
 from ..parameters import Parameters
 from . import _forms
-from .cache import disk_cached
-from .derivatives import PARTIALS
+from .cache import _disk_cached
+from .derivatives import _PARTIALS
 from .paper import ENTRIES
 from .programs import (
-    DET,
-    ENTRY_SYMBOLS,
-    PARTIAL_SYMBOLS,
+    _DET,
+    _ENTRY_SYMBOLS,
+    _PARTIAL_SYMBOLS,
     _det_stage,
     _kernel_program,
     _linear_algebra,
@@ -74,14 +74,9 @@ from .programs import (
     _solve_plan,
     _symbolic_form,
 )
-from .symbols import PARAMETER_SYMBOLS, d1, d1dot, d3, d3dot, l, parameter_values
+from .symbols import _PARAMETER_SYMBOLS, _parameter_values, d1, d1dot, d3, d3dot, l
 
-__all__ = [
-    "CompiledClosedForm",
-    "compiled",
-    "extension_source",
-    "KINDS",
-]
+__all__ = ["CompiledClosedForm", "compiled", "KINDS"]
 
 _log = logging.getLogger(__name__)
 
@@ -221,21 +216,21 @@ def _loop_source(name: str, n_in: int, groups: tuple[int, ...]) -> str:
 _TEMPLATE = Path(__file__).with_name("closed_form_module.c")
 
 
-@disk_cached
-def extension_source(kind: str) -> str:
+@_disk_cached
+def _extension_source(kind: str) -> str:
     """The C source of the ``closed_form_<kind>`` extension module (cached; sympy work)."""
     form = _symbolic_form(kind)
     partials = _partial_form(kind)
-    hoist = _Hoist(PARAMETER_SYMBOLS)
+    hoist = _Hoist(_PARAMETER_SYMBOLS)
     c_coefficient = hoist(1 / (2 * l))
     exprs = {e: form.exprs[e] for e in ENTRIES}
-    raw_entry_stage = {ENTRY_SYMBOLS[e]: exprs[e] for e in ENTRIES}
+    raw_entry_stage = {_ENTRY_SYMBOLS[e]: exprs[e] for e in ENTRIES}
     algebra = _linear_algebra()
     det = _det_stage(raw_entry_stage, algebra)
     entry_stage = {s: hoist(x) for s, x in raw_entry_stage.items()}
-    hoisted = {e: entry_stage[ENTRY_SYMBOLS[e]] for e in ENTRIES}
-    full_stage = {**entry_stage, **{PARTIAL_SYMBOLS[n]: hoist(partials[n]) for n in PARTIALS}}
-    det = {DET: hoist(det[DET])}
+    hoisted = {e: entry_stage[_ENTRY_SYMBOLS[e]] for e in ENTRIES}
+    full_stage = {**entry_stage, **{_PARTIAL_SYMBOLS[n]: hoist(partials[n]) for n in _PARTIALS}}
+    det = {_DET: hoist(det[_DET])}
     printer = _Printer()
     prelude = {
         _forms.u_sym: "    const double u = d3 - d1;",
@@ -253,7 +248,7 @@ def extension_source(kind: str) -> str:
         for name, (inputs, outputs, stages) in plan.items()
     ]
     ops += [_loop_source(name, len(spec[0]) // 2, _GROUPS[name]) for name, spec in plan.items()]
-    names = {s.name: s for s in PARAMETER_SYMBOLS}
+    names = {s.name: s for s in _PARAMETER_SYMBOLS}
     used = set().union(*(x.free_symbols for x in hoist.coefficients))
     order = [n for n in names if names[n] in used]
     reps, reduced = sp.cse(hoist.coefficients, symbols=sp.numbered_symbols("t"), optimizations="basic")
@@ -302,7 +297,7 @@ def _write_sources(directory: Path) -> list[Path]:
     paths = []
     for kind in KINDS:
         path = directory / f"closed_form_{kind}.c"
-        path.write_text(extension_source(kind))
+        path.write_text(_extension_source(kind))
         paths.append(path)
     return paths
 
@@ -352,7 +347,7 @@ class CompiledClosedForm:
     inverse_derivatives: Callable[..., Any]
 
     def __init__(self, mod, params: Parameters, check_range: bool) -> None:
-        values = {s.name: v for s, v in parameter_values(params).items()}
+        values = {s.name: v for s, v in _parameter_values(params).items()}
         p = np.array([values[n] for n in mod.PARAMETERS], dtype=float)
         k = mod.coefficients(p)
         if k is None:  # a coefficient not finite (absurd but valid parameters): numpy path

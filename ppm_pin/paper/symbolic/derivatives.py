@@ -40,9 +40,9 @@ import sympy as sp
 
 from ..models.closed_form import BIAS_ENTRIES, MASS_ENTRIES
 from . import _forms
-from .symbols import COORDINATES, VELOCITIES, d1, d1dot, d3, d3dot, l
+from .symbols import _VELOCITIES, COORDINATES, d1, d1dot, d3, d3dot, l
 
-__all__ = ["PARTIALS", "partial_exprs"]
+__all__: list[str] = []
 
 
 def _partial_name(entry: str, var: sp.Symbol) -> str:
@@ -50,9 +50,9 @@ def _partial_name(entry: str, var: sp.Symbol) -> str:
     return f"d{entry}_d{var.name}"
 
 
-PARTIALS: tuple[str, ...] = tuple(
+_PARTIALS: tuple[str, ...] = tuple(
     [_partial_name(e, v) for v in COORDINATES for e in MASS_ENTRIES]
-    + [_partial_name(e, v) for v in COORDINATES + VELOCITIES for e in BIAS_ENTRIES]
+    + [_partial_name(e, v) for v in COORDINATES + _VELOCITIES for e in BIAS_ENTRIES]
 )
 """Every partial, in a fixed order: ``dM/dd1`` (4), ``dM/dd3`` (4), ``dC/dd1``, ``dC/dd3``,
 ``dC/dd1dot``, ``dC/dd3dot`` (2 each); 16 in all."""
@@ -73,13 +73,13 @@ def _total_derivative(expr: sp.Expr, var: sp.Symbol) -> sp.Expr:
     return sp.expand(out)
 
 
-def partial_exprs(form: _forms.EvaluationForm) -> dict[str, sp.Expr]:
+def _partial_exprs(form: _forms.EvaluationForm) -> dict[str, sp.Expr]:
     """``{name: expression}`` of every entry of :data:`PARTIALS` for an evaluation form."""
     out = {}
     for v in COORDINATES:
         for e in MASS_ENTRIES:
             out[_partial_name(e, v)] = _total_derivative(form.exprs[e], v)
-    for v in COORDINATES + VELOCITIES:
+    for v in COORDINATES + _VELOCITIES:
         for e in BIAS_ENTRIES:
             out[_partial_name(e, v)] = _total_derivative(form.exprs[e], v)
-    return {name: out[name] for name in PARTIALS}
+    return {name: out[name] for name in _PARTIALS}

@@ -40,19 +40,11 @@ import dataclasses
 import sympy as sp
 
 from ...errors import SymbolicFormError, UnknownNameError
-from .cache import disk_cached
+from .cache import _disk_cached
 from .paper import AUXILIARY, ENTRIES, MASS_ENTRIES, Term, _latex
 from .symbols import I2, I4, d1, d1dot, d3, d3dot, h1, h2, l, m1, m2, m3, m4, mp, r2, r4, theta2
 
-__all__ = [
-    "Body",
-    "bodies",
-    "kinetic_energy",
-    "derived_dynamics",
-    "derived_entry",
-    "derived_terms",
-    "derived_entry_in_auxiliaries",
-]
+__all__ = ["Body", "bodies", "kinetic_energy", "derived_dynamics", "derived_terms"]
 
 _q = (d1, d3)
 _qd = (d1dot, d3dot)
@@ -116,7 +108,7 @@ def _simplify(expr: sp.Expr) -> sp.Expr:
     return sp.collect(sp.expand(sp.numer(expr)), (m1, m2, m3, m4, mp, I2, I4)) / sp.denom(expr)
 
 
-@disk_cached
+@_disk_cached
 def derived_dynamics() -> tuple[sp.Matrix, sp.Matrix]:
     """``(M, C)`` from Euler-Lagrange, in ``d1, d3, d1dot, d3dot`` and the parameters (cached).
 
@@ -134,7 +126,7 @@ def derived_dynamics() -> tuple[sp.Matrix, sp.Matrix]:
     return M, C
 
 
-def derived_entry(entry: str) -> sp.Expr:
+def _derived_entry(entry: str) -> sp.Expr:
     """One entry (``"M11"`` ... ``"C2"``) of :func:`derived_dynamics`."""
     M, C = derived_dynamics()
     table = {"M11": M[0, 0], "M12": M[0, 1], "M21": M[1, 0], "M22": M[1, 1], "C1": C[0], "C2": C[1]}
@@ -219,13 +211,13 @@ def _fit(f: sp.Expr, names: tuple[str, ...], basis) -> dict[str, sp.Expr]:
     return {n: sp.factor(a) for n, a in zip(names, coeffs)}
 
 
-@disk_cached
+@_disk_cached
 def _derived_layout() -> dict[str, tuple[Term, ...]]:
     basis = _basis()
     out = {}
     for entry in ENTRIES:
         table = _MASS_BASIS if entry in MASS_ENTRIES else _BIAS_BASIS
-        f = _in_fit_variables(derived_entry(entry))
+        f = _in_fit_variables(_derived_entry(entry))
         grouped: dict[str, sp.Expr] = {}
         for p, names in table.items():
             for n, a in _fit(sp.diff(f, p), names, basis).items():
@@ -258,6 +250,6 @@ def derived_terms() -> dict[str, list[Term]]:
     return {e: list(t) for e, t in _derived_layout().items()}
 
 
-def derived_entry_in_auxiliaries(entry: str) -> sp.Expr:
+def _derived_entry_in_auxiliaries(entry: str) -> sp.Expr:
     """Sum of :func:`derived_terms` ``[entry]``, in ``theta2``, ``h1``, ``h2``."""
     return sp.Add(*(t.expr for t in _derived_layout()[entry]))

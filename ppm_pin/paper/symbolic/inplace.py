@@ -31,7 +31,7 @@ import math
 
 import sympy as sp
 
-__all__ = ["inplace_source"]
+__all__: list[str] = []
 
 _FUNCS = {sp.sin: "sin", sp.cos: "cos", sp.acos: "arccos", sp.sqrt: "sqrt", sp.exp: "exp", sp.log: "log"}
 
@@ -217,7 +217,7 @@ class _Emitter:
         return out
 
 
-def inplace_source(name: str, args, program: list, outputs: list) -> tuple[str, int]:
+def _inplace_source(name: str, args, program: list, outputs: list) -> tuple[str, int]:
     """Source of ``name(out, t, *args)`` evaluating ``program`` then ``outputs`` with ``out=`` calls.
 
     Args:

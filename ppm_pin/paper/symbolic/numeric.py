@@ -30,25 +30,25 @@ from ..kinematics import RANGE_TOLERANCE
 from ..models.closed_form import ClosedFormModel
 from ..parameters import Parameters
 from . import _forms
-from .cache import disk_cached
+from .cache import _disk_cached
 from .compiled import compiled
-from .derivatives import PARTIALS
-from .inplace import inplace_source
+from .derivatives import _PARTIALS
+from .inplace import _inplace_source
 from .paper import ENTRIES, MASS_ENTRIES
 from .programs import (
-    ENTRY_SYMBOLS,
+    _ENTRY_SYMBOLS,
+    _PARTIAL_SYMBOLS,
+    _QDD1,
+    _QDD3,
     F1,
     F3,
-    PARTIAL_SYMBOLS,
-    QDD1,
-    QDD3,
     _det_stage,
     _kernel_program,
     _linear_algebra,
+    _model_entries,
     _partial_form,
     _solve_plan,
     _symbolic_form,
-    model_entries,
 )
 from .symbols import d1, d1dot, d3, d3dot, substitute_parameters
 
@@ -100,7 +100,7 @@ def _inplace_kernel(
     """:func:`~ppm_pin.paper.symbolic.inplace.inplace_source` of the same program as :func:`_kernel_source`."""
     needed, program, reduced = _kernel_program(tuple(prelude_exprs), outputs, stages, divide=True)
     head = [(sym, prelude_exprs[sym]) for sym in prelude_exprs if sym in needed]
-    return inplace_source(name, args, head + program, reduced)
+    return _inplace_source(name, args, head + program, reduced)
 
 
 class _MathPrinter(PythonCodePrinter):
@@ -167,7 +167,7 @@ def _prelude(params: Parameters) -> dict:
     }
 
 
-@disk_cached
+@_disk_cached
 def _kernel_sources(kind: str, params: Parameters) -> tuple[str, str, dict]:
     """Python source of the numpy and the math-module kernels of ``kind`` at ``params`` (cached),
     and the single-state bodies (:func:`_kernel_body`, ``math`` module) of ``dynamics`` (M, C),
@@ -175,8 +175,8 @@ def _kernel_sources(kind: str, params: Parameters) -> tuple[str, str, dict]:
     form = _symbolic_form(kind)
     exprs = {e: substitute_parameters(form.exprs[e], params) for e in ENTRIES}  # in this order
     partials = {n: substitute_parameters(x, params) for n, x in _partial_form(kind).items()}
-    entry_stage = {ENTRY_SYMBOLS[e]: exprs[e] for e in ENTRIES}
-    full_stage = {**entry_stage, **{PARTIAL_SYMBOLS[n]: partials[n] for n in PARTIALS}}
+    entry_stage = {_ENTRY_SYMBOLS[e]: exprs[e] for e in ENTRIES}
+    full_stage = {**entry_stage, **{_PARTIAL_SYMBOLS[n]: partials[n] for n in _PARTIALS}}
     algebra = _linear_algebra()
     prelude = _prelude(params)
     args = (d1, d3, d1dot, d3dot)
@@ -184,7 +184,7 @@ def _kernel_sources(kind: str, params: Parameters) -> tuple[str, str, dict]:
     mp = _MathPrinter({"fully_qualified_modules": False})
     fwd_stages = (entry_stage, algebra["det"])
     fd_stages = (full_stage, algebra["det"], algebra["solve"])
-    fd_args, id_args = args + (F1, F3), args + (QDD1, QDD3)
+    fd_args, id_args = args + (F1, F3), args + (_QDD1, _QDD3)
     src = "\n\n".join(
         [
             _kernel_source("mass", args[:2], prelude, {e: exprs[e] for e in MASS_ENTRIES}, npp),
@@ -239,14 +239,14 @@ INPLACE_KERNELS = (
 """The numpy kernels that also exist in the ``out=`` form of :mod:`ppm_pin.paper.symbolic.inplace`."""
 
 
-@disk_cached
+@_disk_cached
 def _inplace_sources(kind: str, params: Parameters) -> tuple[str, dict]:
     """Source of the ``out=`` kernels of ``kind`` at ``params`` and each one's scratch-buffer count."""
     form = _symbolic_form(kind)
     exprs = {e: substitute_parameters(form.exprs[e], params) for e in ENTRIES}
     partials = {n: substitute_parameters(x, params) for n, x in _partial_form(kind).items()}
-    entry_stage = {ENTRY_SYMBOLS[e]: exprs[e] for e in ENTRIES}
-    full_stage = {**entry_stage, **{PARTIAL_SYMBOLS[n]: partials[n] for n in PARTIALS}}
+    entry_stage = {_ENTRY_SYMBOLS[e]: exprs[e] for e in ENTRIES}
+    full_stage = {**entry_stage, **{_PARTIAL_SYMBOLS[n]: partials[n] for n in _PARTIALS}}
     algebra = _linear_algebra()
     prelude = {
         _forms.u_sym: d3 - d1,
@@ -260,7 +260,7 @@ def _inplace_sources(kind: str, params: Parameters) -> tuple[str, dict]:
         "mass": (args[:2], {e: exprs[e] for e in MASS_ENTRIES}, ()),
         "bias": (args, {e: exprs[e] for e in _BIAS}, ()),
         "both": (args, exprs, ()),
-        **_solve_plan(args, (F1, F3), (QDD1, QDD3), algebra, entry_stage, det_stage, full_stage),
+        **_solve_plan(args, (F1, F3), (_QDD1, _QDD3), algebra, entry_stage, det_stage, full_stage),
         "partials": (args, partials, ()),
     }
     sources, buffers = [], {}
@@ -916,8 +916,8 @@ class SymbolicModel(ClosedFormModel):
         [N s/m])."""
         names = ("q", "v")
         lead, arrays = self._inputs((q, v), names)
-        out = self._evaluate(self._k.partials, arrays, len(PARTIALS), "the partials", names)
-        return {p: out[:, i].reshape(lead) for i, p in enumerate(PARTIALS)}
+        out = self._evaluate(self._k.partials, arrays, len(_PARTIALS), "the partials", names)
+        return {p: out[:, i].reshape(lead) for i, p in enumerate(_PARTIALS)}
 
     def fast_dynamics(self, d1: float, d3: float, d1dot: float, d3dot: float) -> tuple[float, ...]:
         """``(M11, M12, M21, M22, C1, C2)`` at one state, as Python floats. **Unchecked.**
@@ -940,7 +940,7 @@ class SymbolicModel(ClosedFormModel):
 
     def entries(self) -> dict[str, sp.Expr]:
         """The six symbolic entries, parameters left as symbols."""
-        return model_entries(self.kind)
+        return _model_entries(self.kind)
 
 
 class PaperModel(SymbolicModel):

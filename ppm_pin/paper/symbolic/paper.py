@@ -75,9 +75,9 @@ from ..kinematics import check_actuator_range
 from ..models.closed_form import BIAS_ENTRIES, ENTRIES, MASS_ENTRIES
 from ..parameters import Parameters
 from .symbols import (
+    _LATEX_NAMES,
     I2,
     I4,
-    LATEX_NAMES,
     d1,
     d1dot,
     d3,
@@ -205,7 +205,7 @@ link length, as the geometry of Fig. 1 and eq. (1) require;
 
 def _latex(expr: sp.Expr) -> str:
     # -(a + b)/c prints as "- \frac{a + b}{c}", as the paper writes it, not "\frac{- a - b}{c}".
-    plain, factored = (sp.latex(e, symbol_names=LATEX_NAMES) for e in (expr, sp.factor_terms(expr)))
+    plain, factored = (sp.latex(e, symbol_names=_LATEX_NAMES) for e in (expr, sp.factor_terms(expr)))
     return factored if factored.count("-") < plain.count("-") else plain
 
 

@@ -23,38 +23,27 @@ import sympy as sp
 
 from ...errors import UnknownNameError
 from . import _forms
-from .cache import disk_cached
-from .derivatives import PARTIALS, partial_exprs
+from .cache import _disk_cached
+from .derivatives import _PARTIALS, _partial_exprs
 from .paper import ENTRIES, paper_entry
 
-__all__ = [
-    "model_entries",
-    "evaluation_form",
-    "ENTRY_SYMBOLS",
-    "PARTIAL_SYMBOLS",
-    "F1",
-    "F3",
-    "QDD1",
-    "QDD3",
-    "IDET",
-    "DET",
-]
+__all__ = ["evaluation_form", "F1", "F3"]
 
 
-def model_entries(kind: str) -> dict[str, sp.Expr]:
+def _model_entries(kind: str) -> dict[str, sp.Expr]:
     """The six symbolic entries of ``kind`` (``"paper"`` or ``"derived"``), in q, qd and parameters."""
     if kind == "paper":
         return {e: paper_entry(e) for e in ENTRIES}
     if kind == "derived":
-        from .derived import derived_entry
+        from .derived import _derived_entry
 
-        return {e: derived_entry(e) for e in ENTRIES}
+        return {e: _derived_entry(e) for e in ENTRIES}
     raise UnknownNameError(f"unknown model kind {kind!r}; expected 'paper' or 'derived'")
 
 
-@disk_cached
+@_disk_cached
 def _symbolic_form(kind: str) -> _forms.EvaluationForm:
-    return _forms.evaluation_form(model_entries(kind))
+    return _forms.evaluation_form(_model_entries(kind))
 
 
 def evaluation_form(kind: str) -> _forms.EvaluationForm:
@@ -70,9 +59,9 @@ def evaluation_form(kind: str) -> _forms.EvaluationForm:
     return _symbolic_form(kind)
 
 
-@disk_cached
+@_disk_cached
 def _partial_form(kind: str) -> dict[str, sp.Expr]:
-    return partial_exprs(_symbolic_form(kind))
+    return _partial_exprs(_symbolic_form(kind))
 
 
 def _cheap(expr: sp.Expr) -> bool:
@@ -125,17 +114,17 @@ def _kernel_program(prelude_symbols, outputs: dict, stages: tuple = (), divide: 
 
 
 # Symbols of the second stage: the entries and partials by name, forces and accelerations.
-ENTRY_SYMBOLS = {e: sp.Symbol(e) for e in ENTRIES}
-PARTIAL_SYMBOLS = {p: sp.Symbol(p) for p in PARTIALS}
+_ENTRY_SYMBOLS = {e: sp.Symbol(e) for e in ENTRIES}
+_PARTIAL_SYMBOLS = {p: sp.Symbol(p) for p in _PARTIALS}
 F1, F3 = sp.symbols("F1 F3", real=True)
-QDD1, QDD3 = sp.symbols("qdd1 qdd3", real=True)
-IDET = sp.Symbol("idet", real=True)  # 1 / det M
-DET = sp.Symbol("det", real=True)  # det M
+_QDD1, _QDD3 = sp.symbols("qdd1 qdd3", real=True)
+_IDET = sp.Symbol("idet", real=True)  # 1 / det M
+_DET = sp.Symbol("det", real=True)  # det M
 
 
 def _matrices():
     """M, C, [dM/dd1, dM/dd3], [dC/dd1, dC/dd3, dC/dd1dot, dC/dd3dot] as sympy matrices of stage symbols."""
-    E, P = ENTRY_SYMBOLS, PARTIAL_SYMBOLS
+    E, P = _ENTRY_SYMBOLS, _PARTIAL_SYMBOLS
     M = sp.Matrix([[E["M11"], E["M12"]], [E["M21"], E["M22"]]])
     C = sp.Matrix([E["C1"], E["C2"]])
     dM = [
@@ -162,9 +151,9 @@ def _linear_algebra() -> dict[str, dict[str, sp.Expr]]:
     ``dF/dqdd = M``. Outputs are row-major (``[i, j] = d out_i / d in_j``).
     """
     M, C, dM, dC = _matrices()
-    Minv = sp.Matrix([[M[1, 1], -M[0, 1]], [-M[1, 0], M[0, 0]]]) * IDET  # adjugate / det
+    Minv = sp.Matrix([[M[1, 1], -M[0, 1]], [-M[1, 0], M[0, 0]]]) * _IDET  # adjugate / det
     qdd = Minv * (sp.Matrix([F1, F3]) - C)
-    a = sp.Matrix([QDD1, QDD3])
+    a = sp.Matrix([_QDD1, _QDD3])
     d_q = sp.Matrix.hstack(*(-Minv * (dM[k] * a + dC[k]) for k in range(2)))
     d_qd = sp.Matrix.hstack(*(-Minv * dC[k] for k in (2, 3)))
     f_q = sp.Matrix.hstack(*(dM[k] * a + dC[k] for k in range(2)))
@@ -174,12 +163,12 @@ def _linear_algebra() -> dict[str, dict[str, sp.Expr]]:
         return {f"{name}{i}{j}": A[i, j] for i in range(2) for j in range(2)}
 
     adj = sp.Matrix([[M[1, 1], -M[0, 1]], [-M[1, 0], M[0, 0]]])
-    divided = adj * (sp.Matrix([F1, F3]) - C) / DET
+    divided = adj * (sp.Matrix([F1, F3]) - C) / _DET
     return {
-        "det": {IDET: 1 / (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0])},
-        "det_value": {DET: M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]},
+        "det": {_IDET: 1 / (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0])},
+        "det_value": {_DET: M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]},
         "forward_divided": {"qdd1": divided[0], "qdd3": divided[1]},
-        "solve": {QDD1: qdd[0], QDD3: qdd[1]},
+        "solve": {_QDD1: qdd[0], _QDD3: qdd[1]},
         "forward": {"qdd1": qdd[0], "qdd3": qdd[1]},
         "inverse": {"F1": (M * a + C)[0], "F3": (M * a + C)[1]},
         "forward_derivatives": {**flat("a_q", d_q), **flat("a_qd", d_qd), **flat("a_F", Minv)},
@@ -191,9 +180,9 @@ def _det_stage(entry_stage: dict, algebra: dict) -> dict:
     """``{det: det M}``, in the form variables when that is cheaper than from the entries (for
     the derived model ``M11 M22 - M12^2`` collapses to ``a z + b``: the ``z^2`` terms cancel exactly)."""
     det_stage = algebra["det_value"]
-    direct = sp.expand(det_stage[DET].xreplace(entry_stage))
-    if sp.count_ops(direct) < sp.count_ops(det_stage[DET]):
-        return {DET: direct}
+    direct = sp.expand(det_stage[_DET].xreplace(entry_stage))
+    if sp.count_ops(direct) < sp.count_ops(det_stage[_DET]):
+        return {_DET: direct}
     return det_stage
 
 
@@ -213,7 +202,7 @@ def _solve_plan(state_args, forces, accelerations, algebra, entry_stage, det_sta
         "forward_derivatives": (
             fd_args,
             algebra["forward_derivatives"],
-            (full_stage, {IDET: 1 / det_stage[DET]}, algebra["solve"]),
+            (full_stage, {_IDET: 1 / det_stage[_DET]}, algebra["solve"]),
         ),
         "inverse_derivatives": (id_args, algebra["inverse_derivatives"], (full_stage,)),
     }

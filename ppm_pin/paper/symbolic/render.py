@@ -11,9 +11,9 @@ import sympy as sp
 
 from ...errors import UnknownNameError
 from .paper import AUXILIARY, Term, paper_terms
-from .symbols import LATEX_NAMES
+from .symbols import _LATEX_NAMES
 
-__all__ = ["MODEL_KINDS", "model_terms", "latex_model", "latex_auxiliaries", "pretty_model", "markdown_block"]
+__all__ = ["MODEL_KINDS", "latex_model", "latex_auxiliaries", "pretty_model", "markdown_block"]
 
 MODEL_KINDS = ("paper", "derived")
 _TITLES = {
@@ -24,7 +24,7 @@ _EQUATION = {"M11": "(8)", "M12": "(9)", "M21": "(10)", "M22": "(11)", "C1": "(1
 _LATEX_ENTRY = {e: f"{e[0]}_{{{e[1:]}}}" for e in ("M11", "M12", "M21", "M22", "C1", "C2")}
 
 
-def model_terms(kind: str) -> dict[str, list[Term]]:
+def _model_terms(kind: str) -> dict[str, list[Term]]:
     """Additive terms per entry of ``kind`` (``"paper"`` or ``"derived"``)."""
     if kind == "paper":
         return paper_terms()
@@ -50,18 +50,18 @@ def _join_latex(terms: list[Term]) -> str:
 
 def latex_model(kind: str) -> dict[str, str]:
     """``{entry: LaTeX of the right-hand side}`` for ``kind``, terms in their own order."""
-    return {e: _join_latex(ts) for e, ts in model_terms(kind).items()}
+    return {e: _join_latex(ts) for e, ts in _model_terms(kind).items()}
 
 
 def latex_auxiliaries() -> dict[str, str]:
     """LaTeX of ``theta2`` (after eq. (5)), ``h1`` (13) and ``h2`` (14) as printed, by symbol name."""
-    return {s.name: sp.latex(e, symbol_names=LATEX_NAMES) for s, (_, e) in AUXILIARY.items()}
+    return {s.name: sp.latex(e, symbol_names=_LATEX_NAMES) for s, (_, e) in AUXILIARY.items()}
 
 
 def pretty_model(kind: str, use_unicode: bool = True) -> str:
     """Multi-line text form of ``kind``: each entry with its terms in their own order."""
     lines = [_TITLES[kind] if kind in _TITLES else kind, ""]
-    for entry, terms in model_terms(kind).items():
+    for entry, terms in _model_terms(kind).items():
         expr = sp.Add(*(sp.factor_terms(t.expr) for t in terms), evaluate=False) if terms else sp.S.Zero
         tag = f"  eq. {_EQUATION[entry]}" if kind == "paper" else ""
         lines.append(f"{entry} ={tag}")
@@ -86,7 +86,7 @@ def markdown_block(kinds: tuple[str, ...] = MODEL_KINDS) -> str:
         if kind == "paper":
             labels = {s.name: label for s, (label, _) in AUXILIARY.items()}
             for name, latex in latex_auxiliaries().items():
-                lhs = LATEX_NAMES[next(s for s in AUXILIARY if s.name == name)]
+                lhs = _LATEX_NAMES[next(s for s in AUXILIARY if s.name == name)]
                 tag = f" \\tag{{{labels[name]}}}" if labels[name].isdigit() else ""
                 out.append(f"$$ {lhs} = {latex}{tag} $$\n")
     return "\n".join(out)

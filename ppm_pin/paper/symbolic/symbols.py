@@ -42,13 +42,8 @@ __all__ = [
     "h1",
     "h2",
     "COORDINATES",
-    "VELOCITIES",
     "STATE_SYMBOLS",
-    "PARAMETER_SYMBOLS",
-    "AUXILIARY_SYMBOLS",
     "SYMBOL_DIMENSIONS",
-    "LATEX_NAMES",
-    "parameter_values",
     "substitute_parameters",
     "dimension_of",
 ]
@@ -67,11 +62,11 @@ theta2 = sp.Symbol("theta2", positive=True)
 h1, h2 = sp.symbols("h1 h2", real=True)
 
 COORDINATES = (d1, d3)
-VELOCITIES = (d1dot, d3dot)
-STATE_SYMBOLS = COORDINATES + VELOCITIES
-PARAMETER_SYMBOLS = (l, r2, r4, dy, m1, m2, m3, m4, mp, I2, I4)
+_VELOCITIES = (d1dot, d3dot)
+STATE_SYMBOLS = COORDINATES + _VELOCITIES
+_PARAMETER_SYMBOLS = (l, r2, r4, dy, m1, m2, m3, m4, mp, I2, I4)
 """Symbols whose values come from :class:`~ppm_pin.Parameters` (field of the same name)."""
-AUXILIARY_SYMBOLS = (theta2, h1, h2)
+_AUXILIARY_SYMBOLS = (theta2, h1, h2)
 
 _L = units.length
 _KG = units.mass
@@ -104,7 +99,7 @@ SYMBOL_DIMENSIONS: dict[sp.Symbol, units.Dimension] = {
 eqs. (13) and (14), so a term holding them can be checked without expanding them.
 """
 
-LATEX_NAMES: dict[sp.Symbol, str] = {
+_LATEX_NAMES: dict[sp.Symbol, str] = {
     d1: "d_{1}",
     d3: "d_{3}",
     d1dot: r"\dot{d}_{1}",
@@ -127,14 +122,14 @@ LATEX_NAMES: dict[sp.Symbol, str] = {
 """The paper's typography, for ``sympy.latex(expr, symbol_names=LATEX_NAMES)``."""
 
 
-def parameter_values(params: Parameters | None = None) -> dict[sp.Symbol, float]:
+def _parameter_values(params: Parameters | None = None) -> dict[sp.Symbol, float]:
     """Map each symbol of :data:`PARAMETER_SYMBOLS` to its value in ``params`` (SI units).
 
     Args:
         params: Physical parameters (default :meth:`Parameters.paper`, Table I).
     """
     p = Parameters.paper() if params is None else params
-    return {s: float(getattr(p, s.name)) for s in PARAMETER_SYMBOLS}
+    return {s: float(getattr(p, s.name)) for s in _PARAMETER_SYMBOLS}
 
 
 def substitute_parameters(expr, params: Parameters | None = None):
@@ -143,7 +138,7 @@ def substitute_parameters(expr, params: Parameters | None = None):
     Works on any sympy object (expression, matrix); state and auxiliary
     symbols are left alone.
     """
-    values = {s: sp.Float(v, 17) for s, v in parameter_values(params).items()}
+    values = {s: sp.Float(v, 17) for s, v in _parameter_values(params).items()}
     return sp.sympify(expr).xreplace(values)
 
 

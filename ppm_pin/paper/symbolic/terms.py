@@ -41,10 +41,9 @@ __all__ = [
     "paper_term_set",
     "derived_term_set",
     "term_set_of",
-    "PARAMETER_NAMES",
 ]
 
-PARAMETER_NAMES = tuple(f.name for f in dataclasses.fields(Parameters))
+_PARAMETER_NAMES = tuple(f.name for f in dataclasses.fields(Parameters))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -276,13 +275,13 @@ def _expand(expr: sp.Expr, aux: tuple) -> sp.Expr:
 def _compiled(expr: sp.Expr, state: tuple):
     names = {s.name for s in state}
     free = expr.free_symbols
-    unknown = sorted(s.name for s in free if s.name not in names and s.name not in PARAMETER_NAMES)
+    unknown = sorted(s.name for s in free if s.name not in names and s.name not in _PARAMETER_NAMES)
     if unknown:
         raise ValidationError(
             f"term {expr} has symbols {unknown} that are neither states {sorted(names)} nor "
-            f"parameters {list(PARAMETER_NAMES)}"
+            f"parameters {list(_PARAMETER_NAMES)}"
         )
-    params = tuple(sorted((s for s in free if s.name in PARAMETER_NAMES), key=lambda s: s.name))
+    params = tuple(sorted((s for s in free if s.name in _PARAMETER_NAMES), key=lambda s: s.name))
     fn = sp.lambdify(state + params, expr, modules="numpy")
     return fn, tuple(s.name for s in params)
 

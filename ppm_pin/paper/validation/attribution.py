@@ -45,22 +45,13 @@ from ..models.closed_form import ENTRIES
 from ..parameters import Parameters
 from ..symbolic.terms import ModelTerm, TermSet, evaluate_expressions
 from .conventions import RowConvention
-from .dimensions import ENTRY_DIMENSIONS, DimensionIssue, dimension_of
+from .dimensions import _ENTRY_DIMENSIONS, _DimensionIssue, dimension_of
 from .library import AttributionLibrary
 from .sampling import SampleSpec
 
-__all__ = [
-    "FitSet",
-    "Edit",
-    "EntryAttribution",
-    "perturbed_parameters",
-    "build_fit_set",
-    "attribute_entry",
-    "fit_black_box",
-    "EXPLAIN_TOL",
-]
+__all__ = ["perturbed_parameters"]
 
-EXPLAIN_TOL = 1e-10
+_EXPLAIN_TOL = 1e-10
 """Largest fit residual, relative to the RMS of the reference entry (per parameter set), of an explanation."""
 _DEPENDENCE_TOL = 1e-7
 """A column whose normalised part outside the span of the preferred columns is below this is dropped."""
@@ -78,7 +69,7 @@ HOLDOUT_FRACTION = 3
 
 
 @dataclasses.dataclass(frozen=True)
-class FitSet:
+class _FitSet:
     """States and parameter sets the attribution is fitted on, with the reference there.
 
     Attributes:
@@ -115,22 +106,22 @@ def perturbed_parameters(params: Parameters, n: int, seed: int, spread: float = 
     return out
 
 
-def build_fit_set(
+def _build_fit_set(
     params: Parameters,
     n_sets: int,
     n_states: int,
     seed: int,
     qd_max: float,
     reference: Callable[[Parameters], DynamicsModel] | None,
-) -> FitSet:
+) -> _FitSet:
     """Nominal plus ``n_sets`` perturbed parameter sets, ``n_states`` random states each.
 
     ``reference(params)`` gives the reference model of a parameter set (default the
     cached Pinocchio :class:`~ppm_pin.ReferenceModel`); its values are cached in memory.
     """
-    from .reference_data import reference_data, reference_model
+    from .reference_data import _reference_model, reference_data
 
-    factory = reference_model if reference is None else reference
+    factory = _reference_model if reference is None else reference
     sets = [params] + perturbed_parameters(params, n_sets, seed + 7919)
     qs, qds, refs = [], [], []
     for k, p in enumerate(sets):
@@ -149,11 +140,11 @@ def build_fit_set(
                 "C2": C[:, 1],
             }
         )
-    return FitSet(tuple(sets), tuple(qs), tuple(qds), tuple(refs))
+    return _FitSet(tuple(sets), tuple(qs), tuple(qds), tuple(refs))
 
 
 @dataclasses.dataclass(frozen=True)
-class Edit:
+class _Edit:
     """One change to a printed entry that the fit found (printed convention).
 
     Attributes:
@@ -179,7 +170,7 @@ class Edit:
 
 
 @dataclasses.dataclass(frozen=True)
-class EntryAttribution:
+class _EntryAttribution:
     """Result of fitting one entry's residual.
 
     Attributes:
@@ -199,7 +190,7 @@ class EntryAttribution:
     stage: int
     residual_before: float
     residual_after: float
-    edits: tuple[Edit, ...]
+    edits: tuple[_Edit, ...]
     n_columns: tuple[int, int]
 
 
@@ -215,17 +206,17 @@ class _Column:
 
 def _dims_ok(expr, entry, library: AttributionLibrary) -> bool:
     try:
-        return dimension_of(expr, library.symbol_dimensions) == ENTRY_DIMENSIONS[entry]
-    except DimensionIssue:
+        return dimension_of(expr, library.symbol_dimensions) == _ENTRY_DIMENSIONS[entry]
+    except _DimensionIssue:
         return False
 
 
 def _repairs(t: ModelTerm, entry: str, library: AttributionLibrary) -> list[tuple[sp.Expr, str]]:
     try:
         have = dict(dimension_of(t.expr, library.symbol_dimensions))
-    except DimensionIssue:
+    except _DimensionIssue:
         return []
-    want = dict(ENTRY_DIMENSIONS[entry])
+    want = dict(_ENTRY_DIMENSIONS[entry])
     other = {k for k in set(have) | set(want) if k != "length" and have.get(k, 0) != want.get(k, 0)}
     k = want.get("length", 0) - have.get("length", 0)
     if other or k == 0:
@@ -278,7 +269,7 @@ def _columns(entry: str, src: str, sign: int, terms: TermSet, library: Attributi
     return [c for c in cols if c.kind == "term" or _dims_ok(c.expr, entry, library)]
 
 
-def _stacked(fit: FitSet):
+def _stacked(fit: _FitSet):
     """All fit rows at once: states and, per row, the parameter values of its set."""
     q = np.concatenate(fit.q)
     qd = np.concatenate(fit.qd)
@@ -296,7 +287,7 @@ def _evaluate(
     cols: Sequence[_Column],
     terms: TermSet,
     library: AttributionLibrary,
-    fit: FitSet,
+    fit: _FitSet,
     sign: int,
     row_scale: np.ndarray,
 ) -> np.ndarray:
@@ -388,8 +379,8 @@ def _edits(
     terms: TermSet,
     entry: str,
     library: AttributionLibrary,
-) -> list[Edit]:
-    edits: list[Edit] = []
+) -> list[_Edit]:
+    edits: list[_Edit] = []
     by_term: dict[int, list[int]] = {}
     for k, c in enumerate(cols):
         if c.term is not None and c.kind != "term":
@@ -417,11 +408,11 @@ def _edits(
             kind, label = "coefficient", f"coefficient {sp.sstr(1 + delta)} times the printed term"
         if wrong_units and kind not in ("dimension",):
             kind = "dimension"
-        edits.append(Edit(src, kind, t, t.expr, new, float(delta), label))
+        edits.append(_Edit(src, kind, t, t.expr, new, float(delta), label))
     for k, c in enumerate(cols):
         if c.term is None and coef.get(k, 0) != 0:
             edits.append(
-                Edit(
+                _Edit(
                     src,
                     "missing-term",
                     None,
@@ -435,13 +426,13 @@ def _edits(
     return edits
 
 
-def attribute_entry(
+def _attribute_entry(
     entry: str,
     terms: TermSet,
     convention: RowConvention,
-    fit: FitSet,
+    fit: _FitSet,
     library: AttributionLibrary,
-) -> EntryAttribution:
+) -> _EntryAttribution:
     """Fit the residual of our ``entry`` by edits of the candidate's printed terms (see module doc)."""
     src, sign = convention.source(entry)
     scales = [float(np.sqrt(np.mean(r[entry] ** 2))) or 1.0 for r in fit.ref]
@@ -467,9 +458,9 @@ def attribute_entry(
             return None
         rounded = [_round(v) for v in x]
         after = float(np.max(np.abs(r - A[:, keep] @ np.array([float(v) for v in rounded]))))
-        if after > EXPLAIN_TOL:
+        if after > _EXPLAIN_TOL:
             after_raw = float(np.max(np.abs(r - A[:, keep] @ x)))
-            if after_raw > EXPLAIN_TOL:
+            if after_raw > _EXPLAIN_TOL:
                 return None
             rounded, after = [sp.Float(v, 15) for v in x], after_raw
         cols = [all_cols[k] for k in idx]
@@ -491,9 +482,9 @@ def attribute_entry(
         if best is not None:
             (edits, after, last, _), idx = best
             stage = max(all_cols[j].stage for j in idx)
-            return EntryAttribution(entry, src, True, stage, before, after, tuple(edits), last)
+            return _EntryAttribution(entry, src, True, stage, before, after, tuple(edits), last)
     # 2) More edits than that: whole families at once, in several orders; the fewest edits wins.
-    best_family: EntryAttribution | None = None
+    best_family: _EntryAttribution | None = None
     for order in FAMILY_ORDERS:
         idx = [k for fam in order for k, c in enumerate(all_cols) if c.stage == fam]
         found = try_columns(idx)
@@ -501,13 +492,13 @@ def attribute_entry(
             continue
         edits, after, last, _ = found
         if best_family is None or len(edits) < len(best_family.edits):
-            best_family = EntryAttribution(entry, src, True, max(order), before, after, tuple(edits), last)
+            best_family = _EntryAttribution(entry, src, True, max(order), before, after, tuple(edits), last)
     if best_family is not None:
         return best_family
-    return EntryAttribution(entry, src, False, 0, before, before, (), last)
+    return _EntryAttribution(entry, src, False, 0, before, before, (), last)
 
 
-def fit_black_box(
+def _fit_black_box(
     entry: str,
     residual: np.ndarray,
     q: np.ndarray,

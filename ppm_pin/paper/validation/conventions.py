@@ -20,7 +20,7 @@ import numpy as np
 
 from ..models.closed_form import ENTRIES, ENTRY_ROWS
 
-__all__ = ["RowConvention", "detect_convention"]
+__all__ = ["RowConvention"]
 
 _FORCE_NAMES = ("F1", "F3")
 """Names of the two actuator forces of eq. (4), in row order."""
@@ -99,7 +99,7 @@ def _row_costs(ref, cand, conv: RowConvention, scales) -> np.ndarray:
     return cost
 
 
-def detect_convention(
+def _detect_convention(
     ref: dict[str, np.ndarray], cand: dict[str, np.ndarray], scales: dict[str, float]
 ) -> tuple[RowConvention, dict]:
     """The row convention under which ``cand`` best matches ``ref``, with the evidence.

@@ -26,9 +26,16 @@ from ...validation.statistics import (
 from ..models.closed_form import ENTRIES, ENTRY_UNITS
 from ..parameters import Parameters
 from ..symbolic.terms import ModelTerm, TermModel, TermSet, term_set_of
-from .attribution import EXPLAIN_TOL, Edit, EntryAttribution, attribute_entry, build_fit_set, fit_black_box
+from .attribution import (
+    _EXPLAIN_TOL,
+    _attribute_entry,
+    _build_fit_set,
+    _Edit,
+    _EntryAttribution,
+    _fit_black_box,
+)
 from .conventions import RowConvention
-from .dimensions import ENTRY_DIMENSIONS, DimensionIssue, dimension_of, format_dimension, to_dim
+from .dimensions import _ENTRY_DIMENSIONS, _DimensionIssue, _format_dimension, _to_dim, dimension_of
 from .findings import Finding, Magnitude
 from .library import AttributionLibrary, default_library
 from .report import CorrectedModel
@@ -120,13 +127,13 @@ class Diagnosis:
             library = default_library()
         if terms is not None and library is not None:
             terms = _with_library_auxiliaries(terms, library)
-        attributions: dict[str, EntryAttribution] = {}
+        attributions: dict[str, _EntryAttribution] = {}
         corrected = None
         # ``library`` is set whenever there are terms or failing entries (above).
         wrong_units = (
             self._dimension_problems(terms, library) if terms is not None and library is not None else {}
         )
-        edits: list[Edit] = []
+        edits: list[_Edit] = []
         if terms is not None and library is not None and failing:
             aux_findings, terms = self._check_auxiliaries(terms, library, wrong_units)
             findings += aux_findings
@@ -139,11 +146,11 @@ class Diagnosis:
                     "attribution at the nominal parameters only (a custom reference without "
                     "reference_factory): terms that are constant over the workspace cannot be told apart"
                 )
-            fit = build_fit_set(self.params, n_sets, self.n_fit_states, self.seed, self.qd_max, factory)
+            fit = _build_fit_set(self.params, n_sets, self.n_fit_states, self.seed, self.qd_max, factory)
             self._fit = fit
             say(_FIT_SHARE)
             for k, e in enumerate(failing):
-                att = attribute_entry(e, terms, self.convention, fit, library)
+                att = _attribute_entry(e, terms, self.convention, fit, library)
                 attributions[e] = att
                 say(_FIT_SHARE + _ATTRIBUTION_SHARE * (k + 1) / len(failing))
                 if att.explained:
@@ -152,7 +159,7 @@ class Diagnosis:
                         rel = self.entries[e].max_rel
                         notes.append(
                             f"{e} fails the tolerance ({rel:.2e} of its scale) but matches the reference "
-                            f"to {EXPLAIN_TOL:.0e} with no edit: below what the attribution resolves; "
+                            f"to {_EXPLAIN_TOL:.0e} with no edit: below what the attribution resolves; "
                             "the tolerance may be tighter than the numerics"
                         )
                 else:
@@ -251,39 +258,39 @@ class Diagnosis:
         dims = library.symbol_dimensions
         out: dict[tuple[str, int], tuple[ModelTerm | None, str]] = {}
         for e in ENTRIES:
-            want = ENTRY_DIMENSIONS[e]
+            want = _ENTRY_DIMENSIONS[e]
             for t in terms.terms[e]:
                 if t.expr == 0:  # an empty term has any dimension
                     continue
                 try:
                     have = dimension_of(t.expr, dims)
-                except DimensionIssue as exc:
+                except _DimensionIssue as exc:
                     out[(e, t.index)] = (
                         t,
-                        f"{t.where} ({e}): {exc}; every term of {e} must be {format_dimension(want)}",
+                        f"{t.where} ({e}): {exc}; every term of {e} must be {_format_dimension(want)}",
                     )
                     continue
                 if have != want:
                     out[(e, t.index)] = (
                         t,
-                        f"{t.where} ({e}) `{t.text}` has units {format_dimension(have)}; every term of {e} "
-                        f"must be {format_dimension(want)}",
+                        f"{t.where} ({e}) `{t.text}` has units {_format_dimension(have)}; every term of {e} "
+                        f"must be {_format_dimension(want)}",
                     )
         for sym, expr in terms.auxiliary.items():
             label = terms.auxiliary_equations.get(sym, "definition")
             if sym not in dims:
                 continue
-            want = to_dim(dims[sym])
+            want = _to_dim(dims[sym])
             try:
                 have = dimension_of(expr, dims)
-            except DimensionIssue as exc:
+            except _DimensionIssue as exc:
                 out[(f"aux:{sym}", -1)] = (None, f"definition of {sym} (eq. ({label})): {exc}")
                 continue
             if have != want:
                 out[(f"aux:{sym}", -1)] = (
                     None,
-                    f"definition of {sym} (eq. ({label})) has units {format_dimension(have)}, "
-                    f"but {sym} is used as {format_dimension(want)}",
+                    f"definition of {sym} (eq. ({label})) has units {_format_dimension(have)}, "
+                    f"but {sym} is used as {_format_dimension(want)}",
                 )
         return out
 
@@ -333,7 +340,7 @@ class Diagnosis:
             },
         )
 
-    def _delta(self, edit: Edit, terms: TermSet, library: AttributionLibrary, q, qd, params) -> np.ndarray:
+    def _delta(self, edit: _Edit, terms: TermSet, library: AttributionLibrary, q, qd, params) -> np.ndarray:
         new = edit.new
         if edit.uses_library_auxiliaries and library.auxiliary:
             new = new.xreplace(dict(library.auxiliary))
@@ -371,7 +378,7 @@ class Diagnosis:
             qdd_first_order_agreement=gap / top if top > 0.0 else 0.0,
         )
 
-    def _edit_finding(self, edit: Edit, atts, terms, library, wrong_units, corrected) -> Finding:
+    def _edit_finding(self, edit: _Edit, atts, terms, library, wrong_units, corrected) -> Finding:
         our, sign = self._ours(edit.entry)
         s = self.sample
         delta = sign * self._delta(edit, terms, library, s.q, s.qd, self.params)
@@ -420,7 +427,7 @@ class Diagnosis:
             },
         )
 
-    def _unexplained(self, e: str, att: EntryAttribution) -> Finding:
+    def _unexplained(self, e: str, att: _EntryAttribution) -> Finding:
         st = self.entries[e]
         src, _ = self.convention.source(e)
         return Finding(
@@ -442,7 +449,7 @@ class Diagnosis:
         resid = (self.ref[e] - self.cand[e])[:n]
         from ..symbolic.symbols import STATE_SYMBOLS
 
-        fitted, after = fit_black_box(
+        fitted, after = _fit_black_box(
             e, resid, s.q[:n], s.qd[:n], self.params, library, STATE_SYMBOLS, self.scales[e]
         )
         if after <= 1e-9 and fitted:
@@ -471,7 +478,7 @@ class Diagnosis:
         )
 
     def _corrected(
-        self, terms: TermSet, edits: list[Edit], library: AttributionLibrary, fit
+        self, terms: TermSet, edits: list[_Edit], library: AttributionLibrary, fit
     ) -> CorrectedModel:
         new_terms = {e: list(ts) for e, ts in terms.terms.items()}
         for ed in edits:

@@ -20,23 +20,14 @@ from sympy.physics.units.systems.si import dimsys_SI
 
 from ...errors import DimensionError
 
-__all__ = [
-    "Dim",
-    "DimensionIssue",
-    "dimension_of",
-    "format_dimension",
-    "ENTRY_DIMENSIONS",
-    "MASS",
-    "FORCE",
-    "to_dim",
-]
+__all__ = ["Dim", "dimension_of"]
 
 Dim = tuple[tuple[str, sp.Rational], ...]
 """A dimension: sorted ``((base name, exponent), ...)`` without zero exponents; ``()`` is dimensionless."""
 
 
 @functools.lru_cache(maxsize=256)
-def to_dim(dimension: units.Dimension) -> Dim:
+def _to_dim(dimension: units.Dimension) -> Dim:
     """A ``sympy.physics.units`` dimension as a :data:`Dim`."""
     deps = dimsys_SI.get_dimensional_dependencies(dimension)
     return tuple(
@@ -44,9 +35,9 @@ def to_dim(dimension: units.Dimension) -> Dim:
     )
 
 
-MASS = to_dim(units.mass)
-FORCE = to_dim(units.mass * units.length / units.time**2)
-ENTRY_DIMENSIONS = {"M11": MASS, "M12": MASS, "M21": MASS, "M22": MASS, "C1": FORCE, "C2": FORCE}
+_MASS = _to_dim(units.mass)
+_FORCE = _to_dim(units.mass * units.length / units.time**2)
+_ENTRY_DIMENSIONS = {"M11": _MASS, "M12": _MASS, "M21": _MASS, "M22": _MASS, "C1": _FORCE, "C2": _FORCE}
 """Dimension every additive term of each entry must have (prismatic actuators: kg and N)."""
 
 _UNIT_NAMES = {
@@ -60,7 +51,7 @@ _UNIT_NAMES = {
 }
 
 
-def format_dimension(dim: Dim) -> str:
+def _format_dimension(dim: Dim) -> str:
     """``kg m s^-2`` style text (``1`` for dimensionless)."""
     if not dim:
         return "1 (dimensionless)"
@@ -73,7 +64,7 @@ def format_dimension(dim: Dim) -> str:
 
 
 @dataclasses.dataclass(frozen=True)
-class DimensionIssue(DimensionError):
+class _DimensionIssue(DimensionError):
     """A sum whose summands disagree, or a function of a dimensional argument, inside an expression."""
 
     where: str
@@ -102,7 +93,7 @@ def dimension_of(expr: sp.Expr, dimensions: Mapping[sp.Symbol, units.Dimension])
             dimensions), a function of a dimensional argument, a power with a symbolic exponent
             of a dimensional base, or a symbol without a dimension.
     """
-    table = {s: to_dim(d) for s, d in dimensions.items()}
+    table = {s: _to_dim(d) for s, d in dimensions.items()}
     by_name = {s.name: d for s, d in table.items()}
 
     def walk(e) -> Dim:
@@ -113,7 +104,7 @@ def dimension_of(expr: sp.Expr, dimensions: Mapping[sp.Symbol, units.Dimension])
                 return table[e]
             if e.name in by_name:
                 return by_name[e.name]
-            raise DimensionIssue(str(e), f"symbol {e} has no dimension")
+            raise _DimensionIssue(str(e), f"symbol {e} has no dimension")
         if e.is_Mul:
             out: Dim = ()
             for a in e.args:
@@ -125,17 +116,17 @@ def dimension_of(expr: sp.Expr, dimensions: Mapping[sp.Symbol, units.Dimension])
             if ex.is_Number:
                 return _scale(db, sp.Rational(ex))
             if db or walk(ex):
-                raise DimensionIssue(str(e), "a symbolic power of a dimensional quantity")
+                raise _DimensionIssue(str(e), "a symbolic power of a dimensional quantity")
             return ()
         if e.is_Add:
             dims = [(a, walk(a)) for a in e.args]
             first = dims[0][1]
             for a, d in dims[1:]:
                 if d != first:
-                    raise DimensionIssue(
+                    raise _DimensionIssue(
                         str(e),
-                        f"summands of different dimensions: {dims[0][0]} is {format_dimension(first)}, "
-                        f"{a} is {format_dimension(d)}",
+                        f"summands of different dimensions: {dims[0][0]} is {_format_dimension(first)}, "
+                        f"{a} is {_format_dimension(d)}",
                     )
             return first
         if isinstance(e, sp.Abs):
@@ -144,10 +135,10 @@ def dimension_of(expr: sp.Expr, dimensions: Mapping[sp.Symbol, units.Dimension])
             for a in e.args:
                 d = walk(a)
                 if d:
-                    raise DimensionIssue(
-                        str(e), f"{e.func.__name__} of an argument of dimension {format_dimension(d)}"
+                    raise _DimensionIssue(
+                        str(e), f"{e.func.__name__} of an argument of dimension {_format_dimension(d)}"
                     )
             return ()
-        raise DimensionIssue(str(e), f"cannot assign a dimension to {type(e).__name__}")
+        raise _DimensionIssue(str(e), f"cannot assign a dimension to {type(e).__name__}")
 
     return walk(sp.sympify(expr))

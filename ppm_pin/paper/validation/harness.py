@@ -45,12 +45,12 @@ from ...validation.statistics import entry_statistics, entry_values, motion_stat
 from ..models.closed_form import ENTRIES, ENTRY_UNITS
 from ..parameters import Parameters, as_parameters
 from ..symbolic.terms import TermSet
-from .attribution import EntryAttribution
-from .conventions import detect_convention
+from .attribution import _EntryAttribution
+from .conventions import _detect_convention
 from .diagnosis import Diagnosis
 from .findings import FINDING_KINDS, Finding
 from .library import AttributionLibrary
-from .reference_data import reference_data, reference_model
+from .reference_data import _reference_model, reference_data
 from .report import ValidationReport
 from .sampling import SampleSpec
 
@@ -169,7 +169,7 @@ def validate(
     ref = entry_values(data.M, data.C)
     raw = entry_values(M_c, C_c)
     scales = {e: float(np.sqrt(np.mean(ref[e] ** 2))) or 1.0 for e in ENTRIES}
-    convention, conv_evidence = detect_convention(ref, raw, scales)
+    convention, conv_evidence = _detect_convention(ref, raw, scales)
     cand = convention.apply(raw)
     entries = entry_statistics(ref, cand, sample.q, sample.qd, tol, raw=raw, units=ENTRY_UNITS)
     M_cc, C_cc = with_entries(cand)
@@ -189,7 +189,7 @@ def validate(
     findings: list[Finding] = []
     notes: list[str] = []
     corrected = None
-    attributions: dict[str, EntryAttribution] = {}
+    attributions: dict[str, _EntryAttribution] = {}
     t1 = time.perf_counter()
     if diagnose:
         diag = Diagnosis(
@@ -301,7 +301,7 @@ def _engine_checks(model, reference, params: Parameters, data, convention, tol: 
     (the paper's is in its symbols). Returns ``(checks, notes)``."""
     from ...validation.validator import validate as validate_mechanism
 
-    truth = reference_model(params) if reference is None else reference
+    truth = _reference_model(params) if reference is None else reference
     sample = data.sample
     report = validate_mechanism(
         _RowsUndone(model, convention),

@@ -21,12 +21,7 @@ from ...models.interface import DynamicsModel, model_dynamics
 from ..parameters import Parameters
 from .sampling import SampleSpec, StateSample, sample_states
 
-__all__ = [
-    "ReferenceData",
-    "reference_data",
-    "reference_model",
-    "clear_reference_cache",
-]
+__all__ = ["ReferenceData", "reference_data", "clear_reference_cache"]
 
 _CACHE_SIZE = 64
 """Number of (params, sample, reference) evaluations kept in memory (least recently used dropped)."""
@@ -58,7 +53,7 @@ _CACHE: "collections.OrderedDict[tuple, ReferenceData]" = collections.OrderedDic
 
 
 @functools.lru_cache(maxsize=_CACHE_SIZE)
-def reference_model(params: Parameters):
+def _reference_model(params: Parameters):
     """The Pinocchio :class:`~ppm_pin.ReferenceModel` of ``params`` (built once per parameter set)."""
     from ..models.reference import ReferenceModel
 
@@ -88,7 +83,7 @@ def reference_data(
     """
     p = Parameters.paper() if params is None else params
     spec = SampleSpec() if spec is None else spec
-    ref = reference_model(p) if reference is None else reference
+    ref = _reference_model(p) if reference is None else reference
     key = (p, spec, "pinocchio" if reference is None else reference)  # identity hash keeps it alive
     hit = _CACHE.get(key)
     if hit is not None:

@@ -21,9 +21,9 @@ from .conventions import RowConvention
 from .findings import FINDING_KINDS, Finding
 from .sampling import SampleSpec, StateSample
 
-__all__ = ["ValidationReport", "CorrectedModel", "SCHEMA"]
+__all__ = ["ValidationReport", "CorrectedModel"]
 
-SCHEMA = "ppm_pin.validation_report/1"
+_SCHEMA = "ppm_pin.validation_report/1"
 """Identifier (and version) of the JSON layout of :meth:`ValidationReport.to_dict`."""
 
 
@@ -164,7 +164,7 @@ class ValidationReport:
         """Machine-readable form; the schema is documented in ``docs/validation.md``."""
         s = self.spec
         d = {
-            "schema": SCHEMA,
+            "schema": _SCHEMA,
             "model": self.model_name,
             "reference": self.reference_name,
             "passed": self.passed,
