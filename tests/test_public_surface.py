@@ -2,8 +2,10 @@
 the API pages render it, and is used somewhere outside its module.
 
 "Used" means the name appears as a word in another file of the project: the package, the tests,
-the docs, the benchmarks, the scripts or the README. A name only its own module uses belongs in no
-``__all__``: it is ``_private`` to the module (``docs/architecture.md``). Two kinds of names stay
+the docs, the benchmarks, the scripts or the README, outside the package that defines it (``ppm_pin/<name>``,
+or a subpackage of ``ppm_pin/paper``, as ``tests/test_architecture.py`` counts packages). A name only its
+own package uses belongs in no ``__all__``: it is ``_private`` to the package (``docs/architecture.md``),
+unless an ``__init__`` re-exports it. Two kinds of names stay
 public without an outside user, because a user holds them anyway: the type a public function
 returns or takes, or one of its defaults (a dataclass field's too): the API page shows them in the
 signature. The command modules' ``add_<name>``/``run_<name>`` are found by the registry by name
@@ -120,15 +122,35 @@ def test_every_name_in_all_exists_and_is_public(path):
     assert not missing, f"{_dotted(path)}.__all__ names what the module does not define: {missing}"
 
 
-def test_every_name_in_all_has_a_user_outside_its_module():
+def _package_of(path: Path) -> tuple[str, ...]:
+    """The package a file belongs to, as ``tests/test_architecture.py`` counts them: ``ppm_pin/<name>``,
+    or one of the paper's subpackages (``ppm_pin/paper/<name>``); a root module is its own."""
+    parts = path.relative_to(PACKAGE).parts
+    if parts[0] == "paper" and len(parts) > 2:
+        return parts[:2]
+    return parts[:1]
+
+
+def test_every_name_in_all_has_a_user_outside_its_package():
+    """A submodule's ``__all__`` holds what users of its package call: a name used only by its own
+    package's modules is ``_private`` to the package (its siblings import it as such), unless the
+    package re-exports it (a word of any ``__init__``) or a public signature holds it."""
     words = _words_by_file()
+    exported = set().union(*(w for p, w in words.items() if p.name == "__init__.py"))
     unused = []
     for path, (tree, names) in MODULES.items():
-        others = set().union(*(w for p, w in words.items() if p != path))
+        if path.name == "__init__.py":
+            continue
+        package = _package_of(path)
+        others = set().union(
+            *(w for p, w in words.items() if not (p.is_relative_to(PACKAGE) and _package_of(p) == package))
+        )
         held = _held_by_public_signatures(tree, set(names))
-        unused += [f"{_dotted(path)}.{n}" for n in names if n not in others and n not in held]
+        unused += [
+            f"{_dotted(path)}.{n}" for n in names if n not in others and n not in held and n not in exported
+        ]
     assert not unused, (
-        "names in an __all__ that nothing outside their module uses (make them _private to it, or use "
+        "names in an __all__ that nothing outside their package uses (make them _private to it, or use "
         "them): " + ", ".join(unused)
     )
 
