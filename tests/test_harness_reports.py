@@ -81,7 +81,7 @@ def test_markdown_png_json_written(paper_report, tmp_path):
     assert data["schema"] == _SCHEMA
     assert data["passed"] is False
     assert set(data["entries"]) == set(ENTRIES)
-    assert {"max_abs", "rms_abs", "max_rel", "rms_rel", "scale", "worst_q", "worst_qd", "passed"} <= set(
+    assert {"max_abs", "rms_abs", "max_rel", "rms_rel", "scale", "worst_q", "worst_v", "passed"} <= set(
         data["entries"]["M11"]
     )
     assert data["convention"]["signs"] == [1, -1]

@@ -77,7 +77,7 @@ def test_statistics_scale_worst_state_and_tolerance():
     assert s.scale == pytest.approx(scale, rel=EXACT)
     assert s.max_abs == pytest.approx(0.5, rel=EXACT) and s.max_rel == pytest.approx(0.5 / scale, rel=EXACT)
     assert s.rms_abs == pytest.approx(0.5 / np.sqrt(n), rel=1e-12)
-    assert s.worst_q == tuple(q[17]) and s.worst_qd == tuple(qd[17])
+    assert s.worst_q == tuple(q[17]) and s.worst_v == tuple(qd[17])
     assert not s.passed
     assert all(stats[e].passed and stats[e].max_abs == 0.0 for e in ENTRIES if e != "M12")
     on_the_edge = entry_statistics(ref, cand, q, qd, tol=0.5 / scale * (1 + 1e-12), units=ENTRY_UNITS)

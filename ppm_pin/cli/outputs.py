@@ -214,7 +214,7 @@ class _OutputFolder:
 
 
 class _OutputFile:
-    """A single file the CLI writes (its folder must exist); checked like :class:`OutputFolder`."""
+    """A single file the CLI writes (its folder must exist); checked like :class:`_OutputFolder`."""
 
     def __init__(self, path, option: str, force: bool = False) -> None:
         text = os.fspath(path)

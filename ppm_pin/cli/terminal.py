@@ -9,7 +9,7 @@ library alike and stdout stays clean for a pipe.
 stderr: off with ``--quiet``, off when stderr is not a terminal (a log file,
 a pipe, CI) unless ``--progress`` asks for them, off with ``--no-progress``.
 The library reports progress through a callback; :func:`_fraction_callback`
-(a fraction done) and :func:`step_callback` (texts ``"[i/n] what"``) turn a
+(a fraction done) and :func:`_step_callback` (texts ``"[i/n] what"``) turn a
 bar into one.
 """
 

@@ -23,7 +23,7 @@ controller's: with ``|lambda|`` the fastest rate of the plant's linearisation al
 (:func:`~ppm_pin.control.linearization.linearize` under the move's own forces) and ``h`` the
 step, the step's relative error on that mode is about ``(|lambda| h)^5 / 120`` and the
 global error scales as ``h^4``. The default takes the fewest steps per period with
-``|lambda| h <=`` :data:`MAX_STEP_RATE` (0.1). Measured on the five-bar example file and on the
+``|lambda| h <=`` :data:`_MAX_STEP_RATE` (0.1). Measured on the five-bar example file and on the
 five-bar, spatial tripod, four-bar leg and geared four-bar of ``tests/mechanisms`` (moves of
 100-150 ms at 2 kHz, ``|lambda|`` 8-21 1/s, so ``|lambda| T`` = 0.004-0.010 at one step per
 0.5 ms period): one step per period against forty left the recorded states within 7e-8 encoder
@@ -34,7 +34,7 @@ itself (stiff variants of the five-bar at ``|lambda| h`` = 0.08-0.10) it was 6e-
 counts. One step per period is the default for such files (a tenth of the plant evaluations of
 ten). Friction (a ``tanh`` steep near rest), a disturbance or an
 actuator lag put a fast or non-smooth input inside the period: with any of them the default
-keeps :data:`NONSMOOTH_STEPS` (10) steps per period, the previous rule, more if the bound asks.
+keeps :data:`_NONSMOOTH_STEPS` (10) steps per period, the previous rule, more if the bound asks.
 An actuation delay acts on the plant-step grid (:func:`~ppm_pin.control.simulation.delay_steps`):
 the default then takes the fewest steps, at least those, on whose grid the delay falls (0.5 ms at
 2 kHz: one; 0.25 ms: two; 0.1 ms: five; 0.05 ms: ten), so the delay's resolution is the plant step
@@ -382,9 +382,9 @@ def plant_steps_per_period(
 ) -> int:
     """RK4 steps of the plant per control period that :func:`simulate_move` takes by default.
 
-    The fewest with ``|lambda| h <=`` :data:`MAX_STEP_RATE` (:func:`fastest_plant_rate`, ``h = T /
+    The fewest with ``|lambda| h <=`` :data:`_MAX_STEP_RATE` (:func:`_fastest_plant_rate`, ``h = T /
     steps``, ``T = 1 / rate``): one for the mechanisms measured (module docstring, *The plant
-    step*); at least :data:`NONSMOOTH_STEPS` with friction, a disturbance or an actuator lag; and
+    step*); at least :data:`_NONSMOOTH_STEPS` with friction, a disturbance or an actuator lag; and
     with a delay, the fewest (at least those) whose step divides it. ``rate_scale`` (>= 1)
     multiplies the rate found: the plants of a study whose inertias differ from ``chain``'s
     (a mode's rate scales at most as an inertia ratio: a stiffness, a gravity or a velocity term

@@ -241,7 +241,7 @@ at the closed tips): a file to try ``ppm-pin simulate FILE`` and the other comma
 
 
 def example_file(name: str = "five_bar"):
-    """The path of a robot file shipped with the package (:data:`EXAMPLE_FILES`)."""
+    """The path of a robot file shipped with the package (:data:`_EXAMPLE_FILES`)."""
     from pathlib import Path
 
     from ..errors import UnknownNameError

@@ -17,7 +17,7 @@ A URDF+ loop is a *loop joint* between the predecessor and the successor
 link, of a URDF joint type, at the loop frame given by each side's
 ``<origin>`` (the transform from that link to the loop frame); ``<axis>`` is
 the joint axis in the loop frame (default ``1 0 0``, as urdfdom). Mapped
-exactly onto :data:`LOOP_TYPES`:
+exactly onto :data:`_LOOP_TYPES`:
 
 ===================  ==========  =============================================
 URDF+ ``type``       closure     equations
@@ -42,7 +42,7 @@ spellings are read (and logged).
       <child link="platform" xyz="0 0 0"/>
     </loop>
 
-with ``type`` one of :data:`LOOP_TYPES` (``point`` by default), optional
+with ``type`` one of :data:`_LOOP_TYPES` (``point`` by default), optional
 ``rpy`` on both sides and an ``<axis xyz>`` for ``axis`` loops.
 """
 
@@ -64,7 +64,7 @@ __all__ = ["MAX_LOOP_OFFSET", "read_loop_closures", "read_actuated_joints"]
 _log = logging.getLogger(__name__)
 
 _LOOP_TYPES = _CLOSURE_TYPES
-"""Loop types a :class:`~ppm_pin.description.mechanism.LoopClosure` may have (its ``CLOSURE_TYPES``)."""
+"""Loop types a :class:`~ppm_pin.description.mechanism.LoopClosure` may have (its ``_CLOSURE_TYPES``)."""
 
 _URDF_PLUS_LOOP_TYPES = {"revolute": "axis", "continuous": "axis", "fixed": "weld", "spherical": "point"}
 """URDF+ loop-joint types read, and the closure type each becomes."""
@@ -130,7 +130,7 @@ def _offset(element: etree._Element, where: str) -> np.ndarray:
 
 
 def _triple(values: Iterable[float]) -> tuple[float, float, float]:
-    """Three numbers (of :func:`parse_numbers` with ``n = 3``) as a tuple of floats."""
+    """Three numbers (of :func:`_parse_numbers` with ``n = 3``) as a tuple of floats."""
     x, y, z = (float(v) for v in values)
     return x, y, z
 
@@ -245,7 +245,7 @@ def read_loop_closures(source) -> list[LoopClosure]:
 def read_actuated_joints(source) -> list[str]:
     """Names of the joints driven through ``<transmission>`` elements, in file order.
 
-    The file's tree is checked first (:func:`~ppm_pin.description.urdf_tree.check_urdf_tree`);
+    The file's tree is checked first (:func:`~ppm_pin.description.urdf_tree._check_urdf_tree`);
     a transmission naming a joint that is not in the URDF, or a joint in two
     transmissions, is a :class:`DescriptionError`.
     """

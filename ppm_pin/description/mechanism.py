@@ -25,7 +25,7 @@ A :class:`JointCoupling` ties two 1-DoF joints: ``v_joint = ratio *
 v_reference`` (velocity level; gears, belts, geared rotors), with
 ``q_joint = ratio * q_reference + offset`` at configuration level.
 
-Inertias as CAD tools export them (:func:`check_inertia`): a finite, non-negative
+Inertias as CAD tools export them (:func:`_check_inertia`): a finite, non-negative
 mass is required (a negative or NaN mass makes the dynamics meaningless); rotational
 inertias whose principal moments ``I1 <= I2 <= I3`` break ``I1 >= 0`` by rounding or the
 triangle inequality ``I1 + I2 >= I3`` (rounding, or a zero moment such as
@@ -155,7 +155,7 @@ class LoopClosure:
         parent_xyz: Origin of the first placement in ``parent_link``'s frame [m].
         child_link: Link (or frame) holding the second placement.
         child_xyz: Origin of the second placement in ``child_link``'s frame [m].
-        type: Closure type, one of :data:`CLOSURE_TYPES`: ``point`` (3 equations), ``axis``
+        type: Closure type, one of :data:`_CLOSURE_TYPES`: ``point`` (3 equations), ``axis``
             (5: point plus a common hinge axis) or ``weld`` (6: the frames coincide).
         parent_rpy: Orientation of the first placement (roll, pitch, yaw) [rad].
         child_rpy: Orientation of the second placement [rad].
@@ -308,7 +308,7 @@ class MechanismDescription:
         source: The file it was read from, or ``None``.
         format: The reader's name (``"urdf"``, ``"urdf+"``, ``"urdf+yaml"``, ``"onshape"``, ``"mjcf"``).
         warnings: What the reader kept although the file is not quite right (e.g. an inertia
-            that no rigid body has, :func:`check_inertia`), one text per finding.
+            that no rigid body has, :func:`_check_inertia`), one text per finding.
     """
 
     model: pin.Model

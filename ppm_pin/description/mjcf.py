@@ -36,13 +36,13 @@ reads wrongly, is handled here, on the XML itself:
 * A body and a joint with the same name (legal in MJCF, a bare
   ``ValueError`` in Pinocchio) is refused by name.
 * Joints without a name (a bare ``<freejoint/>`` is common) are named from
-  their body (:func:`unnamed_joint_names`): ``<body>_freejoint`` for a
+  their body (:func:`_unnamed_joint_names`): ``<body>_freejoint`` for a
   ``<freejoint>``, ``<body>_joint`` for a ``<joint>``; a body with several
   unnamed joints numbers them in file order (``<body>_joint0``,
   ``<body>_joint1``, ...); a name already taken by a body, joint or site gets
   ``_2``, ``_3``, ... until it is free. Each name given is logged.
 * ``<inertial>`` masses and inertias (``diaginertia``, ``fullinertia``) are
-  checked by :func:`~ppm_pin.description.mechanism.check_inertia`: a negative
+  checked by :func:`~ppm_pin.description.mechanism._check_inertia`: a negative
   mass is refused, an inertia no rigid body has is kept with a warning
   (refused with ``strict_inertia=True``).
 * ``<actuator>`` elements with ``joint=`` (motor, position, velocity,
@@ -268,7 +268,7 @@ def _unnamed_joint_names(worldbody: etree._Element) -> dict[etree._Element, str]
 
 
 def _inertial_warnings(worldbody: etree._Element, strict: bool) -> list[str]:
-    """:func:`check_inertia` on every body's ``<inertial>`` (geom-inferred inertias are physical)."""
+    """:func:`_check_inertia` on every body's ``<inertial>`` (geom-inferred inertias are physical)."""
     out = []
     for body in worldbody.iter("body"):
         el = body.find("inertial")

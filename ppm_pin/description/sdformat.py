@@ -51,7 +51,7 @@ revolute joints connected in series" and Gazebo's DART engine builds as the same
 ``UniversalJoint`` composes them; each axis in its own frame (1.6: the joint frame, or the model
 frame with its own ``<use_parent_model_frame>``; 1.7+: its ``<xyz expressed_in>``). Parallel
 axes are refused; perpendicular ones are not required. On the tree it is built by
-:func:`~ppm_pin.description.universal_joint.add_universal_joint` (the construction of the YAML
+:func:`~ppm_pin.description.universal_joint._add_universal_joint` (the construction of the YAML
 reader's ``UJOINT_ab``): revolute joints ``<name>_axis`` and ``<name>_axis2``
 (:func:`_universal_joint_names`) through a massless cross, each with its axis's ``<limit>``, ``<dynamics>`` and ``<initial_position>`` (run from the
 child, the same two joints in the other order, axes reversed). Left off the tree (4 equations: the
@@ -549,7 +549,7 @@ def _read_sdformat(
             the model to the world); ``False``: weld a floating model to the world at its pose;
             ``True``: refuse a model the file ties to the world unless it floats.
         strict_inertia: Refuse an inertia that no rigid body has (else kept, with a warning naming
-            the link and the amount; :func:`~ppm_pin.description.mechanism.check_inertia`).
+            the link and the amount; :func:`~ppm_pin.description.mechanism._check_inertia`).
 
     Raises:
         DescriptionError: for any fault of the file and any element not read, naming it and its line.

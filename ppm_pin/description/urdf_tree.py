@@ -12,7 +12,7 @@ into a :class:`~ppm_pin.errors.DescriptionError` naming the element:
 * every ``<inertial>`` has a finite, non-negative mass and a finite inertia;
   an inertia that no rigid body has (a negative principal moment, or ``I1 + I2 <
   I3``: rounding in a CAD export, a zero moment) is kept with a warning naming the
-  link and the amount (:func:`~ppm_pin.description.mechanism.check_inertia`;
+  link and the amount (:func:`~ppm_pin.description.mechanism._check_inertia`;
   ``strict_inertia=True`` refuses it); the links moved by joints are not all
   massless (the mass matrix would be singular).
 
@@ -196,7 +196,7 @@ def _check_urdf_tree(root: etree._Element, *, strict_inertia: bool = False) -> _
 
 
 def _build_tree_model(xml_text: str, *, floating_base: bool = False) -> pin.Model:
-    """Pinocchio's model of a URDF already checked by :func:`check_urdf_tree`.
+    """Pinocchio's model of a URDF already checked by :func:`_check_urdf_tree`.
 
     ``floating_base=True`` puts a free-flyer joint (``root_joint``) under the
     root link. Any error Pinocchio still raises becomes a :class:`DescriptionError`.

@@ -4,7 +4,7 @@ Every reader of :mod:`ppm_pin.description` opens its file through
 :func:`read_xml`, so a directory, an empty file, a truncated document or a
 file that is not XML at all gives one :class:`~ppm_pin.errors.DescriptionError`
 naming the file and what was expected, never a parser's bare exception.
-Numbers in attributes (``xyz="0 0 1"``) are parsed by :func:`parse_numbers`,
+Numbers in attributes (``xyz="0 0 1"``) are parsed by :func:`_parse_numbers`,
 which names the element and attribute on failure and refuses NaN/inf.
 """
 
@@ -103,7 +103,7 @@ def _rpy_to_matrix(rpy) -> np.ndarray:
 
 
 def _matrix_to_rpy(R) -> tuple[float, float, float]:
-    """Inverse of :func:`rpy_to_matrix` (pitch in [-pi/2, pi/2]) [rad]."""
+    """Inverse of :func:`_rpy_to_matrix` (pitch in [-pi/2, pi/2]) [rad]."""
     R = np.asarray(R, dtype=float)
     pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
     if abs(np.cos(pitch)) > 1e-9:

@@ -13,7 +13,7 @@ mobility analysis that talks to it:
   :func:`shaped`: the core's flat outputs back in the inputs' leading shape;
 - :func:`failure_error`, :func:`full_state_failure_error`: the typed error of a state the core
   did not finish (:class:`Failure`), with the numbers it returned (which state, the smallest
-  singular value, the residual); :func:`is_bad_input`: a failure the checked route names better.
+  singular value, the residual); :func:`_is_bad_input`: a failure the checked route names better.
 
 The hot single-state path (``ClosedChainModel._fast``) calls the ``ChainData`` directly and
 comes here only when the core fails.

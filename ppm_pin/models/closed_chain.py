@@ -348,7 +348,7 @@ class ClosedChainModel:
 
     spin_joints: tuple = ()
     """Ball joints rewritten as three revolute joints because their spin is idle: a tuple of
-    :class:`~ppm_pin.models.spin_joints.SpinJoint` (the maps back to the file's ball coordinates)."""
+    :class:`~ppm_pin.models.spin_joints._SpinJoint` (the maps back to the file's ball coordinates)."""
 
     reference_report: str = "reference configuration as given"
     """How the reference configuration was found (set by :meth:`close_reference`)."""

@@ -11,7 +11,7 @@ are estimated column by column with central differences
     \\qquad h_j = \\epsilon^{1/3} \\max(|x_j|, x_{\\rm min}),
 
 in SI units (``epsilon`` the double-precision machine epsilon, ``x_min`` =
-:data:`STEP_FLOOR` = 1e-2, so ``h_j`` is about 6e-7 m at a slider position of 0.1 m and
+:data:`_STEP_FLOOR` = 1e-2, so ``h_j`` is about 6e-7 m at a slider position of 0.1 m and
 6e-8 at rest): truncation and round-off errors balance at about ``epsilon^(2/3)``, i.e.
 1e-10 relative where the dynamics vary on a scale of ``|x|``; where they vary faster
 (a few mm from a singular configuration) the truncation grows as ``(h/scale)^2``,

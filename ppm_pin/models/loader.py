@@ -9,7 +9,7 @@ its format says (``<transmission>``, ``name_mot``, ``<actuator>``; URDF+
 ``independent`` joints when no transmission is given). A file with no actuation
 information at all loads as a **passive** mechanism: no actuated joint, every
 independent coordinate idle, chosen by the mobility analysis
-(:func:`~ppm_pin.models.mobility.select_idle`: a column-pivoted QR of the scaled
+(:func:`~ppm_pin.models.mobility._select_idle`: a column-pivoted QR of the scaled
 closure Jacobian at the closed reference configuration, rank tolerance
 :data:`~ppm_pin.models.mobility.RANK_RTOL` relative to the largest singular value;
 the columns the pivoting leaves last become the independent coordinates).

@@ -1,7 +1,7 @@
 """``ppm_pin.save``: write a loaded mechanism as URDF+ or MJCF, the inverse of :func:`ppm_pin.load`.
 
 A :class:`~ppm_pin.models.closed_chain.ClosedChainModel` is written from the description it
-computes with (:func:`description_of`): its tree (with any ball joint whose spin is idle already
+computes with (:func:`_description_of`): its tree (with any ball joint whose spin is idle already
 rewritten as three revolute joints, as the model evaluates it), closures, couplings, actuated
 joints, the joint springs and dampers it applies and its armature. The writers are
 :mod:`ppm_pin.description.writers` (what each format writes and refuses is listed there and in

@@ -4,7 +4,7 @@ A rod with ball joints at both ends (one a tree joint, the other its point closu
 freely about its own axis: a real, unactuated degree of freedom inside a 3-DoF joint. The
 independent coordinates of :class:`~ppm_pin.models.closed_chain.ClosedChainModel` are scalars,
 and the velocity coordinates of Pinocchio's ``JointModelSpherical`` (a quaternion, with the
-angular velocity in the child frame as its velocity) are not. :func:`ball_to_revolutes`
+angular velocity in the child frame as its velocity) are not. :func:`_ball_to_revolutes`
 rewrites the ball as the same physical joint made of three revolute joints in series, the
 *last* of which is the spin:
 
@@ -32,7 +32,7 @@ angles in one joint): Pinocchio 4.1's derivative algorithms are wrong on a ZYX j
 differences on a two-body tree), and this model's analytical derivatives rest on them; with
 revolute joints they are exact, and the spin needs no special coordinate.
 
-The map between the two (:func:`zyx_from_ball`, :func:`ball_from_zyx`, :class:`SpinJoint`) is
+The map between the two (:func:`_zyx_from_ball`, :func:`_ball_from_zyx`, :class:`_SpinJoint`) is
 
 .. math:: R_{ball} = R_{ref} R_a R_{zyx} R_a^T,\\qquad \\omega_C = R_a\\,\\omega_{C'},
 
@@ -105,7 +105,7 @@ def _ball_to_revolutes(model: pin.Model, joint: str, axis, rotation) -> pin.Mode
         rotation: The ball's rotation at the reference pose (becomes zero angles).
 
     Returns a new model: the ball's place in the tree holds ``{joint}_z``, ``{joint}_y``,
-    ``{joint}_x`` (:func:`spin_joint_names`; the first two carry no body), the body, its frames
+    ``{joint}_x`` (:func:`_spin_joint_names`; the first two carry no body), the body, its frames
     (the frame named ``joint`` included) and the child joints hang on ``{joint}_x``; every other
     joint, body and frame is unchanged (see the module docstring for the geometry).
     """
@@ -182,7 +182,7 @@ def _zyx_from_ball(q_ball: np.ndarray, axis, rotation) -> np.ndarray:
 
 
 def _ball_from_zyx(angles: np.ndarray, axis, rotation) -> np.ndarray:
-    """The ball quaternion ``(x, y, z, w)`` of ZYX angles ``(z, y, x)`` [rad] (inverse of :func:`zyx_from_ball`)."""
+    """The ball quaternion ``(x, y, z, w)`` of ZYX angles ``(z, y, x)`` [rad] (inverse of :func:`_zyx_from_ball`)."""
     R_a = _axis_rotation(axis)
     z, y, x = np.asarray(angles, dtype=float)
     R_ball = np.asarray(rotation, dtype=float) @ R_a @ pin.rpy.rpyToMatrix(x, y, z) @ R_a.T
@@ -191,7 +191,7 @@ def _ball_from_zyx(angles: np.ndarray, axis, rotation) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class _SpinJoint:
-    """A ball joint rewritten by :func:`ball_to_revolutes` (``ClosedChainModel.spin_joints``).
+    """A ball joint rewritten by :func:`_ball_to_revolutes` (``ClosedChainModel.spin_joints``).
 
     Attributes:
         name: The joint's name (the same in the rewritten model).
@@ -205,7 +205,7 @@ class _SpinJoint:
 
     @property
     def joints(self) -> tuple[str, str, str]:
-        """The revolute joints replacing the ball: z, y, then the spin x (:func:`spin_joint_names`)."""
+        """The revolute joints replacing the ball: z, y, then the spin x (:func:`_spin_joint_names`)."""
         return _spin_joint_names(self.name)
 
     def ball_configuration(self, angles) -> np.ndarray:

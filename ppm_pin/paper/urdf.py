@@ -225,7 +225,7 @@ def _urdf_string(params: Parameters | None = None) -> str:
 def robot_urdf_string(params: Parameters | None = None) -> str:
     """The robot's URDF+ text for ``params``: the shipped :data:`PAPER_URDF` for Table I, else generated.
 
-    The shipped file is byte-for-byte what :func:`urdf_string` writes for Table I (a test checks it);
+    The shipped file is byte-for-byte what :func:`_urdf_string` writes for Table I (a test checks it);
     reading it spares the models the generator's imports (yourdfpy, trimesh: about a second).
     """
     p = as_parameters(params)
@@ -250,5 +250,5 @@ def write_urdf(path, params: Parameters | None = None) -> Path:
 
 
 def generate_urdf(params: Parameters | None = None) -> str:
-    """Alias of :func:`urdf_string`, the generator the committed file is checked against."""
+    """Alias of :func:`_urdf_string`, the generator the committed file is checked against."""
     return _urdf_string(params)

@@ -35,7 +35,7 @@ simulated run) are meshcat animations (:class:`meshcat.animation.Animation`), pa
 and of the self-contained HTML of :meth:`MechanismViewer.static_html`, slowed
 :data:`DEFAULT_TIME_SCALE` times by default.
 
-The camera looks down on the plane of motion (a narrow :data:`CAMERA_FOV_DEG`
+The camera looks down on the plane of motion (a narrow :data:`_CAMERA_FOV_DEG`
 lens), framing the rails, the workspace, the origin O and the legend; as in
 every chain viewer the scene is shifted so that their middle sits at the
 viewer's origin (:attr:`MechanismViewer.scene_offset`); the base triad marks
@@ -137,7 +137,7 @@ def _workspace_band(outline: np.ndarray, width: float, z: float) -> tuple[np.nda
 
 
 def _legend_image(size_m: tuple[float, float] = _LEGEND_SIZE, px_per_m: float = _LEGEND_PX_PER_M) -> bytes:
-    """PNG of the scene legend and the :data:`SCALE_BAR_LENGTH` scale bar, drawn to ``size_m`` [m].
+    """PNG of the scene legend and the :data:`_SCALE_BAR_LENGTH` scale bar, drawn to ``size_m`` [m].
 
     The card is shown ``size_m`` wide in the plane of motion, so the bar,
     ``SCALE_BAR_LENGTH / size_m[0]`` of the image width, is that long in the scene.
@@ -320,7 +320,7 @@ class MechanismViewer(ChainViewer):
         half_tan = np.tan(np.radians(0.5 * _CAMERA_FOV_DEG))
         distance = 1.1 * max(half_h / half_tan, half_w / (half_tan * _ASSUMED_ASPECT))
         self.camera_distance = float(distance)
-        """Height of the camera above the plane of motion [m] (vertical field of view :data:`CAMERA_FOV_DEG`)."""
+        """Height of the camera above the plane of motion [m] (vertical field of view :data:`_CAMERA_FOV_DEG`)."""
         # render() updates the projection every frame, so setting the property is enough.
         vis["/Cameras/default/rotated/<object>"].set_property("fov", _CAMERA_FOV_DEG)
         self.set_camera([0.0, -_CAMERA_TILT * distance, distance])

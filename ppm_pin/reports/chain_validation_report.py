@@ -115,7 +115,7 @@ def format_chain_table(report) -> str:
     out += [
         "",
         f"worst entry {report.entry_label(worst.entry)} at q = [{_state(worst.worst_q)}], "
-        f"v = [{_state(worst.worst_qd)}]",
+        f"v = [{_state(worst.worst_v)}]",
         "",
         *format_checks(report.checks),
         "",
@@ -238,7 +238,7 @@ def _write_chain_markdown(report, out_dir, plot: Path | None = None) -> Path:
     lines += [
         "",
         f"Worst entry {report.entry_label(worst.entry)}: max relative error {worst.max_rel:.3e} at "
-        f"x = [{_state(worst.worst_q, 64)}], u = [{_state(worst.worst_qd, 64)}].",
+        f"q = [{_state(worst.worst_q, 64)}], v = [{_state(worst.worst_v, 64)}].",
         "",
         "Failing entries: " + (", ".join(report.failed_entries) or "none") + ".",
         "",

@@ -65,7 +65,7 @@ def _perturbed_inertias(nominal, n_runs: int, spread: float, seed: int, runs=Non
 
     Seeded per run (run ``i`` by the ``i``-th child of ``numpy.random.SeedSequence(seed)``, its
     ``spawn``), so run ``i`` is the same draw whatever ``n_runs`` or the order of evaluation;
-    rows are :func:`inertia_vector`. ``runs``: the indices (in ``[0, n_runs)``) of the runs to
+    rows are :func:`_inertia_vector`. ``runs``: the indices (in ``[0, n_runs)``) of the runs to
     draw, in that order (default: all): a worker draws its own chunk's, the same numbers.
     """
     _check_spread(spread)
@@ -102,7 +102,7 @@ def _inertia_vector(inertia: pin.Inertia) -> np.ndarray:
 
 
 def _inertia_from_vector(v) -> pin.Inertia:
-    """The inverse of :func:`inertia_vector`."""
+    """The inverse of :func:`_inertia_vector`."""
     v = np.asarray(v, dtype=float)
     I = np.array([[v[4], v[5], v[7]], [v[5], v[6], v[8]], [v[7], v[8], v[9]]])
     return pin.Inertia(float(v[0]), v[1:4].copy(), I)

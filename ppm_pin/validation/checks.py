@@ -8,7 +8,7 @@ states, so they say *what kind* of error a model has before any comparison:
 
 ``symmetry``
     :math:`\\max |M_{ij} - M_{ji}|` over the states, relative to the scale of the entry
-    (:func:`~ppm_pin.validation.statistics.entry_scales` of the reference); tolerance: twice the
+    (:func:`~ppm_pin.validation.statistics._entry_scales` of the reference); tolerance: twice the
     entries' ``tol`` (the reference is symmetric to rounding, so two entries each within ``tol``
     of it are symmetric to ``2 tol``: the check adds nothing to a model whose entries pass, and
     says, of one whose entries fail, that one of a pair is wrong).
@@ -223,7 +223,7 @@ class Check:
         evidence: One sentence with the coordinates' names and the numbers.
         coordinates: The coordinates the worst defect is about (e.g. the two of an entry).
         worst_q: The state of the worst defect (independent coordinates ``q``).
-        worst_qd: Its velocities ``v``.
+        worst_v: Its velocities ``v``.
         details: Machine-readable numbers.
     """
 
@@ -234,7 +234,7 @@ class Check:
     evidence: str
     coordinates: tuple[str, ...] = ()
     worst_q: tuple[float, ...] = ()
-    worst_qd: tuple[float, ...] = ()
+    worst_v: tuple[float, ...] = ()
     details: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -282,7 +282,7 @@ class _BiasParts:
 
 
 def _bias_parts(evaluate: Evaluate, q: np.ndarray, v: np.ndarray, b: np.ndarray | None = None) -> _BiasParts:
-    """:class:`BiasParts` of a model at ``(q, v)``; ``b``: its bias there, if already evaluated."""
+    """:class:`_BiasParts` of a model at ``(q, v)``; ``b``: its bias there, if already evaluated."""
     if b is None:
         b = evaluate(q, v)[1]
     b_minus = evaluate(q, -v)[1]
@@ -296,7 +296,7 @@ def _coriolis_matrix(
     """The Christoffel Coriolis matrix ``C(q, v)`` ``(N, nv, nv)`` of a model's bias, by polarisation.
 
     ``C[:, :, j] = (h(v + s e_j) - h(v - s e_j)) / (4 s)``, ``h`` the velocity-product part of the
-    bias (:func:`bias_parts`), ``s = |v|`` per state (1 where ``v = 0``); ``C v = h`` exactly when
+    bias (:func:`_bias_parts`), ``s = |v|`` per state (1 where ``v = 0``); ``C v = h`` exactly when
     ``h`` is quadratic in ``v``. ``g``: the bias at zero velocity, if already evaluated.
     """
     n = v.shape[1]
@@ -321,7 +321,7 @@ def free_flyer_bracket(M: np.ndarray, v: np.ndarray) -> np.ndarray:
 
     ``v`` ``(N, nv)`` starts with the root's LOCAL twist, linear then angular (Pinocchio's
     ``JointModelFreeFlyer``); ``ad(v) w = [v, w]`` is the motion cross product on those six,
-    zero on the rest. Added to the polarised :func:`coriolis_matrix`, it gives the ``C`` for which
+    zero on the rest. Added to the polarised :func:`_coriolis_matrix`, it gives the ``C`` for which
     ``Mdot - 2C`` is skew.
     """
     n = v.shape[1]
@@ -398,7 +398,7 @@ def _entries_check(entries: dict, labels: Callable[[str], str], tol: float) -> C
         evidence=evidence,
         coordinates=tuple(c.strip() for c in inside.split(",") if c.strip()),
         worst_q=worst.worst_q,
-        worst_qd=worst.worst_qd,
+        worst_v=worst.worst_v,
         details={"failed_entries": failed, "worst_entry": worst.entry},
     )
 
@@ -434,7 +434,7 @@ def _symmetry_check(
         evidence=evidence,
         coordinates=coords,
         worst_q=tuple(map(float, q[k])),
-        worst_qd=tuple(map(float, v[k])),
+        worst_v=tuple(map(float, v[k])),
     )
 
 
@@ -489,7 +489,7 @@ def _positive_definite_check(
         evidence=evidence,
         coordinates=() if passed else tuple(names[i] for i in np.argsort(-np.abs(vectors[k]))[:2]),
         worst_q=tuple(map(float, q[k])),
-        worst_qd=tuple(map(float, v[k])),
+        worst_v=tuple(map(float, v[k])),
         details={"smallest_scaled_eigenvalue": value},
     )
 
@@ -542,7 +542,7 @@ def _skew_check(
         evidence=evidence,
         coordinates=(names[i], names[j]),
         worst_q=tuple(map(float, q[k])),
-        worst_qd=tuple(map(float, v[k])),
+        worst_v=tuple(map(float, v[k])),
         details={"scale": size, "difference_step": _DIFFERENCE_STEP},
     )
 
@@ -581,6 +581,6 @@ def _power_balance_check(
         tolerance=float(tol),
         evidence=evidence,
         worst_q=tuple(map(float, q[k])),
-        worst_qd=tuple(map(float, v[k])),
+        worst_v=tuple(map(float, v[k])),
         details={"rms_power": size, "difference_step": _DIFFERENCE_STEP},
     )

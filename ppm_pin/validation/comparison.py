@@ -5,7 +5,7 @@ properties and diagnoses its errors; :func:`compare` only puts two models with t
 coordinates (any number ``n``, idle ones and a floating base included) side by side at the states
 the caller gives, in the mechanism's own coordinates and units: the same per-entry statistics
 (relative to the RMS of each reference entry, floored by the size of its row and column, see
-:func:`~ppm_pin.validation.statistics.entry_scales`) and, with accelerations, the same effect on
+:func:`~ppm_pin.validation.statistics._entry_scales`) and, with accelerations, the same effect on
 motion. Its :class:`Comparison` is not a report the gate accepts.
 
 The models take what the reference's ``dynamics(q, v)`` takes: positions ``q`` of
@@ -51,7 +51,7 @@ class Comparison:
         reference_name: The reference's ``name``.
         tolerance: Relative tolerance per entry (against the RMS of the reference entry).
         passed: Every entry within tolerance.
-        entries: Per-entry statistics; ``worst_q``/``worst_qd`` are in the models' coordinates and
+        entries: Per-entry statistics; ``worst_q``/``worst_v`` are in the models' coordinates and
             ``unit`` is the one given to :func:`compare`.
         motion: Effect on accelerations and forces at the given accelerations (``None`` without them).
         n_states: Number of states compared.
@@ -131,9 +131,9 @@ def compare(
         v: Velocities, shape ``(N, nv)`` (use nonzero ones: velocity terms are where errors hide).
         a: Optional typical accelerations ``(N, nv)``; with them the effect on motion is measured.
         tol: Relative tolerance per entry, against the scale of the reference entry
-            (:func:`~ppm_pin.validation.statistics.entry_scales`).
+            (:func:`~ppm_pin.validation.statistics._entry_scales`).
         units: Units of the mass-matrix and bias entries, a pair (``("kg m^2", "N m")`` for
-            angles) or one per entry (:func:`~ppm_pin.validation.statistics.entry_units`).
+            angles) or one per entry (:func:`~ppm_pin.validation.statistics._entry_units`).
 
     Returns:
         A :class:`Comparison`; entries ``M11 ... Mnn``, ``C1 ... Cn``

@@ -1,4 +1,4 @@
-"""A candidate right in other coordinates or units, detected from the data: :func:`detect_coordinate_map`.
+"""A candidate right in other coordinates or units, detected from the data: :func:`_detect_coordinate_map`.
 
 A model can be right and still unusable as given: its coordinates in another order, one of
 them measured the other way, a length in mm, every mass in grams. Such a model is the

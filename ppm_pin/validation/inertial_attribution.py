@@ -3,15 +3,15 @@
 The engine's analogue of the paper's attribution to printed terms. Two questions are asked of
 the candidate's error, each answered with the mechanism's own names.
 
-**Which part of the bias** (:func:`bias_part_findings`). With the parity split of
-:class:`~ppm_pin.validation.checks.BiasParts` on the candidate and on the reference, the error of a
+**Which part of the bias** (:func:`_bias_part_findings`). With the parity split of
+:class:`~ppm_pin.validation.checks._BiasParts` on the candidate and on the reference, the error of a
 bias entry ``C_i`` is split into its configuration part (``b(x, 0)``: gravity, springs), its
 velocity-product part (Coriolis, centrifugal) and its part linear in ``u`` (dampers). An entry
 whose error lies in one part only is named so: ``C2 (hip_b): the velocity-product part differs,
 the configuration part agrees`` (a dropped or wrong velocity term), or the other way round (a
 gravity term with the wrong sign).
 
-**Which body** (:func:`body_findings`). The reduced inverse dynamics of a closed chain is linear
+**Which body** (:func:`_body_findings`). The reduced inverse dynamics of a closed chain is linear
 in the tree bodies' inertial parameters ``pi`` (10 per body: mass, first moments ``m c``,
 rotational inertia at the joint frame, Pinocchio's ``Inertia.toDynamicParameters`` order):
 
@@ -20,7 +20,7 @@ rotational inertia at the joint frame, Pinocchio's ``Inertia.toDynamicParameters
 
 ``Y`` Pinocchio's joint-torque regressor (``computeJointTorqueRegressor``, gravity included),
 ``S`` the velocity map, ``s`` the drift, ``(q, v, a)`` the tree state the closed chain assembles
-(:func:`reduced_regressor`; a gear coupling is a row of the closure, so its ratio is in ``S`` and a
+(:func:`_reduced_regressor`; a gear coupling is a row of the closure, so its ratio is in ``S`` and a
 rotor's inertia enters the driven coordinate as ``ratio^2`` times itself). The candidate's error
 ``dF = F_c - F_ref`` at the sampled ``(x, u, u')`` is fitted by least squares, rows weighted by each
 coordinate's force scale, on one body's parameter changes at a time, simplest first:
@@ -84,7 +84,7 @@ def _body_labels(model) -> tuple[str, ...]:
 def _reduced_regressor(chain, x: np.ndarray, u: np.ndarray, a: np.ndarray) -> np.ndarray:
     """``S^T Y(q, v, S u' + s)`` at independent states ``(N, nx)``, ``(N, nu)``, ``(N, nu)``: ``(N, nu, 10 nb)``.
 
-    ``reduced_regressor(...) @ inertial_parameters(chain.model)`` is ``chain.inverse_dynamics(x, u, a)``
+    ``_reduced_regressor(...) @ inertial_parameters(chain.model)`` is ``chain.inverse_dynamics(x, u, a)``
     less the armature and joint-spring/damper terms (equal to rounding when the file has none).
     The tree accelerations come from the chain's constrained solve under the forces of that
     inverse dynamics, so they satisfy the closure's acceleration equation.

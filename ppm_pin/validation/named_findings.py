@@ -54,7 +54,7 @@ class NamedFinding:
     """One reason a candidate differs from the reference.
 
     Attributes:
-        kind: One of :data:`NAMED_FINDING_KINDS`.
+        kind: One of :data:`_NAMED_FINDING_KINDS`.
         text: One sentence with the names and the numbers.
         coordinates: The coordinates it is about (in the reference's names).
         entries: The entries of ``M`` and ``b`` it is about (``M12``, ``C2``).

@@ -1,6 +1,6 @@
 """The states a model of any mechanism is validated at, drawn through its closure.
 
-:func:`sample_chain_states` draws seeded states of a
+:func:`_sample_chain_states` draws seeded states of a
 :class:`~ppm_pin.models.closed_chain.ClosedChainModel` around its closed reference
 configuration: positions in a box around it (a floating base moved on its Lie group), velocities
 and typical accelerations uniform in ``+-v_max``, ``+-a_max`` per coordinate; states where the
@@ -49,7 +49,7 @@ configuration: [rad] for an angle, times the mechanism's length scale [m] for a 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class _ChainSample:
-    """States of a closed chain drawn around its reference configuration (:func:`sample_chain_states`).
+    """States of a closed chain drawn around its reference configuration (:func:`_sample_chain_states`).
 
     Attributes:
         q: Independent coordinates, ``(N, nq)`` [rad or m; a floating base's position [m]

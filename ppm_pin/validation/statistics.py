@@ -13,7 +13,7 @@ Any number ``n`` of coordinates: the entries are ``M11 ... Mnn`` (row-major) the
 ``C1 ... Cn`` (:func:`entry_names`; ``M1,10`` style past nine coordinates). A
 mechanism in its own coordinates often has entries that are zero by structure
 (a planar linkage on a floating base: the out-of-plane couplings) and hold only
-round-off; :func:`entry_scales` floors each scale at :data:`ENTRY_SCALE_FLOOR`
+round-off; :func:`_entry_scales` floors each scale at :data:`_ENTRY_SCALE_FLOOR`
 times the scale of its row and column (``sqrt(scale_ii scale_jj)`` for ``M_ij``,
 the same mass-weighted size for ``C_i``), so such an entry is judged against the
 size of the matrix around it, not against its own round-off.
@@ -45,7 +45,7 @@ __all__ = [
 ]
 
 _ENTRY_SCALE_FLOOR = 1e-4
-"""Smallest scale of an entry, as a fraction of the scale of its row and column (:func:`entry_scales`)."""
+"""Smallest scale of an entry, as a fraction of the scale of its row and column (:func:`_entry_scales`)."""
 
 
 def entry_names(n: int) -> tuple[str, ...]:
@@ -150,15 +150,15 @@ class EntryStats:
 
     Attributes:
         entry: ``"M11"`` ... ``"C2"`` (``"Mnn"``, ``"Cn"`` for ``n`` coordinates: :func:`entry_names`).
-        unit: ``"kg"`` or ``"N"`` on the manipulator (:func:`entry_units` for other coordinates).
+        unit: ``"kg"`` or ``"N"`` on the manipulator (:func:`_entry_units` for other coordinates).
         scale: RMS of the reference entry over the sample [unit] (the relative-error scale;
-            floored by :func:`entry_scales` where the caller asks for it).
+            floored by :func:`_entry_scales` where the caller asks for it).
         max_abs: Largest ``|cand - ref|`` [unit].
         rms_abs: RMS of ``cand - ref`` [unit].
         max_rel: ``max_abs / scale``.
         rms_rel: ``rms_abs / scale``.
-        worst_q: State ``[d1, d3]`` [m] of the largest error (all the model's coordinates).
-        worst_qd: Its velocity [m/s] (all the model's velocity coordinates).
+        worst_q: The configuration ``q`` of the largest error (all the model's coordinates, in their units).
+        worst_v: Its velocity ``v`` (all the model's velocity coordinates).
         tolerance: Relative tolerance the entry was judged against.
         passed: ``max_rel <= tolerance``.
         raw_max_rel: ``max_rel`` before any row convention was applied (equal to
@@ -173,14 +173,14 @@ class EntryStats:
     max_rel: float
     rms_rel: float
     worst_q: tuple[float, ...]
-    worst_qd: tuple[float, ...]
+    worst_v: tuple[float, ...]
     tolerance: float
     passed: bool
     raw_max_rel: float
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        d["worst_q"], d["worst_qd"] = list(self.worst_q), list(self.worst_qd)
+        d["worst_q"], d["worst_v"] = list(self.worst_q), list(self.worst_v)
         return d
 
 
@@ -203,7 +203,7 @@ def entry_statistics(
 ) -> dict[str, EntryStats]:
     """Per-entry error statistics of ``cand`` against ``ref`` (both ``{entry: (N,)}``, any ``n``).
 
-    ``units``: each entry's unit (:func:`entry_units`; the paper's robot:
+    ``units``: each entry's unit (:func:`_entry_units`; the paper's robot:
     :data:`~ppm_pin.paper.models.closed_form.ENTRY_UNITS`); ``scales`` default to the RMS of each
     reference entry (``1`` for an entry zero over the sample).
     """
@@ -226,7 +226,7 @@ def entry_statistics(
             max_rel=max_abs / scale,
             rms_rel=rms / scale,
             worst_q=tuple(float(v) for v in q[k]),
-            worst_qd=tuple(float(v) for v in qd[k]),
+            worst_v=tuple(float(v) for v in qd[k]),
             tolerance=float(tol),
             passed=bool(max_abs <= tol * scale),
             raw_max_rel=raw_max / scale,
@@ -269,15 +269,17 @@ class MotionStats:
     """What the candidate's error does to accelerations and computed-torque forces.
 
     Attributes:
-        qdd_max_abs: Largest ``|qdd_cand - qdd_ref|`` (2-norm per state) [m/s^2] under the
-            reference forces of the typical accelerations.
-        qdd_rms_abs: Its RMS [m/s^2].
-        qdd_max_rel: ``qdd_max_abs`` over the RMS of ``|qdd_ref|``.
-        qdd_worst_q: State ``[d1, d3]`` [m] of the largest acceleration error (all coordinates).
-        force_max_abs: Largest ``|M_cand qdd_ref + C_cand - F|`` (2-norm) [N]: the force error of a
-            computed-torque law built on the candidate.
-        force_rms_abs: Its RMS [N].
-        force_max_rel: ``force_max_abs`` over the RMS of ``|F|``.
+        qdd_max_abs: Largest ``|a_cand - a_ref|`` (2-norm per state) under the reference forces of
+            the typical accelerations, in the coordinates' acceleration units (the paper's robot:
+            m/s^2).
+        qdd_rms_abs: Its RMS (same units).
+        qdd_max_rel: ``qdd_max_abs`` over the RMS of ``|a_ref|``.
+        qdd_worst_q: The configuration ``q`` of the largest acceleration error (all coordinates).
+        force_max_abs: Largest ``|M_cand a_ref + bias_cand - tau|`` (2-norm), in the coordinates'
+            force units (the paper's robot: N): the force error of a computed-torque law built on
+            the candidate.
+        force_rms_abs: Its RMS (same units).
+        force_max_rel: ``force_max_abs`` over the RMS of ``|tau|``.
     """
 
     qdd_max_abs: float

@@ -6,13 +6,13 @@ and a free-flyer root included), or any model of the common interface together w
 to validate at (``states=``, or its own ``validation_states(n_states, seed=...)``). Steps:
 
 1. **States.** A loaded mechanism's are drawn through its closure around its closed reference
-   configuration (:func:`~ppm_pin.validation.sampling.sample_chain_states`: angles within
+   configuration (:func:`~ppm_pin.validation.sampling._sample_chain_states`: angles within
    ``+-span`` [rad], lengths within ``+-span L`` [m], a floating base moved on its Lie group;
    nonzero velocities and typical accelerations; states where the loops do not close, or whose
    closure Jacobian is singular, left out).
 2. **Entries.** The reference's and the candidate's ``M`` ``(N, n, n)`` and ``b`` ``(N, n)`` there;
    per-entry errors ``M11 ... Mnn``, ``C1 ... Cn`` relative to each entry's scale
-   (:func:`~ppm_pin.validation.statistics.entry_scales`), the worst state of each, the effect on
+   (:func:`~ppm_pin.validation.statistics._entry_scales`), the worst state of each, the effect on
    accelerations and computed-torque forces (:mod:`~ppm_pin.validation.statistics`).
 3. **Properties of the candidate alone** (:mod:`~ppm_pin.validation.checks`): ``M`` symmetric and
    positive definite at every state, ``Mdot - 2C`` skew-symmetric (on a floating base in the
@@ -126,7 +126,7 @@ class ValidationReport:
         entries: Per-entry statistics, ``M11 ... Mnn`` then ``C1 ... Cn``.
         motion: Effect on accelerations and computed-torque forces at the typical accelerations.
         checks: Every property tested (:data:`~ppm_pin.validation.checks.CHECK_KINDS` order).
-        findings: What differs, named (:data:`~ppm_pin.validation.named_findings.NAMED_FINDING_KINDS`
+        findings: What differs, named (:data:`~ppm_pin.validation.named_findings._NAMED_FINDING_KINDS`
             order); empty when the candidate passed.
         timing: Wall times [s] (``sample``, ``reference``, ``candidate``, ``checks``, ``diagnosis``, ``total``).
         notes: Remarks (states left out, checks not applicable).

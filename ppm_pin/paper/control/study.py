@@ -2,7 +2,7 @@
 
 A *case* is one closed-loop run of a move with one controller model (a
 :class:`~ppm_pin.validation.gate.ModelApproval`), one set of
-:class:`~ppm_pin.paper.control.scenarios.NonIdealities` and one set of gains, on the
+:class:`~ppm_pin.paper.control.scenarios._NonIdealities` and one set of gains, on the
 Pinocchio reference plant. :func:`run_case` runs one; :func:`paper_study`
 runs the three comparisons the report shows:
 

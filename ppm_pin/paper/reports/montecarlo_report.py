@@ -89,7 +89,7 @@ def _montecarlo_plot(result: MonteCarloResult) -> Figure:
 
 
 def _montecarlo_figure(result: MonteCarloResult, path: Path) -> Path:
-    """:func:`montecarlo_plot` written to ``path`` (PNG)."""
+    """:func:`_montecarlo_plot` written to ``path`` (PNG)."""
     path = Path(path)
     fig = _montecarlo_plot(result)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -304,7 +304,7 @@ def _write_markdown(report, out_dir, approval: Any = None, plots: dict | None = 
     ]
     for e in ENTRIES:
         s = report.entries[e]
-        (q1, q3), (v1, v3) = s.worst_q, s.worst_qd
+        (q1, q3), (v1, v3) = s.worst_q, s.worst_v
         worst = f"{q1 * 1e3:.2f}, {q3 * 1e3:.2f} | {v1:.3f}, {v3:.3f}"
         lines.append(
             f"| {e} | {s.unit} | {s.scale:.4g} | {s.max_abs:.3e} | {s.rms_abs:.3e} | {s.max_rel:.3e} "

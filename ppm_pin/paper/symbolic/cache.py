@@ -2,7 +2,7 @@
 
 Deriving the Lagrangian model, rewriting it into the evaluation form and differentiating it
 takes seconds of sympy work in every process that builds a closed-form model (``validate``,
-``simulate``, ``symbolic``, a notebook). :func:`disk_cached` stores each result in a user
+``simulate``, ``symbolic``, a notebook). :func:`_disk_cached` stores each result in a user
 cache directory (``platformdirs.user_cache_dir("ppm_pin")``; ``PPM_PIN_CACHE_DIR`` overrides
 it, ``PPM_PIN_CACHE=off`` disables the cache) as one JSON file per result:
 

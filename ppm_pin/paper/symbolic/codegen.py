@@ -1,6 +1,6 @@
 """C code for a real-time controller: M(q), C(q, qd) and the eq. (18) force law of the derived model.
 
-The paper's controller runs on a DSP at 2 kHz. :func:`c_sources` prints, with
+The paper's controller runs on a DSP at 2 kHz. :func:`_c_sources` prints, with
 sympy's C99 code printer and common-subexpression elimination, the derived
 model (:mod:`ppm_pin.paper.symbolic.derived`, forces along +X) in the exact
 evaluation form of :mod:`ppm_pin.paper.symbolic._forms` and the PID computed-torque
@@ -445,7 +445,7 @@ def _c_sources(params: Parameters | None = None) -> dict[str, str]:
 
 
 def write_c_sources(dirpath, params: Parameters | None = None) -> list[Path]:
-    """Write :func:`c_sources` into ``dirpath`` (created if needed); return the paths written."""
+    """Write :func:`_c_sources` into ``dirpath`` (created if needed); return the paths written."""
     out = Path(dirpath)
     out.mkdir(parents=True, exist_ok=True)
     paths = []

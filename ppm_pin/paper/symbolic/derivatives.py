@@ -74,7 +74,7 @@ def _total_derivative(expr: sp.Expr, var: sp.Symbol) -> sp.Expr:
 
 
 def _partial_exprs(form: _forms.EvaluationForm) -> dict[str, sp.Expr]:
-    """``{name: expression}`` of every entry of :data:`PARTIALS` for an evaluation form."""
+    """``{name: expression}`` of every entry of :data:`_PARTIALS` for an evaluation form."""
     out = {}
     for v in COORDINATES:
         for e in MASS_ENTRIES:

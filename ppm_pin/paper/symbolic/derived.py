@@ -243,7 +243,7 @@ def derived_terms() -> dict[str, list[Term]]:
     """The derived M and C in the layout of eqs. (8)-(12): additive terms per entry.
 
     Terms use ``theta2``, ``h1`` and ``h2`` (as defined by eqs. (13), (14) and the
-    equation after (5)) where they fit; :func:`derived_entry_in_auxiliaries` sums
+    equation after (5)) where they fit; :func:`_derived_entry_in_auxiliaries` sums
     them. The decomposition is computed from :func:`derived_dynamics` and checked
     exactly (an :class:`ArithmeticError` would mean the layout does not fit).
     """

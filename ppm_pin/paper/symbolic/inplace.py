@@ -20,7 +20,7 @@ into the caller's result columns:
 * the output buffer is passed positionally (numpy parses a keyword ``out=`` more slowly);
 * an expression is evaluated operand by operand, so at most a handful of buffers are live.
 
-:func:`inplace_source` returns the source of ``name(out, scratch, *args)`` (preceded by the
+:func:`_inplace_source` returns the source of ``name(out, scratch, *args)`` (preceded by the
 constants' definitions, which use ``array``) and the number of scratch buffers it needs. The
 arithmetic is that of the expressions; products may associate differently (a few ulp).
 """

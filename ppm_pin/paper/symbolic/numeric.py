@@ -97,7 +97,7 @@ def _kernel_source(name: str, args, prelude: dict, outputs: dict, printer, stage
 def _inplace_kernel(
     name: str, args, prelude_exprs: dict, outputs: dict, stages: tuple = ()
 ) -> tuple[str, int]:
-    """:func:`~ppm_pin.paper.symbolic.inplace.inplace_source` of the same program as :func:`_kernel_source`."""
+    """:func:`~ppm_pin.paper.symbolic.inplace._inplace_source` of the same program as :func:`_kernel_source`."""
     needed, program, reduced = _kernel_program(tuple(prelude_exprs), outputs, stages, divide=True)
     head = [(sym, prelude_exprs[sym]) for sym in prelude_exprs if sym in needed]
     return _inplace_source(name, args, head + program, reduced)
@@ -131,7 +131,7 @@ class Kernels:
         inverse_derivatives: ``(d1, d3, d1dot, d3dot, qdd1, qdd3) ->`` 12 values: ``dF/dq``,
             ``dF/dqd``, ``dF/dqdd``, each 2x2 row-major.
         partials: ``(d1, d3, d1dot, d3dot) ->`` the 16 values of
-            :data:`~ppm_pin.paper.symbolic.derivatives.PARTIALS`.
+            :data:`~ppm_pin.paper.symbolic.derivatives._PARTIALS`.
         fast, fast_forward_derivatives, fast_inverse_derivatives: as ``both``,
             ``forward_derivatives`` and ``inverse_derivatives`` for Python floats.
         source: The generated source (for inspection).
@@ -157,7 +157,7 @@ class Kernels:
 
 
 def _prelude(params: Parameters) -> dict:
-    """Source lines of :data:`_forms.PRELUDE` with the parameters substituted, written for speed."""
+    """Source lines of :data:`_forms._PRELUDE` with the parameters substituted, written for speed."""
     k = repr(1.0 / (2.0 * params.l))
     return {
         _forms.u_sym: "u = d3 - d1",
@@ -912,7 +912,7 @@ class SymbolicModel(ClosedFormModel):
 
     def partials(self, q, v) -> dict[str, np.ndarray]:
         """The partial derivatives of the entries, ``{name: array (...)}`` for each of
-        :data:`~ppm_pin.paper.symbolic.derivatives.PARTIALS` (``"dM11_dd1"`` [kg/m] ... ``"dC2_dd3dot"``
+        :data:`~ppm_pin.paper.symbolic.derivatives._PARTIALS` (``"dM11_dd1"`` [kg/m] ... ``"dC2_dd3dot"``
         [N s/m])."""
         names = ("q", "v")
         lead, arrays = self._inputs((q, v), names)

@@ -4,7 +4,7 @@ One home for what the numpy and ``math``-module kernels (:mod:`ppm_pin.paper.sym
 compiled extension modules (:mod:`ppm_pin.paper.symbolic.compiled`) and the controller's C
 (:mod:`ppm_pin.paper.symbolic.codegen`) share, so they evaluate the same algebra:
 
-- the six entries of a model kind (:func:`model_entries`), rewritten into the evaluation form of
+- the six entries of a model kind (:func:`_model_entries`), rewritten into the evaluation form of
   :mod:`ppm_pin.paper.symbolic._forms` (:func:`evaluation_form`) and their partials
   (:mod:`ppm_pin.paper.symbolic.derivatives`), both disk-cached (:mod:`ppm_pin.paper.symbolic.cache`);
 - the symbols of the second stage (the entries and partials by name, forces, accelerations,

@@ -6,7 +6,7 @@ Names follow Cheung & Hung (2005), Section II: the actuated coordinates
 unnumbered equation after (5)), ``h1`` (eq. (13)) and ``h2`` (eq. (14)).
 
 Symbol names are valid Python/C identifiers so that lambdify and the C
-printer can use them as they are; :data:`LATEX_NAMES` gives the paper's
+printer can use them as they are; :data:`_LATEX_NAMES` gives the paper's
 typography for rendering.
 
 Assumptions: lengths, masses and inertias are positive, velocities real,
@@ -123,7 +123,7 @@ _LATEX_NAMES: dict[sp.Symbol, str] = {
 
 
 def _parameter_values(params: Parameters | None = None) -> dict[sp.Symbol, float]:
-    """Map each symbol of :data:`PARAMETER_SYMBOLS` to its value in ``params`` (SI units).
+    """Map each symbol of :data:`_PARAMETER_SYMBOLS` to its value in ``params`` (SI units).
 
     Args:
         params: Physical parameters (default :meth:`Parameters.paper`, Table I).

@@ -25,7 +25,7 @@ shapes; beyond that, whole edit families in several orders
 (:data:`FAMILY_ORDERS`), keeping the explanation with the fewest edits.
 Coefficients are rounded to simple fractions and the fit is re-checked
 with the rounded values, on the fitted parameter sets and on held-out ones,
-so an explanation is either exact (to :data:`EXPLAIN_TOL`) or not claimed.
+so an explanation is either exact (to :data:`_EXPLAIN_TOL`) or not claimed.
 """
 
 from __future__ import annotations
