@@ -232,7 +232,7 @@ def test_cli_validates_a_three_coordinate_mechanism_end_to_end(files, tmp_path, 
     data = json.loads(capsys.readouterr().out)
     assert data["passed"] and data["coordinates"] == ["j1", "j2", "j5"] and data["nv"] == 3
     assert sorted(data["entries"]) == sorted(entry_names(3)) and data["failed_entries"] == []
-    assert data["report"]["schema"] == "ppm_pin.chain_validation_report/2"
+    assert data["report"]["schema"] == "ppm_pin.chain_validation_report/3"
     assert data["failed_checks"] == [] and data["findings"] == []
     assert max(e["max_rel"] for e in data["entries"].values()) < AGREE
 

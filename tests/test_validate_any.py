@@ -416,7 +416,7 @@ def test_the_report_is_machine_readable(references):
 
     report = validate(_five(("velocity", "rod_b")), references["five_bar"], n_states=32, seed=SEED)
     data = json.loads(json.dumps(report.to_dict(), allow_nan=False))
-    assert data["schema"] == "ppm_pin.chain_validation_report/2"
+    assert data["schema"] == "ppm_pin.chain_validation_report/3"
     assert data["failed_checks"] == ["entries", "skew", "power-balance"]
     assert [f["kind"] for f in data["findings"]] == ["velocity-terms", "unexplained"]
     assert {c["kind"] for c in data["checks"]} == set(CHECK_KINDS)

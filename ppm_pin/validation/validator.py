@@ -88,7 +88,7 @@ __all__ = [
     "DEFAULT_N_STATES",
 ]
 
-_REPORT_SCHEMA = "ppm_pin.chain_validation_report/2"
+_REPORT_SCHEMA = "ppm_pin.chain_validation_report/3"
 """Identifier (and version) of the JSON layout of :meth:`ValidationReport.to_dict`."""
 
 DEFAULT_N_STATES = 512

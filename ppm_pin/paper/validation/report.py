@@ -23,7 +23,7 @@ from .sampling import SampleSpec, StateSample
 
 __all__ = ["ValidationReport", "CorrectedModel"]
 
-_SCHEMA = "ppm_pin.validation_report/1"
+_SCHEMA = "ppm_pin.validation_report/2"
 """Identifier (and version) of the JSON layout of :meth:`ValidationReport.to_dict`."""
 
 
