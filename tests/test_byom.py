@@ -217,7 +217,7 @@ def test_compare_agrees_on_two_routes_and_catches_a_sign():
     q, qd, qdd = _states()
     ok = compare(_TwoMass(), _TwoMassByDifferences(), q, qd, qdd, tol=1e-8, units=("kg m^2", "N m"))
     assert ok.passed and ok.n_states == 64 and ok.entries["C1"].unit == "N m"
-    assert ok.motion is not None and ok.motion.qdd_max_abs < 1e-7
+    assert ok.motion is not None and ok.motion.a_max_abs < 1e-7
     bad = compare(_TwoMass(christoffel_sign=-1.0), _TwoMassByDifferences(), q, qd, tol=1e-8)
     assert bad.failed_entries == ("C2",) and bad.motion is None
     assert "FAIL  C2" in bad.summary() and "ok    C1" in bad.summary()

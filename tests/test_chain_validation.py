@@ -97,7 +97,7 @@ def test_a_correct_closed_form_passes(chains, key, make, nx, nu):
     assert report.passed and report.failed_entries == ()
     assert len(report.entries) == nu * nu + nu
     assert max(s.max_rel for s in report.entries.values()) < AGREE
-    assert report.motion.qdd_max_abs < AGREE * 1e3
+    assert report.motion.a_max_abs < AGREE * 1e3
     assert len(report.sample.q) == N_STATES and report.sample.q.shape == (N_STATES, nx)
     assert np.abs(report.sample.v).max() > 0.1  # nonzero velocities
     approval = approve(model, report)
@@ -136,7 +136,7 @@ def test_a_planted_error_is_found_in_its_entries(chains, key, make, failed):
     for e in failed:
         assert report.entries[e].max_rel > 1e3 * TOL  # far outside, not a borderline call
     assert max(s.max_rel for e, s in report.entries.items() if e not in failed) < AGREE
-    assert report.motion.qdd_max_abs > 1e-6
+    assert report.motion.a_max_abs > 1e-6
     assert f"failing entries ({len(failed)} of" in report.summary()
     with pytest.raises(UnvalidatedModelError, match="failed validation"):
         approve(model, report)

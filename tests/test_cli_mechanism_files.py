@@ -124,7 +124,7 @@ def test_a_correct_model_passes_against_the_file(user_model, capsys):
     assert data["passed"] and data["coordinates"] == ["hip_a", "hip_b"]
     assert data["n_states"] + data["dropped"] == N_STATES and data["n_states"] >= N_STATES // 2
     assert max(e["max_rel"] for e in data["entries"].values()) < 1e-10
-    assert data["motion"]["qdd_max_abs"] < 1e-8
+    assert data["motion"]["a_max_abs"] < 1e-8
 
 
 def test_a_function_returning_the_model_is_called(user_model, capsys):

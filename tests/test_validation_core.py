@@ -88,15 +88,15 @@ def test_motion_statistics_zero_for_identical_and_positive_for_wrong(params, ref
     s = sample_states(params, SampleSpec(n_states=100, grid=0, seed=2))
     M, C = ref.dynamics(s.q, s.qd)
     same = motion_statistics(M, C, M, C, s.q, s.qdd)
-    assert same.qdd_max_abs <= 1e-12 and same.force_max_abs == 0.0  # [m/s^2]: round-off of the 2x2 solve
+    assert same.a_max_abs <= 1e-12 and same.tau_max_abs == 0.0  # [m/s^2]: round-off of the 2x2 solve
     M2 = M.copy()
     M2[:, 0, 0] += 0.1  # [kg]
     off = motion_statistics(M, C, M2, C, s.q, s.qdd)
     F = np.einsum("nij,nj->ni", M, s.qdd) + C
     expected_force = 0.1 * np.abs(s.qdd[:, 0])
-    assert off.force_max_abs == pytest.approx(expected_force.max(), rel=1e-12)
+    assert off.tau_max_abs == pytest.approx(expected_force.max(), rel=1e-12)
     qdd2 = np.linalg.solve(M2, (F - C)[..., None])[..., 0]
-    assert off.qdd_max_abs == pytest.approx(np.linalg.norm(qdd2 - s.qdd, axis=-1).max(), rel=1e-9)
+    assert off.a_max_abs == pytest.approx(np.linalg.norm(qdd2 - s.qdd, axis=-1).max(), rel=1e-9)
 
 
 def test_convention_detection_on_exact_data(params):

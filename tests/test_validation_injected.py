@@ -119,7 +119,7 @@ def test_conventions_are_reported_separately_from_errors(make, signs, order, lab
     assert all(s.passed for s in report.entries.values())
     # ... but the model as given cannot drive a +X controller, so it does not pass.
     assert not report.passed
-    assert report.raw_motion.force_max_abs > 1.0  # [N]: the row-2 force has the wrong sign
+    assert report.raw_motion.tau_max_abs > 1.0  # [N]: the row-2 force has the wrong sign
 
 
 def test_convention_plus_error_reports_both():

@@ -244,8 +244,8 @@ def _write_chain_markdown(report, out_dir, plot: Path | None = None) -> Path:
         "",
         f"Effect on motion (reference forces of the typical accelerations applied to the model, each "
         "coordinate in its own unit): acceleration error max "
-        f"{m.qdd_max_abs:.3e} (RMS {m.qdd_rms_abs:.3e}, {m.qdd_max_rel:.2e} of the RMS acceleration); "
-        f"computed-torque force error max {m.force_max_abs:.3e} (RMS {m.force_rms_abs:.3e}).",
+        f"{m.a_max_abs:.3e} (RMS {m.a_rms_abs:.3e}, {m.a_max_rel:.2e} of the RMS acceleration); "
+        f"computed-torque force error max {m.tau_max_abs:.3e} (RMS {m.tau_rms_abs:.3e}).",
         "",
     ]
     if plot is not None:

@@ -85,8 +85,8 @@ class Comparison:
             )
         if self.motion is not None:
             lines.append(
-                f"  accelerations: max |dqdd| {self.motion.qdd_max_abs:.3e}; "
-                f"computed-torque force error max {self.motion.force_max_abs:.3e}"
+                f"  accelerations: max |dqdd| {self.motion.a_max_abs:.3e}; "
+                f"computed-torque force error max {self.motion.tau_max_abs:.3e}"
             )
         return "\n".join(lines)
 

@@ -269,30 +269,30 @@ class MotionStats:
     """What the candidate's error does to accelerations and computed-torque forces.
 
     Attributes:
-        qdd_max_abs: Largest ``|a_cand - a_ref|`` (2-norm per state) under the reference forces of
+        a_max_abs: Largest ``|a_cand - a_ref|`` (2-norm per state) under the reference forces of
             the typical accelerations, in the coordinates' acceleration units (the paper's robot:
             m/s^2).
-        qdd_rms_abs: Its RMS (same units).
-        qdd_max_rel: ``qdd_max_abs`` over the RMS of ``|a_ref|``.
-        qdd_worst_q: The configuration ``q`` of the largest acceleration error (all coordinates).
-        force_max_abs: Largest ``|M_cand a_ref + bias_cand - tau|`` (2-norm), in the coordinates'
+        a_rms_abs: Its RMS (same units).
+        a_max_rel: ``a_max_abs`` over the RMS of ``|a_ref|``.
+        a_worst_q: The configuration ``q`` of the largest acceleration error (all coordinates).
+        tau_max_abs: Largest ``|M_cand a_ref + bias_cand - tau|`` (2-norm), in the coordinates'
             force units (the paper's robot: N): the force error of a computed-torque law built on
             the candidate.
-        force_rms_abs: Its RMS (same units).
-        force_max_rel: ``force_max_abs`` over the RMS of ``|tau|``.
+        tau_rms_abs: Its RMS (same units).
+        tau_max_rel: ``tau_max_abs`` over the RMS of ``|tau|``.
     """
 
-    qdd_max_abs: float
-    qdd_rms_abs: float
-    qdd_max_rel: float
-    qdd_worst_q: tuple[float, ...]
-    force_max_abs: float
-    force_rms_abs: float
-    force_max_rel: float
+    a_max_abs: float
+    a_rms_abs: float
+    a_max_rel: float
+    a_worst_q: tuple[float, ...]
+    tau_max_abs: float
+    tau_rms_abs: float
+    tau_max_rel: float
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        d["qdd_worst_q"] = list(self.qdd_worst_q)
+        d["a_worst_q"] = list(self.a_worst_q)
         return d
 
 
@@ -317,11 +317,11 @@ def motion_statistics(
     qdd_scale = float(np.sqrt(np.mean(np.sum(qdd**2, axis=-1)))) or 1.0
     F_scale = float(np.sqrt(np.mean(np.sum(F**2, axis=-1)))) or 1.0
     return MotionStats(
-        qdd_max_abs=float(dq[k]),
-        qdd_rms_abs=float(np.sqrt(np.mean(dq**2))),
-        qdd_max_rel=float(dq[k]) / qdd_scale,
-        qdd_worst_q=tuple(float(v) for v in q[k]),
-        force_max_abs=float(np.max(dF)),
-        force_rms_abs=float(np.sqrt(np.mean(dF**2))),
-        force_max_rel=float(np.max(dF)) / F_scale,
+        a_max_abs=float(dq[k]),
+        a_rms_abs=float(np.sqrt(np.mean(dq**2))),
+        a_max_rel=float(dq[k]) / qdd_scale,
+        a_worst_q=tuple(float(v) for v in q[k]),
+        tau_max_abs=float(np.max(dF)),
+        tau_rms_abs=float(np.sqrt(np.mean(dF**2))),
+        tau_max_rel=float(np.max(dF)) / F_scale,
     )

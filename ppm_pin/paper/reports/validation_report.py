@@ -82,15 +82,15 @@ def format_table(report) -> str:
     m = report.motion
     lines.append(
         f"accelerations under the reference forces (|qdd| <= {report.spec.qdd_max} m/s^2): max error "
-        f"{m.qdd_max_abs:.3e} m/s^2 ({m.qdd_max_rel:.2e} rel); computed-torque force error max "
-        f"{m.force_max_abs:.3e} N"
+        f"{m.a_max_abs:.3e} m/s^2 ({m.a_max_rel:.2e} rel); computed-torque force error max "
+        f"{m.tau_max_abs:.3e} N"
     )
     if not report.convention.is_identity:
         r = report.raw_motion
         lines.append(
             f"convention: {report.convention.label()}; errors above are after undoing it "
-            f"(as given: force error max {r.force_max_abs:.3e} N, "
-            f"acceleration error {r.qdd_max_abs:.3e} m/s^2)"
+            f"(as given: force error max {r.tau_max_abs:.3e} N, "
+            f"acceleration error {r.a_max_abs:.3e} m/s^2)"
         )
     lines += format_checks(report.checks, report.check_notes)
     lines.append(
@@ -260,7 +260,7 @@ def _acceleration_error_figure(report):
     verdict = "PASSED" if report.passed else "FAILED"
     ax.set_title(
         f"{report.model_name} ({verdict}): acceleration error under the reference forces\n"
-        f"max {report.motion.qdd_max_abs:.2e} m/s^2 (RMS qdd {qdd_rms:.2f} m/s^2)",
+        f"max {report.motion.a_max_abs:.2e} m/s^2 (RMS qdd {qdd_rms:.2f} m/s^2)",
         fontsize=10,
     )
     return fig
@@ -314,9 +314,9 @@ def _write_markdown(report, out_dir, approval: Any = None, plots: dict | None = 
     lines += [
         "",
         f"Effect on motion (typical accelerations |qdd_i| <= {spec.qdd_max} m/s^2, reference forces "
-        f"applied to the model): acceleration error max {m.qdd_max_abs:.3e} m/s^2 (RMS {m.qdd_rms_abs:.3e}, "
-        f"{m.qdd_max_rel:.2e} of the RMS acceleration); computed-torque force error max "
-        f"{m.force_max_abs:.3e} N (RMS {m.force_rms_abs:.3e}).",
+        f"applied to the model): acceleration error max {m.a_max_abs:.3e} m/s^2 (RMS {m.a_rms_abs:.3e}, "
+        f"{m.a_max_rel:.2e} of the RMS acceleration); computed-torque force error max "
+        f"{m.tau_max_abs:.3e} N (RMS {m.tau_rms_abs:.3e}).",
         "",
         f"Row convention: {report.convention.label()}.",
         "",

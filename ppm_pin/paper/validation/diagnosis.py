@@ -315,11 +315,11 @@ class Diagnosis:
             self.data.M, self.data.C, *with_entries(self.cand), self.sample.q, self.sample.qdd
         )
         mag = Magnitude(
-            max_abs=raw_motion.force_max_abs,
+            max_abs=raw_motion.tau_max_abs,
             unit="N",
-            max_rel=raw_motion.force_max_rel,
-            qdd_max_abs=raw_motion.qdd_max_abs,
-            force_max_abs=raw_motion.force_max_abs,
+            max_rel=raw_motion.tau_max_rel,
+            qdd_max_abs=raw_motion.a_max_abs,
+            force_max_abs=raw_motion.tau_max_abs,
         )
         return Finding(
             "convention",
@@ -335,8 +335,8 @@ class Diagnosis:
             details={
                 **self.convention.to_dict(),
                 **ev,
-                "force_error_as_given_N": raw_motion.force_max_abs,
-                "force_error_after_N": conv_motion.force_max_abs,
+                "force_error_as_given_N": raw_motion.tau_max_abs,
+                "force_error_after_N": conv_motion.tau_max_abs,
             },
         )
 

@@ -143,8 +143,8 @@ class ValidationReport:
         if not self.convention.is_identity:
             lines.append(f"convention: {self.convention.label()} (errors measured after undoing it)")
         lines.append(
-            f"accelerations: max |dqdd| {self.motion.qdd_max_abs:.3e} m/s^2; computed-torque force error "
-            f"max {self.motion.force_max_abs:.3e} N"
+            f"accelerations: max |dqdd| {self.motion.a_max_abs:.3e} m/s^2; computed-torque force error "
+            f"max {self.motion.tau_max_abs:.3e} N"
         )
         for f in self.findings:
             lines.append("  " + f.summary())
