@@ -85,7 +85,7 @@ class Comparison:
             )
         if self.motion is not None:
             lines.append(
-                f"  accelerations: max |dqdd| {self.motion.a_max_abs:.3e}; "
+                f"  accelerations: max |da| {self.motion.a_max_abs:.3e}; "
                 f"computed-torque force error max {self.motion.tau_max_abs:.3e}"
             )
         return "\n".join(lines)

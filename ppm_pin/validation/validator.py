@@ -216,7 +216,7 @@ class ValidationReport:
             )
         lines += [f.summary() for f in self.findings]
         lines.append(
-            f"accelerations: max |dqdd| {self.motion.a_max_abs:.3e} (coordinates' units /s^2); "
+            f"accelerations: max |da| {self.motion.a_max_abs:.3e} (coordinates' units /s^2); "
             f"computed-torque force error max {self.motion.tau_max_abs:.3e}"
         )
         lines += [f"note: {n}" for n in self.notes]
