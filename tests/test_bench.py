@@ -22,7 +22,7 @@ from ppm_pin.benchmarking import (
     to_json,
     to_markdown,
 )
-from ppm_pin.benchmarking.cases_closed_chain import closed_chain_cases
+from ppm_pin.benchmarking.cases_closed_chain import _closed_chain_cases
 from ppm_pin.cli import main
 from ppm_pin.errors import OptionalDependencyError
 from ppm_pin.paper.models.mujoco_model import import_mujoco
@@ -64,7 +64,7 @@ EXPECTED_ROWS = {
 }
 STARTUP_ROWS = {"startup_help", "startup_info", "startup_floor"}
 EXPECTED_ROWS |= STARTUP_ROWS
-EXPECTED_ROWS |= {c.key for c in closed_chain_cases()}
+EXPECTED_ROWS |= {c.key for c in _closed_chain_cases()}
 # a loaded mechanism in closed loop and in Monte-Carlo studies (joblib and Dask backends)
 EXPECTED_ROWS |= {"mech_five_bar_period", "mech_five_bar_montecarlo_joblib", "mech_five_bar_montecarlo_dask"}
 MUJOCO_ROWS = {"mujoco_default", "mujoco_stiffest"}
@@ -112,7 +112,7 @@ def test_ratios_are_against_the_anchor(tiny_result):
 def test_closed_chain_rows_cover_every_engine_mechanism():
     from ppm_pin.benchmarking.cases_closed_chain import MECHANISMS
 
-    keys = {c.key for c in closed_chain_cases()}
+    keys = {c.key for c in _closed_chain_cases()}
     for name in MECHANISMS:
         for what in ("full_state", "forward_derivatives", "inverse_derivatives"):
             assert f"cc_{name}_{what}" in keys
@@ -224,7 +224,7 @@ def test_committed_baseline_has_every_row_checked():
         "derived_checked_inverse_one_state",
         "derived_inverse_vectorised",
     }
-    newer = {c.key for c in closed_chain_cases()} | STARTUP_ROWS | python_path | single_and_inverse
+    newer = {c.key for c in _closed_chain_cases()} | STARTUP_ROWS | python_path | single_and_inverse
     assert keys <= EXPECTED_ROWS and EXPECTED_ROWS - keys <= newer
     assert data["all_checks_passed"] and all(r["status"] == "ok" for r in data["rows"])
     assert data["machine"]["cpu"] and data["machine"]["load_average_1_5_15min"] is not None

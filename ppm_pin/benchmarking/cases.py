@@ -31,32 +31,32 @@ The data model (:class:`~.core.Case`, :class:`~.core.Check`, ...) is :mod:`.core
 from __future__ import annotations
 
 from . import (
-    cases_closed_chain,
-    closed_form_cases,
-    generated_c_cases,
     harness_cases,
     mechanism_cases,
     mujoco_cases,
-    reference_cases,
-    simulation_cases,
-    startup_cases,
 )
-from .cases_closed_chain import _LIMITED_BY
+from .cases_closed_chain import _LIMITED_BY, _closed_chain_cases
 from .cases_derivatives import _derivative_cases
 from .closed_form_cases import (
     _derived_checked_forward_one,
     _derived_checked_inverse_one,
     _derived_checked_one,
     _derived_fast_one,
+    _derived_forward_vectorised,
+    _derived_inverse_vectorised,
+    _derived_vectorised,
 )
 from .core import ANCHOR, Case, Target, _ratio_target
-from .generated_c_cases import _c_one
+from .generated_c_cases import _c_batched, _c_one
 from .reference_cases import (
     _constraint_dynamics,
+    _reference_dynamics,
     _reference_forward,
     _reference_inverse,
     _reference_mass_bias,
 )
+from .simulation_cases import _simulation_closed_form, _simulation_pinocchio
+from .startup_cases import startup_cases
 
 __all__ = ["default_cases"]
 
@@ -88,7 +88,7 @@ def default_cases() -> list[Case]:
             "reference_dynamics",
             "ReferenceModel dynamics (M and C, one pass)",
             "state",
-            reference_cases.reference_dynamics,
+            _reference_dynamics,
             target=_ratio_target(3.0, "constraintDynamics", _LIMITED_BY),
         ),
         Case(
@@ -149,7 +149,7 @@ def default_cases() -> list[Case]:
             "derived_vectorised",
             "derived closed form, vectorised dynamics()",
             "state",
-            closed_form_cases.derived_vectorised,
+            _derived_vectorised,
             target=Target(
                 20.0,
                 "< 20 ns per state",
@@ -162,13 +162,13 @@ def default_cases() -> list[Case]:
             "derived_vectorised_numpy",
             "derived closed form, vectorised dynamics(), numpy/math path (compiled off)",
             "state",
-            lambda ctx: closed_form_cases.derived_vectorised(ctx, numpy=True),
+            lambda ctx: _derived_vectorised(ctx, numpy=True),
         ),
         Case(
             "derived_forward_vectorised",
             "derived closed form, vectorised forward_dynamics()",
             "state",
-            closed_form_cases.derived_forward_vectorised,
+            _derived_forward_vectorised,
             target=Target(
                 20.0,
                 "< 20 ns per state",
@@ -181,17 +181,17 @@ def default_cases() -> list[Case]:
             "derived_forward_vectorised_numpy",
             "derived closed form, vectorised forward_dynamics(), numpy/math path (compiled off)",
             "state",
-            lambda ctx: closed_form_cases.derived_forward_vectorised(ctx, numpy=True),
+            lambda ctx: _derived_forward_vectorised(ctx, numpy=True),
         ),
         Case(
             "derived_inverse_vectorised",
             "derived closed form, vectorised inverse_dynamics()",
             "state",
-            closed_form_cases.derived_inverse_vectorised,
+            _derived_inverse_vectorised,
         ),
         *_derivative_cases(),
         Case("c_one_call", "generated C via ctypes, one call per state", "state", _c_one),
-        Case("c_batched", "generated C via ctypes, batched", "state", generated_c_cases.c_batched),
+        Case("c_batched", "generated C via ctypes, batched", "state", _c_batched),
         Case(
             "harness_cold",
             "validation harness, reference evaluated (cold cache)",
@@ -211,7 +211,7 @@ def default_cases() -> list[Case]:
             "simulation_pinocchio",
             "paper protocol closed loop, Pinocchio plant",
             "run",
-            simulation_cases.simulation_pinocchio,
+            _simulation_pinocchio,
             heavy=True,
             target=Target(
                 0.3e9,
@@ -226,14 +226,14 @@ def default_cases() -> list[Case]:
             "simulation_pinocchio_stages",
             "paper protocol closed loop, Pinocchio plant, stage by stage (one core call per RK4 stage)",
             "run",
-            lambda ctx: simulation_cases.simulation_pinocchio(ctx, stages=True),
+            lambda ctx: _simulation_pinocchio(ctx, stages=True),
             heavy=True,
         ),
         Case(
             "simulation_closed_form",
             "paper protocol closed loop, closed-form plant",
             "run",
-            simulation_cases.simulation_closed_form,
+            _simulation_closed_form,
             heavy=True,
         ),
         Case(
@@ -248,7 +248,7 @@ def default_cases() -> list[Case]:
             "call",
             lambda ctx: mujoco_cases.mujoco(ctx, stiffest=True),
         ),
-        *cases_closed_chain.closed_chain_cases(),
+        *_closed_chain_cases(),
         *mechanism_cases.mechanism_cases(),
-        *startup_cases.startup_cases(),
+        *startup_cases(),
     ]

@@ -47,7 +47,7 @@ from .core import (
     rel_error,
 )
 
-__all__ = ["MECHANISMS", "closed_chain_cases", "file_cases"]
+__all__ = ["MECHANISMS", "file_cases"]
 
 MECHANISMS = (
     "ppm",
@@ -383,7 +383,7 @@ def _mechanism_cases(name: str, anchor: str, label: str) -> list[Case]:
     return cases
 
 
-def closed_chain_cases() -> list[Case]:
+def _closed_chain_cases() -> list[Case]:
     """The rows of this module, per mechanism, anchor first."""
     cases = [
         Case("pin_aba", "PPM tree: pin.aba (anchor of the next row)", "call", lambda c: _pin_aba(c, False)),

@@ -14,7 +14,7 @@ import numpy as np
 
 from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, _mc_error, batched, per_state, rel_error
 
-__all__ = ["derived_vectorised", "derived_forward_vectorised", "derived_inverse_vectorised"]
+__all__: list[str] = []
 
 
 def _derived_fast_one(ctx: BenchContext) -> Prepared:
@@ -65,7 +65,7 @@ def _derived_checked_inverse_one(ctx: BenchContext, numpy: bool = False) -> Prep
     return Prepared(run, len(jobs), len(jobs), check)
 
 
-def derived_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
+def _derived_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
     model, s = ctx.derived(numpy), ctx.states
     M, C = model.dynamics(s.q_big, s.qd_big)
     k = s.q.shape[0]
@@ -78,7 +78,7 @@ def derived_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
     return batched(ctx, check, model.dynamics, s.q_big, s.qd_big)
 
 
-def derived_forward_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
+def _derived_forward_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
     model, s = ctx.derived(numpy), ctx.states
     qdd = model.forward_dynamics(s.q_big, s.qd_big, s.F_big)
     k = s.q.shape[0]
@@ -90,7 +90,7 @@ def derived_forward_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepar
     return batched(ctx, check, model.forward_dynamics, s.q_big, s.qd_big, s.F_big)
 
 
-def derived_inverse_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
+def _derived_inverse_vectorised(ctx: BenchContext, numpy: bool = False) -> Prepared:
     model, s = ctx.derived(numpy), ctx.states
     k = s.q.shape[0]
     # Pinocchio's accelerations for the first k states, the model's own for the rest

@@ -17,7 +17,7 @@ from .core import REFERENCE_RTOL, BenchContext, Check, Prepared, Unavailable, _m
 _C_RTOL = 1e-12
 """Generated C against the generated numpy kernels (same expressions, different compilers)."""
 
-__all__ = ["c_batched"]
+__all__: list[str] = []
 
 
 def _c_library(ctx: BenchContext):
@@ -76,7 +76,7 @@ def _c_one(ctx: BenchContext) -> Prepared:
     return Prepared(run, n, n, check)
 
 
-def c_batched(ctx: BenchContext) -> Prepared:
+def _c_batched(ctx: BenchContext) -> Prepared:
     lib, p = _c_library(ctx)
     s = ctx.states
     n = s.q_big.shape[0]

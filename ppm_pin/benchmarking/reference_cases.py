@@ -15,7 +15,7 @@ import numpy as np
 from ..models.pinocchio_constraints import pinocchio_constraints
 from .core import REFERENCE_RTOL, BenchContext, BenchStates, Check, Prepared, per_state, rel_error
 
-__all__ = ["reference_dynamics"]
+__all__: list[str] = []
 
 
 def _constraint_dynamics(ctx: BenchContext) -> Prepared:
@@ -71,7 +71,7 @@ def _mc_error_against(model, s: BenchStates, M, C) -> float:
     return max(rel_error(M, M_d), rel_error(C, C_d))
 
 
-def reference_dynamics(ctx: BenchContext) -> Prepared:
+def _reference_dynamics(ctx: BenchContext) -> Prepared:
     ref, s = ctx.reference, ctx.states
     pairs = list(zip(s.q, s.qd))
     out, run = per_state(ref.dynamics, pairs)

@@ -18,11 +18,7 @@ _PLANT_AGREEMENT_ATOL = 1e-9
 CLOSURE_ATOL = 1e-12
 """Largest loop-closure gap [m] of the Pinocchio plant during the simulation."""
 
-__all__ = [
-    "CLOSURE_ATOL",
-    "simulation_pinocchio",
-    "simulation_closed_form",
-]
+__all__ = ["CLOSURE_ATOL"]
 
 
 def _paper_simulation(ctx: BenchContext, plant_kind: str):
@@ -53,7 +49,7 @@ def _stage_evaluations(result) -> int:
     return 4 * steps * result.n_runs
 
 
-def simulation_pinocchio(ctx: BenchContext, stages: bool = False) -> Prepared:
+def _simulation_pinocchio(ctx: BenchContext, stages: bool = False) -> Prepared:
     """The Pinocchio plant (the compiled core, one call per control period), or stage by stage
     (``stages``: one core call per RK4 stage)."""
     kind = "pinocchio_stages" if stages else "pinocchio"
@@ -78,7 +74,7 @@ def simulation_pinocchio(ctx: BenchContext, stages: bool = False) -> Prepared:
     return Prepared(run, 1, _stage_evaluations(result), check, extra)
 
 
-def simulation_closed_form(ctx: BenchContext) -> Prepared:
+def _simulation_closed_form(ctx: BenchContext) -> Prepared:
     run, result = _paper_simulation(ctx, "closed_form")
     _, truth = _paper_simulation(ctx, "pinocchio")
     err = float(np.max(np.abs(result.q - truth.q)))
