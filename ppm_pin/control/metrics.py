@@ -105,11 +105,11 @@ def end_point_accuracy(t, error, window: float = DEFAULT_ACCURACY_WINDOW):
     return float(out) if np.ndim(out) == 0 else out
 
 
-def peak_force(F) -> np.ndarray:
-    """``max |F_i|`` over time [N] per actuator; ``F`` (..., K, 2) -> (..., 2)."""
-    return np.max(np.abs(np.asarray(F, dtype=float)), axis=-2)
+def peak_force(tau) -> np.ndarray:
+    """``max |tau_i|`` over time per coordinate [N or N m]; ``tau`` (..., K, n) -> (..., n)."""
+    return np.max(np.abs(np.asarray(tau, dtype=float)), axis=-2)
 
 
-def peak_power(F, qd) -> np.ndarray:
-    """Peak mechanical power ``max |F_i qd_i|`` [W] per actuator; (..., K, 2) -> (..., 2)."""
-    return np.max(np.abs(np.asarray(F, dtype=float) * np.asarray(qd, dtype=float)), axis=-2)
+def peak_power(tau, v) -> np.ndarray:
+    """Peak mechanical power ``max |tau_i v_i|`` [W] per coordinate; (..., K, n) -> (..., n)."""
+    return np.max(np.abs(np.asarray(tau, dtype=float) * np.asarray(v, dtype=float)), axis=-2)

@@ -6,7 +6,7 @@ its own :class:`~ppm_pin.models.closed_chain.ClosedChainModel` with its own
 one zero-order-hold control period in a single call of the core (``ppm_pin.models._chain.
 held_runs``): for run ``r``, on ``datas[r]``, first (with ``gaps``) the largest loop-closure gap of
 the chain assembled at ``q[r]``, then :meth:`~ppm_pin.models.closed_chain.ClosedChainModel.rk4_held`
-from ``(q[r], qd[r])`` under ``F[r]``. These are the calls the front would make run after run
+from ``(q[r], v[r])`` under ``tau[r]``. These are the calls the front would make run after run
 (``assemble`` and ``closure_residual``, then ``rk4_held``), in that order on each data, so the
 numbers are those of the loop to the bit; what the call saves is the Python between them.
 
@@ -45,25 +45,25 @@ def loop_data(model) -> _chain.ChainData | None:
 
 
 def held_runs(
-    datas: Sequence, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n_steps: int, gaps: bool
+    datas: Sequence, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, n_steps: int, gaps: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, int]:
     """One held period of every run, run ``r`` on ``datas[r]`` (module docstring).
 
     Args:
         datas: One :class:`~ppm_pin.models.closed_chain.ClosedChainData` per run, each of a model
-            whose independent coordinates are a vector space (``nx == nu``) and that has no
-            ``initial_guess`` of its own (the core takes no seeds here); one ``nq``, ``nx``.
-        q: Independent positions ``(n_runs, nx)``, ``qd`` velocities and ``F`` forces
-            ``(n_runs, nu)``: C-contiguous float64 arrays.
+            whose independent coordinates are a vector space (``nq == nv``) and that has no
+            ``initial_guess`` of its own (the core takes no seeds here); all of one size.
+        q: Independent positions ``(n_runs, nq)``, ``v`` velocities and ``tau`` forces
+            ``(n_runs, nv)``: C-contiguous float64 arrays.
         h: The RK4 step [s]; ``n_steps``: steps (>= 1).
         gaps: Also the largest closure gap [m or rad] of each run's assembled start.
 
     Returns:
-        ``(qs, qds, gaps, failed)``: ``qs`` ``(n_runs, n_steps, nx)`` and ``qds`` ``(n_runs,
-        n_steps, nu)``, the state after every step; the gaps ``(n_runs,)`` (None without
+        ``(qs, vs, gaps, failed)``: ``qs`` ``(n_runs, n_steps, nq)`` and ``vs`` ``(n_runs,
+        n_steps, nv)``, the state after every step; the gaps ``(n_runs,)`` (None without
         ``gaps``); the first run the core did not finish, or -1 (rows from it on are not set).
     """
     qs, qds, g, failed = _chain.held_runs(
-        [d.core for d in datas], q, qd, F, float(h), int(n_steps), bool(gaps)
+        [d.core for d in datas], q, v, tau, float(h), int(n_steps), bool(gaps)
     )
     return qs, qds, g, int(failed)

@@ -71,20 +71,20 @@ def potential_energies(
     return require_finite_result(out, what, states).reshape(q.shape[:-1])
 
 
-def integrated(x: np.ndarray, u: np.ndarray, dt: float, floating: bool) -> np.ndarray:
-    """``x`` (checked, a copy of the caller's) advanced by ``u`` for ``dt`` [s].
+def integrated(q: np.ndarray, v: np.ndarray, dt: float, floating: bool) -> np.ndarray:
+    """``q`` (checked, a copy of the caller's) advanced by ``v`` for ``dt`` [s].
 
     With a free-flyer root (``floating``) its 7 coordinates move on SE(3) by its 6 velocities; the
     scalars after them move linearly."""
     if not floating:
-        return x + dt * u
-    nx, nu = x.shape[-1], u.shape[-1]
-    out = np.empty(np.broadcast_shapes(x.shape[:-1], u.shape[:-1]) + (nx,))
-    xf = np.broadcast_to(x, out.shape).reshape(-1, nx)
-    uf = np.broadcast_to(u, out.shape[:-1] + (nu,)).reshape(-1, nu)
+        return q + dt * v
+    nq, nv = q.shape[-1], v.shape[-1]
+    out = np.empty(np.broadcast_shapes(q.shape[:-1], v.shape[:-1]) + (nq,))
+    qf = np.broadcast_to(q, out.shape).reshape(-1, nq)
+    vf = np.broadcast_to(v, out.shape[:-1] + (nv,)).reshape(-1, nv)
     free = pin.liegroups.SE3()
-    flat = out.reshape(-1, nx)
-    for i, (xi, ui) in enumerate(zip(xf, uf)):
-        flat[i, :7] = free.integrate(xi[:7], dt * ui[:6])
-        flat[i, 7:] = xi[7:] + dt * ui[6:]
+    flat = out.reshape(-1, nq)
+    for i, (qi, vi) in enumerate(zip(qf, vf)):
+        flat[i, :7] = free.integrate(qi[:7], dt * vi[:6])
+        flat[i, 7:] = qi[7:] + dt * vi[6:]
     return out

@@ -28,19 +28,19 @@ def rk4_step(f, t: float, x: tuple[np.ndarray, ...], h: float) -> tuple[np.ndarr
     )
 
 
-def rk4_held(model: Any, q: np.ndarray, qd: np.ndarray, F: np.ndarray, h: float, n: int):
-    """``n`` RK4 steps of ``h`` [s] of ``model.forward_dynamics`` under the held force ``F``.
+def rk4_held(model: Any, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, n: int):
+    """``n`` RK4 steps of ``h`` [s] of ``model.forward_dynamics`` under the held force ``tau``.
 
-    ``q``, ``qd``, ``F``: ``(n_runs, k)`` arrays (coordinates in a vector space). Returns
+    ``q``, ``v``, ``tau``: ``(n_runs, k)`` arrays (coordinates in a vector space). Returns
     ``(qs, qds)``, each ``(n_runs, n, k)``: the state after every step.
     """
 
     def f(_t, x):
-        return (x[1], model.forward_dynamics(x[0], x[1], F))
+        return (x[1], model.forward_dynamics(x[0], x[1], tau))
 
     qs = np.empty((q.shape[0], n, q.shape[1]))
     qds = np.empty_like(qs)
-    x: tuple[np.ndarray, ...] = (q, qd)
+    x: tuple[np.ndarray, ...] = (q, v)
     for i in range(n):
         x = rk4_step(f, i * h, x, h)
         qs[:, i], qds[:, i] = x

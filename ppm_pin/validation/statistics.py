@@ -129,7 +129,7 @@ def _entry_scales(ref: dict[str, np.ndarray], floor: float = _ENTRY_SCALE_FLOOR)
     return out
 
 
-def first_order_accelerations(M: np.ndarray, C: np.ndarray, dM: np.ndarray, dC: np.ndarray, F: np.ndarray):
+def first_order_accelerations(M: np.ndarray, C: np.ndarray, dM: np.ndarray, dC: np.ndarray, tau: np.ndarray):
     """The change of ``qdd = M^{-1}(F - C)`` under ``M -> M + dM``, ``C -> C + dC``, to first order.
 
     .. math:: \\delta\\ddot q = -M^{-1}\\,(\\delta M\\,\\ddot q + \\delta C),
@@ -139,7 +139,7 @@ def first_order_accelerations(M: np.ndarray, C: np.ndarray, dM: np.ndarray, dC: 
     ``-(M + dM)^{-1} (dM qdd + dC)``, so the two differ by a relative ``O(|M^{-1} dM|)``.
     Shapes ``(N, 2, 2)``, ``(N, 2)``; returns ``(N, 2)`` [m/s^2] (NaN where ``M`` is singular).
     """
-    qdd = solve_accelerations(M, C, F)
+    qdd = solve_accelerations(M, C, tau)
     r = np.einsum("nij,nj->ni", dM, qdd) + dC
     return -solve_accelerations(M, np.zeros_like(C), r)
 
@@ -194,7 +194,7 @@ def entry_statistics(
     ref: dict[str, np.ndarray],
     cand: dict[str, np.ndarray],
     q: np.ndarray,
-    qd: np.ndarray,
+    v: np.ndarray,
     tol: float,
     raw: dict[str, np.ndarray] | None = None,
     *,
@@ -225,8 +225,8 @@ def entry_statistics(
             rms_abs=rms,
             max_rel=max_abs / scale,
             rms_rel=rms / scale,
-            worst_q=tuple(float(v) for v in q[k]),
-            worst_v=tuple(float(v) for v in qd[k]),
+            worst_q=tuple(float(x) for x in q[k]),
+            worst_v=tuple(float(x) for x in v[k]),
             tolerance=float(tol),
             passed=bool(max_abs <= tol * scale),
             raw_max_rel=raw_max / scale,
@@ -234,16 +234,16 @@ def entry_statistics(
     return out
 
 
-def solve_accelerations(M: np.ndarray, C: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """``qdd = M^{-1} (F - C)`` for stacks of ``n x n`` ``M`` (NaN where ``M`` is singular).
+def solve_accelerations(M: np.ndarray, C: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """``a = M^{-1} (tau - C)`` for stacks of ``n x n`` ``M`` (NaN where ``M`` is singular).
 
     2x2: the explicit inverse (exactly singular: NaN); larger: LU per state (NaN where LAPACK
     finds it singular or the result is not finite).
     """
     if M.shape[-1] != 2:
-        return _solve_each(M, F - C)
+        return _solve_each(M, tau - C)
     det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
-    b = F - C
+    b = tau - C
     with np.errstate(divide="ignore", invalid="ignore"):
         x0 = (M[:, 1, 1] * b[:, 0] - M[:, 0, 1] * b[:, 1]) / det
         x1 = (M[:, 0, 0] * b[:, 1] - M[:, 1, 0] * b[:, 0]) / det
@@ -307,14 +307,14 @@ def motion_statistics(
     M_cand: np.ndarray,
     C_cand: np.ndarray,
     q: np.ndarray,
-    qdd: np.ndarray,
+    a: np.ndarray,
 ) -> MotionStats:
-    """Acceleration and force errors of the candidate at the typical accelerations ``qdd``."""
-    F = np.einsum("nij,nj->ni", M_ref, qdd) + C_ref
-    dq = _norms(solve_accelerations(M_cand, C_cand, F) - qdd)
-    dF = _norms(np.einsum("nij,nj->ni", M_cand, qdd) + C_cand - F)
+    """Acceleration and force errors of the candidate at the typical accelerations ``a``."""
+    F = np.einsum("nij,nj->ni", M_ref, a) + C_ref
+    dq = _norms(solve_accelerations(M_cand, C_cand, F) - a)
+    dF = _norms(np.einsum("nij,nj->ni", M_cand, a) + C_cand - F)
     k = int(np.argmax(dq))
-    qdd_scale = float(np.sqrt(np.mean(np.sum(qdd**2, axis=-1)))) or 1.0
+    qdd_scale = float(np.sqrt(np.mean(np.sum(a**2, axis=-1)))) or 1.0
     F_scale = float(np.sqrt(np.mean(np.sum(F**2, axis=-1)))) or 1.0
     return MotionStats(
         a_max_abs=float(dq[k]),
