@@ -726,7 +726,7 @@ class ClosedChainModel:
 
     @property
     def coordinates(self) -> tuple[str, ...]:
-        """Names of the independent (velocity) coordinates ``u``, in order.
+        """Names of the independent (velocity) coordinates, in the order of ``v``.
 
         A free-flyer root's six first (``{root}.vx`` ... ``{root}.wz``, its LOCAL twist), then
         the independent joints by name (actuated, then idle).
@@ -774,7 +774,7 @@ class ClosedChainModel:
 
     @property
     def independent_velocity_indices(self) -> np.ndarray:
-        """Indices of the independent coordinates ``u`` in ``v`` (root, actuated, idle; read-only copy)."""
+        """Indices of the independent coordinates in the tree's ``v_tree`` (root, actuated, idle; read-only copy)."""
         self._ensure_mobility()
         out = self._ind_v.copy()
         out.flags.writeable = False
@@ -1071,7 +1071,7 @@ class ClosedChainModel:
 
     # ----------------------------------------------------------- public API
     def assemble(self, q, q_start=None, data: ClosedChainData | None = None) -> np.ndarray:
-        """Full tree configuration(s) ``(..., model.nq)`` that close every loop at independent ``q`` (``x``).
+        """Full tree configuration(s) ``(..., model.nq)`` that close every loop at the independent ``q``.
 
         Args:
             q: Independent configuration(s) ``(..., nq)``.
