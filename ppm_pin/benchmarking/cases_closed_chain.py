@@ -421,7 +421,7 @@ FILE_ROW_NAME = "file"
 
 
 def file_cases(path, *, model=None, **load_options) -> list[Case]:
-    """The rows of :func:`closed_chain_cases` for the mechanism of a robot file (``ppm-pin bench --model FILE``).
+    """The rows of :func:`_closed_chain_cases` for the mechanism of a robot file (``ppm-pin bench --model FILE``).
 
     The file is read with :func:`ppm_pin.load` (``load_options``: ``actuated``, ``floating_base``,
     ...) when the rows are prepared (or ``model``, the file already loaded, is used); a file that

@@ -225,8 +225,8 @@ def _entry_error_figure(report):
     return fig
 
 
-def _plot_errors(report, path: Path) -> Path | None:
-    fig = _entry_error_figure(report)
+def _saved(fig, path: Path) -> Path | None:
+    """``fig`` written into ``path`` (None, and nothing written, when there is no figure)."""
     if fig is None:
         return None
     fig.savefig(path, dpi=110)
@@ -264,14 +264,6 @@ def _acceleration_error_figure(report):
         fontsize=10,
     )
     return fig
-
-
-def _plot_accelerations(report, path: Path) -> Path | None:
-    fig = _acceleration_error_figure(report)
-    if fig is None:
-        return None
-    fig.savefig(path, dpi=110)
-    return path
 
 
 def _md_escape(text: str) -> str:
@@ -380,8 +372,8 @@ def write_validation_report(report, out_dir, approval: Any = None) -> dict[str, 
     out.mkdir(parents=True, exist_ok=True)
     name = slug(report.model_name)
     plots = {
-        "errors": _plot_errors(report, out / f"validation_{name}_errors.png"),
-        "accel": _plot_accelerations(report, out / f"validation_{name}_accel.png"),
+        "errors": _saved(_entry_error_figure(report), out / f"validation_{name}_errors.png"),
+        "accel": _saved(_acceleration_error_figure(report), out / f"validation_{name}_accel.png"),
     }
     paths = {k: v for k, v in plots.items() if v is not None}
     paths["markdown"] = _write_markdown(report, out, approval=approval, plots=plots)
